@@ -1,0 +1,44 @@
+# Out-of-core many-lights renderer (Wang et al., TOG 2013).
+cmake_minimum_required(VERSION 3.24)
+project(ooc VERSION 0.1.0 DESCRIPTION "GPU-based out-of-core many-lights renderer" LANGUAGES C CXX)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE RelWithDebInfo CACHE STRING "Build type" FORCE)
+endif()
+
+option(OOC_BUILD_TESTS "Build the GoogleTest suites" ON)
+option(OOC_BUILD_FUZZERS "Build the libFuzzer targets (needs clang)" ON)
+option(OOC_WERROR "Treat warnings as errors" OFF)
+
+list(APPEND CMAKE_MODULE_PATH "${CMAKE_CURRENT_SOURCE_DIR}/cmake")
+
+# Every dependency comes from Debian 12's packages (scripts/install-deps.sh).
+find_package(embree 3 CONFIG REQUIRED)
+find_package(CGAL CONFIG REQUIRED)
+find_package(OpenEXR CONFIG REQUIRED)
+find_package(glm CONFIG REQUIRED)
+find_package(Vulkan REQUIRED COMPONENTS glslangValidator)
+find_package(nlohmann_json 3 CONFIG REQUIRED)
+find_package(CLI11 CONFIG REQUIRED)
+find_package(TinyGLTF CONFIG REQUIRED)
+find_package(Threads REQUIRED)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(XXHASH REQUIRED IMPORTED_TARGET libxxhash)
+
+include(OocWarnings)
+include(OocShaders)
+
+add_subdirectory(format)
+add_subdirectory(prep)
+add_subdirectory(shade)
+
+if(OOC_BUILD_TESTS)
+  find_package(GTest CONFIG REQUIRED)
+  include(GoogleTest)
+  enable_testing()
+  add_subdirectory(tests)
+endif()

@@ -1,0 +1,219 @@
+// The archive container (DESIGN §5, seed §1.1): a file header, 4 KiB-aligned chunks that each
+// carry a 64-byte chunk header and a checksum, and an index at the end for random access.
+// docs/format.md specifies every byte; this header is its C++ face.
+//
+//   offset 0       ArchiveHeader (64 B), zero padding
+//   4096 - 64      ChunkHeader of chunk 0 (64 B), immediately followed by
+//   4096           payload of chunk 0, zero padding
+//   k*4096 - 64    ChunkHeader of chunk 1, payload of chunk 1 at k*4096, ...
+//   index_offset   ChunkEntry[index_entry_count] (72 B each), 4 KiB-aligned, the file's end
+//
+// Each payload starts on a 4 KiB boundary so the shading I/O thread can read it with O_DIRECT
+// or io_uring straight into an aligned buffer (and the payload's 256-aligned arrays stay
+// aligned in that buffer); the chunk header sits in the 64 bytes just before it, so a read
+// of [payload_offset - 4096, ...) brings header and payload in one aligned request. The
+// chunk's seed descriptor (descriptor.h) addresses its header.
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <filesystem>
+#include <memory>
+#include <optional>
+#include <set>
+#include <span>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "ooc/format/bounds.h"
+#include "ooc/format/descriptor.h"
+
+namespace ooc {
+
+// What a chunk's payload holds. Values are on disk: never renumber. Readers accept kinds they
+// do not know (a newer minor version may add kinds) and report them as "kind_<n>".
+enum class ChunkKind : std::uint32_t {
+  kManifest = 1,           // JSON text: scene info, counts, views (docs/format.md "Manifest")
+  kMaterials = 2,          // layout::Material[] (chunks.h EncodeMaterials)
+  kGeometry = 3,           // a geometry chunk: SBVH + triangles (chunks.h EncodeGeometryChunk)
+  kLights = 4,             // a light-tree chunk: VPL kd-tree SoA (chunks.h EncodeLightTree)
+  kTopLevelBvh = 5,        // HLBVH over the geometry chunks
+  kTopLevelLightTree = 6,  // kd-tree over the light chunks
+  kView = 7,               // one view's surface samples, sample tree and submatrices
+  kMeshBlock = 8,          // a mesh block of PACKCHUNKINTOBLOCK
+  kLightBlock = 9,         // a light block of PACKCHUNKINTOBLOCK
+};
+// "manifest", "materials", "geometry", "lights", "top_level_bvh", "top_level_light_tree",
+// "view", "mesh_block", "light_block"; "kind_<n>" for a value this build does not know.
+std::string ChunkKindName(ChunkKind kind);
+// True for the kinds listed above.
+bool IsKnownChunkKind(ChunkKind kind);
+
+// Format version of this build. A reader accepts any minor version of its major version
+// (minor versions only add: kinds, optional flags) and rejects a newer major version.
+inline constexpr std::uint16_t kArchiveVersionMajor = 1;
+inline constexpr std::uint16_t kArchiveVersionMinor = 0;
+// Feature flags. Required flags name features a reader must understand to read the file at
+// all: a set bit this build does not know is rejected (kUnsupported). Optional flags name
+// features a reader may ignore. Format 1.0 defines no flag of either kind.
+inline constexpr std::uint64_t kKnownRequiredFeatures = 0;
+inline constexpr std::uint64_t kKnownOptionalFeatures = 0;
+
+inline constexpr std::size_t kArchiveHeaderBytes = 64;
+inline constexpr std::size_t kChunkHeaderBytes = 64;
+inline constexpr std::size_t kChunkEntryBytes = 72;
+inline constexpr std::uint64_t kChunkAlignment = 4096;  // payloads and the index
+inline constexpr char kArchiveMagic[8] = {'O', 'O', 'C', 'A', 'R', 'C', 'H', '\0'};
+inline constexpr char kChunkMagic[4] = {'C', 'H', 'N', 'K'};
+
+// The file header at offset 0 (docs/format.md "Archive header").
+struct ArchiveHeader {
+  std::uint16_t version_major = kArchiveVersionMajor;
+  std::uint16_t version_minor = kArchiveVersionMinor;
+  std::uint32_t index_entry_count = 0;
+  std::uint64_t required_features = 0;
+  std::uint64_t optional_features = 0;
+  std::uint64_t file_bytes = 0;    // total size of the archive file
+  std::uint64_t index_offset = 0;  // byte offset of the index
+  std::uint64_t index_checksum = 0;
+  std::uint64_t header_checksum = 0;  // XXH3-64 of bytes 0..55 (filled by Encode)
+};
+// The 64 header bytes, with the header checksum computed over bytes 0..55.
+std::vector<std::byte> EncodeArchiveHeader(const ArchiveHeader& header);
+// Parses and validates the first 64 bytes of a file of `file_bytes` bytes: magic, version,
+// header checksum, required flags, file size, index bounds. `name` prefixes messages. Throws
+// Error(kBadInput) or Error(kUnsupported). Safe on untrusted input.
+ArchiveHeader DecodeArchiveHeader(std::span<const std::byte> bytes, std::uint64_t file_bytes, const std::string& name);
+
+// One index entry (docs/format.md "Index entry"). The chunk header on disk repeats kind, id,
+// payload bytes, item count, checksum and bounds; the reader checks that both agree.
+struct ChunkEntry {
+  ChunkKind kind = ChunkKind::kManifest;
+  std::uint32_t flags = 0;           // none defined in 1.0; must be 0
+  std::uint64_t id = 0;              // unique per kind
+  Descriptor descriptor;             // address = byte offset of the chunk header; state bits 0
+  std::uint64_t payload_bytes = 0;
+  std::uint64_t item_count = 0;      // triangles, VPLs, materials, ... (kind-specific)
+  std::uint64_t checksum = 0;        // XXH3-64 of the payload
+  Bounds3 bounds;                    // of the chunk's content; empty box when meaningless
+  std::uint64_t header_offset() const { return descriptor.address(); }
+  std::uint64_t payload_offset() const { return descriptor.address() + kChunkHeaderBytes; }
+};
+
+// XXH3-64 (seed 0) of `bytes`: the checksum of payloads, the index and the headers.
+std::uint64_t Checksum64(std::span<const std::byte> bytes);
+
+// Streams an archive to disk: Create, AddChunk as each chunk is made, Finish.
+//
+// Writes to `path + ".tmp-<pid>"`; Finish writes the index and header, fsyncs and renames to
+// `path`, so an interrupted prep never leaves a file at `path` that looks complete. The
+// destructor of an unfinished writer removes the temporary file. Holds at most one chunk's
+// header in memory (the payload is written from the caller's span) plus the index entries.
+// Errors throw Error(kWriteFailure) naming the path and the errno text. Not thread-safe.
+class ArchiveWriter {
+ public:
+  // Creates (truncates) the temporary file. Throws kWriteFailure.
+  static ArchiveWriter Create(const std::filesystem::path& path);
+  ArchiveWriter(ArchiveWriter&& other) noexcept;
+  ArchiveWriter& operator=(ArchiveWriter&& other) noexcept;
+  ArchiveWriter(const ArchiveWriter&) = delete;
+  ArchiveWriter& operator=(const ArchiveWriter&) = delete;
+  ~ArchiveWriter();
+
+  // Writes one chunk now (header + payload at the next 4 KiB boundary) and returns its index
+  // entry. Preconditions (OOC_CHECK): not finished; (kind, id) not added before; bounds not
+  // NaN. Throws kWriteFailure on an I/O error and kResourceLimit when the archive would
+  // outgrow the descriptor's 56-bit address.
+  const ChunkEntry& AddChunk(ChunkKind kind, std::uint64_t id, std::span<const std::byte> payload,
+                             std::uint64_t item_count, const Bounds3& bounds = Bounds3{});
+  // Writes the index and the header, fsyncs, renames to the final path and fsyncs the
+  // directory. Precondition: not finished. Throws kWriteFailure (the temporary file is then
+  // removed by the destructor).
+  void Finish();
+
+  const std::filesystem::path& path() const { return path_; }
+  const std::filesystem::path& temp_path() const { return temp_path_; }
+  std::span<const ChunkEntry> entries() const { return entries_; }
+  // Bytes written so far (the offset where the next chunk's padding starts).
+  std::uint64_t bytes_written() const { return end_; }
+
+ private:
+  ArchiveWriter() = default;
+  void WriteAt(std::uint64_t offset, std::span<const std::byte> bytes, const char* what);
+  void Discard() noexcept;
+
+  std::filesystem::path path_, temp_path_;
+  int fd_ = -1;
+  bool finished_ = false;
+  std::uint64_t end_ = kArchiveHeaderBytes;
+  std::vector<ChunkEntry> entries_;
+  std::set<std::pair<std::uint32_t, std::uint64_t>> keys_;
+};
+
+// Reads an archive: validates header, index and every chunk header up front, then reads
+// and checksum-verifies chunks by index position or by (kind, id).
+//
+// Safe on untrusted input: every offset and size is checked by subtraction against the file
+// size before use; any inconsistency throws Error(kBadInput) naming the file, and the chunk
+// id and byte offset where one is involved; a newer major version or an unknown required
+// feature flag throws Error(kUnsupported). All const members are safe to call from several
+// threads at once (reads are pread / memcpy).
+class ArchiveReader {
+ public:
+  // Opens a file. Throws kBadInput when it cannot be opened or read.
+  static ArchiveReader Open(const std::filesystem::path& path);
+  // Reads an archive held in memory; `bytes` must outlive the reader (it is not copied).
+  // `name` prefixes messages.
+  static ArchiveReader FromMemory(std::span<const std::byte> bytes, std::string name = "<memory>");
+
+  ArchiveReader(ArchiveReader&&) noexcept;
+  ArchiveReader& operator=(ArchiveReader&&) noexcept;
+  ~ArchiveReader();
+
+  const std::string& name() const { return name_; }
+  const ArchiveHeader& header() const { return header_; }
+  std::uint64_t file_bytes() const { return header_.file_bytes; }
+  std::size_t chunk_count() const { return entries_.size(); }
+  std::span<const ChunkEntry> entries() const { return entries_; }
+  // Precondition: i < chunk_count() (OOC_CHECK).
+  const ChunkEntry& entry(std::size_t i) const;
+  // Index position of the chunk (kind, id), or nullopt.
+  std::optional<std::size_t> Find(ChunkKind kind, std::uint64_t id) const;
+  // Index positions of every chunk of `kind`, in file order.
+  std::vector<std::size_t> FindAll(ChunkKind kind) const;
+
+  // Reads chunk i's payload and verifies its checksum. Throws kBadInput "<name>: chunk <id>
+  // (<kind>) at byte offset <off>: checksum mismatch" (off = the chunk header's offset).
+  std::vector<std::byte> ReadChunk(std::size_t i) const;
+  // The same for (kind, id); throws kBadInput when the archive has no such chunk.
+  std::vector<std::byte> ReadChunk(ChunkKind kind, std::uint64_t id) const;
+  // Reads chunk i's payload into `out` (out.size() == payload_bytes, OOC_CHECK) and verifies it.
+  void ReadChunkInto(std::size_t i, std::span<std::byte> out) const;
+
+  // For the shading I/O thread, which reads payloads itself (pread, O_DIRECT, io_uring) into
+  // its own buffers: where chunk i's payload lies in the file (4 KiB-aligned offset) and how
+  // long it is, and a check of bytes read that way. VerifyPayload throws the same
+  // checksum-mismatch Error as ReadChunk (or a size mismatch).
+  std::uint64_t PayloadOffset(std::size_t i) const { return entry(i).payload_offset(); }
+  std::uint64_t PayloadBytes(std::size_t i) const { return entry(i).payload_bytes; }
+  void VerifyPayload(std::size_t i, std::span<const std::byte> payload) const;
+
+  // "<name>: chunk <id> (<kind>) at byte offset <off>", for messages about chunk i (decoders
+  // take it as their `where`).
+  std::string Where(std::size_t i) const;
+
+  class Source;  // file or memory
+
+ private:
+  ArchiveReader() = default;
+  void Load();
+
+  std::string name_;
+  std::unique_ptr<Source> source_;
+  ArchiveHeader header_;
+  std::vector<ChunkEntry> entries_;
+  std::vector<std::pair<std::pair<std::uint32_t, std::uint64_t>, std::size_t>> by_key_;  // sorted
+};
+
+}  // namespace ooc

@@ -1,0 +1,42 @@
+// The device-memory model of one submatrix (seed §2, PARTITIONMATRIX "so that each submatrix can
+// be loaded into the device memory all at once"), shared by prep and shade.
+//
+// ooc-prep's PartitionMatrix keeps splitting a (sample node, light node) pair until this number
+// fits --device-budget; ooc-shade allocates exactly this many bytes for a submatrix while it is
+// being shaded (its light block plus its per-sample state, which lives until the submatrix's
+// last vertex is done). Both programs call this one function, so they cannot disagree.
+//
+//   light subtree  = leaves x 36 B (energy, position, normal)
+//                  + internal nodes x 64 B (energy, cone, bounds, children, leaf count)
+//                  + (leaves + internal nodes) x 8 B (node index)           [seed §1.2]
+//   per sample     = 48 B (layout::SurfaceSample)
+//                  + max_cut_size x (4 B light reference + 4 B occlusion/flag word)
+//                  + 12 B accumulated RGB radiance
+#pragma once
+
+#include <cstdint>
+
+namespace ooc {
+
+// Upper bound on the lightcut size per sample that shade's per-sample state is sized for.
+inline constexpr std::uint32_t kDefaultMaxCutSize = 64;
+
+inline constexpr std::uint64_t kFootprintSampleBytes = 48;       // layout::SurfaceSample
+inline constexpr std::uint64_t kFootprintCutEntryBytes = 4 + 4;  // light ref + occlusion/flag
+inline constexpr std::uint64_t kFootprintRadianceBytes = 12;     // RGB float accumulator
+
+// Bytes of the light subtree alone (36 per leaf + 64 per internal node + 8 per node).
+// Saturates at UINT64_MAX instead of wrapping; safe on any input.
+std::uint64_t LightSubtreeBytes(std::uint64_t light_leaf_count, std::uint64_t light_internal_count);
+
+// Bytes of per-sample state for `sample_count` samples (48 + max_cut_size x 8 + 12 each).
+// Saturates at UINT64_MAX; safe on any input.
+std::uint64_t SampleStateBytes(std::uint64_t sample_count, std::uint32_t max_cut_size);
+
+// The device bytes one submatrix needs: LightSubtreeBytes + SampleStateBytes. shade allocates
+// exactly this per submatrix in flight. Saturates at UINT64_MAX; safe on any input.
+std::uint64_t SubmatrixFootprintBytes(std::uint64_t sample_count, std::uint64_t light_leaf_count,
+                                      std::uint64_t light_internal_count,
+                                      std::uint32_t max_cut_size = kDefaultMaxCutSize);
+
+}  // namespace ooc

@@ -1,0 +1,29 @@
+// `ooc-prep inspect ARCHIVE [--json]`: an archive's contents for people and for scripts.
+#pragma once
+
+#include <filesystem>
+#include <ostream>
+
+#include <nlohmann/json.hpp>
+
+namespace ooc {
+
+// Opens and validates the archive (header, index, every chunk header; the manifest's checksum
+// and shape) and summarizes it with the keys of DESIGN §10:
+//   {"archive", "archive_bytes", "format_version": "1.0", "required_features",
+//    "optional_features", "chunks",
+//    "geometry": {"triangles", "chunks", "bounds": {"lo": [x,y,z], "hi": [x,y,z]} | null},
+//    "lights": {"vpls", "chunks"}, "materials",
+//    "views": [{"name", "resolution": [w, h], "samples", "submatrices", "mesh_blocks",
+//               "light_blocks", "vertices"}],
+//    "scene": the manifest's "scene" object (when present),
+//    "chunks_by_kind": {KIND: {"chunks", "payload_bytes", "items"}}}
+// triangles / vpls / materials are the summed item counts of the kGeometry / kLights /
+// kMaterials chunks; views come from the manifest (empty without one). Chunk payloads other
+// than the manifest are not read. Throws ooc::Error like ArchiveReader. Safe on untrusted input.
+nlohmann::json InspectArchive(const std::filesystem::path& archive);
+
+// Prints the result of InspectArchive as aligned text.
+void PrintInspect(const nlohmann::json& info, std::ostream& out);
+
+}  // namespace ooc

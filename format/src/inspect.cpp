@@ -1,0 +1,110 @@
+// `ooc-prep inspect`: a summary of an archive from its index and manifest.
+#include "ooc/format/inspect.h"
+
+#include <cstdio>
+#include <map>
+
+#include "ooc/format/archive.h"
+#include "ooc/format/manifest.h"
+#include "ooc/format/units.h"
+
+namespace ooc {
+
+nlohmann::json InspectArchive(const std::filesystem::path& path) {
+  const ArchiveReader archive = ArchiveReader::Open(path);
+  const ArchiveHeader& h = archive.header();
+  nlohmann::json info;
+  info["archive"] = path.string();
+  info["archive_bytes"] = archive.file_bytes();
+  info["format_version"] = std::to_string(h.version_major) + "." + std::to_string(h.version_minor);
+  info["required_features"] = h.required_features;
+  info["optional_features"] = h.optional_features;
+  info["chunks"] = archive.chunk_count();
+
+  std::uint64_t triangles = 0, geometry_chunks = 0, vpls = 0, light_chunks = 0, materials = 0;
+  Bounds3 bounds;
+  std::map<std::string, nlohmann::json> by_kind;
+  for (const ChunkEntry& e : archive.entries()) {
+    nlohmann::json& k = by_kind[ChunkKindName(e.kind)];
+    if (k.is_null()) k = {{"chunks", 0}, {"payload_bytes", 0}, {"items", 0}};
+    k["chunks"] = k["chunks"].get<std::uint64_t>() + 1;
+    k["payload_bytes"] = k["payload_bytes"].get<std::uint64_t>() + e.payload_bytes;
+    k["items"] = k["items"].get<std::uint64_t>() + e.item_count;
+    if (e.kind == ChunkKind::kGeometry) {
+      triangles += e.item_count;
+      ++geometry_chunks;
+      bounds.Extend(e.bounds);
+    } else if (e.kind == ChunkKind::kLights) {
+      vpls += e.item_count;
+      ++light_chunks;
+    } else if (e.kind == ChunkKind::kMaterials) {
+      materials += e.item_count;
+    }
+  }
+  info["geometry"] = {{"triangles", triangles}, {"chunks", geometry_chunks}, {"bounds", nullptr}};
+  if (!bounds.empty())
+    info["geometry"]["bounds"] = {{"lo", {bounds.lo[0], bounds.lo[1], bounds.lo[2]}},
+                                  {"hi", {bounds.hi[0], bounds.hi[1], bounds.hi[2]}}};
+  info["lights"] = {{"vpls", vpls}, {"chunks", light_chunks}};
+  info["materials"] = materials;
+  info["chunks_by_kind"] = nlohmann::json::object();
+  for (auto& [name, k] : by_kind) info["chunks_by_kind"][name] = k;
+
+  info["views"] = nlohmann::json::array();
+  if (archive.Find(ChunkKind::kManifest, 0)) {
+    const nlohmann::json manifest = ReadManifest(archive);
+    for (const nlohmann::json& v : manifest["views"]) {
+      nlohmann::json view;
+      for (const char* key : {"name", "resolution", "samples", "submatrices", "mesh_blocks", "light_blocks", "vertices"})
+        view[key] = v[key];
+      info["views"].push_back(view);
+    }
+    if (manifest.contains("scene")) info["scene"] = manifest["scene"];
+  }
+  return info;
+}
+
+void PrintInspect(const nlohmann::json& info, std::ostream& out) {
+  auto u = [&](const nlohmann::json& j) { return std::to_string(j.get<std::uint64_t>()); };
+  auto plural = [](std::uint64_t n, const char* one, const char* many) {
+    return std::to_string(n) + " " + (n == 1 ? one : many);
+  };
+  out << "archive    " << info["archive"].get<std::string>() << "\n";
+  out << "size       " << FormatBytes(info["archive_bytes"].get<std::uint64_t>()) << " (" << u(info["archive_bytes"])
+      << " bytes), format " << info["format_version"].get<std::string>() << ", "
+      << plural(info["chunks"].get<std::uint64_t>(), "chunk", "chunks") << "\n";
+  const nlohmann::json& g = info["geometry"];
+  out << "geometry   " << plural(g["triangles"].get<std::uint64_t>(), "triangle", "triangles") << " in "
+      << plural(g["chunks"].get<std::uint64_t>(), "chunk", "chunks");
+  if (!g["bounds"].is_null()) {
+    char buf[160];
+    const auto& lo = g["bounds"]["lo"];
+    const auto& hi = g["bounds"]["hi"];
+    std::snprintf(buf, sizeof buf, ", bounds (%g, %g, %g) - (%g, %g, %g)", lo[0].get<double>(), lo[1].get<double>(),
+                  lo[2].get<double>(), hi[0].get<double>(), hi[1].get<double>(), hi[2].get<double>());
+    out << buf;
+  }
+  out << "\n";
+  out << "lights     " << plural(info["lights"]["vpls"].get<std::uint64_t>(), "VPL", "VPLs") << " in "
+      << plural(info["lights"]["chunks"].get<std::uint64_t>(), "chunk", "chunks") << "\n";
+  out << "materials  " << u(info["materials"]) << "\n";
+  out << "views      " << info["views"].size() << "\n";
+  for (const nlohmann::json& v : info["views"]) {
+    out << "  " << v["name"].get<std::string>() << ": " << u(v["resolution"][0]) << "x" << u(v["resolution"][1]) << ", "
+        << plural(v["samples"].get<std::uint64_t>(), "sample", "samples") << ", "
+        << plural(v["submatrices"].get<std::uint64_t>(), "submatrix", "submatrices") << ", "
+        << plural(v["mesh_blocks"].get<std::uint64_t>(), "mesh block", "mesh blocks") << ", "
+        << plural(v["light_blocks"].get<std::uint64_t>(), "light block", "light blocks") << ", "
+        << plural(v["vertices"].get<std::uint64_t>(), "graph vertex", "graph vertices") << "\n";
+  }
+  out << "chunks by kind\n";
+  for (const auto& [name, k] : info["chunks_by_kind"].items()) {
+    char buf[128];
+    std::snprintf(buf, sizeof buf, "  %-22s %8s %12s %12s items\n", name.c_str(),
+                  plural(k["chunks"].get<std::uint64_t>(), "chunk", "chunks").c_str(),
+                  FormatBytes(k["payload_bytes"].get<std::uint64_t>()).c_str(), u(k["items"]).c_str());
+    out << buf;
+  }
+}
+
+}  // namespace ooc

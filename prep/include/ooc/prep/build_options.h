@@ -1,0 +1,35 @@
+// Options of `ooc-prep build` (DESIGN §10). Defaults here are the documented defaults.
+#pragma once
+
+#include <cstdint>
+#include <filesystem>
+#include <optional>
+#include <string>
+
+#include "ooc/prep/camera.h"
+
+namespace ooc::prep {
+
+struct BuildOptions {
+  std::filesystem::path input;
+  std::filesystem::path output;
+
+  CameraOverride camera;  // --eye/--target/--up/--fov/--fov-axis, for inputs without a camera
+
+  std::uint32_t width = 256, height = 256;  // --resolution WxH
+  std::uint32_t spp = 1;                    // --spp: surface samples per pixel
+
+  std::uint64_t vpls = 100000;  // --vpls: VPLs in total
+  std::uint32_t bounces = 1;    // --bounces K: indirect bounces (0 = direct light only)
+  std::uint64_t seed = 1;       // --seed
+
+  std::uint64_t chunk_triangles = 65536;          // --chunk-triangles
+  std::uint64_t chunk_vpls = 65536;               // --chunk-vpls
+  std::uint64_t block_bytes = 16ull << 20;        // --block-bytes
+  std::uint64_t device_budget = 512ull << 20;     // --device-budget: what a submatrix must fit
+  std::uint64_t host_budget = 1ull << 30;         // --host-budget: in-memory sort limit
+  std::string view = "main";                      // --view
+  bool json = false;                              // --json summary on stdout
+};
+
+}  // namespace ooc::prep

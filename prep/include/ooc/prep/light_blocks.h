@@ -1,0 +1,28 @@
+// The light half of PACKCHUNKINTOBLOCK (seed §2): "lights in one submatrix are from a subtree
+// of one light hierarchy. Thus, we pack each light subtree into one block and further use the
+// light subtree to compute lightcuts in shading."
+#pragma once
+
+#include <cstdint>
+#include <span>
+
+#include "ooc/format/chunks.h"
+#include "ooc/prep/partition.h"
+
+namespace ooc::prep {
+
+// Copies the subtree of the two-level light hierarchy (top-level tree over chunks + the chunk
+// trees) below `root` into one standalone LightTree, the payload of a light block.
+//
+// Lightcuts needs a representative VPL per cluster chosen with probability proportional to its
+// power [Walter 2005]. The layout has no field for it, so the copy orders each node's two
+// children so that child 0 holds the representative: the children swap with probability
+// E1 / (E0 + E1) (luminance of their energies, drawn from a hash of `seed` and the node). Since
+// leaves are stored in tree order, a node's first leaf (node_index[2k + 1]) is then its
+// representative, chosen recursively with probability E_leaf / E_node. Energies, cones, bounds
+// and leaf counts are copied unchanged.
+// Preconditions: the trees passed InMemoryLightHierarchy's validation; root is a node of it.
+LightTree ExtractLightBlock(const LightTree& top, std::span<const LightTree> chunks, LightNodeRef root,
+                            std::uint64_t seed);
+
+}  // namespace ooc::prep

@@ -1,0 +1,47 @@
+// CONSTRUCTSBVH (seed Algorithm 1, line 4): the per-chunk SBVH with spatial splits
+// [Stich et al. 2009], built by Embree's rtcBuildBVH (RTC_BUILD_QUALITY_HIGH with a
+// splitPrimitive callback) and written straight into the format's BvhNode layout.
+#pragma once
+
+#include <cstdint>
+#include <span>
+
+#include <embree3/rtcore.h>
+
+#include "ooc/format/chunks.h"
+#include "ooc/format/layout.h"
+
+namespace ooc::prep {
+
+// Largest leaf (triangle references per leaf slot) the builder makes.
+inline constexpr std::uint32_t kSbvhMaxLeafSize = 8;
+// Deepest node the builder makes (the root has depth 1): a traversal stack of this many
+// entries never overflows. Embree turns the last levels into leaves before this depth.
+inline constexpr std::uint32_t kSbvhMaxDepth = 48;
+// Spatial splits may add up to this many references per triangle, in total (Embree's
+// primitiveArrayCapacity is kSbvhSplitFactor × the triangle count).
+inline constexpr std::uint32_t kSbvhSplitFactor = 2;
+
+// Builds the SBVH of one geometry chunk. The result:
+//  - triangles: the input triangles, reordered so that they appear in the order leaves
+//    first reference them (depth-first, left to right): leaves read nearby memory;
+//  - refs: per leaf, the indices into `triangles` of its references (unique within a leaf;
+//    a spatially split triangle appears in several leaves);
+//  - nodes: node 0 is the root; each slot's box bounds the part of its subtree's triangles
+//    that lies inside it (spatial splits clip the triangle polygon exactly, the box is rounded
+//    outward to float). A chunk whose root is one leaf has one node with slot 1 empty.
+//    Empty slots have child = kInvalidIndex, count = 0 and an inverted box (lo > hi);
+//  - bounds: the bounds of all triangle vertices.
+// An empty span gives one node with two empty slots. Preconditions: every vertex finite
+// (else Error kBadInput naming the triangle's prim_id), at most 2^31 triangles. Embree
+// failures become ooc::Error (out of memory → kResourceLimit).
+GeometryChunk ConstructSbvh(RTCDevice device, std::span<const layout::Triangle> triangles);
+
+// The exact split of the part of `triangle` inside `box` by the plane x[axis] = position:
+// left/right receive the (outward-rounded float) bounds of the polygon pieces on either side,
+// intersected with `box`; a side with no piece gets an inverted (empty) box. This is the
+// splitPrimitive callback of ConstructSbvh, exposed for tests.
+void SplitTriangleBox(const layout::Triangle& triangle, const Bounds3& box, int axis, float position,
+                      Bounds3& left, Bounds3& right);
+
+}  // namespace ooc::prep

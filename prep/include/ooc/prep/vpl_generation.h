@@ -1,0 +1,91 @@
+// VPL generation by light tracing with Embree (DESIGN §4.2; the VPLs that seed Algorithm 1
+// line 11, OUTOFCORESORTVPL, sorts).
+//
+// Emitters are chosen by power: an emissive triangle has π · area · luminance(Ke) (twice that
+// when its material is kMaterialDoubleSided; otherwise it emits from its counter-clockwise
+// front only), a point light 4π · luminance(I), a spot luminance(I) · SpotSolidAngle (its cone
+// with the KHR falloff), a directional light luminance(E) · π r², r the radius of the scene's
+// bounding sphere (its paths start on a disc of that radius outside the scene).
+//
+// Direct light: every path that starts on an emissive triangle deposits a kCosine VPL at its
+// start point; each punctual light is itself one direct-light VPL (kIsotropic, kSpot or
+// kDirectional, see vpl.h) carrying its whole power, emitted once, before any path VPL.
+// Indirect light: the path leaves its emitter (cosine-weighted from a triangle, uniformly in
+// the sphere / spot cone from a point / spot, along the direction from the disc), and at each
+// hit for bounce b = 1..K it deposits one kCosine VPL with energy = throughput × albedo, then
+// continues cosine-weighted around the shading normal with throughput × albedo. No Russian
+// roulette: paths end at bounce K, on a miss, on zero albedo, or when the sampled direction
+// points into the geometric surface (possible with shading normals). Every surface is
+// two-sided: the normal is flipped toward the side the path arrives from; emitters reflect
+// with their diffuse colour like any surface. The albedo is the material's diffuse colour,
+// clamped to [0, 1] (the glossy lobe does not scatter light paths: a VPL has no lobe).
+//
+// Energy: N_paths paths, each carrying (emitter power / selection probability) / N_paths, so
+// the expected total VPL power of bounce b is the power that reaches bounce b. N_paths is
+// chosen so that punctual VPLs + N_paths × (mean VPLs per path) ≈ vpl_count, where the mean
+// comes from a pilot run of 4096 paths (capped at N_paths <= 8 · vpl_count when most paths
+// escape). The result is deterministic for a seed and independent of the thread count:
+// path i draws from its own PCG32 stream (seed, i) and results are merged in path order.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <functional>
+#include <vector>
+
+#include <glm/vec3.hpp>
+
+#include "ooc/format/chunks.h"
+#include "ooc/prep/scene.h"
+#include "ooc/prep/vpl.h"
+
+namespace ooc::prep {
+
+struct VplGenerationParams {
+  std::uint64_t vpl_count = 100000;  // --vpls: the total to aim for
+  std::uint32_t bounces = 1;         // --bounces K: 0 = direct-light VPLs only
+  std::uint64_t seed = 1;            // --seed
+  unsigned threads = 0;              // 0 = std::thread::hardware_concurrency()
+};
+
+struct VplStats {
+  std::uint64_t paths = 0;                     // N_paths traced
+  std::uint64_t vpls = 0;                      // VPLs handed to the sink
+  std::vector<std::uint64_t> vpls_per_bounce;  // [0] direct (incl. punctual), [b] bounce b
+  std::vector<std::array<double, 3>> power_per_bounce;  // summed RGB energy, same indexing
+  std::array<double, 3> emitted_power{0, 0, 0};  // RGB power of all emitters
+  std::uint64_t emissive_triangles = 0;  // with non-zero power
+  std::uint64_t punctual_lights = 0;     // with non-zero power
+};
+
+// The disc from which a directional light's paths start: centre, radius, outside the scene's
+// bounding sphere on the side the light comes from. `direction` is the travel direction.
+struct DirectionalDisc {
+  glm::vec3 centre{0};
+  float radius = 0;
+};
+DirectionalDisc DirectionalLightDisc(const Bounds3& scene_bounds, glm::vec3 direction);
+
+// Bounds of the triangles of `scene` (empty bounds when it has none).
+Bounds3 SceneTriangleBounds(const Scene& scene);
+
+// Bounds of every position a VPL of `scene` can have: the triangles, the point/spot positions
+// and the directional discs' centres. Used to quantise Morton codes.
+Bounds3 VplPositionBounds(const Scene& scene);
+
+// Traces the light paths and hands every VPL to `sink`, in a deterministic order (punctual
+// VPLs, then path by path). Builds its own Embree scene from scene.triangles. A scene without
+// emitters yields no VPLs. Precondition: the scene passed import validation (finite vertices,
+// materials indexed in range); emission and diffuse values are clamped to >= 0 (albedo to
+// <= 1), so out-of-range colours cannot create energy. Throws Error(kBadInput) on a triangle
+// whose material index is out of range, and Embree failures as EmbreeDevice classifies them.
+// The sink may throw; the exception propagates after the worker threads are joined.
+VplStats GenerateVpls(const Scene& scene, const VplGenerationParams& params,
+                      const std::function<void(const Vpl&)>& sink);
+
+// luminance of linear Rec.709 RGB, the weight emitters are chosen by.
+inline double Luminance(const float rgb[3]) {
+  return 0.2126 * rgb[0] + 0.7152 * rgb[1] + 0.0722 * rgb[2];
+}
+
+}  // namespace ooc::prep

@@ -1,0 +1,551 @@
+// glTF 2.0 import (.gltf with external or data-URI buffers, .glb) through tinygltf. Debian's
+// libtinygltf is a shared library that already holds the implementation (README.Debian), so
+// this file only includes the header; images are never decoded (textures are not supported).
+//
+// What is read: the default scene's node hierarchy (matrix or TRS; positions by the world
+// matrix, normals by its inverse transpose, winding flipped under a mirroring transform as the
+// spec says), TRIANGLES / TRIANGLE_STRIP / TRIANGLE_FAN primitives (indexed or not; other
+// modes are skipped and counted in a warning), the first perspective camera in traversal order,
+// pbrMetallicRoughness factors with KHR_materials_specular / _ior / _emissive_strength, and
+// KHR_lights_punctual. Everything this file reads from the buffers is bounds-checked here;
+// tinygltf's own errors are passed on as kBadInput.
+#include <algorithm>
+#include <cctype>
+#include <cmath>
+#include <cstring>
+#include <limits>
+#include <string>
+#include <vector>
+
+#include <tiny_gltf.h>
+
+#include <glm/geometric.hpp>
+#include <glm/gtc/matrix_inverse.hpp>
+#include <glm/gtc/matrix_transform.hpp>
+#include <glm/gtc/quaternion.hpp>
+#include <glm/mat3x3.hpp>
+#include <glm/mat4x4.hpp>
+
+#include "import_common.h"
+#include "ooc/format/error.h"
+#include "ooc/format/log.h"
+
+namespace ooc::prep::detail {
+namespace {
+
+namespace fs = std::filesystem;
+
+constexpr double kPi = 3.14159265358979323846;
+
+// Required extensions this importer implements (others in extensionsRequired → kUnsupported).
+constexpr const char* kSupportedRequired[] = {"KHR_lights_punctual", "KHR_materials_emissive_strength",
+                                              "KHR_materials_specular", "KHR_materials_ior"};
+
+// Textures are not supported: keep tinygltf from decoding images at all.
+bool IgnoreImage(tinygltf::Image*, const int, std::string*, std::string*, int, int, const unsigned char*, int, void*) {
+  return true;
+}
+
+std::string OneLine(std::string s) {
+  while (!s.empty() && (s.back() == '\n' || s.back() == '\r')) s.pop_back();
+  for (char& c : s)
+    if (c == '\n') c = ';';
+  return s;
+}
+
+std::uint32_t LoadU32(const unsigned char* p) {
+  return std::uint32_t(p[0]) | std::uint32_t(p[1]) << 8 | std::uint32_t(p[2]) << 16 | std::uint32_t(p[3]) << 24;
+}
+
+// Walks the GLB container before tinygltf sees it (tinygltf 2.7 trusts a BIN chunk header that
+// ends within 8 bytes of the end): 12-byte header, then chunks of (length, type, data) that must
+// each lie within the declared length, the first one JSON.
+void CheckGlbContainer(const std::vector<unsigned char>& b, const std::string& file) {
+  if (b.size() < 20) ThrowBadInput(file + ": GLB header: " + std::to_string(b.size()) + " bytes is too short");
+  const std::uint32_t version = LoadU32(&b[4]), length = LoadU32(&b[8]);
+  if (version != 2) ThrowUnsupported(file + ": GLB header: container version " + std::to_string(version) + " (expected 2)");
+  if (length > b.size() || length < 20)
+    ThrowBadInput(file + ": GLB header: declared length " + std::to_string(length) + " but the file has " +
+                  std::to_string(b.size()) + " bytes");
+  std::uint64_t offset = 12;
+  for (int chunk = 0; offset < length; ++chunk) {
+    const std::string where = file + ": GLB chunk " + std::to_string(chunk) + " at byte " + std::to_string(offset) + ": ";
+    if (length - offset < 8) ThrowBadInput(where + "truncated chunk header");
+    const std::uint32_t chunk_length = LoadU32(&b[offset]), type = LoadU32(&b[offset + 4]);
+    if (chunk_length > length - offset - 8)
+      ThrowBadInput(where + "chunk of " + std::to_string(chunk_length) + " bytes runs past the end (" +
+                    std::to_string(length) + " bytes)");
+    if (chunk == 0 && type != 0x4E4F534Au) ThrowBadInput(where + "the first chunk must be JSON");
+    offset += 8 + std::uint64_t(chunk_length);
+  }
+}
+
+bool Finite(double v) { return std::isfinite(v); }
+
+// One accessor, bounds-checked against its buffer view and buffer.
+struct AccessorView {
+  const unsigned char* data = nullptr;  // null: no bufferView, all values are zero (spec 3.6.2.3)
+  std::size_t count = 0;
+  std::size_t stride = 0;
+  int component_type = 0;
+};
+
+class GltfImporter {
+ public:
+  GltfImporter(const tinygltf::Model& model, SceneBuilder& builder)
+      : model_(model), builder_(builder), file_(builder.file_name()), materials_(model.materials.size(), kNone) {}
+
+  void Run() {
+    const auto& scenes = model_.scenes;
+    std::vector<int> roots;
+    if (model_.defaultScene >= 0) {
+      if (std::size_t(model_.defaultScene) >= scenes.size())
+        Bad("scene", model_.defaultScene, "the default scene does not exist");
+      roots = scenes[std::size_t(model_.defaultScene)].nodes;
+    } else if (!scenes.empty()) {
+      roots = scenes[0].nodes;
+    } else {
+      // No scene: every node that is nobody's child.
+      std::vector<char> is_child(model_.nodes.size(), 0);
+      for (const auto& n : model_.nodes)
+        for (int c : n.children)
+          if (c >= 0 && std::size_t(c) < is_child.size()) is_child[std::size_t(c)] = 1;
+      for (std::size_t i = 0; i < model_.nodes.size(); ++i)
+        if (!is_child[i]) roots.push_back(int(i));
+    }
+    visited_.assign(model_.nodes.size(), 0);
+    for (int root : roots) {
+      if (root < 0 || std::size_t(root) >= model_.nodes.size()) Bad("scene", 0, "node " + std::to_string(root) + " does not exist");
+      Visit(root, glm::dmat4(1.0));
+    }
+    if (skipped_modes_ > 0)
+      LogWarn(file_ + ": skipped " + std::to_string(skipped_modes_) +
+              " primitive(s) that are not triangles (points or lines)");
+    if (skipped_no_position_ > 0)
+      LogWarn(file_ + ": skipped " + std::to_string(skipped_no_position_) + " primitive(s) without POSITION");
+    if (textured_materials_ > 0)
+      LogWarn(file_ + ": textures are not supported; " + std::to_string(textured_materials_) +
+              " material(s) reference textures, their factors are used");
+    if (skinned_ > 0) LogWarn(file_ + ": skins and morph targets are ignored; " + std::to_string(skinned_) + " mesh instance(s) use the bind pose");
+    if (!builder_.scene().camera && saw_orthographic_)
+      LogWarn(file_ + ": orthographic cameras are not supported; the scene has no camera");
+  }
+
+ private:
+  static constexpr std::uint32_t kNone = std::numeric_limits<std::uint32_t>::max();
+
+  [[noreturn]] void Bad(const char* element, std::int64_t index, const std::string& what) const {
+    ThrowBadInput(file_ + ": " + element + " " + std::to_string(index) + ": " + what);
+  }
+
+  glm::dmat4 LocalMatrix(const tinygltf::Node& n, int index) const {
+    for (const auto* v : {&n.matrix, &n.translation, &n.rotation, &n.scale})
+      for (double x : *v)
+        if (!Finite(x)) Bad("node", index, "non-finite transform");
+    if (!n.matrix.empty()) {
+      if (n.matrix.size() != 16) Bad("node", index, "matrix needs 16 numbers");
+      glm::dmat4 m;
+      for (int c = 0; c < 4; ++c)
+        for (int r = 0; r < 4; ++r) m[c][r] = n.matrix[std::size_t(c * 4 + r)];  // column-major
+      return m;
+    }
+    glm::dmat4 m(1.0);
+    if (!n.translation.empty()) {
+      if (n.translation.size() != 3) Bad("node", index, "translation needs 3 numbers");
+      m = glm::translate(m, glm::dvec3(n.translation[0], n.translation[1], n.translation[2]));
+    }
+    if (!n.rotation.empty()) {
+      if (n.rotation.size() != 4) Bad("node", index, "rotation needs 4 numbers");
+      glm::dquat q(n.rotation[3], n.rotation[0], n.rotation[1], n.rotation[2]);  // glTF stores x, y, z, w
+      const double len = glm::length(q);
+      if (!(len > 0)) Bad("node", index, "rotation is a zero quaternion");
+      m = m * glm::mat4_cast(q / len);
+    }
+    if (!n.scale.empty()) {
+      if (n.scale.size() != 3) Bad("node", index, "scale needs 3 numbers");
+      m = glm::scale(m, glm::dvec3(n.scale[0], n.scale[1], n.scale[2]));
+    }
+    return m;
+  }
+
+  void Visit(int index, const glm::dmat4& parent) {
+    // A node has at most one parent (spec 3.5.3): a second visit is a cycle or a shared child.
+    if (visited_[std::size_t(index)]) Bad("node", index, "is reached twice (a cycle or a node with two parents)");
+    visited_[std::size_t(index)] = 1;
+    const tinygltf::Node& node = model_.nodes[std::size_t(index)];
+    const glm::dmat4 world = parent * LocalMatrix(node, index);
+
+    if (node.mesh >= 0) {
+      if (std::size_t(node.mesh) >= model_.meshes.size()) Bad("node", index, "mesh " + std::to_string(node.mesh) + " does not exist");
+      if (node.skin >= 0) ++skinned_;
+      AddMesh(node.mesh, world);
+    } else if (node.mesh < -1) {
+      Bad("node", index, "mesh " + std::to_string(node.mesh) + " does not exist");
+    }
+    if (node.camera >= 0) {
+      if (std::size_t(node.camera) >= model_.cameras.size())
+        Bad("node", index, "camera " + std::to_string(node.camera) + " does not exist");
+      AddCamera(node.camera, world);
+    }
+    if (const auto it = node.extensions.find("KHR_lights_punctual"); it != node.extensions.end()) {
+      const tinygltf::Value& ext = it->second;
+      if (!ext.IsObject() || !ext.Has("light") || !ext.Get("light").IsInt())
+        Bad("node", index, "KHR_lights_punctual needs an integer 'light'");
+      const int light = ext.Get("light").GetNumberAsInt();
+      if (light < 0 || std::size_t(light) >= model_.lights.size())
+        Bad("node", index, "KHR_lights_punctual light " + std::to_string(light) + " does not exist");
+      AddLight(light, world);
+    }
+    for (int child : node.children) {
+      if (child < 0 || std::size_t(child) >= model_.nodes.size())
+        Bad("node", index, "child " + std::to_string(child) + " does not exist");
+      Visit(child, world);
+    }
+  }
+
+  AccessorView View(int index, const std::string& user) const {
+    if (index < 0 || std::size_t(index) >= model_.accessors.size())
+      ThrowBadInput(file_ + ": " + user + ": accessor " + std::to_string(index) + " does not exist");
+    const tinygltf::Accessor& a = model_.accessors[std::size_t(index)];
+    const auto fail = [&](const std::string& what) { Bad("accessor", index, what); };
+    if (a.sparse.isSparse) ThrowUnsupported(file_ + ": accessor " + std::to_string(index) + ": sparse accessors are not supported");
+    const int component = tinygltf::GetComponentSizeInBytes(std::uint32_t(a.componentType));
+    const int components = tinygltf::GetNumComponentsInType(std::uint32_t(a.type));
+    if (component <= 0 || components <= 0) fail("unknown component type or type");
+    const std::size_t element = std::size_t(component) * std::size_t(components);
+    AccessorView v;
+    v.count = a.count;
+    v.component_type = a.componentType;
+    v.stride = element;
+    if (a.bufferView < 0) return v;
+    if (std::size_t(a.bufferView) >= model_.bufferViews.size())
+      fail("bufferView " + std::to_string(a.bufferView) + " does not exist");
+    const tinygltf::BufferView& bv = model_.bufferViews[std::size_t(a.bufferView)];
+    if (bv.buffer < 0 || std::size_t(bv.buffer) >= model_.buffers.size())
+      Bad("bufferView", a.bufferView, "buffer " + std::to_string(bv.buffer) + " does not exist");
+    const std::vector<unsigned char>& data = model_.buffers[std::size_t(bv.buffer)].data;
+    if (bv.byteOffset > data.size() || bv.byteLength > data.size() - bv.byteOffset)
+      Bad("bufferView", a.bufferView, "bytes " + std::to_string(bv.byteOffset) + " + " + std::to_string(bv.byteLength) +
+                                          " run past the end of buffer " + std::to_string(bv.buffer) + " (" +
+                                          std::to_string(data.size()) + " bytes)");
+    if (bv.byteStride != 0) {
+      if (bv.byteStride < element) Bad("bufferView", a.bufferView, "byteStride is smaller than one element");
+      v.stride = bv.byteStride;
+    }
+    if (a.count > 0) {
+      // byteOffset + (count - 1) * stride + element <= byteLength, by subtraction.
+      const std::size_t length = bv.byteLength;
+      if (a.byteOffset > length || element > length - a.byteOffset ||
+          (a.count - 1) > (length - a.byteOffset - element) / v.stride)
+        fail(std::to_string(a.count) + " elements run past the end of bufferView " + std::to_string(a.bufferView));
+    }
+    v.data = data.data() + bv.byteOffset + a.byteOffset;
+    return v;
+  }
+
+  static glm::vec3 Vec3(const AccessorView& v, std::size_t i) {
+    glm::vec3 p(0);
+    if (v.data) std::memcpy(&p, v.data + i * v.stride, sizeof p);
+    return p;
+  }
+
+  static std::int64_t Index(const AccessorView& v, std::size_t i) {
+    if (!v.data) return 0;
+    const unsigned char* p = v.data + i * v.stride;
+    switch (v.component_type) {
+      case TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE: return p[0];
+      case TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT: {
+        std::uint16_t x;
+        std::memcpy(&x, p, 2);
+        return x;
+      }
+      default: {
+        std::uint32_t x;
+        std::memcpy(&x, p, 4);
+        return x;
+      }
+    }
+  }
+
+  void CheckVec3Float(int accessor, const char* attribute) const {
+    const tinygltf::Accessor& a = model_.accessors[std::size_t(accessor)];
+    if (a.type != TINYGLTF_TYPE_VEC3 || a.componentType != TINYGLTF_COMPONENT_TYPE_FLOAT)
+      Bad("accessor", accessor, std::string(attribute) + " must be VEC3 of FLOAT");
+  }
+
+  void AddMesh(int mesh_index, const glm::dmat4& world) {
+    const tinygltf::Mesh& mesh = model_.meshes[std::size_t(mesh_index)];
+    const glm::dmat3 linear(world);
+    const glm::dmat3 normal_matrix = glm::inverseTranspose(linear);
+    const bool mirrored = glm::determinant(linear) < 0;  // CCW stays the front (spec 3.7.4)
+    std::vector<glm::vec3> positions, normals;
+    std::vector<std::int64_t> indices;
+    for (std::size_t pi = 0; pi < mesh.primitives.size(); ++pi) {
+      const tinygltf::Primitive& prim = mesh.primitives[pi];
+      const std::string user = "mesh " + std::to_string(mesh_index) + " primitive " + std::to_string(pi);
+      const int mode = prim.mode < 0 ? TINYGLTF_MODE_TRIANGLES : prim.mode;
+      if (mode != TINYGLTF_MODE_TRIANGLES && mode != TINYGLTF_MODE_TRIANGLE_STRIP && mode != TINYGLTF_MODE_TRIANGLE_FAN) {
+        if (mode > TINYGLTF_MODE_TRIANGLE_FAN) ThrowBadInput(file_ + ": " + user + ": unknown mode " + std::to_string(mode));
+        ++skipped_modes_;
+        continue;
+      }
+      const auto pos = prim.attributes.find("POSITION");
+      if (pos == prim.attributes.end()) {
+        ++skipped_no_position_;
+        continue;
+      }
+      if (!prim.targets.empty()) ++skinned_;
+      const AccessorView pv = View(pos->second, user + " POSITION");
+      CheckVec3Float(pos->second, "POSITION");
+      positions.resize(pv.count);
+      for (std::size_t i = 0; i < pv.count; ++i) {
+        const glm::dvec4 p = world * glm::dvec4(glm::dvec3(Vec3(pv, i)), 1.0);
+        positions[i] = glm::vec3(ToFloat(p.x), ToFloat(p.y), ToFloat(p.z));
+      }
+      normals.clear();
+      if (const auto nrm = prim.attributes.find("NORMAL"); nrm != prim.attributes.end()) {
+        const AccessorView nv = View(nrm->second, user + " NORMAL");
+        CheckVec3Float(nrm->second, "NORMAL");
+        if (nv.count != pv.count) Bad("accessor", nrm->second, "NORMAL has a different count than POSITION");
+        normals.resize(nv.count);
+        for (std::size_t i = 0; i < nv.count; ++i) {
+          const glm::dvec3 n = normal_matrix * glm::dvec3(Vec3(nv, i));
+          normals[i] = glm::vec3(ToFloat(n.x), ToFloat(n.y), ToFloat(n.z));
+        }
+      }
+      indices.clear();
+      if (prim.indices >= 0) {
+        const AccessorView iv = View(prim.indices, user + " indices");
+        const tinygltf::Accessor& a = model_.accessors[std::size_t(prim.indices)];
+        if (a.type != TINYGLTF_TYPE_SCALAR || (a.componentType != TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE &&
+                                               a.componentType != TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT &&
+                                               a.componentType != TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT))
+          Bad("accessor", prim.indices, "indices must be SCALAR of UNSIGNED_BYTE, UNSIGNED_SHORT or UNSIGNED_INT");
+        indices.resize(iv.count);
+        for (std::size_t i = 0; i < iv.count; ++i) indices[i] = Index(iv, i);
+      } else {
+        indices.resize(pv.count);
+        for (std::size_t i = 0; i < pv.count; ++i) indices[i] = std::int64_t(i);
+      }
+      const std::uint32_t material = Material(prim.material, user);
+      const std::span<const std::int64_t> no_normals;
+      const auto emit = [&](std::int64_t a, std::int64_t b, std::int64_t c) {
+        if (mirrored) std::swap(b, c);
+        const std::int64_t tri[3] = {a, b, c};
+        builder_.CountFaces(1);
+        builder_.AddPolygon(tri, normals.empty() ? no_normals : std::span<const std::int64_t>(tri), positions, normals,
+                            material);
+      };
+      const std::size_t n = indices.size();
+      if (mode == TINYGLTF_MODE_TRIANGLES) {
+        for (std::size_t i = 0; i + 2 < n; i += 3) emit(indices[i], indices[i + 1], indices[i + 2]);
+      } else if (mode == TINYGLTF_MODE_TRIANGLE_STRIP) {
+        for (std::size_t i = 0; i + 2 < n; ++i) {
+          const std::int64_t a = indices[i], b = indices[i + 1 + i % 2], c = indices[i + 2 - i % 2];
+          if (a != b && b != c && a != c) emit(a, b, c);  // repeats join strips; they are not faces
+        }
+      } else {
+        for (std::size_t i = 1; i + 1 < n; ++i) emit(indices[i], indices[i + 1], indices[0]);
+      }
+    }
+  }
+
+  static double Number(const tinygltf::Value& object, const char* key, double fallback) {
+    if (!object.IsObject() || !object.Has(key)) return fallback;
+    const tinygltf::Value& v = object.Get(key);
+    return v.IsNumber() ? v.GetNumberAsDouble() : fallback;
+  }
+
+  static bool HasTexture(const tinygltf::Value& object, const char* key) {
+    return object.IsObject() && object.Has(key) && object.Get(key).IsObject();
+  }
+
+  std::uint32_t Material(int index, const std::string& user) {
+    if (index < 0) {
+      if (default_material_ == kNone) default_material_ = builder_.AddMaterial("default", DefaultMaterial());
+      return default_material_;
+    }
+    if (std::size_t(index) >= model_.materials.size())
+      ThrowBadInput(file_ + ": " + user + ": material " + std::to_string(index) + " does not exist");
+    std::uint32_t& slot = materials_[std::size_t(index)];
+    if (slot != kNone) return slot;
+    const tinygltf::Material& gm = model_.materials[std::size_t(index)];
+    const auto& pbr = gm.pbrMetallicRoughness;
+    const auto fail = [&](const std::string& what) { Bad("material", index, what); };
+
+    glm::dvec3 base(1.0);
+    if (!pbr.baseColorFactor.empty()) {
+      if (pbr.baseColorFactor.size() != 4) fail("baseColorFactor needs 4 numbers");
+      base = glm::dvec3(pbr.baseColorFactor[0], pbr.baseColorFactor[1], pbr.baseColorFactor[2]);
+    }
+    glm::dvec3 emissive(0.0);
+    if (!gm.emissiveFactor.empty()) {
+      if (gm.emissiveFactor.size() != 3) fail("emissiveFactor needs 3 numbers");
+      emissive = glm::dvec3(gm.emissiveFactor[0], gm.emissiveFactor[1], gm.emissiveFactor[2]);
+    }
+    double metallic = pbr.metallicFactor, roughness = pbr.roughnessFactor;
+    double f0 = 0.04;  // dielectric reflectance at normal incidence for ior 1.5
+    glm::dvec3 specular_color(1.0);
+    double specular_weight = 1.0, strength = 1.0;
+    bool textured = pbr.baseColorTexture.index >= 0 || pbr.metallicRoughnessTexture.index >= 0 ||
+                    gm.normalTexture.index >= 0 || gm.occlusionTexture.index >= 0 || gm.emissiveTexture.index >= 0;
+    if (const auto it = gm.extensions.find("KHR_materials_emissive_strength"); it != gm.extensions.end())
+      strength = Number(it->second, "emissiveStrength", 1.0);
+    if (const auto it = gm.extensions.find("KHR_materials_ior"); it != gm.extensions.end()) {
+      const double ior = Number(it->second, "ior", 1.5);
+      if (ior >= 1.0) f0 = ((ior - 1) / (ior + 1)) * ((ior - 1) / (ior + 1));
+    }
+    if (const auto it = gm.extensions.find("KHR_materials_specular"); it != gm.extensions.end()) {
+      const tinygltf::Value& ext = it->second;
+      specular_weight = Number(ext, "specularFactor", 1.0);
+      if (ext.IsObject() && ext.Has("specularColorFactor")) {
+        const tinygltf::Value& c = ext.Get("specularColorFactor");
+        if (!c.IsArray() || c.ArrayLen() != 3) fail("KHR_materials_specular specularColorFactor needs 3 numbers");
+        for (int k = 0; k < 3; ++k) specular_color[k] = c.Get(k).IsNumber() ? c.Get(k).GetNumberAsDouble() : 1.0;
+      }
+      textured |= HasTexture(ext, "specularTexture") || HasTexture(ext, "specularColorTexture");
+    }
+    for (double v : {base.x, base.y, base.z, emissive.x, emissive.y, emissive.z, metallic, roughness, f0,
+                     specular_color.x, specular_color.y, specular_color.z, specular_weight, strength})
+      if (!Finite(v) || v < 0) fail("factors must be finite and non-negative");
+    metallic = std::min(metallic, 1.0);
+    roughness = std::min(roughness, 1.0);
+    specular_weight = std::min(specular_weight, 1.0);
+    if (textured) ++textured_materials_;
+
+    // Metallic-roughness to diffuse + specular (spec appendix B): metals have no diffuse and
+    // reflect their base colour; dielectrics reflect f0 (scaled by KHR_materials_specular).
+    const glm::dvec3 dielectric_f0 = glm::min(f0 * specular_color, glm::dvec3(1.0)) * specular_weight;
+    const glm::dvec3 diffuse = base * (1.0 - metallic);
+    const glm::dvec3 specular = glm::mix(dielectric_f0, base, metallic);
+    const glm::dvec3 emission = emissive * strength;
+    layout::Material m{};
+    for (int k = 0; k < 3; ++k) {
+      m.diffuse[k] = ToFloat(diffuse[k]);
+      m.specular[k] = ToFloat(specular[k]);
+      m.emission[k] = ToFloat(emission[k]);
+    }
+    m.roughness = float(roughness);
+    if (std::max({specular.x, specular.y, specular.z}) > 0) m.flags |= layout::kMaterialGlossy;
+    if (std::max({emission.x, emission.y, emission.z}) > 0) m.flags |= layout::kMaterialEmissive;
+    if (gm.doubleSided) m.flags |= layout::kMaterialDoubleSided;
+    slot = builder_.AddMaterial(gm.name.empty() ? "material " + std::to_string(index) : gm.name, m);
+    return slot;
+  }
+
+  // Eye, forward (-z) and up (+y) of a node's world frame, as a look-at camera.
+  void AddCamera(int index, const glm::dmat4& world) {
+    const tinygltf::Camera& c = model_.cameras[std::size_t(index)];
+    if (c.type != "perspective") {
+      saw_orthographic_ |= c.type == "orthographic";
+      return;
+    }
+    if (builder_.scene().camera) return;  // the first one wins
+    const double yfov = c.perspective.yfov;
+    if (!(yfov > 0 && yfov < kPi)) Bad("camera", index, "yfov must be in (0, pi)");
+    const glm::dvec3 eye(world[3]);
+    const glm::dvec3 forward = -glm::dvec3(world[2]), up = glm::dvec3(world[1]);
+    const double fl = glm::length(forward), ul = glm::length(up);
+    if (!(fl > 0 && ul > 0 && Finite(fl) && Finite(ul))) Bad("camera", index, "the node's transform is singular");
+    Camera camera;
+    camera.eye = glm::vec3(eye);
+    camera.target = glm::vec3(eye + forward / fl);
+    camera.up = glm::vec3(up / ul);
+    camera.fov_deg = float(yfov * 180.0 / kPi);
+    camera.fov_axis = FovAxis::kY;
+    builder_.scene().camera = camera;
+  }
+
+  void AddLight(int index, const glm::dmat4& world) {
+    const tinygltf::Light& l = model_.lights[std::size_t(index)];
+    const auto fail = [&](const std::string& what) { Bad("light", index, what); };
+    PunctualLight light;
+    if (l.type == "point") {
+      light.kind = PunctualKind::kPoint;
+    } else if (l.type == "spot") {
+      light.kind = PunctualKind::kSpot;
+    } else if (l.type == "directional") {
+      light.kind = PunctualKind::kDirectional;
+    } else {
+      fail("unknown type " + Quote(l.type));
+    }
+    glm::dvec3 color(1.0);
+    if (!l.color.empty()) {
+      if (l.color.size() != 3) fail("color needs 3 numbers");
+      color = glm::dvec3(l.color[0], l.color[1], l.color[2]);
+    }
+    for (double v : {color.x, color.y, color.z, l.intensity})
+      if (!Finite(v) || v < 0) fail("color and intensity must be finite and non-negative");
+    const glm::dvec3 intensity = color * l.intensity;
+    light.intensity = glm::vec3(ToFloat(intensity.x), ToFloat(intensity.y), ToFloat(intensity.z));
+    if (light.kind == PunctualKind::kSpot) {
+      const double inner = l.spot.innerConeAngle, outer = l.spot.outerConeAngle;
+      if (!(inner >= 0 && inner < outer && outer <= kPi / 2)) fail("spot cone angles need 0 <= inner < outer <= pi/2");
+      light.inner_cone = float(inner);
+      light.outer_cone = float(outer);
+    }
+    const glm::dvec3 position(world[3]);
+    const glm::dvec3 direction = -glm::dvec3(world[2]);
+    const double len = glm::length(direction);
+    if (light.kind != PunctualKind::kPoint && !(len > 0 && Finite(len))) fail("the node's transform is singular");
+    light.position = glm::vec3(ToFloat(position.x), ToFloat(position.y), ToFloat(position.z));
+    if (len > 0 && Finite(len)) light.direction = glm::vec3(direction / len);
+    builder_.scene().lights.push_back(light);
+  }
+
+  const tinygltf::Model& model_;
+  SceneBuilder& builder_;
+  const std::string file_;
+  std::vector<std::uint32_t> materials_;  // glTF material → scene material, kNone until used
+  std::uint32_t default_material_ = kNone;
+  std::vector<char> visited_;
+  std::uint64_t skipped_modes_ = 0, skipped_no_position_ = 0, textured_materials_ = 0, skinned_ = 0;
+  bool saw_orthographic_ = false;
+};
+
+}  // namespace
+
+Scene ImportGltf(const fs::path& path) {
+  const std::string file = path.string();
+  const std::vector<unsigned char> bytes = ReadWholeFile(path);
+  if (bytes.size() >= std::numeric_limits<unsigned int>::max())
+    ThrowUnsupported(file + ": glTF files of 4 GiB or more are not supported");
+  const bool binary = bytes.size() >= 4 && std::memcmp(bytes.data(), "glTF", 4) == 0;
+  std::string ext = path.extension().string();
+  std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return char(std::tolower(c)); });
+  if (ext == ".glb" && !binary) ThrowBadInput(file + ": GLB header: not a GLB file (no 'glTF' magic)");
+
+  tinygltf::Model model;
+  tinygltf::TinyGLTF loader;
+  loader.SetImageLoader(&IgnoreImage, nullptr);
+  std::string err, warn;
+  const std::string base_dir = path.has_parent_path() ? path.parent_path().string() : std::string(".");
+  bool ok = false;
+  try {
+    if (binary) {
+      CheckGlbContainer(bytes, file);
+      ok = loader.LoadBinaryFromMemory(&model, &err, &warn, bytes.data(), unsigned(bytes.size()), base_dir);
+    } else {
+      ok = loader.LoadASCIIFromString(&model, &err, &warn, reinterpret_cast<const char*>(bytes.data()),
+                                      unsigned(bytes.size()), base_dir);
+    }
+  } catch (const Error&) {
+    throw;
+  } catch (const std::exception& e) {
+    ThrowBadInput(file + ": " + e.what());
+  }
+  if (!ok) ThrowBadInput(file + ": " + OneLine(err.empty() ? "tinygltf could not load the file" : err));
+  if (!warn.empty()) LogWarn(file + ": " + OneLine(warn));
+
+  for (const std::string& required : model.extensionsRequired) {
+    const bool known = std::any_of(std::begin(kSupportedRequired), std::end(kSupportedRequired),
+                                   [&](const char* s) { return required == s; });
+    if (!known) ThrowUnsupported(file + ": extensionsRequired: " + required + " is not supported");
+  }
+
+  SceneBuilder builder(file);
+  GltfImporter(model, builder).Run();
+  return builder.Finish();
+}
+
+}  // namespace ooc::prep::detail

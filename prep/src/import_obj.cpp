@@ -1,0 +1,309 @@
+// Wavefront OBJ + MTL import: v, vn, f (fan-triangulated; a, a/b, a//c, a/b/c; negative
+// indices relative to the vertices read so far), usemtl, mtllib (relative to the OBJ). Other
+// statements that carry no surface (o, g, s, vt, l, ...) are skipped.
+//
+// MTL → layout::Material: Kd → diffuse, Ke → emission (kMaterialEmissive when > 0), Ks →
+// specular (kMaterialGlossy when > 0), Ns → roughness. Ns is a Phong exponent; the Beckmann
+// width with the same highlight is alpha = sqrt(2 / (Ns + 2)) (Walter et al. 2007, eq. 33), and
+// Scene stores the perceptual roughness of glTF (alpha = roughness²), so
+// roughness = (2 / (Ns + 2))^(1/4): Ns 0 → 1, Ns 10 → 0.64, Ns 100 → 0.375, Ns 1000 → 0.211.
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <optional>
+#include <string>
+#include <unordered_map>
+#include <vector>
+
+#include <glm/vec3.hpp>
+
+#include "import_common.h"
+#include "ooc/format/error.h"
+#include "ooc/format/log.h"
+
+namespace ooc::prep::detail {
+namespace {
+
+namespace fs = std::filesystem;
+
+constexpr std::int64_t kNoNormal = -1;                                         // corner has no vn
+constexpr std::int64_t kBadIndex = std::numeric_limits<std::int64_t>::max();  // names nothing
+constexpr std::uint32_t kNoSlot = std::numeric_limits<std::uint32_t>::max();   // no usemtl yet
+
+std::string At(const BufferedFile& f) { return f.name() + ":" + std::to_string(f.line_number()) + ": "; }
+
+// Cuts a comment: '#' at the start of the line or after a blank.
+std::string_view StripComment(std::string_view line) {
+  for (std::size_t i = 0; i < line.size(); ++i) {
+    if (line[i] == '#' && (i == 0 || line[i - 1] == ' ' || line[i - 1] == '\t')) return line.substr(0, i);
+  }
+  return line;
+}
+
+// Reads the next logical line (joining "\"-continued lines); false at the end of the file.
+bool NextStatement(BufferedFile& file, std::string* line, std::string* scratch) {
+  if (!file.ReadLine(line)) return false;
+  while (!line->empty() && line->back() == '\\') {
+    line->pop_back();
+    if (!file.ReadLine(scratch)) break;
+    *line += ' ';
+    *line += *scratch;
+  }
+  return true;
+}
+
+glm::vec3 ParseVec3(Tokenizer& tok, const BufferedFile& f, std::string_view keyword) {
+  glm::vec3 v;
+  for (int k = 0; k < 3; ++k) {
+    std::string_view t;
+    if (!tok.Next(&t)) ThrowBadInput(At(f) + std::string(keyword) + " needs 3 numbers");
+    if (!ParseFloat(t, &v[k])) ThrowBadInput(At(f) + "bad number " + Quote(t) + " in " + std::string(keyword));
+  }
+  return v;
+}
+
+// ---------------------------------------------------------------------------------------------
+// MTL
+
+struct MtlEntry {
+  glm::vec3 kd{0.8f}, ke{0.0f}, ks{0.0f};
+  float ns = 0.0f;
+};
+
+// "Kd r g b" or "Kd r" (grey). Colours must be finite and non-negative (they scale radiance).
+bool ParseColor(Tokenizer& tok, const BufferedFile& f, std::string_view keyword, glm::vec3* color) {
+  std::string_view t[4];
+  int count = 0;
+  while (count < 4 && tok.Next(&t[count])) ++count;
+  if (count >= 1 && (t[0] == "spectral" || t[0] == "xyz")) return false;
+  if (count != 1 && count != 3)
+    ThrowBadInput(At(f) + std::string(keyword) + " needs 1 or 3 numbers, got " + (count == 4 ? "more" : std::to_string(count)));
+  for (int k = 0; k < count; ++k) {
+    float v;
+    if (!ParseFloat(t[k], &v)) ThrowBadInput(At(f) + "bad number " + Quote(t[k]) + " in " + std::string(keyword));
+    if (!std::isfinite(v) || v < 0)
+      ThrowBadInput(At(f) + std::string(keyword) + " must be finite and non-negative, got " + Quote(t[k]));
+    (*color)[k] = v;
+  }
+  if (count == 1) *color = glm::vec3((*color)[0]);
+  return true;
+}
+
+// Parses one material library into `library` (later definitions of a name replace earlier ones).
+// A library that cannot be opened is a warning (the OBJ still imports); malformed content throws.
+void LoadMtl(const fs::path& path, const std::string& obj_where, std::unordered_map<std::string, MtlEntry>* library) {
+  std::optional<BufferedFile> opened;
+  try {
+    opened.emplace(path);
+  } catch (const Error& e) {
+    LogWarn(obj_where + "material library: " + e.what() + "; its materials become the default material");
+    return;
+  }
+  BufferedFile& file = *opened;
+  std::string line, scratch;
+  MtlEntry* current = nullptr;
+  bool warned_texture = false, warned_spectral = false;
+  while (NextStatement(file, &line, &scratch)) {
+    Tokenizer tok(StripComment(line));
+    std::string_view key;
+    if (!tok.Next(&key)) continue;
+    if (key == "newmtl") {
+      const std::string name(tok.Rest());
+      if (name.empty()) ThrowBadInput(At(file) + "newmtl needs a name");
+      current = &(*library)[name];
+      *current = MtlEntry{};
+      continue;
+    }
+    const bool color = key == "Kd" || key == "Ke" || key == "Ks";
+    if (color || key == "Ns") {
+      if (!current) ThrowBadInput(At(file) + std::string(key) + " before any newmtl");
+      if (key == "Ns") {
+        std::string_view t;
+        float ns;
+        if (!tok.Next(&t) || !ParseFloat(t, &ns) || !std::isfinite(ns))
+          ThrowBadInput(At(file) + "Ns needs one finite number");
+        current->ns = std::max(ns, 0.0f);
+        continue;
+      }
+      glm::vec3* dst = key == "Kd" ? &current->kd : key == "Ke" ? &current->ke : &current->ks;
+      if (!ParseColor(tok, file, key, dst) && !warned_spectral) {
+        warned_spectral = true;
+        LogWarn(At(file) + std::string(key) + " spectral/xyz colours are not supported; the colour is ignored");
+      }
+      continue;
+    }
+    const bool texture = key.substr(0, 4) == "map_" || key == "bump" || key == "disp" || key == "decal" ||
+                         key == "refl" || key == "norm";
+    if (texture && !warned_texture) {
+      warned_texture = true;
+      LogWarn(At(file) + "textures are not supported; the material factors are used");
+    }
+    // Ka, Tf, Ni, d, Tr, illum, sharpness, PBR extensions (Pr, Pm, ...): no effect here.
+  }
+}
+
+layout::Material ToMaterial(const MtlEntry& e) {
+  layout::Material m{};
+  for (int k = 0; k < 3; ++k) {
+    m.diffuse[k] = e.kd[k];
+    m.specular[k] = e.ks[k];
+    m.emission[k] = e.ke[k];
+  }
+  // See the top of the file: perceptual roughness from the Phong exponent.
+  m.roughness = float(std::pow(2.0 / (double(e.ns) + 2.0), 0.25));
+  if (std::max({e.ks.x, e.ks.y, e.ks.z}) > 0) m.flags |= layout::kMaterialGlossy;
+  if (std::max({e.ke.x, e.ke.y, e.ke.z}) > 0) m.flags |= layout::kMaterialEmissive;
+  return m;
+}
+
+// ---------------------------------------------------------------------------------------------
+// OBJ
+
+// Resolves an OBJ index (1-based, or negative = relative to the `count` elements read so far).
+// Positive indices may name elements defined later; they are range-checked at the end.
+std::int64_t ResolveIndex(std::int64_t v, std::uint64_t count) {
+  if (v > 0) return v - 1;
+  if (v < 0 && std::uint64_t(-(v + 1)) < count) return std::int64_t(count) + v;
+  return kBadIndex;  // 0, or before the first element
+}
+
+struct Face {
+  std::uint64_t first_corner;
+  std::uint32_t corners;
+  std::uint32_t slot;
+  bool has_normals;
+};
+
+struct MaterialSlot {
+  std::string name;
+  std::uint64_t line;  // of the first usemtl naming it
+  bool used = false;
+};
+
+}  // namespace
+
+Scene ImportObj(const fs::path& path) {
+  BufferedFile file(path);
+  SceneBuilder builder(file.name());
+  std::vector<glm::vec3> positions, normals;
+  std::vector<std::int64_t> corner_position, corner_normal;
+  std::vector<Face> faces;
+  std::vector<MaterialSlot> slots;
+  std::unordered_map<std::string, std::uint32_t> slot_of_name;
+  std::unordered_map<std::string, MtlEntry> library;
+  std::uint32_t slot = kNoSlot;
+  std::uint64_t unknown_lines = 0, first_unknown_line = 0;
+  std::string first_unknown;
+
+  std::string line, scratch;
+  while (NextStatement(file, &line, &scratch)) {
+    Tokenizer tok(StripComment(line));
+    std::string_view key;
+    if (!tok.Next(&key)) continue;
+    if (key == "v") {
+      positions.push_back(ParseVec3(tok, file, key));  // a w or colour after xyz is ignored
+    } else if (key == "vn") {
+      normals.push_back(ParseVec3(tok, file, key));
+    } else if (key == "f") {
+      Face face{corner_position.size(), 0, slot, false};
+      std::string_view corner;
+      while (tok.Next(&corner)) {
+        // a | a/b | a//c | a/b/c
+        std::string_view part[3], rest = corner;
+        int parts = 0;
+        bool too_many = false;
+        for (;;) {
+          if (parts == 3) {
+            too_many = true;
+            break;
+          }
+          const std::size_t slash = rest.find('/');
+          part[parts++] = rest.substr(0, slash);
+          if (slash == std::string_view::npos) break;
+          rest = rest.substr(slash + 1);
+        }
+        std::int64_t v = 0, vt = 0, vn = 0;
+        const bool ok = !too_many && ParseInt64(part[0], &v) && (part[1].empty() || ParseInt64(part[1], &vt)) &&
+                        (parts < 3 || ParseInt64(part[2], &vn));
+        if (!ok) ThrowBadInput(At(file) + "bad face vertex " + Quote(corner) + " (expected v, v/vt, v//vn or v/vt/vn)");
+        corner_position.push_back(ResolveIndex(v, positions.size()));
+        corner_normal.push_back(parts == 3 ? ResolveIndex(vn, normals.size()) : kNoNormal);
+        face.has_normals |= parts == 3;
+        if (++face.corners == std::numeric_limits<std::uint32_t>::max())
+          ThrowBadInput(At(file) + "face with more than 2^32 - 2 vertices");
+      }
+      if (face.corners == 0) ThrowBadInput(At(file) + "f needs vertices");
+      if (slot != kNoSlot) slots[slot].used = true;
+      faces.push_back(face);
+    } else if (key == "usemtl") {
+      const std::string name(tok.Rest());
+      if (name.empty()) ThrowBadInput(At(file) + "usemtl needs a material name");
+      const auto [it, inserted] = slot_of_name.try_emplace(name, std::uint32_t(slots.size()));
+      if (inserted) slots.push_back({name, file.line_number()});
+      slot = it->second;
+    } else if (key == "mtllib") {
+      const std::string where = At(file);
+      const std::string_view rest = tok.Rest();
+      if (rest.empty()) ThrowBadInput(where + "mtllib needs a file name");
+      // Usually one name; several are separated by blanks, unless the whole rest names a file.
+      const fs::path whole = path.parent_path() / std::string(rest);
+      std::error_code ec;
+      if (fs::is_regular_file(whole, ec)) {
+        LoadMtl(whole, where, &library);
+      } else {
+        std::string_view name;
+        while (tok.Next(&name)) LoadMtl(path.parent_path() / std::string(name), where, &library);
+      }
+    } else if (key == "vt" || key == "o" || key == "g" || key == "s" || key == "l" || key == "p" || key == "vp" ||
+               key == "mg" || key == "usemap" || key == "maplib" || key == "lod" || key == "shadow_obj" ||
+               key == "trace_obj" || key == "bevel" || key == "c_interp" || key == "d_interp" || key == "cstype" ||
+               key == "deg" || key == "bmat" || key == "step" || key == "curv" || key == "curv2" || key == "surf" ||
+               key == "parm" || key == "trim" || key == "hole" || key == "scrv" || key == "sp" || key == "end" ||
+               key == "con" || key == "ctech" || key == "stech") {
+      // no triangles in these
+    } else {
+      if (unknown_lines++ == 0) {
+        first_unknown = std::string(key);
+        first_unknown_line = file.line_number();
+      }
+    }
+  }
+  if (unknown_lines > 0) {
+    LogWarn(file.name() + ":" + std::to_string(first_unknown_line) + ": skipped " + std::to_string(unknown_lines) +
+            " line(s) with unknown statements (first: " + Quote(first_unknown) + ")");
+  }
+
+  // Materials: only those faces use, in the order of their first usemtl.
+  std::uint32_t default_material = kNoSlot;
+  const auto default_index = [&] {
+    if (default_material == kNoSlot) default_material = builder.AddMaterial("default", DefaultMaterial());
+    return default_material;
+  };
+  std::vector<std::uint32_t> material_of_slot(slots.size(), kNoSlot);
+  for (std::size_t i = 0; i < slots.size(); ++i) {
+    const auto it = library.find(slots[i].name);
+    if (it == library.end()) {
+      LogWarn(file.name() + ":" + std::to_string(slots[i].line) + ": material " + Quote(slots[i].name) +
+              " is not defined in any material library; using the default material (diffuse 0.8)");
+      if (slots[i].used) material_of_slot[i] = default_index();
+    } else if (slots[i].used) {
+      material_of_slot[i] = builder.AddMaterial(slots[i].name, ToMaterial(it->second));
+    }
+  }
+
+  builder.CountFaces(faces.size());
+  std::uint64_t triangle_count = 0;
+  for (const Face& face : faces) triangle_count += face.corners >= 3 ? face.corners - 2 : 0;
+  builder.scene().triangles.reserve(triangle_count);
+  for (const Face& face : faces) {
+    const std::uint32_t material = face.slot == kNoSlot ? default_index() : material_of_slot[face.slot];
+    const std::span<const std::int64_t> pi(corner_position.data() + face.first_corner, face.corners);
+    const std::span<const std::int64_t> ni =
+        face.has_normals ? std::span<const std::int64_t>(corner_normal.data() + face.first_corner, face.corners)
+                         : std::span<const std::int64_t>();
+    builder.AddPolygon(pi, ni, positions, normals, material);
+  }
+  return builder.Finish();
+}
+
+}  // namespace ooc::prep::detail

@@ -1,0 +1,468 @@
+// VPL generation by light tracing with Embree 3 (DESIGN §4.2): the VPLs that Algorithm 1's
+// OUTOFCORESORTVPL (line 11) sorts. The conventions (energy, kinds, path count) are in
+// vpl_generation.h and vpl.h.
+#include "ooc/prep/vpl_generation.h"
+
+#include <algorithm>
+#include <cmath>
+#include <exception>
+#include <limits>
+#include <string>
+#include <thread>
+
+#include <embree3/rtcore.h>
+#include <glm/common.hpp>
+#include <glm/geometric.hpp>
+
+#include "ooc/format/error.h"
+#include "ooc/format/log.h"
+#include "ooc/prep/embree_device.h"
+#include "ooc/prep/embree_scene.h"
+
+namespace ooc::prep {
+namespace {
+
+constexpr double kPiD = 3.14159265358979323846;
+constexpr std::uint64_t kPilotPaths = 4096;
+constexpr std::uint64_t kBatchPaths = 2048;
+
+std::uint64_t SplitMix64(std::uint64_t x) {
+  x += 0x9E3779B97F4A7C15ull;
+  x = (x ^ (x >> 30)) * 0xBF58476D1CE4E5B9ull;
+  x = (x ^ (x >> 27)) * 0x94D049BB133111EBull;
+  return x ^ (x >> 31);
+}
+
+// PCG32 (O'Neill, XSH-RR); one stream per path index, so a path's random numbers depend only
+// on (seed, path index), never on which thread traced it.
+class Pcg32 {
+ public:
+  Pcg32(std::uint64_t seed, std::uint64_t stream) : state_(0), inc_((stream << 1u) | 1u) {
+    Next();
+    state_ += SplitMix64(seed);
+    Next();
+  }
+  std::uint32_t Next() {
+    const std::uint64_t old = state_;
+    state_ = old * 6364136223846793005ull + inc_;
+    const auto xorshifted = std::uint32_t(((old >> 18u) ^ old) >> 27u);
+    const auto rot = std::uint32_t(old >> 59u);
+    return (xorshifted >> rot) | (xorshifted << ((32u - rot) & 31u));
+  }
+  float Uniform() { return std::min(float(Next()) * 0x1p-32f, 0x1.fffffep-1f); }
+  double UniformDouble() {
+    const std::uint64_t hi = Next() >> 5, lo = Next() >> 6;  // 27 + 26 = 53 bits
+    return double((hi << 26) | lo) * 0x1p-53;
+  }
+
+ private:
+  std::uint64_t state_, inc_;
+};
+
+// An orthonormal basis around unit n (Duff et al. 2017).
+void Basis(const glm::vec3& n, glm::vec3& t, glm::vec3& b) {
+  const float sign = std::copysign(1.0f, n.z);
+  const float a = -1.0f / (sign + n.z);
+  const float bb = n.x * n.y * a;
+  t = glm::vec3(1.0f + sign * n.x * n.x * a, sign * bb, -sign * n.x);
+  b = glm::vec3(bb, sign + n.y * n.y * a, -n.y);
+}
+
+glm::vec3 SampleCosine(const glm::vec3& n, float u1, float u2) {
+  glm::vec3 t, b;
+  Basis(n, t, b);
+  const float r = std::sqrt(u1), phi = 2.0f * kPi * u2;
+  const float z = std::sqrt(std::max(0.0f, 1.0f - u1));
+  return glm::normalize(t * (r * std::cos(phi)) + b * (r * std::sin(phi)) + n * z);
+}
+
+// A direction with cos θ to `axis` uniform in [cos_max, 1] (the whole sphere for -1).
+glm::vec3 SampleCone(const glm::vec3& axis, float cos_max, float u1, float u2) {
+  glm::vec3 t, b;
+  Basis(axis, t, b);
+  const float c = 1.0f - u1 * (1.0f - cos_max);
+  const float s = std::sqrt(std::max(0.0f, 1.0f - c * c)), phi = 2.0f * kPi * u2;
+  return glm::normalize(t * (s * std::cos(phi)) + b * (s * std::sin(phi)) + axis * c);
+}
+
+glm::vec3 Clamp01(const float v[3]) {
+  return glm::clamp(glm::vec3(v[0], v[1], v[2]), glm::vec3(0.0f), glm::vec3(1.0f));
+}
+glm::vec3 ClampNonNegative(const float v[3]) {
+  // NaN fails every comparison and becomes 0 too.
+  auto f = [](float x) { return x > 0 && std::isfinite(x) ? x : 0.0f; };
+  return glm::vec3(f(v[0]), f(v[1]), f(v[2]));
+}
+double LuminanceOf(const glm::vec3& c) { return 0.2126 * c.x + 0.7152 * c.y + 0.0722 * c.z; }
+
+// Barycentric interpolation can land an ulp outside the triangle; clamping to its box keeps
+// every VPL inside the scene bounds the Morton codes quantise in.
+glm::vec3 PointOn(const SceneTriangle& t, float b0, float b1, float b2) {
+  const glm::vec3 p = t.p[0] * b0 + t.p[1] * b1 + t.p[2] * b2;
+  return glm::clamp(p, glm::min(t.p[0], glm::min(t.p[1], t.p[2])), glm::max(t.p[0], glm::max(t.p[1], t.p[2])));
+}
+
+Vpl MakeVpl(const glm::vec3& p, const glm::vec3& n, const glm::vec3& e) {
+  return Vpl{{p.x, p.y, p.z}, {n.x, n.y, n.z}, {e.x, e.y, e.z}};
+}
+
+enum class EmitterType { kTriangle, kPoint, kSpot, kDirectional };
+
+struct Emitter {
+  EmitterType type;
+  std::uint32_t index;  // triangle or light index
+  glm::vec3 power;      // RGB W
+  double weight;        // luminance of power
+  // Punctual parameters.
+  glm::vec3 position{0}, axis{0};
+  glm::vec3 intensity{0};  // spot: W/sr
+  float cos_outer = -1, cos_inner = 1;
+  DirectionalDisc disc;
+  glm::vec3 disc_t{0}, disc_b{0};
+};
+
+// Closest hit along the ray from `org` (t in [0, inf)); false on a miss or without a scene.
+bool Intersect(RTCScene scene, const glm::vec3& org, const glm::vec3& dir, std::uint32_t& prim,
+               float& u, float& v) {
+  if (!scene) return false;
+  RTCIntersectContext ctx;
+  rtcInitIntersectContext(&ctx);
+  RTCRayHit rh{};
+  rh.ray.org_x = org.x;
+  rh.ray.org_y = org.y;
+  rh.ray.org_z = org.z;
+  rh.ray.dir_x = dir.x;
+  rh.ray.dir_y = dir.y;
+  rh.ray.dir_z = dir.z;
+  rh.ray.tnear = 0.0f;
+  rh.ray.tfar = std::numeric_limits<float>::infinity();
+  rh.ray.mask = 0xFFFFFFFFu;
+  rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
+  rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
+  rtcIntersect1(scene, &ctx, &rh);
+  if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) return false;
+  prim = rh.hit.primID;
+  u = rh.hit.u;
+  v = rh.hit.v;
+  return true;
+}
+
+// Everything a worker needs to trace path i; read-only while paths are traced.
+struct Tracer {
+  const Scene* scene;
+  RTCScene rtc = nullptr;
+  std::vector<Emitter> emitters;
+  std::vector<double> cdf;  // over `selectable` emitters: inclusive prefix sums of weights
+  std::vector<std::uint32_t> selectable;
+  double total_weight = 0;
+  std::uint32_t bounces = 0;
+  float extent = 1;
+
+  float Epsilon(const glm::vec3& p) const {
+    const float m = std::max({std::fabs(p.x), std::fabs(p.y), std::fabs(p.z)});
+    return 1e-5f * extent + 1e-6f * m;
+  }
+
+  // Traces path `index` of the stream `seed`; appends its VPLs (energy × scale) and their
+  // bounce numbers.
+  void TracePath(std::uint64_t seed, std::uint64_t index, double scale, std::vector<Vpl>& out,
+                 std::vector<std::uint32_t>& bounce_of) const {
+    Pcg32 rng(seed, index);
+    const double pick = rng.UniformDouble() * total_weight;
+    std::size_t s = std::size_t(std::upper_bound(cdf.begin(), cdf.end(), pick) - cdf.begin());
+    if (s >= cdf.size()) s = cdf.size() - 1;
+    const Emitter& e = emitters[selectable[s]];
+    // Flux carried by the path: power / (selection probability) / N_paths.
+    const double inv_p = total_weight / e.weight;
+    glm::vec3 beta = e.power * float(inv_p * scale);
+    glm::vec3 org(0.0f), dir(0.0f, 0.0f, 1.0f);
+    switch (e.type) {
+      case EmitterType::kTriangle: {
+        const SceneTriangle& tri = scene->triangles[e.index];
+        const float su = std::sqrt(rng.Uniform()), u2 = rng.Uniform();
+        const float b1 = u2 * su, b2 = 1.0f - su;  // uniform barycentrics (Osada et al.)
+        const glm::vec3 p = PointOn(tri, 1.0f - b1 - b2, b1, b2);
+        glm::vec3 n = glm::normalize(glm::cross(tri.p[1] - tri.p[0], tri.p[2] - tri.p[0]));
+        const bool two_sided = (scene->materials[tri.material].flags & layout::kMaterialDoubleSided) != 0;
+        const float side = rng.Uniform();
+        if (two_sided && side < 0.5f) n = -n;
+        out.push_back(MakeVpl(p, n, beta));
+        bounce_of.push_back(0);
+        if (bounces == 0) return;
+        dir = SampleCosine(n, rng.Uniform(), rng.Uniform());
+        org = p + n * Epsilon(p);
+        break;
+      }
+      case EmitterType::kPoint:
+        org = e.position;
+        dir = SampleCone(glm::vec3(0, 0, 1), -1.0f, rng.Uniform(), rng.Uniform());
+        break;
+      case EmitterType::kSpot: {
+        org = e.position;
+        dir = SampleCone(e.axis, e.cos_outer, rng.Uniform(), rng.Uniform());
+        const float falloff = SpotFalloff(glm::dot(dir, e.axis), e.cos_outer, e.cos_inner);
+        // Flux = I · falloff / pdf, pdf = 1 / (2π (1 - cos_outer)); e.power = I · Ω_eff.
+        beta = e.intensity * float(falloff * 2.0 * kPiD * (1.0 - double(e.cos_outer)) * inv_p * scale);
+        break;
+      }
+      case EmitterType::kDirectional: {
+        const float r = e.disc.radius * std::sqrt(rng.Uniform()), phi = 2.0f * kPi * rng.Uniform();
+        org = e.disc.centre + e.disc_t * (r * std::cos(phi)) + e.disc_b * (r * std::sin(phi));
+        dir = e.axis;
+        break;
+      }
+    }
+    for (std::uint32_t b = 1; b <= bounces; ++b) {
+      if (!(beta.x > 0 || beta.y > 0 || beta.z > 0)) return;
+      std::uint32_t prim;
+      float u, v;
+      if (!Intersect(rtc, org, dir, prim, u, v)) return;
+      const SceneTriangle& tri = scene->triangles[prim];
+      const float w = 1.0f - u - v;
+      const glm::vec3 p = PointOn(tri, w, u, v);
+      glm::vec3 ng = glm::cross(tri.p[1] - tri.p[0], tri.p[2] - tri.p[0]);
+      const float ng_len = glm::length(ng);
+      if (!(ng_len > 0)) return;  // degenerate triangle: no defined surface
+      ng /= ng_len;
+      if (glm::dot(ng, dir) > 0) ng = -ng;  // two-sided: face the arriving path
+      glm::vec3 ns = tri.n[0] * w + tri.n[1] * u + tri.n[2] * v;
+      const float ns_len = glm::length(ns);
+      ns = ns_len > 1e-6f ? ns / ns_len : ng;
+      if (glm::dot(ns, ng) < 0) ns = -ns;
+      const glm::vec3 albedo = Clamp01(scene->materials[tri.material].diffuse);
+      beta *= albedo;  // the power y re-emits (albedo folded into the VPL, see vpl.h)
+      if (!(beta.x > 0 || beta.y > 0 || beta.z > 0)) return;
+      out.push_back(MakeVpl(p, ns, beta));
+      bounce_of.push_back(b);
+      if (b == bounces) return;
+      dir = SampleCosine(ns, rng.Uniform(), rng.Uniform());
+      if (glm::dot(dir, ng) <= 0) return;  // below the geometric surface
+      org = p + ng * Epsilon(p);
+    }
+  }
+};
+
+}  // namespace
+
+Bounds3 SceneTriangleBounds(const Scene& scene) {
+  Bounds3 b;
+  for (const SceneTriangle& t : scene.triangles)
+    for (const glm::vec3& p : t.p) {
+      const float q[3] = {p.x, p.y, p.z};
+      b.Extend(q);
+    }
+  return b;
+}
+
+DirectionalDisc DirectionalLightDisc(const Bounds3& scene_bounds, glm::vec3 direction) {
+  DirectionalDisc disc;
+  const float len = glm::length(direction);
+  if (scene_bounds.empty() || !(len > 0)) return disc;
+  const glm::vec3 lo(scene_bounds.lo[0], scene_bounds.lo[1], scene_bounds.lo[2]);
+  const glm::vec3 hi(scene_bounds.hi[0], scene_bounds.hi[1], scene_bounds.hi[2]);
+  const glm::vec3 c = 0.5f * (lo + hi);
+  const float r = 0.5f * glm::length(hi - lo);
+  disc.radius = r;
+  // Outside the bounding sphere with a margin that survives float rounding of large centres.
+  const float margin = 0.05f * r + 1e-4f * (glm::length(c) + r);
+  disc.centre = c - (direction / len) * (r + margin);
+  return disc;
+}
+
+Bounds3 VplPositionBounds(const Scene& scene) {
+  const Bounds3 tri = SceneTriangleBounds(scene);
+  Bounds3 b = tri;
+  for (const PunctualLight& l : scene.lights) {
+    glm::vec3 p = l.position;
+    if (l.kind == PunctualKind::kDirectional) {
+      const DirectionalDisc d = DirectionalLightDisc(tri, l.direction);
+      if (d.radius <= 0) continue;
+      p = d.centre;
+    }
+    const float q[3] = {p.x, p.y, p.z};
+    b.Extend(q);
+  }
+  return b;
+}
+
+VplStats GenerateVpls(const Scene& scene, const VplGenerationParams& params,
+                      const std::function<void(const Vpl&)>& sink) {
+  VplStats stats;
+  stats.vpls_per_bounce.assign(params.bounces + 1, 0);
+  stats.power_per_bounce.assign(params.bounces + 1, {0, 0, 0});
+
+  Tracer tracer;
+  tracer.scene = &scene;
+  tracer.bounces = params.bounces;
+  const Bounds3 bounds = SceneTriangleBounds(scene);
+  if (!bounds.empty()) {
+    tracer.extent = std::max({bounds.hi[0] - bounds.lo[0], bounds.hi[1] - bounds.lo[1],
+                              bounds.hi[2] - bounds.lo[2], 1e-30f});
+  }
+
+  // The emitters and their powers.
+  for (std::size_t i = 0; i < scene.triangles.size(); ++i) {
+    const SceneTriangle& t = scene.triangles[i];
+    if (t.material >= scene.materials.size())
+      ThrowBadInput("VPL generation: triangle " + std::to_string(i) + " names material " +
+                    std::to_string(t.material) + " of " + std::to_string(scene.materials.size()));
+    const layout::Material& m = scene.materials[t.material];
+    if (!(m.flags & layout::kMaterialEmissive)) continue;
+    const glm::vec3 ke = ClampNonNegative(m.emission);
+    const double area = 0.5 * double(glm::length(glm::cross(t.p[1] - t.p[0], t.p[2] - t.p[0])));
+    const double sides = (m.flags & layout::kMaterialDoubleSided) ? 2.0 : 1.0;
+    Emitter e{EmitterType::kTriangle, std::uint32_t(i), ke * float(kPiD * area * sides), 0};
+    e.weight = LuminanceOf(e.power);
+    if (!(e.weight > 0) || !std::isfinite(e.weight)) continue;
+    tracer.emitters.push_back(e);
+    ++stats.emissive_triangles;
+  }
+  std::vector<Vpl> punctual_vpls;
+  for (std::size_t i = 0; i < scene.lights.size(); ++i) {
+    const PunctualLight& l = scene.lights[i];
+    Emitter e{EmitterType::kPoint, std::uint32_t(i), glm::vec3(0), 0};
+    e.position = l.position;
+    const glm::vec3 intensity = ClampNonNegative(&l.intensity.x);
+    Vpl vpl = MakeVpl(l.position, glm::vec3(0), glm::vec3(0));
+    if (l.kind != PunctualKind::kPoint) {
+      const float len = glm::length(l.direction);
+      if (!(len > 0) || !std::isfinite(len))
+        ThrowBadInput("VPL generation: light " + std::to_string(i) + " has no direction");
+      e.axis = l.direction / len;
+    }
+    switch (l.kind) {
+      case PunctualKind::kPoint:
+        e.power = intensity * float(4.0 * kPiD);
+        break;
+      case PunctualKind::kSpot: {
+        e.type = EmitterType::kSpot;
+        const float outer = std::clamp(l.outer_cone, 0.0f, kPi);
+        const float inner = std::clamp(l.inner_cone, 0.0f, outer);
+        e.cos_outer = std::cos(outer);
+        e.cos_inner = std::cos(inner);
+        e.intensity = intensity;
+        e.power = intensity * SpotSolidAngle(e.cos_outer, e.cos_inner);
+        const float axis[3] = {e.axis.x, e.axis.y, e.axis.z};
+        EncodeSpotNormal(axis, e.cos_outer, e.cos_inner, vpl.normal);
+        break;
+      }
+      case PunctualKind::kDirectional: {
+        e.type = EmitterType::kDirectional;
+        e.disc = DirectionalLightDisc(bounds, e.axis);
+        const float area = kPi * e.disc.radius * e.disc.radius;
+        e.power = intensity * area;
+        Basis(e.axis, e.disc_t, e.disc_b);
+        const float dir[3] = {e.axis.x, e.axis.y, e.axis.z};
+        EncodeDirectionalNormal(dir, area, vpl.normal);
+        vpl.position[0] = e.disc.centre.x;
+        vpl.position[1] = e.disc.centre.y;
+        vpl.position[2] = e.disc.centre.z;
+        break;
+      }
+    }
+    e.weight = LuminanceOf(e.power);
+    if (!(e.weight > 0) || !std::isfinite(e.weight)) continue;
+    vpl.energy[0] = e.power.x;
+    vpl.energy[1] = e.power.y;
+    vpl.energy[2] = e.power.z;
+    punctual_vpls.push_back(vpl);
+    tracer.emitters.push_back(e);
+    ++stats.punctual_lights;
+  }
+  for (const Emitter& e : tracer.emitters)
+    for (int k = 0; k < 3; ++k) stats.emitted_power[k] += e.power[k];
+
+  // Punctual lights are their own direct-light VPLs.
+  auto deposit = [&](const Vpl& v, std::uint32_t bounce) {
+    ++stats.vpls;
+    ++stats.vpls_per_bounce[bounce];
+    for (int k = 0; k < 3; ++k) stats.power_per_bounce[bounce][k] += v.energy[k];
+    sink(v);
+  };
+  if (params.vpl_count == 0) return stats;
+  for (const Vpl& v : punctual_vpls) deposit(v, 0);
+
+  // Without bounces a path from a punctual light yields nothing: draw from triangles only.
+  double total = 0;
+  for (std::uint32_t i = 0; i < tracer.emitters.size(); ++i) {
+    if (params.bounces == 0 && tracer.emitters[i].type != EmitterType::kTriangle) continue;
+    total += tracer.emitters[i].weight;
+    tracer.selectable.push_back(i);
+    tracer.cdf.push_back(total);
+  }
+  tracer.total_weight = total;
+  if (tracer.selectable.empty()) return stats;
+  const std::uint64_t remaining =
+      params.vpl_count > punctual_vpls.size() ? params.vpl_count - punctual_vpls.size() : 0;
+  if (remaining == 0) return stats;
+
+  if (scene.triangles.size() > std::size_t(std::numeric_limits<std::uint32_t>::max()))
+    ThrowResourceLimit("VPL generation: " + std::to_string(scene.triangles.size()) +
+                       " triangles exceed Embree's 32-bit primitive ids");
+  EmbreeDevice device;
+  const EmbreeScene rtc(device, scene);  // ROBUST: watertight, closed rooms do not leak
+  device.ThrowIfError("VPL generation: Embree scene build");
+  tracer.rtc = rtc.get();
+
+  // Pilot: the mean number of VPLs per path, from an independent stream.
+  const std::uint64_t pilot_seed = SplitMix64(params.seed ^ 0x5EEDF00Dull);
+  std::uint64_t pilot_vpls = 0;
+  {
+    std::vector<Vpl> out;
+    std::vector<std::uint32_t> bounce_of;
+    for (std::uint64_t i = 0; i < kPilotPaths; ++i) {
+      out.clear();
+      bounce_of.clear();
+      tracer.TracePath(pilot_seed, i, 1.0, out, bounce_of);
+      pilot_vpls += out.size();
+    }
+  }
+  if (pilot_vpls == 0) {
+    LogWarn("VPL generation: no light path reached a surface; only punctual VPLs were made");
+    return stats;
+  }
+  const double mean = double(pilot_vpls) / double(kPilotPaths);
+  std::uint64_t n_paths = std::uint64_t(std::llround(double(remaining) / mean));
+  n_paths = std::clamp<std::uint64_t>(n_paths, 1, std::max<std::uint64_t>(1, 8 * params.vpl_count));
+  stats.paths = n_paths;
+  const double scale = 1.0 / double(n_paths);
+
+  unsigned threads = params.threads ? params.threads : std::thread::hardware_concurrency();
+  threads = std::max(1u, std::min(threads, 64u));
+  struct Batch {
+    std::vector<Vpl> vpls;
+    std::vector<std::uint32_t> bounce_of;
+  };
+  std::vector<Batch> batches(threads);
+  Progress progress("VPL paths", n_paths);
+  for (std::uint64_t round_begin = 0; round_begin < n_paths; round_begin += kBatchPaths * threads) {
+    std::vector<std::exception_ptr> errors(threads);
+    auto work = [&](unsigned t) {
+      try {
+        Batch& batch = batches[t];
+        batch.vpls.clear();
+        batch.bounce_of.clear();
+        const std::uint64_t begin = round_begin + t * kBatchPaths;
+        const std::uint64_t end = std::min(n_paths, begin + kBatchPaths);
+        for (std::uint64_t i = begin; i < end; ++i)
+          tracer.TracePath(params.seed, i, scale, batch.vpls, batch.bounce_of);
+      } catch (...) {
+        errors[t] = std::current_exception();
+      }
+    };
+    std::vector<std::thread> pool;
+    for (unsigned t = 1; t < threads; ++t) pool.emplace_back(work, t);
+    work(0);
+    for (std::thread& th : pool) th.join();
+    for (const std::exception_ptr& e : errors)
+      if (e) std::rethrow_exception(e);
+    // Merge in path order: batch t holds paths [round_begin + t·B, ...).
+    for (const Batch& batch : batches)
+      for (std::size_t i = 0; i < batch.vpls.size(); ++i) deposit(batch.vpls[i], batch.bounce_of[i]);
+    progress.Set(std::min(n_paths, round_begin + kBatchPaths * threads));
+  }
+  progress.Finish();
+  return stats;
+}
+
+}  // namespace ooc::prep

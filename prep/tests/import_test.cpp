@@ -1,0 +1,680 @@
+// Scene import: the shared scenes' stated counts (../shared/scenes/*/case.json), every OBJ/PLY
+// syntax the importers promise, cleaning counts, error classes and positions, and a glTF scene
+// (data-URI .gltf and .glb) whose transforms, camera, materials and lights are checked by value.
+#include <unistd.h>
+
+#include <cmath>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include <gtest/gtest.h>
+#include <glm/geometric.hpp>
+
+#include "ooc/format/error.h"
+#include "ooc/format/layout.h"
+#include "ooc/prep/scene.h"
+
+namespace ooc::prep {
+namespace {
+
+namespace fs = std::filesystem;
+
+const fs::path kData = fs::path(OOC_SOURCE_DIR) / "prep" / "tests" / "data";
+
+// A fresh directory per test (tests may run in parallel processes).
+class ImportTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
+    dir_ = fs::temp_directory_path() /
+           ("ooc_import_" + std::to_string(getpid()) + "_" + info->test_suite_name() + "_" + info->name());
+    fs::remove_all(dir_);
+    fs::create_directories(dir_);
+  }
+  void TearDown() override { fs::remove_all(dir_); }
+
+  fs::path Write(const std::string& name, const std::string& bytes) const {
+    const fs::path p = dir_ / name;
+    std::ofstream(p, std::ios::binary).write(bytes.data(), std::streamsize(bytes.size()));
+    return p;
+  }
+
+  fs::path dir_;
+};
+
+// Runs f, expects an ooc::Error of `code` whose message contains `needle`.
+void ExpectError(const std::function<void()>& f, ExitCode code, const std::string& needle) {
+  try {
+    f();
+    ADD_FAILURE() << "no error thrown; expected one containing \"" << needle << "\"";
+  } catch (const Error& e) {
+    EXPECT_EQ(int(e.code()), int(code)) << e.what();
+    EXPECT_NE(std::string(e.what()).find(needle), std::string::npos) << "message: " << e.what();
+  }
+}
+
+std::string CaptureWarnings(const std::function<void()>& f) {
+  ::testing::internal::CaptureStderr();
+  f();
+  return ::testing::internal::GetCapturedStderr();
+}
+
+int CountOccurrences(const std::string& text, const std::string& needle) {
+  int n = 0;
+  for (std::size_t at = text.find(needle); at != std::string::npos; at = text.find(needle, at + 1)) ++n;
+  return n;
+}
+
+glm::vec3 GeometricNormal(const SceneTriangle& t) { return glm::normalize(glm::cross(t.p[1] - t.p[0], t.p[2] - t.p[0])); }
+
+void ExpectVec3Near(const glm::vec3& a, const glm::vec3& b, float tol, const std::string& what) {
+  EXPECT_NEAR(a.x, b.x, tol) << what;
+  EXPECT_NEAR(a.y, b.y, tol) << what;
+  EXPECT_NEAR(a.z, b.z, tol) << what;
+}
+
+glm::vec3 V(const float (&f)[3]) { return {f[0], f[1], f[2]}; }
+
+fs::path SharedScenes() { return fs::path(OOC_SHARED_DIR) / "scenes"; }
+
+#define SKIP_WITHOUT_SHARED()                                                     \
+  do {                                                                            \
+    if (!fs::is_directory(SharedScenes())) GTEST_SKIP() << "no " << SharedScenes(); \
+  } while (0)
+
+// ---------------------------------------------------------------------------------------------
+// Shared scenes (counts and bounds from their case.json).
+
+TEST(ImportShared, BunnyPlyAndObjAreTheSameMesh) {
+  SKIP_WITHOUT_SHARED();
+  const Scene ply = ImportScene(SharedScenes() / "bunny-raw" / "bunny.ply");
+  const Scene obj = ImportScene(SharedScenes() / "bunny-raw" / "bunny.obj");
+  for (const Scene* s : {&ply, &obj}) {
+    EXPECT_EQ(s->triangles.size(), 69451u);
+    EXPECT_EQ(s->stats.faces_read, 69451u);
+    EXPECT_EQ(s->stats.dropped(), 0u);
+    ASSERT_EQ(s->materials.size(), 1u);
+    glm::vec3 lo(INFINITY), hi(-INFINITY);
+    for (const SceneTriangle& t : s->triangles) {
+      for (const glm::vec3& p : t.p) {
+        lo = glm::min(lo, p);
+        hi = glm::max(hi, p);
+      }
+      EXPECT_EQ(t.n[0], glm::vec3(0));  // no normals in either file
+    }
+    // case.json bounds have 5-6 significant digits.
+    ExpectVec3Near(lo, {-0.09469f, 0.032987f, -0.061874f}, 2e-6f, "lower bound");
+    ExpectVec3Near(hi, {0.061009f, 0.187321f, 0.0588f}, 2e-6f, "upper bound");
+  }
+  ASSERT_EQ(ply.triangles.size(), obj.triangles.size());
+  float worst = 0;
+  for (std::size_t i = 0; i < ply.triangles.size(); ++i)
+    for (int k = 0; k < 3; ++k)
+      worst = std::max(worst, glm::length(ply.triangles[i].p[k] - obj.triangles[i].p[k]));
+  EXPECT_LT(worst, 2e-6f);  // identical faces; the OBJ has 6 decimals
+}
+
+void CheckCornell(const fs::path& obj, const glm::vec3& ke) {
+  const Scene s = ImportScene(obj);
+  EXPECT_EQ(s.triangles.size(), 36u);
+  EXPECT_EQ(s.stats.dropped(), 0u);
+  int emitters = 0;
+  for (const SceneTriangle& t : s.triangles) {
+    const layout::Material& m = s.materials.at(t.material);
+    const bool emissive = (m.flags & layout::kMaterialEmissive) != 0;
+    EXPECT_EQ(emissive, s.material_names[t.material] == "light");
+    if (!emissive) continue;
+    ++emitters;
+    ExpectVec3Near(V(m.emission), ke, 1e-4f, "Ke");
+    ExpectVec3Near(GeometricNormal(t), {0, -1, 0}, 1e-6f, "light faces -y");
+  }
+  EXPECT_EQ(emitters, 2);
+  EXPECT_FALSE(s.camera.has_value());
+}
+
+TEST(ImportShared, CornellBox) {
+  SKIP_WITHOUT_SHARED();
+  CheckCornell(SharedScenes() / "cornell-box" / "scene.obj", {18.387f, 13.9873f, 6.75357f});
+  const Scene s = ImportScene(SharedScenes() / "cornell-box" / "scene.obj");
+  for (std::size_t i = 0; i < s.materials.size(); ++i) {
+    if (s.material_names[i] == "red-wall") ExpectVec3Near(V(s.materials[i].diffuse), {0.570068f, 0.0430135f, 0.0443706f}, 1e-6f, "Kd");
+    EXPECT_EQ(s.materials[i].flags & layout::kMaterialGlossy, 0u);
+  }
+}
+
+TEST(ImportShared, CornellBoxMeasured) {
+  SKIP_WITHOUT_SHARED();
+  // Comments, blank lines of spaces, quads and negative indices; 18 quads -> 36 triangles.
+  CheckCornell(SharedScenes() / "cornell-box-measured" / "scene.obj", {20, 20, 20});
+  const Scene s = ImportScene(SharedScenes() / "cornell-box-measured" / "scene.obj");
+  EXPECT_EQ(s.stats.faces_read, 18u);
+  for (const SceneTriangle& t : s.triangles) {
+    if (s.material_names[t.material] != "light") continue;
+    for (const glm::vec3& p : t.p) {
+      EXPECT_FLOAT_EQ(p.y, 548.0f);
+      EXPECT_TRUE(p.x >= 213 && p.x <= 343 && p.z >= 227 && p.z <= 332);
+    }
+  }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Errors common to all formats.
+
+TEST_F(ImportTest, MissingFileIsBadInput) {
+  const fs::path p = dir_ / "nothing.obj";
+  ExpectError([&] { ImportScene(p); }, ExitCode::kBadInput, p.string() + ": cannot open: No such file or directory");
+  ExpectError([&] { ImportScene(dir_ / "nothing.ply"); }, ExitCode::kBadInput, "cannot open");
+  ExpectError([&] { ImportScene(dir_ / "nothing.glb"); }, ExitCode::kBadInput, "cannot open");
+}
+
+TEST_F(ImportTest, DirectoryIsBadInput) {
+  fs::create_directories(dir_ / "looks.obj");
+  ExpectError([&] { ImportScene(dir_ / "looks.obj"); }, ExitCode::kBadInput, "cannot open: Is a directory");
+}
+
+TEST_F(ImportTest, UnknownExtensionIsUnsupported) {
+  const fs::path p = Write("scene.fbx", "whatever");
+  ExpectError([&] { ImportScene(p); }, ExitCode::kUnsupported, "unknown scene format '.fbx'");
+  ExpectError([&] { ImportScene(Write("noext", "v 0 0 0")); }, ExitCode::kUnsupported, "unknown scene format");
+}
+
+TEST_F(ImportTest, UpperCaseExtensionIsAccepted) {
+  const Scene s = ImportScene(Write("TRI.OBJ", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n"));
+  EXPECT_EQ(s.triangles.size(), 1u);
+}
+
+// ---------------------------------------------------------------------------------------------
+// OBJ
+
+TEST_F(ImportTest, ObjIndexFormsWhitespaceAndNormals) {
+  const std::string obj =
+      "# comment\r\n"
+      "   \r\n"
+      "o thing\r\n"
+      "g group\n"
+      "v 0 0 0\n"
+      "v\t1 0 0   \n"
+      "v 1 1 0 1.0\n"  // w is ignored
+      "v 0 1 0 # trailing comment\n"
+      "vt 0 0\nvt 1 0\nvt 1 1\n"
+      "vn 0 0 2\n"
+      "vn 0 0 -1\n"
+      "s off\n"
+      "f 1 2 3\n"                    // a
+      "f 1/1 3/2 4/3\n"              // a/b
+      "f 1//1 2//1 3//1\n"           // a//c: normal normalised
+      "f 1/1/2 2/2/2 3/3/2 4/1/2\n"  // a/b/c quad: 2 triangles
+      "f -4 -3 -2 -1\n"              // negative: the same quad
+      "f 1//1 2 3\n"                 // one corner without a normal: no normals
+      "f 1 2 \\\n 3\n";              // a continued line
+  const Scene s = ImportScene(Write("forms.obj", obj));
+  EXPECT_EQ(s.stats.faces_read, 7u);
+  ASSERT_EQ(s.triangles.size(), 9u);
+  EXPECT_EQ(s.stats.dropped(), 0u);
+  ExpectVec3Near(s.triangles[1].p[2], {0, 1, 0}, 0, "a/b");
+  for (int k = 0; k < 3; ++k) ExpectVec3Near(s.triangles[2].n[k], {0, 0, 1}, 1e-7f, "a//c normal");
+  for (int t = 3; t < 5; ++t)
+    for (int k = 0; k < 3; ++k) ExpectVec3Near(s.triangles[t].n[k], {0, 0, -1}, 1e-7f, "a/b/c normal");
+  for (int k = 0; k < 3; ++k) {
+    EXPECT_EQ(s.triangles[5].p[k], s.triangles[3].p[k]) << "negative indices";
+    EXPECT_EQ(s.triangles[6].p[k], s.triangles[4].p[k]) << "negative indices";
+    EXPECT_EQ(s.triangles[0].n[k], glm::vec3(0)) << "no vn";
+    EXPECT_EQ(s.triangles[7].n[k], glm::vec3(0)) << "mixed corners";
+  }
+  ExpectVec3Near(s.triangles[8].p[2], {1, 1, 0}, 0, "continued line");
+  // Fan triangulation keeps the winding: (v0, v1, v2), (v0, v2, v3).
+  ExpectVec3Near(s.triangles[4].p[1], {1, 1, 0}, 0, "fan");
+  ExpectVec3Near(s.triangles[4].p[2], {0, 1, 0}, 0, "fan");
+  ASSERT_EQ(s.materials.size(), 1u);
+  EXPECT_EQ(s.material_names[0], "default");
+  EXPECT_FLOAT_EQ(s.materials[0].diffuse[1], 0.8f);
+  EXPECT_EQ(s.materials[0].flags, 0u);
+}
+
+TEST_F(ImportTest, ObjMaterials) {
+  std::string warnings;
+  Scene s;
+  warnings = CaptureWarnings([&] { s = ImportScene(kData / "materials.obj"); });
+  ASSERT_EQ(s.triangles.size(), 4u);
+  ASSERT_EQ(s.materials.size(), 4u);
+  const std::vector<std::string> names = {"matte", "lamp", "shiny", "default"};
+  for (int i = 0; i < 4; ++i) EXPECT_EQ(s.material_names[s.triangles[i].material], names[i]);
+  const layout::Material& matte = s.materials[s.triangles[0].material];
+  ExpectVec3Near(V(matte.diffuse), {0.5f, 0.25f, 0.125f}, 0, "Kd");
+  EXPECT_EQ(matte.flags, 0u);
+  const layout::Material& lamp = s.materials[s.triangles[1].material];
+  ExpectVec3Near(V(lamp.emission), {10, 5, 2.5f}, 0, "Ke");
+  EXPECT_EQ(lamp.flags, layout::kMaterialEmissive);
+  const layout::Material& shiny = s.materials[s.triangles[2].material];
+  ExpectVec3Near(V(shiny.specular), {0.5f, 0.5f, 0.5f}, 0, "Ks grey");
+  EXPECT_EQ(shiny.flags, layout::kMaterialGlossy);
+  // Ns 98: Beckmann alpha = sqrt(2 / 100); roughness = sqrt(alpha).
+  EXPECT_NEAR(shiny.roughness, std::pow(0.02, 0.25), 1e-6);
+  const layout::Material& fallback = s.materials[s.triangles[3].material];
+  EXPECT_FLOAT_EQ(fallback.diffuse[0], 0.8f);
+  EXPECT_NE(warnings.find("materials.obj:12: material 'nowhere' is not defined"), std::string::npos) << warnings;
+  EXPECT_NE(warnings.find("textures are not supported"), std::string::npos) << warnings;
+}
+
+TEST_F(ImportTest, ObjMissingMtlWarnsAndUsesDefault) {
+  Scene s;
+  const std::string warnings = CaptureWarnings([&] { s = ImportScene(kData / "missing_mtl.obj"); });
+  ASSERT_EQ(s.triangles.size(), 1u);
+  EXPECT_FLOAT_EQ(s.materials.at(s.triangles[0].material).diffuse[2], 0.8f);
+  EXPECT_NE(warnings.find("missing_mtl.obj:1: material library: "), std::string::npos) << warnings;
+  EXPECT_NE(warnings.find("does_not_exist.mtl: cannot open: No such file or directory"), std::string::npos) << warnings;
+}
+
+TEST_F(ImportTest, ObjBadLineNamesFileAndLine) {
+  ExpectError([] { ImportScene(kData / "bad_line.obj"); }, ExitCode::kBadInput, "bad_line.obj:4: bad number 'one' in v");
+  ExpectError([&] { ImportScene(Write("f.obj", "v 0 0 0\n\nf 1 x 3\n")); }, ExitCode::kBadInput,
+              "f.obj:3: bad face vertex 'x'");
+  ExpectError([&] { ImportScene(Write("g.obj", "v 0 0\n")); }, ExitCode::kBadInput, "g.obj:1: v needs 3 numbers");
+  ExpectError([&] { ImportScene(Write("h.obj", "v 0 0 0\nf 1/2/3/4\n")); }, ExitCode::kBadInput, "h.obj:2: bad face vertex");
+  Write("bad.mtl", "newmtl a\nKd 1 2\n");
+  ExpectError([&] { ImportScene(Write("i.obj", "mtllib bad.mtl\n")); }, ExitCode::kBadInput, "bad.mtl:2: Kd needs 1 or 3 numbers");
+  Write("neg.mtl", "newmtl a\nKe -1 0 0\n");
+  ExpectError([&] { ImportScene(Write("j.obj", "mtllib neg.mtl\n")); }, ExitCode::kBadInput, "neg.mtl:2: Ke must be finite");
+}
+
+TEST_F(ImportTest, ObjNonFiniteVertices) {
+  const Scene s = ImportScene(kData / "nan_vertex.obj");
+  EXPECT_EQ(s.triangles.size(), 1u);
+  EXPECT_EQ(s.stats.dropped_nonfinite, 2u);
+  EXPECT_EQ(s.stats.dropped(), 2u);
+  // Overflowing literals become Inf and are dropped the same way, not errors.
+  const Scene big = ImportScene(Write("big.obj", "v 0 0 0\nv 1e999 0 0\nv 0 1 0\nf 1 2 3\n"));
+  EXPECT_EQ(big.stats.dropped_nonfinite, 1u);
+}
+
+TEST_F(ImportTest, ObjOutOfRangeIndices) {
+  const Scene s = ImportScene(kData / "out_of_range.obj");
+  EXPECT_EQ(s.stats.faces_read, 5u);
+  EXPECT_EQ(s.triangles.size(), 2u);
+  EXPECT_EQ(s.stats.dropped_out_of_range, 4u);
+  EXPECT_EQ(s.stats.dropped(), 4u);
+  // A vn index that names no normal drops the triangle too.
+  const Scene n = ImportScene(Write("vn.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nvn 0 0 1\nf 1//1 2//1 3//2\n"));
+  EXPECT_EQ(n.stats.dropped_out_of_range, 1u);
+}
+
+TEST_F(ImportTest, ObjDegenerateTriangles) {
+  const Scene s = ImportScene(kData / "degenerate.obj");
+  EXPECT_EQ(s.stats.faces_read, 5u);
+  EXPECT_EQ(s.triangles.size(), 1u);
+  EXPECT_EQ(s.stats.dropped_degenerate, 4u);  // repeated, collinear, float sliver, 2-corner face
+  // A thin but honest triangle (height 1e-4 of its length) is kept.
+  const Scene thin = ImportScene(Write("thin.obj", "v 0 0 0\nv 1 0 0\nv 0.5 0.0001 0\nf 1 2 3\n"));
+  EXPECT_EQ(thin.triangles.size(), 1u);
+}
+
+TEST_F(ImportTest, OneWarningSummarisesAllDrops) {
+  const fs::path p = Write("dirty.obj",
+                           "v 0 0 0\nv 1 0 0\nv 0 1 0\nv nan 0 0\n"
+                           "f 1 2 3\nf 1 2 4\nf 1 2 99\nf 1 1 2\n");
+  Scene s;
+  const std::string warnings = CaptureWarnings([&] { s = ImportScene(p); });
+  EXPECT_EQ(s.triangles.size(), 1u);
+  EXPECT_EQ(CountOccurrences(warnings, "warning:"), 1) << warnings;
+  EXPECT_NE(warnings.find(p.string() + ": dropped 3 of 4 triangles (1 with NaN/Inf vertices, 1 with out-of-range "
+                                       "indices, 1 degenerate)"),
+            std::string::npos)
+      << warnings;
+  // A clean file says nothing.
+  const std::string quiet = CaptureWarnings([&] { ImportScene(Write("clean.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")); });
+  EXPECT_EQ(quiet, "");
+}
+
+// ---------------------------------------------------------------------------------------------
+// PLY
+
+TEST_F(ImportTest, PlyAsciiPropertiesInAnyOrder) {
+  const Scene s = ImportScene(kData / "quad_ascii.ply");
+  EXPECT_EQ(s.stats.faces_read, 2u);
+  ASSERT_EQ(s.triangles.size(), 2u);
+  EXPECT_EQ(s.stats.dropped_out_of_range, 1u);  // the second face names vertex 5
+  ExpectVec3Near(s.triangles[0].p[0], {0, 0, 0}, 0, "v0");
+  ExpectVec3Near(s.triangles[0].p[1], {1, 0, 0}, 0, "v1");
+  ExpectVec3Near(s.triangles[0].p[2], {1, 1, 0}, 0, "v2");
+  ExpectVec3Near(s.triangles[1].p[2], {0, 1, 0}, 0, "v3");
+  for (const SceneTriangle& t : s.triangles)
+    for (const glm::vec3& n : t.n) ExpectVec3Near(n, {0, 0, 1}, 1e-7f, "normalised normal");
+}
+
+// A binary PLY with double x, float y, double z, a short extra, uint counts and uint indices:
+// a quad and a triangle.
+std::string BinaryPly(bool big_endian, std::uint32_t face1_count = 3) {
+  std::string s = std::string("ply\nformat ") + (big_endian ? "binary_big_endian" : "binary_little_endian") +
+                  " 1.0\nelement vertex 4\nproperty double x\nproperty float y\nproperty double z\n"
+                  "property short extra\nelement face 2\nproperty list uint uint vertex_indices\nend_header\n";
+  const auto put = [&](const void* v, std::size_t n) {
+    const auto* b = static_cast<const char*>(v);
+    std::string bytes(b, n);
+    if (big_endian) std::reverse(bytes.begin(), bytes.end());
+    s += bytes;
+  };
+  const double xs[4] = {0, 1, 1, 0}, zs[4] = {0, 0, 0, 0};
+  const float ys[4] = {0, 0, 1, 1};
+  for (int i = 0; i < 4; ++i) {
+    const std::int16_t extra = std::int16_t(-i);
+    put(&xs[i], 8);
+    put(&ys[i], 4);
+    put(&zs[i], 8);
+    put(&extra, 2);
+  }
+  const std::uint32_t quad[5] = {4, 0, 1, 2, 3}, tri[4] = {face1_count, 0, 2, 3};
+  for (std::uint32_t v : quad) put(&v, 4);
+  for (std::uint32_t v : tri) put(&v, 4);
+  return s;
+}
+
+TEST_F(ImportTest, PlyBinaryBothEndians) {
+  const Scene le = ImportScene(Write("le.ply", BinaryPly(false)));
+  const Scene be = ImportScene(Write("be.ply", BinaryPly(true)));
+  ASSERT_EQ(le.triangles.size(), 3u);
+  ASSERT_EQ(be.triangles.size(), 3u);
+  for (int t = 0; t < 3; ++t)
+    for (int k = 0; k < 3; ++k) EXPECT_EQ(le.triangles[t].p[k], be.triangles[t].p[k]);
+  ExpectVec3Near(le.triangles[1].p[2], {0, 1, 0}, 0, "quad fan");
+  ExpectVec3Near(le.triangles[2].p[1], {1, 1, 0}, 0, "triangle");
+}
+
+TEST_F(ImportTest, PlyTruncatedBinary) {
+  const std::string full = BinaryPly(false);
+  const std::size_t body = full.find("end_header\n") + 11;
+  // Cut inside the last face: the header's counts still fit, the body runs out.
+  ExpectError([&] { ImportScene(Write("cut.ply", full.substr(0, full.size() - 4))); }, ExitCode::kBadInput,
+              "cut.ply: face 1: ");
+  ExpectError([&] { ImportScene(Write("cut2.ply", full.substr(0, body + 30))); }, ExitCode::kBadInput, "cut2.ply");
+  // Every prefix fails cleanly.
+  for (std::size_t n = 0; n < full.size(); ++n) {
+    const fs::path p = Write("prefix.ply", full.substr(0, n));
+    EXPECT_THROW(ImportScene(p), Error) << n;
+  }
+}
+
+TEST_F(ImportTest, PlyLyingCountsAreCaughtBeforeAllocating) {
+  ExpectError([] { ImportScene(kData / "lying_count.ply"); }, ExitCode::kBadInput,
+              "lying_count.ply:3: element 'vertex' declares 1000000 entries");
+  // A list length far beyond the file.
+  ExpectError([&] { ImportScene(Write("list.ply", BinaryPly(false, 0xFFFFFFFFu))); }, ExitCode::kBadInput,
+              "list.ply: face 1: list of 4294967295 entries runs past the end of the file");
+  // A huge binary vertex count.
+  std::string huge = BinaryPly(false);
+  huge.replace(huge.find("vertex 4"), 8, "vertex 4000000000000");
+  ExpectError([&] { ImportScene(Write("huge.ply", huge)); }, ExitCode::kBadInput, "huge.ply:3: element 'vertex'");
+}
+
+TEST_F(ImportTest, PlyHeaderAndBodyErrors) {
+  ExpectError([&] { ImportScene(Write("a.ply", "plx\n")); }, ExitCode::kBadInput, "a.ply:1: not a PLY file");
+  ExpectError([&] { ImportScene(Write("b.ply", "ply\nformat ascii 1.0\nelement vertex 1\nproperty quad x\nend_header\n")); },
+              ExitCode::kBadInput, "b.ply:4: unknown type 'quad'");
+  ExpectError([&] { ImportScene(Write("c.ply", "ply\nformat ascii 1.0\nelement vertex 0\n")); }, ExitCode::kBadInput,
+              "c.ply:3: the header has no end_header");
+  ExpectError([&] { ImportScene(Write("d.ply", "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nend_header\n0\n")); },
+              ExitCode::kBadInput, "d.ply:3: element 'vertex' needs properties x, y and z");
+  ExpectError([&] { ImportScene(Write("e.ply",
+                                      "ply\nformat ascii 1.0\nelement vertex 2\nproperty float x\nproperty float y\n"
+                                      "property float z\nend_header\n0 0 0\n1 zero 0\n")); },
+              ExitCode::kBadInput, "e.ply:9: vertex 1: bad number 'zero'");
+  ExpectError([&] { ImportScene(Write("f.ply",
+                                      "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
+                                      "property float z\nelement face 1\nproperty list uchar float vertex_indices\n"
+                                      "end_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n")); },
+              ExitCode::kBadInput, "f.ply:8: vertex_indices must have an integer entry type");
+  ExpectError([&] { ImportScene(Write("g.ply", "ply\nformat binary_middle_endian 1.0\nend_header\n")); },
+              ExitCode::kBadInput, "g.ply:2: unknown format");
+}
+
+TEST_F(ImportTest, PlyFacesBeforeVertices) {
+  const Scene s = ImportScene(Write("order.ply",
+                                    "ply\nformat ascii 1.0\nelement face 1\nproperty list uchar int vertex_indices\n"
+                                    "element vertex 3\nproperty float x\nproperty float y\nproperty float z\n"
+                                    "end_header\n3 0 1 2\n0 0 0\n1 0 0\n0 1 0\n"));
+  EXPECT_EQ(s.triangles.size(), 1u);
+}
+
+// ---------------------------------------------------------------------------------------------
+// glTF
+
+std::string Base64(const std::string& in) {
+  static const char* kAlphabet = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+  std::string out;
+  std::size_t i = 0;
+  for (; i + 2 < in.size(); i += 3) {
+    const std::uint32_t v = std::uint32_t(std::uint8_t(in[i])) << 16 | std::uint32_t(std::uint8_t(in[i + 1])) << 8 |
+                            std::uint8_t(in[i + 2]);
+    for (int k = 3; k >= 0; --k) out += kAlphabet[(v >> (6 * k)) & 63];
+  }
+  if (i < in.size()) {
+    std::uint32_t v = std::uint32_t(std::uint8_t(in[i])) << 16;
+    if (i + 1 < in.size()) v |= std::uint32_t(std::uint8_t(in[i + 1])) << 8;
+    out += kAlphabet[(v >> 18) & 63];
+    out += kAlphabet[(v >> 12) & 63];
+    out += i + 1 < in.size() ? kAlphabet[(v >> 6) & 63] : '=';
+    out += '=';
+  }
+  return out;
+}
+
+// The quad's buffer: 4 positions, 4 normals (+z), 6 uint16 indices = 108 bytes.
+std::string QuadBuffer() {
+  const float data[24] = {0, 0, 0, 1, 0, 0, 1, 1, 0, 0, 1, 0, 0, 0, 1, 0, 0, 1, 0, 0, 1, 0, 0, 1};
+  const std::uint16_t indices[6] = {0, 1, 2, 0, 2, 3};
+  std::string b(reinterpret_cast<const char*>(data), sizeof data);
+  b.append(reinterpret_cast<const char*>(indices), sizeof indices);
+  return b;
+}
+
+// A quad under a translated + rotated parent (scaled child), a camera and a spot light under a
+// rotated rig, a point light, a directional light given by a matrix, three materials, and a
+// LINES primitive that is skipped. `buffer` is the buffers[0] JSON object.
+std::string QuadGltf(const std::string& buffer, const std::string& required = "\"KHR_lights_punctual\"") {
+  return R"({
+  "asset": {"version": "2.0"},
+  "extensionsUsed": ["KHR_lights_punctual", "KHR_materials_emissive_strength", "KHR_materials_specular"],
+  "extensionsRequired": [)" + required + R"(],
+  "scene": 0,
+  "scenes": [{"nodes": [0, 2, 5, 6]}],
+  "nodes": [
+    {"name": "parent", "translation": [1, 2, 3], "rotation": [0.70710678118, 0, 0, 0.70710678118], "children": [1]},
+    {"name": "quad", "scale": [2, 2, 2], "mesh": 0},
+    {"name": "rig", "rotation": [0, 0.70710678118, 0, 0.70710678118], "children": [3, 4]},
+    {"name": "cam", "translation": [0, 0, 10], "camera": 0},
+    {"name": "spot", "translation": [0, 1, 0], "extensions": {"KHR_lights_punctual": {"light": 1}}},
+    {"name": "bulb", "translation": [0, 5, 0], "extensions": {"KHR_lights_punctual": {"light": 0}}},
+    {"name": "sun", "matrix": [1, 0, 0, 0,  0, 0, -1, 0,  0, 1, 0, 0,  0, 0, 0, 1],
+     "extensions": {"KHR_lights_punctual": {"light": 2}}},
+    {"name": "unused", "camera": 1}
+  ],
+  "cameras": [
+    {"type": "perspective", "perspective": {"yfov": 0.5, "znear": 0.1}},
+    {"type": "perspective", "perspective": {"yfov": 1.0, "znear": 0.1}}
+  ],
+  "extensions": {"KHR_lights_punctual": {"lights": [
+    {"type": "point", "color": [1, 0.5, 0.25], "intensity": 10},
+    {"type": "spot", "intensity": 3, "spot": {"innerConeAngle": 0.2, "outerConeAngle": 0.4}},
+    {"type": "directional", "intensity": 2}
+  ]}},
+  "materials": [
+    {"name": "glow", "doubleSided": true,
+     "pbrMetallicRoughness": {"baseColorFactor": [0.5, 0.25, 1, 1], "metallicFactor": 0, "roughnessFactor": 0.3},
+     "emissiveFactor": [1, 0.5, 0.25],
+     "extensions": {"KHR_materials_emissive_strength": {"emissiveStrength": 4}}},
+    {"name": "gold", "pbrMetallicRoughness": {"baseColorFactor": [1, 0.8, 0.4, 1], "metallicFactor": 1, "roughnessFactor": 0.5}},
+    {"name": "chalk", "pbrMetallicRoughness": {"baseColorFactor": [0.9, 0.9, 0.9, 1], "metallicFactor": 0},
+     "extensions": {"KHR_materials_specular": {"specularFactor": 0}}}
+  ],
+  "meshes": [{"primitives": [
+    {"attributes": {"POSITION": 0, "NORMAL": 1}, "indices": 2, "material": 0},
+    {"attributes": {"POSITION": 0, "NORMAL": 1}, "indices": 2, "material": 1, "mode": 4},
+    {"attributes": {"POSITION": 0}, "indices": 2, "material": 2},
+    {"attributes": {"POSITION": 0}, "indices": 2, "mode": 1}
+  ]}],
+  "buffers": [)" + buffer + R"(],
+  "bufferViews": [
+    {"buffer": 0, "byteOffset": 0, "byteLength": 48},
+    {"buffer": 0, "byteOffset": 48, "byteLength": 48},
+    {"buffer": 0, "byteOffset": 96, "byteLength": 12}
+  ],
+  "accessors": [
+    {"bufferView": 0, "componentType": 5126, "count": 4, "type": "VEC3", "min": [0, 0, 0], "max": [1, 1, 0]},
+    {"bufferView": 1, "componentType": 5126, "count": 4, "type": "VEC3"},
+    {"bufferView": 2, "componentType": 5123, "count": 6, "type": "SCALAR"}
+  ]
+})";
+}
+
+std::string DataUriBuffer() {
+  return R"({"byteLength": 108, "uri": "data:application/octet-stream;base64,)" + Base64(QuadBuffer()) + R"("})";
+}
+
+void AppendU32(std::string* s, std::uint32_t v) {
+  for (int k = 0; k < 4; ++k) *s += char((v >> (8 * k)) & 0xff);
+}
+
+// GLB container: 12-byte header, a JSON chunk padded with spaces, a BIN chunk padded with zeros.
+std::string Glb(std::string json, std::string bin) {
+  while (json.size() % 4) json += ' ';
+  while (bin.size() % 4) bin += '\0';
+  std::string out = "glTF";
+  AppendU32(&out, 2);
+  AppendU32(&out, std::uint32_t(12 + 8 + json.size() + 8 + bin.size()));
+  AppendU32(&out, std::uint32_t(json.size()));
+  AppendU32(&out, 0x4E4F534Au);
+  out += json;
+  AppendU32(&out, std::uint32_t(bin.size()));
+  AppendU32(&out, 0x004E4942u);
+  out += bin;
+  return out;
+}
+
+void CheckQuadScene(const Scene& s) {
+  EXPECT_EQ(s.stats.faces_read, 6u);
+  ASSERT_EQ(s.triangles.size(), 6u);
+  EXPECT_EQ(s.stats.dropped(), 0u);
+  // world = T(1,2,3) · Rx(90°) · S(2): (x, y, z) -> (2x + 1, -2z + 2, 2y + 3).
+  const glm::vec3 expected[6] = {{1, 2, 3}, {3, 2, 3}, {3, 2, 5}, {1, 2, 3}, {3, 2, 5}, {1, 2, 5}};
+  for (int t = 0; t < 6; ++t) {
+    for (int k = 0; k < 3; ++k) ExpectVec3Near(s.triangles[t].p[k], expected[(t % 2) * 3 + k], 1e-5f, "position");
+    ExpectVec3Near(GeometricNormal(s.triangles[t]), {0, -1, 0}, 1e-5f, "winding");
+  }
+  for (int t = 0; t < 4; ++t)
+    for (int k = 0; k < 3; ++k) ExpectVec3Near(s.triangles[t].n[k], {0, -1, 0}, 1e-5f, "normal (inverse transpose)");
+  EXPECT_EQ(s.triangles[4].n[0], glm::vec3(0));
+
+  ASSERT_TRUE(s.camera.has_value());  // node 3 under the rig (Ry 90°), not the unused node
+  ExpectVec3Near(s.camera->eye, {10, 0, 0}, 1e-5f, "eye");
+  ExpectVec3Near(s.camera->target, {9, 0, 0}, 1e-5f, "target");
+  ExpectVec3Near(s.camera->up, {0, 1, 0}, 1e-5f, "up");
+  EXPECT_NEAR(s.camera->fov_deg, 0.5 * 180 / 3.14159265358979, 1e-4);
+  EXPECT_EQ(s.camera->fov_axis, FovAxis::kY);
+
+  ASSERT_EQ(s.materials.size(), 3u);
+  const layout::Material& glow = s.materials[s.triangles[0].material];
+  EXPECT_EQ(s.material_names[s.triangles[0].material], "glow");
+  ExpectVec3Near(V(glow.diffuse), {0.5f, 0.25f, 1}, 1e-6f, "glow diffuse");
+  ExpectVec3Near(V(glow.specular), {0.04f, 0.04f, 0.04f}, 1e-6f, "glow specular");
+  ExpectVec3Near(V(glow.emission), {4, 2, 1}, 1e-6f, "emissive × strength");
+  EXPECT_FLOAT_EQ(glow.roughness, 0.3f);
+  EXPECT_EQ(glow.flags, layout::kMaterialEmissive | layout::kMaterialGlossy | layout::kMaterialDoubleSided);
+  const layout::Material& gold = s.materials[s.triangles[2].material];
+  ExpectVec3Near(V(gold.diffuse), {0, 0, 0}, 0, "metal diffuse");
+  ExpectVec3Near(V(gold.specular), {1, 0.8f, 0.4f}, 1e-6f, "metal specular");
+  EXPECT_EQ(gold.flags, layout::kMaterialGlossy);
+  const layout::Material& chalk = s.materials[s.triangles[4].material];
+  ExpectVec3Near(V(chalk.diffuse), {0.9f, 0.9f, 0.9f}, 1e-6f, "chalk diffuse");
+  ExpectVec3Near(V(chalk.specular), {0, 0, 0}, 0, "specularFactor 0");
+  EXPECT_EQ(chalk.flags, 0u);
+  EXPECT_FLOAT_EQ(chalk.roughness, 1.0f);
+
+  ASSERT_EQ(s.lights.size(), 3u);  // traversal order: spot (rig), point (bulb), directional (sun)
+  const PunctualLight& spot = s.lights[0];
+  EXPECT_EQ(spot.kind, PunctualKind::kSpot);
+  ExpectVec3Near(spot.position, {0, 1, 0}, 1e-5f, "spot position");
+  ExpectVec3Near(spot.direction, {-1, 0, 0}, 1e-5f, "spot direction");
+  ExpectVec3Near(spot.intensity, {3, 3, 3}, 1e-6f, "spot intensity");
+  EXPECT_FLOAT_EQ(spot.inner_cone, 0.2f);
+  EXPECT_FLOAT_EQ(spot.outer_cone, 0.4f);
+  const PunctualLight& point = s.lights[1];
+  EXPECT_EQ(point.kind, PunctualKind::kPoint);
+  ExpectVec3Near(point.position, {0, 5, 0}, 1e-6f, "point position");
+  ExpectVec3Near(point.intensity, {10, 5, 2.5f}, 1e-6f, "intensity × color");
+  const PunctualLight& sun = s.lights[2];
+  EXPECT_EQ(sun.kind, PunctualKind::kDirectional);
+  ExpectVec3Near(sun.direction, {0, -1, 0}, 1e-6f, "sun direction from the matrix");
+  ExpectVec3Near(sun.intensity, {2, 2, 2}, 1e-6f, "sun intensity");
+}
+
+TEST_F(ImportTest, GltfDataUri) {
+  Scene s;
+  const std::string warnings = CaptureWarnings([&] { s = ImportScene(Write("quad.gltf", QuadGltf(DataUriBuffer()))); });
+  CheckQuadScene(s);
+  EXPECT_NE(warnings.find("quad.gltf: skipped 1 primitive(s) that are not triangles"), std::string::npos) << warnings;
+}
+
+TEST_F(ImportTest, GltfExternalBuffer) {
+  Write("quad.bin", QuadBuffer());
+  CheckQuadScene(ImportScene(Write("quad.gltf", QuadGltf(R"({"byteLength": 108, "uri": "quad.bin"})"))));
+  fs::remove(dir_ / "quad.bin");
+  ExpectError([&] { ImportScene(dir_ / "quad.gltf"); }, ExitCode::kBadInput, "quad.gltf: ");
+}
+
+TEST_F(ImportTest, GltfBinary) {
+  const std::string glb = Glb(QuadGltf(R"({"byteLength": 108})"), QuadBuffer());
+  CheckQuadScene(ImportScene(Write("quad.glb", glb)));
+  // Every truncated prefix and a lying chunk length fail cleanly.
+  for (std::size_t n = 0; n < glb.size(); n += (n < 64 ? 1 : 7)) {
+    const fs::path p = Write("cut.glb", glb.substr(0, n));
+    EXPECT_THROW(ImportScene(p), Error) << n;
+  }
+  std::string lying = glb;
+  const std::size_t bin_header = 12 + 8 + (lying.size() - 12 - 8 - 8 - 108);
+  lying[bin_header] = char(112);  // BIN chunk claims 112 bytes, 108 are there
+  ExpectError([&] { ImportScene(Write("lying.glb", lying)); }, ExitCode::kBadInput, "lying.glb: GLB chunk 1");
+  ExpectError([&] { ImportScene(Write("plain.glb", "{}")); }, ExitCode::kBadInput, "no 'glTF' magic");
+}
+
+TEST_F(ImportTest, GltfUnsupportedRequiredExtension) {
+  ExpectError([&] { ImportScene(Write("draco.gltf", QuadGltf(DataUriBuffer(), R"("KHR_draco_mesh_compression")"))); },
+              ExitCode::kUnsupported, "extensionsRequired: KHR_draco_mesh_compression is not supported");
+}
+
+TEST_F(ImportTest, GltfMalformed) {
+  ExpectError([&] { ImportScene(Write("a.gltf", "{ not json")); }, ExitCode::kBadInput, "a.gltf: ");
+  // An accessor that claims more elements than its buffer view holds.
+  std::string big = QuadGltf(DataUriBuffer());
+  big.replace(big.find("\"count\": 4, \"type\": \"VEC3\", \"min\""), 10, "\"count\": 5");
+  ExpectError([&] { ImportScene(Write("b.gltf", big)); }, ExitCode::kBadInput, "b.gltf: accessor 0: 5 elements run past");
+  // An index that names no vertex is dropped, not trusted.
+  std::string buffer = QuadBuffer();
+  buffer[96] = char(9);
+  const Scene s = ImportScene(Write("c.gltf", QuadGltf(R"({"byteLength": 108, "uri": "data:application/octet-stream;base64,)" +
+                                                        Base64(buffer) + R"("})")));
+  EXPECT_EQ(s.stats.dropped_out_of_range, 3u);  // triangle (0, 1, 2) of the three triangle primitives
+  // A node cycle.
+  std::string cycle = QuadGltf(DataUriBuffer());
+  cycle.replace(cycle.find("\"mesh\": 0}"), 10, "\"mesh\": 0, \"children\": [0]}");
+  ExpectError([&] { ImportScene(Write("d.gltf", cycle)); }, ExitCode::kBadInput, "d.gltf: node 0: is reached twice");
+}
+
+TEST_F(ImportTest, GltfTexturesWarnOnce) {
+  std::string g = QuadGltf(DataUriBuffer());
+  const std::string tex = R"("baseColorTexture": {"index": 0}, "baseColorFactor")";
+  for (std::size_t at = g.find("\"baseColorFactor\""); at != std::string::npos;
+       at = g.find("\"baseColorFactor\"", at + tex.size()))
+    g.replace(at, 17, tex);
+  g.insert(g.rfind('}'), R"(, "textures": [{"source": 0}], "images": [{"uri": "data:image/png;base64,AAAA"}])");
+  Scene s;
+  const std::string warnings = CaptureWarnings([&] { s = ImportScene(Write("tex.gltf", g)); });
+  EXPECT_EQ(CountOccurrences(warnings, "textures are not supported"), 1) << warnings;
+  EXPECT_NE(warnings.find("3 material(s) reference textures"), std::string::npos) << warnings;
+  EXPECT_FLOAT_EQ(s.materials.at(s.triangles[0].material).diffuse[1], 0.25f);  // factors still used
+}
+
+}  // namespace
+}  // namespace ooc::prep

@@ -1,0 +1,135 @@
+// OUTOFCORESHADING, seed Algorithm 3: visit the travel path's vertices in order, each with its
+// submatrix block and mesh block in core and locked, while the blocks of the following vertices
+// load in the background as far as the budget allows.
+//
+//   u_visit <- NEXTVISIT; SYNCHRONOUSLYLOADBLOCK(u_visit); LOCKBLOCK(u_visit)
+//   while u_visit != NULL:
+//     CHECKBLOCK(u_visit)                                  wait for its loads
+//     SAMPLELIGHTCUTS, VISIBILITYTEST, INTEGRATE(u_visit)  ShadingBackend::Visit (may be async)
+//     u_load <- NEXTIO                                     prefetch, overlapped with the kernels
+//     while u_load != NULL and HASENOUGHBUFFER(u_load):
+//       ASYNCHRONOUSLYLOADBLOCK(u_load); LOCKBLOCK(u_load); u_load <- NEXTIO
+//     (ShadingBackend::FinishVisit: the kernels are done)
+//     UNLOCKBLOCK(u_visit); u_visit <- NEXTVISIT
+//
+// This code is written against ShadingBackend, not Vulkan, so it runs with a fake in tests.
+// Where it differs from the listing, and why:
+// - LOCKBLOCK(u_load) takes effect before ASYNCHRONOUSLYLOADBLOCK evicts anything, so making
+//   room for one of u_load's blocks can never evict its other, already resident block.
+// - A vertex that NEXTIO could not schedule before its turn (the buffer was full of locked
+//   blocks) is loaded synchronously by CHECKBLOCK once the previous vertex is unlocked; the
+//   listing would wait forever there.
+// - Per-submatrix state (cut + occlusion, seed §3: visibility is the AND over the submatrix's
+//   mesh blocks) is allocated when the submatrix's first vertex on the path is scheduled for
+//   loading and freed after its last vertex ran. It is never evicted, so it is counted in
+//   HASENOUGHBUFFER and in the budget. Since the strategy decides how many states live at
+//   once, the path is checked up front against the budget (kResourceLimit).
+#pragma once
+
+#include <cstdint>
+#include <functional>
+#include <vector>
+
+#include "ooc/shade/block_residency.h"
+#include "ooc/shade/travel_graph.h"
+
+namespace ooc::shade {
+
+// What the scheduler asks of the device side (the Vulkan renderer, or a fake in tests).
+// Exceptions thrown by any method propagate out of Scheduler::Run unchanged.
+class ShadingBackend {
+ public:
+  virtual ~ShadingBackend() = default;
+  // Allocate `bytes` of device memory for block b and start reading it from the archive and
+  // uploading it (the I/O thread + transfer queue); must not wait for the transfer. Returns
+  // the device offset or handle the block's descriptor records (<= 2^56-1).
+  virtual std::uint64_t BeginLoad(BlockId b, std::uint64_t bytes) = 0;
+  // Block until the load of b begun by BeginLoad is complete and visible to kernels. Throws
+  // ooc::Error (kBadInput for an unreadable block).
+  virtual void WaitLoaded(BlockId b) = 0;
+  // Release block b's device memory: it was evicted, and every Visit that used it finished.
+  virtual void Free(BlockId b) = 0;
+  // Allocate / release submatrix i's state (cut + occlusion + radiance) of `bytes` bytes.
+  virtual void AllocateState(std::uint32_t submatrix, std::uint64_t bytes) = 0;
+  virtual void FreeState(std::uint32_t submatrix) = 0;
+  // Run the kernels of `vertex`: SAMPLELIGHTCUTS when first_of_submatrix, VISIBILITYTEST
+  // against its mesh block (none for kNoMeshBlock), INTEGRATE when last_of_submatrix. Its
+  // blocks are resident and locked and stay so until FinishVisit returns. May return before the
+  // kernels finish.
+  virtual void Visit(std::uint32_t vertex, bool first_of_submatrix, bool last_of_submatrix) = 0;
+  // Block until the kernels of Visit(vertex) are done. The default suits a synchronous Visit.
+  virtual void FinishVisit(std::uint32_t /*vertex*/) {}
+  // Seconds the backend's load path (read + upload) has been busy so far, for the hidden-I/O
+  // fraction; 0 if it does not measure.
+  virtual double IoBusySeconds() const { return 0; }
+};
+
+struct SchedulerOptions {
+  std::uint64_t budget_bytes = 0;   // --device-budget: the peak of everything counted below
+  std::uint64_t reserve_bytes = 0;  // fixed device allocations (framebuffer, ...), held throughout
+  // Called after each vertex with (vertices done, vertex count); optional.
+  std::function<void(std::uint32_t, std::uint32_t)> progress;
+};
+
+struct SchedulerStats {
+  ResidencyStats residency;        // loads, evictions, bytes loaded, peak / current bytes, states
+  std::uint32_t vertices_visited = 0;
+  std::uint32_t synchronous_vertices = 0;  // loaded by SYNCHRONOUSLYLOADBLOCK or CHECKBLOCK
+  std::uint32_t prefetched_vertices = 0;   // scheduled by NEXTIO while another vertex ran
+  double total_s = 0;
+  double io_wait_s = 0;   // inside ShadingBackend::WaitLoaded
+  double compute_s = 0;   // inside Visit + FinishVisit
+  double io_busy_s = 0;   // ShadingBackend::IoBusySeconds at the end
+  // 1 - io_wait / io_busy, clamped to [0, 1]: the share of the load time that ran behind
+  // compute. 0 when the backend does not measure its busy time.
+  double io_hidden_fraction = 0;
+};
+
+class Scheduler {
+ public:
+  // Prepares to shade `graph` along `path` (a permutation of its vertices, OOC_CHECK) through
+  // `backend`. graph and backend must outlive the scheduler. Throws ooc::Error kResourceLimit
+  // up front when options.budget_bytes cannot hold the largest vertex plus the reserve (the
+  // message names the vertex and the bytes needed), or when the submatrix states that `path`
+  // keeps alive at once do not fit beside a vertex (the message names the path position).
+  Scheduler(const TravelGraph& graph, std::vector<std::uint32_t> path, ShadingBackend& backend,
+            SchedulerOptions options);
+
+  // OUTOFCORESHADING: runs the whole path once. Precondition: called once.
+  SchedulerStats Run();
+
+  const BlockResidency& residency() const { return residency_; }
+  const std::vector<std::uint32_t>& path() const { return path_; }
+  // Bytes the path needs at its worst position: reserve + live states + the vertex's blocks.
+  std::uint64_t PathPeakNeed() const { return path_peak_need_; }
+
+ private:
+  static constexpr std::uint32_t kNone = 0xFFFFFFFFu;
+  std::uint32_t NextVisit();
+  std::uint32_t NextIO() const;
+  bool HasEnoughBuffer(std::uint32_t position) const;
+  void LockBlock(std::uint32_t vertex);
+  void UnlockBlock(std::uint32_t vertex);
+  void AsynchronouslyLoadBlock(std::uint32_t position);
+  void SynchronouslyLoadBlock(std::uint32_t position);
+  void CheckBlock(std::uint32_t position);
+  void CheckPathFitsBudget();
+
+  const TravelGraph& graph_;
+  std::vector<std::uint32_t> path_;
+  ShadingBackend& backend_;
+  SchedulerOptions options_;
+  BlockResidency residency_;
+  std::vector<std::uint32_t> first_position_, last_position_;  // per submatrix, on the path
+  std::uint32_t visit_position_ = 0;  // path position of the next NEXTVISIT
+  std::uint32_t io_position_ = 0;     // path position of the next vertex NEXTIO returns
+  std::uint64_t path_peak_need_ = 0;
+  bool ran_ = false;
+  SchedulerStats stats_;
+};
+
+// OUTOFCORESHADING as one call: Scheduler(graph, path, backend, options).Run().
+SchedulerStats OutOfCoreShading(const TravelGraph& graph, std::vector<std::uint32_t> path, ShadingBackend& backend,
+                                SchedulerOptions options);
+
+}  // namespace ooc::shade

@@ -1,0 +1,244 @@
+// Shadow-ray traversal of one geometry chunk's BVH2 (VISIBILITYTEST, seed Algorithm 3 line 12;
+// DESIGN §6: watertight, self-intersection-safe).
+//
+// Include after "ooc/format/layout.h" and "visibility_layout.glsl". This file declares the
+// chunk's three storage buffers itself; define OOC_BVH_SET / OOC_BVH_NODES_BINDING /
+// OOC_BVH_REFS_BINDING / OOC_BVH_TRIANGLES_BINDING first to move them (defaults: set 0,
+// bindings 0, 1, 2). Compile with OOC_WATERTIGHT_FLOAT64 defined (needs shaderFloat64) for
+// the double-precision fallback of the triangle test.
+//
+// Pieces:
+//  - OffsetRayOrigin: Wächter & Binder, "A Fast and Robust Method for Avoiding
+//    Self-Intersection", Ray Tracing Gems (2019) ch. 6.
+//  - IntersectTriangleWatertight: Woop, Benthin & Wald, "Watertight Ray/Triangle
+//    Intersection", JCGT 2(1) 2013 — shear + permutation, so shared edges and vertices are
+//    tested with bit-identical edge functions. Edge functions that are exactly 0 count as
+//    inside (conservative: a ray through an edge or vertex hits at least one triangle; a
+//    shadow ray only needs any hit). With OOC_WATERTIGHT_FLOAT64, a zero edge function is
+//    recomputed in double (exact for float inputs: 24x24-bit products fit in 53 bits), as the
+//    paper does, so only true edge hits are inside.
+//  - IntersectBox: slab test made conservative in the manner of Ize, "Robust BVH Ray
+//    Traversal", JCGT 2(2) 2013: the slab interval is widened by 2*gamma(7) relative (the
+//    reciprocal is allowed 2.5 ulp in Vulkan, so 7 roundings instead of Ize's 3).
+//  - OccludedInChunk: stack-based traversal, both child boxes in the parent, nearer child
+//    first, a local array stack (DESIGN §11: faster on lavapipe than shared memory).
+#ifndef OOC_SHADE_BVH_TRAVERSE_GLSL
+#define OOC_SHADE_BVH_TRAVERSE_GLSL
+
+#ifndef OOC_BVH_SET
+#define OOC_BVH_SET 0
+#endif
+#ifndef OOC_BVH_NODES_BINDING
+#define OOC_BVH_NODES_BINDING 0
+#endif
+#ifndef OOC_BVH_REFS_BINDING
+#define OOC_BVH_REFS_BINDING 1
+#endif
+#ifndef OOC_BVH_TRIANGLES_BINDING
+#define OOC_BVH_TRIANGLES_BINDING 2
+#endif
+
+layout(std430, set = OOC_BVH_SET, binding = OOC_BVH_NODES_BINDING) readonly buffer BvhNodes {
+  BvhNode bvh_nodes[];
+};
+layout(std430, set = OOC_BVH_SET, binding = OOC_BVH_REFS_BINDING) readonly buffer BvhRefs {
+  uint bvh_refs[];
+};
+layout(std430, set = OOC_BVH_SET, binding = OOC_BVH_TRIANGLES_BINDING) readonly buffer BvhTriangles {
+  Triangle bvh_triangles[];
+};
+
+// Moves p off its surface along n (pointing to the side the ray leaves toward): by a few
+// float ulps (integer steps of the bit pattern, which scale with |p|), or by a fixed small
+// distance near the origin where ulps are tiny. Needs no scene-dependent epsilon.
+vec3 OffsetRayOrigin(vec3 p, vec3 n) {
+  const float kOrigin = 1.0 / 32.0;
+  const float kFloatScale = 1.0 / 65536.0;
+  const float kIntScale = 256.0;
+  ivec3 of_i = ivec3(kIntScale * n);
+  vec3 p_i = vec3(intBitsToFloat(floatBitsToInt(p.x) + ((p.x < 0.0) ? -of_i.x : of_i.x)),
+                  intBitsToFloat(floatBitsToInt(p.y) + ((p.y < 0.0) ? -of_i.y : of_i.y)),
+                  intBitsToFloat(floatBitsToInt(p.z) + ((p.z < 0.0) ? -of_i.z : of_i.z)));
+  return vec3(abs(p.x) < kOrigin ? p.x + kFloatScale * n.x : p_i.x,
+              abs(p.y) < kOrigin ? p.y + kFloatScale * n.y : p_i.y,
+              abs(p.z) < kOrigin ? p.z + kFloatScale * n.z : p_i.z);
+}
+
+// Offsets a surface point toward `toward` (the other end of the segment). A zero normal means
+// the point is not on a surface: returned unchanged.
+vec3 OffsetSegmentEnd(vec3 p, vec3 n, vec3 toward) {
+  float len2 = dot(n, n);
+  if (!(len2 > 0.0)) return p;
+  n *= inversesqrt(len2);
+  if (dot(n, toward - p) < 0.0) n = -n;
+  return OffsetRayOrigin(p, n);
+}
+
+// A ray prepared for the watertight test: the axis permutation and shear of Woop et al.
+struct WatertightRay {
+  vec3 org;
+  int kx, ky, kz;
+  float sx, sy, sz;
+  float tmin, tmax;
+};
+
+WatertightRay MakeWatertightRay(vec3 org, vec3 dir, float tmin, float tmax) {
+  WatertightRay r;
+  r.org = org;
+  vec3 a = abs(dir);
+  // kz: the dominant axis; ties broken toward the lowest axis, deterministically.
+  r.kz = (a.x >= a.y && a.x >= a.z) ? 0 : (a.y >= a.z ? 1 : 2);
+  r.kx = r.kz + 1 == 3 ? 0 : r.kz + 1;
+  r.ky = r.kx + 1 == 3 ? 0 : r.kx + 1;
+  // Keep the winding: swap when the dominant component is negative.
+  if (dir[r.kz] < 0.0) {
+    int t = r.kx;
+    r.kx = r.ky;
+    r.ky = t;
+  }
+  r.sx = dir[r.kx] / dir[r.kz];
+  r.sy = dir[r.ky] / dir[r.kz];
+  r.sz = 1.0 / dir[r.kz];
+  r.tmin = tmin;
+  r.tmax = tmax;
+  return r;
+}
+
+// True when the ray hits triangle (v0, v1, v2) at a parameter t with tmin < t < tmax
+// (both faces). `precise` forbids contracting the products into FMAs, which would break the
+// bit-identical edge functions that neighbouring triangles must share.
+bool IntersectTriangleWatertight(WatertightRay r, vec3 v0, vec3 v1, vec3 v2) {
+  precise vec3 a = v0 - r.org;
+  precise vec3 b = v1 - r.org;
+  precise vec3 c = v2 - r.org;
+  precise float ax = a[r.kx] - r.sx * a[r.kz];
+  precise float ay = a[r.ky] - r.sy * a[r.kz];
+  precise float bx = b[r.kx] - r.sx * b[r.kz];
+  precise float by = b[r.ky] - r.sy * b[r.kz];
+  precise float cx = c[r.kx] - r.sx * c[r.kz];
+  precise float cy = c[r.ky] - r.sy * c[r.kz];
+  precise float u = cx * by - cy * bx;
+  precise float v = ax * cy - ay * cx;
+  precise float w = bx * ay - by * ax;
+#ifdef OOC_WATERTIGHT_FLOAT64
+  if (u == 0.0 || v == 0.0 || w == 0.0) {
+    precise double ud = double(cx) * double(by) - double(cy) * double(bx);
+    precise double vd = double(ax) * double(cy) - double(ay) * double(cx);
+    precise double wd = double(bx) * double(ay) - double(by) * double(ax);
+    // Only the signs matter below; keep them exactly (a tiny double must not round to 0).
+    u = ud > 0.0LF ? max(float(ud), 1e-30) : (ud < 0.0LF ? min(float(ud), -1e-30) : 0.0);
+    v = vd > 0.0LF ? max(float(vd), 1e-30) : (vd < 0.0LF ? min(float(vd), -1e-30) : 0.0);
+    w = wd > 0.0LF ? max(float(wd), 1e-30) : (wd < 0.0LF ? min(float(wd), -1e-30) : 0.0);
+  }
+#endif
+  if ((u < 0.0 || v < 0.0 || w < 0.0) && (u > 0.0 || v > 0.0 || w > 0.0)) return false;
+  precise float det = u + v + w;
+  if (det == 0.0) return false;
+  precise float az = r.sz * a[r.kz];
+  precise float bz = r.sz * b[r.kz];
+  precise float cz = r.sz * c[r.kz];
+  precise float t = u * az + v * bz + w * cz;
+  // t / det is the hit parameter; compare without dividing, after making det positive.
+  if (det < 0.0) {
+    t = -t;
+    det = -det;
+  }
+  return t > r.tmin * det && t < r.tmax * det;
+}
+
+// 1 / d with zero components replaced by a huge finite reciprocal of the right sign, so the
+// slab products stay finite (no 0 * inf NaN) and a ray parallel to a slab is inside iff its
+// origin is.
+vec3 SafeReciprocal(vec3 d) {
+  const float kTiny = 1e-30;
+  vec3 s = vec3(d.x < 0.0 ? -1.0 : 1.0, d.y < 0.0 ? -1.0 : 1.0, d.z < 0.0 ? -1.0 : 1.0);
+  return s / max(abs(d), vec3(kTiny));
+}
+
+// Conservative ray/box overlap on [tmin, tmax]; tnear orders the children.
+bool IntersectBox(vec3 org, vec3 inv_dir, float tmin, float tmax, vec3 lo, vec3 hi, out float tnear) {
+  // 2 * gamma(7) with gamma(n) = n u / (1 - n u), u = 2^-24.
+  const float kSlack = 2.0 * (7.0 * 5.9604645e-8) / (1.0 - 7.0 * 5.9604645e-8);
+  vec3 t0 = (lo - org) * inv_dir;
+  vec3 t1 = (hi - org) * inv_dir;
+  vec3 tn = min(t0, t1);
+  vec3 tf = max(t0, t1);
+  tn -= abs(tn) * kSlack;
+  tf += abs(tf) * kSlack;
+  tnear = max(max(tn.x, tn.y), max(tn.z, tmin));
+  float tfar = min(min(tf.x, tf.y), min(tf.z, tmax));
+  return tnear <= tfar;
+}
+
+vec3 TriangleVertex0(Triangle t) { return vec3(t.v0[0], t.v0[1], t.v0[2]); }
+vec3 TriangleVertex1(Triangle t) { return vec3(t.v1[0], t.v1[1], t.v1[2]); }
+vec3 TriangleVertex2(Triangle t) { return vec3(t.v2[0], t.v2[1], t.v2[2]); }
+
+// Traverses the chunk whose node 0 is bvh_nodes[node_base] (its child indices relative to
+// node_base, its leaves' ref ranges relative to ref_base, its refs relative to triangle_base)
+// for any triangle hit by org + t * dir, tmin < t < tmax. Returns 0 (visible), kOccluded, or
+// kOccluded | kOcclusionTraversalFailed when the BVH is deeper than the stack, visits more
+// nodes than it has (a cycle), or indexes outside the bound arrays: safe on any buffer
+// contents, never loops forever or reads out of bounds.
+uint OccludedInChunk(vec3 org, vec3 dir, float tmin, float tmax, uint node_count, uint node_base, uint ref_base,
+                     uint triangle_base) {
+  if (node_count == 0u) return 0u;
+  const uint kFailed = kOccluded | kOcclusionTraversalFailed;
+  const uint nodes_bound = uint(bvh_nodes.length());
+  const uint refs_bound = uint(bvh_refs.length());
+  const uint triangles_bound = uint(bvh_triangles.length());
+  if (node_base >= nodes_bound || node_count > nodes_bound - node_base || ref_base > refs_bound ||
+      triangle_base > triangles_bound)
+    return kFailed;
+  WatertightRay wr = MakeWatertightRay(org, dir, tmin, tmax);
+  vec3 inv_dir = SafeReciprocal(dir);
+  uint stack[kBvhStackSize];
+  uint sp = 0u;
+  uint node = 0u;
+  for (uint visits = 0u; visits < node_count; ++visits) {
+    if (node >= node_count) return kFailed;
+    BvhNode n = bvh_nodes[node_base + node];
+    float t0 = 0.0, t1 = 0.0;
+    bool hit0 = n.child[0] != kInvalidIndex &&
+                IntersectBox(org, inv_dir, tmin, tmax, vec3(n.lo0[0], n.lo0[1], n.lo0[2]),
+                             vec3(n.hi0[0], n.hi0[1], n.hi0[2]), t0);
+    bool hit1 = n.child[1] != kInvalidIndex &&
+                IntersectBox(org, inv_dir, tmin, tmax, vec3(n.lo1[0], n.lo1[1], n.lo1[2]),
+                             vec3(n.hi1[0], n.hi1[1], n.hi1[2]), t1);
+    // Leaves sit in the parent's child slots: test their triangles right here.
+    for (int k = 0; k < 2; ++k) {
+      bool hit = k == 0 ? hit0 : hit1;
+      if (!hit || n.count[k] == 0u) continue;
+      uint first = n.child[k];
+      uint count = n.count[k];
+      if (first >= refs_bound - ref_base || count > refs_bound - ref_base - first) return kFailed;
+      for (uint i = 0u; i < count; ++i) {
+        uint tri = bvh_refs[ref_base + first + i];
+        if (tri >= triangles_bound - triangle_base) return kFailed;
+        Triangle t = bvh_triangles[triangle_base + tri];
+        if (IntersectTriangleWatertight(wr, TriangleVertex0(t), TriangleVertex1(t), TriangleVertex2(t)))
+          return kOccluded;
+      }
+      if (k == 0)
+        hit0 = false;
+      else
+        hit1 = false;
+    }
+    if (hit0 && hit1) {
+      if (sp == kBvhStackSize) return kFailed;
+      bool first0 = t0 <= t1;
+      stack[sp++] = first0 ? n.child[1] : n.child[0];
+      node = first0 ? n.child[0] : n.child[1];
+    } else if (hit0) {
+      node = n.child[0];
+    } else if (hit1) {
+      node = n.child[1];
+    } else {
+      if (sp == 0u) return 0u;
+      node = stack[--sp];
+    }
+  }
+  return kFailed;
+}
+
+#endif  // OOC_SHADE_BVH_TRAVERSE_GLSL

@@ -1,0 +1,5 @@
+// Variant with the glossy lobe (scenes with a specular material); see cut_visibility_kernel.glsl.
+#version 460
+#extension GL_GOOGLE_include_directive : require
+#define OOC_GLOSSY 1
+#include "cut_visibility_kernel.glsl"

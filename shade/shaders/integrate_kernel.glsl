@@ -1,0 +1,41 @@
+// INTEGRATE (seed Algorithm 3 line 13): once the submatrix's last vertex is done, each sample
+// adds the estimates of its unoccluded cut entries, [Walter 2005]'s cluster estimate
+// E_cluster · f_r · G(representative), with the geometry term bounded (lights.glsl: d² clamped
+// from below to min_distance2). The luminance the bound removed is accumulated for the stats.
+#include "shading_common.glsl"
+
+layout(local_size_x = kShadingLocalSize) in;
+
+void main() {
+  uint i = LocalIndex();
+  if (i >= params.sample_count) return;
+  uint s = params.sample_first + i;
+  Receiver r = MakeReceiver(s);
+  uint base = i * params.max_cut;
+  vec3 sum = vec3(0.0);
+  float removed = 0.0;
+  uint size = 0u, rays = 0u;
+  for (uint k = 0u; k < params.max_cut; ++k) {
+    uint ref = cut_refs[base + k];
+    if (ref == kNoLight) break;
+    ++size;
+    vec3 y;
+    float unclamped;
+    vec3 f = LeafUnitContribution(r, RepresentativeLeaf(ref), params.min_distance2, y, unclamped);
+    if (f == vec3(0.0)) continue;
+    ++rays;
+    if (occlusion[base + k] != 0u) continue;
+    vec3 c = f * RefEnergy(ref);
+    sum += c;
+    removed += Luminance(c) * (unclamped - 1.0);
+  }
+  SampleAccum a = accum[s];
+  a.radiance[0] += sum.x;
+  a.radiance[1] += sum.y;
+  a.radiance[2] += sum.z;
+  a.clamped_luminance += removed;
+  a.cut_size_sum += float(size);
+  a.cuts += 1.0;
+  a.shadow_rays += float(rays);
+  accum[s] = a;
+}

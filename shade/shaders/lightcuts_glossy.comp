@@ -1,0 +1,5 @@
+// Variant with the glossy lobe (scenes with a specular material); see lightcuts_kernel.glsl.
+#version 460
+#extension GL_GOOGLE_include_directive : require
+#define OOC_GLOSSY 1
+#include "lightcuts_kernel.glsl"

@@ -1,0 +1,54 @@
+// SAMPLELIGHTCUTS (seed Algorithm 3 line 11): a lightcut [Walter et al. 2005] per surface sample
+// over the submatrix's light subtree. The cut starts at the subtree's root and repeatedly
+// replaces the node with the largest error bound (its upper bound with visibility 1) by its two
+// children, until every node's bound is below params.error times the cut's estimate or the cut
+// holds params.max_cut nodes. With kShadingExact the cut is a run of leaves instead (--exact,
+// processed in passes of max_cut leaves). Writes the cut's references and clears the occlusion
+// flags; visibility and integration follow in the other kernels.
+#include "shading_common.glsl"
+
+layout(local_size_x = kShadingLocalSize) in;
+
+void main() {
+  uint i = LocalIndex();
+  if (i >= params.sample_count) return;
+  uint base = i * params.max_cut;
+  uint n = 0u;
+  if ((params.flags & kShadingExact) != 0u) {
+    for (; n < params.exact_count; ++n) cut_refs[base + n] = kLightLeafBit | (params.exact_first + n);
+  } else {
+    Receiver r = MakeReceiver(params.sample_first + i);
+    uint refs[kMaxCutCapacity];
+    float bound[kMaxCutCapacity];
+    float estimate[kMaxCutCapacity];
+    refs[0] = params.root;
+    n = 1u;
+    vec3 lp;
+    float unclamped;
+    vec3 e0 = RefEnergy(params.root);
+    estimate[0] = Luminance(LeafUnitContribution(r, RepresentativeLeaf(params.root), params.min_distance2, lp, unclamped) * e0);
+    bound[0] = (params.root & kLightLeafBit) != 0u ? 0.0 : Luminance(ClusterUnitBound(r, params.root, params.min_distance2) * e0);
+    float total = estimate[0];
+    while (n < params.max_cut) {
+      uint worst = 0u;
+      for (uint k = 1u; k < n; ++k)
+        if (bound[k] > bound[worst]) worst = k;
+      if (bound[worst] <= params.error * total) break;
+      uint node = refs[worst];  // bound > 0: an internal node
+      total -= estimate[worst];
+      for (uint c = 0u; c < 2u; ++c) {
+        uint child = NodeChild(node, c);
+        uint slot = c == 0u ? worst : n;
+        vec3 e = RefEnergy(child);
+        refs[slot] = child;
+        estimate[slot] = Luminance(LeafUnitContribution(r, RepresentativeLeaf(child), params.min_distance2, lp, unclamped) * e);
+        bound[slot] = (child & kLightLeafBit) != 0u ? 0.0 : Luminance(ClusterUnitBound(r, child, params.min_distance2) * e);
+        total += estimate[slot];
+      }
+      ++n;
+    }
+    for (uint k = 0u; k < n; ++k) cut_refs[base + k] = refs[k];
+  }
+  for (uint k = n; k < params.max_cut; ++k) cut_refs[base + k] = kNoLight;
+  for (uint k = 0u; k < params.max_cut; ++k) occlusion[base + k] = 0u;
+}

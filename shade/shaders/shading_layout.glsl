@@ -1,0 +1,85 @@
+// Push-constant and buffer layouts of the shading kernels (SAMPLELIGHTCUTS, the cut's
+// VISIBILITYTEST, INTEGRATE, RESOLVE), shared by C++ and GLSL in the manner of
+// ooc/format/layout.h: 32-bit scalars only, so std430 and C++ agree. C++ includes it as
+// "../shaders/shading_layout.glsl".
+#ifndef OOC_SHADE_SHADING_LAYOUT_GLSL
+#define OOC_SHADE_SHADING_LAYOUT_GLSL
+
+#ifdef __cplusplus
+#include <cstdint>
+namespace ooc::layout {
+using uint = std::uint32_t;
+#define OOC_SH_CONST(type, name, value) inline constexpr type name = value;
+#else
+#define OOC_SH_CONST(type, name, value) const type name = value;
+#endif
+
+// The largest lightcut a sample keeps (the per-sample state is sized for max_cut <= this).
+OOC_SH_CONST(uint, kMaxCutCapacity, 64u)
+OOC_SH_CONST(uint, kShadingLocalSize, 64u)
+OOC_SH_CONST(uint, kNoLight, 0xFFFFFFFFu)
+
+// Flags of ShadingParams::flags.
+OOC_SH_CONST(uint, kShadingExact, 1u)  // cut = leaves [exact_first, exact_first + exact_count)
+
+// Push constants shared by the per-submatrix kernels (64 B).
+struct ShadingParams {
+  uint sample_first;     // the submatrix's samples in the view's sample array
+  uint sample_count;
+  uint max_cut;          // cut capacity per sample (<= kMaxCutCapacity)
+  uint root;             // child reference of the light subtree's root in the light block
+  uint exact_first;      // kShadingExact: first leaf of this pass
+  uint exact_count;      // kShadingExact: leaves in this pass (<= max_cut)
+  uint flags;
+  uint chunk_count;      // VISIBILITYTEST: chunks of the mesh block
+  uint group_count;      // workgroup remapping (workgroup.glsl)
+  uint group_multiplier;
+  float error;           // --error: relative lightcut error threshold
+  float min_distance2;   // geometry-term bound: d² is clamped from below to this
+  float end_epsilon;     // relative shortening of shadow segments at the light end
+  uint reserved0;
+  uint reserved1;
+  uint reserved2;
+};
+
+// One geometry chunk of a resident mesh block (48 B): where its arrays start in the block's
+// node / ref / triangle buffers, and its bounds for a quick segment test.
+struct MeshChunkRecord {
+  uint node_count;
+  uint node_base;
+  uint ref_base;
+  uint triangle_base;
+  float lo[3];
+  uint reserved0;
+  float hi[3];
+  uint reserved1;
+};
+
+// Per-sample accumulators (32 B): radiance, and what the stats report.
+struct SampleAccum {
+  float radiance[3];
+  float clamped_luminance;  // luminance the geometry-term bound removed (unoccluded lights)
+  float cut_size_sum;       // summed cut sizes over the sample's submatrices
+  float cuts;               // submatrices that shaded the sample
+  float shadow_rays;
+  float reserved;
+};
+
+// RESOLVE push constants.
+struct ResolveParams {
+  uint width;
+  uint height;
+  uint group_count;
+  uint group_multiplier;
+};
+
+#undef OOC_SH_CONST
+#ifdef __cplusplus
+static_assert(sizeof(ShadingParams) == 64);
+static_assert(sizeof(MeshChunkRecord) == 48);
+static_assert(sizeof(SampleAccum) == 32);
+static_assert(sizeof(ResolveParams) == 16);
+}  // namespace ooc::layout
+#endif
+
+#endif  // OOC_SHADE_SHADING_LAYOUT_GLSL

@@ -1,0 +1,43 @@
+// VISIBILITYTEST (seed Algorithm 3 line 12): one thread per shadow-ray segment against one
+// geometry chunk. The occlusion flags are OR-accumulated: a segment already occluded by an
+// earlier chunk (or mesh block) is skipped and stays occluded, so dispatching the chunks of a
+// submatrix's mesh blocks in turn computes visibility as the AND over all of them (DESIGN §6).
+//
+// Bindings (set 0): 0 nodes, 1 refs, 2 triangles (bvh_traverse.glsl), 3 segments, 4 occlusion.
+// Push constants: VisibilityParams. Included by visibility.comp and visibility_f64.comp, which
+// differ only in OOC_WATERTIGHT_FLOAT64.
+#extension GL_GOOGLE_include_directive : require
+
+#include "ooc/format/layout.h"
+#include "visibility_layout.glsl"
+#include "bvh_traverse.glsl"
+#include "workgroup.glsl"
+
+layout(local_size_x = kVisibilityLocalSize, local_size_y = 1, local_size_z = 1) in;
+
+layout(std430, set = 0, binding = 3) readonly buffer Segments {
+  ShadowSegment segments[];
+};
+layout(std430, set = 0, binding = 4) buffer Occlusion {
+  uint occlusion[];
+};
+layout(push_constant) uniform Push {
+  VisibilityParams params;
+};
+
+void main() {
+  uint group = RemappedWorkgroup(params.group_count, params.group_multiplier);
+  uint i = group * kVisibilityLocalSize + gl_LocalInvocationID.x;
+  if (i >= params.segment_count) return;
+  if (occlusion[i] != 0u) return;
+  ShadowSegment s = segments[i];
+  vec3 p = vec3(s.origin[0], s.origin[1], s.origin[2]);
+  vec3 q = vec3(s.end[0], s.end[1], s.end[2]);
+  vec3 np = vec3(s.origin_normal[0], s.origin_normal[1], s.origin_normal[2]);
+  vec3 nq = vec3(s.end_normal[0], s.end_normal[1], s.end_normal[2]);
+  vec3 org = OffsetSegmentEnd(p, np, q);
+  vec3 end = OffsetSegmentEnd(q, nq, p);
+  uint r = OccludedInChunk(org, end - org, 0.0, 1.0 - params.end_epsilon, params.node_count, params.node_base,
+                           params.ref_base, params.triangle_base);
+  if (r != 0u) occlusion[i] = r;
+}

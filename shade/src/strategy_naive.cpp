@@ -1,0 +1,144 @@
+// Seed Algorithm 4, NAIVEONE and NAIVETWO, plus what every deterministic strategy shares:
+// --strategy parsing, SEARCHTRAVELPATH's dispatch and the unvisited_list.
+#include <string>
+
+#include "ooc/format/error.h"
+#include "ooc/shade/strategy.h"
+
+namespace ooc::shade {
+namespace detail {
+namespace {
+
+// splitmix64: a fixed generator, so a seed gives the same path with every standard library.
+std::uint64_t NextRandom(std::uint64_t& state) {
+  std::uint64_t z = (state += 0x9E3779B97F4A7C15ull);
+  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
+  z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
+  return z ^ (z >> 31);
+}
+
+}  // namespace
+
+UnvisitedList::UnvisitedList(const TravelGraph& graph, std::uint64_t seed)
+    : graph_(graph),
+      live_(graph.vertex_count()),
+      position_(graph.vertex_count()),
+      submatrix_cursor_(graph.submatrix_offsets.begin(), graph.submatrix_offsets.end() - 1),
+      mesh_cursor_(graph.mesh_offsets.begin(), graph.mesh_offsets.end() - 1),
+      rng_state_(seed) {
+  for (std::uint32_t v = 0; v < graph.vertex_count(); ++v) live_[v] = position_[v] = v;
+}
+
+void UnvisitedList::Remove(std::uint32_t v) {
+  OOC_CHECK(v < position_.size() && position_[v] != kVisited);
+  const std::uint32_t at = position_[v];
+  const std::uint32_t last = live_.back();
+  live_[at] = last;
+  position_[last] = at;
+  live_.pop_back();
+  position_[v] = kVisited;
+}
+
+std::uint32_t UnvisitedList::Random() {
+  if (live_.empty()) return kNone;
+  // Multiply-shift maps 32 random bits onto [0, n) without a modulo's division.
+  const std::uint64_t r = NextRandom(rng_state_) >> 32;
+  return live_[std::size_t((r * live_.size()) >> 32)];
+}
+
+std::uint32_t UnvisitedList::ShortestEdgeInSubmatrix(std::uint32_t i) {
+  std::uint32_t& c = submatrix_cursor_[i];
+  const std::uint32_t end = graph_.submatrix_offsets[i + 1];
+  // Visited entries never become unvisited again, so the cursor only moves forward.
+  while (c < end && visited(graph_.submatrix_vertices[c])) ++c;
+  return c < end ? graph_.submatrix_vertices[c] : kNone;
+}
+
+std::uint32_t UnvisitedList::ShortestEdgeInMeshBlock(std::uint32_t j) {
+  if (j == kNoMeshBlock) return kNone;
+  std::uint32_t& c = mesh_cursor_[j];
+  const std::uint32_t end = graph_.mesh_offsets[j + 1];
+  while (c < end && visited(graph_.mesh_vertices[c])) ++c;
+  return c < end ? graph_.mesh_vertices[c] : kNone;
+}
+
+}  // namespace detail
+
+namespace {
+
+// NAIVEONE with submatrix_first, NAIVETWO without: the two differ only in which list the inner
+// loop exhausts. `current` follows the last appended vertex ("we replace u_ij with the new
+// vertex"), so the outer step leaves from the blocks that are actually in core.
+std::vector<std::uint32_t> Naive(const TravelGraph& graph, const StrategyParams& params, bool submatrix_first) {
+  detail::UnvisitedList unvisited(graph, params.seed);
+  std::vector<std::uint32_t> path;
+  path.reserve(graph.vertex_count());
+  auto inner = [&](std::uint32_t v) {
+    const TravelVertex& t = graph.vertices[v];
+    return submatrix_first ? unvisited.ShortestEdgeInSubmatrix(t.submatrix)
+                           : unvisited.ShortestEdgeInMeshBlock(t.mesh_block);
+  };
+  auto outer = [&](std::uint32_t v) {
+    const TravelVertex& t = graph.vertices[v];
+    return submatrix_first ? unvisited.ShortestEdgeInMeshBlock(t.mesh_block)
+                           : unvisited.ShortestEdgeInSubmatrix(t.submatrix);
+  };
+  constexpr std::uint32_t kNone = detail::UnvisitedList::kNone;
+  // The seed's loop ends at NULL; we restart from RANDOM until unvisited_list is empty.
+  for (std::uint32_t u = unvisited.Random(); u != kNone; u = unvisited.Random()) {
+    while (u != kNone) {
+      path.push_back(u);
+      unvisited.Remove(u);
+      std::uint32_t current = u;
+      for (std::uint32_t n = inner(current); n != kNone; n = inner(current)) {
+        path.push_back(n);
+        unvisited.Remove(n);
+        current = n;
+      }
+      u = outer(current);
+    }
+  }
+  return path;
+}
+
+}  // namespace
+
+std::vector<std::uint32_t> NaiveOne(const TravelGraph& graph, const StrategyParams& params) {
+  return Naive(graph, params, /*submatrix_first=*/true);
+}
+
+std::vector<std::uint32_t> NaiveTwo(const TravelGraph& graph, const StrategyParams& params) {
+  return Naive(graph, params, /*submatrix_first=*/false);
+}
+
+Strategy ParseStrategy(std::string_view name) {
+  if (name == "naive1" || name == "auto") return Strategy::kNaive1;
+  if (name == "naive2") return Strategy::kNaive2;
+  if (name == "mst") return Strategy::kMst;
+  if (name == "local" || name == "ant") {
+    ThrowUnsupported("--strategy " + std::string(name) + ": not implemented in this build (use naive1, naive2 or mst)");
+  }
+  ThrowBadArguments("--strategy '" + std::string(name) + "': unknown; expected naive1, naive2, mst, local, ant or auto");
+}
+
+const char* StrategyName(Strategy strategy) {
+  switch (strategy) {
+    case Strategy::kNaive1: return "naive1";
+    case Strategy::kNaive2: return "naive2";
+    case Strategy::kMst: return "mst";
+  }
+  return "unknown";
+}
+
+std::vector<std::uint32_t> SearchTravelPath(const TravelGraph& graph, Strategy strategy,
+                                            const StrategyParams& params) {
+  switch (strategy) {
+    case Strategy::kNaive1: return NaiveOne(graph, params);
+    case Strategy::kNaive2: return NaiveTwo(graph, params);
+    case Strategy::kMst: return Mst(graph, params);
+  }
+  OOC_CHECK(false);
+  return {};
+}
+
+}  // namespace ooc::shade
