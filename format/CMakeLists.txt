@@ -20,14 +20,27 @@ if(OOC_BUILD_TESTS)
 endif()
 
 # libFuzzer targets for the archive and graph readers, built when the compiler is clang
-# (configure with CC=clang CXX=clang++; see CONTRIBUTING.md).
+# (configure with CC=clang CXX=clang++; see CONTRIBUTING.md). The format sources are compiled
+# again, instrumented (coverage + ASan + UBSan), into ooc_format_fuzz, which every fuzzer links:
+# instrumenting only the fuzzer's own file would leave the readers blind to libFuzzer and the
+# sanitizers. That copy defines FUZZING_BUILD_MODE_UNSAFE_FOR_PRODUCTION, which skips checksum
+# comparisons so mutations reach the checks behind them; nothing else links it.
 if(OOC_BUILD_FUZZERS AND CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+  set(OOC_FUZZ_SANITIZERS address,undefined)
+  add_library(ooc_format_fuzz STATIC ${OOC_FORMAT_SOURCES})
+  target_include_directories(ooc_format_fuzz PUBLIC
+    "${CMAKE_CURRENT_SOURCE_DIR}/include" "${CMAKE_CURRENT_BINARY_DIR}/include")
+  target_compile_definitions(ooc_format_fuzz PUBLIC FUZZING_BUILD_MODE_UNSAFE_FOR_PRODUCTION)
+  target_compile_options(ooc_format_fuzz PRIVATE
+    -fsanitize=fuzzer-no-link,${OOC_FUZZ_SANITIZERS} -fno-sanitize-recover=undefined -fno-omit-frame-pointer)
+  target_link_libraries(ooc_format_fuzz PUBLIC nlohmann_json::nlohmann_json PkgConfig::XXHASH PRIVATE ooc::warnings)
   file(GLOB OOC_FORMAT_FUZZERS CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/fuzz/*_fuzzer.cpp")
   foreach(src IN LISTS OOC_FORMAT_FUZZERS)
     get_filename_component(name "${src}" NAME_WE)
     add_executable(${name} "${src}")
-    target_compile_options(${name} PRIVATE -fsanitize=fuzzer,address,undefined)
-    target_link_options(${name} PRIVATE -fsanitize=fuzzer,address,undefined)
-    target_link_libraries(${name} PRIVATE ooc::format)
+    target_compile_options(${name} PRIVATE
+      -fsanitize=fuzzer,${OOC_FUZZ_SANITIZERS} -fno-sanitize-recover=undefined -fno-omit-frame-pointer)
+    target_link_options(${name} PRIVATE -fsanitize=fuzzer,${OOC_FUZZ_SANITIZERS})
+    target_link_libraries(${name} PRIVATE ooc_format_fuzz ooc::warnings)
   endforeach()
 endif()

@@ -10,6 +10,8 @@ target_link_libraries(ooc_prep
 
 add_executable(ooc-prep src/main.cpp)
 target_link_libraries(ooc-prep PRIVATE ooc::prep CLI11::CLI11 ooc::warnings)
+# The programs sit at the top of the build tree (build/ooc-prep), where the scripts expect them.
+set_target_properties(ooc-prep PROPERTIES RUNTIME_OUTPUT_DIRECTORY "${PROJECT_BINARY_DIR}")
 
 if(OOC_BUILD_TESTS)
   file(GLOB OOC_PREP_TESTS CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/tests/*_test.cpp")

@@ -20,6 +20,7 @@ endif()
 
 add_executable(ooc-shade src/main.cpp)
 target_link_libraries(ooc-shade PRIVATE ooc::shade CLI11::CLI11 ooc::warnings)
+set_target_properties(ooc-shade PROPERTIES RUNTIME_OUTPUT_DIRECTORY "${PROJECT_BINARY_DIR}")
 
 if(OOC_BUILD_TESTS)
   file(GLOB OOC_SHADE_TESTS CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/tests/*_test.cpp")

@@ -169,7 +169,7 @@ ArchiveHeader DecodeArchiveHeader(std::span<const std::byte> bytes, std::uint64_
   h.index_offset = Load<std::uint64_t>(bytes, 40);
   h.index_checksum = Load<std::uint64_t>(bytes, 48);
   h.header_checksum = Load<std::uint64_t>(bytes, 56);
-  if (detail::Checksum64(bytes.first(kHeaderChecksummedBytes)) != h.header_checksum)
+  if (detail::ChecksumMismatch(detail::Checksum64(bytes.first(kHeaderChecksummedBytes)), h.header_checksum))
     ThrowBadInput(name + ": archive header checksum mismatch (header bytes 0..55, checksum at byte offset 56)");
   if (const std::uint64_t unknown = h.required_features & ~kKnownRequiredFeatures) {
     const int bit = std::countr_zero(unknown);
@@ -406,7 +406,7 @@ void ArchiveReader::Load() {
   // DecodeArchiveHeader proved index_offset + count * 72 == file size.
   std::vector<std::byte> index(std::size_t(header_.index_entry_count) * kChunkEntryBytes);
   source_->Read(header_.index_offset, index);
-  if (detail::Checksum64(index) != header_.index_checksum)
+  if (detail::ChecksumMismatch(detail::Checksum64(index), header_.index_checksum))
     ThrowBadInput(name_ + ": index checksum mismatch (index at byte offset " + std::to_string(header_.index_offset) + ")");
 
   entries_.reserve(header_.index_entry_count);
@@ -490,9 +490,7 @@ void ArchiveReader::VerifyPayload(std::size_t i, std::span<const std::byte> payl
   if (payload.size() != e.payload_bytes)
     ThrowBadInput(Where(i) + ": payload is " + std::to_string(payload.size()) + " bytes, the index says " +
                   std::to_string(e.payload_bytes));
-#ifndef FUZZING_BUILD_MODE_UNSAFE_FOR_PRODUCTION  // lets a fuzzer reach the decoders
-  if (detail::Checksum64(payload) != e.checksum) ThrowBadInput(Where(i) + ": checksum mismatch");
-#endif
+  if (detail::ChecksumMismatch(detail::Checksum64(payload), e.checksum)) ThrowBadInput(Where(i) + ": checksum mismatch");
 }
 
 void ArchiveReader::ReadChunkInto(std::size_t i, std::span<std::byte> out) const {

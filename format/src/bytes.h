@@ -49,6 +49,18 @@ inline constexpr bool RangeFits(std::uint64_t offset, std::uint64_t bytes, std::
 
 std::uint64_t Checksum64(std::span<const std::byte> bytes);
 
+// Readers compare checksums, except in the instrumented copy of the library that the fuzzers
+// link (format/CMakeLists.txt defines FUZZING_BUILD_MODE_UNSAFE_FOR_PRODUCTION for it only), so
+// mutated bytes reach the validation behind the checksums instead of stopping at them.
+#ifdef FUZZING_BUILD_MODE_UNSAFE_FOR_PRODUCTION
+inline constexpr bool kVerifyChecksums = false;
+#else
+inline constexpr bool kVerifyChecksums = true;
+#endif
+inline bool ChecksumMismatch(std::uint64_t computed, std::uint64_t stored) {
+  return kVerifyChecksums && computed != stored;
+}
+
 // "0x1f40", for messages that name bit masks.
 std::string Hex64(std::uint64_t v);
 

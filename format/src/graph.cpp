@@ -186,7 +186,7 @@ Graph GraphFromMemory(std::span<const std::byte> bytes, const std::string& name)
                      (major < 1 ? " predates this build (min 1.0)"
                                 : " is newer than this build (max " + std::to_string(kGraphVersionMajor) + "." +
                                       std::to_string(kGraphVersionMinor) + ")"));
-  if (detail::Checksum64(bytes.first(kGraphHeaderChecksummed)) != Load<std::uint64_t>(bytes, 56))
+  if (detail::ChecksumMismatch(detail::Checksum64(bytes.first(kGraphHeaderChecksummed)), Load<std::uint64_t>(bytes, 56)))
     ThrowBadInput(name + ": graph header checksum mismatch (header bytes 0..55, checksum at byte offset 56)");
   const std::uint32_t required = Load<std::uint32_t>(bytes, 12);
   if (const std::uint32_t unknown = required & ~kKnownGraphRequiredFeatures) {
@@ -215,7 +215,7 @@ Graph GraphFromMemory(std::span<const std::byte> bytes, const std::string& name)
   if (bytes.size() > file_bytes)
     ThrowBadInput(name + ": graph file has " + std::to_string(bytes.size() - file_bytes) +
                   " unexpected trailing bytes after byte offset " + std::to_string(file_bytes));
-  if (detail::Checksum64(bytes.subspan(kGraphHeaderBytes)) != Load<std::uint64_t>(bytes, 40))
+  if (detail::ChecksumMismatch(detail::Checksum64(bytes.subspan(kGraphHeaderBytes)), Load<std::uint64_t>(bytes, 40)))
     ThrowBadInput(name + ": graph data checksum mismatch (bytes 64.." + std::to_string(file_bytes) + ")");
   g.submatrix_index = detail::LoadArray<std::uint64_t>(bytes, std::size_t(l.submatrix_index), g.submatrix_count + 1u);
   g.submatrix_data = detail::LoadArray<std::uint32_t>(bytes, std::size_t(l.submatrix_data), std::size_t(v));

@@ -12,11 +12,15 @@ namespace {
 
 constexpr int kMaxManifestDepth = 64;  // nlohmann's dump and copy recurse; keep them shallow
 
+// Parsed text gives unsigned numbers, json built in C++ signed ones: accept both.
+bool IsNonNegativeInteger(const nlohmann::json& j) {
+  return j.is_number_unsigned() || (j.is_number_integer() && j.get<std::int64_t>() >= 0);
+}
+
 void RequireUnsigned(const nlohmann::json& obj, const char* key, const std::string& at) {
   const auto it = obj.find(key);
   if (it == obj.end()) ThrowBadInput(at + ": missing \"" + key + "\"");
-  if (!it->is_number_unsigned() && !(it->is_number_integer() && it->get<std::int64_t>() >= 0))
-    ThrowBadInput(at + ": \"" + key + "\" must be a non-negative integer");
+  if (!IsNonNegativeInteger(*it)) ThrowBadInput(at + ": \"" + key + "\" must be a non-negative integer");
 }
 
 }  // namespace
@@ -48,8 +52,8 @@ void ValidateManifest(const nlohmann::json& m, const std::string& where) {
     if (!names.insert(name->get<std::string>()).second)
       ThrowBadInput(vat + ": view name \"" + name->get<std::string>() + "\" is used twice");
     const auto res = v.find("resolution");
-    if (res == v.end() || !res->is_array() || res->size() != 2 || !(*res)[0].is_number_unsigned() ||
-        !(*res)[1].is_number_unsigned() || (*res)[0].get<std::uint64_t>() == 0 || (*res)[1].get<std::uint64_t>() == 0)
+    if (res == v.end() || !res->is_array() || res->size() != 2 || !IsNonNegativeInteger((*res)[0]) ||
+        !IsNonNegativeInteger((*res)[1]) || (*res)[0].get<std::uint64_t>() == 0 || (*res)[1].get<std::uint64_t>() == 0)
       ThrowBadInput(vat + ": \"resolution\" must be [width, height] with positive integers");
     for (const char* key : {"samples", "submatrices", "mesh_blocks", "light_blocks", "vertices"})
       RequireUnsigned(v, key, vat);

@@ -152,8 +152,10 @@ TEST_F(ArchiveTest, FlippedPayloadByteNamesChunkAndOffset) {
       const std::string want = "bad.ooc: chunk " + std::to_string(e.id) + " (" + ChunkKindName(e.kind) +
                                ") at byte offset " + std::to_string(e.header_offset()) + ": checksum mismatch";
       ExpectError([&] { r.ReadChunk(i); }, ExitCode::kBadInput, {want});
-      for (std::size_t j = 0; j < r.chunk_count(); ++j)
-        if (j != i) EXPECT_NO_THROW(r.ReadChunk(j));
+      for (std::size_t j = 0; j < r.chunk_count(); ++j) {
+        if (j == i) continue;
+        EXPECT_NO_THROW(r.ReadChunk(j));
+      }
     }
   }
 }

@@ -51,8 +51,8 @@ TEST(Golden, ArchiveReadsWithExpectedContents) {
     std::uint64_t header_offset, payload_bytes, item_count;
   };
   const Want want[] = {{ChunkKind::kMaterials, 4032, 96, 2},
-                       {ChunkKind::kGeometry, 8128, 480, 2},
-                       {ChunkKind::kLights, 12224, 2560, 3},
+                       {ChunkKind::kGeometry, 8128, 864, 2},
+                       {ChunkKind::kLights, 12224, 2344, 3},
                        {ChunkKind::kView, 16320, 19, 16},
                        {ChunkKind::kManifest, 20416, r.entry(4).payload_bytes, 0}};
   for (std::size_t i = 0; i < 5; ++i) {
@@ -147,7 +147,7 @@ TEST(Inspect, GoldenArchive) {
   EXPECT_EQ(v["mesh_blocks"], 1);
   EXPECT_EQ(v["light_blocks"], 2);
   EXPECT_EQ(v["vertices"], 2);
-  EXPECT_EQ(info["chunks_by_kind"]["lights"]["payload_bytes"], 2560);
+  EXPECT_EQ(info["chunks_by_kind"]["lights"]["payload_bytes"], 2344);
   EXPECT_EQ(info["chunks_by_kind"]["view"]["items"], 16);
   EXPECT_EQ(info["scene"]["source"], "golden");
 

@@ -38,7 +38,7 @@ TEST(Manifest, ShapeErrorsNameTheKey) {
       {[](nlohmann::json& m) { m.erase("version"); }, ExitCode::kBadInput, "\"version\""},
       {[](nlohmann::json& m) { m["version"] = 2; }, ExitCode::kUnsupported, "newer than this build"},
       {[](nlohmann::json& m) { m["scene"] = 3; }, ExitCode::kBadInput, "\"scene\""},
-      {[](nlohmann::json& m) { m["views"] = {{"a", 1}}; }, ExitCode::kBadInput, "views[0]"},
+      {[](nlohmann::json& m) { m["views"] = nlohmann::json::array({nlohmann::json{{"a", 1}}}); }, ExitCode::kBadInput, "views[0]"},
       {[](nlohmann::json& m) { m.erase("views"); }, ExitCode::kBadInput, "\"views\""},
       {[](nlohmann::json& m) { m["views"][0]["name"] = ""; }, ExitCode::kBadInput, "\"name\""},
       {[](nlohmann::json& m) { m["views"].push_back(m["views"][0]); }, ExitCode::kBadInput, "used twice"},

@@ -213,14 +213,14 @@ nlohmann::json Build(const BuildOptions& o) {
   for (const auto& v : pack.vertices) needs_empty_block |= v.mesh_block == kNoMeshBlock;
   std::uint64_t mesh_block_bytes = 0;
   for (std::size_t b = 0; b < pack.mesh_blocks.size(); ++b) {
-    MeshBlock mb;
+    ooc::MeshBlock mb;
     mb.chunks = pack.mesh_blocks[b].chunks;
     writer.AddChunk(ChunkKind::kMeshBlock, b, EncodeMeshBlock(mb), mb.chunks.size());
     mesh_block_bytes += pack.mesh_blocks[b].bytes;
   }
   const std::uint32_t empty_block = mesh_blocks;
   if (needs_empty_block) {
-    writer.AddChunk(ChunkKind::kMeshBlock, empty_block, EncodeMeshBlock(MeshBlock{}), 0);
+    writer.AddChunk(ChunkKind::kMeshBlock, empty_block, EncodeMeshBlock(ooc::MeshBlock{}), 0);
     ++mesh_blocks;
   }
   std::vector<ooc::GraphVertex> vertices;

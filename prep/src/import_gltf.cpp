@@ -80,6 +80,33 @@ void CheckGlbContainer(const std::vector<unsigned char>& b, const std::string& f
   }
 }
 
+// tinygltf converts extras and extensions to tinygltf::Value recursively: refuse JSON nested so
+// deep that this could exhaust the stack, before tinygltf sees it.
+void CheckJsonDepth(const unsigned char* p, std::size_t n, const std::string& file) {
+  constexpr int kMaxDepth = 256;
+  int depth = 0;
+  bool in_string = false, escaped = false;
+  for (std::size_t i = 0; i < n; ++i) {
+    const unsigned char c = p[i];
+    if (in_string) {
+      if (escaped) {
+        escaped = false;
+      } else if (c == '\\') {
+        escaped = true;
+      } else if (c == '"') {
+        in_string = false;
+      }
+    } else if (c == '"') {
+      in_string = true;
+    } else if (c == '[' || c == '{') {
+      if (++depth > kMaxDepth)
+        ThrowBadInput(file + ": JSON: nested deeper than " + std::to_string(kMaxDepth) + " levels at byte " + std::to_string(i));
+    } else if (c == ']' || c == '}') {
+      --depth;
+    }
+  }
+}
+
 bool Finite(double v) { return std::isfinite(v); }
 
 // One accessor, bounds-checked against its buffer view and buffer.
@@ -168,13 +195,28 @@ class GltfImporter {
     return m;
   }
 
-  void Visit(int index, const glm::dmat4& parent) {
-    // A node has at most one parent (spec 3.5.3): a second visit is a cycle or a shared child.
-    if (visited_[std::size_t(index)]) Bad("node", index, "is reached twice (a cycle or a node with two parents)");
-    visited_[std::size_t(index)] = 1;
-    const tinygltf::Node& node = model_.nodes[std::size_t(index)];
-    const glm::dmat4 world = parent * LocalMatrix(node, index);
+  // Depth-first, parents before children, children in order (so "the first camera" is well
+  // defined), with an explicit stack: a hostile file may chain a million nodes.
+  void Visit(int root, const glm::dmat4& root_parent) {
+    std::vector<std::pair<int, glm::dmat4>> stack = {{root, root_parent}};
+    while (!stack.empty()) {
+      const auto [index, parent] = stack.back();
+      stack.pop_back();
+      // A node has at most one parent (spec 3.5.3): a second visit is a cycle or a shared child.
+      if (visited_[std::size_t(index)]) Bad("node", index, "is reached twice (a cycle or a node with two parents)");
+      visited_[std::size_t(index)] = 1;
+      const tinygltf::Node& node = model_.nodes[std::size_t(index)];
+      const glm::dmat4 world = parent * LocalMatrix(node, index);
+      VisitNode(index, node, world);
+      for (auto it = node.children.rbegin(); it != node.children.rend(); ++it) {
+        if (*it < 0 || std::size_t(*it) >= model_.nodes.size())
+          Bad("node", index, "child " + std::to_string(*it) + " does not exist");
+        stack.emplace_back(*it, world);
+      }
+    }
+  }
 
+  void VisitNode(int index, const tinygltf::Node& node, const glm::dmat4& world) {
     if (node.mesh >= 0) {
       if (std::size_t(node.mesh) >= model_.meshes.size()) Bad("node", index, "mesh " + std::to_string(node.mesh) + " does not exist");
       if (node.skin >= 0) ++skinned_;
@@ -195,11 +237,6 @@ class GltfImporter {
       if (light < 0 || std::size_t(light) >= model_.lights.size())
         Bad("node", index, "KHR_lights_punctual light " + std::to_string(light) + " does not exist");
       AddLight(light, world);
-    }
-    for (int child : node.children) {
-      if (child < 0 || std::size_t(child) >= model_.nodes.size())
-        Bad("node", index, "child " + std::to_string(child) + " does not exist");
-      Visit(child, world);
     }
   }
 
@@ -524,8 +561,10 @@ Scene ImportGltf(const fs::path& path) {
   try {
     if (binary) {
       CheckGlbContainer(bytes, file);
+      CheckJsonDepth(bytes.data() + 20, LoadU32(&bytes[12]), file);
       ok = loader.LoadBinaryFromMemory(&model, &err, &warn, bytes.data(), unsigned(bytes.size()), base_dir);
     } else {
+      CheckJsonDepth(bytes.data(), bytes.size(), file);
       ok = loader.LoadASCIIFromString(&model, &err, &warn, reinterpret_cast<const char*>(bytes.data()),
                                       unsigned(bytes.size()), base_dir);
     }

@@ -64,6 +64,7 @@ struct PlyProperty {
   PlyType type = PlyType::kFloat32;  // of the entries, for a list
   bool list = false;
   PlyType count_type = PlyType::kUint8;
+  std::uint64_t line = 0;  // header line that declared it
 };
 
 struct PlyElement {
@@ -139,6 +140,7 @@ PlyHeader ReadHeader(BufferedFile& file) {
         if (!ParsePlyType(t0, &p.type)) ThrowBadInput(at + "unknown type " + Quote(t0));
       }
       p.name = std::string(name);
+      p.line = file.line_number();
       header.elements.back().properties.push_back(std::move(p));
     } else {
       ThrowBadInput(at + "unknown header keyword " + Quote(key));
@@ -260,7 +262,7 @@ class PlyBody {
 int FindScalar(const PlyElement& e, std::string_view name, const BufferedFile& file) {
   for (std::size_t i = 0; i < e.properties.size(); ++i) {
     if (e.properties[i].name != name) continue;
-    if (e.properties[i].list) ThrowBadInput(HeaderAt(file, e.line) + "vertex property " + Quote(name) + " is a list");
+    if (e.properties[i].list) ThrowBadInput(HeaderAt(file, e.properties[i].line) + "vertex property " + Quote(name) + " is a list");
     return int(i);
   }
   return -1;
@@ -317,7 +319,7 @@ Scene ImportPly(const std::filesystem::path& path) {
       if (list < 0 || !e.properties[list].list)
         ThrowBadInput(HeaderAt(file, e.line) + "element 'face' needs a list property vertex_indices");
       if (!IsIntegral(e.properties[list].type))
-        ThrowBadInput(HeaderAt(file, e.line) + "vertex_indices must have an integer entry type");
+        ThrowBadInput(HeaderAt(file, e.properties[list].line) + "vertex_indices must have an integer entry type");
       for (std::uint64_t i = 0; i < e.count; ++i) {
         body.Begin(e.name, i);
         for (std::size_t k = 0; k < e.properties.size(); ++k) {

@@ -153,7 +153,7 @@ class Builder {
   Split split_;
 };
 
-bool Finite3(const float v[3]) { return std::isfinite(v[0]) && std::isfinite(v[1]) && std::isfinite(v[2]); }
+bool Finite3(const float* v) { return std::isfinite(v[0]) && std::isfinite(v[1]) && std::isfinite(v[2]); }
 
 }  // namespace
 
@@ -258,6 +258,9 @@ LightTree ConstructHighLevelKdTree(std::span<const LightChunkSummary> chunks) {
   std::vector<Item> items(n);
   for (std::uint32_t i = 0; i < n; ++i) {
     const LightChunkSummary& c = chunks[i];
+    if (!Finite3(c.energy) || !Finite3(c.cone) || !std::isfinite(c.cone[3]) || !Finite3(c.bounds.lo) ||
+        !Finite3(c.bounds.hi) || c.bounds.empty() || c.energy[0] < 0 || c.energy[1] < 0 || c.energy[2] < 0)
+      ThrowBadInput("light tree: summary of VPL chunk " + std::to_string(i) + " is invalid");
     Item& it = items[i];
     for (int k = 0; k < 3; ++k) {
       it.energy[k] = c.energy[k];
@@ -279,9 +282,23 @@ LightTree ConstructHighLevelKdTree(std::span<const LightChunkSummary> chunks) {
   std::vector<std::uint32_t> order(n);
   for (std::uint32_t i = 0; i < n; ++i) order[i] = i;
   auto split = [](std::uint32_t begin, std::uint32_t end, const Bounds3&) { return begin + (end - begin) / 2; };
-  Builder builder(items, order, tree, 0, split);
+  tree.node_index.assign(2 * std::size_t(n), 0);  // leaf (chunk) entries first
+  Builder builder(items, order, tree, n, split);
   tree.root = builder.Build(0, n, layout::kInvalidIndex).ref;
+  // The per-chunk digest in the leaf arrays (see kLightTreeTopLevel).
+  tree.leaf_energy.resize(3 * std::size_t(n));
+  tree.leaf_position.resize(3 * std::size_t(n));
+  tree.leaf_normal.assign(3 * std::size_t(n), 0.0f);
+  for (std::uint32_t i = 0; i < n; ++i) {
+    const LightChunkSummary& c = chunks[i];
+    for (int k = 0; k < 3; ++k) {
+      tree.leaf_energy[3 * std::size_t(i) + k] = c.energy[k];
+      tree.leaf_position[3 * std::size_t(i) + k] = 0.5f * c.bounds.lo[k] + 0.5f * c.bounds.hi[k];
+      if (!items[i].cone.special()) tree.leaf_normal[3 * std::size_t(i) + k] = float(items[i].cone.axis[k]);
+    }
+  }
   OOC_CHECK(tree.internal_count() == n - 1);
+  OOC_CHECK(tree.node_index.size() == 2 * (std::size_t(n) + n - 1));
   return tree;
 }
 

@@ -7,6 +7,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <limits>
 #include <new>
 #include <string>
@@ -43,59 +44,59 @@ struct BuildContext {
 };
 
 // ---- exact clipping ------------------------------------------------------------------------
+// Embree calls the splitter for every bin boundary a reference spans, on every axis, at every
+// level where it evaluates a spatial split: it dominates the build time, so it is written for
+// speed (planes that do not cut are skipped, the split itself is one pass over the edges).
 
-constexpr int kMaxPolygon = 16;  // a triangle clipped by 7 planes has at most 10 vertices
+constexpr int kMaxPolygon = 16;  // a triangle clipped by the 6 box planes has at most 9 vertices
 
+struct Point {
+  double x[3];
+};
 struct Polygon {
-  double v[kMaxPolygon][3];
+  Point v[kMaxPolygon];
   int n = 0;
 };
 
-// Sutherland–Hodgman against one axis-aligned half-space: keeps x[axis] <= value (below) or
-// x[axis] >= value (!below). Intersection points get exactly `value` on the axis.
-void ClipPolygon(const Polygon& in, int axis, double value, bool below, Polygon& out) {
+// Sutherland–Hodgman against one axis-aligned half-space: keeps x[axis] >= value (keep_above)
+// or x[axis] <= value. Intersection points get exactly `value` on the axis.
+void ClipPolygon(const Polygon& in, int axis, double value, bool keep_above, Polygon& out) {
   out.n = 0;
-  if (in.n == 0) return;
-  auto inside = [&](const double* p) { return below ? p[axis] <= value : p[axis] >= value; };
   for (int i = 0; i < in.n; ++i) {
-    const double* a = in.v[i];
-    const double* b = in.v[(i + 1) % in.n];
-    const bool ia = inside(a), ib = inside(b);
-    if (ia) {
-      std::copy(a, a + 3, out.v[out.n++]);
-    }
+    const Point& a = in.v[i];
+    const Point& b = in.v[i + 1 == in.n ? 0 : i + 1];
+    const bool ia = keep_above ? a.x[axis] >= value : a.x[axis] <= value;
+    const bool ib = keep_above ? b.x[axis] >= value : b.x[axis] <= value;
+    if (ia) out.v[out.n++] = a;
     if (ia != ib) {
-      const double t = (value - a[axis]) / (b[axis] - a[axis]);
-      double* c = out.v[out.n++];
-      for (int k = 0; k < 3; ++k) c[k] = a[k] + t * (b[k] - a[k]);
-      c[axis] = value;
+      const double t = (value - a.x[axis]) / (b.x[axis] - a.x[axis]);
+      Point& c = out.v[out.n++];
+      for (int k = 0; k < 3; ++k) c.x[k] = a.x[k] + t * (b.x[k] - a.x[k]);
+      c.x[axis] = value;
     }
   }
 }
 
-float RoundDown(double d) {
-  float f = static_cast<float>(d);
-  if (double(f) > d) f = std::nextafter(f, -std::numeric_limits<float>::infinity());
+// The next float towards -inf / +inf (finite inputs; no libm call on the hot path).
+float NextDown(float f) {
+  if (f == 0.0f) return -std::numeric_limits<float>::denorm_min();
+  std::uint32_t u;
+  std::memcpy(&u, &f, 4);
+  u = f > 0.0f ? u - 1 : u + 1;
+  std::memcpy(&f, &u, 4);
   return f;
 }
-float RoundUp(double d) {
-  float f = static_cast<float>(d);
-  if (double(f) < d) f = std::nextafter(f, std::numeric_limits<float>::infinity());
-  return f;
-}
+float NextUp(float f) { return -NextDown(-f); }
+// Outward rounding by one float step after rounding to nearest: conservative, at most 2 ulp
+// loose, and free of the unpredictable branch an exact directed rounding needs.
+float RoundDown(double d) { return NextDown(static_cast<float>(d)); }
+float RoundUp(double d) { return NextUp(static_cast<float>(d)); }
 
 void SetEmpty(Bounds3& b) { b = Bounds3{}; }
 
-// Bounds of the polygon, rounded outward, intersected with `box`.
-void PolygonBounds(const Polygon& p, const Bounds3& box, Bounds3& out) {
-  if (p.n == 0) return SetEmpty(out);
-  double lo[3], hi[3];
-  for (int k = 0; k < 3; ++k) lo[k] = hi[k] = p.v[0][k];
-  for (int i = 1; i < p.n; ++i)
-    for (int k = 0; k < 3; ++k) {
-      lo[k] = std::min(lo[k], p.v[i][k]);
-      hi[k] = std::max(hi[k], p.v[i][k]);
-    }
+// Stores [lo, hi] rounded outward and intersected with `box` (which also undoes the extra
+// step where a bound is a box face or the split plane); empty when that is empty.
+void StoreBounds(const double lo[3], const double hi[3], const Bounds3& box, Bounds3& out) {
   for (int k = 0; k < 3; ++k) {
     out.lo[k] = std::max(RoundDown(lo[k]), box.lo[k]);
     out.hi[k] = std::min(RoundUp(hi[k]), box.hi[k]);
@@ -263,20 +264,43 @@ void SplitTriangleBox(const Triangle& triangle, const Bounds3& box, int axis, fl
   Polygon a, b;
   a.n = 3;
   const float* v[3] = {triangle.v0, triangle.v1, triangle.v2};
-  bool inside_box = true;
   for (int i = 0; i < 3; ++i)
-    for (int k = 0; k < 3; ++k) {
-      a.v[i][k] = v[i][k];
-      inside_box = inside_box && v[i][k] >= box.lo[k] && v[i][k] <= box.hi[k];
-    }
-  // The part of the triangle inside the box (the whole triangle on its first split).
-  if (!inside_box) {
-    for (int k = 0; k < 3; ++k) {
-      ClipPolygon(a, k, box.lo[k], false, b);
-      ClipPolygon(b, k, box.hi[k], true, a);
-    }
+    for (int k = 0; k < 3; ++k) a.v[i].x[k] = v[i][k];
+  // The part of the triangle inside the box. Only planes that cut the polygon clip it (none
+  // on a reference's first split, when the box is the triangle's own bounds), the one that
+  // cuts away most first: after it the others rarely cut anything.
+  double tlo[3], thi[3];
+  for (int k = 0; k < 3; ++k) {
+    tlo[k] = std::min({a.v[0].x[k], a.v[1].x[k], a.v[2].x[k]});
+    thi[k] = std::max({a.v[0].x[k], a.v[1].x[k], a.v[2].x[k]});
   }
-  if (a.n == 0) {
+  struct Plane {
+    double cut;  // fraction of the triangle's extent outside the plane
+    int axis;
+    bool keep_above;
+  };
+  Plane planes[6];
+  int n_planes = 0;
+  for (int k = 0; k < 3; ++k) {
+    const double extent = thi[k] - tlo[k];
+    if (tlo[k] < box.lo[k]) planes[n_planes++] = {(box.lo[k] - tlo[k]) / extent, k, true};
+    if (thi[k] > box.hi[k]) planes[n_planes++] = {(thi[k] - box.hi[k]) / extent, k, false};
+  }
+  for (int i = 1; i < n_planes; ++i)  // insertion sort, most cut first
+    for (int j = i; j > 0 && planes[j].cut > planes[j - 1].cut; --j) std::swap(planes[j], planes[j - 1]);
+  Polygon* cur = &a;
+  Polygon* tmp = &b;
+  for (int p = 0; p < n_planes && cur->n > 0; ++p) {
+    const int k = planes[p].axis;
+    const double value = planes[p].keep_above ? box.lo[k] : box.hi[k];
+    bool cuts = false;
+    for (int i = 0; i < cur->n && !cuts; ++i)
+      cuts = planes[p].keep_above ? cur->v[i].x[k] < value : cur->v[i].x[k] > value;
+    if (!cuts) continue;
+    ClipPolygon(*cur, k, value, planes[p].keep_above, *tmp);
+    std::swap(cur, tmp);
+  }
+  if (cur->n == 0) {
     // Rounding lost the piece (the box is a sliver around it): split the box itself, which
     // stays conservative.
     left = right = box;
@@ -286,13 +310,36 @@ void SplitTriangleBox(const Triangle& triangle, const Bounds3& box, int axis, fl
     if (right.empty()) SetEmpty(right);
     return;
   }
+  // One pass over the polygon's edges: vertices go to their side, edge crossings to both.
+  constexpr double kInf = std::numeric_limits<double>::infinity();
+  double llo[3] = {kInf, kInf, kInf}, lhi[3] = {-kInf, -kInf, -kInf};
+  double rlo[3] = {kInf, kInf, kInf}, rhi[3] = {-kInf, -kInf, -kInf};
+  auto extend = [](double* lo, double* hi, const double* p) {
+    for (int k = 0; k < 3; ++k) lo[k] = std::min(lo[k], p[k]), hi[k] = std::max(hi[k], p[k]);
+  };
+  const double pos = position;
+  for (int i = 0; i < cur->n; ++i) {
+    const Point& p = cur->v[i];
+    const Point& q = cur->v[i + 1 == cur->n ? 0 : i + 1];
+    const double pd = p.x[axis], qd = q.x[axis];
+    if (pd <= pos) extend(llo, lhi, p.x);
+    if (pd >= pos) extend(rlo, rhi, p.x);
+    if ((pd < pos && pos < qd) || (qd < pos && pos < pd)) {
+      const double t = (pos - pd) / (qd - pd);
+      Point c;
+      for (int k = 0; k < 3; ++k) c.x[k] = p.x[k] + t * (q.x[k] - p.x[k]);
+      c.x[axis] = pos;
+      extend(llo, lhi, c.x);
+      extend(rlo, rhi, c.x);
+    }
+  }
   Bounds3 left_box = box, right_box = box;
   left_box.hi[axis] = std::min(box.hi[axis], position);
   right_box.lo[axis] = std::max(box.lo[axis], position);
-  ClipPolygon(a, axis, position, true, b);
-  PolygonBounds(b, left_box, left);
-  ClipPolygon(a, axis, position, false, b);
-  PolygonBounds(b, right_box, right);
+  if (llo[0] <= lhi[0]) StoreBounds(llo, lhi, left_box, left);
+  else SetEmpty(left);
+  if (rlo[0] <= rhi[0]) StoreBounds(rlo, rhi, right_box, right);
+  else SetEmpty(right);
 }
 
 GeometryChunk ConstructSbvh(RTCDevice device, std::span<const Triangle> triangles) {

@@ -1,30 +1,35 @@
-// COMPUTEBOUNDINGSHAFT (seed Algorithm 2): the shaft of Haines & Wallace (1994) between two
-// boxes, i.e. their convex hull = union box ∩ the connecting planes.
+// COMPUTEBOUNDINGSHAFT (seed Algorithm 2): the shaft of Haines & Wallace, "Shaft culling for
+// efficient ray-cast radiosity" (1994), between two boxes: the union ("extent") box plus one
+// plane per union-box edge whose two faces belong to different boxes.
 //
-// Robustness: the 16 box corners are floats, exactly representable in double. CGAL's
-// quickhull with exact predicates (Epick) picks the hull facets, so no facet is missed or
-// mis-oriented however thin, flat or far from the origin the boxes are. The facet planes are
-// then built in interval arithmetic (CGAL::Interval_nt) and rounded outward: with n' the
-// midpoint normal and [n] the certified normal interval, every x of the hull ∩ union box
-// satisfies n'.x <= sup([n].p + sum_k |n'_k - [n_k]| max|x_k|) =: d'. Dropping a facet whose
-// normal is not certified nonzero only enlarges the shaft.
+// Construction: a face of the union box belongs to box X when X reaches strictly farther than
+// the other box Y in that direction. For each pair of axes (i, j), signs (si, sj) and each
+// ordering (X, Y), if X owns the si face of axis i and Y owns the sj face of axis j, the plane
+// parallel to the third axis through X's edge (e_X(i,si), e_X(j,sj)) and Y's edge
+// (e_Y(i,si), e_Y(j,sj)) bounds both boxes: its normal is (si*|dj|, sj*|di|) in (i, j), and
+// both edges are the extreme points of their boxes along it. Union box ∩ these half-spaces
+// contains the convex hull of the two boxes, so every segment from A to B lies inside it.
+//
+// Robustness: the edge coordinates are floats, but their differences and the plane offset are
+// evaluated in CGAL's interval arithmetic (CGAL::Interval_nt, directed rounding), and the plane
+// is rounded outward over the union box: with n' the midpoint normal and [n] the certified one,
+// every x of the shaft satisfies n'.x <= sup([n].p + sum_k |n'_k - [n_k]| max|x_k|) =: d'.
+// Float rounding can therefore only enlarge the shaft, never shrink it. Degenerate inputs need
+// no special case: flat boxes and points are boxes with equal bounds, and when no face is
+// owned strictly (nested, identical, touching along the owner's faces) the shaft is the union
+// box, which is then the exact hull.
 #include "ooc/prep/shaft.h"
 
 #include <algorithm>
-#include <array>
 #include <cmath>
-#include <cstddef>
 
-#include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
 #include <CGAL/Interval_nt.h>
-#include <CGAL/convex_hull_3.h>
 
 namespace ooc::prep {
 namespace {
 
-using Kernel = CGAL::Exact_predicates_inexact_constructions_kernel;
-using Point = Kernel::Point_3;
-using Interval = CGAL::Interval_nt<true>;  // protected: sets the rounding mode itself
+// Unprotected intervals: ComputeBoundingShaft sets the rounding mode once for all of them.
+using Interval = CGAL::Interval_nt<false>;
 
 bool Finite(const Bounds3& b) {
   for (int k = 0; k < 3; ++k)
@@ -32,33 +37,37 @@ bool Finite(const Bounds3& b) {
   return true;
 }
 
-// Appends the plane of hull facet (p, q, r) oriented away from `inside` (a point of the hull
-// off the facet's plane), rounded outward over `box`. Returns false when the normal is not
-// certified nonzero (the facet is then dropped, which is conservative).
-bool FacetPlane(const Point& p, const Point& q, const Point& r, bool flip, const Bounds3& box,
-                ShaftPlane& plane) {
-  const Interval e1[3] = {Interval(q.x()) - p.x(), Interval(q.y()) - p.y(), Interval(q.z()) - p.z()};
-  const Interval e2[3] = {Interval(r.x()) - p.x(), Interval(r.y()) - p.y(), Interval(r.z()) - p.z()};
-  Interval n[3] = {e1[1] * e2[2] - e1[2] * e2[1], e1[2] * e2[0] - e1[0] * e2[2],
-                   e1[0] * e2[1] - e1[1] * e2[0]};
-  if (flip)
-    for (auto& c : n) c = -c;
-  bool certified_nonzero = false;
-  for (int k = 0; k < 3; ++k) {
-    plane.n[k] = 0.5 * n[k].inf() + 0.5 * n[k].sup();
-    if (n[k].inf() > 0 || n[k].sup() < 0) certified_nonzero = true;
-  }
-  if (!certified_nonzero) return false;
-  const double pc[3] = {p.x(), p.y(), p.z()};
-  Interval d = n[0] * pc[0] + n[1] * pc[1] + n[2] * pc[2];
-  for (int k = 0; k < 3; ++k) {
+// The extreme coordinate of `box` along axis k in direction s (+1: hi, -1: lo).
+double Extreme(const Bounds3& box, int k, int s) { return s > 0 ? double(box.hi[k]) : double(box.lo[k]); }
+
+// X owns the s face of axis k of the union box: it reaches strictly farther than Y.
+bool Owns(const Bounds3& x, const Bounds3& y, int k, int s) {
+  return s > 0 ? x.hi[k] > y.hi[k] : x.lo[k] < y.lo[k];
+}
+
+// The plane through P = X's edge and Q = Y's edge in the (i, j) plane, rounded outward over
+// `box` (the union box). Returns false when its normal is not certified nonzero.
+bool EdgePlane(double pi, double pj, double qi, double qj, int i, int j, int si, int sj,
+               const Bounds3& box, ShaftPlane& plane) {
+  // n_i = si * sj * (qj - pj) >= 0 * si, n_j = si * sj * (pi - qi) >= 0 * sj.
+  const double sign = double(si * sj);
+  const Interval ni = (Interval(qj) - pj) * sign;
+  const Interval nj = (Interval(pi) - qi) * sign;
+  if (!(ni.inf() > 0 || ni.sup() < 0) && !(nj.inf() > 0 || nj.sup() < 0)) return false;
+  plane.n[0] = plane.n[1] = plane.n[2] = 0;
+  plane.n[i] = 0.5 * ni.inf() + 0.5 * ni.sup();
+  plane.n[j] = 0.5 * nj.inf() + 0.5 * nj.sup();
+  Interval d = ni * pi + nj * pj;
+  const Interval* exact[2] = {&ni, &nj};
+  const int axes[2] = {i, j};
+  for (int t = 0; t < 2; ++t) {
+    const int k = axes[t];
     const double m = std::max(std::fabs(double(box.lo[k])), std::fabs(double(box.hi[k])));
-    const Interval diff = Interval(plane.n[k]) - n[k];
+    const Interval diff = Interval(plane.n[k]) - *exact[t];
     d += Interval(std::max(std::fabs(diff.inf()), std::fabs(diff.sup()))) * m;
   }
   plane.d = d.sup();
-  return std::isfinite(plane.d) && std::isfinite(plane.n[0]) && std::isfinite(plane.n[1]) &&
-         std::isfinite(plane.n[2]);
+  return std::isfinite(plane.d);
 }
 
 }  // namespace
@@ -77,62 +86,23 @@ Shaft ComputeBoundingShaft(const Bounds3& a, const Bounds3& b) {
   }
   shaft.box = a;
   shaft.box.Extend(b);
-
-  std::vector<Point> points;
-  points.reserve(16);
-  for (const Bounds3* box : {&a, &b})
-    for (int c = 0; c < 8; ++c)
-      points.emplace_back(double((c & 1) ? box->hi[0] : box->lo[0]),
-                          double((c & 2) ? box->hi[1] : box->lo[1]),
-                          double((c & 4) ? box->hi[2] : box->lo[2]));
-  std::sort(points.begin(), points.end());
-  points.erase(std::unique(points.begin(), points.end()), points.end());
-
-  // The hull spans 3D only if four corners are affinely independent; otherwise (points,
-  // segments, coplanar corners) the union box alone bounds it.
-  if (points.size() < 4) return shaft;
-  std::size_t i2 = 2;
-  while (i2 < points.size() && CGAL::collinear(points[0], points[1], points[i2])) ++i2;
-  if (i2 == points.size()) return shaft;
-  std::size_t i3 = 1;
-  while (i3 < points.size() && CGAL::coplanar(points[0], points[1], points[i2], points[i3])) ++i3;
-  if (i3 == points.size()) return shaft;
-
-  std::vector<Point> vertices;
-  std::vector<std::array<std::size_t, 3>> faces;
-  CGAL::convex_hull_3(points.begin(), points.end(), vertices, faces);
-
-  std::vector<std::array<Point, 3>> accepted;
-  for (const auto& f : faces) {
-    const Point& p = vertices[f[0]];
-    const Point& q = vertices[f[1]];
-    const Point& r = vertices[f[2]];
-    // Axis-aligned facets lie on the union box, which the shaft already has.
-    bool axis_aligned = false;
-    for (int k = 0; k < 3; ++k)
-      if (p[k] == q[k] && q[k] == r[k]) axis_aligned = true;
-    if (axis_aligned) continue;
-    // A planar facet may be triangulated: keep one plane per supporting plane.
-    bool duplicate = false;
-    for (const auto& t : accepted)
-      if (CGAL::coplanar(t[0], t[1], t[2], p) && CGAL::coplanar(t[0], t[1], t[2], q) &&
-          CGAL::coplanar(t[0], t[1], t[2], r))
-        duplicate = true;
-    if (duplicate) continue;
-    // Orient outward exactly: the hull lies on one side; find a corner strictly off the plane.
-    CGAL::Orientation side = CGAL::COPLANAR;
-    for (const Point& s : points) {
-      side = CGAL::orientation(p, q, r, s);
-      if (side != CGAL::COPLANAR) break;
-    }
-    if (side == CGAL::COPLANAR) continue;
-    ShaftPlane plane;
-    // orientation(p,q,r,s) > 0 means s is on the side (q-p)x(r-p) points to: the inside.
-    if (FacetPlane(p, q, r, side == CGAL::POSITIVE, shaft.box, plane)) {
-      shaft.planes.push_back(plane);
-      accepted.push_back({p, q, r});
-    }
-  }
+  // Upward rounding for the interval arithmetic below (restored on return). Plain double
+  // operations in this scope round upward too, which only moves the midpoint normal n'.
+  CGAL::Protect_FPU_rounding<true> rounding;
+  const Bounds3* boxes[2] = {&a, &b};
+  for (int i = 0; i < 3; ++i)
+    for (int j = i + 1; j < 3; ++j)
+      for (int si = -1; si <= 1; si += 2)
+        for (int sj = -1; sj <= 1; sj += 2)
+          for (int order = 0; order < 2; ++order) {
+            const Bounds3& x = *boxes[order];
+            const Bounds3& y = *boxes[1 - order];
+            if (!Owns(x, y, i, si) || !Owns(y, x, j, sj)) continue;
+            ShaftPlane plane;
+            if (EdgePlane(Extreme(x, i, si), Extreme(x, j, sj), Extreme(y, i, si), Extreme(y, j, sj), i, j,
+                          si, sj, shaft.box, plane))
+              shaft.planes.push_back(plane);
+          }
   return shaft;
 }
 

@@ -256,7 +256,7 @@ TEST_F(ImportTest, ObjMaterials) {
   EXPECT_NEAR(shiny.roughness, std::pow(0.02, 0.25), 1e-6);
   const layout::Material& fallback = s.materials[s.triangles[3].material];
   EXPECT_FLOAT_EQ(fallback.diffuse[0], 0.8f);
-  EXPECT_NE(warnings.find("materials.obj:12: material 'nowhere' is not defined"), std::string::npos) << warnings;
+  EXPECT_NE(warnings.find("materials.obj:13: material 'nowhere' is not defined"), std::string::npos) << warnings;
   EXPECT_NE(warnings.find("textures are not supported"), std::string::npos) << warnings;
 }
 
@@ -392,7 +392,7 @@ TEST_F(ImportTest, PlyTruncatedBinary) {
   ExpectError([&] { ImportScene(Write("cut2.ply", full.substr(0, body + 30))); }, ExitCode::kBadInput, "cut2.ply");
   // Every prefix fails cleanly.
   for (std::size_t n = 0; n < full.size(); ++n) {
-    const fs::path p = Write("prefix.ply", full.substr(0, n));
+    const fs::path p = Write("prefix" + std::to_string(n) + ".ply", full.substr(0, n));
     EXPECT_THROW(ImportScene(p), Error) << n;
   }
 }
@@ -629,7 +629,7 @@ TEST_F(ImportTest, GltfBinary) {
   CheckQuadScene(ImportScene(Write("quad.glb", glb)));
   // Every truncated prefix and a lying chunk length fail cleanly.
   for (std::size_t n = 0; n < glb.size(); n += (n < 64 ? 1 : 7)) {
-    const fs::path p = Write("cut.glb", glb.substr(0, n));
+    const fs::path p = Write("cut" + std::to_string(n) + ".glb", glb.substr(0, n));
     EXPECT_THROW(ImportScene(p), Error) << n;
   }
   std::string lying = glb;
@@ -660,6 +660,25 @@ TEST_F(ImportTest, GltfMalformed) {
   std::string cycle = QuadGltf(DataUriBuffer());
   cycle.replace(cycle.find("\"mesh\": 0}"), 10, "\"mesh\": 0, \"children\": [0]}");
   ExpectError([&] { ImportScene(Write("d.gltf", cycle)); }, ExitCode::kBadInput, "d.gltf: node 0: is reached twice");
+}
+
+TEST_F(ImportTest, GltfHostileStructure) {
+  // A chain of 50000 nodes (each the child of the one before) is walked without recursion.
+  std::string chain = R"({"asset": {"version": "2.0"}, "scenes": [{"nodes": [0]}], "nodes": [)";
+  constexpr int kChain = 50000;
+  for (int i = 0; i < kChain; ++i) {
+    if (i) chain += ",";
+    chain += i + 1 < kChain ? R"({"translation": [1, 0, 0], "children": [)" + std::to_string(i + 1) + "]}"
+                            : R"({"translation": [1, 0, 0], "camera": 0})";
+  }
+  chain += R"(], "cameras": [{"type": "perspective", "perspective": {"yfov": 1, "znear": 0.1}}]})";
+  Scene s;
+  CaptureWarnings([&] { s = ImportScene(Write("chain.gltf", chain)); });
+  ASSERT_TRUE(s.camera.has_value());
+  EXPECT_FLOAT_EQ(s.camera->eye.x, float(kChain));
+  // JSON nested deeper than tinygltf can convert safely is refused up front.
+  std::string deep = R"({"asset": {"version": "2.0"}, "extras": )" + std::string(100000, '[') + std::string(100000, ']') + "}";
+  ExpectError([&] { ImportScene(Write("deep.gltf", deep)); }, ExitCode::kBadInput, "deep.gltf: JSON: nested deeper than");
 }
 
 TEST_F(ImportTest, GltfTexturesWarnOnce) {

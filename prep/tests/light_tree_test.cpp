@@ -169,6 +169,18 @@ TEST(LightTree, OrientedClustersGetTightCones) {
   EXPECT_GT(t.node_cone[3], std::cos(25.0f * 3.14159265f / 180.0f));
 }
 
+TEST(LightTree, ChunkTreesRoundTripThroughTheArchiveCodec) {
+  for (const std::uint32_t n : {1u, 2u, 777u}) {
+    const std::vector<Vpl> vpls = RandomVpls(n, 40 + n, true);
+    const LightTree t = ConstructKdTree(vpls);
+    const LightTree d = DecodeLightTree(EncodeLightTree(t), "round trip");
+    EXPECT_EQ(d.root, t.root);
+    EXPECT_EQ(d.leaf_energy, t.leaf_energy);
+    EXPECT_EQ(d.node_bounds, t.node_bounds);
+    EXPECT_EQ(d.node_index, t.node_index);
+  }
+}
+
 TEST(LightTree, AntiparallelAndSphereCoveringCones) {
   std::vector<Vpl> two(2);
   for (Vpl& v : two) v = Vpl{{0, 0, 0}, {0, 0, 1}, {1, 1, 1}};
@@ -246,19 +258,29 @@ TEST(LightTree, RejectsNonFiniteAndNegativeInput) {
 void CheckTopLevel(const LightTree& top, const std::vector<LightChunkSummary>& chunks) {
   const std::uint32_t n = std::uint32_t(chunks.size());
   ASSERT_EQ(top.flags & kLightTreeTopLevel, kLightTreeTopLevel);
-  ASSERT_EQ(top.leaf_count(), 0u);
-  ASSERT_TRUE(top.leaf_position.empty() && top.leaf_normal.empty());
+  ASSERT_EQ(top.leaf_count(), n);  // leaf k is chunk k's digest
+  ASSERT_EQ(top.leaf_position.size(), 3u * n);
+  ASSERT_EQ(top.leaf_normal.size(), 3u * n);
   ASSERT_EQ(top.internal_count(), n - 1);
-  ASSERT_EQ(top.node_index.size(), 2u * (n - 1));
+  ASSERT_EQ(top.node_index.size(), 2u * (2 * n - 1));
+  for (std::uint32_t c = 0; c < n; ++c) {
+    EXPECT_EQ(top.node_index[2 * c + 1], c);
+    for (int k = 0; k < 3; ++k) {
+      EXPECT_EQ(top.leaf_energy[3 * c + k], chunks[c].energy[k]);
+      EXPECT_GE(top.leaf_position[3 * c + k], chunks[c].bounds.lo[k]);
+      EXPECT_LE(top.leaf_position[3 * c + k], chunks[c].bounds.hi[k]);
+    }
+  }
   if (n == 1) {
     EXPECT_EQ(top.root, kLightLeafBit | 0u);
+    EXPECT_EQ(top.node_index[0], kInvalidIndex);
     return;
   }
   ASSERT_EQ(top.root, 0u);
-  EXPECT_EQ(top.node_index[0], kInvalidIndex);
+  EXPECT_EQ(top.node_index[2 * n], kInvalidIndex);
   std::vector<int> seen(n, 0);
   for (std::uint32_t j = 0; j < n - 1; ++j) {
-    const std::uint32_t first = top.node_index[2 * j + 1], count = top.node_leaf_count[j];
+    const std::uint32_t first = top.node_index[2 * (n + j) + 1], count = top.node_leaf_count[j];
     ASSERT_LE(first + count, n);
     std::uint32_t expect_first = first;
     for (int c = 0; c < 2; ++c) {
@@ -267,12 +289,13 @@ void CheckTopLevel(const LightTree& top, const std::vector<LightChunkSummary>& c
         const std::uint32_t chunk = ref & ~kLightLeafBit;
         ASSERT_LT(chunk, n);
         EXPECT_EQ(chunk, expect_first);  // chunks stay in stream order
+        EXPECT_EQ(top.node_index[2 * chunk], j);
         ++seen[chunk];
         expect_first += 1;
       } else {
         ASSERT_LT(ref, n - 1);
-        EXPECT_EQ(top.node_index[2 * ref], j);
-        EXPECT_EQ(top.node_index[2 * ref + 1], expect_first);
+        EXPECT_EQ(top.node_index[2 * (n + ref)], j);
+        EXPECT_EQ(top.node_index[2 * (n + ref) + 1], expect_first);
         expect_first += top.node_leaf_count[ref];
       }
     }
@@ -313,9 +336,17 @@ TEST(LightTree, TopLevelTreeOverChunkTrees) {
   const LightTree top = ConstructHighLevelKdTree(chunks);
   CheckTopLevel(top, chunks);
   EXPECT_EQ(top.node_cone[3], kConeRefine);  // chunk 4 holds spots
+  // Both kinds of tree pass the archive's validating encoder and decoder unchanged.
+  const LightTree decoded = DecodeLightTree(EncodeLightTree(top), "top-level test");
+  EXPECT_EQ(decoded.flags, kLightTreeTopLevel);
+  EXPECT_EQ(decoded.node_children, top.node_children);
+  EXPECT_EQ(decoded.node_cone, top.node_cone);
   const LightTree single = ConstructHighLevelKdTree(std::span(chunks.data(), 1));
   CheckTopLevel(single, {chunks[0]});
   EXPECT_EQ(ConstructHighLevelKdTree({}).root, kInvalidIndex);
+  std::vector<LightChunkSummary> bad = chunks;
+  bad[3].energy[1] = std::nanf("");
+  EXPECT_THROW(ConstructHighLevelKdTree(bad), Error);
 }
 
 // The whole light stage on a closed box with a host budget far below the VPLs' size: the

@@ -180,9 +180,9 @@ Mesh BuildMesh(std::vector<Triangle> triangles, std::size_t per_chunk) {
 bool SegmentHitsBox(const std::array<double, 3>& p, const std::array<double, 3>& q, const Bounds3& b) {
   double t0 = 0, t1 = 1;
   for (int k = 0; k < 3; ++k) {
-    const double hair = 1e-9 * (1 + std::fabs(double(b.lo[k])) + std::fabs(double(b.hi[k])));
+    double hair = 1e-9 * (1 + std::fabs(double(b.lo[k])) + std::fabs(double(b.hi[k])));
+    if (double(b.hi[k]) - double(b.lo[k]) <= 2 * hair) hair = 0;  // flat box: keep it flat
     const double lo = double(b.lo[k]) + hair, hi = double(b.hi[k]) - hair;
-    if (lo > hi) return false;
     const double d = q[k] - p[k];
     if (d == 0) {
       if (p[k] < lo || p[k] > hi) return false;
@@ -242,13 +242,14 @@ std::vector<Triangle> RandomTriangles(std::mt19937& rng, std::size_t n, const fl
 
 // Every invariant of a partition: the submatrices tile the matrix exactly once, each fits the
 // budget, and their bits are conservative for segments between their samples and VPLs.
-void ExpectValidPartition(const Scene& scene, const PartitionResult& result, const PartitionOptions& options) {
+// Returns how many (segment, chunk) crossings were checked.
+std::size_t ExpectValidPartition(const Scene& scene, const PartitionResult& result, const PartitionOptions& options) {
   const InMemoryLightHierarchy lights(scene.lights.top, scene.lights.chunks);
   const std::size_t s_count = scene.samples.size();
   const std::size_t v_count = std::size_t(lights.VplCount());
   std::vector<std::uint8_t> cover(s_count * v_count, 0);
   std::mt19937 rng(99);
-  std::size_t checked_segments = 0;
+  std::size_t checked_segments = 0, missed_bits = 0;
   for (const Submatrix& sub : result.submatrices) {
     EXPECT_LE(sub.footprint_bytes, options.device_budget);
     EXPECT_EQ(sub.footprint_bytes, SubmatrixFootprintBytes(sub.sample_count, sub.light_leaf_count,
@@ -256,13 +257,14 @@ void ExpectValidPartition(const Scene& scene, const PartitionResult& result, con
     const SampleNode& node = scene.sample_tree.nodes[sub.sample_node];
     EXPECT_EQ(node.first, sub.sample_first);
     EXPECT_EQ(node.count, sub.sample_count);
-    ASSERT_EQ(sub.potential_mesh_chunks.size(), (scene.mesh.chunk_bounds.size() + 63) / 64);
+    EXPECT_EQ(sub.potential_mesh_chunks.size(), (scene.mesh.chunk_bounds.size() + 63) / 64);
+    if (sub.potential_mesh_chunks.size() != (scene.mesh.chunk_bounds.size() + 63) / 64) return 0;
     // The VPLs below the light node, as (global id, position).
     std::vector<std::pair<std::uint64_t, std::array<double, 3>>> vpls;
     std::function<void(LightNodeRef)> collect = [&](LightNodeRef ref) {
       const LightNodeInfo info = lights.Node(ref);
       if (info.is_leaf) {
-        ASSERT_TRUE(ref.IsVpl());
+        EXPECT_TRUE(ref.IsVpl());
         const std::uint32_t leaf = ref.node & ~kLeaf;
         const float* p = &scene.lights.chunks[ref.chunk].leaf_position[3 * leaf];
         vpls.push_back({scene.lights.chunk_offset[ref.chunk] + leaf, {p[0], p[1], p[2]}});
@@ -283,16 +285,18 @@ void ExpectValidPartition(const Scene& scene, const PartitionResult& result, con
       for (std::size_t c = 0; c < scene.mesh.chunk_bounds.size(); ++c) {
         if (!SegmentHitsBox(p, v.second, scene.mesh.chunk_bounds[c])) continue;
         ++checked_segments;
-        ASSERT_TRUE((sub.potential_mesh_chunks[c / 64] >> (c % 64)) & 1)
-            << "chunk " << c << " is crossed by a shadow ray of a submatrix but its bit is clear";
+        if (!((sub.potential_mesh_chunks[c / 64] >> (c % 64)) & 1) && missed_bits++ < 5)
+          ADD_FAILURE() << "chunk " << c << " is crossed by a shadow ray of a submatrix but its bit is clear";
       }
     }
   }
+  std::size_t bad = 0;
   for (std::size_t i = 0; i < cover.size(); ++i)
-    ASSERT_EQ(cover[i], 1) << "sample " << i / v_count << " x VPL " << i % v_count << " covered " << int(cover[i]) << " times";
-  if (!scene.mesh.chunk_bounds.empty()) {
-    EXPECT_GT(checked_segments, 0u);
-  }
+    if (cover[i] != 1 && bad++ < 5)
+      ADD_FAILURE() << "sample " << i / v_count << " x VPL " << i % v_count << " covered " << int(cover[i]) << " times";
+  EXPECT_EQ(bad, 0u);
+  EXPECT_EQ(missed_bits, 0u);
+  return checked_segments;
 }
 
 Scene MakeScene(std::vector<layout::SurfaceSample> samples, std::vector<Vpl> vpls, std::size_t vpls_per_chunk,
@@ -326,7 +330,7 @@ TEST(Partition, RandomScenesTerminateTileTheMatrixAndFitTheBudget) {
     ASSERT_GT(result.submatrices.size(), 1u);
     EXPECT_GT(result.stats.budget_splits, 0u);
     EXPECT_GE(result.stats.batches, result.stats.pairs_processed / options.n_max);
-    ExpectValidPartition(scene, result, options);
+    EXPECT_GT(ExpectValidPartition(scene, result, options), 0u);  // some shadow rays crossed chunk boxes
     if (HasFatalFailure()) return;
   }
 }
@@ -340,7 +344,7 @@ TEST(Partition, AllCoincidentSamples) {
   PartitionOptions options;
   options.device_budget = 16 << 10;
   const PartitionResult result = RunPartition(scene, options);
-  ExpectValidPartition(scene, result, options);
+  EXPECT_GT(ExpectValidPartition(scene, result, options), 0u);  // some shadow rays crossed chunk boxes
 }
 
 TEST(Partition, CoincidentVplsAndSamples) {
@@ -365,7 +369,7 @@ TEST(Partition, FlatScene) {
   options.device_budget = 20 << 10;
   options.threads = 1;
   const PartitionResult result = RunPartition(scene, options);
-  ExpectValidPartition(scene, result, options);
+  EXPECT_GT(ExpectValidPartition(scene, result, options), 0u);  // some shadow rays crossed chunk boxes
 }
 
 TEST(Partition, SingleSampleSingleVpl) {
@@ -413,7 +417,7 @@ TEST(Partition, AWallBetweenTwoHalvesSplitsTheMatrix) {
   const PartitionResult split = RunPartition(wall, options);
   EXPECT_GT(split.submatrices.size(), 1u);
   EXPECT_EQ(split.stats.budget_splits, 0u);
-  ExpectValidPartition(wall, split, options);
+  EXPECT_GT(ExpectValidPartition(wall, split, options), 0u);  // some shadow rays crossed chunk boxes
   // The light side is split: the VPLs behind the wall get their own submatrix, whose bits hold
   // the wall, while the submatrix of the VPLs in front of it has no potential occluder.
   int with_wall = 0, without = 0;

@@ -58,8 +58,8 @@ std::vector<Triangle> RandomSoup(std::size_t n, std::uint32_t seed, double size)
   return tris;
 }
 
-// Long thin triangles along the diagonals of the unit cube, crossing each other: their boxes
-// are the whole cube, so only spatial splits separate them.
+// Long thin triangles along two diagonals of the unit cube, crossing each other (an X): their
+// boxes are nearly the whole cube, so only spatial splits give tight boxes.
 std::vector<Triangle> DiagonalSlivers(std::size_t n, std::uint32_t seed) {
   std::mt19937 rng(seed);
   std::uniform_real_distribution<double> u(0.0, 1.0), w(-0.01, 0.01);
@@ -67,9 +67,7 @@ std::vector<Triangle> DiagonalSlivers(std::size_t n, std::uint32_t seed) {
   for (std::size_t i = 0; i < n; ++i) {
     V3 a{u(rng) * 0.1, u(rng) * 0.1, u(rng) * 0.1};
     V3 b{1 - u(rng) * 0.1, 1 - u(rng) * 0.1, 1 - u(rng) * 0.1};
-    if (i % 4 == 1) std::swap(a.x, b.x);
-    if (i % 4 == 2) std::swap(a.y, b.y);
-    if (i % 4 == 3) std::swap(a.z, b.z);
+    if (i % 2 == 1) std::swap(a.x, b.x);
     const V3 c{b.x + w(rng), b.y + w(rng), b.z + w(rng)};
     tris.push_back(MakeTriangle(a, b, c, std::uint32_t(i)));
   }
@@ -250,8 +248,11 @@ bool IntersectTriangle(const Ray& r, const Triangle& t, double& t_hit) {
   return true;
 }
 
+// Slab test with a relative slack: the box test must never reject a box that a triangle hit
+// (computed by a different formula) inside it would need, e.g. for coplanar triangles.
 bool HitsBox(const Ray& r, const Box& b, double t_max) {
-  double t0 = 0, t1 = t_max;
+  constexpr double kSlack = 1e-9;
+  double t0 = 0, t1 = t_max * (1 + kSlack);
   for (int k = 0; k < 3; ++k) {
     const double o = Get(r.o, k), d = Get(r.d, k);
     if (d == 0) {
@@ -260,8 +261,8 @@ bool HitsBox(const Ray& r, const Box& b, double t_max) {
     }
     double a = (b.lo[k] - o) / d, c = (b.hi[k] - o) / d;
     if (a > c) std::swap(a, c);
-    t0 = std::max(t0, a);
-    t1 = std::min(t1, c * (1 + 1e-12));
+    t0 = std::max(t0, a * (1 - kSlack) - kSlack);
+    t1 = std::min(t1, c * (1 + kSlack) + kSlack);
     if (t0 > t1) return false;
   }
   return true;
@@ -306,11 +307,18 @@ Hit Traverse(const Ray& r, const GeometryChunk& c) {
 
 void CheckRays(const GeometryChunk& chunk, std::span<const Triangle> input, int rays, std::uint32_t seed) {
   std::mt19937 rng(seed);
-  std::uniform_real_distribution<double> u(-0.2, 1.2), d(-1, 1);
+  std::uniform_real_distribution<double> u(-0.2, 1.2), d(-1, 1), u01(0, 1);
   int hits = 0, mismatches = 0;
   for (int i = 0; i < rays; ++i) {
     Ray r{{u(rng), u(rng), u(rng)}, {d(rng), d(rng), d(rng)}};
     if (i % 5 == 0) r.d = {0, 0, d(rng) > 0 ? 1.0 : -1.0};  // axis-parallel rays too
+    if (i % 2 == 1) {  // aimed at a random point of a random triangle: most of these hit
+      const Triangle& t = input[std::size_t(rng() % input.size())];
+      double a = u01(rng), b = u01(rng);
+      if (a + b > 1) a = 1 - a, b = 1 - b;
+      const V3 p0 = Vertex(t, 0), e1 = Sub(Vertex(t, 1), p0), e2 = Sub(Vertex(t, 2), p0);
+      r.d = Sub({p0.x + a * e1.x + b * e2.x, p0.y + a * e1.y + b * e2.y, p0.z + a * e1.z + b * e2.z}, r.o);
+    }
     const Hit want = BruteForce(r, input), got = Traverse(r, chunk);
     if (want.prim != kInvalidIndex) ++hits;
     if (want.t != got.t) {
@@ -320,7 +328,7 @@ void CheckRays(const GeometryChunk& chunk, std::span<const Triangle> input, int 
       if (mismatches > 5) return;
     }
   }
-  EXPECT_GT(hits, rays / 10) << "too few rays hit: the comparison would be vacuous";
+  EXPECT_GT(hits, rays / 3) << "too few rays hit: the comparison would be vacuous";
 }
 
 class Sbvh : public ::testing::Test {
@@ -516,9 +524,23 @@ TEST_F(Sbvh, BunnyBuildTime) {
   const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
   std::printf("[ sbvh ] bunny: %zu triangles, %zu refs, %zu nodes, build %.1f ms\n", tris.size(), c.refs.size(),
               c.nodes.size(), ms);
-  const TreeFacts facts = CheckStructure(c);
-  EXPECT_EQ(facts.internal_visits, c.nodes.size());
   EXPECT_GE(c.refs.size(), tris.size());
+  CheckSbvh(c, tris, 3);
+  // Rays through the bunny's bounds (it is not in the unit cube: map the ray box onto it).
+  std::mt19937 rng(21);
+  std::uniform_real_distribution<double> u(-0.1, 1.1), d(-1, 1);
+  int hits = 0;
+  for (int i = 0; i < 150; ++i) {
+    V3 o{u(rng), u(rng), u(rng)};
+    o = {c.bounds.lo[0] + o.x * (c.bounds.hi[0] - c.bounds.lo[0]), c.bounds.lo[1] + o.y * (c.bounds.hi[1] - c.bounds.lo[1]),
+         c.bounds.lo[2] + o.z * (c.bounds.hi[2] - c.bounds.lo[2])};
+    const Triangle& t = tris[rng() % tris.size()];
+    const Ray r{o, Sub(Vertex(t, 0), o)};
+    const Hit want = BruteForce(r, tris), got = Traverse(r, c);
+    hits += want.prim != kInvalidIndex;
+    EXPECT_EQ(want.t, got.t) << "ray " << i;
+  }
+  EXPECT_GT(hits, 100);
 #endif
 }
 

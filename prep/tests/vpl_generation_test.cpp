@@ -193,6 +193,18 @@ TEST(VplGeneration, ZeroBouncesGiveOnlyDirectVplsOnEmitters) {
   EXPECT_EQ(st.vpls_per_bounce[0], vpls.size());
   EXPECT_EQ(st.paths, vpls.size());  // one direct VPL per path, nothing else
   EXPECT_NEAR(double(vpls.size()), 2000.0, 1.0);
+  // Each direct VPL carries exactly Φ_i / (p_i N) = Ke_i π A_i · W / (w_i N) of its emitter.
+  const glm::vec3 ke[2] = {{4.0f, 2.0f, 1.0f}, {0.4f, 0.8f, 2.0f}};
+  const double area[2] = {0.08, 0.04};
+  double w[2];
+  for (int i = 0; i < 2; ++i) w[i] = kPiD * area[i] * (0.2126 * ke[i].x + 0.7152 * ke[i].y + 0.0722 * ke[i].z);
+  for (const Vpl& v : vpls) {
+    const int i = v.position[1] > 0.5f ? 0 : 1;
+    for (int c = 0; c < 3; ++c) {
+      const double expected = kPiD * area[i] * ke[i][c] * (w[0] + w[1]) / (w[i] * double(st.paths));
+      ASSERT_NEAR(v.energy[c], expected, 1e-5 * expected);
+    }
+  }
   for (const Vpl& v : vpls) {
     const bool on_a = std::fabs(v.position[1] - 0.9f) < 1e-6f && std::fabs(v.normal[1] + 1.0f) < 1e-6f &&
                       v.position[0] >= 0.3f - 1e-6f && v.position[0] <= 0.5f + 1e-6f;

@@ -154,7 +154,7 @@ SchedulerStats Scheduler::Run() {
   while (u_visit != kNone) {
     CheckBlock(position);
     const TravelVertex& t = graph_.vertices[u_visit];
-    const BlockId submatrix_block = SubmatrixBlock(t.submatrix);
+    const BlockId submatrix_block = SubmatrixBlockId(t.submatrix);
     const bool first = first_position_[t.submatrix] == position;
     const bool last = last_position_[t.submatrix] == position;
     // The kernels write the submatrix's state while they run.

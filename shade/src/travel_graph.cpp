@@ -58,9 +58,9 @@ std::uint32_t EncodeGraphNode(TravelVertex v) {
 
 int TravelGraph::BlocksOf(std::uint32_t v, BlockId out[2]) const {
   const TravelVertex& t = vertices[v];
-  out[0] = SubmatrixBlock(t.submatrix);
+  out[0] = SubmatrixBlockId(t.submatrix);
   if (t.mesh_block == kNoMeshBlock) return 1;
-  out[1] = MeshBlock(t.mesh_block);
+  out[1] = MeshBlockId(t.mesh_block);
   return 2;
 }
 

@@ -467,13 +467,11 @@ void VulkanContext::Submit(QueueRole role, std::span<const VkCommandBuffer> comm
 }
 
 void VulkanContext::WaitIdle() const {
-  // vkDeviceWaitIdle needs every queue of the device externally synchronised.
-  std::scoped_lock lock(*compute_mutex_);
-  if (transfer_mutex_ != compute_mutex_.get()) {
-    std::lock_guard<std::mutex> lock2(*transfer_mutex_);
-    CheckVk(vkDeviceWaitIdle(device_), "vkDeviceWaitIdle");
-    return;
-  }
+  // vkDeviceWaitIdle needs every queue of the device externally synchronised. Lock order:
+  // compute, then transfer (Submit takes only one of them).
+  std::unique_lock<std::mutex> compute_lock(*compute_mutex_);
+  std::unique_lock<std::mutex> transfer_lock;
+  if (transfer_mutex_ != compute_mutex_.get()) transfer_lock = std::unique_lock<std::mutex>(*transfer_mutex_);
   CheckVk(vkDeviceWaitIdle(device_), "vkDeviceWaitIdle");
 }
 

@@ -30,12 +30,15 @@ inline constexpr float kConeRefine = -3.0f;
 inline constexpr float kConePadding = 1e-5f;  // radians added to every merged cone
 
 // LightTree::flags bit: the tree is a top-level tree over VPL chunks (CONSTRUCTHIGHLEVELKDTREE).
-// Its leaf arrays are empty and node_index has one entry per internal node only. A child
-// reference with kLightLeafBit names a chunk index; that chunk's own root holds its energy,
-// cone and bounds. node_leaf_count counts chunks and, since the top-level tree keeps the chunks
-// in their (Morton) stream order, the chunks below node j are the contiguous range
-// [first_leaf, first_leaf + leaf_count) of chunk indices (first_leaf from node_index).
-// A top-level tree over one chunk has no internal node: root = kLightLeafBit | 0.
+// Its leaf k is chunk k: a child reference kLightLeafBit | k names chunk index k, whose own
+// root holds the authoritative energy, cone and bounds. The top-level tree keeps the chunks in
+// their (Morton) stream order, so the chunks below node j are the contiguous index range
+// [first_leaf, first_leaf + node_leaf_count) and every array has the ordinary chunk-tree shape
+// (N leaves, N - 1 internal nodes, node_index for both), which the format's validator checks.
+// The leaf arrays are only a digest of each chunk, not VPLs: leaf_energy = the chunk's energy,
+// leaf_position = the centre of its bounds, leaf_normal = its cone axis when the cone is a
+// real one (cos >= -1), else 0 0 0. A top-level tree over one chunk has no internal node:
+// root = kLightLeafBit | 0.
 inline constexpr std::uint32_t kLightTreeTopLevel = 1u;
 
 // The summary of a chunk's tree kept in memory after CREATEANDSTREAMOUTCHUNK: its root.
@@ -65,8 +68,10 @@ LightTree ConstructKdTree(std::span<const Vpl> vpls);
 // CONSTRUCTHIGHLEVELKDTREE over the chunk roots, in chunk-index (stream) order: nodes split the
 // chunk sequence at its middle, which keeps every node's chunks contiguous (the sequence is
 // Morton-ordered, so contiguous halves are spatially coherent). Internal nodes as in
-// ConstructKdTree; flags = kLightTreeTopLevel (see there). No chunk gives an empty tree;
-// throws Error(kResourceLimit) for more than 2^31 - 1 chunks.
+// ConstructKdTree, merged from the chunk summaries; leaves and flags as kLightTreeTopLevel
+// says. No chunk gives an empty tree (flags still kLightTreeTopLevel); throws
+// Error(kResourceLimit) for more than 2^31 - 1 chunks and Error(kBadInput) for a summary with
+// non-finite or negative values or empty bounds.
 LightTree ConstructHighLevelKdTree(std::span<const LightChunkSummary> chunks);
 
 }  // namespace ooc::prep

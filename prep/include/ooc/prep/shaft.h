@@ -1,12 +1,14 @@
 // COMPUTEBOUNDINGSHAFT (seed Algorithm 2 lines 9-10): the bounding shaft of two boxes after
-// Haines & Wallace, "Shaft culling for efficient ray-cast radiosity" (1994): the convex hull of
-// the two boxes, represented as their union box plus the planes that connect them.
+// Haines & Wallace, "Shaft culling for efficient ray-cast radiosity" (1994): the union box of
+// the two boxes plus the planes that connect them (one per union-box edge whose two faces come
+// from different boxes). It contains the convex hull of the two boxes.
 //
 // The shaft answers one question conservatively: could a segment from a point of box A to a
 // point of box B pass through a given box (a mesh chunk's AABB)? It may say "yes" for a box
-// outside the hull; it never says "no" for a box that such a segment passes through. CGAL's
-// exact predicates decide which facets form the hull, and each facet plane is rounded outward
-// with rigorous interval arithmetic, so float rounding cannot shrink the shaft.
+// outside the hull; it never says "no" for a box that such a segment passes through. The
+// connecting planes are computed in CGAL's interval arithmetic and rounded outward, and the
+// box test accounts for its own rounding error, so float rounding cannot shrink the shaft
+// (at 1e6 translations, at 1e-4 scales, for flat or touching boxes).
 #pragma once
 
 #include <cstdint>
@@ -28,12 +30,13 @@ struct Shaft {
   bool unbounded = false;          // a non-finite input: the shaft is all of space
 };
 
-// COMPUTEBOUNDINGSHAFT(a, b): the shaft of the two boxes. Handles every degenerate input: flat
-// boxes (zero extent on any axes), points, touching, overlapping, nested and identical boxes.
-// When the 16 corners do not span 3D (all coplanar) the shaft is the union box alone, still a
-// superset of the hull. An empty box contributes nothing (the shaft of a box and an empty box
-// is that box; of two empty boxes, the empty shaft). A non-finite coordinate gives the
-// unbounded shaft (everything is potentially inside). Safe on any input.
+// COMPUTEBOUNDINGSHAFT(a, b): the shaft of the two boxes (at most 12 planes, typically 4-8, each
+// parallel to one axis). Handles every degenerate input: flat boxes (zero extent on any axes),
+// points, touching, overlapping, nested and identical boxes (no plane is needed when neither
+// box strictly owns the faces around an edge; the union box is then the exact hull). An empty
+// box contributes nothing (the shaft of a box and an empty box is that box; of two empty
+// boxes, the empty shaft). A non-finite coordinate gives the unbounded shaft (everything is
+// potentially inside). Safe on any input; about 2 us.
 Shaft ComputeBoundingShaft(const Bounds3& a, const Bounds3& b);
 
 // Conservative shaft-vs-box test: false only when `box` is certainly disjoint from the convex

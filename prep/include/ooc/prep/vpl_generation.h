@@ -12,7 +12,8 @@
 // kDirectional, see vpl.h) carrying its whole power, emitted once, before any path VPL.
 // Indirect light: the path leaves its emitter (cosine-weighted from a triangle, uniformly in
 // the sphere / spot cone from a point / spot, along the direction from the disc), and at each
-// hit for bounce b = 1..K it deposits one kCosine VPL with energy = throughput × albedo, then
+// hit for bounce b = 1..K it deposits one kCosine VPL (normal = the interpolated shading normal,
+// or the geometric one, flipped toward the arriving side) with energy = throughput × albedo, then
 // continues cosine-weighted around the shading normal with throughput × albedo. No Russian
 // roulette: paths end at bounce K, on a miss, on zero albedo, or when the sampled direction
 // points into the geometric surface (possible with shading normals). Every surface is

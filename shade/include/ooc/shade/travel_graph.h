@@ -43,8 +43,9 @@ struct BlockId {
   std::uint32_t index = 0;
   bool operator==(const BlockId&) const = default;
 };
-inline constexpr BlockId SubmatrixBlock(std::uint32_t i) { return {BlockKind::kSubmatrix, i}; }
-inline constexpr BlockId MeshBlock(std::uint32_t j) { return {BlockKind::kMesh, j}; }
+// Named ...Id so they do not hide ooc::MeshBlock (format/view_chunk.h) inside ooc::shade.
+inline constexpr BlockId SubmatrixBlockId(std::uint32_t i) { return {BlockKind::kSubmatrix, i}; }
+inline constexpr BlockId MeshBlockId(std::uint32_t j) { return {BlockKind::kMesh, j}; }
 
 struct TravelVertex {
   std::uint32_t submatrix = 0;
@@ -90,7 +91,7 @@ struct TravelGraph {
     return b.kind == BlockKind::kSubmatrix ? b.index : submatrix_count() + b.index;
   }
   BlockId BlockOfKey(std::uint32_t key) const {
-    return key < submatrix_count() ? SubmatrixBlock(key) : MeshBlock(key - submatrix_count());
+    return key < submatrix_count() ? SubmatrixBlockId(key) : MeshBlockId(key - submatrix_count());
   }
 
   // Preconditions for all accessors: indices in range (they come from a validated graph).

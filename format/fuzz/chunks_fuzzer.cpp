@@ -1,0 +1,37 @@
+// libFuzzer target: the typed payload decoders directly, without the archive around them (the
+// first byte picks the decoder), so the fuzzer spends its time inside the hierarchy checks.
+#include <cstddef>
+#include <cstdint>
+#include <cstdlib>
+#include <span>
+
+#include "ooc/format/chunks.h"
+#include "ooc/format/error.h"
+#include "ooc/format/manifest.h"
+
+extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
+  if (size == 0) return 0;
+  const auto payload = std::as_bytes(std::span<const std::uint8_t>(data + 1, size - 1));
+  try {
+    switch (data[0] % 4) {
+      case 0: {
+        const ooc::GeometryChunk g = ooc::DecodeGeometryChunk(payload, "fuzz");
+        if (ooc::DecodeGeometryChunk(ooc::EncodeGeometryChunk(g), "again").refs != g.refs) std::abort();
+        break;
+      }
+      case 1: {
+        const ooc::LightTree t = ooc::DecodeLightTree(payload, "fuzz");
+        if (ooc::DecodeLightTree(ooc::EncodeLightTree(t), "again").node_index != t.node_index) std::abort();
+        break;
+      }
+      case 2:
+        ooc::DecodeMaterials(payload, "fuzz");
+        break;
+      case 3:
+        ooc::ParseManifest(payload, "fuzz");
+        break;
+    }
+  } catch (const ooc::Error&) {
+  }
+  return 0;
+}

@@ -1,0 +1,93 @@
+// The Vulkan side of OUTOFCORESHADING: the ShadingBackend the scheduler drives. Blocks are read
+// from the archive by the host I/O thread, verified, and uploaded into device buffers counted
+// against the device budget; Visit records SAMPLELIGHTCUTS, VISIBILITYTEST and INTEGRATE.
+#pragma once
+
+#include <cstdint>
+#include <future>
+#include <map>
+#include <memory>
+#include <vector>
+
+#include "ooc/format/archive.h"
+#include "ooc/format/view_chunk.h"
+#include "ooc/shade/compute_pipeline.h"
+#include "ooc/shade/device_memory.h"
+#include "ooc/shade/io_thread.h"
+#include "ooc/shade/scheduler.h"
+#include "ooc/shade/travel_graph.h"
+#include "ooc/shade/vulkan_context.h"
+
+namespace ooc::shade {
+
+// One pass of SAMPLELIGHTCUTS over a submatrix: the submatrices the scheduler sees. Without
+// --exact each archive submatrix is one pass; with --exact a submatrix's VPLs are split into
+// passes of max_cut leaves, each its own scheduler submatrix (same samples, light block and
+// mesh blocks), so the per-submatrix state keeps the size prep budgeted for.
+struct ShadingPass {
+  std::uint32_t submatrix = 0;  // in the view
+  std::uint32_t exact_first = 0, exact_count = 0;
+};
+
+struct ShadingSetup {
+  const VulkanContext* context = nullptr;
+  DeviceBudget* budget = nullptr;
+  const ArchiveReader* archive = nullptr;
+  const ViewChunk* view = nullptr;
+  std::vector<ShadingPass> passes;
+  std::vector<std::size_t> light_block_entry;            // per light block: archive index
+  std::vector<std::vector<std::size_t>> mesh_block_entries;  // per mesh block: geometry chunk indices
+  const Buffer* samples = nullptr;
+  const Buffer* materials = nullptr;
+  const Buffer* accum = nullptr;
+  bool exact = false;
+  bool glossy = false;  // run the glossy kernel variants
+  float error = 0.01f;
+  float min_distance2 = 0;
+  std::uint32_t max_cut = 0;
+};
+
+// Device bytes of a light block and of a mesh block as the backend allocates them (what the
+// travel graph's block sizes must be). Mesh block sizes come from the geometry chunk headers.
+std::uint64_t LightBlockDeviceBytes(const ArchiveReader& archive, std::size_t entry);
+std::uint64_t MeshBlockDeviceBytes(const ArchiveReader& archive, std::span<const std::size_t> geometry_entries);
+std::uint64_t PassStateBytes(std::uint32_t sample_count, std::uint32_t max_cut);
+
+class VulkanShadingBackend final : public ShadingBackend {
+ public:
+  explicit VulkanShadingBackend(ShadingSetup setup);
+  ~VulkanShadingBackend() override;
+
+  std::uint64_t BeginLoad(BlockId b, std::uint64_t bytes) override;
+  void WaitLoaded(BlockId b) override;
+  void Free(BlockId b) override;
+  void AllocateState(std::uint32_t pass, std::uint64_t bytes) override;
+  void FreeState(std::uint32_t pass) override;
+  void Visit(std::uint32_t vertex, bool first_of_submatrix, bool last_of_submatrix) override;
+  double IoBusySeconds() const override;
+
+  void SetGraph(const TravelGraph* graph) { graph_ = graph; }
+  std::uint64_t bytes_read() const { return bytes_read_; }
+  std::uint64_t bytes_uploaded() const { return uploader_.bytes_uploaded(); }
+  std::uint64_t traversal_failures() const { return traversal_failures_; }
+  const char* variant() const { return setup_.glossy ? "glossy" : "diffuse"; }
+
+ private:
+  struct Resident;
+  struct State;
+  Resident& Block(BlockId b);
+
+  ShadingSetup setup_;
+  const TravelGraph* graph_ = nullptr;
+  IoThread io_;
+  std::uint32_t file_ = 0;
+  Uploader uploader_;
+  ComputePipeline lightcuts_, visibility_, integrate_;
+  ComputeBatch batch_;
+  Buffer dummy_;
+  std::map<std::uint32_t, std::unique_ptr<Resident>> blocks_;  // by TravelGraph::BlockKey
+  std::map<std::uint32_t, std::unique_ptr<State>> states_;     // by pass
+  std::uint64_t bytes_read_ = 0, traversal_failures_ = 0;
+};
+
+}  // namespace ooc::shade

@@ -1,0 +1,316 @@
+// OUTOFCORESHADING for one view (seed Algorithm 3): open the archive and the view's graph,
+// BUILDGRAPH, SEARCHTRAVELPATH, run the scheduler over the Vulkan backend, resolve the samples
+// into the framebuffer and write the outputs.
+#include "ooc/shade/render.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <fstream>
+
+#include "ooc/format/archive.h"
+#include "ooc/format/chunks.h"
+#include "ooc/format/error.h"
+#include "ooc/format/footprint.h"
+#include "ooc/format/graph.h"
+#include "ooc/format/log.h"
+#include "ooc/format/manifest.h"
+#include "ooc/format/units.h"
+#include "ooc/format/view_chunk.h"
+#include "ooc/shade/compute_pipeline.h"
+#include "ooc/shade/device_memory.h"
+#include "ooc/shade/image_output.h"
+#include "ooc/shade/scheduler.h"
+#include "ooc/shade/shading_backend.h"
+#include "ooc/shade/strategy.h"
+#include "ooc/shade/travel_graph.h"
+#include "ooc/shade/vulkan_context.h"
+
+#include "../shaders/shading_layout.glsl"
+
+namespace ooc::shaders {
+extern const std::span<const std::uint32_t> resolve_spirv;
+}
+
+namespace ooc::shade {
+namespace {
+
+namespace fs = std::filesystem;
+using Clock = std::chrono::steady_clock;
+
+double Since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
+
+const nlohmann::json& FindView(const nlohmann::json& manifest, const std::string& name, const std::string& where) {
+  for (const auto& v : manifest["views"])
+    if (v["name"] == name) return v;
+  std::string names;
+  for (const auto& v : manifest["views"]) names += (names.empty() ? "" : ", ") + v["name"].get<std::string>();
+  ThrowBadArguments(where + ": no view '" + name + "' (the archive has: " + (names.empty() ? "none" : names) + ")");
+}
+
+// The geometry term bound: d² is clamped from below to a fraction of the scene's size squared
+// (documented in the README). It removes the 1/d² spikes of VPLs next to a receiver.
+constexpr float kMinDistanceFraction = 0.01f;
+
+}  // namespace
+
+nlohmann::json Render(const RenderOptions& o) {
+  const auto t0 = Clock::now();
+  if (o.output.empty()) ThrowBadArguments("-o: an output path is required");
+  const ArchiveReader archive = ArchiveReader::Open(o.archive);
+  const nlohmann::json manifest = ReadManifest(archive);
+  const nlohmann::json& vj = FindView(manifest, o.view, archive.name());
+  const auto view_index = archive.Find(ChunkKind::kView, vj.value("view_chunk", 0));
+  if (!view_index) ThrowBadInput(archive.name() + ": the manifest names view chunk " + std::to_string(vj.value("view_chunk", 0)) + ", which is missing");
+  const ViewChunk view = DecodeViewChunk(archive.ReadChunk(*view_index), archive.Where(*view_index));
+  const auto materials_index = archive.Find(ChunkKind::kMaterials, 0);
+  if (!materials_index) ThrowBadInput(archive.name() + ": no materials chunk");
+  const std::vector<layout::Material> materials =
+      DecodeMaterials(archive.ReadChunk(*materials_index), archive.Where(*materials_index));
+  for (const auto& s : view.samples)
+    if ((s.material & layout::kSampleMaterialMask) >= materials.size())
+      ThrowBadInput(archive.Where(*view_index) + ": a sample names material " +
+                    std::to_string(s.material & layout::kSampleMaterialMask) + " of " + std::to_string(materials.size()));
+  const fs::path graph_path = fs::path(o.archive).parent_path() / vj.value("graph_file", std::string());
+  const Graph graph = ReadGraphFile(graph_path);
+  if (graph.submatrix_count != view.submatrices.size())
+    ThrowBadInput(graph_path.string() + ": " + std::to_string(graph.submatrix_count) + " submatrices, but the view has " +
+                  std::to_string(view.submatrices.size()));
+
+  // Blocks: light blocks and mesh blocks by id, with the geometry chunks each mesh block names.
+  const std::vector<std::size_t> geometry = archive.FindAll(ChunkKind::kGeometry);
+  std::vector<std::size_t> geometry_by_id(geometry.size());
+  for (std::size_t e : geometry) {
+    const auto id = archive.entry(e).id;
+    if (id >= geometry.size()) ThrowBadInput(archive.Where(e) + ": geometry chunk ids are not 0..n-1");
+    geometry_by_id[id] = e;
+  }
+  std::vector<std::size_t> light_block_entry;
+  for (std::size_t b = 0;; ++b) {
+    const auto e = archive.Find(ChunkKind::kLightBlock, b);
+    if (!e) break;
+    light_block_entry.push_back(*e);
+  }
+  for (const auto& m : view.submatrices)
+    if (m.light_block >= light_block_entry.size())
+      ThrowBadInput(archive.Where(*view_index) + ": a submatrix names light block " + std::to_string(m.light_block) +
+                    ", which is missing");
+  const std::int64_t empty_block = vj.contains("empty_mesh_block") && vj["empty_mesh_block"].is_number()
+                                       ? vj["empty_mesh_block"].get<std::int64_t>()
+                                       : -1;
+  std::vector<std::vector<std::size_t>> mesh_entries(graph.mesh_block_count);
+  std::vector<std::uint64_t> mesh_bytes(graph.mesh_block_count, 0);
+  for (std::uint32_t j = 0; j < graph.mesh_block_count; ++j) {
+    const auto e = archive.Find(ChunkKind::kMeshBlock, j);
+    if (!e) ThrowBadInput(archive.name() + ": mesh block " + std::to_string(j) + " is missing");
+    const MeshBlock mb = DecodeMeshBlock(archive.ReadChunk(*e), std::uint32_t(geometry.size()), archive.Where(*e));
+    for (std::uint32_t c : mb.chunks) mesh_entries[j].push_back(geometry_by_id[c]);
+    mesh_bytes[j] = MeshBlockDeviceBytes(archive, mesh_entries[j]);
+  }
+
+  // Device, budget and the resident per-view buffers (the reserve the scheduler holds back).
+  VulkanContextOptions copt;
+  copt.device = DeviceSelector::Parse(o.device);
+  VulkanContext ctx(copt);
+  const std::uint64_t budget_bytes = o.device_budget ? o.device_budget : ctx.device_info().device_local_bytes;
+  DeviceBudget budget(budget_bytes);
+  const std::uint32_t max_cut = std::min<std::uint32_t>(view.max_cut_size ? view.max_cut_size : kDefaultMaxCutSize,
+                                                        layout::kMaxCutCapacity);
+  const std::uint64_t pixels = std::uint64_t(view.width) * view.height;
+  std::vector<std::uint32_t> pixel_offsets(pixels + 1, 0), pixel_samples(view.samples.size());
+  for (const auto& s : view.samples) ++pixel_offsets[s.pixel + 1];
+  for (std::uint64_t p = 0; p < pixels; ++p) pixel_offsets[p + 1] += pixel_offsets[p];
+  {
+    std::vector<std::uint32_t> fill(pixel_offsets.begin(), pixel_offsets.end() - 1);
+    for (std::uint32_t s = 0; s < view.samples.size(); ++s) pixel_samples[fill[view.samples[s].pixel]++] = s;
+  }
+  Uploader uploader(ctx, budget);
+  Buffer samples(ctx, budget, view.samples.size() * sizeof(layout::SurfaceSample), BufferKind::kStorage, "samples");
+  Buffer mats(ctx, budget, materials.size() * sizeof(layout::Material), BufferKind::kStorage, "materials");
+  Buffer accum(ctx, budget, view.samples.size() * sizeof(layout::SampleAccum), BufferKind::kStorage, "sample accumulators");
+  Buffer offsets_buf(ctx, budget, pixel_offsets.size() * 4, BufferKind::kStorage, "pixel offsets");
+  Buffer pixel_buf(ctx, budget, pixel_samples.size() * 4, BufferKind::kStorage, "pixel samples");
+  Buffer framebuffer(ctx, budget, pixels * 3 * sizeof(float), BufferKind::kStorage, "framebuffer");
+  std::uint64_t uploaded = 0;
+  uploaded = std::max(uploaded, uploader.Upload(samples, 0, std::span<const layout::SurfaceSample>(view.samples)));
+  uploaded = std::max(uploaded, uploader.Upload(mats, 0, std::span<const layout::Material>(materials)));
+  uploaded = std::max(uploaded, uploader.Upload(offsets_buf, 0, std::span<const std::uint32_t>(pixel_offsets)));
+  uploaded = std::max(uploaded, uploader.Upload(pixel_buf, 0, std::span<const std::uint32_t>(pixel_samples)));
+  uploader.WaitIdle();
+  {
+    ComputeBatch clear(ctx);
+    clear.Fill(accum, 0);
+    clear.SubmitAndWait();
+  }
+  const std::uint64_t reserve = budget.current_bytes() + 2 * 4096;  // + the backend's unbound-binding buffer
+
+  // Passes (scheduler submatrices) and BUILDGRAPH.
+  std::vector<ShadingPass> passes;
+  std::vector<std::vector<std::uint32_t>> passes_of(view.submatrices.size());
+  std::vector<std::uint64_t> sub_bytes, state_bytes;
+  for (std::uint32_t i = 0; i < view.submatrices.size(); ++i) {
+    const auto& m = view.submatrices[i];
+    const std::size_t le = light_block_entry[m.light_block];
+    const std::uint32_t leaves = std::uint32_t(archive.entry(le).item_count);
+    const std::uint32_t count = o.exact ? std::max<std::uint32_t>(1, (leaves + max_cut - 1) / max_cut) : 1;
+    for (std::uint32_t k = 0; k < count; ++k) {
+      passes_of[i].push_back(std::uint32_t(passes.size()));
+      ShadingPass p{i, k * max_cut, o.exact ? std::min(max_cut, leaves - k * max_cut) : 0};
+      passes.push_back(p);
+      sub_bytes.push_back(LightBlockDeviceBytes(archive, le));
+      state_bytes.push_back(PassStateBytes(m.sample_count, max_cut));
+    }
+  }
+  std::vector<TravelVertex> vertices;
+  for (std::uint32_t i = 0; i < graph.submatrix_count; ++i)
+    for (std::uint32_t id : graph.SubmatrixVertices(i)) {
+      const std::uint32_t j = NodeIdMeshBlock(id);
+      for (std::uint32_t p : passes_of[i]) vertices.push_back({p, std::int64_t(j) == empty_block ? kNoMeshBlock : j});
+    }
+  // The empty mesh block never loads: its vertices are kNoMeshBlock, so it has no bytes.
+  if (empty_block >= 0 && empty_block < std::int64_t(mesh_bytes.size())) mesh_bytes[empty_block] = 0;
+  const TravelGraph travel = BuildGraph(vertices, sub_bytes, state_bytes, mesh_bytes);
+  const auto t_search = Clock::now();
+  const Strategy strategy = ParseStrategy(o.strategy);
+  StrategyParams sparams;
+  std::vector<std::uint32_t> path = SearchTravelPath(travel, strategy, sparams);
+  const double search_s = Since(t_search);
+
+  // Scene scale for the geometry-term bound.
+  float extent = 0;
+  if (!view.samples.empty()) {
+    float lo[3] = {3e38f, 3e38f, 3e38f}, hi[3] = {-3e38f, -3e38f, -3e38f};
+    for (const auto& s : view.samples)
+      for (int k = 0; k < 3; ++k) {
+        lo[k] = std::min(lo[k], s.position[k]);
+        hi[k] = std::max(hi[k], s.position[k]);
+      }
+    extent = std::sqrt((hi[0] - lo[0]) * (hi[0] - lo[0]) + (hi[1] - lo[1]) * (hi[1] - lo[1]) + (hi[2] - lo[2]) * (hi[2] - lo[2]));
+  }
+  bool glossy = false;
+  for (const auto& m : materials) glossy |= (m.flags & layout::kMaterialGlossy) != 0;
+
+  ShadingSetup setup;
+  setup.context = &ctx;
+  setup.budget = &budget;
+  setup.archive = &archive;
+  setup.view = &view;
+  setup.passes = passes;
+  setup.light_block_entry = light_block_entry;
+  setup.mesh_block_entries = mesh_entries;
+  setup.samples = &samples;
+  setup.materials = &mats;
+  setup.accum = &accum;
+  setup.exact = o.exact;
+  setup.glossy = glossy;
+  setup.error = o.error;
+  setup.min_distance2 = (kMinDistanceFraction * extent) * (kMinDistanceFraction * extent);
+  setup.max_cut = max_cut;
+  SchedulerStats sstats;
+  std::uint64_t bytes_read = 0, bytes_uploaded = 0;
+  const char* variant = "";
+  {
+    VulkanShadingBackend backend(setup);
+    backend.SetGraph(&travel);
+    SchedulerOptions sopt;
+    sopt.budget_bytes = budget_bytes;
+    sopt.reserve_bytes = reserve;
+    Progress bar("shading", travel.vertex_count());
+    sopt.progress = [&](std::uint32_t done, std::uint32_t) { bar.Set(done); };
+    sstats = OutOfCoreShading(travel, std::move(path), backend, sopt);
+    bar.Finish();
+    bytes_read = backend.bytes_read();
+    bytes_uploaded = backend.bytes_uploaded();
+    variant = backend.variant();
+  }
+
+  // RESOLVE: samples to pixels, plus the emitters the camera sees.
+  {
+    ComputePipelineDesc d;
+    d.name = "resolve";
+    d.spirv = shaders::resolve_spirv;
+    d.storage_buffer_count = 6;
+    d.push_constant_bytes = sizeof(layout::ResolveParams);
+    ComputePipeline resolve(ctx, d);
+    ComputeBatch batch(ctx);
+    const WorkgroupGrid g = MakeWorkgroupGrid(ctx, pixels, layout::kShadingLocalSize);
+    layout::ResolveParams rp{view.width, view.height, g.group_count, g.multiplier};
+    const BufferBinding b[6] = {BufferBinding(samples),     BufferBinding(mats),      BufferBinding(accum),
+                                BufferBinding(offsets_buf), BufferBinding(pixel_buf), BufferBinding(framebuffer)};
+    batch.Dispatch(resolve, b, rp, g);
+    batch.SubmitAndWait();
+  }
+  std::vector<float> rgb(pixels * 3);
+  ReadBuffer(ctx, budget, framebuffer, 0, std::span<float>(rgb));
+  std::vector<layout::SampleAccum> acc(view.samples.size());
+  if (!acc.empty()) ReadBuffer(ctx, budget, accum, 0, std::span<layout::SampleAccum>(acc));
+  double clamped = 0, cut_sum = 0, cuts = 0, rays = 0, radiance = 0;
+  std::vector<float> cut_aov(pixels, 0.0f);
+  for (std::size_t s = 0; s < acc.size(); ++s) {
+    clamped += acc[s].clamped_luminance * view.samples[s].weight;
+    radiance += (0.2126 * acc[s].radiance[0] + 0.7152 * acc[s].radiance[1] + 0.0722 * acc[s].radiance[2]) * view.samples[s].weight;
+    cut_sum += acc[s].cut_size_sum;
+    cuts += acc[s].cuts;
+    rays += acc[s].shadow_rays;
+    cut_aov[view.samples[s].pixel] += acc[s].cut_size_sum * view.samples[s].weight;
+  }
+  std::vector<ExrChannel> extra;
+  if (o.aovs) extra.push_back({"cut_size", cut_aov});
+  WriteExr(o.output.string(), int(view.width), int(view.height), rgb, extra);
+  if (!o.png.empty()) WritePng(o.png.string(), int(view.width), int(view.height), rgb);
+
+  nlohmann::json stats;
+  stats["strategy"] = o.strategy == "auto" ? "naive1" : o.strategy;
+  stats["device_name"] = ctx.device_info().name;
+  stats["time_s"] = {{"total", Since(t0)},
+                     {"io_wait", sstats.io_wait_s},
+                     {"compute", sstats.compute_s},
+                     {"search", search_s},
+                     {"io_busy", sstats.io_busy_s},
+                     {"io_hidden_fraction", sstats.io_hidden_fraction}};
+  stats["io"] = {{"bytes_read", bytes_read},
+                 {"bytes_uploaded", bytes_uploaded},
+                 {"block_loads", sstats.residency.loads},
+                 {"evictions", sstats.residency.evictions}};
+  stats["device"] = {{"budget_bytes", budget_bytes}, {"peak_bytes", budget.peak_bytes()}, {"reserve_bytes", reserve}};
+  stats["graph"] = {{"vertices", graph.vertex_count()},
+                    {"submatrices", graph.submatrix_count},
+                    {"mesh_blocks", graph.mesh_block_count},
+                    {"light_blocks", light_block_entry.size()},
+                    {"scheduled_vertices", travel.vertex_count()}};
+  stats["lightcuts"] = {{"error", o.exact ? 0.0 : o.error},
+                        {"exact", o.exact},
+                        {"max_cut_size", max_cut},
+                        {"mean_cut_size", cuts > 0 ? cut_sum / cuts : 0.0}};
+  stats["rays"] = {{"shadow", std::uint64_t(rays)}};
+  stats["clamping"] = {{"min_distance", kMinDistanceFraction * extent},
+                       {"removed_luminance", clamped},
+                       {"kept_luminance", radiance},
+                       {"removed_fraction", radiance + clamped > 0 ? clamped / (radiance + clamped) : 0.0}};
+  const bool has_indirect = manifest["scene"].value("bounces", 0) > 0;
+  stats["effects"] = {
+      {"direct", {{"simulated", true}, {"why", "the scene's emitters give direct-light VPLs"}}},
+      {"indirect", {{"simulated", has_indirect}, {"why", has_indirect ? "prep traced bounce VPLs (--bounces > 0)" : "--bounces 0"}}},
+      {"glossy", {{"simulated", glossy}, {"why", glossy ? "a material has a specular lobe" : "every material is diffuse"}}},
+      {"visible_emitters", {{"simulated", true}, {"why", "emitters seen by the camera show their radiance"}}},
+      {"textures", {{"simulated", false}, {"why", "textures are not supported in this build"}}},
+      {"occlusion", {{"simulated", true}, {"why", "shadow rays against each submatrix's mesh blocks"}}}};
+  stats["kernels"] = {{"variant", variant}};
+  if (!o.stats.empty()) {
+    const fs::path tmp = fs::path(o.stats.string() + ".tmp");
+    {
+      std::ofstream f(tmp);
+      f << stats.dump(2) << "\n";
+      if (!f) ThrowWriteFailure(o.stats.string() + ": cannot write the stats");
+    }
+    std::error_code ec;
+    fs::rename(tmp, o.stats, ec);
+    if (ec) ThrowWriteFailure(o.stats.string() + ": " + ec.message());
+  }
+  LogInfo("rendered " + o.output.string() + " in " + std::to_string(Since(t0)) + " s: " +
+          std::to_string(sstats.residency.loads) + " block loads, " + std::to_string(sstats.residency.evictions) +
+          " evictions, peak " + FormatBytes(budget.peak_bytes()));
+  return stats;
+}
+
+}  // namespace ooc::shade

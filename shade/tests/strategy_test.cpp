@@ -1,0 +1,295 @@
+// BUILDGRAPH, the neighbour search (seed §3.2) and the deterministic strategies (Algorithm 4).
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cstdint>
+#include <random>
+#include <set>
+#include <vector>
+
+#include "ooc/format/error.h"
+#include "ooc/shade/strategy.h"
+#include "ooc/shade/travel_graph.h"
+
+namespace ooc::shade {
+namespace {
+
+// A random graph: each submatrix gets 1..max_degree distinct mesh blocks, or (with a small
+// probability) the single vertex (i, kNoMeshBlock). Sizes are random in [1, 1000].
+TravelGraph RandomGraph(std::uint32_t submatrices, std::uint32_t mesh_blocks, std::uint32_t max_degree,
+                        std::uint32_t seed) {
+  std::mt19937 rng(seed);
+  std::vector<TravelVertex> vertices;
+  for (std::uint32_t i = 0; i < submatrices; ++i) {
+    if (rng() % 16 == 0) {
+      vertices.push_back({i, kNoMeshBlock});
+      continue;
+    }
+    const std::uint32_t degree = 1 + rng() % max_degree;
+    std::set<std::uint32_t> meshes;
+    while (meshes.size() < std::min(degree, mesh_blocks)) meshes.insert(rng() % mesh_blocks);
+    for (std::uint32_t j : meshes) vertices.push_back({i, j});
+  }
+  std::shuffle(vertices.begin(), vertices.end(), rng);
+  std::vector<std::uint64_t> sub(submatrices), state(submatrices), mesh(mesh_blocks);
+  for (auto& b : sub) b = 1 + rng() % 1000;
+  for (auto& b : state) b = 1 + rng() % 100;
+  for (auto& b : mesh) b = 1 + rng() % 1000;
+  return BuildGraph(vertices, sub, state, mesh);
+}
+
+bool IsPermutation(const TravelGraph& g, const std::vector<std::uint32_t>& path) {
+  if (path.size() != g.vertex_count()) return false;
+  std::vector<bool> seen(g.vertex_count(), false);
+  for (std::uint32_t v : path) {
+    if (v >= g.vertex_count() || seen[v]) return false;
+    seen[v] = true;
+  }
+  return true;
+}
+
+constexpr Strategy kAll[] = {Strategy::kNaive1, Strategy::kNaive2, Strategy::kMst};
+
+TEST(StrategyTravelGraph, EdgeWeightsAndNeighbours) {
+  // Submatrix 0: mesh blocks 0, 1; submatrix 1: mesh block 1; submatrix 2: none.
+  const std::vector<TravelVertex> vertices = {{0, 0}, {0, 1}, {1, 1}, {2, kNoMeshBlock}};
+  const TravelGraph g = BuildGraph(vertices, {100, 200, 300}, {1, 2, 3}, {10, 20});
+  EXPECT_EQ(g.vertex_count(), 4u);
+  EXPECT_EQ(g.block_count(), 5u);
+  EXPECT_EQ(g.EdgeWeight(0, 1), 20u);   // same submatrix: load mesh block 1
+  EXPECT_EQ(g.EdgeWeight(1, 0), 10u);   // directed
+  EXPECT_EQ(g.EdgeWeight(1, 2), 200u);  // same mesh block: load submatrix 1
+  EXPECT_EQ(g.EdgeWeight(0, 2), 220u);  // nothing shared
+  EXPECT_EQ(g.EdgeWeight(0, 3), 300u);  // no mesh block to load
+  EXPECT_EQ(g.EdgeWeight(3, 0), 110u);
+  EXPECT_EQ(g.EdgeWeight(2, 2), 0u);
+  EXPECT_EQ(g.VertexBytes(3), 300u);
+  EXPECT_EQ(g.TotalBlockBytes(), 630u);
+  // Neighbours of (0,1): (0,0) via the submatrix (10), (1,1) via the mesh block (200).
+  const std::vector<TravelNeighbor> expected = {{0, 10}, {2, 200}};
+  EXPECT_EQ(g.Neighbors(1), expected);
+  EXPECT_TRUE(g.Neighbors(3).empty());
+  // CSR: the kNoMeshBlock vertex is in its submatrix's list and in no mesh list.
+  ASSERT_EQ(g.VerticesOfSubmatrix(2).size(), 1u);
+  EXPECT_EQ(g.VerticesOfSubmatrix(2)[0], 3u);
+  EXPECT_EQ(g.mesh_vertices.size(), 3u);
+  EXPECT_EQ(std::vector<std::uint32_t>(g.VerticesOfMeshBlock(1).begin(), g.VerticesOfMeshBlock(1).end()),
+            (std::vector<std::uint32_t>{1, 2}));  // sorted by submatrix bytes: 100 < 200
+}
+
+TEST(StrategyTravelGraph, ListsAreSortedByWeightAndNeighboursAgreeWithEdgeWeight) {
+  const TravelGraph g = RandomGraph(300, 80, 6, 7);
+  for (std::uint32_t i = 0; i < g.submatrix_count(); ++i) {
+    const auto list = g.VerticesOfSubmatrix(i);
+    for (std::size_t k = 1; k < list.size(); ++k) {
+      EXPECT_LE(g.MeshBytesOrZero(g.vertices[list[k - 1]].mesh_block), g.MeshBytesOrZero(g.vertices[list[k]].mesh_block));
+    }
+  }
+  for (std::uint32_t v = 0; v < g.vertex_count(); v += 7) {
+    const auto n = g.Neighbors(v);
+    std::size_t brute = 0;
+    for (std::uint32_t u = 0; u < g.vertex_count(); ++u) {
+      const bool shares = u != v && (g.vertices[u].submatrix == g.vertices[v].submatrix ||
+                                     (g.vertices[u].mesh_block != kNoMeshBlock &&
+                                      g.vertices[u].mesh_block == g.vertices[v].mesh_block));
+      brute += shares;
+    }
+    EXPECT_EQ(n.size(), brute);
+    for (std::size_t k = 0; k < n.size(); ++k) {
+      EXPECT_EQ(n[k].weight, g.EdgeWeight(v, n[k].vertex));
+      if (k) {
+        EXPECT_LE(n[k - 1].weight, n[k].weight);
+      }
+    }
+  }
+}
+
+TEST(StrategyTravelGraph, GraphNodeIdsRoundTrip) {
+  const TravelVertex v{123456, 8190};
+  EXPECT_EQ(DecodeGraphNode(EncodeGraphNode(v)), v);
+  EXPECT_EQ(EncodeGraphNode({1, 0}), 1u << 13);
+  EXPECT_EQ(DecodeGraphNode(0xFFFFFFFFu), (TravelVertex{kMaxNodeSubmatrices - 1, kNoMeshBlock}));
+}
+
+TEST(StrategyTravelGraph, BuildGraphRejectsBadInput) {
+  auto code = [](auto f) {
+    try {
+      f();
+    } catch (const Error& e) {
+      return e.code();
+    }
+    return ExitCode::kOk;
+  };
+  EXPECT_EQ(code([] { BuildGraph(std::vector<TravelVertex>{{1, 0}}, {1}, {1}, {1}); }), ExitCode::kBadInput);
+  EXPECT_EQ(code([] { BuildGraph(std::vector<TravelVertex>{{0, 1}}, {1}, {1}, {1}); }), ExitCode::kBadInput);
+  EXPECT_EQ(code([] { BuildGraph(std::vector<TravelVertex>{{0, 0}, {0, 0}}, {1}, {1}, {1}); }), ExitCode::kBadInput);
+  EXPECT_EQ(code([] { BuildGraph(std::vector<TravelVertex>{{0, 0}}, {1, 2}, {1, 2}, {1}); }), ExitCode::kBadInput)
+      << "submatrix 1 has no vertex";
+  EXPECT_EQ(code([] { BuildGraph(std::vector<TravelVertex>{{0, 0}}, {1}, {}, {1}); }), ExitCode::kBadInput);
+  EXPECT_EQ(code([] { BuildGraph(std::vector<TravelVertex>{{0, 0}}, {std::uint64_t{1} << 60}, {1}, {1}); }),
+            ExitCode::kBadInput);
+  EXPECT_EQ(code([] {
+              BuildGraph(std::vector<TravelVertex>{{0, 0}}, {1}, {1}, std::vector<std::uint64_t>(kNoMeshBlock + 1, 1));
+            }),
+            ExitCode::kResourceLimit);
+  EXPECT_EQ(code([] { BuildGraph(std::vector<TravelVertex>{{0, kNoMeshBlock}}, {1}, {1}, {}); }), ExitCode::kOk);
+}
+
+TEST(StrategyParse, NamesAutoAndUnimplemented) {
+  EXPECT_EQ(ParseStrategy("naive1"), Strategy::kNaive1);
+  EXPECT_EQ(ParseStrategy("naive2"), Strategy::kNaive2);
+  EXPECT_EQ(ParseStrategy("mst"), Strategy::kMst);
+  EXPECT_EQ(ParseStrategy("auto"), Strategy::kNaive1);
+  for (const char* name : {"local", "ant"}) {
+    try {
+      ParseStrategy(name);
+      ADD_FAILURE() << name;
+    } catch (const Error& e) {
+      EXPECT_EQ(e.code(), ExitCode::kUnsupported);
+      EXPECT_NE(std::string(e.what()).find("not implemented in this build"), std::string::npos);
+    }
+  }
+  try {
+    ParseStrategy("fastest");
+    ADD_FAILURE();
+  } catch (const Error& e) {
+    EXPECT_EQ(e.code(), ExitCode::kBadArguments);
+  }
+  for (Strategy s : kAll) EXPECT_EQ(ParseStrategy(StrategyName(s)), s);
+}
+
+TEST(Strategy, EveryStrategyReturnsAPermutation) {
+  for (std::uint32_t seed = 1; seed <= 6; ++seed) {
+    const TravelGraph g = RandomGraph(40 + seed * 13, 3 + seed * 5, 5, seed);
+    for (Strategy s : kAll) {
+      const auto path = SearchTravelPath(g, s, {seed});
+      EXPECT_TRUE(IsPermutation(g, path)) << StrategyName(s) << " seed " << seed;
+    }
+  }
+  // Disconnected components and isolated kNoMeshBlock vertices need the RANDOM restart.
+  const TravelGraph g = BuildGraph(std::vector<TravelVertex>{{0, 0}, {1, 1}, {2, kNoMeshBlock}, {3, 2}, {3, 3}},
+                                   {5, 5, 5, 5}, {1, 1, 1, 1}, {7, 7, 7, 7});
+  for (Strategy s : kAll) EXPECT_TRUE(IsPermutation(g, SearchTravelPath(g, s, {3}))) << StrategyName(s);
+  const TravelGraph empty = BuildGraph(std::vector<TravelVertex>{}, {}, {}, {});
+  for (Strategy s : kAll) EXPECT_TRUE(SearchTravelPath(empty, s, {}).empty());
+}
+
+TEST(Strategy, DeterministicForASeed) {
+  const TravelGraph g = RandomGraph(500, 120, 6, 11);
+  for (Strategy s : kAll) {
+    const auto a = SearchTravelPath(g, s, {42});
+    EXPECT_EQ(a, SearchTravelPath(g, s, {42})) << StrategyName(s);
+    bool some_seed_differs = false;
+    for (std::uint64_t seed = 43; seed < 48; ++seed) some_seed_differs |= SearchTravelPath(g, s, {seed}) != a;
+    EXPECT_TRUE(some_seed_differs) << StrategyName(s) << ": the seed must reach RANDOM";
+  }
+}
+
+// naive1 exhausts a submatrix before it leaves it, so each submatrix's vertices are one run;
+// naive2 does the same for each mesh block.
+TEST(Strategy, NaiveStrategiesKeepTheirBlockConsecutive) {
+  for (std::uint32_t seed = 1; seed <= 5; ++seed) {
+    const TravelGraph g = RandomGraph(200, 40, 6, 100 + seed);
+    for (bool naive1 : {true, false}) {
+      const auto path = SearchTravelPath(g, naive1 ? Strategy::kNaive1 : Strategy::kNaive2, {seed});
+      const std::uint32_t lists = naive1 ? g.submatrix_count() : g.mesh_block_count();
+      std::vector<bool> closed(lists, false);
+      std::uint32_t previous = kNoMeshBlock + 1;  // no list
+      for (std::uint32_t v : path) {
+        const std::uint32_t key = naive1 ? g.vertices[v].submatrix : g.vertices[v].mesh_block;
+        if (key != previous && previous < lists) closed[previous] = true;
+        if (key < lists) {
+          EXPECT_FALSE(closed[key]) << (naive1 ? "submatrix " : "mesh block ") << key << " re-entered";
+        }
+        previous = key;
+      }
+    }
+  }
+}
+
+// Inside a run, naive1's next vertex is SHORTESTEDGE among the unvisited vertices sharing the
+// submatrix; when none is left and one shares the mesh block, the nearest of those.
+TEST(Strategy, Naive1TakesTheShortestEdgeOfEachKind) {
+  const TravelGraph g = RandomGraph(120, 30, 6, 5);
+  const auto path = SearchTravelPath(g, Strategy::kNaive1, {9});
+  std::vector<bool> visited(g.vertex_count(), false);
+  for (std::size_t k = 0; k + 1 < path.size(); ++k) {
+    visited[path[k]] = true;
+    const TravelVertex& u = g.vertices[path[k]];
+    std::uint64_t best_sub = UINT64_MAX, best_mesh = UINT64_MAX;
+    for (std::uint32_t x = 0; x < g.vertex_count(); ++x) {
+      if (visited[x]) continue;
+      if (g.vertices[x].submatrix == u.submatrix) best_sub = std::min(best_sub, g.EdgeWeight(path[k], x));
+      if (u.mesh_block != kNoMeshBlock && g.vertices[x].mesh_block == u.mesh_block) {
+        best_mesh = std::min(best_mesh, g.EdgeWeight(path[k], x));
+      }
+    }
+    const TravelVertex& next = g.vertices[path[k + 1]];
+    if (best_sub != UINT64_MAX) {
+      EXPECT_EQ(next.submatrix, u.submatrix) << "step " << k;
+      EXPECT_EQ(g.EdgeWeight(path[k], path[k + 1]), best_sub) << "step " << k;
+    } else if (best_mesh != UINT64_MAX) {
+      EXPECT_EQ(next.mesh_block, u.mesh_block) << "step " << k;
+      EXPECT_EQ(g.EdgeWeight(path[k], path[k + 1]), best_mesh) << "step " << k;
+    }
+  }
+}
+
+// mst's next vertex is the nearest unvisited vertex of all (SHORTESTEDGE over unvisited_list).
+TEST(Strategy, MstTakesTheNearestUnvisitedVertex) {
+  for (std::uint32_t seed = 1; seed <= 4; ++seed) {
+    const TravelGraph g = RandomGraph(100, 25, 5, 200 + seed);
+    const auto path = SearchTravelPath(g, Strategy::kMst, {seed});
+    std::vector<bool> visited(g.vertex_count(), false);
+    for (std::size_t k = 0; k + 1 < path.size(); ++k) {
+      visited[path[k]] = true;
+      std::uint64_t best = UINT64_MAX;
+      for (std::uint32_t x = 0; x < g.vertex_count(); ++x) {
+        if (!visited[x]) best = std::min(best, g.EdgeWeight(path[k], x));
+      }
+      EXPECT_EQ(g.EdgeWeight(path[k], path[k + 1]), best) << "seed " << seed << " step " << k;
+    }
+  }
+}
+
+// Two submatrices (1 B each) over mesh blocks A (10 B) and B (100 B), all four pairs. naive1
+// must finish a submatrix first, so it loads A twice or B twice; mst stays on the cheap side
+// and loads each mesh block once: 113 B against 122 B (or 212 B) whatever the start.
+TEST(Strategy, MstLoadsLessThanNaive1OnAConstructedGraph) {
+  const TravelGraph g = BuildGraph(std::vector<TravelVertex>{{0, 0}, {0, 1}, {1, 0}, {1, 1}}, {1, 1}, {0, 0}, {10, 100});
+  for (std::uint64_t seed = 1; seed <= 16; ++seed) {
+    const std::uint64_t mst = PathEdgeWeight(g, SearchTravelPath(g, Strategy::kMst, {seed}));
+    const std::uint64_t naive1 = PathEdgeWeight(g, SearchTravelPath(g, Strategy::kNaive1, {seed}));
+    EXPECT_EQ(mst, 113u) << "seed " << seed;
+    EXPECT_LT(mst, naive1) << "seed " << seed;
+  }
+}
+
+// 10^5 vertices: 25,000 submatrices of 4 vertices over 8,000 mesh blocks.
+TEST(Strategy, HundredThousandVerticesInWellUnderASecond) {
+  std::mt19937 rng(3);
+  std::vector<TravelVertex> vertices;
+  const std::uint32_t submatrices = 25000, meshes = 8000;
+  for (std::uint32_t i = 0; i < submatrices; ++i) {
+    // Spatially coherent blocks, as Morton-ordered chunks give: mesh blocks near i's position.
+    std::set<std::uint32_t> js;
+    while (js.size() < 4) js.insert((i * meshes / submatrices + rng() % 64) % meshes);
+    for (std::uint32_t j : js) vertices.push_back({i, j});
+  }
+  std::vector<std::uint64_t> sub(submatrices), state(submatrices, 64), mesh(meshes);
+  for (auto& b : sub) b = 1000 + rng() % 100000;
+  for (auto& b : mesh) b = 1000 + rng() % 100000;
+  const TravelGraph g = BuildGraph(vertices, sub, state, mesh);
+  ASSERT_EQ(g.vertex_count(), 100000u);
+  for (Strategy s : kAll) {
+    const auto start = std::chrono::steady_clock::now();
+    const auto path = SearchTravelPath(g, s, {1});
+    const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    EXPECT_TRUE(IsPermutation(g, path)) << StrategyName(s);
+    EXPECT_LT(seconds, 0.5) << StrategyName(s);
+  }
+}
+
+}  // namespace
+}  // namespace ooc::shade
