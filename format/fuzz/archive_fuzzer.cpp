@@ -11,6 +11,7 @@
 #include "ooc/format/chunks.h"
 #include "ooc/format/error.h"
 #include "ooc/format/manifest.h"
+#include "ooc/format/view_chunk.h"
 
 namespace {
 
@@ -26,7 +27,9 @@ void DecodeChunk(const ooc::ArchiveReader& r, std::size_t i) {
       if (again.refs != g.refs || again.nodes.size() != g.nodes.size()) std::abort();
       break;
     }
-    case ooc::ChunkKind::kLights: {
+    case ooc::ChunkKind::kLights:
+    case ooc::ChunkKind::kTopLevelLightTree:
+    case ooc::ChunkKind::kLightBlock: {
       const ooc::LightTree t = ooc::DecodeLightTree(payload, where);
       const ooc::LightTree again = ooc::DecodeLightTree(ooc::EncodeLightTree(t), where);
       if (again.node_children != t.node_children || again.node_index != t.node_index) std::abort();
@@ -42,6 +45,12 @@ void DecodeChunk(const ooc::ArchiveReader& r, std::size_t i) {
       if (ooc::ParseManifest(ooc::EncodeManifest(m), where) != m) std::abort();
       break;
     }
+    case ooc::ChunkKind::kView:
+      ooc::DecodeViewChunk(payload, where);
+      break;
+    case ooc::ChunkKind::kMeshBlock:
+      ooc::DecodeMeshBlock(payload, std::uint32_t(r.FindAll(ooc::ChunkKind::kGeometry).size()), where);
+      break;
     default:
       break;  // opaque payloads: reading and verifying them is all there is
   }

@@ -8,12 +8,13 @@
 #include "ooc/format/chunks.h"
 #include "ooc/format/error.h"
 #include "ooc/format/manifest.h"
+#include "ooc/format/view_chunk.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   if (size == 0) return 0;
   const auto payload = std::as_bytes(std::span<const std::uint8_t>(data + 1, size - 1));
   try {
-    switch (data[0] % 4) {
+    switch (data[0] % 6) {
       case 0: {
         const ooc::GeometryChunk g = ooc::DecodeGeometryChunk(payload, "fuzz");
         if (ooc::DecodeGeometryChunk(ooc::EncodeGeometryChunk(g), "again").refs != g.refs) std::abort();
@@ -29,6 +30,12 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
         break;
       case 3:
         ooc::ParseManifest(payload, "fuzz");
+        break;
+      case 4:
+        ooc::DecodeViewChunk(payload, "fuzz");
+        break;
+      case 5:
+        ooc::DecodeMeshBlock(payload, 64, "fuzz");
         break;
     }
   } catch (const ooc::Error&) {

@@ -125,8 +125,8 @@ GeometryStageResult BuildGeometryChunks(const Scene& scene, std::uint64_t chunk_
 
   // OUTOFCORESORTTRIANGLES
   ExternalSorter<layout::Triangle> sorter(host_budget - chunk_bytes, temp_dir);
+  sorter.Reserve(total);
   OutOfCoreSortTriangles(scene, result.scene_bounds, sorter);
-  result.sort_runs = sorter.runs();
 
   EmbreeDevice device;
   ChunkReader reader(total, chunk_triangles);

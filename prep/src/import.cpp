@@ -9,11 +9,11 @@
 #include <charconv>
 #include <cmath>
 #include <cstdlib>
-#include <limits>
-#include <string>
-
 #include <glm/geometric.hpp>
 #include <glm/vec3.hpp>
+#include <limits>
+#include <new>
+#include <string>
 
 #include "import_common.h"
 #include "ooc/format/error.h"
@@ -39,7 +39,8 @@ std::FILE* OpenRegularFile(const std::filesystem::path& path, const std::string&
   }
   if (!S_ISREG(st.st_mode)) {
     std::fclose(f);
-    ThrowBadInput(name + ": cannot open: " + (S_ISDIR(st.st_mode) ? std::strerror(EISDIR) : "not a regular file"));
+    ThrowBadInput(name +
+                  ": cannot open: " + (S_ISDIR(st.st_mode) ? std::strerror(EISDIR) : "not a regular file"));
   }
   *size = std::uint64_t(st.st_size);
   return f;
@@ -255,7 +256,8 @@ void SceneBuilder::AddTriangle(const glm::vec3 (&p)[3], const glm::vec3* n, std:
   scene_.triangles.push_back(t);
 }
 
-void SceneBuilder::AddPolygon(std::span<const std::int64_t> position_index, std::span<const std::int64_t> normal_index,
+void SceneBuilder::AddPolygon(std::span<const std::int64_t> position_index,
+                              std::span<const std::int64_t> normal_index,
                               std::span<const glm::vec3> positions, std::span<const glm::vec3> normals,
                               std::uint32_t material) {
   const std::size_t corners = position_index.size();
@@ -298,8 +300,8 @@ Scene SceneBuilder::Finish() {
   if (s.dropped() > 0) {
     LogWarn(file_name_ + ": dropped " + std::to_string(s.dropped()) + " of " +
             std::to_string(s.dropped() + s.triangles) + " triangles (" + std::to_string(s.dropped_nonfinite) +
-            " with NaN/Inf vertices, " + std::to_string(s.dropped_out_of_range) + " with out-of-range indices, " +
-            std::to_string(s.dropped_degenerate) + " degenerate)");
+            " with NaN/Inf vertices, " + std::to_string(s.dropped_out_of_range) +
+            " with out-of-range indices, " + std::to_string(s.dropped_degenerate) + " degenerate)");
   }
   if (s.triangles == 0) LogWarn(file_name_ + ": the scene has no triangles");
   return std::move(scene_);
@@ -311,16 +313,19 @@ Scene SceneBuilder::Finish() {
 Scene ImportScene(const std::filesystem::path& path) {
   std::string ext = path.extension().string();
   std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return char(std::tolower(c)); });
-  Scene scene;
-  if (ext == ".obj") {
-    scene = detail::ImportObj(path);
-  } else if (ext == ".ply") {
-    scene = detail::ImportPly(path);
-  } else if (ext == ".gltf" || ext == ".glb") {
-    scene = detail::ImportGltf(path);
-  } else {
-    ThrowUnsupported(path.string() + ": unknown scene format " + detail::Quote(ext.empty() ? path.filename().string() : ext) +
+  if (ext != ".obj" && ext != ".ply" && ext != ".gltf" && ext != ".glb")
+    ThrowUnsupported(path.string() + ": unknown scene format " +
+                     detail::Quote(ext.empty() ? path.filename().string() : ext) +
                      " (expected .obj, .ply, .gltf or .glb)");
+  Scene scene;
+  try {
+    scene = ext == ".obj"   ? detail::ImportObj(path)
+            : ext == ".ply" ? detail::ImportPly(path)
+                            : detail::ImportGltf(path);
+  } catch (const std::bad_alloc&) {
+    // Counts are checked against the file size, but a legal file can still expand beyond
+    // memory (glTF instancing, huge polygons).
+    ThrowResourceLimit(path.string() + ": out of memory while importing");
   }
   LogDebug(path.string() + ": " + std::to_string(scene.stats.triangles) + " triangles, " +
            std::to_string(scene.materials.size()) + " materials, " + std::to_string(scene.lights.size()) +

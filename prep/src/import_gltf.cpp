@@ -9,22 +9,21 @@
 // pbrMetallicRoughness factors with KHR_materials_specular / _ior / _emissive_strength, and
 // KHR_lights_punctual. Everything this file reads from the buffers is bounds-checked here;
 // tinygltf's own errors are passed on as kBadInput.
+#include <tiny_gltf.h>
+
 #include <algorithm>
 #include <cctype>
 #include <cmath>
 #include <cstring>
-#include <limits>
-#include <string>
-#include <vector>
-
-#include <tiny_gltf.h>
-
 #include <glm/geometric.hpp>
 #include <glm/gtc/matrix_inverse.hpp>
 #include <glm/gtc/matrix_transform.hpp>
 #include <glm/gtc/quaternion.hpp>
 #include <glm/mat3x3.hpp>
 #include <glm/mat4x4.hpp>
+#include <limits>
+#include <string>
+#include <vector>
 
 #include "import_common.h"
 #include "ooc/format/error.h"
@@ -42,7 +41,8 @@ constexpr const char* kSupportedRequired[] = {"KHR_lights_punctual", "KHR_materi
                                               "KHR_materials_specular", "KHR_materials_ior"};
 
 // Textures are not supported: keep tinygltf from decoding images at all.
-bool IgnoreImage(tinygltf::Image*, const int, std::string*, std::string*, int, int, const unsigned char*, int, void*) {
+bool IgnoreImage(tinygltf::Image*, const int, std::string*, std::string*, int, int, const unsigned char*, int,
+                 void*) {
   return true;
 }
 
@@ -54,22 +54,26 @@ std::string OneLine(std::string s) {
 }
 
 std::uint32_t LoadU32(const unsigned char* p) {
-  return std::uint32_t(p[0]) | std::uint32_t(p[1]) << 8 | std::uint32_t(p[2]) << 16 | std::uint32_t(p[3]) << 24;
+  return std::uint32_t(p[0]) | std::uint32_t(p[1]) << 8 | std::uint32_t(p[2]) << 16 |
+         std::uint32_t(p[3]) << 24;
 }
 
 // Walks the GLB container before tinygltf sees it (tinygltf 2.7 trusts a BIN chunk header that
 // ends within 8 bytes of the end): 12-byte header, then chunks of (length, type, data) that must
 // each lie within the declared length, the first one JSON.
 void CheckGlbContainer(const std::vector<unsigned char>& b, const std::string& file) {
-  if (b.size() < 20) ThrowBadInput(file + ": GLB header: " + std::to_string(b.size()) + " bytes is too short");
+  if (b.size() < 20)
+    ThrowBadInput(file + ": GLB header: " + std::to_string(b.size()) + " bytes is too short");
   const std::uint32_t version = LoadU32(&b[4]), length = LoadU32(&b[8]);
-  if (version != 2) ThrowUnsupported(file + ": GLB header: container version " + std::to_string(version) + " (expected 2)");
+  if (version != 2)
+    ThrowUnsupported(file + ": GLB header: container version " + std::to_string(version) + " (expected 2)");
   if (length > b.size() || length < 20)
     ThrowBadInput(file + ": GLB header: declared length " + std::to_string(length) + " but the file has " +
                   std::to_string(b.size()) + " bytes");
   std::uint64_t offset = 12;
   for (int chunk = 0; offset < length; ++chunk) {
-    const std::string where = file + ": GLB chunk " + std::to_string(chunk) + " at byte " + std::to_string(offset) + ": ";
+    const std::string where =
+        file + ": GLB chunk " + std::to_string(chunk) + " at byte " + std::to_string(offset) + ": ";
     if (length - offset < 8) ThrowBadInput(where + "truncated chunk header");
     const std::uint32_t chunk_length = LoadU32(&b[offset]), type = LoadU32(&b[offset + 4]);
     if (chunk_length > length - offset - 8)
@@ -100,7 +104,8 @@ void CheckJsonDepth(const unsigned char* p, std::size_t n, const std::string& fi
       in_string = true;
     } else if (c == '[' || c == '{') {
       if (++depth > kMaxDepth)
-        ThrowBadInput(file + ": JSON: nested deeper than " + std::to_string(kMaxDepth) + " levels at byte " + std::to_string(i));
+        ThrowBadInput(file + ": JSON: nested deeper than " + std::to_string(kMaxDepth) + " levels at byte " +
+                      std::to_string(i));
     } else if (c == ']' || c == '}') {
       --depth;
     }
@@ -111,7 +116,7 @@ bool Finite(double v) { return std::isfinite(v); }
 
 // One accessor, bounds-checked against its buffer view and buffer.
 struct AccessorView {
-  const unsigned char* data = nullptr;  // null: no bufferView, all values are zero (spec 3.6.2.3)
+  const unsigned char* data = nullptr;  // null only when count is 0
   std::size_t count = 0;
   std::size_t stride = 0;
   int component_type = 0;
@@ -120,17 +125,24 @@ struct AccessorView {
 class GltfImporter {
  public:
   GltfImporter(const tinygltf::Model& model, SceneBuilder& builder)
-      : model_(model), builder_(builder), file_(builder.file_name()), materials_(model.materials.size(), kNone) {}
+      : model_(model),
+        builder_(builder),
+        file_(builder.file_name()),
+        materials_(model.materials.size(), kNone) {}
 
   void Run() {
     const auto& scenes = model_.scenes;
     std::vector<int> roots;
+    int scene = -1;
     if (model_.defaultScene >= 0) {
       if (std::size_t(model_.defaultScene) >= scenes.size())
         Bad("scene", model_.defaultScene, "the default scene does not exist");
-      roots = scenes[std::size_t(model_.defaultScene)].nodes;
+      scene = model_.defaultScene;
     } else if (!scenes.empty()) {
-      roots = scenes[0].nodes;
+      scene = 0;
+    }
+    if (scene >= 0) {
+      roots = scenes[std::size_t(scene)].nodes;
     } else {
       // No scene: every node that is nobody's child.
       std::vector<char> is_child(model_.nodes.size(), 0);
@@ -142,7 +154,8 @@ class GltfImporter {
     }
     visited_.assign(model_.nodes.size(), 0);
     for (int root : roots) {
-      if (root < 0 || std::size_t(root) >= model_.nodes.size()) Bad("scene", 0, "node " + std::to_string(root) + " does not exist");
+      if (root < 0 || std::size_t(root) >= model_.nodes.size())
+        Bad("scene", scene, "node " + std::to_string(root) + " does not exist");
       Visit(root, glm::dmat4(1.0));
     }
     if (skipped_modes_ > 0)
@@ -153,7 +166,9 @@ class GltfImporter {
     if (textured_materials_ > 0)
       LogWarn(file_ + ": textures are not supported; " + std::to_string(textured_materials_) +
               " material(s) reference textures, their factors are used");
-    if (skinned_ > 0) LogWarn(file_ + ": skins and morph targets are ignored; " + std::to_string(skinned_) + " mesh instance(s) use the bind pose");
+    if (skinned_ > 0)
+      LogWarn(file_ + ": skins and morph targets are ignored; " + std::to_string(skinned_) +
+              " mesh instance(s) use the bind pose");
     if (!builder_.scene().camera && saw_orthographic_)
       LogWarn(file_ + ": orthographic cameras are not supported; the scene has no camera");
   }
@@ -203,7 +218,8 @@ class GltfImporter {
       const auto [index, parent] = stack.back();
       stack.pop_back();
       // A node has at most one parent (spec 3.5.3): a second visit is a cycle or a shared child.
-      if (visited_[std::size_t(index)]) Bad("node", index, "is reached twice (a cycle or a node with two parents)");
+      if (visited_[std::size_t(index)])
+        Bad("node", index, "is reached twice (a cycle or a node with two parents)");
       visited_[std::size_t(index)] = 1;
       const tinygltf::Node& node = model_.nodes[std::size_t(index)];
       const glm::dmat4 world = parent * LocalMatrix(node, index);
@@ -218,7 +234,8 @@ class GltfImporter {
 
   void VisitNode(int index, const tinygltf::Node& node, const glm::dmat4& world) {
     if (node.mesh >= 0) {
-      if (std::size_t(node.mesh) >= model_.meshes.size()) Bad("node", index, "mesh " + std::to_string(node.mesh) + " does not exist");
+      if (std::size_t(node.mesh) >= model_.meshes.size())
+        Bad("node", index, "mesh " + std::to_string(node.mesh) + " does not exist");
       if (node.skin >= 0) ++skinned_;
       AddMesh(node.mesh, world);
     } else if (node.mesh < -1) {
@@ -245,7 +262,9 @@ class GltfImporter {
       ThrowBadInput(file_ + ": " + user + ": accessor " + std::to_string(index) + " does not exist");
     const tinygltf::Accessor& a = model_.accessors[std::size_t(index)];
     const auto fail = [&](const std::string& what) { Bad("accessor", index, what); };
-    if (a.sparse.isSparse) ThrowUnsupported(file_ + ": accessor " + std::to_string(index) + ": sparse accessors are not supported");
+    if (a.sparse.isSparse)
+      ThrowUnsupported(file_ + ": accessor " + std::to_string(index) +
+                       ": sparse accessors are not supported");
     const int component = tinygltf::GetComponentSizeInBytes(std::uint32_t(a.componentType));
     const int components = tinygltf::GetNumComponentsInType(std::uint32_t(a.type));
     if (component <= 0 || components <= 0) fail("unknown component type or type");
@@ -254,7 +273,12 @@ class GltfImporter {
     v.count = a.count;
     v.component_type = a.componentType;
     v.stride = element;
-    if (a.bufferView < 0) return v;
+    if (a.count == 0) return v;
+    // Without a bufferView every value is zero unless a sparse part overrides it: there is
+    // nothing to import, and the count would be unbounded by any buffer.
+    if (a.bufferView < 0)
+      ThrowUnsupported(file_ + ": accessor " + std::to_string(index) +
+                       ": no bufferView (only sparse accessors may omit it)");
     if (std::size_t(a.bufferView) >= model_.bufferViews.size())
       fail("bufferView " + std::to_string(a.bufferView) + " does not exist");
     const tinygltf::BufferView& bv = model_.bufferViews[std::size_t(a.bufferView)];
@@ -262,20 +286,20 @@ class GltfImporter {
       Bad("bufferView", a.bufferView, "buffer " + std::to_string(bv.buffer) + " does not exist");
     const std::vector<unsigned char>& data = model_.buffers[std::size_t(bv.buffer)].data;
     if (bv.byteOffset > data.size() || bv.byteLength > data.size() - bv.byteOffset)
-      Bad("bufferView", a.bufferView, "bytes " + std::to_string(bv.byteOffset) + " + " + std::to_string(bv.byteLength) +
-                                          " run past the end of buffer " + std::to_string(bv.buffer) + " (" +
-                                          std::to_string(data.size()) + " bytes)");
+      Bad("bufferView", a.bufferView,
+          "bytes " + std::to_string(bv.byteOffset) + " + " + std::to_string(bv.byteLength) +
+              " run past the end of buffer " + std::to_string(bv.buffer) + " (" +
+              std::to_string(data.size()) + " bytes)");
     if (bv.byteStride != 0) {
       if (bv.byteStride < element) Bad("bufferView", a.bufferView, "byteStride is smaller than one element");
       v.stride = bv.byteStride;
     }
-    if (a.count > 0) {
-      // byteOffset + (count - 1) * stride + element <= byteLength, by subtraction.
-      const std::size_t length = bv.byteLength;
-      if (a.byteOffset > length || element > length - a.byteOffset ||
-          (a.count - 1) > (length - a.byteOffset - element) / v.stride)
-        fail(std::to_string(a.count) + " elements run past the end of bufferView " + std::to_string(a.bufferView));
-    }
+    // byteOffset + (count - 1) * stride + element <= byteLength, by subtraction.
+    const std::size_t length = bv.byteLength;
+    if (a.byteOffset > length || element > length - a.byteOffset ||
+        (a.count - 1) > (length - a.byteOffset - element) / v.stride)
+      fail(std::to_string(a.count) + " elements run past the end of bufferView " +
+           std::to_string(a.bufferView));
     v.data = data.data() + bv.byteOffset + a.byteOffset;
     return v;
   }
@@ -290,7 +314,8 @@ class GltfImporter {
     if (!v.data) return 0;
     const unsigned char* p = v.data + i * v.stride;
     switch (v.component_type) {
-      case TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE: return p[0];
+      case TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE:
+        return p[0];
       case TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT: {
         std::uint16_t x;
         std::memcpy(&x, p, 2);
@@ -321,8 +346,10 @@ class GltfImporter {
       const tinygltf::Primitive& prim = mesh.primitives[pi];
       const std::string user = "mesh " + std::to_string(mesh_index) + " primitive " + std::to_string(pi);
       const int mode = prim.mode < 0 ? TINYGLTF_MODE_TRIANGLES : prim.mode;
-      if (mode != TINYGLTF_MODE_TRIANGLES && mode != TINYGLTF_MODE_TRIANGLE_STRIP && mode != TINYGLTF_MODE_TRIANGLE_FAN) {
-        if (mode > TINYGLTF_MODE_TRIANGLE_FAN) ThrowBadInput(file_ + ": " + user + ": unknown mode " + std::to_string(mode));
+      if (mode != TINYGLTF_MODE_TRIANGLES && mode != TINYGLTF_MODE_TRIANGLE_STRIP &&
+          mode != TINYGLTF_MODE_TRIANGLE_FAN) {
+        if (mode > TINYGLTF_MODE_TRIANGLE_FAN)
+          ThrowBadInput(file_ + ": " + user + ": unknown mode " + std::to_string(mode));
         ++skipped_modes_;
         continue;
       }
@@ -357,7 +384,8 @@ class GltfImporter {
         if (a.type != TINYGLTF_TYPE_SCALAR || (a.componentType != TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE &&
                                                a.componentType != TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT &&
                                                a.componentType != TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT))
-          Bad("accessor", prim.indices, "indices must be SCALAR of UNSIGNED_BYTE, UNSIGNED_SHORT or UNSIGNED_INT");
+          Bad("accessor", prim.indices,
+              "indices must be SCALAR of UNSIGNED_BYTE, UNSIGNED_SHORT or UNSIGNED_INT");
         indices.resize(iv.count);
         for (std::size_t i = 0; i < iv.count; ++i) indices[i] = Index(iv, i);
       } else {
@@ -370,8 +398,8 @@ class GltfImporter {
         if (mirrored) std::swap(b, c);
         const std::int64_t tri[3] = {a, b, c};
         builder_.CountFaces(1);
-        builder_.AddPolygon(tri, normals.empty() ? no_normals : std::span<const std::int64_t>(tri), positions, normals,
-                            material);
+        builder_.AddPolygon(tri, normals.empty() ? no_normals : std::span<const std::int64_t>(tri), positions,
+                            normals, material);
       };
       const std::size_t n = indices.size();
       if (mode == TINYGLTF_MODE_TRIANGLES) {
@@ -425,7 +453,8 @@ class GltfImporter {
     glm::dvec3 specular_color(1.0);
     double specular_weight = 1.0, strength = 1.0;
     bool textured = pbr.baseColorTexture.index >= 0 || pbr.metallicRoughnessTexture.index >= 0 ||
-                    gm.normalTexture.index >= 0 || gm.occlusionTexture.index >= 0 || gm.emissiveTexture.index >= 0;
+                    gm.normalTexture.index >= 0 || gm.occlusionTexture.index >= 0 ||
+                    gm.emissiveTexture.index >= 0;
     if (const auto it = gm.extensions.find("KHR_materials_emissive_strength"); it != gm.extensions.end())
       strength = Number(it->second, "emissiveStrength", 1.0);
     if (const auto it = gm.extensions.find("KHR_materials_ior"); it != gm.extensions.end()) {
@@ -437,8 +466,10 @@ class GltfImporter {
       specular_weight = Number(ext, "specularFactor", 1.0);
       if (ext.IsObject() && ext.Has("specularColorFactor")) {
         const tinygltf::Value& c = ext.Get("specularColorFactor");
-        if (!c.IsArray() || c.ArrayLen() != 3) fail("KHR_materials_specular specularColorFactor needs 3 numbers");
-        for (int k = 0; k < 3; ++k) specular_color[k] = c.Get(k).IsNumber() ? c.Get(k).GetNumberAsDouble() : 1.0;
+        if (!c.IsArray() || c.ArrayLen() != 3)
+          fail("KHR_materials_specular specularColorFactor needs 3 numbers");
+        for (int k = 0; k < 3; ++k)
+          specular_color[k] = c.Get(k).IsNumber() ? c.Get(k).GetNumberAsDouble() : 1.0;
       }
       textured |= HasTexture(ext, "specularTexture") || HasTexture(ext, "specularColorTexture");
     }
@@ -483,7 +514,8 @@ class GltfImporter {
     const glm::dvec3 eye(world[3]);
     const glm::dvec3 forward = -glm::dvec3(world[2]), up = glm::dvec3(world[1]);
     const double fl = glm::length(forward), ul = glm::length(up);
-    if (!(fl > 0 && ul > 0 && Finite(fl) && Finite(ul))) Bad("camera", index, "the node's transform is singular");
+    if (!(fl > 0 && ul > 0 && Finite(fl) && Finite(ul)))
+      Bad("camera", index, "the node's transform is singular");
     Camera camera;
     camera.eye = glm::vec3(eye);
     camera.target = glm::vec3(eye + forward / fl);
@@ -517,14 +549,16 @@ class GltfImporter {
     light.intensity = glm::vec3(ToFloat(intensity.x), ToFloat(intensity.y), ToFloat(intensity.z));
     if (light.kind == PunctualKind::kSpot) {
       const double inner = l.spot.innerConeAngle, outer = l.spot.outerConeAngle;
-      if (!(inner >= 0 && inner < outer && outer <= kPi / 2)) fail("spot cone angles need 0 <= inner < outer <= pi/2");
+      if (!(inner >= 0 && inner < outer && outer <= kPi / 2))
+        fail("spot cone angles need 0 <= inner < outer <= pi/2");
       light.inner_cone = float(inner);
       light.outer_cone = float(outer);
     }
     const glm::dvec3 position(world[3]);
     const glm::dvec3 direction = -glm::dvec3(world[2]);
     const double len = glm::length(direction);
-    if (light.kind != PunctualKind::kPoint && !(len > 0 && Finite(len))) fail("the node's transform is singular");
+    if (light.kind != PunctualKind::kPoint && !(len > 0 && Finite(len)))
+      fail("the node's transform is singular");
     light.position = glm::vec3(ToFloat(position.x), ToFloat(position.y), ToFloat(position.z));
     if (len > 0 && Finite(len)) light.direction = glm::vec3(direction / len);
     builder_.scene().lights.push_back(light);

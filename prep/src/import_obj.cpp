@@ -9,13 +9,12 @@
 // roughness = (2 / (Ns + 2))^(1/4): Ns 0 → 1, Ns 10 → 0.64, Ns 100 → 0.375, Ns 1000 → 0.211.
 #include <algorithm>
 #include <cmath>
+#include <glm/vec3.hpp>
 #include <limits>
 #include <optional>
 #include <string>
 #include <unordered_map>
 #include <vector>
-
-#include <glm/vec3.hpp>
 
 #include "import_common.h"
 #include "ooc/format/error.h"
@@ -26,9 +25,9 @@ namespace {
 
 namespace fs = std::filesystem;
 
-constexpr std::int64_t kNoNormal = -1;                                         // corner has no vn
+constexpr std::int64_t kNoNormal = -1;                                        // corner has no vn
 constexpr std::int64_t kBadIndex = std::numeric_limits<std::int64_t>::max();  // names nothing
-constexpr std::uint32_t kNoSlot = std::numeric_limits<std::uint32_t>::max();   // no usemtl yet
+constexpr std::uint32_t kNoSlot = std::numeric_limits<std::uint32_t>::max();  // no usemtl yet
 
 std::string At(const BufferedFile& f) { return f.name() + ":" + std::to_string(f.line_number()) + ": "; }
 
@@ -57,7 +56,8 @@ glm::vec3 ParseVec3(Tokenizer& tok, const BufferedFile& f, std::string_view keyw
   for (int k = 0; k < 3; ++k) {
     std::string_view t;
     if (!tok.Next(&t)) ThrowBadInput(At(f) + std::string(keyword) + " needs 3 numbers");
-    if (!ParseFloat(t, &v[k])) ThrowBadInput(At(f) + "bad number " + Quote(t) + " in " + std::string(keyword));
+    if (!ParseFloat(t, &v[k]))
+      ThrowBadInput(At(f) + "bad number " + Quote(t) + " in " + std::string(keyword));
   }
   return v;
 }
@@ -77,10 +77,12 @@ bool ParseColor(Tokenizer& tok, const BufferedFile& f, std::string_view keyword,
   while (count < 4 && tok.Next(&t[count])) ++count;
   if (count >= 1 && (t[0] == "spectral" || t[0] == "xyz")) return false;
   if (count != 1 && count != 3)
-    ThrowBadInput(At(f) + std::string(keyword) + " needs 1 or 3 numbers, got " + (count == 4 ? "more" : std::to_string(count)));
+    ThrowBadInput(At(f) + std::string(keyword) + " needs 1 or 3 numbers, got " +
+                  (count == 4 ? "more" : std::to_string(count)));
   for (int k = 0; k < count; ++k) {
     float v;
-    if (!ParseFloat(t[k], &v)) ThrowBadInput(At(f) + "bad number " + Quote(t[k]) + " in " + std::string(keyword));
+    if (!ParseFloat(t[k], &v))
+      ThrowBadInput(At(f) + "bad number " + Quote(t[k]) + " in " + std::string(keyword));
     if (!std::isfinite(v) || v < 0)
       ThrowBadInput(At(f) + std::string(keyword) + " must be finite and non-negative, got " + Quote(t[k]));
     (*color)[k] = v;
@@ -91,7 +93,8 @@ bool ParseColor(Tokenizer& tok, const BufferedFile& f, std::string_view keyword,
 
 // Parses one material library into `library` (later definitions of a name replace earlier ones).
 // A library that cannot be opened is a warning (the OBJ still imports); malformed content throws.
-void LoadMtl(const fs::path& path, const std::string& obj_where, std::unordered_map<std::string, MtlEntry>* library) {
+void LoadMtl(const fs::path& path, const std::string& obj_where,
+             std::unordered_map<std::string, MtlEntry>* library) {
   std::optional<BufferedFile> opened;
   try {
     opened.emplace(path);
@@ -128,7 +131,8 @@ void LoadMtl(const fs::path& path, const std::string& obj_where, std::unordered_
       glm::vec3* dst = key == "Kd" ? &current->kd : key == "Ke" ? &current->ke : &current->ks;
       if (!ParseColor(tok, file, key, dst) && !warned_spectral) {
         warned_spectral = true;
-        LogWarn(At(file) + std::string(key) + " spectral/xyz colours are not supported; the colour is ignored");
+        LogWarn(At(file) + std::string(key) +
+                " spectral/xyz colours are not supported; the colour is ignored");
       }
       continue;
     }
@@ -223,9 +227,12 @@ Scene ImportObj(const fs::path& path) {
           rest = rest.substr(slash + 1);
         }
         std::int64_t v = 0, vt = 0, vn = 0;
-        const bool ok = !too_many && ParseInt64(part[0], &v) && (part[1].empty() || ParseInt64(part[1], &vt)) &&
+        const bool ok = !too_many && ParseInt64(part[0], &v) &&
+                        (part[1].empty() || ParseInt64(part[1], &vt)) &&
                         (parts < 3 || ParseInt64(part[2], &vn));
-        if (!ok) ThrowBadInput(At(file) + "bad face vertex " + Quote(corner) + " (expected v, v/vt, v//vn or v/vt/vn)");
+        if (!ok)
+          ThrowBadInput(At(file) + "bad face vertex " + Quote(corner) +
+                        " (expected v, v/vt, v//vn or v/vt/vn)");
         corner_position.push_back(ResolveIndex(v, positions.size()));
         corner_normal.push_back(parts == 3 ? ResolveIndex(vn, normals.size()) : kNoNormal);
         face.has_normals |= parts == 3;
@@ -254,12 +261,13 @@ Scene ImportObj(const fs::path& path) {
         std::string_view name;
         while (tok.Next(&name)) LoadMtl(path.parent_path() / std::string(name), where, &library);
       }
-    } else if (key == "vt" || key == "o" || key == "g" || key == "s" || key == "l" || key == "p" || key == "vp" ||
-               key == "mg" || key == "usemap" || key == "maplib" || key == "lod" || key == "shadow_obj" ||
-               key == "trace_obj" || key == "bevel" || key == "c_interp" || key == "d_interp" || key == "cstype" ||
-               key == "deg" || key == "bmat" || key == "step" || key == "curv" || key == "curv2" || key == "surf" ||
-               key == "parm" || key == "trim" || key == "hole" || key == "scrv" || key == "sp" || key == "end" ||
-               key == "con" || key == "ctech" || key == "stech") {
+    } else if (key == "vt" || key == "o" || key == "g" || key == "s" || key == "l" || key == "p" ||
+               key == "vp" || key == "mg" || key == "usemap" || key == "maplib" || key == "lod" ||
+               key == "shadow_obj" || key == "trace_obj" || key == "bevel" || key == "c_interp" ||
+               key == "d_interp" || key == "cstype" || key == "deg" || key == "bmat" || key == "step" ||
+               key == "curv" || key == "curv2" || key == "surf" || key == "parm" || key == "trim" ||
+               key == "hole" || key == "scrv" || key == "sp" || key == "end" || key == "con" ||
+               key == "ctech" || key == "stech") {
       // no triangles in these
     } else {
       if (unknown_lines++ == 0) {
@@ -269,7 +277,8 @@ Scene ImportObj(const fs::path& path) {
     }
   }
   if (unknown_lines > 0) {
-    LogWarn(file.name() + ":" + std::to_string(first_unknown_line) + ": skipped " + std::to_string(unknown_lines) +
+    LogWarn(file.name() + ":" + std::to_string(first_unknown_line) + ": skipped " +
+            std::to_string(unknown_lines) +
             " line(s) with unknown statements (first: " + Quote(first_unknown) + ")");
   }
 
@@ -299,8 +308,9 @@ Scene ImportObj(const fs::path& path) {
     const std::uint32_t material = face.slot == kNoSlot ? default_index() : material_of_slot[face.slot];
     const std::span<const std::int64_t> pi(corner_position.data() + face.first_corner, face.corners);
     const std::span<const std::int64_t> ni =
-        face.has_normals ? std::span<const std::int64_t>(corner_normal.data() + face.first_corner, face.corners)
-                         : std::span<const std::int64_t>();
+        face.has_normals
+            ? std::span<const std::int64_t>(corner_normal.data() + face.first_corner, face.corners)
+            : std::span<const std::int64_t>();
     builder.AddPolygon(pi, ni, positions, normals, material);
   }
   return builder.Finish();

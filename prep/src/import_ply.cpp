@@ -7,11 +7,10 @@
 #include <algorithm>
 #include <bit>
 #include <cstring>
+#include <glm/vec3.hpp>
 #include <limits>
 #include <string>
 #include <vector>
-
-#include <glm/vec3.hpp>
 
 #include "import_common.h"
 #include "ooc/format/error.h"
@@ -28,11 +27,11 @@ bool ParsePlyType(std::string_view s, PlyType* t) {
     PlyType type;
   };
   static constexpr Name kNames[] = {
-      {"char", PlyType::kInt8},     {"int8", PlyType::kInt8},       {"uchar", PlyType::kUint8},
-      {"uint8", PlyType::kUint8},   {"short", PlyType::kInt16},     {"int16", PlyType::kInt16},
-      {"ushort", PlyType::kUint16}, {"uint16", PlyType::kUint16},   {"int", PlyType::kInt32},
-      {"int32", PlyType::kInt32},   {"uint", PlyType::kUint32},     {"uint32", PlyType::kUint32},
-      {"float", PlyType::kFloat32}, {"float32", PlyType::kFloat32}, {"double", PlyType::kFloat64},
+      {"char", PlyType::kInt8},      {"int8", PlyType::kInt8},       {"uchar", PlyType::kUint8},
+      {"uint8", PlyType::kUint8},    {"short", PlyType::kInt16},     {"int16", PlyType::kInt16},
+      {"ushort", PlyType::kUint16},  {"uint16", PlyType::kUint16},   {"int", PlyType::kInt32},
+      {"int32", PlyType::kInt32},    {"uint", PlyType::kUint32},     {"uint32", PlyType::kUint32},
+      {"float", PlyType::kFloat32},  {"float32", PlyType::kFloat32}, {"double", PlyType::kFloat64},
       {"float64", PlyType::kFloat64}};
   for (const Name& n : kNames) {
     if (s == n.name) {
@@ -46,13 +45,17 @@ bool ParsePlyType(std::string_view s, PlyType* t) {
 std::size_t SizeOf(PlyType t) {
   switch (t) {
     case PlyType::kInt8:
-    case PlyType::kUint8: return 1;
+    case PlyType::kUint8:
+      return 1;
     case PlyType::kInt16:
-    case PlyType::kUint16: return 2;
+    case PlyType::kUint16:
+      return 2;
     case PlyType::kInt32:
     case PlyType::kUint32:
-    case PlyType::kFloat32: return 4;
-    case PlyType::kFloat64: return 8;
+    case PlyType::kFloat32:
+      return 4;
+    case PlyType::kFloat64:
+      return 8;
   }
   return 8;
 }
@@ -79,7 +82,9 @@ struct PlyHeader {
   std::vector<PlyElement> elements;
 };
 
-std::string HeaderAt(const BufferedFile& f, std::uint64_t line) { return f.name() + ":" + std::to_string(line) + ": "; }
+std::string HeaderAt(const BufferedFile& f, std::uint64_t line) {
+  return f.name() + ":" + std::to_string(line) + ": ";
+}
 
 PlyHeader ReadHeader(BufferedFile& file) {
   constexpr std::size_t kMaxHeaderLine = 1 << 16;
@@ -109,7 +114,8 @@ PlyHeader ReadHeader(BufferedFile& file) {
       } else {
         ThrowBadInput(at + "unknown format " + Quote(name));
       }
-      if (version != "1.0" && version != "1") ThrowUnsupported(at + "PLY version " + Quote(version) + " (expected 1.0)");
+      if (version != "1.0" && version != "1")
+        ThrowUnsupported(at + "PLY version " + Quote(version) + " (expected 1.0)");
       have_format = true;
     } else if (key == "element") {
       std::string_view name, count;
@@ -133,7 +139,8 @@ PlyHeader ReadHeader(BufferedFile& file) {
           ThrowBadInput(at + "property list needs a count type, an entry type and a name");
         if (!ParsePlyType(t1, &p.count_type)) ThrowBadInput(at + "unknown type " + Quote(t1));
         if (!ParsePlyType(t2, &p.type)) ThrowBadInput(at + "unknown type " + Quote(t2));
-        if (!IsIntegral(p.count_type)) ThrowBadInput(at + "list count type must be an integer type, not " + Quote(t1));
+        if (!IsIntegral(p.count_type))
+          ThrowBadInput(at + "list count type must be an integer type, not " + Quote(t1));
         p.list = true;
       } else {
         if (!tok.Next(&name)) ThrowBadInput(at + "property needs a type and a name");
@@ -163,9 +170,9 @@ PlyHeader ReadHeader(BufferedFile& file) {
     if (header.format == PlyFormat::kAscii && min_bytes > 0) min_bytes -= 1;  // the last needs no separator
     if (min_bytes == 0 || e.count == 0) continue;
     if (e.count > (remaining - need) / min_bytes) {
-      ThrowBadInput(HeaderAt(file, e.line) + "element " + Quote(e.name) + " declares " + std::to_string(e.count) +
-                    " entries of at least " + std::to_string(min_bytes) + " bytes, but only " +
-                    std::to_string(remaining - need) + " bytes are left in the file");
+      ThrowBadInput(HeaderAt(file, e.line) + "element " + Quote(e.name) + " declares " +
+                    std::to_string(e.count) + " entries of at least " + std::to_string(min_bytes) +
+                    " bytes, but only " + std::to_string(remaining - need) + " bytes are left in the file");
     }
     need += e.count * min_bytes;
   }
@@ -193,14 +200,22 @@ class PlyBody {
     if (!file_.ReadBytes(b, n)) Fail("unexpected end of file");
     if (swap_) std::reverse(b, b + n);
     switch (type) {
-      case PlyType::kInt8: return double(std::int8_t(b[0]));
-      case PlyType::kUint8: return double(b[0]);
-      case PlyType::kInt16: return double(Load<std::int16_t>(b));
-      case PlyType::kUint16: return double(Load<std::uint16_t>(b));
-      case PlyType::kInt32: return double(Load<std::int32_t>(b));
-      case PlyType::kUint32: return double(Load<std::uint32_t>(b));
-      case PlyType::kFloat32: return double(Load<float>(b));
-      case PlyType::kFloat64: return Load<double>(b);
+      case PlyType::kInt8:
+        return double(std::int8_t(b[0]));
+      case PlyType::kUint8:
+        return double(b[0]);
+      case PlyType::kInt16:
+        return double(Load<std::int16_t>(b));
+      case PlyType::kUint16:
+        return double(Load<std::uint16_t>(b));
+      case PlyType::kInt32:
+        return double(Load<std::int32_t>(b));
+      case PlyType::kUint32:
+        return double(Load<std::uint32_t>(b));
+      case PlyType::kFloat32:
+        return double(Load<float>(b));
+      case PlyType::kFloat64:
+        return Load<double>(b);
     }
     return 0;
   }
@@ -262,7 +277,8 @@ class PlyBody {
 int FindScalar(const PlyElement& e, std::string_view name, const BufferedFile& file) {
   for (std::size_t i = 0; i < e.properties.size(); ++i) {
     if (e.properties[i].name != name) continue;
-    if (e.properties[i].list) ThrowBadInput(HeaderAt(file, e.properties[i].line) + "vertex property " + Quote(name) + " is a list");
+    if (e.properties[i].list)
+      ThrowBadInput(HeaderAt(file, e.properties[i].line) + "vertex property " + Quote(name) + " is a list");
     return int(i);
   }
   return -1;
@@ -290,8 +306,10 @@ Scene ImportPly(const std::filesystem::path& path) {
     values.resize(e.properties.size());
     if (e.name == "vertex") {
       const int x = FindScalar(e, "x", file), y = FindScalar(e, "y", file), z = FindScalar(e, "z", file);
-      if (x < 0 || y < 0 || z < 0) ThrowBadInput(HeaderAt(file, e.line) + "element 'vertex' needs properties x, y and z");
-      const int nx = FindScalar(e, "nx", file), ny = FindScalar(e, "ny", file), nz = FindScalar(e, "nz", file);
+      if (x < 0 || y < 0 || z < 0)
+        ThrowBadInput(HeaderAt(file, e.line) + "element 'vertex' needs properties x, y and z");
+      const int nx = FindScalar(e, "nx", file), ny = FindScalar(e, "ny", file),
+                nz = FindScalar(e, "nz", file);
       have_normals = nx >= 0 && ny >= 0 && nz >= 0;
       positions.reserve(e.count);
       if (have_normals) normals.reserve(e.count);
@@ -319,7 +337,8 @@ Scene ImportPly(const std::filesystem::path& path) {
       if (list < 0 || !e.properties[list].list)
         ThrowBadInput(HeaderAt(file, e.line) + "element 'face' needs a list property vertex_indices");
       if (!IsIntegral(e.properties[list].type))
-        ThrowBadInput(HeaderAt(file, e.properties[list].line) + "vertex_indices must have an integer entry type");
+        ThrowBadInput(HeaderAt(file, e.properties[list].line) +
+                      "vertex_indices must have an integer entry type");
       for (std::uint64_t i = 0; i < e.count; ++i) {
         body.Begin(e.name, i);
         for (std::size_t k = 0; k < e.properties.size(); ++k) {
@@ -338,8 +357,10 @@ Scene ImportPly(const std::filesystem::path& path) {
         }
         builder.CountFaces(1);
         if (have_vertices) {
-          builder.AddPolygon(polygon, have_normals ? std::span<const std::int64_t>(polygon) : std::span<const std::int64_t>(),
-                             positions, normals, material);
+          builder.AddPolygon(
+              polygon,
+              have_normals ? std::span<const std::int64_t>(polygon) : std::span<const std::int64_t>(),
+              positions, normals, material);
         } else {
           deferred_start.push_back(deferred_index.size());
           deferred_index.insert(deferred_index.end(), polygon.begin(), polygon.end());
@@ -359,7 +380,8 @@ Scene ImportPly(const std::filesystem::path& path) {
   for (std::size_t f = 0; f + 1 < deferred_start.size(); ++f) {
     const std::span<const std::int64_t> poly(deferred_index.data() + deferred_start[f],
                                              deferred_start[f + 1] - deferred_start[f]);
-    builder.AddPolygon(poly, have_normals ? poly : std::span<const std::int64_t>(), positions, normals, material);
+    builder.AddPolygon(poly, have_normals ? poly : std::span<const std::int64_t>(), positions, normals,
+                       material);
   }
   return builder.Finish();
 }

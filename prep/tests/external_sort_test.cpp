@@ -12,6 +12,14 @@
 
 #include <gtest/gtest.h>
 
+#if defined(__SANITIZE_ADDRESS__)
+#define OOC_TEST_ASAN 1
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer)
+#define OOC_TEST_ASAN 1
+#endif
+#endif
+
 namespace ooc::prep {
 namespace {
 
@@ -222,6 +230,9 @@ TEST(ExternalSort, EightTimesTheBudgetKeepsPeakRssNearTheBudget) {
   EXPECT_EQ(report.outcome.runs, 8u);
   EXPECT_EQ(dir.FileCount(), 0u);
   if (!report.reset_ok) GTEST_SKIP() << "cannot reset the peak RSS (/proc/self/clear_refs); sort checked, RSS not";
+#ifdef OOC_TEST_ASAN
+  GTEST_SKIP() << "AddressSanitizer's shadow memory and quarantine inflate RSS; sort checked, RSS not";
+#endif
   std::printf("[ external sort ] %llu MiB input, %llu MiB budget: peak RSS growth %.2f MiB\n",
               (unsigned long long)(kInputBytes >> 20), (unsigned long long)(kBudget >> 20), report.growth_kib / 1024.0);
   EXPECT_LT(report.growth_kib * 1024, kBudget + kSlackBytes);

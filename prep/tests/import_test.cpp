@@ -1,6 +1,7 @@
 // Scene import: the shared scenes' stated counts (../shared/scenes/*/case.json), every OBJ/PLY
 // syntax the importers promise, cleaning counts, error classes and positions, and a glTF scene
 // (data-URI .gltf and .glb) whose transforms, camera, materials and lights are checked by value.
+#include <gtest/gtest.h>
 #include <unistd.h>
 
 #include <cmath>
@@ -8,11 +9,9 @@
 #include <filesystem>
 #include <fstream>
 #include <functional>
+#include <glm/geometric.hpp>
 #include <string>
 #include <vector>
-
-#include <gtest/gtest.h>
-#include <glm/geometric.hpp>
 
 #include "ooc/format/error.h"
 #include "ooc/format/layout.h"
@@ -69,7 +68,9 @@ int CountOccurrences(const std::string& text, const std::string& needle) {
   return n;
 }
 
-glm::vec3 GeometricNormal(const SceneTriangle& t) { return glm::normalize(glm::cross(t.p[1] - t.p[0], t.p[2] - t.p[0])); }
+glm::vec3 GeometricNormal(const SceneTriangle& t) {
+  return glm::normalize(glm::cross(t.p[1] - t.p[0], t.p[2] - t.p[0]));
+}
 
 void ExpectVec3Near(const glm::vec3& a, const glm::vec3& b, float tol, const std::string& what) {
   EXPECT_NEAR(a.x, b.x, tol) << what;
@@ -81,8 +82,8 @@ glm::vec3 V(const float (&f)[3]) { return {f[0], f[1], f[2]}; }
 
 fs::path SharedScenes() { return fs::path(OOC_SHARED_DIR) / "scenes"; }
 
-#define SKIP_WITHOUT_SHARED()                                                     \
-  do {                                                                            \
+#define SKIP_WITHOUT_SHARED()                                                       \
+  do {                                                                              \
     if (!fs::is_directory(SharedScenes())) GTEST_SKIP() << "no " << SharedScenes(); \
   } while (0)
 
@@ -141,7 +142,8 @@ TEST(ImportShared, CornellBox) {
   CheckCornell(SharedScenes() / "cornell-box" / "scene.obj", {18.387f, 13.9873f, 6.75357f});
   const Scene s = ImportScene(SharedScenes() / "cornell-box" / "scene.obj");
   for (std::size_t i = 0; i < s.materials.size(); ++i) {
-    if (s.material_names[i] == "red-wall") ExpectVec3Near(V(s.materials[i].diffuse), {0.570068f, 0.0430135f, 0.0443706f}, 1e-6f, "Kd");
+    if (s.material_names[i] == "red-wall")
+      ExpectVec3Near(V(s.materials[i].diffuse), {0.570068f, 0.0430135f, 0.0443706f}, 1e-6f, "Kd");
     EXPECT_EQ(s.materials[i].flags & layout::kMaterialGlossy, 0u);
   }
 }
@@ -166,7 +168,8 @@ TEST(ImportShared, CornellBoxMeasured) {
 
 TEST_F(ImportTest, MissingFileIsBadInput) {
   const fs::path p = dir_ / "nothing.obj";
-  ExpectError([&] { ImportScene(p); }, ExitCode::kBadInput, p.string() + ": cannot open: No such file or directory");
+  ExpectError([&] { ImportScene(p); }, ExitCode::kBadInput,
+              p.string() + ": cannot open: No such file or directory");
   ExpectError([&] { ImportScene(dir_ / "nothing.ply"); }, ExitCode::kBadInput, "cannot open");
   ExpectError([&] { ImportScene(dir_ / "nothing.glb"); }, ExitCode::kBadInput, "cannot open");
 }
@@ -179,7 +182,8 @@ TEST_F(ImportTest, DirectoryIsBadInput) {
 TEST_F(ImportTest, UnknownExtensionIsUnsupported) {
   const fs::path p = Write("scene.fbx", "whatever");
   ExpectError([&] { ImportScene(p); }, ExitCode::kUnsupported, "unknown scene format '.fbx'");
-  ExpectError([&] { ImportScene(Write("noext", "v 0 0 0")); }, ExitCode::kUnsupported, "unknown scene format");
+  ExpectError([&] { ImportScene(Write("noext", "v 0 0 0")); }, ExitCode::kUnsupported,
+              "unknown scene format");
 }
 
 TEST_F(ImportTest, UpperCaseExtensionIsAccepted) {
@@ -256,7 +260,8 @@ TEST_F(ImportTest, ObjMaterials) {
   EXPECT_NEAR(shiny.roughness, std::pow(0.02, 0.25), 1e-6);
   const layout::Material& fallback = s.materials[s.triangles[3].material];
   EXPECT_FLOAT_EQ(fallback.diffuse[0], 0.8f);
-  EXPECT_NE(warnings.find("materials.obj:13: material 'nowhere' is not defined"), std::string::npos) << warnings;
+  EXPECT_NE(warnings.find("materials.obj:13: material 'nowhere' is not defined"), std::string::npos)
+      << warnings;
   EXPECT_NE(warnings.find("textures are not supported"), std::string::npos) << warnings;
 }
 
@@ -266,19 +271,25 @@ TEST_F(ImportTest, ObjMissingMtlWarnsAndUsesDefault) {
   ASSERT_EQ(s.triangles.size(), 1u);
   EXPECT_FLOAT_EQ(s.materials.at(s.triangles[0].material).diffuse[2], 0.8f);
   EXPECT_NE(warnings.find("missing_mtl.obj:1: material library: "), std::string::npos) << warnings;
-  EXPECT_NE(warnings.find("does_not_exist.mtl: cannot open: No such file or directory"), std::string::npos) << warnings;
+  EXPECT_NE(warnings.find("does_not_exist.mtl: cannot open: No such file or directory"), std::string::npos)
+      << warnings;
 }
 
 TEST_F(ImportTest, ObjBadLineNamesFileAndLine) {
-  ExpectError([] { ImportScene(kData / "bad_line.obj"); }, ExitCode::kBadInput, "bad_line.obj:4: bad number 'one' in v");
+  ExpectError([] { ImportScene(kData / "bad_line.obj"); }, ExitCode::kBadInput,
+              "bad_line.obj:4: bad number 'one' in v");
   ExpectError([&] { ImportScene(Write("f.obj", "v 0 0 0\n\nf 1 x 3\n")); }, ExitCode::kBadInput,
               "f.obj:3: bad face vertex 'x'");
-  ExpectError([&] { ImportScene(Write("g.obj", "v 0 0\n")); }, ExitCode::kBadInput, "g.obj:1: v needs 3 numbers");
-  ExpectError([&] { ImportScene(Write("h.obj", "v 0 0 0\nf 1/2/3/4\n")); }, ExitCode::kBadInput, "h.obj:2: bad face vertex");
+  ExpectError([&] { ImportScene(Write("g.obj", "v 0 0\n")); }, ExitCode::kBadInput,
+              "g.obj:1: v needs 3 numbers");
+  ExpectError([&] { ImportScene(Write("h.obj", "v 0 0 0\nf 1/2/3/4\n")); }, ExitCode::kBadInput,
+              "h.obj:2: bad face vertex");
   Write("bad.mtl", "newmtl a\nKd 1 2\n");
-  ExpectError([&] { ImportScene(Write("i.obj", "mtllib bad.mtl\n")); }, ExitCode::kBadInput, "bad.mtl:2: Kd needs 1 or 3 numbers");
+  ExpectError([&] { ImportScene(Write("i.obj", "mtllib bad.mtl\n")); }, ExitCode::kBadInput,
+              "bad.mtl:2: Kd needs 1 or 3 numbers");
   Write("neg.mtl", "newmtl a\nKe -1 0 0\n");
-  ExpectError([&] { ImportScene(Write("j.obj", "mtllib neg.mtl\n")); }, ExitCode::kBadInput, "neg.mtl:2: Ke must be finite");
+  ExpectError([&] { ImportScene(Write("j.obj", "mtllib neg.mtl\n")); }, ExitCode::kBadInput,
+              "neg.mtl:2: Ke must be finite");
 }
 
 TEST_F(ImportTest, ObjNonFiniteVertices) {
@@ -320,12 +331,14 @@ TEST_F(ImportTest, OneWarningSummarisesAllDrops) {
   const std::string warnings = CaptureWarnings([&] { s = ImportScene(p); });
   EXPECT_EQ(s.triangles.size(), 1u);
   EXPECT_EQ(CountOccurrences(warnings, "warning:"), 1) << warnings;
-  EXPECT_NE(warnings.find(p.string() + ": dropped 3 of 4 triangles (1 with NaN/Inf vertices, 1 with out-of-range "
-                                       "indices, 1 degenerate)"),
-            std::string::npos)
+  EXPECT_NE(
+      warnings.find(p.string() + ": dropped 3 of 4 triangles (1 with NaN/Inf vertices, 1 with out-of-range "
+                                 "indices, 1 degenerate)"),
+      std::string::npos)
       << warnings;
   // A clean file says nothing.
-  const std::string quiet = CaptureWarnings([&] { ImportScene(Write("clean.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")); });
+  const std::string quiet =
+      CaptureWarnings([&] { ImportScene(Write("clean.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")); });
   EXPECT_EQ(quiet, "");
 }
 
@@ -348,9 +361,10 @@ TEST_F(ImportTest, PlyAsciiPropertiesInAnyOrder) {
 // A binary PLY with double x, float y, double z, a short extra, uint counts and uint indices:
 // a quad and a triangle.
 std::string BinaryPly(bool big_endian, std::uint32_t face1_count = 3) {
-  std::string s = std::string("ply\nformat ") + (big_endian ? "binary_big_endian" : "binary_little_endian") +
-                  " 1.0\nelement vertex 4\nproperty double x\nproperty float y\nproperty double z\n"
-                  "property short extra\nelement face 2\nproperty list uint uint vertex_indices\nend_header\n";
+  std::string s =
+      std::string("ply\nformat ") + (big_endian ? "binary_big_endian" : "binary_little_endian") +
+      " 1.0\nelement vertex 4\nproperty double x\nproperty float y\nproperty double z\n"
+      "property short extra\nelement face 2\nproperty list uint uint vertex_indices\nend_header\n";
   const auto put = [&](const void* v, std::size_t n) {
     const auto* b = static_cast<const char*>(v);
     std::string bytes(b, n);
@@ -389,7 +403,8 @@ TEST_F(ImportTest, PlyTruncatedBinary) {
   // Cut inside the last face: the header's counts still fit, the body runs out.
   ExpectError([&] { ImportScene(Write("cut.ply", full.substr(0, full.size() - 4))); }, ExitCode::kBadInput,
               "cut.ply: face 1: ");
-  ExpectError([&] { ImportScene(Write("cut2.ply", full.substr(0, body + 30))); }, ExitCode::kBadInput, "cut2.ply");
+  ExpectError([&] { ImportScene(Write("cut2.ply", full.substr(0, body + 30))); }, ExitCode::kBadInput,
+              "cut2.ply");
   // Every prefix fails cleanly.
   for (std::size_t n = 0; n < full.size(); ++n) {
     const fs::path p = Write("prefix" + std::to_string(n) + ".ply", full.substr(0, n));
@@ -406,35 +421,50 @@ TEST_F(ImportTest, PlyLyingCountsAreCaughtBeforeAllocating) {
   // A huge binary vertex count.
   std::string huge = BinaryPly(false);
   huge.replace(huge.find("vertex 4"), 8, "vertex 4000000000000");
-  ExpectError([&] { ImportScene(Write("huge.ply", huge)); }, ExitCode::kBadInput, "huge.ply:3: element 'vertex'");
+  ExpectError([&] { ImportScene(Write("huge.ply", huge)); }, ExitCode::kBadInput,
+              "huge.ply:3: element 'vertex'");
 }
 
 TEST_F(ImportTest, PlyHeaderAndBodyErrors) {
   ExpectError([&] { ImportScene(Write("a.ply", "plx\n")); }, ExitCode::kBadInput, "a.ply:1: not a PLY file");
-  ExpectError([&] { ImportScene(Write("b.ply", "ply\nformat ascii 1.0\nelement vertex 1\nproperty quad x\nend_header\n")); },
-              ExitCode::kBadInput, "b.ply:4: unknown type 'quad'");
-  ExpectError([&] { ImportScene(Write("c.ply", "ply\nformat ascii 1.0\nelement vertex 0\n")); }, ExitCode::kBadInput,
-              "c.ply:3: the header has no end_header");
-  ExpectError([&] { ImportScene(Write("d.ply", "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nend_header\n0\n")); },
-              ExitCode::kBadInput, "d.ply:3: element 'vertex' needs properties x, y and z");
-  ExpectError([&] { ImportScene(Write("e.ply",
-                                      "ply\nformat ascii 1.0\nelement vertex 2\nproperty float x\nproperty float y\n"
-                                      "property float z\nend_header\n0 0 0\n1 zero 0\n")); },
-              ExitCode::kBadInput, "e.ply:9: vertex 1: bad number 'zero'");
-  ExpectError([&] { ImportScene(Write("f.ply",
-                                      "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
-                                      "property float z\nelement face 1\nproperty list uchar float vertex_indices\n"
-                                      "end_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n")); },
-              ExitCode::kBadInput, "f.ply:8: vertex_indices must have an integer entry type");
+  ExpectError(
+      [&] {
+        ImportScene(Write("b.ply", "ply\nformat ascii 1.0\nelement vertex 1\nproperty quad x\nend_header\n"));
+      },
+      ExitCode::kBadInput, "b.ply:4: unknown type 'quad'");
+  ExpectError([&] { ImportScene(Write("c.ply", "ply\nformat ascii 1.0\nelement vertex 0\n")); },
+              ExitCode::kBadInput, "c.ply:3: the header has no end_header");
+  ExpectError(
+      [&] {
+        ImportScene(
+            Write("d.ply", "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nend_header\n0\n"));
+      },
+      ExitCode::kBadInput, "d.ply:3: element 'vertex' needs properties x, y and z");
+  ExpectError(
+      [&] {
+        ImportScene(Write("e.ply",
+                          "ply\nformat ascii 1.0\nelement vertex 2\nproperty float x\nproperty float y\n"
+                          "property float z\nend_header\n0 0 0\n1 zero 0\n"));
+      },
+      ExitCode::kBadInput, "e.ply:9: vertex 1: bad number 'zero'");
+  ExpectError(
+      [&] {
+        ImportScene(Write("f.ply",
+                          "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
+                          "property float z\nelement face 1\nproperty list uchar float vertex_indices\n"
+                          "end_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n"));
+      },
+      ExitCode::kBadInput, "f.ply:8: vertex_indices must have an integer entry type");
   ExpectError([&] { ImportScene(Write("g.ply", "ply\nformat binary_middle_endian 1.0\nend_header\n")); },
               ExitCode::kBadInput, "g.ply:2: unknown format");
 }
 
 TEST_F(ImportTest, PlyFacesBeforeVertices) {
-  const Scene s = ImportScene(Write("order.ply",
-                                    "ply\nformat ascii 1.0\nelement face 1\nproperty list uchar int vertex_indices\n"
-                                    "element vertex 3\nproperty float x\nproperty float y\nproperty float z\n"
-                                    "end_header\n3 0 1 2\n0 0 0\n1 0 0\n0 1 0\n"));
+  const Scene s =
+      ImportScene(Write("order.ply",
+                        "ply\nformat ascii 1.0\nelement face 1\nproperty list uchar int vertex_indices\n"
+                        "element vertex 3\nproperty float x\nproperty float y\nproperty float z\n"
+                        "end_header\n3 0 1 2\n0 0 0\n1 0 0\n0 1 0\n"));
   EXPECT_EQ(s.triangles.size(), 1u);
 }
 
@@ -446,8 +476,8 @@ std::string Base64(const std::string& in) {
   std::string out;
   std::size_t i = 0;
   for (; i + 2 < in.size(); i += 3) {
-    const std::uint32_t v = std::uint32_t(std::uint8_t(in[i])) << 16 | std::uint32_t(std::uint8_t(in[i + 1])) << 8 |
-                            std::uint8_t(in[i + 2]);
+    const std::uint32_t v = std::uint32_t(std::uint8_t(in[i])) << 16 |
+                            std::uint32_t(std::uint8_t(in[i + 1])) << 8 | std::uint8_t(in[i + 2]);
     for (int k = 3; k >= 0; --k) out += kAlphabet[(v >> (6 * k)) & 63];
   }
   if (i < in.size()) {
@@ -477,7 +507,8 @@ std::string QuadGltf(const std::string& buffer, const std::string& required = "\
   return R"({
   "asset": {"version": "2.0"},
   "extensionsUsed": ["KHR_lights_punctual", "KHR_materials_emissive_strength", "KHR_materials_specular"],
-  "extensionsRequired": [)" + required + R"(],
+  "extensionsRequired": [)" +
+         required + R"(],
   "scene": 0,
   "scenes": [{"nodes": [0, 2, 5, 6]}],
   "nodes": [
@@ -515,7 +546,8 @@ std::string QuadGltf(const std::string& buffer, const std::string& required = "\
     {"attributes": {"POSITION": 0}, "indices": 2, "material": 2},
     {"attributes": {"POSITION": 0}, "indices": 2, "mode": 1}
   ]}],
-  "buffers": [)" + buffer + R"(],
+  "buffers": [)" +
+         buffer + R"(],
   "bufferViews": [
     {"buffer": 0, "byteOffset": 0, "byteLength": 48},
     {"buffer": 0, "byteOffset": 48, "byteLength": 48},
@@ -530,7 +562,8 @@ std::string QuadGltf(const std::string& buffer, const std::string& required = "\
 }
 
 std::string DataUriBuffer() {
-  return R"({"byteLength": 108, "uri": "data:application/octet-stream;base64,)" + Base64(QuadBuffer()) + R"("})";
+  return R"({"byteLength": 108, "uri": "data:application/octet-stream;base64,)" + Base64(QuadBuffer()) +
+         R"("})";
 }
 
 void AppendU32(std::string* s, std::uint32_t v) {
@@ -560,11 +593,13 @@ void CheckQuadScene(const Scene& s) {
   // world = T(1,2,3) · Rx(90°) · S(2): (x, y, z) -> (2x + 1, -2z + 2, 2y + 3).
   const glm::vec3 expected[6] = {{1, 2, 3}, {3, 2, 3}, {3, 2, 5}, {1, 2, 3}, {3, 2, 5}, {1, 2, 5}};
   for (int t = 0; t < 6; ++t) {
-    for (int k = 0; k < 3; ++k) ExpectVec3Near(s.triangles[t].p[k], expected[(t % 2) * 3 + k], 1e-5f, "position");
+    for (int k = 0; k < 3; ++k)
+      ExpectVec3Near(s.triangles[t].p[k], expected[(t % 2) * 3 + k], 1e-5f, "position");
     ExpectVec3Near(GeometricNormal(s.triangles[t]), {0, -1, 0}, 1e-5f, "winding");
   }
   for (int t = 0; t < 4; ++t)
-    for (int k = 0; k < 3; ++k) ExpectVec3Near(s.triangles[t].n[k], {0, -1, 0}, 1e-5f, "normal (inverse transpose)");
+    for (int k = 0; k < 3; ++k)
+      ExpectVec3Near(s.triangles[t].n[k], {0, -1, 0}, 1e-5f, "normal (inverse transpose)");
   EXPECT_EQ(s.triangles[4].n[0], glm::vec3(0));
 
   ASSERT_TRUE(s.camera.has_value());  // node 3 under the rig (Ry 90°), not the unused node
@@ -612,9 +647,11 @@ void CheckQuadScene(const Scene& s) {
 
 TEST_F(ImportTest, GltfDataUri) {
   Scene s;
-  const std::string warnings = CaptureWarnings([&] { s = ImportScene(Write("quad.gltf", QuadGltf(DataUriBuffer()))); });
+  const std::string warnings =
+      CaptureWarnings([&] { s = ImportScene(Write("quad.gltf", QuadGltf(DataUriBuffer()))); });
   CheckQuadScene(s);
-  EXPECT_NE(warnings.find("quad.gltf: skipped 1 primitive(s) that are not triangles"), std::string::npos) << warnings;
+  EXPECT_NE(warnings.find("quad.gltf: skipped 1 primitive(s) that are not triangles"), std::string::npos)
+      << warnings;
 }
 
 TEST_F(ImportTest, GltfExternalBuffer) {
@@ -640,8 +677,9 @@ TEST_F(ImportTest, GltfBinary) {
 }
 
 TEST_F(ImportTest, GltfUnsupportedRequiredExtension) {
-  ExpectError([&] { ImportScene(Write("draco.gltf", QuadGltf(DataUriBuffer(), R"("KHR_draco_mesh_compression")"))); },
-              ExitCode::kUnsupported, "extensionsRequired: KHR_draco_mesh_compression is not supported");
+  ExpectError(
+      [&] { ImportScene(Write("draco.gltf", QuadGltf(DataUriBuffer(), R"("KHR_draco_mesh_compression")"))); },
+      ExitCode::kUnsupported, "extensionsRequired: KHR_draco_mesh_compression is not supported");
 }
 
 TEST_F(ImportTest, GltfMalformed) {
@@ -649,17 +687,25 @@ TEST_F(ImportTest, GltfMalformed) {
   // An accessor that claims more elements than its buffer view holds.
   std::string big = QuadGltf(DataUriBuffer());
   big.replace(big.find("\"count\": 4, \"type\": \"VEC3\", \"min\""), 10, "\"count\": 5");
-  ExpectError([&] { ImportScene(Write("b.gltf", big)); }, ExitCode::kBadInput, "b.gltf: accessor 0: 5 elements run past");
+  ExpectError([&] { ImportScene(Write("b.gltf", big)); }, ExitCode::kBadInput,
+              "b.gltf: accessor 0: 5 elements run past");
   // An index that names no vertex is dropped, not trusted.
   std::string buffer = QuadBuffer();
   buffer[96] = char(9);
-  const Scene s = ImportScene(Write("c.gltf", QuadGltf(R"({"byteLength": 108, "uri": "data:application/octet-stream;base64,)" +
-                                                        Base64(buffer) + R"("})")));
+  const Scene s = ImportScene(
+      Write("c.gltf", QuadGltf(R"({"byteLength": 108, "uri": "data:application/octet-stream;base64,)" +
+                               Base64(buffer) + R"("})")));
   EXPECT_EQ(s.stats.dropped_out_of_range, 3u);  // triangle (0, 1, 2) of the three triangle primitives
+  // An accessor without a bufferView (zeros with an unbounded count).
+  std::string nobv = QuadGltf(DataUriBuffer());
+  nobv.replace(nobv.find("{\"bufferView\": 0, "), 17, "{");
+  ExpectError([&] { ImportScene(Write("e.gltf", nobv)); }, ExitCode::kUnsupported,
+              "e.gltf: accessor 0: no bufferView");
   // A node cycle.
   std::string cycle = QuadGltf(DataUriBuffer());
   cycle.replace(cycle.find("\"mesh\": 0}"), 10, "\"mesh\": 0, \"children\": [0]}");
-  ExpectError([&] { ImportScene(Write("d.gltf", cycle)); }, ExitCode::kBadInput, "d.gltf: node 0: is reached twice");
+  ExpectError([&] { ImportScene(Write("d.gltf", cycle)); }, ExitCode::kBadInput,
+              "d.gltf: node 0: is reached twice");
 }
 
 TEST_F(ImportTest, GltfHostileStructure) {
@@ -677,8 +723,10 @@ TEST_F(ImportTest, GltfHostileStructure) {
   ASSERT_TRUE(s.camera.has_value());
   EXPECT_FLOAT_EQ(s.camera->eye.x, float(kChain));
   // JSON nested deeper than tinygltf can convert safely is refused up front.
-  std::string deep = R"({"asset": {"version": "2.0"}, "extras": )" + std::string(100000, '[') + std::string(100000, ']') + "}";
-  ExpectError([&] { ImportScene(Write("deep.gltf", deep)); }, ExitCode::kBadInput, "deep.gltf: JSON: nested deeper than");
+  std::string deep = R"({"asset": {"version": "2.0"}, "extras": )" + std::string(100000, '[') +
+                     std::string(100000, ']') + "}";
+  ExpectError([&] { ImportScene(Write("deep.gltf", deep)); }, ExitCode::kBadInput,
+              "deep.gltf: JSON: nested deeper than");
 }
 
 TEST_F(ImportTest, GltfTexturesWarnOnce) {
@@ -687,7 +735,8 @@ TEST_F(ImportTest, GltfTexturesWarnOnce) {
   for (std::size_t at = g.find("\"baseColorFactor\""); at != std::string::npos;
        at = g.find("\"baseColorFactor\"", at + tex.size()))
     g.replace(at, 17, tex);
-  g.insert(g.rfind('}'), R"(, "textures": [{"source": 0}], "images": [{"uri": "data:image/png;base64,AAAA"}])");
+  g.insert(g.rfind('}'),
+           R"(, "textures": [{"source": 0}], "images": [{"uri": "data:image/png;base64,AAAA"}])");
   Scene s;
   const std::string warnings = CaptureWarnings([&] { s = ImportScene(Write("tex.gltf", g)); });
   EXPECT_EQ(CountOccurrences(warnings, "textures are not supported"), 1) << warnings;

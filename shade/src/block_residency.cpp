@@ -30,7 +30,8 @@ std::uint64_t BlockResidency::LargestVertexNeed(const TravelGraph& graph, std::u
   return best + reserve_bytes;
 }
 
-BlockResidency::BlockResidency(const TravelGraph& graph, std::uint64_t budget_bytes, std::uint64_t reserve_bytes)
+BlockResidency::BlockResidency(const TravelGraph& graph, std::uint64_t budget_bytes,
+                               std::uint64_t reserve_bytes)
     : graph_(graph),
       budget_(budget_bytes),
       reserve_(reserve_bytes),
@@ -44,14 +45,16 @@ BlockResidency::BlockResidency(const TravelGraph& graph, std::uint64_t budget_by
   std::uint32_t v = 0;
   const std::uint64_t need = LargestVertexNeed(graph, reserve_bytes, &v);
   if (budget_bytes < need) {
-    std::string which = "submatrix " + std::to_string(graph.vertices.empty() ? 0 : graph.vertices[v].submatrix);
+    std::string which =
+        "submatrix " + std::to_string(graph.vertices.empty() ? 0 : graph.vertices[v].submatrix);
     std::string detail;
     if (!graph.vertices.empty()) {
       const TravelVertex& t = graph.vertices[v];
       if (t.mesh_block != kNoMeshBlock) which += " + mesh block " + std::to_string(t.mesh_block);
       detail = ": light block " + Bytes(graph.submatrix_bytes[t.submatrix]) + ", submatrix state " +
                Bytes(graph.state_bytes[t.submatrix]) +
-               (t.mesh_block != kNoMeshBlock ? ", mesh block " + Bytes(graph.mesh_block_bytes[t.mesh_block]) : "") +
+               (t.mesh_block != kNoMeshBlock ? ", mesh block " + Bytes(graph.mesh_block_bytes[t.mesh_block])
+                                             : "") +
                ", fixed reserve " + Bytes(reserve_bytes);
     }
     ThrowResourceLimit("device budget " + Bytes(budget_bytes) + " is below the " + Bytes(need) +

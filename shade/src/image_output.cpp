@@ -161,8 +161,7 @@ void WritePng(const std::string& path, int width, int height, std::span<const fl
   image.version = PNG_IMAGE_VERSION;
   image.width = png_uint_32(width);
   image.height = png_uint_32(height);
-  image.format = PNG_FORMAT_RGB;
-  // The sRGB chunk tells viewers the encoding; libpng writes it for 8-bit non-linear data.
+  image.format = PNG_FORMAT_RGB;  // 8-bit non-linear: libpng also writes an sRGB chunk
   const std::string temp = TempName(path);
   const int ok = png_image_write_to_file(&image, temp.c_str(), 0, bytes.data(), png_int_32(3 * width), nullptr);
   if (!ok || PNG_IMAGE_FAILED(image)) {

@@ -38,11 +38,15 @@ std::uint32_t IoThread::OpenFile(const std::filesystem::path& path) {
   return std::uint32_t(files_.size() - 1);
 }
 
-std::future<void> IoThread::Read(std::uint32_t file, std::uint64_t offset, std::uint64_t size, std::byte* dst) {
+std::future<void> IoThread::Read(std::uint32_t file, std::uint64_t offset, std::uint64_t size,
+                                 std::byte* dst) {
   auto promise = std::make_shared<std::promise<void>>();
   std::future<void> future = promise->get_future();
   ReadThen(file, offset, size, dst, [promise](std::exception_ptr error) {
-    if (error) promise->set_exception(error); else promise->set_value();
+    if (error)
+      promise->set_exception(error);
+    else
+      promise->set_value();
   });
   return future;
 }
@@ -102,7 +106,8 @@ void IoThread::Execute(const Request& request, const File& file) {
         ThrowBadInput(file.name + ": short read at byte offset " + std::to_string(request.offset) + ": got " +
                       std::to_string(done) + " of " + std::to_string(request.size) + " bytes");
       }
-      const std::size_t chunk = std::size_t(std::min<std::uint64_t>(request.size - done, std::uint64_t{1} << 30));
+      const std::size_t chunk =
+          std::size_t(std::min<std::uint64_t>(request.size - done, std::uint64_t{1} << 30));
       const ssize_t got = ::pread(file.fd, request.dst + done, chunk, off_t(at));
       if (got < 0) {
         if (errno == EINTR) continue;

@@ -26,8 +26,14 @@ bool Lru::Remove(std::uint32_t key) {
   OOC_CHECK(key < in_.size());
   if (!in_[key]) return false;
   const std::uint32_t p = prev_[key], n = next_[key];
-  if (p != kNil) next_[p] = n; else head_ = n;
-  if (n != kNil) prev_[n] = p; else tail_ = p;
+  if (p != kNil)
+    next_[p] = n;
+  else
+    head_ = n;
+  if (n != kNil)
+    prev_[n] = p;
+  else
+    tail_ = p;
   prev_[key] = next_[key] = kNil;
   in_[key] = false;
   --size_;

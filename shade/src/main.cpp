@@ -10,6 +10,8 @@
 #include "ooc/format/error.h"
 #include "ooc/format/units.h"
 #include "ooc/format/version.h"
+#include "ooc/shade/image_metrics.h"
+#include "ooc/shade/image_output.h"
 #include "ooc/shade/render.h"
 
 namespace {
@@ -44,6 +46,13 @@ int main(int argc, char** argv) {
   render->add_flag("--aovs", o.aovs, "Add direct, indirect and cut_size layers to the EXR");
   render->add_option("--device", o.device, "Vulkan device index or name substring (default: prefer discrete)");
 
+  std::string cmp_test, cmp_ref;
+  bool cmp_json = false;
+  auto* compare = app.add_subcommand("compare", "Error metrics of TEST.exr against REF.exr (scenes/README.md)");
+  compare->add_option("TEST", cmp_test, "Image to measure")->required();
+  compare->add_option("REF", cmp_ref, "Reference image")->required();
+  compare->add_flag("--json", cmp_json, "Print JSON on stdout");
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -55,6 +64,15 @@ int main(int argc, char** argv) {
     if (*render) {
       if (!budget.empty()) o.device_budget = ParseSize(budget, "--device-budget");
       shade::Render(o);
+    } else if (*compare) {
+      const shade::ExrImage t = shade::ReadExr(cmp_test), r = shade::ReadExr(cmp_ref);
+      if (t.width != r.width || t.height != r.height)
+        ThrowBadInput(cmp_test + ": " + std::to_string(t.width) + "x" + std::to_string(t.height) + " but " + cmp_ref +
+                      " is " + std::to_string(r.width) + "x" + std::to_string(r.height));
+      const nlohmann::json m = shade::ToJson(shade::CompareImages(t.rgb, r.rgb));
+      if (cmp_json) std::cout << m.dump(2) << "\n";
+      else
+        for (const auto& [k, v] : m.items()) std::cout << k << " " << v << "\n";
     }
   } catch (const Error& e) {
     std::fprintf(stderr, "ooc-shade: error: %s\n", e.what());

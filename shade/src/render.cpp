@@ -215,6 +215,8 @@ nlohmann::json Render(const RenderOptions& o) {
     SchedulerOptions sopt;
     sopt.budget_bytes = budget_bytes;
     sopt.reserve_bytes = reserve;
+    // Bounds the host copies of blocks in flight (each load is read into host memory first).
+    sopt.max_prefetch_vertices = 8;
     Progress bar("shading", travel.vertex_count());
     sopt.progress = [&](std::uint32_t done, std::uint32_t) { bar.Set(done); };
     sstats = OutOfCoreShading(travel, std::move(path), backend, sopt);

@@ -13,7 +13,9 @@ namespace ooc::shade {
 namespace {
 
 using Clock = std::chrono::steady_clock;
-double Seconds(Clock::time_point since) { return std::chrono::duration<double>(Clock::now() - since).count(); }
+double Seconds(Clock::time_point since) {
+  return std::chrono::duration<double>(Clock::now() - since).count();
+}
 std::string Bytes(std::uint64_t b) { return FormatBytes(b) + " (" + std::to_string(b) + " B)"; }
 
 }  // namespace
@@ -56,12 +58,13 @@ void Scheduler::CheckPathFitsBudget() {
     const std::uint64_t need = options_.reserve_bytes + live + graph_.VertexBytes(v);
     if (need > path_peak_need_) path_peak_need_ = need;
     if (need > options_.budget_bytes) {
-      ThrowResourceLimit("device budget " + Bytes(options_.budget_bytes) + " is below the " + Bytes(need) +
-                         " that travel path position " + std::to_string(p) + " needs (vertex " + std::to_string(v) +
-                         ": submatrix " + std::to_string(t.submatrix) +
-                         (t.mesh_block == kNoMeshBlock ? std::string() : " + mesh block " + std::to_string(t.mesh_block)) +
-                         ", with " + std::to_string(live_count) + " submatrix states alive, " + Bytes(live) +
-                         "); raise --device-budget or use --strategy naive1, which keeps one state alive");
+      ThrowResourceLimit(
+          "device budget " + Bytes(options_.budget_bytes) + " is below the " + Bytes(need) +
+          " that travel path position " + std::to_string(p) + " needs (vertex " + std::to_string(v) +
+          ": submatrix " + std::to_string(t.submatrix) +
+          (t.mesh_block == kNoMeshBlock ? std::string() : " + mesh block " + std::to_string(t.mesh_block)) +
+          ", with " + std::to_string(live_count) + " submatrix states alive, " + Bytes(live) +
+          "); raise --device-budget or use --strategy naive1, which keeps one state alive");
     }
     if (last_position_[t.submatrix] == p) {
       live -= graph_.state_bytes[t.submatrix];
@@ -164,6 +167,8 @@ SchedulerStats Scheduler::Run() {
     stats_.compute_s += Seconds(compute_start);
 
     for (std::uint32_t u_load = NextIO(); u_load != kNone; u_load = NextIO()) {
+      if (options_.max_prefetch_vertices != 0 && io_position_ - position > options_.max_prefetch_vertices)
+        break;
       if (!HasEnoughBuffer(io_position_)) break;
       AsynchronouslyLoadBlock(io_position_);  // with its LOCKBLOCK
       ++stats_.prefetched_vertices;
@@ -192,8 +197,8 @@ SchedulerStats Scheduler::Run() {
   return stats_;
 }
 
-SchedulerStats OutOfCoreShading(const TravelGraph& graph, std::vector<std::uint32_t> path, ShadingBackend& backend,
-                                SchedulerOptions options) {
+SchedulerStats OutOfCoreShading(const TravelGraph& graph, std::vector<std::uint32_t> path,
+                                ShadingBackend& backend, SchedulerOptions options) {
   Scheduler scheduler(graph, std::move(path), backend, std::move(options));
   return scheduler.Run();
 }

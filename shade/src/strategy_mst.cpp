@@ -23,8 +23,9 @@ std::vector<std::uint32_t> Mst(const TravelGraph& graph, const StrategyParams& p
   std::iota(by_bytes.begin(), by_bytes.end(), 0u);
   std::vector<std::uint64_t> bytes(n);
   for (std::uint32_t v = 0; v < n; ++v) bytes[v] = graph.VertexBytes(v);
-  std::sort(by_bytes.begin(), by_bytes.end(),
-            [&](std::uint32_t a, std::uint32_t b) { return bytes[a] != bytes[b] ? bytes[a] < bytes[b] : a < b; });
+  std::sort(by_bytes.begin(), by_bytes.end(), [&](std::uint32_t a, std::uint32_t b) {
+    return bytes[a] != bytes[b] ? bytes[a] < bytes[b] : a < b;
+  });
   std::uint32_t global_cursor = 0;
 
   constexpr std::uint32_t kNone = detail::UnvisitedList::kNone;

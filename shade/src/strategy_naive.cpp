@@ -69,7 +69,8 @@ namespace {
 // NAIVEONE with submatrix_first, NAIVETWO without: the two differ only in which list the inner
 // loop exhausts. `current` follows the last appended vertex ("we replace u_ij with the new
 // vertex"), so the outer step leaves from the blocks that are actually in core.
-std::vector<std::uint32_t> Naive(const TravelGraph& graph, const StrategyParams& params, bool submatrix_first) {
+std::vector<std::uint32_t> Naive(const TravelGraph& graph, const StrategyParams& params,
+                                 bool submatrix_first) {
   detail::UnvisitedList unvisited(graph, params.seed);
   std::vector<std::uint32_t> path;
   path.reserve(graph.vertex_count());
@@ -116,16 +117,21 @@ Strategy ParseStrategy(std::string_view name) {
   if (name == "naive2") return Strategy::kNaive2;
   if (name == "mst") return Strategy::kMst;
   if (name == "local" || name == "ant") {
-    ThrowUnsupported("--strategy " + std::string(name) + ": not implemented in this build (use naive1, naive2 or mst)");
+    ThrowUnsupported("--strategy " + std::string(name) +
+                     ": not implemented in this build (use naive1, naive2 or mst)");
   }
-  ThrowBadArguments("--strategy '" + std::string(name) + "': unknown; expected naive1, naive2, mst, local, ant or auto");
+  ThrowBadArguments("--strategy '" + std::string(name) +
+                    "': unknown; expected naive1, naive2, mst, local, ant or auto");
 }
 
 const char* StrategyName(Strategy strategy) {
   switch (strategy) {
-    case Strategy::kNaive1: return "naive1";
-    case Strategy::kNaive2: return "naive2";
-    case Strategy::kMst: return "mst";
+    case Strategy::kNaive1:
+      return "naive1";
+    case Strategy::kNaive2:
+      return "naive2";
+    case Strategy::kMst:
+      return "mst";
   }
   return "unknown";
 }
@@ -133,9 +139,12 @@ const char* StrategyName(Strategy strategy) {
 std::vector<std::uint32_t> SearchTravelPath(const TravelGraph& graph, Strategy strategy,
                                             const StrategyParams& params) {
   switch (strategy) {
-    case Strategy::kNaive1: return NaiveOne(graph, params);
-    case Strategy::kNaive2: return NaiveTwo(graph, params);
-    case Strategy::kMst: return Mst(graph, params);
+    case Strategy::kNaive1:
+      return NaiveOne(graph, params);
+    case Strategy::kNaive2:
+      return NaiveTwo(graph, params);
+    case Strategy::kMst:
+      return Mst(graph, params);
   }
   OOC_CHECK(false);
   return {};

@@ -12,14 +12,15 @@ namespace ooc::shade {
 namespace {
 
 std::uint64_t SaturatingAdd(std::uint64_t a, std::uint64_t b) {
-  return a > std::numeric_limits<std::uint64_t>::max() - b ? std::numeric_limits<std::uint64_t>::max() : a + b;
+  return a > std::numeric_limits<std::uint64_t>::max() - b ? std::numeric_limits<std::uint64_t>::max()
+                                                           : a + b;
 }
 
 void CheckSizes(const std::vector<std::uint64_t>& sizes, const char* what) {
   for (std::size_t k = 0; k < sizes.size(); ++k) {
     if (sizes[k] > Descriptor::kMaxAddress) {
-      ThrowBadInput("graph: " + std::string(what) + " " + std::to_string(k) + " has " + std::to_string(sizes[k]) +
-                    " bytes, above the descriptor's 2^56 address range");
+      ThrowBadInput("graph: " + std::string(what) + " " + std::to_string(k) + " has " +
+                    std::to_string(sizes[k]) + " bytes, above the descriptor's 2^56 address range");
     }
   }
 }
@@ -42,10 +43,11 @@ void BuildCsr(std::uint32_t list_count, std::uint32_t vertex_count, KeyOf key_of
     if (key < list_count) items[fill[key]++] = v;
   }
   for (std::uint32_t k = 0; k < list_count; ++k) {
-    std::sort(items.begin() + offsets[k], items.begin() + offsets[k + 1], [&](std::uint32_t a, std::uint32_t b) {
-      const std::uint64_t wa = weight_of(a), wb = weight_of(b);
-      return wa != wb ? wa < wb : a < b;
-    });
+    std::sort(items.begin() + offsets[k], items.begin() + offsets[k + 1],
+              [&](std::uint32_t a, std::uint32_t b) {
+                const std::uint64_t wa = weight_of(a), wb = weight_of(b);
+                return wa != wb ? wa < wb : a < b;
+              });
   }
 }
 
@@ -116,7 +118,8 @@ TravelGraph BuildGraph(std::span<const TravelVertex> vertices, std::vector<std::
   }
   if (mesh_block_bytes.size() > kNoMeshBlock) {
     ThrowResourceLimit("graph: " + std::to_string(mesh_block_bytes.size()) + " mesh blocks exceed the " +
-                       std::to_string(kNoMeshBlock) + " that a 13-bit graph node can name; raise --block-bytes");
+                       std::to_string(kNoMeshBlock) +
+                       " that a 13-bit graph node can name; raise --block-bytes");
   }
   CheckSizes(submatrix_bytes, "submatrix");
   CheckSizes(state_bytes, "submatrix state");
@@ -135,8 +138,8 @@ TravelGraph BuildGraph(std::span<const TravelVertex> vertices, std::vector<std::
                     " of " + std::to_string(g.submatrix_count()));
     }
     if (t.mesh_block != kNoMeshBlock && t.mesh_block >= g.mesh_block_count()) {
-      ThrowBadInput("graph: vertex " + std::to_string(v) + " names mesh block " + std::to_string(t.mesh_block) +
-                    " of " + std::to_string(g.mesh_block_count()));
+      ThrowBadInput("graph: vertex " + std::to_string(v) + " names mesh block " +
+                    std::to_string(t.mesh_block) + " of " + std::to_string(g.mesh_block_count()));
     }
   }
   BuildCsr(
@@ -150,7 +153,8 @@ TravelGraph BuildGraph(std::span<const TravelVertex> vertices, std::vector<std::
   for (std::uint32_t i = 0; i < g.submatrix_count(); ++i) {
     const auto list = g.VerticesOfSubmatrix(i);
     if (list.empty()) {
-      ThrowBadInput("graph: submatrix " + std::to_string(i) + " has no vertex, so its samples would never be shaded");
+      ThrowBadInput("graph: submatrix " + std::to_string(i) +
+                    " has no vertex, so its samples would never be shaded");
     }
     // Duplicates of (i, j) are adjacent after sorting by mesh block within the list.
     std::vector<std::uint32_t> meshes;
@@ -171,7 +175,8 @@ std::uint64_t PathEdgeWeight(const TravelGraph& graph, std::span<const std::uint
   std::uint64_t total = 0;
   for (std::size_t k = 0; k < path.size(); ++k) {
     OOC_CHECK(path[k] < graph.vertex_count());
-    total = SaturatingAdd(total, k == 0 ? graph.VertexBytes(path[0]) : graph.EdgeWeight(path[k - 1], path[k]));
+    total =
+        SaturatingAdd(total, k == 0 ? graph.VertexBytes(path[0]) : graph.EdgeWeight(path[k - 1], path[k]));
   }
   return total;
 }

@@ -136,7 +136,8 @@ TEST_F(IoThreadTest, DestructorFinishesQueuedReads) {
   {
     IoThread io;
     const std::uint32_t file = io.OpenFile(path_);
-    for (int k = 0; k < 16; ++k) last = io.Read(file, std::uint64_t(k) << 16, 1 << 16, dst.data() + (k << 16));
+    for (int k = 0; k < 16; ++k)
+      last = io.Read(file, std::uint64_t(k) << 16, 1 << 16, dst.data() + (k << 16));
   }
   ASSERT_EQ(last.wait_for(std::chrono::seconds(0)), std::future_status::ready);
   EXPECT_NO_THROW(last.get());

@@ -94,7 +94,8 @@ class FakeBackend : public ShadingBackend {
       const Descriptor& d = residency().descriptor(blocks[k]);
       EXPECT_TRUE(d.resident()) << "vertex " << vertex << " visited with a block not resident";
       EXPECT_FALSE(d.io_locked());
-      EXPECT_GT(residency().lock_count(blocks[k]), 0u) << "vertex " << vertex << " visited with an unlocked block";
+      EXPECT_GT(residency().lock_count(blocks[k]), 0u)
+          << "vertex " << vertex << " visited with an unlocked block";
       EXPECT_NE(d.address(), 0u);
       EXPECT_EQ(pending_.count(Key(blocks[k])), 0u);
     }
@@ -228,8 +229,8 @@ TEST(Scheduler, RunsAtTheSmallestBudgetThePathAllows) {
 }
 
 TEST(Scheduler, BudgetBelowTheLargestVertexFailsUpFront) {
-  const TravelGraph g = BuildGraph(std::vector<TravelVertex>{{0, 0}, {0, 1}, {1, 1}}, {1000, 3000}, {10, 20},
-                                   {500, 700});
+  const TravelGraph g =
+      BuildGraph(std::vector<TravelVertex>{{0, 0}, {0, 1}, {1, 1}}, {1000, 3000}, {10, 20}, {500, 700});
   const std::uint64_t reserve = 64;
   const std::uint64_t need = 3000 + 20 + 700 + reserve;  // vertex (1, 1) and the reserve
   EXPECT_EQ(BlockResidency::LargestVertexNeed(g, reserve), need);
@@ -282,7 +283,8 @@ TEST(Scheduler, FirstAndLastOfSubmatrixAndNoMeshBlockVertices) {
   Scheduler scheduler(g, {0, 1, 2, 3}, backend, {1000, 0, nullptr});
   backend.Attach(&scheduler);
   const SchedulerStats stats = scheduler.Run();
-  const std::vector<std::pair<bool, bool>> expected = {{true, false}, {true, true}, {false, true}, {true, true}};
+  const std::vector<std::pair<bool, bool>> expected = {
+      {true, false}, {true, true}, {false, true}, {true, true}};
   EXPECT_EQ(backend.flags, expected);
   EXPECT_EQ(stats.residency.loads, 5u);  // 3 light blocks + 2 mesh blocks
   EXPECT_EQ(stats.residency.peak_live_states, 3u);
@@ -304,11 +306,10 @@ TEST(Scheduler, StatsTimeWaitingAndHiddenFraction) {
   backend.wait_sleep_ = std::chrono::microseconds(500);
   backend.io_busy_ = 10.0;  // the backend says its I/O path was busy 10 s
   std::uint32_t progress_calls = 0;
-  Scheduler scheduler(g, path, backend,
-                      {InCoreBudget(g), 0, [&](std::uint32_t done, std::uint32_t total) {
-                         EXPECT_EQ(done, ++progress_calls);
-                         EXPECT_EQ(total, g.vertex_count());
-                       }});
+  Scheduler scheduler(g, path, backend, {InCoreBudget(g), 0, [&](std::uint32_t done, std::uint32_t total) {
+                                           EXPECT_EQ(done, ++progress_calls);
+                                           EXPECT_EQ(total, g.vertex_count());
+                                         }});
   backend.Attach(&scheduler);
   const SchedulerStats stats = scheduler.Run();
   EXPECT_EQ(progress_calls, g.vertex_count());
@@ -317,6 +318,30 @@ TEST(Scheduler, StatsTimeWaitingAndHiddenFraction) {
   EXPECT_DOUBLE_EQ(stats.io_busy_s, 10.0);
   EXPECT_NEAR(stats.io_hidden_fraction, 1.0 - stats.io_wait_s / 10.0, 1e-12);
   EXPECT_LT(stats.io_hidden_fraction, 1.0);
+}
+
+TEST(Scheduler, MaxPrefetchBoundsTheLoadsInFlight) {
+  const TravelGraph g = RandomGraph(60, 20, 5, 6);
+  const auto path = SearchTravelPath(g, Strategy::kMst, {2});
+  struct Bounded : FakeBackend {
+    using FakeBackend::FakeBackend;
+    std::uint64_t BeginLoad(BlockId b, std::uint64_t bytes) override {
+      // Vertices in flight: the one being visited plus at most 2 ahead, two blocks each.
+      EXPECT_LE(pending_.size() + 1, 6u);
+      max_pending = std::max<std::size_t>(max_pending, pending_.size() + 1);
+      return FakeBackend::BeginLoad(b, bytes);
+    }
+    std::size_t max_pending = 0;
+  };
+  Bounded backend(g, InCoreBudget(g), 0);
+  SchedulerOptions options{InCoreBudget(g), 0, nullptr};
+  options.max_prefetch_vertices = 2;
+  Scheduler scheduler(g, path, backend, options);
+  backend.Attach(&scheduler);
+  const SchedulerStats stats = scheduler.Run();
+  EXPECT_EQ(backend.visits_, path);
+  EXPECT_EQ(stats.synchronous_vertices, 1u);
+  EXPECT_GT(backend.max_pending, 1u);
 }
 
 TEST(Scheduler, EmptyGraph) {
@@ -397,8 +422,8 @@ TEST(BlockResidency, EvictsLeastRecentlyUsedUnlockedBlocks) {
 }
 
 TEST(BlockResidency, StateCountsAgainstTheBudget) {
-  const TravelGraph g = BuildGraph(std::vector<TravelVertex>{{0, kNoMeshBlock}, {1, kNoMeshBlock}}, {100, 100},
-                                   {60, 60}, {});
+  const TravelGraph g =
+      BuildGraph(std::vector<TravelVertex>{{0, kNoMeshBlock}, {1, kNoMeshBlock}}, {100, 100}, {60, 60}, {});
   BlockResidency r(g, 300, 20);
   EXPECT_EQ(r.stats().current_bytes, 20u) << "the reserve is held from the start";
   EXPECT_EQ(r.MissingBytes(0, true), 160u);
@@ -427,7 +452,8 @@ TEST(BlockResidency, BudgetBelowTheLargestVertexNamesTheSize) {
     FAIL();
   } catch (const Error& e) {
     EXPECT_EQ(e.code(), ExitCode::kResourceLimit);
-    EXPECT_NE(std::string(e.what()).find("(150 B) needed by the largest vertex"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("(150 B) needed by the largest vertex"), std::string::npos)
+        << e.what();
   }
   EXPECT_NO_THROW(BlockResidency(g, 150, 0));
 }

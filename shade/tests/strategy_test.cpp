@@ -1,4 +1,6 @@
 // BUILDGRAPH, the neighbour search (seed §3.2) and the deterministic strategies (Algorithm 4).
+#include "ooc/shade/strategy.h"
+
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -9,7 +11,6 @@
 #include <vector>
 
 #include "ooc/format/error.h"
-#include "ooc/shade/strategy.h"
 #include "ooc/shade/travel_graph.h"
 
 namespace ooc::shade {
@@ -83,7 +84,8 @@ TEST(StrategyTravelGraph, ListsAreSortedByWeightAndNeighboursAgreeWithEdgeWeight
   for (std::uint32_t i = 0; i < g.submatrix_count(); ++i) {
     const auto list = g.VerticesOfSubmatrix(i);
     for (std::size_t k = 1; k < list.size(); ++k) {
-      EXPECT_LE(g.MeshBytesOrZero(g.vertices[list[k - 1]].mesh_block), g.MeshBytesOrZero(g.vertices[list[k]].mesh_block));
+      EXPECT_LE(g.MeshBytesOrZero(g.vertices[list[k - 1]].mesh_block),
+                g.MeshBytesOrZero(g.vertices[list[k]].mesh_block));
     }
   }
   for (std::uint32_t v = 0; v < g.vertex_count(); v += 7) {
@@ -123,17 +125,29 @@ TEST(StrategyTravelGraph, BuildGraphRejectsBadInput) {
   };
   EXPECT_EQ(code([] { BuildGraph(std::vector<TravelVertex>{{1, 0}}, {1}, {1}, {1}); }), ExitCode::kBadInput);
   EXPECT_EQ(code([] { BuildGraph(std::vector<TravelVertex>{{0, 1}}, {1}, {1}, {1}); }), ExitCode::kBadInput);
-  EXPECT_EQ(code([] { BuildGraph(std::vector<TravelVertex>{{0, 0}, {0, 0}}, {1}, {1}, {1}); }), ExitCode::kBadInput);
-  EXPECT_EQ(code([] { BuildGraph(std::vector<TravelVertex>{{0, 0}}, {1, 2}, {1, 2}, {1}); }), ExitCode::kBadInput)
-      << "submatrix 1 has no vertex";
-  EXPECT_EQ(code([] { BuildGraph(std::vector<TravelVertex>{{0, 0}}, {1}, {}, {1}); }), ExitCode::kBadInput);
-  EXPECT_EQ(code([] { BuildGraph(std::vector<TravelVertex>{{0, 0}}, {std::uint64_t{1} << 60}, {1}, {1}); }),
+  EXPECT_EQ(code([] {
+              BuildGraph(std::vector<TravelVertex>{{0, 0}, {0, 0}}, {1}, {1}, {1});
+            }),
             ExitCode::kBadInput);
   EXPECT_EQ(code([] {
-              BuildGraph(std::vector<TravelVertex>{{0, 0}}, {1}, {1}, std::vector<std::uint64_t>(kNoMeshBlock + 1, 1));
+              BuildGraph(std::vector<TravelVertex>{{0, 0}}, {1, 2}, {1, 2}, {1});
+            }),
+            ExitCode::kBadInput)
+      << "submatrix 1 has no vertex";
+  EXPECT_EQ(code([] { BuildGraph(std::vector<TravelVertex>{{0, 0}}, {1}, {}, {1}); }), ExitCode::kBadInput);
+  EXPECT_EQ(code([] {
+              BuildGraph(std::vector<TravelVertex>{{0, 0}}, {std::uint64_t{1} << 60}, {1}, {1});
+            }),
+            ExitCode::kBadInput);
+  EXPECT_EQ(code([] {
+              BuildGraph(std::vector<TravelVertex>{{0, 0}}, {1}, {1},
+                         std::vector<std::uint64_t>(kNoMeshBlock + 1, 1));
             }),
             ExitCode::kResourceLimit);
-  EXPECT_EQ(code([] { BuildGraph(std::vector<TravelVertex>{{0, kNoMeshBlock}}, {1}, {1}, {}); }), ExitCode::kOk);
+  EXPECT_EQ(code([] {
+              BuildGraph(std::vector<TravelVertex>{{0, kNoMeshBlock}}, {1}, {1}, {});
+            }),
+            ExitCode::kOk);
 }
 
 TEST(StrategyParse, NamesAutoAndUnimplemented) {
@@ -168,8 +182,9 @@ TEST(Strategy, EveryStrategyReturnsAPermutation) {
     }
   }
   // Disconnected components and isolated kNoMeshBlock vertices need the RANDOM restart.
-  const TravelGraph g = BuildGraph(std::vector<TravelVertex>{{0, 0}, {1, 1}, {2, kNoMeshBlock}, {3, 2}, {3, 3}},
-                                   {5, 5, 5, 5}, {1, 1, 1, 1}, {7, 7, 7, 7});
+  const TravelGraph g =
+      BuildGraph(std::vector<TravelVertex>{{0, 0}, {1, 1}, {2, kNoMeshBlock}, {3, 2}, {3, 3}}, {5, 5, 5, 5},
+                 {1, 1, 1, 1}, {7, 7, 7, 7});
   for (Strategy s : kAll) EXPECT_TRUE(IsPermutation(g, SearchTravelPath(g, s, {3}))) << StrategyName(s);
   const TravelGraph empty = BuildGraph(std::vector<TravelVertex>{}, {}, {}, {});
   for (Strategy s : kAll) EXPECT_TRUE(SearchTravelPath(empty, s, {}).empty());
@@ -257,7 +272,8 @@ TEST(Strategy, MstTakesTheNearestUnvisitedVertex) {
 // must finish a submatrix first, so it loads A twice or B twice; mst stays on the cheap side
 // and loads each mesh block once: 113 B against 122 B (or 212 B) whatever the start.
 TEST(Strategy, MstLoadsLessThanNaive1OnAConstructedGraph) {
-  const TravelGraph g = BuildGraph(std::vector<TravelVertex>{{0, 0}, {0, 1}, {1, 0}, {1, 1}}, {1, 1}, {0, 0}, {10, 100});
+  const TravelGraph g =
+      BuildGraph(std::vector<TravelVertex>{{0, 0}, {0, 1}, {1, 0}, {1, 1}}, {1, 1}, {0, 0}, {10, 100});
   for (std::uint64_t seed = 1; seed <= 16; ++seed) {
     const std::uint64_t mst = PathEdgeWeight(g, SearchTravelPath(g, Strategy::kMst, {seed}));
     const std::uint64_t naive1 = PathEdgeWeight(g, SearchTravelPath(g, Strategy::kNaive1, {seed}));

@@ -63,11 +63,21 @@ class ExternalSorter {
   ExternalSorter(const ExternalSorter&) = delete;
   ExternalSorter& operator=(const ExternalSorter&) = delete;
 
+  // Optional, before the first Add: announces how many records will come, so the buffer
+  // reserves no more address space than they need (by default the first Add reserves the
+  // whole budget's worth).
+  void Reserve(std::uint64_t expected_records) {
+    OOC_CHECK(!finished_);
+    if (buffer_.capacity() == 0) buffer_.reserve(std::size_t(std::max<std::uint64_t>(1, std::min(expected_records, capacity_))));
+  }
+
   // Adds one record; spills a sorted run when the buffer is full. Throws Error(kWriteFailure)
   // naming the temporary file when it cannot be written. Not after Finish().
   void Add(std::uint64_t key, const Record& record) {
     OOC_CHECK(!finished_);
-    if (buffer_.capacity() == 0) buffer_.reserve(capacity_);  // untouched pages cost nothing
+    // The whole budget at once (untouched pages cost nothing), not by doubling, which would
+    // briefly hold 1.5 budgets; only a too-small Reserve() hint leads to one regrowth here.
+    if (buffer_.size() == buffer_.capacity()) buffer_.reserve(capacity_);
     buffer_.push_back(Entry{key, count_++, record});
     if (buffer_.size() >= capacity_) SpillRun();
   }

@@ -28,11 +28,11 @@
 namespace ooc::shade {
 
 struct ResidencyStats {
-  std::uint64_t loads = 0;           // blocks whose load began
-  std::uint64_t evictions = 0;       // blocks evicted to make room
-  std::uint64_t bytes_loaded = 0;    // sum of the sizes of the loads
-  std::uint64_t current_bytes = 0;   // see the file comment
-  std::uint64_t peak_bytes = 0;      // max of current_bytes
+  std::uint64_t loads = 0;          // blocks whose load began
+  std::uint64_t evictions = 0;      // blocks evicted to make room
+  std::uint64_t bytes_loaded = 0;   // sum of the sizes of the loads
+  std::uint64_t current_bytes = 0;  // see the file comment
+  std::uint64_t peak_bytes = 0;     // max of current_bytes
   std::uint64_t state_allocations = 0;
   std::uint32_t live_states = 0, peak_live_states = 0;
 };

@@ -25,10 +25,10 @@
 namespace ooc::shade {
 
 struct IoStats {
-  std::uint64_t requests = 0;     // completed, with or without error
+  std::uint64_t requests = 0;  // completed, with or without error
   std::uint64_t failures = 0;
   std::uint64_t bytes_read = 0;
-  double busy_seconds = 0;        // time spent inside reads
+  double busy_seconds = 0;  // time spent inside reads
 };
 
 class IoThread {

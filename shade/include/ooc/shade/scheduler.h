@@ -69,17 +69,20 @@ struct SchedulerOptions {
   std::uint64_t reserve_bytes = 0;  // fixed device allocations (framebuffer, ...), held throughout
   // Called after each vertex with (vertices done, vertex count); optional.
   std::function<void(std::uint32_t, std::uint32_t)> progress;
+  // At most this many vertices scheduled ahead of the one being visited (bounds the loads in
+  // flight, e.g. host staging memory); 0 = as many as the budget allows, Algorithm 3 as written.
+  std::uint32_t max_prefetch_vertices = 0;
 };
 
 struct SchedulerStats {
-  ResidencyStats residency;        // loads, evictions, bytes loaded, peak / current bytes, states
+  ResidencyStats residency;  // loads, evictions, bytes loaded, peak / current bytes, states
   std::uint32_t vertices_visited = 0;
   std::uint32_t synchronous_vertices = 0;  // loaded by SYNCHRONOUSLYLOADBLOCK or CHECKBLOCK
   std::uint32_t prefetched_vertices = 0;   // scheduled by NEXTIO while another vertex ran
   double total_s = 0;
-  double io_wait_s = 0;   // inside ShadingBackend::WaitLoaded
-  double compute_s = 0;   // inside Visit + FinishVisit
-  double io_busy_s = 0;   // ShadingBackend::IoBusySeconds at the end
+  double io_wait_s = 0;  // inside ShadingBackend::WaitLoaded
+  double compute_s = 0;  // inside Visit + FinishVisit
+  double io_busy_s = 0;  // ShadingBackend::IoBusySeconds at the end
   // 1 - io_wait / io_busy, clamped to [0, 1]: the share of the load time that ran behind
   // compute. 0 when the backend does not measure its busy time.
   double io_hidden_fraction = 0;
@@ -121,15 +124,15 @@ class Scheduler {
   SchedulerOptions options_;
   BlockResidency residency_;
   std::vector<std::uint32_t> first_position_, last_position_;  // per submatrix, on the path
-  std::uint32_t visit_position_ = 0;  // path position of the next NEXTVISIT
-  std::uint32_t io_position_ = 0;     // path position of the next vertex NEXTIO returns
+  std::uint32_t visit_position_ = 0;                           // path position of the next NEXTVISIT
+  std::uint32_t io_position_ = 0;  // path position of the next vertex NEXTIO returns
   std::uint64_t path_peak_need_ = 0;
   bool ran_ = false;
   SchedulerStats stats_;
 };
 
 // OUTOFCORESHADING as one call: Scheduler(graph, path, backend, options).Run().
-SchedulerStats OutOfCoreShading(const TravelGraph& graph, std::vector<std::uint32_t> path, ShadingBackend& backend,
-                                SchedulerOptions options);
+SchedulerStats OutOfCoreShading(const TravelGraph& graph, std::vector<std::uint32_t> path,
+                                ShadingBackend& backend, SchedulerOptions options);
 
 }  // namespace ooc::shade

@@ -13,8 +13,8 @@
 // every vertex exactly once. mst never needs this: its SHORTESTEDGE spans all unvisited
 // vertices.
 //
-// Cost: O(V + E log E) to build the graph, then O(V) amortised per search, with no scan of all
-// unvisited vertices per step: the graph's CSR lists are sorted by the weight into each entry,
+// Cost: O(V log V) to build the graph (BuildGraph sorts its lists), then O(V) amortised per
+// search (mst: O(V log V), one more sort), with no scan of all unvisited vertices per step: the graph's CSR lists are sorted by the weight into each entry,
 // so SHORTESTEDGE over a list is its first unvisited entry, found by a per-list cursor that only
 // moves forward; mst's "nearest non-neighbour" is the first unvisited vertex of a global order
 // by VertexBytes, again with a forward cursor; RANDOM draws from an array of the unvisited
@@ -81,8 +81,8 @@ class UnvisitedList {
  private:
   static constexpr std::uint32_t kVisited = 0xFFFFFFFFu;
   const TravelGraph& graph_;
-  std::vector<std::uint32_t> live_;      // unvisited vertices, any order
-  std::vector<std::uint32_t> position_;  // v -> index in live_, or kVisited
+  std::vector<std::uint32_t> live_;                            // unvisited vertices, any order
+  std::vector<std::uint32_t> position_;                        // v -> index in live_, or kVisited
   std::vector<std::uint32_t> submatrix_cursor_, mesh_cursor_;  // forward cursors into the CSR
   std::uint64_t rng_state_;
 };

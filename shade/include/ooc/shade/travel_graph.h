@@ -75,7 +75,7 @@ struct TravelGraph {
   // Vertices with kNoMeshBlock appear in no mesh list: they share no mesh block with anyone.
   std::vector<std::uint32_t> submatrix_offsets;  // submatrix_count + 1
   std::vector<std::uint32_t> submatrix_vertices;
-  std::vector<std::uint32_t> mesh_offsets;       // mesh_block_count + 1
+  std::vector<std::uint32_t> mesh_offsets;  // mesh_block_count + 1
   std::vector<std::uint32_t> mesh_vertices;
   // Device bytes of each block (what a load uploads) and of each submatrix's state.
   std::vector<std::uint64_t> submatrix_bytes;
@@ -96,7 +96,8 @@ struct TravelGraph {
 
   // Preconditions for all accessors: indices in range (they come from a validated graph).
   std::span<const std::uint32_t> VerticesOfSubmatrix(std::uint32_t i) const {
-    return {submatrix_vertices.data() + submatrix_offsets[i], submatrix_offsets[i + 1] - submatrix_offsets[i]};
+    return {submatrix_vertices.data() + submatrix_offsets[i],
+            submatrix_offsets[i + 1] - submatrix_offsets[i]};
   }
   std::span<const std::uint32_t> VerticesOfMeshBlock(std::uint32_t j) const {
     return {mesh_vertices.data() + mesh_offsets[j], mesh_offsets[j + 1] - mesh_offsets[j]};
