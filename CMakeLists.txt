@@ -42,6 +42,11 @@ add_subdirectory(format)
 add_subdirectory(prep)
 add_subdirectory(shade)
 
+option(OOC_BUILD_BENCH "Build the benchmark programs in bench/ (driven by bench/prep_bench.py)" ON)
+if(OOC_BUILD_BENCH)
+  add_subdirectory(bench)
+endif()
+
 if(OOC_BUILD_TESTS)
   add_subdirectory(tests)
 endif()

@@ -60,6 +60,7 @@ nlohmann::json InspectArchive(const std::filesystem::path& path) {
       info["views"].push_back(view);
     }
     if (manifest.contains("scene")) info["scene"] = manifest["scene"];
+    if (manifest.contains("effects")) info["effects"] = manifest["effects"];
   }
   return info;
 }
@@ -96,6 +97,14 @@ void PrintInspect(const nlohmann::json& info, std::ostream& out) {
         << plural(v["mesh_blocks"].get<std::uint64_t>(), "mesh block", "mesh blocks") << ", "
         << plural(v["light_blocks"].get<std::uint64_t>(), "light block", "light blocks") << ", "
         << plural(v["vertices"].get<std::uint64_t>(), "graph vertex", "graph vertices") << "\n";
+  }
+  if (info.contains("effects") && info["effects"].is_object()) {
+    out << "effects\n";
+    for (const auto& [name, e] : info["effects"].items()) {
+      const bool on = e.is_object() && e.value("simulated", false);
+      const std::string why = e.is_object() ? e.value("why", std::string()) : std::string();
+      out << "  " << name << std::string(name.size() < 18 ? 18 - name.size() : 1, ' ') << (on ? "yes  " : "no   ") << why << "\n";
+    }
   }
   out << "chunks by kind\n";
   for (const auto& [name, k] : info["chunks_by_kind"].items()) {

@@ -31,6 +31,7 @@
 #include "ooc/prep/primary_visibility.h"
 #include "ooc/prep/sample_tree.h"
 #include "ooc/prep/scene.h"
+#include "ooc/prep/scene_analysis.h"
 
 namespace ooc::prep {
 namespace {
@@ -233,6 +234,21 @@ nlohmann::json Build(const BuildOptions& o) {
   const fs::path graph_path = GraphPathFor(o.output, o.view);
   WriteGraphFile(graph, graph_path);
 
+  // Which effects the scene calls for (issue 7); shade picks its kernels from this.
+  AnalysisInputs analysis;
+  analysis.bounces = o.bounces;
+  for (std::size_t b = 0; b < lights.stats.vpls_per_bounce.size(); ++b)
+    (b == 0 ? analysis.direct_vpls : analysis.bounce_vpls) += lights.stats.vpls_per_bounce[b];
+  analysis.emitter_samples = primary.emitter_hits;
+  analysis.submatrices = partition.submatrices.size();
+  for (const Submatrix& m : partition.submatrices)
+    for (std::uint64_t w : m.potential_mesh_chunks)
+      if (w) {
+        ++analysis.submatrices_with_occluders;
+        break;
+      }
+  const nlohmann::json effects = AnalyzeScene(scene, analysis);
+
   timer.Step("write");
   nlohmann::json v;
   v["name"] = o.view;
@@ -264,6 +280,7 @@ nlohmann::json Build(const BuildOptions& o) {
                        {"seed", o.seed},
                        {"dropped_triangles", scene.stats.dropped()}};
   manifest["views"] = nlohmann::json::array({v});
+  manifest["effects"] = effects;
   writer.AddChunk(ChunkKind::kManifest, 0, EncodeManifest(manifest), 1);
   writer.Finish();
   timer.Stop();
@@ -281,6 +298,7 @@ nlohmann::json Build(const BuildOptions& o) {
                        {"vpls_per_bounce", lights.stats.vpls_per_bounce},
                        {"sort_runs", lights.sort_runs}};
   summary["view"] = v;
+  summary["effects"] = effects;
   summary["view"]["primary_rays"] = primary.rays;
   summary["view"]["emitter_hits"] = primary.emitter_hits;
   summary["partition"] = {{"pairs_processed", partition.stats.pairs_processed},

@@ -31,7 +31,8 @@ void main() {
     vec3 l = vec3(a.radiance[0], a.radiance[1], a.radiance[2]);
     Material m = materials[smp.material & kSampleMaterialMask];
     bool front = (smp.material & kSampleBackFace) == 0u;
-    if ((m.flags & kMaterialEmissive) != 0u && (front || (m.flags & kMaterialDoubleSided) != 0u))
+    if ((params.flags & kResolveVisibleEmitters) != 0u && (m.flags & kMaterialEmissive) != 0u &&
+        (front || (m.flags & kMaterialDoubleSided) != 0u))
       l += vec3(m.emission[0], m.emission[1], m.emission[2]);
     c += smp.weight * l;
   }

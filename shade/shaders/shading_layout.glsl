@@ -71,14 +71,16 @@ struct ResolveParams {
   uint height;
   uint group_count;
   uint group_multiplier;
+  uint flags;  // kResolve* bits
 };
+OOC_SH_CONST(uint, kResolveVisibleEmitters, 1u)  // add the radiance of emitters the camera sees
 
 #undef OOC_SH_CONST
 #ifdef __cplusplus
 static_assert(sizeof(ShadingParams) == 64);
 static_assert(sizeof(MeshChunkRecord) == 48);
 static_assert(sizeof(SampleAccum) == 32);
-static_assert(sizeof(ResolveParams) == 16);
+static_assert(sizeof(ResolveParams) == 20);
 }  // namespace ooc::layout
 #endif
 

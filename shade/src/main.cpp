@@ -45,6 +45,9 @@ int main(int argc, char** argv) {
   render->add_option("--png", o.png, "Also write a tonemapped sRGB PNG preview");
   render->add_flag("--aovs", o.aovs, "Add direct, indirect and cut_size layers to the EXR");
   render->add_option("--device", o.device, "Vulkan device index or name substring (default: prefer discrete)");
+  render->add_option("--effects", o.effects,
+                     "Force effects on or off for experiments: glossy=on|off, occlusion=on|off, "
+                     "visible_emitters=on|off (comma-separated; default: what prep's scene analysis decided)");
 
   std::string cmp_test, cmp_ref;
   bool cmp_json = false;

@@ -19,6 +19,7 @@
 #include "ooc/format/view_chunk.h"
 #include "ooc/shade/compute_pipeline.h"
 #include "ooc/shade/device_memory.h"
+#include "ooc/shade/effects.h"
 #include "ooc/shade/image_output.h"
 #include "ooc/shade/scheduler.h"
 #include "ooc/shade/shading_backend.h"
@@ -161,12 +162,20 @@ nlohmann::json Render(const RenderOptions& o) {
       state_bytes.push_back(PassStateBytes(m.sample_count, max_cut));
     }
   }
+  const Effects effects = ResolveEffects(manifest.contains("effects") ? manifest["effects"] : nlohmann::json(),
+                                        materials, o.effects);
   std::vector<TravelVertex> vertices;
-  for (std::uint32_t i = 0; i < graph.submatrix_count; ++i)
+  for (std::uint32_t i = 0; i < graph.submatrix_count; ++i) {
+    if (!effects.occlusion) {
+      // No shadow rays: one vertex per pass that needs its light block only.
+      for (std::uint32_t p : passes_of[i]) vertices.push_back({p, kNoMeshBlock});
+      continue;
+    }
     for (std::uint32_t id : graph.SubmatrixVertices(i)) {
       const std::uint32_t j = NodeIdMeshBlock(id);
       for (std::uint32_t p : passes_of[i]) vertices.push_back({p, std::int64_t(j) == empty_block ? kNoMeshBlock : j});
     }
+  }
   // The empty mesh block never loads: its vertices are kNoMeshBlock, so it has no bytes.
   if (empty_block >= 0 && empty_block < std::int64_t(mesh_bytes.size())) mesh_bytes[empty_block] = 0;
   const TravelGraph travel = BuildGraph(vertices, sub_bytes, state_bytes, mesh_bytes);
@@ -187,8 +196,6 @@ nlohmann::json Render(const RenderOptions& o) {
       }
     extent = std::sqrt((hi[0] - lo[0]) * (hi[0] - lo[0]) + (hi[1] - lo[1]) * (hi[1] - lo[1]) + (hi[2] - lo[2]) * (hi[2] - lo[2]));
   }
-  bool glossy = false;
-  for (const auto& m : materials) glossy |= (m.flags & layout::kMaterialGlossy) != 0;
 
   ShadingSetup setup;
   setup.context = &ctx;
@@ -202,7 +209,7 @@ nlohmann::json Render(const RenderOptions& o) {
   setup.materials = &mats;
   setup.accum = &accum;
   setup.exact = o.exact;
-  setup.glossy = glossy;
+  setup.glossy = effects.glossy;
   setup.error = o.error;
   setup.min_distance2 = (kMinDistanceFraction * extent) * (kMinDistanceFraction * extent);
   setup.max_cut = max_cut;
@@ -236,7 +243,8 @@ nlohmann::json Render(const RenderOptions& o) {
     ComputePipeline resolve(ctx, d);
     ComputeBatch batch(ctx);
     const WorkgroupGrid g = MakeWorkgroupGrid(ctx, pixels, layout::kShadingLocalSize);
-    layout::ResolveParams rp{view.width, view.height, g.group_count, g.multiplier};
+    layout::ResolveParams rp{view.width, view.height, g.group_count, g.multiplier,
+                             effects.visible_emitters ? layout::kResolveVisibleEmitters : 0u};
     const BufferBinding b[6] = {BufferBinding(samples),     BufferBinding(mats),      BufferBinding(accum),
                                 BufferBinding(offsets_buf), BufferBinding(pixel_buf), BufferBinding(framebuffer)};
     batch.Dispatch(resolve, b, rp, g);
@@ -289,14 +297,7 @@ nlohmann::json Render(const RenderOptions& o) {
                        {"removed_luminance", clamped},
                        {"kept_luminance", radiance},
                        {"removed_fraction", radiance + clamped > 0 ? clamped / (radiance + clamped) : 0.0}};
-  const bool has_indirect = manifest["scene"].value("bounces", 0) > 0;
-  stats["effects"] = {
-      {"direct", {{"simulated", true}, {"why", "the scene's emitters give direct-light VPLs"}}},
-      {"indirect", {{"simulated", has_indirect}, {"why", has_indirect ? "prep traced bounce VPLs (--bounces > 0)" : "--bounces 0"}}},
-      {"glossy", {{"simulated", glossy}, {"why", glossy ? "a material has a specular lobe" : "every material is diffuse"}}},
-      {"visible_emitters", {{"simulated", true}, {"why", "emitters seen by the camera show their radiance"}}},
-      {"textures", {{"simulated", false}, {"why", "textures are not supported in this build"}}},
-      {"occlusion", {{"simulated", true}, {"why", "shadow rays against each submatrix's mesh blocks"}}}};
+  stats["effects"] = effects.report;
   stats["kernels"] = {{"variant", variant}};
   if (!o.stats.empty()) {
     const fs::path tmp = fs::path(o.stats.string() + ".tmp");

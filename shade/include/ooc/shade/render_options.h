@@ -19,6 +19,7 @@ struct RenderOptions {
   std::filesystem::path png;             // --png PREVIEW.png (empty: none)
   bool aovs = false;                     // --aovs: direct, indirect, cut_size layers in the EXR
   std::string device;                    // --device: index or name substring; empty = prefer discrete
+  std::string effects;                   // --effects NAME=on|off[,...]: force an effect (issue 7)
 };
 
 }  // namespace ooc::shade

@@ -1,0 +1,28 @@
+// Which effects a render simulates (DESIGN §8, issue 7): prep's scene analysis (the manifest's
+// "effects"), with --effects overrides for experiments.
+#pragma once
+
+#include <span>
+#include <string>
+
+#include <nlohmann/json.hpp>
+
+#include "ooc/format/layout.h"
+
+namespace ooc::shade {
+
+struct Effects {
+  bool glossy = false;            // the glossy kernel variants (Phong lobe) instead of diffuse-only
+  bool occlusion = true;          // shadow rays (VISIBILITYTEST) at all
+  bool visible_emitters = true;   // emitters seen by the camera show their radiance
+  nlohmann::json report;          // the stats' "effects": {NAME: {"simulated", "why"}}
+};
+
+// Starts from manifest_effects (an object, or null for archives without one: then derived from
+// the materials) and applies `overrides` ("glossy=off,occlusion=on"). Forcing off an effect the
+// scene needs logs a warning that the answer changes. Throws Error(kBadArguments) for an unknown
+// name or value, or an effect decided in prep (direct, indirect, textures: re-run ooc-prep).
+Effects ResolveEffects(const nlohmann::json& manifest_effects, std::span<const layout::Material> materials,
+                       const std::string& overrides);
+
+}  // namespace ooc::shade
