@@ -21,8 +21,6 @@
 #include "ooc/format/units.h"
 #include "ooc/format/version.h"
 #include "ooc/format/view_chunk.h"
-#include "ooc/prep/embree_device.h"
-#include "ooc/prep/embree_scene.h"
 #include "ooc/prep/geometry_chunks.h"
 #include "ooc/prep/light_blocks.h"
 #include "ooc/prep/light_chunks.h"
@@ -118,6 +116,10 @@ nlohmann::json Build(const BuildOptions& o) {
   ArchiveWriter writer = ArchiveWriter::Create(o.output);
   writer.AddChunk(ChunkKind::kMaterials, 0, EncodeMaterials(scene.materials), scene.materials.size());
 
+  // The view's primary rays are traced chunk by chunk while each chunk is in memory.
+  PrimaryVisibility primary_visibility(camera, o.width, o.height, o.spp, o.seed);
+  double trace_s = 0;  // part of the "geometry" step, reported on its own
+
   // Algorithm 1 lines 2–9.
   timer.Step("geometry");
   std::vector<std::uint64_t> chunk_bytes;
@@ -130,6 +132,9 @@ nlohmann::json Build(const BuildOptions& o) {
                                      writer.AddChunk(ChunkKind::kGeometry, index, payload, chunk.triangles.size(),
                                                      chunk.bounds);
                                      chunk_bytes.push_back(payload.size());
+                                     const auto t_trace = std::chrono::steady_clock::now();
+                                     primary_visibility.TraceChunk(chunk);
+                                     trace_s += std::chrono::duration<double>(std::chrono::steady_clock::now() - t_trace).count();
                                      bar.Advance();
                                    });
   }
@@ -162,14 +167,8 @@ nlohmann::json Build(const BuildOptions& o) {
 
   // The view: surface samples and CLUSTERSURFACESSAMPLES (line 20).
   timer.Step("samples");
-  std::vector<layout::SurfaceSample> samples;
   PrimaryStats primary;
-  {
-    EmbreeDevice device;
-    EmbreeScene rtc(device.get(), scene);
-    device.ThrowIfError("primary visibility");
-    samples = TracePrimaryVisibility(scene, rtc.get(), camera, o.width, o.height, o.spp, o.seed, &primary);
-  }
+  std::vector<layout::SurfaceSample> samples = primary_visibility.Samples(scene, &primary);
   timer.Step("cluster_samples");
   const SampleTree sample_tree = ClusterSurfaceSamples(samples);
 
@@ -177,6 +176,15 @@ nlohmann::json Build(const BuildOptions& o) {
   timer.Step("partition");
   PartitionResult partition;
   if (!sample_tree.empty() && !light_chunks.empty()) {
+    // A budget below one sample against one VPL can never be met; PartitionMatrix would only
+    // find that out after splitting the whole matrix down to its leaves (hours on a large
+    // view), so say it now. (Fix from the build tests: a 500-byte budget took 11 s to fail on
+    // a 64x64 Cornell box.)
+    const std::uint64_t smallest = SubmatrixFootprintBytes(1, 1, 0);
+    if (o.device_budget < smallest)
+      ThrowResourceLimit("--device-budget " + std::to_string(o.device_budget) + " bytes cannot hold one sample and one VPL (" +
+                         std::to_string(smallest) + " bytes): raise --device-budget to at least " +
+                         std::to_string(smallest));
     InMemoryLightHierarchy hierarchy(lights.top_level, light_chunks);
     PartitionOptions popt;
     popt.device_budget = o.device_budget;
@@ -306,6 +314,7 @@ nlohmann::json Build(const BuildOptions& o) {
                           {"budget_splits", partition.stats.budget_splits},
                           {"max_footprint_bytes", partition.stats.max_footprint_bytes}};
   summary["blocks"] = {{"light_block_bytes", light_block_bytes}, {"mesh_block_bytes", mesh_block_bytes}};
+  seconds["primary_rays"] = trace_s;
   seconds["total"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   LogInfo("wrote " + o.output.string() + " (" + FormatBytes(summary["archive_bytes"]) + ") and " + graph_path.string() +
           ": " + std::to_string(view.submatrices.size()) + " submatrices, " + std::to_string(mesh_blocks) +

@@ -1,0 +1,89 @@
+// Primary visibility traced chunk by chunk through the SBVHs gives the same closest hits as a
+// brute-force test against every triangle of the scene.
+#include <random>
+
+#include <glm/geometric.hpp>
+#include <gtest/gtest.h>
+
+#include "ooc/prep/embree_device.h"
+#include "ooc/prep/primary_visibility.h"
+#include "ooc/prep/sbvh.h"
+
+namespace ooc::prep {
+namespace {
+
+TEST(PrimaryVisibility, ChunkedSbvhTraceMatchesBruteForce) {
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<float> pos(-1.0f, 1.0f), size(0.05f, 0.4f);
+  Scene scene;
+  scene.materials.push_back(layout::Material{{0.5f, 0.5f, 0.5f}, 1.0f, {0, 0, 0}, 0, {0, 0, 0}, 0});
+  for (int i = 0; i < 600; ++i) {
+    SceneTriangle t;
+    const glm::vec3 c(pos(rng), pos(rng), pos(rng));
+    for (auto& p : t.p) p = c + glm::vec3(pos(rng), pos(rng), pos(rng)) * size(rng);
+    scene.triangles.push_back(t);
+  }
+  Camera cam;
+  cam.eye = {0.3f, 0.2f, 4.0f};
+  cam.target = {0, 0, 0};
+  cam.fov_deg = 40;
+  PrimaryVisibility chunked(cam, 40, 30, 1, 1);
+  EmbreeDevice device;
+  // Three chunks of 200 triangles, each with its own SBVH, traced in turn.
+  for (int c = 0; c < 3; ++c) {
+    std::vector<layout::Triangle> tris;
+    for (int i = 200 * c; i < 200 * (c + 1); ++i) {
+      layout::Triangle t{};
+      for (int k = 0; k < 3; ++k) {
+        t.v0[k] = scene.triangles[i].p[0][k];
+        t.v1[k] = scene.triangles[i].p[1][k];
+        t.v2[k] = scene.triangles[i].p[2][k];
+      }
+      t.prim_id = std::uint32_t(i);
+      tris.push_back(t);
+    }
+    chunked.TraceChunk(ConstructSbvh(device.get(), tris));
+  }
+  PrimaryStats st;
+  const auto samples = chunked.Samples(scene, &st);
+  EXPECT_EQ(st.rays, 40u * 30u);
+  EXPECT_EQ(st.chunks_traced, 3u);
+  ASSERT_GT(samples.size(), 200u);
+
+  // Brute force in double precision: the closest triangle along each pixel's centre ray.
+  std::size_t k = 0, agree = 0, expected_hits = 0;
+  for (std::uint32_t py = 0; py < 30; ++py)
+    for (std::uint32_t px = 0; px < 40; ++px) {
+      const glm::dvec3 d = glm::normalize(glm::dvec3(CameraRayDirection(cam, 40, 30, px + 0.5f, py + 0.5f)));
+      const glm::dvec3 o(cam.eye);
+      double best = 1e300;
+      int best_i = -1;
+      for (int i = 0; i < int(scene.triangles.size()); ++i) {
+        const glm::dvec3 p0(scene.triangles[i].p[0]), e1 = glm::dvec3(scene.triangles[i].p[1]) - p0,
+            e2 = glm::dvec3(scene.triangles[i].p[2]) - p0;
+        const glm::dvec3 pv = glm::cross(d, e2);
+        const double det = glm::dot(e1, pv);
+        if (det == 0) continue;
+        const glm::dvec3 tv = o - p0;
+        const double u = glm::dot(tv, pv) / det, v = glm::dot(d, glm::cross(tv, e1)) / det;
+        const double t = glm::dot(e2, glm::cross(tv, e1)) / det;
+        if (u >= 0 && v >= 0 && u + v <= 1 && t > 0 && t < best) {
+          best = t;
+          best_i = i;
+        }
+      }
+      if (best_i < 0) continue;
+      ++expected_hits;
+      if (k < samples.size() && samples[k].pixel == py * 40 + px) {
+        const auto& s = samples[k++];
+        const glm::dvec3 hit = o + best * d;
+        const double err = glm::length(glm::dvec3(s.position[0], s.position[1], s.position[2]) - hit);
+        if (err < 1e-4) ++agree;
+      }
+    }
+  EXPECT_EQ(samples.size(), expected_hits);
+  EXPECT_EQ(agree, expected_hits);
+}
+
+}  // namespace
+}  // namespace ooc::prep
