@@ -8,6 +8,7 @@
 // Exit codes as ooc-prep: 1 bad arguments, 2 bad input, 3 unsupported, 5 out of memory.
 #include <embree3/rtcore.h>
 #include <sys/resource.h>
+#include <time.h>
 
 #include <algorithm>
 #include <chrono>
@@ -29,6 +30,14 @@ using Clock = std::chrono::steady_clock;
 
 double Seconds(Clock::time_point a, Clock::time_point b) { return std::chrono::duration<double>(b - a).count(); }
 
+// CPU seconds of all the process's threads: on a shared machine the wall time of a build
+// depends on the other load, its CPU time much less.
+double ProcessCpuSeconds() {
+  timespec ts{};
+  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+  return double(ts.tv_sec) + 1e-9 * double(ts.tv_nsec);
+}
+
 std::uint64_t PeakRssBytes() {
   rusage u{};
   getrusage(RUSAGE_SELF, &u);
@@ -38,6 +47,7 @@ std::uint64_t PeakRssBytes() {
 struct CommitTimes {
   double setup_s = 0;   // rtcNewScene, rtcNewGeometry, filling the shared vertex/index buffers
   double commit_s = 0;  // rtcCommitGeometry + rtcCommitScene: the BVH build itself
+  double commit_cpu_s = 0;  // CPU seconds of the commit, all threads
 };
 
 // One HIGH-quality build of `scene`'s triangles (unindexed, as ooc-prep stores them).
@@ -68,11 +78,13 @@ CommitTimes CommitOnce(ooc::prep::EmbreeDevice& device, const ooc::prep::Scene& 
       idx[3 * i + k] = unsigned(3 * i + k);
     }
   const auto t1 = Clock::now();
+  const double cpu1 = ProcessCpuSeconds();
   rtcCommitGeometry(geom);
   rtcAttachGeometry(rtc, geom);
   rtcReleaseGeometry(geom);
   rtcCommitScene(rtc);
   const auto t2 = Clock::now();
+  t.commit_cpu_s = ProcessCpuSeconds() - cpu1;
   device.ThrowIfError("embree_commit_bench: rtcCommitScene");
   rtcReleaseScene(rtc);
   t.setup_s = Seconds(t0, t1);
@@ -118,17 +130,19 @@ int main(int argc, char** argv) {
     out["triangles"] = scene.triangles.size();
     out["import_s"] = import_s;
     out["peak_rss_after_import_bytes"] = rss_after_import;
-    double best_commit = 1e300, best_setup = 1e300;
+    double best_commit = 1e300, best_setup = 1e300, best_cpu = 1e300;
     nlohmann::json runs = nlohmann::json::array();
     for (int r = 0; r < repeat; ++r) {
       const CommitTimes t = CommitOnce(device, scene);
-      runs.push_back({{"setup_s", t.setup_s}, {"commit_s", t.commit_s}});
+      runs.push_back({{"setup_s", t.setup_s}, {"commit_s", t.commit_s}, {"commit_cpu_s", t.commit_cpu_s}});
       best_commit = std::min(best_commit, t.commit_s);
       best_setup = std::min(best_setup, t.setup_s);
+      best_cpu = std::min(best_cpu, t.commit_cpu_s);
     }
     out["runs"] = runs;
     out["setup_s"] = best_setup;
     out["commit_s"] = best_commit;  // the best of --repeat runs
+    out["commit_cpu_s"] = best_cpu;
     out["triangles_per_s"] = double(scene.triangles.size()) / best_commit;
     out["peak_rss_bytes"] = PeakRssBytes();
     std::cout << out.dump(2) << "\n";

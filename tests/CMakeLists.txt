@@ -27,3 +27,33 @@ if(OOC_E2E_TESTS)
   add_dependencies(ooc_e2e_tests ooc-prep ooc-shade)
   gtest_discover_tests(ooc_e2e_tests DISCOVERY_TIMEOUT 60 PROPERTIES ENVIRONMENT "XDG_RUNTIME_DIR=/tmp")
 endif()
+
+# The shading service from the shell (examples/pipeline.sh: prep, serve, submit, poll, fetch, stop).
+add_test(NAME example.pipeline COMMAND "${PROJECT_SOURCE_DIR}/examples/pipeline.sh" $<TARGET_FILE_DIR:ooc-prep>)
+set_tests_properties(example.pipeline PROPERTIES ENVIRONMENT "XDG_RUNTIME_DIR=/tmp" TIMEOUT 120)
+
+# Issue 4: the Vulkan tests once more with validation on (OOC_VALIDATION=1 enables
+# VK_LAYER_KHRONOS_validation with synchronization validation; Debian: vulkan-validationlayers).
+# Each entry fails on any error the layer prints ("vulkan validation error: ..." from
+# VulkanContext's messenger, teardown messages included), and the render tests also assert the
+# stats' validation_errors is 0 and validation_enabled is true. The reference-image renders
+# (256x256) are left out for time: they run the same kernels as the 32x32 / 64x64 renders.
+# VulkanContextTest.ValidationLayerCountsErrors provokes errors on purpose and is left out.
+find_file(OOC_VALIDATION_LAYER_JSON VkLayer_khronos_validation.json
+  PATHS /usr/share/vulkan/explicit_layer.d /usr/local/share/vulkan/explicit_layer.d /etc/vulkan/explicit_layer.d
+  NO_DEFAULT_PATH)
+if(OOC_VALIDATION_LAYER_JSON)
+  if(TARGET ooc_e2e_tests)
+    add_test(NAME validation.e2e_render COMMAND ooc_e2e_tests
+      "--gtest_filter=RenderTest.OutOfCore*:RenderTest.Budget*:RenderTest.Lightcuts*")
+    set_tests_properties(validation.e2e_render PROPERTIES
+      ENVIRONMENT "OOC_VALIDATION=1;XDG_RUNTIME_DIR=/tmp" FAIL_REGULAR_EXPRESSION "vulkan validation error" TIMEOUT 300)
+  endif()
+  if(TARGET ooc_shade_tests)
+    add_test(NAME validation.shade COMMAND ooc_shade_tests "--gtest_filter=-VulkanContextTest.ValidationLayerCountsErrors")
+    set_tests_properties(validation.shade PROPERTIES
+      ENVIRONMENT "OOC_VALIDATION=1;XDG_RUNTIME_DIR=/tmp" FAIL_REGULAR_EXPRESSION "vulkan validation error" TIMEOUT 300)
+  endif()
+else()
+  message(STATUS "VK_LAYER_KHRONOS_validation not found: the validation.* tests are not added (apt-get install vulkan-validationlayers)")
+endif()

@@ -59,7 +59,7 @@ class BuildTest : public ::testing::Test {
 };
 
 // The README's camera for the Cornell box, small chunk sizes and a small device budget so that
-// every kind of chunk comes out several times: 36 triangles in chunks of 4, 4000 VPLs in chunks
+// every kind of chunk comes out several times: 36 triangles in chunks of 4, ~4000 VPLs in chunks
 // of 500, 64x64x2 samples (~2.3 MiB of sample state) against a 256 KiB budget.
 BuildOptions CornellOptions(const fs::path& output) {
   BuildOptions o;
@@ -137,7 +137,9 @@ TEST_F(CornellArchive, InspectShowsSeveralChunksOfEachKindAndSeveralSubmatrices)
   EXPECT_EQ(info["geometry"]["triangles"].get<std::uint64_t>(), 36u);
   EXPECT_EQ(info["geometry"]["chunks"].get<std::uint64_t>(), 9u);  // ceil(36 / 4)
   EXPECT_GT(info["lights"]["chunks"].get<std::uint64_t>(), 1u);
-  EXPECT_EQ(info["lights"]["vpls"].get<std::uint64_t>(), 4000u);
+  // --vpls is a target (paths are sized from a pilot run), not an exact count.
+  EXPECT_NEAR(double(info["lights"]["vpls"].get<std::uint64_t>()), 4000.0, 200.0);
+  EXPECT_EQ(info["lights"]["vpls"], (*summary_)["lights"]["vpls"]);
   ASSERT_EQ(info["views"].size(), 1u);
   const nlohmann::json& v = info["views"][0];
   EXPECT_EQ(v["name"], "main");
@@ -195,7 +197,9 @@ TEST_F(CornellArchive, GraphLightBlocksAndMeshBlocksAreConsistent) {
       EXPECT_TRUE(archive.Find(ChunkKind::kGeometry, c).has_value()) << "mesh block " << b << " chunk " << c;
       EXPECT_TRUE(used_chunks.insert(c).second) << "chunk " << c << " in two mesh blocks";
     }
-    if (blocks[b].chunks.empty()) EXPECT_EQ(mv["empty_mesh_block"], b);
+    if (blocks[b].chunks.empty()) {
+      EXPECT_EQ(mv["empty_mesh_block"], b);
+    }
   }
 
   // Both orderings: every vertex of submatrix s names s and appears in its mesh block's list.
@@ -211,7 +215,9 @@ TEST_F(CornellArchive, GraphLightBlocksAndMeshBlocksAreConsistent) {
       const auto ms = graph.MeshBlockVertices(b);
       EXPECT_TRUE(std::binary_search(ms.begin(), ms.end(), id)) << "vertex " << id << " missing from mesh order";
       // The empty block stands alone: a submatrix with no potential occluder has one vertex.
-      if (blocks[b].chunks.empty()) EXPECT_EQ(vs.size(), 1u);
+      if (blocks[b].chunks.empty()) {
+        EXPECT_EQ(vs.size(), 1u);
+      }
     }
   }
   for (std::uint32_t b = 0; b < graph.mesh_block_count; ++b) {
@@ -274,7 +280,7 @@ TEST_F(CornellArchive, SubmatricesCoverEverySampleVplPairOnce) {
   }
   std::sort(all.begin(), all.end());
   const std::uint64_t vpls = all.size();
-  ASSERT_EQ(vpls, 4000u);
+  ASSERT_EQ(vpls, (*summary_)["lights"]["vpls"].get<std::uint64_t>());
 
   std::vector<std::vector<std::uint32_t>> block_vpls;
   for (std::size_t i : archive.FindAll(ChunkKind::kLightBlock)) {
@@ -341,6 +347,11 @@ TEST_F(CornellArchive, JsonSummaryHasCountsBytesAndSecondsPerStep) {
     EXPECT_GE(t[step].get<double>(), 0.0) << step;
     steps += t[step].get<double>();
   }
+  // primary_rays (when reported) is the part of "geometry" spent tracing the view's rays.
+  if (t.contains("primary_rays")) {
+    EXPECT_GE(t["primary_rays"].get<double>(), 0.0);
+    EXPECT_LE(t["primary_rays"].get<double>(), t["geometry"].get<double>());
+  }
   ASSERT_TRUE(t.contains("total"));
   EXPECT_GT(t["total"].get<double>(), 0.0);
   EXPECT_LE(steps, t["total"].get<double>() + 1e-3);
@@ -360,7 +371,7 @@ TEST_F(CornellArchive, JsonSummaryHasCountsBytesAndSecondsPerStep) {
   ASSERT_TRUE(s["lights"]["vpls_per_bounce"].is_array());
   std::uint64_t per_bounce = 0;
   for (const auto& n : s["lights"]["vpls_per_bounce"]) per_bounce += n.get<std::uint64_t>();
-  EXPECT_EQ(per_bounce, 4000u);
+  EXPECT_EQ(per_bounce, s["lights"]["vpls"].get<std::uint64_t>());
   const nlohmann::json& v = s["view"];
   EXPECT_EQ(v["primary_rays"].get<std::uint64_t>(), 64u * 64u * 2u);
   for (const char* key : {"samples", "submatrices", "mesh_blocks", "light_blocks", "vertices"})
@@ -418,30 +429,45 @@ TEST_F(BuildTest, MissingOutputDirectoryIsWriteFailure) {
   EXPECT_TRUE(Listing(dir_).empty());
 }
 
-// A failure after chunks were streamed (PARTITIONMATRIX cannot fit one sample and one VPL in a
-// 500-byte budget) leaves no archive, no graph, no temporary archive and no sort directory, and
-// does not touch an older archive at the same path.
+// Failures after chunks were streamed leave no archive, no graph, no temporary archive and no
+// sort directory, and do not touch an older archive at the same path: a host budget below the
+// external sort's minimum (fails in the geometry stage, after the materials chunk) and a device
+// budget that cannot hold one sample and one VPL (fails at PARTITIONMATRIX, after every
+// geometry and light chunk).
 TEST_F(BuildTest, FailureMidwayLeavesNoFileAndNoTemporaries) {
-  BuildOptions o = CornellOptions(dir_ / "out.ooc");
-  o.device_budget = 500;
-  try {
-    Build(o);
-    FAIL() << "no error";
-  } catch (const Error& e) {
-    EXPECT_EQ(e.code(), ExitCode::kResourceLimit) << e.what();
-    EXPECT_EQ(int(e.code()), 5);
-    EXPECT_NE(std::string(e.what()).find("--device-budget"), std::string::npos) << e.what();
+  struct Case {
+    const char* name;
+    std::uint64_t host_budget, device_budget;
+    const char* option;
+  };
+  for (const Case& c : {Case{"host budget", 16u << 10, 256u << 10, "--host-budget"},
+                        Case{"device budget", 64u << 20, 500, "--device-budget"}}) {
+    SCOPED_TRACE(c.name);
+    BuildOptions o = CornellOptions(dir_ / "out.ooc");
+    o.host_budget = c.host_budget;
+    o.device_budget = c.device_budget;
+    try {
+      Build(o);
+      ADD_FAILURE() << "no error";
+    } catch (const Error& e) {
+      EXPECT_EQ(e.code(), ExitCode::kResourceLimit) << e.what();
+      EXPECT_EQ(int(e.code()), 5);
+      EXPECT_NE(std::string(e.what()).find(c.option), std::string::npos) << e.what();
+    }
+    const auto left = Listing(dir_);
+    EXPECT_TRUE(left.empty()) << *left.begin();
   }
-  EXPECT_TRUE(Listing(dir_).empty()) << *Listing(dir_).begin();
 
   // An existing archive survives a failed rebuild unchanged.
   const fs::path good = dir_ / "good.ooc";
   Build(CornellOptions(good));
   const auto before = ReadBytes(good);
+  const auto graph_before = ReadBytes(GraphPath(good));
   BuildOptions again = CornellOptions(good);
   again.device_budget = 500;
   EXPECT_THROW(Build(again), Error);
   EXPECT_TRUE(ReadBytes(good) == before);
+  EXPECT_TRUE(ReadBytes(GraphPath(good)) == graph_before);
   EXPECT_EQ(Listing(dir_), (std::set<std::string>{"good.ooc", "good.ooc.main.oocg"}));
 }
 
@@ -474,10 +500,10 @@ void WriteTiledBox(const fs::path& obj, int grid) {
 }
 
 // A graph that needs more than 8192 mesh blocks is a resource limit (exit code 5) that names
-// the option to raise: 2 x 68^2 one-triangle chunks, each its own mesh block.
+// the option to raise: 2 x 66^2 one-triangle chunks, each its own mesh block.
 TEST_F(BuildTest, TooManyMeshBlocksNamesTheOptionToRaise) {
   const fs::path obj = dir_ / "tiles.obj";
-  WriteTiledBox(obj, 68);
+  WriteTiledBox(obj, 66);
   BuildOptions o = CornellOptions(dir_ / "out.ooc");
   o.input = obj;
   o.width = 16;

@@ -66,12 +66,23 @@ vec3 OffsetRayOrigin(vec3 p, vec3 n) {
 
 // Offsets a surface point toward `toward` (the other end of the segment). A zero normal means
 // the point is not on a surface: returned unchanged.
+//
+// Issue 6 (hard cases, tests/hard_cases_test.cpp ScaledAndTranslatedScenesGiveTheSameImage):
+// OffsetRayOrigin's constants assume a scene of about unit size near the origin. A scene
+// scaled by 1e-4 lies wholly inside its fixed-offset band (|p| < 1/32), so every shadow ray
+// started 1.5e-5 off its surface, 15% of that box (contact shadows leaked: -0.5% bias); at
+// 1e6 its 256 ulps are 16 units, 1.6% of a 1000-unit box (+0.2% bias). The error of a float
+// hit point scales with the coordinates' magnitude, and both segment ends are scene points,
+// so the offset is now relative to the larger magnitude of the two ends: 2^-18 of it (32 ulps),
+// along the normal. Scale-invariant, and no scene-dependent epsilon.
 vec3 OffsetSegmentEnd(vec3 p, vec3 n, vec3 toward) {
   float len2 = dot(n, n);
   if (!(len2 > 0.0)) return p;
   n *= inversesqrt(len2);
   if (dot(n, toward - p) < 0.0) n = -n;
-  return OffsetRayOrigin(p, n);
+  const float kRelativeOffset = 1.0 / 262144.0;
+  vec3 a = max(abs(p), abs(toward));
+  return p + n * (max(a.x, max(a.y, a.z)) * kRelativeOffset);
 }
 
 // A ray prepared for the watertight test: the axis permutation and shear of Woop et al.

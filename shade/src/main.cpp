@@ -1,6 +1,9 @@
 // ooc-shade: the shading service. `render` renders one view of an archive; `serve` is the
 // daemon of DESIGN §7. Thin main: parse flags, call ooc_shade, map errors to exit codes.
+#include <chrono>
 #include <cstdio>
+#include <cstdlib>
+#include <filesystem>
 #include <fstream>
 #include <iostream>
 #include <string>
@@ -13,12 +16,108 @@
 #include "ooc/shade/image_metrics.h"
 #include "ooc/shade/image_output.h"
 #include "ooc/shade/render.h"
+#include "ooc/shade/serve.h"
 
 namespace {
 
 constexpr const char* kExitCodes =
     "Exit codes: 0 ok, 1 bad arguments, 2 bad or unreadable input, 3 unsupported feature,\n"
     "            4 output/write failure, 5 resource limit (budget too small, graph overflow).";
+
+// `serve` and its shell client `submit`, `status`, `fetch` (DESIGN §7, docs/serve.md).
+struct ServiceCommands {
+  ooc::shade::ServeOptions serve;
+  std::string on_term = "finish";
+  long long result_ttl = 3600;
+  ooc::shade::ClientOptions client;
+  std::string archive, view, strategy, device_budget, id, stats;
+  std::filesystem::path output;
+  double error = -1;
+  bool exact = false, aovs = false, json = false, wait = false;
+  CLI::App *serve_cmd = nullptr, *submit_cmd = nullptr, *status_cmd = nullptr, *fetch_cmd = nullptr;
+
+  void AddClientOptions(CLI::App* c) {
+    if (const char* env = std::getenv("OOC_SHADE_SERVER")) client.server = env;
+    c->add_option("--server", client.server, "Daemon URL (default $OOC_SHADE_SERVER or http://127.0.0.1:8080)");
+    c->add_option("--token-file", client.token_file, "File holding the daemon's Bearer token");
+  }
+
+  void Add(CLI::App& app) {
+    serve_cmd = app.add_subcommand("serve", "Run the HTTP/JSON rendering daemon (docs/serve.md)");
+    serve_cmd->add_option("--root", serve.root, "Serve only archives under this folder")->required();
+    serve_cmd->add_option("--listen", serve.listen, "HOST:PORT (default 127.0.0.1:8080; port 0 = any free port)");
+    serve_cmd->add_option("--token-file", serve.token_file, "Require 'Authorization: Bearer TOKEN' (needed off loopback)");
+    serve_cmd->add_option("--max-queue", serve.max_queue, "Waiting jobs before 429 (default 16)")->check(CLI::PositiveNumber);
+    serve_cmd->add_option("--result-ttl", result_ttl, "Seconds finished jobs are kept (default 3600)")->check(CLI::NonNegativeNumber);
+    serve_cmd->add_option("--on-term", on_term, "SIGTERM: finish or cancel the running job (default finish)")
+        ->check(CLI::IsMember({"finish", "cancel"}));
+    serve_cmd->add_option("--port-file", serve.port_file, "Write the bound port here once listening");
+    serve_cmd->add_option("--device", serve.device, "Vulkan device index or name substring");
+
+    submit_cmd = app.add_subcommand("submit", "Submit a render job to a daemon; prints its id");
+    AddClientOptions(submit_cmd);
+    submit_cmd->add_option("--archive", archive, "Archive path relative to the daemon's --root")->required();
+    submit_cmd->add_option("--view", view, "View name (default main)");
+    submit_cmd->add_option("--strategy", strategy, "Graph traversal strategy")
+        ->check(CLI::IsMember({"naive1", "naive2", "mst", "local", "ant", "random", "auto"}));
+    submit_cmd->add_option("--device-budget", device_budget, "Peak device memory, e.g. 256MiB");
+    submit_cmd->add_option("--error", error, "Lightcut relative error threshold")->check(CLI::Range(0.0, 1.0));
+    submit_cmd->add_flag("--exact", exact, "Sum every VPL at every sample");
+    submit_cmd->add_flag("--aovs", aovs, "Add the AOV layers to the EXR");
+    submit_cmd->add_flag("--json", json, "Print the server's answer as JSON");
+
+    status_cmd = app.add_subcommand("status", "Print a job's state and progress");
+    AddClientOptions(status_cmd);
+    status_cmd->add_option("ID", id, "Job id")->required();
+    status_cmd->add_flag("--json", json, "Print the status JSON");
+    status_cmd->add_flag("--wait", wait, "Wait until the job is done, failed or cancelled");
+
+    fetch_cmd = app.add_subcommand("fetch", "Download a finished job's image (and stats)");
+    AddClientOptions(fetch_cmd);
+    fetch_cmd->add_option("ID", id, "Job id")->required();
+    fetch_cmd->add_option("-o,--output", output, "OpenEXR file to write")->required();
+    fetch_cmd->add_option("--stats", stats, "Also write the stats JSON here");
+    fetch_cmd->add_flag("--wait", wait, "Wait for the job to finish first");
+  }
+
+  // Returns the exit code, or -1 when none of these subcommands was given.
+  int Run() {
+    using namespace ooc;
+    if (*serve_cmd) {
+      serve.on_term = on_term == "cancel" ? shade::OnTerm::kCancel : shade::OnTerm::kFinish;
+      serve.result_ttl = std::chrono::seconds(result_ttl);
+      return shade::RunServe(serve);
+    }
+    if (*submit_cmd) {
+      nlohmann::json job = {{"archive", archive}};
+      if (!view.empty()) job["view"] = view;
+      if (!strategy.empty()) job["strategy"] = strategy;
+      if (!device_budget.empty()) job["device_budget"] = device_budget;
+      if (error >= 0) job["error"] = error;
+      if (exact) job["exact"] = true;
+      if (aovs) job["aovs"] = true;
+      const nlohmann::json r = shade::SubmitJob(client, job);
+      if (json) std::cout << r.dump(2) << "\n";
+      else std::cout << r.value("id", std::string()) << "\n";
+      return 0;
+    }
+    if (*status_cmd) {
+      const nlohmann::json s = wait ? shade::WaitForJob(client, id) : shade::GetJobStatus(client, id);
+      if (json) std::cout << s.dump(2) << "\n";
+      else std::cout << s.value("state", std::string()) << " " << s.value("progress", 0.0) << "\n";
+      return 0;
+    }
+    if (*fetch_cmd) {
+      if (wait) {
+        const nlohmann::json s = shade::WaitForJob(client, id);
+        if (s.value("state", std::string()) == "cancelled") ThrowBadArguments("job " + id + " was cancelled");
+      }
+      shade::FetchJob(client, id, output, stats);
+      return 0;
+    }
+    return -1;
+  }
+};
 
 }  // namespace
 
@@ -36,8 +135,32 @@ int main(int argc, char** argv) {
   render->add_option("-o,--output", o.output, "OpenEXR image to write (float RGB)")->required();
   render->add_option("--view", o.view, "View name (default main)");
   render->add_option("--device-budget", budget, "Peak device memory, e.g. 256MiB (default: the device's)");
-  render->add_option("--strategy", o.strategy, "Graph traversal: naive1 (default)")
-      ->check(CLI::IsMember({"naive1", "naive2", "mst", "local", "ant", "auto"}));
+  // Strategies and their parameters (issue 5; docs/strategies.md has the defaults' measurements).
+  shade::StrategyParams& sp = o.strategy_params;
+  std::string local_cost = "buffer";
+  render->add_option("--strategy", o.strategy,
+                     "Graph traversal: naive1, naive2, mst, local, ant, random (a baseline), or auto (default: "
+                     "the rule measured in docs/strategies.md)")
+      ->check(CLI::IsMember({"naive1", "naive2", "mst", "local", "ant", "random", "auto"}));
+  render->add_option("--strategy-seed", sp.seed, "Seed of the strategies' RANDOM (default 1)");
+  render->add_option("--local-cost", local_cost,
+                     "local's cost: buffer (bytes the simulated buffer loads, default) or distance (the seed's "
+                     "sum of distances to the in-core vertices)")
+      ->check(CLI::IsMember({"buffer", "distance"}));
+  render->add_option("--ants", sp.ants, "ant: NUM_ANT per iteration (default 8)")->check(CLI::Range(1u, 4096u));
+  render->add_option("--ant-iterations", sp.ant_iterations, "ant: MAX_ITERATIONS per subgraph (default 4)")
+      ->check(CLI::Range(1u, 100000u));
+  render->add_option("--subgraph-size", sp.subgraph_size, "ant: vertices per subgraph (default 128)")
+      ->check(CLI::Range(2u, 4096u));
+  render->add_option("--alpha", sp.alpha, "ant: exponent of the distance term (default 2)")->check(CLI::NonNegativeNumber);
+  render->add_option("--beta", sp.beta, "ant: exponent of the pheromone term (default 1)")->check(CLI::NonNegativeNumber);
+  render->add_option("--theta", sp.theta, "ant: distance scale in bytes (default 0 = the mean block size)")
+      ->check(CLI::NonNegativeNumber);
+  render->add_option("--gamma", sp.gamma, "ant: bytes added to each distance (default 0 = theta/64)")
+      ->check(CLI::NonNegativeNumber);
+  render->add_option("--evaporation", sp.evaporation, "ant: pheromone share lost per iteration (default 0.5)")
+      ->check(CLI::Range(0.0, 1.0));
+  render->add_option("--ant-threads", sp.threads, "ant: threads (default 0 = min(ants, hardware threads))");
   render->add_option("--error", o.error, "Lightcut relative error threshold (default 0.01)")
       ->check(CLI::Range(0.0f, 1.0f));
   render->add_flag("--exact", o.exact, "Sum every VPL at every sample (no lightcuts)");
@@ -55,6 +178,8 @@ int main(int argc, char** argv) {
   compare->add_option("TEST", cmp_test, "Image to measure")->required();
   compare->add_option("REF", cmp_ref, "Reference image")->required();
   compare->add_flag("--json", cmp_json, "Print JSON on stdout");
+  ServiceCommands service;
+  service.Add(app);
 
   try {
     app.parse(argc, argv);
@@ -64,8 +189,10 @@ int main(int argc, char** argv) {
   }
 
   try {
+    if (const int rc = service.Run(); rc >= 0) return rc;
     if (*render) {
       if (!budget.empty()) o.device_budget = ParseSize(budget, "--device-budget");
+      sp.local_cost = local_cost == "distance" ? shade::LocalCost::kDistance : shade::LocalCost::kBuffer;
       shade::Render(o);
     } else if (*compare) {
       const shade::ExrImage t = shade::ReadExr(cmp_test), r = shade::ReadExr(cmp_ref);

@@ -7,6 +7,7 @@
 #include <chrono>
 #include <cmath>
 #include <fstream>
+#include <optional>
 
 #include "ooc/format/archive.h"
 #include "ooc/format/chunks.h"
@@ -17,6 +18,7 @@
 #include "ooc/format/manifest.h"
 #include "ooc/format/units.h"
 #include "ooc/format/view_chunk.h"
+#include "ooc/shade/buffer_simulator.h"
 #include "ooc/shade/compute_pipeline.h"
 #include "ooc/shade/device_memory.h"
 #include "ooc/shade/effects.h"
@@ -114,6 +116,28 @@ nlohmann::json Render(const RenderOptions& o) {
   copt.device = DeviceSelector::Parse(o.device);
   VulkanContext ctx(copt);
   const std::uint64_t budget_bytes = o.device_budget ? o.device_budget : ctx.device_info().device_local_bytes;
+  {
+    // A budget below the largest block can never work: say so up front, naming the block and
+    // its size, before the per-view buffers below would fail on a less telling allocation
+    // (render_test: BudgetBelowLargestBlockFailsUpFront). The scheduler's own check, with the
+    // reserve and the submatrix state added, follows once those are known.
+    std::uint64_t largest = 0;
+    std::string which;
+    for (std::size_t b = 0; b < light_block_entry.size(); ++b)
+      if (const std::uint64_t n = LightBlockDeviceBytes(archive, light_block_entry[b]); n > largest) {
+        largest = n;
+        which = "light block " + std::to_string(b);
+      }
+    for (std::uint32_t j = 0; j < graph.mesh_block_count; ++j)
+      if (std::int64_t(j) != empty_block && mesh_bytes[j] > largest) {
+        largest = mesh_bytes[j];
+        which = "mesh block " + std::to_string(j);
+      }
+    if (budget_bytes < largest)
+      ThrowResourceLimit("device budget " + FormatBytes(budget_bytes) + " (" + std::to_string(budget_bytes) +
+                         " B) is below the largest block, " + which + " of " + FormatBytes(largest) + " (" +
+                         std::to_string(largest) + " B on the device); raise --device-budget");
+  }
   DeviceBudget budget(budget_bytes);
   const std::uint32_t max_cut = std::min<std::uint32_t>(view.max_cut_size ? view.max_cut_size : kDefaultMaxCutSize,
                                                         layout::kMaxCutCapacity);
@@ -180,10 +204,16 @@ nlohmann::json Render(const RenderOptions& o) {
   if (empty_block >= 0 && empty_block < std::int64_t(mesh_bytes.size())) mesh_bytes[empty_block] = 0;
   const TravelGraph travel = BuildGraph(vertices, sub_bytes, state_bytes, mesh_bytes);
   const auto t_search = Clock::now();
-  const Strategy strategy = ParseStrategy(o.strategy);
-  StrategyParams sparams;
+  // Issue 5: the strategy flags, plus the device the buffer simulator emulates (the same budget,
+  // reserve and prefetch depth as the scheduler below); auto resolves by the measured rule.
+  StrategyParams sparams = o.strategy_params;
+  sparams.buffer = {budget_bytes, reserve, /*max_prefetch_vertices=*/8};
+  ValidateStrategyParams(sparams);
+  const Strategy strategy = ResolveStrategy(ParseStrategy(o.strategy), travel, sparams);
   std::vector<std::uint32_t> path = SearchTravelPath(travel, strategy, sparams);
   const double search_s = Since(t_search);
+  // What the simulator predicts this path loads (nullopt: the scheduler will reject the path).
+  const std::optional<SimulationStats> predicted = PredictPath(travel, path, sparams.buffer);
 
   // Scene scale for the geometry-term bound.
   float extent = 0;
@@ -223,9 +253,14 @@ nlohmann::json Render(const RenderOptions& o) {
     sopt.budget_bytes = budget_bytes;
     sopt.reserve_bytes = reserve;
     // Bounds the host copies of blocks in flight (each load is read into host memory first).
-    sopt.max_prefetch_vertices = 8;
+    sopt.max_prefetch_vertices = sparams.buffer.max_prefetch_vertices;  // 8, as the simulator
     Progress bar("shading", travel.vertex_count());
-    sopt.progress = [&](std::uint32_t done, std::uint32_t) { bar.Set(done); };
+    sopt.progress = [&](std::uint32_t done, std::uint32_t total) {
+      bar.Set(done);
+      // serve's hooks (render_options.h): progress for GET /v1/jobs/{id}, and the cancel check.
+      if (o.progress) o.progress(total ? double(done) / total : 1.0);
+      if (o.cancelled && o.cancelled()) throw RenderCancelled();
+    };
     sstats = OutOfCoreShading(travel, std::move(path), backend, sopt);
     bar.Finish();
     bytes_read = backend.bytes_read();
@@ -270,7 +305,7 @@ nlohmann::json Render(const RenderOptions& o) {
   if (!o.png.empty()) WritePng(o.png.string(), int(view.width), int(view.height), rgb);
 
   nlohmann::json stats;
-  stats["strategy"] = o.strategy == "auto" ? "naive1" : o.strategy;
+  stats["strategy"] = StrategyName(strategy);  // auto resolved (issue 5)
   stats["device_name"] = ctx.device_info().name;
   stats["time_s"] = {{"total", Since(t0)},
                      {"io_wait", sstats.io_wait_s},
@@ -281,8 +316,16 @@ nlohmann::json Render(const RenderOptions& o) {
   stats["io"] = {{"bytes_read", bytes_read},
                  {"bytes_uploaded", bytes_uploaded},
                  {"block_loads", sstats.residency.loads},
-                 {"evictions", sstats.residency.evictions}};
+                 {"evictions", sstats.residency.evictions},
+                 // Issue 5: the simulator's prediction and the compulsory I/O (every block once).
+                 {"predicted_bytes", predicted ? nlohmann::json(predicted->bytes_loaded) : nlohmann::json()},
+                 {"scheduled_bytes", sstats.residency.bytes_loaded},  // same units as predicted_bytes
+                 {"unique_bytes", travel.TotalBlockBytes()}};
   stats["device"] = {{"budget_bytes", budget_bytes}, {"peak_bytes", budget.peak_bytes()}, {"reserve_bytes", reserve}};
+  // Errors the validation layer reported so far (OOC_VALIDATION=1; 0 without it). Messages at
+  // teardown come later: they go to stderr, which the validation CTest entries also scan.
+  stats["validation_enabled"] = ctx.validation_enabled();
+  stats["validation_errors"] = ctx.validation_error_count();
   stats["graph"] = {{"vertices", graph.vertex_count()},
                     {"submatrices", graph.submatrix_count},
                     {"mesh_blocks", graph.mesh_block_count},

@@ -1,5 +1,7 @@
-// Seed Algorithm 4, NAIVEONE and NAIVETWO, plus what every deterministic strategy shares:
-// --strategy parsing, SEARCHTRAVELPATH's dispatch and the unvisited_list.
+// Seed Algorithm 4, NAIVEONE and NAIVETWO, plus what every strategy shares: --strategy
+// parsing, the auto rule, SEARCHTRAVELPATH's dispatch, the generator and the unvisited_list.
+#include <cmath>
+#include <limits>
 #include <string>
 
 #include "ooc/format/error.h"
@@ -7,9 +9,7 @@
 
 namespace ooc::shade {
 namespace detail {
-namespace {
 
-// splitmix64: a fixed generator, so a seed gives the same path with every standard library.
 std::uint64_t NextRandom(std::uint64_t& state) {
   std::uint64_t z = (state += 0x9E3779B97F4A7C15ull);
   z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
@@ -17,7 +17,13 @@ std::uint64_t NextRandom(std::uint64_t& state) {
   return z ^ (z >> 31);
 }
 
-}  // namespace
+double NextUnit(std::uint64_t& state) { return double(NextRandom(state) >> 11) * 0x1.0p-53; }
+
+BufferSimulatorOptions SimulatorOptions(const StrategyParams& params) {
+  BufferSimulatorOptions o = params.buffer;
+  if (o.budget_bytes == 0) o.budget_bytes = std::numeric_limits<std::uint64_t>::max();
+  return o;
+}
 
 UnvisitedList::UnvisitedList(const TravelGraph& graph, std::uint64_t seed)
     : graph_(graph),
@@ -113,15 +119,12 @@ std::vector<std::uint32_t> NaiveTwo(const TravelGraph& graph, const StrategyPara
 }
 
 Strategy ParseStrategy(std::string_view name) {
-  if (name == "naive1" || name == "auto") return Strategy::kNaive1;
-  if (name == "naive2") return Strategy::kNaive2;
-  if (name == "mst") return Strategy::kMst;
-  if (name == "local" || name == "ant") {
-    ThrowUnsupported("--strategy " + std::string(name) +
-                     ": not implemented in this build (use naive1, naive2 or mst)");
+  for (Strategy s : {Strategy::kNaive1, Strategy::kNaive2, Strategy::kMst, Strategy::kLocal, Strategy::kAnt,
+                     Strategy::kRandom, Strategy::kAuto}) {
+    if (name == StrategyName(s)) return s;
   }
   ThrowBadArguments("--strategy '" + std::string(name) +
-                    "': unknown; expected naive1, naive2, mst, local, ant or auto");
+                    "': unknown; expected naive1, naive2, mst, local, ant, random or auto");
 }
 
 const char* StrategyName(Strategy strategy) {
@@ -132,19 +135,57 @@ const char* StrategyName(Strategy strategy) {
       return "naive2";
     case Strategy::kMst:
       return "mst";
+    case Strategy::kLocal:
+      return "local";
+    case Strategy::kAnt:
+      return "ant";
+    case Strategy::kRandom:
+      return "random";
+    case Strategy::kAuto:
+      return "auto";
   }
   return "unknown";
 }
 
+Strategy ResolveStrategy(Strategy strategy, const TravelGraph& graph, const StrategyParams& params) {
+  if (strategy != Strategy::kAuto) return strategy;
+  (void)graph;
+  (void)params;
+  return Strategy::kLocal;  // MEASURE-PENDING
+}
+
+void ValidateStrategyParams(const StrategyParams& p) {
+  auto bad = [](const char* flag, const std::string& why) { ThrowBadArguments(std::string(flag) + ": " + why); };
+  if (p.ants < 1) bad("--ants", "must be at least 1");
+  if (p.ant_iterations < 1) bad("--ant-iterations", "must be at least 1");
+  if (p.subgraph_size < 2 || p.subgraph_size > 4096) bad("--subgraph-size", "must be in [2, 4096]");
+  auto non_negative = [&](const char* flag, double x) {
+    if (!std::isfinite(x) || x < 0) bad(flag, "must be finite and >= 0");
+  };
+  non_negative("--alpha", p.alpha);
+  non_negative("--beta", p.beta);
+  non_negative("--theta", p.theta);
+  non_negative("--gamma", p.gamma);
+  if (!std::isfinite(p.evaporation) || p.evaporation < 0 || p.evaporation > 1) bad("--evaporation", "must be in [0, 1]");
+}
+
 std::vector<std::uint32_t> SearchTravelPath(const TravelGraph& graph, Strategy strategy,
                                             const StrategyParams& params) {
-  switch (strategy) {
+  switch (ResolveStrategy(strategy, graph, params)) {
     case Strategy::kNaive1:
       return NaiveOne(graph, params);
     case Strategy::kNaive2:
       return NaiveTwo(graph, params);
     case Strategy::kMst:
       return Mst(graph, params);
+    case Strategy::kLocal:
+      return LocalSearch(graph, params);
+    case Strategy::kAnt:
+      return AntColony(graph, params);
+    case Strategy::kRandom:
+      return RandomOrder(graph, params);
+    case Strategy::kAuto:
+      break;
   }
   OOC_CHECK(false);
   return {};

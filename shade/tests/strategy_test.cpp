@@ -150,20 +150,12 @@ TEST(StrategyTravelGraph, BuildGraphRejectsBadInput) {
             ExitCode::kOk);
 }
 
-TEST(StrategyParse, NamesAutoAndUnimplemented) {
+// (Issue 5 implemented local and ant, and auto became the measured rule: their parsing is
+// tested in strategy_local_test.cpp, StrategyParse.NamesParamsAndAuto.)
+TEST(StrategyParse, NamesOfTheDeterministicStrategies) {
   EXPECT_EQ(ParseStrategy("naive1"), Strategy::kNaive1);
   EXPECT_EQ(ParseStrategy("naive2"), Strategy::kNaive2);
   EXPECT_EQ(ParseStrategy("mst"), Strategy::kMst);
-  EXPECT_EQ(ParseStrategy("auto"), Strategy::kNaive1);
-  for (const char* name : {"local", "ant"}) {
-    try {
-      ParseStrategy(name);
-      ADD_FAILURE() << name;
-    } catch (const Error& e) {
-      EXPECT_EQ(e.code(), ExitCode::kUnsupported);
-      EXPECT_NE(std::string(e.what()).find("not implemented in this build"), std::string::npos);
-    }
-  }
   try {
     ParseStrategy("fastest");
     ADD_FAILURE();

@@ -3,7 +3,11 @@
 
 #include <cstdint>
 #include <filesystem>
+#include <functional>
+#include <stdexcept>
 #include <string>
+
+#include "ooc/shade/strategy.h"
 
 namespace ooc::shade {
 
@@ -12,7 +16,10 @@ struct RenderOptions {
   std::filesystem::path output;          // -o OUT.exr
   std::string view = "main";             // --view
   std::uint64_t device_budget = 0;       // --device-budget; 0 = the device's own limit
-  std::string strategy = "naive1";       // --strategy
+  std::string strategy = "auto";         // --strategy (auto: the measured rule, docs/strategies.md)
+  // --strategy-seed, --ants, --ant-iterations, --subgraph-size, --alpha, --beta, --theta,
+  // --gamma, --evaporation, --ant-threads, --local-cost (issue 5). Render fills in .buffer.
+  StrategyParams strategy_params;
   float error = 0.01f;                   // --error: lightcut relative error threshold
   bool exact = false;                    // --exact: every VPL at every sample
   std::filesystem::path stats;           // --stats STATS.json (empty: none)
@@ -20,6 +27,18 @@ struct RenderOptions {
   bool aovs = false;                     // --aovs: direct, indirect, cut_size layers in the EXR
   std::string device;                    // --device: index or name substring; empty = prefer discrete
   std::string effects;                   // --effects NAME=on|off[,...]: force an effect (issue 7)
+  // Hooks for `serve` (shade/src/job_queue.cpp); unset for `render`. Both are called on the
+  // rendering thread after every scheduled vertex. progress gets the fraction of vertices done
+  // (0..1); when cancelled returns true, Render throws RenderCancelled, and unwinding frees the
+  // job's device memory (RAII).
+  std::function<void(double)> progress;
+  std::function<bool()> cancelled;
+};
+
+// Thrown by Render when RenderOptions::cancelled returned true. Not an ooc::Error: a cancel is
+// no failure class, and nothing but the daemon's job runner ever sets the hook.
+struct RenderCancelled : std::runtime_error {
+  RenderCancelled() : std::runtime_error("the render was cancelled") {}
 };
 
 }  // namespace ooc::shade

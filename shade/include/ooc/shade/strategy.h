@@ -20,45 +20,114 @@
 // by VertexBytes, again with a forward cursor; RANDOM draws from an array of the unvisited
 // vertices with swap-removal.
 //
-// The non-deterministic strategies (local, ant: Algorithms 5-6) are not in this build yet.
+// Non-deterministic strategies, Algorithms 5-6 (they run the buffer simulator,
+// buffer_simulator.h, at the real budget, so their edge weights change with the buffer state):
+//   local   LOCALSEARCH (strategy_local.cpp): the next vertex is the one whose summed DISTANCE to
+//           all in-core vertices is least. Candidates are restricted to the unvisited vertices
+//           sharing a block with an in-core vertex plus one fallback (the unvisited vertex with
+//           the fewest bytes); without the state-budget rule below this restriction is exact
+//           (strategy_local.cpp proves it), and it makes a step cost O(in-core mesh blocks +
+//           vertices of open submatrices) instead of O(V).
+//   ant     ANTCOLONY (strategy_ant.cpp): DIVIDEINTOSUBGRAPH, then per subgraph NUM_ANT ants
+//           on threads for MAX_ITERATIONS, RANDOMSELECT by distance and pheromone,
+//           UPDATEPHEROMONE from the simulated bytes, the buffer state carried over.
+// Baseline, not a strategy of the seed:
+//   random  a seeded random order (strategy_random.cpp), for the benchmark's I/O baseline.
+// auto picks one of them by the rule measured in docs/strategies.md (ResolveStrategy).
+//
+// The strategies that run the simulator (local, ant, random) only pick vertices the simulator
+// allows (BufferSimulator::CanSwapIn): a new submatrix opens beside others only while all
+// their states and the largest vertex of any of them fit the budget, so the scheduler never
+// rejects their path. The deterministic strategies ignore the budget, as the seed's do.
 #pragma once
 
 #include <cstdint>
 #include <string>
+#include <span>
 #include <string_view>
 #include <vector>
 
+#include "ooc/shade/buffer_simulator.h"
 #include "ooc/shade/travel_graph.h"
 
 namespace ooc::shade {
 
-enum class Strategy { kNaive1, kNaive2, kMst };
+enum class Strategy { kNaive1, kNaive2, kMst, kLocal, kAnt, kRandom, kAuto };
 
+// The cost LOCALSEARCH minimises (strategy_local.cpp, docs/strategies.md):
+//   kBuffer    the bytes the simulated buffer must load (and allocate: a new submatrix's state,
+//              its light block and its mesh blocks not in core), ties broken by the seed's sum
+//              of distances to the in-core vertices. The default: it measured 3-10x less I/O.
+//   kDistance  the seed's Algorithm 5 as written: the sum of DISTANCE to all in-core vertices.
+enum class LocalCost { kBuffer, kDistance };
+
+// Parameters of every strategy (the `ooc-shade render` flags in brackets; docs/strategies.md).
 struct StrategyParams {
-  std::uint64_t seed = 1;  // seeds RANDOM (the start vertex and restarts)
+  std::uint64_t seed = 1;  // [--strategy-seed] seeds RANDOM (start vertex, restarts, ants)
+  // The device the simulator emulates (local, ant, random, auto): budget_bytes 0 = unlimited.
+  BufferSimulatorOptions buffer;
+  LocalCost local_cost = LocalCost::kBuffer;  // [--local-cost buffer|distance]
+  // Algorithm 6.
+  std::uint32_t ants = 8;            // [--ants] NUM_ANT, per iteration
+  std::uint32_t ant_iterations = 4;  // [--ant-iterations] MAX_ITERATIONS, per subgraph
+  std::uint32_t subgraph_size = 128;  // [--subgraph-size] DIVIDEINTOSUBGRAPH's vertices per subgraph
+  double alpha = 2.0;                // [--alpha] weight of the distance term
+  double beta = 1.0;                 // [--beta] weight of the pheromone term
+  double theta = 0.0;                // [--theta] distance scale in bytes; 0 = the mean block bytes
+  double gamma = 0.0;                // [--gamma] bytes added to a distance; 0 = theta / 64
+  double evaporation = 0.5;          // [--evaporation] share of the pheromone lost per iteration
+  std::uint32_t threads = 0;         // [--ant-threads] 0 = min(ants, hardware threads)
 };
 
-// Parses --strategy. "naive1", "naive2", "mst"; "auto" is naive1 in this build (it keeps one
-// submatrix state alive at a time, so it runs at the smallest budget; the measured rule of
-// issue 5 replaces this). "local" and "ant" throw ooc::Error kUnsupported ("not implemented in
-// this build"); anything else throws kBadArguments listing the names. Safe on any input.
+// Parses --strategy: "naive1", "naive2", "mst", "local", "ant", "random", "auto" (kAuto, which
+// ResolveStrategy turns into one of the others). Anything else throws ooc::Error kBadArguments
+// listing the names. Safe on any input.
 Strategy ParseStrategy(std::string_view name);
-// "naive1", "naive2", "mst".
+// "naive1", "naive2", "mst", "local", "ant", "random", "auto".
 const char* StrategyName(Strategy strategy);
+// kAuto -> the strategy the measured rule of docs/strategies.md picks for this graph and
+// params.buffer; any other strategy is returned unchanged. O(V).
+Strategy ResolveStrategy(Strategy strategy, const TravelGraph& graph, const StrategyParams& params);
+// Checks the parameters: ants, ant_iterations >= 1, subgraph_size in [2, 4096], alpha, beta >= 0,
+// theta, gamma >= 0 and finite, evaporation in [0, 1]. Throws kBadArguments naming the flag.
+void ValidateStrategyParams(const StrategyParams& params);
 
 // SEARCHTRAVELPATH: a permutation of 0 .. graph.vertex_count()-1 in visiting order.
-// Deterministic for a given graph, strategy and params.seed. Precondition: `graph` came from
-// BuildGraph.
+// Deterministic for a given graph, strategy and params (whatever params.threads is).
+// Preconditions: `graph` came from BuildGraph; params valid (ValidateStrategyParams). local,
+// ant, random and auto throw kResourceLimit when params.buffer cannot hold the largest vertex.
 std::vector<std::uint32_t> SearchTravelPath(const TravelGraph& graph, Strategy strategy,
                                             const StrategyParams& params);
 
 // The strategies themselves (SearchTravelPath dispatches to them). Algorithm 4's NAIVEONE,
-// NAIVETWO and MST.
+// NAIVETWO and MST; Algorithm 5's LOCALSEARCH; Algorithm 6's ANTCOLONY; the random baseline.
 std::vector<std::uint32_t> NaiveOne(const TravelGraph& graph, const StrategyParams& params);
 std::vector<std::uint32_t> NaiveTwo(const TravelGraph& graph, const StrategyParams& params);
 std::vector<std::uint32_t> Mst(const TravelGraph& graph, const StrategyParams& params);
+std::vector<std::uint32_t> LocalSearch(const TravelGraph& graph, const StrategyParams& params);
+std::vector<std::uint32_t> AntColony(const TravelGraph& graph, const StrategyParams& params);
+std::vector<std::uint32_t> RandomOrder(const TravelGraph& graph, const StrategyParams& params);
+
+// DIVIDEINTOSUBGRAPH (Algorithm 6 line 2): groups the submatrices, whole and in the order of
+// their first vertex in `order` (a permutation; ant uses local's), into subgraphs of at most
+// max_size vertices; a subgraph lists its vertices in their order in `order`, so an order that
+// keeps each submatrix consecutive (naive1's) is cut into consecutive pieces. A submatrix with
+// more than max_size vertices is cut into subgraphs of its own. So when a subgraph begins no
+// submatrix is half done, and an ant can always finish its subgraph within the budget.
+// Precondition: max_size >= 1. O(V).
+std::vector<std::vector<std::uint32_t>> DivideIntoSubgraph(const TravelGraph& graph,
+                                                           std::span<const std::uint32_t> order,
+                                                           std::uint32_t max_size);
 
 namespace detail {
+
+// splitmix64 step: the fixed generator every strategy draws from, so a seed gives the same path
+// with every standard library.
+std::uint64_t NextRandom(std::uint64_t& state);
+// A uniform double in [0, 1) from NextRandom.
+double NextUnit(std::uint64_t& state);
+// params.buffer with budget 0 read as unlimited.
+BufferSimulatorOptions SimulatorOptions(const StrategyParams& params);
 
 // unvisited_list of Algorithm 4 with the two searches the strategies need, both amortised O(1):
 // RANDOM (a uniform draw from a seeded generator) and SHORTESTEDGE over a submatrix's or a

@@ -1,0 +1,313 @@
+#!/usr/bin/env python3
+"""What accuracy costs in time (issue 6, part A).
+
+For each scene: sweeps the lightcut threshold --error, the VPL count --vpls and --exact, timing
+ooc-prep (prep_s) and ooc-shade render (shade_s), and measures each image against
+  (a) the --exact image with the same VPLs (the lightcut error), and
+  (b) the path-traced reference (the total error: VPL noise, clamping bias, lightcut error),
+with the metrics of ../shared/scenes/README.md (`ooc-shade compare TEST REF --json`). Mitsuba
+3's path tracer renders the same scene on the same machine in the same run (an spp sweep) as
+the peer's curve. Writes OUT/accuracy.csv and OUT/accuracy.png (error against time, log-log, one
+curve per knob and scene).
+
+Scenes: ../shared/scenes/cornell-box (max_depth 3 reference, --bounces 1),
+../shared/scenes/cornell-box-measured (max_depth 2 reference, --bounces 0) and bunny-box, the
+Stanford bunny (../shared/scenes/bunny-raw) in the example Cornell box written by
+bench/make_bunny_box.py --copies 1, whose reference this script path-traces with Mitsuba
+(max_depth 3, --ref-spp spp). Renders are RES x RES (default 128); the shipped 256x256
+references are reduced by 2x2 box averaging (exact for a box pixel filter).
+
+Usage: accuracy_bench.py --build BUILD_DIR [--out docs] [--res 128] [--scenes a,b,c] [--quick]
+Needs: pip install mitsuba matplotlib numpy; for llvm_ad_rgb (default; --variant scalar_rgb
+otherwise) LLVM >= 16: apt-get install libllvm19, DRJIT_LIBLLVM_PATH is set below if unset.
+"""
+import argparse
+import csv
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+SOURCE = os.path.dirname(HERE)
+SHARED = os.path.join(SOURCE, "..", "shared", "scenes")
+LLVM = "/usr/lib/x86_64-linux-gnu/libLLVM.so.19.1"
+
+
+def log(*a):
+    print(*a, file=sys.stderr, flush=True)
+
+
+# ------------------------------------------------------------------------------------------
+# Scenes
+
+def scene_table(work, res):
+    cb = os.path.join(SHARED, "cornell-box")
+    cbm = os.path.join(SHARED, "cornell-box-measured")
+    bunny_dir = os.path.join(work, "bunny-box")
+    if not os.path.exists(os.path.join(bunny_dir, "scene.obj")):
+        subprocess.run([sys.executable, os.path.join(HERE, "make_bunny_box.py"), bunny_dir, "--copies", "1",
+                        "--bunny", os.path.join(SHARED, "bunny-raw", "bunny.ply")], check=True,
+                       stdout=subprocess.DEVNULL)
+    cam_cb = dict(origin=[0, 0, 3.9], target=[0, 0, 2.9], up=[0, 1, 0], fov=39.3077, axis="smaller")
+    cam_cbm = dict(origin=[278, 273, -800], target=[278, 273, -799], up=[0, 1, 0], fov=39.3077, axis="y")
+    return {
+        "cornell-box": dict(obj=os.path.join(cb, "scene.obj"), cam=cam_cb, bounces=1,
+                            ref=os.path.join(cb, "ref_md3.exr")),
+        "cornell-box-measured": dict(obj=os.path.join(cbm, "scene.obj"), cam=cam_cbm, bounces=0,
+                                     ref=os.path.join(cbm, "ref_md2.exr")),
+        "bunny-box": dict(obj=os.path.join(bunny_dir, "scene.obj"), cam=cam_cb, bounces=1, ref=None),
+    }
+
+
+# ------------------------------------------------------------------------------------------
+# Mitsuba 3: the OBJ + MTL as the scenes README says (twosided diffuse Kd, one-sided area
+# emitters Ke, face normals, box filter, path integrator).
+
+def load_obj(path):
+    verts, groups, mtllib, cur = [], {}, None, "default"
+    for line in open(path):
+        w = line.split()
+        if not w:
+            continue
+        if w[0] == "v":
+            verts.append(tuple(float(x) for x in w[1:4]))
+        elif w[0] == "f":
+            idx = []
+            for t in w[1:]:
+                i = int(t.split("/")[0])
+                idx.append(i - 1 if i > 0 else len(verts) + i)
+            for k in range(1, len(idx) - 1):
+                groups.setdefault(cur, []).append((idx[0], idx[k], idx[k + 1]))
+        elif w[0] == "usemtl":
+            cur = w[1]
+        elif w[0] == "mtllib":
+            mtllib = os.path.join(os.path.dirname(path), w[1])
+    mats, name = {}, None
+    if mtllib and os.path.exists(mtllib):
+        for line in open(mtllib):
+            w = line.split()
+            if not w:
+                continue
+            if w[0] == "newmtl":
+                name = w[1]
+                mats[name] = {"Kd": [0.8] * 3, "Ke": [0.0] * 3}
+            elif w[0] in ("Kd", "Ke") and name:
+                mats[name][w[0]] = [float(x) for x in w[1:4]]
+    return verts, groups, mats
+
+
+def write_ply(path, V, F):
+    import numpy as np
+    with open(path, "wb") as f:
+        f.write((f"ply\nformat binary_little_endian 1.0\nelement vertex {len(V)}\nproperty float x\n"
+                 f"property float y\nproperty float z\nelement face {len(F)}\n"
+                 f"property list uchar int vertex_indices\nend_header\n").encode())
+        f.write(np.asarray(V, dtype="<f4").tobytes())
+        rec = np.zeros(len(F), dtype=[("n", "u1"), ("i", "<i4", 3)])
+        rec["n"] = 3
+        rec["i"] = F
+        f.write(rec.tobytes())
+
+
+def mitsuba_dict(mi, obj, cam, res, max_depth, work):
+    """The scene as a Mitsuba dict with one PLY shape per usemtl group (face normals)."""
+    import numpy as np
+    verts, groups, mats = load_obj(obj)
+    V = np.array(verts, dtype=np.float32)
+    d = {"type": "scene",
+         "integrator": {"type": "path", "max_depth": max_depth, "rr_depth": 5},
+         "sensor": {"type": "perspective", "fov": cam["fov"], "fov_axis": cam["axis"],
+                    "to_world": mi.ScalarTransform4f().look_at(origin=cam["origin"], target=cam["target"], up=cam["up"]),
+                    "film": {"type": "hdrfilm", "width": res, "height": res, "rfilter": {"type": "box"},
+                             "pixel_format": "rgb"},
+                    "sampler": {"type": "independent", "sample_count": 1}}}
+    base = os.path.splitext(os.path.basename(obj))[0]
+    for gi, (name, faces) in enumerate(groups.items()):
+        m = mats.get(name, {"Kd": [0.8] * 3, "Ke": [0.0] * 3})
+        F = np.array(faces, dtype=np.int64)
+        used = np.unique(F)
+        remap = np.zeros(len(V), dtype=np.int64)
+        remap[used] = np.arange(len(used))
+        ply = os.path.join(work, f"{base}_{abs(hash(obj))}_{gi}.ply")
+        if not os.path.exists(ply):
+            write_ply(ply, V[used], remap[F])
+        s = {"type": "ply", "filename": ply, "face_normals": True,
+             "bsdf": {"type": "twosided", "material": {"type": "diffuse",
+                                                        "reflectance": {"type": "rgb", "value": m["Kd"]}}}}
+        if max(m["Ke"]) > 0:
+            s["emitter"] = {"type": "area", "radiance": {"type": "rgb", "value": m["Ke"]}}
+        d[f"shape{gi}"] = s
+    return d
+
+
+def mitsuba_render(mi, scene_dict, spp, seed, out_exr):
+    """Renders in passes of at most 64 spp with different seeds (as the references were made);
+    returns seconds (scene load + render + write)."""
+    import numpy as np
+    t0 = time.perf_counter()
+    scene = mi.load_dict(scene_dict)
+    acc, done, k = None, 0, 0
+    while done < spp:
+        n = min(64, spp - done)
+        img = np.array(mi.render(scene, spp=n, seed=seed * 100003 + k))
+        acc = img * n if acc is None else acc + img * n
+        done += n
+        k += 1
+    mi.Bitmap((acc / spp).astype(np.float32)).write(out_exr)
+    return time.perf_counter() - t0
+
+
+# ------------------------------------------------------------------------------------------
+# ooc
+
+def run(cmd, **kw):
+    env = dict(os.environ, XDG_RUNTIME_DIR=os.environ.get("XDG_RUNTIME_DIR", "/tmp"), OOC_LOG_LEVEL="warn")
+    t0 = time.perf_counter()
+    p = subprocess.run(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **kw)
+    dt = time.perf_counter() - t0
+    if p.returncode != 0:
+        raise RuntimeError(f"{' '.join(cmd)} failed ({p.returncode}):\n{p.stderr[-2000:]}")
+    return p.stdout, dt
+
+
+def compare(build, test, ref):
+    out, _ = run([os.path.join(build, "ooc-shade"), "compare", test, ref, "--json"])
+    return json.loads(out)
+
+
+def downsample(src, dst, factor):
+    import numpy as np
+    import mitsuba as mi
+    a = np.array(mi.Bitmap(src))[..., :3].astype(np.float64)
+    h, w = a.shape[0] // factor, a.shape[1] // factor
+    a = a[:h * factor, :w * factor].reshape(h, factor, w, factor, 3).mean(axis=(1, 3))
+    mi.Bitmap(a.astype(np.float32)).write(dst)
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--build", required=True, help="build directory with ooc-prep and ooc-shade")
+    ap.add_argument("--out", default=os.path.join(SOURCE, "docs"))
+    ap.add_argument("--work", default=None, help="scratch directory (default: a temporary one)")
+    ap.add_argument("--res", type=int, default=128)
+    ap.add_argument("--scenes", default="cornell-box,cornell-box-measured,bunny-box")
+    ap.add_argument("--vpls", default="1000,3000,10000,30000,100000")
+    ap.add_argument("--errors", default="0.1,0.05,0.02,0.01,0.005,0.002")
+    ap.add_argument("--sweep-vpls", type=int, default=10000, help="VPL count of the --error sweep")
+    ap.add_argument("--exact-max", type=int, default=10000, help="largest VPL count rendered with --exact")
+    ap.add_argument("--spp", default="1,4,16,64,256")
+    ap.add_argument("--ref-spp", type=int, default=2048, help="Mitsuba reference spp for bunny-box")
+    ap.add_argument("--variant", default="llvm_ad_rgb")
+    ap.add_argument("--quick", action="store_true", help="a smoke run: few settings")
+    a = ap.parse_args()
+    if a.quick:
+        a.vpls, a.errors, a.spp, a.ref_spp, a.sweep_vpls, a.exact_max = "1000,3000", "0.1,0.01", "1,4", 64, 1000, 1000
+    if a.variant.startswith("llvm") and "DRJIT_LIBLLVM_PATH" not in os.environ and os.path.exists(LLVM):
+        os.environ["DRJIT_LIBLLVM_PATH"] = LLVM
+    import mitsuba as mi
+    mi.set_variant(a.variant)
+    work = a.work or tempfile.mkdtemp(prefix="ooc_accuracy_")
+    os.makedirs(work, exist_ok=True)
+    os.makedirs(a.out, exist_ok=True)
+    build = os.path.abspath(a.build)
+    scenes = scene_table(work, a.res)
+    vpl_counts = [int(x) for x in a.vpls.split(",")]
+    errors = [float(x) for x in a.errors.split(",")]
+    rows = []
+    t_start = time.perf_counter()
+
+    def add(scene, knob, setting, vpls, error, prep_s, shade_s, m_exact, m_ref):
+        row = dict(scene=scene, knob=knob, setting=setting, vpls=vpls, error=error, prep_s=round(prep_s, 3),
+                   shade_s=round(shade_s, 3), time_s=round(prep_s + shade_s, 3))
+        for key in ("relmse", "rmse", "mean_rel_bias"):
+            row[f"lightcut_{key}"] = m_exact.get(key, "") if m_exact else ""
+            row[f"ref_{key}"] = m_ref[key]
+        rows.append(row)
+        log(f"  {scene:22s} {knob:7s} {setting:>10s}  prep {prep_s:6.2f} s  shade {shade_s:6.2f} s  "
+            f"relmse {m_ref['relmse']:.4g}  bias {m_ref['mean_rel_bias']:+.4f}"
+            + (f"  cut relmse {m_exact['relmse']:.3g}" if m_exact else ""))
+
+    for name in a.scenes.split(","):
+        sc = scenes[name]
+        log(f"{name}:")
+        cam, bounces = sc["cam"], sc["bounces"]
+        max_depth = bounces + 2
+        # The reference at RES: the shipped 256² one reduced 2x2, or Mitsuba at --ref-spp.
+        ref = os.path.join(work, f"{name}_ref.exr")
+        if sc["ref"]:
+            downsample(sc["ref"], ref, 256 // a.res)
+        elif not os.path.exists(ref):
+            d = mitsuba_dict(mi, sc["obj"], cam, a.res, max_depth, work)
+            secs = mitsuba_render(mi, d, a.ref_spp, 7919, ref)
+            log(f"  reference: mitsuba {a.variant} {a.ref_spp} spp at {a.res}², {secs:.1f} s")
+        # Mitsuba's spp sweep (seeds differ from the reference's).
+        d = mitsuba_dict(mi, sc["obj"], cam, a.res, max_depth, work)
+        for spp in [int(x) for x in a.spp.split(",")]:
+            out = os.path.join(work, f"{name}_mi_{spp}.exr")
+            secs = mitsuba_render(mi, d, spp, 1, out)
+            add(name, "mitsuba", f"{spp}spp", 0, "", 0.0, secs, None, compare(build, out, ref))
+        # ooc: prep per VPL count, then --exact (up to --exact-max) and the --error values.
+        for n in vpl_counts:
+            arch = os.path.join(work, f"{name}_{n}.ooc")
+            o, c = cam["origin"], cam["target"]
+            _, prep_s = run([os.path.join(build, "ooc-prep"), "build", sc["obj"], "-o", arch,
+                             "--eye", ",".join(map(str, o)), "--target", ",".join(map(str, c)),
+                             "--up", ",".join(map(str, cam["up"])), "--fov", str(cam["fov"]),
+                             "--fov-axis", cam["axis"], "--resolution", f"{a.res}x{a.res}",
+                             "--vpls", str(n), "--bounces", str(bounces)])
+            exact = None
+            if n <= a.exact_max:
+                exact = os.path.join(work, f"{name}_{n}_exact.exr")
+                _, shade_s = run([os.path.join(build, "ooc-shade"), "render", arch, "-o", exact, "--exact"])
+                add(name, "exact", f"{n}", n, "", prep_s, shade_s, None, compare(build, exact, ref))
+            sweep = errors if n == a.sweep_vpls else [0.01]
+            for e in sweep:
+                out = os.path.join(work, f"{name}_{n}_e{e}.exr")
+                _, shade_s = run([os.path.join(build, "ooc-shade"), "render", arch, "-o", out, "--error", str(e)])
+                m_exact = compare(build, out, exact) if exact else None
+                if e == 0.01:
+                    add(name, "vpls", f"{n}", n, e, prep_s, shade_s, m_exact, compare(build, out, ref))
+                if n == a.sweep_vpls:
+                    add(name, "error", f"{e}", n, e, prep_s, shade_s, m_exact, compare(build, out, ref))
+
+    csv_path = os.path.join(a.out, "accuracy.csv")
+    with open(csv_path, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(rows[0].keys()))
+        w.writeheader()
+        w.writerows(rows)
+    log(f"wrote {csv_path} ({len(rows)} rows, {time.perf_counter() - t_start:.0f} s)")
+    plot(rows, os.path.join(a.out, "accuracy.png"), a)
+
+
+def plot(rows, path, a):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    names = list(dict.fromkeys(r["scene"] for r in rows))
+    fig, axes = plt.subplots(1, len(names), figsize=(5.2 * len(names), 4.4), squeeze=False)
+    style = {"mitsuba": ("k", "s", "Mitsuba 3 path tracer (spp)"), "vpls": ("C0", "o", "--vpls (--error 0.01)"),
+             "error": ("C1", "^", f"--error (--vpls {a.sweep_vpls})"), "exact": ("C2", "D", "--exact (--vpls)")}
+    for ax, name in zip(axes[0], names):
+        for knob, (color, marker, label) in style.items():
+            pts = sorted((r["time_s"], r["ref_relmse"], r["setting"]) for r in rows
+                         if r["scene"] == name and r["knob"] == knob)
+            if not pts:
+                continue
+            ax.loglog([p[0] for p in pts], [p[1] for p in pts], color=color, marker=marker, label=label)
+            for t, e, s in pts:
+                ax.annotate(s, (t, e), fontsize=6, xytext=(3, 3), textcoords="offset points", color=color)
+        ax.set_title(f"{name} ({a.res}x{a.res})")
+        ax.set_xlabel("time, s (ooc: prep + shade; Mitsuba: load + render)")
+        ax.set_ylabel("relMSE vs path-traced reference")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    log(f"wrote {path}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,390 @@
+#!/usr/bin/env python3
+"""Benchmark of `ooc-prep build` (issue 3): scenes of about 1 M, 4 M and 16 M triangles.
+
+For each scene this script measures, in the same run:
+  * ooc-prep end to end and per step (the --json summary's time_s), as triangles per second;
+  * the peak RSS of the ooc-prep process (os.wait4) against its --host-budget, plus the peak of
+    each step (VmRSS sampled every 50 ms from /proc, attributed to the steps by their times);
+  * Embree's own in-core build of the same triangles at RTC_BUILD_QUALITY_HIGH
+    (<build>/embree_commit_bench: rtcNewScene + rtcCommitScene), and the ratio of the two.
+
+Scenes are generated (no numpy needed): the Stanford bunny (../shared/scenes/bunny-raw/bunny.ply,
+69,451 triangles) subdivided twice by midpoint subdivision (1,111,216 triangles), instanced
+1, 4 and 16 times on a grid through glTF nodes (1.1 M, 4.4 M, 17.8 M triangles; the importer
+flattens the instances), on a floor with a downward-facing emissive quad above, written as .glb.
+
+  bench/prep_bench.py --build /work/build [--sizes 1,4,16] [--work /tmp/ooc-prep-bench]
+                      [--markdown docs/bench-prep.md-table.md]
+
+The table goes to stdout (and, with --markdown, into that file). This is a benchmark, not a test.
+"""
+import argparse
+import json
+import math
+import os
+import re
+import struct
+import subprocess
+import sys
+import threading
+import time
+from array import array
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+SOURCE = os.path.dirname(HERE)
+BUNNY = os.path.join(SOURCE, "..", "shared", "scenes", "bunny-raw", "bunny.ply")
+SPACING = 0.2  # grid pitch of the bunny instances (the bunny is 0.156 x 0.154 x 0.121 m)
+
+
+# ---- scene generation -------------------------------------------------------------------------
+
+def read_binary_ply(path):
+    """Positions (flat float list) and triangles (flat int list) of a binary little-endian PLY
+    with `float x, y, z` vertices and `uchar int vertex_indices` faces (the bunny's header)."""
+    with open(path, "rb") as f:
+        data = f.read()
+    end = data.index(b"end_header\n") + len(b"end_header\n")
+    header = data[:end].decode("ascii").split("\n")
+    if "format binary_little_endian 1.0" not in header:
+        sys.exit(f"{path}: not a binary little-endian PLY")
+    nv = nf = 0
+    for line in header:
+        p = line.split()
+        if p[:2] == ["element", "vertex"]:
+            nv = int(p[2])
+        elif p[:2] == ["element", "face"]:
+            nf = int(p[2])
+    positions = array("f")
+    positions.frombytes(data[end:end + 12 * nv])
+    if sys.byteorder != "little":
+        positions.byteswap()
+    faces = []
+    off = end + 12 * nv
+    for _ in range(nf):
+        n = data[off]
+        if n != 3:
+            sys.exit(f"{path}: face with {n} vertices (expected triangles)")
+        faces.extend(struct.unpack_from("<3i", data, off + 1))
+        off += 1 + 12
+    return positions, faces
+
+
+def subdivide(positions, faces):
+    """One level of midpoint subdivision: each triangle into four, edge midpoints shared."""
+    pos = array("f", positions)
+    mid = {}
+    out = []
+
+    def midpoint(a, b):
+        key = (a, b) if a < b else (b, a)
+        m = mid.get(key)
+        if m is None:
+            m = len(pos) // 3
+            pos.extend(((pos[3 * a] + pos[3 * b]) * 0.5, (pos[3 * a + 1] + pos[3 * b + 1]) * 0.5,
+                        (pos[3 * a + 2] + pos[3 * b + 2]) * 0.5))
+            mid[key] = m
+        return m
+
+    for t in range(0, len(faces), 3):
+        a, b, c = faces[t], faces[t + 1], faces[t + 2]
+        ab, bc, ca = midpoint(a, b), midpoint(b, c), midpoint(c, a)
+        out.extend((a, ab, ca, ab, b, bc, ca, bc, c, ab, bc, ca))
+    return pos, out
+
+
+def bounds(positions):
+    lo = [min(positions[k::3]) for k in range(3)]
+    hi = [max(positions[k::3]) for k in range(3)]
+    return lo, hi
+
+
+def write_glb(path, positions, faces, grid):
+    """The bunny mesh instanced on a grid x grid layout, a floor and an emitter, as .glb.
+    Returns (triangles, the ooc-prep camera flags that frame the grid)."""
+    lo, hi = bounds(positions)
+    extent = grid * SPACING
+    x0, z0 = -0.5 * extent, -0.5 * extent
+    floor_y = lo[1]
+    top = floor_y + 0.6 * extent + 0.4
+    floor = array("f", [x0 - 0.2, floor_y, z0 - 0.2, x0 + extent + 0.2, floor_y, z0 - 0.2,
+                        x0 + extent + 0.2, floor_y, z0 + extent + 0.2, x0 - 0.2, floor_y, z0 + extent + 0.2])
+    floor_idx = array("I", [0, 2, 1, 0, 3, 2])  # facing +y
+    s = 0.3 * extent
+    light = array("f", [-s, top, -s, s, top, -s, s, top, s, -s, top, s])
+    light_idx = array("I", [0, 1, 2, 0, 2, 3])  # facing -y
+    blobs = [positions, array("I", faces), floor, floor_idx, light, light_idx]
+    for b in blobs:
+        if sys.byteorder != "little":
+            b.byteswap()
+    views, accessors, binary, offset = [], [], bytearray(), 0
+    for i, b in enumerate(blobs):
+        raw = b.tobytes()
+        views.append({"buffer": 0, "byteOffset": offset, "byteLength": len(raw),
+                      "target": 34962 if i % 2 == 0 else 34963})
+        binary += raw
+        offset += len(raw)
+        while offset % 4:
+            binary += b"\0"
+            offset += 1
+        if i % 2 == 0:
+            blo, bhi = bounds(b)
+            accessors.append({"bufferView": i, "componentType": 5126, "count": len(b) // 3, "type": "VEC3",
+                              "min": blo, "max": bhi})
+        else:
+            accessors.append({"bufferView": i, "componentType": 5125, "count": len(b), "type": "SCALAR"})
+    nodes = []
+    for gz in range(grid):
+        for gx in range(grid):
+            dx = x0 + (gx + 0.5) * SPACING - 0.5 * (lo[0] + hi[0])
+            dz = z0 + (gz + 0.5) * SPACING - 0.5 * (lo[2] + hi[2])
+            nodes.append({"mesh": 0, "translation": [dx, 0.0, dz]})
+    nodes += [{"mesh": 1}, {"mesh": 2}]
+    doc = {
+        "asset": {"version": "2.0", "generator": "ooc bench/prep_bench.py"},
+        "extensionsUsed": ["KHR_materials_emissive_strength"],
+        "scene": 0,
+        "scenes": [{"nodes": list(range(len(nodes)))}],
+        "nodes": nodes,
+        "meshes": [{"primitives": [{"attributes": {"POSITION": 0}, "indices": 1, "material": 0}]},
+                   {"primitives": [{"attributes": {"POSITION": 2}, "indices": 3, "material": 0}]},
+                   {"primitives": [{"attributes": {"POSITION": 4}, "indices": 5, "material": 1}]}],
+        "materials": [
+            {"pbrMetallicRoughness": {"baseColorFactor": [0.8, 0.8, 0.8, 1], "metallicFactor": 0.0,
+                                      "roughnessFactor": 1.0}},
+            {"pbrMetallicRoughness": {"baseColorFactor": [0, 0, 0, 1], "metallicFactor": 0.0},
+             "emissiveFactor": [1.0, 1.0, 1.0],
+             "extensions": {"KHR_materials_emissive_strength": {"emissiveStrength": 20.0}}}],
+        "accessors": accessors,
+        "bufferViews": views,
+        "buffers": [{"byteLength": len(binary)}],
+    }
+    js = json.dumps(doc, separators=(",", ":")).encode()
+    js += b" " * (-len(js) % 4)
+    with open(path + ".part", "wb") as f:
+        f.write(struct.pack("<4sII", b"glTF", 2, 12 + 8 + len(js) + 8 + len(binary)))
+        f.write(struct.pack("<I4s", len(js), b"JSON") + js)
+        f.write(struct.pack("<I4s", len(binary), b"BIN\0") + bytes(binary))
+    os.replace(path + ".part", path)
+    triangles = grid * grid * len(faces) // 3 + 4
+    cy = floor_y + 0.08
+    camera = ["--eye", f"0,{cy + 0.55 * extent + 0.1:.4f},{0.5 * extent + 0.9 * extent + 0.25:.4f}",
+              "--target", f"0,{cy:.4f},0", "--up", "0,1,0", "--fov", "45"]
+    return triangles, camera
+
+
+# ---- measurement --------------------------------------------------------------------------------
+
+def run_measured(cmd, timeout):
+    """Runs cmd; returns (rc, stdout, stderr, wall_s, cpu_s, peak_rss_bytes, rss_samples[(t, bytes)])."""
+    t0 = time.monotonic()
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    samples = []
+    done = threading.Event()
+
+    def sample():
+        status = f"/proc/{proc.pid}/status"
+        while not done.is_set():
+            try:
+                with open(status) as f:
+                    for line in f:
+                        if line.startswith("VmRSS:"):
+                            samples.append((time.monotonic() - t0, int(line.split()[1]) * 1024))
+                            break
+            except OSError:
+                break
+            done.wait(0.05)
+
+    sampler = threading.Thread(target=sample, daemon=True)
+    sampler.start()
+    out_chunks, err_chunks = [], []
+    readers = [threading.Thread(target=lambda s, o: o.append(s.read()), args=(proc.stdout, out_chunks), daemon=True),
+               threading.Thread(target=lambda s, o: o.append(s.read()), args=(proc.stderr, err_chunks), daemon=True)]
+    for r in readers:
+        r.start()
+    deadline = t0 + timeout
+    status, usage = None, None
+    while True:
+        pid, status, usage = os.wait4(proc.pid, os.WNOHANG)
+        if pid == proc.pid:
+            break
+        if time.monotonic() > deadline:
+            proc.kill()
+            pid, status, usage = os.wait4(proc.pid, 0)
+            status = None
+            break
+        time.sleep(0.05)
+    wall = time.monotonic() - t0
+    done.set()
+    for r in readers:
+        r.join()
+    proc.returncode = 0  # reaped by wait4: keep Popen from waiting again
+    rc = -9 if status is None else os.waitstatus_to_exitcode(status)
+    out = b"".join(out_chunks).decode(errors="replace")
+    err = b"".join(err_chunks).decode(errors="replace")
+    return rc, out, err, wall, usage.ru_utime + usage.ru_stime, usage.ru_maxrss * 1024, samples
+
+
+STEPS = ["import", "geometry", "lights", "samples", "cluster_samples", "partition", "pack", "write"]
+
+
+def step_peaks(samples, time_s, wall):
+    """Largest sampled RSS per step; steps are placed from the process start plus the startup
+    time the summary does not count (wall - total)."""
+    start = max(0.0, wall - time_s.get("total", wall))
+    peaks, t = {}, start
+    for step in STEPS:
+        d = time_s.get(step, 0.0)
+        inside = [b for (ts, b) in samples if t <= ts < t + d + 0.05]
+        peaks[step] = max(inside) if inside else None
+        t += d
+    return peaks
+
+
+def mib(b):
+    return "-" if b is None else f"{b / 2**20:,.0f}"
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--build", default=os.path.join(SOURCE, "build"), help="build dir with ooc-prep, embree_commit_bench")
+    ap.add_argument("--work", default="/tmp/ooc-prep-bench", help="scenes and archives go here")
+    ap.add_argument("--sizes", default="1,4,16", help="instances of the 1.1 M-triangle bunny per scene")
+    ap.add_argument("--host-budget", default="auto",
+                    help="--host-budget for ooc-prep; auto: 1GiB for 1 instance, 256MiB beyond (sort spills)")
+    ap.add_argument("--resolution", default="256x256")
+    ap.add_argument("--vpls", default="100000")
+    ap.add_argument("--timeout", type=float, default=900, help="seconds per ooc-prep run before it is killed")
+    ap.add_argument("--prep-args", default="", help="extra ooc-prep flags, e.g. '--chunk-triangles 262144'")
+    ap.add_argument("--keep", action="store_true", help="keep the archives")
+    ap.add_argument("--markdown", help="also write the table to this file")
+    args = ap.parse_args()
+
+    prep = os.path.join(args.build, "ooc-prep")
+    commit = os.path.join(args.build, "embree_commit_bench")
+    for exe in (prep, commit):
+        if not os.access(exe, os.X_OK):
+            sys.exit(f"{exe}: not built (ninja -C {args.build} ooc-prep embree_commit_bench)")
+    os.makedirs(args.work, exist_ok=True)
+
+    results = []
+    mesh = None
+    for grid_n in [int(s) for s in args.sizes.split(",")]:
+        grid = int(round(math.sqrt(grid_n)))
+        if grid * grid != grid_n:
+            sys.exit(f"--sizes: {grid_n} is not a square")
+        scene = os.path.join(args.work, f"bunny-x{grid_n}.glb")
+        sidecar = scene + ".json"  # the camera flags of a generated scene, for reruns
+        if not (os.path.exists(scene) and os.path.exists(sidecar)):
+            if mesh is None:
+                t = time.monotonic()
+                positions, faces = read_binary_ply(BUNNY)
+                for _ in range(2):
+                    positions, faces = subdivide(positions, faces)
+                mesh = (positions, faces)
+                print(f"subdivided the bunny to {len(faces) // 3:,} triangles in {time.monotonic() - t:.1f} s",
+                      file=sys.stderr)
+            _, camera = write_glb(scene, mesh[0], mesh[1], grid)
+            with open(sidecar, "w") as f:
+                json.dump({"camera": camera}, f)
+        with open(sidecar) as f:
+            camera = json.load(f)["camera"]
+        budget = args.host_budget if args.host_budget != "auto" else ("1GiB" if grid_n == 1 else "256MiB")
+        out = os.path.join(args.work, f"bunny-x{grid_n}.ooc")
+        cmd = [prep, "build", scene, "-o", out, "--json", "--host-budget", budget,
+               "--resolution", args.resolution, "--vpls", args.vpls] + camera + args.prep_args.split()
+        print("running: " + " ".join(cmd), file=sys.stderr)
+        rc, stdout, stderr, wall, cpu, peak, samples = run_measured(cmd, args.timeout)
+        row = {"instances": grid_n, "scene": scene, "host_budget": budget, "prep_args": args.prep_args,
+               "rc": rc, "wall_s": wall,
+               "cpu_s": cpu, "peak_rss": peak, "log": stderr[-4000:]}
+        m = re.search(r"\(SBVH ([0-9.]+) s\)", stderr)
+        row["sbvh_s"] = float(m.group(1)) if m else None
+        if rc != 0:
+            print(f"ooc-prep failed (rc {rc}) after {wall:.0f} s:\n{stderr[-2000:]}", file=sys.stderr)
+            results.append(row)
+            continue
+        summary = json.loads(stdout)
+        row["summary"] = summary
+        row["triangles"] = summary["geometry"]["triangles"]
+        row["step_peak_rss"] = step_peaks(samples, summary["time_s"], wall)
+        print(f"  ooc-prep: {wall:.1f} s wall, {cpu:.1f} s CPU, peak RSS {mib(peak)} MiB", file=sys.stderr)
+        rc2, stdout2, stderr2, wall2, _, peak2, _ = run_measured([commit, scene], args.timeout)
+        if rc2 == 0:
+            row["embree"] = json.loads(stdout2)
+            row["embree_peak_rss"] = peak2
+            print(f"  embree HIGH commit: {row['embree']['commit_s']:.1f} s wall, "
+                  f"{row['embree']['commit_cpu_s']:.1f} s CPU, peak RSS {mib(peak2)} MiB",
+                  file=sys.stderr)
+        else:
+            print(f"embree_commit_bench failed (rc {rc2}):\n{stderr2[-2000:]}", file=sys.stderr)
+        if not args.keep:
+            for p in (out, out + ".main.oocg"):
+                if os.path.exists(p):
+                    os.remove(p)
+        results.append(row)
+
+    with open(os.path.join(args.work, f"results-{args.sizes.replace(',', '-')}.json"), "w") as f:
+        json.dump(results, f, indent=2)
+    table = format_table(results)
+    print(table)
+    if args.markdown:
+        with open(args.markdown, "w") as f:
+            f.write(table + "\n")
+
+
+def format_table(results):
+    lines = []
+    ok = [r for r in results if r["rc"] == 0]
+    lines.append("| scene | triangles | host budget | sort runs (tri / VPL) | ooc-prep wall s | ooc-prep CPU s "
+                 "| Mtri/s end to end (wall) | peak RSS MiB | Embree HIGH commit wall s | commit CPU s "
+                 "| Embree peak RSS MiB | prep / Embree wall | prep / Embree CPU | SBVH s / Embree wall |")
+    lines.append("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+    for r in results:
+        if r["rc"] != 0:
+            lines.append(f"| bunny x{r['instances']} | - | {r['host_budget']} | - | failed (rc {r['rc']}) after "
+                         f"{r['wall_s']:.0f} s | {r['cpu_s']:.0f} | - | {mib(r['peak_rss'])} | - | - | - | - | - | - |")
+            continue
+        s = r["summary"]
+        n = r["triangles"]
+        total = s["time_s"]["total"]
+        e = r.get("embree")
+        cells = ["-"] * 6
+        if e:
+            cells = [f"{e['commit_s']:.2f}", f"{e['commit_cpu_s']:.2f}", mib(r.get("embree_peak_rss")),
+                     f"{total / e['commit_s']:.1f}x", f"{r['cpu_s'] / e['commit_cpu_s']:.1f}x",
+                     f"{r['sbvh_s'] / e['commit_s']:.1f}x" if r.get("sbvh_s") else "-"]
+        lines.append(f"| bunny x{r['instances']} | {n:,} | {r['host_budget']} | "
+                     f"{s['geometry']['sort_runs']} / {s['lights']['sort_runs']} | {total:.1f} | {r['cpu_s']:.1f} | "
+                     f"{n / total / 1e6:.3f} | {mib(r['peak_rss'])} | " + " | ".join(cells) + " |")
+    lines.append("")
+    lines.append("Per step: seconds (Mtri/s = triangles / step seconds) and peak sampled RSS in MiB.")
+    lines.append("")
+    lines.append("| scene | " + " | ".join(STEPS) + " | in geometry: SBVH s, primary rays s |")
+    lines.append("|---|" + "---:|" * (len(STEPS) + 1))
+    for r in ok:
+        s, n = r["summary"], r["triangles"]
+        rays = s["time_s"].get("primary_rays")
+        inner = (f"{r['sbvh_s']:.2f}" if r.get("sbvh_s") is not None else "-") + ", " + \
+                (f"{rays:.2f}" if rays is not None else "-")
+        cells = []
+        for step in STEPS:
+            d = s["time_s"].get(step, 0.0)
+            rate = f"{n / d / 1e6:.2f}" if d > 0 else "-"
+            cells.append(f"{d:.2f} s ({rate}) {mib(r['step_peak_rss'].get(step))}")
+        lines.append(f"| bunny x{r['instances']} | " + " | ".join(cells) + f" | {inner} |")
+    lines.append("")
+    lines.append("| scene | geometry chunks | SBVH refs / tri | VPLs | light chunks | samples | submatrices "
+                 "| mesh blocks | light blocks | archive MiB |")
+    lines.append("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+    for r in ok:
+        s, n = r["summary"], r["triangles"]
+        v = s["view"]
+        lines.append(f"| bunny x{r['instances']} | {s['geometry']['chunks']} | "
+                     f"{s['geometry']['references'] / n:.3f} | {s['lights']['vpls']:,} | {s['lights']['chunks']} | "
+                     f"{v['samples']:,} | {v['submatrices']:,} | {v['mesh_blocks']} | {v['light_blocks']} | "
+                     f"{mib(s['archive_bytes'])} |")
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,165 @@
+// ANTCOLONY (seed Algorithm 6) and DIVIDEINTOSUBGRAPH.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <random>
+#include <set>
+#include <vector>
+
+#include "ooc/shade/block_residency.h"
+#include "ooc/shade/buffer_simulator.h"
+#include "ooc/shade/strategy.h"
+
+namespace ooc::shade {
+namespace {
+
+TravelGraph CoherentGraph(std::uint32_t submatrices, std::uint32_t mesh_blocks, std::uint32_t degree,
+                          std::uint32_t seed, std::uint64_t state_bytes = 50) {
+  std::mt19937 rng(seed);
+  std::vector<TravelVertex> vertices;
+  for (std::uint32_t i = 0; i < submatrices; ++i) {
+    if (rng() % 16 == 0) {
+      vertices.push_back({i, kNoMeshBlock});
+      continue;
+    }
+    std::set<std::uint32_t> js;
+    const std::uint32_t d = 1 + rng() % degree;
+    const std::uint32_t centre = i * mesh_blocks / submatrices;
+    while (js.size() < std::min(d, mesh_blocks)) js.insert((centre + rng() % (2 * degree)) % mesh_blocks);
+    for (std::uint32_t j : js) vertices.push_back({i, j});
+  }
+  std::shuffle(vertices.begin(), vertices.end(), rng);
+  std::vector<std::uint64_t> sub(submatrices), state(submatrices), mesh(mesh_blocks);
+  for (auto& b : sub) b = 100 + rng() % 400;
+  for (auto& b : state) b = state_bytes + rng() % (state_bytes + 1);
+  for (auto& b : mesh) b = 500 + rng() % 1500;
+  return BuildGraph(vertices, sub, state, mesh);
+}
+
+bool IsPermutation(const TravelGraph& g, const std::vector<std::uint32_t>& path) {
+  if (path.size() != g.vertex_count()) return false;
+  std::vector<bool> seen(g.vertex_count(), false);
+  for (std::uint32_t v : path) {
+    if (v >= g.vertex_count() || seen[v]) return false;
+    seen[v] = true;
+  }
+  return true;
+}
+
+StrategyParams Params(const TravelGraph& g, std::uint64_t seed, double fraction) {
+  StrategyParams p;
+  p.seed = seed;
+  p.buffer.budget_bytes = std::max<std::uint64_t>(std::uint64_t(fraction * double(g.TotalBlockBytes())),
+                                                  2 * BlockResidency::LargestVertexNeed(g, 0));
+  p.buffer.max_prefetch_vertices = 8;
+  p.ants = 4;
+  p.ant_iterations = 3;
+  p.subgraph_size = 32;
+  return p;
+}
+
+TEST(DivideIntoSubgraph, CoversThePathInOrderWithoutSplittingSmallSubmatrices) {
+  const TravelGraph g = CoherentGraph(200, 30, 12, 1);
+  const auto order = NaiveOne(g, {1});
+  for (std::uint32_t size : {2u, 5u, 16u, 64u}) {
+    const auto subgraphs = DivideIntoSubgraph(g, order, size);
+    std::vector<std::uint32_t> joined;
+    for (const auto& s : subgraphs) {
+      EXPECT_FALSE(s.empty());
+      EXPECT_LE(s.size(), size);
+      joined.insert(joined.end(), s.begin(), s.end());
+    }
+    EXPECT_EQ(joined, order) << "naive1 keeps each submatrix consecutive, so the subgraphs are pieces of it";
+    // A submatrix that fits is in one subgraph; a larger one is in subgraphs of its own.
+    std::vector<std::set<std::size_t>> where(g.submatrix_count());
+    for (std::size_t k = 0; k < subgraphs.size(); ++k)
+      for (std::uint32_t v : subgraphs[k]) where[g.vertices[v].submatrix].insert(k);
+    for (std::uint32_t i = 0; i < g.submatrix_count(); ++i) {
+      if (g.VerticesOfSubmatrix(i).size() <= size) {
+        EXPECT_EQ(where[i].size(), 1u) << "submatrix " << i << " split at size " << size;
+      } else {
+        for (std::size_t k : where[i])
+          for (std::uint32_t v : subgraphs[k]) EXPECT_EQ(g.vertices[v].submatrix, i);
+      }
+    }
+  }
+  // An order that interleaves submatrices keeps its order inside a subgraph, and a submatrix
+  // still goes whole into one.
+  const TravelGraph small = BuildGraph(std::vector<TravelVertex>{{0, 0}, {1, 0}, {0, 1}, {1, 1}}, {1, 1}, {0, 0}, {1, 1});
+  const std::vector<std::uint32_t> interleaved = {0, 1, 2, 3};  // submatrices 0, 1, 0, 1
+  EXPECT_EQ(DivideIntoSubgraph(small, interleaved, 4), (std::vector<std::vector<std::uint32_t>>{{0, 1, 2, 3}}));
+  EXPECT_EQ(DivideIntoSubgraph(small, interleaved, 2), (std::vector<std::vector<std::uint32_t>>{{0, 2}, {1, 3}}));
+  EXPECT_EQ(DivideIntoSubgraph(small, interleaved, 1), (std::vector<std::vector<std::uint32_t>>{{0}, {2}, {1}, {3}}));
+}
+
+TEST(StrategyAnt, APermutationThatFitsTheBudget) {
+  for (std::uint32_t seed = 1; seed <= 4; ++seed) {
+    const TravelGraph g = CoherentGraph(60 + 40 * seed, 6 + 3 * seed, 6, 10 + seed, 200);
+    for (double fraction : {2.0, 0.125, 0.0625}) {
+      const StrategyParams p = Params(g, seed, fraction);
+      const auto path = AntColony(g, p);
+      EXPECT_TRUE(IsPermutation(g, path));
+      EXPECT_TRUE(PredictPath(g, path, p.buffer).has_value()) << "the scheduler would reject the path";
+    }
+  }
+  const TravelGraph empty = BuildGraph(std::vector<TravelVertex>{}, {}, {}, {});
+  EXPECT_TRUE(AntColony(empty, {}).empty());
+}
+
+// The ants of one iteration run on threads; the path must not depend on how many.
+TEST(StrategyAnt, DeterministicForASeedWhateverTheThreadCount) {
+  const TravelGraph g = CoherentGraph(300, 40, 8, 21);
+  StrategyParams p = Params(g, 42, 0.0625);
+  p.ants = 6;
+  p.threads = 1;
+  const auto one = AntColony(g, p);
+  for (std::uint32_t threads : {2u, 3u, 6u}) {
+    p.threads = threads;
+    EXPECT_EQ(AntColony(g, p), one) << threads << " threads";
+  }
+  bool differs = false;
+  for (std::uint64_t seed = 43; seed < 48 && !differs; ++seed) {
+    p.seed = seed;
+    differs = AntColony(g, p) != one;
+  }
+  EXPECT_TRUE(differs) << "the seed must reach the ants";
+}
+
+// Each subgraph keeps the cheaper of its division order (local's) and the ants' best, so the
+// colony never does worse than naive1 here, and more ants or iterations never hurt on the same
+// seed by much: the minimum only gets better subgraph by subgraph.
+TEST(StrategyAnt, NeverPredictsMoreThanNaive1OnCoherentGraphs) {
+  int strictly_better = 0;
+  for (std::uint32_t seed = 1; seed <= 4; ++seed) {
+    const TravelGraph g = CoherentGraph(300, 50, 8, 60 + seed);
+    const StrategyParams p = Params(g, seed, 0.0625);
+    const auto naive1 = PredictPath(g, NaiveOne(g, p), p.buffer);
+    const auto ant = PredictPath(g, AntColony(g, p), p.buffer);
+    const auto random = PredictPath(g, RandomOrder(g, p), p.buffer);
+    ASSERT_TRUE(naive1 && ant && random);
+    EXPECT_LE(ant->bytes_loaded, naive1->bytes_loaded) << "seed " << seed;
+    EXPECT_LT(2 * ant->bytes_loaded, random->bytes_loaded) << "seed " << seed;
+    strictly_better += ant->bytes_loaded < naive1->bytes_loaded;
+  }
+  EXPECT_GT(strictly_better, 0);
+}
+
+// A subgraph's result is never worse than its division order from the same buffer state: with
+// one subgraph holding the whole graph, the colony never loads more than that order.
+TEST(StrategyAnt, OneSubgraphNeverLoadsMoreThanItsDivisionOrder) {
+  for (std::uint32_t seed = 1; seed <= 4; ++seed) {
+    const TravelGraph g = CoherentGraph(40, 10, 5, 80 + seed);
+    StrategyParams p = Params(g, seed, 0.125);
+    p.subgraph_size = 4096;
+    const auto division = LocalSearch(g, p);
+    const auto d = DivideIntoSubgraph(g, division, p.subgraph_size);
+    ASSERT_EQ(d.size(), 1u);
+    const auto reference = PredictPath(g, d[0], p.buffer);
+    const auto ant = PredictPath(g, AntColony(g, p), p.buffer);
+    ASSERT_TRUE(reference && ant);
+    EXPECT_LE(ant->bytes_loaded, reference->bytes_loaded) << "seed " << seed;
+  }
+}
+
+}  // namespace
+}  // namespace ooc::shade

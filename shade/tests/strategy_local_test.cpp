@@ -1,0 +1,367 @@
+// The buffer simulator (buffer_simulator.h) against the real scheduler, LOCALSEARCH (seed
+// Algorithm 5) and the random baseline, plus what strategy_naive.cpp adds for them (parsing,
+// parameters, auto).
+#include "ooc/shade/buffer_simulator.h"
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <chrono>
+#include <random>
+#include <set>
+#include <vector>
+
+#include "ooc/format/error.h"
+#include "ooc/shade/block_residency.h"
+#include "ooc/shade/scheduler.h"
+#include "ooc/shade/strategy.h"
+
+namespace ooc::shade {
+namespace {
+
+// Submatrices over mesh blocks "near" them (as Morton-ordered chunks give), some without any.
+TravelGraph CoherentGraph(std::uint32_t submatrices, std::uint32_t mesh_blocks, std::uint32_t degree,
+                          std::uint32_t seed, std::uint64_t state_bytes = 50) {
+  std::mt19937 rng(seed);
+  std::vector<TravelVertex> vertices;
+  for (std::uint32_t i = 0; i < submatrices; ++i) {
+    if (rng() % 16 == 0) {
+      vertices.push_back({i, kNoMeshBlock});
+      continue;
+    }
+    std::set<std::uint32_t> js;
+    const std::uint32_t d = 1 + rng() % degree;
+    const std::uint32_t centre = i * mesh_blocks / submatrices;
+    while (js.size() < std::min(d, mesh_blocks)) js.insert((centre + rng() % (2 * degree)) % mesh_blocks);
+    for (std::uint32_t j : js) vertices.push_back({i, j});
+  }
+  std::shuffle(vertices.begin(), vertices.end(), rng);
+  std::vector<std::uint64_t> sub(submatrices), state(submatrices), mesh(mesh_blocks);
+  for (auto& b : sub) b = 100 + rng() % 400;
+  for (auto& b : state) b = state_bytes + rng() % (state_bytes + 1);
+  for (auto& b : mesh) b = 500 + rng() % 1500;
+  return BuildGraph(vertices, sub, state, mesh);
+}
+
+bool IsPermutation(const TravelGraph& g, const std::vector<std::uint32_t>& path) {
+  if (path.size() != g.vertex_count()) return false;
+  std::vector<bool> seen(g.vertex_count(), false);
+  for (std::uint32_t v : path) {
+    if (v >= g.vertex_count() || seen[v]) return false;
+    seen[v] = true;
+  }
+  return true;
+}
+
+// The scheduler's device side, reduced to what the comparison needs.
+class NullBackend : public ShadingBackend {
+ public:
+  std::uint64_t BeginLoad(BlockId, std::uint64_t) override { return next_ += 64; }
+  void WaitLoaded(BlockId) override {}
+  void Free(BlockId) override {}
+  void AllocateState(std::uint32_t, std::uint64_t) override {}
+  void FreeState(std::uint32_t) override {}
+  void Visit(std::uint32_t, bool, bool) override {}
+
+ private:
+  std::uint64_t next_ = 0;
+};
+
+std::uint64_t Budget(const TravelGraph& g, double fraction, std::uint64_t reserve) {
+  return reserve + std::max<std::uint64_t>(std::uint64_t(fraction * double(g.TotalBlockBytes())),
+                                           BlockResidency::LargestVertexNeed(g, 0) * 2);
+}
+
+StrategyParams Params(std::uint64_t seed, std::uint64_t budget, std::uint64_t reserve, std::uint32_t prefetch = 8) {
+  StrategyParams p;
+  p.seed = seed;
+  p.buffer = {budget, reserve, prefetch};
+  return p;
+}
+
+// The simulator's prediction equals what Scheduler::Run does, load for load, for every strategy
+// and budget, with and without a prefetch limit.
+TEST(BufferSimulator, PredictsExactlyWhatTheSchedulerLoads) {
+  int compared = 0, with_evictions = 0;
+  for (std::uint32_t seed = 1; seed <= 3; ++seed) {
+    const TravelGraph g = CoherentGraph(120, 30, 5, seed);
+    for (double fraction : {1.5, 0.25, 0.125, 0.0625}) {
+      for (std::uint32_t prefetch : {0u, 1u, 8u}) {
+        const std::uint64_t reserve = 300;
+        const StrategyParams p = Params(seed, Budget(g, fraction, reserve), reserve, prefetch);
+        for (Strategy s : {Strategy::kNaive1, Strategy::kNaive2, Strategy::kMst, Strategy::kLocal, Strategy::kRandom}) {
+          const auto path = SearchTravelPath(g, s, p);
+          const auto predicted = PredictPath(g, path, p.buffer);
+          NullBackend backend;
+          SchedulerOptions options{p.buffer.budget_bytes, reserve, nullptr, prefetch};
+          std::optional<SchedulerStats> real;
+          try {
+            real = OutOfCoreShading(g, path, backend, options);
+          } catch (const Error& e) {
+            EXPECT_EQ(e.code(), ExitCode::kResourceLimit);
+          }
+          ASSERT_EQ(predicted.has_value(), real.has_value())
+              << StrategyName(s) << ": the simulator and the scheduler disagree on whether the path fits";
+          if (!real) continue;
+          EXPECT_EQ(predicted->bytes_loaded, real->residency.bytes_loaded) << StrategyName(s) << " " << fraction;
+          EXPECT_EQ(predicted->loads, real->residency.loads) << StrategyName(s);
+          EXPECT_EQ(predicted->evictions, real->residency.evictions) << StrategyName(s);
+          EXPECT_EQ(predicted->peak_bytes, real->residency.peak_bytes) << StrategyName(s);
+          ++compared;
+          with_evictions += real->residency.evictions > 0;
+        }
+      }
+    }
+  }
+  EXPECT_GT(compared, 100);
+  EXPECT_GT(with_evictions, 50) << "the comparison must cover eviction";
+}
+
+// The in-core vertex counts behind Algorithm 5's DISTANCE sums agree with a direct sum, and an
+// in-core vertex has both blocks in core.
+TEST(BufferSimulator, DistanceSumIsTheSumOverInCoreVertices) {
+  const TravelGraph g = CoherentGraph(80, 20, 5, 4);
+  const std::uint64_t reserve = 100;
+  BufferSimulator sim(g, {Budget(g, 0.125, reserve), reserve, 8});
+  const auto path = SearchTravelPath(g, Strategy::kNaive1, Params(4, 0, 0));
+  std::size_t checks = 0;
+  bool some_left = false;
+  for (std::size_t k = 0; k < path.size(); ++k) {
+    sim.SwapIn(path[k]);
+    if (k % 7 != 0) continue;
+    std::vector<std::uint32_t> w;
+    for (std::uint32_t v = 0; v < g.vertex_count(); ++v) {
+      if (!sim.InCoreVertex(v)) continue;
+      w.push_back(v);
+      BlockId b[2];
+      for (int q = 0, n = g.BlocksOf(v, b); q < n; ++q) EXPECT_TRUE(sim.in_core(b[q]));
+    }
+    ASSERT_EQ(w.size(), sim.in_core_vertex_count());
+    some_left |= w.size() < k + 1;
+    for (std::uint32_t c = 0; c < g.vertex_count(); c += 5) {
+      if (sim.swapped(c)) continue;
+      double direct = 0;
+      for (std::uint32_t u : w) direct += double(g.EdgeWeight(u, c));
+      EXPECT_DOUBLE_EQ(sim.DistanceSum(c), direct);
+      ++checks;
+    }
+  }
+  EXPECT_GT(checks, 100u);
+  EXPECT_TRUE(some_left) << "evictions must take vertices out of the in-core set";
+}
+
+TEST(BufferSimulator, RollbackReturnsToTheCheckpointExactly) {
+  const TravelGraph g = CoherentGraph(60, 15, 4, 5);
+  const std::uint64_t reserve = 100;
+  const BufferSimulatorOptions o{Budget(g, 0.125, reserve), reserve, 8};
+  const auto path = SearchTravelPath(g, Strategy::kNaive1, Params(5, 0, 0));
+  const std::size_t half = path.size() / 2;
+  BufferSimulator sim(g, o), reference(g, o);
+  for (std::size_t k = 0; k < half; ++k) {
+    sim.SwapIn(path[k]);
+    reference.SwapIn(path[k]);
+  }
+  sim.Checkpoint();
+  for (int round = 0; round < 3; ++round) {
+    // A different continuation each round, then back.
+    auto rest = std::vector<std::uint32_t>(path.begin() + half, path.end());
+    std::mt19937 rng(round);
+    std::shuffle(rest.begin(), rest.end(), rng);
+    for (std::uint32_t v : rest) {
+      if (!sim.FitsNow(v)) break;
+      sim.SwapIn(v);
+    }
+    sim.Rollback();
+    EXPECT_EQ(sim.swapped_count(), half);
+    EXPECT_EQ(sim.stats().bytes_loaded, reference.stats().bytes_loaded);
+  }
+  sim.EndCheckpoint();
+  for (std::size_t k = half; k < path.size(); ++k) {
+    EXPECT_EQ(sim.SwapIn(path[k]), reference.SwapIn(path[k])) << "step " << k;
+  }
+  EXPECT_EQ(sim.stats().bytes_loaded, reference.stats().bytes_loaded);
+  EXPECT_EQ(sim.stats().evictions, reference.stats().evictions);
+  EXPECT_EQ(sim.stats().peak_bytes, reference.stats().peak_bytes);
+}
+
+TEST(BufferSimulator, BudgetBelowTheLargestVertexFailsUpFront) {
+  const TravelGraph g = BuildGraph(std::vector<TravelVertex>{{0, 0}, {1, 0}}, {100, 200}, {10, 10}, {50});
+  try {
+    BufferSimulator sim(g, {200, 10, 0});
+    FAIL();
+  } catch (const Error& e) {
+    EXPECT_EQ(e.code(), ExitCode::kResourceLimit);
+    EXPECT_NE(std::string(e.what()).find("--device-budget"), std::string::npos);
+  }
+  EXPECT_NO_THROW(BufferSimulator(g, {270, 10, 0}));
+}
+
+TEST(StrategyLocal, EveryCostReturnsAPermutationThatFitsTheBudget) {
+  for (std::uint32_t seed = 1; seed <= 4; ++seed) {
+    const TravelGraph g = CoherentGraph(50 + 30 * seed, 5 + 4 * seed, 5, 10 + seed, 200);
+    for (LocalCost cost : {LocalCost::kBuffer, LocalCost::kDistance}) {
+      for (double fraction : {2.0, 0.125}) {
+        StrategyParams p = Params(seed, Budget(g, fraction, 0), 0);
+        p.local_cost = cost;
+        const auto path = LocalSearch(g, p);
+        EXPECT_TRUE(IsPermutation(g, path)) << "seed " << seed;
+        EXPECT_TRUE(PredictPath(g, path, p.buffer).has_value()) << "the scheduler would reject the path";
+      }
+    }
+  }
+  const TravelGraph empty = BuildGraph(std::vector<TravelVertex>{}, {}, {}, {});
+  EXPECT_TRUE(LocalSearch(empty, {}).empty());
+}
+
+TEST(StrategyLocal, DeterministicForASeed) {
+  const TravelGraph g = CoherentGraph(300, 40, 6, 21);
+  for (LocalCost cost : {LocalCost::kBuffer, LocalCost::kDistance}) {
+    StrategyParams p = Params(42, Budget(g, 0.125, 0), 0);
+    p.local_cost = cost;
+    const auto a = LocalSearch(g, p);
+    EXPECT_EQ(a, LocalSearch(g, p));
+    bool differs = false;
+    for (std::uint64_t seed = 43; seed < 48 && !differs; ++seed) {
+      p.seed = seed;
+      differs = LocalSearch(g, p) != a;
+    }
+    EXPECT_TRUE(differs) << "the seed must reach RANDOM";
+  }
+}
+
+// With room for every state the candidate restriction of strategy_local.cpp is exact: each
+// step of the distance cost takes a vertex of least DISTANCE sum over all of unvisited_list.
+TEST(StrategyLocal, DistanceCostTakesTheMinimumOverAllUnvisitedVertices) {
+  for (std::uint32_t seed = 1; seed <= 3; ++seed) {
+    const TravelGraph g = CoherentGraph(60, 12, 5, 30 + seed, /*state_bytes=*/0);  // room for all states
+    StrategyParams p = Params(seed, UINT64_MAX, 0, 8);
+    p.buffer.budget_bytes = g.TotalBlockBytes() / 6 + BlockResidency::LargestVertexNeed(g, 0);
+    p.local_cost = LocalCost::kDistance;
+    const auto path = LocalSearch(g, p);
+    BufferSimulator sim(g, p.buffer);
+    sim.SwapIn(path[0]);
+    for (std::size_t k = 1; k < path.size(); ++k) {
+      double least = 1e300;
+      for (std::uint32_t c = 0; c < g.vertex_count(); ++c)
+        if (!sim.swapped(c)) least = std::min(least, sim.DistanceSum(c));
+      EXPECT_EQ(sim.DistanceSum(path[k]), least) << "seed " << seed << " step " << k;
+      sim.SwapIn(path[k]);
+    }
+  }
+}
+
+// Two submatrices over three mesh blocks that the buffer cannot hold together. From many starts
+// naive1 leaves submatrix A at its largest mesh block, enters B through it and then takes B's
+// list in size order, loading both mesh blocks that A's end evicted or is about to; local's
+// buffer cost takes B's blocks still in core first and reloads one (423 B against 524 B).
+TEST(StrategyLocal, LoadsLessThanNaive1WhereTheBufferMatters) {
+  const TravelGraph g = BuildGraph(std::vector<TravelVertex>{{0, 0}, {0, 1}, {0, 2}, {1, 0}, {1, 1}, {1, 2}},
+                                   {10, 10}, {0, 0}, {100, 101, 102});
+  int strictly_less = 0;
+  for (std::uint64_t seed = 1; seed <= 16; ++seed) {
+    // Reserve 0, states 0: room for the two light blocks and two mesh blocks.
+    const StrategyParams p = Params(seed, 10 + 10 + 101 + 102, 0, 8);
+    const auto naive1 = PredictPath(g, SearchTravelPath(g, Strategy::kNaive1, p), p.buffer);
+    const auto local = PredictPath(g, SearchTravelPath(g, Strategy::kLocal, p), p.buffer);
+    const auto ant = PredictPath(g, SearchTravelPath(g, Strategy::kAnt, p), p.buffer);
+    ASSERT_TRUE(naive1 && local && ant);
+    EXPECT_LE(local->bytes_loaded, naive1->bytes_loaded) << "seed " << seed;
+    EXPECT_LE(ant->bytes_loaded, local->bytes_loaded) << "seed " << seed;
+    EXPECT_GE(local->bytes_loaded, 423u) << "every block once plus one mesh block again is the least";
+    strictly_less += local->bytes_loaded < naive1->bytes_loaded;
+  }
+  EXPECT_GE(strictly_less, 4);  // 7 of the 16 starts
+}
+
+// On graphs like the renderer's (coherent mesh blocks, a budget of 1/8 of the blocks) local
+// never predicts more I/O than naive1, and far less than random order.
+TEST(StrategyLocal, NeverPredictsMoreThanNaive1OnCoherentGraphs) {
+  for (std::uint32_t seed = 1; seed <= 5; ++seed) {
+    const TravelGraph g = CoherentGraph(400, 60, 8, 50 + seed);
+    const StrategyParams p = Params(seed, Budget(g, 0.125, 200), 200);
+    const auto naive1 = PredictPath(g, SearchTravelPath(g, Strategy::kNaive1, p), p.buffer);
+    const auto local = PredictPath(g, SearchTravelPath(g, Strategy::kLocal, p), p.buffer);
+    const auto random = PredictPath(g, SearchTravelPath(g, Strategy::kRandom, p), p.buffer);
+    ASSERT_TRUE(naive1 && local && random);
+    EXPECT_LE(local->bytes_loaded, naive1->bytes_loaded) << "seed " << seed;
+    EXPECT_LT(2 * local->bytes_loaded, random->bytes_loaded) << "seed " << seed;
+  }
+}
+
+TEST(StrategyRandom, APermutationThatFitsTheBudgetAndDependsOnTheSeed) {
+  const TravelGraph g = CoherentGraph(200, 30, 6, 7, 300);
+  const StrategyParams p = Params(3, Budget(g, 0.0625, 0), 0);
+  const auto a = RandomOrder(g, p);
+  EXPECT_TRUE(IsPermutation(g, a));
+  EXPECT_TRUE(PredictPath(g, a, p.buffer).has_value());
+  EXPECT_EQ(a, RandomOrder(g, p));
+  StrategyParams q = p;
+  q.seed = 4;
+  EXPECT_NE(a, RandomOrder(g, q));
+}
+
+// 10^5 vertices: 25,000 submatrices of 4 vertices over 8,000 mesh blocks, budget 1/8.
+TEST(StrategyLocal, HundredThousandVerticesInAFewSeconds) {
+  std::mt19937 rng(3);
+  std::vector<TravelVertex> vertices;
+  const std::uint32_t submatrices = 25000, meshes = 8000;
+  for (std::uint32_t i = 0; i < submatrices; ++i) {
+    std::set<std::uint32_t> js;
+    while (js.size() < 4) js.insert((i * meshes / submatrices + rng() % 64) % meshes);
+    for (std::uint32_t j : js) vertices.push_back({i, j});
+  }
+  std::vector<std::uint64_t> sub(submatrices), state(submatrices, 64), mesh(meshes);
+  for (auto& b : sub) b = 1000 + rng() % 100000;
+  for (auto& b : mesh) b = 1000 + rng() % 100000;
+  const TravelGraph g = BuildGraph(vertices, sub, state, mesh);
+  ASSERT_EQ(g.vertex_count(), 100000u);
+  const StrategyParams p = Params(1, g.TotalBlockBytes() / 8, 4096);
+  for (Strategy s : {Strategy::kLocal, Strategy::kAnt, Strategy::kRandom}) {
+    const auto start = std::chrono::steady_clock::now();
+    const auto path = SearchTravelPath(g, s, p);
+    const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    EXPECT_TRUE(IsPermutation(g, path)) << StrategyName(s);
+    // ant runs 8 ants x 4 iterations over every subgraph of 128 vertices (about 7 s on 2 busy cores).
+    EXPECT_LT(seconds, s == Strategy::kAnt ? 20.0 : 3.0) << StrategyName(s);
+  }
+}
+
+TEST(StrategyParse, NamesParamsAndAuto) {
+  for (Strategy s : {Strategy::kNaive1, Strategy::kNaive2, Strategy::kMst, Strategy::kLocal, Strategy::kAnt,
+                     Strategy::kRandom, Strategy::kAuto}) {
+    EXPECT_EQ(ParseStrategy(StrategyName(s)), s);
+  }
+  try {
+    ParseStrategy("fastest");
+    ADD_FAILURE();
+  } catch (const Error& e) {
+    EXPECT_EQ(e.code(), ExitCode::kBadArguments);
+  }
+  EXPECT_NO_THROW(ValidateStrategyParams({}));
+  auto rejects = [](auto change, const char* flag) {
+    StrategyParams p;
+    change(p);
+    try {
+      ValidateStrategyParams(p);
+      ADD_FAILURE() << flag;
+    } catch (const Error& e) {
+      EXPECT_EQ(e.code(), ExitCode::kBadArguments);
+      EXPECT_NE(std::string(e.what()).find(flag), std::string::npos) << e.what();
+    }
+  };
+  rejects([](StrategyParams& p) { p.ants = 0; }, "--ants");
+  rejects([](StrategyParams& p) { p.ant_iterations = 0; }, "--ant-iterations");
+  rejects([](StrategyParams& p) { p.subgraph_size = 1; }, "--subgraph-size");
+  rejects([](StrategyParams& p) { p.alpha = -1; }, "--alpha");
+  rejects([](StrategyParams& p) { p.gamma = 1.0 / 0.0; }, "--gamma");
+  rejects([](StrategyParams& p) { p.evaporation = 1.5; }, "--evaporation");
+  // auto resolves to a concrete strategy, the others stay.
+  const TravelGraph g = CoherentGraph(40, 8, 4, 9);
+  const StrategyParams p = Params(1, Budget(g, 0.125, 0), 0);
+  EXPECT_NE(ResolveStrategy(Strategy::kAuto, g, p), Strategy::kAuto);
+  EXPECT_EQ(ResolveStrategy(Strategy::kMst, g, p), Strategy::kMst);
+  EXPECT_TRUE(IsPermutation(g, SearchTravelPath(g, Strategy::kAuto, p)));
+}
+
+}  // namespace
+}  // namespace ooc::shade

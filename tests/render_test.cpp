@@ -1,0 +1,296 @@
+// Issue 4, end to end on lavapipe: `ooc-prep build` then `ooc-shade render` of the Cornell box.
+//  - out-of-core equals in-core: the image at --device-budget 1/8 of the archive's block bytes
+//    is the in-core image, with evictions and the peak under the budget;
+//  - a budget below the largest block fails up front (exit code 5, the size needed named);
+//  - lightcuts against --exact: mean relative luminance error at most --error;
+//  - --bounces 0 / 1 against the path-traced max_depth 2 / 3 references of ../shared.
+// Every render also asserts the stats' validation_errors is 0, so the CTest entries that run
+// this binary with OOC_VALIDATION=1 (tests/CMakeLists.txt, validation.*) fail on any error.
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include <gtest/gtest.h>
+
+#include "ooc/format/archive.h"
+#include "ooc/format/error.h"
+#include "ooc/prep/build.h"
+#include "ooc/shade/image_metrics.h"
+#include "ooc/shade/image_output.h"
+#include "ooc/shade/render.h"
+#include "ooc/shade/shading_backend.h"
+
+namespace ooc {
+namespace {
+
+namespace fs = std::filesystem;
+
+const fs::path kCornellBox = fs::path(OOC_SOURCE_DIR) / "examples/cornell-box/scene.obj";
+const fs::path kSharedCornell = fs::path(OOC_SHARED_DIR) / "scenes/cornell-box";
+
+// The camera of examples/cornell-box/README.md and ../shared/scenes/cornell-box/case.json.
+prep::BuildOptions CornellOptions(const fs::path& input, const fs::path& output, std::uint32_t size,
+                                  std::uint64_t vpls, std::uint32_t bounces) {
+  prep::BuildOptions o;
+  o.input = input;
+  o.output = output;
+  o.camera.eye = glm::vec3(0, 0, 3.9f);
+  o.camera.target = glm::vec3(0, 0, 2.9f);
+  o.camera.up = glm::vec3(0, 1, 0);
+  o.camera.fov_deg = 39.3077f;
+  o.camera.fov_axis = prep::FovAxis::kSmaller;
+  o.width = o.height = size;
+  o.vpls = vpls;
+  o.bounces = bounces;
+  return o;
+}
+
+// The archive's block bytes: the payloads of its light blocks and geometry chunks (what a
+// render streams; mesh block chunks only list geometry chunks).
+std::uint64_t ArchiveBlockBytes(const fs::path& archive) {
+  const ArchiveReader r = ArchiveReader::Open(archive);
+  std::uint64_t bytes = 0;
+  for (std::size_t e : r.FindAll(ChunkKind::kLightBlock)) bytes += r.PayloadBytes(e);
+  for (std::size_t e : r.FindAll(ChunkKind::kGeometry)) bytes += r.PayloadBytes(e);
+  return bytes;
+}
+
+// The largest light block as the renderer allocates it on the device (shading_backend.h).
+std::uint64_t LargestLightBlockDeviceBytes(const fs::path& archive) {
+  const ArchiveReader r = ArchiveReader::Open(archive);
+  std::uint64_t largest = 0;
+  for (std::size_t e : r.FindAll(ChunkKind::kLightBlock))
+    largest = std::max(largest, shade::LightBlockDeviceBytes(r, e));
+  return largest;
+}
+
+// Runs a shell command line; returns its exit status (-1 when it did not exit normally).
+int RunCommand(const std::string& command) {
+  const int status = std::system(command.c_str());
+  return status != -1 && WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+}
+
+std::string ReadFile(const fs::path& path) {
+  std::ifstream f(path);
+  std::stringstream s;
+  s << f.rdbuf();
+  return s.str();
+}
+
+class RenderTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
+    dir_ = fs::temp_directory_path() /
+           ("ooc_render_test_" + std::to_string(::getpid()) + "_" + info->name());
+    fs::remove_all(dir_);
+    fs::create_directories(dir_);
+  }
+  void TearDown() override { fs::remove_all(dir_); }
+
+  // Renders `archive` to dir_/name.exr; returns the stats, checked for validation errors.
+  nlohmann::json Render(const fs::path& archive, const std::string& name, std::uint64_t budget,
+                        bool exact = false) {
+    shade::RenderOptions o;
+    o.archive = archive;
+    o.output = dir_ / (name + ".exr");
+    o.device_budget = budget;
+    o.exact = exact;
+    nlohmann::json stats = shade::Render(o);
+    EXPECT_EQ(stats.value("validation_errors", ~std::uint64_t{0}), 0u) << name << ": Vulkan validation errors";
+    // Under the validation CTest entries the layer must really be on.
+    const char* v = std::getenv("OOC_VALIDATION");
+    if (v && std::string(v) == "1") EXPECT_TRUE(stats.value("validation_enabled", false)) << name;
+    return stats;
+  }
+  std::vector<float> Image(const std::string& name) const { return shade::ReadExr((dir_ / (name + ".exr")).string()).rgb; }
+
+  fs::path dir_;
+};
+
+// The prep parameters of the out-of-core tests. 32x32 keeps the per-view buffers that stay on
+// the device (the scheduler's reserve: samples, accumulators, framebuffer, ~100 KiB) small next
+// to the archive; 48k VPLs with a 1 MiB prep budget give 48 submatrices whose largest light
+// block + submatrix state + mesh block + reserve (~0.95 MB) fits 1/8 of the ~9.8 MB of blocks.
+// At 64x64 the reserve alone (~400 KiB) exceeded 1/8 of a few-thousand-VPL archive, which is
+// why the resolution is small and the VPL count large here. 4 triangles per chunk and 4 KiB
+// mesh blocks cut the box's 36 triangles into several chunks and mesh blocks.
+prep::BuildOptions OutOfCoreOptions(const fs::path& output) {
+  prep::BuildOptions o = CornellOptions(kCornellBox, output, 32, 48000, 1);
+  o.chunk_triangles = 4;
+  o.block_bytes = 4096;
+  o.device_budget = 1ull << 20;
+  return o;
+}
+
+// Float tolerance of "equal": both runs accumulate the same submatrices in the same path
+// order, so the images are expected bit-identical; allow 1e-5 relative (+1e-6 absolute) for a
+// kernel that might one day reorder its float sums.
+constexpr double kEqualRel = 1e-5, kEqualAbs = 1e-6;
+
+TEST_F(RenderTest, OutOfCoreAtOneEighthEqualsInCore) {
+  const prep::BuildOptions po = OutOfCoreOptions(dir_ / "cb.ooc");
+  prep::Build(po);
+  const std::uint64_t block_bytes = ArchiveBlockBytes(po.output);
+  ASSERT_GT(block_bytes, 0u);
+
+  // In core: 1 GiB is far above the archive (and above what the per-submatrix loads add up to).
+  const nlohmann::json in = Render(po.output, "in_core", 1ull << 30);
+  EXPECT_GT(in["graph"]["submatrices"].get<std::uint64_t>(), 1u);
+  EXPECT_GT(in["graph"]["mesh_blocks"].get<std::uint64_t>(), 1u);
+  EXPECT_EQ(in["io"]["evictions"].get<std::uint64_t>(), 0u);
+
+  const std::uint64_t budget = block_bytes / 8;
+  nlohmann::json ooc;
+  try {
+    ooc = Render(po.output, "one_eighth", budget);
+  } catch (const Error& e) {
+    // The scheduler names what the largest vertex needs: the prep parameters above must be
+    // retuned so that it fits 1/8 of the archive again.
+    FAIL() << "1/8 of the archive's " << block_bytes << " block bytes does not fit one vertex: " << e.what();
+  }
+  EXPECT_GT(ooc["io"]["evictions"].get<std::uint64_t>(), 0u);
+  EXPECT_GT(ooc["io"]["block_loads"].get<std::uint64_t>(), in["io"]["block_loads"].get<std::uint64_t>());
+  EXPECT_EQ(ooc["device"]["budget_bytes"].get<std::uint64_t>(), budget);
+  EXPECT_LE(ooc["device"]["peak_bytes"].get<std::uint64_t>(), budget);
+  EXPECT_GT(ooc["device"]["peak_bytes"].get<std::uint64_t>(), 0u);
+
+  const std::vector<float> a = Image("one_eighth"), b = Image("in_core");
+  ASSERT_EQ(a.size(), b.size());
+  ASSERT_EQ(a.size(), 32u * 32u * 3u);
+  double max_diff = 0, sum = 0;
+  std::size_t bad = 0;
+  for (std::size_t i = 0; i < a.size(); ++i) {
+    ASSERT_TRUE(std::isfinite(a[i])) << "value " << i;
+    const double d = std::abs(double(a[i]) - b[i]);
+    max_diff = std::max(max_diff, d);
+    bad += d > kEqualAbs + kEqualRel * std::abs(b[i]);
+    sum += b[i];
+  }
+  EXPECT_GT(sum / double(b.size()), 0.01) << "the in-core image is black";
+  EXPECT_EQ(bad, 0u) << "values differ by up to " << max_diff;
+}
+
+// A budget below the largest block fails before any work with exit code 5 (kResourceLimit)
+// and names the block's size. Checked through the executable (the exit code) and the library.
+TEST_F(RenderTest, BudgetBelowLargestBlockFailsUpFront) {
+  prep::BuildOptions po = OutOfCoreOptions(dir_ / "cb.ooc");
+  po.vpls = 8000;  // the failure comes before any shading: a small archive is enough
+  prep::Build(po);
+  const std::uint64_t largest = LargestLightBlockDeviceBytes(po.output);
+  ASSERT_GT(largest, 1u);
+  // Just below the largest block, and far below it (below even the per-view buffers).
+  for (const std::uint64_t budget : {largest - 1, std::uint64_t{4096}}) {
+    SCOPED_TRACE("budget " + std::to_string(budget));
+    const fs::path err = dir_ / "stderr.txt";
+    const std::string cmd = std::string("XDG_RUNTIME_DIR=${XDG_RUNTIME_DIR:-/tmp} '") + OOC_SHADE_EXE + "' render '" +
+                            po.output.string() + "' -o '" + (dir_ / "fail.exr").string() + "' --device-budget " +
+                            std::to_string(budget) + " 2> '" + err.string() + "'";
+    EXPECT_EQ(RunCommand(cmd), 5);
+    const std::string message = ReadFile(err);
+    EXPECT_NE(message.find("below the largest block"), std::string::npos) << message;
+    EXPECT_NE(message.find(std::to_string(largest) + " B"), std::string::npos) << "size needed not named: " << message;
+    EXPECT_FALSE(fs::exists(dir_ / "fail.exr"));
+
+    shade::RenderOptions o;
+    o.archive = po.output;
+    o.output = dir_ / "fail_lib.exr";
+    o.device_budget = budget;
+    try {
+      shade::Render(o);
+      ADD_FAILURE() << "Render succeeded under a budget below the largest block";
+    } catch (const Error& e) {
+      EXPECT_EQ(e.code(), ExitCode::kResourceLimit);
+      EXPECT_NE(std::string(e.what()).find(std::to_string(largest)), std::string::npos) << e.what();
+    }
+  }
+}
+
+// Lightcuts (--error 0.01, the default) against --exact on the same VPLs. Metric: mean over
+// pixels of |L_cut - L_exact| / (L_exact + 0.01) on luminance (lum_mape of the scenes README).
+// Threshold: the cut criterion stops refining when every cut node's error bound (its
+// contribution with visibility bounded by 1) is below --error times the estimate; the errors
+// of the nodes have both signs and lie far below their bounds, so the mean pixel error should
+// not exceed --error itself. Measured 0.0067 at 64x64 with 1000 VPLs (mean cut 59 of the max
+// 64). The max cut of 64 is what limits this: at 2000 VPLs the cut stops at 64 before the
+// criterion holds and the error is 0.0116 whatever --error is, so this test uses 1000 VPLs.
+TEST_F(RenderTest, LightcutsWithinErrorOfExact) {
+  const prep::BuildOptions po = CornellOptions(kCornellBox, dir_ / "cb.ooc", 64, 1000, 1);
+  prep::Build(po);
+  const nlohmann::json cut = Render(po.output, "cut", 0);
+  const nlohmann::json exact = Render(po.output, "exact", 0, true);
+  const double error = cut["lightcuts"]["error"].get<double>();
+  EXPECT_NEAR(error, 0.01, 1e-6);
+  EXPECT_TRUE(exact["lightcuts"]["exact"].get<bool>());
+  // The cut really is a cut: far fewer shadow rays than one per VPL.
+  EXPECT_LT(cut["rays"]["shadow"].get<double>(), 0.5 * exact["rays"]["shadow"].get<double>());
+
+  const shade::ImageMetrics m = shade::CompareImages(Image("cut"), Image("exact"));
+  EXPECT_EQ(m.nonfinite, 0u);
+  EXPECT_LE(m.lum_mape, error) << "mean relative luminance error of the lightcuts";
+  EXPECT_LE(std::abs(m.mean_rel_bias), error) << "lightcuts bias the image brightness";
+}
+
+// The path-traced references of ../shared/scenes/cornell-box (256x256, box filter, unclamped):
+// --bounces K is max_depth K + 2. Rendered at the references' 256x256 with few VPLs: the cost
+// is samples x cut size, and with the cut capped at 64 per submatrix more VPLs cost little
+// more time but are not needed. Thresholds from renders over seeds (docs/bench-render.md):
+//  - md2 (direct only), 256 VPLs: relmse 0.001748 / 0.001748 / 0.001755 (seeds 1-3), 0.00174
+//    at 600 VPLs, the lead's 0.0017 at 20k: a floor that neither the seed nor the VPL count
+//    moves. It is the 1-spp sampling of each pixel against the reference's box filter at the
+//    edges of the emitter (radiance 18) and of the walls; the 256 VPLs on the light converge
+//    the direct term. Threshold 0.0022: 25% above the floor, well beyond the seed spread.
+//  - md3 (one bounce), 2000 VPLs: relmse 0.00290 / 0.00302 / 0.00261 / 0.00319 (seeds 1, 2, 3,
+//    5); the lead's converged 0.0020 at 50k VPLs. The excess over that floor is VPL noise and
+//    falls like 1/VPLs (0.0020 excess at 1000 VPLs, 0.0009 at 2000); threshold 0.0040 is 25%
+//    above the worst seed.
+// Clamping (d² >= (0.01 x scene size)²) removed <= 0.2% of the energy in these runs (stats).
+// relmse barely sees a global energy error (x0.95 adds 0.0002 here), so the mean brightness
+// is checked too: measured bias +0.6% (md2) and -0.1..+1.0% (md3); 3% catches a 5% loss.
+constexpr std::uint64_t kMd2Vpls = 256;
+constexpr double kMd2Threshold = 0.0022;
+constexpr std::uint64_t kMd3Vpls = 2000;
+constexpr double kMd3Threshold = 0.0040;
+constexpr double kMaxMeanBias = 0.03;
+
+void ExpectMatchesReference(const std::vector<float>& image, const fs::path& ref_path, double threshold,
+                            const nlohmann::json& stats) {
+  const shade::ExrImage ref = shade::ReadExr(ref_path.string());
+  ASSERT_EQ(std::size_t(ref.width) * ref.height * 3, image.size());
+  const shade::ImageMetrics m = shade::CompareImages(image, ref.rgb);
+  EXPECT_EQ(m.nonfinite, 0u);
+  EXPECT_LT(m.relmse, threshold) << ref_path.filename() << ": relmse " << m.relmse << ", mean_rel_bias "
+                                 << m.mean_rel_bias;
+  EXPECT_LT(std::abs(m.mean_rel_bias), kMaxMeanBias) << ref_path.filename();
+  // Clamping must not hide a large share of the energy behind a passing relmse.
+  EXPECT_LT(stats["clamping"]["removed_fraction"].get<double>(), 0.01);
+}
+
+TEST_F(RenderTest, DirectLightingMatchesMaxDepth2Reference) {
+  if (!fs::exists(kSharedCornell / "ref_md2.exr")) GTEST_SKIP() << kSharedCornell << " is absent";
+  const prep::BuildOptions po = CornellOptions(kSharedCornell / "scene.obj", dir_ / "cb.ooc", 256, kMd2Vpls, 0);
+  prep::Build(po);
+  const nlohmann::json stats = Render(po.output, "b0", 0);
+  EXPECT_FALSE(stats["effects"]["indirect"]["simulated"].get<bool>());
+  ExpectMatchesReference(Image("b0"), kSharedCornell / "ref_md2.exr", kMd2Threshold, stats);
+}
+
+TEST_F(RenderTest, OneBounceMatchesMaxDepth3Reference) {
+  if (!fs::exists(kSharedCornell / "ref_md3.exr")) GTEST_SKIP() << kSharedCornell << " is absent";
+  const prep::BuildOptions po = CornellOptions(kSharedCornell / "scene.obj", dir_ / "cb.ooc", 256, kMd3Vpls, 1);
+  prep::Build(po);
+  const nlohmann::json stats = Render(po.output, "b1", 0);
+  EXPECT_TRUE(stats["effects"]["indirect"]["simulated"].get<bool>());
+  ExpectMatchesReference(Image("b1"), kSharedCornell / "ref_md3.exr", kMd3Threshold, stats);
+}
+
+}  // namespace
+}  // namespace ooc
