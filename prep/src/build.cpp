@@ -188,6 +188,8 @@ nlohmann::json Build(const BuildOptions& o) {
     InMemoryLightHierarchy hierarchy(lights.top_level, light_chunks);
     PartitionOptions popt;
     popt.device_budget = o.device_budget;
+    popt.min_split_samples = o.min_split_samples;
+    popt.min_split_vpls = o.min_split_vpls;
     partition = PartitionMatrix(sample_tree, hierarchy, geometry.chunk_bounds, geometry.top_level, popt);
   }
 

@@ -278,7 +278,9 @@ class Traversal {
     SplitResult result;
     const SampleNode& p = samples_.nodes[pair.sample];
     const LightNodeInfo l = lights_.Node(pair.light);
-    const bool can_split_samples = !p.IsLeaf(), can_split_lights = !l.is_leaf;
+    const bool samples_splittable = !p.IsLeaf(), lights_splittable = !l.is_leaf;
+    const bool can_split_samples = samples_splittable && p.count >= options_.min_split_samples;
+    const bool can_split_lights = lights_splittable && l.leaf_count >= options_.min_split_vpls;
     const std::uint64_t footprint = Footprint(p.count, l.leaf_count);
     std::vector<std::uint64_t> bits0, bits1;
     std::uint64_t c0 = 0, c1 = 0;
@@ -299,19 +301,23 @@ class Traversal {
                         : c0 > c1 ? Decision::kSplitSamples
                                   : Decision::kSplitLights;
     if (decision == Decision::kOutput && footprint > options_.device_budget) {
-      if (!can_split_samples && !can_split_lights)
+      if (!samples_splittable && !lights_splittable)
         ThrowResourceLimit("a submatrix of " + std::to_string(p.count) + " samples x " +
                            std::to_string(l.leaf_count) + " VPLs cannot be split further and needs " +
                            std::to_string(footprint) + " bytes of device memory: raise --device-budget to at least " +
                            std::to_string(footprint));
       // Split the side that shrinks the footprint more (compare the larger child of each split).
       constexpr std::uint64_t kNone = std::numeric_limits<std::uint64_t>::max();
+      if (lights_splittable && !can_split_lights) {
+        l0 = lights_.Node(l.child[0]);
+        l1 = lights_.Node(l.child[1]);
+      }
       const std::uint64_t by_samples =
-          can_split_samples ? std::max(Footprint(samples_.nodes[p.child[0]].count, l.leaf_count),
+          samples_splittable ? std::max(Footprint(samples_.nodes[p.child[0]].count, l.leaf_count),
                                        Footprint(samples_.nodes[p.child[1]].count, l.leaf_count))
                             : kNone;
       const std::uint64_t by_lights =
-          can_split_lights ? std::max(Footprint(p.count, l0.leaf_count), Footprint(p.count, l1.leaf_count))
+          lights_splittable ? std::max(Footprint(p.count, l0.leaf_count), Footprint(p.count, l1.leaf_count))
                            : kNone;
       decision = by_samples <= by_lights ? Decision::kSplitSamples : Decision::kSplitLights;
       result.budget_split = true;
@@ -325,7 +331,7 @@ class Traversal {
       result.children[1] = {pair.sample, l.child[1]};
     } else {
       // OUTPUT(p_i, l_j): the pair's own shaft bounds every shadow ray of the submatrix.
-      result.leaf_output = !can_split_samples && !can_split_lights;
+      result.leaf_output = !samples_splittable && !lights_splittable;
       Submatrix& out = result.output;
       out.sample_node = pair.sample;
       out.sample_first = p.first;

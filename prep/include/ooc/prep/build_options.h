@@ -28,6 +28,8 @@ struct BuildOptions {
   std::uint64_t block_bytes = 16ull << 20;        // --block-bytes
   std::uint64_t device_budget = 512ull << 20;     // --device-budget: what a submatrix must fit
   std::uint64_t host_budget = 1ull << 30;         // --host-budget: in-memory sort limit
+  std::uint32_t min_split_samples = 1024;         // --min-split-samples (PartitionOptions)
+  std::uint32_t min_split_vpls = 1024;            // --min-split-vpls (PartitionOptions)
   std::string view = "main";                      // --view
   bool json = false;                              // --json summary on stdout
 };

@@ -85,6 +85,14 @@ struct PartitionOptions {
   std::uint32_t initial_light_depth = 2;
   // Worker threads for the SPLITNODES of one batch (0: std::thread::hardware_concurrency()).
   std::uint32_t threads = 0;
+  // Beyond the seed: SPLITNODES's XOR heuristic splits a sample node only while it holds at
+  // least min_split_samples samples, a light node only while it holds at least min_split_vpls
+  // VPLs (the budget may still split smaller ones). With many mesh chunks the seed's stopping
+  // rule (equal counts) rarely holds until the nodes are tiny, and the submatrices outgrow the
+  // graph's 2^19 (measured: 88 048 submatrices for 68 chunks, > 524 288 for 272, bench-prep.md).
+  // 1 = the seed's rule exactly.
+  std::uint32_t min_split_samples = 1;
+  std::uint32_t min_split_vpls = 1;
 };
 
 // One submatrix: the samples [sample_first, sample_first + sample_count) of the sample tree's
