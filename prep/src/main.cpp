@@ -12,18 +12,10 @@
 #include "ooc/format/version.h"
 #include "ooc/prep/build.h"
 
-namespace {
-
-constexpr const char* kExitCodes =
-    "Exit codes: 0 ok, 1 bad arguments, 2 bad or unreadable input, 3 unsupported feature,\n"
-    "            4 output/write failure, 5 resource limit (budget too small, graph overflow).";
-
-}  // namespace
-
 int main(int argc, char** argv) {
   using namespace ooc;
   CLI::App app{"ooc-prep: convert scenes into an out-of-core many-lights archive"};
-  app.footer(kExitCodes);
+  app.footer(kExitCodeHelp);
   app.set_version_flag("--version", std::string("ooc-prep ") + OOC_VERSION_STRING);
   app.require_subcommand(1);
 

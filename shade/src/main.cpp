@@ -20,10 +20,6 @@
 
 namespace {
 
-constexpr const char* kExitCodes =
-    "Exit codes: 0 ok, 1 bad arguments, 2 bad or unreadable input, 3 unsupported feature,\n"
-    "            4 output/write failure, 5 resource limit (budget too small, graph overflow).";
-
 // `serve` and its shell client `submit`, `status`, `fetch` (DESIGN §7, docs/serve.md).
 struct ServiceCommands {
   ooc::shade::ServeOptions serve;
@@ -124,7 +120,7 @@ struct ServiceCommands {
 int main(int argc, char** argv) {
   using namespace ooc;
   CLI::App app{"ooc-shade: render out-of-core many-lights archives with Vulkan compute"};
-  app.footer(kExitCodes);
+  app.footer(kExitCodeHelp);
   app.set_version_flag("--version", std::string("ooc-shade ") + OOC_VERSION_STRING);
   app.require_subcommand(1);
 

@@ -22,6 +22,11 @@ enum class ExitCode : int {
   kResourceLimit = 5, // budget too small, graph id overflow
 };
 
+// The exit-code table each program's --help shows.
+inline constexpr const char* kExitCodeHelp =
+    "Exit codes: 0 ok, 1 bad arguments, 2 bad or unreadable input, 3 unsupported feature,\n"
+    "            4 output/write failure, 5 resource limit (budget too small, graph overflow).";
+
 class Error : public std::runtime_error {
  public:
   Error(ExitCode code, const std::string& message) : std::runtime_error(message), code_(code) {}
