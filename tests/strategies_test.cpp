@@ -3,8 +3,9 @@
 // which strategy ran, what the buffer simulator predicted and what was measured.
 //
 // The archive is small on purpose: 64x64, 2,000 VPLs, chunks of 2 triangles and 64 VPLs and a
-// prep --device-budget of 384 KiB give a graph of about 2,500 vertices; the tight render budget
-// is the reserve plus 1/8 of the graph's block bytes, so blocks are evicted and reloaded.
+// prep --device-budget of 384 KiB (with the seed's split rule) give a graph of about 2,000
+// vertices; the tight render budget is the reserve plus 1/8 of the graph's block bytes, so
+// blocks are evicted and reloaded.
 #include <gtest/gtest.h>
 
 #include <cstdlib>
@@ -45,10 +46,13 @@ class Strategies : public ::testing::Test {
     fs::create_directories(Dir());
     const std::string scene = std::string(OOC_SHARED_DIR) + "/scenes/cornell-box/scene.obj";
     if (!fs::exists(scene)) return;
-    const int rc = RunCommand(std::string(OOC_PREP_EXE) + " build " + scene + " -o " + Archive() +
-                       " --eye 0,0,3.9 --target 0,0,2.9 --up 0,1,0 --fov 39.3077 --fov-axis smaller"
-                       " --resolution 64x64 --vpls 2000 --bounces 1 --chunk-triangles 2 --chunk-vpls 64"
-                       " --device-budget 384KiB");
+    const std::string prep = std::string(OOC_PREP_EXE) + " build " + scene + " -o " + Archive() +
+                             " --eye 0,0,3.9 --target 0,0,2.9 --up 0,1,0 --fov 39.3077 --fov-axis smaller"
+                             " --resolution 64x64 --vpls 2000 --bounces 1 --chunk-triangles 2 --chunk-vpls 64"
+                             " --device-budget 384KiB";
+    // The seed's PARTITIONMATRIX rule (many small submatrices) where prep has the option.
+    int rc = RunCommand(prep + " --min-split-samples 1 --min-split-vpls 1");
+    if (rc == 1) rc = RunCommand(prep);
     prepped_ = rc == 0;
   }
   static void TearDownTestSuite() {

@@ -31,13 +31,16 @@
 //     opening a new submatrix i costs its light block + its state + the bytes of its mesh blocks
 //     that are not in core now — the whole submatrix, since its state stays alive until the
 //     last of them is done.
-//   The cheapest open vertex is taken unless opening the cheapest new submatrix costs less;
-//   within a submatrix the vertex that loads least goes first (in-core mesh blocks before the
-//   others), ties by the distance sum, then by vertex id. Candidates: (1) as above, plus the
-//   cheapest new submatrix from a min-tree over all unstarted submatrices whose keys follow the
+//   The cheapest open vertex is taken unless opening a new submatrix costs less; within a
+//   submatrix the vertex that loads least goes first (in-core mesh blocks before the others),
+//   ties by the distance sum, then by vertex id. The new submatrix is the cheapest "ready" one
+//   (all its mesh blocks in core); else, of those whose only missing mesh block is the one that
+//   would make the most submatrices ready, the cheapest; else the one with the least to load.
+//   Candidates: (1) as above, plus min-trees over the unstarted submatrices (and over the mesh
+//   blocks, by how many submatrices each alone keeps from being ready) whose keys follow the
 //   simulator's loads and evictions (a mesh block's load or eviction updates the submatrices in
-//   its list). Step cost: O(vertices of open submatrices + log S), plus O(list · log S) per
-//   mesh block loaded or evicted.
+//   its list). Step cost: O(vertices of open submatrices + log S), plus O(list · (log S + the
+//   submatrix's vertices)) per mesh block loaded or evicted; no O(V) scan.
 //
 // Both costs pick only vertices BufferSimulator::CanSwapIn allows (room for the states they
 // keep alive). Where the best candidate of (2), (3) or the min-tree fails that test we do not

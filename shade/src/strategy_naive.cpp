@@ -1,7 +1,9 @@
 // Seed Algorithm 4, NAIVEONE and NAIVETWO, plus what every strategy shares: --strategy
 // parsing, the auto rule, SEARCHTRAVELPATH's dispatch, the generator and the unvisited_list.
 #include <cmath>
+#include <algorithm>
 #include <limits>
+#include <optional>
 #include <string>
 
 #include "ooc/format/error.h"
@@ -147,11 +149,21 @@ const char* StrategyName(Strategy strategy) {
   return "unknown";
 }
 
+// The auto rule, measured with bench/strategy_bench.py (docs/strategies.md): local is the best or
+// tied for the best wherever its own predicted I/O is near the compulsory; where it is not (a
+// budget that holds only a small part of the mesh blocks), ant cut the I/O by up to 2x at a
+// search cost of about 60 µs per vertex, so it is worth it up to kAutoAntMaxVertices vertices.
+constexpr double kAutoAntAboveAmplification = 1.5;
+constexpr std::uint32_t kAutoAntMaxVertices = 200000;
+
 Strategy ResolveStrategy(Strategy strategy, const TravelGraph& graph, const StrategyParams& params) {
   if (strategy != Strategy::kAuto) return strategy;
-  (void)graph;
-  (void)params;
-  return Strategy::kLocal;  // MEASURE-PENDING
+  if (graph.vertex_count() == 0 || graph.vertex_count() > kAutoAntMaxVertices) return Strategy::kLocal;
+  const std::vector<std::uint32_t> local = LocalSearch(graph, params);
+  const std::optional<SimulationStats> predicted = PredictPath(graph, local, detail::SimulatorOptions(params));
+  const double unique = double(std::max<std::uint64_t>(1, graph.TotalBlockBytes()));
+  if (predicted && double(predicted->bytes_loaded) > kAutoAntAboveAmplification * unique) return Strategy::kAnt;
+  return Strategy::kLocal;
 }
 
 void ValidateStrategyParams(const StrategyParams& p) {

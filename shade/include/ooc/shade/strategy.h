@@ -22,12 +22,13 @@
 //
 // Non-deterministic strategies, Algorithms 5-6 (they run the buffer simulator,
 // buffer_simulator.h, at the real budget, so their edge weights change with the buffer state):
-//   local   LOCALSEARCH (strategy_local.cpp): the next vertex is the one whose summed DISTANCE to
-//           all in-core vertices is least. Candidates are restricted to the unvisited vertices
-//           sharing a block with an in-core vertex plus one fallback (the unvisited vertex with
-//           the fewest bytes); without the state-budget rule below this restriction is exact
-//           (strategy_local.cpp proves it), and it makes a step cost O(in-core mesh blocks +
-//           vertices of open submatrices) instead of O(V).
+//   local   LOCALSEARCH (strategy_local.cpp): the next vertex is the one of least cost given
+//           the simulated buffer. --local-cost distance is the seed's cost (summed DISTANCE to
+//           all in-core vertices), with candidates restricted to the unvisited vertices sharing a
+//           block with an in-core vertex plus one fallback (the vertex with the fewest bytes) —
+//           exact without the state-budget rule below; --local-cost buffer (the default) costs
+//           what the buffer must load, the seed's sum breaking ties. No step scans all of
+//           unvisited_list (O(V) per step, O(V²) in all, in the seed).
 //   ant     ANTCOLONY (strategy_ant.cpp): DIVIDEINTOSUBGRAPH, then per subgraph NUM_ANT ants
 //           on threads for MAX_ITERATIONS, RANDOMSELECT by distance and pheromone,
 //           UPDATEPHEROMONE from the simulated bytes, the buffer state carried over.
@@ -86,7 +87,9 @@ Strategy ParseStrategy(std::string_view name);
 // "naive1", "naive2", "mst", "local", "ant", "random", "auto".
 const char* StrategyName(Strategy strategy);
 // kAuto -> the strategy the measured rule of docs/strategies.md picks for this graph and
-// params.buffer; any other strategy is returned unchanged. O(V).
+// params.buffer (ant when local's own predicted I/O is above 1.5x the compulsory and the graph
+// has at most 200,000 vertices, else local); any other strategy is returned unchanged. Costs
+// one local search and one simulation for kAuto.
 Strategy ResolveStrategy(Strategy strategy, const TravelGraph& graph, const StrategyParams& params);
 // Checks the parameters: ants, ant_iterations >= 1, subgraph_size in [2, 4096], alpha, beta >= 0,
 // theta, gamma >= 0 and finite, evaporation in [0, 1]. Throws kBadArguments naming the flag.
