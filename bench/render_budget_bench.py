@@ -56,6 +56,9 @@ def main():
     ap.add_argument("--resolution", type=int, default=512)
     ap.add_argument("--bounces", type=int, default=1)
     ap.add_argument("--prep-budget", default="512MiB", help="ooc-prep --device-budget (what a submatrix must fit)")
+    ap.add_argument("--chunk-triangles", default=None, help="ooc-prep --chunk-triangles (default: prep's)")
+    ap.add_argument("--block-bytes", default=None, help="ooc-prep --block-bytes (default: prep's)")
+    ap.add_argument("--chunk-vpls", default=None, help="ooc-prep --chunk-vpls (default: prep's)")
     ap.add_argument("--fractions", default="2,4,8,16", help="budgets as 1/F of the archive's block bytes")
     ap.add_argument("--incore-factor", type=float, default=8.0,
                     help="in-core budget = this x the block bytes (each submatrix loads its own copy of its light block)")
@@ -75,7 +78,13 @@ def main():
     env = dict(os.environ)
     env.setdefault("XDG_RUNTIME_DIR", "/tmp")
 
-    tag = f"b{copies}_v{vpls}_r{a.resolution}_k{a.bounces}_p{a.prep_budget}"
+    prep_extra = []
+    for flag, value in (("--chunk-triangles", a.chunk_triangles), ("--block-bytes", a.block_bytes),
+                        ("--chunk-vpls", a.chunk_vpls)):
+        if value:
+            prep_extra += [flag, str(value)]
+    tag = f"b{copies}_v{vpls}_r{a.resolution}_k{a.bounces}_p{a.prep_budget}" + "".join(
+        "_" + str(v) for v in prep_extra[1::2])
     scene_dir = os.path.join(a.work, f"scene_{copies}")
     scene = os.path.join(scene_dir, "scene.obj")
     archive = os.path.join(a.work, tag + ".ooc")
@@ -87,7 +96,7 @@ def main():
     prep_s = None
     if a.reprep or not os.path.exists(archive):
         cmd = [prep, "build", scene, "-o", archive, *CAMERA, "--resolution", f"{a.resolution}x{a.resolution}",
-               "--vpls", str(vpls), "--bounces", str(a.bounces), "--device-budget", a.prep_budget]
+               "--vpls", str(vpls), "--bounces", str(a.bounces), "--device-budget", a.prep_budget, *prep_extra]
         print("prep:", " ".join(cmd), flush=True)
         p, prep_s = run(cmd, env=env)
         if p.returncode:
@@ -155,7 +164,7 @@ def main():
     table = "\n".join(rows)
     setup = (f"Scene: {copies} bunnies in the Cornell box, {info['geometry']['triangles']:,} triangles, "
              f"{info['lights']['vpls']:,} VPLs, {a.resolution}x{a.resolution} ({view['samples']:,} samples), "
-             f"--bounces {a.bounces}, prep --device-budget {a.prep_budget}; archive {mib(info['archive_bytes'])}, "
+             f"--bounces {a.bounces}, prep --device-budget {a.prep_budget} {' '.join(prep_extra)}; archive {mib(info['archive_bytes'])}, "
              f"block bytes {mib(block_bytes)}; {view['submatrices']} submatrices, {view['mesh_blocks']} mesh blocks, "
              f"{view['vertices']} graph vertices; strategy {a.strategy}; device "
              f"{base['stats'].get('device_name', '?')}; host {platform.node()} ({os.cpu_count()} CPUs)"
