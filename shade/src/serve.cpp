@@ -350,7 +350,7 @@ Server::Server(ServeOptions options) : impl_(std::make_unique<Impl>()) {
     RenderOptions o;
     o.archive = a.path;
     o.view = job.value("view", std::string("main"));
-    o.strategy = job.value("strategy", std::string("naive1"));
+    o.strategy = job.value("strategy", std::string("auto"));  // the same default as `render`
     o.error = job.value("error", 0.01f);
     o.exact = job.value("exact", false);
     o.aovs = job.value("aovs", false);
