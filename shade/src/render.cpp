@@ -244,7 +244,7 @@ nlohmann::json Render(const RenderOptions& o) {
   setup.min_distance2 = (kMinDistanceFraction * extent) * (kMinDistanceFraction * extent);
   setup.max_cut = max_cut;
   SchedulerStats sstats;
-  std::uint64_t bytes_read = 0, bytes_uploaded = 0;
+  std::uint64_t bytes_read = 0, bytes_uploaded = 0, light_blocks_shared = 0;
   const char* variant = "";
   {
     VulkanShadingBackend backend(setup);
@@ -265,6 +265,7 @@ nlohmann::json Render(const RenderOptions& o) {
     bar.Finish();
     bytes_read = backend.bytes_read();
     bytes_uploaded = backend.bytes_uploaded();
+    light_blocks_shared = backend.light_blocks_shared();
     variant = backend.variant();
   }
 
@@ -317,6 +318,7 @@ nlohmann::json Render(const RenderOptions& o) {
                  {"bytes_uploaded", bytes_uploaded},
                  {"block_loads", sstats.residency.loads},
                  {"evictions", sstats.residency.evictions},
+                 {"light_blocks_shared", light_blocks_shared},
                  // Issue 5: the simulator's prediction and the compulsory I/O (every block once).
                  {"predicted_bytes", predicted ? nlohmann::json(predicted->bytes_loaded) : nlohmann::json()},
                  {"scheduled_bytes", sstats.residency.bytes_loaded},  // same units as predicted_bytes

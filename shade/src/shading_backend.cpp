@@ -45,8 +45,11 @@ struct VulkanShadingBackend::Resident {
   std::vector<std::future<void>> reads;
   bool uploaded = false;
   std::uint64_t upload_value = 0;
-  // Light block: words. Mesh block: nodes, refs, triangles, chunk records.
-  Buffer words, nodes, refs, triangles, chunks;
+  // Light block: its words, shared by every pass (scheduler submatrix) that uses the same
+  // archive light block while one of them is resident. Mesh block: nodes, refs, triangles,
+  // chunk records.
+  std::shared_ptr<const Buffer> words;
+  Buffer nodes, refs, triangles, chunks;
   std::uint32_t chunk_count = 0;
 };
 
@@ -100,6 +103,22 @@ std::uint64_t VulkanShadingBackend::BeginLoad(BlockId b, std::uint64_t /*bytes*/
   if (b.kind == BlockKind::kSubmatrix) {
     const auto& sub = setup_.view->submatrices[setup_.passes[b.index].submatrix];
     r->entries = {setup_.light_block_entry[sub.light_block]};
+    // Another pass holds this archive light block on the device already: use its buffer
+    // instead of reading and uploading a copy. The scheduler still counts the bytes for this
+    // block too, so its accounting stays an upper bound of what is really allocated.
+    const auto it = light_buffers_.find(sub.light_block);
+    if (it != light_buffers_.end()) {
+      if (auto shared = it->second.words.lock()) {
+        r->words = std::move(shared);
+        r->upload_value = it->second.upload_value;
+        r->uploaded = true;
+        r->entries.clear();
+        ++light_blocks_shared_;
+        const std::uint32_t key = graph_->BlockKey(b);
+        blocks_[key] = std::move(r);
+        return key;
+      }
+    }
   } else {
     r->entries = setup_.mesh_block_entries[b.index];
   }
@@ -129,8 +148,11 @@ void VulkanShadingBackend::WaitLoaded(BlockId b) {
   if (b.kind == BlockKind::kSubmatrix) {
     // The decoder validates every offset and child reference, so the kernels can trust it.
     (void)DecodeLightTree(r.host[0], setup_.archive->Where(r.entries[0]));
-    r.words = Buffer(ctx, budget, r.host[0].size(), BufferKind::kStorage, "light block");
-    r.upload_value = uploader_.Upload(r.words, 0, std::span<const std::byte>(r.host[0]));
+    auto words = std::make_shared<Buffer>(ctx, budget, r.host[0].size(), BufferKind::kStorage, "light block");
+    r.upload_value = uploader_.Upload(*words, 0, std::span<const std::byte>(r.host[0]));
+    r.words = words;
+    const auto& sub = setup_.view->submatrices[setup_.passes[b.index].submatrix];
+    light_buffers_[sub.light_block] = {words, r.upload_value};
   } else {
     std::vector<layout::BvhNode> nodes;
     std::vector<std::uint32_t> refs;
@@ -204,7 +226,7 @@ void VulkanShadingBackend::Visit(std::uint32_t vertex, bool first, bool last) {
   p.end_epsilon = 1e-4f;
   const BufferBinding unbound(dummy_);
   BufferBinding bindings[kShadingBindings] = {
-      BufferBinding(*setup_.samples), BufferBinding(*setup_.materials), BufferBinding(light.words),
+      BufferBinding(*setup_.samples), BufferBinding(*setup_.materials), BufferBinding(*light.words),
       BufferBinding(state.cut_refs),  BufferBinding(state.occlusion),  BufferBinding(*setup_.accum),
       unbound, unbound, unbound, unbound};
   const VulkanContext& ctx = *setup_.context;

@@ -70,6 +70,8 @@ class VulkanShadingBackend final : public ShadingBackend {
   std::uint64_t bytes_read() const { return bytes_read_; }
   std::uint64_t bytes_uploaded() const { return uploader_.bytes_uploaded(); }
   std::uint64_t traversal_failures() const { return traversal_failures_; }
+  // Light-block loads served by a buffer another pass already held (no read, no upload).
+  std::uint64_t light_blocks_shared() const { return light_blocks_shared_; }
   const char* variant() const { return setup_.glossy ? "glossy" : "diffuse"; }
 
  private:
@@ -87,7 +89,13 @@ class VulkanShadingBackend final : public ShadingBackend {
   Buffer dummy_;
   std::map<std::uint32_t, std::unique_ptr<Resident>> blocks_;  // by TravelGraph::BlockKey
   std::map<std::uint32_t, std::unique_ptr<State>> states_;     // by pass
-  std::uint64_t bytes_read_ = 0, traversal_failures_ = 0;
+  // Archive light block → its device buffer while some pass holds it.
+  struct SharedLightBlock {
+    std::weak_ptr<const Buffer> words;
+    std::uint64_t upload_value = 0;
+  };
+  std::map<std::uint32_t, SharedLightBlock> light_buffers_;
+  std::uint64_t bytes_read_ = 0, traversal_failures_ = 0, light_blocks_shared_ = 0;
 };
 
 }  // namespace ooc::shade
