@@ -1,5 +1,6 @@
 // BUILDGRAPH, the neighbour search (seed §3.2) and the deterministic strategies (Algorithm 4).
 #include "ooc/shade/strategy.h"
+#include "strategy_test_graphs.h"
 
 #include <gtest/gtest.h>
 
@@ -40,15 +41,7 @@ TravelGraph RandomGraph(std::uint32_t submatrices, std::uint32_t mesh_blocks, st
   return BuildGraph(vertices, sub, state, mesh);
 }
 
-bool IsPermutation(const TravelGraph& g, const std::vector<std::uint32_t>& path) {
-  if (path.size() != g.vertex_count()) return false;
-  std::vector<bool> seen(g.vertex_count(), false);
-  for (std::uint32_t v : path) {
-    if (v >= g.vertex_count() || seen[v]) return false;
-    seen[v] = true;
-  }
-  return true;
-}
+using testing::IsPermutation;
 
 constexpr Strategy kAll[] = {Strategy::kNaive1, Strategy::kNaive2, Strategy::kMst};
 

@@ -1,0 +1,48 @@
+// Graphs and checks shared by the strategy tests (strategy_*_test.cpp).
+#pragma once
+
+#include <algorithm>
+#include <cstdint>
+#include <random>
+#include <set>
+#include <vector>
+
+#include "ooc/shade/travel_graph.h"
+
+namespace ooc::shade::testing {
+
+// Submatrices over mesh blocks "near" them (as Morton-ordered chunks give), some without any.
+inline TravelGraph CoherentGraph(std::uint32_t submatrices, std::uint32_t mesh_blocks, std::uint32_t degree,
+                                 std::uint32_t seed, std::uint64_t state_bytes = 50) {
+  std::mt19937 rng(seed);
+  std::vector<TravelVertex> vertices;
+  for (std::uint32_t i = 0; i < submatrices; ++i) {
+    if (rng() % 16 == 0) {
+      vertices.push_back({i, kNoMeshBlock});
+      continue;
+    }
+    std::set<std::uint32_t> js;
+    const std::uint32_t d = 1 + rng() % degree;
+    const std::uint32_t centre = i * mesh_blocks / submatrices;
+    while (js.size() < std::min(d, mesh_blocks)) js.insert((centre + rng() % (2 * degree)) % mesh_blocks);
+    for (std::uint32_t j : js) vertices.push_back({i, j});
+  }
+  std::shuffle(vertices.begin(), vertices.end(), rng);
+  std::vector<std::uint64_t> sub(submatrices), state(submatrices), mesh(mesh_blocks);
+  for (auto& b : sub) b = 100 + rng() % 400;
+  for (auto& b : state) b = state_bytes + rng() % (state_bytes + 1);
+  for (auto& b : mesh) b = 500 + rng() % 1500;
+  return BuildGraph(vertices, sub, state, mesh);
+}
+
+inline bool IsPermutation(const TravelGraph& g, const std::vector<std::uint32_t>& path) {
+  if (path.size() != g.vertex_count()) return false;
+  std::vector<bool> seen(g.vertex_count(), false);
+  for (std::uint32_t v : path) {
+    if (v >= g.vertex_count() || seen[v]) return false;
+    seen[v] = true;
+  }
+  return true;
+}
+
+}  // namespace ooc::shade::testing
