@@ -273,18 +273,7 @@ TEST(StrategyRandom, APermutationThatFitsTheBudgetAndDependsOnTheSeed) {
 
 // 10^5 vertices: 25,000 submatrices of 4 vertices over 8,000 mesh blocks, budget 1/8.
 TEST(StrategyLocal, HundredThousandVerticesInAFewSeconds) {
-  std::mt19937 rng(3);
-  std::vector<TravelVertex> vertices;
-  const std::uint32_t submatrices = 25000, meshes = 8000;
-  for (std::uint32_t i = 0; i < submatrices; ++i) {
-    std::set<std::uint32_t> js;
-    while (js.size() < 4) js.insert((i * meshes / submatrices + rng() % 64) % meshes);
-    for (std::uint32_t j : js) vertices.push_back({i, j});
-  }
-  std::vector<std::uint64_t> sub(submatrices), state(submatrices, 64), mesh(meshes);
-  for (auto& b : sub) b = 1000 + rng() % 100000;
-  for (auto& b : mesh) b = 1000 + rng() % 100000;
-  const TravelGraph g = BuildGraph(vertices, sub, state, mesh);
+  const TravelGraph g = testing::HundredThousandVertexGraph();
   ASSERT_EQ(g.vertex_count(), 100000u);
   const StrategyParams p = Params(1, g.TotalBlockBytes() / 8, 4096);
   for (Strategy s : {Strategy::kLocal, Strategy::kAnt, Strategy::kRandom}) {

@@ -45,4 +45,21 @@ inline bool IsPermutation(const TravelGraph& g, const std::vector<std::uint32_t>
   return true;
 }
 
+// 10^5 vertices: 25,000 submatrices of 4 vertices each over 8,000 mesh blocks, spatially coherent
+// (mesh blocks near the submatrix's position, as Morton-ordered chunks give).
+inline TravelGraph HundredThousandVertexGraph() {
+  std::mt19937 rng(3);
+  std::vector<TravelVertex> vertices;
+  const std::uint32_t submatrices = 25000, meshes = 8000;
+  for (std::uint32_t i = 0; i < submatrices; ++i) {
+    std::set<std::uint32_t> js;
+    while (js.size() < 4) js.insert((i * meshes / submatrices + rng() % 64) % meshes);
+    for (std::uint32_t j : js) vertices.push_back({i, j});
+  }
+  std::vector<std::uint64_t> sub(submatrices), state(submatrices, 64), mesh(meshes);
+  for (auto& b : sub) b = 1000 + rng() % 100000;
+  for (auto& b : mesh) b = 1000 + rng() % 100000;
+  return BuildGraph(vertices, sub, state, mesh);
+}
+
 }  // namespace ooc::shade::testing
