@@ -8,6 +8,7 @@
 // blocks are evicted and reloaded.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
@@ -85,7 +86,11 @@ TEST_F(Strategies, EveryStrategyRendersTheSameImage) {
   EXPECT_EQ(ref_stats["io"]["predicted_bytes"], unique);
   const ooc::shade::ExrImage ref = ooc::shade::ReadExr((Dir() / "reference.exr").string());
 
-  const std::uint64_t tight = reserve + unique / 8;
+  // 1/8 of the compulsory I/O, or the least budget the view renders at if that is more (the
+  // light blocks are shared by many submatrices, so 1/8 of their bytes can be below one
+  // vertex's blocks and state).
+  const std::uint64_t min_budget = ref_stats["device"]["min_budget_bytes"];
+  const std::uint64_t tight = std::max(reserve + unique / 8, min_budget + min_budget / 8);
   int evicting = 0;
   for (const char* strategy : {"naive1", "naive2", "mst", "local", "ant", "random", "auto"}) {
     SCOPED_TRACE(strategy);

@@ -51,7 +51,8 @@ BlockResidency::BlockResidency(const TravelGraph& graph, std::uint64_t budget_by
     if (!graph.vertices.empty()) {
       const TravelVertex& t = graph.vertices[v];
       if (t.mesh_block != kNoMeshBlock) which += " + mesh block " + std::to_string(t.mesh_block);
-      detail = ": light block " + Bytes(graph.submatrix_bytes[t.submatrix]) + ", submatrix state " +
+      detail = ": light block " + std::to_string(graph.submatrix_light_block[t.submatrix]) + " of " +
+               Bytes(graph.LightBytesOfSubmatrix(t.submatrix)) + ", submatrix state " +
                Bytes(graph.state_bytes[t.submatrix]) +
                (t.mesh_block != kNoMeshBlock ? ", mesh block " + Bytes(graph.mesh_block_bytes[t.mesh_block])
                                              : "") +

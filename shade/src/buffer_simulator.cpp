@@ -39,10 +39,12 @@ BufferSimulator::BufferSimulator(const TravelGraph& graph, BufferSimulatorOption
       sub_started_(graph.submatrix_count(), 0),
       sub_state_live_(graph.submatrix_count(), 0),
       vertex_swapped_(graph.vertex_count(), 0),
-      vertex_sub_epoch_(graph.vertex_count(), 0),
+      vertex_light_epoch_(graph.vertex_count(), 0),
       vertex_mesh_epoch_(graph.vertex_count(), 0),
       open_(graph.submatrix_count(), kNone),
       open_pos_(graph.submatrix_count(), kNone),
+      active_light_(graph.light_block_count(), kNone),
+      active_light_pos_(graph.light_block_count(), kNone),
       active_mesh_(graph.mesh_block_count(), kNone),
       active_mesh_pos_(graph.mesh_block_count(), kNone) {
   // The same up-front check, and message, as the real buffer.
@@ -59,29 +61,30 @@ BufferSimulator::BufferSimulator(const TravelGraph& graph, BufferSimulatorOption
 
 std::uint32_t BufferSimulator::MeshKey(std::uint32_t v) const {
   const std::uint32_t j = graph_.vertices[v].mesh_block;
-  return j == kNoMeshBlock ? kNone : graph_.submatrix_count() + j;
+  return j == kNoMeshBlock ? kNone : graph_.light_block_count() + j;
 }
 
 std::uint64_t BufferSimulator::KeyBytes(std::uint32_t key) const { return graph_.BlockBytes(graph_.BlockOfKey(key)); }
 
 std::uint64_t BufferSimulator::MissingBlockBytes(std::uint32_t v) const {
-  const std::uint32_t s = graph_.vertices[v].submatrix, m = MeshKey(v);
-  std::uint64_t missing = block_resident_[s] ? 0 : graph_.submatrix_bytes[s];
+  const std::uint32_t s = LightKey(v), m = MeshKey(v);
+  std::uint64_t missing = block_resident_[s] ? 0 : graph_.light_block_bytes[s];
   if (m != kNone && !block_resident_[m]) missing += KeyBytes(m);
   return missing;
 }
 
 bool BufferSimulator::InCoreVertex(std::uint32_t v) const {
   if (!vertex_swapped_[v]) return false;
-  const std::uint32_t s = graph_.vertices[v].submatrix, m = MeshKey(v);
-  return vertex_sub_epoch_[v] == block_epoch_[s] && (m == kNone || vertex_mesh_epoch_[v] == block_epoch_[m]);
+  const std::uint32_t s = LightKey(v), m = MeshKey(v);
+  return vertex_light_epoch_[v] == block_epoch_[s] && (m == kNone || vertex_mesh_epoch_[v] == block_epoch_[m]);
 }
 
 double BufferSimulator::DistanceSum(std::uint32_t c) const {
   const TravelVertex& t = graph_.vertices[c];
-  const double s = double(graph_.submatrix_bytes[t.submatrix]);
+  const std::uint32_t l = LightKey(c);
+  const double s = double(graph_.light_block_bytes[l]);
   const double m = double(graph_.MeshBytesOrZero(t.mesh_block));
-  return double(w_count_) * (s + m) - double(InCoreVerticesOfSubmatrix(t.submatrix)) * s -
+  return double(w_count_) * (s + m) - double(InCoreVerticesOfLightBlock(l)) * s -
          double(InCoreVerticesOfMeshBlock(t.mesh_block)) * m;
 }
 
@@ -155,24 +158,31 @@ void BufferSimulator::Hold(std::uint64_t bytes) {
 
 void BufferSimulator::Evict(std::uint32_t key) {
   const std::uint64_t size = KeyBytes(key);
-  const bool is_mesh = key >= graph_.submatrix_count();
+  const std::uint32_t lights = graph_.light_block_count();
+  const bool is_mesh = key >= lights;
   // The in-core vertices using this block leave W (checked before the epoch moves on).
   for (std::uint32_t m = block_members_[key]; m != kNone; m = member_pool_[m].next) {
     const std::uint32_t w = member_pool_[m].vertex;
     if (!InCoreVertex(w)) continue;  // already left through its other block
-    const std::uint32_t other = is_mesh ? graph_.vertices[w].submatrix : MeshKey(w);
+    const std::uint32_t other = is_mesh ? LightKey(w) : MeshKey(w);
     if (other != kNone) {
       Set(block_w_count_[other], block_w_count_[other] - 1);
-      if (!is_mesh && block_w_count_[other] == 0) {
-        SetErase(active_mesh_, active_mesh_pos_, active_mesh_size_, other - graph_.submatrix_count());
+      if (block_w_count_[other] == 0) {
+        if (is_mesh) {
+          SetErase(active_light_, active_light_pos_, active_light_size_, other);
+        } else {
+          SetErase(active_mesh_, active_mesh_pos_, active_mesh_size_, other - lights);
+        }
       }
     }
     Set(w_count_, w_count_ - 1);
   }
   Set(block_w_count_[key], 0u);
   if (is_mesh) {
-    const std::uint32_t j = key - graph_.submatrix_count();
+    const std::uint32_t j = key - lights;
     if (active_mesh_pos_[j] != kNone) SetErase(active_mesh_, active_mesh_pos_, active_mesh_size_, j);
+  } else if (active_light_pos_[key] != kNone) {
+    SetErase(active_light_, active_light_pos_, active_light_size_, key);
   }
   Set(block_epoch_[key], block_epoch_[key] + 1);
   Set(block_members_[key], kNone);
@@ -202,7 +212,7 @@ bool BufferSimulator::HasEnoughBuffer(std::uint32_t position, bool needs_state) 
   const std::uint32_t v = path_[position];
   std::uint64_t missing = MissingBlockBytes(v) + (needs_state ? graph_.state_bytes[graph_.vertices[v].submatrix] : 0);
   std::uint64_t own_evictable = 0;
-  const std::uint32_t keys[2] = {graph_.vertices[v].submatrix, MeshKey(v)};
+  const std::uint32_t keys[2] = {LightKey(v), MeshKey(v)};
   for (std::uint32_t key : keys) {
     if (key != kNone && block_resident_[key] && block_locks_[key] == 0) own_evictable += KeyBytes(key);
   }
@@ -213,7 +223,7 @@ void BufferSimulator::Schedule(std::uint32_t position, bool needs_state) {
   // Scheduler::AsynchronouslyLoadBlock: LOCKBLOCK, make room, the state, the loads.
   const std::uint32_t v = path_[position];
   const std::uint32_t i = graph_.vertices[v].submatrix;
-  const std::uint32_t keys[2] = {i, MeshKey(v)};
+  const std::uint32_t keys[2] = {LightKey(v), MeshKey(v)};
   for (std::uint32_t key : keys)
     if (key != kNone) Lock(key);
   MakeRoom(MissingBlockBytes(v) + (needs_state ? graph_.state_bytes[i] : 0));
@@ -243,7 +253,7 @@ void BufferSimulator::FinishVisit() {
     Set(sub_state_live_[i], std::uint8_t{0});
     Set(current_bytes_, current_bytes_ - graph_.state_bytes[i]);
   }
-  const std::uint32_t keys[2] = {i, MeshKey(u)};
+  const std::uint32_t keys[2] = {LightKey(u), MeshKey(u)};
   for (std::uint32_t key : keys)
     if (key != kNone) Unlock(key);
   Set(visit_pos_, p + 1);
@@ -251,16 +261,20 @@ void BufferSimulator::FinishVisit() {
 }
 
 void BufferSimulator::JoinW(std::uint32_t v) {
-  const std::uint32_t keys[2] = {graph_.vertices[v].submatrix, MeshKey(v)};
-  Set(vertex_sub_epoch_[v], block_epoch_[keys[0]]);
+  const std::uint32_t keys[2] = {LightKey(v), MeshKey(v)};
+  Set(vertex_light_epoch_[v], block_epoch_[keys[0]]);
   if (keys[1] != kNone) Set(vertex_mesh_epoch_[v], block_epoch_[keys[1]]);
   for (std::uint32_t key : keys) {
     if (key == kNone) continue;
     member_pool_.push_back({v, block_members_[key]});
     Set(block_members_[key], std::uint32_t(member_pool_.size() - 1));
     Set(block_w_count_[key], block_w_count_[key] + 1);
-    if (key >= graph_.submatrix_count() && block_w_count_[key] == 1) {
-      SetInsert(active_mesh_, active_mesh_pos_, active_mesh_size_, key - graph_.submatrix_count());
+    if (block_w_count_[key] == 1) {
+      if (key >= graph_.light_block_count()) {
+        SetInsert(active_mesh_, active_mesh_pos_, active_mesh_size_, key - graph_.light_block_count());
+      } else {
+        SetInsert(active_light_, active_light_pos_, active_light_size_, key);
+      }
     }
   }
   Set(w_count_, w_count_ + 1);

@@ -18,6 +18,7 @@
 #include "ooc/format/manifest.h"
 #include "ooc/format/units.h"
 #include "ooc/format/view_chunk.h"
+#include "ooc/shade/block_residency.h"
 #include "ooc/shade/buffer_simulator.h"
 #include "ooc/shade/compute_pipeline.h"
 #include "ooc/shade/device_memory.h"
@@ -172,7 +173,9 @@ nlohmann::json Render(const RenderOptions& o) {
   // Passes (scheduler submatrices) and BUILDGRAPH.
   std::vector<ShadingPass> passes;
   std::vector<std::vector<std::uint32_t>> passes_of(view.submatrices.size());
-  std::vector<std::uint64_t> sub_bytes, state_bytes;
+  std::vector<std::uint32_t> pass_light_block;
+  std::vector<std::uint64_t> state_bytes, light_bytes(light_block_entry.size());
+  for (std::size_t b = 0; b < light_block_entry.size(); ++b) light_bytes[b] = LightBlockDeviceBytes(archive, light_block_entry[b]);
   for (std::uint32_t i = 0; i < view.submatrices.size(); ++i) {
     const auto& m = view.submatrices[i];
     const std::size_t le = light_block_entry[m.light_block];
@@ -182,7 +185,7 @@ nlohmann::json Render(const RenderOptions& o) {
       passes_of[i].push_back(std::uint32_t(passes.size()));
       ShadingPass p{i, k * max_cut, o.exact ? std::min(max_cut, leaves - k * max_cut) : 0};
       passes.push_back(p);
-      sub_bytes.push_back(LightBlockDeviceBytes(archive, le));
+      pass_light_block.push_back(m.light_block);  // shared by its passes and by other submatrices
       state_bytes.push_back(PassStateBytes(m.sample_count, max_cut));
     }
   }
@@ -202,7 +205,7 @@ nlohmann::json Render(const RenderOptions& o) {
   }
   // The empty mesh block never loads: its vertices are kNoMeshBlock, so it has no bytes.
   if (empty_block >= 0 && empty_block < std::int64_t(mesh_bytes.size())) mesh_bytes[empty_block] = 0;
-  const TravelGraph travel = BuildGraph(vertices, sub_bytes, state_bytes, mesh_bytes);
+  const TravelGraph travel = BuildGraph(vertices, pass_light_block, light_bytes, state_bytes, mesh_bytes);
   const auto t_search = Clock::now();
   // Issue 5: the strategy flags, plus the device the buffer simulator emulates (the same budget,
   // reserve and prefetch depth as the scheduler below); auto resolves by the measured rule.
@@ -244,7 +247,7 @@ nlohmann::json Render(const RenderOptions& o) {
   setup.min_distance2 = (kMinDistanceFraction * extent) * (kMinDistanceFraction * extent);
   setup.max_cut = max_cut;
   SchedulerStats sstats;
-  std::uint64_t bytes_read = 0, bytes_uploaded = 0, light_blocks_shared = 0;
+  std::uint64_t bytes_read = 0, bytes_uploaded = 0;
   const char* variant = "";
   {
     VulkanShadingBackend backend(setup);
@@ -265,7 +268,6 @@ nlohmann::json Render(const RenderOptions& o) {
     bar.Finish();
     bytes_read = backend.bytes_read();
     bytes_uploaded = backend.bytes_uploaded();
-    light_blocks_shared = backend.light_blocks_shared();
     variant = backend.variant();
   }
 
@@ -318,12 +320,14 @@ nlohmann::json Render(const RenderOptions& o) {
                  {"bytes_uploaded", bytes_uploaded},
                  {"block_loads", sstats.residency.loads},
                  {"evictions", sstats.residency.evictions},
-                 {"light_blocks_shared", light_blocks_shared},
                  // Issue 5: the simulator's prediction and the compulsory I/O (every block once).
                  {"predicted_bytes", predicted ? nlohmann::json(predicted->bytes_loaded) : nlohmann::json()},
                  {"scheduled_bytes", sstats.residency.bytes_loaded},  // same units as predicted_bytes
                  {"unique_bytes", travel.TotalBlockBytes()}};
-  stats["device"] = {{"budget_bytes", budget_bytes}, {"peak_bytes", budget.peak_bytes()}, {"reserve_bytes", reserve}};
+  stats["device"] = {{"budget_bytes", budget_bytes},
+                     {"peak_bytes", budget.peak_bytes()},
+                     {"reserve_bytes", reserve},
+                     {"min_budget_bytes", BlockResidency::LargestVertexNeed(travel, reserve)}};
   // Errors the validation layer reported so far (OOC_VALIDATION=1; 0 without it). Messages at
   // teardown come later: they go to stderr, which the validation CTest entries also scan.
   stats["validation_enabled"] = ctx.validation_enabled();

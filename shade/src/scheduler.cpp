@@ -157,11 +157,11 @@ SchedulerStats Scheduler::Run() {
   while (u_visit != kNone) {
     CheckBlock(position);
     const TravelVertex& t = graph_.vertices[u_visit];
-    const BlockId submatrix_block = SubmatrixBlockId(t.submatrix);
+    const BlockId light_block = LightBlockId(graph_.submatrix_light_block[t.submatrix]);
     const bool first = first_position_[t.submatrix] == position;
     const bool last = last_position_[t.submatrix] == position;
     // The kernels write the submatrix's state while they run.
-    residency_.SetGpuWriteLock(submatrix_block, true);
+    residency_.SetGpuWriteLock(light_block, true);
     auto compute_start = Clock::now();
     backend_.Visit(u_visit, first, last);  // SAMPLELIGHTCUTS, VISIBILITYTEST, INTEGRATE
     stats_.compute_s += Seconds(compute_start);
@@ -177,7 +177,7 @@ SchedulerStats Scheduler::Run() {
     compute_start = Clock::now();
     backend_.FinishVisit(u_visit);
     stats_.compute_s += Seconds(compute_start);
-    residency_.SetGpuWriteLock(submatrix_block, false);
+    residency_.SetGpuWriteLock(light_block, false);
     if (last) {
       backend_.FreeState(t.submatrix);
       residency_.FreeState(t.submatrix);

@@ -37,19 +37,26 @@ ComputePipelineDesc Desc(const char* name, std::span<const std::uint32_t> spirv)
 
 }  // namespace
 
-// A block in core: the host copy being read, then its device buffers.
+// A block in core: the host copy being read and prepared, then its device buffers.
 struct VulkanShadingBackend::Resident {
   BlockId id;
-  std::vector<std::vector<std::byte>> host;  // one payload per archive chunk
-  std::vector<std::size_t> entries;
-  std::vector<std::future<void>> reads;
+  std::vector<std::size_t> entries;          // archive chunks: one light block, or a mesh block's geometry chunks
+  std::vector<std::vector<std::byte>> host;  // one payload per entry, as read
+  // Filled on the I/O thread once every read is in (PrepareBlock): verified, decoded and, for a
+  // mesh block, repacked into the four arrays the kernels bind.
+  std::vector<layout::BvhNode> nodes;
+  std::vector<std::uint32_t> refs;
+  std::vector<layout::Triangle> triangles;
+  std::vector<layout::MeshChunkRecord> records;
+  std::uint64_t bytes_read = 0;
+  std::size_t pending = 0;  // reads not completed; touched only by the (one) I/O thread after BeginLoad
+  std::exception_ptr error;
+  std::promise<void> prepared;
+  std::future<void> ready;
   bool uploaded = false;
   std::uint64_t upload_value = 0;
-  // Light block: its words, shared by every pass (scheduler submatrix) that uses the same
-  // archive light block while one of them is resident. Mesh block: nodes, refs, triangles,
-  // chunk records.
-  std::shared_ptr<const Buffer> words;
-  Buffer nodes, refs, triangles, chunks;
+  // Light block: its words. Mesh block: nodes, refs, triangles, chunk records.
+  Buffer words, nodes_buf, refs_buf, triangles_buf, chunks_buf;
   std::uint32_t chunk_count = 0;
 };
 
@@ -96,98 +103,116 @@ VulkanShadingBackend::Resident& VulkanShadingBackend::Block(BlockId b) {
   return *it->second;
 }
 
+void VulkanShadingBackend::PrepareBlock(Resident& r) const {
+  // Runs on the I/O thread, so checksumming, decoding and repacking a block overlap the kernels
+  // of the vertex being visited instead of delaying the scheduler thread.
+  for (std::size_t k = 0; k < r.entries.size(); ++k) {
+    setup_.archive->VerifyPayload(r.entries[k], r.host[k]);
+    r.bytes_read += r.host[k].size();
+  }
+  if (r.id.kind == BlockKind::kLight) {
+    // The decoder validates every offset and child reference, so the kernels can trust it.
+    (void)DecodeLightTree(r.host[0], setup_.archive->Where(r.entries[0]));
+    return;
+  }
+  for (std::size_t k = 0; k < r.entries.size(); ++k) {
+    const GeometryChunk c = DecodeGeometryChunk(r.host[k], setup_.archive->Where(r.entries[k]));
+    layout::MeshChunkRecord rec{};
+    rec.node_count = std::uint32_t(c.nodes.size());
+    rec.node_base = std::uint32_t(r.nodes.size());
+    rec.ref_base = std::uint32_t(r.refs.size());
+    rec.triangle_base = std::uint32_t(r.triangles.size());
+    for (int a = 0; a < 3; ++a) {
+      rec.lo[a] = c.bounds.lo[a];
+      rec.hi[a] = c.bounds.hi[a];
+    }
+    r.records.push_back(rec);
+    r.nodes.insert(r.nodes.end(), c.nodes.begin(), c.nodes.end());
+    r.refs.insert(r.refs.end(), c.refs.begin(), c.refs.end());
+    r.triangles.insert(r.triangles.end(), c.triangles.begin(), c.triangles.end());
+  }
+  r.host.clear();
+  r.host.shrink_to_fit();
+}
+
 std::uint64_t VulkanShadingBackend::BeginLoad(BlockId b, std::uint64_t /*bytes*/) {
   OOC_CHECK(graph_ != nullptr);
-  auto r = std::make_unique<Resident>();
-  r->id = b;
-  if (b.kind == BlockKind::kSubmatrix) {
-    const auto& sub = setup_.view->submatrices[setup_.passes[b.index].submatrix];
-    r->entries = {setup_.light_block_entry[sub.light_block]};
-    // Another pass holds this archive light block on the device already: use its buffer
-    // instead of reading and uploading a copy. The scheduler still counts the bytes for this
-    // block too, so its accounting stays an upper bound of what is really allocated.
-    const auto it = light_buffers_.find(sub.light_block);
-    if (it != light_buffers_.end()) {
-      if (auto shared = it->second.words.lock()) {
-        r->words = std::move(shared);
-        r->upload_value = it->second.upload_value;
-        r->uploaded = true;
-        r->entries.clear();
-        ++light_blocks_shared_;
-        const std::uint32_t key = graph_->BlockKey(b);
-        blocks_[key] = std::move(r);
-        return key;
+  auto owned = std::make_unique<Resident>();
+  Resident& r = *owned;
+  r.id = b;
+  if (b.kind == BlockKind::kLight) {
+    r.entries = {setup_.light_block_entry[b.index]};
+  } else {
+    r.entries = setup_.mesh_block_entries[b.index];
+  }
+  r.ready = r.prepared.get_future();
+  const std::uint32_t key = graph_->BlockKey(b);
+  blocks_[key] = std::move(owned);
+  // ASYNCHRONOUSLYLOADBLOCK: the I/O thread reads the payloads while kernels run; the last
+  // read's callback prepares the block there too. Callbacks run one at a time on that thread.
+  r.host.resize(r.entries.size());
+  r.pending = r.entries.size();
+  auto finish = [this, &r]() {
+    if (!r.error) {
+      try {
+        PrepareBlock(r);
+      } catch (...) {
+        r.error = std::current_exception();
       }
     }
-  } else {
-    r->entries = setup_.mesh_block_entries[b.index];
+    if (r.error) {
+      r.prepared.set_exception(r.error);
+    } else {
+      r.prepared.set_value();
+    }
+  };
+  if (r.entries.empty()) {
+    finish();
+    return key;
   }
-  // ASYNCHRONOUSLYLOADBLOCK: the I/O thread reads the payloads while kernels run.
-  r->host.resize(r->entries.size());
-  for (std::size_t k = 0; k < r->entries.size(); ++k) {
-    const std::size_t e = r->entries[k];
-    r->host[k].resize(setup_.archive->PayloadBytes(e));
-    r->reads.push_back(io_.Read(file_, setup_.archive->PayloadOffset(e), r->host[k].size(), r->host[k].data()));
+  for (std::size_t k = 0; k < r.entries.size(); ++k) {
+    const std::size_t e = r.entries[k];
+    r.host[k].resize(setup_.archive->PayloadBytes(e));
+    io_.ReadThen(file_, setup_.archive->PayloadOffset(e), r.host[k].size(), r.host[k].data(),
+                 [&r, finish](std::exception_ptr error) {
+                   if (error && !r.error) r.error = error;
+                   if (--r.pending == 0) finish();
+                 });
   }
-  const std::uint32_t key = graph_->BlockKey(b);
-  blocks_[key] = std::move(r);
   return key;
 }
 
 void VulkanShadingBackend::WaitLoaded(BlockId b) {
   Resident& r = Block(b);
   if (r.uploaded) return;
-  for (auto& f : r.reads) f.get();  // rethrows the read's ooc::Error
-  r.reads.clear();
+  r.ready.get();  // rethrows the read's or the decoder's ooc::Error
+  bytes_read_ += r.bytes_read;
   const VulkanContext& ctx = *setup_.context;
   DeviceBudget& budget = *setup_.budget;
-  for (std::size_t k = 0; k < r.entries.size(); ++k) {
-    setup_.archive->VerifyPayload(r.entries[k], r.host[k]);
-    bytes_read_ += r.host[k].size();
-  }
-  if (b.kind == BlockKind::kSubmatrix) {
-    // The decoder validates every offset and child reference, so the kernels can trust it.
-    (void)DecodeLightTree(r.host[0], setup_.archive->Where(r.entries[0]));
-    auto words = std::make_shared<Buffer>(ctx, budget, r.host[0].size(), BufferKind::kStorage, "light block");
-    r.upload_value = uploader_.Upload(*words, 0, std::span<const std::byte>(r.host[0]));
-    r.words = words;
-    const auto& sub = setup_.view->submatrices[setup_.passes[b.index].submatrix];
-    light_buffers_[sub.light_block] = {words, r.upload_value};
+  if (b.kind == BlockKind::kLight) {
+    r.words = Buffer(ctx, budget, r.host[0].size(), BufferKind::kStorage, "light block");
+    r.upload_value = uploader_.Upload(r.words, 0, std::span<const std::byte>(r.host[0]));
+    r.host.clear();
+    r.host.shrink_to_fit();
   } else {
-    std::vector<layout::BvhNode> nodes;
-    std::vector<std::uint32_t> refs;
-    std::vector<layout::Triangle> triangles;
-    std::vector<layout::MeshChunkRecord> records;
-    for (std::size_t k = 0; k < r.entries.size(); ++k) {
-      const GeometryChunk c = DecodeGeometryChunk(r.host[k], setup_.archive->Where(r.entries[k]));
-      layout::MeshChunkRecord rec{};
-      rec.node_count = std::uint32_t(c.nodes.size());
-      rec.node_base = std::uint32_t(nodes.size());
-      rec.ref_base = std::uint32_t(refs.size());
-      rec.triangle_base = std::uint32_t(triangles.size());
-      for (int a = 0; a < 3; ++a) {
-        rec.lo[a] = c.bounds.lo[a];
-        rec.hi[a] = c.bounds.hi[a];
-      }
-      records.push_back(rec);
-      nodes.insert(nodes.end(), c.nodes.begin(), c.nodes.end());
-      refs.insert(refs.end(), c.refs.begin(), c.refs.end());
-      triangles.insert(triangles.end(), c.triangles.begin(), c.triangles.end());
-    }
-    r.chunk_count = std::uint32_t(records.size());
-    r.nodes = Buffer(ctx, budget, nodes.size() * sizeof(layout::BvhNode), BufferKind::kStorage, "mesh block nodes");
-    r.refs = Buffer(ctx, budget, refs.size() * 4, BufferKind::kStorage, "mesh block refs");
-    r.triangles = Buffer(ctx, budget, triangles.size() * sizeof(layout::Triangle), BufferKind::kStorage, "mesh block triangles");
-    r.chunks = Buffer(ctx, budget, records.size() * sizeof(layout::MeshChunkRecord), BufferKind::kStorage, "mesh block chunks");
+    r.chunk_count = std::uint32_t(r.records.size());
+    r.nodes_buf = Buffer(ctx, budget, r.nodes.size() * sizeof(layout::BvhNode), BufferKind::kStorage, "mesh block nodes");
+    r.refs_buf = Buffer(ctx, budget, r.refs.size() * 4, BufferKind::kStorage, "mesh block refs");
+    r.triangles_buf =
+        Buffer(ctx, budget, r.triangles.size() * sizeof(layout::Triangle), BufferKind::kStorage, "mesh block triangles");
+    r.chunks_buf =
+        Buffer(ctx, budget, r.records.size() * sizeof(layout::MeshChunkRecord), BufferKind::kStorage, "mesh block chunks");
     std::uint64_t v = 0;
-    v = std::max(v, uploader_.Upload(r.nodes, 0, std::span<const layout::BvhNode>(nodes)));
-    v = std::max(v, uploader_.Upload(r.refs, 0, std::span<const std::uint32_t>(refs)));
-    v = std::max(v, uploader_.Upload(r.triangles, 0, std::span<const layout::Triangle>(triangles)));
-    v = std::max(v, uploader_.Upload(r.chunks, 0, std::span<const layout::MeshChunkRecord>(records)));
+    v = std::max(v, uploader_.Upload(r.nodes_buf, 0, std::span<const layout::BvhNode>(r.nodes)));
+    v = std::max(v, uploader_.Upload(r.refs_buf, 0, std::span<const std::uint32_t>(r.refs)));
+    v = std::max(v, uploader_.Upload(r.triangles_buf, 0, std::span<const layout::Triangle>(r.triangles)));
+    v = std::max(v, uploader_.Upload(r.chunks_buf, 0, std::span<const layout::MeshChunkRecord>(r.records)));
     r.upload_value = v;
+    r.nodes = {};
+    r.refs = {};
+    r.triangles = {};
+    r.records = {};
   }
-  r.host.clear();
-  r.host.shrink_to_fit();
   r.uploaded = true;
 }
 
@@ -209,7 +234,7 @@ void VulkanShadingBackend::Visit(std::uint32_t vertex, bool first, bool last) {
   const ShadingPass& pass = setup_.passes[v.submatrix];
   const auto& sub = setup_.view->submatrices[pass.submatrix];
   if (sub.sample_count == 0) return;
-  Resident& light = Block(SubmatrixBlockId(v.submatrix));
+  Resident& light = Block(LightBlockId(graph_->submatrix_light_block[v.submatrix]));
   State& state = *states_.at(v.submatrix);
   Resident* mesh = v.mesh_block == kNoMeshBlock ? nullptr : &Block(MeshBlockId(v.mesh_block));
 
@@ -226,7 +251,7 @@ void VulkanShadingBackend::Visit(std::uint32_t vertex, bool first, bool last) {
   p.end_epsilon = 1e-4f;
   const BufferBinding unbound(dummy_);
   BufferBinding bindings[kShadingBindings] = {
-      BufferBinding(*setup_.samples), BufferBinding(*setup_.materials), BufferBinding(*light.words),
+      BufferBinding(*setup_.samples), BufferBinding(*setup_.materials), BufferBinding(light.words),
       BufferBinding(state.cut_refs),  BufferBinding(state.occlusion),  BufferBinding(*setup_.accum),
       unbound, unbound, unbound, unbound};
   const VulkanContext& ctx = *setup_.context;
@@ -238,10 +263,10 @@ void VulkanShadingBackend::Visit(std::uint32_t vertex, bool first, bool last) {
     batch_.ComputeBarrier();
   }
   if (mesh && mesh->chunk_count > 0) {
-    bindings[6] = BufferBinding(mesh->nodes);
-    bindings[7] = BufferBinding(mesh->refs);
-    bindings[8] = BufferBinding(mesh->triangles);
-    bindings[9] = BufferBinding(mesh->chunks);
+    bindings[6] = BufferBinding(mesh->nodes_buf);
+    bindings[7] = BufferBinding(mesh->refs_buf);
+    bindings[8] = BufferBinding(mesh->triangles_buf);
+    bindings[9] = BufferBinding(mesh->chunks_buf);
     p.chunk_count = mesh->chunk_count;
     const WorkgroupGrid g = MakeWorkgroupGrid(ctx, std::uint64_t(sub.sample_count) * setup_.max_cut, layout::kShadingLocalSize);
     p.group_count = g.group_count;

@@ -183,7 +183,7 @@ void RunAnt(AntContext& ctx, const TravelGraph& graph, const Subgraph& sub, std:
       if (sim.CanSwapIn(v)) {
         if (first_allowed == kNone) first_allowed = k;
         const TravelVertex& t = graph.vertices[v];
-        const std::uint32_t a = sim.InCoreVerticesOfSubmatrix(t.submatrix);
+        const std::uint32_t a = sim.InCoreVerticesOfLightBlock(graph.LightBlockOf(v));
         const std::uint32_t b = sim.InCoreVerticesOfMeshBlock(t.mesh_block);
         p = (a + b == 0 || w_count == 0) ? sub.f_far[c] : a * sub.f_sub[c] + b * sub.f_mesh[c];
         p += std::max(0.0, ctx.pheromone_sum[c]);
@@ -369,7 +369,7 @@ std::vector<std::uint32_t> AntColony(const TravelGraph& graph, const StrategyPar
     for (std::uint32_t c = 0; c < n; ++c) {
       const TravelVertex& t = graph.vertices[sub.vertices[c]];
       sub.f_sub[c] = f(graph.MeshBytesOrZero(t.mesh_block));
-      sub.f_mesh[c] = f(graph.submatrix_bytes[t.submatrix]);
+      sub.f_mesh[c] = f(graph.LightBytesOfSubmatrix(t.submatrix));
       sub.f_far[c] = f(graph.VertexBytes(sub.vertices[c]));
     }
     sub.pheromone.assign(std::size_t(n) * n, 0.0);

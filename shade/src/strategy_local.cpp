@@ -8,17 +8,20 @@
 //   evaluate only
 //     (1) every unvisited vertex of an open submatrix (one with a vertex swapped in and one to
 //         come: its state is live, so there are few of them — the budget bounds their states);
+//     (1b) every unvisited vertex of the other submatrices that read a light block used by an
+//         in-core vertex (the budget bounds those blocks; each has a few submatrices);
 //     (2) for each mesh block used by an in-core vertex, its first unvisited vertex (in the mesh
-//         list's order, by submatrix bytes) whose submatrix is not open;
+//         list's order, by light block bytes) whose submatrix is not open and whose light block
+//         is used by no in-core vertex;
 //     (3) the fallback: the unvisited vertex with the fewest VertexBytes (a global sorted order).
 //   This restriction loses nothing. With W the in-core vertices, the cost of a candidate c of
-//   submatrix x and mesh block j is |W|·(S_x + M_j) - n_sub(x)·S_x - n_mesh(j)·M_j
-//   (BufferSimulator::DistanceSum). An unvisited c with n_sub(x) > 0 has x open: (1). One with
-//   n_sub(x) = 0 and n_mesh(j) > 0 costs S_x·|W| + const(j), least for the least S_x: (2),
-//   which scans past at most the open submatrices' entries of the list. One with n_sub =
-//   n_mesh = 0 costs VertexBytes(c)·|W| >= VertexBytes(fallback)·|W| >= cost(fallback): (3).
-//   So the minimum over (1)-(3) is the minimum over unvisited_list (a test checks it against
-//   the full scan). Ties go to fewer bytes loaded now, then to the smaller vertex id.
+//   light block l and mesh block j is |W|·(S_l + M_j) - n_light(l)·S_l - n_mesh(j)·M_j
+//   (BufferSimulator::DistanceSum). Every unvisited c with n_light(l) > 0 is in (1) or (1b).
+//   One with n_light(l) = 0 and n_mesh(j) > 0 costs S_l·|W| + const(j), least for the least
+//   S_l: (2), or in (1) if its submatrix is open. One with n_light = n_mesh = 0 costs
+//   VertexBytes(c)·|W| >= VertexBytes(fallback)·|W| >= cost(fallback): (3). So the minimum over
+//   (1)-(3) is the minimum over unvisited_list (a test checks it against the full scan). Ties go
+//   to fewer bytes loaded now, then to the smaller vertex id.
 //   Measured (docs/strategies.md), this cost is poor when many vertices are in core: the
 //   |W|·VertexBytes term dominates, so it prefers small vertices wherever their blocks are and
 //   jumps between submatrices, reloading their light blocks (3-15x the compulsory I/O where
@@ -28,7 +31,8 @@
 //   distance sum only as the tie-break:
 //     a vertex of an open submatrix costs its missing block bytes (BufferSimulator::
 //     MissingBlockBytes: 0 when its mesh block is in core);
-//     opening a new submatrix i costs its light block + its state + the bytes of its mesh blocks
+//     opening a new submatrix i costs its light block unless it is in core (another submatrix
+//     reading the same block may have brought it) + its state + the bytes of its mesh blocks
 //     that are not in core now — the whole submatrix, since its state stays alive until the
 //     last of them is done.
 //   The cheapest open vertex is taken unless opening a new submatrix costs less; within a
@@ -39,8 +43,9 @@
 //   Candidates: (1) as above, plus min-trees over the unstarted submatrices (and over the mesh
 //   blocks, by how many submatrices each alone keeps from being ready) whose keys follow the
 //   simulator's loads and evictions (a mesh block's load or eviction updates the submatrices in
-//   its list). Step cost: O(vertices of open submatrices + log S), plus O(list · (log S + the
-//   submatrix's vertices)) per mesh block loaded or evicted; no O(V) scan.
+//   its list, a light block's those that read it). Step cost: O(vertices of open submatrices +
+//   log S), plus O(list · (log S + the submatrix's vertices)) per mesh block loaded or evicted
+//   and O(submatrices of the block · log S) per light block; no O(V) scan.
 //
 // Both costs pick only vertices BufferSimulator::CanSwapIn allows (room for the states they
 // keep alive). Where the best candidate of (2), (3) or the min-tree fails that test we do not
@@ -130,11 +135,21 @@ std::vector<std::uint32_t> LocalSearchDistance(const TravelGraph& graph, const S
         consider(sub_lists[q]);
       }
     }
+    for (std::uint32_t l : sim.active_light_blocks()) {  // (1b)
+      for (std::uint32_t i : graph.SubmatricesOfLightBlock(l)) {
+        if (sim.submatrix_open(i)) continue;  // seen in (1)
+        const std::uint32_t end = graph.submatrix_offsets[i + 1];
+        for (std::uint32_t q = sub_lists.Find(graph.submatrix_offsets[i]); q < end; q = sub_lists.Find(q + 1)) {
+          consider(sub_lists[q]);
+        }
+      }
+    }
     for (std::uint32_t j : sim.active_mesh_blocks()) {  // (2)
       const std::uint32_t end = graph.mesh_offsets[j + 1];
       for (std::uint32_t q = mesh_lists.Find(graph.mesh_offsets[j]); q < end; q = mesh_lists.Find(q + 1)) {
         const std::uint32_t c = mesh_lists[q];
-        if (sim.submatrix_open(graph.vertices[c].submatrix)) continue;  // seen in (1)
+        if (sim.submatrix_open(graph.vertices[c].submatrix)) continue;               // seen in (1)
+        if (sim.InCoreVerticesOfLightBlock(graph.LightBlockOf(c)) > 0) continue;  // seen in (1b)
         consider(c);
         break;
       }
@@ -190,9 +205,10 @@ std::vector<std::uint32_t> LocalSearchBuffer(const TravelGraph& graph, const Str
     missing_mesh[graph.vertices[v].submatrix] += graph.MeshBytesOrZero(graph.vertices[v].mesh_block);
   }
   MinTree opening(std::max(submatrices, 1u));
-  auto opening_cost = [&](std::uint32_t i) {
-    return graph.submatrix_bytes[i] + graph.state_bytes[i] + missing_mesh[i];
+  auto light_missing = [&](std::uint32_t i) {
+    return sim.in_core(LightBlockId(graph.submatrix_light_block[i])) ? 0 : graph.LightBytesOfSubmatrix(i);
   };
+  auto opening_cost = [&](std::uint32_t i) { return light_missing(i) + graph.state_bytes[i] + missing_mesh[i]; };
   for (std::uint32_t i = 0; i < submatrices; ++i) opening.Set(i, opening_cost(i));
   // Unlock bookkeeping: per unstarted submatrix the count of its mesh blocks not in core, the
   // only missing one when the count is 1, and per mesh block how many submatrices it alone keeps
@@ -202,7 +218,7 @@ std::vector<std::uint32_t> LocalSearchBuffer(const TravelGraph& graph, const Str
   for (std::uint32_t v = 0; v < n; ++v) missing_count[graph.vertices[v].submatrix] += graph.vertices[v].mesh_block != kNoMeshBlock;
   MinTree ready(std::max(submatrices, 1u)), unlockers(std::max(meshes, 1u));
   auto ready_key = [&](std::uint32_t i) {
-    return missing_count[i] == 0 ? graph.submatrix_bytes[i] + graph.state_bytes[i] : MinTree::kInfinity;
+    return missing_count[i] == 0 ? light_missing(i) + graph.state_bytes[i] : MinTree::kInfinity;
   };
   auto unlock_key = [&](std::uint32_t j) {
     if (unlock[j] == 0) return MinTree::kInfinity;
@@ -234,8 +250,16 @@ std::vector<std::uint32_t> LocalSearchBuffer(const TravelGraph& graph, const Str
     ready.Set(i, MinTree::kInfinity);
     if (single[i] != kNone) set_single(i, kNone);
     for (const auto& e : sim.residency_events()) {
-      if (e.key < submatrices) continue;  // light blocks belong to started submatrices only
-      const std::uint32_t j = e.key - submatrices;
+      if (e.key < graph.light_block_count()) {
+        // A light block came or went: the submatrices still to open that read it.
+        for (std::uint32_t k : graph.SubmatricesOfLightBlock(e.key)) {
+          if (sim.submatrix_started(k)) continue;
+          opening.Set(k, opening_cost(k));
+          ready.Set(k, ready_key(k));
+        }
+        continue;
+      }
+      const std::uint32_t j = e.key - graph.light_block_count();
       for (std::uint32_t x : graph.VerticesOfMeshBlock(j)) {
         const std::uint32_t k = graph.vertices[x].submatrix;
         if (sim.submatrix_started(k)) continue;
@@ -290,7 +314,7 @@ std::vector<std::uint32_t> LocalSearchBuffer(const TravelGraph& graph, const Str
         for (std::uint32_t x : graph.VerticesOfMeshBlock(j)) {
           const std::uint32_t k = graph.vertices[x].submatrix;
           if (sim.submatrix_started(k) || single[k] != j) continue;
-          const std::uint64_t c = graph.submatrix_bytes[k] + graph.state_bytes[k] + graph.mesh_block_bytes[j];
+          const std::uint64_t c = light_missing(k) + graph.state_bytes[k] + graph.mesh_block_bytes[j];
           if (c < new_cost || (c == new_cost && k < new_sub)) { new_cost = c; new_sub = k; }
         }
       }

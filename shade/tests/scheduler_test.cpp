@@ -99,13 +99,13 @@ class FakeBackend : public ShadingBackend {
       EXPECT_NE(d.address(), 0u);
       EXPECT_EQ(pending_.count(Key(blocks[k])), 0u);
     }
-    EXPECT_TRUE(residency().descriptor(SubmatrixBlockId(t.submatrix)).gpu_write_locked());
+    EXPECT_TRUE(residency().descriptor(LightBlockId(t.submatrix)).gpu_write_locked());
     EXPECT_EQ(states_.count(t.submatrix), 1u) << "no state for submatrix " << t.submatrix;
     EXPECT_EQ(first, seen_.insert(t.submatrix).second) << "first_of_submatrix wrong at vertex " << vertex;
     EXPECT_EQ(last, --remaining_[t.submatrix] == 0) << "last_of_submatrix wrong at vertex " << vertex;
     if (first) ++firsts_;
     if (last) ++lasts_;
-    visiting_submatrix_key_ = Key(SubmatrixBlockId(t.submatrix));
+    visiting_submatrix_key_ = Key(LightBlockId(t.submatrix));
   }
   void FinishVisit(std::uint32_t) override { visiting_submatrix_key_ = kNoKey; }
   double IoBusySeconds() const override { return io_busy_; }
@@ -363,7 +363,7 @@ TravelGraph ThreeSubmatrices() {
 TEST(BlockResidency, DescriptorBitsFollowTheLoad) {
   const TravelGraph g = ThreeSubmatrices();
   BlockResidency r(g, 1000, 0);
-  const BlockId b = SubmatrixBlockId(1);
+  const BlockId b = LightBlockId(1);
   EXPECT_EQ(r.descriptor(b).bits(), 0u);
   r.Lock(b);
   r.BeginLoad(b, 0xABC000);
@@ -394,28 +394,28 @@ TEST(BlockResidency, EvictsLeastRecentlyUsedUnlockedBlocks) {
     r.BeginLoad(b, 4096);
     r.CompleteLoad(b);
   };
-  load(SubmatrixBlockId(0));
+  load(LightBlockId(0));
   load(MeshBlockId(0));
   r.Unlock(MeshBlockId(0));       // mesh block: least recently used
-  r.Unlock(SubmatrixBlockId(0));  // then submatrix 0
+  r.Unlock(LightBlockId(0));  // then submatrix 0
   EXPECT_EQ(r.free_bytes(), 100u);
   // Vertex (1, 0) needs submatrix 1 (100 B): fits in the free space.
   EXPECT_EQ(r.MissingBytes(1, false), 100u);
   EXPECT_TRUE(r.HasEnoughBuffer(1, false));
-  load(SubmatrixBlockId(1));
+  load(LightBlockId(1));
   EXPECT_EQ(r.free_bytes(), 0u);
   // Vertex (2, 0) needs submatrix 2; its mesh block is resident but its own, so only
   // submatrix 0 (100 B) may go: enough.
   EXPECT_TRUE(r.HasEnoughBuffer(2, false));
-  r.Lock(SubmatrixBlockId(2));
+  r.Lock(LightBlockId(2));
   r.Lock(MeshBlockId(0));
   const auto evicted = r.MakeRoom(r.MissingBytes(2, false));
   ASSERT_EQ(evicted.size(), 1u);
-  EXPECT_EQ(evicted[0], SubmatrixBlockId(0)) << "the mesh block was older but is locked";
-  EXPECT_FALSE(r.descriptor(SubmatrixBlockId(0)).resident());
-  EXPECT_EQ(r.descriptor(SubmatrixBlockId(0)).address(), 0u);
+  EXPECT_EQ(evicted[0], LightBlockId(0)) << "the mesh block was older but is locked";
+  EXPECT_FALSE(r.descriptor(LightBlockId(0)).resident());
+  EXPECT_EQ(r.descriptor(LightBlockId(0)).address(), 0u);
   EXPECT_EQ(r.stats().evictions, 1u);
-  r.BeginLoad(SubmatrixBlockId(2), 8192);
+  r.BeginLoad(LightBlockId(2), 8192);
   EXPECT_EQ(r.stats().peak_bytes, 250u);
   // Everything is locked now: vertex (0, 0) cannot get its 100 B.
   EXPECT_FALSE(r.HasEnoughBuffer(0, false));
@@ -429,12 +429,12 @@ TEST(BlockResidency, StateCountsAgainstTheBudget) {
   EXPECT_EQ(r.MissingBytes(0, true), 160u);
   EXPECT_EQ(r.MissingBytes(0, false), 100u);
   r.AllocateState(0);
-  r.Lock(SubmatrixBlockId(0));
-  r.BeginLoad(SubmatrixBlockId(0), 1);
-  r.CompleteLoad(SubmatrixBlockId(0));
+  r.Lock(LightBlockId(0));
+  r.BeginLoad(LightBlockId(0), 1);
+  r.CompleteLoad(LightBlockId(0));
   EXPECT_EQ(r.free_bytes(), 120u);
   EXPECT_FALSE(r.HasEnoughBuffer(1, true)) << "160 B needed, 120 free and nothing evictable";
-  r.Unlock(SubmatrixBlockId(0));
+  r.Unlock(LightBlockId(0));
   EXPECT_TRUE(r.HasEnoughBuffer(1, true)) << "submatrix 0 is evictable now; its state is not";
   EXPECT_EQ(r.MakeRoom(160).size(), 1u);
   r.AllocateState(1);

@@ -53,9 +53,11 @@ StrategyParams Params(std::uint64_t seed, std::uint64_t budget, std::uint64_t re
 // The simulator's prediction equals what Scheduler::Run does, load for load, for every strategy
 // and budget, with and without a prefetch limit.
 TEST(BufferSimulator, PredictsExactlyWhatTheSchedulerLoads) {
-  int compared = 0, with_evictions = 0;
-  for (std::uint32_t seed = 1; seed <= 3; ++seed) {
-    const TravelGraph g = CoherentGraph(120, 30, 5, seed);
+  int compared = 0, with_evictions = 0, shared = 0;
+  for (std::uint32_t seed = 1; seed <= 4; ++seed) {
+    // Seeds 3 and 4: submatrices sharing light blocks, each loaded once for all of them.
+    const TravelGraph g = CoherentGraph(120, 30, 5, seed, 50, seed >= 3 ? 4 : 1);
+    shared += g.light_block_count() < g.submatrix_count();
     for (double fraction : {1.5, 0.25, 0.125, 0.0625}) {
       for (std::uint32_t prefetch : {0u, 1u, 8u}) {
         const std::uint64_t reserve = 300;
@@ -86,12 +88,15 @@ TEST(BufferSimulator, PredictsExactlyWhatTheSchedulerLoads) {
   }
   EXPECT_GT(compared, 100);
   EXPECT_GT(with_evictions, 50) << "the comparison must cover eviction";
+  EXPECT_EQ(shared, 2);
 }
 
 // The in-core vertex counts behind Algorithm 5's DISTANCE sums agree with a direct sum, and an
 // in-core vertex has both blocks in core.
 TEST(BufferSimulator, DistanceSumIsTheSumOverInCoreVertices) {
-  const TravelGraph g = CoherentGraph(80, 20, 5, 4);
+  for (std::uint32_t share : {1u, 4u}) {
+  SCOPED_TRACE(share);
+  const TravelGraph g = CoherentGraph(80, 20, 5, 4, 50, share);
   const std::uint64_t reserve = 100;
   BufferSimulator sim(g, {Budget(g, 0.125, reserve), reserve, 8});
   const auto path = SearchTravelPath(g, Strategy::kNaive1, Params(4, 0, 0));
@@ -119,6 +124,7 @@ TEST(BufferSimulator, DistanceSumIsTheSumOverInCoreVertices) {
   }
   EXPECT_GT(checks, 100u);
   EXPECT_TRUE(some_left) << "evictions must take vertices out of the in-core set";
+  }
 }
 
 TEST(BufferSimulator, RollbackReturnsToTheCheckpointExactly) {
@@ -203,8 +209,9 @@ TEST(StrategyLocal, DeterministicForASeed) {
 // With room for every state the candidate restriction of strategy_local.cpp is exact: each
 // step of the distance cost takes a vertex of least DISTANCE sum over all of unvisited_list.
 TEST(StrategyLocal, DistanceCostTakesTheMinimumOverAllUnvisitedVertices) {
-  for (std::uint32_t seed = 1; seed <= 3; ++seed) {
-    const TravelGraph g = CoherentGraph(60, 12, 5, 30 + seed, /*state_bytes=*/0);  // room for all states
+  for (std::uint32_t seed = 1; seed <= 4; ++seed) {
+    // Room for all states; seed 4 shares light blocks between submatrices.
+    const TravelGraph g = CoherentGraph(60, 12, 5, 30 + seed, /*state_bytes=*/0, seed == 4 ? 4 : 1);
     StrategyParams p = Params(seed, UINT64_MAX, 0, 8);
     p.buffer.budget_bytes = g.TotalBlockBytes() / 6 + BlockResidency::LargestVertexNeed(g, 0);
     p.local_cost = LocalCost::kDistance;

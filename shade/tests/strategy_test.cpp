@@ -100,6 +100,31 @@ TEST(StrategyTravelGraph, ListsAreSortedByWeightAndNeighboursAgreeWithEdgeWeight
   }
 }
 
+// Submatrices 0 and 1 read light block 0, submatrix 2 light block 1: the block is one block.
+TEST(StrategyTravelGraph, SubmatricesSharingALightBlockShareTheBlock) {
+  const TravelGraph g = BuildGraph(std::vector<TravelVertex>{{0, 0}, {1, 0}, {1, 1}, {2, 1}}, {0, 0, 1},
+                                   {1000, 300}, {10, 10, 10}, {50, 70});
+  EXPECT_EQ(g.light_block_count(), 2u);
+  EXPECT_EQ(g.block_count(), 4u);
+  BlockId b[2];
+  ASSERT_EQ(g.BlocksOf(1, b), 2);
+  EXPECT_EQ(b[0], LightBlockId(0));
+  EXPECT_EQ(g.EdgeWeight(0, 1), 0u) << "same light block, same mesh block";
+  EXPECT_EQ(g.EdgeWeight(0, 2), 70u) << "same light block: only the mesh block";
+  EXPECT_EQ(g.EdgeWeight(2, 3), 300u) << "same mesh block: only the light block";
+  EXPECT_EQ(g.EdgeWeight(1, 3), 370u);
+  EXPECT_EQ(g.TotalBlockBytes(), 1000u + 300u + 50u + 70u) << "light block 0 counts once";
+  EXPECT_EQ(g.VertexBytes(2), 1070u);
+  // Neighbours through the light block reach the other submatrix's vertices; each vertex once.
+  const auto n = g.Neighbors(0);
+  ASSERT_EQ(n.size(), 2u);
+  EXPECT_EQ(n[0], (TravelNeighbor{1, 0}));
+  EXPECT_EQ(n[1], (TravelNeighbor{2, 70}));
+  EXPECT_EQ(std::vector<std::uint32_t>(g.SubmatricesOfLightBlock(0).begin(), g.SubmatricesOfLightBlock(0).end()),
+            (std::vector<std::uint32_t>{0, 1}));
+  EXPECT_THROW(BuildGraph(std::vector<TravelVertex>{{0, 0}}, {2}, {1, 1}, {1}, {1}), Error) << "light block out of range";
+}
+
 TEST(StrategyTravelGraph, GraphNodeIdsRoundTrip) {
   const TravelVertex v{123456, 8190};
   EXPECT_EQ(DecodeGraphNode(EncodeGraphNode(v)), v);

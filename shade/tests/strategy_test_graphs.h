@@ -12,8 +12,10 @@
 namespace ooc::shade::testing {
 
 // Submatrices over mesh blocks "near" them (as Morton-ordered chunks give), some without any.
+// With share > 1, runs of about `share` consecutive submatrices read one light block (as
+// PARTITIONMATRIX's sample splits against one light subtree give); else each has its own.
 inline TravelGraph CoherentGraph(std::uint32_t submatrices, std::uint32_t mesh_blocks, std::uint32_t degree,
-                                 std::uint32_t seed, std::uint64_t state_bytes = 50) {
+                                 std::uint32_t seed, std::uint64_t state_bytes = 50, std::uint32_t share = 1) {
   std::mt19937 rng(seed);
   std::vector<TravelVertex> vertices;
   for (std::uint32_t i = 0; i < submatrices; ++i) {
@@ -32,7 +34,16 @@ inline TravelGraph CoherentGraph(std::uint32_t submatrices, std::uint32_t mesh_b
   for (auto& b : sub) b = 100 + rng() % 400;
   for (auto& b : state) b = state_bytes + rng() % (state_bytes + 1);
   for (auto& b : mesh) b = 500 + rng() % 1500;
-  return BuildGraph(vertices, sub, state, mesh);
+  if (share <= 1) return BuildGraph(vertices, sub, state, mesh);
+  std::vector<std::uint32_t> light_of(submatrices);
+  std::uint32_t l = 0;
+  for (std::uint32_t i = 0; i < submatrices; ++i) {
+    if (i > 0 && rng() % share == 0) ++l;
+    light_of[i] = l;
+  }
+  sub.resize(l + 1);
+  for (auto& b : sub) b *= share;  // a light block holds the subtree its submatrices split
+  return BuildGraph(vertices, light_of, sub, state, mesh);
 }
 
 inline bool IsPermutation(const TravelGraph& g, const std::vector<std::uint32_t>& path) {

@@ -7,7 +7,8 @@
 //                   (loading or resident); 0 when it is not;
 //   I/O lock        set from BeginLoad until CompleteLoad (a load is in flight);
 //   resident        set from CompleteLoad (the upload completed) until eviction;
-//   GPU write lock  set on a submatrix block while kernels write that submatrix's state;
+//   GPU write lock  set on the light block of the submatrix whose state the kernels are writing
+//                   (the block the state belongs to; light blocks themselves are read-only);
 //   CPU write lock  never set here: the host never writes a block in place.
 // LOCKBLOCK/UNLOCKBLOCK counts live beside the descriptor (a block may be locked by the vertex
 // being visited and by prefetched ones at once). Only blocks that are resident and unlocked are
@@ -43,7 +44,7 @@ class BlockResidency {
   // held from the start. The graph must outlive this object. Up-front check: throws
   // ooc::Error kResourceLimit "device budget X is below the Y needed by the largest vertex
   // (submatrix i + mesh block j); raise --device-budget" when the budget cannot hold the
-  // reserve plus the largest vertex (its submatrix block, its state and its mesh block).
+  // reserve plus the largest vertex (its light block, its state and its mesh block).
   BlockResidency(const TravelGraph& graph, std::uint64_t budget_bytes, std::uint64_t reserve_bytes);
 
   // The largest reserve + VertexBytes + state over all vertices, and the vertex attaining it.

@@ -19,8 +19,8 @@
 // In-core vertices (seed: "u_incore_list <- SWAPIN(u_current)"): the swapped-in vertices whose
 // two blocks have stayed in core since their own swap-in. The simulator keeps their count |W|
 // and, per block, how many of them use it, which is all the DISTANCE sums of Algorithms 5-6 need:
-// for a candidate c of submatrix i and mesh block j,
-//   sum over w in W of EdgeWeight(w, c) = |W|·(S_i + M_j) - n_sub(i)·S_i - n_mesh(j)·M_j.
+// for a candidate c of light block l and mesh block j,
+//   sum over w in W of EdgeWeight(w, c) = |W|·(S_l + M_j) - n_light(l)·S_l - n_mesh(j)·M_j.
 //
 // Cost: SwapIn is amortised O(1) plus O(1) per block evicted and per in-core vertex that leaves
 // W (each vertex joins W once and leaves at most once). Memory O(V + blocks).
@@ -81,14 +81,15 @@ class BufferSimulator {
   // The in-core vertex set W (see the file comment).
   bool InCoreVertex(std::uint32_t v) const;
   std::uint32_t in_core_vertex_count() const { return w_count_; }
-  std::uint32_t InCoreVerticesOfSubmatrix(std::uint32_t i) const { return block_w_count_[i]; }
+  std::uint32_t InCoreVerticesOfLightBlock(std::uint32_t l) const { return block_w_count_[l]; }
   // 0 for kNoMeshBlock.
   std::uint32_t InCoreVerticesOfMeshBlock(std::uint32_t j) const {
-    return j == kNoMeshBlock ? 0 : block_w_count_[graph_.submatrix_count() + j];
+    return j == kNoMeshBlock ? 0 : block_w_count_[graph_.light_block_count() + j];
   }
   // sum over w in W of EdgeWeight(w, c): Algorithm 5's cost of candidate c. O(1).
   double DistanceSum(std::uint32_t c) const;
-  // Mesh blocks used by at least one in-core vertex, in no particular order.
+  // Light / mesh blocks used by at least one in-core vertex, in no particular order.
+  std::span<const std::uint32_t> active_light_blocks() const { return {active_light_.data(), active_light_size_}; }
   std::span<const std::uint32_t> active_mesh_blocks() const { return {active_mesh_.data(), active_mesh_size_}; }
   // Submatrices with a swapped-in vertex and a vertex still to come (their state is live).
   std::span<const std::uint32_t> open_submatrices() const { return {open_.data(), open_size_}; }
@@ -127,6 +128,7 @@ class BufferSimulator {
   template <typename T>
   void Set(T& field, T value);
 
+  std::uint32_t LightKey(std::uint32_t v) const { return graph_.LightBlockOf(v); }
   std::uint32_t MeshKey(std::uint32_t v) const;  // kNone for kNoMeshBlock
   std::uint64_t KeyBytes(std::uint32_t key) const;
   bool LruValid(std::uint32_t index) const;
@@ -162,10 +164,12 @@ class BufferSimulator {
   std::vector<std::uint8_t> sub_started_, sub_state_live_;
   // Per vertex.
   std::vector<std::uint8_t> vertex_swapped_;
-  std::vector<std::uint32_t> vertex_sub_epoch_, vertex_mesh_epoch_;  // block epochs at its swap-in
+  std::vector<std::uint32_t> vertex_light_epoch_, vertex_mesh_epoch_;  // block epochs at its swap-in
   // Indexed sets (items + position + size).
   std::vector<std::uint32_t> open_, open_pos_;
   std::uint32_t open_size_ = 0;
+  std::vector<std::uint32_t> active_light_, active_light_pos_;
+  std::uint32_t active_light_size_ = 0;
   std::vector<std::uint32_t> active_mesh_, active_mesh_pos_;
   std::uint32_t active_mesh_size_ = 0;
   // Append-only (truncated by Rollback).

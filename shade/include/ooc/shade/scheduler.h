@@ -1,5 +1,5 @@
 // OUTOFCORESHADING, seed Algorithm 3: visit the travel path's vertices in order, each with its
-// submatrix block and mesh block in core and locked, while the blocks of the following vertices
+// light block and mesh block in core and locked, while the blocks of the following vertices
 // load in the background as far as the budget allows.
 //
 //   u_visit <- NEXTVISIT; SYNCHRONOUSLYLOADBLOCK(u_visit); LOCKBLOCK(u_visit)

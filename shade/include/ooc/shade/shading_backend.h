@@ -23,7 +23,8 @@ namespace ooc::shade {
 // One pass of SAMPLELIGHTCUTS over a submatrix: the submatrices the scheduler sees. Without
 // --exact each archive submatrix is one pass; with --exact a submatrix's VPLs are split into
 // passes of max_cut leaves, each its own scheduler submatrix (same samples, light block and
-// mesh blocks), so the per-submatrix state keeps the size prep budgeted for.
+// mesh blocks), so the per-submatrix state keeps the size prep budgeted for. The scheduler's
+// blocks are the archive's: light block l of the travel graph is archive light block l.
 struct ShadingPass {
   std::uint32_t submatrix = 0;  // in the view
   std::uint32_t exact_first = 0, exact_count = 0;
@@ -70,14 +71,14 @@ class VulkanShadingBackend final : public ShadingBackend {
   std::uint64_t bytes_read() const { return bytes_read_; }
   std::uint64_t bytes_uploaded() const { return uploader_.bytes_uploaded(); }
   std::uint64_t traversal_failures() const { return traversal_failures_; }
-  // Light-block loads served by a buffer another pass already held (no read, no upload).
-  std::uint64_t light_blocks_shared() const { return light_blocks_shared_; }
   const char* variant() const { return setup_.glossy ? "glossy" : "diffuse"; }
 
  private:
   struct Resident;
   struct State;
   Resident& Block(BlockId b);
+  // Verifies, decodes and repacks a block whose reads completed (on the I/O thread).
+  void PrepareBlock(Resident& r) const;
 
   ShadingSetup setup_;
   const TravelGraph* graph_ = nullptr;
@@ -89,13 +90,7 @@ class VulkanShadingBackend final : public ShadingBackend {
   Buffer dummy_;
   std::map<std::uint32_t, std::unique_ptr<Resident>> blocks_;  // by TravelGraph::BlockKey
   std::map<std::uint32_t, std::unique_ptr<State>> states_;     // by pass
-  // Archive light block → its device buffer while some pass holds it.
-  struct SharedLightBlock {
-    std::weak_ptr<const Buffer> words;
-    std::uint64_t upload_value = 0;
-  };
-  std::map<std::uint32_t, SharedLightBlock> light_buffers_;
-  std::uint64_t bytes_read_ = 0, traversal_failures_ = 0, light_blocks_shared_ = 0;
+  std::uint64_t bytes_read_ = 0, traversal_failures_ = 0;
 };
 
 }  // namespace ooc::shade
