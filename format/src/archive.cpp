@@ -215,6 +215,7 @@ ArchiveWriter::ArchiveWriter(ArchiveWriter&& o) noexcept
       fd_(std::exchange(o.fd_, -1)),
       finished_(std::exchange(o.finished_, true)),
       end_(o.end_),
+      required_features_(o.required_features_),
       entries_(std::move(o.entries_)),
       keys_(std::move(o.keys_)) {}
 
@@ -226,6 +227,7 @@ ArchiveWriter& ArchiveWriter::operator=(ArchiveWriter&& o) noexcept {
     fd_ = std::exchange(o.fd_, -1);
     finished_ = std::exchange(o.finished_, true);
     end_ = o.end_;
+    required_features_ = o.required_features_;
     entries_ = std::move(o.entries_);
     keys_ = std::move(o.keys_);
   }
@@ -278,10 +280,16 @@ const ChunkEntry& ArchiveWriter::AddChunk(ChunkKind kind, std::uint64_t id, std:
   return entries_.back();
 }
 
+void ArchiveWriter::RequireFeatures(std::uint64_t bits) {
+  OOC_CHECK(!finished_ && (bits & ~kKnownRequiredFeatures) == 0);
+  required_features_ |= bits;
+}
+
 void ArchiveWriter::Finish() {
   OOC_CHECK(fd_ >= 0 && !finished_);
   OOC_CHECK(entries_.size() <= UINT32_MAX);
   ArchiveHeader h;
+  h.required_features = required_features_;
   h.index_entry_count = std::uint32_t(entries_.size());
   h.index_offset = AlignUp(end_, kChunkAlignment);
   std::vector<std::byte> index(entries_.size() * kChunkEntryBytes);

@@ -1,14 +1,52 @@
 // `ooc-prep inspect`: a summary of an archive from its index and manifest.
 #include "ooc/format/inspect.h"
 
+#include <algorithm>
 #include <cstdio>
+#include <fstream>
 #include <map>
+#include <optional>
 
 #include "ooc/format/archive.h"
+#include "ooc/format/error.h"
 #include "ooc/format/manifest.h"
 #include "ooc/format/units.h"
+#include "ooc/format/view_chunk.h"
 
 namespace ooc {
+namespace {
+
+// The stored sample fields of a manifest view, from its view chunk's header alone (the samples
+// are not read, so inspect stays fast on views of millions of samples): "sample_fields",
+// "sample_bytes" and, where wo is rebuilt, "eye". A view chunk that is missing or whose header
+// does not decode gets null fields and "sample_fields_error" (inspect summarizes; render and
+// the full decoder reject such a view).
+void AddSampleFields(const ArchiveReader& archive, const std::filesystem::path& path, const nlohmann::json& manifest_view,
+                     nlohmann::json& view) {
+  view["sample_fields"] = nullptr;
+  view["sample_bytes"] = nullptr;
+  const nlohmann::json& id = manifest_view.contains("view_chunk") ? manifest_view["view_chunk"] : nlohmann::json(0);
+  const auto e = id.is_number_unsigned() ? archive.Find(ChunkKind::kView, id.get<std::uint64_t>()) : std::nullopt;
+  if (!e) {
+    view["sample_fields_error"] = "the archive has no view chunk " + id.dump();
+    return;
+  }
+  std::vector<std::byte> head(std::min<std::uint64_t>(kViewHeaderBytes, archive.PayloadBytes(*e)));
+  std::ifstream in(path, std::ios::binary);
+  in.seekg(std::streamoff(archive.PayloadOffset(*e)));
+  in.read(reinterpret_cast<char*>(head.data()), std::streamsize(head.size()));
+  if (!in) ThrowBadInput(archive.Where(*e) + ": reading the view header failed");
+  try {
+    const ViewChunkHeader h = DecodeViewChunkHeader(head, archive.PayloadBytes(*e), archive.Where(*e));
+    view["sample_fields"] = StoredSampleFields(h.omitted_fields);
+    view["sample_bytes"] = StoredSampleBytes(h.omitted_fields);
+    if (h.omitted_fields & kViewOmitsWo) view["eye"] = {h.eye[0], h.eye[1], h.eye[2]};
+  } catch (const Error& err) {
+    view["sample_fields_error"] = err.what();
+  }
+}
+
+}  // namespace
 
 nlohmann::json InspectArchive(const std::filesystem::path& path) {
   const ArchiveReader archive = ArchiveReader::Open(path);
@@ -57,6 +95,7 @@ nlohmann::json InspectArchive(const std::filesystem::path& path) {
       nlohmann::json view;
       for (const char* key : {"name", "resolution", "samples", "submatrices", "mesh_blocks", "light_blocks", "vertices"})
         view[key] = v[key];
+      AddSampleFields(archive, path, v, view);
       info["views"].push_back(view);
     }
     if (manifest.contains("scene")) info["scene"] = manifest["scene"];
@@ -97,6 +136,15 @@ void PrintInspect(const nlohmann::json& info, std::ostream& out) {
         << plural(v["mesh_blocks"].get<std::uint64_t>(), "mesh block", "mesh blocks") << ", "
         << plural(v["light_blocks"].get<std::uint64_t>(), "light block", "light blocks") << ", "
         << plural(v["vertices"].get<std::uint64_t>(), "graph vertex", "graph vertices") << "\n";
+    if (v.contains("sample_fields") && v["sample_fields"].is_array()) {
+      std::string fields;
+      for (const auto& f : v["sample_fields"]) fields += (fields.empty() ? "" : " ") + f.get<std::string>();
+      out << "    samples store " << fields << " (" << u(v["sample_bytes"]) << " B each)";
+      if (v.contains("eye")) out << "; wo rebuilt from the eye";
+      out << "\n";
+    } else if (v.contains("sample_fields_error")) {
+      out << "    sample fields unknown: " << v["sample_fields_error"].get<std::string>() << "\n";
+    }
   }
   if (info.contains("effects") && info["effects"].is_object()) {
     out << "effects\n";

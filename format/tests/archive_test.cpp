@@ -193,7 +193,7 @@ TEST_F(ArchiveTest, NewerMajorVersionIsUnsupported) {
   StoreAt<std::uint16_t>(b, 10, 3);
   Reseal(b);
   ExpectError([&] { ArchiveReader::FromMemory(b, "new.ooc"); }, ExitCode::kUnsupported,
-              {"new.ooc: archive format version 2.3 is newer than this build (max 1.0)"});
+              {"new.ooc: archive format version 2.3 is newer than this build (max 1." + std::to_string(kArchiveVersionMinor) + ")"});
   // Even when the rest of the header means something else to the newer version.
   StoreAt<std::uint64_t>(b, 56, 0);
   ExpectError([&] { ArchiveReader::FromMemory(b); }, ExitCode::kUnsupported, {"newer than this build"});
@@ -212,7 +212,14 @@ TEST_F(ArchiveTest, NewerMinorVersionIsAccepted) {
 }
 
 TEST_F(ArchiveTest, UnknownRequiredFlagIsUnsupported) {
-  for (int bit : {0, 5, 63}) {
+  // Bit 0 is format 1.1's kFeatureViewOmittedFields: known, so accepted.
+  {
+    std::vector<std::byte> b = bytes_;
+    StoreAt<std::uint64_t>(b, 16, kFeatureViewOmittedFields);
+    Reseal(b);
+    EXPECT_EQ(ArchiveReader::FromMemory(b).header().required_features, kFeatureViewOmittedFields);
+  }
+  for (int bit : {1, 5, 63}) {
     std::vector<std::byte> b = bytes_;
     StoreAt<std::uint64_t>(b, 16, std::uint64_t{1} << bit);
     Reseal(b);

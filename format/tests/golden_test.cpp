@@ -22,6 +22,9 @@ namespace {
 const std::filesystem::path kDataDir = std::filesystem::path(OOC_SOURCE_DIR) / "tests" / "data";
 const std::filesystem::path kGoldenArchive = kDataDir / "golden.ooc";
 const std::filesystem::path kGoldenGraph = kDataDir / "golden.oocg";
+// The same archive as format 1.0 wrote it (kept when 1.1 added the view's omitted_fields and
+// required feature bit 0): a 1.1 reader still reads it.
+const std::filesystem::path kGoldenArchive10 = kDataDir / "golden-1.0.ooc";
 
 TEST(Golden, DISABLED_Regenerate) {
   std::filesystem::create_directories(kDataDir);
@@ -34,16 +37,17 @@ TEST(Golden, ArchiveHeaderBytes) {
   ASSERT_TRUE(std::filesystem::exists(kGoldenArchive)) << kGoldenArchive;
   const std::vector<std::byte> b = test::ReadBytes(kGoldenArchive);
   ASSERT_EQ(b.size(), 24936u);  // 5 chunks: index at 24576, 5 x 72 bytes
-  EXPECT_EQ(std::memcmp(b.data(), "OOCARCH\0\x01\x00\x00\x00\x05\x00\x00\x00", 16), 0);
+  EXPECT_EQ(std::memcmp(b.data(), "OOCARCH\0\x01\x00\x01\x00\x05\x00\x00\x00", 16), 0);  // version 1.1
   // Offsets 32 and 40: file size 24936 = 0x6168, index offset 24576 = 0x6000.
   EXPECT_EQ(std::memcmp(b.data() + 32, "\x68\x61\x00\x00\x00\x00\x00\x00\x00\x60\x00\x00\x00\x00\x00\x00", 16), 0);
   EXPECT_EQ(std::memcmp(b.data() + 4032, "CHNK\x02\x00\x00\x00", 8), 0);  // first chunk header: materials
 }
 
-TEST(Golden, ArchiveReadsWithExpectedContents) {
-  const ArchiveReader r = ArchiveReader::Open(kGoldenArchive);
+void ExpectGoldenContents(const std::filesystem::path& path, std::uint16_t minor) {
+  ASSERT_TRUE(std::filesystem::exists(path)) << path;
+  const ArchiveReader r = ArchiveReader::Open(path);
   EXPECT_EQ(r.header().version_major, 1);
-  EXPECT_EQ(r.header().version_minor, 0);
+  EXPECT_EQ(r.header().version_minor, minor);
   EXPECT_EQ(r.header().required_features, 0u);
   ASSERT_EQ(r.chunk_count(), 5u);
   struct Want {
@@ -99,6 +103,19 @@ TEST(Golden, ArchiveReadsWithExpectedContents) {
   EXPECT_EQ(m["scene"]["triangles"], 2);
 }
 
+TEST(Golden, ArchiveReadsWithExpectedContents) { ExpectGoldenContents(kGoldenArchive, 1); }
+
+TEST(Golden, FormatOnePointZeroArchiveStillReads) {
+  ExpectGoldenContents(kGoldenArchive10, 0);
+  // It differs from the 1.1 file only in the version and the header checksum.
+  std::vector<std::byte> old_bytes = test::ReadBytes(kGoldenArchive10), new_bytes = test::ReadBytes(kGoldenArchive);
+  ASSERT_EQ(old_bytes.size(), new_bytes.size());
+  EXPECT_NE(old_bytes[10], new_bytes[10]);  // version_minor
+  for (std::size_t i = 56; i < 64; ++i) old_bytes[i] = new_bytes[i];
+  old_bytes[10] = new_bytes[10];
+  EXPECT_EQ(old_bytes, new_bytes);
+}
+
 TEST(Golden, WriterStillProducesTheSameBytes) {
   test::TempDir dir;
   test::WriteSmallArchive(dir / "again.ooc");
@@ -129,7 +146,7 @@ TEST(Golden, EveryTruncatedPrefixOfTheGoldenFilesIsRejected) {
 TEST(Inspect, GoldenArchive) {
   const nlohmann::json info = InspectArchive(kGoldenArchive);
   EXPECT_EQ(info["archive_bytes"], 24936);
-  EXPECT_EQ(info["format_version"], "1.0");
+  EXPECT_EQ(info["format_version"], "1.1");
   EXPECT_EQ(info["chunks"], 5);
   EXPECT_EQ(info["geometry"]["triangles"], 2);
   EXPECT_EQ(info["geometry"]["chunks"], 1);
@@ -147,6 +164,9 @@ TEST(Inspect, GoldenArchive) {
   EXPECT_EQ(v["mesh_blocks"], 1);
   EXPECT_EQ(v["light_blocks"], 2);
   EXPECT_EQ(v["vertices"], 2);
+  // The golden view payload is opaque bytes (it tests the container only): no sample fields.
+  EXPECT_TRUE(v["sample_fields"].is_null());
+  EXPECT_NE(v["sample_fields_error"].get<std::string>().find("view"), std::string::npos);
   EXPECT_EQ(info["chunks_by_kind"]["lights"]["payload_bytes"], 2344);
   EXPECT_EQ(info["chunks_by_kind"]["view"]["items"], 16);
   EXPECT_EQ(info["scene"]["source"], "golden");
@@ -155,7 +175,7 @@ TEST(Inspect, GoldenArchive) {
   PrintInspect(info, text);
   const std::string s = text.str();
   for (const char* part : {"2 triangles in 1 chunk", "3 VPLs in 1 chunk", "main: 4x4, 16 samples, 2 submatrices",
-                           "format 1.0", "geometry", "manifest"})
+                           "format 1.1", "geometry", "manifest", "sample fields unknown"})
     EXPECT_NE(s.find(part), std::string::npos) << part << "\n" << s;
 }
 

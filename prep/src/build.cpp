@@ -239,6 +239,13 @@ nlohmann::json Build(const BuildOptions& o) {
   for (const auto& v : pack.vertices)
     vertices.push_back({v.submatrix, v.mesh_block == kNoMeshBlock ? empty_block : v.mesh_block});
   const Graph graph = BuildGraph(std::uint32_t(view.submatrices.size()), mesh_blocks, vertices);
+  // Issue 7: only the glossy lobe reads a sample's wo, so a scene without a glossy material
+  // stores none (12 B less per sample); the decoder rebuilds it from the eye.
+  if (GlossyMaterialCount(scene) == 0) {
+    view.omitted_fields = kViewOmitsWo;
+    view.eye = {camera.eye.x, camera.eye.y, camera.eye.z};
+    writer.RequireFeatures(kFeatureViewOmittedFields);
+  }
   const auto view_payload = EncodeViewChunk(view);
   writer.AddChunk(ChunkKind::kView, 0, view_payload, view.samples.size());
   const fs::path graph_path = GraphPathFor(o.output, o.view);

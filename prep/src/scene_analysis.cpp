@@ -11,8 +11,21 @@ bool NonBlack(const float c[3]) { return c[0] > 0 || c[1] > 0 || c[2] > 0; }
 
 }  // namespace
 
+std::uint64_t GlossyMaterialCount(const Scene& scene) {
+  std::vector<bool> used(scene.materials.size());
+  for (const SceneTriangle& t : scene.triangles)
+    if (t.material < used.size()) used[t.material] = true;
+  std::uint64_t n = 0;
+  for (std::size_t m = 0; m < scene.materials.size(); ++m) {
+    const layout::Material& mat = scene.materials[m];
+    if (used[m] && (mat.flags & layout::kMaterialGlossy) && NonBlack(mat.specular)) ++n;
+  }
+  return n;
+}
+
 nlohmann::json AnalyzeScene(const Scene& scene, const AnalysisInputs& in) {
-  std::uint64_t emissive_triangles = 0, glossy_materials = 0, reflective_materials = 0;
+  std::uint64_t emissive_triangles = 0, reflective_materials = 0;
+  const std::uint64_t glossy_materials = GlossyMaterialCount(scene);
   std::vector<bool> emissive(scene.materials.size()), used(scene.materials.size());
   for (std::size_t m = 0; m < scene.materials.size(); ++m) {
     const layout::Material& mat = scene.materials[m];
@@ -25,7 +38,6 @@ nlohmann::json AnalyzeScene(const Scene& scene, const AnalysisInputs& in) {
   for (std::size_t m = 0; m < scene.materials.size(); ++m) {
     if (!used[m]) continue;
     const layout::Material& mat = scene.materials[m];
-    if ((mat.flags & layout::kMaterialGlossy) && NonBlack(mat.specular)) ++glossy_materials;
     if (NonBlack(mat.diffuse)) ++reflective_materials;
   }
   std::uint64_t points = 0, spots = 0, directionals = 0;

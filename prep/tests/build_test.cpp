@@ -133,7 +133,7 @@ nlohmann::json* CornellArchive::summary_ = nullptr;
 
 TEST_F(CornellArchive, InspectShowsSeveralChunksOfEachKindAndSeveralSubmatrices) {
   const nlohmann::json info = InspectArchive(*archive_);
-  EXPECT_EQ(info["format_version"], "1.0");
+  EXPECT_EQ(info["format_version"], "1.1");  // a view without wo needs format 1.1
   EXPECT_EQ(info["geometry"]["triangles"].get<std::uint64_t>(), 36u);
   EXPECT_EQ(info["geometry"]["chunks"].get<std::uint64_t>(), 9u);  // ceil(36 / 4)
   EXPECT_GT(info["lights"]["chunks"].get<std::uint64_t>(), 1u);

@@ -51,13 +51,17 @@ std::string ChunkKindName(ChunkKind kind);
 bool IsKnownChunkKind(ChunkKind kind);
 
 // Format version of this build. A reader accepts any minor version of its major version
-// (minor versions only add: kinds, optional flags) and rejects a newer major version.
+// (minor versions only add: kinds, optional flags, required flags that older readers then
+// refuse by name) and rejects a newer major version.
 inline constexpr std::uint16_t kArchiveVersionMajor = 1;
-inline constexpr std::uint16_t kArchiveVersionMinor = 0;
+inline constexpr std::uint16_t kArchiveVersionMinor = 1;
 // Feature flags. Required flags name features a reader must understand to read the file at
 // all: a set bit this build does not know is rejected (kUnsupported). Optional flags name
-// features a reader may ignore. Format 1.0 defines no flag of either kind.
-inline constexpr std::uint64_t kKnownRequiredFeatures = 0;
+// features a reader may ignore. Format 1.0 defines no flag of either kind; 1.1 defines:
+//   bit 0 kFeatureViewOmittedFields: a view chunk's sample array leaves out fields (its
+//   omitted_fields word, view_chunk.h), so a 1.0 reader would mis-size it.
+inline constexpr std::uint64_t kFeatureViewOmittedFields = std::uint64_t{1} << 0;
+inline constexpr std::uint64_t kKnownRequiredFeatures = kFeatureViewOmittedFields;
 inline constexpr std::uint64_t kKnownOptionalFeatures = 0;
 
 inline constexpr std::size_t kArchiveHeaderBytes = 64;
@@ -127,6 +131,9 @@ class ArchiveWriter {
   // outgrow the descriptor's 56-bit address.
   const ChunkEntry& AddChunk(ChunkKind kind, std::uint64_t id, std::span<const std::byte> payload,
                              std::uint64_t item_count, const Bounds3& bounds = Bounds3{});
+  // Sets required feature bits in the header Finish writes (for the chunks that use them).
+  // Precondition (OOC_CHECK): not finished; every bit is in kKnownRequiredFeatures.
+  void RequireFeatures(std::uint64_t bits);
   // Writes the index and the header, fsyncs, renames to the final path and fsyncs the
   // directory. Precondition: not finished. Throws kWriteFailure (the temporary file is then
   // removed by the destructor).
@@ -147,6 +154,7 @@ class ArchiveWriter {
   int fd_ = -1;
   bool finished_ = false;
   std::uint64_t end_ = kArchiveHeaderBytes;
+  std::uint64_t required_features_ = 0;
   std::vector<ChunkEntry> entries_;
   std::set<std::pair<std::uint32_t, std::uint64_t>> keys_;
 };

@@ -20,6 +20,11 @@ struct AnalysisInputs {
   std::uint64_t submatrices_with_occluders = 0;  // a shaft meets at least one mesh chunk
 };
 
+// Materials that triangles use and that have a glossy lobe (kMaterialGlossy and a non-black
+// specular colour): the "glossy" effect is simulated iff this is non-zero. The view chunk
+// stores the samples' wo only then (the glossy lobe is its only reader).
+std::uint64_t GlossyMaterialCount(const Scene& scene);
+
 // The effects object: {NAME: {"simulated": bool, "why": str, ...}} for NAME in direct,
 // indirect, glossy, visible_emitters, textures, occlusion (DESIGN §10 stats keys).
 nlohmann::json AnalyzeScene(const Scene& scene, const AnalysisInputs& in);

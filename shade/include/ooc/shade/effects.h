@@ -22,6 +22,9 @@ struct Effects {
 // the materials) and applies `overrides` ("glossy=off,occlusion=on"). Forcing off an effect the
 // scene needs logs a warning that the answer changes. Throws Error(kBadArguments) for an unknown
 // name or value, or an effect decided in prep (direct, indirect, textures: re-run ooc-prep).
+// glossy=on is safe on an archive whose view stores no wo (every material diffuse): the view
+// decoder rebuilds wo from the stored eye (docs/format.md §1.10), so the glossy kernels read a
+// true direction, not zeros.
 Effects ResolveEffects(const nlohmann::json& manifest_effects, std::span<const layout::Material> materials,
                        const std::string& overrides);
 
