@@ -21,7 +21,9 @@
 #include "ooc/format/units.h"
 #include "ooc/format/version.h"
 #include "ooc/format/view_chunk.h"
+#include "ooc/prep/archive_readback.h"
 #include "ooc/prep/geometry_chunks.h"
+#include "ooc/prep/light_chunk_cache.h"
 #include "ooc/prep/light_blocks.h"
 #include "ooc/prep/light_chunks.h"
 #include "ooc/prep/pack.h"
@@ -123,14 +125,15 @@ nlohmann::json Build(const BuildOptions& o) {
   // Algorithm 1 lines 2–9.
   timer.Step("geometry");
   std::vector<std::uint64_t> chunk_bytes;
+  std::vector<ChunkEntry> geometry_entries;  // to read the chunks back for the VPL tracer
   GeometryStageResult geometry;
   {
     Progress bar("geometry chunks", (scene.triangles.size() + o.chunk_triangles - 1) / o.chunk_triangles);
     geometry = BuildGeometryChunks(scene, o.chunk_triangles, o.host_budget, temp.path(),
                                    [&](std::uint32_t index, const GeometryChunk& chunk) {
                                      const auto payload = EncodeGeometryChunk(chunk);
-                                     writer.AddChunk(ChunkKind::kGeometry, index, payload, chunk.triangles.size(),
-                                                     chunk.bounds);
+                                     geometry_entries.push_back(writer.AddChunk(
+                                         ChunkKind::kGeometry, index, payload, chunk.triangles.size(), chunk.bounds));
                                      chunk_bytes.push_back(payload.size());
                                      const auto t_trace = std::chrono::steady_clock::now();
                                      primary_visibility.TraceChunk(chunk);
@@ -144,26 +147,37 @@ nlohmann::json Build(const BuildOptions& o) {
     writer.AddChunk(ChunkKind::kTopLevelBvh, 0, top, geometry.top_level.size(), geometry.scene_bounds);
   }
 
-  // Algorithm 1 lines 11–18. The chunk trees also stay in memory for PARTITIONMATRIX and the
-  // light blocks (36 B per VPL plus the tree; see the issue notes on reading them back instead).
+  // Algorithm 1 lines 11–18. Only each chunk tree's root and index entry stay in memory;
+  // PARTITIONMATRIX and the light blocks read the trees back from the archive through a cache.
   timer.Step("lights");
-  std::vector<LightTree> light_chunks;
+  std::vector<ChunkEntry> light_entries;
+  std::vector<std::uint32_t> light_roots;
   VplGenerationParams generation;
   generation.vpl_count = o.vpls;
   generation.bounces = o.bounces;
   generation.seed = o.seed;
-  LightStageResult lights = BuildLightChunks(scene, generation, geometry.scene_bounds, o.chunk_vpls, o.host_budget,
+  // The light paths are traced against the geometry chunks read back from the archive, one
+  // chunk at a time (no scene-wide acceleration structure).
+  const WrittenChunkReader readback(writer.temp_path());
+  const WrittenGeometryChunks written_geometry(readback, std::move(geometry_entries));
+  LightStageResult lights = BuildLightChunks(scene, written_geometry, generation, geometry.scene_bounds, o.chunk_vpls, o.host_budget,
                                              temp.path(), [&](std::uint32_t index, const LightTree& tree) {
                                                const auto payload = EncodeLightTree(tree);
                                                Bounds3 b;
                                                for (std::size_t i = 0; i < tree.leaf_position.size(); i += 3)
                                                  b.Extend(&tree.leaf_position[i]);
-                                               writer.AddChunk(ChunkKind::kLights, index, payload, tree.leaf_count(), b);
-                                               light_chunks.push_back(tree);
+                                               light_entries.push_back(
+                                                   writer.AddChunk(ChunkKind::kLights, index, payload, tree.leaf_count(), b));
+                                               light_roots.push_back(tree.root);
                                              });
   if (lights.top_level.root != layout::kInvalidIndex)
-    writer.AddChunk(ChunkKind::kTopLevelLightTree, 0, EncodeLightTree(lights.top_level), light_chunks.size(),
+    writer.AddChunk(ChunkKind::kTopLevelLightTree, 0, EncodeLightTree(lights.top_level), light_entries.size(),
                     lights.morton_bounds);
+  const std::uint64_t light_cache_bytes =
+      o.light_cache_bytes ? o.light_cache_bytes : std::uint64_t(double(o.host_budget) * kLightCacheBudgetFraction);
+  const LightChunkCache light_chunks(light_roots, lights.chunk_vpls, light_cache_bytes, [&](std::uint32_t c) {
+    return DecodeLightTree(readback.Read(light_entries[c]), readback.Where(light_entries[c]));
+  });
 
   // The view: surface samples and CLUSTERSURFACESSAMPLES (line 20).
   timer.Step("samples");
@@ -175,7 +189,7 @@ nlohmann::json Build(const BuildOptions& o) {
   // PARTITIONMATRIX (line 22).
   timer.Step("partition");
   PartitionResult partition;
-  if (!sample_tree.empty() && !light_chunks.empty()) {
+  if (!sample_tree.empty() && light_chunks.chunk_count() > 0) {
     // A budget below one sample against one VPL can never be met; PartitionMatrix would only
     // find that out after splitting the whole matrix down to its leaves (hours on a large
     // view), so say it now. (Fix from the build tests: a 500-byte budget took 11 s to fail on
@@ -185,7 +199,7 @@ nlohmann::json Build(const BuildOptions& o) {
       ThrowResourceLimit("--device-budget " + std::to_string(o.device_budget) + " bytes cannot hold one sample and one VPL (" +
                          std::to_string(smallest) + " bytes): raise --device-budget to at least " +
                          std::to_string(smallest));
-    InMemoryLightHierarchy hierarchy(lights.top_level, light_chunks);
+    StreamedLightHierarchy hierarchy(lights.top_level, light_chunks);
     PartitionOptions popt;
     popt.device_budget = o.device_budget;
     popt.min_split_samples = o.min_split_samples;
@@ -310,10 +324,16 @@ nlohmann::json Build(const BuildOptions& o) {
                          {"references", geometry.references},
                          {"sort_runs", geometry.sort_runs}};
   summary["lights"] = {{"vpls", lights.stats.vpls},
-                       {"chunks", light_chunks.size()},
+                       {"chunks", light_chunks.chunk_count()},
                        {"paths", lights.stats.paths},
+                       {"trace_passes", lights.stats.passes},
+                       {"trace_chunk_loads", lights.stats.chunks_loaded},
                        {"vpls_per_bounce", lights.stats.vpls_per_bounce},
                        {"sort_runs", lights.sort_runs}};
+  const LightChunkCacheStats cache = light_chunks.stats();
+  summary["lights"]["cache"] = {{"budget_bytes", light_chunks.budget_bytes()}, {"loads", cache.loads},
+                                {"hits", cache.hits}, {"evictions", cache.evictions},
+                                {"peak_bytes", cache.peak_bytes}};
   summary["view"] = v;
   summary["effects"] = effects;
   summary["view"]["primary_rays"] = primary.rays;

@@ -3,6 +3,7 @@
 #include <vector>
 
 #include "ooc/format/error.h"
+#include "ooc/prep/light_chunk_cache.h"
 #include "ooc/prep/vpl_generation.h"
 
 namespace ooc::prep {
@@ -23,11 +24,11 @@ double Hash01(std::uint64_t seed, std::uint64_t a, std::uint64_t b) {
 
 class Extractor {
  public:
-  Extractor(const LightTree& top, std::span<const LightTree> chunks, std::uint64_t seed)
+  Extractor(const LightTree& top, const LightChunkSource& chunks, std::uint64_t seed)
       : top_(top), chunks_(chunks), seed_(seed) {}
 
   LightTree Run(LightNodeRef root) {
-    const std::uint32_t ref = Copy(Canonical(root), kInvalidIndex);
+    const std::uint32_t ref = Copy(Canonical(root), kInvalidIndex, nullptr);
     out_.root = ref;
     // node_index: leaves first, then internal nodes (layout.h).
     const std::size_t leaves = out_.leaf_energy.size() / 3, internals = out_.node_energy.size() / 3;
@@ -49,21 +50,32 @@ class Extractor {
     if (r.chunk == kTopLevelChunk && r.node == kInvalidIndex) r.node = top_.root;
     if (r.chunk == kTopLevelChunk && (r.node & kLightLeafBit)) {
       const std::uint32_t c = r.node & ~kLightLeafBit;
-      return {c, chunks_[c].root};
+      return {c, chunks_.ChunkRoot(c)};
     }
     return r;
   }
-  const LightTree& TreeOf(LightNodeRef r) const { return r.chunk == kTopLevelChunk ? top_ : chunks_[r.chunk]; }
 
-  double Luminance(LightNodeRef r) const {
-    const LightTree& t = TreeOf(r);
-    const float* e = (r.node & kLightLeafBit) ? &t.leaf_energy[3 * (r.node & ~kLightLeafBit)] : &t.node_energy[3 * r.node];
+  // `chunk` is the tree of r.chunk when the caller holds it (null at the top level or when
+  // r is the root of a chunk not loaded yet).
+  double Luminance(LightNodeRef r, const LightTree* chunk) const {
+    std::shared_ptr<const LightTree> held;
+    const LightTree* t = &top_;
+    if (r.chunk != kTopLevelChunk) {
+      if (!chunk) held = chunks_.Chunk(r.chunk), chunk = held.get();
+      t = chunk;
+    }
+    const float* e = (r.node & kLightLeafBit) ? &t->leaf_energy[3 * (r.node & ~kLightLeafBit)] : &t->node_energy[3 * r.node];
     return prep::Luminance(e);
   }
 
   // Copies the subtree at r (canonical) and returns its child reference in the output tree.
-  std::uint32_t Copy(LightNodeRef r, std::uint32_t parent) {
-    const LightTree& t = TreeOf(r);
+  // `chunk` is r.chunk's tree while the copy is inside a chunk: a chunk is fetched from the
+  // source once, where the copy enters it, and released when its subtree is done, so one
+  // chunk tree is held at a time.
+  std::uint32_t Copy(LightNodeRef r, std::uint32_t parent, const LightTree* chunk) {
+    std::shared_ptr<const LightTree> held;
+    if (r.chunk != kTopLevelChunk && !chunk) held = chunks_.Chunk(r.chunk), chunk = held.get();
+    const LightTree& t = r.chunk == kTopLevelChunk ? top_ : *chunk;
     if (r.node & kLightLeafBit) {
       OOC_CHECK(r.chunk != kTopLevelChunk);
       const std::uint32_t i = r.node & ~kLightLeafBit;
@@ -90,11 +102,14 @@ class Extractor {
     c0 = Canonical(c0);
     c1 = Canonical(c1);
     // Walter's representative: child k with probability E_k / (E0 + E1).
-    const double e0 = Luminance(c0), e1 = Luminance(c1);
+    // A child in the same chunk shares its tree; a top-level child may enter another chunk.
+    const LightTree* within = r.chunk == kTopLevelChunk ? nullptr : chunk;
+    const double e0 = Luminance(c0, c0.chunk == r.chunk ? within : nullptr);
+    const double e1 = Luminance(c1, c1.chunk == r.chunk ? within : nullptr);
     if (e0 + e1 > 0 && Hash01(seed_, r.chunk, j) * (e0 + e1) >= e0) std::swap(c0, c1);
     const std::uint32_t first = std::uint32_t(out_.leaf_energy.size() / 3);
-    const std::uint32_t a = Copy(c0, me);
-    const std::uint32_t b = Copy(c1, me);
+    const std::uint32_t a = Copy(c0, me, c0.chunk == r.chunk ? within : nullptr);
+    const std::uint32_t b = Copy(c1, me, c1.chunk == r.chunk ? within : nullptr);
     out_.node_children[2 * me] = a;
     out_.node_children[2 * me + 1] = b;
     out_.node_leaf_count[me] = std::uint32_t(out_.leaf_energy.size() / 3) - first;
@@ -103,7 +118,7 @@ class Extractor {
   }
 
   const LightTree& top_;
-  std::span<const LightTree> chunks_;
+  const LightChunkSource& chunks_;
   std::uint64_t seed_;
   LightTree out_;
   std::vector<std::uint32_t> leaf_parent_, node_parent_, node_first_;
@@ -111,9 +126,14 @@ class Extractor {
 
 }  // namespace
 
-LightTree ExtractLightBlock(const LightTree& top, std::span<const LightTree> chunks, LightNodeRef root,
+LightTree ExtractLightBlock(const LightTree& top, const LightChunkSource& chunks, LightNodeRef root,
                             std::uint64_t seed) {
   return Extractor(top, chunks, seed).Run(root);
+}
+
+LightTree ExtractLightBlock(const LightTree& top, std::span<const LightTree> chunks, LightNodeRef root,
+                            std::uint64_t seed) {
+  return ExtractLightBlock(top, SpanLightChunkSource(chunks), root, seed);
 }
 
 }  // namespace ooc::prep

@@ -3,6 +3,7 @@
 //   VPL_chunk_list ← root } CONSTRUCTHIGHLEVELKDTREE(VPL_chunk_list).
 #include "ooc/prep/light_chunks.h"
 
+#include <algorithm>
 #include <string>
 
 #include "ooc/format/error.h"
@@ -15,10 +16,11 @@ namespace {
 
 // OUTOFCORESORTVPL: generation feeds the external sorter directly, so the VPLs never need to
 // fit in memory unsorted.
-VplStats OutOfCoreSortVpl(const Scene& scene, const VplGenerationParams& generation,
-                          const Bounds3& morton_bounds, ExternalSorter<Vpl>& sorter) {
-  return GenerateVpls(scene, generation,
-                      [&](const Vpl& v) { sorter.Add(MortonCode64(v.position, morton_bounds), v); });
+VplStats OutOfCoreSortVpl(const Scene& scene, const GeometryChunkSource* geometry,
+                          const VplGenerationParams& generation, const Bounds3& morton_bounds,
+                          ExternalSorter<Vpl>& sorter) {
+  auto sink = [&](const Vpl& v) { sorter.Add(MortonCode64(v.position, morton_bounds), v); };
+  return geometry ? GenerateVpls(scene, *geometry, generation, sink) : GenerateVpls(scene, generation, sink);
 }
 
 // READCHUNK: cuts a stream of `total` sorted VPLs into chunks whose sizes differ by at most
@@ -62,20 +64,24 @@ void CreateAndStreamOutChunk(std::uint32_t chunk_index, const LightTree& tree,
   result.chunk_vpls.push_back(root.vpls);
 }
 
-}  // namespace
-
-LightStageResult BuildLightChunks(const Scene& scene, const VplGenerationParams& generation,
-                                  const Bounds3& scene_bounds, std::uint64_t chunk_vpls,
-                                  std::uint64_t host_budget, const std::filesystem::path& temp_dir,
-                                  const std::function<void(std::uint32_t chunk_index, const LightTree&)>& stream_out) {
+LightStageResult BuildLightChunksFrom(const Scene& scene, const GeometryChunkSource* geometry,
+                                      VplGenerationParams generation, const Bounds3& scene_bounds,
+                                      std::uint64_t chunk_vpls, std::uint64_t host_budget,
+                                      const std::filesystem::path& temp_dir,
+                                      const std::function<void(std::uint32_t chunk_index, const LightTree&)>& stream_out) {
   if (chunk_vpls == 0 || chunk_vpls > 0x7FFFFFFFull)
     ThrowBadArguments("--chunk-vpls must be between 1 and 2147483647, not " + std::to_string(chunk_vpls));
   LightStageResult result;
   result.morton_bounds = VplPositionBounds(scene);
   if (!scene_bounds.empty()) result.morton_bounds.Extend(scene_bounds);
 
-  ExternalSorter<Vpl> sorter(host_budget, temp_dir);
-  result.stats = OutOfCoreSortVpl(scene, generation, result.morton_bounds, sorter);
+  // The budget is shared by the sort, the tracer's wave and the geometry chunk it traces.
+  generation.wave_bytes = std::uint64_t(double(host_budget) * kVplWaveBudgetFraction);
+  const std::uint64_t reserved = generation.wave_bytes + (geometry ? geometry->LoadBytes() : 0);
+  const std::uint64_t sort_budget = std::max(ExternalSorter<Vpl>::kMinBudgetBytes,
+                                             host_budget > reserved ? host_budget - reserved : 0);
+  ExternalSorter<Vpl> sorter(host_budget < ExternalSorter<Vpl>::kMinBudgetBytes ? host_budget : sort_budget, temp_dir);
+  result.stats = OutOfCoreSortVpl(scene, geometry, generation, result.morton_bounds, sorter);
   OOC_CHECK(sorter.size() == result.stats.vpls);
 
   ChunkReader reader(sorter.size(), chunk_vpls, [&](std::span<const Vpl> chunk) {
@@ -98,6 +104,23 @@ LightStageResult BuildLightChunks(const Scene& scene, const VplGenerationParams&
           std::to_string(result.chunk_summaries.size()) + " chunks (" + std::to_string(result.sort_runs) +
           " sort runs)");
   return result;
+}
+
+}  // namespace
+
+LightStageResult BuildLightChunks(const Scene& scene, const VplGenerationParams& generation,
+                                  const Bounds3& scene_bounds, std::uint64_t chunk_vpls,
+                                  std::uint64_t host_budget, const std::filesystem::path& temp_dir,
+                                  const std::function<void(std::uint32_t chunk_index, const LightTree&)>& stream_out) {
+  return BuildLightChunksFrom(scene, nullptr, generation, scene_bounds, chunk_vpls, host_budget, temp_dir, stream_out);
+}
+
+LightStageResult BuildLightChunks(const Scene& scene, const GeometryChunkSource& geometry,
+                                  const VplGenerationParams& generation, const Bounds3& scene_bounds,
+                                  std::uint64_t chunk_vpls, std::uint64_t host_budget,
+                                  const std::filesystem::path& temp_dir,
+                                  const std::function<void(std::uint32_t chunk_index, const LightTree&)>& stream_out) {
+  return BuildLightChunksFrom(scene, &geometry, generation, scene_bounds, chunk_vpls, host_budget, temp_dir, stream_out);
 }
 
 }  // namespace ooc::prep

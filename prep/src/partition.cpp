@@ -12,6 +12,7 @@
 
 #include "ooc/format/error.h"
 #include "ooc/format/log.h"
+#include "ooc/prep/light_chunk_cache.h"
 
 namespace ooc::prep {
 namespace {
@@ -132,12 +133,14 @@ LightNodeRef InMemoryLightHierarchy::Canonical(LightNodeRef ref) const {
   return ref;
 }
 
-LightNodeInfo InMemoryLightHierarchy::Node(LightNodeRef ref) const {
-  ref = Canonical(ref);
+namespace {
+
+// The LightNodeInfo of `ref` (canonical) in `tree`; children are canonicalised by `canonical`.
+template <typename CanonicalFn>
+LightNodeInfo NodeInfoOf(const LightTree& tree, LightNodeRef ref, const std::vector<std::uint64_t>& top_vpls,
+                         const CanonicalFn& canonical) {
   LightNodeInfo info;
   const bool top = ref.chunk == kTopLevelChunk;
-  OOC_CHECK(top || ref.chunk < chunks_.size());
-  const LightTree& tree = top ? top_ : chunks_[ref.chunk];
   if (ref.node & kLeafBit) {
     const std::uint32_t leaf = ref.node & ~kLeafBit;
     OOC_CHECK(!top && leaf < tree.leaf_count());
@@ -156,10 +159,62 @@ LightNodeInfo InMemoryLightHierarchy::Node(LightNodeRef ref) const {
   LoadBounds(&tree.node_bounds[6 * i], info.bounds);
   for (int k = 0; k < 4; ++k) info.cone[k] = tree.node_cone[4 * i + k];
   for (int k = 0; k < 3; ++k) info.energy[k] = tree.node_energy[3 * i + k];
-  info.leaf_count = top ? top_vpls_[i] : tree.node_leaf_count[i];
+  info.leaf_count = top ? top_vpls[i] : tree.node_leaf_count[i];
   info.is_leaf = false;
-  for (int k = 0; k < 2; ++k) info.child[k] = Canonical({ref.chunk, tree.node_children[2 * i + k]});
+  for (int k = 0; k < 2; ++k) info.child[k] = canonical({ref.chunk, tree.node_children[2 * i + k]});
   return info;
+}
+
+}  // namespace
+
+LightNodeInfo InMemoryLightHierarchy::Node(LightNodeRef ref) const {
+  ref = Canonical(ref);
+  const bool top = ref.chunk == kTopLevelChunk;
+  OOC_CHECK(top || ref.chunk < chunks_.size());
+  const LightTree& tree = top ? top_ : chunks_[ref.chunk];
+  return NodeInfoOf(tree, ref, top_vpls_, [this](LightNodeRef r) { return Canonical(r); });
+}
+
+// ---------------------------------------------------------------------------------------------
+// The streamed two-level light hierarchy (light_chunk_cache.h): chunk trees come from a source.
+
+StreamedLightHierarchy::StreamedLightHierarchy(const LightTree& top, const LightChunkSource& chunks)
+    : top_(top), chunks_(chunks) {
+  const std::size_t n = chunks.chunk_count();
+  std::vector<std::uint64_t> chunk_vpls(n);
+  for (std::size_t c = 0; c < n; ++c) {
+    chunk_vpls[c] = chunks.ChunkVpls(std::uint32_t(c));
+    if (chunk_vpls[c] == 0 || chunks.ChunkRoot(std::uint32_t(c)) == layout::kInvalidIndex)
+      ThrowBadInput("light chunk " + std::to_string(c) + " has no VPLs");
+    vpl_count_ += chunk_vpls[c];
+  }
+  top_vpls_ = ValidateLightTree(top, kTopLevelChunk, n, &chunk_vpls);
+  if (top.root == layout::kInvalidIndex) {
+    if (vpl_count_ != 0) ThrowBadInput("top-level light tree: empty but the chunks hold VPLs");
+    return;
+  }
+  const std::uint64_t reached = (top.root & kLeafBit) ? chunk_vpls[top.root & ~kLeafBit] : top_vpls_[top.root];
+  if (reached != vpl_count_)
+    ThrowBadInput("top-level light tree reaches " + std::to_string(reached) + " of " +
+                  std::to_string(vpl_count_) + " VPLs");
+  root_ = Canonical({kTopLevelChunk, top.root});
+}
+
+LightNodeRef StreamedLightHierarchy::Canonical(LightNodeRef ref) const {
+  if (ref.chunk == kTopLevelChunk && (ref.node & kLeafBit)) {
+    const std::uint32_t chunk = ref.node & ~kLeafBit;
+    return {chunk, chunks_.ChunkRoot(chunk)};
+  }
+  return ref;
+}
+
+LightNodeInfo StreamedLightHierarchy::Node(LightNodeRef ref) const {
+  ref = Canonical(ref);
+  auto canonical = [this](LightNodeRef r) { return Canonical(r); };
+  if (ref.chunk == kTopLevelChunk) return NodeInfoOf(top_, ref, top_vpls_, canonical);
+  OOC_CHECK(ref.chunk < chunks_.chunk_count());
+  const std::shared_ptr<const LightTree> tree = chunks_.Chunk(ref.chunk);  // pinned for this call
+  return NodeInfoOf(*tree, ref, top_vpls_, canonical);
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -1,6 +1,7 @@
-// VPL generation by light tracing with Embree 3 (DESIGN §4.2): the VPLs that Algorithm 1's
-// OUTOFCORESORTVPL (line 11) sorts. The conventions (energy, kinds, path count) are in
-// vpl_generation.h and vpl.h.
+// VPL generation by light tracing (DESIGN §4.2): the VPLs that Algorithm 1's OUTOFCORESORTVPL
+// (line 11) sorts. The light paths are traced as wavefronts against the geometry chunks one at a
+// time (chunk_tracer.h), so no acceleration structure over the whole scene is built (issue 3).
+// The conventions (energy, kinds, path count) are in vpl_generation.h and vpl.h.
 #include "ooc/prep/vpl_generation.h"
 
 #include <algorithm>
@@ -17,7 +18,8 @@
 #include "ooc/format/error.h"
 #include "ooc/format/log.h"
 #include "ooc/prep/embree_device.h"
-#include "ooc/prep/embree_scene.h"
+#include "ooc/prep/geometry_chunks.h"
+#include "ooc/prep/sbvh.h"
 
 namespace ooc::prep {
 namespace {
@@ -121,53 +123,44 @@ struct Emitter {
   glm::vec3 disc_t{0}, disc_b{0};
 };
 
-// Closest hit along the ray from `org` (t in [0, inf)); false on a miss or without a scene.
-bool Intersect(RTCScene scene, const glm::vec3& org, const glm::vec3& dir, std::uint32_t& prim,
-               float& u, float& v) {
-  if (!scene) return false;
-  RTCIntersectContext ctx;
-  rtcInitIntersectContext(&ctx);
-  RTCRayHit rh{};
-  rh.ray.org_x = org.x;
-  rh.ray.org_y = org.y;
-  rh.ray.org_z = org.z;
-  rh.ray.dir_x = dir.x;
-  rh.ray.dir_y = dir.y;
-  rh.ray.dir_z = dir.z;
-  rh.ray.tnear = 0.0f;
-  rh.ray.tfar = std::numeric_limits<float>::infinity();
-  rh.ray.mask = 0xFFFFFFFFu;
-  rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
-  rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
-  rtcIntersect1(scene, &ctx, &rh);
-  if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) return false;
-  prim = rh.hit.primID;
-  u = rh.hit.u;
-  v = rh.hit.v;
-  return true;
-}
+// One light path in flight between wavefront passes: its random stream and its flux. Its ray
+// (origin, direction) lives in the wave's arrays the chunk tracer reads.
+struct PathState {
+  Pcg32 rng{0, 0};
+  glm::vec3 beta{0};
+};
 
-// Everything a worker needs to trace path i; read-only while paths are traced.
+// Host bytes a path in flight takes in a wave: PathState, origin, direction, closest hit, plus
+// slack for the compaction copies.
+constexpr std::uint64_t kWaveBytesPerPath = sizeof(PathState) + 2 * sizeof(glm::vec3) + sizeof(ClosestHit) + 16;
+
+// Everything a wave needs; read-only while paths are traced.
 struct Tracer {
   const Scene* scene;
-  RTCScene rtc = nullptr;
+  const GeometryChunkSource* geometry = nullptr;
+  unsigned threads = 0;
   std::vector<Emitter> emitters;
   std::vector<double> cdf;  // over `selectable` emitters: inclusive prefix sums of weights
   std::vector<std::uint32_t> selectable;
   double total_weight = 0;
   std::uint32_t bounces = 0;
   float extent = 1;
+  std::uint64_t passes = 0;         // wavefront passes over the geometry
+  std::uint64_t chunks_loaded = 0;  // chunk reads over all passes
 
   float Epsilon(const glm::vec3& p) const {
     const float m = std::max({std::fabs(p.x), std::fabs(p.y), std::fabs(p.z)});
     return 1e-5f * extent + 1e-6f * m;
   }
 
-  // Traces path `index` of the stream `seed`; appends its VPLs (energy × scale) and their
-  // bounce numbers.
-  void TracePath(std::uint64_t seed, std::uint64_t index, double scale, std::vector<Vpl>& out,
-                 std::vector<std::uint32_t>& bounce_of) const {
-    Pcg32 rng(seed, index);
+  // The start of path `index` of stream `seed`: picks the emitter, deposits the direct-light VPL
+  // of a triangle emitter (energy × scale), and returns false when the path ends there; else
+  // sets its first ray.
+  template <typename Deposit>
+  bool StartPath(std::uint64_t seed, std::uint64_t index, double scale, PathState& path, glm::vec3& org,
+                 glm::vec3& dir, const Deposit& deposit) const {
+    path.rng = Pcg32(seed, index);
+    Pcg32& rng = path.rng;
     const double pick = rng.UniformDouble() * total_weight;
     std::size_t s = std::size_t(std::upper_bound(cdf.begin(), cdf.end(), pick) - cdf.begin());
     if (s >= cdf.size()) s = cdf.size() - 1;
@@ -175,7 +168,8 @@ struct Tracer {
     // Flux carried by the path: power / (selection probability) / N_paths.
     const double inv_p = total_weight / e.weight;
     glm::vec3 beta = e.power * float(inv_p * scale);
-    glm::vec3 org(0.0f), dir(0.0f, 0.0f, 1.0f);
+    org = glm::vec3(0.0f);
+    dir = glm::vec3(0.0f, 0.0f, 1.0f);
     switch (e.type) {
       case EmitterType::kTriangle: {
         const SceneTriangle& tri = scene->triangles[e.index];
@@ -186,9 +180,8 @@ struct Tracer {
         const bool two_sided = (scene->materials[tri.material].flags & layout::kMaterialDoubleSided) != 0;
         const float side = rng.Uniform();
         if (two_sided && side < 0.5f) n = -n;
-        out.push_back(MakeVpl(p, n, beta));
-        bounce_of.push_back(0);
-        if (bounces == 0) return;
+        deposit(MakeVpl(p, n, beta), 0u);
+        if (bounces == 0) return false;
         dir = SampleCosine(n, rng.Uniform(), rng.Uniform());
         org = p + n * Epsilon(p);
         break;
@@ -212,35 +205,85 @@ struct Tracer {
         break;
       }
     }
-    for (std::uint32_t b = 1; b <= bounces; ++b) {
-      if (!(beta.x > 0 || beta.y > 0 || beta.z > 0)) return;
-      std::uint32_t prim;
-      float u, v;
-      if (!Intersect(rtc, org, dir, prim, u, v)) return;
-      const SceneTriangle& tri = scene->triangles[prim];
-      const float w = 1.0f - u - v;
-      const glm::vec3 p = PointOn(tri, w, u, v);
-      glm::vec3 ng = glm::cross(tri.p[1] - tri.p[0], tri.p[2] - tri.p[0]);
-      const float ng_len = glm::length(ng);
-      if (!(ng_len > 0)) return;  // degenerate triangle: no defined surface
-      ng /= ng_len;
-      if (glm::dot(ng, dir) > 0) ng = -ng;  // two-sided: face the arriving path
-      glm::vec3 ns = tri.n[0] * w + tri.n[1] * u + tri.n[2] * v;
-      const float ns_len = glm::length(ns);
-      ns = ns_len > 1e-6f ? ns / ns_len : ng;
-      if (glm::dot(ns, ng) < 0) ns = -ns;
-      const glm::vec3 albedo = Clamp01(scene->materials[tri.material].diffuse);
-      beta *= albedo;  // the power y re-emits (albedo folded into the VPL, see vpl.h)
-      if (!(beta.x > 0 || beta.y > 0 || beta.z > 0)) return;
-      out.push_back(MakeVpl(p, ns, beta));
-      bounce_of.push_back(b);
-      if (b == bounces) return;
-      dir = SampleCosine(ns, rng.Uniform(), rng.Uniform());
-      if (glm::dot(dir, ng) <= 0) return;  // below the geometric surface
-      org = p + ng * Epsilon(p);
+    path.beta = beta;
+    return beta.x > 0 || beta.y > 0 || beta.z > 0;
+  }
+
+  // Bounce b of a path whose ray found `hit`: deposits the bounce-b VPL and returns false when the
+  // path ends here; else sets its next ray.
+  template <typename Deposit>
+  bool Scatter(std::uint32_t b, const ClosestHit& hit, PathState& path, glm::vec3& org, glm::vec3& dir,
+               const Deposit& deposit) const {
+    if (!hit.hit()) return false;
+    OOC_CHECK(hit.prim < scene->triangles.size());
+    const SceneTriangle& tri = scene->triangles[hit.prim];
+    const float u = hit.u, v = hit.v, w = 1.0f - u - v;
+    const glm::vec3 p = PointOn(tri, w, u, v);
+    glm::vec3 ng = glm::cross(tri.p[1] - tri.p[0], tri.p[2] - tri.p[0]);
+    const float ng_len = glm::length(ng);
+    if (!(ng_len > 0)) return false;  // degenerate triangle: no defined surface
+    ng /= ng_len;
+    if (glm::dot(ng, dir) > 0) ng = -ng;  // two-sided: face the arriving path
+    glm::vec3 ns = tri.n[0] * w + tri.n[1] * u + tri.n[2] * v;
+    const float ns_len = glm::length(ns);
+    ns = ns_len > 1e-6f ? ns / ns_len : ng;
+    if (glm::dot(ns, ng) < 0) ns = -ns;
+    const glm::vec3 albedo = Clamp01(scene->materials[tri.material].diffuse);
+    path.beta *= albedo;  // the power y re-emits (albedo folded into the VPL, see vpl.h)
+    if (!(path.beta.x > 0 || path.beta.y > 0 || path.beta.z > 0)) return false;
+    deposit(MakeVpl(p, ns, path.beta), b);
+    if (b == bounces) return false;
+    dir = SampleCosine(ns, path.rng.Uniform(), path.rng.Uniform());
+    if (glm::dot(dir, ng) <= 0) return false;  // below the geometric surface
+    org = p + ng * Epsilon(p);
+    return true;
+  }
+
+  // One wave: paths [begin, end) of stream `seed`, traced as wavefronts. All paths of bounce b
+  // form one batch of rays, traced against the geometry chunk by chunk (one pass per bounce),
+  // then scattered in path order. VPLs go to deposit(vpl, bounce) bounce by bounce, each
+  // bounce in path order: deterministic for the seed and independent of the thread count.
+  template <typename Deposit>
+  void TraceWave(std::uint64_t seed, std::uint64_t begin, std::uint64_t end, double scale, const Deposit& deposit) {
+    const std::size_t n = std::size_t(end - begin);
+    std::vector<PathState> paths(n);
+    std::vector<glm::vec3> orgs(n), dirs(n);
+    std::size_t live = 0;
+    for (std::uint64_t i = begin; i < end; ++i)
+      if (StartPath(seed, i, scale, paths[live], orgs[live], dirs[live], deposit)) ++live;
+    std::vector<ClosestHit> hits;
+    for (std::uint32_t b = 1; b <= bounces && live > 0; ++b) {
+      paths.resize(live), orgs.resize(live), dirs.resize(live);
+      hits.resize(live);
+      chunks_loaded += TraceClosestHits(*geometry, orgs, dirs, hits, threads);
+      ++passes;
+      std::size_t kept = 0;
+      for (std::size_t r = 0; r < live; ++r) {
+        if (!Scatter(b, hits[r], paths[r], orgs[r], dirs[r], deposit)) continue;
+        if (kept != r) paths[kept] = paths[r], orgs[kept] = orgs[r], dirs[kept] = dirs[r];
+        ++kept;
+      }
+      live = kept;
     }
   }
 };
+
+// The chunks GenerateVpls traces against when it is given only the scene: the triangles in
+// index order, in chunks of kInMemoryChunkTriangles, each with its SBVH.
+constexpr std::size_t kInMemoryChunkTriangles = 65536;
+InMemoryGeometryChunks ChunksOf(const Scene& scene) {
+  std::vector<GeometryChunk> chunks;
+  if (scene.triangles.empty()) return InMemoryGeometryChunks({});
+  EmbreeDevice device;
+  std::vector<layout::Triangle> records;
+  for (std::size_t first = 0; first < scene.triangles.size(); first += kInMemoryChunkTriangles) {
+    records.clear();
+    for (std::size_t i = first; i < std::min(scene.triangles.size(), first + kInMemoryChunkTriangles); ++i)
+      records.push_back(MakeSortRecord(scene, i));
+    chunks.push_back(ConstructSbvh(device.get(), records));
+  }
+  return InMemoryGeometryChunks(std::move(chunks));
+}
 
 }  // namespace
 
@@ -287,12 +330,21 @@ Bounds3 VplPositionBounds(const Scene& scene) {
 
 VplStats GenerateVpls(const Scene& scene, const VplGenerationParams& params,
                       const std::function<void(const Vpl&)>& sink) {
+  // Only triangles that emit or are hit matter; without emitters no chunk is ever traced.
+  const InMemoryGeometryChunks chunks = ChunksOf(scene);
+  return GenerateVpls(scene, chunks, params, sink);
+}
+
+VplStats GenerateVpls(const Scene& scene, const GeometryChunkSource& geometry, const VplGenerationParams& params,
+                      const std::function<void(const Vpl&)>& sink) {
   VplStats stats;
   stats.vpls_per_bounce.assign(params.bounces + 1, 0);
   stats.power_per_bounce.assign(params.bounces + 1, {0, 0, 0});
 
   Tracer tracer;
   tracer.scene = &scene;
+  tracer.geometry = &geometry;
+  tracer.threads = params.threads;
   tracer.bounces = params.bounces;
   const Bounds3 bounds = SceneTriangleBounds(scene);
   if (!bounds.empty()) {
@@ -398,25 +450,12 @@ VplStats GenerateVpls(const Scene& scene, const VplGenerationParams& params,
 
   if (scene.triangles.size() > std::size_t(std::numeric_limits<std::uint32_t>::max()))
     ThrowResourceLimit("VPL generation: " + std::to_string(scene.triangles.size()) +
-                       " triangles exceed Embree's 32-bit primitive ids");
-  EmbreeDevice device;
-  const EmbreeScene rtc(device, scene);  // ROBUST: watertight, closed rooms do not leak
-  device.ThrowIfError("VPL generation: Embree scene build");
-  tracer.rtc = rtc.get();
+                       " triangles exceed the 32-bit primitive ids");
 
-  // Pilot: the mean number of VPLs per path, from an independent stream.
+  // Pilot: the mean number of VPLs per path, from an independent stream (one wave).
   const std::uint64_t pilot_seed = SplitMix64(params.seed ^ 0x5EEDF00Dull);
   std::uint64_t pilot_vpls = 0;
-  {
-    std::vector<Vpl> out;
-    std::vector<std::uint32_t> bounce_of;
-    for (std::uint64_t i = 0; i < kPilotPaths; ++i) {
-      out.clear();
-      bounce_of.clear();
-      tracer.TracePath(pilot_seed, i, 1.0, out, bounce_of);
-      pilot_vpls += out.size();
-    }
-  }
+  tracer.TraceWave(pilot_seed, 0, kPilotPaths, 1.0, [&](const Vpl&, std::uint32_t) { ++pilot_vpls; });
   if (pilot_vpls == 0) {
     LogWarn("VPL generation: no light path reached a surface; only punctual VPLs were made");
     return stats;
@@ -427,40 +466,17 @@ VplStats GenerateVpls(const Scene& scene, const VplGenerationParams& params,
   stats.paths = n_paths;
   const double scale = 1.0 / double(n_paths);
 
-  unsigned threads = params.threads ? params.threads : std::thread::hardware_concurrency();
-  threads = std::max(1u, std::min(threads, 64u));
-  struct Batch {
-    std::vector<Vpl> vpls;
-    std::vector<std::uint32_t> bounce_of;
-  };
-  std::vector<Batch> batches(threads);
+  // Waves of at most wave_bytes of path state; each wave costs `bounces` passes over the
+  // geometry chunks, so the waves are as large as the budget allows.
+  const std::uint64_t wave_paths = std::max<std::uint64_t>(kPilotPaths, params.wave_bytes / kWaveBytesPerPath);
   Progress progress("VPL paths", n_paths);
-  for (std::uint64_t round_begin = 0; round_begin < n_paths; round_begin += kBatchPaths * threads) {
-    std::vector<std::exception_ptr> errors(threads);
-    auto work = [&](unsigned t) {
-      try {
-        Batch& batch = batches[t];
-        batch.vpls.clear();
-        batch.bounce_of.clear();
-        const std::uint64_t begin = round_begin + t * kBatchPaths;
-        const std::uint64_t end = std::min(n_paths, begin + kBatchPaths);
-        for (std::uint64_t i = begin; i < end; ++i)
-          tracer.TracePath(params.seed, i, scale, batch.vpls, batch.bounce_of);
-      } catch (...) {
-        errors[t] = std::current_exception();
-      }
-    };
-    std::vector<std::thread> pool;
-    for (unsigned t = 1; t < threads; ++t) pool.emplace_back(work, t);
-    work(0);
-    for (std::thread& th : pool) th.join();
-    for (const std::exception_ptr& e : errors)
-      if (e) std::rethrow_exception(e);
-    // Merge in path order: batch t holds paths [round_begin + t·B, ...).
-    for (const Batch& batch : batches)
-      for (std::size_t i = 0; i < batch.vpls.size(); ++i) deposit(batch.vpls[i], batch.bounce_of[i]);
-    progress.Set(std::min(n_paths, round_begin + kBatchPaths * threads));
+  for (std::uint64_t begin = 0; begin < n_paths; begin += wave_paths) {
+    const std::uint64_t end = std::min(n_paths, begin + wave_paths);
+    tracer.TraceWave(params.seed, begin, end, scale, deposit);
+    progress.Set(end);
   }
+  stats.passes = tracer.passes;
+  stats.chunks_loaded = tracer.chunks_loaded;
   progress.Finish();
   return stats;
 }

@@ -403,6 +403,34 @@ TEST_F(BuildTest, SameFlagsGiveByteIdenticalArchives) {
   EXPECT_FALSE(a == ReadBytes(dir_ / "c" / "cb.ooc")) << "--seed has no effect";
 }
 
+// Issue 3: the light chunk trees are read back from the archive through a bounded cache. Its
+// size must never change the output: a cache far larger than all trees (no eviction) and one
+// below a single tree (every access reloads) give the same archive and graph bytes.
+TEST_F(BuildTest, LightChunkCacheSizeDoesNotChangeTheArchive) {
+  fs::create_directories(dir_ / "large");
+  fs::create_directories(dir_ / "tiny");
+  BuildOptions large = CornellOptions(dir_ / "large" / "cb.ooc");
+  large.chunk_vpls = 300;
+  large.light_cache_bytes = 1ull << 30;
+  BuildOptions tiny = large;
+  tiny.output = dir_ / "tiny" / "cb.ooc";
+  tiny.light_cache_bytes = 1;
+  const nlohmann::json a = Build(large);
+  const nlohmann::json b = Build(tiny);
+  ASSERT_GT(a["lights"]["chunks"].get<std::uint64_t>(), 5u);
+  // The large cache loads each chunk once (or twice when two partition threads miss it at the
+  // same time) and never evicts; the tiny one evicts and reloads.
+  EXPECT_GE(a["lights"]["cache"]["loads"].get<std::uint64_t>(), a["lights"]["chunks"].get<std::uint64_t>());
+  EXPECT_EQ(a["lights"]["cache"]["evictions"], 0u);
+  EXPECT_GT(b["lights"]["cache"]["loads"].get<std::uint64_t>(), a["lights"]["cache"]["loads"].get<std::uint64_t>());
+  EXPECT_GT(b["lights"]["cache"]["evictions"].get<std::uint64_t>(), 0u);
+  const auto bytes = ReadBytes(dir_ / "large" / "cb.ooc");
+  ASSERT_GT(bytes.size(), 4096u);
+  EXPECT_TRUE(bytes == ReadBytes(dir_ / "tiny" / "cb.ooc")) << "archives differ";
+  EXPECT_TRUE(ReadBytes(GraphPath(dir_ / "large" / "cb.ooc")) == ReadBytes(GraphPath(dir_ / "tiny" / "cb.ooc")))
+      << "graph files differ";
+}
+
 TEST_F(BuildTest, MissingInputIsBadInputAndWritesNothing) {
   BuildOptions o = CornellOptions(dir_ / "out.ooc");
   o.input = dir_ / "no-such-scene.obj";

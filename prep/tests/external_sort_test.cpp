@@ -11,6 +11,7 @@
 #include <string>
 
 #include <gtest/gtest.h>
+#include <malloc.h>
 
 #if defined(__SANITIZE_ADDRESS__)
 #define OOC_TEST_ASAN 1
@@ -197,6 +198,10 @@ TEST(ExternalSort, EightTimesTheBudgetKeepsPeakRssNearTheBudget) {
   if (pid == 0) {
     ::close(fds[0]);
     Report report{};
+    // The sort's buffers get fresh pages from mmap instead of reusing free heap pages that the
+    // earlier tests of this process left resident (those would hide the sort's real use and
+    // made the lower bound below flaky).
+    ::mallopt(M_MMAP_THRESHOLD, 64 << 10);
     {
       std::FILE* f = std::fopen("/proc/self/clear_refs", "w");
       report.reset_ok = f && std::fputs("5", f) >= 0;

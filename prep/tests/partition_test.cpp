@@ -12,6 +12,8 @@
 #include <random>
 
 #include "ooc/format/error.h"
+#include "ooc/prep/light_blocks.h"
+#include "ooc/prep/light_chunk_cache.h"
 
 namespace ooc::prep {
 namespace {
@@ -451,6 +453,94 @@ TEST(Partition, DeterministicAcrossThreadCountsAndBatchSizes) {
   }
   options.n_max = 1000;  // batch size changes the order, never the partition's validity
   ExpectValidPartition(scene, RunPartition(scene, options), options);
+}
+
+// Issue 3: the chunk trees read back through a bounded cache (copies, as the build decodes them
+// from the archive; BuildTest.LightChunkCacheSizeDoesNotChangeTheArchive covers the decode) must give exactly the
+// partition and the light blocks of the in-memory trees, even when the cache holds one tree and
+// several threads share it.
+TEST(Partition, StreamedHierarchyThroughATinyCacheMatchesInMemory) {
+  std::mt19937 rng(5);
+  const float lo[3] = {-3, -3, -1}, hi[3] = {3, 3, 2};
+  Scene scene = MakeScene(RandomSamples(rng, 160, lo, hi), RandomVpls(rng, 300, lo, hi), 12,
+                          RandomTriangles(rng, 120, lo, hi, 0.5f), 5);
+  const std::size_t chunks = scene.lights.chunks.size();
+  ASSERT_GT(chunks, 10u);
+  std::vector<std::uint32_t> roots;
+  std::vector<std::uint64_t> vpls;
+  for (const LightTree& t : scene.lights.chunks) roots.push_back(t.root), vpls.push_back(t.leaf_count());
+  const LightChunkCache cache(roots, vpls, 1, [&](std::uint32_t c) {
+    return scene.lights.chunks[c];  // a copy, as a decode from the archive would give
+  });
+  const StreamedLightHierarchy streamed(scene.lights.top, cache);
+  const InMemoryLightHierarchy in_memory(scene.lights.top, scene.lights.chunks);
+  EXPECT_EQ(streamed.VplCount(), in_memory.VplCount());
+  EXPECT_EQ(streamed.Root(), in_memory.Root());
+  PartitionOptions options;
+  options.device_budget = 20 << 10;
+  options.threads = 3;
+  options.n_max = 8;
+  const PartitionResult a =
+      PartitionMatrix(scene.sample_tree, in_memory, scene.mesh.chunk_bounds, scene.mesh.top_level, options);
+  const PartitionResult b =
+      PartitionMatrix(scene.sample_tree, streamed, scene.mesh.chunk_bounds, scene.mesh.top_level, options);
+  ASSERT_GT(a.submatrices.size(), 4u);
+  ASSERT_EQ(a.submatrices.size(), b.submatrices.size());
+  for (std::size_t i = 0; i < a.submatrices.size(); ++i) {
+    EXPECT_EQ(a.submatrices[i].sample_node, b.submatrices[i].sample_node);
+    EXPECT_EQ(a.submatrices[i].light, b.submatrices[i].light);
+    EXPECT_EQ(a.submatrices[i].light_leaf_count, b.submatrices[i].light_leaf_count);
+    EXPECT_EQ(a.submatrices[i].potential_mesh_chunks, b.submatrices[i].potential_mesh_chunks);
+  }
+  EXPECT_EQ(a.stats.pairs_processed, b.stats.pairs_processed);
+  // Light blocks: the whole tree, a chunk root and a node inside a chunk.
+  std::vector<LightNodeRef> roots_to_copy = {in_memory.Root()};
+  for (const Submatrix& m : a.submatrices) roots_to_copy.push_back(m.light);
+  for (std::size_t i = 0; i < roots_to_copy.size(); ++i) {
+    const auto x = EncodeLightTree(ExtractLightBlock(scene.lights.top, scene.lights.chunks, roots_to_copy[i], 7 + i));
+    const auto y = EncodeLightTree(ExtractLightBlock(scene.lights.top, cache, roots_to_copy[i], 7 + i));
+    ASSERT_EQ(x, y) << "light block " << i;
+  }
+  const LightChunkCacheStats st = cache.stats();
+  EXPECT_GT(st.evictions, 0u);
+  EXPECT_GT(st.loads, chunks);
+}
+
+TEST(LightChunkCache, EvictsLeastRecentlyUsedByBytesAndChecksWhatItLoads) {
+  std::mt19937 rng(3);
+  const float lo[3] = {0, 0, 0}, hi[3] = {1, 1, 1};
+  const TwoLevelLights lights = BuildLights(RandomVpls(rng, 40, lo, hi), 10);
+  ASSERT_EQ(lights.chunks.size(), 4u);
+  std::vector<std::uint32_t> roots;
+  std::vector<std::uint64_t> vpls;
+  for (const LightTree& t : lights.chunks) roots.push_back(t.root), vpls.push_back(t.leaf_count());
+  std::vector<std::uint32_t> loaded;
+  const std::uint64_t two = LightTreeBytes(lights.chunks[0]) + LightTreeBytes(lights.chunks[1]);
+  const LightChunkCache cache(roots, vpls, two, [&](std::uint32_t c) {
+    loaded.push_back(c);
+    return lights.chunks[c];
+  });
+  cache.Chunk(0);
+  cache.Chunk(1);
+  cache.Chunk(0);  // hit; 1 is now the least recently used
+  cache.Chunk(2);  // evicts 1
+  cache.Chunk(0);  // still cached
+  cache.Chunk(1);  // reloaded
+  EXPECT_EQ(loaded, (std::vector<std::uint32_t>{0, 1, 2, 1}));
+  const LightChunkCacheStats st = cache.stats();
+  EXPECT_EQ(st.hits, 2u);
+  EXPECT_EQ(st.loads, 4u);
+  EXPECT_GE(st.evictions, 2u);
+  EXPECT_LE(st.peak_bytes, two + LightTreeBytes(lights.chunks[2]));
+  // A tree that does not match what was written is bad input, not a silent substitute.
+  const LightChunkCache wrong(roots, vpls, two, [&](std::uint32_t) { return lights.chunks[0].leaf_count() > 1 ? BuildLights(RandomVpls(rng, 1, lo, hi), 1).chunks[0] : LightTree{}; });
+  try {
+    wrong.Chunk(0);
+    ADD_FAILURE() << "a mismatching tree was accepted";
+  } catch (const Error& e) {
+    EXPECT_EQ(e.code(), ExitCode::kBadInput);
+    EXPECT_NE(std::string(e.what()).find("light chunk 0"), std::string::npos) << e.what();
+  }
 }
 
 TEST(Partition, LeafPairOverBudgetIsAResourceLimit) {

@@ -28,6 +28,10 @@ struct BuildOptions {
   std::uint64_t block_bytes = 16ull << 20;        // --block-bytes
   std::uint64_t device_budget = 512ull << 20;     // --device-budget: what a submatrix must fit
   std::uint64_t host_budget = 1ull << 30;         // --host-budget: in-memory sort limit
+  // Light chunk trees cached for PARTITIONMATRIX and the light blocks; 0 = kLightCacheBudgetFraction
+  // of host_budget (light_chunk_cache.h). Not a CLI flag: tests set it to check that the cache
+  // size never changes the output.
+  std::uint64_t light_cache_bytes = 0;
   std::uint32_t min_split_samples = 1024;         // --min-split-samples (PartitionOptions)
   std::uint32_t min_split_vpls = 1024;            // --min-split-vpls (PartitionOptions)
   std::string view = "main";                      // --view

@@ -25,4 +25,11 @@ namespace ooc::prep {
 LightTree ExtractLightBlock(const LightTree& top, std::span<const LightTree> chunks, LightNodeRef root,
                             std::uint64_t seed);
 
+// The same over chunk trees read through a LightChunkSource (e.g. LightChunkCache): the result
+// is identical; at most one chunk tree is held by the copy at a time (the cache may hold more).
+// Errors of the source propagate.
+class LightChunkSource;
+LightTree ExtractLightBlock(const LightTree& top, const LightChunkSource& chunks, LightNodeRef root,
+                            std::uint64_t seed);
+
 }  // namespace ooc::prep

@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "ooc/format/chunks.h"
+#include "ooc/prep/chunk_tracer.h"
 #include "ooc/prep/light_tree.h"
 #include "ooc/prep/scene.h"
 #include "ooc/prep/vpl_generation.h"
@@ -35,13 +36,29 @@ struct LightStageResult {
 // empty top-level tree.
 //
 // Memory: the sorter holds at most host_budget bytes; besides it one chunk (chunk_vpls × 36 B)
-// and its tree (about 3× that) are in memory at a time. temp_dir must exist (sort runs go
+// and its tree (about 3× that) are in memory at a time, and the VPL generation's own chunks
+// (built in memory from the scene by this overload; see the next one for the out-of-core one). temp_dir must exist (sort runs go
 // there and are removed). Throws Error(kBadArguments) for chunk_vpls of 0 or above 2^31 - 1,
 // Error(kResourceLimit) for a host budget below the sorter's minimum, Error(kWriteFailure) for
 // temporary-file failures, and whatever GenerateVpls or stream_out throw.
 LightStageResult BuildLightChunks(const Scene& scene, const VplGenerationParams& generation,
                                   const Bounds3& scene_bounds, std::uint64_t chunk_vpls,
                                   std::uint64_t host_budget, const std::filesystem::path& temp_dir,
+                                  const std::function<void(std::uint32_t chunk_index, const LightTree&)>& stream_out);
+
+// The fraction of host_budget the VPL tracer's wave of paths in flight may take
+// (VplGenerationParams::wave_bytes); the VPL sort gets host_budget less the wave and
+// geometry.LoadBytes() (one geometry chunk being traced), but never less than its minimum.
+inline constexpr double kVplWaveBudgetFraction = 0.125;
+
+// The same, with the light paths traced against `geometry` (the geometry chunks already
+// streamed out, read back one at a time: no scene-wide acceleration structure, issue 3)
+// instead of chunks built in memory from scene.triangles. `geometry` must hold the scene's
+// triangles (prim_id indexing scene.triangles).
+LightStageResult BuildLightChunks(const Scene& scene, const GeometryChunkSource& geometry,
+                                  const VplGenerationParams& generation, const Bounds3& scene_bounds,
+                                  std::uint64_t chunk_vpls, std::uint64_t host_budget,
+                                  const std::filesystem::path& temp_dir,
                                   const std::function<void(std::uint32_t chunk_index, const LightTree&)>& stream_out);
 
 }  // namespace ooc::prep

@@ -11,6 +11,7 @@
 #include "ooc/format/chunks.h"
 #include "ooc/format/layout.h"
 #include "ooc/prep/camera.h"
+#include "ooc/prep/chunk_tracer.h"
 #include "ooc/prep/scene.h"
 
 namespace ooc::prep {
@@ -45,16 +46,11 @@ class PrimaryVisibility {
   std::size_t ray_count() const { return dirs_.size(); }
 
  private:
-  struct Hit {
-    float t = 3.4e38f;
-    std::uint32_t prim = layout::kInvalidIndex;
-    float u = 0, v = 0;
-  };
   glm::vec3 eye_;
   std::uint32_t spp_;
   std::vector<glm::vec3> dirs_;        // unit directions
   std::vector<std::uint32_t> pixels_;  // per ray
-  std::vector<Hit> hits_;
+  std::vector<ClosestHit> hits_;
   std::uint64_t chunks_traced_ = 0;
 };
 

@@ -1,5 +1,9 @@
-// VPL generation by light tracing with Embree (DESIGN §4.2; the VPLs that seed Algorithm 1
-// line 11, OUTOFCORESORTVPL, sorts).
+// VPL generation by light tracing (DESIGN §4.2; the VPLs that seed Algorithm 1 line 11,
+// OUTOFCORESORTVPL, sorts), out of core (issue 3): the light paths are traced as wavefronts —
+// all paths of bounce k of a wave form one batch of rays — against the two-level geometry chunk
+// by chunk (chunk_tracer.h), one pass over the geometry chunks per bounce, so no acceleration
+// structure over the whole scene is ever built. The emitter list, materials and punctual lights
+// stay in memory (they are small).
 //
 // Emitters are chosen by power: an emissive triangle has π · area · luminance(Ke) (twice that
 // when its material is kMaterialDoubleSided; otherwise it emits from its counter-clockwise
@@ -25,8 +29,11 @@
 // the expected total VPL power of bounce b is the power that reaches bounce b. N_paths is
 // chosen so that punctual VPLs + N_paths × (mean VPLs per path) ≈ vpl_count, where the mean
 // comes from a pilot run of 4096 paths (capped at N_paths <= 8 · vpl_count when most paths
-// escape). The result is deterministic for a seed and independent of the thread count:
-// path i draws from its own PCG32 stream (seed, i) and results are merged in path order.
+// escape). The result is deterministic for a seed and independent of the thread count: path i
+// draws from its own PCG32 stream (seed, i); the paths are cut into waves of
+// VplGenerationParams::wave_bytes of path state, and the VPLs reach the sink wave by wave, in
+// each wave bounce by bounce, in each bounce in path order. The pilot is one more wave, so the
+// geometry is read (1 + waves) × K times in all.
 #pragma once
 
 #include <array>
@@ -37,6 +44,7 @@
 #include <glm/vec3.hpp>
 
 #include "ooc/format/chunks.h"
+#include "ooc/prep/chunk_tracer.h"
 #include "ooc/prep/scene.h"
 #include "ooc/prep/vpl.h"
 
@@ -47,6 +55,9 @@ struct VplGenerationParams {
   std::uint32_t bounces = 1;         // --bounces K: 0 = direct-light VPLs only
   std::uint64_t seed = 1;            // --seed
   unsigned threads = 0;              // 0 = std::thread::hardware_concurrency()
+  // Host memory for the paths in flight of one wave (about 80 B per path); more paths than
+  // fit are traced in several waves, each costing K more passes over the geometry.
+  std::uint64_t wave_bytes = 64ull << 20;
 };
 
 struct VplStats {
@@ -57,6 +68,8 @@ struct VplStats {
   std::array<double, 3> emitted_power{0, 0, 0};  // RGB power of all emitters
   std::uint64_t emissive_triangles = 0;  // with non-zero power
   std::uint64_t punctual_lights = 0;     // with non-zero power
+  std::uint64_t passes = 0;              // wavefront passes over the geometry (pilot included)
+  std::uint64_t chunks_loaded = 0;       // geometry chunk reads over all passes
 };
 
 // The disc from which a directional light's paths start: centre, radius, outside the scene's
@@ -74,13 +87,21 @@ Bounds3 SceneTriangleBounds(const Scene& scene);
 // and the directional discs' centres. Used to quantise Morton codes.
 Bounds3 VplPositionBounds(const Scene& scene);
 
-// Traces the light paths and hands every VPL to `sink`, in a deterministic order (punctual
-// VPLs, then path by path). Builds its own Embree scene from scene.triangles. A scene without
-// emitters yields no VPLs. Precondition: the scene passed import validation (finite vertices,
-// materials indexed in range); emission and diffuse values are clamped to >= 0 (albedo to
-// <= 1), so out-of-range colours cannot create energy. Throws Error(kBadInput) on a triangle
-// whose material index is out of range, and Embree failures as EmbreeDevice classifies them.
-// The sink may throw; the exception propagates after the worker threads are joined.
+// Traces the light paths against `geometry` (chunks whose Triangle::prim_id index
+// scene.triangles: hits take their shading normals and materials from the scene) and hands
+// every VPL to `sink`, in a deterministic order (punctual VPLs, then as the header says). A
+// scene without emitters yields no VPLs and reads no chunk. Precondition: the scene passed
+// import validation (finite vertices, materials indexed in range) and `geometry` holds its
+// triangles; emission and diffuse values are clamped to >= 0 (albedo to <= 1), so
+// out-of-range colours cannot create energy. Throws Error(kBadInput) on a triangle whose
+// material index is out of range; errors of geometry.Load and of the sink propagate.
+// Memory: the wave (wave_bytes) plus one geometry chunk at a time.
+VplStats GenerateVpls(const Scene& scene, const GeometryChunkSource& geometry, const VplGenerationParams& params,
+                      const std::function<void(const Vpl&)>& sink);
+
+// The same against chunks built in memory from scene.triangles (in index order, 65536 per
+// chunk, each with its SBVH): for tests and small scenes. Embree failures of the SBVH build
+// become ooc::Error.
 VplStats GenerateVpls(const Scene& scene, const VplGenerationParams& params,
                       const std::function<void(const Vpl&)>& sink);
 
