@@ -139,11 +139,18 @@ def bench_scene(build, work, scene, env):
     print(f"{scene}: {ref['graph']['scheduled_vertices']} vertices, {ref['graph']['submatrices']} submatrices, "
           f"{ref['graph']['mesh_blocks']} mesh blocks; compulsory {unique} B uploaded "
           f"({unique_graph} B in graph units), reserve {reserve} B; prep {prep_s:.1f} s", file=sys.stderr)
+    # Light blocks are shared by many submatrices and loaded once, so on small scenes a fraction
+    # of the compulsory bytes can be below what one vertex with its submatrix state needs; such a
+    # budget runs at that least budget instead (marked "min" in the table).
+    min_budget = ref["device"].get("min_budget_bytes", 0)
     for label, fraction in FRACTIONS:
         budget = reserve + int(fraction * unique_graph)
+        clamped = budget < min_budget
+        budget = max(budget, min_budget)
         for strategy in STRATEGIES:
             s = render(build, archive, d, f"{label.replace('/', '_')}-{strategy}", strategy, budget, env)
-            row = {"scene": scene, "budget": label, "budget_bytes": budget, "strategy": strategy, "rc": s["rc"]}
+            row = {"scene": scene, "budget": label, "budget_bytes": budget, "clamped": clamped, "strategy": strategy,
+                   "rc": s["rc"]}
             if s["rc"] == 0:
                 row.update({
                     "chosen": s["strategy"],
@@ -177,13 +184,14 @@ def markdown(results):
                     err = x.get("error", "")
                     why = ("budget below the largest vertex" if "largest vertex" in err else
                            "too many live states" if "states alive" in err else f"exit {x['rc']}")
-                    out.append(f"| {r['scene']} | {label} | {name} | rejected: {why} | | | |")
+                    out.append(f"| {r['scene']} | {label}{' (min)' if x.get('clamped') else ''} | {name} | rejected: {why} | | | |")
                     continue
+                label_shown = label + (" (min)" if x.get("clamped") else "")
                 amp = f"{x['amplification']:.3f}"
                 if x["strategy"] not in ("random", "auto") and best is not None and x["amplification"] <= best * 1.0005:
                     amp = f"**{amp}**"
                 pred = f"{x['predicted']:.3f}" if x["predicted"] is not None else "—"
-                out.append(f"| {r['scene']} | {label} | {name} | {amp} | {pred} | {x['search_s']:.3f} | {x['render_s']:.1f} |")
+                out.append(f"| {r['scene']} | {label_shown} | {name} | {amp} | {pred} | {x['search_s']:.3f} | {x['render_s']:.1f} |")
     return "\n".join(out) + "\n"
 
 

@@ -66,9 +66,11 @@ std::uint64_t ArchiveBlockBytes(const fs::path& archive) {
 // The largest light block as the renderer allocates it on the device (shading_backend.h).
 std::uint64_t LargestLightBlockDeviceBytes(const fs::path& archive) {
   const ArchiveReader r = ArchiveReader::Open(archive);
+  const shade::VulkanContext ctx(shade::VulkanContextOptions{});
+  const std::uint64_t slack = shade::StorageBufferSlack(ctx);
   std::uint64_t largest = 0;
   for (std::size_t e : r.FindAll(ChunkKind::kLightBlock))
-    largest = std::max(largest, shade::LightBlockDeviceBytes(r, e));
+    largest = std::max(largest, shade::LightBlockDeviceBytes(r, e, slack));
   return largest;
 }
 

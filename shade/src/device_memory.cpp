@@ -189,6 +189,24 @@ Buffer::Buffer(const VulkanContext& context, DeviceBudget& budget, VkDeviceSize 
   }
 }
 
+std::uint64_t StorageBufferSlack(const VulkanContext& context) {
+  VkBufferCreateInfo info{VK_STRUCTURE_TYPE_BUFFER_CREATE_INFO};
+  info.size = 1;
+  info.usage = VK_BUFFER_USAGE_STORAGE_BUFFER_BIT | VK_BUFFER_USAGE_TRANSFER_SRC_BIT | VK_BUFFER_USAGE_TRANSFER_DST_BIT;
+  std::uint32_t families[2] = {context.queue_family(QueueRole::kCompute), context.queue_family(QueueRole::kTransfer)};
+  if (context.transfer_family_differs()) {
+    info.sharingMode = VK_SHARING_MODE_CONCURRENT;
+    info.queueFamilyIndexCount = 2;
+    info.pQueueFamilyIndices = families;
+  }
+  VkBuffer buffer = VK_NULL_HANDLE;
+  CheckVk(vkCreateBuffer(context.device(), &info, nullptr, &buffer), "vkCreateBuffer for the alignment probe");
+  VkMemoryRequirements req;
+  vkGetBufferMemoryRequirements(context.device(), buffer, &req);
+  vkDestroyBuffer(context.device(), buffer, nullptr);
+  return std::max<std::uint64_t>(req.alignment, req.size);
+}
+
 void Buffer::Destroy() {
   if (!context_) return;
   VkDevice device = context_->device();

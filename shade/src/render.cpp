@@ -109,7 +109,6 @@ nlohmann::json Render(const RenderOptions& o) {
     if (!e) ThrowBadInput(archive.name() + ": mesh block " + std::to_string(j) + " is missing");
     const MeshBlock mb = DecodeMeshBlock(archive.ReadChunk(*e), std::uint32_t(geometry.size()), archive.Where(*e));
     for (std::uint32_t c : mb.chunks) mesh_entries[j].push_back(geometry_by_id[c]);
-    mesh_bytes[j] = MeshBlockDeviceBytes(archive, mesh_entries[j]);
   }
 
   // Device, budget and the resident per-view buffers (the reserve the scheduler holds back).
@@ -117,6 +116,8 @@ nlohmann::json Render(const RenderOptions& o) {
   copt.device = DeviceSelector::Parse(o.device);
   VulkanContext ctx(copt);
   const std::uint64_t budget_bytes = o.device_budget ? o.device_budget : ctx.device_info().device_local_bytes;
+  const std::uint64_t slack = StorageBufferSlack(ctx);
+  for (std::uint32_t j = 0; j < graph.mesh_block_count; ++j) mesh_bytes[j] = MeshBlockDeviceBytes(archive, mesh_entries[j], slack);
   {
     // A budget below the largest block can never work: say so up front, naming the block and
     // its size, before the per-view buffers below would fail on a less telling allocation
@@ -125,7 +126,7 @@ nlohmann::json Render(const RenderOptions& o) {
     std::uint64_t largest = 0;
     std::string which;
     for (std::size_t b = 0; b < light_block_entry.size(); ++b)
-      if (const std::uint64_t n = LightBlockDeviceBytes(archive, light_block_entry[b]); n > largest) {
+      if (const std::uint64_t n = LightBlockDeviceBytes(archive, light_block_entry[b], slack); n > largest) {
         largest = n;
         which = "light block " + std::to_string(b);
       }
@@ -175,7 +176,7 @@ nlohmann::json Render(const RenderOptions& o) {
   std::vector<std::vector<std::uint32_t>> passes_of(view.submatrices.size());
   std::vector<std::uint32_t> pass_light_block;
   std::vector<std::uint64_t> state_bytes, light_bytes(light_block_entry.size());
-  for (std::size_t b = 0; b < light_block_entry.size(); ++b) light_bytes[b] = LightBlockDeviceBytes(archive, light_block_entry[b]);
+  for (std::size_t b = 0; b < light_block_entry.size(); ++b) light_bytes[b] = LightBlockDeviceBytes(archive, light_block_entry[b], slack);
   for (std::uint32_t i = 0; i < view.submatrices.size(); ++i) {
     const auto& m = view.submatrices[i];
     const std::size_t le = light_block_entry[m.light_block];
@@ -186,7 +187,7 @@ nlohmann::json Render(const RenderOptions& o) {
       ShadingPass p{i, k * max_cut, o.exact ? std::min(max_cut, leaves - k * max_cut) : 0};
       passes.push_back(p);
       pass_light_block.push_back(m.light_block);  // shared by its passes and by other submatrices
-      state_bytes.push_back(PassStateBytes(m.sample_count, max_cut));
+      state_bytes.push_back(PassStateBytes(m.sample_count, max_cut, slack));
     }
   }
   const Effects effects = ResolveEffects(manifest.contains("effects") ? manifest["effects"] : nlohmann::json(),

@@ -21,9 +21,6 @@ extern const std::span<const std::uint32_t> integrate_glossy_spirv;
 namespace ooc::shade {
 namespace {
 
-// Slack per buffer for the driver's size alignment, so what a block really allocates never
-// exceeds what the scheduler counted for it.
-constexpr std::uint64_t kBufferSlack = 4096;
 constexpr std::uint32_t kShadingBindings = 10;
 
 ComputePipelineDesc Desc(const char* name, std::span<const std::uint32_t> spirv) {
@@ -64,20 +61,21 @@ struct VulkanShadingBackend::State {
   Buffer cut_refs, occlusion;
 };
 
-std::uint64_t LightBlockDeviceBytes(const ArchiveReader& archive, std::size_t entry) {
-  return archive.PayloadBytes(entry) + kBufferSlack;
+std::uint64_t LightBlockDeviceBytes(const ArchiveReader& archive, std::size_t entry, std::uint64_t slack) {
+  return archive.PayloadBytes(entry) + slack;
 }
 
-std::uint64_t MeshBlockDeviceBytes(const ArchiveReader& archive, std::span<const std::size_t> geometry_entries) {
+std::uint64_t MeshBlockDeviceBytes(const ArchiveReader& archive, std::span<const std::size_t> geometry_entries,
+                                   std::uint64_t slack) {
   // The block's node, ref and triangle arrays together are smaller than the chunks' payloads
   // (which hold them plus a header and padding); one record of 48 B per chunk; four buffers.
-  std::uint64_t bytes = 4 * kBufferSlack;
+  std::uint64_t bytes = 4 * slack;
   for (std::size_t e : geometry_entries) bytes += archive.PayloadBytes(e) + sizeof(layout::MeshChunkRecord);
   return bytes;
 }
 
-std::uint64_t PassStateBytes(std::uint32_t sample_count, std::uint32_t max_cut) {
-  return 2 * (std::uint64_t(sample_count) * max_cut * 4 + kBufferSlack);
+std::uint64_t PassStateBytes(std::uint32_t sample_count, std::uint32_t max_cut, std::uint64_t slack) {
+  return 2 * (std::uint64_t(sample_count) * max_cut * 4 + slack);
 }
 
 VulkanShadingBackend::VulkanShadingBackend(ShadingSetup setup)

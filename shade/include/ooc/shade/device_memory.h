@@ -160,6 +160,12 @@ class Uploader {
 // with a barrier that makes shader writes visible to the host and to transfers). A host-visible
 // `src` is read through its mapping; otherwise through a temporary readback buffer (counted by
 // `budget` when it lives in a device heap) and a copy on the compute queue.
+// What a storage buffer may allocate beyond its size on this device: the larger of the memory
+// requirements' alignment and size for a 1-byte buffer (drivers round a buffer's size up to its
+// alignment). The scheduler adds it per buffer so its block sizes bound what the device really
+// allocates; DeviceBudget::Reserve still refuses any allocation past the budget.
+std::uint64_t StorageBufferSlack(const VulkanContext& context);
+
 void ReadBuffer(const VulkanContext& context, DeviceBudget& budget, const Buffer& src, VkDeviceSize offset,
                 std::span<std::byte> out, bool force_staging = false);
 template <class T>

@@ -48,11 +48,13 @@ struct ShadingSetup {
   std::uint32_t max_cut = 0;
 };
 
-// Device bytes of a light block and of a mesh block as the backend allocates them (what the
-// travel graph's block sizes must be). Mesh block sizes come from the geometry chunk headers.
-std::uint64_t LightBlockDeviceBytes(const ArchiveReader& archive, std::size_t entry);
-std::uint64_t MeshBlockDeviceBytes(const ArchiveReader& archive, std::span<const std::size_t> geometry_entries);
-std::uint64_t PassStateBytes(std::uint32_t sample_count, std::uint32_t max_cut);
+// Upper bounds of the device bytes a light block, a mesh block and a pass's state allocate (the
+// travel graph's sizes), from the archive's payload sizes; `slack` is StorageBufferSlack, added
+// per buffer.
+std::uint64_t LightBlockDeviceBytes(const ArchiveReader& archive, std::size_t entry, std::uint64_t slack);
+std::uint64_t MeshBlockDeviceBytes(const ArchiveReader& archive, std::span<const std::size_t> geometry_entries,
+                                   std::uint64_t slack);
+std::uint64_t PassStateBytes(std::uint32_t sample_count, std::uint32_t max_cut, std::uint64_t slack);
 
 class VulkanShadingBackend final : public ShadingBackend {
  public:
