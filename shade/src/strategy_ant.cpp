@@ -1,7 +1,7 @@
 // Seed Algorithm 6, ANTCOLONY.
 //
 //   subgraph_list <- DIVIDEINTOSUBGRAPH()        groups of whole submatrices in the order of
-//                                                 the local search's path (DivideIntoSubgraph)
+//                                                 the best deterministic path (DivideIntoSubgraph)
 //   for each subgraph:
 //     for MAX_ITERATIONS: NUM_ANT ants in parallel (std::thread), each from
 //       buffer.INITIALIZE(intact_path_list)      the simulator state after the path so far
@@ -27,11 +27,11 @@
 // (1 - evaporation), then every ant adds Δ = (C_ref + θ) / (C_ant + θ) to each edge from an
 // in-core vertex of the subgraph to the vertex it swapped in, at every step (the seed: "add
 // pheromone to edges from active vertices to the one swapped-in at each step"), where C_ref is
-// the cost of the subgraph's division order (local's path restricted to the subgraph) from the
-// same buffer state. That order is also the starting path_list_min, so a subgraph's result
-// never costs more than local's order of it from the same state; and when the joined
-// intact_path_list still loads more than local's whole path, local's path is returned, so ant
-// never predicts more I/O than local.
+// the cost of the subgraph's division order (the best deterministic path — local's or naive1's,
+// BestDeterministicPath — restricted to the subgraph) from the same buffer state. That order is
+// also the starting path_list_min, so a subgraph's result never costs more than that order of it
+// from the same state; and when the joined intact_path_list still loads more than the whole
+// order, the order is returned, so ant never predicts more I/O than local or naive1.
 //
 // Deterministic for a seed whatever the thread count: ant k of iteration t of subgraph g draws
 // from its own generator seeded by (seed, g, t, k); every ant of an iteration sees the same
@@ -308,8 +308,9 @@ std::vector<std::uint32_t> AntColony(const TravelGraph& graph, const StrategyPar
   if (n_all == 0) return {};
   const BufferSimulatorOptions sim_options = detail::SimulatorOptions(params);
   BufferSimulator base(graph, sim_options);  // the state after intact_path_list
-  // DIVIDEINTOSUBGRAPH over the local search order: its submatrix order is the best we have.
-  const std::vector<std::uint32_t> order = LocalSearch(graph, params);
+  // DIVIDEINTOSUBGRAPH over the best deterministic order (local's or naive1's path, whichever
+  // the simulator predicts to load less): its submatrix order is the best we have.
+  const std::vector<std::uint32_t> order = detail::BestDeterministicPath(graph, params).path;
   const auto subgraphs = DivideIntoSubgraph(graph, order, params.subgraph_size);
 
   const double theta = params.theta > 0 ? params.theta : MeanBlockBytes(graph);
@@ -409,8 +410,8 @@ std::vector<std::uint32_t> AntColony(const TravelGraph& graph, const StrategyPar
     append_everywhere(path_min);
   }
   OOC_CHECK(intact_path.size() == n_all);
-  // Carrying the buffer state across subgraphs makes the joined path differ from local's even
-  // where each subgraph kept local's order; keep local's path when it loads less.
+  // Carrying the buffer state across subgraphs makes the joined path differ from the division
+  // order even where each subgraph kept its part of it; keep that order when it loads less.
   BufferSimulator check(graph, sim_options);
   for (std::uint32_t v : order) check.SwapIn(v);
   if (check.stats().bytes_loaded < base.stats().bytes_loaded) return order;

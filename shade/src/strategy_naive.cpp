@@ -70,6 +70,19 @@ std::uint32_t UnvisitedList::ShortestEdgeInMeshBlock(std::uint32_t j) {
   return c < end ? graph_.mesh_vertices[c] : kNone;
 }
 
+PredictedPath BestDeterministicPath(const TravelGraph& graph, const StrategyParams& params) {
+  const BufferSimulatorOptions options = SimulatorOptions(params);
+  PredictedPath best{LocalSearch(graph, params), Strategy::kLocal, 0};
+  const std::optional<SimulationStats> local = PredictPath(graph, best.path, options);
+  OOC_CHECK(local.has_value());
+  best.bytes = local->bytes_loaded;
+  std::vector<std::uint32_t> naive = NaiveOne(graph, params);
+  const std::optional<SimulationStats> predicted = PredictPath(graph, naive, options);
+  OOC_CHECK(predicted.has_value());
+  if (predicted->bytes_loaded < best.bytes) best = {std::move(naive), Strategy::kNaive1, predicted->bytes_loaded};
+  return best;
+}
+
 }  // namespace detail
 
 namespace {
@@ -149,21 +162,23 @@ const char* StrategyName(Strategy strategy) {
   return "unknown";
 }
 
-// The auto rule, measured with bench/strategy_bench.py (docs/strategies.md): local is the best or
-// tied for the best wherever its own predicted I/O is near the compulsory; where it is not (a
-// budget that holds only a small part of the mesh blocks), ant cut the I/O by up to 2x at a
-// search cost of about 60 µs per vertex, so it is worth it up to kAutoAntMaxVertices vertices.
+// The auto rule, measured with bench/strategy_bench.py (docs/strategies.md): the simulator's
+// prediction is exact, so of the two fast strategies the one predicted to load less is taken —
+// local on most budgets, naive1 where the budget holds little more than one vertex (a submatrix
+// at a time is then the best order); where that still loads well above the compulsory, ant cut
+// the I/O further at a search cost of about 60 µs per vertex, worth it up to
+// kAutoAntMaxVertices vertices.
 constexpr double kAutoAntAboveAmplification = 1.5;
 constexpr std::uint32_t kAutoAntMaxVertices = 200000;
 
 Strategy ResolveStrategy(Strategy strategy, const TravelGraph& graph, const StrategyParams& params) {
   if (strategy != Strategy::kAuto) return strategy;
-  if (graph.vertex_count() == 0 || graph.vertex_count() > kAutoAntMaxVertices) return Strategy::kLocal;
-  const std::vector<std::uint32_t> local = LocalSearch(graph, params);
-  const std::optional<SimulationStats> predicted = PredictPath(graph, local, detail::SimulatorOptions(params));
+  if (graph.vertex_count() == 0) return Strategy::kLocal;
+  const detail::PredictedPath best = detail::BestDeterministicPath(graph, params);
   const double unique = double(std::max<std::uint64_t>(1, graph.TotalBlockBytes()));
-  if (predicted && double(predicted->bytes_loaded) > kAutoAntAboveAmplification * unique) return Strategy::kAnt;
-  return Strategy::kLocal;
+  if (graph.vertex_count() <= kAutoAntMaxVertices && double(best.bytes) > kAutoAntAboveAmplification * unique)
+    return Strategy::kAnt;
+  return best.strategy;
 }
 
 void ValidateStrategyParams(const StrategyParams& p) {

@@ -330,5 +330,23 @@ TEST(StrategyParse, NamesParamsAndAuto) {
   EXPECT_TRUE(IsPermutation(g, SearchTravelPath(g, Strategy::kAuto, p)));
 }
 
+// auto never predicts more I/O than naive1 or local, and ant never more than the order it
+// starts from, at budgets from roomy to the least one (where naive1's one submatrix at a time
+// tends to win).
+TEST(StrategyAuto, NeverLoadsMoreThanNaive1OrLocal) {
+  for (std::uint32_t seed = 1; seed <= 3; ++seed) {
+    const TravelGraph g = CoherentGraph(80, 16, 4, 50 + seed, 50, seed == 3 ? 4 : 1);
+    for (double fraction : {0.5, 0.125, 0.0}) {
+      StrategyParams p = Params(seed, Budget(g, fraction, 0), 0, 8);
+      if (fraction == 0.0) p.buffer.budget_bytes = BlockResidency::LargestVertexNeed(g, 0);
+      auto predict = [&](Strategy s) { return PredictPath(g, SearchTravelPath(g, s, p), p.buffer)->bytes_loaded; };
+      const std::uint64_t naive1 = predict(Strategy::kNaive1), local = predict(Strategy::kLocal);
+      const std::uint64_t chosen = predict(Strategy::kAuto);
+      EXPECT_LE(chosen, std::min(naive1, local)) << "seed " << seed << " fraction " << fraction;
+      EXPECT_LE(predict(Strategy::kAnt), std::min(naive1, local));
+    }
+  }
+}
+
 }  // namespace
 }  // namespace ooc::shade

@@ -87,9 +87,10 @@ Strategy ParseStrategy(std::string_view name);
 // "naive1", "naive2", "mst", "local", "ant", "random", "auto".
 const char* StrategyName(Strategy strategy);
 // kAuto -> the strategy the measured rule of docs/strategies.md picks for this graph and
-// params.buffer (ant when local's own predicted I/O is above 1.5x the compulsory and the graph
-// has at most 200,000 vertices, else local); any other strategy is returned unchanged. Costs
-// one local search and one simulation for kAuto.
+// params.buffer: of naive1 and local the one whose predicted I/O is lower (the simulator is
+// exact), or ant (which starts from that path and never loads more) when that prediction is
+// above 1.5x the compulsory and the graph has at most 200,000 vertices; any other strategy is
+// returned unchanged. Costs one naive1 and one local search and two simulations for kAuto.
 Strategy ResolveStrategy(Strategy strategy, const TravelGraph& graph, const StrategyParams& params);
 // Checks the parameters: ants, ant_iterations >= 1, subgraph_size in [2, 4096], alpha, beta >= 0,
 // theta, gamma >= 0 and finite, evaporation in [0, 1]. Throws kBadArguments naming the flag.
@@ -131,6 +132,15 @@ std::uint64_t NextRandom(std::uint64_t& state);
 double NextUnit(std::uint64_t& state);
 // params.buffer with budget 0 read as unlimited.
 BufferSimulatorOptions SimulatorOptions(const StrategyParams& params);
+// Of naive1's and local's paths, the one the simulator predicts to load less (local on a tie),
+// with its prediction: the starting point of ant and of auto. Both keep every path within the
+// budget check, so the prediction always exists.
+struct PredictedPath {
+  std::vector<std::uint32_t> path;
+  Strategy strategy = Strategy::kLocal;
+  std::uint64_t bytes = 0;
+};
+PredictedPath BestDeterministicPath(const TravelGraph& graph, const StrategyParams& params);
 
 // unvisited_list of Algorithm 4 with the two searches the strategies need, both amortised O(1):
 // RANDOM (a uniform draw from a seeded generator) and SHORTESTEDGE over a submatrix's or a
