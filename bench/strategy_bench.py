@@ -4,7 +4,8 @@ and render time of `ooc-shade render --strategy S` for naive1, naive2, mst, loca
 baseline and auto, on three scenes at device budgets of 1/4, 1/8 and 1/16 of the block bytes.
 
 Scenes (small resolutions, so the whole run takes minutes on 2 cores):
-  cornell-box           ../shared/scenes/cornell-box (36 triangles): light blocks dominate
+  cornell-box           ../shared/scenes/cornell-box (36 triangles, 20,000 VPLs): light blocks
+                        dominate
   cornell-box-measured  ../shared/scenes/cornell-box-measured, its camera from case.json
   bunny-box             generated here: the Cornell box with the Stanford bunny (69,451
                         triangles, ../shared/scenes/bunny-raw/bunny.obj) scaled 5x standing on
@@ -46,13 +47,13 @@ CORNELL_CAMERA = ["--eye", "0,0,3.9", "--target", "0,0,2.9", "--up", "0,1,0", "-
 SCENE_SETUPS = {
     "cornell-box": {
         "input": os.path.join(SCENES, "cornell-box", "scene.obj"),
-        "prep": CORNELL_CAMERA + ["--resolution", "64x64", "--vpls", "2000", "--bounces", "1",
+        "prep": CORNELL_CAMERA + ["--resolution", "48x48", "--vpls", "20000", "--bounces", "1",
                                   "--chunk-triangles", "2", "--chunk-vpls", "64", "--device-budget", "384KiB"],
     },
     "cornell-box-measured": {
         "input": os.path.join(SCENES, "cornell-box-measured", "scene.obj"),
         "prep": ["--eye", "278,273,-800", "--target", "278,273,-799", "--up", "0,1,0", "--fov", "39.3077",
-                 "--fov-axis", "y", "--resolution", "64x64", "--vpls", "2000", "--bounces", "1",
+                 "--fov-axis", "y", "--resolution", "48x48", "--vpls", "20000", "--bounces", "1",
                  "--chunk-triangles", "2", "--chunk-vpls", "64", "--device-budget", "384KiB"],
     },
     "bunny-box": {
