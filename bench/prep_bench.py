@@ -11,10 +11,12 @@ For each scene this script measures, in the same run:
 Scenes are generated (no numpy needed): the Stanford bunny (../shared/scenes/bunny-raw/bunny.ply,
 69,451 triangles) subdivided twice by midpoint subdivision (1,111,216 triangles), instanced
 1, 4 and 16 times on a grid through glTF nodes (1.1 M, 4.4 M, 17.8 M triangles; the importer
-flattens the instances), on a floor with a downward-facing emissive quad above, written as .glb.
+flattens the instances), on a floor with a downward-facing emissive quad above, written as .glb,
+or with --format obj as the same triangles flattened into a Wavefront OBJ + MTL (the format
+ooc-prep's import streams: the triangles never sit in memory; glTF is loaded whole by tinygltf).
 
   bench/prep_bench.py --build /work/build [--sizes 1,4,16] [--work /tmp/ooc-prep-bench]
-                      [--markdown docs/bench-prep.md-table.md]
+                      [--format glb|obj] [--skip-embree] [--markdown docs/bench-prep.md-table.md]
 
 The table goes to stdout (and, with --markdown, into that file). This is a benchmark, not a test.
 """
@@ -172,13 +174,66 @@ def write_glb(path, positions, faces, grid):
     return triangles, camera
 
 
+def write_obj(path, positions, faces, grid):
+    """The same scene as write_glb, flattened: every instance's vertices and faces written out
+    (1-based indices), the bunnies and the floor with material `white` (Kd 0.8), the emitter with
+    `light` (Ke 20, Kd 0), so that the light and the camera match the .glb. Returns
+    (triangles, camera flags)."""
+    lo, hi = bounds(positions)
+    extent = grid * SPACING
+    x0, z0 = -0.5 * extent, -0.5 * extent
+    floor_y = lo[1]
+    top = floor_y + 0.6 * extent + 0.4
+    mtl = os.path.splitext(path)[0] + ".mtl"
+    with open(mtl, "w") as f:
+        f.write("newmtl white\nKd 0.8 0.8 0.8\nnewmtl light\nKd 0 0 0\nKe 20 20 20\n")
+    nv = len(positions) // 3
+    face_lines = None
+    with open(path + ".part", "w") as f:
+        f.write(f"# ooc bench/prep_bench.py: bunny x{grid * grid}\nmtllib {os.path.basename(mtl)}\nusemtl white\n")
+        base = 0
+        for gz in range(grid):
+            for gx in range(grid):
+                dx = x0 + (gx + 0.5) * SPACING - 0.5 * (lo[0] + hi[0])
+                dz = z0 + (gz + 0.5) * SPACING - 0.5 * (lo[2] + hi[2])
+                # The .glb's node translation is applied in double and rounded to float by the
+                # importer; here the text carries 9 significant digits of the same sum.
+                f.write("".join(f"v {positions[3 * i] + dx:.9g} {positions[3 * i + 1]:.9g} {positions[3 * i + 2] + dz:.9g}\n"
+                                for i in range(nv)))
+                f.write("".join(f"f {faces[t] + base + 1} {faces[t + 1] + base + 1} {faces[t + 2] + base + 1}\n"
+                                for t in range(0, len(faces), 3)))
+                base += nv
+        fl = [(x0 - 0.2, z0 - 0.2), (x0 + extent + 0.2, z0 - 0.2), (x0 + extent + 0.2, z0 + extent + 0.2),
+              (x0 - 0.2, z0 + extent + 0.2)]
+        for x, z in fl:
+            f.write(f"v {x:.9g} {floor_y:.9g} {z:.9g}\n")
+        f.write(f"f {base + 1} {base + 3} {base + 2}\nf {base + 1} {base + 4} {base + 3}\n")  # facing +y
+        s = 0.3 * extent
+        f.write("usemtl light\n")
+        for x, z in [(-s, -s), (s, -s), (s, s), (-s, s)]:
+            f.write(f"v {x:.9g} {top:.9g} {z:.9g}\n")
+        f.write(f"f {base + 5} {base + 6} {base + 7}\nf {base + 5} {base + 7} {base + 8}\n")  # facing -y
+    os.replace(path + ".part", path)
+    triangles = grid * grid * len(faces) // 3 + 4
+    cy = floor_y + 0.08
+    camera = ["--eye", f"0,{cy + 0.55 * extent + 0.1:.4f},{0.5 * extent + 0.9 * extent + 0.25:.4f}",
+              "--target", f"0,{cy:.4f},0", "--up", "0,1,0", "--fov", "45"]
+    return triangles, camera
+
+
 # ---- measurement --------------------------------------------------------------------------------
 
 def run_measured(cmd, timeout):
-    """Runs cmd; returns (rc, stdout, stderr, wall_s, cpu_s, peak_rss_bytes, rss_samples[(t, bytes)])."""
+    """Runs cmd; returns (rc, stdout, stderr, wall_s, cpu_s, peak_rss_bytes, rss_samples[(t, bytes)]).
+
+    The peak is the program's own high-water mark (VmHWM of /proc/PID/status, which exec resets;
+    read with the samples, so the last 50 ms may be missed), not wait4's ru_maxrss: that one also
+    counts the forked copy of this Python process before the exec, which holds the subdivided
+    mesh after a scene generation (about 190 MiB)."""
     t0 = time.monotonic()
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     samples = []
+    hwm = [0]
     done = threading.Event()
 
     def sample():
@@ -187,7 +242,9 @@ def run_measured(cmd, timeout):
             try:
                 with open(status) as f:
                     for line in f:
-                        if line.startswith("VmRSS:"):
+                        if line.startswith("VmHWM:"):
+                            hwm[0] = max(hwm[0], int(line.split()[1]) * 1024)
+                        elif line.startswith("VmRSS:"):
                             samples.append((time.monotonic() - t0, int(line.split()[1]) * 1024))
                             break
             except OSError:
@@ -221,7 +278,8 @@ def run_measured(cmd, timeout):
     rc = -9 if status is None else os.waitstatus_to_exitcode(status)
     out = b"".join(out_chunks).decode(errors="replace")
     err = b"".join(err_chunks).decode(errors="replace")
-    return rc, out, err, wall, usage.ru_utime + usage.ru_stime, usage.ru_maxrss * 1024, samples
+    peak = max([hwm[0]] + [b for _, b in samples]) or usage.ru_maxrss * 1024
+    return rc, out, err, wall, usage.ru_utime + usage.ru_stime, peak, samples
 
 
 STEPS = ["import", "geometry", "lights", "samples", "cluster_samples", "partition", "pack", "write"]
@@ -256,12 +314,16 @@ def main():
     ap.add_argument("--timeout", type=float, default=900, help="seconds per ooc-prep run before it is killed")
     ap.add_argument("--prep-args", default="", help="extra ooc-prep flags, e.g. '--chunk-triangles 262144'")
     ap.add_argument("--keep", action="store_true", help="keep the archives")
+    ap.add_argument("--format", choices=["glb", "obj"], default="glb",
+                    help="scene file format: glb (instanced, loaded whole) or obj (flattened, streamed)")
+    ap.add_argument("--skip-embree", action="store_true", help="do not run embree_commit_bench")
+    ap.add_argument("--prep", help="the ooc-prep executable (default <build>/ooc-prep), e.g. an older build")
     ap.add_argument("--markdown", help="also write the table to this file")
     args = ap.parse_args()
 
-    prep = os.path.join(args.build, "ooc-prep")
+    prep = args.prep or os.path.join(args.build, "ooc-prep")
     commit = os.path.join(args.build, "embree_commit_bench")
-    for exe in (prep, commit):
+    for exe in (prep,) if args.skip_embree else (prep, commit):
         if not os.access(exe, os.X_OK):
             sys.exit(f"{exe}: not built (ninja -C {args.build} ooc-prep embree_commit_bench)")
     os.makedirs(args.work, exist_ok=True)
@@ -272,7 +334,7 @@ def main():
         grid = int(round(math.sqrt(grid_n)))
         if grid * grid != grid_n:
             sys.exit(f"--sizes: {grid_n} is not a square")
-        scene = os.path.join(args.work, f"bunny-x{grid_n}.glb")
+        scene = os.path.join(args.work, f"bunny-x{grid_n}.{args.format}")
         sidecar = scene + ".json"  # the camera flags of a generated scene, for reruns
         if not (os.path.exists(scene) and os.path.exists(sidecar)):
             if mesh is None:
@@ -283,7 +345,7 @@ def main():
                 mesh = (positions, faces)
                 print(f"subdivided the bunny to {len(faces) // 3:,} triangles in {time.monotonic() - t:.1f} s",
                       file=sys.stderr)
-            _, camera = write_glb(scene, mesh[0], mesh[1], grid)
+            _, camera = (write_obj if args.format == "obj" else write_glb)(scene, mesh[0], mesh[1], grid)
             with open(sidecar, "w") as f:
                 json.dump({"camera": camera}, f)
         with open(sidecar) as f:
@@ -308,8 +370,11 @@ def main():
         row["triangles"] = summary["geometry"]["triangles"]
         row["step_peak_rss"] = step_peaks(samples, summary["time_s"], wall)
         print(f"  ooc-prep: {wall:.1f} s wall, {cpu:.1f} s CPU, peak RSS {mib(peak)} MiB", file=sys.stderr)
-        rc2, stdout2, stderr2, wall2, _, peak2, _ = run_measured([commit, scene], args.timeout)
-        if rc2 == 0:
+        rc2, stdout2, stderr2, wall2, _, peak2, _ = (1, "", "skipped", 0, 0, 0, []) if args.skip_embree \
+            else run_measured([commit, scene], args.timeout)
+        if args.skip_embree:
+            pass
+        elif rc2 == 0:
             row["embree"] = json.loads(stdout2)
             row["embree_peak_rss"] = peak2
             print(f"  embree HIGH commit: {row['embree']['commit_s']:.1f} s wall, "
@@ -323,7 +388,7 @@ def main():
                     os.remove(p)
         results.append(row)
 
-    with open(os.path.join(args.work, f"results-{args.sizes.replace(',', '-')}.json"), "w") as f:
+    with open(os.path.join(args.work, f"results-{args.format}-{args.sizes.replace(',', '-')}.json"), "w") as f:
         json.dump(results, f, indent=2)
     table = format_table(results)
     print(table)

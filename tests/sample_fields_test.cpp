@@ -105,7 +105,7 @@ class SampleFieldsTest : public ::testing::Test {
 TEST_F(SampleFieldsTest, DiffuseSceneStoresNoWoAndRendersTheSameImage) {
   const fs::path archive = Prep(fs::path(OOC_SOURCE_DIR) / "examples/cornell-box/scene.obj", "diffuse");
   const ArchiveReader r = ArchiveReader::Open(archive);
-  EXPECT_EQ(r.header().version_minor, 1);
+  EXPECT_EQ(r.header().version_minor, kArchiveVersionMinor);  // 1.1 or later
   EXPECT_EQ(r.header().required_features, kFeatureViewOmittedFields);
   const std::size_t vi = *r.Find(ChunkKind::kView, 0);
   const ViewChunk view = DecodeViewChunk(r.ReadChunk(vi), r.Where(vi));
@@ -124,7 +124,7 @@ TEST_F(SampleFieldsTest, DiffuseSceneStoresNoWoAndRendersTheSameImage) {
   const nlohmann::json info = InspectArchive(archive);
   EXPECT_EQ(info["views"][0]["sample_fields"], nlohmann::json({"position", "material", "normal", "pixel", "weight"}));
   EXPECT_EQ(info["views"][0]["sample_bytes"], 36);
-  EXPECT_EQ(info["format_version"], "1.1");
+  EXPECT_EQ(info["format_version"], "1." + std::to_string(kArchiveVersionMinor));
 
   // The same view with wo stored: 12 B per sample more, and the same image (the diffuse
   // kernels never read wo), as also with the glossy kernels forced on over the rebuilt wo.

@@ -183,16 +183,18 @@ GeometryChunk DecodeGeometryChunk(std::span<const std::byte> payload, const std:
 namespace {
 
 // The arrays of a light-tree payload in header order, with their sizes for N leaves and M
-// internal nodes.
+// internal nodes; leaf_bounce (format 1.2) last, when the header's flag says it is there.
 std::vector<ArraySpan> LightArrays(const layout::LightTreeHeader& h) {
   const std::uint64_t n = h.leaf_count, m = h.internal_count;
-  return {
+  std::vector<ArraySpan> arrays = {
       {"leaf_energy", h.leaf_energy_offset, 12 * n},      {"leaf_position", h.leaf_position_offset, 12 * n},
       {"leaf_normal", h.leaf_normal_offset, 12 * n},      {"node_energy", h.node_energy_offset, 12 * m},
       {"node_cone", h.node_cone_offset, 16 * m},          {"node_bounds", h.node_bounds_offset, 24 * m},
       {"node_children", h.node_children_offset, 8 * m},  {"node_leaf_count", h.node_leaf_count_offset, 4 * m},
       {"node_index", h.node_index_offset, 8 * (n + m)},
   };
+  if (h.flags & layout::kLightTreeLeafBounce) arrays.push_back({"leaf_bounce", h.leaf_bounce_offset, 4 * n});
+  return arrays;
 }
 
 std::string RefName(std::uint32_t ref) {
@@ -207,6 +209,9 @@ void ValidateLightTree(const LightTree& t, const std::string& where) {
       t.node_energy.size() != 3 * m || t.node_cone.size() != 4 * m || t.node_bounds.size() != 6 * m ||
       t.node_children.size() != 2 * m || t.node_leaf_count.size() != m || t.node_index.size() != 2 * (n + m))
     ThrowBadInput(where + ": light tree arrays have inconsistent sizes");
+  if (!t.leaf_bounce.empty() && t.leaf_bounce.size() != n)
+    ThrowBadInput(where + ": light tree has " + std::to_string(t.leaf_bounce.size()) + " leaf_bounce entries for " +
+                  std::to_string(n) + " leaves");
   if (n >= layout::kLightLeafBit || m >= layout::kLightLeafBit)
     ThrowBadInput(where + ": light tree has too many nodes for 31-bit references");
   if (m != (n == 0 ? 0 : n - 1))
@@ -300,11 +305,13 @@ std::vector<std::byte> EncodeLightTree(const LightTree& tree) {
   h.leaf_count = tree.leaf_count();
   h.internal_count = tree.internal_count();
   h.root = tree.root;
-  h.flags = tree.flags;
+  const bool bounce = tree.has_leaf_bounce();
+  h.flags = (tree.flags & ~layout::kLightTreeLeafBounce) | (bounce ? layout::kLightTreeLeafBounce : 0u);
   const std::uint64_t n = h.leaf_count, m = h.internal_count;
-  const std::uint64_t sizes[9] = {12 * n, 12 * n, 12 * n, 12 * m, 16 * m, 24 * m, 8 * m, 4 * m, 8 * (n + m)};
+  const std::uint64_t sizes[10] = {12 * n, 12 * n, 12 * n, 12 * m, 16 * m, 24 * m, 8 * m, 4 * m, 8 * (n + m), 4 * n};
   std::uint64_t total = 0;
-  const std::vector<std::uint32_t> off = LayOut(sizes, &total);
+  // Without bounces the payload is byte for byte what format 1.1 wrote.
+  const std::vector<std::uint32_t> off = LayOut(std::span(sizes, bounce ? 10 : 9), &total);
   h.leaf_energy_offset = off[0];
   h.leaf_position_offset = off[1];
   h.leaf_normal_offset = off[2];
@@ -314,6 +321,7 @@ std::vector<std::byte> EncodeLightTree(const LightTree& tree) {
   h.node_children_offset = off[6];
   h.node_leaf_count_offset = off[7];
   h.node_index_offset = off[8];
+  if (bounce) h.leaf_bounce_offset = off[9];
   std::vector<std::byte> out(static_cast<std::size_t>(total));
   std::memcpy(out.data(), &h, sizeof h);
   detail::StoreArray(out, h.leaf_energy_offset, tree.leaf_energy);
@@ -325,6 +333,7 @@ std::vector<std::byte> EncodeLightTree(const LightTree& tree) {
   detail::StoreArray(out, h.node_children_offset, tree.node_children);
   detail::StoreArray(out, h.node_leaf_count_offset, tree.node_leaf_count);
   detail::StoreArray(out, h.node_index_offset, tree.node_index);
+  if (bounce) detail::StoreArray(out, h.leaf_bounce_offset, tree.leaf_bounce);
   return out;
 }
 
@@ -347,7 +356,7 @@ LightTree DecodeLightTree(std::span<const std::byte> payload, const std::string&
   const std::uint64_t n = h.leaf_count, m = h.internal_count;
   LightTree t;
   t.root = h.root;
-  t.flags = h.flags;
+  t.flags = h.flags & ~layout::kLightTreeLeafBounce;
   t.leaf_energy = detail::LoadArray<float>(payload, h.leaf_energy_offset, 3 * n);
   t.leaf_position = detail::LoadArray<float>(payload, h.leaf_position_offset, 3 * n);
   t.leaf_normal = detail::LoadArray<float>(payload, h.leaf_normal_offset, 3 * n);
@@ -357,6 +366,8 @@ LightTree DecodeLightTree(std::span<const std::byte> payload, const std::string&
   t.node_children = detail::LoadArray<std::uint32_t>(payload, h.node_children_offset, 2 * m);
   t.node_leaf_count = detail::LoadArray<std::uint32_t>(payload, h.node_leaf_count_offset, m);
   t.node_index = detail::LoadArray<std::uint32_t>(payload, h.node_index_offset, 2 * (n + m));
+  if (h.flags & layout::kLightTreeLeafBounce)
+    t.leaf_bounce = detail::LoadArray<std::uint32_t>(payload, h.leaf_bounce_offset, n);
   ValidateLightTree(t, where);
   return t;
 }

@@ -182,6 +182,70 @@ TEST(LightTree, RoundTrip) {
   EXPECT_EQ(test::MakeLightTree(1).root, LightLeafRef(0));
 }
 
+// Format 1.2: the optional leaf_bounce array after node_index (flag kLightTreeLeafBounce,
+// byte offset in the header's word 13). Without it the payload is exactly 1.1's.
+LightTree WithBounces(std::uint32_t n) {
+  LightTree t = test::MakeLightTree(n);
+  for (std::uint32_t i = 0; i < n; ++i) t.leaf_bounce.push_back(i % 3);
+  return t;
+}
+
+TEST(LightTree, LeafBounceRoundTripAndLayout) {
+  for (std::uint32_t n : {1u, 2u, 17u, 1000u}) {
+    const LightTree t = WithBounces(n);
+    const std::vector<std::byte> plain = EncodeLightTree(test::MakeLightTree(n));
+    const std::vector<std::byte> bytes = EncodeLightTree(t);
+    const layout::LightTreeHeader h = DecodeLightTreeHeader(bytes, "t");
+    EXPECT_EQ(h.flags, layout::kLightTreeLeafBounce) << n;
+    EXPECT_EQ(LoadAt<std::uint32_t>(bytes, 52), h.leaf_bounce_offset);
+    // At the next 256-byte boundary after node_index; the payload ends with it.
+    const std::uint64_t index_end = h.node_index_offset + 8ull * (2 * n - 1);
+    EXPECT_EQ(h.leaf_bounce_offset, (index_end + 255) / 256 * 256) << n;
+    EXPECT_EQ(bytes.size(), h.leaf_bounce_offset + 4ull * n) << n;
+    for (std::uint32_t i = 0; i < n; ++i) EXPECT_EQ(LoadAt<std::uint32_t>(bytes, h.leaf_bounce_offset + 4 * i), i % 3);
+    // Everything before the new array is the 1.1 payload but for the flag and the offset word.
+    auto head = std::vector<std::byte>(bytes.begin(), bytes.begin() + std::ptrdiff_t(index_end));
+    StoreAt<std::uint32_t>(head, 12, 0);
+    StoreAt<std::uint32_t>(head, 52, 0);
+    EXPECT_EQ(head, plain) << n;
+    const LightTree d = DecodeLightTree(bytes, "t");
+    EXPECT_EQ(d.leaf_bounce, t.leaf_bounce);
+    EXPECT_EQ(d.flags, 0u);  // the format's bit is not the builder's
+    EXPECT_EQ(EncodeLightTree(d), bytes);
+    // A 1.1-style payload decodes without bounces.
+    EXPECT_FALSE(DecodeLightTree(plain, "t").has_leaf_bounce());
+    EXPECT_EQ(DecodeLightTreeHeader(plain, "t").leaf_bounce_offset, 0u);
+  }
+  // Builder bits are carried beside the format's.
+  LightTree t = WithBounces(4);
+  t.flags = 1u;
+  EXPECT_EQ(DecodeLightTreeHeader(EncodeLightTree(t), "t").flags, 1u | layout::kLightTreeLeafBounce);
+  EXPECT_EQ(DecodeLightTree(EncodeLightTree(t), "t").flags, 1u);
+}
+
+TEST(LightTree, LeafBounceRejections) {
+  LightTree t = WithBounces(8);
+  t.leaf_bounce.pop_back();
+  ExpectError([&] { ValidateLightTree(t, "where"); }, ExitCode::kBadInput, {"where", "7 leaf_bounce entries for 8"});
+  const std::vector<std::byte> bytes = EncodeLightTree(WithBounces(8));
+  const std::uint32_t off = LoadAt<std::uint32_t>(bytes, 52);
+  auto b = bytes;
+  StoreAt<std::uint32_t>(b, 52, off + 4);
+  ExpectError([&] { DecodeLightTree(b, "P"); }, ExitCode::kBadInput, {"P: ", "leaf_bounce", "aligned"});
+  b = bytes;
+  StoreAt<std::uint32_t>(b, 52, LoadAt<std::uint32_t>(b, 48));  // over node_index
+  ExpectError([&] { DecodeLightTree(b, "P"); }, ExitCode::kBadInput, {"leaf_bounce", "overlaps"});
+  b = bytes;
+  b.resize(b.size() - 4);  // the last bounce is cut off
+  ExpectError([&] { DecodeLightTree(b, "P"); }, ExitCode::kBadInput, {"leaf_bounce", "runs past the end"});
+  // A 1.1 payload with the flag set but no array behind it.
+  b = EncodeLightTree(test::MakeLightTree(8));
+  StoreAt<std::uint32_t>(b, 12, layout::kLightTreeLeafBounce);
+  ExpectError([&] { DecodeLightTree(b, "P"); }, ExitCode::kBadInput, {"leaf_bounce"});
+  for (std::size_t n = 0; n < bytes.size(); ++n)
+    ExpectError([&] { DecodeLightTree(std::span(bytes.data(), n), "L"); }, ExitCode::kBadInput, {"L: "});
+}
+
 TEST(LightTree, EveryTruncatedPrefixRejected) {
   const std::vector<std::byte> bytes = EncodeLightTree(test::MakeLightTree(9));
   for (std::size_t n = 0; n < bytes.size(); ++n)

@@ -23,8 +23,10 @@ const std::filesystem::path kDataDir = std::filesystem::path(OOC_SOURCE_DIR) / "
 const std::filesystem::path kGoldenArchive = kDataDir / "golden.ooc";
 const std::filesystem::path kGoldenGraph = kDataDir / "golden.oocg";
 // The same archive as format 1.0 wrote it (kept when 1.1 added the view's omitted_fields and
-// required feature bit 0): a 1.1 reader still reads it.
+// required feature bit 0) and as 1.1 wrote it (kept when 1.2 added the light trees' optional
+// leaf_bounce array): this reader still reads both.
 const std::filesystem::path kGoldenArchive10 = kDataDir / "golden-1.0.ooc";
+const std::filesystem::path kGoldenArchive11 = kDataDir / "golden-1.1.ooc";
 
 TEST(Golden, DISABLED_Regenerate) {
   std::filesystem::create_directories(kDataDir);
@@ -37,7 +39,7 @@ TEST(Golden, ArchiveHeaderBytes) {
   ASSERT_TRUE(std::filesystem::exists(kGoldenArchive)) << kGoldenArchive;
   const std::vector<std::byte> b = test::ReadBytes(kGoldenArchive);
   ASSERT_EQ(b.size(), 24936u);  // 5 chunks: index at 24576, 5 x 72 bytes
-  EXPECT_EQ(std::memcmp(b.data(), "OOCARCH\0\x01\x00\x01\x00\x05\x00\x00\x00", 16), 0);  // version 1.1
+  EXPECT_EQ(std::memcmp(b.data(), "OOCARCH\0\x01\x00\x02\x00\x05\x00\x00\x00", 16), 0);  // version 1.2
   // Offsets 32 and 40: file size 24936 = 0x6168, index offset 24576 = 0x6000.
   EXPECT_EQ(std::memcmp(b.data() + 32, "\x68\x61\x00\x00\x00\x00\x00\x00\x00\x60\x00\x00\x00\x00\x00\x00", 16), 0);
   EXPECT_EQ(std::memcmp(b.data() + 4032, "CHNK\x02\x00\x00\x00", 8), 0);  // first chunk header: materials
@@ -88,6 +90,7 @@ void ExpectGoldenContents(const std::filesystem::path& path, std::uint16_t minor
 
   const LightTree t = DecodeLightTree(r.ReadChunk(2), r.Where(2));
   EXPECT_EQ(t.leaf_count(), 3u);
+  EXPECT_FALSE(t.has_leaf_bounce());  // the golden tree has none: its bytes are 1.1's
   EXPECT_EQ(t.internal_count(), 2u);
   EXPECT_EQ(t.root, 0u);
   EXPECT_EQ(t.node_children, (std::vector<std::uint32_t>{LightLeafRef(0), 1, LightLeafRef(1), LightLeafRef(2)}));
@@ -103,17 +106,26 @@ void ExpectGoldenContents(const std::filesystem::path& path, std::uint16_t minor
   EXPECT_EQ(m["scene"]["triangles"], 2);
 }
 
-TEST(Golden, ArchiveReadsWithExpectedContents) { ExpectGoldenContents(kGoldenArchive, 1); }
+TEST(Golden, ArchiveReadsWithExpectedContents) { ExpectGoldenContents(kGoldenArchive, 2); }
 
-TEST(Golden, FormatOnePointZeroArchiveStillReads) {
-  ExpectGoldenContents(kGoldenArchive10, 0);
-  // It differs from the 1.1 file only in the version and the header checksum.
-  std::vector<std::byte> old_bytes = test::ReadBytes(kGoldenArchive10), new_bytes = test::ReadBytes(kGoldenArchive);
+// An older file differs from the current one only in the version and the header checksum.
+void ExpectOnlyVersionDiffers(const std::filesystem::path& older) {
+  std::vector<std::byte> old_bytes = test::ReadBytes(older), new_bytes = test::ReadBytes(kGoldenArchive);
   ASSERT_EQ(old_bytes.size(), new_bytes.size());
   EXPECT_NE(old_bytes[10], new_bytes[10]);  // version_minor
   for (std::size_t i = 56; i < 64; ++i) old_bytes[i] = new_bytes[i];
   old_bytes[10] = new_bytes[10];
   EXPECT_EQ(old_bytes, new_bytes);
+}
+
+TEST(Golden, FormatOnePointZeroArchiveStillReads) {
+  ExpectGoldenContents(kGoldenArchive10, 0);
+  ExpectOnlyVersionDiffers(kGoldenArchive10);
+}
+
+TEST(Golden, FormatOnePointOneArchiveStillReads) {
+  ExpectGoldenContents(kGoldenArchive11, 1);
+  ExpectOnlyVersionDiffers(kGoldenArchive11);
 }
 
 TEST(Golden, WriterStillProducesTheSameBytes) {
@@ -146,7 +158,7 @@ TEST(Golden, EveryTruncatedPrefixOfTheGoldenFilesIsRejected) {
 TEST(Inspect, GoldenArchive) {
   const nlohmann::json info = InspectArchive(kGoldenArchive);
   EXPECT_EQ(info["archive_bytes"], 24936);
-  EXPECT_EQ(info["format_version"], "1.1");
+  EXPECT_EQ(info["format_version"], "1.2");
   EXPECT_EQ(info["chunks"], 5);
   EXPECT_EQ(info["geometry"]["triangles"], 2);
   EXPECT_EQ(info["geometry"]["chunks"], 1);
@@ -175,7 +187,7 @@ TEST(Inspect, GoldenArchive) {
   PrintInspect(info, text);
   const std::string s = text.str();
   for (const char* part : {"2 triangles in 1 chunk", "3 VPLs in 1 chunk", "main: 4x4, 16 samples, 2 submatrices",
-                           "format 1.1", "geometry", "manifest", "sample fields unknown"})
+                           "format 1.2", "geometry", "manifest", "sample fields unknown"})
     EXPECT_NE(s.find(part), std::string::npos) << part << "\n" << s;
 }
 

@@ -249,7 +249,7 @@ TEST(ViewChunk, ArchiveRequiresTheFeatureBitForViewsWithoutWo) {
   }
   const ArchiveReader r = ArchiveReader::Open(path);
   EXPECT_EQ(r.header().required_features, kFeatureViewOmittedFields);
-  EXPECT_EQ(r.header().version_minor, 1);
+  EXPECT_EQ(r.header().version_minor, kArchiveVersionMinor);  // 1.1 defined the bit; later minors keep it
   EXPECT_EQ(DecodeViewChunk(r.ReadChunk(ChunkKind::kView, 0), r.Where(0)).omitted_fields, kViewOmitsWo);
   std::filesystem::remove(path);
 }

@@ -105,16 +105,19 @@ nlohmann::json Build(const BuildOptions& o) {
   StepTimer timer(seconds);
   const auto t0 = std::chrono::steady_clock::now();
 
-  timer.Step("import");
-  Scene scene = ImportScene(o.input);
-  const Camera camera = ResolveCamera(scene.camera, o.camera);
-  LogInfo("imported " + o.input.string() + ": " + std::to_string(scene.triangles.size()) + " triangles, " +
-          std::to_string(scene.materials.size()) + " materials, " + std::to_string(scene.lights.size()) +
-          " punctual lights");
-
   const fs::path parent = o.output.has_parent_path() ? o.output.parent_path() : fs::path(".");
   if (!fs::is_directory(parent)) ThrowWriteFailure(o.output.string() + ": directory " + parent.string() + " does not exist");
   TempDir temp(o.output);
+
+  // The import streams the triangles to a file in the scratch directory (issue 3): the scene's
+  // triangles are never all in memory, only the sort's budget of them (scene.h).
+  timer.Step("import");
+  Scene scene = o.stream_import ? ImportSceneStreamed(o.input, temp.path() / "triangles.bin") : ImportScene(o.input);
+  const Camera camera = ResolveCamera(scene.camera, o.camera);
+  LogInfo("imported " + o.input.string() + ": " + std::to_string(scene.triangle_count()) + " triangles, " +
+          std::to_string(scene.materials.size()) + " materials, " + std::to_string(scene.lights.size()) +
+          " punctual lights");
+
   ArchiveWriter writer = ArchiveWriter::Create(o.output);
   writer.AddChunk(ChunkKind::kMaterials, 0, EncodeMaterials(scene.materials), scene.materials.size());
 
@@ -128,7 +131,7 @@ nlohmann::json Build(const BuildOptions& o) {
   std::vector<ChunkEntry> geometry_entries;  // to read the chunks back for the VPL tracer
   GeometryStageResult geometry;
   {
-    Progress bar("geometry chunks", (scene.triangles.size() + o.chunk_triangles - 1) / o.chunk_triangles);
+    Progress bar("geometry chunks", (scene.triangle_count() + o.chunk_triangles - 1) / o.chunk_triangles);
     geometry = BuildGeometryChunks(scene, o.chunk_triangles, o.host_budget, temp.path(),
                                    [&](std::uint32_t index, const GeometryChunk& chunk) {
                                      const auto payload = EncodeGeometryChunk(chunk);
@@ -303,7 +306,7 @@ nlohmann::json Build(const BuildOptions& o) {
   manifest["version"] = kManifestVersion;
   manifest["generator"] = std::string("ooc-prep ") + OOC_VERSION_STRING;
   manifest["scene"] = {{"source", o.input.filename().string()},
-                       {"triangles", scene.triangles.size()},
+                       {"triangles", scene.triangle_count()},
                        {"materials", scene.materials.size()},
                        {"punctual_lights", scene.lights.size()},
                        {"vpls", lights.stats.vpls},
@@ -319,7 +322,7 @@ nlohmann::json Build(const BuildOptions& o) {
   summary["archive"] = o.output.string();
   summary["graph"] = graph_path.string();
   summary["archive_bytes"] = fs::file_size(o.output);
-  summary["geometry"] = {{"triangles", scene.triangles.size()},
+  summary["geometry"] = {{"triangles", scene.triangle_count()},
                          {"chunks", geometry.chunk_bounds.size()},
                          {"references", geometry.references},
                          {"sort_runs", geometry.sort_runs}};

@@ -37,6 +37,8 @@ void CreateAndStreamOutChunk(std::uint32_t chunk_index, const GeometryChunk& chu
 }  // namespace
 
 Bounds3 SceneBounds(const Scene& scene) {
+  // A streamed import summed its bounds while appending; its cleaning dropped non-finite vertices.
+  if (scene.streamed()) return scene.TriangleBounds();
   Bounds3 bounds;
   for (std::size_t i = 0; i < scene.triangles.size(); ++i)
     for (const glm::vec3& p : scene.triangles[i].p) {
@@ -49,7 +51,10 @@ Bounds3 SceneBounds(const Scene& scene) {
 }
 
 layout::Triangle MakeSortRecord(const Scene& scene, std::uint64_t index) {
-  const SceneTriangle& s = scene.triangles[index];
+  return MakeSortRecord(scene, index, scene.triangle(index));
+}
+
+layout::Triangle MakeSortRecord(const Scene& scene, std::uint64_t index, const SceneTriangle& s) {
   if (s.material >= scene.materials.size())
     ThrowBadInput("scene triangle " + std::to_string(index) + " names material " + std::to_string(s.material) +
                   " of " + std::to_string(scene.materials.size()));
@@ -71,14 +76,16 @@ layout::Triangle MakeSortRecord(const Scene& scene, std::uint64_t index) {
 }
 
 void OutOfCoreSortTriangles(const Scene& scene, const Bounds3& scene_bounds, ExternalSorter<layout::Triangle>& sorter) {
-  for (std::uint64_t i = 0; i < scene.triangles.size(); ++i) {
-    const layout::Triangle t = MakeSortRecord(scene, i);
+  // A streamed scene is read front to back from its triangle file: the scene's triangles are
+  // never all in memory, only the sorter's budget of records.
+  scene.ForEachTriangle([&](std::uint64_t i, const SceneTriangle& s) {
+    const layout::Triangle t = MakeSortRecord(scene, i, s);
     // Centroid in double: the sum of three large floats must not round away small offsets.
     const float c[3] = {float((double(t.v0[0]) + t.v1[0] + t.v2[0]) / 3.0),
                         float((double(t.v0[1]) + t.v1[1] + t.v2[1]) / 3.0),
                         float((double(t.v0[2]) + t.v1[2] + t.v2[2]) / 3.0)};
     sorter.Add(MortonCode64(c, scene_bounds), t);
-  }
+  });
 }
 
 std::vector<std::uint64_t> ChunkSizes(std::uint64_t total, std::uint64_t chunk) {
@@ -109,7 +116,7 @@ GeometryStageResult BuildGeometryChunks(const Scene& scene, std::uint64_t chunk_
                                         const std::function<void(std::uint32_t, const GeometryChunk&)>& stream_out) {
   using Clock = std::chrono::steady_clock;
   if (chunk_triangles == 0) ThrowBadArguments("--chunk-triangles must be at least 1");
-  const std::uint64_t total = scene.triangles.size();
+  const std::uint64_t total = scene.triangle_count();
   if (total >= layout::kInvalidIndex)
     ThrowResourceLimit("the scene has " + std::to_string(total) + " triangles; at most 2^32 - 2 are supported");
   const std::uint64_t chunk_bytes = std::min(chunk_triangles, std::max<std::uint64_t>(total, 1)) * kChunkBytesPerTriangle;

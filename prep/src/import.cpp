@@ -2,6 +2,9 @@
 // buffered reading with positions for error messages, number parsing, and the cleaning of
 // triangles (NaN/Inf, out-of-range indices, zero area) with one summary warning per file.
 #include <sys/stat.h>
+#ifdef __GLIBC__
+#include <malloc.h>
+#endif
 
 #include <algorithm>
 #include <cctype>
@@ -253,7 +256,12 @@ void SceneBuilder::AddTriangle(const glm::vec3 (&p)[3], const glm::vec3* n, std:
     }
     if (!usable) t.n[0] = t.n[1] = t.n[2] = glm::vec3(0);
   }
-  scene_.triangles.push_back(t);
+  if (file_) {
+    OOC_CHECK(material < scene_.materials.size());
+    file_->Append(t, (scene_.materials[material].flags & layout::kMaterialEmissive) != 0);
+  } else {
+    scene_.triangles.push_back(t);
+  }
 }
 
 void SceneBuilder::AddPolygon(std::span<const std::int64_t> position_index,
@@ -296,7 +304,11 @@ void SceneBuilder::AddPolygon(std::span<const std::int64_t> position_index,
 
 Scene SceneBuilder::Finish() {
   ImportStats& s = scene_.stats;
-  s.triangles = scene_.triangles.size();
+  s.triangles = triangle_count();
+  if (file_) {
+    file_->FinishWriting();
+    scene_.triangle_file = std::move(file_);
+  }
   if (s.dropped() > 0) {
     LogWarn(file_name_ + ": dropped " + std::to_string(s.dropped()) + " of " +
             std::to_string(s.dropped() + s.triangles) + " triangles (" + std::to_string(s.dropped_nonfinite) +
@@ -310,7 +322,9 @@ Scene SceneBuilder::Finish() {
 }  // namespace detail
 
 // ---------------------------------------------------------------------------------------------
-Scene ImportScene(const std::filesystem::path& path) {
+namespace {
+
+Scene Import(const std::filesystem::path& path, std::shared_ptr<SceneTriangleFile> triangles) {
   std::string ext = path.extension().string();
   std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return char(std::tolower(c)); });
   if (ext != ".obj" && ext != ".ply" && ext != ".gltf" && ext != ".glb")
@@ -319,18 +333,33 @@ Scene ImportScene(const std::filesystem::path& path) {
                      " (expected .obj, .ply, .gltf or .glb)");
   Scene scene;
   try {
-    scene = ext == ".obj"   ? detail::ImportObj(path)
-            : ext == ".ply" ? detail::ImportPly(path)
-                            : detail::ImportGltf(path);
+    scene = ext == ".obj"   ? detail::ImportObj(path, std::move(triangles))
+            : ext == ".ply" ? detail::ImportPly(path, std::move(triangles))
+                            : detail::ImportGltf(path, std::move(triangles));
   } catch (const std::bad_alloc&) {
     // Counts are checked against the file size, but a legal file can still expand beyond
     // memory (glTF instancing, huge polygons).
     ThrowResourceLimit(path.string() + ": out of memory while importing");
   }
+#ifdef __GLIBC__
+  // The importers' temporaries (tinygltf's model and JSON, the OBJ/PLY vertex arrays) are freed
+  // now, but glibc keeps freed heap pages unless asked: hand them back, so that the sort, which
+  // gets --host-budget next, does not sit on top of them (issue 3: peak RSS against the budget;
+  // 29 MiB on the 4.4 M-triangle glTF bench scene).
+  malloc_trim(0);
+#endif
   LogDebug(path.string() + ": " + std::to_string(scene.stats.triangles) + " triangles, " +
            std::to_string(scene.materials.size()) + " materials, " + std::to_string(scene.lights.size()) +
            " punctual lights" + (scene.camera ? ", a camera" : ""));
   return scene;
+}
+
+}  // namespace
+
+Scene ImportScene(const std::filesystem::path& path) { return Import(path, nullptr); }
+
+Scene ImportSceneStreamed(const std::filesystem::path& path, const std::filesystem::path& triangle_file) {
+  return Import(path, std::make_shared<SceneTriangleFile>(triangle_file));
 }
 
 }  // namespace ooc::prep

@@ -8,6 +8,7 @@
 #include <cstring>
 #include <filesystem>
 #include <glm/vec3.hpp>
+#include <memory>
 #include <span>
 #include <string>
 #include <string_view>
@@ -18,10 +19,11 @@
 
 namespace ooc::prep::detail {
 
-// The per-format entry points ImportScene dispatches to (same contract as ImportScene).
-Scene ImportObj(const std::filesystem::path& path);
-Scene ImportPly(const std::filesystem::path& path);
-Scene ImportGltf(const std::filesystem::path& path);
+// The per-format entry points ImportScene and ImportSceneStreamed dispatch to (same contract):
+// the triangles go to `triangles` when it is not null (streamed), else to Scene::triangles.
+Scene ImportObj(const std::filesystem::path& path, std::shared_ptr<SceneTriangleFile> triangles);
+Scene ImportPly(const std::filesystem::path& path, std::shared_ptr<SceneTriangleFile> triangles);
+Scene ImportGltf(const std::filesystem::path& path, std::shared_ptr<SceneTriangleFile> triangles);
 
 // A file read front to back through a buffer, by lines (OBJ, MTL, PLY header and ascii body)
 // or by bytes (binary PLY). Throws Error kBadInput "<file>: cannot open: <strerror>" when the
@@ -100,7 +102,9 @@ layout::Material DefaultMaterial();
 // Cleans triangles as every importer hands them over (ImportScene's contract): drops those with
 // a NaN/Inf corner, an index that names no vertex, or zero area, counting each reason, and
 // keeps per-corner shading normals only when all three are usable. Finish() logs ONE warning
-// with all drop counts and the file name.
+// with all drop counts and the file name. Kept triangles go, in the order they are added, to
+// Scene::triangles or (streamed) to a SceneTriangleFile; either way the importer must have
+// added a triangle's material (AddMaterial) before the triangle.
 class SceneBuilder {
  public:
   // A triangle is degenerate when |e1 × e2| <= kDegenerateRelEps · L², L its longest edge, in
@@ -109,7 +113,9 @@ class SceneBuilder {
   // triangle is under FLT_EPSILON · L tall; a normal computed from it in float is noise.
   static constexpr double kDegenerateRelEps = 1.1920928955078125e-07;  // FLT_EPSILON
 
-  explicit SceneBuilder(std::string file_name) : file_name_(std::move(file_name)) {}
+  // `triangles` null: in memory; else every kept triangle is appended to it.
+  explicit SceneBuilder(std::string file_name, std::shared_ptr<SceneTriangleFile> triangles = nullptr)
+      : file_name_(std::move(file_name)), file_(std::move(triangles)) {}
 
   const std::string& file_name() const { return file_name_; }
   Scene& scene() { return scene_; }
@@ -131,11 +137,20 @@ class SceneBuilder {
                   std::span<const glm::vec3> positions, std::span<const glm::vec3> normals,
                   std::uint32_t material);
 
-  // Logs the drop summary (if anything was dropped) and hands the scene over.
+  // Triangles kept so far.
+  std::uint64_t triangle_count() const { return file_ ? file_->size() : scene_.triangles.size(); }
+  // In memory: reserves room for n triangles (a hint; nothing when streamed).
+  void Reserve(std::uint64_t n) {
+    if (!file_) scene_.triangles.reserve(std::size_t(n));
+  }
+
+  // Logs the drop summary (if anything was dropped) and hands the scene over (streamed: with
+  // the finished triangle file).
   Scene Finish();
 
  private:
   std::string file_name_;
+  std::shared_ptr<SceneTriangleFile> file_;
   Scene scene_;
 };
 

@@ -576,9 +576,9 @@ class GltfImporter {
 
 }  // namespace
 
-Scene ImportGltf(const fs::path& path) {
+Scene ImportGltf(const fs::path& path, std::shared_ptr<SceneTriangleFile> triangles) {
   const std::string file = path.string();
-  const std::vector<unsigned char> bytes = ReadWholeFile(path);
+  std::vector<unsigned char> bytes = ReadWholeFile(path);
   if (bytes.size() >= std::numeric_limits<unsigned int>::max())
     ThrowUnsupported(file + ": glTF files of 4 GiB or more are not supported");
   const bool binary = bytes.size() >= 4 && std::memcmp(bytes.data(), "glTF", 4) == 0;
@@ -608,6 +608,7 @@ Scene ImportGltf(const fs::path& path) {
     ThrowBadInput(file + ": " + e.what());
   }
   if (!ok) ThrowBadInput(file + ": " + OneLine(err.empty() ? "tinygltf could not load the file" : err));
+  std::vector<unsigned char>().swap(bytes);  // the model holds copies of the buffers
   if (!warn.empty()) LogWarn(file + ": " + OneLine(warn));
 
   for (const std::string& required : model.extensionsRequired) {
@@ -616,7 +617,7 @@ Scene ImportGltf(const fs::path& path) {
     if (!known) ThrowUnsupported(file + ": extensionsRequired: " + required + " is not supported");
   }
 
-  SceneBuilder builder(file);
+  SceneBuilder builder(file, std::move(triangles));
   GltfImporter(model, builder).Run();
   return builder.Finish();
 }

@@ -171,115 +171,125 @@ std::int64_t ResolveIndex(std::int64_t v, std::uint64_t count) {
   return kBadIndex;  // 0, or before the first element
 }
 
-struct Face {
-  std::uint64_t first_corner;
-  std::uint32_t corners;
-  std::uint32_t slot;
-  bool has_normals;
-};
-
 struct MaterialSlot {
   std::string name;
   std::uint64_t line;  // of the first usemtl naming it
   bool used = false;
 };
 
+// Parses the corners of one "f" statement (a | a/b | a//c | a/b/c) into absolute indices
+// (ResolveIndex against the vertices read so far); returns whether any corner names a normal.
+bool ParseFace(Tokenizer& tok, const BufferedFile& file, std::uint64_t position_count, std::uint64_t normal_count,
+               std::vector<std::int64_t>* corner_position, std::vector<std::int64_t>* corner_normal) {
+  corner_position->clear();
+  corner_normal->clear();
+  bool has_normals = false;
+  std::string_view corner;
+  while (tok.Next(&corner)) {
+    std::string_view part[3], rest = corner;
+    int parts = 0;
+    bool too_many = false;
+    for (;;) {
+      if (parts == 3) {
+        too_many = true;
+        break;
+      }
+      const std::size_t slash = rest.find('/');
+      part[parts++] = rest.substr(0, slash);
+      if (slash == std::string_view::npos) break;
+      rest = rest.substr(slash + 1);
+    }
+    std::int64_t v = 0, vt = 0, vn = 0;
+    const bool ok = !too_many && ParseInt64(part[0], &v) && (part[1].empty() || ParseInt64(part[1], &vt)) &&
+                    (parts < 3 || ParseInt64(part[2], &vn));
+    if (!ok)
+      ThrowBadInput(At(file) + "bad face vertex " + Quote(corner) + " (expected v, v/vt, v//vn or v/vt/vn)");
+    corner_position->push_back(ResolveIndex(v, position_count));
+    corner_normal->push_back(parts == 3 ? ResolveIndex(vn, normal_count) : kNoNormal);
+    has_normals |= parts == 3;
+    if (corner_position->size() == std::numeric_limits<std::uint32_t>::max())
+      ThrowBadInput(At(file) + "face with more than 2^32 - 2 vertices");
+  }
+  if (corner_position->empty()) ThrowBadInput(At(file) + "f needs vertices");
+  return has_normals;
+}
+
+bool IsSkippedStatement(std::string_view key) {
+  return key == "vt" || key == "o" || key == "g" || key == "s" || key == "l" || key == "p" || key == "vp" ||
+         key == "mg" || key == "usemap" || key == "maplib" || key == "lod" || key == "shadow_obj" ||
+         key == "trace_obj" || key == "bevel" || key == "c_interp" || key == "d_interp" || key == "cstype" ||
+         key == "deg" || key == "bmat" || key == "step" || key == "curv" || key == "curv2" || key == "surf" ||
+         key == "parm" || key == "trim" || key == "hole" || key == "scrv" || key == "sp" || key == "end" ||
+         key == "con" || key == "ctech" || key == "stech";
+}
+
 }  // namespace
 
-Scene ImportObj(const fs::path& path) {
-  BufferedFile file(path);
-  SceneBuilder builder(file.name());
+// Two passes over the file, so that no face is ever held (issue 3: the triangles stream out as
+// they are made). Pass 1 reads the vertex arrays, the material statements and which slots faces
+// use: a face may name vertices defined after it, and the material indices follow the order of
+// the first usemtl, so both must be complete before the first triangle is made. Pass 2 parses
+// the faces and hands each to the builder at once, in file order, exactly the triangles a
+// single pass holding every face would make. Errors in v, vn, usemtl and mtllib come from pass
+// 1, errors in faces from pass 2 (so of two errors in a file the face's may be reported second).
+Scene ImportObj(const fs::path& path, std::shared_ptr<SceneTriangleFile> triangles) {
+  SceneBuilder builder(path.string(), std::move(triangles));
   std::vector<glm::vec3> positions, normals;
-  std::vector<std::int64_t> corner_position, corner_normal;
-  std::vector<Face> faces;
   std::vector<MaterialSlot> slots;
   std::unordered_map<std::string, std::uint32_t> slot_of_name;
   std::unordered_map<std::string, MtlEntry> library;
-  std::uint32_t slot = kNoSlot;
-  std::uint64_t unknown_lines = 0, first_unknown_line = 0;
-  std::string first_unknown;
-
+  std::uint64_t triangle_count = 0;
   std::string line, scratch;
-  while (NextStatement(file, &line, &scratch)) {
-    Tokenizer tok(StripComment(line));
-    std::string_view key;
-    if (!tok.Next(&key)) continue;
-    if (key == "v") {
-      positions.push_back(ParseVec3(tok, file, key));  // a w or colour after xyz is ignored
-    } else if (key == "vn") {
-      normals.push_back(ParseVec3(tok, file, key));
-    } else if (key == "f") {
-      Face face{corner_position.size(), 0, slot, false};
-      std::string_view corner;
-      while (tok.Next(&corner)) {
-        // a | a/b | a//c | a/b/c
-        std::string_view part[3], rest = corner;
-        int parts = 0;
-        bool too_many = false;
-        for (;;) {
-          if (parts == 3) {
-            too_many = true;
-            break;
-          }
-          const std::size_t slash = rest.find('/');
-          part[parts++] = rest.substr(0, slash);
-          if (slash == std::string_view::npos) break;
-          rest = rest.substr(slash + 1);
+  {
+    BufferedFile file(path);
+    std::uint32_t slot = kNoSlot;
+    std::uint64_t unknown_lines = 0, first_unknown_line = 0;
+    std::string first_unknown;
+    while (NextStatement(file, &line, &scratch)) {
+      Tokenizer tok(StripComment(line));
+      std::string_view key;
+      if (!tok.Next(&key)) continue;
+      if (key == "v") {
+        positions.push_back(ParseVec3(tok, file, key));  // a w or colour after xyz is ignored
+      } else if (key == "vn") {
+        normals.push_back(ParseVec3(tok, file, key));
+      } else if (key == "f") {
+        // Only counted here (for the reserve); pass 2 parses and checks the corners.
+        std::uint64_t corners = 0;
+        std::string_view corner;
+        while (tok.Next(&corner)) ++corners;
+        triangle_count += corners >= 3 ? corners - 2 : 0;
+        if (slot != kNoSlot) slots[slot].used = true;
+      } else if (key == "usemtl") {
+        const std::string name(tok.Rest());
+        if (name.empty()) ThrowBadInput(At(file) + "usemtl needs a material name");
+        const auto [it, inserted] = slot_of_name.try_emplace(name, std::uint32_t(slots.size()));
+        if (inserted) slots.push_back({name, file.line_number()});
+        slot = it->second;
+      } else if (key == "mtllib") {
+        const std::string where = At(file);
+        const std::string_view rest = tok.Rest();
+        if (rest.empty()) ThrowBadInput(where + "mtllib needs a file name");
+        // Usually one name; several are separated by blanks, unless the whole rest names a file.
+        const fs::path whole = path.parent_path() / std::string(rest);
+        std::error_code ec;
+        if (fs::is_regular_file(whole, ec)) {
+          LoadMtl(whole, where, &library);
+        } else {
+          std::string_view name;
+          while (tok.Next(&name)) LoadMtl(path.parent_path() / std::string(name), where, &library);
         }
-        std::int64_t v = 0, vt = 0, vn = 0;
-        const bool ok = !too_many && ParseInt64(part[0], &v) &&
-                        (part[1].empty() || ParseInt64(part[1], &vt)) &&
-                        (parts < 3 || ParseInt64(part[2], &vn));
-        if (!ok)
-          ThrowBadInput(At(file) + "bad face vertex " + Quote(corner) +
-                        " (expected v, v/vt, v//vn or v/vt/vn)");
-        corner_position.push_back(ResolveIndex(v, positions.size()));
-        corner_normal.push_back(parts == 3 ? ResolveIndex(vn, normals.size()) : kNoNormal);
-        face.has_normals |= parts == 3;
-        if (++face.corners == std::numeric_limits<std::uint32_t>::max())
-          ThrowBadInput(At(file) + "face with more than 2^32 - 2 vertices");
-      }
-      if (face.corners == 0) ThrowBadInput(At(file) + "f needs vertices");
-      if (slot != kNoSlot) slots[slot].used = true;
-      faces.push_back(face);
-    } else if (key == "usemtl") {
-      const std::string name(tok.Rest());
-      if (name.empty()) ThrowBadInput(At(file) + "usemtl needs a material name");
-      const auto [it, inserted] = slot_of_name.try_emplace(name, std::uint32_t(slots.size()));
-      if (inserted) slots.push_back({name, file.line_number()});
-      slot = it->second;
-    } else if (key == "mtllib") {
-      const std::string where = At(file);
-      const std::string_view rest = tok.Rest();
-      if (rest.empty()) ThrowBadInput(where + "mtllib needs a file name");
-      // Usually one name; several are separated by blanks, unless the whole rest names a file.
-      const fs::path whole = path.parent_path() / std::string(rest);
-      std::error_code ec;
-      if (fs::is_regular_file(whole, ec)) {
-        LoadMtl(whole, where, &library);
-      } else {
-        std::string_view name;
-        while (tok.Next(&name)) LoadMtl(path.parent_path() / std::string(name), where, &library);
-      }
-    } else if (key == "vt" || key == "o" || key == "g" || key == "s" || key == "l" || key == "p" ||
-               key == "vp" || key == "mg" || key == "usemap" || key == "maplib" || key == "lod" ||
-               key == "shadow_obj" || key == "trace_obj" || key == "bevel" || key == "c_interp" ||
-               key == "d_interp" || key == "cstype" || key == "deg" || key == "bmat" || key == "step" ||
-               key == "curv" || key == "curv2" || key == "surf" || key == "parm" || key == "trim" ||
-               key == "hole" || key == "scrv" || key == "sp" || key == "end" || key == "con" ||
-               key == "ctech" || key == "stech") {
-      // no triangles in these
-    } else {
-      if (unknown_lines++ == 0) {
-        first_unknown = std::string(key);
-        first_unknown_line = file.line_number();
+      } else if (!IsSkippedStatement(key)) {
+        if (unknown_lines++ == 0) {
+          first_unknown = std::string(key);
+          first_unknown_line = file.line_number();
+        }
       }
     }
-  }
-  if (unknown_lines > 0) {
-    LogWarn(file.name() + ":" + std::to_string(first_unknown_line) + ": skipped " +
-            std::to_string(unknown_lines) +
-            " line(s) with unknown statements (first: " + Quote(first_unknown) + ")");
+    if (unknown_lines > 0) {
+      LogWarn(file.name() + ":" + std::to_string(first_unknown_line) + ": skipped " + std::to_string(unknown_lines) +
+              " line(s) with unknown statements (first: " + Quote(first_unknown) + ")");
+    }
   }
 
   // Materials: only those faces use, in the order of their first usemtl.
@@ -292,7 +302,7 @@ Scene ImportObj(const fs::path& path) {
   for (std::size_t i = 0; i < slots.size(); ++i) {
     const auto it = library.find(slots[i].name);
     if (it == library.end()) {
-      LogWarn(file.name() + ":" + std::to_string(slots[i].line) + ": material " + Quote(slots[i].name) +
+      LogWarn(path.string() + ":" + std::to_string(slots[i].line) + ": material " + Quote(slots[i].name) +
               " is not defined in any material library; using the default material (diffuse 0.8)");
       if (slots[i].used) material_of_slot[i] = default_index();
     } else if (slots[i].used) {
@@ -300,18 +310,33 @@ Scene ImportObj(const fs::path& path) {
     }
   }
 
-  builder.CountFaces(faces.size());
-  std::uint64_t triangle_count = 0;
-  for (const Face& face : faces) triangle_count += face.corners >= 3 ? face.corners - 2 : 0;
-  builder.scene().triangles.reserve(triangle_count);
-  for (const Face& face : faces) {
-    const std::uint32_t material = face.slot == kNoSlot ? default_index() : material_of_slot[face.slot];
-    const std::span<const std::int64_t> pi(corner_position.data() + face.first_corner, face.corners);
-    const std::span<const std::int64_t> ni =
-        face.has_normals
-            ? std::span<const std::int64_t>(corner_normal.data() + face.first_corner, face.corners)
-            : std::span<const std::int64_t>();
-    builder.AddPolygon(pi, ni, positions, normals, material);
+  // Pass 2: the faces, streamed to the builder one by one.
+  builder.Reserve(triangle_count);
+  BufferedFile file(path);
+  std::uint64_t position_count = 0, normal_count = 0;
+  std::uint32_t slot = kNoSlot;
+  std::vector<std::int64_t> corner_position, corner_normal;
+  while (NextStatement(file, &line, &scratch)) {
+    Tokenizer tok(StripComment(line));
+    std::string_view key;
+    if (!tok.Next(&key)) continue;
+    if (key == "v") {
+      ++position_count;
+    } else if (key == "vn") {
+      ++normal_count;
+    } else if (key == "usemtl") {
+      const auto it = slot_of_name.find(std::string(tok.Rest()));
+      if (it == slot_of_name.end()) ThrowBadInput(At(file) + "the file changed while it was read");
+      slot = it->second;
+    } else if (key == "f") {
+      const bool has_normals = ParseFace(tok, file, position_count, normal_count, &corner_position, &corner_normal);
+      builder.CountFaces(1);
+      const std::uint32_t material = slot == kNoSlot ? default_index() : material_of_slot[slot];
+      if (material == kNoSlot) ThrowBadInput(At(file) + "the file changed while it was read");
+      builder.AddPolygon(corner_position, has_normals ? std::span<const std::int64_t>(corner_normal)
+                                                      : std::span<const std::int64_t>(),
+                         positions, normals, material);
+    }
   }
   return builder.Finish();
 }

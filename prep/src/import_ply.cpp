@@ -286,9 +286,9 @@ int FindScalar(const PlyElement& e, std::string_view name, const BufferedFile& f
 
 }  // namespace
 
-Scene ImportPly(const std::filesystem::path& path) {
+Scene ImportPly(const std::filesystem::path& path, std::shared_ptr<SceneTriangleFile> triangles) {
   BufferedFile file(path);
-  SceneBuilder builder(file.name());
+  SceneBuilder builder(file.name(), std::move(triangles));
   const PlyHeader header = ReadHeader(file);
   PlyBody body(file, header.format);
 

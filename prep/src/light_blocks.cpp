@@ -41,6 +41,7 @@ class Extractor {
       out_.node_index[2 * (leaves + j)] = node_parent_[j];
       out_.node_index[2 * (leaves + j) + 1] = node_first_[j];
     }
+    if (bounce_missing_) out_.leaf_bounce.clear();
     return std::move(out_);
   }
 
@@ -85,6 +86,14 @@ class Extractor {
         out_.leaf_position.push_back(t.leaf_position[3 * i + k]);
         out_.leaf_normal.push_back(t.leaf_normal[3 * i + k]);
       }
+      // The bounce goes along with the leaf; one chunk without bounces (an archive written
+      // before format 1.2 has none) leaves the whole block without them.
+      if (t.has_leaf_bounce()) {
+        out_.leaf_bounce.push_back(t.leaf_bounce[i]);
+      } else {
+        out_.leaf_bounce.push_back(0);
+        bounce_missing_ = true;
+      }
       leaf_parent_.push_back(parent);
       return kLightLeafBit | leaf;
     }
@@ -122,6 +131,7 @@ class Extractor {
   std::uint64_t seed_;
   LightTree out_;
   std::vector<std::uint32_t> leaf_parent_, node_parent_, node_first_;
+  bool bounce_missing_ = false;
 };
 
 }  // namespace

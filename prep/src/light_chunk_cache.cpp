@@ -18,7 +18,8 @@ std::shared_ptr<const LightTree> SpanLightChunkSource::Chunk(std::uint32_t c) co
 std::uint64_t LightTreeBytes(const LightTree& t) {
   return sizeof(float) * (t.leaf_energy.size() + t.leaf_position.size() + t.leaf_normal.size() +
                           t.node_energy.size() + t.node_cone.size() + t.node_bounds.size()) +
-         sizeof(std::uint32_t) * (t.node_children.size() + t.node_leaf_count.size() + t.node_index.size()) +
+         sizeof(std::uint32_t) * (t.node_children.size() + t.node_leaf_count.size() + t.node_index.size() +
+                                  t.leaf_bounce.size()) +
          sizeof(LightTree);
 }
 

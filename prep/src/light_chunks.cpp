@@ -14,33 +14,45 @@
 namespace ooc::prep {
 namespace {
 
+// The sort record: a VPL with the bounce that deposited it, which goes on to the chunk tree's
+// leaf_bounce (the direct / indirect AOV split of ooc-shade).
+struct SortedVpl {
+  Vpl vpl;
+  std::uint32_t bounce;
+};
+static_assert(sizeof(SortedVpl) == 40);
+
 // OUTOFCORESORTVPL: generation feeds the external sorter directly, so the VPLs never need to
 // fit in memory unsorted.
 VplStats OutOfCoreSortVpl(const Scene& scene, const GeometryChunkSource* geometry,
                           const VplGenerationParams& generation, const Bounds3& morton_bounds,
-                          ExternalSorter<Vpl>& sorter) {
-  auto sink = [&](const Vpl& v) { sorter.Add(MortonCode64(v.position, morton_bounds), v); };
+                          ExternalSorter<SortedVpl>& sorter) {
+  auto sink = [&](const Vpl& v, std::uint32_t bounce) {
+    sorter.Add(MortonCode64(v.position, morton_bounds), SortedVpl{v, bounce});
+  };
   return geometry ? GenerateVpls(scene, *geometry, generation, sink) : GenerateVpls(scene, generation, sink);
 }
 
 // READCHUNK: cuts a stream of `total` sorted VPLs into chunks whose sizes differ by at most
-// one, calling on_chunk for each as soon as it is complete.
+// one, calling on_chunk (VPLs, their bounces) for each as soon as it is complete.
 class ChunkReader {
  public:
-  ChunkReader(std::uint64_t total, std::uint64_t chunk_vpls,
-              std::function<void(std::span<const Vpl>)> on_chunk)
-      : on_chunk_(std::move(on_chunk)) {
+  using OnChunk = std::function<void(std::span<const Vpl>, std::span<const std::uint32_t>)>;
+  ChunkReader(std::uint64_t total, std::uint64_t chunk_vpls, OnChunk on_chunk) : on_chunk_(std::move(on_chunk)) {
     chunks_ = total == 0 ? 0 : (total + chunk_vpls - 1) / chunk_vpls;
     base_ = chunks_ ? total / chunks_ : 0;
     larger_ = chunks_ ? total % chunks_ : 0;
     buffer_.reserve(std::size_t(chunks_ ? base_ + (larger_ ? 1 : 0) : 0));
+    bounces_.reserve(buffer_.capacity());
   }
-  void Push(const Vpl& v) {
-    buffer_.push_back(v);
+  void Push(const SortedVpl& v) {
+    buffer_.push_back(v.vpl);
+    bounces_.push_back(v.bounce);
     const std::uint64_t size = base_ + (index_ < larger_ ? 1 : 0);
     if (buffer_.size() == size) {
-      on_chunk_(buffer_);
+      on_chunk_(buffer_, bounces_);
       buffer_.clear();
+      bounces_.clear();
       ++index_;
     }
   }
@@ -48,9 +60,10 @@ class ChunkReader {
   std::uint64_t chunks() const { return chunks_; }
 
  private:
-  std::function<void(std::span<const Vpl>)> on_chunk_;
+  OnChunk on_chunk_;
   std::uint64_t chunks_ = 0, base_ = 0, larger_ = 0, index_ = 0;
   std::vector<Vpl> buffer_;
+  std::vector<std::uint32_t> bounces_;
 };
 
 // CREATEANDSTREAMOUTCHUNK: hands the chunk's tree to the archive writer and keeps its root.
@@ -78,20 +91,21 @@ LightStageResult BuildLightChunksFrom(const Scene& scene, const GeometryChunkSou
   // The budget is shared by the sort, the tracer's wave and the geometry chunk it traces.
   generation.wave_bytes = std::uint64_t(double(host_budget) * kVplWaveBudgetFraction);
   const std::uint64_t reserved = generation.wave_bytes + (geometry ? geometry->LoadBytes() : 0);
-  const std::uint64_t sort_budget = std::max(ExternalSorter<Vpl>::kMinBudgetBytes,
+  const std::uint64_t sort_budget = std::max(ExternalSorter<SortedVpl>::kMinBudgetBytes,
                                              host_budget > reserved ? host_budget - reserved : 0);
-  ExternalSorter<Vpl> sorter(host_budget < ExternalSorter<Vpl>::kMinBudgetBytes ? host_budget : sort_budget, temp_dir);
+  ExternalSorter<SortedVpl> sorter(host_budget < ExternalSorter<SortedVpl>::kMinBudgetBytes ? host_budget : sort_budget,
+                                   temp_dir);
   result.stats = OutOfCoreSortVpl(scene, geometry, generation, result.morton_bounds, sorter);
   OOC_CHECK(sorter.size() == result.stats.vpls);
 
-  ChunkReader reader(sorter.size(), chunk_vpls, [&](std::span<const Vpl> chunk) {
-    const LightTree tree = ConstructKdTree(chunk);
+  ChunkReader reader(sorter.size(), chunk_vpls, [&](std::span<const Vpl> chunk, std::span<const std::uint32_t> bounces) {
+    const LightTree tree = ConstructKdTree(chunk, bounces);
     CreateAndStreamOutChunk(std::uint32_t(result.chunk_summaries.size()), tree, stream_out, result);
   });
   if (reader.chunks() > 0x7FFFFFFFull)
     ThrowResourceLimit("light chunks: " + std::to_string(reader.chunks()) + " VPL chunks exceed 2^31 - 1 (raise --chunk-vpls)");
   Progress progress("VPL chunks", reader.chunks());
-  sorter.Finish([&](std::uint64_t, const Vpl& v) {
+  sorter.Finish([&](std::uint64_t, const SortedVpl& v) {
     reader.Push(v);
     progress.Set(reader.chunks_read());
   });

@@ -157,8 +157,13 @@ bool Finite3(const float* v) { return std::isfinite(v[0]) && std::isfinite(v[1])
 
 }  // namespace
 
-LightTree ConstructKdTree(std::span<const Vpl> vpls) {
+LightTree ConstructKdTree(std::span<const Vpl> vpls) { return ConstructKdTree(vpls, {}); }
+
+LightTree ConstructKdTree(std::span<const Vpl> vpls, std::span<const std::uint32_t> bounces) {
   LightTree tree;
+  if (!bounces.empty() && bounces.size() != vpls.size())
+    ThrowBadArguments("light tree: " + std::to_string(bounces.size()) + " bounce numbers for " +
+                      std::to_string(vpls.size()) + " VPLs");
   if (vpls.empty()) return tree;
   if (vpls.size() > kMaxItems)
     ThrowResourceLimit("light tree: a chunk of " + std::to_string(vpls.size()) + " VPLs exceeds " +
@@ -214,6 +219,10 @@ LightTree ConstructKdTree(std::span<const Vpl> vpls) {
       tree.leaf_position[3 * std::size_t(k) + c] = v.position[c];
       tree.leaf_normal[3 * std::size_t(k) + c] = v.normal[c];
     }
+  }
+  if (!bounces.empty()) {
+    tree.leaf_bounce.resize(n);
+    for (std::uint32_t k = 0; k < n; ++k) tree.leaf_bounce[k] = bounces[order[k]];
   }
   OOC_CHECK(tree.internal_count() == n - 1);
   OOC_CHECK(tree.node_index.size() == 2 * (std::size_t(n) + n - 1));

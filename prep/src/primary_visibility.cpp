@@ -75,7 +75,8 @@ std::vector<layout::SurfaceSample> PrimaryVisibility::Samples(const Scene& scene
   for (std::size_t r = 0; r < dirs_.size(); ++r) {
     const ClosestHit& h = hits_[r];
     if (h.prim == layout::kInvalidIndex) continue;
-    const SceneTriangle& tri = scene.triangles[h.prim];
+    // A copy: a streamed scene reads the hit triangle from its file (one pread per sample).
+    const SceneTriangle tri = scene.triangle(h.prim);
     const float b1 = h.u, b2 = h.v, b0 = 1.0f - b1 - b2;
     // Interpolating the vertices keeps the point on the triangle's plane, which the shader's
     // ray offsets rely on (eye + t·d drifts off it at large t).

@@ -11,10 +11,10 @@ bool NonBlack(const float c[3]) { return c[0] > 0 || c[1] > 0 || c[2] > 0; }
 
 }  // namespace
 
+// Both read the triangles per material (Scene::MaterialTriangleCounts), which a streamed
+// scene keeps from its import: no pass over the triangles.
 std::uint64_t GlossyMaterialCount(const Scene& scene) {
-  std::vector<bool> used(scene.materials.size());
-  for (const SceneTriangle& t : scene.triangles)
-    if (t.material < used.size()) used[t.material] = true;
+  const std::vector<std::uint64_t> used = scene.MaterialTriangleCounts();
   std::uint64_t n = 0;
   for (std::size_t m = 0; m < scene.materials.size(); ++m) {
     const layout::Material& mat = scene.materials[m];
@@ -26,18 +26,11 @@ std::uint64_t GlossyMaterialCount(const Scene& scene) {
 nlohmann::json AnalyzeScene(const Scene& scene, const AnalysisInputs& in) {
   std::uint64_t emissive_triangles = 0, reflective_materials = 0;
   const std::uint64_t glossy_materials = GlossyMaterialCount(scene);
-  std::vector<bool> emissive(scene.materials.size()), used(scene.materials.size());
-  for (std::size_t m = 0; m < scene.materials.size(); ++m) {
-    const layout::Material& mat = scene.materials[m];
-    emissive[m] = (mat.flags & layout::kMaterialEmissive) != 0;
-  }
-  for (const SceneTriangle& t : scene.triangles) {
-    if (t.material < used.size()) used[t.material] = true;
-    if (t.material < emissive.size() && emissive[t.material]) ++emissive_triangles;
-  }
+  const std::vector<std::uint64_t> used = scene.MaterialTriangleCounts();
   for (std::size_t m = 0; m < scene.materials.size(); ++m) {
     if (!used[m]) continue;
     const layout::Material& mat = scene.materials[m];
+    if (mat.flags & layout::kMaterialEmissive) emissive_triangles += used[m];
     if (NonBlack(mat.diffuse)) ++reflective_materials;
   }
   std::uint64_t points = 0, spots = 0, directionals = 0;

@@ -119,6 +119,7 @@ struct Emitter {
   glm::vec3 position{0}, axis{0};
   glm::vec3 intensity{0};  // spot: W/sr
   float cos_outer = -1, cos_inner = 1;
+  SceneTriangle triangle{};  // kTriangle: a copy, so paths start without reading the scene's triangles
   DirectionalDisc disc;
   glm::vec3 disc_t{0}, disc_b{0};
 };
@@ -172,7 +173,7 @@ struct Tracer {
     dir = glm::vec3(0.0f, 0.0f, 1.0f);
     switch (e.type) {
       case EmitterType::kTriangle: {
-        const SceneTriangle& tri = scene->triangles[e.index];
+        const SceneTriangle& tri = e.triangle;
         const float su = std::sqrt(rng.Uniform()), u2 = rng.Uniform();
         const float b1 = u2 * su, b2 = 1.0f - su;  // uniform barycentrics (Osada et al.)
         const glm::vec3 p = PointOn(tri, 1.0f - b1 - b2, b1, b2);
@@ -215,8 +216,9 @@ struct Tracer {
   bool Scatter(std::uint32_t b, const ClosestHit& hit, PathState& path, glm::vec3& org, glm::vec3& dir,
                const Deposit& deposit) const {
     if (!hit.hit()) return false;
-    OOC_CHECK(hit.prim < scene->triangles.size());
-    const SceneTriangle& tri = scene->triangles[hit.prim];
+    OOC_CHECK(hit.prim < scene->triangle_count());
+    // A copy: a streamed scene reads the hit triangle from its file (scene.h).
+    const SceneTriangle tri = scene->triangle(hit.prim);
     const float u = hit.u, v = hit.v, w = 1.0f - u - v;
     const glm::vec3 p = PointOn(tri, w, u, v);
     glm::vec3 ng = glm::cross(tri.p[1] - tri.p[0], tri.p[2] - tri.p[0]);
@@ -273,12 +275,13 @@ struct Tracer {
 constexpr std::size_t kInMemoryChunkTriangles = 65536;
 InMemoryGeometryChunks ChunksOf(const Scene& scene) {
   std::vector<GeometryChunk> chunks;
-  if (scene.triangles.empty()) return InMemoryGeometryChunks({});
+  const std::size_t count = std::size_t(scene.triangle_count());
+  if (count == 0) return InMemoryGeometryChunks({});
   EmbreeDevice device;
   std::vector<layout::Triangle> records;
-  for (std::size_t first = 0; first < scene.triangles.size(); first += kInMemoryChunkTriangles) {
+  for (std::size_t first = 0; first < count; first += kInMemoryChunkTriangles) {
     records.clear();
-    for (std::size_t i = first; i < std::min(scene.triangles.size(), first + kInMemoryChunkTriangles); ++i)
+    for (std::size_t i = first; i < std::min(count, first + kInMemoryChunkTriangles); ++i)
       records.push_back(MakeSortRecord(scene, i));
     chunks.push_back(ConstructSbvh(device.get(), records));
   }
@@ -287,15 +290,7 @@ InMemoryGeometryChunks ChunksOf(const Scene& scene) {
 
 }  // namespace
 
-Bounds3 SceneTriangleBounds(const Scene& scene) {
-  Bounds3 b;
-  for (const SceneTriangle& t : scene.triangles)
-    for (const glm::vec3& p : t.p) {
-      const float q[3] = {p.x, p.y, p.z};
-      b.Extend(q);
-    }
-  return b;
-}
+Bounds3 SceneTriangleBounds(const Scene& scene) { return scene.TriangleBounds(); }
 
 DirectionalDisc DirectionalLightDisc(const Bounds3& scene_bounds, glm::vec3 direction) {
   DirectionalDisc disc;
@@ -329,14 +324,14 @@ Bounds3 VplPositionBounds(const Scene& scene) {
 }
 
 VplStats GenerateVpls(const Scene& scene, const VplGenerationParams& params,
-                      const std::function<void(const Vpl&)>& sink) {
+                      const std::function<void(const Vpl&, std::uint32_t bounce)>& sink) {
   // Only triangles that emit or are hit matter; without emitters no chunk is ever traced.
   const InMemoryGeometryChunks chunks = ChunksOf(scene);
   return GenerateVpls(scene, chunks, params, sink);
 }
 
 VplStats GenerateVpls(const Scene& scene, const GeometryChunkSource& geometry, const VplGenerationParams& params,
-                      const std::function<void(const Vpl&)>& sink) {
+                      const std::function<void(const Vpl&, std::uint32_t bounce)>& sink) {
   VplStats stats;
   stats.vpls_per_bounce.assign(params.bounces + 1, 0);
   stats.power_per_bounce.assign(params.bounces + 1, {0, 0, 0});
@@ -353,8 +348,10 @@ VplStats GenerateVpls(const Scene& scene, const GeometryChunkSource& geometry, c
   }
 
   // The emitters and their powers.
-  for (std::size_t i = 0; i < scene.triangles.size(); ++i) {
-    const SceneTriangle& t = scene.triangles[i];
+  // The emissive triangles only: a streamed scene keeps them in memory from its import.
+  for (const IndexedTriangle& emissive : scene.EmissiveTriangles()) {
+    const std::size_t i = std::size_t(emissive.index);
+    const SceneTriangle& t = emissive.triangle;
     if (t.material >= scene.materials.size())
       ThrowBadInput("VPL generation: triangle " + std::to_string(i) + " names material " +
                     std::to_string(t.material) + " of " + std::to_string(scene.materials.size()));
@@ -364,6 +361,7 @@ VplStats GenerateVpls(const Scene& scene, const GeometryChunkSource& geometry, c
     const double area = 0.5 * double(glm::length(glm::cross(t.p[1] - t.p[0], t.p[2] - t.p[0])));
     const double sides = (m.flags & layout::kMaterialDoubleSided) ? 2.0 : 1.0;
     Emitter e{EmitterType::kTriangle, std::uint32_t(i), ke * float(kPiD * area * sides), 0};
+    e.triangle = t;
     e.weight = LuminanceOf(e.power);
     if (!(e.weight > 0) || !std::isfinite(e.weight)) continue;
     tracer.emitters.push_back(e);
@@ -429,7 +427,7 @@ VplStats GenerateVpls(const Scene& scene, const GeometryChunkSource& geometry, c
     ++stats.vpls;
     ++stats.vpls_per_bounce[bounce];
     for (int k = 0; k < 3; ++k) stats.power_per_bounce[bounce][k] += v.energy[k];
-    sink(v);
+    sink(v, bounce);
   };
   if (params.vpl_count == 0) return stats;
   for (const Vpl& v : punctual_vpls) deposit(v, 0);
@@ -448,8 +446,8 @@ VplStats GenerateVpls(const Scene& scene, const GeometryChunkSource& geometry, c
       params.vpl_count > punctual_vpls.size() ? params.vpl_count - punctual_vpls.size() : 0;
   if (remaining == 0) return stats;
 
-  if (scene.triangles.size() > std::size_t(std::numeric_limits<std::uint32_t>::max()))
-    ThrowResourceLimit("VPL generation: " + std::to_string(scene.triangles.size()) +
+  if (scene.triangle_count() > std::size_t(std::numeric_limits<std::uint32_t>::max()))
+    ThrowResourceLimit("VPL generation: " + std::to_string(scene.triangle_count()) +
                        " triangles exceed the 32-bit primitive ids");
 
   // Pilot: the mean number of VPLs per path, from an independent stream (one wave).

@@ -133,7 +133,7 @@ nlohmann::json* CornellArchive::summary_ = nullptr;
 
 TEST_F(CornellArchive, InspectShowsSeveralChunksOfEachKindAndSeveralSubmatrices) {
   const nlohmann::json info = InspectArchive(*archive_);
-  EXPECT_EQ(info["format_version"], "1.1");  // a view without wo needs format 1.1
+  EXPECT_EQ(info["format_version"], "1.2");  // a view without wo needs format 1.1; 1.2 adds leaf_bounce
   EXPECT_EQ(info["geometry"]["triangles"].get<std::uint64_t>(), 36u);
   EXPECT_EQ(info["geometry"]["chunks"].get<std::uint64_t>(), 9u);  // ceil(36 / 4)
   EXPECT_GT(info["lights"]["chunks"].get<std::uint64_t>(), 1u);
@@ -335,6 +335,42 @@ TEST_F(CornellArchive, SubmatricesCoverEverySampleVplPairOnce) {
 }
 
 // --json: counts, bytes and seconds per step.
+// Format 1.2: every light chunk and light block carries its VPLs' bounces; the light blocks
+// copy them with the VPLs; the counts per bounce are the generation's.
+TEST_F(CornellArchive, LightChunksAndBlocksCarryEachVplsBounce) {
+  const ArchiveReader archive = ArchiveReader::Open(*archive_);
+  EXPECT_EQ(archive.header().version_minor, kArchiveVersionMinor);
+  std::map<VplKey, std::uint32_t> bounce_of;
+  std::vector<std::uint64_t> per_bounce(2, 0);
+  for (std::size_t i : archive.FindAll(ChunkKind::kLights)) {
+    const LightTree t = DecodeLightTree(archive.ReadChunk(i), archive.Where(i));
+    ASSERT_TRUE(t.has_leaf_bounce()) << archive.Where(i);
+    for (std::uint32_t l = 0; l < t.leaf_count(); ++l) {
+      ASSERT_LE(t.leaf_bounce[l], 1u);  // --bounces 1
+      ++per_bounce[t.leaf_bounce[l]];
+      bounce_of[Vpl(t, l)] = t.leaf_bounce[l];
+    }
+  }
+  EXPECT_EQ(nlohmann::json(per_bounce), (*summary_)["lights"]["vpls_per_bounce"]);
+  EXPECT_GT(per_bounce[0], 0u);
+  EXPECT_GT(per_bounce[1], 0u);
+  const auto top = archive.FindAll(ChunkKind::kTopLevelLightTree);
+  ASSERT_EQ(top.size(), 1u);
+  EXPECT_FALSE(DecodeLightTree(archive.ReadChunk(top[0]), archive.Where(top[0])).has_leaf_bounce());
+  std::size_t blocks = 0;
+  for (std::size_t i : archive.FindAll(ChunkKind::kLightBlock)) {
+    const LightTree t = DecodeLightTree(archive.ReadChunk(i), archive.Where(i));
+    ASSERT_TRUE(t.has_leaf_bounce()) << archive.Where(i);
+    for (std::uint32_t l = 0; l < t.leaf_count(); ++l) {
+      const auto it = bounce_of.find(Vpl(t, l));
+      ASSERT_NE(it, bounce_of.end());
+      EXPECT_EQ(t.leaf_bounce[l], it->second) << archive.Where(i) << " leaf " << l;
+    }
+    ++blocks;
+  }
+  EXPECT_GT(blocks, 1u);
+}
+
 TEST_F(CornellArchive, JsonSummaryHasCountsBytesAndSecondsPerStep) {
   const nlohmann::json& s = *summary_;
   const nlohmann::json info = InspectArchive(*archive_);
@@ -429,6 +465,56 @@ TEST_F(BuildTest, LightChunkCacheSizeDoesNotChangeTheArchive) {
   EXPECT_TRUE(bytes == ReadBytes(dir_ / "tiny" / "cb.ooc")) << "archives differ";
   EXPECT_TRUE(ReadBytes(GraphPath(dir_ / "large" / "cb.ooc")) == ReadBytes(GraphPath(dir_ / "tiny" / "cb.ooc")))
       << "graph files differ";
+}
+
+// Issue 3: the streamed import (triangles to a file in the scratch directory, read back by the
+// sort front to back and by index for the hits of primary visibility and the light paths) must
+// give the same archive as the in-memory one. The Cornell box plus a tessellated panel (3236
+// triangles) in chunks of 256 under a host budget that makes the triangle sort spill runs.
+TEST_F(BuildTest, StreamedImportGivesTheSameArchiveAsInMemory) {
+  fs::copy_file(kCornellBox.parent_path() / "scene.mtl", dir_ / "scene.mtl");
+  {
+    std::ofstream obj(dir_ / "panel.obj");
+    std::ifstream in(kCornellBox);
+    obj << in.rdbuf() << "\nusemtl white\n";
+    constexpr int kN = 40;  // kN x kN quads on the back wall, slightly in front of it
+    for (int j = 0; j <= kN; ++j)
+      for (int i = 0; i <= kN; ++i)
+        obj << "v " << -0.8 + 1.6 * i / kN << " " << -0.8 + 1.6 * j / kN << " " << -0.9 + 0.01 * ((i * 7 + j * 3) % 5)
+            << "\n";
+    const int first = -(kN + 1) * (kN + 1);  // relative index of the panel's first vertex
+    for (int j = 0; j < kN; ++j)
+      for (int i = 0; i < kN; ++i) {
+        const int a = first + j * (kN + 1) + i, b = a + 1, c = a + kN + 2, d = a + kN + 1;
+        obj << "f " << a << " " << b << " " << c << " " << d << "\n";
+      }
+  }
+  fs::create_directories(dir_ / "streamed");
+  fs::create_directories(dir_ / "memory");
+  BuildOptions streamed = CornellOptions(dir_ / "streamed" / "cb.ooc");
+  streamed.input = dir_ / "panel.obj";
+  streamed.chunk_triangles = 256;
+  streamed.host_budget = 192ull << 10;  // the sort gets 96 KiB: 1536 records per run
+  ASSERT_TRUE(streamed.stream_import);
+  BuildOptions memory = streamed;
+  memory.output = dir_ / "memory" / "cb.ooc";
+  memory.stream_import = false;
+  const nlohmann::json a = Build(streamed);
+  const nlohmann::json b = Build(memory);
+  EXPECT_EQ(a["geometry"]["triangles"], 36u + 2 * 40 * 40);
+  EXPECT_GE(a["geometry"]["sort_runs"].get<std::uint64_t>(), 2u);
+  EXPECT_GT(a["geometry"]["chunks"].get<std::uint64_t>(), 10u);
+  EXPECT_GT(a["lights"]["vpls"].get<std::uint64_t>(), 1000u);
+  EXPECT_GT(a["view"]["samples"].get<std::uint64_t>(), 1000u);
+  EXPECT_EQ(a["geometry"], b["geometry"]);
+  EXPECT_EQ(a["view"], b["view"]);
+  const auto bytes = ReadBytes(dir_ / "streamed" / "cb.ooc");
+  ASSERT_GT(bytes.size(), 4096u);
+  EXPECT_TRUE(bytes == ReadBytes(dir_ / "memory" / "cb.ooc")) << "archives differ";
+  EXPECT_TRUE(ReadBytes(GraphPath(dir_ / "streamed" / "cb.ooc")) == ReadBytes(GraphPath(dir_ / "memory" / "cb.ooc")))
+      << "graph files differ";
+  // The triangle file went with the scratch directory.
+  EXPECT_EQ(Listing(dir_ / "streamed"), (std::set<std::string>{"cb.ooc", "cb.ooc.main.oocg"}));
 }
 
 TEST_F(BuildTest, MissingInputIsBadInputAndWritesNothing) {

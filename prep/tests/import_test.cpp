@@ -744,5 +744,173 @@ TEST_F(ImportTest, GltfTexturesWarnOnce) {
   EXPECT_FLOAT_EQ(s.materials.at(s.triangles[0].material).diffuse[1], 0.25f);  // factors still used
 }
 
+
+// ---------------------------------------------------------------------------------------------
+// Streamed import (issue 3): ImportSceneStreamed writes the triangles to a file and must give
+// exactly ImportScene's scene, bit for bit, through the accessors downstream code uses.
+
+// Imports `p` both ways and compares everything; returns the streamed scene's triangle count.
+std::uint64_t ExpectStreamedMatches(const fs::path& p) {
+  const Scene memory = ImportScene(p);
+  const fs::path file = p.parent_path() / (p.filename().string() + ".triangles");
+  std::uint64_t count = 0;
+  {
+    const Scene streamed = ImportSceneStreamed(p, file);
+    EXPECT_TRUE(streamed.streamed()) << p;
+    EXPECT_TRUE(streamed.triangles.empty()) << p << ": the triangles must not be held in memory";
+    EXPECT_TRUE(fs::is_regular_file(file)) << p;
+    EXPECT_EQ(fs::file_size(file), memory.triangles.size() * sizeof(SceneTriangle)) << p;
+    count = streamed.triangle_count();
+    EXPECT_EQ(count, memory.triangles.size()) << p;
+    EXPECT_EQ(streamed.stats.triangles, memory.stats.triangles) << p;
+    EXPECT_EQ(streamed.stats.faces_read, memory.stats.faces_read) << p;
+    EXPECT_EQ(streamed.stats.dropped_nonfinite, memory.stats.dropped_nonfinite) << p;
+    EXPECT_EQ(streamed.stats.dropped_out_of_range, memory.stats.dropped_out_of_range) << p;
+    EXPECT_EQ(streamed.stats.dropped_degenerate, memory.stats.dropped_degenerate) << p;
+    EXPECT_EQ(streamed.material_names, memory.material_names) << p;
+    EXPECT_EQ(streamed.materials.size(), memory.materials.size()) << p;
+    EXPECT_EQ(0, std::memcmp(streamed.materials.data(), memory.materials.data(),
+                             std::min(streamed.materials.size(), memory.materials.size()) * sizeof(layout::Material)))
+        << p;
+    EXPECT_EQ(streamed.lights.size(), memory.lights.size()) << p;
+    EXPECT_EQ(streamed.camera.has_value(), memory.camera.has_value()) << p;
+    // Sequential and random access give the in-memory triangles' bytes.
+    std::uint64_t seen = 0;
+    streamed.ForEachTriangle([&](std::uint64_t i, const SceneTriangle& t) {
+      ASSERT_EQ(i, seen++);
+      ASSERT_LT(i, memory.triangles.size());
+      EXPECT_EQ(0, std::memcmp(&t, &memory.triangles[i], sizeof t)) << p << " triangle " << i;
+    });
+    EXPECT_EQ(seen, count) << p;
+    for (std::uint64_t i = 0; i < count; i += 1 + count / 97) {
+      const SceneTriangle t = streamed.triangle(i);
+      EXPECT_EQ(0, std::memcmp(&t, &memory.triangles[i], sizeof t)) << p << " triangle " << i;
+    }
+    EXPECT_TRUE(streamed.TriangleBounds() == memory.TriangleBounds()) << p;
+    EXPECT_EQ(streamed.MaterialTriangleCounts(), memory.MaterialTriangleCounts()) << p;
+    const std::vector<IndexedTriangle> se = streamed.EmissiveTriangles(), me = memory.EmissiveTriangles();
+    EXPECT_EQ(se.size(), me.size()) << p;
+    for (std::size_t i = 0; i < std::min(se.size(), me.size()); ++i) {
+      EXPECT_EQ(se[i].index, me[i].index) << p;
+      EXPECT_EQ(0, std::memcmp(&se[i].triangle, &me[i].triangle, sizeof(SceneTriangle))) << p;
+    }
+  }
+  EXPECT_FALSE(fs::exists(file)) << "the triangle file outlives its scene";
+  return count;
+}
+
+TEST_F(ImportTest, StreamedImportMatchesInMemoryImport) {
+  CaptureWarnings([&] {
+    for (const char* name : {"materials.obj", "missing_mtl.obj", "nan_vertex.obj", "out_of_range.obj",
+                             "degenerate.obj", "quad_ascii.ply"}) {
+      fs::copy_file(kData / name, dir_ / name);
+      if (std::string(name) == "materials.obj") fs::copy_file(kData / "materials.mtl", dir_ / "materials.mtl");
+      EXPECT_GT(ExpectStreamedMatches(dir_ / name), 0u) << name;
+    }
+    // Every index form, relative indices, normals, continued lines.
+    EXPECT_EQ(ExpectStreamedMatches(Write("forms.obj",
+                                          "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nvn 0 0 2\nvn 0 0 -1\n"
+                                          "f 1 2 3\nf 1//1 2//1 3//1\nf 1/1/2 2/2/2 3/3/2 4/1/2\nf -4 -3 -2 -1\n"
+                                          "f 1//1 2 3\nf 1 2 \\\n 3\n")),
+              8u);
+    // Faces that name vertices defined after them (pass 1 of the OBJ import reads all vertices
+    // first), materials numbered by first usemtl although faces use them in another order, an
+    // undefined material, faces before any usemtl (the default material), an emitter.
+    Write("order.mtl", "newmtl lamp\nKe 4 4 4\nnewmtl wall\nKd 0.5 0.5 0.5\n");
+    EXPECT_EQ(ExpectStreamedMatches(Write("order.obj",
+                                          "mtllib order.mtl\nf 1 2 3\nusemtl wall\nusemtl lamp\nusemtl ghost\n"
+                                          "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 2 4\nusemtl wall\nf 1 3 4\n"
+                                          "usemtl ghost\nf 2 3 4\nusemtl lamp\nf 4 3 2 1\nf 1 2 9\n")),
+              6u);
+    // PLY faces before the vertex element wait for the vertices.
+    EXPECT_EQ(ExpectStreamedMatches(Write("late.ply",
+                                          "ply\nformat ascii 1.0\nelement face 2\nproperty list uchar int "
+                                          "vertex_indices\nelement vertex 4\nproperty float x\nproperty float y\n"
+                                          "property float z\nend_header\n3 0 1 2\n4 0 1 2 3\n"
+                                          "0 0 0\n1 0 0\n1 1 0\n0 1 0\n")),
+              3u);
+    // glTF: transforms, instancing and lights of the quad scene.
+    EXPECT_GT(ExpectStreamedMatches(Write("quad.glb", Glb(QuadGltf(R"({"byteLength": 108})"), QuadBuffer()))), 0u);
+  });
+  // The material order really differs from the order faces use them in.
+  const Scene order = ImportScene(dir_ / "order.obj");
+  ASSERT_EQ(order.material_names, (std::vector<std::string>{"wall", "lamp", "default"}));
+  EXPECT_EQ(order.EmissiveTriangles().size(), 2u);
+}
+
+TEST_F(ImportTest, StreamedImportOfSharedScenesMatchesInMemory) {
+  SKIP_WITHOUT_SHARED();
+  EXPECT_EQ(ExpectStreamedMatches(SharedScenes() / "bunny-raw" / "bunny.ply"), 69451u);
+  EXPECT_EQ(ExpectStreamedMatches(SharedScenes() / "cornell-box" / "scene.obj"), 36u);
+}
+
+TEST_F(ImportTest, StreamedImportErrorsAreTheInMemoryOnes) {
+  const auto code_of = [](const std::function<void()>& f) {
+    try {
+      f();
+    } catch (const Error& e) {
+      return int(e.code());
+    }
+    return 0;
+  };
+  for (const char* name : {"bad_line.obj", "lying_count.ply"}) {
+    const int memory = code_of([&] { ImportScene(kData / name); });
+    EXPECT_NE(memory, 0) << name;
+    EXPECT_EQ(code_of([&] { ImportSceneStreamed(kData / name, dir_ / "t.bin"); }), memory) << name;
+    EXPECT_FALSE(fs::exists(dir_ / "t.bin")) << name << ": the triangle file outlives a failed import";
+  }
+  ExpectError([&] { ImportSceneStreamed(Write("f.obj", "v 0 0 0\n\nf 1 x 3\n"), dir_ / "t.bin"); },
+              ExitCode::kBadInput, "f.obj:3: bad face vertex 'x'");
+  ExpectError([&] { ImportSceneStreamed(Write("a.obj", "v 0 0 0\nv 0 1 0\nv 1 0 0\nf 1 2 3\n"), dir_ / "no" / "t.bin"); },
+              ExitCode::kWriteFailure, "cannot create the triangle file");
+}
+
+TEST_F(ImportTest, SceneTriangleFileRoundTripsAcrossItsBuffer) {
+  // More triangles than one 1 MiB write/read buffer holds (13,797).
+  constexpr std::uint64_t kCount = 30000;
+  const fs::path path = dir_ / "tri.bin";
+  std::vector<SceneTriangle> expected;
+  {
+    SceneTriangleFile file(path);
+    for (std::uint64_t i = 0; i < kCount; ++i) {
+      SceneTriangle t;
+      const float f = float(i);
+      t.p[0] = {f, -f, 0.5f * f};
+      t.p[1] = {f + 1, 2, 3};
+      t.p[2] = {-1, f, 7};
+      t.n[1] = {0, 0, 1};
+      t.material = std::uint32_t(i % 3);
+      file.Append(t, i % 1000 == 7);
+      expected.push_back(t);
+    }
+    file.FinishWriting();
+    EXPECT_EQ(file.size(), kCount);
+    EXPECT_EQ(fs::file_size(path), kCount * sizeof(SceneTriangle));
+    EXPECT_EQ(file.material_triangles(), (std::vector<std::uint64_t>{10000, 10000, 10000}));
+    ASSERT_EQ(file.emissive().size(), 30u);
+    EXPECT_EQ(file.emissive()[29].index, 29007u);
+    EXPECT_EQ(0, std::memcmp(&file.emissive()[29].triangle, &expected[29007], sizeof(SceneTriangle)));
+    EXPECT_EQ(file.bounds().lo[0], -1.0f);
+    EXPECT_EQ(file.bounds().hi[0], float(kCount));
+    EXPECT_EQ(file.bounds().lo[1], -float(kCount - 1));
+    for (std::uint64_t i : {0ull, 1ull, 13796ull, 13797ull, 13798ull, 29999ull}) {
+      const SceneTriangle t = file.Read(i);
+      EXPECT_EQ(0, std::memcmp(&t, &expected[i], sizeof t)) << i;
+    }
+    std::uint64_t n = 0;
+    file.Scan([&](std::uint64_t i, const SceneTriangle& t) {
+      ASSERT_EQ(i, n++);
+      ASSERT_EQ(0, std::memcmp(&t, &expected[i], sizeof t)) << i;
+    });
+    EXPECT_EQ(n, kCount);
+    // A file cut under the reader is bad input naming the file and the offset, not garbage.
+    fs::resize_file(path, 100 * sizeof(SceneTriangle) + 10);
+    ExpectError([&] { file.Read(100); }, ExitCode::kBadInput, "tri.bin: cannot read triangle 100 back at byte offset 7600");
+    ExpectError([&] { file.Scan([](std::uint64_t, const SceneTriangle&) {}); }, ExitCode::kBadInput,
+                "tri.bin: cannot read triangles 0..");
+  }
+  EXPECT_FALSE(fs::exists(path));
+}
+
 }  // namespace
 }  // namespace ooc::prep

@@ -3,9 +3,11 @@
 #include "ooc/prep/light_tree.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstring>
 #include <filesystem>
+#include <map>
 #include <random>
 #include <vector>
 
@@ -178,6 +180,42 @@ TEST(LightTree, ChunkTreesRoundTripThroughTheArchiveCodec) {
     EXPECT_EQ(d.leaf_energy, t.leaf_energy);
     EXPECT_EQ(d.node_bounds, t.node_bounds);
     EXPECT_EQ(d.node_index, t.node_index);
+  }
+}
+
+// The bounce of each VPL follows its leaf (for the direct / indirect AOVs); the tree is the same
+// as without bounces, and survives the codec.
+TEST(LightTree, LeafBounceFollowsTheLeaves) {
+  const std::vector<Vpl> vpls = RandomVpls(1500, 77, true);
+  std::vector<std::uint32_t> bounces(vpls.size());
+  for (std::size_t i = 0; i < vpls.size(); ++i) bounces[i] = std::uint32_t((i * 7919) % 4);
+  const LightTree t = ConstructKdTree(vpls, bounces);
+  CheckChunkTree(t, vpls);
+  ASSERT_EQ(t.leaf_bounce.size(), vpls.size());
+  // Random positions are distinct: find each leaf's input VPL by its position.
+  std::map<std::array<float, 3>, std::size_t> by_position;
+  for (std::size_t i = 0; i < vpls.size(); ++i)
+    by_position[{vpls[i].position[0], vpls[i].position[1], vpls[i].position[2]}] = i;
+  ASSERT_EQ(by_position.size(), vpls.size());
+  std::vector<std::uint32_t> histogram(4, 0);
+  for (std::uint32_t l = 0; l < t.leaf_count(); ++l) {
+    const auto it = by_position.find({t.leaf_position[3 * l], t.leaf_position[3 * l + 1], t.leaf_position[3 * l + 2]});
+    ASSERT_NE(it, by_position.end());
+    EXPECT_EQ(t.leaf_bounce[l], bounces[it->second]) << "leaf " << l;
+    ++histogram[t.leaf_bounce[l]];
+  }
+  for (std::uint32_t b = 0; b < 4; ++b) EXPECT_GT(histogram[b], 300u);
+  LightTree plain = ConstructKdTree(vpls);
+  EXPECT_FALSE(plain.has_leaf_bounce());
+  plain.leaf_bounce = t.leaf_bounce;
+  EXPECT_EQ(EncodeLightTree(plain), EncodeLightTree(t));
+  EXPECT_EQ(DecodeLightTree(EncodeLightTree(t), "round trip").leaf_bounce, t.leaf_bounce);
+  bounces.pop_back();
+  try {
+    ConstructKdTree(vpls, bounces);
+    ADD_FAILURE() << "mismatched bounce count accepted";
+  } catch (const Error& e) {
+    EXPECT_EQ(e.code(), ExitCode::kBadArguments);
   }
 }
 
@@ -389,9 +427,12 @@ TEST(LightTreeChunks, BuildLightChunksStreamsSortedValidChunks) {
   std::vector<std::uint32_t> indices;
   std::vector<std::vector<Vpl>> streamed;
   double chunk_power = 0;
+  std::vector<std::uint64_t> per_bounce(3, 0);  // from the chunks' leaf_bounce
   LightStageResult r = BuildLightChunks(
       s, gen, Bounds3{{0, 0, 0}, {1, 1, 1}}, 700, 64 << 10, dir, [&](std::uint32_t index, const LightTree& t) {
         indices.push_back(index);
+        EXPECT_EQ(t.leaf_bounce.size(), t.leaf_count()) << "chunk " << index;
+        for (std::uint32_t b : t.leaf_bounce) ++per_bounce[std::min<std::uint32_t>(b, 2)];
         std::vector<Vpl> vpls(t.leaf_count());
         for (std::uint32_t i = 0; i < t.leaf_count(); ++i) {
           std::memcpy(vpls[i].position, &t.leaf_position[3 * i], 12);
@@ -416,6 +457,8 @@ TEST(LightTreeChunks, BuildLightChunksStreamsSortedValidChunks) {
   for (std::uint64_t c : r.chunk_vpls) sum += c;
   EXPECT_EQ(sum, total);
   EXPECT_GT(r.sort_runs, 0u) << "64 KiB budget should have spilled runs";
+  // The bounces went through the spilled sort runs with their VPLs.
+  EXPECT_EQ(per_bounce, r.stats.vpls_per_bounce);
   double generated = 0;
   for (const auto& b : r.stats.power_per_bounce) generated += b[1];
   EXPECT_NEAR(chunk_power, generated, 1e-5 * generated);

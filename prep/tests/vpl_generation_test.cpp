@@ -63,9 +63,13 @@ Scene WhiteBox(float rho) {
   return s;
 }
 
-std::vector<Vpl> Collect(const Scene& s, const VplGenerationParams& p, VplStats* stats = nullptr) {
+std::vector<Vpl> Collect(const Scene& s, const VplGenerationParams& p, VplStats* stats = nullptr,
+                         std::vector<std::uint32_t>* bounces = nullptr) {
   std::vector<Vpl> out;
-  VplStats st = GenerateVpls(s, p, [&](const Vpl& v) { out.push_back(v); });
+  VplStats st = GenerateVpls(s, p, [&](const Vpl& v, std::uint32_t bounce) {
+    out.push_back(v);
+    if (bounces) bounces->push_back(bounce);
+  });
   if (stats) *stats = st;
   return out;
 }
@@ -180,6 +184,36 @@ TEST(VplGeneration, ClosedWhiteBoxConservesEnergy) {
     for (int c = 0; c < 3; ++c)
       EXPECT_NEAR(st.power_per_bounce[b][c] / st.power_per_bounce[0][c], std::pow(rho, float(b)),
                   2e-3 * std::pow(rho, float(b)));
+}
+
+// The sink's bounce numbers (carried to the light-tree leaves for the direct / indirect AOVs):
+// they count as the stats do, and the bounce-0 VPLs are exactly those on the two emitters.
+TEST(VplGeneration, SinkReceivesEachVplsBounce) {
+  const Scene s = WhiteBox(0.5f);
+  VplGenerationParams p;
+  p.vpl_count = 3000;
+  p.bounces = 2;
+  VplStats st;
+  std::vector<std::uint32_t> bounces;
+  const std::vector<Vpl> vpls = Collect(s, p, &st, &bounces);
+  ASSERT_EQ(bounces.size(), vpls.size());
+  std::vector<std::uint64_t> count(3, 0);
+  for (std::size_t i = 0; i < vpls.size(); ++i) {
+    ASSERT_LE(bounces[i], 2u);
+    ++count[bounces[i]];
+    // Emitters: y = 0.9 (x, z in [0.3, 0.5] x [0.3, 0.7]) and y = 0.1 ([0.6, 0.8] x [0.4, 0.6]).
+    const float* q = vpls[i].position;
+    const bool on_a = std::fabs(q[1] - 0.9f) < 1e-5f && q[0] >= 0.3f - 1e-5f && q[0] <= 0.5f + 1e-5f &&
+                      q[2] >= 0.3f - 1e-5f && q[2] <= 0.7f + 1e-5f;
+    const bool on_b = std::fabs(q[1] - 0.1f) < 1e-5f && q[0] >= 0.6f - 1e-5f && q[0] <= 0.8f + 1e-5f &&
+                      q[2] >= 0.4f - 1e-5f && q[2] <= 0.6f + 1e-5f;
+    if (bounces[i] == 0) {
+      EXPECT_TRUE(on_a || on_b) << "direct VPL " << i << " is not on an emitter";
+    }
+  }
+  EXPECT_EQ(count, st.vpls_per_bounce);
+  EXPECT_GT(count[1], 0u);
+  EXPECT_GT(count[2], 0u);
 }
 
 TEST(VplGeneration, ZeroBouncesGiveOnlyDirectVplsOnEmitters) {

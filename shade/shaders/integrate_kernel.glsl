@@ -2,6 +2,10 @@
 // adds the estimates of its unoccluded cut entries, [Walter 2005]'s cluster estimate
 // E_cluster · f_r · G(representative), with the geometry term bounded (lights.glsl: d² clamped
 // from below to min_distance2). The luminance the bound removed is accumulated for the stats.
+// The direct AOV: an entry whose representative VPL has bounce 0 (light tree leaf_bounce) adds
+// its estimate to `direct` too. A cluster may mix bounces; attributing it by its
+// power-proportionally chosen representative keeps the split unbiased, as the cluster estimate
+// itself is; with --exact every entry is a leaf and the split is exact.
 #include "shading_common.glsl"
 
 layout(local_size_x = kShadingLocalSize) in;
@@ -12,7 +16,8 @@ void main() {
   uint s = params.sample_first + i;
   Receiver r = MakeReceiver(s);
   uint base = i * params.max_cut;
-  vec3 sum = vec3(0.0);
+  vec3 sum = vec3(0.0), direct = vec3(0.0);
+  bool split = LbHasLeafBounce();
   float removed = 0.0;
   uint size = 0u, rays = 0u;
   for (uint k = 0u; k < params.max_cut; ++k) {
@@ -21,12 +26,14 @@ void main() {
     ++size;
     vec3 y;
     float unclamped;
-    vec3 f = LeafUnitContribution(r, RepresentativeLeaf(ref), params.min_distance2, y, unclamped);
+    uint leaf = RepresentativeLeaf(ref);
+    vec3 f = LeafUnitContribution(r, leaf, params.min_distance2, y, unclamped);
     if (f == vec3(0.0)) continue;
     ++rays;
     if (occlusion[base + k] != 0u) continue;
     vec3 c = f * RefEnergy(ref);
     sum += c;
+    if (split && LeafBounce(leaf) == 0u) direct += c;
     removed += Luminance(c) * (unclamped - 1.0);
   }
   SampleAccum a = accum[s];
@@ -37,5 +44,9 @@ void main() {
   a.cut_size_sum += float(size);
   a.cuts += 1.0;
   a.shadow_rays += float(rays);
+  a.direct[0] += direct.x;
+  a.direct[1] += direct.y;
+  a.direct[2] += direct.z;
+  if (split) a.split_cuts += 1.0;
   accum[s] = a;
 }

@@ -45,6 +45,10 @@ uint NodeRepresentative(uint j) { return LbWord(LbArray(12u) + 2u * (LbLeafCount
 // The representative leaf of any child reference.
 uint RepresentativeLeaf(uint ref) { return (ref & kLightLeafBit) != 0u ? (ref & ~kLightLeafBit) : NodeRepresentative(ref); }
 vec3 RefEnergy(uint ref) { return (ref & kLightLeafBit) != 0u ? LeafEnergy(ref & ~kLightLeafBit) : NodeEnergy(ref); }
+// Format 1.2's optional leaf_bounce array (header word 13 = its byte offset, flag in word 3):
+// whether the block has it, and a leaf's light-path bounce (0 = direct light).
+bool LbHasLeafBounce() { return (LbWord(3u) & kLightTreeLeafBounce) != 0u; }
+uint LeafBounce(uint i) { return LbWord(LbArray(13u) + i); }
 
 float Luminance(vec3 c) { return 0.2126 * c.x + 0.7152 * c.y + 0.0722 * c.z; }
 

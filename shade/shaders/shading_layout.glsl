@@ -6,6 +6,7 @@
 #define OOC_SHADE_SHADING_LAYOUT_GLSL
 
 #ifdef __cplusplus
+#include <cstddef>
 #include <cstdint>
 namespace ooc::layout {
 using uint = std::uint32_t;
@@ -55,13 +56,16 @@ struct MeshChunkRecord {
   uint reserved1;
 };
 
-// Per-sample accumulators (32 B): radiance, and what the stats report.
+// Per-sample accumulators (48 B): radiance, its direct-light part, and what the stats report.
 struct SampleAccum {
   float radiance[3];
   float clamped_luminance;  // luminance the geometry-term bound removed (unoccluded lights)
   float cut_size_sum;       // summed cut sizes over the sample's submatrices
   float cuts;               // submatrices that shaded the sample
   float shadow_rays;
+  float direct[3];          // the part of radiance from bounce-0 cut entries (the direct AOV)
+  float split_cuts;         // submatrices whose light block knew its VPLs' bounces (== cuts:
+                            // direct is the whole split; else the archive predates format 1.2)
   float reserved;
 };
 
@@ -79,7 +83,7 @@ OOC_SH_CONST(uint, kResolveVisibleEmitters, 1u)  // add the radiance of emitters
 #ifdef __cplusplus
 static_assert(sizeof(ShadingParams) == 64);
 static_assert(sizeof(MeshChunkRecord) == 48);
-static_assert(sizeof(SampleAccum) == 32);
+static_assert(sizeof(SampleAccum) == 48 && offsetof(SampleAccum, direct) == 28 && offsetof(SampleAccum, split_cuts) == 40);
 static_assert(sizeof(ResolveParams) == 20);
 }  // namespace ooc::layout
 #endif

@@ -162,7 +162,7 @@ int main(int argc, char** argv) {
   render->add_flag("--exact", o.exact, "Sum every VPL at every sample (no lightcuts)");
   render->add_option("--stats", o.stats, "Write the stats record (JSON) here");
   render->add_option("--png", o.png, "Also write a tonemapped sRGB PNG preview");
-  render->add_flag("--aovs", o.aovs, "Add direct, indirect and cut_size layers to the EXR");
+  render->add_flag("--aovs", o.aovs, "Add the direct, indirect, emission and cut_size layers to the EXR (README: AOV layers)");
   render->add_option("--device", o.device, "Vulkan device index or name substring (default: prefer discrete)");
   render->add_option("--effects", o.effects,
                      "Force effects on or off for experiments: glossy=on|off, occlusion=on|off, "

@@ -304,7 +304,37 @@ nlohmann::json Render(const RenderOptions& o) {
     cut_aov[view.samples[s].pixel] += acc[s].cut_size_sum * view.samples[s].weight;
   }
   std::vector<ExrChannel> extra;
-  if (o.aovs) extra.push_back({"cut_size", cut_aov});
+  // --aovs: the RGB layers direct (bounce-0 VPLs), indirect (bounce >= 1) and emission (the
+  // emitters the camera sees, which resolve adds); direct + indirect + emission = R, G, B.
+  // They need every light block's leaf_bounce (format 1.2): split_cuts == cuts on every sample.
+  std::vector<float> layers;
+  if (o.aovs) {
+    const bool split = std::all_of(acc.begin(), acc.end(), [](const layout::SampleAccum& a) { return a.split_cuts == a.cuts; });
+    if (split) {
+      layers.assign(9 * pixels, 0.0f);  // plane (3 * layer + channel) of `pixels` floats
+      for (std::size_t s = 0; s < acc.size(); ++s) {
+        const layout::SurfaceSample& smp = view.samples[s];
+        const layout::Material& m = materials[smp.material & layout::kSampleMaterialMask];
+        const bool front = (smp.material & layout::kSampleBackFace) == 0;
+        const bool emits = effects.visible_emitters && (m.flags & layout::kMaterialEmissive) &&
+                           (front || (m.flags & layout::kMaterialDoubleSided));
+        for (int c = 0; c < 3; ++c) {
+          layers[(0 + c) * pixels + smp.pixel] += smp.weight * acc[s].direct[c];
+          layers[(3 + c) * pixels + smp.pixel] += smp.weight * (acc[s].radiance[c] - acc[s].direct[c]);
+          if (emits) layers[(6 + c) * pixels + smp.pixel] += smp.weight * m.emission[c];
+        }
+      }
+      const char* names[3] = {"direct", "indirect", "emission"};
+      for (int l = 0; l < 3; ++l)
+        for (int c = 0; c < 3; ++c)
+          extra.push_back({std::string(names[l]) + "." + "RGB"[c],
+                           std::span<const float>(layers).subspan((3 * l + c) * pixels, pixels)});
+    } else {
+      LogWarn("--aovs: " + archive.name() + " has light blocks without VPL bounce numbers (written before archive " +
+              "format 1.2): no direct, indirect and emission layers, only cut_size; re-run ooc-prep for them");
+    }
+    extra.push_back({"cut_size", cut_aov});
+  }
   WriteExr(o.output.string(), int(view.width), int(view.height), rgb, extra);
   if (!o.png.empty()) WritePng(o.png.string(), int(view.width), int(view.height), rgb);
 

@@ -54,7 +54,9 @@ bool IsKnownChunkKind(ChunkKind kind);
 // (minor versions only add: kinds, optional flags, required flags that older readers then
 // refuse by name) and rejects a newer major version.
 inline constexpr std::uint16_t kArchiveVersionMajor = 1;
-inline constexpr std::uint16_t kArchiveVersionMinor = 1;
+// 1.2 adds the optional leaf_bounce array of light-tree payloads (layout::kLightTreeLeafBounce),
+// which older readers skip.
+inline constexpr std::uint16_t kArchiveVersionMinor = 2;
 // Feature flags. Required flags name features a reader must understand to read the file at
 // all: a set bit this build does not know is rejected (kUnsupported). Optional flags name
 // features a reader may ignore. Format 1.0 defines no flag of either kind; 1.1 defines:

@@ -69,17 +69,21 @@ GeometryChunkHeader DecodeGeometryChunkHeader(std::span<const std::byte> payload
 // ---------------------------------------------------------------------------------------------
 // Light-tree payload (ChunkKind::kLights, seed §1.2): layout::LightTreeHeader (64 B) at offset
 // 0, then the SoA arrays at the header's offsets, each 256-aligned, in the order of the
-// header's offset fields, zero padding between them.
+// header's offset fields, zero padding between them. Format 1.2 adds the optional leaf_bounce
+// array after node_index (header flag layout::kLightTreeLeafBounce, leaf_bounce_offset);
+// payloads without it (1.0, 1.1, and trees whose builder knows no bounces) still decode.
 //
 // A light tree (seed §1.2) in SoA form, exactly the arrays of layout::LightTreeHeader.
 // Invariants the decoder enforces (and the encoder checks): a full binary tree reached from
 // `root` that visits every leaf and every internal node exactly once; leaves in tree order (a
 // node's leaves are [first_leaf, first_leaf + leaf_count), its children's ranges adjacent);
 // node_leaf_count and node_index (parent, first leaf) consistent with the tree; all floats
-// finite and energies >= 0. An empty tree has no leaves, no internal nodes and root ==
-// kInvalidIndex.
+// finite and energies >= 0; leaf_bounce empty or one entry per leaf. An empty tree has no
+// leaves, no internal nodes and root == kInvalidIndex.
 struct LightTree {
   std::uint32_t root = layout::kInvalidIndex;  // child reference (kLightLeafBit for a leaf)
+  // The builder's bits. The format's own bit layout::kLightTreeLeafBounce is never set here:
+  // the encoder derives it from leaf_bounce and the decoder clears it.
   std::uint32_t flags = 0;
   std::vector<float> leaf_energy, leaf_position, leaf_normal;  // 3 per leaf
   std::vector<float> node_energy;       // 3 per internal node
@@ -88,6 +92,10 @@ struct LightTree {
   std::vector<std::uint32_t> node_children;    // 2 per internal node
   std::vector<std::uint32_t> node_leaf_count;  // 1 per internal node
   std::vector<std::uint32_t> node_index;       // 2 per node, leaves first
+  // Per leaf (in leaf order): the bounce of the light path that deposited the VPL, 0 for
+  // direct light. Empty when unknown (payloads before format 1.2, top-level trees).
+  std::vector<std::uint32_t> leaf_bounce;
+  bool has_leaf_bounce() const { return !leaf_bounce.empty(); }
   std::uint32_t leaf_count() const { return std::uint32_t(leaf_energy.size() / 3); }
   std::uint32_t internal_count() const { return std::uint32_t(node_energy.size() / 3); }
 };

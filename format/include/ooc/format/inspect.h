@@ -10,7 +10,7 @@ namespace ooc {
 
 // Opens and validates the archive (header, index, every chunk header; the manifest's checksum
 // and shape) and summarizes it with the keys of DESIGN §10:
-//   {"archive", "archive_bytes", "format_version": "1.1", "required_features",
+//   {"archive", "archive_bytes", "format_version": "1.2", "required_features",
 //    "optional_features", "chunks",
 //    "geometry": {"triangles", "chunks", "bounds": {"lo": [x,y,z], "hi": [x,y,z]} | null},
 //    "lights": {"vpls", "chunks"}, "materials",

@@ -75,6 +75,10 @@ OOC_CONST(uint, kLightLeafBit, 0x80000000u)
 //     node_leaf_count[M] uint      leaves under the node
 //   node index       (8 B per node, N + M entries: leaves first, then internal nodes):
 //     node_index[2(N+M)] uint      parent internal node (kInvalidIndex at the root), first leaf
+//   optional (format 1.2, present when flags has kLightTreeLeafBounce):
+//     leaf_bounce[N] uint          the light-path bounce that deposited each VPL (0 = direct
+//                                  light: VPLs on emitters and punctual lights), at
+//                                  leaf_bounce_offset, after node_index
 // Leaves are stored in tree order, so the leaves under a node are
 // [first_leaf, first_leaf + leaf_count).
 struct LightTreeHeader {
@@ -91,8 +95,12 @@ struct LightTreeHeader {
   uint node_children_offset;
   uint node_leaf_count_offset;
   uint node_index_offset;
-  uint reserved[3];
+  uint leaf_bounce_offset;  // kLightTreeLeafBounce: byte offset of leaf_bounce; else 0 (1.0/1.1: reserved)
+  uint reserved[2];
 };
+// LightTreeHeader::flags bit defined by the format (the other bits are the builder's): the
+// payload carries the leaf_bounce array.
+OOC_CONST(uint, kLightTreeLeafBounce, 2u)
 OOC_CONST(uint, kLightTreeLeafBytes, 36u)
 OOC_CONST(uint, kLightTreeInternalBytes, 64u)
 OOC_CONST(uint, kLightTreeIndexBytes, 8u)
@@ -139,7 +147,7 @@ OOC_CONST(uint, kMaterialDoubleSided, 4u)
 #undef OOC_CONST
 static_assert(sizeof(BvhNode) == 64 && offsetof(BvhNode, child) == 48 && offsetof(BvhNode, count) == 56);
 static_assert(sizeof(Triangle) == 48 && offsetof(Triangle, v1) == 16 && offsetof(Triangle, v2) == 32);
-static_assert(sizeof(LightTreeHeader) == 64);
+static_assert(sizeof(LightTreeHeader) == 64 && offsetof(LightTreeHeader, leaf_bounce_offset) == 52);
 static_assert(3 * 4 * 3 == kLightTreeLeafBytes);             // energy, position, normal
 static_assert(4 * (3 + 4 + 6 + 2 + 1) == kLightTreeInternalBytes);
 static_assert(sizeof(SurfaceSample) == 48 && offsetof(SurfaceSample, wo) == 32);

@@ -32,6 +32,10 @@ struct BuildOptions {
   // of host_budget (light_chunk_cache.h). Not a CLI flag: tests set it to check that the cache
   // size never changes the output.
   std::uint64_t light_cache_bytes = 0;
+  // Import streams the triangles to a file in the scratch directory (ImportSceneStreamed, issue 3);
+  // false holds them in memory (ImportScene). Not a CLI flag: tests set it to check that both
+  // give the same archive.
+  bool stream_import = true;
   std::uint32_t min_split_samples = 1024;         // --min-split-samples (PartitionOptions)
   std::uint32_t min_split_vpls = 1024;            // --min-split-vpls (PartitionOptions)
   std::string view = "main";                      // --view

@@ -29,7 +29,7 @@ struct GeometryStageResult {
 // sort gets --host-budget minus this times --chunk-triangles.
 inline constexpr std::uint64_t kChunkBytesPerTriangle = 384;
 
-// Runs seed Algorithm 1 lines 2–9 on scene. Sorted triangles are cut into
+// Runs seed Algorithm 1 lines 2–9 on scene (in memory or streamed; see scene.h). Sorted triangles are cut into
 // ceil(N / chunk_triangles) chunks whose sizes differ by at most one; each chunk gets its SBVH
 // and goes to stream_out(chunk_index, chunk) in index order, then is dropped. The sort keeps
 // at most host_budget bytes (less the chunk under construction) in memory and spills runs to
@@ -44,16 +44,18 @@ GeometryStageResult BuildGeometryChunks(const Scene& scene, std::uint64_t chunk_
 // ---- the steps, exposed for tests and for the VPL half of Algorithm 1 -----------------------
 
 // Bounds of all vertices; throws Error(kBadInput) naming the first triangle with a
-// non-finite vertex.
+// non-finite vertex (in memory; a streamed scene's import already dropped those).
 Bounds3 SceneBounds(const Scene& scene);
 
-// The record OUTOFCORESORTTRIANGLES sorts for scene.triangles[index]: vertices, material,
-// prim_id = index, flags kTriangleEmissive (material emissive) and kTriangleDoubleSidedEmitter
-// (emissive and kMaterialDoubleSided). Throws Error(kBadInput) for a material out of range.
+// The record OUTOFCORESORTTRIANGLES sorts for scene triangle `index` (< triangle_count()):
+// vertices, material, prim_id = index, flags kTriangleEmissive (material emissive) and
+// kTriangleDoubleSidedEmitter (emissive and kMaterialDoubleSided). Throws Error(kBadInput) for
+// a material out of range. The second form takes the triangle already read (`s`).
 layout::Triangle MakeSortRecord(const Scene& scene, std::uint64_t index);
+layout::Triangle MakeSortRecord(const Scene& scene, std::uint64_t index, const SceneTriangle& s);
 
 // OUTOFCORESORTTRIANGLES: adds every triangle to sorter, keyed by the Morton code of its
-// centroid in scene_bounds.
+// centroid in scene_bounds. A streamed scene's triangles are read front to back from its file.
 void OutOfCoreSortTriangles(const Scene& scene, const Bounds3& scene_bounds, ExternalSorter<layout::Triangle>& sorter);
 
 // Sizes of the chunks READCHUNK cuts from `total` sorted elements: ceil(total / chunk)

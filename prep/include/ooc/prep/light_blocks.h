@@ -20,7 +20,8 @@ namespace ooc::prep {
 // E1 / (E0 + E1) (luminance of their energies, drawn from a hash of `seed` and the node). Since
 // leaves are stored in tree order, a node's first leaf (node_index[2k + 1]) is then its
 // representative, chosen recursively with probability E_leaf / E_node. Energies, cones, bounds
-// and leaf counts are copied unchanged.
+// and leaf counts are copied unchanged, and so is leaf_bounce when every chunk tree the
+// subtree enters has it (otherwise the block has none).
 // Preconditions: the trees passed InMemoryLightHierarchy's validation; root is a node of it.
 LightTree ExtractLightBlock(const LightTree& top, std::span<const LightTree> chunks, LightNodeRef root,
                             std::uint64_t seed);

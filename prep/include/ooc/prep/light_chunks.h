@@ -30,12 +30,12 @@ struct LightStageResult {
 // 64-bit Morton code of their position (OUTOFCORESORTVPL) quantised in scene_bounds extended by
 // every VPL position the scene can produce (VplPositionBounds); READCHUNK cuts the sorted stream
 // into ceil(total / chunk_vpls) chunks whose sizes differ by at most one; each gets its
-// CONSTRUCTKDTREE, is handed to stream_out(chunk_index, tree) (CREATEANDSTREAMOUTCHUNK; chunk
+// CONSTRUCTKDTREE (with leaf_bounce: the sort carries each VPL's bounce beside it), is handed to stream_out(chunk_index, tree) (CREATEANDSTREAMOUTCHUNK; chunk
 // indices 0, 1, ... in order) and dropped, keeping only its root summary; finally
 // CONSTRUCTHIGHLEVELKDTREE over the summaries. A scene without emitters gives no chunk and an
 // empty top-level tree.
 //
-// Memory: the sorter holds at most host_budget bytes; besides it one chunk (chunk_vpls × 36 B)
+// Memory: the sorter holds at most host_budget bytes; besides it one chunk (chunk_vpls × 40 B, VPLs and bounces)
 // and its tree (about 3× that) are in memory at a time, and the VPL generation's own chunks
 // (built in memory from the scene by this overload; see the next one for the out-of-core one). temp_dir must exist (sort runs go
 // there and are removed). Throws Error(kBadArguments) for chunk_vpls of 0 or above 2^31 - 1,

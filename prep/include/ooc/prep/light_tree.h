@@ -37,8 +37,8 @@ inline constexpr float kConePadding = 1e-5f;  // radians added to every merged c
 // (N leaves, N - 1 internal nodes, node_index for both), which the format's validator checks.
 // The leaf arrays are only a digest of each chunk, not VPLs: leaf_energy = the chunk's energy,
 // leaf_position = the centre of its bounds, leaf_normal = its cone axis when the cone is a
-// real one (cos >= -1), else 0 0 0. A top-level tree over one chunk has no internal node:
-// root = kLightLeafBit | 0.
+// real one (cos >= -1), else 0 0 0; it has no leaf_bounce. A top-level tree over one chunk has
+// no internal node: root = kLightLeafBit | 0.
 inline constexpr std::uint32_t kLightTreeTopLevel = 1u;
 
 // The summary of a chunk's tree kept in memory after CREATEANDSTREAMOUTCHUNK: its root.
@@ -64,6 +64,11 @@ LightChunkSummary SummarizeLightTree(const LightTree& tree);
 // Throws Error(kBadInput) naming the VPL index for a non-finite position, normal or energy or a
 // negative energy, and Error(kResourceLimit) for more than 2^31 - 1 VPLs. Safe on any input.
 LightTree ConstructKdTree(std::span<const Vpl> vpls);
+// The same, with each VPL's light-path bounce (bounces[i] for vpls[i]; 0 = direct light): the
+// tree's leaf_bounce holds them in leaf order, for the direct / indirect AOV split of
+// ooc-shade. The tree's shape does not depend on the bounces. Throws Error(kBadArguments)
+// when bounces is not empty and its size differs from vpls'; empty bounces = the overload above.
+LightTree ConstructKdTree(std::span<const Vpl> vpls, std::span<const std::uint32_t> bounces);
 
 // CONSTRUCTHIGHLEVELKDTREE over the chunk roots, in chunk-index (stream) order: nodes split the
 // chunk sequence at its middle, which keeps every node's chunks contiguous (the sequence is

@@ -40,7 +40,8 @@ class PrimaryVisibility {
 
   // One SurfaceSample per ray that hit, in pixel order. The shading normal is flipped to the
   // side the camera sees (reflection is two-sided); kSampleBackFace marks samples on the back
-  // of their triangle. Precondition: the chunks' prim_ids index scene.triangles.
+  // of their triangle. Precondition: the chunks' prim_ids index the scene's
+  // triangles (Scene::triangle; a streamed scene reads each hit triangle from its file).
   std::vector<layout::SurfaceSample> Samples(const Scene& scene, PrimaryStats* stats) const;
 
   std::size_t ray_count() const { return dirs_.size(); }

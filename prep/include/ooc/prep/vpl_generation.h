@@ -89,7 +89,8 @@ Bounds3 VplPositionBounds(const Scene& scene);
 
 // Traces the light paths against `geometry` (chunks whose Triangle::prim_id index
 // scene.triangles: hits take their shading normals and materials from the scene) and hands
-// every VPL to `sink`, in a deterministic order (punctual VPLs, then as the header says). A
+// every VPL to `sink` with its bounce (0 = direct light: on an emitter, or a punctual light;
+// b = 1..K for the bounce-b VPLs), in a deterministic order (punctual VPLs, then as the header says). A
 // scene without emitters yields no VPLs and reads no chunk. Precondition: the scene passed
 // import validation (finite vertices, materials indexed in range) and `geometry` holds its
 // triangles; emission and diffuse values are clamped to >= 0 (albedo to <= 1), so
@@ -97,13 +98,13 @@ Bounds3 VplPositionBounds(const Scene& scene);
 // material index is out of range; errors of geometry.Load and of the sink propagate.
 // Memory: the wave (wave_bytes) plus one geometry chunk at a time.
 VplStats GenerateVpls(const Scene& scene, const GeometryChunkSource& geometry, const VplGenerationParams& params,
-                      const std::function<void(const Vpl&)>& sink);
+                      const std::function<void(const Vpl&, std::uint32_t bounce)>& sink);
 
 // The same against chunks built in memory from scene.triangles (in index order, 65536 per
 // chunk, each with its SBVH): for tests and small scenes. Embree failures of the SBVH build
 // become ooc::Error.
 VplStats GenerateVpls(const Scene& scene, const VplGenerationParams& params,
-                      const std::function<void(const Vpl&)>& sink);
+                      const std::function<void(const Vpl&, std::uint32_t bounce)>& sink);
 
 // luminance of linear Rec.709 RGB, the weight emitters are chosen by.
 inline double Luminance(const float rgb[3]) {
