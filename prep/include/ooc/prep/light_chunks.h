@@ -53,8 +53,8 @@ inline constexpr double kVplWaveBudgetFraction = 0.125;
 
 // The same, with the light paths traced against `geometry` (the geometry chunks already
 // streamed out, read back one at a time: no scene-wide acceleration structure, issue 3)
-// instead of chunks built in memory from scene.triangles. `geometry` must hold the scene's
-// triangles (prim_id indexing scene.triangles).
+// instead of chunks built in memory from the scene's triangles. `geometry` must hold the scene's
+// triangles (prim_id indexing Scene::triangle()).
 LightStageResult BuildLightChunks(const Scene& scene, const GeometryChunkSource& geometry,
                                   const VplGenerationParams& generation, const Bounds3& scene_bounds,
                                   std::uint64_t chunk_vpls, std::uint64_t host_budget,

@@ -88,7 +88,7 @@ Bounds3 SceneTriangleBounds(const Scene& scene);
 Bounds3 VplPositionBounds(const Scene& scene);
 
 // Traces the light paths against `geometry` (chunks whose Triangle::prim_id index
-// scene.triangles: hits take their shading normals and materials from the scene) and hands
+// Scene::triangle(): hits take their shading normals and materials from the scene) and hands
 // every VPL to `sink` with its bounce (0 = direct light: on an emitter, or a punctual light;
 // b = 1..K for the bounce-b VPLs), in a deterministic order (punctual VPLs, then as the header says). A
 // scene without emitters yields no VPLs and reads no chunk. Precondition: the scene passed
@@ -100,7 +100,7 @@ Bounds3 VplPositionBounds(const Scene& scene);
 VplStats GenerateVpls(const Scene& scene, const GeometryChunkSource& geometry, const VplGenerationParams& params,
                       const std::function<void(const Vpl&, std::uint32_t bounce)>& sink);
 
-// The same against chunks built in memory from scene.triangles (in index order, 65536 per
+// The same against chunks built in memory from the scene's triangles (in index order, 65536 per
 // chunk, each with its SBVH): for tests and small scenes. Embree failures of the SBVH build
 // become ooc::Error.
 VplStats GenerateVpls(const Scene& scene, const VplGenerationParams& params,
