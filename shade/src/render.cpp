@@ -213,8 +213,8 @@ nlohmann::json Render(const RenderOptions& o) {
   StrategyParams sparams = o.strategy_params;
   sparams.buffer = {budget_bytes, reserve, /*max_prefetch_vertices=*/8};
   ValidateStrategyParams(sparams);
-  const Strategy strategy = ResolveStrategy(ParseStrategy(o.strategy), travel, sparams);
-  std::vector<std::uint32_t> path = SearchTravelPath(travel, strategy, sparams);
+  Strategy strategy = Strategy::kAuto;  // the one that ran, auto resolved
+  std::vector<std::uint32_t> path = SearchTravelPath(travel, ParseStrategy(o.strategy), sparams, &strategy);
   const double search_s = Since(t_search);
   // What the simulator predicts this path loads (nullopt: the scheduler will reject the path).
   const std::optional<SimulationStats> predicted = PredictPath(travel, path, sparams.buffer);

@@ -304,13 +304,21 @@ std::vector<std::vector<std::uint32_t>> DivideIntoSubgraph(const TravelGraph& gr
 }
 
 std::vector<std::uint32_t> AntColony(const TravelGraph& graph, const StrategyParams& params) {
-  const std::uint32_t n_all = graph.vertex_count();
-  if (n_all == 0) return {};
-  const BufferSimulatorOptions sim_options = detail::SimulatorOptions(params);
-  BufferSimulator base(graph, sim_options);  // the state after intact_path_list
   // DIVIDEINTOSUBGRAPH over the best deterministic order (local's or naive1's path, whichever
   // the simulator predicts to load less): its submatrix order is the best we have.
-  const std::vector<std::uint32_t> order = detail::BestDeterministicPath(graph, params).path;
+  if (graph.vertex_count() == 0) return {};
+  return detail::AntColonyFrom(graph, params, detail::BestDeterministicPath(graph, params).path);
+}
+
+namespace detail {
+
+std::vector<std::uint32_t> AntColonyFrom(const TravelGraph& graph, const StrategyParams& params,
+                                         std::vector<std::uint32_t> order) {
+  const std::uint32_t n_all = graph.vertex_count();
+  if (n_all == 0) return {};
+  OOC_CHECK(order.size() == n_all);
+  const BufferSimulatorOptions sim_options = SimulatorOptions(params);
+  BufferSimulator base(graph, sim_options);  // the state after intact_path_list
   const auto subgraphs = DivideIntoSubgraph(graph, order, params.subgraph_size);
 
   const double theta = params.theta > 0 ? params.theta : MeanBlockBytes(graph);
@@ -418,4 +426,5 @@ std::vector<std::uint32_t> AntColony(const TravelGraph& graph, const StrategyPar
   return intact_path;
 }
 
+}  // namespace detail
 }  // namespace ooc::shade

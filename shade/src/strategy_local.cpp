@@ -93,15 +93,7 @@ std::vector<std::uint32_t> LocalSearchDistance(const TravelGraph& graph, const S
   BufferSimulator sim(graph, detail::SimulatorOptions(params));
   constexpr std::uint32_t kNone = BufferSimulator::kNone;
 
-  std::vector<std::uint32_t> by_bytes(n);
-  std::iota(by_bytes.begin(), by_bytes.end(), 0u);
-  {
-    std::vector<std::uint64_t> bytes(n);
-    for (std::uint32_t v = 0; v < n; ++v) bytes[v] = graph.VertexBytes(v);
-    std::sort(by_bytes.begin(), by_bytes.end(), [&](std::uint32_t a, std::uint32_t b) {
-      return bytes[a] != bytes[b] ? bytes[a] < bytes[b] : a < b;
-    });
-  }
+  const std::vector<std::uint32_t> by_bytes = detail::VerticesByBytes(graph);
   std::uint32_t global_cursor = 0;
   UnvisitedCsr sub_lists(graph.submatrix_vertices, n), mesh_lists(graph.mesh_vertices, n);
   auto swap_in = [&](std::uint32_t v) {

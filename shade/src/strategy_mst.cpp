@@ -19,13 +19,7 @@ namespace ooc::shade {
 std::vector<std::uint32_t> Mst(const TravelGraph& graph, const StrategyParams& params) {
   const std::uint32_t n = graph.vertex_count();
   detail::UnvisitedList unvisited(graph, params.seed);
-  std::vector<std::uint32_t> by_bytes(n);
-  std::iota(by_bytes.begin(), by_bytes.end(), 0u);
-  std::vector<std::uint64_t> bytes(n);
-  for (std::uint32_t v = 0; v < n; ++v) bytes[v] = graph.VertexBytes(v);
-  std::sort(by_bytes.begin(), by_bytes.end(), [&](std::uint32_t a, std::uint32_t b) {
-    return bytes[a] != bytes[b] ? bytes[a] < bytes[b] : a < b;
-  });
+  const std::vector<std::uint32_t> by_bytes = detail::VerticesByBytes(graph);
   std::uint32_t global_cursor = 0;
 
   constexpr std::uint32_t kNone = detail::UnvisitedList::kNone;

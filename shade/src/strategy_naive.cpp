@@ -3,6 +3,7 @@
 #include <cmath>
 #include <algorithm>
 #include <limits>
+#include <numeric>
 #include <optional>
 #include <string>
 
@@ -25,6 +26,18 @@ BufferSimulatorOptions SimulatorOptions(const StrategyParams& params) {
   BufferSimulatorOptions o = params.buffer;
   if (o.budget_bytes == 0) o.budget_bytes = std::numeric_limits<std::uint64_t>::max();
   return o;
+}
+
+std::vector<std::uint32_t> VerticesByBytes(const TravelGraph& graph) {
+  const std::uint32_t n = graph.vertex_count();
+  std::vector<std::uint64_t> bytes(n);
+  for (std::uint32_t v = 0; v < n; ++v) bytes[v] = graph.VertexBytes(v);
+  std::vector<std::uint32_t> order(n);
+  std::iota(order.begin(), order.end(), 0u);
+  std::sort(order.begin(), order.end(), [&](std::uint32_t a, std::uint32_t b) {
+    return bytes[a] != bytes[b] ? bytes[a] < bytes[b] : a < b;
+  });
+  return order;
 }
 
 UnvisitedList::UnvisitedList(const TravelGraph& graph, std::uint64_t seed)
@@ -166,19 +179,27 @@ const char* StrategyName(Strategy strategy) {
 // prediction is exact, so of the two fast strategies the one predicted to load less is taken —
 // local on most budgets, naive1 where the budget holds little more than one vertex (a submatrix
 // at a time is then the best order); where that still loads well above the compulsory, ant cut
-// the I/O further at a search cost of about 60 µs per vertex, worth it up to
+// the I/O further at a search cost of about 100 µs per vertex, worth it up to
 // kAutoAntMaxVertices vertices.
 constexpr double kAutoAntAboveAmplification = 1.5;
 constexpr std::uint32_t kAutoAntMaxVertices = 200000;
 
-Strategy ResolveStrategy(Strategy strategy, const TravelGraph& graph, const StrategyParams& params) {
-  if (strategy != Strategy::kAuto) return strategy;
-  if (graph.vertex_count() == 0) return Strategy::kLocal;
-  const detail::PredictedPath best = detail::BestDeterministicPath(graph, params);
+namespace {
+
+// The auto rule on BestDeterministicPath's result.
+Strategy AutoChoice(const TravelGraph& graph, const detail::PredictedPath& best) {
   const double unique = double(std::max<std::uint64_t>(1, graph.TotalBlockBytes()));
   if (graph.vertex_count() <= kAutoAntMaxVertices && double(best.bytes) > kAutoAntAboveAmplification * unique)
     return Strategy::kAnt;
   return best.strategy;
+}
+
+}  // namespace
+
+Strategy ResolveStrategy(Strategy strategy, const TravelGraph& graph, const StrategyParams& params) {
+  if (strategy != Strategy::kAuto) return strategy;
+  if (graph.vertex_count() == 0) return Strategy::kLocal;
+  return AutoChoice(graph, detail::BestDeterministicPath(graph, params));
 }
 
 void ValidateStrategyParams(const StrategyParams& p) {
@@ -197,8 +218,16 @@ void ValidateStrategyParams(const StrategyParams& p) {
 }
 
 std::vector<std::uint32_t> SearchTravelPath(const TravelGraph& graph, Strategy strategy,
-                                            const StrategyParams& params) {
-  switch (ResolveStrategy(strategy, graph, params)) {
+                                            const StrategyParams& params, Strategy* chosen) {
+  if (strategy == Strategy::kAuto && graph.vertex_count() > 0) {
+    detail::PredictedPath best = detail::BestDeterministicPath(graph, params);
+    const Strategy pick = AutoChoice(graph, best);
+    if (chosen) *chosen = pick;
+    return pick == Strategy::kAnt ? detail::AntColonyFrom(graph, params, std::move(best.path)) : std::move(best.path);
+  }
+  const Strategy resolved = ResolveStrategy(strategy, graph, params);
+  if (chosen) *chosen = resolved;
+  switch (resolved) {
     case Strategy::kNaive1:
       return NaiveOne(graph, params);
     case Strategy::kNaive2:

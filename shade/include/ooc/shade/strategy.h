@@ -97,11 +97,13 @@ Strategy ResolveStrategy(Strategy strategy, const TravelGraph& graph, const Stra
 void ValidateStrategyParams(const StrategyParams& params);
 
 // SEARCHTRAVELPATH: a permutation of 0 .. graph.vertex_count()-1 in visiting order.
-// Deterministic for a given graph, strategy and params (whatever params.threads is).
+// Deterministic for a given graph, strategy and params (whatever params.threads is). When
+// `chosen` is given it receives the strategy that ran (ResolveStrategy's answer for kAuto; auto
+// searches naive1's and local's paths once and reuses the one it keeps, or hands it to ant).
 // Preconditions: `graph` came from BuildGraph; params valid (ValidateStrategyParams). local,
 // ant, random and auto throw kResourceLimit when params.buffer cannot hold the largest vertex.
 std::vector<std::uint32_t> SearchTravelPath(const TravelGraph& graph, Strategy strategy,
-                                            const StrategyParams& params);
+                                            const StrategyParams& params, Strategy* chosen = nullptr);
 
 // The strategies themselves (SearchTravelPath dispatches to them). Algorithm 4's NAIVEONE,
 // NAIVETWO and MST; Algorithm 5's LOCALSEARCH; Algorithm 6's ANTCOLONY; the random baseline.
@@ -132,6 +134,8 @@ std::uint64_t NextRandom(std::uint64_t& state);
 double NextUnit(std::uint64_t& state);
 // params.buffer with budget 0 read as unlimited.
 BufferSimulatorOptions SimulatorOptions(const StrategyParams& params);
+// Every vertex sorted by (VertexBytes, id): the fallback candidate order of mst and local.
+std::vector<std::uint32_t> VerticesByBytes(const TravelGraph& graph);
 // Of naive1's and local's paths, the one the simulator predicts to load less (local on a tie),
 // with its prediction: the starting point of ant and of auto. Both keep every path within the
 // budget check, so the prediction always exists.
@@ -141,6 +145,10 @@ struct PredictedPath {
   std::uint64_t bytes = 0;
 };
 PredictedPath BestDeterministicPath(const TravelGraph& graph, const StrategyParams& params);
+// ANTCOLONY with `order` (a permutation of the vertices honouring CanSwapIn, e.g.
+// BestDeterministicPath's) as the division order; AntColony passes BestDeterministicPath's.
+std::vector<std::uint32_t> AntColonyFrom(const TravelGraph& graph, const StrategyParams& params,
+                                         std::vector<std::uint32_t> order);
 
 // unvisited_list of Algorithm 4 with the two searches the strategies need, both amortised O(1):
 // RANDOM (a uniform draw from a seeded generator) and SHORTESTEDGE over a submatrix's or a
