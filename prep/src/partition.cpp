@@ -92,6 +92,23 @@ std::vector<std::uint64_t> ValidateLightTree(const LightTree& tree, std::uint32_
   return vpls;
 }
 
+// Validates the top-level tree over chunks of chunk_vpls VPLs (vpl_count in all): ValidateLightTree,
+// an empty tree only over no VPLs, and a root that reaches every VPL, or some would never be
+// shaded. Returns the VPLs below each top-level internal node.
+std::vector<std::uint64_t> ValidateTopLevelTree(const LightTree& top, const std::vector<std::uint64_t>& chunk_vpls,
+                                                std::uint64_t vpl_count) {
+  std::vector<std::uint64_t> top_vpls = ValidateLightTree(top, kTopLevelChunk, chunk_vpls.size(), &chunk_vpls);
+  if (top.root == layout::kInvalidIndex) {
+    if (vpl_count != 0) ThrowBadInput("top-level light tree: empty but the chunks hold VPLs");
+    return top_vpls;
+  }
+  const std::uint64_t reached = (top.root & kLeafBit) ? chunk_vpls[top.root & ~kLeafBit] : top_vpls[top.root];
+  if (reached != vpl_count)
+    ThrowBadInput("top-level light tree reaches " + std::to_string(reached) + " of " + std::to_string(vpl_count) +
+                  " VPLs");
+  return top_vpls;
+}
+
 void LoadBounds(const float* six, Bounds3& b) {
   for (int k = 0; k < 3; ++k) b.lo[k] = six[k], b.hi[k] = six[3 + k];
 }
@@ -108,17 +125,9 @@ InMemoryLightHierarchy::InMemoryLightHierarchy(const LightTree& top, std::span<c
     ValidateLightTree(chunks[c], std::uint32_t(c), 0, nullptr);
     chunk_vpls[c] = chunks[c].leaf_count();
   }
-  top_vpls_ = ValidateLightTree(top, kTopLevelChunk, chunks.size(), &chunk_vpls);
   for (std::size_t c = 0; c < chunks.size(); ++c) vpl_count_ += chunk_vpls[c];
-  if (top.root == layout::kInvalidIndex) {
-    if (vpl_count_ != 0) ThrowBadInput("top-level light tree: empty but the chunks hold VPLs");
-    return;
-  }
-  // Every chunk must be below the top-level tree, or its VPLs would never be shaded.
-  const std::uint64_t reached = (top.root & kLeafBit) ? chunk_vpls[top.root & ~kLeafBit] : top_vpls_[top.root];
-  if (reached != vpl_count_)
-    ThrowBadInput("top-level light tree reaches " + std::to_string(reached) + " of " +
-                  std::to_string(vpl_count_) + " VPLs");
+  top_vpls_ = ValidateTopLevelTree(top, chunk_vpls, vpl_count_);
+  if (top.root == layout::kInvalidIndex) return;
   for (std::size_t c = 0; c < chunks.size(); ++c)
     if (chunks[c].root == layout::kInvalidIndex)
       ThrowBadInput("light chunk " + std::to_string(c) + " has no VPLs");
@@ -188,15 +197,8 @@ StreamedLightHierarchy::StreamedLightHierarchy(const LightTree& top, const Light
       ThrowBadInput("light chunk " + std::to_string(c) + " has no VPLs");
     vpl_count_ += chunk_vpls[c];
   }
-  top_vpls_ = ValidateLightTree(top, kTopLevelChunk, n, &chunk_vpls);
-  if (top.root == layout::kInvalidIndex) {
-    if (vpl_count_ != 0) ThrowBadInput("top-level light tree: empty but the chunks hold VPLs");
-    return;
-  }
-  const std::uint64_t reached = (top.root & kLeafBit) ? chunk_vpls[top.root & ~kLeafBit] : top_vpls_[top.root];
-  if (reached != vpl_count_)
-    ThrowBadInput("top-level light tree reaches " + std::to_string(reached) + " of " +
-                  std::to_string(vpl_count_) + " VPLs");
+  top_vpls_ = ValidateTopLevelTree(top, chunk_vpls, vpl_count_);
+  if (top.root == layout::kInvalidIndex) return;
   root_ = Canonical({kTopLevelChunk, top.root});
 }
 
