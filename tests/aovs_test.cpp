@@ -13,6 +13,7 @@
 
 #include <gtest/gtest.h>
 
+#include "cornell_test_scenes.h"
 #include "ooc/format/archive.h"
 #include "ooc/format/chunks.h"
 #include "ooc/format/manifest.h"
@@ -57,20 +58,10 @@ class AovTest : public ::testing::Test {
     const fs::path out = *dir_ / name / (name + ".ooc");
     if (fs::exists(out)) return out;
     fs::create_directories(out.parent_path());
-    prep::BuildOptions o;
-    o.input = input;
-    o.output = out;
-    o.camera.eye = glm::vec3(0, 0, 3.9f);
-    o.camera.target = glm::vec3(0, 0, 2.9f);
-    o.camera.up = glm::vec3(0, 1, 0);
-    o.camera.fov_deg = 39.3077f;
-    o.width = o.height = kSize;
-    o.vpls = vpls;
-    o.bounces = bounces;
-    prep::Build(o);
+    prep::Build(ooc::testing::CornellOptions(input, out, kSize, vpls, bounces));
     return out;
   }
-  static fs::path kCornellBox() { return fs::path(OOC_SOURCE_DIR) / "examples/cornell-box/scene.obj"; }
+  static fs::path kCornellBox() { return ooc::testing::CornellBoxScene(); }
 
   static nlohmann::json Render(const fs::path& archive, const std::string& name, bool exact = false,
                                const std::string& effects = "") {
@@ -204,20 +195,7 @@ TEST_F(AovTest, NoBouncesMeansNoIndirectLight) {
 
 // The glossy kernel variant splits the same way (a specular lobe on the white walls).
 TEST_F(AovTest, GlossyVariantSplitsToo) {
-  const fs::path src = fs::path(OOC_SOURCE_DIR) / "examples/cornell-box";
-  const fs::path scene_dir = *dir_ / "glossy_scene";
-  fs::create_directories(scene_dir);
-  fs::copy_file(src / "scene.obj", scene_dir / "scene.obj", fs::copy_options::overwrite_existing);
-  {
-    std::ifstream in(src / "scene.mtl");
-    std::ofstream out(scene_dir / "scene.mtl");
-    std::string line;
-    while (std::getline(in, line)) {
-      out << line << "\n";
-      if (line == "newmtl white") out << "Ks 0.5 0.5 0.5\nNs 60\n";
-    }
-  }
-  const fs::path archive = Prep("glossy", 1, scene_dir / "scene.obj");
+  const fs::path archive = Prep("glossy", 1, ooc::testing::WriteGlossyCornellBox(*dir_ / "glossy_scene"));
   const nlohmann::json stats = Render(archive, "glossy");
   EXPECT_EQ(stats["kernels"]["variant"], "glossy");
   const Layers l = Read("glossy");

@@ -7,6 +7,7 @@
 
 #include <gtest/gtest.h>
 
+#include "cornell_test_scenes.h"
 #include "ooc/format/error.h"
 #include "ooc/prep/build.h"
 #include "ooc/shade/image_metrics.h"
@@ -27,16 +28,7 @@ class EffectsTest : public ::testing::Test {
   void TearDown() override { fs::remove_all(dir_); }
 
   fs::path Prep(const fs::path& input, const std::string& name) {
-    prep::BuildOptions o;
-    o.input = input;
-    o.output = dir_ / (name + ".ooc");
-    o.camera.eye = glm::vec3(0, 0, 3.9f);
-    o.camera.target = glm::vec3(0, 0, 2.9f);
-    o.camera.up = glm::vec3(0, 1, 0);
-    o.camera.fov_deg = 39.3077f;
-    o.width = o.height = 48;
-    o.vpls = 1500;
-    o.bounces = 1;
+    const prep::BuildOptions o = ooc::testing::CornellOptions(input, dir_ / (name + ".ooc"), 48, 1500, 1);
     prep::Build(o);
     return o.output;
   }
@@ -72,18 +64,8 @@ TEST_F(EffectsTest, DiffuseSceneTakesDiffuseKernelsAndMatchesTheFullPipeline) {
 }
 
 TEST_F(EffectsTest, GlossySceneTakesGlossyKernels) {
-  // The Cornell box with a glossy back wall material.
-  const fs::path src = fs::path(OOC_SOURCE_DIR) / "examples/cornell-box";
-  fs::copy_file(src / "scene.obj", dir_ / "scene.obj");
-  std::ifstream in(src / "scene.mtl");
-  std::ofstream out(dir_ / "scene.mtl");
-  std::string line;
-  while (std::getline(in, line)) {
-    out << line << "\n";
-    if (line == "newmtl white") out << "Ks 0.5 0.5 0.5\nNs 60\n";
-  }
-  out.close();
-  const fs::path archive = Prep(dir_ / "scene.obj", "glossy");
+  // The Cornell box with a glossy lobe on the white walls.
+  const fs::path archive = Prep(ooc::testing::WriteGlossyCornellBox(dir_), "glossy");
   const nlohmann::json s = Render(archive, "glossy", "");
   EXPECT_EQ(s["kernels"]["variant"], "glossy");
   EXPECT_TRUE(s["effects"]["glossy"]["simulated"].get<bool>());

@@ -27,31 +27,16 @@
 #include "ooc/shade/image_output.h"
 #include "ooc/shade/render.h"
 #include "ooc/shade/shading_backend.h"
+#include "cornell_test_scenes.h"
 
 namespace ooc {
 namespace {
 
 namespace fs = std::filesystem;
 
-const fs::path kCornellBox = fs::path(OOC_SOURCE_DIR) / "examples/cornell-box/scene.obj";
+using ooc::testing::CornellOptions;
+const fs::path kCornellBox = ooc::testing::CornellBoxScene();
 const fs::path kSharedCornell = fs::path(OOC_SHARED_DIR) / "scenes/cornell-box";
-
-// The camera of examples/cornell-box/README.md and ../shared/scenes/cornell-box/case.json.
-prep::BuildOptions CornellOptions(const fs::path& input, const fs::path& output, std::uint32_t size,
-                                  std::uint64_t vpls, std::uint32_t bounces) {
-  prep::BuildOptions o;
-  o.input = input;
-  o.output = output;
-  o.camera.eye = glm::vec3(0, 0, 3.9f);
-  o.camera.target = glm::vec3(0, 0, 2.9f);
-  o.camera.up = glm::vec3(0, 1, 0);
-  o.camera.fov_deg = 39.3077f;
-  o.camera.fov_axis = prep::FovAxis::kSmaller;
-  o.width = o.height = size;
-  o.vpls = vpls;
-  o.bounces = bounces;
-  return o;
-}
 
 // The archive's block bytes: the payloads of its light blocks and geometry chunks (what a
 // render streams; mesh block chunks only list geometry chunks).

@@ -10,6 +10,7 @@
 
 #include <gtest/gtest.h>
 
+#include "cornell_test_scenes.h"
 #include "ooc/format/archive.h"
 #include "ooc/format/inspect.h"
 #include "ooc/format/manifest.h"
@@ -36,33 +37,12 @@ class SampleFieldsTest : public ::testing::Test {
   void TearDown() override { fs::remove_all(dir_); }
 
   fs::path Prep(const fs::path& input, const std::string& name) {
-    prep::BuildOptions o;
-    o.input = input;
-    o.output = dir_ / (name + ".ooc");
-    o.camera.eye = kEye;
-    o.camera.target = glm::vec3(0, 0, 2.9f);
-    o.camera.up = glm::vec3(0, 1, 0);
-    o.camera.fov_deg = 39.3077f;
-    o.width = o.height = 48;
-    o.vpls = 1500;
-    o.bounces = 1;
+    const prep::BuildOptions o = ooc::testing::CornellOptions(input, dir_ / (name + ".ooc"), 48, 1500, 1);
     prep::Build(o);
     return o.output;
   }
   // The glossy variant of the Cornell box: a specular lobe on the white walls.
-  fs::path GlossyScene() {
-    const fs::path src = fs::path(OOC_SOURCE_DIR) / "examples/cornell-box";
-    fs::create_directories(dir_ / "glossy_scene");
-    fs::copy_file(src / "scene.obj", dir_ / "glossy_scene/scene.obj");
-    std::ifstream in(src / "scene.mtl");
-    std::ofstream out(dir_ / "glossy_scene/scene.mtl");
-    std::string line;
-    while (std::getline(in, line)) {
-      out << line << "\n";
-      if (line == "newmtl white") out << "Ks 0.5 0.5 0.5\nNs 60\n";
-    }
-    return dir_ / "glossy_scene/scene.obj";
-  }
+  fs::path GlossyScene() { return ooc::testing::WriteGlossyCornellBox(dir_ / "glossy_scene"); }
   std::vector<float> Render(const fs::path& archive, const std::string& name, const std::string& effects = "") {
     shade::RenderOptions o;
     o.archive = archive;
