@@ -11,6 +11,8 @@
 #include <random>
 #include <vector>
 
+#include <unistd.h>
+
 #include <gtest/gtest.h>
 
 #include "ooc/format/error.h"
@@ -418,7 +420,8 @@ TEST(LightTreeChunks, BuildLightChunksStreamsSortedValidChunks) {
   s.lights.push_back(point);
 
   const std::filesystem::path dir = std::filesystem::temp_directory_path() /
-                                    ("ooc-light-chunks-test-" + std::to_string(::testing::UnitTest::GetInstance()->random_seed()));
+                                    ("ooc-light-chunks-test-" + std::string(::testing::UnitTest::GetInstance()->current_test_info()->name()) + "_" +
+            std::to_string(::getpid()));
   std::filesystem::create_directories(dir);
   VplGenerationParams gen;
   gen.vpl_count = 5000;
