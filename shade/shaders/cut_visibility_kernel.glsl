@@ -1,18 +1,19 @@
 // VISIBILITYTEST (seed Algorithm 3 line 12) for the lightcuts of one submatrix against one mesh
 // block: one invocation per (sample, cut entry). The shadow segment runs from the sample to the
 // entry's representative VPL (offset off both surfaces, bvh_traverse.glsl) and is tested against
-// every geometry chunk of the block (a box test, then the chunk's SBVH). Occlusion flags are
-// OR-accumulated, so visiting every vertex (submatrix, mesh block) of a submatrix in turn leaves
-// the AND of visibility over all its mesh blocks (DESIGN §6).
+// every geometry chunk of the block (a box test, then the chunk's SBVH). An occluded entry gets
+// kCutOccludedBit in its cut word and is skipped from then on, so visiting every vertex
+// (submatrix, mesh block) of a submatrix in turn leaves the AND of visibility over all its mesh
+// blocks (DESIGN §6). Each entry belongs to one invocation, so no atomics are needed.
 #include "shading_common.glsl"
 
-#define OOC_BVH_NODES_BINDING 6
-#define OOC_BVH_REFS_BINDING 7
-#define OOC_BVH_TRIANGLES_BINDING 8
+#define OOC_BVH_NODES_BINDING 5
+#define OOC_BVH_REFS_BINDING 6
+#define OOC_BVH_TRIANGLES_BINDING 7
 #include "visibility_layout.glsl"
 #include "bvh_traverse.glsl"
 
-layout(std430, set = 0, binding = 9) readonly buffer Chunks { MeshChunkRecord chunks[]; };
+layout(std430, set = 0, binding = 8) readonly buffer Chunks { MeshChunkRecord chunks[]; };
 
 layout(local_size_x = kShadingLocalSize) in;
 
@@ -22,7 +23,7 @@ void main() {
   if (i >= params.sample_count) return;
   uint slot = t;  // i * max_cut + entry
   uint ref = cut_refs[slot];
-  if (ref == kNoLight || occlusion[slot] != 0u) return;
+  if (ref == kNoLight || (ref & kCutOccludedBit) != 0u) return;
   Receiver r = MakeReceiver(params.sample_first + i);
   uint leaf = RepresentativeLeaf(ref);
   vec3 y;
@@ -44,7 +45,7 @@ void main() {
       continue;
     uint o = OccludedInChunk(org, dir, 0.0, tmax, ch.node_count, ch.node_base, ch.ref_base, ch.triangle_base);
     if (o != 0u) {
-      occlusion[slot] = o;
+      cut_refs[slot] = ref | kCutOccludedBit;
       return;
     }
   }

@@ -21,8 +21,9 @@ void main() {
   float removed = 0.0;
   uint size = 0u, rays = 0u;
   for (uint k = 0u; k < params.max_cut; ++k) {
-    uint ref = cut_refs[base + k];
-    if (ref == kNoLight) break;
+    uint word = cut_refs[base + k];
+    if (word == kNoLight) break;
+    uint ref = word & ~kCutOccludedBit;
     ++size;
     vec3 y;
     float unclamped;
@@ -30,7 +31,7 @@ void main() {
     vec3 f = LeafUnitContribution(r, leaf, params.min_distance2, y, unclamped);
     if (f == vec3(0.0)) continue;
     ++rays;
-    if (occlusion[base + k] != 0u) continue;
+    if ((word & kCutOccludedBit) != 0u) continue;
     vec3 c = f * RefEnergy(ref);
     sum += c;
     if (split && LeafBounce(leaf) == 0u) direct += c;

@@ -3,8 +3,10 @@
 // replaces the node with the largest error bound (its upper bound with visibility 1) by its two
 // children, until every node's bound is below params.error times the cut's estimate or the cut
 // holds params.max_cut nodes. With kShadingExact the cut is a run of leaves instead (--exact,
-// processed in passes of max_cut leaves). Writes the cut's references and clears the occlusion
-// flags; visibility and integration follow in the other kernels.
+// processed in passes of max_cut leaves). Writes the cut's references, none occluded yet;
+// visibility and integration follow in the other kernels. params.max_cut is this pass's
+// capacity: the light block's leaf count where that is below the view's max cut size, since a
+// cut never holds more nodes than its tree has leaves.
 #include "shading_common.glsl"
 
 layout(local_size_x = kShadingLocalSize) in;
@@ -50,5 +52,4 @@ void main() {
     for (uint k = 0u; k < n; ++k) cut_refs[base + k] = refs[k];
   }
   for (uint k = n; k < params.max_cut; ++k) cut_refs[base + k] = kNoLight;
-  for (uint k = 0u; k < params.max_cut; ++k) occlusion[base + k] = 0u;
 }

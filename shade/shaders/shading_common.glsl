@@ -1,9 +1,10 @@
 // The descriptor set shared by SAMPLELIGHTCUTS, the cut's VISIBILITYTEST and INTEGRATE (one
 // pipeline layout for the three per-submatrix kernels), and the receiver of a sample.
 //   0 samples (the view's, resident for the whole render)   1 materials
-//   2 light block words                                     3 cut references (state)
-//   4 occlusion flags (state)                               5 per-sample accumulators
-//   6, 7, 8 the mesh block's BVH nodes, refs, triangles     9 the mesh block's chunk records
+//   2 light block words                                     3 the cuts (the submatrix's state:
+//     max_cut words per sample, kCutOccludedBit marking    4 per-sample accumulators
+//     an occluded entry)
+//   5, 6, 7 the mesh block's BVH nodes, refs, triangles     8 the mesh block's chunk records
 #ifndef OOC_SHADE_SHADING_COMMON_GLSL
 #define OOC_SHADE_SHADING_COMMON_GLSL
 
@@ -17,8 +18,7 @@ layout(std430, set = 0, binding = 0) readonly buffer Samples { SurfaceSample sam
 layout(std430, set = 0, binding = 1) readonly buffer Materials { Material materials[]; };
 layout(std430, set = 0, binding = 2) readonly buffer LightBlock { uint light_words[]; };
 layout(std430, set = 0, binding = 3) buffer CutRefs { uint cut_refs[]; };
-layout(std430, set = 0, binding = 4) buffer Occlusion { uint occlusion[]; };
-layout(std430, set = 0, binding = 5) buffer Accum { SampleAccum accum[]; };
+layout(std430, set = 0, binding = 4) buffer Accum { SampleAccum accum[]; };
 
 layout(push_constant) uniform Push { ShadingParams params; };
 

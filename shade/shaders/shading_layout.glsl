@@ -19,6 +19,11 @@ using uint = std::uint32_t;
 OOC_SH_CONST(uint, kMaxCutCapacity, 64u)
 OOC_SH_CONST(uint, kShadingLocalSize, 64u)
 OOC_SH_CONST(uint, kNoLight, 0xFFFFFFFFu)
+// A cut entry of the per-sample state is its child reference (kLightLeafBit for a leaf) with
+// this bit set once VISIBILITYTEST found it occluded by some mesh block: one word per entry, no
+// separate occlusion array. Light blocks hold fewer than 2^30 nodes (PrepareBlock checks), so
+// the bit is free in every reference, and no reference with it set equals kNoLight.
+OOC_SH_CONST(uint, kCutOccludedBit, 0x40000000u)
 
 // Flags of ShadingParams::flags.
 OOC_SH_CONST(uint, kShadingExact, 1u)  // cut = leaves [exact_first, exact_first + exact_count)
@@ -27,7 +32,7 @@ OOC_SH_CONST(uint, kShadingExact, 1u)  // cut = leaves [exact_first, exact_first
 struct ShadingParams {
   uint sample_first;     // the submatrix's samples in the view's sample array
   uint sample_count;
-  uint max_cut;          // cut capacity per sample (<= kMaxCutCapacity)
+  uint max_cut;          // this pass's cut capacity per sample (<= kMaxCutCapacity): the state's stride
   uint root;             // child reference of the light subtree's root in the light block
   uint exact_first;      // kShadingExact: first leaf of this pass
   uint exact_count;      // kShadingExact: leaves in this pass (<= max_cut)

@@ -185,9 +185,10 @@ nlohmann::json Render(const RenderOptions& o) {
     for (std::uint32_t k = 0; k < count; ++k) {
       passes_of[i].push_back(std::uint32_t(passes.size()));
       ShadingPass p{i, k * max_cut, o.exact ? std::min(max_cut, leaves - k * max_cut) : 0};
+      p.cut_capacity = PassCutCapacity(o.exact, p.exact_count, leaves, max_cut);
       passes.push_back(p);
       pass_light_block.push_back(m.light_block);  // shared by its passes and by other submatrices
-      state_bytes.push_back(PassStateBytes(m.sample_count, max_cut, slack));
+      state_bytes.push_back(PassStateBytes(m.sample_count, p.cut_capacity, slack));
     }
   }
   const Effects effects = ResolveEffects(manifest.contains("effects") ? manifest["effects"] : nlohmann::json(),
@@ -246,7 +247,6 @@ nlohmann::json Render(const RenderOptions& o) {
   setup.glossy = effects.glossy;
   setup.error = o.error;
   setup.min_distance2 = (kMinDistanceFraction * extent) * (kMinDistanceFraction * extent);
-  setup.max_cut = max_cut;
   SchedulerStats sstats;
   std::uint64_t bytes_read = 0, bytes_uploaded = 0;
   const char* variant = "";

@@ -21,7 +21,7 @@ extern const std::span<const std::uint32_t> integrate_glossy_spirv;
 namespace ooc::shade {
 namespace {
 
-constexpr std::uint32_t kShadingBindings = 10;
+constexpr std::uint32_t kShadingBindings = 9;
 
 ComputePipelineDesc Desc(const char* name, std::span<const std::uint32_t> spirv) {
   ComputePipelineDesc d;
@@ -58,7 +58,7 @@ struct VulkanShadingBackend::Resident {
 };
 
 struct VulkanShadingBackend::State {
-  Buffer cut_refs, occlusion;
+  Buffer cuts;
 };
 
 std::uint64_t LightBlockDeviceBytes(const ArchiveReader& archive, std::size_t entry, std::uint64_t slack) {
@@ -74,8 +74,13 @@ std::uint64_t MeshBlockDeviceBytes(const ArchiveReader& archive, std::span<const
   return bytes;
 }
 
-std::uint64_t PassStateBytes(std::uint32_t sample_count, std::uint32_t max_cut, std::uint64_t slack) {
-  return 2 * (std::uint64_t(sample_count) * max_cut * 4 + slack);
+std::uint64_t PassStateBytes(std::uint32_t sample_count, std::uint32_t cut_capacity, std::uint64_t slack) {
+  return std::uint64_t(sample_count) * cut_capacity * 4 + slack;
+}
+
+std::uint32_t PassCutCapacity(bool exact, std::uint32_t exact_count, std::uint32_t light_block_leaves,
+                              std::uint32_t max_cut) {
+  return std::max<std::uint32_t>(1, exact ? exact_count : std::min(light_block_leaves, max_cut));
 }
 
 VulkanShadingBackend::VulkanShadingBackend(ShadingSetup setup)
@@ -110,7 +115,18 @@ void VulkanShadingBackend::PrepareBlock(Resident& r) const {
   }
   if (r.id.kind == BlockKind::kLight) {
     // The decoder validates every offset and child reference, so the kernels can trust it.
-    (void)DecodeLightTree(r.host[0], setup_.archive->Where(r.entries[0]));
+    const std::string where = setup_.archive->Where(r.entries[0]);
+    const LightTree t = DecodeLightTree(r.host[0], where);
+    // The passes were sized from the archive index's leaf count (exact passes' leaf ranges,
+    // cut capacities): a tree that disagrees would make the kernels read past its arrays.
+    const std::uint64_t indexed = setup_.archive->entry(r.entries[0]).item_count;
+    if (t.leaf_count() != indexed)
+      ThrowBadInput(where + ": the light tree has " + std::to_string(t.leaf_count()) + " leaves, the archive index says " +
+                    std::to_string(indexed));
+    // The state's cut words keep kCutOccludedBit free of node indices (shading_layout.glsl).
+    if (t.leaf_count() >= layout::kCutOccludedBit || t.internal_count() >= layout::kCutOccludedBit)
+      ThrowUnsupported(where + ": light block of " + std::to_string(t.leaf_count()) +
+                       " leaves; at most 2^30 - 1 are supported");
     return;
   }
   for (std::size_t k = 0; k < r.entries.size(); ++k) {
@@ -218,10 +234,9 @@ void VulkanShadingBackend::Free(BlockId b) { blocks_.erase(graph_->BlockKey(b));
 
 void VulkanShadingBackend::AllocateState(std::uint32_t pass, std::uint64_t /*bytes*/) {
   const auto& sub = setup_.view->submatrices[setup_.passes[pass].submatrix];
-  const VkDeviceSize entries = VkDeviceSize(sub.sample_count) * setup_.max_cut;
+  const VkDeviceSize entries = VkDeviceSize(sub.sample_count) * setup_.passes[pass].cut_capacity;
   auto s = std::make_unique<State>();
-  s->cut_refs = Buffer(*setup_.context, *setup_.budget, entries * 4, BufferKind::kStorage, "cut references");
-  s->occlusion = Buffer(*setup_.context, *setup_.budget, entries * 4, BufferKind::kStorage, "occlusion flags");
+  s->cuts = Buffer(*setup_.context, *setup_.budget, entries * 4, BufferKind::kStorage, "lightcuts");
   states_[pass] = std::move(s);
 }
 
@@ -239,7 +254,7 @@ void VulkanShadingBackend::Visit(std::uint32_t vertex, bool first, bool last) {
   layout::ShadingParams p{};
   p.sample_first = sub.sample_first;
   p.sample_count = sub.sample_count;
-  p.max_cut = setup_.max_cut;
+  p.max_cut = pass.cut_capacity;
   p.root = sub.light_root;
   p.exact_first = pass.exact_first;
   p.exact_count = pass.exact_count;
@@ -250,8 +265,8 @@ void VulkanShadingBackend::Visit(std::uint32_t vertex, bool first, bool last) {
   const BufferBinding unbound(dummy_);
   BufferBinding bindings[kShadingBindings] = {
       BufferBinding(*setup_.samples), BufferBinding(*setup_.materials), BufferBinding(light.words),
-      BufferBinding(state.cut_refs),  BufferBinding(state.occlusion),  BufferBinding(*setup_.accum),
-      unbound, unbound, unbound, unbound};
+      BufferBinding(state.cuts),      BufferBinding(*setup_.accum),    unbound,
+      unbound,                        unbound,                         unbound};
   const VulkanContext& ctx = *setup_.context;
   if (first) {
     const WorkgroupGrid g = MakeWorkgroupGrid(ctx, sub.sample_count, layout::kShadingLocalSize);
@@ -261,17 +276,17 @@ void VulkanShadingBackend::Visit(std::uint32_t vertex, bool first, bool last) {
     batch_.ComputeBarrier();
   }
   if (mesh && mesh->chunk_count > 0) {
-    bindings[6] = BufferBinding(mesh->nodes_buf);
-    bindings[7] = BufferBinding(mesh->refs_buf);
-    bindings[8] = BufferBinding(mesh->triangles_buf);
-    bindings[9] = BufferBinding(mesh->chunks_buf);
+    bindings[5] = BufferBinding(mesh->nodes_buf);
+    bindings[6] = BufferBinding(mesh->refs_buf);
+    bindings[7] = BufferBinding(mesh->triangles_buf);
+    bindings[8] = BufferBinding(mesh->chunks_buf);
     p.chunk_count = mesh->chunk_count;
-    const WorkgroupGrid g = MakeWorkgroupGrid(ctx, std::uint64_t(sub.sample_count) * setup_.max_cut, layout::kShadingLocalSize);
+    const WorkgroupGrid g = MakeWorkgroupGrid(ctx, std::uint64_t(sub.sample_count) * pass.cut_capacity, layout::kShadingLocalSize);
     p.group_count = g.group_count;
     p.group_multiplier = g.multiplier;
     batch_.Dispatch(visibility_, bindings, p, g);
     batch_.ComputeBarrier();
-    for (int k = 6; k < 10; ++k) bindings[k] = unbound;
+    for (int k = 5; k < 9; ++k) bindings[k] = unbound;
   }
   if (last) {
     const WorkgroupGrid g = MakeWorkgroupGrid(ctx, sub.sample_count, layout::kShadingLocalSize);

@@ -19,8 +19,8 @@
 // - A vertex that NEXTIO could not schedule before its turn (the buffer was full of locked
 //   blocks) is loaded synchronously by CHECKBLOCK once the previous vertex is unlocked; the
 //   listing would wait forever there.
-// - Per-submatrix state (cut + occlusion, seed §3: visibility is the AND over the submatrix's
-//   mesh blocks) is allocated when the submatrix's first vertex on the path is scheduled for
+// - Per-submatrix state (the samples' cuts with their occluded flags, seed §3: visibility is
+//   the AND over the submatrix's mesh blocks) is allocated when the submatrix's first vertex on the path is scheduled for
 //   loading and freed after its last vertex ran. It is never evicted, so it is counted in
 //   HASENOUGHBUFFER and in the budget. Since the strategy decides how many states live at
 //   once, the path is checked up front against the budget (kResourceLimit).
@@ -49,7 +49,7 @@ class ShadingBackend {
   virtual void WaitLoaded(BlockId b) = 0;
   // Release block b's device memory: it was evicted, and every Visit that used it finished.
   virtual void Free(BlockId b) = 0;
-  // Allocate / release submatrix i's state (cut + occlusion + radiance) of `bytes` bytes.
+  // Allocate / release submatrix i's state (the samples' cuts with their occluded flags) of `bytes` bytes.
   virtual void AllocateState(std::uint32_t submatrix, std::uint64_t bytes) = 0;
   virtual void FreeState(std::uint32_t submatrix) = 0;
   // Run the kernels of `vertex`: SAMPLELIGHTCUTS when first_of_submatrix, VISIBILITYTEST

@@ -28,6 +28,8 @@ namespace ooc::shade {
 struct ShadingPass {
   std::uint32_t submatrix = 0;  // in the view
   std::uint32_t exact_first = 0, exact_count = 0;
+  // Cut entries per sample that the pass's state holds (PassCutCapacity).
+  std::uint32_t cut_capacity = 1;
 };
 
 struct ShadingSetup {
@@ -45,7 +47,6 @@ struct ShadingSetup {
   bool glossy = false;  // run the glossy kernel variants
   float error = 0.01f;
   float min_distance2 = 0;
-  std::uint32_t max_cut = 0;
 };
 
 // Upper bounds of the device bytes a light block, a mesh block and a pass's state allocate (the
@@ -54,7 +55,14 @@ struct ShadingSetup {
 std::uint64_t LightBlockDeviceBytes(const ArchiveReader& archive, std::size_t entry, std::uint64_t slack);
 std::uint64_t MeshBlockDeviceBytes(const ArchiveReader& archive, std::span<const std::size_t> geometry_entries,
                                    std::uint64_t slack);
-std::uint64_t PassStateBytes(std::uint32_t sample_count, std::uint32_t max_cut, std::uint64_t slack);
+// One word per cut entry per sample (the reference, with kCutOccludedBit once occluded).
+std::uint64_t PassStateBytes(std::uint32_t sample_count, std::uint32_t cut_capacity, std::uint64_t slack);
+// The cut entries a pass needs per sample: its leaves with --exact (at least 1), else the
+// light block's leaf count capped at max_cut (a lightcut never has more nodes than its tree has
+// leaves, so the cuts are the same as with max_cut entries). On the scenes of
+// docs/strategies.md most light blocks hold far fewer than 64 VPLs.
+std::uint32_t PassCutCapacity(bool exact, std::uint32_t exact_count, std::uint32_t light_block_leaves,
+                              std::uint32_t max_cut);
 
 class VulkanShadingBackend final : public ShadingBackend {
  public:

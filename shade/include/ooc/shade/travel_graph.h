@@ -21,7 +21,7 @@
 // other, i.e. the sizes of the destination's blocks that the source does not share. It is
 // directed: (i,j) -> (i,k) costs mesh_block_bytes[k], the reverse mesh_block_bytes[j].
 //
-// Per-submatrix state (cut + occlusion, state_bytes[i]) is not a block: it is allocated, never
+// Per-submatrix state (its samples' cuts with their occluded flags, state_bytes[i]) is not a block: it is allocated, never
 // loaded, so it is no part of an edge weight; the scheduler counts it against the budget from the
 // submatrix's first vertex on the path to its last.
 #pragma once
