@@ -39,7 +39,7 @@ import time
 HERE = os.path.dirname(os.path.abspath(__file__))
 SOURCE = os.path.dirname(HERE)
 SCENES = os.path.join(SOURCE, "..", "shared", "scenes")
-STRATEGIES = ["naive1", "naive2", "mst", "local", "ant", "random", "auto"]
+STRATEGIES = ["naive1", "naive2", "mst", "local", "ant", "sweep", "random", "auto"]
 FRACTIONS = [("1/4", 0.25), ("1/8", 0.125), ("1/16", 0.0625)]
 
 CORNELL_CAMERA = ["--eye", "0,0,3.9", "--target", "0,0,2.9", "--up", "0,1,0", "--fov", "39.3077",

@@ -92,7 +92,7 @@ TEST_F(Strategies, EveryStrategyRendersTheSameImage) {
   const std::uint64_t min_budget = ref_stats["device"]["min_budget_bytes"];
   const std::uint64_t tight = std::max(reserve + unique / 8, min_budget + min_budget / 8);
   int evicting = 0;
-  for (const char* strategy : {"naive1", "naive2", "mst", "local", "ant", "random", "auto"}) {
+  for (const char* strategy : {"naive1", "naive2", "mst", "local", "ant", "sweep", "random", "auto"}) {
     SCOPED_TRACE(strategy);
     std::uint64_t budget = tight;
     int rc = Render(strategy, strategy, budget);

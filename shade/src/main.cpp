@@ -55,7 +55,7 @@ struct ServiceCommands {
     submit_cmd->add_option("--archive", archive, "Archive path relative to the daemon's --root")->required();
     submit_cmd->add_option("--view", view, "View name (default main)");
     submit_cmd->add_option("--strategy", strategy, "Graph traversal strategy")
-        ->check(CLI::IsMember({"naive1", "naive2", "mst", "local", "ant", "random", "auto"}));
+        ->check(CLI::IsMember({"naive1", "naive2", "mst", "local", "ant", "sweep", "random", "auto"}));
     submit_cmd->add_option("--device-budget", device_budget, "Peak device memory, e.g. 256MiB");
     submit_cmd->add_option("--error", error, "Lightcut relative error threshold")->check(CLI::Range(0.0, 1.0));
     submit_cmd->add_flag("--exact", exact, "Sum every VPL at every sample");
@@ -135,9 +135,10 @@ int main(int argc, char** argv) {
   shade::StrategyParams& sp = o.strategy_params;
   std::string local_cost = "buffer";
   render->add_option("--strategy", o.strategy,
-                     "Graph traversal: naive1, naive2, mst, local, ant, random (a baseline), or auto (default: "
-                     "the rule measured in docs/strategies.md)")
-      ->check(CLI::IsMember({"naive1", "naive2", "mst", "local", "ant", "random", "auto"}));
+                     "Graph traversal: naive1, naive2, mst, local, ant (the seed's), sweep (batches swept mesh block "
+                     "by mesh block), random (a baseline), or auto (default: the rule measured in "
+                     "docs/strategies.md)")
+      ->check(CLI::IsMember({"naive1", "naive2", "mst", "local", "ant", "sweep", "random", "auto"}));
   render->add_option("--strategy-seed", sp.seed, "Seed of the strategies' RANDOM (default 1)");
   render->add_option("--local-cost", local_cost,
                      "local's cost: buffer (bytes the simulated buffer loads, default) or distance (the seed's "

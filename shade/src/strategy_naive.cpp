@@ -93,6 +93,10 @@ PredictedPath BestDeterministicPath(const TravelGraph& graph, const StrategyPara
   const std::optional<SimulationStats> predicted = PredictPath(graph, naive, options);
   OOC_CHECK(predicted.has_value());
   if (predicted->bytes_loaded < best.bytes) best = {std::move(naive), Strategy::kNaive1, predicted->bytes_loaded};
+  std::vector<std::uint32_t> sweep = Sweep(graph, params);
+  const std::optional<SimulationStats> swept = PredictPath(graph, sweep, options);
+  // Its batches fit by construction (strategy_sweep.cpp; tests check it), so swept is set.
+  if (swept && swept->bytes_loaded < best.bytes) best = {std::move(sweep), Strategy::kSweep, swept->bytes_loaded};
   return best;
 }
 
@@ -148,11 +152,11 @@ std::vector<std::uint32_t> NaiveTwo(const TravelGraph& graph, const StrategyPara
 
 Strategy ParseStrategy(std::string_view name) {
   for (Strategy s : {Strategy::kNaive1, Strategy::kNaive2, Strategy::kMst, Strategy::kLocal, Strategy::kAnt,
-                     Strategy::kRandom, Strategy::kAuto}) {
+                     Strategy::kSweep, Strategy::kRandom, Strategy::kAuto}) {
     if (name == StrategyName(s)) return s;
   }
   ThrowBadArguments("--strategy '" + std::string(name) +
-                    "': unknown; expected naive1, naive2, mst, local, ant, random or auto");
+                    "': unknown; expected naive1, naive2, mst, local, ant, sweep, random or auto");
 }
 
 const char* StrategyName(Strategy strategy) {
@@ -167,6 +171,8 @@ const char* StrategyName(Strategy strategy) {
       return "local";
     case Strategy::kAnt:
       return "ant";
+    case Strategy::kSweep:
+      return "sweep";
     case Strategy::kRandom:
       return "random";
     case Strategy::kAuto:
@@ -238,6 +244,8 @@ std::vector<std::uint32_t> SearchTravelPath(const TravelGraph& graph, Strategy s
       return LocalSearch(graph, params);
     case Strategy::kAnt:
       return AntColony(graph, params);
+    case Strategy::kSweep:
+      return Sweep(graph, params);
     case Strategy::kRandom:
       return RandomOrder(graph, params);
     case Strategy::kAuto:

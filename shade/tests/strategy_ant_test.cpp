@@ -77,21 +77,27 @@ TEST(StrategyAnt, APermutationThatFitsTheBudget) {
   EXPECT_TRUE(AntColony(empty, {}).empty());
 }
 
-// The ants of one iteration run on threads; the path must not depend on how many.
+// The ants of one iteration run on threads; the path must not depend on how many. From
+// naive1's order (one fixed path), which the ants improve on this graph, so that a different
+// seed gives a different path (from the best deterministic order, sweep's here, ant keeps that
+// order whatever the seed).
 TEST(StrategyAnt, DeterministicForASeedWhateverTheThreadCount) {
   const TravelGraph g = CoherentGraph(300, 40, 8, 21);
   StrategyParams p = Params(g, 42, 0.0625);
   p.ants = 6;
   p.threads = 1;
-  const auto one = AntColony(g, p);
+  const std::vector<std::uint32_t> order = NaiveOne(g, p);
+  const auto one = detail::AntColonyFrom(g, p, order);
+  EXPECT_EQ(AntColony(g, p), AntColony(g, p));
   for (std::uint32_t threads : {2u, 3u, 6u}) {
     p.threads = threads;
-    EXPECT_EQ(AntColony(g, p), one) << threads << " threads";
+    EXPECT_EQ(detail::AntColonyFrom(g, p, order), one) << threads << " threads";
+    EXPECT_EQ(AntColony(g, p), AntColony(g, p));
   }
   bool differs = false;
   for (std::uint64_t seed = 43; seed < 48 && !differs; ++seed) {
     p.seed = seed;
-    differs = AntColony(g, p) != one;
+    differs = detail::AntColonyFrom(g, p, order) != one;
   }
   EXPECT_TRUE(differs) << "the seed must reach the ants";
 }

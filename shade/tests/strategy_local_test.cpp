@@ -62,7 +62,8 @@ TEST(BufferSimulator, PredictsExactlyWhatTheSchedulerLoads) {
       for (std::uint32_t prefetch : {0u, 1u, 8u}) {
         const std::uint64_t reserve = 300;
         const StrategyParams p = Params(seed, Budget(g, fraction, reserve), reserve, prefetch);
-        for (Strategy s : {Strategy::kNaive1, Strategy::kNaive2, Strategy::kMst, Strategy::kLocal, Strategy::kRandom}) {
+        for (Strategy s : {Strategy::kNaive1, Strategy::kNaive2, Strategy::kMst, Strategy::kLocal, Strategy::kSweep,
+                           Strategy::kRandom}) {
           const auto path = SearchTravelPath(g, s, p);
           const auto predicted = PredictPath(g, path, p.buffer);
           NullBackend backend;
@@ -333,17 +334,17 @@ TEST(StrategyParse, NamesParamsAndAuto) {
 // auto never predicts more I/O than naive1 or local, and ant never more than the order it
 // starts from, at budgets from roomy to the least one (where naive1's one submatrix at a time
 // tends to win).
-TEST(StrategyAuto, NeverLoadsMoreThanNaive1OrLocal) {
+TEST(StrategyAuto, NeverLoadsMoreThanNaive1LocalOrSweep) {
   for (std::uint32_t seed = 1; seed <= 3; ++seed) {
     const TravelGraph g = CoherentGraph(80, 16, 4, 50 + seed, 50, seed == 3 ? 4 : 1);
     for (double fraction : {0.5, 0.125, 0.0}) {
       StrategyParams p = Params(seed, Budget(g, fraction, 0), 0, 8);
       if (fraction == 0.0) p.buffer.budget_bytes = BlockResidency::LargestVertexNeed(g, 0);
       auto predict = [&](Strategy s) { return PredictPath(g, SearchTravelPath(g, s, p), p.buffer)->bytes_loaded; };
-      const std::uint64_t naive1 = predict(Strategy::kNaive1), local = predict(Strategy::kLocal);
-      const std::uint64_t chosen = predict(Strategy::kAuto);
-      EXPECT_LE(chosen, std::min(naive1, local)) << "seed " << seed << " fraction " << fraction;
-      EXPECT_LE(predict(Strategy::kAnt), std::min(naive1, local));
+      const std::uint64_t best =
+          std::min({predict(Strategy::kNaive1), predict(Strategy::kLocal), predict(Strategy::kSweep)});
+      EXPECT_LE(predict(Strategy::kAuto), best) << "seed " << seed << " fraction " << fraction;
+      EXPECT_LE(predict(Strategy::kAnt), best);
     }
   }
 }

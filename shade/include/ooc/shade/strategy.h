@@ -32,7 +32,12 @@
 //   ant     ANTCOLONY (strategy_ant.cpp): DIVIDEINTOSUBGRAPH, then per subgraph NUM_ANT ants
 //           on threads for MAX_ITERATIONS, RANDOMSELECT by distance and pheromone,
 //           UPDATEPHEROMONE from the simulated bytes, the buffer state carried over.
-// Baseline, not a strategy of the seed:
+// Ours, not the seed's:
+//   sweep   (strategy_sweep.cpp) batches of submatrices whose states and light blocks fit the
+//           budget together, each batch visited mesh block by mesh block, so a mesh block is
+//           loaded once per batch instead of once per submatrix; for graphs where a submatrix
+//           touches more mesh blocks than the budget holds.
+// Baseline, not a strategy:
 //   random  a seeded random order (strategy_random.cpp), for the benchmark's I/O baseline.
 // auto picks one of them by the rule measured in docs/strategies.md (ResolveStrategy).
 //
@@ -53,7 +58,7 @@
 
 namespace ooc::shade {
 
-enum class Strategy { kNaive1, kNaive2, kMst, kLocal, kAnt, kRandom, kAuto };
+enum class Strategy { kNaive1, kNaive2, kMst, kLocal, kAnt, kSweep, kRandom, kAuto };
 
 // The cost LOCALSEARCH minimises (strategy_local.cpp, docs/strategies.md):
 //   kBuffer    the bytes the simulated buffer must load (and allocate: a new submatrix's state,
@@ -80,17 +85,17 @@ struct StrategyParams {
   std::uint32_t threads = 0;         // [--ant-threads] 0 = min(ants, hardware threads)
 };
 
-// Parses --strategy: "naive1", "naive2", "mst", "local", "ant", "random", "auto" (kAuto, which
+// Parses --strategy: "naive1", "naive2", "mst", "local", "ant", "sweep", "random", "auto" (kAuto, which
 // ResolveStrategy turns into one of the others). Anything else throws ooc::Error kBadArguments
 // listing the names. Safe on any input.
 Strategy ParseStrategy(std::string_view name);
-// "naive1", "naive2", "mst", "local", "ant", "random", "auto".
+// "naive1", "naive2", "mst", "local", "ant", "sweep", "random", "auto".
 const char* StrategyName(Strategy strategy);
 // kAuto -> the strategy the measured rule of docs/strategies.md picks for this graph and
-// params.buffer: of naive1 and local the one whose predicted I/O is lower (the simulator is
-// exact), or ant (which starts from that path and never loads more) when that prediction is
+// params.buffer: of naive1, local and sweep the one whose predicted I/O is lower (the simulator
+// is exact), or ant (which starts from that path and never loads more) when that prediction is
 // above 1.5x the compulsory and the graph has at most 200,000 vertices; any other strategy is
-// returned unchanged. Costs one naive1 and one local search and two simulations for kAuto.
+// returned unchanged. Costs a naive1, a local and a sweep search and three simulations for kAuto.
 Strategy ResolveStrategy(Strategy strategy, const TravelGraph& graph, const StrategyParams& params);
 // Checks the parameters: ants, ant_iterations >= 1, subgraph_size in [2, 4096], alpha, beta >= 0,
 // theta, gamma >= 0 and finite, evaporation in [0, 1]. Throws kBadArguments naming the flag.
@@ -112,6 +117,7 @@ std::vector<std::uint32_t> NaiveTwo(const TravelGraph& graph, const StrategyPara
 std::vector<std::uint32_t> Mst(const TravelGraph& graph, const StrategyParams& params);
 std::vector<std::uint32_t> LocalSearch(const TravelGraph& graph, const StrategyParams& params);
 std::vector<std::uint32_t> AntColony(const TravelGraph& graph, const StrategyParams& params);
+std::vector<std::uint32_t> Sweep(const TravelGraph& graph, const StrategyParams& params);
 std::vector<std::uint32_t> RandomOrder(const TravelGraph& graph, const StrategyParams& params);
 
 // DIVIDEINTOSUBGRAPH (Algorithm 6 line 2): groups the submatrices, whole and in the order of
@@ -136,9 +142,9 @@ double NextUnit(std::uint64_t& state);
 BufferSimulatorOptions SimulatorOptions(const StrategyParams& params);
 // Every vertex sorted by (VertexBytes, id): the fallback candidate order of mst and local.
 std::vector<std::uint32_t> VerticesByBytes(const TravelGraph& graph);
-// Of naive1's and local's paths, the one the simulator predicts to load less (local on a tie),
-// with its prediction: the starting point of ant and of auto. Both keep every path within the
-// budget check, so the prediction always exists.
+// Of naive1's, local's and sweep's paths, the one the simulator predicts to load less (local,
+// then naive1, on a tie), with its prediction: the starting point of ant and of auto. All three
+// keep their paths within the budget check, so the prediction always exists.
 struct PredictedPath {
   std::vector<std::uint32_t> path;
   Strategy strategy = Strategy::kLocal;

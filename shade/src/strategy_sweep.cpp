@@ -1,0 +1,201 @@
+// SWEEP: batches of submatrices, each batch's vertices visited mesh block by mesh block. Not a
+// strategy of the seed: ours, for graphs whose submatrices each touch more mesh blocks than the
+// budget holds (docs/strategies.md, bunny-box), where every strategy of Algorithms 4-6 keeps
+// few submatrices open and reloads most of a submatrix's mesh blocks for the next one.
+//
+// A batch is a set of submatrices whose states and light blocks fit the budget together, less
+// room for two mesh blocks (the one visited and the next) or one (Sweep tries both and keeps
+// the path the buffer simulator predicts to load less). Its vertices are then visited in
+// mesh-block order, so each mesh block of the batch's union is loaded once for all of its
+// submatrices, and the light blocks stay in core across the batch. The batch is
+// grown greedily: each step adds the submatrix whose mesh blocks add the fewest bytes not yet in
+// the batch's union or left in core by the previous batch (ties: more vertices, then lower
+// index), until nothing more fits. The mesh blocks left in core are swept first; the rest in
+// increasing order of how many vertices of later batches still need them, so the ones in most
+// demand are the ones left in core at the end.
+//
+// Every batch's states close within the batch (a submatrix's vertices are all in it), and the
+// batch's states + light blocks + one mesh block fit the budget, so the scheduler's up-front path
+// check always passes; a submatrix that alone exceeds the batch room gets a batch of its own,
+// which the least budget (reserve + largest vertex with its state) always holds.
+//
+// Cost: a lazy min-heap of submatrices by added bytes, decreased through the mesh blocks'
+// vertex lists whenever a block joins the union; O(V log V) per batch in the worst case,
+// O(log S) per addition in practice. A batch stops after kMaxMisfits consecutive candidates
+// that do not fit (the room is nearly full), so a step never scans every submatrix.
+#include <algorithm>
+#include <cstdint>
+#include <optional>
+#include <queue>
+#include <utility>
+#include <vector>
+
+#include "ooc/format/error.h"
+#include "ooc/shade/strategy.h"
+
+namespace ooc::shade {
+namespace {
+
+constexpr std::uint32_t kMaxMisfits = 64;
+
+struct Candidate {
+  std::uint64_t added;  // mesh bytes the submatrix would add to the batch
+  std::uint32_t vertices;
+  std::uint32_t submatrix;
+  // std::priority_queue pops the largest: the largest is the fewest added bytes, then the most
+  // vertices, then the lowest index.
+  bool operator<(const Candidate& o) const {
+    if (added != o.added) return added > o.added;
+    if (vertices != o.vertices) return vertices < o.vertices;
+    return submatrix > o.submatrix;
+  }
+};
+
+// The sweep with batches of at most `room` bytes of states and light blocks (a submatrix
+// that alone needs more gets a batch of its own).
+std::vector<std::uint32_t> SweepWithRoom(const TravelGraph& graph, std::uint64_t free_bytes, std::uint64_t room) {
+  const std::uint32_t S = graph.submatrix_count(), M = graph.mesh_block_count(), L = graph.light_block_count();
+  std::vector<std::uint32_t> path;
+  path.reserve(graph.vertex_count());
+
+  std::vector<std::uint8_t> done(S, 0), in_batch(S, 0), covered(M, 0), resident(M, 0), light_in(L, 0);
+  std::vector<std::uint64_t> added(S, 0);
+  std::vector<std::uint32_t> demand(M, 0);  // vertices of submatrices not yet batched, per mesh block
+  for (std::uint32_t j = 0; j < M; ++j) demand[j] = std::uint32_t(graph.VerticesOfMeshBlock(j).size());
+  for (std::uint32_t i = 0; i < S; ++i)
+    for (std::uint32_t v : graph.VerticesOfSubmatrix(i)) added[i] += graph.MeshBytesOrZero(graph.vertices[v].mesh_block);
+  std::priority_queue<Candidate> heap;
+  auto push = [&](std::uint32_t i) {
+    heap.push({added[i], std::uint32_t(graph.VerticesOfSubmatrix(i).size()), i});
+  };
+  // Mesh block j joins (or leaves) what the batch has in core: its submatrices' added bytes change.
+  auto set_covered = [&](std::uint32_t j, bool on) {
+    if (covered[j] == on) return;
+    covered[j] = on;
+    const std::uint64_t bytes = graph.mesh_block_bytes[j];
+    for (std::uint32_t v : graph.VerticesOfMeshBlock(j)) {
+      const std::uint32_t i = graph.vertices[v].submatrix;
+      if (done[i]) continue;
+      added[i] = on ? added[i] - bytes : added[i] + bytes;
+      push(i);
+    }
+  };
+  for (std::uint32_t i = 0; i < S; ++i) push(i);
+
+  std::uint32_t left = S;
+  std::vector<std::uint32_t> batch, lights, misfits, order, fresh;
+  std::vector<std::uint32_t> kept_list;  // the mesh blocks `resident` marks
+  while (left > 0) {
+    // Grow the batch.
+    batch.clear();
+    lights.clear();
+    misfits.clear();
+    std::uint64_t used = 0;
+    std::uint32_t misfit_run = 0;
+    while (!heap.empty() && misfit_run < kMaxMisfits) {
+      const Candidate c = heap.top();
+      heap.pop();
+      const std::uint32_t i = c.submatrix;
+      if (done[i] || c.added != added[i]) continue;  // stale entry
+      const std::uint32_t l = graph.submatrix_light_block[i];
+      const std::uint64_t need = graph.state_bytes[i] + (light_in[l] ? 0 : graph.light_block_bytes[l]);
+      if (!batch.empty() && used + need > room) {
+        misfits.push_back(i);
+        ++misfit_run;
+        continue;
+      }
+      misfit_run = 0;
+      used += need;
+      if (!light_in[l]) {
+        light_in[l] = 1;
+        lights.push_back(l);
+      }
+      done[i] = 1;
+      in_batch[i] = 1;
+      --left;
+      batch.push_back(i);
+      for (std::uint32_t v : graph.VerticesOfSubmatrix(i)) {
+        const std::uint32_t j = graph.vertices[v].mesh_block;
+        if (j == kNoMeshBlock) continue;
+        --demand[j];
+        set_covered(j, true);
+      }
+    }
+    OOC_CHECK(!batch.empty());
+    for (std::uint32_t i : misfits) push(i);
+    for (std::uint32_t l : lights) light_in[l] = 0;
+
+    // The batch's mesh blocks: those left in core first, then by the demand of later batches.
+    order.clear();
+    fresh.clear();
+    for (std::uint32_t i : batch)
+      for (std::uint32_t v : graph.VerticesOfSubmatrix(i)) {
+        const std::uint32_t j = graph.vertices[v].mesh_block;
+        if (j == kNoMeshBlock) {
+          path.push_back(v);  // needs only its light block
+        } else if (covered[j] != 2) {
+          (resident[j] ? order : fresh).push_back(j);
+          covered[j] = 2;  // listed (still covered)
+        }
+      }
+    std::sort(fresh.begin(), fresh.end(), [&](std::uint32_t a, std::uint32_t b) {
+      return demand[a] != demand[b] ? demand[a] < demand[b] : a < b;
+    });
+    order.insert(order.end(), fresh.begin(), fresh.end());
+    for (std::uint32_t j : order)
+      for (std::uint32_t v : graph.VerticesOfMeshBlock(j))
+        if (in_batch[graph.vertices[v].submatrix]) path.push_back(v);
+    for (std::uint32_t i : batch) in_batch[i] = 0;
+
+    // What stays in core for the next batch: the last blocks swept, as many as fit beside the
+    // next batch's states (estimated by this batch's). Everything else the batch covered (its
+    // union, and what the previous batch left) is uncovered again.
+    for (std::uint32_t j : kept_list) resident[j] = 0;
+    const std::vector<std::uint32_t> previous = std::move(kept_list);
+    kept_list.clear();
+    std::uint64_t kept = 0;
+    for (std::size_t k = order.size(); k-- > 0;) {
+      kept += graph.mesh_block_bytes[order[k]];
+      if (kept + used > free_bytes) break;
+      resident[order[k]] = 1;
+      kept_list.push_back(order[k]);
+    }
+    for (const std::vector<std::uint32_t>* list : {&std::as_const(order), &previous})
+      for (std::uint32_t j : *list) {
+        if (covered[j] == 2) covered[j] = 1;
+        set_covered(j, resident[j] != 0);
+      }
+  }
+  OOC_CHECK(path.size() == graph.vertex_count());
+  return path;
+}
+
+}  // namespace
+
+std::vector<std::uint32_t> Sweep(const TravelGraph& graph, const StrategyParams& params) {
+  if (graph.vertex_count() == 0) return {};
+  const BufferSimulatorOptions options = detail::SimulatorOptions(params);
+  std::uint64_t max_mesh = 0;
+  for (std::uint64_t b : graph.mesh_block_bytes) max_mesh = std::max(max_mesh, b);
+  const std::uint64_t free_bytes = options.budget_bytes - options.reserve_bytes;
+  // Room beside two mesh blocks, the one being visited and the next, so that loading the next
+  // evicts the previous mesh block and not the batch's light blocks (the LRU takes those first
+  // when they were touched before it); or beside one, for batches twice as large at small
+  // budgets, where light blocks get reloaded instead. The simulator (exact) picks: the path
+  // predicted to load less, the first on a tie. It also checks that the budget holds the
+  // largest vertex (kResourceLimit).
+  std::vector<std::uint32_t> best;
+  std::uint64_t best_bytes = 0;
+  for (std::uint64_t kept : {2 * max_mesh, max_mesh}) {
+    std::vector<std::uint32_t> path = SweepWithRoom(graph, free_bytes, free_bytes > kept ? free_bytes - kept : 0);
+    const std::optional<SimulationStats> predicted = PredictPath(graph, path, options);
+    OOC_CHECK(predicted.has_value());  // the batches fit by construction (file comment)
+    if (best.empty() || predicted->bytes_loaded < best_bytes) {
+      best = std::move(path);
+      best_bytes = predicted->bytes_loaded;
+    }
+  }
+  return best;
+}
+
+}  // namespace ooc::shade
