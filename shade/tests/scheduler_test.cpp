@@ -15,6 +15,7 @@
 #include "ooc/format/error.h"
 #include "ooc/shade/block_residency.h"
 #include "ooc/shade/strategy.h"
+#include "strategy_test_graphs.h"
 
 namespace ooc::shade {
 namespace {
@@ -22,18 +23,7 @@ namespace {
 TravelGraph RandomGraph(std::uint32_t submatrices, std::uint32_t mesh_blocks, std::uint32_t max_degree,
                         std::uint32_t seed, std::uint64_t state_bytes = 8) {
   std::mt19937 rng(seed);
-  std::vector<TravelVertex> vertices;
-  for (std::uint32_t i = 0; i < submatrices; ++i) {
-    if (rng() % 16 == 0) {
-      vertices.push_back({i, kNoMeshBlock});
-      continue;
-    }
-    const std::uint32_t degree = 1 + rng() % max_degree;
-    std::set<std::uint32_t> meshes;
-    while (meshes.size() < std::min(degree, mesh_blocks)) meshes.insert(rng() % mesh_blocks);
-    for (std::uint32_t j : meshes) vertices.push_back({i, j});
-  }
-  std::shuffle(vertices.begin(), vertices.end(), rng);
+  const std::vector<TravelVertex> vertices = testing::RandomVertices(submatrices, mesh_blocks, max_degree, rng);
   std::vector<std::uint64_t> sub(submatrices), state(submatrices, state_bytes), mesh(mesh_blocks);
   for (auto& b : sub) b = 100 + rng() % 1000;
   for (auto& b : mesh) b = 100 + rng() % 1000;

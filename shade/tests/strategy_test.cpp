@@ -22,18 +22,7 @@ namespace {
 TravelGraph RandomGraph(std::uint32_t submatrices, std::uint32_t mesh_blocks, std::uint32_t max_degree,
                         std::uint32_t seed) {
   std::mt19937 rng(seed);
-  std::vector<TravelVertex> vertices;
-  for (std::uint32_t i = 0; i < submatrices; ++i) {
-    if (rng() % 16 == 0) {
-      vertices.push_back({i, kNoMeshBlock});
-      continue;
-    }
-    const std::uint32_t degree = 1 + rng() % max_degree;
-    std::set<std::uint32_t> meshes;
-    while (meshes.size() < std::min(degree, mesh_blocks)) meshes.insert(rng() % mesh_blocks);
-    for (std::uint32_t j : meshes) vertices.push_back({i, j});
-  }
-  std::shuffle(vertices.begin(), vertices.end(), rng);
+  const std::vector<TravelVertex> vertices = testing::RandomVertices(submatrices, mesh_blocks, max_degree, rng);
   std::vector<std::uint64_t> sub(submatrices), state(submatrices), mesh(mesh_blocks);
   for (auto& b : sub) b = 1 + rng() % 1000;
   for (auto& b : state) b = 1 + rng() % 100;

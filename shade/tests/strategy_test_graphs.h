@@ -11,6 +11,26 @@
 
 namespace ooc::shade::testing {
 
+// Random vertices, shuffled: each submatrix gets 1..max_degree distinct mesh blocks anywhere, or
+// (one time in 16) the single vertex (i, kNoMeshBlock). The callers draw the block sizes next
+// from the same generator.
+inline std::vector<TravelVertex> RandomVertices(std::uint32_t submatrices, std::uint32_t mesh_blocks,
+                                                std::uint32_t max_degree, std::mt19937& rng) {
+  std::vector<TravelVertex> vertices;
+  for (std::uint32_t i = 0; i < submatrices; ++i) {
+    if (rng() % 16 == 0) {
+      vertices.push_back({i, kNoMeshBlock});
+      continue;
+    }
+    const std::uint32_t degree = 1 + rng() % max_degree;
+    std::set<std::uint32_t> meshes;
+    while (meshes.size() < std::min(degree, mesh_blocks)) meshes.insert(rng() % mesh_blocks);
+    for (std::uint32_t j : meshes) vertices.push_back({i, j});
+  }
+  std::shuffle(vertices.begin(), vertices.end(), rng);
+  return vertices;
+}
+
 // Submatrices over mesh blocks "near" them (as Morton-ordered chunks give), some without any.
 // With share > 1, runs of about `share` consecutive submatrices read one light block (as
 // PARTITIONMATRIX's sample splits against one light subtree give); else each has its own.
