@@ -67,9 +67,10 @@ class Strategies : public ::testing::Test {
   static std::string Archive() { return (Dir() / "cb.ooc").string(); }
   // Renders with `strategy` at `budget` (0: the device's) into Dir()/NAME.exr and NAME.json;
   // returns the exit code.
-  static int Render(const std::string& name, const std::string& strategy, std::uint64_t budget) {
+  static int Render(const std::string& name, const std::string& strategy, std::uint64_t budget,
+                    const std::string& extra = "") {
     std::string cmd = std::string(OOC_SHADE_EXE) + " render " + Archive() + " -o " + (Dir() / (name + ".exr")).string() +
-                      " --stats " + (Dir() / (name + ".json")).string() + " --strategy " + strategy;
+                      " --stats " + (Dir() / (name + ".json")).string() + " --strategy " + strategy + extra;
     if (budget) cmd += " --device-budget " + std::to_string(budget);
     return RunCommand(cmd);
   }
@@ -127,6 +128,21 @@ TEST_F(Strategies, EveryStrategyRendersTheSameImage) {
     EXPECT_LT(std::abs(m.mean_rel_bias), 1e-5);
   }
   EXPECT_GE(evicting, 4) << "the tight budget must make the strategies evict";
+
+  // --eviction lru (the seed's) on naive1's path, which does not depend on the eviction: the
+  // same image, and the bytes the default (min) run predicted for LRU are what LRU loads.
+  ASSERT_EQ(Render("naive1-lru", "naive1", tight, " --eviction lru"), 0);
+  const nlohmann::json lru = ReadJson(Dir() / "naive1-lru.json");
+  const nlohmann::json min = ReadJson(Dir() / "naive1.json");
+  EXPECT_EQ(lru["eviction"], "lru");
+  EXPECT_EQ(min["eviction"], "min");
+  EXPECT_EQ(lru["io"]["predicted_bytes"], lru["io"]["scheduled_bytes"]);
+  EXPECT_EQ(min["io"]["predicted_bytes_by_eviction"]["lru"], lru["io"]["scheduled_bytes"]);
+  EXPECT_EQ(lru["io"]["predicted_bytes_by_eviction"]["min"], min["io"]["scheduled_bytes"]);
+  EXPECT_GT(lru["io"]["evictions"].get<std::uint64_t>(), 0u);
+  const ooc::shade::ExrImage img = ooc::shade::ReadExr((Dir() / "naive1-lru.exr").string());
+  const ooc::shade::ImageMetrics m = ooc::shade::CompareImages(img.rgb, ref.rgb);
+  EXPECT_LT(m.relmse, 1e-8);
 }
 
 }  // namespace

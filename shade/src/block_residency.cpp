@@ -1,4 +1,4 @@
-// The in-core buffer of seed Algorithm 3: descriptors, locks, LRU eviction and the budget.
+// The in-core buffer of seed Algorithm 3: descriptors, locks, eviction (LRU or MIN) and the budget.
 #include "ooc/shade/block_residency.h"
 
 #include <algorithm>
@@ -31,14 +31,17 @@ std::uint64_t BlockResidency::LargestVertexNeed(const TravelGraph& graph, std::u
 }
 
 BlockResidency::BlockResidency(const TravelGraph& graph, std::uint64_t budget_bytes,
-                               std::uint64_t reserve_bytes)
+                               std::uint64_t reserve_bytes, Eviction eviction)
     : graph_(graph),
       budget_(budget_bytes),
       reserve_(reserve_bytes),
+      eviction_(eviction),
       descriptors_(graph.block_count()),
       locks_(graph.block_count(), 0),
       state_live_(graph.submatrix_count(), false),
-      lru_(graph.block_count()) {
+      lru_(graph.block_count()),
+      farthest_(graph.block_count()),
+      next_use_(graph.block_count(), kNeverUsed) {
   if (reserve_bytes > (std::uint64_t{1} << 62)) {
     ThrowResourceLimit("device reserve " + Bytes(reserve_bytes) + " is beyond any device budget");
   }
@@ -92,7 +95,7 @@ bool BlockResidency::HasEnoughBuffer(std::uint32_t v, bool needs_state) const {
   const int count = graph_.BlocksOf(v, blocks);
   std::uint64_t own_evictable = 0;
   for (int k = 0; k < count; ++k) {
-    if (lru_.Contains(graph_.BlockKey(blocks[k]))) own_evictable += graph_.BlockBytes(blocks[k]);
+    if (evictable(blocks[k])) own_evictable += graph_.BlockBytes(blocks[k]);
   }
   return MissingBytes(v, needs_state) <= free_bytes() + (evictable_ - own_evictable);
 }
@@ -101,7 +104,7 @@ std::vector<BlockId> BlockResidency::MakeRoom(std::uint64_t bytes) {
   OOC_CHECK(bytes <= free_bytes() + evictable_);
   std::vector<BlockId> evicted;
   while (free_bytes() < bytes) {
-    const auto key = lru_.PopLeastRecentlyUsed();
+    const auto key = eviction_ == Eviction::kMin ? farthest_.PopFarthest() : lru_.PopLeastRecentlyUsed();
     OOC_CHECK(key.has_value());
     Descriptor& d = descriptors_[*key];
     OOC_CHECK(d.resident() && !d.io_locked() && locks_[*key] == 0 && !d.gpu_write_locked());
@@ -117,19 +120,32 @@ std::vector<BlockId> BlockResidency::MakeRoom(std::uint64_t bytes) {
   return evicted;
 }
 
-void BlockResidency::Lock(BlockId b) {
+bool BlockResidency::evictable(BlockId b) const {
   const std::uint32_t key = graph_.BlockKey(b);
-  if (lru_.Remove(key)) evictable_ -= graph_.BlockBytes(b);
+  return eviction_ == Eviction::kMin ? farthest_.Contains(key) : lru_.Contains(key);
+}
+
+void BlockResidency::BecomeEvictable(std::uint32_t key) {
+  if (eviction_ == Eviction::kMin) {
+    farthest_.Insert(key, next_use_[key]);
+  } else {
+    lru_.Touch(key);
+  }
+  evictable_ += graph_.BlockBytes(graph_.BlockOfKey(key));
+}
+
+void BlockResidency::Lock(BlockId b, std::uint32_t next_use) {
+  const std::uint32_t key = graph_.BlockKey(b);
+  const bool was_evictable = eviction_ == Eviction::kMin ? farthest_.Remove(key) : lru_.Remove(key);
+  if (was_evictable) evictable_ -= graph_.BlockBytes(b);
   ++locks_[key];
+  next_use_[key] = next_use;
 }
 
 void BlockResidency::Unlock(BlockId b) {
   const std::uint32_t key = graph_.BlockKey(b);
   OOC_CHECK(locks_[key] > 0);
-  if (--locks_[key] == 0 && descriptors_[key].resident()) {
-    lru_.Touch(key);
-    evictable_ += graph_.BlockBytes(b);
-  }
+  if (--locks_[key] == 0 && descriptors_[key].resident()) BecomeEvictable(key);
 }
 
 void BlockResidency::BeginLoad(BlockId b, std::uint64_t device_address) {
@@ -150,10 +166,7 @@ void BlockResidency::CompleteLoad(BlockId b) {
   OOC_CHECK(d.io_locked() && !d.resident());
   d.set_io_locked(false);
   d.set_resident(true);
-  if (locks_[key] == 0) {
-    lru_.Touch(key);
-    evictable_ += graph_.BlockBytes(b);
-  }
+  if (locks_[key] == 0) BecomeEvictable(key);
 }
 
 void BlockResidency::AllocateState(std::uint32_t submatrix) {

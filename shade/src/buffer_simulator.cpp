@@ -24,9 +24,11 @@ void BufferSimulator::Set(T& field, T value) {
   field = value;
 }
 
-BufferSimulator::BufferSimulator(const TravelGraph& graph, BufferSimulatorOptions options)
+BufferSimulator::BufferSimulator(const TravelGraph& graph, BufferSimulatorOptions options,
+                                 std::span<const std::uint32_t> planned)
     : graph_(graph),
       options_(options),
+      farthest_(options.eviction == Eviction::kMin ? graph.block_count() : 0),
       max_vertex_bytes_(graph.submatrix_count(), 0),
       block_resident_(graph.block_count(), 0),
       block_locks_(graph.block_count(), 0),
@@ -53,6 +55,12 @@ BufferSimulator::BufferSimulator(const TravelGraph& graph, BufferSimulatorOption
     const std::uint32_t i = graph.vertices[v].submatrix;
     ++sub_remaining_[i];
     max_vertex_bytes_[i] = std::max(max_vertex_bytes_[i], graph.VertexBytes(v));
+  }
+  if (options.eviction == Eviction::kMin) {
+    OOC_CHECK(planned.size() == graph.vertex_count());
+    planned_ = planned;
+    next_uses_ = NextUses(graph, planned);
+    block_next_use_.assign(graph.block_count(), kNeverUsed);
   }
   path_.reserve(graph.vertex_count());
   current_bytes_ = options.reserve_bytes;
@@ -135,17 +143,26 @@ void BufferSimulator::Touch(std::uint32_t key) {
   lru_.push_back({next_stamp_, key});
 }
 
-void BufferSimulator::Lock(std::uint32_t key) {
-  if (block_resident_[key] && block_locks_[key] == 0) Set(evictable_bytes_, evictable_bytes_ - KeyBytes(key));
+void BufferSimulator::Lock(std::uint32_t key, std::uint32_t next_use) {
+  if (block_resident_[key] && block_locks_[key] == 0) {
+    Set(evictable_bytes_, evictable_bytes_ - KeyBytes(key));
+    if (options_.eviction == Eviction::kMin) farthest_.Remove(key);
+  }
   Set(block_locks_[key], block_locks_[key] + 1);
+  if (options_.eviction == Eviction::kMin) block_next_use_[key] = next_use;
 }
 
 void BufferSimulator::Unlock(std::uint32_t key) {
   OOC_CHECK(block_locks_[key] > 0);
   Set(block_locks_[key], block_locks_[key] - 1);
-  // As BlockResidency::Unlock: the last unlock makes the block the most recently used.
+  // As BlockResidency::Unlock: the last unlock makes the block the most recently used, or
+  // under kMin evictable by the next use of its latest lock.
   if (block_locks_[key] == 0 && block_resident_[key]) {
-    Touch(key);
+    if (options_.eviction == Eviction::kMin) {
+      farthest_.Insert(key, block_next_use_[key]);
+    } else {
+      Touch(key);
+    }
     Set(evictable_bytes_, evictable_bytes_ + KeyBytes(key));
   }
 }
@@ -196,6 +213,12 @@ void BufferSimulator::Evict(std::uint32_t key) {
 void BufferSimulator::MakeRoom(std::uint64_t bytes) {
   OOC_CHECK(bytes <= options_.budget_bytes - current_bytes_ + evictable_bytes_);
   while (options_.budget_bytes - current_bytes_ < bytes) {
+    if (options_.eviction == Eviction::kMin) {
+      const std::optional<std::uint32_t> key = farthest_.PopFarthest();
+      OOC_CHECK(key.has_value());
+      Evict(*key);
+      continue;
+    }
     // Entries go stale when their block is locked, touched again or evicted; stamps only grow,
     // so a stale entry never comes back and the head only moves forward.
     std::uint32_t head = lru_head_;
@@ -224,8 +247,10 @@ void BufferSimulator::Schedule(std::uint32_t position, bool needs_state) {
   const std::uint32_t v = path_[position];
   const std::uint32_t i = graph_.vertices[v].submatrix;
   const std::uint32_t keys[2] = {LightKey(v), MeshKey(v)};
-  for (std::uint32_t key : keys)
-    if (key != kNone) Lock(key);
+  for (int k = 0; k < 2; ++k) {
+    if (keys[k] == kNone) continue;
+    Lock(keys[k], options_.eviction == Eviction::kMin ? next_uses_[2 * std::size_t(position) + k] : kNeverUsed);
+  }
   MakeRoom(MissingBlockBytes(v) + (needs_state ? graph_.state_bytes[i] : 0));
   if (needs_state) {
     Hold(graph_.state_bytes[i]);
@@ -283,6 +308,7 @@ void BufferSimulator::JoinW(std::uint32_t v) {
 std::uint64_t BufferSimulator::SwapIn(std::uint32_t v) {
   OOC_CHECK(v < graph_.vertex_count() && !vertex_swapped_[v] && FitsNow(v));
   const std::uint32_t position = std::uint32_t(path_.size());
+  OOC_CHECK(options_.eviction != Eviction::kMin || planned_[position] == v);
   path_.push_back(v);
   Set(vertex_swapped_[v], std::uint8_t{1});
   const std::uint32_t i = graph_.vertices[v].submatrix;
@@ -328,7 +354,8 @@ std::uint64_t BufferSimulator::SwapIn(std::uint32_t v) {
 }
 
 void BufferSimulator::Checkpoint() {
-  OOC_CHECK(!logging_);
+  // farthest_ and block_next_use_ are not logged.
+  OOC_CHECK(!logging_ && options_.eviction == Eviction::kLru);
   logging_ = true;
   undo_.clear();
   saved_path_ = path_.size();
@@ -354,7 +381,7 @@ void BufferSimulator::EndCheckpoint() {
 std::optional<SimulationStats> PredictPath(const TravelGraph& graph, std::span<const std::uint32_t> path,
                                            const BufferSimulatorOptions& options) {
   OOC_CHECK(path.size() == graph.vertex_count());
-  BufferSimulator sim(graph, options);
+  BufferSimulator sim(graph, options, path);
   for (std::uint32_t v : path) {
     OOC_CHECK(v < graph.vertex_count() && !sim.swapped(v));
     if (!sim.FitsNow(v)) return std::nullopt;

@@ -26,7 +26,7 @@ struct ServiceCommands {
   std::string on_term = "finish";
   long long result_ttl = 3600;
   ooc::shade::ClientOptions client;
-  std::string archive, view, strategy, device_budget, id, stats;
+  std::string archive, view, strategy, eviction, device_budget, id, stats;
   std::filesystem::path output;
   double error = -1;
   bool exact = false, aovs = false, json = false, wait = false;
@@ -56,6 +56,8 @@ struct ServiceCommands {
     submit_cmd->add_option("--view", view, "View name (default main)");
     submit_cmd->add_option("--strategy", strategy, "Graph traversal strategy")
         ->check(CLI::IsMember({"naive1", "naive2", "mst", "local", "ant", "sweep", "random", "auto"}));
+    submit_cmd->add_option("--eviction", eviction, "Buffer eviction: min (default) or lru")
+        ->check(CLI::IsMember({"min", "lru"}));
     submit_cmd->add_option("--device-budget", device_budget, "Peak device memory, e.g. 256MiB");
     submit_cmd->add_option("--error", error, "Lightcut relative error threshold")->check(CLI::Range(0.0, 1.0));
     submit_cmd->add_flag("--exact", exact, "Sum every VPL at every sample");
@@ -88,6 +90,7 @@ struct ServiceCommands {
       nlohmann::json job = {{"archive", archive}};
       if (!view.empty()) job["view"] = view;
       if (!strategy.empty()) job["strategy"] = strategy;
+      if (!eviction.empty()) job["eviction"] = eviction;
       if (!device_budget.empty()) job["device_budget"] = device_budget;
       if (error >= 0) job["error"] = error;
       if (exact) job["exact"] = true;
@@ -139,6 +142,11 @@ int main(int argc, char** argv) {
                      "by mesh block), random (a baseline), or auto (default: the rule measured in "
                      "docs/strategies.md)")
       ->check(CLI::IsMember({"naive1", "naive2", "mst", "local", "ant", "sweep", "random", "auto"}));
+  std::string eviction = "min";
+  render->add_option("--eviction", eviction,
+                     "Which block the device buffer gives up for a load: min (default: the one the travel path "
+                     "uses farthest ahead) or lru (the seed's least recently used)")
+      ->check(CLI::IsMember({"min", "lru"}));
   render->add_option("--strategy-seed", sp.seed, "Seed of the strategies' RANDOM (default 1)");
   render->add_option("--local-cost", local_cost,
                      "local's cost: buffer (bytes the simulated buffer loads, default) or distance (the seed's "
@@ -190,6 +198,7 @@ int main(int argc, char** argv) {
     if (*render) {
       if (!budget.empty()) o.device_budget = ParseSize(budget, "--device-budget");
       sp.local_cost = local_cost == "distance" ? shade::LocalCost::kDistance : shade::LocalCost::kBuffer;
+      o.eviction = shade::ParseEviction(eviction);
       shade::Render(o);
     } else if (*compare) {
       const shade::ExrImage t = shade::ReadExr(cmp_test), r = shade::ReadExr(cmp_ref);

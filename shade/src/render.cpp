@@ -212,13 +212,17 @@ nlohmann::json Render(const RenderOptions& o) {
   // Issue 5: the strategy flags, plus the device the buffer simulator emulates (the same budget,
   // reserve and prefetch depth as the scheduler below); auto resolves by the measured rule.
   StrategyParams sparams = o.strategy_params;
-  sparams.buffer = {budget_bytes, reserve, /*max_prefetch_vertices=*/8};
+  sparams.buffer = {budget_bytes, reserve, /*max_prefetch_vertices=*/8, o.eviction};
   ValidateStrategyParams(sparams);
   Strategy strategy = Strategy::kAuto;  // the one that ran, auto resolved
   std::vector<std::uint32_t> path = SearchTravelPath(travel, ParseStrategy(o.strategy), sparams, &strategy);
   const double search_s = Since(t_search);
   // What the simulator predicts this path loads (nullopt: the scheduler will reject the path).
   const std::optional<SimulationStats> predicted = PredictPath(travel, path, sparams.buffer);
+  // And what the other eviction would load on the same path, for the stats.
+  BufferSimulatorOptions other_eviction = sparams.buffer;
+  other_eviction.eviction = o.eviction == Eviction::kMin ? Eviction::kLru : Eviction::kMin;
+  const std::optional<SimulationStats> predicted_other = PredictPath(travel, path, other_eviction);
 
   // Scene scale for the geometry-term bound.
   float extent = 0;
@@ -258,6 +262,7 @@ nlohmann::json Render(const RenderOptions& o) {
     sopt.reserve_bytes = reserve;
     // Bounds the host copies of blocks in flight (each load is read into host memory first).
     sopt.max_prefetch_vertices = sparams.buffer.max_prefetch_vertices;  // 8, as the simulator
+    sopt.eviction = o.eviction;
     Progress bar("shading", travel.vertex_count());
     sopt.progress = [&](std::uint32_t done, std::uint32_t total) {
       bar.Set(done);
@@ -340,6 +345,7 @@ nlohmann::json Render(const RenderOptions& o) {
 
   nlohmann::json stats;
   stats["strategy"] = StrategyName(strategy);  // auto resolved (issue 5)
+  stats["eviction"] = EvictionName(o.eviction);
   stats["device_name"] = ctx.device_info().name;
   stats["time_s"] = {{"total", Since(t0)},
                      {"io_wait", sstats.io_wait_s},
@@ -354,6 +360,11 @@ nlohmann::json Render(const RenderOptions& o) {
                  // Issue 5: the simulator's prediction and the compulsory I/O (every block once).
                  {"predicted_bytes", predicted ? nlohmann::json(predicted->bytes_loaded) : nlohmann::json()},
                  {"scheduled_bytes", sstats.residency.bytes_loaded},  // same units as predicted_bytes
+                 // The same path's prediction under each eviction (one of them is predicted_bytes).
+                 {"predicted_bytes_by_eviction",
+                  {{EvictionName(o.eviction), predicted ? nlohmann::json(predicted->bytes_loaded) : nlohmann::json()},
+                   {EvictionName(other_eviction.eviction),
+                    predicted_other ? nlohmann::json(predicted_other->bytes_loaded) : nlohmann::json()}}},
                  {"unique_bytes", travel.TotalBlockBytes()}};
   stats["device"] = {{"budget_bytes", budget_bytes},
                      {"peak_bytes", budget.peak_bytes()},

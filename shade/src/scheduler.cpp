@@ -26,7 +26,7 @@ Scheduler::Scheduler(const TravelGraph& graph, std::vector<std::uint32_t> path, 
       path_(std::move(path)),
       backend_(backend),
       options_(std::move(options)),
-      residency_(graph, options_.budget_bytes, options_.reserve_bytes) {
+      residency_(graph, options_.budget_bytes, options_.reserve_bytes, options_.eviction) {
   OOC_CHECK(path_.size() == graph.vertex_count());
   std::vector<bool> seen(graph.vertex_count(), false);
   first_position_.assign(graph.submatrix_count(), kNone);
@@ -40,6 +40,7 @@ Scheduler::Scheduler(const TravelGraph& graph, std::vector<std::uint32_t> path, 
     last_position_[i] = p;
   }
   CheckPathFitsBudget();
+  if (options_.eviction == Eviction::kMin) next_uses_ = NextUses(graph, path_);
 }
 
 void Scheduler::CheckPathFitsBudget() {
@@ -84,10 +85,14 @@ bool Scheduler::HasEnoughBuffer(std::uint32_t position) const {
   return residency_.HasEnoughBuffer(v, first_position_[graph_.vertices[v].submatrix] == position);
 }
 
-void Scheduler::LockBlock(std::uint32_t vertex) {
+void Scheduler::LockBlock(std::uint32_t position) {
   BlockId blocks[2];
-  const int count = graph_.BlocksOf(vertex, blocks);
-  for (int k = 0; k < count; ++k) residency_.Lock(blocks[k]);
+  const int count = graph_.BlocksOf(path_[position], blocks);
+  for (int k = 0; k < count; ++k) {
+    // BlocksOf lists the light block, then the mesh block: NextUses' two slots.
+    const std::uint32_t slot = blocks[k].kind == BlockKind::kLight ? 0 : 1;
+    residency_.Lock(blocks[k], next_uses_.empty() ? kNeverUsed : next_uses_[2 * std::size_t(position) + slot]);
+  }
 }
 
 void Scheduler::UnlockBlock(std::uint32_t vertex) {
@@ -102,7 +107,7 @@ void Scheduler::AsynchronouslyLoadBlock(std::uint32_t position) {
   const std::uint32_t i = graph_.vertices[v].submatrix;
   const bool needs_state = first_position_[i] == position;
   // LOCKBLOCK first: v's resident blocks leave the LRU, so MakeRoom cannot evict them.
-  LockBlock(v);
+  LockBlock(position);
   const std::uint64_t missing = residency_.MissingBytes(v, needs_state);
   for (const BlockId& b : residency_.MakeRoom(missing)) backend_.Free(b);
   if (needs_state) {

@@ -351,6 +351,7 @@ Server::Server(ServeOptions options) : impl_(std::make_unique<Impl>()) {
     o.archive = a.path;
     o.view = job.value("view", std::string("main"));
     o.strategy = job.value("strategy", std::string("auto"));  // the same default as `render`
+    o.eviction = ParseEviction(job.value("eviction", std::string("min")));  // the schema allows only lru, min
     o.error = job.value("error", 0.01f);
     o.exact = job.value("exact", false);
     o.aovs = job.value("aovs", false);

@@ -317,7 +317,7 @@ std::vector<std::uint32_t> AntColonyFrom(const TravelGraph& graph, const Strateg
   const std::uint32_t n_all = graph.vertex_count();
   if (n_all == 0) return {};
   OOC_CHECK(order.size() == n_all);
-  const BufferSimulatorOptions sim_options = SimulatorOptions(params);
+  const BufferSimulatorOptions sim_options = SearchSimulatorOptions(params);
   BufferSimulator base(graph, sim_options);  // the state after intact_path_list
   const auto subgraphs = DivideIntoSubgraph(graph, order, params.subgraph_size);
 
@@ -419,10 +419,13 @@ std::vector<std::uint32_t> AntColonyFrom(const TravelGraph& graph, const Strateg
   }
   OOC_CHECK(intact_path.size() == n_all);
   // Carrying the buffer state across subgraphs makes the joined path differ from the division
-  // order even where each subgraph kept its part of it; keep that order when it loads less.
-  BufferSimulator check(graph, sim_options);
-  for (std::uint32_t v : order) check.SwapIn(v);
-  if (check.stats().bytes_loaded < base.stats().bytes_loaded) return order;
+  // order even where each subgraph kept its part of it; keep that order when it loads less
+  // under the eviction the scheduler will run (the ants searched under LRU).
+  const BufferSimulatorOptions final_options = SimulatorOptions(params);
+  const std::optional<SimulationStats> ordered = PredictPath(graph, order, final_options);
+  const std::optional<SimulationStats> joined = PredictPath(graph, intact_path, final_options);
+  OOC_CHECK(joined.has_value());  // every ant honours CanSwapIn
+  if (ordered && ordered->bytes_loaded < joined->bytes_loaded) return order;
   return intact_path;
 }
 

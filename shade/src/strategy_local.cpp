@@ -90,7 +90,7 @@ class UnvisitedCsr {
 std::vector<std::uint32_t> LocalSearchDistance(const TravelGraph& graph, const StrategyParams& params) {
   const std::uint32_t n = graph.vertex_count();
   if (n == 0) return {};
-  BufferSimulator sim(graph, detail::SimulatorOptions(params));
+  BufferSimulator sim(graph, detail::SearchSimulatorOptions(params));
   constexpr std::uint32_t kNone = BufferSimulator::kNone;
 
   const std::vector<std::uint32_t> by_bytes = detail::VerticesByBytes(graph);
@@ -186,7 +186,7 @@ class MinTree {
 std::vector<std::uint32_t> LocalSearchBuffer(const TravelGraph& graph, const StrategyParams& params) {
   const std::uint32_t n = graph.vertex_count();
   if (n == 0) return {};
-  BufferSimulator sim(graph, detail::SimulatorOptions(params));
+  BufferSimulator sim(graph, detail::SearchSimulatorOptions(params));
   sim.EnableResidencyEvents(true);
   constexpr std::uint32_t kNone = BufferSimulator::kNone;
   const std::uint32_t submatrices = graph.submatrix_count();

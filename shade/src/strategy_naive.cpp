@@ -28,6 +28,12 @@ BufferSimulatorOptions SimulatorOptions(const StrategyParams& params) {
   return o;
 }
 
+BufferSimulatorOptions SearchSimulatorOptions(const StrategyParams& params) {
+  BufferSimulatorOptions o = SimulatorOptions(params);
+  o.eviction = Eviction::kLru;
+  return o;
+}
+
 std::vector<std::uint32_t> VerticesByBytes(const TravelGraph& graph) {
   const std::uint32_t n = graph.vertex_count();
   std::vector<std::uint64_t> bytes(n);

@@ -15,7 +15,7 @@ namespace ooc::shade {
 std::vector<std::uint32_t> RandomOrder(const TravelGraph& graph, const StrategyParams& params) {
   const std::uint32_t n = graph.vertex_count();
   if (n == 0) return {};
-  BufferSimulator sim(graph, detail::SimulatorOptions(params));
+  BufferSimulator sim(graph, detail::SearchSimulatorOptions(params));
   detail::UnvisitedList unvisited(graph, params.seed);
   std::uint64_t rng = params.seed ^ 0x5DEECE66Dull;
   constexpr int kRedraws = 4;

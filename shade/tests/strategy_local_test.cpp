@@ -9,6 +9,7 @@
 #include <chrono>
 #include <random>
 #include <set>
+#include <string>
 #include <vector>
 
 #include "ooc/format/error.h"
@@ -51,8 +52,13 @@ StrategyParams Params(std::uint64_t seed, std::uint64_t budget, std::uint64_t re
 }
 
 // The simulator's prediction equals what Scheduler::Run does, load for load, for every strategy
-// and budget, with and without a prefetch limit.
-TEST(BufferSimulator, PredictsExactlyWhatTheSchedulerLoads) {
+// and budget, with and without a prefetch limit, under both evictions.
+class PredictsExactly : public ::testing::TestWithParam<Eviction> {};
+INSTANTIATE_TEST_SUITE_P(BufferSimulator, PredictsExactly, ::testing::Values(Eviction::kLru, Eviction::kMin),
+                         [](const auto& info) { return std::string(EvictionName(info.param)); });
+
+TEST_P(PredictsExactly, WhatTheSchedulerLoads) {
+  const Eviction eviction = GetParam();
   int compared = 0, with_evictions = 0, shared = 0;
   for (std::uint32_t seed = 1; seed <= 4; ++seed) {
     // Seeds 3 and 4: submatrices sharing light blocks, each loaded once for all of them.
@@ -61,13 +67,14 @@ TEST(BufferSimulator, PredictsExactlyWhatTheSchedulerLoads) {
     for (double fraction : {1.5, 0.25, 0.125, 0.0625}) {
       for (std::uint32_t prefetch : {0u, 1u, 8u}) {
         const std::uint64_t reserve = 300;
-        const StrategyParams p = Params(seed, Budget(g, fraction, reserve), reserve, prefetch);
+        StrategyParams p = Params(seed, Budget(g, fraction, reserve), reserve, prefetch);
+        p.buffer.eviction = eviction;
         for (Strategy s : {Strategy::kNaive1, Strategy::kNaive2, Strategy::kMst, Strategy::kLocal, Strategy::kSweep,
                            Strategy::kRandom}) {
           const auto path = SearchTravelPath(g, s, p);
           const auto predicted = PredictPath(g, path, p.buffer);
           NullBackend backend;
-          SchedulerOptions options{p.buffer.budget_bytes, reserve, nullptr, prefetch};
+          SchedulerOptions options{p.buffer.budget_bytes, reserve, nullptr, prefetch, eviction};
           std::optional<SchedulerStats> real;
           try {
             real = OutOfCoreShading(g, path, backend, options);

@@ -12,7 +12,8 @@
 //   CPU write lock  never set here: the host never writes a block in place.
 // LOCKBLOCK/UNLOCKBLOCK counts live beside the descriptor (a block may be locked by the vertex
 // being visited and by prefetched ones at once). Only blocks that are resident and unlocked are
-// on the LRU, so only they are ever evicted.
+// evictable (on the LRU, or under --eviction min in the FarthestNextUse of eviction.h), so only
+// they are ever evicted.
 //
 // Bytes: current_bytes = reserve (framebuffer and other fixed allocations, given by the caller)
 // + all blocks in core (resident or loading) + all live submatrix states. It never exceeds the
@@ -23,6 +24,7 @@
 #include <vector>
 
 #include "ooc/format/descriptor.h"
+#include "ooc/shade/eviction.h"
 #include "ooc/shade/lru.h"
 #include "ooc/shade/travel_graph.h"
 
@@ -45,7 +47,9 @@ class BlockResidency {
   // ooc::Error kResourceLimit "device budget X is below the Y needed by the largest vertex
   // (submatrix i + mesh block j); raise --device-budget" when the budget cannot hold the
   // reserve plus the largest vertex (its light block, its state and its mesh block).
-  BlockResidency(const TravelGraph& graph, std::uint64_t budget_bytes, std::uint64_t reserve_bytes);
+  // `eviction` picks which evictable block MakeRoom gives up first (eviction.h).
+  BlockResidency(const TravelGraph& graph, std::uint64_t budget_bytes, std::uint64_t reserve_bytes,
+                 Eviction eviction = Eviction::kLru);
 
   // The largest reserve + VertexBytes + state over all vertices, and the vertex attaining it.
   static std::uint64_t LargestVertexNeed(const TravelGraph& graph, std::uint64_t reserve_bytes,
@@ -62,8 +66,11 @@ class BlockResidency {
   std::uint64_t budget_bytes() const { return budget_; }
   std::uint64_t reserve_bytes() const { return reserve_; }
   std::uint64_t free_bytes() const { return budget_ - stats_.current_bytes; }
-  // Bytes of the blocks on the LRU (resident and unlocked).
+  // Bytes of the evictable blocks (resident and unlocked).
   std::uint64_t evictable_bytes() const { return evictable_; }
+  bool evictable(BlockId b) const;
+  Eviction eviction() const { return eviction_; }
+  // The evictable blocks in LRU order (empty under kMin).
   const Lru& lru() const { return lru_; }
   const ResidencyStats& stats() const { return stats_; }
 
@@ -73,14 +80,18 @@ class BlockResidency {
   // HASENOUGHBUFFER: whether v's missing bytes fit in the free space plus the evictable blocks
   // other than v's own (which v's LOCKBLOCK takes off the LRU before anything is evicted).
   bool HasEnoughBuffer(std::uint32_t v, bool needs_state) const;
-  // Evicts least recently used unlocked blocks until `bytes` are free and returns them in
+  // Evicts evictable blocks (the least recently used first, or under kMin the one used farthest
+  // in the future) until `bytes` are free and returns them in
   // eviction order (the caller releases their device memory). Their descriptors lose the
   // resident bit and address. Precondition: bytes <= free_bytes() + evictable_bytes().
   std::vector<BlockId> MakeRoom(std::uint64_t bytes);
 
-  // LOCKBLOCK / UNLOCKBLOCK of one block. A locked block leaves the LRU; the last unlock of a
-  // resident block makes it the most recently used. Precondition for Unlock: locked.
-  void Lock(BlockId b);
+  // LOCKBLOCK / UNLOCKBLOCK of one block. A locked block is not evictable; the last unlock of a
+  // resident block makes it the most recently used (kLru), or evictable with the `next_use` of
+  // its latest Lock: the next path position after that lock's that reads b, kNeverUsed if none
+  // (kMin; locks come in path order, so the latest lock is the latest scheduled use).
+  // Precondition for Unlock: locked.
+  void Lock(BlockId b, std::uint32_t next_use = kNeverUsed);
   void Unlock(BlockId b);
   // A load of b begins: holds BlockBytes(b), sets the I/O lock and the address. Preconditions:
   // b not in core, the bytes free (OOC_CHECK: never above the budget), address <= 2^56-1.
@@ -98,12 +109,16 @@ class BlockResidency {
  private:
   void Hold(std::uint64_t bytes);
   void Release(std::uint64_t bytes);
+  void BecomeEvictable(std::uint32_t key);
   const TravelGraph& graph_;
   std::uint64_t budget_, reserve_;
+  Eviction eviction_;
   std::vector<Descriptor> descriptors_;
   std::vector<std::uint32_t> locks_;
   std::vector<bool> state_live_;
-  Lru lru_;
+  Lru lru_;                      // kLru
+  FarthestNextUse farthest_;     // kMin
+  std::vector<std::uint32_t> next_use_;  // per key: the next_use of its latest Lock
   std::uint64_t evictable_ = 0;
   ResidencyStats stats_;
 };

@@ -6,7 +6,8 @@
 // prefetch, HASENOUGHBUFFER, LOCKBLOCK / UNLOCKBLOCK, per-submatrix state from the submatrix's
 // first vertex on the path to its last) with the accounting of block_residency.cpp (reserve +
 // blocks in core + live submatrix states <= budget; when a load needs room, the least recently
-// used unlocked blocks are evicted), at the real device budget and prefetch depth. The
+// used unlocked blocks are evicted, or under Eviction::kMin the ones used farthest in the
+// future), at the real device budget and prefetch depth. The
 // scheduler's decisions depend only on the path, the byte sizes, the budget, the reserve and the
 // prefetch depth, never on timing, so for a whole path the simulator's loads, evictions, bytes
 // and peak equal what Scheduler::Run reports (a test checks this on a fake backend).
@@ -25,6 +26,12 @@
 // Cost: SwapIn is amortised O(1) plus O(1) per block evicted and per in-core vertex that leaves
 // W (each vertex joins W once and leaves at most once). Memory O(V + blocks).
 //
+// Under kMin the simulator must be given the whole path up front (the future it evicts by), and
+// SwapIn must follow it: that is PredictPath. The strategies that build a path vertex by vertex
+// (local, ant, random) cannot know their future, so their simulators evict by LRU
+// (detail::SearchSimulatorOptions); every finished path is then judged by PredictPath under the
+// policy the scheduler will run.
+//
 // Checkpoint / Rollback let the ants of Algorithm 6 run from one buffer state many times: every
 // write after Checkpoint is logged and Rollback undoes them, in time proportional to the writes.
 #pragma once
@@ -34,6 +41,7 @@
 #include <span>
 #include <vector>
 
+#include "ooc/shade/eviction.h"
 #include "ooc/shade/travel_graph.h"
 
 namespace ooc::shade {
@@ -42,6 +50,7 @@ struct BufferSimulatorOptions {
   std::uint64_t budget_bytes = 0;           // SchedulerOptions::budget_bytes
   std::uint64_t reserve_bytes = 0;          // SchedulerOptions::reserve_bytes
   std::uint32_t max_prefetch_vertices = 0;  // SchedulerOptions::max_prefetch_vertices
+  Eviction eviction = Eviction::kLru;       // SchedulerOptions::eviction
 };
 
 struct SimulationStats {
@@ -55,8 +64,11 @@ class BufferSimulator {
  public:
   // An empty buffer (only the reserve held) for `graph`, which must outlive the simulator.
   // Throws ooc::Error kResourceLimit, as BlockResidency does, when the budget cannot hold the
-  // reserve plus the largest vertex with its state.
-  BufferSimulator(const TravelGraph& graph, BufferSimulatorOptions options);
+  // reserve plus the largest vertex with its state. Under options.eviction == kMin, `planned`
+  // is the whole path to come (a permutation, OOC_CHECK on its length; it must outlive the
+  // simulator) and every SwapIn must append its next vertex; under kLru it is ignored.
+  BufferSimulator(const TravelGraph& graph, BufferSimulatorOptions options,
+                  std::span<const std::uint32_t> planned = {});
 
   // SWAPIN: appends v to the simulated path and replays the scheduler until v is scheduled.
   // Returns the bytes loaded for v. Preconditions (OOC_CHECK): v < vertex_count, not swapped in,
@@ -111,8 +123,8 @@ class BufferSimulator {
   const BufferSimulatorOptions& options() const { return options_; }
 
   // Starts logging every change; Rollback() then returns to this state (any number of times)
-  // until EndCheckpoint(). Preconditions: Checkpoint only when none is active; Rollback and
-  // EndCheckpoint only when one is.
+  // until EndCheckpoint(). Preconditions: eviction kLru; Checkpoint only when none is active;
+  // Rollback and EndCheckpoint only when one is.
   void Checkpoint();
   void Rollback();
   void EndCheckpoint();
@@ -133,7 +145,7 @@ class BufferSimulator {
   std::uint64_t KeyBytes(std::uint32_t key) const;
   bool LruValid(std::uint32_t index) const;
   void Touch(std::uint32_t key);
-  void Lock(std::uint32_t key);
+  void Lock(std::uint32_t key, std::uint32_t next_use);
   void Unlock(std::uint32_t key);
   void Hold(std::uint64_t bytes);
   void Evict(std::uint32_t key);
@@ -149,6 +161,10 @@ class BufferSimulator {
 
   const TravelGraph& graph_;
   BufferSimulatorOptions options_;
+  std::span<const std::uint32_t> planned_;       // kMin: the whole path
+  std::vector<std::uint32_t> next_uses_;         // kMin: NextUses(planned_)
+  FarthestNextUse farthest_;                     // kMin: the evictable blocks
+  std::vector<std::uint32_t> block_next_use_;    // kMin: per key, the next_use of its latest Lock
   std::vector<std::uint64_t> max_vertex_bytes_;  // per submatrix: its largest VertexBytes
 
   // Per block key.

@@ -20,6 +20,9 @@ struct RenderOptions {
   // --strategy-seed, --ants, --ant-iterations, --subgraph-size, --alpha, --beta, --theta,
   // --gamma, --evaporation, --ant-threads, --local-cost (issue 5). Render fills in .buffer.
   StrategyParams strategy_params;
+  // --eviction: which block the in-core buffer gives up for a load (eviction.h). min, the
+  // default, evicts by the known path's next uses; lru is the seed's.
+  Eviction eviction = Eviction::kMin;
   float error = 0.01f;                   // --error: lightcut relative error threshold
   bool exact = false;                    // --exact: every VPL at every sample
   std::filesystem::path stats;           // --stats STATS.json (empty: none)

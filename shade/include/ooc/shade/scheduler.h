@@ -14,6 +14,8 @@
 //
 // This code is written against ShadingBackend, not Vulkan, so it runs with a fake in tests.
 // Where it differs from the listing, and why:
+// - Eviction is the seed's LRU or, with SchedulerOptions::eviction = kMin, Belady's MIN over the
+//   known path (eviction.h).
 // - LOCKBLOCK(u_load) takes effect before ASYNCHRONOUSLYLOADBLOCK evicts anything, so making
 //   room for one of u_load's blocks can never evict its other, already resident block.
 // - A vertex that NEXTIO could not schedule before its turn (the buffer was full of locked
@@ -72,6 +74,9 @@ struct SchedulerOptions {
   // At most this many vertices scheduled ahead of the one being visited (bounds the loads in
   // flight, e.g. host staging memory); 0 = as many as the budget allows, Algorithm 3 as written.
   std::uint32_t max_prefetch_vertices = 0;
+  // Which evictable block a load that needs room gives up (eviction.h): the seed's LRU, or MIN
+  // (farthest next use on `path`, which the scheduler knows whole).
+  Eviction eviction = Eviction::kLru;
 };
 
 struct SchedulerStats {
@@ -111,7 +116,7 @@ class Scheduler {
   std::uint32_t NextVisit();
   std::uint32_t NextIO() const;
   bool HasEnoughBuffer(std::uint32_t position) const;
-  void LockBlock(std::uint32_t vertex);
+  void LockBlock(std::uint32_t position);
   void UnlockBlock(std::uint32_t vertex);
   void AsynchronouslyLoadBlock(std::uint32_t position);
   void SynchronouslyLoadBlock(std::uint32_t position);
@@ -124,6 +129,7 @@ class Scheduler {
   SchedulerOptions options_;
   BlockResidency residency_;
   std::vector<std::uint32_t> first_position_, last_position_;  // per submatrix, on the path
+  std::vector<std::uint32_t> next_uses_;                       // NextUses(path_) under kMin
   std::uint32_t visit_position_ = 0;                           // path position of the next NEXTVISIT
   std::uint32_t io_position_ = 0;  // path position of the next vertex NEXTIO returns
   std::uint64_t path_peak_need_ = 0;

@@ -138,8 +138,11 @@ namespace detail {
 std::uint64_t NextRandom(std::uint64_t& state);
 // A uniform double in [0, 1) from NextRandom.
 double NextUnit(std::uint64_t& state);
-// params.buffer with budget 0 read as unlimited.
+// params.buffer with budget 0 read as unlimited: what PredictPath judges a finished path with.
 BufferSimulatorOptions SimulatorOptions(const StrategyParams& params);
+// The same with LRU eviction, for the simulators that grow a path vertex by vertex (local, ant,
+// random): MIN needs the whole future (eviction.h), which they do not have yet.
+BufferSimulatorOptions SearchSimulatorOptions(const StrategyParams& params);
 // Every vertex sorted by (VertexBytes, id): the fallback candidate order of mst and local.
 std::vector<std::uint32_t> VerticesByBytes(const TravelGraph& graph);
 // Of naive1's, local's and sweep's paths, the one the simulator predicts to load less (local,

@@ -1,0 +1,149 @@
+// Eviction policies (eviction.h): NextUses, the farthest-next-use order, and MIN in the real
+// buffer and the scheduler, against LRU on a path where LRU is at its worst.
+#include "ooc/shade/eviction.h"
+
+#include <gtest/gtest.h>
+
+#include <vector>
+
+#include "ooc/format/error.h"
+#include "ooc/shade/block_residency.h"
+#include "ooc/shade/buffer_simulator.h"
+#include "ooc/shade/scheduler.h"
+
+namespace ooc::shade {
+namespace {
+
+TEST(Eviction, ParsesItsNamesAndRejectsOthers) {
+  EXPECT_EQ(ParseEviction("lru"), Eviction::kLru);
+  EXPECT_EQ(ParseEviction("min"), Eviction::kMin);
+  EXPECT_STREQ(EvictionName(Eviction::kMin), "min");
+  EXPECT_STREQ(EvictionName(Eviction::kLru), "lru");
+  try {
+    ParseEviction("fifo");
+    FAIL() << "fifo was accepted";
+  } catch (const Error& e) {
+    EXPECT_EQ(e.code(), ExitCode::kBadArguments);
+    EXPECT_NE(std::string(e.what()).find("--eviction"), std::string::npos) << e.what();
+  }
+}
+
+// Two submatrices with light blocks 0 and 1 over mesh blocks 0 and 1, and one without mesh block.
+TravelGraph SmallGraph() {
+  return BuildGraph(std::vector<TravelVertex>{{0, 0}, {0, 1}, {1, 0}, {1, 1}, {2, kNoMeshBlock}}, {10, 20, 30},
+                    {0, 0, 0}, {100, 200});
+}
+
+TEST(Eviction, NextUsesPointAtTheNextPositionReadingTheSameBlock) {
+  const TravelGraph g = SmallGraph();
+  // Positions: 0 (0,0)  1 (1,0)  2 (0,1)  3 (2,-)  4 (1,1)
+  const std::vector<std::uint32_t> path = {0, 2, 1, 4, 3};
+  const std::vector<std::uint32_t> next = NextUses(g, path);
+  ASSERT_EQ(next.size(), 10u);
+  EXPECT_EQ(next[0], 2u);           // light block 0 again at position 2
+  EXPECT_EQ(next[1], 1u);           // mesh block 0 at position 1
+  EXPECT_EQ(next[2], 4u);           // light block 1 at position 4
+  EXPECT_EQ(next[3], kNeverUsed);   // mesh block 0 not again
+  EXPECT_EQ(next[4], kNeverUsed);   // light block 0 not again
+  EXPECT_EQ(next[5], 4u);           // mesh block 1 at position 4
+  EXPECT_EQ(next[6], kNeverUsed);   // light block 2 only here
+  EXPECT_EQ(next[7], kNeverUsed);   // no mesh block
+  EXPECT_EQ(next[8], kNeverUsed);
+  EXPECT_EQ(next[9], kNeverUsed);
+}
+
+TEST(Eviction, FarthestNextUsePopsTheFarthestThenTheLargerKey) {
+  FarthestNextUse f(8);
+  f.Insert(1, 10);
+  f.Insert(2, kNeverUsed);
+  f.Insert(3, 40);
+  f.Insert(5, kNeverUsed);
+  f.Insert(6, 5);
+  EXPECT_TRUE(f.Contains(3));
+  EXPECT_TRUE(f.Remove(3));
+  EXPECT_FALSE(f.Remove(3));
+  EXPECT_FALSE(f.Contains(3));
+  EXPECT_EQ(f.size(), 4u);
+  EXPECT_EQ(f.PopFarthest(), 5u);  // never used again, larger key
+  EXPECT_EQ(f.PopFarthest(), 2u);
+  EXPECT_EQ(f.PopFarthest(), 1u);
+  EXPECT_EQ(f.PopFarthest(), 6u);
+  EXPECT_EQ(f.PopFarthest(), std::nullopt);
+  f.Insert(3, 7);  // a removed key can come back
+  EXPECT_EQ(f.PopFarthest(), 3u);
+}
+
+// The real buffer under MIN gives up the block used farthest ahead even when LRU would keep it.
+TEST(Eviction, BlockResidencyEvictsTheBlockUsedFarthestAhead) {
+  const TravelGraph g = SmallGraph();
+  BlockResidency r(g, 330, 0, Eviction::kMin);
+  auto load = [&](BlockId b, std::uint32_t next_use) {
+    r.Lock(b, next_use);
+    r.BeginLoad(b, 4096);
+    r.CompleteLoad(b);
+    r.Unlock(b);
+  };
+  load(MeshBlockId(1), 9);   // used again at position 9: the oldest, LRU's victim
+  load(MeshBlockId(0), 50);  // used again only at 50
+  EXPECT_TRUE(r.evictable(MeshBlockId(0)));
+  EXPECT_TRUE(r.lru().Order().empty()) << "under MIN the LRU is not kept";
+  EXPECT_EQ(r.free_bytes(), 30u);
+  const auto evicted = r.MakeRoom(100);
+  ASSERT_EQ(evicted.size(), 1u);
+  EXPECT_EQ(evicted[0], MeshBlockId(0));
+  EXPECT_TRUE(r.descriptor(MeshBlockId(1)).resident());
+  // A lock takes a block out of the evictable set whatever its next use.
+  r.Lock(MeshBlockId(1), kNeverUsed);
+  EXPECT_FALSE(r.evictable(MeshBlockId(1)));
+  EXPECT_EQ(r.evictable_bytes(), 0u);
+}
+
+class NullBackend : public ShadingBackend {
+ public:
+  std::uint64_t BeginLoad(BlockId, std::uint64_t) override { return next_ += 64; }
+  void WaitLoaded(BlockId) override {}
+  void Free(BlockId) override {}
+  void AllocateState(std::uint32_t, std::uint64_t) override {}
+  void FreeState(std::uint32_t) override {}
+  void Visit(std::uint32_t, bool, bool) override {}
+
+ private:
+  std::uint64_t next_ = 0;
+};
+
+// Submatrix after submatrix, each reading mesh blocks 0..5 in turn, with room for five mesh
+// blocks and one vertex prefetched: LRU's worst case (every mesh block was the one evicted just
+// before it is needed), where MIN keeps most of them. (With room for only as many blocks as the
+// prefetch locks, no policy has a choice.) The simulator agrees with the scheduler on both.
+TEST(Eviction, MinLoadsFarLessThanLruOnACyclicPath) {
+  constexpr std::uint32_t kSubmatrices = 30, kMeshes = 6;
+  std::vector<TravelVertex> vertices;
+  for (std::uint32_t i = 0; i < kSubmatrices; ++i)
+    for (std::uint32_t j = 0; j < kMeshes; ++j) vertices.push_back({i, j});
+  const TravelGraph g = BuildGraph(vertices, std::vector<std::uint64_t>(kSubmatrices, 1),
+                                   std::vector<std::uint64_t>(kSubmatrices, 1), std::vector<std::uint64_t>(kMeshes, 1000));
+  std::vector<std::uint32_t> path;  // submatrix-major, mesh blocks 0,1,2,3 each time
+  for (std::uint32_t i = 0; i < kSubmatrices; ++i)
+    for (std::uint32_t j = 0; j < kMeshes; ++j)
+      for (std::uint32_t v = 0; v < g.vertex_count(); ++v)
+        if (g.vertices[v].submatrix == i && g.vertices[v].mesh_block == j) path.push_back(v);
+  ASSERT_EQ(path.size(), g.vertex_count());
+  // Five mesh blocks, two light blocks and a state: no room for the sixth mesh block.
+  const std::uint64_t budget = 5 * 1000 + 2 + 1 + 100;
+  std::uint64_t mesh_loads[2] = {0, 0};
+  for (Eviction e : {Eviction::kLru, Eviction::kMin}) {
+    SCOPED_TRACE(EvictionName(e));
+    NullBackend backend;
+    const SchedulerStats s = OutOfCoreShading(g, path, backend, {budget, 0, nullptr, 1, e});
+    const auto predicted = PredictPath(g, path, {budget, 0, 1, e});
+    ASSERT_TRUE(predicted.has_value());
+    EXPECT_EQ(predicted->bytes_loaded, s.residency.bytes_loaded);
+    EXPECT_EQ(predicted->evictions, s.residency.evictions);
+    mesh_loads[e == Eviction::kMin] = s.residency.bytes_loaded / 1000;  // light blocks are 1 B
+  }
+  EXPECT_EQ(mesh_loads[0], kSubmatrices * kMeshes) << "LRU misses every mesh block";
+  EXPECT_LT(mesh_loads[1], kSubmatrices * kMeshes / 2);
+}
+
+}  // namespace
+}  // namespace ooc::shade
