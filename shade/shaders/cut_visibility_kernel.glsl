@@ -4,7 +4,8 @@
 // every geometry chunk of the block (a box test, then the chunk's SBVH). An occluded entry gets
 // kCutOccludedBit in its cut word and is skipped from then on, so visiting every vertex
 // (submatrix, mesh block) of a submatrix in turn leaves the AND of visibility over all its mesh
-// blocks (DESIGN §6). Each entry belongs to one invocation, so no atomics are needed.
+// blocks (DESIGN §6). Each entry belongs to one invocation; only narrow entries, two to a word,
+// need an atomic mark.
 #include "shading_common.glsl"
 
 #define OOC_BVH_NODES_BINDING 5
@@ -22,7 +23,7 @@ void main() {
   uint i = t / params.max_cut;
   if (i >= params.sample_count) return;
   uint slot = t;  // i * max_cut + entry
-  uint ref = cut_refs[slot];
+  uint ref = CutWordAtomic(slot);
   if (ref == kNoLight || (ref & kCutOccludedBit) != 0u) return;
   Receiver r = MakeReceiver(params.sample_first + i);
   uint leaf = RepresentativeLeaf(ref);
@@ -45,7 +46,7 @@ void main() {
       continue;
     uint o = OccludedInChunk(org, dir, 0.0, tmax, ch.node_count, ch.node_base, ch.ref_base, ch.triangle_base);
     if (o != 0u) {
-      cut_refs[slot] = ref | kCutOccludedBit;
+      MarkCutOccluded(slot, ref);
       return;
     }
   }

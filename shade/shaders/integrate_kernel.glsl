@@ -21,7 +21,7 @@ void main() {
   float removed = 0.0;
   uint size = 0u, rays = 0u;
   for (uint k = 0u; k < params.max_cut; ++k) {
-    uint word = cut_refs[base + k];
+    uint word = CutWord(base + k);
     if (word == kNoLight) break;
     uint ref = word & ~kCutOccludedBit;
     ++size;

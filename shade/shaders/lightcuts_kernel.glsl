@@ -17,7 +17,7 @@ void main() {
   uint base = i * params.max_cut;
   uint n = 0u;
   if ((params.flags & kShadingExact) != 0u) {
-    for (; n < params.exact_count; ++n) cut_refs[base + n] = kLightLeafBit | (params.exact_first + n);
+    for (; n < params.exact_count; ++n) StoreCutEntry(base + n, kLightLeafBit | (params.exact_first + n));
   } else {
     Receiver r = MakeReceiver(params.sample_first + i);
     uint refs[kMaxCutCapacity];
@@ -49,7 +49,7 @@ void main() {
       }
       ++n;
     }
-    for (uint k = 0u; k < n; ++k) cut_refs[base + k] = refs[k];
+    for (uint k = 0u; k < n; ++k) StoreCutEntry(base + k, refs[k]);
   }
-  for (uint k = n; k < params.max_cut; ++k) cut_refs[base + k] = kNoLight;
+  for (uint k = n; k < params.max_cut; ++k) StoreCutEntry(base + k, kNoLight);
 }

@@ -2,8 +2,8 @@
 // pipeline layout for the three per-submatrix kernels), and the receiver of a sample.
 //   0 samples (the view's, resident for the whole render)   1 materials
 //   2 light block words                                     3 the cuts (the submatrix's state:
-//     max_cut words per sample, kCutOccludedBit marking    4 per-sample accumulators
-//     an occluded entry)
+//     max_cut entries per sample, 32- or 16-bit            4 per-sample accumulators
+//     (shading_layout.glsl), occluded ones marked)
 //   5, 6, 7 the mesh block's BVH nodes, refs, triangles     8 the mesh block's chunk records
 #ifndef OOC_SHADE_SHADING_COMMON_GLSL
 #define OOC_SHADE_SHADING_COMMON_GLSL
@@ -23,6 +23,54 @@ layout(std430, set = 0, binding = 4) buffer Accum { SampleAccum accum[]; };
 layout(push_constant) uniform Push { ShadingParams params; };
 
 #include "lights.glsl"
+
+// The state's cut entries, whatever their width (shading_layout.glsl). `slot` is
+// sample * max_cut + entry; a word is a full reference (kLightLeafBit for a leaf) with
+// kCutOccludedBit once occluded, or kNoLight.
+bool NarrowCut() { return (params.flags & kShadingNarrowCut) != 0u; }
+
+uint NarrowEntry(uint word) {
+  if (word == kNoLight) return kNarrowNone;
+  return (word & kNarrowIndexMask) | ((word & kLightLeafBit) != 0u ? kNarrowLeaf : 0u) |
+         ((word & kCutOccludedBit) != 0u ? kNarrowOccluded : 0u);
+}
+
+uint WordOfNarrow(uint e) {
+  if (e == kNarrowNone) return kNoLight;
+  return (e & kNarrowIndexMask) | ((e & kNarrowLeaf) != 0u ? kLightLeafBit : 0u) |
+         ((e & kNarrowOccluded) != 0u ? kCutOccludedBit : 0u);
+}
+
+uint CutWord(uint slot) {
+  if (!NarrowCut()) return cut_refs[slot];
+  return WordOfNarrow((cut_refs[slot >> 1] >> ((slot & 1u) * 16u)) & 0xFFFFu);
+}
+
+// The same, read atomically: for VISIBILITYTEST, where the other half of the word may be marked
+// by another invocation at the same time.
+uint CutWordAtomic(uint slot) {
+  if (!NarrowCut()) return cut_refs[slot];
+  return WordOfNarrow((atomicOr(cut_refs[slot >> 1], 0u) >> ((slot & 1u) * 16u)) & 0xFFFFu);
+}
+
+// Only SAMPLELIGHTCUTS stores, one invocation per sample over all of its entries (whole words
+// when narrow, the capacity being even), so the read-modify-write of a half cannot race.
+void StoreCutEntry(uint slot, uint word) {
+  if (!NarrowCut()) {
+    cut_refs[slot] = word;
+    return;
+  }
+  uint shift = (slot & 1u) * 16u;
+  cut_refs[slot >> 1] = (cut_refs[slot >> 1] & ~(0xFFFFu << shift)) | (NarrowEntry(word) << shift);
+}
+
+void MarkCutOccluded(uint slot, uint word) {
+  if (!NarrowCut()) {
+    cut_refs[slot] = word | kCutOccludedBit;  // each 32-bit entry has one invocation
+    return;
+  }
+  atomicOr(cut_refs[slot >> 1], kNarrowOccluded << ((slot & 1u) * 16u));
+}
 
 // Which sample of the submatrix this invocation shades (workgroups remapped, DESIGN §11).
 uint LocalIndex() {

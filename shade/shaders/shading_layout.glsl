@@ -25,8 +25,23 @@ OOC_SH_CONST(uint, kNoLight, 0xFFFFFFFFu)
 // the bit is free in every reference, and no reference with it set equals kNoLight.
 OOC_SH_CONST(uint, kCutOccludedBit, 0x40000000u)
 
+// Narrow cut entries (flag kShadingNarrowCut): where the light block has at most
+// kNarrowCutMaxLeaves leaves (so every node and leaf index is below 2^14), a cut entry is 16
+// bits, two per word (entry k of a sample in the low half of word k / 2 when k is even): the
+// index, kNarrowLeaf for a leaf, kNarrowOccluded once occluded, kNarrowNone for no light. It
+// halves the state. The pass's capacity is then even, so a sample's entries fill whole words:
+// SAMPLELIGHTCUTS writes them from the sample's one invocation, and VISIBILITYTEST, whose
+// invocations are per entry, marks occlusion with atomicOr. shading_common.glsl's CutWord /
+// StoreCutEntry / MarkCutOccluded hide the format.
+OOC_SH_CONST(uint, kNarrowCutMaxLeaves, 16384u)
+OOC_SH_CONST(uint, kNarrowIndexMask, 0x3FFFu)
+OOC_SH_CONST(uint, kNarrowOccluded, 0x4000u)
+OOC_SH_CONST(uint, kNarrowLeaf, 0x8000u)
+OOC_SH_CONST(uint, kNarrowNone, 0xFFFFu)
+
 // Flags of ShadingParams::flags.
 OOC_SH_CONST(uint, kShadingExact, 1u)  // cut = leaves [exact_first, exact_first + exact_count)
+OOC_SH_CONST(uint, kShadingNarrowCut, 2u)  // the state's cut entries are 16-bit (above)
 
 // Push constants shared by the per-submatrix kernels (64 B).
 struct ShadingParams {

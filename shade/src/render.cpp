@@ -7,6 +7,7 @@
 #include <chrono>
 #include <cmath>
 #include <fstream>
+#include <numeric>
 #include <optional>
 
 #include "ooc/format/archive.h"
@@ -186,9 +187,10 @@ nlohmann::json Render(const RenderOptions& o) {
       passes_of[i].push_back(std::uint32_t(passes.size()));
       ShadingPass p{i, k * max_cut, o.exact ? std::min(max_cut, leaves - k * max_cut) : 0};
       p.cut_capacity = PassCutCapacity(o.exact, p.exact_count, leaves, max_cut);
+      p.cut_entry_bytes = CutEntryBytes(leaves);
       passes.push_back(p);
       pass_light_block.push_back(m.light_block);  // shared by its passes and by other submatrices
-      state_bytes.push_back(PassStateBytes(m.sample_count, p.cut_capacity, slack));
+      state_bytes.push_back(PassStateBytes(m.sample_count, p.cut_capacity, p.cut_entry_bytes, slack));
     }
   }
   const Effects effects = ResolveEffects(manifest.contains("effects") ? manifest["effects"] : nlohmann::json(),
@@ -378,7 +380,9 @@ nlohmann::json Render(const RenderOptions& o) {
                     {"submatrices", graph.submatrix_count},
                     {"mesh_blocks", graph.mesh_block_count},
                     {"light_blocks", light_block_entry.size()},
-                    {"scheduled_vertices", travel.vertex_count()}};
+                    {"scheduled_vertices", travel.vertex_count()},
+                    // Every pass's state (its samples' cut entries) summed: what all open at once would hold.
+                    {"state_bytes", std::accumulate(state_bytes.begin(), state_bytes.end(), std::uint64_t{0})}};
   stats["lightcuts"] = {{"error", o.exact ? 0.0 : o.error},
                         {"exact", o.exact},
                         {"max_cut_size", max_cut},

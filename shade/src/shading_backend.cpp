@@ -74,13 +74,19 @@ std::uint64_t MeshBlockDeviceBytes(const ArchiveReader& archive, std::span<const
   return bytes;
 }
 
-std::uint64_t PassStateBytes(std::uint32_t sample_count, std::uint32_t cut_capacity, std::uint64_t slack) {
-  return std::uint64_t(sample_count) * cut_capacity * 4 + slack;
+std::uint32_t CutEntryBytes(std::uint32_t light_block_leaves) {
+  return light_block_leaves <= layout::kNarrowCutMaxLeaves ? 2 : 4;
+}
+
+std::uint64_t PassStateBytes(std::uint32_t sample_count, std::uint32_t cut_capacity, std::uint32_t entry_bytes,
+                             std::uint64_t slack) {
+  return std::uint64_t(sample_count) * cut_capacity * entry_bytes + slack;
 }
 
 std::uint32_t PassCutCapacity(bool exact, std::uint32_t exact_count, std::uint32_t light_block_leaves,
                               std::uint32_t max_cut) {
-  return std::max<std::uint32_t>(1, exact ? exact_count : std::min(light_block_leaves, max_cut));
+  const std::uint32_t capacity = std::max<std::uint32_t>(1, exact ? exact_count : std::min(light_block_leaves, max_cut));
+  return CutEntryBytes(light_block_leaves) == 2 ? capacity + (capacity & 1u) : capacity;
 }
 
 VulkanShadingBackend::VulkanShadingBackend(ShadingSetup setup)
@@ -127,6 +133,10 @@ void VulkanShadingBackend::PrepareBlock(Resident& r) const {
     if (t.leaf_count() >= layout::kCutOccludedBit || t.internal_count() >= layout::kCutOccludedBit)
       ThrowUnsupported(where + ": light block of " + std::to_string(t.leaf_count()) +
                        " leaves; at most 2^30 - 1 are supported");
+    // Narrow entries (chosen from the leaf count) hold 14-bit node indices too.
+    if (CutEntryBytes(std::uint32_t(t.leaf_count())) == 2 && t.internal_count() > layout::kNarrowCutMaxLeaves)
+      ThrowBadInput(where + ": the light tree has " + std::to_string(t.internal_count()) + " internal nodes for " +
+                    std::to_string(t.leaf_count()) + " leaves");
     return;
   }
   for (std::size_t k = 0; k < r.entries.size(); ++k) {
@@ -234,9 +244,10 @@ void VulkanShadingBackend::Free(BlockId b) { blocks_.erase(graph_->BlockKey(b));
 
 void VulkanShadingBackend::AllocateState(std::uint32_t pass, std::uint64_t /*bytes*/) {
   const auto& sub = setup_.view->submatrices[setup_.passes[pass].submatrix];
-  const VkDeviceSize entries = VkDeviceSize(sub.sample_count) * setup_.passes[pass].cut_capacity;
+  const ShadingPass& p = setup_.passes[pass];
+  const VkDeviceSize entries = VkDeviceSize(sub.sample_count) * p.cut_capacity;
   auto s = std::make_unique<State>();
-  s->cuts = Buffer(*setup_.context, *setup_.budget, entries * 4, BufferKind::kStorage, "lightcuts");
+  s->cuts = Buffer(*setup_.context, *setup_.budget, entries * p.cut_entry_bytes, BufferKind::kStorage, "lightcuts");
   states_[pass] = std::move(s);
 }
 
@@ -258,7 +269,7 @@ void VulkanShadingBackend::Visit(std::uint32_t vertex, bool first, bool last) {
   p.root = sub.light_root;
   p.exact_first = pass.exact_first;
   p.exact_count = pass.exact_count;
-  p.flags = setup_.exact ? layout::kShadingExact : 0u;
+  p.flags = (setup_.exact ? layout::kShadingExact : 0u) | (pass.cut_entry_bytes == 2 ? layout::kShadingNarrowCut : 0u);
   p.error = setup_.error;
   p.min_distance2 = setup_.min_distance2;
   p.end_epsilon = 1e-4f;

@@ -1,5 +1,5 @@
-// The per-pass state (shading_backend.h): one word per cut entry per sample, as many entries as
-// the pass can use.
+// The per-pass state (shading_backend.h): one 16- or 32-bit entry per cut entry per sample, as
+// many entries as the pass can use.
 #include <gtest/gtest.h>
 
 #include "ooc/shade/shading_backend.h"
@@ -8,22 +8,34 @@ namespace ooc::shade {
 namespace {
 
 TEST(PassState, LightcutCapacityIsTheLightBlocksLeavesUpToMaxCut) {
-  EXPECT_EQ(PassCutCapacity(false, 0, 3, 64), 3u);    // a cut of a 3-VPL tree has at most 3 nodes
+  // Narrow entries (<= 16384 leaves): rounded up to even, whole words per sample.
+  EXPECT_EQ(PassCutCapacity(false, 0, 3, 64), 4u);    // a cut of a 3-VPL tree has at most 3 nodes
   EXPECT_EQ(PassCutCapacity(false, 0, 64, 64), 64u);
   EXPECT_EQ(PassCutCapacity(false, 0, 5000, 64), 64u);
-  EXPECT_EQ(PassCutCapacity(false, 0, 0, 64), 1u);    // an empty tree still gets its kNoLight word
+  EXPECT_EQ(PassCutCapacity(false, 0, 5000, 33), 34u);
+  EXPECT_EQ(PassCutCapacity(false, 0, 0, 64), 2u);    // an empty tree still gets its kNoLight entry
+  // 32-bit entries: as many as the cut can have.
+  EXPECT_EQ(PassCutCapacity(false, 0, 20000, 33), 33u);
 }
 
 TEST(PassState, ExactCapacityIsThePassesLeaves) {
-  EXPECT_EQ(PassCutCapacity(true, 17, 5000, 64), 17u);
+  EXPECT_EQ(PassCutCapacity(true, 17, 5000, 64), 18u);
+  EXPECT_EQ(PassCutCapacity(true, 17, 20000, 64), 17u);
   EXPECT_EQ(PassCutCapacity(true, 64, 5000, 64), 64u);
-  EXPECT_EQ(PassCutCapacity(true, 0, 0, 64), 1u);
+  EXPECT_EQ(PassCutCapacity(true, 0, 0, 64), 2u);
 }
 
-TEST(PassState, OneWordPerEntryPlusOneBuffersSlack) {
-  EXPECT_EQ(PassStateBytes(10, 3, 0), 120u);
-  EXPECT_EQ(PassStateBytes(10, 3, 256), 376u);
-  EXPECT_EQ(PassStateBytes(0, 64, 256), 256u);
+TEST(PassState, NarrowEntriesUpTo16384Leaves) {
+  EXPECT_EQ(CutEntryBytes(0), 2u);
+  EXPECT_EQ(CutEntryBytes(16384), 2u);  // indices 0 .. 16383 fit 14 bits
+  EXPECT_EQ(CutEntryBytes(16385), 4u);
+}
+
+TEST(PassState, EntriesTimesTheirBytesPlusOneBuffersSlack) {
+  EXPECT_EQ(PassStateBytes(10, 3, 4, 0), 120u);
+  EXPECT_EQ(PassStateBytes(10, 4, 2, 0), 80u);
+  EXPECT_EQ(PassStateBytes(10, 3, 4, 256), 376u);
+  EXPECT_EQ(PassStateBytes(0, 64, 2, 256), 256u);
 }
 
 }  // namespace

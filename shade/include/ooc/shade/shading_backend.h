@@ -28,8 +28,10 @@ namespace ooc::shade {
 struct ShadingPass {
   std::uint32_t submatrix = 0;  // in the view
   std::uint32_t exact_first = 0, exact_count = 0;
-  // Cut entries per sample that the pass's state holds (PassCutCapacity).
+  // Cut entries per sample that the pass's state holds (PassCutCapacity), and their bytes
+  // (CutEntryBytes: 2 for narrow entries, shading_layout.glsl).
   std::uint32_t cut_capacity = 1;
+  std::uint32_t cut_entry_bytes = 4;
 };
 
 struct ShadingSetup {
@@ -55,11 +57,18 @@ struct ShadingSetup {
 std::uint64_t LightBlockDeviceBytes(const ArchiveReader& archive, std::size_t entry, std::uint64_t slack);
 std::uint64_t MeshBlockDeviceBytes(const ArchiveReader& archive, std::span<const std::size_t> geometry_entries,
                                    std::uint64_t slack);
-// One word per cut entry per sample (the reference, with kCutOccludedBit once occluded).
-std::uint64_t PassStateBytes(std::uint32_t sample_count, std::uint32_t cut_capacity, std::uint64_t slack);
+// The bytes of one cut entry of a pass over a light block of `light_block_leaves` leaves: 2
+// (narrow entries: index, leaf and occluded bits) when the block has at most
+// kNarrowCutMaxLeaves leaves, so every index fits 14 bits; else 4 (the reference, with
+// kCutOccludedBit once occluded).
+std::uint32_t CutEntryBytes(std::uint32_t light_block_leaves);
+// cut_capacity entries of entry_bytes per sample.
+std::uint64_t PassStateBytes(std::uint32_t sample_count, std::uint32_t cut_capacity, std::uint32_t entry_bytes,
+                             std::uint64_t slack);
 // The cut entries a pass needs per sample: its leaves with --exact (at least 1), else the
 // light block's leaf count capped at max_cut (a lightcut never has more nodes than its tree has
-// leaves, so the cuts are the same as with max_cut entries). On the scenes of
+// leaves, so the cuts are the same as with max_cut entries); rounded up to even where the
+// entries are narrow, so a sample's entries fill whole words. On the scenes of
 // docs/strategies.md most light blocks hold far fewer than 64 VPLs.
 std::uint32_t PassCutCapacity(bool exact, std::uint32_t exact_count, std::uint32_t light_block_leaves,
                               std::uint32_t max_cut);
