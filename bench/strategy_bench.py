@@ -20,7 +20,10 @@ rendered:
     with every strategy. naive2 and mst keep many submatrix states alive and are rejected up
     front at these budgets (exit 5): the table shows "rejected".
 Per run: I/O amplification = bytes_uploaded / unique (measured), the simulator's prediction
-predicted_bytes / unique_bytes (graph units), time_s.search and time_s.total.
+predicted_bytes / unique_bytes (graph units), time_s.search and time_s.total. The renders use
+the default --eviction min; the table also gives the simulator's prediction for the same path
+under the seed's LRU (io.predicted_bytes_by_eviction.lru: the simulator is exact, which the
+tests check), so each row compares the two evictions without a second render.
 
   bench/strategy_bench.py --build /work/build [--work /tmp/ooc-strategy-bench]
       [--scenes cornell-box,cornell-box-measured,bunny-box] [--markdown FILE] [--png docs/strategies.png]
@@ -157,6 +160,9 @@ def bench_scene(build, work, scene, env):
                     "chosen": s["strategy"],
                     "amplification": s["io"]["bytes_uploaded"] / unique,
                     "predicted": (s["io"]["predicted_bytes"] / unique_graph) if s["io"]["predicted_bytes"] is not None else None,
+                    "eviction": s.get("eviction", "lru"),
+                    "predicted_lru": (s["io"]["predicted_bytes_by_eviction"]["lru"] / unique_graph)
+                    if s["io"].get("predicted_bytes_by_eviction", {}).get("lru") is not None else None,
                     "search_s": s["time_s"]["search"],
                     "render_s": s["time_s"]["total"],
                     "evictions": s["io"]["evictions"],
@@ -172,8 +178,8 @@ def bench_scene(build, work, scene, env):
 
 
 def markdown(results):
-    out = ["| scene | budget | strategy | I/O amplification | predicted | search s | render s |",
-           "|---|---|---|---:|---:|---:|---:|"]
+    out = ["| scene | budget | strategy | I/O amplification | predicted | same path, LRU | search s | render s |",
+           "|---|---|---|---:|---:|---:|---:|---:|"]
     for r in results:
         for label, _ in FRACTIONS:
             rows = [x for x in r["rows"] if x["budget"] == label]
@@ -185,14 +191,16 @@ def markdown(results):
                     err = x.get("error", "")
                     why = ("budget below the largest vertex" if "largest vertex" in err else
                            "too many live states" if "states alive" in err else f"exit {x['rc']}")
-                    out.append(f"| {r['scene']} | {label}{' (min)' if x.get('clamped') else ''} | {name} | rejected: {why} | | | |")
+                    out.append(f"| {r['scene']} | {label}{' (min)' if x.get('clamped') else ''} | {name} | rejected: {why} | | | | |")
                     continue
                 label_shown = label + (" (min)" if x.get("clamped") else "")
                 amp = f"{x['amplification']:.3f}"
                 if x["strategy"] not in ("random", "auto") and best is not None and x["amplification"] <= best * 1.0005:
                     amp = f"**{amp}**"
                 pred = f"{x['predicted']:.3f}" if x["predicted"] is not None else "—"
-                out.append(f"| {r['scene']} | {label_shown} | {name} | {amp} | {pred} | {x['search_s']:.3f} | {x['render_s']:.1f} |")
+                lru = f"{x['predicted_lru']:.3f}" if x.get("predicted_lru") is not None else "—"
+                out.append(f"| {r['scene']} | {label_shown} | {name} | {amp} | {pred} | {lru} | {x['search_s']:.3f} | "
+                           f"{x['render_s']:.1f} |")
     return "\n".join(out) + "\n"
 
 
