@@ -186,8 +186,8 @@ nlohmann::json Render(const RenderOptions& o) {
     for (std::uint32_t k = 0; k < count; ++k) {
       passes_of[i].push_back(std::uint32_t(passes.size()));
       ShadingPass p{i, k * max_cut, o.exact ? std::min(max_cut, leaves - k * max_cut) : 0};
-      p.cut_capacity = PassCutCapacity(o.exact, p.exact_count, leaves, max_cut);
-      p.cut_entry_bytes = CutEntryBytes(leaves);
+      p.cut_entry_bytes = o.wide_cut_entries ? 4 : CutEntryBytes(leaves);
+      p.cut_capacity = PassCutCapacity(o.exact, p.exact_count, leaves, max_cut, p.cut_entry_bytes);
       passes.push_back(p);
       pass_light_block.push_back(m.light_block);  // shared by its passes and by other submatrices
       state_bytes.push_back(PassStateBytes(m.sample_count, p.cut_capacity, p.cut_entry_bytes, slack));

@@ -84,9 +84,9 @@ std::uint64_t PassStateBytes(std::uint32_t sample_count, std::uint32_t cut_capac
 }
 
 std::uint32_t PassCutCapacity(bool exact, std::uint32_t exact_count, std::uint32_t light_block_leaves,
-                              std::uint32_t max_cut) {
+                              std::uint32_t max_cut, std::uint32_t entry_bytes) {
   const std::uint32_t capacity = std::max<std::uint32_t>(1, exact ? exact_count : std::min(light_block_leaves, max_cut));
-  return CutEntryBytes(light_block_leaves) == 2 ? capacity + (capacity & 1u) : capacity;
+  return entry_bytes == 2 ? capacity + (capacity & 1u) : capacity;
 }
 
 VulkanShadingBackend::VulkanShadingBackend(ShadingSetup setup)
@@ -134,7 +134,7 @@ void VulkanShadingBackend::PrepareBlock(Resident& r) const {
       ThrowUnsupported(where + ": light block of " + std::to_string(t.leaf_count()) +
                        " leaves; at most 2^30 - 1 are supported");
     // Narrow entries (chosen from the leaf count) hold 14-bit node indices too.
-    if (CutEntryBytes(std::uint32_t(t.leaf_count())) == 2 && t.internal_count() > layout::kNarrowCutMaxLeaves)
+    if (t.leaf_count() <= layout::kNarrowCutMaxLeaves && t.internal_count() > layout::kNarrowCutMaxLeaves)
       ThrowBadInput(where + ": the light tree has " + std::to_string(t.internal_count()) + " internal nodes for " +
                     std::to_string(t.leaf_count()) + " leaves");
     return;

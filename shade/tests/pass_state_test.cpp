@@ -8,21 +8,23 @@ namespace ooc::shade {
 namespace {
 
 TEST(PassState, LightcutCapacityIsTheLightBlocksLeavesUpToMaxCut) {
-  // Narrow entries (<= 16384 leaves): rounded up to even, whole words per sample.
-  EXPECT_EQ(PassCutCapacity(false, 0, 3, 64), 4u);    // a cut of a 3-VPL tree has at most 3 nodes
-  EXPECT_EQ(PassCutCapacity(false, 0, 64, 64), 64u);
-  EXPECT_EQ(PassCutCapacity(false, 0, 5000, 64), 64u);
-  EXPECT_EQ(PassCutCapacity(false, 0, 5000, 33), 34u);
-  EXPECT_EQ(PassCutCapacity(false, 0, 0, 64), 2u);    // an empty tree still gets its kNoLight entry
+  // Narrow entries: rounded up to even, whole words per sample.
+  EXPECT_EQ(PassCutCapacity(false, 0, 3, 64, 2), 4u);    // a cut of a 3-VPL tree has at most 3 nodes
+  EXPECT_EQ(PassCutCapacity(false, 0, 64, 64, 2), 64u);
+  EXPECT_EQ(PassCutCapacity(false, 0, 5000, 64, 2), 64u);
+  EXPECT_EQ(PassCutCapacity(false, 0, 5000, 33, 2), 34u);
+  EXPECT_EQ(PassCutCapacity(false, 0, 0, 64, 2), 2u);    // an empty tree still gets its kNoLight entry
   // 32-bit entries: as many as the cut can have.
-  EXPECT_EQ(PassCutCapacity(false, 0, 20000, 33), 33u);
+  EXPECT_EQ(PassCutCapacity(false, 0, 3, 64, 4), 3u);
+  EXPECT_EQ(PassCutCapacity(false, 0, 20000, 33, 4), 33u);
+  EXPECT_EQ(PassCutCapacity(false, 0, 0, 64, 4), 1u);
 }
 
 TEST(PassState, ExactCapacityIsThePassesLeaves) {
-  EXPECT_EQ(PassCutCapacity(true, 17, 5000, 64), 18u);
-  EXPECT_EQ(PassCutCapacity(true, 17, 20000, 64), 17u);
-  EXPECT_EQ(PassCutCapacity(true, 64, 5000, 64), 64u);
-  EXPECT_EQ(PassCutCapacity(true, 0, 0, 64), 2u);
+  EXPECT_EQ(PassCutCapacity(true, 17, 5000, 64, 2), 18u);
+  EXPECT_EQ(PassCutCapacity(true, 17, 20000, 64, 4), 17u);
+  EXPECT_EQ(PassCutCapacity(true, 64, 5000, 64, 2), 64u);
+  EXPECT_EQ(PassCutCapacity(true, 0, 0, 64, 2), 2u);
 }
 
 TEST(PassState, NarrowEntriesUpTo16384Leaves) {

@@ -30,6 +30,9 @@ struct RenderOptions {
   bool aovs = false;                     // --aovs: direct, indirect, cut_size layers in the EXR
   std::string device;                    // --device: index or name substring; empty = prefer discrete
   std::string effects;                   // --effects NAME=on|off[,...]: force an effect (issue 7)
+  // 32-bit cut entries in every pass, even where 16 bits hold the light block's indices
+  // (shading_layout.glsl). No flag: tests render both formats and compare.
+  bool wide_cut_entries = false;
   // Hooks for `serve` (shade/src/job_queue.cpp); unset for `render`. Both are called on the
   // rendering thread after every scheduled vertex. progress gets the fraction of vertices done
   // (0..1); when cancelled returns true, Render throws RenderCancelled, and unwinding frees the

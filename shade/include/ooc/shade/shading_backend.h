@@ -68,10 +68,10 @@ std::uint64_t PassStateBytes(std::uint32_t sample_count, std::uint32_t cut_capac
 // The cut entries a pass needs per sample: its leaves with --exact (at least 1), else the
 // light block's leaf count capped at max_cut (a lightcut never has more nodes than its tree has
 // leaves, so the cuts are the same as with max_cut entries); rounded up to even where the
-// entries are narrow, so a sample's entries fill whole words. On the scenes of
+// entries are narrow (entry_bytes 2), so a sample's entries fill whole words. On the scenes of
 // docs/strategies.md most light blocks hold far fewer than 64 VPLs.
 std::uint32_t PassCutCapacity(bool exact, std::uint32_t exact_count, std::uint32_t light_block_leaves,
-                              std::uint32_t max_cut);
+                              std::uint32_t max_cut, std::uint32_t entry_bytes);
 
 class VulkanShadingBackend final : public ShadingBackend {
  public:

@@ -1,0 +1,84 @@
+// The state's cut entries (shading_layout.glsl): 16-bit entries, two to a word, where the light
+// block has at most 16,384 VPLs, else 32-bit words. Both formats hold the same cuts and the same
+// occluded flags and are summed in the same order, so they must render the same image exactly,
+// with lightcuts and with --exact (whose odd pass sizes are rounded up to even when narrow), in
+// core and at a budget tight enough to evict; the narrow states are about half the bytes.
+// Cornell box (examples/cornell-box) on lavapipe, 32x32.
+#include <algorithm>
+#include <filesystem>
+#include <string>
+
+#include <gtest/gtest.h>
+
+#include "cornell_test_scenes.h"
+#include "ooc/prep/build.h"
+#include "ooc/shade/image_metrics.h"
+#include "ooc/shade/image_output.h"
+#include "ooc/shade/render.h"
+
+namespace ooc {
+namespace {
+
+namespace fs = std::filesystem;
+
+class CutEntries : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    dir_ = new fs::path(fs::temp_directory_path() / ("ooc_cut_entries_test_" + std::to_string(::getpid())));
+    fs::remove_all(*dir_);
+    fs::create_directories(*dir_);
+    prep::Build(testing::CornellOptions(testing::CornellBoxScene(), Archive(), 32, 3000, 1));
+  }
+  static void TearDownTestSuite() {
+    std::error_code ec;
+    fs::remove_all(*dir_, ec);
+    delete dir_;
+  }
+  static fs::path Archive() { return *dir_ / "cb.ooc"; }
+  static nlohmann::json Render(const std::string& name, bool wide, bool exact, std::uint64_t budget) {
+    shade::RenderOptions o;
+    o.archive = Archive();
+    o.output = *dir_ / (name + ".exr");
+    o.wide_cut_entries = wide;
+    o.exact = exact;
+    o.device_budget = budget;
+    return shade::Render(o);
+  }
+  static std::vector<float> Image(const std::string& name) {
+    return shade::ReadExr((*dir_ / (name + ".exr")).string()).rgb;
+  }
+  static inline fs::path* dir_ = nullptr;
+};
+
+TEST_F(CutEntries, NarrowAndWideRenderTheSameImage) {
+  for (bool exact : {false, true}) {
+    SCOPED_TRACE(exact ? "exact" : "lightcuts");
+    const std::string tag = exact ? "exact" : "cuts";
+    const nlohmann::json narrow = Render(tag + "-narrow", false, exact, 0);
+    const nlohmann::json wide = Render(tag + "-wide", true, exact, 0);
+    const std::uint64_t narrow_states = narrow["graph"]["state_bytes"], wide_states = wide["graph"]["state_bytes"];
+    EXPECT_LT(double(narrow_states), 0.6 * double(wide_states)) << "16-bit entries halve the states";
+    EXPECT_GT(double(narrow_states), 0.4 * double(wide_states));
+    const shade::ImageMetrics m = shade::CompareImages(Image(tag + "-narrow"), Image(tag + "-wide"));
+    EXPECT_EQ(m.max_abs, 0.0) << "the same cuts, flags and summation order";
+    EXPECT_EQ(m.nonfinite, 0u);
+
+    // 1/8 of the block bytes (or the least budget the wide states allow): blocks are evicted and
+    // reloaded, and each format's states are allocated and freed many times.
+    const std::uint64_t reserve = wide["device"]["reserve_bytes"], unique = wide["io"]["unique_bytes"];
+    const std::uint64_t least = wide["device"]["min_budget_bytes"];
+    const std::uint64_t tight = std::max(reserve + unique / 8, least + least / 4);
+    const nlohmann::json narrow_tight = Render(tag + "-narrow-tight", false, exact, tight);
+    const nlohmann::json wide_tight = Render(tag + "-wide-tight", true, exact, tight);
+    EXPECT_GT(narrow_tight["io"]["evictions"].get<std::uint64_t>(), 0u);
+    EXPECT_GT(wide_tight["io"]["evictions"].get<std::uint64_t>(), 0u);
+    EXPECT_LE(narrow_tight["device"]["peak_bytes"].get<std::uint64_t>(), tight);
+    const shade::ImageMetrics t = shade::CompareImages(Image(tag + "-narrow-tight"), Image(tag + "-wide-tight"));
+    EXPECT_LT(t.relmse, 1e-8) << "the same image up to the submatrices' summation order";
+    const shade::ImageMetrics n = shade::CompareImages(Image(tag + "-narrow-tight"), Image(tag + "-narrow"));
+    EXPECT_LT(n.relmse, 1e-8);
+  }
+}
+
+}  // namespace
+}  // namespace ooc
