@@ -15,6 +15,7 @@
 #include "ooc/format/version.h"
 #include "ooc/shade/image_metrics.h"
 #include "ooc/shade/image_output.h"
+#include "ooc/shade/plan.h"
 #include "ooc/shade/render.h"
 #include "ooc/shade/serve.h"
 
@@ -118,6 +119,33 @@ struct ServiceCommands {
   }
 };
 
+// The plan record as a table (the --json record has every field).
+void PrintPlan(const nlohmann::json& r) {
+  const nlohmann::json& g = r["graph"];
+  auto bytes = [](const nlohmann::json& b) { return ooc::FormatBytes(b.get<std::uint64_t>()); };
+  std::cout << "view " << r["view"].get<std::string>() << " on " << r["device_name"].get<std::string>() << ": budget "
+            << bytes(r["budget_bytes"]) << " (reserve " << bytes(r["reserve_bytes"]) << ", least "
+            << bytes(r["min_budget_bytes"]) << "), compulsory I/O " << bytes(r["unique_bytes"]) << "\n"
+            << g["vertices"] << " vertices, " << g["submatrices"] << " submatrices, " << g["light_blocks"]
+            << " light blocks (" << bytes(g["light_bytes"]) << "), " << g["mesh_blocks"] << " mesh blocks ("
+            << bytes(g["mesh_bytes"]) << "), states " << bytes(g["state_bytes"]) << "; mesh blocks per submatrix: median "
+            << g["mesh_blocks_per_submatrix"]["median"] << ", p90 " << g["mesh_blocks_per_submatrix"]["p90"] << ", max "
+            << g["mesh_blocks_per_submatrix"]["max"] << "\n";
+  std::printf("%-8s %-8s %14s %14s %9s\n", "strategy", "chosen", "I/O (min)", "I/O (lru)", "search s");
+  for (const auto& s : r["strategies"]) {
+    auto cell = [](const nlohmann::json& x) {
+      char buf[32];
+      if (x.is_null()) return std::string("rejected");
+      std::snprintf(buf, sizeof buf, "%.3fx", x.get<double>());
+      return std::string(buf);
+    };
+    std::printf("%-8s %-8s %14s %14s %9.3f\n", s["strategy"].get<std::string>().c_str(),
+                s["chosen"].get<std::string>().c_str(), cell(s["amplification"]["min"]).c_str(),
+                cell(s["amplification"]["lru"]).c_str(), s["search_s"].get<double>());
+  }
+  std::fflush(stdout);
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -177,6 +205,23 @@ int main(int argc, char** argv) {
                      "Force effects on or off for experiments: glossy=on|off, occlusion=on|off, "
                      "visible_emitters=on|off (comma-separated; default: what prep's scene analysis decided)");
 
+  // plan: the render's graph at a budget, every strategy predicted, nothing shaded.
+  shade::RenderOptions po;
+  std::string plan_budget, plan_strategies = "naive1,local,sweep,ant,auto", plan_eviction = "min";
+  bool plan_json = false;
+  auto* plan = app.add_subcommand("plan", "Predict each strategy's I/O for a view at a device budget, without rendering");
+  plan->add_option("ARCHIVE", po.archive, "Archive written by ooc-prep build")->required();
+  plan->add_option("--view", po.view, "View name (default main)");
+  plan->add_option("--device-budget", plan_budget, "Peak device memory, e.g. 256MiB (default: the device's)");
+  plan->add_option("--strategies", plan_strategies,
+                   "Comma-separated strategies to predict, or all (default naive1,local,sweep,ant,auto)");
+  plan->add_option("--eviction", plan_eviction, "The eviction the searches judge paths by (default min); both are reported")
+      ->check(CLI::IsMember({"min", "lru"}));
+  plan->add_option("--strategy-seed", po.strategy_params.seed, "Seed of the strategies' RANDOM (default 1)");
+  plan->add_flag("--exact", po.exact, "Plan the --exact passes (every VPL at every sample)");
+  plan->add_option("--device", po.device, "Vulkan device index or name substring (default: prefer discrete)");
+  plan->add_flag("--json", plan_json, "Print the plan record as JSON on stdout");
+
   std::string cmp_test, cmp_ref;
   bool cmp_json = false;
   auto* compare = app.add_subcommand("compare", "Error metrics of TEST.exr against REF.exr (scenes/README.md)");
@@ -200,6 +245,15 @@ int main(int argc, char** argv) {
       sp.local_cost = local_cost == "distance" ? shade::LocalCost::kDistance : shade::LocalCost::kBuffer;
       o.eviction = shade::ParseEviction(eviction);
       shade::Render(o);
+    } else if (*plan) {
+      if (!plan_budget.empty()) po.device_budget = ParseSize(plan_budget, "--device-budget");
+      po.eviction = shade::ParseEviction(plan_eviction);
+      const nlohmann::json r = shade::Plan(po, shade::ParseStrategyList(plan_strategies));
+      if (plan_json) {
+        std::cout << r.dump(2) << "\n";
+      } else {
+        PrintPlan(r);
+      }
     } else if (*compare) {
       const shade::ExrImage t = shade::ReadExr(cmp_test), r = shade::ReadExr(cmp_ref);
       if (t.width != r.width || t.height != r.height)

@@ -25,6 +25,7 @@
 #include "ooc/shade/device_memory.h"
 #include "ooc/shade/effects.h"
 #include "ooc/shade/image_output.h"
+#include "ooc/shade/plan.h"
 #include "ooc/shade/scheduler.h"
 #include "ooc/shade/shading_backend.h"
 #include "ooc/shade/strategy.h"
@@ -57,11 +58,11 @@ const nlohmann::json& FindView(const nlohmann::json& manifest, const std::string
 // (documented in the README). It removes the 1/d² spikes of VPLs next to a receiver.
 constexpr float kMinDistanceFraction = 0.01f;
 
-}  // namespace
-
-nlohmann::json Render(const RenderOptions& o) {
+// Render, or with `plan` set Plan: the two share everything up to SEARCHTRAVELPATH, so a plan
+// sees the very graph, budget and reserve a render would.
+nlohmann::json RenderOrPlan(const RenderOptions& o, const std::vector<Strategy>* plan) {
   const auto t0 = Clock::now();
-  if (o.output.empty()) ThrowBadArguments("-o: an output path is required");
+  if (!plan && o.output.empty()) ThrowBadArguments("-o: an output path is required");
   const ArchiveReader archive = ArchiveReader::Open(o.archive);
   const nlohmann::json manifest = ReadManifest(archive);
   const nlohmann::json& vj = FindView(manifest, o.view, archive.name());
@@ -216,6 +217,13 @@ nlohmann::json Render(const RenderOptions& o) {
   StrategyParams sparams = o.strategy_params;
   sparams.buffer = {budget_bytes, reserve, /*max_prefetch_vertices=*/8, o.eviction};
   ValidateStrategyParams(sparams);
+  if (plan) {
+    nlohmann::json record = PlanRecord(travel, sparams, *plan);
+    record["device_name"] = ctx.device_info().name;
+    record["view"] = o.view;
+    record["exact"] = o.exact;
+    return record;
+  }
   Strategy strategy = Strategy::kAuto;  // the one that ran, auto resolved
   std::vector<std::uint32_t> path = SearchTravelPath(travel, ParseStrategy(o.strategy), sparams, &strategy);
   const double search_s = Since(t_search);
@@ -409,6 +417,15 @@ nlohmann::json Render(const RenderOptions& o) {
           std::to_string(sstats.residency.loads) + " block loads, " + std::to_string(sstats.residency.evictions) +
           " evictions, peak " + FormatBytes(budget.peak_bytes()));
   return stats;
+}
+
+}  // namespace
+
+nlohmann::json Render(const RenderOptions& options) { return RenderOrPlan(options, nullptr); }
+
+nlohmann::json Plan(const RenderOptions& options, std::span<const Strategy> strategies) {
+  const std::vector<Strategy> list(strategies.begin(), strategies.end());
+  return RenderOrPlan(options, &list);
 }
 
 }  // namespace ooc::shade

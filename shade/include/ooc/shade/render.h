@@ -1,6 +1,8 @@
 // `ooc-shade render`: seed Algorithm 3 (OUTOFCORESHADING) for one view of an archive.
 #pragma once
 
+#include <span>
+
 #include <nlohmann/json.hpp>
 
 #include "ooc/shade/render_options.h"
@@ -12,5 +14,11 @@ namespace ooc::shade {
 // kBadInput for a bad archive or graph, kResourceLimit when the budget cannot hold the largest
 // block, kUnsupported when no usable Vulkan device exists, kWriteFailure for outputs.
 nlohmann::json Render(const RenderOptions& options);
+
+// `ooc-shade plan`: Render's steps up to SEARCHTRAVELPATH (the same archive checks, device
+// sizes, reserve and BUILDGRAPH; options.output unused), then each of `strategies` searched and
+// predicted under both evictions, nothing shaded. Returns PlanRecord's record (plan.h) with the
+// device name, view and exact flag added. Throws as Render does.
+nlohmann::json Plan(const RenderOptions& options, std::span<const Strategy> strategies);
 
 }  // namespace ooc::shade
