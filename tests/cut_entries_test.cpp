@@ -10,44 +10,28 @@
 
 #include <gtest/gtest.h>
 
-#include "cornell_test_scenes.h"
-#include "ooc/prep/build.h"
 #include "ooc/shade/image_metrics.h"
 #include "ooc/shade/image_output.h"
 #include "ooc/shade/render.h"
+#include "small_cornell_archive.h"
 
 namespace ooc {
 namespace {
 
-namespace fs = std::filesystem;
-
-class CutEntries : public ::testing::Test {
+class CutEntries : public testing::SmallCornellArchive {
  protected:
-  static void SetUpTestSuite() {
-    dir_ = new fs::path(fs::temp_directory_path() / ("ooc_cut_entries_test_" + std::to_string(::getpid())));
-    fs::remove_all(*dir_);
-    fs::create_directories(*dir_);
-    prep::Build(testing::CornellOptions(testing::CornellBoxScene(), Archive(), 32, 3000, 1));
-  }
-  static void TearDownTestSuite() {
-    std::error_code ec;
-    fs::remove_all(*dir_, ec);
-    delete dir_;
-  }
-  static fs::path Archive() { return *dir_ / "cb.ooc"; }
   static nlohmann::json Render(const std::string& name, bool wide, bool exact, std::uint64_t budget) {
     shade::RenderOptions o;
     o.archive = Archive();
-    o.output = *dir_ / (name + ".exr");
+    o.output = Dir() / (name + ".exr");
     o.wide_cut_entries = wide;
     o.exact = exact;
     o.device_budget = budget;
     return shade::Render(o);
   }
   static std::vector<float> Image(const std::string& name) {
-    return shade::ReadExr((*dir_ / (name + ".exr")).string()).rgb;
+    return shade::ReadExr((Dir() / (name + ".exr")).string()).rgb;
   }
-  static inline fs::path* dir_ = nullptr;
 };
 
 TEST_F(CutEntries, NarrowAndWideRenderTheSameImage) {

@@ -10,38 +10,22 @@
 
 #include <gtest/gtest.h>
 
-#include "cornell_test_scenes.h"
 #include "ooc/format/error.h"
-#include "ooc/prep/build.h"
 #include "ooc/shade/plan.h"
 #include "ooc/shade/render.h"
+#include "small_cornell_archive.h"
 
 namespace ooc {
 namespace {
 
 namespace fs = std::filesystem;
 
-class PlanTest : public ::testing::Test {
- protected:
-  static void SetUpTestSuite() {
-    dir_ = new fs::path(fs::temp_directory_path() / ("ooc_plan_test_" + std::to_string(::getpid())));
-    fs::remove_all(*dir_);
-    fs::create_directories(*dir_);
-    prep::Build(testing::CornellOptions(testing::CornellBoxScene(), Archive(), 32, 3000, 1));
-  }
-  static void TearDownTestSuite() {
-    std::error_code ec;
-    fs::remove_all(*dir_, ec);
-    delete dir_;
-  }
-  static fs::path Archive() { return *dir_ / "cb.ooc"; }
-  static inline fs::path* dir_ = nullptr;
-};
+class PlanTest : public testing::SmallCornellArchive {};
 
 TEST_F(PlanTest, PredictsWhatTheRenderSchedules) {
   shade::RenderOptions o;
   o.archive = Archive();
-  o.output = *dir_ / "in-core.exr";
+  o.output = Dir() / "in-core.exr";
   const nlohmann::json in_core = shade::Render(o);
   const std::uint64_t reserve = in_core["device"]["reserve_bytes"], unique = in_core["io"]["unique_bytes"];
   const std::uint64_t least = in_core["device"]["min_budget_bytes"];
@@ -65,7 +49,7 @@ TEST_F(PlanTest, PredictsWhatTheRenderSchedules) {
     o.eviction = shade::ParseEviction(eviction);
     for (int k : {0, 1}) {  // naive1 and sweep: their paths do not depend on the eviction
       o.strategy = shade::StrategyName(strategies[k]);
-      o.output = *dir_ / (o.strategy + "-" + eviction + ".exr");
+      o.output = Dir() / (o.strategy + "-" + eviction + ".exr");
       const nlohmann::json stats = shade::Render(o);
       EXPECT_EQ(plan["strategies"][k]["predicted_bytes"][eviction], stats["io"]["scheduled_bytes"]) << o.strategy;
       EXPECT_GT(stats["io"]["evictions"].get<std::uint64_t>(), 0u);
@@ -78,7 +62,7 @@ TEST_F(PlanTest, PredictsWhatTheRenderSchedules) {
 
 TEST_F(PlanTest, CommandPrintsATableAndJson) {
   const std::string base = std::string(OOC_SHADE_EXE) + " plan " + Archive().string() + " --strategies naive1,sweep";
-  const fs::path out = *dir_ / "plan.txt", json_out = *dir_ / "plan.json";
+  const fs::path out = Dir() / "plan.txt", json_out = Dir() / "plan.json";
   ASSERT_EQ(std::system((base + " > " + out.string() + " 2>/dev/null").c_str()), 0);
   std::ifstream t(out);
   const std::string text((std::istreambuf_iterator<char>(t)), std::istreambuf_iterator<char>());

@@ -10,6 +10,7 @@
 #include "ooc/shade/block_residency.h"
 #include "ooc/shade/buffer_simulator.h"
 #include "ooc/shade/scheduler.h"
+#include "strategy_test_graphs.h"
 
 namespace ooc::shade {
 namespace {
@@ -98,19 +99,6 @@ TEST(Eviction, BlockResidencyEvictsTheBlockUsedFarthestAhead) {
   EXPECT_EQ(r.evictable_bytes(), 0u);
 }
 
-class NullBackend : public ShadingBackend {
- public:
-  std::uint64_t BeginLoad(BlockId, std::uint64_t) override { return next_ += 64; }
-  void WaitLoaded(BlockId) override {}
-  void Free(BlockId) override {}
-  void AllocateState(std::uint32_t, std::uint64_t) override {}
-  void FreeState(std::uint32_t) override {}
-  void Visit(std::uint32_t, bool, bool) override {}
-
- private:
-  std::uint64_t next_ = 0;
-};
-
 // Submatrix after submatrix, each reading mesh blocks 0..5 in turn, with room for five mesh
 // blocks and one vertex prefetched: LRU's worst case (every mesh block was the one evicted just
 // before it is needed), where MIN keeps most of them. (With room for only as many blocks as the
@@ -133,7 +121,7 @@ TEST(Eviction, MinLoadsFarLessThanLruOnACyclicPath) {
   std::uint64_t mesh_loads[2] = {0, 0};
   for (Eviction e : {Eviction::kLru, Eviction::kMin}) {
     SCOPED_TRACE(EvictionName(e));
-    NullBackend backend;
+    testing::NullBackend backend;
     const SchedulerStats s = OutOfCoreShading(g, path, backend, {budget, 0, nullptr, 1, e});
     const auto predicted = PredictPath(g, path, {budget, 0, 1, e});
     ASSERT_TRUE(predicted.has_value());

@@ -23,21 +23,7 @@ namespace {
 
 using testing::CoherentGraph;
 using testing::IsPermutation;
-
-
-// The scheduler's device side, reduced to what the comparison needs.
-class NullBackend : public ShadingBackend {
- public:
-  std::uint64_t BeginLoad(BlockId, std::uint64_t) override { return next_ += 64; }
-  void WaitLoaded(BlockId) override {}
-  void Free(BlockId) override {}
-  void AllocateState(std::uint32_t, std::uint64_t) override {}
-  void FreeState(std::uint32_t) override {}
-  void Visit(std::uint32_t, bool, bool) override {}
-
- private:
-  std::uint64_t next_ = 0;
-};
+using testing::NullBackend;
 
 std::uint64_t Budget(const TravelGraph& g, double fraction, std::uint64_t reserve) {
   return reserve + std::max<std::uint64_t>(std::uint64_t(fraction * double(g.TotalBlockBytes())),

@@ -1,4 +1,5 @@
-// Graphs and checks shared by the strategy tests (strategy_*_test.cpp).
+// Graphs, checks and a null backend shared by the strategy tests (strategy_*_test.cpp,
+// eviction_test.cpp).
 #pragma once
 
 #include <algorithm>
@@ -7,6 +8,7 @@
 #include <set>
 #include <vector>
 
+#include "ooc/shade/scheduler.h"
 #include "ooc/shade/travel_graph.h"
 
 namespace ooc::shade::testing {
@@ -65,6 +67,20 @@ inline TravelGraph CoherentGraph(std::uint32_t submatrices, std::uint32_t mesh_b
   for (auto& b : sub) b *= share;  // a light block holds the subtree its submatrices split
   return BuildGraph(vertices, light_of, sub, state, mesh);
 }
+
+// The scheduler's device side, reduced to what comparing it with the simulator needs.
+class NullBackend : public ShadingBackend {
+ public:
+  std::uint64_t BeginLoad(BlockId, std::uint64_t) override { return next_ += 64; }
+  void WaitLoaded(BlockId) override {}
+  void Free(BlockId) override {}
+  void AllocateState(std::uint32_t, std::uint64_t) override {}
+  void FreeState(std::uint32_t) override {}
+  void Visit(std::uint32_t, bool, bool) override {}
+
+ private:
+  std::uint64_t next_ = 0;
+};
 
 inline bool IsPermutation(const TravelGraph& g, const std::vector<std::uint32_t>& path) {
   if (path.size() != g.vertex_count()) return false;
