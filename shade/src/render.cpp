@@ -1,6 +1,7 @@
 // OUTOFCORESHADING for one view (seed Algorithm 3): open the archive and the view's graph,
 // BUILDGRAPH, SEARCHTRAVELPATH, run the scheduler over the Vulkan backend, resolve the samples
-// into the framebuffer and write the outputs.
+// into the framebuffer and write the outputs. `ooc-shade plan` stops after BUILDGRAPH and hands
+// the graph to PlanRecord (plan.h).
 #include "ooc/shade/render.h"
 
 #include <algorithm>
