@@ -2,7 +2,8 @@
 // block has at most 16,384 VPLs, else 32-bit words. Both formats hold the same cuts and the same
 // occluded flags and are summed in the same order, so they must render the same image exactly,
 // with lightcuts and with --exact (whose odd pass sizes are rounded up to even when narrow), in
-// core and at a budget tight enough to evict; the narrow states are about half the bytes.
+// core and at a budget tight enough to evict; the narrow states are about half the bytes. And
+// --cut-state recomputed (occlusion bits only) renders the same image again.
 // Cornell box (examples/cornell-box) on lavapipe, 32x32.
 #include <algorithm>
 #include <filesystem>
@@ -20,11 +21,15 @@ namespace {
 
 class CutEntries : public testing::SmallCornellArchive {
  protected:
-  static nlohmann::json Render(const std::string& name, bool wide, bool exact, std::uint64_t budget) {
+  static nlohmann::json Render(const std::string& name, bool wide, bool exact, std::uint64_t budget,
+                               shade::CutState cut_state = shade::CutState::kStored,
+                               const std::string& strategy = "auto") {
     shade::RenderOptions o;
+    o.strategy = strategy;
     o.archive = Archive();
     o.output = Dir() / (name + ".exr");
     o.wide_cut_entries = wide;
+    o.cut_state = cut_state;
     o.exact = exact;
     o.device_budget = budget;
     return shade::Render(o);
@@ -61,6 +66,36 @@ TEST_F(CutEntries, NarrowAndWideRenderTheSameImage) {
     EXPECT_LT(t.relmse, 1e-8) << "the same image up to the submatrices' summation order";
     const shade::ImageMetrics n = shade::CompareImages(Image(tag + "-narrow-tight"), Image(tag + "-narrow"));
     EXPECT_LT(n.relmse, 1e-8);
+  }
+}
+
+// --cut-state recomputed keeps only the occlusion bits and rebuilds each sample's cut at every
+// vertex: the same cuts in the same order, so the same image exactly, with states several times
+// smaller; at 1/8 it evicts and still matches.
+TEST_F(CutEntries, RecomputedCutsRenderTheSameImage) {
+  for (bool exact : {false, true}) {
+    SCOPED_TRACE(exact ? "exact" : "lightcuts");
+    const std::string tag = exact ? "exact" : "cuts";
+    // naive1's order does not depend on the state sizes (auto's choice may), so the two add the
+    // submatrices up in the same order.
+    const nlohmann::json stored = Render(tag + "-stored", false, exact, 0, shade::CutState::kStored, "naive1");
+    const nlohmann::json bits = Render(tag + "-bits", false, exact, 0, shade::CutState::kRecomputed, "naive1");
+    EXPECT_EQ(bits["graph"]["cut_state"], "recomputed");
+    const std::uint64_t stored_states = stored["graph"]["state_bytes"], bit_states = bits["graph"]["state_bytes"];
+    EXPECT_LT(double(bit_states), 0.5 * double(stored_states));
+    const shade::ImageMetrics m = shade::CompareImages(Image(tag + "-bits"), Image(tag + "-stored"));
+    EXPECT_EQ(m.max_abs, 0.0) << "every visit rebuilds the same cut";
+    EXPECT_EQ(m.nonfinite, 0u);
+    const std::uint64_t reserve = bits["device"]["reserve_bytes"], unique = bits["io"]["unique_bytes"];
+    const std::uint64_t least = stored["device"]["min_budget_bytes"];
+    // The scratch (the largest pass's cut) is held throughout, in the reserve.
+    EXPECT_GT(reserve, stored["device"]["reserve_bytes"].get<std::uint64_t>());
+    const std::uint64_t tight = std::max(reserve + unique / 8, least + least / 4);
+    const nlohmann::json bits_tight = Render(tag + "-bits-tight", false, exact, tight, shade::CutState::kRecomputed);
+    EXPECT_GT(bits_tight["io"]["evictions"].get<std::uint64_t>(), 0u);
+    EXPECT_EQ(bits_tight["io"]["predicted_bytes"], bits_tight["io"]["scheduled_bytes"]);
+    const shade::ImageMetrics t = shade::CompareImages(Image(tag + "-bits-tight"), Image(tag + "-stored"));
+    EXPECT_LT(t.relmse, 1e-8) << "the same image up to the submatrices' summation order";
   }
 }
 

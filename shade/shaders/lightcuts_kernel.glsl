@@ -6,7 +6,8 @@
 // processed in passes of max_cut leaves). Writes the cut's references, none occluded yet;
 // visibility and integration follow in the other kernels. params.max_cut is this pass's
 // capacity: the light block's leaf count where that is below the view's max cut size, since a
-// cut never holds more nodes than its tree has leaves.
+// cut never holds more nodes than its tree has leaves. With kShadingCutBits it runs at every
+// vertex of the submatrix, into the shared scratch, and clears the flags at the first.
 #include "shading_common.glsl"
 
 layout(local_size_x = kShadingLocalSize) in;
@@ -15,6 +16,7 @@ void main() {
   uint i = LocalIndex();
   if (i >= params.sample_count) return;
   uint base = i * params.max_cut;
+  ClearCutBits(i);
   uint n = 0u;
   if ((params.flags & kShadingExact) != 0u) {
     for (; n < params.exact_count; ++n) StoreCutEntry(base + n, kLightLeafBit | (params.exact_first + n));

@@ -5,6 +5,7 @@
 //     max_cut entries per sample, 32- or 16-bit            4 per-sample accumulators
 //     (shading_layout.glsl), occluded ones marked)
 //   5, 6, 7 the mesh block's BVH nodes, refs, triangles     8 the mesh block's chunk records
+//   9 with kShadingCutBits: the state's occlusion bits (3 is then the shared cut scratch)
 #ifndef OOC_SHADE_SHADING_COMMON_GLSL
 #define OOC_SHADE_SHADING_COMMON_GLSL
 
@@ -19,6 +20,7 @@ layout(std430, set = 0, binding = 1) readonly buffer Materials { Material materi
 layout(std430, set = 0, binding = 2) readonly buffer LightBlock { uint light_words[]; };
 layout(std430, set = 0, binding = 3) buffer CutRefs { uint cut_refs[]; };
 layout(std430, set = 0, binding = 4) buffer Accum { SampleAccum accum[]; };
+layout(std430, set = 0, binding = 9) buffer CutBits { uint cut_bits[]; };
 
 layout(push_constant) uniform Push { ShadingParams params; };
 
@@ -41,16 +43,43 @@ uint WordOfNarrow(uint e) {
          ((e & kNarrowOccluded) != 0u ? kCutOccludedBit : 0u);
 }
 
-uint CutWord(uint slot) {
+bool RecomputedCut() { return (params.flags & kShadingCutBits) != 0u; }
+
+// The occlusion bit of `slot` under kShadingCutBits: its word in cut_bits and its mask.
+uint CutBitWordCount() { return (params.max_cut + kCutBitsPerWord - 1u) / kCutBitsPerWord; }
+uint CutBitWord(uint slot) {
+  uint i = slot / params.max_cut;
+  return i * CutBitWordCount() + (slot - i * params.max_cut) / kCutBitsPerWord;
+}
+uint CutBitMask(uint slot) { return 1u << ((slot % params.max_cut) % kCutBitsPerWord); }
+
+uint EntryWord(uint slot) {
   if (!NarrowCut()) return cut_refs[slot];
   return WordOfNarrow((cut_refs[slot >> 1] >> ((slot & 1u) * 16u)) & 0xFFFFu);
 }
 
-// The same, read atomically: for VISIBILITYTEST, where the other half of the word may be marked
-// by another invocation at the same time.
+uint CutWord(uint slot) {
+  uint word = EntryWord(slot);
+  if (RecomputedCut() && word != kNoLight && (cut_bits[CutBitWord(slot)] & CutBitMask(slot)) != 0u) word |= kCutOccludedBit;
+  return word;
+}
+
+// The same, read atomically: for VISIBILITYTEST, where another invocation may mark the other half
+// of the word (narrow entries) or another bit of the word (kShadingCutBits) at the same time.
 uint CutWordAtomic(uint slot) {
+  if (RecomputedCut()) {
+    uint word = EntryWord(slot);  // the scratch: only SAMPLELIGHTCUTS writes it
+    if (word != kNoLight && (atomicOr(cut_bits[CutBitWord(slot)], 0u) & CutBitMask(slot)) != 0u) word |= kCutOccludedBit;
+    return word;
+  }
   if (!NarrowCut()) return cut_refs[slot];
   return WordOfNarrow((atomicOr(cut_refs[slot >> 1], 0u) >> ((slot & 1u) * 16u)) & 0xFFFFu);
+}
+
+// SAMPLELIGHTCUTS at a submatrix's first vertex under kShadingCutBits: sample i's flags start clear.
+void ClearCutBits(uint i) {
+  if (!RecomputedCut() || (params.flags & kShadingFirstVisit) == 0u) return;
+  for (uint w = 0u; w < CutBitWordCount(); ++w) cut_bits[i * CutBitWordCount() + w] = 0u;
 }
 
 // Only SAMPLELIGHTCUTS stores, one invocation per sample over all of its entries (whole words
@@ -65,6 +94,10 @@ void StoreCutEntry(uint slot, uint word) {
 }
 
 void MarkCutOccluded(uint slot, uint word) {
+  if (RecomputedCut()) {
+    atomicOr(cut_bits[CutBitWord(slot)], CutBitMask(slot));
+    return;
+  }
   if (!NarrowCut()) {
     cut_refs[slot] = word | kCutOccludedBit;  // each 32-bit entry has one invocation
     return;

@@ -39,9 +39,19 @@ OOC_SH_CONST(uint, kNarrowOccluded, 0x4000u)
 OOC_SH_CONST(uint, kNarrowLeaf, 0x8000u)
 OOC_SH_CONST(uint, kNarrowNone, 0xFFFFu)
 
+// Recomputed cuts (flag kShadingCutBits, `--cut-state recomputed`): the submatrix's state keeps
+// only the occluded flags, one bit per cut entry (kCutBitWords(max_cut) words per sample), and
+// SAMPLELIGHTCUTS runs again at every vertex of the submatrix into a scratch buffer shared by all
+// submatrices (binding 3; the state is binding 9). A lightcut depends only on the sample, the
+// light block and the push constants, so every visit rebuilds the same cut in the same order and
+// the flags stay attached to the right entries. States shrink 8–16x for lightcut kernel time.
+OOC_SH_CONST(uint, kCutBitsPerWord, 32u)
+
 // Flags of ShadingParams::flags.
 OOC_SH_CONST(uint, kShadingExact, 1u)  // cut = leaves [exact_first, exact_first + exact_count)
-OOC_SH_CONST(uint, kShadingNarrowCut, 2u)  // the state's cut entries are 16-bit (above)
+OOC_SH_CONST(uint, kShadingNarrowCut, 2u)  // the cut entries are 16-bit (above)
+OOC_SH_CONST(uint, kShadingCutBits, 4u)    // the state is occlusion bits, the cut is recomputed (above)
+OOC_SH_CONST(uint, kShadingFirstVisit, 8u)  // the submatrix's first vertex: SAMPLELIGHTCUTS clears the bits
 
 // Push constants shared by the per-submatrix kernels (64 B).
 struct ShadingParams {

@@ -175,6 +175,11 @@ int main(int argc, char** argv) {
                      "Which block the device buffer gives up for a load: min (default: the one the travel path "
                      "uses farthest ahead) or lru (the seed's least recently used)")
       ->check(CLI::IsMember({"min", "lru"}));
+  std::string cut_state = "stored";
+  render->add_option("--cut-state", cut_state,
+                     "What a submatrix's state keeps between its vertices: stored (default: its samples' cuts) or "
+                     "recomputed (only occlusion bits, 8-16x smaller; the cut is recomputed at every vertex)")
+      ->check(CLI::IsMember({"stored", "recomputed"}));
   render->add_option("--strategy-seed", sp.seed, "Seed of the strategies' RANDOM (default 1)");
   render->add_option("--local-cost", local_cost,
                      "local's cost: buffer (bytes the simulated buffer loads, default) or distance (the seed's "
@@ -219,6 +224,9 @@ int main(int argc, char** argv) {
       ->check(CLI::IsMember({"min", "lru"}));
   plan->add_option("--strategy-seed", po.strategy_params.seed, "Seed of the strategies' RANDOM (default 1)");
   plan->add_flag("--exact", po.exact, "Plan the --exact passes (every VPL at every sample)");
+  std::string plan_cut_state = "stored";
+  plan->add_option("--cut-state", plan_cut_state, "Plan states of stored (default) or recomputed cuts, as for render")
+      ->check(CLI::IsMember({"stored", "recomputed"}));
   plan->add_option("--device", po.device, "Vulkan device index or name substring (default: prefer discrete)");
   plan->add_flag("--json", plan_json, "Print the plan record as JSON on stdout");
 
@@ -244,10 +252,12 @@ int main(int argc, char** argv) {
       if (!budget.empty()) o.device_budget = ParseSize(budget, "--device-budget");
       sp.local_cost = local_cost == "distance" ? shade::LocalCost::kDistance : shade::LocalCost::kBuffer;
       o.eviction = shade::ParseEviction(eviction);
+      o.cut_state = shade::ParseCutState(cut_state);
       shade::Render(o);
     } else if (*plan) {
       if (!plan_budget.empty()) po.device_budget = ParseSize(plan_budget, "--device-budget");
       po.eviction = shade::ParseEviction(plan_eviction);
+      po.cut_state = shade::ParseCutState(plan_cut_state);
       const nlohmann::json r = shade::Plan(po, shade::ParseStrategyList(plan_strategies));
       if (plan_json) {
         std::cout << r.dump(2) << "\n";

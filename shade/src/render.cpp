@@ -146,35 +146,10 @@ nlohmann::json RenderOrPlan(const RenderOptions& o, const std::vector<Strategy>*
   DeviceBudget budget(budget_bytes);
   const std::uint32_t max_cut = std::min<std::uint32_t>(view.max_cut_size ? view.max_cut_size : kDefaultMaxCutSize,
                                                         layout::kMaxCutCapacity);
-  const std::uint64_t pixels = std::uint64_t(view.width) * view.height;
-  std::vector<std::uint32_t> pixel_offsets(pixels + 1, 0), pixel_samples(view.samples.size());
-  for (const auto& s : view.samples) ++pixel_offsets[s.pixel + 1];
-  for (std::uint64_t p = 0; p < pixels; ++p) pixel_offsets[p + 1] += pixel_offsets[p];
-  {
-    std::vector<std::uint32_t> fill(pixel_offsets.begin(), pixel_offsets.end() - 1);
-    for (std::uint32_t s = 0; s < view.samples.size(); ++s) pixel_samples[fill[view.samples[s].pixel]++] = s;
-  }
-  Uploader uploader(ctx, budget);
-  Buffer samples(ctx, budget, view.samples.size() * sizeof(layout::SurfaceSample), BufferKind::kStorage, "samples");
-  Buffer mats(ctx, budget, materials.size() * sizeof(layout::Material), BufferKind::kStorage, "materials");
-  Buffer accum(ctx, budget, view.samples.size() * sizeof(layout::SampleAccum), BufferKind::kStorage, "sample accumulators");
-  Buffer offsets_buf(ctx, budget, pixel_offsets.size() * 4, BufferKind::kStorage, "pixel offsets");
-  Buffer pixel_buf(ctx, budget, pixel_samples.size() * 4, BufferKind::kStorage, "pixel samples");
-  Buffer framebuffer(ctx, budget, pixels * 3 * sizeof(float), BufferKind::kStorage, "framebuffer");
-  std::uint64_t uploaded = 0;
-  uploaded = std::max(uploaded, uploader.Upload(samples, 0, std::span<const layout::SurfaceSample>(view.samples)));
-  uploaded = std::max(uploaded, uploader.Upload(mats, 0, std::span<const layout::Material>(materials)));
-  uploaded = std::max(uploaded, uploader.Upload(offsets_buf, 0, std::span<const std::uint32_t>(pixel_offsets)));
-  uploaded = std::max(uploaded, uploader.Upload(pixel_buf, 0, std::span<const std::uint32_t>(pixel_samples)));
-  uploader.WaitIdle();
-  {
-    ComputeBatch clear(ctx);
-    clear.Fill(accum, 0);
-    clear.SubmitAndWait();
-  }
-  const std::uint64_t reserve = budget.current_bytes() + 2 * 4096;  // + the backend's unbound-binding buffer
-
-  // Passes (scheduler submatrices) and BUILDGRAPH.
+  // Passes (scheduler submatrices) and their states; BUILDGRAPH follows once the reserve is known.
+  // With recomputed cuts a state is the occlusion bits and one scratch holds the cut being used.
+  const bool recompute = o.cut_state == CutState::kRecomputed;
+  std::uint64_t scratch_bytes = 0;
   std::vector<ShadingPass> passes;
   std::vector<std::vector<std::uint32_t>> passes_of(view.submatrices.size());
   std::vector<std::uint32_t> pass_light_block;
@@ -192,9 +167,41 @@ nlohmann::json RenderOrPlan(const RenderOptions& o, const std::vector<Strategy>*
       p.cut_capacity = PassCutCapacity(o.exact, p.exact_count, leaves, max_cut, p.cut_entry_bytes);
       passes.push_back(p);
       pass_light_block.push_back(m.light_block);  // shared by its passes and by other submatrices
-      state_bytes.push_back(PassStateBytes(m.sample_count, p.cut_capacity, p.cut_entry_bytes, slack));
+      state_bytes.push_back(recompute ? CutBitsStateBytes(m.sample_count, p.cut_capacity, slack)
+                                      : PassStateBytes(m.sample_count, p.cut_capacity, p.cut_entry_bytes, slack));
+      scratch_bytes = std::max(scratch_bytes, PassStateBytes(m.sample_count, p.cut_capacity, p.cut_entry_bytes, 0));
     }
   }
+  const std::uint64_t pixels = std::uint64_t(view.width) * view.height;
+  std::vector<std::uint32_t> pixel_offsets(pixels + 1, 0), pixel_samples(view.samples.size());
+  for (const auto& s : view.samples) ++pixel_offsets[s.pixel + 1];
+  for (std::uint64_t p = 0; p < pixels; ++p) pixel_offsets[p + 1] += pixel_offsets[p];
+  {
+    std::vector<std::uint32_t> fill(pixel_offsets.begin(), pixel_offsets.end() - 1);
+    for (std::uint32_t s = 0; s < view.samples.size(); ++s) pixel_samples[fill[view.samples[s].pixel]++] = s;
+  }
+  Uploader uploader(ctx, budget);
+  Buffer samples(ctx, budget, view.samples.size() * sizeof(layout::SurfaceSample), BufferKind::kStorage, "samples");
+  Buffer mats(ctx, budget, materials.size() * sizeof(layout::Material), BufferKind::kStorage, "materials");
+  Buffer accum(ctx, budget, view.samples.size() * sizeof(layout::SampleAccum), BufferKind::kStorage, "sample accumulators");
+  Buffer offsets_buf(ctx, budget, pixel_offsets.size() * 4, BufferKind::kStorage, "pixel offsets");
+  Buffer pixel_buf(ctx, budget, pixel_samples.size() * 4, BufferKind::kStorage, "pixel samples");
+  Buffer framebuffer(ctx, budget, pixels * 3 * sizeof(float), BufferKind::kStorage, "framebuffer");
+  std::optional<Buffer> cut_scratch;
+  if (recompute) cut_scratch.emplace(ctx, budget, std::max<std::uint64_t>(scratch_bytes, 4), BufferKind::kStorage, "cut scratch");
+  std::uint64_t uploaded = 0;
+  uploaded = std::max(uploaded, uploader.Upload(samples, 0, std::span<const layout::SurfaceSample>(view.samples)));
+  uploaded = std::max(uploaded, uploader.Upload(mats, 0, std::span<const layout::Material>(materials)));
+  uploaded = std::max(uploaded, uploader.Upload(offsets_buf, 0, std::span<const std::uint32_t>(pixel_offsets)));
+  uploaded = std::max(uploaded, uploader.Upload(pixel_buf, 0, std::span<const std::uint32_t>(pixel_samples)));
+  uploader.WaitIdle();
+  {
+    ComputeBatch clear(ctx);
+    clear.Fill(accum, 0);
+    clear.SubmitAndWait();
+  }
+  const std::uint64_t reserve = budget.current_bytes() + 2 * 4096;  // + the backend's unbound-binding buffer
+
   const Effects effects = ResolveEffects(manifest.contains("effects") ? manifest["effects"] : nlohmann::json(),
                                         materials, o.effects);
   std::vector<TravelVertex> vertices;
@@ -259,6 +266,7 @@ nlohmann::json RenderOrPlan(const RenderOptions& o, const std::vector<Strategy>*
   setup.materials = &mats;
   setup.accum = &accum;
   setup.exact = o.exact;
+  setup.cut_scratch = cut_scratch ? &*cut_scratch : nullptr;
   setup.glossy = effects.glossy;
   setup.error = o.error;
   setup.min_distance2 = (kMinDistanceFraction * extent) * (kMinDistanceFraction * extent);
@@ -391,7 +399,8 @@ nlohmann::json RenderOrPlan(const RenderOptions& o, const std::vector<Strategy>*
                     {"light_blocks", light_block_entry.size()},
                     {"scheduled_vertices", travel.vertex_count()},
                     // Every pass's state (its samples' cut entries) summed: what all open at once would hold.
-                    {"state_bytes", std::accumulate(state_bytes.begin(), state_bytes.end(), std::uint64_t{0})}};
+                    {"state_bytes", std::accumulate(state_bytes.begin(), state_bytes.end(), std::uint64_t{0})},
+                    {"cut_state", CutStateName(o.cut_state)}};
   stats["lightcuts"] = {{"error", o.exact ? 0.0 : o.error},
                         {"exact", o.exact},
                         {"max_cut_size", max_cut},

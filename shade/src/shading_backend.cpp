@@ -21,7 +21,7 @@ extern const std::span<const std::uint32_t> integrate_glossy_spirv;
 namespace ooc::shade {
 namespace {
 
-constexpr std::uint32_t kShadingBindings = 9;
+constexpr std::uint32_t kShadingBindings = 10;
 
 ComputePipelineDesc Desc(const char* name, std::span<const std::uint32_t> spirv) {
   ComputePipelineDesc d;
@@ -82,6 +82,19 @@ std::uint64_t PassStateBytes(std::uint32_t sample_count, std::uint32_t cut_capac
                              std::uint64_t slack) {
   return std::uint64_t(sample_count) * cut_capacity * entry_bytes + slack;
 }
+
+std::uint64_t CutBitsStateBytes(std::uint32_t sample_count, std::uint32_t cut_capacity, std::uint64_t slack) {
+  const std::uint64_t words = (std::uint64_t(cut_capacity) + layout::kCutBitsPerWord - 1) / layout::kCutBitsPerWord;
+  return std::uint64_t(sample_count) * words * 4 + slack;
+}
+
+CutState ParseCutState(std::string_view name) {
+  if (name == "stored") return CutState::kStored;
+  if (name == "recomputed") return CutState::kRecomputed;
+  ThrowBadArguments("--cut-state '" + std::string(name) + "': unknown; expected stored or recomputed");
+}
+
+const char* CutStateName(CutState state) { return state == CutState::kRecomputed ? "recomputed" : "stored"; }
 
 std::uint32_t PassCutCapacity(bool exact, std::uint32_t exact_count, std::uint32_t light_block_leaves,
                               std::uint32_t max_cut, std::uint32_t entry_bytes) {
@@ -247,7 +260,10 @@ void VulkanShadingBackend::AllocateState(std::uint32_t pass, std::uint64_t /*byt
   const ShadingPass& p = setup_.passes[pass];
   const VkDeviceSize entries = VkDeviceSize(sub.sample_count) * p.cut_capacity;
   auto s = std::make_unique<State>();
-  s->cuts = Buffer(*setup_.context, *setup_.budget, entries * p.cut_entry_bytes, BufferKind::kStorage, "lightcuts");
+  const VkDeviceSize bytes = setup_.cut_scratch ? CutBitsStateBytes(sub.sample_count, p.cut_capacity, 0)
+                                                : entries * p.cut_entry_bytes;
+  s->cuts = Buffer(*setup_.context, *setup_.budget, std::max<VkDeviceSize>(bytes, 4), BufferKind::kStorage,
+                   setup_.cut_scratch ? "occlusion bits" : "lightcuts");
   states_[pass] = std::move(s);
 }
 
@@ -269,17 +285,21 @@ void VulkanShadingBackend::Visit(std::uint32_t vertex, bool first, bool last) {
   p.root = sub.light_root;
   p.exact_first = pass.exact_first;
   p.exact_count = pass.exact_count;
-  p.flags = (setup_.exact ? layout::kShadingExact : 0u) | (pass.cut_entry_bytes == 2 ? layout::kShadingNarrowCut : 0u);
+  p.flags = (setup_.exact ? layout::kShadingExact : 0u) | (pass.cut_entry_bytes == 2 ? layout::kShadingNarrowCut : 0u) |
+            (setup_.cut_scratch ? layout::kShadingCutBits : 0u) | (first ? layout::kShadingFirstVisit : 0u);
   p.error = setup_.error;
   p.min_distance2 = setup_.min_distance2;
   p.end_epsilon = 1e-4f;
   const BufferBinding unbound(dummy_);
+  // Stored cuts: the state at binding 3. Recomputed: the scratch at 3, the state's bits at 9.
+  const bool recompute = setup_.cut_scratch != nullptr;
   BufferBinding bindings[kShadingBindings] = {
       BufferBinding(*setup_.samples), BufferBinding(*setup_.materials), BufferBinding(light.words),
-      BufferBinding(state.cuts),      BufferBinding(*setup_.accum),    unbound,
-      unbound,                        unbound,                         unbound};
+      recompute ? BufferBinding(*setup_.cut_scratch) : BufferBinding(state.cuts),
+      BufferBinding(*setup_.accum),   unbound, unbound, unbound, unbound,
+      recompute ? BufferBinding(state.cuts) : unbound};
   const VulkanContext& ctx = *setup_.context;
-  if (first) {
+  if (first || recompute) {
     const WorkgroupGrid g = MakeWorkgroupGrid(ctx, sub.sample_count, layout::kShadingLocalSize);
     p.group_count = g.group_count;
     p.group_multiplier = g.multiplier;

@@ -7,6 +7,7 @@
 #include <stdexcept>
 #include <string>
 
+#include "ooc/shade/shading_backend.h"
 #include "ooc/shade/strategy.h"
 
 namespace ooc::shade {
@@ -33,6 +34,10 @@ struct RenderOptions {
   // 32-bit cut entries in every pass, even where 16 bits hold the light block's indices
   // (shading_layout.glsl). No flag: tests render both formats and compare.
   bool wide_cut_entries = false;
+  // --cut-state: stored (the seed's: a submatrix's state keeps its samples' cuts from its first
+  // vertex to its last) or recomputed (the state keeps only occlusion bits and SAMPLELIGHTCUTS
+  // runs again at every vertex; shading_layout.glsl).
+  CutState cut_state = CutState::kStored;
   // Hooks for `serve` (shade/src/job_queue.cpp); unset for `render`. Both are called on the
   // rendering thread after every scheduled vertex. progress gets the fraction of vertices done
   // (0..1); when cancelled returns true, Render throws RenderCancelled, and unwinding frees the

@@ -7,6 +7,7 @@
 #include <future>
 #include <map>
 #include <memory>
+#include <string_view>
 #include <vector>
 
 #include "ooc/format/archive.h"
@@ -34,6 +35,12 @@ struct ShadingPass {
   std::uint32_t cut_entry_bytes = 4;
 };
 
+// What a submatrix's state holds between its vertices (`--cut-state`, shading_layout.glsl).
+enum class CutState { kStored, kRecomputed };
+// "stored" or "recomputed"; anything else throws ooc::Error kBadArguments naming --cut-state.
+CutState ParseCutState(std::string_view name);
+const char* CutStateName(CutState state);
+
 struct ShadingSetup {
   const VulkanContext* context = nullptr;
   DeviceBudget* budget = nullptr;
@@ -47,6 +54,10 @@ struct ShadingSetup {
   const Buffer* accum = nullptr;
   bool exact = false;
   bool glossy = false;  // run the glossy kernel variants
+  // CutState::kRecomputed: the scratch the cut of the vertex being visited is rebuilt in (the
+  // largest pass's samples x capacity x entry bytes); the states are then occlusion bits. Null
+  // for kStored.
+  const Buffer* cut_scratch = nullptr;
   float error = 0.01f;
   float min_distance2 = 0;
 };
@@ -65,6 +76,8 @@ std::uint32_t CutEntryBytes(std::uint32_t light_block_leaves);
 // cut_capacity entries of entry_bytes per sample.
 std::uint64_t PassStateBytes(std::uint32_t sample_count, std::uint32_t cut_capacity, std::uint32_t entry_bytes,
                              std::uint64_t slack);
+// CutState::kRecomputed: one occlusion bit per cut entry, in whole 32-bit words per sample.
+std::uint64_t CutBitsStateBytes(std::uint32_t sample_count, std::uint32_t cut_capacity, std::uint64_t slack);
 // The cut entries a pass needs per sample: its leaves with --exact (at least 1), else the
 // light block's leaf count capped at max_cut (a lightcut never has more nodes than its tree has
 // leaves, so the cuts are the same as with max_cut entries); rounded up to even where the
