@@ -146,8 +146,10 @@ TEST_F(RenderTest, OutOfCoreAtOneEighthEqualsInCore) {
     // retuned so that it fits 1/8 of the archive again.
     FAIL() << "1/8 of the archive's " << block_bytes << " block bytes does not fit one vertex: " << e.what();
   }
+  // Blocks are evicted; a good enough order (auto's) may still load each block only once, as
+  // in core, but never less.
   EXPECT_GT(ooc["io"]["evictions"].get<std::uint64_t>(), 0u);
-  EXPECT_GT(ooc["io"]["block_loads"].get<std::uint64_t>(), in["io"]["block_loads"].get<std::uint64_t>());
+  EXPECT_GE(ooc["io"]["block_loads"].get<std::uint64_t>(), in["io"]["block_loads"].get<std::uint64_t>());
   EXPECT_EQ(ooc["device"]["budget_bytes"].get<std::uint64_t>(), budget);
   EXPECT_LE(ooc["device"]["peak_bytes"].get<std::uint64_t>(), budget);
   EXPECT_GT(ooc["device"]["peak_bytes"].get<std::uint64_t>(), 0u);

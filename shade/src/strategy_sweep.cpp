@@ -14,10 +14,12 @@
 // increasing order of how many vertices of later batches still need them, so the ones in most
 // demand are the ones left in core at the end.
 //
-// Every batch's states close within the batch (a submatrix's vertices are all in it), and the
-// batch's states + light blocks + one mesh block fit the budget, so the scheduler's up-front path
-// check always passes; a submatrix that alone exceeds the batch room gets a batch of its own,
-// which the least budget (reserve + largest vertex with its state) always holds.
+// Every batch's states close within the batch (a submatrix's vertices are all in it), and with
+// the two always-fitting batch models the batch's states + light blocks + one mesh block fit the
+// budget, so the scheduler's up-front path check passes; a submatrix that alone exceeds the
+// batch room gets a batch of its own, which the least budget (reserve + largest vertex with its
+// state) always holds. Sweep also tries batch models that overcommit the light blocks (in
+// Sweep) and keeps whichever path the simulator predicts to load least.
 //
 // Cost: a lazy min-heap of submatrices by added bytes, decreased through the mesh blocks'
 // vertex lists whenever a block joins the union; O(V log V) per batch in the worst case,
@@ -37,6 +39,10 @@ namespace ooc::shade {
 namespace {
 
 constexpr std::uint32_t kMaxMisfits = 64;
+// The overcommitted batch models Sweep tries (below): shares of the free memory a batch may
+// claim, and the part of a light block's bytes it counts.
+constexpr double kRoomShares[] = {0.6, 0.7, 0.8, 0.9, 1.0};
+constexpr double kLightWeights[] = {1.0, 0.5, 0.25};
 
 struct Candidate {
   std::uint64_t added;  // mesh bytes the submatrix would add to the batch
@@ -51,9 +57,11 @@ struct Candidate {
   }
 };
 
-// The sweep with batches of at most `room` bytes of states and light blocks (a submatrix
-// that alone needs more gets a batch of its own).
-std::vector<std::uint32_t> SweepWithRoom(const TravelGraph& graph, std::uint64_t free_bytes, std::uint64_t room) {
+// The sweep with batches of at most `room` bytes of states and light blocks, a light block
+// counted at `light_weight` of its bytes (a submatrix that alone needs more gets a batch of its
+// own).
+std::vector<std::uint32_t> SweepWithRoom(const TravelGraph& graph, std::uint64_t free_bytes, std::uint64_t room,
+                                         double light_weight) {
   const std::uint32_t S = graph.submatrix_count(), M = graph.mesh_block_count(), L = graph.light_block_count();
   std::vector<std::uint32_t> path;
   path.reserve(graph.vertex_count());
@@ -98,7 +106,8 @@ std::vector<std::uint32_t> SweepWithRoom(const TravelGraph& graph, std::uint64_t
       const std::uint32_t i = c.submatrix;
       if (done[i] || c.added != added[i]) continue;  // stale entry
       const std::uint32_t l = graph.submatrix_light_block[i];
-      const std::uint64_t need = graph.state_bytes[i] + (light_in[l] ? 0 : graph.light_block_bytes[l]);
+      const std::uint64_t need =
+          graph.state_bytes[i] + (light_in[l] ? 0 : std::uint64_t(light_weight * double(graph.light_block_bytes[l])));
       if (!batch.empty() && used + need > room) {
         misfits.push_back(i);
         ++misfit_run;
@@ -178,19 +187,33 @@ std::vector<std::uint32_t> Sweep(const TravelGraph& graph, const StrategyParams&
   std::uint64_t max_mesh = 0;
   for (std::uint64_t b : graph.mesh_block_bytes) max_mesh = std::max(max_mesh, b);
   const std::uint64_t free_bytes = options.budget_bytes - options.reserve_bytes;
-  // Room beside two mesh blocks, the one being visited and the next, so that loading the next
-  // evicts the previous mesh block and not the batch's light blocks (the LRU takes those first
-  // when they were touched before it); or beside one, for batches twice as large at small
-  // budgets, where light blocks get reloaded instead. The simulator (exact) picks: the path
+  // The batch model has two knobs, and the simulator (exact) picks them per graph: the path
   // predicted to load less, the first on a tie. It also checks that the budget holds the
   // largest vertex (kResourceLimit).
+  // - Always fitting: room beside two mesh blocks, the one being visited and the next, so that
+  //   loading the next evicts the previous mesh block and not the batch's light blocks; or
+  //   beside one, for batches twice as large where light blocks get reloaded instead.
+  // - Overcommitted: room for a share of the free memory with light blocks counted at a part of
+  //   their bytes. A batch's light blocks then do not all fit beside its mesh blocks, and the
+  //   buffer reloads some of them; under --eviction min it keeps the ones needed soonest, which
+  //   can cost less than twice the batches (bunny-box at 1/8: 3.56x -> 3.0x with stored cuts,
+  //   2.95x -> 2.2x with recomputed ones). A candidate whose states do not fit is skipped.
+  struct Knobs {
+    std::uint64_t room;
+    double light_weight;
+  };
+  std::vector<Knobs> knobs;
+  for (std::uint64_t kept : {2 * max_mesh, max_mesh}) knobs.push_back({free_bytes > kept ? free_bytes - kept : 0, 1.0});
+  for (double share : kRoomShares)
+    for (double weight : kLightWeights) knobs.push_back({std::uint64_t(share * double(free_bytes)), weight});
   std::vector<std::uint32_t> best;
   std::uint64_t best_bytes = 0;
-  for (std::uint64_t kept : {2 * max_mesh, max_mesh}) {
-    std::vector<std::uint32_t> path = SweepWithRoom(graph, free_bytes, free_bytes > kept ? free_bytes - kept : 0);
+  for (std::size_t k = 0; k < knobs.size(); ++k) {
+    std::vector<std::uint32_t> path = SweepWithRoom(graph, free_bytes, knobs[k].room, knobs[k].light_weight);
     const std::optional<SimulationStats> predicted = PredictPath(graph, path, options);
-    OOC_CHECK(predicted.has_value());  // the batches fit by construction (file comment)
-    if (best.empty() || predicted->bytes_loaded < best_bytes) {
+    // The first two fit by construction (file comment); the overcommitted ones may not.
+    OOC_CHECK(k >= 2 || predicted.has_value());
+    if (predicted && (best.empty() || predicted->bytes_loaded < best_bytes)) {
       best = std::move(path);
       best_bytes = predicted->bytes_loaded;
     }
