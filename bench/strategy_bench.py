@@ -21,7 +21,9 @@ rendered:
     front at these budgets (exit 5): the table shows "rejected".
 Per run: I/O amplification = bytes_uploaded / unique (measured), the simulator's prediction
 predicted_bytes / unique_bytes (graph units), time_s.search and time_s.total. The renders use
-the default --eviction min; the table also gives the simulator's prediction for the same path
+the default --eviction min and --cut-state stored, plus one row per budget of auto with
+--cut-state recomputed (states of occlusion bits only, the cut rebuilt at every vertex); the
+table also gives the simulator's prediction for the same path
 under the seed's LRU (io.predicted_bytes_by_eviction.lru: the simulator is exact, which the
 tests check), so each row compares the two evictions without a second render.
 
@@ -44,6 +46,8 @@ SOURCE = os.path.dirname(HERE)
 SCENES = os.path.join(SOURCE, "..", "shared", "scenes")
 STRATEGIES = ["naive1", "naive2", "mst", "local", "ant", "sweep", "random", "auto"]
 FRACTIONS = [("1/4", 0.25), ("1/8", 0.125), ("1/16", 0.0625)]
+# One more row per budget: auto with --cut-state recomputed (states of occlusion bits only).
+RECOMPUTED = "auto, recomputed cuts"
 
 CORNELL_CAMERA = ["--eye", "0,0,3.9", "--target", "0,0,2.9", "--up", "0,1,0", "--fov", "39.3077",
                   "--fov-axis", "smaller"]
@@ -101,10 +105,11 @@ def run(cmd, env=None):
     return p.returncode, time.time() - t0, p.stderr
 
 
-def render(build, archive, out_dir, name, strategy, budget, env):
+def render(build, archive, out_dir, name, strategy, budget, env, extra=()):
     exr = os.path.join(out_dir, name + ".exr")
     stats = os.path.join(out_dir, name + ".json")
     cmd = [os.path.join(build, "ooc-shade"), "render", archive, "-o", exr, "--stats", stats, "--strategy", strategy]
+    cmd += list(extra)
     if budget:
         cmd += ["--device-budget", str(budget)]
     rc, wall, err = run(cmd, env)
@@ -151,8 +156,10 @@ def bench_scene(build, work, scene, env):
         budget = reserve + int(fraction * unique_graph)
         clamped = budget < min_budget
         budget = max(budget, min_budget)
-        for strategy in STRATEGIES:
-            s = render(build, archive, d, f"{label.replace('/', '_')}-{strategy}", strategy, budget, env)
+        for strategy, extra in [(x, ()) for x in STRATEGIES] + [(RECOMPUTED, ("--cut-state", "recomputed"))]:
+            name = "auto" if strategy == RECOMPUTED else strategy
+            tag = f"{label.replace('/', '_')}-{strategy.replace(', ', '-').replace(' ', '-')}"
+            s = render(build, archive, d, tag, name, budget, env, extra)
             row = {"scene": scene, "budget": label, "budget_bytes": budget, "clamped": clamped, "strategy": strategy,
                    "rc": s["rc"]}
             if s["rc"] == 0:
@@ -183,10 +190,10 @@ def markdown(results):
     for r in results:
         for label, _ in FRACTIONS:
             rows = [x for x in r["rows"] if x["budget"] == label]
-            ok = [x for x in rows if x["rc"] == 0 and x["strategy"] not in ("random", "auto")]
+            ok = [x for x in rows if x["rc"] == 0 and x["strategy"] not in ("random", "auto", RECOMPUTED)]
             best = min((x["amplification"] for x in ok), default=None)
             for x in rows:
-                name = x["strategy"] + (f" → {x['chosen']}" if x["strategy"] == "auto" and x["rc"] == 0 else "")
+                name = x["strategy"] + (f" → {x['chosen']}" if x["strategy"] in ("auto", RECOMPUTED) and x["rc"] == 0 else "")
                 if x["rc"] != 0:
                     err = x.get("error", "")
                     why = ("budget below the largest vertex" if "largest vertex" in err else
@@ -195,7 +202,7 @@ def markdown(results):
                     continue
                 label_shown = label + (" (min)" if x.get("clamped") else "")
                 amp = f"{x['amplification']:.3f}"
-                if x["strategy"] not in ("random", "auto") and best is not None and x["amplification"] <= best * 1.0005:
+                if x["strategy"] not in ("random", "auto", RECOMPUTED) and best is not None and x["amplification"] <= best * 1.0005:
                     amp = f"**{amp}**"
                 pred = f"{x['predicted']:.3f}" if x["predicted"] is not None else "—"
                 lru = f"{x['predicted_lru']:.3f}" if x.get("predicted_lru") is not None else "—"

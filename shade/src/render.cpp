@@ -230,6 +230,7 @@ nlohmann::json RenderOrPlan(const RenderOptions& o, const std::vector<Strategy>*
     record["device_name"] = ctx.device_info().name;
     record["view"] = o.view;
     record["exact"] = o.exact;
+    record["cut_state"] = CutStateName(o.cut_state);
     return record;
   }
   Strategy strategy = Strategy::kAuto;  // the one that ran, auto resolved

@@ -18,7 +18,7 @@ nlohmann::json Render(const RenderOptions& options);
 // `ooc-shade plan`: Render's steps up to SEARCHTRAVELPATH (the same archive checks, device
 // sizes, reserve and BUILDGRAPH; options.output unused), then each of `strategies` searched and
 // predicted under both evictions, nothing shaded. Returns PlanRecord's record (plan.h) with the
-// device name, view and exact flag added. Throws as Render does.
+// device name, view, exact flag and cut state added. Throws as Render does.
 nlohmann::json Plan(const RenderOptions& options, std::span<const Strategy> strategies);
 
 }  // namespace ooc::shade
