@@ -34,6 +34,13 @@ class CutEntries : public testing::SmallCornellArchive {
     o.device_budget = budget;
     return shade::Render(o);
   }
+  // 1/8 of the block bytes beside `run`'s reserve, or a quarter above the least budget of
+  // `least_of` if that is more: blocks are evicted and reloaded, states allocated and freed.
+  static std::uint64_t TightBudget(const nlohmann::json& run, const nlohmann::json& least_of) {
+    const std::uint64_t reserve = run["device"]["reserve_bytes"], unique = run["io"]["unique_bytes"];
+    const std::uint64_t least = least_of["device"]["min_budget_bytes"];
+    return std::max(reserve + unique / 8, least + least / 4);
+  }
   static std::vector<float> Image(const std::string& name) {
     return shade::ReadExr((Dir() / (name + ".exr")).string()).rgb;
   }
@@ -52,11 +59,7 @@ TEST_F(CutEntries, NarrowAndWideRenderTheSameImage) {
     EXPECT_EQ(m.max_abs, 0.0) << "the same cuts, flags and summation order";
     EXPECT_EQ(m.nonfinite, 0u);
 
-    // 1/8 of the block bytes (or the least budget the wide states allow): blocks are evicted and
-    // reloaded, and each format's states are allocated and freed many times.
-    const std::uint64_t reserve = wide["device"]["reserve_bytes"], unique = wide["io"]["unique_bytes"];
-    const std::uint64_t least = wide["device"]["min_budget_bytes"];
-    const std::uint64_t tight = std::max(reserve + unique / 8, least + least / 4);
+    const std::uint64_t tight = TightBudget(wide, wide);  // the wide states need the most
     const nlohmann::json narrow_tight = Render(tag + "-narrow-tight", false, exact, tight);
     const nlohmann::json wide_tight = Render(tag + "-wide-tight", true, exact, tight);
     EXPECT_GT(narrow_tight["io"]["evictions"].get<std::uint64_t>(), 0u);
@@ -86,11 +89,9 @@ TEST_F(CutEntries, RecomputedCutsRenderTheSameImage) {
     const shade::ImageMetrics m = shade::CompareImages(Image(tag + "-bits"), Image(tag + "-stored"));
     EXPECT_EQ(m.max_abs, 0.0) << "every visit rebuilds the same cut";
     EXPECT_EQ(m.nonfinite, 0u);
-    const std::uint64_t reserve = bits["device"]["reserve_bytes"], unique = bits["io"]["unique_bytes"];
-    const std::uint64_t least = stored["device"]["min_budget_bytes"];
     // The scratch (the largest pass's cut) is held throughout, in the reserve.
-    EXPECT_GT(reserve, stored["device"]["reserve_bytes"].get<std::uint64_t>());
-    const std::uint64_t tight = std::max(reserve + unique / 8, least + least / 4);
+    EXPECT_GT(bits["device"]["reserve_bytes"].get<std::uint64_t>(), stored["device"]["reserve_bytes"].get<std::uint64_t>());
+    const std::uint64_t tight = TightBudget(bits, stored);
     const nlohmann::json bits_tight = Render(tag + "-bits-tight", false, exact, tight, shade::CutState::kRecomputed);
     EXPECT_GT(bits_tight["io"]["evictions"].get<std::uint64_t>(), 0u);
     EXPECT_EQ(bits_tight["io"]["predicted_bytes"], bits_tight["io"]["scheduled_bytes"]);
