@@ -88,14 +88,6 @@ std::uint64_t CutBitsStateBytes(std::uint32_t sample_count, std::uint32_t cut_ca
   return std::uint64_t(sample_count) * words * 4 + slack;
 }
 
-CutState ParseCutState(std::string_view name) {
-  if (name == "stored") return CutState::kStored;
-  if (name == "recomputed") return CutState::kRecomputed;
-  ThrowBadArguments("--cut-state '" + std::string(name) + "': unknown; expected stored or recomputed");
-}
-
-const char* CutStateName(CutState state) { return state == CutState::kRecomputed ? "recomputed" : "stored"; }
-
 std::uint32_t PassCutCapacity(bool exact, std::uint32_t exact_count, std::uint32_t light_block_leaves,
                               std::uint32_t max_cut, std::uint32_t entry_bytes) {
   const std::uint32_t capacity = std::max<std::uint32_t>(1, exact ? exact_count : std::min(light_block_leaves, max_cut));

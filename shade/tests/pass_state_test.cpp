@@ -2,6 +2,8 @@
 // many entries as the pass can use.
 #include <gtest/gtest.h>
 
+#include "ooc/format/error.h"
+#include "ooc/shade/cut_state.h"
 #include "ooc/shade/shading_backend.h"
 
 namespace ooc::shade {
@@ -38,6 +40,27 @@ TEST(PassState, EntriesTimesTheirBytesPlusOneBuffersSlack) {
   EXPECT_EQ(PassStateBytes(10, 4, 2, 0), 80u);
   EXPECT_EQ(PassStateBytes(10, 3, 4, 256), 376u);
   EXPECT_EQ(PassStateBytes(0, 64, 2, 256), 256u);
+}
+
+TEST(PassState, RecomputedCutsKeepOneBitPerEntryInWholeWords) {
+  EXPECT_EQ(CutBitsStateBytes(10, 12, 0), 40u);   // 12 bits: one word per sample
+  EXPECT_EQ(CutBitsStateBytes(10, 32, 0), 40u);
+  EXPECT_EQ(CutBitsStateBytes(10, 33, 0), 80u);   // 33 bits: two
+  EXPECT_EQ(CutBitsStateBytes(10, 64, 64), 144u);
+  EXPECT_EQ(CutBitsStateBytes(0, 64, 64), 64u);
+}
+
+TEST(PassState, CutStateNames) {
+  EXPECT_EQ(ParseCutState("stored"), CutState::kStored);
+  EXPECT_EQ(ParseCutState("recomputed"), CutState::kRecomputed);
+  EXPECT_STREQ(CutStateName(CutState::kRecomputed), "recomputed");
+  try {
+    ParseCutState("bits");
+    FAIL() << "accepted";
+  } catch (const Error& e) {
+    EXPECT_EQ(e.code(), ExitCode::kBadArguments);
+    EXPECT_NE(std::string(e.what()).find("--cut-state"), std::string::npos);
+  }
 }
 
 }  // namespace

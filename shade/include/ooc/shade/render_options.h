@@ -7,7 +7,7 @@
 #include <stdexcept>
 #include <string>
 
-#include "ooc/shade/shading_backend.h"
+#include "ooc/shade/cut_state.h"
 #include "ooc/shade/strategy.h"
 
 namespace ooc::shade {

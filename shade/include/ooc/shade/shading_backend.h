@@ -7,12 +7,12 @@
 #include <future>
 #include <map>
 #include <memory>
-#include <string_view>
 #include <vector>
 
 #include "ooc/format/archive.h"
 #include "ooc/format/view_chunk.h"
 #include "ooc/shade/compute_pipeline.h"
+#include "ooc/shade/cut_state.h"
 #include "ooc/shade/device_memory.h"
 #include "ooc/shade/io_thread.h"
 #include "ooc/shade/scheduler.h"
@@ -34,12 +34,6 @@ struct ShadingPass {
   std::uint32_t cut_capacity = 1;
   std::uint32_t cut_entry_bytes = 4;
 };
-
-// What a submatrix's state holds between its vertices (`--cut-state`, shading_layout.glsl).
-enum class CutState { kStored, kRecomputed };
-// "stored" or "recomputed"; anything else throws ooc::Error kBadArguments naming --cut-state.
-CutState ParseCutState(std::string_view name);
-const char* CutStateName(CutState state);
 
 struct ShadingSetup {
   const VulkanContext* context = nullptr;
