@@ -40,6 +40,16 @@ nlohmann::json OrNull(const std::optional<SimulationStats>& s) {
 
 }  // namespace
 
+PredictionByEviction PredictPathByEviction(const TravelGraph& graph, std::span<const std::uint32_t> path,
+                                           const BufferSimulatorOptions& options) {
+  BufferSimulatorOptions min = options, lru = options;
+  min.eviction = Eviction::kMin;
+  lru.eviction = Eviction::kLru;
+  return {PredictPath(graph, path, min), PredictPath(graph, path, lru)};
+}
+
+nlohmann::json PredictedBytesJson(const PredictionByEviction& p) { return {{"min", OrNull(p.min)}, {"lru", OrNull(p.lru)}}; }
+
 nlohmann::json PlanRecord(const TravelGraph& graph, const StrategyParams& params, std::span<const Strategy> strategies) {
   const BufferSimulatorOptions judged = detail::SimulatorOptions(params);
   const std::uint64_t unique = std::max<std::uint64_t>(1, graph.TotalBlockBytes());
@@ -49,19 +59,15 @@ nlohmann::json PlanRecord(const TravelGraph& graph, const StrategyParams& params
     Strategy chosen = s;
     const std::vector<std::uint32_t> path = SearchTravelPath(graph, s, params, &chosen);
     const double search_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-    BufferSimulatorOptions min = judged, lru = judged;
-    min.eviction = Eviction::kMin;
-    lru.eviction = Eviction::kLru;
-    const std::optional<SimulationStats> by_min = PredictPath(graph, path, min);
-    const std::optional<SimulationStats> by_lru = PredictPath(graph, path, lru);
+    const PredictionByEviction predicted = PredictPathByEviction(graph, path, judged);
     auto ratio = [&](const std::optional<SimulationStats>& p) {
       return p ? nlohmann::json(double(p->bytes_loaded) / double(unique)) : nlohmann::json();
     };
     rows.push_back({{"strategy", StrategyName(s)},
                     {"chosen", StrategyName(chosen)},
                     {"search_s", search_s},
-                    {"predicted_bytes", {{"min", OrNull(by_min)}, {"lru", OrNull(by_lru)}}},
-                    {"amplification", {{"min", ratio(by_min)}, {"lru", ratio(by_lru)}}}});
+                    {"predicted_bytes", PredictedBytesJson(predicted)},
+                    {"amplification", {{"min", ratio(predicted.min)}, {"lru", ratio(predicted.lru)}}}});
   }
   return {{"budget_bytes", params.buffer.budget_bytes},
           {"reserve_bytes", params.buffer.reserve_bytes},

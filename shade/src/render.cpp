@@ -237,11 +237,9 @@ nlohmann::json RenderOrPlan(const RenderOptions& o, const std::vector<Strategy>*
   std::vector<std::uint32_t> path = SearchTravelPath(travel, ParseStrategy(o.strategy), sparams, &strategy);
   const double search_s = Since(t_search);
   // What the simulator predicts this path loads (nullopt: the scheduler will reject the path).
-  const std::optional<SimulationStats> predicted = PredictPath(travel, path, sparams.buffer);
-  // And what the other eviction would load on the same path, for the stats.
-  BufferSimulatorOptions other_eviction = sparams.buffer;
-  other_eviction.eviction = o.eviction == Eviction::kMin ? Eviction::kLru : Eviction::kMin;
-  const std::optional<SimulationStats> predicted_other = PredictPath(travel, path, other_eviction);
+  // Under both evictions: the stats give what the other would load on the same path too.
+  const PredictionByEviction by_eviction = PredictPathByEviction(travel, path, sparams.buffer);
+  const std::optional<SimulationStats>& predicted = by_eviction.of(o.eviction);
 
   // Scene scale for the geometry-term bound.
   float extent = 0;
@@ -381,10 +379,7 @@ nlohmann::json RenderOrPlan(const RenderOptions& o, const std::vector<Strategy>*
                  {"predicted_bytes", predicted ? nlohmann::json(predicted->bytes_loaded) : nlohmann::json()},
                  {"scheduled_bytes", sstats.residency.bytes_loaded},  // same units as predicted_bytes
                  // The same path's prediction under each eviction (one of them is predicted_bytes).
-                 {"predicted_bytes_by_eviction",
-                  {{EvictionName(o.eviction), predicted ? nlohmann::json(predicted->bytes_loaded) : nlohmann::json()},
-                   {EvictionName(other_eviction.eviction),
-                    predicted_other ? nlohmann::json(predicted_other->bytes_loaded) : nlohmann::json()}}},
+                 {"predicted_bytes_by_eviction", PredictedBytesJson(by_eviction)},
                  {"unique_bytes", travel.TotalBlockBytes()}};
   stats["device"] = {{"budget_bytes", budget_bytes},
                      {"peak_bytes", budget.peak_bytes()},

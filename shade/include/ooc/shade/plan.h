@@ -5,10 +5,12 @@
 // or a budget from it in seconds instead of rendering each (docs/strategies.md).
 #pragma once
 
+#include <optional>
 #include <span>
 
 #include <nlohmann/json.hpp>
 
+#include "ooc/shade/buffer_simulator.h"
 #include "ooc/shade/strategy.h"
 #include "ooc/shade/travel_graph.h"
 
@@ -24,6 +26,17 @@ namespace ooc::shade {
 //   a prediction null where the scheduler's budget check would reject the path.
 // Throws kResourceLimit when the budget cannot hold the largest vertex (as render does).
 nlohmann::json PlanRecord(const TravelGraph& graph, const StrategyParams& params, std::span<const Strategy> strategies);
+
+// A path's prediction under each eviction, which the render's stats and the plan both report.
+struct PredictionByEviction {
+  std::optional<SimulationStats> min, lru;  // nullopt: the scheduler would reject the path
+  const std::optional<SimulationStats>& of(Eviction e) const { return e == Eviction::kMin ? min : lru; }
+};
+// PredictPath under kMin and under kLru (options.eviction is ignored).
+PredictionByEviction PredictPathByEviction(const TravelGraph& graph, std::span<const std::uint32_t> path,
+                                           const BufferSimulatorOptions& options);
+// {"min": bytes, "lru": bytes}, null where the path is rejected.
+nlohmann::json PredictedBytesJson(const PredictionByEviction& p);
 
 // Parses --strategies: a comma-separated list of ParseStrategy names ("all": every strategy
 // and auto). Throws kBadArguments naming the bad entry.
