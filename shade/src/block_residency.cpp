@@ -100,6 +100,16 @@ bool BlockResidency::HasEnoughBuffer(std::uint32_t v, bool needs_state) const {
   return MissingBytes(v, needs_state) <= free_bytes() + (evictable_ - own_evictable);
 }
 
+bool BlockResidency::PrefetchDoesNoHarm(std::uint32_t v, bool needs_state) const {
+  if (eviction_ != Eviction::kMin) return true;
+  BlockId blocks[2];
+  const int count = graph_.BlocksOf(v, blocks);
+  const std::uint32_t own_a = graph_.BlockKey(blocks[0]);
+  const std::uint32_t own_b = count > 1 ? graph_.BlockKey(blocks[1]) : own_a;
+  return shade::PrefetchDoesNoHarm(graph_, farthest_, locked_next_uses_, MissingBytes(v, needs_state), free_bytes(),
+                                   own_a, own_b);
+}
+
 std::vector<BlockId> BlockResidency::MakeRoom(std::uint64_t bytes) {
   OOC_CHECK(bytes <= free_bytes() + evictable_);
   std::vector<BlockId> evicted;
@@ -138,6 +148,7 @@ void BlockResidency::Lock(BlockId b, std::uint32_t next_use) {
   const std::uint32_t key = graph_.BlockKey(b);
   const bool was_evictable = eviction_ == Eviction::kMin ? farthest_.Remove(key) : lru_.Remove(key);
   if (was_evictable) evictable_ -= graph_.BlockBytes(b);
+  if (eviction_ == Eviction::kMin) locked_next_uses_.Lock(locks_[key] > 0, next_use_[key], next_use);
   ++locks_[key];
   next_use_[key] = next_use;
 }
@@ -145,7 +156,9 @@ void BlockResidency::Lock(BlockId b, std::uint32_t next_use) {
 void BlockResidency::Unlock(BlockId b) {
   const std::uint32_t key = graph_.BlockKey(b);
   OOC_CHECK(locks_[key] > 0);
-  if (--locks_[key] == 0 && descriptors_[key].resident()) BecomeEvictable(key);
+  if (--locks_[key] > 0) return;
+  if (eviction_ == Eviction::kMin) locked_next_uses_.Unlock(next_use_[key]);
+  if (descriptors_[key].resident()) BecomeEvictable(key);
 }
 
 void BlockResidency::BeginLoad(BlockId b, std::uint64_t device_address) {

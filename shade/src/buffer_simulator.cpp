@@ -148,13 +148,17 @@ void BufferSimulator::Lock(std::uint32_t key, std::uint32_t next_use) {
     Set(evictable_bytes_, evictable_bytes_ - KeyBytes(key));
     if (options_.eviction == Eviction::kMin) farthest_.Remove(key);
   }
+  if (options_.eviction == Eviction::kMin) {
+    locked_next_uses_.Lock(block_locks_[key] > 0, block_next_use_[key], next_use);
+    block_next_use_[key] = next_use;
+  }
   Set(block_locks_[key], block_locks_[key] + 1);
-  if (options_.eviction == Eviction::kMin) block_next_use_[key] = next_use;
 }
 
 void BufferSimulator::Unlock(std::uint32_t key) {
   OOC_CHECK(block_locks_[key] > 0);
   Set(block_locks_[key], block_locks_[key] - 1);
+  if (block_locks_[key] == 0 && options_.eviction == Eviction::kMin) locked_next_uses_.Unlock(block_next_use_[key]);
   // As BlockResidency::Unlock: the last unlock makes the block the most recently used, or
   // under kMin evictable by the next use of its latest lock.
   if (block_locks_[key] == 0 && block_resident_[key]) {
@@ -240,6 +244,16 @@ bool BufferSimulator::HasEnoughBuffer(std::uint32_t position, bool needs_state) 
     if (key != kNone && block_resident_[key] && block_locks_[key] == 0) own_evictable += KeyBytes(key);
   }
   return missing <= options_.budget_bytes - current_bytes_ + (evictable_bytes_ - own_evictable);
+}
+
+bool BufferSimulator::PrefetchDoesNoHarm(std::uint32_t position, bool needs_state) const {
+  if (options_.eviction != Eviction::kMin) return true;
+  const std::uint32_t v = path_[position];
+  const std::uint64_t missing =
+      MissingBlockBytes(v) + (needs_state ? graph_.state_bytes[graph_.vertices[v].submatrix] : 0);
+  const std::uint32_t light = LightKey(v), mesh = MeshKey(v);
+  return shade::PrefetchDoesNoHarm(graph_, farthest_, locked_next_uses_, missing, options_.budget_bytes - current_bytes_,
+                                   light, mesh == kNone ? light : mesh);
 }
 
 void BufferSimulator::Schedule(std::uint32_t position, bool needs_state) {
@@ -343,7 +357,7 @@ std::uint64_t BufferSimulator::SwapIn(std::uint32_t v) {
     // The prefetch loop while visit_pos_ runs.
     const bool too_far =
         options_.max_prefetch_vertices != 0 && position - visit_pos_ > options_.max_prefetch_vertices;
-    if (!too_far && HasEnoughBuffer(position, needs_state)) {
+    if (!too_far && HasEnoughBuffer(position, needs_state) && PrefetchDoesNoHarm(position, needs_state)) {
       Schedule(position, needs_state);
       break;
     }

@@ -58,4 +58,31 @@ std::optional<std::uint32_t> FarthestNextUse::PopFarthest() {
   return key;
 }
 
+bool FarthestNextUse::FreesBeyond(const TravelGraph& graph, std::uint64_t bytes, std::uint32_t horizon,
+                                  std::uint32_t skip_a, std::uint32_t skip_b) const {
+  std::uint64_t freed = 0;
+  for (auto it = order_.rbegin(); it != order_.rend() && freed < bytes; ++it) {
+    if (it->first < horizon) return false;
+    if (it->second != skip_a && it->second != skip_b) freed += graph.BlockBytes(graph.BlockOfKey(it->second));
+  }
+  return freed >= bytes;
+}
+
+void LockedNextUses::Lock(bool was_locked, std::uint32_t previous, std::uint32_t next_use) {
+  if (was_locked) Unlock(previous);
+  uses_.insert(next_use);
+}
+
+void LockedNextUses::Unlock(std::uint32_t next_use) {
+  const auto it = uses_.find(next_use);
+  OOC_CHECK(it != uses_.end());
+  uses_.erase(it);
+}
+
+bool PrefetchDoesNoHarm(const TravelGraph& graph, const FarthestNextUse& evictable, const LockedNextUses& locked,
+                        std::uint64_t missing, std::uint64_t free_bytes, std::uint32_t own_a, std::uint32_t own_b) {
+  if (missing <= free_bytes) return true;
+  return evictable.FreesBeyond(graph, missing - free_bytes, locked.Largest(), own_a, own_b);
+}
+
 }  // namespace ooc::shade

@@ -375,6 +375,10 @@ nlohmann::json RenderOrPlan(const RenderOptions& o, const std::vector<Strategy>*
                  {"bytes_uploaded", bytes_uploaded},
                  {"block_loads", sstats.residency.loads},
                  {"evictions", sstats.residency.evictions},
+                 // Vertices whose loads NEXTIO began while an earlier vertex ran, and those
+                 // loaded in their turn (CHECKBLOCK), which waited for their I/O.
+                 {"prefetched_vertices", sstats.prefetched_vertices},
+                 {"synchronous_vertices", sstats.synchronous_vertices},
                  // Issue 5: the simulator's prediction and the compulsory I/O (every block once).
                  {"predicted_bytes", predicted ? nlohmann::json(predicted->bytes_loaded) : nlohmann::json()},
                  {"scheduled_bytes", sstats.residency.bytes_loaded},  // same units as predicted_bytes

@@ -85,6 +85,11 @@ bool Scheduler::HasEnoughBuffer(std::uint32_t position) const {
   return residency_.HasEnoughBuffer(v, first_position_[graph_.vertices[v].submatrix] == position);
 }
 
+bool Scheduler::PrefetchDoesNoHarm(std::uint32_t position) const {
+  const std::uint32_t v = path_[position];
+  return residency_.PrefetchDoesNoHarm(v, first_position_[graph_.vertices[v].submatrix] == position);
+}
+
 void Scheduler::LockBlock(std::uint32_t position) {
   BlockId blocks[2];
   const int count = graph_.BlocksOf(path_[position], blocks);
@@ -174,7 +179,7 @@ SchedulerStats Scheduler::Run() {
     for (std::uint32_t u_load = NextIO(); u_load != kNone; u_load = NextIO()) {
       if (options_.max_prefetch_vertices != 0 && io_position_ - position > options_.max_prefetch_vertices)
         break;
-      if (!HasEnoughBuffer(io_position_)) break;
+      if (!HasEnoughBuffer(io_position_) || !PrefetchDoesNoHarm(io_position_)) break;
       AsynchronouslyLoadBlock(io_position_);  // with its LOCKBLOCK
       ++stats_.prefetched_vertices;
     }

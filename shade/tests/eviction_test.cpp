@@ -133,5 +133,47 @@ TEST(Eviction, MinLoadsFarLessThanLruOnACyclicPath) {
   EXPECT_LT(mesh_loads[1], kSubmatrices * kMeshes / 2);
 }
 
+// The locked-next-use multiset behind min's prefetch rule.
+TEST(Eviction, LockedNextUsesTracksTheLatestLockOfEachBlock) {
+  LockedNextUses locked;
+  EXPECT_EQ(locked.Largest(), 0u);
+  locked.Lock(false, 0, 7);
+  locked.Lock(false, 0, kNeverUsed);
+  EXPECT_EQ(locked.Largest(), kNeverUsed);
+  locked.Lock(true, kNeverUsed, 9);  // that block locked again, by a later position
+  EXPECT_EQ(locked.Largest(), 9u);
+  locked.Unlock(9);
+  EXPECT_EQ(locked.Largest(), 7u);
+  locked.Unlock(7);
+  EXPECT_EQ(locked.Largest(), 0u);
+}
+
+// Prefetching one vertex ahead with room for three blocks of one size:
+//   position 0 (light 0, mesh 0)  1 (light 0, mesh 1)  2 (light 1, mesh 1)  3 (light 1, mesh 0)
+// While position 1 runs, position 2 needs light block 1 and the only evictable block is mesh
+// block 0, needed again at 3. Light block 0, never used again, is still locked by position 1.
+// Plain prefetching evicts mesh block 0 and reloads it (5 loads, as LRU does); min's rule waits
+// until position 1 is done and then evicts light block 0 (4 loads, MIN without prefetch).
+TEST(Eviction, MinPrefetchWaitsRatherThanEvictABlockNeededSooner) {
+  const TravelGraph g = BuildGraph(std::vector<TravelVertex>{{0, 0}, {0, 1}, {1, 1}, {1, 0}},
+                                   std::vector<std::uint64_t>{100, 100}, std::vector<std::uint64_t>{0, 0},
+                                   std::vector<std::uint64_t>{100, 100});
+  const std::vector<std::uint32_t> path = {0, 1, 2, 3};
+  for (Eviction e : {Eviction::kLru, Eviction::kMin}) {
+    SCOPED_TRACE(EvictionName(e));
+    testing::NullBackend backend;
+    const SchedulerStats s = OutOfCoreShading(g, path, backend, {300, 0, nullptr, 1, e});
+    const auto predicted = PredictPath(g, path, {300, 0, 1, e});
+    ASSERT_TRUE(predicted.has_value());
+    EXPECT_EQ(predicted->bytes_loaded, s.residency.bytes_loaded);
+    EXPECT_EQ(predicted->evictions, s.residency.evictions);
+    const bool min = e == Eviction::kMin;
+    EXPECT_EQ(s.residency.loads, min ? 4u : 5u);
+    // Positions 0 and (under min) 2 are loaded in their turn; 1 and 3 while the one before runs.
+    EXPECT_EQ(s.synchronous_vertices, min ? 2u : 1u);
+    EXPECT_EQ(s.prefetched_vertices, min ? 2u : 3u);
+  }
+}
+
 }  // namespace
 }  // namespace ooc::shade

@@ -80,6 +80,9 @@ class BlockResidency {
   // HASENOUGHBUFFER: whether v's missing bytes fit in the free space plus the evictable blocks
   // other than v's own (which v's LOCKBLOCK takes off the LRU before anything is evicted).
   bool HasEnoughBuffer(std::uint32_t v, bool needs_state) const;
+  // Whether loading v's missing bytes now, ahead of its turn, keeps to min's prefetch rule
+  // (PrefetchDoesNoHarm, eviction.h); always true under kLru. Precondition: HasEnoughBuffer.
+  bool PrefetchDoesNoHarm(std::uint32_t v, bool needs_state) const;
   // Evicts evictable blocks (the least recently used first, or under kMin the one used farthest
   // in the future) until `bytes` are free and returns them in
   // eviction order (the caller releases their device memory). Their descriptors lose the
@@ -119,6 +122,7 @@ class BlockResidency {
   Lru lru_;                      // kLru
   FarthestNextUse farthest_;     // kMin
   std::vector<std::uint32_t> next_use_;  // per key: the next_use of its latest Lock
+  LockedNextUses locked_next_uses_;      // kMin
   std::uint64_t evictable_ = 0;
   ResidencyStats stats_;
 };

@@ -151,6 +151,8 @@ class BufferSimulator {
   void Evict(std::uint32_t key);
   void MakeRoom(std::uint64_t bytes);
   bool HasEnoughBuffer(std::uint32_t position, bool needs_state) const;
+  // BlockResidency::PrefetchDoesNoHarm of path_[position]; true under kLru.
+  bool PrefetchDoesNoHarm(std::uint32_t position, bool needs_state) const;
   void Schedule(std::uint32_t position, bool needs_state);
   void FinishVisit();
   void JoinW(std::uint32_t v);
@@ -165,6 +167,7 @@ class BufferSimulator {
   std::vector<std::uint32_t> next_uses_;         // kMin: NextUses(planned_)
   FarthestNextUse farthest_;                     // kMin: the evictable blocks
   std::vector<std::uint32_t> block_next_use_;    // kMin: per key, the next_use of its latest Lock
+  LockedNextUses locked_next_uses_;              // kMin (not logged: no checkpoints under kMin)
   std::vector<std::uint64_t> max_vertex_bytes_;  // per submatrix: its largest VertexBytes
 
   // Per block key.

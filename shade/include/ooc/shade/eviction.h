@@ -54,11 +54,44 @@ class FarthestNextUse {
   bool Contains(std::uint32_t key) const { return next_use_[key] != kAbsent; }
   std::optional<std::uint32_t> PopFarthest();
   std::size_t size() const { return order_.size(); }
+  // Whether popping farthest first, passing over the keys skip_a and skip_b, frees `bytes` of
+  // `graph`'s blocks before it reaches one whose next use is below `horizon`. O(blocks popped).
+  bool FreesBeyond(const TravelGraph& graph, std::uint64_t bytes, std::uint32_t horizon, std::uint32_t skip_a,
+                   std::uint32_t skip_b) const;
 
  private:
   static constexpr std::uint64_t kAbsent = ~std::uint64_t{0};
   std::set<std::pair<std::uint32_t, std::uint32_t>> order_;  // (next use, key)
   std::vector<std::uint64_t> next_use_;                       // per key; kAbsent when not in order_
 };
+
+// Under min, the next uses of the locked blocks, each block's from its latest Lock: what it
+// will be evicted by once it is unlocked. O(log n) per operation.
+class LockedNextUses {
+ public:
+  // A block is locked again (was_locked: it already was, at `previous`) with `next_use`.
+  void Lock(bool was_locked, std::uint32_t previous, std::uint32_t next_use);
+  // A block's last lock, of `next_use`, is released. Precondition: that lock is held.
+  void Unlock(std::uint32_t next_use);
+  // The largest, 0 when nothing is locked.
+  std::uint32_t Largest() const { return uses_.empty() ? 0 : *uses_.rbegin(); }
+
+ private:
+  std::multiset<std::uint32_t> uses_;
+};
+
+// The prefetch rule under min, "do no harm" (Cao, Felten, Karlin and Li, SIGMETRICS 1995): a
+// vertex NEXTIO would load ahead of its turn may evict only blocks whose next use is no sooner
+// than that of every locked block. Otherwise the prefetch waits: the locked blocks belong to the
+// vertices being visited or already scheduled, and once one of them is unlocked a block of
+// theirs that is used later (or never again) is what MIN would evict instead. Prefetching
+// without the rule evicts blocks needed sooner, and reloads them: bunny-box at 1/8 loads 2.15x
+// its blocks with the rule off and 1.88x with it on, which is what MIN without prefetch loads
+// there (docs/strategies.md).
+// True when `missing` bytes fit in `free_bytes`, or in `free_bytes` plus the evictable blocks
+// (but own_a and own_b, the vertex's own, which its LOCKBLOCK takes first) popped farthest first
+// down to the horizon locked.Largest().
+bool PrefetchDoesNoHarm(const TravelGraph& graph, const FarthestNextUse& evictable, const LockedNextUses& locked,
+                        std::uint64_t missing, std::uint64_t free_bytes, std::uint32_t own_a, std::uint32_t own_b);
 
 }  // namespace ooc::shade

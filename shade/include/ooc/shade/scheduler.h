@@ -15,7 +15,9 @@
 // This code is written against ShadingBackend, not Vulkan, so it runs with a fake in tests.
 // Where it differs from the listing, and why:
 // - Eviction is the seed's LRU or, with SchedulerOptions::eviction = kMin, Belady's MIN over the
-//   known path (eviction.h).
+//   known path (eviction.h). Under kMin, NEXTIO also stops where a prefetch would evict a block
+//   needed sooner than a locked one (PrefetchDoesNoHarm, eviction.h); CHECKBLOCK then loads the
+//   vertex in its turn.
 // - LOCKBLOCK(u_load) takes effect before ASYNCHRONOUSLYLOADBLOCK evicts anything, so making
 //   room for one of u_load's blocks can never evict its other, already resident block.
 // - A vertex that NEXTIO could not schedule before its turn (the buffer was full of locked
@@ -116,6 +118,7 @@ class Scheduler {
   std::uint32_t NextVisit();
   std::uint32_t NextIO() const;
   bool HasEnoughBuffer(std::uint32_t position) const;
+  bool PrefetchDoesNoHarm(std::uint32_t position) const;
   void LockBlock(std::uint32_t position);
   void UnlockBlock(std::uint32_t vertex);
   void AsynchronouslyLoadBlock(std::uint32_t position);
