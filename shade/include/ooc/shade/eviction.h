@@ -86,8 +86,8 @@ class LockedNextUses {
 // vertices being visited or already scheduled, and once one of them is unlocked a block of
 // theirs that is used later (or never again) is what MIN would evict instead. Prefetching
 // without the rule evicts blocks needed sooner, and reloads them: bunny-box at 1/8 loads 2.15x
-// its blocks with the rule off and 1.88x with it on, which is what MIN without prefetch loads
-// there (docs/strategies.md).
+// its blocks with the rule off and 1.88x with it on, what MIN without any prefetch loads on that
+// path (docs/strategies.md).
 // True when `missing` bytes fit in `free_bytes`, or in `free_bytes` plus the evictable blocks
 // (but own_a and own_b, the vertex's own, which its LOCKBLOCK takes first) popped farthest first
 // down to the horizon locked.Largest().
