@@ -2,9 +2,13 @@
 // be loaded into the device memory all at once"), shared by prep and shade.
 //
 // ooc-prep's PartitionMatrix keeps splitting a (sample node, light node) pair until this number
-// fits --device-budget; ooc-shade allocates exactly this many bytes for a submatrix while it is
-// being shaded (its light block plus its per-sample state, which lives until the submatrix's
-// last vertex is done). Both programs call this one function, so they cannot disagree.
+// fits --device-budget. It models the submatrix's light block plus a per-sample state sized for
+// the widest format (every sample with a full cut of 4 B references and 4 B flags). ooc-shade's
+// own state is smaller (shading_backend.h: PassStateBytes, 2 or 4 B per entry and at most
+// min(light block leaves, max cut) entries per sample; CutBitsStateBytes for recomputed cuts;
+// the samples themselves sit in one shared buffer), 4-16x on the benchmark scenes, and shade
+// checks the budget with its own sizes (the largest vertex, the travel path) before it renders.
+// So this is prep's conservative bound, kept as is so archives stay byte-identical.
 //
 //   light subtree  = leaves x 36 B (energy, position, normal)
 //                  + internal nodes x 64 B (energy, cone, bounds, children, leaf count)
@@ -33,8 +37,8 @@ std::uint64_t LightSubtreeBytes(std::uint64_t light_leaf_count, std::uint64_t li
 // Saturates at UINT64_MAX; safe on any input.
 std::uint64_t SampleStateBytes(std::uint64_t sample_count, std::uint32_t max_cut_size);
 
-// The device bytes one submatrix needs: LightSubtreeBytes + SampleStateBytes. shade allocates
-// exactly this per submatrix in flight. Saturates at UINT64_MAX; safe on any input.
+// The device bytes prep budgets one submatrix at: LightSubtreeBytes + SampleStateBytes (see the
+// file comment for what shade holds instead). Saturates at UINT64_MAX; safe on any input.
 std::uint64_t SubmatrixFootprintBytes(std::uint64_t sample_count, std::uint64_t light_leaf_count,
                                       std::uint64_t light_internal_count,
                                       std::uint32_t max_cut_size = kDefaultMaxCutSize);
