@@ -26,10 +26,25 @@
 // O(log S) per addition in practice. A batch stops after kMaxMisfits consecutive candidates
 // that do not fit (the room is nearly full), so a step never scans every submatrix. Sweep builds
 // 17 such paths (its batch models) and simulates each: about 1.4 s for 10^5 vertices.
+//
+// Sweep also tries the transposed batches (MeshBatchSweep): a batch of mesh blocks held in core
+// while the light blocks stream past them, for graphs whose light blocks are the larger part of
+// the bytes and whose states are small enough to stay alive across batches (recomputed cuts).
+// Its batch grows greedily by the mesh block that reads the fewest light-block bytes not yet
+// read by the batch (counting those of the previous batch as read: they may still be in core),
+// until the mesh bytes pass the room; the batch's vertices go light block by light block (so
+// each light block is loaded once per batch), in increasing light-block order in one batch and
+// decreasing in the next (so the last light blocks of a batch are the first of the next, where
+// MIN still has them). Cost: a lazy min-heap of mesh blocks by added bytes, O(log) per (light
+// block, mesh block) pair a mark changes, a batch stopping after kMaxMisfits blocks in a row
+// that do not fit, and a sort of the V vertices; 5 room shares, each simulated. bunny-box at 1/8 with recomputed cuts:
+// 1.88x -> 1.76x; the 30-bunny scene of docs/bench-render.md at 128x128: 4.83x -> 2.33x.
 #include <algorithm>
 #include <cstdint>
 #include <optional>
+#include <functional>
 #include <queue>
+#include <tuple>
 #include <utility>
 #include <vector>
 
@@ -44,6 +59,9 @@ constexpr std::uint32_t kMaxMisfits = 64;
 // claim, and the part of a light block's bytes it counts.
 constexpr double kRoomShares[] = {0.6, 0.7, 0.8, 0.9, 1.0};
 constexpr double kLightWeights[] = {1.0, 0.5, 0.25};
+// MeshBatchSweep's rooms: these shares of the free memory, less every state and the largest
+// light block (shares above 1 overcommit: MIN then evicts some of the batch's mesh blocks).
+constexpr double kMeshBatchShares[] = {0.9, 1.0, 1.1, 1.2, 1.3};
 
 struct Candidate {
   std::uint64_t added;  // mesh bytes the submatrix would add to the batch
@@ -180,6 +198,93 @@ std::vector<std::uint32_t> SweepWithRoom(const TravelGraph& graph, std::uint64_t
   return path;
 }
 
+// The transposed sweep (file comment): batches of mesh blocks of at most `room` bytes (a block
+// larger than that gets a batch of its own), visited light block by light block.
+std::vector<std::uint32_t> MeshBatchSweep(const TravelGraph& graph, std::uint64_t room) {
+  const std::uint32_t M = graph.mesh_block_count(), L = graph.light_block_count();
+  // The distinct light blocks each mesh block's vertices read, and the transpose.
+  std::vector<std::vector<std::uint32_t>> lights_of(M), meshes_of(L);
+  std::vector<std::uint32_t> stamp(L, kNoMeshBlock);
+  for (std::uint32_t j = 0; j < M; ++j)
+    for (std::uint32_t v : graph.VerticesOfMeshBlock(j)) {
+      const std::uint32_t l = graph.submatrix_light_block[graph.vertices[v].submatrix];
+      if (stamp[l] == j) continue;
+      stamp[l] = j;
+      lights_of[j].push_back(l);
+      meshes_of[l].push_back(j);
+    }
+  // added[j]: bytes of j's light blocks not read by the batch yet. `heap` holds (added, j) for
+  // every mesh block left, the smallest first (then the lower index); an entry whose `added` is
+  // no longer current is stale, a fresh one having been pushed when it changed.
+  std::vector<std::uint64_t> added(M, 0);
+  for (std::uint32_t j = 0; j < M; ++j)
+    for (std::uint32_t l : lights_of[j]) added[j] += graph.light_block_bytes[l];
+  using Entry = std::pair<std::uint64_t, std::uint32_t>;
+  std::priority_queue<Entry, std::vector<Entry>, std::greater<Entry>> heap;
+  std::vector<std::uint8_t> read(L, 0), assigned(M, 0);
+  for (std::uint32_t j = 0; j < M; ++j) heap.push({added[j], j});
+  auto set_read = [&](std::uint32_t l, bool on) {
+    if (read[l] == on) return;
+    read[l] = on;
+    for (std::uint32_t j : meshes_of[l]) {
+      added[j] = on ? added[j] - graph.light_block_bytes[l] : added[j] + graph.light_block_bytes[l];
+      if (!assigned[j]) heap.push({added[j], j});
+    }
+  };
+
+  std::vector<std::uint32_t> batch_of(M, 0), listed(L, kNoMeshBlock), misfits;
+  std::vector<std::uint32_t> read_list, batch_lights;  // marked light blocks; the batch's own
+  std::uint32_t left = M;
+  for (std::uint32_t batch = 0; left > 0; ++batch) {
+    // The previous batch's light blocks count as read; the rest of the earlier marks go.
+    for (std::uint32_t l : read_list) set_read(l, false);
+    read_list = std::move(batch_lights);
+    batch_lights.clear();
+    for (std::uint32_t l : read_list) set_read(l, true);
+    std::uint64_t used = 0;
+    std::uint32_t misfit_run = 0;
+    misfits.clear();
+    while (!heap.empty() && misfit_run < kMaxMisfits) {
+      const auto [bytes, j] = heap.top();
+      heap.pop();
+      if (assigned[j] || bytes != added[j]) continue;  // stale
+      if (used > 0 && used + graph.mesh_block_bytes[j] > room) {
+        misfits.push_back(j);
+        ++misfit_run;
+        continue;
+      }
+      misfit_run = 0;
+      assigned[j] = 1;
+      --left;
+      batch_of[j] = batch;
+      used += graph.mesh_block_bytes[j];
+      for (std::uint32_t l : lights_of[j]) {
+        if (!read[l]) {
+          set_read(l, true);
+          read_list.push_back(l);
+        }
+        if (listed[l] != batch) {  // once per batch
+          listed[l] = batch;
+          batch_lights.push_back(l);
+        }
+      }
+    }
+    for (std::uint32_t j : misfits) heap.push({added[j], j});
+  }
+  // Batch by batch; inside one, light block by light block (the direction alternating), then
+  // submatrix, then mesh block. Vertices without a mesh block go with the first batch.
+  std::vector<std::uint32_t> path(graph.vertex_count());
+  for (std::uint32_t v = 0; v < graph.vertex_count(); ++v) path[v] = v;
+  auto key = [&](std::uint32_t v) {
+    const TravelVertex& t = graph.vertices[v];
+    const std::uint32_t b = t.mesh_block == kNoMeshBlock ? 0 : batch_of[t.mesh_block];
+    const std::uint32_t l = graph.submatrix_light_block[t.submatrix];
+    return std::make_tuple(b, b % 2 ? L - 1 - l : l, t.submatrix, t.mesh_block);
+  };
+  std::sort(path.begin(), path.end(), [&](std::uint32_t a, std::uint32_t b) { return key(a) < key(b); });
+  return path;
+}
+
 }  // namespace
 
 std::vector<std::uint32_t> Sweep(const TravelGraph& graph, const StrategyParams& params) {
@@ -215,6 +320,21 @@ std::vector<std::uint32_t> Sweep(const TravelGraph& graph, const StrategyParams&
     // The first two fit by construction (file comment); the overcommitted ones may not.
     OOC_CHECK(k >= 2 || predicted.has_value());
     if (predicted && (best.empty() || predicted->bytes_loaded < best_bytes)) {
+      best = std::move(path);
+      best_bytes = predicted->bytes_loaded;
+    }
+  }
+  // The transposed batches (file comment), where every state and the largest light block leave
+  // room for mesh blocks; a path the states do not fit is skipped.
+  std::uint64_t states = 0, max_light = 0;
+  for (std::uint64_t b : graph.state_bytes) states += b;
+  for (std::uint64_t b : graph.light_block_bytes) max_light = std::max(max_light, b);
+  for (double share : kMeshBatchShares) {
+    const double room = share * double(free_bytes) - double(states) - double(max_light);
+    if (room < double(max_mesh)) continue;
+    std::vector<std::uint32_t> path = MeshBatchSweep(graph, std::uint64_t(room));
+    const std::optional<SimulationStats> predicted = PredictPath(graph, path, options);
+    if (predicted && predicted->bytes_loaded < best_bytes) {
       best = std::move(path);
       best_bytes = predicted->bytes_loaded;
     }

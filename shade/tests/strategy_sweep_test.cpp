@@ -91,6 +91,31 @@ TEST(StrategySweep, PathsAlwaysFitTheBudget) {
   EXPECT_EQ(checked, 36);
 }
 
+// The transposed batches: 20 submatrices, each with its own light block of 40 B and a state of
+// 1 B, all touching the same 4 mesh blocks of 100 B. The budget (470 B) holds the 4 mesh blocks,
+// every state and one light block. A batch of submatrices holds at most 6 light blocks beside
+// two mesh blocks and sweeps the mesh blocks once per batch (or, overcommitted, reloads its light
+// blocks); one batch of all 4 mesh blocks with the light blocks streaming past loads every block
+// once.
+TEST(StrategySweep, MeshBlockBatchesLetTheLightBlocksStreamPast) {
+  std::vector<TravelVertex> vertices;
+  for (std::uint32_t i = 0; i < 20; ++i)
+    for (std::uint32_t j = 0; j < 4; ++j) vertices.push_back({i, j});
+  const TravelGraph g = BuildGraph(vertices, std::vector<std::uint64_t>(20, 40), std::vector<std::uint64_t>(20, 1),
+                                   std::vector<std::uint64_t>(4, 100));
+  StrategyParams p = At(470);
+  p.buffer.eviction = Eviction::kMin;
+  const auto path = SearchTravelPath(g, Strategy::kSweep, p);
+  ASSERT_TRUE(IsPermutation(g, path));
+  const auto predicted = PredictPath(g, path, p.buffer);
+  ASSERT_TRUE(predicted.has_value());
+  EXPECT_EQ(predicted->bytes_loaded, g.TotalBlockBytes()) << "every block once";
+  // Light block by light block: each submatrix's 4 vertices in a row.
+  for (std::size_t k = 0; k < path.size(); k += 4)
+    for (std::size_t m = k; m < k + 4; ++m)
+      EXPECT_EQ(g.vertices[path[m]].submatrix, g.vertices[path[k]].submatrix) << m;
+}
+
 TEST(StrategySweep, DeterministicAndFastOnAHundredThousandVertices) {
   const TravelGraph g = testing::HundredThousandVertexGraph();
   const StrategyParams p = At(BlockResidency::LargestVertexNeed(g, 0) + g.TotalBlockBytes() / 64);
