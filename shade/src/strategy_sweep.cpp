@@ -37,12 +37,13 @@
 // decreasing in the next (so the last light blocks of a batch are the first of the next, where
 // MIN still has them). Cost: a lazy min-heap of mesh blocks by added bytes, O(log) per (light
 // block, mesh block) pair a mark changes, a batch stopping after kMaxMisfits blocks in a row
-// that do not fit, and a sort of the V vertices; 5 room shares, each simulated. bunny-box at 1/8 with recomputed cuts:
-// 1.88x -> 1.76x; the 30-bunny scene of docs/bench-render.md at 128x128: 4.83x -> 2.33x.
+// that do not fit, and a sort of the V vertices; 5 room shares, each simulated. Predicted at 1/8
+// with recomputed cuts: bunny-box 1.88x -> 1.76x, the 30-bunny scene of
+// bench/strategy_plan_bench.py 4.83x -> 2.33x (docs/strategies.md).
 #include <algorithm>
 #include <cstdint>
-#include <optional>
 #include <functional>
+#include <optional>
 #include <queue>
 #include <tuple>
 #include <utility>
