@@ -204,8 +204,9 @@ std::vector<std::uint32_t> SweepWithRoom(const TravelGraph& graph, std::uint64_t
 std::vector<std::uint32_t> MeshBatchSweep(const TravelGraph& graph, std::uint64_t room) {
   const std::uint32_t M = graph.mesh_block_count(), L = graph.light_block_count();
   // The distinct light blocks each mesh block's vertices read, and the transpose.
+  constexpr std::uint32_t kNone = 0xFFFFFFFFu;
   std::vector<std::vector<std::uint32_t>> lights_of(M), meshes_of(L);
-  std::vector<std::uint32_t> stamp(L, kNoMeshBlock);
+  std::vector<std::uint32_t> stamp(L, kNone);  // the last mesh block that listed it
   for (std::uint32_t j = 0; j < M; ++j)
     for (std::uint32_t v : graph.VerticesOfMeshBlock(j)) {
       const std::uint32_t l = graph.submatrix_light_block[graph.vertices[v].submatrix];
@@ -233,7 +234,7 @@ std::vector<std::uint32_t> MeshBatchSweep(const TravelGraph& graph, std::uint64_
     }
   };
 
-  std::vector<std::uint32_t> batch_of(M, 0), listed(L, kNoMeshBlock), misfits;
+  std::vector<std::uint32_t> batch_of(M, 0), listed(L, kNone), misfits;  // listed: the last batch that did
   std::vector<std::uint32_t> read_list, batch_lights;  // marked light blocks; the batch's own
   std::uint32_t left = M;
   for (std::uint32_t batch = 0; left > 0; ++batch) {
