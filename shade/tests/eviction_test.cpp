@@ -1,5 +1,6 @@
 // Eviction policies (eviction.h): NextUses, the farthest-next-use order, and MIN in the real
-// buffer and the scheduler, against LRU on a path where LRU is at its worst.
+// buffer and the scheduler, against LRU on a path where LRU is at its worst, and min's prefetch
+// rule (PrefetchDoesNoHarm).
 #include "ooc/shade/eviction.h"
 
 #include <gtest/gtest.h>
