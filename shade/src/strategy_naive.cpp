@@ -99,10 +99,10 @@ PredictedPath BestDeterministicPath(const TravelGraph& graph, const StrategyPara
   const std::optional<SimulationStats> predicted = PredictPath(graph, naive, options);
   OOC_CHECK(predicted.has_value());
   if (predicted->bytes_loaded < best.bytes) best = {std::move(naive), Strategy::kNaive1, predicted->bytes_loaded};
-  std::vector<std::uint32_t> sweep = Sweep(graph, params);
-  const std::optional<SimulationStats> swept = PredictPath(graph, sweep, options);
-  // Its batches fit by construction (strategy_sweep.cpp; tests check it), so swept is set.
-  if (swept && swept->bytes_loaded < best.bytes) best = {std::move(sweep), Strategy::kSweep, swept->bytes_loaded};
+  // Sweep keeps only a path the simulator accepted, and says what it predicted for it.
+  std::uint64_t swept = 0;
+  std::vector<std::uint32_t> sweep = Sweep(graph, params, &swept);
+  if (swept < best.bytes) best = {std::move(sweep), Strategy::kSweep, swept};
   return best;
 }
 

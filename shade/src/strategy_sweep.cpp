@@ -289,7 +289,9 @@ std::vector<std::uint32_t> MeshBatchSweep(const TravelGraph& graph, std::uint64_
 
 }  // namespace
 
-std::vector<std::uint32_t> Sweep(const TravelGraph& graph, const StrategyParams& params) {
+std::vector<std::uint32_t> Sweep(const TravelGraph& graph, const StrategyParams& params,
+                                 std::uint64_t* predicted_bytes) {
+  if (predicted_bytes) *predicted_bytes = 0;
   if (graph.vertex_count() == 0) return {};
   const BufferSimulatorOptions options = detail::SimulatorOptions(params);
   std::uint64_t max_mesh = 0;
@@ -341,6 +343,7 @@ std::vector<std::uint32_t> Sweep(const TravelGraph& graph, const StrategyParams&
       best_bytes = predicted->bytes_loaded;
     }
   }
+  if (predicted_bytes) *predicted_bytes = best_bytes;
   return best;
 }
 

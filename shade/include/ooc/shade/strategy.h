@@ -117,7 +117,10 @@ std::vector<std::uint32_t> NaiveTwo(const TravelGraph& graph, const StrategyPara
 std::vector<std::uint32_t> Mst(const TravelGraph& graph, const StrategyParams& params);
 std::vector<std::uint32_t> LocalSearch(const TravelGraph& graph, const StrategyParams& params);
 std::vector<std::uint32_t> AntColony(const TravelGraph& graph, const StrategyParams& params);
-std::vector<std::uint32_t> Sweep(const TravelGraph& graph, const StrategyParams& params);
+// Sweep also gives the simulator's prediction for the path it returns (it judged every candidate
+// by it) through `predicted_bytes` when that is not null.
+std::vector<std::uint32_t> Sweep(const TravelGraph& graph, const StrategyParams& params,
+                                 std::uint64_t* predicted_bytes = nullptr);
 std::vector<std::uint32_t> RandomOrder(const TravelGraph& graph, const StrategyParams& params);
 
 // DIVIDEINTOSUBGRAPH (Algorithm 6 line 2): groups the submatrices, whole and in the order of
