@@ -199,22 +199,32 @@ std::vector<std::uint32_t> SweepWithRoom(const TravelGraph& graph, std::uint64_t
   return path;
 }
 
+// Which light blocks each mesh block's vertices read (distinct), and the transpose: what
+// MeshBatchSweep's greedy works on, the same for every room it is tried with.
+struct LightMeshIncidence {
+  std::vector<std::vector<std::uint32_t>> lights_of, meshes_of;  // per mesh block, per light block
+  explicit LightMeshIncidence(const TravelGraph& graph)
+      : lights_of(graph.mesh_block_count()), meshes_of(graph.light_block_count()) {
+    std::vector<std::uint32_t> stamp(graph.light_block_count(), 0xFFFFFFFFu);  // the last mesh block that listed it
+    for (std::uint32_t j = 0; j < graph.mesh_block_count(); ++j)
+      for (std::uint32_t v : graph.VerticesOfMeshBlock(j)) {
+        const std::uint32_t l = graph.submatrix_light_block[graph.vertices[v].submatrix];
+        if (stamp[l] == j) continue;
+        stamp[l] = j;
+        lights_of[j].push_back(l);
+        meshes_of[l].push_back(j);
+      }
+  }
+};
+
 // The transposed sweep (file comment): batches of mesh blocks of at most `room` bytes (a block
 // larger than that gets a batch of its own), visited light block by light block.
-std::vector<std::uint32_t> MeshBatchSweep(const TravelGraph& graph, std::uint64_t room) {
+std::vector<std::uint32_t> MeshBatchSweep(const TravelGraph& graph, const LightMeshIncidence& incidence,
+                                          std::uint64_t room) {
   const std::uint32_t M = graph.mesh_block_count(), L = graph.light_block_count();
-  // The distinct light blocks each mesh block's vertices read, and the transpose.
   constexpr std::uint32_t kNone = 0xFFFFFFFFu;
-  std::vector<std::vector<std::uint32_t>> lights_of(M), meshes_of(L);
-  std::vector<std::uint32_t> stamp(L, kNone);  // the last mesh block that listed it
-  for (std::uint32_t j = 0; j < M; ++j)
-    for (std::uint32_t v : graph.VerticesOfMeshBlock(j)) {
-      const std::uint32_t l = graph.submatrix_light_block[graph.vertices[v].submatrix];
-      if (stamp[l] == j) continue;
-      stamp[l] = j;
-      lights_of[j].push_back(l);
-      meshes_of[l].push_back(j);
-    }
+  const auto& lights_of = incidence.lights_of;
+  const auto& meshes_of = incidence.meshes_of;
   // added[j]: bytes of j's light blocks not read by the batch yet. `heap` holds (added, j) for
   // every mesh block left, the smallest first (then the lower index); an entry whose `added` is
   // no longer current is stale, a fresh one having been pushed when it changed.
@@ -333,10 +343,12 @@ std::vector<std::uint32_t> Sweep(const TravelGraph& graph, const StrategyParams&
   std::uint64_t states = 0, max_light = 0;
   for (std::uint64_t b : graph.state_bytes) states += b;
   for (std::uint64_t b : graph.light_block_bytes) max_light = std::max(max_light, b);
+  std::optional<LightMeshIncidence> incidence;  // built for the first room that is tried
   for (double share : kMeshBatchShares) {
     const double room = share * double(free_bytes) - double(states) - double(max_light);
     if (room < double(max_mesh)) continue;
-    std::vector<std::uint32_t> path = MeshBatchSweep(graph, std::uint64_t(room));
+    if (!incidence) incidence.emplace(graph);
+    std::vector<std::uint32_t> path = MeshBatchSweep(graph, *incidence, std::uint64_t(room));
     const std::optional<SimulationStats> predicted = PredictPath(graph, path, options);
     if (predicted && predicted->bytes_loaded < best_bytes) {
       best = std::move(path);
