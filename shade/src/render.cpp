@@ -61,7 +61,7 @@ constexpr float kMinDistanceFraction = 0.01f;
 
 // Render, or with `plan` set Plan: the two share everything up to SEARCHTRAVELPATH, so a plan
 // sees the very graph, budget and reserve a render would.
-nlohmann::json RenderOrPlan(const RenderOptions& o, const std::vector<Strategy>* plan) {
+nlohmann::json RenderOrPlan(const RenderOptions& o, std::optional<std::span<const Strategy>> plan) {
   const auto t0 = Clock::now();
   if (!plan && o.output.empty()) ThrowBadArguments("-o: an output path is required");
   const ArchiveReader archive = ArchiveReader::Open(o.archive);
@@ -431,11 +431,10 @@ nlohmann::json RenderOrPlan(const RenderOptions& o, const std::vector<Strategy>*
 
 }  // namespace
 
-nlohmann::json Render(const RenderOptions& options) { return RenderOrPlan(options, nullptr); }
+nlohmann::json Render(const RenderOptions& options) { return RenderOrPlan(options, std::nullopt); }
 
 nlohmann::json Plan(const RenderOptions& options, std::span<const Strategy> strategies) {
-  const std::vector<Strategy> list(strategies.begin(), strategies.end());
-  return RenderOrPlan(options, &list);
+  return RenderOrPlan(options, strategies);
 }
 
 }  // namespace ooc::shade
