@@ -21,8 +21,8 @@
 #include <nlohmann/json.hpp>
 
 #include "ooc/format/error.h"
-#include "ooc/prep/embree_device.h"
-#include "ooc/prep/scene.h"
+#include "ooc/prep/geometry/embree_device.h"
+#include "ooc/prep/import/scene.h"
 
 namespace {
 

@@ -1,14 +1,44 @@
-# ooc_prep: scene import and the out-of-core data preparation (seed Algorithms 1 and 2).
-file(GLOB OOC_PREP_SOURCES CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp")
-list(REMOVE_ITEM OOC_PREP_SOURCES "${CMAKE_CURRENT_SOURCE_DIR}/src/main.cpp")
-add_library(ooc_prep STATIC ${OOC_PREP_SOURCES})
-add_library(ooc::prep ALIAS ooc_prep)
-target_include_directories(ooc_prep PUBLIC "${CMAKE_CURRENT_SOURCE_DIR}/include")
-target_link_libraries(ooc_prep
-  PUBLIC ooc::format glm::glm
-  PRIVATE embree CGAL::CGAL TinyGLTF::TinyGLTF Threads::Threads ooc::warnings)
+# ooc-prep: scene import and the out-of-core data preparation (the paper's Algorithms 1 and 2).
+# One static library per folder of src/, in pipeline order, each linking only what it needs:
+#
+#   import    OBJ / PLY / glTF into a Scene (triangles, materials, emitters, camera); the
+#             scene analysis that decides which effects shade simulates.
+#   geometry  Morton sort, geometry chunks, their SBVHs (Embree) and the top-level HLBVH.
+#   lights    VPL generation, light chunks and their light trees.
+#   view      per view: primary visibility (surface samples), the sample tree, shafts,
+#             PARTITIONMATRIX and PACKCHUNKINTOBLOCK (light and mesh blocks).
+#   build     the pipeline of `ooc-prep build`: the archive, the manifest, the graph files.
+#   cmd       the ooc-prep program.
+set(OOC_PREP_INCLUDE "${CMAKE_CURRENT_SOURCE_DIR}/include")
 
-add_executable(ooc-prep src/main.cpp)
+function(ooc_prep_library name folder)
+  file(GLOB sources CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/src/${folder}/*.cpp")
+  add_library(${name} STATIC ${sources})
+  target_include_directories(${name} PUBLIC "${OOC_PREP_INCLUDE}")
+  target_link_libraries(${name} PRIVATE ooc::warnings)
+endfunction()
+
+ooc_prep_library(ooc_prep_import import)
+target_link_libraries(ooc_prep_import PUBLIC ooc::format glm::glm PRIVATE TinyGLTF::TinyGLTF)
+
+ooc_prep_library(ooc_prep_geometry geometry)
+target_link_libraries(ooc_prep_geometry PUBLIC ooc_prep_import embree PRIVATE Threads::Threads)
+
+ooc_prep_library(ooc_prep_lights lights)
+target_link_libraries(ooc_prep_lights PUBLIC ooc_prep_geometry PRIVATE Threads::Threads)
+
+ooc_prep_library(ooc_prep_view view)
+target_link_libraries(ooc_prep_view PUBLIC ooc_prep_lights PRIVATE CGAL::CGAL Threads::Threads)
+
+ooc_prep_library(ooc_prep_build build)
+target_link_libraries(ooc_prep_build PUBLIC ooc_prep_view)
+
+# ooc::prep: everything the program, the tests and the benchmarks link.
+add_library(ooc_prep INTERFACE)
+add_library(ooc::prep ALIAS ooc_prep)
+target_link_libraries(ooc_prep INTERFACE ooc_prep_build)
+
+add_executable(ooc-prep src/cmd/main.cpp)
 target_link_libraries(ooc-prep PRIVATE ooc::prep CLI11::CLI11 ooc::warnings)
 # The programs sit at the top of the build tree (build/ooc-prep), where the scripts expect them.
 set_target_properties(ooc-prep PROPERTIES RUNTIME_OUTPUT_DIRECTORY "${PROJECT_BINARY_DIR}")

@@ -8,7 +8,7 @@
 
 #include <glm/glm.hpp>
 
-#include "ooc/prep/build_options.h"
+#include "ooc/prep/build/build_options.h"
 
 namespace ooc::testing {
 

@@ -11,9 +11,9 @@
 
 #include <gtest/gtest.h>
 
-#include "ooc/shade/image_metrics.h"
-#include "ooc/shade/image_output.h"
-#include "ooc/shade/render.h"
+#include "ooc/shade/output/image_metrics.h"
+#include "ooc/shade/output/image_output.h"
+#include "ooc/shade/render/render.h"
 #include "small_cornell_archive.h"
 
 namespace ooc {

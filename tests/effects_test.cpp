@@ -11,10 +11,10 @@
 
 #include "cornell_test_scenes.h"
 #include "ooc/format/error.h"
-#include "ooc/prep/build.h"
-#include "ooc/shade/image_metrics.h"
-#include "ooc/shade/image_output.h"
-#include "ooc/shade/render.h"
+#include "ooc/prep/build/build.h"
+#include "ooc/shade/output/image_metrics.h"
+#include "ooc/shade/output/image_output.h"
+#include "ooc/shade/render/render.h"
 
 namespace ooc {
 namespace {

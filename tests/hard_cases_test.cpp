@@ -7,7 +7,7 @@
 // isotropic VPL of power 4π·I at its position, vpl_generation.h). Resolutions are tiny (9² to
 // 33²) so the whole file runs in well under a minute on 2 cores.
 //
-// The geometry-term bound (shade/src/render.cpp kMinDistanceFraction, lights.glsl
+// The geometry-term bound (shade/src/render/render.cpp kMinDistanceFraction, lights.glsl
 // LeafUnitContribution): d² is clamped from below to d_min² with d_min = 0.01 × the diagonal of
 // the view's sample positions (stats "clamping"."min_distance"). A VPL of power E adds at most
 //   f_max · E · emit_max · cos_x / d_min²  ≤  (kd/π) · E · emit_max / d_min²
@@ -38,11 +38,11 @@
 #include "ooc/format/error.h"
 #include "ooc/format/manifest.h"
 #include "ooc/format/view_chunk.h"
-#include "ooc/prep/build.h"
-#include "ooc/prep/vpl.h"
-#include "ooc/shade/image_metrics.h"
-#include "ooc/shade/image_output.h"
-#include "ooc/shade/render.h"
+#include "ooc/prep/build/build.h"
+#include "ooc/prep/lights/vpl.h"
+#include "ooc/shade/output/image_metrics.h"
+#include "ooc/shade/output/image_output.h"
+#include "ooc/shade/render/render.h"
 
 namespace ooc {
 namespace {

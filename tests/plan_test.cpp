@@ -11,8 +11,8 @@
 #include <gtest/gtest.h>
 
 #include "ooc/format/error.h"
-#include "ooc/shade/plan.h"
-#include "ooc/shade/render.h"
+#include "ooc/shade/strategies/plan.h"
+#include "ooc/shade/render/render.h"
 #include "small_cornell_archive.h"
 
 namespace ooc {

@@ -22,11 +22,11 @@
 
 #include "ooc/format/archive.h"
 #include "ooc/format/error.h"
-#include "ooc/prep/build.h"
-#include "ooc/shade/image_metrics.h"
-#include "ooc/shade/image_output.h"
-#include "ooc/shade/render.h"
-#include "ooc/shade/shading_backend.h"
+#include "ooc/prep/build/build.h"
+#include "ooc/shade/output/image_metrics.h"
+#include "ooc/shade/output/image_output.h"
+#include "ooc/shade/render/render.h"
+#include "ooc/shade/shading/vulkan_shading_backend.h"
 #include "cornell_test_scenes.h"
 
 namespace ooc {
@@ -48,7 +48,7 @@ std::uint64_t ArchiveBlockBytes(const fs::path& archive) {
   return bytes;
 }
 
-// The largest light block as the renderer allocates it on the device (shading_backend.h).
+// The largest light block as the renderer allocates it on the device (vulkan_shading_backend.h).
 std::uint64_t LargestLightBlockDeviceBytes(const fs::path& archive) {
   const ArchiveReader r = ArchiveReader::Open(archive);
   const shade::VulkanContext ctx(shade::VulkanContextOptions{});

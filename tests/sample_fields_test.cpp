@@ -17,10 +17,10 @@
 #include "ooc/format/inspect.h"
 #include "ooc/format/manifest.h"
 #include "ooc/format/view_chunk.h"
-#include "ooc/prep/build.h"
-#include "ooc/shade/image_metrics.h"
-#include "ooc/shade/image_output.h"
-#include "ooc/shade/render.h"
+#include "ooc/prep/build/build.h"
+#include "ooc/shade/output/image_metrics.h"
+#include "ooc/shade/output/image_output.h"
+#include "ooc/shade/render/render.h"
 
 namespace ooc {
 namespace {

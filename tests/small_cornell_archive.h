@@ -10,7 +10,7 @@
 #include <unistd.h>
 
 #include "cornell_test_scenes.h"
-#include "ooc/prep/build.h"
+#include "ooc/prep/build/build.h"
 
 namespace ooc::testing {
 

@@ -19,8 +19,8 @@
 
 #include <nlohmann/json.hpp>
 
-#include "ooc/shade/image_metrics.h"
-#include "ooc/shade/image_output.h"
+#include "ooc/shade/output/image_metrics.h"
+#include "ooc/shade/output/image_output.h"
 
 namespace {
 

@@ -3,7 +3,7 @@
 // more than one submatrix), the consistency of every part (graph, light blocks, mesh blocks,
 // view chunk, the submatrices tiling the light transport matrix), the failure paths (no file at
 // the output path, no temporary files), the --json summary and determinism.
-#include "ooc/prep/build.h"
+#include "ooc/prep/build/build.h"
 
 #include <gtest/gtest.h>
 #include <unistd.h>

@@ -1,4 +1,4 @@
-#include "ooc/prep/external_sort.h"
+#include "ooc/prep/geometry/external_sort.h"
 
 #include <sys/wait.h>
 #include <unistd.h>

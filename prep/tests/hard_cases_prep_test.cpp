@@ -11,8 +11,8 @@
 #include <vector>
 
 #include "ooc/format/chunks.h"
-#include "ooc/prep/light_tree.h"
-#include "ooc/prep/shaft.h"
+#include "ooc/prep/lights/light_tree.h"
+#include "ooc/prep/view/shaft.h"
 
 namespace ooc::prep {
 namespace {

@@ -1,4 +1,4 @@
-#include "ooc/prep/hlbvh.h"
+#include "ooc/prep/geometry/hlbvh.h"
 
 #include <unistd.h>
 
@@ -14,8 +14,8 @@
 #include <gtest/gtest.h>
 
 #include "ooc/format/error.h"
-#include "ooc/prep/geometry_chunks.h"
-#include "ooc/prep/sbvh.h"
+#include "ooc/prep/geometry/geometry_chunks.h"
+#include "ooc/prep/geometry/sbvh.h"
 
 namespace ooc::prep {
 namespace {

@@ -15,7 +15,7 @@
 
 #include "ooc/format/error.h"
 #include "ooc/format/layout.h"
-#include "ooc/prep/scene.h"
+#include "ooc/prep/import/scene.h"
 
 namespace ooc::prep {
 namespace {

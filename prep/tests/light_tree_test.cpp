@@ -1,6 +1,6 @@
 // Tests of CONSTRUCTKDTREE / CONSTRUCTHIGHLEVELKDTREE (light_tree.h) and the light stage
 // driver (light_chunks.h).
-#include "ooc/prep/light_tree.h"
+#include "ooc/prep/lights/light_tree.h"
 
 #include <algorithm>
 #include <array>
@@ -16,8 +16,8 @@
 #include <gtest/gtest.h>
 
 #include "ooc/format/error.h"
-#include "ooc/prep/light_chunks.h"
-#include "ooc/prep/morton.h"
+#include "ooc/prep/lights/light_chunks.h"
+#include "ooc/prep/geometry/morton.h"
 
 namespace ooc::prep {
 namespace {

@@ -1,4 +1,4 @@
-#include "ooc/prep/morton.h"
+#include "ooc/prep/geometry/morton.h"
 
 #include <cmath>
 #include <limits>

@@ -1,5 +1,5 @@
 // Tests of PACKCHUNKINTOBLOCK (pack.h): packing invariants and the graph-width overflow errors.
-#include "ooc/prep/pack.h"
+#include "ooc/prep/view/pack.h"
 
 #include <gtest/gtest.h>
 

@@ -1,6 +1,6 @@
 // Tests of PARTITIONMATRIX (partition.h): termination, the submatrices tile the matrix, the
 // budget, conservative mesh-chunk bits, and that occluders drive the split.
-#include "ooc/prep/partition.h"
+#include "ooc/prep/view/partition.h"
 
 #include <gtest/gtest.h>
 
@@ -12,8 +12,8 @@
 #include <random>
 
 #include "ooc/format/error.h"
-#include "ooc/prep/light_blocks.h"
-#include "ooc/prep/light_chunk_cache.h"
+#include "ooc/prep/view/light_blocks.h"
+#include "ooc/prep/view/light_chunk_cache.h"
 
 namespace ooc::prep {
 namespace {

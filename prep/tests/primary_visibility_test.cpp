@@ -5,9 +5,9 @@
 #include <glm/geometric.hpp>
 #include <gtest/gtest.h>
 
-#include "ooc/prep/embree_device.h"
-#include "ooc/prep/primary_visibility.h"
-#include "ooc/prep/sbvh.h"
+#include "ooc/prep/geometry/embree_device.h"
+#include "ooc/prep/view/primary_visibility.h"
+#include "ooc/prep/geometry/sbvh.h"
 
 namespace ooc::prep {
 namespace {

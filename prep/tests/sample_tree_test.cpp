@@ -1,5 +1,5 @@
 // Tests of CLUSTERSURFACESSAMPLES (sample_tree.h).
-#include "ooc/prep/sample_tree.h"
+#include "ooc/prep/view/sample_tree.h"
 
 #include <gtest/gtest.h>
 

@@ -1,4 +1,4 @@
-#include "ooc/prep/sbvh.h"
+#include "ooc/prep/geometry/sbvh.h"
 
 #include <algorithm>
 #include <chrono>
@@ -15,7 +15,7 @@
 #include <gtest/gtest.h>
 
 #include "ooc/format/error.h"
-#include "ooc/prep/embree_device.h"
+#include "ooc/prep/geometry/embree_device.h"
 
 namespace ooc::prep {
 namespace {

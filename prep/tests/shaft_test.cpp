@@ -1,7 +1,7 @@
 // Tests of COMPUTEBOUNDINGSHAFT (shaft.h): conservativeness against brute-force
 // segment-triangle intersection in double on random and degenerate box pairs, and that the
 // shaft does cull.
-#include "ooc/prep/shaft.h"
+#include "ooc/prep/view/shaft.h"
 
 #include <gtest/gtest.h>
 

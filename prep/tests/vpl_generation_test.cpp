@@ -1,5 +1,5 @@
 // Tests of VPL generation (vpl_generation.h) and the VPL encodings (vpl.h).
-#include "ooc/prep/vpl_generation.h"
+#include "ooc/prep/lights/vpl_generation.h"
 
 #include <cmath>
 #include <cstring>

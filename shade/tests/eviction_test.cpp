@@ -1,16 +1,16 @@
 // Eviction policies (eviction.h): NextUses, the farthest-next-use order, and MIN in the real
 // buffer and the scheduler, against LRU on a path where LRU is at its worst, and min's prefetch
 // rule (PrefetchDoesNoHarm).
-#include "ooc/shade/eviction.h"
+#include "ooc/shade/core/eviction.h"
 
 #include <gtest/gtest.h>
 
 #include <vector>
 
 #include "ooc/format/error.h"
-#include "ooc/shade/block_residency.h"
-#include "ooc/shade/buffer_simulator.h"
-#include "ooc/shade/scheduler.h"
+#include "ooc/shade/core/block_residency.h"
+#include "ooc/shade/core/buffer_simulator.h"
+#include "ooc/shade/core/scheduler.h"
 #include "strategy_test_graphs.h"
 
 namespace ooc::shade {

@@ -1,5 +1,5 @@
 // EXR round trips (float and half RGB, extra layers) and the PNG preview's header and pixels.
-#include "ooc/shade/image_output.h"
+#include "ooc/shade/output/image_output.h"
 
 #include <gtest/gtest.h>
 #include <png.h>

@@ -1,6 +1,6 @@
 // The host I/O thread: reads into caller memory while the caller computes; errors name the file
 // and offset.
-#include "ooc/shade/io_thread.h"
+#include "ooc/shade/core/io_thread.h"
 
 #include <gtest/gtest.h>
 #include <unistd.h>

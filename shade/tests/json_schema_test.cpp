@@ -1,7 +1,7 @@
 // The JSON Schema subset validator, and that what the code emits validates against schemas/:
 // the inspect output of the committed golden archive and of a real prep (the stats of a real
 // render and the API's errors are checked in serve_test.cpp).
-#include "ooc/shade/json_schema.h"
+#include "ooc/shade/service/json_schema.h"
 
 #include <gtest/gtest.h>
 

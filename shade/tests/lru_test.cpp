@@ -1,5 +1,5 @@
 // The LRU of unlocked in-core blocks (seed §3).
-#include "ooc/shade/lru.h"
+#include "ooc/shade/core/lru.h"
 
 #include <gtest/gtest.h>
 

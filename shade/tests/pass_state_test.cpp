@@ -1,10 +1,10 @@
-// The per-pass state (shading_backend.h): one 16- or 32-bit entry per cut entry per sample, as
+// The per-pass state (vulkan_shading_backend.h): one 16- or 32-bit entry per cut entry per sample, as
 // many entries as the pass can use.
 #include <gtest/gtest.h>
 
 #include "ooc/format/error.h"
-#include "ooc/shade/cut_state.h"
-#include "ooc/shade/shading_backend.h"
+#include "ooc/shade/core/cut_state.h"
+#include "ooc/shade/shading/vulkan_shading_backend.h"
 
 namespace ooc::shade {
 namespace {

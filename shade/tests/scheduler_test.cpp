@@ -1,7 +1,7 @@
 // OUTOFCORESHADING (seed Algorithm 3) against a fake backend that checks, at every call, what
 // the descriptors and locks say and keeps its own count of device bytes; and the in-core buffer
 // bookkeeping (BlockResidency) on its own.
-#include "ooc/shade/scheduler.h"
+#include "ooc/shade/core/scheduler.h"
 
 #include <gtest/gtest.h>
 
@@ -13,8 +13,8 @@
 #include <vector>
 
 #include "ooc/format/error.h"
-#include "ooc/shade/block_residency.h"
-#include "ooc/shade/strategy.h"
+#include "ooc/shade/core/block_residency.h"
+#include "ooc/shade/strategies/strategy.h"
 #include "strategy_test_graphs.h"
 
 namespace ooc::shade {

@@ -2,7 +2,7 @@
 // tokens, queue bounds, cancel, a corrupt archive, TTL, a client hanging up mid-download, and
 // SIGTERM against the daemon as a child process. The archive is the Cornell box prepped at
 // 32x32 with 500 VPLs by the real ooc-prep, once per test process.
-#include "ooc/shade/serve.h"
+#include "ooc/shade/service/serve.h"
 
 #include <gtest/gtest.h>
 
@@ -24,9 +24,9 @@
 #include <httplib.h>
 
 #include "ooc/format/error.h"
-#include "ooc/shade/image_output.h"
-#include "ooc/shade/json_schema.h"
-#include "ooc/shade/render.h"
+#include "ooc/shade/output/image_output.h"
+#include "ooc/shade/service/json_schema.h"
+#include "ooc/shade/render/render.h"
 
 namespace ooc::shade {
 namespace {

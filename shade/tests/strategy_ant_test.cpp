@@ -6,9 +6,10 @@
 #include <set>
 #include <vector>
 
-#include "ooc/shade/block_residency.h"
-#include "ooc/shade/buffer_simulator.h"
-#include "ooc/shade/strategy.h"
+#include "ooc/shade/core/block_residency.h"
+#include "ooc/shade/core/buffer_simulator.h"
+#include "ooc/shade/strategies/strategy.h"
+#include "../../src/strategies/strategy_internal.h"
 #include "strategy_test_graphs.h"
 
 namespace ooc::shade {

@@ -1,7 +1,7 @@
 // The buffer simulator (buffer_simulator.h) against the real scheduler, LOCALSEARCH (seed
-// Algorithm 5) and the random baseline, plus what strategy_naive.cpp adds for them (parsing,
+// Algorithm 5) and the random baseline, plus what strategy.cpp adds for them (parsing,
 // parameters, auto).
-#include "ooc/shade/buffer_simulator.h"
+#include "ooc/shade/core/buffer_simulator.h"
 
 #include <gtest/gtest.h>
 
@@ -13,9 +13,9 @@
 #include <vector>
 
 #include "ooc/format/error.h"
-#include "ooc/shade/block_residency.h"
-#include "ooc/shade/scheduler.h"
-#include "ooc/shade/strategy.h"
+#include "ooc/shade/core/block_residency.h"
+#include "ooc/shade/core/scheduler.h"
+#include "ooc/shade/strategies/strategy.h"
 #include "strategy_test_graphs.h"
 
 namespace ooc::shade {

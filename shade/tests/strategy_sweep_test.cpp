@@ -6,9 +6,9 @@
 #include <set>
 #include <vector>
 
-#include "ooc/shade/block_residency.h"
-#include "ooc/shade/buffer_simulator.h"
-#include "ooc/shade/strategy.h"
+#include "ooc/shade/core/block_residency.h"
+#include "ooc/shade/core/buffer_simulator.h"
+#include "ooc/shade/strategies/strategy.h"
 #include "strategy_test_graphs.h"
 
 namespace ooc::shade {

@@ -1,5 +1,5 @@
 // BUILDGRAPH, the neighbour search (seed §3.2) and the deterministic strategies (Algorithm 4).
-#include "ooc/shade/strategy.h"
+#include "ooc/shade/strategies/strategy.h"
 #include "strategy_test_graphs.h"
 
 #include <gtest/gtest.h>
@@ -12,7 +12,7 @@
 #include <vector>
 
 #include "ooc/format/error.h"
-#include "ooc/shade/travel_graph.h"
+#include "ooc/shade/core/travel_graph.h"
 
 namespace ooc::shade {
 namespace {

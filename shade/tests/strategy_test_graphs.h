@@ -8,8 +8,8 @@
 #include <set>
 #include <vector>
 
-#include "ooc/shade/scheduler.h"
-#include "ooc/shade/travel_graph.h"
+#include "ooc/shade/core/scheduler.h"
+#include "ooc/shade/core/travel_graph.h"
 
 namespace ooc::shade::testing {
 

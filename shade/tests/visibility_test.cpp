@@ -12,12 +12,12 @@
 #include <span>
 #include <vector>
 
-#include "../shaders/visibility_layout.glsl"
+#include "visibility_layout.glsl"
 #include "ooc/format/chunks.h"
 #include "ooc/format/layout.h"
-#include "ooc/shade/compute_pipeline.h"
-#include "ooc/shade/device_memory.h"
-#include "ooc/shade/vulkan_context.h"
+#include "ooc/shade/vulkan/compute_pipeline.h"
+#include "ooc/shade/vulkan/device_memory.h"
+#include "ooc/shade/vulkan/vulkan_context.h"
 
 namespace ooc::shaders {
 extern const std::span<const std::uint32_t> visibility_spirv;

@@ -1,6 +1,6 @@
 // Tests of the Vulkan foundation on lavapipe: device selection, queues, timeline semaphores,
 // the device budget, buffers, uploads (direct and staged) and readbacks.
-#include "ooc/shade/vulkan_context.h"
+#include "ooc/shade/vulkan/vulkan_context.h"
 
 #include <gtest/gtest.h>
 
@@ -11,8 +11,8 @@
 #include <vector>
 
 #include "ooc/format/error.h"
-#include "ooc/shade/compute_pipeline.h"
-#include "ooc/shade/device_memory.h"
+#include "ooc/shade/vulkan/compute_pipeline.h"
+#include "ooc/shade/vulkan/device_memory.h"
 
 namespace ooc::shade {
 namespace {

@@ -4,7 +4,7 @@
 // ooc-prep's PartitionMatrix keeps splitting a (sample node, light node) pair until this number
 // fits --device-budget. It models the submatrix's light block plus a per-sample state sized for
 // the widest format (every sample with a full cut of 4 B references and 4 B flags). ooc-shade's
-// own state is smaller (shading_backend.h: PassStateBytes, 2 or 4 B per entry and at most
+// own state is smaller (vulkan_shading_backend.h: PassStateBytes, 2 or 4 B per entry and at most
 // min(light block leaves, max cut) entries per sample; CutBitsStateBytes for recomputed cuts;
 // the samples themselves sit in one shared buffer), 4-16x on the benchmark scenes, and shade
 // checks the budget with its own sizes (the largest vertex, the travel path) before it renders.

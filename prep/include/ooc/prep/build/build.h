@@ -1,0 +1,16 @@
+// `ooc-prep build`: seed Algorithm 1 (OUTOFCOREDATAPREPARATION) end to end.
+#pragma once
+
+#include <nlohmann/json.hpp>
+
+#include "ooc/prep/build/build_options.h"
+
+namespace ooc::prep {
+
+// Converts options.input into the archive options.output (and its graph file), streaming
+// chunks as they are made. Returns the JSON summary (counts, bytes, seconds per step).
+// Throws ooc::Error on bad input (kBadInput), unsupported features, write failures and
+// resource limits; never leaves a file at options.output that looks complete on failure.
+nlohmann::json Build(const BuildOptions& options);
+
+}  // namespace ooc::prep

@@ -1,0 +1,166 @@
+// The imported scene: what every importer produces and the rest of prep consumes.
+//
+// Triangles are flat (three positions each) because everything downstream sorts, chunks and
+// ships triangles one by one; shading normals stay per triangle because only the hits of
+// primary visibility and of the light paths read them, by triangle index.
+//
+// Two ways to hold the triangles (issue 3, seed Algorithm 1's out-of-core preparation):
+// * in memory (ImportScene, and scenes built by hand in tests): Scene::triangles;
+// * streamed (ImportSceneStreamed, what `ooc-prep build` uses): the importer appends every
+//   kept triangle to a SceneTriangleFile on disk and keeps in memory only what prep needs
+//   without reading the file: the count, the bounds, the triangles per material and the
+//   emissive triangles (the VPL emitters). OUTOFCORESORTTRIANGLES reads the file front to back;
+//   the hits of primary visibility and of the light paths read their triangle by index.
+// The accessors below (triangle_count, triangle, ForEachTriangle, TriangleBounds,
+// MaterialTriangleCounts, EmissiveTriangles) give the same answers for both.
+#pragma once
+
+#include <cstdint>
+#include <filesystem>
+#include <functional>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <glm/vec3.hpp>
+
+#include "ooc/format/bounds.h"
+#include "ooc/format/layout.h"
+#include "ooc/prep/import/camera.h"
+
+namespace ooc::prep {
+
+struct SceneTriangle {
+  glm::vec3 p[3];
+  std::uint32_t material = 0;
+  // Per-corner shading normals (unit), or all zero when the input has none: then the
+  // geometric normal shades.
+  glm::vec3 n[3]{};
+};
+static_assert(sizeof(SceneTriangle) == 76, "SceneTriangleFile records are the struct's bytes");
+
+// A triangle with its index in import order (Triangle::prim_id).
+struct IndexedTriangle {
+  std::uint64_t index = 0;
+  SceneTriangle triangle;
+};
+
+// The triangles of a streamed import: SceneTriangle records in import order in a binary file
+// (triangle i at byte i * sizeof(SceneTriangle), host byte order: a scratch file that lives
+// only as long as this object, never an interchange format), plus the summary the importer
+// accumulates while appending. Host memory: a 1 MiB write buffer while appending, the
+// emissive triangles (84 B each) and 8 B per material. Reads are thread-safe once writing
+// is finished.
+class SceneTriangleFile {
+ public:
+  // Creates (truncates) `path`; the file is removed again when the object is destroyed.
+  // Throws Error(kWriteFailure) naming the path.
+  explicit SceneTriangleFile(std::filesystem::path path);
+  ~SceneTriangleFile();
+  SceneTriangleFile(const SceneTriangleFile&) = delete;
+  SceneTriangleFile& operator=(const SceneTriangleFile&) = delete;
+
+  // Appends triangle size(); `emissive` keeps a copy in memory for EmissiveTriangles().
+  // Precondition: before FinishWriting(), finite vertices (the importer's cleaning).
+  // Throws Error(kWriteFailure) naming the file and byte offset.
+  void Append(const SceneTriangle& t, bool emissive);
+  // Flushes the write buffer; the file is read-only from here on. Throws kWriteFailure.
+  void FinishWriting();
+
+  const std::filesystem::path& path() const { return path_; }
+  std::uint64_t size() const { return count_; }
+  const Bounds3& bounds() const { return bounds_; }                 // of every vertex
+  // Triangles per material index (sized to the largest index used + 1).
+  const std::vector<std::uint64_t>& material_triangles() const { return material_triangles_; }
+  const std::vector<IndexedTriangle>& emissive() const { return emissive_; }
+
+  // Triangle `index` (< size()), read with one pread. Precondition: FinishWriting() was called.
+  // Throws Error(kBadInput) naming the file and offset when the file was truncated under us.
+  SceneTriangle Read(std::uint64_t index) const;
+  // Calls fn(index, triangle) for every triangle in index order, reading the file front to back
+  // through a buffer of about 1 MiB. Errors of fn propagate; read errors as for Read.
+  void Scan(const std::function<void(std::uint64_t, const SceneTriangle&)>& fn) const;
+
+ private:
+  void Flush();
+
+  std::filesystem::path path_;
+  int fd_ = -1;
+  bool writing_ = true;
+  std::uint64_t count_ = 0;
+  std::vector<SceneTriangle> buffer_;  // pending appends
+  Bounds3 bounds_;
+  std::vector<std::uint64_t> material_triangles_;
+  std::vector<IndexedTriangle> emissive_;
+};
+
+enum class PunctualKind { kPoint, kSpot, kDirectional };
+
+// KHR_lights_punctual semantics: point/spot intensity in W/sr (candela-like, linear RGB),
+// directional irradiance in W/m² along `direction` (the direction light travels).
+struct PunctualLight {
+  PunctualKind kind = PunctualKind::kPoint;
+  glm::vec3 position{0};
+  glm::vec3 direction{0, -1, 0};
+  glm::vec3 intensity{1};        // already multiplied by color
+  float inner_cone = 0.0f;       // spot, radians
+  float outer_cone = 0.7853982f; // spot, radians
+};
+
+struct ImportStats {
+  std::uint64_t faces_read = 0;           // polygons as they appear in the file
+  std::uint64_t triangles = 0;            // kept after triangulation and cleaning
+  std::uint64_t dropped_nonfinite = 0;    // a vertex was NaN or Inf
+  std::uint64_t dropped_out_of_range = 0; // an index named no vertex
+  std::uint64_t dropped_degenerate = 0;   // zero area (collinear or repeated vertices)
+  std::uint64_t dropped() const { return dropped_nonfinite + dropped_out_of_range + dropped_degenerate; }
+};
+
+struct Scene {
+  // The triangles of an in-memory scene; empty when triangle_file holds them (streamed import).
+  // Code past the import reads triangles through the accessors below, never this directly.
+  std::vector<SceneTriangle> triangles;
+  // The triangles of a streamed import (shared: copies of the Scene read the same file).
+  std::shared_ptr<const SceneTriangleFile> triangle_file;
+  // SceneTriangle::material indexes this. Material::roughness is glTF's perceptual roughness in
+  // [0, 1] (microfacet alpha = roughness²) whatever the format; OBJ's Phong exponent Ns maps
+  // to it through alpha = sqrt(2 / (Ns + 2)) (see import_obj.cpp).
+  std::vector<layout::Material> materials;
+  std::vector<std::string> material_names;  // same size as materials
+  std::vector<PunctualLight> lights;
+  std::optional<Camera> camera;             // from the file (glTF), if it has one
+  ImportStats stats;
+
+  bool streamed() const { return triangle_file != nullptr; }
+  std::uint64_t triangle_count() const { return streamed() ? triangle_file->size() : triangles.size(); }
+  // Triangle `index` (< triangle_count()): a copy (a read of the file when streamed).
+  SceneTriangle triangle(std::uint64_t index) const;
+  // fn(index, triangle) for every triangle in index order (one sequential read when streamed).
+  void ForEachTriangle(const std::function<void(std::uint64_t, const SceneTriangle&)>& fn) const;
+  // Bounds of every vertex (empty bounds without triangles). In memory the triangles are
+  // scanned; non-finite vertices are the caller's to reject (SceneBounds does).
+  Bounds3 TriangleBounds() const;
+  // Triangles per material index, sized materials.size() (indices out of range are not counted).
+  std::vector<std::uint64_t> MaterialTriangleCounts() const;
+  // The triangles whose material is kMaterialEmissive, in index order. Throws Error(kBadInput)
+  // naming the triangle when one names a material out of range (only possible in memory: the
+  // importers never produce one).
+  std::vector<IndexedTriangle> EmissiveTriangles() const;
+};
+
+// Imports an .obj (+ .mtl), .ply (ascii or binary) or .gltf/.glb by extension. Errors name the
+// file and the line or element; throws Error kBadInput for a missing or malformed file and
+// kUnsupported for an unknown extension or an unsupported required feature. Dropped triangles
+// are counted in stats and reported in one warning on stderr. Safe on untrusted input.
+Scene ImportScene(const std::filesystem::path& path);
+
+// The same, streamed (issue 3): every kept triangle goes to a SceneTriangleFile created at
+// `triangle_file` (in the build's temporary directory) instead of Scene::triangles, so the
+// import holds only the formats' vertex arrays (OBJ: positions and normals, 12 B each; PLY:
+// the vertex element; glTF: the whole file, as tinygltf loads it) and never the triangles.
+// The triangles, their order, materials, lights, camera and stats are exactly ImportScene's.
+// Also throws Error(kWriteFailure) for the triangle file. Safe on untrusted input.
+Scene ImportSceneStreamed(const std::filesystem::path& path, const std::filesystem::path& triangle_file);
+
+}  // namespace ooc::prep

@@ -1,0 +1,32 @@
+// Simulate only the effects a scene calls for (DESIGN §8, issue 7): which light-transport
+// effects the scene needs, each with the reason, decided once in prep and stored in the
+// manifest ("effects"), so inspect prints them and shade picks its kernels from them.
+#pragma once
+
+#include <cstdint>
+
+#include <nlohmann/json.hpp>
+
+#include "ooc/prep/import/scene.h"
+
+namespace ooc::prep {
+
+struct AnalysisInputs {
+  std::uint32_t bounces = 0;                // --bounces after any --effects override
+  std::uint64_t direct_vpls = 0;            // VPLs of bounce 0
+  std::uint64_t bounce_vpls = 0;            // VPLs of bounces 1..K
+  std::uint64_t emitter_samples = 0;        // surface samples on the front of an emitter
+  std::uint64_t submatrices = 0;
+  std::uint64_t submatrices_with_occluders = 0;  // a shaft meets at least one mesh chunk
+};
+
+// Materials that triangles use and that have a glossy lobe (kMaterialGlossy and a non-black
+// specular colour): the "glossy" effect is simulated iff this is non-zero. The view chunk
+// stores the samples' wo only then (the glossy lobe is its only reader).
+std::uint64_t GlossyMaterialCount(const Scene& scene);
+
+// The effects object: {NAME: {"simulated": bool, "why": str, ...}} for NAME in direct,
+// indirect, glossy, visible_emitters, textures, occlusion (DESIGN §10 stats keys).
+nlohmann::json AnalyzeScene(const Scene& scene, const AnalysisInputs& in);
+
+}  // namespace ooc::prep

@@ -1,0 +1,58 @@
+// Surface samples of a view (DESIGN §4.5, issue 3 item 4): primary visibility from the view's
+// pinhole camera, traced against the two-level geometry — the top level is each geometry
+// chunk's box, the low level the chunk's SBVH — one chunk at a time, while the chunk is in
+// memory between CONSTRUCTSBVH and CREATEANDSTREAMOUTCHUNK. So the view needs no second,
+// in-core acceleration structure over the whole scene.
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+#include "ooc/format/chunks.h"
+#include "ooc/format/layout.h"
+#include "ooc/prep/import/camera.h"
+#include "ooc/prep/geometry/chunk_tracer.h"
+#include "ooc/prep/import/scene.h"
+
+namespace ooc::prep {
+
+struct PrimaryStats {
+  std::uint64_t rays = 0;
+  std::uint64_t hits = 0;
+  std::uint64_t emitter_hits = 0;    // samples on the front of an emitter (visible emitters)
+  std::uint64_t chunks_traced = 0;   // chunks whose box some ray entered
+};
+
+// The direction of the camera ray through image point (x, y), in pixels from the top-left
+// corner (not normalised).
+glm::vec3 CameraRayDirection(const Camera& camera, std::uint32_t width, std::uint32_t height, float x, float y);
+
+class PrimaryVisibility {
+ public:
+  // spp rays per pixel: one through the centre when spp == 1, else stratified jitter from
+  // `seed` (a box pixel filter). Deterministic.
+  PrimaryVisibility(const Camera& camera, std::uint32_t width, std::uint32_t height, std::uint32_t spp,
+                    std::uint64_t seed);
+
+  // Closest hits of every ray against one chunk (both faces; the chunk's Triangle::prim_id
+  // names the scene triangle). Call once per chunk, in any order.
+  void TraceChunk(const GeometryChunk& chunk);
+
+  // One SurfaceSample per ray that hit, in pixel order. The shading normal is flipped to the
+  // side the camera sees (reflection is two-sided); kSampleBackFace marks samples on the back
+  // of their triangle. Precondition: the chunks' prim_ids index the scene's
+  // triangles (Scene::triangle; a streamed scene reads each hit triangle from its file).
+  std::vector<layout::SurfaceSample> Samples(const Scene& scene, PrimaryStats* stats) const;
+
+  std::size_t ray_count() const { return dirs_.size(); }
+
+ private:
+  glm::vec3 eye_;
+  std::uint32_t spp_;
+  std::vector<glm::vec3> dirs_;        // unit directions
+  std::vector<std::uint32_t> pixels_;  // per ray
+  std::vector<ClosestHit> hits_;
+  std::uint64_t chunks_traced_ = 0;
+};
+
+}  // namespace ooc::prep

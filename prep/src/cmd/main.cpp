@@ -1,0 +1,101 @@
+// ooc-prep: scene files in, an out-of-core archive (chunks, blocks, hierarchies) and a graph
+// per view out. Thin main: parse flags, call ooc_prep, map errors to exit codes.
+#include <cstdio>
+#include <iostream>
+#include <string>
+
+#include <CLI/CLI.hpp>
+
+#include "ooc/format/error.h"
+#include "ooc/format/inspect.h"
+#include "ooc/format/units.h"
+#include "ooc/format/version.h"
+#include "ooc/prep/build/build.h"
+
+int main(int argc, char** argv) {
+  using namespace ooc;
+  CLI::App app{"ooc-prep: convert scenes into an out-of-core many-lights archive"};
+  app.footer(kExitCodeHelp);
+  app.set_version_flag("--version", std::string("ooc-prep ") + OOC_VERSION_STRING);
+  app.require_subcommand(1);
+
+  prep::BuildOptions o;
+  std::string eye, target, up, fov_axis, resolution, block_bytes, device_budget, host_budget;
+  float fov = 0;
+  auto* build = app.add_subcommand("build", "Convert INPUT (.obj, .ply, .gltf, .glb) into an archive");
+  build->add_option("INPUT", o.input, "Scene file")->required();
+  build->add_option("-o,--output", o.output, "Archive to write (OUT.ooc)")->required();
+  build->add_option("--eye", eye, "Camera position X,Y,Z (inputs without a camera)");
+  build->add_option("--target", target, "Camera target X,Y,Z");
+  build->add_option("--up", up, "Camera up X,Y,Z");
+  auto* fov_opt = build->add_option("--fov", fov, "Full field of view in degrees along --fov-axis");
+  build->add_option("--fov-axis", fov_axis, "x | y | smaller (default smaller)");
+  build->add_option("--resolution", resolution, "Image size WxH (default 256x256)");
+  build->add_option("--spp", o.spp, "Surface samples per pixel (default 1)")->check(CLI::PositiveNumber);
+  build->add_option("--vpls", o.vpls, "Number of VPLs in total (default 100000)")->check(CLI::PositiveNumber);
+  build->add_option("--bounces", o.bounces, "Indirect bounces K; 0 = direct light only (default 1)");
+  build->add_option("--seed", o.seed, "Random seed (default 1)");
+  build->add_option("--chunk-triangles", o.chunk_triangles, "Triangles per geometry chunk (default 65536)")
+      ->check(CLI::PositiveNumber);
+  build->add_option("--chunk-vpls", o.chunk_vpls, "VPLs per light chunk (default 65536)")->check(CLI::PositiveNumber);
+  build->add_option("--block-bytes", block_bytes, "Largest mesh block (default 16MiB)");
+  build->add_option("--device-budget", device_budget, "Device memory a submatrix must fit (default 512MiB)");
+  build->add_option("--host-budget", host_budget, "Host memory for in-core sorting (default 1GiB)");
+  build->add_option("--min-split-samples", o.min_split_samples,
+                    "PARTITIONMATRIX splits sample nodes for visibility only while they hold this many samples "
+                    "(default 1024; 1 = the seed's rule)")
+      ->check(CLI::PositiveNumber);
+  build->add_option("--min-split-vpls", o.min_split_vpls,
+                    "... and light nodes only while they hold this many VPLs (default 1024; 1 = the seed's rule)")
+      ->check(CLI::PositiveNumber);
+  build->add_option("--view", o.view, "View name (default main)");
+  build->add_flag("--json", o.json, "Print a JSON summary on stdout");
+
+  std::string archive;
+  bool inspect_json = false;
+  auto* inspect = app.add_subcommand("inspect", "Print an archive's contents");
+  inspect->add_option("ARCHIVE", archive, "Archive to inspect")->required();
+  inspect->add_flag("--json", inspect_json, "Print JSON on stdout");
+
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    const int rc = app.exit(e);
+    return rc == 0 ? 0 : int(ExitCode::kBadArguments);
+  }
+
+  try {
+    if (*build) {
+      if (!eye.empty()) o.camera.eye = prep::ParseVec3(eye, "--eye");
+      if (!target.empty()) o.camera.target = prep::ParseVec3(target, "--target");
+      if (!up.empty()) o.camera.up = prep::ParseVec3(up, "--up");
+      if (fov_opt->count() > 0) o.camera.fov_deg = fov;
+      if (!fov_axis.empty()) o.camera.fov_axis = prep::ParseFovAxis(fov_axis);
+      if (!resolution.empty()) {
+        unsigned w = 0, h = 0;
+        char tail = 0;
+        if (std::sscanf(resolution.c_str(), "%ux%u%c", &w, &h, &tail) != 2 || w == 0 || h == 0 || w > 65536 ||
+            h > 65536)
+          ThrowBadArguments("--resolution: '" + resolution + "' is not WxH (e.g. 512x512)");
+        o.width = w;
+        o.height = h;
+      }
+      if (!block_bytes.empty()) o.block_bytes = ParseSize(block_bytes, "--block-bytes");
+      if (!device_budget.empty()) o.device_budget = ParseSize(device_budget, "--device-budget");
+      if (!host_budget.empty()) o.host_budget = ParseSize(host_budget, "--host-budget");
+      const nlohmann::json summary = prep::Build(o);
+      if (o.json) std::cout << summary.dump(2) << "\n";
+    } else if (*inspect) {
+      const nlohmann::json info = InspectArchive(archive);
+      if (inspect_json) std::cout << info.dump(2) << "\n";
+      else PrintInspect(info, std::cout);
+    }
+  } catch (const Error& e) {
+    std::fprintf(stderr, "ooc-prep: error: %s\n", e.what());
+    return int(e.code());
+  } catch (const std::bad_alloc&) {
+    std::fprintf(stderr, "ooc-prep: error: out of host memory (lower --host-budget or the chunk sizes)\n");
+    return int(ExitCode::kResourceLimit);
+  }
+  return 0;
+}

@@ -1,0 +1,408 @@
+// CONSTRUCTSBVH (seed Algorithm 1, line 4; seed §1.2: the SBVH of [Stich et al. 2009]).
+//
+// Embree's rtcBuildBVH does the SAH search with spatial splits; this file supplies the
+// callbacks: build nodes in Embree's thread-local allocator, an exact triangle splitter, and
+// a final pass that flattens the build tree into layout::BvhNode (node 0 = root).
+#include "ooc/prep/geometry/sbvh.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <limits>
+#include <new>
+#include <string>
+#include <vector>
+
+#include "ooc/format/error.h"
+
+namespace ooc::prep {
+namespace {
+
+using layout::BvhNode;
+using layout::kInvalidIndex;
+using layout::Triangle;
+
+// Build-tree nodes live in Embree's allocator until the flattening pass copies them out.
+struct BuildNode {
+  bool leaf;
+};
+struct BuildInner {
+  BuildNode base;
+  float lo[2][3];
+  float hi[2][3];
+  BuildNode* child[2];
+};
+struct BuildLeaf {
+  BuildNode base;
+  float lo[3], hi[3];
+  std::uint32_t count;
+  std::uint32_t prims[1];  // `count` entries (allocated past the struct)
+};
+
+struct BuildContext {
+  const Triangle* triangles;
+};
+
+// ---- exact clipping ------------------------------------------------------------------------
+// Embree calls the splitter for every bin boundary a reference spans, on every axis, at every
+// level where it evaluates a spatial split: it dominates the build time, so it is written for
+// speed (planes that do not cut are skipped, the split itself is one pass over the edges).
+
+constexpr int kMaxPolygon = 16;  // a triangle clipped by the 6 box planes has at most 9 vertices
+
+struct Point {
+  double x[3];
+};
+struct Polygon {
+  Point v[kMaxPolygon];
+  int n = 0;
+};
+
+// Sutherland–Hodgman against one axis-aligned half-space: keeps x[axis] >= value (keep_above)
+// or x[axis] <= value. Intersection points get exactly `value` on the axis.
+void ClipPolygon(const Polygon& in, int axis, double value, bool keep_above, Polygon& out) {
+  out.n = 0;
+  for (int i = 0; i < in.n; ++i) {
+    const Point& a = in.v[i];
+    const Point& b = in.v[i + 1 == in.n ? 0 : i + 1];
+    const bool ia = keep_above ? a.x[axis] >= value : a.x[axis] <= value;
+    const bool ib = keep_above ? b.x[axis] >= value : b.x[axis] <= value;
+    if (ia) out.v[out.n++] = a;
+    if (ia != ib) {
+      const double t = (value - a.x[axis]) / (b.x[axis] - a.x[axis]);
+      Point& c = out.v[out.n++];
+      for (int k = 0; k < 3; ++k) c.x[k] = a.x[k] + t * (b.x[k] - a.x[k]);
+      c.x[axis] = value;
+    }
+  }
+}
+
+// The next float towards -inf / +inf (finite inputs; no libm call on the hot path).
+float NextDown(float f) {
+  if (f == 0.0f) return -std::numeric_limits<float>::denorm_min();
+  std::uint32_t u;
+  std::memcpy(&u, &f, 4);
+  u = f > 0.0f ? u - 1 : u + 1;
+  std::memcpy(&f, &u, 4);
+  return f;
+}
+float NextUp(float f) { return -NextDown(-f); }
+// Outward rounding by one float step after rounding to nearest: conservative, at most 2 ulp
+// loose, and free of the unpredictable branch an exact directed rounding needs.
+float RoundDown(double d) { return NextDown(static_cast<float>(d)); }
+float RoundUp(double d) { return NextUp(static_cast<float>(d)); }
+
+void SetEmpty(Bounds3& b) { b = Bounds3{}; }
+
+// Stores [lo, hi] rounded outward and intersected with `box` (which also undoes the extra
+// step where a bound is a box face or the split plane); empty when that is empty.
+void StoreBounds(const double lo[3], const double hi[3], const Bounds3& box, Bounds3& out) {
+  for (int k = 0; k < 3; ++k) {
+    out.lo[k] = std::max(RoundDown(lo[k]), box.lo[k]);
+    out.hi[k] = std::min(RoundUp(hi[k]), box.hi[k]);
+  }
+  if (out.empty()) SetEmpty(out);
+}
+
+void SplitPrimitiveCallback(const RTCBuildPrimitive* prim, unsigned int dim, float pos, RTCBounds* left_o,
+                            RTCBounds* right_o, void* user) {
+  const auto* ctx = static_cast<const BuildContext*>(user);
+  Bounds3 box, left, right;
+  box.lo[0] = prim->lower_x, box.lo[1] = prim->lower_y, box.lo[2] = prim->lower_z;
+  box.hi[0] = prim->upper_x, box.hi[1] = prim->upper_y, box.hi[2] = prim->upper_z;
+  SplitTriangleBox(ctx->triangles[prim->primID], box, int(dim), pos, left, right);
+  *left_o = RTCBounds{left.lo[0], left.lo[1], left.lo[2], 0.0f, left.hi[0], left.hi[1], left.hi[2], 0.0f};
+  *right_o = RTCBounds{right.lo[0], right.lo[1], right.lo[2], 0.0f, right.hi[0], right.hi[1], right.hi[2], 0.0f};
+}
+
+// ---- build-tree callbacks (called concurrently from Embree's worker threads) --------------
+
+void* Allocate(RTCThreadLocalAllocator alloc, std::size_t bytes) {
+  void* p = rtcThreadLocalAlloc(alloc, bytes, 16);
+  if (!p) throw std::bad_alloc();  // unwinds into rtcBuildBVH, which reports OUT_OF_MEMORY
+  return p;
+}
+
+void* CreateNodeCallback(RTCThreadLocalAllocator alloc, unsigned int child_count, void*) {
+  OOC_CHECK(child_count == 2);
+  auto* node = static_cast<BuildInner*>(Allocate(alloc, sizeof(BuildInner)));
+  node->base.leaf = false;
+  node->child[0] = node->child[1] = nullptr;
+  return node;
+}
+
+void SetNodeChildrenCallback(void* node_ptr, void** children, unsigned int child_count, void*) {
+  auto* node = static_cast<BuildInner*>(node_ptr);
+  for (unsigned i = 0; i < child_count; ++i) node->child[i] = static_cast<BuildNode*>(children[i]);
+}
+
+void SetNodeBoundsCallback(void* node_ptr, const RTCBounds** bounds, unsigned int child_count, void*) {
+  auto* node = static_cast<BuildInner*>(node_ptr);
+  for (unsigned i = 0; i < child_count; ++i) {
+    node->lo[i][0] = bounds[i]->lower_x, node->lo[i][1] = bounds[i]->lower_y, node->lo[i][2] = bounds[i]->lower_z;
+    node->hi[i][0] = bounds[i]->upper_x, node->hi[i][1] = bounds[i]->upper_y, node->hi[i][2] = bounds[i]->upper_z;
+  }
+}
+
+void* CreateLeafCallback(RTCThreadLocalAllocator alloc, const RTCBuildPrimitive* prims, std::size_t count, void*) {
+  const std::size_t bytes = sizeof(BuildLeaf) + (count > 0 ? count - 1 : 0) * sizeof(std::uint32_t);
+  auto* leaf = static_cast<BuildLeaf*>(Allocate(alloc, bytes));
+  leaf->base.leaf = true;
+  leaf->count = std::uint32_t(count);
+  for (int k = 0; k < 3; ++k) leaf->lo[k] = +std::numeric_limits<float>::max(), leaf->hi[k] = -std::numeric_limits<float>::max();
+  for (std::size_t i = 0; i < count; ++i) {
+    leaf->prims[i] = prims[i].primID;
+    const float lo[3] = {prims[i].lower_x, prims[i].lower_y, prims[i].lower_z};
+    const float hi[3] = {prims[i].upper_x, prims[i].upper_y, prims[i].upper_z};
+    for (int k = 0; k < 3; ++k) leaf->lo[k] = std::min(leaf->lo[k], lo[k]), leaf->hi[k] = std::max(leaf->hi[k], hi[k]);
+  }
+  // Two fragments of one split triangle can end in the same leaf: one reference suffices.
+  std::sort(leaf->prims, leaf->prims + count);
+  leaf->count = std::uint32_t(std::unique(leaf->prims, leaf->prims + count) - leaf->prims);
+  return leaf;
+}
+
+void SetSlotEmpty(BvhNode& node, int slot) {
+  const Bounds3 empty;
+  float* lo = slot == 0 ? node.lo0 : node.lo1;
+  float* hi = slot == 0 ? node.hi0 : node.hi1;
+  std::copy(empty.lo, empty.lo + 3, lo);
+  std::copy(empty.hi, empty.hi + 3, hi);
+  node.child[slot] = kInvalidIndex;
+  node.count[slot] = 0;
+}
+
+void SetSlotBox(BvhNode& node, int slot, const float lo[3], const float hi[3]) {
+  std::copy(lo, lo + 3, slot == 0 ? node.lo0 : node.lo1);
+  std::copy(hi, hi + 3, slot == 0 ? node.hi0 : node.hi1);
+}
+
+// Flattens the build tree depth-first (left child first, so a node's left subtree follows it).
+void Flatten(const BuildNode* root, GeometryChunk& chunk) {
+  struct Item {
+    const BuildNode* node;
+    std::uint32_t parent;
+    int slot;
+  };
+  std::vector<Item> stack;
+  auto emit_leaf = [&](const BuildLeaf* leaf, BvhNode& parent, int slot) {
+    parent.child[slot] = std::uint32_t(chunk.refs.size());
+    parent.count[slot] = leaf->count;
+    chunk.refs.insert(chunk.refs.end(), leaf->prims, leaf->prims + leaf->count);
+  };
+  chunk.nodes.emplace_back();
+  if (root->leaf) {
+    const auto* leaf = reinterpret_cast<const BuildLeaf*>(root);
+    SetSlotBox(chunk.nodes[0], 0, leaf->lo, leaf->hi);
+    emit_leaf(leaf, chunk.nodes[0], 0);
+    SetSlotEmpty(chunk.nodes[0], 1);
+    return;
+  }
+  stack.push_back({root, kInvalidIndex, 0});
+  while (!stack.empty()) {
+    const Item item = stack.back();
+    stack.pop_back();
+    const auto* inner = reinterpret_cast<const BuildInner*>(item.node);
+    std::uint32_t index = 0;
+    if (item.parent != kInvalidIndex) {
+      index = std::uint32_t(chunk.nodes.size());
+      chunk.nodes.emplace_back();
+      chunk.nodes[item.parent].child[item.slot] = index;
+      chunk.nodes[item.parent].count[item.slot] = 0;
+    }
+    for (int s = 0; s < 2; ++s) SetSlotBox(chunk.nodes[index], s, inner->lo[s], inner->hi[s]);
+    // Leaves are emitted now; inner children are pushed right first so left pops first.
+    for (int s = 0; s < 2; ++s)
+      if (inner->child[s]->leaf) emit_leaf(reinterpret_cast<const BuildLeaf*>(inner->child[s]), chunk.nodes[index], s);
+    for (int s = 1; s >= 0; --s)
+      if (!inner->child[s]->leaf) stack.push_back({inner->child[s], index, s});
+  }
+}
+
+// Reorders chunk.triangles to the order in which refs first name them.
+void ReorderTriangles(std::span<const Triangle> input, GeometryChunk& chunk) {
+  std::vector<std::uint32_t> new_index(input.size(), kInvalidIndex);
+  chunk.triangles.clear();
+  chunk.triangles.reserve(input.size());
+  for (std::uint32_t& ref : chunk.refs) {
+    if (new_index[ref] == kInvalidIndex) {
+      new_index[ref] = std::uint32_t(chunk.triangles.size());
+      chunk.triangles.push_back(input[ref]);
+    }
+    ref = new_index[ref];
+  }
+  // Embree references every primitive; a triangle it dropped would be a bug in this file.
+  OOC_CHECK(chunk.triangles.size() == input.size());
+}
+
+class BvhHandle {
+ public:
+  explicit BvhHandle(RTCDevice device) : bvh_(rtcNewBVH(device)) {}
+  ~BvhHandle() {
+    if (bvh_) rtcReleaseBVH(bvh_);
+  }
+  BvhHandle(const BvhHandle&) = delete;
+  BvhHandle& operator=(const BvhHandle&) = delete;
+  RTCBVH get() const { return bvh_; }
+
+ private:
+  RTCBVH bvh_;
+};
+
+[[noreturn]] void ThrowBuildFailure(RTCDevice device, std::size_t count) {
+  const RTCError code = rtcGetDeviceError(device);
+  const std::string text = "CONSTRUCTSBVH: Embree rtcBuildBVH failed on a chunk of " + std::to_string(count) +
+                           " triangles (error code " + std::to_string(int(code)) + ")";
+  if (code == RTC_ERROR_OUT_OF_MEMORY) ThrowResourceLimit(text + ": out of memory (lower --chunk-triangles)");
+  ThrowBadInput(text);
+}
+
+}  // namespace
+
+void SplitTriangleBox(const Triangle& triangle, const Bounds3& box, int axis, float position, Bounds3& left,
+                      Bounds3& right) {
+  Polygon a, b;
+  a.n = 3;
+  const float* v[3] = {triangle.v0, triangle.v1, triangle.v2};
+  for (int i = 0; i < 3; ++i)
+    for (int k = 0; k < 3; ++k) a.v[i].x[k] = v[i][k];
+  // The part of the triangle inside the box. Only planes that cut the polygon clip it (none
+  // on a reference's first split, when the box is the triangle's own bounds), the one that
+  // cuts away most first: after it the others rarely cut anything.
+  double tlo[3], thi[3];
+  for (int k = 0; k < 3; ++k) {
+    tlo[k] = std::min({a.v[0].x[k], a.v[1].x[k], a.v[2].x[k]});
+    thi[k] = std::max({a.v[0].x[k], a.v[1].x[k], a.v[2].x[k]});
+  }
+  struct Plane {
+    double cut;  // fraction of the triangle's extent outside the plane
+    int axis;
+    bool keep_above;
+  };
+  Plane planes[6];
+  int n_planes = 0;
+  for (int k = 0; k < 3; ++k) {
+    const double extent = thi[k] - tlo[k];
+    if (tlo[k] < box.lo[k]) planes[n_planes++] = {(box.lo[k] - tlo[k]) / extent, k, true};
+    if (thi[k] > box.hi[k]) planes[n_planes++] = {(thi[k] - box.hi[k]) / extent, k, false};
+  }
+  for (int i = 1; i < n_planes; ++i)  // insertion sort, most cut first
+    for (int j = i; j > 0 && planes[j].cut > planes[j - 1].cut; --j) std::swap(planes[j], planes[j - 1]);
+  Polygon* cur = &a;
+  Polygon* tmp = &b;
+  for (int p = 0; p < n_planes && cur->n > 0; ++p) {
+    const int k = planes[p].axis;
+    const double value = planes[p].keep_above ? box.lo[k] : box.hi[k];
+    bool cuts = false;
+    for (int i = 0; i < cur->n && !cuts; ++i)
+      cuts = planes[p].keep_above ? cur->v[i].x[k] < value : cur->v[i].x[k] > value;
+    if (!cuts) continue;
+    ClipPolygon(*cur, k, value, planes[p].keep_above, *tmp);
+    std::swap(cur, tmp);
+  }
+  if (cur->n == 0) {
+    // Rounding lost the piece (the box is a sliver around it): split the box itself, which
+    // stays conservative.
+    left = right = box;
+    left.hi[axis] = std::min(left.hi[axis], position);
+    right.lo[axis] = std::max(right.lo[axis], position);
+    if (left.empty()) SetEmpty(left);
+    if (right.empty()) SetEmpty(right);
+    return;
+  }
+  // One pass over the polygon's edges: vertices go to their side, edge crossings to both.
+  constexpr double kInf = std::numeric_limits<double>::infinity();
+  double llo[3] = {kInf, kInf, kInf}, lhi[3] = {-kInf, -kInf, -kInf};
+  double rlo[3] = {kInf, kInf, kInf}, rhi[3] = {-kInf, -kInf, -kInf};
+  auto extend = [](double* lo, double* hi, const double* p) {
+    for (int k = 0; k < 3; ++k) lo[k] = std::min(lo[k], p[k]), hi[k] = std::max(hi[k], p[k]);
+  };
+  const double pos = position;
+  for (int i = 0; i < cur->n; ++i) {
+    const Point& p = cur->v[i];
+    const Point& q = cur->v[i + 1 == cur->n ? 0 : i + 1];
+    const double pd = p.x[axis], qd = q.x[axis];
+    if (pd <= pos) extend(llo, lhi, p.x);
+    if (pd >= pos) extend(rlo, rhi, p.x);
+    if ((pd < pos && pos < qd) || (qd < pos && pos < pd)) {
+      const double t = (pos - pd) / (qd - pd);
+      Point c;
+      for (int k = 0; k < 3; ++k) c.x[k] = p.x[k] + t * (q.x[k] - p.x[k]);
+      c.x[axis] = pos;
+      extend(llo, lhi, c.x);
+      extend(rlo, rhi, c.x);
+    }
+  }
+  Bounds3 left_box = box, right_box = box;
+  left_box.hi[axis] = std::min(box.hi[axis], position);
+  right_box.lo[axis] = std::max(box.lo[axis], position);
+  if (llo[0] <= lhi[0]) StoreBounds(llo, lhi, left_box, left);
+  else SetEmpty(left);
+  if (rlo[0] <= rhi[0]) StoreBounds(rlo, rhi, right_box, right);
+  else SetEmpty(right);
+}
+
+GeometryChunk ConstructSbvh(RTCDevice device, std::span<const Triangle> triangles) {
+  GeometryChunk chunk;
+  if (triangles.size() > (std::size_t(1) << 31))
+    ThrowResourceLimit("CONSTRUCTSBVH: a chunk of " + std::to_string(triangles.size()) +
+                       " triangles exceeds 2^31 (lower --chunk-triangles)");
+  if (triangles.empty()) {
+    chunk.nodes.emplace_back();
+    SetSlotEmpty(chunk.nodes[0], 0);
+    SetSlotEmpty(chunk.nodes[0], 1);
+    return chunk;
+  }
+
+  std::vector<RTCBuildPrimitive> prims(triangles.size() * kSbvhSplitFactor);
+  for (std::size_t i = 0; i < triangles.size(); ++i) {
+    const Triangle& t = triangles[i];
+    Bounds3 b;
+    for (const float* p : {t.v0, t.v1, t.v2}) {
+      if (!std::isfinite(p[0]) || !std::isfinite(p[1]) || !std::isfinite(p[2]))
+        ThrowBadInput("CONSTRUCTSBVH: triangle " + std::to_string(t.prim_id) + " has a non-finite vertex");
+      b.Extend(p);
+    }
+    chunk.bounds.Extend(b);
+    RTCBuildPrimitive& prim = prims[i];
+    prim.lower_x = b.lo[0], prim.lower_y = b.lo[1], prim.lower_z = b.lo[2];
+    prim.upper_x = b.hi[0], prim.upper_y = b.hi[1], prim.upper_z = b.hi[2];
+    prim.geomID = 0;
+    prim.primID = std::uint32_t(i);
+  }
+
+  BvhHandle bvh(device);
+  if (!bvh.get()) ThrowBuildFailure(device, triangles.size());
+  BuildContext ctx{triangles.data()};
+  RTCBuildArguments args = rtcDefaultBuildArguments();
+  args.byteSize = sizeof(args);
+  args.buildQuality = RTC_BUILD_QUALITY_HIGH;
+  args.buildFlags = RTC_BUILD_FLAG_NONE;
+  args.maxBranchingFactor = 2;  // the format's BvhNode is binary
+  args.maxDepth = kSbvhMaxDepth;
+  args.sahBlockSize = 1;
+  args.minLeafSize = 1;
+  args.maxLeafSize = kSbvhMaxLeafSize;
+  args.traversalCost = 1.0f;
+  args.intersectionCost = 1.0f;
+  args.bvh = bvh.get();
+  args.primitives = prims.data();
+  args.primitiveCount = triangles.size();
+  args.primitiveArrayCapacity = prims.size();
+  args.createNode = CreateNodeCallback;
+  args.setNodeChildren = SetNodeChildrenCallback;
+  args.setNodeBounds = SetNodeBoundsCallback;
+  args.createLeaf = CreateLeafCallback;
+  args.splitPrimitive = SplitPrimitiveCallback;
+  args.buildProgress = nullptr;
+  args.userPtr = &ctx;
+  const auto* root = static_cast<const BuildNode*>(rtcBuildBVH(&args));
+  if (!root) ThrowBuildFailure(device, triangles.size());
+  std::vector<RTCBuildPrimitive>().swap(prims);
+
+  Flatten(root, chunk);
+  ReorderTriangles(triangles, chunk);
+  return chunk;  // the build tree goes with `bvh`
+}
+
+}  // namespace ooc::prep

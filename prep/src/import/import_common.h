@@ -1,0 +1,157 @@
+// Private to the scene importers (import.cpp, import_obj.cpp, import_ply.cpp, import_gltf.cpp):
+// a buffered reader that knows its line number and byte offset (for error positions), number
+// parsing that never throws, and SceneBuilder, the cleaning step every format shares.
+#pragma once
+
+#include <cstdint>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <glm/vec3.hpp>
+#include <memory>
+#include <span>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "ooc/format/layout.h"
+#include "ooc/prep/import/scene.h"
+
+namespace ooc::prep::detail {
+
+// The per-format entry points ImportScene and ImportSceneStreamed dispatch to (same contract):
+// the triangles go to `triangles` when it is not null (streamed), else to Scene::triangles.
+Scene ImportObj(const std::filesystem::path& path, std::shared_ptr<SceneTriangleFile> triangles);
+Scene ImportPly(const std::filesystem::path& path, std::shared_ptr<SceneTriangleFile> triangles);
+Scene ImportGltf(const std::filesystem::path& path, std::shared_ptr<SceneTriangleFile> triangles);
+
+// A file read front to back through a buffer, by lines (OBJ, MTL, PLY header and ascii body)
+// or by bytes (binary PLY). Throws Error kBadInput "<file>: cannot open: <strerror>" when the
+// file cannot be opened or is not a regular file, and "<file>: read error: ..." on I/O errors.
+class BufferedFile {
+ public:
+  explicit BufferedFile(const std::filesystem::path& path);
+  ~BufferedFile();
+  BufferedFile(const BufferedFile&) = delete;
+  BufferedFile& operator=(const BufferedFile&) = delete;
+
+  const std::string& name() const { return name_; }
+  std::uint64_t size() const { return size_; }
+  std::uint64_t offset() const { return offset_; }
+  std::uint64_t remaining() const { return size_ > offset_ ? size_ - offset_ : 0; }
+  // 1-based number of the line the last ReadLine returned (0 before the first).
+  std::uint64_t line_number() const { return line_number_; }
+
+  // Reads the next line without its "\n" or "\r\n"; false at the end of the file. A line
+  // longer than max_length throws kBadInput naming the line.
+  bool ReadLine(std::string* line, std::size_t max_length = std::size_t(64) << 20);
+  // Copies the next n bytes to dst; false (and the file is left at its end) when fewer remain.
+  bool ReadBytes(void* dst, std::size_t n) {
+    if (end_ - pos_ >= n) {
+      if (n) std::memcpy(dst, buffer_.data() + pos_, n);
+      pos_ += n;
+      offset_ += n;
+      return true;
+    }
+    return ReadBytesSlow(static_cast<unsigned char*>(dst), n);
+  }
+
+ private:
+  bool Fill();  // refills the buffer after what is left in it; false at the end of the file
+  bool ReadBytesSlow(unsigned char* dst, std::size_t n);
+
+  std::string name_;
+  std::FILE* file_ = nullptr;
+  std::uint64_t size_ = 0, offset_ = 0, line_number_ = 0;
+  std::vector<char> buffer_;
+  std::size_t pos_ = 0, end_ = 0;
+  bool eof_ = false;
+};
+
+// Reads a whole file into memory (glTF). Same errors as BufferedFile.
+std::vector<unsigned char> ReadWholeFile(const std::filesystem::path& path);
+
+// Splits a line into tokens separated by spaces and tabs.
+class Tokenizer {
+ public:
+  explicit Tokenizer(std::string_view text) : rest_(text) {}
+  bool Next(std::string_view* token);
+  // What is left after the tokens taken so far, without surrounding blanks.
+  std::string_view Rest() const;
+
+ private:
+  std::string_view rest_;
+};
+
+std::string_view TrimBlanks(std::string_view s);
+
+// Parses the whole of `text` as a number. Overflow gives ±Inf and underflow 0 (so they reach
+// the NaN/Inf cleaning, not an error); "nan" and "inf" are accepted for the same reason.
+bool ParseFloat(std::string_view text, float* value);
+bool ParseInt64(std::string_view text, std::int64_t* value);
+// double → float without undefined behaviour: out-of-range values become ±Inf.
+float ToFloat(double value);
+
+// A human-readable quote of untrusted text for messages (cut to 40 characters, controls escaped).
+std::string Quote(std::string_view text);
+
+// The material of faces that name none (OBJ without usemtl, glTF primitives without one):
+// Lambertian, albedo 0.8.
+layout::Material DefaultMaterial();
+
+// Cleans triangles as every importer hands them over (ImportScene's contract): drops those with
+// a NaN/Inf corner, an index that names no vertex, or zero area, counting each reason, and
+// keeps per-corner shading normals only when all three are usable. Finish() logs ONE warning
+// with all drop counts and the file name. Kept triangles go, in the order they are added, to
+// Scene::triangles or (streamed) to a SceneTriangleFile; either way the importer must have
+// added a triangle's material (AddMaterial) before the triangle.
+class SceneBuilder {
+ public:
+  // A triangle is degenerate when |e1 × e2| <= kDegenerateRelEps · L², L its longest edge, in
+  // double precision: exact repeats and exact collinearity give 0, and float-rounded collinear
+  // points (whose cross product is noise of about FLT_EPSILON · L²) are caught as well. Such a
+  // triangle is under FLT_EPSILON · L tall; a normal computed from it in float is noise.
+  static constexpr double kDegenerateRelEps = 1.1920928955078125e-07;  // FLT_EPSILON
+
+  // `triangles` null: in memory; else every kept triangle is appended to it.
+  explicit SceneBuilder(std::string file_name, std::shared_ptr<SceneTriangleFile> triangles = nullptr)
+      : file_name_(std::move(file_name)), file_(std::move(triangles)) {}
+
+  const std::string& file_name() const { return file_name_; }
+  Scene& scene() { return scene_; }
+
+  std::uint32_t AddMaterial(std::string name, const layout::Material& material);
+  void CountFaces(std::uint64_t n) { scene_.stats.faces_read += n; }
+  void DropOutOfRange(std::uint64_t n = 1) { scene_.stats.dropped_out_of_range += n; }
+  void DropDegenerate(std::uint64_t n = 1) { scene_.stats.dropped_degenerate += n; }
+
+  // Appends one triangle after the finiteness and area checks. `n` is null or three corner
+  // normals (any length; normalised here, all three zeroed when one is zero or not finite).
+  void AddTriangle(const glm::vec3 (&p)[3], const glm::vec3* n, std::uint32_t material);
+
+  // Fan-triangulates one polygon (v0, vi, vi+1) over indexed arrays. Indices are absolute;
+  // negative or >= size means out of range (that triangle is dropped and counted). An empty
+  // normal_index means no normals; an entry < 0 there means that corner has none. Polygons of
+  // fewer than 3 corners count as one degenerate drop. Does not count the face (CountFaces).
+  void AddPolygon(std::span<const std::int64_t> position_index, std::span<const std::int64_t> normal_index,
+                  std::span<const glm::vec3> positions, std::span<const glm::vec3> normals,
+                  std::uint32_t material);
+
+  // Triangles kept so far.
+  std::uint64_t triangle_count() const { return file_ ? file_->size() : scene_.triangles.size(); }
+  // In memory: reserves room for n triangles (a hint; nothing when streamed).
+  void Reserve(std::uint64_t n) {
+    if (!file_) scene_.triangles.reserve(std::size_t(n));
+  }
+
+  // Logs the drop summary (if anything was dropped) and hands the scene over (streamed: with
+  // the finished triangle file).
+  Scene Finish();
+
+ private:
+  std::string file_name_;
+  std::shared_ptr<SceneTriangleFile> file_;
+  Scene scene_;
+};
+
+}  // namespace ooc::prep::detail

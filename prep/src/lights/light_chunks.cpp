@@ -1,0 +1,140 @@
+// The light half of seed Algorithm 1, lines 11–18 (see light_chunks.h):
+//   OUTOFCORESORTVPL(); while READCHUNK() != EOF { CONSTRUCTKDTREE(); CREATEANDSTREAMOUTCHUNK();
+//   VPL_chunk_list ← root } CONSTRUCTHIGHLEVELKDTREE(VPL_chunk_list).
+#include "ooc/prep/lights/light_chunks.h"
+
+#include <algorithm>
+#include <string>
+
+#include "ooc/format/error.h"
+#include "ooc/format/log.h"
+#include "ooc/prep/geometry/external_sort.h"
+#include "ooc/prep/geometry/morton.h"
+
+namespace ooc::prep {
+namespace {
+
+// The sort record: a VPL with the bounce that deposited it, which goes on to the chunk tree's
+// leaf_bounce (the direct / indirect AOV split of ooc-shade).
+struct SortedVpl {
+  Vpl vpl;
+  std::uint32_t bounce;
+};
+static_assert(sizeof(SortedVpl) == 40);
+
+// OUTOFCORESORTVPL: generation feeds the external sorter directly, so the VPLs never need to
+// fit in memory unsorted.
+VplStats OutOfCoreSortVpl(const Scene& scene, const GeometryChunkSource* geometry,
+                          const VplGenerationParams& generation, const Bounds3& morton_bounds,
+                          ExternalSorter<SortedVpl>& sorter) {
+  auto sink = [&](const Vpl& v, std::uint32_t bounce) {
+    sorter.Add(MortonCode64(v.position, morton_bounds), SortedVpl{v, bounce});
+  };
+  return geometry ? GenerateVpls(scene, *geometry, generation, sink) : GenerateVpls(scene, generation, sink);
+}
+
+// READCHUNK: cuts a stream of `total` sorted VPLs into chunks whose sizes differ by at most
+// one, calling on_chunk (VPLs, their bounces) for each as soon as it is complete.
+class ChunkReader {
+ public:
+  using OnChunk = std::function<void(std::span<const Vpl>, std::span<const std::uint32_t>)>;
+  ChunkReader(std::uint64_t total, std::uint64_t chunk_vpls, OnChunk on_chunk) : on_chunk_(std::move(on_chunk)) {
+    chunks_ = total == 0 ? 0 : (total + chunk_vpls - 1) / chunk_vpls;
+    base_ = chunks_ ? total / chunks_ : 0;
+    larger_ = chunks_ ? total % chunks_ : 0;
+    buffer_.reserve(std::size_t(chunks_ ? base_ + (larger_ ? 1 : 0) : 0));
+    bounces_.reserve(buffer_.capacity());
+  }
+  void Push(const SortedVpl& v) {
+    buffer_.push_back(v.vpl);
+    bounces_.push_back(v.bounce);
+    const std::uint64_t size = base_ + (index_ < larger_ ? 1 : 0);
+    if (buffer_.size() == size) {
+      on_chunk_(buffer_, bounces_);
+      buffer_.clear();
+      bounces_.clear();
+      ++index_;
+    }
+  }
+  std::uint64_t chunks_read() const { return index_; }
+  std::uint64_t chunks() const { return chunks_; }
+
+ private:
+  OnChunk on_chunk_;
+  std::uint64_t chunks_ = 0, base_ = 0, larger_ = 0, index_ = 0;
+  std::vector<Vpl> buffer_;
+  std::vector<std::uint32_t> bounces_;
+};
+
+// CREATEANDSTREAMOUTCHUNK: hands the chunk's tree to the archive writer and keeps its root.
+void CreateAndStreamOutChunk(std::uint32_t chunk_index, const LightTree& tree,
+                             const std::function<void(std::uint32_t, const LightTree&)>& stream_out,
+                             LightStageResult& result) {
+  stream_out(chunk_index, tree);
+  const LightChunkSummary root = SummarizeLightTree(tree);
+  result.chunk_summaries.push_back(root);  // VPL_chunk_list ← root
+  result.chunk_bounds.push_back(root.bounds);
+  result.chunk_vpls.push_back(root.vpls);
+}
+
+LightStageResult BuildLightChunksFrom(const Scene& scene, const GeometryChunkSource* geometry,
+                                      VplGenerationParams generation, const Bounds3& scene_bounds,
+                                      std::uint64_t chunk_vpls, std::uint64_t host_budget,
+                                      const std::filesystem::path& temp_dir,
+                                      const std::function<void(std::uint32_t chunk_index, const LightTree&)>& stream_out) {
+  if (chunk_vpls == 0 || chunk_vpls > 0x7FFFFFFFull)
+    ThrowBadArguments("--chunk-vpls must be between 1 and 2147483647, not " + std::to_string(chunk_vpls));
+  LightStageResult result;
+  result.morton_bounds = VplPositionBounds(scene);
+  if (!scene_bounds.empty()) result.morton_bounds.Extend(scene_bounds);
+
+  // The budget is shared by the sort, the tracer's wave and the geometry chunk it traces.
+  generation.wave_bytes = std::uint64_t(double(host_budget) * kVplWaveBudgetFraction);
+  const std::uint64_t reserved = generation.wave_bytes + (geometry ? geometry->LoadBytes() : 0);
+  const std::uint64_t sort_budget = std::max(ExternalSorter<SortedVpl>::kMinBudgetBytes,
+                                             host_budget > reserved ? host_budget - reserved : 0);
+  ExternalSorter<SortedVpl> sorter(host_budget < ExternalSorter<SortedVpl>::kMinBudgetBytes ? host_budget : sort_budget,
+                                   temp_dir);
+  result.stats = OutOfCoreSortVpl(scene, geometry, generation, result.morton_bounds, sorter);
+  OOC_CHECK(sorter.size() == result.stats.vpls);
+
+  ChunkReader reader(sorter.size(), chunk_vpls, [&](std::span<const Vpl> chunk, std::span<const std::uint32_t> bounces) {
+    const LightTree tree = ConstructKdTree(chunk, bounces);
+    CreateAndStreamOutChunk(std::uint32_t(result.chunk_summaries.size()), tree, stream_out, result);
+  });
+  if (reader.chunks() > 0x7FFFFFFFull)
+    ThrowResourceLimit("light chunks: " + std::to_string(reader.chunks()) + " VPL chunks exceed 2^31 - 1 (raise --chunk-vpls)");
+  Progress progress("VPL chunks", reader.chunks());
+  sorter.Finish([&](std::uint64_t, const SortedVpl& v) {
+    reader.Push(v);
+    progress.Set(reader.chunks_read());
+  });
+  progress.Finish();
+  result.sort_runs = sorter.runs();
+  OOC_CHECK(reader.chunks_read() == reader.chunks());
+
+  result.top_level = ConstructHighLevelKdTree(result.chunk_summaries);
+  LogInfo("light chunks: " + std::to_string(result.stats.vpls) + " VPLs in " +
+          std::to_string(result.chunk_summaries.size()) + " chunks (" + std::to_string(result.sort_runs) +
+          " sort runs)");
+  return result;
+}
+
+}  // namespace
+
+LightStageResult BuildLightChunks(const Scene& scene, const VplGenerationParams& generation,
+                                  const Bounds3& scene_bounds, std::uint64_t chunk_vpls,
+                                  std::uint64_t host_budget, const std::filesystem::path& temp_dir,
+                                  const std::function<void(std::uint32_t chunk_index, const LightTree&)>& stream_out) {
+  return BuildLightChunksFrom(scene, nullptr, generation, scene_bounds, chunk_vpls, host_budget, temp_dir, stream_out);
+}
+
+LightStageResult BuildLightChunks(const Scene& scene, const GeometryChunkSource& geometry,
+                                  const VplGenerationParams& generation, const Bounds3& scene_bounds,
+                                  std::uint64_t chunk_vpls, std::uint64_t host_budget,
+                                  const std::filesystem::path& temp_dir,
+                                  const std::function<void(std::uint32_t chunk_index, const LightTree&)>& stream_out) {
+  return BuildLightChunksFrom(scene, &geometry, generation, scene_bounds, chunk_vpls, host_budget, temp_dir, stream_out);
+}
+
+}  // namespace ooc::prep

@@ -1,0 +1,524 @@
+// PARTITIONMATRIX (seed §2, Algorithm 2): SIMULTANEOUSTRAVERSAL, SPLITNODES,
+// COMPUTEPOTENTIALMESHCHUNK and BITCOUNT, plus the device-budget rule of DESIGN §4.6.
+#include "ooc/prep/view/partition.h"
+
+#include <algorithm>
+#include <atomic>
+#include <bit>
+#include <exception>
+#include <limits>
+#include <string>
+#include <thread>
+
+#include "ooc/format/error.h"
+#include "ooc/format/log.h"
+#include "ooc/prep/view/light_chunk_cache.h"
+
+namespace ooc::prep {
+namespace {
+
+constexpr std::uint32_t kLeafBit = layout::kLightLeafBit;
+
+std::string RefName(std::uint32_t chunk, std::uint32_t node) {
+  std::string tree = chunk == kTopLevelChunk ? "top-level light tree" : "light chunk " + std::to_string(chunk);
+  if (node & kLeafBit) return tree + " leaf " + std::to_string(node & ~kLeafBit);
+  return tree + " node " + std::to_string(node);
+}
+
+// Validates one light tree: array sizes, references in range, each node reached once from the
+// root, leaf counts consistent. In the top-level tree leaves name chunks (< leaf_limit) and
+// their VPL counts come from `chunk_vpls`; returns the VPLs below each internal node.
+std::vector<std::uint64_t> ValidateLightTree(const LightTree& tree, std::uint32_t chunk,
+                                             std::uint64_t leaf_limit,
+                                             const std::vector<std::uint64_t>* chunk_vpls) {
+  const std::string name = chunk == kTopLevelChunk ? "top-level light tree" : "light chunk " + std::to_string(chunk);
+  const std::size_t m = tree.node_energy.size() / 3;
+  if (tree.node_energy.size() != 3 * m || tree.node_cone.size() != 4 * m ||
+      tree.node_bounds.size() != 6 * m || tree.node_children.size() != 2 * m ||
+      tree.node_leaf_count.size() != m)
+    ThrowBadInput(name + ": internal-node arrays have inconsistent sizes");
+  const std::size_t n = tree.leaf_energy.size() / 3;
+  if (chunk != kTopLevelChunk &&
+      (tree.leaf_energy.size() != 3 * n || tree.leaf_position.size() != 3 * n ||
+       tree.leaf_normal.size() != 3 * n))
+    ThrowBadInput(name + ": leaf arrays have inconsistent sizes");
+  std::vector<std::uint64_t> vpls(m, 0);
+  if (tree.root == layout::kInvalidIndex) {
+    if (m != 0 || (chunk != kTopLevelChunk && n != 0))
+      ThrowBadInput(name + ": no root but nodes present");
+    return vpls;
+  }
+  std::vector<char> seen_leaf(chunk == kTopLevelChunk ? leaf_limit : n, 0), seen_node(m, 0);
+  auto check_ref = [&](std::uint32_t ref, const std::string& from) {
+    if (ref & kLeafBit) {
+      const std::uint32_t leaf = ref & ~kLeafBit;
+      if (leaf >= seen_leaf.size()) ThrowBadInput(from + ": child leaf reference out of range");
+      if (seen_leaf[leaf]++) ThrowBadInput(from + ": leaf referenced twice");
+    } else {
+      if (ref >= m) ThrowBadInput(from + ": child node reference out of range");
+      if (seen_node[ref]++) ThrowBadInput(from + ": node referenced twice");
+    }
+  };
+  check_ref(tree.root, name + " root");
+  // Children first (post-order) so every node's VPL count is known when its parent is checked.
+  std::vector<std::pair<std::uint32_t, bool>> stack;
+  if (!(tree.root & kLeafBit)) stack.push_back({tree.root, false});
+  auto leaf_vpls = [&](std::uint32_t ref) -> std::uint64_t {
+    if (!(ref & kLeafBit)) return vpls[ref];
+    return chunk_vpls ? (*chunk_vpls)[ref & ~kLeafBit] : 1;
+  };
+  while (!stack.empty()) {
+    auto [node, expanded] = stack.back();
+    stack.pop_back();
+    const std::string where = RefName(chunk, node);
+    if (!expanded) {
+      stack.push_back({node, true});
+      for (int k = 0; k < 2; ++k) {
+        const std::uint32_t child = tree.node_children[2 * node + k];
+        check_ref(child, where);
+        if (!(child & kLeafBit)) stack.push_back({child, false});
+      }
+      continue;
+    }
+    const std::uint32_t a = tree.node_children[2 * node], b = tree.node_children[2 * node + 1];
+    vpls[node] = leaf_vpls(a) + leaf_vpls(b);
+    if (chunk != kTopLevelChunk && vpls[node] != tree.node_leaf_count[node])
+      ThrowBadInput(where + ": leaf count " + std::to_string(tree.node_leaf_count[node]) +
+                    " but its children hold " + std::to_string(vpls[node]));
+  }
+  if (chunk != kTopLevelChunk && leaf_vpls(tree.root) != n)
+    ThrowBadInput(name + ": " + std::to_string(n) + " VPLs but the root reaches " +
+                  std::to_string(leaf_vpls(tree.root)));
+  return vpls;
+}
+
+// Validates the top-level tree over chunks of chunk_vpls VPLs (vpl_count in all): ValidateLightTree,
+// an empty tree only over no VPLs, and a root that reaches every VPL, or some would never be
+// shaded. Returns the VPLs below each top-level internal node.
+std::vector<std::uint64_t> ValidateTopLevelTree(const LightTree& top, const std::vector<std::uint64_t>& chunk_vpls,
+                                                std::uint64_t vpl_count) {
+  std::vector<std::uint64_t> top_vpls = ValidateLightTree(top, kTopLevelChunk, chunk_vpls.size(), &chunk_vpls);
+  if (top.root == layout::kInvalidIndex) {
+    if (vpl_count != 0) ThrowBadInput("top-level light tree: empty but the chunks hold VPLs");
+    return top_vpls;
+  }
+  const std::uint64_t reached = (top.root & kLeafBit) ? chunk_vpls[top.root & ~kLeafBit] : top_vpls[top.root];
+  if (reached != vpl_count)
+    ThrowBadInput("top-level light tree reaches " + std::to_string(reached) + " of " + std::to_string(vpl_count) +
+                  " VPLs");
+  return top_vpls;
+}
+
+void LoadBounds(const float* six, Bounds3& b) {
+  for (int k = 0; k < 3; ++k) b.lo[k] = six[k], b.hi[k] = six[3 + k];
+}
+
+}  // namespace
+
+// ---------------------------------------------------------------------------------------------
+// The in-memory two-level light hierarchy.
+
+InMemoryLightHierarchy::InMemoryLightHierarchy(const LightTree& top, std::span<const LightTree> chunks)
+    : top_(top), chunks_(chunks) {
+  std::vector<std::uint64_t> chunk_vpls(chunks.size());
+  for (std::size_t c = 0; c < chunks.size(); ++c) {
+    ValidateLightTree(chunks[c], std::uint32_t(c), 0, nullptr);
+    chunk_vpls[c] = chunks[c].leaf_count();
+  }
+  for (std::size_t c = 0; c < chunks.size(); ++c) vpl_count_ += chunk_vpls[c];
+  top_vpls_ = ValidateTopLevelTree(top, chunk_vpls, vpl_count_);
+  if (top.root == layout::kInvalidIndex) return;
+  for (std::size_t c = 0; c < chunks.size(); ++c)
+    if (chunks[c].root == layout::kInvalidIndex)
+      ThrowBadInput("light chunk " + std::to_string(c) + " has no VPLs");
+  root_ = Canonical({kTopLevelChunk, top.root});
+}
+
+LightNodeRef InMemoryLightHierarchy::Canonical(LightNodeRef ref) const {
+  if (ref.chunk == kTopLevelChunk && (ref.node & kLeafBit)) {
+    const std::uint32_t chunk = ref.node & ~kLeafBit;
+    return {chunk, chunks_[chunk].root};
+  }
+  return ref;
+}
+
+namespace {
+
+// The LightNodeInfo of `ref` (canonical) in `tree`; children are canonicalised by `canonical`.
+template <typename CanonicalFn>
+LightNodeInfo NodeInfoOf(const LightTree& tree, LightNodeRef ref, const std::vector<std::uint64_t>& top_vpls,
+                         const CanonicalFn& canonical) {
+  LightNodeInfo info;
+  const bool top = ref.chunk == kTopLevelChunk;
+  if (ref.node & kLeafBit) {
+    const std::uint32_t leaf = ref.node & ~kLeafBit;
+    OOC_CHECK(!top && leaf < tree.leaf_count());
+    info.bounds.Extend(&tree.leaf_position[3 * leaf]);
+    for (int k = 0; k < 3; ++k) {
+      info.cone[k] = tree.leaf_normal[3 * leaf + k];
+      info.energy[k] = tree.leaf_energy[3 * leaf + k];
+    }
+    info.cone[3] = 1;
+    info.leaf_count = 1;
+    info.is_leaf = true;
+    return info;
+  }
+  const std::uint32_t i = ref.node;
+  OOC_CHECK(i < tree.internal_count());
+  LoadBounds(&tree.node_bounds[6 * i], info.bounds);
+  for (int k = 0; k < 4; ++k) info.cone[k] = tree.node_cone[4 * i + k];
+  for (int k = 0; k < 3; ++k) info.energy[k] = tree.node_energy[3 * i + k];
+  info.leaf_count = top ? top_vpls[i] : tree.node_leaf_count[i];
+  info.is_leaf = false;
+  for (int k = 0; k < 2; ++k) info.child[k] = canonical({ref.chunk, tree.node_children[2 * i + k]});
+  return info;
+}
+
+}  // namespace
+
+LightNodeInfo InMemoryLightHierarchy::Node(LightNodeRef ref) const {
+  ref = Canonical(ref);
+  const bool top = ref.chunk == kTopLevelChunk;
+  OOC_CHECK(top || ref.chunk < chunks_.size());
+  const LightTree& tree = top ? top_ : chunks_[ref.chunk];
+  return NodeInfoOf(tree, ref, top_vpls_, [this](LightNodeRef r) { return Canonical(r); });
+}
+
+// ---------------------------------------------------------------------------------------------
+// The streamed two-level light hierarchy (light_chunk_cache.h): chunk trees come from a source.
+
+StreamedLightHierarchy::StreamedLightHierarchy(const LightTree& top, const LightChunkSource& chunks)
+    : top_(top), chunks_(chunks) {
+  const std::size_t n = chunks.chunk_count();
+  std::vector<std::uint64_t> chunk_vpls(n);
+  for (std::size_t c = 0; c < n; ++c) {
+    chunk_vpls[c] = chunks.ChunkVpls(std::uint32_t(c));
+    if (chunk_vpls[c] == 0 || chunks.ChunkRoot(std::uint32_t(c)) == layout::kInvalidIndex)
+      ThrowBadInput("light chunk " + std::to_string(c) + " has no VPLs");
+    vpl_count_ += chunk_vpls[c];
+  }
+  top_vpls_ = ValidateTopLevelTree(top, chunk_vpls, vpl_count_);
+  if (top.root == layout::kInvalidIndex) return;
+  root_ = Canonical({kTopLevelChunk, top.root});
+}
+
+LightNodeRef StreamedLightHierarchy::Canonical(LightNodeRef ref) const {
+  if (ref.chunk == kTopLevelChunk && (ref.node & kLeafBit)) {
+    const std::uint32_t chunk = ref.node & ~kLeafBit;
+    return {chunk, chunks_.ChunkRoot(chunk)};
+  }
+  return ref;
+}
+
+LightNodeInfo StreamedLightHierarchy::Node(LightNodeRef ref) const {
+  ref = Canonical(ref);
+  auto canonical = [this](LightNodeRef r) { return Canonical(r); };
+  if (ref.chunk == kTopLevelChunk) return NodeInfoOf(top_, ref, top_vpls_, canonical);
+  OOC_CHECK(ref.chunk < chunks_.chunk_count());
+  const std::shared_ptr<const LightTree> tree = chunks_.Chunk(ref.chunk);  // pinned for this call
+  return NodeInfoOf(*tree, ref, top_vpls_, canonical);
+}
+
+// ---------------------------------------------------------------------------------------------
+// COMPUTEPOTENTIALMESHCHUNK
+
+void ValidateTopLevelBvh(std::span<const layout::BvhNode> top_level, std::size_t chunk_count) {
+  if (top_level.empty()) return;
+  std::vector<char> seen(top_level.size(), 0), covered(chunk_count, 0);
+  std::vector<std::uint32_t> stack = {0};
+  seen[0] = 1;
+  while (!stack.empty()) {
+    const std::uint32_t index = stack.back();
+    stack.pop_back();
+    const layout::BvhNode& node = top_level[index];
+    for (int k = 0; k < 2; ++k) {
+      const std::string where = "top-level HLBVH node " + std::to_string(index) + " child " + std::to_string(k);
+      if (node.count[k] == 0) {
+        if (node.child[k] == layout::kInvalidIndex) continue;
+        if (node.child[k] >= top_level.size()) ThrowBadInput(where + ": node index out of range");
+        if (seen[node.child[k]]++) ThrowBadInput(where + ": node reached twice");
+        stack.push_back(node.child[k]);
+      } else {
+        if (std::uint64_t(node.child[k]) + node.count[k] > chunk_count)
+          ThrowBadInput(where + ": chunk range out of range");
+        for (std::uint32_t c = node.child[k]; c < node.child[k] + node.count[k]; ++c) covered[c] = 1;
+      }
+    }
+  }
+  for (std::size_t c = 0; c < chunk_count; ++c)
+    if (!covered[c]) ThrowBadInput("top-level HLBVH does not reach mesh chunk " + std::to_string(c));
+}
+
+void ComputePotentialMeshChunk(const Shaft& shaft, std::span<const Bounds3> chunk_bounds,
+                               std::span<const layout::BvhNode> top_level,
+                               std::vector<std::uint64_t>& bits) {
+  bits.assign((chunk_bounds.size() + 63) / 64, 0);
+  auto test_chunk = [&](std::uint32_t c) {
+    if (ShaftOverlapsBox(shaft, chunk_bounds[c])) bits[c >> 6] |= std::uint64_t(1) << (c & 63);
+  };
+  if (top_level.empty()) {
+    for (std::uint32_t c = 0; c < chunk_bounds.size(); ++c) test_chunk(c);
+    return;
+  }
+  std::uint32_t stack[64];
+  std::vector<std::uint32_t> overflow;  // only for a degenerate (very deep) HLBVH
+  int top = 0;
+  stack[top++] = 0;
+  while (top > 0 || !overflow.empty()) {
+    std::uint32_t index;
+    if (!overflow.empty()) index = overflow.back(), overflow.pop_back();
+    else index = stack[--top];
+    const layout::BvhNode& node = top_level[index];
+    for (int k = 0; k < 2; ++k) {
+      if (node.count[k] == 0 && node.child[k] == layout::kInvalidIndex) continue;
+      Bounds3 box;
+      const float* lo = k == 0 ? node.lo0 : node.lo1;
+      const float* hi = k == 0 ? node.hi0 : node.hi1;
+      for (int a = 0; a < 3; ++a) box.lo[a] = lo[a], box.hi[a] = hi[a];
+      if (!ShaftOverlapsBox(shaft, box)) continue;
+      if (node.count[k] > 0) {
+        for (std::uint32_t c = node.child[k]; c < node.child[k] + node.count[k]; ++c) test_chunk(c);
+      } else if (top < 64) {
+        stack[top++] = node.child[k];
+      } else {
+        overflow.push_back(node.child[k]);
+      }
+    }
+  }
+}
+
+// ---------------------------------------------------------------------------------------------
+// SIMULTANEOUSTRAVERSAL
+
+namespace {
+
+struct Pair {
+  std::uint32_t sample;
+  LightNodeRef light;
+};
+
+enum class Decision { kOutput, kSplitSamples, kSplitLights };
+
+struct SplitResult {
+  Decision decision = Decision::kOutput;
+  Pair children[2];
+  Submatrix output;
+  bool leaf_output = false, budget_split = false;
+  std::uint32_t shafts = 0;
+};
+
+class Traversal {
+ public:
+  Traversal(const SampleTree& samples, const LightHierarchy& lights,
+            std::span<const Bounds3> chunk_bounds, std::span<const layout::BvhNode> top_level,
+            const PartitionOptions& options)
+      : samples_(samples), lights_(lights), chunk_bounds_(chunk_bounds), top_level_(top_level),
+        options_(options) {}
+
+  std::uint64_t Footprint(std::uint64_t sample_count, std::uint64_t vpls) const {
+    return SubmatrixFootprintBytes(sample_count, vpls, vpls - 1, options_.max_cut_size);
+  }
+
+  // BITCOUNT(COMPUTEPOTENTIALMESHCHUNK(COMPUTEBOUNDINGSHAFT(a0, b0)) xor (... a1, b1)).
+  std::uint64_t SplitDifference(const Bounds3& a0, const Bounds3& b0, const Bounds3& a1,
+                                const Bounds3& b1, std::vector<std::uint64_t>& bits0,
+                                std::vector<std::uint64_t>& bits1) const {
+    ComputePotentialMeshChunk(ComputeBoundingShaft(a0, b0), chunk_bounds_, top_level_, bits0);
+    ComputePotentialMeshChunk(ComputeBoundingShaft(a1, b1), chunk_bounds_, top_level_, bits1);
+    std::uint64_t count = 0;
+    for (std::size_t w = 0; w < bits0.size(); ++w) count += std::popcount(bits0[w] ^ bits1[w]);
+    return count;
+  }
+
+  // SPLITNODES(p_i, l_j).
+  SplitResult SplitNodes(const Pair& pair) const {
+    SplitResult result;
+    const SampleNode& p = samples_.nodes[pair.sample];
+    const LightNodeInfo l = lights_.Node(pair.light);
+    const bool samples_splittable = !p.IsLeaf(), lights_splittable = !l.is_leaf;
+    const bool can_split_samples = samples_splittable && p.count >= options_.min_split_samples;
+    const bool can_split_lights = lights_splittable && l.leaf_count >= options_.min_split_vpls;
+    const std::uint64_t footprint = Footprint(p.count, l.leaf_count);
+    std::vector<std::uint64_t> bits0, bits1;
+    std::uint64_t c0 = 0, c1 = 0;
+    LightNodeInfo l0, l1;
+    if (can_split_samples) {
+      const Bounds3& p0 = samples_.nodes[p.child[0]].bounds;
+      const Bounds3& p1 = samples_.nodes[p.child[1]].bounds;
+      c0 = SplitDifference(p0, l.bounds, p1, l.bounds, bits0, bits1);
+      result.shafts += 2;
+    }
+    if (can_split_lights) {
+      l0 = lights_.Node(l.child[0]);
+      l1 = lights_.Node(l.child[1]);
+      c1 = SplitDifference(p.bounds, l0.bounds, p.bounds, l1.bounds, bits0, bits1);
+      result.shafts += 2;
+    }
+    Decision decision = c0 == c1 ? Decision::kOutput
+                        : c0 > c1 ? Decision::kSplitSamples
+                                  : Decision::kSplitLights;
+    if (decision == Decision::kOutput && footprint > options_.device_budget) {
+      if (!samples_splittable && !lights_splittable)
+        ThrowResourceLimit("a submatrix of " + std::to_string(p.count) + " samples x " +
+                           std::to_string(l.leaf_count) + " VPLs cannot be split further and needs " +
+                           std::to_string(footprint) + " bytes of device memory: raise --device-budget to at least " +
+                           std::to_string(footprint));
+      // Split the side that shrinks the footprint more (compare the larger child of each split).
+      constexpr std::uint64_t kNone = std::numeric_limits<std::uint64_t>::max();
+      if (lights_splittable && !can_split_lights) {
+        l0 = lights_.Node(l.child[0]);
+        l1 = lights_.Node(l.child[1]);
+      }
+      const std::uint64_t by_samples =
+          samples_splittable ? std::max(Footprint(samples_.nodes[p.child[0]].count, l.leaf_count),
+                                       Footprint(samples_.nodes[p.child[1]].count, l.leaf_count))
+                            : kNone;
+      const std::uint64_t by_lights =
+          lights_splittable ? std::max(Footprint(p.count, l0.leaf_count), Footprint(p.count, l1.leaf_count))
+                           : kNone;
+      decision = by_samples <= by_lights ? Decision::kSplitSamples : Decision::kSplitLights;
+      result.budget_split = true;
+    }
+    result.decision = decision;
+    if (decision == Decision::kSplitSamples) {
+      result.children[0] = {p.child[0], pair.light};
+      result.children[1] = {p.child[1], pair.light};
+    } else if (decision == Decision::kSplitLights) {
+      result.children[0] = {pair.sample, l.child[0]};
+      result.children[1] = {pair.sample, l.child[1]};
+    } else {
+      // OUTPUT(p_i, l_j): the pair's own shaft bounds every shadow ray of the submatrix.
+      result.leaf_output = !samples_splittable && !lights_splittable;
+      Submatrix& out = result.output;
+      out.sample_node = pair.sample;
+      out.sample_first = p.first;
+      out.sample_count = p.count;
+      out.light = pair.light;
+      out.light_leaf_count = l.leaf_count;
+      out.footprint_bytes = footprint;
+      ComputePotentialMeshChunk(ComputeBoundingShaft(p.bounds, l.bounds), chunk_bounds_, top_level_,
+                                out.potential_mesh_chunks);
+      result.shafts += 1;
+    }
+    return result;
+  }
+
+  // INITIALNODES: the cut of each tree at the configured depth, crossed.
+  std::vector<Pair> InitialNodes() const {
+    std::vector<std::uint32_t> sample_cut;
+    std::vector<std::pair<std::uint32_t, std::uint32_t>> stack = {{0, 0}};
+    while (!stack.empty()) {
+      auto [node, depth] = stack.back();
+      stack.pop_back();
+      const SampleNode& s = samples_.nodes[node];
+      if (s.IsLeaf() || depth >= options_.initial_sample_depth) {
+        sample_cut.push_back(node);
+      } else {
+        stack.push_back({s.child[1], depth + 1});
+        stack.push_back({s.child[0], depth + 1});
+      }
+    }
+    std::vector<LightNodeRef> light_cut;
+    std::vector<std::pair<LightNodeRef, std::uint32_t>> light_stack = {{lights_.Root(), 0}};
+    while (!light_stack.empty()) {
+      auto [ref, depth] = light_stack.back();
+      light_stack.pop_back();
+      const LightNodeInfo info = lights_.Node(ref);
+      if (info.is_leaf || depth >= options_.initial_light_depth) {
+        light_cut.push_back(ref);
+      } else {
+        light_stack.push_back({info.child[1], depth + 1});
+        light_stack.push_back({info.child[0], depth + 1});
+      }
+    }
+    std::vector<Pair> pairs;
+    pairs.reserve(sample_cut.size() * light_cut.size());
+    for (std::uint32_t s : sample_cut)
+      for (const LightNodeRef& l : light_cut) pairs.push_back({s, l});
+    return pairs;
+  }
+
+ private:
+  const SampleTree& samples_;
+  const LightHierarchy& lights_;
+  std::span<const Bounds3> chunk_bounds_;
+  std::span<const layout::BvhNode> top_level_;
+  const PartitionOptions& options_;
+};
+
+}  // namespace
+
+PartitionResult PartitionMatrix(const SampleTree& samples, const LightHierarchy& lights,
+                                std::span<const Bounds3> chunk_bounds,
+                                std::span<const layout::BvhNode> top_level,
+                                const PartitionOptions& options) {
+  OOC_CHECK(options.n_max >= 1);
+  ValidateTopLevelBvh(top_level, chunk_bounds.size());
+  PartitionResult result;
+  if (samples.empty() || lights.VplCount() == 0) return result;
+  Traversal traversal(samples, lights, chunk_bounds, top_level, options);
+
+  std::vector<Pair> active_list = traversal.InitialNodes();
+  result.stats.initial_pairs = active_list.size();
+  const std::uint32_t threads =
+      options.threads ? options.threads : std::max(1u, std::thread::hardware_concurrency());
+  std::size_t head = 0;  // active_list[head, end) is pending; processed pairs are dropped in bulk
+  std::vector<SplitResult> batch_results;
+  while (head < active_list.size()) {
+    const std::size_t batch = std::min<std::size_t>(options.n_max, active_list.size() - head);
+    batch_results.assign(batch, SplitResult{});
+    // SPLITNODES of the batch in parallel; results land by index, so the output order does not
+    // depend on scheduling.
+    std::atomic<std::size_t> next{0};
+    std::exception_ptr failure;
+    std::atomic<bool> failed{false};
+    auto worker = [&]() {
+      try {
+        for (std::size_t i; !failed.load(std::memory_order_relaxed) && (i = next.fetch_add(1)) < batch;)
+          batch_results[i] = traversal.SplitNodes(active_list[head + i]);
+      } catch (...) {
+        if (!failed.exchange(true)) failure = std::current_exception();
+      }
+    };
+    const std::uint32_t workers = std::uint32_t(std::min<std::size_t>(threads, batch));
+    if (workers <= 1) {
+      worker();
+    } else {
+      std::vector<std::thread> pool;
+      for (std::uint32_t t = 0; t < workers; ++t) pool.emplace_back(worker);
+      for (auto& t : pool) t.join();
+    }
+    if (failure) std::rethrow_exception(failure);
+
+    for (std::size_t i = 0; i < batch; ++i) {
+      SplitResult& r = batch_results[i];
+      result.stats.shafts += r.shafts;
+      result.stats.budget_splits += r.budget_split;
+      if (r.decision == Decision::kOutput) {
+        result.stats.leaf_outputs += r.leaf_output;
+        result.stats.max_footprint_bytes = std::max(result.stats.max_footprint_bytes, r.output.footprint_bytes);
+        result.submatrices.push_back(std::move(r.output));
+        if (result.submatrices.size() > kMaxSubmatrices)
+          ThrowResourceLimit("matrix partition produced more than " + std::to_string(kMaxSubmatrices) +
+                             " submatrices (the graph's 19-bit submatrix id): raise --device-budget "
+                             "or --chunk-triangles (fewer, larger mesh chunks)");
+      } else {
+        active_list.push_back(r.children[0]);
+        active_list.push_back(r.children[1]);
+      }
+    }
+    head += batch;
+    result.stats.pairs_processed += batch;
+    ++result.stats.batches;
+    if (head > (1u << 16) && head * 2 > active_list.size()) {
+      active_list.erase(active_list.begin(), active_list.begin() + std::ptrdiff_t(head));
+      head = 0;
+    }
+  }
+  LogDebug("PartitionMatrix: " + std::to_string(result.submatrices.size()) + " submatrices, " +
+           std::to_string(result.stats.pairs_processed) + " pairs in " +
+           std::to_string(result.stats.batches) + " batches");
+  return result;
+}
+
+}  // namespace ooc::prep

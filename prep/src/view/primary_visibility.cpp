@@ -1,0 +1,114 @@
+#include "ooc/prep/view/primary_visibility.h"
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <thread>
+
+#include <glm/geometric.hpp>
+
+#include "ooc/format/error.h"
+
+namespace ooc::prep {
+namespace {
+
+// A counter-based hash (PCG-style output mix): the jitter of a sample depends only on
+// (seed, pixel, index), never on thread scheduling.
+float Hash01(std::uint64_t seed, std::uint64_t a, std::uint64_t b) {
+  std::uint64_t x = seed * 0x9E3779B97F4A7C15ull ^ (a + 0x632BE59BD9B4E019ull) * 0xBF58476D1CE4E5B9ull ^ b * 0x94D049BB133111EBull;
+  x ^= x >> 31;
+  x *= 0xD6E8FEB86659FD93ull;
+  x ^= x >> 32;
+  return float(x >> 40) * (1.0f / 16777216.0f);
+}
+
+}  // namespace
+
+glm::vec3 CameraRayDirection(const Camera& c, std::uint32_t width, std::uint32_t height, float x, float y) {
+  const glm::vec3 forward = glm::normalize(c.target - c.eye);
+  const glm::vec3 right = glm::normalize(glm::cross(forward, c.up));
+  const glm::vec3 up = glm::cross(right, forward);
+  const float t = std::tan(0.5f * c.fov_deg * 3.14159265358979f / 180.0f);
+  const float aspect = float(width) / float(height);
+  const bool along_x = c.fov_axis == FovAxis::kX || (c.fov_axis == FovAxis::kSmaller && width <= height);
+  const float half_w = along_x ? t : t * aspect;
+  const float half_h = along_x ? t / aspect : t;
+  const float sx = (2.0f * x / float(width) - 1.0f) * half_w;
+  const float sy = (1.0f - 2.0f * y / float(height)) * half_h;
+  return forward + sx * right + sy * up;
+}
+
+PrimaryVisibility::PrimaryVisibility(const Camera& camera, std::uint32_t width, std::uint32_t height, std::uint32_t spp,
+                                     std::uint64_t seed)
+    : eye_(camera.eye), spp_(spp) {
+  // Stratify spp over a g × g grid (g = ceil(sqrt(spp))), one jittered sample per stratum.
+  const std::uint32_t grid = std::uint32_t(std::ceil(std::sqrt(double(spp))));
+  const std::size_t n = std::size_t(width) * height * spp;
+  dirs_.reserve(n);
+  pixels_.reserve(n);
+  for (std::uint32_t py = 0; py < height; ++py)
+    for (std::uint32_t px = 0; px < width; ++px) {
+      const std::uint32_t pixel = py * width + px;
+      for (std::uint32_t s = 0; s < spp; ++s) {
+        float u = 0.5f, v = 0.5f;
+        if (spp > 1) {
+          u = (float(s % grid) + Hash01(seed, pixel, 2 * s)) / float(grid);
+          v = (float(s / grid % grid) + Hash01(seed, pixel, 2 * s + 1)) / float(grid);
+        }
+        dirs_.push_back(glm::normalize(CameraRayDirection(camera, width, height, float(px) + u, float(py) + v)));
+        pixels_.push_back(pixel);
+      }
+    }
+  hits_.resize(n);
+}
+
+void PrimaryVisibility::TraceChunk(const GeometryChunk& chunk) {
+  const glm::vec3 eye[1] = {eye_};
+  if (TraceChunkClosestHits(chunk, eye, dirs_, hits_)) ++chunks_traced_;
+}
+
+std::vector<layout::SurfaceSample> PrimaryVisibility::Samples(const Scene& scene, PrimaryStats* stats) const {
+  std::vector<layout::SurfaceSample> samples;
+  PrimaryStats st;
+  st.rays = dirs_.size();
+  st.chunks_traced = chunks_traced_;
+  for (std::size_t r = 0; r < dirs_.size(); ++r) {
+    const ClosestHit& h = hits_[r];
+    if (h.prim == layout::kInvalidIndex) continue;
+    // A copy: a streamed scene reads the hit triangle from its file (one pread per sample).
+    const SceneTriangle tri = scene.triangle(h.prim);
+    const float b1 = h.u, b2 = h.v, b0 = 1.0f - b1 - b2;
+    // Interpolating the vertices keeps the point on the triangle's plane, which the shader's
+    // ray offsets rely on (eye + t·d drifts off it at large t).
+    const glm::vec3 p = b0 * tri.p[0] + b1 * tri.p[1] + b2 * tri.p[2];
+    glm::vec3 ng = glm::normalize(glm::cross(tri.p[1] - tri.p[0], tri.p[2] - tri.p[0]));
+    glm::vec3 ns = b0 * tri.n[0] + b1 * tri.n[1] + b2 * tri.n[2];
+    const float ns_len = glm::length(ns);
+    ns = ns_len > 1e-12f ? ns / ns_len : ng;
+    const glm::vec3 wo = -dirs_[r];
+    std::uint32_t material = tri.material & layout::kSampleMaterialMask;
+    if (glm::dot(ng, wo) < 0.0f) {
+      ng = -ng;
+      material |= layout::kSampleBackFace;
+    }
+    if (glm::dot(ns, ng) < 0.0f) ns = -ns;
+    layout::SurfaceSample smp{};
+    for (int k = 0; k < 3; ++k) {
+      smp.position[k] = p[k];
+      smp.normal[k] = ns[k];
+      smp.wo[k] = wo[k];
+    }
+    smp.material = material;
+    smp.pixel = pixels_[r];
+    smp.weight = 1.0f / float(spp_);
+    samples.push_back(smp);
+    ++st.hits;
+    const auto& m = scene.materials[tri.material];
+    if ((m.flags & layout::kMaterialEmissive) && (!(material & layout::kSampleBackFace) || (m.flags & layout::kMaterialDoubleSided)))
+      ++st.emitter_hits;
+  }
+  if (stats) *stats = st;
+  return samples;
+}
+
+}  // namespace ooc::prep

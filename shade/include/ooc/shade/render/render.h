@@ -1,0 +1,24 @@
+// `ooc-shade render`: seed Algorithm 3 (OUTOFCORESHADING) for one view of an archive.
+#pragma once
+
+#include <span>
+
+#include <nlohmann/json.hpp>
+
+#include "ooc/shade/render/render_options.h"
+
+namespace ooc::shade {
+
+// Renders options.view of options.archive through the out-of-core scheduler and writes the
+// EXR (and PNG/stats when asked). Returns the stats record (DESIGN §10). Throws ooc::Error:
+// kBadInput for a bad archive or graph, kResourceLimit when the budget cannot hold the largest
+// block, kUnsupported when no usable Vulkan device exists, kWriteFailure for outputs.
+nlohmann::json Render(const RenderOptions& options);
+
+// `ooc-shade plan`: Render's steps up to SEARCHTRAVELPATH (the same archive checks, device
+// sizes, reserve and BUILDGRAPH; options.output unused), then each of `strategies` searched and
+// predicted under both evictions, nothing shaded. Returns PlanRecord's record (plan.h) with the
+// device name, view, exact flag and cut state added. Throws as Render does.
+nlohmann::json Plan(const RenderOptions& options, std::span<const Strategy> strategies);
+
+}  // namespace ooc::shade

@@ -1,0 +1,122 @@
+// The Vulkan side of OUTOFCORESHADING: the ShadingBackend the scheduler drives. Blocks are read
+// from the archive by the host I/O thread, verified, and uploaded into device buffers counted
+// against the device budget; Visit records SAMPLELIGHTCUTS, VISIBILITYTEST and INTEGRATE.
+#pragma once
+
+#include <cstdint>
+#include <future>
+#include <map>
+#include <memory>
+#include <vector>
+
+#include "ooc/format/archive.h"
+#include "ooc/format/view_chunk.h"
+#include "ooc/shade/vulkan/compute_pipeline.h"
+#include "ooc/shade/core/cut_state.h"
+#include "ooc/shade/vulkan/device_memory.h"
+#include "ooc/shade/core/io_thread.h"
+#include "ooc/shade/core/scheduler.h"
+#include "ooc/shade/core/travel_graph.h"
+#include "ooc/shade/vulkan/vulkan_context.h"
+
+namespace ooc::shade {
+
+// One pass of SAMPLELIGHTCUTS over a submatrix: the submatrices the scheduler sees. Without
+// --exact each archive submatrix is one pass; with --exact a submatrix's VPLs are split into
+// passes of max_cut leaves, each its own scheduler submatrix (same samples, light block and
+// mesh blocks), so the per-submatrix state keeps the size prep budgeted for. The scheduler's
+// blocks are the archive's: light block l of the travel graph is archive light block l.
+struct ShadingPass {
+  std::uint32_t submatrix = 0;  // in the view
+  std::uint32_t exact_first = 0, exact_count = 0;
+  // Cut entries per sample that the pass's state holds (PassCutCapacity), and their bytes
+  // (CutEntryBytes: 2 for narrow entries, shading_layout.glsl).
+  std::uint32_t cut_capacity = 1;
+  std::uint32_t cut_entry_bytes = 4;
+};
+
+struct ShadingSetup {
+  const VulkanContext* context = nullptr;
+  DeviceBudget* budget = nullptr;
+  const ArchiveReader* archive = nullptr;
+  const ViewChunk* view = nullptr;
+  std::vector<ShadingPass> passes;
+  std::vector<std::size_t> light_block_entry;            // per light block: archive index
+  std::vector<std::vector<std::size_t>> mesh_block_entries;  // per mesh block: geometry chunk indices
+  const Buffer* samples = nullptr;
+  const Buffer* materials = nullptr;
+  const Buffer* accum = nullptr;
+  bool exact = false;
+  bool glossy = false;  // run the glossy kernel variants
+  // CutState::kRecomputed: the scratch the cut of the vertex being visited is rebuilt in (the
+  // largest pass's samples x capacity x entry bytes); the states are then occlusion bits. Null
+  // for kStored.
+  const Buffer* cut_scratch = nullptr;
+  float error = 0.01f;
+  float min_distance2 = 0;
+};
+
+// Upper bounds of the device bytes a light block, a mesh block and a pass's state allocate (the
+// travel graph's sizes), from the archive's payload sizes; `slack` is StorageBufferSlack, added
+// per buffer.
+std::uint64_t LightBlockDeviceBytes(const ArchiveReader& archive, std::size_t entry, std::uint64_t slack);
+std::uint64_t MeshBlockDeviceBytes(const ArchiveReader& archive, std::span<const std::size_t> geometry_entries,
+                                   std::uint64_t slack);
+// The bytes of one cut entry of a pass over a light block of `light_block_leaves` leaves: 2
+// (narrow entries: index, leaf and occluded bits) when the block has at most
+// kNarrowCutMaxLeaves leaves, so every index fits 14 bits; else 4 (the reference, with
+// kCutOccludedBit once occluded).
+std::uint32_t CutEntryBytes(std::uint32_t light_block_leaves);
+// cut_capacity entries of entry_bytes per sample.
+std::uint64_t PassStateBytes(std::uint32_t sample_count, std::uint32_t cut_capacity, std::uint32_t entry_bytes,
+                             std::uint64_t slack);
+// CutState::kRecomputed: one occlusion bit per cut entry, in whole 32-bit words per sample.
+std::uint64_t CutBitsStateBytes(std::uint32_t sample_count, std::uint32_t cut_capacity, std::uint64_t slack);
+// The cut entries a pass needs per sample: its leaves with --exact (at least 1), else the
+// light block's leaf count capped at max_cut (a lightcut never has more nodes than its tree has
+// leaves, so the cuts are the same as with max_cut entries); rounded up to even where the
+// entries are narrow (entry_bytes 2), so a sample's entries fill whole words. On the scenes of
+// docs/strategies.md most light blocks hold far fewer than 64 VPLs.
+std::uint32_t PassCutCapacity(bool exact, std::uint32_t exact_count, std::uint32_t light_block_leaves,
+                              std::uint32_t max_cut, std::uint32_t entry_bytes);
+
+class VulkanShadingBackend final : public ShadingBackend {
+ public:
+  explicit VulkanShadingBackend(ShadingSetup setup);
+  ~VulkanShadingBackend() override;
+
+  std::uint64_t BeginLoad(BlockId b, std::uint64_t bytes) override;
+  void WaitLoaded(BlockId b) override;
+  void Free(BlockId b) override;
+  void AllocateState(std::uint32_t pass, std::uint64_t bytes) override;
+  void FreeState(std::uint32_t pass) override;
+  void Visit(std::uint32_t vertex, bool first_of_submatrix, bool last_of_submatrix) override;
+  double IoBusySeconds() const override;
+
+  void SetGraph(const TravelGraph* graph) { graph_ = graph; }
+  std::uint64_t bytes_read() const { return bytes_read_; }
+  std::uint64_t bytes_uploaded() const { return uploader_.bytes_uploaded(); }
+  std::uint64_t traversal_failures() const { return traversal_failures_; }
+  const char* variant() const { return setup_.glossy ? "glossy" : "diffuse"; }
+
+ private:
+  struct Resident;
+  struct State;
+  Resident& Block(BlockId b);
+  // Verifies, decodes and repacks a block whose reads completed (on the I/O thread).
+  void PrepareBlock(Resident& r) const;
+
+  ShadingSetup setup_;
+  const TravelGraph* graph_ = nullptr;
+  IoThread io_;
+  std::uint32_t file_ = 0;
+  Uploader uploader_;
+  ComputePipeline lightcuts_, visibility_, integrate_;
+  ComputeBatch batch_;
+  Buffer dummy_;
+  std::map<std::uint32_t, std::unique_ptr<Resident>> blocks_;  // by TravelGraph::BlockKey
+  std::map<std::uint32_t, std::unique_ptr<State>> states_;     // by pass
+  std::uint64_t bytes_read_ = 0, traversal_failures_ = 0;
+};
+
+}  // namespace ooc::shade

@@ -1,0 +1,188 @@
+// Light-block access and the VPL contribution of prep/include/ooc/prep/lights/vpl.h, for the shading
+// kernels. A light block is a light-tree payload (layout::LightTreeHeader + SoA arrays) bound
+// as raw words; its node_index[2k + 1] is the representative leaf of node k (prep's
+// ExtractLightBlock orders children so that a node's first leaf is its power-proportional
+// representative, [Walter 2005]).
+//
+// Needs: `uint light_words[]` declared by the includer, ooc/format/layout.h.
+#ifndef OOC_SHADE_LIGHTS_GLSL
+#define OOC_SHADE_LIGHTS_GLSL
+
+const float kPi = 3.14159265358979;
+// Cone codes of prep/include/ooc/prep/lights/light_tree.h.
+const float kConeRefineBelow = -2.5;  // cos < this: a spot/directional VPL below, no bound
+
+uint LbWord(uint i) { return light_words[i]; }
+float LbFloat(uint i) { return uintBitsToFloat(light_words[i]); }
+uint LbLeafCount() { return LbWord(0u); }
+uint LbInternalCount() { return LbWord(1u); }
+// Word offsets of the arrays (the header stores byte offsets).
+uint LbArray(uint field) { return LbWord(field) >> 2; }
+vec3 LbVec3(uint field, uint index) {
+  uint o = LbArray(field) + 3u * index;
+  return vec3(LbFloat(o), LbFloat(o + 1u), LbFloat(o + 2u));
+}
+vec3 LeafEnergy(uint i) { return LbVec3(4u, i); }
+vec3 LeafPosition(uint i) { return LbVec3(5u, i); }
+vec3 LeafNormal(uint i) { return LbVec3(6u, i); }
+vec3 NodeEnergy(uint j) { return LbVec3(7u, j); }
+vec4 NodeCone(uint j) {
+  uint o = LbArray(8u) + 4u * j;
+  return vec4(LbFloat(o), LbFloat(o + 1u), LbFloat(o + 2u), LbFloat(o + 3u));
+}
+vec3 NodeLo(uint j) {
+  uint o = LbArray(9u) + 6u * j;
+  return vec3(LbFloat(o), LbFloat(o + 1u), LbFloat(o + 2u));
+}
+vec3 NodeHi(uint j) {
+  uint o = LbArray(9u) + 6u * j;
+  return vec3(LbFloat(o + 3u), LbFloat(o + 4u), LbFloat(o + 5u));
+}
+uint NodeChild(uint j, uint k) { return LbWord(LbArray(10u) + 2u * j + k); }
+uint NodeLeafCount(uint j) { return LbWord(LbArray(11u) + j); }
+// The representative leaf of an internal node (its first leaf).
+uint NodeRepresentative(uint j) { return LbWord(LbArray(12u) + 2u * (LbLeafCount() + j) + 1u); }
+// The representative leaf of any child reference.
+uint RepresentativeLeaf(uint ref) { return (ref & kLightLeafBit) != 0u ? (ref & ~kLightLeafBit) : NodeRepresentative(ref); }
+vec3 RefEnergy(uint ref) { return (ref & kLightLeafBit) != 0u ? LeafEnergy(ref & ~kLightLeafBit) : NodeEnergy(ref); }
+// Format 1.2's optional leaf_bounce array (header word 13 = its byte offset, flag in word 3):
+// whether the block has it, and a leaf's light-path bounce (0 = direct light).
+bool LbHasLeafBounce() { return (LbWord(3u) & kLightTreeLeafBounce) != 0u; }
+uint LeafBounce(uint i) { return LbWord(LbArray(13u) + i); }
+
+float Luminance(vec3 c) { return 0.2126 * c.x + 0.7152 * c.y + 0.0722 * c.z; }
+
+// vpl.h's octahedral code → unit vector.
+vec3 UnpackUnitVector(float code) {
+  uint c = uint(clamp(code, 0.0, 16777215.0));
+  float u = float(c >> 12) / 4095.0 * 2.0 - 1.0;
+  float v = float(c & 4095u) / 4095.0 * 2.0 - 1.0;
+  float z = 1.0 - abs(u) - abs(v);
+  if (z < 0.0) {
+    float pu = (1.0 - abs(v)) * (u >= 0.0 ? 1.0 : -1.0);
+    float pv = (1.0 - abs(u)) * (v >= 0.0 ? 1.0 : -1.0);
+    u = pu;
+    v = pv;
+  }
+  return normalize(vec3(u, v, z));
+}
+
+float SpotFalloff(float c, float cos_outer, float cos_inner) {
+  float s = 1.0 / max(0.001, cos_inner - cos_outer);
+  float t = clamp((c - cos_outer) * s, 0.0, 1.0);
+  return t * t;
+}
+float SpotSolidAngle(float cos_outer, float cos_inner) {
+  float s = 1.0 / max(0.001, cos_inner - cos_outer);
+  float ramp_end = cos_outer + 1.0 / s;
+  float integral = ramp_end <= 1.0 ? (1.0 / s) / 3.0 + (1.0 - ramp_end)
+                                   : s * s * (1.0 - cos_outer) * (1.0 - cos_outer) * (1.0 - cos_outer) / 3.0;
+  return 2.0 * kPi * integral;
+}
+
+// A receiver: position, shading normal (toward the viewer), direction to the viewer, BRDF.
+struct Receiver {
+  vec3 p;
+  vec3 n;
+  vec3 wo;
+  vec3 kd;        // Lambertian albedo
+  vec3 ks;        // glossy lobe weight (0: diffuse only)
+  float exponent; // Phong exponent of the glossy lobe
+};
+
+// The BRDF: Lambertian plus a normalised Phong lobe, (n + 2) / (2π) cos^n of the angle between
+// wi and the mirror direction of wo.
+vec3 EvalBrdf(Receiver r, vec3 wi) {
+  vec3 f = r.kd * (1.0 / kPi);
+#ifdef OOC_GLOSSY
+  if (r.exponent > 0.0) {
+    float c = max(0.0, dot(reflect(-r.wo, r.n), wi));
+    f += r.ks * ((r.exponent + 2.0) / (2.0 * kPi) * pow(c, r.exponent));
+  }
+#endif
+  return f;
+}
+// An upper bound of EvalBrdf over all directions (per channel).
+vec3 BrdfUpperBound(Receiver r) {
+  vec3 f = r.kd * (1.0 / kPi);
+#ifdef OOC_GLOSSY
+  if (r.exponent > 0.0) f += r.ks * ((r.exponent + 2.0) / (2.0 * kPi));
+#endif
+  return f;
+}
+
+// What one VPL (leaf) adds at r per unit of its energy, vpl.h's formulas with the geometry term
+// bounded: d² is clamped from below to min_distance2 (which bounds G by 1 / min_distance2).
+// Also returns the segment end for the shadow ray (the VPL's position, or the point on a
+// directional light's disc) and, through `unclamped`, the same without the bound.
+vec3 LeafUnitContribution(Receiver r, uint leaf, float min_distance2, out vec3 light_point, out float unclamped_scale) {
+  vec3 y = LeafPosition(leaf);
+  vec3 ny = LeafNormal(leaf);
+  light_point = y;
+  unclamped_scale = 1.0;
+  if (ny.x <= -2.0) {  // directional: normal = {-3, dir code, disc area}
+    vec3 dir = UnpackUnitVector(ny.y);
+    float cos_x = dot(r.n, -dir);
+    if (cos_x <= 0.0) return vec3(0.0);
+    float t = dot(y - r.p, -dir);
+    if (t <= 0.0) return vec3(0.0);
+    light_point = r.p - dir * t;
+    return EvalBrdf(r, -dir) * (cos_x / max(ny.z, 1e-30));
+  }
+  vec3 d = y - r.p;
+  float d2 = dot(d, d);
+  if (!(d2 > 0.0)) return vec3(0.0);
+  vec3 wi = d * inversesqrt(d2);
+  float cos_x = dot(r.n, wi);
+  if (cos_x <= 0.0) return vec3(0.0);
+  float emit;  // the emitter's angular factor per unit energy
+  if (ny.x >= 2.0) {  // spot: normal = {3 + cos_outer, cos_inner, axis code}
+    float cos_outer = ny.x - 3.0;
+    vec3 axis = UnpackUnitVector(ny.z);
+    emit = SpotFalloff(dot(axis, -wi), cos_outer, ny.y) / SpotSolidAngle(cos_outer, ny.y);
+  } else if (dot(ny, ny) < 0.25) {  // isotropic point light
+    emit = 1.0 / (4.0 * kPi);
+  } else {  // cosine emitter (area-light and bounce VPLs)
+    emit = max(0.0, dot(ny, -wi)) / kPi;
+  }
+  if (emit <= 0.0) return vec3(0.0);
+  float dc2 = max(d2, min_distance2);
+  unclamped_scale = dc2 / d2;
+  return EvalBrdf(r, wi) * (emit * cos_x / dc2);
+}
+
+// Walter's upper bound of a cluster's contribution per unit energy, with visibility bounded by
+// 1: BRDF bound × bound of cos at the receiver over the box × bound of the emitters' angular
+// factor from the normal cone / the minimum squared distance to the box (clamped like the
+// estimate). Returns a huge value for nodes that must be refined (spot / directional below).
+vec3 ClusterUnitBound(Receiver r, uint node, float min_distance2) {
+  vec4 cone = NodeCone(node);
+  if (cone.w < kConeRefineBelow) return vec3(3.0e38);
+  vec3 lo = NodeLo(node), hi = NodeHi(node);
+  // cos at the receiver: 0 when the whole box is behind the tangent plane, else 1.
+  vec3 far_corner = vec3(r.n.x > 0.0 ? hi.x : lo.x, r.n.y > 0.0 ? hi.y : lo.y, r.n.z > 0.0 ? hi.z : lo.z);
+  if (dot(r.n, far_corner - r.p) <= 0.0) return vec3(0.0);
+  vec3 nearest = clamp(r.p, lo, hi);
+  vec3 to = nearest - r.p;
+  float d2 = max(dot(to, to), min_distance2);
+  float emit = 1.0 / kPi;  // bounds both cosine (cos/π) and isotropic (1/4π) emitters
+  if (cone.w >= -1.0) {
+    // Angle between the cone axis and the direction from the box toward the receiver, less the
+    // cone's half-angle and the box's angular radius seen from the receiver.
+    vec3 c = 0.5 * (lo + hi);
+    vec3 v = r.p - c;
+    float dist = length(v);
+    float radius = 0.5 * length(hi - lo);
+    if (dist > radius && dist > 0.0) {
+      float psi = acos(clamp(dot(cone.xyz, v / dist), -1.0, 1.0));
+      float theta = acos(clamp(cone.w, -1.0, 1.0));
+      float beta = asin(clamp(radius / dist, 0.0, 1.0));
+      float gap = psi - theta - beta;
+      if (gap >= 0.5 * kPi) return vec3(0.0);
+      if (gap > 0.0) emit *= cos(gap);
+    }
+  }
+  return BrdfUpperBound(r) * (emit / d2);
+}
+
+#endif  // OOC_SHADE_LIGHTS_GLSL

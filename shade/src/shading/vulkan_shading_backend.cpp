@@ -1,0 +1,329 @@
+#include "ooc/shade/shading/vulkan_shading_backend.h"
+
+#include <chrono>
+#include <cstring>
+
+#include "ooc/format/chunks.h"
+#include "ooc/format/error.h"
+#include "ooc/format/layout.h"
+
+#include "shading_layout.glsl"
+
+namespace ooc::shaders {
+extern const std::span<const std::uint32_t> lightcuts_spirv;
+extern const std::span<const std::uint32_t> lightcuts_glossy_spirv;
+extern const std::span<const std::uint32_t> cut_visibility_spirv;
+extern const std::span<const std::uint32_t> cut_visibility_glossy_spirv;
+extern const std::span<const std::uint32_t> integrate_spirv;
+extern const std::span<const std::uint32_t> integrate_glossy_spirv;
+}  // namespace ooc::shaders
+
+namespace ooc::shade {
+namespace {
+
+constexpr std::uint32_t kShadingBindings = 10;
+
+ComputePipelineDesc Desc(const char* name, std::span<const std::uint32_t> spirv) {
+  ComputePipelineDesc d;
+  d.name = name;
+  d.spirv = spirv;
+  d.storage_buffer_count = kShadingBindings;
+  d.push_constant_bytes = sizeof(layout::ShadingParams);
+  return d;
+}
+
+}  // namespace
+
+// A block in core: the host copy being read and prepared, then its device buffers.
+struct VulkanShadingBackend::Resident {
+  BlockId id;
+  std::vector<std::size_t> entries;          // archive chunks: one light block, or a mesh block's geometry chunks
+  std::vector<std::vector<std::byte>> host;  // one payload per entry, as read
+  // Filled on the I/O thread once every read is in (PrepareBlock): verified, decoded and, for a
+  // mesh block, repacked into the four arrays the kernels bind.
+  std::vector<layout::BvhNode> nodes;
+  std::vector<std::uint32_t> refs;
+  std::vector<layout::Triangle> triangles;
+  std::vector<layout::MeshChunkRecord> records;
+  std::uint64_t bytes_read = 0;
+  std::size_t pending = 0;  // reads not completed; touched only by the (one) I/O thread after BeginLoad
+  std::exception_ptr error;
+  std::promise<void> prepared;
+  std::future<void> ready;
+  bool uploaded = false;
+  std::uint64_t upload_value = 0;
+  // Light block: its words. Mesh block: nodes, refs, triangles, chunk records.
+  Buffer words, nodes_buf, refs_buf, triangles_buf, chunks_buf;
+  std::uint32_t chunk_count = 0;
+};
+
+struct VulkanShadingBackend::State {
+  Buffer cuts;
+};
+
+std::uint64_t LightBlockDeviceBytes(const ArchiveReader& archive, std::size_t entry, std::uint64_t slack) {
+  return archive.PayloadBytes(entry) + slack;
+}
+
+std::uint64_t MeshBlockDeviceBytes(const ArchiveReader& archive, std::span<const std::size_t> geometry_entries,
+                                   std::uint64_t slack) {
+  // The block's node, ref and triangle arrays together are smaller than the chunks' payloads
+  // (which hold them plus a header and padding); one record of 48 B per chunk; four buffers.
+  std::uint64_t bytes = 4 * slack;
+  for (std::size_t e : geometry_entries) bytes += archive.PayloadBytes(e) + sizeof(layout::MeshChunkRecord);
+  return bytes;
+}
+
+std::uint32_t CutEntryBytes(std::uint32_t light_block_leaves) {
+  return light_block_leaves <= layout::kNarrowCutMaxLeaves ? 2 : 4;
+}
+
+std::uint64_t PassStateBytes(std::uint32_t sample_count, std::uint32_t cut_capacity, std::uint32_t entry_bytes,
+                             std::uint64_t slack) {
+  return std::uint64_t(sample_count) * cut_capacity * entry_bytes + slack;
+}
+
+std::uint64_t CutBitsStateBytes(std::uint32_t sample_count, std::uint32_t cut_capacity, std::uint64_t slack) {
+  const std::uint64_t words = (std::uint64_t(cut_capacity) + layout::kCutBitsPerWord - 1) / layout::kCutBitsPerWord;
+  return std::uint64_t(sample_count) * words * 4 + slack;
+}
+
+std::uint32_t PassCutCapacity(bool exact, std::uint32_t exact_count, std::uint32_t light_block_leaves,
+                              std::uint32_t max_cut, std::uint32_t entry_bytes) {
+  const std::uint32_t capacity = std::max<std::uint32_t>(1, exact ? exact_count : std::min(light_block_leaves, max_cut));
+  return entry_bytes == 2 ? capacity + (capacity & 1u) : capacity;
+}
+
+VulkanShadingBackend::VulkanShadingBackend(ShadingSetup setup)
+    : setup_(std::move(setup)),
+      uploader_(*setup_.context, *setup_.budget),
+      lightcuts_(*setup_.context, Desc("lightcuts", setup_.glossy ? shaders::lightcuts_glossy_spirv : shaders::lightcuts_spirv)),
+      visibility_(*setup_.context, Desc("cut_visibility", setup_.glossy ? shaders::cut_visibility_glossy_spirv
+                                                                           : shaders::cut_visibility_spirv)),
+      integrate_(*setup_.context, Desc("integrate", setup_.glossy ? shaders::integrate_glossy_spirv : shaders::integrate_spirv)),
+      batch_(*setup_.context),
+      dummy_(*setup_.context, *setup_.budget, 256, BufferKind::kStorage, "unbound binding") {
+  file_ = io_.OpenFile(setup_.archive->name());
+}
+
+VulkanShadingBackend::~VulkanShadingBackend() {
+  // Reads in flight write into Resident::host; let them finish before the blocks go.
+  io_.Drain();
+}
+
+VulkanShadingBackend::Resident& VulkanShadingBackend::Block(BlockId b) {
+  auto it = blocks_.find(graph_->BlockKey(b));
+  OOC_CHECK(it != blocks_.end());
+  return *it->second;
+}
+
+void VulkanShadingBackend::PrepareBlock(Resident& r) const {
+  // Runs on the I/O thread, so checksumming, decoding and repacking a block overlap the kernels
+  // of the vertex being visited instead of delaying the scheduler thread.
+  for (std::size_t k = 0; k < r.entries.size(); ++k) {
+    setup_.archive->VerifyPayload(r.entries[k], r.host[k]);
+    r.bytes_read += r.host[k].size();
+  }
+  if (r.id.kind == BlockKind::kLight) {
+    // The decoder validates every offset and child reference, so the kernels can trust it.
+    const std::string where = setup_.archive->Where(r.entries[0]);
+    const LightTree t = DecodeLightTree(r.host[0], where);
+    // The passes were sized from the archive index's leaf count (exact passes' leaf ranges,
+    // cut capacities): a tree that disagrees would make the kernels read past its arrays.
+    const std::uint64_t indexed = setup_.archive->entry(r.entries[0]).item_count;
+    if (t.leaf_count() != indexed)
+      ThrowBadInput(where + ": the light tree has " + std::to_string(t.leaf_count()) + " leaves, the archive index says " +
+                    std::to_string(indexed));
+    // The state's cut words keep kCutOccludedBit free of node indices (shading_layout.glsl).
+    if (t.leaf_count() >= layout::kCutOccludedBit || t.internal_count() >= layout::kCutOccludedBit)
+      ThrowUnsupported(where + ": light block of " + std::to_string(t.leaf_count()) +
+                       " leaves; at most 2^30 - 1 are supported");
+    // Narrow entries (chosen from the leaf count) hold 14-bit node indices too.
+    if (t.leaf_count() <= layout::kNarrowCutMaxLeaves && t.internal_count() > layout::kNarrowCutMaxLeaves)
+      ThrowBadInput(where + ": the light tree has " + std::to_string(t.internal_count()) + " internal nodes for " +
+                    std::to_string(t.leaf_count()) + " leaves");
+    return;
+  }
+  for (std::size_t k = 0; k < r.entries.size(); ++k) {
+    const GeometryChunk c = DecodeGeometryChunk(r.host[k], setup_.archive->Where(r.entries[k]));
+    layout::MeshChunkRecord rec{};
+    rec.node_count = std::uint32_t(c.nodes.size());
+    rec.node_base = std::uint32_t(r.nodes.size());
+    rec.ref_base = std::uint32_t(r.refs.size());
+    rec.triangle_base = std::uint32_t(r.triangles.size());
+    for (int a = 0; a < 3; ++a) {
+      rec.lo[a] = c.bounds.lo[a];
+      rec.hi[a] = c.bounds.hi[a];
+    }
+    r.records.push_back(rec);
+    r.nodes.insert(r.nodes.end(), c.nodes.begin(), c.nodes.end());
+    r.refs.insert(r.refs.end(), c.refs.begin(), c.refs.end());
+    r.triangles.insert(r.triangles.end(), c.triangles.begin(), c.triangles.end());
+  }
+  r.host.clear();
+  r.host.shrink_to_fit();
+}
+
+std::uint64_t VulkanShadingBackend::BeginLoad(BlockId b, std::uint64_t /*bytes*/) {
+  OOC_CHECK(graph_ != nullptr);
+  auto owned = std::make_unique<Resident>();
+  Resident& r = *owned;
+  r.id = b;
+  if (b.kind == BlockKind::kLight) {
+    r.entries = {setup_.light_block_entry[b.index]};
+  } else {
+    r.entries = setup_.mesh_block_entries[b.index];
+  }
+  r.ready = r.prepared.get_future();
+  const std::uint32_t key = graph_->BlockKey(b);
+  blocks_[key] = std::move(owned);
+  // ASYNCHRONOUSLYLOADBLOCK: the I/O thread reads the payloads while kernels run; the last
+  // read's callback prepares the block there too. Callbacks run one at a time on that thread.
+  r.host.resize(r.entries.size());
+  r.pending = r.entries.size();
+  auto finish = [this, &r]() {
+    if (!r.error) {
+      try {
+        PrepareBlock(r);
+      } catch (...) {
+        r.error = std::current_exception();
+      }
+    }
+    if (r.error) {
+      r.prepared.set_exception(r.error);
+    } else {
+      r.prepared.set_value();
+    }
+  };
+  if (r.entries.empty()) {
+    finish();
+    return key;
+  }
+  for (std::size_t k = 0; k < r.entries.size(); ++k) {
+    const std::size_t e = r.entries[k];
+    r.host[k].resize(setup_.archive->PayloadBytes(e));
+    io_.ReadThen(file_, setup_.archive->PayloadOffset(e), r.host[k].size(), r.host[k].data(),
+                 [&r, finish](std::exception_ptr error) {
+                   if (error && !r.error) r.error = error;
+                   if (--r.pending == 0) finish();
+                 });
+  }
+  return key;
+}
+
+void VulkanShadingBackend::WaitLoaded(BlockId b) {
+  Resident& r = Block(b);
+  if (r.uploaded) return;
+  r.ready.get();  // rethrows the read's or the decoder's ooc::Error
+  bytes_read_ += r.bytes_read;
+  const VulkanContext& ctx = *setup_.context;
+  DeviceBudget& budget = *setup_.budget;
+  if (b.kind == BlockKind::kLight) {
+    r.words = Buffer(ctx, budget, r.host[0].size(), BufferKind::kStorage, "light block");
+    r.upload_value = uploader_.Upload(r.words, 0, std::span<const std::byte>(r.host[0]));
+    r.host.clear();
+    r.host.shrink_to_fit();
+  } else {
+    r.chunk_count = std::uint32_t(r.records.size());
+    r.nodes_buf = Buffer(ctx, budget, r.nodes.size() * sizeof(layout::BvhNode), BufferKind::kStorage, "mesh block nodes");
+    r.refs_buf = Buffer(ctx, budget, r.refs.size() * 4, BufferKind::kStorage, "mesh block refs");
+    r.triangles_buf =
+        Buffer(ctx, budget, r.triangles.size() * sizeof(layout::Triangle), BufferKind::kStorage, "mesh block triangles");
+    r.chunks_buf =
+        Buffer(ctx, budget, r.records.size() * sizeof(layout::MeshChunkRecord), BufferKind::kStorage, "mesh block chunks");
+    std::uint64_t v = 0;
+    v = std::max(v, uploader_.Upload(r.nodes_buf, 0, std::span<const layout::BvhNode>(r.nodes)));
+    v = std::max(v, uploader_.Upload(r.refs_buf, 0, std::span<const std::uint32_t>(r.refs)));
+    v = std::max(v, uploader_.Upload(r.triangles_buf, 0, std::span<const layout::Triangle>(r.triangles)));
+    v = std::max(v, uploader_.Upload(r.chunks_buf, 0, std::span<const layout::MeshChunkRecord>(r.records)));
+    r.upload_value = v;
+    r.nodes = {};
+    r.refs = {};
+    r.triangles = {};
+    r.records = {};
+  }
+  r.uploaded = true;
+}
+
+void VulkanShadingBackend::Free(BlockId b) { blocks_.erase(graph_->BlockKey(b)); }
+
+void VulkanShadingBackend::AllocateState(std::uint32_t pass, std::uint64_t /*bytes*/) {
+  const auto& sub = setup_.view->submatrices[setup_.passes[pass].submatrix];
+  const ShadingPass& p = setup_.passes[pass];
+  const VkDeviceSize entries = VkDeviceSize(sub.sample_count) * p.cut_capacity;
+  auto s = std::make_unique<State>();
+  const VkDeviceSize bytes = setup_.cut_scratch ? CutBitsStateBytes(sub.sample_count, p.cut_capacity, 0)
+                                                : entries * p.cut_entry_bytes;
+  s->cuts = Buffer(*setup_.context, *setup_.budget, std::max<VkDeviceSize>(bytes, 4), BufferKind::kStorage,
+                   setup_.cut_scratch ? "occlusion bits" : "lightcuts");
+  states_[pass] = std::move(s);
+}
+
+void VulkanShadingBackend::FreeState(std::uint32_t pass) { states_.erase(pass); }
+
+void VulkanShadingBackend::Visit(std::uint32_t vertex, bool first, bool last) {
+  const TravelVertex& v = graph_->vertices[vertex];
+  const ShadingPass& pass = setup_.passes[v.submatrix];
+  const auto& sub = setup_.view->submatrices[pass.submatrix];
+  if (sub.sample_count == 0) return;
+  Resident& light = Block(LightBlockId(graph_->submatrix_light_block[v.submatrix]));
+  State& state = *states_.at(v.submatrix);
+  Resident* mesh = v.mesh_block == kNoMeshBlock ? nullptr : &Block(MeshBlockId(v.mesh_block));
+
+  layout::ShadingParams p{};
+  p.sample_first = sub.sample_first;
+  p.sample_count = sub.sample_count;
+  p.max_cut = pass.cut_capacity;
+  p.root = sub.light_root;
+  p.exact_first = pass.exact_first;
+  p.exact_count = pass.exact_count;
+  p.flags = (setup_.exact ? layout::kShadingExact : 0u) | (pass.cut_entry_bytes == 2 ? layout::kShadingNarrowCut : 0u) |
+            (setup_.cut_scratch ? layout::kShadingCutBits : 0u) | (first ? layout::kShadingFirstVisit : 0u);
+  p.error = setup_.error;
+  p.min_distance2 = setup_.min_distance2;
+  p.end_epsilon = 1e-4f;
+  const BufferBinding unbound(dummy_);
+  // Stored cuts: the state at binding 3. Recomputed: the scratch at 3, the state's bits at 9.
+  const bool recompute = setup_.cut_scratch != nullptr;
+  BufferBinding bindings[kShadingBindings] = {
+      BufferBinding(*setup_.samples), BufferBinding(*setup_.materials), BufferBinding(light.words),
+      recompute ? BufferBinding(*setup_.cut_scratch) : BufferBinding(state.cuts),
+      BufferBinding(*setup_.accum),   unbound, unbound, unbound, unbound,
+      recompute ? BufferBinding(state.cuts) : unbound};
+  const VulkanContext& ctx = *setup_.context;
+  if (first || recompute) {
+    const WorkgroupGrid g = MakeWorkgroupGrid(ctx, sub.sample_count, layout::kShadingLocalSize);
+    p.group_count = g.group_count;
+    p.group_multiplier = g.multiplier;
+    batch_.Dispatch(lightcuts_, bindings, p, g);
+    batch_.ComputeBarrier();
+  }
+  if (mesh && mesh->chunk_count > 0) {
+    bindings[5] = BufferBinding(mesh->nodes_buf);
+    bindings[6] = BufferBinding(mesh->refs_buf);
+    bindings[7] = BufferBinding(mesh->triangles_buf);
+    bindings[8] = BufferBinding(mesh->chunks_buf);
+    p.chunk_count = mesh->chunk_count;
+    const WorkgroupGrid g = MakeWorkgroupGrid(ctx, std::uint64_t(sub.sample_count) * pass.cut_capacity, layout::kShadingLocalSize);
+    p.group_count = g.group_count;
+    p.group_multiplier = g.multiplier;
+    batch_.Dispatch(visibility_, bindings, p, g);
+    batch_.ComputeBarrier();
+    for (int k = 5; k < 9; ++k) bindings[k] = unbound;
+  }
+  if (last) {
+    const WorkgroupGrid g = MakeWorkgroupGrid(ctx, sub.sample_count, layout::kShadingLocalSize);
+    p.group_count = g.group_count;
+    p.group_multiplier = g.multiplier;
+    batch_.Dispatch(integrate_, bindings, p, g);
+    batch_.ComputeBarrier();
+  }
+  std::vector<SemaphoreWait> waits;
+  waits.push_back(uploader_.WaitFor(light.upload_value));
+  if (mesh) waits.push_back(uploader_.WaitFor(mesh->upload_value));
+  batch_.SubmitAndWait(waits);
+}
+
+double VulkanShadingBackend::IoBusySeconds() const { return io_.stats().busy_seconds; }
+
+}  // namespace ooc::shade

@@ -1,0 +1,138 @@
+// SEARCHTRAVELPATH: the strategy names, the auto rule and the dispatch to each strategy.
+#include "ooc/shade/strategies/strategy.h"
+
+#include <algorithm>
+#include <cmath>
+#include <string>
+
+#include "ooc/format/error.h"
+#include "strategy_internal.h"
+
+namespace ooc::shade {
+namespace detail {
+
+PredictedPath BestDeterministicPath(const TravelGraph& graph, const StrategyParams& params) {
+  const BufferSimulatorOptions options = SimulatorOptions(params);
+  PredictedPath best{LocalSearch(graph, params), Strategy::kLocal, 0};
+  const std::optional<SimulationStats> local = PredictPath(graph, best.path, options);
+  OOC_CHECK(local.has_value());
+  best.bytes = local->bytes_loaded;
+  std::vector<std::uint32_t> naive = NaiveOne(graph, params);
+  const std::optional<SimulationStats> predicted = PredictPath(graph, naive, options);
+  OOC_CHECK(predicted.has_value());
+  if (predicted->bytes_loaded < best.bytes) best = {std::move(naive), Strategy::kNaive1, predicted->bytes_loaded};
+  // Sweep keeps only a path the simulator accepted, and says what it predicted for it.
+  std::uint64_t swept = 0;
+  std::vector<std::uint32_t> sweep = Sweep(graph, params, &swept);
+  if (swept < best.bytes) best = {std::move(sweep), Strategy::kSweep, swept};
+  return best;
+}
+
+}  // namespace detail
+
+Strategy ParseStrategy(std::string_view name) {
+  for (Strategy s : {Strategy::kNaive1, Strategy::kNaive2, Strategy::kMst, Strategy::kLocal, Strategy::kAnt,
+                     Strategy::kSweep, Strategy::kRandom, Strategy::kAuto}) {
+    if (name == StrategyName(s)) return s;
+  }
+  ThrowBadArguments("--strategy '" + std::string(name) +
+                    "': unknown; expected naive1, naive2, mst, local, ant, sweep, random or auto");
+}
+
+const char* StrategyName(Strategy strategy) {
+  switch (strategy) {
+    case Strategy::kNaive1:
+      return "naive1";
+    case Strategy::kNaive2:
+      return "naive2";
+    case Strategy::kMst:
+      return "mst";
+    case Strategy::kLocal:
+      return "local";
+    case Strategy::kAnt:
+      return "ant";
+    case Strategy::kSweep:
+      return "sweep";
+    case Strategy::kRandom:
+      return "random";
+    case Strategy::kAuto:
+      return "auto";
+  }
+  return "unknown";
+}
+
+// The auto rule, measured with bench/strategy_bench.py (docs/strategies.md): the simulator's
+// prediction is exact, so of the two fast strategies the one predicted to load less is taken —
+// local on most budgets, naive1 where the budget holds little more than one vertex (a submatrix
+// at a time is then the best order); where that still loads well above the compulsory, ant cut
+// the I/O further at a search cost of about 100 µs per vertex, worth it up to
+// kAutoAntMaxVertices vertices.
+constexpr double kAutoAntAboveAmplification = 1.5;
+constexpr std::uint32_t kAutoAntMaxVertices = 200000;
+
+namespace {
+
+// The auto rule on BestDeterministicPath's result.
+Strategy AutoChoice(const TravelGraph& graph, const detail::PredictedPath& best) {
+  const double unique = double(std::max<std::uint64_t>(1, graph.TotalBlockBytes()));
+  if (graph.vertex_count() <= kAutoAntMaxVertices && double(best.bytes) > kAutoAntAboveAmplification * unique)
+    return Strategy::kAnt;
+  return best.strategy;
+}
+
+}  // namespace
+
+Strategy ResolveStrategy(Strategy strategy, const TravelGraph& graph, const StrategyParams& params) {
+  if (strategy != Strategy::kAuto) return strategy;
+  if (graph.vertex_count() == 0) return Strategy::kLocal;
+  return AutoChoice(graph, detail::BestDeterministicPath(graph, params));
+}
+
+void ValidateStrategyParams(const StrategyParams& p) {
+  auto bad = [](const char* flag, const std::string& why) { ThrowBadArguments(std::string(flag) + ": " + why); };
+  if (p.ants < 1) bad("--ants", "must be at least 1");
+  if (p.ant_iterations < 1) bad("--ant-iterations", "must be at least 1");
+  if (p.subgraph_size < 2 || p.subgraph_size > 4096) bad("--subgraph-size", "must be in [2, 4096]");
+  auto non_negative = [&](const char* flag, double x) {
+    if (!std::isfinite(x) || x < 0) bad(flag, "must be finite and >= 0");
+  };
+  non_negative("--alpha", p.alpha);
+  non_negative("--beta", p.beta);
+  non_negative("--theta", p.theta);
+  non_negative("--gamma", p.gamma);
+  if (!std::isfinite(p.evaporation) || p.evaporation < 0 || p.evaporation > 1) bad("--evaporation", "must be in [0, 1]");
+}
+
+std::vector<std::uint32_t> SearchTravelPath(const TravelGraph& graph, Strategy strategy,
+                                            const StrategyParams& params, Strategy* chosen) {
+  if (strategy == Strategy::kAuto && graph.vertex_count() > 0) {
+    detail::PredictedPath best = detail::BestDeterministicPath(graph, params);
+    const Strategy pick = AutoChoice(graph, best);
+    if (chosen) *chosen = pick;
+    return pick == Strategy::kAnt ? detail::AntColonyFrom(graph, params, std::move(best.path)) : std::move(best.path);
+  }
+  const Strategy resolved = ResolveStrategy(strategy, graph, params);
+  if (chosen) *chosen = resolved;
+  switch (resolved) {
+    case Strategy::kNaive1:
+      return NaiveOne(graph, params);
+    case Strategy::kNaive2:
+      return NaiveTwo(graph, params);
+    case Strategy::kMst:
+      return Mst(graph, params);
+    case Strategy::kLocal:
+      return LocalSearch(graph, params);
+    case Strategy::kAnt:
+      return AntColony(graph, params);
+    case Strategy::kSweep:
+      return Sweep(graph, params);
+    case Strategy::kRandom:
+      return RandomOrder(graph, params);
+    case Strategy::kAuto:
+      break;
+  }
+  OOC_CHECK(false);
+  return {};
+}
+
+}  // namespace ooc::shade
