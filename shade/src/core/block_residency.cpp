@@ -1,4 +1,4 @@
-// The in-core buffer of seed Algorithm 3: descriptors, locks, eviction (LRU or MIN) and the budget.
+// The in-core buffer of the paper's Algorithm 3: descriptors, locks, eviction (LRU or MIN), budget.
 #include "ooc/shade/core/block_residency.h"
 
 #include <algorithm>

@@ -1,5 +1,5 @@
-// The buffer simulator of seed §3.1.2: an exact replay of scheduler.cpp over the accounting of
-// block_residency.cpp (see buffer_simulator.h).
+// The buffer simulator of the paper's "Non-deterministic Strategies": an exact replay of
+// scheduler.cpp over the accounting of block_residency.cpp (see buffer_simulator.h).
 #include "ooc/shade/core/buffer_simulator.h"
 
 #include <algorithm>

@@ -1,4 +1,4 @@
-// The host I/O thread (seed §3, Algorithm 3's I/O stream on the host side): pread into
+// The host I/O thread (the host side of the I/O stream of the paper's Algorithm 3): pread into
 // caller-provided memory, with busy-time accounting.
 #include "ooc/shade/core/io_thread.h"
 

@@ -1,4 +1,4 @@
-// OUTOFCORESHADING, seed Algorithm 3 (see scheduler.h for where and why it departs from the
+// OUTOFCORESHADING, Algorithm 3 of the paper (see scheduler.h for where and why it departs from the
 // listing).
 #include "ooc/shade/core/scheduler.h"
 

@@ -1,4 +1,5 @@
-// BUILDGRAPH and the neighbour search of seed §1.3 and §3.2.
+// BUILDGRAPH and the neighbour search of the paper ("Data Layout of the Graph", "Neighbor
+// Searching in Graph").
 #include "ooc/shade/core/travel_graph.h"
 
 #include <algorithm>

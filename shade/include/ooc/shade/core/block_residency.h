@@ -1,8 +1,8 @@
-// The in-core buffer bookkeeping of seed Algorithm 3: which blocks are on the device, which are
-// being loaded, which are locked, the LRU of the evictable ones, and the byte budget.
+// The in-core buffer bookkeeping of Algorithm 3 of the paper: which blocks are on the device,
+// which are being loaded, which are locked, the LRU of the evictable ones, and the byte budget.
 //
-// Every block has the seed's 64-bit descriptor (§1.1, ooc/format/descriptor.h), kept true at
-// all times:
+// Every block has the paper's 64-bit descriptor ("Data Layout of Chunks/Blocks",
+// ooc/format/descriptor.h), kept true at all times:
 //   address         the device offset or handle the backend gave the block while it is in core
 //                   (loading or resident); 0 when it is not;
 //   I/O lock        set from BeginLoad until CompleteLoad (a load is in flight);

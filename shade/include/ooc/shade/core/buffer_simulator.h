@@ -1,6 +1,6 @@
-// The buffer simulator of seed §3.1.2 (Algorithms 5 and 6: SWAPIN, buffer.INITIALIZE): it
-// "acts similarly as the true buffer except it does not actually handle memory but emulates a
-// successive virtual space".
+// The buffer simulator of the paper's "Non-deterministic Strategies" (Algorithms 5 and 6: SWAPIN,
+// buffer.INITIALIZE): it "acts similarly as the true buffer except it does not actually handle
+// memory but emulates a successive virtual space".
 //
 // Here it is exact: it replays the scheduler of scheduler.cpp (Algorithm 3 with NEXTIO's
 // prefetch, HASENOUGHBUFFER, LOCKBLOCK / UNLOCKBLOCK, per-submatrix state from the submatrix's
@@ -17,7 +17,7 @@
 // depends only on the path so far and on which submatrices still have vertices to come (known:
 // the path is a permutation), so nothing is ever revised.
 //
-// In-core vertices (seed: "u_incore_list <- SWAPIN(u_current)"): the swapped-in vertices whose
+// In-core vertices (the paper: "u_incore_list <- SWAPIN(u_current)"): the swapped-in vertices whose
 // two blocks have stayed in core since their own swap-in. The simulator keeps their count |W|
 // and, per block, how many of them use it, which is all the DISTANCE sums of Algorithms 5-6 need:
 // for a candidate c of light block l and mesh block j,

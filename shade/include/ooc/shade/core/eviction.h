@@ -1,7 +1,7 @@
 // Which evictable block the in-core buffer gives up when a load needs room (Algorithm 3's
-// ASYNCHRONOUSLYLOADBLOCK; seed §3 names an LRU).
+// ASYNCHRONOUSLYLOADBLOCK; the paper's "Out-of-core Shading" names an LRU).
 //
-//   lru  the least recently used: the seed's choice, which needs no knowledge of the future.
+//   lru  the least recently used: the paper's choice, which needs no knowledge of the future.
 //   min  the one whose next use on the travel path is farthest away, blocks never used again
 //        first (Belady's MIN). SEARCHTRAVELPATH fixes the whole path before Algorithm 3 runs, so
 //        the future is known exactly and nothing has to be guessed. With blocks of one size MIN

@@ -1,6 +1,6 @@
-// The host I/O thread of seed §3 (the "I/O stream" of Algorithm 3): it reads byte ranges of
-// archive files into memory the caller provides (a staging buffer the transfer queue then
-// uploads) while the caller goes on computing.
+// The host I/O thread of the paper's "Out-of-core Shading" (the "I/O stream" of Algorithm 3): it
+// reads byte ranges of archive files into memory the caller provides (a staging buffer the
+// transfer queue then uploads) while the caller goes on computing.
 //
 // One thread, a FIFO queue of requests, completion by future or by callback. Reads use
 // pread(2) in a loop (EINTR retried, partial reads continued). The thread measures the time it

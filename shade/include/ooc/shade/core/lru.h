@@ -1,6 +1,6 @@
-// The Least Recently Used list of unlocked in-core blocks (seed §3, after Algorithm 3): when a
-// block must be loaded and free space is short, the least recently used unlocked blocks are
-// evicted first.
+// The Least Recently Used list of unlocked in-core blocks (the paper's "Out-of-core Shading",
+// after Algorithm 3): when a block must be loaded and free space is short, the least recently
+// used unlocked blocks are evicted first.
 //
 // Keys are dense block keys 0 .. key_count-1 (TravelGraph::BlockKey). An intrusive doubly
 // linked list over two arrays: Touch, Remove, PopLeastRecentlyUsed and Contains are O(1) and

@@ -1,6 +1,6 @@
-// OUTOFCORESHADING, seed Algorithm 3: visit the travel path's vertices in order, each with its
-// light block and mesh block in core and locked, while the blocks of the following vertices
-// load in the background as far as the budget allows.
+// OUTOFCORESHADING, Algorithm 3 of the paper: visit the travel path's vertices in order, each
+// with its light block and mesh block in core and locked, while the blocks of the following
+// vertices load in the background as far as the budget allows.
 //
 //   u_visit <- NEXTVISIT; SYNCHRONOUSLYLOADBLOCK(u_visit); LOCKBLOCK(u_visit)
 //   while u_visit != NULL:
@@ -14,7 +14,7 @@
 //
 // This code is written against ShadingBackend, not Vulkan, so it runs with a fake in tests.
 // Where it differs from the listing, and why:
-// - Eviction is the seed's LRU or, with SchedulerOptions::eviction = kMin, Belady's MIN over the
+// - Eviction is the paper's LRU or, with SchedulerOptions::eviction = kMin, Belady's MIN over the
 //   known path (eviction.h). Under kMin, NEXTIO also stops where a prefetch would evict a block
 //   needed sooner than a locked one (PrefetchDoesNoHarm, eviction.h); CHECKBLOCK then loads the
 //   vertex in its turn.
@@ -23,11 +23,12 @@
 // - A vertex that NEXTIO could not schedule before its turn (the buffer was full of locked
 //   blocks) is loaded synchronously by CHECKBLOCK once the previous vertex is unlocked; the
 //   listing would wait forever there.
-// - Per-submatrix state (the samples' cuts with their occluded flags, seed §3: visibility is
-//   the AND over the submatrix's mesh blocks) is allocated when the submatrix's first vertex on the path is scheduled for
-//   loading and freed after its last vertex ran. It is never evicted, so it is counted in
-//   HASENOUGHBUFFER and in the budget. Since the strategy decides how many states live at
-//   once, the path is checked up front against the budget (kResourceLimit).
+// - Per-submatrix state (the samples' cuts with their occluded flags; in the paper's "Out-of-core
+//   Shading" visibility is the AND over the submatrix's mesh blocks) is allocated when the
+//   submatrix's first vertex on the path is scheduled for loading and freed after its last
+//   vertex ran. It is never evicted, so it is counted in HASENOUGHBUFFER and in the budget.
+//   Since the strategy decides how many states live at once, the path is checked up front
+//   against the budget (kResourceLimit).
 #pragma once
 
 #include <cstdint>
@@ -48,7 +49,7 @@ struct SchedulerOptions {
   // At most this many vertices scheduled ahead of the one being visited (bounds the loads in
   // flight, e.g. host staging memory); 0 = as many as the budget allows, Algorithm 3 as written.
   std::uint32_t max_prefetch_vertices = 0;
-  // Which evictable block a load that needs room gives up (eviction.h): the seed's LRU, or MIN
+  // Which evictable block a load that needs room gives up (eviction.h): the paper's LRU, or MIN
   // (farthest next use on `path`, which the scheduler knows whole).
   Eviction eviction = Eviction::kLru;
 };

@@ -1,14 +1,14 @@
-// The submatrix–mesh-block graph that the out-of-core scheduler traverses (seed §1.3, §3,
-// Algorithm 3 BUILDGRAPH, §3.2 neighbour search).
+// The submatrix–mesh-block graph that the out-of-core scheduler traverses (the paper's "Data
+// Layout of the Graph", BUILDGRAPH of Algorithm 3, and "Neighbor Searching in Graph").
 //
 // A vertex u_ij pairs submatrix i with one of its potentially intersected mesh blocks j; a
 // submatrix whose shafts hit no geometry has one vertex (i, kNoMeshBlock), which needs only its
-// light block. Vertices are stored twice, as the seed's Fig. 1 does: a submatrix data array
+// light block. Vertices are stored twice, as the paper's Fig. 1 does: a submatrix data array
 // (the vertices of each submatrix, contiguous) and a mesh data array (the vertices of each mesh
 // block, contiguous), each with an index array of start offsets (CSR). Inside each list the
 // vertices are sorted by the bytes of the block the list does not share (then by light block
 // and vertex id), so "the nearest unvisited vertex sharing B_i (or Q_j)" is the first unvisited
-// entry of the list (§3.2: "we sort these neighbors by the weights").
+// entry of the list ("Neighbor Searching in Graph": "we sort these neighbors by the weights").
 //
 // Blocks are what the scheduler loads: light blocks and mesh blocks of the archive. Submatrix i
 // reads light block submatrix_light_block[i]; PACKCHUNKINTOBLOCK gives several submatrices the
@@ -17,9 +17,10 @@
 // them, so every count here — residency, edge weights, the simulator, the compulsory I/O — is
 // by light block, never by submatrix.
 //
-// Edge weight (§3.2, issue 5): the bytes that must be loaded to move from one vertex to the
-// other, i.e. the sizes of the destination's blocks that the source does not share. It is
-// directed: (i,j) -> (i,k) costs mesh_block_bytes[k], the reverse mesh_block_bytes[j].
+// Edge weight (the paper's "Neighbor Searching in Graph"): the bytes that must be loaded to move
+// from one vertex to the other, i.e. the sizes of the destination's blocks that the source does
+// not share. It is directed: (i,j) -> (i,k) costs mesh_block_bytes[k], the reverse
+// mesh_block_bytes[j].
 //
 // Per-submatrix state (its samples' cuts with their occluded flags, state_bytes[i]) is not a block: it is allocated, never
 // loaded, so it is no part of an edge weight; the scheduler counts it against the budget from the
@@ -34,9 +35,10 @@
 namespace ooc::shade {
 
 // The reserved mesh-block index of a vertex without potential occluder (13 bits all set, the
-// largest value the seed's node id can hold, so it never names a real mesh block).
+// largest value the paper's node id can hold, so it never names a real mesh block).
 inline constexpr std::uint32_t kNoMeshBlock = 0x1FFF;
-// The seed's 32-bit graph node (§1.3): bits 0..12 mesh block, bits 13..31 submatrix.
+// The paper's 32-bit graph node ("Data Layout of the Graph"): bits 0..12 mesh block, bits
+// 13..31 submatrix.
 inline constexpr int kNodeMeshBits = 13;
 inline constexpr std::uint32_t kNodeMeshMask = (1u << kNodeMeshBits) - 1;
 inline constexpr std::uint32_t kMaxNodeSubmatrices = 1u << (32 - kNodeMeshBits);  // 2^19
@@ -49,7 +51,7 @@ struct BlockId {
   std::uint32_t index = 0;
   bool operator==(const BlockId&) const = default;
 };
-// Named ...Id so they do not hide ooc::MeshBlock (format/view_chunk.h) inside ooc::shade.
+// Named ...Id so they do not hide ooc::MeshBlock (ooc/format/view_chunk.h) inside ooc::shade.
 inline constexpr BlockId LightBlockId(std::uint32_t l) { return {BlockKind::kLight, l}; }
 inline constexpr BlockId MeshBlockId(std::uint32_t j) { return {BlockKind::kMesh, j}; }
 
@@ -59,8 +61,8 @@ struct TravelVertex {
   bool operator==(const TravelVertex&) const = default;
 };
 
-// Seed §1.3 node ids. Encode precondition: submatrix < kMaxNodeSubmatrices and mesh_block <=
-// kNoMeshBlock (OOC_CHECK). Decode is safe on any value.
+// The paper's node ids ("Data Layout of the Graph"). Encode precondition: submatrix <
+// kMaxNodeSubmatrices and mesh_block <= kNoMeshBlock (OOC_CHECK). Decode is safe on any value.
 std::uint32_t EncodeGraphNode(TravelVertex v);
 inline constexpr TravelVertex DecodeGraphNode(std::uint32_t node) {
   return {node >> kNodeMeshBits, node & kNodeMeshMask};
@@ -136,7 +138,7 @@ struct TravelGraph {
   std::uint64_t EdgeWeight(std::uint32_t from, std::uint32_t to) const;
   // The vertices sharing v's light block (through the submatrix arrays of every submatrix that
   // reads it: v's own first) or v's mesh block (v excluded, each once), sorted by (weight of the
-  // edge from v, vertex id) — seed §3.2. O(deg log deg).
+  // edge from v, vertex id), as in the paper's "Neighbor Searching in Graph". O(deg log deg).
   std::vector<TravelNeighbor> Neighbors(std::uint32_t v) const;
   // Sum of the bytes of every block some vertex needs, each once: the compulsory I/O.
   // Saturating.
@@ -154,7 +156,7 @@ TravelGraph BuildGraph(std::span<const TravelVertex> vertices, std::vector<std::
                        std::vector<std::uint64_t> light_block_bytes, std::vector<std::uint64_t> state_bytes,
                        std::vector<std::uint64_t> mesh_block_bytes);
 // The same where every submatrix has a light block of its own (light block i of
-// submatrix_bytes[i] bytes), as in the seed's figures; used by tests and benches of the
+// submatrix_bytes[i] bytes), as in the paper's figures; used by tests and benches of the
 // strategies.
 TravelGraph BuildGraph(std::span<const TravelVertex> vertices, std::vector<std::uint64_t> submatrix_bytes,
                        std::vector<std::uint64_t> state_bytes, std::vector<std::uint64_t> mesh_block_bytes);
