@@ -62,10 +62,11 @@ const char* StrategyName(Strategy strategy) {
 }
 
 // The auto rule, measured with bench/strategy_bench.py (docs/strategies.md): the simulator's
-// prediction is exact, so of the two fast strategies the one predicted to load less is taken —
-// local on most budgets, naive1 where the budget holds little more than one vertex (a submatrix
-// at a time is then the best order); where that still loads well above the compulsory, ant cut
-// the I/O further at a search cost of about 100 µs per vertex, worth it up to
+// prediction is exact, so of the three fast strategies (naive1, local, sweep) the one predicted
+// to load less is taken — local on most budgets, naive1 where the budget holds little more than
+// one vertex (a submatrix at a time is then the best order), sweep where submatrices touch more
+// mesh blocks than the budget holds; where that still loads well above the compulsory, ant may
+// cut the I/O further at a search cost of about 100 µs per vertex, worth trying up to
 // kAutoAntMaxVertices vertices.
 constexpr double kAutoAntAboveAmplification = 1.5;
 constexpr std::uint32_t kAutoAntMaxVertices = 200000;

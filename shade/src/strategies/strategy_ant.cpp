@@ -1,4 +1,4 @@
-// Seed Algorithm 6, ANTCOLONY.
+// ANTCOLONY, Algorithm 6 of the paper.
 //
 //   subgraph_list <- DIVIDEINTOSUBGRAPH()        groups of whole submatrices in the order of
 //                                                 the best deterministic path (DivideIntoSubgraph)
@@ -13,19 +13,19 @@
 //
 // RANDOMSELECT draws an unvisited vertex c of the subgraph with probability proportional to
 //   p_c = sum over in-core vertices w of (θ / (DISTANCE(w, c) + γ))^α + PHEROMONE(w, c)^β.
-// The graph's edges are those of seed §3.2, between vertices that share a block (their
-// DISTANCE, the bytes to load, is smaller than to any other vertex); a pair that shares nothing
-// is no edge and adds nothing. So with a = in-core vertices sharing c's submatrix and b those
-// sharing its mesh block, the distance part is a·f(M_c) + b·f(S_c), O(1) from the simulator's
-// counts; a candidate next to no in-core vertex weighs as one edge of length VertexBytes(c), so
-// a step can always leave the in-core region. (Summing f over non-edges as well would drown the
-// few in-core neighbours in hundreds of unrelated vertices: the draw would be near uniform.)
-// Only candidates the simulator allows (CanSwapIn) are drawn.
+// The graph's edges are those of the paper's "Neighbor Searching in Graph", between vertices that
+// share a block (their DISTANCE, the bytes to load, is smaller than to any other vertex); a pair
+// that shares nothing is no edge and adds nothing. So with a = in-core vertices sharing c's
+// submatrix and b those sharing its mesh block, the distance part is a·f(M_c) + b·f(S_c), O(1) from
+// the simulator's counts; a candidate next to no in-core vertex weighs as one edge of length
+// VertexBytes(c), so a step can always leave the in-core region. (Summing f over non-edges as well
+// would drown the few in-core neighbours in hundreds of unrelated vertices: the draw would be near
+// uniform.) Only candidates the simulator allows (CanSwapIn) are drawn.
 //
 // Pheromone lives on the edges inside the current subgraph (a dense n×n matrix, n <=
 // subgraph_size), starting at 0. After each iteration it evaporates by the factor
 // (1 - evaporation), then every ant adds Δ = (C_ref + θ) / (C_ant + θ) to each edge from an
-// in-core vertex of the subgraph to the vertex it swapped in, at every step (the seed: "add
+// in-core vertex of the subgraph to the vertex it swapped in, at every step (the paper: "add
 // pheromone to edges from active vertices to the one swapped-in at each step"), where C_ref is
 // the cost of the subgraph's division order (the best deterministic path — local's or naive1's,
 // BestDeterministicPath — restricted to the subgraph) from the same buffer state. That order is

@@ -1,10 +1,10 @@
-// Seed Algorithm 5, LOCALSEARCH: from a RANDOM start, SWAPIN the current vertex into the buffer
-// simulator (buffer_simulator.h: an exact replay of the scheduler at the real budget), then move
-// to the unvisited vertex of least cost, until unvisited_list is empty. Two costs
+// LOCALSEARCH, Algorithm 5 of the paper: from a RANDOM start, SWAPIN the current vertex into the
+// buffer simulator (buffer_simulator.h: an exact replay of the scheduler at the real budget), then
+// move to the unvisited vertex of least cost, until unvisited_list is empty. Two costs
 // (StrategyParams::local_cost, --local-cost):
 //
-// kDistance: the seed's cost, the sum of DISTANCE (edge weight) from every in-core vertex.
-//   The seed scans every unvisited vertex at every step (O(V) per step, O(V²) in all). We
+// kDistance: the paper's cost, the sum of DISTANCE (edge weight) from every in-core vertex.
+//   The paper scans every unvisited vertex at every step (O(V) per step, O(V²) in all). We
 //   evaluate only
 //     (1) every unvisited vertex of an open submatrix (one with a vertex swapped in and one to
 //         come: its state is live, so there are few of them — the budget bounds their states);
@@ -27,7 +27,7 @@
 //   jumps between submatrices, reloading their light blocks (3-15x the compulsory I/O where
 //   naive1 needs 1-3.6x).
 //
-// kBuffer (the default): the cost is what the simulated buffer must bring in, with the seed's
+// kBuffer (the default): the cost is what the simulated buffer must bring in, with the paper's
 //   distance sum only as the tie-break:
 //     a vertex of an open submatrix costs its missing block bytes (BufferSimulator::
 //     MissingBlockBytes: 0 when its mesh block is in core);
@@ -266,7 +266,7 @@ std::vector<std::uint32_t> LocalSearchBuffer(const TravelGraph& graph, const Str
     sim.residency_events().clear();
   };
 
-  // The vertex of submatrix i that loads least now; ties by the seed's distance sum, then id.
+  // The vertex of submatrix i that loads least now; ties by the paper's distance sum, then id.
   struct Best {
     std::uint32_t vertex = BufferSimulator::kNone;
     std::uint64_t missing = 0;

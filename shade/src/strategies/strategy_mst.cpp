@@ -1,4 +1,4 @@
-// Seed Algorithm 4, MST: from a RANDOM start, always move to the nearest unvisited vertex,
+// MST, Algorithm 4 of the paper: from a RANDOM start, always move to the nearest unvisited vertex,
 // whatever it shares with the current one.
 //
 // SHORTESTEDGE(u, unvisited_list) without scanning unvisited_list: the nearest unvisited vertex

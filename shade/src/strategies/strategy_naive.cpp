@@ -1,4 +1,4 @@
-// Algorithm 4's NAIVEONE and NAIVETWO.
+// NAIVEONE and NAIVETWO, Algorithm 4 of the paper.
 #include <algorithm>
 #include <vector>
 
@@ -29,7 +29,7 @@ std::vector<std::uint32_t> Naive(const TravelGraph& graph, const StrategyParams&
                            : unvisited.ShortestEdgeInSubmatrix(t.submatrix);
   };
   constexpr std::uint32_t kNone = detail::UnvisitedList::kNone;
-  // The seed's loop ends at NULL; we restart from RANDOM until unvisited_list is empty.
+  // The paper's loop ends at NULL; we restart from RANDOM until unvisited_list is empty.
   for (std::uint32_t u = unvisited.Random(); u != kNone; u = unvisited.Random()) {
     while (u != kNone) {
       path.push_back(u);

@@ -1,5 +1,5 @@
 // The random order: the benchmark's I/O baseline (bench/strategy_bench.py), not a strategy of
-// the seed. Each step takes a uniformly random unvisited vertex. A plain random permutation
+// the paper. Each step takes a uniformly random unvisited vertex. A plain random permutation
 // would keep almost every submatrix's state alive at once and fail the scheduler's budget check,
 // so, like local and ant, it takes only vertices BufferSimulator::CanSwapIn allows: a draw that
 // fails is redrawn a few times, then the step takes a random unvisited vertex of a random open

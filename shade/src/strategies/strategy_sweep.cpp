@@ -1,5 +1,5 @@
 // SWEEP: batches of submatrices, each batch's vertices visited mesh block by mesh block. Not a
-// strategy of the seed: ours, for graphs whose submatrices each touch more mesh blocks than the
+// strategy of the paper: ours, for graphs whose submatrices each touch more mesh blocks than the
 // budget holds (docs/strategies.md, bunny-box), where every strategy of Algorithms 4-6 keeps
 // few submatrices open and reloads most of a submatrix's mesh blocks for the next one.
 //

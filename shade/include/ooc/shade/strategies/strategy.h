@@ -1,4 +1,4 @@
-// SEARCHTRAVELPATH (seed Algorithm 3 line 3): graph traversal strategies of seed §3.1.
+// SEARCHTRAVELPATH (Algorithm 3 line 3): the paper's "Graph Traversal Strategies", and ours.
 //
 // Deterministic strategies, Algorithm 4 (strategy_naive.cpp, strategy_mst.cpp):
 //   naive1  from a RANDOM start, SHORTESTEDGE among unvisited vertices sharing the current
@@ -7,9 +7,9 @@
 //   naive2  the same with mesh block first, then submatrix;
 //   mst     the nearest unvisited vertex, whatever it shares (SHORTESTEDGE over the whole
 //           unvisited_list).
-// Where the seed's naive loop ends at NULL while unvisited vertices remain (the graph has
+// Where the paper's naive loop ends at NULL while unvisited vertices remain (the graph has
 // several components, or the current vertex has no unvisited neighbour of the asked kind), we
-// continue from a new vertex drawn by the seed's RANDOM from unvisited_list, so a path holds
+// continue from a new vertex drawn by the paper's RANDOM from unvisited_list, so a path holds
 // every vertex exactly once. mst never needs this: its SHORTESTEDGE spans all unvisited
 // vertices.
 //
@@ -23,16 +23,16 @@
 // Non-deterministic strategies, Algorithms 5-6 (they run the buffer simulator,
 // buffer_simulator.h, at the real budget, so their edge weights change with the buffer state):
 //   local   LOCALSEARCH (strategy_local.cpp): the next vertex is the one of least cost given
-//           the simulated buffer. --local-cost distance is the seed's cost (summed DISTANCE to
+//           the simulated buffer. --local-cost distance is the paper's cost (summed DISTANCE to
 //           all in-core vertices), with candidates restricted to the unvisited vertices sharing a
 //           block with an in-core vertex plus one fallback (the vertex with the fewest bytes) —
 //           exact without the state-budget rule below; --local-cost buffer (the default) costs
-//           what the buffer must load, the seed's sum breaking ties. No step scans all of
-//           unvisited_list (O(V) per step, O(V²) in all, in the seed).
+//           what the buffer must load, the paper's sum breaking ties. No step scans all of
+//           unvisited_list (O(V) per step, O(V²) in all, in the paper).
 //   ant     ANTCOLONY (strategy_ant.cpp): DIVIDEINTOSUBGRAPH, then per subgraph NUM_ANT ants
 //           on threads for MAX_ITERATIONS, RANDOMSELECT by distance and pheromone,
 //           UPDATEPHEROMONE from the simulated bytes, the buffer state carried over.
-// Ours, not the seed's:
+// Ours, not the paper's:
 //   sweep   (strategy_sweep.cpp) batches of submatrices whose states and light blocks fit the
 //           budget together, each batch visited mesh block by mesh block, so a mesh block is
 //           loaded once per batch instead of once per submatrix; for graphs where a submatrix
@@ -44,7 +44,7 @@
 // The strategies that run the simulator (local, ant, random) only pick vertices the simulator
 // allows (BufferSimulator::CanSwapIn): a new submatrix opens beside others only while all
 // their states and the largest vertex of any of them fit the budget, so the scheduler never
-// rejects their path. The deterministic strategies ignore the budget, as the seed's do.
+// rejects their path. The deterministic strategies ignore the budget, as the paper's do.
 #pragma once
 
 #include <cstdint>
@@ -62,9 +62,9 @@ enum class Strategy { kNaive1, kNaive2, kMst, kLocal, kAnt, kSweep, kRandom, kAu
 
 // The cost LOCALSEARCH minimises (strategy_local.cpp, docs/strategies.md):
 //   kBuffer    the bytes the simulated buffer must load (and allocate: a new submatrix's state,
-//              its light block and its mesh blocks not in core), ties broken by the seed's sum
+//              its light block and its mesh blocks not in core), ties broken by the paper's sum
 //              of distances to the in-core vertices. The default: it measured 3-10x less I/O.
-//   kDistance  the seed's Algorithm 5 as written: the sum of DISTANCE to all in-core vertices.
+//   kDistance  the paper's Algorithm 5 as written: the sum of DISTANCE to all in-core vertices.
 enum class LocalCost { kBuffer, kDistance };
 
 // Parameters of every strategy (the `ooc-shade render` flags in brackets; docs/strategies.md).
