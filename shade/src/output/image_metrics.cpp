@@ -1,3 +1,4 @@
+// Error metrics between two RGB float images (see image_metrics.h) and their JSON record.
 #include "ooc/shade/output/image_metrics.h"
 
 #include <cmath>

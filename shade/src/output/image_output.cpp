@@ -1,4 +1,4 @@
-// EXR and PNG outputs (DESIGN §6 "Outputs"; issue 4 item 4).
+// EXR and PNG outputs of ooc-shade render (see image_output.h).
 #include "ooc/shade/output/image_output.h"
 
 #include <OpenEXR/ImfChannelList.h>

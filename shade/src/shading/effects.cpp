@@ -1,3 +1,4 @@
+// ResolveEffects: the effects a render simulates, from the manifest, the materials and --effects.
 #include "ooc/shade/shading/effects.h"
 
 #include <sstream>

@@ -1,3 +1,4 @@
+// The Vulkan ShadingBackend: block uploads, per-submatrix state and the shading kernels' dispatches.
 #include "ooc/shade/shading/vulkan_shading_backend.h"
 
 #include <chrono>

@@ -1,4 +1,4 @@
-// Compute pipelines and dispatch batches (issue 4 item 1: pipelines from the build's SPIR-V).
+// Compute pipelines from the build's SPIR-V, and dispatch batches (see compute_pipeline.h).
 #include "ooc/shade/vulkan/compute_pipeline.h"
 
 #include <algorithm>

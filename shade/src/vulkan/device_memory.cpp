@@ -1,4 +1,4 @@
-// Device budget, buffers, uploads and readbacks (DESIGN §6 "Device budget").
+// Device budget, buffers, uploads and readbacks (see device_memory.h).
 #include "ooc/shade/vulkan/device_memory.h"
 
 #include <algorithm>

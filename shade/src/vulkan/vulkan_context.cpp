@@ -1,4 +1,4 @@
-// Vulkan instance, device selection, queues and validation (DESIGN §6, issue 4 item 1).
+// Vulkan instance, device selection, queues and validation (see vulkan_context.h).
 #include "ooc/shade/vulkan/vulkan_context.h"
 
 #include <algorithm>

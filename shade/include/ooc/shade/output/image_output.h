@@ -1,4 +1,4 @@
-// Image outputs of ooc-shade render (DESIGN §6 "Outputs"): OpenEXR RGB with optional AOV
+// Image outputs of ooc-shade render: OpenEXR RGB with optional AOV
 // layers, and a tonemapped 8-bit sRGB PNG preview (libpng).
 #pragma once
 

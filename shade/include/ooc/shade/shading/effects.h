@@ -1,5 +1,5 @@
-// Which effects a render simulates (DESIGN §8, issue 7): prep's scene analysis (the manifest's
-// "effects"), with --effects overrides for experiments.
+// Which effects a render simulates, so that a scene costs only the effects it calls for: prep's
+// scene analysis (the manifest's "effects"), with --effects overrides for experiments.
 #pragma once
 
 #include <span>

@@ -23,8 +23,8 @@ struct ComputePipelineDesc {
 };
 
 // One compute pipeline with its descriptor-set layout (set 0: N storage buffers) and pipeline
-// layout. The driver's real compile happens here on most drivers and at first dispatch on
-// lavapipe (DESIGN §11). Destroy before the context.
+// layout. The driver's real compile happens here on most drivers and, as measured on lavapipe,
+// at the first dispatch there. Destroy before the context.
 class ComputePipeline {
  public:
   // Preconditions (bugs, checked): valid SPIR-V words (magic number), at most
@@ -69,7 +69,7 @@ struct BufferBinding {
 // remap it as (linear * multiplier) % group_count (workgroup.glsl). lavapipe hands each CPU
 // thread a contiguous range of workgroups; the multiplier, coprime to the group count, spreads
 // every thread's range over the whole problem, which balanced the cores by +36% on
-// coherent shadow rays (DESIGN §11). A multiplier of 1 is the identity.
+// coherent shadow rays (lavapipe, 2 cores). A multiplier of 1 is the identity.
 struct WorkgroupGrid {
   std::uint32_t x = 0, y = 1;
   std::uint32_t group_count = 0;  // x * y >= ceil(threads / local_size); extra groups exit

@@ -1,4 +1,4 @@
-// Device memory under `--device-budget` (DESIGN §6): the budget that every device allocation is
+// Device memory under `--device-budget`: the budget that every device allocation is
 // counted against, RAII buffers, uploads through the transfer queue and readbacks.
 //
 // What counts against the budget: every VkDeviceMemory allocated from a memory type whose heap

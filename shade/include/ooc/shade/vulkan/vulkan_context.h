@@ -1,4 +1,4 @@
-// The Vulkan foundation of ooc-shade (DESIGN §6): instance, physical-device selection, the
+// The Vulkan foundation of ooc-shade: instance, physical-device selection, the
 // compute queue, a transfer queue (a dedicated family where the device has one, else the same
 // queue, ordered with timeline semaphores) and the optional validation layer.
 //
