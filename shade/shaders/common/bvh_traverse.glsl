@@ -1,5 +1,5 @@
-// Shadow-ray traversal of one geometry chunk's BVH2 (VISIBILITYTEST, seed Algorithm 3 line 12;
-// DESIGN §6: watertight, self-intersection-safe).
+// Shadow-ray traversal of one geometry chunk's BVH2 (VISIBILITYTEST, Algorithm 3 line 12 of the
+// paper), watertight and self-intersection-safe.
 //
 // Include after "ooc/format/layout.h" and "visibility_layout.glsl". This file declares the
 // chunk's three storage buffers itself; define OOC_BVH_SET / OOC_BVH_NODES_BINDING /
@@ -15,13 +15,13 @@
 //    tested with bit-identical edge functions. Edge functions that are exactly 0 count as
 //    inside (conservative: a ray through an edge or vertex hits at least one triangle; a
 //    shadow ray only needs any hit). With OOC_WATERTIGHT_FLOAT64, a zero edge function is
-//    recomputed in double (exact for float inputs: 24x24-bit products fit in 53 bits), as the
-//    paper does, so only true edge hits are inside.
+//    recomputed in double (exact for float inputs: 24x24-bit products fit in 53 bits), as
+//    Woop et al. do, so only true edge hits are inside.
 //  - IntersectBox: slab test made conservative in the manner of Ize, "Robust BVH Ray
 //    Traversal", JCGT 2(2) 2013: the slab interval is widened by 2*gamma(7) relative (the
 //    reciprocal is allowed 2.5 ulp in Vulkan, so 7 roundings instead of Ize's 3).
 //  - OccludedInChunk: stack-based traversal, both child boxes in the parent, nearer child
-//    first, a local array stack (DESIGN §11: faster on lavapipe than shared memory).
+//    first, a local array stack (measured faster on lavapipe than a shared-memory stack).
 #ifndef OOC_SHADE_BVH_TRAVERSE_GLSL
 #define OOC_SHADE_BVH_TRAVERSE_GLSL
 
@@ -67,13 +67,13 @@ vec3 OffsetRayOrigin(vec3 p, vec3 n) {
 // Offsets a surface point toward `toward` (the other end of the segment). A zero normal means
 // the point is not on a surface: returned unchanged.
 //
-// Issue 6 (hard cases, tests/hard_cases_test.cpp ScaledAndTranslatedScenesGiveTheSameImage):
+// Why relative (a hard case, tests/hard_cases_test.cpp ScaledAndTranslatedScenesGiveTheSameImage):
 // OffsetRayOrigin's constants assume a scene of about unit size near the origin. A scene
 // scaled by 1e-4 lies wholly inside its fixed-offset band (|p| < 1/32), so every shadow ray
 // started 1.5e-5 off its surface, 15% of that box (contact shadows leaked: -0.5% bias); at
 // 1e6 its 256 ulps are 16 units, 1.6% of a 1000-unit box (+0.2% bias). The error of a float
 // hit point scales with the coordinates' magnitude, and both segment ends are scene points,
-// so the offset is now relative to the larger magnitude of the two ends: 2^-18 of it (32 ulps),
+// so the offset is relative to the larger magnitude of the two ends: 2^-18 of it (32 ulps),
 // along the normal. Scale-invariant, and no scene-dependent epsilon.
 vec3 OffsetSegmentEnd(vec3 p, vec3 n, vec3 toward) {
   float len2 = dot(n, n);

@@ -105,7 +105,7 @@ void MarkCutOccluded(uint slot, uint word) {
   atomicOr(cut_refs[slot >> 1], kNarrowOccluded << ((slot & 1u) * 16u));
 }
 
-// Which sample of the submatrix this invocation shades (workgroups remapped, DESIGN §11).
+// Which sample of the submatrix this invocation shades (workgroups remapped, workgroup.glsl).
 uint LocalIndex() {
   uint group = RemappedWorkgroup(params.group_count, params.group_multiplier);
   return group * kShadingLocalSize + gl_LocalInvocationID.x;

@@ -44,7 +44,7 @@ OOC_SH_CONST(uint, kNarrowNone, 0xFFFFu)
 // SAMPLELIGHTCUTS runs again at every vertex of the submatrix into a scratch buffer shared by all
 // submatrices (binding 3; the state is binding 9). A lightcut depends only on the sample, the
 // light block and the push constants, so every visit rebuilds the same cut in the same order and
-// the flags stay attached to the right entries. States shrink 8–16x for lightcut kernel time.
+// the flags stay attached to the right entries. States shrink 6–16x for lightcut kernel time.
 OOC_SH_CONST(uint, kCutBitsPerWord, 32u)
 
 // Flags of ShadingParams::flags.

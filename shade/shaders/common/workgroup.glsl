@@ -1,4 +1,4 @@
-// Workgroup-id remapping (DESIGN §11; host side: ooc::shade::MakeWorkgroupGrid).
+// Workgroup-id remapping (host side: ooc::shade::MakeWorkgroupGrid).
 // lavapipe gives each CPU thread a contiguous range of workgroups; multiplying the linear id by
 // a number coprime to the group count permutes the groups so that every thread's range covers
 // the whole problem and costly regions are shared between the cores. The host keeps

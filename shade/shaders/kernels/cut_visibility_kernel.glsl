@@ -1,10 +1,10 @@
-// VISIBILITYTEST (seed Algorithm 3 line 12) for the lightcuts of one submatrix against one mesh
+// VISIBILITYTEST (Algorithm 3 line 12 of the paper) for the lightcuts of one submatrix against one mesh
 // block: one invocation per (sample, cut entry). The shadow segment runs from the sample to the
 // entry's representative VPL (offset off both surfaces, bvh_traverse.glsl) and is tested against
 // every geometry chunk of the block (a box test, then the chunk's SBVH). An occluded entry gets
 // kCutOccludedBit in its cut word and is skipped from then on, so visiting every vertex
 // (submatrix, mesh block) of a submatrix in turn leaves the AND of visibility over all its mesh
-// blocks (DESIGN §6). Each entry belongs to one invocation; only narrow entries, two to a word,
+// blocks. Each entry belongs to one invocation; only narrow entries, two to a word,
 // need an atomic mark.
 #include "shading_common.glsl"
 

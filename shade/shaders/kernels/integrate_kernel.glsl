@@ -1,4 +1,4 @@
-// INTEGRATE (seed Algorithm 3 line 13): once the submatrix's last vertex is done, each sample
+// INTEGRATE (Algorithm 3 line 13 of the paper): once the submatrix's last vertex is done, each sample
 // adds the estimates of its unoccluded cut entries, [Walter 2005]'s cluster estimate
 // E_cluster · f_r · G(representative), with the geometry term bounded (lights.glsl: d² clamped
 // from below to min_distance2). The luminance the bound removed is accumulated for the stats.

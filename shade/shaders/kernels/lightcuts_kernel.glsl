@@ -1,4 +1,4 @@
-// SAMPLELIGHTCUTS (seed Algorithm 3 line 11): a lightcut [Walter et al. 2005] per surface sample
+// SAMPLELIGHTCUTS (Algorithm 3 line 11 of the paper): a lightcut [Walter et al. 2005] per surface sample
 // over the submatrix's light subtree. The cut starts at the subtree's root and repeatedly
 // replaces the node with the largest error bound (its upper bound with visibility 1) by its two
 // children, until every node's bound is below params.error times the cut's estimate or the cut

@@ -1,7 +1,7 @@
-// VISIBILITYTEST (seed Algorithm 3 line 12): one thread per shadow-ray segment against one
+// VISIBILITYTEST (Algorithm 3 line 12 of the paper): one thread per shadow-ray segment against one
 // geometry chunk. The occlusion flags are OR-accumulated: a segment already occluded by an
 // earlier chunk (or mesh block) is skipped and stays occluded, so dispatching the chunks of a
-// submatrix's mesh blocks in turn computes visibility as the AND over all of them (DESIGN §6).
+// submatrix's mesh blocks in turn computes visibility as the AND over all of them.
 //
 // Bindings (set 0): 0 nodes, 1 refs, 2 triangles (bvh_traverse.glsl), 3 segments, 4 occlusion.
 // Push constants: VisibilityParams. Included by visibility.comp and visibility_f64.comp, which
