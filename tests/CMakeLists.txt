@@ -32,7 +32,7 @@ endif()
 add_test(NAME example.pipeline COMMAND "${PROJECT_SOURCE_DIR}/examples/pipeline.sh" $<TARGET_FILE_DIR:ooc-prep>)
 set_tests_properties(example.pipeline PROPERTIES ENVIRONMENT "XDG_RUNTIME_DIR=/tmp" TIMEOUT 120)
 
-# Issue 4: the Vulkan tests once more with validation on (OOC_VALIDATION=1 enables
+# The Vulkan tests once more with validation on (OOC_VALIDATION=1 enables
 # VK_LAYER_KHRONOS_validation with synchronization validation; Debian: vulkan-validationlayers).
 # Each entry fails on any error the layer prints ("vulkan validation error: ..." from
 # VulkanContext's messenger, teardown messages included), and the render tests also assert the

@@ -1,4 +1,4 @@
-// Issue 4, outputs: `ooc-shade render --aovs` writes the RGB layers direct (light from bounce-0
+// The AOV outputs: `ooc-shade render --aovs` writes the RGB layers direct (light from bounce-0
 // VPLs: on emitters, punctual lights), indirect (bounce >= 1 VPLs) and emission (the emitters the
 // camera sees), beside cut_size. direct + indirect + emission is the beauty image; the split
 // comes from the light trees' leaf_bounce (format 1.2), and an archive without it renders the

@@ -1,4 +1,4 @@
-// Issue 7: only the effects a scene calls for. A diffuse-only scene takes the diffuse-only
+// Simulate only the effects a scene calls for. A diffuse-only scene takes the diffuse-only
 // kernels and gives the same image as the forced full (glossy) kernels; a glossy scene takes
 // the glossy kernels; forcing occlusion off skips the shadow rays.
 #include <filesystem>

@@ -1,6 +1,6 @@
-// Issue 6, part B: numerically hard cases, end to end (prep + shade on lavapipe). Each test
-// asserts finite output and a bound against an exact or double-precision computation made here
-// from the archive's own surface samples and VPLs.
+// Numerically hard cases, end to end (prep + shade on lavapipe). Each test asserts finite output
+// and a bound against an exact or double-precision computation made here from the archive's own
+// surface samples and VPLs.
 //
 // Scenes are written as text into a temporary directory: OBJ + MTL for area-lit scenes, a small
 // glTF (+ .bin) where exact VPLs are needed (a KHR_lights_punctual point light is exactly one
@@ -180,7 +180,7 @@ void WriteGltf(const fs::path& path, const std::vector<Mesh>& meshes, const std:
   for (const GltfMaterial& m : materials)
     mats.push_back({{"pbrMetallicRoughness", {{"baseColorFactor", {m.base.x, m.base.y, m.base.z, 1}}, {"metallicFactor", 0}}},
                     {"emissiveFactor", {m.emissive.x, m.emissive.y, m.emissive.z}},
-                    // specularFactor 0: a purely diffuse dielectric (DESIGN §4.1).
+                    // specularFactor 0 (KHR_materials_specular): a purely diffuse dielectric.
                     {"extensions", {{"KHR_materials_specular", {{"specularFactor", 0}}}}}});
   j["materials"] = mats;
   if (!gl.empty()) j["extensions"] = {{"KHR_lights_punctual", {{"lights", gl}}}};

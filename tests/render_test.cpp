@@ -1,4 +1,4 @@
-// Issue 4, end to end on lavapipe: `ooc-prep build` then `ooc-shade render` of the Cornell box.
+// Render end to end on lavapipe: `ooc-prep build` then `ooc-shade render` of the Cornell box.
 //  - out-of-core equals in-core: the image at --device-budget 1/8 of the archive's block bytes
 //    is the in-core image, with evictions and the peak under the budget;
 //  - a budget below the largest block fails up front (exit code 5, the size needed named);
@@ -234,13 +234,13 @@ TEST_F(RenderTest, LightcutsWithinErrorOfExact) {
 // --bounces K is max_depth K + 2. Rendered at the references' 256x256 with few VPLs: the cost
 // is samples x cut size, and with the cut capped at 64 per submatrix more VPLs cost little
 // more time but are not needed. Thresholds from renders over seeds (docs/bench-render.md):
-//  - md2 (direct only), 256 VPLs: relmse 0.001748 / 0.001748 / 0.001755 (seeds 1-3), 0.00174
-//    at 600 VPLs, the lead's 0.0017 at 20k: a floor that neither the seed nor the VPL count
-//    moves. It is the 1-spp sampling of each pixel against the reference's box filter at the
-//    edges of the emitter (radiance 18) and of the walls; the 256 VPLs on the light converge
-//    the direct term. Threshold 0.0022: 25% above the floor, well beyond the seed spread.
+//  - md2 (direct only), 256 VPLs: relmse 0.001748 / 0.001748 / 0.001755 (seeds 1-3), 0.00174 at 600
+//    VPLs, 0.0017 at 20k (README): a floor that neither the random seed nor the VPL count moves. It
+//    is the 1-spp sampling of each pixel against the reference's box filter at the edges of the
+//    emitter (radiance 18) and of the walls; the 256 VPLs on the light converge the direct term.
+//    Threshold 0.0022: 25% above the floor, well beyond the spread over seeds.
 //  - md3 (one bounce), 2000 VPLs: relmse 0.00290 / 0.00302 / 0.00261 / 0.00319 (seeds 1, 2, 3,
-//    5); the lead's converged 0.0020 at 50k VPLs. The excess over that floor is VPL noise and
+//    5); converged, 0.0020 at 50k VPLs (README). The excess over that floor is VPL noise and
 //    falls like 1/VPLs (0.0020 excess at 1000 VPLs, 0.0009 at 2000); threshold 0.0040 is 25%
 //    above the worst seed.
 // Clamping (d² >= (0.01 x scene size)²) removed <= 0.2% of the energy in these runs (stats).

@@ -1,7 +1,7 @@
-// Issue 7, last item: a view stores only the sample fields the scene's kernels read. The
-// diffuse Cornell box stores no wo (36-byte samples, format 1.1's required feature bit 0) and
-// renders the same image as the same view stored with wo; the glossy Cornell box still stores
-// wo, and the wo the decoder rebuilds from the eye renders the same glossy image as prep's.
+// A view stores only the sample fields the scene's kernels read. The diffuse Cornell box stores no
+// wo (36-byte samples, format 1.1's required feature bit 0) and renders the same image as the same
+// view stored with wo; the glossy Cornell box still stores wo, and the wo the decoder rebuilds from
+// the eye renders the same glossy image as prep's.
 #include <cmath>
 #include <cstdio>
 #include <filesystem>

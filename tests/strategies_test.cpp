@@ -1,9 +1,9 @@
-// End to end (issue 5): every --strategy renders the same image of the Cornell box (within float
-// summation tolerance: the order of the submatrices' contributions changes), and the stats say
-// which strategy ran, what the buffer simulator predicted and what was measured.
+// Graph traversal strategies end to end: every --strategy renders the same image of the Cornell box
+// (within float summation tolerance: the order of the submatrices' contributions changes), and the
+// stats say which strategy ran, what the buffer simulator predicted and what was measured.
 //
 // The archive is small on purpose: 64x64, 2,000 VPLs, chunks of 2 triangles and 64 VPLs and a
-// prep --device-budget of 384 KiB (with the seed's split rule) give a graph of about 2,000
+// prep --device-budget of 384 KiB (with the paper's split rule) give a graph of about 2,000
 // vertices; the tight render budget is the reserve plus 1/8 of the graph's block bytes, so
 // blocks are evicted and reloaded.
 #include <gtest/gtest.h>
@@ -51,7 +51,7 @@ class Strategies : public ::testing::Test {
                              " --eye 0,0,3.9 --target 0,0,2.9 --up 0,1,0 --fov 39.3077 --fov-axis smaller"
                              " --resolution 64x64 --vpls 2000 --bounces 1 --chunk-triangles 2 --chunk-vpls 64"
                              " --device-budget 384KiB";
-    // The seed's PARTITIONMATRIX rule (many small submatrices) where prep has the option.
+    // The paper's PARTITIONMATRIX rule (many small submatrices) where prep has the option.
     int rc = RunCommand(prep + " --min-split-samples 1 --min-split-vpls 1");
     if (rc == 1) rc = RunCommand(prep);
     prepped_ = rc == 0;
@@ -129,7 +129,7 @@ TEST_F(Strategies, EveryStrategyRendersTheSameImage) {
   }
   EXPECT_GE(evicting, 4) << "the tight budget must make the strategies evict";
 
-  // --eviction lru (the seed's) on naive1's path, which does not depend on the eviction: the
+  // --eviction lru (the paper's) on naive1's path, which does not depend on the eviction: the
   // same image, and the bytes the default (min) run predicted for LRU are what LRU loads.
   ASSERT_EQ(Render("naive1-lru", "naive1", tight, " --eviction lru"), 0);
   const nlohmann::json lru = ReadJson(Dir() / "naive1-lru.json");

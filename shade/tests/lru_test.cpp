@@ -1,4 +1,4 @@
-// The LRU of unlocked in-core blocks (seed §3).
+// The LRU of unlocked in-core blocks (the paper's "Out-of-core Shading").
 #include "ooc/shade/core/lru.h"
 
 #include <gtest/gtest.h>

@@ -1,4 +1,4 @@
-// OUTOFCORESHADING (seed Algorithm 3) against a fake backend that checks, at every call, what
+// OUTOFCORESHADING (Algorithm 3 of the paper) against a fake backend that checks, at every call, what
 // the descriptors and locks say and keeps its own count of device bytes; and the in-core buffer
 // bookkeeping (BlockResidency) on its own.
 #include "ooc/shade/core/scheduler.h"

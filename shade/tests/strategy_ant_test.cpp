@@ -1,4 +1,4 @@
-// ANTCOLONY (seed Algorithm 6) and DIVIDEINTOSUBGRAPH.
+// ANTCOLONY (Algorithm 6 of the paper) and DIVIDEINTOSUBGRAPH.
 #include <gtest/gtest.h>
 
 #include <algorithm>

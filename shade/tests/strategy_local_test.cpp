@@ -1,5 +1,5 @@
-// The buffer simulator (buffer_simulator.h) against the real scheduler, LOCALSEARCH (seed
-// Algorithm 5) and the random baseline, plus what strategy.cpp adds for them (parsing,
+// The buffer simulator (buffer_simulator.h) against the real scheduler, LOCALSEARCH (Algorithm 5
+// of the paper) and the random baseline, plus what strategy.cpp adds for them (parsing,
 // parameters, auto).
 #include "ooc/shade/core/buffer_simulator.h"
 

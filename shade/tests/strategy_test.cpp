@@ -1,4 +1,5 @@
-// BUILDGRAPH, the neighbour search (seed §3.2) and the deterministic strategies (Algorithm 4).
+// BUILDGRAPH, the neighbour search (the paper's "Neighbor Searching in Graph") and the
+// deterministic strategies (Algorithm 4).
 #include "ooc/shade/strategies/strategy.h"
 #include "strategy_test_graphs.h"
 
@@ -157,8 +158,8 @@ TEST(StrategyTravelGraph, BuildGraphRejectsBadInput) {
             ExitCode::kOk);
 }
 
-// (Issue 5 implemented local and ant, and auto became the measured rule: their parsing is
-// tested in strategy_local_test.cpp, StrategyParse.NamesParamsAndAuto.)
+// (The names local, ant, random and auto, and the parameters, are tested in
+// strategy_local_test.cpp, StrategyParse.NamesParamsAndAuto.)
 TEST(StrategyParse, NamesOfTheDeterministicStrategies) {
   EXPECT_EQ(ParseStrategy("naive1"), Strategy::kNaive1);
   EXPECT_EQ(ParseStrategy("naive2"), Strategy::kNaive2);
