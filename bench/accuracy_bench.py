@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""What accuracy costs in time (issue 6, part A).
+"""What accuracy costs in time: error against time over --error, --vpls and --exact.
 
 For each scene: sweeps the lightcut threshold --error, the VPL count --vpls and --exact, timing
 ooc-prep (prep_s) and ooc-shade render (shade_s), and measures each image against

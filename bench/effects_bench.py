@@ -1,6 +1,7 @@
 #!/usr/bin/env python3
-"""Issue 7 benchmark: a diffuse scene rendered with the specialised (diffuse-only) kernels and
-with the full (glossy) kernels forced by --effects glossy=on, side by side in one run.
+"""Simulating only the effects a scene calls for: a diffuse scene rendered with the specialised
+(diffuse-only) kernels and with the full (glossy) kernels forced by --effects glossy=on, side by
+side in one run.
 
 usage: bench/effects_bench.py BUILD_DIR [--resolution 128x128] [--vpls 20000] [--repeat 3]
 Prints the median shade times and their ratio (full / specialised)."""

@@ -1,9 +1,9 @@
 #!/usr/bin/env python3
-"""Benchmark of `ooc-prep build` (issue 3): scenes of about 1 M, 4 M and 16 M triangles.
+"""Benchmark of `ooc-prep build`: scenes of about 1 M, 4 M and 16 M triangles.
 
 For each scene this script measures, in the same run:
   * ooc-prep end to end and per step (the --json summary's time_s), as triangles per second;
-  * the peak RSS of the ooc-prep process (os.wait4) against its --host-budget, plus the peak of
+  * the peak RSS of the ooc-prep process (its VmHWM) against its --host-budget, plus the peak of
     each step (VmRSS sampled every 50 ms from /proc, attributed to the steps by their times);
   * Embree's own in-core build of the same triangles at RTC_BUILD_QUALITY_HIGH
     (<build>/embree_commit_bench: rtcNewScene + rtcCommitScene), and the ratio of the two.

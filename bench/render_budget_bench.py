@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Render-budget benchmark (issue 4): how much slower is out-of-core rendering than in-core?
+"""Render-budget benchmark: how much slower is out-of-core rendering than in-core?
 
 Generates the bench scene (bench/make_bunny_box.py: Stanford bunnies in the Cornell box; 30
 copies = 2.08 M triangles), preps it once (`ooc-prep build`, --vpls 1000000 at 512x512 by
@@ -12,8 +12,8 @@ default), then renders that one archive in the same invocation:
 and prints a table of time and bytes uploaded as ratios to the in-core run, with block loads,
 evictions, the device peak, the I/O hidden behind compute and the image difference to the
 in-core image (`ooc-shade compare`). A budget that cannot hold the largest vertex is reported
-as such (exit code 5 and the size the renderer says it needs). Goal of issue 4: at most 1.25x
-the in-core time at 1/8.
+as such (exit code 5 and the size the renderer says it needs). The target: at most 1.25x the
+in-core time at 1/8.
 
 Usage:
   bench/render_budget_bench.py BUILD_DIR [--work DIR] [--scale S] [--copies N] [--vpls N]

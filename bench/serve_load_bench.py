@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Latency of `GET /v1/jobs/{id}` while `ooc-shade serve` renders (issue 8).
+"""Latency of `GET /v1/jobs/{id}` while `ooc-shade serve` renders.
 
 Preps the Cornell box, starts the daemon on a free loopback port, submits one render and has
 --clients threads poll its status as fast as they can until the render ends or a bound is hit

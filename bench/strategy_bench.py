@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
-"""Benchmark of the graph traversal strategies (issue 5, seed §3.1): I/O amplification, search time
-and render time of `ooc-shade render --strategy S` for naive1, naive2, mst, local, ant, the random
-baseline and auto, on three scenes at device budgets of 1/4, 1/8 and 1/16 of the block bytes.
+"""Benchmark of the graph traversal strategies (the paper's "Graph Traversal Strategies", and ours):
+I/O amplification, search time and render time of `ooc-shade render --strategy S` for naive1,
+naive2, mst, local, ant, sweep, the random baseline and auto, on three scenes at device budgets of
+1/4, 1/8 and 1/16 of the block bytes.
 
 Scenes (small resolutions, so the whole run takes minutes on 2 cores):
   cornell-box           ../shared/scenes/cornell-box (36 triangles, 20,000 VPLs): light blocks
@@ -24,7 +25,7 @@ predicted_bytes / unique_bytes (graph units), time_s.search and time_s.total. Th
 the default --eviction min and --cut-state stored, plus one row per budget of auto with
 --cut-state recomputed (states of occlusion bits only, the cut rebuilt at every vertex); the
 table also gives the simulator's prediction for the same path
-under the seed's LRU (io.predicted_bytes_by_eviction.lru: the simulator is exact, which the
+under the paper's LRU (io.predicted_bytes_by_eviction.lru: the simulator is exact, which the
 tests check), so each row compares the two evictions without a second render.
 
   bench/strategy_bench.py --build /work/build [--work /tmp/ooc-strategy-bench]
@@ -129,7 +130,7 @@ def bench_scene(build, work, scene, env):
     source = setup["input"] or write_bunny_box(d)
     archive = os.path.join(d, scene + ".ooc")
     prep = [os.path.join(build, "ooc-prep"), "build", source, "-o", archive] + setup["prep"]
-    # The seed's PARTITIONMATRIX rule (split down to single samples and VPLs) where this prep has
+    # The paper's PARTITIONMATRIX rule (split down to single samples and VPLs) where this prep has
     # the minimum-split options: many small submatrices, so the order matters.
     help_text = subprocess.run([os.path.join(build, "ooc-prep"), "build", "--help"], stdout=subprocess.PIPE,
                                stderr=subprocess.STDOUT, text=True).stdout

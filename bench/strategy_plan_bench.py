@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Predicted I/O of the graph traversal strategies (issue 5) on a scene too large to render many
+"""Predicted I/O of the graph traversal strategies on a scene too large to render many
 times here: the Cornell box with a grid of Stanford bunnies (bench/make_bunny_box.py; 30 copies =
 2.08 M triangles) and 1 M VPLs, prepped once, then `ooc-shade plan` at device budgets of 1/4, 1/8
 and 1/16 of the graph's block bytes, with stored and with recomputed cuts.
