@@ -8,11 +8,19 @@
 namespace ooc::shade {
 
 CutState ParseCutState(std::string_view name) {
-  if (name == "stored") return CutState::kStored;
-  if (name == "recomputed") return CutState::kRecomputed;
-  ThrowBadArguments("--cut-state '" + std::string(name) + "': unknown; expected stored or recomputed");
+  std::string expected;
+  for (std::size_t i = 0; i < std::size(kCutStateChoices); ++i) {
+    if (name == kCutStateChoices[i].name) return kCutStateChoices[i].value;
+    expected += std::string(i == 0 ? "" : i + 1 == std::size(kCutStateChoices) ? " or " : ", ") +
+                kCutStateChoices[i].name;
+  }
+  ThrowBadArguments("--cut-state '" + std::string(name) + "': unknown; expected " + expected);
 }
 
-const char* CutStateName(CutState state) { return state == CutState::kRecomputed ? "recomputed" : "stored"; }
+const char* CutStateName(CutState state) {
+  for (const CutStateChoice& c : kCutStateChoices)
+    if (c.value == state) return c.name;
+  return "unknown";
+}
 
 }  // namespace ooc::shade

@@ -8,12 +8,20 @@
 namespace ooc::shade {
 
 Eviction ParseEviction(std::string_view name) {
-  if (name == "lru") return Eviction::kLru;
-  if (name == "min") return Eviction::kMin;
-  ThrowBadArguments("--eviction '" + std::string(name) + "': unknown; expected lru or min");
+  std::string expected;
+  for (std::size_t i = 0; i < std::size(kEvictionChoices); ++i) {
+    if (name == kEvictionChoices[i].name) return kEvictionChoices[i].value;
+    expected += std::string(i == 0 ? "" : i + 1 == std::size(kEvictionChoices) ? " or " : ", ") +
+                kEvictionChoices[i].name;
+  }
+  ThrowBadArguments("--eviction '" + std::string(name) + "': unknown; expected " + expected);
 }
 
-const char* EvictionName(Eviction eviction) { return eviction == Eviction::kMin ? "min" : "lru"; }
+const char* EvictionName(Eviction eviction) {
+  for (const EvictionChoice& c : kEvictionChoices)
+    if (c.value == eviction) return c.name;
+  return "unknown";
+}
 
 std::vector<std::uint32_t> NextUses(const TravelGraph& graph, std::span<const std::uint32_t> path) {
   std::vector<std::uint32_t> next(2 * path.size(), kNeverUsed);

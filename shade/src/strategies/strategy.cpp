@@ -30,34 +30,40 @@ PredictedPath BestDeterministicPath(const TravelGraph& graph, const StrategyPara
 
 }  // namespace detail
 
+namespace {
+
+// "--FLAG 'NAME': unknown; expected a, b or c", the names from a choice table.
+template <typename Table>
+[[noreturn]] void ThrowUnknownName(const char* flag, std::string_view name, const Table& table) {
+  std::string expected;
+  for (std::size_t i = 0; i < std::size(table); ++i)
+    expected += std::string(i == 0 ? "" : i + 1 == std::size(table) ? " or " : ", ") + table[i].name;
+  ThrowBadArguments(std::string(flag) + " '" + std::string(name) + "': unknown; expected " + expected);
+}
+
+}  // namespace
+
 Strategy ParseStrategy(std::string_view name) {
-  for (Strategy s : {Strategy::kNaive1, Strategy::kNaive2, Strategy::kMst, Strategy::kLocal, Strategy::kAnt,
-                     Strategy::kSweep, Strategy::kRandom, Strategy::kAuto}) {
-    if (name == StrategyName(s)) return s;
-  }
-  ThrowBadArguments("--strategy '" + std::string(name) +
-                    "': unknown; expected naive1, naive2, mst, local, ant, sweep, random or auto");
+  for (const StrategyChoice& c : kStrategyChoices)
+    if (name == c.name) return c.value;
+  ThrowUnknownName("--strategy", name, kStrategyChoices);
 }
 
 const char* StrategyName(Strategy strategy) {
-  switch (strategy) {
-    case Strategy::kNaive1:
-      return "naive1";
-    case Strategy::kNaive2:
-      return "naive2";
-    case Strategy::kMst:
-      return "mst";
-    case Strategy::kLocal:
-      return "local";
-    case Strategy::kAnt:
-      return "ant";
-    case Strategy::kSweep:
-      return "sweep";
-    case Strategy::kRandom:
-      return "random";
-    case Strategy::kAuto:
-      return "auto";
-  }
+  for (const StrategyChoice& c : kStrategyChoices)
+    if (c.value == strategy) return c.name;
+  return "unknown";
+}
+
+LocalCost ParseLocalCost(std::string_view name) {
+  for (const LocalCostChoice& c : kLocalCostChoices)
+    if (name == c.name) return c.value;
+  ThrowUnknownName("--local-cost", name, kLocalCostChoices);
+}
+
+const char* LocalCostName(LocalCost cost) {
+  for (const LocalCostChoice& c : kLocalCostChoices)
+    if (c.value == cost) return c.name;
   return "unknown";
 }
 

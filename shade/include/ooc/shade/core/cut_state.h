@@ -13,8 +13,24 @@ namespace ooc::shade {
 
 enum class CutState { kStored, kRecomputed };
 
-// "stored" or "recomputed"; anything else throws ooc::Error kBadArguments naming --cut-state.
+// The --cut-state names, each with a line of help. ParseCutState, CutStateName, the error listing
+// the names, the CLI's choices and help text, and the test that schemas/*.json enumerate the same
+// names all read this table.
+struct CutStateChoice {
+  CutState value;
+  const char* name;
+  const char* help;
+};
+inline constexpr CutStateChoice kCutStateChoices[] = {
+    {CutState::kStored, "stored", "its samples' cuts"},
+    {CutState::kRecomputed, "recomputed",
+     "only occlusion bits, 6-16x smaller; the cut is recomputed at every vertex"},
+};
+
+// A name of kCutStateChoices; anything else throws ooc::Error kBadArguments naming --cut-state
+// and listing the names.
 CutState ParseCutState(std::string_view name);
+// The state's name in kCutStateChoices.
 const char* CutStateName(CutState state);
 
 }  // namespace ooc::shade

@@ -29,8 +29,23 @@ namespace ooc::shade {
 
 enum class Eviction : std::uint8_t { kLru, kMin };
 
-// "lru" or "min"; anything else throws ooc::Error kBadArguments naming --eviction.
+// The --eviction names, each with a line of help. ParseEviction, EvictionName, the error listing
+// the names, the CLI's choices and help text, and the test that schemas/*.json enumerate the same
+// names all read this table.
+struct EvictionChoice {
+  Eviction value;
+  const char* name;
+  const char* help;
+};
+inline constexpr EvictionChoice kEvictionChoices[] = {
+    {Eviction::kMin, "min", "the one the travel path uses farthest ahead"},
+    {Eviction::kLru, "lru", "the paper's least recently used"},
+};
+
+// A name of kEvictionChoices; anything else throws ooc::Error kBadArguments naming --eviction
+// and listing the names.
 Eviction ParseEviction(std::string_view name);
+// The eviction's name in kEvictionChoices.
 const char* EvictionName(Eviction eviction);
 
 // A next use of "never again".

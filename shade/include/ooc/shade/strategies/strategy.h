@@ -85,12 +85,47 @@ struct StrategyParams {
   std::uint32_t threads = 0;         // [--ant-threads] 0 = min(ants, hardware threads)
 };
 
-// Parses --strategy: "naive1", "naive2", "mst", "local", "ant", "sweep", "random", "auto" (kAuto, which
-// ResolveStrategy turns into one of the others). Anything else throws ooc::Error kBadArguments
-// listing the names. Safe on any input.
+// The --strategy names, one row per Strategy, each with a line of help. ParseStrategy,
+// StrategyName, the error listing the names, the CLI's choices and help text, and the test that
+// schemas/*.json enumerate the same names all read this table.
+struct StrategyChoice {
+  Strategy value;
+  const char* name;
+  const char* help;
+};
+inline constexpr StrategyChoice kStrategyChoices[] = {
+    {Strategy::kNaive1, "naive1", "the paper's NAIVEONE: submatrix first, then mesh block"},
+    {Strategy::kNaive2, "naive2", "the paper's NAIVETWO: mesh block first"},
+    {Strategy::kMst, "mst", "the paper's MST: the nearest unvisited vertex"},
+    {Strategy::kLocal, "local", "the paper's LOCALSEARCH"},
+    {Strategy::kAnt, "ant", "the paper's ANTCOLONY"},
+    {Strategy::kSweep, "sweep", "batches swept mesh block by mesh block"},
+    {Strategy::kRandom, "random", "a seeded random order, a baseline"},
+    {Strategy::kAuto, "auto", "the rule measured in docs/strategies.md"},
+};
+
+// The --local-cost names (LocalCost), each with a line of help, as kStrategyChoices.
+struct LocalCostChoice {
+  LocalCost value;
+  const char* name;
+  const char* help;
+};
+inline constexpr LocalCostChoice kLocalCostChoices[] = {
+    {LocalCost::kBuffer, "buffer", "bytes the simulated buffer loads"},
+    {LocalCost::kDistance, "distance", "the paper's sum of distances to the in-core vertices"},
+};
+
+// Parses --strategy: a name of kStrategyChoices ("auto" is kAuto, which ResolveStrategy turns
+// into one of the others). Anything else throws ooc::Error kBadArguments listing the names.
+// Safe on any input.
 Strategy ParseStrategy(std::string_view name);
-// "naive1", "naive2", "mst", "local", "ant", "sweep", "random", "auto".
+// The strategy's name in kStrategyChoices.
 const char* StrategyName(Strategy strategy);
+// Parses --local-cost: a name of kLocalCostChoices; anything else throws ooc::Error
+// kBadArguments listing the names.
+LocalCost ParseLocalCost(std::string_view name);
+// The cost's name in kLocalCostChoices.
+const char* LocalCostName(LocalCost cost);
 // kAuto -> the strategy the measured rule of docs/strategies.md picks for this graph and
 // params.buffer: of naive1, local and sweep the one whose predicted I/O is lower (the simulator
 // is exact), or ant (which starts from that path and never loads more) when that prediction is
