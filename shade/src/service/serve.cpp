@@ -1,4 +1,4 @@
-// `ooc-shade serve`: the HTTP/JSON daemon of DESIGN §7 over cpp-httplib, and its shell client.
+// `ooc-shade serve`: the HTTP/JSON rendering daemon over cpp-httplib, and its shell client.
 // The daemon survives any single bad job or request: everything a job throws is caught at the
 // job boundary (job_queue.cpp), everything a handler throws becomes a 500 with a generic body.
 #include "ooc/shade/service/serve.h"
@@ -20,10 +20,10 @@
 #include "ooc/format/error.h"
 #include "ooc/format/log.h"
 #include "ooc/format/manifest.h"
-#include "ooc/format/units.h"
 #include "ooc/format/version.h"
-#include "ooc/shade/service/json_schema.h"
 #include "ooc/shade/render/render.h"
+#include "ooc/shade/service/job_options.h"
+#include "ooc/shade/service/json_schema.h"
 
 namespace ooc::shade {
 namespace {
@@ -213,43 +213,252 @@ struct HttpServer : httplib::Server {
   void RaiseBacklog() { ::listen(svr_sock_, SOMAXCONN); }
 };
 
+namespace {
+
+// A private folder (mode 0700) for the jobs' outputs, under $TMPDIR.
+fs::path MakeWorkFolder() {
+  const char* tmp = std::getenv("TMPDIR");
+  std::string templ = (tmp && *tmp ? std::string(tmp) : std::string("/tmp")) + "/ooc-shade-serve-XXXXXX";
+  if (!::mkdtemp(templ.data())) ThrowWriteFailure("cannot create the daemon's private folder in " + templ);
+  return templ;
+}
+
+// Bodies for the errors httplib answers itself (404 no route, 413, 400 bad request line).
+void HandleHttpError(const httplib::Request&, httplib::Response& res) {
+  if (!res.body.empty()) return;
+  if (res.status == 404) SendError(res, 404, "not_found", "no such endpoint");
+  else if (res.status == 413) SendError(res, 413, "payload_too_large", "the request body is too large");
+  else if (res.status == 405) SendError(res, 405, "method_not_allowed", "method not allowed");
+  else if (res.status >= 500) SendError(res, res.status, "internal", "internal error");
+  else SendError(res, res.status, "bad_request", "bad request");
+}
+
+// Whatever a handler throws: logged, and a 500 with a generic body.
+void HandleException(const httplib::Request&, httplib::Response& res, std::exception_ptr ep) {
+  try {
+    std::rethrow_exception(ep);
+  } catch (const std::exception& e) {
+    LogWarn(std::string("request failed: ") + e.what());
+  } catch (...) {
+  }
+  SendError(res, 500, "internal", "internal error");
+}
+
+void SendInvalidJob(httplib::Response& res, const std::string& pointer, const std::string& message) {
+  res.status = 400;
+  res.set_content(ErrorBody("invalid_job", message, &pointer), kJson);
+}
+
+}  // namespace
+
 struct Server::Impl {
   ServeOptions options;
   fs::path root;     // canonical
   fs::path work;     // private temp folder (0700)
   std::string token; // empty: no authentication
+  JobQueue* queue = nullptr;  // the Server's, once it exists
   HttpServer http;
   std::thread thread;
   std::mutex shutdown_mutex;
   bool shut_down = false;
 
-  JobError MapError(std::exception_ptr ep) const {
-    try {
-      std::rethrow_exception(ep);
-    } catch (const Error& e) {
-      const char* code = "internal";
-      switch (e.code()) {
-        case ExitCode::kBadArguments: code = "bad_request"; break;
-        case ExitCode::kBadInput: code = "bad_input"; break;
-        case ExitCode::kUnsupported: code = "unsupported"; break;
-        case ExitCode::kWriteFailure: code = "write_failure"; break;
-        case ExitCode::kResourceLimit: code = "resource_limit"; break;
-        case ExitCode::kOk: break;
-      }
-      std::string message = GenericMessage(code);
-      // A write failure's detail is about the daemon's own folder: nothing for the client.
-      if (e.code() != ExitCode::kWriteFailure) message += ": " + ScrubPaths(e.what(), root, work);
-      return {code, message};
-    } catch (const std::bad_alloc&) {
-      return {"resource_limit", "the render ran out of host memory"};
-    } catch (const std::exception& e) {
-      LogWarn(std::string("job failed with an internal error: ") + e.what());
-      return {"internal", "internal error"};
-    } catch (...) {
-      return {"internal", "internal error"};
-    }
-  }
+  JobError MapError(std::exception_ptr ep) const;
+  JobRunner DefaultRunner() const;
+  void ConfigureHttp();
+  void RegisterRoutes();
+
+  // Before routing: answers 401 unless the request carries the token (or needs none).
+  httplib::Server::HandlerResponse Authenticate(const httplib::Request& req, httplib::Response& res) const;
+  // The routes of serve.h's table.
+  void HandleSubmit(const httplib::Request& req, httplib::Response& res);
+  void HandleStatus(const httplib::Request& req, httplib::Response& res);
+  void HandleImage(const httplib::Request& req, httplib::Response& res);
+  void HandleStats(const httplib::Request& req, httplib::Response& res);
+  void HandleDelete(const httplib::Request& req, httplib::Response& res);
+  void HandleHealth(const httplib::Request& req, httplib::Response& res);
+
+  // The job the path names; answers 404 and returns nullopt when there is none.
+  std::optional<JobSnapshot> FindJob(const httplib::Request& req, httplib::Response& res) const;
+  // The job the path names when it is done; otherwise answers why there is no result.
+  std::optional<JobSnapshot> FinishedJob(const httplib::Request& req, httplib::Response& res) const;
 };
+
+JobError Server::Impl::MapError(std::exception_ptr ep) const {
+  try {
+    std::rethrow_exception(ep);
+  } catch (const Error& e) {
+    const char* code = "internal";
+    switch (e.code()) {
+      case ExitCode::kBadArguments: code = "bad_request"; break;
+      case ExitCode::kBadInput: code = "bad_input"; break;
+      case ExitCode::kUnsupported: code = "unsupported"; break;
+      case ExitCode::kWriteFailure: code = "write_failure"; break;
+      case ExitCode::kResourceLimit: code = "resource_limit"; break;
+      case ExitCode::kOk: break;
+    }
+    std::string message = GenericMessage(code);
+    // A write failure's detail is about the daemon's own folder: nothing for the client.
+    if (e.code() != ExitCode::kWriteFailure) message += ": " + ScrubPaths(e.what(), root, work);
+    return {code, message};
+  } catch (const std::bad_alloc&) {
+    return {"resource_limit", "the render ran out of host memory"};
+  } catch (const std::exception& e) {
+    LogWarn(std::string("job failed with an internal error: ") + e.what());
+    return {"internal", "internal error"};
+  } catch (...) {
+    return {"internal", "internal error"};
+  }
+}
+
+// Render on --device, once the view's graph file is known to lie under the root.
+JobRunner Server::Impl::DefaultRunner() const {
+  return [root = root, device = options.device](const RenderOptions& ro) {
+    RenderOptions r = ro;
+    r.device = device;
+    CheckGraphUnderRoot(r, root);
+    return Render(r);
+  };
+}
+
+void Server::Impl::ConfigureHttp() {
+  http.new_task_queue = [] { return new httplib::ThreadPool(kHttpThreads); };
+  http.set_payload_max_length(options.max_body_bytes);
+  http.set_keep_alive_timeout(5);
+  http.set_read_timeout(5, 0);
+  http.set_write_timeout(10, 0);
+}
+
+void Server::Impl::RegisterRoutes() {
+  using Handler = void (Impl::*)(const httplib::Request&, httplib::Response&);
+  auto route = [this](Handler handler) {
+    return [this, handler](const httplib::Request& req, httplib::Response& res) {
+      (this->*handler)(req, res);
+    };
+  };
+  // Authentication before routing, so an unauthenticated body is never read.
+  http.set_pre_routing_handler(
+      [this](const httplib::Request& req, httplib::Response& res) { return Authenticate(req, res); });
+  http.set_error_handler(HandleHttpError);
+  http.set_exception_handler(HandleException);
+  http.Get("/healthz", route(&Impl::HandleHealth));
+  http.Post("/v1/jobs", route(&Impl::HandleSubmit));
+  http.Get(R"(/v1/jobs/([^/]+))", route(&Impl::HandleStatus));
+  http.Get(R"(/v1/jobs/([^/]+)/stats)", route(&Impl::HandleStats));
+  http.Get(R"(/v1/jobs/([^/]+)/image)", route(&Impl::HandleImage));
+  http.Delete(R"(/v1/jobs/([^/]+))", route(&Impl::HandleDelete));
+}
+
+httplib::Server::HandlerResponse Server::Impl::Authenticate(const httplib::Request& req,
+                                                            httplib::Response& res) const {
+  if (token.empty() || req.path == "/healthz") return httplib::Server::HandlerResponse::Unhandled;
+  const std::string auth = req.get_header_value("Authorization");
+  const std::string_view prefix = "Bearer ";
+  if (auth.size() > prefix.size() && auth.compare(0, prefix.size(), prefix) == 0 &&
+      ConstantTimeEquals(std::string_view(auth).substr(prefix.size()), token))
+    return httplib::Server::HandlerResponse::Unhandled;
+  res.set_header("WWW-Authenticate", "Bearer realm=\"ooc-shade\"");
+  SendError(res, 401, "unauthorized", "a valid 'Authorization: Bearer TOKEN' header is required");
+  return httplib::Server::HandlerResponse::Handled;
+}
+
+void Server::Impl::HandleSubmit(const httplib::Request& req, httplib::Response& res) {
+  const json job = json::parse(req.body, nullptr, false);
+  if (job.is_discarded()) return SendError(res, 400, "bad_json", "the body is not valid JSON");
+  if (auto v = JsonSchema::Builtin("job").Validate(job)) {
+    const std::string where = v->pointer.empty() ? "the job" : v->pointer;
+    return SendInvalidJob(res, v->pointer, where + " " + v->message);
+  }
+  const std::string archive = job["archive"].get<std::string>();
+  const ArchivePath a = ResolveArchive(root, archive);
+  if (a.status) return SendError(res, a.status, a.code, a.message);
+  RenderOptions o;
+  o.archive = a.path;
+  if (auto wrong = ReadJobFields(job, o)) return SendInvalidJob(res, wrong->pointer, wrong->message);
+  std::string id;
+  switch (queue->Submit(std::move(o), archive, &id)) {
+    case JobQueue::SubmitResult::kAccepted:
+      res.status = 202;
+      res.set_header("Location", "/v1/jobs/" + id);
+      res.set_content(json{{"id", id}}.dump(), kJson);
+      return;
+    case JobQueue::SubmitResult::kQueueFull: {
+      const double wait = std::ceil(queue->MeanRenderSeconds());
+      res.set_header("Retry-After", std::to_string(std::max(1, int(std::min(wait, 3600.0)))));
+      return SendError(res, 429, "queue_full", "the job queue is full; retry later");
+    }
+    case JobQueue::SubmitResult::kShuttingDown:
+      return SendError(res, 503, "shutting_down", "the daemon is shutting down");
+  }
+}
+
+std::optional<JobSnapshot> Server::Impl::FindJob(const httplib::Request& req, httplib::Response& res) const {
+  auto snap = queue->Get(req.matches[1].str());
+  if (!snap) SendError(res, 404, "not_found", "no such job");
+  return snap;
+}
+
+std::optional<JobSnapshot> Server::Impl::FinishedJob(const httplib::Request& req,
+                                                     httplib::Response& res) const {
+  auto snap = FindJob(req, res);
+  if (!snap) return snap;
+  if (snap->state == JobState::kDone) return snap;
+  if (snap->state == JobState::kFailed && snap->error)
+    SendError(res, StatusForJobError(snap->error->code), snap->error->code, snap->error->message);
+  else if (snap->state == JobState::kCancelled)
+    SendError(res, 409, "cancelled", "the job was cancelled");
+  else
+    SendError(res, 409, "not_ready", std::string("the job is ") + JobStateName(snap->state));
+  return std::nullopt;
+}
+
+void Server::Impl::HandleStatus(const httplib::Request& req, httplib::Response& res) {
+  if (auto snap = FindJob(req, res)) res.set_content(StatusJson(*snap).dump(), kJson);
+}
+
+void Server::Impl::HandleStats(const httplib::Request& req, httplib::Response& res) {
+  if (auto snap = FinishedJob(req, res)) res.set_content(snap->stats.dump(2), kJson);
+}
+
+void Server::Impl::HandleImage(const httplib::Request& req, httplib::Response& res) {
+  auto snap = FinishedJob(req, res);
+  if (!snap) return;
+  // The open stream keeps the file readable even if the job is deleted or expires meanwhile.
+  auto file = std::make_shared<std::ifstream>(snap->image, std::ios::binary);
+  std::error_code size_error;
+  const auto size = fs::file_size(snap->image, size_error);
+  if (!*file || size_error) return SendError(res, 404, "not_found", "the job's image is gone");
+  res.set_header("Content-Disposition", "attachment; filename=\"" + snap->id + ".exr\"");
+  res.set_content_provider(std::size_t(size), "image/x-exr",
+                           [file](std::size_t offset, std::size_t length, httplib::DataSink& sink) {
+                             char buf[64 * 1024];
+                             file->clear();
+                             file->seekg(std::streamoff(offset));
+                             file->read(buf, std::streamsize(std::min(length, sizeof buf)));
+                             const std::streamsize n = file->gcount();
+                             if (n <= 0) return false;
+                             // false when the client hung up: httplib drops the connection.
+                             return sink.write(buf, std::size_t(n));
+                           });
+}
+
+void Server::Impl::HandleDelete(const httplib::Request& req, httplib::Response& res) {
+  const std::string id = req.matches[1].str();
+  switch (queue->Cancel(id)) {
+    case JobQueue::CancelResult::kNotFound: return SendError(res, 404, "not_found", "no such job");
+    case JobQueue::CancelResult::kDeleted: res.status = 204; return;
+    case JobQueue::CancelResult::kCancelled:
+      if (auto snap = queue->Get(id)) res.set_content(StatusJson(*snap).dump(), kJson);
+      return;
+  }
+}
+
+void Server::Impl::HandleHealth(const httplib::Request&, httplib::Response& res) {
+  const json h = {{"status", "ok"},
+                  {"version", OOC_VERSION_STRING},
+                  {"queued", queue->queued()},
+                  {"running", queue->running()}};
+  res.set_content(h.dump(), kJson);
+}
 
 Server::Server(ServeOptions options) : impl_(std::make_unique<Impl>()) {
   Impl& s = *impl_;
@@ -267,187 +476,27 @@ Server::Server(ServeOptions options) : impl_(std::make_unique<Impl>()) {
 
   // A client that hangs up mid-download must not kill the daemon with SIGPIPE.
   ::signal(SIGPIPE, SIG_IGN);
-
-  const char* tmp = std::getenv("TMPDIR");
-  std::string templ = (tmp && *tmp ? std::string(tmp) : std::string("/tmp")) + "/ooc-shade-serve-XXXXXX";
-  if (!::mkdtemp(templ.data())) ThrowWriteFailure("cannot create the daemon's private folder in " + templ);
-  s.work = templ;
+  s.work = MakeWorkFolder();
 
   JobQueueOptions q;
   q.max_queue = opts.max_queue;
   q.result_ttl = opts.result_ttl;
   q.work_dir = s.work;
-  const fs::path root = s.root;
-  const std::string device = opts.device;
-  q.runner = opts.runner ? opts.runner : JobRunner([root, device](const RenderOptions& ro) {
-    RenderOptions r = ro;
-    r.device = device;
-    CheckGraphUnderRoot(r, root);
-    return Render(r);
-  });
-  q.map_error = [this](std::exception_ptr ep) { return impl_->MapError(ep); };
+  q.runner = opts.runner ? opts.runner : s.DefaultRunner();
+  q.map_error = [&s](std::exception_ptr ep) { return s.MapError(ep); };
   queue_ = std::make_unique<JobQueue>(std::move(q));
-
-  HttpServer& http = s.http;
-  http.new_task_queue = [] { return new httplib::ThreadPool(kHttpThreads); };
-  http.set_payload_max_length(opts.max_body_bytes);
-  http.set_keep_alive_timeout(5);
-  http.set_read_timeout(5, 0);
-  http.set_write_timeout(10, 0);
-
-  // Authentication before routing, so an unauthenticated body is never read.
-  http.set_pre_routing_handler([this](const httplib::Request& req, httplib::Response& res) {
-    const std::string& token = impl_->token;
-    if (token.empty() || req.path == "/healthz") return httplib::Server::HandlerResponse::Unhandled;
-    const std::string auth = req.get_header_value("Authorization");
-    const std::string_view prefix = "Bearer ";
-    if (auth.size() > prefix.size() && auth.compare(0, prefix.size(), prefix) == 0 &&
-        ConstantTimeEquals(std::string_view(auth).substr(prefix.size()), token))
-      return httplib::Server::HandlerResponse::Unhandled;
-    res.set_header("WWW-Authenticate", "Bearer realm=\"ooc-shade\"");
-    SendError(res, 401, "unauthorized", "a valid 'Authorization: Bearer TOKEN' header is required");
-    return httplib::Server::HandlerResponse::Handled;
-  });
-  // Bodies for the errors httplib answers itself (404 no route, 413, 400 bad request line).
-  http.set_error_handler([](const httplib::Request&, httplib::Response& res) {
-    if (!res.body.empty()) return;
-    if (res.status == 404) SendError(res, 404, "not_found", "no such endpoint");
-    else if (res.status == 413) SendError(res, 413, "payload_too_large", "the request body is too large");
-    else if (res.status == 405) SendError(res, 405, "method_not_allowed", "method not allowed");
-    else if (res.status >= 500) SendError(res, res.status, "internal", "internal error");
-    else SendError(res, res.status, "bad_request", "bad request");
-  });
-  http.set_exception_handler([](const httplib::Request&, httplib::Response& res, std::exception_ptr ep) {
-    try {
-      std::rethrow_exception(ep);
-    } catch (const std::exception& e) {
-      LogWarn(std::string("request failed: ") + e.what());
-    } catch (...) {
-    }
-    SendError(res, 500, "internal", "internal error");
-  });
-
-  http.Get("/healthz", [this](const httplib::Request&, httplib::Response& res) {
-    const json h = {{"status", "ok"},
-                    {"version", OOC_VERSION_STRING},
-                    {"queued", queue_->queued()},
-                    {"running", queue_->running()}};
-    res.set_content(h.dump(), kJson);
-  });
-
-  http.Post("/v1/jobs", [this](const httplib::Request& req, httplib::Response& res) {
-    const json job = json::parse(req.body, nullptr, false);
-    if (job.is_discarded()) return SendError(res, 400, "bad_json", "the body is not valid JSON");
-    if (auto v = JsonSchema::Builtin("job").Validate(job)) {
-      res.status = 400;
-      const std::string where = v->pointer.empty() ? "the job" : v->pointer;
-      res.set_content(ErrorBody("invalid_job", where + " " + v->message, &v->pointer), kJson);
-      return;
-    }
-    const std::string archive = job["archive"].get<std::string>();
-    const ArchivePath a = ResolveArchive(impl_->root, archive);
-    if (a.status) return SendError(res, a.status, a.code, a.message);
-    RenderOptions o;
-    o.archive = a.path;
-    o.view = job.value("view", std::string("main"));
-    o.strategy = job.value("strategy", std::string("auto"));  // the same default as `render`
-    o.eviction = ParseEviction(job.value("eviction", std::string("min")));  // the schema allows only lru, min
-    o.error = job.value("error", 0.01f);
-    o.exact = job.value("exact", false);
-    o.aovs = job.value("aovs", false);
-    if (job.contains("device_budget")) {
-      const json& b = job["device_budget"];
-      try {
-        o.device_budget = b.is_string() ? ParseSize(b.get<std::string>(), "device_budget") : b.get<std::uint64_t>();
-      } catch (const std::exception&) {
-        const std::string ptr = "/device_budget";
-        res.status = 400;
-        res.set_content(ErrorBody("invalid_job", "/device_budget is not a size", &ptr), kJson);
-        return;
-      }
-    }
-    std::string id;
-    switch (queue_->Submit(std::move(o), archive, &id)) {
-      case JobQueue::SubmitResult::kAccepted:
-        res.status = 202;
-        res.set_header("Location", "/v1/jobs/" + id);
-        res.set_content(json{{"id", id}}.dump(), kJson);
-        return;
-      case JobQueue::SubmitResult::kQueueFull: {
-        const double wait = std::ceil(queue_->MeanRenderSeconds());
-        res.set_header("Retry-After", std::to_string(std::max(1, int(std::min(wait, 3600.0)))));
-        return SendError(res, 429, "queue_full", "the job queue is full; retry later");
-      }
-      case JobQueue::SubmitResult::kShuttingDown:
-        return SendError(res, 503, "shutting_down", "the daemon is shutting down");
-    }
-  });
-
-  auto find_job = [this](const httplib::Request& req, httplib::Response& res) -> std::optional<JobSnapshot> {
-    auto snap = queue_->Get(req.matches[1].str());
-    if (!snap) SendError(res, 404, "not_found", "no such job");
-    return snap;
-  };
-  // Ready means done; otherwise the answer says why there is no result.
-  auto finished_job = [find_job](const httplib::Request& req, httplib::Response& res) -> std::optional<JobSnapshot> {
-    auto snap = find_job(req, res);
-    if (!snap) return snap;
-    if (snap->state == JobState::kDone) return snap;
-    if (snap->state == JobState::kFailed && snap->error)
-      SendError(res, StatusForJobError(snap->error->code), snap->error->code, snap->error->message);
-    else if (snap->state == JobState::kCancelled)
-      SendError(res, 409, "cancelled", "the job was cancelled");
-    else
-      SendError(res, 409, "not_ready", std::string("the job is ") + JobStateName(snap->state));
-    return std::nullopt;
-  };
-
-  http.Get(R"(/v1/jobs/([^/]+))", [find_job](const httplib::Request& req, httplib::Response& res) {
-    if (auto snap = find_job(req, res)) res.set_content(StatusJson(*snap).dump(), kJson);
-  });
-  http.Get(R"(/v1/jobs/([^/]+)/stats)", [finished_job](const httplib::Request& req, httplib::Response& res) {
-    if (auto snap = finished_job(req, res)) res.set_content(snap->stats.dump(2), kJson);
-  });
-  http.Get(R"(/v1/jobs/([^/]+)/image)", [finished_job](const httplib::Request& req, httplib::Response& res) {
-    auto snap = finished_job(req, res);
-    if (!snap) return;
-    // The open stream keeps the file readable even if the job is deleted or expires meanwhile.
-    auto file = std::make_shared<std::ifstream>(snap->image, std::ios::binary);
-    std::error_code size_error;
-    const auto size = fs::file_size(snap->image, size_error);
-    if (!*file || size_error) return SendError(res, 404, "not_found", "the job's image is gone");
-    res.set_header("Content-Disposition", "attachment; filename=\"" + snap->id + ".exr\"");
-    res.set_content_provider(std::size_t(size), "image/x-exr",
-                             [file](std::size_t offset, std::size_t length, httplib::DataSink& sink) {
-                               char buf[64 * 1024];
-                               file->clear();
-                               file->seekg(std::streamoff(offset));
-                               file->read(buf, std::streamsize(std::min(length, sizeof buf)));
-                               const std::streamsize n = file->gcount();
-                               if (n <= 0) return false;
-                               // false when the client hung up: httplib drops the connection.
-                               return sink.write(buf, std::size_t(n));
-                             });
-  });
-  http.Delete(R"(/v1/jobs/([^/]+))", [this](const httplib::Request& req, httplib::Response& res) {
-    const std::string id = req.matches[1].str();
-    switch (queue_->Cancel(id)) {
-      case JobQueue::CancelResult::kNotFound: return SendError(res, 404, "not_found", "no such job");
-      case JobQueue::CancelResult::kDeleted: res.status = 204; return;
-      case JobQueue::CancelResult::kCancelled:
-        if (auto snap = queue_->Get(id)) res.set_content(StatusJson(*snap).dump(), kJson);
-        return;
-    }
-  });
+  s.queue = queue_.get();
+  s.ConfigureHttp();
+  s.RegisterRoutes();
 
   host_ = host;
   if (port == 0) {
-    port_ = http.bind_to_any_port(host);
+    port_ = s.http.bind_to_any_port(host);
     if (port_ < 0) port_ = 0;
   } else {
-    port_ = http.bind_to_port(host, port) ? port : 0;
+    port_ = s.http.bind_to_port(host, port) ? port : 0;
   }
-  if (port_ > 0) http.RaiseBacklog();
+  if (port_ > 0) s.http.RaiseBacklog();
   if (port_ <= 0) {
     queue_.reset();
     fs::remove_all(s.work, ec);
