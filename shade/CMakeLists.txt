@@ -93,7 +93,8 @@ add_library(ooc_shade INTERFACE)
 add_library(ooc::shade ALIAS ooc_shade)
 target_link_libraries(ooc_shade INTERFACE ooc_shade_service ooc_shade_render)
 
-add_executable(ooc-shade src/cmd/main.cpp)
+file(GLOB OOC_SHADE_CMD_SOURCES CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/src/cmd/*.cpp")
+add_executable(ooc-shade ${OOC_SHADE_CMD_SOURCES})
 target_link_libraries(ooc-shade PRIVATE ooc::shade CLI11::CLI11 ooc::warnings)
 set_target_properties(ooc-shade PROPERTIES RUNTIME_OUTPUT_DIRECTORY "${PROJECT_BINARY_DIR}")
 

@@ -1,0 +1,143 @@
+// The ooc-shade subcommands that work on files of this host: render, plan and compare.
+#include <cstdio>
+#include <iostream>
+#include <memory>
+#include <string>
+
+#include "ooc/format/error.h"
+#include "ooc/format/units.h"
+#include "ooc/shade/output/image_metrics.h"
+#include "ooc/shade/output/image_output.h"
+#include "ooc/shade/render/render.h"
+#include "ooc/shade/strategies/plan.h"
+#include "render_flags.h"
+#include "subcommands.h"
+
+namespace ooc::shade::cmd {
+namespace {
+
+// The plan record as a table (the --json record has every field).
+void PrintPlan(const nlohmann::json& r) {
+  const nlohmann::json& g = r["graph"];
+  auto bytes = [](const nlohmann::json& b) { return FormatBytes(b.get<std::uint64_t>()); };
+  std::cout << "view " << r["view"].get<std::string>() << " on " << r["device_name"].get<std::string>()
+            << ": budget " << bytes(r["budget_bytes"]) << " (reserve " << bytes(r["reserve_bytes"])
+            << ", least " << bytes(r["min_budget_bytes"]) << "), compulsory I/O " << bytes(r["unique_bytes"])
+            << "\n"
+            << g["vertices"] << " vertices, " << g["submatrices"] << " submatrices, " << g["light_blocks"]
+            << " light blocks (" << bytes(g["light_bytes"]) << "), " << g["mesh_blocks"] << " mesh blocks ("
+            << bytes(g["mesh_bytes"]) << "), states " << bytes(g["state_bytes"])
+            << "; mesh blocks per submatrix: median " << g["mesh_blocks_per_submatrix"]["median"] << ", p90 "
+            << g["mesh_blocks_per_submatrix"]["p90"] << ", max " << g["mesh_blocks_per_submatrix"]["max"]
+            << "\n";
+  std::printf("%-8s %-8s %14s %14s %9s\n", "strategy", "chosen", "I/O (min)", "I/O (lru)", "search s");
+  for (const auto& s : r["strategies"]) {
+    auto cell = [](const nlohmann::json& x) {
+      char buf[32];
+      if (x.is_null()) return std::string("rejected");
+      std::snprintf(buf, sizeof buf, "%.3fx", x.get<double>());
+      return std::string(buf);
+    };
+    std::printf("%-8s %-8s %14s %14s %9.3f\n", s["strategy"].get<std::string>().c_str(),
+                s["chosen"].get<std::string>().c_str(), cell(s["amplification"]["min"]).c_str(),
+                cell(s["amplification"]["lru"]).c_str(), s["search_s"].get<double>());
+  }
+  std::fflush(stdout);
+}
+
+}  // namespace
+
+Subcommand AddRenderCommand(CLI::App& app) {
+  struct State {
+    RenderFlags flags;
+    std::string local_cost;
+  };
+  auto s = std::make_shared<State>();
+  CLI::App* cmd = app.add_subcommand("render", "Render one view of ARCHIVE to an OpenEXR image");
+  RenderOptions& o = s->flags.options;
+  AddRenderFlags(*cmd, RenderCommand::kRender, s->flags);
+  // The strategies' parameters (docs/strategies.md has the defaults' measurements).
+  StrategyParams& sp = o.strategy_params;
+  s->local_cost = LocalCostName(sp.local_cost);
+  cmd->add_option("--local-cost", s->local_cost, ChoiceHelp("local's cost", kLocalCostChoices, sp.local_cost))
+      ->check(CLI::IsMember(ChoiceNames(kLocalCostChoices)));
+  cmd->add_option("--ants", sp.ants, "ant: NUM_ANT per iteration (default 8)")->check(CLI::Range(1u, 4096u));
+  cmd->add_option("--ant-iterations", sp.ant_iterations, "ant: MAX_ITERATIONS per subgraph (default 4)")
+      ->check(CLI::Range(1u, 100000u));
+  cmd->add_option("--subgraph-size", sp.subgraph_size, "ant: vertices per subgraph (default 128)")
+      ->check(CLI::Range(2u, 4096u));
+  cmd->add_option("--alpha", sp.alpha, "ant: exponent of the distance term (default 2)")
+      ->check(CLI::NonNegativeNumber);
+  cmd->add_option("--beta", sp.beta, "ant: exponent of the pheromone term (default 1)")
+      ->check(CLI::NonNegativeNumber);
+  cmd->add_option("--theta", sp.theta, "ant: distance scale in bytes (default 0 = the mean block size)")
+      ->check(CLI::NonNegativeNumber);
+  cmd->add_option("--gamma", sp.gamma, "ant: bytes added to each distance (default 0 = theta/64)")
+      ->check(CLI::NonNegativeNumber);
+  cmd->add_option("--evaporation", sp.evaporation, "ant: pheromone share lost per iteration (default 0.5)")
+      ->check(CLI::Range(0.0, 1.0));
+  cmd->add_option("--ant-threads", sp.threads, "ant: threads (default 0 = min(ants, hardware threads))");
+  cmd->add_option("--stats", o.stats, "Write the stats record (JSON) here");
+  cmd->add_option("--png", o.png, "Also write a tonemapped sRGB PNG preview");
+  cmd->add_option("--effects", o.effects,
+                  "Force effects on or off for experiments: glossy=on|off, occlusion=on|off, "
+                  "visible_emitters=on|off (comma-separated; default: what prep's scene analysis decided)");
+  return {cmd, [s] {
+            RenderOptions& options = s->flags.Resolve();
+            options.strategy_params.local_cost = ParseLocalCost(s->local_cost);
+            Render(options);
+            return 0;
+          }};
+}
+
+Subcommand AddPlanCommand(CLI::App& app) {
+  struct State {
+    RenderFlags flags;
+    std::string strategies = "naive1,local,sweep,ant,auto";
+    bool json = false;
+  };
+  auto s = std::make_shared<State>();
+  CLI::App* cmd = app.add_subcommand(
+      "plan", "Predict each strategy's I/O for a view at a device budget, without rendering");
+  AddRenderFlags(*cmd, RenderCommand::kPlan, s->flags);
+  cmd->add_option("--strategies", s->strategies,
+                  "Comma-separated strategies to predict, or all (default naive1,local,sweep,ant,auto)");
+  cmd->add_flag("--json", s->json, "Print the plan record as JSON on stdout");
+  return {cmd, [s] {
+            const RenderOptions& options = s->flags.Resolve();
+            const nlohmann::json r = Plan(options, ParseStrategyList(s->strategies));
+            if (s->json)
+              std::cout << r.dump(2) << "\n";
+            else
+              PrintPlan(r);
+            return 0;
+          }};
+}
+
+Subcommand AddCompareCommand(CLI::App& app) {
+  struct State {
+    std::string test, ref;
+    bool json = false;
+  };
+  auto s = std::make_shared<State>();
+  CLI::App* cmd =
+      app.add_subcommand("compare", "Error metrics of TEST.exr against REF.exr (scenes/README.md)");
+  cmd->add_option("TEST", s->test, "Image to measure")->required();
+  cmd->add_option("REF", s->ref, "Reference image")->required();
+  cmd->add_flag("--json", s->json, "Print JSON on stdout");
+  return {cmd, [s] {
+            const ExrImage t = ReadExr(s->test), r = ReadExr(s->ref);
+            if (t.width != r.width || t.height != r.height)
+              ThrowBadInput(s->test + ": " + std::to_string(t.width) + "x" + std::to_string(t.height) +
+                            " but " + s->ref + " is " + std::to_string(r.width) + "x" +
+                            std::to_string(r.height));
+            const nlohmann::json m = ToJson(CompareImages(t.rgb, r.rgb));
+            if (s->json)
+              std::cout << m.dump(2) << "\n";
+            else
+              for (const auto& [k, v] : m.items()) std::cout << k << " " << v << "\n";
+            return 0;
+          }};
+}
+
+}  // namespace ooc::shade::cmd

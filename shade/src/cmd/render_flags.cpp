@@ -1,0 +1,60 @@
+// The flags `render`, `plan` and `submit` share (render_flags.h), their help from the name tables.
+#include "render_flags.h"
+
+#include "ooc/format/units.h"
+#include "ooc/shade/core/cut_state.h"
+#include "ooc/shade/core/eviction.h"
+#include "ooc/shade/strategies/strategy.h"
+
+namespace ooc::shade::cmd {
+
+void AddRenderFlags(CLI::App& cmd, RenderCommand command, RenderFlags& f) {
+  const bool here = command != RenderCommand::kSubmit;  // a local archive, this host's device
+  const bool image = command != RenderCommand::kPlan;   // shades: strategy, error, AOVs matter
+  RenderOptions& o = f.options;
+  f.command = command;
+  f.eviction = EvictionName(o.eviction);
+  f.cut_state = CutStateName(o.cut_state);
+  if (here) cmd.add_option("ARCHIVE", o.archive, "Archive written by ooc-prep build")->required();
+  if (command == RenderCommand::kRender)
+    cmd.add_option("-o,--output", o.output, "OpenEXR image to write (float RGB)")->required();
+  cmd.add_option("--view", o.view, "View name (default main)");
+  cmd.add_option("--device-budget", f.device_budget,
+                 "Peak device memory, e.g. 256MiB (default: the device's)");
+  if (image)
+    cmd.add_option("--strategy", o.strategy,
+                   ChoiceHelp("Graph traversal", kStrategyChoices, ParseStrategy(o.strategy)))
+        ->check(CLI::IsMember(ChoiceNames(kStrategyChoices)));
+  std::string eviction =
+      ChoiceHelp("Which block the device buffer gives up for a load", kEvictionChoices, o.eviction);
+  if (command == RenderCommand::kPlan) eviction += "; the searches judge paths by it, both are reported";
+  cmd.add_option("--eviction", f.eviction, eviction)->check(CLI::IsMember(ChoiceNames(kEvictionChoices)));
+  if (here) {
+    cmd.add_option(
+           "--cut-state", f.cut_state,
+           ChoiceHelp("What a submatrix's state keeps between its vertices", kCutStateChoices, o.cut_state))
+        ->check(CLI::IsMember(ChoiceNames(kCutStateChoices)));
+    cmd.add_option("--strategy-seed", o.strategy_params.seed, "Seed of the strategies' RANDOM (default 1)");
+  }
+  if (image)
+    cmd.add_option("--error", o.error, "Lightcut relative error threshold (default 0.01)")
+        ->check(CLI::Range(0.0f, 1.0f));
+  cmd.add_flag("--exact", o.exact,
+               command == RenderCommand::kPlan ? "Plan the --exact passes (every VPL at every sample)"
+                                               : "Sum every VPL at every sample (no lightcuts)");
+  if (image)
+    cmd.add_flag("--aovs", o.aovs,
+                 "Add the direct, indirect, emission and cut_size layers to the EXR (README: AOV layers)");
+  if (here)
+    cmd.add_option("--device", o.device, "Vulkan device index or name substring (default: prefer discrete)");
+}
+
+RenderOptions& RenderFlags::Resolve() {
+  if (command != RenderCommand::kSubmit && !device_budget.empty())
+    options.device_budget = ParseSize(device_budget, "--device-budget");
+  options.eviction = ParseEviction(eviction);
+  options.cut_state = ParseCutState(cut_state);
+  return options;
+}
+
+}  // namespace ooc::shade::cmd
