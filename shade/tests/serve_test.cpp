@@ -1,5 +1,5 @@
-// `ooc-shade serve` on loopback (issue 8): the happy path, 20 concurrent clients, bad requests,
-// tokens, queue bounds, cancel, a corrupt archive, TTL, a client hanging up mid-download, and
+// `ooc-shade serve` on loopback: the happy path, 20 concurrent clients, bad requests, tokens,
+// queue bounds, cancel, a corrupt archive, TTL, a client hanging up mid-download, and
 // SIGTERM against the daemon as a child process. The archive is the Cornell box prepped at
 // 32x32 with 500 VPLs by the real ooc-prep, once per test process.
 #include "ooc/shade/service/serve.h"

@@ -1,5 +1,5 @@
-// The job queue of `ooc-shade serve`: a FIFO of waiting jobs and one worker thread that
-// renders them one at a time (one device, and the renderer already uses every core).
+// The job queue of `ooc-shade serve`: a FIFO of waiting jobs, rendered one at a time.
+// One worker thread renders them (one device, and the renderer already uses every core).
 #include "ooc/shade/service/job_queue.h"
 
 #include <algorithm>

@@ -1,5 +1,6 @@
-// JSON Schema draft 2020-12, the subset schemas/ uses (see json_schema.h). Nothing in Debian 12
-// validates nlohmann::json against 2020-12, and the subset is small enough to own.
+// A JSON Schema draft 2020-12 validator for the subset schemas/ uses (see json_schema.h).
+// Nothing in Debian 12 validates nlohmann::json against 2020-12, and the subset is small enough
+// to own.
 #include "ooc/shade/service/json_schema.h"
 
 #include <algorithm>

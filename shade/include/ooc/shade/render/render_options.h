@@ -1,4 +1,4 @@
-// Options of `ooc-shade render` (DESIGN §10), also the body of a serve job.
+// Options of one render: the flags of `ooc-shade render`, and the body of a serve job.
 #pragma once
 
 #include <cstdint>
@@ -19,22 +19,22 @@ struct RenderOptions {
   std::uint64_t device_budget = 0;       // --device-budget; 0 = the device's own limit
   std::string strategy = "auto";         // --strategy (auto: the measured rule, docs/strategies.md)
   // --strategy-seed, --ants, --ant-iterations, --subgraph-size, --alpha, --beta, --theta,
-  // --gamma, --evaporation, --ant-threads, --local-cost (issue 5). Render fills in .buffer.
+  // --gamma, --evaporation, --ant-threads, --local-cost. Render fills in .buffer.
   StrategyParams strategy_params;
   // --eviction: which block the in-core buffer gives up for a load (eviction.h). min, the
-  // default, evicts by the known path's next uses; lru is the seed's.
+  // default, evicts by the known path's next uses; lru is the paper's.
   Eviction eviction = Eviction::kMin;
   float error = 0.01f;                   // --error: lightcut relative error threshold
   bool exact = false;                    // --exact: every VPL at every sample
   std::filesystem::path stats;           // --stats STATS.json (empty: none)
   std::filesystem::path png;             // --png PREVIEW.png (empty: none)
-  bool aovs = false;                     // --aovs: direct, indirect, cut_size layers in the EXR
+  bool aovs = false;                     // --aovs: direct, indirect, emission, cut_size layers
   std::string device;                    // --device: index or name substring; empty = prefer discrete
-  std::string effects;                   // --effects NAME=on|off[,...]: force an effect (issue 7)
+  std::string effects;                   // --effects NAME=on|off[,...]: force an effect
   // 32-bit cut entries in every pass, even where 16 bits hold the light block's indices
   // (shading_layout.glsl). No flag: tests render both formats and compare.
   bool wide_cut_entries = false;
-  // --cut-state: stored (the seed's: a submatrix's state keeps its samples' cuts from its first
+  // --cut-state: stored (the paper's: a submatrix's state keeps its samples' cuts from its first
   // vertex to its last) or recomputed (the state keeps only occlusion bits and SAMPLELIGHTCUTS
   // runs again at every vertex; shading_layout.glsl).
   CutState cut_state = CutState::kStored;

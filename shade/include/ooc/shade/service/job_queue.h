@@ -1,7 +1,8 @@
-// The job queue behind `ooc-shade serve` (DESIGN §7): one render at a time on one worker
-// thread, a bounded queue of waiting jobs, cancellation, and results kept in a private folder
-// until deleted or a TTL passes. Knows nothing of HTTP (serve.cpp speaks it), so it is tested
-// with a fake runner.
+// The job queue behind `ooc-shade serve`: one render at a time, a bounded queue of the others.
+//
+// One worker thread renders; waiting jobs queue up to a bound and can be cancelled; results stay
+// in a private folder until deleted or a TTL passes. Knows nothing of HTTP (serve.cpp speaks
+// it), so it is tested with a fake runner.
 #pragma once
 
 #include <atomic>

@@ -1,4 +1,4 @@
-// `ooc-shade serve` (DESIGN §7, API of §10) and the client side of `submit`, `status`, `fetch`.
+// `ooc-shade serve`, the HTTP/JSON rendering daemon, and the client side of `submit`, `status`, `fetch`.
 //
 //   POST   /v1/jobs              job (schemas/job.json)      -> 202 {"id"}
 //   GET    /v1/jobs/{id}                                     -> schemas/job_status.json
