@@ -1,4 +1,4 @@
-// `ooc-shade render`: seed Algorithm 3 (OUTOFCORESHADING) for one view of an archive.
+// `ooc-shade render` and `ooc-shade plan`: the paper's Algorithm 3 (OUTOFCORESHADING) for one view.
 #pragma once
 
 #include <span>
@@ -10,9 +10,9 @@
 namespace ooc::shade {
 
 // Renders options.view of options.archive through the out-of-core scheduler and writes the
-// EXR (and PNG/stats when asked). Returns the stats record (DESIGN §10). Throws ooc::Error:
-// kBadInput for a bad archive or graph, kResourceLimit when the budget cannot hold the largest
-// block, kUnsupported when no usable Vulkan device exists, kWriteFailure for outputs.
+// EXR (and PNG/stats when asked). Returns the stats record (schemas/stats.json). Throws
+// ooc::Error: kBadInput for a bad archive or graph, kResourceLimit when the budget cannot hold
+// the largest block, kUnsupported when no usable Vulkan device exists, kWriteFailure for outputs.
 nlohmann::json Render(const RenderOptions& options);
 
 // `ooc-shade plan`: Render's steps up to SEARCHTRAVELPATH (the same archive checks, device
