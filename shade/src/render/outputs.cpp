@@ -1,0 +1,77 @@
+// A render's images: the EXR with the --aovs layers (direct, indirect, emission, cut_size), the PNG.
+#include "outputs.h"
+
+#include <algorithm>
+#include <string>
+#include <vector>
+
+#include "ooc/format/log.h"
+#include "ooc/shade/output/image_output.h"
+
+namespace ooc::shade::detail {
+namespace {
+
+// The --aovs layers as planes of `pixels` floats, plane (3 * layer + channel): direct (bounce-0
+// VPLs), indirect (bounce >= 1) and emission (the emitters the camera sees, which resolve adds),
+// so direct + indirect + emission = R, G, B.
+std::vector<float> LightingLayers(const PreparedView& p, std::span<const layout::SampleAccum> acc) {
+  const ViewChunk& view = p.opened.view;
+  const std::uint64_t pixels = std::uint64_t(view.width) * view.height;
+  std::vector<float> layers(9 * pixels, 0.0f);
+  for (std::size_t s = 0; s < acc.size(); ++s) {
+    const layout::SurfaceSample& smp = view.samples[s];
+    const layout::Material& m = p.opened.materials[smp.material & layout::kSampleMaterialMask];
+    const bool front = (smp.material & layout::kSampleBackFace) == 0;
+    const bool emits = p.effects.visible_emitters && (m.flags & layout::kMaterialEmissive) &&
+                       (front || (m.flags & layout::kMaterialDoubleSided));
+    for (int c = 0; c < 3; ++c) {
+      layers[(0 + c) * pixels + smp.pixel] += smp.weight * acc[s].direct[c];
+      layers[(3 + c) * pixels + smp.pixel] += smp.weight * (acc[s].radiance[c] - acc[s].direct[c]);
+      if (emits) layers[(6 + c) * pixels + smp.pixel] += smp.weight * m.emission[c];
+    }
+  }
+  return layers;
+}
+
+// Each pixel's cut sizes, weighted by its samples' weights.
+std::vector<float> CutSizeLayer(const ViewChunk& view, std::span<const layout::SampleAccum> acc) {
+  std::vector<float> cut_aov(std::uint64_t(view.width) * view.height, 0.0f);
+  for (std::size_t s = 0; s < acc.size(); ++s)
+    cut_aov[view.samples[s].pixel] += acc[s].cut_size_sum * view.samples[s].weight;
+  return cut_aov;
+}
+
+}  // namespace
+
+void WriteImages(const RenderOptions& o, const PreparedView& p, const ResolvedView& resolved) {
+  const ViewChunk& view = p.opened.view;
+  const std::uint64_t pixels = std::uint64_t(view.width) * view.height;
+  const std::vector<layout::SampleAccum>& acc = resolved.accum;
+  std::vector<ExrChannel> extra;
+  std::vector<float> layers, cut_aov;
+  if (o.aovs) {
+    // The lighting layers need every light block's leaf_bounce (format 1.2): then split_cuts ==
+    // cuts on every sample.
+    const bool split = std::all_of(acc.begin(), acc.end(),
+                                   [](const layout::SampleAccum& a) { return a.split_cuts == a.cuts; });
+    if (split) {
+      layers = LightingLayers(p, acc);
+      const char* names[3] = {"direct", "indirect", "emission"};
+      for (int l = 0; l < 3; ++l)
+        for (int c = 0; c < 3; ++c)
+          extra.push_back({std::string(names[l]) + "." + "RGB"[c],
+                           std::span<const float>(layers).subspan((3 * l + c) * pixels, pixels)});
+    } else {
+      LogWarn(
+          "--aovs: " + p.opened.archive.name() +
+          " has light blocks without VPL bounce numbers (written before archive format 1.2): no direct, " +
+          "indirect and emission layers, only cut_size; re-run ooc-prep for them");
+    }
+    cut_aov = CutSizeLayer(view, acc);
+    extra.push_back({"cut_size", cut_aov});
+  }
+  WriteExr(o.output.string(), int(view.width), int(view.height), resolved.rgb, extra);
+  if (!o.png.empty()) WritePng(o.png.string(), int(view.width), int(view.height), resolved.rgb);
+}
+
+}  // namespace ooc::shade::detail

@@ -1,0 +1,141 @@
+// The stages Render and Plan share: device, budget check, passes, resident buffers, BUILDGRAPH.
+#include "prepared_view.h"
+
+#include <algorithm>
+#include <string>
+
+#include "ooc/format/error.h"
+#include "ooc/format/footprint.h"
+#include "ooc/format/units.h"
+#include "shading_layout.glsl"
+
+namespace ooc::shade::detail {
+namespace {
+
+// Loads the scheduler may have in flight ahead of the vertex being shaded; each is read into
+// host memory first, so this bounds the host copies. The buffer simulator emulates the same.
+constexpr std::uint32_t kMaxPrefetchVertices = 8;
+
+VulkanContextOptions ContextOptions(const RenderOptions& o) {
+  VulkanContextOptions copt;
+  copt.device = DeviceSelector::Parse(o.device);
+  return copt;
+}
+
+// The device bytes of each block (the travel graph's sizes): upper bounds from the archive's
+// payload sizes plus StorageBufferSlack per buffer.
+struct BlockBytes {
+  std::vector<std::uint64_t> light, mesh;
+};
+
+BlockBytes DeviceBlockBytes(const OpenedView& v, std::uint64_t slack) {
+  BlockBytes b;
+  for (std::size_t e : v.light_block_entry) b.light.push_back(LightBlockDeviceBytes(v.archive, e, slack));
+  for (const auto& entries : v.mesh_block_entries)
+    b.mesh.push_back(MeshBlockDeviceBytes(v.archive, entries, slack));
+  return b;
+}
+
+// A budget below the largest block can never work: say so up front, naming the block and its
+// size, before the resident buffers would fail on a less telling allocation (render_test:
+// BudgetBelowLargestBlockFailsUpFront). The scheduler's own check, with the reserve and the
+// pass states added, follows once those are known. The empty mesh block never loads.
+void CheckLargestBlockFits(std::uint64_t budget_bytes, const BlockBytes& bytes,
+                           std::int64_t empty_mesh_block) {
+  std::uint64_t largest = 0;
+  std::string which;
+  for (std::size_t b = 0; b < bytes.light.size(); ++b)
+    if (bytes.light[b] > largest) {
+      largest = bytes.light[b];
+      which = "light block " + std::to_string(b);
+    }
+  for (std::uint32_t j = 0; j < bytes.mesh.size(); ++j)
+    if (std::int64_t(j) != empty_mesh_block && bytes.mesh[j] > largest) {
+      largest = bytes.mesh[j];
+      which = "mesh block " + std::to_string(j);
+    }
+  if (budget_bytes < largest)
+    ThrowResourceLimit("device budget " + FormatBytes(budget_bytes) + " (" + std::to_string(budget_bytes) +
+                       " B) is below the largest block, " + which + " of " + FormatBytes(largest) + " (" +
+                       std::to_string(largest) + " B on the device); raise --device-budget");
+}
+
+// The passes of every submatrix and their states. With recomputed cuts a state is the occlusion
+// bits only and one scratch, as large as the largest pass's cut entries, holds the cut in use.
+ShadingPasses MakePasses(const RenderOptions& o, const OpenedView& v, std::uint32_t max_cut,
+                         std::uint64_t slack) {
+  const bool recompute = o.cut_state == CutState::kRecomputed;
+  ShadingPasses r;
+  r.passes_of.resize(v.view.submatrices.size());
+  for (std::uint32_t i = 0; i < v.view.submatrices.size(); ++i) {
+    const auto& m = v.view.submatrices[i];
+    const std::uint32_t leaves =
+        std::uint32_t(v.archive.entry(v.light_block_entry[m.light_block]).item_count);
+    const std::uint32_t count = o.exact ? std::max<std::uint32_t>(1, (leaves + max_cut - 1) / max_cut) : 1;
+    for (std::uint32_t k = 0; k < count; ++k) {
+      r.passes_of[i].push_back(std::uint32_t(r.list.size()));
+      ShadingPass p{i, k * max_cut, o.exact ? std::min(max_cut, leaves - k * max_cut) : 0};
+      p.cut_entry_bytes = o.wide_cut_entries ? 4 : CutEntryBytes(leaves);
+      p.cut_capacity = PassCutCapacity(o.exact, p.exact_count, leaves, max_cut, p.cut_entry_bytes);
+      r.list.push_back(p);
+      r.light_block.push_back(m.light_block);  // shared by its passes and by other submatrices
+      r.state_bytes.push_back(recompute
+                                  ? CutBitsStateBytes(m.sample_count, p.cut_capacity, slack)
+                                  : PassStateBytes(m.sample_count, p.cut_capacity, p.cut_entry_bytes, slack));
+      r.cut_scratch_bytes =
+          std::max(r.cut_scratch_bytes, PassStateBytes(m.sample_count, p.cut_capacity, p.cut_entry_bytes, 0));
+    }
+  }
+  return r;
+}
+
+// BUILDGRAPH over the passes: the view graph's vertices (submatrix, mesh block) become one per
+// pass of the submatrix. Without shadow rays a pass needs its light block only, so each pass is
+// one vertex without a mesh block; the empty mesh block is never loaded either.
+TravelGraph BuildTravelGraph(const OpenedView& v, const ShadingPasses& passes, const Effects& effects,
+                             const BlockBytes& bytes) {
+  const std::int64_t empty_block = v.entry.empty_mesh_block;
+  std::vector<TravelVertex> vertices;
+  for (std::uint32_t i = 0; i < v.graph.submatrix_count; ++i) {
+    if (!effects.occlusion) {
+      for (std::uint32_t p : passes.passes_of[i]) vertices.push_back({p, kNoMeshBlock});
+      continue;
+    }
+    for (std::uint32_t id : v.graph.SubmatrixVertices(i)) {
+      const std::uint32_t j = NodeIdMeshBlock(id);
+      for (std::uint32_t p : passes.passes_of[i])
+        vertices.push_back({p, std::int64_t(j) == empty_block ? kNoMeshBlock : j});
+    }
+  }
+  std::vector<std::uint64_t> mesh_bytes = bytes.mesh;
+  if (empty_block >= 0 && empty_block < std::int64_t(mesh_bytes.size())) mesh_bytes[empty_block] = 0;
+  return BuildGraph(vertices, passes.light_block, bytes.light, passes.state_bytes, std::move(mesh_bytes));
+}
+
+}  // namespace
+
+PreparedView::PreparedView(const RenderOptions& o)
+    : opened(OpenView(o)),
+      context(ContextOptions(o)),
+      budget(o.device_budget ? o.device_budget : context.device_info().device_local_bytes) {
+  const std::uint64_t slack = StorageBufferSlack(context);
+  const BlockBytes block_bytes = DeviceBlockBytes(opened, slack);
+  CheckLargestBlockFits(budget.budget_bytes(), block_bytes, opened.entry.empty_mesh_block);
+  const ViewChunk& view = opened.view;
+  max_cut = std::min<std::uint32_t>(view.max_cut_size ? view.max_cut_size : kDefaultMaxCutSize,
+                                    layout::kMaxCutCapacity);
+  passes = MakePasses(o, opened, max_cut, slack);
+  const bool recompute = o.cut_state == CutState::kRecomputed;
+  resident =
+      UploadResidentBuffers(context, budget, view, opened.materials, recompute, passes.cut_scratch_bytes);
+  reserve_bytes = budget.current_bytes() + 2 * 4096;  // + the backend's unbound-binding buffer
+  const nlohmann::json& manifest = opened.manifest;
+  effects = ResolveEffects(manifest.contains("effects") ? manifest["effects"] : nlohmann::json(),
+                           opened.materials, o.effects);
+  travel = BuildTravelGraph(opened, passes, effects, block_bytes);
+  strategy_params = o.strategy_params;
+  strategy_params.buffer = {budget.budget_bytes(), reserve_bytes, kMaxPrefetchVertices, o.eviction};
+  ValidateStrategyParams(strategy_params);
+}
+
+}  // namespace ooc::shade::detail

@@ -1,0 +1,55 @@
+// What Render and Plan share: a view opened on the device with its travel graph built (BUILDGRAPH).
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+#include "ooc/shade/core/travel_graph.h"
+#include "ooc/shade/render/render_options.h"
+#include "ooc/shade/shading/effects.h"
+#include "ooc/shade/shading/vulkan_shading_backend.h"
+#include "ooc/shade/strategies/strategy.h"
+#include "ooc/shade/vulkan/device_memory.h"
+#include "ooc/shade/vulkan/vulkan_context.h"
+#include "resident_buffers.h"
+#include "view_setup.h"
+
+namespace ooc::shade::detail {
+
+// The scheduler's submatrices: one pass per view submatrix, or with --exact each submatrix's
+// VPLs split into passes of max_cut leaves (ShadingPass). Each pass has a state of its own.
+struct ShadingPasses {
+  std::vector<ShadingPass> list;
+  std::vector<std::vector<std::uint32_t>> passes_of;  // per view submatrix: its passes
+  std::vector<std::uint32_t> light_block;             // per pass: its light block (shared)
+  std::vector<std::uint64_t> state_bytes;             // per pass: its state on the device
+  // With recomputed cuts: the largest pass's cut entries, the one scratch a cut is rebuilt in.
+  std::uint64_t cut_scratch_bytes = 0;
+};
+
+// The stages up to SEARCHTRAVELPATH, run by the constructor in this order: open the view, open
+// the device, check the budget against the largest block, size the passes and their states,
+// upload the resident buffers (which fixes the reserve), resolve the effects and BUILDGRAPH.
+// Render and Plan both start here, so a plan sees the very graph, budget and reserve a render
+// would. Built in place and never moved: the buffers point at the context and the budget.
+struct PreparedView {
+  explicit PreparedView(const RenderOptions& options);
+  PreparedView(const PreparedView&) = delete;
+  PreparedView& operator=(const PreparedView&) = delete;
+
+  OpenedView opened;
+  VulkanContext context;
+  DeviceBudget budget;        // --device-budget, or the device's own memory
+  std::uint32_t max_cut = 0;  // the cut size the view's states were budgeted for, capped
+  ShadingPasses passes;
+  ResidentBuffers resident;
+  // What the scheduler holds back from the budget: all allocated so far, and the backend's own.
+  std::uint64_t reserve_bytes = 0;
+  Effects effects;
+  TravelGraph travel;
+  // The strategy flags with the device the buffer simulator emulates: the same budget, reserve
+  // and prefetch depth as the scheduler, so the search judges paths by what the render will do.
+  StrategyParams strategy_params;
+};
+
+}  // namespace ooc::shade::detail

@@ -1,0 +1,69 @@
+// The stats record of one render: RenderStats to JSON (schemas/stats.json) and the stats file.
+#include "stats.h"
+
+#include <fstream>
+
+#include "ooc/format/error.h"
+
+namespace ooc::shade::detail {
+
+nlohmann::json StatsJson(const RenderStats& s) {
+  const std::optional<SimulationStats>& predicted = s.io.predicted.of(s.eviction);
+  const double clamped = s.clamping.removed_luminance, kept = s.clamping.kept_luminance;
+  nlohmann::json j;
+  j["strategy"] = StrategyName(s.strategy);
+  j["eviction"] = EvictionName(s.eviction);
+  j["device_name"] = s.device_name;
+  j["time_s"] = {{"total", s.time_s.total},     {"io_wait", s.time_s.io_wait},
+                 {"compute", s.time_s.compute}, {"search", s.time_s.search},
+                 {"io_busy", s.time_s.io_busy}, {"io_hidden_fraction", s.time_s.io_hidden_fraction}};
+  j["io"] = {{"bytes_read", s.io.bytes_read},
+             {"bytes_uploaded", s.io.bytes_uploaded},
+             {"block_loads", s.io.block_loads},
+             {"evictions", s.io.evictions},
+             {"prefetched_vertices", s.io.prefetched_vertices},
+             {"synchronous_vertices", s.io.synchronous_vertices},
+             {"predicted_bytes", predicted ? nlohmann::json(predicted->bytes_loaded) : nlohmann::json()},
+             {"scheduled_bytes", s.io.scheduled_bytes},
+             {"predicted_bytes_by_eviction", PredictedBytesJson(s.io.predicted)},
+             {"unique_bytes", s.io.unique_bytes}};
+  j["device"] = {{"budget_bytes", s.device.budget_bytes},
+                 {"peak_bytes", s.device.peak_bytes},
+                 {"reserve_bytes", s.device.reserve_bytes},
+                 {"min_budget_bytes", s.device.min_budget_bytes}};
+  j["validation_enabled"] = s.validation_enabled;
+  j["validation_errors"] = s.validation_errors;
+  j["graph"] = {{"vertices", s.graph.vertices},
+                {"submatrices", s.graph.submatrices},
+                {"mesh_blocks", s.graph.mesh_blocks},
+                {"light_blocks", s.graph.light_blocks},
+                {"scheduled_vertices", s.graph.scheduled_vertices},
+                {"state_bytes", s.graph.state_bytes},
+                {"cut_state", CutStateName(s.graph.cut_state)}};
+  j["lightcuts"] = {{"error", s.lightcuts.error},
+                    {"exact", s.lightcuts.exact},
+                    {"max_cut_size", s.lightcuts.max_cut_size},
+                    {"mean_cut_size", s.lightcuts.mean_cut_size}};
+  j["rays"] = {{"shadow", s.shadow_rays}};
+  j["clamping"] = {{"min_distance", s.clamping.min_distance},
+                   {"removed_luminance", clamped},
+                   {"kept_luminance", kept},
+                   {"removed_fraction", kept + clamped > 0 ? clamped / (kept + clamped) : 0.0}};
+  j["effects"] = s.effects;
+  j["kernels"] = {{"variant", s.kernel_variant}};
+  return j;
+}
+
+void WriteStatsFile(const std::filesystem::path& path, const nlohmann::json& stats) {
+  const std::filesystem::path tmp = std::filesystem::path(path.string() + ".tmp");
+  {
+    std::ofstream f(tmp);
+    f << stats.dump(2) << "\n";
+    if (!f) ThrowWriteFailure(path.string() + ": cannot write the stats");
+  }
+  std::error_code ec;
+  std::filesystem::rename(tmp, path, ec);
+  if (ec) ThrowWriteFailure(path.string() + ": " + ec.message());
+}
+
+}  // namespace ooc::shade::detail

@@ -1,0 +1,48 @@
+// Opening one view of an archive for Render and Plan: its manifest entry, chunks, graph and blocks.
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "ooc/format/archive.h"
+#include "ooc/format/chunks.h"
+#include "ooc/format/graph.h"
+#include "ooc/format/view_chunk.h"
+#include "ooc/shade/render/render_options.h"
+
+namespace ooc::shade::detail {
+
+// The keys of a manifest view entry the renderer reads (docs/format.md "Manifest").
+struct ViewEntry {
+  int view_chunk = 0;                  // id of the view's kView chunk
+  std::string graph_file;              // the view's graph file, relative to the archive's folder
+  std::int64_t empty_mesh_block = -1;  // the mesh block without triangles, or -1 when none
+};
+
+// The entry of view `name` in `manifest`. Throws kBadArguments naming the views the archive has
+// when there is none of that name; `where` names the archive.
+ViewEntry FindView(const nlohmann::json& manifest, const std::string& name, const std::string& where);
+
+// A view with everything the archive and its graph file say about it, checked against each
+// other (sample materials, submatrix light blocks, the graph's submatrix count).
+struct OpenedView {
+  ArchiveReader archive;
+  nlohmann::json manifest;
+  ViewEntry entry;
+  std::size_t view_index = 0;  // the view chunk's archive entry
+  ViewChunk view;
+  std::vector<layout::Material> materials;
+  Graph graph;
+  std::size_t geometry_chunk_count = 0;
+  std::vector<std::size_t> light_block_entry;                // per light block: archive entry
+  std::vector<std::vector<std::size_t>> mesh_block_entries;  // per mesh block: its geometry entries
+};
+
+// Opens options.archive and reads options.view. Throws kBadInput for a missing or inconsistent
+// chunk or graph file, kBadArguments for an unknown view.
+OpenedView OpenView(const RenderOptions& options);
+
+}  // namespace ooc::shade::detail
