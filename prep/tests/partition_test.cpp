@@ -33,6 +33,27 @@ int LongestAxis(const Bounds3& b) {
   return axis;
 }
 
+// node_index (per node, leaves first: parent internal node, first leaf) of a tree whose leaves
+// are stored in tree order, as the format's ValidateLightTree requires.
+void FillNodeIndex(LightTree& tree) {
+  const std::size_t n = tree.leaf_count(), m = tree.internal_count();
+  tree.node_index.assign(2 * (n + m), 0);
+  // Records `ref`'s entry and returns its first leaf.
+  std::function<std::uint32_t(std::uint32_t, std::uint32_t)> walk;
+  walk = [&](std::uint32_t ref, std::uint32_t parent) {
+    std::size_t slot = ref & ~kLeaf;
+    std::uint32_t first = ref & ~kLeaf;
+    if (!(ref & kLeaf)) {
+      slot = n + ref;
+      first = std::min(walk(tree.node_children[2 * ref], ref), walk(tree.node_children[2 * ref + 1], ref));
+    }
+    tree.node_index[2 * slot] = parent;
+    tree.node_index[2 * slot + 1] = first;
+    return first;
+  };
+  if (tree.root != layout::kInvalidIndex) walk(tree.root, layout::kInvalidIndex);
+}
+
 // A median-split kd light tree in the SoA layout (the light stage's builder is not ours to test
 // here); leaves are stored in tree order.
 LightTree BuildLightTree(std::vector<Vpl> vpls) {
@@ -68,6 +89,7 @@ LightTree BuildLightTree(std::vector<Vpl> vpls) {
     return node;
   };
   if (!vpls.empty()) tree.root = build(0, vpls.size(), layout::kInvalidIndex);
+  FillNodeIndex(tree);
   return tree;
 }
 
@@ -113,6 +135,19 @@ TwoLevelLights BuildLights(std::vector<Vpl> vpls, std::size_t per_chunk) {
     return node;
   };
   if (!bounds.empty()) top.root = build(0, bounds.size());
+  // The leaf arrays hold a digest per chunk (energy, box centre, no normal), as the light
+  // stage's top-level tree has; PARTITIONMATRIX never reads them.
+  for (std::size_t c = 0; c < bounds.size(); ++c) {
+    const LightTree& chunk = lights.chunks[c];
+    float energy[3] = {0, 0, 0};
+    for (std::size_t i = 0; i < chunk.leaf_energy.size(); ++i) energy[i % 3] += chunk.leaf_energy[i];
+    for (int k = 0; k < 3; ++k) {
+      top.leaf_energy.push_back(energy[k]);
+      top.leaf_position.push_back(0.5f * bounds[c].lo[k] + 0.5f * bounds[c].hi[k]);
+      top.leaf_normal.push_back(0.0f);
+    }
+  }
+  FillNodeIndex(top);
   return lights;
 }
 
@@ -578,6 +613,12 @@ TEST(Partition, BadHierarchiesAreBadInput) {
   expect_bad([&] { InMemoryLightHierarchy h(broken.top, broken.chunks); });
   broken = scene.lights;
   broken.chunks[1].node_leaf_count[0] += 1;
+  expect_bad([&] { InMemoryLightHierarchy h(broken.top, broken.chunks); });
+  broken = scene.lights;
+  broken.chunks.pop_back();  // a top-level leaf names a chunk that is not there
+  expect_bad([&] { InMemoryLightHierarchy h(broken.top, broken.chunks); });
+  broken = scene.lights;
+  broken.top.node_index[0] = 5;  // a wrong parent: the format's check, now also prep's
   expect_bad([&] { InMemoryLightHierarchy h(broken.top, broken.chunks); });
   std::vector<layout::BvhNode> bvh = scene.mesh.top_level;
   bvh[0].child[0] = 77;

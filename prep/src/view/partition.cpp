@@ -19,93 +19,30 @@ namespace {
 
 constexpr std::uint32_t kLeafBit = layout::kLightLeafBit;
 
-std::string RefName(std::uint32_t chunk, std::uint32_t node) {
-  std::string tree = chunk == kTopLevelChunk ? "top-level light tree" : "light chunk " + std::to_string(chunk);
-  if (node & kLeafBit) return tree + " leaf " + std::to_string(node & ~kLeafBit);
-  return tree + " node " + std::to_string(node);
-}
-
-// Validates one light tree: array sizes, references in range, each node reached once from the
-// root, leaf counts consistent. In the top-level tree leaves name chunks (< leaf_limit) and
-// their VPL counts come from `chunk_vpls`; returns the VPLs below each internal node.
-std::vector<std::uint64_t> ValidateLightTree(const LightTree& tree, std::uint32_t chunk,
-                                             std::uint64_t leaf_limit,
-                                             const std::vector<std::uint64_t>* chunk_vpls) {
-  const std::string name = chunk == kTopLevelChunk ? "top-level light tree" : "light chunk " + std::to_string(chunk);
-  const std::size_t m = tree.node_energy.size() / 3;
-  if (tree.node_energy.size() != 3 * m || tree.node_cone.size() != 4 * m ||
-      tree.node_bounds.size() != 6 * m || tree.node_children.size() != 2 * m ||
-      tree.node_leaf_count.size() != m)
-    ThrowBadInput(name + ": internal-node arrays have inconsistent sizes");
-  const std::size_t n = tree.leaf_energy.size() / 3;
-  if (chunk != kTopLevelChunk &&
-      (tree.leaf_energy.size() != 3 * n || tree.leaf_position.size() != 3 * n ||
-       tree.leaf_normal.size() != 3 * n))
-    ThrowBadInput(name + ": leaf arrays have inconsistent sizes");
-  std::vector<std::uint64_t> vpls(m, 0);
-  if (tree.root == layout::kInvalidIndex) {
-    if (m != 0 || (chunk != kTopLevelChunk && n != 0))
-      ThrowBadInput(name + ": no root but nodes present");
-    return vpls;
-  }
-  std::vector<char> seen_leaf(chunk == kTopLevelChunk ? leaf_limit : n, 0), seen_node(m, 0);
-  auto check_ref = [&](std::uint32_t ref, const std::string& from) {
-    if (ref & kLeafBit) {
-      const std::uint32_t leaf = ref & ~kLeafBit;
-      if (leaf >= seen_leaf.size()) ThrowBadInput(from + ": child leaf reference out of range");
-      if (seen_leaf[leaf]++) ThrowBadInput(from + ": leaf referenced twice");
-    } else {
-      if (ref >= m) ThrowBadInput(from + ": child node reference out of range");
-      if (seen_node[ref]++) ThrowBadInput(from + ": node referenced twice");
-    }
-  };
-  check_ref(tree.root, name + " root");
-  // Children first (post-order) so every node's VPL count is known when its parent is checked.
-  std::vector<std::pair<std::uint32_t, bool>> stack;
-  if (!(tree.root & kLeafBit)) stack.push_back({tree.root, false});
-  auto leaf_vpls = [&](std::uint32_t ref) -> std::uint64_t {
-    if (!(ref & kLeafBit)) return vpls[ref];
-    return chunk_vpls ? (*chunk_vpls)[ref & ~kLeafBit] : 1;
-  };
-  while (!stack.empty()) {
-    auto [node, expanded] = stack.back();
-    stack.pop_back();
-    const std::string where = RefName(chunk, node);
-    if (!expanded) {
-      stack.push_back({node, true});
-      for (int k = 0; k < 2; ++k) {
-        const std::uint32_t child = tree.node_children[2 * node + k];
-        check_ref(child, where);
-        if (!(child & kLeafBit)) stack.push_back({child, false});
-      }
-      continue;
-    }
-    const std::uint32_t a = tree.node_children[2 * node], b = tree.node_children[2 * node + 1];
-    vpls[node] = leaf_vpls(a) + leaf_vpls(b);
-    if (chunk != kTopLevelChunk && vpls[node] != tree.node_leaf_count[node])
-      ThrowBadInput(where + ": leaf count " + std::to_string(tree.node_leaf_count[node]) +
-                    " but its children hold " + std::to_string(vpls[node]));
-  }
-  if (chunk != kTopLevelChunk && leaf_vpls(tree.root) != n)
-    ThrowBadInput(name + ": " + std::to_string(n) + " VPLs but the root reaches " +
-                  std::to_string(leaf_vpls(tree.root)));
-  return vpls;
-}
-
-// Validates the top-level tree over chunks of chunk_vpls VPLs (vpl_count in all): ValidateLightTree,
-// an empty tree only over no VPLs, and a root that reaches every VPL, or some would never be
-// shaded. Returns the VPLs below each top-level internal node.
-std::vector<std::uint64_t> ValidateTopLevelTree(const LightTree& top, const std::vector<std::uint64_t>& chunk_vpls,
+// The top-level tree's checks beyond the format's (ValidateLightTree, which the light chunks
+// pass on their own): its leaves name light chunks, so there are at most as many leaves as
+// chunks, and together they reach all vpl_count VPLs, or some would never be shaded. Returns
+// the VPLs below each top-level internal node.
+std::vector<std::uint64_t> ValidateTopLevelTree(const LightTree& top,
+                                                const std::vector<std::uint64_t>& chunk_vpls,
                                                 std::uint64_t vpl_count) {
-  std::vector<std::uint64_t> top_vpls = ValidateLightTree(top, kTopLevelChunk, chunk_vpls.size(), &chunk_vpls);
-  if (top.root == layout::kInvalidIndex) {
-    if (vpl_count != 0) ThrowBadInput("top-level light tree: empty but the chunks hold VPLs");
-    return top_vpls;
+  ValidateLightTree(top, "top-level light tree");
+  const std::uint32_t n = top.leaf_count(), m = top.internal_count();
+  if (n > chunk_vpls.size())
+    ThrowBadInput("top-level light tree has " + std::to_string(n) + " leaves for " +
+                  std::to_string(chunk_vpls.size()) + " light chunks");
+  // The leaves are in tree order (ValidateLightTree), so internal node j holds the chunks
+  // [first leaf, first leaf + node_leaf_count) and its VPLs are a difference of prefix sums.
+  std::vector<std::uint64_t> before(std::size_t(n) + 1, 0);
+  for (std::uint32_t i = 0; i < n; ++i) before[i + 1] = before[i] + chunk_vpls[i];
+  if (before[n] != vpl_count)
+    ThrowBadInput("top-level light tree reaches " + std::to_string(before[n]) + " of " +
+                  std::to_string(vpl_count) + " VPLs");
+  std::vector<std::uint64_t> top_vpls(m);
+  for (std::uint32_t j = 0; j < m; ++j) {
+    const std::uint32_t first = top.node_index[2 * (std::size_t(n) + j) + 1];
+    top_vpls[j] = before[first + top.node_leaf_count[j]] - before[first];
   }
-  const std::uint64_t reached = (top.root & kLeafBit) ? chunk_vpls[top.root & ~kLeafBit] : top_vpls[top.root];
-  if (reached != vpl_count)
-    ThrowBadInput("top-level light tree reaches " + std::to_string(reached) + " of " + std::to_string(vpl_count) +
-                  " VPLs");
   return top_vpls;
 }
 
@@ -122,7 +59,7 @@ InMemoryLightHierarchy::InMemoryLightHierarchy(const LightTree& top, std::span<c
     : top_(top), chunks_(chunks) {
   std::vector<std::uint64_t> chunk_vpls(chunks.size());
   for (std::size_t c = 0; c < chunks.size(); ++c) {
-    ValidateLightTree(chunks[c], std::uint32_t(c), 0, nullptr);
+    ValidateLightTree(chunks[c], "light chunk " + std::to_string(c));
     chunk_vpls[c] = chunks[c].leaf_count();
   }
   for (std::size_t c = 0; c < chunks.size(); ++c) vpl_count_ += chunk_vpls[c];

@@ -97,8 +97,8 @@ class LightChunkCache final : public LightChunkSource {
 // The two-level light hierarchy (top-level tree over chunks + chunk trees from a
 // LightChunkSource) as PARTITIONMATRIX sees it; Node() gives exactly what
 // InMemoryLightHierarchy gives for the same trees. The constructor validates the top-level tree
-// against the source's chunk VPL counts (Error(kBadInput) naming the node); chunk trees are
-// validated when they are decoded. `top` and `chunks` must outlive the hierarchy. Thread-safe
+// as InMemoryLightHierarchy does, against the source's chunk VPL counts (Error(kBadInput));
+// chunk trees are validated when they are decoded. `top` and `chunks` must outlive the hierarchy. Thread-safe
 // when the source is.
 class StreamedLightHierarchy final : public LightHierarchy {
  public:

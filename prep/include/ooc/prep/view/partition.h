@@ -52,9 +52,10 @@ class LightHierarchy {
 };
 
 // The light hierarchy over in-memory trees: `top` (leaf references name chunk indices) and the
-// per-chunk trees. The constructor validates the trees (every reference in range, children's
-// leaf counts summing to the parent's, so no cycles) and throws Error(kBadInput) naming the
-// chunk and node otherwise; it is safe on untrusted trees. The trees are referenced, not copied:
+// per-chunk trees. The constructor validates every tree with the format's ValidateLightTree
+// (chunks.h: what the decoder checks) and the top-level tree against the chunks (no more leaves
+// than chunks, every VPL reached), and throws Error(kBadInput) naming the tree otherwise; it is
+// safe on untrusted trees. The trees are referenced, not copied:
 // they must outlive the hierarchy.
 class InMemoryLightHierarchy final : public LightHierarchy {
  public:
