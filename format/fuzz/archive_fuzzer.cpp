@@ -43,6 +43,8 @@ void DecodeChunk(const ooc::ArchiveReader& r, std::size_t i) {
     case ooc::ChunkKind::kManifest: {
       const nlohmann::json m = ooc::ParseManifest(payload, where);
       if (ooc::ParseManifest(ooc::EncodeManifest(m), where) != m) std::abort();
+      for (const ooc::ManifestView& v : ooc::ManifestViews(m))  // the typed reader trusts the validation
+        if (!ooc::FindManifestView(m, v.name)) std::abort();
       break;
     }
     case ooc::ChunkKind::kView:

@@ -29,7 +29,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
         ooc::DecodeMaterials(payload, "fuzz");
         break;
       case 3:
-        ooc::ParseManifest(payload, "fuzz");
+        ooc::ManifestViews(ooc::ParseManifest(payload, "fuzz"));
         break;
       case 4:
         ooc::DecodeViewChunk(payload, "fuzz");

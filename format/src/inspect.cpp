@@ -21,14 +21,13 @@ namespace {
 // "sample_bytes" and, where wo is rebuilt, "eye". A view chunk that is missing or whose header
 // does not decode gets null fields and "sample_fields_error" (inspect summarizes; render and
 // the full decoder reject such a view).
-void AddSampleFields(const ArchiveReader& archive, const std::filesystem::path& path, const nlohmann::json& manifest_view,
-                     nlohmann::json& view) {
+void AddSampleFields(const ArchiveReader& archive, const std::filesystem::path& path,
+                     const ManifestView& manifest_view, nlohmann::json& view) {
   view["sample_fields"] = nullptr;
   view["sample_bytes"] = nullptr;
-  const nlohmann::json& id = manifest_view.contains("view_chunk") ? manifest_view["view_chunk"] : nlohmann::json(0);
-  const auto e = id.is_number_unsigned() ? archive.Find(ChunkKind::kView, id.get<std::uint64_t>()) : std::nullopt;
+  const auto e = archive.Find(ChunkKind::kView, manifest_view.view_chunk);
   if (!e) {
-    view["sample_fields_error"] = "the archive has no view chunk " + id.dump();
+    view["sample_fields_error"] = "the archive has no view chunk " + std::to_string(manifest_view.view_chunk);
     return;
   }
   std::vector<std::byte> head(std::min<std::uint64_t>(kViewHeaderBytes, archive.PayloadBytes(*e)));
@@ -91,10 +90,14 @@ nlohmann::json InspectArchive(const std::filesystem::path& path) {
   info["views"] = nlohmann::json::array();
   if (archive.Find(ChunkKind::kManifest, 0)) {
     const nlohmann::json manifest = ReadManifest(archive);
-    for (const nlohmann::json& v : manifest["views"]) {
-      nlohmann::json view;
-      for (const char* key : {"name", "resolution", "samples", "submatrices", "mesh_blocks", "light_blocks", "vertices"})
-        view[key] = v[key];
+    for (const ManifestView& v : ManifestViews(manifest)) {
+      nlohmann::json view = {{"name", v.name},
+                             {"resolution", {v.width, v.height}},
+                             {"samples", v.samples},
+                             {"submatrices", v.submatrices},
+                             {"mesh_blocks", v.mesh_blocks},
+                             {"light_blocks", v.light_blocks},
+                             {"vertices", v.vertices}};
       AddSampleFields(archive, path, v, view);
       info["views"].push_back(view);
     }

@@ -1,6 +1,8 @@
 // The manifest chunk: JSON text summarizing the archive (docs/format.md "Manifest").
 #include "ooc/format/manifest.h"
 
+#include <cstring>
+#include <limits>
 #include <set>
 
 #include "ooc/format/archive.h"
@@ -57,7 +59,65 @@ void ValidateManifest(const nlohmann::json& m, const std::string& where) {
       ThrowBadInput(vat + ": \"resolution\" must be [width, height] with positive integers");
     for (const char* key : {"samples", "submatrices", "mesh_blocks", "light_blocks", "vertices"})
       RequireUnsigned(v, key, vat);
+    if (const auto spp = v.find("spp");
+        spp != v.end() && (!IsNonNegativeInteger(*spp) || spp->get<std::uint64_t>() == 0))
+      ThrowBadInput(vat + ": \"spp\" must be a positive integer");
+    if (const auto chunk = v.find("view_chunk"); chunk != v.end() && !IsNonNegativeInteger(*chunk))
+      ThrowBadInput(vat + ": \"view_chunk\" must be a non-negative integer (the id of a view chunk)");
+    if (const auto graph = v.find("graph_file");
+        graph != v.end() && (!graph->is_string() || graph->get_ref<const std::string&>().empty()))
+      ThrowBadInput(vat + ": \"graph_file\" must be a non-empty string");
+    if (const auto empty = v.find("empty_mesh_block"); empty != v.end() && !empty->is_null()) {
+      const std::uint64_t blocks = v["mesh_blocks"].get<std::uint64_t>();
+      if (!IsNonNegativeInteger(*empty) || empty->get<std::uint64_t>() >= blocks ||
+          empty->get<std::uint64_t>() > std::numeric_limits<std::uint32_t>::max())
+        ThrowBadInput(vat + ": \"empty_mesh_block\" must be null or a mesh block id below \"mesh_blocks\" (" +
+                      std::to_string(blocks) + ")");
+    }
   }
+}
+
+nlohmann::json ManifestViewJson(const ManifestView& view) {
+  nlohmann::json v;
+  v["name"] = view.name;
+  v["resolution"] = {view.width, view.height};
+  if (view.spp) v["spp"] = *view.spp;
+  v["samples"] = view.samples;
+  v["submatrices"] = view.submatrices;
+  v["mesh_blocks"] = view.mesh_blocks;
+  v["light_blocks"] = view.light_blocks;
+  v["vertices"] = view.vertices;
+  v["view_chunk"] = view.view_chunk;
+  if (!view.graph_file.empty()) v["graph_file"] = view.graph_file;
+  v["empty_mesh_block"] = nullptr;
+  if (view.empty_mesh_block) v["empty_mesh_block"] = *view.empty_mesh_block;
+  if (const auto& c = view.camera)
+    v["camera"] = {{"eye", c->eye},
+                   {"target", c->target},
+                   {"up", c->up},
+                   {"fov_deg", c->fov_deg},
+                   {"fov_axis", c->fov_axis}};
+  return v;
+}
+
+nlohmann::json ManifestJson(const Manifest& manifest) {
+  const ManifestScene& s = manifest.scene;
+  nlohmann::json m;
+  m["format"] = kManifestFormat;
+  m["version"] = kManifestVersion;
+  m["generator"] = manifest.generator;
+  m["scene"] = {{"source", s.source},
+                {"triangles", s.triangles},
+                {"materials", s.materials},
+                {"punctual_lights", s.punctual_lights},
+                {"vpls", s.vpls},
+                {"bounces", s.bounces},
+                {"seed", s.seed},
+                {"dropped_triangles", s.dropped_triangles}};
+  m["views"] = nlohmann::json::array();
+  for (const ManifestView& view : manifest.views) m["views"].push_back(ManifestViewJson(view));
+  if (!manifest.effects.is_null()) m["effects"] = manifest.effects;
+  return m;
 }
 
 std::vector<std::byte> EncodeManifest(const nlohmann::json& manifest) {
@@ -66,6 +126,10 @@ std::vector<std::byte> EncodeManifest(const nlohmann::json& manifest) {
   std::vector<std::byte> out(text.size());
   std::memcpy(out.data(), text.data(), text.size());
   return out;
+}
+
+std::vector<std::byte> EncodeManifest(const Manifest& manifest) {
+  return EncodeManifest(ManifestJson(manifest));
 }
 
 nlohmann::json ParseManifest(std::span<const std::byte> payload, const std::string& where) {
@@ -91,6 +155,41 @@ nlohmann::json ReadManifest(const ArchiveReader& archive) {
   const auto i = archive.Find(ChunkKind::kManifest, 0);
   if (!i) ThrowBadInput(archive.name() + ": archive has no manifest chunk (kind manifest, id 0)");
   return ParseManifest(archive.ReadChunk(*i), archive.Where(*i));
+}
+
+namespace {
+
+// One entry of a validated manifest's "views".
+ManifestView ReadView(const nlohmann::json& v) {
+  ManifestView view;
+  view.name = v["name"].get<std::string>();
+  view.width = v["resolution"][0].get<std::uint64_t>();
+  view.height = v["resolution"][1].get<std::uint64_t>();
+  if (v.contains("spp")) view.spp = v["spp"].get<std::uint64_t>();
+  view.samples = v["samples"].get<std::uint64_t>();
+  view.submatrices = v["submatrices"].get<std::uint64_t>();
+  view.mesh_blocks = v["mesh_blocks"].get<std::uint64_t>();
+  view.light_blocks = v["light_blocks"].get<std::uint64_t>();
+  view.vertices = v["vertices"].get<std::uint64_t>();
+  if (v.contains("view_chunk")) view.view_chunk = v["view_chunk"].get<std::uint64_t>();
+  if (v.contains("graph_file")) view.graph_file = v["graph_file"].get<std::string>();
+  if (v.contains("empty_mesh_block") && !v["empty_mesh_block"].is_null())
+    view.empty_mesh_block = v["empty_mesh_block"].get<std::uint32_t>();
+  return view;
+}
+
+}  // namespace
+
+std::vector<ManifestView> ManifestViews(const nlohmann::json& manifest) {
+  std::vector<ManifestView> views;
+  for (const nlohmann::json& v : manifest["views"]) views.push_back(ReadView(v));
+  return views;
+}
+
+std::optional<ManifestView> FindManifestView(const nlohmann::json& manifest, std::string_view name) {
+  for (const nlohmann::json& v : manifest["views"])
+    if (v["name"].get_ref<const std::string&>() == name) return ReadView(v);
+  return std::nullopt;
 }
 
 }  // namespace ooc

@@ -104,6 +104,17 @@ void ExpectGoldenContents(const std::filesystem::path& path, std::uint16_t minor
   EXPECT_EQ(m["views"][0]["name"], "main");
   EXPECT_EQ(m["views"][0]["resolution"], nlohmann::json({4, 4}));
   EXPECT_EQ(m["scene"]["triangles"], 2);
+  // The typed reader: the golden view has no "empty_mesh_block" (and no camera).
+  const std::vector<ManifestView> views = ManifestViews(m);
+  ASSERT_EQ(views.size(), 1u);
+  EXPECT_EQ(views[0].name, "main");
+  EXPECT_EQ(views[0].width, 4u);
+  EXPECT_EQ(views[0].spp, 1u);
+  EXPECT_EQ(views[0].light_blocks, 2u);
+  EXPECT_EQ(views[0].view_chunk, 0u);
+  EXPECT_EQ(views[0].graph_file, "golden.oocg");
+  EXPECT_FALSE(views[0].empty_mesh_block);
+  EXPECT_FALSE(views[0].camera);
 }
 
 TEST(Golden, ArchiveReadsWithExpectedContents) { ExpectGoldenContents(kGoldenArchive, 2); }

@@ -47,12 +47,93 @@ TEST(Manifest, ShapeErrorsNameTheKey) {
       {[](nlohmann::json& m) { m["views"][0]["samples"] = -1; }, ExitCode::kBadInput, "\"samples\""},
       {[](nlohmann::json& m) { m["views"][0]["vertices"] = "2"; }, ExitCode::kBadInput, "\"vertices\""},
       {[](nlohmann::json& m) { m["views"][0].erase("light_blocks"); }, ExitCode::kBadInput, "missing \"light_blocks\""},
+      {[](nlohmann::json& m) { m["views"][0]["spp"] = 0; }, ExitCode::kBadInput, "views[0]: \"spp\""},
+      {[](nlohmann::json& m) { m["views"][0]["view_chunk"] = -1; }, ExitCode::kBadInput,
+       "views[0]: \"view_chunk\""},
+      {[](nlohmann::json& m) { m["views"][0]["view_chunk"] = 0.5; }, ExitCode::kBadInput, "\"view_chunk\""},
+      {[](nlohmann::json& m) { m["views"][0]["graph_file"] = 7; }, ExitCode::kBadInput,
+       "views[0]: \"graph_file\""},
+      {[](nlohmann::json& m) { m["views"][0]["graph_file"] = ""; }, ExitCode::kBadInput, "\"graph_file\""},
+      {[](nlohmann::json& m) { m["views"][0]["empty_mesh_block"] = "0"; }, ExitCode::kBadInput,
+       "views[0]: \"empty_mesh_block\""},
+      {[](nlohmann::json& m) { m["views"][0]["empty_mesh_block"] = 1; }, ExitCode::kBadInput,
+       "below \"mesh_blocks\" (1)"},
+      {[](nlohmann::json& m) { m["views"][0]["empty_mesh_block"] = -1; }, ExitCode::kBadInput,
+       "\"empty_mesh_block\""},
   };
   for (const Case& c : cases) {
     nlohmann::json m = test::MakeManifest();
     c.edit(m);
     ExpectError([&] { ParseManifest(Bytes(m.dump()), "chunk 0 (manifest)"); }, c.code, {"chunk 0 (manifest)", c.what});
   }
+}
+
+// The optional view keys as older archives have them (absent) and as prep writes them.
+TEST(Manifest, OptionalViewKeysReadWithTheirDefaults) {
+  nlohmann::json m = test::MakeManifest();
+  for (const char* key : {"spp", "view_chunk", "graph_file"}) m["views"][0].erase(key);
+  ManifestView v = ManifestViews(ParseManifest(EncodeManifest(m), "m"))[0];
+  EXPECT_FALSE(v.spp);
+  EXPECT_EQ(v.view_chunk, 0u);
+  EXPECT_EQ(v.graph_file, "");
+  EXPECT_FALSE(v.empty_mesh_block);
+  m["views"][0]["empty_mesh_block"] = nullptr;
+  EXPECT_FALSE(ManifestViews(ParseManifest(EncodeManifest(m), "m"))[0].empty_mesh_block);
+  m["views"][0]["empty_mesh_block"] = 0;
+  v = ManifestViews(ParseManifest(EncodeManifest(m), "m"))[0];
+  EXPECT_EQ(v.empty_mesh_block, 0u);
+  EXPECT_TRUE(FindManifestView(m, "main"));
+  EXPECT_FALSE(FindManifestView(m, "other"));
+}
+
+// The typed writer: prep's key set, sorted keys, and what the reader gives back.
+TEST(Manifest, TypedWriterRoundTrips) {
+  Manifest m;
+  m.generator = "test";
+  m.scene.source = "s.obj";
+  m.scene.triangles = 12;
+  m.scene.seed = 7;
+  ManifestView v;
+  v.name = "main";
+  v.width = 8;
+  v.height = 6;
+  v.spp = 2;
+  v.samples = 96;
+  v.submatrices = 3;
+  v.mesh_blocks = 2;
+  v.light_blocks = 3;
+  v.vertices = 4;
+  v.graph_file = "s.ooc.main.oocg";
+  v.empty_mesh_block = 1;
+  v.camera = ManifestCamera{{0, 0, 3}, {0, 0, 0}, {0, 1, 0}, 40.0f, "smaller"};
+  m.views = {v};
+  m.effects = {{"occlusion", {{"simulated", true}}}};
+  const std::vector<std::byte> bytes = EncodeManifest(m);
+  const std::string text(reinterpret_cast<const char*>(bytes.data()), bytes.size());
+  EXPECT_EQ(text,
+            "{\"effects\":{\"occlusion\":{\"simulated\":true}},\"format\":\"ooc-manifest\","
+            "\"generator\":\"test\",\"scene\":{\"bounces\":0,\"dropped_triangles\":0,\"materials\":0,"
+            "\"punctual_lights\":0,\"seed\":7,\"source\":\"s.obj\",\"triangles\":12,\"vpls\":0},"
+            "\"version\":1,\"views\":[{\"camera\":{\"eye\":[0.0,0.0,3.0],\"fov_axis\":\"smaller\","
+            "\"fov_deg\":40.0,\"target\":[0.0,0.0,0.0],\"up\":[0.0,1.0,0.0]},\"empty_mesh_block\":1,"
+            "\"graph_file\":\"s.ooc.main.oocg\",\"light_blocks\":3,\"mesh_blocks\":2,\"name\":\"main\","
+            "\"resolution\":[8,6],\"samples\":96,\"spp\":2,\"submatrices\":3,\"vertices\":4,"
+            "\"view_chunk\":0}]}");
+  const ManifestView r = ManifestViews(ParseManifest(bytes, "m"))[0];
+  EXPECT_EQ(r.name, v.name);
+  EXPECT_EQ(r.width, v.width);
+  EXPECT_EQ(r.height, v.height);
+  EXPECT_EQ(r.spp, v.spp);
+  EXPECT_EQ(r.samples, v.samples);
+  EXPECT_EQ(r.submatrices, v.submatrices);
+  EXPECT_EQ(r.mesh_blocks, v.mesh_blocks);
+  EXPECT_EQ(r.light_blocks, v.light_blocks);
+  EXPECT_EQ(r.vertices, v.vertices);
+  EXPECT_EQ(r.view_chunk, v.view_chunk);
+  EXPECT_EQ(r.graph_file, v.graph_file);
+  EXPECT_EQ(r.empty_mesh_block, v.empty_mesh_block);
+  m.views[0].empty_mesh_block.reset();  // written as null
+  EXPECT_TRUE(ManifestJson(m)["views"][0]["empty_mesh_block"].is_null());
 }
 
 TEST(Manifest, MalformedTextAndDeepNesting) {

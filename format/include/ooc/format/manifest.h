@@ -3,9 +3,13 @@
 // required ones are allowed and preserved, so newer writers can add to it.
 #pragma once
 
+#include <array>
 #include <cstddef>
+#include <cstdint>
+#include <optional>
 #include <span>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include <nlohmann/json.hpp>
@@ -17,16 +21,75 @@ class ArchiveReader;
 inline constexpr const char* kManifestFormat = "ooc-manifest";
 inline constexpr int kManifestVersion = 1;
 
+// What was imported: the manifest's "scene" object as prep writes it.
+struct ManifestScene {
+  std::string source;  // the input's file name
+  std::uint64_t triangles = 0;
+  std::uint64_t materials = 0;
+  std::uint64_t punctual_lights = 0;
+  std::uint64_t vpls = 0;
+  std::uint32_t bounces = 0;
+  std::uint64_t seed = 0;  // the random seed of the light paths and the surface samples
+  std::uint64_t dropped_triangles = 0;
+};
+
+// The camera a view was prepared with (the view's "camera" object).
+struct ManifestCamera {
+  std::array<float, 3> eye{}, target{}, up{};
+  float fov_deg = 0;     // full opening angle along fov_axis
+  std::string fov_axis;  // "x", "y" or "smaller"
+};
+
+// One entry of the manifest's "views": written by ManifestViewJson, read by ManifestViews.
+struct ManifestView {
+  std::string name;                     // non-empty, unique in the manifest
+  std::uint64_t width = 0, height = 0;  // "resolution": [width, height], positive
+  std::optional<std::uint64_t> spp;     // samples per pixel; positive
+  std::uint64_t samples = 0;
+  std::uint64_t submatrices = 0;
+  std::uint64_t mesh_blocks = 0;
+  std::uint64_t light_blocks = 0;
+  std::uint64_t vertices = 0;    // graph vertices
+  std::uint64_t view_chunk = 0;  // id of the view's kView chunk; 0 when the key is absent
+  // The view's graph file, relative to the archive's directory; never empty when the key is
+  // present, empty when it is absent.
+  std::string graph_file;
+  // The mesh block without chunks that the vertices of submatrices without a potential
+  // occluder name (below mesh_blocks); the key is null or absent when there is none.
+  std::optional<std::uint32_t> empty_mesh_block;
+  // Written by prep for people and tools; ManifestViews does not read it back (no reader needs
+  // it, and ValidateManifest does not check it).
+  std::optional<ManifestCamera> camera;
+};
+
+// The whole manifest as prep writes it; "format" and "version" are kManifestFormat and
+// kManifestVersion.
+struct Manifest {
+  std::string generator;  // e.g. "ooc-prep 0.1.0"
+  ManifestScene scene;
+  std::vector<ManifestView> views;
+  nlohmann::json effects;  // the scene analysis (an object), stored as is; null: no "effects" key
+};
+
 // Checks the required shape: an object with "format" == "ooc-manifest", an integer "version"
 // (a newer one → Error(kUnsupported)), an optional "scene" object, and a "views" array whose
 // entries have "name" (non-empty string, unique), "resolution" ([width, height], positive
 // integers), and non-negative integers "samples", "submatrices", "mesh_blocks",
-// "light_blocks", "vertices". Throws Error(kBadInput) naming `where` and the key.
+// "light_blocks", "vertices"; where present, "spp" a positive integer, "view_chunk" a
+// non-negative integer, "graph_file" a non-empty string and "empty_mesh_block" null or a mesh
+// block id below "mesh_blocks". Throws Error(kBadInput) naming `where` and the key.
 void ValidateManifest(const nlohmann::json& manifest, const std::string& where);
+
+// The JSON of one view entry and of the whole manifest: the one place their keys are written.
+// A view's "view_chunk" and "empty_mesh_block" (null for none) are always written, "graph_file",
+// "spp" and "camera" when set; the manifest's "effects" when not null.
+nlohmann::json ManifestViewJson(const ManifestView& view);
+nlohmann::json ManifestJson(const Manifest& manifest);
 
 // Compact JSON text of `manifest` (sorted keys, so the bytes are deterministic).
 // Precondition: ValidateManifest passes (it is called and its Error propagates).
 std::vector<std::byte> EncodeManifest(const nlohmann::json& manifest);
+std::vector<std::byte> EncodeManifest(const Manifest& manifest);  // EncodeManifest(ManifestJson(m))
 
 // Parses and validates a manifest payload. Safe on untrusted input (malformed JSON, deep
 // nesting and wrong types all throw Error(kBadInput) naming `where`).
@@ -35,5 +98,12 @@ nlohmann::json ParseManifest(std::span<const std::byte> payload, const std::stri
 // Reads, checksum-verifies and parses the archive's manifest chunk (kManifest, id 0).
 // Throws Error(kBadInput) when the archive has none.
 nlohmann::json ReadManifest(const ArchiveReader& archive);
+
+// The typed view entries, in manifest order, of a manifest that passed ValidateManifest (as
+// ParseManifest's and ReadManifest's results have): absent optional keys read as documented at
+// ManifestView, other keys are ignored.
+std::vector<ManifestView> ManifestViews(const nlohmann::json& manifest);
+// The view entry named `name`, or nullopt. Same precondition as ManifestViews.
+std::optional<ManifestView> FindManifestView(const nlohmann::json& manifest, std::string_view name);
 
 }  // namespace ooc
