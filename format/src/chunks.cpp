@@ -1,5 +1,6 @@
-// Typed chunk payloads: geometry chunks (per-chunk SBVH + triangles, seed §1.2 / [Stich 2009]),
-// light trees (the VPL kd-tree SoA of seed §1.2) and materials. Bytes in docs/format.md.
+// Typed chunk payloads: geometry chunks (per-chunk SBVH + triangles, [Stich 2009]), light trees
+// (the VPL kd-tree SoA of the paper's "Data Layout of Hierarchies") and materials. Bytes in
+// docs/format.md.
 //
 // The decoders validate everything a traversal kernel later trusts: sizes and offsets by
 // subtraction, child indices, leaf ranges, reference ranges, the tree shape and finite floats.

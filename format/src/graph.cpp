@@ -1,4 +1,5 @@
-// The submatrix-geometry graph of seed §1.3 and its "OOCGRAPH" file (docs/format.md).
+// The submatrix-geometry graph of the paper's "Data Layout of the Graph" and its "OOCGRAPH" file
+// (docs/format.md).
 #include "ooc/format/graph.h"
 
 #include <fcntl.h>

@@ -1,3 +1,4 @@
+// Logging and progress bars on stderr (log.h).
 #include "ooc/format/log.h"
 
 #include <unistd.h>

@@ -1,3 +1,4 @@
+// Byte sizes on the command line and in messages: ParseSize and FormatBytes (units.h).
 #include "ooc/format/units.h"
 
 #include <cctype>

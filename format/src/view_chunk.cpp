@@ -1,3 +1,4 @@
+// The view chunk and mesh block payloads: encoders and validating decoders (view_chunk.h).
 #include "ooc/format/view_chunk.h"
 
 #include <algorithm>

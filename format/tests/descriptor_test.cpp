@@ -1,4 +1,5 @@
-// The seed's 64-bit chunk/block descriptor (§1.1): every field owns exactly its bits.
+// The paper's 64-bit chunk/block descriptor ("Data Layout of Chunks/Blocks"): every field owns
+// exactly its bits.
 #include "ooc/format/descriptor.h"
 
 #include <gtest/gtest.h>
@@ -14,7 +15,7 @@ constexpr std::uint64_t Bit(int b) { return std::uint64_t{1} << b; }
 const std::uint64_t kPatterns[] = {0, ~std::uint64_t{0}, 0x0123456789ABCDEFull, 0xFEDCBA9876543210ull,
                                    0xAAAAAAAAAAAAAAAAull, 0x5555555555555555ull};
 
-TEST(Descriptor, LayoutConstantsMatchTheSeed) {
+TEST(Descriptor, LayoutConstantsMatchThePaper) {
   EXPECT_EQ(Descriptor::kAddressBits, 56);
   EXPECT_EQ(Descriptor::kAddressMask, 0x00FFFFFFFFFFFFFFull);
   EXPECT_EQ(Descriptor::kCpuWriteLockBit, 56);

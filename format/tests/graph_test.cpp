@@ -1,4 +1,5 @@
-// The submatrix-geometry graph (seed §1.3): node ids, both orderings, and the graph file.
+// The submatrix-geometry graph (the paper's "Data Layout of the Graph"): node ids, both
+// orderings, and the graph file.
 #include "ooc/format/graph.h"
 
 #include <gtest/gtest.h>

@@ -1,3 +1,4 @@
+// Tests of ParseSize and FormatBytes (units.h): suffixes, malformed input, overflow.
 #include "ooc/format/units.h"
 
 #include <gtest/gtest.h>

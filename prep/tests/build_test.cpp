@@ -1,6 +1,6 @@
-// Tests of `ooc-prep build` end to end (build.h, seed Algorithm 1): the archive it writes for the
-// Cornell box with small chunk sizes (issue 3's "done when": more than one chunk of each kind and
-// more than one submatrix), the consistency of every part (graph, light blocks, mesh blocks,
+// Tests of `ooc-prep build` end to end (build.h, Algorithm 1 of the paper): the archive it writes
+// for the Cornell box with chunk sizes small enough for more than one chunk of each kind and
+// more than one submatrix, the consistency of every part (graph, light blocks, mesh blocks,
 // view chunk, the submatrices tiling the light transport matrix), the failure paths (no file at
 // the output path, no temporary files), the --json summary and determinism.
 #include "ooc/prep/build/build.h"
@@ -294,7 +294,7 @@ TEST_F(CornellArchive, SubmatricesCoverEverySampleVplPairOnce) {
     }
   }
 
-  // The brief's count: sum of sample_count x leaves == samples x VPLs, and the submatrices of
+  // The submatrices tile the matrix: sum of sample_count x leaves == samples x VPLs, and the submatrices of
   // one light block have disjoint sample ranges.
   std::uint64_t pairs = 0;
   std::map<std::uint32_t, std::vector<std::pair<std::uint32_t, std::uint32_t>>> ranges_by_block;
@@ -439,7 +439,7 @@ TEST_F(BuildTest, SameFlagsGiveByteIdenticalArchives) {
   EXPECT_FALSE(a == ReadBytes(dir_ / "c" / "cb.ooc")) << "--seed has no effect";
 }
 
-// Issue 3: the light chunk trees are read back from the archive through a bounded cache. Its
+// The light chunk trees are read back from the archive through a bounded cache. Its
 // size must never change the output: a cache far larger than all trees (no eviction) and one
 // below a single tree (every access reloads) give the same archive and graph bytes.
 TEST_F(BuildTest, LightChunkCacheSizeDoesNotChangeTheArchive) {
@@ -467,7 +467,7 @@ TEST_F(BuildTest, LightChunkCacheSizeDoesNotChangeTheArchive) {
       << "graph files differ";
 }
 
-// Issue 3: the streamed import (triangles to a file in the scratch directory, read back by the
+// The streamed import (triangles to a file in the scratch directory, read back by the
 // sort front to back and by index for the hits of primary visibility and the light paths) must
 // give the same archive as the in-memory one. The Cornell box plus a tessellated panel (3236
 // triangles) in chunks of 256 under a host budget that makes the triangle sort spill runs.

@@ -1,3 +1,5 @@
+// Tests of the external merge sort (external_sort.h): order, stability, runs on disk, the
+// failure paths and peak memory against the budget.
 #include "ooc/prep/geometry/external_sort.h"
 
 #include <sys/wait.h>
@@ -175,7 +177,7 @@ TEST(ExternalSort, FilesAreRemovedWhenTheSinkThrows) {
   EXPECT_EQ(dir.FileCount(), 0u);
 }
 
-// The brief's acceptance test: 32 MiB of records (8× the 4 MiB budget) sort correctly and
+// The memory bound: 32 MiB of records (8× the 4 MiB budget) sort correctly and
 // stably in several runs, and the sort's peak RSS stays near the budget. Measured in a forked
 // child, so the test binary's own memory does not count: the child resets its peak RSS
 // (/proc/self/clear_refs "5"), notes VmRSS, sorts, and reports VmHWM − baseline.

@@ -1,4 +1,4 @@
-// Issue 6, part B, the prep-only hard cases: light-tree energy sums against double precision
+// The prep-only hard cases: light-tree energy sums against double precision
 // (energies over 16 decades, 10^6 tiny VPLs), zero-size clusters of coincident VPLs, and
 // bounding shafts between touching, flat and 1-ulp-apart boxes (the shapes the random property
 // test in shaft_test.cpp does not construct on purpose).

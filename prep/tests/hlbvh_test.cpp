@@ -1,3 +1,5 @@
+// Tests of CONSTRUCTHIGHLEVELHLBVH (hlbvh.h) and of the geometry chunks it is built over
+// (geometry_chunks.h).
 #include "ooc/prep/geometry/hlbvh.h"
 
 #include <unistd.h>
@@ -137,7 +139,7 @@ TEST(Hlbvh, IdenticalFlatAndHugeBoxes) {
   CheckTopLevel(ConstructHighLevelHlbvh(mixed), mixed);
 }
 
-// ---- the driver: seed Algorithm 1 lines 2–9 ------------------------------------------------
+// ---- the driver: Algorithm 1 of the paper, lines 2–9 ---------------------------------------
 
 Scene MakeScene(std::size_t n, std::uint32_t seed) {
   Scene scene;

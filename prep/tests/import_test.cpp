@@ -746,7 +746,7 @@ TEST_F(ImportTest, GltfTexturesWarnOnce) {
 
 
 // ---------------------------------------------------------------------------------------------
-// Streamed import (issue 3): ImportSceneStreamed writes the triangles to a file and must give
+// Streamed import: ImportSceneStreamed writes the triangles to a file and must give
 // exactly ImportScene's scene, bit for bit, through the accessors downstream code uses.
 
 // Imports `p` both ways and compares everything; returns the streamed scene's triangle count.

@@ -1,3 +1,5 @@
+// Tests of the 64-bit Morton codes (morton.h): bit spreading, ordering, scales, flat boxes and
+// clamping.
 #include "ooc/prep/geometry/morton.h"
 
 #include <cmath>

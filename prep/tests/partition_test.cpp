@@ -490,7 +490,7 @@ TEST(Partition, DeterministicAcrossThreadCountsAndBatchSizes) {
   ExpectValidPartition(scene, RunPartition(scene, options), options);
 }
 
-// Issue 3: the chunk trees read back through a bounded cache (copies, as the build decodes them
+// The chunk trees read back through a bounded cache (copies, as the build decodes them
 // from the archive; BuildTest.LightChunkCacheSizeDoesNotChangeTheArchive covers the decode) must give exactly the
 // partition and the light blocks of the in-memory trees, even when the cache holds one tree and
 // several threads share it.

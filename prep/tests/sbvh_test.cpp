@@ -1,3 +1,5 @@
+// Tests of CONSTRUCTSBVH (sbvh.h): the triangle splitter, the tree's validity and ray casts
+// against brute force.
 #include "ooc/prep/geometry/sbvh.h"
 
 #include <algorithm>
@@ -171,7 +173,7 @@ TreeFacts CheckStructure(const GeometryChunk& chunk) {
   return facts;
 }
 
-// The brief's validity checks: every triangle reachable, refs in range, each leaf box meets
+// The validity checks: every triangle reachable, refs in range, each leaf box meets
 // each triangle it references, and the leaf boxes referencing a triangle cover it.
 void CheckSbvh(const GeometryChunk& chunk, std::span<const Triangle> input, int samples_per_edge = 6) {
   ASSERT_EQ(chunk.triangles.size(), input.size());

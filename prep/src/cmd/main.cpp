@@ -43,10 +43,11 @@ int main(int argc, char** argv) {
   build->add_option("--host-budget", host_budget, "Host memory for in-core sorting (default 1GiB)");
   build->add_option("--min-split-samples", o.min_split_samples,
                     "PARTITIONMATRIX splits sample nodes for visibility only while they hold this many samples "
-                    "(default 1024; 1 = the seed's rule)")
+                    "(default 1024; 1 = the paper's rule)")
       ->check(CLI::PositiveNumber);
   build->add_option("--min-split-vpls", o.min_split_vpls,
-                    "... and light nodes only while they hold this many VPLs (default 1024; 1 = the seed's rule)")
+                    "... and light nodes only while they hold this many VPLs "
+                    "(default 1024; 1 = the paper's rule)")
       ->check(CLI::PositiveNumber);
   build->add_option("--view", o.view, "View name (default main)");
   build->add_flag("--json", o.json, "Print a JSON summary on stdout");

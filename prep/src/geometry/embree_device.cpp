@@ -1,3 +1,4 @@
+// The owning Embree device, whose errors become ooc::Error (embree_device.h).
 #include "ooc/prep/geometry/embree_device.h"
 
 #include "ooc/format/error.h"

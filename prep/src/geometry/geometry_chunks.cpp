@@ -1,4 +1,4 @@
-// Seed Algorithm 1, lines 2–9: the geometry chunks and their two-level hierarchy.
+// Algorithm 1 of the paper, lines 2–9: the geometry chunks and their two-level hierarchy.
 //
 //   OUTOFCORESORTTRIANGLES()
 //   while READCHUNK() != EOF
@@ -24,7 +24,7 @@ namespace ooc::prep {
 namespace {
 
 // CREATEANDSTREAMOUTCHUNK: hands the chunk to the archive writer; only its bounds (the
-// "mesh representative" of the seed) and its size stay.
+// "mesh_representive_list" entry of Algorithm 1 of the paper) and its size stay.
 void CreateAndStreamOutChunk(std::uint32_t chunk_index, const GeometryChunk& chunk,
                              const std::function<void(std::uint32_t, const GeometryChunk&)>& stream_out,
                              GeometryStageResult& result) {

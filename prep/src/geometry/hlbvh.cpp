@@ -1,4 +1,4 @@
-// CONSTRUCTHIGHLEVELHLBVH (seed Algorithm 1, line 9) after [Pantaleoni and Luebke 2010]:
+// CONSTRUCTHIGHLEVELHLBVH (Algorithm 1 of the paper, line 9) after [Pantaleoni and Luebke 2010]:
 // Morton codes of the chunk centroids, clusters by the top Morton bits, an LBVH (split at the
 // highest differing Morton bit) inside each cluster, and a full-sweep SAH build over the
 // clusters for the top levels. Everything is iterative: degenerate inputs cannot overflow

@@ -1,4 +1,5 @@
-// CONSTRUCTSBVH (seed Algorithm 1, line 4; seed §1.2: the SBVH of [Stich et al. 2009]).
+// CONSTRUCTSBVH (Algorithm 1 of the paper, line 4; the SBVH of [Stich et al. 2009] that the
+// paper's "Data Layout of Hierarchies" stores per chunk).
 //
 // Embree's rtcBuildBVH does the SAH search with spatial splits; this file supplies the
 // callbacks: build nodes in Embree's thread-local allocator, an exact triangle splitter, and

@@ -1,3 +1,4 @@
+// The view's camera: the flags applied over the scene's camera, and their parsers (camera.h).
 #include "ooc/prep/import/camera.h"
 
 #include <charconv>

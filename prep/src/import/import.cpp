@@ -1,4 +1,4 @@
-// Scene import (DESIGN §4 step 1): dispatch by file extension, and what every format shares:
+// Scene import: dispatch by file extension, and what every format shares:
 // buffered reading with positions for error messages, number parsing, and the cleaning of
 // triangles (NaN/Inf, out-of-range indices, zero area) with one summary warning per file.
 #include <sys/stat.h>
@@ -344,8 +344,8 @@ Scene Import(const std::filesystem::path& path, std::shared_ptr<SceneTriangleFil
 #ifdef __GLIBC__
   // The importers' temporaries (tinygltf's model and JSON, the OBJ/PLY vertex arrays) are freed
   // now, but glibc keeps freed heap pages unless asked: hand them back, so that the sort, which
-  // gets --host-budget next, does not sit on top of them (issue 3: peak RSS against the budget;
-  // 29 MiB on the 4.4 M-triangle glTF bench scene).
+  // gets --host-budget next, does not sit on top of them (peak RSS must stay near the budget;
+  // this returns 29 MiB on the 4.4 M-triangle glTF bench scene).
   malloc_trim(0);
 #endif
   LogDebug(path.string() + ": " + std::to_string(scene.stats.triangles) + " triangles, " +

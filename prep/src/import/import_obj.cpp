@@ -225,8 +225,8 @@ bool IsSkippedStatement(std::string_view key) {
 
 }  // namespace
 
-// Two passes over the file, so that no face is ever held (issue 3: the triangles stream out as
-// they are made). Pass 1 reads the vertex arrays, the material statements and which slots faces
+// Two passes over the file, so that no face is ever held (the triangles stream out as they
+// are made). Pass 1 reads the vertex arrays, the material statements and which slots faces
 // use: a face may name vertices defined after it, and the material indices follow the order of
 // the first usemtl, so both must be complete before the first triangle is made. Pass 2 parses
 // the faces and hands each to the builder at once, in file order, exactly the triangles a

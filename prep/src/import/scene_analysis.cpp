@@ -1,3 +1,4 @@
+// Which effects a scene calls for, each with its reason (scene_analysis.h).
 #include "ooc/prep/import/scene_analysis.h"
 
 #include <string>

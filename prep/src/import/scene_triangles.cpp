@@ -1,5 +1,5 @@
 // The two homes of a Scene's triangles (scene.h): in memory, or a SceneTriangleFile written by
-// the streaming import (issue 3) and read back front to back (OUTOFCORESORTTRIANGLES) or by
+// the streaming import and read back front to back (OUTOFCORESORTTRIANGLES) or by
 // index (the hits of primary visibility and of the light paths).
 #include <fcntl.h>
 #include <unistd.h>

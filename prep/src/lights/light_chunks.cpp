@@ -1,4 +1,4 @@
-// The light half of seed Algorithm 1, lines 11–18 (see light_chunks.h):
+// The light half of Algorithm 1 of the paper, lines 11–18 (see light_chunks.h):
 //   OUTOFCORESORTVPL(); while READCHUNK() != EOF { CONSTRUCTKDTREE(); CREATEANDSTREAMOUTCHUNK();
 //   VPL_chunk_list ← root } CONSTRUCTHIGHLEVELKDTREE(VPL_chunk_list).
 #include "ooc/prep/lights/light_chunks.h"

@@ -1,5 +1,6 @@
-// CONSTRUCTKDTREE and CONSTRUCTHIGHLEVELKDTREE of seed Algorithm 1 (lines 13 and 18): the
-// light trees of [Walter et al. 2006] in the SoA layout of seed §1.2. Conventions in
+// CONSTRUCTKDTREE and CONSTRUCTHIGHLEVELKDTREE of Algorithm 1 of the paper (lines 13 and 18):
+// the light trees of [Walter et al. 2006] in the SoA layout of the paper's "Data Layout of
+// Hierarchies". Conventions in
 // light_tree.h.
 #include "ooc/prep/lights/light_tree.h"
 

@@ -1,6 +1,7 @@
-// VPL generation by light tracing (DESIGN §4.2): the VPLs that Algorithm 1's OUTOFCORESORTVPL
-// (line 11) sorts. The light paths are traced as wavefronts against the geometry chunks one at a
-// time (chunk_tracer.h), so no acceleration structure over the whole scene is built (issue 3).
+// VPL generation by light tracing from the emitters: the VPLs that OUTOFCORESORTVPL (line 11 of
+// Algorithm 1 of the paper) sorts. The light paths are traced as wavefronts against the geometry
+// chunks one at a time (chunk_tracer.h), so no acceleration structure over the whole scene is
+// built and prep's memory stays bounded by its budgets, not by the scene.
 // The conventions (energy, kinds, path count) are in vpl_generation.h and vpl.h.
 #include "ooc/prep/lights/vpl_generation.h"
 

@@ -1,3 +1,5 @@
+// The light blocks of PACKCHUNKINTOBLOCK: a submatrix's light subtree copied out of the
+// two-level hierarchy (light_blocks.h).
 #include "ooc/prep/view/light_blocks.h"
 
 #include <vector>

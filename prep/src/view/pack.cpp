@@ -1,4 +1,5 @@
-// PACKCHUNKINTOBLOCK (seed §2): light blocks, mesh blocks and the graph vertices.
+// PACKCHUNKINTOBLOCK (the paper's "Out-of-core Data Preparation"): light blocks, mesh blocks and
+// the graph vertices.
 #include "ooc/prep/view/pack.h"
 
 #include <algorithm>

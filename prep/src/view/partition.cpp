@@ -1,5 +1,6 @@
-// PARTITIONMATRIX (seed §2, Algorithm 2): SIMULTANEOUSTRAVERSAL, SPLITNODES,
-// COMPUTEPOTENTIALMESHCHUNK and BITCOUNT, plus the device-budget rule of DESIGN §4.6.
+// PARTITIONMATRIX (Algorithm 2 of the paper): SIMULTANEOUSTRAVERSAL, SPLITNODES,
+// COMPUTEPOTENTIALMESHCHUNK and BITCOUNT, plus the rule that every submatrix fits the device
+// budget.
 #include "ooc/prep/view/partition.h"
 
 #include <algorithm>

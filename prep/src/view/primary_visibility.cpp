@@ -1,3 +1,4 @@
+// Surface samples of a view from its primary rays, traced chunk by chunk (primary_visibility.h).
 #include "ooc/prep/view/primary_visibility.h"
 
 #include <algorithm>

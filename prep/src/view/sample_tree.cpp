@@ -1,4 +1,4 @@
-// CLUSTERSURFACESSAMPLES (seed Algorithm 1 line 20, §2): a median-split binary tree over the
+// CLUSTERSURFACESSAMPLES (Algorithm 1 of the paper, line 20): a median-split binary tree over the
 // surface samples of a view.
 #include "ooc/prep/view/sample_tree.h"
 

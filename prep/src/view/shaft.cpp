@@ -1,4 +1,4 @@
-// COMPUTEBOUNDINGSHAFT (seed Algorithm 2): the shaft of Haines & Wallace, "Shaft culling for
+// COMPUTEBOUNDINGSHAFT (Algorithm 2 of the paper): the shaft of Haines & Wallace, "Shaft culling for
 // efficient ray-cast radiosity" (1994), between two boxes: the union ("extent") box plus one
 // plane per union-box edge whose two faces belong to different boxes.
 //

@@ -1,6 +1,6 @@
-// The archive container (DESIGN §5, seed §1.1): a file header, 4 KiB-aligned chunks that each
-// carry a 64-byte chunk header and a checksum, and an index at the end for random access.
-// docs/format.md specifies every byte; this header is its C++ face.
+// The archive container (the paper's "Data Layout of Chunks/Blocks"): a file header, 4 KiB-aligned
+// chunks that each carry a 64-byte chunk header and a checksum, and an index at the end for
+// random access. docs/format.md specifies every byte; this header is its C++ face.
 //
 //   offset 0       ArchiveHeader (64 B), zero padding
 //   4096 - 64      ChunkHeader of chunk 0 (64 B), immediately followed by
@@ -12,7 +12,7 @@
 // or io_uring straight into an aligned buffer (and the payload's 256-aligned arrays stay
 // aligned in that buffer); the chunk header sits in the 64 bytes just before it, so a read
 // of [payload_offset - 4096, ...) brings header and payload in one aligned request. The
-// chunk's seed descriptor (descriptor.h) addresses its header.
+// chunk's 64-bit descriptor (descriptor.h, the paper's) addresses its header.
 #pragma once
 
 #include <cstddef>

@@ -40,7 +40,7 @@ struct GeometryChunkHeader {
 static_assert(sizeof(GeometryChunkHeader) == 64);
 inline constexpr std::size_t kGeometryChunkHeaderBytes = 64;
 
-// A geometry chunk: its triangles and their SBVH (seed Algorithm 1, CONSTRUCTSBVH).
+// A geometry chunk: its triangles and their SBVH (CONSTRUCTSBVH of Algorithm 1 of the paper).
 // SBVH leaves index `refs` (spatial splits reference one triangle from several leaves);
 // refs index `triangles`.
 //
@@ -67,13 +67,15 @@ GeometryChunk DecodeGeometryChunk(std::span<const std::byte> payload, const std:
 GeometryChunkHeader DecodeGeometryChunkHeader(std::span<const std::byte> payload, const std::string& where);
 
 // ---------------------------------------------------------------------------------------------
-// Light-tree payload (ChunkKind::kLights, seed §1.2): layout::LightTreeHeader (64 B) at offset
-// 0, then the SoA arrays at the header's offsets, each 256-aligned, in the order of the
-// header's offset fields, zero padding between them. Format 1.2 adds the optional leaf_bounce
-// array after node_index (header flag layout::kLightTreeLeafBounce, leaf_bounce_offset);
-// payloads without it (1.0, 1.1, and trees whose builder knows no bounces) still decode.
+// Light-tree payload (ChunkKind::kLights, the paper's "Data Layout of Hierarchies"):
+// layout::LightTreeHeader (64 B) at offset 0, then the SoA arrays at the header's offsets, each
+// 256-aligned, in the order of the header's offset fields, zero padding between them. Format 1.2
+// adds the optional leaf_bounce array after node_index (header flag layout::kLightTreeLeafBounce,
+// leaf_bounce_offset); payloads without it (1.0, 1.1, and trees whose builder knows no bounces)
+// still decode.
 //
-// A light tree (seed §1.2) in SoA form, exactly the arrays of layout::LightTreeHeader.
+// A light tree (as the paper stores it) in SoA form, exactly the arrays of
+// layout::LightTreeHeader.
 // Invariants the decoder enforces (and the encoder checks): a full binary tree reached from
 // `root` that visits every leaf and every internal node exactly once; leaves in tree order (a
 // node's leaves are [first_leaf, first_leaf + leaf_count), its children's ranges adjacent);

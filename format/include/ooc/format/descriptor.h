@@ -1,4 +1,4 @@
-// The 64-bit chunk/block descriptor of seed §1.1.
+// The 64-bit chunk/block descriptor of the paper's "Data Layout of Chunks/Blocks".
 //
 //   bits  0..55  address (byte offset of the chunk in the archive, or a device offset)
 //   bit   56     CPU write lock

@@ -12,7 +12,7 @@
 
 namespace ooc {
 
-// Exit codes by failure class (DESIGN §10); documented in every --help.
+// Exit codes by failure class, the same for every program; documented in every --help.
 enum class ExitCode : int {
   kOk = 0,
   kBadArguments = 1,

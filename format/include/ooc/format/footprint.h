@@ -1,5 +1,6 @@
-// The device-memory model of one submatrix (seed §2, PARTITIONMATRIX "so that each submatrix can
-// be loaded into the device memory all at once"), shared by prep and shade.
+// The device-memory model of one submatrix (PARTITIONMATRIX in the paper's "Out-of-core Data
+// Preparation": "so that each submatrix can be loaded into the device memory all at once"),
+// shared by prep and shade.
 //
 // ooc-prep's PartitionMatrix keeps splitting a (sample node, light node) pair until this number
 // fits --device-budget. It models the submatrix's light block plus a per-sample state sized for
@@ -12,7 +13,7 @@
 //
 //   light subtree  = leaves x 36 B (energy, position, normal)
 //                  + internal nodes x 64 B (energy, cone, bounds, children, leaf count)
-//                  + (leaves + internal nodes) x 8 B (node index)           [seed §1.2]
+//                  + (leaves + internal nodes) x 8 B (node index)   [the paper's sizes]
 //   per sample     = 48 B (layout::SurfaceSample)
 //                  + max_cut_size x (4 B light reference + 4 B occlusion/flag word)
 //                  + 12 B accumulated RGB radiance

@@ -1,7 +1,8 @@
-// The submatrix-geometry graph of seed §1.3 (BUILDGRAPH, Algorithm 3) and its file.
+// The submatrix-geometry graph of the paper's "Data Layout of the Graph" (BUILDGRAPH, Algorithm 3)
+// and its file.
 //
 // A graph vertex pairs a submatrix with one mesh block it potentially intersects. Vertices are
-// stored twice, as the seed's Figure 1 shows: a submatrix data array in submatrix order and a
+// stored twice, as Figure 1 of the paper shows: a submatrix data array in submatrix order and a
 // mesh data array in mesh-block order, each with an index array of start offsets. A vertex is
 // a 32-bit node id: bits 0-12 the mesh block, bits 13-31 the submatrix. A scene that needs
 // wider ids is an error naming the option to raise, never a wrap.

@@ -9,7 +9,7 @@
 namespace ooc {
 
 // Opens and validates the archive (header, index, every chunk header; the manifest's checksum
-// and shape) and summarizes it with the keys of DESIGN §10:
+// and shape) and summarizes it with these keys (`ooc-prep inspect --json` prints them):
 //   {"archive", "archive_bytes", "format_version": "1.2", "required_features",
 //    "optional_features", "chunks",
 //    "geometry": {"triangles", "chunks", "bounds": {"lo": [x,y,z], "hi": [x,y,z]} | null},

@@ -6,9 +6,10 @@
 // in the scalar block layout (no vec3 padding rules involved), and the static_asserts at the
 // bottom pin sizes and offsets. Bytes on disk are little-endian; docs/format.md specifies them.
 //
-// Seed §1.2: the VPL hierarchy is a structure of arrays (leaf 36 B, internal node 64 B, plus
-// 8 B of node index per node); the mesh hierarchies are binary BVHs ([Stich 2009] SBVH per
-// geometry chunk, [Pantaleoni 2010] HLBVH over the chunks) with triangles.
+// As in the paper's "Data Layout of Hierarchies", the VPL hierarchy is a structure of arrays
+// (leaf 36 B, internal node 64 B, plus 8 B of node index per node); the mesh hierarchies are
+// binary BVHs ([Stich 2009] SBVH per geometry chunk, [Pantaleoni 2010] HLBVH over the chunks)
+// with triangles.
 #ifndef OOC_FORMAT_LAYOUT_H
 #define OOC_FORMAT_LAYOUT_H
 
@@ -59,7 +60,7 @@ OOC_CONST(uint, kTriangleEmissive, 1u)
 OOC_CONST(uint, kTriangleDoubleSidedEmitter, 2u)
 
 // ---------------------------------------------------------------------------------------------
-// VPL hierarchy (seed §1.2, the light tree of [Walter 2006]) as a structure of arrays.
+// VPL hierarchy (the light tree of [Walter 2006], as the paper stores it) as a structure of arrays.
 // A child reference with kLightLeafBit set names a leaf (VPL), otherwise an internal node.
 OOC_CONST(uint, kLightLeafBit, 0x80000000u)
 

@@ -1,4 +1,4 @@
-// Sizes on the command line and in JSON: "123", "64KiB", "256MiB", "2GiB" (DESIGN §10).
+// Sizes on the command line and in JSON: "123", "64KiB", "256MiB", "2GiB".
 #pragma once
 
 #include <cstdint>

@@ -15,7 +15,7 @@ namespace ooc {
 
 // Sample fields a view chunk may leave out of its sample array (the view header's
 // omitted_fields word, format 1.1; docs/format.md §1.10). A field is left out when no kernel
-// the scene calls for reads it (issue 7); the decoder rebuilds it, so every consumer sees the
+// the scene calls for reads it; the decoder rebuilds it, so every consumer sees the
 // full 48-byte layout::SurfaceSample.
 //   kViewOmitsWo: no wo (36-byte records); rebuilt as normalize(eye - position), exact for the
 //   pinhole camera whose primary rays all start at `eye`. Only the glossy lobe reads wo.
@@ -70,7 +70,8 @@ inline constexpr std::size_t kViewHeaderBytes = 48;
 ViewChunkHeader DecodeViewChunkHeader(std::span<const std::byte> head, std::uint64_t payload_bytes,
                                       const std::string& where);
 
-// A mesh block: the geometry chunks it references (blocks reference chunks, DESIGN §4.7).
+// A mesh block: the geometry chunks it references (blocks reference chunks instead of
+// copying them, so a chunk in several blocks is stored once).
 struct MeshBlock {
   std::vector<std::uint32_t> chunks;  // indices into the archive's geometry chunks
 };

@@ -1,7 +1,8 @@
-// Reading chunks back from the archive that ooc-prep is still writing (issue 3): the light
+// Reading chunks back from the archive that ooc-prep is still writing: the light
 // chunk trees for PARTITIONMATRIX and the light blocks, and the geometry chunks for the
 // wavefront VPL tracer, come back from the payloads already streamed out by
-// CREATEANDSTREAMOUTCHUNK instead of staying in memory. The file is ArchiveWriter's temporary
+// CREATEANDSTREAMOUTCHUNK instead of staying in memory (so prep's memory does not grow with the
+// scene). The file is ArchiveWriter's temporary
 // file; its pages are usually still in the page cache.
 #pragma once
 

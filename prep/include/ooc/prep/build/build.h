@@ -1,4 +1,4 @@
-// `ooc-prep build`: seed Algorithm 1 (OUTOFCOREDATAPREPARATION) end to end.
+// `ooc-prep build`: Algorithm 1 of the paper (OUTOFCOREDATAPREPARATION) end to end.
 #pragma once
 
 #include <nlohmann/json.hpp>

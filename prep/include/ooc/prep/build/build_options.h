@@ -1,4 +1,4 @@
-// Options of `ooc-prep build` (DESIGN §10). Defaults here are the documented defaults.
+// Options of `ooc-prep build`. Defaults here are the documented defaults (README, --help).
 #pragma once
 
 #include <cstdint>
@@ -32,8 +32,8 @@ struct BuildOptions {
   // of host_budget (light_chunk_cache.h). Not a CLI flag: tests set it to check that the cache
   // size never changes the output.
   std::uint64_t light_cache_bytes = 0;
-  // Import streams the triangles to a file in the scratch directory (ImportSceneStreamed, issue 3);
-  // false holds them in memory (ImportScene). Not a CLI flag: tests set it to check that both
+  // Import streams the triangles to a file in the scratch directory (ImportSceneStreamed); false
+  // holds them in memory (ImportScene). Not a CLI flag: tests set it to check that both
   // give the same archive.
   bool stream_import = true;
   std::uint32_t min_split_samples = 1024;         // --min-split-samples (PartitionOptions)

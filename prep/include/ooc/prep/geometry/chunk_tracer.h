@@ -1,9 +1,9 @@
-// Closest-hit ray tracing against the two-level geometry one chunk at a time (DESIGN §4.5,
-// issue 3): the top level is each geometry chunk's box, the low level the chunk's SBVH. A batch
-// of rays keeps its closest hit per ray while each chunk is in memory, so neither the view's
-// primary rays (primary_visibility.h) nor the light paths of VPL generation (vpl_generation.h,
-// as wavefronts: all paths of one bounce form one batch) need an acceleration structure over
-// the whole scene.
+// Closest-hit ray tracing against the two-level geometry one chunk at a time: the top level is
+// each geometry chunk's box, the low level the chunk's SBVH. A batch of rays keeps its closest
+// hit per ray while each chunk is in memory, so neither the view's primary rays
+// (primary_visibility.h) nor the light paths of VPL generation (vpl_generation.h, as
+// wavefronts: all paths of one bounce form one batch) need an acceleration structure over the
+// whole scene.
 #pragma once
 
 #include <cstddef>

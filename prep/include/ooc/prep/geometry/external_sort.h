@@ -1,5 +1,6 @@
-// An external merge sort under a host-memory budget: the OUTOFCORESORT* step of seed
-// Algorithm 1 (lines 2 and 11) for inputs larger than --host-budget (DESIGN §4.3).
+// An external merge sort under a host-memory budget: the OUTOFCORESORT* step of
+// Algorithm 1 of the paper (lines 2 and 11) for inputs larger than --host-budget, which spill
+// sorted runs to disk and merge them, so peak RSS stays near the budget whatever the input.
 //
 // Records are buffered until the buffer holds the budget, sorted (stably by key) and spilled
 // as a run to a temporary file; Finish() merges the runs with a k-way merge whose read

@@ -1,4 +1,4 @@
-// The geometry half of seed Algorithm 1 (lines 2–9): OUTOFCORESORTTRIANGLES, then
+// The geometry half of Algorithm 1 of the paper (lines 2–9): OUTOFCORESORTTRIANGLES, then
 // READCHUNK / CONSTRUCTSBVH / CREATEANDSTREAMOUTCHUNK per chunk, then CONSTRUCTHIGHLEVELHLBVH
 // over the chunks' bounds. Only the bounds of a chunk stay in memory after it is streamed.
 #pragma once
@@ -29,7 +29,7 @@ struct GeometryStageResult {
 // sort gets --host-budget minus this times --chunk-triangles.
 inline constexpr std::uint64_t kChunkBytesPerTriangle = 384;
 
-// Runs seed Algorithm 1 lines 2–9 on scene (in memory or streamed; see scene.h). Sorted triangles are cut into
+// Runs Algorithm 1 lines 2–9 on scene (in memory or streamed; see scene.h). Sorted triangles are cut into
 // ceil(N / chunk_triangles) chunks whose sizes differ by at most one; each chunk gets its SBVH
 // and goes to stream_out(chunk_index, chunk) in index order, then is dropped. The sort keeps
 // at most host_budget bytes (less the chunk under construction) in memory and spills runs to

@@ -1,4 +1,4 @@
-// CONSTRUCTHIGHLEVELHLBVH (seed Algorithm 1, line 9): the top-level HLBVH over the geometry
+// CONSTRUCTHIGHLEVELHLBVH (Algorithm 1 of the paper, line 9): the top-level HLBVH over the geometry
 // chunks' bounding boxes [Pantaleoni and Luebke 2010].
 #pragma once
 

@@ -1,4 +1,5 @@
-// 64-bit Morton codes of points quantised in a bounding box (seed §2: elements are sorted by
+// 64-bit Morton codes of points quantised in a bounding box (the paper's "Out-of-core Data
+// Preparation": elements are sorted by
 // their spatial Morton code [Pantaleoni and Luebke 2010] before READCHUNK cuts them into
 // chunks). Used by OUTOFCORESORTTRIANGLES, OUTOFCORESORTVPL and the top-level HLBVH.
 #pragma once

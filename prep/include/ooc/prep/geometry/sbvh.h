@@ -1,4 +1,4 @@
-// CONSTRUCTSBVH (seed Algorithm 1, line 4): the per-chunk SBVH with spatial splits
+// CONSTRUCTSBVH (Algorithm 1 of the paper, line 4): the per-chunk SBVH with spatial splits
 // [Stich et al. 2009], built by Embree's rtcBuildBVH (RTC_BUILD_QUALITY_HIGH with a
 // splitPrimitive callback) and written straight into the format's BvhNode layout.
 #pragma once

@@ -1,4 +1,4 @@
-// The pinhole camera of a view, and the command-line flags that set one (DESIGN §10).
+// The pinhole camera of a view, and the command-line flags that set one.
 #pragma once
 
 #include <optional>

@@ -4,7 +4,7 @@
 // ships triangles one by one; shading normals stay per triangle because only the hits of
 // primary visibility and of the light paths read them, by triangle index.
 //
-// Two ways to hold the triangles (issue 3, seed Algorithm 1's out-of-core preparation):
+// Two ways to hold the triangles (the out-of-core preparation of Algorithm 1 of the paper):
 // * in memory (ImportScene, and scenes built by hand in tests): Scene::triangles;
 // * streamed (ImportSceneStreamed, what `ooc-prep build` uses): the importer appends every
 //   kept triangle to a SceneTriangleFile on disk and keeps in memory only what prep needs
@@ -155,7 +155,7 @@ struct Scene {
 // are counted in stats and reported in one warning on stderr. Safe on untrusted input.
 Scene ImportScene(const std::filesystem::path& path);
 
-// The same, streamed (issue 3): every kept triangle goes to a SceneTriangleFile created at
+// The same, streamed: every kept triangle goes to a SceneTriangleFile created at
 // `triangle_file` (in the build's temporary directory) instead of Scene::triangles, so the
 // import holds only the formats' vertex arrays (OBJ: positions and normals, 12 B each; PLY:
 // the vertex element; glTF: the whole file, as tinygltf loads it) and never the triangles.

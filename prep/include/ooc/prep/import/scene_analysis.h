@@ -1,4 +1,4 @@
-// Simulate only the effects a scene calls for (DESIGN §8, issue 7): which light-transport
+// Simulate only the effects a scene calls for: which light-transport
 // effects the scene needs, each with the reason, decided once in prep and stored in the
 // manifest ("effects"), so inspect prints them and shade picks its kernels from them.
 #pragma once
@@ -26,7 +26,7 @@ struct AnalysisInputs {
 std::uint64_t GlossyMaterialCount(const Scene& scene);
 
 // The effects object: {NAME: {"simulated": bool, "why": str, ...}} for NAME in direct,
-// indirect, glossy, visible_emitters, textures, occlusion (DESIGN §10 stats keys).
+// indirect, glossy, visible_emitters, textures, occlusion (the keys of the stats and the manifest).
 nlohmann::json AnalyzeScene(const Scene& scene, const AnalysisInputs& in);
 
 }  // namespace ooc::prep

@@ -1,6 +1,6 @@
-// The light half of seed Algorithm 1 (lines 11–18): OUTOFCORESORTVPL, then READCHUNK /
+// The light half of Algorithm 1 of the paper (lines 11–18): OUTOFCORESORTVPL, then READCHUNK /
 // CONSTRUCTKDTREE / CREATEANDSTREAMOUTCHUNK per VPL chunk, then CONSTRUCTHIGHLEVELKDTREE over
-// the chunks' roots (DESIGN §4.2–4.4).
+// the chunks' roots.
 #pragma once
 
 #include <cstdint>
@@ -52,7 +52,7 @@ LightStageResult BuildLightChunks(const Scene& scene, const VplGenerationParams&
 inline constexpr double kVplWaveBudgetFraction = 0.125;
 
 // The same, with the light paths traced against `geometry` (the geometry chunks already
-// streamed out, read back one at a time: no scene-wide acceleration structure, issue 3)
+// streamed out, read back one at a time: no scene-wide acceleration structure)
 // instead of chunks built in memory from the scene's triangles. `geometry` must hold the scene's
 // triangles (prim_id indexing Scene::triangle()).
 LightStageResult BuildLightChunks(const Scene& scene, const GeometryChunkSource& geometry,

@@ -1,6 +1,6 @@
-// The VPL light trees of seed Algorithm 1 (lines 13 and 18): CONSTRUCTKDTREE over one VPL
+// The VPL light trees of Algorithm 1 of the paper (lines 13 and 18): CONSTRUCTKDTREE over one VPL
 // chunk and CONSTRUCTHIGHLEVELKDTREE over the chunks' roots, both in the SoA layout of
-// layout::LightTreeHeader / ooc::LightTree (the light tree of [Walter et al. 2006], seed §1.2).
+// layout::LightTreeHeader / ooc::LightTree (the light tree of [Walter et al. 2006], as the paper stores it).
 //
 // Node numbering (both trees): internal nodes in pre-order, node 0 is the root whenever there
 // is an internal node; the left child's subtree comes before the right child's. node_index

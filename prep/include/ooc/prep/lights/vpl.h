@@ -1,6 +1,7 @@
 // A virtual point light (VPL) and the exact contribution the shade side computes from it.
 //
-// The struct is the 36-byte light-tree leaf of seed §1.2 (energy, position, normal; see
+// The struct is the 36-byte light-tree leaf of the paper's "Data Layout of
+// Hierarchies" (energy, position, normal; see
 // layout::LightTreeHeader), so a VPL goes from generation through the out-of-core sort into a
 // chunk without any side table. Four kinds of emitter share those 36 bytes; the kind is read
 // from the normal field (VplKindOf), which for a real surface is a unit vector.

@@ -1,5 +1,5 @@
-// VPL generation by light tracing (DESIGN §4.2; the VPLs that seed Algorithm 1 line 11,
-// OUTOFCORESORTVPL, sorts), out of core (issue 3): the light paths are traced as wavefronts —
+// VPL generation by light tracing (the VPLs that OUTOFCORESORTVPL, line 11 of Algorithm 1 of
+// the paper, sorts), out of core: the light paths are traced as wavefronts —
 // all paths of bounce k of a wave form one batch of rays — against the two-level geometry chunk
 // by chunk (chunk_tracer.h), one pass over the geometry chunks per bounce, so no acceleration
 // structure over the whole scene is ever built. The emitter list, materials and punctual lights

@@ -1,6 +1,6 @@
-// The light half of PACKCHUNKINTOBLOCK (seed §2): "lights in one submatrix are from a subtree
-// of one light hierarchy. Thus, we pack each light subtree into one block and further use the
-// light subtree to compute lightcuts in shading."
+// The light half of PACKCHUNKINTOBLOCK (the paper's "Out-of-core Data Preparation"): "lights in
+// one submatrix are from a subtree of one light hierarchy. Thus, we pack each light subtree into
+// one block and further use the light subtree to compute lightcuts in shading."
 #pragma once
 
 #include <cstdint>

@@ -1,7 +1,7 @@
-// The light chunk trees after CREATEANDSTREAMOUTCHUNK (seed Algorithm 1, line 14): PARTITIONMATRIX
+// The light chunk trees after CREATEANDSTREAMOUTCHUNK (Algorithm 1 of the paper, line 14): PARTITIONMATRIX
 // (line 22) and the light half of PACKCHUNKINTOBLOCK (line 24) read them back through a bounded
-// LRU cache instead of keeping every tree in memory (issue 3, DESIGN §4.3: peak RSS near
-// --host-budget whatever the VPL count).
+// LRU cache instead of keeping every tree in memory (so peak RSS stays near --host-budget
+// whatever the VPL count).
 #pragma once
 
 #include <cstdint>

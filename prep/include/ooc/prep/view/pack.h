@@ -1,6 +1,7 @@
-// PACKCHUNKINTOBLOCK (seed Algorithm 1 line 24, §2): submatrices and mesh chunks packed into
+// PACKCHUNKINTOBLOCK (Algorithm 1 of the paper, line 24): submatrices and mesh chunks packed into
 // the blocks that are the I/O units of shading, and the vertices of the submatrix-geometry
-// graph (seed §1.3, §3: one vertex per submatrix and potentially intersected mesh block).
+// graph (the paper's "Data Layout of the Graph": one vertex per submatrix and potentially intersected
+// mesh block).
 #pragma once
 
 #include <cstdint>
@@ -11,7 +12,8 @@
 
 namespace ooc::prep {
 
-// Graph node ids are 32 bits: bits 0-12 mesh block, bits 13-31 submatrix (seed §1.3).
+// Graph node ids are 32 bits: bits 0-12 mesh block, bits 13-31 submatrix (the paper's
+// "Data Layout of the Graph").
 // Mesh block ids 0 .. kMaxMeshBlocks - 1 name blocks; kNoMeshBlock (the largest 13-bit value)
 // is reserved for the one vertex of a submatrix with no potentially intersected mesh chunk:
 // all its shadow rays are unoccluded, so that vertex needs no mesh data and no shadow rays.

@@ -1,4 +1,4 @@
-// PARTITIONMATRIX (seed §2, Algorithm 2): the light transport matrix (surface samples x VPLs)
+// PARTITIONMATRIX (Algorithm 2 of the paper): the light transport matrix (surface samples x VPLs)
 // cut into submatrices by the simultaneous traversal of the sample tree and the light tree,
 // each with the bit array of mesh chunks its shadow rays may hit, each fitting the device
 // budget (format/footprint.h).
@@ -16,7 +16,8 @@
 
 namespace ooc::prep {
 
-// Graph-id widths of seed §1.3 (bits 13-31 of a graph node: submatrix index).
+// Graph-id widths of the paper's "Data Layout of the Graph" (bits 13-31 of a graph node:
+// submatrix index).
 inline constexpr std::uint32_t kMaxSubmatrices = 1u << 19;
 
 // A node of the two-level light hierarchy. chunk == kTopLevelChunk: an internal node of the
@@ -86,12 +87,12 @@ struct PartitionOptions {
   std::uint32_t initial_light_depth = 2;
   // Worker threads for the SPLITNODES of one batch (0: std::thread::hardware_concurrency()).
   std::uint32_t threads = 0;
-  // Beyond the seed: SPLITNODES's XOR heuristic splits a sample node only while it holds at
+  // Beyond the paper: SPLITNODES's XOR heuristic splits a sample node only while it holds at
   // least min_split_samples samples, a light node only while it holds at least min_split_vpls
-  // VPLs (the budget may still split smaller ones). With many mesh chunks the seed's stopping
+  // VPLs (the budget may still split smaller ones). With many mesh chunks the paper's stopping
   // rule (equal counts) rarely holds until the nodes are tiny, and the submatrices outgrow the
   // graph's 2^19 (measured: 88 048 submatrices for 68 chunks, > 524 288 for 272, bench-prep.md).
-  // 1 = the seed's rule exactly.
+  // 1 = the paper's rule exactly.
   std::uint32_t min_split_samples = 1;
   std::uint32_t min_split_vpls = 1;
 };
@@ -146,7 +147,7 @@ void ValidateTopLevelBvh(std::span<const layout::BvhNode> top_level, std::size_t
 // c1 = BITCOUNT(b_j0 ^ b_j1) for the light split; the side with the larger count is split,
 // and a pair with c0 == c1 is OUTPUT as a submatrix. A side that is a leaf cannot be split
 // (its count is taken as 0, so the pair is output when the other side's count is 0 too).
-// Beyond the seed: a pair whose footprint exceeds the device budget is split even when the
+// Beyond the paper: a pair whose footprint exceeds the device budget is split even when the
 // counts are equal, on the side whose larger child has the smaller footprint.
 // Termination: every split strictly decreases the sample count or the VPL count of a pair;
 // degenerate boxes (coincident samples or VPLs, flat scenes) give identical children shafts and

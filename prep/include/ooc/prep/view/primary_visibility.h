@@ -1,4 +1,4 @@
-// Surface samples of a view (DESIGN §4.5, issue 3 item 4): primary visibility from the view's
+// Surface samples of a view: primary visibility from the view's
 // pinhole camera, traced against the two-level geometry — the top level is each geometry
 // chunk's box, the low level the chunk's SBVH — one chunk at a time, while the chunk is in
 // memory between CONSTRUCTSBVH and CREATEANDSTREAMOUTCHUNK. So the view needs no second,

@@ -1,6 +1,6 @@
-// CLUSTERSURFACESSAMPLES (seed Algorithm 1 line 20, §2): the surface samples of a view
+// CLUSTERSURFACESSAMPLES (Algorithm 1 of the paper, line 20): the surface samples of a view
 // clustered into a binary hierarchy, the "sample tree" that PARTITIONMATRIX traverses
-// simultaneously with the light tree (seed Algorithm 2).
+// simultaneously with the light tree (Algorithm 2 of the paper).
 #pragma once
 
 #include <cstdint>

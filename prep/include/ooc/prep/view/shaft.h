@@ -1,4 +1,4 @@
-// COMPUTEBOUNDINGSHAFT (seed Algorithm 2 lines 9-10): the bounding shaft of two boxes after
+// COMPUTEBOUNDINGSHAFT (Algorithm 2 of the paper, lines 9-10): the bounding shaft of two boxes after
 // Haines & Wallace, "Shaft culling for efficient ray-cast radiosity" (1994): the union box of
 // the two boxes plus the planes that connect them (one per union-box edge whose two faces come
 // from different boxes). It contains the convex hull of the two boxes.
