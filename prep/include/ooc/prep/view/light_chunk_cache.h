@@ -1,7 +1,7 @@
-// The light chunk trees after CREATEANDSTREAMOUTCHUNK (seed Algorithm 1, line 14): PARTITIONMATRIX
+// The light chunk trees after CREATEANDSTREAMOUTCHUNK (Algorithm 1 of the paper, line 14): PARTITIONMATRIX
 // (line 22) and the light half of PACKCHUNKINTOBLOCK (line 24) read them back through a bounded
-// LRU cache instead of keeping every tree in memory (issue 3, DESIGN §4.3: peak RSS near
-// --host-budget whatever the VPL count).
+// LRU cache instead of keeping every tree in memory (so peak RSS stays near --host-budget
+// whatever the VPL count).
 #pragma once
 
 #include <cstdint>
@@ -97,8 +97,8 @@ class LightChunkCache final : public LightChunkSource {
 // The two-level light hierarchy (top-level tree over chunks + chunk trees from a
 // LightChunkSource) as PARTITIONMATRIX sees it; Node() gives exactly what
 // InMemoryLightHierarchy gives for the same trees. The constructor validates the top-level tree
-// against the source's chunk VPL counts (Error(kBadInput) naming the node); chunk trees are
-// validated when they are decoded. `top` and `chunks` must outlive the hierarchy. Thread-safe
+// as InMemoryLightHierarchy does, against the source's chunk VPL counts (Error(kBadInput));
+// chunk trees are validated when they are decoded. `top` and `chunks` must outlive the hierarchy. Thread-safe
 // when the source is.
 class StreamedLightHierarchy final : public LightHierarchy {
  public:
