@@ -49,4 +49,17 @@ endif()
 
 if(OOC_BUILD_TESTS)
   add_subdirectory(tests)
+  # The sources' formatting, with the clang-format Debian 12 ships (14): other versions format
+  # some constructs differently, so the check would fail on code that version 14 accepts.
+  find_program(CLANG_FORMAT NAMES clang-format-14 clang-format)
+  if(CLANG_FORMAT)
+    execute_process(COMMAND "${CLANG_FORMAT}" --version OUTPUT_VARIABLE clang_format_version)
+    if(clang_format_version MATCHES "version 14\\.")
+      add_test(NAME style.clang_format
+               COMMAND ${CMAKE_COMMAND} -DCLANG_FORMAT=${CLANG_FORMAT} -DSOURCE_DIR=${PROJECT_SOURCE_DIR}
+                       -P ${PROJECT_SOURCE_DIR}/cmake/CheckFormat.cmake)
+    else()
+      message(STATUS "style.clang_format: skipped, ${CLANG_FORMAT} is not version 14")
+    endif()
+  endif()
 endif()

@@ -9,7 +9,7 @@ packages=(
   libopenexr-dev libglm-dev
   libvulkan-dev mesa-vulkan-drivers vulkan-validationlayers glslang-tools glslang-dev
   nlohmann-json3-dev libcli11-dev libtinygltf-dev libxxhash-dev liburing-dev libpng-dev
-  libcpp-httplib-dev libgtest-dev
+  libcpp-httplib-dev libgtest-dev ccache clang-format
 )
 
 missing=()

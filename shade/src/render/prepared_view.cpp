@@ -2,6 +2,7 @@
 #include "prepared_view.h"
 
 #include <algorithm>
+#include <optional>
 #include <string>
 
 #include "ooc/format/error.h"
@@ -41,7 +42,7 @@ BlockBytes DeviceBlockBytes(const OpenedView& v, std::uint64_t slack) {
 // BudgetBelowLargestBlockFailsUpFront). The scheduler's own check, with the reserve and the
 // pass states added, follows once those are known. The empty mesh block never loads.
 void CheckLargestBlockFits(std::uint64_t budget_bytes, const BlockBytes& bytes,
-                           std::int64_t empty_mesh_block) {
+                           std::optional<std::uint32_t> empty_mesh_block) {
   std::uint64_t largest = 0;
   std::string which;
   for (std::size_t b = 0; b < bytes.light.size(); ++b)
@@ -50,7 +51,7 @@ void CheckLargestBlockFits(std::uint64_t budget_bytes, const BlockBytes& bytes,
       which = "light block " + std::to_string(b);
     }
   for (std::uint32_t j = 0; j < bytes.mesh.size(); ++j)
-    if (std::int64_t(j) != empty_mesh_block && bytes.mesh[j] > largest) {
+    if (j != empty_mesh_block && bytes.mesh[j] > largest) {
       largest = bytes.mesh[j];
       which = "mesh block " + std::to_string(j);
     }
@@ -94,7 +95,7 @@ ShadingPasses MakePasses(const RenderOptions& o, const OpenedView& v, std::uint3
 // one vertex without a mesh block; the empty mesh block is never loaded either.
 TravelGraph BuildTravelGraph(const OpenedView& v, const ShadingPasses& passes, const Effects& effects,
                              const BlockBytes& bytes) {
-  const std::int64_t empty_block = v.entry.empty_mesh_block;
+  const std::optional<std::uint32_t> empty_block = v.entry.empty_mesh_block;
   std::vector<TravelVertex> vertices;
   for (std::uint32_t i = 0; i < v.graph.submatrix_count; ++i) {
     if (!effects.occlusion) {
@@ -104,11 +105,11 @@ TravelGraph BuildTravelGraph(const OpenedView& v, const ShadingPasses& passes, c
     for (std::uint32_t id : v.graph.SubmatrixVertices(i)) {
       const std::uint32_t j = NodeIdMeshBlock(id);
       for (std::uint32_t p : passes.passes_of[i])
-        vertices.push_back({p, std::int64_t(j) == empty_block ? kNoMeshBlock : j});
+        vertices.push_back({p, j == empty_block ? kNoMeshBlock : j});
     }
   }
   std::vector<std::uint64_t> mesh_bytes = bytes.mesh;
-  if (empty_block >= 0 && empty_block < std::int64_t(mesh_bytes.size())) mesh_bytes[empty_block] = 0;
+  if (empty_block && *empty_block < mesh_bytes.size()) mesh_bytes[*empty_block] = 0;
   return BuildGraph(vertices, passes.light_block, bytes.light, passes.state_bytes, std::move(mesh_bytes));
 }
 

@@ -69,19 +69,10 @@ void FindBlocks(OpenedView& v) {
 
 }  // namespace
 
-ViewEntry FindView(const nlohmann::json& manifest, const std::string& name, const std::string& where) {
-  for (const auto& v : manifest["views"])
-    if (v["name"] == name) {
-      ViewEntry entry;
-      entry.view_chunk = v.value("view_chunk", 0);
-      entry.graph_file = v.value("graph_file", std::string());
-      // null where no submatrix is without a potential occluder: then no mesh block is empty
-      if (v.contains("empty_mesh_block") && v["empty_mesh_block"].is_number())
-        entry.empty_mesh_block = v["empty_mesh_block"].get<std::int64_t>();
-      return entry;
-    }
+ManifestView FindView(const nlohmann::json& manifest, const std::string& name, const std::string& where) {
+  if (auto entry = FindManifestView(manifest, name)) return *entry;
   std::string names;
-  for (const auto& v : manifest["views"]) names += (names.empty() ? "" : ", ") + v["name"].get<std::string>();
+  for (const ManifestView& v : ManifestViews(manifest)) names += (names.empty() ? "" : ", ") + v.name;
   if (names.empty()) names = "none";
   ThrowBadArguments(where + ": no view '" + name + "' (the archive has: " + names + ")");
 }

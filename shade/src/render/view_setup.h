@@ -10,28 +10,23 @@
 #include "ooc/format/archive.h"
 #include "ooc/format/chunks.h"
 #include "ooc/format/graph.h"
+#include "ooc/format/manifest.h"
 #include "ooc/format/view_chunk.h"
 #include "ooc/shade/render/render_options.h"
 
 namespace ooc::shade::detail {
 
-// The keys of a manifest view entry the renderer reads (docs/format.md "Manifest").
-struct ViewEntry {
-  int view_chunk = 0;                  // id of the view's kView chunk
-  std::string graph_file;              // the view's graph file, relative to the archive's folder
-  std::int64_t empty_mesh_block = -1;  // the mesh block without triangles, or -1 when none
-};
-
-// The entry of view `name` in `manifest`. Throws kBadArguments naming the views the archive has
-// when there is none of that name; `where` names the archive.
-ViewEntry FindView(const nlohmann::json& manifest, const std::string& name, const std::string& where);
+// The entry of view `name` in `manifest` (validated, as ReadManifest returns it). Throws
+// kBadArguments naming the views the archive has when there is none of that name; `where` names
+// the archive.
+ManifestView FindView(const nlohmann::json& manifest, const std::string& name, const std::string& where);
 
 // A view with everything the archive and its graph file say about it, checked against each
 // other (sample materials, submatrix light blocks, the graph's submatrix count).
 struct OpenedView {
   ArchiveReader archive;
   nlohmann::json manifest;
-  ViewEntry entry;
+  ManifestView entry;
   std::size_t view_index = 0;  // the view chunk's archive entry
   ViewChunk view;
   std::vector<layout::Material> materials;

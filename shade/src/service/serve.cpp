@@ -109,15 +109,11 @@ json StatusJson(const JobSnapshot& s) {
 // also lie under the root.
 void CheckGraphUnderRoot(const RenderOptions& o, const fs::path& root) {
   const ArchiveReader archive = ArchiveReader::Open(o.archive);
-  const json manifest = ReadManifest(archive);
-  if (!manifest.contains("views") || !manifest["views"].is_array()) return;  // Render reports it
-  for (const auto& v : manifest["views"]) {
-    if (!v.is_object() || v.value("name", std::string()) != o.view) continue;
-    if (!v.contains("graph_file") || !v["graph_file"].is_string()) return;
-    std::error_code ec;
-    const fs::path g = fs::weakly_canonical(o.archive.parent_path() / v["graph_file"].get<std::string>(), ec);
-    if (ec || !IsUnder(g, root)) ThrowBadInput("the archive's graph file for view '" + o.view + "' lies outside the root");
-  }
+  const auto view = FindManifestView(ReadManifest(archive), o.view);
+  if (!view || view->graph_file.empty()) return;  // Render reports it
+  std::error_code ec;
+  const fs::path g = fs::weakly_canonical(o.archive.parent_path() / view->graph_file, ec);
+  if (ec || !IsUnder(g, root)) ThrowBadInput("the archive's graph file for view '" + o.view + "' lies outside the root");
 }
 
 }  // namespace

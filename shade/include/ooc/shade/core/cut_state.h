@@ -1,6 +1,6 @@
 // What a submatrix's state holds between its vertices (`--cut-state`; the formats are in
 // shade/shaders/common/shading_layout.glsl):
-//   stored      the seed's: its samples' lightcuts, written at its first vertex, with their
+//   stored      the paper's: its samples' lightcuts, written at its first vertex, with their
 //               occluded flags, read by INTEGRATE at its last;
 //   recomputed  one occlusion bit per cut entry; SAMPLELIGHTCUTS rebuilds the same cut at every
 //               vertex into a scratch buffer shared by all submatrices. 6-16x smaller states for
