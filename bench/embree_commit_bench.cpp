@@ -16,9 +16,8 @@
 #include <cstdlib>
 #include <iostream>
 #include <new>
-#include <string>
-
 #include <nlohmann/json.hpp>
+#include <string>
 
 #include "ooc/format/error.h"
 #include "ooc/prep/geometry/embree_device.h"
@@ -28,7 +27,9 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 
-double Seconds(Clock::time_point a, Clock::time_point b) { return std::chrono::duration<double>(b - a).count(); }
+double Seconds(Clock::time_point a, Clock::time_point b) {
+  return std::chrono::duration<double>(b - a).count();
+}
 
 // CPU seconds of all the process's threads: on a shared machine the wall time of a build
 // depends on the other load, its CPU time much less.
@@ -45,8 +46,8 @@ std::uint64_t PeakRssBytes() {
 }
 
 struct CommitTimes {
-  double setup_s = 0;   // rtcNewScene, rtcNewGeometry, filling the shared vertex/index buffers
-  double commit_s = 0;  // rtcCommitGeometry + rtcCommitScene: the BVH build itself
+  double setup_s = 0;       // rtcNewScene, rtcNewGeometry, filling the shared vertex/index buffers
+  double commit_s = 0;      // rtcCommitGeometry + rtcCommitScene: the BVH build itself
   double commit_cpu_s = 0;  // CPU seconds of the commit, all threads
 };
 

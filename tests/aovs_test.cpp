@@ -3,6 +3,8 @@
 // camera sees), beside cut_size. direct + indirect + emission is the beauty image; the split
 // comes from the light trees' leaf_bounce (format 1.2), and an archive without it renders the
 // same image with no split layers. Cornell box (examples/cornell-box) on lavapipe, 48x48.
+#include <gtest/gtest.h>
+
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -10,8 +12,6 @@
 #include <fstream>
 #include <string>
 #include <vector>
-
-#include <gtest/gtest.h>
 
 #include "cornell_test_scenes.h"
 #include "ooc/format/archive.h"
@@ -82,7 +82,8 @@ class AovTest : public ::testing::Test {
     const char* layer[3] = {"direct", "indirect", "emission"};
     if (std::find(l.names.begin(), l.names.end(), "direct.R") == l.names.end()) return l;
     for (int k = 0; k < 3; ++k)
-      for (int c = 0; c < 3; ++c) l.plane[k][c] = shade::ReadExrChannel(path, std::string(layer[k]) + "." + "RGB"[c]);
+      for (int c = 0; c < 3; ++c)
+        l.plane[k][c] = shade::ReadExrChannel(path, std::string(layer[k]) + "." + "RGB"[c]);
     return l;
   }
 
@@ -107,7 +108,8 @@ class AovTest : public ::testing::Test {
     const ArchiveReader r = ArchiveReader::Open(archive);
     const std::size_t vi = *r.Find(ChunkKind::kView, 0);
     const ViewChunk view = DecodeViewChunk(r.ReadChunk(vi), r.Where(vi));
-    const std::vector<layout::Material> mats = DecodeMaterials(r.ReadChunk(ChunkKind::kMaterials, 0), "materials");
+    const std::vector<layout::Material> mats =
+        DecodeMaterials(r.ReadChunk(ChunkKind::kMaterials, 0), "materials");
     for (const layout::SurfaceSample& s : view.samples) {
       if (mats[s.material & layout::kSampleMaterialMask].flags & layout::kMaterialEmissive) continue;
       if (s.position[1] > 0.999f && s.normal[1] < -0.99f) ceiling->push_back(s.pixel);
@@ -124,7 +126,8 @@ class AovTest : public ::testing::Test {
     ASSERT_GT(floor.size(), 50u);
     double ceiling_indirect = 0;
     for (std::uint32_t p : ceiling) {
-      for (int c = 0; c < 3; ++c) ASSERT_EQ(l.at(0, c, p), 0.0f) << "ceiling pixel " << p << " has direct light";
+      for (int c = 0; c < 3; ++c)
+        ASSERT_EQ(l.at(0, c, p), 0.0f) << "ceiling pixel " << p << " has direct light";
       ceiling_indirect += l.at(1, 1, p);
     }
     EXPECT_GT(ceiling_indirect / double(ceiling.size()), 1e-3) << "the ceiling is lit by bounce light";
@@ -141,8 +144,8 @@ TEST_F(AovTest, LightcutsLayersSplitTheBeautyImage) {
   const fs::path archive = Prep("b1", 1);
   Render(archive, "b1");
   const Layers l = Read("b1");
-  for (const char* name : {"R", "G", "B", "cut_size", "direct.R", "direct.G", "direct.B", "indirect.R", "indirect.G",
-                           "indirect.B", "emission.R", "emission.G", "emission.B"})
+  for (const char* name : {"R", "G", "B", "cut_size", "direct.R", "direct.G", "direct.B", "indirect.R",
+                           "indirect.G", "indirect.B", "emission.R", "emission.G", "emission.B"})
     EXPECT_NE(std::find(l.names.begin(), l.names.end(), name), l.names.end()) << name;
   ExpectLayersSumToBeauty(l);
   ExpectCeilingIndirectOnlyFloorDirect(archive, l);
@@ -173,8 +176,8 @@ TEST_F(AovTest, ExactSplitIsPerVpl) {
     for (std::size_t p = 0; p < kPixels; ++p)
       for (int c = 0; c < 3; ++c) exact_sum += l.at(layer, c, p), cuts_sum += cuts.at(layer, c, p);
     const double rel = cuts_sum / exact_sum - 1.0;
-    std::printf("AOV %s: exact %.6g, lightcuts %.6g, relative difference %+.4f\n", layer ? "indirect" : "direct",
-                exact_sum, cuts_sum, rel);
+    std::printf("AOV %s: exact %.6g, lightcuts %.6g, relative difference %+.4f\n",
+                layer ? "indirect" : "direct", exact_sum, cuts_sum, rel);
     EXPECT_LT(std::fabs(rel), 0.05) << (layer ? "indirect" : "direct");
   }
 }

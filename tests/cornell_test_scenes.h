@@ -4,9 +4,8 @@
 #include <cstdint>
 #include <filesystem>
 #include <fstream>
-#include <string>
-
 #include <glm/glm.hpp>
+#include <string>
 
 #include "ooc/prep/build/build_options.h"
 
@@ -18,8 +17,9 @@ inline std::filesystem::path CornellBoxScene() {
 
 // Build options for `input` with the camera of examples/cornell-box/README.md and
 // ../shared/scenes/cornell-box/case.json, a size x size view, `vpls` VPLs and `bounces` bounces.
-inline prep::BuildOptions CornellOptions(const std::filesystem::path& input, const std::filesystem::path& output,
-                                         std::uint32_t size, std::uint64_t vpls, std::uint32_t bounces) {
+inline prep::BuildOptions CornellOptions(const std::filesystem::path& input,
+                                         const std::filesystem::path& output, std::uint32_t size,
+                                         std::uint64_t vpls, std::uint32_t bounces) {
   prep::BuildOptions o;
   o.input = input;
   o.output = output;

@@ -5,11 +5,11 @@
 // core and at a budget tight enough to evict; the narrow states are about half the bytes. And
 // --cut-state recomputed (occlusion bits only) renders the same image again.
 // Cornell box (examples/cornell-box) on lavapipe, 32x32.
+#include <gtest/gtest.h>
+
 #include <algorithm>
 #include <filesystem>
 #include <string>
-
-#include <gtest/gtest.h>
 
 #include "ooc/shade/output/image_metrics.h"
 #include "ooc/shade/output/image_output.h"
@@ -52,7 +52,8 @@ TEST_F(CutEntries, NarrowAndWideRenderTheSameImage) {
     const std::string tag = exact ? "exact" : "cuts";
     const nlohmann::json narrow = Render(tag + "-narrow", false, exact, 0);
     const nlohmann::json wide = Render(tag + "-wide", true, exact, 0);
-    const std::uint64_t narrow_states = narrow["graph"]["state_bytes"], wide_states = wide["graph"]["state_bytes"];
+    const std::uint64_t narrow_states = narrow["graph"]["state_bytes"],
+                        wide_states = wide["graph"]["state_bytes"];
     EXPECT_LT(double(narrow_states), 0.6 * double(wide_states)) << "16-bit entries halve the states";
     EXPECT_GT(double(narrow_states), 0.4 * double(wide_states));
     const shade::ImageMetrics m = shade::CompareImages(Image(tag + "-narrow"), Image(tag + "-wide"));
@@ -65,7 +66,8 @@ TEST_F(CutEntries, NarrowAndWideRenderTheSameImage) {
     EXPECT_GT(narrow_tight["io"]["evictions"].get<std::uint64_t>(), 0u);
     EXPECT_GT(wide_tight["io"]["evictions"].get<std::uint64_t>(), 0u);
     EXPECT_LE(narrow_tight["device"]["peak_bytes"].get<std::uint64_t>(), tight);
-    const shade::ImageMetrics t = shade::CompareImages(Image(tag + "-narrow-tight"), Image(tag + "-wide-tight"));
+    const shade::ImageMetrics t =
+        shade::CompareImages(Image(tag + "-narrow-tight"), Image(tag + "-wide-tight"));
     EXPECT_LT(t.relmse, 1e-8) << "the same image up to the submatrices' summation order";
     const shade::ImageMetrics n = shade::CompareImages(Image(tag + "-narrow-tight"), Image(tag + "-narrow"));
     EXPECT_LT(n.relmse, 1e-8);
@@ -81,18 +83,23 @@ TEST_F(CutEntries, RecomputedCutsRenderTheSameImage) {
     const std::string tag = exact ? "exact" : "cuts";
     // naive1's order does not depend on the state sizes (auto's choice may), so the two add the
     // submatrices up in the same order.
-    const nlohmann::json stored = Render(tag + "-stored", false, exact, 0, shade::CutState::kStored, "naive1");
-    const nlohmann::json bits = Render(tag + "-bits", false, exact, 0, shade::CutState::kRecomputed, "naive1");
+    const nlohmann::json stored =
+        Render(tag + "-stored", false, exact, 0, shade::CutState::kStored, "naive1");
+    const nlohmann::json bits =
+        Render(tag + "-bits", false, exact, 0, shade::CutState::kRecomputed, "naive1");
     EXPECT_EQ(bits["graph"]["cut_state"], "recomputed");
-    const std::uint64_t stored_states = stored["graph"]["state_bytes"], bit_states = bits["graph"]["state_bytes"];
+    const std::uint64_t stored_states = stored["graph"]["state_bytes"],
+                        bit_states = bits["graph"]["state_bytes"];
     EXPECT_LT(double(bit_states), 0.5 * double(stored_states));
     const shade::ImageMetrics m = shade::CompareImages(Image(tag + "-bits"), Image(tag + "-stored"));
     EXPECT_EQ(m.max_abs, 0.0) << "every visit rebuilds the same cut";
     EXPECT_EQ(m.nonfinite, 0u);
     // The scratch (the largest pass's cut) is held throughout, in the reserve.
-    EXPECT_GT(bits["device"]["reserve_bytes"].get<std::uint64_t>(), stored["device"]["reserve_bytes"].get<std::uint64_t>());
+    EXPECT_GT(bits["device"]["reserve_bytes"].get<std::uint64_t>(),
+              stored["device"]["reserve_bytes"].get<std::uint64_t>());
     const std::uint64_t tight = TightBudget(bits, stored);
-    const nlohmann::json bits_tight = Render(tag + "-bits-tight", false, exact, tight, shade::CutState::kRecomputed);
+    const nlohmann::json bits_tight =
+        Render(tag + "-bits-tight", false, exact, tight, shade::CutState::kRecomputed);
     EXPECT_GT(bits_tight["io"]["evictions"].get<std::uint64_t>(), 0u);
     EXPECT_EQ(bits_tight["io"]["predicted_bytes"], bits_tight["io"]["scheduled_bytes"]);
     const shade::ImageMetrics t = shade::CompareImages(Image(tag + "-bits-tight"), Image(tag + "-stored"));

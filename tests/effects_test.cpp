@@ -1,13 +1,12 @@
 // Simulate only the effects a scene calls for. A diffuse-only scene takes the diffuse-only
 // kernels and gives the same image as the forced full (glossy) kernels; a glossy scene takes
 // the glossy kernels; forcing occlusion off skips the shadow rays.
+#include <gtest/gtest.h>
+#include <unistd.h>
+
 #include <filesystem>
 #include <fstream>
 #include <string>
-
-#include <unistd.h>
-
-#include <gtest/gtest.h>
 
 #include "cornell_test_scenes.h"
 #include "ooc/format/error.h"
@@ -24,8 +23,10 @@ namespace fs = std::filesystem;
 class EffectsTest : public ::testing::Test {
  protected:
   void SetUp() override {
-    dir_ = fs::temp_directory_path() / ("ooc_effects_test_" + std::string(::testing::UnitTest::GetInstance()->current_test_info()->name()) + "_" +
-            std::to_string(::getpid()));
+    dir_ =
+        fs::temp_directory_path() /
+        ("ooc_effects_test_" + std::string(::testing::UnitTest::GetInstance()->current_test_info()->name()) +
+         "_" + std::to_string(::getpid()));
     fs::create_directories(dir_);
   }
   void TearDown() override { fs::remove_all(dir_); }

@@ -13,6 +13,9 @@
 //   f_max · E · emit_max · cos_x / d_min²  ≤  (kd/π) · E · emit_max / d_min²
 // to a sample, emit_max = 1/π for a cosine emitter and 1/(4π) for an isotropic one. So the pixel
 // bound of a set of point lights is Σ (kd/π) · I_i / d_min² (spp = 1).
+#include <gtest/gtest.h>
+#include <unistd.h>
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -21,17 +24,13 @@
 #include <filesystem>
 #include <fstream>
 #include <functional>
+#include <glm/geometric.hpp>
+#include <glm/vec3.hpp>
 #include <limits>
+#include <nlohmann/json.hpp>
 #include <sstream>
 #include <string>
 #include <vector>
-
-#include <unistd.h>
-
-#include <glm/geometric.hpp>
-#include <glm/vec3.hpp>
-#include <gtest/gtest.h>
-#include <nlohmann/json.hpp>
 
 #include "ooc/format/archive.h"
 #include "ooc/format/chunks.h"
@@ -129,8 +128,8 @@ Mesh TessellatedCube(vec3 c, float r, int n, bool skip_bottom, int material) {
   return m;
 }
 
-void WriteGltf(const fs::path& path, const std::vector<Mesh>& meshes, const std::vector<GltfMaterial>& materials,
-               const std::vector<PointLight>& lights) {
+void WriteGltf(const fs::path& path, const std::vector<Mesh>& meshes,
+               const std::vector<GltfMaterial>& materials, const std::vector<PointLight>& lights) {
   nlohmann::json j;
   j["asset"] = {{"version", "2.0"}};
   j["extensionsUsed"] = {"KHR_lights_punctual", "KHR_materials_specular"};
@@ -143,7 +142,8 @@ void WriteGltf(const fs::path& path, const std::vector<Mesh>& meshes, const std:
     return at;
   };
   nlohmann::json views = nlohmann::json::array(), accessors = nlohmann::json::array(),
-                 gmeshes = nlohmann::json::array(), nodes = nlohmann::json::array(), roots = nlohmann::json::array();
+                 gmeshes = nlohmann::json::array(), nodes = nlohmann::json::array(),
+                 roots = nlohmann::json::array();
   for (const Mesh& m : meshes) {
     vec3 lo(std::numeric_limits<float>::max()), hi(-std::numeric_limits<float>::max());
     for (const vec3& p : m.positions) {
@@ -151,7 +151,8 @@ void WriteGltf(const fs::path& path, const std::vector<Mesh>& meshes, const std:
       hi = glm::max(hi, p);
     }
     const std::size_t pos_at = append(m.positions.data(), m.positions.size() * sizeof(vec3));
-    views.push_back({{"buffer", 0}, {"byteOffset", pos_at}, {"byteLength", m.positions.size() * sizeof(vec3)}});
+    views.push_back(
+        {{"buffer", 0}, {"byteOffset", pos_at}, {"byteLength", m.positions.size() * sizeof(vec3)}});
     accessors.push_back({{"bufferView", views.size() - 1},
                          {"componentType", 5126},
                          {"count", m.positions.size()},
@@ -160,8 +161,10 @@ void WriteGltf(const fs::path& path, const std::vector<Mesh>& meshes, const std:
                          {"max", {hi.x, hi.y, hi.z}}});
     const std::size_t idx_at = append(m.indices.data(), m.indices.size() * 4);
     views.push_back({{"buffer", 0}, {"byteOffset", idx_at}, {"byteLength", m.indices.size() * 4}});
-    accessors.push_back(
-        {{"bufferView", views.size() - 1}, {"componentType", 5125}, {"count", m.indices.size()}, {"type", "SCALAR"}});
+    accessors.push_back({{"bufferView", views.size() - 1},
+                         {"componentType", 5125},
+                         {"count", m.indices.size()},
+                         {"type", "SCALAR"}});
     gmeshes.push_back({{"primitives",
                         {{{"attributes", {{"POSITION", accessors.size() - 2}}},
                           {"indices", accessors.size() - 1},
@@ -178,7 +181,8 @@ void WriteGltf(const fs::path& path, const std::vector<Mesh>& meshes, const std:
   }
   nlohmann::json mats = nlohmann::json::array();
   for (const GltfMaterial& m : materials)
-    mats.push_back({{"pbrMetallicRoughness", {{"baseColorFactor", {m.base.x, m.base.y, m.base.z, 1}}, {"metallicFactor", 0}}},
+    mats.push_back({{"pbrMetallicRoughness",
+                     {{"baseColorFactor", {m.base.x, m.base.y, m.base.z, 1}}, {"metallicFactor", 0}}},
                     {"emissiveFactor", {m.emissive.x, m.emissive.y, m.emissive.z}},
                     // specularFactor 0 (KHR_materials_specular): a purely diffuse dielectric.
                     {"extensions", {{"KHR_materials_specular", {{"specularFactor", 0}}}}}});
@@ -282,7 +286,8 @@ std::vector<double> ReferencePixels(const ArchiveContent& c, const std::vector<p
       const dvec3 wi = d / std::sqrt(d2);
       const double cos_x = glm::dot(n, wi);
       if (cos_x <= 0) continue;
-      const double emit = glm::dot(ny, ny) < 0.25 ? 1.0 / (4 * kPiD) : std::max(0.0, -glm::dot(ny, wi)) / kPiD;
+      const double emit =
+          glm::dot(ny, ny) < 0.25 ? 1.0 / (4 * kPiD) : std::max(0.0, -glm::dot(ny, wi)) / kPiD;
       const double base = kd / kPiD * v.energy[0] * emit * cos_x;
       sum += base / std::max(d2, min_d * min_d);
       if (d2 < min_d * min_d) rem += base * (1 / d2 - 1 / (min_d * min_d)) * s.weight;
@@ -314,7 +319,8 @@ class HardCasesTest : public ::testing::Test {
  public:
   void SetUp() override {
     const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-    dir_ = fs::temp_directory_path() / (std::string("ooc_hard_cases_") + info->name() + "_" + std::to_string(::getpid()));
+    dir_ = fs::temp_directory_path() /
+           (std::string("ooc_hard_cases_") + info->name() + "_" + std::to_string(::getpid()));
     fs::remove_all(dir_);
     fs::create_directories(dir_);
   }
@@ -383,9 +389,9 @@ TEST_F(HardCasesTest, VplOnAReceiverAndAtGrazingAnglesStaysBounded) {
   const auto& s0 = probe.samples[(16 * 32 + 16)];  // not necessarily pixel 16,16: any sample
   const vec3 p0(s0.position[0], s0.position[1], s0.position[2]);
   const std::vector<PointLight> lights = {
-      {p0 + vec3(0, 1e-4f, 0), 1.0f},         // on the receiver
-      {vec3(-4.9f, 1e-3f, 0.3f), 50.0f},      // grazing: cos_x ~ 1e-3 / distance
-      {vec3(0.2f, 0.0f, 4.9f), 50.0f},        // in the receiver's plane: cos_x = 0
+      {p0 + vec3(0, 1e-4f, 0), 1.0f},     // on the receiver
+      {vec3(-4.9f, 1e-3f, 0.3f), 50.0f},  // grazing: cos_x ~ 1e-3 / distance
+      {vec3(0.2f, 0.0f, 4.9f), 50.0f},    // in the receiver's plane: cos_x = 0
   };
   WriteGltf(dir_ / "near.gltf", floor, mats, lights);
   const fs::path archive = Prep(o, dir_ / "near.gltf", "near");
@@ -593,8 +599,8 @@ TEST_F(HardCasesTest, PointLightInsideAClosedMeshLightsNothingOutside) {
   // the distance: 33 pixels over 8.25 units from 12 above -> fov = 2 atan(4.125 / 12).
   const float fov = float(2 * std::atan(4.125 / 12) * 180 / kPiD);
   prep::BuildOptions o = Options({0, 12, 0}, {0, 0, 0}, {0, 0, -1}, fov, 33);
-  WriteGltf(dir_ / "closed.gltf", {Floor(0, 20, true, 0), TessellatedCube(vec3(0, 2, 0), 1, 8, false, 0)}, mats,
-            {light});
+  WriteGltf(dir_ / "closed.gltf", {Floor(0, 20, true, 0), TessellatedCube(vec3(0, 2, 0), 1, 8, false, 0)},
+            mats, {light});
   WriteGltf(dir_ / "open.gltf", {Floor(0, 20, true, 0), TessellatedCube(vec3(0, 2, 0), 1, 8, true, 0)}, mats,
             {light});
   const fs::path closed = Prep(o, dir_ / "closed.gltf", "closed");
@@ -606,18 +612,19 @@ TEST_F(HardCasesTest, PointLightInsideAClosedMeshLightsNothingOutside) {
     EXPECT_GT(r.stats["rays"]["shadow"].get<std::uint64_t>(), 200u);  // the floor's rays were traced
   }
   // The camera inside the cube, the light outside: the inside is black too.
-  WriteGltf(dir_ / "outside.gltf", {Floor(0, 20, true, 0), TessellatedCube(vec3(0, 2, 0), 1, 8, false, 0)}, mats,
-            {{vec3(3, 5, 1), 10.0f}});
-  const Rendered inside =
-      Render(Prep(Options({0.1f, 2.2f, 0.05f}, {0.5f, 1.5f, 0.3f}, {0, 1, 0}, 90.0f, 17), dir_ / "outside.gltf", "inside"),
-             "inside", true);
+  WriteGltf(dir_ / "outside.gltf", {Floor(0, 20, true, 0), TessellatedCube(vec3(0, 2, 0), 1, 8, false, 0)},
+            mats, {{vec3(3, 5, 1), 10.0f}});
+  const Rendered inside = Render(Prep(Options({0.1f, 2.2f, 0.05f}, {0.5f, 1.5f, 0.3f}, {0, 1, 0}, 90.0f, 17),
+                                      dir_ / "outside.gltf", "inside"),
+                                 "inside", true);
   EXPECT_EQ(*std::max_element(inside.rgb.begin(), inside.rgb.end()), 0.0f);
   // Control: without the bottom face the floor under the cube is lit exactly as the double
   // computation says (visibility 1 there), so the zeros above are not vacuous.
   const fs::path open = Prep(o, dir_ / "open.gltf", "open");
   const Rendered r = Render(open, "open", true);
   const ArchiveContent c = ReadBack(open, false);
-  const std::vector<double> ref = ReferencePixels(c, {PointVpl(light)}, r.stats["clamping"]["min_distance"].get<double>());
+  const std::vector<double> ref =
+      ReferencePixels(c, {PointVpl(light)}, r.stats["clamping"]["min_distance"].get<double>());
   std::size_t checked = 0;
   for (const auto& s : c.samples) {
     if (s.normal[1] < 0.5f || std::fabs(s.position[0]) > 1.9f || std::fabs(s.position[2]) > 1.9f) continue;
@@ -634,8 +641,9 @@ TEST_F(HardCasesTest, VplEnergiesSpanningSixteenDecadesSumLikeDouble) {
   const std::vector<GltfMaterial> mats = {{vec3(0.5f), vec3(0)}};
   std::vector<PointLight> lights;
   for (int k = -8; k <= 8; ++k)
-    lights.push_back({vec3(0.5f * k * std::cos(float(k)), 1.0f + 0.1f * (k + 8), 0.5f * k * std::sin(float(k))),
-                      std::pow(10.0f, float(k))});
+    lights.push_back(
+        {vec3(0.5f * k * std::cos(float(k)), 1.0f + 0.1f * (k + 8), 0.5f * k * std::sin(float(k))),
+         std::pow(10.0f, float(k))});
   WriteGltf(dir_ / "span.gltf", {Floor(0, 5, true, 0)}, mats, lights);
   const fs::path archive = Prep(FloorCamera(16), dir_ / "span.gltf", "span");
   const ArchiveContent c = ReadBack(archive, true);
@@ -648,7 +656,8 @@ TEST_F(HardCasesTest, VplEnergiesSpanningSixteenDecadesSumLikeDouble) {
   const Rendered cut = Render(archive, "cut", false, 0.01f, "occlusion=off");
   std::vector<prep::Vpl> vpls;
   for (const auto& l : lights) vpls.push_back(PointVpl(l));
-  const std::vector<double> ref = ReferencePixels(c, vpls, exact.stats["clamping"]["min_distance"].get<double>());
+  const std::vector<double> ref =
+      ReferencePixels(c, vpls, exact.stats["clamping"]["min_distance"].get<double>());
   for (std::size_t p = 0; p < ref.size(); ++p) {
     EXPECT_NEAR(exact.rgb[3 * p], ref[p], 1e-4 * ref[p]) << "pixel " << p;
     EXPECT_NEAR(cut.rgb[3 * p], ref[p], 0.02 * ref[p]) << "pixel " << p;
@@ -674,7 +683,8 @@ TEST_F(HardCasesTest, ManyTinyVplsSumLikeDouble) {
   // direct VPL has power / N).
   EXPECT_NEAR(total, kPiD * 1.0 * 1e-6, 1e-4 * kPiD * 1e-6);
   const Rendered exact = Render(archive, "exact", true, 0.01f, "occlusion=off");
-  const std::vector<double> ref = ReferencePixels(c, c.vpls, exact.stats["clamping"]["min_distance"].get<double>());
+  const std::vector<double> ref =
+      ReferencePixels(c, c.vpls, exact.stats["clamping"]["min_distance"].get<double>());
   std::size_t lit = 0;
   for (std::size_t p = 0; p < ref.size(); ++p) {
     lit += ref[p] > 0;  // pixels that see the emitter's unlit back are 0 in both

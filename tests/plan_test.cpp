@@ -2,16 +2,17 @@
 // shaded. Its predictions must be what a render of the same strategy at the same budget then
 // schedules (the simulator is exact), under both evictions; the CLI prints a table or JSON.
 // Cornell box (examples/cornell-box) on lavapipe, 32x32.
+#include "ooc/shade/strategies/plan.h"
+
+#include <gtest/gtest.h>
+
 #include <algorithm>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <string>
 
-#include <gtest/gtest.h>
-
 #include "ooc/format/error.h"
-#include "ooc/shade/strategies/plan.h"
 #include "ooc/shade/render/render.h"
 #include "small_cornell_archive.h"
 
@@ -31,8 +32,8 @@ TEST_F(PlanTest, PredictsWhatTheRenderSchedules) {
   const std::uint64_t least = in_core["device"]["min_budget_bytes"];
   o.device_budget = std::max(reserve + unique / 8, least + least / 4);
 
-  const shade::Strategy strategies[] = {shade::Strategy::kNaive1, shade::Strategy::kSweep, shade::Strategy::kNaive2,
-                                        shade::Strategy::kAuto};
+  const shade::Strategy strategies[] = {shade::Strategy::kNaive1, shade::Strategy::kSweep,
+                                        shade::Strategy::kNaive2, shade::Strategy::kAuto};
   const nlohmann::json plan = shade::Plan(o, strategies);
   EXPECT_EQ(plan["budget_bytes"], o.device_budget);
   EXPECT_EQ(plan["reserve_bytes"], reserve) << "the same per-view buffers as the render";
@@ -51,7 +52,8 @@ TEST_F(PlanTest, PredictsWhatTheRenderSchedules) {
       o.strategy = shade::StrategyName(strategies[k]);
       o.output = Dir() / (o.strategy + "-" + eviction + ".exr");
       const nlohmann::json stats = shade::Render(o);
-      EXPECT_EQ(plan["strategies"][k]["predicted_bytes"][eviction], stats["io"]["scheduled_bytes"]) << o.strategy;
+      EXPECT_EQ(plan["strategies"][k]["predicted_bytes"][eviction], stats["io"]["scheduled_bytes"])
+          << o.strategy;
       EXPECT_GT(stats["io"]["evictions"].get<std::uint64_t>(), 0u);
     }
   }
@@ -61,7 +63,8 @@ TEST_F(PlanTest, PredictsWhatTheRenderSchedules) {
 }
 
 TEST_F(PlanTest, CommandPrintsATableAndJson) {
-  const std::string base = std::string(OOC_SHADE_EXE) + " plan " + Archive().string() + " --strategies naive1,sweep";
+  const std::string base =
+      std::string(OOC_SHADE_EXE) + " plan " + Archive().string() + " --strategies naive1,sweep";
   const fs::path out = Dir() / "plan.txt", json_out = Dir() / "plan.json";
   ASSERT_EQ(std::system((base + " > " + out.string() + " 2>/dev/null").c_str()), 0);
   std::ifstream t(out);

@@ -6,6 +6,9 @@
 //  - --bounces 0 / 1 against the path-traced max_depth 2 / 3 references of ../shared.
 // Every render also asserts the stats' validation_errors is 0, so the CTest entries that run
 // this binary with OOC_VALIDATION=1 (tests/CMakeLists.txt, validation.*) fail on any error.
+#include "ooc/shade/render/render.h"
+
+#include <gtest/gtest.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -18,16 +21,13 @@
 #include <string>
 #include <vector>
 
-#include <gtest/gtest.h>
-
+#include "cornell_test_scenes.h"
 #include "ooc/format/archive.h"
 #include "ooc/format/error.h"
 #include "ooc/prep/build/build.h"
 #include "ooc/shade/output/image_metrics.h"
 #include "ooc/shade/output/image_output.h"
-#include "ooc/shade/render/render.h"
 #include "ooc/shade/shading/vulkan_shading_backend.h"
-#include "cornell_test_scenes.h"
 
 namespace ooc {
 namespace {
@@ -76,8 +76,7 @@ class RenderTest : public ::testing::Test {
  protected:
   void SetUp() override {
     const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-    dir_ = fs::temp_directory_path() /
-           ("ooc_render_test_" + std::to_string(::getpid()) + "_" + info->name());
+    dir_ = fs::temp_directory_path() / ("ooc_render_test_" + std::to_string(::getpid()) + "_" + info->name());
     fs::remove_all(dir_);
     fs::create_directories(dir_);
   }
@@ -92,7 +91,8 @@ class RenderTest : public ::testing::Test {
     o.device_budget = budget;
     o.exact = exact;
     nlohmann::json stats = shade::Render(o);
-    EXPECT_EQ(stats.value("validation_errors", ~std::uint64_t{0}), 0u) << name << ": Vulkan validation errors";
+    EXPECT_EQ(stats.value("validation_errors", ~std::uint64_t{0}), 0u)
+        << name << ": Vulkan validation errors";
     // Under the validation CTest entries the layer must really be on.
     const char* v = std::getenv("OOC_VALIDATION");
     if (v && std::string(v) == "1") {
@@ -100,7 +100,9 @@ class RenderTest : public ::testing::Test {
     }
     return stats;
   }
-  std::vector<float> Image(const std::string& name) const { return shade::ReadExr((dir_ / (name + ".exr")).string()).rgb; }
+  std::vector<float> Image(const std::string& name) const {
+    return shade::ReadExr((dir_ / (name + ".exr")).string()).rgb;
+  }
 
   fs::path dir_;
 };
@@ -182,13 +184,14 @@ TEST_F(RenderTest, BudgetBelowLargestBlockFailsUpFront) {
   for (const std::uint64_t budget : {largest - 1, std::uint64_t{4096}}) {
     SCOPED_TRACE("budget " + std::to_string(budget));
     const fs::path err = dir_ / "stderr.txt";
-    const std::string cmd = std::string("XDG_RUNTIME_DIR=${XDG_RUNTIME_DIR:-/tmp} '") + OOC_SHADE_EXE + "' render '" +
-                            po.output.string() + "' -o '" + (dir_ / "fail.exr").string() + "' --device-budget " +
-                            std::to_string(budget) + " 2> '" + err.string() + "'";
+    const std::string cmd = std::string("XDG_RUNTIME_DIR=${XDG_RUNTIME_DIR:-/tmp} '") + OOC_SHADE_EXE +
+                            "' render '" + po.output.string() + "' -o '" + (dir_ / "fail.exr").string() +
+                            "' --device-budget " + std::to_string(budget) + " 2> '" + err.string() + "'";
     EXPECT_EQ(RunCommand(cmd), 5);
     const std::string message = ReadFile(err);
     EXPECT_NE(message.find("below the largest block"), std::string::npos) << message;
-    EXPECT_NE(message.find(std::to_string(largest) + " B"), std::string::npos) << "size needed not named: " << message;
+    EXPECT_NE(message.find(std::to_string(largest) + " B"), std::string::npos)
+        << "size needed not named: " << message;
     EXPECT_FALSE(fs::exists(dir_ / "fail.exr"));
 
     shade::RenderOptions o;
@@ -267,7 +270,8 @@ void ExpectMatchesReference(const std::vector<float>& image, const fs::path& ref
 
 TEST_F(RenderTest, DirectLightingMatchesMaxDepth2Reference) {
   if (!fs::exists(kSharedCornell / "ref_md2.exr")) GTEST_SKIP() << kSharedCornell << " is absent";
-  const prep::BuildOptions po = CornellOptions(kSharedCornell / "scene.obj", dir_ / "cb.ooc", 256, kMd2Vpls, 0);
+  const prep::BuildOptions po =
+      CornellOptions(kSharedCornell / "scene.obj", dir_ / "cb.ooc", 256, kMd2Vpls, 0);
   prep::Build(po);
   const nlohmann::json stats = Render(po.output, "b0", 0);
   EXPECT_FALSE(stats["effects"]["indirect"]["simulated"].get<bool>());
@@ -276,7 +280,8 @@ TEST_F(RenderTest, DirectLightingMatchesMaxDepth2Reference) {
 
 TEST_F(RenderTest, OneBounceMatchesMaxDepth3Reference) {
   if (!fs::exists(kSharedCornell / "ref_md3.exr")) GTEST_SKIP() << kSharedCornell << " is absent";
-  const prep::BuildOptions po = CornellOptions(kSharedCornell / "scene.obj", dir_ / "cb.ooc", 256, kMd3Vpls, 1);
+  const prep::BuildOptions po =
+      CornellOptions(kSharedCornell / "scene.obj", dir_ / "cb.ooc", 256, kMd3Vpls, 1);
   prep::Build(po);
   const nlohmann::json stats = Render(po.output, "b1", 0);
   EXPECT_TRUE(stats["effects"]["indirect"]["simulated"].get<bool>());

@@ -2,15 +2,14 @@
 // wo (36-byte samples, format 1.1's required feature bit 0) and renders the same image as the same
 // view stored with wo; the glossy Cornell box still stores wo, and the wo the decoder rebuilds from
 // the eye renders the same glossy image as prep's.
+#include <gtest/gtest.h>
+#include <unistd.h>
+
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <string>
-
-#include <unistd.h>
-
-#include <gtest/gtest.h>
 
 #include "cornell_test_scenes.h"
 #include "ooc/format/archive.h"
@@ -33,7 +32,8 @@ class SampleFieldsTest : public ::testing::Test {
  protected:
   void SetUp() override {
     dir_ = fs::temp_directory_path() /
-           ("ooc_sample_fields_test_" + std::string(::testing::UnitTest::GetInstance()->current_test_info()->name()) + "_" +
+           ("ooc_sample_fields_test_" +
+            std::string(::testing::UnitTest::GetInstance()->current_test_info()->name()) + "_" +
             std::to_string(::getpid()));
     fs::create_directories(dir_);
   }
@@ -46,7 +46,8 @@ class SampleFieldsTest : public ::testing::Test {
   }
   // The glossy variant of the Cornell box: a specular lobe on the white walls.
   fs::path GlossyScene() { return ooc::testing::WriteGlossyCornellBox(dir_ / "glossy_scene"); }
-  std::vector<float> Render(const fs::path& archive, const std::string& name, const std::string& effects = "") {
+  std::vector<float> Render(const fs::path& archive, const std::string& name,
+                            const std::string& effects = "") {
     shade::RenderOptions o;
     o.archive = archive;
     o.output = dir_ / (name + ".exr");
@@ -99,13 +100,15 @@ TEST_F(SampleFieldsTest, DiffuseSceneStoresNoWoAndRendersTheSameImage) {
   EXPECT_EQ(r.entry(vi).payload_bytes, (256 + 36 * n + 255) / 256 * 256 + 16 * m);
   // Decoded samples carry a unit wo toward the eye (what the 48-byte GPU struct expects).
   for (const auto& s : view.samples) {
-    const double l = std::sqrt(double(s.wo[0]) * s.wo[0] + double(s.wo[1]) * s.wo[1] + double(s.wo[2]) * s.wo[2]);
+    const double l =
+        std::sqrt(double(s.wo[0]) * s.wo[0] + double(s.wo[1]) * s.wo[1] + double(s.wo[2]) * s.wo[2]);
     ASSERT_NEAR(l, 1.0, 1e-6);
     ASSERT_GT(s.wo[2], 0.0f);  // the eye is in front of (z above) every wall point
   }
 
   const nlohmann::json info = InspectArchive(archive);
-  EXPECT_EQ(info["views"][0]["sample_fields"], nlohmann::json({"position", "material", "normal", "pixel", "weight"}));
+  EXPECT_EQ(info["views"][0]["sample_fields"],
+            nlohmann::json({"position", "material", "normal", "pixel", "weight"}));
   EXPECT_EQ(info["views"][0]["sample_bytes"], 36);
   EXPECT_EQ(info["format_version"], "1." + std::to_string(kArchiveVersionMinor));
 
@@ -146,7 +149,8 @@ TEST_F(SampleFieldsTest, GlossySceneStoresWoAndTheRebuiltWoRendersTheSameImage) 
   ASSERT_EQ(rebuilt.samples.size(), view.samples.size());
   double worst = 0;
   for (std::size_t i = 0; i < view.samples.size(); ++i)
-    for (int k = 0; k < 3; ++k) worst = std::max(worst, double(std::abs(view.samples[i].wo[k] - rebuilt.samples[i].wo[k])));
+    for (int k = 0; k < 3; ++k)
+      worst = std::max(worst, double(std::abs(view.samples[i].wo[k] - rebuilt.samples[i].wo[k])));
   EXPECT_LE(worst, 1e-5);
   char buf[32];
   std::snprintf(buf, sizeof buf, "%.3g", worst);

@@ -3,11 +3,11 @@
 // process, removed in TearDownTestSuite. For end-to-end tests that render one archive many ways.
 #pragma once
 
-#include <filesystem>
-#include <string>
-
 #include <gtest/gtest.h>
 #include <unistd.h>
+
+#include <filesystem>
+#include <string>
 
 #include "cornell_test_scenes.h"
 #include "ooc/prep/build/build.h"

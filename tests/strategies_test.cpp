@@ -7,17 +7,15 @@
 // vertices; the tight render budget is the reserve plus 1/8 of the graph's block bytes, so
 // blocks are evicted and reloaded.
 #include <gtest/gtest.h>
+#include <sys/wait.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
-#include <string>
-
-#include <sys/wait.h>
-#include <unistd.h>
-
 #include <nlohmann/json.hpp>
+#include <string>
 
 #include "ooc/shade/output/image_metrics.h"
 #include "ooc/shade/output/image_output.h"
@@ -27,7 +25,8 @@ namespace {
 namespace fs = std::filesystem;
 
 const fs::path& Dir() {
-  static const fs::path dir = fs::temp_directory_path() / ("ooc_strategies_test_" + std::to_string(::getpid()));
+  static const fs::path dir =
+      fs::temp_directory_path() / ("ooc_strategies_test_" + std::to_string(::getpid()));
   return dir;
 }
 
@@ -61,7 +60,8 @@ class Strategies : public ::testing::Test {
     fs::remove_all(Dir(), ec);
   }
   void SetUp() override {
-    if (!fs::exists(std::string(OOC_SHARED_DIR) + "/scenes/cornell-box/scene.obj")) GTEST_SKIP() << "no ../shared";
+    if (!fs::exists(std::string(OOC_SHARED_DIR) + "/scenes/cornell-box/scene.obj"))
+      GTEST_SKIP() << "no ../shared";
     ASSERT_TRUE(prepped_) << "ooc-prep build failed";
   }
   static std::string Archive() { return (Dir() / "cb.ooc").string(); }
@@ -69,8 +69,9 @@ class Strategies : public ::testing::Test {
   // returns the exit code.
   static int Render(const std::string& name, const std::string& strategy, std::uint64_t budget,
                     const std::string& extra = "") {
-    std::string cmd = std::string(OOC_SHADE_EXE) + " render " + Archive() + " -o " + (Dir() / (name + ".exr")).string() +
-                      " --stats " + (Dir() / (name + ".json")).string() + " --strategy " + strategy + extra;
+    std::string cmd = std::string(OOC_SHADE_EXE) + " render " + Archive() + " -o " +
+                      (Dir() / (name + ".exr")).string() + " --stats " + (Dir() / (name + ".json")).string() +
+                      " --strategy " + strategy + extra;
     if (budget) cmd += " --device-budget " + std::to_string(budget);
     return RunCommand(cmd);
   }
@@ -82,7 +83,8 @@ TEST_F(Strategies, EveryStrategyRendersTheSameImage) {
   const nlohmann::json ref_stats = ReadJson(Dir() / "reference.json");
   const std::uint64_t unique = ref_stats["io"]["unique_bytes"];
   const std::uint64_t reserve = ref_stats["device"]["reserve_bytes"];
-  ASSERT_GT(ref_stats["graph"]["scheduled_vertices"].get<std::uint64_t>(), 1000u) << "the test needs many vertices";
+  ASSERT_GT(ref_stats["graph"]["scheduled_vertices"].get<std::uint64_t>(), 1000u)
+      << "the test needs many vertices";
   EXPECT_EQ(ref_stats["io"]["evictions"], 0u) << "all in core";
   EXPECT_EQ(ref_stats["io"]["predicted_bytes"], unique);
   const ooc::shade::ExrImage ref = ooc::shade::ReadExr((Dir() / "reference.exr").string());
@@ -116,7 +118,8 @@ TEST_F(Strategies, EveryStrategyRendersTheSameImage) {
     EXPECT_EQ(stats["io"]["predicted_bytes"], stats["io"]["scheduled_bytes"]);
     EXPECT_GE(stats["io"]["scheduled_bytes"].get<std::uint64_t>(), unique);
     EXPECT_GT(stats["io"]["bytes_uploaded"].get<std::uint64_t>(), 0u);
-    EXPECT_LE(stats["device"]["peak_bytes"].get<std::uint64_t>(), stats["device"]["budget_bytes"].get<std::uint64_t>());
+    EXPECT_LE(stats["device"]["peak_bytes"].get<std::uint64_t>(),
+              stats["device"]["budget_bytes"].get<std::uint64_t>());
     if (budget == tight) evicting += stats["io"]["evictions"].get<std::uint64_t>() > 0;
     EXPECT_TRUE(stats["time_s"].contains("search"));
 

@@ -10,7 +10,8 @@
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   try {
-    const ooc::Graph g = ooc::GraphFromMemory(std::as_bytes(std::span<const std::uint8_t>(data, size)), "fuzz");
+    const ooc::Graph g =
+        ooc::GraphFromMemory(std::as_bytes(std::span<const std::uint8_t>(data, size)), "fuzz");
     std::uint64_t seen = 0;
     for (std::uint32_t i = 0; i < g.submatrix_count; ++i) seen += g.SubmatrixVertices(i).size();
     for (std::uint32_t j = 0; j < g.mesh_block_count; ++j) seen -= g.MeshBlockVertices(j).size();

@@ -42,15 +42,24 @@ std::uint64_t Checksum64(std::span<const std::byte> bytes) { return detail::Chec
 
 std::string ChunkKindName(ChunkKind kind) {
   switch (kind) {
-    case ChunkKind::kManifest: return "manifest";
-    case ChunkKind::kMaterials: return "materials";
-    case ChunkKind::kGeometry: return "geometry";
-    case ChunkKind::kLights: return "lights";
-    case ChunkKind::kTopLevelBvh: return "top_level_bvh";
-    case ChunkKind::kTopLevelLightTree: return "top_level_light_tree";
-    case ChunkKind::kView: return "view";
-    case ChunkKind::kMeshBlock: return "mesh_block";
-    case ChunkKind::kLightBlock: return "light_block";
+    case ChunkKind::kManifest:
+      return "manifest";
+    case ChunkKind::kMaterials:
+      return "materials";
+    case ChunkKind::kGeometry:
+      return "geometry";
+    case ChunkKind::kLights:
+      return "lights";
+    case ChunkKind::kTopLevelBvh:
+      return "top_level_bvh";
+    case ChunkKind::kTopLevelLightTree:
+      return "top_level_light_tree";
+    case ChunkKind::kView:
+      return "view";
+    case ChunkKind::kMeshBlock:
+      return "mesh_block";
+    case ChunkKind::kLightBlock:
+      return "light_block";
   }
   return "kind_" + std::to_string(static_cast<std::uint32_t>(kind));
 }
@@ -140,11 +149,13 @@ std::vector<std::byte> EncodeArchiveHeader(const ArchiveHeader& h) {
   Store<std::uint64_t>(out, 32, h.file_bytes);
   Store<std::uint64_t>(out, 40, h.index_offset);
   Store<std::uint64_t>(out, 48, h.index_checksum);
-  Store<std::uint64_t>(out, 56, detail::Checksum64(std::span<const std::byte>(out).first(kHeaderChecksummedBytes)));
+  Store<std::uint64_t>(out, 56,
+                       detail::Checksum64(std::span<const std::byte>(out).first(kHeaderChecksummedBytes)));
   return out;
 }
 
-ArchiveHeader DecodeArchiveHeader(std::span<const std::byte> bytes, std::uint64_t file_bytes, const std::string& name) {
+ArchiveHeader DecodeArchiveHeader(std::span<const std::byte> bytes, std::uint64_t file_bytes,
+                                  const std::string& name) {
   if (bytes.size() < kArchiveHeaderBytes || file_bytes < kArchiveHeaderBytes)
     ThrowBadInput(name + ": file is " + std::to_string(std::min<std::uint64_t>(bytes.size(), file_bytes)) +
                   " bytes, smaller than the 64-byte archive header (truncated, or not an archive)");
@@ -161,7 +172,8 @@ ArchiveHeader DecodeArchiveHeader(std::span<const std::byte> bytes, std::uint64_
                      std::to_string(kArchiveVersionMajor) + "." + std::to_string(kArchiveVersionMinor) + ")");
   if (h.version_major < 1)
     ThrowUnsupported(name + ": archive format version " + std::to_string(h.version_major) + "." +
-                     std::to_string(h.version_minor) + " predates this build's oldest supported version (1.0)");
+                     std::to_string(h.version_minor) +
+                     " predates this build's oldest supported version (1.0)");
   h.index_entry_count = Load<std::uint32_t>(bytes, 12);
   h.required_features = Load<std::uint64_t>(bytes, 16);
   h.optional_features = Load<std::uint64_t>(bytes, 24);
@@ -170,12 +182,14 @@ ArchiveHeader DecodeArchiveHeader(std::span<const std::byte> bytes, std::uint64_
   h.index_checksum = Load<std::uint64_t>(bytes, 48);
   h.header_checksum = Load<std::uint64_t>(bytes, 56);
   if (detail::ChecksumMismatch(detail::Checksum64(bytes.first(kHeaderChecksummedBytes)), h.header_checksum))
-    ThrowBadInput(name + ": archive header checksum mismatch (header bytes 0..55, checksum at byte offset 56)");
+    ThrowBadInput(name +
+                  ": archive header checksum mismatch (header bytes 0..55, checksum at byte offset 56)");
   if (const std::uint64_t unknown = h.required_features & ~kKnownRequiredFeatures) {
     const int bit = std::countr_zero(unknown);
     ThrowUnsupported(name + ": archive requires feature flag bit " + std::to_string(bit) + " (" +
-                     detail::Hex64(std::uint64_t{1} << bit) + ") that this build does not know (required flags " +
-                     detail::Hex64(h.required_features) + ")");
+                     detail::Hex64(std::uint64_t{1} << bit) +
+                     ") that this build does not know (required flags " + detail::Hex64(h.required_features) +
+                     ")");
   }
   if (file_bytes < h.file_bytes)
     ThrowBadInput(name + ": archive is truncated: the header says " + std::to_string(h.file_bytes) +
@@ -184,14 +198,16 @@ ArchiveHeader DecodeArchiveHeader(std::span<const std::byte> bytes, std::uint64_
     ThrowBadInput(name + ": archive has " + std::to_string(file_bytes - h.file_bytes) +
                   " unexpected trailing bytes after byte offset " + std::to_string(h.file_bytes));
   // The index fills the end of the file exactly; checked by subtraction.
-  if (h.index_offset < kArchiveHeaderBytes || h.index_offset % kChunkAlignment != 0 || h.index_offset > h.file_bytes)
-    ThrowBadInput(name + ": index offset " + std::to_string(h.index_offset) + " is not a 4 KiB-aligned offset within the " +
-                  std::to_string(h.file_bytes) + "-byte file");
+  if (h.index_offset < kArchiveHeaderBytes || h.index_offset % kChunkAlignment != 0 ||
+      h.index_offset > h.file_bytes)
+    ThrowBadInput(name + ": index offset " + std::to_string(h.index_offset) +
+                  " is not a 4 KiB-aligned offset within the " + std::to_string(h.file_bytes) + "-byte file");
   if ((h.file_bytes - h.index_offset) / kChunkEntryBytes != h.index_entry_count ||
       (h.file_bytes - h.index_offset) % kChunkEntryBytes != 0)
     ThrowBadInput(name + ": index at byte offset " + std::to_string(h.index_offset) + " holds " +
-                  std::to_string(h.file_bytes - h.index_offset) + " bytes, not " + std::to_string(h.index_entry_count) +
-                  " entries of " + std::to_string(kChunkEntryBytes) + " bytes");
+                  std::to_string(h.file_bytes - h.index_offset) + " bytes, not " +
+                  std::to_string(h.index_entry_count) + " entries of " + std::to_string(kChunkEntryBytes) +
+                  " bytes");
   return h;
 }
 
@@ -248,15 +264,17 @@ void ArchiveWriter::WriteAt(std::uint64_t offset, std::span<const std::byte> byt
     const ssize_t n = ::pwrite(fd_, bytes.data(), bytes.size(), off_t(offset));
     if (n < 0 && errno == EINTR) continue;
     if (n <= 0)
-      ThrowWriteFailure(temp_path_.string() + ": writing " + what + " at byte offset " + std::to_string(offset) +
+      ThrowWriteFailure(temp_path_.string() + ": writing " + what + " at byte offset " +
+                        std::to_string(offset) +
                         " failed: " + (n < 0 ? detail::ErrnoText(errno) : std::string("no progress")));
     bytes = bytes.subspan(std::size_t(n));
     offset += std::uint64_t(n);
   }
 }
 
-const ChunkEntry& ArchiveWriter::AddChunk(ChunkKind kind, std::uint64_t id, std::span<const std::byte> payload,
-                                          std::uint64_t item_count, const Bounds3& bounds) {
+const ChunkEntry& ArchiveWriter::AddChunk(ChunkKind kind, std::uint64_t id,
+                                          std::span<const std::byte> payload, std::uint64_t item_count,
+                                          const Bounds3& bounds) {
   OOC_CHECK(fd_ >= 0 && !finished_);
   OOC_CHECK(!AnyNaN(bounds));
   OOC_CHECK(keys_.emplace(static_cast<std::uint32_t>(kind), id).second);  // (kind, id) is unique
@@ -301,17 +319,21 @@ void ArchiveWriter::Finish() {
   // file size even for an empty index.
   if (index.empty()) {
     if (::ftruncate(fd_, off_t(h.file_bytes)) != 0)
-      ThrowWriteFailure(temp_path_.string() + ": setting the archive size failed: " + detail::ErrnoText(errno));
+      ThrowWriteFailure(temp_path_.string() +
+                        ": setting the archive size failed: " + detail::ErrnoText(errno));
   } else {
     WriteAt(h.index_offset, index, "the index");
   }
   WriteAt(0, EncodeArchiveHeader(h), "the archive header");
-  if (::fsync(fd_) != 0) ThrowWriteFailure(temp_path_.string() + ": fsync failed: " + detail::ErrnoText(errno));
+  if (::fsync(fd_) != 0)
+    ThrowWriteFailure(temp_path_.string() + ": fsync failed: " + detail::ErrnoText(errno));
   const int fd = std::exchange(fd_, -1);
-  if (::close(fd) != 0) ThrowWriteFailure(temp_path_.string() + ": close failed: " + detail::ErrnoText(errno));
+  if (::close(fd) != 0)
+    ThrowWriteFailure(temp_path_.string() + ": close failed: " + detail::ErrnoText(errno));
   std::error_code ec;
   std::filesystem::rename(temp_path_, path_, ec);
-  if (ec) ThrowWriteFailure(path_.string() + ": renaming " + temp_path_.string() + " failed: " + ec.message());
+  if (ec)
+    ThrowWriteFailure(path_.string() + ": renaming " + temp_path_.string() + " failed: " + ec.message());
   finished_ = true;
   // Make the rename itself durable; a failure here leaves a complete archive, so only report it.
   std::filesystem::path dir = path_.parent_path();
@@ -362,8 +384,12 @@ class FileSource final : public ArchiveReader::Source {
     while (!out.empty()) {
       const ssize_t n = ::pread(fd_, out.data(), out.size(), off_t(offset));
       if (n < 0 && errno == EINTR) continue;
-      if (n < 0) ThrowBadInput(name_ + ": read at byte offset " + std::to_string(offset) + " failed: " + detail::ErrnoText(errno));
-      if (n == 0) ThrowBadInput(name_ + ": unexpected end of file at byte offset " + std::to_string(offset) + " (file shrank?)");
+      if (n < 0)
+        ThrowBadInput(name_ + ": read at byte offset " + std::to_string(offset) +
+                      " failed: " + detail::ErrnoText(errno));
+      if (n == 0)
+        ThrowBadInput(name_ + ": unexpected end of file at byte offset " + std::to_string(offset) +
+                      " (file shrank?)");
       out = out.subspan(std::size_t(n));
       offset += std::uint64_t(n);
     }
@@ -415,16 +441,19 @@ void ArchiveReader::Load() {
   std::vector<std::byte> index(std::size_t(header_.index_entry_count) * kChunkEntryBytes);
   source_->Read(header_.index_offset, index);
   if (detail::ChecksumMismatch(detail::Checksum64(index), header_.index_checksum))
-    ThrowBadInput(name_ + ": index checksum mismatch (index at byte offset " + std::to_string(header_.index_offset) + ")");
+    ThrowBadInput(name_ + ": index checksum mismatch (index at byte offset " +
+                  std::to_string(header_.index_offset) + ")");
 
   entries_.reserve(header_.index_entry_count);
   std::uint64_t prev_end = kArchiveHeaderBytes;  // chunks lie in file order, without overlap
   std::vector<std::byte> chunk_header(kChunkHeaderBytes);
   for (std::size_t i = 0; i < header_.index_entry_count; ++i) {
     const std::uint64_t entry_offset = header_.index_offset + i * kChunkEntryBytes;
-    const ChunkEntry e = DecodeEntry(std::span<const std::byte>(index).subspan(i * kChunkEntryBytes, kChunkEntryBytes));
-    const std::string at = name_ + ": index entry " + std::to_string(i) + " (byte offset " + std::to_string(entry_offset) +
-                           ", chunk " + std::to_string(e.id) + ", " + ChunkKindName(e.kind) + ")";
+    const ChunkEntry e =
+        DecodeEntry(std::span<const std::byte>(index).subspan(i * kChunkEntryBytes, kChunkEntryBytes));
+    const std::string at = name_ + ": index entry " + std::to_string(i) + " (byte offset " +
+                           std::to_string(entry_offset) + ", chunk " + std::to_string(e.id) + ", " +
+                           ChunkKindName(e.kind) + ")";
     if (e.descriptor.bits() & Descriptor::kStateMask)
       ThrowBadInput(at + ": descriptor " + detail::Hex64(e.descriptor.bits()) +
                     " has lock/residency/reserved bits set (they must be 0 on disk)");
@@ -432,8 +461,8 @@ void ArchiveReader::Load() {
     const std::uint64_t header_offset = e.header_offset();
     if (header_offset < prev_end || header_offset > header_.index_offset)
       ThrowBadInput(at + ": chunk header offset " + std::to_string(header_offset) +
-                    " overlaps the previous chunk or lies outside the chunk area [" + std::to_string(prev_end) + ", " +
-                    std::to_string(header_.index_offset) + ")");
+                    " overlaps the previous chunk or lies outside the chunk area [" +
+                    std::to_string(prev_end) + ", " + std::to_string(header_.index_offset) + ")");
     if (e.payload_offset() % kChunkAlignment != 0)
       ThrowBadInput(at + ": payload offset " + std::to_string(e.payload_offset()) + " is not 4 KiB-aligned");
     if (!RangeFits(e.payload_offset(), e.payload_bytes, header_.index_offset))
@@ -448,14 +477,20 @@ void ArchiveReader::Load() {
     if (std::memcmp(chunk_header.data(), want.data(), kChunkHeaderBytes) != 0) {
       const std::span<const std::byte> ch(chunk_header);
       std::string field = "bounds";
-      if (detail::Load<std::uint32_t>(ch, 4) != static_cast<std::uint32_t>(e.kind)) field = "kind";
-      else if (detail::Load<std::uint64_t>(ch, 8) != e.id) field = "id";
-      else if (detail::Load<std::uint64_t>(ch, 16) != e.payload_bytes) field = "payload bytes";
-      else if (detail::Load<std::uint64_t>(ch, 24) != e.item_count) field = "item count";
-      else if (detail::Load<std::uint64_t>(ch, 32) != e.checksum) field = "checksum";
-      else if (!SameBits(LoadBounds(ch, 40), e.bounds)) field = "bounds";
-      ThrowBadInput(ChunkWhere(name_, e) + ": chunk header disagrees with index entry " + std::to_string(i) + " (" + field +
-                    ")");
+      if (detail::Load<std::uint32_t>(ch, 4) != static_cast<std::uint32_t>(e.kind))
+        field = "kind";
+      else if (detail::Load<std::uint64_t>(ch, 8) != e.id)
+        field = "id";
+      else if (detail::Load<std::uint64_t>(ch, 16) != e.payload_bytes)
+        field = "payload bytes";
+      else if (detail::Load<std::uint64_t>(ch, 24) != e.item_count)
+        field = "item count";
+      else if (detail::Load<std::uint64_t>(ch, 32) != e.checksum)
+        field = "checksum";
+      else if (!SameBits(LoadBounds(ch, 40), e.bounds))
+        field = "bounds";
+      ThrowBadInput(ChunkWhere(name_, e) + ": chunk header disagrees with index entry " + std::to_string(i) +
+                    " (" + field + ")");
     }
     prev_end = e.payload_offset() + e.payload_bytes;
     entries_.push_back(e);
@@ -467,7 +502,8 @@ void ArchiveReader::Load() {
   std::sort(by_key_.begin(), by_key_.end());
   for (std::size_t k = 1; k < by_key_.size(); ++k)
     if (by_key_[k].first == by_key_[k - 1].first)
-      ThrowBadInput(ChunkWhere(name_, entries_[by_key_[k].second]) + ": duplicate chunk (same kind and id as the chunk at byte offset " +
+      ThrowBadInput(ChunkWhere(name_, entries_[by_key_[k].second]) +
+                    ": duplicate chunk (same kind and id as the chunk at byte offset " +
                     std::to_string(entries_[by_key_[k - 1].second].header_offset()) + ")");
 }
 
@@ -498,7 +534,8 @@ void ArchiveReader::VerifyPayload(std::size_t i, std::span<const std::byte> payl
   if (payload.size() != e.payload_bytes)
     ThrowBadInput(Where(i) + ": payload is " + std::to_string(payload.size()) + " bytes, the index says " +
                   std::to_string(e.payload_bytes));
-  if (detail::ChecksumMismatch(detail::Checksum64(payload), e.checksum)) ThrowBadInput(Where(i) + ": checksum mismatch");
+  if (detail::ChecksumMismatch(detail::Checksum64(payload), e.checksum))
+    ThrowBadInput(Where(i) + ": checksum mismatch");
 }
 
 void ArchiveReader::ReadChunkInto(std::size_t i, std::span<std::byte> out) const {
@@ -516,7 +553,8 @@ std::vector<std::byte> ArchiveReader::ReadChunk(std::size_t i) const {
 
 std::vector<std::byte> ArchiveReader::ReadChunk(ChunkKind kind, std::uint64_t id) const {
   const auto i = Find(kind, id);
-  if (!i) ThrowBadInput(name_ + ": archive has no " + ChunkKindName(kind) + " chunk with id " + std::to_string(id));
+  if (!i)
+    ThrowBadInput(name_ + ": archive has no " + ChunkKindName(kind) + " chunk with id " + std::to_string(id));
   return ReadChunk(*i);
 }
 

@@ -61,13 +61,16 @@ void CheckArrays(std::span<const ArraySpan> arrays, std::uint64_t header_bytes, 
   std::uint64_t prev_end = header_bytes;
   for (const ArraySpan& a : arrays) {
     if (a.offset % kArrayAlignment != 0)
-      ThrowBadInput(where + ": " + a.name + " offset " + std::to_string(a.offset) + " is not 256-byte aligned");
+      ThrowBadInput(where + ": " + a.name + " offset " + std::to_string(a.offset) +
+                    " is not 256-byte aligned");
     if (a.offset < prev_end)
       ThrowBadInput(where + ": " + a.name + " at payload offset " + std::to_string(a.offset) +
-                    " overlaps the header or the previous array (which ends at " + std::to_string(prev_end) + ")");
+                    " overlaps the header or the previous array (which ends at " + std::to_string(prev_end) +
+                    ")");
     if (!RangeFits(a.offset, a.bytes, size))
       ThrowBadInput(where + ": " + a.name + " (" + std::to_string(a.bytes) + " bytes at payload offset " +
-                    std::to_string(a.offset) + ") runs past the end of the " + std::to_string(size) + "-byte payload");
+                    std::to_string(a.offset) + ") runs past the end of the " + std::to_string(size) +
+                    "-byte payload");
     prev_end = a.offset + a.bytes;
   }
 }
@@ -92,7 +95,8 @@ void ValidateGeometry(const GeometryChunk& c, const std::string& where) {
   if (n > UINT32_MAX || r > UINT32_MAX || t > UINT32_MAX) ThrowBadInput(where + ": geometry chunk too large");
   if (n == 0 && (r != 0 || t != 0))
     ThrowBadInput(where + ": geometry chunk has " + std::to_string(t) + " triangles but no BVH nodes");
-  if (AnyNaN(c.bounds.lo, 3) || AnyNaN(c.bounds.hi, 3)) ThrowBadInput(where + ": geometry chunk bounds are NaN");
+  if (AnyNaN(c.bounds.lo, 3) || AnyNaN(c.bounds.hi, 3))
+    ThrowBadInput(where + ": geometry chunk bounds are NaN");
   for (std::uint64_t i = 0; i < n; ++i) {
     const layout::BvhNode& node = c.nodes[i];
     const std::string at = where + ": BVH node " + std::to_string(i);
@@ -118,8 +122,8 @@ void ValidateGeometry(const GeometryChunk& c, const std::string& where) {
   for (std::uint64_t i = 0; i < t; ++i) {
     const layout::Triangle& tri = c.triangles[i];
     if (!AllFinite(tri.v0, 3) || !AllFinite(tri.v1, 3) || !AllFinite(tri.v2, 3))
-      ThrowBadInput(where + ": triangle " + std::to_string(i) + " (scene primitive " + std::to_string(tri.prim_id) +
-                    ") has a non-finite vertex");
+      ThrowBadInput(where + ": triangle " + std::to_string(i) + " (scene primitive " +
+                    std::to_string(tri.prim_id) + ") has a non-finite vertex");
   }
 }
 
@@ -188,10 +192,10 @@ namespace {
 std::vector<ArraySpan> LightArrays(const layout::LightTreeHeader& h) {
   const std::uint64_t n = h.leaf_count, m = h.internal_count;
   std::vector<ArraySpan> arrays = {
-      {"leaf_energy", h.leaf_energy_offset, 12 * n},      {"leaf_position", h.leaf_position_offset, 12 * n},
-      {"leaf_normal", h.leaf_normal_offset, 12 * n},      {"node_energy", h.node_energy_offset, 12 * m},
-      {"node_cone", h.node_cone_offset, 16 * m},          {"node_bounds", h.node_bounds_offset, 24 * m},
-      {"node_children", h.node_children_offset, 8 * m},  {"node_leaf_count", h.node_leaf_count_offset, 4 * m},
+      {"leaf_energy", h.leaf_energy_offset, 12 * n},    {"leaf_position", h.leaf_position_offset, 12 * n},
+      {"leaf_normal", h.leaf_normal_offset, 12 * n},    {"node_energy", h.node_energy_offset, 12 * m},
+      {"node_cone", h.node_cone_offset, 16 * m},        {"node_bounds", h.node_bounds_offset, 24 * m},
+      {"node_children", h.node_children_offset, 8 * m}, {"node_leaf_count", h.node_leaf_count_offset, 4 * m},
       {"node_index", h.node_index_offset, 8 * (n + m)},
   };
   if (h.flags & layout::kLightTreeLeafBounce) arrays.push_back({"leaf_bounce", h.leaf_bounce_offset, 4 * n});
@@ -211,8 +215,8 @@ void ValidateLightTree(const LightTree& t, const std::string& where) {
       t.node_children.size() != 2 * m || t.node_leaf_count.size() != m || t.node_index.size() != 2 * (n + m))
     ThrowBadInput(where + ": light tree arrays have inconsistent sizes");
   if (!t.leaf_bounce.empty() && t.leaf_bounce.size() != n)
-    ThrowBadInput(where + ": light tree has " + std::to_string(t.leaf_bounce.size()) + " leaf_bounce entries for " +
-                  std::to_string(n) + " leaves");
+    ThrowBadInput(where + ": light tree has " + std::to_string(t.leaf_bounce.size()) +
+                  " leaf_bounce entries for " + std::to_string(n) + " leaves");
   if (n >= layout::kLightLeafBit || m >= layout::kLightLeafBit)
     ThrowBadInput(where + ": light tree has too many nodes for 31-bit references");
   if (m != (n == 0 ? 0 : n - 1))
@@ -222,10 +226,9 @@ void ValidateLightTree(const LightTree& t, const std::string& where) {
     if (t.root != kInvalidIndex) ThrowBadInput(where + ": empty light tree has a root");
     return;
   }
-  auto valid_ref = [&](std::uint32_t ref) {
-    return IsLightLeafRef(ref) ? LightRefIndex(ref) < n : ref < m;
-  };
-  if (!valid_ref(t.root)) ThrowBadInput(where + ": light tree root reference " + detail::Hex64(t.root) + " is out of range");
+  auto valid_ref = [&](std::uint32_t ref) { return IsLightLeafRef(ref) ? LightRefIndex(ref) < n : ref < m; };
+  if (!valid_ref(t.root))
+    ThrowBadInput(where + ": light tree root reference " + detail::Hex64(t.root) + " is out of range");
 
   auto check_floats = [&](const std::vector<float>& v, const char* name, std::size_t per, bool non_negative) {
     for (std::size_t i = 0; i < v.size(); ++i)
@@ -255,21 +258,22 @@ void ValidateLightTree(const LightTree& t, const std::string& where) {
     seen[slot] = 1;
     ++visited;
     if (t.node_index[2 * slot] != parent)
-      ThrowBadInput(where + ": light tree " + RefName(ref) + " records parent " + std::to_string(t.node_index[2 * slot]) +
-                    ", its parent is " + (parent == kInvalidIndex ? std::string("none (root)") : std::to_string(parent)));
+      ThrowBadInput(where + ": light tree " + RefName(ref) + " records parent " +
+                    std::to_string(t.node_index[2 * slot]) + ", its parent is " +
+                    (parent == kInvalidIndex ? std::string("none (root)") : std::to_string(parent)));
     if (IsLightLeafRef(ref)) continue;
     preorder.push_back(ref);
     for (int k = 1; k >= 0; --k) {
       const std::uint32_t child = t.node_children[2 * ref + k];
       if (!valid_ref(child))
-        ThrowBadInput(where + ": light tree node " + std::to_string(ref) + " child " + std::to_string(k) + " = " +
-                      detail::Hex64(child) + " is out of range");
+        ThrowBadInput(where + ": light tree node " + std::to_string(ref) + " child " + std::to_string(k) +
+                      " = " + detail::Hex64(child) + " is out of range");
       stack.push_back({child, ref});
     }
   }
   if (visited != n + m)
-    ThrowBadInput(where + ": light tree reaches " + std::to_string(visited) + " of its " + std::to_string(n + m) +
-                  " nodes from the root");
+    ThrowBadInput(where + ": light tree reaches " + std::to_string(visited) + " of its " +
+                  std::to_string(n + m) + " nodes from the root");
 
   // Leaf ranges bottom-up: leaves are in tree order, so each node's leaves are the adjacent
   // union of its children's.
@@ -286,14 +290,15 @@ void ValidateLightTree(const LightTree& t, const std::string& where) {
     const std::uint32_t j = *it;
     const auto a = range(t.node_children[2 * j]), b = range(t.node_children[2 * j + 1]);
     if (a.first + a.second != b.first && b.first + b.second != a.first)
-      ThrowBadInput(where + ": light tree node " + std::to_string(j) + ": children's leaves [" + std::to_string(a.first) +
-                    ", +" + std::to_string(a.second) + ") and [" + std::to_string(b.first) + ", +" +
-                    std::to_string(b.second) + ") are not adjacent (leaves not in tree order)");
+      ThrowBadInput(where + ": light tree node " + std::to_string(j) + ": children's leaves [" +
+                    std::to_string(a.first) + ", +" + std::to_string(a.second) + ") and [" +
+                    std::to_string(b.first) + ", +" + std::to_string(b.second) +
+                    ") are not adjacent (leaves not in tree order)");
     first[j] = std::min(a.first, b.first);
     count[j] = a.second + b.second;
     if (t.node_leaf_count[j] != count[j])
-      ThrowBadInput(where + ": light tree node " + std::to_string(j) + " records " + std::to_string(t.node_leaf_count[j]) +
-                    " leaves, it has " + std::to_string(count[j]));
+      ThrowBadInput(where + ": light tree node " + std::to_string(j) + " records " +
+                    std::to_string(t.node_leaf_count[j]) + " leaves, it has " + std::to_string(count[j]));
     if (t.node_index[2 * (n + j) + 1] != first[j])
       ThrowBadInput(where + ": light tree node " + std::to_string(j) + " records first leaf " +
                     std::to_string(t.node_index[2 * (n + j) + 1]) + ", it is " + std::to_string(first[j]));
@@ -309,7 +314,8 @@ std::vector<std::byte> EncodeLightTree(const LightTree& tree) {
   const bool bounce = tree.has_leaf_bounce();
   h.flags = (tree.flags & ~layout::kLightTreeLeafBounce) | (bounce ? layout::kLightTreeLeafBounce : 0u);
   const std::uint64_t n = h.leaf_count, m = h.internal_count;
-  const std::uint64_t sizes[10] = {12 * n, 12 * n, 12 * n, 12 * m, 16 * m, 24 * m, 8 * m, 4 * m, 8 * (n + m), 4 * n};
+  const std::uint64_t sizes[10] = {12 * n, 12 * n, 12 * n, 12 * m,      16 * m,
+                                   24 * m, 8 * m,  4 * m,  8 * (n + m), 4 * n};
   std::uint64_t total = 0;
   // Without bounces the payload is byte for byte what format 1.1 wrote.
   const std::vector<std::uint32_t> off = LayOut(std::span(sizes, bounce ? 10 : 9), &total);
@@ -387,8 +393,10 @@ void ValidateMaterial(const layout::Material& mat, std::size_t i, const std::str
   colour(mat.diffuse, "diffuse");
   colour(mat.specular, "specular");
   colour(mat.emission, "emission");
-  if (!std::isfinite(mat.roughness) || mat.roughness < 0.0f) ThrowBadInput(at + ": roughness is negative or not finite");
-  const std::uint32_t known = layout::kMaterialEmissive | layout::kMaterialGlossy | layout::kMaterialDoubleSided;
+  if (!std::isfinite(mat.roughness) || mat.roughness < 0.0f)
+    ThrowBadInput(at + ": roughness is negative or not finite");
+  const std::uint32_t known =
+      layout::kMaterialEmissive | layout::kMaterialGlossy | layout::kMaterialDoubleSided;
   if (mat.flags & ~known) ThrowBadInput(at + ": unknown flags " + detail::Hex64(mat.flags & ~known));
 }
 

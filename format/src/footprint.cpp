@@ -29,15 +29,13 @@ std::uint64_t LightSubtreeBytes(std::uint64_t light_leaf_count, std::uint64_t li
 }
 
 std::uint64_t SampleStateBytes(std::uint64_t sample_count, std::uint32_t max_cut_size) {
-  const std::uint64_t per_sample = kFootprintSampleBytes +
-                                   std::uint64_t(max_cut_size) * kFootprintCutEntryBytes +
-                                   kFootprintRadianceBytes;
+  const std::uint64_t per_sample =
+      kFootprintSampleBytes + std::uint64_t(max_cut_size) * kFootprintCutEntryBytes + kFootprintRadianceBytes;
   return SatMul(sample_count, per_sample);
 }
 
 std::uint64_t SubmatrixFootprintBytes(std::uint64_t sample_count, std::uint64_t light_leaf_count,
-                                      std::uint64_t light_internal_count,
-                                      std::uint32_t max_cut_size) {
+                                      std::uint64_t light_internal_count, std::uint32_t max_cut_size) {
   return SatAdd(LightSubtreeBytes(light_leaf_count, light_internal_count),
                 SampleStateBytes(sample_count, max_cut_size));
 }

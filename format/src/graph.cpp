@@ -37,11 +37,12 @@ std::span<const std::uint32_t> Graph::SubmatrixVertices(std::uint32_t i) const {
 
 std::span<const std::uint32_t> Graph::MeshBlockVertices(std::uint32_t j) const {
   OOC_CHECK(j < mesh_block_count && mesh_index.size() == std::size_t(mesh_block_count) + 1);
-  return std::span<const std::uint32_t>(mesh_data)
-      .subspan(std::size_t(mesh_index[j]), std::size_t(mesh_index[j + 1] - mesh_index[j]));
+  return std::span<const std::uint32_t>(mesh_data).subspan(std::size_t(mesh_index[j]),
+                                                           std::size_t(mesh_index[j + 1] - mesh_index[j]));
 }
 
-Graph BuildGraph(std::uint32_t submatrix_count, std::uint32_t mesh_block_count, std::span<const GraphVertex> vertices) {
+Graph BuildGraph(std::uint32_t submatrix_count, std::uint32_t mesh_block_count,
+                 std::span<const GraphVertex> vertices) {
   // The largest ids must fit, whether or not a vertex uses them.
   if (mesh_block_count > 0) MakeNodeId(0, mesh_block_count - 1);
   if (submatrix_count > 0) MakeNodeId(submatrix_count - 1, 0);
@@ -55,7 +56,8 @@ Graph BuildGraph(std::uint32_t submatrix_count, std::uint32_t mesh_block_count, 
   }
   // Sorted node ids are sorted by (submatrix, mesh block): the submatrix ordering.
   std::sort(g.submatrix_data.begin(), g.submatrix_data.end());
-  g.submatrix_data.erase(std::unique(g.submatrix_data.begin(), g.submatrix_data.end()), g.submatrix_data.end());
+  g.submatrix_data.erase(std::unique(g.submatrix_data.begin(), g.submatrix_data.end()),
+                         g.submatrix_data.end());
   g.submatrix_index.assign(std::size_t(submatrix_count) + 1, 0);
   g.mesh_index.assign(std::size_t(mesh_block_count) + 1, 0);
   for (std::uint32_t id : g.submatrix_data) {
@@ -73,17 +75,18 @@ Graph BuildGraph(std::uint32_t submatrix_count, std::uint32_t mesh_block_count, 
 
 namespace {
 
-void CheckIndex(const std::vector<std::uint64_t>& index, std::size_t count, std::uint64_t vertices, const char* what,
-                const std::string& name) {
+void CheckIndex(const std::vector<std::uint64_t>& index, std::size_t count, std::uint64_t vertices,
+                const char* what, const std::string& name) {
   if (index.size() != count + 1) ThrowBadInput(name + ": " + what + " index has the wrong number of entries");
   if (index[0] != 0) ThrowBadInput(name + ": " + what + " index does not start at 0");
   for (std::size_t i = 1; i < index.size(); ++i)
     if (index[i] < index[i - 1])
-      ThrowBadInput(name + ": " + what + " index entry " + std::to_string(i) + " (" + std::to_string(index[i]) +
-                    ") is smaller than the one before it (" + std::to_string(index[i - 1]) + ")");
+      ThrowBadInput(name + ": " + what + " index entry " + std::to_string(i) + " (" +
+                    std::to_string(index[i]) + ") is smaller than the one before it (" +
+                    std::to_string(index[i - 1]) + ")");
   if (index[count] != vertices)
-    ThrowBadInput(name + ": " + what + " index ends at " + std::to_string(index[count]) + ", not at the vertex count " +
-                  std::to_string(vertices));
+    ThrowBadInput(name + ": " + what + " index ends at " + std::to_string(index[count]) +
+                  ", not at the vertex count " + std::to_string(vertices));
 }
 
 }  // namespace
@@ -102,11 +105,12 @@ void ValidateGraph(const Graph& g, const std::string& name) {
     for (std::uint64_t k = g.submatrix_index[i]; k < g.submatrix_index[i + 1]; ++k) {
       const std::uint32_t id = g.submatrix_data[std::size_t(k)];
       if (NodeIdSubmatrix(id) != i || NodeIdMeshBlock(id) >= g.mesh_block_count)
-        ThrowBadInput(name + ": submatrix data entry " + std::to_string(k) + " (node id " + detail::Hex64(id) +
-                      ") is not a vertex of submatrix " + std::to_string(i) + " with a mesh block below " +
-                      std::to_string(g.mesh_block_count));
+        ThrowBadInput(name + ": submatrix data entry " + std::to_string(k) + " (node id " +
+                      detail::Hex64(id) + ") is not a vertex of submatrix " + std::to_string(i) +
+                      " with a mesh block below " + std::to_string(g.mesh_block_count));
       if (k > g.submatrix_index[i] && id <= g.submatrix_data[std::size_t(k - 1)])
-        ThrowBadInput(name + ": submatrix data entry " + std::to_string(k) + " is not sorted after the one before it");
+        ThrowBadInput(name + ": submatrix data entry " + std::to_string(k) +
+                      " is not sorted after the one before it");
     }
   }
   for (std::uint32_t j = 0; j < g.mesh_block_count; ++j) {
@@ -117,7 +121,8 @@ void ValidateGraph(const Graph& g, const std::string& name) {
                       ") is not a vertex of mesh block " + std::to_string(j) + " with a submatrix below " +
                       std::to_string(g.submatrix_count));
       if (k > g.mesh_index[j] && id <= g.mesh_data[std::size_t(k - 1)])
-        ThrowBadInput(name + ": mesh data entry " + std::to_string(k) + " is not sorted after the one before it");
+        ThrowBadInput(name + ": mesh data entry " + std::to_string(k) +
+                      " is not sorted after the one before it");
       // Same vertex set: both arrays are duplicate-free and equally long, so it suffices that
       // every mesh-ordered vertex is in its submatrix's (sorted) segment.
       const auto seg = g.SubmatrixVertices(NodeIdSubmatrix(id));
@@ -185,9 +190,10 @@ Graph GraphFromMemory(std::span<const std::byte> bytes, const std::string& name)
   if (major > kGraphVersionMajor || major < 1)
     ThrowUnsupported(name + ": graph format version " + std::to_string(major) + "." + std::to_string(minor) +
                      (major < 1 ? " predates this build (min 1.0)"
-                                : " is newer than this build (max " + std::to_string(kGraphVersionMajor) + "." +
-                                      std::to_string(kGraphVersionMinor) + ")"));
-  if (detail::ChecksumMismatch(detail::Checksum64(bytes.first(kGraphHeaderChecksummed)), Load<std::uint64_t>(bytes, 56)))
+                                : " is newer than this build (max " + std::to_string(kGraphVersionMajor) +
+                                      "." + std::to_string(kGraphVersionMinor) + ")"));
+  if (detail::ChecksumMismatch(detail::Checksum64(bytes.first(kGraphHeaderChecksummed)),
+                               Load<std::uint64_t>(bytes, 56)))
     ThrowBadInput(name + ": graph header checksum mismatch (header bytes 0..55, checksum at byte offset 56)");
   const std::uint32_t required = Load<std::uint32_t>(bytes, 12);
   if (const std::uint32_t unknown = required & ~kKnownGraphRequiredFeatures) {
@@ -202,23 +208,27 @@ Graph GraphFromMemory(std::span<const std::byte> bytes, const std::string& name)
   const std::uint64_t file_bytes = Load<std::uint64_t>(bytes, 32);
   if (g.submatrix_count > kMaxSubmatrices || g.mesh_block_count > kMaxMeshBlocks)
     ThrowBadInput(name + ": graph header gives " + std::to_string(g.submatrix_count) + " submatrices and " +
-                  std::to_string(g.mesh_block_count) + " mesh blocks, more than node ids hold (byte offset 16)");
+                  std::to_string(g.mesh_block_count) +
+                  " mesh blocks, more than node ids hold (byte offset 16)");
   if (v > std::uint64_t(g.submatrix_count) * g.mesh_block_count)
-    ThrowBadInput(name + ": graph header gives " + std::to_string(v) + " vertices, more than submatrices x mesh blocks");
+    ThrowBadInput(name + ": graph header gives " + std::to_string(v) +
+                  " vertices, more than submatrices x mesh blocks");
   // With the counts bounded above, the layout cannot overflow.
   const GraphLayout l = Lay(g.submatrix_count, g.mesh_block_count, v);
   if (file_bytes != l.end)
-    ThrowBadInput(name + ": graph header gives a file size of " + std::to_string(file_bytes) + " bytes, its counts need " +
-                  std::to_string(l.end));
+    ThrowBadInput(name + ": graph header gives a file size of " + std::to_string(file_bytes) +
+                  " bytes, its counts need " + std::to_string(l.end));
   if (bytes.size() < file_bytes)
     ThrowBadInput(name + ": graph file is truncated: the header says " + std::to_string(file_bytes) +
                   " bytes, the file has " + std::to_string(bytes.size()));
   if (bytes.size() > file_bytes)
     ThrowBadInput(name + ": graph file has " + std::to_string(bytes.size() - file_bytes) +
                   " unexpected trailing bytes after byte offset " + std::to_string(file_bytes));
-  if (detail::ChecksumMismatch(detail::Checksum64(bytes.subspan(kGraphHeaderBytes)), Load<std::uint64_t>(bytes, 40)))
+  if (detail::ChecksumMismatch(detail::Checksum64(bytes.subspan(kGraphHeaderBytes)),
+                               Load<std::uint64_t>(bytes, 40)))
     ThrowBadInput(name + ": graph data checksum mismatch (bytes 64.." + std::to_string(file_bytes) + ")");
-  g.submatrix_index = detail::LoadArray<std::uint64_t>(bytes, std::size_t(l.submatrix_index), g.submatrix_count + 1u);
+  g.submatrix_index =
+      detail::LoadArray<std::uint64_t>(bytes, std::size_t(l.submatrix_index), g.submatrix_count + 1u);
   g.submatrix_data = detail::LoadArray<std::uint32_t>(bytes, std::size_t(l.submatrix_data), std::size_t(v));
   g.mesh_index = detail::LoadArray<std::uint64_t>(bytes, std::size_t(l.mesh_index), g.mesh_block_count + 1u);
   g.mesh_data = detail::LoadArray<std::uint32_t>(bytes, std::size_t(l.mesh_data), std::size_t(v));
@@ -243,8 +253,8 @@ Graph ReadGraphFile(const std::filesystem::path& path) {
     if (n <= 0) {
       const int err = errno;
       ::close(fd);
-      ThrowBadInput(name + ": read at byte offset " + std::to_string(done) + " failed: " +
-                    (n < 0 ? detail::ErrnoText(err) : std::string("unexpected end of file")));
+      ThrowBadInput(name + ": read at byte offset " + std::to_string(done) +
+                    " failed: " + (n < 0 ? detail::ErrnoText(err) : std::string("unexpected end of file")));
     }
     done += std::size_t(n);
   }

@@ -113,8 +113,8 @@ void PrintInspect(const nlohmann::json& info, std::ostream& out) {
     return std::to_string(n) + " " + (n == 1 ? one : many);
   };
   out << "archive    " << info["archive"].get<std::string>() << "\n";
-  out << "size       " << FormatBytes(info["archive_bytes"].get<std::uint64_t>()) << " (" << u(info["archive_bytes"])
-      << " bytes), format " << info["format_version"].get<std::string>() << ", "
+  out << "size       " << FormatBytes(info["archive_bytes"].get<std::uint64_t>()) << " ("
+      << u(info["archive_bytes"]) << " bytes), format " << info["format_version"].get<std::string>() << ", "
       << plural(info["chunks"].get<std::uint64_t>(), "chunk", "chunks") << "\n";
   const nlohmann::json& g = info["geometry"];
   out << "geometry   " << plural(g["triangles"].get<std::uint64_t>(), "triangle", "triangles") << " in "
@@ -123,8 +123,9 @@ void PrintInspect(const nlohmann::json& info, std::ostream& out) {
     char buf[160];
     const auto& lo = g["bounds"]["lo"];
     const auto& hi = g["bounds"]["hi"];
-    std::snprintf(buf, sizeof buf, ", bounds (%g, %g, %g) - (%g, %g, %g)", lo[0].get<double>(), lo[1].get<double>(),
-                  lo[2].get<double>(), hi[0].get<double>(), hi[1].get<double>(), hi[2].get<double>());
+    std::snprintf(buf, sizeof buf, ", bounds (%g, %g, %g) - (%g, %g, %g)", lo[0].get<double>(),
+                  lo[1].get<double>(), lo[2].get<double>(), hi[0].get<double>(), hi[1].get<double>(),
+                  hi[2].get<double>());
     out << buf;
   }
   out << "\n";
@@ -133,9 +134,9 @@ void PrintInspect(const nlohmann::json& info, std::ostream& out) {
   out << "materials  " << u(info["materials"]) << "\n";
   out << "views      " << info["views"].size() << "\n";
   for (const nlohmann::json& v : info["views"]) {
-    out << "  " << v["name"].get<std::string>() << ": " << u(v["resolution"][0]) << "x" << u(v["resolution"][1]) << ", "
-        << plural(v["samples"].get<std::uint64_t>(), "sample", "samples") << ", "
-        << plural(v["submatrices"].get<std::uint64_t>(), "submatrix", "submatrices") << ", "
+    out << "  " << v["name"].get<std::string>() << ": " << u(v["resolution"][0]) << "x"
+        << u(v["resolution"][1]) << ", " << plural(v["samples"].get<std::uint64_t>(), "sample", "samples")
+        << ", " << plural(v["submatrices"].get<std::uint64_t>(), "submatrix", "submatrices") << ", "
         << plural(v["mesh_blocks"].get<std::uint64_t>(), "mesh block", "mesh blocks") << ", "
         << plural(v["light_blocks"].get<std::uint64_t>(), "light block", "light blocks") << ", "
         << plural(v["vertices"].get<std::uint64_t>(), "graph vertex", "graph vertices") << "\n";
@@ -154,7 +155,8 @@ void PrintInspect(const nlohmann::json& info, std::ostream& out) {
     for (const auto& [name, e] : info["effects"].items()) {
       const bool on = e.is_object() && e.value("simulated", false);
       const std::string why = e.is_object() ? e.value("why", std::string()) : std::string();
-      out << "  " << name << std::string(name.size() < 18 ? 18 - name.size() : 1, ' ') << (on ? "yes  " : "no   ") << why << "\n";
+      out << "  " << name << std::string(name.size() < 18 ? 18 - name.size() : 1, ' ')
+          << (on ? "yes  " : "no   ") << why << "\n";
     }
   }
   out << "chunks by kind\n";

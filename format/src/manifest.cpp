@@ -37,8 +37,8 @@ void ValidateManifest(const nlohmann::json& m, const std::string& where) {
   if (version == m.end() || !version->is_number_integer() || version->get<std::int64_t>() < 1)
     ThrowBadInput(at + ": \"version\" must be a positive integer");
   if (version->get<std::int64_t>() > kManifestVersion)
-    ThrowUnsupported(at + ": version " + std::to_string(version->get<std::int64_t>()) + " is newer than this build (max " +
-                     std::to_string(kManifestVersion) + ")");
+    ThrowUnsupported(at + ": version " + std::to_string(version->get<std::int64_t>()) +
+                     " is newer than this build (max " + std::to_string(kManifestVersion) + ")");
   if (const auto scene = m.find("scene"); scene != m.end() && !scene->is_object())
     ThrowBadInput(at + ": \"scene\" must be an object");
   const auto views = m.find("views");
@@ -55,7 +55,8 @@ void ValidateManifest(const nlohmann::json& m, const std::string& where) {
       ThrowBadInput(vat + ": view name \"" + name->get<std::string>() + "\" is used twice");
     const auto res = v.find("resolution");
     if (res == v.end() || !res->is_array() || res->size() != 2 || !IsNonNegativeInteger((*res)[0]) ||
-        !IsNonNegativeInteger((*res)[1]) || (*res)[0].get<std::uint64_t>() == 0 || (*res)[1].get<std::uint64_t>() == 0)
+        !IsNonNegativeInteger((*res)[1]) || (*res)[0].get<std::uint64_t>() == 0 ||
+        (*res)[1].get<std::uint64_t>() == 0)
       ThrowBadInput(vat + ": \"resolution\" must be [width, height] with positive integers");
     for (const char* key : {"samples", "submatrices", "mesh_blocks", "light_blocks", "vertices"})
       RequireUnsigned(v, key, vat);
@@ -106,14 +107,10 @@ nlohmann::json ManifestJson(const Manifest& manifest) {
   m["format"] = kManifestFormat;
   m["version"] = kManifestVersion;
   m["generator"] = manifest.generator;
-  m["scene"] = {{"source", s.source},
-                {"triangles", s.triangles},
-                {"materials", s.materials},
-                {"punctual_lights", s.punctual_lights},
-                {"vpls", s.vpls},
-                {"bounces", s.bounces},
-                {"seed", s.seed},
-                {"dropped_triangles", s.dropped_triangles}};
+  m["scene"] = {{"source", s.source},       {"triangles", s.triangles},
+                {"materials", s.materials}, {"punctual_lights", s.punctual_lights},
+                {"vpls", s.vpls},           {"bounces", s.bounces},
+                {"seed", s.seed},           {"dropped_triangles", s.dropped_triangles}};
   m["views"] = nlohmann::json::array();
   for (const ManifestView& view : manifest.views) m["views"].push_back(ManifestViewJson(view));
   if (!manifest.effects.is_null()) m["effects"] = manifest.effects;
@@ -146,7 +143,8 @@ nlohmann::json ParseManifest(std::span<const std::byte> payload, const std::stri
   } catch (const nlohmann::json::exception& e) {
     ThrowBadInput(where + ": manifest is not valid JSON: " + e.what());
   }
-  if (too_deep) ThrowBadInput(where + ": manifest nests deeper than " + std::to_string(kMaxManifestDepth) + " levels");
+  if (too_deep)
+    ThrowBadInput(where + ": manifest nests deeper than " + std::to_string(kMaxManifestDepth) + " levels");
   ValidateManifest(m, where);
   return m;
 }

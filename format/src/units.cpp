@@ -24,12 +24,18 @@ std::uint64_t ParseSize(std::string_view text, std::string_view what) {
   std::string suffix;
   for (; i < text.size(); ++i) suffix += char(std::tolower(static_cast<unsigned char>(text[i])));
   int shift = 0;
-  if (suffix.empty() || suffix == "b") shift = 0;
-  else if (suffix == "k" || suffix == "kib" || suffix == "kb") shift = 10;
-  else if (suffix == "m" || suffix == "mib" || suffix == "mb") shift = 20;
-  else if (suffix == "g" || suffix == "gib" || suffix == "gb") shift = 30;
-  else if (suffix == "t" || suffix == "tib" || suffix == "tb") shift = 40;
-  else return fail();
+  if (suffix.empty() || suffix == "b")
+    shift = 0;
+  else if (suffix == "k" || suffix == "kib" || suffix == "kb")
+    shift = 10;
+  else if (suffix == "m" || suffix == "mib" || suffix == "mb")
+    shift = 20;
+  else if (suffix == "g" || suffix == "gib" || suffix == "gb")
+    shift = 30;
+  else if (suffix == "t" || suffix == "tib" || suffix == "tb")
+    shift = 40;
+  else
+    return fail();
   if (shift > 0 && value > (UINT64_MAX >> shift)) return fail();
   return value << shift;
 }
@@ -43,8 +49,10 @@ std::string FormatBytes(std::uint64_t bytes) {
     ++u;
   }
   char buf[32];
-  if (u == 0) std::snprintf(buf, sizeof buf, "%llu B", static_cast<unsigned long long>(bytes));
-  else std::snprintf(buf, sizeof buf, "%.2f %s", v, kUnits[u]);
+  if (u == 0)
+    std::snprintf(buf, sizeof buf, "%llu B", static_cast<unsigned long long>(bytes));
+  else
+    std::snprintf(buf, sizeof buf, "%.2f %s", v, kUnits[u]);
   return buf;
 }
 

@@ -64,29 +64,33 @@ ViewExtent ExtentOf(std::uint64_t samples, std::uint64_t submatrices, std::size_
 }
 
 // The header checks DecodeViewChunk and DecodeViewChunkHeader share.
-ViewHeader CheckedHeader(std::span<const std::byte> head, std::uint64_t payload_bytes, const std::string& where) {
+ViewHeader CheckedHeader(std::span<const std::byte> head, std::uint64_t payload_bytes,
+                         const std::string& where) {
   auto fail = [&](const std::string& what) -> ViewHeader { ThrowBadInput(where + ": view: " + what); };
   ViewHeader h;
   if (head.size() < sizeof h || payload_bytes < sizeof h)
     return fail("payload is " + std::to_string(std::min<std::uint64_t>(head.size(), payload_bytes)) +
-                " bytes, shorter than its " + std::to_string(sizeof h) + "-byte header at payload byte offset 0");
+                " bytes, shorter than its " + std::to_string(sizeof h) +
+                "-byte header at payload byte offset 0");
   std::memcpy(&h, head.data(), sizeof h);
   if (h.magic != kViewMagic) return fail("bad magic at payload byte offset 0 (expected \"VIEW\")");
   if (h.width == 0 || h.height == 0 || h.spp == 0)
     return fail("zero width, height or spp (header at payload byte offsets 4..15)");
   if (const std::uint32_t unknown = h.omitted_fields & ~kKnownViewOmittedFields)
-    ThrowUnsupported(where + ": view: omitted_fields " + Hex(h.omitted_fields) + " at payload byte offset 28 leaves out " +
-                     "sample fields " + Hex(unknown) + " that this build cannot rebuild (written by a newer ooc-prep?)");
+    ThrowUnsupported(where + ": view: omitted_fields " + Hex(h.omitted_fields) +
+                     " at payload byte offset 28 leaves out " + "sample fields " + Hex(unknown) +
+                     " that this build cannot rebuild (written by a newer ooc-prep?)");
   if ((h.omitted_fields & kViewOmitsWo) && !Finite3(h.eye))
     return fail("eye at payload byte offset 32 is not finite (needed to rebuild the samples' wo)");
   const std::size_t record = StoredSampleBytes(h.omitted_fields);
   const ViewExtent x = ExtentOf(h.sample_count, h.submatrix_count, record);
   if (x.end != payload_bytes)
-    return fail(std::to_string(h.sample_count) + " samples of " + std::to_string(record) + " B at payload byte offset " +
-                std::to_string(kSamplesAt) + " and " + std::to_string(h.submatrix_count) +
-                " submatrices of 16 B at payload byte offset " + std::to_string(x.submatrices_at) +
-                " end at byte offset " + std::to_string(x.end) + ", but the payload is " + std::to_string(payload_bytes) +
-                " bytes (" + (payload_bytes < x.end ? "truncated, or " : "trailing bytes, or ") + "omitted_fields " +
+    return fail(std::to_string(h.sample_count) + " samples of " + std::to_string(record) +
+                " B at payload byte offset " + std::to_string(kSamplesAt) + " and " +
+                std::to_string(h.submatrix_count) + " submatrices of 16 B at payload byte offset " +
+                std::to_string(x.submatrices_at) + " end at byte offset " + std::to_string(x.end) +
+                ", but the payload is " + std::to_string(payload_bytes) + " bytes (" +
+                (payload_bytes < x.end ? "truncated, or " : "trailing bytes, or ") + "omitted_fields " +
                 Hex(h.omitted_fields) + " at payload byte offset 28 does not describe the arrays)");
   return h;
 }
@@ -109,8 +113,16 @@ std::vector<std::string> StoredSampleFields(std::uint32_t omitted_fields) {
 std::vector<std::byte> EncodeViewChunk(const ViewChunk& view) {
   const bool omit_wo = (view.omitted_fields & kViewOmitsWo) != 0;
   OOC_CHECK(!omit_wo || Finite3(view.eye.data()));
-  ViewHeader h{kViewMagic, view.width, view.height, view.spp, std::uint32_t(view.samples.size()),
-               std::uint32_t(view.submatrices.size()), view.max_cut_size, view.omitted_fields, {0, 0, 0}, 0};
+  ViewHeader h{kViewMagic,
+               view.width,
+               view.height,
+               view.spp,
+               std::uint32_t(view.samples.size()),
+               std::uint32_t(view.submatrices.size()),
+               view.max_cut_size,
+               view.omitted_fields,
+               {0, 0, 0},
+               0};
   if (omit_wo) std::memcpy(h.eye, view.eye.data(), sizeof h.eye);
   const std::size_t record = StoredSampleBytes(view.omitted_fields);
   const ViewExtent x = ExtentOf(view.samples.size(), view.submatrices.size(), record);
@@ -170,13 +182,18 @@ ViewChunk DecodeViewChunk(std::span<const std::byte> p, const std::string& where
     std::memcpy(v.samples.data(), p.data() + kSamplesAt, record * h.sample_count);
   }
   if (h.submatrix_count)
-    std::memcpy(v.submatrices.data(), p.data() + x.submatrices_at, sizeof(layout::SubmatrixRecord) * h.submatrix_count);
+    std::memcpy(v.submatrices.data(), p.data() + x.submatrices_at,
+                sizeof(layout::SubmatrixRecord) * h.submatrix_count);
   const std::uint64_t pixels = std::uint64_t(h.width) * h.height;
   for (std::size_t i = 0; i < v.samples.size(); ++i) {
     auto& s = v.samples[i];
-    auto at = [&] { return "sample " + std::to_string(i) + " at payload byte offset " + std::to_string(kSamplesAt + record * i); };
+    auto at = [&] {
+      return "sample " + std::to_string(i) + " at payload byte offset " +
+             std::to_string(kSamplesAt + record * i);
+    };
     if (s.pixel >= pixels) return fail(at() + ": pixel out of range");
-    if (!Finite3(s.position) || !Finite3(s.normal) || (!omit_wo && !Finite3(s.wo)) || !std::isfinite(s.weight))
+    if (!Finite3(s.position) || !Finite3(s.normal) || (!omit_wo && !Finite3(s.wo)) ||
+        !std::isfinite(s.weight))
       return fail(at() + ": non-finite field");
     if (omit_wo) {
       // In double, so no finite eye and position can overflow; the direction from the sample
@@ -191,7 +208,8 @@ ViewChunk DecodeViewChunk(std::span<const std::byte> p, const std::string& where
     const auto& m = v.submatrices[i];
     if (m.sample_first > h.sample_count || m.sample_count > h.sample_count - m.sample_first)
       return fail("submatrix " + std::to_string(i) + " at payload byte offset " +
-                  std::to_string(x.submatrices_at + sizeof(layout::SubmatrixRecord) * i) + ": sample range out of bounds");
+                  std::to_string(x.submatrices_at + sizeof(layout::SubmatrixRecord) * i) +
+                  ": sample range out of bounds");
   }
   return v;
 }
@@ -204,7 +222,8 @@ std::vector<std::byte> EncodeMeshBlock(const MeshBlock& block) {
   return out;
 }
 
-MeshBlock DecodeMeshBlock(std::span<const std::byte> p, std::uint32_t geometry_chunk_count, const std::string& where) {
+MeshBlock DecodeMeshBlock(std::span<const std::byte> p, std::uint32_t geometry_chunk_count,
+                          const std::string& where) {
   auto fail = [&](const std::string& what) -> MeshBlock { ThrowBadInput(where + ": mesh block: " + what); };
   std::uint32_t head[2];
   if (p.size() < sizeof head) return fail("payload shorter than its header");
@@ -216,7 +235,8 @@ MeshBlock DecodeMeshBlock(std::span<const std::byte> p, std::uint32_t geometry_c
   b.chunks.resize(head[1]);
   std::memcpy(b.chunks.data(), p.data() + sizeof head, 4 * std::size_t(head[1]));
   for (std::size_t i = 0; i < b.chunks.size(); ++i)
-    if (b.chunks[i] >= geometry_chunk_count) return fail("entry " + std::to_string(i) + " names no geometry chunk");
+    if (b.chunks[i] >= geometry_chunk_count)
+      return fail("entry " + std::to_string(i) + " names no geometry chunk");
   return b;
 }
 

@@ -67,8 +67,8 @@ TEST_F(ArchiveTest, RoundTripThroughFile) {
   EXPECT_EQ(r.header().version_minor, kArchiveVersionMinor);
   EXPECT_EQ(r.file_bytes(), bytes_.size());
   ASSERT_EQ(r.chunk_count(), 5u);
-  const ChunkKind kinds[] = {ChunkKind::kMaterials, ChunkKind::kGeometry, ChunkKind::kLights, ChunkKind::kView,
-                             ChunkKind::kManifest};
+  const ChunkKind kinds[] = {ChunkKind::kMaterials, ChunkKind::kGeometry, ChunkKind::kLights,
+                             ChunkKind::kView, ChunkKind::kManifest};
   for (std::size_t i = 0; i < 5; ++i) {
     const ChunkEntry& e = r.entry(i);
     EXPECT_EQ(e.kind, kinds[i]);
@@ -94,7 +94,8 @@ TEST_F(ArchiveTest, RoundTripThroughFile) {
   const std::vector<std::byte> view = r.ReadChunk(3);
   EXPECT_EQ(std::string(reinterpret_cast<const char*>(view.data()), view.size()), "opaque view payload");
   EXPECT_EQ(ReadManifest(r)["views"][0]["name"], "main");
-  ExpectError([&] { r.ReadChunk(ChunkKind::kLightBlock, 7); }, ExitCode::kBadInput, {"no light_block chunk with id 7"});
+  ExpectError([&] { r.ReadChunk(ChunkKind::kLightBlock, 7); }, ExitCode::kBadInput,
+              {"no light_block chunk with id 7"});
 
   // The same through FromMemory.
   const ArchiveReader m = ArchiveReader::FromMemory(bytes_, "mem");
@@ -150,7 +151,8 @@ TEST_F(ArchiveTest, FlippedPayloadByteNamesChunkAndOffset) {
       bad[std::size_t(e.payload_offset() + at)] ^= std::byte{0x10};
       const ArchiveReader r = ArchiveReader::FromMemory(bad, "bad.ooc");  // index and headers intact
       const std::string want = "bad.ooc: chunk " + std::to_string(e.id) + " (" + ChunkKindName(e.kind) +
-                               ") at byte offset " + std::to_string(e.header_offset()) + ": checksum mismatch";
+                               ") at byte offset " + std::to_string(e.header_offset()) +
+                               ": checksum mismatch";
       ExpectError([&] { r.ReadChunk(i); }, ExitCode::kBadInput, {want});
       for (std::size_t j = 0; j < r.chunk_count(); ++j) {
         if (j == i) continue;
@@ -167,8 +169,10 @@ TEST_F(ArchiveTest, EveryMeaningfulFlippedByteIsCaught) {
   std::vector<bool> meaningful(bytes_.size(), false);
   for (std::size_t k = 0; k < kArchiveHeaderBytes; ++k) meaningful[k] = true;
   for (const ChunkEntry& e : clean.entries())
-    for (std::uint64_t k = e.header_offset(); k < e.payload_offset() + e.payload_bytes; ++k) meaningful[std::size_t(k)] = true;
-  for (std::uint64_t k = clean.header().index_offset; k < bytes_.size(); ++k) meaningful[std::size_t(k)] = true;
+    for (std::uint64_t k = e.header_offset(); k < e.payload_offset() + e.payload_bytes; ++k)
+      meaningful[std::size_t(k)] = true;
+  for (std::uint64_t k = clean.header().index_offset; k < bytes_.size(); ++k)
+    meaningful[std::size_t(k)] = true;
   std::size_t checked = 0;
   for (std::size_t pos = 0; pos < bytes_.size(); ++pos) {
     if (!meaningful[pos]) continue;
@@ -193,7 +197,8 @@ TEST_F(ArchiveTest, NewerMajorVersionIsUnsupported) {
   StoreAt<std::uint16_t>(b, 10, 3);
   Reseal(b);
   ExpectError([&] { ArchiveReader::FromMemory(b, "new.ooc"); }, ExitCode::kUnsupported,
-              {"new.ooc: archive format version 2.3 is newer than this build (max 1." + std::to_string(kArchiveVersionMinor) + ")"});
+              {"new.ooc: archive format version 2.3 is newer than this build (max 1." +
+               std::to_string(kArchiveVersionMinor) + ")"});
   // Even when the rest of the header means something else to the newer version.
   StoreAt<std::uint64_t>(b, 56, 0);
   ExpectError([&] { ArchiveReader::FromMemory(b); }, ExitCode::kUnsupported, {"newer than this build"});
@@ -240,7 +245,8 @@ TEST_F(ArchiveTest, UnknownOptionalFlagIsAccepted) {
 TEST_F(ArchiveTest, HeaderAndIndexChecksums) {
   std::vector<std::byte> b = bytes_;
   b[33] ^= std::byte{1};  // file size, header checksum not updated
-  ExpectError([&] { ArchiveReader::FromMemory(b); }, ExitCode::kBadInput, {"archive header checksum mismatch"});
+  ExpectError([&] { ArchiveReader::FromMemory(b); }, ExitCode::kBadInput,
+              {"archive header checksum mismatch"});
   b = bytes_;
   b[EntryOffset(1) + 24] ^= std::byte{1};  // payload bytes of entry 1
   ExpectError([&] { ArchiveReader::FromMemory(b); }, ExitCode::kBadInput, {"index checksum mismatch"});
@@ -261,7 +267,8 @@ TEST_F(ArchiveTest, DescriptorStateBitsOnDiskRejected) {
     const std::size_t at = EntryOffset(2) + 16;
     StoreAt<std::uint64_t>(b, at, LoadAt<std::uint64_t>(b, at) | (std::uint64_t{1} << bit));
     Reseal(b);
-    ExpectError([&] { ArchiveReader::FromMemory(b); }, ExitCode::kBadInput, {"index entry 2", "must be 0 on disk"});
+    ExpectError([&] { ArchiveReader::FromMemory(b); }, ExitCode::kBadInput,
+                {"index entry 2", "must be 0 on disk"});
   }
 }
 
@@ -269,8 +276,10 @@ TEST_F(ArchiveTest, BadEntriesRejected) {
   const ArchiveReader clean = ArchiveReader::FromMemory(bytes_);
   auto with_entry = [&](std::size_t i, std::size_t field, std::uint64_t value, bool is32 = false) {
     std::vector<std::byte> b = bytes_;
-    if (is32) StoreAt<std::uint32_t>(b, EntryOffset(i) + field, std::uint32_t(value));
-    else StoreAt<std::uint64_t>(b, EntryOffset(i) + field, value);
+    if (is32)
+      StoreAt<std::uint32_t>(b, EntryOffset(i) + field, std::uint32_t(value));
+    else
+      StoreAt<std::uint64_t>(b, EntryOffset(i) + field, value);
     Reseal(b);
     return b;
   };
@@ -291,8 +300,9 @@ TEST_F(ArchiveTest, BadEntriesRejected) {
   ExpectError([&] { ArchiveReader::FromMemory(b); }, ExitCode::kBadInput, {"outside the chunk area"});
   // Index and chunk header disagree.
   b = with_entry(1, 32, e1.item_count + 1);
-  ExpectError([&] { ArchiveReader::FromMemory(b); }, ExitCode::kBadInput,
-              {"chunk 0 (geometry) at byte offset " + std::to_string(e1.header_offset()), "disagrees", "item count"});
+  ExpectError(
+      [&] { ArchiveReader::FromMemory(b); }, ExitCode::kBadInput,
+      {"chunk 0 (geometry) at byte offset " + std::to_string(e1.header_offset()), "disagrees", "item count"});
   b = with_entry(1, 40, e1.checksum ^ 1);
   ExpectError([&] { ArchiveReader::FromMemory(b); }, ExitCode::kBadInput, {"disagrees", "(checksum)"});
   // Unknown chunk flags.
@@ -303,7 +313,8 @@ TEST_F(ArchiveTest, BadEntriesRejected) {
   ExpectError([&] { ArchiveReader::FromMemory(b); }, ExitCode::kBadInput, {"NaN"});
   // Duplicate (kind, id): make chunk 3 (view) claim to be a geometry chunk 0, header too.
   b = with_entry(3, 0, std::uint32_t(ChunkKind::kGeometry), true);
-  StoreAt<std::uint32_t>(b, std::size_t(clean.entry(3).header_offset()) + 4, std::uint32_t(ChunkKind::kGeometry));
+  StoreAt<std::uint32_t>(b, std::size_t(clean.entry(3).header_offset()) + 4,
+                         std::uint32_t(ChunkKind::kGeometry));
   Reseal(b);
   ExpectError([&] { ArchiveReader::FromMemory(b); }, ExitCode::kBadInput, {"duplicate chunk"});
   // Bad chunk header magic.

@@ -46,7 +46,8 @@ TEST(GeometryChunk, RoundTrip) {
     ASSERT_EQ(d.refs, c.refs);
     ASSERT_EQ(d.triangles.size(), c.triangles.size());
     EXPECT_TRUE(SameBytes(d.nodes.data(), c.nodes.data(), c.nodes.size() * sizeof(layout::BvhNode)));
-    EXPECT_TRUE(SameBytes(d.triangles.data(), c.triangles.data(), c.triangles.size() * sizeof(layout::Triangle)));
+    EXPECT_TRUE(
+        SameBytes(d.triangles.data(), c.triangles.data(), c.triangles.size() * sizeof(layout::Triangle)));
     EXPECT_EQ(d.bounds, c.bounds);
     EXPECT_EQ(EncodeGeometryChunk(d), bytes);  // canonical
   }
@@ -55,8 +56,9 @@ TEST(GeometryChunk, RoundTrip) {
 TEST(GeometryChunk, EveryTruncatedPrefixRejected) {
   const std::vector<std::byte> bytes = EncodeGeometryChunk(test::MakeGeometry(5));
   for (std::size_t n = 0; n < bytes.size(); ++n)
-    ExpectError([&] { DecodeGeometryChunk(std::span(bytes.data(), n), "chunk 3 (geometry) at byte offset 4032"); },
-                ExitCode::kBadInput, {"chunk 3 (geometry) at byte offset 4032"});
+    ExpectError(
+        [&] { DecodeGeometryChunk(std::span(bytes.data(), n), "chunk 3 (geometry) at byte offset 4032"); },
+        ExitCode::kBadInput, {"chunk 3 (geometry) at byte offset 4032"});
 }
 
 class GeometryCorruption : public ::testing::Test {
@@ -162,8 +164,8 @@ TEST(LightTree, RoundTrip) {
     const layout::LightTreeHeader h = DecodeLightTreeHeader(bytes, "t");
     EXPECT_EQ(h.leaf_count, n);
     EXPECT_EQ(h.internal_count, n ? n - 1 : 0);
-    const std::uint32_t offs[] = {h.leaf_energy_offset,   h.leaf_position_offset, h.leaf_normal_offset,
-                                  h.node_energy_offset,   h.node_cone_offset,     h.node_bounds_offset,
+    const std::uint32_t offs[] = {h.leaf_energy_offset,   h.leaf_position_offset,   h.leaf_normal_offset,
+                                  h.node_energy_offset,   h.node_cone_offset,       h.node_bounds_offset,
                                   h.node_children_offset, h.node_leaf_count_offset, h.node_index_offset};
     for (std::uint32_t o : offs) EXPECT_EQ(o % 256, 0u);
     const LightTree d = DecodeLightTree(bytes, "t");
@@ -202,7 +204,8 @@ TEST(LightTree, LeafBounceRoundTripAndLayout) {
     const std::uint64_t index_end = h.node_index_offset + 8ull * (2 * n - 1);
     EXPECT_EQ(h.leaf_bounce_offset, (index_end + 255) / 256 * 256) << n;
     EXPECT_EQ(bytes.size(), h.leaf_bounce_offset + 4ull * n) << n;
-    for (std::uint32_t i = 0; i < n; ++i) EXPECT_EQ(LoadAt<std::uint32_t>(bytes, h.leaf_bounce_offset + 4 * i), i % 3);
+    for (std::uint32_t i = 0; i < n; ++i)
+      EXPECT_EQ(LoadAt<std::uint32_t>(bytes, h.leaf_bounce_offset + 4 * i), i % 3);
     // Everything before the new array is the 1.1 payload but for the flag and the offset word.
     auto head = std::vector<std::byte>(bytes.begin(), bytes.begin() + std::ptrdiff_t(index_end));
     StoreAt<std::uint32_t>(head, 12, 0);
@@ -226,7 +229,8 @@ TEST(LightTree, LeafBounceRoundTripAndLayout) {
 TEST(LightTree, LeafBounceRejections) {
   LightTree t = WithBounces(8);
   t.leaf_bounce.pop_back();
-  ExpectError([&] { ValidateLightTree(t, "where"); }, ExitCode::kBadInput, {"where", "7 leaf_bounce entries for 8"});
+  ExpectError([&] { ValidateLightTree(t, "where"); }, ExitCode::kBadInput,
+              {"where", "7 leaf_bounce entries for 8"});
   const std::vector<std::byte> bytes = EncodeLightTree(WithBounces(8));
   const std::uint32_t off = LoadAt<std::uint32_t>(bytes, 52);
   auto b = bytes;

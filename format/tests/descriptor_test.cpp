@@ -12,8 +12,12 @@ namespace {
 constexpr std::uint64_t Bit(int b) { return std::uint64_t{1} << b; }
 
 // Distinct patterns over the address bits and the state bits.
-const std::uint64_t kPatterns[] = {0, ~std::uint64_t{0}, 0x0123456789ABCDEFull, 0xFEDCBA9876543210ull,
-                                   0xAAAAAAAAAAAAAAAAull, 0x5555555555555555ull};
+const std::uint64_t kPatterns[] = {0,
+                                   ~std::uint64_t{0},
+                                   0x0123456789ABCDEFull,
+                                   0xFEDCBA9876543210ull,
+                                   0xAAAAAAAAAAAAAAAAull,
+                                   0x5555555555555555ull};
 
 TEST(Descriptor, LayoutConstantsMatchThePaper) {
   EXPECT_EQ(Descriptor::kAddressBits, 56);
@@ -94,8 +98,8 @@ TEST(Descriptor, AddressMaxAndMasking) {
 TEST(Descriptor, EveryBitBelongsToExactlyOneField) {
   for (int b = 0; b < 64; ++b) {
     const Descriptor d(Bit(b));
-    const int owners = (d.address() != 0) + d.cpu_write_locked() + d.gpu_write_locked() + d.io_locked() + d.resident() +
-                       (d.reserved() != 0);
+    const int owners = (d.address() != 0) + d.cpu_write_locked() + d.gpu_write_locked() + d.io_locked() +
+                       d.resident() + (d.reserved() != 0);
     EXPECT_EQ(owners, 1) << "bit " << b;
   }
 }

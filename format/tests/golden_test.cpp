@@ -41,7 +41,8 @@ TEST(Golden, ArchiveHeaderBytes) {
   ASSERT_EQ(b.size(), 24936u);  // 5 chunks: index at 24576, 5 x 72 bytes
   EXPECT_EQ(std::memcmp(b.data(), "OOCARCH\0\x01\x00\x02\x00\x05\x00\x00\x00", 16), 0);  // version 1.2
   // Offsets 32 and 40: file size 24936 = 0x6168, index offset 24576 = 0x6000.
-  EXPECT_EQ(std::memcmp(b.data() + 32, "\x68\x61\x00\x00\x00\x00\x00\x00\x00\x60\x00\x00\x00\x00\x00\x00", 16), 0);
+  EXPECT_EQ(
+      std::memcmp(b.data() + 32, "\x68\x61\x00\x00\x00\x00\x00\x00\x00\x60\x00\x00\x00\x00\x00\x00", 16), 0);
   EXPECT_EQ(std::memcmp(b.data() + 4032, "CHNK\x02\x00\x00\x00", 8), 0);  // first chunk header: materials
 }
 
@@ -93,7 +94,8 @@ void ExpectGoldenContents(const std::filesystem::path& path, std::uint16_t minor
   EXPECT_FALSE(t.has_leaf_bounce());  // the golden tree has none: its bytes are 1.1's
   EXPECT_EQ(t.internal_count(), 2u);
   EXPECT_EQ(t.root, 0u);
-  EXPECT_EQ(t.node_children, (std::vector<std::uint32_t>{LightLeafRef(0), 1, LightLeafRef(1), LightLeafRef(2)}));
+  EXPECT_EQ(t.node_children,
+            (std::vector<std::uint32_t>{LightLeafRef(0), 1, LightLeafRef(1), LightLeafRef(2)}));
   EXPECT_EQ(t.node_energy[0], 1.0f + 2.0f + 3.0f);
   EXPECT_EQ(t.leaf_position[3 * 2], 2.0f);
 
@@ -163,7 +165,8 @@ TEST(Golden, EveryTruncatedPrefixOfTheGoldenFilesIsRejected) {
   for (std::size_t n = 0; n < a.size(); n += 1)
     EXPECT_THROW(ArchiveReader::FromMemory(std::span(a.data(), n)), Error) << n;
   const std::vector<std::byte> g = test::ReadBytes(kGoldenGraph);
-  for (std::size_t n = 0; n < g.size(); ++n) EXPECT_THROW(GraphFromMemory(std::span(g.data(), n)), Error) << n;
+  for (std::size_t n = 0; n < g.size(); ++n)
+    EXPECT_THROW(GraphFromMemory(std::span(g.data(), n)), Error) << n;
 }
 
 TEST(Inspect, GoldenArchive) {
@@ -197,13 +200,15 @@ TEST(Inspect, GoldenArchive) {
   std::ostringstream text;
   PrintInspect(info, text);
   const std::string s = text.str();
-  for (const char* part : {"2 triangles in 1 chunk", "3 VPLs in 1 chunk", "main: 4x4, 16 samples, 2 submatrices",
-                           "format 1.2", "geometry", "manifest", "sample fields unknown"})
+  for (const char* part :
+       {"2 triangles in 1 chunk", "3 VPLs in 1 chunk", "main: 4x4, 16 samples, 2 submatrices", "format 1.2",
+        "geometry", "manifest", "sample fields unknown"})
     EXPECT_NE(s.find(part), std::string::npos) << part << "\n" << s;
 }
 
 TEST(Inspect, MissingArchiveIsBadInput) {
-  test::ExpectError([] { InspectArchive("/nonexistent/a.ooc"); }, ExitCode::kBadInput, {"/nonexistent/a.ooc"});
+  test::ExpectError([] { InspectArchive("/nonexistent/a.ooc"); }, ExitCode::kBadInput,
+                    {"/nonexistent/a.ooc"});
 }
 
 }  // namespace

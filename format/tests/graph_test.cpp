@@ -59,7 +59,8 @@ TEST(NodeId, Bits) {
 }
 
 TEST(NodeId, OverflowIsAResourceLimitNamingTheOption) {
-  ExpectError([] { MakeNodeId(0, 8192); }, ExitCode::kResourceLimit, {"more than 8192 mesh blocks: raise --block-bytes"});
+  ExpectError([] { MakeNodeId(0, 8192); }, ExitCode::kResourceLimit,
+              {"more than 8192 mesh blocks: raise --block-bytes"});
   ExpectError([] { MakeNodeId(524288, 0); }, ExitCode::kResourceLimit,
               {"more than 524288 submatrices: raise --device-budget"});
   ExpectError([] { MakeNodeId(0xFFFFFFFFu, 0xFFFFFFFFu); }, ExitCode::kResourceLimit, {"raise"});
@@ -113,15 +114,16 @@ TEST(GraphFile, RoundTripThroughFile) {
 }
 
 TEST(GraphFile, WriteFailureAndMissingFile) {
-  ExpectError([] { WriteGraphFile(BuildGraph(0, 0, {}), "/nonexistent-dir/g.oocg"); }, ExitCode::kWriteFailure,
-              {"/nonexistent-dir/g.oocg"});
+  ExpectError([] { WriteGraphFile(BuildGraph(0, 0, {}), "/nonexistent-dir/g.oocg"); },
+              ExitCode::kWriteFailure, {"/nonexistent-dir/g.oocg"});
   ExpectError([] { ReadGraphFile("/nonexistent/g.oocg"); }, ExitCode::kBadInput, {"cannot open graph file"});
 }
 
 TEST(GraphFile, EveryTruncatedPrefixRejected) {
   const std::vector<std::byte> bytes = EncodeGraphFile(RandomGraph(6, 5, 20, 3));
   for (std::size_t n = 0; n < bytes.size(); ++n)
-    ExpectError([&] { GraphFromMemory(std::span(bytes.data(), n), "t.oocg"); }, ExitCode::kBadInput, {"t.oocg: "});
+    ExpectError([&] { GraphFromMemory(std::span(bytes.data(), n), "t.oocg"); }, ExitCode::kBadInput,
+                {"t.oocg: "});
 }
 
 TEST(GraphFile, EveryFlippedByteRejected) {
@@ -205,7 +207,8 @@ TEST_F(GraphCorruption, HeaderFields) {
   auto b = bytes_;
   StoreAt<std::uint16_t>(b, 8, 2);
   Reseal(b);
-  ExpectError([&] { GraphFromMemory(b); }, ExitCode::kUnsupported, {"graph format version 2.0 is newer than this build"});
+  ExpectError([&] { GraphFromMemory(b); }, ExitCode::kUnsupported,
+              {"graph format version 2.0 is newer than this build"});
   b = bytes_;
   StoreAt<std::uint32_t>(b, 12, 1u << 9);
   Reseal(b);

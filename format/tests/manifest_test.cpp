@@ -38,15 +38,22 @@ TEST(Manifest, ShapeErrorsNameTheKey) {
       {[](nlohmann::json& m) { m.erase("version"); }, ExitCode::kBadInput, "\"version\""},
       {[](nlohmann::json& m) { m["version"] = 2; }, ExitCode::kUnsupported, "newer than this build"},
       {[](nlohmann::json& m) { m["scene"] = 3; }, ExitCode::kBadInput, "\"scene\""},
-      {[](nlohmann::json& m) { m["views"] = nlohmann::json::array({nlohmann::json{{"a", 1}}}); }, ExitCode::kBadInput, "views[0]"},
+      {[](nlohmann::json& m) {
+         m["views"] = nlohmann::json::array({nlohmann::json{{"a", 1}}});
+       },
+       ExitCode::kBadInput, "views[0]"},
       {[](nlohmann::json& m) { m.erase("views"); }, ExitCode::kBadInput, "\"views\""},
       {[](nlohmann::json& m) { m["views"][0]["name"] = ""; }, ExitCode::kBadInput, "\"name\""},
       {[](nlohmann::json& m) { m["views"].push_back(m["views"][0]); }, ExitCode::kBadInput, "used twice"},
       {[](nlohmann::json& m) { m["views"][0]["resolution"] = {4}; }, ExitCode::kBadInput, "\"resolution\""},
-      {[](nlohmann::json& m) { m["views"][0]["resolution"] = {0, 4}; }, ExitCode::kBadInput, "\"resolution\""},
+      {[](nlohmann::json& m) {
+         m["views"][0]["resolution"] = {0, 4};
+       },
+       ExitCode::kBadInput, "\"resolution\""},
       {[](nlohmann::json& m) { m["views"][0]["samples"] = -1; }, ExitCode::kBadInput, "\"samples\""},
       {[](nlohmann::json& m) { m["views"][0]["vertices"] = "2"; }, ExitCode::kBadInput, "\"vertices\""},
-      {[](nlohmann::json& m) { m["views"][0].erase("light_blocks"); }, ExitCode::kBadInput, "missing \"light_blocks\""},
+      {[](nlohmann::json& m) { m["views"][0].erase("light_blocks"); }, ExitCode::kBadInput,
+       "missing \"light_blocks\""},
       {[](nlohmann::json& m) { m["views"][0]["spp"] = 0; }, ExitCode::kBadInput, "views[0]: \"spp\""},
       {[](nlohmann::json& m) { m["views"][0]["view_chunk"] = -1; }, ExitCode::kBadInput,
        "views[0]: \"view_chunk\""},
@@ -64,7 +71,8 @@ TEST(Manifest, ShapeErrorsNameTheKey) {
   for (const Case& c : cases) {
     nlohmann::json m = test::MakeManifest();
     c.edit(m);
-    ExpectError([&] { ParseManifest(Bytes(m.dump()), "chunk 0 (manifest)"); }, c.code, {"chunk 0 (manifest)", c.what});
+    ExpectError([&] { ParseManifest(Bytes(m.dump()), "chunk 0 (manifest)"); }, c.code,
+                {"chunk 0 (manifest)", c.what});
   }
 }
 

@@ -1,6 +1,9 @@
 // Deterministic sample chunks for the format tests and for the golden-file generator.
 #pragma once
 
+#include <gtest/gtest.h>
+#include <unistd.h>
+
 #include <cmath>
 #include <cstdint>
 #include <cstring>
@@ -9,9 +12,6 @@
 #include <iterator>
 #include <string>
 #include <vector>
-
-#include <gtest/gtest.h>
-#include <unistd.h>
 
 #include "ooc/format/archive.h"
 #include "ooc/format/chunks.h"
@@ -136,7 +136,8 @@ inline LightTree MakeLightTree(std::uint32_t n) {
 
 inline std::vector<layout::Material> MakeMaterials() {
   layout::Material white{{0.8f, 0.8f, 0.8f}, 1.0f, {0, 0, 0}, 0, {0, 0, 0}, 0};
-  layout::Material lamp{{0.0f, 0.0f, 0.0f}, 1.0f, {0, 0, 0}, layout::kMaterialEmissive, {17.0f, 12.0f, 4.0f}, 0};
+  layout::Material lamp{{0.0f, 0.0f, 0.0f},   1.0f, {0, 0, 0}, layout::kMaterialEmissive,
+                        {17.0f, 12.0f, 4.0f}, 0};
   return {white, lamp};
 }
 
@@ -222,7 +223,8 @@ void ExpectError(F&& f, ExitCode code, std::initializer_list<std::string> parts 
     ADD_FAILURE() << "no ooc::Error thrown";
   } catch (const Error& e) {
     EXPECT_EQ(int(e.code()), int(code)) << e.what();
-    for (const std::string& p : parts) EXPECT_NE(std::string(e.what()).find(p), std::string::npos) << e.what() << "\n  missing: " << p;
+    for (const std::string& p : parts)
+      EXPECT_NE(std::string(e.what()).find(p), std::string::npos) << e.what() << "\n  missing: " << p;
   }
 }
 

@@ -1,8 +1,9 @@
 // The view chunk (kView, docs/format.md §1.10): both sample encodings round-trip, the one
 // without wo is 12 B per sample smaller and rebuilds wo from the eye, and the decoder rejects
 // every truncated prefix and every header that lies about the arrays' size.
-#include <gtest/gtest.h>
+#include "ooc/format/view_chunk.h"
 
+#include <gtest/gtest.h>
 #include <unistd.h>
 
 #include <cmath>
@@ -13,7 +14,6 @@
 
 #include "ooc/format/archive.h"
 #include "ooc/format/error.h"
-#include "ooc/format/view_chunk.h"
 
 namespace ooc {
 namespace {
@@ -84,7 +84,8 @@ TEST(ViewChunk, FullEncodingRoundTripsBitForBit) {
       EXPECT_EQ(std::memcmp(d.samples.data(), v.samples.data(), n * sizeof(layout::SurfaceSample)), 0) << n;
     }
     ASSERT_EQ(d.submatrices.size(), 3u);
-    EXPECT_EQ(std::memcmp(d.submatrices.data(), v.submatrices.data(), 3 * sizeof(layout::SubmatrixRecord)), 0);
+    EXPECT_EQ(std::memcmp(d.submatrices.data(), v.submatrices.data(), 3 * sizeof(layout::SubmatrixRecord)),
+              0);
     EXPECT_EQ(EncodeViewChunk(d), bytes) << n;  // and back to the same bytes
   }
 }
@@ -104,7 +105,8 @@ TEST(ViewChunk, EncodingWithoutWoRoundTripsAndRebuildsWoFromTheEye) {
       EXPECT_EQ(a.weight, b.weight) << i;
       for (int k = 0; k < 3; ++k) EXPECT_NEAR(a.wo[k], b.wo[k], 1e-6f) << i;
     }
-    EXPECT_EQ(std::memcmp(d.submatrices.data(), v.submatrices.data(), 3 * sizeof(layout::SubmatrixRecord)), 0);
+    EXPECT_EQ(std::memcmp(d.submatrices.data(), v.submatrices.data(), 3 * sizeof(layout::SubmatrixRecord)),
+              0);
     EXPECT_EQ(EncodeViewChunk(d), bytes) << n;
   }
 }
@@ -123,8 +125,10 @@ TEST(ViewChunk, LeavingOutWoSavesTwelveBytesPerSample) {
   const std::size_t compact = EncodeViewChunk(MakeView(1001, true)).size();
   EXPECT_LE(full - compact, 12u * 1001 + 256);
   EXPECT_GE(full - compact + 256, 12u * 1001);
-  EXPECT_EQ(StoredSampleFields(0), (std::vector<std::string>{"position", "material", "normal", "pixel", "wo", "weight"}));
-  EXPECT_EQ(StoredSampleFields(kViewOmitsWo), (std::vector<std::string>{"position", "material", "normal", "pixel", "weight"}));
+  EXPECT_EQ(StoredSampleFields(0),
+            (std::vector<std::string>{"position", "material", "normal", "pixel", "wo", "weight"}));
+  EXPECT_EQ(StoredSampleFields(kViewOmitsWo),
+            (std::vector<std::string>{"position", "material", "normal", "pixel", "weight"}));
 }
 
 TEST(ViewChunk, EveryTruncatedPrefixAndEveryExtensionIsRejected) {
@@ -240,7 +244,8 @@ TEST(ViewChunk, EncoderPreconditionsAreBugs) {
 // Format 1.1 defines required feature bit 0 for archives with such a view; a writer sets it on
 // request and the reader accepts it.
 TEST(ViewChunk, ArchiveRequiresTheFeatureBitForViewsWithoutWo) {
-  const auto path = std::filesystem::temp_directory_path() / ("ooc_view_chunk_test_" + std::to_string(::getpid()) + ".ooc");
+  const auto path =
+      std::filesystem::temp_directory_path() / ("ooc_view_chunk_test_" + std::to_string(::getpid()) + ".ooc");
   {
     ArchiveWriter w = ArchiveWriter::Create(path);
     w.AddChunk(ChunkKind::kView, 0, EncodeViewChunk(MakeView(10, true)), 10);

@@ -110,7 +110,8 @@ VplKey Vpl(const LightTree& t, std::uint32_t leaf) {
 class CornellArchive : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
-    dir_ = new fs::path(fs::path(::testing::TempDir()) / ("ooc_build_test_" + std::to_string(::getpid()) + "_cornell"));
+    dir_ = new fs::path(fs::path(::testing::TempDir()) /
+                        ("ooc_build_test_" + std::to_string(::getpid()) + "_cornell"));
     fs::remove_all(*dir_);
     fs::create_directories(*dir_);
     archive_ = new fs::path(*dir_ / "cb.ooc");
@@ -148,8 +149,8 @@ TEST_F(CornellArchive, InspectShowsSeveralChunksOfEachKindAndSeveralSubmatrices)
   EXPECT_GT(v["light_blocks"].get<std::uint64_t>(), 1u);
   EXPECT_GT(v["mesh_blocks"].get<std::uint64_t>(), 1u);
   EXPECT_GE(v["vertices"].get<std::uint64_t>(), v["submatrices"].get<std::uint64_t>());
-  for (const char* kind : {"manifest", "materials", "geometry", "lights", "top_level_bvh", "top_level_light_tree", "view",
-                           "mesh_block", "light_block"})
+  for (const char* kind : {"manifest", "materials", "geometry", "lights", "top_level_bvh",
+                           "top_level_light_tree", "view", "mesh_block", "light_block"})
     EXPECT_TRUE(info["chunks_by_kind"].contains(kind)) << kind;
   EXPECT_EQ(info["chunks_by_kind"]["light_block"]["chunks"], v["light_blocks"]);
   EXPECT_EQ(info["chunks_by_kind"]["mesh_block"]["chunks"], v["mesh_blocks"]);
@@ -213,7 +214,8 @@ TEST_F(CornellArchive, GraphLightBlocksAndMeshBlocksAreConsistent) {
       const std::uint32_t b = NodeIdMeshBlock(id);
       ASSERT_LT(b, graph.mesh_block_count);
       const auto ms = graph.MeshBlockVertices(b);
-      EXPECT_TRUE(std::binary_search(ms.begin(), ms.end(), id)) << "vertex " << id << " missing from mesh order";
+      EXPECT_TRUE(std::binary_search(ms.begin(), ms.end(), id))
+          << "vertex " << id << " missing from mesh order";
       // The empty block stands alone: a submatrix with no potential occluder has one vertex.
       if (blocks[b].chunks.empty()) {
         EXPECT_EQ(vs.size(), 1u);
@@ -251,7 +253,8 @@ TEST_F(CornellArchive, GraphLightBlocksAndMeshBlocksAreConsistent) {
       EXPECT_EQ(t.node_leaf_count[0], t.leaf_count());
     }
   }
-  for (std::size_t b = 0; b < trees.size(); ++b) EXPECT_GT(block_used[b], 0) << "light block " << b << " unused";
+  for (std::size_t b = 0; b < trees.size(); ++b)
+    EXPECT_GT(block_used[b], 0) << "light block " << b << " unused";
 }
 
 // The samples cover each pixel at most spp times; the submatrices tile the matrix: every
@@ -323,14 +326,16 @@ TEST_F(CornellArchive, SubmatricesCoverEverySampleVplPairOnce) {
   std::vector<std::vector<std::uint32_t>> over(cuts.size() - 1);
   for (const auto& m : view.submatrices) {
     const auto lo = std::lower_bound(cuts.begin(), cuts.end(), m.sample_first) - cuts.begin();
-    const auto hi = std::lower_bound(cuts.begin(), cuts.end(), m.sample_first + m.sample_count) - cuts.begin();
+    const auto hi =
+        std::lower_bound(cuts.begin(), cuts.end(), m.sample_first + m.sample_count) - cuts.begin();
     for (auto k = lo; k < hi; ++k) over[k].push_back(m.light_block);
   }
   for (std::size_t k = 0; k < over.size(); ++k) {
     std::vector<std::uint32_t> got;
     for (std::uint32_t b : over[k]) got.insert(got.end(), block_vpls[b].begin(), block_vpls[b].end());
     std::sort(got.begin(), got.end());
-    ASSERT_EQ(got, all) << "samples [" << cuts[k] << ", " << cuts[k + 1] << ") are not covered by every VPL exactly once";
+    ASSERT_EQ(got, all) << "samples [" << cuts[k] << ", " << cuts[k + 1]
+                        << ") are not covered by every VPL exactly once";
   }
 }
 
@@ -377,7 +382,8 @@ TEST_F(CornellArchive, JsonSummaryHasCountsBytesAndSecondsPerStep) {
   ASSERT_TRUE(s.contains("time_s"));
   const nlohmann::json& t = s["time_s"];
   double steps = 0;
-  for (const char* step : {"import", "geometry", "lights", "samples", "cluster_samples", "partition", "pack", "write"}) {
+  for (const char* step :
+       {"import", "geometry", "lights", "samples", "cluster_samples", "partition", "pack", "write"}) {
     ASSERT_TRUE(t.contains(step)) << step;
     ASSERT_TRUE(t[step].is_number()) << step;
     EXPECT_GE(t[step].get<double>(), 0.0) << step;
@@ -399,7 +405,7 @@ TEST_F(CornellArchive, JsonSummaryHasCountsBytesAndSecondsPerStep) {
   EXPECT_EQ(s["geometry"]["triangles"], info["geometry"]["triangles"]);
   EXPECT_EQ(s["geometry"]["chunks"], info["geometry"]["chunks"]);
   EXPECT_GE(s["geometry"]["references"].get<std::uint64_t>(), 36u);  // spatial splits only add references
-  EXPECT_EQ(s["geometry"]["sort_runs"].get<std::uint64_t>(), 0u);     // 36 triangles fit in memory
+  EXPECT_EQ(s["geometry"]["sort_runs"].get<std::uint64_t>(), 0u);    // 36 triangles fit in memory
   EXPECT_EQ(s["lights"]["vpls"], info["lights"]["vpls"]);
   EXPECT_EQ(s["lights"]["chunks"], info["lights"]["chunks"]);
   EXPECT_GT(s["lights"]["paths"].get<std::uint64_t>(), 0u);
@@ -458,12 +464,14 @@ TEST_F(BuildTest, LightChunkCacheSizeDoesNotChangeTheArchive) {
   // same time) and never evicts; the tiny one evicts and reloads.
   EXPECT_GE(a["lights"]["cache"]["loads"].get<std::uint64_t>(), a["lights"]["chunks"].get<std::uint64_t>());
   EXPECT_EQ(a["lights"]["cache"]["evictions"], 0u);
-  EXPECT_GT(b["lights"]["cache"]["loads"].get<std::uint64_t>(), a["lights"]["cache"]["loads"].get<std::uint64_t>());
+  EXPECT_GT(b["lights"]["cache"]["loads"].get<std::uint64_t>(),
+            a["lights"]["cache"]["loads"].get<std::uint64_t>());
   EXPECT_GT(b["lights"]["cache"]["evictions"].get<std::uint64_t>(), 0u);
   const auto bytes = ReadBytes(dir_ / "large" / "cb.ooc");
   ASSERT_GT(bytes.size(), 4096u);
   EXPECT_TRUE(bytes == ReadBytes(dir_ / "tiny" / "cb.ooc")) << "archives differ";
-  EXPECT_TRUE(ReadBytes(GraphPath(dir_ / "large" / "cb.ooc")) == ReadBytes(GraphPath(dir_ / "tiny" / "cb.ooc")))
+  EXPECT_TRUE(ReadBytes(GraphPath(dir_ / "large" / "cb.ooc")) ==
+              ReadBytes(GraphPath(dir_ / "tiny" / "cb.ooc")))
       << "graph files differ";
 }
 
@@ -480,8 +488,8 @@ TEST_F(BuildTest, StreamedImportGivesTheSameArchiveAsInMemory) {
     constexpr int kN = 40;  // kN x kN quads on the back wall, slightly in front of it
     for (int j = 0; j <= kN; ++j)
       for (int i = 0; i <= kN; ++i)
-        obj << "v " << -0.8 + 1.6 * i / kN << " " << -0.8 + 1.6 * j / kN << " " << -0.9 + 0.01 * ((i * 7 + j * 3) % 5)
-            << "\n";
+        obj << "v " << -0.8 + 1.6 * i / kN << " " << -0.8 + 1.6 * j / kN << " "
+            << -0.9 + 0.01 * ((i * 7 + j * 3) % 5) << "\n";
     const int first = -(kN + 1) * (kN + 1);  // relative index of the panel's first vertex
     for (int j = 0; j < kN; ++j)
       for (int i = 0; i < kN; ++i) {
@@ -511,7 +519,8 @@ TEST_F(BuildTest, StreamedImportGivesTheSameArchiveAsInMemory) {
   const auto bytes = ReadBytes(dir_ / "streamed" / "cb.ooc");
   ASSERT_GT(bytes.size(), 4096u);
   EXPECT_TRUE(bytes == ReadBytes(dir_ / "memory" / "cb.ooc")) << "archives differ";
-  EXPECT_TRUE(ReadBytes(GraphPath(dir_ / "streamed" / "cb.ooc")) == ReadBytes(GraphPath(dir_ / "memory" / "cb.ooc")))
+  EXPECT_TRUE(ReadBytes(GraphPath(dir_ / "streamed" / "cb.ooc")) ==
+              ReadBytes(GraphPath(dir_ / "memory" / "cb.ooc")))
       << "graph files differ";
   // The triangle file went with the scratch directory.
   EXPECT_EQ(Listing(dir_ / "streamed"), (std::set<std::string>{"cb.ooc", "cb.ooc.main.oocg"}));
@@ -593,22 +602,23 @@ void WriteTiledBox(const fs::path& obj, int grid) {
   std::ofstream out(obj);
   out << "mtllib tiles.mtl\n";
   int v = 0;
-  auto quad = [&](float x0, float y0, float z0, float dx0, float dy0, float dz0, float dx1, float dy1, float dz1) {
+  auto quad = [&](float x0, float y0, float z0, float dx0, float dy0, float dz0, float dx1, float dy1,
+                  float dz1) {
     out << "v " << x0 << " " << y0 << " " << z0 << "\n";
     out << "v " << x0 + dx0 << " " << y0 + dy0 << " " << z0 + dz0 << "\n";
     out << "v " << x0 + dx0 + dx1 << " " << y0 + dy0 + dy1 << " " << z0 + dz0 + dz1 << "\n";
     out << "v " << x0 + dx1 << " " << y0 + dy1 << " " << z0 + dz1 << "\n";
-    out << "f " << v + 1 << " " << v + 2 << " " << v + 3 << "\nf " << v + 1 << " " << v + 3 << " " << v + 4 << "\n";
+    out << "f " << v + 1 << " " << v + 2 << " " << v + 3 << "\nf " << v + 1 << " " << v + 3 << " " << v + 4
+        << "\n";
     v += 4;
   };
   out << "usemtl white\n";
-  quad(-1, -1, -1, 0, 0, 2, 2, 0, 0);   // floor
-  quad(-1, -1, -1, 0, 2, 0, 0, 0, 2);   // left wall
-  quad(1, -1, -1, 0, 0, 2, 0, 2, 0);    // right wall
+  quad(-1, -1, -1, 0, 0, 2, 2, 0, 0);  // floor
+  quad(-1, -1, -1, 0, 2, 0, 0, 0, 2);  // left wall
+  quad(1, -1, -1, 0, 0, 2, 0, 2, 0);   // right wall
   const float step = 2.0f / float(grid);
   for (int y = 0; y < grid; ++y)  // back wall, as separate tiles
-    for (int x = 0; x < grid; ++x)
-      quad(-1 + x * step, -1 + y * step, -1, step, 0, 0, 0, step, 0);
+    for (int x = 0; x < grid; ++x) quad(-1 + x * step, -1 + y * step, -1, step, 0, 0, 0, step, 0);
   out << "usemtl light\n";
   quad(-0.25f, 0.99f, -0.25f, 0.5f, 0, 0, 0, 0, 0.5f);  // facing down
 }

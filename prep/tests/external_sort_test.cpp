@@ -2,6 +2,8 @@
 // failure paths and peak memory against the budget.
 #include "ooc/prep/geometry/external_sort.h"
 
+#include <gtest/gtest.h>
+#include <malloc.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -11,9 +13,6 @@
 #include <fstream>
 #include <random>
 #include <string>
-
-#include <gtest/gtest.h>
-#include <malloc.h>
 
 #if defined(__SANITIZE_ADDRESS__)
 #define OOC_TEST_ASAN 1
@@ -39,7 +38,8 @@ static_assert(sizeof(Record) == 48);
 class TempDir {
  public:
   TempDir() {
-    path_ = fs::temp_directory_path() / ("ooc-sort-test-" + std::to_string(::getpid()) + "-" + std::to_string(counter_++));
+    path_ = fs::temp_directory_path() /
+            ("ooc-sort-test-" + std::to_string(::getpid()) + "-" + std::to_string(counter_++));
     fs::create_directories(path_);
   }
   ~TempDir() {
@@ -47,7 +47,9 @@ class TempDir {
     fs::remove_all(path_, ec);
   }
   const fs::path& path() const { return path_; }
-  std::size_t FileCount() const { return std::size_t(std::distance(fs::directory_iterator(path_), fs::directory_iterator())); }
+  std::size_t FileCount() const {
+    return std::size_t(std::distance(fs::directory_iterator(path_), fs::directory_iterator()));
+  }
 
  private:
   static inline int counter_ = 0;
@@ -172,7 +174,8 @@ TEST(ExternalSort, FilesAreRemovedWhenTheSinkThrows) {
     EXPECT_GT(dir.FileCount(), 0u);
     EXPECT_THROW(sorter.Finish([](std::uint64_t key, const Record&) {
       if (key == 100) throw std::runtime_error("sink failed");
-    }), std::runtime_error);
+    }),
+                 std::runtime_error);
   }
   EXPECT_EQ(dir.FileCount(), 0u);
 }
@@ -236,12 +239,14 @@ TEST(ExternalSort, EightTimesTheBudgetKeepsPeakRssNearTheBudget) {
   EXPECT_GT(report.outcome.runs, 1u);
   EXPECT_EQ(report.outcome.runs, 8u);
   EXPECT_EQ(dir.FileCount(), 0u);
-  if (!report.reset_ok) GTEST_SKIP() << "cannot reset the peak RSS (/proc/self/clear_refs); sort checked, RSS not";
+  if (!report.reset_ok)
+    GTEST_SKIP() << "cannot reset the peak RSS (/proc/self/clear_refs); sort checked, RSS not";
 #ifdef OOC_TEST_ASAN
   GTEST_SKIP() << "AddressSanitizer's shadow memory and quarantine inflate RSS; sort checked, RSS not";
 #endif
   std::printf("[ external sort ] %llu MiB input, %llu MiB budget: peak RSS growth %.2f MiB\n",
-              (unsigned long long)(kInputBytes >> 20), (unsigned long long)(kBudget >> 20), report.growth_kib / 1024.0);
+              (unsigned long long)(kInputBytes >> 20), (unsigned long long)(kBudget >> 20),
+              report.growth_kib / 1024.0);
   EXPECT_LT(report.growth_kib * 1024, kBudget + kSlackBytes);
   // And it did use memory of the budget's order (the measurement is not vacuous).
   EXPECT_GT(report.growth_kib * 1024, kBudget / 2);

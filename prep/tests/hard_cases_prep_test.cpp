@@ -80,7 +80,8 @@ TEST(HardCasesLightTree, EnergiesOverSixteenDecadesSumLikeDouble) {
   EXPECT_NEAR(t.node_energy[0], total, 1e-7 * total);
   // A subtree made only of the tiny ones keeps its tiny energy (no absorption by big ones).
   double smallest = 1e30;
-  for (std::uint32_t j = 0; j < t.internal_count(); ++j) smallest = std::min<double>(smallest, t.node_energy[3 * j]);
+  for (std::uint32_t j = 0; j < t.internal_count(); ++j)
+    smallest = std::min<double>(smallest, t.node_energy[3 * j]);
   EXPECT_LT(smallest, 1e-6);
 }
 
@@ -126,7 +127,8 @@ TEST(HardCasesLightTree, CoincidentGroupsAndZeroEnergyClusters) {
   // Some internal node is a zero-size cluster.
   bool zero_size = false;
   for (std::uint32_t j = 0; j < t.internal_count() && !zero_size; ++j)
-    zero_size = t.node_bounds[6 * j] == t.node_bounds[6 * j + 3] && t.node_bounds[6 * j + 1] == t.node_bounds[6 * j + 4];
+    zero_size = t.node_bounds[6 * j] == t.node_bounds[6 * j + 3] &&
+                t.node_bounds[6 * j + 1] == t.node_bounds[6 * j + 4];
   EXPECT_TRUE(zero_size);
 }
 
@@ -151,7 +153,8 @@ void ExpectConservative(const Bounds3& a, const Bounds3& b, const char* label) {
     for (int c = 0; c < 8; ++c)
       p.push_back({double((c & 1) ? x.hi[0] : x.lo[0]), double((c & 2) ? x.hi[1] : x.lo[1]),
                    double((c & 4) ? x.hi[2] : x.lo[2])});
-    p.push_back({0.5 * (double(x.lo[0]) + x.hi[0]), 0.5 * (double(x.lo[1]) + x.hi[1]), 0.5 * (double(x.lo[2]) + x.hi[2])});
+    p.push_back({0.5 * (double(x.lo[0]) + x.hi[0]), 0.5 * (double(x.lo[1]) + x.hi[1]),
+                 0.5 * (double(x.lo[2]) + x.hi[2])});
     return p;
   };
   int checked = 0;
@@ -182,23 +185,27 @@ TEST(HardCasesShaft, TouchingFlatAndUlpApartBoxesAreConservative) {
   for (float o : {0.0f, 1e6f, -3.7e5f}) {
     const float s = o == 0.0f ? 1.0f : 64.0f;  // keep the boxes resolvable at 1e6 (ulp 0.0625)
     // Corner-touching cubes.
-    ExpectConservative(Box(o, o, o, o + s, o + s, o + s), Box(o + s, o + s, o + s, o + 2 * s, o + 2 * s, o + 2 * s),
-                       "corner touching");
+    ExpectConservative(Box(o, o, o, o + s, o + s, o + s),
+                       Box(o + s, o + s, o + s, o + 2 * s, o + 2 * s, o + 2 * s), "corner touching");
     // Edge-touching cubes.
     ExpectConservative(Box(o, o, o, o + s, o + s, o + s), Box(o + s, o + s, o, o + 2 * s, o + 2 * s, o + s),
                        "edge touching");
     // Perpendicular flat boxes sharing an edge (an L), and two parallel flat boxes stacked.
-    ExpectConservative(Box(o, o, o, o + s, o + s, o), Box(o + s, o, o, o + s, o + s, o + s), "L of flat boxes");
-    ExpectConservative(Box(o, o, o, o + s, o + s, o), Box(o + 0.5f * s, o + 0.5f * s, o + s, o + 2 * s, o + 2 * s, o + s),
+    ExpectConservative(Box(o, o, o, o + s, o + s, o), Box(o + s, o, o, o + s, o + s, o + s),
+                       "L of flat boxes");
+    ExpectConservative(Box(o, o, o, o + s, o + s, o),
+                       Box(o + 0.5f * s, o + 0.5f * s, o + s, o + 2 * s, o + 2 * s, o + s),
                        "parallel flat boxes");
     // Flat boxes: a segment (two flat axes) against a face.
-    ExpectConservative(Box(o, o, o, o + s, o, o), Box(o, o + s, o + s, o + s, o + 2 * s, o + s), "segment vs face");
+    ExpectConservative(Box(o, o, o, o + s, o, o), Box(o, o + s, o + s, o + s, o + 2 * s, o + s),
+                       "segment vs face");
     // Boxes whose faces differ by one ulp: nearly-degenerate connecting planes.
     const float e = std::nextafter(o + s, 3.4e38f);
     ExpectConservative(Box(o, o, o, o + s, o + s, o + s), Box(e, o, o, o + 2 * s, e, e), "one ulp apart");
     ExpectConservative(Box(o, o, o, o + s, o + s, o + s), Box(o, e, o, e, o + 3 * s, o + s), "one ulp wider");
     // Overlapping boxes that share a face plane and overlap in a thin sliver.
-    ExpectConservative(Box(o, o, o, o + s, o + s, o + s), Box(std::nextafter(o + s, -3.4e38f), o, o, o + 3 * s, o + s, o + 2 * s),
+    ExpectConservative(Box(o, o, o, o + s, o + s, o + s),
+                       Box(std::nextafter(o + s, -3.4e38f), o, o, o + 3 * s, o + s, o + 2 * s),
                        "sliver overlap");
   }
 }

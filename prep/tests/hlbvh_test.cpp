@@ -2,6 +2,7 @@
 // (geometry_chunks.h).
 #include "ooc/prep/geometry/hlbvh.h"
 
+#include <gtest/gtest.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -12,8 +13,6 @@
 #include <random>
 #include <string>
 #include <vector>
-
-#include <gtest/gtest.h>
 
 #include "ooc/format/error.h"
 #include "ooc/prep/geometry/geometry_chunks.h"
@@ -134,7 +133,8 @@ TEST(Hlbvh, IdenticalFlatAndHugeBoxes) {
   CheckTopLevel(ConstructHighLevelHlbvh(same), same);
   EXPECT_LE(CheckTopLevel(ConstructHighLevelHlbvh(same), same), 12);  // balanced despite ties
   std::vector<Bounds3> mixed;
-  for (int i = 0; i < 200; ++i) mixed.push_back(MakeBox(1e30 * (i % 7 - 3), 1e-30 * i, 1e6 + i, 1e29, 1e-31, 0.5));
+  for (int i = 0; i < 200; ++i)
+    mixed.push_back(MakeBox(1e30 * (i % 7 - 3), 1e-30 * i, 1e6 + i, 1e29, 1e-31, 0.5));
   mixed.push_back(Bounds3{});  // an empty box among them
   CheckTopLevel(ConstructHighLevelHlbvh(mixed), mixed);
 }
@@ -161,7 +161,8 @@ Scene MakeScene(std::size_t n, std::uint32_t seed) {
 
 class TempDir {
  public:
-  TempDir() : path_(std::filesystem::temp_directory_path() / ("ooc-geom-test-" + std::to_string(::getpid()))) {
+  TempDir()
+      : path_(std::filesystem::temp_directory_path() / ("ooc-geom-test-" + std::to_string(::getpid()))) {
     std::filesystem::create_directories(path_);
   }
   ~TempDir() {
@@ -181,28 +182,30 @@ struct Streamed {
   std::size_t split_refs = 0;
 };
 
-GeometryStageResult RunStage(const Scene& scene, std::uint64_t chunk, std::uint64_t budget, const TempDir& dir,
-                        Streamed& streamed) {
-  return BuildGeometryChunks(scene, chunk, budget, dir.path(), [&](std::uint32_t index, const GeometryChunk& c) {
-    streamed.indices.push_back(index);
-    std::vector<std::uint32_t> ids;
-    for (const layout::Triangle& t : c.triangles) ids.push_back(t.prim_id);
-    streamed.prim_ids.push_back(ids);
-    streamed.bounds.push_back(c.bounds);
-    streamed.split_refs += c.refs.size() - c.triangles.size();
-    // The chunk's own SBVH is valid enough to reach every triangle.
-    std::vector<int> seen(c.triangles.size(), 0);
-    for (std::uint32_t r : c.refs) seen[r] = 1;
-    EXPECT_EQ(std::count(seen.begin(), seen.end(), 1), std::ptrdiff_t(c.triangles.size()));
-    // Flags follow the material.
-    for (const layout::Triangle& t : c.triangles) {
-      const std::uint32_t want = t.material == 0 ? 0u
-                                 : t.material == 1 ? layout::kTriangleEmissive
-                                                   : layout::kTriangleEmissive | layout::kTriangleDoubleSidedEmitter;
-      EXPECT_EQ(t.flags, want);
-      EXPECT_EQ(t.material, t.prim_id % 3);
-    }
-  });
+GeometryStageResult RunStage(const Scene& scene, std::uint64_t chunk, std::uint64_t budget,
+                             const TempDir& dir, Streamed& streamed) {
+  return BuildGeometryChunks(
+      scene, chunk, budget, dir.path(), [&](std::uint32_t index, const GeometryChunk& c) {
+        streamed.indices.push_back(index);
+        std::vector<std::uint32_t> ids;
+        for (const layout::Triangle& t : c.triangles) ids.push_back(t.prim_id);
+        streamed.prim_ids.push_back(ids);
+        streamed.bounds.push_back(c.bounds);
+        streamed.split_refs += c.refs.size() - c.triangles.size();
+        // The chunk's own SBVH is valid enough to reach every triangle.
+        std::vector<int> seen(c.triangles.size(), 0);
+        for (std::uint32_t r : c.refs) seen[r] = 1;
+        EXPECT_EQ(std::count(seen.begin(), seen.end(), 1), std::ptrdiff_t(c.triangles.size()));
+        // Flags follow the material.
+        for (const layout::Triangle& t : c.triangles) {
+          const std::uint32_t want = t.material == 0 ? 0u
+                                     : t.material == 1
+                                         ? layout::kTriangleEmissive
+                                         : layout::kTriangleEmissive | layout::kTriangleDoubleSidedEmitter;
+          EXPECT_EQ(t.flags, want);
+          EXPECT_EQ(t.material, t.prim_id % 3);
+        }
+      });
 }
 
 TEST(Hlbvh, GeometryChunksOfAScene) {
@@ -241,7 +244,8 @@ TEST(Hlbvh, GeometryChunksOfAScene) {
 
   // The same scene under a budget that forces an external sort gives identical chunks.
   Streamed s2;
-  const std::uint64_t tight = 500 * kChunkBytesPerTriangle + ExternalSorter<layout::Triangle>::kMinBudgetBytes;
+  const std::uint64_t tight =
+      500 * kChunkBytesPerTriangle + ExternalSorter<layout::Triangle>::kMinBudgetBytes;
   const GeometryStageResult r2 = RunStage(scene, 500, tight, dir, s2);
   EXPECT_GT(r2.sort_runs, 1u);
   EXPECT_EQ(s2.prim_ids, s.prim_ids);

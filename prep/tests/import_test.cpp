@@ -744,7 +744,6 @@ TEST_F(ImportTest, GltfTexturesWarnOnce) {
   EXPECT_FLOAT_EQ(s.materials.at(s.triangles[0].material).diffuse[1], 0.25f);  // factors still used
 }
 
-
 // ---------------------------------------------------------------------------------------------
 // Streamed import: ImportSceneStreamed writes the triangles to a file and must give
 // exactly ImportScene's scene, bit for bit, through the accessors downstream code uses.
@@ -769,8 +768,9 @@ std::uint64_t ExpectStreamedMatches(const fs::path& p) {
     EXPECT_EQ(streamed.stats.dropped_degenerate, memory.stats.dropped_degenerate) << p;
     EXPECT_EQ(streamed.material_names, memory.material_names) << p;
     EXPECT_EQ(streamed.materials.size(), memory.materials.size()) << p;
-    EXPECT_EQ(0, std::memcmp(streamed.materials.data(), memory.materials.data(),
-                             std::min(streamed.materials.size(), memory.materials.size()) * sizeof(layout::Material)))
+    EXPECT_EQ(0, std::memcmp(
+                     streamed.materials.data(), memory.materials.data(),
+                     std::min(streamed.materials.size(), memory.materials.size()) * sizeof(layout::Material)))
         << p;
     EXPECT_EQ(streamed.lights.size(), memory.lights.size()) << p;
     EXPECT_EQ(streamed.camera.has_value(), memory.camera.has_value()) << p;
@@ -804,33 +804,38 @@ TEST_F(ImportTest, StreamedImportMatchesInMemoryImport) {
     for (const char* name : {"materials.obj", "missing_mtl.obj", "nan_vertex.obj", "out_of_range.obj",
                              "degenerate.obj", "quad_ascii.ply"}) {
       fs::copy_file(kData / name, dir_ / name);
-      if (std::string(name) == "materials.obj") fs::copy_file(kData / "materials.mtl", dir_ / "materials.mtl");
+      if (std::string(name) == "materials.obj")
+        fs::copy_file(kData / "materials.mtl", dir_ / "materials.mtl");
       EXPECT_GT(ExpectStreamedMatches(dir_ / name), 0u) << name;
     }
     // Every index form, relative indices, normals, continued lines.
-    EXPECT_EQ(ExpectStreamedMatches(Write("forms.obj",
-                                          "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nvn 0 0 2\nvn 0 0 -1\n"
-                                          "f 1 2 3\nf 1//1 2//1 3//1\nf 1/1/2 2/2/2 3/3/2 4/1/2\nf -4 -3 -2 -1\n"
-                                          "f 1//1 2 3\nf 1 2 \\\n 3\n")),
-              8u);
+    EXPECT_EQ(
+        ExpectStreamedMatches(Write("forms.obj",
+                                    "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nvn 0 0 2\nvn 0 0 -1\n"
+                                    "f 1 2 3\nf 1//1 2//1 3//1\nf 1/1/2 2/2/2 3/3/2 4/1/2\nf -4 -3 -2 -1\n"
+                                    "f 1//1 2 3\nf 1 2 \\\n 3\n")),
+        8u);
     // Faces that name vertices defined after them (pass 1 of the OBJ import reads all vertices
     // first), materials numbered by first usemtl although faces use them in another order, an
     // undefined material, faces before any usemtl (the default material), an emitter.
     Write("order.mtl", "newmtl lamp\nKe 4 4 4\nnewmtl wall\nKd 0.5 0.5 0.5\n");
-    EXPECT_EQ(ExpectStreamedMatches(Write("order.obj",
-                                          "mtllib order.mtl\nf 1 2 3\nusemtl wall\nusemtl lamp\nusemtl ghost\n"
-                                          "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 2 4\nusemtl wall\nf 1 3 4\n"
-                                          "usemtl ghost\nf 2 3 4\nusemtl lamp\nf 4 3 2 1\nf 1 2 9\n")),
-              6u);
+    EXPECT_EQ(
+        ExpectStreamedMatches(Write("order.obj",
+                                    "mtllib order.mtl\nf 1 2 3\nusemtl wall\nusemtl lamp\nusemtl ghost\n"
+                                    "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 2 4\nusemtl wall\nf 1 3 4\n"
+                                    "usemtl ghost\nf 2 3 4\nusemtl lamp\nf 4 3 2 1\nf 1 2 9\n")),
+        6u);
     // PLY faces before the vertex element wait for the vertices.
-    EXPECT_EQ(ExpectStreamedMatches(Write("late.ply",
-                                          "ply\nformat ascii 1.0\nelement face 2\nproperty list uchar int "
-                                          "vertex_indices\nelement vertex 4\nproperty float x\nproperty float y\n"
-                                          "property float z\nend_header\n3 0 1 2\n4 0 1 2 3\n"
-                                          "0 0 0\n1 0 0\n1 1 0\n0 1 0\n")),
-              3u);
+    EXPECT_EQ(
+        ExpectStreamedMatches(Write("late.ply",
+                                    "ply\nformat ascii 1.0\nelement face 2\nproperty list uchar int "
+                                    "vertex_indices\nelement vertex 4\nproperty float x\nproperty float y\n"
+                                    "property float z\nend_header\n3 0 1 2\n4 0 1 2 3\n"
+                                    "0 0 0\n1 0 0\n1 1 0\n0 1 0\n")),
+        3u);
     // glTF: transforms, instancing and lights of the quad scene.
-    EXPECT_GT(ExpectStreamedMatches(Write("quad.glb", Glb(QuadGltf(R"({"byteLength": 108})"), QuadBuffer()))), 0u);
+    EXPECT_GT(ExpectStreamedMatches(Write("quad.glb", Glb(QuadGltf(R"({"byteLength": 108})"), QuadBuffer()))),
+              0u);
   });
   // The material order really differs from the order faces use them in.
   const Scene order = ImportScene(dir_ / "order.obj");
@@ -861,8 +866,11 @@ TEST_F(ImportTest, StreamedImportErrorsAreTheInMemoryOnes) {
   }
   ExpectError([&] { ImportSceneStreamed(Write("f.obj", "v 0 0 0\n\nf 1 x 3\n"), dir_ / "t.bin"); },
               ExitCode::kBadInput, "f.obj:3: bad face vertex 'x'");
-  ExpectError([&] { ImportSceneStreamed(Write("a.obj", "v 0 0 0\nv 0 1 0\nv 1 0 0\nf 1 2 3\n"), dir_ / "no" / "t.bin"); },
-              ExitCode::kWriteFailure, "cannot create the triangle file");
+  ExpectError(
+      [&] {
+        ImportSceneStreamed(Write("a.obj", "v 0 0 0\nv 0 1 0\nv 1 0 0\nf 1 2 3\n"), dir_ / "no" / "t.bin");
+      },
+      ExitCode::kWriteFailure, "cannot create the triangle file");
 }
 
 TEST_F(ImportTest, SceneTriangleFileRoundTripsAcrossItsBuffer) {
@@ -905,7 +913,8 @@ TEST_F(ImportTest, SceneTriangleFileRoundTripsAcrossItsBuffer) {
     EXPECT_EQ(n, kCount);
     // A file cut under the reader is bad input naming the file and the offset, not garbage.
     fs::resize_file(path, 100 * sizeof(SceneTriangle) + 10);
-    ExpectError([&] { file.Read(100); }, ExitCode::kBadInput, "tri.bin: cannot read triangle 100 back at byte offset 7600");
+    ExpectError([&] { file.Read(100); }, ExitCode::kBadInput,
+                "tri.bin: cannot read triangle 100 back at byte offset 7600");
     ExpectError([&] { file.Scan([](std::uint64_t, const SceneTriangle&) {}); }, ExitCode::kBadInput,
                 "tri.bin: cannot read triangles 0..");
   }

@@ -2,6 +2,9 @@
 // driver (light_chunks.h).
 #include "ooc/prep/lights/light_tree.h"
 
+#include <gtest/gtest.h>
+#include <unistd.h>
+
 #include <algorithm>
 #include <array>
 #include <cmath>
@@ -11,13 +14,9 @@
 #include <random>
 #include <vector>
 
-#include <unistd.h>
-
-#include <gtest/gtest.h>
-
 #include "ooc/format/error.h"
-#include "ooc/prep/lights/light_chunks.h"
 #include "ooc/prep/geometry/morton.h"
+#include "ooc/prep/lights/light_chunks.h"
 
 namespace ooc::prep {
 namespace {
@@ -119,12 +118,15 @@ void CheckChunkTree(const LightTree& t, const std::vector<Vpl>& input) {
     }
     for (int k = 0; k < 3; ++k) {
       EXPECT_NEAR(t.node_energy[3 * j + k], e[k], 1e-5 * e[k]) << "node " << j;
-      EXPECT_EQ(t.node_bounds[6 * j + k], lo[k]);      // contains and is tight
+      EXPECT_EQ(t.node_bounds[6 * j + k], lo[k]);  // contains and is tight
       EXPECT_EQ(t.node_bounds[6 * j + 3 + k], hi[k]);
     }
-    if (has_refine) EXPECT_EQ(cone[3], kConeRefine) << "node " << j;
-    else if (has_isotropic) EXPECT_EQ(cone[3], kConeAllDirections) << "node " << j;
-    else EXPECT_TRUE(cone[3] >= -1.0f || cone[3] == kConeAllDirections) << "node " << j;
+    if (has_refine)
+      EXPECT_EQ(cone[3], kConeRefine) << "node " << j;
+    else if (has_isotropic)
+      EXPECT_EQ(cone[3], kConeAllDirections) << "node " << j;
+    else
+      EXPECT_TRUE(cone[3] >= -1.0f || cone[3] == kConeAllDirections) << "node " << j;
   }
   for (std::uint32_t i = 0; i < n; ++i) EXPECT_EQ(seen_leaf[i], 1) << "leaf " << i;
   for (std::uint32_t j = 1; j < n - 1; ++j) EXPECT_EQ(seen_node[j], 1) << "node " << j;
@@ -201,7 +203,8 @@ TEST(LightTree, LeafBounceFollowsTheLeaves) {
   ASSERT_EQ(by_position.size(), vpls.size());
   std::vector<std::uint32_t> histogram(4, 0);
   for (std::uint32_t l = 0; l < t.leaf_count(); ++l) {
-    const auto it = by_position.find({t.leaf_position[3 * l], t.leaf_position[3 * l + 1], t.leaf_position[3 * l + 2]});
+    const auto it =
+        by_position.find({t.leaf_position[3 * l], t.leaf_position[3 * l + 1], t.leaf_position[3 * l + 2]});
     ASSERT_NE(it, by_position.end());
     EXPECT_EQ(t.leaf_bounce[l], bounces[it->second]) << "leaf " << l;
     ++histogram[t.leaf_bounce[l]];
@@ -354,7 +357,8 @@ void CheckTopLevel(const LightTree& top, const std::vector<LightChunkSummary>& c
       } else if (cone[3] >= -1) {
         const float* cc = chunks[c].cone;
         const double d = std::clamp(double(cone[0] * cc[0] + cone[1] * cc[1] + cone[2] * cc[2]), -1.0, 1.0);
-        EXPECT_LE(std::acos(d) + std::acos(double(cc[3])), node_angle + 1e-4) << "node " << j << " chunk " << c;
+        EXPECT_LE(std::acos(d) + std::acos(double(cc[3])), node_angle + 1e-4)
+            << "node " << j << " chunk " << c;
       }
     }
     for (int k = 0; k < 3; ++k) EXPECT_NEAR(top.node_energy[3 * j + k], e[k], 1e-5 * e[k]);
@@ -419,9 +423,11 @@ TEST(LightTreeChunks, BuildLightChunksStreamsSortedValidChunks) {
   point.position = {0.2f, 0.5f, 0.5f};
   s.lights.push_back(point);
 
-  const std::filesystem::path dir = std::filesystem::temp_directory_path() /
-                                    ("ooc-light-chunks-test-" + std::string(::testing::UnitTest::GetInstance()->current_test_info()->name()) + "_" +
-            std::to_string(::getpid()));
+  const std::filesystem::path dir =
+      std::filesystem::temp_directory_path() /
+      ("ooc-light-chunks-test-" +
+       std::string(::testing::UnitTest::GetInstance()->current_test_info()->name()) + "_" +
+       std::to_string(::getpid()));
   std::filesystem::create_directories(dir);
   VplGenerationParams gen;
   gen.vpl_count = 5000;
@@ -431,21 +437,23 @@ TEST(LightTreeChunks, BuildLightChunksStreamsSortedValidChunks) {
   std::vector<std::vector<Vpl>> streamed;
   double chunk_power = 0;
   std::vector<std::uint64_t> per_bounce(3, 0);  // from the chunks' leaf_bounce
-  LightStageResult r = BuildLightChunks(
-      s, gen, Bounds3{{0, 0, 0}, {1, 1, 1}}, 700, 64 << 10, dir, [&](std::uint32_t index, const LightTree& t) {
-        indices.push_back(index);
-        EXPECT_EQ(t.leaf_bounce.size(), t.leaf_count()) << "chunk " << index;
-        for (std::uint32_t b : t.leaf_bounce) ++per_bounce[std::min<std::uint32_t>(b, 2)];
-        std::vector<Vpl> vpls(t.leaf_count());
-        for (std::uint32_t i = 0; i < t.leaf_count(); ++i) {
-          std::memcpy(vpls[i].position, &t.leaf_position[3 * i], 12);
-          std::memcpy(vpls[i].normal, &t.leaf_normal[3 * i], 12);
-          std::memcpy(vpls[i].energy, &t.leaf_energy[3 * i], 12);
-          chunk_power += vpls[i].energy[1];
-        }
-        CheckChunkTree(t, vpls);
-        streamed.push_back(std::move(vpls));
-      });
+  LightStageResult r = BuildLightChunks(s, gen, Bounds3{{0, 0, 0}, {1, 1, 1}}, 700, 64 << 10, dir,
+                                        [&](std::uint32_t index, const LightTree& t) {
+                                          indices.push_back(index);
+                                          EXPECT_EQ(t.leaf_bounce.size(), t.leaf_count())
+                                              << "chunk " << index;
+                                          for (std::uint32_t b : t.leaf_bounce)
+                                            ++per_bounce[std::min<std::uint32_t>(b, 2)];
+                                          std::vector<Vpl> vpls(t.leaf_count());
+                                          for (std::uint32_t i = 0; i < t.leaf_count(); ++i) {
+                                            std::memcpy(vpls[i].position, &t.leaf_position[3 * i], 12);
+                                            std::memcpy(vpls[i].normal, &t.leaf_normal[3 * i], 12);
+                                            std::memcpy(vpls[i].energy, &t.leaf_energy[3 * i], 12);
+                                            chunk_power += vpls[i].energy[1];
+                                          }
+                                          CheckChunkTree(t, vpls);
+                                          streamed.push_back(std::move(vpls));
+                                        });
   std::filesystem::remove_all(dir);
   const std::uint64_t total = r.stats.vpls;
   ASSERT_GT(total, 4000u);

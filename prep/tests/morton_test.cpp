@@ -2,11 +2,11 @@
 // clamping.
 #include "ooc/prep/geometry/morton.h"
 
+#include <gtest/gtest.h>
+
 #include <cmath>
 #include <limits>
 #include <vector>
-
-#include <gtest/gtest.h>
 
 namespace ooc::prep {
 namespace {
@@ -48,7 +48,8 @@ void ExpectMonotoneAlong(const Bounds3& b, int axis, int steps) {
 }
 
 TEST(Morton, SpreadPutsBitIAtThreeI) {
-  for (int i = 0; i < kMortonBitsPerAxis; ++i) EXPECT_EQ(MortonSpread21(1u << i), std::uint64_t(1) << (3 * i));
+  for (int i = 0; i < kMortonBitsPerAxis; ++i)
+    EXPECT_EQ(MortonSpread21(1u << i), std::uint64_t(1) << (3 * i));
   EXPECT_EQ(MortonSpread21(0x1FFFFFu), 0x1249249249249249ull);
   EXPECT_EQ(MortonSpread21(0xFFE00000u), 0u);  // bits above 21 are ignored
 }

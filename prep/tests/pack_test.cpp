@@ -58,7 +58,8 @@ TEST(Pack, PackingInvariants) {
       ++seen[c];
       total += bytes[c];
       EXPECT_EQ(r.chunk_mesh_block[c], b);
-      for (const Submatrix& s : subs) EXPECT_EQ(Bit(s, c), Bit(s, block.chunks[0])) << "chunk " << c << " in block " << b;
+      for (const Submatrix& s : subs)
+        EXPECT_EQ(Bit(s, c), Bit(s, block.chunks[0])) << "chunk " << c << " in block " << b;
     }
     EXPECT_EQ(total, block.bytes);
     EXPECT_LE(block.bytes, block_bytes);
@@ -89,12 +90,15 @@ TEST(Pack, PackingInvariants) {
     if (!any) expected.insert({s, kNoMeshBlock});
   }
   std::set<std::pair<std::uint32_t, std::uint32_t>> got;
-  for (const GraphVertex& v : r.vertices) EXPECT_TRUE(got.insert({v.submatrix, v.mesh_block}).second) << "duplicate vertex";
+  for (const GraphVertex& v : r.vertices)
+    EXPECT_TRUE(got.insert({v.submatrix, v.mesh_block}).second) << "duplicate vertex";
   EXPECT_EQ(got, expected);
-  EXPECT_TRUE(std::is_sorted(r.vertices.begin(), r.vertices.end(), [](const GraphVertex& a, const GraphVertex& b) {
-    return std::pair(a.submatrix, a.mesh_block) < std::pair(b.submatrix, b.mesh_block);
-  }));
-  EXPECT_TRUE(std::any_of(r.vertices.begin(), r.vertices.end(), [](const GraphVertex& v) { return v.mesh_block == kNoMeshBlock; }));
+  EXPECT_TRUE(
+      std::is_sorted(r.vertices.begin(), r.vertices.end(), [](const GraphVertex& a, const GraphVertex& b) {
+        return std::pair(a.submatrix, a.mesh_block) < std::pair(b.submatrix, b.mesh_block);
+      }));
+  EXPECT_TRUE(std::any_of(r.vertices.begin(), r.vertices.end(),
+                          [](const GraphVertex& v) { return v.mesh_block == kNoMeshBlock; }));
 
   // Light blocks: one per distinct light node ref, recording exactly its submatrices.
   ASSERT_EQ(r.submatrix_light_block.size(), sub_count);

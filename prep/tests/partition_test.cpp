@@ -103,7 +103,8 @@ struct TwoLevelLights {
 
 TwoLevelLights BuildLights(std::vector<Vpl> vpls, std::size_t per_chunk) {
   TwoLevelLights lights;
-  std::stable_sort(vpls.begin(), vpls.end(), [](const Vpl& a, const Vpl& b) { return a.position[0] < b.position[0]; });
+  std::stable_sort(vpls.begin(), vpls.end(),
+                   [](const Vpl& a, const Vpl& b) { return a.position[0] < b.position[0]; });
   std::vector<Bounds3> bounds;
   std::uint64_t offset = 0;
   for (std::size_t first = 0; first < vpls.size(); first += per_chunk) {
@@ -118,7 +119,8 @@ TwoLevelLights BuildLights(std::vector<Vpl> vpls, std::size_t per_chunk) {
   }
   // Top level over chunk indices (already in x order): a balanced binary tree.
   LightTree& top = lights.top;
-  std::function<std::uint32_t(std::size_t, std::size_t)> build = [&](std::size_t first, std::size_t last) -> std::uint32_t {
+  std::function<std::uint32_t(std::size_t, std::size_t)> build = [&](std::size_t first,
+                                                                     std::size_t last) -> std::uint32_t {
     if (last - first == 1) return kLeaf | std::uint32_t(first);
     Bounds3 b;
     for (std::size_t i = first; i < last; ++i) b.Extend(bounds[i]);
@@ -163,10 +165,12 @@ struct Mesh {
 // one chunk per leaf, as the geometry stage's HLBVH has.
 Mesh BuildMesh(std::vector<Triangle> triangles, std::size_t per_chunk) {
   Mesh mesh;
-  std::sort(triangles.begin(), triangles.end(), [](const Triangle& a, const Triangle& b) { return a[0][0] < b[0][0]; });
+  std::sort(triangles.begin(), triangles.end(),
+            [](const Triangle& a, const Triangle& b) { return a[0][0] < b[0][0]; });
   for (std::size_t first = 0; first < triangles.size(); first += per_chunk) {
-    mesh.chunks.emplace_back(triangles.begin() + std::ptrdiff_t(first),
-                             triangles.begin() + std::ptrdiff_t(std::min(triangles.size(), first + per_chunk)));
+    mesh.chunks.emplace_back(
+        triangles.begin() + std::ptrdiff_t(first),
+        triangles.begin() + std::ptrdiff_t(std::min(triangles.size(), first + per_chunk)));
     Bounds3 b;
     for (const Triangle& t : mesh.chunks.back())
       for (const auto& v : t) b.Extend(v.data());
@@ -181,33 +185,34 @@ Mesh BuildMesh(std::vector<Triangle> triangles, std::size_t per_chunk) {
     for (std::size_t i = first; i < last; ++i) b.Extend(mesh.chunk_bounds[order[i]]);
     return b;
   };
-  std::function<void(std::uint32_t, std::size_t, std::size_t)> build = [&](std::uint32_t node, std::size_t first, std::size_t last) {
-    const std::size_t count = last - first;
-    std::size_t ranges[2][2] = {{first, first + (count + 1) / 2}, {first + (count + 1) / 2, last}};
-    if (count == 1) ranges[1][0] = ranges[1][1] = last;
-    for (int k = 0; k < 2; ++k) {
-      const auto [lo, hi] = std::pair(ranges[k][0], ranges[k][1]);
-      if (lo == hi) {
-        mesh.top_level[node].child[k] = layout::kInvalidIndex;
-        mesh.top_level[node].count[k] = 0;
-        continue;
-      }
-      const Bounds3 b = range_bounds(lo, hi);
-      float* blo = k == 0 ? mesh.top_level[node].lo0 : mesh.top_level[node].lo1;
-      float* bhi = k == 0 ? mesh.top_level[node].hi0 : mesh.top_level[node].hi1;
-      for (int a = 0; a < 3; ++a) blo[a] = b.lo[a], bhi[a] = b.hi[a];
-      if (hi - lo == 1) {
-        mesh.top_level[node].child[k] = order[lo];
-        mesh.top_level[node].count[k] = 1;
-      } else {
-        const std::uint32_t child = std::uint32_t(mesh.top_level.size());
-        mesh.top_level.emplace_back();
-        mesh.top_level[node].child[k] = child;
-        mesh.top_level[node].count[k] = 0;
-        build(child, lo, hi);
-      }
-    }
-  };
+  std::function<void(std::uint32_t, std::size_t, std::size_t)> build =
+      [&](std::uint32_t node, std::size_t first, std::size_t last) {
+        const std::size_t count = last - first;
+        std::size_t ranges[2][2] = {{first, first + (count + 1) / 2}, {first + (count + 1) / 2, last}};
+        if (count == 1) ranges[1][0] = ranges[1][1] = last;
+        for (int k = 0; k < 2; ++k) {
+          const auto [lo, hi] = std::pair(ranges[k][0], ranges[k][1]);
+          if (lo == hi) {
+            mesh.top_level[node].child[k] = layout::kInvalidIndex;
+            mesh.top_level[node].count[k] = 0;
+            continue;
+          }
+          const Bounds3 b = range_bounds(lo, hi);
+          float* blo = k == 0 ? mesh.top_level[node].lo0 : mesh.top_level[node].lo1;
+          float* bhi = k == 0 ? mesh.top_level[node].hi0 : mesh.top_level[node].hi1;
+          for (int a = 0; a < 3; ++a) blo[a] = b.lo[a], bhi[a] = b.hi[a];
+          if (hi - lo == 1) {
+            mesh.top_level[node].child[k] = order[lo];
+            mesh.top_level[node].count[k] = 1;
+          } else {
+            const std::uint32_t child = std::uint32_t(mesh.top_level.size());
+            mesh.top_level.emplace_back();
+            mesh.top_level[node].child[k] = child;
+            mesh.top_level[node].count[k] = 0;
+            build(child, lo, hi);
+          }
+        }
+      };
   build(0, 0, order.size());
   return mesh;
 }
@@ -253,7 +258,8 @@ std::vector<Vpl> RandomVpls(std::mt19937& rng, std::size_t n, const float lo[3],
   return vpls;
 }
 
-std::vector<layout::SurfaceSample> RandomSamples(std::mt19937& rng, std::size_t n, const float lo[3], const float hi[3]) {
+std::vector<layout::SurfaceSample> RandomSamples(std::mt19937& rng, std::size_t n, const float lo[3],
+                                                 const float hi[3]) {
   std::vector<layout::SurfaceSample> samples(n);
   for (std::size_t i = 0; i < n; ++i) {
     for (int k = 0; k < 3; ++k) {
@@ -265,7 +271,8 @@ std::vector<layout::SurfaceSample> RandomSamples(std::mt19937& rng, std::size_t 
   return samples;
 }
 
-std::vector<Triangle> RandomTriangles(std::mt19937& rng, std::size_t n, const float lo[3], const float hi[3], float size) {
+std::vector<Triangle> RandomTriangles(std::mt19937& rng, std::size_t n, const float lo[3], const float hi[3],
+                                      float size) {
   std::vector<Triangle> tris(n);
   std::uniform_real_distribution<float> jitter(-size, size);
   for (Triangle& t : tris) {
@@ -280,7 +287,8 @@ std::vector<Triangle> RandomTriangles(std::mt19937& rng, std::size_t n, const fl
 // Every invariant of a partition: the submatrices tile the matrix exactly once, each fits the
 // budget, and their bits are conservative for segments between their samples and VPLs.
 // Returns how many (segment, chunk) crossings were checked.
-std::size_t ExpectValidPartition(const Scene& scene, const PartitionResult& result, const PartitionOptions& options) {
+std::size_t ExpectValidPartition(const Scene& scene, const PartitionResult& result,
+                                 const PartitionOptions& options) {
   const InMemoryLightHierarchy lights(scene.lights.top, scene.lights.chunks);
   const std::size_t s_count = scene.samples.size();
   const std::size_t v_count = std::size_t(lights.VplCount());
@@ -330,7 +338,8 @@ std::size_t ExpectValidPartition(const Scene& scene, const PartitionResult& resu
   std::size_t bad = 0;
   for (std::size_t i = 0; i < cover.size(); ++i)
     if (cover[i] != 1 && bad++ < 5)
-      ADD_FAILURE() << "sample " << i / v_count << " x VPL " << i % v_count << " covered " << int(cover[i]) << " times";
+      ADD_FAILURE() << "sample " << i / v_count << " x VPL " << i % v_count << " covered " << int(cover[i])
+                    << " times";
   EXPECT_EQ(bad, 0u);
   EXPECT_EQ(missed_bits, 0u);
   return checked_segments;
@@ -377,7 +386,8 @@ TEST(Partition, AllCoincidentSamples) {
   const float lo[3] = {-1, -1, -1}, hi[3] = {1, 1, 1};
   auto samples = RandomSamples(rng, 300, lo, hi);
   for (auto& s : samples) s.position[0] = 0.25f, s.position[1] = 0.5f, s.position[2] = 0.75f;
-  Scene scene = MakeScene(std::move(samples), RandomVpls(rng, 100, lo, hi), 10, RandomTriangles(rng, 100, lo, hi, 0.3f), 5);
+  Scene scene = MakeScene(std::move(samples), RandomVpls(rng, 100, lo, hi), 10,
+                          RandomTriangles(rng, 100, lo, hi, 0.3f), 5);
   PartitionOptions options;
   options.device_budget = 16 << 10;
   const PartitionResult result = RunPartition(scene, options);
@@ -388,7 +398,8 @@ TEST(Partition, CoincidentVplsAndSamples) {
   std::mt19937 rng(6);
   const float lo[3] = {0, 0, 0}, hi[3] = {0, 0, 0};
   const float tlo[3] = {-1, -1, -1}, thi[3] = {1, 1, 1};
-  Scene scene = MakeScene(RandomSamples(rng, 64, lo, hi), RandomVpls(rng, 64, lo, hi), 8, RandomTriangles(rng, 20, tlo, thi, 0.5f), 4);
+  Scene scene = MakeScene(RandomSamples(rng, 64, lo, hi), RandomVpls(rng, 64, lo, hi), 8,
+                          RandomTriangles(rng, 20, tlo, thi, 0.5f), 4);
   PartitionOptions options;
   options.device_budget = 1 << 20;
   options.initial_sample_depth = options.initial_light_depth = 0;
@@ -401,7 +412,8 @@ TEST(Partition, CoincidentVplsAndSamples) {
 TEST(Partition, FlatScene) {
   std::mt19937 rng(7);
   const float lo[3] = {-3, -3, 0}, hi[3] = {3, 3, 0};
-  Scene scene = MakeScene(RandomSamples(rng, 120, lo, hi), RandomVpls(rng, 90, lo, hi), 9, RandomTriangles(rng, 120, lo, hi, 0.4f), 4);
+  Scene scene = MakeScene(RandomSamples(rng, 120, lo, hi), RandomVpls(rng, 90, lo, hi), 9,
+                          RandomTriangles(rng, 120, lo, hi, 0.4f), 4);
   PartitionOptions options;
   options.device_budget = 20 << 10;
   options.threads = 1;
@@ -412,7 +424,8 @@ TEST(Partition, FlatScene) {
 TEST(Partition, SingleSampleSingleVpl) {
   std::mt19937 rng(8);
   const float lo[3] = {0, 0, 0}, hi[3] = {1, 1, 1};
-  Scene scene = MakeScene(RandomSamples(rng, 1, lo, hi), RandomVpls(rng, 1, lo, hi), 1, RandomTriangles(rng, 3, lo, hi, 0.5f), 1);
+  Scene scene = MakeScene(RandomSamples(rng, 1, lo, hi), RandomVpls(rng, 1, lo, hi), 1,
+                          RandomTriangles(rng, 3, lo, hi, 0.5f), 1);
   PartitionOptions options;
   const PartitionResult result = RunPartition(scene, options);
   ASSERT_EQ(result.submatrices.size(), 1u);
@@ -471,7 +484,8 @@ TEST(Partition, AWallBetweenTwoHalvesSplitsTheMatrix) {
 TEST(Partition, DeterministicAcrossThreadCountsAndBatchSizes) {
   std::mt19937 rng(11);
   const float lo[3] = {-2, -2, -2}, hi[3] = {2, 2, 2};
-  Scene scene = MakeScene(RandomSamples(rng, 100, lo, hi), RandomVpls(rng, 80, lo, hi), 8, RandomTriangles(rng, 80, lo, hi, 0.5f), 4);
+  Scene scene = MakeScene(RandomSamples(rng, 100, lo, hi), RandomVpls(rng, 80, lo, hi), 8,
+                          RandomTriangles(rng, 80, lo, hi, 0.5f), 4);
   PartitionOptions options;
   options.device_budget = 16 << 10;
   options.threads = 1;
@@ -491,9 +505,9 @@ TEST(Partition, DeterministicAcrossThreadCountsAndBatchSizes) {
 }
 
 // The chunk trees read back through a bounded cache (copies, as the build decodes them
-// from the archive; BuildTest.LightChunkCacheSizeDoesNotChangeTheArchive covers the decode) must give exactly the
-// partition and the light blocks of the in-memory trees, even when the cache holds one tree and
-// several threads share it.
+// from the archive; BuildTest.LightChunkCacheSizeDoesNotChangeTheArchive covers the decode) must give exactly
+// the partition and the light blocks of the in-memory trees, even when the cache holds one tree and several
+// threads share it.
 TEST(Partition, StreamedHierarchyThroughATinyCacheMatchesInMemory) {
   std::mt19937 rng(5);
   const float lo[3] = {-3, -3, -1}, hi[3] = {3, 3, 2};
@@ -532,7 +546,8 @@ TEST(Partition, StreamedHierarchyThroughATinyCacheMatchesInMemory) {
   std::vector<LightNodeRef> roots_to_copy = {in_memory.Root()};
   for (const Submatrix& m : a.submatrices) roots_to_copy.push_back(m.light);
   for (std::size_t i = 0; i < roots_to_copy.size(); ++i) {
-    const auto x = EncodeLightTree(ExtractLightBlock(scene.lights.top, scene.lights.chunks, roots_to_copy[i], 7 + i));
+    const auto x =
+        EncodeLightTree(ExtractLightBlock(scene.lights.top, scene.lights.chunks, roots_to_copy[i], 7 + i));
     const auto y = EncodeLightTree(ExtractLightBlock(scene.lights.top, cache, roots_to_copy[i], 7 + i));
     ASSERT_EQ(x, y) << "light block " << i;
   }
@@ -568,7 +583,10 @@ TEST(LightChunkCache, EvictsLeastRecentlyUsedByBytesAndChecksWhatItLoads) {
   EXPECT_GE(st.evictions, 2u);
   EXPECT_LE(st.peak_bytes, two + LightTreeBytes(lights.chunks[2]));
   // A tree that does not match what was written is bad input, not a silent substitute.
-  const LightChunkCache wrong(roots, vpls, two, [&](std::uint32_t) { return lights.chunks[0].leaf_count() > 1 ? BuildLights(RandomVpls(rng, 1, lo, hi), 1).chunks[0] : LightTree{}; });
+  const LightChunkCache wrong(roots, vpls, two, [&](std::uint32_t) {
+    return lights.chunks[0].leaf_count() > 1 ? BuildLights(RandomVpls(rng, 1, lo, hi), 1).chunks[0]
+                                             : LightTree{};
+  });
   try {
     wrong.Chunk(0);
     ADD_FAILURE() << "a mismatching tree was accepted";
@@ -596,7 +614,8 @@ TEST(Partition, LeafPairOverBudgetIsAResourceLimit) {
 TEST(Partition, BadHierarchiesAreBadInput) {
   std::mt19937 rng(13);
   const float lo[3] = {0, 0, 0}, hi[3] = {1, 1, 1};
-  Scene scene = MakeScene(RandomSamples(rng, 8, lo, hi), RandomVpls(rng, 8, lo, hi), 4, RandomTriangles(rng, 8, lo, hi, 0.2f), 2);
+  Scene scene = MakeScene(RandomSamples(rng, 8, lo, hi), RandomVpls(rng, 8, lo, hi), 4,
+                          RandomTriangles(rng, 8, lo, hi, 0.2f), 2);
   auto expect_bad = [](const std::function<void()>& f) {
     try {
       f();
@@ -639,14 +658,16 @@ TEST(Partition, PotentialMeshChunksMatchBruteForceOverAllChunks) {
   for (int i = 0; i < 50; ++i) {
     Bounds3 a, b;
     const float p[3] = {u(rng), u(rng), u(rng)}, q[3] = {u(rng), u(rng), u(rng)};
-    const float p2[3] = {p[0] + 0.5f, p[1] + 0.5f, p[2] + 0.5f}, q2[3] = {q[0] + 0.3f, q[1] + 0.3f, q[2] + 0.3f};
+    const float p2[3] = {p[0] + 0.5f, p[1] + 0.5f, p[2] + 0.5f},
+                q2[3] = {q[0] + 0.3f, q[1] + 0.3f, q[2] + 0.3f};
     a.Extend(p), a.Extend(p2), b.Extend(q), b.Extend(q2);
     const Shaft shaft = ComputeBoundingShaft(a, b);
     std::vector<std::uint64_t> fast, brute;
     ComputePotentialMeshChunk(shaft, mesh.chunk_bounds, mesh.top_level, fast);
     ComputePotentialMeshChunk(shaft, mesh.chunk_bounds, {}, brute);  // no HLBVH: every chunk
-    EXPECT_EQ(fast, brute);  // pruning by HLBVH boxes loses nothing
-    for (std::size_t c = 0; c < mesh.chunk_bounds.size(); ++c) ((brute[c / 64] >> (c % 64)) & 1) ? ++set : ++clear;
+    EXPECT_EQ(fast, brute);                                          // pruning by HLBVH boxes loses nothing
+    for (std::size_t c = 0; c < mesh.chunk_bounds.size(); ++c)
+      ((brute[c / 64] >> (c % 64)) & 1) ? ++set : ++clear;
   }
   EXPECT_GT(set, 0);
   EXPECT_GT(clear, set);  // the shafts cull most chunks

@@ -1,12 +1,13 @@
 // Primary visibility traced chunk by chunk through the SBVHs gives the same closest hits as a
 // brute-force test against every triangle of the scene.
-#include <random>
+#include "ooc/prep/view/primary_visibility.h"
 
-#include <glm/geometric.hpp>
 #include <gtest/gtest.h>
 
+#include <glm/geometric.hpp>
+#include <random>
+
 #include "ooc/prep/geometry/embree_device.h"
-#include "ooc/prep/view/primary_visibility.h"
 #include "ooc/prep/geometry/sbvh.h"
 
 namespace ooc::prep {
@@ -60,7 +61,7 @@ TEST(PrimaryVisibility, ChunkedSbvhTraceMatchesBruteForce) {
       int best_i = -1;
       for (int i = 0; i < int(scene.triangles.size()); ++i) {
         const glm::dvec3 p0(scene.triangles[i].p[0]), e1 = glm::dvec3(scene.triangles[i].p[1]) - p0,
-            e2 = glm::dvec3(scene.triangles[i].p[2]) - p0;
+                                                      e2 = glm::dvec3(scene.triangles[i].p[2]) - p0;
         const glm::dvec3 pv = glm::cross(d, e2);
         const double det = glm::dot(e1, pv);
         if (det == 0) continue;

@@ -2,6 +2,8 @@
 // against brute force.
 #include "ooc/prep/geometry/sbvh.h"
 
+#include <gtest/gtest.h>
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -13,8 +15,6 @@
 #include <sstream>
 #include <string>
 #include <vector>
-
-#include <gtest/gtest.h>
 
 #include "ooc/format/error.h"
 #include "ooc/prep/geometry/embree_device.h"
@@ -54,7 +54,8 @@ std::vector<Triangle> RandomSoup(std::size_t n, std::uint32_t seed, double size)
   std::vector<Triangle> tris;
   for (std::size_t i = 0; i < n; ++i) {
     const V3 c{u(rng), u(rng), u(rng)};
-    tris.push_back(MakeTriangle({c.x + d(rng), c.y + d(rng), c.z + d(rng)}, {c.x + d(rng), c.y + d(rng), c.z + d(rng)},
+    tris.push_back(MakeTriangle({c.x + d(rng), c.y + d(rng), c.z + d(rng)},
+                                {c.x + d(rng), c.y + d(rng), c.z + d(rng)},
                                 {c.x + d(rng), c.y + d(rng), c.z + d(rng)}, std::uint32_t(i)));
   }
   return tris;
@@ -205,15 +206,18 @@ void CheckSbvh(const GeometryChunk& chunk, std::span<const Triangle> input, int 
     const Triangle& tri = chunk.triangles[t];
     ASSERT_FALSE(leaves_of[t].empty()) << "triangle " << tri.prim_id << " is unreachable";
     for (std::size_t l : leaves_of[t])
-      EXPECT_TRUE(TriangleMeetsBox(tri, facts.leaves[l].box, eps)) << "leaf box misses triangle " << tri.prim_id;
+      EXPECT_TRUE(TriangleMeetsBox(tri, facts.leaves[l].box, eps))
+          << "leaf box misses triangle " << tri.prim_id;
     const V3 p0 = Vertex(tri, 0), p1 = Vertex(tri, 1), p2 = Vertex(tri, 2);
     for (int i = 0; i <= samples_per_edge; ++i)
       for (int j = 0; i + j <= samples_per_edge; ++j) {
         const double u = double(i) / samples_per_edge, v = double(j) / samples_per_edge, w = 1 - u - v;
-        const V3 p{w * p0.x + u * p1.x + v * p2.x, w * p0.y + u * p1.y + v * p2.y, w * p0.z + u * p1.z + v * p2.z};
+        const V3 p{w * p0.x + u * p1.x + v * p2.x, w * p0.y + u * p1.y + v * p2.y,
+                   w * p0.z + u * p1.z + v * p2.z};
         bool covered = false;
         for (std::size_t l : leaves_of[t]) covered = covered || ContainsPoint(facts.leaves[l].box, p, eps);
-        EXPECT_TRUE(covered) << "point (" << u << "," << v << ") of triangle " << tri.prim_id << " outside its leaves";
+        EXPECT_TRUE(covered) << "point (" << u << "," << v << ") of triangle " << tri.prim_id
+                             << " outside its leaves";
         if (!covered) return;
       }
   }
@@ -325,8 +329,8 @@ void CheckRays(const GeometryChunk& chunk, std::span<const Triangle> input, int 
     if (want.prim != kInvalidIndex) ++hits;
     if (want.t != got.t) {
       ++mismatches;
-      ADD_FAILURE() << "ray " << i << ": brute force t=" << want.t << " prim " << want.prim << ", BVH t=" << got.t
-                    << " prim " << got.prim;
+      ADD_FAILURE() << "ray " << i << ": brute force t=" << want.t << " prim " << want.prim
+                    << ", BVH t=" << got.t << " prim " << got.prim;
       if (mismatches > 5) return;
     }
   }
@@ -423,9 +427,10 @@ TEST_F(Sbvh, CrossingDiagonalSliversGetSpatialSplits) {
   CheckSbvh(c, tris, 10);
   std::vector<int> refs_per_triangle(c.triangles.size(), 0);
   for (std::uint32_t r : c.refs) ++refs_per_triangle[r];
-  const int split = int(std::count_if(refs_per_triangle.begin(), refs_per_triangle.end(), [](int n) { return n > 1; }));
-  std::printf("[ sbvh ] slivers: %zu triangles, %zu refs, %d triangles split, %zu nodes\n", c.triangles.size(),
-              c.refs.size(), split, c.nodes.size());
+  const int split =
+      int(std::count_if(refs_per_triangle.begin(), refs_per_triangle.end(), [](int n) { return n > 1; }));
+  std::printf("[ sbvh ] slivers: %zu triangles, %zu refs, %d triangles split, %zu nodes\n",
+              c.triangles.size(), c.refs.size(), split, c.nodes.size());
   EXPECT_GT(c.refs.size(), tris.size()) << "spatial splits expected";
   EXPECT_GT(split, 10);
   EXPECT_LE(c.refs.size(), tris.size() * kSbvhSplitFactor);
@@ -524,8 +529,8 @@ TEST_F(Sbvh, BunnyBuildTime) {
   const auto t0 = std::chrono::steady_clock::now();
   const GeometryChunk c = ConstructSbvh(device_, tris);
   const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
-  std::printf("[ sbvh ] bunny: %zu triangles, %zu refs, %zu nodes, build %.1f ms\n", tris.size(), c.refs.size(),
-              c.nodes.size(), ms);
+  std::printf("[ sbvh ] bunny: %zu triangles, %zu refs, %zu nodes, build %.1f ms\n", tris.size(),
+              c.refs.size(), c.nodes.size(), ms);
   EXPECT_GE(c.refs.size(), tris.size());
   CheckSbvh(c, tris, 3);
   // Rays through the bunny's bounds (it is not in the unit cube: map the ray box onto it).
@@ -534,7 +539,8 @@ TEST_F(Sbvh, BunnyBuildTime) {
   int hits = 0;
   for (int i = 0; i < 150; ++i) {
     V3 o{u(rng), u(rng), u(rng)};
-    o = {c.bounds.lo[0] + o.x * (c.bounds.hi[0] - c.bounds.lo[0]), c.bounds.lo[1] + o.y * (c.bounds.hi[1] - c.bounds.lo[1]),
+    o = {c.bounds.lo[0] + o.x * (c.bounds.hi[0] - c.bounds.lo[0]),
+         c.bounds.lo[1] + o.y * (c.bounds.hi[1] - c.bounds.lo[1]),
          c.bounds.lo[2] + o.z * (c.bounds.hi[2] - c.bounds.lo[2])};
     const Triangle& t = tris[rng() % tris.size()];
     const Ray r{o, Sub(Vertex(t, 0), o)};

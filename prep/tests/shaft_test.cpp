@@ -71,8 +71,11 @@ struct Generator {
     Bounds3 a = Box(U(-2, 2), U(-2, 2), U(-2, 2), U(0.1, 1));
     Bounds3 b = Box(U(-2, 2), U(-2, 2), U(-2, 2), U(0.1, 1));
     switch (kind) {
-      case Kind::kGeneral: break;
-      case Kind::kFar: b = Box(U(20, 30), U(-30, 30), U(-3, 3), U(0.1, 2)); break;
+      case Kind::kGeneral:
+        break;
+      case Kind::kFar:
+        b = Box(U(20, 30), U(-30, 30), U(-3, 3), U(0.1, 2));
+        break;
       case Kind::kFlat: {
         // Zero extent on one to three axes of one or both boxes.
         for (Bounds3* box : {&a, &b})
@@ -81,7 +84,8 @@ struct Generator {
         break;
       }
       case Kind::kOverlapping:
-        for (int k = 0; k < 3; ++k) b.lo[k] = (a.lo[k] + a.hi[k]) * 0.5f, b.hi[k] = a.hi[k] + (a.hi[k] - a.lo[k]);
+        for (int k = 0; k < 3; ++k)
+          b.lo[k] = (a.lo[k] + a.hi[k]) * 0.5f, b.hi[k] = a.hi[k] + (a.hi[k] - a.lo[k]);
         break;
       case Kind::kTouching: {
         const int k = int(rng() % 3);
@@ -97,7 +101,9 @@ struct Generator {
         }
         if (U() < 0.5) std::swap(a, b);
         break;
-      case Kind::kIdentical: b = a; break;
+      case Kind::kIdentical:
+        b = a;
+        break;
       case Kind::kPoints:
         for (int k = 0; k < 3; ++k) a.hi[k] = a.lo[k];
         if (U() < 0.7)
@@ -146,7 +152,8 @@ void CheckPair(Generator& g, const Bounds3& a, const Bounds3& b, Counts& counts,
       // A random triangle around the union box, often outside the hull.
       for (auto& v : tri)
         for (int k = 0; k < 3; ++k) {
-          const double c = double(hull_box.lo[k]) + g.U(-0.5, 1.5) * (double(hull_box.hi[k]) - double(hull_box.lo[k]));
+          const double c =
+              double(hull_box.lo[k]) + g.U(-0.5, 1.5) * (double(hull_box.hi[k]) - double(hull_box.lo[k]));
           v[k] = double(float(c + extent * 0.2 * g.U(-1, 1)));
         }
     }
@@ -157,19 +164,21 @@ void CheckPair(Generator& g, const Bounds3& a, const Bounds3& b, Counts& counts,
     for (const auto& [p, q] : segments) {
       if (!SegmentHitsTriangle(p, q, tri)) continue;
       ++counts.hits;
-      ASSERT_TRUE(inside) << label << ": a segment from A to B hits a triangle whose box the shaft rejects; A=("
-                          << a.lo[0] << "," << a.lo[1] << "," << a.lo[2] << ")-(" << a.hi[0] << "," << a.hi[1] << ","
-                          << a.hi[2] << ") B=(" << b.lo[0] << "," << b.lo[1] << "," << b.lo[2] << ")-(" << b.hi[0]
-                          << "," << b.hi[1] << "," << b.hi[2] << ")";
+      ASSERT_TRUE(inside) << label
+                          << ": a segment from A to B hits a triangle whose box the shaft rejects; A=("
+                          << a.lo[0] << "," << a.lo[1] << "," << a.lo[2] << ")-(" << a.hi[0] << "," << a.hi[1]
+                          << "," << a.hi[2] << ") B=(" << b.lo[0] << "," << b.lo[1] << "," << b.lo[2] << ")-("
+                          << b.hi[0] << "," << b.hi[1] << "," << b.hi[2] << ")";
       break;
     }
   }
 }
 
 TEST(Shaft, ConservativeOnRandomAndDegenerateBoxPairs) {
-  const Kind kinds[] = {Kind::kGeneral, Kind::kFlat, Kind::kOverlapping, Kind::kTouching,
-                        Kind::kNested,  Kind::kIdentical, Kind::kPoints, Kind::kFar};
-  const char* names[] = {"general", "flat", "overlapping", "touching", "nested", "identical", "points", "far"};
+  const Kind kinds[] = {Kind::kGeneral, Kind::kFlat,      Kind::kOverlapping, Kind::kTouching,
+                        Kind::kNested,  Kind::kIdentical, Kind::kPoints,      Kind::kFar};
+  const char* names[] = {"general", "flat",      "overlapping", "touching",
+                         "nested",  "identical", "points",      "far"};
   const double offsets[] = {0.0, 1e6, -3.7e5};
   const double scales[] = {1.0, 1e-4, 1e3};
   Counts total;
@@ -216,7 +225,7 @@ TEST(Shaft, RejectsClearlySeparatedBoxes) {
   EXPECT_TRUE(ShaftOverlapsBox(shaft, a));
   EXPECT_TRUE(ShaftOverlapsBox(shaft, b));
   EXPECT_TRUE(ShaftOverlapsBox(shaft, MakeBox(-1, -1, -1, 20, 20, 20)));  // contains both
-  EXPECT_FALSE(ShaftOverlapsBox(shaft, Bounds3{}));                        // empty box
+  EXPECT_FALSE(ShaftOverlapsBox(shaft, Bounds3{}));                       // empty box
 }
 
 TEST(Shaft, SeparatedBoxesFarFromTheOriginAndTiny) {

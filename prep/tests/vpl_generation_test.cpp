@@ -1,12 +1,12 @@
 // Tests of VPL generation (vpl_generation.h) and the VPL encodings (vpl.h).
 #include "ooc/prep/lights/vpl_generation.h"
 
+#include <gtest/gtest.h>
+
 #include <cmath>
 #include <cstring>
-#include <vector>
-
 #include <glm/geometric.hpp>
-#include <gtest/gtest.h>
+#include <vector>
 
 #include "ooc/format/error.h"
 
@@ -42,7 +42,8 @@ void AddQuad(Scene& s, glm::vec3 p0, glm::vec3 p1, glm::vec3 p2, glm::vec3 p3, s
 
 // The closed unit cube [0,1]³ with material 0.
 void AddClosedCube(Scene& s) {
-  const glm::vec3 c[8] = {{0, 0, 0}, {1, 0, 0}, {1, 1, 0}, {0, 1, 0}, {0, 0, 1}, {1, 0, 1}, {1, 1, 1}, {0, 1, 1}};
+  const glm::vec3 c[8] = {{0, 0, 0}, {1, 0, 0}, {1, 1, 0}, {0, 1, 0},
+                          {0, 0, 1}, {1, 0, 1}, {1, 1, 1}, {0, 1, 1}};
   AddQuad(s, c[0], c[1], c[2], c[3], 0);  // z = 0
   AddQuad(s, c[4], c[7], c[6], c[5], 0);  // z = 1
   AddQuad(s, c[0], c[4], c[5], c[1], 0);  // y = 0
@@ -161,7 +162,8 @@ TEST(VplGeneration, ClosedWhiteBoxConservesEnergy) {
     w[i] = 0.2126 * phi[i][0] + 0.7152 * phi[i][1] + 0.0722 * phi[i][2];
   }
   const double wt = w[0] + w[1];
-  for (int c = 0; c < 3; ++c) EXPECT_NEAR(st.emitted_power[c], phi[0][c] + phi[1][c], 1e-4 * st.emitted_power[c]);
+  for (int c = 0; c < 3; ++c)
+    EXPECT_NEAR(st.emitted_power[c], phi[0][c] + phi[1][c], 1e-4 * st.emitted_power[c]);
 
   for (std::uint32_t b = 0; b <= 3; ++b) {
     EXPECT_GE(st.vpls_per_bounce[b], st.paths - st.paths / 1000) << "bounce " << b << " lost paths";
@@ -231,7 +233,8 @@ TEST(VplGeneration, ZeroBouncesGiveOnlyDirectVplsOnEmitters) {
   const glm::vec3 ke[2] = {{4.0f, 2.0f, 1.0f}, {0.4f, 0.8f, 2.0f}};
   const double area[2] = {0.08, 0.04};
   double w[2];
-  for (int i = 0; i < 2; ++i) w[i] = kPiD * area[i] * (0.2126 * ke[i].x + 0.7152 * ke[i].y + 0.0722 * ke[i].z);
+  for (int i = 0; i < 2; ++i)
+    w[i] = kPiD * area[i] * (0.2126 * ke[i].x + 0.7152 * ke[i].y + 0.0722 * ke[i].z);
   for (const Vpl& v : vpls) {
     const int i = v.position[1] > 0.5f ? 0 : 1;
     for (int c = 0; c < 3; ++c) {
@@ -257,7 +260,9 @@ TEST(VplGeneration, OneSidedEmitterHasNoBackSide) {
     AddQuad(s, {-5, 0, -5}, {5, 0, -5}, {5, 0, 5}, {-5, 0, 5}, 0);  // floor
     AddQuad(s, {-5, 1, -5}, {-5, 1, 5}, {5, 1, 5}, {5, 1, -5}, 0);  // ceiling
     AddQuad(s, {-0.1f, 0.5f, -0.1f}, {-0.1f, 0.5f, 0.1f}, {0.1f, 0.5f, 0.1f}, {0.1f, 0.5f, -0.1f}, 1);
-    ASSERT_GT(glm::cross(s.triangles[4].p[1] - s.triangles[4].p[0], s.triangles[4].p[2] - s.triangles[4].p[0]).y, 0);
+    ASSERT_GT(
+        glm::cross(s.triangles[4].p[1] - s.triangles[4].p[0], s.triangles[4].p[2] - s.triangles[4].p[0]).y,
+        0);
     VplGenerationParams p;
     p.vpl_count = 4000;
     p.bounces = 1;
@@ -361,7 +366,8 @@ TEST(VplGeneration, SpotAndDirectionalPowers) {
   // Spot VPLs land inside the cone on the floor.
   for (std::size_t i = 1; i < vpls.size(); ++i) {
     ASSERT_NEAR(vpls[i].position[1], 0.0f, 1e-6f);
-    const glm::vec3 d = glm::normalize(glm::vec3(vpls[i].position[0], 0, vpls[i].position[2]) - spot.position);
+    const glm::vec3 d =
+        glm::normalize(glm::vec3(vpls[i].position[0], 0, vpls[i].position[2]) - spot.position);
     ASSERT_GE(-d.y, co - 1e-4f);
   }
 

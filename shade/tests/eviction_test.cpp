@@ -32,8 +32,8 @@ TEST(Eviction, ParsesItsNamesAndRejectsOthers) {
 
 // Two submatrices with light blocks 0 and 1 over mesh blocks 0 and 1, and one without mesh block.
 TravelGraph SmallGraph() {
-  return BuildGraph(std::vector<TravelVertex>{{0, 0}, {0, 1}, {1, 0}, {1, 1}, {2, kNoMeshBlock}}, {10, 20, 30},
-                    {0, 0, 0}, {100, 200});
+  return BuildGraph(std::vector<TravelVertex>{{0, 0}, {0, 1}, {1, 0}, {1, 1}, {2, kNoMeshBlock}},
+                    {10, 20, 30}, {0, 0, 0}, {100, 200});
 }
 
 TEST(Eviction, NextUsesPointAtTheNextPositionReadingTheSameBlock) {
@@ -42,14 +42,14 @@ TEST(Eviction, NextUsesPointAtTheNextPositionReadingTheSameBlock) {
   const std::vector<std::uint32_t> path = {0, 2, 1, 4, 3};
   const std::vector<std::uint32_t> next = NextUses(g, path);
   ASSERT_EQ(next.size(), 10u);
-  EXPECT_EQ(next[0], 2u);           // light block 0 again at position 2
-  EXPECT_EQ(next[1], 1u);           // mesh block 0 at position 1
-  EXPECT_EQ(next[2], 4u);           // light block 1 at position 4
-  EXPECT_EQ(next[3], kNeverUsed);   // mesh block 0 not again
-  EXPECT_EQ(next[4], kNeverUsed);   // light block 0 not again
-  EXPECT_EQ(next[5], 4u);           // mesh block 1 at position 4
-  EXPECT_EQ(next[6], kNeverUsed);   // light block 2 only here
-  EXPECT_EQ(next[7], kNeverUsed);   // no mesh block
+  EXPECT_EQ(next[0], 2u);          // light block 0 again at position 2
+  EXPECT_EQ(next[1], 1u);          // mesh block 0 at position 1
+  EXPECT_EQ(next[2], 4u);          // light block 1 at position 4
+  EXPECT_EQ(next[3], kNeverUsed);  // mesh block 0 not again
+  EXPECT_EQ(next[4], kNeverUsed);  // light block 0 not again
+  EXPECT_EQ(next[5], 4u);          // mesh block 1 at position 4
+  EXPECT_EQ(next[6], kNeverUsed);  // light block 2 only here
+  EXPECT_EQ(next[7], kNeverUsed);  // no mesh block
   EXPECT_EQ(next[8], kNeverUsed);
   EXPECT_EQ(next[9], kNeverUsed);
 }
@@ -109,8 +109,9 @@ TEST(Eviction, MinLoadsFarLessThanLruOnACyclicPath) {
   std::vector<TravelVertex> vertices;
   for (std::uint32_t i = 0; i < kSubmatrices; ++i)
     for (std::uint32_t j = 0; j < kMeshes; ++j) vertices.push_back({i, j});
-  const TravelGraph g = BuildGraph(vertices, std::vector<std::uint64_t>(kSubmatrices, 1),
-                                   std::vector<std::uint64_t>(kSubmatrices, 1), std::vector<std::uint64_t>(kMeshes, 1000));
+  const TravelGraph g =
+      BuildGraph(vertices, std::vector<std::uint64_t>(kSubmatrices, 1),
+                 std::vector<std::uint64_t>(kSubmatrices, 1), std::vector<std::uint64_t>(kMeshes, 1000));
   std::vector<std::uint32_t> path;  // submatrix-major, mesh blocks 0,1,2,3 each time
   for (std::uint32_t i = 0; i < kSubmatrices; ++i)
     for (std::uint32_t j = 0; j < kMeshes; ++j)

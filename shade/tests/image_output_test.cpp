@@ -19,7 +19,8 @@ namespace ooc::shade {
 namespace {
 
 std::string TempPath(const std::string& name) {
-  return (std::filesystem::temp_directory_path() / ("ooc_image_test_" + std::to_string(::getpid()) + "_" + name))
+  return (std::filesystem::temp_directory_path() /
+          ("ooc_image_test_" + std::to_string(::getpid()) + "_" + name))
       .string();
 }
 
@@ -69,7 +70,8 @@ TEST(ExrTest, HalfRoundTripWithinHalfPrecision) {
   WriteExr(path, w, h, rgb, {}, ExrPixelType::kHalf);
   ExrImage img = ReadExr(path);
   ASSERT_EQ(img.rgb.size(), rgb.size());
-  for (std::size_t i = 0; i < rgb.size(); ++i) EXPECT_NEAR(img.rgb[i], rgb[i], std::abs(rgb[i]) * 1e-3 + 1e-4);
+  for (std::size_t i = 0; i < rgb.size(); ++i)
+    EXPECT_NEAR(img.rgb[i], rgb[i], std::abs(rgb[i]) * 1e-3 + 1e-4);
   std::filesystem::remove(path);
 }
 
@@ -99,9 +101,9 @@ TEST(PngTest, SrgbEncoding) {
   EXPECT_EQ(EncodeSrgb8(7.5f), 255) << "clipped";
   EXPECT_EQ(EncodeSrgb8(-1.0f), 0);
   EXPECT_EQ(EncodeSrgb8(std::nanf("")), 0);
-  EXPECT_EQ(EncodeSrgb8(0.5f), 188);         // 1.055 * 0.5^(1/2.4) - 0.055 = 0.7354
-  EXPECT_EQ(EncodeSrgb8(0.002f), 7);         // linear segment: 12.92 * 0.002 * 255 = 6.6
-  EXPECT_EQ(EncodeSrgb8(0.18f), 118);        // middle grey
+  EXPECT_EQ(EncodeSrgb8(0.5f), 188);   // 1.055 * 0.5^(1/2.4) - 0.055 = 0.7354
+  EXPECT_EQ(EncodeSrgb8(0.002f), 7);   // linear segment: 12.92 * 0.002 * 255 = 6.6
+  EXPECT_EQ(EncodeSrgb8(0.18f), 118);  // middle grey
 }
 
 TEST(PngTest, WritesRgb8WithTheRightHeaderAndPixels) {
@@ -121,8 +123,8 @@ TEST(PngTest, WritesRgb8WithTheRightHeaderAndPixels) {
   for (int i = 0; i < 8; ++i) EXPECT_EQ(bytes[i], signature[i]);
   EXPECT_EQ(std::string(bytes.begin() + 12, bytes.begin() + 16), "IHDR");
   auto be32 = [&](std::size_t at) {
-    return std::uint32_t(bytes[at]) << 24 | std::uint32_t(bytes[at + 1]) << 16 | std::uint32_t(bytes[at + 2]) << 8 |
-           bytes[at + 3];
+    return std::uint32_t(bytes[at]) << 24 | std::uint32_t(bytes[at + 1]) << 16 |
+           std::uint32_t(bytes[at + 2]) << 8 | bytes[at + 3];
   };
   EXPECT_EQ(be32(16), std::uint32_t(w));
   EXPECT_EQ(be32(20), std::uint32_t(h));

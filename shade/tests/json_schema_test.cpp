@@ -77,7 +77,8 @@ TEST(JsonSchema, RefsOneOfAnyOf) {
                   {"type": "object", "required": ["type", "p"], "properties": {"type": {"const": "point"}, "p": {"$ref": "#/$defs/pos"}}},
                   {"type": "object", "required": ["type", "d"], "properties": {"type": {"const": "sun"}, "d": {"type": "string"}}}]}},
       "type": "array", "items": {"$ref": "#/$defs/light"}})"));
-  EXPECT_EQ(PointerOf(s, json::parse(R"([{"type": "point", "p": 1}, {"type": "sun", "d": "x"}])")), "<valid>");
+  EXPECT_EQ(PointerOf(s, json::parse(R"([{"type": "point", "p": 1}, {"type": "sun", "d": "x"}])")),
+            "<valid>");
   // The failing branch that got furthest names the pointer.
   EXPECT_EQ(PointerOf(s, json::parse(R"([{"type": "point", "p": -1}])")), "/0/p");
   EXPECT_EQ(PointerOf(s, json::parse(R"([{"type": "sun", "d": 4}])")), "/0/d");
@@ -109,8 +110,10 @@ TEST(JsonSchema, BuiltinSchemasAreTheFilesInSchemas) {
     if (entry.path().extension() != ".json") continue;
     const std::string name = entry.path().stem().string();
     const JsonSchema file = JsonSchema::Load(entry.path());
-    EXPECT_EQ(JsonSchema::Builtin(name).schema(), file.schema()) << name << ": rebuild to embed the new schema";
-    EXPECT_EQ(file.schema().value("$schema", std::string()), "https://json-schema.org/draft/2020-12/schema") << name;
+    EXPECT_EQ(JsonSchema::Builtin(name).schema(), file.schema())
+        << name << ": rebuild to embed the new schema";
+    EXPECT_EQ(file.schema().value("$schema", std::string()), "https://json-schema.org/draft/2020-12/schema")
+        << name;
     ++count;
   }
   EXPECT_GE(count, 6);
@@ -119,7 +122,8 @@ TEST(JsonSchema, BuiltinSchemasAreTheFilesInSchemas) {
 TEST(JsonSchema, JobSchemaAcceptsTheDesignExampleAndRejectsTypos) {
   const JsonSchema& job = JsonSchema::Builtin("job");
   EXPECT_EQ(PointerOf(job, json::parse(R"({"archive": "a/cb.ooc", "view": "main", "strategy": "mst",
-      "device_budget": "256MiB", "error": 0.02, "exact": false})")), "<valid>");
+      "device_budget": "256MiB", "error": 0.02, "exact": false})")),
+            "<valid>");
   EXPECT_EQ(PointerOf(job, json::parse(R"({"archive": "cb.ooc", "device_budget": 1048576})")), "<valid>");
   EXPECT_EQ(PointerOf(job, json::parse(R"({"archive": "cb.ooc", "stratgy": "mst"})")), "/stratgy");
   EXPECT_EQ(PointerOf(job, json::parse(R"({"archive": "/abs.ooc"})")), "/archive");

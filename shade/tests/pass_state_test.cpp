@@ -11,11 +11,11 @@ namespace {
 
 TEST(PassState, LightcutCapacityIsTheLightBlocksLeavesUpToMaxCut) {
   // Narrow entries: rounded up to even, whole words per sample.
-  EXPECT_EQ(PassCutCapacity(false, 0, 3, 64, 2), 4u);    // a cut of a 3-VPL tree has at most 3 nodes
+  EXPECT_EQ(PassCutCapacity(false, 0, 3, 64, 2), 4u);  // a cut of a 3-VPL tree has at most 3 nodes
   EXPECT_EQ(PassCutCapacity(false, 0, 64, 64, 2), 64u);
   EXPECT_EQ(PassCutCapacity(false, 0, 5000, 64, 2), 64u);
   EXPECT_EQ(PassCutCapacity(false, 0, 5000, 33, 2), 34u);
-  EXPECT_EQ(PassCutCapacity(false, 0, 0, 64, 2), 2u);    // an empty tree still gets its kNoLight entry
+  EXPECT_EQ(PassCutCapacity(false, 0, 0, 64, 2), 2u);  // an empty tree still gets its kNoLight entry
   // 32-bit entries: as many as the cut can have.
   EXPECT_EQ(PassCutCapacity(false, 0, 3, 64, 4), 3u);
   EXPECT_EQ(PassCutCapacity(false, 0, 20000, 33, 4), 33u);
@@ -43,9 +43,9 @@ TEST(PassState, EntriesTimesTheirBytesPlusOneBuffersSlack) {
 }
 
 TEST(PassState, RecomputedCutsKeepOneBitPerEntryInWholeWords) {
-  EXPECT_EQ(CutBitsStateBytes(10, 12, 0), 40u);   // 12 bits: one word per sample
+  EXPECT_EQ(CutBitsStateBytes(10, 12, 0), 40u);  // 12 bits: one word per sample
   EXPECT_EQ(CutBitsStateBytes(10, 32, 0), 40u);
-  EXPECT_EQ(CutBitsStateBytes(10, 33, 0), 80u);   // 33 bits: two
+  EXPECT_EQ(CutBitsStateBytes(10, 33, 0), 80u);  // 33 bits: two
   EXPECT_EQ(CutBitsStateBytes(10, 64, 64), 144u);
   EXPECT_EQ(CutBitsStateBytes(0, 64, 64), 64u);
 }

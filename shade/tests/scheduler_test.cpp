@@ -23,7 +23,8 @@ namespace {
 TravelGraph RandomGraph(std::uint32_t submatrices, std::uint32_t mesh_blocks, std::uint32_t max_degree,
                         std::uint32_t seed, std::uint64_t state_bytes = 8) {
   std::mt19937 rng(seed);
-  const std::vector<TravelVertex> vertices = testing::RandomVertices(submatrices, mesh_blocks, max_degree, rng);
+  const std::vector<TravelVertex> vertices =
+      testing::RandomVertices(submatrices, mesh_blocks, max_degree, rng);
   std::vector<std::uint64_t> sub(submatrices), state(submatrices, state_bytes), mesh(mesh_blocks);
   for (auto& b : sub) b = 100 + rng() % 1000;
   for (auto& b : mesh) b = 100 + rng() % 1000;
@@ -386,7 +387,7 @@ TEST(BlockResidency, EvictsLeastRecentlyUsedUnlockedBlocks) {
   };
   load(LightBlockId(0));
   load(MeshBlockId(0));
-  r.Unlock(MeshBlockId(0));       // mesh block: least recently used
+  r.Unlock(MeshBlockId(0));   // mesh block: least recently used
   r.Unlock(LightBlockId(0));  // then submatrix 0
   EXPECT_EQ(r.free_bytes(), 100u);
   // Vertex (1, 0) needs submatrix 1 (100 B): fits in the free space.

@@ -4,10 +4,10 @@
 // 32x32 with 500 VPLs by the real ooc-prep, once per test process.
 #include "ooc/shade/service/serve.h"
 
-#include <gtest/gtest.h>
-
 #include <arpa/inet.h>
 #include <fcntl.h>
+#include <gtest/gtest.h>
+#include <httplib.h>
 #include <netinet/in.h>
 #include <signal.h>
 #include <sys/socket.h>
@@ -21,12 +21,10 @@
 #include <thread>
 #include <vector>
 
-#include <httplib.h>
-
 #include "ooc/format/error.h"
 #include "ooc/shade/output/image_output.h"
-#include "ooc/shade/service/json_schema.h"
 #include "ooc/shade/render/render.h"
+#include "ooc/shade/service/json_schema.h"
 
 namespace ooc::shade {
 namespace {
@@ -323,7 +321,8 @@ TEST(Serve, BadRequestsGetTheRight4xxAndTheDaemonStaysHealthy) {
   }
 
   // Paths: absolute and '..' are 400, an escaping symlink 403, a missing archive 404.
-  ExpectError(c.Post("/v1/jobs", json{{"archive", "/etc/passwd"}}.dump(), "application/json"), 400, "invalid_job");
+  ExpectError(c.Post("/v1/jobs", json{{"archive", "/etc/passwd"}}.dump(), "application/json"), 400,
+              "invalid_job");
   ExpectError(c.Post("/v1/jobs", json{{"archive", "../cb.ooc"}}.dump(), "application/json"), 400, "bad_path");
   ExpectError(c.Post("/v1/jobs", json{{"archive", "x/../../../etc/passwd"}}.dump(), "application/json"), 400,
               "bad_path");
@@ -357,7 +356,8 @@ TEST(Serve, TokenProtectedServerRefusesMissingOrWrongTokens) {
   Server server(o);
   server.Start();
   auto c = Client(server);
-  ExpectError(c.Post("/v1/jobs", json{{"archive", "cb.ooc"}}.dump(), "application/json"), 401, "unauthorized");
+  ExpectError(c.Post("/v1/jobs", json{{"archive", "cb.ooc"}}.dump(), "application/json"), 401,
+              "unauthorized");
   ExpectError(c.Get("/v1/jobs/0123456789abcdef0123456789abcdef"), 401, "unauthorized");
   {
     auto bad = Client(server);
@@ -458,14 +458,17 @@ TEST(Serve, CorruptOrTruncatedArchiveFailsThatJobOnly) {
     std::ifstream f(S().archive, std::ios::binary);
     bytes.assign(std::istreambuf_iterator<char>(f), {});
   }
-  std::ofstream(S().root / "truncated.ooc", std::ios::binary).write(bytes.data(), std::streamsize(bytes.size() / 2));
+  std::ofstream(S().root / "truncated.ooc", std::ios::binary)
+      .write(bytes.data(), std::streamsize(bytes.size() / 2));
   std::string flipped = bytes;
   for (std::size_t at = 4096; at < flipped.size(); at += 997) flipped[at] ^= 0x5A;  // index included
-  std::ofstream(S().root / "flipped.ooc", std::ios::binary).write(flipped.data(), std::streamsize(flipped.size()));
+  std::ofstream(S().root / "flipped.ooc", std::ios::binary)
+      .write(flipped.data(), std::streamsize(flipped.size()));
   // Payload bytes only (the index sits at the end): found when a block is read, mid-render.
   std::string payload = bytes;
   for (std::size_t at = 4096; at < payload.size() / 2; at += 997) payload[at] ^= 0x5A;
-  std::ofstream(S().root / "payload.ooc", std::ios::binary).write(payload.data(), std::streamsize(payload.size()));
+  std::ofstream(S().root / "payload.ooc", std::ios::binary)
+      .write(payload.data(), std::streamsize(payload.size()));
   std::ofstream(S().root / "garbage.ooc") << "not an archive at all";
 
   Server server(Options());
@@ -548,8 +551,8 @@ struct Child {
   Child(const std::vector<std::string>& extra, const std::string& tag) {
     const fs::path port_file = S().dir / ("port-" + tag);
     log = S().dir / ("serve-" + tag + ".log");
-    std::vector<std::string> args = {OOC_SHADE_EXE, "serve", "--root", S().root.string(), "--listen", "127.0.0.1:0",
-                                     "--port-file", port_file.string()};
+    std::vector<std::string> args = {OOC_SHADE_EXE, "serve",       "--root",      S().root.string(),
+                                     "--listen",    "127.0.0.1:0", "--port-file", port_file.string()};
     args.insert(args.end(), extra.begin(), extra.end());
     pid = ::fork();
     if (pid == 0) {
@@ -562,7 +565,8 @@ struct Child {
       ::execv(argv[0], argv.data());
       ::_exit(127);
     }
-    for (auto end = std::chrono::steady_clock::now() + 20s; std::chrono::steady_clock::now() < end && !port;) {
+    for (auto end = std::chrono::steady_clock::now() + 20s;
+         std::chrono::steady_clock::now() < end && !port;) {
       std::ifstream f(port_file);
       f >> port;
       if (!port) std::this_thread::sleep_for(10ms);
@@ -618,7 +622,8 @@ void SigtermMidJob(const std::string& on_term) {
   EXPECT_NE(log.find("SIGTERM"), std::string::npos) << log;
   // The queued job never started; the running one finished or was cancelled as asked.
   EXPECT_EQ(log.find("job " + second), std::string::npos) << log;
-  EXPECT_NE(log.find("job " + first + " (" + archive + "): " + (cancel ? "cancelled" : "done")), std::string::npos)
+  EXPECT_NE(log.find("job " + first + " (" + archive + "): " + (cancel ? "cancelled" : "done")),
+            std::string::npos)
       << log;
   if (cancel) {
     EXPECT_LT(took, 3.0) << "the cancel took " << took << " s";
@@ -636,23 +641,28 @@ TEST(ServeProcess, SubmitStatusFetchFromTheShell) {
   const std::string server = "http://127.0.0.1:" + std::to_string(child.port);
   const std::string exe = std::string("\"") + OOC_SHADE_EXE + "\"";
   const fs::path id_file = S().dir / "cli-id";
-  ASSERT_EQ(std::system((exe + " submit --server " + server + " --archive cb.ooc > \"" + id_file.string() + "\"").c_str()), 0);
+  ASSERT_EQ(
+      std::system(
+          (exe + " submit --server " + server + " --archive cb.ooc > \"" + id_file.string() + "\"").c_str()),
+      0);
   std::string id;
   std::ifstream(id_file) >> id;
   ASSERT_EQ(id.size(), 32u);
   const fs::path out = S().dir / "cli.exr", stats = S().dir / "cli-stats.json";
-  ASSERT_EQ(std::system((exe + " fetch " + id + " --server " + server + " -o \"" + out.string() + "\" --stats \"" +
-                         stats.string() + "\" --wait")
+  ASSERT_EQ(std::system((exe + " fetch " + id + " --server " + server + " -o \"" + out.string() +
+                         "\" --stats \"" + stats.string() + "\" --wait")
                             .c_str()),
             0);
   EXPECT_EQ(ReadExr(out.string()).rgb, S().Reference().rgb);
   std::ifstream sf(stats);
   EXPECT_FALSE(JsonSchema::Builtin("stats").Validate(json::parse(sf)));
   // An unknown job is a bad argument (exit 1); a bad archive path too.
-  EXPECT_EQ(WEXITSTATUS(std::system((exe + " status 0123456789abcdef0123456789abcdef --server " + server +
-                                     " 2>/dev/null").c_str())),
-            1);
-  EXPECT_EQ(WEXITSTATUS(std::system((exe + " submit --server " + server + " --archive ../x.ooc 2>/dev/null").c_str())),
+  EXPECT_EQ(
+      WEXITSTATUS(std::system(
+          (exe + " status 0123456789abcdef0123456789abcdef --server " + server + " 2>/dev/null").c_str())),
+      1);
+  EXPECT_EQ(WEXITSTATUS(std::system(
+                (exe + " submit --server " + server + " --archive ../x.ooc 2>/dev/null").c_str())),
             1);
   ::kill(child.pid, SIGTERM);
   EXPECT_EQ(child.Wait(30s), 0);

@@ -6,10 +6,10 @@
 #include <set>
 #include <vector>
 
+#include "../../src/strategies/strategy_internal.h"
 #include "ooc/shade/core/block_residency.h"
 #include "ooc/shade/core/buffer_simulator.h"
 #include "ooc/shade/strategies/strategy.h"
-#include "../../src/strategies/strategy_internal.h"
 #include "strategy_test_graphs.h"
 
 namespace ooc::shade {
@@ -57,11 +57,15 @@ TEST(DivideIntoSubgraph, CoversThePathInOrderWithoutSplittingSmallSubmatrices) {
   }
   // An order that interleaves submatrices keeps its order inside a subgraph, and a submatrix
   // still goes whole into one.
-  const TravelGraph small = BuildGraph(std::vector<TravelVertex>{{0, 0}, {1, 0}, {0, 1}, {1, 1}}, {1, 1}, {0, 0}, {1, 1});
+  const TravelGraph small =
+      BuildGraph(std::vector<TravelVertex>{{0, 0}, {1, 0}, {0, 1}, {1, 1}}, {1, 1}, {0, 0}, {1, 1});
   const std::vector<std::uint32_t> interleaved = {0, 1, 2, 3};  // submatrices 0, 1, 0, 1
-  EXPECT_EQ(DivideIntoSubgraph(small, interleaved, 4), (std::vector<std::vector<std::uint32_t>>{{0, 1, 2, 3}}));
-  EXPECT_EQ(DivideIntoSubgraph(small, interleaved, 2), (std::vector<std::vector<std::uint32_t>>{{0, 2}, {1, 3}}));
-  EXPECT_EQ(DivideIntoSubgraph(small, interleaved, 1), (std::vector<std::vector<std::uint32_t>>{{0}, {2}, {1}, {3}}));
+  EXPECT_EQ(DivideIntoSubgraph(small, interleaved, 4),
+            (std::vector<std::vector<std::uint32_t>>{{0, 1, 2, 3}}));
+  EXPECT_EQ(DivideIntoSubgraph(small, interleaved, 2),
+            (std::vector<std::vector<std::uint32_t>>{{0, 2}, {1, 3}}));
+  EXPECT_EQ(DivideIntoSubgraph(small, interleaved, 1),
+            (std::vector<std::vector<std::uint32_t>>{{0}, {2}, {1}, {3}}));
 }
 
 TEST(StrategyAnt, APermutationThatFitsTheBudget) {

@@ -1,8 +1,6 @@
 // The buffer simulator (buffer_simulator.h) against the real scheduler, LOCALSEARCH (Algorithm 5
 // of the paper) and the random baseline, plus what strategy.cpp adds for them (parsing,
 // parameters, auto).
-#include "ooc/shade/core/buffer_simulator.h"
-
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -14,6 +12,7 @@
 
 #include "ooc/format/error.h"
 #include "ooc/shade/core/block_residency.h"
+#include "ooc/shade/core/buffer_simulator.h"
 #include "ooc/shade/core/scheduler.h"
 #include "ooc/shade/strategies/strategy.h"
 #include "strategy_test_graphs.h"
@@ -30,7 +29,8 @@ std::uint64_t Budget(const TravelGraph& g, double fraction, std::uint64_t reserv
                                            BlockResidency::LargestVertexNeed(g, 0) * 2);
 }
 
-StrategyParams Params(std::uint64_t seed, std::uint64_t budget, std::uint64_t reserve, std::uint32_t prefetch = 8) {
+StrategyParams Params(std::uint64_t seed, std::uint64_t budget, std::uint64_t reserve,
+                      std::uint32_t prefetch = 8) {
   StrategyParams p;
   p.seed = seed;
   p.buffer = {budget, reserve, prefetch};
@@ -55,8 +55,8 @@ TEST_P(PredictsExactly, WhatTheSchedulerLoads) {
         const std::uint64_t reserve = 300;
         StrategyParams p = Params(seed, Budget(g, fraction, reserve), reserve, prefetch);
         p.buffer.eviction = eviction;
-        for (Strategy s : {Strategy::kNaive1, Strategy::kNaive2, Strategy::kMst, Strategy::kLocal, Strategy::kSweep,
-                           Strategy::kRandom}) {
+        for (Strategy s : {Strategy::kNaive1, Strategy::kNaive2, Strategy::kMst, Strategy::kLocal,
+                           Strategy::kSweep, Strategy::kRandom}) {
           const auto path = SearchTravelPath(g, s, p);
           const auto predicted = PredictPath(g, path, p.buffer);
           NullBackend backend;
@@ -70,7 +70,8 @@ TEST_P(PredictsExactly, WhatTheSchedulerLoads) {
           ASSERT_EQ(predicted.has_value(), real.has_value())
               << StrategyName(s) << ": the simulator and the scheduler disagree on whether the path fits";
           if (!real) continue;
-          EXPECT_EQ(predicted->bytes_loaded, real->residency.bytes_loaded) << StrategyName(s) << " " << fraction;
+          EXPECT_EQ(predicted->bytes_loaded, real->residency.bytes_loaded)
+              << StrategyName(s) << " " << fraction;
           EXPECT_EQ(predicted->loads, real->residency.loads) << StrategyName(s);
           EXPECT_EQ(predicted->evictions, real->residency.evictions) << StrategyName(s);
           EXPECT_EQ(predicted->peak_bytes, real->residency.peak_bytes) << StrategyName(s);
@@ -89,35 +90,35 @@ TEST_P(PredictsExactly, WhatTheSchedulerLoads) {
 // in-core vertex has both blocks in core.
 TEST(BufferSimulator, DistanceSumIsTheSumOverInCoreVertices) {
   for (std::uint32_t share : {1u, 4u}) {
-  SCOPED_TRACE(share);
-  const TravelGraph g = CoherentGraph(80, 20, 5, 4, 50, share);
-  const std::uint64_t reserve = 100;
-  BufferSimulator sim(g, {Budget(g, 0.125, reserve), reserve, 8});
-  const auto path = SearchTravelPath(g, Strategy::kNaive1, Params(4, 0, 0));
-  std::size_t checks = 0;
-  bool some_left = false;
-  for (std::size_t k = 0; k < path.size(); ++k) {
-    sim.SwapIn(path[k]);
-    if (k % 7 != 0) continue;
-    std::vector<std::uint32_t> w;
-    for (std::uint32_t v = 0; v < g.vertex_count(); ++v) {
-      if (!sim.InCoreVertex(v)) continue;
-      w.push_back(v);
-      BlockId b[2];
-      for (int q = 0, n = g.BlocksOf(v, b); q < n; ++q) EXPECT_TRUE(sim.in_core(b[q]));
+    SCOPED_TRACE(share);
+    const TravelGraph g = CoherentGraph(80, 20, 5, 4, 50, share);
+    const std::uint64_t reserve = 100;
+    BufferSimulator sim(g, {Budget(g, 0.125, reserve), reserve, 8});
+    const auto path = SearchTravelPath(g, Strategy::kNaive1, Params(4, 0, 0));
+    std::size_t checks = 0;
+    bool some_left = false;
+    for (std::size_t k = 0; k < path.size(); ++k) {
+      sim.SwapIn(path[k]);
+      if (k % 7 != 0) continue;
+      std::vector<std::uint32_t> w;
+      for (std::uint32_t v = 0; v < g.vertex_count(); ++v) {
+        if (!sim.InCoreVertex(v)) continue;
+        w.push_back(v);
+        BlockId b[2];
+        for (int q = 0, n = g.BlocksOf(v, b); q < n; ++q) EXPECT_TRUE(sim.in_core(b[q]));
+      }
+      ASSERT_EQ(w.size(), sim.in_core_vertex_count());
+      some_left |= w.size() < k + 1;
+      for (std::uint32_t c = 0; c < g.vertex_count(); c += 5) {
+        if (sim.swapped(c)) continue;
+        double direct = 0;
+        for (std::uint32_t u : w) direct += double(g.EdgeWeight(u, c));
+        EXPECT_DOUBLE_EQ(sim.DistanceSum(c), direct);
+        ++checks;
+      }
     }
-    ASSERT_EQ(w.size(), sim.in_core_vertex_count());
-    some_left |= w.size() < k + 1;
-    for (std::uint32_t c = 0; c < g.vertex_count(); c += 5) {
-      if (sim.swapped(c)) continue;
-      double direct = 0;
-      for (std::uint32_t u : w) direct += double(g.EdgeWeight(u, c));
-      EXPECT_DOUBLE_EQ(sim.DistanceSum(c), direct);
-      ++checks;
-    }
-  }
-  EXPECT_GT(checks, 100u);
-  EXPECT_TRUE(some_left) << "evictions must take vertices out of the in-core set";
+    EXPECT_GT(checks, 100u);
+    EXPECT_TRUE(some_left) << "evictions must take vertices out of the in-core set";
   }
 }
 
@@ -333,7 +334,9 @@ TEST(StrategyAuto, NeverLoadsMoreThanNaive1LocalOrSweep) {
     for (double fraction : {0.5, 0.125, 0.0}) {
       StrategyParams p = Params(seed, Budget(g, fraction, 0), 0, 8);
       if (fraction == 0.0) p.buffer.budget_bytes = BlockResidency::LargestVertexNeed(g, 0);
-      auto predict = [&](Strategy s) { return PredictPath(g, SearchTravelPath(g, s, p), p.buffer)->bytes_loaded; };
+      auto predict = [&](Strategy s) {
+        return PredictPath(g, SearchTravelPath(g, s, p), p.buffer)->bytes_loaded;
+      };
       const std::uint64_t best =
           std::min({predict(Strategy::kNaive1), predict(Strategy::kLocal), predict(Strategy::kSweep)});
       EXPECT_LE(predict(Strategy::kAuto), best) << "seed " << seed << " fraction " << fraction;

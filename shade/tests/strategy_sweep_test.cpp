@@ -30,8 +30,8 @@ TravelGraph EverySubmatrixTouchesEveryMeshBlock(std::uint32_t submatrices, std::
   std::vector<TravelVertex> vertices;
   for (std::uint32_t i = 0; i < submatrices; ++i)
     for (std::uint32_t j = 0; j < meshes; ++j) vertices.push_back({i, j});
-  return BuildGraph(vertices, std::vector<std::uint64_t>(submatrices, 100), std::vector<std::uint64_t>(submatrices, 10),
-                    std::vector<std::uint64_t>(meshes, 1000));
+  return BuildGraph(vertices, std::vector<std::uint64_t>(submatrices, 100),
+                    std::vector<std::uint64_t>(submatrices, 10), std::vector<std::uint64_t>(meshes, 1000));
 }
 
 TEST(StrategySweep, LoadsEachMeshBlockOncePerBatch) {
@@ -101,8 +101,8 @@ TEST(StrategySweep, MeshBlockBatchesLetTheLightBlocksStreamPast) {
   std::vector<TravelVertex> vertices;
   for (std::uint32_t i = 0; i < 20; ++i)
     for (std::uint32_t j = 0; j < 4; ++j) vertices.push_back({i, j});
-  const TravelGraph g = BuildGraph(vertices, std::vector<std::uint64_t>(20, 40), std::vector<std::uint64_t>(20, 1),
-                                   std::vector<std::uint64_t>(4, 100));
+  const TravelGraph g = BuildGraph(vertices, std::vector<std::uint64_t>(20, 40),
+                                   std::vector<std::uint64_t>(20, 1), std::vector<std::uint64_t>(4, 100));
   StrategyParams p = At(470);
   p.buffer.eviction = Eviction::kMin;
   const auto path = SearchTravelPath(g, Strategy::kSweep, p);

@@ -1,7 +1,6 @@
 // BUILDGRAPH, the neighbour search (the paper's "Neighbor Searching in Graph") and the
 // deterministic strategies (Algorithm 4).
 #include "ooc/shade/strategies/strategy.h"
-#include "strategy_test_graphs.h"
 
 #include <gtest/gtest.h>
 
@@ -14,6 +13,7 @@
 
 #include "ooc/format/error.h"
 #include "ooc/shade/core/travel_graph.h"
+#include "strategy_test_graphs.h"
 
 namespace ooc::shade {
 namespace {
@@ -23,7 +23,8 @@ namespace {
 TravelGraph RandomGraph(std::uint32_t submatrices, std::uint32_t mesh_blocks, std::uint32_t max_degree,
                         std::uint32_t seed) {
   std::mt19937 rng(seed);
-  const std::vector<TravelVertex> vertices = testing::RandomVertices(submatrices, mesh_blocks, max_degree, rng);
+  const std::vector<TravelVertex> vertices =
+      testing::RandomVertices(submatrices, mesh_blocks, max_degree, rng);
   std::vector<std::uint64_t> sub(submatrices), state(submatrices), mesh(mesh_blocks);
   for (auto& b : sub) b = 1 + rng() % 1000;
   for (auto& b : state) b = 1 + rng() % 100;
@@ -110,9 +111,11 @@ TEST(StrategyTravelGraph, SubmatricesSharingALightBlockShareTheBlock) {
   ASSERT_EQ(n.size(), 2u);
   EXPECT_EQ(n[0], (TravelNeighbor{1, 0}));
   EXPECT_EQ(n[1], (TravelNeighbor{2, 70}));
-  EXPECT_EQ(std::vector<std::uint32_t>(g.SubmatricesOfLightBlock(0).begin(), g.SubmatricesOfLightBlock(0).end()),
-            (std::vector<std::uint32_t>{0, 1}));
-  EXPECT_THROW(BuildGraph(std::vector<TravelVertex>{{0, 0}}, {2}, {1, 1}, {1}, {1}), Error) << "light block out of range";
+  EXPECT_EQ(
+      std::vector<std::uint32_t>(g.SubmatricesOfLightBlock(0).begin(), g.SubmatricesOfLightBlock(0).end()),
+      (std::vector<std::uint32_t>{0, 1}));
+  EXPECT_THROW(BuildGraph(std::vector<TravelVertex>{{0, 0}}, {2}, {1, 1}, {1}, {1}), Error)
+      << "light block out of range";
 }
 
 TEST(StrategyTravelGraph, GraphNodeIdsRoundTrip) {

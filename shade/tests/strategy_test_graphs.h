@@ -37,7 +37,8 @@ inline std::vector<TravelVertex> RandomVertices(std::uint32_t submatrices, std::
 // With share > 1, runs of about `share` consecutive submatrices read one light block (as
 // PARTITIONMATRIX's sample splits against one light subtree give); else each has its own.
 inline TravelGraph CoherentGraph(std::uint32_t submatrices, std::uint32_t mesh_blocks, std::uint32_t degree,
-                                 std::uint32_t seed, std::uint64_t state_bytes = 50, std::uint32_t share = 1) {
+                                 std::uint32_t seed, std::uint64_t state_bytes = 50,
+                                 std::uint32_t share = 1) {
   std::mt19937 rng(seed);
   std::vector<TravelVertex> vertices;
   for (std::uint32_t i = 0; i < submatrices; ++i) {

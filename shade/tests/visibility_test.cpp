@@ -12,12 +12,12 @@
 #include <span>
 #include <vector>
 
-#include "visibility_layout.glsl"
 #include "ooc/format/chunks.h"
 #include "ooc/format/layout.h"
 #include "ooc/shade/vulkan/compute_pipeline.h"
 #include "ooc/shade/vulkan/device_memory.h"
 #include "ooc/shade/vulkan/vulkan_context.h"
+#include "visibility_layout.glsl"
 
 namespace ooc::shaders {
 extern const std::span<const std::uint32_t> visibility_spirv;
@@ -35,8 +35,8 @@ using Vec3 = std::array<double, 3>;
 
 // --- scene construction ----------------------------------------------------------------------
 
-Triangle MakeTriangle(const std::array<float, 3>& a, const std::array<float, 3>& b, const std::array<float, 3>& c,
-                      std::uint32_t id) {
+Triangle MakeTriangle(const std::array<float, 3>& a, const std::array<float, 3>& b,
+                      const std::array<float, 3>& c, std::uint32_t id) {
   Triangle t{};
   for (int k = 0; k < 3; ++k) {
     t.v0[k] = a[k];
@@ -166,7 +166,8 @@ std::vector<Triangle> RandomTriangles(std::mt19937& rng, int count, std::uint32_
   return out;
 }
 
-ShadowSegment MakeSegment(const Vec3& p, const Vec3& q, const Vec3& np = {0, 0, 0}, const Vec3& nq = {0, 0, 0}) {
+ShadowSegment MakeSegment(const Vec3& p, const Vec3& q, const Vec3& np = {0, 0, 0},
+                          const Vec3& nq = {0, 0, 0}) {
   ShadowSegment s{};
   for (int a = 0; a < 3; ++a) {
     s.origin[a] = float(p[a]);
@@ -251,7 +252,8 @@ class VisibilityTest : public ::testing::TestWithParam<bool> {
 
   // Tests `segments` against each chunk in turn, OR-accumulating into flags that start as
   // `initial` (zeros when empty). Returns the flags.
-  std::vector<std::uint32_t> Run(const std::vector<const GeometryChunk*>& chunks, std::span<const ShadowSegment> segments,
+  std::vector<std::uint32_t> Run(const std::vector<const GeometryChunk*>& chunks,
+                                 std::span<const ShadowSegment> segments,
                                  std::vector<std::uint32_t> initial = {},
                                  float end_epsilon = layout::kShadowEndEpsilon) {
     Uploader up(ctx_, budget_);
@@ -290,7 +292,8 @@ class VisibilityTest : public ::testing::TestWithParam<bool> {
 std::vector<ShadowSegment> RandomSegments(std::mt19937& rng, int count) {
   std::uniform_real_distribution<double> u(-1.3, 1.3);
   std::vector<ShadowSegment> out;
-  for (int i = 0; i < count; ++i) out.push_back(MakeSegment({u(rng), u(rng), u(rng)}, {u(rng), u(rng), u(rng)}));
+  for (int i = 0; i < count; ++i)
+    out.push_back(MakeSegment({u(rng), u(rng), u(rng)}, {u(rng), u(rng), u(rng)}));
   return out;
 }
 
@@ -360,7 +363,8 @@ struct Cube {
         v[i][k] = float(center[k] + scale * (r[k][0] * local[0] + r[k][1] * local[1] + r[k][2] * local[2]));
     }
     // Faces as vertex quads (a, b, c, d) split along a-c.
-    const int faces[6][4] = {{0, 1, 3, 2}, {4, 6, 7, 5}, {0, 4, 5, 1}, {2, 3, 7, 6}, {0, 2, 6, 4}, {1, 5, 7, 3}};
+    const int faces[6][4] = {{0, 1, 3, 2}, {4, 6, 7, 5}, {0, 4, 5, 1},
+                             {2, 3, 7, 6}, {0, 2, 6, 4}, {1, 5, 7, 3}};
     std::uint32_t id = 0;
     for (const auto& f : faces) {
       triangles.push_back(MakeTriangle(v[f[0]], v[f[1]], v[f[2]], id++));
@@ -522,7 +526,9 @@ TEST_P(VisibilityTest, OcclusionAccumulatesOverChunksAsAndOfVisibility) {
 }
 
 INSTANTIATE_TEST_SUITE_P(Precision, VisibilityTest, ::testing::Values(false, true),
-                         [](const auto& param_info) { return param_info.param ? "Float64Fallback" : "Float"; });
+                         [](const auto& param_info) {
+                           return param_info.param ? "Float64Fallback" : "Float";
+                         });
 
 // The whole path — staged uploads on the transfer queue ordered by a timeline semaphore,
 // dispatches, fill, readback — under VK_LAYER_KHRONOS_validation with synchronization
@@ -549,8 +555,9 @@ TEST(VisibilityValidationTest, NoValidationErrors) {
     ComputeBatch batch(ctx);
     batch.Fill(flags, 0u);
     const WorkgroupGrid grid = MakeWorkgroupGrid(ctx, segments.size(), layout::kVisibilityLocalSize);
-    VisibilityParams params{std::uint32_t(segments.size()), d.node_count, 0, 0, 0, grid.group_count,
-                            grid.multiplier, layout::kShadowEndEpsilon};
+    VisibilityParams params{
+        std::uint32_t(segments.size()), d.node_count, 0, 0, 0, grid.group_count, grid.multiplier,
+        layout::kShadowEndEpsilon};
     const BufferBinding bindings[] = {d.nodes, d.refs, d.triangles, segs, flags};
     batch.Dispatch(pipeline, bindings, params, grid);
     batch.ComputeBarrier();
@@ -594,18 +601,24 @@ TEST(VisibilityBlockTest, BasesSelectChunksInsideOneBlock) {
   Buffer bt(ctx, budget, tris.size() * sizeof(Triangle), BufferKind::kStorage, "block triangles");
   Buffer segs(ctx, budget, segments.size() * sizeof(ShadowSegment), BufferKind::kStorage, "segments");
   Buffer flags(ctx, budget, segments.size() * 4, BufferKind::kStorage, "occlusion");
-  std::vector<SemaphoreWait> waits = {up.WaitFor(up.Upload(bn, 0, std::span<const BvhNode>(nodes))),
-                                      up.WaitFor(up.Upload(br, 0, std::span<const std::uint32_t>(refs))),
-                                      up.WaitFor(up.Upload(bt, 0, std::span<const Triangle>(tris))),
-                                      up.WaitFor(up.Upload(segs, 0, std::span<const ShadowSegment>(segments)))};
+  std::vector<SemaphoreWait> waits = {
+      up.WaitFor(up.Upload(bn, 0, std::span<const BvhNode>(nodes))),
+      up.WaitFor(up.Upload(br, 0, std::span<const std::uint32_t>(refs))),
+      up.WaitFor(up.Upload(bt, 0, std::span<const Triangle>(tris))),
+      up.WaitFor(up.Upload(segs, 0, std::span<const ShadowSegment>(segments)))};
   ComputeBatch batch(ctx);
   batch.Fill(flags, 0u);
   const WorkgroupGrid grid = MakeWorkgroupGrid(ctx, segments.size(), layout::kVisibilityLocalSize);
   const BufferBinding bindings[] = {bn, br, bt, segs, flags};
   // Only chunk b: node/ref/triangle bases past chunk a.
-  VisibilityParams params{std::uint32_t(segments.size()), std::uint32_t(b.nodes.size()), std::uint32_t(a.nodes.size()),
-                          std::uint32_t(a.refs.size()), std::uint32_t(a.triangles.size()), grid.group_count,
-                          grid.multiplier, layout::kShadowEndEpsilon};
+  VisibilityParams params{std::uint32_t(segments.size()),
+                          std::uint32_t(b.nodes.size()),
+                          std::uint32_t(a.nodes.size()),
+                          std::uint32_t(a.refs.size()),
+                          std::uint32_t(a.triangles.size()),
+                          grid.group_count,
+                          grid.multiplier,
+                          layout::kShadowEndEpsilon};
   batch.Dispatch(pipeline, bindings, params, grid);
   batch.SubmitAndWait(waits);
   std::vector<std::uint32_t> out(segments.size());
@@ -627,8 +640,14 @@ TEST(VisibilityBlockTest, BasesSelectChunksInsideOneBlock) {
   Buffer bad(ctx, budget, broken.size() * sizeof(BvhNode), BufferKind::kStorage, "broken nodes");
   SemaphoreWait w = up.WaitFor(up.Upload(bad, 0, std::span<const BvhNode>(broken)));
   batch.Fill(flags, 0u);
-  VisibilityParams p2{std::uint32_t(segments.size()), std::uint32_t(broken.size()), 0, 0, 0, grid.group_count,
-                      grid.multiplier, layout::kShadowEndEpsilon};
+  VisibilityParams p2{std::uint32_t(segments.size()),
+                      std::uint32_t(broken.size()),
+                      0,
+                      0,
+                      0,
+                      grid.group_count,
+                      grid.multiplier,
+                      layout::kShadowEndEpsilon};
   const BufferBinding bad_bindings[] = {bad, br, bt, segs, flags};
   batch.Dispatch(pipeline, bad_bindings, p2, grid);
   batch.SubmitAndWait({&w, 1});

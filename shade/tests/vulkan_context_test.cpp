@@ -239,9 +239,11 @@ TEST(ComputeBatchTest, FillAndWorkgroupGrid) {
   EXPECT_GT(g.multiplier, 1u);
   // 7 divides 63, so the multiplier must be another prime.
   EXPECT_NE(g.multiplier, 7u);
-  WorkgroupGrid big = MakeWorkgroupGrid(ctx, std::uint64_t(ctx.properties().limits.maxComputeWorkGroupCount[0]) * 64 * 3 + 1, 64);
+  WorkgroupGrid big = MakeWorkgroupGrid(
+      ctx, std::uint64_t(ctx.properties().limits.maxComputeWorkGroupCount[0]) * 64 * 3 + 1, 64);
   EXPECT_GT(big.y, 1u);
-  EXPECT_GE(std::uint64_t(big.group_count), std::uint64_t(ctx.properties().limits.maxComputeWorkGroupCount[0]) * 3 + 1);
+  EXPECT_GE(std::uint64_t(big.group_count),
+            std::uint64_t(ctx.properties().limits.maxComputeWorkGroupCount[0]) * 3 + 1);
   EXPECT_EQ(std::gcd(big.multiplier, big.group_count), 1u);
   EXPECT_EQ(MakeWorkgroupGrid(ctx, 100, 64, false).multiplier, 1u);
   EXPECT_EQ(ctx.validation_error_count(), 0u);

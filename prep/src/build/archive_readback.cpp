@@ -15,7 +15,8 @@ namespace ooc::prep {
 
 WrittenChunkReader::WrittenChunkReader(const std::filesystem::path& path) : path_(path) {
   fd_ = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
-  if (fd_ < 0) ThrowWriteFailure(path.string() + ": cannot reopen the archive being written: " + std::strerror(errno));
+  if (fd_ < 0)
+    ThrowWriteFailure(path.string() + ": cannot reopen the archive being written: " + std::strerror(errno));
 }
 
 WrittenChunkReader::~WrittenChunkReader() {
@@ -23,8 +24,8 @@ WrittenChunkReader::~WrittenChunkReader() {
 }
 
 std::string WrittenChunkReader::Where(const ChunkEntry& e) const {
-  return path_.string() + ": chunk " + std::to_string(e.id) + " (" + ChunkKindName(e.kind) + ") at byte offset " +
-         std::to_string(e.header_offset());
+  return path_.string() + ": chunk " + std::to_string(e.id) + " (" + ChunkKindName(e.kind) +
+         ") at byte offset " + std::to_string(e.header_offset());
 }
 
 std::vector<std::byte> WrittenChunkReader::Read(const ChunkEntry& e) const {
@@ -34,7 +35,8 @@ std::vector<std::byte> WrittenChunkReader::Read(const ChunkEntry& e) const {
     const ssize_t n = ::pread(fd_, out.data() + done, out.size() - done, off_t(e.payload_offset() + done));
     if (n < 0 && errno == EINTR) continue;
     if (n <= 0)
-      ThrowBadInput(Where(e) + ": cannot read the payload back (" + (n < 0 ? std::strerror(errno) : "end of file") + ")");
+      ThrowBadInput(Where(e) + ": cannot read the payload back (" +
+                    (n < 0 ? std::strerror(errno) : "end of file") + ")");
     done += std::size_t(n);
   }
   if (Checksum64(out) != e.checksum) ThrowBadInput(Where(e) + ": checksum mismatch on read-back");

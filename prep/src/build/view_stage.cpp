@@ -1,7 +1,5 @@
 // The view stage of `ooc-prep build` (stages.h): surface samples, CLUSTERSURFACESSAMPLES,
 // PARTITIONMATRIX, PACKCHUNKINTOBLOCK with its blocks, the view chunk and the graph file.
-#include "stages.h"
-
 #include <optional>
 #include <utility>
 
@@ -14,6 +12,7 @@
 #include "ooc/prep/view/light_blocks.h"
 #include "ooc/prep/view/pack.h"
 #include "ooc/prep/view/sample_tree.h"
+#include "stages.h"
 
 namespace ooc::prep {
 namespace {

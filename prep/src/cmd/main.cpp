@@ -1,10 +1,9 @@
 // ooc-prep: scene files in, an out-of-core archive (chunks, blocks, hierarchies) and a graph
 // per view out. Thin main: parse flags, call ooc_prep, map errors to exit codes.
+#include <CLI/CLI.hpp>
 #include <cstdio>
 #include <iostream>
 #include <string>
-
-#include <CLI/CLI.hpp>
 
 #include "ooc/format/error.h"
 #include "ooc/format/inspect.h"
@@ -37,17 +36,21 @@ int main(int argc, char** argv) {
   build->add_option("--seed", o.seed, "Random seed (default 1)");
   build->add_option("--chunk-triangles", o.chunk_triangles, "Triangles per geometry chunk (default 65536)")
       ->check(CLI::PositiveNumber);
-  build->add_option("--chunk-vpls", o.chunk_vpls, "VPLs per light chunk (default 65536)")->check(CLI::PositiveNumber);
+  build->add_option("--chunk-vpls", o.chunk_vpls, "VPLs per light chunk (default 65536)")
+      ->check(CLI::PositiveNumber);
   build->add_option("--block-bytes", block_bytes, "Largest mesh block (default 16MiB)");
   build->add_option("--device-budget", device_budget, "Device memory a submatrix must fit (default 512MiB)");
   build->add_option("--host-budget", host_budget, "Host memory for in-core sorting (default 1GiB)");
-  build->add_option("--min-split-samples", o.min_split_samples,
-                    "PARTITIONMATRIX splits sample nodes for visibility only while they hold this many samples "
-                    "(default 1024; 1 = the paper's rule)")
+  build
+      ->add_option(
+          "--min-split-samples", o.min_split_samples,
+          "PARTITIONMATRIX splits sample nodes for visibility only while they hold this many samples "
+          "(default 1024; 1 = the paper's rule)")
       ->check(CLI::PositiveNumber);
-  build->add_option("--min-split-vpls", o.min_split_vpls,
-                    "... and light nodes only while they hold this many VPLs "
-                    "(default 1024; 1 = the paper's rule)")
+  build
+      ->add_option("--min-split-vpls", o.min_split_vpls,
+                   "... and light nodes only while they hold this many VPLs "
+                   "(default 1024; 1 = the paper's rule)")
       ->check(CLI::PositiveNumber);
   build->add_option("--view", o.view, "View name (default main)");
   build->add_flag("--json", o.json, "Print a JSON summary on stdout");
@@ -88,8 +91,10 @@ int main(int argc, char** argv) {
       if (o.json) std::cout << summary.dump(2) << "\n";
     } else if (*inspect) {
       const nlohmann::json info = InspectArchive(archive);
-      if (inspect_json) std::cout << info.dump(2) << "\n";
-      else PrintInspect(info, std::cout);
+      if (inspect_json)
+        std::cout << info.dump(2) << "\n";
+      else
+        PrintInspect(info, std::cout);
     }
   } catch (const Error& e) {
     std::fprintf(stderr, "ooc-prep: error: %s\n", e.what());

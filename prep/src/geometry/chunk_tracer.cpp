@@ -5,9 +5,8 @@
 #include <algorithm>
 #include <atomic>
 #include <cmath>
-#include <thread>
-
 #include <glm/geometric.hpp>
+#include <thread>
 
 #include "ooc/format/error.h"
 
@@ -16,7 +15,8 @@ namespace {
 
 // Slab test of a ray against a box, returning the entry distance; the interval is widened by a
 // few ulps so a ray grazing a box face is never lost to rounding.
-bool HitBox(const glm::vec3& o, const glm::vec3& inv, const float lo[3], const float hi[3], float tmax, float* tnear) {
+bool HitBox(const glm::vec3& o, const glm::vec3& inv, const float lo[3], const float hi[3], float tmax,
+            float* tnear) {
   float t0 = 0.0f, t1 = tmax;
   for (int k = 0; k < 3; ++k) {
     float a = (lo[k] - o[k]) * inv[k], b = (hi[k] - o[k]) * inv[k];
@@ -34,9 +34,10 @@ bool HitBox(const glm::vec3& o, const glm::vec3& inv, const float lo[3], const f
 // Möller–Trumbore in double precision (both faces): t, and barycentrics of v1 and v2. The
 // inclusive edge tests in double make shared edges watertight in practice (closed rooms do not
 // leak light paths).
-bool HitTriangle(const glm::vec3& o, const glm::vec3& d, const layout::Triangle& tri, float tmax, float* t_out, float* u_out,
-                 float* v_out) {
-  const glm::dvec3 p0(tri.v0[0], tri.v0[1], tri.v0[2]), p1(tri.v1[0], tri.v1[1], tri.v1[2]), p2(tri.v2[0], tri.v2[1], tri.v2[2]);
+bool HitTriangle(const glm::vec3& o, const glm::vec3& d, const layout::Triangle& tri, float tmax,
+                 float* t_out, float* u_out, float* v_out) {
+  const glm::dvec3 p0(tri.v0[0], tri.v0[1], tri.v0[2]), p1(tri.v1[0], tri.v1[1], tri.v1[2]),
+      p2(tri.v2[0], tri.v2[1], tri.v2[2]);
   const glm::dvec3 od(o), dd(d);
   const glm::dvec3 e1 = p1 - p0, e2 = p2 - p0;
   const glm::dvec3 pv = glm::cross(dd, e2);
@@ -67,7 +68,8 @@ bool AnyRayEntersBox(const Bounds3& box, std::span<const glm::vec3> origins, std
   const bool shared_origin = origins.size() == 1;
   for (std::size_t r = 0; r < dirs.size(); ++r) {
     float tn;
-    if (HitBox(shared_origin ? origins[0] : origins[r], Inverse(dirs[r]), box.lo, box.hi, hits[r].t, &tn)) return true;
+    if (HitBox(shared_origin ? origins[0] : origins[r], Inverse(dirs[r]), box.lo, box.hi, hits[r].t, &tn))
+      return true;
   }
   return false;
 }

@@ -8,11 +8,15 @@ namespace ooc::prep {
 namespace {
 
 [[noreturn]] void ThrowEmbree(RTCError code, const std::string& where, const std::string& message) {
-  const std::string text = where + ": Embree " + EmbreeErrorName(code) + (message.empty() ? "" : ": " + message);
+  const std::string text =
+      where + ": Embree " + EmbreeErrorName(code) + (message.empty() ? "" : ": " + message);
   switch (code) {
-    case RTC_ERROR_OUT_OF_MEMORY: ThrowResourceLimit(text);
-    case RTC_ERROR_UNSUPPORTED_CPU: ThrowUnsupported(text);
-    default: ThrowBadInput(text);
+    case RTC_ERROR_OUT_OF_MEMORY:
+      ThrowResourceLimit(text);
+    case RTC_ERROR_UNSUPPORTED_CPU:
+      ThrowUnsupported(text);
+    default:
+      ThrowBadInput(text);
   }
 }
 
@@ -20,13 +24,20 @@ namespace {
 
 const char* EmbreeErrorName(RTCError code) {
   switch (code) {
-    case RTC_ERROR_NONE: return "RTC_ERROR_NONE";
-    case RTC_ERROR_UNKNOWN: return "RTC_ERROR_UNKNOWN";
-    case RTC_ERROR_INVALID_ARGUMENT: return "RTC_ERROR_INVALID_ARGUMENT";
-    case RTC_ERROR_INVALID_OPERATION: return "RTC_ERROR_INVALID_OPERATION";
-    case RTC_ERROR_OUT_OF_MEMORY: return "RTC_ERROR_OUT_OF_MEMORY";
-    case RTC_ERROR_UNSUPPORTED_CPU: return "RTC_ERROR_UNSUPPORTED_CPU";
-    case RTC_ERROR_CANCELLED: return "RTC_ERROR_CANCELLED";
+    case RTC_ERROR_NONE:
+      return "RTC_ERROR_NONE";
+    case RTC_ERROR_UNKNOWN:
+      return "RTC_ERROR_UNKNOWN";
+    case RTC_ERROR_INVALID_ARGUMENT:
+      return "RTC_ERROR_INVALID_ARGUMENT";
+    case RTC_ERROR_INVALID_OPERATION:
+      return "RTC_ERROR_INVALID_OPERATION";
+    case RTC_ERROR_OUT_OF_MEMORY:
+      return "RTC_ERROR_OUT_OF_MEMORY";
+    case RTC_ERROR_UNSUPPORTED_CPU:
+      return "RTC_ERROR_UNSUPPORTED_CPU";
+    case RTC_ERROR_CANCELLED:
+      return "RTC_ERROR_CANCELLED";
   }
   return "RTC_ERROR_(unknown code)";
 }
@@ -47,7 +58,8 @@ EmbreeDevice::~EmbreeDevice() {
 
 void EmbreeDevice::OnError(void* user, RTCError code, const char* message) {
   auto* self = static_cast<EmbreeDevice*>(user);
-  LogWarn(std::string("Embree: ") + EmbreeErrorName(code) + (message ? std::string(": ") + message : std::string()));
+  LogWarn(std::string("Embree: ") + EmbreeErrorName(code) +
+          (message ? std::string(": ") + message : std::string()));
   std::lock_guard<std::mutex> lock(self->mutex_);
   if (self->code_ == RTC_ERROR_NONE) {  // the first error is the cause; later ones follow from it
     self->code_ = code;

@@ -56,8 +56,8 @@ layout::Triangle MakeSortRecord(const Scene& scene, std::uint64_t index) {
 
 layout::Triangle MakeSortRecord(const Scene& scene, std::uint64_t index, const SceneTriangle& s) {
   if (s.material >= scene.materials.size())
-    ThrowBadInput("scene triangle " + std::to_string(index) + " names material " + std::to_string(s.material) +
-                  " of " + std::to_string(scene.materials.size()));
+    ThrowBadInput("scene triangle " + std::to_string(index) + " names material " +
+                  std::to_string(s.material) + " of " + std::to_string(scene.materials.size()));
   layout::Triangle t{};
   for (int k = 0; k < 3; ++k) {
     t.v0[k] = s.p[0][k];
@@ -75,7 +75,8 @@ layout::Triangle MakeSortRecord(const Scene& scene, std::uint64_t index, const S
   return t;
 }
 
-void OutOfCoreSortTriangles(const Scene& scene, const Bounds3& scene_bounds, ExternalSorter<layout::Triangle>& sorter) {
+void OutOfCoreSortTriangles(const Scene& scene, const Bounds3& scene_bounds,
+                            ExternalSorter<layout::Triangle>& sorter) {
   // A streamed scene is read front to back from its triangle file: the scene's triangles are
   // never all in memory, only the sorter's budget of records.
   scene.ForEachTriangle([&](std::uint64_t i, const SceneTriangle& s) {
@@ -111,20 +112,24 @@ bool ChunkReader::ReadChunk(const layout::Triangle& triangle) {
   return complete_;
 }
 
-GeometryStageResult BuildGeometryChunks(const Scene& scene, std::uint64_t chunk_triangles, std::uint64_t host_budget,
-                                        const std::filesystem::path& temp_dir,
-                                        const std::function<void(std::uint32_t, const GeometryChunk&)>& stream_out) {
+GeometryStageResult BuildGeometryChunks(
+    const Scene& scene, std::uint64_t chunk_triangles, std::uint64_t host_budget,
+    const std::filesystem::path& temp_dir,
+    const std::function<void(std::uint32_t, const GeometryChunk&)>& stream_out) {
   using Clock = std::chrono::steady_clock;
   if (chunk_triangles == 0) ThrowBadArguments("--chunk-triangles must be at least 1");
   const std::uint64_t total = scene.triangle_count();
   if (total >= layout::kInvalidIndex)
-    ThrowResourceLimit("the scene has " + std::to_string(total) + " triangles; at most 2^32 - 2 are supported");
-  const std::uint64_t chunk_bytes = std::min(chunk_triangles, std::max<std::uint64_t>(total, 1)) * kChunkBytesPerTriangle;
+    ThrowResourceLimit("the scene has " + std::to_string(total) +
+                       " triangles; at most 2^32 - 2 are supported");
+  const std::uint64_t chunk_bytes =
+      std::min(chunk_triangles, std::max<std::uint64_t>(total, 1)) * kChunkBytesPerTriangle;
   const std::uint64_t min_budget = chunk_bytes + ExternalSorter<layout::Triangle>::kMinBudgetBytes;
   if (host_budget < min_budget)
     ThrowResourceLimit("--host-budget " + std::to_string(host_budget) + " bytes cannot hold a chunk of " +
                        std::to_string(chunk_triangles) + " triangles and the sort (needs at least " +
-                       std::to_string(min_budget) + " bytes; raise --host-budget or lower --chunk-triangles)");
+                       std::to_string(min_budget) +
+                       " bytes; raise --host-budget or lower --chunk-triangles)");
 
   GeometryStageResult result;
   const auto t0 = Clock::now();
@@ -152,9 +157,10 @@ GeometryStageResult BuildGeometryChunks(const Scene& scene, std::uint64_t chunk_
   OOC_CHECK(result.chunk_bounds.size() == reader.chunk_count());
 
   result.top_level = ConstructHighLevelHlbvh(result.chunk_bounds);
-  LogInfo("geometry: " + std::to_string(total) + " triangles in " + std::to_string(result.chunk_bounds.size()) +
-          " chunks, " + std::to_string(result.references) + " SBVH references, " + std::to_string(result.sort_runs) +
-          " sort runs; " + std::to_string(std::chrono::duration<double>(Clock::now() - t0).count()) + " s (SBVH " +
+  LogInfo("geometry: " + std::to_string(total) + " triangles in " +
+          std::to_string(result.chunk_bounds.size()) + " chunks, " + std::to_string(result.references) +
+          " SBVH references, " + std::to_string(result.sort_runs) + " sort runs; " +
+          std::to_string(std::chrono::duration<double>(Clock::now() - t0).count()) + " s (SBVH " +
           std::to_string(sbvh_seconds) + " s)");
   return result;
 }

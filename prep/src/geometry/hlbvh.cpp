@@ -82,7 +82,8 @@ std::uint32_t BuildLbvh(const std::vector<std::uint64_t>& codes, const std::vect
       const int bit = 63 - std::countl_zero(a ^ b);
       const std::uint64_t mask = std::uint64_t(1) << bit;
       // First code in the range with the bit set (codes share all higher bits).
-      split = std::size_t(std::partition_point(codes.begin() + std::ptrdiff_t(w.begin), codes.begin() + std::ptrdiff_t(w.end),
+      split = std::size_t(std::partition_point(codes.begin() + std::ptrdiff_t(w.begin),
+                                               codes.begin() + std::ptrdiff_t(w.end),
                                                [&](std::uint64_t c) { return (c & mask) == 0; }) -
                           codes.begin());
     }
@@ -121,8 +122,10 @@ std::uint32_t BuildSah(std::vector<std::uint32_t> items, std::vector<TreeNode>& 
       index = std::uint32_t(tree.size());
       tree.emplace_back();
     }
-    if (w.parent == kNone) root = index;
-    else tree[w.parent].child[w.slot] = index;
+    if (w.parent == kNone)
+      root = index;
+    else
+      tree[w.parent].child[w.slot] = index;
     if (n == 1) continue;
 
     double best_cost = INFINITY;
@@ -175,7 +178,8 @@ void SetSlot(BvhNode& node, int slot, const Bounds3& box, std::uint32_t child, s
 std::vector<BvhNode> ConstructHighLevelHlbvh(std::span<const Bounds3> chunk_bounds) {
   const std::size_t n = chunk_bounds.size();
   if (n >= std::size_t(kInvalidIndex))
-    ThrowResourceLimit("CONSTRUCTHIGHLEVELHLBVH: " + std::to_string(n) + " geometry chunks exceed 2^32 - 1 (raise --chunk-triangles)");
+    ThrowResourceLimit("CONSTRUCTHIGHLEVELHLBVH: " + std::to_string(n) +
+                       " geometry chunks exceed 2^32 - 1 (raise --chunk-triangles)");
   std::vector<BvhNode> nodes(1);
   SetSlot(nodes[0], 0, Bounds3{}, kInvalidIndex, 0);
   SetSlot(nodes[0], 1, Bounds3{}, kInvalidIndex, 0);
@@ -196,7 +200,8 @@ std::vector<BvhNode> ConstructHighLevelHlbvh(std::span<const Bounds3> chunk_boun
   for (std::size_t i = 0; i < n; ++i) key[i] = MortonCode64(&centroids[3 * i], centroid_bounds);
   std::vector<std::uint32_t> order(n);
   std::iota(order.begin(), order.end(), 0u);
-  std::stable_sort(order.begin(), order.end(), [&](std::uint32_t a, std::uint32_t b) { return key[a] < key[b]; });
+  std::stable_sort(order.begin(), order.end(),
+                   [&](std::uint32_t a, std::uint32_t b) { return key[a] < key[b]; });
   std::vector<std::uint64_t> codes(n);
   for (std::size_t i = 0; i < n; ++i) codes[i] = key[order[i]];
 
@@ -232,8 +237,10 @@ std::vector<BvhNode> ConstructHighLevelHlbvh(std::span<const Bounds3> chunk_boun
     const TreeNode& t = tree[w.tree_index];
     for (int s = 0; s < 2; ++s) {
       const TreeNode& c = tree[t.child[s]];
-      if (c.chunk != kNone) SetSlot(nodes[index], s, c.box, c.chunk, 1);
-      else SetSlot(nodes[index], s, c.box, kInvalidIndex, 0);  // child set when it is emitted
+      if (c.chunk != kNone)
+        SetSlot(nodes[index], s, c.box, c.chunk, 1);
+      else
+        SetSlot(nodes[index], s, c.box, kInvalidIndex, 0);  // child set when it is emitted
     }
     for (int s = 1; s >= 0; --s)
       if (tree[t.child[s]].chunk == kNone) stack.push_back({t.child[s], index, s});

@@ -113,7 +113,8 @@ void SplitPrimitiveCallback(const RTCBuildPrimitive* prim, unsigned int dim, flo
   box.hi[0] = prim->upper_x, box.hi[1] = prim->upper_y, box.hi[2] = prim->upper_z;
   SplitTriangleBox(ctx->triangles[prim->primID], box, int(dim), pos, left, right);
   *left_o = RTCBounds{left.lo[0], left.lo[1], left.lo[2], 0.0f, left.hi[0], left.hi[1], left.hi[2], 0.0f};
-  *right_o = RTCBounds{right.lo[0], right.lo[1], right.lo[2], 0.0f, right.hi[0], right.hi[1], right.hi[2], 0.0f};
+  *right_o =
+      RTCBounds{right.lo[0], right.lo[1], right.lo[2], 0.0f, right.hi[0], right.hi[1], right.hi[2], 0.0f};
 }
 
 // ---- build-tree callbacks (called concurrently from Embree's worker threads) --------------
@@ -140,22 +141,27 @@ void SetNodeChildrenCallback(void* node_ptr, void** children, unsigned int child
 void SetNodeBoundsCallback(void* node_ptr, const RTCBounds** bounds, unsigned int child_count, void*) {
   auto* node = static_cast<BuildInner*>(node_ptr);
   for (unsigned i = 0; i < child_count; ++i) {
-    node->lo[i][0] = bounds[i]->lower_x, node->lo[i][1] = bounds[i]->lower_y, node->lo[i][2] = bounds[i]->lower_z;
-    node->hi[i][0] = bounds[i]->upper_x, node->hi[i][1] = bounds[i]->upper_y, node->hi[i][2] = bounds[i]->upper_z;
+    node->lo[i][0] = bounds[i]->lower_x, node->lo[i][1] = bounds[i]->lower_y,
+    node->lo[i][2] = bounds[i]->lower_z;
+    node->hi[i][0] = bounds[i]->upper_x, node->hi[i][1] = bounds[i]->upper_y,
+    node->hi[i][2] = bounds[i]->upper_z;
   }
 }
 
-void* CreateLeafCallback(RTCThreadLocalAllocator alloc, const RTCBuildPrimitive* prims, std::size_t count, void*) {
+void* CreateLeafCallback(RTCThreadLocalAllocator alloc, const RTCBuildPrimitive* prims, std::size_t count,
+                         void*) {
   const std::size_t bytes = sizeof(BuildLeaf) + (count > 0 ? count - 1 : 0) * sizeof(std::uint32_t);
   auto* leaf = static_cast<BuildLeaf*>(Allocate(alloc, bytes));
   leaf->base.leaf = true;
   leaf->count = std::uint32_t(count);
-  for (int k = 0; k < 3; ++k) leaf->lo[k] = +std::numeric_limits<float>::max(), leaf->hi[k] = -std::numeric_limits<float>::max();
+  for (int k = 0; k < 3; ++k)
+    leaf->lo[k] = +std::numeric_limits<float>::max(), leaf->hi[k] = -std::numeric_limits<float>::max();
   for (std::size_t i = 0; i < count; ++i) {
     leaf->prims[i] = prims[i].primID;
     const float lo[3] = {prims[i].lower_x, prims[i].lower_y, prims[i].lower_z};
     const float hi[3] = {prims[i].upper_x, prims[i].upper_y, prims[i].upper_z};
-    for (int k = 0; k < 3; ++k) leaf->lo[k] = std::min(leaf->lo[k], lo[k]), leaf->hi[k] = std::max(leaf->hi[k], hi[k]);
+    for (int k = 0; k < 3; ++k)
+      leaf->lo[k] = std::min(leaf->lo[k], lo[k]), leaf->hi[k] = std::max(leaf->hi[k], hi[k]);
   }
   // Two fragments of one split triangle can end in the same leaf: one reference suffices.
   std::sort(leaf->prims, leaf->prims + count);
@@ -214,7 +220,8 @@ void Flatten(const BuildNode* root, GeometryChunk& chunk) {
     for (int s = 0; s < 2; ++s) SetSlotBox(chunk.nodes[index], s, inner->lo[s], inner->hi[s]);
     // Leaves are emitted now; inner children are pushed right first so left pops first.
     for (int s = 0; s < 2; ++s)
-      if (inner->child[s]->leaf) emit_leaf(reinterpret_cast<const BuildLeaf*>(inner->child[s]), chunk.nodes[index], s);
+      if (inner->child[s]->leaf)
+        emit_leaf(reinterpret_cast<const BuildLeaf*>(inner->child[s]), chunk.nodes[index], s);
     for (int s = 1; s >= 0; --s)
       if (!inner->child[s]->leaf) stack.push_back({inner->child[s], index, s});
   }
@@ -337,10 +344,14 @@ void SplitTriangleBox(const Triangle& triangle, const Bounds3& box, int axis, fl
   Bounds3 left_box = box, right_box = box;
   left_box.hi[axis] = std::min(box.hi[axis], position);
   right_box.lo[axis] = std::max(box.lo[axis], position);
-  if (llo[0] <= lhi[0]) StoreBounds(llo, lhi, left_box, left);
-  else SetEmpty(left);
-  if (rlo[0] <= rhi[0]) StoreBounds(rlo, rhi, right_box, right);
-  else SetEmpty(right);
+  if (llo[0] <= lhi[0])
+    StoreBounds(llo, lhi, left_box, left);
+  else
+    SetEmpty(left);
+  if (rlo[0] <= rhi[0])
+    StoreBounds(rlo, rhi, right_box, right);
+  else
+    SetEmpty(right);
 }
 
 GeometryChunk ConstructSbvh(RTCDevice device, std::span<const Triangle> triangles) {

@@ -53,9 +53,12 @@ FovAxis ParseFovAxis(std::string_view text) {
 
 const char* FovAxisName(FovAxis axis) {
   switch (axis) {
-    case FovAxis::kX: return "x";
-    case FovAxis::kY: return "y";
-    case FovAxis::kSmaller: return "smaller";
+    case FovAxis::kX:
+      return "x";
+    case FovAxis::kY:
+      return "y";
+    case FovAxis::kSmaller:
+      return "smaller";
   }
   return "smaller";
 }

@@ -179,8 +179,9 @@ struct MaterialSlot {
 
 // Parses the corners of one "f" statement (a | a/b | a//c | a/b/c) into absolute indices
 // (ResolveIndex against the vertices read so far); returns whether any corner names a normal.
-bool ParseFace(Tokenizer& tok, const BufferedFile& file, std::uint64_t position_count, std::uint64_t normal_count,
-               std::vector<std::int64_t>* corner_position, std::vector<std::int64_t>* corner_normal) {
+bool ParseFace(Tokenizer& tok, const BufferedFile& file, std::uint64_t position_count,
+               std::uint64_t normal_count, std::vector<std::int64_t>* corner_position,
+               std::vector<std::int64_t>* corner_normal) {
   corner_position->clear();
   corner_normal->clear();
   bool has_normals = false;
@@ -287,7 +288,8 @@ Scene ImportObj(const fs::path& path, std::shared_ptr<SceneTriangleFile> triangl
       }
     }
     if (unknown_lines > 0) {
-      LogWarn(file.name() + ":" + std::to_string(first_unknown_line) + ": skipped " + std::to_string(unknown_lines) +
+      LogWarn(file.name() + ":" + std::to_string(first_unknown_line) + ": skipped " +
+              std::to_string(unknown_lines) +
               " line(s) with unknown statements (first: " + Quote(first_unknown) + ")");
     }
   }
@@ -329,13 +331,15 @@ Scene ImportObj(const fs::path& path, std::shared_ptr<SceneTriangleFile> triangl
       if (it == slot_of_name.end()) ThrowBadInput(At(file) + "the file changed while it was read");
       slot = it->second;
     } else if (key == "f") {
-      const bool has_normals = ParseFace(tok, file, position_count, normal_count, &corner_position, &corner_normal);
+      const bool has_normals =
+          ParseFace(tok, file, position_count, normal_count, &corner_position, &corner_normal);
       builder.CountFaces(1);
       const std::uint32_t material = slot == kNoSlot ? default_index() : material_of_slot[slot];
       if (material == kNoSlot) ThrowBadInput(At(file) + "the file changed while it was read");
-      builder.AddPolygon(corner_position, has_normals ? std::span<const std::int64_t>(corner_normal)
-                                                      : std::span<const std::int64_t>(),
-                         positions, normals, material);
+      builder.AddPolygon(
+          corner_position,
+          has_normals ? std::span<const std::int64_t>(corner_normal) : std::span<const std::int64_t>(),
+          positions, normals, material);
     }
   }
   return builder.Finish();

@@ -6,7 +6,9 @@
 namespace ooc::prep {
 namespace {
 
-nlohmann::json Effect(bool simulated, std::string why) { return {{"simulated", simulated}, {"why", std::move(why)}}; }
+nlohmann::json Effect(bool simulated, std::string why) {
+  return {{"simulated", simulated}, {"why", std::move(why)}};
+}
 
 bool NonBlack(const float c[3]) { return c[0] > 0 || c[1] > 0 || c[2] > 0; }
 
@@ -36,9 +38,12 @@ nlohmann::json AnalyzeScene(const Scene& scene, const AnalysisInputs& in) {
   }
   std::uint64_t points = 0, spots = 0, directionals = 0;
   for (const PunctualLight& l : scene.lights) {
-    if (l.kind == PunctualKind::kPoint) ++points;
-    else if (l.kind == PunctualKind::kSpot) ++spots;
-    else ++directionals;
+    if (l.kind == PunctualKind::kPoint)
+      ++points;
+    else if (l.kind == PunctualKind::kSpot)
+      ++spots;
+    else
+      ++directionals;
   }
 
   nlohmann::json e;
@@ -53,24 +58,33 @@ nlohmann::json AnalyzeScene(const Scene& scene, const AnalysisInputs& in) {
     add(directionals, "directional lights");
     const bool direct = in.direct_vpls > 0;
     e["direct"] = Effect(direct, direct ? "light sources: " + types : "the scene has no light source");
-    e["direct"]["light_types"] = {{"area", emissive_triangles}, {"point", points}, {"spot", spots}, {"directional", directionals}};
+    e["direct"]["light_types"] = {
+        {"area", emissive_triangles}, {"point", points}, {"spot", spots}, {"directional", directionals}};
   }
-  if (in.bounces == 0) e["indirect"] = Effect(false, "--bounces 0: direct light only, no bounce VPLs traced");
-  else if (reflective_materials == 0) e["indirect"] = Effect(false, "every material is black: light cannot bounce");
-  else if (in.bounce_vpls == 0) e["indirect"] = Effect(false, "no light path reached a surface");
+  if (in.bounces == 0)
+    e["indirect"] = Effect(false, "--bounces 0: direct light only, no bounce VPLs traced");
+  else if (reflective_materials == 0)
+    e["indirect"] = Effect(false, "every material is black: light cannot bounce");
+  else if (in.bounce_vpls == 0)
+    e["indirect"] = Effect(false, "no light path reached a surface");
   else
-    e["indirect"] = Effect(true, std::to_string(in.bounces) + " bounce(s) asked and " + std::to_string(reflective_materials) +
-                                     " reflecting material(s): " + std::to_string(in.bounce_vpls) + " bounce VPLs");
-  e["glossy"] = glossy_materials ? Effect(true, std::to_string(glossy_materials) + " material(s) with a specular lobe")
-                                 : Effect(false, "every material is diffuse");
-  e["visible_emitters"] = in.emitter_samples
-                              ? Effect(true, std::to_string(in.emitter_samples) + " surface samples see an emitter's front")
-                              : Effect(false, "the camera sees no emitter");
-  e["textures"] = Effect(false, "the scene uses no texture this build reads (textures are not supported yet)");
-  e["occlusion"] = in.submatrices_with_occluders
-                       ? Effect(true, std::to_string(in.submatrices_with_occluders) + " of " +
-                                          std::to_string(in.submatrices) + " submatrices have a potential occluder")
-                       : Effect(false, "no submatrix's shafts meet a mesh chunk: no shadow rays needed");
+    e["indirect"] = Effect(
+        true, std::to_string(in.bounces) + " bounce(s) asked and " + std::to_string(reflective_materials) +
+                  " reflecting material(s): " + std::to_string(in.bounce_vpls) + " bounce VPLs");
+  e["glossy"] = glossy_materials
+                    ? Effect(true, std::to_string(glossy_materials) + " material(s) with a specular lobe")
+                    : Effect(false, "every material is diffuse");
+  e["visible_emitters"] =
+      in.emitter_samples
+          ? Effect(true, std::to_string(in.emitter_samples) + " surface samples see an emitter's front")
+          : Effect(false, "the camera sees no emitter");
+  e["textures"] =
+      Effect(false, "the scene uses no texture this build reads (textures are not supported yet)");
+  e["occlusion"] =
+      in.submatrices_with_occluders
+          ? Effect(true, std::to_string(in.submatrices_with_occluders) + " of " +
+                             std::to_string(in.submatrices) + " submatrices have a potential occluder")
+          : Effect(false, "no submatrix's shafts meet a mesh chunk: no shadow rays needed");
   return e;
 }
 

@@ -37,7 +37,8 @@ bool PreadAll(int fd, void* dst, std::size_t n, std::uint64_t offset, int* error
 
 SceneTriangleFile::SceneTriangleFile(std::filesystem::path path) : path_(std::move(path)) {
   fd_ = ::open(path_.c_str(), O_RDWR | O_CREAT | O_TRUNC | O_CLOEXEC, 0600);
-  if (fd_ < 0) ThrowWriteFailure(path_.string() + ": cannot create the triangle file: " + std::strerror(errno));
+  if (fd_ < 0)
+    ThrowWriteFailure(path_.string() + ": cannot create the triangle file: " + std::strerror(errno));
   buffer_.reserve(kBufferTriangles);
 }
 
@@ -71,7 +72,8 @@ void SceneTriangleFile::Flush() {
     if (put < 0 && errno == EINTR) continue;
     if (put <= 0)
       ThrowWriteFailure(path_.string() + ": cannot write the triangle file at byte offset " +
-                        std::to_string(offset + done) + ": " + (put < 0 ? std::strerror(errno) : "no space written"));
+                        std::to_string(offset + done) + ": " +
+                        (put < 0 ? std::strerror(errno) : "no space written"));
     done += std::size_t(put);
   }
   buffer_.clear();
@@ -90,8 +92,9 @@ SceneTriangle SceneTriangleFile::Read(std::uint64_t index) const {
   const std::uint64_t offset = index * sizeof(SceneTriangle);
   int error = 0;
   if (!PreadAll(fd_, &t, sizeof t, offset, &error))
-    ThrowBadInput(path_.string() + ": cannot read triangle " + std::to_string(index) + " back at byte offset " +
-                  std::to_string(offset) + " (" + (error ? std::strerror(error) : "end of file") + ")");
+    ThrowBadInput(path_.string() + ": cannot read triangle " + std::to_string(index) +
+                  " back at byte offset " + std::to_string(offset) + " (" +
+                  (error ? std::strerror(error) : "end of file") + ")");
   return t;
 }
 
@@ -152,8 +155,8 @@ std::vector<IndexedTriangle> Scene::EmissiveTriangles() const {
   for (std::size_t i = 0; i < triangles.size(); ++i) {
     const SceneTriangle& t = triangles[i];
     if (t.material >= materials.size())
-      ThrowBadInput("scene triangle " + std::to_string(i) + " names material " + std::to_string(t.material) + " of " +
-                    std::to_string(materials.size()));
+      ThrowBadInput("scene triangle " + std::to_string(i) + " names material " + std::to_string(t.material) +
+                    " of " + std::to_string(materials.size()));
     if (materials[t.material].flags & layout::kMaterialEmissive) out.push_back({i, t});
   }
   return out;

@@ -38,7 +38,8 @@ VplStats OutOfCoreSortVpl(const Scene& scene, const GeometryChunkSource* geometr
 class ChunkReader {
  public:
   using OnChunk = std::function<void(std::span<const Vpl>, std::span<const std::uint32_t>)>;
-  ChunkReader(std::uint64_t total, std::uint64_t chunk_vpls, OnChunk on_chunk) : on_chunk_(std::move(on_chunk)) {
+  ChunkReader(std::uint64_t total, std::uint64_t chunk_vpls, OnChunk on_chunk)
+      : on_chunk_(std::move(on_chunk)) {
     chunks_ = total == 0 ? 0 : (total + chunk_vpls - 1) / chunk_vpls;
     base_ = chunks_ ? total / chunks_ : 0;
     larger_ = chunks_ ? total % chunks_ : 0;
@@ -77,11 +78,11 @@ void CreateAndStreamOutChunk(std::uint32_t chunk_index, const LightTree& tree,
   result.chunk_vpls.push_back(root.vpls);
 }
 
-LightStageResult BuildLightChunksFrom(const Scene& scene, const GeometryChunkSource* geometry,
-                                      VplGenerationParams generation, const Bounds3& scene_bounds,
-                                      std::uint64_t chunk_vpls, std::uint64_t host_budget,
-                                      const std::filesystem::path& temp_dir,
-                                      const std::function<void(std::uint32_t chunk_index, const LightTree&)>& stream_out) {
+LightStageResult BuildLightChunksFrom(
+    const Scene& scene, const GeometryChunkSource* geometry, VplGenerationParams generation,
+    const Bounds3& scene_bounds, std::uint64_t chunk_vpls, std::uint64_t host_budget,
+    const std::filesystem::path& temp_dir,
+    const std::function<void(std::uint32_t chunk_index, const LightTree&)>& stream_out) {
   if (chunk_vpls == 0 || chunk_vpls > 0x7FFFFFFFull)
     ThrowBadArguments("--chunk-vpls must be between 1 and 2147483647, not " + std::to_string(chunk_vpls));
   LightStageResult result;
@@ -93,17 +94,19 @@ LightStageResult BuildLightChunksFrom(const Scene& scene, const GeometryChunkSou
   const std::uint64_t reserved = generation.wave_bytes + (geometry ? geometry->LoadBytes() : 0);
   const std::uint64_t sort_budget = std::max(ExternalSorter<SortedVpl>::kMinBudgetBytes,
                                              host_budget > reserved ? host_budget - reserved : 0);
-  ExternalSorter<SortedVpl> sorter(host_budget < ExternalSorter<SortedVpl>::kMinBudgetBytes ? host_budget : sort_budget,
-                                   temp_dir);
+  ExternalSorter<SortedVpl> sorter(
+      host_budget < ExternalSorter<SortedVpl>::kMinBudgetBytes ? host_budget : sort_budget, temp_dir);
   result.stats = OutOfCoreSortVpl(scene, geometry, generation, result.morton_bounds, sorter);
   OOC_CHECK(sorter.size() == result.stats.vpls);
 
-  ChunkReader reader(sorter.size(), chunk_vpls, [&](std::span<const Vpl> chunk, std::span<const std::uint32_t> bounces) {
-    const LightTree tree = ConstructKdTree(chunk, bounces);
-    CreateAndStreamOutChunk(std::uint32_t(result.chunk_summaries.size()), tree, stream_out, result);
-  });
+  ChunkReader reader(
+      sorter.size(), chunk_vpls, [&](std::span<const Vpl> chunk, std::span<const std::uint32_t> bounces) {
+        const LightTree tree = ConstructKdTree(chunk, bounces);
+        CreateAndStreamOutChunk(std::uint32_t(result.chunk_summaries.size()), tree, stream_out, result);
+      });
   if (reader.chunks() > 0x7FFFFFFFull)
-    ThrowResourceLimit("light chunks: " + std::to_string(reader.chunks()) + " VPL chunks exceed 2^31 - 1 (raise --chunk-vpls)");
+    ThrowResourceLimit("light chunks: " + std::to_string(reader.chunks()) +
+                       " VPL chunks exceed 2^31 - 1 (raise --chunk-vpls)");
   Progress progress("VPL chunks", reader.chunks());
   sorter.Finish([&](std::uint64_t, const SortedVpl& v) {
     reader.Push(v);
@@ -122,19 +125,21 @@ LightStageResult BuildLightChunksFrom(const Scene& scene, const GeometryChunkSou
 
 }  // namespace
 
-LightStageResult BuildLightChunks(const Scene& scene, const VplGenerationParams& generation,
-                                  const Bounds3& scene_bounds, std::uint64_t chunk_vpls,
-                                  std::uint64_t host_budget, const std::filesystem::path& temp_dir,
-                                  const std::function<void(std::uint32_t chunk_index, const LightTree&)>& stream_out) {
-  return BuildLightChunksFrom(scene, nullptr, generation, scene_bounds, chunk_vpls, host_budget, temp_dir, stream_out);
+LightStageResult BuildLightChunks(
+    const Scene& scene, const VplGenerationParams& generation, const Bounds3& scene_bounds,
+    std::uint64_t chunk_vpls, std::uint64_t host_budget, const std::filesystem::path& temp_dir,
+    const std::function<void(std::uint32_t chunk_index, const LightTree&)>& stream_out) {
+  return BuildLightChunksFrom(scene, nullptr, generation, scene_bounds, chunk_vpls, host_budget, temp_dir,
+                              stream_out);
 }
 
-LightStageResult BuildLightChunks(const Scene& scene, const GeometryChunkSource& geometry,
-                                  const VplGenerationParams& generation, const Bounds3& scene_bounds,
-                                  std::uint64_t chunk_vpls, std::uint64_t host_budget,
-                                  const std::filesystem::path& temp_dir,
-                                  const std::function<void(std::uint32_t chunk_index, const LightTree&)>& stream_out) {
-  return BuildLightChunksFrom(scene, &geometry, generation, scene_bounds, chunk_vpls, host_budget, temp_dir, stream_out);
+LightStageResult BuildLightChunks(
+    const Scene& scene, const GeometryChunkSource& geometry, const VplGenerationParams& generation,
+    const Bounds3& scene_bounds, std::uint64_t chunk_vpls, std::uint64_t host_budget,
+    const std::filesystem::path& temp_dir,
+    const std::function<void(std::uint32_t chunk_index, const LightTree&)>& stream_out) {
+  return BuildLightChunksFrom(scene, &geometry, generation, scene_bounds, chunk_vpls, host_budget, temp_dir,
+                              stream_out);
 }
 
 }  // namespace ooc::prep

@@ -31,10 +31,13 @@ Cone SpecialCone(double code) {
 
 Cone LeafCone(const float normal[3]) {
   switch (VplKindOf(normal)) {
-    case VplKind::kIsotropic: return SpecialCone(kConeAllDirections);
+    case VplKind::kIsotropic:
+      return SpecialCone(kConeAllDirections);
     case VplKind::kSpot:
-    case VplKind::kDirectional: return SpecialCone(kConeRefine);
-    case VplKind::kCosine: break;
+    case VplKind::kDirectional:
+      return SpecialCone(kConeRefine);
+    case VplKind::kCosine:
+      break;
   }
   const double x = normal[0], y = normal[1], z = normal[2];
   const double l = std::sqrt(x * x + y * y + z * z);  // >= 0.5 for a kCosine VPL
@@ -51,7 +54,8 @@ Cone MergeCones(const Cone& a, const Cone& b) {
   if (a.special() || b.special()) return SpecialCone(std::min(a.cos, b.cos));  // -3 beats -2
   const double ta = std::acos(std::clamp(a.cos, -1.0, 1.0));
   const double tb = std::acos(std::clamp(b.cos, -1.0, 1.0));
-  const double d = std::clamp(a.axis[0] * b.axis[0] + a.axis[1] * b.axis[1] + a.axis[2] * b.axis[2], -1.0, 1.0);
+  const double d =
+      std::clamp(a.axis[0] * b.axis[0] + a.axis[1] * b.axis[1] + a.axis[2] * b.axis[2], -1.0, 1.0);
   const double delta = std::acos(d);
   if (delta + tb <= ta) return a;
   if (delta + ta <= tb) return b;
@@ -67,9 +71,13 @@ Cone MergeCones(const Cone& a, const Cone& b) {
     // Antiparallel axes: every great circle through a passes through b; take one.
     double p[3];
     if (std::fabs(a.axis[0]) < 0.9) {
-      p[0] = 0; p[1] = a.axis[2]; p[2] = -a.axis[1];  // a × x
+      p[0] = 0;
+      p[1] = a.axis[2];
+      p[2] = -a.axis[1];  // a × x
     } else {
-      p[0] = -a.axis[2]; p[1] = 0; p[2] = a.axis[0];  // a × y
+      p[0] = -a.axis[2];
+      p[1] = 0;
+      p[2] = a.axis[0];  // a × y
     }
     const double pl = std::sqrt(p[0] * p[0] + p[1] * p[1] + p[2] * p[2]);
     for (int k = 0; k < 3; ++k) c.axis[k] = a.axis[k] * std::cos(t) + p[k] / pl * std::sin(t);
@@ -102,7 +110,11 @@ class Builder {
 
   Builder(std::span<const Item> items, std::vector<std::uint32_t>& order, LightTree& tree,
           std::uint32_t leaf_index_entries, Split split)
-      : items_(items), order_(order), tree_(tree), leaf_entries_(leaf_index_entries), split_(std::move(split)) {}
+      : items_(items),
+        order_(order),
+        tree_(tree),
+        leaf_entries_(leaf_index_entries),
+        split_(std::move(split)) {}
 
   Subtree Build(std::uint32_t begin, std::uint32_t end, std::uint32_t parent) {
     Bounds3 bounds;
@@ -291,7 +303,9 @@ LightTree ConstructHighLevelKdTree(std::span<const LightChunkSummary> chunks) {
   }
   std::vector<std::uint32_t> order(n);
   for (std::uint32_t i = 0; i < n; ++i) order[i] = i;
-  auto split = [](std::uint32_t begin, std::uint32_t end, const Bounds3&) { return begin + (end - begin) / 2; };
+  auto split = [](std::uint32_t begin, std::uint32_t end, const Bounds3&) {
+    return begin + (end - begin) / 2;
+  };
   tree.node_index.assign(2 * std::size_t(n), 0);  // leaf (chunk) entries first
   Builder builder(items, order, tree, n, split);
   tree.root = builder.Build(0, n, layout::kInvalidIndex).ref;

@@ -5,16 +5,16 @@
 // The conventions (energy, kinds, path count) are in vpl_generation.h and vpl.h.
 #include "ooc/prep/lights/vpl_generation.h"
 
+#include <embree3/rtcore.h>
+
 #include <algorithm>
 #include <cmath>
 #include <exception>
+#include <glm/common.hpp>
+#include <glm/geometric.hpp>
 #include <limits>
 #include <string>
 #include <thread>
-
-#include <embree3/rtcore.h>
-#include <glm/common.hpp>
-#include <glm/geometric.hpp>
 
 #include "ooc/format/error.h"
 #include "ooc/format/log.h"
@@ -102,7 +102,8 @@ double LuminanceOf(const glm::vec3& c) { return 0.2126 * c.x + 0.7152 * c.y + 0.
 // every VPL inside the scene bounds the Morton codes quantise in.
 glm::vec3 PointOn(const SceneTriangle& t, float b0, float b1, float b2) {
   const glm::vec3 p = t.p[0] * b0 + t.p[1] * b1 + t.p[2] * b2;
-  return glm::clamp(p, glm::min(t.p[0], glm::min(t.p[1], t.p[2])), glm::max(t.p[0], glm::max(t.p[1], t.p[2])));
+  return glm::clamp(p, glm::min(t.p[0], glm::min(t.p[1], t.p[2])),
+                    glm::max(t.p[0], glm::max(t.p[1], t.p[2])));
 }
 
 Vpl MakeVpl(const glm::vec3& p, const glm::vec3& n, const glm::vec3& e) {
@@ -134,7 +135,8 @@ struct PathState {
 
 // Host bytes a path in flight takes in a wave: PathState, origin, direction, closest hit, plus
 // slack for the compaction copies.
-constexpr std::uint64_t kWaveBytesPerPath = sizeof(PathState) + 2 * sizeof(glm::vec3) + sizeof(ClosestHit) + 16;
+constexpr std::uint64_t kWaveBytesPerPath =
+    sizeof(PathState) + 2 * sizeof(glm::vec3) + sizeof(ClosestHit) + 16;
 
 // Everything a wave needs; read-only while paths are traced.
 struct Tracer {
@@ -247,7 +249,8 @@ struct Tracer {
   // then scattered in path order. VPLs go to deposit(vpl, bounce) bounce by bounce, each
   // bounce in path order: deterministic for the seed and independent of the thread count.
   template <typename Deposit>
-  void TraceWave(std::uint64_t seed, std::uint64_t begin, std::uint64_t end, double scale, const Deposit& deposit) {
+  void TraceWave(std::uint64_t seed, std::uint64_t begin, std::uint64_t end, double scale,
+                 const Deposit& deposit) {
     const std::size_t n = std::size_t(end - begin);
     std::vector<PathState> paths(n);
     std::vector<glm::vec3> orgs(n), dirs(n);
@@ -331,7 +334,8 @@ VplStats GenerateVpls(const Scene& scene, const VplGenerationParams& params,
   return GenerateVpls(scene, chunks, params, sink);
 }
 
-VplStats GenerateVpls(const Scene& scene, const GeometryChunkSource& geometry, const VplGenerationParams& params,
+VplStats GenerateVpls(const Scene& scene, const GeometryChunkSource& geometry,
+                      const VplGenerationParams& params,
                       const std::function<void(const Vpl&, std::uint32_t bounce)>& sink) {
   VplStats stats;
   stats.vpls_per_bounce.assign(params.bounces + 1, 0);
@@ -344,8 +348,8 @@ VplStats GenerateVpls(const Scene& scene, const GeometryChunkSource& geometry, c
   tracer.bounces = params.bounces;
   const Bounds3 bounds = SceneTriangleBounds(scene);
   if (!bounds.empty()) {
-    tracer.extent = std::max({bounds.hi[0] - bounds.lo[0], bounds.hi[1] - bounds.lo[1],
-                              bounds.hi[2] - bounds.lo[2], 1e-30f});
+    tracer.extent = std::max(
+        {bounds.hi[0] - bounds.lo[0], bounds.hi[1] - bounds.lo[1], bounds.hi[2] - bounds.lo[2], 1e-30f});
   }
 
   // The emitters and their powers.
@@ -467,7 +471,8 @@ VplStats GenerateVpls(const Scene& scene, const GeometryChunkSource& geometry, c
 
   // Waves of at most wave_bytes of path state; each wave costs `bounces` passes over the
   // geometry chunks, so the waves are as large as the budget allows.
-  const std::uint64_t wave_paths = std::max<std::uint64_t>(kPilotPaths, params.wave_bytes / kWaveBytesPerPath);
+  const std::uint64_t wave_paths =
+      std::max<std::uint64_t>(kPilotPaths, params.wave_bytes / kWaveBytesPerPath);
   Progress progress("VPL paths", n_paths);
   for (std::uint64_t begin = 0; begin < n_paths; begin += wave_paths) {
     const std::uint64_t end = std::min(n_paths, begin + wave_paths);

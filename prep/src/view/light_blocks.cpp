@@ -5,8 +5,8 @@
 #include <vector>
 
 #include "ooc/format/error.h"
-#include "ooc/prep/view/light_chunk_cache.h"
 #include "ooc/prep/lights/vpl_generation.h"
+#include "ooc/prep/view/light_chunk_cache.h"
 
 namespace ooc::prep {
 namespace {
@@ -67,7 +67,8 @@ class Extractor {
       if (!chunk) held = chunks_.Chunk(r.chunk), chunk = held.get();
       t = chunk;
     }
-    const float* e = (r.node & kLightLeafBit) ? &t->leaf_energy[3 * (r.node & ~kLightLeafBit)] : &t->node_energy[3 * r.node];
+    const float* e = (r.node & kLightLeafBit) ? &t->leaf_energy[3 * (r.node & ~kLightLeafBit)]
+                                              : &t->node_energy[3 * r.node];
     return prep::Luminance(e);
   }
 

@@ -23,9 +23,13 @@ std::uint64_t LightTreeBytes(const LightTree& t) {
          sizeof(LightTree);
 }
 
-LightChunkCache::LightChunkCache(std::vector<std::uint32_t> chunk_roots, std::vector<std::uint64_t> chunk_vpls,
-                                 std::uint64_t budget_bytes, Loader load)
-    : roots_(std::move(chunk_roots)), vpls_(std::move(chunk_vpls)), budget_(budget_bytes), load_(std::move(load)) {
+LightChunkCache::LightChunkCache(std::vector<std::uint32_t> chunk_roots,
+                                 std::vector<std::uint64_t> chunk_vpls, std::uint64_t budget_bytes,
+                                 Loader load)
+    : roots_(std::move(chunk_roots)),
+      vpls_(std::move(chunk_vpls)),
+      budget_(budget_bytes),
+      load_(std::move(load)) {
   OOC_CHECK(roots_.size() == vpls_.size());
 }
 
@@ -44,8 +48,8 @@ std::shared_ptr<const LightTree> LightChunkCache::Chunk(std::uint32_t c) const {
   // not wait for it.
   auto tree = std::make_shared<const LightTree>(load_(c));
   if (tree->root != roots_[c] || tree->leaf_count() != vpls_[c])
-    ThrowBadInput("light chunk " + std::to_string(c) + " read back with root " + std::to_string(tree->root) + " and " +
-                  std::to_string(tree->leaf_count()) + " VPLs, but it was written with root " +
+    ThrowBadInput("light chunk " + std::to_string(c) + " read back with root " + std::to_string(tree->root) +
+                  " and " + std::to_string(tree->leaf_count()) + " VPLs, but it was written with root " +
                   std::to_string(roots_[c]) + " and " + std::to_string(vpls_[c]));
   const std::uint64_t bytes = LightTreeBytes(*tree);
   std::lock_guard<std::mutex> lock(mutex_);

@@ -31,7 +31,8 @@ PackResult PackChunkIntoBlock(std::span<const Submatrix> submatrices,
     auto key = [&](std::uint32_t s) {
       return std::pair(submatrices[s].light.chunk, submatrices[s].light.node);
     };
-    std::stable_sort(order.begin(), order.end(), [&](std::uint32_t a, std::uint32_t b) { return key(a) < key(b); });
+    std::stable_sort(order.begin(), order.end(),
+                     [&](std::uint32_t a, std::uint32_t b) { return key(a) < key(b); });
     // Group equal refs; the group's block id is assigned in order of its smallest submatrix.
     std::vector<std::pair<std::uint32_t, std::size_t>> groups;  // (first submatrix, start in order)
     for (std::size_t i = 0; i < order.size(); ++i)
@@ -41,7 +42,8 @@ PackResult PackChunkIntoBlock(std::span<const Submatrix> submatrices,
       group_end[g] = g + 1 < groups.size() ? groups[g + 1].second : order.size();
     std::vector<std::size_t> by_first(groups.size());
     std::iota(by_first.begin(), by_first.end(), std::size_t(0));
-    std::sort(by_first.begin(), by_first.end(), [&](std::size_t a, std::size_t b) { return groups[a].first < groups[b].first; });
+    std::sort(by_first.begin(), by_first.end(),
+              [&](std::size_t a, std::size_t b) { return groups[a].first < groups[b].first; });
     for (std::size_t g : by_first) {
       LightBlock block;
       block.node = submatrices[groups[g].first].light;
@@ -66,9 +68,12 @@ PackResult PackChunkIntoBlock(std::span<const Submatrix> submatrices,
         columns[c * column_words + s / 64] |= std::uint64_t(1) << (s % 64);
       }
   }
-  auto column = [&](std::size_t c) { return std::span<const std::uint64_t>(&columns[c * column_words], column_words); };
+  auto column = [&](std::size_t c) {
+    return std::span<const std::uint64_t>(&columns[c * column_words], column_words);
+  };
   auto is_zero = [&](std::size_t c) {
-    for (std::uint64_t w : column(c)) if (w) return false;
+    for (std::uint64_t w : column(c))
+      if (w) return false;
     return true;
   };
 
@@ -99,7 +104,8 @@ PackResult PackChunkIntoBlock(std::span<const Submatrix> submatrices,
     ThrowResourceLimit(std::to_string(blocks.size()) + " mesh blocks exceed the graph's " +
                        std::to_string(kMaxMeshBlocks) + " (13-bit mesh block id): raise --block-bytes " +
                        "(now " + FormatBytes(block_bytes) + ") or --chunk-triangles");
-  std::sort(blocks.begin(), blocks.end(), [](const MeshBlock& a, const MeshBlock& b) { return a.chunks[0] < b.chunks[0]; });
+  std::sort(blocks.begin(), blocks.end(),
+            [](const MeshBlock& a, const MeshBlock& b) { return a.chunks[0] < b.chunks[0]; });
   result.chunk_mesh_block.assign(chunk_count, kNoMeshBlock);
   for (std::uint32_t b = 0; b < blocks.size(); ++b)
     for (std::uint32_t c : blocks[b].chunks) result.chunk_mesh_block[c] = b;

@@ -170,7 +170,8 @@ void ValidateTopLevelBvh(std::span<const layout::BvhNode> top_level, std::size_t
     stack.pop_back();
     const layout::BvhNode& node = top_level[index];
     for (int k = 0; k < 2; ++k) {
-      const std::string where = "top-level HLBVH node " + std::to_string(index) + " child " + std::to_string(k);
+      const std::string where =
+          "top-level HLBVH node " + std::to_string(index) + " child " + std::to_string(k);
       if (node.count[k] == 0) {
         if (node.child[k] == layout::kInvalidIndex) continue;
         if (node.child[k] >= top_level.size()) ThrowBadInput(where + ": node index out of range");
@@ -188,8 +189,7 @@ void ValidateTopLevelBvh(std::span<const layout::BvhNode> top_level, std::size_t
 }
 
 void ComputePotentialMeshChunk(const Shaft& shaft, std::span<const Bounds3> chunk_bounds,
-                               std::span<const layout::BvhNode> top_level,
-                               std::vector<std::uint64_t>& bits) {
+                               std::span<const layout::BvhNode> top_level, std::vector<std::uint64_t>& bits) {
   bits.assign((chunk_bounds.size() + 63) / 64, 0);
   auto test_chunk = [&](std::uint32_t c) {
     if (ShaftOverlapsBox(shaft, chunk_bounds[c])) bits[c >> 6] |= std::uint64_t(1) << (c & 63);
@@ -204,8 +204,10 @@ void ComputePotentialMeshChunk(const Shaft& shaft, std::span<const Bounds3> chun
   stack[top++] = 0;
   while (top > 0 || !overflow.empty()) {
     std::uint32_t index;
-    if (!overflow.empty()) index = overflow.back(), overflow.pop_back();
-    else index = stack[--top];
+    if (!overflow.empty())
+      index = overflow.back(), overflow.pop_back();
+    else
+      index = stack[--top];
     const layout::BvhNode& node = top_level[index];
     for (int k = 0; k < 2; ++k) {
       if (node.count[k] == 0 && node.child[k] == layout::kInvalidIndex) continue;
@@ -247,10 +249,12 @@ struct SplitResult {
 
 class Traversal {
  public:
-  Traversal(const SampleTree& samples, const LightHierarchy& lights,
-            std::span<const Bounds3> chunk_bounds, std::span<const layout::BvhNode> top_level,
-            const PartitionOptions& options)
-      : samples_(samples), lights_(lights), chunk_bounds_(chunk_bounds), top_level_(top_level),
+  Traversal(const SampleTree& samples, const LightHierarchy& lights, std::span<const Bounds3> chunk_bounds,
+            std::span<const layout::BvhNode> top_level, const PartitionOptions& options)
+      : samples_(samples),
+        lights_(lights),
+        chunk_bounds_(chunk_bounds),
+        top_level_(top_level),
         options_(options) {}
 
   std::uint64_t Footprint(std::uint64_t sample_count, std::uint64_t vpls) const {
@@ -258,9 +262,8 @@ class Traversal {
   }
 
   // BITCOUNT(COMPUTEPOTENTIALMESHCHUNK(COMPUTEBOUNDINGSHAFT(a0, b0)) xor (... a1, b1)).
-  std::uint64_t SplitDifference(const Bounds3& a0, const Bounds3& b0, const Bounds3& a1,
-                                const Bounds3& b1, std::vector<std::uint64_t>& bits0,
-                                std::vector<std::uint64_t>& bits1) const {
+  std::uint64_t SplitDifference(const Bounds3& a0, const Bounds3& b0, const Bounds3& a1, const Bounds3& b1,
+                                std::vector<std::uint64_t>& bits0, std::vector<std::uint64_t>& bits1) const {
     ComputePotentialMeshChunk(ComputeBoundingShaft(a0, b0), chunk_bounds_, top_level_, bits0);
     ComputePotentialMeshChunk(ComputeBoundingShaft(a1, b1), chunk_bounds_, top_level_, bits1);
     std::uint64_t count = 0;
@@ -292,15 +295,15 @@ class Traversal {
       c1 = SplitDifference(p.bounds, l0.bounds, p.bounds, l1.bounds, bits0, bits1);
       result.shafts += 2;
     }
-    Decision decision = c0 == c1 ? Decision::kOutput
+    Decision decision = c0 == c1  ? Decision::kOutput
                         : c0 > c1 ? Decision::kSplitSamples
                                   : Decision::kSplitLights;
     if (decision == Decision::kOutput && footprint > options_.device_budget) {
       if (!samples_splittable && !lights_splittable)
-        ThrowResourceLimit("a submatrix of " + std::to_string(p.count) + " samples x " +
-                           std::to_string(l.leaf_count) + " VPLs cannot be split further and needs " +
-                           std::to_string(footprint) + " bytes of device memory: raise --device-budget to at least " +
-                           std::to_string(footprint));
+        ThrowResourceLimit(
+            "a submatrix of " + std::to_string(p.count) + " samples x " + std::to_string(l.leaf_count) +
+            " VPLs cannot be split further and needs " + std::to_string(footprint) +
+            " bytes of device memory: raise --device-budget to at least " + std::to_string(footprint));
       // Split the side that shrinks the footprint more (compare the larger child of each split).
       constexpr std::uint64_t kNone = std::numeric_limits<std::uint64_t>::max();
       if (lights_splittable && !can_split_lights) {
@@ -309,11 +312,11 @@ class Traversal {
       }
       const std::uint64_t by_samples =
           samples_splittable ? std::max(Footprint(samples_.nodes[p.child[0]].count, l.leaf_count),
-                                       Footprint(samples_.nodes[p.child[1]].count, l.leaf_count))
-                            : kNone;
+                                        Footprint(samples_.nodes[p.child[1]].count, l.leaf_count))
+                             : kNone;
       const std::uint64_t by_lights =
           lights_splittable ? std::max(Footprint(p.count, l0.leaf_count), Footprint(p.count, l1.leaf_count))
-                           : kNone;
+                            : kNone;
       decision = by_samples <= by_lights ? Decision::kSplitSamples : Decision::kSplitLights;
       result.budget_split = true;
     }
@@ -388,8 +391,7 @@ class Traversal {
 
 PartitionResult PartitionMatrix(const SampleTree& samples, const LightHierarchy& lights,
                                 std::span<const Bounds3> chunk_bounds,
-                                std::span<const layout::BvhNode> top_level,
-                                const PartitionOptions& options) {
+                                std::span<const layout::BvhNode> top_level, const PartitionOptions& options) {
   OOC_CHECK(options.n_max >= 1);
   ValidateTopLevelBvh(top_level, chunk_bounds.size());
   PartitionResult result;
@@ -434,7 +436,8 @@ PartitionResult PartitionMatrix(const SampleTree& samples, const LightHierarchy&
       result.stats.budget_splits += r.budget_split;
       if (r.decision == Decision::kOutput) {
         result.stats.leaf_outputs += r.leaf_output;
-        result.stats.max_footprint_bytes = std::max(result.stats.max_footprint_bytes, r.output.footprint_bytes);
+        result.stats.max_footprint_bytes =
+            std::max(result.stats.max_footprint_bytes, r.output.footprint_bytes);
         result.submatrices.push_back(std::move(r.output));
         if (result.submatrices.size() > kMaxSubmatrices)
           ThrowResourceLimit("matrix partition produced more than " + std::to_string(kMaxSubmatrices) +

@@ -4,9 +4,8 @@
 #include <algorithm>
 #include <atomic>
 #include <cmath>
-#include <thread>
-
 #include <glm/geometric.hpp>
+#include <thread>
 
 #include "ooc/format/error.h"
 
@@ -16,7 +15,8 @@ namespace {
 // A counter-based hash (PCG-style output mix): the jitter of a sample depends only on
 // (seed, pixel, index), never on thread scheduling.
 float Hash01(std::uint64_t seed, std::uint64_t a, std::uint64_t b) {
-  std::uint64_t x = seed * 0x9E3779B97F4A7C15ull ^ (a + 0x632BE59BD9B4E019ull) * 0xBF58476D1CE4E5B9ull ^ b * 0x94D049BB133111EBull;
+  std::uint64_t x = seed * 0x9E3779B97F4A7C15ull ^ (a + 0x632BE59BD9B4E019ull) * 0xBF58476D1CE4E5B9ull ^
+                    b * 0x94D049BB133111EBull;
   x ^= x >> 31;
   x *= 0xD6E8FEB86659FD93ull;
   x ^= x >> 32;
@@ -39,8 +39,8 @@ glm::vec3 CameraRayDirection(const Camera& c, std::uint32_t width, std::uint32_t
   return forward + sx * right + sy * up;
 }
 
-PrimaryVisibility::PrimaryVisibility(const Camera& camera, std::uint32_t width, std::uint32_t height, std::uint32_t spp,
-                                     std::uint64_t seed)
+PrimaryVisibility::PrimaryVisibility(const Camera& camera, std::uint32_t width, std::uint32_t height,
+                                     std::uint32_t spp, std::uint64_t seed)
     : eye_(camera.eye), spp_(spp) {
   // Stratify spp over a g × g grid (g = ceil(sqrt(spp))), one jittered sample per stratum.
   const std::uint32_t grid = std::uint32_t(std::ceil(std::sqrt(double(spp))));
@@ -56,7 +56,8 @@ PrimaryVisibility::PrimaryVisibility(const Camera& camera, std::uint32_t width, 
           u = (float(s % grid) + Hash01(seed, pixel, 2 * s)) / float(grid);
           v = (float(s / grid % grid) + Hash01(seed, pixel, 2 * s + 1)) / float(grid);
         }
-        dirs_.push_back(glm::normalize(CameraRayDirection(camera, width, height, float(px) + u, float(py) + v)));
+        dirs_.push_back(
+            glm::normalize(CameraRayDirection(camera, width, height, float(px) + u, float(py) + v)));
         pixels_.push_back(pixel);
       }
     }
@@ -105,7 +106,8 @@ std::vector<layout::SurfaceSample> PrimaryVisibility::Samples(const Scene& scene
     samples.push_back(smp);
     ++st.hits;
     const auto& m = scene.materials[tri.material];
-    if ((m.flags & layout::kMaterialEmissive) && (!(material & layout::kSampleBackFace) || (m.flags & layout::kMaterialDoubleSided)))
+    if ((m.flags & layout::kMaterialEmissive) &&
+        (!(material & layout::kSampleBackFace) || (m.flags & layout::kMaterialDoubleSided)))
       ++st.emitter_hits;
   }
   if (stats) *stats = st;

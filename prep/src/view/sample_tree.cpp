@@ -16,8 +16,8 @@ namespace {
 // cos(half angle) = the smallest cosine to any normal, widened a little so that float rounding
 // never leaves a normal outside. Zero normals are ignored; when the normals cancel out the cone
 // is "all directions".
-void ComputeCone(const std::vector<layout::SurfaceSample>& samples, std::uint32_t first,
-                 std::uint32_t count, float cone[4]) {
+void ComputeCone(const std::vector<layout::SurfaceSample>& samples, std::uint32_t first, std::uint32_t count,
+                 float cone[4]) {
   double sum[3] = {0, 0, 0};
   for (std::uint32_t i = first; i < first + count; ++i) {
     const float* n = samples[i].normal;
@@ -54,8 +54,8 @@ SampleTree ClusterSurfaceSamples(std::vector<layout::SurfaceSample>& samples,
   for (std::size_t i = 0; i < samples.size(); ++i) {
     const float* p = samples[i].position;
     if (!std::isfinite(p[0]) || !std::isfinite(p[1]) || !std::isfinite(p[2]))
-      ThrowBadInput("surface sample " + std::to_string(i) + " (pixel " +
-                    std::to_string(samples[i].pixel) + ") has a non-finite position");
+      ThrowBadInput("surface sample " + std::to_string(i) + " (pixel " + std::to_string(samples[i].pixel) +
+                    ") has a non-finite position");
   }
 
   const std::uint32_t n = std::uint32_t(samples.size());
@@ -85,8 +85,7 @@ SampleTree ClusterSurfaceSamples(std::vector<layout::SurfaceSample>& samples,
     auto begin = samples.begin() + first;
     std::nth_element(begin, begin + half, begin + count,
                      [axis](const layout::SurfaceSample& a, const layout::SurfaceSample& b) {
-                       if (a.position[axis] != b.position[axis])
-                         return a.position[axis] < b.position[axis];
+                       if (a.position[axis] != b.position[axis]) return a.position[axis] < b.position[axis];
                        return a.pixel < b.pixel;
                      });
     const std::uint32_t left = std::uint32_t(tree.nodes.size());

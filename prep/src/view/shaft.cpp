@@ -20,10 +20,10 @@
 // box, which is then the exact hull.
 #include "ooc/prep/view/shaft.h"
 
+#include <CGAL/Interval_nt.h>
+
 #include <algorithm>
 #include <cmath>
-
-#include <CGAL/Interval_nt.h>
 
 namespace ooc::prep {
 namespace {
@@ -47,8 +47,8 @@ bool Owns(const Bounds3& x, const Bounds3& y, int k, int s) {
 
 // The plane through P = X's edge and Q = Y's edge in the (i, j) plane, rounded outward over
 // `box` (the union box). Returns false when its normal is not certified nonzero.
-bool EdgePlane(double pi, double pj, double qi, double qj, int i, int j, int si, int sj,
-               const Bounds3& box, ShaftPlane& plane) {
+bool EdgePlane(double pi, double pj, double qi, double qj, int i, int j, int si, int sj, const Bounds3& box,
+               ShaftPlane& plane) {
   // n_i = si * sj * (qj - pj) >= 0 * si, n_j = si * sj * (pi - qi) >= 0 * sj.
   const double sign = double(si * sj);
   const Interval ni = (Interval(qj) - pj) * sign;

@@ -106,8 +106,8 @@ bool BlockResidency::PrefetchDoesNoHarm(std::uint32_t v, bool needs_state) const
   const int count = graph_.BlocksOf(v, blocks);
   const std::uint32_t own_a = graph_.BlockKey(blocks[0]);
   const std::uint32_t own_b = count > 1 ? graph_.BlockKey(blocks[1]) : own_a;
-  return shade::PrefetchDoesNoHarm(graph_, farthest_, locked_next_uses_, MissingBytes(v, needs_state), free_bytes(),
-                                   own_a, own_b);
+  return shade::PrefetchDoesNoHarm(graph_, farthest_, locked_next_uses_, MissingBytes(v, needs_state),
+                                   free_bytes(), own_a, own_b);
 }
 
 std::vector<BlockId> BlockResidency::MakeRoom(std::uint64_t bytes) {

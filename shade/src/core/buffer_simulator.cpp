@@ -72,7 +72,9 @@ std::uint32_t BufferSimulator::MeshKey(std::uint32_t v) const {
   return j == kNoMeshBlock ? kNone : graph_.light_block_count() + j;
 }
 
-std::uint64_t BufferSimulator::KeyBytes(std::uint32_t key) const { return graph_.BlockBytes(graph_.BlockOfKey(key)); }
+std::uint64_t BufferSimulator::KeyBytes(std::uint32_t key) const {
+  return graph_.BlockBytes(graph_.BlockOfKey(key));
+}
 
 std::uint64_t BufferSimulator::MissingBlockBytes(std::uint32_t v) const {
   const std::uint32_t s = LightKey(v), m = MeshKey(v);
@@ -84,7 +86,8 @@ std::uint64_t BufferSimulator::MissingBlockBytes(std::uint32_t v) const {
 bool BufferSimulator::InCoreVertex(std::uint32_t v) const {
   if (!vertex_swapped_[v]) return false;
   const std::uint32_t s = LightKey(v), m = MeshKey(v);
-  return vertex_light_epoch_[v] == block_epoch_[s] && (m == kNone || vertex_mesh_epoch_[v] == block_epoch_[m]);
+  return vertex_light_epoch_[v] == block_epoch_[s] &&
+         (m == kNone || vertex_mesh_epoch_[v] == block_epoch_[m]);
 }
 
 double BufferSimulator::DistanceSum(std::uint32_t c) const {
@@ -158,7 +161,8 @@ void BufferSimulator::Lock(std::uint32_t key, std::uint32_t next_use) {
 void BufferSimulator::Unlock(std::uint32_t key) {
   OOC_CHECK(block_locks_[key] > 0);
   Set(block_locks_[key], block_locks_[key] - 1);
-  if (block_locks_[key] == 0 && options_.eviction == Eviction::kMin) locked_next_uses_.Unlock(block_next_use_[key]);
+  if (block_locks_[key] == 0 && options_.eviction == Eviction::kMin)
+    locked_next_uses_.Unlock(block_next_use_[key]);
   // As BlockResidency::Unlock: the last unlock makes the block the most recently used, or
   // under kMin evictable by the next use of its latest lock.
   if (block_locks_[key] == 0 && block_resident_[key]) {
@@ -237,7 +241,8 @@ bool BufferSimulator::HasEnoughBuffer(std::uint32_t position, bool needs_state) 
   // As BlockResidency::HasEnoughBuffer: the vertex's own evictable blocks do not count, since
   // its LOCKBLOCK takes them off the LRU first.
   const std::uint32_t v = path_[position];
-  std::uint64_t missing = MissingBlockBytes(v) + (needs_state ? graph_.state_bytes[graph_.vertices[v].submatrix] : 0);
+  std::uint64_t missing =
+      MissingBlockBytes(v) + (needs_state ? graph_.state_bytes[graph_.vertices[v].submatrix] : 0);
   std::uint64_t own_evictable = 0;
   const std::uint32_t keys[2] = {LightKey(v), MeshKey(v)};
   for (std::uint32_t key : keys) {
@@ -252,8 +257,9 @@ bool BufferSimulator::PrefetchDoesNoHarm(std::uint32_t position, bool needs_stat
   const std::uint64_t missing =
       MissingBlockBytes(v) + (needs_state ? graph_.state_bytes[graph_.vertices[v].submatrix] : 0);
   const std::uint32_t light = LightKey(v), mesh = MeshKey(v);
-  return shade::PrefetchDoesNoHarm(graph_, farthest_, locked_next_uses_, missing, options_.budget_bytes - current_bytes_,
-                                   light, mesh == kNone ? light : mesh);
+  return shade::PrefetchDoesNoHarm(graph_, farthest_, locked_next_uses_, missing,
+                                   options_.budget_bytes - current_bytes_, light,
+                                   mesh == kNone ? light : mesh);
 }
 
 void BufferSimulator::Schedule(std::uint32_t position, bool needs_state) {
@@ -263,7 +269,8 @@ void BufferSimulator::Schedule(std::uint32_t position, bool needs_state) {
   const std::uint32_t keys[2] = {LightKey(v), MeshKey(v)};
   for (int k = 0; k < 2; ++k) {
     if (keys[k] == kNone) continue;
-    Lock(keys[k], options_.eviction == Eviction::kMin ? next_uses_[2 * std::size_t(position) + k] : kNeverUsed);
+    Lock(keys[k],
+         options_.eviction == Eviction::kMin ? next_uses_[2 * std::size_t(position) + k] : kNeverUsed);
   }
   MakeRoom(MissingBlockBytes(v) + (needs_state ? graph_.state_bytes[i] : 0));
   if (needs_state) {

@@ -11,7 +11,9 @@ CutState ParseCutState(std::string_view name) {
   std::string expected;
   for (std::size_t i = 0; i < std::size(kCutStateChoices); ++i) {
     if (name == kCutStateChoices[i].name) return kCutStateChoices[i].value;
-    expected += std::string(i == 0 ? "" : i + 1 == std::size(kCutStateChoices) ? " or " : ", ") +
+    expected += std::string(i == 0                                 ? ""
+                            : i + 1 == std::size(kCutStateChoices) ? " or "
+                                                                   : ", ") +
                 kCutStateChoices[i].name;
   }
   ThrowBadArguments("--cut-state '" + std::string(name) + "': unknown; expected " + expected);

@@ -11,7 +11,9 @@ Eviction ParseEviction(std::string_view name) {
   std::string expected;
   for (std::size_t i = 0; i < std::size(kEvictionChoices); ++i) {
     if (name == kEvictionChoices[i].name) return kEvictionChoices[i].value;
-    expected += std::string(i == 0 ? "" : i + 1 == std::size(kEvictionChoices) ? " or " : ", ") +
+    expected += std::string(i == 0                                 ? ""
+                            : i + 1 == std::size(kEvictionChoices) ? " or "
+                                                                   : ", ") +
                 kEvictionChoices[i].name;
   }
   ThrowBadArguments("--eviction '" + std::string(name) + "': unknown; expected " + expected);
@@ -87,8 +89,9 @@ void LockedNextUses::Unlock(std::uint32_t next_use) {
   uses_.erase(it);
 }
 
-bool PrefetchDoesNoHarm(const TravelGraph& graph, const FarthestNextUse& evictable, const LockedNextUses& locked,
-                        std::uint64_t missing, std::uint64_t free_bytes, std::uint32_t own_a, std::uint32_t own_b) {
+bool PrefetchDoesNoHarm(const TravelGraph& graph, const FarthestNextUse& evictable,
+                        const LockedNextUses& locked, std::uint64_t missing, std::uint64_t free_bytes,
+                        std::uint32_t own_a, std::uint32_t own_b) {
   if (missing <= free_bytes) return true;
   return evictable.FreesBeyond(graph, missing - free_bytes, locked.Largest(), own_a, own_b);
 }

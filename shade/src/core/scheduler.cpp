@@ -96,7 +96,8 @@ void Scheduler::LockBlock(std::uint32_t position) {
   for (int k = 0; k < count; ++k) {
     // BlocksOf lists the light block, then the mesh block: NextUses' two slots.
     const std::uint32_t slot = blocks[k].kind == BlockKind::kLight ? 0 : 1;
-    residency_.Lock(blocks[k], next_uses_.empty() ? kNeverUsed : next_uses_[2 * std::size_t(position) + slot]);
+    residency_.Lock(blocks[k],
+                    next_uses_.empty() ? kNeverUsed : next_uses_[2 * std::size_t(position) + slot]);
   }
 }
 

@@ -115,7 +115,8 @@ std::uint64_t TravelGraph::TotalBlockBytes() const {
   return total;
 }
 
-TravelGraph BuildGraph(std::span<const TravelVertex> vertices, std::vector<std::uint32_t> submatrix_light_block,
+TravelGraph BuildGraph(std::span<const TravelVertex> vertices,
+                       std::vector<std::uint32_t> submatrix_light_block,
                        std::vector<std::uint64_t> light_block_bytes, std::vector<std::uint64_t> state_bytes,
                        std::vector<std::uint64_t> mesh_block_bytes) {
   if (state_bytes.size() != submatrix_light_block.size()) {
@@ -126,13 +127,14 @@ TravelGraph BuildGraph(std::span<const TravelVertex> vertices, std::vector<std::
       state_bytes.size() >= std::numeric_limits<std::uint32_t>::max() ||
       light_block_bytes.size() >= std::numeric_limits<std::uint32_t>::max()) {
     ThrowBadInput("graph: " + std::to_string(vertices.size()) + " vertices / " +
-                  std::to_string(state_bytes.size()) + " submatrices / " + std::to_string(light_block_bytes.size()) +
-                  " light blocks exceed 32-bit ids");
+                  std::to_string(state_bytes.size()) + " submatrices / " +
+                  std::to_string(light_block_bytes.size()) + " light blocks exceed 32-bit ids");
   }
   for (std::size_t i = 0; i < submatrix_light_block.size(); ++i) {
     if (submatrix_light_block[i] >= light_block_bytes.size()) {
       ThrowBadInput("graph: submatrix " + std::to_string(i) + " names light block " +
-                    std::to_string(submatrix_light_block[i]) + " of " + std::to_string(light_block_bytes.size()));
+                    std::to_string(submatrix_light_block[i]) + " of " +
+                    std::to_string(light_block_bytes.size()));
     }
   }
   if (mesh_block_bytes.size() > kNoMeshBlock) {

@@ -25,7 +25,9 @@ ImageMetrics CompareImages(std::span<const float> test, std::span<const float> r
     m.max_abs = std::max(m.max_abs, std::abs(d));
   }
   for (std::size_t p = 0; p < test.size(); p += 3) {
-    auto l = [](std::span<const float> v, std::size_t p) { return 0.2126 * v[p] + 0.7152 * v[p + 1] + 0.0722 * v[p + 2]; };
+    auto l = [](std::span<const float> v, std::size_t p) {
+      return 0.2126 * v[p] + 0.7152 * v[p + 1] + 0.0722 * v[p + 2];
+    };
     lum += std::abs(l(test, p) - l(ref, p)) / (l(ref, p) + 0.01);
   }
   const double n = double(test.size());
@@ -38,8 +40,13 @@ ImageMetrics CompareImages(std::span<const float> test, std::span<const float> r
 }
 
 nlohmann::json ToJson(const ImageMetrics& m) {
-  return {{"mse", m.mse},         {"rmse", m.rmse},         {"relmse", m.relmse},     {"mean_rel_bias", m.mean_rel_bias},
-          {"lum_mape", m.lum_mape}, {"max_abs", m.max_abs}, {"nonfinite", m.nonfinite}};
+  return {{"mse", m.mse},
+          {"rmse", m.rmse},
+          {"relmse", m.relmse},
+          {"mean_rel_bias", m.mean_rel_bias},
+          {"lum_mape", m.lum_mape},
+          {"max_abs", m.max_abs},
+          {"nonfinite", m.nonfinite}};
 }
 
 }  // namespace ooc::shade

@@ -1,12 +1,12 @@
 // EXR and PNG outputs of ooc-shade render (see image_output.h).
 #include "ooc/shade/output/image_output.h"
 
+#include <Imath/half.h>
 #include <OpenEXR/ImfChannelList.h>
 #include <OpenEXR/ImfFrameBuffer.h>
 #include <OpenEXR/ImfHeader.h>
 #include <OpenEXR/ImfInputFile.h>
 #include <OpenEXR/ImfOutputFile.h>
-#include <Imath/half.h>
 #include <png.h>
 #include <unistd.h>
 
@@ -71,11 +71,15 @@ void WriteExr(const std::string& path, int width, int height, std::span<const fl
       halves.resize(rgb.size());
       for (std::size_t i = 0; i < rgb.size(); ++i) halves[i] = half(rgb[i]);
       for (int k = 0; k < 3; ++k)
-        frame.insert(k == 0 ? "R" : k == 1 ? "G" : "B",
+        frame.insert(k == 0   ? "R"
+                     : k == 1 ? "G"
+                              : "B",
                      Imf::Slice::Make(Imf::HALF, halves.data() + k, window, 3 * sizeof(half)));
     } else {
       for (int k = 0; k < 3; ++k)
-        frame.insert(k == 0 ? "R" : k == 1 ? "G" : "B",
+        frame.insert(k == 0   ? "R"
+                     : k == 1 ? "G"
+                              : "B",
                      Imf::Slice::Make(Imf::FLOAT, rgb.data() + k, window, 3 * sizeof(float)));
     }
     for (const auto& c : extra)
@@ -120,7 +124,9 @@ ExrImage ReadExr(const std::string& path) {
       image.channel_names.push_back(it.name());
     Imf::FrameBuffer frame;
     for (int k = 0; k < 3; ++k)
-      frame.insert(k == 0 ? "R" : k == 1 ? "G" : "B",
+      frame.insert(k == 0   ? "R"
+                   : k == 1 ? "G"
+                            : "B",
                    Imf::Slice::Make(Imf::FLOAT, image.rgb.data() + k, exr.window, 3 * sizeof(float)));
     exr.file.setFrameBuffer(frame);
     exr.file.readPixels(exr.window.min.y, exr.window.max.y);
@@ -134,7 +140,8 @@ std::vector<float> ReadExrChannel(const std::string& path, const std::string& na
   std::vector<float> values;
   try {
     OpenedExr exr(path);
-    if (!exr.file.header().channels().findChannel(name)) throw std::runtime_error("no channel '" + name + "'");
+    if (!exr.file.header().channels().findChannel(name))
+      throw std::runtime_error("no channel '" + name + "'");
     values.assign(std::size_t(exr.width) * std::size_t(exr.height), 0.0f);
     Imf::FrameBuffer frame;
     frame.insert(name, Imf::Slice::Make(Imf::FLOAT, values.data(), exr.window, sizeof(float)));
@@ -163,7 +170,8 @@ void WritePng(const std::string& path, int width, int height, std::span<const fl
   image.height = png_uint_32(height);
   image.format = PNG_FORMAT_RGB;  // 8-bit non-linear: libpng also writes an sRGB chunk
   const std::string temp = TempName(path);
-  const int ok = png_image_write_to_file(&image, temp.c_str(), 0, bytes.data(), png_int_32(3 * width), nullptr);
+  const int ok =
+      png_image_write_to_file(&image, temp.c_str(), 0, bytes.data(), png_int_32(3 * width), nullptr);
   if (!ok || PNG_IMAGE_FAILED(image)) {
     std::string message = image.message[0] ? image.message : "unknown libpng error";
     png_image_free(&image);

@@ -17,12 +17,18 @@ using Clock = std::chrono::steady_clock;
 
 const char* CodeName(ExitCode c) {
   switch (c) {
-    case ExitCode::kBadArguments: return "bad_request";
-    case ExitCode::kBadInput: return "bad_input";
-    case ExitCode::kUnsupported: return "unsupported";
-    case ExitCode::kWriteFailure: return "write_failure";
-    case ExitCode::kResourceLimit: return "resource_limit";
-    case ExitCode::kOk: break;
+    case ExitCode::kBadArguments:
+      return "bad_request";
+    case ExitCode::kBadInput:
+      return "bad_input";
+    case ExitCode::kUnsupported:
+      return "unsupported";
+    case ExitCode::kWriteFailure:
+      return "write_failure";
+    case ExitCode::kResourceLimit:
+      return "resource_limit";
+    case ExitCode::kOk:
+      break;
   }
   return "internal";
 }
@@ -55,16 +61,23 @@ struct JobQueue::Job {
 
 const char* JobStateName(JobState s) {
   switch (s) {
-    case JobState::kQueued: return "queued";
-    case JobState::kRunning: return "running";
-    case JobState::kDone: return "done";
-    case JobState::kFailed: return "failed";
-    case JobState::kCancelled: return "cancelled";
+    case JobState::kQueued:
+      return "queued";
+    case JobState::kRunning:
+      return "running";
+    case JobState::kDone:
+      return "done";
+    case JobState::kFailed:
+      return "failed";
+    case JobState::kCancelled:
+      return "cancelled";
   }
   return "failed";
 }
 
-bool IsFinished(JobState s) { return s == JobState::kDone || s == JobState::kFailed || s == JobState::kCancelled; }
+bool IsFinished(JobState s) {
+  return s == JobState::kDone || s == JobState::kFailed || s == JobState::kCancelled;
+}
 
 std::string NewJobId() {
   static std::mutex mutex;
@@ -96,7 +109,8 @@ JobQueue::~JobQueue() {
   for (const auto& [id, job] : jobs_) RemoveFiles(*job);
 }
 
-JobQueue::SubmitResult JobQueue::Submit(RenderOptions options, const std::string& archive_label, std::string* id) {
+JobQueue::SubmitResult JobQueue::Submit(RenderOptions options, const std::string& archive_label,
+                                        std::string* id) {
   std::lock_guard lock(mutex_);
   if (!accepting_) return SubmitResult::kShuttingDown;
   if (waiting_.size() >= options_.max_queue) return SubmitResult::kQueueFull;
@@ -129,7 +143,8 @@ JobSnapshot JobQueue::Snapshot(const Job& job) const {
   s.progress = job.state == JobState::kDone ? 1.0 : std::clamp(job.progress.load(), 0.0, 1.0);
   s.error = job.error;
   if (job.state == JobState::kQueued) {
-    const auto it = std::find_if(waiting_.begin(), waiting_.end(), [&](const auto& j) { return j.get() == &job; });
+    const auto it =
+        std::find_if(waiting_.begin(), waiting_.end(), [&](const auto& j) { return j.get() == &job; });
     s.queue_position = std::uint32_t(it - waiting_.begin()) + (running_ ? 1 : 0);
   } else if (job.started != Clock::time_point{}) {
     const auto end = IsFinished(job.state) ? job.finished : Clock::now();

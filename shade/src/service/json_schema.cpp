@@ -20,16 +20,32 @@ using nlohmann::json;
 
 // Keywords that only annotate; they never fail an instance.
 const std::set<std::string>& AnnotationKeywords() {
-  static const std::set<std::string> k = {"$schema", "$id", "$comment", "title", "description", "default", "examples",
-                                          "$defs"};
+  static const std::set<std::string> k = {"$schema",     "$id",     "$comment", "title",
+                                          "description", "default", "examples", "$defs"};
   return k;
 }
 
 const std::set<std::string>& AssertionKeywords() {
-  static const std::set<std::string> k = {
-      "type",      "properties", "required", "additionalProperties", "enum",     "const",    "minimum",
-      "maximum",   "exclusiveMinimum",      "exclusiveMaximum",     "minLength", "maxLength", "pattern",
-      "items",     "minItems",   "maxItems", "$ref",                 "oneOf",    "anyOf",    "allOf"};
+  static const std::set<std::string> k = {"type",
+                                          "properties",
+                                          "required",
+                                          "additionalProperties",
+                                          "enum",
+                                          "const",
+                                          "minimum",
+                                          "maximum",
+                                          "exclusiveMinimum",
+                                          "exclusiveMaximum",
+                                          "minLength",
+                                          "maxLength",
+                                          "pattern",
+                                          "items",
+                                          "minItems",
+                                          "maxItems",
+                                          "$ref",
+                                          "oneOf",
+                                          "anyOf",
+                                          "allOf"};
   return k;
 }
 
@@ -73,14 +89,18 @@ std::string NumberText(double d) {
 std::string AppendPointer(const std::string& pointer, std::string_view token) {
   std::string out = pointer + "/";
   for (char c : token) {
-    if (c == '~') out += "~0";
-    else if (c == '/') out += "~1";
-    else out += c;
+    if (c == '~')
+      out += "~0";
+    else if (c == '/')
+      out += "~1";
+    else
+      out += c;
   }
   return out;
 }
 
-JsonSchema::JsonSchema(nlohmann::json schema, std::string name) : schema_(std::move(schema)), name_(std::move(name)) {
+JsonSchema::JsonSchema(nlohmann::json schema, std::string name)
+    : schema_(std::move(schema)), name_(std::move(name)) {
   Compile(schema_, "");
 }
 
@@ -118,14 +138,16 @@ void JsonSchema::Compile(const json& s, const std::string& where) {
     for (const auto& [k, sub] : s["$defs"].items()) Compile(sub, AppendPointer(where + "/$defs", k));
   if (s.contains("properties")) {
     if (!s["properties"].is_object()) ThrowBadInput(at + ": properties must be an object");
-    for (const auto& [k, sub] : s["properties"].items()) Compile(sub, AppendPointer(where + "/properties", k));
+    for (const auto& [k, sub] : s["properties"].items())
+      Compile(sub, AppendPointer(where + "/properties", k));
   }
   if (s.contains("additionalProperties")) Compile(s["additionalProperties"], where + "/additionalProperties");
   if (s.contains("items")) Compile(s["items"], where + "/items");
   for (const char* k : {"oneOf", "anyOf", "allOf"})
     if (s.contains(k)) {
       if (!s[k].is_array() || s[k].empty()) ThrowBadInput(at + ": " + k + " must be a non-empty array");
-      for (std::size_t i = 0; i < s[k].size(); ++i) Compile(s[k][i], where + "/" + k + "/" + std::to_string(i));
+      for (std::size_t i = 0; i < s[k].size(); ++i)
+        Compile(s[k][i], where + "/" + k + "/" + std::to_string(i));
     }
   if (s.contains("pattern")) {
     if (!s["pattern"].is_string()) ThrowBadInput(at + ": pattern must be a string");
@@ -218,12 +240,15 @@ std::optional<SchemaViolation> JsonSchema::Check(const json& s, const json& v, c
   if (v.is_string()) {
     const std::string& str = v.get_ref<const std::string&>();
     if (auto it = s.find("minLength"); it != s.end() && CodePoints(str) < it->get<std::size_t>())
-      return SchemaViolation{ptr, "must be at least " + std::to_string(it->get<std::size_t>()) + " characters long"};
+      return SchemaViolation{
+          ptr, "must be at least " + std::to_string(it->get<std::size_t>()) + " characters long"};
     if (auto it = s.find("maxLength"); it != s.end() && CodePoints(str) > it->get<std::size_t>())
-      return SchemaViolation{ptr, "must be at most " + std::to_string(it->get<std::size_t>()) + " characters long"};
+      return SchemaViolation{
+          ptr, "must be at most " + std::to_string(it->get<std::size_t>()) + " characters long"};
     if (auto it = s.find("pattern"); it != s.end()) {
       const std::string& p = it->get_ref<const std::string&>();
-      if (!std::regex_search(str, patterns_.at(p))) return SchemaViolation{ptr, "must match the pattern " + p};
+      if (!std::regex_search(str, patterns_.at(p)))
+        return SchemaViolation{ptr, "must match the pattern " + p};
     }
   }
 
@@ -249,7 +274,8 @@ std::optional<SchemaViolation> JsonSchema::Check(const json& s, const json& v, c
       if (props != s.end() && props->contains(key)) {
         if (auto e = Check((*props)[key], value, child, depth + 1)) return e;
       } else if (extra != s.end()) {
-        if (extra->is_boolean() && !extra->get<bool>()) return SchemaViolation{child, "is not an allowed member"};
+        if (extra->is_boolean() && !extra->get<bool>())
+          return SchemaViolation{child, "is not an allowed member"};
         if (auto e = Check(*extra, value, child, depth + 1)) return e;
       }
     }

@@ -3,9 +3,10 @@
 // job boundary (job_queue.cpp), everything a handler throws becomes a 500 with a generic body.
 #include "ooc/shade/service/serve.h"
 
+#include <httplib.h>
 #include <pthread.h>
-#include <sys/socket.h>
 #include <signal.h>
+#include <sys/socket.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -13,8 +14,6 @@
 #include <cstdlib>
 #include <fstream>
 #include <thread>
-
-#include <httplib.h>
 
 #include "ooc/format/archive.h"
 #include "ooc/format/error.h"
@@ -58,9 +57,11 @@ std::string ReadToken(const fs::path& file) {
   std::string token(kMaxTokenBytes + 1, '\0');
   f.read(token.data(), std::streamsize(token.size()));
   token.resize(std::size_t(f.gcount()));
-  if (token.size() > kMaxTokenBytes) ThrowBadArguments("--token-file " + file.string() + ": longer than 4 KiB");
+  if (token.size() > kMaxTokenBytes)
+    ThrowBadArguments("--token-file " + file.string() + ": longer than 4 KiB");
   while (!token.empty() && std::isspace(static_cast<unsigned char>(token.back()))) token.pop_back();
-  while (!token.empty() && std::isspace(static_cast<unsigned char>(token.front()))) token.erase(token.begin());
+  while (!token.empty() && std::isspace(static_cast<unsigned char>(token.front())))
+    token.erase(token.begin());
   if (token.empty()) ThrowBadArguments("--token-file " + file.string() + ": the token is empty");
   return token;
 }
@@ -97,10 +98,15 @@ std::string GenericMessage(const std::string& code) {
 }
 
 json StatusJson(const JobSnapshot& s) {
-  json j = {{"id", s.id}, {"state", JobStateName(s.state)}, {"progress", s.progress}, {"archive", s.archive},
+  json j = {{"id", s.id},
+            {"state", JobStateName(s.state)},
+            {"progress", s.progress},
+            {"archive", s.archive},
             {"view", s.view}};
-  if (s.state == JobState::kQueued) j["queue_position"] = s.queue_position;
-  else j["elapsed_s"] = s.elapsed_s;
+  if (s.state == JobState::kQueued)
+    j["queue_position"] = s.queue_position;
+  else
+    j["elapsed_s"] = s.elapsed_s;
   if (s.error) j["error"] = {{"code", s.error->code}, {"message", s.error->message}};
   return j;
 }
@@ -113,7 +119,8 @@ void CheckGraphUnderRoot(const RenderOptions& o, const fs::path& root) {
   if (!view || view->graph_file.empty()) return;  // Render reports it
   std::error_code ec;
   const fs::path g = fs::weakly_canonical(o.archive.parent_path() / view->graph_file, ec);
-  if (ec || !IsUnder(g, root)) ThrowBadInput("the archive's graph file for view '" + o.view + "' lies outside the root");
+  if (ec || !IsUnder(g, root))
+    ThrowBadInput("the archive's graph file for view '" + o.view + "' lies outside the root");
 }
 
 }  // namespace
@@ -126,8 +133,10 @@ bool IsLoopbackHost(std::string_view host) {
   // 127.a.b.c with numeric parts.
   int dots = 0;
   for (char c : host) {
-    if (c == '.') ++dots;
-    else if (!std::isdigit(static_cast<unsigned char>(c))) return false;
+    if (c == '.')
+      ++dots;
+    else if (!std::isdigit(static_cast<unsigned char>(c)))
+      return false;
   }
   return dots == 3;
 }
@@ -163,7 +172,8 @@ ArchivePath ResolveArchive(const fs::path& root, std::string_view relative) {
   const fs::path canonical = fs::weakly_canonical(root / p, ec);
   if (ec) return refuse(404, "archive_not_found", "cannot resolve it");
   if (!IsUnder(canonical, root)) return refuse(403, "forbidden_path", "it resolves outside the root");
-  if (!fs::is_regular_file(canonical, ec)) return refuse(404, "archive_not_found", "no such archive under the root");
+  if (!fs::is_regular_file(canonical, ec))
+    return refuse(404, "archive_not_found", "no such archive under the root");
   r.path = canonical;
   return r;
 }
@@ -222,11 +232,16 @@ fs::path MakeWorkFolder() {
 // Bodies for the errors httplib answers itself (404 no route, 413, 400 bad request line).
 void HandleHttpError(const httplib::Request&, httplib::Response& res) {
   if (!res.body.empty()) return;
-  if (res.status == 404) SendError(res, 404, "not_found", "no such endpoint");
-  else if (res.status == 413) SendError(res, 413, "payload_too_large", "the request body is too large");
-  else if (res.status == 405) SendError(res, 405, "method_not_allowed", "method not allowed");
-  else if (res.status >= 500) SendError(res, res.status, "internal", "internal error");
-  else SendError(res, res.status, "bad_request", "bad request");
+  if (res.status == 404)
+    SendError(res, 404, "not_found", "no such endpoint");
+  else if (res.status == 413)
+    SendError(res, 413, "payload_too_large", "the request body is too large");
+  else if (res.status == 405)
+    SendError(res, 405, "method_not_allowed", "method not allowed");
+  else if (res.status >= 500)
+    SendError(res, res.status, "internal", "internal error");
+  else
+    SendError(res, res.status, "bad_request", "bad request");
 }
 
 // Whatever a handler throws: logged, and a 500 with a generic body.
@@ -249,9 +264,9 @@ void SendInvalidJob(httplib::Response& res, const std::string& pointer, const st
 
 struct Server::Impl {
   ServeOptions options;
-  fs::path root;     // canonical
-  fs::path work;     // private temp folder (0700)
-  std::string token; // empty: no authentication
+  fs::path root;              // canonical
+  fs::path work;              // private temp folder (0700)
+  std::string token;          // empty: no authentication
   JobQueue* queue = nullptr;  // the Server's, once it exists
   HttpServer http;
   std::thread thread;
@@ -285,12 +300,23 @@ JobError Server::Impl::MapError(std::exception_ptr ep) const {
   } catch (const Error& e) {
     const char* code = "internal";
     switch (e.code()) {
-      case ExitCode::kBadArguments: code = "bad_request"; break;
-      case ExitCode::kBadInput: code = "bad_input"; break;
-      case ExitCode::kUnsupported: code = "unsupported"; break;
-      case ExitCode::kWriteFailure: code = "write_failure"; break;
-      case ExitCode::kResourceLimit: code = "resource_limit"; break;
-      case ExitCode::kOk: break;
+      case ExitCode::kBadArguments:
+        code = "bad_request";
+        break;
+      case ExitCode::kBadInput:
+        code = "bad_input";
+        break;
+      case ExitCode::kUnsupported:
+        code = "unsupported";
+        break;
+      case ExitCode::kWriteFailure:
+        code = "write_failure";
+        break;
+      case ExitCode::kResourceLimit:
+        code = "resource_limit";
+        break;
+      case ExitCode::kOk:
+        break;
     }
     std::string message = GenericMessage(code);
     // A write failure's detail is about the daemon's own folder: nothing for the client.
@@ -327,9 +353,8 @@ void Server::Impl::ConfigureHttp() {
 void Server::Impl::RegisterRoutes() {
   using Handler = void (Impl::*)(const httplib::Request&, httplib::Response&);
   auto route = [this](Handler handler) {
-    return [this, handler](const httplib::Request& req, httplib::Response& res) {
-      (this->*handler)(req, res);
-    };
+    return
+        [this, handler](const httplib::Request& req, httplib::Response& res) { (this->*handler)(req, res); };
   };
   // Authentication before routing, so an unauthenticated body is never read.
   http.set_pre_routing_handler(
@@ -440,8 +465,11 @@ void Server::Impl::HandleImage(const httplib::Request& req, httplib::Response& r
 void Server::Impl::HandleDelete(const httplib::Request& req, httplib::Response& res) {
   const std::string id = req.matches[1].str();
   switch (queue->Cancel(id)) {
-    case JobQueue::CancelResult::kNotFound: return SendError(res, 404, "not_found", "no such job");
-    case JobQueue::CancelResult::kDeleted: res.status = 204; return;
+    case JobQueue::CancelResult::kNotFound:
+      return SendError(res, 404, "not_found", "no such job");
+    case JobQueue::CancelResult::kDeleted:
+      res.status = 204;
+      return;
     case JobQueue::CancelResult::kCancelled:
       if (auto snap = queue->Get(id)) res.set_content(StatusJson(*snap).dump(), kJson);
       return;
@@ -575,7 +603,8 @@ std::unique_ptr<httplib::Client> MakeClient(const ClientOptions& c) {
   std::string message = "HTTP " + std::to_string(status);
   const json j = json::parse(body, nullptr, false);
   if (j.is_object() && j.contains("error") && j["error"].is_object())
-    message += " " + j["error"].value("code", std::string()) + ": " + j["error"].value("message", std::string());
+    message +=
+        " " + j["error"].value("code", std::string()) + ": " + j["error"].value("message", std::string());
   throw Error(ClassForStatus(status), c.server + ": " + message);
 }
 
@@ -600,8 +629,10 @@ void Download(const ClientOptions& c, httplib::Client& cli, const std::string& p
         return true;
       },
       [&](const char* data, std::size_t n) {
-        if (status != 200) error_body.append(data, n);
-        else f.write(data, std::streamsize(n));
+        if (status != 200)
+          error_body.append(data, n);
+        else
+          f.write(data, std::streamsize(n));
         return bool(f);
       });
   f.close();

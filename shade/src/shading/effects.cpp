@@ -19,7 +19,9 @@ Effects ResolveEffects(const nlohmann::json& manifest_effects, std::span<const l
     for (const auto& m : materials) glossy |= (m.flags & layout::kMaterialGlossy) != 0;
     e.report = {{"direct", {{"simulated", true}, {"why", "the archive's VPLs"}}},
                 {"indirect", {{"simulated", true}, {"why", "the archive's VPLs (no scene analysis stored)"}}},
-                {"glossy", {{"simulated", glossy}, {"why", glossy ? "a material has a specular lobe" : "every material is diffuse"}}},
+                {"glossy",
+                 {{"simulated", glossy},
+                  {"why", glossy ? "a material has a specular lobe" : "every material is diffuse"}}},
                 {"visible_emitters", {{"simulated", true}, {"why", "no scene analysis stored"}}},
                 {"textures", {{"simulated", false}, {"why", "textures are not supported yet"}}},
                 {"occlusion", {{"simulated", true}, {"why", "no scene analysis stored"}}}};
@@ -40,22 +42,26 @@ Effects ResolveEffects(const nlohmann::json& manifest_effects, std::span<const l
     if (value != "on" && value != "off")
       ThrowBadArguments("--effects: '" + item + "' is not NAME=on or NAME=off");
     const bool on = value == "on";
-    bool* target = name == "glossy" ? &e.glossy : name == "occlusion" ? &e.occlusion
-                                                 : name == "visible_emitters" ? &e.visible_emitters : nullptr;
+    bool* target = name == "glossy"             ? &e.glossy
+                   : name == "occlusion"        ? &e.occlusion
+                   : name == "visible_emitters" ? &e.visible_emitters
+                                                : nullptr;
     if (!target) {
       if (name == "direct" || name == "indirect" || name == "textures")
-        ThrowBadArguments("--effects: " + name + " is decided when the archive is built (ooc-prep build --bounces, "
-                                                   "the scene's lights and materials); re-run ooc-prep");
+        ThrowBadArguments("--effects: " + name +
+                          " is decided when the archive is built (ooc-prep build --bounces, "
+                          "the scene's lights and materials); re-run ooc-prep");
       ThrowBadArguments("--effects: unknown effect '" + name + "' (glossy, occlusion, visible_emitters)");
     }
     if (!on && simulated(name.c_str()))
-      LogWarn("--effects " + item + ": the scene needs " + name + " (" + e.report[name].value("why", std::string()) +
-              "); forcing it off changes the image");
+      LogWarn("--effects " + item + ": the scene needs " + name + " (" +
+              e.report[name].value("why", std::string()) + "); forcing it off changes the image");
     *target = on;
     e.report[name]["simulated"] = on;
-    e.report[name]["why"] = "forced " + value + " by --effects (scene analysis: " +
-                            (e.report[name].contains("why") ? e.report[name]["why"].get<std::string>() : std::string("none")) +
-                            ")";
+    e.report[name]["why"] =
+        "forced " + value + " by --effects (scene analysis: " +
+        (e.report[name].contains("why") ? e.report[name]["why"].get<std::string>() : std::string("none")) +
+        ")";
   }
   return e;
 }

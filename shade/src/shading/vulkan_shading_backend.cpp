@@ -7,7 +7,6 @@
 #include "ooc/format/chunks.h"
 #include "ooc/format/error.h"
 #include "ooc/format/layout.h"
-
 #include "shading_layout.glsl"
 
 namespace ooc::shaders {
@@ -38,7 +37,7 @@ ComputePipelineDesc Desc(const char* name, std::span<const std::uint32_t> spirv)
 // A block in core: the host copy being read and prepared, then its device buffers.
 struct VulkanShadingBackend::Resident {
   BlockId id;
-  std::vector<std::size_t> entries;          // archive chunks: one light block, or a mesh block's geometry chunks
+  std::vector<std::size_t> entries;  // archive chunks: one light block, or a mesh block's geometry chunks
   std::vector<std::vector<std::byte>> host;  // one payload per entry, as read
   // Filled on the I/O thread once every read is in (PrepareBlock): verified, decoded and, for a
   // mesh block, repacked into the four arrays the kernels bind.
@@ -66,8 +65,8 @@ std::uint64_t LightBlockDeviceBytes(const ArchiveReader& archive, std::size_t en
   return archive.PayloadBytes(entry) + slack;
 }
 
-std::uint64_t MeshBlockDeviceBytes(const ArchiveReader& archive, std::span<const std::size_t> geometry_entries,
-                                   std::uint64_t slack) {
+std::uint64_t MeshBlockDeviceBytes(const ArchiveReader& archive,
+                                   std::span<const std::size_t> geometry_entries, std::uint64_t slack) {
   // The block's node, ref and triangle arrays together are smaller than the chunks' payloads
   // (which hold them plus a header and padding); one record of 48 B per chunk; four buffers.
   std::uint64_t bytes = 4 * slack;
@@ -79,29 +78,33 @@ std::uint32_t CutEntryBytes(std::uint32_t light_block_leaves) {
   return light_block_leaves <= layout::kNarrowCutMaxLeaves ? 2 : 4;
 }
 
-std::uint64_t PassStateBytes(std::uint32_t sample_count, std::uint32_t cut_capacity, std::uint32_t entry_bytes,
-                             std::uint64_t slack) {
+std::uint64_t PassStateBytes(std::uint32_t sample_count, std::uint32_t cut_capacity,
+                             std::uint32_t entry_bytes, std::uint64_t slack) {
   return std::uint64_t(sample_count) * cut_capacity * entry_bytes + slack;
 }
 
 std::uint64_t CutBitsStateBytes(std::uint32_t sample_count, std::uint32_t cut_capacity, std::uint64_t slack) {
-  const std::uint64_t words = (std::uint64_t(cut_capacity) + layout::kCutBitsPerWord - 1) / layout::kCutBitsPerWord;
+  const std::uint64_t words =
+      (std::uint64_t(cut_capacity) + layout::kCutBitsPerWord - 1) / layout::kCutBitsPerWord;
   return std::uint64_t(sample_count) * words * 4 + slack;
 }
 
 std::uint32_t PassCutCapacity(bool exact, std::uint32_t exact_count, std::uint32_t light_block_leaves,
                               std::uint32_t max_cut, std::uint32_t entry_bytes) {
-  const std::uint32_t capacity = std::max<std::uint32_t>(1, exact ? exact_count : std::min(light_block_leaves, max_cut));
+  const std::uint32_t capacity =
+      std::max<std::uint32_t>(1, exact ? exact_count : std::min(light_block_leaves, max_cut));
   return entry_bytes == 2 ? capacity + (capacity & 1u) : capacity;
 }
 
 VulkanShadingBackend::VulkanShadingBackend(ShadingSetup setup)
     : setup_(std::move(setup)),
       uploader_(*setup_.context, *setup_.budget),
-      lightcuts_(*setup_.context, Desc("lightcuts", setup_.glossy ? shaders::lightcuts_glossy_spirv : shaders::lightcuts_spirv)),
+      lightcuts_(*setup_.context, Desc("lightcuts", setup_.glossy ? shaders::lightcuts_glossy_spirv
+                                                                  : shaders::lightcuts_spirv)),
       visibility_(*setup_.context, Desc("cut_visibility", setup_.glossy ? shaders::cut_visibility_glossy_spirv
-                                                                           : shaders::cut_visibility_spirv)),
-      integrate_(*setup_.context, Desc("integrate", setup_.glossy ? shaders::integrate_glossy_spirv : shaders::integrate_spirv)),
+                                                                        : shaders::cut_visibility_spirv)),
+      integrate_(*setup_.context, Desc("integrate", setup_.glossy ? shaders::integrate_glossy_spirv
+                                                                  : shaders::integrate_spirv)),
       batch_(*setup_.context),
       dummy_(*setup_.context, *setup_.budget, 256, BufferKind::kStorage, "unbound binding") {
   file_ = io_.OpenFile(setup_.archive->name());
@@ -133,16 +136,16 @@ void VulkanShadingBackend::PrepareBlock(Resident& r) const {
     // cut capacities): a tree that disagrees would make the kernels read past its arrays.
     const std::uint64_t indexed = setup_.archive->entry(r.entries[0]).item_count;
     if (t.leaf_count() != indexed)
-      ThrowBadInput(where + ": the light tree has " + std::to_string(t.leaf_count()) + " leaves, the archive index says " +
-                    std::to_string(indexed));
+      ThrowBadInput(where + ": the light tree has " + std::to_string(t.leaf_count()) +
+                    " leaves, the archive index says " + std::to_string(indexed));
     // The state's cut words keep kCutOccludedBit free of node indices (shading_layout.glsl).
     if (t.leaf_count() >= layout::kCutOccludedBit || t.internal_count() >= layout::kCutOccludedBit)
       ThrowUnsupported(where + ": light block of " + std::to_string(t.leaf_count()) +
                        " leaves; at most 2^30 - 1 are supported");
     // Narrow entries (chosen from the leaf count) hold 14-bit node indices too.
     if (t.leaf_count() <= layout::kNarrowCutMaxLeaves && t.internal_count() > layout::kNarrowCutMaxLeaves)
-      ThrowBadInput(where + ": the light tree has " + std::to_string(t.internal_count()) + " internal nodes for " +
-                    std::to_string(t.leaf_count()) + " leaves");
+      ThrowBadInput(where + ": the light tree has " + std::to_string(t.internal_count()) +
+                    " internal nodes for " + std::to_string(t.leaf_count()) + " leaves");
     return;
   }
   for (std::size_t k = 0; k < r.entries.size(); ++k) {
@@ -226,12 +229,13 @@ void VulkanShadingBackend::WaitLoaded(BlockId b) {
     r.host.shrink_to_fit();
   } else {
     r.chunk_count = std::uint32_t(r.records.size());
-    r.nodes_buf = Buffer(ctx, budget, r.nodes.size() * sizeof(layout::BvhNode), BufferKind::kStorage, "mesh block nodes");
+    r.nodes_buf = Buffer(ctx, budget, r.nodes.size() * sizeof(layout::BvhNode), BufferKind::kStorage,
+                         "mesh block nodes");
     r.refs_buf = Buffer(ctx, budget, r.refs.size() * 4, BufferKind::kStorage, "mesh block refs");
-    r.triangles_buf =
-        Buffer(ctx, budget, r.triangles.size() * sizeof(layout::Triangle), BufferKind::kStorage, "mesh block triangles");
-    r.chunks_buf =
-        Buffer(ctx, budget, r.records.size() * sizeof(layout::MeshChunkRecord), BufferKind::kStorage, "mesh block chunks");
+    r.triangles_buf = Buffer(ctx, budget, r.triangles.size() * sizeof(layout::Triangle), BufferKind::kStorage,
+                             "mesh block triangles");
+    r.chunks_buf = Buffer(ctx, budget, r.records.size() * sizeof(layout::MeshChunkRecord),
+                          BufferKind::kStorage, "mesh block chunks");
     std::uint64_t v = 0;
     v = std::max(v, uploader_.Upload(r.nodes_buf, 0, std::span<const layout::BvhNode>(r.nodes)));
     v = std::max(v, uploader_.Upload(r.refs_buf, 0, std::span<const std::uint32_t>(r.refs)));
@@ -278,7 +282,8 @@ void VulkanShadingBackend::Visit(std::uint32_t vertex, bool first, bool last) {
   p.root = sub.light_root;
   p.exact_first = pass.exact_first;
   p.exact_count = pass.exact_count;
-  p.flags = (setup_.exact ? layout::kShadingExact : 0u) | (pass.cut_entry_bytes == 2 ? layout::kShadingNarrowCut : 0u) |
+  p.flags = (setup_.exact ? layout::kShadingExact : 0u) |
+            (pass.cut_entry_bytes == 2 ? layout::kShadingNarrowCut : 0u) |
             (setup_.cut_scratch ? layout::kShadingCutBits : 0u) | (first ? layout::kShadingFirstVisit : 0u);
   p.error = setup_.error;
   p.min_distance2 = setup_.min_distance2;
@@ -287,9 +292,15 @@ void VulkanShadingBackend::Visit(std::uint32_t vertex, bool first, bool last) {
   // Stored cuts: the state at binding 3. Recomputed: the scratch at 3, the state's bits at 9.
   const bool recompute = setup_.cut_scratch != nullptr;
   BufferBinding bindings[kShadingBindings] = {
-      BufferBinding(*setup_.samples), BufferBinding(*setup_.materials), BufferBinding(light.words),
+      BufferBinding(*setup_.samples),
+      BufferBinding(*setup_.materials),
+      BufferBinding(light.words),
       recompute ? BufferBinding(*setup_.cut_scratch) : BufferBinding(state.cuts),
-      BufferBinding(*setup_.accum),   unbound, unbound, unbound, unbound,
+      BufferBinding(*setup_.accum),
+      unbound,
+      unbound,
+      unbound,
+      unbound,
       recompute ? BufferBinding(state.cuts) : unbound};
   const VulkanContext& ctx = *setup_.context;
   if (first || recompute) {
@@ -305,7 +316,8 @@ void VulkanShadingBackend::Visit(std::uint32_t vertex, bool first, bool last) {
     bindings[7] = BufferBinding(mesh->triangles_buf);
     bindings[8] = BufferBinding(mesh->chunks_buf);
     p.chunk_count = mesh->chunk_count;
-    const WorkgroupGrid g = MakeWorkgroupGrid(ctx, std::uint64_t(sub.sample_count) * pass.cut_capacity, layout::kShadingLocalSize);
+    const WorkgroupGrid g = MakeWorkgroupGrid(ctx, std::uint64_t(sub.sample_count) * pass.cut_capacity,
+                                              layout::kShadingLocalSize);
     p.group_count = g.group_count;
     p.group_multiplier = g.multiplier;
     batch_.Dispatch(visibility_, bindings, p, g);

@@ -23,16 +23,19 @@ nlohmann::json GraphSummary(const TravelGraph& g) {
   for (std::uint32_t i = 0; i < g.submatrix_count(); ++i)
     for (std::uint32_t v : g.VerticesOfSubmatrix(i)) degree[i] += g.vertices[v].mesh_block != kNoMeshBlock;
   std::sort(degree.begin(), degree.end());
-  auto quantile = [&](double q) { return degree.empty() ? 0u : degree[std::size_t(q * double(degree.size() - 1))]; };
-  return {{"vertices", g.vertex_count()},
-          {"submatrices", g.submatrix_count()},
-          {"light_blocks", g.light_block_count()},
-          {"mesh_blocks", g.mesh_block_count()},
-          {"light_bytes", light},
-          {"mesh_bytes", mesh},
-          {"state_bytes", states},
-          {"mesh_blocks_per_submatrix",
-           {{"median", quantile(0.5)}, {"p90", quantile(0.9)}, {"max", degree.empty() ? 0u : degree.back()}}}};
+  auto quantile = [&](double q) {
+    return degree.empty() ? 0u : degree[std::size_t(q * double(degree.size() - 1))];
+  };
+  return {
+      {"vertices", g.vertex_count()},
+      {"submatrices", g.submatrix_count()},
+      {"light_blocks", g.light_block_count()},
+      {"mesh_blocks", g.mesh_block_count()},
+      {"light_bytes", light},
+      {"mesh_bytes", mesh},
+      {"state_bytes", states},
+      {"mesh_blocks_per_submatrix",
+       {{"median", quantile(0.5)}, {"p90", quantile(0.9)}, {"max", degree.empty() ? 0u : degree.back()}}}};
 }
 
 nlohmann::json OrNull(const std::optional<SimulationStats>& s) {
@@ -49,9 +52,12 @@ PredictionByEviction PredictPathByEviction(const TravelGraph& graph, std::span<c
   return {PredictPath(graph, path, min), PredictPath(graph, path, lru)};
 }
 
-nlohmann::json PredictedBytesJson(const PredictionByEviction& p) { return {{"min", OrNull(p.min)}, {"lru", OrNull(p.lru)}}; }
+nlohmann::json PredictedBytesJson(const PredictionByEviction& p) {
+  return {{"min", OrNull(p.min)}, {"lru", OrNull(p.lru)}};
+}
 
-nlohmann::json PlanRecord(const TravelGraph& graph, const StrategyParams& params, std::span<const Strategy> strategies) {
+nlohmann::json PlanRecord(const TravelGraph& graph, const StrategyParams& params,
+                          std::span<const Strategy> strategies) {
   const BufferSimulatorOptions judged = detail::SimulatorOptions(params);
   const std::uint64_t unique = std::max<std::uint64_t>(1, graph.TotalBlockBytes());
   nlohmann::json rows = nlohmann::json::array();

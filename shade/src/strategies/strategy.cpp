@@ -20,7 +20,8 @@ PredictedPath BestDeterministicPath(const TravelGraph& graph, const StrategyPara
   std::vector<std::uint32_t> naive = NaiveOne(graph, params);
   const std::optional<SimulationStats> predicted = PredictPath(graph, naive, options);
   OOC_CHECK(predicted.has_value());
-  if (predicted->bytes_loaded < best.bytes) best = {std::move(naive), Strategy::kNaive1, predicted->bytes_loaded};
+  if (predicted->bytes_loaded < best.bytes)
+    best = {std::move(naive), Strategy::kNaive1, predicted->bytes_loaded};
   // Sweep keeps only a path the simulator accepted, and says what it predicted for it.
   std::uint64_t swept = 0;
   std::vector<std::uint32_t> sweep = Sweep(graph, params, &swept);
@@ -96,7 +97,9 @@ Strategy ResolveStrategy(Strategy strategy, const TravelGraph& graph, const Stra
 }
 
 void ValidateStrategyParams(const StrategyParams& p) {
-  auto bad = [](const char* flag, const std::string& why) { ThrowBadArguments(std::string(flag) + ": " + why); };
+  auto bad = [](const char* flag, const std::string& why) {
+    ThrowBadArguments(std::string(flag) + ": " + why);
+  };
   if (p.ants < 1) bad("--ants", "must be at least 1");
   if (p.ant_iterations < 1) bad("--ant-iterations", "must be at least 1");
   if (p.subgraph_size < 2 || p.subgraph_size > 4096) bad("--subgraph-size", "must be in [2, 4096]");
@@ -107,7 +110,8 @@ void ValidateStrategyParams(const StrategyParams& p) {
   non_negative("--beta", p.beta);
   non_negative("--theta", p.theta);
   non_negative("--gamma", p.gamma);
-  if (!std::isfinite(p.evaporation) || p.evaporation < 0 || p.evaporation > 1) bad("--evaporation", "must be in [0, 1]");
+  if (!std::isfinite(p.evaporation) || p.evaporation < 0 || p.evaporation > 1)
+    bad("--evaporation", "must be in [0, 1]");
 }
 
 std::vector<std::uint32_t> SearchTravelPath(const TravelGraph& graph, Strategy strategy,
@@ -116,7 +120,8 @@ std::vector<std::uint32_t> SearchTravelPath(const TravelGraph& graph, Strategy s
     detail::PredictedPath best = detail::BestDeterministicPath(graph, params);
     const Strategy pick = AutoChoice(graph, best);
     if (chosen) *chosen = pick;
-    return pick == Strategy::kAnt ? detail::AntColonyFrom(graph, params, std::move(best.path)) : std::move(best.path);
+    return pick == Strategy::kAnt ? detail::AntColonyFrom(graph, params, std::move(best.path))
+                                  : std::move(best.path);
   }
   const Strategy resolved = ResolveStrategy(strategy, graph, params);
   if (chosen) *chosen = resolved;

@@ -139,8 +139,8 @@ struct Subgraph {
 };
 
 struct AntResult {
-  std::vector<std::uint32_t> path;  // global ids
-  std::uint64_t cost = 0;           // bytes the simulator loaded
+  std::vector<std::uint32_t> path;           // global ids
+  std::uint64_t cost = 0;                    // bytes the simulator loaded
   std::vector<std::uint32_t> deposit_edges;  // w * n + c, one per deposit
 };
 
@@ -159,7 +159,8 @@ std::uint64_t Mix(std::uint64_t a, std::uint64_t b) {
 }
 
 // One ant: from ctx.sim's state (the checkpoint) through every vertex of the subgraph.
-void RunAnt(AntContext& ctx, const TravelGraph& graph, const Subgraph& sub, std::uint64_t seed, AntResult& out) {
+void RunAnt(AntContext& ctx, const TravelGraph& graph, const Subgraph& sub, std::uint64_t seed,
+            AntResult& out) {
   const std::uint32_t n = std::uint32_t(sub.vertices.size());
   BufferSimulator& sim = ctx.sim;
   ctx.unvisited.resize(n);
@@ -238,7 +239,8 @@ void RunAnt(AntContext& ctx, const TravelGraph& graph, const Subgraph& sub, std:
       } else {
         const TravelVertex& a = graph.vertices[sub.vertices[w]];
         const TravelVertex& b = graph.vertices[sub.vertices[u]];
-        const bool edge = a.submatrix == b.submatrix || (a.mesh_block != kNoMeshBlock && a.mesh_block == b.mesh_block);
+        const bool edge =
+            a.submatrix == b.submatrix || (a.mesh_block != kNoMeshBlock && a.mesh_block == b.mesh_block);
         if (edge) out.deposit_edges.push_back(w * n + u);
       }
     }
@@ -327,7 +329,8 @@ std::vector<std::uint32_t> AntColonyFrom(const TravelGraph& graph, const Strateg
   auto f = [&](std::uint64_t dist) { return std::pow(theta / (double(dist) + gamma), params.alpha); };
 
   const unsigned hw = std::max(1u, std::thread::hardware_concurrency());
-  const unsigned threads = std::max(1u, std::min<unsigned>(params.threads ? params.threads : hw, params.ants));
+  const unsigned threads =
+      std::max(1u, std::min<unsigned>(params.threads ? params.threads : hw, params.ants));
   std::vector<AntContext> contexts;
   contexts.reserve(threads);
   for (unsigned t = 0; t < threads; ++t) contexts.emplace_back(base);

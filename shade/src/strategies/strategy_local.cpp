@@ -132,7 +132,8 @@ std::vector<std::uint32_t> LocalSearchDistance(const TravelGraph& graph, const S
       for (std::uint32_t i : graph.SubmatricesOfLightBlock(l)) {
         if (sim.submatrix_open(i)) continue;  // seen in (1)
         const std::uint32_t end = graph.submatrix_offsets[i + 1];
-        for (std::uint32_t q = sub_lists.Find(graph.submatrix_offsets[i]); q < end; q = sub_lists.Find(q + 1)) {
+        for (std::uint32_t q = sub_lists.Find(graph.submatrix_offsets[i]); q < end;
+             q = sub_lists.Find(q + 1)) {
           consider(sub_lists[q]);
         }
       }
@@ -141,7 +142,7 @@ std::vector<std::uint32_t> LocalSearchDistance(const TravelGraph& graph, const S
       const std::uint32_t end = graph.mesh_offsets[j + 1];
       for (std::uint32_t q = mesh_lists.Find(graph.mesh_offsets[j]); q < end; q = mesh_lists.Find(q + 1)) {
         const std::uint32_t c = mesh_lists[q];
-        if (sim.submatrix_open(graph.vertices[c].submatrix)) continue;               // seen in (1)
+        if (sim.submatrix_open(graph.vertices[c].submatrix)) continue;            // seen in (1)
         if (sim.InCoreVerticesOfLightBlock(graph.LightBlockOf(c)) > 0) continue;  // seen in (1b)
         consider(c);
         break;
@@ -201,26 +202,36 @@ std::vector<std::uint32_t> LocalSearchBuffer(const TravelGraph& graph, const Str
   auto light_missing = [&](std::uint32_t i) {
     return sim.in_core(LightBlockId(graph.submatrix_light_block[i])) ? 0 : graph.LightBytesOfSubmatrix(i);
   };
-  auto opening_cost = [&](std::uint32_t i) { return light_missing(i) + graph.state_bytes[i] + missing_mesh[i]; };
+  auto opening_cost = [&](std::uint32_t i) {
+    return light_missing(i) + graph.state_bytes[i] + missing_mesh[i];
+  };
   for (std::uint32_t i = 0; i < submatrices; ++i) opening.Set(i, opening_cost(i));
   // Unlock bookkeeping: per unstarted submatrix the count of its mesh blocks not in core, the
   // only missing one when the count is 1, and per mesh block how many submatrices it alone keeps
   // from being ready.
   const std::uint32_t meshes = graph.mesh_block_count();
   std::vector<std::uint32_t> missing_count(submatrices, 0), single(submatrices, kNone), unlock(meshes, 0);
-  for (std::uint32_t v = 0; v < n; ++v) missing_count[graph.vertices[v].submatrix] += graph.vertices[v].mesh_block != kNoMeshBlock;
+  for (std::uint32_t v = 0; v < n; ++v)
+    missing_count[graph.vertices[v].submatrix] += graph.vertices[v].mesh_block != kNoMeshBlock;
   MinTree ready(std::max(submatrices, 1u)), unlockers(std::max(meshes, 1u));
   auto ready_key = [&](std::uint32_t i) {
     return missing_count[i] == 0 ? light_missing(i) + graph.state_bytes[i] : MinTree::kInfinity;
   };
   auto unlock_key = [&](std::uint32_t j) {
     if (unlock[j] == 0) return MinTree::kInfinity;
-    return (std::uint64_t(0xFFFFFFu - std::min(unlock[j], 0xFFFFFFu)) << 40) | std::min<std::uint64_t>(graph.mesh_block_bytes[j], (std::uint64_t{1} << 40) - 1);
+    return (std::uint64_t(0xFFFFFFu - std::min(unlock[j], 0xFFFFFFu)) << 40) |
+           std::min<std::uint64_t>(graph.mesh_block_bytes[j], (std::uint64_t{1} << 40) - 1);
   };
   auto set_single = [&](std::uint32_t i, std::uint32_t j) {
-    if (single[i] != kNone) { --unlock[single[i]]; unlockers.Set(single[i], unlock_key(single[i])); }
+    if (single[i] != kNone) {
+      --unlock[single[i]];
+      unlockers.Set(single[i], unlock_key(single[i]));
+    }
     single[i] = j;
-    if (j != kNone) { ++unlock[j]; unlockers.Set(j, unlock_key(j)); }
+    if (j != kNone) {
+      ++unlock[j];
+      unlockers.Set(j, unlock_key(j));
+    }
   };
   auto find_single = [&](std::uint32_t i) {
     for (std::uint32_t x : graph.VerticesOfSubmatrix(i)) {
@@ -256,7 +267,8 @@ std::vector<std::uint32_t> LocalSearchBuffer(const TravelGraph& graph, const Str
       for (std::uint32_t x : graph.VerticesOfMeshBlock(j)) {
         const std::uint32_t k = graph.vertices[x].submatrix;
         if (sim.submatrix_started(k)) continue;
-        missing_mesh[k] = e.in_core ? missing_mesh[k] - graph.mesh_block_bytes[j] : missing_mesh[k] + graph.mesh_block_bytes[j];
+        missing_mesh[k] = e.in_core ? missing_mesh[k] - graph.mesh_block_bytes[j]
+                                    : missing_mesh[k] + graph.mesh_block_bytes[j];
         opening.Set(k, opening_cost(k));
         missing_count[k] = e.in_core ? missing_count[k] - 1 : missing_count[k] + 1;
         ready.Set(k, ready_key(k));
@@ -274,7 +286,8 @@ std::vector<std::uint32_t> LocalSearchBuffer(const TravelGraph& graph, const Str
     void Consider(const BufferSimulator& s, std::uint32_t c) {
       const std::uint64_t m = s.MissingBlockBytes(c);
       const double d = s.DistanceSum(c);
-      if (vertex == BufferSimulator::kNone || m < missing || (m == missing && (d < distance || (d == distance && c < vertex)))) {
+      if (vertex == BufferSimulator::kNone || m < missing ||
+          (m == missing && (d < distance || (d == distance && c < vertex)))) {
         vertex = c;
         missing = m;
         distance = d;
@@ -300,15 +313,20 @@ std::vector<std::uint32_t> LocalSearchBuffer(const TravelGraph& graph, const Str
     {
       const auto r = ready.Min();
       if (r.second != kNone) {
-        new_cost = r.first; new_sub = r.second;
+        new_cost = r.first;
+        new_sub = r.second;
       } else if (const auto u = unlockers.Min(); u.second != kNone) {
         const std::uint32_t j = u.second;
-        new_sub = kNone; new_cost = MinTree::kInfinity;
+        new_sub = kNone;
+        new_cost = MinTree::kInfinity;
         for (std::uint32_t x : graph.VerticesOfMeshBlock(j)) {
           const std::uint32_t k = graph.vertices[x].submatrix;
           if (sim.submatrix_started(k) || single[k] != j) continue;
           const std::uint64_t c = light_missing(k) + graph.state_bytes[k] + graph.mesh_block_bytes[j];
-          if (c < new_cost || (c == new_cost && k < new_sub)) { new_cost = c; new_sub = k; }
+          if (c < new_cost || (c == new_cost && k < new_sub)) {
+            new_cost = c;
+            new_sub = k;
+          }
         }
       }
     }

@@ -81,9 +81,10 @@ struct Candidate {
 // The sweep with batches of at most `room` bytes of states and light blocks, a light block
 // counted at `light_weight` of its bytes (a submatrix that alone needs more gets a batch of its
 // own).
-std::vector<std::uint32_t> SweepWithRoom(const TravelGraph& graph, std::uint64_t free_bytes, std::uint64_t room,
-                                         double light_weight) {
-  const std::uint32_t S = graph.submatrix_count(), M = graph.mesh_block_count(), L = graph.light_block_count();
+std::vector<std::uint32_t> SweepWithRoom(const TravelGraph& graph, std::uint64_t free_bytes,
+                                         std::uint64_t room, double light_weight) {
+  const std::uint32_t S = graph.submatrix_count(), M = graph.mesh_block_count(),
+                      L = graph.light_block_count();
   std::vector<std::uint32_t> path;
   path.reserve(graph.vertex_count());
 
@@ -92,7 +93,8 @@ std::vector<std::uint32_t> SweepWithRoom(const TravelGraph& graph, std::uint64_t
   std::vector<std::uint32_t> demand(M, 0);  // vertices of submatrices not yet batched, per mesh block
   for (std::uint32_t j = 0; j < M; ++j) demand[j] = std::uint32_t(graph.VerticesOfMeshBlock(j).size());
   for (std::uint32_t i = 0; i < S; ++i)
-    for (std::uint32_t v : graph.VerticesOfSubmatrix(i)) added[i] += graph.MeshBytesOrZero(graph.vertices[v].mesh_block);
+    for (std::uint32_t v : graph.VerticesOfSubmatrix(i))
+      added[i] += graph.MeshBytesOrZero(graph.vertices[v].mesh_block);
   std::priority_queue<Candidate> heap;
   auto push = [&](std::uint32_t i) {
     heap.push({added[i], std::uint32_t(graph.VerticesOfSubmatrix(i).size()), i});
@@ -128,7 +130,8 @@ std::vector<std::uint32_t> SweepWithRoom(const TravelGraph& graph, std::uint64_t
       if (done[i] || c.added != added[i]) continue;  // stale entry
       const std::uint32_t l = graph.submatrix_light_block[i];
       const std::uint64_t need =
-          graph.state_bytes[i] + (light_in[l] ? 0 : std::uint64_t(light_weight * double(graph.light_block_bytes[l])));
+          graph.state_bytes[i] +
+          (light_in[l] ? 0 : std::uint64_t(light_weight * double(graph.light_block_bytes[l])));
       if (!batch.empty() && used + need > room) {
         misfits.push_back(i);
         ++misfit_run;
@@ -206,7 +209,8 @@ struct LightMeshIncidence {
   std::vector<std::vector<std::uint32_t>> lights_of, meshes_of;  // per mesh block, per light block
   explicit LightMeshIncidence(const TravelGraph& graph)
       : lights_of(graph.mesh_block_count()), meshes_of(graph.light_block_count()) {
-    std::vector<std::uint32_t> stamp(graph.light_block_count(), 0xFFFFFFFFu);  // the last mesh block that listed it
+    std::vector<std::uint32_t> stamp(graph.light_block_count(),
+                                     0xFFFFFFFFu);  // the last mesh block that listed it
     for (std::uint32_t j = 0; j < graph.mesh_block_count(); ++j)
       for (std::uint32_t v : graph.VerticesOfMeshBlock(j)) {
         const std::uint32_t l = graph.submatrix_light_block[graph.vertices[v].submatrix];
@@ -324,7 +328,8 @@ std::vector<std::uint32_t> Sweep(const TravelGraph& graph, const StrategyParams&
     double light_weight;
   };
   std::vector<Knobs> knobs;
-  for (std::uint64_t kept : {2 * max_mesh, max_mesh}) knobs.push_back({free_bytes > kept ? free_bytes - kept : 0, 1.0});
+  for (std::uint64_t kept : {2 * max_mesh, max_mesh})
+    knobs.push_back({free_bytes > kept ? free_bytes - kept : 0, 1.0});
   for (double share : kRoomShares)
     for (double weight : kLightWeights) knobs.push_back({std::uint64_t(share * double(free_bytes)), weight});
   std::vector<std::uint32_t> best;

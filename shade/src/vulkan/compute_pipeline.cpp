@@ -13,7 +13,9 @@ constexpr std::uint32_t kSetsPerPool = 64;
 }  // namespace
 
 ComputePipeline::ComputePipeline(const VulkanContext& context, const ComputePipelineDesc& desc)
-    : context_(context), name_(desc.name), storage_buffer_count_(desc.storage_buffer_count),
+    : context_(context),
+      name_(desc.name),
+      storage_buffer_count_(desc.storage_buffer_count),
       push_constant_bytes_(desc.push_constant_bytes) {
   OOC_CHECK(desc.spirv.size() >= 5 && desc.spirv[0] == kSpirvMagic);
   OOC_CHECK(desc.storage_buffer_count <= kMaxStorageBuffers);
@@ -21,16 +23,19 @@ ComputePipeline::ComputePipeline(const VulkanContext& context, const ComputePipe
   const auto& limits = context.properties().limits;
   if (desc.push_constant_bytes > limits.maxPushConstantsSize)
     ThrowUnsupported("pipeline '" + name_ + "' needs " + std::to_string(desc.push_constant_bytes) +
-                     " bytes of push constants; the device allows " + std::to_string(limits.maxPushConstantsSize));
+                     " bytes of push constants; the device allows " +
+                     std::to_string(limits.maxPushConstantsSize));
   if (desc.storage_buffer_count > limits.maxPerStageDescriptorStorageBuffers)
     ThrowUnsupported("pipeline '" + name_ + "' binds " + std::to_string(desc.storage_buffer_count) +
-                     " storage buffers; the device allows " + std::to_string(limits.maxPerStageDescriptorStorageBuffers));
+                     " storage buffers; the device allows " +
+                     std::to_string(limits.maxPerStageDescriptorStorageBuffers));
   VkDevice device = context.device();
   try {
     VkShaderModuleCreateInfo module{VK_STRUCTURE_TYPE_SHADER_MODULE_CREATE_INFO};
     module.codeSize = desc.spirv.size_bytes();
     module.pCode = desc.spirv.data();
-    CheckVk(vkCreateShaderModule(device, &module, nullptr, &module_), "vkCreateShaderModule for '" + name_ + "'");
+    CheckVk(vkCreateShaderModule(device, &module, nullptr, &module_),
+            "vkCreateShaderModule for '" + name_ + "'");
 
     std::vector<VkDescriptorSetLayoutBinding> bindings(desc.storage_buffer_count);
     for (std::uint32_t i = 0; i < desc.storage_buffer_count; ++i) {
@@ -51,7 +56,8 @@ ComputePipeline::ComputePipeline(const VulkanContext& context, const ComputePipe
     layout.pSetLayouts = &set_layout_;
     layout.pushConstantRangeCount = desc.push_constant_bytes ? 1 : 0;
     layout.pPushConstantRanges = &push;
-    CheckVk(vkCreatePipelineLayout(device, &layout, nullptr, &layout_), "vkCreatePipelineLayout for '" + name_ + "'");
+    CheckVk(vkCreatePipelineLayout(device, &layout, nullptr, &layout_),
+            "vkCreatePipelineLayout for '" + name_ + "'");
 
     std::vector<VkSpecializationMapEntry> entries;
     std::vector<std::uint32_t> values;
@@ -59,7 +65,8 @@ ComputePipeline::ComputePipeline(const VulkanContext& context, const ComputePipe
       entries.push_back({id, std::uint32_t(values.size() * 4), 4});
       values.push_back(value);
     }
-    VkSpecializationInfo spec{std::uint32_t(entries.size()), entries.data(), values.size() * 4, values.data()};
+    VkSpecializationInfo spec{std::uint32_t(entries.size()), entries.data(), values.size() * 4,
+                              values.data()};
     VkComputePipelineCreateInfo info{VK_STRUCTURE_TYPE_COMPUTE_PIPELINE_CREATE_INFO};
     info.stage.sType = VK_STRUCTURE_TYPE_PIPELINE_SHADER_STAGE_CREATE_INFO;
     info.stage.stage = VK_SHADER_STAGE_COMPUTE_BIT;
@@ -150,7 +157,8 @@ VkDescriptorSet ComputeBatch::AllocateSet(VkDescriptorSetLayout layout) {
     if (!pools_.empty()) ++pool_index_;
     sets_in_pool_ = 0;
     if (pool_index_ == pools_.size()) {
-      VkDescriptorPoolSize size{VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, kSetsPerPool * ComputePipeline::kMaxStorageBuffers};
+      VkDescriptorPoolSize size{VK_DESCRIPTOR_TYPE_STORAGE_BUFFER,
+                                kSetsPerPool * ComputePipeline::kMaxStorageBuffers};
       VkDescriptorPoolCreateInfo info{VK_STRUCTURE_TYPE_DESCRIPTOR_POOL_CREATE_INFO};
       info.maxSets = kSetsPerPool;
       info.poolSizeCount = 1;
@@ -204,7 +212,8 @@ void ComputeBatch::Dispatch(const ComputePipeline& pipeline, std::span<const Buf
   vkCmdBindPipeline(cb, VK_PIPELINE_BIND_POINT_COMPUTE, pipeline.pipeline());
   vkCmdBindDescriptorSets(cb, VK_PIPELINE_BIND_POINT_COMPUTE, pipeline.layout(), 0, 1, &set, 0, nullptr);
   if (!push.empty())
-    vkCmdPushConstants(cb, pipeline.layout(), VK_SHADER_STAGE_COMPUTE_BIT, 0, std::uint32_t(push.size()), push.data());
+    vkCmdPushConstants(cb, pipeline.layout(), VK_SHADER_STAGE_COMPUTE_BIT, 0, std::uint32_t(push.size()),
+                       push.data());
   vkCmdDispatch(cb, groups_x, groups_y, groups_z);
   ++dispatches_;
 }
@@ -214,8 +223,8 @@ void ComputeBatch::ComputeBarrier() {
   VkMemoryBarrier barrier{VK_STRUCTURE_TYPE_MEMORY_BARRIER};
   barrier.srcAccessMask = VK_ACCESS_SHADER_WRITE_BIT;
   barrier.dstAccessMask = VK_ACCESS_SHADER_READ_BIT | VK_ACCESS_SHADER_WRITE_BIT;
-  vkCmdPipelineBarrier(commands_.handle(), VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT,
-                       0, 1, &barrier, 0, nullptr, 0, nullptr);
+  vkCmdPipelineBarrier(commands_.handle(), VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT,
+                       VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, 0, 1, &barrier, 0, nullptr, 0, nullptr);
 }
 
 void ComputeBatch::Fill(const Buffer& buffer, std::uint32_t value, VkDeviceSize offset, VkDeviceSize size) {
@@ -226,14 +235,14 @@ void ComputeBatch::Fill(const Buffer& buffer, std::uint32_t value, VkDeviceSize 
   VkMemoryBarrier before{VK_STRUCTURE_TYPE_MEMORY_BARRIER};
   before.srcAccessMask = VK_ACCESS_SHADER_READ_BIT | VK_ACCESS_SHADER_WRITE_BIT;
   before.dstAccessMask = VK_ACCESS_TRANSFER_WRITE_BIT;
-  vkCmdPipelineBarrier(cb, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_PIPELINE_STAGE_TRANSFER_BIT, 0, 1, &before, 0,
-                       nullptr, 0, nullptr);
+  vkCmdPipelineBarrier(cb, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, VK_PIPELINE_STAGE_TRANSFER_BIT, 0, 1,
+                       &before, 0, nullptr, 0, nullptr);
   vkCmdFillBuffer(cb, buffer.handle(), offset, size, value);
   VkMemoryBarrier after{VK_STRUCTURE_TYPE_MEMORY_BARRIER};
   after.srcAccessMask = VK_ACCESS_TRANSFER_WRITE_BIT;
   after.dstAccessMask = VK_ACCESS_SHADER_READ_BIT | VK_ACCESS_SHADER_WRITE_BIT;
-  vkCmdPipelineBarrier(cb, VK_PIPELINE_STAGE_TRANSFER_BIT, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, 0, 1, &after, 0,
-                       nullptr, 0, nullptr);
+  vkCmdPipelineBarrier(cb, VK_PIPELINE_STAGE_TRANSFER_BIT, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT, 0, 1, &after,
+                       0, nullptr, 0, nullptr);
 }
 
 void ComputeBatch::Submit(std::span<const SemaphoreWait> waits, std::span<const SemaphoreSignal> signals) {
@@ -244,8 +253,8 @@ void ComputeBatch::Submit(std::span<const SemaphoreWait> waits, std::span<const 
   barrier.srcAccessMask = VK_ACCESS_SHADER_WRITE_BIT | VK_ACCESS_TRANSFER_WRITE_BIT;
   barrier.dstAccessMask = VK_ACCESS_HOST_READ_BIT | VK_ACCESS_TRANSFER_READ_BIT;
   vkCmdPipelineBarrier(cb, VK_PIPELINE_STAGE_COMPUTE_SHADER_BIT | VK_PIPELINE_STAGE_TRANSFER_BIT,
-                       VK_PIPELINE_STAGE_HOST_BIT | VK_PIPELINE_STAGE_TRANSFER_BIT, 0, 1, &barrier, 0, nullptr, 0,
-                       nullptr);
+                       VK_PIPELINE_STAGE_HOST_BIT | VK_PIPELINE_STAGE_TRANSFER_BIT, 0, 1, &barrier, 0,
+                       nullptr, 0, nullptr);
   commands_.End();
   recording_ = false;
   context_.Submit(QueueRole::kCompute, {&cb, 1}, waits, signals, fence_.handle());
@@ -260,7 +269,8 @@ void ComputeBatch::Wait() {
   Reset();
 }
 
-void ComputeBatch::SubmitAndWait(std::span<const SemaphoreWait> waits, std::span<const SemaphoreSignal> signals) {
+void ComputeBatch::SubmitAndWait(std::span<const SemaphoreWait> waits,
+                                 std::span<const SemaphoreSignal> signals) {
   Submit(waits, signals);
   Wait();
 }

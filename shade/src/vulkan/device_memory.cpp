@@ -15,9 +15,10 @@ namespace ooc::shade {
 void DeviceBudget::Reserve(std::uint64_t bytes, std::string_view what) {
   std::lock_guard<std::mutex> lock(mutex_);
   if (bytes > budget_ || current_ > budget_ - bytes)
-    ThrowResourceLimit("device budget exceeded allocating '" + std::string(what) + "': " + FormatBytes(bytes) +
-                       " (" + std::to_string(bytes) + " bytes) requested, " + FormatBytes(current_) +
-                       " in use of a budget of " + FormatBytes(budget_) + " (raise --device-budget)");
+    ThrowResourceLimit("device budget exceeded allocating '" + std::string(what) +
+                       "': " + FormatBytes(bytes) + " (" + std::to_string(bytes) + " bytes) requested, " +
+                       FormatBytes(current_) + " in use of a budget of " + FormatBytes(budget_) +
+                       " (raise --device-budget)");
   current_ += bytes;
   peak_ = std::max(peak_, current_);
   ++allocations_;
@@ -82,8 +83,8 @@ namespace {
 // list the fastest types first, so on a discrete GPU this is plain VRAM, not the BAR window).
 // Staging/readback: HOST_VISIBLE|HOST_COHERENT (readback prefers HOST_CACHED), preferring
 // system-memory heaps so staging never takes device memory when the device has its own.
-std::optional<std::uint32_t> PickMemoryType(const VkPhysicalDeviceMemoryProperties& mem, std::uint32_t type_bits,
-                                            BufferKind kind) {
+std::optional<std::uint32_t> PickMemoryType(const VkPhysicalDeviceMemoryProperties& mem,
+                                            std::uint32_t type_bits, BufferKind kind) {
   auto heap_local = [&](std::uint32_t t) {
     return (mem.memoryHeaps[mem.memoryTypes[t].heapIndex].flags & VK_MEMORY_HEAP_DEVICE_LOCAL_BIT) != 0;
   };
@@ -96,7 +97,8 @@ std::optional<std::uint32_t> PickMemoryType(const VkPhysicalDeviceMemoryProperti
     if (kind == BufferKind::kStorage) {
       score = (f & VK_MEMORY_PROPERTY_DEVICE_LOCAL_BIT) ? 2 : 1;
     } else {
-      constexpr VkMemoryPropertyFlags kNeed = VK_MEMORY_PROPERTY_HOST_VISIBLE_BIT | VK_MEMORY_PROPERTY_HOST_COHERENT_BIT;
+      constexpr VkMemoryPropertyFlags kNeed =
+          VK_MEMORY_PROPERTY_HOST_VISIBLE_BIT | VK_MEMORY_PROPERTY_HOST_COHERENT_BIT;
       if ((f & kNeed) != kNeed) continue;
       score = 1 + (heap_local(t) ? 0 : 2);
       if (kind == BufferKind::kReadback && (f & VK_MEMORY_PROPERTY_HOST_CACHED_BIT)) score += 4;
@@ -111,9 +113,12 @@ std::optional<std::uint32_t> PickMemoryType(const VkPhysicalDeviceMemoryProperti
 
 const char* KindName(BufferKind kind) {
   switch (kind) {
-    case BufferKind::kStorage: return "storage";
-    case BufferKind::kStaging: return "staging";
-    case BufferKind::kReadback: return "readback";
+    case BufferKind::kStorage:
+      return "storage";
+    case BufferKind::kStaging:
+      return "staging";
+    case BufferKind::kReadback:
+      return "readback";
   }
   return "?";
 }
@@ -122,9 +127,13 @@ const char* KindName(BufferKind kind) {
 
 Buffer::Buffer(const VulkanContext& context, DeviceBudget& budget, VkDeviceSize size, BufferKind kind,
                std::string name)
-    : context_(&context), budget_(&budget), size_(std::max<VkDeviceSize>(size, 16)), kind_(kind),
+    : context_(&context),
+      budget_(&budget),
+      size_(std::max<VkDeviceSize>(size, 16)),
+      kind_(kind),
       name_(std::move(name)) {
-  const std::string what = std::string(KindName(kind)) + " buffer '" + name_ + "' (" + FormatBytes(size_) + ")";
+  const std::string what =
+      std::string(KindName(kind)) + " buffer '" + name_ + "' (" + FormatBytes(size_) + ")";
   if (size_ > context.max_memory_allocation_size())
     ThrowResourceLimit(what + " exceeds the device's maxMemoryAllocationSize of " +
                        FormatBytes(context.max_memory_allocation_size()));
@@ -132,14 +141,20 @@ Buffer::Buffer(const VulkanContext& context, DeviceBudget& budget, VkDeviceSize 
   info.size = size_;
   switch (kind) {
     case BufferKind::kStorage:
-      info.usage = VK_BUFFER_USAGE_STORAGE_BUFFER_BIT | VK_BUFFER_USAGE_TRANSFER_SRC_BIT | VK_BUFFER_USAGE_TRANSFER_DST_BIT;
+      info.usage = VK_BUFFER_USAGE_STORAGE_BUFFER_BIT | VK_BUFFER_USAGE_TRANSFER_SRC_BIT |
+                   VK_BUFFER_USAGE_TRANSFER_DST_BIT;
       break;
-    case BufferKind::kStaging: info.usage = VK_BUFFER_USAGE_TRANSFER_SRC_BIT; break;
-    case BufferKind::kReadback: info.usage = VK_BUFFER_USAGE_TRANSFER_DST_BIT; break;
+    case BufferKind::kStaging:
+      info.usage = VK_BUFFER_USAGE_TRANSFER_SRC_BIT;
+      break;
+    case BufferKind::kReadback:
+      info.usage = VK_BUFFER_USAGE_TRANSFER_DST_BIT;
+      break;
   }
   // With a transfer family of its own, share buffers between the two families instead of
   // recording queue-family ownership transfers around every upload.
-  std::uint32_t families[2] = {context.queue_family(QueueRole::kCompute), context.queue_family(QueueRole::kTransfer)};
+  std::uint32_t families[2] = {context.queue_family(QueueRole::kCompute),
+                               context.queue_family(QueueRole::kTransfer)};
   if (context.transfer_family_differs()) {
     info.sharingMode = VK_SHARING_MODE_CONCURRENT;
     info.queueFamilyIndexCount = 2;
@@ -192,15 +207,18 @@ Buffer::Buffer(const VulkanContext& context, DeviceBudget& budget, VkDeviceSize 
 std::uint64_t StorageBufferSlack(const VulkanContext& context) {
   VkBufferCreateInfo info{VK_STRUCTURE_TYPE_BUFFER_CREATE_INFO};
   info.size = 1;
-  info.usage = VK_BUFFER_USAGE_STORAGE_BUFFER_BIT | VK_BUFFER_USAGE_TRANSFER_SRC_BIT | VK_BUFFER_USAGE_TRANSFER_DST_BIT;
-  std::uint32_t families[2] = {context.queue_family(QueueRole::kCompute), context.queue_family(QueueRole::kTransfer)};
+  info.usage = VK_BUFFER_USAGE_STORAGE_BUFFER_BIT | VK_BUFFER_USAGE_TRANSFER_SRC_BIT |
+               VK_BUFFER_USAGE_TRANSFER_DST_BIT;
+  std::uint32_t families[2] = {context.queue_family(QueueRole::kCompute),
+                               context.queue_family(QueueRole::kTransfer)};
   if (context.transfer_family_differs()) {
     info.sharingMode = VK_SHARING_MODE_CONCURRENT;
     info.queueFamilyIndexCount = 2;
     info.pQueueFamilyIndices = families;
   }
   VkBuffer buffer = VK_NULL_HANDLE;
-  CheckVk(vkCreateBuffer(context.device(), &info, nullptr, &buffer), "vkCreateBuffer for the alignment probe");
+  CheckVk(vkCreateBuffer(context.device(), &info, nullptr, &buffer),
+          "vkCreateBuffer for the alignment probe");
   VkMemoryRequirements req;
   vkGetBufferMemoryRequirements(context.device(), buffer, &req);
   vkDestroyBuffer(context.device(), buffer, nullptr);
@@ -267,7 +285,8 @@ VkMappedMemoryRange AtomRange(const VulkanContext& context, VkDeviceMemory memor
 void Buffer::FlushHostWrites(VkDeviceSize offset, VkDeviceSize size) const {
   if (coherent_ || !mapped_ || size == 0) return;
   VkMappedMemoryRange range = AtomRange(*context_, memory_, allocated_, offset, size);
-  CheckVk(vkFlushMappedMemoryRanges(context_->device(), 1, &range), "vkFlushMappedMemoryRanges for '" + name_ + "'");
+  CheckVk(vkFlushMappedMemoryRanges(context_->device(), 1, &range),
+          "vkFlushMappedMemoryRanges for '" + name_ + "'");
 }
 
 void Buffer::InvalidateForHostReads(VkDeviceSize offset, VkDeviceSize size) const {
@@ -286,9 +305,13 @@ struct Uploader::Slot {
   std::uint64_t value = 0;  // timeline value of the last copy out of this half
 };
 
-Uploader::Uploader(const VulkanContext& context, DeviceBudget& budget, VkDeviceSize staging_bytes, bool force_staging)
-    : context_(context), budget_(budget), staging_bytes_(std::max<VkDeviceSize>(staging_bytes, 4096) / 512 * 512),
-      force_staging_(force_staging), timeline_(context) {}
+Uploader::Uploader(const VulkanContext& context, DeviceBudget& budget, VkDeviceSize staging_bytes,
+                   bool force_staging)
+    : context_(context),
+      budget_(budget),
+      staging_bytes_(std::max<VkDeviceSize>(staging_bytes, 4096) / 512 * 512),
+      force_staging_(force_staging),
+      timeline_(context) {}
 
 Uploader::~Uploader() {
   // The staging memory and command buffers must outlive the copies still in flight.
@@ -312,7 +335,8 @@ std::uint64_t Uploader::Upload(const Buffer& dst, VkDeviceSize offset, std::span
   }
   OOC_CHECK(dst.kind() == BufferKind::kStorage);
   if (!staging_) {
-    staging_ = std::make_unique<Buffer>(context_, budget_, staging_bytes_, BufferKind::kStaging, "upload staging");
+    staging_ =
+        std::make_unique<Buffer>(context_, budget_, staging_bytes_, BufferKind::kStaging, "upload staging");
     slots_ = std::unique_ptr<Slot[]>(new Slot[2]{Slot(context_), Slot(context_)});
     slots_[1].offset = staging_bytes_ / 2;
   }
@@ -375,8 +399,8 @@ void ReadBuffer(const VulkanContext& context, DeviceBudget& budget, const Buffer
   VkMemoryBarrier after{VK_STRUCTURE_TYPE_MEMORY_BARRIER};
   after.srcAccessMask = VK_ACCESS_TRANSFER_WRITE_BIT;
   after.dstAccessMask = VK_ACCESS_HOST_READ_BIT;
-  vkCmdPipelineBarrier(cb, VK_PIPELINE_STAGE_TRANSFER_BIT, VK_PIPELINE_STAGE_HOST_BIT, 0, 1, &after, 0, nullptr, 0,
-                       nullptr);
+  vkCmdPipelineBarrier(cb, VK_PIPELINE_STAGE_TRANSFER_BIT, VK_PIPELINE_STAGE_HOST_BIT, 0, 1, &after, 0,
+                       nullptr, 0, nullptr);
   commands.End();
   context.Submit(QueueRole::kCompute, {&cb, 1}, {}, {}, fence.handle());
   fence.WaitAndReset();

@@ -32,11 +32,16 @@ std::string Lower(std::string_view s) {
 // Lower is better: discrete > integrated > virtual > CPU > other.
 int TypeRank(VkPhysicalDeviceType type) {
   switch (type) {
-    case VK_PHYSICAL_DEVICE_TYPE_DISCRETE_GPU: return 0;
-    case VK_PHYSICAL_DEVICE_TYPE_INTEGRATED_GPU: return 1;
-    case VK_PHYSICAL_DEVICE_TYPE_VIRTUAL_GPU: return 2;
-    case VK_PHYSICAL_DEVICE_TYPE_CPU: return 3;
-    default: return 4;
+    case VK_PHYSICAL_DEVICE_TYPE_DISCRETE_GPU:
+      return 0;
+    case VK_PHYSICAL_DEVICE_TYPE_INTEGRATED_GPU:
+      return 1;
+    case VK_PHYSICAL_DEVICE_TYPE_VIRTUAL_GPU:
+      return 2;
+    case VK_PHYSICAL_DEVICE_TYPE_CPU:
+      return 3;
+    default:
+      return 4;
   }
 }
 
@@ -53,14 +58,17 @@ bool LayerAvailable(const char* name) {
 VKAPI_ATTR VkBool32 VKAPI_CALL DebugCallback(VkDebugUtilsMessageSeverityFlagBitsEXT severity,
                                              VkDebugUtilsMessageTypeFlagsEXT /*types*/,
                                              const VkDebugUtilsMessengerCallbackDataEXT* data, void* user) {
-  static_cast<VulkanContext*>(user)->OnValidationMessage(severity, data && data->pMessage ? data->pMessage : "");
+  static_cast<VulkanContext*>(user)->OnValidationMessage(severity,
+                                                         data && data->pMessage ? data->pMessage : "");
   return VK_FALSE;
 }
 
 VkDebugUtilsMessengerCreateInfoEXT MessengerInfo(VulkanContext* self) {
   VkDebugUtilsMessengerCreateInfoEXT info{VK_STRUCTURE_TYPE_DEBUG_UTILS_MESSENGER_CREATE_INFO_EXT};
-  info.messageSeverity = VK_DEBUG_UTILS_MESSAGE_SEVERITY_WARNING_BIT_EXT | VK_DEBUG_UTILS_MESSAGE_SEVERITY_ERROR_BIT_EXT;
-  info.messageType = VK_DEBUG_UTILS_MESSAGE_TYPE_GENERAL_BIT_EXT | VK_DEBUG_UTILS_MESSAGE_TYPE_VALIDATION_BIT_EXT |
+  info.messageSeverity =
+      VK_DEBUG_UTILS_MESSAGE_SEVERITY_WARNING_BIT_EXT | VK_DEBUG_UTILS_MESSAGE_SEVERITY_ERROR_BIT_EXT;
+  info.messageType = VK_DEBUG_UTILS_MESSAGE_TYPE_GENERAL_BIT_EXT |
+                     VK_DEBUG_UTILS_MESSAGE_TYPE_VALIDATION_BIT_EXT |
                      VK_DEBUG_UTILS_MESSAGE_TYPE_PERFORMANCE_BIT_EXT;
   info.pfnUserCallback = DebugCallback;
   info.pUserData = self;
@@ -73,7 +81,8 @@ VkInstance CreateInstance(bool validation, VulkanContext* self) {
       vkGetInstanceProcAddr(VK_NULL_HANDLE, "vkEnumerateInstanceVersion"));
   if (enumerate_version) enumerate_version(&loader_api);
   if (loader_api < kRequiredApi)
-    ThrowUnsupported("the Vulkan loader supports only API " + ApiString(loader_api) + "; ooc-shade needs 1.2");
+    ThrowUnsupported("the Vulkan loader supports only API " + ApiString(loader_api) +
+                     "; ooc-shade needs 1.2");
 
   VkApplicationInfo app{VK_STRUCTURE_TYPE_APPLICATION_INFO};
   app.pApplicationName = "ooc-shade";
@@ -107,8 +116,9 @@ VkInstance CreateInstance(bool validation, VulkanContext* self) {
   VkInstance instance = VK_NULL_HANDLE;
   VkResult r = vkCreateInstance(&info, nullptr, &instance);
   if (r == VK_ERROR_INCOMPATIBLE_DRIVER)
-    ThrowUnsupported("no Vulkan driver found (vkCreateInstance: VK_ERROR_INCOMPATIBLE_DRIVER); "
-                     "on Debian install mesa-vulkan-drivers for lavapipe");
+    ThrowUnsupported(
+        "no Vulkan driver found (vkCreateInstance: VK_ERROR_INCOMPATIBLE_DRIVER); "
+        "on Debian install mesa-vulkan-drivers for lavapipe");
   CheckVk(r, "vkCreateInstance");
   return instance;
 }
@@ -145,7 +155,8 @@ std::uint32_t TransferFamily(const std::vector<VkQueueFamilyProperties>& familie
         families[i].queueCount > 0)
       return i;
   for (std::uint32_t i = 0; i < families.size(); ++i)
-    if (i != compute && (families[i].queueFlags & (VK_QUEUE_TRANSFER_BIT | kGc)) && families[i].queueCount > 0)
+    if (i != compute && (families[i].queueFlags & (VK_QUEUE_TRANSFER_BIT | kGc)) &&
+        families[i].queueCount > 0)
       return i;
   return compute;
 }
@@ -161,7 +172,8 @@ DeviceInfo Describe(VkPhysicalDevice device, std::uint32_t index) {
   VkPhysicalDeviceMemoryProperties mem;
   vkGetPhysicalDeviceMemoryProperties(device, &mem);
   for (std::uint32_t h = 0; h < mem.memoryHeapCount; ++h)
-    if (mem.memoryHeaps[h].flags & VK_MEMORY_HEAP_DEVICE_LOCAL_BIT) info.device_local_bytes += mem.memoryHeaps[h].size;
+    if (mem.memoryHeaps[h].flags & VK_MEMORY_HEAP_DEVICE_LOCAL_BIT)
+      info.device_local_bytes += mem.memoryHeaps[h].size;
   auto families = QueueFamilies(device);
   auto compute = ComputeFamily(families);
   if (compute) {
@@ -189,7 +201,8 @@ DeviceInfo Describe(VkPhysicalDevice device, std::uint32_t index) {
 const char* VkResultName(VkResult r) {
   switch (r) {
 #define OOC_CASE(x) \
-  case x: return #x;
+  case x:           \
+    return #x;
     OOC_CASE(VK_SUCCESS)
     OOC_CASE(VK_NOT_READY)
     OOC_CASE(VK_TIMEOUT)
@@ -214,7 +227,8 @@ const char* VkResultName(VkResult r) {
     OOC_CASE(VK_ERROR_INVALID_OPAQUE_CAPTURE_ADDRESS)
     OOC_CASE(VK_ERROR_UNKNOWN)
 #undef OOC_CASE
-    default: return "VkResult(unknown)";
+    default:
+      return "VkResult(unknown)";
   }
 }
 
@@ -253,11 +267,16 @@ DeviceSelector DeviceSelector::Parse(std::string_view text) {
 
 const char* DeviceTypeName(VkPhysicalDeviceType type) {
   switch (type) {
-    case VK_PHYSICAL_DEVICE_TYPE_DISCRETE_GPU: return "discrete GPU";
-    case VK_PHYSICAL_DEVICE_TYPE_INTEGRATED_GPU: return "integrated GPU";
-    case VK_PHYSICAL_DEVICE_TYPE_VIRTUAL_GPU: return "virtual GPU";
-    case VK_PHYSICAL_DEVICE_TYPE_CPU: return "CPU";
-    default: return "other";
+    case VK_PHYSICAL_DEVICE_TYPE_DISCRETE_GPU:
+      return "discrete GPU";
+    case VK_PHYSICAL_DEVICE_TYPE_INTEGRATED_GPU:
+      return "integrated GPU";
+    case VK_PHYSICAL_DEVICE_TYPE_VIRTUAL_GPU:
+      return "virtual GPU";
+    case VK_PHYSICAL_DEVICE_TYPE_CPU:
+      return "CPU";
+    default:
+      return "other";
   }
 }
 
@@ -265,8 +284,8 @@ std::string FormatDeviceList(const std::vector<DeviceInfo>& devices) {
   std::ostringstream out;
   if (devices.empty()) out << "no Vulkan devices\n";
   for (const auto& d : devices) {
-    out << d.index << ": " << d.name << " (" << DeviceTypeName(d.type) << ", Vulkan " << ApiString(d.api_version)
-        << ", " << FormatBytes(d.device_local_bytes) << " device-local"
+    out << d.index << ": " << d.name << " (" << DeviceTypeName(d.type) << ", Vulkan "
+        << ApiString(d.api_version) << ", " << FormatBytes(d.device_local_bytes) << " device-local"
         << (d.has_dedicated_transfer ? ", dedicated transfer queue" : "") << ")";
     if (!d.usable) out << " unusable: " << d.unusable_reason;
     out << "\n";
@@ -308,7 +327,8 @@ VulkanContext::VulkanContext(const VulkanContextOptions& options) : validation_(
     }
 
     auto devices = EnumerateDevices(instance_);
-    if (devices.empty()) ThrowUnsupported("no Vulkan physical device found (install mesa-vulkan-drivers for lavapipe)");
+    if (devices.empty())
+      ThrowUnsupported("no Vulkan physical device found (install mesa-vulkan-drivers for lavapipe)");
     std::vector<DeviceInfo> infos;
     for (std::uint32_t i = 0; i < devices.size(); ++i) infos.push_back(Describe(devices[i], i));
 
@@ -322,10 +342,12 @@ VulkanContext::VulkanContext(const VulkanContextOptions& options) : validation_(
     } else if (sel.kind == DeviceSelector::Kind::kName) {
       std::string needle = Lower(sel.name);
       for (const auto& d : infos)
-        if (Lower(d.name).find(needle) != std::string::npos && (!chosen || (d.usable && !infos[*chosen].usable)))
+        if (Lower(d.name).find(needle) != std::string::npos &&
+            (!chosen || (d.usable && !infos[*chosen].usable)))
           chosen = d.index;
       if (!chosen)
-        ThrowBadArguments("--device '" + sel.name + "' matches no Vulkan device:\n" + FormatDeviceList(infos));
+        ThrowBadArguments("--device '" + sel.name + "' matches no Vulkan device:\n" +
+                          FormatDeviceList(infos));
     } else {
       for (const auto& d : infos)
         if (d.usable && (!chosen || TypeRank(d.type) < TypeRank(infos[*chosen].type))) chosen = d.index;
@@ -382,7 +404,8 @@ VulkanContext::VulkanContext(const VulkanContextOptions& options) : validation_(
     dinfo.pNext = &enable;
     dinfo.queueCreateInfoCount = std::uint32_t(queues.size());
     dinfo.pQueueCreateInfos = queues.data();
-    CheckVk(vkCreateDevice(physical_device_, &dinfo, nullptr, &device_), "vkCreateDevice for '" + info_.name + "'");
+    CheckVk(vkCreateDevice(physical_device_, &dinfo, nullptr, &device_),
+            "vkCreateDevice for '" + info_.name + "'");
 
     vkGetDeviceQueue(device_, compute_family_, 0, &compute_queue_);
     vkGetDeviceQueue(device_, transfer_family_, transfer_index, &transfer_queue_);
@@ -393,9 +416,10 @@ VulkanContext::VulkanContext(const VulkanContextOptions& options) : validation_(
     } else {
       transfer_mutex_ = compute_mutex_.get();
     }
-    LogDebug("Vulkan device " + std::to_string(info_.index) + ": " + info_.name + " (" + DeviceTypeName(info_.type) +
-             "), compute family " + std::to_string(compute_family_) + ", transfer family " +
-             std::to_string(transfer_family_) + (has_separate_transfer_queue() ? " (own queue)" : " (shared queue)") +
+    LogDebug("Vulkan device " + std::to_string(info_.index) + ": " + info_.name + " (" +
+             DeviceTypeName(info_.type) + "), compute family " + std::to_string(compute_family_) +
+             ", transfer family " + std::to_string(transfer_family_) +
+             (has_separate_transfer_queue() ? " (own queue)" : " (shared queue)") +
              (validation_ ? ", validation on" : ""));
   } catch (...) {
     if (device_) vkDestroyDevice(device_, nullptr);
@@ -422,7 +446,8 @@ VulkanContext::~VulkanContext() {
   if (instance_) vkDestroyInstance(instance_, nullptr);
 }
 
-void VulkanContext::OnValidationMessage(VkDebugUtilsMessageSeverityFlagBitsEXT severity, const char* message) {
+void VulkanContext::OnValidationMessage(VkDebugUtilsMessageSeverityFlagBitsEXT severity,
+                                        const char* message) {
   const bool error = severity & VK_DEBUG_UTILS_MESSAGE_SEVERITY_ERROR_BIT_EXT;
   if (error)
     ++validation_errors_;
@@ -477,7 +502,8 @@ void VulkanContext::WaitIdle() const {
 
 // --- TimelineSemaphore -------------------------------------------------------------------
 
-TimelineSemaphore::TimelineSemaphore(const VulkanContext& context, std::uint64_t initial_value) : context_(context) {
+TimelineSemaphore::TimelineSemaphore(const VulkanContext& context, std::uint64_t initial_value)
+    : context_(context) {
   VkSemaphoreTypeCreateInfo type{VK_STRUCTURE_TYPE_SEMAPHORE_TYPE_CREATE_INFO};
   type.semaphoreType = VK_SEMAPHORE_TYPE_TIMELINE;
   type.initialValue = initial_value;

@@ -90,19 +90,20 @@ std::vector<std::byte> EncodeArchiveHeader(const ArchiveHeader& header);
 // Parses and validates the first 64 bytes of a file of `file_bytes` bytes: magic, version,
 // header checksum, required flags, file size, index bounds. `name` prefixes messages. Throws
 // Error(kBadInput) or Error(kUnsupported). Safe on untrusted input.
-ArchiveHeader DecodeArchiveHeader(std::span<const std::byte> bytes, std::uint64_t file_bytes, const std::string& name);
+ArchiveHeader DecodeArchiveHeader(std::span<const std::byte> bytes, std::uint64_t file_bytes,
+                                  const std::string& name);
 
 // One index entry (docs/format.md "Index entry"). The chunk header on disk repeats kind, id,
 // payload bytes, item count, checksum and bounds; the reader checks that both agree.
 struct ChunkEntry {
   ChunkKind kind = ChunkKind::kManifest;
-  std::uint32_t flags = 0;           // none defined in 1.0; must be 0
-  std::uint64_t id = 0;              // unique per kind
-  Descriptor descriptor;             // address = byte offset of the chunk header; state bits 0
+  std::uint32_t flags = 0;  // none defined in 1.0; must be 0
+  std::uint64_t id = 0;     // unique per kind
+  Descriptor descriptor;    // address = byte offset of the chunk header; state bits 0
   std::uint64_t payload_bytes = 0;
-  std::uint64_t item_count = 0;      // triangles, VPLs, materials, ... (kind-specific)
-  std::uint64_t checksum = 0;        // XXH3-64 of the payload
-  Bounds3 bounds;                    // of the chunk's content; empty box when meaningless
+  std::uint64_t item_count = 0;  // triangles, VPLs, materials, ... (kind-specific)
+  std::uint64_t checksum = 0;    // XXH3-64 of the payload
+  Bounds3 bounds;                // of the chunk's content; empty box when meaningless
   std::uint64_t header_offset() const { return descriptor.address(); }
   std::uint64_t payload_offset() const { return descriptor.address() + kChunkHeaderBytes; }
 };

@@ -88,12 +88,12 @@ struct LightTree {
   // the encoder derives it from leaf_bounce and the decoder clears it.
   std::uint32_t flags = 0;
   std::vector<float> leaf_energy, leaf_position, leaf_normal;  // 3 per leaf
-  std::vector<float> node_energy;       // 3 per internal node
-  std::vector<float> node_cone;         // 4 per internal node
-  std::vector<float> node_bounds;       // 6 per internal node
-  std::vector<std::uint32_t> node_children;    // 2 per internal node
-  std::vector<std::uint32_t> node_leaf_count;  // 1 per internal node
-  std::vector<std::uint32_t> node_index;       // 2 per node, leaves first
+  std::vector<float> node_energy;                              // 3 per internal node
+  std::vector<float> node_cone;                                // 4 per internal node
+  std::vector<float> node_bounds;                              // 6 per internal node
+  std::vector<std::uint32_t> node_children;                    // 2 per internal node
+  std::vector<std::uint32_t> node_leaf_count;                  // 1 per internal node
+  std::vector<std::uint32_t> node_index;                       // 2 per node, leaves first
   // Per leaf (in leaf order): the bounce of the light path that deposited the VPL, 0 for
   // direct light. Empty when unknown (payloads before format 1.2, top-level trees).
   std::vector<std::uint32_t> leaf_bounce;

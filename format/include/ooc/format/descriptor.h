@@ -31,7 +31,9 @@ class Descriptor {
   constexpr Descriptor() = default;
   constexpr explicit Descriptor(std::uint64_t bits) : bits_(bits) {}
   // Precondition: address <= kMaxAddress (checked by the archive writer before it calls this).
-  static constexpr Descriptor FromAddress(std::uint64_t address) { return Descriptor(address & kAddressMask); }
+  static constexpr Descriptor FromAddress(std::uint64_t address) {
+    return Descriptor(address & kAddressMask);
+  }
 
   constexpr std::uint64_t bits() const { return bits_; }
   constexpr std::uint64_t address() const { return bits_ & kAddressMask; }

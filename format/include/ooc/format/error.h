@@ -16,10 +16,10 @@ namespace ooc {
 enum class ExitCode : int {
   kOk = 0,
   kBadArguments = 1,
-  kBadInput = 2,      // bad or unreadable input: scene, archive, graph, job
-  kUnsupported = 3,   // a feature this build does not implement (newer format, unknown flag)
-  kWriteFailure = 4,  // output could not be written
-  kResourceLimit = 5, // budget too small, graph id overflow
+  kBadInput = 2,       // bad or unreadable input: scene, archive, graph, job
+  kUnsupported = 3,    // a feature this build does not implement (newer format, unknown flag)
+  kWriteFailure = 4,   // output could not be written
+  kResourceLimit = 5,  // budget too small, graph id overflow
 };
 
 // The exit-code table each program's --help shows.
@@ -40,16 +40,18 @@ class Error : public std::runtime_error {
 [[noreturn]] inline void ThrowBadInput(const std::string& m) { throw Error(ExitCode::kBadInput, m); }
 [[noreturn]] inline void ThrowUnsupported(const std::string& m) { throw Error(ExitCode::kUnsupported, m); }
 [[noreturn]] inline void ThrowWriteFailure(const std::string& m) { throw Error(ExitCode::kWriteFailure, m); }
-[[noreturn]] inline void ThrowResourceLimit(const std::string& m) { throw Error(ExitCode::kResourceLimit, m); }
+[[noreturn]] inline void ThrowResourceLimit(const std::string& m) {
+  throw Error(ExitCode::kResourceLimit, m);
+}
 [[noreturn]] inline void ThrowBadArguments(const std::string& m) { throw Error(ExitCode::kBadArguments, m); }
 
 }  // namespace ooc
 
 // A broken invariant is a bug: report where and abort. Never used for input validation.
-#define OOC_CHECK(cond)                                                                 \
-  do {                                                                                  \
-    if (!(cond)) {                                                                      \
+#define OOC_CHECK(cond)                                                                             \
+  do {                                                                                              \
+    if (!(cond)) {                                                                                  \
       std::fprintf(stderr, "%s:%d: internal error: check failed: %s\n", __FILE__, __LINE__, #cond); \
-      std::abort();                                                                     \
-    }                                                                                   \
+      std::abort();                                                                                 \
+    }                                                                                               \
   } while (0)

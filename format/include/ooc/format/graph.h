@@ -20,8 +20,8 @@
 namespace ooc {
 
 inline constexpr int kNodeIdMeshBlockBits = 13;
-inline constexpr std::uint32_t kMaxMeshBlocks = 1u << kNodeIdMeshBlockBits;             // 8192
-inline constexpr std::uint32_t kMaxSubmatrices = 1u << (32 - kNodeIdMeshBlockBits);     // 524288
+inline constexpr std::uint32_t kMaxMeshBlocks = 1u << kNodeIdMeshBlockBits;          // 8192
+inline constexpr std::uint32_t kMaxSubmatrices = 1u << (32 - kNodeIdMeshBlockBits);  // 524288
 inline constexpr std::uint32_t kNodeIdMeshBlockMask = kMaxMeshBlocks - 1;
 
 // The node id of (submatrix, mesh_block). Throws Error(kResourceLimit) when either does not
@@ -64,7 +64,8 @@ struct Graph {
 // Throws Error(kResourceLimit) when the counts do not fit the node id (see MakeNodeId).
 // Precondition (OOC_CHECK): every vertex's submatrix < submatrix_count and mesh block <
 // mesh_block_count.
-Graph BuildGraph(std::uint32_t submatrix_count, std::uint32_t mesh_block_count, std::span<const GraphVertex> vertices);
+Graph BuildGraph(std::uint32_t submatrix_count, std::uint32_t mesh_block_count,
+                 std::span<const GraphVertex> vertices);
 
 // Checks everything ReadGraphFile promises (below) on an in-memory graph; throws
 // Error(kBadInput) prefixed with `name`.

@@ -2,9 +2,8 @@
 #pragma once
 
 #include <filesystem>
-#include <ostream>
-
 #include <nlohmann/json.hpp>
+#include <ostream>
 
 namespace ooc {
 

@@ -54,7 +54,7 @@ struct Triangle {
   float v1[3];
   uint prim_id;  // the triangle's index in the imported scene (for diagnostics)
   float v2[3];
-  uint flags;    // kTriangle* bits
+  uint flags;  // kTriangle* bits
 };
 OOC_CONST(uint, kTriangleEmissive, 1u)
 OOC_CONST(uint, kTriangleDoubleSidedEmitter, 2u)
@@ -149,7 +149,7 @@ OOC_CONST(uint, kMaterialDoubleSided, 4u)
 static_assert(sizeof(BvhNode) == 64 && offsetof(BvhNode, child) == 48 && offsetof(BvhNode, count) == 56);
 static_assert(sizeof(Triangle) == 48 && offsetof(Triangle, v1) == 16 && offsetof(Triangle, v2) == 32);
 static_assert(sizeof(LightTreeHeader) == 64 && offsetof(LightTreeHeader, leaf_bounce_offset) == 52);
-static_assert(3 * 4 * 3 == kLightTreeLeafBytes);             // energy, position, normal
+static_assert(3 * 4 * 3 == kLightTreeLeafBytes);  // energy, position, normal
 static_assert(4 * (3 + 4 + 6 + 2 + 1) == kLightTreeInternalBytes);
 static_assert(sizeof(SurfaceSample) == 48 && offsetof(SurfaceSample, wo) == 32);
 static_assert(sizeof(SubmatrixRecord) == 16);

@@ -28,9 +28,9 @@ inline constexpr std::size_t kSampleWithoutWoBytes = 36;
 // transport matrix (PARTITIONMATRIX's output after PACKCHUNKINTOBLOCK).
 struct ViewChunk {
   std::uint32_t width = 0, height = 0, spp = 0;
-  std::uint32_t max_cut_size = 0;      // the cut size each submatrix's state was budgeted for
-  std::uint32_t omitted_fields = 0;    // kViewOmits* bits: what the encoding leaves out
-  std::array<float, 3> eye{0, 0, 0};   // where the primary rays start; stored with kViewOmitsWo
+  std::uint32_t max_cut_size = 0;     // the cut size each submatrix's state was budgeted for
+  std::uint32_t omitted_fields = 0;   // kViewOmits* bits: what the encoding leaves out
+  std::array<float, 3> eye{0, 0, 0};  // where the primary rays start; stored with kViewOmitsWo
   std::vector<layout::SurfaceSample> samples;
   std::vector<layout::SubmatrixRecord> submatrices;
 };

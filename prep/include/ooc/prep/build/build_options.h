@@ -23,11 +23,11 @@ struct BuildOptions {
   std::uint32_t bounces = 1;    // --bounces K: indirect bounces (0 = direct light only)
   std::uint64_t seed = 1;       // --seed
 
-  std::uint64_t chunk_triangles = 65536;          // --chunk-triangles
-  std::uint64_t chunk_vpls = 65536;               // --chunk-vpls
-  std::uint64_t block_bytes = 16ull << 20;        // --block-bytes
-  std::uint64_t device_budget = 512ull << 20;     // --device-budget: what a submatrix must fit
-  std::uint64_t host_budget = 1ull << 30;         // --host-budget: in-memory sort limit
+  std::uint64_t chunk_triangles = 65536;       // --chunk-triangles
+  std::uint64_t chunk_vpls = 65536;            // --chunk-vpls
+  std::uint64_t block_bytes = 16ull << 20;     // --block-bytes
+  std::uint64_t device_budget = 512ull << 20;  // --device-budget: what a submatrix must fit
+  std::uint64_t host_budget = 1ull << 30;      // --host-budget: in-memory sort limit
   // Light chunk trees cached for PARTITIONMATRIX and the light blocks; 0 = kLightCacheBudgetFraction
   // of host_budget (light_chunk_cache.h). Not a CLI flag: tests set it to check that the cache
   // size never changes the output.
@@ -36,10 +36,10 @@ struct BuildOptions {
   // holds them in memory (ImportScene). Not a CLI flag: tests set it to check that both
   // give the same archive.
   bool stream_import = true;
-  std::uint32_t min_split_samples = 1024;         // --min-split-samples (PartitionOptions)
-  std::uint32_t min_split_vpls = 1024;            // --min-split-vpls (PartitionOptions)
-  std::string view = "main";                      // --view
-  bool json = false;                              // --json summary on stdout
+  std::uint32_t min_split_samples = 1024;  // --min-split-samples (PartitionOptions)
+  std::uint32_t min_split_vpls = 1024;     // --min-split-vpls (PartitionOptions)
+  std::string view = "main";               // --view
+  bool json = false;                       // --json summary on stdout
 };
 
 }  // namespace ooc::prep

@@ -8,11 +8,10 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <glm/vec3.hpp>
 #include <memory>
 #include <span>
 #include <vector>
-
-#include <glm/vec3.hpp>
 
 #include "ooc/format/chunks.h"
 #include "ooc/format/layout.h"
@@ -72,6 +71,7 @@ class InMemoryGeometryChunks final : public GeometryChunkSource {
 // chunk loaded once (and skipped when no ray reaches its box). hits is reset first. Returns the
 // chunks loaded.
 std::size_t TraceClosestHits(const GeometryChunkSource& geometry, std::span<const glm::vec3> origins,
-                             std::span<const glm::vec3> dirs, std::span<ClosestHit> hits, unsigned threads = 0);
+                             std::span<const glm::vec3> dirs, std::span<ClosestHit> hits,
+                             unsigned threads = 0);
 
 }  // namespace ooc::prep

@@ -1,10 +1,10 @@
 // An owning RTCDevice whose errors become ooc::Error.
 #pragma once
 
+#include <embree3/rtcore.h>
+
 #include <mutex>
 #include <string>
-
-#include <embree3/rtcore.h>
 
 namespace ooc::prep {
 

@@ -10,6 +10,8 @@
 // write fails or the sink throws.
 #pragma once
 
+#include <unistd.h>
+
 #include <algorithm>
 #include <atomic>
 #include <cerrno>
@@ -24,8 +26,6 @@
 #include <system_error>
 #include <type_traits>
 #include <vector>
-
-#include <unistd.h>
 
 #include "ooc/format/error.h"
 
@@ -69,7 +69,8 @@ class ExternalSorter {
   // whole budget's worth).
   void Reserve(std::uint64_t expected_records) {
     OOC_CHECK(!finished_);
-    if (buffer_.capacity() == 0) buffer_.reserve(std::size_t(std::max<std::uint64_t>(1, std::min(expected_records, capacity_))));
+    if (buffer_.capacity() == 0)
+      buffer_.reserve(std::size_t(std::max<std::uint64_t>(1, std::min(expected_records, capacity_))));
   }
 
   // Adds one record; spills a sorted run when the buffer is full. Throws Error(kWriteFailure)
@@ -151,8 +152,8 @@ class ExternalSorter {
   static std::string Reason() { return std::strerror(errno); }
 
   std::filesystem::path RunPath(std::uint64_t run) const {
-    return temp_dir_ / ("ooc-sort-" + std::to_string(::getpid()) + "-" + std::to_string(instance_) +
-                        "-" + std::to_string(run) + ".run");
+    return temp_dir_ / ("ooc-sort-" + std::to_string(::getpid()) + "-" + std::to_string(instance_) + "-" +
+                        std::to_string(run) + ".run");
   }
 
   // Buffered writer of entries to one run file.
@@ -160,7 +161,8 @@ class ExternalSorter {
    public:
     Writer(const std::filesystem::path& path, std::uint64_t buffer_entries)
         : path_(path), file_(std::fopen(path.c_str(), "wb")) {
-      if (!file_) ThrowWriteFailure("external sort: cannot create temporary file " + path_.string() + ": " + Reason());
+      if (!file_)
+        ThrowWriteFailure("external sort: cannot create temporary file " + path_.string() + ": " + Reason());
       std::setvbuf(file_.get(), nullptr, _IONBF, 0);
       buffer_.reserve(buffer_entries);
     }
@@ -193,10 +195,13 @@ class ExternalSorter {
   class Reader {
    public:
     Reader(const Run& run, std::uint64_t buffer_entries)
-        : path_(run.path), file_(std::fopen(run.path.c_str(), "rb")), remaining_(run.entries),
+        : path_(run.path),
+          file_(std::fopen(run.path.c_str(), "rb")),
+          remaining_(run.entries),
           capacity_(std::max<std::uint64_t>(1, std::min(buffer_entries, run.entries))),
           buffer_(new Entry[capacity_]) {
-      if (!file_) ThrowWriteFailure("external sort: cannot reopen temporary file " + path_.string() + ": " + Reason());
+      if (!file_)
+        ThrowWriteFailure("external sort: cannot reopen temporary file " + path_.string() + ": " + Reason());
       std::setvbuf(file_.get(), nullptr, _IONBF, 0);
     }
     // The current entry, or nullptr at the end of the run.

@@ -37,9 +37,10 @@ inline constexpr std::uint64_t kChunkBytesPerTriangle = 384;
 // cannot hold one chunk plus the sorter's minimum, or for 2^32 triangles or more; kBadInput
 // for a non-finite vertex or a material index out of range; kWriteFailure for the sort's
 // temporary files; whatever stream_out throws propagates. An empty scene gives no chunks.
-GeometryStageResult BuildGeometryChunks(const Scene& scene, std::uint64_t chunk_triangles, std::uint64_t host_budget,
-                                        const std::filesystem::path& temp_dir,
-                                        const std::function<void(std::uint32_t chunk_index, const GeometryChunk&)>& stream_out);
+GeometryStageResult BuildGeometryChunks(
+    const Scene& scene, std::uint64_t chunk_triangles, std::uint64_t host_budget,
+    const std::filesystem::path& temp_dir,
+    const std::function<void(std::uint32_t chunk_index, const GeometryChunk&)>& stream_out);
 
 // ---- the steps, exposed for tests and for the VPL half of Algorithm 1 -----------------------
 
@@ -56,7 +57,8 @@ layout::Triangle MakeSortRecord(const Scene& scene, std::uint64_t index, const S
 
 // OUTOFCORESORTTRIANGLES: adds every triangle to sorter, keyed by the Morton code of its
 // centroid in scene_bounds. A streamed scene's triangles are read front to back from its file.
-void OutOfCoreSortTriangles(const Scene& scene, const Bounds3& scene_bounds, ExternalSorter<layout::Triangle>& sorter);
+void OutOfCoreSortTriangles(const Scene& scene, const Bounds3& scene_bounds,
+                            ExternalSorter<layout::Triangle>& sorter);
 
 // Sizes of the chunks READCHUNK cuts from `total` sorted elements: ceil(total / chunk)
 // chunks, the first (total mod n) of them one larger. chunk must be > 0.

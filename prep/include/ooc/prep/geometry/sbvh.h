@@ -3,10 +3,10 @@
 // splitPrimitive callback) and written straight into the format's BvhNode layout.
 #pragma once
 
+#include <embree3/rtcore.h>
+
 #include <cstdint>
 #include <span>
-
-#include <embree3/rtcore.h>
 
 #include "ooc/format/chunks.h"
 #include "ooc/format/layout.h"

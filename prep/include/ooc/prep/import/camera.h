@@ -1,11 +1,10 @@
 // The pinhole camera of a view, and the command-line flags that set one.
 #pragma once
 
+#include <glm/vec3.hpp>
 #include <optional>
 #include <string>
 #include <string_view>
-
-#include <glm/vec3.hpp>
 
 namespace ooc::prep {
 

@@ -18,12 +18,11 @@
 #include <cstdint>
 #include <filesystem>
 #include <functional>
+#include <glm/vec3.hpp>
 #include <memory>
 #include <optional>
 #include <string>
 #include <vector>
-
-#include <glm/vec3.hpp>
 
 #include "ooc/format/bounds.h"
 #include "ooc/format/layout.h"
@@ -70,7 +69,7 @@ class SceneTriangleFile {
 
   const std::filesystem::path& path() const { return path_; }
   std::uint64_t size() const { return count_; }
-  const Bounds3& bounds() const { return bounds_; }                 // of every vertex
+  const Bounds3& bounds() const { return bounds_; }  // of every vertex
   // Triangles per material index (sized to the largest index used + 1).
   const std::vector<std::uint64_t>& material_triangles() const { return material_triangles_; }
   const std::vector<IndexedTriangle>& emissive() const { return emissive_; }
@@ -103,17 +102,17 @@ struct PunctualLight {
   PunctualKind kind = PunctualKind::kPoint;
   glm::vec3 position{0};
   glm::vec3 direction{0, -1, 0};
-  glm::vec3 intensity{1};        // already multiplied by color
-  float inner_cone = 0.0f;       // spot, radians
-  float outer_cone = 0.7853982f; // spot, radians
+  glm::vec3 intensity{1};         // already multiplied by color
+  float inner_cone = 0.0f;        // spot, radians
+  float outer_cone = 0.7853982f;  // spot, radians
 };
 
 struct ImportStats {
-  std::uint64_t faces_read = 0;           // polygons as they appear in the file
-  std::uint64_t triangles = 0;            // kept after triangulation and cleaning
-  std::uint64_t dropped_nonfinite = 0;    // a vertex was NaN or Inf
-  std::uint64_t dropped_out_of_range = 0; // an index named no vertex
-  std::uint64_t dropped_degenerate = 0;   // zero area (collinear or repeated vertices)
+  std::uint64_t faces_read = 0;            // polygons as they appear in the file
+  std::uint64_t triangles = 0;             // kept after triangulation and cleaning
+  std::uint64_t dropped_nonfinite = 0;     // a vertex was NaN or Inf
+  std::uint64_t dropped_out_of_range = 0;  // an index named no vertex
+  std::uint64_t dropped_degenerate = 0;    // zero area (collinear or repeated vertices)
   std::uint64_t dropped() const { return dropped_nonfinite + dropped_out_of_range + dropped_degenerate; }
 };
 
@@ -129,7 +128,7 @@ struct Scene {
   std::vector<layout::Material> materials;
   std::vector<std::string> material_names;  // same size as materials
   std::vector<PunctualLight> lights;
-  std::optional<Camera> camera;             // from the file (glTF), if it has one
+  std::optional<Camera> camera;  // from the file (glTF), if it has one
   ImportStats stats;
 
   bool streamed() const { return triangle_file != nullptr; }

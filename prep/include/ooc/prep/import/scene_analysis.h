@@ -4,7 +4,6 @@
 #pragma once
 
 #include <cstdint>
-
 #include <nlohmann/json.hpp>
 
 #include "ooc/prep/import/scene.h"
@@ -12,10 +11,10 @@
 namespace ooc::prep {
 
 struct AnalysisInputs {
-  std::uint32_t bounces = 0;                // --bounces after any --effects override
-  std::uint64_t direct_vpls = 0;            // VPLs of bounce 0
-  std::uint64_t bounce_vpls = 0;            // VPLs of bounces 1..K
-  std::uint64_t emitter_samples = 0;        // surface samples on the front of an emitter
+  std::uint32_t bounces = 0;          // --bounces after any --effects override
+  std::uint64_t direct_vpls = 0;      // VPLs of bounce 0
+  std::uint64_t bounce_vpls = 0;      // VPLs of bounces 1..K
+  std::uint64_t emitter_samples = 0;  // surface samples on the front of an emitter
   std::uint64_t submatrices = 0;
   std::uint64_t submatrices_with_occluders = 0;  // a shaft meets at least one mesh chunk
 };

@@ -10,8 +10,8 @@
 
 #include "ooc/format/chunks.h"
 #include "ooc/prep/geometry/chunk_tracer.h"
-#include "ooc/prep/lights/light_tree.h"
 #include "ooc/prep/import/scene.h"
+#include "ooc/prep/lights/light_tree.h"
 #include "ooc/prep/lights/vpl_generation.h"
 
 namespace ooc::prep {
@@ -30,21 +30,21 @@ struct LightStageResult {
 // 64-bit Morton code of their position (OUTOFCORESORTVPL) quantised in scene_bounds extended by
 // every VPL position the scene can produce (VplPositionBounds); READCHUNK cuts the sorted stream
 // into ceil(total / chunk_vpls) chunks whose sizes differ by at most one; each gets its
-// CONSTRUCTKDTREE (with leaf_bounce: the sort carries each VPL's bounce beside it), is handed to stream_out(chunk_index, tree) (CREATEANDSTREAMOUTCHUNK; chunk
-// indices 0, 1, ... in order) and dropped, keeping only its root summary; finally
-// CONSTRUCTHIGHLEVELKDTREE over the summaries. A scene without emitters gives no chunk and an
-// empty top-level tree.
+// CONSTRUCTKDTREE (with leaf_bounce: the sort carries each VPL's bounce beside it), is handed to
+// stream_out(chunk_index, tree) (CREATEANDSTREAMOUTCHUNK; chunk indices 0, 1, ... in order) and dropped,
+// keeping only its root summary; finally CONSTRUCTHIGHLEVELKDTREE over the summaries. A scene without
+// emitters gives no chunk and an empty top-level tree.
 //
-// Memory: the sorter holds at most host_budget bytes; besides it one chunk (chunk_vpls × 40 B, VPLs and bounces)
-// and its tree (about 3× that) are in memory at a time, and the VPL generation's own chunks
-// (built in memory from the scene by this overload; see the next one for the out-of-core one). temp_dir must exist (sort runs go
-// there and are removed). Throws Error(kBadArguments) for chunk_vpls of 0 or above 2^31 - 1,
+// Memory: the sorter holds at most host_budget bytes; besides it one chunk (chunk_vpls × 40 B, VPLs and
+// bounces) and its tree (about 3× that) are in memory at a time, and the VPL generation's own chunks (built
+// in memory from the scene by this overload; see the next one for the out-of-core one). temp_dir must exist
+// (sort runs go there and are removed). Throws Error(kBadArguments) for chunk_vpls of 0 or above 2^31 - 1,
 // Error(kResourceLimit) for a host budget below the sorter's minimum, Error(kWriteFailure) for
 // temporary-file failures, and whatever GenerateVpls or stream_out throw.
-LightStageResult BuildLightChunks(const Scene& scene, const VplGenerationParams& generation,
-                                  const Bounds3& scene_bounds, std::uint64_t chunk_vpls,
-                                  std::uint64_t host_budget, const std::filesystem::path& temp_dir,
-                                  const std::function<void(std::uint32_t chunk_index, const LightTree&)>& stream_out);
+LightStageResult BuildLightChunks(
+    const Scene& scene, const VplGenerationParams& generation, const Bounds3& scene_bounds,
+    std::uint64_t chunk_vpls, std::uint64_t host_budget, const std::filesystem::path& temp_dir,
+    const std::function<void(std::uint32_t chunk_index, const LightTree&)>& stream_out);
 
 // The fraction of host_budget the VPL tracer's wave of paths in flight may take
 // (VplGenerationParams::wave_bytes); the VPL sort gets host_budget less the wave and
@@ -55,10 +55,10 @@ inline constexpr double kVplWaveBudgetFraction = 0.125;
 // streamed out, read back one at a time: no scene-wide acceleration structure)
 // instead of chunks built in memory from the scene's triangles. `geometry` must hold the scene's
 // triangles (prim_id indexing Scene::triangle()).
-LightStageResult BuildLightChunks(const Scene& scene, const GeometryChunkSource& geometry,
-                                  const VplGenerationParams& generation, const Bounds3& scene_bounds,
-                                  std::uint64_t chunk_vpls, std::uint64_t host_budget,
-                                  const std::filesystem::path& temp_dir,
-                                  const std::function<void(std::uint32_t chunk_index, const LightTree&)>& stream_out);
+LightStageResult BuildLightChunks(
+    const Scene& scene, const GeometryChunkSource& geometry, const VplGenerationParams& generation,
+    const Bounds3& scene_bounds, std::uint64_t chunk_vpls, std::uint64_t host_budget,
+    const std::filesystem::path& temp_dir,
+    const std::function<void(std::uint32_t chunk_index, const LightTree&)>& stream_out);
 
 }  // namespace ooc::prep

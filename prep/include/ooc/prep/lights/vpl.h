@@ -121,7 +121,7 @@ inline float SpotSolidAngle(float cos_outer, float cos_inner) {
   const double co = cos_outer;
   const double s = 1.0 / std::fmax(0.001, double(cos_inner) - co);
   const double ramp_end = co + 1.0 / s;  // where the falloff reaches 1
-  double integral;  // ∫_{co}^{1} falloff(c) dc
+  double integral;                       // ∫_{co}^{1} falloff(c) dc
   if (ramp_end <= 1.0) {
     integral = (1.0 / s) / 3.0 + (1.0 - ramp_end);
   } else {

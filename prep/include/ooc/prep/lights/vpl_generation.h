@@ -39,9 +39,8 @@
 #include <array>
 #include <cstdint>
 #include <functional>
-#include <vector>
-
 #include <glm/vec3.hpp>
+#include <vector>
 
 #include "ooc/format/chunks.h"
 #include "ooc/prep/geometry/chunk_tracer.h"
@@ -61,15 +60,15 @@ struct VplGenerationParams {
 };
 
 struct VplStats {
-  std::uint64_t paths = 0;                     // N_paths traced
-  std::uint64_t vpls = 0;                      // VPLs handed to the sink
-  std::vector<std::uint64_t> vpls_per_bounce;  // [0] direct (incl. punctual), [b] bounce b
+  std::uint64_t paths = 0;                              // N_paths traced
+  std::uint64_t vpls = 0;                               // VPLs handed to the sink
+  std::vector<std::uint64_t> vpls_per_bounce;           // [0] direct (incl. punctual), [b] bounce b
   std::vector<std::array<double, 3>> power_per_bounce;  // summed RGB energy, same indexing
-  std::array<double, 3> emitted_power{0, 0, 0};  // RGB power of all emitters
-  std::uint64_t emissive_triangles = 0;  // with non-zero power
-  std::uint64_t punctual_lights = 0;     // with non-zero power
-  std::uint64_t passes = 0;              // wavefront passes over the geometry (pilot included)
-  std::uint64_t chunks_loaded = 0;       // geometry chunk reads over all passes
+  std::array<double, 3> emitted_power{0, 0, 0};         // RGB power of all emitters
+  std::uint64_t emissive_triangles = 0;                 // with non-zero power
+  std::uint64_t punctual_lights = 0;                    // with non-zero power
+  std::uint64_t passes = 0;                             // wavefront passes over the geometry (pilot included)
+  std::uint64_t chunks_loaded = 0;                      // geometry chunk reads over all passes
 };
 
 // The disc from which a directional light's paths start: centre, radius, outside the scene's
@@ -97,7 +96,8 @@ Bounds3 VplPositionBounds(const Scene& scene);
 // out-of-range colours cannot create energy. Throws Error(kBadInput) on a triangle whose
 // material index is out of range; errors of geometry.Load and of the sink propagate.
 // Memory: the wave (wave_bytes) plus one geometry chunk at a time.
-VplStats GenerateVpls(const Scene& scene, const GeometryChunkSource& geometry, const VplGenerationParams& params,
+VplStats GenerateVpls(const Scene& scene, const GeometryChunkSource& geometry,
+                      const VplGenerationParams& params,
                       const std::function<void(const Vpl&, std::uint32_t bounce)>& sink);
 
 // The same against chunks built in memory from the scene's triangles (in index order, 65536 per
@@ -107,8 +107,6 @@ VplStats GenerateVpls(const Scene& scene, const VplGenerationParams& params,
                       const std::function<void(const Vpl&, std::uint32_t bounce)>& sink);
 
 // luminance of linear Rec.709 RGB, the weight emitters are chosen by.
-inline double Luminance(const float rgb[3]) {
-  return 0.2126 * rgb[0] + 0.7152 * rgb[1] + 0.0722 * rgb[2];
-}
+inline double Luminance(const float rgb[3]) { return 0.2126 * rgb[0] + 0.7152 * rgb[1] + 0.0722 * rgb[2]; }
 
 }  // namespace ooc::prep

@@ -40,11 +40,11 @@ struct GraphVertex {
 };
 
 struct PackResult {
-  std::vector<LightBlock> light_blocks;           // in order of first use by submatrix index
-  std::vector<MeshBlock> mesh_blocks;             // in order of their first chunk
+  std::vector<LightBlock> light_blocks;              // in order of first use by submatrix index
+  std::vector<MeshBlock> mesh_blocks;                // in order of their first chunk
   std::vector<std::uint32_t> submatrix_light_block;  // per submatrix: its light block
-  std::vector<GraphVertex> vertices;              // sorted by (submatrix, mesh_block)
-  std::vector<std::uint32_t> chunk_mesh_block;    // per chunk: its block, or kNoMeshBlock
+  std::vector<GraphVertex> vertices;                 // sorted by (submatrix, mesh_block)
+  std::vector<std::uint32_t> chunk_mesh_block;       // per chunk: its block, or kNoMeshBlock
 };
 
 // PACKCHUNKINTOBLOCK: light blocks = the distinct light node refs of the submatrices (one block

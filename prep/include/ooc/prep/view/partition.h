@@ -33,12 +33,12 @@ struct LightNodeRef {
 };
 
 struct LightNodeInfo {
-  Bounds3 bounds;                  // bounds of the VPL positions below
-  float cone[4] = {0, 0, 1, -2};   // normal cone (cos < -1: all directions)
+  Bounds3 bounds;                 // bounds of the VPL positions below
+  float cone[4] = {0, 0, 1, -2};  // normal cone (cos < -1: all directions)
   float energy[3] = {0, 0, 0};
-  std::uint64_t leaf_count = 0;    // VPLs below (1 for a VPL)
-  bool is_leaf = true;             // a single VPL: cannot be split
-  LightNodeRef child[2];           // valid when !is_leaf
+  std::uint64_t leaf_count = 0;  // VPLs below (1 for a VPL)
+  bool is_leaf = true;           // a single VPL: cannot be split
+  LightNodeRef child[2];         // valid when !is_leaf
 };
 
 // The light hierarchy as PartitionMatrix sees it: nodes by reference. Implementations must be
@@ -107,16 +107,16 @@ struct Submatrix {
   std::uint32_t sample_count = 0;
   LightNodeRef light;
   std::uint64_t light_leaf_count = 0;  // VPLs below `light` (its subtree has leaf_count - 1 internal nodes)
-  std::uint64_t footprint_bytes = 0;  // SubmatrixFootprintBytes of the pair
+  std::uint64_t footprint_bytes = 0;   // SubmatrixFootprintBytes of the pair
   std::vector<std::uint64_t> potential_mesh_chunks;  // ceil(chunks / 64) words
 };
 
 struct PartitionStats {
-  std::uint64_t pairs_processed = 0;      // SPLITNODES calls
+  std::uint64_t pairs_processed = 0;  // SPLITNODES calls
   std::uint64_t batches = 0;
   std::uint64_t initial_pairs = 0;
-  std::uint64_t budget_splits = 0;        // equal counts, but split to fit the budget
-  std::uint64_t leaf_outputs = 0;         // output because neither side could be split
+  std::uint64_t budget_splits = 0;  // equal counts, but split to fit the budget
+  std::uint64_t leaf_outputs = 0;   // output because neither side could be split
   std::uint64_t shafts = 0;
   std::uint64_t max_footprint_bytes = 0;
 };
@@ -132,8 +132,7 @@ struct PartitionResult {
 // `top_level` tests every chunk. Preconditions: `top_level` passed ValidateTopLevelBvh.
 // `bits` is resized to ceil(chunk_bounds.size() / 64) words.
 void ComputePotentialMeshChunk(const Shaft& shaft, std::span<const Bounds3> chunk_bounds,
-                               std::span<const layout::BvhNode> top_level,
-                               std::vector<std::uint64_t>& bits);
+                               std::span<const layout::BvhNode> top_level, std::vector<std::uint64_t>& bits);
 
 // Checks that `top_level` is a tree over chunk indices < chunk_count (internal references in
 // range and each node reached once; leaf ranges in range). Throws Error(kBadInput) naming the
@@ -158,7 +157,6 @@ void ValidateTopLevelBvh(std::span<const layout::BvhNode> top_level, std::size_t
 // Error(kBadInput) from ValidateTopLevelBvh.
 PartitionResult PartitionMatrix(const SampleTree& samples, const LightHierarchy& lights,
                                 std::span<const Bounds3> chunk_bounds,
-                                std::span<const layout::BvhNode> top_level,
-                                const PartitionOptions& options);
+                                std::span<const layout::BvhNode> top_level, const PartitionOptions& options);
 
 }  // namespace ooc::prep

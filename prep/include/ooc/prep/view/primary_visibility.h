@@ -10,8 +10,8 @@
 
 #include "ooc/format/chunks.h"
 #include "ooc/format/layout.h"
-#include "ooc/prep/import/camera.h"
 #include "ooc/prep/geometry/chunk_tracer.h"
+#include "ooc/prep/import/camera.h"
 #include "ooc/prep/import/scene.h"
 
 namespace ooc::prep {
@@ -19,13 +19,14 @@ namespace ooc::prep {
 struct PrimaryStats {
   std::uint64_t rays = 0;
   std::uint64_t hits = 0;
-  std::uint64_t emitter_hits = 0;    // samples on the front of an emitter (visible emitters)
-  std::uint64_t chunks_traced = 0;   // chunks whose box some ray entered
+  std::uint64_t emitter_hits = 0;   // samples on the front of an emitter (visible emitters)
+  std::uint64_t chunks_traced = 0;  // chunks whose box some ray entered
 };
 
 // The direction of the camera ray through image point (x, y), in pixels from the top-left
 // corner (not normalised).
-glm::vec3 CameraRayDirection(const Camera& camera, std::uint32_t width, std::uint32_t height, float x, float y);
+glm::vec3 CameraRayDirection(const Camera& camera, std::uint32_t width, std::uint32_t height, float x,
+                             float y);
 
 class PrimaryVisibility {
  public:

@@ -14,7 +14,7 @@ namespace ooc::prep {
 // One node of the sample tree. Samples are stored in tree order, so a node's samples are the
 // contiguous range [first, first + count) of the reordered sample array.
 struct SampleNode {
-  Bounds3 bounds;           // bounds of the sample positions
+  Bounds3 bounds;                 // bounds of the sample positions
   float cone[4] = {0, 0, 1, -2};  // normal cone: unit axis xyz, cos(half angle); cos < -1: "all"
   std::uint32_t first = 0;
   std::uint32_t count = 0;

@@ -119,8 +119,8 @@ class BlockResidency {
   std::vector<Descriptor> descriptors_;
   std::vector<std::uint32_t> locks_;
   std::vector<bool> state_live_;
-  Lru lru_;                      // kLru
-  FarthestNextUse farthest_;     // kMin
+  Lru lru_;                              // kLru
+  FarthestNextUse farthest_;             // kMin
   std::vector<std::uint32_t> next_use_;  // per key: the next_use of its latest Lock
   LockedNextUses locked_next_uses_;      // kMin
   std::uint64_t evictable_ = 0;

@@ -101,8 +101,12 @@ class BufferSimulator {
   // sum over w in W of EdgeWeight(w, c): Algorithm 5's cost of candidate c. O(1).
   double DistanceSum(std::uint32_t c) const;
   // Light / mesh blocks used by at least one in-core vertex, in no particular order.
-  std::span<const std::uint32_t> active_light_blocks() const { return {active_light_.data(), active_light_size_}; }
-  std::span<const std::uint32_t> active_mesh_blocks() const { return {active_mesh_.data(), active_mesh_size_}; }
+  std::span<const std::uint32_t> active_light_blocks() const {
+    return {active_light_.data(), active_light_size_};
+  }
+  std::span<const std::uint32_t> active_mesh_blocks() const {
+    return {active_mesh_.data(), active_mesh_size_};
+  }
   // Submatrices with a swapped-in vertex and a vertex still to come (their state is live).
   std::span<const std::uint32_t> open_submatrices() const { return {open_.data(), open_size_}; }
   bool submatrix_open(std::uint32_t i) const { return open_pos_[i] != kNone; }

@@ -77,7 +77,7 @@ class FarthestNextUse {
  private:
   static constexpr std::uint64_t kAbsent = ~std::uint64_t{0};
   std::set<std::pair<std::uint32_t, std::uint32_t>> order_;  // (next use, key)
-  std::vector<std::uint64_t> next_use_;                       // per key; kAbsent when not in order_
+  std::vector<std::uint64_t> next_use_;                      // per key; kAbsent when not in order_
 };
 
 // Under min, the next uses of the locked blocks, each block's from its latest Lock: what it
@@ -106,7 +106,8 @@ class LockedNextUses {
 // True when `missing` bytes fit in `free_bytes`, or in `free_bytes` plus the evictable blocks
 // (but own_a and own_b, the vertex's own, which its LOCKBLOCK takes first) popped farthest first
 // down to the horizon locked.Largest().
-bool PrefetchDoesNoHarm(const TravelGraph& graph, const FarthestNextUse& evictable, const LockedNextUses& locked,
-                        std::uint64_t missing, std::uint64_t free_bytes, std::uint32_t own_a, std::uint32_t own_b);
+bool PrefetchDoesNoHarm(const TravelGraph& graph, const FarthestNextUse& evictable,
+                        const LockedNextUses& locked, std::uint64_t missing, std::uint64_t free_bytes,
+                        std::uint32_t own_a, std::uint32_t own_b);
 
 }  // namespace ooc::shade

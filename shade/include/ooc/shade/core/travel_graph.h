@@ -22,9 +22,9 @@
 // not share. It is directed: (i,j) -> (i,k) costs mesh_block_bytes[k], the reverse
 // mesh_block_bytes[j].
 //
-// Per-submatrix state (its samples' cuts with their occluded flags, state_bytes[i]) is not a block: it is allocated, never
-// loaded, so it is no part of an edge weight; the scheduler counts it against the budget from the
-// submatrix's first vertex on the path to its last.
+// Per-submatrix state (its samples' cuts with their occluded flags, state_bytes[i]) is not a block: it is
+// allocated, never loaded, so it is no part of an edge weight; the scheduler counts it against the budget
+// from the submatrix's first vertex on the path to its last.
 #pragma once
 
 #include <cstddef>
@@ -111,7 +111,9 @@ struct TravelGraph {
   // The light block vertex v reads, and its key (== the light block index).
   std::uint32_t LightBlockOf(std::uint32_t v) const { return submatrix_light_block[vertices[v].submatrix]; }
   // Bytes of submatrix i's light block.
-  std::uint64_t LightBytesOfSubmatrix(std::uint32_t i) const { return light_block_bytes[submatrix_light_block[i]]; }
+  std::uint64_t LightBytesOfSubmatrix(std::uint32_t i) const {
+    return light_block_bytes[submatrix_light_block[i]];
+  }
   std::span<const std::uint32_t> SubmatricesOfLightBlock(std::uint32_t l) const {
     return {light_submatrices.data() + light_offsets[l], light_offsets[l + 1] - light_offsets[l]};
   }
@@ -152,7 +154,8 @@ struct TravelGraph {
 // submatrix without any vertex (its samples would never be shaded), a size above 2^56,
 // mismatched array lengths or more than 2^32-1 vertices, and kResourceLimit for more than
 // kNoMeshBlock (8191) mesh blocks (raise --block-bytes).
-TravelGraph BuildGraph(std::span<const TravelVertex> vertices, std::vector<std::uint32_t> submatrix_light_block,
+TravelGraph BuildGraph(std::span<const TravelVertex> vertices,
+                       std::vector<std::uint32_t> submatrix_light_block,
                        std::vector<std::uint64_t> light_block_bytes, std::vector<std::uint64_t> state_bytes,
                        std::vector<std::uint64_t> mesh_block_bytes);
 // The same where every submatrix has a light block of its own (light block i of

@@ -1,9 +1,8 @@
 // `ooc-shade render` and `ooc-shade plan`: the paper's Algorithm 3 (OUTOFCORESHADING) for one view.
 #pragma once
 
-#include <span>
-
 #include <nlohmann/json.hpp>
+#include <span>
 
 #include "ooc/shade/render/render_options.h"
 

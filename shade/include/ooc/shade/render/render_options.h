@@ -14,23 +14,23 @@ namespace ooc::shade {
 
 struct RenderOptions {
   std::filesystem::path archive;
-  std::filesystem::path output;          // -o OUT.exr
-  std::string view = "main";             // --view
-  std::uint64_t device_budget = 0;       // --device-budget; 0 = the device's own limit
-  std::string strategy = "auto";         // --strategy (auto: the measured rule, docs/strategies.md)
+  std::filesystem::path output;     // -o OUT.exr
+  std::string view = "main";        // --view
+  std::uint64_t device_budget = 0;  // --device-budget; 0 = the device's own limit
+  std::string strategy = "auto";    // --strategy (auto: the measured rule, docs/strategies.md)
   // --strategy-seed, --ants, --ant-iterations, --subgraph-size, --alpha, --beta, --theta,
   // --gamma, --evaporation, --ant-threads, --local-cost. Render fills in .buffer.
   StrategyParams strategy_params;
   // --eviction: which block the in-core buffer gives up for a load (eviction.h). min, the
   // default, evicts by the known path's next uses; lru is the paper's.
   Eviction eviction = Eviction::kMin;
-  float error = 0.01f;                   // --error: lightcut relative error threshold
-  bool exact = false;                    // --exact: every VPL at every sample
-  std::filesystem::path stats;           // --stats STATS.json (empty: none)
-  std::filesystem::path png;             // --png PREVIEW.png (empty: none)
-  bool aovs = false;                     // --aovs: direct, indirect, emission, cut_size layers
-  std::string device;                    // --device: index or name substring; empty = prefer discrete
-  std::string effects;                   // --effects NAME=on|off[,...]: force an effect
+  float error = 0.01f;          // --error: lightcut relative error threshold
+  bool exact = false;           // --exact: every VPL at every sample
+  std::filesystem::path stats;  // --stats STATS.json (empty: none)
+  std::filesystem::path png;    // --png PREVIEW.png (empty: none)
+  bool aovs = false;            // --aovs: direct, indirect, emission, cut_size layers
+  std::string device;           // --device: index or name substring; empty = prefer discrete
+  std::string effects;          // --effects NAME=on|off[,...]: force an effect
   // 32-bit cut entries in every pass, even where 16 bits hold the light block's indices
   // (shading_layout.glsl). No flag: tests render both formats and compare.
   bool wide_cut_entries = false;

@@ -15,11 +15,10 @@
 #include <map>
 #include <memory>
 #include <mutex>
+#include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
 #include <thread>
-
-#include <nlohmann/json.hpp>
 
 #include "ooc/shade/render/render_options.h"
 
@@ -59,11 +58,11 @@ using JobRunner = std::function<nlohmann::json(const RenderOptions&)>;
 using ErrorMapper = std::function<JobError(std::exception_ptr)>;
 
 struct JobQueueOptions {
-  std::size_t max_queue = 16;                   // waiting jobs beyond the running one
-  std::chrono::seconds result_ttl{3600};        // finished jobs live this long, then vanish
-  std::filesystem::path work_dir;               // private folder for outputs (must exist)
-  JobRunner runner;                             // required
-  ErrorMapper map_error;                        // optional; default: code by ooc::Error class
+  std::size_t max_queue = 16;             // waiting jobs beyond the running one
+  std::chrono::seconds result_ttl{3600};  // finished jobs live this long, then vanish
+  std::filesystem::path work_dir;         // private folder for outputs (must exist)
+  JobRunner runner;                       // required
+  ErrorMapper map_error;                  // optional; default: code by ooc::Error class
 };
 
 class JobQueue {

@@ -9,13 +9,12 @@
 #pragma once
 
 #include <filesystem>
+#include <nlohmann/json.hpp>
 #include <optional>
 #include <regex>
 #include <string>
 #include <string_view>
 #include <unordered_map>
-
-#include <nlohmann/json.hpp>
 
 namespace ooc::shade {
 
@@ -48,8 +47,8 @@ class JsonSchema {
   const nlohmann::json& schema() const { return schema_; }
 
  private:
-  std::optional<SchemaViolation> Check(const nlohmann::json& s, const nlohmann::json& v, const std::string& ptr,
-                                       int depth) const;
+  std::optional<SchemaViolation> Check(const nlohmann::json& s, const nlohmann::json& v,
+                                       const std::string& ptr, int depth) const;
   void Compile(const nlohmann::json& s, const std::string& where);
   const nlohmann::json& Resolve(const std::string& ref) const;
 

@@ -13,10 +13,9 @@
 #include <cstdint>
 #include <filesystem>
 #include <memory>
+#include <nlohmann/json.hpp>
 #include <string>
 #include <string_view>
-
-#include <nlohmann/json.hpp>
 
 #include "ooc/shade/service/job_queue.h"
 
@@ -25,16 +24,16 @@ namespace ooc::shade {
 enum class OnTerm { kFinish, kCancel };  // --on-term: what SIGTERM does to the running job
 
 struct ServeOptions {
-  std::filesystem::path root;                 // --root: the only folder archives come from
-  std::string listen = "127.0.0.1:8080";      // --listen HOST:PORT (PORT 0 = any free port)
-  std::filesystem::path token_file;           // --token-file: Bearer token (required off loopback)
-  std::size_t max_queue = 16;                 // --max-queue: waiting jobs before 429
-  std::chrono::seconds result_ttl{3600};      // --result-ttl
-  OnTerm on_term = OnTerm::kFinish;           // --on-term finish|cancel
-  std::size_t max_body_bytes = 64 * 1024;     // request bodies beyond this get 413
-  std::filesystem::path port_file;            // --port-file: write the bound port here
-  std::string device;                         // --device for every render
-  JobRunner runner;                           // tests: replaces Render (default: Render)
+  std::filesystem::path root;              // --root: the only folder archives come from
+  std::string listen = "127.0.0.1:8080";   // --listen HOST:PORT (PORT 0 = any free port)
+  std::filesystem::path token_file;        // --token-file: Bearer token (required off loopback)
+  std::size_t max_queue = 16;              // --max-queue: waiting jobs before 429
+  std::chrono::seconds result_ttl{3600};   // --result-ttl
+  OnTerm on_term = OnTerm::kFinish;        // --on-term finish|cancel
+  std::size_t max_body_bytes = 64 * 1024;  // request bodies beyond this get 413
+  std::filesystem::path port_file;         // --port-file: write the bound port here
+  std::string device;                      // --device for every render
+  JobRunner runner;                        // tests: replaces Render (default: Render)
 };
 
 // The daemon: an HTTP server on its own threads plus the job queue.
@@ -93,7 +92,8 @@ bool ConstantTimeEquals(std::string_view a, std::string_view b);
 
 // Removes host paths from an error message: `root/` and the work folder disappear, any other
 // absolute path becomes "<path>".
-std::string ScrubPaths(std::string message, const std::filesystem::path& root, const std::filesystem::path& work);
+std::string ScrubPaths(std::string message, const std::filesystem::path& root,
+                       const std::filesystem::path& work);
 
 // The HTTP status for a failed job's error code (bad_input 422, resource_limit 507, ...).
 int StatusForJobError(std::string_view code);
@@ -102,7 +102,7 @@ int StatusForJobError(std::string_view code);
 
 struct ClientOptions {
   std::string server = "http://127.0.0.1:8080";  // --server URL
-  std::filesystem::path token_file;             // --token-file
+  std::filesystem::path token_file;              // --token-file
 };
 
 // POST /v1/jobs; returns the server's answer ({"id"}). Throws ooc::Error: the server's

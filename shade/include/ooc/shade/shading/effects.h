@@ -2,20 +2,19 @@
 // scene analysis (the manifest's "effects"), with --effects overrides for experiments.
 #pragma once
 
+#include <nlohmann/json.hpp>
 #include <span>
 #include <string>
-
-#include <nlohmann/json.hpp>
 
 #include "ooc/format/layout.h"
 
 namespace ooc::shade {
 
 struct Effects {
-  bool glossy = false;            // the glossy kernel variants (Phong lobe) instead of diffuse-only
-  bool occlusion = true;          // shadow rays (VISIBILITYTEST) at all
-  bool visible_emitters = true;   // emitters seen by the camera show their radiance
-  nlohmann::json report;          // the stats' "effects": {NAME: {"simulated", "why"}}
+  bool glossy = false;           // the glossy kernel variants (Phong lobe) instead of diffuse-only
+  bool occlusion = true;         // shadow rays (VISIBILITYTEST) at all
+  bool visible_emitters = true;  // emitters seen by the camera show their radiance
+  nlohmann::json report;         // the stats' "effects": {NAME: {"simulated", "why"}}
 };
 
 // Starts from manifest_effects (an object, or null for archives without one: then derived from

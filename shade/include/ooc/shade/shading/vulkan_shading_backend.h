@@ -11,12 +11,12 @@
 
 #include "ooc/format/archive.h"
 #include "ooc/format/view_chunk.h"
-#include "ooc/shade/vulkan/compute_pipeline.h"
 #include "ooc/shade/core/cut_state.h"
-#include "ooc/shade/vulkan/device_memory.h"
 #include "ooc/shade/core/io_thread.h"
 #include "ooc/shade/core/scheduler.h"
 #include "ooc/shade/core/travel_graph.h"
+#include "ooc/shade/vulkan/compute_pipeline.h"
+#include "ooc/shade/vulkan/device_memory.h"
 #include "ooc/shade/vulkan/vulkan_context.h"
 
 namespace ooc::shade {
@@ -41,7 +41,7 @@ struct ShadingSetup {
   const ArchiveReader* archive = nullptr;
   const ViewChunk* view = nullptr;
   std::vector<ShadingPass> passes;
-  std::vector<std::size_t> light_block_entry;            // per light block: archive index
+  std::vector<std::size_t> light_block_entry;                // per light block: archive index
   std::vector<std::vector<std::size_t>> mesh_block_entries;  // per mesh block: geometry chunk indices
   const Buffer* samples = nullptr;
   const Buffer* materials = nullptr;
@@ -60,16 +60,16 @@ struct ShadingSetup {
 // travel graph's sizes), from the archive's payload sizes; `slack` is StorageBufferSlack, added
 // per buffer.
 std::uint64_t LightBlockDeviceBytes(const ArchiveReader& archive, std::size_t entry, std::uint64_t slack);
-std::uint64_t MeshBlockDeviceBytes(const ArchiveReader& archive, std::span<const std::size_t> geometry_entries,
-                                   std::uint64_t slack);
+std::uint64_t MeshBlockDeviceBytes(const ArchiveReader& archive,
+                                   std::span<const std::size_t> geometry_entries, std::uint64_t slack);
 // The bytes of one cut entry of a pass over a light block of `light_block_leaves` leaves: 2
 // (narrow entries: index, leaf and occluded bits) when the block has at most
 // kNarrowCutMaxLeaves leaves, so every index fits 14 bits; else 4 (the reference, with
 // kCutOccludedBit once occluded).
 std::uint32_t CutEntryBytes(std::uint32_t light_block_leaves);
 // cut_capacity entries of entry_bytes per sample.
-std::uint64_t PassStateBytes(std::uint32_t sample_count, std::uint32_t cut_capacity, std::uint32_t entry_bytes,
-                             std::uint64_t slack);
+std::uint64_t PassStateBytes(std::uint32_t sample_count, std::uint32_t cut_capacity,
+                             std::uint32_t entry_bytes, std::uint64_t slack);
 // CutState::kRecomputed: one occlusion bit per cut entry, in whole 32-bit words per sample.
 std::uint64_t CutBitsStateBytes(std::uint32_t sample_count, std::uint32_t cut_capacity, std::uint64_t slack);
 // The cut entries a pass needs per sample: its leaves with --exact (at least 1), else the

@@ -5,14 +5,13 @@
 // or a budget from it in seconds instead of rendering each (docs/strategies.md).
 #pragma once
 
+#include <nlohmann/json.hpp>
 #include <optional>
 #include <span>
 
-#include <nlohmann/json.hpp>
-
 #include "ooc/shade/core/buffer_simulator.h"
-#include "ooc/shade/strategies/strategy.h"
 #include "ooc/shade/core/travel_graph.h"
+#include "ooc/shade/strategies/strategy.h"
 
 namespace ooc::shade {
 
@@ -25,7 +24,8 @@ namespace ooc::shade {
 //   "predicted_bytes": {"min", "lru"}, "amplification": {"min", "lru"} (/ unique_bytes)},
 //   a prediction null where the scheduler's budget check would reject the path.
 // Throws kResourceLimit when the budget cannot hold the largest vertex (as render does).
-nlohmann::json PlanRecord(const TravelGraph& graph, const StrategyParams& params, std::span<const Strategy> strategies);
+nlohmann::json PlanRecord(const TravelGraph& graph, const StrategyParams& params,
+                          std::span<const Strategy> strategies);
 
 // A path's prediction under each eviction, which the render's stats and the plan both report.
 struct PredictionByEviction {

@@ -14,11 +14,11 @@
 // vertices.
 //
 // Cost: O(V log V) to build the graph (BuildGraph sorts its lists), then O(V) amortised per
-// search (mst: O(V log V), one more sort), with no scan of all unvisited vertices per step: the graph's CSR lists are sorted by the weight into each entry,
-// so SHORTESTEDGE over a list is its first unvisited entry, found by a per-list cursor that only
-// moves forward; mst's "nearest non-neighbour" is the first unvisited vertex of a global order
-// by VertexBytes, again with a forward cursor; RANDOM draws from an array of the unvisited
-// vertices with swap-removal.
+// search (mst: O(V log V), one more sort), with no scan of all unvisited vertices per step: the graph's CSR
+// lists are sorted by the weight into each entry, so SHORTESTEDGE over a list is its first unvisited entry,
+// found by a per-list cursor that only moves forward; mst's "nearest non-neighbour" is the first unvisited
+// vertex of a global order by VertexBytes, again with a forward cursor; RANDOM draws from an array of the
+// unvisited vertices with swap-removal.
 //
 // Non-deterministic strategies, Algorithms 5-6 (they run the buffer simulator,
 // buffer_simulator.h, at the real budget, so their edge weights change with the buffer state):
@@ -48,8 +48,8 @@
 #pragma once
 
 #include <cstdint>
-#include <string>
 #include <span>
+#include <string>
 #include <string_view>
 #include <vector>
 
@@ -74,15 +74,15 @@ struct StrategyParams {
   BufferSimulatorOptions buffer;
   LocalCost local_cost = LocalCost::kBuffer;  // [--local-cost buffer|distance]
   // Algorithm 6.
-  std::uint32_t ants = 8;            // [--ants] NUM_ANT, per iteration
-  std::uint32_t ant_iterations = 4;  // [--ant-iterations] MAX_ITERATIONS, per subgraph
+  std::uint32_t ants = 8;             // [--ants] NUM_ANT, per iteration
+  std::uint32_t ant_iterations = 4;   // [--ant-iterations] MAX_ITERATIONS, per subgraph
   std::uint32_t subgraph_size = 128;  // [--subgraph-size] DIVIDEINTOSUBGRAPH's vertices per subgraph
-  double alpha = 2.0;                // [--alpha] weight of the distance term
-  double beta = 1.0;                 // [--beta] weight of the pheromone term
-  double theta = 0.0;                // [--theta] distance scale in bytes; 0 = the mean block bytes
-  double gamma = 0.0;                // [--gamma] bytes added to a distance; 0 = theta / 64
-  double evaporation = 0.5;          // [--evaporation] share of the pheromone lost per iteration
-  std::uint32_t threads = 0;         // [--ant-threads] 0 = min(ants, hardware threads)
+  double alpha = 2.0;                 // [--alpha] weight of the distance term
+  double beta = 1.0;                  // [--beta] weight of the pheromone term
+  double theta = 0.0;                 // [--theta] distance scale in bytes; 0 = the mean block bytes
+  double gamma = 0.0;                 // [--gamma] bytes added to a distance; 0 = theta / 64
+  double evaporation = 0.5;           // [--evaporation] share of the pheromone lost per iteration
+  std::uint32_t threads = 0;          // [--ant-threads] 0 = min(ants, hardware threads)
 };
 
 // The --strategy names, one row per Strategy, each with a line of help. ParseStrategy,

@@ -15,10 +15,10 @@
 namespace ooc::shade {
 
 struct ComputePipelineDesc {
-  std::string name;                          // for messages ("visibility")
-  std::span<const std::uint32_t> spirv;      // e.g. ooc::shaders::visibility_spirv
-  std::uint32_t storage_buffer_count = 0;    // bindings 0..N-1 of set 0, all storage buffers
-  std::uint32_t push_constant_bytes = 0;     // one range at offset 0, multiple of 4
+  std::string name;                                       // for messages ("visibility")
+  std::span<const std::uint32_t> spirv;                   // e.g. ooc::shaders::visibility_spirv
+  std::uint32_t storage_buffer_count = 0;                 // bindings 0..N-1 of set 0, all storage buffers
+  std::uint32_t push_constant_bytes = 0;                  // one range at offset 0, multiple of 4
   std::map<std::uint32_t, std::uint32_t> specialization;  // constant_id -> 32-bit value
 };
 
@@ -107,7 +107,8 @@ class ComputeBatch {
   void ComputeBarrier();
   // Fills [offset, offset+size) of `buffer` (size a multiple of 4 or VK_WHOLE_SIZE) with
   // `value`, ordered before later dispatches.
-  void Fill(const Buffer& buffer, std::uint32_t value, VkDeviceSize offset = 0, VkDeviceSize size = VK_WHOLE_SIZE);
+  void Fill(const Buffer& buffer, std::uint32_t value, VkDeviceSize offset = 0,
+            VkDeviceSize size = VK_WHOLE_SIZE);
 
   // Ends the batch with a barrier making shader writes visible to the host and to transfers,
   // submits it after `waits` (e.g. Uploader::WaitFor), signalling `signals`, and returns at
@@ -116,7 +117,8 @@ class ComputeBatch {
   // Blocks until the submitted batch has completed, then resets it for recording.
   void Wait();
   // Submit + Wait.
-  void SubmitAndWait(std::span<const SemaphoreWait> waits = {}, std::span<const SemaphoreSignal> signals = {});
+  void SubmitAndWait(std::span<const SemaphoreWait> waits = {},
+                     std::span<const SemaphoreSignal> signals = {});
 
   bool recording() const { return recording_; }
   std::uint32_t dispatch_count() const { return dispatches_; }

@@ -71,7 +71,8 @@ class Buffer {
   // Creates a buffer of `size` bytes (sizes below 16 are rounded up so empty arrays can still
   // be bound). Throws Error(kResourceLimit) when the budget or maxMemoryAllocationSize would be
   // exceeded or the driver is out of memory, naming `name` and the sizes.
-  Buffer(const VulkanContext& context, DeviceBudget& budget, VkDeviceSize size, BufferKind kind, std::string name);
+  Buffer(const VulkanContext& context, DeviceBudget& budget, VkDeviceSize size, BufferKind kind,
+         std::string name);
   ~Buffer();
   Buffer(Buffer&& other) noexcept;
   Buffer& operator=(Buffer&& other) noexcept;
@@ -80,7 +81,7 @@ class Buffer {
 
   explicit operator bool() const { return buffer_ != VK_NULL_HANDLE; }
   VkBuffer handle() const { return buffer_; }
-  VkDeviceSize size() const { return size_; }              // as requested (after rounding up)
+  VkDeviceSize size() const { return size_; }                  // as requested (after rounding up)
   VkDeviceSize allocated_bytes() const { return allocated_; }  // what the allocation occupies
   bool counted_on_device() const { return counted_; }
   BufferKind kind() const { return kind_; }
@@ -150,8 +151,8 @@ class Uploader {
   TimelineSemaphore timeline_;
   std::uint64_t last_value_ = 0;
   std::uint64_t bytes_uploaded_ = 0, bytes_staged_ = 0;
-  std::unique_ptr<Buffer> staging_;   // created on first staged upload
-  std::unique_ptr<Slot[]> slots_;     // two halves of staging_, each with its command buffer
+  std::unique_ptr<Buffer> staging_;  // created on first staged upload
+  std::unique_ptr<Slot[]> slots_;    // two halves of staging_, each with its command buffer
   unsigned next_slot_ = 0;
 };
 

@@ -114,7 +114,9 @@ class VulkanContext {
   std::uint32_t queue_family(QueueRole role) const {
     return role == QueueRole::kCompute ? compute_family_ : transfer_family_;
   }
-  VkQueue queue(QueueRole role) const { return role == QueueRole::kCompute ? compute_queue_ : transfer_queue_; }
+  VkQueue queue(QueueRole role) const {
+    return role == QueueRole::kCompute ? compute_queue_ : transfer_queue_;
+  }
   // True when uploads run on a queue of their own (a different family, or a second queue of
   // the compute family); false on lavapipe, where both roles share one queue.
   bool has_separate_transfer_queue() const { return compute_queue_ != transfer_queue_; }
