@@ -3,6 +3,7 @@
 //    is the in-core image, with evictions and the peak under the budget;
 //  - a budget below the largest block fails up front (exit code 5, the size needed named);
 //  - lightcuts against --exact: mean relative luminance error at most --error;
+//  - the stats' kernel times and work counts agree with what the render did;
 //  - --bounces 0 / 1 against the path-traced max_depth 2 / 3 references of ../shared.
 // Every render also asserts the stats' validation_errors is 0, so the CTest entries that run
 // this binary with OOC_VALIDATION=1 (tests/CMakeLists.txt, validation.*) fail on any error.
@@ -231,6 +232,45 @@ TEST_F(RenderTest, LightcutsWithinErrorOfExact) {
   EXPECT_EQ(m.nonfinite, 0u);
   EXPECT_LE(m.lum_mape, error) << "mean relative luminance error of the lightcuts";
   EXPECT_LE(std::abs(m.mean_rel_bias), error) << "lightcuts bias the image brightness";
+}
+
+// Where the time went: every kernel has its device time (lavapipe has timestamps) and its
+// dispatches, the work counters agree with the rays the samples counted, and the host's
+// per-vertex times are there. The out-of-core archive has several mesh blocks, so segments are
+// tested against more than one block and VISIBILITYTEST's tests exceed the shadow rays.
+TEST_F(RenderTest, StatsSayWhereTheTimeWent) {
+  const prep::BuildOptions po = OutOfCoreOptions(dir_ / "cb.ooc");
+  prep::Build(po);
+  const nlohmann::json s = Render(po.output, "cb", 0);
+  const nlohmann::json& kernels = s["time_s"]["kernels"];
+  ASSERT_TRUE(kernels.is_object()) << "lavapipe has timestamps on its queue";
+  double device = 0;
+  for (const char* k : {"SAMPLELIGHTCUTS", "VISIBILITYTEST", "INTEGRATE", "RESOLVE"}) {
+    EXPECT_GT(kernels[k].get<double>(), 0.0) << k;
+    device += kernels[k].get<double>();
+  }
+  // The kernels ran inside the render: their device time cannot exceed its wall time.
+  EXPECT_LT(device, s["time_s"]["total"].get<double>());
+  const std::uint64_t submatrices = s["graph"]["submatrices"].get<std::uint64_t>();
+  const nlohmann::json& dispatches = s["kernels"]["dispatches"];
+  EXPECT_EQ(dispatches["SAMPLELIGHTCUTS"].get<std::uint64_t>(), submatrices);  // stored cuts
+  EXPECT_EQ(dispatches["INTEGRATE"].get<std::uint64_t>(), submatrices);
+  EXPECT_EQ(dispatches["RESOLVE"].get<std::uint64_t>(), 1u);
+  EXPECT_EQ(s["kernels"]["batches"].get<std::uint64_t>(),
+            s["graph"]["scheduled_vertices"].get<std::uint64_t>());
+
+  const nlohmann::json& w = s["work"];
+  const std::uint64_t rays = s["rays"]["shadow"].get<std::uint64_t>();
+  EXPECT_GT(rays, 0u);
+  EXPECT_GT(w["visibility_tests"].get<std::uint64_t>(), rays);
+  EXPECT_LE(w["chunk_traversals"].get<std::uint64_t>(), w["bvh_nodes_visited"].get<std::uint64_t>());
+  EXPECT_GT(w["triangles_tested"].get<std::uint64_t>(), 0u);
+  // Each sample's cut grows by one node per refinement from its root, per submatrix.
+  const double mean_cut = s["lightcuts"]["mean_cut_size"].get<double>();
+  EXPECT_GT(w["cut_refinements"].get<double>(), 0.0);
+  EXPECT_LT(w["cut_refinements"].get<double>(), mean_cut * 32 * 32 * double(submatrices));
+  for (const char* k : {"record", "submit", "wait"})
+    EXPECT_GE(s["time_s"]["host_per_vertex"][k].get<double>(), 0.0) << k;
 }
 
 // The path-traced references of ../shared/scenes/cornell-box (256x256, box filter, unclamped):

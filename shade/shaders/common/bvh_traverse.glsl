@@ -48,6 +48,11 @@ layout(std430, set = OOC_BVH_SET, binding = OOC_BVH_TRIANGLES_BINDING) readonly 
   Triangle bvh_triangles[];
 };
 
+// What OccludedInChunk did in this invocation, for the work counters (the includer reads and
+// resets them).
+uint bvh_nodes_visited = 0u;
+uint bvh_triangles_tested = 0u;
+
 // Moves p off its surface along n (pointing to the side the ray leaves toward): by a few
 // float ulps (integer steps of the bit pattern, which scale with |p|), or by a fixed small
 // distance near the origin where ulps are tiny. Needs no scene-dependent epsilon.
@@ -209,6 +214,7 @@ uint OccludedInChunk(vec3 org, vec3 dir, float tmin, float tmax, uint node_count
   for (uint visits = 0u; visits < node_count; ++visits) {
     if (node >= node_count) return kFailed;
     BvhNode n = bvh_nodes[node_base + node];
+    ++bvh_nodes_visited;
     float t0 = 0.0, t1 = 0.0;
     bool hit0 = n.child[0] != kInvalidIndex &&
                 IntersectBox(org, inv_dir, tmin, tmax, vec3(n.lo0[0], n.lo0[1], n.lo0[2]),
@@ -223,6 +229,7 @@ uint OccludedInChunk(vec3 org, vec3 dir, float tmin, float tmax, uint node_count
       uint first = n.child[k];
       uint count = n.count[k];
       if (first >= refs_bound - ref_base || count > refs_bound - ref_base - first) return kFailed;
+      bvh_triangles_tested += count;
       for (uint i = 0u; i < count; ++i) {
         uint tri = bvh_refs[ref_base + first + i];
         if (tri >= triangles_bound - triangle_base) return kFailed;

@@ -6,6 +6,7 @@
 //     (shading_layout.glsl), occluded ones marked)
 //   5, 6, 7 the mesh block's BVH nodes, refs, triangles     8 the mesh block's chunk records
 //   9 with kShadingCutBits: the state's occlusion bits (3 is then the shared cut scratch)
+//  10 the work counters (kWork*, 64-bit sums as word pairs)
 #ifndef OOC_SHADE_SHADING_COMMON_GLSL
 #define OOC_SHADE_SHADING_COMMON_GLSL
 
@@ -21,6 +22,7 @@ layout(std430, set = 0, binding = 2) readonly buffer LightBlock { uint light_wor
 layout(std430, set = 0, binding = 3) buffer CutRefs { uint cut_refs[]; };
 layout(std430, set = 0, binding = 4) buffer Accum { SampleAccum accum[]; };
 layout(std430, set = 0, binding = 9) buffer CutBits { uint cut_bits[]; };
+layout(std430, set = 0, binding = 10) buffer WorkCounters { uint work_counters[]; };
 
 layout(push_constant) uniform Push { ShadingParams params; };
 
@@ -103,6 +105,13 @@ void MarkCutOccluded(uint slot, uint word) {
     return;
   }
   atomicOr(cut_refs[slot >> 1], kNarrowOccluded << ((slot & 1u) * 16u));
+}
+
+// Adds n to work counter `counter`: the low word, then the carry into the high word.
+void CountWork(uint counter, uint n) {
+  if (n == 0u) return;
+  uint old = atomicAdd(work_counters[2u * counter], n);
+  if (old + n < old) atomicAdd(work_counters[2u * counter + 1u], 1u);
 }
 
 // Which sample of the submatrix this invocation shades (workgroups remapped, workgroup.glsl).

@@ -47,6 +47,15 @@ OOC_SH_CONST(uint, kNarrowNone, 0xFFFFu)
 // the flags stay attached to the right entries. States shrink 6–16x for lightcut kernel time.
 OOC_SH_CONST(uint, kCutBitsPerWord, 32u)
 
+// Work counters (binding 10): 64-bit sums, each two words (low, high), that the kernels add
+// to once per invocation, for the stats' `work` section.
+OOC_SH_CONST(uint, kWorkCutRefinements, 0u)  // SAMPLELIGHTCUTS: nodes replaced by their children
+OOC_SH_CONST(uint, kWorkVisibilityTests, 1u)  // VISIBILITYTEST: segments tested against a mesh block
+OOC_SH_CONST(uint, kWorkChunkTraversals, 2u)  // ... and against a chunk whose box they cross
+OOC_SH_CONST(uint, kWorkBvhNodes, 3u)         // BVH nodes visited
+OOC_SH_CONST(uint, kWorkTriangles, 4u)        // triangles tested
+OOC_SH_CONST(uint, kWorkCounterCount, 5u)
+
 // Flags of ShadingParams::flags.
 OOC_SH_CONST(uint, kShadingExact, 1u)  // cut = leaves [exact_first, exact_first + exact_count)
 OOC_SH_CONST(uint, kShadingNarrowCut, 2u)  // the cut entries are 16-bit (above)

@@ -39,15 +39,21 @@ void main() {
   vec3 dir = end - org;
   float tmax = 1.0 - params.end_epsilon;
   vec3 inv_dir = SafeReciprocal(dir);
+  uint traversals = 0u;
   for (uint c = 0u; c < params.chunk_count; ++c) {
     MeshChunkRecord ch = chunks[c];
     float tnear;
     if (!IntersectBox(org, inv_dir, 0.0, tmax, vec3(ch.lo[0], ch.lo[1], ch.lo[2]), vec3(ch.hi[0], ch.hi[1], ch.hi[2]), tnear))
       continue;
+    ++traversals;
     uint o = OccludedInChunk(org, dir, 0.0, tmax, ch.node_count, ch.node_base, ch.ref_base, ch.triangle_base);
     if (o != 0u) {
       MarkCutOccluded(slot, ref);
-      return;
+      break;
     }
   }
+  CountWork(kWorkVisibilityTests, 1u);
+  CountWork(kWorkChunkTraversals, traversals);
+  CountWork(kWorkBvhNodes, bvh_nodes_visited);
+  CountWork(kWorkTriangles, bvh_triangles_tested);
 }

@@ -52,6 +52,7 @@ void main() {
       ++n;
     }
     for (uint k = 0u; k < n; ++k) StoreCutEntry(base + k, refs[k]);
+    CountWork(kWorkCutRefinements, n - 1u);
   }
   for (uint k = n; k < params.max_cut; ++k) StoreCutEntry(base + k, kNoLight);
 }

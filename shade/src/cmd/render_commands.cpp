@@ -42,6 +42,17 @@ void PrintPlan(const nlohmann::json& r) {
                 s["chosen"].get<std::string>().c_str(), cell(s["amplification"]["min"]).c_str(),
                 cell(s["amplification"]["lru"]).c_str(), s["search_s"].get<double>());
   }
+  if (r.contains("kernels")) {
+    std::cout << "kernels:";
+    const char* sep = " ";
+    for (const char* k : {"SAMPLELIGHTCUTS", "VISIBILITYTEST", "INTEGRATE"}) {
+      const nlohmann::json& x = r["kernels"][k];
+      std::cout << sep << k << " " << x["dispatches"] << " dispatches (" << x["invocations"]
+                << " invocations)";
+      sep = ", ";
+    }
+    std::cout << "\n";
+  }
   std::fflush(stdout);
 }
 

@@ -129,7 +129,8 @@ PreparedView::PreparedView(const RenderOptions& o)
   const bool recompute = o.cut_state == CutState::kRecomputed;
   resident =
       UploadResidentBuffers(context, budget, view, opened.materials, recompute, passes.cut_scratch_bytes);
-  reserve_bytes = budget.current_bytes() + 2 * 4096;  // + the backend's unbound-binding buffer
+  // + the backend's two small buffers (the unbound binding, the work counters)
+  reserve_bytes = budget.current_bytes() + 2 * 4096;
   const nlohmann::json& manifest = opened.manifest;
   effects = ResolveEffects(manifest.contains("effects") ? manifest["effects"] : nlohmann::json(),
                            opened.materials, o.effects);

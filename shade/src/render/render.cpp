@@ -67,6 +67,10 @@ SearchedPath SearchPath(const PreparedView& p, const RenderOptions& o) {
 
 struct Shaded {
   SchedulerStats scheduler;
+  std::map<std::string, KernelTime> kernel_times;
+  bool timestamps = false;
+  BatchHostTimes host;
+  WorkCounts work;
   std::uint64_t bytes_read = 0, bytes_uploaded = 0;
   const char* variant = "";  // the kernels that ran
   float min_distance = 0;    // the geometry-term bound
@@ -109,6 +113,10 @@ Shaded Shade(PreparedView& p, const RenderOptions& o, std::vector<std::uint32_t>
   };
   r.scheduler = OutOfCoreShading(p.travel, std::move(path), backend, sopt);
   bar.Finish();
+  r.work = backend.ReadWorkCounts();
+  r.kernel_times = backend.timer().totals();
+  r.timestamps = backend.timer().supported();
+  r.host = backend.host_times();
   r.bytes_read = backend.bytes_read();
   r.bytes_uploaded = backend.bytes_uploaded();
   r.variant = backend.variant();
@@ -117,9 +125,16 @@ Shaded Shade(PreparedView& p, const RenderOptions& o, std::vector<std::uint32_t>
 
 // The stats record from what the stages measured.
 detail::RenderStats CollectStats(const RenderOptions& o, const PreparedView& p, const SearchedPath& searched,
-                                 const Shaded& shaded, const detail::SampleTotals& totals, double total_s) {
+                                 const Shaded& shaded, const detail::ResolvedView& resolved,
+                                 const detail::SampleTotals& totals, double total_s) {
   const SchedulerStats& ss = shaded.scheduler;
   detail::RenderStats s;
+  s.kernel_times = shaded.kernel_times;
+  if (resolved.kernel.dispatches) s.kernel_times["resolve"] = resolved.kernel;
+  s.timestamps = shaded.timestamps;
+  s.host = shaded.host;
+  s.vertices_visited = ss.vertices_visited;
+  s.work = shaded.work;
   s.strategy = searched.strategy;
   s.eviction = o.eviction;
   s.device_name = p.context.device_info().name;
@@ -154,6 +169,41 @@ detail::RenderStats CollectStats(const RenderOptions& o, const PreparedView& p, 
   return s;
 }
 
+// The kernels' dispatches and invocations a render of `p` will launch (what `plan` shows next to
+// the I/O): SAMPLELIGHTCUTS once per pass (at every vertex with recomputed cuts), one sample
+// per invocation; VISIBILITYTEST once per vertex with a mesh block, one (sample, cut entry) per
+// invocation; INTEGRATE once per pass. They do not depend on the travel path.
+nlohmann::json PlannedKernels(const PreparedView& p, const RenderOptions& o) {
+  std::uint64_t lightcuts[2] = {0, 0}, visibility[2] = {0, 0}, integrate[2] = {0, 0};
+  const bool recompute = o.cut_state == CutState::kRecomputed;
+  std::vector<bool> seen(p.passes.list.size(), false);
+  for (const TravelVertex& v : p.travel.vertices) {
+    const ShadingPass& pass = p.passes.list[v.submatrix];
+    const std::uint64_t samples = p.opened.view.submatrices[pass.submatrix].sample_count;
+    if (samples == 0) continue;
+    const bool first = !seen[v.submatrix];
+    seen[v.submatrix] = true;
+    if (first || recompute) {
+      ++lightcuts[0];
+      lightcuts[1] += samples;
+    }
+    if (first) {
+      ++integrate[0];
+      integrate[1] += samples;
+    }
+    if (v.mesh_block != kNoMeshBlock && !p.opened.mesh_block_entries[v.mesh_block].empty()) {
+      ++visibility[0];
+      visibility[1] += samples * pass.cut_capacity;
+    }
+  }
+  auto kernel = [](const std::uint64_t(&k)[2]) {
+    return nlohmann::json{{"dispatches", k[0]}, {"invocations", k[1]}};
+  };
+  return {{"SAMPLELIGHTCUTS", kernel(lightcuts)},
+          {"VISIBILITYTEST", kernel(visibility)},
+          {"INTEGRATE", kernel(integrate)}};
+}
+
 }  // namespace
 
 nlohmann::json Render(const RenderOptions& options) {
@@ -166,7 +216,7 @@ nlohmann::json Render(const RenderOptions& options) {
   detail::WriteImages(options, p, resolved);
   const detail::SampleTotals totals = detail::SumSamples(p.opened.view, resolved.accum);
   const nlohmann::json stats =
-      detail::StatsJson(CollectStats(options, p, searched, shaded, totals, Since(t0)));
+      detail::StatsJson(CollectStats(options, p, searched, shaded, resolved, totals, Since(t0)));
   if (!options.stats.empty()) detail::WriteStatsFile(options.stats, stats);
   const ResidencyStats& residency = shaded.scheduler.residency;
   LogInfo("rendered " + options.output.string() + " in " + std::to_string(Since(t0)) +
@@ -182,6 +232,7 @@ nlohmann::json Plan(const RenderOptions& options, std::span<const Strategy> stra
   record["view"] = options.view;
   record["exact"] = options.exact;
   record["cut_state"] = CutStateName(options.cut_state);
+  record["kernels"] = PlannedKernels(p, options);
   return record;
 }
 

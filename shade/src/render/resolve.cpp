@@ -13,6 +13,7 @@ ResolvedView Resolve(PreparedView& p) {
   const ViewChunk& view = p.opened.view;
   const ResidentBuffers& r = p.resident;
   const std::uint64_t pixels = std::uint64_t(view.width) * view.height;
+  KernelTime kernel;
   {
     ComputePipelineDesc d;
     d.name = "resolve";
@@ -21,6 +22,8 @@ ResolvedView Resolve(PreparedView& p) {
     d.push_constant_bytes = sizeof(layout::ResolveParams);
     ComputePipeline resolve(p.context, d);
     ComputeBatch batch(p.context);
+    KernelTimer timer(p.context, 1);
+    batch.SetTimer(&timer);
     const WorkgroupGrid g = MakeWorkgroupGrid(p.context, pixels, layout::kShadingLocalSize);
     layout::ResolveParams rp{view.width, view.height, g.group_count, g.multiplier,
                              p.effects.visible_emitters ? layout::kResolveVisibleEmitters : 0u};
@@ -29,8 +32,10 @@ ResolvedView Resolve(PreparedView& p) {
                                 BufferBinding(r.pixel_samples), BufferBinding(r.framebuffer)};
     batch.Dispatch(resolve, b, rp, g);
     batch.SubmitAndWait();
+    if (!timer.totals().empty()) kernel = timer.totals().begin()->second;
   }
   ResolvedView out;
+  out.kernel = kernel;
   out.rgb.resize(pixels * 3);
   ReadBuffer(p.context, p.budget, r.framebuffer, 0, std::span<float>(out.rgb));
   out.accum.resize(view.samples.size());

@@ -4,6 +4,7 @@
 #include <span>
 #include <vector>
 
+#include "ooc/shade/vulkan/kernel_timer.h"
 #include "prepared_view.h"
 #include "shading_layout.glsl"
 
@@ -12,6 +13,7 @@ namespace ooc::shade::detail {
 struct ResolvedView {
   std::vector<float> rgb;                  // width x height RGB, row-major, top row first
   std::vector<layout::SampleAccum> accum;  // per sample: what the shading kernels summed
+  KernelTime kernel;                       // the resolve kernel's device time (timestamps)
 };
 
 // Runs the resolve kernel (each pixel's samples weighted, plus the emitters the camera sees

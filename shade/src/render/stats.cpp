@@ -6,6 +6,34 @@
 #include "ooc/format/error.h"
 
 namespace ooc::shade::detail {
+namespace {
+
+// The stats' names of the kernels: the paper's, and the resolve.
+constexpr std::pair<const char*, const char*> kKernelNames[] = {{"lightcuts", "SAMPLELIGHTCUTS"},
+                                                                {"cut_visibility", "VISIBILITYTEST"},
+                                                                {"integrate", "INTEGRATE"},
+                                                                {"resolve", "RESOLVE"}};
+
+nlohmann::json KernelTimesJson(const RenderStats& s) {
+  if (!s.timestamps) return nullptr;
+  nlohmann::json j = nlohmann::json::object();
+  for (const auto& [pipeline, name] : kKernelNames) {
+    const auto it = s.kernel_times.find(pipeline);
+    j[name] = it == s.kernel_times.end() ? 0.0 : it->second.seconds;
+  }
+  return j;
+}
+
+nlohmann::json DispatchesJson(const RenderStats& s) {
+  nlohmann::json j = nlohmann::json::object();
+  for (const auto& [pipeline, name] : kKernelNames) {
+    const auto it = s.kernel_times.find(pipeline);
+    j[name] = it == s.kernel_times.end() ? 0 : it->second.dispatches;
+  }
+  return j;
+}
+
+}  // namespace
 
 nlohmann::json StatsJson(const RenderStats& s) {
   const std::optional<SimulationStats>& predicted = s.io.predicted.of(s.eviction);
@@ -17,6 +45,13 @@ nlohmann::json StatsJson(const RenderStats& s) {
   j["time_s"] = {{"total", s.time_s.total},     {"io_wait", s.time_s.io_wait},
                  {"compute", s.time_s.compute}, {"search", s.time_s.search},
                  {"io_busy", s.time_s.io_busy}, {"io_hidden_fraction", s.time_s.io_hidden_fraction}};
+  j["time_s"]["kernels"] = KernelTimesJson(s);
+  // What the host spends per vertex around the kernels: recording, vkQueueSubmit, and waiting
+  // for the batch (the wait includes the kernels' own time).
+  const double per_vertex = s.vertices_visited ? 1.0 / s.vertices_visited : 0.0;
+  j["time_s"]["host_per_vertex"] = {{"record", s.host.record_s * per_vertex},
+                                    {"submit", s.host.submit_s * per_vertex},
+                                    {"wait", s.host.wait_s * per_vertex}};
   j["io"] = {{"bytes_read", s.io.bytes_read},
              {"bytes_uploaded", s.io.bytes_uploaded},
              {"block_loads", s.io.block_loads},
@@ -45,12 +80,18 @@ nlohmann::json StatsJson(const RenderStats& s) {
                     {"max_cut_size", s.lightcuts.max_cut_size},
                     {"mean_cut_size", s.lightcuts.mean_cut_size}};
   j["rays"] = {{"shadow", s.shadow_rays}};
+  j["work"] = {{"cut_refinements", s.work.cut_refinements},
+               {"visibility_tests", s.work.visibility_tests},
+               {"chunk_traversals", s.work.chunk_traversals},
+               {"bvh_nodes_visited", s.work.bvh_nodes_visited},
+               {"triangles_tested", s.work.triangles_tested}};
   j["clamping"] = {{"min_distance", s.clamping.min_distance},
                    {"removed_luminance", clamped},
                    {"kept_luminance", kept},
                    {"removed_fraction", kept + clamped > 0 ? clamped / (kept + clamped) : 0.0}};
   j["effects"] = s.effects;
-  j["kernels"] = {{"variant", s.kernel_variant}};
+  j["kernels"] = {
+      {"variant", s.kernel_variant}, {"dispatches", DispatchesJson(s)}, {"batches", s.host.batches}};
   return j;
 }
 

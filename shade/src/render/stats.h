@@ -3,11 +3,13 @@
 
 #include <cstdint>
 #include <filesystem>
+#include <map>
 #include <nlohmann/json.hpp>
 #include <string>
 
 #include "ooc/shade/core/cut_state.h"
 #include "ooc/shade/core/eviction.h"
+#include "ooc/shade/shading/vulkan_shading_backend.h"
 #include "ooc/shade/strategies/plan.h"
 #include "ooc/shade/strategies/strategy.h"
 
@@ -23,6 +25,13 @@ struct RenderStats {
   struct {
     double total = 0, io_wait = 0, compute = 0, search = 0, io_busy = 0, io_hidden_fraction = 0;
   } time_s;
+  // Device time by kernel (timestamp queries; empty where the queue has none), keyed by the
+  // pipeline names "lightcuts", "cut_visibility", "integrate", "resolve".
+  std::map<std::string, KernelTime> kernel_times;
+  bool timestamps = false;
+  BatchHostTimes host;  // the shading batches: one per scheduled vertex
+  std::uint32_t vertices_visited = 0;
+  WorkCounts work;
   struct {
     std::uint64_t bytes_read = 0, bytes_uploaded = 0, block_loads = 0, evictions = 0;
     // Vertices whose loads NEXTIO began while an earlier vertex ran, and those loaded in their

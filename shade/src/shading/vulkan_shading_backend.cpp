@@ -21,7 +21,7 @@ extern const std::span<const std::uint32_t> integrate_glossy_spirv;
 namespace ooc::shade {
 namespace {
 
-constexpr std::uint32_t kShadingBindings = 10;
+constexpr std::uint32_t kShadingBindings = 11;
 
 ComputePipelineDesc Desc(const char* name, std::span<const std::uint32_t> spirv) {
   ComputePipelineDesc d;
@@ -106,8 +106,13 @@ VulkanShadingBackend::VulkanShadingBackend(ShadingSetup setup)
       integrate_(*setup_.context, Desc("integrate", setup_.glossy ? shaders::integrate_glossy_spirv
                                                                   : shaders::integrate_spirv)),
       batch_(*setup_.context),
-      dummy_(*setup_.context, *setup_.budget, 256, BufferKind::kStorage, "unbound binding") {
+      timer_(*setup_.context),
+      dummy_(*setup_.context, *setup_.budget, 256, BufferKind::kStorage, "unbound binding"),
+      work_(*setup_.context, *setup_.budget, 2 * 4 * layout::kWorkCounterCount, BufferKind::kStorage,
+            "work counters") {
   file_ = io_.OpenFile(setup_.archive->name());
+  batch_.SetTimer(&timer_);
+  batch_.Fill(work_, 0);  // recorded ahead of the first vertex's kernels
 }
 
 VulkanShadingBackend::~VulkanShadingBackend() {
@@ -301,7 +306,8 @@ void VulkanShadingBackend::Visit(std::uint32_t vertex, bool first, bool last) {
       unbound,
       unbound,
       unbound,
-      recompute ? BufferBinding(state.cuts) : unbound};
+      recompute ? BufferBinding(state.cuts) : unbound,
+      BufferBinding(work_)};
   const VulkanContext& ctx = *setup_.context;
   if (first || recompute) {
     const WorkgroupGrid g = MakeWorkgroupGrid(ctx, sub.sample_count, layout::kShadingLocalSize);
@@ -334,7 +340,26 @@ void VulkanShadingBackend::Visit(std::uint32_t vertex, bool first, bool last) {
   std::vector<SemaphoreWait> waits;
   waits.push_back(uploader_.WaitFor(light.upload_value));
   if (mesh) waits.push_back(uploader_.WaitFor(mesh->upload_value));
-  batch_.SubmitAndWait(waits);
+  // The scheduler prefetches the next blocks while the kernels run (FinishVisit waits).
+  batch_.Submit(waits);
+}
+
+void VulkanShadingBackend::FinishVisit(std::uint32_t /*vertex*/) { batch_.Wait(); }
+
+WorkCounts VulkanShadingBackend::ReadWorkCounts() {
+  if (batch_.recording()) batch_.SubmitAndWait();  // the fill, where no vertex ran
+  std::uint32_t words[2 * layout::kWorkCounterCount];
+  ReadBuffer(*setup_.context, *setup_.budget, work_, 0, std::span<std::uint32_t>(words));
+  auto sum = [&](std::uint32_t k) {
+    return std::uint64_t(words[2 * k]) | (std::uint64_t(words[2 * k + 1]) << 32);
+  };
+  WorkCounts w;
+  w.cut_refinements = sum(layout::kWorkCutRefinements);
+  w.visibility_tests = sum(layout::kWorkVisibilityTests);
+  w.chunk_traversals = sum(layout::kWorkChunkTraversals);
+  w.bvh_nodes_visited = sum(layout::kWorkBvhNodes);
+  w.triangles_tested = sum(layout::kWorkTriangles);
+  return w;
 }
 
 double VulkanShadingBackend::IoBusySeconds() const { return io_.stats().busy_seconds; }

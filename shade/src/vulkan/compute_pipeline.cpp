@@ -2,6 +2,7 @@
 #include "ooc/shade/vulkan/compute_pipeline.h"
 
 #include <algorithm>
+#include <chrono>
 
 #include "ooc/format/error.h"
 
@@ -10,6 +11,8 @@ namespace ooc::shade {
 namespace {
 constexpr std::uint32_t kSpirvMagic = 0x07230203u;
 constexpr std::uint32_t kSetsPerPool = 64;
+using Clock = std::chrono::steady_clock;
+double Since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
 }  // namespace
 
 ComputePipeline::ComputePipeline(const VulkanContext& context, const ComputePipelineDesc& desc)
@@ -150,6 +153,7 @@ void ComputeBatch::EnsureRecording() {
   if (recording_) return;
   commands_.Begin();
   recording_ = true;
+  if (timer_) timer_->BeginBatch(commands_.handle());
 }
 
 VkDescriptorSet ComputeBatch::AllocateSet(VkDescriptorSetLayout layout) {
@@ -183,6 +187,7 @@ void ComputeBatch::Dispatch(const ComputePipeline& pipeline, std::span<const Buf
                             std::uint32_t groups_z) {
   OOC_CHECK(buffers.size() == pipeline.storage_buffer_count());
   OOC_CHECK(push.size() == pipeline.push_constant_bytes());
+  const auto start = Clock::now();
   const auto& limits = context_.properties().limits;
   std::vector<VkDescriptorBufferInfo> infos(buffers.size());
   for (std::size_t i = 0; i < buffers.size(); ++i) {
@@ -214,8 +219,11 @@ void ComputeBatch::Dispatch(const ComputePipeline& pipeline, std::span<const Buf
   if (!push.empty())
     vkCmdPushConstants(cb, pipeline.layout(), VK_SHADER_STAGE_COMPUTE_BIT, 0, std::uint32_t(push.size()),
                        push.data());
+  if (timer_) timer_->BeforeDispatch(cb, pipeline.name());
   vkCmdDispatch(cb, groups_x, groups_y, groups_z);
+  if (timer_) timer_->AfterDispatch(cb);
   ++dispatches_;
+  host_.record_s += Since(start);
 }
 
 void ComputeBatch::ComputeBarrier() {
@@ -257,14 +265,20 @@ void ComputeBatch::Submit(std::span<const SemaphoreWait> waits, std::span<const 
                        nullptr, 0, nullptr);
   commands_.End();
   recording_ = false;
+  const auto start = Clock::now();
   context_.Submit(QueueRole::kCompute, {&cb, 1}, waits, signals, fence_.handle());
+  host_.submit_s += Since(start);
+  ++host_.batches;
   submitted_ = true;
 }
 
 void ComputeBatch::Wait() {
   if (submitted_) {
+    const auto start = Clock::now();
     fence_.WaitAndReset();
+    host_.wait_s += Since(start);
     submitted_ = false;
+    if (timer_) timer_->Collect();
   }
   Reset();
 }

@@ -80,6 +80,15 @@ std::uint64_t CutBitsStateBytes(std::uint32_t sample_count, std::uint32_t cut_ca
 std::uint32_t PassCutCapacity(bool exact, std::uint32_t exact_count, std::uint32_t light_block_leaves,
                               std::uint32_t max_cut, std::uint32_t entry_bytes);
 
+// What the kernels did, from their work counters (shading_layout.glsl's kWork*).
+struct WorkCounts {
+  std::uint64_t cut_refinements = 0;    // SAMPLELIGHTCUTS: nodes replaced by their two children
+  std::uint64_t visibility_tests = 0;   // VISIBILITYTEST: (segment, mesh block) pairs traced
+  std::uint64_t chunk_traversals = 0;   // (segment, chunk) pairs whose chunk box the segment crosses
+  std::uint64_t bvh_nodes_visited = 0;  // BVH nodes fetched
+  std::uint64_t triangles_tested = 0;   // ray/triangle tests
+};
+
 class VulkanShadingBackend final : public ShadingBackend {
  public:
   explicit VulkanShadingBackend(ShadingSetup setup);
@@ -90,8 +99,16 @@ class VulkanShadingBackend final : public ShadingBackend {
   void Free(BlockId b) override;
   void AllocateState(std::uint32_t pass, std::uint64_t bytes) override;
   void FreeState(std::uint32_t pass) override;
+  // Records the vertex's kernels and submits them; FinishVisit waits for them.
   void Visit(std::uint32_t vertex, bool first_of_submatrix, bool last_of_submatrix) override;
+  void FinishVisit(std::uint32_t vertex) override;
   double IoBusySeconds() const override;
+
+  // After the scheduler ran: the kernels' work counters, their device times (timestamps), and
+  // the host's record / submit / wait times of the batches (one per vertex).
+  WorkCounts ReadWorkCounts();
+  const KernelTimer& timer() const { return timer_; }
+  const BatchHostTimes& host_times() const { return batch_.host_times(); }
 
   void SetGraph(const TravelGraph* graph) { graph_ = graph; }
   std::uint64_t bytes_read() const { return bytes_read_; }
@@ -113,7 +130,9 @@ class VulkanShadingBackend final : public ShadingBackend {
   Uploader uploader_;
   ComputePipeline lightcuts_, visibility_, integrate_;
   ComputeBatch batch_;
+  KernelTimer timer_;
   Buffer dummy_;
+  Buffer work_;                                                // the kernels' work counters
   std::map<std::uint32_t, std::unique_ptr<Resident>> blocks_;  // by TravelGraph::BlockKey
   std::map<std::uint32_t, std::unique_ptr<State>> states_;     // by pass
   std::uint64_t bytes_read_ = 0, traversal_failures_ = 0;

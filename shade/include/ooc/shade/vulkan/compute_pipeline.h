@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "ooc/shade/vulkan/device_memory.h"
+#include "ooc/shade/vulkan/kernel_timer.h"
 #include "ooc/shade/vulkan/vulkan_context.h"
 
 namespace ooc::shade {
@@ -80,6 +81,13 @@ struct WorkgroupGrid {
 WorkgroupGrid MakeWorkgroupGrid(const VulkanContext& context, std::uint64_t threads, std::uint32_t local_size,
                                 bool remap = true);
 
+// The host's side of a batch's life, summed over batches: recording its commands (descriptor
+// writes included), vkQueueSubmit, and the wait for its fence.
+struct BatchHostTimes {
+  std::uint64_t batches = 0;
+  double record_s = 0, submit_s = 0, wait_s = 0;
+};
+
 // Dispatches recorded into one command buffer for the compute queue, with the descriptor sets
 // they need (allocated per dispatch from the batch's own pools, freed when the batch is reset
 // after completion). Not thread-safe; one batch per recording thread. Destroy before the
@@ -120,6 +128,11 @@ class ComputeBatch {
   void SubmitAndWait(std::span<const SemaphoreWait> waits = {},
                      std::span<const SemaphoreSignal> signals = {});
 
+  // Times every later dispatch on the device with `timer` (null: none). The timer must outlive
+  // the batch's use of it and serve one batch at a time.
+  void SetTimer(KernelTimer* timer) { timer_ = timer; }
+  const BatchHostTimes& host_times() const { return host_; }
+
   bool recording() const { return recording_; }
   std::uint32_t dispatch_count() const { return dispatches_; }
   VkCommandBuffer command_buffer() const { return commands_.handle(); }
@@ -136,6 +149,8 @@ class ComputeBatch {
   std::uint32_t sets_in_pool_ = 0;  // sets taken from pools_[pool_index_]
   std::uint32_t dispatches_ = 0;
   bool recording_ = false, submitted_ = false;
+  KernelTimer* timer_ = nullptr;
+  BatchHostTimes host_;
 };
 
 }  // namespace ooc::shade
