@@ -3,3 +3,13 @@ add_executable(embree_commit_bench embree_commit_bench.cpp)
 target_link_libraries(embree_commit_bench PRIVATE ooc::prep embree nlohmann_json::nlohmann_json ooc::warnings)
 # Beside the programs at the top of the build tree, where prep_bench.py looks for it.
 set_target_properties(embree_commit_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY "${PROJECT_BINARY_DIR}")
+
+# The shadow-ray benchmark of bench/shade_speed_bench.py: the product's visibility kernel (the
+# texel-buffer test kernel, built with the tests) against Embree on the same segments.
+if(TARGET ooc_shade_test_kernels)
+  add_executable(shadow_ray_bench shadow_ray_bench.cpp)
+  target_include_directories(shadow_ray_bench PRIVATE "${PROJECT_SOURCE_DIR}/shade/shaders/common")
+  target_link_libraries(shadow_ray_bench PRIVATE ooc_shade_vulkan ooc_shade_test_kernels embree
+                        nlohmann_json::nlohmann_json Threads::Threads ooc::warnings)
+  set_target_properties(shadow_ray_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY "${PROJECT_BINARY_DIR}")
+endif()

@@ -22,6 +22,7 @@
 namespace ooc::shaders {
 extern const std::span<const std::uint32_t> visibility_spirv;
 extern const std::span<const std::uint32_t> visibility_f64_spirv;
+extern const std::span<const std::uint32_t> visibility_texel_spirv;
 }  // namespace ooc::shaders
 
 namespace ooc::shade {
@@ -221,6 +222,7 @@ ReferenceResult ReferenceSegment(std::span<const Triangle> triangles, const Shad
 
 struct DeviceChunk {
   Buffer nodes, refs, triangles;
+  BufferView node_view, ref_view, triangle_view;  // for the texel-buffer kernel
   std::uint32_t node_count = 0;
 };
 
@@ -234,16 +236,27 @@ DeviceChunk UploadChunk(const VulkanContext& ctx, DeviceBudget& budget, Uploader
   waits.push_back(up.WaitFor(up.Upload(d.refs, 0, std::span<const std::uint32_t>(c.refs))));
   waits.push_back(up.WaitFor(up.Upload(d.triangles, 0, std::span<const Triangle>(c.triangles))));
   d.node_count = std::uint32_t(c.nodes.size());
+  d.node_view = BufferView(ctx, d.nodes, VK_FORMAT_R32G32B32A32_UINT, 16);
+  d.ref_view = BufferView(ctx, d.refs, VK_FORMAT_R32_UINT, 4);
+  d.triangle_view = BufferView(ctx, d.triangles, VK_FORMAT_R32G32B32A32_SFLOAT, 16);
   return d;
 }
 
-class VisibilityTest : public ::testing::TestWithParam<bool> {
+// The kernel variants under test: the float watertight test, its double-precision fallback,
+// and the float test with the chunk's arrays as texel buffers (what the shading kernels bind).
+enum class Kernel { kFloat, kFloat64, kTexel };
+
+class VisibilityTest : public ::testing::TestWithParam<Kernel> {
  protected:
   void SetUp() override {
-    if (GetParam() && !ctx_.shader_float64()) GTEST_SKIP() << "device lacks shaderFloat64";
+    if (GetParam() == Kernel::kFloat64 && !ctx_.shader_float64())
+      GTEST_SKIP() << "device lacks shaderFloat64";
     ComputePipelineDesc desc;
-    desc.name = GetParam() ? "visibility_f64" : "visibility";
-    desc.spirv = GetParam() ? shaders::visibility_f64_spirv : shaders::visibility_spirv;
+    desc.name = GetParam() == Kernel::kFloat64 ? "visibility_f64" : "visibility";
+    desc.spirv = GetParam() == Kernel::kFloat64 ? shaders::visibility_f64_spirv
+                 : GetParam() == Kernel::kTexel ? shaders::visibility_texel_spirv
+                                                : shaders::visibility_spirv;
+    desc.texel_buffer_mask = GetParam() == Kernel::kTexel ? 0b111u : 0u;
     desc.storage_buffer_count = 5;
     desc.push_constant_bytes = sizeof(VisibilityParams);
     pipeline_ = std::make_unique<ComputePipeline>(ctx_, desc);
@@ -274,7 +287,11 @@ class VisibilityTest : public ::testing::TestWithParam<bool> {
       params.group_count = grid.group_count;
       params.group_multiplier = grid.multiplier;
       params.end_epsilon = end_epsilon;
-      const BufferBinding bindings[] = {d.nodes, d.refs, d.triangles, segs, flags};
+      const bool texel = GetParam() == Kernel::kTexel;
+      const BufferBinding bindings[] = {
+          texel ? BufferBinding(d.nodes, d.node_view) : BufferBinding(d.nodes),
+          texel ? BufferBinding(d.refs, d.ref_view) : BufferBinding(d.refs),
+          texel ? BufferBinding(d.triangles, d.triangle_view) : BufferBinding(d.triangles), segs, flags};
       batch.Dispatch(*pipeline_, bindings, params, grid);
       batch.ComputeBarrier();  // the next chunk reads the flags this one wrote
     }
@@ -525,9 +542,12 @@ TEST_P(VisibilityTest, OcclusionAccumulatesOverChunksAsAndOfVisibility) {
   EXPECT_GT(forced_kept, 10) << "existing occlusion flags must survive";
 }
 
-INSTANTIATE_TEST_SUITE_P(Precision, VisibilityTest, ::testing::Values(false, true),
+INSTANTIATE_TEST_SUITE_P(Precision, VisibilityTest,
+                         ::testing::Values(Kernel::kFloat, Kernel::kFloat64, Kernel::kTexel),
                          [](const auto& param_info) {
-                           return param_info.param ? "Float64Fallback" : "Float";
+                           return param_info.param == Kernel::kFloat64 ? "Float64Fallback"
+                                  : param_info.param == Kernel::kTexel ? "TexelBuffers"
+                                                                       : "Float";
                          });
 
 // The whole path — staged uploads on the transfer queue ordered by a timeline semaphore,

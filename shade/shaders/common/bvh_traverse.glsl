@@ -4,7 +4,7 @@
 // Include after "ooc/format/layout.h" and "visibility_layout.glsl". This file declares the
 // chunk's three storage buffers itself; define OOC_BVH_SET / OOC_BVH_NODES_BINDING /
 // OOC_BVH_REFS_BINDING / OOC_BVH_TRIANGLES_BINDING first to move them (defaults: set 0,
-// bindings 0, 1, 2). Compile with OOC_WATERTIGHT_FLOAT64 defined (needs shaderFloat64) for
+// bindings 0, 1, 2), and OOC_BVH_TEXEL_BUFFERS to bind them as texel buffers. Compile with OOC_WATERTIGHT_FLOAT64 defined (needs shaderFloat64) for
 // the double-precision fallback of the triangle test.
 //
 // Pieces:
@@ -38,6 +38,39 @@
 #define OOC_BVH_TRIANGLES_BINDING 2
 #endif
 
+// The chunk's arrays, as storage buffers or, with OOC_BVH_TEXEL_BUFFERS defined, as uniform
+// texel buffers (nodes RGBA32UI, 4 texels each; refs R32UI; triangles RGBA32F, 3 texels each):
+// lavapipe serves texelFetch 4-5x faster than storage-buffer loads, and a GPU reads them
+// through its texture cache. The accessors below hide which.
+#ifdef OOC_BVH_TEXEL_BUFFERS
+layout(set = OOC_BVH_SET, binding = OOC_BVH_NODES_BINDING) uniform usamplerBuffer bvh_node_texels;
+layout(set = OOC_BVH_SET, binding = OOC_BVH_REFS_BINDING) uniform usamplerBuffer bvh_ref_texels;
+layout(set = OOC_BVH_SET, binding = OOC_BVH_TRIANGLES_BINDING) uniform samplerBuffer bvh_triangle_texels;
+
+uint BvhNodeCount() { return uint(textureSize(bvh_node_texels)) / 4u; }
+uint BvhRefCount() { return uint(textureSize(bvh_ref_texels)); }
+uint BvhTriangleCount() { return uint(textureSize(bvh_triangle_texels)) / 3u; }
+BvhNode BvhNodeAt(uint i) {
+  uvec4 a = texelFetch(bvh_node_texels, int(4u * i));
+  uvec4 b = texelFetch(bvh_node_texels, int(4u * i + 1u));
+  uvec4 c = texelFetch(bvh_node_texels, int(4u * i + 2u));
+  uvec4 d = texelFetch(bvh_node_texels, int(4u * i + 3u));
+  BvhNode n;
+  n.lo0 = float[3](uintBitsToFloat(a.x), uintBitsToFloat(a.y), uintBitsToFloat(a.z));
+  n.hi0 = float[3](uintBitsToFloat(a.w), uintBitsToFloat(b.x), uintBitsToFloat(b.y));
+  n.lo1 = float[3](uintBitsToFloat(b.z), uintBitsToFloat(b.w), uintBitsToFloat(c.x));
+  n.hi1 = float[3](uintBitsToFloat(c.y), uintBitsToFloat(c.z), uintBitsToFloat(c.w));
+  n.child = uint[2](d.x, d.y);
+  n.count = uint[2](d.z, d.w);
+  return n;
+}
+uint BvhRefAt(uint i) { return texelFetch(bvh_ref_texels, int(i)).x; }
+void BvhTriangleAt(uint i, out vec3 v0, out vec3 v1, out vec3 v2) {
+  v0 = texelFetch(bvh_triangle_texels, int(3u * i)).xyz;
+  v1 = texelFetch(bvh_triangle_texels, int(3u * i + 1u)).xyz;
+  v2 = texelFetch(bvh_triangle_texels, int(3u * i + 2u)).xyz;
+}
+#else
 layout(std430, set = OOC_BVH_SET, binding = OOC_BVH_NODES_BINDING) readonly buffer BvhNodes {
   BvhNode bvh_nodes[];
 };
@@ -47,6 +80,19 @@ layout(std430, set = OOC_BVH_SET, binding = OOC_BVH_REFS_BINDING) readonly buffe
 layout(std430, set = OOC_BVH_SET, binding = OOC_BVH_TRIANGLES_BINDING) readonly buffer BvhTriangles {
   Triangle bvh_triangles[];
 };
+
+uint BvhNodeCount() { return uint(bvh_nodes.length()); }
+uint BvhRefCount() { return uint(bvh_refs.length()); }
+uint BvhTriangleCount() { return uint(bvh_triangles.length()); }
+BvhNode BvhNodeAt(uint i) { return bvh_nodes[i]; }
+uint BvhRefAt(uint i) { return bvh_refs[i]; }
+void BvhTriangleAt(uint i, out vec3 v0, out vec3 v1, out vec3 v2) {
+  Triangle t = bvh_triangles[i];
+  v0 = vec3(t.v0[0], t.v0[1], t.v0[2]);
+  v1 = vec3(t.v1[0], t.v1[1], t.v1[2]);
+  v2 = vec3(t.v2[0], t.v2[1], t.v2[2]);
+}
+#endif
 
 // What OccludedInChunk did in this invocation, for the work counters (the includer reads and
 // resets them).
@@ -186,10 +232,6 @@ bool IntersectBox(vec3 org, vec3 inv_dir, float tmin, float tmax, vec3 lo, vec3 
   return tnear <= tfar;
 }
 
-vec3 TriangleVertex0(Triangle t) { return vec3(t.v0[0], t.v0[1], t.v0[2]); }
-vec3 TriangleVertex1(Triangle t) { return vec3(t.v1[0], t.v1[1], t.v1[2]); }
-vec3 TriangleVertex2(Triangle t) { return vec3(t.v2[0], t.v2[1], t.v2[2]); }
-
 // Traverses the chunk whose node 0 is bvh_nodes[node_base] (its child indices relative to
 // node_base, its leaves' ref ranges relative to ref_base, its refs relative to triangle_base)
 // for any triangle hit by org + t * dir, tmin < t < tmax. Returns 0 (visible), kOccluded, or
@@ -200,9 +242,9 @@ uint OccludedInChunk(vec3 org, vec3 dir, float tmin, float tmax, uint node_count
                      uint triangle_base) {
   if (node_count == 0u) return 0u;
   const uint kFailed = kOccluded | kOcclusionTraversalFailed;
-  const uint nodes_bound = uint(bvh_nodes.length());
-  const uint refs_bound = uint(bvh_refs.length());
-  const uint triangles_bound = uint(bvh_triangles.length());
+  const uint nodes_bound = BvhNodeCount();
+  const uint refs_bound = BvhRefCount();
+  const uint triangles_bound = BvhTriangleCount();
   if (node_base >= nodes_bound || node_count > nodes_bound - node_base || ref_base > refs_bound ||
       triangle_base > triangles_bound)
     return kFailed;
@@ -213,7 +255,7 @@ uint OccludedInChunk(vec3 org, vec3 dir, float tmin, float tmax, uint node_count
   uint node = 0u;
   for (uint visits = 0u; visits < node_count; ++visits) {
     if (node >= node_count) return kFailed;
-    BvhNode n = bvh_nodes[node_base + node];
+    BvhNode n = BvhNodeAt(node_base + node);
     ++bvh_nodes_visited;
     float t0 = 0.0, t1 = 0.0;
     bool hit0 = n.child[0] != kInvalidIndex &&
@@ -231,11 +273,11 @@ uint OccludedInChunk(vec3 org, vec3 dir, float tmin, float tmax, uint node_count
       if (first >= refs_bound - ref_base || count > refs_bound - ref_base - first) return kFailed;
       bvh_triangles_tested += count;
       for (uint i = 0u; i < count; ++i) {
-        uint tri = bvh_refs[ref_base + first + i];
+        uint tri = BvhRefAt(ref_base + first + i);
         if (tri >= triangles_bound - triangle_base) return kFailed;
-        Triangle t = bvh_triangles[triangle_base + tri];
-        if (IntersectTriangleWatertight(wr, TriangleVertex0(t), TriangleVertex1(t), TriangleVertex2(t)))
-          return kOccluded;
+        vec3 v0, v1, v2;
+        BvhTriangleAt(triangle_base + tri, v0, v1, v2);
+        if (IntersectTriangleWatertight(wr, v0, v1, v2)) return kOccluded;
       }
       if (k == 0)
         hit0 = false;

@@ -4,7 +4,7 @@
 // ExtractLightBlock orders children so that a node's first leaf is its power-proportional
 // representative, [Walter 2005]).
 //
-// Needs: `uint light_words[]` declared by the includer, ooc/format/layout.h.
+// Needs: `usamplerBuffer light_texels` (R32UI) declared by the includer, ooc/format/layout.h.
 #ifndef OOC_SHADE_LIGHTS_GLSL
 #define OOC_SHADE_LIGHTS_GLSL
 
@@ -12,8 +12,8 @@ const float kPi = 3.14159265358979;
 // Cone codes of prep/include/ooc/prep/lights/light_tree.h.
 const float kConeRefineBelow = -2.5;  // cos < this: a spot/directional VPL below, no bound
 
-uint LbWord(uint i) { return light_words[i]; }
-float LbFloat(uint i) { return uintBitsToFloat(light_words[i]); }
+uint LbWord(uint i) { return texelFetch(light_texels, int(i)).x; }
+float LbFloat(uint i) { return uintBitsToFloat(LbWord(i)); }
 uint LbLeafCount() { return LbWord(0u); }
 uint LbInternalCount() { return LbWord(1u); }
 // Word offsets of the arrays (the header stores byte offsets).

@@ -1,7 +1,7 @@
 // The descriptor set shared by SAMPLELIGHTCUTS, the cut's VISIBILITYTEST and INTEGRATE (one
 // pipeline layout for the three per-submatrix kernels), and the receiver of a sample.
-//   0 samples (the view's, resident for the whole render)   1 materials
-//   2 light block words                                     3 the cuts (the submatrix's state:
+//   0 samples (the view's, resident for the whole render)   1 materials  (both texel buffers)
+//   2 light block words (texel buffer)                                    3 the cuts (the submatrix's state:
 //     max_cut entries per sample, 32- or 16-bit            4 per-sample accumulators
 //     (shading_layout.glsl), occluded ones marked)
 //   5, 6, 7 the mesh block's BVH nodes, refs, triangles     8 the mesh block's chunk records
@@ -16,9 +16,13 @@
 #include "shading_layout.glsl"
 #include "workgroup.glsl"
 
-layout(std430, set = 0, binding = 0) readonly buffer Samples { SurfaceSample samples[]; };
-layout(std430, set = 0, binding = 1) readonly buffer Materials { Material materials[]; };
-layout(std430, set = 0, binding = 2) readonly buffer LightBlock { uint light_words[]; };
+// Samples (3 RGBA32F texels each: position + material, normal + pixel, wo + weight) and
+// materials (3 RGBA32F texels each) are texel buffers too, like the light block below.
+layout(set = 0, binding = 0) uniform samplerBuffer sample_texels;
+layout(set = 0, binding = 1) uniform samplerBuffer material_texels;
+// The light block is read as an R32UI texel buffer: texelFetch is what lavapipe serves fastest
+// (bvh_traverse.glsl), and a GPU reads it through its texture cache.
+layout(set = 0, binding = 2) uniform usamplerBuffer light_texels;
 layout(std430, set = 0, binding = 3) buffer CutRefs { uint cut_refs[]; };
 layout(std430, set = 0, binding = 4) buffer Accum { SampleAccum accum[]; };
 layout(std430, set = 0, binding = 9) buffer CutBits { uint cut_bits[]; };
@@ -121,17 +125,21 @@ uint LocalIndex() {
 }
 
 Receiver MakeReceiver(uint sample_index) {
-  SurfaceSample s = samples[sample_index];
+  vec4 s0 = texelFetch(sample_texels, int(3u * sample_index));       // position, material
+  vec4 s1 = texelFetch(sample_texels, int(3u * sample_index + 1u));  // normal, pixel
+  vec4 s2 = texelFetch(sample_texels, int(3u * sample_index + 2u));  // wo, weight
   Receiver r;
-  r.p = vec3(s.position[0], s.position[1], s.position[2]);
-  r.n = vec3(s.normal[0], s.normal[1], s.normal[2]);
-  r.wo = vec3(s.wo[0], s.wo[1], s.wo[2]);
-  Material m = materials[s.material & kSampleMaterialMask];
-  r.kd = vec3(m.diffuse[0], m.diffuse[1], m.diffuse[2]);
-  r.ks = vec3(m.specular[0], m.specular[1], m.specular[2]);
+  r.p = s0.xyz;
+  r.n = s1.xyz;
+  r.wo = s2.xyz;
+  uint material = floatBitsToUint(s0.w) & kSampleMaterialMask;
+  vec4 m0 = texelFetch(material_texels, int(3u * material));       // diffuse, roughness
+  vec4 m1 = texelFetch(material_texels, int(3u * material + 1u));  // specular, flags
+  r.kd = m0.xyz;
+  r.ks = m1.xyz;
   // Phong exponent equivalent to the roughness (Beckmann α ↔ n = 2/α² − 2).
-  float alpha = max(m.roughness * m.roughness, 1e-3);
-  r.exponent = (m.flags & kMaterialGlossy) != 0u ? max(2.0 / (alpha * alpha) - 2.0, 0.0) : 0.0;
+  float alpha = max(m0.w * m0.w, 1e-3);
+  r.exponent = (floatBitsToUint(m1.w) & kMaterialGlossy) != 0u ? max(2.0 / (alpha * alpha) - 2.0, 0.0) : 0.0;
   return r;
 }
 

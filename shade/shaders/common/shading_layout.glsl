@@ -18,6 +18,12 @@ using uint = std::uint32_t;
 // The largest lightcut a sample keeps (the per-sample state is sized for max_cut <= this).
 OOC_SH_CONST(uint, kMaxCutCapacity, 64u)
 OOC_SH_CONST(uint, kShadingLocalSize, 64u)
+// VISIBILITYTEST's invocation order: runs of kCoherentSamples neighbouring samples (the view
+// stores them in sample-tree order, so they are close in space) at the same cut entry, entry
+// after entry, so a SIMD group traces segments from nearby points toward the same light node
+// (neighbouring samples' cuts mostly agree) instead of one point toward as many lights. It
+// doubled lavapipe's ray rate (8-wide SIMD); 1 gives the sample-major order.
+OOC_SH_CONST(uint, kCoherentSamples, 8u)
 OOC_SH_CONST(uint, kNoLight, 0xFFFFFFFFu)
 // A cut entry of the per-sample state is its child reference (kLightLeafBit for a leaf) with
 // this bit set once VISIBILITYTEST found it occluded by some mesh block: one word per entry, no

@@ -1,5 +1,5 @@
 // VISIBILITYTEST (Algorithm 3 line 12 of the paper) for the lightcuts of one submatrix against one mesh
-// block: one invocation per (sample, cut entry). The shadow segment runs from the sample to the
+// block: one invocation per (sample, cut entry), neighbouring samples' same entries together. The shadow segment runs from the sample to the
 // entry's representative VPL (offset off both surfaces, bvh_traverse.glsl) and is tested against
 // every geometry chunk of the block (a box test, then the chunk's SBVH). An occluded entry gets
 // kCutOccludedBit in its cut word and is skipped from then on, so visiting every vertex
@@ -11,6 +11,7 @@
 #define OOC_BVH_NODES_BINDING 5
 #define OOC_BVH_REFS_BINDING 6
 #define OOC_BVH_TRIANGLES_BINDING 7
+#define OOC_BVH_TEXEL_BUFFERS 1
 #include "visibility_layout.glsl"
 #include "bvh_traverse.glsl"
 
@@ -19,10 +20,15 @@ layout(std430, set = 0, binding = 8) readonly buffer Chunks { MeshChunkRecord ch
 layout(local_size_x = kShadingLocalSize) in;
 
 void main() {
+  // Invocation t -> (sample i, cut entry e) in runs of kCoherentSamples samples per entry
+  // (shading_layout.glsl); the host dispatches the samples rounded up to whole runs.
   uint t = LocalIndex();
-  uint i = t / params.max_cut;
+  uint run = t / (kCoherentSamples * params.max_cut);
+  uint within = t - run * (kCoherentSamples * params.max_cut);
+  uint e = within / kCoherentSamples;
+  uint i = run * kCoherentSamples + (within - e * kCoherentSamples);
   if (i >= params.sample_count) return;
-  uint slot = t;  // i * max_cut + entry
+  uint slot = i * params.max_cut + e;
   uint ref = CutWordAtomic(slot);
   if (ref == kNoLight || (ref & kCutOccludedBit) != 0u) return;
   Receiver r = MakeReceiver(params.sample_first + i);

@@ -23,11 +23,20 @@ namespace {
 
 constexpr std::uint32_t kShadingBindings = 11;
 
-ComputePipelineDesc Desc(const char* name, std::span<const std::uint32_t> spirv) {
+// Every kernel reads the samples, the materials and the light block (bindings 0-2) as texel
+// buffers; VISIBILITYTEST also the mesh
+// block's nodes, refs and triangles (bindings 5-7, bvh_traverse.glsl's OOC_BVH_TEXEL_BUFFERS),
+// which the other kernels leave unbound.
+constexpr std::uint32_t kLightTexelBindings = (1u << 0) | (1u << 1) | (1u << 2);
+constexpr std::uint32_t kMeshTexelBindings = (1u << 5) | (1u << 6) | (1u << 7);
+
+ComputePipelineDesc Desc(const char* name, std::span<const std::uint32_t> spirv,
+                         std::uint32_t texel_mask = kLightTexelBindings) {
   ComputePipelineDesc d;
   d.name = name;
   d.spirv = spirv;
   d.storage_buffer_count = kShadingBindings;
+  d.texel_buffer_mask = texel_mask;
   d.push_constant_bytes = sizeof(layout::ShadingParams);
   return d;
 }
@@ -54,6 +63,7 @@ struct VulkanShadingBackend::Resident {
   std::uint64_t upload_value = 0;
   // Light block: its words. Mesh block: nodes, refs, triangles, chunk records.
   Buffer words, nodes_buf, refs_buf, triangles_buf, chunks_buf;
+  BufferView words_view, nodes_view, refs_view, triangles_view;  // destroyed before the buffers
   std::uint32_t chunk_count = 0;
 };
 
@@ -101,15 +111,19 @@ VulkanShadingBackend::VulkanShadingBackend(ShadingSetup setup)
       uploader_(*setup_.context, *setup_.budget),
       lightcuts_(*setup_.context, Desc("lightcuts", setup_.glossy ? shaders::lightcuts_glossy_spirv
                                                                   : shaders::lightcuts_spirv)),
-      visibility_(*setup_.context, Desc("cut_visibility", setup_.glossy ? shaders::cut_visibility_glossy_spirv
-                                                                        : shaders::cut_visibility_spirv)),
+      visibility_(*setup_.context,
+                  Desc("cut_visibility",
+                       setup_.glossy ? shaders::cut_visibility_glossy_spirv : shaders::cut_visibility_spirv,
+                       kLightTexelBindings | kMeshTexelBindings)),
       integrate_(*setup_.context, Desc("integrate", setup_.glossy ? shaders::integrate_glossy_spirv
                                                                   : shaders::integrate_spirv)),
       batch_(*setup_.context),
       timer_(*setup_.context),
       dummy_(*setup_.context, *setup_.budget, 256, BufferKind::kStorage, "unbound binding"),
       work_(*setup_.context, *setup_.budget, 2 * 4 * layout::kWorkCounterCount, BufferKind::kStorage,
-            "work counters") {
+            "work counters"),
+      samples_view_(*setup_.context, *setup_.samples, VK_FORMAT_R32G32B32A32_SFLOAT, 16),
+      materials_view_(*setup_.context, *setup_.materials, VK_FORMAT_R32G32B32A32_SFLOAT, 16) {
   file_ = io_.OpenFile(setup_.archive->name());
   batch_.SetTimer(&timer_);
   batch_.Fill(work_, 0);  // recorded ahead of the first vertex's kernels
@@ -230,6 +244,7 @@ void VulkanShadingBackend::WaitLoaded(BlockId b) {
   if (b.kind == BlockKind::kLight) {
     r.words = Buffer(ctx, budget, r.host[0].size(), BufferKind::kStorage, "light block");
     r.upload_value = uploader_.Upload(r.words, 0, std::span<const std::byte>(r.host[0]));
+    r.words_view = BufferView(ctx, r.words, VK_FORMAT_R32_UINT, 4);
     r.host.clear();
     r.host.shrink_to_fit();
   } else {
@@ -247,6 +262,9 @@ void VulkanShadingBackend::WaitLoaded(BlockId b) {
     v = std::max(v, uploader_.Upload(r.triangles_buf, 0, std::span<const layout::Triangle>(r.triangles)));
     v = std::max(v, uploader_.Upload(r.chunks_buf, 0, std::span<const layout::MeshChunkRecord>(r.records)));
     r.upload_value = v;
+    r.nodes_view = BufferView(ctx, r.nodes_buf, VK_FORMAT_R32G32B32A32_UINT, 16);
+    r.refs_view = BufferView(ctx, r.refs_buf, VK_FORMAT_R32_UINT, 4);
+    r.triangles_view = BufferView(ctx, r.triangles_buf, VK_FORMAT_R32G32B32A32_SFLOAT, 16);
     r.nodes = {};
     r.refs = {};
     r.triangles = {};
@@ -297,9 +315,9 @@ void VulkanShadingBackend::Visit(std::uint32_t vertex, bool first, bool last) {
   // Stored cuts: the state at binding 3. Recomputed: the scratch at 3, the state's bits at 9.
   const bool recompute = setup_.cut_scratch != nullptr;
   BufferBinding bindings[kShadingBindings] = {
-      BufferBinding(*setup_.samples),
-      BufferBinding(*setup_.materials),
-      BufferBinding(light.words),
+      BufferBinding(*setup_.samples, samples_view_),
+      BufferBinding(*setup_.materials, materials_view_),
+      BufferBinding(light.words, light.words_view),
       recompute ? BufferBinding(*setup_.cut_scratch) : BufferBinding(state.cuts),
       BufferBinding(*setup_.accum),
       unbound,
@@ -317,12 +335,14 @@ void VulkanShadingBackend::Visit(std::uint32_t vertex, bool first, bool last) {
     batch_.ComputeBarrier();
   }
   if (mesh && mesh->chunk_count > 0) {
-    bindings[5] = BufferBinding(mesh->nodes_buf);
-    bindings[6] = BufferBinding(mesh->refs_buf);
-    bindings[7] = BufferBinding(mesh->triangles_buf);
+    bindings[5] = BufferBinding(mesh->nodes_buf, mesh->nodes_view);
+    bindings[6] = BufferBinding(mesh->refs_buf, mesh->refs_view);
+    bindings[7] = BufferBinding(mesh->triangles_buf, mesh->triangles_view);
     bindings[8] = BufferBinding(mesh->chunks_buf);
     p.chunk_count = mesh->chunk_count;
-    const WorkgroupGrid g = MakeWorkgroupGrid(ctx, std::uint64_t(sub.sample_count) * pass.cut_capacity,
+    // Whole runs of kCoherentSamples samples (the kernel's invocation order).
+    const std::uint64_t runs = (sub.sample_count + layout::kCoherentSamples - 1) / layout::kCoherentSamples;
+    const WorkgroupGrid g = MakeWorkgroupGrid(ctx, runs * layout::kCoherentSamples * pass.cut_capacity,
                                               layout::kShadingLocalSize);
     p.group_count = g.group_count;
     p.group_multiplier = g.multiplier;

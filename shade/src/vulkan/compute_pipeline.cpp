@@ -19,10 +19,12 @@ ComputePipeline::ComputePipeline(const VulkanContext& context, const ComputePipe
     : context_(context),
       name_(desc.name),
       storage_buffer_count_(desc.storage_buffer_count),
-      push_constant_bytes_(desc.push_constant_bytes) {
+      push_constant_bytes_(desc.push_constant_bytes),
+      texel_buffer_mask_(desc.texel_buffer_mask) {
   OOC_CHECK(desc.spirv.size() >= 5 && desc.spirv[0] == kSpirvMagic);
   OOC_CHECK(desc.storage_buffer_count <= kMaxStorageBuffers);
   OOC_CHECK(desc.push_constant_bytes % 4 == 0);
+  OOC_CHECK((desc.texel_buffer_mask >> desc.storage_buffer_count) == 0);
   const auto& limits = context.properties().limits;
   if (desc.push_constant_bytes > limits.maxPushConstantsSize)
     ThrowUnsupported("pipeline '" + name_ + "' needs " + std::to_string(desc.push_constant_bytes) +
@@ -43,7 +45,8 @@ ComputePipeline::ComputePipeline(const VulkanContext& context, const ComputePipe
     std::vector<VkDescriptorSetLayoutBinding> bindings(desc.storage_buffer_count);
     for (std::uint32_t i = 0; i < desc.storage_buffer_count; ++i) {
       bindings[i].binding = i;
-      bindings[i].descriptorType = VK_DESCRIPTOR_TYPE_STORAGE_BUFFER;
+      bindings[i].descriptorType =
+          is_texel_binding(i) ? VK_DESCRIPTOR_TYPE_UNIFORM_TEXEL_BUFFER : VK_DESCRIPTOR_TYPE_STORAGE_BUFFER;
       bindings[i].descriptorCount = 1;
       bindings[i].stageFlags = VK_SHADER_STAGE_COMPUTE_BIT;
     }
@@ -161,12 +164,13 @@ VkDescriptorSet ComputeBatch::AllocateSet(VkDescriptorSetLayout layout) {
     if (!pools_.empty()) ++pool_index_;
     sets_in_pool_ = 0;
     if (pool_index_ == pools_.size()) {
-      VkDescriptorPoolSize size{VK_DESCRIPTOR_TYPE_STORAGE_BUFFER,
-                                kSetsPerPool * ComputePipeline::kMaxStorageBuffers};
+      const VkDescriptorPoolSize sizes[2] = {
+          {VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, kSetsPerPool * ComputePipeline::kMaxStorageBuffers},
+          {VK_DESCRIPTOR_TYPE_UNIFORM_TEXEL_BUFFER, kSetsPerPool * ComputePipeline::kMaxStorageBuffers}};
       VkDescriptorPoolCreateInfo info{VK_STRUCTURE_TYPE_DESCRIPTOR_POOL_CREATE_INFO};
       info.maxSets = kSetsPerPool;
-      info.poolSizeCount = 1;
-      info.pPoolSizes = &size;
+      info.poolSizeCount = 2;
+      info.pPoolSizes = sizes;
       VkDescriptorPool pool = VK_NULL_HANDLE;
       CheckVk(vkCreateDescriptorPool(context_.device(), &info, nullptr, &pool), "vkCreateDescriptorPool");
       pools_.push_back(pool);
@@ -193,6 +197,10 @@ void ComputeBatch::Dispatch(const ComputePipeline& pipeline, std::span<const Buf
   for (std::size_t i = 0; i < buffers.size(); ++i) {
     const BufferBinding& b = buffers[i];
     OOC_CHECK(b.buffer != VK_NULL_HANDLE && b.range != VK_WHOLE_SIZE && b.range > 0);
+    if (pipeline.is_texel_binding(std::uint32_t(i))) {
+      OOC_CHECK(b.view != VK_NULL_HANDLE);
+      continue;
+    }
     OOC_CHECK(b.offset % limits.minStorageBufferOffsetAlignment == 0);
     if (b.range > limits.maxStorageBufferRange)
       ThrowResourceLimit("pipeline '" + pipeline.name() + "' binding " + std::to_string(i) + " spans " +
@@ -209,8 +217,13 @@ void ComputeBatch::Dispatch(const ComputePipeline& pipeline, std::span<const Buf
     writes[i].dstSet = set;
     writes[i].dstBinding = std::uint32_t(i);
     writes[i].descriptorCount = 1;
-    writes[i].descriptorType = VK_DESCRIPTOR_TYPE_STORAGE_BUFFER;
-    writes[i].pBufferInfo = &infos[i];
+    if (pipeline.is_texel_binding(std::uint32_t(i))) {
+      writes[i].descriptorType = VK_DESCRIPTOR_TYPE_UNIFORM_TEXEL_BUFFER;
+      writes[i].pTexelBufferView = &buffers[i].view;
+    } else {
+      writes[i].descriptorType = VK_DESCRIPTOR_TYPE_STORAGE_BUFFER;
+      writes[i].pBufferInfo = &infos[i];
+    }
   }
   vkUpdateDescriptorSets(context_.device(), std::uint32_t(writes.size()), writes.data(), 0, nullptr);
   VkCommandBuffer cb = commands_.handle();

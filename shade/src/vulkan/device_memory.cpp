@@ -10,6 +10,12 @@
 
 namespace ooc::shade {
 
+// Device buffers are bound as storage buffers and, for the kernels' read-only arrays, as
+// uniform texel buffers (BufferView); they are also copied to and from.
+constexpr VkBufferUsageFlags kStorageBufferUsage =
+    VK_BUFFER_USAGE_STORAGE_BUFFER_BIT | VK_BUFFER_USAGE_UNIFORM_TEXEL_BUFFER_BIT |
+    VK_BUFFER_USAGE_TRANSFER_SRC_BIT | VK_BUFFER_USAGE_TRANSFER_DST_BIT;
+
 // --- DeviceBudget ------------------------------------------------------------------------
 
 void DeviceBudget::Reserve(std::uint64_t bytes, std::string_view what) {
@@ -141,8 +147,7 @@ Buffer::Buffer(const VulkanContext& context, DeviceBudget& budget, VkDeviceSize 
   info.size = size_;
   switch (kind) {
     case BufferKind::kStorage:
-      info.usage = VK_BUFFER_USAGE_STORAGE_BUFFER_BIT | VK_BUFFER_USAGE_TRANSFER_SRC_BIT |
-                   VK_BUFFER_USAGE_TRANSFER_DST_BIT;
+      info.usage = kStorageBufferUsage;
       break;
     case BufferKind::kStaging:
       info.usage = VK_BUFFER_USAGE_TRANSFER_SRC_BIT;
@@ -204,11 +209,45 @@ Buffer::Buffer(const VulkanContext& context, DeviceBudget& budget, VkDeviceSize 
   }
 }
 
+BufferView::BufferView(const VulkanContext& context, const Buffer& buffer, VkFormat format,
+                       VkDeviceSize texel_bytes)
+    : context_(&context) {
+  OOC_CHECK(buffer && buffer.kind() == BufferKind::kStorage && texel_bytes > 0);
+  const VkDeviceSize texels = buffer.size() / texel_bytes;
+  const std::uint32_t limit = context.properties().limits.maxTexelBufferElements;
+  if (texels > limit)
+    ThrowResourceLimit(buffer.name() + ": " + std::to_string(texels) + " texels exceed the device's " +
+                       "maxTexelBufferElements of " + std::to_string(limit) +
+                       " (prep with a smaller --block-bytes)");
+  VkBufferViewCreateInfo info{VK_STRUCTURE_TYPE_BUFFER_VIEW_CREATE_INFO};
+  info.buffer = buffer.handle();
+  info.format = format;
+  info.offset = 0;
+  info.range = std::max<VkDeviceSize>(texels, 1) * texel_bytes;
+  CheckVk(vkCreateBufferView(context.device(), &info, nullptr, &view_),
+          "vkCreateBufferView for " + buffer.name());
+}
+
+BufferView::~BufferView() {
+  if (view_) vkDestroyBufferView(context_->device(), view_, nullptr);
+}
+
+BufferView::BufferView(BufferView&& o) noexcept { *this = std::move(o); }
+
+BufferView& BufferView::operator=(BufferView&& o) noexcept {
+  if (this != &o) {
+    if (view_) vkDestroyBufferView(context_->device(), view_, nullptr);
+    context_ = o.context_;
+    view_ = o.view_;
+    o.view_ = VK_NULL_HANDLE;
+  }
+  return *this;
+}
+
 std::uint64_t StorageBufferSlack(const VulkanContext& context) {
   VkBufferCreateInfo info{VK_STRUCTURE_TYPE_BUFFER_CREATE_INFO};
   info.size = 1;
-  info.usage = VK_BUFFER_USAGE_STORAGE_BUFFER_BIT | VK_BUFFER_USAGE_TRANSFER_SRC_BIT |
-               VK_BUFFER_USAGE_TRANSFER_DST_BIT;
+  info.usage = kStorageBufferUsage;
   std::uint32_t families[2] = {context.queue_family(QueueRole::kCompute),
                                context.queue_family(QueueRole::kTransfer)};
   if (context.transfer_family_differs()) {

@@ -133,6 +133,7 @@ class VulkanShadingBackend final : public ShadingBackend {
   KernelTimer timer_;
   Buffer dummy_;
   Buffer work_;                                                // the kernels' work counters
+  BufferView samples_view_, materials_view_;                   // bindings 0 and 1 as texel buffers
   std::map<std::uint32_t, std::unique_ptr<Resident>> blocks_;  // by TravelGraph::BlockKey
   std::map<std::uint32_t, std::unique_ptr<State>> states_;     // by pass
   std::uint64_t bytes_read_ = 0, traversal_failures_ = 0;

@@ -18,12 +18,14 @@ namespace ooc::shade {
 struct ComputePipelineDesc {
   std::string name;                                       // for messages ("visibility")
   std::span<const std::uint32_t> spirv;                   // e.g. ooc::shaders::visibility_spirv
-  std::uint32_t storage_buffer_count = 0;                 // bindings 0..N-1 of set 0, all storage buffers
+  std::uint32_t storage_buffer_count = 0;                 // bindings 0..N-1 of set 0
   std::uint32_t push_constant_bytes = 0;                  // one range at offset 0, multiple of 4
   std::map<std::uint32_t, std::uint32_t> specialization;  // constant_id -> 32-bit value
+  std::uint32_t texel_buffer_mask = 0;                    // bit i: binding i is a uniform texel buffer
 };
 
-// One compute pipeline with its descriptor-set layout (set 0: N storage buffers) and pipeline
+// One compute pipeline with its descriptor-set layout (set 0: N storage buffers, or uniform
+// texel buffers where texel_buffer_mask says) and pipeline
 // layout. The driver's real compile happens here on most drivers and, as measured on lavapipe,
 // at the first dispatch there. Destroy before the context.
 class ComputePipeline {
@@ -42,27 +44,31 @@ class ComputePipeline {
   VkPipelineLayout layout() const { return layout_; }
   VkDescriptorSetLayout set_layout() const { return set_layout_; }
   std::uint32_t storage_buffer_count() const { return storage_buffer_count_; }
+  bool is_texel_binding(std::uint32_t i) const { return (texel_buffer_mask_ >> i) & 1u; }
   std::uint32_t push_constant_bytes() const { return push_constant_bytes_; }
   const std::string& name() const { return name_; }
 
  private:
   const VulkanContext& context_;
   std::string name_;
-  std::uint32_t storage_buffer_count_, push_constant_bytes_;
+  std::uint32_t storage_buffer_count_, push_constant_bytes_, texel_buffer_mask_;
   VkShaderModule module_ = VK_NULL_HANDLE;
   VkDescriptorSetLayout set_layout_ = VK_NULL_HANDLE;
   VkPipelineLayout layout_ = VK_NULL_HANDLE;
   VkPipeline pipeline_ = VK_NULL_HANDLE;
 };
 
-// A range of a buffer bound to one storage-buffer binding.
+// A range of a buffer bound to one storage-buffer binding, or a view of it bound to a uniform
+// texel buffer binding.
 struct BufferBinding {
   VkBuffer buffer = VK_NULL_HANDLE;
   VkDeviceSize offset = 0;
   VkDeviceSize range = VK_WHOLE_SIZE;
+  VkBufferView view = VK_NULL_HANDLE;
   BufferBinding() = default;
   BufferBinding(const Buffer& b, VkDeviceSize off = 0, VkDeviceSize r = VK_WHOLE_SIZE)
       : buffer(b.handle()), offset(off), range(r == VK_WHOLE_SIZE ? b.size() - off : r) {}
+  BufferBinding(const Buffer& b, const BufferView& v) : BufferBinding(b) { view = v.handle(); }
 };
 
 // How a 1-D range of threads maps onto workgroups: gl_WorkGroupID.x + y * gl_NumWorkGroups.x

@@ -107,6 +107,26 @@ class Buffer {
   std::string name_;
 };
 
+// A uniform texel buffer view of a whole storage Buffer (the kernels fetch read-only arrays with
+// texelFetch, which lavapipe serves 4-5x faster than storage-buffer loads). `texel_bytes` is
+// the format's size; the view covers the whole texels of the buffer. Throws
+// Error(kResourceLimit) when they exceed maxTexelBufferElements. Destroy before the buffer.
+class BufferView {
+ public:
+  BufferView() = default;
+  BufferView(const VulkanContext& context, const Buffer& buffer, VkFormat format, VkDeviceSize texel_bytes);
+  ~BufferView();
+  BufferView(BufferView&& other) noexcept;
+  BufferView& operator=(BufferView&& other) noexcept;
+  BufferView(const BufferView&) = delete;
+  BufferView& operator=(const BufferView&) = delete;
+  VkBufferView handle() const { return view_; }
+
+ private:
+  const VulkanContext* context_ = nullptr;
+  VkBufferView view_ = VK_NULL_HANDLE;
+};
+
 // Uploads host data into device buffers. When the destination is host-visible (lavapipe,
 // ReBAR, integrated GPUs) the bytes are written through the mapping; otherwise they go through
 // a double-buffered staging buffer and vkCmdCopyBuffer on the transfer queue, each copy

@@ -1,0 +1,127 @@
+#!/usr/bin/env python3
+"""Shading-throughput benchmark: where the shading time goes, and how it compares.
+
+In one invocation, for each scene:
+  1. preps it once with BUILD_DIR/ooc-prep (the archive format is the same for both binaries);
+  2. renders it with the old ooc-shade (--old, a binary of an earlier commit) and the new one,
+     alternating, --repeat times each, and reports the best end-to-end time of each and their
+     ratio, the new binary's per-kernel device times (time_s.kernels), host time per vertex and
+     work counts, and the relative MSE between the two images (`ooc-shade compare`);
+  3. traces the shadow segments of the scene's exact render with the product's visibility
+     kernel and with Embree on the same triangles (BUILD_DIR/shadow_ray_bench) and reports
+     M rays/s of each and the ratio.
+
+Scenes (--scenes, comma-separated):
+  quickstart   the README's quick start: examples/cornell-box, 256x256, 20,000 VPLs
+  bunny128     bench/make_bunny_box.py --copies 1 (69 k triangles + the box), 128x128, 100 k VPLs
+  bunny512     the same at 512x512
+  bunny30-128  30 bunnies (2.08 M triangles), 128x128, 1 M VPLs      (slow: minutes)
+  bunny30-512  the same at 512x512                                   (slow: tens of minutes)
+Default: quickstart,bunny128,bunny512.
+
+Usage:
+  bench/shade_speed_bench.py BUILD_DIR --old OLD_OOC_SHADE [--scenes LIST] [--repeat N]
+                             [--work DIR] [--rays N] [--markdown FILE]
+Needs Python 3 and the built programs (ooc-prep, ooc-shade, shadow_ray_bench).
+"""
+import argparse
+import json
+import os
+import subprocess
+import sys
+import time
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+ROOT = os.path.dirname(HERE)
+CAMERA = ["--eye", "0,0,3.9", "--target", "0,0,2.9", "--up", "0,1,0", "--fov", "39.3077", "--fov-axis", "smaller"]
+KERNELS = ["SAMPLELIGHTCUTS", "VISIBILITYTEST", "INTEGRATE", "RESOLVE"]
+
+
+def scene_spec(name, work):
+    cornell = os.path.join(ROOT, "examples", "cornell-box", "scene.obj")
+    if name == "quickstart":
+        return cornell, ["--resolution", "256x256", "--vpls", "20000"]
+    copies, res, vpls = {"bunny128": (1, 128, 100000), "bunny512": (1, 512, 100000),
+                         "bunny30-128": (30, 128, 1000000), "bunny30-512": (30, 512, 1000000)}[name]
+    out = os.path.join(work, f"bunny{copies}")
+    if not os.path.exists(os.path.join(out, "scene.obj")):
+        subprocess.run([sys.executable, os.path.join(HERE, "make_bunny_box.py"), out, "--copies", str(copies)],
+                       check=True, stdout=subprocess.DEVNULL)
+    return os.path.join(out, "scene.obj"), ["--resolution", f"{res}x{res}", "--vpls", str(vpls)]
+
+
+def render(binary, archive, out, stats):
+    t = time.monotonic()
+    subprocess.run([binary, "render", archive, "-o", out, "--stats", stats], check=True,
+                   stderr=subprocess.DEVNULL)
+    wall = time.monotonic() - t
+    with open(stats) as f:
+        return wall, json.load(f)
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("build")
+    ap.add_argument("--old", required=True, help="ooc-shade of the commit to compare against")
+    ap.add_argument("--scenes", default="quickstart,bunny128,bunny512")
+    ap.add_argument("--repeat", type=int, default=1)
+    ap.add_argument("--rays", type=int, default=2000000, help="segments for the Embree comparison")
+    ap.add_argument("--work", default="bench-work/shade-speed")
+    ap.add_argument("--markdown", help="also write the table as Markdown here")
+    a = ap.parse_args()
+    os.makedirs(a.work, exist_ok=True)
+    os.environ.setdefault("XDG_RUNTIME_DIR", "/tmp")
+    prep, shade = os.path.join(a.build, "ooc-prep"), os.path.join(a.build, "ooc-shade")
+    rays_bench = os.path.join(a.build, "shadow_ray_bench")
+    rows = []
+    for name in a.scenes.split(","):
+        scene, flags = scene_spec(name, a.work)
+        archive = os.path.join(a.work, name + ".ooc")
+        subprocess.run([prep, "build", scene, "-o", archive] + CAMERA + flags, check=True,
+                       stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        best = {"old": None, "new": None}
+        stats = {}
+        for _ in range(a.repeat):
+            for which, binary in (("old", a.old), ("new", shade)):
+                wall, s = render(binary, archive, os.path.join(a.work, f"{name}.{which}.exr"),
+                                 os.path.join(a.work, f"{name}.{which}.json"))
+                if best[which] is None or wall < best[which]:
+                    best[which], stats[which] = wall, s
+        cmp = subprocess.run([shade, "compare", os.path.join(a.work, f"{name}.new.exr"),
+                              os.path.join(a.work, f"{name}.old.exr"), "--json"],
+                             check=True, capture_output=True, text=True)
+        relmse = json.loads(cmp.stdout).get("relmse")
+        ray = json.loads(subprocess.run([rays_bench, archive, "--rays", str(a.rays)], check=True,
+                                        capture_output=True, text=True).stdout)
+        s = stats["new"]
+        k = s["time_s"].get("kernels") or {}
+        ko = stats["old"]["time_s"].get("kernels") or {}  # an old binary may predate the timestamps
+        row = {"scene": name, "old_s": best["old"], "new_s": best["new"], "speedup": best["old"] / best["new"],
+               "relmse_new_vs_old": relmse, "kernels_s": {n: k.get(n) for n in KERNELS},
+               "old_kernels_s": {n: ko.get(n) for n in KERNELS} if ko else None,
+               "old_compute_s": stats["old"]["time_s"]["compute"], "new_compute_s": s["time_s"]["compute"],
+               "host_per_vertex_s": s["time_s"]["host_per_vertex"], "vertices": s["graph"]["scheduled_vertices"],
+               "work": s["work"], "shadow_rays": s["rays"]["shadow"],
+               "render_mrays_per_s": s["work"]["visibility_tests"] / k["VISIBILITYTEST"] * 1e-6
+               if k.get("VISIBILITYTEST") else None,
+               "ray_bench": ray}
+        rows.append(row)
+        print(json.dumps(row), flush=True)
+    lines = ["| scene | old s | new s | speed-up | SAMPLELIGHTCUTS s | VISIBILITYTEST s | INTEGRATE s | RESOLVE s "
+             "| kernel Mrays/s (bench) | Embree Mrays/s | ratio | relMSE new/old |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        k, b = r["kernels_s"], r["ray_bench"]
+        lines.append(f"| {r['scene']} | {r['old_s']:.2f} | {r['new_s']:.2f} | {r['speedup']:.2f}x | "
+                     + " | ".join(f"{k[n]:.2f}" if k[n] is not None else "-" for n in KERNELS)
+                     + f" | {b['kernel_mrays_per_s']:.2f} | {b['embree_mrays_per_s']:.2f} | {b['ratio']:.3f} | "
+                     f"{r['relmse_new_vs_old']:.2e} |")
+    table = "\n".join(lines)
+    print(table)
+    if a.markdown:
+        with open(a.markdown, "w") as f:
+            f.write(table + "\n")
+
+
+if __name__ == "__main__":
+    main()
