@@ -3,12 +3,14 @@
 // occluded flags and are summed in the same order, so they must render the same image exactly,
 // with lightcuts and with --exact (whose odd pass sizes are rounded up to even when narrow), in
 // core and at a budget tight enough to evict; the narrow states are about half the bytes. And
-// --cut-state recomputed (occlusion bits only) renders the same image again.
+// --cut-state recomputed (occlusion bits only) renders the same image again, and so do
+// VISIBILITYTEST's two invocation orders (a sample per invocation, or a cut entry).
 // Cornell box (examples/cornell-box) on lavapipe, 32x32.
 #include <gtest/gtest.h>
 
 #include <algorithm>
 #include <filesystem>
+#include <optional>
 #include <string>
 
 #include "ooc/shade/output/image_metrics.h"
@@ -23,8 +25,10 @@ class CutEntries : public testing::SmallCornellArchive {
  protected:
   static nlohmann::json Render(const std::string& name, bool wide, bool exact, std::uint64_t budget,
                                shade::CutState cut_state = shade::CutState::kStored,
-                               const std::string& strategy = "auto") {
+                               const std::string& strategy = "auto",
+                               std::optional<bool> visibility_per_sample = std::nullopt) {
     shade::RenderOptions o;
+    o.visibility_per_sample = visibility_per_sample;
     o.strategy = strategy;
     o.archive = Archive();
     o.output = Dir() / (name + ".exr");
@@ -105,6 +109,26 @@ TEST_F(CutEntries, RecomputedCutsRenderTheSameImage) {
     const shade::ImageMetrics t = shade::CompareImages(Image(tag + "-bits-tight"), Image(tag + "-stored"));
     EXPECT_LT(t.relmse, 1e-8) << "the same image up to the submatrices' summation order";
   }
+}
+
+// VISIBILITYTEST per sample (each invocation loops over its sample's entries; lavapipe's default)
+// and per (sample, entry) (the GPUs' default) test the same segments, so the same image
+// exactly, with lightcuts and --exact, stored and recomputed cuts.
+TEST_F(CutEntries, VisibilityPerSampleAndPerEntryRenderTheSameImage) {
+  for (bool exact : {false, true})
+    for (shade::CutState state : {shade::CutState::kStored, shade::CutState::kRecomputed}) {
+      const std::string tag = std::string(exact ? "exact" : "cuts") + "-" + shade::CutStateName(state);
+      SCOPED_TRACE(tag);
+      const nlohmann::json a = Render(tag + "-sample", false, exact, 0, state, "naive1", true);
+      const nlohmann::json b = Render(tag + "-entry", false, exact, 0, state, "naive1", false);
+      EXPECT_EQ(a["kernels"]["visibility_invocations"], "sample");
+      EXPECT_EQ(b["kernels"]["visibility_invocations"], "entry");
+      EXPECT_EQ(a["work"]["visibility_tests"], b["work"]["visibility_tests"]);
+      EXPECT_EQ(a["work"]["bvh_nodes_visited"], b["work"]["bvh_nodes_visited"]);
+      const shade::ImageMetrics m = shade::CompareImages(Image(tag + "-sample"), Image(tag + "-entry"));
+      EXPECT_EQ(m.max_abs, 0.0) << "the same segments, answers and sums";
+      EXPECT_EQ(m.nonfinite, 0u);
+    }
 }
 
 }  // namespace

@@ -5,6 +5,7 @@
 //     max_cut entries per sample, 32- or 16-bit            4 per-sample accumulators
 //     (shading_layout.glsl), occluded ones marked)
 //   5, 6, 7 the mesh block's BVH nodes, refs, triangles     8 the mesh block's chunk records
+//     (5-8 texel buffers, declared by VISIBILITYTEST only)
 //   9 with kShadingCutBits: the state's occlusion bits (3 is then the shared cut scratch)
 //  10 the work counters (kWork*, 64-bit sums as word pairs)
 #ifndef OOC_SHADE_SHADING_COMMON_GLSL

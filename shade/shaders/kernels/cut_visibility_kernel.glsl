@@ -15,23 +15,25 @@
 #include "visibility_layout.glsl"
 #include "bvh_traverse.glsl"
 
-layout(std430, set = 0, binding = 8) readonly buffer Chunks { MeshChunkRecord chunks[]; };
+// The mesh block's chunk records (MeshChunkRecord, 3 RGBA32UI texels each: the bases, then the
+// bounds' lo and hi), a texel buffer like the chunks' arrays; the bases are read only for a
+// chunk whose box the segment crosses.
+layout(set = 0, binding = 8) uniform usamplerBuffer chunk_texels;
 
 layout(local_size_x = kShadingLocalSize) in;
 
-void main() {
-  // Invocation t -> (sample i, cut entry e) in runs of kCoherentSamples samples per entry
-  // (shading_layout.glsl); the host dispatches the samples rounded up to whole runs.
-  uint t = LocalIndex();
-  uint run = t / (kCoherentSamples * params.max_cut);
-  uint within = t - run * (kCoherentSamples * params.max_cut);
-  uint e = within / kCoherentSamples;
-  uint i = run * kCoherentSamples + (within - e * kCoherentSamples);
-  if (i >= params.sample_count) return;
-  uint slot = i * params.max_cut + e;
-  uint ref = CutWordAtomic(slot);
-  if (ref == kNoLight || (ref & kCutOccludedBit) != 0u) return;
-  Receiver r = MakeReceiver(params.sample_first + i);
+// One invocation per sample looping over its cut entries (true), or one per (sample, entry)
+// (false): a pipeline specialization the host picks by the device (ShadingSetup). On a CPU
+// device the loop sets the receiver up once per sample instead of once per entry, and its SIMD
+// lanes are neighbouring samples at the same entry, as in the runs below; a GPU wants the many
+// short invocations.
+layout(constant_id = 0) const bool kSampleLoop = false;
+
+// What the invocation did, for the work counters (added once at its end).
+uint tests = 0u, traversals = 0u;
+
+// VISIBILITYTEST of cut entry `slot`, holding `ref` (not occluded yet), against the mesh block.
+void TestEntry(Receiver r, uint slot, uint ref) {
   uint leaf = RepresentativeLeaf(ref);
   vec3 y;
   float unclamped;
@@ -45,20 +47,48 @@ void main() {
   vec3 dir = end - org;
   float tmax = 1.0 - params.end_epsilon;
   vec3 inv_dir = SafeReciprocal(dir);
-  uint traversals = 0u;
+  ++tests;
   for (uint c = 0u; c < params.chunk_count; ++c) {
-    MeshChunkRecord ch = chunks[c];
+    vec3 lo = uintBitsToFloat(texelFetch(chunk_texels, int(3u * c + 1u)).xyz);
+    vec3 hi = uintBitsToFloat(texelFetch(chunk_texels, int(3u * c + 2u)).xyz);
     float tnear;
-    if (!IntersectBox(org, inv_dir, 0.0, tmax, vec3(ch.lo[0], ch.lo[1], ch.lo[2]), vec3(ch.hi[0], ch.hi[1], ch.hi[2]), tnear))
-      continue;
+    if (!IntersectBox(org, inv_dir, 0.0, tmax, lo, hi, tnear)) continue;
     ++traversals;
-    uint o = OccludedInChunk(org, dir, 0.0, tmax, ch.node_count, ch.node_base, ch.ref_base, ch.triangle_base);
+    uvec4 ch = texelFetch(chunk_texels, int(3u * c));  // node_count, node_base, ref_base, triangle_base
+    uint o = OccludedInChunk(org, dir, 0.0, tmax, ch.x, ch.y, ch.z, ch.w);
     if (o != 0u) {
       MarkCutOccluded(slot, ref);
-      break;
+      return;
     }
   }
-  CountWork(kWorkVisibilityTests, 1u);
+}
+
+void main() {
+  if (kSampleLoop) {
+    uint i = LocalIndex();
+    if (i >= params.sample_count) return;
+    Receiver r = MakeReceiver(params.sample_first + i);
+    for (uint e = 0u; e < params.max_cut; ++e) {
+      uint slot = i * params.max_cut + e;
+      uint ref = CutWordAtomic(slot);
+      if (ref == kNoLight) break;  // a cut's entries come first, then only kNoLight
+      if ((ref & kCutOccludedBit) == 0u) TestEntry(r, slot, ref);
+    }
+  } else {
+    // Invocation t -> (sample i, cut entry e) in runs of kCoherentSamples samples per entry
+    // (shading_layout.glsl); the host dispatches the samples rounded up to whole runs.
+    uint t = LocalIndex();
+    uint run = t / (kCoherentSamples * params.max_cut);
+    uint within = t - run * (kCoherentSamples * params.max_cut);
+    uint e = within / kCoherentSamples;
+    uint i = run * kCoherentSamples + (within - e * kCoherentSamples);
+    if (i >= params.sample_count) return;
+    uint slot = i * params.max_cut + e;
+    uint ref = CutWordAtomic(slot);
+    if (ref == kNoLight || (ref & kCutOccludedBit) != 0u) return;
+    TestEntry(MakeReceiver(params.sample_first + i), slot, ref);
+  }
+  CountWork(kWorkVisibilityTests, tests);
   CountWork(kWorkChunkTraversals, traversals);
   CountWork(kWorkBvhNodes, bvh_nodes_visited);
   CountWork(kWorkTriangles, bvh_triangles_tested);

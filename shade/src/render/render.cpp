@@ -73,7 +73,8 @@ struct Shaded {
   WorkCounts work;
   std::uint64_t bytes_read = 0, bytes_uploaded = 0;
   const char* variant = "";  // the kernels that ran
-  float min_distance = 0;    // the geometry-term bound
+  const char* visibility_invocations = "";
+  float min_distance = 0;  // the geometry-term bound
 };
 
 // OUTOFCORESHADING: the scheduler walks `path` over the Vulkan backend, which loads each
@@ -97,6 +98,7 @@ Shaded Shade(PreparedView& p, const RenderOptions& o, std::vector<std::uint32_t>
   setup.glossy = p.effects.glossy;
   setup.error = o.error;
   setup.min_distance2 = r.min_distance * r.min_distance;
+  setup.visibility_per_sample = o.visibility_per_sample;
   VulkanShadingBackend backend(setup);
   backend.SetGraph(&p.travel);
   SchedulerOptions sopt;
@@ -120,6 +122,7 @@ Shaded Shade(PreparedView& p, const RenderOptions& o, std::vector<std::uint32_t>
   r.bytes_read = backend.bytes_read();
   r.bytes_uploaded = backend.bytes_uploaded();
   r.variant = backend.variant();
+  r.visibility_invocations = backend.visibility_per_sample() ? "sample" : "entry";
   return r;
 }
 
@@ -166,6 +169,7 @@ detail::RenderStats CollectStats(const RenderOptions& o, const PreparedView& p, 
   s.clamping = {shaded.min_distance, totals.clamped_luminance, totals.luminance};
   s.effects = p.effects.report;
   s.kernel_variant = shaded.variant;
+  s.visibility_invocations = shaded.visibility_invocations;
   return s;
 }
 

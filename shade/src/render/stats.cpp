@@ -90,8 +90,10 @@ nlohmann::json StatsJson(const RenderStats& s) {
                    {"kept_luminance", kept},
                    {"removed_fraction", kept + clamped > 0 ? clamped / (kept + clamped) : 0.0}};
   j["effects"] = s.effects;
-  j["kernels"] = {
-      {"variant", s.kernel_variant}, {"dispatches", DispatchesJson(s)}, {"batches", s.host.batches}};
+  j["kernels"] = {{"variant", s.kernel_variant},
+                  {"visibility_invocations", s.visibility_invocations},
+                  {"dispatches", DispatchesJson(s)},
+                  {"batches", s.host.batches}};
   return j;
 }
 

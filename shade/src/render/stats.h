@@ -74,6 +74,7 @@ struct RenderStats {
   } clamping;
   nlohmann::json effects;  // ResolveEffects' report
   std::string kernel_variant;
+  std::string visibility_invocations;  // "sample" or "entry" (ShadingSetup::visibility_per_sample)
 };
 
 // The record as JSON: the keys of schemas/stats.json, "io.predicted_bytes" null where the path

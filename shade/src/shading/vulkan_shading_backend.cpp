@@ -24,11 +24,11 @@ namespace {
 constexpr std::uint32_t kShadingBindings = 11;
 
 // Every kernel reads the samples, the materials and the light block (bindings 0-2) as texel
-// buffers; VISIBILITYTEST also the mesh
-// block's nodes, refs and triangles (bindings 5-7, bvh_traverse.glsl's OOC_BVH_TEXEL_BUFFERS),
-// which the other kernels leave unbound.
+// buffers; VISIBILITYTEST also the mesh block's nodes, refs and triangles (bindings 5-7,
+// bvh_traverse.glsl's OOC_BVH_TEXEL_BUFFERS) and chunk records (8), which the other kernels
+// leave unbound.
 constexpr std::uint32_t kLightTexelBindings = (1u << 0) | (1u << 1) | (1u << 2);
-constexpr std::uint32_t kMeshTexelBindings = (1u << 5) | (1u << 6) | (1u << 7);
+constexpr std::uint32_t kMeshTexelBindings = (1u << 5) | (1u << 6) | (1u << 7) | (1u << 8);
 
 ComputePipelineDesc Desc(const char* name, std::span<const std::uint32_t> spirv,
                          std::uint32_t texel_mask = kLightTexelBindings) {
@@ -38,6 +38,14 @@ ComputePipelineDesc Desc(const char* name, std::span<const std::uint32_t> spirv,
   d.storage_buffer_count = kShadingBindings;
   d.texel_buffer_mask = texel_mask;
   d.push_constant_bytes = sizeof(layout::ShadingParams);
+  return d;
+}
+
+ComputePipelineDesc VisibilityDesc(bool glossy, bool per_sample) {
+  ComputePipelineDesc d =
+      Desc("cut_visibility", glossy ? shaders::cut_visibility_glossy_spirv : shaders::cut_visibility_spirv,
+           kLightTexelBindings | kMeshTexelBindings);
+  d.specialization[0] = per_sample ? 1u : 0u;  // kSampleLoop
   return d;
 }
 
@@ -63,7 +71,7 @@ struct VulkanShadingBackend::Resident {
   std::uint64_t upload_value = 0;
   // Light block: its words. Mesh block: nodes, refs, triangles, chunk records.
   Buffer words, nodes_buf, refs_buf, triangles_buf, chunks_buf;
-  BufferView words_view, nodes_view, refs_view, triangles_view;  // destroyed before the buffers
+  BufferView words_view, nodes_view, refs_view, triangles_view, chunks_view;  // before the buffers
   std::uint32_t chunk_count = 0;
 };
 
@@ -109,12 +117,11 @@ std::uint32_t PassCutCapacity(bool exact, std::uint32_t exact_count, std::uint32
 VulkanShadingBackend::VulkanShadingBackend(ShadingSetup setup)
     : setup_(std::move(setup)),
       uploader_(*setup_.context, *setup_.budget),
+      visibility_per_sample_(setup_.visibility_per_sample.value_or(setup_.context->properties().deviceType ==
+                                                                   VK_PHYSICAL_DEVICE_TYPE_CPU)),
       lightcuts_(*setup_.context, Desc("lightcuts", setup_.glossy ? shaders::lightcuts_glossy_spirv
                                                                   : shaders::lightcuts_spirv)),
-      visibility_(*setup_.context,
-                  Desc("cut_visibility",
-                       setup_.glossy ? shaders::cut_visibility_glossy_spirv : shaders::cut_visibility_spirv,
-                       kLightTexelBindings | kMeshTexelBindings)),
+      visibility_(*setup_.context, VisibilityDesc(setup_.glossy, visibility_per_sample_)),
       integrate_(*setup_.context, Desc("integrate", setup_.glossy ? shaders::integrate_glossy_spirv
                                                                   : shaders::integrate_spirv)),
       batch_(*setup_.context),
@@ -265,6 +272,7 @@ void VulkanShadingBackend::WaitLoaded(BlockId b) {
     r.nodes_view = BufferView(ctx, r.nodes_buf, VK_FORMAT_R32G32B32A32_UINT, 16);
     r.refs_view = BufferView(ctx, r.refs_buf, VK_FORMAT_R32_UINT, 4);
     r.triangles_view = BufferView(ctx, r.triangles_buf, VK_FORMAT_R32G32B32A32_SFLOAT, 16);
+    r.chunks_view = BufferView(ctx, r.chunks_buf, VK_FORMAT_R32G32B32A32_UINT, 16);
     r.nodes = {};
     r.refs = {};
     r.triangles = {};
@@ -338,12 +346,15 @@ void VulkanShadingBackend::Visit(std::uint32_t vertex, bool first, bool last) {
     bindings[5] = BufferBinding(mesh->nodes_buf, mesh->nodes_view);
     bindings[6] = BufferBinding(mesh->refs_buf, mesh->refs_view);
     bindings[7] = BufferBinding(mesh->triangles_buf, mesh->triangles_view);
-    bindings[8] = BufferBinding(mesh->chunks_buf);
+    bindings[8] = BufferBinding(mesh->chunks_buf, mesh->chunks_view);
     p.chunk_count = mesh->chunk_count;
-    // Whole runs of kCoherentSamples samples (the kernel's invocation order).
+    // A sample per invocation, or whole runs of kCoherentSamples samples per entry (the
+    // kernel's two invocation orders).
     const std::uint64_t runs = (sub.sample_count + layout::kCoherentSamples - 1) / layout::kCoherentSamples;
-    const WorkgroupGrid g = MakeWorkgroupGrid(ctx, runs * layout::kCoherentSamples * pass.cut_capacity,
-                                              layout::kShadingLocalSize);
+    const std::uint64_t threads = visibility_per_sample_
+                                      ? std::uint64_t(sub.sample_count)
+                                      : runs * layout::kCoherentSamples * pass.cut_capacity;
+    const WorkgroupGrid g = MakeWorkgroupGrid(ctx, threads, layout::kShadingLocalSize);
     p.group_count = g.group_count;
     p.group_multiplier = g.multiplier;
     batch_.Dispatch(visibility_, bindings, p, g);

@@ -4,6 +4,7 @@
 #include <cstdint>
 #include <filesystem>
 #include <functional>
+#include <optional>
 #include <stdexcept>
 #include <string>
 
@@ -34,6 +35,10 @@ struct RenderOptions {
   // 32-bit cut entries in every pass, even where 16 bits hold the light block's indices
   // (shading_layout.glsl). No flag: tests render both formats and compare.
   bool wide_cut_entries = false;
+  // VISIBILITYTEST's invocations: one per sample looping over its cut entries (true) or one per
+  // (sample, entry) (false); nullopt: by the device (the loop on CPU devices such as lavapipe).
+  // The same image either way. No flag: tests render both and compare.
+  std::optional<bool> visibility_per_sample;
   // --cut-state: stored (the paper's: a submatrix's state keeps its samples' cuts from its first
   // vertex to its last) or recomputed (the state keeps only occlusion bits and SAMPLELIGHTCUTS
   // runs again at every vertex; shading_layout.glsl).

@@ -7,6 +7,7 @@
 #include <future>
 #include <map>
 #include <memory>
+#include <optional>
 #include <vector>
 
 #include "ooc/format/archive.h"
@@ -54,6 +55,9 @@ struct ShadingSetup {
   const Buffer* cut_scratch = nullptr;
   float error = 0.01f;
   float min_distance2 = 0;
+  // VISIBILITYTEST with one invocation per sample looping over its entries (true) or one per
+  // (sample, entry) (false); nullopt: the loop on CPU devices (lavapipe), entries elsewhere.
+  std::optional<bool> visibility_per_sample;
 };
 
 // Upper bounds of the device bytes a light block, a mesh block and a pass's state allocate (the
@@ -115,6 +119,7 @@ class VulkanShadingBackend final : public ShadingBackend {
   std::uint64_t bytes_uploaded() const { return uploader_.bytes_uploaded(); }
   std::uint64_t traversal_failures() const { return traversal_failures_; }
   const char* variant() const { return setup_.glossy ? "glossy" : "diffuse"; }
+  bool visibility_per_sample() const { return visibility_per_sample_; }
 
  private:
   struct Resident;
@@ -128,6 +133,7 @@ class VulkanShadingBackend final : public ShadingBackend {
   IoThread io_;
   std::uint32_t file_ = 0;
   Uploader uploader_;
+  bool visibility_per_sample_ = false;  // resolved from ShadingSetup before the pipelines
   ComputePipeline lightcuts_, visibility_, integrate_;
   ComputeBatch batch_;
   KernelTimer timer_;
