@@ -3,7 +3,8 @@
 //    is the in-core image, with evictions and the peak under the budget;
 //  - a budget below the largest block fails up front (exit code 5, the size needed named);
 //  - lightcuts against --exact: mean relative luminance error at most --error;
-//  - the stats' kernel times and work counts agree with what the render did;
+//  - the stats' kernel times and work counts agree with what the render did, and count the cuts
+//    their capacity ended;
 //  - --bounces 0 / 1 against the path-traced max_depth 2 / 3 references of ../shared.
 // Every render also asserts the stats' validation_errors is 0, so the CTest entries that run
 // this binary with OOC_VALIDATION=1 (tests/CMakeLists.txt, validation.*) fail on any error.
@@ -271,6 +272,32 @@ TEST_F(RenderTest, StatsSayWhereTheTimeWent) {
   EXPECT_LT(w["cut_refinements"].get<double>(), mean_cut * 32 * 32 * double(submatrices));
   for (const char* k : {"record", "submit", "wait"})
     EXPECT_GE(s["time_s"]["host_per_vertex"][k].get<double>(), 0.0) << k;
+}
+
+// A cut ends on the error criterion or on its capacity (max_cut_size). The stats count the cuts
+// the capacity ended with a node still above the criterion, and the largest bound one kept: at
+// the default --error 0.01 on the Cornell box with 20k VPLs most cuts are capped, with a bound
+// above 0.01; a loose --error 0.5 caps fewer; --exact has no cuts to cap.
+TEST_F(RenderTest, CappedCutsAreCountedWithTheBoundTheyKept) {
+  const prep::BuildOptions po = CornellOptions(kCornellBox, dir_ / "cb.ooc", 32, 20000, 1);
+  prep::Build(po);
+  auto render = [&](const std::string& name, float error, bool exact) {
+    shade::RenderOptions o;
+    o.archive = po.output;
+    o.output = dir_ / (name + ".exr");
+    o.error = error;
+    o.exact = exact;
+    return shade::Render(o)["lightcuts"];
+  };
+  const nlohmann::json tight = render("tight", 0.01f, false), loose = render("loose", 0.5f, false),
+                       exact = render("exact", 0.01f, true);
+  EXPECT_GT(tight["capped_fraction"].get<double>(), 0.5);
+  EXPECT_LE(tight["capped_fraction"].get<double>(), 1.0);
+  EXPECT_LT(loose["capped_cuts"].get<std::uint64_t>(), tight["capped_cuts"].get<std::uint64_t>());
+  ASSERT_TRUE(tight["max_capped_bound"].is_number());
+  EXPECT_GT(tight["max_capped_bound"].get<double>(), 0.01) << "a capped cut keeps a bound above --error";
+  EXPECT_EQ(exact["capped_cuts"].get<std::uint64_t>(), 0u);
+  EXPECT_TRUE(exact["max_capped_bound"].is_null());
 }
 
 // The path-traced references of ../shared/scenes/cornell-box (256x256, box filter, unclamped):

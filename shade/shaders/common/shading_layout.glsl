@@ -60,7 +60,11 @@ OOC_SH_CONST(uint, kWorkVisibilityTests, 1u)  // VISIBILITYTEST: segments tested
 OOC_SH_CONST(uint, kWorkChunkTraversals, 2u)  // ... and against a chunk whose box they cross
 OOC_SH_CONST(uint, kWorkBvhNodes, 3u)         // BVH nodes visited
 OOC_SH_CONST(uint, kWorkTriangles, 4u)        // triangles tested
-OOC_SH_CONST(uint, kWorkCounterCount, 5u)
+OOC_SH_CONST(uint, kWorkCappedCuts, 5u)       // SAMPLELIGHTCUTS: cuts the capacity ended, not --error
+// The largest error bound a capped cut was left with, relative to its estimate: the float's bits
+// in the low word (atomicMax orders non-negative floats as their bits).
+OOC_SH_CONST(uint, kWorkMaxCappedBound, 6u)
+OOC_SH_CONST(uint, kWorkCounterCount, 7u)
 
 // Flags of ShadingParams::flags.
 OOC_SH_CONST(uint, kShadingExact, 1u)  // cut = leaves [exact_first, exact_first + exact_count)

@@ -2,7 +2,7 @@
 // over the submatrix's light subtree. The cut starts at the subtree's root and repeatedly
 // replaces the node with the largest error bound (its upper bound with visibility 1) by its two
 // children, until every node's bound is below params.error times the cut's estimate or the cut
-// holds params.max_cut nodes. With kShadingExact the cut is a run of leaves instead (--exact,
+// holds params.max_cut nodes (a capped cut, counted with the bound it was left with). With kShadingExact the cut is a run of leaves instead (--exact,
 // processed in passes of max_cut leaves). Writes the cut's references, none occluded yet;
 // visibility and integration follow in the other kernels. params.max_cut is this pass's
 // capacity: the light block's leaf count where that is below the view's max cut size, since a
@@ -53,6 +53,17 @@ void main() {
     }
     for (uint k = 0u; k < n; ++k) StoreCutEntry(base + k, refs[k]);
     CountWork(kWorkCutRefinements, n - 1u);
+    // A cut that reached the capacity with a node still above the criterion: the cap, not
+    // --error, ended it; its error bound is that node's relative to the cut's estimate.
+    if (n == params.max_cut) {
+      float worst_bound = 0.0;
+      for (uint k = 0u; k < n; ++k) worst_bound = max(worst_bound, bound[k]);
+      if (worst_bound > params.error * total) {
+        CountWork(kWorkCappedCuts, 1u);
+        float relative = total > 0.0 ? min(worst_bound / total, 3.0e38) : 3.0e38;
+        atomicMax(work_counters[2u * kWorkMaxCappedBound], floatBitsToUint(relative));
+      }
+    }
   }
   for (uint k = n; k < params.max_cut; ++k) StoreCutEntry(base + k, kNoLight);
 }

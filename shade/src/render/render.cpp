@@ -164,7 +164,13 @@ detail::RenderStats CollectStats(const RenderOptions& o, const PreparedView& p, 
              std::accumulate(states.begin(), states.end(), std::uint64_t{0}),
              o.cut_state};
   const double mean_cut_size = totals.cuts > 0 ? totals.cut_size_sum / totals.cuts : 0.0;
-  s.lightcuts = {o.exact ? 0.0 : o.error, o.exact, p.max_cut, mean_cut_size};
+  s.lightcuts.error = o.exact ? 0.0 : o.error;
+  s.lightcuts.exact = o.exact;
+  s.lightcuts.max_cut_size = p.max_cut;
+  s.lightcuts.mean_cut_size = mean_cut_size;
+  s.lightcuts.capped_cuts = shaded.work.capped_cuts;
+  s.lightcuts.cuts = std::uint64_t(totals.cuts);
+  s.lightcuts.max_capped_bound = shaded.work.max_capped_bound;
   s.shadow_rays = std::uint64_t(totals.shadow_rays);
   s.clamping = {shaded.min_distance, totals.clamped_luminance, totals.luminance};
   s.effects = p.effects.report;

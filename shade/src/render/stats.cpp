@@ -75,10 +75,15 @@ nlohmann::json StatsJson(const RenderStats& s) {
                 {"scheduled_vertices", s.graph.scheduled_vertices},
                 {"state_bytes", s.graph.state_bytes},
                 {"cut_state", CutStateName(s.graph.cut_state)}};
-  j["lightcuts"] = {{"error", s.lightcuts.error},
-                    {"exact", s.lightcuts.exact},
-                    {"max_cut_size", s.lightcuts.max_cut_size},
-                    {"mean_cut_size", s.lightcuts.mean_cut_size}};
+  const auto& lc = s.lightcuts;
+  j["lightcuts"] = {
+      {"error", lc.error},
+      {"exact", lc.exact},
+      {"max_cut_size", lc.max_cut_size},
+      {"mean_cut_size", lc.mean_cut_size},
+      {"capped_cuts", lc.capped_cuts},
+      {"capped_fraction", lc.cuts ? double(lc.capped_cuts) / double(lc.cuts) : 0.0},
+      {"max_capped_bound", lc.capped_cuts ? nlohmann::json(lc.max_capped_bound) : nlohmann::json()}};
   j["rays"] = {{"shadow", s.shadow_rays}};
   j["work"] = {{"cut_refinements", s.work.cut_refinements},
                {"visibility_tests", s.work.visibility_tests},

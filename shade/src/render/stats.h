@@ -64,6 +64,10 @@ struct RenderStats {
     bool exact = false;
     std::uint32_t max_cut_size = 0;
     double mean_cut_size = 0;
+    // Cuts (a sample's in one pass) that max_cut_size ended with a node still above the error
+    // criterion, out of `cuts`; the largest error bound one kept, relative to its estimate.
+    std::uint64_t capped_cuts = 0, cuts = 0;
+    float max_capped_bound = 0;
   } lightcuts;
   std::uint64_t shadow_rays = 0;
   // The geometry term bound (d² clamped from below) and the luminance it removed and kept;

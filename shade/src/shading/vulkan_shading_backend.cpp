@@ -390,6 +390,8 @@ WorkCounts VulkanShadingBackend::ReadWorkCounts() {
   w.chunk_traversals = sum(layout::kWorkChunkTraversals);
   w.bvh_nodes_visited = sum(layout::kWorkBvhNodes);
   w.triangles_tested = sum(layout::kWorkTriangles);
+  w.capped_cuts = sum(layout::kWorkCappedCuts);
+  std::memcpy(&w.max_capped_bound, &words[2 * layout::kWorkMaxCappedBound], 4);
   return w;
 }
 

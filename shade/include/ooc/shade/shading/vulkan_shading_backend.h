@@ -91,6 +91,8 @@ struct WorkCounts {
   std::uint64_t chunk_traversals = 0;   // (segment, chunk) pairs whose chunk box the segment crosses
   std::uint64_t bvh_nodes_visited = 0;  // BVH nodes fetched
   std::uint64_t triangles_tested = 0;   // ray/triangle tests
+  std::uint64_t capped_cuts = 0;        // lightcuts the capacity ended before --error did
+  float max_capped_bound = 0;           // the largest relative error bound a capped cut kept
 };
 
 class VulkanShadingBackend final : public ShadingBackend {
