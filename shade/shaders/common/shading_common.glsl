@@ -1,7 +1,7 @@
 // The descriptor set shared by SAMPLELIGHTCUTS, the cut's VISIBILITYTEST and INTEGRATE (one
 // pipeline layout for the three per-submatrix kernels), and the receiver of a sample.
-//   0 samples (the view's, resident for the whole render)   1 materials  (both texel buffers)
-//   2 light block words (texel buffer)                                    3 the cuts (the submatrix's state:
+//   0 samples (the view's, resident for the whole render)   1 materials
+//   2 light block words (0-2 texel buffers)                 3 the cuts (the submatrix's state:
 //     max_cut entries per sample, 32- or 16-bit            4 per-sample accumulators
 //     (shading_layout.glsl), occluded ones marked)
 //   5, 6, 7 the mesh block's BVH nodes, refs, triangles     8 the mesh block's chunk records

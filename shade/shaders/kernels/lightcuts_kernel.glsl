@@ -2,12 +2,13 @@
 // over the submatrix's light subtree. The cut starts at the subtree's root and repeatedly
 // replaces the node with the largest error bound (its upper bound with visibility 1) by its two
 // children, until every node's bound is below params.error times the cut's estimate or the cut
-// holds params.max_cut nodes (a capped cut, counted with the bound it was left with). With kShadingExact the cut is a run of leaves instead (--exact,
-// processed in passes of max_cut leaves). Writes the cut's references, none occluded yet;
-// visibility and integration follow in the other kernels. params.max_cut is this pass's
-// capacity: the light block's leaf count where that is below the view's max cut size, since a
-// cut never holds more nodes than its tree has leaves. With kShadingCutBits it runs at every
-// vertex of the submatrix, into the shared scratch, and clears the flags at the first.
+// holds params.max_cut nodes (a capped cut, counted with the bound it was left with). With
+// kShadingExact the cut is a run of leaves instead (--exact, processed in passes of max_cut
+// leaves). Writes the cut's references, none occluded yet; visibility and integration follow in
+// the other kernels. params.max_cut is this pass's capacity: the light block's leaf count where
+// that is below the view's max cut size, since a cut never holds more nodes than its tree has
+// leaves. With kShadingCutBits it runs at every vertex of the submatrix, into the shared scratch,
+// and clears the flags at the first.
 #include "shading_common.glsl"
 
 layout(local_size_x = kShadingLocalSize) in;

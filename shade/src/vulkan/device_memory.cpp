@@ -216,9 +216,10 @@ BufferView::BufferView(const VulkanContext& context, const Buffer& buffer, VkFor
   const VkDeviceSize texels = buffer.size() / texel_bytes;
   const std::uint32_t limit = context.properties().limits.maxTexelBufferElements;
   if (texels > limit)
-    ThrowResourceLimit(buffer.name() + ": " + std::to_string(texels) + " texels exceed the device's " +
-                       "maxTexelBufferElements of " + std::to_string(limit) +
-                       " (prep with a smaller --block-bytes)");
+    ThrowResourceLimit(
+        buffer.name() + ": " + std::to_string(texels) + " texels exceed the device's " +
+        "maxTexelBufferElements of " + std::to_string(limit) +
+        " (prep with smaller blocks, --block-bytes, or a smaller view, --resolution and --spp)");
   VkBufferViewCreateInfo info{VK_STRUCTURE_TYPE_BUFFER_VIEW_CREATE_INFO};
   info.buffer = buffer.handle();
   info.format = format;
