@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""What accuracy costs in time: error against time over --error, --vpls and --exact.
+"""What accuracy costs in time: error against time over --error, --vpls, --spp and --exact.
 
 For each scene: sweeps the lightcut threshold --error, the VPL count --vpls and --exact, timing
 ooc-prep (prep_s) and ooc-shade render (shade_s), and measures each image against
@@ -7,8 +7,11 @@ ooc-prep (prep_s) and ooc-shade render (shade_s), and measures each image agains
   (b) the path-traced reference (the total error: VPL noise, clamping bias, lightcut error),
 with the metrics of ../shared/scenes/README.md (`ooc-shade compare TEST REF --json`). Mitsuba
 3's path tracer renders the same scene on the same machine in the same run (an spp sweep) as
-the peer's curve. Writes OUT/accuracy.csv and OUT/accuracy.png (error against time, log-log, one
-curve per knob and scene).
+the peer's curve. ooc's own curve ("rule") follows one rule a user can apply to any scene: prep
+with --spp RULE_SPP --adaptive-spp, render with --error RULE_ERROR, and raise --vpls for a lower
+error. For each of Mitsuba's errors at 16, 64 and 256 spp it prints the least time the rule needs
+to reach it (prep + shade, and shade alone) and the ratio to Mitsuba's time. Writes
+OUT/accuracy.csv and OUT/accuracy.png (error against time, log-log, one curve per knob and scene).
 
 Scenes: ../shared/scenes/cornell-box (max_depth 3 reference, --bounces 1),
 ../shared/scenes/cornell-box-measured (max_depth 2 reference, --bounces 0) and bunny-box, the
@@ -200,11 +203,15 @@ def main():
     ap.add_argument("--exact-max", type=int, default=10000, help="largest VPL count rendered with --exact")
     ap.add_argument("--spp", default="1,4,16,64,256")
     ap.add_argument("--ref-spp", type=int, default=2048, help="Mitsuba reference spp for bunny-box")
+    ap.add_argument("--rule-vpls", default="1000,3000,10000,30000,100000", help="the rule's VPL counts")
+    ap.add_argument("--rule-spp", type=int, default=16, help="the rule's --spp (with --adaptive-spp)")
+    ap.add_argument("--rule-error", type=float, default=0.1, help="the rule's --error")
     ap.add_argument("--variant", default="llvm_ad_rgb")
     ap.add_argument("--quick", action="store_true", help="a smoke run: few settings")
     a = ap.parse_args()
     if a.quick:
         a.vpls, a.errors, a.spp, a.ref_spp, a.sweep_vpls, a.exact_max = "1000,3000", "0.1,0.01", "1,4", 64, 1000, 1000
+        a.rule_vpls = "1000,3000"
     if a.variant.startswith("llvm") and "DRJIT_LIBLLVM_PATH" not in os.environ and os.path.exists(LLVM):
         os.environ["DRJIT_LIBLLVM_PATH"] = LLVM
     import mitsuba as mi
@@ -249,15 +256,27 @@ def main():
             out = os.path.join(work, f"{name}_mi_{spp}.exr")
             secs = mitsuba_render(mi, d, spp, 1, out)
             add(name, "mitsuba", f"{spp}spp", 0, "", 0.0, secs, None, compare(build, out, ref))
-        # ooc: prep per VPL count, then --exact (up to --exact-max) and the --error values.
+        def prep(arch, n, extra=()):
+            o, c = cam["origin"], cam["target"]
+            _, secs = run([os.path.join(build, "ooc-prep"), "build", sc["obj"], "-o", arch,
+                           "--eye", ",".join(map(str, o)), "--target", ",".join(map(str, c)),
+                           "--up", ",".join(map(str, cam["up"])), "--fov", str(cam["fov"]),
+                           "--fov-axis", cam["axis"], "--resolution", f"{a.res}x{a.res}",
+                           "--vpls", str(n), "--bounces", str(bounces), *extra])
+            return secs
+
+        # The rule: antialiased adaptive samples, a coarse lightcut threshold, more VPLs for less error.
+        for n in [int(x) for x in a.rule_vpls.split(",") if x]:
+            arch = os.path.join(work, f"{name}_rule_{n}.ooc")
+            prep_s = prep(arch, n, ("--spp", str(a.rule_spp), "--adaptive-spp"))
+            out = os.path.join(work, f"{name}_rule_{n}.exr")
+            _, shade_s = run([os.path.join(build, "ooc-shade"), "render", arch, "-o", out, "--error", str(a.rule_error)])
+            add(name, "rule", f"{n}", n, a.rule_error, prep_s, shade_s, None, compare(build, out, ref))
+        # ooc at one sample per pixel centre: prep per VPL count, then --exact (up to --exact-max)
+        # and the --error values.
         for n in vpl_counts:
             arch = os.path.join(work, f"{name}_{n}.ooc")
-            o, c = cam["origin"], cam["target"]
-            _, prep_s = run([os.path.join(build, "ooc-prep"), "build", sc["obj"], "-o", arch,
-                             "--eye", ",".join(map(str, o)), "--target", ",".join(map(str, c)),
-                             "--up", ",".join(map(str, cam["up"])), "--fov", str(cam["fov"]),
-                             "--fov-axis", cam["axis"], "--resolution", f"{a.res}x{a.res}",
-                             "--vpls", str(n), "--bounces", str(bounces)])
+            prep_s = prep(arch, n)
             exact = None
             if n <= a.exact_max:
                 exact = os.path.join(work, f"{name}_{n}_exact.exr")
@@ -279,7 +298,35 @@ def main():
         w.writeheader()
         w.writerows(rows)
     log(f"wrote {csv_path} ({len(rows)} rows, {time.perf_counter() - t_start:.0f} s)")
+    equal_error_table(rows, a)
     plot(rows, os.path.join(a.out, "accuracy.png"), a)
+
+
+def equal_error_table(rows, a):
+    """For Mitsuba's relMSE at 16, 64 and 256 spp: the rule's fastest setting at or below it."""
+    print("| scene | Mitsuba | its relMSE | its s | rule setting | relMSE | bias | prep + shade s | shade s | "
+          "ratio (prep + shade) | ratio (shade) |")
+    print("|---|---|---:|---:|---|---:|---:|---:|---:|---:|---:|")
+    for name in dict.fromkeys(r["scene"] for r in rows):
+        rule = [r for r in rows if r["scene"] == name and r["knob"] == "rule"]
+        for spp in (16, 64, 256):
+            mi_row = next((r for r in rows if r["scene"] == name and r["knob"] == "mitsuba"
+                           and r["setting"] == f"{spp}spp"), None)
+            if mi_row is None:
+                continue
+            target = mi_row["ref_relmse"]
+            ok = sorted((r for r in rule if r["ref_relmse"] <= target), key=lambda r: r["time_s"])
+            if ok:
+                r = ok[0]
+                print(f"| {name} | {spp} spp | {target:.2g} | {mi_row['time_s']:.2f} | --vpls {r['vpls']} | "
+                      f"{r['ref_relmse']:.2g} | {100 * r['ref_mean_rel_bias']:+.2f}% | {r['time_s']:.2f} | "
+                      f"{r['shade_s']:.2f} | {r['time_s'] / mi_row['time_s']:.2f} | "
+                      f"{r['shade_s'] / mi_row['time_s']:.2f} |")
+            else:
+                best = min(rule, key=lambda r: r["ref_relmse"]) if rule else None
+                print(f"| {name} | {spp} spp | {target:.2g} | {mi_row['time_s']:.2f} | not reached"
+                      + (f" (best: --vpls {best['vpls']}, {best['ref_relmse']:.2g})" if best else "")
+                      + " | | | | | | |")
 
 
 def plot(rows, path, a):
@@ -288,7 +335,9 @@ def plot(rows, path, a):
     import matplotlib.pyplot as plt
     names = list(dict.fromkeys(r["scene"] for r in rows))
     fig, axes = plt.subplots(1, len(names), figsize=(5.2 * len(names), 4.4), squeeze=False)
-    style = {"mitsuba": ("k", "s", "Mitsuba 3 path tracer (spp)"), "vpls": ("C0", "o", "--vpls (--error 0.01)"),
+    style = {"mitsuba": ("k", "s", "Mitsuba 3 path tracer (spp)"),
+             "rule": ("C3", "v", f"rule: --spp {a.rule_spp} --adaptive-spp --error {a.rule_error} (--vpls)"),
+             "vpls": ("C0", "o", "--vpls (--error 0.01, --spp 1)"),
              "error": ("C1", "^", f"--error (--vpls {a.sweep_vpls})"), "exact": ("C2", "D", "--exact (--vpls)")}
     for ax, name in zip(axes[0], names):
         for knob, (color, marker, label) in style.items():

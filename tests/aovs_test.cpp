@@ -206,6 +206,84 @@ TEST_F(AovTest, GlossyVariantSplitsToo) {
   ExpectCeilingIndirectOnlyFloorDirect(archive, l);
 }
 
+// The error_bound layer bounds each pixel's lightcut error: |luminance - its --exact luminance|
+// (the same VPLs) is at most the layer's value, up to float rounding (1e-4 relative), on every
+// pixel, at a coarse --error (0.2, so the bounds are far from zero) and the default. Scenes: the
+// Cornell box with one bounce, its glossy variant, and ../shared's measured Cornell box (skipped
+// where absent), 1500 VPLs each so --exact stays cheap.
+struct ErrorBoundCase {
+  const char* name;
+  bool glossy = false, measured = false;
+};
+class ErrorBoundTest : public AovTest, public ::testing::WithParamInterface<ErrorBoundCase> {};
+
+TEST_P(ErrorBoundTest, DifferenceToExactIsBelowTheBoundOnEveryPixel) {
+  const ErrorBoundCase& c = GetParam();
+  fs::path archive;
+  if (c.measured) {
+    const fs::path scene = fs::path(OOC_SHARED_DIR) / "scenes/cornell-box-measured/scene.obj";
+    if (!fs::exists(scene)) GTEST_SKIP() << scene << " is absent";
+    archive = *dir_ / c.name / (std::string(c.name) + ".ooc");
+    fs::create_directories(archive.parent_path());
+    prep::BuildOptions o = ooc::testing::CornellOptions(scene, archive, kSize, 1500, 0);
+    o.camera.eye = glm::vec3(278, 273, -800);
+    o.camera.target = glm::vec3(278, 273, -799);
+    o.camera.fov_axis = prep::FovAxis::kY;
+    prep::Build(o);
+  } else {
+    archive = c.glossy
+                  ? Prep("glossy_small", 1, ooc::testing::WriteGlossyCornellBox(*dir_ / "glossy_scene"), 1500)
+                  : Prep("b1_small", 1, kCornellBox(), 1500);
+  }
+  const std::string base = std::string("bound_") + c.name;
+  const nlohmann::json exact_stats = Render(archive, base + "_exact", /*exact=*/true);
+  const std::string exact_path = (*dir_ / (base + "_exact.exr")).string();
+  const std::vector<float> exact = shade::ReadExr(exact_path).rgb;
+  for (float v : shade::ReadExrChannel(exact_path, "error_bound"))
+    ASSERT_EQ(v, 0.0f) << "--exact has no error";
+  auto luminance = [](const std::vector<float>& rgb, std::size_t p) {
+    return 0.2126 * rgb[3 * p] + 0.7152 * rgb[3 * p + 1] + 0.0722 * rgb[3 * p + 2];
+  };
+  for (const double error : {0.2, 0.01}) {
+    shade::RenderOptions o;
+    o.archive = archive;
+    o.output = *dir_ / (base + "_cuts.exr");
+    o.aovs = true;
+    o.error = float(error);
+    const nlohmann::json stats = shade::Render(o);
+    const std::vector<float> cuts = shade::ReadExr(o.output.string()).rgb;
+    const std::vector<float> bound = shade::ReadExrChannel(o.output.string(), "error_bound");
+    std::vector<float> emission[3];
+    for (int k = 0; k < 3; ++k)
+      emission[k] = shade::ReadExrChannel(o.output.string(), std::string("emission.") + "RGB"[k]);
+    double bound_sum = 0, lum_sum = 0, worst = 0, diff_sum = 0;
+    for (std::size_t p = 0; p < kPixels; ++p) {
+      const double le = luminance(exact, p), diff = std::fabs(luminance(cuts, p) - le);
+      ASSERT_LE(diff, bound[p] + 1e-4 * le + 1e-7)
+          << c.name << " --error " << error << ": pixel " << p << " exact " << le << " bound " << bound[p];
+      bound_sum += bound[p];
+      // The stats' fraction is over the shaded luminance: the image less the emitters seen.
+      lum_sum +=
+          luminance(cuts, p) - (0.2126 * emission[0][p] + 0.7152 * emission[1][p] + 0.0722 * emission[2][p]);
+      diff_sum += diff;
+      if (bound[p] > 0) worst = std::max(worst, diff / bound[p]);
+    }
+    std::printf("%s --error %.2f: mean |lightcut - exact| %.3g, mean bound %.3g, worst ratio %.3f\n", c.name,
+                error, diff_sum / kPixels, bound_sum / kPixels, worst);
+    EXPECT_GT(diff_sum, 0.0) << "the lightcut differs from --exact somewhere";
+    EXPECT_GT(bound_sum, diff_sum) << "the bound is not trivially met";
+    ASSERT_TRUE(stats["lightcuts"]["error_bound_fraction"].is_number());
+    EXPECT_NEAR(stats["lightcuts"]["error_bound_fraction"].get<double>(), bound_sum / lum_sum,
+                1e-3 * bound_sum / lum_sum);
+  }
+  EXPECT_TRUE(exact_stats["lightcuts"]["error_bound_fraction"].get<double>() == 0.0);
+}
+
+INSTANTIATE_TEST_SUITE_P(Scenes, ErrorBoundTest,
+                         ::testing::Values(ErrorBoundCase{"cornell"}, ErrorBoundCase{"glossy", true},
+                                           ErrorBoundCase{"measured", false, true}),
+                         [](const auto& info) { return std::string(info.param.name); });
+
 // An archive whose light blocks carry no leaf_bounce (as before format 1.2) renders the same
 // image, with cut_size but no direct / indirect / emission layers.
 TEST_F(AovTest, ArchiveWithoutBouncesRendersTheSameImageWithoutSplitLayers) {

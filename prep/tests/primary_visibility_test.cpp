@@ -4,6 +4,7 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <glm/geometric.hpp>
 #include <random>
 
@@ -28,7 +29,7 @@ TEST(PrimaryVisibility, ChunkedSbvhTraceMatchesBruteForce) {
   cam.eye = {0.3f, 0.2f, 4.0f};
   cam.target = {0, 0, 0};
   cam.fov_deg = 40;
-  PrimaryVisibility chunked(cam, 40, 30, 1, 1);
+  PrimaryVisibility chunked(cam, 40, 30, {});
   EmbreeDevice device;
   // Three chunks of 200 triangles, each with its own SBVH, traced in turn.
   for (int c = 0; c < 3; ++c) {
@@ -85,6 +86,78 @@ TEST(PrimaryVisibility, ChunkedSbvhTraceMatchesBruteForce) {
   EXPECT_EQ(samples.size(), expected_hits);
   EXPECT_EQ(agree, expected_hits);
 }
+
+// A square in front of a backdrop, its edges 0.3 pixel into their pixels, seen by a 32 × 32 view.
+// Every pixel the square's outline crosses (the 60 of a 16 × 16 ring) keeps its 16 stratified
+// samples, every other pixel one centre sample of weight 1, and the square's box-filtered
+// coverage is its projected area, which one centre sample per pixel misses by 17 pixels.
+class AdaptiveSpp : public testing::TestWithParam<std::uint32_t> {};
+
+TEST_P(AdaptiveSpp, RefinesExactlyThePixelsTheOutlineCrosses) {
+  const std::uint32_t square_material = GetParam();  // 0: the backdrop's, found by depth alone
+  constexpr std::uint32_t kRes = 32;
+  constexpr float kHalfWidthPixels = 7.3f, kDepth = 3.5f;
+  Camera cam;
+  cam.eye = {0, 0, 4};
+  cam.target = {0, 0, 0};
+  cam.fov_deg = 40;
+  const float t = std::tan(0.5f * 40.0f * 3.14159265f / 180.0f);
+  const float s = kHalfWidthPixels / (0.5f * kRes) * kDepth * t;  // world half-size at z = 0.5
+  Scene scene;
+  for (int m = 0; m < 2; ++m)
+    scene.materials.push_back(layout::Material{{0.5f, 0.5f, 0.5f}, 1.0f, {0, 0, 0}, 0, {0, 0, 0}, 0});
+  auto quad = [&](float h, float z, std::uint32_t material) {
+    const glm::vec3 a(-h, -h, z), b(h, -h, z), c(h, h, z), d(-h, h, z);
+    scene.triangles.push_back({{a, b, c}, material, {}});
+    scene.triangles.push_back({{a, c, d}, material, {}});
+  };
+  quad(10.0f, 0.0f, 0);
+  quad(s, 0.5f, square_material);
+  std::vector<layout::Triangle> tris;
+  for (std::uint32_t i = 0; i < scene.triangles.size(); ++i) {
+    layout::Triangle tri{};
+    for (int k = 0; k < 3; ++k) {
+      tri.v0[k] = scene.triangles[i].p[0][k];
+      tri.v1[k] = scene.triangles[i].p[1][k];
+      tri.v2[k] = scene.triangles[i].p[2][k];
+    }
+    tri.prim_id = i;
+    tris.push_back(tri);
+  }
+  EmbreeDevice device;
+  const GeometryChunk chunk = ConstructSbvh(device.get(), tris);
+  auto coverage = [&](const PixelSampling& sampling, PrimaryStats& st, std::vector<int>& per_pixel) {
+    PrimaryVisibility pv(cam, kRes, kRes, sampling);
+    pv.TraceChunk(chunk);
+    const auto samples = pv.Samples(scene, &st);
+    std::vector<double> weight(kRes * kRes, 0.0);
+    per_pixel.assign(kRes * kRes, 0);
+    double area = 0;
+    for (const auto& smp : samples) {
+      weight[smp.pixel] += smp.weight;
+      ++per_pixel[smp.pixel];
+      if (smp.position[2] > 0.25f) area += smp.weight;
+    }
+    for (std::uint32_t p = 0; p < kRes * kRes; ++p) EXPECT_NEAR(weight[p], 1.0, 1e-6) << "pixel " << p;
+    return area;
+  };
+  PrimaryStats centre_stats, adaptive_stats;
+  std::vector<int> centre_count, adaptive_count;
+  const double exact = 4.0 * kHalfWidthPixels * kHalfWidthPixels;  // 213.16 pixels
+  const double centre = coverage({1, false, 1}, centre_stats, centre_count);
+  const double adaptive = coverage({16, true, 1}, adaptive_stats, adaptive_count);
+  EXPECT_EQ(centre, 196.0);  // the 14 × 14 pixel centres inside
+  EXPECT_NEAR(adaptive, exact, 1.5);
+  EXPECT_EQ(adaptive_stats.rays, 17u * kRes * kRes);
+  EXPECT_EQ(adaptive_stats.refined_pixels, 60u);
+  for (std::uint32_t y = 0; y < kRes; ++y)
+    for (std::uint32_t x = 0; x < kRes; ++x) {
+      const bool ring = x >= 8 && x <= 23 && y >= 8 && y <= 23 && (x == 8 || x == 23 || y == 8 || y == 23);
+      EXPECT_EQ(adaptive_count[y * kRes + x], ring ? 16 : 1) << x << "," << y;
+    }
+}
+
+INSTANTIATE_TEST_SUITE_P(ByMaterialOrDepth, AdaptiveSpp, testing::Values(1u, 0u));
 
 }  // namespace
 }  // namespace ooc::prep

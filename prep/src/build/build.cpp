@@ -51,7 +51,7 @@ void CheckOptions(const BuildOptions& o) {
   if (o.view.empty() || o.view.find_first_of("/\\ \t") != std::string::npos)
     ThrowBadArguments("--view: '" + o.view + "' must be a non-empty name without slashes or spaces");
   if (o.spp == 0) ThrowBadArguments("--spp must be at least 1");
-  if (std::uint64_t(o.width) * o.height * o.spp >= (1ull << 32))
+  if (std::uint64_t(o.width) * o.height * (o.spp + (o.adaptive_spp ? 1 : 0)) >= (1ull << 32))
     ThrowResourceLimit("--resolution × --spp gives 2^32 or more samples; lower one of them");
   if (o.block_bytes == 0) ThrowBadArguments("--block-bytes must be positive");
   if (o.device_budget == 0) ThrowBadArguments("--device-budget must be positive");
@@ -130,6 +130,7 @@ void AddSummary(const BuildOptions& o, const ImportStageResult& input, const Geo
   summary["effects"] = effects;
   summary["view"]["primary_rays"] = view.primary.rays;
   summary["view"]["emitter_hits"] = view.primary.emitter_hits;
+  if (o.adaptive_spp) summary["view"]["refined_pixels"] = view.primary.refined_pixels;
   const PartitionStats& partition = view.partition.stats;
   summary["partition"] = {{"pairs_processed", partition.pairs_processed},
                           {"batches", partition.batches},
@@ -156,7 +157,7 @@ nlohmann::json Build(const BuildOptions& o) {
   const std::vector<layout::Material>& materials = input.scene.materials;
   writer.AddChunk(ChunkKind::kMaterials, 0, EncodeMaterials(materials), materials.size());
   // The view's primary rays are traced during the geometry stage, chunk by chunk.
-  PrimaryVisibility primary_visibility(input.camera, o.width, o.height, o.spp, o.seed);
+  PrimaryVisibility primary_visibility(input.camera, o.width, o.height, {o.spp, o.adaptive_spp, o.seed});
 
   timer.Step("geometry");
   GeometryArchiveResult geometry = GeometryStage(o, input.scene, temp.path(), primary_visibility, writer);

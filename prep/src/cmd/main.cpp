@@ -30,7 +30,11 @@ int main(int argc, char** argv) {
   auto* fov_opt = build->add_option("--fov", fov, "Full field of view in degrees along --fov-axis");
   build->add_option("--fov-axis", fov_axis, "x | y | smaller (default smaller)");
   build->add_option("--resolution", resolution, "Image size WxH (default 256x256)");
-  build->add_option("--spp", o.spp, "Surface samples per pixel (default 1)")->check(CLI::PositiveNumber);
+  build->add_option("--spp", o.spp, "Surface samples per pixel, stratified and jittered (default 1)")
+      ->check(CLI::PositiveNumber);
+  build->add_flag("--adaptive-spp", o.adaptive_spp,
+                  "--spp samples only in pixels whose surface varies (edges, silhouettes, creases); "
+                  "one at the centre elsewhere");
   build->add_option("--vpls", o.vpls, "Number of VPLs in total (default 100000)")->check(CLI::PositiveNumber);
   build->add_option("--bounces", o.bounces, "Indirect bounces K; 0 = direct light only (default 1)");
   build->add_option("--seed", o.seed, "Random seed (default 1)");

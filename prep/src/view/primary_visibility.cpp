@@ -40,26 +40,29 @@ glm::vec3 CameraRayDirection(const Camera& c, std::uint32_t width, std::uint32_t
 }
 
 PrimaryVisibility::PrimaryVisibility(const Camera& camera, std::uint32_t width, std::uint32_t height,
-                                     std::uint32_t spp, std::uint64_t seed)
-    : eye_(camera.eye), spp_(spp) {
-  // Stratify spp over a g × g grid (g = ceil(sqrt(spp))), one jittered sample per stratum.
+                                     const PixelSampling& sampling)
+    : eye_(camera.eye), adaptive_(sampling.adaptive && sampling.spp > 1) {
+  const std::uint32_t spp = sampling.spp;
+  // Stratify spp over a g × g grid (g = ceil(sqrt(spp))), one jittered sample per stratum; the
+  // adaptive mode's centre ray comes first.
   const std::uint32_t grid = std::uint32_t(std::ceil(std::sqrt(double(spp))));
-  const std::size_t n = std::size_t(width) * height * spp;
+  rays_per_pixel_ = spp + (adaptive_ ? 1 : 0);
+  const std::size_t n = std::size_t(width) * height * rays_per_pixel_;
   dirs_.reserve(n);
   pixels_.reserve(n);
   for (std::uint32_t py = 0; py < height; ++py)
     for (std::uint32_t px = 0; px < width; ++px) {
       const std::uint32_t pixel = py * width + px;
-      for (std::uint32_t s = 0; s < spp; ++s) {
-        float u = 0.5f, v = 0.5f;
-        if (spp > 1) {
-          u = (float(s % grid) + Hash01(seed, pixel, 2 * s)) / float(grid);
-          v = (float(s / grid % grid) + Hash01(seed, pixel, 2 * s + 1)) / float(grid);
-        }
+      auto add = [&](float u, float v) {
         dirs_.push_back(
             glm::normalize(CameraRayDirection(camera, width, height, float(px) + u, float(py) + v)));
         pixels_.push_back(pixel);
-      }
+      };
+      if (spp == 1 || adaptive_) add(0.5f, 0.5f);
+      if (spp == 1) continue;
+      for (std::uint32_t s = 0; s < spp; ++s)
+        add((float(s % grid) + Hash01(sampling.seed, pixel, 2 * s)) / float(grid),
+            (float(s / grid % grid) + Hash01(sampling.seed, pixel, 2 * s + 1)) / float(grid));
     }
   hits_.resize(n);
 }
@@ -69,14 +72,47 @@ void PrimaryVisibility::TraceChunk(const GeometryChunk& chunk) {
   if (TraceChunkClosestHits(chunk, eye, dirs_, hits_)) ++chunks_traced_;
 }
 
+bool PrimaryVisibility::PixelIsUniform(const Scene& scene, std::size_t first, std::size_t count) const {
+  const ClosestHit& h0 = hits_[first];
+  bool same_prim = true;
+  for (std::size_t r = first + 1; r < first + count; ++r) {
+    if (hits_[r].hit() != h0.hit()) return false;
+    same_prim = same_prim && hits_[r].prim == h0.prim;
+  }
+  if (!h0.hit() || same_prim) return true;  // all miss, or one triangle (the eye sees one side)
+  // Different triangles: compare what they are (a streamed scene reads each from its file).
+  auto frame = [&](std::size_t r, glm::vec3& p, glm::vec3& ng, std::uint32_t& material) {
+    const SceneTriangle tri = scene.triangle(hits_[r].prim);
+    ng = glm::normalize(glm::cross(tri.p[1] - tri.p[0], tri.p[2] - tri.p[0]));
+    p = eye_ + hits_[r].t * dirs_[r];
+    material = tri.material;
+    if (glm::dot(ng, dirs_[r]) > 0.0f) {
+      ng = -ng;
+      material |= layout::kSampleBackFace;
+    }
+  };
+  glm::vec3 p0, n0;
+  std::uint32_t m0;
+  frame(first, p0, n0, m0);
+  const float tolerance = 0.01f * h0.t;
+  for (std::size_t r = first + 1; r < first + count; ++r) {
+    if (hits_[r].prim == h0.prim) continue;
+    glm::vec3 p, n;
+    std::uint32_t m;
+    frame(r, p, n, m);
+    if (m != m0 || glm::dot(n, n0) < 0.95f || std::abs(glm::dot(p - p0, n0)) > tolerance) return false;
+  }
+  return true;
+}
+
 std::vector<layout::SurfaceSample> PrimaryVisibility::Samples(const Scene& scene, PrimaryStats* stats) const {
   std::vector<layout::SurfaceSample> samples;
   PrimaryStats st;
   st.rays = dirs_.size();
   st.chunks_traced = chunks_traced_;
-  for (std::size_t r = 0; r < dirs_.size(); ++r) {
+  auto add = [&](std::size_t r, float weight) {
     const ClosestHit& h = hits_[r];
-    if (h.prim == layout::kInvalidIndex) continue;
+    if (h.prim == layout::kInvalidIndex) return;
     // A copy: a streamed scene reads the hit triangle from its file (one pread per sample).
     const SceneTriangle tri = scene.triangle(h.prim);
     const float b1 = h.u, b2 = h.v, b0 = 1.0f - b1 - b2;
@@ -102,13 +138,24 @@ std::vector<layout::SurfaceSample> PrimaryVisibility::Samples(const Scene& scene
     }
     smp.material = material;
     smp.pixel = pixels_[r];
-    smp.weight = 1.0f / float(spp_);
+    smp.weight = weight;
     samples.push_back(smp);
     ++st.hits;
     const auto& m = scene.materials[tri.material];
     if ((m.flags & layout::kMaterialEmissive) &&
         (!(material & layout::kSampleBackFace) || (m.flags & layout::kMaterialDoubleSided)))
       ++st.emitter_hits;
+  };
+  for (std::size_t first = 0; first < dirs_.size(); first += rays_per_pixel_) {
+    if (!adaptive_) {
+      for (std::size_t r = first; r < first + rays_per_pixel_; ++r) add(r, 1.0f / float(rays_per_pixel_));
+    } else if (PixelIsUniform(scene, first, rays_per_pixel_)) {
+      add(first, 1.0f);  // the centre ray
+    } else {
+      ++st.refined_pixels;
+      const std::uint32_t spp = rays_per_pixel_ - 1;
+      for (std::size_t r = first + 1; r < first + rays_per_pixel_; ++r) add(r, 1.0f / float(spp));
+    }
   }
   if (stats) *stats = st;
   return samples;

@@ -71,6 +71,7 @@ OOC_SH_CONST(uint, kShadingExact, 1u)  // cut = leaves [exact_first, exact_first
 OOC_SH_CONST(uint, kShadingNarrowCut, 2u)  // the cut entries are 16-bit (above)
 OOC_SH_CONST(uint, kShadingCutBits, 4u)    // the state is occlusion bits, the cut is recomputed (above)
 OOC_SH_CONST(uint, kShadingFirstVisit, 8u)  // the submatrix's first vertex: SAMPLELIGHTCUTS clears the bits
+OOC_SH_CONST(uint, kShadingErrorBound, 16u)  // INTEGRATE sums each cut's error bound (SampleAccum)
 
 // Push constants shared by the per-submatrix kernels (64 B).
 struct ShadingParams {
@@ -115,7 +116,7 @@ struct SampleAccum {
   float direct[3];          // the part of radiance from bounce-0 cut entries (the direct AOV)
   float split_cuts;         // submatrices whose light block knew its VPLs' bounces (== cuts:
                             // direct is the whole split; else the archive predates format 1.2)
-  float reserved;
+  float error_bound;        // kShadingErrorBound: bounds |luminance - its --exact value| (INTEGRATE)
 };
 
 // RESOLVE push constants.

@@ -6,6 +6,10 @@
 // its estimate to `direct` too. A cluster may mix bounces; attributing it by its
 // power-proportionally chosen representative keeps the split unbiased, as the cluster estimate
 // itself is; with --exact every entry is a leaf and the split is exact.
+// With kShadingErrorBound it also bounds how far the sample's luminance can be from the one
+// --exact gives with the same VPLs: a cluster's exact luminance lies in [0, B], B its upper bound
+// with visibility 1 (ClusterUnitBound · E, which bounds every VPL in it, the representative too),
+// so it differs from the estimate c (0 if occluded) by at most max(c, B - c); leaves add nothing.
 #include "shading_common.glsl"
 
 layout(local_size_x = kShadingLocalSize) in;
@@ -18,7 +22,8 @@ void main() {
   uint base = i * params.max_cut;
   vec3 sum = vec3(0.0), direct = vec3(0.0);
   bool split = LbHasLeafBounce();
-  float removed = 0.0;
+  float removed = 0.0, bound = 0.0;
+  bool want_bound = (params.flags & kShadingErrorBound) != 0u;
   uint size = 0u, rays = 0u;
   for (uint k = 0u; k < params.max_cut; ++k) {
     uint word = CutWord(base + k);
@@ -29,9 +34,16 @@ void main() {
     float unclamped;
     uint leaf = RepresentativeLeaf(ref);
     vec3 f = LeafUnitContribution(r, leaf, params.min_distance2, y, unclamped);
+    bool occluded = (word & kCutOccludedBit) != 0u;
+    if (want_bound && (ref & kLightLeafBit) == 0u) {
+      vec3 e = RefEnergy(ref);
+      float b = Luminance(ClusterUnitBound(r, ref, params.min_distance2) * e);
+      float c = f != vec3(0.0) && !occluded ? Luminance(f * e) : 0.0;
+      bound += max(c, b - c);
+    }
     if (f == vec3(0.0)) continue;
     ++rays;
-    if ((word & kCutOccludedBit) != 0u) continue;
+    if (occluded) continue;
     vec3 c = f * RefEnergy(ref);
     sum += c;
     if (split && LeafBounce(leaf) == 0u) direct += c;
@@ -49,5 +61,6 @@ void main() {
   a.direct[1] += direct.y;
   a.direct[2] += direct.z;
   if (split) a.split_cuts += 1.0;
+  a.error_bound += bound;
   accum[s] = a;
 }

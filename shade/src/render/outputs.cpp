@@ -1,4 +1,5 @@
-// A render's images: the EXR with the --aovs layers (direct, indirect, emission, cut_size), the PNG.
+// A render's images: the EXR with the --aovs layers (direct, indirect, emission, cut_size,
+// error_bound), the PNG.
 #include "outputs.h"
 
 #include <algorithm>
@@ -33,12 +34,13 @@ std::vector<float> LightingLayers(const PreparedView& p, std::span<const layout:
   return layers;
 }
 
-// Each pixel's cut sizes, weighted by its samples' weights.
-std::vector<float> CutSizeLayer(const ViewChunk& view, std::span<const layout::SampleAccum> acc) {
-  std::vector<float> cut_aov(std::uint64_t(view.width) * view.height, 0.0f);
+// A per-sample accumulator as a layer: each pixel's samples' values, weighted by their weights.
+std::vector<float> SampleLayer(const ViewChunk& view, std::span<const layout::SampleAccum> acc,
+                               float layout::SampleAccum::*field) {
+  std::vector<float> layer(std::uint64_t(view.width) * view.height, 0.0f);
   for (std::size_t s = 0; s < acc.size(); ++s)
-    cut_aov[view.samples[s].pixel] += acc[s].cut_size_sum * view.samples[s].weight;
-  return cut_aov;
+    layer[view.samples[s].pixel] += acc[s].*field * view.samples[s].weight;
+  return layer;
 }
 
 }  // namespace
@@ -48,7 +50,7 @@ void WriteImages(const RenderOptions& o, const PreparedView& p, const ResolvedVi
   const std::uint64_t pixels = std::uint64_t(view.width) * view.height;
   const std::vector<layout::SampleAccum>& acc = resolved.accum;
   std::vector<ExrChannel> extra;
-  std::vector<float> layers, cut_aov;
+  std::vector<float> layers, cut_aov, bound_aov;
   if (o.aovs) {
     // The lighting layers need every light block's leaf_bounce (format 1.2): then split_cuts ==
     // cuts on every sample.
@@ -67,8 +69,10 @@ void WriteImages(const RenderOptions& o, const PreparedView& p, const ResolvedVi
           " has light blocks without VPL bounce numbers (written before archive format 1.2): no direct, " +
           "indirect and emission layers, only cut_size; re-run ooc-prep for them");
     }
-    cut_aov = CutSizeLayer(view, acc);
+    cut_aov = SampleLayer(view, acc, &layout::SampleAccum::cut_size_sum);
     extra.push_back({"cut_size", cut_aov});
+    bound_aov = SampleLayer(view, acc, &layout::SampleAccum::error_bound);
+    extra.push_back({"error_bound", bound_aov});
   }
   WriteExr(o.output.string(), int(view.width), int(view.height), resolved.rgb, extra);
   if (!o.png.empty()) WritePng(o.png.string(), int(view.width), int(view.height), resolved.rgb);

@@ -98,6 +98,7 @@ Shaded Shade(PreparedView& p, const RenderOptions& o, std::vector<std::uint32_t>
   setup.glossy = p.effects.glossy;
   setup.error = o.error;
   setup.min_distance2 = r.min_distance * r.min_distance;
+  setup.error_bound = o.aovs;  // the error_bound layer
   setup.visibility_per_sample = o.visibility_per_sample;
   VulkanShadingBackend backend(setup);
   backend.SetGraph(&p.travel);
@@ -171,6 +172,8 @@ detail::RenderStats CollectStats(const RenderOptions& o, const PreparedView& p, 
   s.lightcuts.capped_cuts = shaded.work.capped_cuts;
   s.lightcuts.cuts = std::uint64_t(totals.cuts);
   s.lightcuts.max_capped_bound = shaded.work.max_capped_bound;
+  if (o.aovs && totals.luminance > 0)
+    s.lightcuts.error_bound_fraction = totals.error_bound / totals.luminance;
   s.shadow_rays = std::uint64_t(totals.shadow_rays);
   s.clamping = {shaded.min_distance, totals.clamped_luminance, totals.luminance};
   s.effects = p.effects.report;

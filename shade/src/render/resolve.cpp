@@ -50,6 +50,7 @@ SampleTotals SumSamples(const ViewChunk& view, std::span<const layout::SampleAcc
     const layout::SampleAccum& a = accum[s];
     const float weight = view.samples[s].weight;
     t.clamped_luminance += a.clamped_luminance * weight;
+    t.error_bound += a.error_bound * weight;
     t.luminance += (0.2126 * a.radiance[0] + 0.7152 * a.radiance[1] + 0.0722 * a.radiance[2]) * weight;
     t.cut_size_sum += a.cut_size_sum;
     t.cuts += a.cuts;

@@ -27,6 +27,7 @@ struct SampleTotals {
   double clamped_luminance = 0;  // what the geometry-term bound removed
   double luminance = 0;          // what was kept
   double cut_size_sum = 0, cuts = 0, shadow_rays = 0;
+  double error_bound = 0;  // the samples' lightcut error bounds (with --aovs)
 };
 SampleTotals SumSamples(const ViewChunk& view, std::span<const layout::SampleAccum> accum);
 

@@ -83,7 +83,9 @@ nlohmann::json StatsJson(const RenderStats& s) {
       {"mean_cut_size", lc.mean_cut_size},
       {"capped_cuts", lc.capped_cuts},
       {"capped_fraction", lc.cuts ? double(lc.capped_cuts) / double(lc.cuts) : 0.0},
-      {"max_capped_bound", lc.capped_cuts ? nlohmann::json(lc.max_capped_bound) : nlohmann::json()}};
+      {"max_capped_bound", lc.capped_cuts ? nlohmann::json(lc.max_capped_bound) : nlohmann::json()},
+      {"error_bound_fraction",
+       lc.error_bound_fraction ? nlohmann::json(*lc.error_bound_fraction) : nlohmann::json()}};
   j["rays"] = {{"shadow", s.shadow_rays}};
   j["work"] = {{"cut_refinements", s.work.cut_refinements},
                {"visibility_tests", s.work.visibility_tests},

@@ -5,6 +5,7 @@
 #include <filesystem>
 #include <map>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <string>
 
 #include "ooc/shade/core/cut_state.h"
@@ -68,6 +69,9 @@ struct RenderStats {
     // criterion, out of `cuts`; the largest error bound one kept, relative to its estimate.
     std::uint64_t capped_cuts = 0, cuts = 0;
     float max_capped_bound = 0;
+    // With --aovs: the samples' lightcut error bounds (the error_bound layer) summed, over the
+    // luminance the kernels summed (the image less the emitters the camera sees).
+    std::optional<double> error_bound_fraction;
   } lightcuts;
   std::uint64_t shadow_rays = 0;
   // The geometry term bound (d² clamped from below) and the luminance it removed and kept;

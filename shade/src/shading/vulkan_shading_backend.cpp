@@ -315,7 +315,8 @@ void VulkanShadingBackend::Visit(std::uint32_t vertex, bool first, bool last) {
   p.exact_count = pass.exact_count;
   p.flags = (setup_.exact ? layout::kShadingExact : 0u) |
             (pass.cut_entry_bytes == 2 ? layout::kShadingNarrowCut : 0u) |
-            (setup_.cut_scratch ? layout::kShadingCutBits : 0u) | (first ? layout::kShadingFirstVisit : 0u);
+            (setup_.cut_scratch ? layout::kShadingCutBits : 0u) | (first ? layout::kShadingFirstVisit : 0u) |
+            (setup_.error_bound ? layout::kShadingErrorBound : 0u);
   p.error = setup_.error;
   p.min_distance2 = setup_.min_distance2;
   p.end_epsilon = 1e-4f;

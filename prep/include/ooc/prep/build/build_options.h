@@ -17,7 +17,8 @@ struct BuildOptions {
   CameraOverride camera;  // --eye/--target/--up/--fov/--fov-axis, for inputs without a camera
 
   std::uint32_t width = 256, height = 256;  // --resolution WxH
-  std::uint32_t spp = 1;                    // --spp: surface samples per pixel
+  std::uint32_t spp = 1;                    // --spp: surface samples per pixel (the most, adaptive)
+  bool adaptive_spp = false;                // --adaptive-spp: spp only where a pixel's surface varies
 
   std::uint64_t vpls = 100000;  // --vpls: VPLs in total
   std::uint32_t bounces = 1;    // --bounces K: indirect bounces (0 = direct light only)

@@ -19,8 +19,18 @@ namespace ooc::prep {
 struct PrimaryStats {
   std::uint64_t rays = 0;
   std::uint64_t hits = 0;
-  std::uint64_t emitter_hits = 0;   // samples on the front of an emitter (visible emitters)
-  std::uint64_t chunks_traced = 0;  // chunks whose box some ray entered
+  std::uint64_t emitter_hits = 0;    // samples on the front of an emitter (visible emitters)
+  std::uint64_t chunks_traced = 0;   // chunks whose box some ray entered
+  std::uint64_t refined_pixels = 0;  // adaptive: pixels that kept all their jittered samples
+};
+
+// How a view's pixels are sampled (--spp, --adaptive-spp).
+struct PixelSampling {
+  std::uint32_t spp = 1;  // samples per pixel; with `adaptive`, the most a pixel keeps
+  // Trace a centre ray and spp jittered ones per pixel; a pixel whose rays all see the same
+  // surface (PixelIsUniform) keeps only the centre sample, the others keep the spp jittered ones.
+  bool adaptive = false;
+  std::uint64_t seed = 1;
 };
 
 // The direction of the camera ray through image point (x, y), in pixels from the top-left
@@ -31,16 +41,17 @@ glm::vec3 CameraRayDirection(const Camera& camera, std::uint32_t width, std::uin
 class PrimaryVisibility {
  public:
   // spp rays per pixel: one through the centre when spp == 1, else stratified jitter from
-  // `seed` (a box pixel filter). Deterministic.
-  PrimaryVisibility(const Camera& camera, std::uint32_t width, std::uint32_t height, std::uint32_t spp,
-                    std::uint64_t seed);
+  // `seed` (a box pixel filter), plus the centre ray when adaptive. Deterministic.
+  PrimaryVisibility(const Camera& camera, std::uint32_t width, std::uint32_t height,
+                    const PixelSampling& sampling);
 
   // Closest hits of every ray against one chunk (both faces; the chunk's Triangle::prim_id
   // names the scene triangle). Call once per chunk, in any order.
   void TraceChunk(const GeometryChunk& chunk);
 
-  // One SurfaceSample per ray that hit, in pixel order. The shading normal is flipped to the
-  // side the camera sees (reflection is two-sided); kSampleBackFace marks samples on the back
+  // The SurfaceSamples of the rays a pixel keeps that hit, in pixel order, each weighted by
+  // 1 / (the rays its pixel keeps), so the resolve's weighted sum is the box filter. The shading normal is
+  // flipped to the side the camera sees (reflection is two-sided); kSampleBackFace marks samples on the back
   // of their triangle. Precondition: the chunks' prim_ids index the scene's
   // triangles (Scene::triangle; a streamed scene reads each hit triangle from its file).
   std::vector<layout::SurfaceSample> Samples(const Scene& scene, PrimaryStats* stats) const;
@@ -48,8 +59,14 @@ class PrimaryVisibility {
   std::size_t ray_count() const { return dirs_.size(); }
 
  private:
+  // Whether the rays [first, first + count) all see one surface: all miss, or all hit the same
+  // material on the same side with geometric normals within ~18° and every hit point near the
+  // plane of the first (within 1 % of its distance): no emitter edge, silhouette or crease.
+  bool PixelIsUniform(const Scene& scene, std::size_t first, std::size_t count) const;
+
   glm::vec3 eye_;
-  std::uint32_t spp_;
+  std::uint32_t rays_per_pixel_;
+  bool adaptive_;
   std::vector<glm::vec3> dirs_;        // unit directions
   std::vector<std::uint32_t> pixels_;  // per ray
   std::vector<ClosestHit> hits_;

@@ -55,6 +55,7 @@ struct ShadingSetup {
   const Buffer* cut_scratch = nullptr;
   float error = 0.01f;
   float min_distance2 = 0;
+  bool error_bound = false;  // INTEGRATE bounds each sample's lightcut error (SampleAccum::error_bound)
   // VISIBILITYTEST with one invocation per sample looping over its entries (true) or one per
   // (sample, entry) (false); nullopt: the loop on CPU devices (lavapipe), entries elsewhere.
   std::optional<bool> visibility_per_sample;
