@@ -8,8 +8,8 @@ ooc-prep (prep_s) and ooc-shade render (shade_s), and measures each image agains
 with the metrics of ../shared/scenes/README.md (`ooc-shade compare TEST REF --json`). Mitsuba
 3's path tracer renders the same scene on the same machine in the same run (an spp sweep) as
 the peer's curve. ooc's own curve ("rule") follows one rule a user can apply to any scene: prep
-with --spp RULE_SPP --adaptive-spp, render with --error RULE_ERROR, and raise --vpls for a lower
-error. For each of Mitsuba's errors at 16, 64 and 256 spp it prints the least time the rule needs
+with --spp RULE_SPP --adaptive-spp, raise --vpls N for a lower error, and render with
+--error min(1, RULE_SCALE / N) (more VPLs, finer cuts). For each of Mitsuba's errors at 16, 64 and 256 spp it prints the least time the rule needs
 to reach it (prep + shade, and shade alone) and the ratio to Mitsuba's time. Writes
 OUT/accuracy.csv and OUT/accuracy.png (error against time, log-log, one curve per knob and scene).
 
@@ -17,7 +17,9 @@ Scenes: ../shared/scenes/cornell-box (max_depth 3 reference, --bounces 1),
 ../shared/scenes/cornell-box-measured (max_depth 2 reference, --bounces 0) and bunny-box, the
 Stanford bunny (../shared/scenes/bunny-raw) in the example Cornell box written by
 bench/make_bunny_box.py --copies 1, whose reference this script path-traces with Mitsuba
-(max_depth 3, --ref-spp spp). Renders are RES x RES (default 128); the shipped 256x256
+(max_depth 3, --ref-spp spp); cornell-box-gi and cornell-box-measured-gi are the two boxes with
+full global illumination (--bounces 24 against the max_depth -1 references). Renders are RES x RES
+(default 128); the shipped 256x256
 references are reduced by 2x2 box averaging (exact for a box pixel filter).
 
 Usage: accuracy_bench.py --build BUILD_DIR [--out docs] [--res 128] [--scenes a,b,c] [--quick]
@@ -62,6 +64,13 @@ def scene_table(work, res):
         "cornell-box-measured": dict(obj=os.path.join(cbm, "scene.obj"), cam=cam_cbm, bounces=0,
                                      ref=os.path.join(cbm, "ref_md2.exr")),
         "bunny-box": dict(obj=os.path.join(bunny_dir, "scene.obj"), cam=cam_cb, bounces=1, ref=None),
+        # Full global illumination against the unbounded-depth references: --bounces high enough
+        # that the light the truncation drops is far below the bias goal (the measured box's
+        # walls have albedo 1: 8 bounces still drop about 6 %).
+        "cornell-box-gi": dict(obj=os.path.join(cb, "scene.obj"), cam=cam_cb, bounces=24, max_depth=-1,
+                               ref=os.path.join(cb, "ref_mdinf.exr")),
+        "cornell-box-measured-gi": dict(obj=os.path.join(cbm, "scene.obj"), cam=cam_cbm, bounces=24, max_depth=-1,
+                                        ref=os.path.join(cbm, "ref_mdinf.exr")),
     }
 
 
@@ -196,7 +205,8 @@ def main():
     ap.add_argument("--out", default=os.path.join(SOURCE, "docs"))
     ap.add_argument("--work", default=None, help="scratch directory (default: a temporary one)")
     ap.add_argument("--res", type=int, default=128)
-    ap.add_argument("--scenes", default="cornell-box,cornell-box-measured,bunny-box")
+    ap.add_argument("--scenes", default="cornell-box,cornell-box-measured,bunny-box,cornell-box-gi,"
+                    "cornell-box-measured-gi")
     ap.add_argument("--vpls", default="1000,3000,10000,30000,100000")
     ap.add_argument("--errors", default="0.1,0.05,0.02,0.01,0.005,0.002")
     ap.add_argument("--sweep-vpls", type=int, default=10000, help="VPL count of the --error sweep")
@@ -205,7 +215,7 @@ def main():
     ap.add_argument("--ref-spp", type=int, default=2048, help="Mitsuba reference spp for bunny-box")
     ap.add_argument("--rule-vpls", default="1000,3000,10000,30000,100000", help="the rule's VPL counts")
     ap.add_argument("--rule-spp", type=int, default=16, help="the rule's --spp (with --adaptive-spp)")
-    ap.add_argument("--rule-error", type=float, default=0.1, help="the rule's --error")
+    ap.add_argument("--rule-scale", type=float, default=1000, help="the rule's --error is min(1, this / --vpls)")
     ap.add_argument("--variant", default="llvm_ad_rgb")
     ap.add_argument("--quick", action="store_true", help="a smoke run: few settings")
     a = ap.parse_args()
@@ -241,7 +251,7 @@ def main():
         sc = scenes[name]
         log(f"{name}:")
         cam, bounces = sc["cam"], sc["bounces"]
-        max_depth = bounces + 2
+        max_depth = sc.get("max_depth", bounces + 2)
         # The reference at RES: the shipped 256² one reduced 2x2, or Mitsuba at --ref-spp.
         ref = os.path.join(work, f"{name}_ref.exr")
         if sc["ref"]:
@@ -270,8 +280,9 @@ def main():
             arch = os.path.join(work, f"{name}_rule_{n}.ooc")
             prep_s = prep(arch, n, ("--spp", str(a.rule_spp), "--adaptive-spp"))
             out = os.path.join(work, f"{name}_rule_{n}.exr")
-            _, shade_s = run([os.path.join(build, "ooc-shade"), "render", arch, "-o", out, "--error", str(a.rule_error)])
-            add(name, "rule", f"{n}", n, a.rule_error, prep_s, shade_s, None, compare(build, out, ref))
+            error = min(1.0, a.rule_scale / n)
+            _, shade_s = run([os.path.join(build, "ooc-shade"), "render", arch, "-o", out, "--error", f"{error:.4g}"])
+            add(name, "rule", f"{n}", n, round(error, 4), prep_s, shade_s, None, compare(build, out, ref))
         # ooc at one sample per pixel centre: prep per VPL count, then --exact (up to --exact-max)
         # and the --error values.
         for n in vpl_counts:
@@ -318,7 +329,7 @@ def equal_error_table(rows, a):
             ok = sorted((r for r in rule if r["ref_relmse"] <= target), key=lambda r: r["time_s"])
             if ok:
                 r = ok[0]
-                print(f"| {name} | {spp} spp | {target:.2g} | {mi_row['time_s']:.2f} | --vpls {r['vpls']} | "
+                print(f"| {name} | {spp} spp | {target:.2g} | {mi_row['time_s']:.2f} | --vpls {r['vpls']} --error {r['error']:g} | "
                       f"{r['ref_relmse']:.2g} | {100 * r['ref_mean_rel_bias']:+.2f}% | {r['time_s']:.2f} | "
                       f"{r['shade_s']:.2f} | {r['time_s'] / mi_row['time_s']:.2f} | "
                       f"{r['shade_s'] / mi_row['time_s']:.2f} |")
@@ -336,7 +347,7 @@ def plot(rows, path, a):
     names = list(dict.fromkeys(r["scene"] for r in rows))
     fig, axes = plt.subplots(1, len(names), figsize=(5.2 * len(names), 4.4), squeeze=False)
     style = {"mitsuba": ("k", "s", "Mitsuba 3 path tracer (spp)"),
-             "rule": ("C3", "v", f"rule: --spp {a.rule_spp} --adaptive-spp --error {a.rule_error} (--vpls)"),
+             "rule": ("C3", "v", f"rule: --spp {a.rule_spp} --adaptive-spp, --vpls N, --error {a.rule_scale:g}/N"),
              "vpls": ("C0", "o", "--vpls (--error 0.01, --spp 1)"),
              "error": ("C1", "^", f"--error (--vpls {a.sweep_vpls})"), "exact": ("C2", "D", "--exact (--vpls)")}
     for ax, name in zip(axes[0], names):
