@@ -26,6 +26,7 @@
 #include "cornell_test_scenes.h"
 #include "ooc/format/archive.h"
 #include "ooc/format/error.h"
+#include "ooc/format/manifest.h"
 #include "ooc/prep/build/build.h"
 #include "ooc/shade/output/image_metrics.h"
 #include "ooc/shade/output/image_output.h"
@@ -353,6 +354,43 @@ TEST_F(RenderTest, OneBounceMatchesMaxDepth3Reference) {
   const nlohmann::json stats = Render(po.output, "b1", 0);
   EXPECT_TRUE(stats["effects"]["indirect"]["simulated"].get<bool>());
   ExpectMatchesReference(Image("b1"), kSharedCornell / "ref_md3.exr", kMd3Threshold, stats);
+}
+
+// Antialiased surface samples remove the floor the 1-spp renders above sit on: at 128x128 (the
+// reference reduced 2x2, exact for its box filter), direct light with 1000 VPLs, one centre
+// sample per pixel leaves the visible emitter's edge pixels all or nothing; --spp 16
+// --adaptive-spp samples those pixels 16 times and the rest once. Measured: relMSE 3.0e-3 ->
+// 1.6e-4, mean bias +8.2 % -> +0.02 %, 15,276 -> 32,157 samples. Asserted: relMSE below 0.2x
+// the centre render's, |bias| under the 0.5 % goal, fewer than 3x its samples.
+TEST_F(RenderTest, AdaptiveAntialiasingRemovesTheEmitterEdgeFloor) {
+  if (!fs::exists(kSharedCornell / "ref_md2.exr")) GTEST_SKIP() << kSharedCornell << " is absent";
+  const shade::ExrImage full = shade::ReadExr((kSharedCornell / "ref_md2.exr").string());
+  ASSERT_EQ(full.width, 256);
+  std::vector<float> ref(128 * 128 * 3, 0.0f);
+  for (int y = 0; y < 256; ++y)
+    for (int x = 0; x < 256; ++x)
+      for (int c = 0; c < 3; ++c)
+        ref[3 * ((y / 2) * 128 + x / 2) + c] += 0.25f * full.rgb[3 * (y * 256 + x) + c];
+  shade::ImageMetrics m[2];
+  std::uint64_t samples[2];
+  for (int adaptive = 0; adaptive < 2; ++adaptive) {
+    const std::string name = adaptive ? "aa16" : "centre";
+    prep::BuildOptions po =
+        CornellOptions(kSharedCornell / "scene.obj", dir_ / (name + ".ooc"), 128, 1000, 0);
+    po.spp = adaptive ? 16 : 1;
+    po.adaptive_spp = adaptive == 1;
+    prep::Build(po);
+    Render(po.output, name, 0);
+    m[adaptive] = shade::CompareImages(Image(name), ref);
+    samples[adaptive] =
+        ReadManifest(ArchiveReader::Open(po.output))["views"][0]["samples"].get<std::uint64_t>();
+    std::printf("%s: %llu samples, relmse %.4g, mean_rel_bias %+.4f\n", name.c_str(),
+                static_cast<unsigned long long>(samples[adaptive]), m[adaptive].relmse,
+                m[adaptive].mean_rel_bias);
+  }
+  EXPECT_LT(m[1].relmse, 0.2 * m[0].relmse);
+  EXPECT_LT(std::abs(m[1].mean_rel_bias), 0.005);
+  EXPECT_LT(samples[1], 3 * samples[0]);
 }
 
 }  // namespace

@@ -67,7 +67,7 @@ void WriteImages(const RenderOptions& o, const PreparedView& p, const ResolvedVi
       LogWarn(
           "--aovs: " + p.opened.archive.name() +
           " has light blocks without VPL bounce numbers (written before archive format 1.2): no direct, " +
-          "indirect and emission layers, only cut_size; re-run ooc-prep for them");
+          "indirect and emission layers, only cut_size and error_bound; re-run ooc-prep for them");
     }
     cut_aov = SampleLayer(view, acc, &layout::SampleAccum::cut_size_sum);
     extra.push_back({"cut_size", cut_aov});

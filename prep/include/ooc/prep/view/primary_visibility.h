@@ -50,10 +50,10 @@ class PrimaryVisibility {
   void TraceChunk(const GeometryChunk& chunk);
 
   // The SurfaceSamples of the rays a pixel keeps that hit, in pixel order, each weighted by
-  // 1 / (the rays its pixel keeps), so the resolve's weighted sum is the box filter. The shading normal is
-  // flipped to the side the camera sees (reflection is two-sided); kSampleBackFace marks samples on the back
-  // of their triangle. Precondition: the chunks' prim_ids index the scene's
-  // triangles (Scene::triangle; a streamed scene reads each hit triangle from its file).
+  // 1 / (the rays its pixel keeps), so the resolve's weighted sum is the box filter. The shading
+  // normal is flipped to the side the camera sees (reflection is two-sided); kSampleBackFace
+  // marks samples on the back of their triangle. Precondition: the chunks' prim_ids index the
+  // scene's triangles (Scene::triangle; a streamed scene reads each hit triangle from its file).
   std::vector<layout::SurfaceSample> Samples(const Scene& scene, PrimaryStats* stats) const;
 
   std::size_t ray_count() const { return dirs_.size(); }
