@@ -26,6 +26,7 @@
 #include "cornell_test_scenes.h"
 #include "ooc/format/archive.h"
 #include "ooc/format/error.h"
+#include "ooc/format/footprint.h"
 #include "ooc/format/manifest.h"
 #include "ooc/prep/build/build.h"
 #include "ooc/shade/output/image_metrics.h"
@@ -299,6 +300,54 @@ TEST_F(RenderTest, CappedCutsAreCountedWithTheBoundTheyKept) {
   EXPECT_GT(tight["max_capped_bound"].get<double>(), 0.01) << "a capped cut keeps a bound above --error";
   EXPECT_EQ(exact["capped_cuts"].get<std::uint64_t>(), 0u);
   EXPECT_TRUE(exact["max_capped_bound"].is_null());
+}
+
+// `ooc-prep build --max-cut` raises the cap where --error wants bigger cuts: on the Cornell box
+// (32x32, 8k VPLs) at --error 0.01, 256 nodes instead of 64 leave fewer cuts capped (measured:
+// 95 % -> 57 %), larger ones (mean 61 -> 225), a smaller largest bound (60 -> 2.7), and an image
+// nearer to --exact (relMSE 1.1e-4 -> 3.0e-6); the stats say the size it ran with, and prep
+// refuses 0 and more than the kernels take.
+TEST_F(RenderTest, LargerMaxCutLetsTheErrorCriterionEndTheCuts) {
+  nlohmann::json lc[2];
+  double relmse[2];
+  const std::uint32_t sizes[2] = {64, 256};
+  prep::BuildOptions po = CornellOptions(kCornellBox, dir_ / "mc.ooc", 32, 8000, 1);
+  for (int k = 0; k < 2; ++k) {
+    po.output = dir_ / ("mc" + std::to_string(sizes[k]) + ".ooc");
+    po.max_cut_size = sizes[k];
+    prep::Build(po);
+    const std::string name = "mc" + std::to_string(sizes[k]);
+    shade::RenderOptions o;
+    o.archive = po.output;
+    o.output = dir_ / (name + ".exr");
+    lc[k] = shade::Render(o)["lightcuts"];
+    o.output = dir_ / (name + "_exact.exr");
+    o.exact = true;
+    shade::Render(o);
+    relmse[k] = shade::CompareImages(Image(name), Image(name + "_exact")).relmse;
+    EXPECT_EQ(lc[k]["max_cut_size"].get<std::uint32_t>(), sizes[k]);
+  }
+  for (int k = 0; k < 2; ++k)
+    std::printf("--max-cut %u: capped %.3f, mean cut %.1f, max capped bound %.3g, relmse vs exact %.3g\n",
+                sizes[k], lc[k]["capped_fraction"].get<double>(), lc[k]["mean_cut_size"].get<double>(),
+                lc[k]["max_capped_bound"].get<double>(), relmse[k]);
+  EXPECT_LT(lc[1]["capped_fraction"].get<double>(), lc[0]["capped_fraction"].get<double>());
+  EXPECT_GT(lc[1]["mean_cut_size"].get<double>(), 1.5 * lc[0]["mean_cut_size"].get<double>());
+  EXPECT_GT(lc[1]["mean_cut_size"].get<double>(), 64.0);
+  EXPECT_LT(lc[1]["max_capped_bound"].get<double>(), lc[0]["max_capped_bound"].get<double>());
+  EXPECT_LT(relmse[1], 0.5 * relmse[0]);
+  for (std::uint32_t bad : {0u, kMaxCutSizeLimit + 1}) {
+    po.max_cut_size = bad;
+    po.output = dir_ / "mc_bad.ooc";
+    try {
+      prep::Build(po);
+      ADD_FAILURE() << "--max-cut " << bad << " was accepted";
+    } catch (const Error& e) {
+      EXPECT_EQ(e.code(), ExitCode::kBadArguments);
+      EXPECT_NE(std::string(e.what()).find("--max-cut"), std::string::npos) << e.what();
+    }
+    EXPECT_FALSE(fs::exists(po.output));
+  }
 }
 
 // The path-traced references of ../shared/scenes/cornell-box (256x256, box filter, unclamped):

@@ -53,6 +53,8 @@ void CheckOptions(const BuildOptions& o) {
   if (o.spp == 0) ThrowBadArguments("--spp must be at least 1");
   if (std::uint64_t(o.width) * o.height * (o.spp + (o.adaptive_spp ? 1 : 0)) >= (1ull << 32))
     ThrowResourceLimit("--resolution × --spp gives 2^32 or more samples; lower one of them");
+  if (o.max_cut_size == 0 || o.max_cut_size > kMaxCutSizeLimit)
+    ThrowBadArguments("--max-cut must be between 1 and " + std::to_string(kMaxCutSizeLimit));
   if (o.block_bytes == 0) ThrowBadArguments("--block-bytes must be positive");
   if (o.device_budget == 0) ThrowBadArguments("--device-budget must be positive");
   const fs::path parent = o.output.has_parent_path() ? o.output.parent_path() : fs::path(".");

@@ -41,6 +41,7 @@ PartitionResult Partition(const BuildOptions& o, const SampleTree& sample_tree, 
   PartitionOptions popt;
   popt.device_budget = o.device_budget;
   popt.min_split_samples = o.min_split_samples;
+  popt.max_cut_size = o.max_cut_size;
   popt.min_split_vpls = o.min_split_vpls;
   return PartitionMatrix(sample_tree, hierarchy, geometry.chunk_bounds, geometry.top_level, popt);
 }
@@ -122,7 +123,7 @@ ViewStageResult ViewStage(const BuildOptions& o, const ImportStageResult& input,
   view.width = o.width;
   view.height = o.height;
   view.spp = o.spp;
-  view.max_cut_size = kDefaultMaxCutSize;
+  view.max_cut_size = o.max_cut_size;
   view.samples = primary_visibility.Samples(input.scene, &out.primary);
   timer.Step("cluster_samples");
   const SampleTree sample_tree = ClusterSurfaceSamples(view.samples);

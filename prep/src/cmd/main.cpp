@@ -35,6 +35,9 @@ int main(int argc, char** argv) {
   build->add_flag("--adaptive-spp", o.adaptive_spp,
                   "--spp samples only in pixels whose surface varies (edges, silhouettes, creases); "
                   "one at the centre elsewhere");
+  build->add_option("--max-cut", o.max_cut_size,
+                    "Most lightcut nodes a sample keeps per submatrix, 1-256; the per-sample state is "
+                    "budgeted for it (default 64)");
   build->add_option("--vpls", o.vpls, "Number of VPLs in total (default 100000)")->check(CLI::PositiveNumber);
   build->add_option("--bounces", o.bounces, "Indirect bounces K; 0 = direct light only (default 1)");
   build->add_option("--seed", o.seed, "Random seed (default 1)");

@@ -15,8 +15,9 @@ using uint = std::uint32_t;
 #define OOC_SH_CONST(type, name, value) const type name = value;
 #endif
 
-// The largest lightcut a sample keeps (the per-sample state is sized for max_cut <= this).
-OOC_SH_CONST(uint, kMaxCutCapacity, 64u)
+// The largest lightcut a sample keeps (the per-sample state is sized for max_cut <= this;
+// ooc/format/footprint.h's kMaxCutSizeLimit, the most `ooc-prep build --max-cut` allows).
+OOC_SH_CONST(uint, kMaxCutCapacity, 256u)
 OOC_SH_CONST(uint, kShadingLocalSize, 64u)
 // VISIBILITYTEST's invocation order: runs of kCoherentSamples neighbouring samples (the view
 // stores them in sample-tree order, so they are close in space) at the same cut entry, entry

@@ -12,6 +12,9 @@
 #include "shading_common.glsl"
 
 layout(local_size_x = kShadingLocalSize) in;
+// The cut's working arrays hold the view's max cut size (<= kMaxCutCapacity): a specialization,
+// so the default 64 costs a GPU no more private memory than before.
+layout(constant_id = 1) const uint kCutArraySize = 64u;
 
 void main() {
   uint i = LocalIndex();
@@ -23,9 +26,9 @@ void main() {
     for (; n < params.exact_count; ++n) StoreCutEntry(base + n, kLightLeafBit | (params.exact_first + n));
   } else {
     Receiver r = MakeReceiver(params.sample_first + i);
-    uint refs[kMaxCutCapacity];
-    float bound[kMaxCutCapacity];
-    float estimate[kMaxCutCapacity];
+    uint refs[kCutArraySize];
+    float bound[kCutArraySize];
+    float estimate[kCutArraySize];
     refs[0] = params.root;
     n = 1u;
     vec3 lp;

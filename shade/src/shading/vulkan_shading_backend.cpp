@@ -1,11 +1,14 @@
 // The Vulkan ShadingBackend: block uploads, per-submatrix state and the shading kernels' dispatches.
 #include "ooc/shade/shading/vulkan_shading_backend.h"
 
+#include <algorithm>
 #include <chrono>
 #include <cstring>
+#include <string>
 
 #include "ooc/format/chunks.h"
 #include "ooc/format/error.h"
+#include "ooc/format/footprint.h"
 #include "ooc/format/layout.h"
 #include "shading_layout.glsl"
 
@@ -38,6 +41,21 @@ ComputePipelineDesc Desc(const char* name, std::span<const std::uint32_t> spirv,
   d.storage_buffer_count = kShadingBindings;
   d.texel_buffer_mask = texel_mask;
   d.push_constant_bytes = sizeof(layout::ShadingParams);
+  return d;
+}
+
+static_assert(layout::kMaxCutCapacity == kMaxCutSizeLimit, "prep's --max-cut limit is the kernels' capacity");
+
+// SAMPLELIGHTCUTS with its working arrays sized for the largest cut a pass keeps.
+ComputePipelineDesc LightcutsDesc(bool glossy, std::span<const ShadingPass> passes) {
+  ComputePipelineDesc d =
+      Desc("lightcuts", glossy ? shaders::lightcuts_glossy_spirv : shaders::lightcuts_spirv);
+  std::uint32_t size = 1;
+  for (const ShadingPass& pass : passes) size = std::max(size, pass.cut_capacity);
+  if (size > layout::kMaxCutCapacity)
+    ThrowResourceLimit("a cut capacity of " + std::to_string(size) + " entries exceeds the kernels' " +
+                       std::to_string(layout::kMaxCutCapacity));
+  d.specialization[1] = size;  // kCutArraySize
   return d;
 }
 
@@ -119,8 +137,7 @@ VulkanShadingBackend::VulkanShadingBackend(ShadingSetup setup)
       uploader_(*setup_.context, *setup_.budget),
       visibility_per_sample_(setup_.visibility_per_sample.value_or(setup_.context->properties().deviceType ==
                                                                    VK_PHYSICAL_DEVICE_TYPE_CPU)),
-      lightcuts_(*setup_.context, Desc("lightcuts", setup_.glossy ? shaders::lightcuts_glossy_spirv
-                                                                  : shaders::lightcuts_spirv)),
+      lightcuts_(*setup_.context, LightcutsDesc(setup_.glossy, setup_.passes)),
       visibility_(*setup_.context, VisibilityDesc(setup_.glossy, visibility_per_sample_)),
       integrate_(*setup_.context, Desc("integrate", setup_.glossy ? shaders::integrate_glossy_spirv
                                                                   : shaders::integrate_spirv)),

@@ -23,8 +23,10 @@
 
 namespace ooc {
 
-// Upper bound on the lightcut size per sample that shade's per-sample state is sized for.
+// Upper bound on the lightcut size per sample that shade's per-sample state is sized for
+// (`ooc-prep build --max-cut`), and the largest the shading kernels take.
 inline constexpr std::uint32_t kDefaultMaxCutSize = 64;
+inline constexpr std::uint32_t kMaxCutSizeLimit = 256;
 
 inline constexpr std::uint64_t kFootprintSampleBytes = 48;       // layout::SurfaceSample
 inline constexpr std::uint64_t kFootprintCutEntryBytes = 4 + 4;  // light ref + occlusion/flag

@@ -6,6 +6,7 @@
 #include <optional>
 #include <string>
 
+#include "ooc/format/footprint.h"
 #include "ooc/prep/import/camera.h"
 
 namespace ooc::prep {
@@ -19,6 +20,8 @@ struct BuildOptions {
   std::uint32_t width = 256, height = 256;  // --resolution WxH
   std::uint32_t spp = 1;                    // --spp: surface samples per pixel (the most, adaptive)
   bool adaptive_spp = false;                // --adaptive-spp: spp only where a pixel's surface varies
+
+  std::uint32_t max_cut_size = kDefaultMaxCutSize;  // --max-cut: lightcut nodes per sample and submatrix
 
   std::uint64_t vpls = 100000;  // --vpls: VPLs in total
   std::uint32_t bounces = 1;    // --bounces K: indirect bounces (0 = direct light only)
