@@ -9,18 +9,19 @@ with the metrics of ../shared/scenes/README.md (`ooc-shade compare TEST REF --js
 3's path tracer renders the same scene on the same machine in the same run (an spp sweep) as
 the peer's curve. ooc's own curve ("rule") follows one rule a user can apply to any scene: prep
 with --spp RULE_SPP --adaptive-spp, raise --vpls N for a lower error, and render with
---error min(1, RULE_SCALE / N) (more VPLs, finer cuts). For each of Mitsuba's errors at 16, 64 and 256 spp it prints the least time the rule needs
-to reach it (prep + shade, and shade alone) and the ratio to Mitsuba's time. Writes
-OUT/accuracy.csv and OUT/accuracy.png (error against time, log-log, one curve per knob and scene).
+--error min(1, RULE_SCALE / N) (more VPLs, finer cuts). For each of Mitsuba's errors at 16, 64
+and 256 spp it prints the least time the rule needs to reach it (prep + shade, and shade alone)
+and the ratio to Mitsuba's time. Writes OUT/accuracy.csv and OUT/accuracy.png (error against
+time, log-log, one curve per knob and scene).
 
 Scenes: ../shared/scenes/cornell-box (max_depth 3 reference, --bounces 1),
 ../shared/scenes/cornell-box-measured (max_depth 2 reference, --bounces 0) and bunny-box, the
 Stanford bunny (../shared/scenes/bunny-raw) in the example Cornell box written by
 bench/make_bunny_box.py --copies 1, whose reference this script path-traces with Mitsuba
 (max_depth 3, --ref-spp spp); cornell-box-gi and cornell-box-measured-gi are the two boxes with
-full global illumination (--bounces 24 against the max_depth -1 references). Renders are RES x RES
-(default 128); the shipped 256x256
-references are reduced by 2x2 box averaging (exact for a box pixel filter).
+full global illumination (--bounces 24 against the max_depth -1 references). Renders are
+RES x RES (default 128); the shipped 256x256 references are reduced by 2x2 box averaging (exact
+for a box pixel filter).
 
 Usage: accuracy_bench.py --build BUILD_DIR [--out docs] [--res 128] [--scenes a,b,c] [--quick]
 Needs: pip install mitsuba matplotlib numpy; for llvm_ad_rgb (default; --variant scalar_rgb
