@@ -357,6 +357,7 @@ class ArchiveReader::Source {
   virtual std::uint64_t size() const = 0;
   // Precondition: RangeFits(offset, out.size(), size()). Throws kBadInput on a read error.
   virtual void Read(std::uint64_t offset, std::span<std::byte> out) const = 0;
+  virtual int fd() const { return -1; }
 };
 
 namespace {
@@ -378,6 +379,7 @@ class FileSource final : public ArchiveReader::Source {
  public:
   FileSource(int fd, std::uint64_t size, std::string name) : fd_(fd), size_(size), name_(std::move(name)) {}
   ~FileSource() override { ::close(fd_); }
+  int fd() const override { return fd_; }
   std::uint64_t size() const override { return size_; }
   void Read(std::uint64_t offset, std::span<std::byte> out) const override {
     OOC_CHECK(RangeFits(offset, out.size(), size_));
@@ -408,10 +410,20 @@ ArchiveReader& ArchiveReader::operator=(ArchiveReader&&) noexcept = default;
 ArchiveReader::~ArchiveReader() = default;
 
 ArchiveReader ArchiveReader::Open(const std::filesystem::path& path) {
-  ArchiveReader r;
-  r.name_ = path.string();
   const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
-  if (fd < 0) ThrowBadInput(r.name_ + ": cannot open archive: " + detail::ErrnoText(errno));
+  if (fd < 0) ThrowBadInput(path.string() + ": cannot open archive: " + detail::ErrnoText(errno));
+  return FromOwnedFd(fd, path.string());
+}
+
+ArchiveReader ArchiveReader::FromFd(int fd, std::string name) {
+  const int own = ::fcntl(fd, F_DUPFD_CLOEXEC, 0);
+  if (own < 0) ThrowBadInput(name + ": cannot use the archive's descriptor: " + detail::ErrnoText(errno));
+  return FromOwnedFd(own, std::move(name));
+}
+
+ArchiveReader ArchiveReader::FromOwnedFd(int fd, std::string name) {
+  ArchiveReader r;
+  r.name_ = std::move(name);
   struct stat st {};
   if (::fstat(fd, &st) != 0 || !S_ISREG(st.st_mode)) {
     const int err = errno;
@@ -422,6 +434,8 @@ ArchiveReader ArchiveReader::Open(const std::filesystem::path& path) {
   r.Load();
   return r;
 }
+
+int ArchiveReader::fd() const { return source_->fd(); }
 
 ArchiveReader ArchiveReader::FromMemory(std::span<const std::byte> bytes, std::string name) {
   ArchiveReader r;

@@ -237,28 +237,31 @@ Graph GraphFromMemory(std::span<const std::byte> bytes, const std::string& name)
 }
 
 Graph ReadGraphFile(const std::filesystem::path& path) {
-  const std::string name = path.string();
-  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
-  if (fd < 0) ThrowBadInput(name + ": cannot open graph file: " + detail::ErrnoText(errno));
-  struct stat st {};
-  if (::fstat(fd, &st) != 0 || !S_ISREG(st.st_mode)) {
+  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC | O_NONBLOCK);  // a FIFO must not block
+  if (fd < 0) ThrowBadInput(path.string() + ": cannot open graph file: " + detail::ErrnoText(errno));
+  try {
+    Graph g = ReadGraphFd(fd, path.string());
     ::close(fd);
-    ThrowBadInput(name + ": not a regular file");
+    return g;
+  } catch (...) {
+    ::close(fd);
+    throw;
   }
+}
+
+Graph ReadGraphFd(int fd, const std::string& name) {
+  struct stat st {};
+  if (::fstat(fd, &st) != 0 || !S_ISREG(st.st_mode)) ThrowBadInput(name + ": not a regular file");
   std::vector<std::byte> bytes(std::size_t(st.st_size));
   std::size_t done = 0;
   while (done < bytes.size()) {
     const ssize_t n = ::pread(fd, bytes.data() + done, bytes.size() - done, off_t(done));
     if (n < 0 && errno == EINTR) continue;
-    if (n <= 0) {
-      const int err = errno;
-      ::close(fd);
+    if (n <= 0)
       ThrowBadInput(name + ": read at byte offset " + std::to_string(done) +
-                    " failed: " + (n < 0 ? detail::ErrnoText(err) : std::string("unexpected end of file")));
-    }
+                    " failed: " + (n < 0 ? detail::ErrnoText(errno) : std::string("unexpected end of file")));
     done += std::size_t(n);
   }
-  ::close(fd);
   return GraphFromMemory(bytes, name);
 }
 

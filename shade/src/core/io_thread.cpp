@@ -38,6 +38,17 @@ std::uint32_t IoThread::OpenFile(const std::filesystem::path& path) {
   return std::uint32_t(files_.size() - 1);
 }
 
+std::uint32_t IoThread::OpenFd(int fd, const std::string& name) {
+  const int own = ::fcntl(fd, F_DUPFD_CLOEXEC, 0);
+  if (own < 0) {
+    const int err = errno;
+    ThrowBadInput(name + ": cannot use the descriptor: " + std::strerror(err));
+  }
+  std::lock_guard lock(mutex_);
+  files_.push_back({own, name});
+  return std::uint32_t(files_.size() - 1);
+}
+
 std::future<void> IoThread::Read(std::uint32_t file, std::uint64_t offset, std::uint64_t size,
                                  std::byte* dst) {
   auto promise = std::make_shared<std::promise<void>>();

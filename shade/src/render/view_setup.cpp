@@ -30,7 +30,12 @@ void ReadViewAndGraph(const RenderOptions& o, OpenedView& v) {
                     std::to_string(s.material & layout::kSampleMaterialMask) + " of " +
                     std::to_string(v.materials.size()));
   const fs::path graph_path = fs::path(o.archive).parent_path() / v.entry.graph_file;
-  v.graph = ReadGraphFile(graph_path);
+  if (!o.opened)
+    v.graph = ReadGraphFile(graph_path);
+  else if (o.opened->graph)
+    v.graph = ReadGraphFd(o.opened->graph.get(), graph_path.string());
+  else
+    ThrowBadInput(o.opened->graph_error);
   if (v.graph.submatrix_count != v.view.submatrices.size())
     ThrowBadInput(graph_path.string() + ": " + std::to_string(v.graph.submatrix_count) +
                   " submatrices, but the view has " + std::to_string(v.view.submatrices.size()));
@@ -78,7 +83,9 @@ ManifestView FindView(const nlohmann::json& manifest, const std::string& name, c
 }
 
 OpenedView OpenView(const RenderOptions& options) {
-  OpenedView v{.archive = ArchiveReader::Open(options.archive)};
+  OpenedView v{.archive = options.opened
+                              ? ArchiveReader::FromFd(options.opened->archive.get(), options.archive.string())
+                              : ArchiveReader::Open(options.archive)};
   v.manifest = ReadManifest(v.archive);
   v.entry = FindView(v.manifest, options.view, v.archive.name());
   ReadViewAndGraph(options, v);

@@ -148,7 +148,9 @@ VulkanShadingBackend::VulkanShadingBackend(ShadingSetup setup)
             "work counters"),
       samples_view_(*setup_.context, *setup_.samples, VK_FORMAT_R32G32B32A32_SFLOAT, 16),
       materials_view_(*setup_.context, *setup_.materials, VK_FORMAT_R32G32B32A32_SFLOAT, 16) {
-  file_ = io_.OpenFile(setup_.archive->name());
+  // Through the reader's descriptor: the file it validated, even if the path changed since.
+  file_ = setup_.archive->fd() >= 0 ? io_.OpenFd(setup_.archive->fd(), setup_.archive->name())
+                                    : io_.OpenFile(setup_.archive->name());
   batch_.SetTimer(&timer_);
   batch_.Fill(work_, 0);  // recorded ahead of the first vertex's kernels
 }

@@ -174,6 +174,9 @@ class ArchiveReader {
  public:
   // Opens a file. Throws kBadInput when it cannot be opened or read.
   static ArchiveReader Open(const std::filesystem::path& path);
+  // Reads an archive through an already-open descriptor (it is duplicated; the caller keeps its
+  // own). `name` prefixes messages. Throws kBadInput when fd is not a readable regular file.
+  static ArchiveReader FromFd(int fd, std::string name);
   // Reads an archive held in memory; `bytes` must outlive the reader (it is not copied).
   // `name` prefixes messages.
   static ArchiveReader FromMemory(std::span<const std::byte> bytes, std::string name = "<memory>");
@@ -183,6 +186,8 @@ class ArchiveReader {
   ~ArchiveReader();
 
   const std::string& name() const { return name_; }
+  // The descriptor a file-backed reader reads through (owned by the reader), -1 for memory.
+  int fd() const;
   const ArchiveHeader& header() const { return header_; }
   std::uint64_t file_bytes() const { return header_.file_bytes; }
   std::size_t chunk_count() const { return entries_.size(); }
@@ -218,6 +223,7 @@ class ArchiveReader {
 
  private:
   ArchiveReader() = default;
+  static ArchiveReader FromOwnedFd(int fd, std::string name);  // closes fd on failure
   void Load();
 
   std::string name_;

@@ -89,6 +89,9 @@ void WriteGraphFile(const Graph& graph, const std::filesystem::path& path);
 // vertices inside their segment, and both arrays holding the same vertex set. Anything else
 // throws Error(kBadInput) with the file name and byte offset. Safe on untrusted input.
 Graph ReadGraphFile(const std::filesystem::path& path);
+// The same through an already-open descriptor (read with pread; the caller keeps it); `name`
+// prefixes messages. Throws kBadInput when fd is not a regular file.
+Graph ReadGraphFd(int fd, const std::string& name);
 Graph GraphFromMemory(std::span<const std::byte> bytes, const std::string& name = "<memory>");
 
 }  // namespace ooc

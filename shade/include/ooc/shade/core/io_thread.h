@@ -44,6 +44,9 @@ class IoThread {
   // Opens `path` for reading and returns its id for Read. Thread-safe. Throws ooc::Error
   // kBadInput naming the path when it cannot be opened.
   std::uint32_t OpenFile(const std::filesystem::path& path);
+  // The same for an open descriptor (duplicated; the caller keeps its own), so the reads go to
+  // the very file that was validated, not to whatever the path names now. `name` is for messages.
+  std::uint32_t OpenFd(int fd, const std::string& name);
 
   // Queues a read of `size` bytes at byte `offset` of file `file` into dst[0 .. size). The
   // future becomes ready when the bytes are in dst, or holds the ooc::Error. Preconditions: a

@@ -4,14 +4,24 @@
 #include <cstdint>
 #include <filesystem>
 #include <functional>
+#include <memory>
 #include <optional>
 #include <stdexcept>
 #include <string>
 
+#include "ooc/format/open_beneath.h"
 #include "ooc/shade/core/cut_state.h"
 #include "ooc/shade/strategies/strategy.h"
 
 namespace ooc::shade {
+
+// The archive and its view's graph file, opened before the render (serve opens them beneath
+// --root when the job is posted, so swapping a path for a symlink afterwards changes nothing).
+struct OpenedFiles {
+  UniqueFd archive;
+  UniqueFd graph;           // empty when graph_error says why
+  std::string graph_error;  // Render throws it (kBadInput) where it would read the graph
+};
 
 struct RenderOptions {
   std::filesystem::path archive;
@@ -49,6 +59,9 @@ struct RenderOptions {
   // job's device memory (RAII).
   std::function<void(double)> progress;
   std::function<bool()> cancelled;
+  // When set, Render reads these descriptors and opens no path (`archive` only names it in
+  // messages).
+  std::shared_ptr<const OpenedFiles> opened;
 };
 
 // Thrown by Render when RenderOptions::cancelled returned true. Not an ooc::Error: a cancel is
