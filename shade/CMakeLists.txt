@@ -58,6 +58,9 @@ target_link_libraries(ooc_shade_render
 # cpp-httplib for `serve` (libcpp-httplib-dev): Debian ships the compiled library and a pkg-config
 # file, no CMake config; the .pc carries the -DCPPHTTPLIB_* flags the library was built with.
 pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
+# Boost.Beast (header-only, libboost-dev) for the daemon's HTTP server: event-driven, so idle and
+# slow clients cost sockets, not threads (http_server.cpp). cpp-httplib stays for the client.
+find_package(Boost 1.74 CONFIG REQUIRED)
 
 # schemas/*.json compiled in (JsonSchema::Builtin, ooc/shade/service/json_schema.h): the daemon
 # validates jobs against them wherever it runs. CMake re-runs when a schema changes.
@@ -86,7 +89,8 @@ std::string_view EmbeddedSchemaText(std::string_view name) {
 ]])
 ooc_shade_library(ooc_shade_service service)
 target_sources(ooc_shade_service PRIVATE "${CMAKE_CURRENT_BINARY_DIR}/embedded_schemas.cpp")
-target_link_libraries(ooc_shade_service PUBLIC ooc_shade_render PRIVATE Threads::Threads PkgConfig::HTTPLIB)
+target_link_libraries(ooc_shade_service PUBLIC ooc_shade_render PRIVATE Threads::Threads PkgConfig::HTTPLIB
+  Boost::headers)
 
 # ooc::shade: everything the program and the tests link.
 add_library(ooc_shade INTERFACE)

@@ -32,6 +32,7 @@ Subcommand AddServeCommand(CLI::App& app) {
     ServeOptions serve;
     std::string on_term = "finish";
     long long result_ttl = 3600;
+    double request_timeout = 10;  // seconds
   };
   auto s = std::make_shared<State>();
   ServeOptions& o = s->serve;
@@ -48,9 +49,27 @@ Subcommand AddServeCommand(CLI::App& app) {
       ->check(CLI::IsMember({"finish", "cancel"}));
   cmd->add_option("--port-file", o.port_file, "Write the bound port here once listening");
   cmd->add_option("--device", o.device, "Vulkan device index or name substring");
+  HttpLimits& l = o.limits;
+  cmd->add_option("--max-body-bytes", l.max_body_bytes, "Request bodies beyond this get 413 (default 65536)")
+      ->check(CLI::Range(std::size_t(1), std::size_t(1) << 30));
+  cmd->add_option("--max-header-bytes", l.max_header_bytes,
+                  "Request line + headers beyond this get 431 (default 16384)")
+      ->check(CLI::Range(std::size_t(1024), std::size_t(1) << 20));
+  cmd->add_option("--max-connections", l.max_connections,
+                  "Open connections beyond this get 503 and are closed (default 1024)")
+      ->check(CLI::Range(std::size_t(1), std::size_t(1) << 20));
+  cmd->add_option("--max-connections-per-client", l.max_connections_per_client,
+                  "Open connections from one IP address beyond this get 429 (default 256)")
+      ->check(CLI::Range(std::size_t(1), std::size_t(1) << 20));
+  cmd->add_option("--request-timeout", s->request_timeout,
+                  "Seconds a connection has to send a whole request, idle wait included; then it "
+                  "is closed (default 10)")
+      ->check(CLI::Range(0.01, 3600.0));
   return {cmd, [s] {
             s->serve.on_term = s->on_term == "cancel" ? OnTerm::kCancel : OnTerm::kFinish;
             s->serve.result_ttl = std::chrono::seconds(s->result_ttl);
+            s->serve.limits.request_timeout =
+                std::chrono::milliseconds(static_cast<long long>(s->request_timeout * 1000));
             return RunServe(s->serve);
           }};
 }

@@ -1,8 +1,9 @@
-// `ooc-shade serve`: the HTTP/JSON rendering daemon over cpp-httplib, and its shell client.
+// `ooc-shade serve`: the HTTP/JSON rendering daemon (over http_server.cpp), and its shell client.
 // The daemon survives any single bad job or request: everything a job throws is caught at the
 // job boundary (job_queue.cpp), everything a handler throws becomes a 500 with a generic body.
 #include "ooc/shade/service/serve.h"
 
+#include <fcntl.h>
 #include <httplib.h>
 #include <pthread.h>
 #include <signal.h>
@@ -13,6 +14,7 @@
 #include <cmath>
 #include <cstdlib>
 #include <fstream>
+#include <regex>
 #include <thread>
 
 #include "ooc/format/archive.h"
@@ -21,6 +23,7 @@
 #include "ooc/format/manifest.h"
 #include "ooc/format/version.h"
 #include "ooc/shade/render/render.h"
+#include "ooc/shade/service/http_server.h"
 #include "ooc/shade/service/job_options.h"
 #include "ooc/shade/service/json_schema.h"
 
@@ -32,7 +35,7 @@ using nlohmann::json;
 
 constexpr const char* kJson = "application/json";
 constexpr std::size_t kMaxTokenBytes = 4096;
-constexpr int kHttpThreads = 16;  // status polls must not wait behind slow clients
+constexpr int kHttpThreads = 2;  // event-driven: threads only spread the handlers' work
 
 std::string ErrorBody(std::string_view code, std::string_view message, const std::string* pointer = nullptr) {
   json e = {{"code", code}, {"message", message}};
@@ -40,9 +43,21 @@ std::string ErrorBody(std::string_view code, std::string_view message, const std
   return json{{"error", e}}.dump();
 }
 
-void SendError(httplib::Response& res, int status, std::string_view code, std::string_view message) {
+void SendError(HttpResponse& res, int status, std::string_view code, std::string_view message) {
   res.status = status;
-  res.set_content(ErrorBody(code, message), kJson);
+  res.content_type = kJson;
+  res.body = ErrorBody(code, message);
+}
+
+HttpResponse MakeError(int status, std::string_view code, std::string_view message) {
+  HttpResponse res;
+  SendError(res, status, code, message);
+  return res;
+}
+
+void SendJson(HttpResponse& res, const json& j, int indent = -1) {
+  res.content_type = kJson;
+  res.body = j.dump(indent);
 }
 
 bool IsUnder(const fs::path& p, const fs::path& root) {
@@ -111,16 +126,53 @@ json StatusJson(const JobSnapshot& s) {
   return j;
 }
 
-// Before Render opens it, the view's graph file (named inside the archive, so hostile) must
-// also lie under the root.
-void CheckGraphUnderRoot(const RenderOptions& o, const fs::path& root) {
-  const ArchiveReader archive = ArchiveReader::Open(o.archive);
-  const auto view = FindManifestView(ReadManifest(archive), o.view);
-  if (!view || view->graph_file.empty()) return;  // Render reports it
-  std::error_code ec;
-  const fs::path g = fs::weakly_canonical(o.archive.parent_path() / view->graph_file, ec);
-  if (ec || !IsUnder(g, root))
-    ThrowBadInput("the archive's graph file for view '" + o.view + "' lies outside the root");
+// Opens the job's archive and its view's graph file beneath the root now, at POST, so the job
+// reads these files whatever the paths name later. `relative` is the archive's canonical path
+// under the root. A refused archive is an HTTP status; a graph file that cannot be used fails the
+// job (bad_input), as a corrupt archive does: Render then finds graph_error where it would read it.
+struct JobFiles {
+  std::shared_ptr<OpenedFiles> files;
+  int status = 0;  // 0 ok, else 403 or 404 for the archive
+  std::string code, message;
+};
+JobFiles OpenJobFiles(int root_fd, const fs::path& relative, const std::string& shown,
+                      const std::string& view) {
+  JobFiles r;
+  BeneathFile a = OpenRegularBeneath(root_fd, relative.string());
+  if (a.error == BeneathError::kEscapes) {
+    r.status = 403;
+    r.code = "forbidden_path";
+    r.message = "archive '" + shown + "': it resolves outside the root";
+    return r;
+  }
+  if (a.error != BeneathError::kNone) {
+    r.status = 404;
+    r.code = "archive_not_found";
+    r.message = "archive '" + shown + "': no such archive under the root (" + a.detail + ")";
+    return r;
+  }
+  r.files = std::make_shared<OpenedFiles>();
+  r.files->archive = std::move(a.fd);
+  std::optional<ManifestView> entry;
+  try {
+    entry = FindManifestView(ReadManifest(ArchiveReader::FromFd(r.files->archive.get(), shown)), view);
+  } catch (const Error&) {
+    return r;  // a corrupt archive: Render reports it, reading the same descriptor
+  }
+  if (!entry || entry->graph_file.empty()) return r;  // Render reports it
+  const fs::path graph = (relative.parent_path() / entry->graph_file).lexically_normal();
+  BeneathFile g = OpenRegularBeneath(root_fd, graph.string());
+  const std::string what = "the archive's graph file for view '" + view + "' (" + entry->graph_file + ")";
+  if (g.error == BeneathError::kNone)
+    r.files->graph = std::move(g.fd);
+  else if (g.error == BeneathError::kEscapes)
+    r.files->graph_error = what + " lies outside the root";
+  else if (g.error == BeneathError::kNotRegular)
+    r.files->graph_error =
+        what + " is " + (g.detail.rfind("a FIFO", 0) == 0 ? g.detail : "not a regular file");
+  else
+    r.files->graph_error = what + " cannot be opened: " + g.detail;
+  return r;
 }
 
 }  // namespace
@@ -213,12 +265,6 @@ int StatusForJobError(std::string_view code) {
 
 // --- the server ---------------------------------------------------------------------------------
 
-// cpp-httplib 0.11 listens with a backlog of 5: a burst of clients overflows it and the kernel
-// drops their handshakes. The socket is a protected member; re-listening raises the backlog.
-struct HttpServer : httplib::Server {
-  void RaiseBacklog() { ::listen(svr_sock_, SOMAXCONN); }
-};
-
 namespace {
 
 // A private folder (mode 0700) for the jobs' outputs, under $TMPDIR.
@@ -229,35 +275,10 @@ fs::path MakeWorkFolder() {
   return templ;
 }
 
-// Bodies for the errors httplib answers itself (404 no route, 413, 400 bad request line).
-void HandleHttpError(const httplib::Request&, httplib::Response& res) {
-  if (!res.body.empty()) return;
-  if (res.status == 404)
-    SendError(res, 404, "not_found", "no such endpoint");
-  else if (res.status == 413)
-    SendError(res, 413, "payload_too_large", "the request body is too large");
-  else if (res.status == 405)
-    SendError(res, 405, "method_not_allowed", "method not allowed");
-  else if (res.status >= 500)
-    SendError(res, res.status, "internal", "internal error");
-  else
-    SendError(res, res.status, "bad_request", "bad request");
-}
-
-// Whatever a handler throws: logged, and a 500 with a generic body.
-void HandleException(const httplib::Request&, httplib::Response& res, std::exception_ptr ep) {
-  try {
-    std::rethrow_exception(ep);
-  } catch (const std::exception& e) {
-    LogWarn(std::string("request failed: ") + e.what());
-  } catch (...) {
-  }
-  SendError(res, 500, "internal", "internal error");
-}
-
-void SendInvalidJob(httplib::Response& res, const std::string& pointer, const std::string& message) {
+void SendInvalidJob(HttpResponse& res, const std::string& pointer, const std::string& message) {
   res.status = 400;
-  res.set_content(ErrorBody("invalid_job", message, &pointer), kJson);
+  res.content_type = kJson;
+  res.body = ErrorBody("invalid_job", message, &pointer);
 }
 
 }  // namespace
@@ -268,30 +289,39 @@ struct Server::Impl {
   fs::path work;              // private temp folder (0700)
   std::string token;          // empty: no authentication
   JobQueue* queue = nullptr;  // the Server's, once it exists
-  HttpServer http;
-  std::thread thread;
+  UniqueFd root_fd;           // the root, for OpenRegularBeneath
+  std::unique_ptr<HttpServer> http;
   std::mutex shutdown_mutex;
   bool shut_down = false;
 
   JobError MapError(std::exception_ptr ep) const;
   JobRunner DefaultRunner() const;
-  void ConfigureHttp();
+  using Handler = void (Impl::*)(const HttpRequest&, HttpResponse&);
+  struct Route {
+    std::string method;
+    std::regex path;
+    Handler handler;
+  };
+  std::vector<Route> routes;
   void RegisterRoutes();
+  // Finds the route; answers 404 when there is none.
+  void Dispatch(HttpRequest& req, HttpResponse& res);
 
-  // Before routing: answers 401 unless the request carries the token (or needs none).
-  httplib::Server::HandlerResponse Authenticate(const httplib::Request& req, httplib::Response& res) const;
+  // On the headers, before the body is read: false (401) unless the request carries the token
+  // (or needs none).
+  bool Authenticate(const HttpRequest& req, HttpResponse& res) const;
   // The routes of serve.h's table.
-  void HandleSubmit(const httplib::Request& req, httplib::Response& res);
-  void HandleStatus(const httplib::Request& req, httplib::Response& res);
-  void HandleImage(const httplib::Request& req, httplib::Response& res);
-  void HandleStats(const httplib::Request& req, httplib::Response& res);
-  void HandleDelete(const httplib::Request& req, httplib::Response& res);
-  void HandleHealth(const httplib::Request& req, httplib::Response& res);
+  void HandleSubmit(const HttpRequest& req, HttpResponse& res);
+  void HandleStatus(const HttpRequest& req, HttpResponse& res);
+  void HandleImage(const HttpRequest& req, HttpResponse& res);
+  void HandleStats(const HttpRequest& req, HttpResponse& res);
+  void HandleDelete(const HttpRequest& req, HttpResponse& res);
+  void HandleHealth(const HttpRequest& req, HttpResponse& res);
 
   // The job the path names; answers 404 and returns nullopt when there is none.
-  std::optional<JobSnapshot> FindJob(const httplib::Request& req, httplib::Response& res) const;
+  std::optional<JobSnapshot> FindJob(const HttpRequest& req, HttpResponse& res) const;
   // The job the path names when it is done; otherwise answers why there is no result.
-  std::optional<JobSnapshot> FinishedJob(const httplib::Request& req, httplib::Response& res) const;
+  std::optional<JobSnapshot> FinishedJob(const HttpRequest& req, HttpResponse& res) const;
 };
 
 JobError Server::Impl::MapError(std::exception_ptr ep) const {
@@ -332,57 +362,51 @@ JobError Server::Impl::MapError(std::exception_ptr ep) const {
   }
 }
 
-// Render on --device, once the view's graph file is known to lie under the root.
+// Render on --device (the job's files were opened beneath the root at POST).
 JobRunner Server::Impl::DefaultRunner() const {
-  return [root = root, device = options.device](const RenderOptions& ro) {
+  return [device = options.device](const RenderOptions& ro) {
     RenderOptions r = ro;
     r.device = device;
-    CheckGraphUnderRoot(r, root);
     return Render(r);
   };
 }
 
-void Server::Impl::ConfigureHttp() {
-  http.new_task_queue = [] { return new httplib::ThreadPool(kHttpThreads); };
-  http.set_payload_max_length(options.max_body_bytes);
-  http.set_keep_alive_timeout(5);
-  http.set_read_timeout(5, 0);
-  http.set_write_timeout(10, 0);
-}
-
 void Server::Impl::RegisterRoutes() {
-  using Handler = void (Impl::*)(const httplib::Request&, httplib::Response&);
-  auto route = [this](Handler handler) {
-    return
-        [this, handler](const httplib::Request& req, httplib::Response& res) { (this->*handler)(req, res); };
+  routes = {
+      {"GET", std::regex("/healthz"), &Impl::HandleHealth},
+      {"POST", std::regex("/v1/jobs"), &Impl::HandleSubmit},
+      {"GET", std::regex("/v1/jobs/([^/]+)"), &Impl::HandleStatus},
+      {"GET", std::regex("/v1/jobs/([^/]+)/stats"), &Impl::HandleStats},
+      {"GET", std::regex("/v1/jobs/([^/]+)/image"), &Impl::HandleImage},
+      {"DELETE", std::regex("/v1/jobs/([^/]+)"), &Impl::HandleDelete},
   };
-  // Authentication before routing, so an unauthenticated body is never read.
-  http.set_pre_routing_handler(
-      [this](const httplib::Request& req, httplib::Response& res) { return Authenticate(req, res); });
-  http.set_error_handler(HandleHttpError);
-  http.set_exception_handler(HandleException);
-  http.Get("/healthz", route(&Impl::HandleHealth));
-  http.Post("/v1/jobs", route(&Impl::HandleSubmit));
-  http.Get(R"(/v1/jobs/([^/]+))", route(&Impl::HandleStatus));
-  http.Get(R"(/v1/jobs/([^/]+)/stats)", route(&Impl::HandleStats));
-  http.Get(R"(/v1/jobs/([^/]+)/image)", route(&Impl::HandleImage));
-  http.Delete(R"(/v1/jobs/([^/]+))", route(&Impl::HandleDelete));
 }
 
-httplib::Server::HandlerResponse Server::Impl::Authenticate(const httplib::Request& req,
-                                                            httplib::Response& res) const {
-  if (token.empty() || req.path == "/healthz") return httplib::Server::HandlerResponse::Unhandled;
-  const std::string auth = req.get_header_value("Authorization");
+void Server::Impl::Dispatch(HttpRequest& req, HttpResponse& res) {
+  // HEAD is GET without the body (the server drops it).
+  const std::string method = req.method == "HEAD" ? "GET" : req.method;
+  std::smatch m;
+  for (const Route& r : routes)
+    if (r.method == method && std::regex_match(req.path, m, r.path)) {
+      for (std::size_t i = 0; i < m.size(); ++i) req.matches.push_back(m[i].str());
+      return (this->*r.handler)(req, res);
+    }
+  SendError(res, 404, "not_found", "no such endpoint");
+}
+
+bool Server::Impl::Authenticate(const HttpRequest& req, HttpResponse& res) const {
+  if (token.empty() || req.path == "/healthz") return true;
+  const std::string auth = req.Header("authorization");
   const std::string_view prefix = "Bearer ";
   if (auth.size() > prefix.size() && auth.compare(0, prefix.size(), prefix) == 0 &&
       ConstantTimeEquals(std::string_view(auth).substr(prefix.size()), token))
-    return httplib::Server::HandlerResponse::Unhandled;
-  res.set_header("WWW-Authenticate", "Bearer realm=\"ooc-shade\"");
+    return true;
+  res.headers.emplace_back("WWW-Authenticate", "Bearer realm=\"ooc-shade\"");
   SendError(res, 401, "unauthorized", "a valid 'Authorization: Bearer TOKEN' header is required");
-  return httplib::Server::HandlerResponse::Handled;
+  return false;
 }
 
-void Server::Impl::HandleSubmit(const httplib::Request& req, httplib::Response& res) {
+void Server::Impl::HandleSubmit(const HttpRequest& req, HttpResponse& res) {
   const json job = json::parse(req.body, nullptr, false);
   if (job.is_discarded()) return SendError(res, 400, "bad_json", "the body is not valid JSON");
   if (auto v = JsonSchema::Builtin("job").Validate(job)) {
@@ -392,19 +416,24 @@ void Server::Impl::HandleSubmit(const httplib::Request& req, httplib::Response& 
   const std::string archive = job["archive"].get<std::string>();
   const ArchivePath a = ResolveArchive(root, archive);
   if (a.status) return SendError(res, a.status, a.code, a.message);
+  // ResolveArchive gave the answers for the path as it is now; the descriptors make it stay so.
+  JobFiles files = OpenJobFiles(root_fd.get(), a.path.lexically_relative(root), archive,
+                                job.value("view", std::string("main")));
+  if (files.status) return SendError(res, files.status, files.code, files.message);
   RenderOptions o;
   o.archive = a.path;
+  o.opened = std::move(files.files);
   if (auto wrong = ReadJobFields(job, o)) return SendInvalidJob(res, wrong->pointer, wrong->message);
   std::string id;
   switch (queue->Submit(std::move(o), archive, &id)) {
     case JobQueue::SubmitResult::kAccepted:
       res.status = 202;
-      res.set_header("Location", "/v1/jobs/" + id);
-      res.set_content(json{{"id", id}}.dump(), kJson);
+      res.headers.emplace_back("Location", "/v1/jobs/" + id);
+      SendJson(res, json{{"id", id}});
       return;
     case JobQueue::SubmitResult::kQueueFull: {
       const double wait = std::ceil(queue->MeanRenderSeconds());
-      res.set_header("Retry-After", std::to_string(std::max(1, int(std::min(wait, 3600.0)))));
+      res.headers.emplace_back("Retry-After", std::to_string(std::max(1, int(std::min(wait, 3600.0)))));
       return SendError(res, 429, "queue_full", "the job queue is full; retry later");
     }
     case JobQueue::SubmitResult::kShuttingDown:
@@ -412,14 +441,13 @@ void Server::Impl::HandleSubmit(const httplib::Request& req, httplib::Response& 
   }
 }
 
-std::optional<JobSnapshot> Server::Impl::FindJob(const httplib::Request& req, httplib::Response& res) const {
-  auto snap = queue->Get(req.matches[1].str());
+std::optional<JobSnapshot> Server::Impl::FindJob(const HttpRequest& req, HttpResponse& res) const {
+  auto snap = queue->Get(req.matches[1]);
   if (!snap) SendError(res, 404, "not_found", "no such job");
   return snap;
 }
 
-std::optional<JobSnapshot> Server::Impl::FinishedJob(const httplib::Request& req,
-                                                     httplib::Response& res) const {
+std::optional<JobSnapshot> Server::Impl::FinishedJob(const HttpRequest& req, HttpResponse& res) const {
   auto snap = FindJob(req, res);
   if (!snap) return snap;
   if (snap->state == JobState::kDone) return snap;
@@ -432,38 +460,27 @@ std::optional<JobSnapshot> Server::Impl::FinishedJob(const httplib::Request& req
   return std::nullopt;
 }
 
-void Server::Impl::HandleStatus(const httplib::Request& req, httplib::Response& res) {
-  if (auto snap = FindJob(req, res)) res.set_content(StatusJson(*snap).dump(), kJson);
+void Server::Impl::HandleStatus(const HttpRequest& req, HttpResponse& res) {
+  if (auto snap = FindJob(req, res)) SendJson(res, StatusJson(*snap));
 }
 
-void Server::Impl::HandleStats(const httplib::Request& req, httplib::Response& res) {
-  if (auto snap = FinishedJob(req, res)) res.set_content(snap->stats.dump(2), kJson);
+void Server::Impl::HandleStats(const HttpRequest& req, HttpResponse& res) {
+  if (auto snap = FinishedJob(req, res)) SendJson(res, snap->stats, 2);
 }
 
-void Server::Impl::HandleImage(const httplib::Request& req, httplib::Response& res) {
+void Server::Impl::HandleImage(const HttpRequest& req, HttpResponse& res) {
   auto snap = FinishedJob(req, res);
   if (!snap) return;
-  // The open stream keeps the file readable even if the job is deleted or expires meanwhile.
-  auto file = std::make_shared<std::ifstream>(snap->image, std::ios::binary);
-  std::error_code size_error;
-  const auto size = fs::file_size(snap->image, size_error);
-  if (!*file || size_error) return SendError(res, 404, "not_found", "the job's image is gone");
-  res.set_header("Content-Disposition", "attachment; filename=\"" + snap->id + ".exr\"");
-  res.set_content_provider(std::size_t(size), "image/x-exr",
-                           [file](std::size_t offset, std::size_t length, httplib::DataSink& sink) {
-                             char buf[64 * 1024];
-                             file->clear();
-                             file->seekg(std::streamoff(offset));
-                             file->read(buf, std::streamsize(std::min(length, sizeof buf)));
-                             const std::streamsize n = file->gcount();
-                             if (n <= 0) return false;
-                             // false when the client hung up: httplib drops the connection.
-                             return sink.write(buf, std::size_t(n));
-                           });
+  // The open descriptor keeps the file readable even if the job is deleted or expires meanwhile.
+  UniqueFd file(::open(snap->image.c_str(), O_RDONLY | O_CLOEXEC));
+  if (!file) return SendError(res, 404, "not_found", "the job's image is gone");
+  res.headers.emplace_back("Content-Disposition", "attachment; filename=\"" + snap->id + ".exr\"");
+  res.content_type = "image/x-exr";
+  res.file = std::move(file);
 }
 
-void Server::Impl::HandleDelete(const httplib::Request& req, httplib::Response& res) {
-  const std::string id = req.matches[1].str();
+void Server::Impl::HandleDelete(const HttpRequest& req, HttpResponse& res) {
+  const std::string id = req.matches[1];
   switch (queue->Cancel(id)) {
     case JobQueue::CancelResult::kNotFound:
       return SendError(res, 404, "not_found", "no such job");
@@ -471,17 +488,17 @@ void Server::Impl::HandleDelete(const httplib::Request& req, httplib::Response& 
       res.status = 204;
       return;
     case JobQueue::CancelResult::kCancelled:
-      if (auto snap = queue->Get(id)) res.set_content(StatusJson(*snap).dump(), kJson);
+      if (auto snap = queue->Get(id)) SendJson(res, StatusJson(*snap));
       return;
   }
 }
 
-void Server::Impl::HandleHealth(const httplib::Request&, httplib::Response& res) {
+void Server::Impl::HandleHealth(const HttpRequest&, HttpResponse& res) {
   const json h = {{"status", "ok"},
                   {"version", OOC_VERSION_STRING},
                   {"queued", queue->queued()},
                   {"running", queue->running()}};
-  res.set_content(h.dump(), kJson);
+  SendJson(res, h);
 }
 
 Server::Server(ServeOptions options) : impl_(std::make_unique<Impl>()) {
@@ -497,6 +514,11 @@ Server::Server(ServeOptions options) : impl_(std::make_unique<Impl>()) {
   if (!IsLoopbackHost(host) && s.token.empty())
     ThrowBadArguments("--listen " + opts.listen + " is beyond loopback: --token-file is required");
   if (opts.max_queue == 0) ThrowBadArguments("--max-queue must be at least 1");
+  const HttpLimits& l = opts.limits;
+  if (l.max_body_bytes == 0 || l.max_header_bytes < 1024 || l.max_connections == 0 ||
+      l.max_connections_per_client == 0 || l.request_timeout.count() <= 0)
+    ThrowBadArguments("the HTTP limits must be positive (--max-header-bytes at least 1024)");
+  s.root_fd = OpenDirectory(s.root.string());
 
   // A client that hangs up mid-download must not kill the daemon with SIGPIPE.
   ::signal(SIGPIPE, SIG_IGN);
@@ -510,26 +532,25 @@ Server::Server(ServeOptions options) : impl_(std::make_unique<Impl>()) {
   q.map_error = [&s](std::exception_ptr ep) { return s.MapError(ep); };
   queue_ = std::make_unique<JobQueue>(std::move(q));
   s.queue = queue_.get();
-  s.ConfigureHttp();
   s.RegisterRoutes();
 
   host_ = host;
-  if (port == 0) {
-    port_ = s.http.bind_to_any_port(host);
-    if (port_ < 0) port_ = 0;
-  } else {
-    port_ = s.http.bind_to_port(host, port) ? port : 0;
-  }
-  if (port_ > 0) s.http.RaiseBacklog();
-  if (port_ <= 0) {
+  HttpHandlers handlers;
+  handlers.gate = [&s](const HttpRequest& req, HttpResponse& res) { return s.Authenticate(req, res); };
+  handlers.handle = [&s](HttpRequest& req, HttpResponse& res) { s.Dispatch(req, res); };
+  handlers.error = MakeError;
+  try {
+    s.http = std::make_unique<HttpServer>(host, port, opts.limits, std::move(handlers));
+  } catch (const Error&) {
     queue_.reset();
     fs::remove_all(s.work, ec);
     ThrowWriteFailure("--listen " + opts.listen + ": cannot bind (in use, or not an address of this host)");
   }
+  port_ = s.http->port();
 }
 
 void Server::Start() {
-  impl_->thread = std::thread([this] { impl_->http.listen_after_bind(); });
+  impl_->http->Start(kHttpThreads);
   if (!impl_->options.port_file.empty()) {
     const fs::path tmp = impl_->options.port_file.string() + ".tmp";
     {
@@ -547,8 +568,7 @@ void Server::Shutdown(OnTerm how) {
   impl_->shut_down = true;
   queue_->Shutdown(how == OnTerm::kCancel);
   queue_->WaitIdle();
-  impl_->http.stop();
-  if (impl_->thread.joinable()) impl_->thread.join();
+  impl_->http->Stop();
 }
 
 Server::~Server() {

@@ -17,6 +17,7 @@
 #include <string>
 #include <string_view>
 
+#include "ooc/shade/service/http_server.h"
 #include "ooc/shade/service/job_queue.h"
 
 namespace ooc::shade {
@@ -24,16 +25,16 @@ namespace ooc::shade {
 enum class OnTerm { kFinish, kCancel };  // --on-term: what SIGTERM does to the running job
 
 struct ServeOptions {
-  std::filesystem::path root;              // --root: the only folder archives come from
-  std::string listen = "127.0.0.1:8080";   // --listen HOST:PORT (PORT 0 = any free port)
-  std::filesystem::path token_file;        // --token-file: Bearer token (required off loopback)
-  std::size_t max_queue = 16;              // --max-queue: waiting jobs before 429
-  std::chrono::seconds result_ttl{3600};   // --result-ttl
-  OnTerm on_term = OnTerm::kFinish;        // --on-term finish|cancel
-  std::size_t max_body_bytes = 64 * 1024;  // request bodies beyond this get 413
-  std::filesystem::path port_file;         // --port-file: write the bound port here
-  std::string device;                      // --device for every render
-  JobRunner runner;                        // tests: replaces Render (default: Render)
+  std::filesystem::path root;             // --root: the only folder archives come from
+  std::string listen = "127.0.0.1:8080";  // --listen HOST:PORT (PORT 0 = any free port)
+  std::filesystem::path token_file;       // --token-file: Bearer token (required off loopback)
+  std::size_t max_queue = 16;             // --max-queue: waiting jobs before 429
+  std::chrono::seconds result_ttl{3600};  // --result-ttl
+  OnTerm on_term = OnTerm::kFinish;       // --on-term finish|cancel
+  HttpLimits limits;                      // --max-body-bytes, --max-header-bytes, --max-connections, ...
+  std::filesystem::path port_file;        // --port-file: write the bound port here
+  std::string device;                     // --device for every render
+  JobRunner runner;                       // tests: replaces Render (default: Render)
 };
 
 // The daemon: an HTTP server on its own threads plus the job queue.
