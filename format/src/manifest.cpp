@@ -7,6 +7,7 @@
 
 #include "ooc/format/archive.h"
 #include "ooc/format/error.h"
+#include "ooc/format/json_reader.h"
 
 namespace ooc {
 
@@ -14,68 +15,59 @@ namespace {
 
 constexpr int kMaxManifestDepth = 64;  // nlohmann's dump and copy recurse; keep them shallow
 
-// Parsed text gives unsigned numbers, json built in C++ signed ones: accept both.
-bool IsNonNegativeInteger(const nlohmann::json& j) {
-  return j.is_number_unsigned() || (j.is_number_integer() && j.get<std::int64_t>() >= 0);
+// The scene analysis: an object of effects, each an object whose optional "simulated" is a bool
+// and "why" a string (shade and inspect read both).
+void ValidateEffects(const JsonReader& effects) {
+  for (const auto& [name, value] : effects.Object().items()) {
+    const JsonReader e = *effects.Find(name);
+    e.Object();
+    if (const auto simulated = e.Find("simulated")) simulated->Bool();
+    if (const auto why = e.Find("why")) why->String();
+  }
 }
 
-void RequireUnsigned(const nlohmann::json& obj, const char* key, const std::string& at) {
-  const auto it = obj.find(key);
-  if (it == obj.end()) ThrowBadInput(at + ": missing \"" + key + "\"");
-  if (!IsNonNegativeInteger(*it)) ThrowBadInput(at + ": \"" + key + "\" must be a non-negative integer");
+void ValidateView(const JsonReader& v, std::set<std::string>& names) {
+  v.Object();
+  const JsonReader name = v.Member("name");
+  if (name.String().empty()) name.Fail("must be a non-empty string");
+  if (!names.insert(name.String()).second)
+    name.Fail("names view \"" + name.String() + "\", which is used twice");
+  const JsonReader res = v.Member("resolution");
+  if (res.Size() != 2 || res.Element(0).Unsigned() == 0 || res.Element(1).Unsigned() == 0)
+    res.Fail("must be [width, height] with positive integers");
+  for (const char* key : {"samples", "submatrices", "mesh_blocks", "light_blocks", "vertices"})
+    v.Member(key).Unsigned();
+  if (const auto spp = v.Find("spp"); spp && spp->Unsigned() == 0) spp->Fail("must be a positive integer");
+  if (const auto chunk = v.Find("view_chunk")) chunk->Unsigned();  // the id of a view chunk
+  if (const auto graph = v.Find("graph_file"); graph && graph->String().empty())
+    graph->Fail("must be a non-empty string");
+  if (const auto empty = v.Find("empty_mesh_block"); empty && !empty->IsNull()) {
+    const std::uint64_t blocks = v.Member("mesh_blocks").Unsigned();
+    if (empty->Unsigned() >= blocks || empty->Unsigned() > std::numeric_limits<std::uint32_t>::max())
+      empty->Fail("must be null or a mesh block id below \"mesh_blocks\" (" + std::to_string(blocks) + ")");
+  }
 }
 
 }  // namespace
 
 void ValidateManifest(const nlohmann::json& m, const std::string& where) {
-  const std::string at = where + ": manifest";
-  if (!m.is_object()) ThrowBadInput(at + " is not a JSON object");
-  const auto format = m.find("format");
-  if (format == m.end() || !format->is_string() || format->get<std::string>() != kManifestFormat)
-    ThrowBadInput(at + ": \"format\" must be \"" + std::string(kManifestFormat) + "\"");
-  const auto version = m.find("version");
-  if (version == m.end() || !version->is_number_integer() || version->get<std::int64_t>() < 1)
-    ThrowBadInput(at + ": \"version\" must be a positive integer");
-  if (version->get<std::int64_t>() > kManifestVersion)
-    ThrowUnsupported(at + ": version " + std::to_string(version->get<std::int64_t>()) +
+  const JsonReader root(m, where + ": manifest");
+  if (!m.is_object()) root.Fail("must be a JSON object");
+  const JsonReader format = root.Member("format");
+  if (!format.json().is_string() || format.String() != kManifestFormat)
+    format.Fail("must be \"" + std::string(kManifestFormat) + "\"");
+  const JsonReader version = root.Member("version");
+  if (!version.json().is_number_integer() || version.Integer() < 1)
+    version.Fail("must be a positive integer");
+  if (version.Integer() > kManifestVersion)
+    ThrowUnsupported(where + ": manifest version " + std::to_string(version.Integer()) +
                      " is newer than this build (max " + std::to_string(kManifestVersion) + ")");
-  if (const auto scene = m.find("scene"); scene != m.end() && !scene->is_object())
-    ThrowBadInput(at + ": \"scene\" must be an object");
-  const auto views = m.find("views");
-  if (views == m.end() || !views->is_array()) ThrowBadInput(at + ": \"views\" must be an array");
+  if (const auto generator = root.Find("generator")) generator->String();
+  if (const auto scene = root.Find("scene")) scene->Object();
+  if (const auto effects = root.Find("effects")) ValidateEffects(*effects);
+  const JsonReader views = root.Member("views");
   std::set<std::string> names;
-  for (std::size_t i = 0; i < views->size(); ++i) {
-    const nlohmann::json& v = (*views)[i];
-    const std::string vat = at + ": views[" + std::to_string(i) + "]";
-    if (!v.is_object()) ThrowBadInput(vat + " is not an object");
-    const auto name = v.find("name");
-    if (name == v.end() || !name->is_string() || name->get<std::string>().empty())
-      ThrowBadInput(vat + ": \"name\" must be a non-empty string");
-    if (!names.insert(name->get<std::string>()).second)
-      ThrowBadInput(vat + ": view name \"" + name->get<std::string>() + "\" is used twice");
-    const auto res = v.find("resolution");
-    if (res == v.end() || !res->is_array() || res->size() != 2 || !IsNonNegativeInteger((*res)[0]) ||
-        !IsNonNegativeInteger((*res)[1]) || (*res)[0].get<std::uint64_t>() == 0 ||
-        (*res)[1].get<std::uint64_t>() == 0)
-      ThrowBadInput(vat + ": \"resolution\" must be [width, height] with positive integers");
-    for (const char* key : {"samples", "submatrices", "mesh_blocks", "light_blocks", "vertices"})
-      RequireUnsigned(v, key, vat);
-    if (const auto spp = v.find("spp");
-        spp != v.end() && (!IsNonNegativeInteger(*spp) || spp->get<std::uint64_t>() == 0))
-      ThrowBadInput(vat + ": \"spp\" must be a positive integer");
-    if (const auto chunk = v.find("view_chunk"); chunk != v.end() && !IsNonNegativeInteger(*chunk))
-      ThrowBadInput(vat + ": \"view_chunk\" must be a non-negative integer (the id of a view chunk)");
-    if (const auto graph = v.find("graph_file");
-        graph != v.end() && (!graph->is_string() || graph->get_ref<const std::string&>().empty()))
-      ThrowBadInput(vat + ": \"graph_file\" must be a non-empty string");
-    if (const auto empty = v.find("empty_mesh_block"); empty != v.end() && !empty->is_null()) {
-      const std::uint64_t blocks = v["mesh_blocks"].get<std::uint64_t>();
-      if (!IsNonNegativeInteger(*empty) || empty->get<std::uint64_t>() >= blocks ||
-          empty->get<std::uint64_t>() > std::numeric_limits<std::uint32_t>::max())
-        ThrowBadInput(vat + ": \"empty_mesh_block\" must be null or a mesh block id below \"mesh_blocks\" (" +
-                      std::to_string(blocks) + ")");
-    }
-  }
+  for (std::size_t i = 0; i < views.Size(); ++i) ValidateView(views.Element(i), names);
 }
 
 nlohmann::json ManifestViewJson(const ManifestView& view) {
@@ -157,36 +149,37 @@ nlohmann::json ReadManifest(const ArchiveReader& archive) {
 
 namespace {
 
-// One entry of a validated manifest's "views".
-ManifestView ReadView(const nlohmann::json& v) {
+// One entry of a validated manifest's "views" (the reads are checked all the same).
+ManifestView ReadView(const JsonReader& v) {
   ManifestView view;
-  view.name = v["name"].get<std::string>();
-  view.width = v["resolution"][0].get<std::uint64_t>();
-  view.height = v["resolution"][1].get<std::uint64_t>();
-  if (v.contains("spp")) view.spp = v["spp"].get<std::uint64_t>();
-  view.samples = v["samples"].get<std::uint64_t>();
-  view.submatrices = v["submatrices"].get<std::uint64_t>();
-  view.mesh_blocks = v["mesh_blocks"].get<std::uint64_t>();
-  view.light_blocks = v["light_blocks"].get<std::uint64_t>();
-  view.vertices = v["vertices"].get<std::uint64_t>();
-  if (v.contains("view_chunk")) view.view_chunk = v["view_chunk"].get<std::uint64_t>();
-  if (v.contains("graph_file")) view.graph_file = v["graph_file"].get<std::string>();
-  if (v.contains("empty_mesh_block") && !v["empty_mesh_block"].is_null())
-    view.empty_mesh_block = v["empty_mesh_block"].get<std::uint32_t>();
+  view.name = v.Member("name").String();
+  view.width = v.Member("resolution").Element(0).Unsigned();
+  view.height = v.Member("resolution").Element(1).Unsigned();
+  if (const auto spp = v.Find("spp")) view.spp = spp->Unsigned();
+  view.samples = v.Member("samples").Unsigned();
+  view.submatrices = v.Member("submatrices").Unsigned();
+  view.mesh_blocks = v.Member("mesh_blocks").Unsigned();
+  view.light_blocks = v.Member("light_blocks").Unsigned();
+  view.vertices = v.Member("vertices").Unsigned();
+  if (const auto chunk = v.Find("view_chunk")) view.view_chunk = chunk->Unsigned();
+  if (const auto graph = v.Find("graph_file")) view.graph_file = graph->String();
+  if (const auto empty = v.Find("empty_mesh_block"); empty && !empty->IsNull())
+    view.empty_mesh_block = std::uint32_t(empty->Unsigned());
   return view;
 }
 
 }  // namespace
 
 std::vector<ManifestView> ManifestViews(const nlohmann::json& manifest) {
-  std::vector<ManifestView> views;
-  for (const nlohmann::json& v : manifest["views"]) views.push_back(ReadView(v));
-  return views;
+  const JsonReader views = JsonReader(manifest, "manifest").Member("views");
+  std::vector<ManifestView> out;
+  for (std::size_t i = 0; i < views.Size(); ++i) out.push_back(ReadView(views.Element(i)));
+  return out;
 }
 
 std::optional<ManifestView> FindManifestView(const nlohmann::json& manifest, std::string_view name) {
-  for (const nlohmann::json& v : manifest["views"])
-    if (v["name"].get_ref<const std::string&>() == name) return ReadView(v);
+  for (ManifestView& v : ManifestViews(manifest))
+    if (v.name == name) return std::move(v);
   return std::nullopt;
 }
 

@@ -71,12 +71,15 @@ struct Manifest {
 };
 
 // Checks the required shape: an object with "format" == "ooc-manifest", an integer "version"
-// (a newer one → Error(kUnsupported)), an optional "scene" object, and a "views" array whose
+// (a newer one → Error(kUnsupported)), an optional string "generator", an optional "scene"
+// object, an optional "effects" object of objects (each with an optional bool "simulated" and
+// string "why": what shade and inspect read), and a "views" array whose
 // entries have "name" (non-empty string, unique), "resolution" ([width, height], positive
 // integers), and non-negative integers "samples", "submatrices", "mesh_blocks",
 // "light_blocks", "vertices"; where present, "spp" a positive integer, "view_chunk" a
 // non-negative integer, "graph_file" a non-empty string and "empty_mesh_block" null or a mesh
-// block id below "mesh_blocks". Throws Error(kBadInput) naming `where` and the key.
+// block id below "mesh_blocks". Throws Error(kBadInput) naming `where` and the value's JSON
+// pointer (JsonReader), never a nlohmann exception.
 void ValidateManifest(const nlohmann::json& manifest, const std::string& where);
 
 // The JSON of one view entry and of the whole manifest: the one place their keys are written.
