@@ -9,6 +9,7 @@
 #include <sstream>
 #include <string>
 
+#include "cornell_test_scenes.h"
 #include "ooc/format/archive.h"
 #include "ooc/format/chunks.h"
 #include "ooc/format/error.h"
@@ -151,6 +152,49 @@ TEST_F(BadInputTest, RenderPlanAndInspectRefuseAWrongManifestTypeWithExit2) {
       EXPECT_EQ(RunCommand(command + " > " + log.string() + " 2>&1"), 2) << command;
       EXPECT_NE(ReadFile(log).find(c.pointer), std::string::npos) << command << ": " << ReadFile(log);
     }
+  }
+}
+
+// Values beyond what the format or the flag holds are refused, never wrapped or ignored.
+TEST_F(BadInputTest, OutOfRangeCountsAndValuesAreRefused) {
+  const std::string scene = ooc::testing::CornellBoxScene().string();
+  const std::string out = (Dir() / "refused.ooc").string();
+  const fs::path log = Dir() / "refused.txt";
+  struct Case {
+    std::string command;
+    int exit_code;
+    const char* says;
+  };
+  const Case cases[] = {
+      {Prep() + " build " + scene + " -o " + out + " --vpls 99999999999999999999", 5,
+       "more VPLs than an archive holds"},
+      {Prep() + " build " + scene + " -o " + out + " --vpls 18446744073709551616", 5, "at most 4294967295"},
+      {Prep() + " build " + scene + " -o " + out + " --vpls 4294967296", 5, "4294967296 is more VPLs"},
+      {Prep() + " build " + scene + " -o " + out + " --vpls 0", 1, "--vpls"},
+      {Prep() + " build " + scene + " -o " + out + " --resolution 4294967297x1", 1, "--resolution"},
+      {Prep() + " build " + scene + " -o " + out + " --resolution 16x16x", 1, "--resolution"},
+      {Shade() + " render " + Archive().string() + " -o " + out + ".exr --error 0", 1, "--error"},
+      {Shade() + " render " + Archive().string() + " -o " + out + ".exr --error nan", 1, "--error"},
+      {Shade() + " render " + Archive().string() + " -o " + out + ".exr --effects ,,,", 1, "--effects"},
+  };
+  for (const Case& c : cases) {
+    EXPECT_EQ(RunCommand(c.command + " > " + log.string() + " 2>&1"), c.exit_code) << c.command;
+    EXPECT_NE(ReadFile(log).find(c.says), std::string::npos) << c.command << ": " << ReadFile(log);
+    EXPECT_FALSE(fs::exists(out)) << c.command;
+  }
+}
+
+// A manifest followed by a NUL and garbage was accepted (nlohmann's lexer stops at a NUL).
+TEST_F(BadInputTest, AManifestWithANulByteIsRefused) {
+  const nlohmann::json manifest = ReadManifest(ArchiveReader::Open(Archive()));
+  std::string text = manifest.dump();
+  text += std::string(1, '\0') + "garbage";
+  try {
+    ParseManifest(Bytes(text), "m");
+    ADD_FAILURE() << "accepted";
+  } catch (const Error& e) {
+    EXPECT_EQ(e.code(), ExitCode::kBadInput);
+    EXPECT_NE(std::string(e.what()).find("NUL byte at offset"), std::string::npos) << e.what();
   }
 }
 

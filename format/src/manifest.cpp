@@ -129,6 +129,12 @@ nlohmann::json ParseManifest(std::span<const std::byte> payload, const std::stri
     if (depth > kMaxManifestDepth) too_deep = true;
     return !too_deep;
   };
+  // nlohmann's lexer ends the input at a NUL byte, so "{...}\0garbage" would parse; JSON text
+  // holds no raw NUL.
+  for (std::size_t i = 0; i < payload.size(); ++i)
+    if (payload[i] == std::byte{0})
+      ThrowBadInput(where + ": manifest has a NUL byte at offset " + std::to_string(i) +
+                    " (JSON text has none)");
   nlohmann::json m;
   try {
     m = nlohmann::json::parse(begin, begin + payload.size(), limit_depth);

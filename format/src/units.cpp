@@ -8,6 +8,18 @@
 
 namespace ooc {
 
+std::uint64_t ParseCount(std::string_view text, std::string_view what) {
+  if (text.empty()) ThrowBadArguments(std::string(what) + ": '' is not a count");
+  std::uint64_t value = 0;
+  for (char c : text) {
+    if (!std::isdigit(static_cast<unsigned char>(c)))
+      ThrowBadArguments(std::string(what) + ": '" + std::string(text) + "' is not a count");
+    const std::uint64_t digit = std::uint64_t(c - '0');
+    value = value > (UINT64_MAX - digit) / 10 ? UINT64_MAX : value * 10 + digit;
+  }
+  return value;
+}
+
 std::uint64_t ParseSize(std::string_view text, std::string_view what) {
   auto fail = [&]() -> std::uint64_t {
     ThrowBadArguments(std::string(what) + ": '" + std::string(text) +

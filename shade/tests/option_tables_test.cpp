@@ -170,3 +170,26 @@ TEST(OptionTables, JobJsonSaysOnlyWhatWasGiven) {
 
 }  // namespace
 }  // namespace ooc::shade
+
+namespace ooc::shade {
+namespace {
+
+// "device_budget": 18446744073709551616 parses as a double; it became 2 GiB. A size is a
+// non-negative integer of at most 2^64 - 1, or a size string.
+TEST(OptionTables, JobDeviceBudgetBeyondTwoToTheSixtyFourIsRefused) {
+  for (const char* body : {R"({"archive": "a.ooc", "device_budget": 18446744073709551616})",
+                           R"({"archive": "a.ooc", "device_budget": 1e30})",
+                           R"({"archive": "a.ooc", "device_budget": 1048576.5})"}) {
+    RenderOptions o;
+    const auto wrong = ReadJobFields(nlohmann::json::parse(body), o);
+    ASSERT_TRUE(wrong) << body;
+    EXPECT_EQ(wrong->pointer, "/device_budget") << body;
+  }
+  RenderOptions o;
+  EXPECT_FALSE(ReadJobFields(
+      nlohmann::json::parse(R"({"archive": "a.ooc", "device_budget": 18446744073709551615})"), o));
+  EXPECT_EQ(o.device_budget, 18446744073709551615ull);
+}
+
+}  // namespace
+}  // namespace ooc::shade

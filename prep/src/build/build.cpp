@@ -47,7 +47,17 @@ class TempDir {
   fs::path path_;
 };
 
+// The most VPLs an archive holds: the light trees count and index their VPLs in 32 bits
+// (docs/format.md §1.9), and every VPL costs sort runs and archive bytes before any limit
+// would be met downstream.
+constexpr std::uint64_t kMaxVpls = 0xffffffffu;
+
 void CheckOptions(const BuildOptions& o) {
+  if (o.vpls == 0) ThrowBadArguments("--vpls must be at least 1");
+  if (o.vpls > kMaxVpls)
+    ThrowResourceLimit(
+        "--vpls: " + (o.vpls == UINT64_MAX ? std::string("the count") : std::to_string(o.vpls)) +
+        " is more VPLs than an archive holds (at most " + std::to_string(kMaxVpls) + ")");
   if (o.view.empty() || o.view.find_first_of("/\\ \t") != std::string::npos)
     ThrowBadArguments("--view: '" + o.view + "' must be a non-empty name without slashes or spaces");
   if (o.spp == 0) ThrowBadArguments("--spp must be at least 1");
@@ -60,6 +70,23 @@ void CheckOptions(const BuildOptions& o) {
   const fs::path parent = o.output.has_parent_path() ? o.output.parent_path() : fs::path(".");
   if (!fs::is_directory(parent))
     ThrowWriteFailure(o.output.string() + ": directory " + parent.string() + " does not exist");
+}
+
+// Refuses, before the sorts and the archive write anything, a build the output's file system
+// cannot hold. Lower bounds: the archive keeps each triangle (76 B in its geometry chunk) and
+// each VPL (a 48-byte leaf: position, normal, energy, bounce, index); the sorts may write a
+// run of every triangle (76 B) and VPL (40 B) beside it. The import's triangle scratch file is
+// already written, so the free space counts it.
+void CheckDiskSpace(const BuildOptions& o, std::uint64_t triangles) {
+  const std::uint64_t archive = triangles * 76 + o.vpls * 48;
+  const std::uint64_t temporary = triangles * 76 + o.vpls * 40;
+  const fs::path parent = o.output.has_parent_path() ? o.output.parent_path() : fs::path(".");
+  std::error_code ec;
+  const fs::space_info space = fs::space(parent, ec);
+  if (!ec && archive + temporary > space.available)
+    ThrowResourceLimit(o.output.string() + ": the archive needs at least " + FormatBytes(archive) +
+                       " and its temporary files " + FormatBytes(temporary) + ", but " + parent.string() +
+                       " has " + FormatBytes(space.available) + " free");
 }
 
 std::uint64_t LightCacheBytes(const BuildOptions& o) {
@@ -155,6 +182,7 @@ nlohmann::json Build(const BuildOptions& o) {
   // The scene, then the archive, which starts with the materials.
   timer.Step("import");
   const ImportStageResult input = ImportStage(o, temp.path());
+  CheckDiskSpace(o, input.scene.triangle_count());
   ArchiveWriter writer = ArchiveWriter::Create(o.output);
   const std::vector<layout::Material>& materials = input.scene.materials;
   writer.AddChunk(ChunkKind::kMaterials, 0, EncodeMaterials(materials), materials.size());

@@ -38,7 +38,8 @@ int main(int argc, char** argv) {
   build->add_option("--max-cut", o.max_cut_size,
                     "Most lightcut nodes a sample keeps per submatrix, 1-256; the per-sample state is "
                     "budgeted for it (default 64)");
-  build->add_option("--vpls", o.vpls, "Number of VPLs in total (default 100000)")->check(CLI::PositiveNumber);
+  std::string vpls;  // parsed here: CLI11 lets counts beyond 2^64 through
+  build->add_option("--vpls", vpls, "Number of VPLs in total (default 100000)");
   build->add_option("--bounces", o.bounces, "Indirect bounces K; 0 = direct light only (default 1)");
   build->add_option("--seed", o.seed, "Random seed (default 1)");
   build->add_option("--chunk-triangles", o.chunk_triangles, "Triangles per geometry chunk (default 65536)")
@@ -83,14 +84,19 @@ int main(int argc, char** argv) {
       if (fov_opt->count() > 0) o.camera.fov_deg = fov;
       if (!fov_axis.empty()) o.camera.fov_axis = prep::ParseFovAxis(fov_axis);
       if (!resolution.empty()) {
-        unsigned w = 0, h = 0;
-        char tail = 0;
-        if (std::sscanf(resolution.c_str(), "%ux%u%c", &w, &h, &tail) != 2 || w == 0 || h == 0 || w > 65536 ||
-            h > 65536)
-          ThrowBadArguments("--resolution: '" + resolution + "' is not WxH (e.g. 512x512)");
-        o.width = w;
-        o.height = h;
+        // from_chars, not sscanf("%u"): 4294967297 must not wrap to 1.
+        const std::size_t x = resolution.find('x');
+        const std::uint64_t w =
+            x == std::string::npos ? 0 : ParseCount(resolution.substr(0, x), "--resolution");
+        const std::uint64_t h =
+            x == std::string::npos ? 0 : ParseCount(resolution.substr(x + 1), "--resolution");
+        if (w == 0 || h == 0 || w > 65536 || h > 65536)
+          ThrowBadArguments("--resolution: '" + resolution +
+                            "' is not WxH with sides 1-65536 (e.g. 512x512)");
+        o.width = unsigned(w);
+        o.height = unsigned(h);
       }
+      if (!vpls.empty()) o.vpls = ParseCount(vpls, "--vpls");
       if (!block_bytes.empty()) o.block_bytes = ParseSize(block_bytes, "--block-bytes");
       if (!device_budget.empty()) o.device_budget = ParseSize(device_budget, "--device-budget");
       if (!host_budget.empty()) o.host_budget = ParseSize(host_budget, "--host-budget");

@@ -1,6 +1,7 @@
 // The flags `render`, `plan` and `submit` share (render_flags.h), their help from the name tables.
 #include "render_flags.h"
 
+#include "ooc/format/error.h"
 #include "ooc/format/units.h"
 #include "ooc/shade/core/cut_state.h"
 #include "ooc/shade/core/eviction.h"
@@ -50,6 +51,12 @@ void AddRenderFlags(CLI::App& cmd, RenderCommand command, RenderFlags& f) {
 }
 
 RenderOptions& RenderFlags::Resolve() {
+  // CLI::Range lets 0 and nan through (nan fails no comparison); schemas/job.json refuses 0.
+  if (!(options.error > 0 && options.error <= 1))
+    ThrowBadArguments("--error: " + std::to_string(options.error) + " is not in (0, 1]");
+  // An --effects list of only commas names no effect: a typo, not a request for the defaults.
+  if (!options.effects.empty() && options.effects.find_first_not_of(',') == std::string::npos)
+    ThrowBadArguments("--effects: '" + options.effects + "' names no effect (NAME=on|off,...)");
   if (command != RenderCommand::kSubmit && !device_budget.empty())
     options.device_budget = ParseSize(device_budget, "--device-budget");
   options.eviction = ParseEviction(eviction);

@@ -55,6 +55,11 @@ constexpr JobField kJobFields[] = {
      [](const RenderOptions& o, Budget) { return json(EvictionName(o.eviction)); }},
     {"device_budget",
      [](const json& v, RenderOptions& o) -> const char* {
+       // A number beyond 2^64 - 1 parses as a double, which the schema's "integer" lets through
+       // and get<std::uint64_t> would convert with undefined behaviour (it gave 2 GiB).
+       if (!v.is_string() && !v.is_number_unsigned() &&
+           !(v.is_number_integer() && v.get<std::int64_t>() >= 0))
+         return "is not a size (at most 2^64 - 1 bytes)";
        try {
          o.device_budget =
              v.is_string() ? ParseSize(v.get<std::string>(), "device_budget") : v.get<std::uint64_t>();

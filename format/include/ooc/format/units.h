@@ -12,6 +12,11 @@ namespace ooc {
 // naming `what` (the flag) on a malformed or overflowing value. Safe on any input.
 std::uint64_t ParseSize(std::string_view text, std::string_view what);
 
+// Parses a count: decimal digits only. Throws Error(kBadArguments) naming `what` when the text is
+// not one; a count beyond 2^64 - 1 saturates to UINT64_MAX (never wraps), so the caller's range
+// check refuses it and names its limit. Safe on any input.
+std::uint64_t ParseCount(std::string_view text, std::string_view what);
+
 // "1.50 MiB" style, for logs and inspect.
 std::string FormatBytes(std::uint64_t bytes);
 
