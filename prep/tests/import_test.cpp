@@ -174,6 +174,20 @@ TEST_F(ImportTest, MissingFileIsBadInput) {
   ExpectError([&] { ImportScene(dir_ / "nothing.glb"); }, ExitCode::kBadInput, "cannot open");
 }
 
+// Random bytes and zeroed blocks were imported as an empty scene (exit 0). A file of valid but
+// empty content still is one (docs/accuracy.md section B).
+TEST_F(ImportTest, GarbageObjIsAParseErrorNotAnEmptyScene) {
+  std::string random(200 * 1024, '\0');
+  std::uint32_t x = 12345;
+  for (char& c : random) c = char((x = x * 1664525u + 1013904223u) >> 24);
+  ExpectError([&] { ImportScene(Write("random.obj", random)); }, ExitCode::kBadInput, "random.obj:");
+  ExpectError([&] { ImportScene(Write("nuls.obj", std::string(100 * 1024, '\0'))); }, ExitCode::kBadInput,
+              "nuls.obj:1: a NUL byte");
+  ExpectError([&] { ImportScene(Write("words.obj", "hello world\nnot an obj\n")); }, ExitCode::kBadInput,
+              "words.obj:1: no OBJ statement");
+  EXPECT_EQ(ImportScene(Write("comments.obj", "# nothing here\n\n")).triangle_count(), 0u);
+}
+
 TEST_F(ImportTest, DirectoryIsBadInput) {
   fs::create_directories(dir_ / "looks.obj");
   ExpectError([&] { ImportScene(dir_ / "looks.obj"); }, ExitCode::kBadInput, "cannot open: Is a directory");

@@ -246,10 +246,22 @@ Scene ImportObj(const fs::path& path, std::shared_ptr<SceneTriangleFile> triangl
     std::uint32_t slot = kNoSlot;
     std::uint64_t unknown_lines = 0, first_unknown_line = 0;
     std::string first_unknown;
+    std::uint64_t statements = 0;  // known ones; a file of only unknown ones is not an OBJ
     while (NextStatement(file, &line, &scratch)) {
+      // OBJ is text: a NUL byte means a binary file (random bytes, a zeroed block), not a scene.
+      if (line.find('\0') != std::string::npos) ThrowBadInput(At(file) + "a NUL byte: not an OBJ text file");
       Tokenizer tok(StripComment(line));
       std::string_view key;
       if (!tok.Next(&key)) continue;
+      if (key != "v" && key != "vn" && key != "f" && key != "usemtl" && key != "mtllib" &&
+          !IsSkippedStatement(key)) {
+        if (unknown_lines++ == 0) {
+          first_unknown = std::string(key);
+          first_unknown_line = file.line_number();
+        }
+        continue;
+      }
+      ++statements;
       if (key == "v") {
         positions.push_back(ParseVec3(tok, file, key));  // a w or colour after xyz is ignored
       } else if (key == "vn") {
@@ -280,13 +292,14 @@ Scene ImportObj(const fs::path& path, std::shared_ptr<SceneTriangleFile> triangl
           std::string_view name;
           while (tok.Next(&name)) LoadMtl(path.parent_path() / std::string(name), where, &library);
         }
-      } else if (!IsSkippedStatement(key)) {
-        if (unknown_lines++ == 0) {
-          first_unknown = std::string(key);
-          first_unknown_line = file.line_number();
-        }
       }
     }
+    // Valid but empty content (no lines, comments only) is an empty scene; lines that are all
+    // unknown statements are garbage.
+    if (statements == 0 && unknown_lines > 0)
+      ThrowBadInput(file.name() + ":" + std::to_string(first_unknown_line) +
+                    ": no OBJ statement in the file (first line: " + Quote(first_unknown.substr(0, 40)) +
+                    ")");
     if (unknown_lines > 0) {
       LogWarn(file.name() + ":" + std::to_string(first_unknown_line) + ": skipped " +
               std::to_string(unknown_lines) +
