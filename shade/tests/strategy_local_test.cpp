@@ -4,7 +4,8 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
-#include <chrono>
+#include <cstdio>
+#include <ctime>
 #include <random>
 #include <set>
 #include <string>
@@ -278,13 +279,22 @@ TEST(StrategyLocal, HundredThousandVerticesInAFewSeconds) {
   const TravelGraph g = testing::HundredThousandVertexGraph();
   ASSERT_EQ(g.vertex_count(), 100000u);
   const StrategyParams p = Params(1, g.TotalBlockBytes() / 8, 4096);
+  // The process's CPU time, not wall time: ctest runs other tests beside this one on the same
+  // cores, which stretches wall time (to 25 s for ant under a loaded -j2 run) but not the work.
+  auto cpu_seconds = [] {
+    timespec t{};
+    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &t);
+    return double(t.tv_sec) + 1e-9 * double(t.tv_nsec);
+  };
   for (Strategy s : {Strategy::kLocal, Strategy::kAnt, Strategy::kRandom}) {
-    const auto start = std::chrono::steady_clock::now();
+    const double start = cpu_seconds();
     const auto path = SearchTravelPath(g, s, p);
-    const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    const double seconds = cpu_seconds() - start;
+    std::printf("%s: %.2f s CPU\n", StrategyName(s), seconds);
     EXPECT_TRUE(IsPermutation(g, path)) << StrategyName(s);
-    // ant runs 8 ants x 4 iterations over every subgraph of 128 vertices (about 7 s on 2 busy cores).
-    EXPECT_LT(seconds, s == Strategy::kAnt ? 20.0 : 3.0) << StrategyName(s);
+    // ant runs 8 ants x 4 iterations over every subgraph of 128 vertices on its threads (about
+    // 7 s of wall time on 2 cores, the CPU time of both).
+    EXPECT_LT(seconds, s == Strategy::kAnt ? 30.0 : 3.0) << StrategyName(s);
   }
 }
 
