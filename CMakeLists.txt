@@ -12,6 +12,8 @@ endif()
 
 option(OOC_BUILD_TESTS "Build the GoogleTest suites" ON)
 option(OOC_BUILD_FUZZERS "Build the libFuzzer targets (needs clang)" ON)
+# The sanitizers every fuzzer and its instrumented library copies run under.
+set(OOC_FUZZ_SANITIZERS address,undefined)
 option(OOC_WERROR "Treat warnings as errors" OFF)
 
 list(APPEND CMAKE_MODULE_PATH "${CMAKE_CURRENT_SOURCE_DIR}/cmake")

@@ -26,7 +26,6 @@ endif()
 # sanitizers. That copy defines FUZZING_BUILD_MODE_UNSAFE_FOR_PRODUCTION, which skips checksum
 # comparisons so mutations reach the checks behind them; nothing else links it.
 if(OOC_BUILD_FUZZERS AND CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
-  set(OOC_FUZZ_SANITIZERS address,undefined)
   add_library(ooc_format_fuzz STATIC ${OOC_FORMAT_SOURCES})
   target_include_directories(ooc_format_fuzz PUBLIC
     "${CMAKE_CURRENT_SOURCE_DIR}/include" "${CMAKE_CURRENT_BINARY_DIR}/include")

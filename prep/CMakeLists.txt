@@ -51,3 +51,24 @@ if(OOC_BUILD_TESTS)
     OOC_SOURCE_DIR="${PROJECT_SOURCE_DIR}" OOC_SHARED_DIR="${PROJECT_SOURCE_DIR}/../shared")
   gtest_discover_tests(ooc_prep_tests DISCOVERY_TIMEOUT 60)
 endif()
+
+# libFuzzer targets for the importers (OBJ, PLY, glTF, GLB), built like format's (clang only;
+# CONTRIBUTING.md): the import sources are compiled again, instrumented, into
+# ooc_prep_import_fuzz over format's instrumented copy, so coverage reaches every parser.
+if(OOC_BUILD_FUZZERS AND CMAKE_CXX_COMPILER_ID STREQUAL "Clang" AND TARGET ooc_format_fuzz)
+  file(GLOB OOC_PREP_IMPORT_SOURCES CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/src/import/*.cpp")
+  add_library(ooc_prep_import_fuzz STATIC ${OOC_PREP_IMPORT_SOURCES})
+  target_include_directories(ooc_prep_import_fuzz PUBLIC "${OOC_PREP_INCLUDE}")
+  target_compile_options(ooc_prep_import_fuzz PRIVATE
+    -fsanitize=fuzzer-no-link,${OOC_FUZZ_SANITIZERS} -fno-sanitize-recover=undefined -fno-omit-frame-pointer)
+  target_link_libraries(ooc_prep_import_fuzz PUBLIC ooc_format_fuzz glm::glm PRIVATE TinyGLTF::TinyGLTF ooc::warnings)
+  file(GLOB OOC_PREP_FUZZERS CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/fuzz/*_fuzzer.cpp")
+  foreach(src IN LISTS OOC_PREP_FUZZERS)
+    get_filename_component(name "${src}" NAME_WE)
+    add_executable(${name} "${src}")
+    target_compile_options(${name} PRIVATE
+      -fsanitize=fuzzer,${OOC_FUZZ_SANITIZERS} -fno-sanitize-recover=undefined -fno-omit-frame-pointer)
+    target_link_options(${name} PRIVATE -fsanitize=fuzzer,${OOC_FUZZ_SANITIZERS})
+    target_link_libraries(${name} PRIVATE ooc_prep_import_fuzz ooc::warnings)
+  endforeach()
+endif()
