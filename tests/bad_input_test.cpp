@@ -1,13 +1,19 @@
 // Hostile inputs end in a clean error of their class, never an abort or a hang: the manifest
 // with each member's type mutated, and the command lines and files of the issue's cases.
 #include <gtest/gtest.h>
+#include <signal.h>
+#include <spawn.h>
+#include <sys/stat.h>
 #include <sys/wait.h>
+#include <unistd.h>
 
+#include <chrono>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
 #include <string>
+#include <thread>
 
 #include "cornell_test_scenes.h"
 #include "ooc/format/archive.h"
@@ -195,6 +201,113 @@ TEST_F(BadInputTest, AManifestWithANulByteIsRefused) {
   } catch (const Error& e) {
     EXPECT_EQ(e.code(), ExitCode::kBadInput);
     EXPECT_NE(std::string(e.what()).find("NUL byte at offset"), std::string::npos) << e.what();
+  }
+}
+
+// Every input the programs open by path is opened non-blocking and must be a regular file: a FIFO
+// as the scene (each format), an external glTF buffer, a material library, the archive or the
+// graph file is exit 2 naming it. `timeout` turns a hang back into a failure (exit 124).
+TEST_F(BadInputTest, AFifoAsAnInputIsRefusedWithoutWaiting) {
+  const fs::path d = Dir() / "fifo_in";
+  fs::create_directories(d);
+  for (const char* f :
+       {"scene.obj", "scene.ply", "scene.gltf", "scene.glb", "buffer.bin", "lib.mtl", "a.ooc"})
+    ASSERT_EQ(::mkfifo((d / f).c_str(), 0600), 0) << f;
+  std::ofstream(d / "external.gltf")
+      << R"({"asset":{"version":"2.0"},"buffers":[{"uri":"buffer.bin","byteLength":36}]})";
+  std::ofstream(d / "with_mtl.obj") << "mtllib lib.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n";
+  fs::create_directories(d / "graph");
+  fs::copy_file(Archive(), d / "graph" / Archive().filename());
+  const fs::path graph = d / "graph" / (Archive().filename().string() + ".main.oocg");
+  ASSERT_EQ(::mkfifo(graph.c_str(), 0600), 0);
+
+  const std::string out = (d / "out.ooc").string(), exr = (d / "out.exr").string();
+  const fs::path log = d / "log.txt";
+  const std::pair<std::string, fs::path> cases[] = {
+      {Prep() + " build " + (d / "scene.obj").string() + " -o " + out, d / "scene.obj"},
+      {Prep() + " build " + (d / "scene.ply").string() + " -o " + out, d / "scene.ply"},
+      {Prep() + " build " + (d / "scene.gltf").string() + " -o " + out, d / "scene.gltf"},
+      {Prep() + " build " + (d / "scene.glb").string() + " -o " + out, d / "scene.glb"},
+      {Prep() + " build " + (d / "external.gltf").string() + " -o " + out, d / "buffer.bin"},
+      {Prep() + " build " + (d / "with_mtl.obj").string() + " -o " + out, d / "lib.mtl"},
+      {Prep() + " inspect " + (d / "a.ooc").string(), d / "a.ooc"},
+      {Shade() + " render " + (d / "a.ooc").string() + " -o " + exr, d / "a.ooc"},
+      {Shade() + " plan " + (d / "a.ooc").string(), d / "a.ooc"},
+      {Shade() + " render " + (d / "graph" / Archive().filename()).string() + " -o " + exr, graph},
+      {Shade() + " plan " + (d / "graph" / Archive().filename()).string(), graph},
+  };
+  for (const auto& [command, named] : cases) {
+    EXPECT_EQ(RunCommand("timeout 30 " + command + " > " + log.string() + " 2>&1"), 2) << command;
+    const std::string text = ReadFile(log);
+    EXPECT_NE(text.find(named.string()), std::string::npos) << command << ": " << text;
+    EXPECT_NE(text.find("FIFO"), std::string::npos) << command << ": " << text;
+    EXPECT_FALSE(fs::exists(out)) << command;
+  }
+}
+
+// Outputs are written to a temporary and renamed over the path: over a FIFO (or, as root, over
+// /dev/full) that replaced the special file with a regular one. Refused with exit 4 naming it,
+// before the work and without a temporary left beside it.
+TEST_F(BadInputTest, AnOutputThatIsNotARegularFileIsRefused) {
+  const fs::path d = Dir() / "fifo_out";
+  fs::create_directories(d / "stats_dir");
+  const fs::path fifo = d / "out.fifo";
+  ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
+  const std::string scene = ooc::testing::CornellBoxScene().string(), exr = (d / "x.exr").string();
+  const std::string render = Shade() + " render " + Archive().string() + " -o ";
+  const fs::path log = d / "log.txt";
+  const std::pair<std::string, std::string> cases[] = {
+      {Prep() + " build " + scene + " -o " + fifo.string(), fifo.string()},
+      {Prep() + " build " + scene + " -o /dev/null", "/dev/null"},
+      {render + fifo.string(), fifo.string()},
+      {render + "/dev/null", "/dev/null"},
+      {render + exr + " --png " + fifo.string(), fifo.string()},
+      {render + exr + " --stats " + fifo.string(), fifo.string()},
+      {render + exr + " --stats " + (d / "stats_dir").string() + "/", (d / "stats_dir").string() + "/"},
+  };
+  for (const auto& [command, named] : cases) {
+    EXPECT_EQ(RunCommand("timeout 30 " + command + " > " + log.string() + " 2>&1"), 4) << command;
+    const std::string text = ReadFile(log);
+    EXPECT_NE(text.find(named + ": refusing to write"), std::string::npos) << command << ": " << text;
+    EXPECT_TRUE(fs::is_fifo(fifo)) << command;
+    EXPECT_TRUE(fs::is_character_file("/dev/null")) << command;
+    EXPECT_FALSE(fs::exists(exr)) << command;
+  }
+  EXPECT_TRUE(fs::is_empty(d / "stats_dir"));  // no DIR/.tmp
+  std::vector<std::string> left;
+  for (const auto& e : fs::directory_iterator(d))
+    if (e.path().filename().string().find("tmp") != std::string::npos) left.push_back(e.path().string());
+  EXPECT_TRUE(left.empty()) << left.front();
+}
+
+// prep stopped by SIGTERM or SIGINT once its archive temporary exists removes OUT.tmp-PID and
+// OUT.sort-tmp-PID/ and exits 128 + the signal (143, 130).
+TEST_F(BadInputTest, PrepStoppedBySignalLeavesNoTemporaries) {
+  for (const int sig : {SIGTERM, SIGINT}) {
+    const fs::path d = Dir() / ("signal_" + std::to_string(sig));
+    fs::create_directories(d);
+    const std::string out = (d / "big.ooc").string(), scene = ooc::testing::CornellBoxScene().string();
+    // Millions of VPLs: seconds of work after the archive is created, so the signal lands mid-build.
+    std::vector<std::string> args = {Prep(),   "build",   scene,          "-o",   out,
+                                     "--vpls", "4000000", "--resolution", "64x64"};
+    std::vector<char*> argv;
+    for (std::string& a : args) argv.push_back(a.data());
+    argv.push_back(nullptr);
+    pid_t pid = 0;
+    ASSERT_EQ(::posix_spawn(&pid, argv[0], nullptr, nullptr, argv.data(), environ), 0);
+    const fs::path temp = out + ".tmp-" + std::to_string(pid);
+    const fs::path sort = out + ".sort-tmp-" + std::to_string(pid);
+    const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(30);
+    while (!fs::exists(temp) && std::chrono::steady_clock::now() < deadline)
+      std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    EXPECT_TRUE(fs::exists(temp) && fs::exists(sort)) << "the build did not start its archive";
+    ::kill(pid, sig);
+    int status = 0;
+    ASSERT_EQ(::waitpid(pid, &status, 0), pid);
+    EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 128 + sig) << "status " << status;
+    EXPECT_FALSE(fs::exists(temp)) << temp;
+    EXPECT_FALSE(fs::exists(sort)) << sort;
+    EXPECT_FALSE(fs::exists(out)) << out;
   }
 }
 

@@ -16,6 +16,7 @@
 
 #include "bytes.h"
 #include "ooc/format/error.h"
+#include "ooc/format/open_beneath.h"
 
 namespace ooc {
 
@@ -219,6 +220,7 @@ ArchiveWriter ArchiveWriter::Create(const std::filesystem::path& path) {
   w.path_ = path;
   w.temp_path_ = path;
   w.temp_path_ += ".tmp-" + std::to_string(::getpid());
+  CheckRegularOutput(path, "archive");
   w.fd_ = ::open(w.temp_path_.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
   if (w.fd_ < 0)
     ThrowWriteFailure(w.temp_path_.string() + ": cannot create archive: " + detail::ErrnoText(errno));
@@ -410,9 +412,9 @@ ArchiveReader& ArchiveReader::operator=(ArchiveReader&&) noexcept = default;
 ArchiveReader::~ArchiveReader() = default;
 
 ArchiveReader ArchiveReader::Open(const std::filesystem::path& path) {
-  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
-  if (fd < 0) ThrowBadInput(path.string() + ": cannot open archive: " + detail::ErrnoText(errno));
-  return FromOwnedFd(fd, path.string());
+  BeneathFile f = OpenRegular(path);  // non-blocking: a FIFO is refused, not waited on
+  if (!f.fd) ThrowBadInput(path.string() + ": cannot open archive: " + f.detail);
+  return FromOwnedFd(f.fd.release(), path.string());
 }
 
 ArchiveReader ArchiveReader::FromFd(int fd, std::string name) {

@@ -12,6 +12,7 @@
 
 #include "bytes.h"
 #include "ooc/format/error.h"
+#include "ooc/format/open_beneath.h"
 
 namespace ooc {
 
@@ -237,16 +238,9 @@ Graph GraphFromMemory(std::span<const std::byte> bytes, const std::string& name)
 }
 
 Graph ReadGraphFile(const std::filesystem::path& path) {
-  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC | O_NONBLOCK);  // a FIFO must not block
-  if (fd < 0) ThrowBadInput(path.string() + ": cannot open graph file: " + detail::ErrnoText(errno));
-  try {
-    Graph g = ReadGraphFd(fd, path.string());
-    ::close(fd);
-    return g;
-  } catch (...) {
-    ::close(fd);
-    throw;
-  }
+  const BeneathFile f = OpenRegular(path);  // non-blocking: a FIFO is refused, not waited on
+  if (!f.fd) ThrowBadInput(path.string() + ": cannot open graph file: " + f.detail);
+  return ReadGraphFd(f.fd.get(), path.string());
 }
 
 Graph ReadGraphFd(int fd, const std::string& name) {
@@ -269,6 +263,7 @@ void WriteGraphFile(const Graph& graph, const std::filesystem::path& path) {
   const std::vector<std::byte> bytes = EncodeGraphFile(graph);
   std::filesystem::path temp = path;
   temp += ".tmp-" + std::to_string(::getpid());
+  CheckRegularOutput(path, "graph file");
   const int fd = ::open(temp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
   if (fd < 0) ThrowWriteFailure(temp.string() + ": cannot create graph file: " + detail::ErrnoText(errno));
   auto fail = [&](const std::string& what, int err) {

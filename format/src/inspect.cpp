@@ -1,9 +1,10 @@
 // `ooc-prep inspect`: a summary of an archive from its index and manifest.
 #include "ooc/format/inspect.h"
 
+#include <unistd.h>
+
 #include <algorithm>
 #include <cstdio>
-#include <fstream>
 #include <map>
 #include <optional>
 
@@ -21,8 +22,7 @@ namespace {
 // "sample_bytes" and, where wo is rebuilt, "eye". A view chunk that is missing or whose header
 // does not decode gets null fields and "sample_fields_error" (inspect summarizes; render and
 // the full decoder reject such a view).
-void AddSampleFields(const ArchiveReader& archive, const std::filesystem::path& path,
-                     const ManifestView& manifest_view, nlohmann::json& view) {
+void AddSampleFields(const ArchiveReader& archive, const ManifestView& manifest_view, nlohmann::json& view) {
   view["sample_fields"] = nullptr;
   view["sample_bytes"] = nullptr;
   const auto e = archive.Find(ChunkKind::kView, manifest_view.view_chunk);
@@ -31,10 +31,9 @@ void AddSampleFields(const ArchiveReader& archive, const std::filesystem::path& 
     return;
   }
   std::vector<std::byte> head(std::min<std::uint64_t>(kViewHeaderBytes, archive.PayloadBytes(*e)));
-  std::ifstream in(path, std::ios::binary);
-  in.seekg(std::streamoff(archive.PayloadOffset(*e)));
-  in.read(reinterpret_cast<char*>(head.data()), std::streamsize(head.size()));
-  if (!in) ThrowBadInput(archive.Where(*e) + ": reading the view header failed");
+  // Through the reader's descriptor: the path may name something else (a FIFO) by now.
+  const ssize_t n = ::pread(archive.fd(), head.data(), head.size(), off_t(archive.PayloadOffset(*e)));
+  if (n != ssize_t(head.size())) ThrowBadInput(archive.Where(*e) + ": reading the view header failed");
   try {
     const ViewChunkHeader h = DecodeViewChunkHeader(head, archive.PayloadBytes(*e), archive.Where(*e));
     view["sample_fields"] = StoredSampleFields(h.omitted_fields);
@@ -98,7 +97,7 @@ nlohmann::json InspectArchive(const std::filesystem::path& path) {
                              {"mesh_blocks", v.mesh_blocks},
                              {"light_blocks", v.light_blocks},
                              {"vertices", v.vertices}};
-      AddSampleFields(archive, path, v, view);
+      AddSampleFields(archive, v, view);
       info["views"].push_back(view);
     }
     if (manifest.contains("scene")) info["scene"] = manifest["scene"];

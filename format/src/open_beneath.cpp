@@ -57,6 +57,30 @@ int WalkNoFollow(int root_fd, const std::filesystem::path& normal) {
   return ::openat(at, part->c_str(), kFileFlags | O_NOFOLLOW);
 }
 
+const char* KindOf(mode_t mode) {
+  if (S_ISFIFO(mode)) return "a FIFO";
+  if (S_ISDIR(mode)) return "a directory";
+  if (S_ISCHR(mode) || S_ISBLK(mode)) return "a device";
+  if (S_ISSOCK(mode)) return "a socket";
+  return "a file that is not a regular file";
+}
+
+// Keeps `fd` (now owned) only if it is a regular file.
+BeneathFile RegularOnly(int fd) {
+  BeneathFile f;
+  f.fd = UniqueFd(fd);
+  struct stat st {};
+  if (::fstat(fd, &st) != 0) return Fail(BeneathError::kOther, errno);
+  if (!S_ISREG(st.st_mode)) {
+    f.fd = UniqueFd();
+    f.error = BeneathError::kNotRegular;
+    // "Is a directory" as open(2) would say for a write; the rest as OpenRegularBeneath's callers expect.
+    f.detail = std::string(S_ISDIR(st.st_mode) ? std::strerror(EISDIR) : KindOf(st.st_mode)) +
+               ", not a regular file";
+  }
+  return f;
+}
+
 }  // namespace
 
 UniqueFd& UniqueFd::operator=(UniqueFd&& o) noexcept {
@@ -90,16 +114,26 @@ BeneathFile OpenRegularBeneath(int root_fd, std::string_view relative) {
     const int err = errno;
     return Fail(ClassOf(err), err);
   }
-  BeneathFile f;
-  f.fd = UniqueFd(fd);
-  struct stat st {};
-  if (::fstat(fd, &st) != 0) return Fail(BeneathError::kOther, errno);
-  if (!S_ISREG(st.st_mode)) {
-    f.fd = UniqueFd();
-    f.error = BeneathError::kNotRegular;
-    f.detail = S_ISFIFO(st.st_mode) ? "a FIFO, not a regular file" : "not a regular file";
+  return RegularOnly(fd);
+}
+
+BeneathFile OpenRegular(const std::filesystem::path& path) {
+  int fd;
+  do fd = ::open(path.c_str(), kFileFlags);
+  while (fd < 0 && errno == EINTR);
+  if (fd < 0) {
+    const int err = errno;
+    return Fail(err == ENOENT || err == ENOTDIR ? BeneathError::kNotFound : BeneathError::kOther, err);
   }
-  return f;
+  return RegularOnly(fd);
+}
+
+void CheckRegularOutput(const std::filesystem::path& path, std::string_view what) {
+  struct stat st {};
+  if (::stat(path.c_str(), &st) != 0) return;  // absent (or unreachable: the write will say so)
+  if (S_ISREG(st.st_mode)) return;
+  ThrowWriteFailure(path.string() + ": refusing to write the " + std::string(what) + " over " +
+                    KindOf(st.st_mode) + " (only a regular file or a new path is replaced)");
 }
 
 }  // namespace ooc

@@ -15,6 +15,7 @@
 #include "ooc/format/error.h"
 #include "ooc/format/log.h"
 #include "ooc/format/manifest.h"
+#include "ooc/format/open_beneath.h"
 #include "ooc/format/units.h"
 #include "ooc/format/version.h"
 #include "ooc/prep/build/archive_readback.h"
@@ -31,8 +32,7 @@ namespace fs = std::filesystem;
 class TempDir {
  public:
   explicit TempDir(const fs::path& output) {
-    path_ = output;
-    path_ += ".sort-tmp-" + std::to_string(::getpid());
+    path_ = PathFor(output);
     std::error_code ec;
     fs::create_directories(path_, ec);
     if (ec) ThrowWriteFailure(path_.string() + ": cannot create the sort directory: " + ec.message());
@@ -42,6 +42,11 @@ class TempDir {
     fs::remove_all(path_, ec);
   }
   const fs::path& path() const { return path_; }
+  static fs::path PathFor(const fs::path& output) {
+    fs::path p = output;
+    p += ".sort-tmp-" + std::to_string(::getpid());
+    return p;
+  }
 
  private:
   fs::path path_;
@@ -70,6 +75,8 @@ void CheckOptions(const BuildOptions& o) {
   const fs::path parent = o.output.has_parent_path() ? o.output.parent_path() : fs::path(".");
   if (!fs::is_directory(parent))
     ThrowWriteFailure(o.output.string() + ": directory " + parent.string() + " does not exist");
+  CheckRegularOutput(o.output, "archive");
+  CheckRegularOutput(GraphPathFor(o.output, o.view), "graph file");
 }
 
 // Refuses, before the sorts and the archive write anything, a build the output's file system
@@ -171,6 +178,15 @@ void AddSummary(const BuildOptions& o, const ImportStageResult& input, const Geo
 }
 
 }  // namespace
+
+std::vector<fs::path> BuildTemporaries(const BuildOptions& o) {
+  // The names ArchiveWriter::Create and WriteGraphFile give their temporaries (format/).
+  const std::string pid = std::to_string(::getpid());
+  fs::path archive = o.output, graph = GraphPathFor(o.output, o.view);
+  archive += ".tmp-" + pid;
+  graph += ".tmp-" + pid;
+  return {archive, graph, TempDir::PathFor(o.output)};
+}
 
 nlohmann::json Build(const BuildOptions& o) {
   CheckOptions(o);

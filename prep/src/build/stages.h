@@ -66,6 +66,9 @@ struct ViewStageResult {
 
 // Imports o.input; the triangles are streamed to a file in `temp` (scene.h) unless
 // o.stream_import is off, so they are never all in memory, only the sort's budget of them.
+// The graph file of `view` beside `archive`: ARCHIVE.VIEW.oocg.
+std::filesystem::path GraphPathFor(const std::filesystem::path& archive, const std::string& view);
+
 ImportStageResult ImportStage(const BuildOptions& o, const std::filesystem::path& temp);
 
 // Algorithm 1 lines 2–9 of the paper: the geometry chunks with their SBVHs, streamed into the

@@ -15,15 +15,16 @@
 #include "stages.h"
 
 namespace ooc::prep {
-namespace {
 
-namespace fs = std::filesystem;
-
-fs::path GraphPathFor(const fs::path& archive, const std::string& view) {
-  fs::path p = archive;
+std::filesystem::path GraphPathFor(const std::filesystem::path& archive, const std::string& view) {
+  std::filesystem::path p = archive;
   p += "." + view + ".oocg";
   return p;
 }
+
+namespace {
+
+namespace fs = std::filesystem;
 
 // PARTITIONMATRIX of the view's sample tree against the two-level light hierarchy.
 PartitionResult Partition(const BuildOptions& o, const SampleTree& sample_tree, const LightTree& top_level,

@@ -1,15 +1,53 @@
 // ooc-prep: scene files in, an out-of-core archive (chunks, blocks, hierarchies) and a graph
 // per view out. Thin main: parse flags, call ooc_prep, map errors to exit codes.
+#include <pthread.h>
+#include <signal.h>
+#include <unistd.h>
+
 #include <CLI/CLI.hpp>
 #include <cstdio>
+#include <filesystem>
 #include <iostream>
 #include <string>
+#include <system_error>
+#include <thread>
+#include <vector>
 
 #include "ooc/format/error.h"
 #include "ooc/format/inspect.h"
 #include "ooc/format/units.h"
 #include "ooc/format/version.h"
 #include "ooc/prep/build/build.h"
+
+namespace {
+
+// SIGTERM and SIGINT stop a build without unwinding, so its temporaries beside the output (the
+// archive's OUT.tmp-PID, the sorts' OUT.sort-tmp-PID/) would stay. Both signals are blocked in
+// every thread (the mask is inherited, so call this before any thread starts) and one thread
+// waits for them: it removes the temporaries with ordinary code, not in a signal handler, and
+// exits 128 + the signal number, as a shell reports a process the signal killed.
+void RemoveTemporariesOnSignal(std::vector<std::filesystem::path> temporaries) {
+  sigset_t stop;
+  sigemptyset(&stop);
+  sigaddset(&stop, SIGTERM);
+  sigaddset(&stop, SIGINT);
+  pthread_sigmask(SIG_BLOCK, &stop, nullptr);
+  std::thread([stop, temporaries = std::move(temporaries)] {
+    int sig = 0;
+    if (sigwait(&stop, &sig) != 0) return;
+    for (const auto& p : temporaries) {
+      // A worker may still add a file to the sort directory while it goes: try again.
+      std::error_code ec;
+      for (int attempt = 0; attempt < 3 && std::filesystem::exists(p, ec); ++attempt)
+        std::filesystem::remove_all(p, ec);
+    }
+    std::fprintf(stderr, "ooc-prep: stopped by %s; removed the temporary files\n",
+                 sig == SIGINT ? "SIGINT" : "SIGTERM");
+    ::_exit(128 + sig);
+  }).detach();
+}
+
+}  // namespace
 
 int main(int argc, char** argv) {
   using namespace ooc;
@@ -100,6 +138,7 @@ int main(int argc, char** argv) {
       if (!block_bytes.empty()) o.block_bytes = ParseSize(block_bytes, "--block-bytes");
       if (!device_budget.empty()) o.device_budget = ParseSize(device_budget, "--device-budget");
       if (!host_budget.empty()) o.host_budget = ParseSize(host_budget, "--host-budget");
+      RemoveTemporariesOnSignal(prep::BuildTemporaries(o));
       const nlohmann::json summary = prep::Build(o);
       if (o.json) std::cout << summary.dump(2) << "\n";
     } else if (*inspect) {

@@ -21,6 +21,7 @@
 #include "import_common.h"
 #include "ooc/format/error.h"
 #include "ooc/format/log.h"
+#include "ooc/format/open_beneath.h"
 #include "ooc/prep/import/scene.h"
 
 namespace ooc::prep {
@@ -31,20 +32,16 @@ constexpr std::size_t kBufferBytes = std::size_t(1) << 20;
 
 bool IsBlank(char c) { return c == ' ' || c == '\t' || c == '\r' || c == '\v' || c == '\f'; }
 
+// Non-blocking (OpenRegular), so a FIFO named as a scene or a buffer is refused instead of
+// waiting for a writer.
 std::FILE* OpenRegularFile(const std::filesystem::path& path, const std::string& name, std::uint64_t* size) {
-  std::FILE* f = std::fopen(path.c_str(), "rb");
-  if (!f) ThrowBadInput(name + ": cannot open: " + std::strerror(errno));
+  BeneathFile opened = OpenRegular(path);
+  if (!opened.fd) ThrowBadInput(name + ": cannot open: " + opened.detail);
   struct stat st {};
-  if (fstat(fileno(f), &st) != 0) {
-    const int e = errno;
-    std::fclose(f);
-    ThrowBadInput(name + ": cannot open: " + std::strerror(e));
-  }
-  if (!S_ISREG(st.st_mode)) {
-    std::fclose(f);
-    ThrowBadInput(name +
-                  ": cannot open: " + (S_ISDIR(st.st_mode) ? std::strerror(EISDIR) : "not a regular file"));
-  }
+  if (fstat(opened.fd.get(), &st) != 0) ThrowBadInput(name + ": cannot open: " + std::strerror(errno));
+  std::FILE* f = ::fdopen(opened.fd.get(), "rb");
+  if (!f) ThrowBadInput(name + ": cannot open: " + std::strerror(errno));
+  opened.fd.release();  // the FILE owns it now
   *size = std::uint64_t(st.st_size);
   return f;
 }

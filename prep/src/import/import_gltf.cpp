@@ -9,6 +9,7 @@
 // pbrMetallicRoughness factors with KHR_materials_specular / _ior / _emissive_strength, and
 // KHR_lights_punctual. Everything this file reads from the buffers is bounds-checked here;
 // tinygltf's own errors are passed on as kBadInput.
+#include <sys/stat.h>
 #include <tiny_gltf.h>
 
 #include <algorithm>
@@ -44,6 +45,23 @@ constexpr const char* kSupportedRequired[] = {"KHR_lights_punctual", "KHR_materi
 bool IgnoreImage(tinygltf::Image*, const int, std::string*, std::string*, int, int, const unsigned char*, int,
                  void*) {
   return true;
+}
+
+// External buffers (and images) through ReadWholeFile: tinygltf's own callbacks fopen() the file,
+// even to test that it exists, which waits forever on a FIFO.
+bool GltfFileExists(const std::string& path, void*) {
+  struct stat st {};
+  return ::stat(path.c_str(), &st) == 0;
+}
+
+bool GltfReadWholeFile(std::vector<unsigned char>* out, std::string* err, const std::string& path, void*) {
+  try {
+    *out = ReadWholeFile(path);
+    return true;
+  } catch (const Error& e) {
+    if (err) *err += e.what();
+    return false;
+  }
 }
 
 std::string OneLine(std::string s) {
@@ -589,6 +607,8 @@ Scene ImportGltf(const fs::path& path, std::shared_ptr<SceneTriangleFile> triang
   tinygltf::Model model;
   tinygltf::TinyGLTF loader;
   loader.SetImageLoader(&IgnoreImage, nullptr);
+  loader.SetFsCallbacks(
+      {&GltfFileExists, &tinygltf::ExpandFilePath, &GltfReadWholeFile, &tinygltf::WriteWholeFile, nullptr});
   std::string err, warn;
   const std::string base_dir = path.has_parent_path() ? path.parent_path().string() : std::string(".");
   bool ok = false;

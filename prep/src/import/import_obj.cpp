@@ -92,13 +92,16 @@ bool ParseColor(Tokenizer& tok, const BufferedFile& f, std::string_view keyword,
 }
 
 // Parses one material library into `library` (later definitions of a name replace earlier ones).
-// A library that cannot be opened is a warning (the OBJ still imports); malformed content throws.
+// A library that cannot be opened is a warning (the OBJ still imports); one that is there but not
+// a regular file (a FIFO, a device) and malformed content throw.
 void LoadMtl(const fs::path& path, const std::string& obj_where,
              std::unordered_map<std::string, MtlEntry>* library) {
   std::optional<BufferedFile> opened;
   try {
     opened.emplace(path);
   } catch (const Error& e) {
+    std::error_code ec;
+    if (fs::exists(path, ec) && !fs::is_regular_file(path, ec)) throw;
     LogWarn(obj_where + "material library: " + e.what() + "; its materials become the default material");
     return;
   }

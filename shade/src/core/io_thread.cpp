@@ -28,7 +28,7 @@ IoThread::~IoThread() {
 }
 
 std::uint32_t IoThread::OpenFile(const std::filesystem::path& path) {
-  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC | O_NONBLOCK);  // a FIFO must not block
   if (fd < 0) {
     const int err = errno;
     ThrowBadInput(path.string() + ": cannot open for reading: " + std::strerror(err));

@@ -19,6 +19,7 @@
 #include <system_error>
 
 #include "ooc/format/error.h"
+#include "ooc/format/open_beneath.h"
 
 namespace ooc::shade {
 namespace {
@@ -56,6 +57,7 @@ void WriteExr(const std::string& path, int width, int height, std::span<const fl
     OOC_CHECK(c.values.size() == pixels);
     OOC_CHECK(!c.name.empty() && names.insert(c.name).second);
   }
+  CheckRegularOutput(path, "image");
   const std::string temp = TempName(path);
   try {
     Imf::Header header(width, height);
@@ -169,6 +171,7 @@ void WritePng(const std::string& path, int width, int height, std::span<const fl
   image.width = png_uint_32(width);
   image.height = png_uint_32(height);
   image.format = PNG_FORMAT_RGB;  // 8-bit non-linear: libpng also writes an sRGB chunk
+  CheckRegularOutput(path, "PNG preview");
   const std::string temp = TempName(path);
   const int ok =
       png_image_write_to_file(&image, temp.c_str(), 0, bytes.data(), png_int_32(3 * width), nullptr);

@@ -12,6 +12,7 @@
 
 #include "ooc/format/error.h"
 #include "ooc/format/log.h"
+#include "ooc/format/open_beneath.h"
 #include "ooc/format/units.h"
 #include "ooc/shade/core/block_residency.h"
 #include "ooc/shade/core/scheduler.h"
@@ -222,6 +223,10 @@ nlohmann::json PlannedKernels(const PreparedView& p, const RenderOptions& o) {
 nlohmann::json Render(const RenderOptions& options) {
   const auto t0 = Clock::now();
   if (options.output.empty()) ThrowBadArguments("-o: an output path is required");
+  // Before the render: an output that is a device, FIFO or directory fails now, not after it.
+  CheckRegularOutput(options.output, "image");
+  if (!options.png.empty()) CheckRegularOutput(options.png, "PNG preview");
+  if (!options.stats.empty()) CheckRegularOutput(options.stats, "stats file");
   PreparedView p(options);
   SearchedPath searched = SearchPath(p, options);
   const Shaded shaded = Shade(p, options, std::move(searched.path));

@@ -4,6 +4,7 @@
 #include <fstream>
 
 #include "ooc/format/error.h"
+#include "ooc/format/open_beneath.h"
 
 namespace ooc::shade::detail {
 namespace {
@@ -105,15 +106,25 @@ nlohmann::json StatsJson(const RenderStats& s) {
 }
 
 void WriteStatsFile(const std::filesystem::path& path, const nlohmann::json& stats) {
+  CheckRegularOutput(path, "stats file");  // "DIR/" would leave DIR/.tmp behind
   const std::filesystem::path tmp = std::filesystem::path(path.string() + ".tmp");
   {
     std::ofstream f(tmp);
     f << stats.dump(2) << "\n";
-    if (!f) ThrowWriteFailure(path.string() + ": cannot write the stats");
+    f.close();
+    if (!f) {
+      std::error_code ignored;
+      std::filesystem::remove(tmp, ignored);
+      ThrowWriteFailure(path.string() + ": cannot write the stats");
+    }
   }
   std::error_code ec;
   std::filesystem::rename(tmp, path, ec);
-  if (ec) ThrowWriteFailure(path.string() + ": " + ec.message());
+  if (ec) {
+    std::error_code ignored;
+    std::filesystem::remove(tmp, ignored);
+    ThrowWriteFailure(path.string() + ": " + ec.message());
+  }
 }
 
 }  // namespace ooc::shade::detail

@@ -637,6 +637,7 @@ json Expect(const ClientOptions& c, const httplib::Result& r, std::initializer_l
 }
 
 void Download(const ClientOptions& c, httplib::Client& cli, const std::string& path, const fs::path& out) {
+  CheckRegularOutput(out, "download");
   const fs::path tmp = out.string() + ".part";
   std::ofstream f(tmp, std::ios::binary | std::ios::trunc);
   if (!f) ThrowWriteFailure(out.string() + ": cannot write it");

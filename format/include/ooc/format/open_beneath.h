@@ -2,6 +2,7 @@
 // to somewhere else before it is read: the caller keeps the descriptor, not the path.
 #pragma once
 
+#include <filesystem>
 #include <string>
 #include <string_view>
 
@@ -52,5 +53,16 @@ struct BeneathFile {
 // that stay beneath the root are followed; otherwise walks the components from root_fd with
 // O_NOFOLLOW, so every symlink is refused (kEscapes). Safe on untrusted input.
 BeneathFile OpenRegularBeneath(int root_fd, std::string_view relative);
+
+// Opens `path` (a path from a command line, anywhere) for reading as OpenRegularBeneath does:
+// non-blocking, so a FIFO never hangs the caller, and anything but a regular file is refused
+// (kNotRegular). Never throws.
+BeneathFile OpenRegular(const std::filesystem::path& path);
+
+// Throws Error(kWriteFailure) naming `path` when it exists and is not a regular file (a device,
+// FIFO, socket or directory, "DIR/" included). Outputs are written to a temporary beside the
+// path and renamed over it, which would replace /dev/full with a file or leave the temporary in
+// the directory; `what` says which output ("archive", "stats file").
+void CheckRegularOutput(const std::filesystem::path& path, std::string_view what);
 
 }  // namespace ooc
