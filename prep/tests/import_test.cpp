@@ -426,6 +426,34 @@ TEST_F(ImportTest, PlyTruncatedBinary) {
   }
 }
 
+// A binary body's sizes add up to the file's exactly: a type declared wider than its data (double
+// over float) and trailing bytes were imported without a word.
+TEST_F(ImportTest, PlyBinarySizesMustMatchTheFile) {
+  const std::string header =
+      "ply\nformat binary_little_endian 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
+      "property float z\nend_header\n";
+  const float xyz[9] = {0, 0, 0, 1, 0, 0, 0, 1, 0};
+  const std::string body(reinterpret_cast<const char*>(xyz), sizeof xyz);
+  EXPECT_NO_THROW(ImportScene(Write("exact.ply", header + body)));
+  std::string doubles = header;
+  doubles.replace(doubles.find("float x"), 5, "double");
+  doubles.replace(doubles.find("float y"), 5, "double");
+  doubles.replace(doubles.find("float z"), 5, "double");
+  // (the header's per-element check says it: each element needs its count times its size)
+  ExpectError(
+      [&] { ImportScene(Write("doubles.ply", doubles + body)); }, ExitCode::kBadInput,
+      "doubles.ply:3: element 'vertex' declares 3 entries of at least 24 bytes, but only 36 bytes are "
+      "left in the file");
+  const std::string trailing = header + body + std::string(1000, 'x');
+  ExpectError([&] { ImportScene(Write("trailing.ply", trailing)); }, ExitCode::kBadInput,
+              "trailing.ply: binary PLY: the header (" + std::to_string(header.size()) +
+                  " bytes) and its elements need " + std::to_string(header.size() + 36) +
+                  " bytes, but the file has " + std::to_string(trailing.size()));
+  // With lists the total is known once read: trailing bytes after the faces.
+  ExpectError([&] { ImportScene(Write("list_trailing.ply", BinaryPly(false) + std::string(1000, '\0'))); },
+              ExitCode::kBadInput, "list_trailing.ply: binary PLY: the elements end at byte");
+}
+
 TEST_F(ImportTest, PlyLyingCountsAreCaughtBeforeAllocating) {
   ExpectError([] { ImportScene(kData / "lying_count.ply"); }, ExitCode::kBadInput,
               "lying_count.ply:3: element 'vertex' declares 1000000 entries");

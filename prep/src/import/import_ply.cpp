@@ -284,6 +284,44 @@ int FindScalar(const PlyElement& e, std::string_view name, const BufferedFile& f
   return -1;
 }
 
+// The least bytes a binary body holds: every scalar and list count, and no list entries; exact
+// where no property is a list (`exact`). Saturates at 2^64-1 (a hostile count).
+std::uint64_t LeastBodyBytes(const PlyHeader& h, bool* exact) {
+  constexpr std::uint64_t kMax = ~std::uint64_t(0);
+  std::uint64_t total = 0;
+  *exact = true;
+  for (const PlyElement& e : h.elements) {
+    std::uint64_t per = 0;
+    for (const PlyProperty& p : e.properties) {
+      per += SizeOf(p.list ? p.count_type : p.type);
+      if (p.list) *exact = false;
+    }
+    if (per && e.count > (kMax - total) / per) return kMax;
+    total += e.count * per;
+  }
+  return total;
+}
+
+// A binary body's sizes must add up to the file's: a type declared wider than its data, or bytes
+// after the last element, would otherwise import garbage or pass unnoticed.
+void CheckBinarySizeBefore(const PlyHeader& h, const BufferedFile& file) {
+  bool exact = false;
+  const std::uint64_t body = LeastBodyBytes(h, &exact);
+  const std::uint64_t start = file.offset();
+  const std::uint64_t need = body > ~std::uint64_t(0) - start ? ~std::uint64_t(0) : start + body;
+  if (need > file.size() || (exact && need != file.size()))
+    ThrowBadInput(file.name() + ": binary PLY: the header (" + std::to_string(start) +
+                  " bytes) and its elements need " + (exact ? "" : "at least ") + std::to_string(need) +
+                  " bytes, but the file has " + std::to_string(file.size()));
+}
+
+void CheckBinarySizeAfter(const BufferedFile& file) {
+  if (file.offset() != file.size())
+    ThrowBadInput(file.name() + ": binary PLY: the elements end at byte " + std::to_string(file.offset()) +
+                  ", but the file has " + std::to_string(file.size()) + " bytes (" +
+                  std::to_string(file.size() - file.offset()) + " trailing)");
+}
+
 }  // namespace
 
 Scene ImportPly(const std::filesystem::path& path, std::shared_ptr<SceneTriangleFile> triangles) {
@@ -291,6 +329,8 @@ Scene ImportPly(const std::filesystem::path& path, std::shared_ptr<SceneTriangle
   SceneBuilder builder(file.name(), std::move(triangles));
   const PlyHeader header = ReadHeader(file);
   PlyBody body(file, header.format);
+  const bool binary = header.format != PlyFormat::kAscii;
+  if (binary) CheckBinarySizeBefore(header, file);
 
   std::vector<glm::vec3> positions, normals;
   bool have_vertices = false, have_normals = false;
@@ -376,6 +416,7 @@ Scene ImportPly(const std::filesystem::path& path, std::shared_ptr<SceneTriangle
       }
     }
   }
+  if (binary) CheckBinarySizeAfter(file);
   deferred_start.push_back(deferred_index.size());
   for (std::size_t f = 0; f + 1 < deferred_start.size(); ++f) {
     const std::span<const std::int64_t> poly(deferred_index.data() + deferred_start[f],
