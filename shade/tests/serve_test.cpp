@@ -295,6 +295,11 @@ TEST(Serve, BadRequestsGetTheRight4xxAndTheDaemonStaysHealthy) {
   auto c = Client(server);
   ExpectError(c.Post("/v1/jobs", "{\"archive\": ", "application/json"), 400, "bad_json");
   ExpectError(c.Post("/v1/jobs", "[1, 2", "application/json"), 400, "bad_json");
+  // Trailing bytes are refused, after a NUL too (nlohmann's lexer stops at a NUL).
+  const std::string job = R"({"archive": "cb.ooc"})";
+  ExpectError(c.Post("/v1/jobs", job + " x", "application/json"), 400, "bad_json");
+  ExpectError(c.Post("/v1/jobs", job + std::string(1, '\0') + "garbage", "application/json"), 400,
+              "bad_json");
 
   // Schema violations name the JSON pointer of the bad member.
   struct Case {

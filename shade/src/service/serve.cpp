@@ -407,6 +407,11 @@ bool Server::Impl::Authenticate(const HttpRequest& req, HttpResponse& res) const
 }
 
 void Server::Impl::HandleSubmit(const HttpRequest& req, HttpResponse& res) {
+  // nlohmann's lexer ends the input at a NUL byte, so "{...}\0garbage" would parse while any
+  // other trailing bytes are refused; JSON text holds no raw NUL.
+  if (const std::size_t nul = req.body.find('\0'); nul != std::string::npos)
+    return SendError(res, 400, "bad_json",
+                     "the body has a NUL byte at offset " + std::to_string(nul) + " (JSON text has none)");
   const json job = json::parse(req.body, nullptr, false);
   if (job.is_discarded()) return SendError(res, 400, "bad_json", "the body is not valid JSON");
   if (auto v = JsonSchema::Builtin("job").Validate(job)) {
