@@ -16,12 +16,14 @@
 #include <string>
 
 #include "ooc/format/error.h"
+#include "ooc/format/log.h"
 #include "ooc/prep/import/scene.h"
 
 namespace ooc::prep::fuzz {
 
 inline int ImportOne(const std::uint8_t* data, std::size_t size, const char* extension) {
   static const std::filesystem::path dir = [] {
+    ooc::SetLogLevel(ooc::LogLevel::kQuiet);  // a warning per input would bound the rate
     std::filesystem::path d =
         std::filesystem::temp_directory_path() / ("ooc_import_fuzz_" + std::to_string(getpid()));
     std::filesystem::create_directories(d);
