@@ -302,6 +302,35 @@ TEST_F(RenderTest, CappedCutsAreCountedWithTheBoundTheyKept) {
   EXPECT_TRUE(exact["max_capped_bound"].is_null());
 }
 
+// A cancellable render (a service job: RenderOptions::cancelled set) runs each vertex's
+// VISIBILITYTEST in slices of about 0.1 s and asks between them, so a cancel need not wait for a
+// whole vertex: the hook is asked more often than once per vertex, the image is the one a render
+// without the hook gives, bit for bit, and a cancel inside the first vertex stops the render
+// before any vertex completes.
+TEST_F(RenderTest, CancellableRenderAsksBetweenSlicesAndRendersTheSameImage) {
+  const prep::BuildOptions po = CornellOptions(kCornellBox, dir_ / "slices.ooc", 128, 4000, 1);
+  prep::Build(po);
+  shade::RenderOptions o;
+  o.archive = po.output;
+  o.output = dir_ / "unsliced.exr";
+  const std::uint64_t vertices = shade::Render(o)["graph"]["vertices"].get<std::uint64_t>();
+  std::uint64_t asked = 0;
+  o.output = dir_ / "sliced.exr";
+  o.cancelled = [&] {
+    ++asked;
+    return false;
+  };
+  shade::Render(o);
+  EXPECT_GT(asked, vertices) << "asked between slices, not only after each vertex";
+  EXPECT_EQ(Image("sliced"), Image("unsliced"));
+  std::uint64_t done = 0;
+  o.output = dir_ / "cancelled.exr";
+  o.progress = [&](double) { ++done; };
+  o.cancelled = [] { return true; };
+  EXPECT_THROW(shade::Render(o), shade::RenderCancelled);
+  EXPECT_EQ(done, 0u) << "the cancel stopped the first vertex";
+}
+
 // `ooc-prep build --max-cut` raises the cap where --error wants bigger cuts: on the Cornell box
 // (32x32, 8k VPLs) at --error 0.01, 256 nodes instead of 64 leave fewer cuts capped (measured:
 // 95 % -> 57 %), larger ones (mean 61 -> 225), a smaller largest bound (60 -> 2.7), and an image

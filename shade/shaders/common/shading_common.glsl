@@ -121,7 +121,7 @@ void CountWork(uint counter, uint n) {
 
 // Which sample of the submatrix this invocation shades (workgroups remapped, workgroup.glsl).
 uint LocalIndex() {
-  uint group = RemappedWorkgroup(params.group_count, params.group_multiplier);
+  uint group = RemappedWorkgroup(params.group_count, params.group_multiplier, params.group_offset);
   return group * kShadingLocalSize + gl_LocalInvocationID.x;
 }
 

@@ -89,7 +89,7 @@ struct ShadingParams {
   float error;           // --error: relative lightcut error threshold
   float min_distance2;   // geometry-term bound: d² is clamped from below to this
   float end_epsilon;     // relative shortening of shadow segments at the light end
-  uint reserved0;
+  uint group_offset;     // the dispatch's first workgroup in the grid (a sliced VISIBILITYTEST)
   uint reserved1;
   uint reserved2;
 };

@@ -6,10 +6,13 @@
 #ifndef OOC_SHADE_WORKGROUP_GLSL
 #define OOC_SHADE_WORKGROUP_GLSL
 
-uint RemappedWorkgroup(uint group_count, uint multiplier) {
-  uint linear = gl_WorkGroupID.x + gl_WorkGroupID.y * gl_NumWorkGroups.x;
+// `offset`: where this dispatch's workgroups start in the grid, for a grid run as several
+// dispatches (slices).
+uint RemappedWorkgroup(uint group_count, uint multiplier, uint offset) {
+  uint linear = gl_WorkGroupID.x + gl_WorkGroupID.y * gl_NumWorkGroups.x + offset;
   if (group_count <= 1u || multiplier <= 1u) return linear;
   return (linear * multiplier) % group_count;
 }
+uint RemappedWorkgroup(uint group_count, uint multiplier) { return RemappedWorkgroup(group_count, multiplier, 0u); }
 
 #endif  // OOC_SHADE_WORKGROUP_GLSL

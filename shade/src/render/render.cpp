@@ -100,6 +100,12 @@ Shaded Shade(PreparedView& p, const RenderOptions& o, std::vector<std::uint32_t>
   setup.error = o.error;
   setup.min_distance2 = r.min_distance * r.min_distance;
   setup.error_bound = o.aovs;  // the error_bound layer
+  // A render that can be cancelled (a service job) checks between slices of each vertex's
+  // VISIBILITYTEST, so a cancel waits for a slice (about 0.1 s), not for the whole vertex.
+  if (o.cancelled)
+    setup.between_slices = [&o] {
+      if (o.cancelled()) throw RenderCancelled();
+    };
   setup.visibility_per_sample = o.visibility_per_sample;
   VulkanShadingBackend backend(setup);
   backend.SetGraph(&p.travel);

@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cstring>
+#include <functional>
 #include <string>
 
 #include "ooc/format/chunks.h"
@@ -65,6 +66,39 @@ ComputePipelineDesc VisibilityDesc(bool glossy, bool per_sample) {
            kLightTexelBindings | kMeshTexelBindings);
   d.specialization[0] = per_sample ? 1u : 0u;  // kSampleLoop
   return d;
+}
+
+// The grid's workgroups as consecutive dispatches (ShadingParams::group_offset), each submitted
+// and waited for, with between_slices called after each (after all but the last when
+// `keep_last`: that one goes with the vertex's own submission). The first slice is small, the
+// next ones sized from the rate measured so far to take about kSliceSeconds. The kernels do the
+// same work as in one dispatch, each invocation its own samples, so the image is the same.
+void DispatchInSlices(const VulkanContext& context, ComputeBatch& batch, const ComputePipeline& pipeline,
+                      std::span<const BufferBinding> bindings, layout::ShadingParams p,
+                      const WorkgroupGrid& grid, std::span<const SemaphoreWait> waits,
+                      const std::function<void()>& between_slices, bool keep_last) {
+  constexpr double kSliceSeconds = 0.1;
+  const std::uint32_t max_x = context.properties().limits.maxComputeWorkGroupCount[0];
+  const std::uint32_t total = grid.x * grid.y;
+  std::uint32_t done = 0, slice = 4;
+  double seconds = 0;
+  while (done < total) {
+    const std::uint32_t n = std::min({slice, total - done, max_x});
+    WorkgroupGrid part = grid;
+    part.x = n;
+    part.y = 1;
+    p.group_offset = done;
+    batch.Dispatch(pipeline, bindings, p, part);
+    batch.ComputeBarrier();
+    done += n;
+    if (done == total && keep_last) break;
+    const auto t0 = std::chrono::steady_clock::now();
+    batch.SubmitAndWait(waits);
+    seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    between_slices();
+    const double rate = double(done) / std::max(seconds, 1e-6);  // workgroups per second
+    slice = std::uint32_t(std::clamp(rate * kSliceSeconds, 1.0, 1e9));
+  }
 }
 
 }  // namespace
@@ -355,14 +389,25 @@ void VulkanShadingBackend::Visit(std::uint32_t vertex, bool first, bool last) {
       recompute ? BufferBinding(state.cuts) : unbound,
       BufferBinding(work_)};
   const VulkanContext& ctx = *setup_.context;
-  if (first || recompute) {
-    const WorkgroupGrid g = MakeWorkgroupGrid(ctx, sub.sample_count, layout::kShadingLocalSize);
+  std::vector<SemaphoreWait> waits;
+  waits.push_back(uploader_.WaitFor(light.upload_value));
+  if (mesh) waits.push_back(uploader_.WaitFor(mesh->upload_value));
+  const bool cuts = first || recompute, visibility = mesh && mesh->chunk_count > 0;
+  // One dispatch per kernel, or (a cancellable render) slices with a check between them; the
+  // vertex's last kernel keeps its last slice for the submission below.
+  auto run = [&](const ComputePipeline& pipeline, std::uint64_t threads, bool last_kernel) {
+    const WorkgroupGrid g = MakeWorkgroupGrid(ctx, threads, layout::kShadingLocalSize);
     p.group_count = g.group_count;
     p.group_multiplier = g.multiplier;
-    batch_.Dispatch(lightcuts_, bindings, p, g);
-    batch_.ComputeBarrier();
-  }
-  if (mesh && mesh->chunk_count > 0) {
+    if (setup_.between_slices) {
+      DispatchInSlices(ctx, batch_, pipeline, bindings, p, g, waits, setup_.between_slices, last_kernel);
+    } else {
+      batch_.Dispatch(pipeline, bindings, p, g);
+      batch_.ComputeBarrier();
+    }
+  };
+  if (cuts) run(lightcuts_, sub.sample_count, !visibility && !last);
+  if (visibility) {
     bindings[5] = BufferBinding(mesh->nodes_buf, mesh->nodes_view);
     bindings[6] = BufferBinding(mesh->refs_buf, mesh->refs_view);
     bindings[7] = BufferBinding(mesh->triangles_buf, mesh->triangles_view);
@@ -374,23 +419,10 @@ void VulkanShadingBackend::Visit(std::uint32_t vertex, bool first, bool last) {
     const std::uint64_t threads = visibility_per_sample_
                                       ? std::uint64_t(sub.sample_count)
                                       : runs * layout::kCoherentSamples * pass.cut_capacity;
-    const WorkgroupGrid g = MakeWorkgroupGrid(ctx, threads, layout::kShadingLocalSize);
-    p.group_count = g.group_count;
-    p.group_multiplier = g.multiplier;
-    batch_.Dispatch(visibility_, bindings, p, g);
-    batch_.ComputeBarrier();
+    run(visibility_, threads, !last);
     for (int k = 5; k < 9; ++k) bindings[k] = unbound;
   }
-  if (last) {
-    const WorkgroupGrid g = MakeWorkgroupGrid(ctx, sub.sample_count, layout::kShadingLocalSize);
-    p.group_count = g.group_count;
-    p.group_multiplier = g.multiplier;
-    batch_.Dispatch(integrate_, bindings, p, g);
-    batch_.ComputeBarrier();
-  }
-  std::vector<SemaphoreWait> waits;
-  waits.push_back(uploader_.WaitFor(light.upload_value));
-  if (mesh) waits.push_back(uploader_.WaitFor(mesh->upload_value));
+  if (last) run(integrate_, sub.sample_count, true);
   // The scheduler prefetches the next blocks while the kernels run (FinishVisit waits).
   batch_.Submit(waits);
 }

@@ -54,9 +54,10 @@ struct RenderOptions {
   // runs again at every vertex; shading_layout.glsl).
   CutState cut_state = CutState::kStored;
   // Hooks for `serve` (shade/src/service/job_queue.cpp); unset for `render`. Both are called on the
-  // rendering thread after every scheduled vertex. progress gets the fraction of vertices done
-  // (0..1); when cancelled returns true, Render throws RenderCancelled, and unwinding frees the
-  // job's device memory (RAII).
+  // rendering thread after every scheduled vertex, and cancelled also between the slices a
+  // vertex's VISIBILITYTEST then runs in (about 0.1 s each). progress gets the fraction of
+  // vertices done (0..1); when cancelled returns true, Render throws RenderCancelled, and
+  // unwinding frees the job's device memory (RAII).
   std::function<void(double)> progress;
   std::function<bool()> cancelled;
   // When set, Render reads these descriptors and opens no path (`archive` only names it in

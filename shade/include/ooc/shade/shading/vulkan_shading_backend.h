@@ -4,6 +4,7 @@
 #pragma once
 
 #include <cstdint>
+#include <functional>
 #include <future>
 #include <map>
 #include <memory>
@@ -56,6 +57,10 @@ struct ShadingSetup {
   float error = 0.01f;
   float min_distance2 = 0;
   bool error_bound = false;  // INTEGRATE bounds each sample's lightcut error (SampleAccum::error_bound)
+  // Set: VISIBILITYTEST runs in slices of about kSliceSeconds each, and this is called between
+  // them; it may throw to stop the render (a cancelled service job), so a cancel waits for one
+  // slice, not for the whole vertex. Unset (the CLI): one dispatch per vertex.
+  std::function<void()> between_slices;
   // VISIBILITYTEST with one invocation per sample looping over its entries (true) or one per
   // (sample, entry) (false); nullopt: the loop on CPU devices (lavapipe), entries elsewhere.
   std::optional<bool> visibility_per_sample;
