@@ -7,12 +7,9 @@
 
 namespace ooc {
 
-namespace {
-
-// RFC 6901: "~" and "/" in a key are written "~0" and "~1".
-std::string EscapePointerToken(const std::string& key) {
-  std::string out;
-  for (char c : key) {
+std::string AppendJsonPointer(const std::string& pointer, std::string_view token) {
+  std::string out = pointer + "/";
+  for (char c : token) {
     if (c == '~')
       out += "~0";
     else if (c == '/')
@@ -22,8 +19,6 @@ std::string EscapePointerToken(const std::string& key) {
   }
   return out;
 }
-
-}  // namespace
 
 JsonReader::JsonReader(const nlohmann::json& value, std::string where, std::string pointer)
     : value_(&value), where_(std::move(where)), pointer_(std::move(pointer)) {}
@@ -50,7 +45,7 @@ JsonReader JsonReader::Member(const std::string& key) const {
 std::optional<JsonReader> JsonReader::Find(const std::string& key) const {
   const auto it = Object().find(key);
   if (it == value_->end()) return std::nullopt;
-  return JsonReader(*it, where_, pointer_ + "/" + EscapePointerToken(key));
+  return JsonReader(*it, where_, AppendJsonPointer(pointer_, key));
 }
 
 std::size_t JsonReader::Size() const { return Array().size(); }

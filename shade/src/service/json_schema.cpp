@@ -12,6 +12,7 @@
 #include <set>
 
 #include "ooc/format/error.h"
+#include "ooc/format/json_reader.h"
 
 namespace ooc::shade {
 namespace {
@@ -87,16 +88,7 @@ std::string NumberText(double d) {
 }  // namespace
 
 std::string AppendPointer(const std::string& pointer, std::string_view token) {
-  std::string out = pointer + "/";
-  for (char c : token) {
-    if (c == '~')
-      out += "~0";
-    else if (c == '/')
-      out += "~1";
-    else
-      out += c;
-  }
-  return out;
+  return AppendJsonPointer(pointer, token);
 }
 
 JsonSchema::JsonSchema(nlohmann::json schema, std::string name)

@@ -7,8 +7,12 @@
 #include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
+#include <string_view>
 
 namespace ooc {
+
+// Appends an escaped reference token (RFC 6901: ~ -> ~0, / -> ~1) to a JSON pointer.
+std::string AppendJsonPointer(const std::string& pointer, std::string_view token);
 
 // A view of one value inside a JSON document: the value, the document's name (`where`, e.g.
 // "scene.ooc: chunk 0 (manifest)") and the value's JSON pointer. Errors read
