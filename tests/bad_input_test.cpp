@@ -22,25 +22,15 @@
 #include "ooc/format/manifest.h"
 #include "ooc/shade/shading/effects.h"
 #include "small_cornell_archive.h"
+#include "test_commands.h"
 
 namespace ooc {
 namespace {
 
 namespace fs = std::filesystem;
 
-// Runs a shell command line; returns its exit status (-1 when it did not exit normally, as for
-// an abort).
-int RunCommand(const std::string& command) {
-  const int status = std::system(command.c_str());
-  return status != -1 && WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-}
-
-std::string ReadFile(const fs::path& path) {
-  std::ifstream f(path);
-  std::stringstream s;
-  s << f.rdbuf();
-  return s.str();
-}
+using ooc::testing::ReadFile;
+using ooc::testing::RunCommand;
 
 std::vector<std::byte> Bytes(const std::string& s) {
   std::vector<std::byte> b(s.size());

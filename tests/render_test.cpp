@@ -32,6 +32,7 @@
 #include "ooc/shade/output/image_metrics.h"
 #include "ooc/shade/output/image_output.h"
 #include "ooc/shade/shading/vulkan_shading_backend.h"
+#include "test_commands.h"
 
 namespace ooc {
 namespace {
@@ -63,18 +64,8 @@ std::uint64_t LargestLightBlockDeviceBytes(const fs::path& archive) {
   return largest;
 }
 
-// Runs a shell command line; returns its exit status (-1 when it did not exit normally).
-int RunCommand(const std::string& command) {
-  const int status = std::system(command.c_str());
-  return status != -1 && WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-}
-
-std::string ReadFile(const fs::path& path) {
-  std::ifstream f(path);
-  std::stringstream s;
-  s << f.rdbuf();
-  return s.str();
-}
+using ooc::testing::ReadFile;
+using ooc::testing::RunCommand;
 
 class RenderTest : public ::testing::Test {
  protected:
