@@ -12,8 +12,19 @@ endif()
 
 option(OOC_BUILD_TESTS "Build the GoogleTest suites" ON)
 option(OOC_BUILD_FUZZERS "Build the libFuzzer targets (needs clang)" ON)
-# The sanitizers every fuzzer and its instrumented library copies run under.
+# The sanitizers every fuzzer and its instrumented library copies run under, and the flags of
+# both: ooc_fuzz_instrument for a library copy the fuzzers link, ooc_add_fuzzer for a target.
 set(OOC_FUZZ_SANITIZERS address,undefined)
+function(ooc_fuzz_instrument target)
+  target_compile_options(${target} PRIVATE
+    -fsanitize=fuzzer-no-link,${OOC_FUZZ_SANITIZERS} -fno-sanitize-recover=undefined -fno-omit-frame-pointer)
+endfunction()
+function(ooc_add_fuzzer name)  # sources..., then link with target_link_libraries
+  add_executable(${name} ${ARGN})
+  target_compile_options(${name} PRIVATE
+    -fsanitize=fuzzer,${OOC_FUZZ_SANITIZERS} -fno-sanitize-recover=undefined -fno-omit-frame-pointer)
+  target_link_options(${name} PRIVATE -fsanitize=fuzzer,${OOC_FUZZ_SANITIZERS})
+endfunction()
 option(OOC_WERROR "Treat warnings as errors" OFF)
 
 list(APPEND CMAKE_MODULE_PATH "${CMAKE_CURRENT_SOURCE_DIR}/cmake")

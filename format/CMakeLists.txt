@@ -30,16 +30,12 @@ if(OOC_BUILD_FUZZERS AND CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
   target_include_directories(ooc_format_fuzz PUBLIC
     "${CMAKE_CURRENT_SOURCE_DIR}/include" "${CMAKE_CURRENT_BINARY_DIR}/include")
   target_compile_definitions(ooc_format_fuzz PUBLIC FUZZING_BUILD_MODE_UNSAFE_FOR_PRODUCTION)
-  target_compile_options(ooc_format_fuzz PRIVATE
-    -fsanitize=fuzzer-no-link,${OOC_FUZZ_SANITIZERS} -fno-sanitize-recover=undefined -fno-omit-frame-pointer)
+  ooc_fuzz_instrument(ooc_format_fuzz)
   target_link_libraries(ooc_format_fuzz PUBLIC nlohmann_json::nlohmann_json PkgConfig::XXHASH PRIVATE ooc::warnings)
   file(GLOB OOC_FORMAT_FUZZERS CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/fuzz/*_fuzzer.cpp")
   foreach(src IN LISTS OOC_FORMAT_FUZZERS)
     get_filename_component(name "${src}" NAME_WE)
-    add_executable(${name} "${src}")
-    target_compile_options(${name} PRIVATE
-      -fsanitize=fuzzer,${OOC_FUZZ_SANITIZERS} -fno-sanitize-recover=undefined -fno-omit-frame-pointer)
-    target_link_options(${name} PRIVATE -fsanitize=fuzzer,${OOC_FUZZ_SANITIZERS})
+    ooc_add_fuzzer(${name} "${src}")
     target_link_libraries(${name} PRIVATE ooc_format_fuzz ooc::warnings)
   endforeach()
 endif()

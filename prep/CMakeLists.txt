@@ -59,16 +59,12 @@ if(OOC_BUILD_FUZZERS AND CMAKE_CXX_COMPILER_ID STREQUAL "Clang" AND TARGET ooc_f
   file(GLOB OOC_PREP_IMPORT_SOURCES CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/src/import/*.cpp")
   add_library(ooc_prep_import_fuzz STATIC ${OOC_PREP_IMPORT_SOURCES})
   target_include_directories(ooc_prep_import_fuzz PUBLIC "${OOC_PREP_INCLUDE}")
-  target_compile_options(ooc_prep_import_fuzz PRIVATE
-    -fsanitize=fuzzer-no-link,${OOC_FUZZ_SANITIZERS} -fno-sanitize-recover=undefined -fno-omit-frame-pointer)
+  ooc_fuzz_instrument(ooc_prep_import_fuzz)
   target_link_libraries(ooc_prep_import_fuzz PUBLIC ooc_format_fuzz glm::glm PRIVATE TinyGLTF::TinyGLTF ooc::warnings)
   file(GLOB OOC_PREP_FUZZERS CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/fuzz/*_fuzzer.cpp")
   foreach(src IN LISTS OOC_PREP_FUZZERS)
     get_filename_component(name "${src}" NAME_WE)
-    add_executable(${name} "${src}")
-    target_compile_options(${name} PRIVATE
-      -fsanitize=fuzzer,${OOC_FUZZ_SANITIZERS} -fno-sanitize-recover=undefined -fno-omit-frame-pointer)
-    target_link_options(${name} PRIVATE -fsanitize=fuzzer,${OOC_FUZZ_SANITIZERS})
+    ooc_add_fuzzer(${name} "${src}")
     target_link_libraries(${name} PRIVATE ooc_prep_import_fuzz ooc::warnings)
   endforeach()
 endif()

@@ -127,11 +127,8 @@ endif()
 # sources (schema validation, ReadJobFields) are compiled into it instrumented, over format's
 # instrumented copy; the eviction names come from the uninstrumented core library.
 if(OOC_BUILD_FUZZERS AND CMAKE_CXX_COMPILER_ID STREQUAL "Clang" AND TARGET ooc_format_fuzz)
-  add_executable(job_fuzzer fuzz/job_fuzzer.cpp src/service/job_options.cpp src/service/json_schema.cpp
+  ooc_add_fuzzer(job_fuzzer fuzz/job_fuzzer.cpp src/service/job_options.cpp src/service/json_schema.cpp
     "${CMAKE_CURRENT_BINARY_DIR}/embedded_schemas.cpp" src/core/eviction.cpp)
   target_include_directories(job_fuzzer PRIVATE "${CMAKE_CURRENT_SOURCE_DIR}/include")
-  target_compile_options(job_fuzzer PRIVATE
-    -fsanitize=fuzzer,${OOC_FUZZ_SANITIZERS} -fno-sanitize-recover=undefined -fno-omit-frame-pointer)
-  target_link_options(job_fuzzer PRIVATE -fsanitize=fuzzer,${OOC_FUZZ_SANITIZERS})
   target_link_libraries(job_fuzzer PRIVATE ooc_format_fuzz ooc::warnings)
 endif()
