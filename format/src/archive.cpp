@@ -61,13 +61,15 @@ std::string ChunkKindName(ChunkKind kind) {
       return "mesh_block";
     case ChunkKind::kLightBlock:
       return "light_block";
+    case ChunkKind::kShading:
+      return "shading";
   }
   return "kind_" + std::to_string(static_cast<std::uint32_t>(kind));
 }
 
 bool IsKnownChunkKind(ChunkKind kind) {
   const auto v = static_cast<std::uint32_t>(kind);
-  return v >= 1 && v <= 9;
+  return v >= 1 && v <= 10;
 }
 
 namespace {
@@ -134,6 +136,47 @@ std::string ChunkWhere(const std::string& name, const ChunkEntry& e) {
          std::to_string(e.header_offset());
 }
 
+// Open file description locks (fcntl F_OFD_*: per open file, released when its last descriptor
+// closes or the process dies, so a crash never leaves a stale lock) on two byte ranges of the
+// header page: the header itself, which an appender holds exclusively for the one write that
+// commits (readers take it shared for the moment they read the header, so none sees a torn
+// one), and the padding after it, which an appender holds for its whole run.
+constexpr off_t kHeaderLockStart = 0, kHeaderLockBytes = off_t(kArchiveHeaderBytes);
+constexpr off_t kAppendLockStart = off_t(kArchiveHeaderBytes), kAppendLockBytes = 64;
+
+// Returns 0, or the errno of a failed lock.
+int OfdLock(int fd, short type, off_t start, off_t length, bool wait) {
+  struct flock fl {};
+  fl.l_type = type;
+  fl.l_whence = SEEK_SET;
+  fl.l_start = start;
+  fl.l_len = length;
+  for (;;) {
+    if (::fcntl(fd, wait ? F_OFD_SETLKW : F_OFD_SETLK, &fl) == 0) return 0;
+    if (errno != EINTR) return errno;
+  }
+}
+
+// True for the errors a file system gives when it has no such locks (then the lock is skipped).
+bool LocksUnsupported(int err) { return err == EINVAL || err == ENOLCK || err == ENOSYS || err == EOPNOTSUPP; }
+
+// Holds the header lock (shared or exclusive) for one scope; a file system without OFD locks
+// is read and written without it.
+class HeaderLock {
+ public:
+  HeaderLock(int fd, short type) : fd_(fd) {
+    if (fd_ >= 0 && OfdLock(fd_, type, kHeaderLockStart, kHeaderLockBytes, true) != 0) fd_ = -1;
+  }
+  ~HeaderLock() {
+    if (fd_ >= 0) OfdLock(fd_, F_UNLCK, kHeaderLockStart, kHeaderLockBytes, false);
+  }
+  HeaderLock(const HeaderLock&) = delete;
+  HeaderLock& operator=(const HeaderLock&) = delete;
+
+ private:
+  int fd_;
+};
+
 }  // namespace
 
 // ---------------------------------------------------------------------------------------------
@@ -195,7 +238,9 @@ ArchiveHeader DecodeArchiveHeader(std::span<const std::byte> bytes, std::uint64_
   if (file_bytes < h.file_bytes)
     ThrowBadInput(name + ": archive is truncated: the header says " + std::to_string(h.file_bytes) +
                   " bytes, the file has " + std::to_string(file_bytes));
-  if (file_bytes > h.file_bytes)
+  // From 1.3 on, bytes after file_bytes are an append that has not (or never) committed: the
+  // header still describes the archive before it, which is complete.
+  if (file_bytes > h.file_bytes && h.version_minor < kArchiveAppendMinor)
     ThrowBadInput(name + ": archive has " + std::to_string(file_bytes - h.file_bytes) +
                   " unexpected trailing bytes after byte offset " + std::to_string(h.file_bytes));
   // The index fills the end of the file exactly; checked by subtraction.
@@ -227,15 +272,73 @@ ArchiveWriter ArchiveWriter::Create(const std::filesystem::path& path) {
   return w;
 }
 
+ArchiveWriter ArchiveWriter::OpenForAppend(const std::filesystem::path& path) {
+  ArchiveWriter w;
+  w.path_ = path;
+  w.temp_path_ = path;
+  w.appending_ = true;
+  w.finished_ = true;  // nothing to undo until the archive is validated below
+  // Non-blocking: a FIFO at the path is refused by the regular-file check, not waited on.
+  w.fd_ = ::open(path.c_str(), O_RDWR | O_CLOEXEC | O_NONBLOCK);
+  if (w.fd_ < 0) {
+    const int err = errno;
+    if (err == ENOENT || err == ENOTDIR) ThrowBadInput(path.string() + ": cannot open archive: " + detail::ErrnoText(err));
+    ThrowWriteFailure(path.string() + ": cannot open the archive for writing: " + detail::ErrnoText(err));
+  }
+  struct stat st {};
+  if (::fstat(w.fd_, &st) != 0 || !S_ISREG(st.st_mode)) ThrowBadInput(path.string() + ": not a regular file");
+  if (const int err = OfdLock(w.fd_, F_WRLCK, kAppendLockStart, kAppendLockBytes, false)) {
+    if (err == EAGAIN || err == EACCES)
+      ThrowWriteFailure(path.string() +
+                        ": another process is adding to this archive (ooc-prep view); try again when it "
+                        "has finished");
+    if (!LocksUnsupported(err))
+      ThrowWriteFailure(path.string() + ": cannot lock the archive for appending: " + detail::ErrnoText(err));
+    // No OFD locks on this file system: appends are not serialised against each other.
+  }
+  // The header and index as they are now; no other appender can change them while we hold the
+  // append lock.
+  {
+    const ArchiveReader current = ArchiveReader::FromFd(w.fd_, path.string());
+    const ArchiveHeader& h = current.header();
+    if (h.version_major != kArchiveVersionMajor || h.version_minor > kArchiveVersionMinor)
+      ThrowUnsupported(path.string() + ": archive format " + std::to_string(h.version_major) + "." +
+                       std::to_string(h.version_minor) + " is newer than this build's " +
+                       std::to_string(kArchiveVersionMajor) + "." + std::to_string(kArchiveVersionMinor) +
+                       ": add to it with the ooc-prep that wrote it");
+    w.entries_.assign(current.entries().begin(), current.entries().end());
+    for (const ChunkEntry& e : w.entries_) w.keys_.emplace(static_cast<std::uint32_t>(e.kind), e.id);
+    w.required_features_ = h.required_features;
+    w.optional_features_ = h.optional_features;
+    w.append_base_ = h.file_bytes;
+    w.end_ = h.file_bytes;
+  }
+  // An interrupted append's chunks and index lie after the archive's end: drop them (readers
+  // never read past file_bytes, so none of them is using those bytes).
+  if (std::uint64_t(st.st_size) > w.append_base_ && ::ftruncate(w.fd_, off_t(w.append_base_)) != 0)
+    ThrowWriteFailure(path.string() + ": cannot cut off an interrupted append: " + detail::ErrnoText(errno));
+  w.dev_ = std::uint64_t(st.st_dev);
+  w.ino_ = std::uint64_t(st.st_ino);
+  w.finished_ = false;
+  return w;
+}
+
 ArchiveWriter::ArchiveWriter(ArchiveWriter&& o) noexcept
     : path_(std::move(o.path_)),
       temp_path_(std::move(o.temp_path_)),
       fd_(std::exchange(o.fd_, -1)),
       finished_(std::exchange(o.finished_, true)),
+      appending_(o.appending_),
+      header_written_(o.header_written_),
+      append_base_(o.append_base_),
+      optional_features_(o.optional_features_),
+      dev_(o.dev_),
+      ino_(o.ino_),
       end_(o.end_),
       required_features_(o.required_features_),
       entries_(std::move(o.entries_)),
-      keys_(std::move(o.keys_)) {}
+      keys_(std::move(o.keys_)),
+      before_header_(std::move(o.before_header_)) {}
 
 ArchiveWriter& ArchiveWriter::operator=(ArchiveWriter&& o) noexcept {
   if (this != &o) {
@@ -244,10 +347,17 @@ ArchiveWriter& ArchiveWriter::operator=(ArchiveWriter&& o) noexcept {
     temp_path_ = std::move(o.temp_path_);
     fd_ = std::exchange(o.fd_, -1);
     finished_ = std::exchange(o.finished_, true);
+    appending_ = o.appending_;
+    header_written_ = o.header_written_;
+    append_base_ = o.append_base_;
+    optional_features_ = o.optional_features_;
+    dev_ = o.dev_;
+    ino_ = o.ino_;
     end_ = o.end_;
     required_features_ = o.required_features_;
     entries_ = std::move(o.entries_);
     keys_ = std::move(o.keys_);
+    before_header_ = std::move(o.before_header_);
   }
   return *this;
 }
@@ -255,9 +365,12 @@ ArchiveWriter& ArchiveWriter::operator=(ArchiveWriter&& o) noexcept {
 ArchiveWriter::~ArchiveWriter() { Discard(); }
 
 void ArchiveWriter::Discard() noexcept {
+  // An append that failed before its header write leaves the old archive: cut the file back to
+  // it (best effort; readers ignore what is left after file_bytes anyway).
+  if (fd_ >= 0 && appending_ && !finished_ && !header_written_) (void)::ftruncate(fd_, off_t(append_base_));
   if (fd_ >= 0) ::close(fd_);
   fd_ = -1;
-  if (!finished_ && !temp_path_.empty()) ::unlink(temp_path_.c_str());
+  if (!finished_ && !appending_ && !temp_path_.empty()) ::unlink(temp_path_.c_str());
   finished_ = true;
 }
 
@@ -300,6 +413,16 @@ const ChunkEntry& ArchiveWriter::AddChunk(ChunkKind kind, std::uint64_t id,
   return entries_.back();
 }
 
+bool ArchiveWriter::RemoveChunk(ChunkKind kind, std::uint64_t id) {
+  OOC_CHECK(!finished_);
+  const auto it = std::find_if(entries_.begin(), entries_.end(),
+                               [&](const ChunkEntry& e) { return e.kind == kind && e.id == id; });
+  if (it == entries_.end()) return false;
+  entries_.erase(it);
+  keys_.erase({static_cast<std::uint32_t>(kind), id});
+  return true;
+}
+
 void ArchiveWriter::RequireFeatures(std::uint64_t bits) {
   OOC_CHECK(!finished_ && (bits & ~kKnownRequiredFeatures) == 0);
   required_features_ |= bits;
@@ -310,6 +433,7 @@ void ArchiveWriter::Finish() {
   OOC_CHECK(entries_.size() <= UINT32_MAX);
   ArchiveHeader h;
   h.required_features = required_features_;
+  h.optional_features = optional_features_;
   h.index_entry_count = std::uint32_t(entries_.size());
   h.index_offset = AlignUp(end_, kChunkAlignment);
   std::vector<std::byte> index(entries_.size() * kChunkEntryBytes);
@@ -317,6 +441,7 @@ void ArchiveWriter::Finish() {
     EncodeEntry(std::span<std::byte>(index).subspan(i * kChunkEntryBytes, kChunkEntryBytes), entries_[i]);
   h.index_checksum = detail::Checksum64(index);
   h.file_bytes = h.index_offset + index.size();
+  if (appending_) return FinishAppend(h, index);
   // The padding before the index may be a hole; an explicit zero write at its end fixes the
   // file size even for an empty index.
   if (index.empty()) {
@@ -350,6 +475,32 @@ void ArchiveWriter::Finish() {
   }
 }
 
+void ArchiveWriter::FinishAppend(const ArchiveHeader& h, std::span<const std::byte> index) {
+  // 1. The new index after the new chunks, durable before anything points at it.
+  WriteAt(h.index_offset, index, "the index");
+  if (::fsync(fd_) != 0) ThrowWriteFailure(path_.string() + ": fsync failed: " + detail::ErrnoText(errno));
+  if (before_header_) before_header_();
+  // 2. Nobody replaced the archive under us (an `ooc-prep build -o` of the same path renames a
+  // new file over it): committing to the unlinked old file would silently lose the chunks.
+  struct stat st {};
+  if (::stat(path_.c_str(), &st) != 0 || std::uint64_t(st.st_dev) != dev_ || std::uint64_t(st.st_ino) != ino_)
+    ThrowWriteFailure(path_.string() + ": the archive was replaced by another file while this append ran; "
+                      "nothing was added");
+  // 3. The commit: one 64-byte write at offset 0 (inside one sector), under the header lock so a
+  // reader opening now reads either the old header or the new one, never a mix.
+  const std::vector<std::byte> header = EncodeArchiveHeader(h);
+  {
+    const HeaderLock lock(fd_, F_WRLCK);
+    WriteAt(0, header, "the archive header");
+    header_written_ = true;
+  }
+  if (::fsync(fd_) != 0)
+    ThrowWriteFailure(path_.string() + ": fsync of the new header failed: " + detail::ErrnoText(errno));
+  const int fd = std::exchange(fd_, -1);
+  finished_ = true;
+  if (::close(fd) != 0) ThrowWriteFailure(path_.string() + ": close failed: " + detail::ErrnoText(errno));
+}
+
 // ---------------------------------------------------------------------------------------------
 // Reader.
 
@@ -360,6 +511,8 @@ class ArchiveReader::Source {
   // Precondition: RangeFits(offset, out.size(), size()). Throws kBadInput on a read error.
   virtual void Read(std::uint64_t offset, std::span<std::byte> out) const = 0;
   virtual int fd() const { return -1; }
+  // Re-reads the size of a file that may have grown since it was opened (an append).
+  virtual void Refresh() {}
 };
 
 namespace {
@@ -383,6 +536,10 @@ class FileSource final : public ArchiveReader::Source {
   ~FileSource() override { ::close(fd_); }
   int fd() const override { return fd_; }
   std::uint64_t size() const override { return size_; }
+  void Refresh() override {
+    struct stat st {};
+    if (::fstat(fd_, &st) == 0) size_ = std::uint64_t(st.st_size);
+  }
   void Read(std::uint64_t offset, std::span<std::byte> out) const override {
     OOC_CHECK(RangeFits(offset, out.size(), size_));
     while (!out.empty()) {
@@ -448,12 +605,21 @@ ArchiveReader ArchiveReader::FromMemory(std::span<const std::byte> bytes, std::s
 }
 
 void ArchiveReader::Load() {
-  const std::uint64_t size = source_->size();
-  std::vector<std::byte> head(std::size_t(std::min<std::uint64_t>(size, kArchiveHeaderBytes)));
-  source_->Read(0, head);
+  std::uint64_t size = 0;
+  std::vector<std::byte> head;
+  {
+    // An appender rewrites the header in place under this lock (ArchiveWriter::OpenForAppend),
+    // after the chunks and index it names are in the file, and never writes them again; so the
+    // size read under the lock covers the header read under it.
+    const HeaderLock lock(source_->fd(), F_RDLCK);
+    source_->Refresh();
+    size = source_->size();
+    head.resize(std::size_t(std::min<std::uint64_t>(size, kArchiveHeaderBytes)));
+    source_->Read(0, head);
+  }
   header_ = DecodeArchiveHeader(head, size, name_);
 
-  // DecodeArchiveHeader proved index_offset + count * 72 == file size.
+  // DecodeArchiveHeader proved index_offset + count * 72 == file_bytes <= the file's size.
   std::vector<std::byte> index(std::size_t(header_.index_entry_count) * kChunkEntryBytes);
   source_->Read(header_.index_offset, index);
   if (detail::ChecksumMismatch(detail::Checksum64(index), header_.index_checksum))

@@ -1,6 +1,7 @@
 // The manifest chunk: JSON text summarizing the archive (docs/format.md "Manifest").
 #include "ooc/format/manifest.h"
 
+#include <cmath>
 #include <cstring>
 #include <limits>
 #include <set>
@@ -26,6 +27,34 @@ void ValidateEffects(const JsonReader& effects) {
   }
 }
 
+std::array<float, 3> ReadVec3(const JsonReader& v) {
+  if (v.Size() != 3) v.Fail("must be an array of 3 numbers");
+  std::array<float, 3> out{};
+  for (std::size_t k = 0; k < 3; ++k) {
+    const double x = v.Element(k).Number();
+    if (!std::isfinite(float(x))) v.Element(k).Fail("must be a finite number");
+    out[k] = float(x);
+  }
+  return out;
+}
+
+// A view's "camera": what prep traced its primary rays from.
+ManifestCamera ValidateCamera(const JsonReader& c) {
+  c.Object();
+  ManifestCamera camera;
+  camera.eye = ReadVec3(c.Member("eye"));
+  camera.target = ReadVec3(c.Member("target"));
+  camera.up = ReadVec3(c.Member("up"));
+  const JsonReader fov = c.Member("fov_deg");
+  camera.fov_deg = float(fov.Number());
+  if (!(camera.fov_deg > 0 && camera.fov_deg < 180)) fov.Fail("must be a number in (0, 180)");
+  const JsonReader axis = c.Member("fov_axis");
+  camera.fov_axis = axis.String();
+  if (camera.fov_axis != "x" && camera.fov_axis != "y" && camera.fov_axis != "smaller")
+    axis.Fail("must be \"x\", \"y\" or \"smaller\"");
+  return camera;
+}
+
 void ValidateView(const JsonReader& v, std::set<std::string>& names) {
   v.Object();
   const JsonReader name = v.Member("name");
@@ -45,6 +74,21 @@ void ValidateView(const JsonReader& v, std::set<std::string>& names) {
     const std::uint64_t blocks = v.Member("mesh_blocks").Unsigned();
     if (empty->Unsigned() >= blocks || empty->Unsigned() > std::numeric_limits<std::uint32_t>::max())
       empty->Fail("must be null or a mesh block id below \"mesh_blocks\" (" + std::to_string(blocks) + ")");
+  }
+  for (const char* key : {"light_block_first", "mesh_block_first"})
+    if (const auto first = v.Find(key)) first->Unsigned();
+  if (const auto camera = v.Find("camera")) ValidateCamera(*camera);
+  if (const auto effects = v.Find("effects")) ValidateEffects(*effects);
+  if (const auto prep = v.Find("prep")) {
+    prep->Object();
+    prep->Member("adaptive_spp").Bool();
+    for (const char* key :
+         {"max_cut", "device_budget", "block_bytes", "min_split_samples", "min_split_vpls"}) {
+      const JsonReader n = prep->Member(key);
+      if (n.Unsigned() == 0 || (std::string(key) != "device_budget" && std::string(key) != "block_bytes" &&
+                                n.Unsigned() > std::numeric_limits<std::uint32_t>::max()))
+        n.Fail("must be a positive integer");
+    }
   }
 }
 
@@ -84,12 +128,22 @@ nlohmann::json ManifestViewJson(const ManifestView& view) {
   if (!view.graph_file.empty()) v["graph_file"] = view.graph_file;
   v["empty_mesh_block"] = nullptr;
   if (view.empty_mesh_block) v["empty_mesh_block"] = *view.empty_mesh_block;
+  if (view.light_block_first) v["light_block_first"] = view.light_block_first;
+  if (view.mesh_block_first) v["mesh_block_first"] = view.mesh_block_first;
   if (const auto& c = view.camera)
     v["camera"] = {{"eye", c->eye},
                    {"target", c->target},
                    {"up", c->up},
                    {"fov_deg", c->fov_deg},
                    {"fov_axis", c->fov_axis}};
+  if (!view.effects.is_null()) v["effects"] = view.effects;
+  if (const auto& p = view.prep)
+    v["prep"] = {{"adaptive_spp", p->adaptive_spp},
+                 {"max_cut", p->max_cut},
+                 {"device_budget", p->device_budget},
+                 {"block_bytes", p->block_bytes},
+                 {"min_split_samples", p->min_split_samples},
+                 {"min_split_vpls", p->min_split_vpls}};
   return v;
 }
 
@@ -103,6 +157,7 @@ nlohmann::json ManifestJson(const Manifest& manifest) {
                 {"materials", s.materials}, {"punctual_lights", s.punctual_lights},
                 {"vpls", s.vpls},           {"bounces", s.bounces},
                 {"seed", s.seed},           {"dropped_triangles", s.dropped_triangles}};
+  if (!s.source_path.empty()) m["scene"]["source_path"] = s.source_path;
   m["views"] = nlohmann::json::array();
   for (const ManifestView& view : manifest.views) m["views"].push_back(ManifestViewJson(view));
   if (!manifest.effects.is_null()) m["effects"] = manifest.effects;
@@ -171,6 +226,20 @@ ManifestView ReadView(const JsonReader& v) {
   if (const auto graph = v.Find("graph_file")) view.graph_file = graph->String();
   if (const auto empty = v.Find("empty_mesh_block"); empty && !empty->IsNull())
     view.empty_mesh_block = std::uint32_t(empty->Unsigned());
+  if (const auto first = v.Find("light_block_first")) view.light_block_first = first->Unsigned();
+  if (const auto first = v.Find("mesh_block_first")) view.mesh_block_first = first->Unsigned();
+  if (const auto camera = v.Find("camera")) view.camera = ValidateCamera(*camera);
+  if (const auto effects = v.Find("effects")) view.effects = effects->json();
+  if (const auto prep = v.Find("prep")) {
+    ManifestViewPrep p;
+    p.adaptive_spp = prep->Member("adaptive_spp").Bool();
+    p.max_cut = std::uint32_t(prep->Member("max_cut").Unsigned());
+    p.device_budget = prep->Member("device_budget").Unsigned();
+    p.block_bytes = prep->Member("block_bytes").Unsigned();
+    p.min_split_samples = std::uint32_t(prep->Member("min_split_samples").Unsigned());
+    p.min_split_vpls = std::uint32_t(prep->Member("min_split_vpls").Unsigned());
+    view.prep = p;
+  }
   return view;
 }
 
@@ -181,6 +250,13 @@ std::vector<ManifestView> ManifestViews(const nlohmann::json& manifest) {
   std::vector<ManifestView> out;
   for (std::size_t i = 0; i < views.Size(); ++i) out.push_back(ReadView(views.Element(i)));
   return out;
+}
+
+const nlohmann::json& ViewEffects(const nlohmann::json& manifest, const ManifestView& view) {
+  static const nlohmann::json kNone;
+  if (!view.effects.is_null()) return view.effects;
+  const auto it = manifest.find("effects");
+  return it != manifest.end() ? *it : kNone;
 }
 
 std::optional<ManifestView> FindManifestView(const nlohmann::json& manifest, std::string_view name) {

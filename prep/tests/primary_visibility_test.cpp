@@ -44,10 +44,10 @@ TEST(PrimaryVisibility, ChunkedSbvhTraceMatchesBruteForce) {
       t.prim_id = std::uint32_t(i);
       tris.push_back(t);
     }
-    chunked.TraceChunk(ConstructSbvh(device.get(), tris));
+    chunked.TraceChunk(ConstructSbvh(device.get(), tris), ShadingChunk{});
   }
   PrimaryStats st;
-  const auto samples = chunked.Samples(scene, &st);
+  const auto samples = chunked.Samples(scene.materials, &st);
   EXPECT_EQ(st.rays, 40u * 30u);
   EXPECT_EQ(st.chunks_traced, 3u);
   ASSERT_GT(samples.size(), 200u);
@@ -128,8 +128,8 @@ TEST_P(AdaptiveSpp, RefinesExactlyThePixelsTheOutlineCrosses) {
   const GeometryChunk chunk = ConstructSbvh(device.get(), tris);
   auto coverage = [&](const PixelSampling& sampling, PrimaryStats& st, std::vector<int>& per_pixel) {
     PrimaryVisibility pv(cam, kRes, kRes, sampling);
-    pv.TraceChunk(chunk);
-    const auto samples = pv.Samples(scene, &st);
+    pv.TraceChunk(chunk, ShadingChunk{});
+    const auto samples = pv.Samples(scene.materials, &st);
     std::vector<double> weight(kRes * kRes, 0.0);
     per_pixel.assign(kRes * kRes, 0);
     double area = 0;

@@ -29,7 +29,13 @@ std::string WrittenChunkReader::Where(const ChunkEntry& e) const {
 }
 
 std::vector<std::byte> WrittenChunkReader::Read(const ChunkEntry& e) const {
-  std::vector<std::byte> out(std::size_t(e.payload_bytes));
+  std::vector<std::byte> out = ReadPrefix(e, std::size_t(e.payload_bytes));
+  if (Checksum64(out) != e.checksum) ThrowBadInput(Where(e) + ": checksum mismatch on read-back");
+  return out;
+}
+
+std::vector<std::byte> WrittenChunkReader::ReadPrefix(const ChunkEntry& e, std::size_t bytes) const {
+  std::vector<std::byte> out(std::min<std::size_t>(bytes, std::size_t(e.payload_bytes)));
   std::size_t done = 0;
   while (done < out.size()) {
     const ssize_t n = ::pread(fd_, out.data() + done, out.size() - done, off_t(e.payload_offset() + done));
@@ -39,7 +45,6 @@ std::vector<std::byte> WrittenChunkReader::Read(const ChunkEntry& e) const {
                     (n < 0 ? std::strerror(errno) : "end of file") + ")");
     done += std::size_t(n);
   }
-  if (Checksum64(out) != e.checksum) ThrowBadInput(Where(e) + ": checksum mismatch on read-back");
   return out;
 }
 

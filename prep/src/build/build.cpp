@@ -20,7 +20,6 @@
 #include "ooc/format/version.h"
 #include "ooc/prep/build/archive_readback.h"
 #include "ooc/prep/import/scene_analysis.h"
-#include "ooc/prep/view/light_chunk_cache.h"
 #include "stages.h"
 
 namespace ooc::prep {
@@ -63,15 +62,7 @@ void CheckOptions(const BuildOptions& o) {
     ThrowResourceLimit(
         "--vpls: " + (o.vpls == UINT64_MAX ? std::string("the count") : std::to_string(o.vpls)) +
         " is more VPLs than an archive holds (at most " + std::to_string(kMaxVpls) + ")");
-  if (o.view.empty() || o.view.find_first_of("/\\ \t") != std::string::npos)
-    ThrowBadArguments("--view: '" + o.view + "' must be a non-empty name without slashes or spaces");
-  if (o.spp == 0) ThrowBadArguments("--spp must be at least 1");
-  if (std::uint64_t(o.width) * o.height * (o.spp + (o.adaptive_spp ? 1 : 0)) >= (1ull << 32))
-    ThrowResourceLimit("--resolution × --spp gives 2^32 or more samples; lower one of them");
-  if (o.max_cut_size == 0 || o.max_cut_size > kMaxCutSizeLimit)
-    ThrowBadArguments("--max-cut must be between 1 and " + std::to_string(kMaxCutSizeLimit));
-  if (o.block_bytes == 0) ThrowBadArguments("--block-bytes must be positive");
-  if (o.device_budget == 0) ThrowBadArguments("--device-budget must be positive");
+  CheckViewParams(BuildViewParams(o, Camera{}, false));  // the camera is checked when it is resolved
   const fs::path parent = o.output.has_parent_path() ? o.output.parent_path() : fs::path(".");
   if (!fs::is_directory(parent))
     ThrowWriteFailure(o.output.string() + ": directory " + parent.string() + " does not exist");
@@ -96,26 +87,13 @@ void CheckDiskSpace(const BuildOptions& o, std::uint64_t triangles) {
                        " has " + FormatBytes(space.available) + " free");
 }
 
-std::uint64_t LightCacheBytes(const BuildOptions& o) {
-  if (o.light_cache_bytes) return o.light_cache_bytes;
-  return std::uint64_t(double(o.host_budget) * kLightCacheBudgetFraction);
-}
-
 // Which effects the scene calls for (the manifest's "effects"); shade picks its kernels from it.
 nlohmann::json AnalyzeEffects(const BuildOptions& o, const Scene& scene, const VplStats& vpls,
                               const ViewStageResult& view) {
-  AnalysisInputs analysis;
+  AnalysisInputs analysis = view.analysis;
   analysis.bounces = o.bounces;
   for (std::size_t b = 0; b < vpls.vpls_per_bounce.size(); ++b)
     (b == 0 ? analysis.direct_vpls : analysis.bounce_vpls) += vpls.vpls_per_bounce[b];
-  analysis.emitter_samples = view.primary.emitter_hits;
-  analysis.submatrices = view.partition.submatrices.size();
-  for (const Submatrix& m : view.partition.submatrices)
-    for (std::uint64_t w : m.potential_mesh_chunks)
-      if (w) {
-        ++analysis.submatrices_with_occluders;
-        break;
-      }
   return AnalyzeScene(scene, analysis);
 }
 
@@ -125,6 +103,9 @@ Manifest MakeManifest(const BuildOptions& o, const Scene& scene, const VplStats&
   Manifest m;
   m.generator = std::string("ooc-prep ") + OOC_VERSION_STRING;
   m.scene.source = o.input.filename().string();
+  std::error_code ec;
+  const fs::path source = fs::absolute(o.input, ec);
+  if (!ec) m.scene.source_path = source.lexically_normal().string();
   m.scene.triangles = scene.triangle_count();
   m.scene.materials = scene.materials.size();
   m.scene.punctual_lights = scene.lights.size();
@@ -139,8 +120,8 @@ Manifest MakeManifest(const BuildOptions& o, const Scene& scene, const VplStats&
 
 // The --json summary beside the step times already in it: counts, bytes and cache statistics.
 void AddSummary(const BuildOptions& o, const ImportStageResult& input, const GeometryArchiveResult& geometry,
-                const LightArchiveResult& lights, const LightChunkCache& light_chunks,
-                const ViewStageResult& view, const nlohmann::json& effects, nlohmann::json& summary) {
+                const LightArchiveResult& lights, const ViewStageResult& view, const nlohmann::json& effects,
+                nlohmann::json& summary) {
   summary["archive"] = o.output.string();
   summary["graph"] = view.graph_path.string();
   summary["archive_bytes"] = fs::file_size(o.output);
@@ -150,31 +131,15 @@ void AddSummary(const BuildOptions& o, const ImportStageResult& input, const Geo
                          {"sort_runs", geometry.built.sort_runs}};
   const VplStats& vpls = lights.built.stats;
   summary["lights"] = {{"vpls", vpls.vpls},
-                       {"chunks", light_chunks.chunk_count()},
+                       {"chunks", lights.entries.size()},
                        {"paths", vpls.paths},
                        {"trace_passes", vpls.passes},
                        {"trace_chunk_loads", vpls.chunks_loaded},
                        {"vpls_per_bounce", vpls.vpls_per_bounce},
                        {"sort_runs", lights.built.sort_runs}};
-  const LightChunkCacheStats cache = light_chunks.stats();
-  summary["lights"]["cache"] = {{"budget_bytes", light_chunks.budget_bytes()},
-                                {"loads", cache.loads},
-                                {"hits", cache.hits},
-                                {"evictions", cache.evictions},
-                                {"peak_bytes", cache.peak_bytes}};
-  summary["view"] = ManifestViewJson(view.manifest);
+  summary["lights"]["cache"] = ViewCacheJson(view);
   summary["effects"] = effects;
-  summary["view"]["primary_rays"] = view.primary.rays;
-  summary["view"]["emitter_hits"] = view.primary.emitter_hits;
-  if (o.adaptive_spp) summary["view"]["refined_pixels"] = view.primary.refined_pixels;
-  const PartitionStats& partition = view.partition.stats;
-  summary["partition"] = {{"pairs_processed", partition.pairs_processed},
-                          {"batches", partition.batches},
-                          {"budget_splits", partition.budget_splits},
-                          {"max_footprint_bytes", partition.max_footprint_bytes}};
-  summary["blocks"] = {{"light_block_bytes", view.light_block_bytes},
-                       {"mesh_block_bytes", view.mesh_block_bytes}};
-  summary["time_s"]["primary_rays"] = geometry.trace_s;
+  AddViewSummary(o.adaptive_spp, view, summary);
 }
 
 }  // namespace
@@ -202,25 +167,22 @@ nlohmann::json Build(const BuildOptions& o) {
   ArchiveWriter writer = ArchiveWriter::Create(o.output);
   const std::vector<layout::Material>& materials = input.scene.materials;
   writer.AddChunk(ChunkKind::kMaterials, 0, EncodeMaterials(materials), materials.size());
-  // The view's primary rays are traced during the geometry stage, chunk by chunk.
-  PrimaryVisibility primary_visibility(input.camera, o.width, o.height, {o.spp, o.adaptive_spp, o.seed});
 
   timer.Step("geometry");
-  GeometryArchiveResult geometry = GeometryStage(o, input.scene, temp.path(), primary_visibility, writer);
+  GeometryArchiveResult geometry = GeometryStage(o, input.scene, temp.path(), writer);
 
   timer.Step("lights");
   const WrittenChunkReader readback(writer.temp_path());
-  const LightArchiveResult lights = LightStage(o, input.scene, readback, std::move(geometry.entries),
+  const LightArchiveResult lights = LightStage(o, input.scene, readback, geometry.entries,
                                                geometry.built.scene_bounds, temp.path(), writer);
-  // PARTITIONMATRIX and the light blocks read the chunk trees back from the archive.
-  const LightChunkCache light_chunks(
-      lights.roots, lights.built.chunk_vpls, LightCacheBytes(o), [&](std::uint32_t c) {
-        return DecodeLightTree(readback.Read(lights.entries[c]), readback.Where(lights.entries[c]));
-      });
 
-  const ViewStageResult view =
-      ViewStage(o, input, primary_visibility, geometry, lights.built.top_level, light_chunks, timer, writer);
+  // The view from what the archive holds, exactly as `ooc-prep view` makes one (add_view.cpp).
+  const ArchiveScene archive_scene = ReadArchiveScene(writer.entries(), readback, o.output.string());
+  const ViewParams params = BuildViewParams(o, input.camera, GlossyMaterialCount(input.scene) > 0);
+  ViewStageResult view =
+      ViewStage(params, archive_scene, readback, ViewIds{}, GraphPathFor(o.output, o.view), timer, writer);
   const nlohmann::json effects = AnalyzeEffects(o, input.scene, lights.built.stats, view);
+  view.manifest.effects = effects;
 
   timer.Step("write");
   const Manifest manifest = MakeManifest(o, input.scene, lights.built.stats, view.manifest, effects);
@@ -228,7 +190,7 @@ nlohmann::json Build(const BuildOptions& o) {
   writer.Finish();
   timer.Stop();
 
-  AddSummary(o, input, geometry, lights, light_chunks, view, effects, summary);
+  AddSummary(o, input, geometry, lights, view, effects, summary);
   summary["time_s"]["total"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   LogInfo("wrote " + o.output.string() + " (" + FormatBytes(summary["archive_bytes"]) + ") and " +
           view.graph_path.string() + ": " + std::to_string(view.manifest.submatrices) + " submatrices, " +

@@ -1,12 +1,16 @@
 // The scene stages of `ooc-prep build` (stages.h): import, then the geometry and the light
-// halves of the archive, each streaming its chunks into the archive as they are built.
+// halves of the archive, each streaming its chunks into the archive as they are built, and
+// reading that half back for the view stage.
 #include "stages.h"
 
+#include <algorithm>
 #include <cstring>
 #include <utility>
 
 #include "ooc/format/chunks.h"
 #include "ooc/format/log.h"
+#include "ooc/format/shading_chunk.h"
+#include "ooc/prep/view/triangle_shading.h"
 
 namespace ooc::prep {
 
@@ -34,18 +38,28 @@ ImportStageResult ImportStage(const BuildOptions& o, const fs::path& temp) {
   return {std::move(scene), camera};
 }
 
+// The shading records of a chunk's triangles, in its triangle order. A streamed scene reads each
+// triangle from its file; in prim order, so the reads walk the file forward.
+ShadingChunk ChunkShading(const Scene& scene, const GeometryChunk& chunk) {
+  std::vector<std::pair<std::uint32_t, std::uint32_t>> order(chunk.triangles.size());
+  for (std::size_t i = 0; i < order.size(); ++i) order[i] = {chunk.triangles[i].prim_id, std::uint32_t(i)};
+  std::sort(order.begin(), order.end());
+  std::vector<SceneTriangle> triangles(order.size());
+  for (const auto& [prim, i] : order) triangles[i] = scene.triangle(prim);
+  ShadingChunk shading = MakeShadingChunk(triangles.size());
+  for (const SceneTriangle& t : triangles) AppendTriangleShading(t, shading);
+  return shading;
+}
+
 GeometryArchiveResult GeometryStage(const BuildOptions& o, const Scene& scene, const fs::path& temp,
-                                    PrimaryVisibility& primary_visibility, ArchiveWriter& writer) {
+                                    ArchiveWriter& writer) {
   GeometryArchiveResult out;
   Progress bar("geometry chunks", (scene.triangle_count() + o.chunk_triangles - 1) / o.chunk_triangles);
   auto stream_out = [&](std::uint32_t index, const GeometryChunk& chunk) {
-    const auto payload = EncodeGeometryChunk(chunk);
-    out.entries.push_back(
-        writer.AddChunk(ChunkKind::kGeometry, index, payload, chunk.triangles.size(), chunk.bounds));
-    out.chunk_bytes.push_back(payload.size());
-    const auto t_trace = std::chrono::steady_clock::now();
-    primary_visibility.TraceChunk(chunk);
-    out.trace_s += std::chrono::duration<double>(std::chrono::steady_clock::now() - t_trace).count();
+    out.entries.push_back(writer.AddChunk(ChunkKind::kGeometry, index, EncodeGeometryChunk(chunk),
+                                          chunk.triangles.size(), chunk.bounds));
+    writer.AddChunk(ChunkKind::kShading, index, EncodeShadingChunk(ChunkShading(scene, chunk)),
+                    chunk.triangles.size());
     bar.Advance();
   };
   out.built = BuildGeometryChunks(scene, o.chunk_triangles, o.host_budget, temp, stream_out);
@@ -73,7 +87,6 @@ LightArchiveResult LightStage(const BuildOptions& o, const Scene& scene, const W
     Bounds3 b;
     for (std::size_t i = 0; i < tree.leaf_position.size(); i += 3) b.Extend(&tree.leaf_position[i]);
     out.entries.push_back(writer.AddChunk(ChunkKind::kLights, index, payload, tree.leaf_count(), b));
-    out.roots.push_back(tree.root);
   };
   out.built = BuildLightChunks(scene, written_geometry, generation, scene_bounds, o.chunk_vpls, o.host_budget,
                                temp, stream_out);
@@ -82,6 +95,83 @@ LightArchiveResult LightStage(const BuildOptions& o, const Scene& scene, const W
     writer.AddChunk(ChunkKind::kTopLevelLightTree, 0, EncodeLightTree(lights.top_level), out.entries.size(),
                     lights.morton_bounds);
   return out;
+}
+
+namespace {
+
+// The entries of `kind`, by id 0..n-1 (ids must be exactly that).
+std::vector<ChunkEntry> EntriesById(std::span<const ChunkEntry> entries, ChunkKind kind, const std::string& name) {
+  std::vector<ChunkEntry> out;
+  for (const ChunkEntry& e : entries)
+    if (e.kind == kind) out.push_back(e);
+  std::sort(out.begin(), out.end(), [](const ChunkEntry& a, const ChunkEntry& b) { return a.id < b.id; });
+  for (std::size_t i = 0; i < out.size(); ++i)
+    if (out[i].id != i)
+      ThrowBadInput(name + ": the " + ChunkKindName(kind) + " chunk ids are not 0.." +
+                    std::to_string(out.size() - 1) + " (chunk " + std::to_string(out[i].id) + " at byte offset " +
+                    std::to_string(out[i].header_offset()) + ")");
+  return out;
+}
+
+const ChunkEntry* FindEntry(std::span<const ChunkEntry> entries, ChunkKind kind, std::uint64_t id) {
+  for (const ChunkEntry& e : entries)
+    if (e.kind == kind && e.id == id) return &e;
+  return nullptr;
+}
+
+}  // namespace
+
+ArchiveScene ReadArchiveScene(std::span<const ChunkEntry> entries, const WrittenChunkReader& chunks,
+                              const std::string& name) {
+  ArchiveScene s;
+  const ChunkEntry* materials = FindEntry(entries, ChunkKind::kMaterials, 0);
+  if (!materials) ThrowBadInput(name + ": the archive has no materials chunk");
+  s.materials = DecodeMaterials(chunks.Read(*materials), chunks.Where(*materials));
+
+  s.geometry = EntriesById(entries, ChunkKind::kGeometry, name);
+  for (const ChunkEntry& g : s.geometry) {
+    const ChunkEntry* shading = FindEntry(entries, ChunkKind::kShading, g.id);
+    if (!shading)
+      ThrowUnsupported(name + ": geometry chunk " + std::to_string(g.id) +
+                       " has no shading chunk (the archive was written before format 1.3, which stores "
+                       "the triangles' shading normals): run ooc-prep build again to add views to it");
+    if (shading->item_count != g.item_count)
+      ThrowBadInput(chunks.Where(*shading) + ": holds " + std::to_string(shading->item_count) +
+                    " triangles' records, its geometry chunk " + std::to_string(g.item_count));
+    s.shading.push_back(*shading);
+    s.chunk_bounds.push_back(g.bounds);
+    s.chunk_bytes.push_back(g.payload_bytes);
+  }
+  if (!s.geometry.empty()) {
+    const ChunkEntry* top = FindEntry(entries, ChunkKind::kTopLevelBvh, 0);
+    if (!top) ThrowBadInput(name + ": the archive has geometry chunks but no top-level BVH");
+    const std::vector<std::byte> bytes = chunks.Read(*top);
+    if (bytes.size() % sizeof(layout::BvhNode) != 0 || bytes.size() / sizeof(layout::BvhNode) != top->item_count)
+      ThrowBadInput(chunks.Where(*top) + ": " + std::to_string(bytes.size()) + " bytes are not " +
+                    std::to_string(top->item_count) + " BVH nodes");
+    s.top_level.resize(top->item_count);
+    std::memcpy(s.top_level.data(), bytes.data(), bytes.size());
+  }
+
+  s.lights = EntriesById(entries, ChunkKind::kLights, name);
+  for (const ChunkEntry& l : s.lights) {
+    // The header alone gives the root; the light chunk cache checks it against the whole tree
+    // it loads (and validates), so it is read here without the rest of the payload.
+    const std::vector<std::byte> head = chunks.ReadPrefix(l, sizeof(layout::LightTreeHeader));
+    if (head.size() < sizeof(layout::LightTreeHeader))
+      ThrowBadInput(chunks.Where(l) + ": light-tree payload of " + std::to_string(head.size()) +
+                    " bytes is smaller than its 64-byte header");
+    layout::LightTreeHeader h;
+    std::memcpy(&h, head.data(), sizeof h);
+    s.light_roots.push_back(h.root);
+    s.light_vpls.push_back(l.item_count);
+  }
+  if (!s.lights.empty()) {
+    const ChunkEntry* top = FindEntry(entries, ChunkKind::kTopLevelLightTree, 0);
+    if (!top) ThrowBadInput(name + ": the archive has light chunks but no top-level light tree");
+    s.top_level_lights = DecodeLightTree(chunks.Read(*top), chunks.Where(*top));
+  }
+  return s;
 }
 
 }  // namespace ooc::prep

@@ -1,5 +1,7 @@
-// The view stage of `ooc-prep build` (stages.h): surface samples, CLUSTERSURFACESSAMPLES,
-// PARTITIONMATRIX, PACKCHUNKINTOBLOCK with its blocks, the view chunk and the graph file.
+// The view stage (stages.h), shared by `ooc-prep build` and `ooc-prep view`: surface samples,
+// CLUSTERSURFACESSAMPLES, PARTITIONMATRIX, PACKCHUNKINTOBLOCK with its blocks, the view chunk and
+// the graph file, all made from the archive's scene half (ArchiveScene) read back chunk by chunk.
+#include <chrono>
 #include <optional>
 #include <utility>
 
@@ -7,8 +9,9 @@
 #include "ooc/format/error.h"
 #include "ooc/format/footprint.h"
 #include "ooc/format/graph.h"
+#include "ooc/format/log.h"
+#include "ooc/format/shading_chunk.h"
 #include "ooc/format/view_chunk.h"
-#include "ooc/prep/import/scene_analysis.h"
 #include "ooc/prep/view/light_blocks.h"
 #include "ooc/prep/view/pack.h"
 #include "ooc/prep/view/sample_tree.h"
@@ -22,41 +25,132 @@ std::filesystem::path GraphPathFor(const std::filesystem::path& archive, const s
   return p;
 }
 
+ViewParams BuildViewParams(const BuildOptions& o, const Camera& camera, bool glossy) {
+  ViewParams p;
+  p.name = o.view;
+  p.camera = camera;
+  p.width = o.width;
+  p.height = o.height;
+  p.spp = o.spp;
+  p.adaptive_spp = o.adaptive_spp;
+  p.seed = o.seed;
+  p.max_cut_size = o.max_cut_size;
+  p.device_budget = o.device_budget;
+  p.block_bytes = o.block_bytes;
+  p.min_split_samples = o.min_split_samples;
+  p.min_split_vpls = o.min_split_vpls;
+  p.light_cache_bytes =
+      o.light_cache_bytes ? o.light_cache_bytes : std::uint64_t(double(o.host_budget) * kLightCacheBudgetFraction);
+  p.glossy = glossy;
+  return p;
+}
+
+void CheckViewParams(const ViewParams& p) {
+  if (p.name.empty() || p.name.find_first_of("/\\ \t") != std::string::npos)
+    ThrowBadArguments("--view: '" + p.name + "' must be a non-empty name without slashes or spaces");
+  if (p.spp == 0) ThrowBadArguments("--spp must be at least 1");
+  if (std::uint64_t(p.width) * p.height * (p.spp + (p.adaptive_spp ? 1 : 0)) >= (1ull << 32))
+    ThrowResourceLimit("--resolution × --spp gives 2^32 or more samples; lower one of them");
+  if (p.max_cut_size == 0 || p.max_cut_size > kMaxCutSizeLimit)
+    ThrowBadArguments("--max-cut must be between 1 and " + std::to_string(kMaxCutSizeLimit));
+  if (p.block_bytes == 0) ThrowBadArguments("--block-bytes must be positive");
+  if (p.device_budget == 0) ThrowBadArguments("--device-budget must be positive");
+  if (p.min_split_samples == 0 || p.min_split_vpls == 0)
+    ThrowBadArguments("--min-split-samples and --min-split-vpls must be at least 1");
+}
+
+ManifestViewPrep ViewPrepOf(const ViewParams& p) {
+  ManifestViewPrep r;
+  r.adaptive_spp = p.adaptive_spp;
+  r.max_cut = p.max_cut_size;
+  r.device_budget = p.device_budget;
+  r.block_bytes = p.block_bytes;
+  r.min_split_samples = p.min_split_samples;
+  r.min_split_vpls = p.min_split_vpls;
+  return r;
+}
+
+void AddViewSummary(bool adaptive_spp, const ViewStageResult& view, nlohmann::json& summary) {
+  summary["view"] = ManifestViewJson(view.manifest);
+  summary["view"]["primary_rays"] = view.primary.rays;
+  summary["view"]["emitter_hits"] = view.primary.emitter_hits;
+  summary["view"]["chunks_traced"] = view.primary.chunks_traced;
+  if (adaptive_spp) summary["view"]["refined_pixels"] = view.primary.refined_pixels;
+  const PartitionStats& partition = view.partition.stats;
+  summary["partition"] = {{"pairs_processed", partition.pairs_processed},
+                          {"batches", partition.batches},
+                          {"budget_splits", partition.budget_splits},
+                          {"max_footprint_bytes", partition.max_footprint_bytes}};
+  summary["blocks"] = {{"light_block_bytes", view.light_block_bytes},
+                       {"mesh_block_bytes", view.mesh_block_bytes}};
+  summary["time_s"]["primary_rays"] = view.trace_s;
+}
+
+nlohmann::json ViewCacheJson(const ViewStageResult& view) {
+  const LightChunkCacheStats& cache = view.light_cache;
+  return {{"budget_bytes", view.light_cache_budget},
+          {"loads", cache.loads},
+          {"hits", cache.hits},
+          {"evictions", cache.evictions},
+          {"peak_bytes", cache.peak_bytes}};
+}
+
 namespace {
 
 namespace fs = std::filesystem;
 
+// The view's primary rays against every geometry chunk some ray can still reach, each read back
+// with its shading chunk, decoded, traced and dropped (chunk_tracer.h: the same closest-hit code
+// as the light paths). Returns the seconds spent.
+double TracePrimaryRays(PrimaryVisibility& primary, const ArchiveScene& scene, const WrittenChunkReader& chunks) {
+  const auto t0 = std::chrono::steady_clock::now();
+  Progress bar("primary rays", scene.geometry.size());
+  for (std::size_t c = 0; c < scene.geometry.size(); ++c) {
+    if (primary.AnyRayEnters(scene.chunk_bounds[c])) {
+      const GeometryChunk geometry = DecodeGeometryChunk(chunks.Read(scene.geometry[c]), chunks.Where(scene.geometry[c]));
+      const ShadingChunk shading = DecodeShadingChunk(chunks.Read(scene.shading[c]), chunks.Where(scene.shading[c]));
+      if (shading.triangle_count != geometry.triangles.size())
+        ThrowBadInput(chunks.Where(scene.shading[c]) + ": " + std::to_string(shading.triangle_count) +
+                      " records for the " + std::to_string(geometry.triangles.size()) + " triangles of its geometry chunk");
+      primary.TraceChunk(geometry, shading);
+    }
+    bar.Advance();
+  }
+  bar.Finish();
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
 // PARTITIONMATRIX of the view's sample tree against the two-level light hierarchy.
-PartitionResult Partition(const BuildOptions& o, const SampleTree& sample_tree, const LightTree& top_level,
-                          const LightChunkCache& light_chunks, const GeometryStageResult& geometry) {
+PartitionResult Partition(const ViewParams& p, const SampleTree& sample_tree, const ArchiveScene& scene,
+                          const LightChunkCache& light_chunks) {
   if (sample_tree.empty() || light_chunks.chunk_count() == 0) return {};
   // A budget below one sample against one VPL can never be met; PartitionMatrix would only
   // find that out after splitting the whole matrix down to its leaves (seconds on a tiny view,
   // hours on a large one), so say it now.
   const std::uint64_t smallest = SubmatrixFootprintBytes(1, 1, 0);
-  if (o.device_budget < smallest)
-    ThrowResourceLimit("--device-budget " + std::to_string(o.device_budget) +
+  if (p.device_budget < smallest)
+    ThrowResourceLimit("--device-budget " + std::to_string(p.device_budget) +
                        " bytes cannot hold one sample and one VPL (" + std::to_string(smallest) +
                        " bytes): raise --device-budget to at least " + std::to_string(smallest));
-  StreamedLightHierarchy hierarchy(top_level, light_chunks);
+  StreamedLightHierarchy hierarchy(scene.top_level_lights, light_chunks);
   PartitionOptions popt;
-  popt.device_budget = o.device_budget;
-  popt.min_split_samples = o.min_split_samples;
-  popt.max_cut_size = o.max_cut_size;
-  popt.min_split_vpls = o.min_split_vpls;
-  return PartitionMatrix(sample_tree, hierarchy, geometry.chunk_bounds, geometry.top_level, popt);
+  popt.device_budget = p.device_budget;
+  popt.min_split_samples = p.min_split_samples;
+  popt.max_cut_size = p.max_cut_size;
+  popt.min_split_vpls = p.min_split_vpls;
+  return PartitionMatrix(sample_tree, hierarchy, scene.chunk_bounds, scene.top_level, popt);
 }
 
-// One light block per packed light subtree, ids in pack order; returns their payload bytes.
+// One light block per packed light subtree, ids `first` + pack order; returns their payload bytes.
 std::uint64_t WriteLightBlocks(const PackResult& pack, const LightTree& top_level,
-                               const LightChunkCache& light_chunks, std::uint64_t seed,
+                               const LightChunkCache& light_chunks, std::uint64_t seed, std::uint64_t first,
                                ArchiveWriter& writer) {
   std::uint64_t bytes = 0;
   for (std::size_t b = 0; b < pack.light_blocks.size(); ++b) {
     const LightTree block = ExtractLightBlock(top_level, light_chunks, pack.light_blocks[b].node, seed + b);
     const auto payload = EncodeLightTree(block);
     bytes += payload.size();
-    writer.AddChunk(ChunkKind::kLightBlock, b, payload, block.leaf_count());
+    writer.AddChunk(ChunkKind::kLightBlock, first + b, payload, block.leaf_count());
   }
   return bytes;
 }
@@ -67,28 +161,28 @@ struct MeshBlocks {
   std::uint64_t bytes = 0;  // of the geometry chunks the blocks name
 };
 
-// The packed mesh blocks, ids in pack order; the vertices of submatrices without a potential
-// occluder go to one extra, empty mesh block (no chunks, no shadow rays) after them.
-MeshBlocks WriteMeshBlocks(const PackResult& pack, ArchiveWriter& writer) {
+// The packed mesh blocks, ids `first` + pack order; the vertices of submatrices without a
+// potential occluder go to one extra, empty mesh block (no chunks, no shadow rays) after them.
+MeshBlocks WriteMeshBlocks(const PackResult& pack, std::uint64_t first, ArchiveWriter& writer) {
   MeshBlocks out;
   out.count = std::uint32_t(pack.mesh_blocks.size());
   for (std::size_t b = 0; b < pack.mesh_blocks.size(); ++b) {
     ooc::MeshBlock mb;
     mb.chunks = pack.mesh_blocks[b].chunks;
-    writer.AddChunk(ChunkKind::kMeshBlock, b, EncodeMeshBlock(mb), mb.chunks.size());
+    writer.AddChunk(ChunkKind::kMeshBlock, first + b, EncodeMeshBlock(mb), mb.chunks.size());
     out.bytes += pack.mesh_blocks[b].bytes;
   }
   bool needs_empty_block = false;
   for (const auto& v : pack.vertices) needs_empty_block |= v.mesh_block == kNoMeshBlock;
   if (needs_empty_block) {
     out.empty_block = out.count;
-    writer.AddChunk(ChunkKind::kMeshBlock, out.count, EncodeMeshBlock(ooc::MeshBlock{}), 0);
+    writer.AddChunk(ChunkKind::kMeshBlock, first + out.count, EncodeMeshBlock(ooc::MeshBlock{}), 0);
     ++out.count;
   }
   return out;
 }
 
-// The view chunk's submatrices: sample range, light block and the block's root.
+// The view chunk's submatrices: sample range, light block (among the view's) and the block's root.
 std::vector<layout::SubmatrixRecord> ViewSubmatrices(const PartitionResult& partition,
                                                      const PackResult& pack) {
   std::vector<layout::SubmatrixRecord> out;
@@ -114,61 +208,83 @@ Graph ViewGraph(const PackResult& pack, std::uint32_t submatrices, const MeshBlo
 
 }  // namespace
 
-ViewStageResult ViewStage(const BuildOptions& o, const ImportStageResult& input,
-                          PrimaryVisibility& primary_visibility, const GeometryArchiveResult& geometry,
-                          const LightTree& top_level, const LightChunkCache& light_chunks, StepTimer& timer,
-                          ArchiveWriter& writer) {
+ViewStageResult ViewStage(const ViewParams& p, const ArchiveScene& scene, const WrittenChunkReader& chunks,
+                          const ViewIds& ids, const fs::path& graph_path, StepTimer& timer, ArchiveWriter& writer) {
+  CheckViewParams(p);
   ViewStageResult out;
   timer.Step("samples");
+  PrimaryVisibility primary(p.camera, p.width, p.height, {p.spp, p.adaptive_spp, p.seed});
+  out.trace_s = TracePrimaryRays(primary, scene, chunks);
   ViewChunk view;
-  view.width = o.width;
-  view.height = o.height;
-  view.spp = o.spp;
-  view.max_cut_size = o.max_cut_size;
-  view.samples = primary_visibility.Samples(input.scene, &out.primary);
+  view.width = p.width;
+  view.height = p.height;
+  view.spp = p.spp;
+  view.max_cut_size = p.max_cut_size;
+  view.samples = primary.Samples(scene.materials, &out.primary);
   timer.Step("cluster_samples");
   const SampleTree sample_tree = ClusterSurfaceSamples(view.samples);
 
   timer.Step("partition");
-  out.partition = Partition(o, sample_tree, top_level, light_chunks, geometry.built);
+  // PARTITIONMATRIX and the light blocks read the chunk trees back from the archive.
+  const LightChunkCache light_chunks(scene.light_roots, scene.light_vpls, p.light_cache_bytes,
+                                     [&](std::uint32_t c) {
+                                       return DecodeLightTree(chunks.Read(scene.lights[c]), chunks.Where(scene.lights[c]));
+                                     });
+  out.partition = Partition(p, sample_tree, scene, light_chunks);
 
   timer.Step("pack");
-  const PackResult pack = PackChunkIntoBlock(out.partition.submatrices, geometry.chunk_bytes, o.block_bytes);
-  out.light_block_bytes = WriteLightBlocks(pack, top_level, light_chunks, o.seed, writer);
+  const PackResult pack = PackChunkIntoBlock(out.partition.submatrices, scene.chunk_bytes, p.block_bytes);
+  out.light_block_bytes =
+      WriteLightBlocks(pack, scene.top_level_lights, light_chunks, p.seed, ids.light_block_first, writer);
   view.submatrices = ViewSubmatrices(out.partition, pack);
-  const MeshBlocks mesh = WriteMeshBlocks(pack, writer);
+  const MeshBlocks mesh = WriteMeshBlocks(pack, ids.mesh_block_first, writer);
   out.mesh_block_bytes = mesh.bytes;
   const Graph graph = ViewGraph(pack, std::uint32_t(view.submatrices.size()), mesh);
   // Only the glossy lobe reads a sample's wo, so a scene without a glossy material stores none
   // (12 B less per sample); the decoder rebuilds it from the eye.
-  const Camera& camera = input.camera;
-  if (GlossyMaterialCount(input.scene) == 0) {
+  const Camera& camera = p.camera;
+  if (!p.glossy) {
     view.omitted_fields = kViewOmitsWo;
     view.eye = {camera.eye.x, camera.eye.y, camera.eye.z};
     writer.RequireFeatures(kFeatureViewOmittedFields);
   }
-  writer.AddChunk(ChunkKind::kView, 0, EncodeViewChunk(view), view.samples.size());
-  out.graph_path = GraphPathFor(o.output, o.view);
+  if (ids.light_block_first || ids.mesh_block_first) writer.RequireFeatures(kFeatureViewBlockFirst);
+  writer.AddChunk(ChunkKind::kView, ids.view_chunk, EncodeViewChunk(view), view.samples.size());
+  out.graph_path = graph_path;
   WriteGraphFile(graph, out.graph_path);
 
   ManifestView& entry = out.manifest;
-  entry.name = o.view;
-  entry.width = o.width;
-  entry.height = o.height;
-  entry.spp = o.spp;
+  entry.name = p.name;
+  entry.width = p.width;
+  entry.height = p.height;
+  entry.spp = p.spp;
   entry.samples = view.samples.size();
   entry.submatrices = view.submatrices.size();
   entry.mesh_blocks = mesh.count;
   entry.light_blocks = pack.light_blocks.size();
   entry.vertices = graph.vertex_count();
-  entry.view_chunk = 0;
+  entry.view_chunk = ids.view_chunk;
   entry.graph_file = out.graph_path.filename().string();
   entry.empty_mesh_block = mesh.empty_block;
+  entry.light_block_first = ids.light_block_first;
+  entry.mesh_block_first = ids.mesh_block_first;
   entry.camera = ManifestCamera{{camera.eye.x, camera.eye.y, camera.eye.z},
                                 {camera.target.x, camera.target.y, camera.target.z},
                                 {camera.up.x, camera.up.y, camera.up.z},
                                 camera.fov_deg,
                                 FovAxisName(camera.fov_axis)};
+  entry.prep = ViewPrepOf(p);
+
+  out.analysis.emitter_samples = out.primary.emitter_hits;
+  out.analysis.submatrices = out.partition.submatrices.size();
+  for (const Submatrix& m : out.partition.submatrices)
+    for (std::uint64_t w : m.potential_mesh_chunks)
+      if (w) {
+        ++out.analysis.submatrices_with_occluders;
+        break;
+      }
+  out.light_cache = light_chunks.stats();
+  out.light_cache_budget = light_chunks.budget_bytes();
   return out;
 }
 

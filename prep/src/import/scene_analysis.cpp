@@ -74,12 +74,18 @@ nlohmann::json AnalyzeScene(const Scene& scene, const AnalysisInputs& in) {
   e["glossy"] = glossy_materials
                     ? Effect(true, std::to_string(glossy_materials) + " material(s) with a specular lobe")
                     : Effect(false, "every material is diffuse");
+  e["textures"] =
+      Effect(false, "the scene uses no texture this build reads (textures are not supported yet)");
+  e.update(AnalyzeViewEffects(in));
+  return e;
+}
+
+nlohmann::json AnalyzeViewEffects(const AnalysisInputs& in) {
+  nlohmann::json e;
   e["visible_emitters"] =
       in.emitter_samples
           ? Effect(true, std::to_string(in.emitter_samples) + " surface samples see an emitter's front")
           : Effect(false, "the camera sees no emitter");
-  e["textures"] =
-      Effect(false, "the scene uses no texture this build reads (textures are not supported yet)");
   e["occlusion"] =
       in.submatrices_with_occluders
           ? Effect(true, std::to_string(in.submatrices_with_occluders) + " of " +

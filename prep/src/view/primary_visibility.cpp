@@ -8,6 +8,7 @@
 #include <thread>
 
 #include "ooc/format/error.h"
+#include "ooc/prep/view/triangle_shading.h"
 
 namespace ooc::prep {
 namespace {
@@ -65,14 +66,64 @@ PrimaryVisibility::PrimaryVisibility(const Camera& camera, std::uint32_t width, 
             (float(s / grid % grid) + Hash01(sampling.seed, pixel, 2 * s + 1)) / float(grid));
     }
   hits_.resize(n);
+  surfaces_.resize(n);
 }
 
-void PrimaryVisibility::TraceChunk(const GeometryChunk& chunk) {
+SurfaceHit SurfaceSampleFromHit(const SceneTriangle& tri, const ClosestHit& h, const glm::vec3& dir) {
+  const float b1 = h.u, b2 = h.v, b0 = 1.0f - b1 - b2;
+  // Interpolating the vertices keeps the point on the triangle's plane, which the shader's
+  // ray offsets rely on (eye + t·d drifts off it at large t).
+  const glm::vec3 p = b0 * tri.p[0] + b1 * tri.p[1] + b2 * tri.p[2];
+  glm::vec3 ng = glm::normalize(glm::cross(tri.p[1] - tri.p[0], tri.p[2] - tri.p[0]));
+  glm::vec3 ns = b0 * tri.n[0] + b1 * tri.n[1] + b2 * tri.n[2];
+  const float ns_len = glm::length(ns);
+  ns = ns_len > 1e-12f ? ns / ns_len : ng;
+  const glm::vec3 wo = -dir;
+  std::uint32_t material = tri.material & layout::kSampleMaterialMask;
+  if (glm::dot(ng, wo) < 0.0f) {
+    ng = -ng;
+    material |= layout::kSampleBackFace;
+  }
+  if (glm::dot(ns, ng) < 0.0f) ns = -ns;
+  SurfaceHit out;
+  for (int k = 0; k < 3; ++k) {
+    out.sample.position[k] = p[k];
+    out.sample.normal[k] = ns[k];
+    out.sample.wo[k] = wo[k];
+  }
+  out.sample.material = material;
+  out.geometric_normal = ng;
+  return out;
+}
+
+void PrimaryVisibility::TraceChunk(const GeometryChunk& chunk, const ShadingChunk& shading) {
+  OOC_CHECK(shading.fields == 0 || shading.triangle_count == chunk.triangles.size());
   const glm::vec3 eye[1] = {eye_};
-  if (TraceChunkClosestHits(chunk, eye, dirs_, hits_)) ++chunks_traced_;
+  const std::vector<ClosestHit> before = hits_;
+  if (!TraceChunkClosestHits(chunk, eye, dirs_, hits_)) return;
+  ++chunks_traced_;
+  // The rays this chunk took: their surfaces come from its triangles (scene prim id → the
+  // chunk's triangle index, whose shading record has the same index).
+  std::vector<std::pair<std::uint32_t, std::uint32_t>> by_prim(chunk.triangles.size());
+  for (std::size_t i = 0; i < chunk.triangles.size(); ++i) by_prim[i] = {chunk.triangles[i].prim_id, std::uint32_t(i)};
+  std::sort(by_prim.begin(), by_prim.end());
+  for (std::size_t r = 0; r < hits_.size(); ++r) {
+    const ClosestHit& h = hits_[r];
+    const ClosestHit& b = before[r];
+    if (h.prim == b.prim && h.t == b.t && h.u == b.u && h.v == b.v) continue;
+    const auto it = std::lower_bound(by_prim.begin(), by_prim.end(), std::make_pair(h.prim, 0u));
+    OOC_CHECK(it != by_prim.end() && it->first == h.prim);
+    surfaces_[r] = SurfaceSampleFromHit(ChunkSceneTriangle(chunk.triangles[it->second], shading, it->second),
+                                        h, dirs_[r]);
+  }
 }
 
-bool PrimaryVisibility::PixelIsUniform(const Scene& scene, std::size_t first, std::size_t count) const {
+bool PrimaryVisibility::AnyRayEnters(const Bounds3& box) const {
+  const glm::vec3 eye[1] = {eye_};
+  return AnyRayEntersBox(box, eye, dirs_, hits_);
+}
+
+bool PrimaryVisibility::PixelIsUniform(std::size_t first, std::size_t count) const {
   const ClosestHit& h0 = hits_[first];
   bool same_prim = true;
   for (std::size_t r = first + 1; r < first + count; ++r) {
@@ -80,16 +131,11 @@ bool PrimaryVisibility::PixelIsUniform(const Scene& scene, std::size_t first, st
     same_prim = same_prim && hits_[r].prim == h0.prim;
   }
   if (!h0.hit() || same_prim) return true;  // all miss, or one triangle (the eye sees one side)
-  // Different triangles: compare what they are (a streamed scene reads each from its file).
+  // Different triangles: compare what they are, as the rays' surfaces recorded them.
   auto frame = [&](std::size_t r, glm::vec3& p, glm::vec3& ng, std::uint32_t& material) {
-    const SceneTriangle tri = scene.triangle(hits_[r].prim);
-    ng = glm::normalize(glm::cross(tri.p[1] - tri.p[0], tri.p[2] - tri.p[0]));
+    ng = surfaces_[r].geometric_normal;
     p = eye_ + hits_[r].t * dirs_[r];
-    material = tri.material;
-    if (glm::dot(ng, dirs_[r]) > 0.0f) {
-      ng = -ng;
-      material |= layout::kSampleBackFace;
-    }
+    material = surfaces_[r].sample.material;
   };
   glm::vec3 p0, n0;
   std::uint32_t m0;
@@ -105,51 +151,30 @@ bool PrimaryVisibility::PixelIsUniform(const Scene& scene, std::size_t first, st
   return true;
 }
 
-std::vector<layout::SurfaceSample> PrimaryVisibility::Samples(const Scene& scene, PrimaryStats* stats) const {
+std::vector<layout::SurfaceSample> PrimaryVisibility::Samples(std::span<const layout::Material> materials,
+                                                              PrimaryStats* stats) const {
   std::vector<layout::SurfaceSample> samples;
   PrimaryStats st;
   st.rays = dirs_.size();
   st.chunks_traced = chunks_traced_;
   auto add = [&](std::size_t r, float weight) {
-    const ClosestHit& h = hits_[r];
-    if (h.prim == layout::kInvalidIndex) return;
-    // A copy: a streamed scene reads the hit triangle from its file (one pread per sample).
-    const SceneTriangle tri = scene.triangle(h.prim);
-    const float b1 = h.u, b2 = h.v, b0 = 1.0f - b1 - b2;
-    // Interpolating the vertices keeps the point on the triangle's plane, which the shader's
-    // ray offsets rely on (eye + t·d drifts off it at large t).
-    const glm::vec3 p = b0 * tri.p[0] + b1 * tri.p[1] + b2 * tri.p[2];
-    glm::vec3 ng = glm::normalize(glm::cross(tri.p[1] - tri.p[0], tri.p[2] - tri.p[0]));
-    glm::vec3 ns = b0 * tri.n[0] + b1 * tri.n[1] + b2 * tri.n[2];
-    const float ns_len = glm::length(ns);
-    ns = ns_len > 1e-12f ? ns / ns_len : ng;
-    const glm::vec3 wo = -dirs_[r];
-    std::uint32_t material = tri.material & layout::kSampleMaterialMask;
-    if (glm::dot(ng, wo) < 0.0f) {
-      ng = -ng;
-      material |= layout::kSampleBackFace;
-    }
-    if (glm::dot(ns, ng) < 0.0f) ns = -ns;
-    layout::SurfaceSample smp{};
-    for (int k = 0; k < 3; ++k) {
-      smp.position[k] = p[k];
-      smp.normal[k] = ns[k];
-      smp.wo[k] = wo[k];
-    }
-    smp.material = material;
+    if (!hits_[r].hit()) return;
+    layout::SurfaceSample smp = surfaces_[r].sample;
     smp.pixel = pixels_[r];
     smp.weight = weight;
     samples.push_back(smp);
     ++st.hits;
-    const auto& m = scene.materials[tri.material];
+    const std::uint32_t material = smp.material & layout::kSampleMaterialMask;
+    OOC_CHECK(material < materials.size());
+    const auto& m = materials[material];
     if ((m.flags & layout::kMaterialEmissive) &&
-        (!(material & layout::kSampleBackFace) || (m.flags & layout::kMaterialDoubleSided)))
+        (!(smp.material & layout::kSampleBackFace) || (m.flags & layout::kMaterialDoubleSided)))
       ++st.emitter_hits;
   };
   for (std::size_t first = 0; first < dirs_.size(); first += rays_per_pixel_) {
     if (!adaptive_) {
       for (std::size_t r = first; r < first + rays_per_pixel_; ++r) add(r, 1.0f / float(rays_per_pixel_));
-    } else if (PixelIsUniform(scene, first, rays_per_pixel_)) {
+    } else if (PixelIsUniform(first, rays_per_pixel_)) {
       add(first, 1.0f);  // the centre ray
     } else {
       ++st.refined_pixels;

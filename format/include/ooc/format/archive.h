@@ -18,6 +18,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <filesystem>
+#include <functional>
 #include <memory>
 #include <optional>
 #include <set>
@@ -43,9 +44,10 @@ enum class ChunkKind : std::uint32_t {
   kView = 7,               // one view's surface samples, sample tree and submatrices
   kMeshBlock = 8,          // a mesh block of PACKCHUNKINTOBLOCK
   kLightBlock = 9,         // a light block of PACKCHUNKINTOBLOCK
+  kShading = 10,           // a geometry chunk's per-triangle shading attributes (shading_chunk.h)
 };
 // "manifest", "materials", "geometry", "lights", "top_level_bvh", "top_level_light_tree",
-// "view", "mesh_block", "light_block"; "kind_<n>" for a value this build does not know.
+// "view", "mesh_block", "light_block", "shading"; "kind_<n>" for a value this build does not know.
 std::string ChunkKindName(ChunkKind kind);
 // True for the kinds listed above.
 bool IsKnownChunkKind(ChunkKind kind);
@@ -55,15 +57,26 @@ bool IsKnownChunkKind(ChunkKind kind);
 // refuse by name) and rejects a newer major version.
 inline constexpr std::uint16_t kArchiveVersionMajor = 1;
 // 1.2 adds the optional leaf_bounce array of light-tree payloads (layout::kLightTreeLeafBounce),
-// which older readers skip.
-inline constexpr std::uint16_t kArchiveVersionMinor = 2;
+// which older readers skip. 1.3 adds the shading chunks (kShading), views appended to a finished
+// archive (ArchiveWriter::OpenForAppend; bytes after the header's file_bytes are an append in
+// progress, which 1.3 readers ignore) and required bit 1 below.
+inline constexpr std::uint16_t kArchiveVersionMinor = 3;
+// The first minor version whose readers ignore bytes after file_bytes (an append in progress or
+// an interrupted one); a header of an older minor version with trailing bytes is rejected.
+inline constexpr std::uint16_t kArchiveAppendMinor = 3;
 // Feature flags. Required flags name features a reader must understand to read the file at
 // all: a set bit this build does not know is rejected (kUnsupported). Optional flags name
 // features a reader may ignore. Format 1.0 defines no flag of either kind; 1.1 defines:
 //   bit 0 kFeatureViewOmittedFields: a view chunk's sample array leaves out fields (its
 //   omitted_fields word, view_chunk.h), so a 1.0 reader would mis-size it.
+// 1.3 defines:
+//   bit 1 kFeatureViewBlockFirst: a view's light and mesh blocks start at the manifest's
+//   "light_block_first" / "mesh_block_first" ids instead of 0 (a view added to a finished
+//   archive), so an older reader, which would render that view from another view's blocks,
+//   refuses the file instead.
 inline constexpr std::uint64_t kFeatureViewOmittedFields = std::uint64_t{1} << 0;
-inline constexpr std::uint64_t kKnownRequiredFeatures = kFeatureViewOmittedFields;
+inline constexpr std::uint64_t kFeatureViewBlockFirst = std::uint64_t{1} << 1;
+inline constexpr std::uint64_t kKnownRequiredFeatures = kFeatureViewOmittedFields | kFeatureViewBlockFirst;
 inline constexpr std::uint64_t kKnownOptionalFeatures = 0;
 
 inline constexpr std::size_t kArchiveHeaderBytes = 64;
@@ -88,8 +101,10 @@ struct ArchiveHeader {
 // The 64 header bytes, with the header checksum computed over bytes 0..55.
 std::vector<std::byte> EncodeArchiveHeader(const ArchiveHeader& header);
 // Parses and validates the first 64 bytes of a file of `file_bytes` bytes: magic, version,
-// header checksum, required flags, file size, index bounds. `name` prefixes messages. Throws
-// Error(kBadInput) or Error(kUnsupported). Safe on untrusted input.
+// header checksum, required flags, file size (from minor version kArchiveAppendMinor on, a file
+// longer than the header's file_bytes is accepted: the bytes after it are an append that has
+// not committed), index bounds. `name` prefixes messages. Throws Error(kBadInput) or
+// Error(kUnsupported). Safe on untrusted input.
 ArchiveHeader DecodeArchiveHeader(std::span<const std::byte> bytes, std::uint64_t file_bytes,
                                   const std::string& name);
 
@@ -118,10 +133,25 @@ std::uint64_t Checksum64(std::span<const std::byte> bytes);
 // destructor of an unfinished writer removes the temporary file. Holds at most one chunk's
 // header in memory (the payload is written from the caller's span) plus the index entries.
 // Errors throw Error(kWriteFailure) naming the path and the errno text. Not thread-safe.
+//
+// OpenForAppend adds chunks to a finished archive in place instead (docs/format.md "Appending
+// to an archive"): they go after its current end, Finish writes a new index after them, fsyncs,
+// and only then rewrites the 64-byte header to point at it (one aligned write, fsynced). Until
+// that write the file's header still describes the old archive, which readers keep reading
+// (they ignore the bytes after its file_bytes); a crash or error before it leaves the old
+// archive as it was.
 class ArchiveWriter {
  public:
   // Creates (truncates) the temporary file. Throws kWriteFailure.
   static ArchiveWriter Create(const std::filesystem::path& path);
+  // Opens the finished archive at `path` for appending, its current chunks kept in the index
+  // (RemoveChunk drops one). Takes the archive's append lock (an OFD lock on header padding
+  // bytes [64, 128), released when the writer closes or the process dies), so a second
+  // appender fails at once: kWriteFailure "... another process is adding to this archive".
+  // Drops the bytes an interrupted append left after the archive's end. Throws kBadInput /
+  // kUnsupported as ArchiveReader::Open for an archive it cannot read, kWriteFailure when it
+  // cannot be opened for writing.
+  static ArchiveWriter OpenForAppend(const std::filesystem::path& path);
   ArchiveWriter(ArchiveWriter&& other) noexcept;
   ArchiveWriter& operator=(ArchiveWriter&& other) noexcept;
   ArchiveWriter(const ArchiveWriter&) = delete;
@@ -129,37 +159,57 @@ class ArchiveWriter {
   ~ArchiveWriter();
 
   // Writes one chunk now (header + payload at the next 4 KiB boundary) and returns its index
-  // entry. Preconditions (OOC_CHECK): not finished; (kind, id) not added before; bounds not
+  // entry. Preconditions (OOC_CHECK): not finished; (kind, id) not in the index; bounds not
   // NaN. Throws kWriteFailure on an I/O error and kResourceLimit when the archive would
   // outgrow the descriptor's 56-bit address.
   const ChunkEntry& AddChunk(ChunkKind kind, std::uint64_t id, std::span<const std::byte> payload,
                              std::uint64_t item_count, const Bounds3& bounds = Bounds3{});
+  // Leaves chunk (kind, id) out of the index Finish writes (appending: the manifest a new one
+  // replaces, a replaced view's chunks); its bytes stay in the file, unreferenced. Returns
+  // false when the index has no such chunk. Precondition: not finished.
+  bool RemoveChunk(ChunkKind kind, std::uint64_t id);
   // Sets required feature bits in the header Finish writes (for the chunks that use them).
   // Precondition (OOC_CHECK): not finished; every bit is in kKnownRequiredFeatures.
   void RequireFeatures(std::uint64_t bits);
   // Writes the index and the header, fsyncs, renames to the final path and fsyncs the
-  // directory. Precondition: not finished. Throws kWriteFailure (the temporary file is then
-  // removed by the destructor).
+  // directory (appending: writes the index, fsyncs, calls before_header when set, rewrites the
+  // header under the header lock and fsyncs; the path must still name the file opened).
+  // Precondition: not finished. Throws kWriteFailure (the temporary file is then removed by the
+  // destructor; an append that did not reach the header write is cut back to the old end).
   void Finish();
 
   const std::filesystem::path& path() const { return path_; }
+  // Where the chunks are being written: the temporary file, or `path` when appending.
   const std::filesystem::path& temp_path() const { return temp_path_; }
+  bool appending() const { return appending_; }
+  // The descriptor the writer writes through (appending: readable too), -1 once finished.
+  int fd() const { return fd_; }
   std::span<const ChunkEntry> entries() const { return entries_; }
   // Bytes written so far (the offset where the next chunk's padding starts).
   std::uint64_t bytes_written() const { return end_; }
+  // Called by Finish when appending, after the new index is written and fsynced and before the
+  // header points at it: for tests that stop the process there, as a crash would.
+  void SetBeforeHeaderHookForTest(std::function<void()> hook) { before_header_ = std::move(hook); }
 
  private:
   ArchiveWriter() = default;
   void WriteAt(std::uint64_t offset, std::span<const std::byte> bytes, const char* what);
+  void FinishAppend(const ArchiveHeader& header, std::span<const std::byte> index);
   void Discard() noexcept;
 
   std::filesystem::path path_, temp_path_;
   int fd_ = -1;
   bool finished_ = false;
+  bool appending_ = false;
+  bool header_written_ = false;       // appending: the new header reached the file
+  std::uint64_t append_base_ = 0;     // appending: the archive's file_bytes when opened
+  std::uint64_t optional_features_ = 0;
+  std::uint64_t dev_ = 0, ino_ = 0;   // appending: the file opened, to check the path still names it
   std::uint64_t end_ = kArchiveHeaderBytes;
   std::uint64_t required_features_ = 0;
   std::vector<ChunkEntry> entries_;
   std::set<std::pair<std::uint32_t, std::uint64_t>> keys_;
+  std::function<void()> before_header_;
 };
 
 // Reads an archive: validates header, index and every chunk header up front, then reads

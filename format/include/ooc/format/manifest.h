@@ -23,6 +23,9 @@ inline constexpr int kManifestVersion = 1;
 // What was imported: the manifest's "scene" object as prep writes it.
 struct ManifestScene {
   std::string source;  // the input's file name
+  // The input's absolute path when it was prepped (format 1.3; empty when absent): where
+  // `ooc-prep view --gltf-cameras` looks for the scene's cameras.
+  std::string source_path;
   std::uint64_t triangles = 0;
   std::uint64_t materials = 0;
   std::uint64_t punctual_lights = 0;
@@ -37,6 +40,15 @@ struct ManifestCamera {
   std::array<float, 3> eye{}, target{}, up{};
   float fov_deg = 0;     // full opening angle along fov_axis
   std::string fov_axis;  // "x", "y" or "smaller"
+};
+
+// The per-view options prep made a view with (the view's "prep" object, format 1.3), which
+// `ooc-prep view` takes as its defaults for a new view.
+struct ManifestViewPrep {
+  bool adaptive_spp = false;
+  std::uint32_t max_cut = 0;  // the view chunk's max_cut_size
+  std::uint64_t device_budget = 0, block_bytes = 0;
+  std::uint32_t min_split_samples = 0, min_split_vpls = 0;
 };
 
 // One entry of the manifest's "views": written by ManifestViewJson, read by ManifestViews.
@@ -56,9 +68,18 @@ struct ManifestView {
   // The mesh block without chunks that the vertices of submatrices without a potential
   // occluder name (below mesh_blocks); the key is null or absent when there is none.
   std::optional<std::uint32_t> empty_mesh_block;
-  // Written by prep for people and tools; ManifestViews does not read it back (no reader needs
-  // it, and ValidateManifest does not check it).
+  // The id of the view's first light block and first mesh block (format 1.3; 0 when absent):
+  // submatrix records name light block light_block_first + their light_block, graph vertices
+  // mesh block mesh_block_first + their mesh block. Non-zero for a view added to a finished
+  // archive (the archive then sets kFeatureViewBlockFirst); written only when non-zero.
+  std::uint64_t light_block_first = 0;
+  std::uint64_t mesh_block_first = 0;
+  // The camera prep traced the view's primary rays from (absent in hand-made manifests).
   std::optional<ManifestCamera> camera;
+  // The view's own scene analysis (format 1.3: the effects object, with visible_emitters and
+  // occlusion for this view); null when absent, then the manifest's "effects" hold.
+  nlohmann::json effects;
+  std::optional<ManifestViewPrep> prep;
 };
 
 // The whole manifest as prep writes it; "format" and "version" are kManifestFormat and
@@ -78,13 +99,18 @@ struct Manifest {
 // integers), and non-negative integers "samples", "submatrices", "mesh_blocks",
 // "light_blocks", "vertices"; where present, "spp" a positive integer, "view_chunk" a
 // non-negative integer, "graph_file" a non-empty string and "empty_mesh_block" null or a mesh
-// block id below "mesh_blocks". Throws Error(kBadInput) naming `where` and the value's JSON
-// pointer (JsonReader), never a nlohmann exception.
+// block id below "mesh_blocks"; "light_block_first" and "mesh_block_first" non-negative
+// integers; "camera" an object of "eye", "target", "up" (3 numbers each), "fov_deg" (a number in
+// (0, 180)) and "fov_axis" ("x", "y" or "smaller"); "effects" as the manifest's; "prep" an object
+// of "adaptive_spp" (bool) and positive integers "max_cut", "device_budget", "block_bytes",
+// "min_split_samples", "min_split_vpls". Throws Error(kBadInput) naming `where` and the value's
+// JSON pointer (JsonReader), never a nlohmann exception.
 void ValidateManifest(const nlohmann::json& manifest, const std::string& where);
 
 // The JSON of one view entry and of the whole manifest: the one place their keys are written.
 // A view's "view_chunk" and "empty_mesh_block" (null for none) are always written, "graph_file",
-// "spp" and "camera" when set; the manifest's "effects" when not null.
+// "spp", "camera", "effects" and "prep" when set, "light_block_first" and "mesh_block_first" when
+// non-zero; the manifest's "effects" when not null, the scene's "source_path" when not empty.
 nlohmann::json ManifestViewJson(const ManifestView& view);
 nlohmann::json ManifestJson(const Manifest& manifest);
 
@@ -100,6 +126,10 @@ nlohmann::json ParseManifest(std::span<const std::byte> payload, const std::stri
 // Reads, checksum-verifies and parses the archive's manifest chunk (kManifest, id 0).
 // Throws Error(kBadInput) when the archive has none.
 nlohmann::json ReadManifest(const ArchiveReader& archive);
+
+// The effects a render of `view` simulates: the view's own "effects" where it has them, else the
+// manifest's (null when neither has any).
+const nlohmann::json& ViewEffects(const nlohmann::json& manifest, const ManifestView& view);
 
 // The typed view entries, in manifest order, of a manifest that passed ValidateManifest (as
 // ParseManifest's and ReadManifest's results have): absent optional keys read as documented at

@@ -1,9 +1,9 @@
 // Reading chunks back from the archive that ooc-prep is still writing: the light
 // chunk trees for PARTITIONMATRIX and the light blocks, and the geometry chunks for the
-// wavefront VPL tracer, come back from the payloads already streamed out by
-// CREATEANDSTREAMOUTCHUNK instead of staying in memory (so prep's memory does not grow with the
-// scene). The file is ArchiveWriter's temporary
-// file; its pages are usually still in the page cache.
+// wavefront VPL tracer and the view's primary rays, come back from the payloads already
+// streamed out by CREATEANDSTREAMOUTCHUNK instead of staying in memory (so prep's memory does
+// not grow with the scene). The file is ArchiveWriter's temporary file (its pages are usually
+// still in the page cache), or the finished archive `ooc-prep view` appends to.
 #pragma once
 
 #include <cstddef>
@@ -31,6 +31,9 @@ class WrittenChunkReader {
   // Error(kBadInput) "<path>: chunk <id> (<kind>) at byte offset <off>: ..." on a short read
   // or a checksum mismatch (the file changed under prep).
   std::vector<std::byte> Read(const ChunkEntry& entry) const;
+  // The first min(n, payload bytes) bytes of the payload, not checksummed (a header whose
+  // reader validates the whole payload later). Throws as Read for a short read.
+  std::vector<std::byte> ReadPrefix(const ChunkEntry& entry, std::size_t n) const;
 
   // "<path>: chunk <id> (<kind>) at byte offset <off>", the `where` of the decoders.
   std::string Where(const ChunkEntry& entry) const;

@@ -28,4 +28,9 @@ std::uint64_t GlossyMaterialCount(const Scene& scene);
 // indirect, glossy, visible_emitters, textures, occlusion (the keys of the stats and the manifest).
 nlohmann::json AnalyzeScene(const Scene& scene, const AnalysisInputs& in);
 
+// The two of them that depend on the view, visible_emitters and occlusion (from emitter_samples,
+// submatrices and submatrices_with_occluders), as AnalyzeScene has them: what `ooc-prep view`
+// recomputes for a view it adds to an archive.
+nlohmann::json AnalyzeViewEffects(const AnalysisInputs& in);
+
 }  // namespace ooc::prep

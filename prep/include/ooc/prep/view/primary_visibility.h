@@ -1,15 +1,18 @@
-// Surface samples of a view: primary visibility from the view's
-// pinhole camera, traced against the two-level geometry — the top level is each geometry
-// chunk's box, the low level the chunk's SBVH — one chunk at a time, while the chunk is in
-// memory between CONSTRUCTSBVH and CREATEANDSTREAMOUTCHUNK. So the view needs no second,
-// in-core acceleration structure over the whole scene.
+// Surface samples of a view: primary visibility from the view's pinhole camera, traced
+// against the two-level geometry — the top level is each geometry chunk's box, the low level
+// the chunk's SBVH — one chunk at a time, as the view stage reads the chunks back from the
+// archive with their shading chunks. So the view needs no in-core acceleration structure over
+// the whole scene, and no scene file: `ooc-prep view` adds views to a finished archive.
 #pragma once
 
 #include <cstdint>
 #include <vector>
 
+#include <span>
+
 #include "ooc/format/chunks.h"
 #include "ooc/format/layout.h"
+#include "ooc/format/shading_chunk.h"
 #include "ooc/prep/geometry/chunk_tracer.h"
 #include "ooc/prep/import/camera.h"
 #include "ooc/prep/import/scene.h"
@@ -38,6 +41,21 @@ struct PixelSampling {
 glm::vec3 CameraRayDirection(const Camera& camera, std::uint32_t width, std::uint32_t height, float x,
                              float y);
 
+// The surface a camera ray sees: its sample (pixel and weight are left for the caller) and the
+// triangle's geometric normal turned toward the ray's origin, which the adaptive sampling's
+// uniformity test compares.
+struct SurfaceHit {
+  layout::SurfaceSample sample{};
+  glm::vec3 geometric_normal{0};
+};
+
+// The one computation of a surface sample from a camera ray's hit, for every view prep makes:
+// the point interpolated on the triangle (barycentrics of `hit`), the shading normal
+// interpolated from the corner normals (the geometric one where they are zero), both turned to
+// the side the ray comes from (reflection is two-sided), the material with kSampleBackFace when
+// that is the triangle's back, wo = -dir. Precondition: hit.hit(), dir unit length.
+SurfaceHit SurfaceSampleFromHit(const SceneTriangle& tri, const ClosestHit& hit, const glm::vec3& dir);
+
 class PrimaryVisibility {
  public:
   // spp rays per pixel: one through the centre when spp == 1, else stratified jitter from
@@ -45,16 +63,21 @@ class PrimaryVisibility {
   PrimaryVisibility(const Camera& camera, std::uint32_t width, std::uint32_t height,
                     const PixelSampling& sampling);
 
-  // Closest hits of every ray against one chunk (both faces; the chunk's Triangle::prim_id
-  // names the scene triangle). Call once per chunk, in any order.
-  void TraceChunk(const GeometryChunk& chunk);
+  // Closest hits of every ray against one chunk (both faces; Triangle::prim_id names the scene
+  // triangle and breaks ties, so the order of the chunks does not matter). A ray whose closest
+  // hit is now in this chunk gets its SurfaceHit from the chunk triangle and its record in
+  // `shading` (the chunk's shading chunk: one record per triangle, in triangle order; or no
+  // fields at all, for geometric normals). Call once per chunk, in any order.
+  void TraceChunk(const GeometryChunk& chunk, const ShadingChunk& shading);
+  // Whether some ray could still hit something inside `box` (a chunk no ray enters need not be
+  // read).
+  bool AnyRayEnters(const Bounds3& box) const;
 
   // The SurfaceSamples of the rays a pixel keeps that hit, in pixel order, each weighted by
-  // 1 / (the rays its pixel keeps), so the resolve's weighted sum is the box filter. The shading
-  // normal is flipped to the side the camera sees (reflection is two-sided); kSampleBackFace
-  // marks samples on the back of their triangle. Precondition: the chunks' prim_ids index the
-  // scene's triangles (Scene::triangle; a streamed scene reads each hit triangle from its file).
-  std::vector<layout::SurfaceSample> Samples(const Scene& scene, PrimaryStats* stats) const;
+  // 1 / (the rays its pixel keeps), so the resolve's weighted sum is the box filter.
+  // `materials` (the archive's) count the samples that see an emitter's front.
+  std::vector<layout::SurfaceSample> Samples(std::span<const layout::Material> materials,
+                                             PrimaryStats* stats) const;
 
   std::size_t ray_count() const { return dirs_.size(); }
 
@@ -62,7 +85,7 @@ class PrimaryVisibility {
   // Whether the rays [first, first + count) all see one surface: all miss, or all hit the same
   // material on the same side with geometric normals within ~18° and every hit point near the
   // plane of the first (within 1 % of its distance): no emitter edge, silhouette or crease.
-  bool PixelIsUniform(const Scene& scene, std::size_t first, std::size_t count) const;
+  bool PixelIsUniform(std::size_t first, std::size_t count) const;
 
   glm::vec3 eye_;
   std::uint32_t rays_per_pixel_;
@@ -70,6 +93,7 @@ class PrimaryVisibility {
   std::vector<glm::vec3> dirs_;        // unit directions
   std::vector<std::uint32_t> pixels_;  // per ray
   std::vector<ClosestHit> hits_;
+  std::vector<SurfaceHit> surfaces_;  // per ray: what its closest hit so far sees
   std::uint64_t chunks_traced_ = 0;
 };
 
