@@ -17,6 +17,7 @@
 #include "ooc/format/inspect.h"
 #include "ooc/format/units.h"
 #include "ooc/format/version.h"
+#include "ooc/prep/build/add_view.h"
 #include "ooc/prep/build/build.h"
 
 namespace {
@@ -47,6 +48,48 @@ void RemoveTemporariesOnSignal(std::vector<std::filesystem::path> temporaries) {
   }).detach();
 }
 
+
+// The flags `build` and `view` share, as text until parsed (so both parse them one way).
+struct ViewFlags {
+  std::string eye, target, up, fov_axis, resolution, block_bytes, device_budget, host_budget;
+  float fov = 0;
+  CLI::Option* fov_opt = nullptr;
+};
+
+void AddCameraFlags(CLI::App* cmd, ViewFlags& f) {
+  cmd->add_option("--eye", f.eye, "Camera position X,Y,Z");
+  cmd->add_option("--target", f.target, "Camera target X,Y,Z");
+  cmd->add_option("--up", f.up, "Camera up X,Y,Z");
+  f.fov_opt = cmd->add_option("--fov", f.fov, "Full field of view in degrees along --fov-axis");
+  cmd->add_option("--fov-axis", f.fov_axis, "x | y | smaller (default smaller)");
+  cmd->add_option("--resolution", f.resolution, "Image size WxH");
+}
+
+ooc::prep::CameraOverride ParseCamera(const ViewFlags& f) {
+  ooc::prep::CameraOverride c;
+  if (!f.eye.empty()) c.eye = ooc::prep::ParseVec3(f.eye, "--eye");
+  if (!f.target.empty()) c.target = ooc::prep::ParseVec3(f.target, "--target");
+  if (!f.up.empty()) c.up = ooc::prep::ParseVec3(f.up, "--up");
+  if (f.fov_opt->count() > 0) c.fov_deg = f.fov;
+  if (!f.fov_axis.empty()) c.fov_axis = ooc::prep::ParseFovAxis(f.fov_axis);
+  return c;
+}
+
+// --resolution WxH; false when the flag is absent.
+bool ParseResolution(const std::string& resolution, std::uint32_t& width, std::uint32_t& height) {
+  using namespace ooc;
+  if (resolution.empty()) return false;
+  // from_chars, not sscanf("%u"): 4294967297 must not wrap to 1.
+  const std::size_t x = resolution.find('x');
+  const std::uint64_t w = x == std::string::npos ? 0 : ParseCount(resolution.substr(0, x), "--resolution");
+  const std::uint64_t h = x == std::string::npos ? 0 : ParseCount(resolution.substr(x + 1), "--resolution");
+  if (w == 0 || h == 0 || w > 65536 || h > 65536)
+    ThrowBadArguments("--resolution: '" + resolution + "' is not WxH with sides 1-65536 (e.g. 512x512)");
+  width = unsigned(w);
+  height = unsigned(h);
+  return true;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -57,17 +100,11 @@ int main(int argc, char** argv) {
   app.require_subcommand(1);
 
   prep::BuildOptions o;
-  std::string eye, target, up, fov_axis, resolution, block_bytes, device_budget, host_budget;
-  float fov = 0;
+  ViewFlags bf;
   auto* build = app.add_subcommand("build", "Convert INPUT (.obj, .ply, .gltf, .glb) into an archive");
   build->add_option("INPUT", o.input, "Scene file")->required();
   build->add_option("-o,--output", o.output, "Archive to write (OUT.ooc)")->required();
-  build->add_option("--eye", eye, "Camera position X,Y,Z (inputs without a camera)");
-  build->add_option("--target", target, "Camera target X,Y,Z");
-  build->add_option("--up", up, "Camera up X,Y,Z");
-  auto* fov_opt = build->add_option("--fov", fov, "Full field of view in degrees along --fov-axis");
-  build->add_option("--fov-axis", fov_axis, "x | y | smaller (default smaller)");
-  build->add_option("--resolution", resolution, "Image size WxH (default 256x256)");
+  AddCameraFlags(build, bf);  // for inputs without a camera (a glTF camera is used when absent)
   build->add_option("--spp", o.spp, "Surface samples per pixel, stratified and jittered (default 1)")
       ->check(CLI::PositiveNumber);
   build->add_flag("--adaptive-spp", o.adaptive_spp,
@@ -84,9 +121,9 @@ int main(int argc, char** argv) {
       ->check(CLI::PositiveNumber);
   build->add_option("--chunk-vpls", o.chunk_vpls, "VPLs per light chunk (default 65536)")
       ->check(CLI::PositiveNumber);
-  build->add_option("--block-bytes", block_bytes, "Largest mesh block (default 16MiB)");
-  build->add_option("--device-budget", device_budget, "Device memory a submatrix must fit (default 512MiB)");
-  build->add_option("--host-budget", host_budget, "Host memory for in-core sorting (default 1GiB)");
+  build->add_option("--block-bytes", bf.block_bytes, "Largest mesh block (default 16MiB)");
+  build->add_option("--device-budget", bf.device_budget, "Device memory a submatrix must fit (default 512MiB)");
+  build->add_option("--host-budget", bf.host_budget, "Host memory for in-core sorting (default 1GiB)");
   build
       ->add_option(
           "--min-split-samples", o.min_split_samples,
@@ -100,6 +137,38 @@ int main(int argc, char** argv) {
       ->check(CLI::PositiveNumber);
   build->add_option("--view", o.view, "View name (default main)");
   build->add_flag("--json", o.json, "Print a JSON summary on stdout");
+
+  prep::ViewOptions vo;
+  ViewFlags vf;
+  std::string camera_path;
+  std::uint32_t view_spp = 0, view_max_cut = 0, view_min_split_samples = 0, view_min_split_vpls = 0;
+  bool view_adaptive = false, view_no_adaptive = false, view_json = false;
+  auto* view = app.add_subcommand(
+      "view",
+      "Add views (cameras) to a finished ARCHIVE without its scene file: surface samples, partition, "
+      "blocks and a graph file per view; the geometry and light chunks are not touched. Options left "
+      "out are the archive's first view's");
+  view->add_option("ARCHIVE", vo.archive, "Archive to add the views to (written in place)")->required();
+  view->add_option("--view", vo.view, "Name of the new view; a camera path's frames are NAME-0000, ...")
+      ->required();
+  view->add_flag("--replace", vo.replace, "Replace a view of that name instead of refusing");
+  AddCameraFlags(view, vf);
+  view->add_option("--camera-path", camera_path,
+                   "JSON file of cameras (schemas/camera_path.json): one view per camera, NAME-0000, ...");
+  auto* gltf_opt = view->add_option("--gltf-cameras", vo.gltf,
+                                    "One view per perspective camera of the glTF FILE (default: the "
+                                    "archive's scene file, when that was a glTF)")
+                       ->expected(0, 1);
+  view->add_option("--spp", view_spp, "Surface samples per pixel")->check(CLI::PositiveNumber);
+  view->add_flag("--adaptive-spp", view_adaptive, "--spp samples only where a pixel's surface varies");
+  view->add_flag("--no-adaptive-spp", view_no_adaptive, "--spp samples in every pixel");
+  view->add_option("--max-cut", view_max_cut, "Most lightcut nodes a sample keeps per submatrix, 1-256");
+  view->add_option("--block-bytes", vf.block_bytes, "Largest mesh block");
+  view->add_option("--device-budget", vf.device_budget, "Device memory a submatrix must fit");
+  view->add_option("--host-budget", vf.host_budget, "Host memory; the light chunk cache gets a quarter (default 1GiB)");
+  view->add_option("--min-split-samples", view_min_split_samples, "As for build")->check(CLI::PositiveNumber);
+  view->add_option("--min-split-vpls", view_min_split_vpls, "As for build")->check(CLI::PositiveNumber);
+  view->add_flag("--json", view_json, "Print a JSON summary on stdout");
 
   std::string archive;
   bool inspect_json = false;
@@ -116,31 +185,34 @@ int main(int argc, char** argv) {
 
   try {
     if (*build) {
-      if (!eye.empty()) o.camera.eye = prep::ParseVec3(eye, "--eye");
-      if (!target.empty()) o.camera.target = prep::ParseVec3(target, "--target");
-      if (!up.empty()) o.camera.up = prep::ParseVec3(up, "--up");
-      if (fov_opt->count() > 0) o.camera.fov_deg = fov;
-      if (!fov_axis.empty()) o.camera.fov_axis = prep::ParseFovAxis(fov_axis);
-      if (!resolution.empty()) {
-        // from_chars, not sscanf("%u"): 4294967297 must not wrap to 1.
-        const std::size_t x = resolution.find('x');
-        const std::uint64_t w =
-            x == std::string::npos ? 0 : ParseCount(resolution.substr(0, x), "--resolution");
-        const std::uint64_t h =
-            x == std::string::npos ? 0 : ParseCount(resolution.substr(x + 1), "--resolution");
-        if (w == 0 || h == 0 || w > 65536 || h > 65536)
-          ThrowBadArguments("--resolution: '" + resolution +
-                            "' is not WxH with sides 1-65536 (e.g. 512x512)");
-        o.width = unsigned(w);
-        o.height = unsigned(h);
-      }
+      o.camera = ParseCamera(bf);
+      ParseResolution(bf.resolution, o.width, o.height);
       if (!vpls.empty()) o.vpls = ParseCount(vpls, "--vpls");
-      if (!block_bytes.empty()) o.block_bytes = ParseSize(block_bytes, "--block-bytes");
-      if (!device_budget.empty()) o.device_budget = ParseSize(device_budget, "--device-budget");
-      if (!host_budget.empty()) o.host_budget = ParseSize(host_budget, "--host-budget");
+      if (!bf.block_bytes.empty()) o.block_bytes = ParseSize(bf.block_bytes, "--block-bytes");
+      if (!bf.device_budget.empty()) o.device_budget = ParseSize(bf.device_budget, "--device-budget");
+      if (!bf.host_budget.empty()) o.host_budget = ParseSize(bf.host_budget, "--host-budget");
       RemoveTemporariesOnSignal(prep::BuildTemporaries(o));
       const nlohmann::json summary = prep::Build(o);
       if (o.json) std::cout << summary.dump(2) << "\n";
+    } else if (*view) {
+      vo.camera = ParseCamera(vf);
+      std::uint32_t w = 0, h = 0;
+      if (ParseResolution(vf.resolution, w, h)) vo.width = w, vo.height = h;
+      if (!camera_path.empty()) vo.camera_path = camera_path;
+      vo.gltf_cameras = gltf_opt->count() > 0;
+      if (view_spp) vo.spp = view_spp;
+      if (view_adaptive && view_no_adaptive)
+        ThrowBadArguments("--adaptive-spp and --no-adaptive-spp exclude each other");
+      if (view_adaptive || view_no_adaptive) vo.adaptive_spp = view_adaptive;
+      if (view->count("--max-cut")) vo.max_cut_size = view_max_cut;
+      if (view_min_split_samples) vo.min_split_samples = view_min_split_samples;
+      if (view_min_split_vpls) vo.min_split_vpls = view_min_split_vpls;
+      if (!vf.block_bytes.empty()) vo.block_bytes = ParseSize(vf.block_bytes, "--block-bytes");
+      if (!vf.device_budget.empty()) vo.device_budget = ParseSize(vf.device_budget, "--device-budget");
+      if (!vf.host_budget.empty()) vo.host_budget = ParseSize(vf.host_budget, "--host-budget");
+      RemoveTemporariesOnSignal(prep::AddViewTemporaries(vo));
+      const nlohmann::json summary = prep::AddViews(vo);
+      if (view_json) std::cout << summary.dump(2) << "\n";
     } else if (*inspect) {
       const nlohmann::json info = InspectArchive(archive);
       if (inspect_json)

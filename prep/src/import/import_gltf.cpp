@@ -5,7 +5,8 @@
 // What is read: the default scene's node hierarchy (matrix or TRS; positions by the world
 // matrix, normals by its inverse transpose, winding flipped under a mirroring transform as the
 // spec says), TRIANGLES / TRIANGLE_STRIP / TRIANGLE_FAN primitives (indexed or not; other
-// modes are skipped and counted in a warning), the first perspective camera in traversal order,
+// modes are skipped and counted in a warning), the perspective cameras in traversal order (the
+// first is the scene's),
 // pbrMetallicRoughness factors with KHR_materials_specular / _ior / _emissive_strength, and
 // KHR_lights_punctual. Everything this file reads from the buffers is bounds-checked here;
 // tinygltf's own errors are passed on as kBadInput.
@@ -526,7 +527,6 @@ class GltfImporter {
       saw_orthographic_ |= c.type == "orthographic";
       return;
     }
-    if (builder_.scene().camera) return;  // the first one wins
     const double yfov = c.perspective.yfov;
     if (!(yfov > 0 && yfov < kPi)) Bad("camera", index, "yfov must be in (0, pi)");
     const glm::dvec3 eye(world[3]);
@@ -540,7 +540,8 @@ class GltfImporter {
     camera.up = glm::vec3(up / ul);
     camera.fov_deg = float(yfov * 180.0 / kPi);
     camera.fov_axis = FovAxis::kY;
-    builder_.scene().camera = camera;
+    builder_.scene().cameras.push_back(camera);
+    if (!builder_.scene().camera) builder_.scene().camera = camera;  // the first one is the scene's
   }
 
   void AddLight(int index, const glm::dmat4& world) {

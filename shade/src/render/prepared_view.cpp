@@ -131,9 +131,9 @@ PreparedView::PreparedView(const RenderOptions& o)
       UploadResidentBuffers(context, budget, view, opened.materials, recompute, passes.cut_scratch_bytes);
   // + the backend's two small buffers (the unbound binding, the work counters)
   reserve_bytes = budget.current_bytes() + 2 * 4096;
-  const nlohmann::json& manifest = opened.manifest;
-  effects = ResolveEffects(manifest.contains("effects") ? manifest["effects"] : nlohmann::json(),
-                           opened.materials, o.effects);
+  // The view's own analysis where it has one (a view added by `ooc-prep view` sees other emitters
+  // and occluders than the first), else the archive's.
+  effects = ResolveEffects(ViewEffects(opened.manifest, opened.entry), opened.materials, o.effects);
   travel = BuildTravelGraph(opened, passes, effects, block_bytes);
   strategy_params = o.strategy_params;
   strategy_params.buffer = {budget.budget_bytes(), reserve_bytes, kMaxPrefetchVertices, o.eviction};

@@ -53,9 +53,11 @@ void FindBlocks(OpenedView& v) {
     if (id >= geometry.size()) ThrowBadInput(archive.Where(e) + ": geometry chunk ids are not 0..n-1");
     geometry_by_id[id] = e;
   }
-  for (std::size_t b = 0;; ++b) {
-    const auto e = archive.Find(ChunkKind::kLightBlock, b);
-    if (!e) break;
+  // The view's own blocks: the manifest's count from its light_block_first and mesh_block_first
+  // (0 but for views added to a finished archive, whose blocks follow the other views').
+  for (std::uint64_t b = 0; b < v.entry.light_blocks; ++b) {
+    const auto e = archive.Find(ChunkKind::kLightBlock, v.entry.light_block_first + b);
+    if (!e) break;  // a submatrix that names it is refused below
     v.light_block_entry.push_back(*e);
   }
   for (const auto& m : v.view.submatrices)
@@ -64,8 +66,10 @@ void FindBlocks(OpenedView& v) {
                     std::to_string(m.light_block) + ", which is missing");
   v.mesh_block_entries.resize(v.graph.mesh_block_count);
   for (std::uint32_t j = 0; j < v.graph.mesh_block_count; ++j) {
-    const auto e = archive.Find(ChunkKind::kMeshBlock, j);
-    if (!e) ThrowBadInput(archive.name() + ": mesh block " + std::to_string(j) + " is missing");
+    const auto e = archive.Find(ChunkKind::kMeshBlock, v.entry.mesh_block_first + j);
+    if (!e)
+      ThrowBadInput(archive.name() + ": mesh block " + std::to_string(v.entry.mesh_block_first + j) +
+                    " is missing");
     const MeshBlock mb =
         DecodeMeshBlock(archive.ReadChunk(*e), std::uint32_t(geometry.size()), archive.Where(*e));
     for (std::uint32_t c : mb.chunks) v.mesh_block_entries[j].push_back(geometry_by_id[c]);

@@ -182,6 +182,9 @@ class ArchiveWriter {
   // Where the chunks are being written: the temporary file, or `path` when appending.
   const std::filesystem::path& temp_path() const { return temp_path_; }
   bool appending() const { return appending_; }
+  // Appending: whether Finish reached the header write that commits the append (after which a
+  // failure, an fsync's, no longer means the old archive stands).
+  bool committed() const { return header_written_; }
   // The descriptor the writer writes through (appending: readable too), -1 once finished.
   int fd() const { return fd_; }
   std::span<const ChunkEntry> entries() const { return entries_; }

@@ -129,6 +129,9 @@ struct Scene {
   std::vector<std::string> material_names;  // same size as materials
   std::vector<PunctualLight> lights;
   std::optional<Camera> camera;  // from the file (glTF), if it has one
+  // Every perspective camera of the file in traversal order (glTF; `camera` is the first), for
+  // `ooc-prep view --gltf-cameras`.
+  std::vector<Camera> cameras;
   ImportStats stats;
 
   bool streamed() const { return triangle_file != nullptr; }
