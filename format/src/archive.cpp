@@ -283,6 +283,7 @@ ArchiveWriter ArchiveWriter::OpenForAppend(const std::filesystem::path& path) {
   if (w.fd_ < 0) {
     const int err = errno;
     if (err == ENOENT || err == ENOTDIR) ThrowBadInput(path.string() + ": cannot open archive: " + detail::ErrnoText(err));
+    if (err == EISDIR) ThrowBadInput(path.string() + ": not a regular file (a directory)");
     ThrowWriteFailure(path.string() + ": cannot open the archive for writing: " + detail::ErrnoText(err));
   }
   struct stat st {};

@@ -224,7 +224,14 @@ TEST_F(ArchiveTest, UnknownRequiredFlagIsUnsupported) {
     Reseal(b);
     EXPECT_EQ(ArchiveReader::FromMemory(b).header().required_features, kFeatureViewOmittedFields);
   }
-  for (int bit : {1, 5, 63}) {
+  // Bit 1 is format 1.3's kFeatureViewBlockFirst.
+  {
+    std::vector<std::byte> b = bytes_;
+    StoreAt<std::uint64_t>(b, 16, kFeatureViewBlockFirst);
+    Reseal(b);
+    EXPECT_EQ(ArchiveReader::FromMemory(b).header().required_features, kFeatureViewBlockFirst);
+  }
+  for (int bit : {2, 5, 63}) {
     std::vector<std::byte> b = bytes_;
     StoreAt<std::uint64_t>(b, 16, std::uint64_t{1} << bit);
     Reseal(b);
@@ -255,10 +262,21 @@ TEST_F(ArchiveTest, HeaderAndIndexChecksums) {
   ExpectError([&] { ArchiveReader::FromMemory(b); }, ExitCode::kBadInput, {"bad magic"});
 }
 
-TEST_F(ArchiveTest, TrailingBytesRejected) {
+// Before format 1.3 a longer file is corrupt; from 1.3 on the bytes after file_bytes are an
+// append that has not committed, which the reader ignores.
+TEST_F(ArchiveTest, TrailingBytesRejectedBeforeOnePointThreeIgnoredFrom) {
   std::vector<std::byte> b = bytes_;
-  b.push_back(std::byte{0});
-  ExpectError([&] { ArchiveReader::FromMemory(b); }, ExitCode::kBadInput, {"trailing"});
+  b.insert(b.end(), 5000, std::byte{0x5a});
+  const ArchiveReader r = ArchiveReader::FromMemory(b);
+  EXPECT_EQ(r.file_bytes(), bytes_.size());
+  EXPECT_EQ(r.chunk_count(), 5u);
+  for (std::size_t i = 0; i < r.chunk_count(); ++i) EXPECT_NO_THROW(r.ReadChunk(i));
+  std::vector<std::byte> old = bytes_;
+  StoreAt<std::uint16_t>(old, 10, 2);  // version 1.2
+  Reseal(old);
+  EXPECT_NO_THROW(ArchiveReader::FromMemory(old));
+  old.insert(old.end(), 5000, std::byte{0x5a});
+  ExpectError([&] { ArchiveReader::FromMemory(old); }, ExitCode::kBadInput, {"5000 unexpected trailing bytes"});
 }
 
 TEST_F(ArchiveTest, DescriptorStateBitsOnDiskRejected) {
@@ -438,7 +456,9 @@ TEST(ChunkKind, Names) {
   EXPECT_EQ(ChunkKindName(ChunkKind::kLightBlock), "light_block");
   EXPECT_EQ(ChunkKindName(ChunkKind(0)), "kind_0");
   EXPECT_TRUE(IsKnownChunkKind(ChunkKind::kMeshBlock));
-  EXPECT_FALSE(IsKnownChunkKind(ChunkKind(10)));
+  EXPECT_EQ(ChunkKindName(ChunkKind::kShading), "shading");
+  EXPECT_TRUE(IsKnownChunkKind(ChunkKind::kShading));
+  EXPECT_FALSE(IsKnownChunkKind(ChunkKind(11)));
 }
 
 }  // namespace

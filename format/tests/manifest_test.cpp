@@ -80,6 +80,27 @@ TEST(Manifest, ShapeErrorsNameTheKey) {
       {[](nlohmann::json& m) { m["effects"]["glossy"]["why"] = 3; }, ExitCode::kBadInput,
        "/effects/glossy/why must be a string"},
       {[](nlohmann::json& m) { m["generator"] = 3; }, ExitCode::kBadInput, "/generator must be a string"},
+      // Format 1.3's per-view keys.
+      {[](nlohmann::json& m) { m["views"][0]["light_block_first"] = -2; }, ExitCode::kBadInput,
+       "/views/0/light_block_first"},
+      {[](nlohmann::json& m) { m["views"][0]["mesh_block_first"] = "1"; }, ExitCode::kBadInput,
+       "/views/0/mesh_block_first"},
+      {[](nlohmann::json& m) { m["views"][0]["camera"] = {{"eye", {0, 0}}}; }, ExitCode::kBadInput,
+       "/views/0/camera/eye must be an array of 3 numbers"},
+      {[](nlohmann::json& m) {
+         m["views"][0]["camera"] = {
+             {"eye", {0, 0, 1}}, {"target", {0, 0, 0}}, {"up", {0, 1, 0}}, {"fov_deg", 180}, {"fov_axis", "x"}};
+       },
+       ExitCode::kBadInput, "/views/0/camera/fov_deg must be a number in (0, 180)"},
+      {[](nlohmann::json& m) {
+         m["views"][0]["camera"] = {
+             {"eye", {0, 0, 1}}, {"target", {0, 0, 0}}, {"up", {0, 1, 0}}, {"fov_deg", 40}, {"fov_axis", "z"}};
+       },
+       ExitCode::kBadInput, "/views/0/camera/fov_axis must be"},
+      {[](nlohmann::json& m) { m["views"][0]["effects"] = {{"occlusion", 1}}; }, ExitCode::kBadInput,
+       "/views/0/effects/occlusion must be"},
+      {[](nlohmann::json& m) { m["views"][0]["prep"] = {{"adaptive_spp", false}}; }, ExitCode::kBadInput,
+       "/views/0/prep is missing \"max_cut\""},
   };
   for (const Case& c : cases) {
     nlohmann::json m = test::MakeManifest();
@@ -155,6 +176,47 @@ TEST(Manifest, TypedWriterRoundTrips) {
   EXPECT_EQ(r.empty_mesh_block, v.empty_mesh_block);
   m.views[0].empty_mesh_block.reset();  // written as null
   EXPECT_TRUE(ManifestJson(m)["views"][0]["empty_mesh_block"].is_null());
+  // Absent in the text above, so read as their defaults.
+  EXPECT_EQ(r.light_block_first, 0u);
+  EXPECT_EQ(r.mesh_block_first, 0u);
+  EXPECT_TRUE(r.effects.is_null());
+  EXPECT_FALSE(r.prep);
+  ASSERT_TRUE(r.camera);
+  EXPECT_EQ(r.camera->fov_deg, 40.0f);
+  EXPECT_EQ(r.camera->eye[2], 3.0f);
+}
+
+// A view added to a finished archive (format 1.3): its block ids, its own effects and the
+// options it was made with, written and read back; a view's effects win over the manifest's.
+TEST(Manifest, AddedViewKeysRoundTrip) {
+  Manifest m;
+  m.scene.source_path = "/scenes/a.gltf";
+  ManifestView v;
+  v.name = "side";
+  v.width = v.height = 4;
+  v.light_block_first = 7;
+  v.mesh_block_first = 3;
+  v.effects = {{"visible_emitters", {{"simulated", false}, {"why", "none"}}}};
+  v.prep = ManifestViewPrep{true, 32, 1u << 20, 4096, 16, 256};
+  m.views = {v};
+  m.effects = {{"visible_emitters", {{"simulated", true}}}};
+  const nlohmann::json j = ParseManifest(EncodeManifest(m), "m");
+  EXPECT_EQ(j["scene"]["source_path"], "/scenes/a.gltf");
+  const ManifestView r = ManifestViews(j)[0];
+  EXPECT_EQ(r.light_block_first, 7u);
+  EXPECT_EQ(r.mesh_block_first, 3u);
+  EXPECT_EQ(r.effects, v.effects);
+  ASSERT_TRUE(r.prep);
+  EXPECT_TRUE(r.prep->adaptive_spp);
+  EXPECT_EQ(r.prep->max_cut, 32u);
+  EXPECT_EQ(r.prep->device_budget, 1u << 20);
+  EXPECT_EQ(r.prep->block_bytes, 4096u);
+  EXPECT_EQ(r.prep->min_split_samples, 16u);
+  EXPECT_EQ(r.prep->min_split_vpls, 256u);
+  EXPECT_EQ(ViewEffects(j, r), v.effects);
+  ManifestView plain = r;
+  plain.effects = nullptr;
+  EXPECT_EQ(ViewEffects(j, plain), m.effects);
 }
 
 TEST(Manifest, MalformedTextAndDeepNesting) {

@@ -134,7 +134,7 @@ nlohmann::json* CornellArchive::summary_ = nullptr;
 
 TEST_F(CornellArchive, InspectShowsSeveralChunksOfEachKindAndSeveralSubmatrices) {
   const nlohmann::json info = InspectArchive(*archive_);
-  EXPECT_EQ(info["format_version"], "1.2");  // a view without wo needs format 1.1; 1.2 adds leaf_bounce
+  EXPECT_EQ(info["format_version"], "1.3");  // 1.1: a view without wo, 1.2: leaf_bounce, 1.3: shading chunks
   EXPECT_EQ(info["geometry"]["triangles"].get<std::uint64_t>(), 36u);
   EXPECT_EQ(info["geometry"]["chunks"].get<std::uint64_t>(), 9u);  // ceil(36 / 4)
   EXPECT_GT(info["lights"]["chunks"].get<std::uint64_t>(), 1u);
@@ -389,10 +389,11 @@ TEST_F(CornellArchive, JsonSummaryHasCountsBytesAndSecondsPerStep) {
     EXPECT_GE(t[step].get<double>(), 0.0) << step;
     steps += t[step].get<double>();
   }
-  // primary_rays (when reported) is the part of "geometry" spent tracing the view's rays.
+  // primary_rays is the part of "samples" spent tracing the view's rays against the chunks read
+  // back from the archive.
   if (t.contains("primary_rays")) {
     EXPECT_GE(t["primary_rays"].get<double>(), 0.0);
-    EXPECT_LE(t["primary_rays"].get<double>(), t["geometry"].get<double>());
+    EXPECT_LE(t["primary_rays"].get<double>(), t["samples"].get<double>());
   }
   ASSERT_TRUE(t.contains("total"));
   EXPECT_GT(t["total"].get<double>(), 0.0);
