@@ -158,7 +158,9 @@ int OfdLock(int fd, short type, off_t start, off_t length, bool wait) {
 }
 
 // True for the errors a file system gives when it has no such locks (then the lock is skipped).
-bool LocksUnsupported(int err) { return err == EINVAL || err == ENOLCK || err == ENOSYS || err == EOPNOTSUPP; }
+bool LocksUnsupported(int err) {
+  return err == EINVAL || err == ENOLCK || err == ENOSYS || err == EOPNOTSUPP;
+}
 
 // Holds the header lock (shared or exclusive) for one scope; a file system without OFD locks
 // is read and written without it.
@@ -282,7 +284,8 @@ ArchiveWriter ArchiveWriter::OpenForAppend(const std::filesystem::path& path) {
   w.fd_ = ::open(path.c_str(), O_RDWR | O_CLOEXEC | O_NONBLOCK);
   if (w.fd_ < 0) {
     const int err = errno;
-    if (err == ENOENT || err == ENOTDIR) ThrowBadInput(path.string() + ": cannot open archive: " + detail::ErrnoText(err));
+    if (err == ENOENT || err == ENOTDIR)
+      ThrowBadInput(path.string() + ": cannot open archive: " + detail::ErrnoText(err));
     if (err == EISDIR) ThrowBadInput(path.string() + ": not a regular file (a directory)");
     ThrowWriteFailure(path.string() + ": cannot open the archive for writing: " + detail::ErrnoText(err));
   }
@@ -485,7 +488,8 @@ void ArchiveWriter::FinishAppend(const ArchiveHeader& h, std::span<const std::by
   // new file over it): committing to the unlinked old file would silently lose the chunks.
   struct stat st {};
   if (::stat(path_.c_str(), &st) != 0 || std::uint64_t(st.st_dev) != dev_ || std::uint64_t(st.st_ino) != ino_)
-    ThrowWriteFailure(path_.string() + ": the archive was replaced by another file while this append ran; "
+    ThrowWriteFailure(path_.string() +
+                      ": the archive was replaced by another file while this append ran; "
                       "nothing was added");
   // 3. The commit: one 64-byte write at offset 0 (inside one sector), under the header lock so a
   // reader opening now reads either the old header or the new one, never a mix.

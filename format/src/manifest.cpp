@@ -138,12 +138,9 @@ nlohmann::json ManifestViewJson(const ManifestView& view) {
                    {"fov_axis", c->fov_axis}};
   if (!view.effects.is_null()) v["effects"] = view.effects;
   if (const auto& p = view.prep)
-    v["prep"] = {{"adaptive_spp", p->adaptive_spp},
-                 {"max_cut", p->max_cut},
-                 {"device_budget", p->device_budget},
-                 {"block_bytes", p->block_bytes},
-                 {"min_split_samples", p->min_split_samples},
-                 {"min_split_vpls", p->min_split_vpls}};
+    v["prep"] = {{"adaptive_spp", p->adaptive_spp},           {"max_cut", p->max_cut},
+                 {"device_budget", p->device_budget},         {"block_bytes", p->block_bytes},
+                 {"min_split_samples", p->min_split_samples}, {"min_split_vpls", p->min_split_vpls}};
   return v;
 }
 

@@ -59,7 +59,8 @@ TEST_F(AppendTest, NewChunksFollowTheOldOnesWhichKeepTheirBytes) {
   ASSERT_GT(after.size(), before_.size());
   // Everything after the header is the old file, byte for byte (its old index too); the header
   // is the only byte range rewritten.
-  EXPECT_TRUE(std::equal(before_.begin() + kArchiveHeaderBytes, before_.end(), after.begin() + kArchiveHeaderBytes));
+  EXPECT_TRUE(
+      std::equal(before_.begin() + kArchiveHeaderBytes, before_.end(), after.begin() + kArchiveHeaderBytes));
   const ArchiveReader r = ArchiveReader::Open(path_);
   EXPECT_EQ(r.header().version_minor, kArchiveVersionMinor);
   ASSERT_EQ(r.chunk_count(), 6u);  // the old manifest left the index, a view and a manifest came
@@ -99,7 +100,7 @@ TEST_F(AppendTest, ACrashBeforeTheHeaderWriteLeavesTheOldArchiveReadable) {
   const std::vector<std::byte> after = test::ReadBytes(path_);
   ASSERT_GT(after.size(), before_.size());  // the appended chunks and index are there ...
   EXPECT_TRUE(std::equal(before_.begin(), before_.end(), after.begin()));  // ... after the old archive
-  const ArchiveReader r = ArchiveReader::Open(path_);  // which is what a reader sees
+  const ArchiveReader r = ArchiveReader::Open(path_);                      // which is what a reader sees
   EXPECT_EQ(r.file_bytes(), before_.size());
   EXPECT_EQ(r.chunk_count(), 5u);
   EXPECT_FALSE(r.Find(ChunkKind::kView, 1));
@@ -137,7 +138,8 @@ TEST_F(AppendTest, AnArchiveReplacedDuringTheAppendIsNotCommittedTo) {
 }
 
 TEST_F(AppendTest, ArchivesThatCannotBeAppendedToAreRefused) {
-  ExpectError([&] { ArchiveWriter::OpenForAppend(dir_ / "missing.ooc"); }, ExitCode::kBadInput, {"missing.ooc"});
+  ExpectError([&] { ArchiveWriter::OpenForAppend(dir_ / "missing.ooc"); }, ExitCode::kBadInput,
+              {"missing.ooc"});
   // A newer minor version reads, but this build would write its header as its own version.
   std::vector<std::byte> newer = before_;
   ArchiveHeader h = DecodeArchiveHeader(newer, newer.size(), "a.ooc");
@@ -149,7 +151,8 @@ TEST_F(AppendTest, ArchivesThatCannotBeAppendedToAreRefused) {
   EXPECT_NO_THROW(ArchiveReader::Open(dir_ / "newer.ooc"));
   ExpectError([&] { ArchiveWriter::OpenForAppend(dir_ / "newer.ooc"); }, ExitCode::kUnsupported,
               {"archive format 1.9 is newer than this build's"});
-  ExpectError([&] { ArchiveWriter::OpenForAppend(dir_.path()); }, ExitCode::kBadInput, {"not a regular file"});
+  ExpectError([&] { ArchiveWriter::OpenForAppend(dir_.path()); }, ExitCode::kBadInput,
+              {"not a regular file"});
 }
 
 }  // namespace

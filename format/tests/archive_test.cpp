@@ -276,7 +276,8 @@ TEST_F(ArchiveTest, TrailingBytesRejectedBeforeOnePointThreeIgnoredFrom) {
   Reseal(old);
   EXPECT_NO_THROW(ArchiveReader::FromMemory(old));
   old.insert(old.end(), 5000, std::byte{0x5a});
-  ExpectError([&] { ArchiveReader::FromMemory(old); }, ExitCode::kBadInput, {"5000 unexpected trailing bytes"});
+  ExpectError([&] { ArchiveReader::FromMemory(old); }, ExitCode::kBadInput,
+              {"5000 unexpected trailing bytes"});
 }
 
 TEST_F(ArchiveTest, DescriptorStateBitsOnDiskRejected) {

@@ -85,22 +85,34 @@ TEST(Manifest, ShapeErrorsNameTheKey) {
        "/views/0/light_block_first"},
       {[](nlohmann::json& m) { m["views"][0]["mesh_block_first"] = "1"; }, ExitCode::kBadInput,
        "/views/0/mesh_block_first"},
-      {[](nlohmann::json& m) { m["views"][0]["camera"] = {{"eye", {0, 0}}}; }, ExitCode::kBadInput,
-       "/views/0/camera/eye must be an array of 3 numbers"},
       {[](nlohmann::json& m) {
-         m["views"][0]["camera"] = {
-             {"eye", {0, 0, 1}}, {"target", {0, 0, 0}}, {"up", {0, 1, 0}}, {"fov_deg", 180}, {"fov_axis", "x"}};
+         m["views"][0]["camera"] = {{"eye", {0, 0}}};
+       },
+       ExitCode::kBadInput, "/views/0/camera/eye must be an array of 3 numbers"},
+      {[](nlohmann::json& m) {
+         m["views"][0]["camera"] = {{"eye", {0, 0, 1}},
+                                    {"target", {0, 0, 0}},
+                                    {"up", {0, 1, 0}},
+                                    {"fov_deg", 180},
+                                    {"fov_axis", "x"}};
        },
        ExitCode::kBadInput, "/views/0/camera/fov_deg must be a number in (0, 180)"},
       {[](nlohmann::json& m) {
-         m["views"][0]["camera"] = {
-             {"eye", {0, 0, 1}}, {"target", {0, 0, 0}}, {"up", {0, 1, 0}}, {"fov_deg", 40}, {"fov_axis", "z"}};
+         m["views"][0]["camera"] = {{"eye", {0, 0, 1}},
+                                    {"target", {0, 0, 0}},
+                                    {"up", {0, 1, 0}},
+                                    {"fov_deg", 40},
+                                    {"fov_axis", "z"}};
        },
        ExitCode::kBadInput, "/views/0/camera/fov_axis must be"},
-      {[](nlohmann::json& m) { m["views"][0]["effects"] = {{"occlusion", 1}}; }, ExitCode::kBadInput,
-       "/views/0/effects/occlusion must be"},
-      {[](nlohmann::json& m) { m["views"][0]["prep"] = {{"adaptive_spp", false}}; }, ExitCode::kBadInput,
-       "/views/0/prep is missing \"max_cut\""},
+      {[](nlohmann::json& m) {
+         m["views"][0]["effects"] = {{"occlusion", 1}};
+       },
+       ExitCode::kBadInput, "/views/0/effects/occlusion must be"},
+      {[](nlohmann::json& m) {
+         m["views"][0]["prep"] = {{"adaptive_spp", false}};
+       },
+       ExitCode::kBadInput, "/views/0/prep is missing \"max_cut\""},
   };
   for (const Case& c : cases) {
     nlohmann::json m = test::MakeManifest();

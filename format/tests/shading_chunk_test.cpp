@@ -42,7 +42,8 @@ TEST(ShadingChunk, RoundTripAndLayout) {
 
 TEST(ShadingChunk, DecoderRefusesWhatDoesNotAddUp) {
   const std::vector<std::byte> good = EncodeShadingChunk(TwoTriangles());
-  ExpectError([&] { DecodeShadingChunk(std::span(good.data(), 10), "c"); }, ExitCode::kBadInput, {"c: ", "header"});
+  ExpectError([&] { DecodeShadingChunk(std::span(good.data(), 10), "c"); }, ExitCode::kBadInput,
+              {"c: ", "header"});
   ExpectError([&] { DecodeShadingChunk(std::span(good.data(), good.size() - 4), "c"); }, ExitCode::kBadInput,
               {"need 88"});
   std::vector<std::byte> b = good;

@@ -645,6 +645,7 @@ void CheckQuadScene(const Scene& s) {
   EXPECT_EQ(s.triangles[4].n[0], glm::vec3(0));
 
   ASSERT_TRUE(s.camera.has_value());  // node 3 under the rig (Ry 90°), not the unused node
+  EXPECT_EQ(s.cameras.size(), 1u);    // the unused node is in no scene
   ExpectVec3Near(s.camera->eye, {10, 0, 0}, 1e-5f, "eye");
   ExpectVec3Near(s.camera->target, {9, 0, 0}, 1e-5f, "target");
   ExpectVec3Near(s.camera->up, {0, 1, 0}, 1e-5f, "up");

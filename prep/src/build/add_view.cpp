@@ -77,7 +77,8 @@ std::vector<Camera> GltfCameras(const fs::path& gltf, const fs::path& scratch) {
 
 std::vector<Frame> Frames(const ViewOptions& o, const nlohmann::json& manifest, const Camera& base,
                           const fs::path& scratch) {
-  if (o.camera_path && o.gltf_cameras) ThrowBadArguments("--camera-path and --gltf-cameras exclude each other");
+  if (o.camera_path && o.gltf_cameras)
+    ThrowBadArguments("--camera-path and --gltf-cameras exclude each other");
   std::vector<Frame> frames;
   if (o.camera_path) {
     const std::vector<CameraOverride> path = ReadCameraPath(*o.camera_path);
@@ -92,7 +93,8 @@ std::vector<Frame> Frames(const ViewOptions& o, const nlohmann::json& manifest, 
       const auto scene = root.Find("scene");
       const auto source = scene ? scene->Find("source_path") : std::nullopt;
       if (!source)
-        ThrowBadArguments(o.archive.string() + ": the archive does not record its scene file; name the glTF: "
+        ThrowBadArguments(o.archive.string() +
+                          ": the archive does not record its scene file; name the glTF: "
                           "--gltf-cameras FILE");
       gltf = source->String();
       std::error_code ec;
@@ -101,7 +103,9 @@ std::vector<Frame> Frames(const ViewOptions& o, const nlohmann::json& manifest, 
                       " is gone; name the glTF: --gltf-cameras FILE");
     }
     const std::vector<Camera> cameras = GltfCameras(gltf, scratch);
-    for (std::size_t i = 0; i < cameras.size(); ++i) frames.push_back({FrameName(o.view, i), o.camera, cameras[i], gltf.string() + ": camera " + std::to_string(i)});
+    for (std::size_t i = 0; i < cameras.size(); ++i)
+      frames.push_back(
+          {FrameName(o.view, i), o.camera, cameras[i], gltf.string() + ": camera " + std::to_string(i)});
   } else {
     frames.push_back({o.view, o.camera, std::nullopt, ""});
   }
@@ -128,7 +132,8 @@ Camera FromManifest(const ManifestCamera& c) {
 }
 
 // The view parameters of a new view: the options where set, else the first view's.
-ViewParams BaseParams(const ViewOptions& o, const nlohmann::json& manifest, const std::vector<ManifestView>& views) {
+ViewParams BaseParams(const ViewOptions& o, const nlohmann::json& manifest,
+                      const std::vector<ManifestView>& views) {
   ViewParams p;  // the build defaults (BuildOptions) where the archive says nothing
   const BuildOptions defaults;
   p.width = defaults.width;
@@ -187,7 +192,8 @@ std::uint64_t NextId(const ArchiveWriter& writer, ChunkKind kind) {
 // The graph file for view `name`: ARCHIVE.NAME.oocg, unless a view in the manifest still
 // names that file (the view being replaced): then ARCHIVE.NAME.K.oocg for the first K free, so
 // the old view keeps its graph file until the new manifest commits.
-fs::path GraphPathForNew(const fs::path& archive, const std::string& name, const std::set<std::string>& taken) {
+fs::path GraphPathForNew(const fs::path& archive, const std::string& name,
+                         const std::set<std::string>& taken) {
   fs::path p = GraphPathFor(archive, name);
   for (std::uint64_t k = 1; taken.count(p.filename().string()); ++k) {
     p = archive;
@@ -236,22 +242,27 @@ nlohmann::json AddViews(const ViewOptions& o) {
       if (!o.replace)
         ThrowBadArguments(o.archive.string() + ": the archive already has a view '" + f.name +
                           "' (--replace replaces it)");
-      replaced.push_back(*std::find_if(views.begin(), views.end(), [&](const ManifestView& v) { return v.name == f.name; }));
+      replaced.push_back(
+          *std::find_if(views.begin(), views.end(), [&](const ManifestView& v) { return v.name == f.name; }));
     }
   }
 
   const auto t_read = std::chrono::steady_clock::now();
   const WrittenChunkReader chunks(o.archive);
   const ArchiveScene scene = ReadArchiveScene(archive.entries(), chunks, o.archive.string());
-  summary["time_s"]["read_archive"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_read).count();
-  const nlohmann::json archive_effects = manifest.contains("effects") ? manifest["effects"] : nlohmann::json();
+  summary["time_s"]["read_archive"] =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - t_read).count();
+  const nlohmann::json archive_effects =
+      manifest.contains("effects") ? manifest["effects"] : nlohmann::json();
 
   // A replaced view's chunks leave the index (their bytes stay, unreferenced, until the archive
   // is built again); its graph file is removed once the new manifest commits.
   for (const ManifestView& v : replaced) {
     writer.RemoveChunk(ChunkKind::kView, v.view_chunk);
-    for (std::uint64_t b = 0; b < v.light_blocks; ++b) writer.RemoveChunk(ChunkKind::kLightBlock, v.light_block_first + b);
-    for (std::uint64_t b = 0; b < v.mesh_blocks; ++b) writer.RemoveChunk(ChunkKind::kMeshBlock, v.mesh_block_first + b);
+    for (std::uint64_t b = 0; b < v.light_blocks; ++b)
+      writer.RemoveChunk(ChunkKind::kLightBlock, v.light_block_first + b);
+    for (std::uint64_t b = 0; b < v.mesh_blocks; ++b)
+      writer.RemoveChunk(ChunkKind::kMeshBlock, v.mesh_block_first + b);
   }
   std::vector<std::pair<fs::path, fs::path>> graphs;  // scratch -> beside the archive
   summary["views"] = nlohmann::json::array();
@@ -278,16 +289,16 @@ nlohmann::json AddViews(const ViewOptions& o) {
     timer.Stop();
 
     nlohmann::json& list = manifest["views"];
-    for (auto it = list.begin(); it != list.end();)
-      it = (*it)["name"] == f.name ? list.erase(it) : it + 1;
+    for (auto it = list.begin(); it != list.end();) it = (*it)["name"] == f.name ? list.erase(it) : it + 1;
     list.push_back(ManifestViewJson(view.manifest));
     AddViewSummary(p.adaptive_spp, view, frame_summary);
     frame_summary["view"]["graph"] = graph.string();
     frame_summary["lights"]["cache"] = ViewCacheJson(view);
     summary["views"].push_back(frame_summary);
     LogInfo("view " + f.name + ": " + std::to_string(view.manifest.samples) + " samples, " +
-            std::to_string(view.manifest.submatrices) + " submatrices, " + std::to_string(view.manifest.mesh_blocks) +
-            " mesh blocks, " + std::to_string(view.manifest.vertices) + " graph vertices");
+            std::to_string(view.manifest.submatrices) + " submatrices, " +
+            std::to_string(view.manifest.mesh_blocks) + " mesh blocks, " +
+            std::to_string(view.manifest.vertices) + " graph vertices");
   }
 
   // Commit: the graph files beside the archive (new names only: no view of the old manifest
@@ -317,12 +328,13 @@ nlohmann::json AddViews(const ViewOptions& o) {
   const std::vector<ManifestView> now = ManifestViews(manifest);
   for (const ManifestView& v : replaced) {
     if (v.graph_file.empty()) continue;
-    const bool still_named =
-        std::any_of(now.begin(), now.end(), [&](const ManifestView& n) { return n.graph_file == v.graph_file; });
+    const bool still_named = std::any_of(now.begin(), now.end(),
+                                         [&](const ManifestView& n) { return n.graph_file == v.graph_file; });
     std::error_code ec;
     if (!still_named) fs::remove(o.archive.parent_path() / v.graph_file, ec);
   }
-  summary["time_s"]["commit"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_commit).count();
+  summary["time_s"]["commit"] =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - t_commit).count();
   summary["archive"] = o.archive.string();
   summary["archive_bytes"] = fs::file_size(o.archive);
   summary["time_s"]["total"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();

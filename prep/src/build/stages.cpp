@@ -100,7 +100,8 @@ LightArchiveResult LightStage(const BuildOptions& o, const Scene& scene, const W
 namespace {
 
 // The entries of `kind`, by id 0..n-1 (ids must be exactly that).
-std::vector<ChunkEntry> EntriesById(std::span<const ChunkEntry> entries, ChunkKind kind, const std::string& name) {
+std::vector<ChunkEntry> EntriesById(std::span<const ChunkEntry> entries, ChunkKind kind,
+                                    const std::string& name) {
   std::vector<ChunkEntry> out;
   for (const ChunkEntry& e : entries)
     if (e.kind == kind) out.push_back(e);
@@ -108,8 +109,8 @@ std::vector<ChunkEntry> EntriesById(std::span<const ChunkEntry> entries, ChunkKi
   for (std::size_t i = 0; i < out.size(); ++i)
     if (out[i].id != i)
       ThrowBadInput(name + ": the " + ChunkKindName(kind) + " chunk ids are not 0.." +
-                    std::to_string(out.size() - 1) + " (chunk " + std::to_string(out[i].id) + " at byte offset " +
-                    std::to_string(out[i].header_offset()) + ")");
+                    std::to_string(out.size() - 1) + " (chunk " + std::to_string(out[i].id) +
+                    " at byte offset " + std::to_string(out[i].header_offset()) + ")");
   return out;
 }
 
@@ -146,7 +147,8 @@ ArchiveScene ReadArchiveScene(std::span<const ChunkEntry> entries, const Written
     const ChunkEntry* top = FindEntry(entries, ChunkKind::kTopLevelBvh, 0);
     if (!top) ThrowBadInput(name + ": the archive has geometry chunks but no top-level BVH");
     const std::vector<std::byte> bytes = chunks.Read(*top);
-    if (bytes.size() % sizeof(layout::BvhNode) != 0 || bytes.size() / sizeof(layout::BvhNode) != top->item_count)
+    if (bytes.size() % sizeof(layout::BvhNode) != 0 ||
+        bytes.size() / sizeof(layout::BvhNode) != top->item_count)
       ThrowBadInput(chunks.Where(*top) + ": " + std::to_string(bytes.size()) + " bytes are not " +
                     std::to_string(top->item_count) + " BVH nodes");
     s.top_level.resize(top->item_count);

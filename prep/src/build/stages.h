@@ -61,15 +61,15 @@ struct LightArchiveResult {
 // from the finished archive, so both make a view from the same bytes the same way.
 struct ArchiveScene {
   std::vector<layout::Material> materials;
-  std::vector<ChunkEntry> geometry;          // by geometry chunk id (= position)
-  std::vector<ChunkEntry> shading;           // shading[c]: the shading chunk of geometry[c]
-  std::vector<Bounds3> chunk_bounds;         // per geometry chunk
-  std::vector<std::uint64_t> chunk_bytes;    // payload bytes per geometry chunk (PACKCHUNKINTOBLOCK)
-  std::vector<layout::BvhNode> top_level;    // the HLBVH over the geometry chunks
-  std::vector<ChunkEntry> lights;            // by light chunk id
-  std::vector<std::uint32_t> light_roots;    // each light chunk tree's root
-  std::vector<std::uint64_t> light_vpls;     // each light chunk's VPLs
-  LightTree top_level_lights;                // over the light chunks
+  std::vector<ChunkEntry> geometry;        // by geometry chunk id (= position)
+  std::vector<ChunkEntry> shading;         // shading[c]: the shading chunk of geometry[c]
+  std::vector<Bounds3> chunk_bounds;       // per geometry chunk
+  std::vector<std::uint64_t> chunk_bytes;  // payload bytes per geometry chunk (PACKCHUNKINTOBLOCK)
+  std::vector<layout::BvhNode> top_level;  // the HLBVH over the geometry chunks
+  std::vector<ChunkEntry> lights;          // by light chunk id
+  std::vector<std::uint32_t> light_roots;  // each light chunk tree's root
+  std::vector<std::uint64_t> light_vpls;   // each light chunk's VPLs
+  LightTree top_level_lights;              // over the light chunks
 };
 
 // Reads the scene half of the archive whose index entries are `entries` through `chunks`.
@@ -146,9 +146,9 @@ LightArchiveResult LightStage(const BuildOptions& o, const Scene& scene, const W
 // `chunks` one at a time), CLUSTERSURFACESSAMPLES, PARTITIONMATRIX, PACKCHUNKINTOBLOCK with its
 // light and mesh blocks, the view chunk (ids from `ids`) and the graph file at `graph_path`.
 // Times its steps on `timer`.
-ViewStageResult ViewStage(const ViewParams& params, const ArchiveScene& scene, const WrittenChunkReader& chunks,
-                          const ViewIds& ids, const std::filesystem::path& graph_path, StepTimer& timer,
-                          ArchiveWriter& writer);
+ViewStageResult ViewStage(const ViewParams& params, const ArchiveScene& scene,
+                          const WrittenChunkReader& chunks, const ViewIds& ids,
+                          const std::filesystem::path& graph_path, StepTimer& timer, ArchiveWriter& writer);
 
 // The manifest entry's per-view options ("prep"), which `ooc-prep view` defaults to.
 ManifestViewPrep ViewPrepOf(const ViewParams& params);

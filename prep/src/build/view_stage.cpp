@@ -39,8 +39,9 @@ ViewParams BuildViewParams(const BuildOptions& o, const Camera& camera, bool glo
   p.block_bytes = o.block_bytes;
   p.min_split_samples = o.min_split_samples;
   p.min_split_vpls = o.min_split_vpls;
-  p.light_cache_bytes =
-      o.light_cache_bytes ? o.light_cache_bytes : std::uint64_t(double(o.host_budget) * kLightCacheBudgetFraction);
+  p.light_cache_bytes = o.light_cache_bytes
+                            ? o.light_cache_bytes
+                            : std::uint64_t(double(o.host_budget) * kLightCacheBudgetFraction);
   p.glossy = glossy;
   return p;
 }
@@ -102,16 +103,20 @@ namespace fs = std::filesystem;
 // The view's primary rays against every geometry chunk some ray can still reach, each read back
 // with its shading chunk, decoded, traced and dropped (chunk_tracer.h: the same closest-hit code
 // as the light paths). Returns the seconds spent.
-double TracePrimaryRays(PrimaryVisibility& primary, const ArchiveScene& scene, const WrittenChunkReader& chunks) {
+double TracePrimaryRays(PrimaryVisibility& primary, const ArchiveScene& scene,
+                        const WrittenChunkReader& chunks) {
   const auto t0 = std::chrono::steady_clock::now();
   Progress bar("primary rays", scene.geometry.size());
   for (std::size_t c = 0; c < scene.geometry.size(); ++c) {
     if (primary.AnyRayEnters(scene.chunk_bounds[c])) {
-      const GeometryChunk geometry = DecodeGeometryChunk(chunks.Read(scene.geometry[c]), chunks.Where(scene.geometry[c]));
-      const ShadingChunk shading = DecodeShadingChunk(chunks.Read(scene.shading[c]), chunks.Where(scene.shading[c]));
+      const GeometryChunk geometry =
+          DecodeGeometryChunk(chunks.Read(scene.geometry[c]), chunks.Where(scene.geometry[c]));
+      const ShadingChunk shading =
+          DecodeShadingChunk(chunks.Read(scene.shading[c]), chunks.Where(scene.shading[c]));
       if (shading.triangle_count != geometry.triangles.size())
         ThrowBadInput(chunks.Where(scene.shading[c]) + ": " + std::to_string(shading.triangle_count) +
-                      " records for the " + std::to_string(geometry.triangles.size()) + " triangles of its geometry chunk");
+                      " records for the " + std::to_string(geometry.triangles.size()) +
+                      " triangles of its geometry chunk");
       primary.TraceChunk(geometry, shading);
     }
     bar.Advance();
@@ -209,7 +214,8 @@ Graph ViewGraph(const PackResult& pack, std::uint32_t submatrices, const MeshBlo
 }  // namespace
 
 ViewStageResult ViewStage(const ViewParams& p, const ArchiveScene& scene, const WrittenChunkReader& chunks,
-                          const ViewIds& ids, const fs::path& graph_path, StepTimer& timer, ArchiveWriter& writer) {
+                          const ViewIds& ids, const fs::path& graph_path, StepTimer& timer,
+                          ArchiveWriter& writer) {
   CheckViewParams(p);
   ViewStageResult out;
   timer.Step("samples");
@@ -226,10 +232,10 @@ ViewStageResult ViewStage(const ViewParams& p, const ArchiveScene& scene, const 
 
   timer.Step("partition");
   // PARTITIONMATRIX and the light blocks read the chunk trees back from the archive.
-  const LightChunkCache light_chunks(scene.light_roots, scene.light_vpls, p.light_cache_bytes,
-                                     [&](std::uint32_t c) {
-                                       return DecodeLightTree(chunks.Read(scene.lights[c]), chunks.Where(scene.lights[c]));
-                                     });
+  const LightChunkCache light_chunks(
+      scene.light_roots, scene.light_vpls, p.light_cache_bytes, [&](std::uint32_t c) {
+        return DecodeLightTree(chunks.Read(scene.lights[c]), chunks.Where(scene.lights[c]));
+      });
   out.partition = Partition(p, sample_tree, scene, light_chunks);
 
   timer.Step("pack");

@@ -48,7 +48,6 @@ void RemoveTemporariesOnSignal(std::vector<std::filesystem::path> temporaries) {
   }).detach();
 }
 
-
 // The flags `build` and `view` share, as text until parsed (so both parse them one way).
 struct ViewFlags {
   std::string eye, target, up, fov_axis, resolution, block_bytes, device_budget, host_budget;
@@ -122,7 +121,8 @@ int main(int argc, char** argv) {
   build->add_option("--chunk-vpls", o.chunk_vpls, "VPLs per light chunk (default 65536)")
       ->check(CLI::PositiveNumber);
   build->add_option("--block-bytes", bf.block_bytes, "Largest mesh block (default 16MiB)");
-  build->add_option("--device-budget", bf.device_budget, "Device memory a submatrix must fit (default 512MiB)");
+  build->add_option("--device-budget", bf.device_budget,
+                    "Device memory a submatrix must fit (default 512MiB)");
   build->add_option("--host-budget", bf.host_budget, "Host memory for in-core sorting (default 1GiB)");
   build
       ->add_option(
@@ -165,7 +165,8 @@ int main(int argc, char** argv) {
   view->add_option("--max-cut", view_max_cut, "Most lightcut nodes a sample keeps per submatrix, 1-256");
   view->add_option("--block-bytes", vf.block_bytes, "Largest mesh block");
   view->add_option("--device-budget", vf.device_budget, "Device memory a submatrix must fit");
-  view->add_option("--host-budget", vf.host_budget, "Host memory; the light chunk cache gets a quarter (default 1GiB)");
+  view->add_option("--host-budget", vf.host_budget,
+                   "Host memory; the light chunk cache gets a quarter (default 1GiB)");
   view->add_option("--min-split-samples", view_min_split_samples, "As for build")->check(CLI::PositiveNumber);
   view->add_option("--min-split-vpls", view_min_split_vpls, "As for build")->check(CLI::PositiveNumber);
   view->add_flag("--json", view_json, "Print a JSON summary on stdout");

@@ -95,8 +95,8 @@ std::vector<CameraOverride> ReadCameraPath(const std::filesystem::path& file) {
     if (n == 0) break;
     text.append(buf, std::size_t(n));
     if (text.size() > kMaxCameraPathBytes)
-      ThrowBadInput(file.string() + ": camera path is larger than " + std::to_string(kMaxCameraPathBytes >> 20) +
-                    " MiB");
+      ThrowBadInput(file.string() + ": camera path is larger than " +
+                    std::to_string(kMaxCameraPathBytes >> 20) + " MiB");
   }
   // A camera path nests three levels; refuse deep nesting before it is built (nlohmann's
   // destructor recurses).

@@ -105,7 +105,8 @@ void PrimaryVisibility::TraceChunk(const GeometryChunk& chunk, const ShadingChun
   // The rays this chunk took: their surfaces come from its triangles (scene prim id → the
   // chunk's triangle index, whose shading record has the same index).
   std::vector<std::pair<std::uint32_t, std::uint32_t>> by_prim(chunk.triangles.size());
-  for (std::size_t i = 0; i < chunk.triangles.size(); ++i) by_prim[i] = {chunk.triangles[i].prim_id, std::uint32_t(i)};
+  for (std::size_t i = 0; i < chunk.triangles.size(); ++i)
+    by_prim[i] = {chunk.triangles[i].prim_id, std::uint32_t(i)};
   std::sort(by_prim.begin(), by_prim.end());
   for (std::size_t r = 0; r < hits_.size(); ++r) {
     const ClosestHit& h = hits_[r];

@@ -19,7 +19,8 @@ void AppendTriangleShading(const SceneTriangle& t, ShadingChunk& out) {
   ++out.triangle_count;
 }
 
-SceneTriangle ChunkSceneTriangle(const layout::Triangle& tri, const ShadingChunk& shading, std::size_t record) {
+SceneTriangle ChunkSceneTriangle(const layout::Triangle& tri, const ShadingChunk& shading,
+                                 std::size_t record) {
   SceneTriangle t;
   for (int k = 0; k < 3; ++k) {
     t.p[0][k] = tri.v0[k];

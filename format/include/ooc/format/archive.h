@@ -204,10 +204,10 @@ class ArchiveWriter {
   int fd_ = -1;
   bool finished_ = false;
   bool appending_ = false;
-  bool header_written_ = false;       // appending: the new header reached the file
-  std::uint64_t append_base_ = 0;     // appending: the archive's file_bytes when opened
+  bool header_written_ = false;    // appending: the new header reached the file
+  std::uint64_t append_base_ = 0;  // appending: the archive's file_bytes when opened
   std::uint64_t optional_features_ = 0;
-  std::uint64_t dev_ = 0, ino_ = 0;   // appending: the file opened, to check the path still names it
+  std::uint64_t dev_ = 0, ino_ = 0;  // appending: the file opened, to check the path still names it
   std::uint64_t end_ = kArchiveHeaderBytes;
   std::uint64_t required_features_ = 0;
   std::vector<ChunkEntry> entries_;

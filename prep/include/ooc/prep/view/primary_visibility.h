@@ -6,9 +6,8 @@
 #pragma once
 
 #include <cstdint>
-#include <vector>
-
 #include <span>
+#include <vector>
 
 #include "ooc/format/chunks.h"
 #include "ooc/format/layout.h"

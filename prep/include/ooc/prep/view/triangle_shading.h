@@ -27,6 +27,7 @@ void AppendTriangleShading(const SceneTriangle& t, ShadingChunk& out);
 // and material from the chunk, the shading fields from the record (a field the record lacks
 // stays as SceneTriangle's default: zero normals, so the geometric normal shades).
 // Precondition: record < shading.triangle_count, or shading.fields == 0 (no record at all).
-SceneTriangle ChunkSceneTriangle(const layout::Triangle& tri, const ShadingChunk& shading, std::size_t record);
+SceneTriangle ChunkSceneTriangle(const layout::Triangle& tri, const ShadingChunk& shading,
+                                 std::size_t record);
 
 }  // namespace ooc::prep
