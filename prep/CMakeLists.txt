@@ -6,8 +6,9 @@
 #   geometry  Morton sort, geometry chunks, their SBVHs (Embree) and the top-level HLBVH.
 #   lights    VPL generation, light chunks and their light trees.
 #   view      per view: primary visibility (surface samples), the sample tree, shafts,
-#             PARTITIONMATRIX and PACKCHUNKINTOBLOCK (light and mesh blocks).
-#   build     the pipeline of `ooc-prep build`: the archive, the manifest, the graph files.
+#             PARTITIONMATRIX and PACKCHUNKINTOBLOCK (light and mesh blocks), camera paths.
+#   build     the pipelines of `ooc-prep build` and `ooc-prep view`: the archive, the
+#             manifest, the graph files.
 #   cmd       the ooc-prep program.
 set(OOC_PREP_INCLUDE "${CMAKE_CURRENT_SOURCE_DIR}/include")
 

@@ -96,7 +96,15 @@ nlohmann::json InspectArchive(const std::filesystem::path& path) {
                              {"submatrices", v.submatrices},
                              {"mesh_blocks", v.mesh_blocks},
                              {"light_blocks", v.light_blocks},
-                             {"vertices", v.vertices}};
+                             {"vertices", v.vertices},
+                             {"view_chunk", v.view_chunk}};
+      if (!v.graph_file.empty()) view["graph_file"] = v.graph_file;
+      if (const auto& c = v.camera)
+        view["camera"] = {{"eye", c->eye},
+                          {"target", c->target},
+                          {"up", c->up},
+                          {"fov_deg", c->fov_deg},
+                          {"fov_axis", c->fov_axis}};
       AddSampleFields(archive, v, view);
       info["views"].push_back(view);
     }
@@ -139,6 +147,15 @@ void PrintInspect(const nlohmann::json& info, std::ostream& out) {
         << plural(v["mesh_blocks"].get<std::uint64_t>(), "mesh block", "mesh blocks") << ", "
         << plural(v["light_blocks"].get<std::uint64_t>(), "light block", "light blocks") << ", "
         << plural(v["vertices"].get<std::uint64_t>(), "graph vertex", "graph vertices") << "\n";
+    if (v.contains("camera")) {
+      const nlohmann::json& c = v["camera"];
+      char buf[200];
+      std::snprintf(buf, sizeof buf, "    camera eye (%g, %g, %g), target (%g, %g, %g), fov %g (%s)\n",
+                    c["eye"][0].get<double>(), c["eye"][1].get<double>(), c["eye"][2].get<double>(),
+                    c["target"][0].get<double>(), c["target"][1].get<double>(), c["target"][2].get<double>(),
+                    c["fov_deg"].get<double>(), c["fov_axis"].get<std::string>().c_str());
+      out << buf;
+    }
     if (v.contains("sample_fields") && v["sample_fields"].is_array()) {
       std::string fields;
       for (const auto& f : v["sample_fields"]) fields += (fields.empty() ? "" : " ") + f.get<std::string>();
