@@ -4,6 +4,7 @@
 // the README, and survives a crash before its commit with the old archive intact.
 #include "ooc/prep/build/add_view.h"
 
+#include <fcntl.h>
 #include <gtest/gtest.h>
 #include <unistd.h>
 
@@ -18,6 +19,7 @@
 #include "ooc/format/chunks.h"
 #include "ooc/format/error.h"
 #include "ooc/format/manifest.h"
+#include "ooc/format/open_beneath.h"
 #include "ooc/format/shading_chunk.h"
 #include "ooc/prep/build/build.h"
 #include "ooc/prep/import/scene.h"
@@ -378,6 +380,48 @@ TEST_F(AddViewTest, ASecondAppendIsRefusedWhileOneRuns) {
   EXPECT_EQ(RunPrep("view " + a.output.string() + " --view side --eye 0.4,0.3,3.6", &err), 4);
   EXPECT_NE(err.find("another process is adding to this archive"), std::string::npos) << err;
   EXPECT_NO_THROW(Render(a.output, "main", "during"));
+}
+
+// A serve job holds the archive and the graph file it opened when it was posted. Views added
+// meanwhile change nothing for it; a --replace of its own view (another view chunk, another graph
+// file) is refused when the job runs instead of mixing the old graph with the new view.
+TEST_F(AddViewTest, AJobPostedBeforeItsViewWasReplacedIsRefused) {
+  const prep::BuildOptions a = Cornell("a");
+  prep::Build(a);
+  auto job = [&] {
+    auto files = std::make_shared<shade::OpenedFiles>();
+    files->archive = UniqueFd(::open(a.output.c_str(), O_RDONLY | O_CLOEXEC));
+    const ManifestView v = *FindManifestView(ReadManifest(ArchiveReader::Open(a.output)), "main");
+    files->graph = UniqueFd(::open((dir_ / v.graph_file).c_str(), O_RDONLY | O_CLOEXEC));
+    files->view_chunk = v.view_chunk;
+    shade::RenderOptions o;
+    o.archive = a.output;
+    o.opened = files;
+    return o;
+  };
+  shade::RenderOptions posted = job();
+  posted.output = dir_ / "posted.exr";
+  prep::ViewOptions v;
+  v.archive = a.output;
+  v.view = "side";
+  v.camera = SideCamera();
+  prep::AddViews(v);  // another view: the posted job renders as before
+  shade::Render(posted);
+  EXPECT_EQ(Bytes(posted.output), Bytes(Render(a.output, "main", "now")));
+  shade::RenderOptions stale = job();
+  stale.output = dir_ / "stale.exr";
+  v.view = "main";
+  v.replace = true;
+  prep::AddViews(v);
+  try {
+    shade::Render(stale);
+    ADD_FAILURE() << "a job whose view was replaced rendered";
+  } catch (const Error& e) {
+    EXPECT_EQ(e.code(), ExitCode::kBadInput);
+    EXPECT_NE(std::string(e.what()).find("was replaced (ooc-prep view --replace) after the job was posted"),
+              std::string::npos)
+        << e.what();
+  }
 }
 
 // A crash after the new chunks and index are written, before the header that commits them: the

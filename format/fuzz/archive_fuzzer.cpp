@@ -11,6 +11,7 @@
 #include "ooc/format/chunks.h"
 #include "ooc/format/error.h"
 #include "ooc/format/manifest.h"
+#include "ooc/format/shading_chunk.h"
 #include "ooc/format/view_chunk.h"
 
 namespace {
@@ -53,6 +54,11 @@ void DecodeChunk(const ooc::ArchiveReader& r, std::size_t i) {
     case ooc::ChunkKind::kMeshBlock:
       ooc::DecodeMeshBlock(payload, std::uint32_t(r.FindAll(ooc::ChunkKind::kGeometry).size()), where);
       break;
+    case ooc::ChunkKind::kShading: {
+      const ooc::ShadingChunk s = ooc::DecodeShadingChunk(payload, where);
+      if (ooc::DecodeShadingChunk(ooc::EncodeShadingChunk(s), where).values != s.values) std::abort();
+      break;
+    }
     default:
       break;  // opaque payloads: reading and verifying them is all there is
   }

@@ -8,13 +8,14 @@
 #include "ooc/format/chunks.h"
 #include "ooc/format/error.h"
 #include "ooc/format/manifest.h"
+#include "ooc/format/shading_chunk.h"
 #include "ooc/format/view_chunk.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   if (size == 0) return 0;
   const auto payload = std::as_bytes(std::span<const std::uint8_t>(data + 1, size - 1));
   try {
-    switch (data[0] % 6) {
+    switch (data[0] % 7) {
       case 0: {
         const ooc::GeometryChunk g = ooc::DecodeGeometryChunk(payload, "fuzz");
         if (ooc::DecodeGeometryChunk(ooc::EncodeGeometryChunk(g), "again").refs != g.refs) std::abort();
@@ -37,6 +38,11 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
       case 5:
         ooc::DecodeMeshBlock(payload, 64, "fuzz");
         break;
+      case 6: {
+        const ooc::ShadingChunk s = ooc::DecodeShadingChunk(payload, "fuzz");
+        if (ooc::DecodeShadingChunk(ooc::EncodeShadingChunk(s), "again").values != s.values) std::abort();
+        break;
+      }
     }
   } catch (const ooc::Error&) {
   }

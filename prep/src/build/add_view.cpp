@@ -288,9 +288,14 @@ nlohmann::json AddViews(const ViewOptions& o) {
     view.manifest.effects.update(AnalyzeViewEffects(view.analysis));
     timer.Stop();
 
+    // A replaced view keeps its place (the first view is what later views default to).
     nlohmann::json& list = manifest["views"];
-    for (auto it = list.begin(); it != list.end();) it = (*it)["name"] == f.name ? list.erase(it) : it + 1;
-    list.push_back(ManifestViewJson(view.manifest));
+    const auto same =
+        std::find_if(list.begin(), list.end(), [&](const nlohmann::json& e) { return e["name"] == f.name; });
+    if (same != list.end())
+      *same = ManifestViewJson(view.manifest);
+    else
+      list.push_back(ManifestViewJson(view.manifest));
     AddViewSummary(p.adaptive_spp, view, frame_summary);
     frame_summary["view"]["graph"] = graph.string();
     frame_summary["lights"]["cache"] = ViewCacheJson(view);

@@ -92,6 +92,9 @@ OpenedView OpenView(const RenderOptions& options) {
                               : ArchiveReader::Open(options.archive)};
   v.manifest = ReadManifest(v.archive);
   v.entry = FindView(v.manifest, options.view, v.archive.name());
+  if (options.opened && options.opened->view_chunk && *options.opened->view_chunk != v.entry.view_chunk)
+    ThrowBadInput(v.archive.name() + ": view '" + options.view +
+                  "' was replaced (ooc-prep view --replace) after the job was posted; post it again");
   ReadViewAndGraph(options, v);
   FindBlocks(v);
   return v;

@@ -160,6 +160,7 @@ JobFiles OpenJobFiles(int root_fd, const fs::path& relative, const std::string& 
     return r;  // a corrupt archive: Render reports it, reading the same descriptor
   }
   if (!entry || entry->graph_file.empty()) return r;  // Render reports it
+  r.files->view_chunk = entry->view_chunk;
   const fs::path graph = (relative.parent_path() / entry->graph_file).lexically_normal();
   BeneathFile g = OpenRegularBeneath(root_fd, graph.string());
   const std::string what = "the archive's graph file for view '" + view + "' (" + entry->graph_file + ")";

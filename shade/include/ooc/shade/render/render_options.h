@@ -21,6 +21,9 @@ struct OpenedFiles {
   UniqueFd archive;
   UniqueFd graph;           // empty when graph_error says why
   std::string graph_error;  // Render throws it (kBadInput) where it would read the graph
+  // The view chunk the manifest named when the graph file was opened: `ooc-prep view --replace`
+  // may give the view another one (and graph file) before the job runs, which Render refuses.
+  std::optional<std::uint64_t> view_chunk;
 };
 
 struct RenderOptions {
