@@ -842,6 +842,31 @@ std::uint64_t ExpectStreamedMatches(const fs::path& p) {
   return count;
 }
 
+// ReadTriangles gives what triangle() gives, for runs and for indices further apart than the
+// reads it coalesces (64 triangles), from the file and from memory.
+TEST_F(ImportTest, ReadTrianglesMatchesTriangleByTriangle) {
+  std::string obj;
+  for (int i = 0; i < 300; ++i)
+    obj +=
+        "v " + std::to_string(i) + " 0 0\nv " + std::to_string(i) + " 1 0\nv " + std::to_string(i) + " 0 1\n";
+  for (int i = 0; i < 300; ++i)
+    obj += "f " + std::to_string(3 * i + 1) + " " + std::to_string(3 * i + 2) + " " +
+           std::to_string(3 * i + 3) + "\n";
+  const fs::path p = Write("row.obj", obj);
+  const Scene memory = ImportScene(p);
+  const Scene streamed = ImportSceneStreamed(p, dir_ / "row.triangles");
+  ASSERT_EQ(streamed.triangle_count(), 300u);
+  const std::vector<std::uint64_t> indices = {0, 1, 5, 69, 70, 200, 201, 265, 299};
+  for (const Scene* s : {&memory, &streamed}) {
+    std::vector<SceneTriangle> out(indices.size());
+    s->ReadTriangles(indices, out);
+    for (std::size_t k = 0; k < indices.size(); ++k) {
+      const SceneTriangle want = memory.triangles[indices[k]];
+      EXPECT_EQ(0, std::memcmp(&out[k], &want, sizeof want)) << indices[k];
+    }
+  }
+}
+
 TEST_F(ImportTest, StreamedImportMatchesInMemoryImport) {
   CaptureWarnings([&] {
     for (const char* name : {"materials.obj", "missing_mtl.obj", "nan_vertex.obj", "out_of_range.obj",

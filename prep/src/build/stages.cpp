@@ -38,14 +38,18 @@ ImportStageResult ImportStage(const BuildOptions& o, const fs::path& temp) {
   return {std::move(scene), camera};
 }
 
-// The shading records of a chunk's triangles, in its triangle order. A streamed scene reads each
-// triangle from its file; in prim order, so the reads walk the file forward.
+// The shading records of a chunk's triangles, in its triangle order. A streamed scene reads the
+// triangles from its file in prim order, a few reads per chunk (Scene::ReadTriangles).
 ShadingChunk ChunkShading(const Scene& scene, const GeometryChunk& chunk) {
-  std::vector<std::pair<std::uint32_t, std::uint32_t>> order(chunk.triangles.size());
+  std::vector<std::pair<std::uint64_t, std::uint32_t>> order(chunk.triangles.size());
   for (std::size_t i = 0; i < order.size(); ++i) order[i] = {chunk.triangles[i].prim_id, std::uint32_t(i)};
   std::sort(order.begin(), order.end());
+  std::vector<std::uint64_t> prims(order.size());
+  for (std::size_t k = 0; k < order.size(); ++k) prims[k] = order[k].first;
+  std::vector<SceneTriangle> sorted(order.size());
+  scene.ReadTriangles(prims, sorted);
   std::vector<SceneTriangle> triangles(order.size());
-  for (const auto& [prim, i] : order) triangles[i] = scene.triangle(prim);
+  for (std::size_t k = 0; k < order.size(); ++k) triangles[order[k].second] = sorted[k];
   ShadingChunk shading = MakeShadingChunk(triangles.size());
   for (const SceneTriangle& t : triangles) AppendTriangleShading(t, shading);
   return shading;

@@ -98,6 +98,27 @@ SceneTriangle SceneTriangleFile::Read(std::uint64_t index) const {
   return t;
 }
 
+void SceneTriangleFile::ReadSorted(std::span<const std::uint64_t> indices,
+                                   std::span<SceneTriangle> out) const {
+  OOC_CHECK(!writing_ && indices.size() == out.size());
+  constexpr std::uint64_t kGap = 64;  // triangles read through between two wanted ones
+  std::vector<SceneTriangle> run;
+  for (std::size_t k = 0; k < indices.size();) {
+    std::size_t end = k + 1;
+    while (end < indices.size() && indices[end] - indices[end - 1] <= kGap) ++end;
+    const std::uint64_t first = indices[k], last = indices[end - 1];
+    OOC_CHECK(first <= last && last < count_);
+    run.resize(std::size_t(last - first + 1));
+    const std::uint64_t offset = first * sizeof(SceneTriangle);
+    int error = 0;
+    if (!PreadAll(fd_, run.data(), run.size() * sizeof(SceneTriangle), offset, &error))
+      ThrowBadInput(path_.string() + ": cannot read triangles " + std::to_string(first) + ".." +
+                    std::to_string(last) + " back at byte offset " + std::to_string(offset) + " (" +
+                    (error ? std::strerror(error) : "end of file") + ")");
+    for (; k < end; ++k) out[k] = run[std::size_t(indices[k] - first)];
+  }
+}
+
 void SceneTriangleFile::Scan(const std::function<void(std::uint64_t, const SceneTriangle&)>& fn) const {
   OOC_CHECK(!writing_);
   std::vector<SceneTriangle> buffer(std::min<std::uint64_t>(count_, kBufferTriangles));
@@ -118,6 +139,12 @@ SceneTriangle Scene::triangle(std::uint64_t index) const {
   if (streamed()) return triangle_file->Read(index);
   OOC_CHECK(index < triangles.size());
   return triangles[std::size_t(index)];
+}
+
+void Scene::ReadTriangles(std::span<const std::uint64_t> indices, std::span<SceneTriangle> out) const {
+  if (streamed()) return triangle_file->ReadSorted(indices, out);
+  OOC_CHECK(indices.size() == out.size());
+  for (std::size_t k = 0; k < indices.size(); ++k) out[k] = triangle(indices[k]);
 }
 
 void Scene::ForEachTriangle(const std::function<void(std::uint64_t, const SceneTriangle&)>& fn) const {

@@ -21,6 +21,7 @@
 #include <glm/vec3.hpp>
 #include <memory>
 #include <optional>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -77,6 +78,10 @@ class SceneTriangleFile {
   // Triangle `index` (< size()), read with one pread. Precondition: FinishWriting() was called.
   // Throws Error(kBadInput) naming the file and offset when the file was truncated under us.
   SceneTriangle Read(std::uint64_t index) const;
+  // Triangles `indices` (ascending, each < size()) into out[k] = Read(indices[k]), with one pread
+  // per run of nearby indices (gaps of up to 64 triangles are read through): the triangles of a
+  // geometry chunk, in Morton order, lie in such runs of the import order. Errors as for Read.
+  void ReadSorted(std::span<const std::uint64_t> indices, std::span<SceneTriangle> out) const;
   // Calls fn(index, triangle) for every triangle in index order, reading the file front to back
   // through a buffer of about 1 MiB. Errors of fn propagate; read errors as for Read.
   void Scan(const std::function<void(std::uint64_t, const SceneTriangle&)>& fn) const;
@@ -138,6 +143,8 @@ struct Scene {
   std::uint64_t triangle_count() const { return streamed() ? triangle_file->size() : triangles.size(); }
   // Triangle `index` (< triangle_count()): a copy (a read of the file when streamed).
   SceneTriangle triangle(std::uint64_t index) const;
+  // out[k] = triangle(indices[k]) for ascending indices (a few reads of the file when streamed).
+  void ReadTriangles(std::span<const std::uint64_t> indices, std::span<SceneTriangle> out) const;
   // fn(index, triangle) for every triangle in index order (one sequential read when streamed).
   void ForEachTriangle(const std::function<void(std::uint64_t, const SceneTriangle&)>& fn) const;
   // Bounds of every vertex (empty bounds without triangles). In memory the triangles are
