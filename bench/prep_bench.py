@@ -424,12 +424,12 @@ def format_table(results):
     lines.append("")
     lines.append("Per step: seconds (Mtri/s = triangles / step seconds) and peak sampled RSS in MiB.")
     lines.append("")
-    lines.append("| scene | " + " | ".join(STEPS) + " | in geometry: SBVH s, primary rays s |")
+    lines.append("| scene | " + " | ".join(STEPS) + " | in geometry: SBVH s; in samples: primary rays s |")
     lines.append("|---|" + "---:|" * (len(STEPS) + 1))
     for r in ok:
         s, n = r["summary"], r["triangles"]
         rays = s["time_s"].get("primary_rays")
-        inner = (f"{r['sbvh_s']:.2f}" if r.get("sbvh_s") is not None else "-") + ", " + \
+        inner = (f"{r['sbvh_s']:.2f}" if r.get("sbvh_s") is not None else "-") + "; " + \
                 (f"{rays:.2f}" if rays is not None else "-")
         cells = []
         for step in STEPS:

@@ -246,6 +246,12 @@ nlohmann::json AddViews(const ViewOptions& o) {
           *std::find_if(views.begin(), views.end(), [&](const ManifestView& v) { return v.name == f.name; }));
     }
   }
+  std::vector<fs::path> graph_paths;  // per frame, beside the archive
+  for (const Frame& f : frames) {
+    graph_paths.push_back(GraphPathForNew(o.archive, f.name, graph_files));
+    CheckRegularOutput(graph_paths.back(), "graph file");
+    graph_files.insert(graph_paths.back().filename().string());
+  }
 
   const auto t_read = std::chrono::steady_clock::now();
   const WrittenChunkReader chunks(o.archive);
@@ -266,7 +272,8 @@ nlohmann::json AddViews(const ViewOptions& o) {
   }
   std::vector<std::pair<fs::path, fs::path>> graphs;  // scratch -> beside the archive
   summary["views"] = nlohmann::json::array();
-  for (const Frame& f : frames) {
+  for (std::size_t i = 0; i < frames.size(); ++i) {
+    const Frame& f = frames[i];
     nlohmann::json frame_summary;
     StepTimer timer(frame_summary["time_s"]);
     ViewParams p = base;
@@ -276,9 +283,7 @@ nlohmann::json AddViews(const ViewOptions& o) {
     // id a replaced view's chunk had may come back).
     const ViewIds ids{NextId(writer, ChunkKind::kView), NextId(writer, ChunkKind::kLightBlock),
                       NextId(writer, ChunkKind::kMeshBlock)};
-    const fs::path graph = GraphPathForNew(o.archive, f.name, graph_files);
-    CheckRegularOutput(graph, "graph file");
-    graph_files.insert(graph.filename().string());
+    const fs::path& graph = graph_paths[i];
     ViewStageResult view = ViewStage(p, scene, chunks, ids, scratch.path() / graph.filename(), timer, writer);
     view.graph_path = graph;
     view.manifest.graph_file = graph.filename().string();
