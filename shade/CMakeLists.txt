@@ -131,4 +131,20 @@ if(OOC_BUILD_FUZZERS AND CMAKE_CXX_COMPILER_ID STREQUAL "Clang" AND TARGET ooc_f
     "${CMAKE_CURRENT_BINARY_DIR}/embedded_schemas.cpp" src/core/eviction.cpp)
   target_include_directories(job_fuzzer PRIVATE "${CMAKE_CURRENT_SOURCE_DIR}/include")
   target_link_libraries(job_fuzzer PRIVATE ooc_format_fuzz ooc::warnings)
+
+  # Raw client bytes to a live daemon over loopback: the service sources instrumented, the render
+  # library below them (which a fake runner never calls) as it is.
+  file(GLOB OOC_SERVICE_SOURCES CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/src/service/*.cpp")
+  ooc_add_fuzzer(http_fuzzer fuzz/http_fuzzer.cpp ${OOC_SERVICE_SOURCES}
+    "${CMAKE_CURRENT_BINARY_DIR}/embedded_schemas.cpp")
+  target_include_directories(http_fuzzer PRIVATE "${CMAKE_CURRENT_SOURCE_DIR}/include")
+  # Asio 1.18 looks for clang's coroutines under the pre-C++20 macro only; clang 14 has the
+  # standard ones, which libstdc++'s <coroutine> provides.
+  target_compile_definitions(http_fuzzer PRIVATE BOOST_ASIO_HAS_CO_AWAIT=1 BOOST_ASIO_HAS_STD_COROUTINE=1)
+  # Clang 14's UBSan cannot compile these coroutines ("cannot represent a difference across
+  # sections"); the HTTP layer runs under ASan only, the code around it under both.
+  set_source_files_properties(src/service/http_server.cpp TARGET_DIRECTORY http_fuzzer
+    PROPERTIES COMPILE_OPTIONS -fno-sanitize=undefined)
+  target_link_libraries(http_fuzzer PRIVATE ooc_shade_render Threads::Threads PkgConfig::HTTPLIB Boost::headers
+    ooc::warnings)
 endif()
