@@ -12,6 +12,7 @@
 // OOC_HTTP_FUZZ_ROOT names a --root with real archives to reach the jobs' archive checks; by
 // default the root holds only files that are not archives.
 #include <arpa/inet.h>
+#include <errno.h>
 #include <netinet/in.h>
 #include <poll.h>
 #include <sys/socket.h>
@@ -85,7 +86,18 @@ int Connect(int port) {
   a.sin_family = AF_INET;
   a.sin_port = htons(std::uint16_t(port));
   a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  if (fd < 0 || ::connect(fd, reinterpret_cast<sockaddr*>(&a), sizeof a) != 0) {
+  int rc = fd < 0 ? -1 : ::connect(fd, reinterpret_cast<sockaddr*>(&a), sizeof a);
+  if (rc != 0 && errno == EINTR) {
+    // libFuzzer's -timeout alarm interrupted it; the connection goes on: wait for its outcome.
+    pollfd p{fd, POLLOUT, 0};
+    while ((rc = ::poll(&p, 1, 1000)) < 0 && errno == EINTR) {
+    }
+    int err = 0;
+    socklen_t len = sizeof err;
+    rc = rc == 1 && ::getsockopt(fd, SOL_SOCKET, SO_ERROR, &err, &len) == 0 && err == 0 ? 0 : -1;
+    errno = err ? err : errno;
+  }
+  if (rc != 0) {
     std::perror("http_fuzzer: connect");
     std::abort();  // the daemon stopped listening: a finding too
   }
