@@ -13,3 +13,13 @@ if(TARGET ooc_shade_test_kernels)
                         nlohmann_json::nlohmann_json Threads::Threads ooc::warnings)
   set_target_properties(shadow_ray_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY "${PROJECT_BINARY_DIR}")
 endif()
+
+# The daemon's HTTP layer against libmicrohttpd (bench/http_server_bench.cpp), where
+# libmicrohttpd-dev is installed: a bench-only dependency, the product does not use it.
+pkg_check_modules(MHD QUIET IMPORTED_TARGET libmicrohttpd)
+if(MHD_FOUND)
+  add_executable(http_server_bench http_server_bench.cpp)
+  target_link_libraries(http_server_bench PRIVATE ooc_shade_service PkgConfig::MHD nlohmann_json::nlohmann_json
+                        Threads::Threads ooc::warnings)
+  set_target_properties(http_server_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY "${PROJECT_BINARY_DIR}")
+endif()
