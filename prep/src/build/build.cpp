@@ -188,16 +188,18 @@ std::vector<fs::path> BuildTemporaries(const BuildOptions& o) {
   return {archive, graph, TempDir::PathFor(o.output)};
 }
 
-nlohmann::json Build(const BuildOptions& o) {
-  CheckOptions(o);
+nlohmann::json Build(const BuildOptions& options) {
+  CheckOptions(options);
   const auto t0 = std::chrono::steady_clock::now();
   nlohmann::json summary;
   StepTimer timer(summary["time_s"]);
-  TempDir temp(o.output);
+  TempDir temp(options.output);
 
   // The scene, then the archive, which starts with the materials.
   timer.Step("import");
-  const ImportStageResult input = ImportStage(o, temp.path());
+  const ImportStageResult input = ImportStage(options, temp.path());
+  // From here on with the scene file's film size and integrator depth where no flag set them.
+  const BuildOptions o = WithSceneSettings(options, input.scene);
   CheckDiskSpace(o, input.scene.triangle_count());
   ArchiveWriter writer = ArchiveWriter::Create(o.output);
   const std::vector<layout::Material>& materials = input.scene.materials;

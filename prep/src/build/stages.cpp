@@ -6,6 +6,7 @@
 #include <utility>
 
 #include "ooc/format/chunks.h"
+#include "ooc/format/error.h"
 #include "ooc/format/log.h"
 
 namespace ooc::prep {
@@ -26,12 +27,33 @@ void StepTimer::Stop() {
 }
 
 ImportStageResult ImportStage(const BuildOptions& o, const fs::path& temp) {
-  Scene scene = o.stream_import ? ImportSceneStreamed(o.input, temp / "triangles.bin") : ImportScene(o.input);
+  const ImportOptions import{o.defines};
+  Scene scene = o.stream_import ? ImportSceneStreamed(o.input, temp / "triangles.bin", import)
+                                : ImportScene(o.input, import);
   const Camera camera = ResolveCamera(scene.camera, o.camera);
   LogInfo("imported " + o.input.string() + ": " + std::to_string(scene.triangle_count()) + " triangles, " +
           std::to_string(scene.materials.size()) + " materials, " + std::to_string(scene.lights.size()) +
           " punctual lights");
   return {std::move(scene), camera};
+}
+
+BuildOptions WithSceneSettings(const BuildOptions& o, const Scene& scene) {
+  BuildOptions out = o;
+  if (scene.resolution && !o.resolution_given) {
+    out.width = (*scene.resolution)[0];
+    out.height = (*scene.resolution)[1];
+    LogInfo(o.input.string() + ": the scene's film gives the view " + std::to_string(out.width) + "x" +
+            std::to_string(out.height) + " (--resolution overrides it)");
+    if (std::uint64_t(out.width) * out.height * (out.spp + (out.adaptive_spp ? 1 : 0)) >= (1ull << 32))
+      ThrowResourceLimit(o.input.string() + ": the scene's " + std::to_string(out.width) + "x" +
+                         std::to_string(out.height) +
+                         " film x --spp gives 2^32 or more samples; pass --resolution");
+  }
+  if (scene.bounces && !o.bounces_given) {
+    out.bounces = *scene.bounces;
+    LogInfo(o.input.string() + ": the scene's integrator gives --bounces " + std::to_string(out.bounces));
+  }
+  return out;
 }
 
 GeometryArchiveResult GeometryStage(const BuildOptions& o, const Scene& scene, const fs::path& temp,

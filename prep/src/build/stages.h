@@ -71,6 +71,11 @@ std::filesystem::path GraphPathFor(const std::filesystem::path& archive, const s
 
 ImportStageResult ImportStage(const BuildOptions& o, const std::filesystem::path& temp);
 
+// `o` with the render settings the scene file carries (Scene::resolution, Scene::bounces: a
+// Mitsuba XML's film size and integrator depth) where no flag set them. Throws kResourceLimit when
+// the scene's resolution times --spp gives 2^32 or more samples.
+BuildOptions WithSceneSettings(const BuildOptions& o, const Scene& scene);
+
 // Algorithm 1 lines 2–9 of the paper: the geometry chunks with their SBVHs, streamed into the
 // archive as they are built, then the top-level HLBVH. The view's primary rays are traced
 // against each chunk while it is in memory.

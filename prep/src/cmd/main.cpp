@@ -5,6 +5,8 @@
 #include <unistd.h>
 
 #include <CLI/CLI.hpp>
+#include <algorithm>
+#include <cctype>
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
@@ -59,7 +61,8 @@ int main(int argc, char** argv) {
   prep::BuildOptions o;
   std::string eye, target, up, fov_axis, resolution, block_bytes, device_budget, host_budget;
   float fov = 0;
-  auto* build = app.add_subcommand("build", "Convert INPUT (.obj, .ply, .gltf, .glb) into an archive");
+  auto* build =
+      app.add_subcommand("build", "Convert INPUT (.obj, .ply, .gltf, .glb, Mitsuba 3 .xml) into an archive");
   build->add_option("INPUT", o.input, "Scene file")->required();
   build->add_option("-o,--output", o.output, "Archive to write (OUT.ooc)")->required();
   build->add_option("--eye", eye, "Camera position X,Y,Z (inputs without a camera)");
@@ -67,7 +70,8 @@ int main(int argc, char** argv) {
   build->add_option("--up", up, "Camera up X,Y,Z");
   auto* fov_opt = build->add_option("--fov", fov, "Full field of view in degrees along --fov-axis");
   build->add_option("--fov-axis", fov_axis, "x | y | smaller (default smaller)");
-  build->add_option("--resolution", resolution, "Image size WxH (default 256x256)");
+  auto* resolution_opt = build->add_option(
+      "--resolution", resolution, "Image size WxH (default 256x256, or a Mitsuba XML scene's film size)");
   build->add_option("--spp", o.spp, "Surface samples per pixel, stratified and jittered (default 1)")
       ->check(CLI::PositiveNumber);
   build->add_flag("--adaptive-spp", o.adaptive_spp,
@@ -78,7 +82,12 @@ int main(int argc, char** argv) {
                     "budgeted for it (default 64)");
   std::string vpls;  // parsed here: CLI11 lets counts beyond 2^64 through
   build->add_option("--vpls", vpls, "Number of VPLs in total (default 100000)");
-  build->add_option("--bounces", o.bounces, "Indirect bounces K; 0 = direct light only (default 1)");
+  auto* bounces_opt = build->add_option(
+      "--bounces", o.bounces,
+      "Indirect bounces K; 0 = direct light only (default 1, or a Mitsuba XML scene's max_depth - 2)");
+  std::vector<std::string> defines;
+  build->add_option("-D,--define", defines,
+                    "NAME=VALUE: set the Mitsuba XML scene parameter $NAME (over its <default>); repeatable");
   build->add_option("--seed", o.seed, "Random seed (default 1)");
   build->add_option("--chunk-triangles", o.chunk_triangles, "Triangles per geometry chunk (default 65536)")
       ->check(CLI::PositiveNumber);
@@ -133,6 +142,17 @@ int main(int argc, char** argv) {
                             "' is not WxH with sides 1-65536 (e.g. 512x512)");
         o.width = unsigned(w);
         o.height = unsigned(h);
+      }
+      o.resolution_given = resolution_opt->count() > 0;
+      o.bounces_given = bounces_opt->count() > 0;
+      for (const std::string& d : defines) {
+        const std::size_t eq = d.find('=');
+        const std::string name = d.substr(0, eq);
+        const bool ok = eq != std::string::npos && !name.empty() &&
+                        std::all_of(name.begin(), name.end(),
+                                    [](unsigned char c) { return std::isalnum(c) || c == '_'; });
+        if (!ok) ThrowBadArguments("--define: '" + d + "' is not NAME=VALUE (NAME of letters, digits and _)");
+        o.defines.emplace_back(name, d.substr(eq + 1));
       }
       if (!vpls.empty()) o.vpls = ParseCount(vpls, "--vpls");
       if (!block_bytes.empty()) o.block_bytes = ParseSize(block_bytes, "--block-bytes");

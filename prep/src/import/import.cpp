@@ -1,4 +1,5 @@
-// Scene import: dispatch by file extension, and what every format shares:
+// Scene import: dispatch by file extension (.obj, .ply, .gltf / .glb, Mitsuba's .xml), and what
+// every format shares:
 // buffered reading with positions for error messages, number parsing, and the cleaning of
 // triangles (NaN/Inf, out-of-range indices, zero area) with one summary warning per file.
 #include <sys/stat.h>
@@ -13,7 +14,10 @@
 #include <cmath>
 #include <cstdlib>
 #include <glm/geometric.hpp>
+#include <glm/mat3x3.hpp>
+#include <glm/matrix.hpp>
 #include <glm/vec3.hpp>
+#include <glm/vec4.hpp>
 #include <limits>
 #include <new>
 #include <string>
@@ -223,7 +227,53 @@ std::uint32_t SceneBuilder::AddMaterial(std::string name, const layout::Material
   return std::uint32_t(scene_.materials.size() - 1);
 }
 
+void SceneBuilder::Place(const MeshPlacement& placement) {
+  placement_ = placement;
+  normal_matrix_ = glm::transpose(glm::inverse(glm::dmat3(placement.to_world)));
+  mode_ = NormalMode::kFile;
+  vertex_normals_.clear();
+}
+
+void SceneBuilder::Unplace() {
+  placement_.reset();
+  mode_ = NormalMode::kFile;
+  std::vector<glm::vec3>().swap(vertex_normals_);
+}
+
+void SceneBuilder::BeginNormalPass() {
+  mode_ = NormalMode::kAccumulate;
+  saw_file_normals_ = false;
+  vertex_normals_.clear();
+}
+
+bool SceneBuilder::EndNormalPass() {
+  mode_ = saw_file_normals_ ? NormalMode::kFile : NormalMode::kSmooth;
+  if (saw_file_normals_) std::vector<glm::vec3>().swap(vertex_normals_);
+  return !saw_file_normals_;
+}
+
 void SceneBuilder::AddTriangle(const glm::vec3 (&p)[3], const glm::vec3* n, std::uint32_t material) {
+  if (!placement_) {
+    AddWorldTriangle(p, n, material);
+    return;
+  }
+  const MeshPlacement& pl = *placement_;
+  glm::vec3 wp[3], wn[3]{};
+  for (int k = 0; k < 3; ++k) {
+    const glm::dvec4 q = pl.to_world * glm::dvec4(glm::dvec3(p[k]), 1.0);
+    wp[k] = glm::vec3(ToFloat(q.x), ToFloat(q.y), ToFloat(q.z));
+    if (n) wn[k] = glm::vec3(normal_matrix_ * glm::dvec3(n[k]));
+  }
+  const bool normals = n && !pl.face_normals;
+  if (pl.flip_normals) {
+    std::swap(wp[1], wp[2]);
+    std::swap(wn[1], wn[2]);
+    for (glm::vec3& v : wn) v = -v;
+  }
+  AddWorldTriangle(wp, normals ? wn : nullptr, pl.material);
+}
+
+void SceneBuilder::AddWorldTriangle(const glm::vec3 (&p)[3], const glm::vec3* n, std::uint32_t material) {
   for (const glm::vec3& v : p) {
     if (!(std::isfinite(v.x) && std::isfinite(v.y) && std::isfinite(v.z))) {
       ++scene_.stats.dropped_nonfinite;
@@ -272,7 +322,16 @@ void SceneBuilder::AddPolygon(std::span<const std::int64_t> position_index,
   }
   const bool has_normals = !normal_index.empty();
   OOC_CHECK(!has_normals || normal_index.size() == corners);
+  if (mode_ == NormalMode::kAccumulate) {
+    if (has_normals) {
+      saw_file_normals_ = true;
+    } else {
+      AccumulateNormals(position_index, positions);
+    }
+    return;
+  }
   const auto in_range = [](std::int64_t i, std::size_t size) { return i >= 0 && std::uint64_t(i) < size; };
+  const bool smooth = mode_ == NormalMode::kSmooth && !has_normals && placement_ && !placement_->face_normals;
   for (std::size_t i = 1; i + 1 < corners; ++i) {
     const std::size_t corner[3] = {0, i, i + 1};
     glm::vec3 p[3], n[3];
@@ -295,7 +354,57 @@ void SceneBuilder::AddPolygon(std::span<const std::int64_t> position_index,
       DropOutOfRange();
       continue;
     }
+    if (smooth) {
+      AddSmoothTriangle(position_index, corner, p);
+      continue;
+    }
     AddTriangle(p, has_normals ? n : nullptr, material);
+  }
+}
+
+void SceneBuilder::AddSmoothTriangle(std::span<const std::int64_t> position_index,
+                                     const std::size_t (&corner)[3], const glm::vec3 (&p)[3]) {
+  const MeshPlacement& pl = *placement_;
+  glm::vec3 wp[3], wn[3]{};
+  for (int k = 0; k < 3; ++k) {
+    const glm::dvec4 q = pl.to_world * glm::dvec4(glm::dvec3(p[k]), 1.0);
+    wp[k] = glm::vec3(ToFloat(q.x), ToFloat(q.y), ToFloat(q.z));
+    const std::size_t i = std::size_t(position_index[corner[k]]);
+    wn[k] = i < vertex_normals_.size() ? vertex_normals_[i] : glm::vec3(0);
+  }
+  if (pl.flip_normals) {
+    std::swap(wp[1], wp[2]);
+    std::swap(wn[1], wn[2]);
+    for (glm::vec3& v : wn) v = -v;
+  }
+  AddWorldTriangle(wp, wn, pl.material);
+}
+
+// Mitsuba's Mesh::recompute_vertex_normals: each triangle adds its unit normal times its angle at
+// the corner (Thuermer and Wuethrich 1998) to the corner's vertex, over the fan triangulation.
+void SceneBuilder::AccumulateNormals(std::span<const std::int64_t> position_index,
+                                     std::span<const glm::vec3> positions) {
+  const glm::dmat4 to_world = placement_ ? placement_->to_world : glm::dmat4(1.0);
+  const auto world = [&](std::int64_t i) {
+    return glm::dvec3(to_world * glm::dvec4(glm::dvec3(positions[std::size_t(i)]), 1.0));
+  };
+  for (std::size_t i = 1; i + 1 < position_index.size(); ++i) {
+    const std::int64_t idx[3] = {position_index[0], position_index[i], position_index[i + 1]};
+    bool ok = true;
+    for (std::int64_t v : idx) ok = ok && v >= 0 && std::uint64_t(v) < positions.size();
+    if (!ok) continue;
+    const glm::dvec3 v[3] = {world(idx[0]), world(idx[1]), world(idx[2])};
+    const glm::dvec3 c = glm::cross(v[1] - v[0], v[2] - v[0]);
+    const double len = glm::length(c);
+    if (!(len > 0) || !std::isfinite(len)) continue;
+    const glm::dvec3 n = c / len;
+    const std::size_t need = std::size_t(std::max({idx[0], idx[1], idx[2]})) + 1;
+    if (vertex_normals_.size() < need) vertex_normals_.resize(need, glm::vec3(0));
+    for (int k = 0; k < 3; ++k) {
+      const glm::dvec3 a = glm::normalize(v[(k + 1) % 3] - v[k]), b = glm::normalize(v[(k + 2) % 3] - v[k]);
+      const double angle = std::acos(std::clamp(glm::dot(a, b), -1.0, 1.0));
+      if (std::isfinite(angle)) vertex_normals_[std::size_t(idx[k])] += glm::vec3(n * angle);
+    }
   }
 }
 
@@ -321,17 +430,22 @@ Scene SceneBuilder::Finish() {
 // ---------------------------------------------------------------------------------------------
 namespace {
 
-Scene Import(const std::filesystem::path& path, std::shared_ptr<SceneTriangleFile> triangles) {
+Scene Import(const std::filesystem::path& path, std::shared_ptr<SceneTriangleFile> triangles,
+             const ImportOptions& options) {
   std::string ext = path.extension().string();
   std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return char(std::tolower(c)); });
-  if (ext != ".obj" && ext != ".ply" && ext != ".gltf" && ext != ".glb")
+  if (ext != ".obj" && ext != ".ply" && ext != ".gltf" && ext != ".glb" && ext != ".xml")
     ThrowUnsupported(path.string() + ": unknown scene format " +
                      detail::Quote(ext.empty() ? path.filename().string() : ext) +
-                     " (expected .obj, .ply, .gltf or .glb)");
+                     " (expected .obj, .ply, .gltf, .glb or .xml)");
+  if (ext != ".xml" && !options.defines.empty())
+    ThrowBadArguments("--define " + options.defines.front().first +
+                      ": only Mitsuba XML scenes (.xml) have parameters");
   Scene scene;
   try {
     scene = ext == ".obj"   ? detail::ImportObj(path, std::move(triangles))
             : ext == ".ply" ? detail::ImportPly(path, std::move(triangles))
+            : ext == ".xml" ? detail::ImportMitsuba(path, std::move(triangles), options)
                             : detail::ImportGltf(path, std::move(triangles));
   } catch (const std::bad_alloc&) {
     // Counts are checked against the file size, but a legal file can still expand beyond
@@ -353,10 +467,13 @@ Scene Import(const std::filesystem::path& path, std::shared_ptr<SceneTriangleFil
 
 }  // namespace
 
-Scene ImportScene(const std::filesystem::path& path) { return Import(path, nullptr); }
+Scene ImportScene(const std::filesystem::path& path, const ImportOptions& options) {
+  return Import(path, nullptr, options);
+}
 
-Scene ImportSceneStreamed(const std::filesystem::path& path, const std::filesystem::path& triangle_file) {
-  return Import(path, std::make_shared<SceneTriangleFile>(triangle_file));
+Scene ImportSceneStreamed(const std::filesystem::path& path, const std::filesystem::path& triangle_file,
+                          const ImportOptions& options) {
+  return Import(path, std::make_shared<SceneTriangleFile>(triangle_file), options);
 }
 
 }  // namespace ooc::prep

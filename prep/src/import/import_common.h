@@ -1,14 +1,18 @@
-// Private to the scene importers (import.cpp, import_obj.cpp, import_ply.cpp, import_gltf.cpp):
-// a buffered reader that knows its line number and byte offset (for error positions), number
-// parsing that never throws, and SceneBuilder, the cleaning step every format shares.
+// Private to the scene importers (import.cpp, import_obj.cpp, import_ply.cpp, import_gltf.cpp,
+// import_mitsuba.cpp): a buffered reader that knows its line number and byte offset (for error
+// positions), number parsing that never throws, and SceneBuilder, the cleaning step every format
+// shares.
 #pragma once
 
 #include <cstdint>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
+#include <glm/mat3x3.hpp>
+#include <glm/mat4x4.hpp>
 #include <glm/vec3.hpp>
 #include <memory>
+#include <optional>
 #include <span>
 #include <string>
 #include <string_view>
@@ -24,6 +28,15 @@ namespace ooc::prep::detail {
 Scene ImportObj(const std::filesystem::path& path, std::shared_ptr<SceneTriangleFile> triangles);
 Scene ImportPly(const std::filesystem::path& path, std::shared_ptr<SceneTriangleFile> triangles);
 Scene ImportGltf(const std::filesystem::path& path, std::shared_ptr<SceneTriangleFile> triangles);
+Scene ImportMitsuba(const std::filesystem::path& path, std::shared_ptr<SceneTriangleFile> triangles,
+                    const ImportOptions& options);
+
+class SceneBuilder;
+// The OBJ and PLY readers behind ImportObj / ImportPly, into a caller's builder (a Mitsuba XML
+// scene reads its meshes through them): the file's faces and, unless the builder's placement
+// overrides them, its materials. Same errors; no Finish().
+void ReadObj(const std::filesystem::path& path, SceneBuilder& builder);
+void ReadPly(const std::filesystem::path& path, SceneBuilder& builder);
 
 // A file read front to back through a buffer, by lines (OBJ, MTL, PLY header and ascii body)
 // or by bytes (binary PLY). Throws Error kBadInput "<file>: cannot open: <strerror>" when the
@@ -99,6 +112,15 @@ std::string Quote(std::string_view text);
 // Lambertian, albedo 0.8.
 layout::Material DefaultMaterial();
 
+// How a scene file (Mitsuba XML) places the triangles of a mesh it references: while a placement
+// is set, SceneBuilder maps every triangle added through it.
+struct MeshPlacement {
+  glm::dmat4 to_world{1.0};    // positions; normals by its inverse transpose
+  std::uint32_t material = 0;  // every triangle's; the mesh file's own materials are not read
+  bool face_normals = false;   // drop the file's normals: the geometric normal shades
+  bool flip_normals = false;   // reverse the winding (front side) and the normals
+};
+
 // Cleans triangles as every importer hands them over (ImportScene's contract): drops those with
 // a NaN/Inf corner, an index that names no vertex, or zero area, counting each reason, and
 // keeps per-corner shading normals only when all three are usable. Finish() logs ONE warning
@@ -121,9 +143,31 @@ class SceneBuilder {
   Scene& scene() { return scene_; }
 
   std::uint32_t AddMaterial(std::string name, const layout::Material& material);
-  void CountFaces(std::uint64_t n) { scene_.stats.faces_read += n; }
-  void DropOutOfRange(std::uint64_t n = 1) { scene_.stats.dropped_out_of_range += n; }
-  void DropDegenerate(std::uint64_t n = 1) { scene_.stats.dropped_degenerate += n; }
+  void CountFaces(std::uint64_t n) {
+    if (mode_ != NormalMode::kAccumulate) scene_.stats.faces_read += n;
+  }
+  void DropOutOfRange(std::uint64_t n = 1) {
+    if (mode_ != NormalMode::kAccumulate) scene_.stats.dropped_out_of_range += n;
+  }
+  void DropDegenerate(std::uint64_t n = 1) {
+    if (mode_ != NormalMode::kAccumulate) scene_.stats.dropped_degenerate += n;
+  }
+
+  // Triangles added from here on are placed (MeshPlacement) until Unplace().
+  void Place(const MeshPlacement& placement);
+  void Unplace();
+  // The material every triangle gets while a placement is set (readers then skip their own).
+  std::optional<std::uint32_t> material_override() const {
+    return placement_ ? std::optional<std::uint32_t>(placement_->material) : std::nullopt;
+  }
+
+  // Vertex normals for a mesh file without normals, as Mitsuba computes them (angle-weighted face
+  // normals per vertex index, after the placement's transform): read the file once between
+  // BeginNormalPass() and EndNormalPass(), which adds nothing and only accumulates, then read it
+  // again; polygons without normals then shade with the accumulated ones. A file with normals
+  // anywhere keeps its own (EndNormalPass returns false). Unplace() forgets them.
+  void BeginNormalPass();
+  bool EndNormalPass();
 
   // Appends one triangle after the finiteness and area checks. `n` is null or three corner
   // normals (any length; normalised here, all three zeroed when one is zero or not finite).
@@ -149,9 +193,21 @@ class SceneBuilder {
   Scene Finish();
 
  private:
+  enum class NormalMode { kFile, kAccumulate, kSmooth };
+  // The cleaning and the append, for corners already in world space.
+  void AddWorldTriangle(const glm::vec3 (&p)[3], const glm::vec3* n, std::uint32_t material);
+  void AddSmoothTriangle(std::span<const std::int64_t> position_index, const std::size_t (&corner)[3],
+                         const glm::vec3 (&p)[3]);
+  void AccumulateNormals(std::span<const std::int64_t> position_index, std::span<const glm::vec3> positions);
+
   std::string file_name_;
   std::shared_ptr<SceneTriangleFile> file_;
   Scene scene_;
+  std::optional<MeshPlacement> placement_;
+  glm::dmat3 normal_matrix_{1.0};  // inverse transpose of the placement's linear part
+  NormalMode mode_ = NormalMode::kFile;
+  bool saw_file_normals_ = false;
+  std::vector<glm::vec3> vertex_normals_;  // per position index, world space (kAccumulate/kSmooth)
 };
 
 }  // namespace ooc::prep::detail

@@ -236,8 +236,9 @@ bool IsSkippedStatement(std::string_view key) {
 // the faces and hands each to the builder at once, in file order, exactly the triangles a
 // single pass holding every face would make. Errors in v, vn, usemtl and mtllib come from pass
 // 1, errors in faces from pass 2 (so of two errors in a file the face's may be reported second).
-Scene ImportObj(const fs::path& path, std::shared_ptr<SceneTriangleFile> triangles) {
-  SceneBuilder builder(path.string(), std::move(triangles));
+// With a material override (a Mitsuba shape's BSDF) the file's mtllib and usemtl are not read.
+void ReadObj(const fs::path& path, SceneBuilder& builder) {
+  const std::optional<std::uint32_t> material_override = builder.material_override();
   std::vector<glm::vec3> positions, normals;
   std::vector<MaterialSlot> slots;
   std::unordered_map<std::string, std::uint32_t> slot_of_name;
@@ -282,7 +283,7 @@ Scene ImportObj(const fs::path& path, std::shared_ptr<SceneTriangleFile> triangl
         const auto [it, inserted] = slot_of_name.try_emplace(name, std::uint32_t(slots.size()));
         if (inserted) slots.push_back({name, file.line_number()});
         slot = it->second;
-      } else if (key == "mtllib") {
+      } else if (key == "mtllib" && !material_override) {
         const std::string where = At(file);
         const std::string_view rest = tok.Rest();
         if (rest.empty()) ThrowBadInput(where + "mtllib needs a file name");
@@ -317,7 +318,7 @@ Scene ImportObj(const fs::path& path, std::shared_ptr<SceneTriangleFile> triangl
     return default_material;
   };
   std::vector<std::uint32_t> material_of_slot(slots.size(), kNoSlot);
-  for (std::size_t i = 0; i < slots.size(); ++i) {
+  for (std::size_t i = 0; i < slots.size() && !material_override; ++i) {
     const auto it = library.find(slots[i].name);
     if (it == library.end()) {
       LogWarn(path.string() + ":" + std::to_string(slots[i].line) + ": material " + Quote(slots[i].name) +
@@ -350,7 +351,9 @@ Scene ImportObj(const fs::path& path, std::shared_ptr<SceneTriangleFile> triangl
       const bool has_normals =
           ParseFace(tok, file, position_count, normal_count, &corner_position, &corner_normal);
       builder.CountFaces(1);
-      const std::uint32_t material = slot == kNoSlot ? default_index() : material_of_slot[slot];
+      const std::uint32_t material = material_override ? *material_override
+                                     : slot == kNoSlot ? default_index()
+                                                       : material_of_slot[slot];
       if (material == kNoSlot) ThrowBadInput(At(file) + "the file changed while it was read");
       builder.AddPolygon(
           corner_position,
@@ -358,6 +361,11 @@ Scene ImportObj(const fs::path& path, std::shared_ptr<SceneTriangleFile> triangl
           positions, normals, material);
     }
   }
+}
+
+Scene ImportObj(const fs::path& path, std::shared_ptr<SceneTriangleFile> triangles) {
+  SceneBuilder builder(path.string(), std::move(triangles));
+  ReadObj(path, builder);
   return builder.Finish();
 }
 

@@ -9,6 +9,7 @@
 #include <cstring>
 #include <glm/vec3.hpp>
 #include <limits>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -324,9 +325,8 @@ void CheckBinarySizeAfter(const BufferedFile& file) {
 
 }  // namespace
 
-Scene ImportPly(const std::filesystem::path& path, std::shared_ptr<SceneTriangleFile> triangles) {
+void ReadPly(const std::filesystem::path& path, SceneBuilder& builder) {
   BufferedFile file(path);
-  SceneBuilder builder(file.name(), std::move(triangles));
   const PlyHeader header = ReadHeader(file);
   PlyBody body(file, header.format);
   const bool binary = header.format != PlyFormat::kAscii;
@@ -339,7 +339,9 @@ Scene ImportPly(const std::filesystem::path& path, std::shared_ptr<SceneTriangle
   std::vector<std::uint64_t> deferred_start;
   std::vector<std::int64_t> polygon;
   std::vector<double> values;
-  const std::uint32_t material = builder.AddMaterial("default", DefaultMaterial());
+  const std::optional<std::uint32_t> material_override = builder.material_override();
+  const std::uint32_t material =
+      material_override ? *material_override : builder.AddMaterial("default", DefaultMaterial());
 
   for (const PlyElement& e : header.elements) {
     if (e.properties.empty()) continue;  // nothing to read, however large the count
@@ -424,6 +426,11 @@ Scene ImportPly(const std::filesystem::path& path, std::shared_ptr<SceneTriangle
     builder.AddPolygon(poly, have_normals ? poly : std::span<const std::int64_t>(), positions, normals,
                        material);
   }
+}
+
+Scene ImportPly(const std::filesystem::path& path, std::shared_ptr<SceneTriangleFile> triangles) {
+  SceneBuilder builder(path.string(), std::move(triangles));
+  ReadPly(path, builder);
   return builder.Finish();
 }
 

@@ -5,6 +5,8 @@
 #include <filesystem>
 #include <optional>
 #include <string>
+#include <utility>
+#include <vector>
 
 #include "ooc/format/footprint.h"
 #include "ooc/prep/import/camera.h"
@@ -16,10 +18,15 @@ struct BuildOptions {
   std::filesystem::path output;
 
   CameraOverride camera;  // --eye/--target/--up/--fov/--fov-axis, for inputs without a camera
+  // --define NAME=VALUE: a Mitsuba XML scene's parameters ($NAME), over its <default>s.
+  std::vector<std::pair<std::string, std::string>> defines;
 
   std::uint32_t width = 256, height = 256;  // --resolution WxH
-  std::uint32_t spp = 1;                    // --spp: surface samples per pixel (the most, adaptive)
-  bool adaptive_spp = false;                // --adaptive-spp: spp only where a pixel's surface varies
+  // Set when --resolution / --bounces were given: they win over what the scene file says (a
+  // Mitsuba XML's film size and integrator depth); otherwise the scene's values replace the defaults.
+  bool resolution_given = false, bounces_given = false;
+  std::uint32_t spp = 1;      // --spp: surface samples per pixel (the most, adaptive)
+  bool adaptive_spp = false;  // --adaptive-spp: spp only where a pixel's surface varies
 
   std::uint32_t max_cut_size = kDefaultMaxCutSize;  // --max-cut: lightcut nodes per sample and submatrix
 

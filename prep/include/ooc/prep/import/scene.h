@@ -15,6 +15,7 @@
 // MaterialTriangleCounts, EmissiveTriangles) give the same answers for both.
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <filesystem>
 #include <functional>
@@ -22,6 +23,7 @@
 #include <memory>
 #include <optional>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "ooc/format/bounds.h"
@@ -128,7 +130,11 @@ struct Scene {
   std::vector<layout::Material> materials;
   std::vector<std::string> material_names;  // same size as materials
   std::vector<PunctualLight> lights;
-  std::optional<Camera> camera;  // from the file (glTF), if it has one
+  std::optional<Camera> camera;  // from the file (glTF, Mitsuba XML), if it has one
+  // Render settings a scene file carries (Mitsuba XML: the film's width and height, and the
+  // integrator's max_depth as --bounces); the build's flags win over them.
+  std::optional<std::array<std::uint32_t, 2>> resolution;
+  std::optional<std::uint32_t> bounces;
   ImportStats stats;
 
   bool streamed() const { return triangle_file != nullptr; }
@@ -148,11 +154,18 @@ struct Scene {
   std::vector<IndexedTriangle> EmissiveTriangles() const;
 };
 
-// Imports an .obj (+ .mtl), .ply (ascii or binary) or .gltf/.glb by extension. Errors name the
-// file and the line or element; throws Error kBadInput for a missing or malformed file and
-// kUnsupported for an unknown extension or an unsupported required feature. Dropped triangles
-// are counted in stats and reported in one warning on stderr. Safe on untrusted input.
-Scene ImportScene(const std::filesystem::path& path);
+// What a scene file's parameters are set to (Mitsuba XML's `$name` in attributes, which its
+// <default> elements give otherwise): `ooc-prep build --define NAME=VALUE`.
+struct ImportOptions {
+  std::vector<std::pair<std::string, std::string>> defines;
+};
+
+// Imports an .obj (+ .mtl), .ply (ascii or binary), .gltf/.glb or Mitsuba 3 .xml (docs/mitsuba.md)
+// by extension. Errors name the file and the line or element; throws Error kBadInput for a
+// missing or malformed file and kUnsupported for an unknown extension or an unsupported required
+// feature; kBadArguments for defines given to a format without parameters. Dropped triangles are
+// counted in stats and reported in one warning on stderr. Safe on untrusted input.
+Scene ImportScene(const std::filesystem::path& path, const ImportOptions& options = {});
 
 // The same, streamed: every kept triangle goes to a SceneTriangleFile created at
 // `triangle_file` (in the build's temporary directory) instead of Scene::triangles, so the
@@ -160,6 +173,7 @@ Scene ImportScene(const std::filesystem::path& path);
 // the vertex element; glTF: the whole file, as tinygltf loads it) and never the triangles.
 // The triangles, their order, materials, lights, camera and stats are exactly ImportScene's.
 // Also throws Error(kWriteFailure) for the triangle file. Safe on untrusted input.
-Scene ImportSceneStreamed(const std::filesystem::path& path, const std::filesystem::path& triangle_file);
+Scene ImportSceneStreamed(const std::filesystem::path& path, const std::filesystem::path& triangle_file,
+                          const ImportOptions& options = {});
 
 }  // namespace ooc::prep
