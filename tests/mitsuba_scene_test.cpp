@@ -71,7 +71,9 @@ class MitsubaSceneTest : public ::testing::Test {
 // passes through the OBJ's 1e-7 cracks between walls; the XML's walls meet exactly.)
 TEST_F(MitsubaSceneTest, XmlCornellBoxRendersTheObjCornellBoxImage) {
   const fs::path xml_archive = dir_ / "xml.ooc";
-  ASSERT_EQ(Prep(kCornellXml.string() + " -o " + xml_archive.string() + " -D res=64 --vpls 4000 --spp 4"), 0)
+  // (-D before INPUT: each -D takes one value.)
+  ASSERT_EQ(
+      Prep("-D res=64 " + kCornellXml.string() + " -o " + xml_archive.string() + " --vpls 4000 --spp 4"), 0)
       << PrepErrors();
   // The film's size is the view's and max_depth 3 is --bounces 1.
   const nlohmann::json manifest = ReadManifest(ArchiveReader::Open(xml_archive));

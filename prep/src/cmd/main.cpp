@@ -86,8 +86,10 @@ int main(int argc, char** argv) {
       "--bounces", o.bounces,
       "Indirect bounces K; 0 = direct light only (default 1, or a Mitsuba XML scene's max_depth - 2)");
   std::vector<std::string> defines;
-  build->add_option("-D,--define", defines,
-                    "NAME=VALUE: set the Mitsuba XML scene parameter $NAME (over its <default>); repeatable");
+  build
+      ->add_option("-D,--define", defines,
+                   "NAME=VALUE: set the Mitsuba XML scene parameter $NAME (over its <default>); repeatable")
+      ->allow_extra_args(false);  // one value per -D, so `-D a=1 scene.xml` leaves the INPUT alone
   build->add_option("--seed", o.seed, "Random seed (default 1)");
   build->add_option("--chunk-triangles", o.chunk_triangles, "Triangles per geometry chunk (default 65536)")
       ->check(CLI::PositiveNumber);
