@@ -624,6 +624,13 @@ TEST_F(MitsubaImportTest, CornellBoxXmlIsTheObjCornellBox) {
   EXPECT_EQ(xml.camera->fov_axis, FovAxis::kSmaller);
   EXPECT_FLOAT_EQ(xml.camera->fov_deg, 39.3077f);
   EXPECT_EQ(*xml.bounces, 1u);
+  // Its glossy variant (bench/mitsuba_xml_compare.py): the boxes' BSDFs are parameters.
+  const ooc::prep::Scene glossy =
+      ImportScene(kCornellXml, ImportOptions{{{"small_box", "gold"}, {"large_box", "blue-plastic"}}});
+  std::set<std::string> glossy_names;
+  for (std::size_t m = 0; m < glossy.materials.size(); ++m)
+    if (glossy.materials[m].flags & layout::kMaterialGlossy) glossy_names.insert(glossy.material_names[m]);
+  EXPECT_EQ(glossy_names, (std::set<std::string>{"gold", "blue-plastic"}));
   // Streamed, the same triangles in the same order.
   const fs::path file = dir_ / "triangles.bin";
   const ooc::prep::Scene streamed = ImportSceneStreamed(kCornellXml, file);

@@ -169,8 +169,9 @@ class SceneBuilder {
   void BeginNormalPass();
   bool EndNormalPass();
 
-  // Appends one triangle after the finiteness and area checks. `n` is null or three corner
-  // normals (any length; normalised here, all three zeroed when one is zero or not finite).
+  // Appends one triangle (mapped by the placement, when one is set) after the finiteness and area
+  // checks. `n` is null or three corner normals (any length; normalised here, all three zeroed
+  // when one is zero or not finite).
   void AddTriangle(const glm::vec3 (&p)[3], const glm::vec3* n, std::uint32_t material);
 
   // Fan-triangulates one polygon (v0, vi, vi+1) over indexed arrays. Indices are absolute;

@@ -2,11 +2,14 @@
 <!-- Mitsuba 3's built-in mi.cornell_box() (Mitsuba 3.9.1) written as scene XML, with a box pixel
      filter as the references of ../shared/scenes/cornell-box use: the same walls, boxes, light,
      materials and camera as examples/cornell-box/scene.obj (that OBJ is this scene exported).
-     Parameters: max_depth (3: direct light and one bounce), res (film width and height), spp. -->
+     Parameters: max_depth (3: direct light and one bounce), res (film width and height), spp, and
+     the boxes' BSDFs small_box and large_box (white; gold and blue-plastic are glossy variants). -->
 <scene version="3.0.0">
     <default name="max_depth" value="3"/>
     <default name="res" value="256"/>
     <default name="spp" value="64"/>
+    <default name="small_box" value="white"/>
+    <default name="large_box" value="white"/>
 
     <integrator type="path">
         <integer name="max_depth" value="$max_depth"/>
@@ -37,6 +40,14 @@
     </bsdf>
     <bsdf type="diffuse" id="red">
         <rgb name="reflectance" value="0.570068, 0.0430135, 0.0443706"/>
+    </bsdf>
+    <bsdf type="roughconductor" id="gold">
+        <string name="material" value="Au"/>
+        <float name="alpha" value="0.15"/>
+    </bsdf>
+    <bsdf type="roughplastic" id="blue-plastic">
+        <rgb name="diffuse_reflectance" value="0.2, 0.3, 0.6"/>
+        <float name="alpha" value="0.1"/>
     </bsdf>
 
     <shape type="rectangle" id="light">
@@ -96,7 +107,7 @@
             <rotate y="1" angle="-17"/>
             <translate x="0.335" y="-0.7" z="0.38"/>
         </transform>
-        <ref id="white"/>
+        <ref id="$small_box"/>
     </shape>
 
     <shape type="cube" id="large-box">
@@ -105,6 +116,6 @@
             <rotate y="1" angle="18.25"/>
             <translate x="-0.33" y="-0.4" z="-0.28"/>
         </transform>
-        <ref id="white"/>
+        <ref id="$large_box"/>
     </shape>
 </scene>
