@@ -5,6 +5,8 @@
 #include <unistd.h>
 
 #include <CLI/CLI.hpp>
+#include <algorithm>
+#include <cctype>
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
@@ -53,6 +55,7 @@ struct ViewFlags {
   std::string eye, target, up, fov_axis, resolution, block_bytes, device_budget, host_budget;
   float fov = 0;
   CLI::Option* fov_opt = nullptr;
+  CLI::Option* resolution_opt = nullptr;
 };
 
 void AddCameraFlags(CLI::App* cmd, ViewFlags& f) {
@@ -61,7 +64,7 @@ void AddCameraFlags(CLI::App* cmd, ViewFlags& f) {
   cmd->add_option("--up", f.up, "Camera up X,Y,Z");
   f.fov_opt = cmd->add_option("--fov", f.fov, "Full field of view in degrees along --fov-axis");
   cmd->add_option("--fov-axis", f.fov_axis, "x | y | smaller (default smaller)");
-  cmd->add_option("--resolution", f.resolution, "Image size WxH");
+  f.resolution_opt = cmd->add_option("--resolution", f.resolution, "Image size WxH");
 }
 
 ooc::prep::CameraOverride ParseCamera(const ViewFlags& f) {
@@ -100,10 +103,13 @@ int main(int argc, char** argv) {
 
   prep::BuildOptions o;
   ViewFlags bf;
-  auto* build = app.add_subcommand("build", "Convert INPUT (.obj, .ply, .gltf, .glb) into an archive");
+  auto* build =
+      app.add_subcommand("build", "Convert INPUT (.obj, .ply, .gltf, .glb, Mitsuba 3 .xml) into an archive");
   build->add_option("INPUT", o.input, "Scene file")->required();
   build->add_option("-o,--output", o.output, "Archive to write (OUT.ooc)")->required();
-  AddCameraFlags(build, bf);  // for inputs without a camera (a glTF camera is used when absent)
+  // For inputs without a camera (a glTF camera or a Mitsuba sensor is used when absent); the
+  // resolution defaults to 256x256, or a Mitsuba XML scene's film size.
+  AddCameraFlags(build, bf);
   build->add_option("--spp", o.spp, "Surface samples per pixel, stratified and jittered (default 1)")
       ->check(CLI::PositiveNumber);
   build->add_flag("--adaptive-spp", o.adaptive_spp,
@@ -114,7 +120,14 @@ int main(int argc, char** argv) {
                     "budgeted for it (default 64)");
   std::string vpls;  // parsed here: CLI11 lets counts beyond 2^64 through
   build->add_option("--vpls", vpls, "Number of VPLs in total (default 100000)");
-  build->add_option("--bounces", o.bounces, "Indirect bounces K; 0 = direct light only (default 1)");
+  auto* bounces_opt = build->add_option(
+      "--bounces", o.bounces,
+      "Indirect bounces K; 0 = direct light only (default 1, or a Mitsuba XML scene's max_depth - 2)");
+  std::vector<std::string> defines;
+  build
+      ->add_option("-D,--define", defines,
+                   "NAME=VALUE: set the Mitsuba XML scene parameter $NAME (over its <default>); repeatable")
+      ->allow_extra_args(false);  // one value per -D, so `-D a=1 scene.xml` leaves the INPUT alone
   build->add_option("--seed", o.seed, "Random seed (default 1)");
   build->add_option("--chunk-triangles", o.chunk_triangles, "Triangles per geometry chunk (default 65536)")
       ->check(CLI::PositiveNumber);
@@ -188,6 +201,17 @@ int main(int argc, char** argv) {
     if (*build) {
       o.camera = ParseCamera(bf);
       ParseResolution(bf.resolution, o.width, o.height);
+      o.resolution_given = bf.resolution_opt->count() > 0;
+      o.bounces_given = bounces_opt->count() > 0;
+      for (const std::string& d : defines) {
+        const std::size_t eq = d.find('=');
+        const std::string name = d.substr(0, eq);
+        const bool ok = eq != std::string::npos && !name.empty() &&
+                        std::all_of(name.begin(), name.end(),
+                                    [](unsigned char c) { return std::isalnum(c) || c == '_'; });
+        if (!ok) ThrowBadArguments("--define: '" + d + "' is not NAME=VALUE (NAME of letters, digits and _)");
+        o.defines.emplace_back(name, d.substr(eq + 1));
+      }
       if (!vpls.empty()) o.vpls = ParseCount(vpls, "--vpls");
       if (!bf.block_bytes.empty()) o.block_bytes = ParseSize(bf.block_bytes, "--block-bytes");
       if (!bf.device_budget.empty()) o.device_budget = ParseSize(bf.device_budget, "--device-budget");
