@@ -41,6 +41,8 @@ find_package(TinyGLTF CONFIG REQUIRED)
 find_package(Threads REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(XXHASH REQUIRED IMPORTED_TARGET libxxhash)
+# stb_image (Debian's libstb, the decoder tinygltf links too): PNG and JPEG textures.
+pkg_check_modules(STB REQUIRED IMPORTED_TARGET stb)
 
 include(OocWarnings)
 include(OocShaders)

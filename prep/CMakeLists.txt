@@ -1,8 +1,9 @@
 # ooc-prep: scene import and the out-of-core data preparation (the paper's Algorithms 1 and 2).
 # One static library per folder of src/, in pipeline order, each linking only what it needs:
 #
-#   import    OBJ / PLY / glTF into a Scene (triangles, materials, emitters, camera); the
-#             scene analysis that decides which effects shade simulates.
+#   import    OBJ / PLY / glTF into a Scene (triangles, materials, textures, emitters, camera);
+#             the texture store (stb_image decoding, the albedo lookup); the scene analysis that
+#             decides which effects shade simulates.
 #   geometry  Morton sort, geometry chunks, their SBVHs (Embree) and the top-level HLBVH.
 #   lights    VPL generation, light chunks and their light trees.
 #   view      per view: primary visibility (surface samples), the sample tree, shafts,
@@ -19,7 +20,7 @@ function(ooc_prep_library name folder)
 endfunction()
 
 ooc_prep_library(ooc_prep_import import)
-target_link_libraries(ooc_prep_import PUBLIC ooc::format glm::glm PRIVATE TinyGLTF::TinyGLTF)
+target_link_libraries(ooc_prep_import PUBLIC ooc::format glm::glm PRIVATE TinyGLTF::TinyGLTF PkgConfig::STB)
 
 ooc_prep_library(ooc_prep_geometry geometry)
 target_link_libraries(ooc_prep_geometry PUBLIC ooc_prep_import embree PRIVATE Threads::Threads)
@@ -60,7 +61,7 @@ if(OOC_BUILD_FUZZERS AND CMAKE_CXX_COMPILER_ID STREQUAL "Clang" AND TARGET ooc_f
   add_library(ooc_prep_import_fuzz STATIC ${OOC_PREP_IMPORT_SOURCES})
   target_include_directories(ooc_prep_import_fuzz PUBLIC "${OOC_PREP_INCLUDE}")
   ooc_fuzz_instrument(ooc_prep_import_fuzz)
-  target_link_libraries(ooc_prep_import_fuzz PUBLIC ooc_format_fuzz glm::glm PRIVATE TinyGLTF::TinyGLTF ooc::warnings)
+  target_link_libraries(ooc_prep_import_fuzz PUBLIC ooc_format_fuzz glm::glm PRIVATE TinyGLTF::TinyGLTF PkgConfig::STB ooc::warnings)
   file(GLOB OOC_PREP_FUZZERS CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/fuzz/*_fuzzer.cpp")
   foreach(src IN LISTS OOC_PREP_FUZZERS)
     get_filename_component(name "${src}" NAME_WE)

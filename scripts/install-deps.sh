@@ -8,7 +8,7 @@ packages=(
   libembree-dev libcgal-dev libgmp-dev libmpfr-dev libboost-dev
   libopenexr-dev libglm-dev
   libvulkan-dev mesa-vulkan-drivers vulkan-validationlayers glslang-tools glslang-dev
-  nlohmann-json3-dev libcli11-dev libtinygltf-dev libxxhash-dev liburing-dev libpng-dev
+  nlohmann-json3-dev libcli11-dev libtinygltf-dev libstb-dev libxxhash-dev liburing-dev libpng-dev
   libcpp-httplib-dev libgtest-dev ccache clang-format
 )
 

@@ -61,13 +61,17 @@ std::string ChunkKindName(ChunkKind kind) {
       return "mesh_block";
     case ChunkKind::kLightBlock:
       return "light_block";
+    case ChunkKind::kTexture:
+      return "texture";
+    case ChunkKind::kMaterialTextures:
+      return "material_textures";
   }
   return "kind_" + std::to_string(static_cast<std::uint32_t>(kind));
 }
 
 bool IsKnownChunkKind(ChunkKind kind) {
   const auto v = static_cast<std::uint32_t>(kind);
-  return v >= 1 && v <= 9;
+  return v >= 1 && v <= 11;
 }
 
 namespace {

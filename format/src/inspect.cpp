@@ -39,6 +39,8 @@ void AddSampleFields(const ArchiveReader& archive, const ManifestView& manifest_
     view["sample_fields"] = StoredSampleFields(h.omitted_fields);
     view["sample_bytes"] = StoredSampleBytes(h.omitted_fields);
     if (h.omitted_fields & kViewOmitsWo) view["eye"] = {h.eye[0], h.eye[1], h.eye[2]};
+    view["sample_arrays"] = nlohmann::json::array();
+    if (h.sample_arrays & kViewTextureColor) view["sample_arrays"].push_back("texture_color");
   } catch (const Error& err) {
     view["sample_fields_error"] = err.what();
   }
@@ -58,6 +60,7 @@ nlohmann::json InspectArchive(const std::filesystem::path& path) {
   info["chunks"] = archive.chunk_count();
 
   std::uint64_t triangles = 0, geometry_chunks = 0, vpls = 0, light_chunks = 0, materials = 0;
+  std::uint64_t textures = 0, texels = 0;
   Bounds3 bounds;
   std::map<std::string, nlohmann::json> by_kind;
   for (const ChunkEntry& e : archive.entries()) {
@@ -75,6 +78,9 @@ nlohmann::json InspectArchive(const std::filesystem::path& path) {
       ++light_chunks;
     } else if (e.kind == ChunkKind::kMaterials) {
       materials += e.item_count;
+    } else if (e.kind == ChunkKind::kTexture) {
+      ++textures;
+      texels += e.item_count;
     }
   }
   info["geometry"] = {{"triangles", triangles}, {"chunks", geometry_chunks}, {"bounds", nullptr}};
@@ -83,6 +89,7 @@ nlohmann::json InspectArchive(const std::filesystem::path& path) {
                                   {"hi", {bounds.hi[0], bounds.hi[1], bounds.hi[2]}}};
   info["lights"] = {{"vpls", vpls}, {"chunks", light_chunks}};
   info["materials"] = materials;
+  info["textures"] = {{"images", textures}, {"texels", texels}};
   info["chunks_by_kind"] = nlohmann::json::object();
   for (auto& [name, k] : by_kind) info["chunks_by_kind"][name] = k;
 
@@ -131,6 +138,9 @@ void PrintInspect(const nlohmann::json& info, std::ostream& out) {
   out << "lights     " << plural(info["lights"]["vpls"].get<std::uint64_t>(), "VPL", "VPLs") << " in "
       << plural(info["lights"]["chunks"].get<std::uint64_t>(), "chunk", "chunks") << "\n";
   out << "materials  " << u(info["materials"]) << "\n";
+  if (info["textures"]["images"].get<std::uint64_t>() > 0)
+    out << "textures   " << plural(info["textures"]["images"].get<std::uint64_t>(), "image", "images") << ", "
+        << u(info["textures"]["texels"]) << " texels\n";
   out << "views      " << info["views"].size() << "\n";
   for (const nlohmann::json& v : info["views"]) {
     out << "  " << v["name"].get<std::string>() << ": " << u(v["resolution"][0]) << "x"
@@ -144,6 +154,7 @@ void PrintInspect(const nlohmann::json& info, std::ostream& out) {
       for (const auto& f : v["sample_fields"]) fields += (fields.empty() ? "" : " ") + f.get<std::string>();
       out << "    samples store " << fields << " (" << u(v["sample_bytes"]) << " B each)";
       if (v.contains("eye")) out << "; wo rebuilt from the eye";
+      if (v.contains("sample_arrays") && !v["sample_arrays"].empty()) out << "; per-sample texture colours";
       out << "\n";
     } else if (v.contains("sample_fields_error")) {
       out << "    sample fields unknown: " << v["sample_fields_error"].get<std::string>() << "\n";

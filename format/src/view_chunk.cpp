@@ -22,10 +22,10 @@ struct ViewHeader {
   std::uint32_t max_cut_size;
   std::uint32_t omitted_fields;  // kViewOmits* (reserved, zero, in format 1.0)
   float eye[3];                  // with kViewOmitsWo; zero otherwise
-  std::uint32_t reserved;
+  std::uint32_t sample_arrays;   // kView* array bits (reserved, zero, before format 1.3)
 };
 static_assert(sizeof(ViewHeader) == kViewHeaderBytes && offsetof(ViewHeader, omitted_fields) == 28 &&
-              offsetof(ViewHeader, eye) == 32);
+              offsetof(ViewHeader, eye) == 32 && offsetof(ViewHeader, sample_arrays) == 44);
 constexpr std::uint32_t kViewMagic = 0x57454956u;       // "VIEW" little-endian
 constexpr std::uint32_t kMeshBlockMagic = 0x4B4C424Du;  // "MBLK"
 constexpr std::uint64_t kSamplesAt = layout::kArrayAlignment;
@@ -53,14 +53,18 @@ std::string Hex(std::uint32_t v) {
   return buf;
 }
 
-// Where the submatrix array starts and where the payload ends for these counts. Counts are
-// 32-bit and records at most 48 bytes, so no sum here can overflow 64 bits.
+// Where the submatrix array and the texture colours start and where the payload ends for these
+// counts. Counts are 32-bit and records at most 48 bytes, so no sum here can overflow 64 bits.
 struct ViewExtent {
-  std::uint64_t submatrices_at, end;
+  std::uint64_t submatrices_at, texture_color_at, end;
 };
-ViewExtent ExtentOf(std::uint64_t samples, std::uint64_t submatrices, std::size_t record) {
+ViewExtent ExtentOf(std::uint64_t samples, std::uint64_t submatrices, std::size_t record,
+                    std::uint32_t sample_arrays) {
   const std::uint64_t subs_at = AlignUp(kSamplesAt + record * samples);
-  return {subs_at, subs_at + sizeof(layout::SubmatrixRecord) * submatrices};
+  const std::uint64_t subs_end = subs_at + sizeof(layout::SubmatrixRecord) * submatrices;
+  if (!(sample_arrays & kViewTextureColor)) return {subs_at, 0, subs_end};
+  const std::uint64_t tex_at = AlignUp(subs_end);
+  return {subs_at, tex_at, tex_at + 4 * samples};
 }
 
 // The header checks DecodeViewChunk and DecodeViewChunkHeader share.
@@ -80,18 +84,31 @@ ViewHeader CheckedHeader(std::span<const std::byte> head, std::uint64_t payload_
     ThrowUnsupported(where + ": view: omitted_fields " + Hex(h.omitted_fields) +
                      " at payload byte offset 28 leaves out " + "sample fields " + Hex(unknown) +
                      " that this build cannot rebuild (written by a newer ooc-prep?)");
+  if (const std::uint32_t unknown = h.sample_arrays & ~kKnownViewSampleArrays)
+    ThrowUnsupported(where + ": view: sample_arrays " + Hex(h.sample_arrays) + " at payload byte offset 44 " +
+                     "names per-sample arrays " + Hex(unknown) +
+                     " that this build does not know (written by a newer ooc-prep?)");
   if ((h.omitted_fields & kViewOmitsWo) && !Finite3(h.eye))
     return fail("eye at payload byte offset 32 is not finite (needed to rebuild the samples' wo)");
   const std::size_t record = StoredSampleBytes(h.omitted_fields);
-  const ViewExtent x = ExtentOf(h.sample_count, h.submatrix_count, record);
-  if (x.end != payload_bytes)
+  const ViewExtent x = ExtentOf(h.sample_count, h.submatrix_count, record, h.sample_arrays);
+  if (x.end != payload_bytes) {
+    const bool textured = (h.sample_arrays & kViewTextureColor) != 0;
     return fail(std::to_string(h.sample_count) + " samples of " + std::to_string(record) +
                 " B at payload byte offset " + std::to_string(kSamplesAt) + " and " +
                 std::to_string(h.submatrix_count) + " submatrices of 16 B at payload byte offset " +
-                std::to_string(x.submatrices_at) + " end at byte offset " + std::to_string(x.end) +
-                ", but the payload is " + std::to_string(payload_bytes) + " bytes (" +
+                std::to_string(x.submatrices_at) +
+                (textured ? " and their texture colours of 4 B at payload byte offset " +
+                                std::to_string(x.texture_color_at)
+                          : std::string()) +
+                " end at byte offset " + std::to_string(x.end) + ", but the payload is " +
+                std::to_string(payload_bytes) + " bytes (" +
                 (payload_bytes < x.end ? "truncated, or " : "trailing bytes, or ") + "omitted_fields " +
-                Hex(h.omitted_fields) + " at payload byte offset 28 does not describe the arrays)");
+                Hex(h.omitted_fields) + " at payload byte offset 28" +
+                (textured ? " or sample_arrays " + Hex(h.sample_arrays) + " at payload byte offset 44"
+                          : std::string()) +
+                " does not describe the arrays)");
+  }
   return h;
 }
 
@@ -113,6 +130,8 @@ std::vector<std::string> StoredSampleFields(std::uint32_t omitted_fields) {
 std::vector<std::byte> EncodeViewChunk(const ViewChunk& view) {
   const bool omit_wo = (view.omitted_fields & kViewOmitsWo) != 0;
   OOC_CHECK(!omit_wo || Finite3(view.eye.data()));
+  OOC_CHECK(view.texture_color.empty() || view.texture_color.size() == view.samples.size());
+  const std::uint32_t sample_arrays = view.texture_color.empty() ? 0u : kViewTextureColor;
   ViewHeader h{kViewMagic,
                view.width,
                view.height,
@@ -122,10 +141,10 @@ std::vector<std::byte> EncodeViewChunk(const ViewChunk& view) {
                view.max_cut_size,
                view.omitted_fields,
                {0, 0, 0},
-               0};
+               sample_arrays};
   if (omit_wo) std::memcpy(h.eye, view.eye.data(), sizeof h.eye);
   const std::size_t record = StoredSampleBytes(view.omitted_fields);
-  const ViewExtent x = ExtentOf(view.samples.size(), view.submatrices.size(), record);
+  const ViewExtent x = ExtentOf(view.samples.size(), view.submatrices.size(), record, sample_arrays);
   std::vector<std::byte> out(x.end);
   std::memcpy(out.data(), &h, sizeof h);
   if (omit_wo) {
@@ -138,6 +157,7 @@ std::vector<std::byte> EncodeViewChunk(const ViewChunk& view) {
     Append(out, kSamplesAt, view.samples.data(), view.samples.size());
   }
   Append(out, x.submatrices_at, view.submatrices.data(), view.submatrices.size());
+  Append(out, x.texture_color_at, view.texture_color.data(), view.texture_color.size());
   return out;
 }
 
@@ -152,6 +172,7 @@ ViewChunkHeader DecodeViewChunkHeader(std::span<const std::byte> head, std::uint
   v.sample_count = h.sample_count;
   v.submatrix_count = h.submatrix_count;
   v.omitted_fields = h.omitted_fields;
+  v.sample_arrays = h.sample_arrays;
   if (h.omitted_fields & kViewOmitsWo) v.eye = {h.eye[0], h.eye[1], h.eye[2]};
   return v;
 }
@@ -161,7 +182,7 @@ ViewChunk DecodeViewChunk(std::span<const std::byte> p, const std::string& where
   const ViewHeader h = CheckedHeader(p, p.size(), where);
   const bool omit_wo = (h.omitted_fields & kViewOmitsWo) != 0;
   const std::size_t record = StoredSampleBytes(h.omitted_fields);
-  const ViewExtent x = ExtentOf(h.sample_count, h.submatrix_count, record);
+  const ViewExtent x = ExtentOf(h.sample_count, h.submatrix_count, record, h.sample_arrays);
   ViewChunk v;
   v.width = h.width;
   v.height = h.height;
@@ -184,6 +205,11 @@ ViewChunk DecodeViewChunk(std::span<const std::byte> p, const std::string& where
   if (h.submatrix_count)
     std::memcpy(v.submatrices.data(), p.data() + x.submatrices_at,
                 sizeof(layout::SubmatrixRecord) * h.submatrix_count);
+  // Every RGB9E5 word is a valid colour (non-negative, finite), so the array needs no check.
+  if (h.sample_arrays & kViewTextureColor) {
+    v.texture_color.resize(h.sample_count);
+    if (h.sample_count) std::memcpy(v.texture_color.data(), p.data() + x.texture_color_at, 4 * std::size_t(h.sample_count));
+  }
   const std::uint64_t pixels = std::uint64_t(h.width) * h.height;
   for (std::size_t i = 0; i < v.samples.size(); ++i) {
     auto& s = v.samples[i];

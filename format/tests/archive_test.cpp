@@ -217,14 +217,15 @@ TEST_F(ArchiveTest, NewerMinorVersionIsAccepted) {
 }
 
 TEST_F(ArchiveTest, UnknownRequiredFlagIsUnsupported) {
-  // Bit 0 is format 1.1's kFeatureViewOmittedFields: known, so accepted.
-  {
+  // Bit 0 is format 1.1's kFeatureViewOmittedFields, bit 1 format 1.3's kFeatureViewTextureColor:
+  // known, so accepted.
+  for (std::uint64_t known : {kFeatureViewOmittedFields, kFeatureViewTextureColor}) {
     std::vector<std::byte> b = bytes_;
-    StoreAt<std::uint64_t>(b, 16, kFeatureViewOmittedFields);
+    StoreAt<std::uint64_t>(b, 16, known);
     Reseal(b);
-    EXPECT_EQ(ArchiveReader::FromMemory(b).header().required_features, kFeatureViewOmittedFields);
+    EXPECT_EQ(ArchiveReader::FromMemory(b).header().required_features, known);
   }
-  for (int bit : {1, 5, 63}) {
+  for (int bit : {2, 5, 63}) {
     std::vector<std::byte> b = bytes_;
     StoreAt<std::uint64_t>(b, 16, std::uint64_t{1} << bit);
     Reseal(b);
@@ -437,8 +438,12 @@ TEST(ChunkKind, Names) {
   EXPECT_EQ(ChunkKindName(ChunkKind::kTopLevelLightTree), "top_level_light_tree");
   EXPECT_EQ(ChunkKindName(ChunkKind::kLightBlock), "light_block");
   EXPECT_EQ(ChunkKindName(ChunkKind(0)), "kind_0");
+  EXPECT_EQ(ChunkKindName(ChunkKind::kTexture), "texture");
+  EXPECT_EQ(ChunkKindName(ChunkKind::kMaterialTextures), "material_textures");
+  EXPECT_EQ(ChunkKindName(ChunkKind(12)), "kind_12");
   EXPECT_TRUE(IsKnownChunkKind(ChunkKind::kMeshBlock));
-  EXPECT_FALSE(IsKnownChunkKind(ChunkKind(10)));
+  EXPECT_TRUE(IsKnownChunkKind(ChunkKind::kMaterialTextures));
+  EXPECT_FALSE(IsKnownChunkKind(ChunkKind(12)));
 }
 
 }  // namespace

@@ -23,10 +23,12 @@ const std::filesystem::path kDataDir = std::filesystem::path(OOC_SOURCE_DIR) / "
 const std::filesystem::path kGoldenArchive = kDataDir / "golden.ooc";
 const std::filesystem::path kGoldenGraph = kDataDir / "golden.oocg";
 // The same archive as format 1.0 wrote it (kept when 1.1 added the view's omitted_fields and
-// required feature bit 0) and as 1.1 wrote it (kept when 1.2 added the light trees' optional
-// leaf_bounce array): this reader still reads both.
+// required feature bit 0), as 1.1 wrote it (kept when 1.2 added the light trees' optional
+// leaf_bounce array) and as 1.2 wrote it (kept when 1.3 added the texture chunks and the view's
+// texture colours): this reader still reads all three.
 const std::filesystem::path kGoldenArchive10 = kDataDir / "golden-1.0.ooc";
 const std::filesystem::path kGoldenArchive11 = kDataDir / "golden-1.1.ooc";
+const std::filesystem::path kGoldenArchive12 = kDataDir / "golden-1.2.ooc";
 
 TEST(Golden, DISABLED_Regenerate) {
   std::filesystem::create_directories(kDataDir);
@@ -39,7 +41,7 @@ TEST(Golden, ArchiveHeaderBytes) {
   ASSERT_TRUE(std::filesystem::exists(kGoldenArchive)) << kGoldenArchive;
   const std::vector<std::byte> b = test::ReadBytes(kGoldenArchive);
   ASSERT_EQ(b.size(), 24936u);  // 5 chunks: index at 24576, 5 x 72 bytes
-  EXPECT_EQ(std::memcmp(b.data(), "OOCARCH\0\x01\x00\x02\x00\x05\x00\x00\x00", 16), 0);  // version 1.2
+  EXPECT_EQ(std::memcmp(b.data(), "OOCARCH\0\x01\x00\x03\x00\x05\x00\x00\x00", 16), 0);  // version 1.3
   // Offsets 32 and 40: file size 24936 = 0x6168, index offset 24576 = 0x6000.
   EXPECT_EQ(
       std::memcmp(b.data() + 32, "\x68\x61\x00\x00\x00\x00\x00\x00\x00\x60\x00\x00\x00\x00\x00\x00", 16), 0);
@@ -119,7 +121,7 @@ void ExpectGoldenContents(const std::filesystem::path& path, std::uint16_t minor
   EXPECT_FALSE(views[0].camera);
 }
 
-TEST(Golden, ArchiveReadsWithExpectedContents) { ExpectGoldenContents(kGoldenArchive, 2); }
+TEST(Golden, ArchiveReadsWithExpectedContents) { ExpectGoldenContents(kGoldenArchive, 3); }
 
 // An older file differs from the current one only in the version and the header checksum.
 void ExpectOnlyVersionDiffers(const std::filesystem::path& older) {
@@ -139,6 +141,11 @@ TEST(Golden, FormatOnePointZeroArchiveStillReads) {
 TEST(Golden, FormatOnePointOneArchiveStillReads) {
   ExpectGoldenContents(kGoldenArchive11, 1);
   ExpectOnlyVersionDiffers(kGoldenArchive11);
+}
+
+TEST(Golden, FormatOnePointTwoArchiveStillReads) {
+  ExpectGoldenContents(kGoldenArchive12, 2);
+  ExpectOnlyVersionDiffers(kGoldenArchive12);
 }
 
 TEST(Golden, WriterStillProducesTheSameBytes) {
@@ -172,7 +179,7 @@ TEST(Golden, EveryTruncatedPrefixOfTheGoldenFilesIsRejected) {
 TEST(Inspect, GoldenArchive) {
   const nlohmann::json info = InspectArchive(kGoldenArchive);
   EXPECT_EQ(info["archive_bytes"], 24936);
-  EXPECT_EQ(info["format_version"], "1.2");
+  EXPECT_EQ(info["format_version"], "1.3");
   EXPECT_EQ(info["chunks"], 5);
   EXPECT_EQ(info["geometry"]["triangles"], 2);
   EXPECT_EQ(info["geometry"]["chunks"], 1);
@@ -201,7 +208,7 @@ TEST(Inspect, GoldenArchive) {
   PrintInspect(info, text);
   const std::string s = text.str();
   for (const char* part :
-       {"2 triangles in 1 chunk", "3 VPLs in 1 chunk", "main: 4x4, 16 samples, 2 submatrices", "format 1.2",
+       {"2 triangles in 1 chunk", "3 VPLs in 1 chunk", "main: 4x4, 16 samples, 2 submatrices", "format 1.3",
         "geometry", "manifest", "sample fields unknown"})
     EXPECT_NE(s.find(part), std::string::npos) << part << "\n" << s;
 }

@@ -276,7 +276,7 @@ TEST_F(ImportTest, ObjMaterials) {
   EXPECT_FLOAT_EQ(fallback.diffuse[0], 0.8f);
   EXPECT_NE(warnings.find("materials.obj:13: material 'nowhere' is not defined"), std::string::npos)
       << warnings;
-  EXPECT_NE(warnings.find("textures are not supported"), std::string::npos) << warnings;
+  EXPECT_NE(warnings.find("only map_Kd textures are supported; map_Ks"), std::string::npos) << warnings;
 }
 
 TEST_F(ImportTest, ObjMissingMtlWarnsAndUsesDefault) {
@@ -771,19 +771,21 @@ TEST_F(ImportTest, GltfHostileStructure) {
               "deep.gltf: JSON: nested deeper than");
 }
 
-TEST_F(ImportTest, GltfTexturesWarnOnce) {
+// Textures other than the base colour are not read: one warning for all, the factors are used.
+TEST_F(ImportTest, GltfOtherTexturesWarnOnce) {
   std::string g = QuadGltf(DataUriBuffer());
-  const std::string tex = R"("baseColorTexture": {"index": 0}, "baseColorFactor")";
-  for (std::size_t at = g.find("\"baseColorFactor\""); at != std::string::npos;
-       at = g.find("\"baseColorFactor\"", at + tex.size()))
-    g.replace(at, 17, tex);
+  const std::string tex = R"("normalTexture": {"index": 0}, "pbrMetallicRoughness": {"baseColorFactor")";
+  for (std::size_t at = g.find("\"pbrMetallicRoughness\": {\"baseColorFactor\""); at != std::string::npos;
+       at = g.find("\"pbrMetallicRoughness\": {\"baseColorFactor\"", at + tex.size()))
+    g.replace(at, 42, tex);
   g.insert(g.rfind('}'),
            R"(, "textures": [{"source": 0}], "images": [{"uri": "data:image/png;base64,AAAA"}])");
   Scene s;
   const std::string warnings = CaptureWarnings([&] { s = ImportScene(Write("tex.gltf", g)); });
-  EXPECT_EQ(CountOccurrences(warnings, "textures are not supported"), 1) << warnings;
-  EXPECT_NE(warnings.find("3 material(s) reference textures"), std::string::npos) << warnings;
+  EXPECT_EQ(CountOccurrences(warnings, "only base colour textures are supported"), 1) << warnings;
+  EXPECT_NE(warnings.find("3 material(s) reference other textures"), std::string::npos) << warnings;
   EXPECT_FLOAT_EQ(s.materials.at(s.triangles[0].material).diffuse[1], 0.25f);  // factors still used
+  EXPECT_TRUE(s.textures.empty());  // the normal map's image is never decoded
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -956,7 +958,7 @@ TEST_F(ImportTest, SceneTriangleFileRoundTripsAcrossItsBuffer) {
     // A file cut under the reader is bad input naming the file and the offset, not garbage.
     fs::resize_file(path, 100 * sizeof(SceneTriangle) + 10);
     ExpectError([&] { file.Read(100); }, ExitCode::kBadInput,
-                "tri.bin: cannot read triangle 100 back at byte offset 7600");
+                "tri.bin: cannot read triangle 100 back at byte offset 10000");
     ExpectError([&] { file.Scan([](std::uint64_t, const SceneTriangle&) {}); }, ExitCode::kBadInput,
                 "tri.bin: cannot read triangles 0..");
   }

@@ -96,6 +96,29 @@ void CheckDiskSpace(const BuildOptions& o, std::uint64_t triangles) {
                        " has " + FormatBytes(space.available) + " free");
 }
 
+// The options the stages after the import run under: the decoded textures stay in memory for the
+// whole build (the view's samples and the light paths' bounces read them), so the sorts, the
+// light chunk cache and the path wavefront share what they leave of --host-budget, down to a
+// quarter of it. Textures larger than the rest are held all the same, and a warning says that
+// the build's memory then exceeds the budget, and by how much.
+BuildOptions BudgetAfterTextures(const BuildOptions& o, const TextureStore& textures) {
+  BuildOptions out = o;
+  const std::uint64_t bytes = textures.bytes();
+  if (bytes == 0) return out;
+  const std::uint64_t floor = o.host_budget / 4;
+  out.host_budget = o.host_budget - std::min(bytes, o.host_budget - floor);
+  const std::string what = std::to_string(textures.image_count()) + " texture image(s) decode to " +
+                           FormatBytes(bytes) + " (" + std::to_string(bytes) + " B)";
+  if (bytes > o.host_budget - floor)
+    LogWarn(what + ", more than 3/4 of --host-budget " + FormatBytes(o.host_budget) +
+            ": they stay in memory beside the sorts' " + FormatBytes(out.host_budget) + ", so the build needs about " +
+            FormatBytes(bytes + out.host_budget) + "; raise --host-budget or use smaller textures");
+  else
+    LogInfo(what + "; the sorts and caches work in the remaining " + FormatBytes(out.host_budget) +
+            " of --host-budget");
+  return out;
+}
+
 std::uint64_t LightCacheBytes(const BuildOptions& o) {
   if (o.light_cache_bytes) return o.light_cache_bytes;
   return std::uint64_t(double(o.host_budget) * kLightCacheBudgetFraction);
@@ -109,6 +132,7 @@ nlohmann::json AnalyzeEffects(const BuildOptions& o, const Scene& scene, const V
   for (std::size_t b = 0; b < vpls.vpls_per_bounce.size(); ++b)
     (b == 0 ? analysis.direct_vpls : analysis.bounce_vpls) += vpls.vpls_per_bounce[b];
   analysis.emitter_samples = view.primary.emitter_hits;
+  analysis.textured_samples = view.primary.textured_samples;
   analysis.submatrices = view.partition.submatrices.size();
   for (const Submatrix& m : view.partition.submatrices)
     for (std::uint64_t w : m.potential_mesh_chunks)
@@ -175,6 +199,12 @@ void AddSummary(const BuildOptions& o, const ImportStageResult& input, const Geo
   summary["blocks"] = {{"light_block_bytes", view.light_block_bytes},
                        {"mesh_block_bytes", view.mesh_block_bytes}};
   summary["time_s"]["primary_rays"] = geometry.trace_s;
+  const TextureStore& textures = input.scene.textures;
+  summary["textures"] = {{"images", textures.image_count()},
+                         {"bindings", textures.bindings().size()},
+                         {"decoded_bytes", textures.bytes()},
+                         {"textured_samples", view.primary.textured_samples},
+                         {"sort_budget_bytes", o.host_budget}};
 }
 
 }  // namespace
@@ -188,20 +218,23 @@ std::vector<fs::path> BuildTemporaries(const BuildOptions& o) {
   return {archive, graph, TempDir::PathFor(o.output)};
 }
 
-nlohmann::json Build(const BuildOptions& o) {
-  CheckOptions(o);
+nlohmann::json Build(const BuildOptions& options) {
+  CheckOptions(options);
   const auto t0 = std::chrono::steady_clock::now();
   nlohmann::json summary;
   StepTimer timer(summary["time_s"]);
-  TempDir temp(o.output);
+  TempDir temp(options.output);
 
   // The scene, then the archive, which starts with the materials.
   timer.Step("import");
-  const ImportStageResult input = ImportStage(o, temp.path());
+  const ImportStageResult input = ImportStage(options, temp.path());
+  const BuildOptions o = BudgetAfterTextures(options, input.scene.textures);
   CheckDiskSpace(o, input.scene.triangle_count());
   ArchiveWriter writer = ArchiveWriter::Create(o.output);
   const std::vector<layout::Material>& materials = input.scene.materials;
   writer.AddChunk(ChunkKind::kMaterials, 0, EncodeMaterials(materials), materials.size());
+  // The textures beside the materials: the archive alone gives the albedo of a new view's samples.
+  WriteTextureChunks(input.scene.textures, writer);
   // The view's primary rays are traced during the geometry stage, chunk by chunk.
   PrimaryVisibility primary_visibility(input.camera, o.width, o.height, {o.spp, o.adaptive_spp, o.seed});
 

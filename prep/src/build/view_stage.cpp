@@ -125,9 +125,12 @@ ViewStageResult ViewStage(const BuildOptions& o, const ImportStageResult& input,
   view.height = o.height;
   view.spp = o.spp;
   view.max_cut_size = o.max_cut_size;
-  view.samples = primary_visibility.Samples(input.scene, &out.primary);
+  // With textures, each sample's texture colour too (empty when no sample is on a textured
+  // material); it follows its sample into sample-tree order.
+  view.samples = primary_visibility.Samples(input.scene, &out.primary, &view.texture_color);
   timer.Step("cluster_samples");
-  const SampleTree sample_tree = ClusterSurfaceSamples(view.samples);
+  const SampleTree sample_tree = ClusterSurfaceSamples(view.samples, kDefaultMaxLeafSamples,
+                                                       view.texture_color.empty() ? nullptr : &view.texture_color);
 
   timer.Step("partition");
   out.partition = Partition(o, sample_tree, top_level, light_chunks, geometry.built);
@@ -147,6 +150,7 @@ ViewStageResult ViewStage(const BuildOptions& o, const ImportStageResult& input,
     view.eye = {camera.eye.x, camera.eye.y, camera.eye.z};
     writer.RequireFeatures(kFeatureViewOmittedFields);
   }
+  if (!view.texture_color.empty()) writer.RequireFeatures(kFeatureViewTextureColor);
   writer.AddChunk(ChunkKind::kView, 0, EncodeViewChunk(view), view.samples.size());
   out.graph_path = GraphPathFor(o.output, o.view);
   WriteGraphFile(graph, out.graph_path);

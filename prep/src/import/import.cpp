@@ -223,7 +223,8 @@ std::uint32_t SceneBuilder::AddMaterial(std::string name, const layout::Material
   return std::uint32_t(scene_.materials.size() - 1);
 }
 
-void SceneBuilder::AddTriangle(const glm::vec3 (&p)[3], const glm::vec3* n, std::uint32_t material) {
+void SceneBuilder::AddTriangle(const glm::vec3 (&p)[3], const glm::vec3* n, std::uint32_t material,
+                               const glm::vec2* uv) {
   for (const glm::vec3& v : p) {
     if (!(std::isfinite(v.x) && std::isfinite(v.y) && std::isfinite(v.z))) {
       ++scene_.stats.dropped_nonfinite;
@@ -253,6 +254,11 @@ void SceneBuilder::AddTriangle(const glm::vec3 (&p)[3], const glm::vec3* n, std:
     }
     if (!usable) t.n[0] = t.n[1] = t.n[2] = glm::vec3(0);
   }
+  if (uv) {
+    bool usable = true;
+    for (int k = 0; k < 3; ++k) usable = usable && std::isfinite(uv[k].x) && std::isfinite(uv[k].y);
+    if (usable) t.uv[0] = uv[0], t.uv[1] = uv[1], t.uv[2] = uv[2];
+  }
   if (file_) {
     OOC_CHECK(material < scene_.materials.size());
     file_->Append(t, (scene_.materials[material].flags & layout::kMaterialEmissive) != 0);
@@ -264,18 +270,21 @@ void SceneBuilder::AddTriangle(const glm::vec3 (&p)[3], const glm::vec3* n, std:
 void SceneBuilder::AddPolygon(std::span<const std::int64_t> position_index,
                               std::span<const std::int64_t> normal_index,
                               std::span<const glm::vec3> positions, std::span<const glm::vec3> normals,
-                              std::uint32_t material) {
+                              std::uint32_t material, std::span<const std::int64_t> uv_index,
+                              std::span<const glm::vec2> uvs) {
   const std::size_t corners = position_index.size();
   if (corners < 3) {
     DropDegenerate();
     return;
   }
-  const bool has_normals = !normal_index.empty();
+  const bool has_normals = !normal_index.empty(), has_uvs = !uv_index.empty();
   OOC_CHECK(!has_normals || normal_index.size() == corners);
+  OOC_CHECK(!has_uvs || uv_index.size() == corners);
   const auto in_range = [](std::int64_t i, std::size_t size) { return i >= 0 && std::uint64_t(i) < size; };
   for (std::size_t i = 1; i + 1 < corners; ++i) {
     const std::size_t corner[3] = {0, i, i + 1};
     glm::vec3 p[3], n[3];
+    glm::vec2 uv[3];
     bool ok = true;
     for (int k = 0; k < 3 && ok; ++k) {
       const std::int64_t pi = position_index[corner[k]];
@@ -290,12 +299,20 @@ void SceneBuilder::AddPolygon(std::span<const std::int64_t> position_index,
           if (ok) n[k] = normals[std::size_t(ni)];
         }
       }
+      uv[k] = glm::vec2(0);
+      if (has_uvs && ok) {
+        const std::int64_t ti = uv_index[corner[k]];
+        if (ti >= 0) {
+          ok = in_range(ti, uvs.size());
+          if (ok) uv[k] = uvs[std::size_t(ti)];
+        }
+      }
     }
     if (!ok) {
       DropOutOfRange();
       continue;
     }
-    AddTriangle(p, has_normals ? n : nullptr, material);
+    AddTriangle(p, has_normals ? n : nullptr, material, has_uvs ? uv : nullptr);
   }
 }
 

@@ -7,6 +7,7 @@
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
+#include <glm/vec2.hpp>
 #include <glm/vec3.hpp>
 #include <memory>
 #include <span>
@@ -127,15 +128,20 @@ class SceneBuilder {
 
   // Appends one triangle after the finiteness and area checks. `n` is null or three corner
   // normals (any length; normalised here, all three zeroed when one is zero or not finite).
-  void AddTriangle(const glm::vec3 (&p)[3], const glm::vec3* n, std::uint32_t material);
+  // `uv` is null or three corner texture coordinates (all three zeroed when one is not finite).
+  void AddTriangle(const glm::vec3 (&p)[3], const glm::vec3* n, std::uint32_t material,
+                   const glm::vec2* uv = nullptr);
 
   // Fan-triangulates one polygon (v0, vi, vi+1) over indexed arrays. Indices are absolute;
   // negative or >= size means out of range (that triangle is dropped and counted). An empty
-  // normal_index means no normals; an entry < 0 there means that corner has none. Polygons of
-  // fewer than 3 corners count as one degenerate drop. Does not count the face (CountFaces).
+  // normal_index means no normals; an entry < 0 there means that corner has none. Texture
+  // coordinates likewise through uv_index (empty: none; an entry < 0: that corner has none, read
+  // as (0, 0)). Polygons of fewer than 3 corners count as one degenerate drop. Does not count
+  // the face (CountFaces).
   void AddPolygon(std::span<const std::int64_t> position_index, std::span<const std::int64_t> normal_index,
                   std::span<const glm::vec3> positions, std::span<const glm::vec3> normals,
-                  std::uint32_t material);
+                  std::uint32_t material, std::span<const std::int64_t> uv_index = {},
+                  std::span<const glm::vec2> uvs = {});
 
   // Triangles kept so far.
   std::uint64_t triangle_count() const { return file_ ? file_->size() : scene_.triangles.size(); }

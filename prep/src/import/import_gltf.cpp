@@ -1,13 +1,15 @@
 // glTF 2.0 import (.gltf with external or data-URI buffers, .glb) through tinygltf. Debian's
 // libtinygltf is a shared library that already holds the implementation (README.Debian), so
-// this file only includes the header; images are never decoded (textures are not supported).
+// this file only includes the header. Images are decoded here, not by tinygltf, and only those
+// a material's baseColorTexture uses (texture_store.h: PNG and JPEG, sRGB).
 //
 // What is read: the default scene's node hierarchy (matrix or TRS; positions by the world
 // matrix, normals by its inverse transpose, winding flipped under a mirroring transform as the
 // spec says), TRIANGLES / TRIANGLE_STRIP / TRIANGLE_FAN primitives (indexed or not; other
 // modes are skipped and counted in a warning), the first perspective camera in traversal order,
-// pbrMetallicRoughness factors with KHR_materials_specular / _ior / _emissive_strength, and
-// KHR_lights_punctual. Everything this file reads from the buffers is bounds-checked here;
+// pbrMetallicRoughness factors with KHR_materials_specular / _ior / _emissive_strength, the
+// baseColorTexture (its TEXCOORD_n, sampler wrap modes and magFilter, KHR_texture_transform),
+// and KHR_lights_punctual. Everything this file reads from the buffers is bounds-checked here;
 // tinygltf's own errors are passed on as kBadInput.
 #include <sys/stat.h>
 #include <tiny_gltf.h>
@@ -23,12 +25,14 @@
 #include <glm/mat3x3.hpp>
 #include <glm/mat4x4.hpp>
 #include <limits>
+#include <map>
 #include <string>
 #include <vector>
 
 #include "import_common.h"
 #include "ooc/format/error.h"
 #include "ooc/format/log.h"
+#include "ooc/prep/import/texture_store.h"
 
 namespace ooc::prep::detail {
 namespace {
@@ -39,12 +43,46 @@ constexpr double kPi = 3.14159265358979323846;
 
 // Required extensions this importer implements (others in extensionsRequired → kUnsupported).
 constexpr const char* kSupportedRequired[] = {"KHR_lights_punctual", "KHR_materials_emissive_strength",
-                                              "KHR_materials_specular", "KHR_materials_ior"};
+                                              "KHR_materials_specular", "KHR_materials_ior",
+                                              "KHR_texture_transform"};
 
-// Textures are not supported: keep tinygltf from decoding images at all.
-bool IgnoreImage(tinygltf::Image*, const int, std::string*, std::string*, int, int, const unsigned char*, int,
-                 void*) {
+// The encoded bytes of the images that have a uri (a data URI tinygltf decoded, or an external
+// file it read through GltfReadWholeFile), by image index; tinygltf itself decodes nothing.
+// Images in a bufferView are read from the buffer after loading, bounds-checked by the
+// importer: tinygltf hands the callback a pointer into the buffer without checking the view's
+// length against the buffer, so those bytes are never touched here.
+struct CapturedImages {
+  std::vector<std::vector<unsigned char>> bytes;
+  std::vector<char> present;
+};
+
+bool CaptureImage(tinygltf::Image* image, const int index, std::string*, std::string*, int, int,
+                  const unsigned char* bytes, int size, void* user) {
+  if (image->bufferView != -1 || index < 0 || !bytes || size <= 0) return true;
+  auto& captured = *static_cast<CapturedImages*>(user);
+  if (captured.bytes.size() <= std::size_t(index)) {
+    captured.bytes.resize(std::size_t(index) + 1);
+    captured.present.resize(std::size_t(index) + 1, 0);
+  }
+  captured.bytes[std::size_t(index)].assign(bytes, bytes + size);
+  captured.present[std::size_t(index)] = 1;
   return true;
+}
+
+// A uri's percent-escapes decoded (glTF uris are URI references), for the path of an external
+// image that tinygltf could not read.
+std::string PercentDecode(const std::string& uri) {
+  std::string out;
+  for (std::size_t i = 0; i < uri.size(); ++i) {
+    if (uri[i] == '%' && i + 2 < uri.size() && std::isxdigit(static_cast<unsigned char>(uri[i + 1])) &&
+        std::isxdigit(static_cast<unsigned char>(uri[i + 2]))) {
+      out += char(std::stoi(uri.substr(i + 1, 2), nullptr, 16));
+      i += 2;
+    } else {
+      out += uri[i];
+    }
+  }
+  return out;
 }
 
 // External buffers (and images) through ReadWholeFile: tinygltf's own callbacks fopen() the file,
@@ -142,11 +180,14 @@ struct AccessorView {
 
 class GltfImporter {
  public:
-  GltfImporter(const tinygltf::Model& model, SceneBuilder& builder)
+  GltfImporter(const tinygltf::Model& model, SceneBuilder& builder, CapturedImages& images, fs::path base_dir)
       : model_(model),
         builder_(builder),
         file_(builder.file_name()),
-        materials_(model.materials.size(), kNone) {}
+        captured_(images),
+        base_dir_(std::move(base_dir)),
+        materials_(model.materials.size(), kNone),
+        image_ids_(model.images.size(), kNone) {}
 
   void Run() {
     const auto& scenes = model_.scenes;
@@ -182,8 +223,17 @@ class GltfImporter {
     if (skipped_no_position_ > 0)
       LogWarn(file_ + ": skipped " + std::to_string(skipped_no_position_) + " primitive(s) without POSITION");
     if (textured_materials_ > 0)
-      LogWarn(file_ + ": textures are not supported; " + std::to_string(textured_materials_) +
-              " material(s) reference textures, their factors are used");
+      LogWarn(file_ + ": only base colour textures are supported; " + std::to_string(textured_materials_) +
+              " material(s) reference other textures (metallic-roughness, normal, occlusion, emissive or "
+              "specular), their factors are used");
+    if (sourceless_textures_ > 0)
+      LogWarn(file_ + ": " + std::to_string(sourceless_textures_) +
+              " base colour texture(s) have no PNG or JPEG source (an extension's image format?); their "
+              "materials use the baseColorFactor alone");
+    if (primitives_without_uv_ > 0)
+      LogWarn(file_ + ": " + std::to_string(primitives_without_uv_) +
+              " primitive(s) with a base colour texture have no TEXCOORD for it; they read the texel at "
+              "texture coordinates (0, 0)");
     if (skinned_ > 0)
       LogWarn(file_ + ": skins and morph targets are ignored; " + std::to_string(skinned_) +
               " mesh instance(s) use the bind pose");
@@ -322,6 +372,43 @@ class GltfImporter {
     return v;
   }
 
+  // A TEXCOORD_n value: VEC2 of FLOAT, or of normalized UNSIGNED_BYTE / UNSIGNED_SHORT (spec 3.7.2.1).
+  static glm::vec2 TexCoord(const AccessorView& v, std::size_t i) {
+    const unsigned char* p = v.data + i * v.stride;
+    if (v.component_type == TINYGLTF_COMPONENT_TYPE_FLOAT) {
+      glm::vec2 uv;
+      std::memcpy(&uv, p, sizeof uv);
+      return uv;
+    }
+    if (v.component_type == TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE) return glm::vec2(p[0], p[1]) / 255.0f;
+    std::uint16_t c[2];
+    std::memcpy(c, p, sizeof c);
+    return glm::vec2(c[0], c[1]) / 65535.0f;
+  }
+
+  // The texture coordinates of a primitive's textured material, one per vertex (`count` of
+  // them), or none when the primitive lacks the TEXCOORD set (counted for a warning).
+  void ReadTexCoords(const tinygltf::Primitive& prim, std::uint32_t material, std::size_t count,
+                     const std::string& user, std::vector<glm::vec2>& uvs) {
+    uvs.clear();
+    const auto set = texcoord_of_.find(material);
+    if (set == texcoord_of_.end()) return;
+    const auto it = prim.attributes.find("TEXCOORD_" + std::to_string(set->second));
+    if (it == prim.attributes.end()) {
+      ++primitives_without_uv_;
+      return;
+    }
+    const AccessorView tv = View(it->second, user + " " + it->first);
+    const tinygltf::Accessor& a = model_.accessors[std::size_t(it->second)];
+    if (a.type != TINYGLTF_TYPE_VEC2 || (a.componentType != TINYGLTF_COMPONENT_TYPE_FLOAT &&
+                                         a.componentType != TINYGLTF_COMPONENT_TYPE_UNSIGNED_BYTE &&
+                                         a.componentType != TINYGLTF_COMPONENT_TYPE_UNSIGNED_SHORT))
+      Bad("accessor", it->second, it->first + " must be VEC2 of FLOAT, UNSIGNED_BYTE or UNSIGNED_SHORT");
+    if (tv.count != count) Bad("accessor", it->second, it->first + " has a different count than POSITION");
+    uvs.resize(count);
+    for (std::size_t i = 0; i < count; ++i) uvs[i] = TexCoord(tv, i);
+  }
+
   static glm::vec3 Vec3(const AccessorView& v, std::size_t i) {
     glm::vec3 p(0);
     if (v.data) std::memcpy(&p, v.data + i * v.stride, sizeof p);
@@ -359,6 +446,7 @@ class GltfImporter {
     const glm::dmat3 normal_matrix = glm::inverseTranspose(linear);
     const bool mirrored = glm::determinant(linear) < 0;  // CCW stays the front (spec 3.7.4)
     std::vector<glm::vec3> positions, normals;
+    std::vector<glm::vec2> uvs;
     std::vector<std::int64_t> indices;
     for (std::size_t pi = 0; pi < mesh.primitives.size(); ++pi) {
       const tinygltf::Primitive& prim = mesh.primitives[pi];
@@ -411,13 +499,14 @@ class GltfImporter {
         for (std::size_t i = 0; i < pv.count; ++i) indices[i] = std::int64_t(i);
       }
       const std::uint32_t material = Material(prim.material, user);
-      const std::span<const std::int64_t> no_normals;
+      ReadTexCoords(prim, material, pv.count, user, uvs);
+      const std::span<const std::int64_t> none;
       const auto emit = [&](std::int64_t a, std::int64_t b, std::int64_t c) {
         if (mirrored) std::swap(b, c);
         const std::int64_t tri[3] = {a, b, c};
         builder_.CountFaces(1);
-        builder_.AddPolygon(tri, normals.empty() ? no_normals : std::span<const std::int64_t>(tri), positions,
-                            normals, material);
+        builder_.AddPolygon(tri, normals.empty() ? none : std::span<const std::int64_t>(tri), positions, normals,
+                            material, uvs.empty() ? none : std::span<const std::int64_t>(tri), uvs);
       };
       const std::size_t n = indices.size();
       if (mode == TINYGLTF_MODE_TRIANGLES) {
@@ -470,9 +559,8 @@ class GltfImporter {
     double f0 = 0.04;  // dielectric reflectance at normal incidence for ior 1.5
     glm::dvec3 specular_color(1.0);
     double specular_weight = 1.0, strength = 1.0;
-    bool textured = pbr.baseColorTexture.index >= 0 || pbr.metallicRoughnessTexture.index >= 0 ||
-                    gm.normalTexture.index >= 0 || gm.occlusionTexture.index >= 0 ||
-                    gm.emissiveTexture.index >= 0;
+    bool textured = pbr.metallicRoughnessTexture.index >= 0 || gm.normalTexture.index >= 0 ||
+                    gm.occlusionTexture.index >= 0 || gm.emissiveTexture.index >= 0;
     if (const auto it = gm.extensions.find("KHR_materials_emissive_strength"); it != gm.extensions.end())
       strength = Number(it->second, "emissiveStrength", 1.0);
     if (const auto it = gm.extensions.find("KHR_materials_ior"); it != gm.extensions.end()) {
@@ -516,7 +604,130 @@ class GltfImporter {
     if (std::max({emission.x, emission.y, emission.z}) > 0) m.flags |= layout::kMaterialEmissive;
     if (gm.doubleSided) m.flags |= layout::kMaterialDoubleSided;
     slot = builder_.AddMaterial(gm.name.empty() ? "material " + std::to_string(index) : gm.name, m);
+    if (pbr.baseColorTexture.index >= 0) BindBaseColor(pbr.baseColorTexture, index, slot);
     return slot;
+  }
+
+  // baseColorTexture → the scene's texture store: the image (decoded once however many
+  // materials use it), the sampler's wrap modes and magFilter, KHR_texture_transform, and the
+  // TEXCOORD set the material's primitives must provide.
+  void BindBaseColor(const tinygltf::TextureInfo& info, int material, std::uint32_t scene_material) {
+    const auto fail = [&](const std::string& what) { Bad("material", material, "baseColorTexture: " + what); };
+    if (std::size_t(info.index) >= model_.textures.size())
+      fail("texture " + std::to_string(info.index) + " does not exist");
+    const tinygltf::Texture& tex = model_.textures[std::size_t(info.index)];
+    if (tex.source < 0) {
+      ++sourceless_textures_;
+      return;
+    }
+    if (std::size_t(tex.source) >= model_.images.size())
+      Bad("texture", info.index, "source image " + std::to_string(tex.source) + " does not exist");
+    TextureBinding b;
+    b.material = scene_material;
+    b.slot = TextureSlot::kBaseColor;
+    b.sampler = Sampler(tex.sampler, info.index);
+    int texcoord = info.texCoord;
+    if (const auto it = info.extensions.find("KHR_texture_transform"); it != info.extensions.end()) {
+      const tinygltf::Value& ext = it->second;
+      auto pair = [&](const char* key, double fallback, double out[2]) {
+        out[0] = out[1] = fallback;
+        if (!ext.IsObject() || !ext.Has(key)) return;
+        const tinygltf::Value& v = ext.Get(key);
+        if (!v.IsArray() || v.ArrayLen() != 2 || !v.Get(0).IsNumber() || !v.Get(1).IsNumber())
+          fail(std::string("KHR_texture_transform ") + key + " needs 2 numbers");
+        out[0] = v.Get(0).GetNumberAsDouble();
+        out[1] = v.Get(1).GetNumberAsDouble();
+      };
+      double offset[2], scale[2];
+      pair("offset", 0.0, offset);
+      pair("scale", 1.0, scale);
+      const double rotation = Number(ext, "rotation", 0.0);
+      if (ext.IsObject() && ext.Has("texCoord")) {
+        if (!ext.Get("texCoord").IsInt()) fail("KHR_texture_transform texCoord must be an integer");
+        texcoord = ext.Get("texCoord").GetNumberAsInt();
+      }
+      for (double v : {offset[0], offset[1], scale[0], scale[1], rotation})
+        if (!Finite(v)) fail("KHR_texture_transform values must be finite");
+      // T · R · S of the extension, with R rotating in glTF's uv space (v down): the matrix the
+      // extension's own example (the lower-left quadrant, rotated) needs (KhronosGroup/glTF#1563).
+      const double c = std::cos(rotation), s = std::sin(rotation);
+      b.transform = {ToFloat(c * scale[0]), ToFloat(s * scale[1]),  ToFloat(offset[0]),
+                     ToFloat(-s * scale[0]), ToFloat(c * scale[1]), ToFloat(offset[1])};
+      for (float v : b.transform)
+        if (!std::isfinite(v)) fail("KHR_texture_transform values overflow a float");
+    }
+    if (texcoord < 0) fail("texCoord " + std::to_string(texcoord) + " is negative");
+    b.texture = ImageId(tex.source);
+    builder_.scene().textures.Bind(b);
+    texcoord_of_[scene_material] = texcoord;
+  }
+
+  TextureSampler Sampler(int index, int texture) const {
+    TextureSampler out;  // no sampler: repeat, and the filter is the implementation's (bilinear)
+    if (index < 0) return out;
+    if (std::size_t(index) >= model_.samplers.size())
+      Bad("texture", texture, "sampler " + std::to_string(index) + " does not exist");
+    const tinygltf::Sampler& s = model_.samplers[std::size_t(index)];
+    const auto wrap = [&](int mode, const char* which) {
+      switch (mode) {
+        case TINYGLTF_TEXTURE_WRAP_REPEAT:
+          return TextureWrap::kRepeat;
+        case TINYGLTF_TEXTURE_WRAP_CLAMP_TO_EDGE:
+          return TextureWrap::kClampToEdge;
+        case TINYGLTF_TEXTURE_WRAP_MIRRORED_REPEAT:
+          return TextureWrap::kMirroredRepeat;
+      }
+      Bad("sampler", index, std::string(which) + " " + std::to_string(mode) + " is not a wrap mode");
+    };
+    out.wrap_s = wrap(s.wrapS, "wrapS");
+    out.wrap_t = wrap(s.wrapT, "wrapT");
+    out.nearest = s.magFilter == TINYGLTF_TEXTURE_FILTER_NEAREST;
+    return out;
+  }
+
+  // Image `index` decoded into the texture store (once). Its bytes: a bufferView of a buffer
+  // (bounds-checked here), or what tinygltf read for its uri; an external file tinygltf could
+  // not read is opened again here so the error names the file and the reason.
+  std::uint32_t ImageId(int index) {
+    std::uint32_t& id = image_ids_[std::size_t(index)];
+    if (id != kNone) return id;
+    const tinygltf::Image& image = model_.images[std::size_t(index)];
+    const std::string where = file_ + ": image " + std::to_string(index);
+    const bool external = image.bufferView < 0 && !image.uri.empty();
+    const fs::path path = external ? base_dir_ / PercentDecode(image.uri) : fs::path();
+    const std::string name = external ? path.string() + " (" + where + ")"
+                                      : where + (image.name.empty() ? "" : " " + Quote(image.name)) + " (embedded)";
+    std::vector<unsigned char> read;
+    std::span<const unsigned char> bytes;
+    if (image.bufferView >= 0) {
+      if (std::size_t(image.bufferView) >= model_.bufferViews.size())
+        ThrowBadInput(where + ": bufferView " + std::to_string(image.bufferView) + " does not exist");
+      const tinygltf::BufferView& bv = model_.bufferViews[std::size_t(image.bufferView)];
+      if (bv.buffer < 0 || std::size_t(bv.buffer) >= model_.buffers.size())
+        Bad("bufferView", image.bufferView, "buffer " + std::to_string(bv.buffer) + " does not exist");
+      const std::vector<unsigned char>& data = model_.buffers[std::size_t(bv.buffer)].data;
+      if (bv.byteOffset > data.size() || bv.byteLength > data.size() - bv.byteOffset)
+        Bad("bufferView", image.bufferView,
+            "bytes " + std::to_string(bv.byteOffset) + " + " + std::to_string(bv.byteLength) +
+                " run past the end of buffer " + std::to_string(bv.buffer) + " (" + std::to_string(data.size()) +
+                " bytes)");
+      bytes = std::span<const unsigned char>(data.data() + bv.byteOffset, bv.byteLength);
+    } else if (std::size_t(index) < captured_.present.size() && captured_.present[std::size_t(index)]) {
+      bytes = captured_.bytes[std::size_t(index)];
+    } else if (external) {
+      try {
+        read = ReadWholeFile(path);
+      } catch (const Error& e) {
+        throw Error(e.code(), where + ": " + e.what());
+      }
+      bytes = read;
+    } else {
+      ThrowBadInput(where + ": no image data");
+    }
+    id = builder_.scene().textures.AddImage(DecodeTextureBytes(bytes, name, TextureEncoding::kSrgb));
+    // The encoded bytes are not needed again.
+    if (std::size_t(index) < captured_.bytes.size()) std::vector<unsigned char>().swap(captured_.bytes[std::size_t(index)]);
+    return id;
   }
 
   // Eye, forward (-z) and up (+y) of a node's world frame, as a look-at camera.
@@ -585,10 +796,15 @@ class GltfImporter {
   const tinygltf::Model& model_;
   SceneBuilder& builder_;
   const std::string file_;
+  CapturedImages& captured_;
+  const fs::path base_dir_;
   std::vector<std::uint32_t> materials_;  // glTF material → scene material, kNone until used
+  std::vector<std::uint32_t> image_ids_;  // glTF image → texture store image, kNone until decoded
+  std::map<std::uint32_t, int> texcoord_of_;  // scene material with a base colour texture → its TEXCOORD set
   std::uint32_t default_material_ = kNone;
   std::vector<char> visited_;
   std::uint64_t skipped_modes_ = 0, skipped_no_position_ = 0, textured_materials_ = 0, skinned_ = 0;
+  std::uint64_t sourceless_textures_ = 0, primitives_without_uv_ = 0;
   bool saw_orthographic_ = false;
 };
 
@@ -606,7 +822,8 @@ Scene ImportGltf(const fs::path& path, std::shared_ptr<SceneTriangleFile> triang
 
   tinygltf::Model model;
   tinygltf::TinyGLTF loader;
-  loader.SetImageLoader(&IgnoreImage, nullptr);
+  CapturedImages images;
+  loader.SetImageLoader(&CaptureImage, &images);
   loader.SetFsCallbacks(
       {&GltfFileExists, &tinygltf::ExpandFilePath, &GltfReadWholeFile, &tinygltf::WriteWholeFile, nullptr});
   std::string err, warn;
@@ -638,7 +855,7 @@ Scene ImportGltf(const fs::path& path, std::shared_ptr<SceneTriangleFile> triang
   }
 
   SceneBuilder builder(file, std::move(triangles));
-  GltfImporter(model, builder).Run();
+  GltfImporter(model, builder, images, base_dir).Run();
   return builder.Finish();
 }
 

@@ -1,13 +1,17 @@
-// Wavefront OBJ + MTL import: v, vn, f (fan-triangulated; a, a/b, a//c, a/b/c; negative
+// Wavefront OBJ + MTL import: v, vn, vt, f (fan-triangulated; a, a/b, a//c, a/b/c; negative
 // indices relative to the vertices read so far), usemtl, mtllib (relative to the OBJ). Other
-// statements that carry no surface (o, g, s, vt, l, ...) are skipped.
+// statements that carry no surface (o, g, s, l, ...) are skipped.
 //
 // MTL → layout::Material: Kd → diffuse, Ke → emission (kMaterialEmissive when > 0), Ks →
-// specular (kMaterialGlossy when > 0), Ns → roughness. Ns is a Phong exponent; the Beckmann
+// specular (kMaterialGlossy when > 0), Ns → roughness, map_Kd → the base colour texture
+// (texture_store.h; PNG or JPEG, sRGB, relative to the MTL file, multiplied by Kd as the MTL
+// spec says), with its -o / -s options: the texture coordinates are vt × s + o, and OBJ's v
+// points up, so image space is (u', 1 - v'). Other map_Kd options are skipped with their values. Ns is a Phong exponent; the Beckmann
 // width with the same highlight is alpha = sqrt(2 / (Ns + 2)) (Walter et al. 2007, eq. 33), and
 // Scene stores the perceptual roughness of glTF (alpha = roughness²), so
 // roughness = (2 / (Ns + 2))^(1/4): Ns 0 → 1, Ns 10 → 0.64, Ns 100 → 0.375, Ns 1000 → 0.211.
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <glm/vec3.hpp>
 #include <limits>
@@ -19,6 +23,7 @@
 #include "import_common.h"
 #include "ooc/format/error.h"
 #include "ooc/format/log.h"
+#include "ooc/prep/import/texture_store.h"
 
 namespace ooc::prep::detail {
 namespace {
@@ -62,13 +67,87 @@ glm::vec3 ParseVec3(Tokenizer& tok, const BufferedFile& f, std::string_view keyw
   return v;
 }
 
+// "vt u [v [w]]": v defaults to 0, w is ignored.
+glm::vec2 ParseTexCoord(Tokenizer& tok, const BufferedFile& f) {
+  glm::vec2 uv(0.0f);
+  std::string_view t;
+  if (!tok.Next(&t)) ThrowBadInput(At(f) + "vt needs 1 to 3 numbers");
+  for (int k = 0; k < 2; ++k) {
+    if (k == 1 && !tok.Next(&t)) break;
+    if (!ParseFloat(t, &uv[k])) ThrowBadInput(At(f) + "bad number " + Quote(t) + " in vt");
+  }
+  return uv;
+}
+
 // ---------------------------------------------------------------------------------------------
 // MTL
+
+// A map_Kd statement: the image file and the texture-coordinate transform of its -o / -s.
+struct MtlMap {
+  fs::path file;
+  std::string where;  // "scene.mtl:12: " for messages
+  std::array<float, 6> transform = kIdentityUvTransform;
+};
 
 struct MtlEntry {
   glm::vec3 kd{0.8f}, ke{0.0f}, ks{0.0f};
   float ns = 0.0f;
+  std::optional<MtlMap> map_kd;
 };
+
+// Values each option of a texture map statement takes (MTL spec; -o, -s and -t take 1 to 3).
+int MapOptionValues(std::string_view option) {
+  if (option == "-blendu" || option == "-blendv" || option == "-boost" || option == "-cc" ||
+      option == "-clamp" || option == "-imfchan" || option == "-texres" || option == "-bm" || option == "-type")
+    return 1;
+  if (option == "-mm") return 2;
+  return -1;  // -o, -s, -t: 1 to 3 numbers; others: unknown
+}
+
+// "map_Kd [options] file": the options we apply (-o, -s) and the file name (the rest of the
+// line, so names with blanks work), relative to the MTL's folder.
+MtlMap ParseMapKd(Tokenizer& tok, const BufferedFile& f, const fs::path& mtl_dir) {
+  MtlMap map;
+  map.where = At(f);
+  float offset[3] = {0, 0, 0}, scale[3] = {1, 1, 1};
+  for (;;) {
+    Tokenizer peek = tok;
+    std::string_view option;
+    if (!peek.Next(&option) || option.size() < 2 || option[0] != '-' ||
+        (option[1] >= '0' && option[1] <= '9') || option[1] == '.')
+      break;
+    tok = peek;
+    if (option == "-o" || option == "-s" || option == "-t") {
+      float values[3];
+      int n = 0;
+      for (; n < 3; ++n) {
+        Tokenizer next = tok;
+        std::string_view t;
+        if (!next.Next(&t) || !ParseFloat(t, &values[n])) break;
+        tok = next;
+      }
+      if (n == 0) ThrowBadInput(At(f) + "map_Kd " + std::string(option) + " needs 1 to 3 numbers");
+      for (int k = 0; k < n; ++k)
+        if (!std::isfinite(values[k]))
+          ThrowBadInput(At(f) + "map_Kd " + std::string(option) + " values must be finite");
+      float* dst = option == "-o" ? offset : option == "-s" ? scale : nullptr;
+      for (int k = 0; dst && k < n; ++k) dst[k] = values[k];
+      continue;
+    }
+    const int values = MapOptionValues(option);
+    if (values < 0) ThrowBadInput(At(f) + "map_Kd: unknown option " + Quote(option));
+    for (int k = 0; k < values; ++k) {
+      std::string_view t;
+      if (!tok.Next(&t)) ThrowBadInput(At(f) + "map_Kd " + std::string(option) + " needs a value");
+    }
+  }
+  const std::string_view name = tok.Rest();
+  if (name.empty()) ThrowBadInput(At(f) + "map_Kd needs a file name");
+  map.file = mtl_dir / std::string(name);
+  // (u, v) → (s_u u + o_u, 1 - (s_v v + o_v)): image space has v down, OBJ has it up.
+  map.transform = {scale[0], 0, offset[0], 0, -scale[1], 1 - offset[1]};
+  return map;
+}
 
 // "Kd r g b" or "Kd r" (grey). Colours must be finite and non-negative (they scale radiance).
 bool ParseColor(Tokenizer& tok, const BufferedFile& f, std::string_view keyword, glm::vec3* color) {
@@ -139,11 +218,17 @@ void LoadMtl(const fs::path& path, const std::string& obj_where,
       }
       continue;
     }
+    if (key == "map_Kd") {
+      if (!current) ThrowBadInput(At(file) + "map_Kd before any newmtl");
+      current->map_kd = ParseMapKd(tok, file, path.parent_path());
+      continue;
+    }
     const bool texture = key.substr(0, 4) == "map_" || key == "bump" || key == "disp" || key == "decal" ||
                          key == "refl" || key == "norm";
     if (texture && !warned_texture) {
       warned_texture = true;
-      LogWarn(At(file) + "textures are not supported; the material factors are used");
+      LogWarn(At(file) + "only map_Kd textures are supported; " + std::string(key) +
+              " and other maps are ignored, their material factors are used");
     }
     // Ka, Tf, Ni, d, Tr, illum, sharpness, PBR extensions (Pr, Pm, ...): no effect here.
   }
@@ -181,13 +266,16 @@ struct MaterialSlot {
 };
 
 // Parses the corners of one "f" statement (a | a/b | a//c | a/b/c) into absolute indices
-// (ResolveIndex against the vertices read so far); returns whether any corner names a normal.
+// (ResolveIndex against the vertices read so far); returns whether any corner names a normal,
+// and sets *has_uvs to whether any names texture coordinates.
 bool ParseFace(Tokenizer& tok, const BufferedFile& file, std::uint64_t position_count,
-               std::uint64_t normal_count, std::vector<std::int64_t>* corner_position,
-               std::vector<std::int64_t>* corner_normal) {
+               std::uint64_t normal_count, std::uint64_t uv_count, std::vector<std::int64_t>* corner_position,
+               std::vector<std::int64_t>* corner_normal, std::vector<std::int64_t>* corner_uv, bool* has_uvs) {
   corner_position->clear();
   corner_normal->clear();
+  corner_uv->clear();
   bool has_normals = false;
+  *has_uvs = false;
   std::string_view corner;
   while (tok.Next(&corner)) {
     std::string_view part[3], rest = corner;
@@ -211,6 +299,8 @@ bool ParseFace(Tokenizer& tok, const BufferedFile& file, std::uint64_t position_
     corner_position->push_back(ResolveIndex(v, position_count));
     corner_normal->push_back(parts == 3 ? ResolveIndex(vn, normal_count) : kNoNormal);
     has_normals |= parts == 3;
+    corner_uv->push_back(parts >= 2 && !part[1].empty() ? ResolveIndex(vt, uv_count) : kNoNormal);
+    *has_uvs |= parts >= 2 && !part[1].empty();
     if (corner_position->size() == std::numeric_limits<std::uint32_t>::max())
       ThrowBadInput(At(file) + "face with more than 2^32 - 2 vertices");
   }
@@ -219,7 +309,7 @@ bool ParseFace(Tokenizer& tok, const BufferedFile& file, std::uint64_t position_
 }
 
 bool IsSkippedStatement(std::string_view key) {
-  return key == "vt" || key == "o" || key == "g" || key == "s" || key == "l" || key == "p" || key == "vp" ||
+  return key == "o" || key == "g" || key == "s" || key == "l" || key == "p" || key == "vp" ||
          key == "mg" || key == "usemap" || key == "maplib" || key == "lod" || key == "shadow_obj" ||
          key == "trace_obj" || key == "bevel" || key == "c_interp" || key == "d_interp" || key == "cstype" ||
          key == "deg" || key == "bmat" || key == "step" || key == "curv" || key == "curv2" || key == "surf" ||
@@ -239,6 +329,7 @@ bool IsSkippedStatement(std::string_view key) {
 Scene ImportObj(const fs::path& path, std::shared_ptr<SceneTriangleFile> triangles) {
   SceneBuilder builder(path.string(), std::move(triangles));
   std::vector<glm::vec3> positions, normals;
+  std::vector<glm::vec2> uvs;
   std::vector<MaterialSlot> slots;
   std::unordered_map<std::string, std::uint32_t> slot_of_name;
   std::unordered_map<std::string, MtlEntry> library;
@@ -256,7 +347,7 @@ Scene ImportObj(const fs::path& path, std::shared_ptr<SceneTriangleFile> triangl
       Tokenizer tok(StripComment(line));
       std::string_view key;
       if (!tok.Next(&key)) continue;
-      if (key != "v" && key != "vn" && key != "f" && key != "usemtl" && key != "mtllib" &&
+      if (key != "v" && key != "vn" && key != "vt" && key != "f" && key != "usemtl" && key != "mtllib" &&
           !IsSkippedStatement(key)) {
         if (unknown_lines++ == 0) {
           first_unknown = std::string(key);
@@ -269,6 +360,8 @@ Scene ImportObj(const fs::path& path, std::shared_ptr<SceneTriangleFile> triangl
         positions.push_back(ParseVec3(tok, file, key));  // a w or colour after xyz is ignored
       } else if (key == "vn") {
         normals.push_back(ParseVec3(tok, file, key));
+      } else if (key == "vt") {
+        uvs.push_back(ParseTexCoord(tok, file));
       } else if (key == "f") {
         // Only counted here (for the reserve); pass 2 parses and checks the corners.
         std::uint64_t corners = 0;
@@ -325,15 +418,23 @@ Scene ImportObj(const fs::path& path, std::shared_ptr<SceneTriangleFile> triangl
       if (slots[i].used) material_of_slot[i] = default_index();
     } else if (slots[i].used) {
       material_of_slot[i] = builder.AddMaterial(slots[i].name, ToMaterial(it->second));
+      if (const auto& map = it->second.map_kd) {
+        try {
+          builder.scene().textures.BindBaseColorFile(material_of_slot[i], map->file, TextureSampler{},
+                                                     map->transform);
+        } catch (const Error& e) {
+          throw Error(e.code(), map->where + "map_Kd: " + e.what());
+        }
+      }
     }
   }
 
   // Pass 2: the faces, streamed to the builder one by one.
   builder.Reserve(triangle_count);
   BufferedFile file(path);
-  std::uint64_t position_count = 0, normal_count = 0;
+  std::uint64_t position_count = 0, normal_count = 0, uv_count = 0;
   std::uint32_t slot = kNoSlot;
-  std::vector<std::int64_t> corner_position, corner_normal;
+  std::vector<std::int64_t> corner_position, corner_normal, corner_uv;
   while (NextStatement(file, &line, &scratch)) {
     Tokenizer tok(StripComment(line));
     std::string_view key;
@@ -342,20 +443,26 @@ Scene ImportObj(const fs::path& path, std::shared_ptr<SceneTriangleFile> triangl
       ++position_count;
     } else if (key == "vn") {
       ++normal_count;
+    } else if (key == "vt") {
+      ++uv_count;
     } else if (key == "usemtl") {
       const auto it = slot_of_name.find(std::string(tok.Rest()));
       if (it == slot_of_name.end()) ThrowBadInput(At(file) + "the file changed while it was read");
       slot = it->second;
     } else if (key == "f") {
-      const bool has_normals =
-          ParseFace(tok, file, position_count, normal_count, &corner_position, &corner_normal);
+      bool has_uvs = false;
+      const bool has_normals = ParseFace(tok, file, position_count, normal_count, uv_count, &corner_position,
+                                         &corner_normal, &corner_uv, &has_uvs);
       builder.CountFaces(1);
       const std::uint32_t material = slot == kNoSlot ? default_index() : material_of_slot[slot];
       if (material == kNoSlot) ThrowBadInput(At(file) + "the file changed while it was read");
       builder.AddPolygon(
           corner_position,
           has_normals ? std::span<const std::int64_t>(corner_normal) : std::span<const std::int64_t>(),
-          positions, normals, material);
+          positions, normals, material,
+          has_uvs && builder.scene().textures.HasBaseColor(material) ? std::span<const std::int64_t>(corner_uv)
+                                                                       : std::span<const std::int64_t>(),
+          uvs);
     }
   }
   return builder.Finish();

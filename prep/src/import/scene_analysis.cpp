@@ -26,6 +26,14 @@ std::uint64_t GlossyMaterialCount(const Scene& scene) {
   return n;
 }
 
+std::uint64_t TexturedMaterialCount(const Scene& scene) {
+  const std::vector<std::uint64_t> used = scene.MaterialTriangleCounts();
+  std::uint64_t n = 0;
+  for (std::size_t m = 0; m < scene.materials.size(); ++m)
+    if (used[m] && scene.textures.HasBaseColor(std::uint32_t(m))) ++n;
+  return n;
+}
+
 nlohmann::json AnalyzeScene(const Scene& scene, const AnalysisInputs& in) {
   std::uint64_t emissive_triangles = 0, reflective_materials = 0;
   const std::uint64_t glossy_materials = GlossyMaterialCount(scene);
@@ -78,8 +86,17 @@ nlohmann::json AnalyzeScene(const Scene& scene, const AnalysisInputs& in) {
       in.emitter_samples
           ? Effect(true, std::to_string(in.emitter_samples) + " surface samples see an emitter's front")
           : Effect(false, "the camera sees no emitter");
-  e["textures"] =
-      Effect(false, "the scene uses no texture this build reads (textures are not supported yet)");
+  // The kernels read per-sample texture colours only where the camera sees a textured
+  // material; the light paths' bounces read the textures in prep whatever the camera sees.
+  const std::uint64_t textured = TexturedMaterialCount(scene);
+  if (in.textured_samples)
+    e["textures"] = Effect(true, std::to_string(textured) + " material(s) with a base colour texture: " +
+                                     std::to_string(in.textured_samples) + " surface samples read them");
+  else if (textured)
+    e["textures"] = Effect(false, "the camera sees none of the " + std::to_string(textured) +
+                                      " textured material(s) (their textures still colour the bounce VPLs)");
+  else
+    e["textures"] = Effect(false, "no material has a base colour texture");
   e["occlusion"] =
       in.submatrices_with_occluders
           ? Effect(true, std::to_string(in.submatrices_with_occluders) + " of " +

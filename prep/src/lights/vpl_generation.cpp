@@ -88,9 +88,6 @@ glm::vec3 SampleCone(const glm::vec3& axis, float cos_max, float u1, float u2) {
   return glm::normalize(t * (s * std::cos(phi)) + b * (s * std::sin(phi)) + axis * c);
 }
 
-glm::vec3 Clamp01(const float v[3]) {
-  return glm::clamp(glm::vec3(v[0], v[1], v[2]), glm::vec3(0.0f), glm::vec3(1.0f));
-}
 glm::vec3 ClampNonNegative(const float v[3]) {
   // NaN fails every comparison and becomes 0 too.
   auto f = [](float x) { return x > 0 && std::isfinite(x) ? x : 0.0f; };
@@ -233,7 +230,10 @@ struct Tracer {
     const float ns_len = glm::length(ns);
     ns = ns_len > 1e-6f ? ns / ns_len : ng;
     if (glm::dot(ns, ng) < 0) ns = -ns;
-    const glm::vec3 albedo = Clamp01(scene->materials[tri.material].diffuse);
+    // The diffuse colour times the base colour texture at the hit (texture_store.h).
+    const glm::vec3 textured =
+        scene->textures.AlbedoAt(scene->materials[tri.material], tri.material, InterpolateUv(tri.uv, u, v));
+    const glm::vec3 albedo = glm::clamp(textured, glm::vec3(0.0f), glm::vec3(1.0f));
     path.beta *= albedo;  // the power y re-emits (albedo folded into the VPL, see vpl.h)
     if (!(path.beta.x > 0 || path.beta.y > 0 || path.beta.z > 0)) return false;
     deposit(MakeVpl(p, ns, path.beta), b);

@@ -105,8 +105,11 @@ bool PrimaryVisibility::PixelIsUniform(const Scene& scene, std::size_t first, st
   return true;
 }
 
-std::vector<layout::SurfaceSample> PrimaryVisibility::Samples(const Scene& scene, PrimaryStats* stats) const {
+std::vector<layout::SurfaceSample> PrimaryVisibility::Samples(const Scene& scene, PrimaryStats* stats,
+                                                             std::vector<std::uint32_t>* texture_color) const {
   std::vector<layout::SurfaceSample> samples;
+  const bool textures = texture_color && !scene.textures.empty();
+  if (texture_color) texture_color->clear();
   PrimaryStats st;
   st.rays = dirs_.size();
   st.chunks_traced = chunks_traced_;
@@ -140,6 +143,10 @@ std::vector<layout::SurfaceSample> PrimaryVisibility::Samples(const Scene& scene
     smp.pixel = pixels_[r];
     smp.weight = weight;
     samples.push_back(smp);
+    if (textures) {
+      texture_color->push_back(SampleTextureColor(scene.textures, tri.material, tri.uv, b1, b2));
+      if (scene.textures.HasBaseColor(tri.material)) ++st.textured_samples;
+    }
     ++st.hits;
     const auto& m = scene.materials[tri.material];
     if ((m.flags & layout::kMaterialEmissive) &&
@@ -157,6 +164,7 @@ std::vector<layout::SurfaceSample> PrimaryVisibility::Samples(const Scene& scene
       for (std::size_t r = first + 1; r < first + rays_per_pixel_; ++r) add(r, 1.0f / float(spp));
     }
   }
+  if (texture_color && st.textured_samples == 0) texture_color->clear();
   if (stats) *stats = st;
   return samples;
 }

@@ -8,6 +8,8 @@
 //     (5-8 texel buffers, declared by VISIBILITYTEST only)
 //   9 with kShadingCutBits: the state's occlusion bits (3 is then the shared cut scratch)
 //  10 the work counters (kWork*, 64-bit sums as word pairs)
+//  11 the samples' texture colours (RGB9E5, an R32UI texel buffer), read only when the
+//     kTextures specialization constant is set (the `textures` effect)
 #ifndef OOC_SHADE_SHADING_COMMON_GLSL
 #define OOC_SHADE_SHADING_COMMON_GLSL
 
@@ -28,6 +30,19 @@ layout(std430, set = 0, binding = 3) buffer CutRefs { uint cut_refs[]; };
 layout(std430, set = 0, binding = 4) buffer Accum { SampleAccum accum[]; };
 layout(std430, set = 0, binding = 9) buffer CutBits { uint cut_bits[]; };
 layout(std430, set = 0, binding = 10) buffer WorkCounters { uint work_counters[]; };
+layout(set = 0, binding = 11) uniform usamplerBuffer texture_color_texels;
+
+// The `textures` effect: each sample's diffuse colour is its material's times the sample's
+// texture colour (the view chunk's kViewTextureColor array). Off, the kernels are those of an
+// untextured scene: the array is never read and the material's colour is used as is.
+layout(constant_id = 2) const bool kTextures = false;
+
+// RGB9E5 (ooc/format/rgb9e5.h): 9-bit mantissas in bits 0-8, 9-17, 18-26, the shared exponent
+// in 27-31; a channel is mantissa × 2^(exponent − 24).
+vec3 DecodeRgb9e5(uint bits) {
+  return vec3(float(bits & 511u), float((bits >> 9) & 511u), float((bits >> 18) & 511u)) *
+         exp2(float(int(bits >> 27) - 24));
+}
 
 layout(push_constant) uniform Push { ShadingParams params; };
 
@@ -137,6 +152,7 @@ Receiver MakeReceiver(uint sample_index) {
   vec4 m0 = texelFetch(material_texels, int(3u * material));       // diffuse, roughness
   vec4 m1 = texelFetch(material_texels, int(3u * material + 1u));  // specular, flags
   r.kd = m0.xyz;
+  if (kTextures) r.kd *= DecodeRgb9e5(texelFetch(texture_color_texels, int(sample_index)).x);
   r.ks = m1.xyz;
   // Phong exponent equivalent to the roughness (Beckmann α ↔ n = 2/α² − 2).
   float alpha = max(m0.w * m0.w, 1e-3);

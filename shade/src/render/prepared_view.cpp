@@ -127,13 +127,13 @@ PreparedView::PreparedView(const RenderOptions& o)
                                     layout::kMaxCutCapacity);
   passes = MakePasses(o, opened, max_cut, slack);
   const bool recompute = o.cut_state == CutState::kRecomputed;
-  resident =
-      UploadResidentBuffers(context, budget, view, opened.materials, recompute, passes.cut_scratch_bytes);
-  // + the backend's two small buffers (the unbound binding, the work counters)
-  reserve_bytes = budget.current_bytes() + 2 * 4096;
   const nlohmann::json& manifest = opened.manifest;
   effects = ResolveEffects(manifest.contains("effects") ? manifest["effects"] : nlohmann::json(),
-                           opened.materials, o.effects);
+                           opened.materials, o.effects, !view.texture_color.empty());
+  resident = UploadResidentBuffers(context, budget, view, opened.materials, recompute, passes.cut_scratch_bytes,
+                                   effects.textures);
+  // + the backend's two small buffers (the unbound binding, the work counters)
+  reserve_bytes = budget.current_bytes() + 2 * 4096;
   travel = BuildTravelGraph(opened, passes, effects, block_bytes);
   strategy_params = o.strategy_params;
   strategy_params.buffer = {budget.budget_bytes(), reserve_bytes, kMaxPrefetchVertices, o.eviction};

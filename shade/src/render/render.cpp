@@ -97,6 +97,7 @@ Shaded Shade(PreparedView& p, const RenderOptions& o, std::vector<std::uint32_t>
   setup.exact = o.exact;
   setup.cut_scratch = p.resident.cut_scratch ? &p.resident.cut_scratch : nullptr;
   setup.glossy = p.effects.glossy;
+  setup.texture_color = p.resident.texture_color ? &p.resident.texture_color : nullptr;
   setup.error = o.error;
   setup.min_distance2 = r.min_distance * r.min_distance;
   setup.error_bound = o.aovs;  // the error_bound layer

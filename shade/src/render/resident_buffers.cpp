@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <vector>
 
+#include "ooc/format/error.h"
 #include "ooc/shade/vulkan/compute_pipeline.h"
 #include "shading_layout.glsl"
 
@@ -11,7 +12,7 @@ namespace ooc::shade::detail {
 
 ResidentBuffers UploadResidentBuffers(const VulkanContext& context, DeviceBudget& budget,
                                       const ViewChunk& view, std::span<const layout::Material> materials,
-                                      bool recompute, std::uint64_t cut_scratch_bytes) {
+                                      bool recompute, std::uint64_t cut_scratch_bytes, bool textures) {
   // The samples of each pixel, by a counting sort on the sample's pixel: RESOLVE sums them.
   const std::uint64_t pixels = std::uint64_t(view.width) * view.height;
   std::vector<std::uint32_t> pixel_offsets(pixels + 1, 0), pixel_samples(view.samples.size());
@@ -39,6 +40,12 @@ ResidentBuffers UploadResidentBuffers(const VulkanContext& context, DeviceBudget
   r.uploader->Upload(r.materials, 0, materials);
   r.uploader->Upload(r.pixel_offsets, 0, std::span<const std::uint32_t>(pixel_offsets));
   r.uploader->Upload(r.pixel_samples, 0, std::span<const std::uint32_t>(pixel_samples));
+  if (textures) {
+    OOC_CHECK(view.texture_color.size() == view.samples.size());
+    r.texture_color = Buffer(context, budget, std::max<std::uint64_t>(4 * view.texture_color.size(), 4),
+                             BufferKind::kStorage, "sample texture colours");
+    r.uploader->Upload(r.texture_color, 0, std::span<const std::uint32_t>(view.texture_color));
+  }
   r.uploader->WaitIdle();
   ComputeBatch clear(context);
   clear.Fill(r.accum, 0);

@@ -22,13 +22,15 @@ struct ResidentBuffers {
   Buffer pixel_offsets, pixel_samples;  // per pixel: its first sample in pixel_samples, then sample ids
   Buffer framebuffer;                   // RGB floats per pixel
   Buffer cut_scratch;                   // empty unless `recompute`
+  Buffer texture_color;                 // the samples' texture colours; empty unless `textures`
 };
 
 // Allocates the buffers against `budget` (each Buffer throws kResourceLimit naming itself when
 // it does not fit), uploads the samples, materials and pixel index, and clears the accumulators.
-// `cut_scratch_bytes`: the largest pass's cut entries (used only with `recompute`).
+// `cut_scratch_bytes`: the largest pass's cut entries (used only with `recompute`). `textures`:
+// also upload the view's texture colours (precondition: the view has them).
 ResidentBuffers UploadResidentBuffers(const VulkanContext& context, DeviceBudget& budget,
                                       const ViewChunk& view, std::span<const layout::Material> materials,
-                                      bool recompute, std::uint64_t cut_scratch_bytes);
+                                      bool recompute, std::uint64_t cut_scratch_bytes, bool textures);
 
 }  // namespace ooc::shade::detail

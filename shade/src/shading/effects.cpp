@@ -9,7 +9,7 @@
 namespace ooc::shade {
 
 Effects ResolveEffects(const nlohmann::json& manifest_effects, std::span<const layout::Material> materials,
-                       const std::string& overrides) {
+                       const std::string& overrides, bool view_has_texture_colors) {
   Effects e;
   if (manifest_effects.is_object()) {
     e.report = manifest_effects;
@@ -23,7 +23,7 @@ Effects ResolveEffects(const nlohmann::json& manifest_effects, std::span<const l
                  {{"simulated", glossy},
                   {"why", glossy ? "a material has a specular lobe" : "every material is diffuse"}}},
                 {"visible_emitters", {{"simulated", true}, {"why", "no scene analysis stored"}}},
-                {"textures", {{"simulated", false}, {"why", "textures are not supported yet"}}},
+                {"textures", {{"simulated", false}, {"why", "the archive predates textures"}}},
                 {"occlusion", {{"simulated", true}, {"why", "no scene analysis stored"}}}};
   }
   auto simulated = [&](const char* name) {
@@ -32,6 +32,12 @@ Effects ResolveEffects(const nlohmann::json& manifest_effects, std::span<const l
   e.glossy = simulated("glossy");
   e.occlusion = simulated("occlusion");
   e.visible_emitters = simulated("visible_emitters");
+  // The view's own samples decide: the manifest's analysis was made for the build's view.
+  e.textures = view_has_texture_colors;
+  if (e.textures != simulated("textures"))
+    e.report["textures"] = {{"simulated", e.textures},
+                            {"why", e.textures ? "the view's samples carry texture colours"
+                                               : "the view's samples see no textured material"}};
 
   std::stringstream list(overrides);
   std::string item;
@@ -45,13 +51,18 @@ Effects ResolveEffects(const nlohmann::json& manifest_effects, std::span<const l
     bool* target = name == "glossy"             ? &e.glossy
                    : name == "occlusion"        ? &e.occlusion
                    : name == "visible_emitters" ? &e.visible_emitters
+                   : name == "textures"         ? &e.textures
                                                 : nullptr;
+    if (name == "textures" && on && !view_has_texture_colors)
+      ThrowBadArguments("--effects textures=on: the view stores no texture colours (no sample sees a "
+                        "textured material, or the archive predates textures); re-run ooc-prep");
     if (!target) {
-      if (name == "direct" || name == "indirect" || name == "textures")
+      if (name == "direct" || name == "indirect")
         ThrowBadArguments("--effects: " + name +
                           " is decided when the archive is built (ooc-prep build --bounces, "
                           "the scene's lights and materials); re-run ooc-prep");
-      ThrowBadArguments("--effects: unknown effect '" + name + "' (glossy, occlusion, visible_emitters)");
+      ThrowBadArguments("--effects: unknown effect '" + name +
+                        "' (glossy, occlusion, visible_emitters, textures)");
     }
     if (!on && simulated(name.c_str()))
       LogWarn("--effects " + item + ": the scene needs " + name + " (" +

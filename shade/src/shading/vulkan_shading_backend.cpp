@@ -25,16 +25,18 @@ extern const std::span<const std::uint32_t> integrate_glossy_spirv;
 namespace ooc::shade {
 namespace {
 
-constexpr std::uint32_t kShadingBindings = 11;
+constexpr std::uint32_t kShadingBindings = 12;
 
-// Every kernel reads the samples, the materials and the light block (bindings 0-2) as texel
-// buffers; VISIBILITYTEST also the mesh block's nodes, refs and triangles (bindings 5-7,
-// bvh_traverse.glsl's OOC_BVH_TEXEL_BUFFERS) and chunk records (8), which the other kernels
-// leave unbound.
-constexpr std::uint32_t kLightTexelBindings = (1u << 0) | (1u << 1) | (1u << 2);
+// Every kernel reads the samples, the materials and the light block (bindings 0-2) and the
+// samples' texture colours (11) as texel buffers; VISIBILITYTEST also the mesh block's nodes,
+// refs and triangles (bindings 5-7, bvh_traverse.glsl's OOC_BVH_TEXEL_BUFFERS) and chunk records
+// (8), which the other kernels leave unbound.
+constexpr std::uint32_t kLightTexelBindings = (1u << 0) | (1u << 1) | (1u << 2) | (1u << 11);
+// shading_common.glsl's kTextures specialization constant.
+constexpr std::uint32_t kTexturesConstant = 2;
 constexpr std::uint32_t kMeshTexelBindings = (1u << 5) | (1u << 6) | (1u << 7) | (1u << 8);
 
-ComputePipelineDesc Desc(const char* name, std::span<const std::uint32_t> spirv,
+ComputePipelineDesc Desc(const char* name, std::span<const std::uint32_t> spirv, bool textures,
                          std::uint32_t texel_mask = kLightTexelBindings) {
   ComputePipelineDesc d;
   d.name = name;
@@ -42,15 +44,18 @@ ComputePipelineDesc Desc(const char* name, std::span<const std::uint32_t> spirv,
   d.storage_buffer_count = kShadingBindings;
   d.texel_buffer_mask = texel_mask;
   d.push_constant_bytes = sizeof(layout::ShadingParams);
+  // Only set for a textured view, so an untextured scene's pipelines are specialized exactly as
+  // before textures existed.
+  if (textures) d.specialization[kTexturesConstant] = 1u;
   return d;
 }
 
 static_assert(layout::kMaxCutCapacity == kMaxCutSizeLimit, "prep's --max-cut limit is the kernels' capacity");
 
 // SAMPLELIGHTCUTS with its working arrays sized for the largest cut a pass keeps.
-ComputePipelineDesc LightcutsDesc(bool glossy, std::span<const ShadingPass> passes) {
+ComputePipelineDesc LightcutsDesc(bool glossy, bool textures, std::span<const ShadingPass> passes) {
   ComputePipelineDesc d =
-      Desc("lightcuts", glossy ? shaders::lightcuts_glossy_spirv : shaders::lightcuts_spirv);
+      Desc("lightcuts", glossy ? shaders::lightcuts_glossy_spirv : shaders::lightcuts_spirv, textures);
   std::uint32_t size = 1;
   for (const ShadingPass& pass : passes) size = std::max(size, pass.cut_capacity);
   if (size > layout::kMaxCutCapacity)
@@ -60,10 +65,10 @@ ComputePipelineDesc LightcutsDesc(bool glossy, std::span<const ShadingPass> pass
   return d;
 }
 
-ComputePipelineDesc VisibilityDesc(bool glossy, bool per_sample) {
+ComputePipelineDesc VisibilityDesc(bool glossy, bool textures, bool per_sample) {
   ComputePipelineDesc d =
       Desc("cut_visibility", glossy ? shaders::cut_visibility_glossy_spirv : shaders::cut_visibility_spirv,
-           kLightTexelBindings | kMeshTexelBindings);
+           textures, kLightTexelBindings | kMeshTexelBindings);
   d.specialization[0] = per_sample ? 1u : 0u;  // kSampleLoop
   return d;
 }
@@ -171,17 +176,21 @@ VulkanShadingBackend::VulkanShadingBackend(ShadingSetup setup)
       uploader_(*setup_.context, *setup_.budget),
       visibility_per_sample_(setup_.visibility_per_sample.value_or(setup_.context->properties().deviceType ==
                                                                    VK_PHYSICAL_DEVICE_TYPE_CPU)),
-      lightcuts_(*setup_.context, LightcutsDesc(setup_.glossy, setup_.passes)),
-      visibility_(*setup_.context, VisibilityDesc(setup_.glossy, visibility_per_sample_)),
-      integrate_(*setup_.context, Desc("integrate", setup_.glossy ? shaders::integrate_glossy_spirv
-                                                                  : shaders::integrate_spirv)),
+      lightcuts_(*setup_.context, LightcutsDesc(setup_.glossy, setup_.texture_color != nullptr, setup_.passes)),
+      visibility_(*setup_.context,
+                  VisibilityDesc(setup_.glossy, setup_.texture_color != nullptr, visibility_per_sample_)),
+      integrate_(*setup_.context,
+                 Desc("integrate", setup_.glossy ? shaders::integrate_glossy_spirv : shaders::integrate_spirv,
+                      setup_.texture_color != nullptr)),
       batch_(*setup_.context),
       timer_(*setup_.context),
       dummy_(*setup_.context, *setup_.budget, 256, BufferKind::kStorage, "unbound binding"),
       work_(*setup_.context, *setup_.budget, 2 * 4 * layout::kWorkCounterCount, BufferKind::kStorage,
             "work counters"),
       samples_view_(*setup_.context, *setup_.samples, VK_FORMAT_R32G32B32A32_SFLOAT, 16),
-      materials_view_(*setup_.context, *setup_.materials, VK_FORMAT_R32G32B32A32_SFLOAT, 16) {
+      materials_view_(*setup_.context, *setup_.materials, VK_FORMAT_R32G32B32A32_SFLOAT, 16),
+      texture_color_view_(*setup_.context, setup_.texture_color ? *setup_.texture_color : dummy_,
+                          VK_FORMAT_R32_UINT, 4) {
   // Through the reader's descriptor: the file it validated, even if the path changed since.
   file_ = setup_.archive->fd() >= 0 ? io_.OpenFd(setup_.archive->fd(), setup_.archive->name())
                                     : io_.OpenFile(setup_.archive->name());
@@ -387,7 +396,9 @@ void VulkanShadingBackend::Visit(std::uint32_t vertex, bool first, bool last) {
       unbound,
       unbound,
       recompute ? BufferBinding(state.cuts) : unbound,
-      BufferBinding(work_)};
+      BufferBinding(work_),
+      // Without textures the kernels never read it; the dummy keeps the descriptor valid.
+      BufferBinding(setup_.texture_color ? *setup_.texture_color : dummy_, texture_color_view_)};
   const VulkanContext& ctx = *setup_.context;
   std::vector<SemaphoreWait> waits;
   waits.push_back(uploader_.WaitFor(light.upload_value));

@@ -43,9 +43,12 @@ enum class ChunkKind : std::uint32_t {
   kView = 7,               // one view's surface samples, sample tree and submatrices
   kMeshBlock = 8,          // a mesh block of PACKCHUNKINTOBLOCK
   kLightBlock = 9,         // a light block of PACKCHUNKINTOBLOCK
+  kTexture = 10,           // one decoded texture image (texture_chunk.h, format 1.3)
+  kMaterialTextures = 11,  // the table binding textures to materials (texture_chunk.h, format 1.3)
 };
 // "manifest", "materials", "geometry", "lights", "top_level_bvh", "top_level_light_tree",
-// "view", "mesh_block", "light_block"; "kind_<n>" for a value this build does not know.
+// "view", "mesh_block", "light_block", "texture", "material_textures"; "kind_<n>" for a value
+// this build does not know.
 std::string ChunkKindName(ChunkKind kind);
 // True for the kinds listed above.
 bool IsKnownChunkKind(ChunkKind kind);
@@ -55,15 +58,20 @@ bool IsKnownChunkKind(ChunkKind kind);
 // refuse by name) and rejects a newer major version.
 inline constexpr std::uint16_t kArchiveVersionMajor = 1;
 // 1.2 adds the optional leaf_bounce array of light-tree payloads (layout::kLightTreeLeafBounce),
-// which older readers skip.
-inline constexpr std::uint16_t kArchiveVersionMinor = 2;
+// which older readers skip. 1.3 adds the texture kinds (kTexture, kMaterialTextures) and the
+// view chunk's per-sample texture colours (required feature bit 1).
+inline constexpr std::uint16_t kArchiveVersionMinor = 3;
 // Feature flags. Required flags name features a reader must understand to read the file at
 // all: a set bit this build does not know is rejected (kUnsupported). Optional flags name
 // features a reader may ignore. Format 1.0 defines no flag of either kind; 1.1 defines:
 //   bit 0 kFeatureViewOmittedFields: a view chunk's sample array leaves out fields (its
 //   omitted_fields word, view_chunk.h), so a 1.0 reader would mis-size it.
+// 1.3 defines:
+//   bit 1 kFeatureViewTextureColor: a view chunk carries the per-sample texture colour array
+//   (its sample_arrays word, view_chunk.h), which a 1.2 reader would take for trailing bytes.
 inline constexpr std::uint64_t kFeatureViewOmittedFields = std::uint64_t{1} << 0;
-inline constexpr std::uint64_t kKnownRequiredFeatures = kFeatureViewOmittedFields;
+inline constexpr std::uint64_t kFeatureViewTextureColor = std::uint64_t{1} << 1;
+inline constexpr std::uint64_t kKnownRequiredFeatures = kFeatureViewOmittedFields | kFeatureViewTextureColor;
 inline constexpr std::uint64_t kKnownOptionalFeatures = 0;
 
 inline constexpr std::size_t kArchiveHeaderBytes = 64;

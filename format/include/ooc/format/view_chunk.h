@@ -24,6 +24,16 @@ inline constexpr std::uint32_t kKnownViewOmittedFields = kViewOmitsWo;
 inline constexpr std::size_t kFullSampleBytes = sizeof(layout::SurfaceSample);  // 48
 inline constexpr std::size_t kSampleWithoutWoBytes = 36;
 
+// Per-sample arrays a view chunk may carry after its submatrix array, each at the next
+// layout::kArrayAlignment boundary (the header's sample_arrays word, format 1.3; the reserved
+// zero before, so older chunks carry none; docs/format.md §1.10).
+//   kViewTextureColor: u32 texture_color[sample_count] in RGB9E5 (rgb9e5.h): the linear RGB
+//   the sample's base colour texture multiplies its material's diffuse colour by, (1, 1, 1)
+//   on a material without one. Present when some sample lies on a textured material; the
+//   kernels read it only when the `textures` effect is simulated.
+inline constexpr std::uint32_t kViewTextureColor = 1u;
+inline constexpr std::uint32_t kKnownViewSampleArrays = kViewTextureColor;
+
 // One view: its surface samples in sample-tree order and the submatrices of its light
 // transport matrix (PARTITIONMATRIX's output after PACKCHUNKINTOBLOCK).
 struct ViewChunk {
@@ -33,6 +43,8 @@ struct ViewChunk {
   std::array<float, 3> eye{0, 0, 0};  // where the primary rays start; stored with kViewOmitsWo
   std::vector<layout::SurfaceSample> samples;
   std::vector<layout::SubmatrixRecord> submatrices;
+  // kViewTextureColor: one RGB9E5 word per sample (in sample order), or empty for none.
+  std::vector<std::uint32_t> texture_color;
 };
 
 // Bytes of one stored sample record for an omitted_fields word (48, or 36 without wo).
@@ -43,15 +55,16 @@ std::size_t StoredSampleBytes(std::uint32_t omitted_fields);
 std::vector<std::string> StoredSampleFields(std::uint32_t omitted_fields);
 
 // Writes the samples with the fields view.omitted_fields leaves out dropped (their values in
-// view.samples are ignored). Preconditions (OOC_CHECK): omitted_fields has no unknown bit; eye
-// is finite when wo is omitted.
+// view.samples are ignored), and texture_color when it is not empty. Preconditions
+// (OOC_CHECK): omitted_fields has no unknown bit; eye is finite when wo is omitted;
+// texture_color is empty or has one word per sample.
 std::vector<std::byte> EncodeViewChunk(const ViewChunk& view);
-// Validates the header (magic, resolution, omitted_fields), that the payload is exactly as
-// long as its counts and encoding imply, sample ranges (inside the sample array), pixels
+// Validates the header (magic, resolution, omitted_fields, sample_arrays), that the payload is
+// exactly as long as its counts, encoding and arrays imply, sample ranges (inside the sample array), pixels
 // (inside width × height) and finite sample fields, then expands the samples to
 // layout::SurfaceSample (an omitted wo rebuilt from eye; at the eye itself, the normal).
 // Safe on untrusted input; throws Error(kBadInput) naming `where` and the payload byte offset,
-// or Error(kUnsupported) for an omitted-field bit this build does not know.
+// or Error(kUnsupported) for an omitted-field or sample-array bit this build does not know.
 ViewChunk DecodeViewChunk(std::span<const std::byte> payload, const std::string& where);
 
 // What a view chunk's header says, for readers that do not need the samples (inspect).
@@ -59,6 +72,7 @@ struct ViewChunkHeader {
   std::uint32_t width = 0, height = 0, spp = 0, max_cut_size = 0;
   std::uint32_t sample_count = 0, submatrix_count = 0;
   std::uint32_t omitted_fields = 0;
+  std::uint32_t sample_arrays = 0;  // kView* array bits (kViewTextureColor)
   std::array<float, 3> eye{0, 0, 0};
 };
 // Bytes of the view header; a payload's first this-many bytes are enough for DecodeViewChunkHeader.

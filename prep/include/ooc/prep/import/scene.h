@@ -18,6 +18,7 @@
 #include <cstdint>
 #include <filesystem>
 #include <functional>
+#include <glm/vec2.hpp>
 #include <glm/vec3.hpp>
 #include <memory>
 #include <optional>
@@ -27,6 +28,7 @@
 #include "ooc/format/bounds.h"
 #include "ooc/format/layout.h"
 #include "ooc/prep/import/camera.h"
+#include "ooc/prep/import/texture_store.h"
 
 namespace ooc::prep {
 
@@ -36,8 +38,12 @@ struct SceneTriangle {
   // Per-corner shading normals (unit), or all zero when the input has none: then the
   // geometric normal shades.
   glm::vec3 n[3]{};
+  // Per-corner texture coordinates as the file stores them (a glTF TEXCOORD_n, an OBJ vt) on
+  // triangles whose material has a texture, else all zero; the material's
+  // TextureBinding::transform maps them to image space (texture_store.h).
+  glm::vec2 uv[3]{};
 };
-static_assert(sizeof(SceneTriangle) == 76, "SceneTriangleFile records are the struct's bytes");
+static_assert(sizeof(SceneTriangle) == 100, "SceneTriangleFile records are the struct's bytes");
 
 // A triangle with its index in import order (Triangle::prim_id).
 struct IndexedTriangle {
@@ -49,7 +55,7 @@ struct IndexedTriangle {
 // (triangle i at byte i * sizeof(SceneTriangle), host byte order: a scratch file that lives
 // only as long as this object, never an interchange format), plus the summary the importer
 // accumulates while appending. Host memory: a 1 MiB write buffer while appending, the
-// emissive triangles (84 B each) and 8 B per material. Reads are thread-safe once writing
+// emissive triangles (108 B each) and 8 B per material. Reads are thread-safe once writing
 // is finished.
 class SceneTriangleFile {
  public:
@@ -128,6 +134,8 @@ struct Scene {
   std::vector<layout::Material> materials;
   std::vector<std::string> material_names;  // same size as materials
   std::vector<PunctualLight> lights;
+  // The materials' textures (decoded images and their bindings); empty for untextured scenes.
+  TextureStore textures;
   std::optional<Camera> camera;  // from the file (glTF), if it has one
   ImportStats stats;
 

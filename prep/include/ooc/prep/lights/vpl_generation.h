@@ -22,8 +22,9 @@
 // roulette: paths end at bounce K, on a miss, on zero albedo, or when the sampled direction
 // points into the geometric surface (possible with shading normals). Every surface is
 // two-sided: the normal is flipped toward the side the path arrives from; emitters reflect
-// with their diffuse colour like any surface. The albedo is the material's diffuse colour,
-// clamped to [0, 1] (the glossy lobe does not scatter light paths: a VPL has no lobe).
+// with their diffuse colour like any surface. The albedo is the material's diffuse colour times
+// its base colour texture at the hit (TextureStore::AlbedoAt, bilinear), clamped to [0, 1] (the
+// glossy lobe does not scatter light paths: a VPL has no lobe).
 //
 // Energy: N_paths paths, each carrying (emitter power / selection probability) / N_paths, so
 // the expected total VPL power of bounce b is the power that reaches bounce b. N_paths is

@@ -22,6 +22,7 @@ struct PrimaryStats {
   std::uint64_t emitter_hits = 0;    // samples on the front of an emitter (visible emitters)
   std::uint64_t chunks_traced = 0;   // chunks whose box some ray entered
   std::uint64_t refined_pixels = 0;  // adaptive: pixels that kept all their jittered samples
+  std::uint64_t textured_samples = 0;  // samples on a material with a base colour texture
 };
 
 // How a view's pixels are sampled (--spp, --adaptive-spp).
@@ -54,7 +55,10 @@ class PrimaryVisibility {
   // normal is flipped to the side the camera sees (reflection is two-sided); kSampleBackFace
   // marks samples on the back of their triangle. Precondition: the chunks' prim_ids index the
   // scene's triangles (Scene::triangle; a streamed scene reads each hit triangle from its file).
-  std::vector<layout::SurfaceSample> Samples(const Scene& scene, PrimaryStats* stats) const;
+  // `texture_color`, when given, gets each sample's texture colour (SampleTextureColor, in
+  // sample order), or is left empty when no sample lies on a textured material.
+  std::vector<layout::SurfaceSample> Samples(const Scene& scene, PrimaryStats* stats,
+                                             std::vector<std::uint32_t>* texture_color = nullptr) const;
 
   std::size_t ray_count() const { return dirs_.size(); }
 

@@ -40,8 +40,11 @@ inline constexpr std::uint32_t kDefaultMaxLeafSamples = 8;
 // greater than the parent's.
 // Preconditions: max_leaf_samples >= 1 and samples.size() < 2^32. Positions and normals come
 // from primary visibility; a non-finite position throws Error(kBadInput) naming the sample, so
-// the function is safe on untrusted samples.
+// the function is safe on untrusted samples. `companion`, when given, holds one value per
+// sample (the samples' texture colours) and is reordered with them; the samples' order and
+// the tree are the same with or without it (the companion costs a 52-byte copy per sample).
 SampleTree ClusterSurfaceSamples(std::vector<layout::SurfaceSample>& samples,
-                                 std::uint32_t max_leaf_samples = kDefaultMaxLeafSamples);
+                                 std::uint32_t max_leaf_samples = kDefaultMaxLeafSamples,
+                                 std::vector<std::uint32_t>* companion = nullptr);
 
 }  // namespace ooc::prep

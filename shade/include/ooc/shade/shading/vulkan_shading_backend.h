@@ -48,6 +48,10 @@ struct ShadingSetup {
   const Buffer* samples = nullptr;
   const Buffer* materials = nullptr;
   const Buffer* accum = nullptr;
+  // The samples' texture colours (one RGB9E5 word per sample) when the `textures` effect is
+  // simulated: the kernels' kTextures variant multiplies each sample's diffuse colour by it.
+  // Null: the untextured kernels.
+  const Buffer* texture_color = nullptr;
   bool exact = false;
   bool glossy = false;  // run the glossy kernel variants
   // CutState::kRecomputed: the scratch the cut of the vertex being visited is rebuilt in (the
@@ -148,6 +152,7 @@ class VulkanShadingBackend final : public ShadingBackend {
   Buffer dummy_;
   Buffer work_;                                                // the kernels' work counters
   BufferView samples_view_, materials_view_;                   // bindings 0 and 1 as texel buffers
+  BufferView texture_color_view_;                              // binding 11 (the dummy without textures)
   std::map<std::uint32_t, std::unique_ptr<Resident>> blocks_;  // by TravelGraph::BlockKey
   std::map<std::uint32_t, std::unique_ptr<State>> states_;     // by pass
   std::uint64_t bytes_read_ = 0, traversal_failures_ = 0;
