@@ -259,5 +259,55 @@ TEST(ViewChunk, ArchiveRequiresTheFeatureBitForViewsWithoutWo) {
   std::filesystem::remove(path);
 }
 
+// Format 1.3: the per-sample texture colours follow the submatrices at the next 256-byte
+// boundary (sample_arrays bit 0 at payload offset 44), in either sample encoding.
+TEST(ViewChunk, TextureColoursRoundTripAfterTheSubmatrices) {
+  for (bool omit_wo : {false, true}) {
+    for (std::uint32_t n : {1u, 5u, 1000u}) {
+      ViewChunk v = MakeView(n, omit_wo);
+      for (std::uint32_t i = 0; i < n; ++i) v.texture_color.push_back(0x80402010u + i);
+      const auto bytes = EncodeViewChunk(v);
+      const std::size_t record = omit_wo ? kSampleWithoutWoBytes : kFullSampleBytes;
+      const std::size_t subs_at = (256 + record * n + 255) / 256 * 256;
+      const std::size_t tex_at = (subs_at + 16 * 3 + 255) / 256 * 256;
+      ASSERT_EQ(bytes.size(), tex_at + 4 * n);
+      std::uint32_t word;
+      std::memcpy(&word, bytes.data() + 44, 4);
+      EXPECT_EQ(word, kViewTextureColor);
+      std::memcpy(&word, bytes.data() + tex_at + 4 * (n - 1), 4);
+      EXPECT_EQ(word, 0x80402010u + n - 1);
+      const ViewChunk d = DecodeViewChunk(bytes, "v");
+      EXPECT_EQ(d.texture_color, v.texture_color);
+      EXPECT_EQ(DecodeViewChunkHeader(bytes, bytes.size(), "v").sample_arrays, kViewTextureColor);
+      EXPECT_EQ(EncodeViewChunk(d), bytes);
+      // Without the array the same view is the 1.2 payload, which ends at the submatrices.
+      v.texture_color.clear();
+      EXPECT_EQ(EncodeViewChunk(v).size(), subs_at + 16 * 3);
+    }
+  }
+}
+
+TEST(ViewChunk, TextureColoursThatDoNotFitArePayloadErrors) {
+  ViewChunk v = MakeView(64, true);
+  v.texture_color.assign(64, 0x12345678u);
+  const auto bytes = EncodeViewChunk(v);
+  for (std::size_t n = 0; n < bytes.size(); ++n) EXPECT_THROW(DecodeViewChunk(std::span(bytes.data(), n), "v"), Error) << n;
+  ExpectBadInput(std::span(bytes.data(), bytes.size() - 4), "their texture colours of 4 B at payload byte offset");
+  // The bit cleared: the array becomes trailing bytes.
+  std::vector<std::byte> b = bytes;
+  StoreAt<std::uint32_t>(b, 44, 0);
+  ExpectBadInput(b, "trailing bytes");
+  // A bit this build does not know is a newer writer's array: unsupported, named.
+  StoreAt<std::uint32_t>(b, 44, 2);
+  try {
+    DecodeViewChunk(b, "v");
+    ADD_FAILURE() << "accepted an unknown sample array";
+  } catch (const Error& e) {
+    EXPECT_EQ(e.code(), ExitCode::kUnsupported);
+    EXPECT_NE(std::string(e.what()).find("sample_arrays 0x2 at payload byte offset 44"), std::string::npos)
+        << e.what();
+  }
+}
+
 }  // namespace
 }  // namespace ooc

@@ -29,12 +29,26 @@ struct StbFree {
 
 TextureImage DecodeTextureBytes(std::span<const unsigned char> bytes, const std::string& name,
                                 TextureEncoding encoding) {
+  if (bytes.empty()) ThrowBadInput(name + ": empty file, not an image");
   const bool png = IsPng(bytes), jpeg = IsJpeg(bytes);
   if (!png && !jpeg)
     ThrowUnsupported(name + ": not a PNG or JPEG image (textures are read from PNG and JPEG files)");
   const char* format = png ? "PNG" : "JPEG";
   if (bytes.size() > std::size_t(std::numeric_limits<int>::max()))
     ThrowUnsupported(name + ": " + format + " files of 2 GiB or more are not supported");
+  // A PNG's size is in its first chunk (IHDR: big-endian width and height at bytes 16 and 20):
+  // read here, because stb_image refuses images over 2^30 bytes with a generic "unknown image
+  // type" that would not say what is wrong.
+  if (png && bytes.size() >= 24 && std::memcmp(bytes.data() + 12, "IHDR", 4) == 0) {
+    auto be32 = [&](std::size_t at) {
+      return std::uint32_t(bytes[at]) << 24 | std::uint32_t(bytes[at + 1]) << 16 | std::uint32_t(bytes[at + 2]) << 8 |
+             std::uint32_t(bytes[at + 3]);
+    };
+    const std::uint32_t pw = be32(16), ph = be32(20);
+    if (pw > kMaxTextureSide || ph > kMaxTextureSide)
+      ThrowUnsupported(name + ": PNG image of " + std::to_string(pw) + "x" + std::to_string(ph) +
+                       " texels; textures may be at most " + std::to_string(kMaxTextureSide) + " on a side");
+  }
   int w = 0, h = 0, channels = 0;
   if (!stbi_info_from_memory(bytes.data(), int(bytes.size()), &w, &h, &channels))
     ThrowBadInput(name + ": cannot read the " + format + " header: " + stbi_failure_reason());
