@@ -32,7 +32,7 @@ import time
 
 import numpy as np
 
-RESOLUTION = 128
+RESOLUTION = 64
 EYE = (0.0, 1.1, 2.9)
 TARGET = (0.0, 0.35, 0.0)
 UP = (0.0, 1.0, 0.0)
@@ -277,7 +277,7 @@ def main():
     m.add_argument("out")
     r = sub.add_parser("reference", help="render the Mitsuba reference (reference.exr)")
     r.add_argument("out")
-    r.add_argument("--spp", type=int, default=4096)
+    r.add_argument("--spp", type=int, default=65536)
     r.add_argument("--variant", default="llvm_ad_rgb")
     a = ap.parse_args()
     if a.cmd == "make":

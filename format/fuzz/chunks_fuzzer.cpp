@@ -8,13 +8,14 @@
 #include "ooc/format/chunks.h"
 #include "ooc/format/error.h"
 #include "ooc/format/manifest.h"
+#include "ooc/format/texture_chunk.h"
 #include "ooc/format/view_chunk.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   if (size == 0) return 0;
   const auto payload = std::as_bytes(std::span<const std::uint8_t>(data + 1, size - 1));
   try {
-    switch (data[0] % 6) {
+    switch (data[0] % 8) {
       case 0: {
         const ooc::GeometryChunk g = ooc::DecodeGeometryChunk(payload, "fuzz");
         if (ooc::DecodeGeometryChunk(ooc::EncodeGeometryChunk(g), "again").refs != g.refs) std::abort();
@@ -36,6 +37,14 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
         break;
       case 5:
         ooc::DecodeMeshBlock(payload, 64, "fuzz");
+        break;
+      case 6: {
+        const ooc::TextureImage t = ooc::DecodeTextureImage(payload, "fuzz");
+        if (ooc::DecodeTextureImage(ooc::EncodeTextureImage(t), "again").texels != t.texels) std::abort();
+        break;
+      }
+      case 7:
+        ooc::DecodeMaterialTextures(payload, 64, 8, "fuzz");
         break;
     }
   } catch (const ooc::Error&) {
