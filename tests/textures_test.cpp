@@ -35,9 +35,10 @@ const fs::path kScene = fs::path(OOC_SOURCE_DIR) / "tests/data/textured-scene";
 class TexturesTest : public ::testing::Test {
  protected:
   void SetUp() override {
-    dir_ = fs::temp_directory_path() /
-           ("ooc_textures_test_" + std::string(::testing::UnitTest::GetInstance()->current_test_info()->name()) +
-            "_" + std::to_string(::getpid()));
+    dir_ =
+        fs::temp_directory_path() /
+        ("ooc_textures_test_" + std::string(::testing::UnitTest::GetInstance()->current_test_info()->name()) +
+         "_" + std::to_string(::getpid()));
     fs::remove_all(dir_);
     fs::create_directories(dir_);
   }
@@ -63,7 +64,9 @@ class TexturesTest : public ::testing::Test {
     o.effects = effects;
     return shade::Render(o);
   }
-  std::vector<float> Image(const std::string& name) const { return shade::ReadExr((dir_ / (name + ".exr")).string()).rgb; }
+  std::vector<float> Image(const std::string& name) const {
+    return shade::ReadExr((dir_ / (name + ".exr")).string()).rgb;
+  }
 
   fs::path dir_;
 };
@@ -85,8 +88,8 @@ TEST_F(TexturesTest, TexturedGltfMatchesMitsubaReference) {
   ASSERT_EQ(ref.width, 64);
   const prep::BuildOptions o = SceneOptions(kScene / "scene.gltf");
   const nlohmann::json summary = prep::Build(o);
-  EXPECT_EQ(summary["textures"]["images"], 2);      // checker.png (floor and wall) and stripes.jpg
-  EXPECT_EQ(summary["textures"]["bindings"], 3);    // floor, box, wall
+  EXPECT_EQ(summary["textures"]["images"], 2);    // checker.png (floor and wall) and stripes.jpg
+  EXPECT_EQ(summary["textures"]["bindings"], 3);  // floor, box, wall
   EXPECT_EQ(summary["textures"]["decoded_bytes"], 2 * 64 * 64 * 3);
   const nlohmann::json stats = Render(o.output, "t");
   EXPECT_TRUE(stats["effects"]["textures"]["simulated"].get<bool>()) << stats["effects"]["textures"];
@@ -121,7 +124,8 @@ TEST_F(TexturesTest, TexturedGltfMatchesMitsubaReference) {
 // An untextured scene's view has no texture colours, the effect is off with its reason, and
 // forcing it on is refused.
 TEST_F(TexturesTest, UntexturedSceneLeavesTheEffectOff) {
-  prep::BuildOptions o = ooc::testing::CornellOptions(ooc::testing::CornellBoxScene(), dir_ / "c.ooc", 16, 300, 0);
+  prep::BuildOptions o =
+      ooc::testing::CornellOptions(ooc::testing::CornellBoxScene(), dir_ / "c.ooc", 16, 300, 0);
   const nlohmann::json summary = prep::Build(o);
   EXPECT_FALSE(summary["effects"]["textures"]["simulated"].get<bool>());
   EXPECT_EQ(summary["effects"]["textures"]["why"], "no material has a base colour texture");
@@ -141,13 +145,16 @@ TEST_F(TexturesTest, UntexturedSceneLeavesTheEffectOff) {
 // The shell's view of bad textures: a missing or corrupt file is exit 2 and the message names
 // it; nothing that looks like an archive is left behind.
 TEST_F(TexturesTest, MissingOrBrokenTextureFileIsExitTwoNamingIt) {
-  for (const char* file : {"scene.gltf", "checker.png", "stripes.jpg"}) fs::copy_file(kScene / file, dir_ / file);
+  for (const char* file : {"scene.gltf", "checker.png", "stripes.jpg"})
+    fs::copy_file(kScene / file, dir_ / file);
   const std::string prep = std::string(OOC_PREP_EXE) + " build " + (dir_ / "scene.gltf").string() + " -o " +
-                           (dir_ / "x.ooc").string() + " --resolution 8x8 --vpls 100 2> " + (dir_ / "err").string();
+                           (dir_ / "x.ooc").string() + " --resolution 8x8 --vpls 100 2> " +
+                           (dir_ / "err").string();
   fs::remove(dir_ / "stripes.jpg");
   EXPECT_EQ(RunCommand(prep), 2);
   std::string err = ReadFile(dir_ / "err");
-  EXPECT_NE(err.find("image 1: " + (dir_ / "stripes.jpg").string() + ": cannot open"), std::string::npos) << err;
+  EXPECT_NE(err.find("image 1: " + (dir_ / "stripes.jpg").string() + ": cannot open"), std::string::npos)
+      << err;
   EXPECT_FALSE(fs::exists(dir_ / "x.ooc"));
   // A PNG cut in the middle of its image data.
   fs::copy_file(kScene / "stripes.jpg", dir_ / "stripes.jpg");
@@ -187,7 +194,8 @@ TEST_F(TexturesTest, UntexturedSceneRendersByteForByteAsBefore) {
   const std::string device = stats["device_name"].get<std::string>();
   if (device.find("llvmpipe") == std::string::npos)
     GTEST_SKIP() << "the golden image is lavapipe's; this device is " << device;
-  const shade::ExrImage golden = shade::ReadExr((fs::path(OOC_SOURCE_DIR) / "tests/data/untextured-cornell-32x32.exr").string());
+  const shade::ExrImage golden =
+      shade::ReadExr((fs::path(OOC_SOURCE_DIR) / "tests/data/untextured-cornell-32x32.exr").string());
   const std::vector<float> image = Image("cb");
   ASSERT_EQ(image.size(), golden.rgb.size());
   std::size_t differ = 0;

@@ -51,7 +51,8 @@ std::vector<std::byte> EncodeTextureImage(const TextureImage& image) {
   Store<std::uint32_t>(out, 16, std::uint32_t(image.encoding));
   Store<std::uint32_t>(out, 20, std::uint32_t(image.name.size()));
   Store<std::uint32_t>(out, 24, std::uint32_t(at));
-  if (!image.name.empty()) std::memcpy(out.data() + kTextureHeaderBytes, image.name.data(), image.name.size());
+  if (!image.name.empty())
+    std::memcpy(out.data() + kTextureHeaderBytes, image.name.data(), image.name.size());
   std::memcpy(out.data() + at, image.texels.data(), image.texels.size());
   return out;
 }
@@ -60,13 +61,15 @@ TextureImage DecodeTextureImage(std::span<const std::byte> p, const std::string&
   auto fail = [&](const std::string& what) -> TextureImage { ThrowBadInput(where + ": texture: " + what); };
   if (p.size() < kTextureHeaderBytes)
     return fail("payload of " + std::to_string(p.size()) + " bytes is shorter than its 32-byte header");
-  if (Load<std::uint32_t>(p, 0) != kTextureMagic) return fail("bad magic at payload byte offset 0 (expected \"TEXR\")");
+  if (Load<std::uint32_t>(p, 0) != kTextureMagic)
+    return fail("bad magic at payload byte offset 0 (expected \"TEXR\")");
   TextureImage image;
   image.width = Load<std::uint32_t>(p, 4);
   image.height = Load<std::uint32_t>(p, 8);
   const std::uint32_t format = Load<std::uint32_t>(p, 12), encoding = Load<std::uint32_t>(p, 16);
   const std::uint32_t name_bytes = Load<std::uint32_t>(p, 20), texels_at = Load<std::uint32_t>(p, 24);
-  if (image.width == 0 || image.height == 0 || image.width > kMaxTextureSide || image.height > kMaxTextureSide)
+  if (image.width == 0 || image.height == 0 || image.width > kMaxTextureSide ||
+      image.height > kMaxTextureSide)
     return fail(std::to_string(image.width) + "x" + std::to_string(image.height) +
                 " at payload byte offset 4: each side must be 1.." + std::to_string(kMaxTextureSide));
   if (format != kTexelFormatRgb8)
@@ -126,7 +129,8 @@ std::vector<TextureBinding> DecodeMaterialTextures(std::span<const std::byte> p,
   const std::uint32_t count = Load<std::uint32_t>(p, 4), record = Load<std::uint32_t>(p, 8);
   if (record != kBindingBytes)
     return fail("record size " + std::to_string(record) + " at payload byte offset 8 (expected 48)");
-  if ((p.size() - kTableHeaderBytes) / kBindingBytes != count || (p.size() - kTableHeaderBytes) % kBindingBytes)
+  if ((p.size() - kTableHeaderBytes) / kBindingBytes != count ||
+      (p.size() - kTableHeaderBytes) % kBindingBytes)
     return fail(std::to_string(count) + " records of 48 B after the header need " +
                 std::to_string(kTableHeaderBytes + kBindingBytes * std::uint64_t(count)) +
                 " bytes, but the payload is " + std::to_string(p.size()));
@@ -142,7 +146,8 @@ std::vector<TextureBinding> DecodeMaterialTextures(std::span<const std::byte> p,
     const std::uint32_t sampler = Load<std::uint32_t>(p, at + 12);
     if (b.material >= material_count)
       return fail(row + ": material " + std::to_string(b.material) + " of " + std::to_string(material_count));
-    if (slot != std::uint32_t(TextureSlot::kBaseColor)) return fail(row + ": unknown slot " + std::to_string(slot));
+    if (slot != std::uint32_t(TextureSlot::kBaseColor))
+      return fail(row + ": unknown slot " + std::to_string(slot));
     b.slot = TextureSlot(slot);
     if (b.texture >= texture_count)
       return fail(row + ": texture " + std::to_string(b.texture) + ", but the archive has " +

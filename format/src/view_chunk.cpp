@@ -208,7 +208,8 @@ ViewChunk DecodeViewChunk(std::span<const std::byte> p, const std::string& where
   // Every RGB9E5 word is a valid colour (non-negative, finite), so the array needs no check.
   if (h.sample_arrays & kViewTextureColor) {
     v.texture_color.resize(h.sample_count);
-    if (h.sample_count) std::memcpy(v.texture_color.data(), p.data() + x.texture_color_at, 4 * std::size_t(h.sample_count));
+    if (h.sample_count)
+      std::memcpy(v.texture_color.data(), p.data() + x.texture_color_at, 4 * std::size_t(h.sample_count));
   }
   const std::uint64_t pixels = std::uint64_t(h.width) * h.height;
   for (std::size_t i = 0; i < v.samples.size(); ++i) {

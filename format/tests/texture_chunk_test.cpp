@@ -35,8 +35,9 @@ void StoreAt(std::vector<std::byte>& b, std::size_t at, T v) {
 }
 
 TEST(TextureChunk, ImageRoundTripsWithItsLayout) {
-  for (const auto& [w, h, name] : {std::tuple{1u, 1u, std::string()}, std::tuple{5u, 3u, std::string("a.png")},
-                                   std::tuple{64u, 64u, std::string(300, 'n')}}) {
+  for (const auto& [w, h, name] :
+       {std::tuple{1u, 1u, std::string()}, std::tuple{5u, 3u, std::string("a.png")},
+        std::tuple{64u, 64u, std::string(300, 'n')}}) {
     const TextureImage image = MakeImage(w, h, name);
     const auto bytes = EncodeTextureImage(image);
     const std::size_t texels_at = (32 + name.size() + 255) / 256 * 256;
@@ -65,7 +66,8 @@ TEST(TextureChunk, ImageDecoderRejectsEveryPrefixAndEveryLie) {
     return b;
   };
   ExpectError([&] { DecodeTextureImage(with(0, 0), "t"); }, ExitCode::kBadInput, {"t: texture: bad magic"});
-  ExpectError([&] { DecodeTextureImage(with(4, 0), "t"); }, ExitCode::kBadInput, {"0x5", "each side must be"});
+  ExpectError([&] { DecodeTextureImage(with(4, 0), "t"); }, ExitCode::kBadInput,
+              {"0x5", "each side must be"});
   ExpectError([&] { DecodeTextureImage(with(8, kMaxTextureSide + 1), "t"); }, ExitCode::kBadInput,
               {"7x16385"});
   ExpectError([&] { DecodeTextureImage(with(4, 8), "t"); }, ExitCode::kBadInput, {"but the payload is"});
@@ -84,9 +86,15 @@ TEST(TextureChunk, ImageDecoderRejectsEveryPrefixAndEveryLie) {
 
 std::vector<TextureBinding> MakeBindings() {
   std::vector<TextureBinding> b(3);
-  b[0] = {0, TextureSlot::kBaseColor, 1, {TextureWrap::kRepeat, TextureWrap::kClampToEdge, false},
+  b[0] = {0,
+          TextureSlot::kBaseColor,
+          1,
+          {TextureWrap::kRepeat, TextureWrap::kClampToEdge, false},
           {2, 0, 0.5f, 0, -2, 1}};
-  b[1] = {4, TextureSlot::kBaseColor, 0, {TextureWrap::kMirroredRepeat, TextureWrap::kRepeat, true},
+  b[1] = {4,
+          TextureSlot::kBaseColor,
+          0,
+          {TextureWrap::kMirroredRepeat, TextureWrap::kRepeat, true},
           {0.5f, 0.25f, 0, -0.25f, 0.5f, 1}};
   b[2] = {2, TextureSlot::kBaseColor, 1, {}, {1, 0, 0, 0, 1, 0}};
   return b;
@@ -125,18 +133,21 @@ TEST(TextureChunk, MaterialTexturesDecoderRejectsWhatTheArchiveCannotHold) {
   const std::size_t row1 = 16 + 48;
   ExpectError([&] { DecodeMaterialTextures(good, 4, 2, "m"); }, ExitCode::kBadInput,
               {"record 1 at payload byte offset 64: material 4 of 4"});
-  ExpectError([&] { DecodeMaterialTextures(good, 5, 1, "m"); }, ExitCode::kBadInput, {"texture 1", "1 texture chunk"});
+  ExpectError([&] { DecodeMaterialTextures(good, 5, 1, "m"); }, ExitCode::kBadInput,
+              {"texture 1", "1 texture chunk"});
   ExpectError([&] { DecodeMaterialTextures(with(0, 0u), 5, 2, "m"); }, ExitCode::kBadInput, {"bad magic"});
   ExpectError([&] { DecodeMaterialTextures(with(4, 4u), 5, 2, "m"); }, ExitCode::kBadInput, {"4 records"});
-  ExpectError([&] { DecodeMaterialTextures(with(8, 40u), 5, 2, "m"); }, ExitCode::kBadInput, {"record size 40"});
+  ExpectError([&] { DecodeMaterialTextures(with(8, 40u), 5, 2, "m"); }, ExitCode::kBadInput,
+              {"record size 40"});
   ExpectError([&] { DecodeMaterialTextures(with(row1 + 4, 1u), 5, 2, "m"); }, ExitCode::kBadInput,
               {"unknown slot 1"});
   ExpectError([&] { DecodeMaterialTextures(with(row1 + 12, 3u), 5, 2, "m"); }, ExitCode::kBadInput,
               {"unknown sampler bits 3"});
   ExpectError([&] { DecodeMaterialTextures(with(row1 + 12, 32u), 5, 2, "m"); }, ExitCode::kBadInput,
               {"unknown sampler bits 32"});
-  ExpectError([&] { DecodeMaterialTextures(with(row1 + 20, std::numeric_limits<float>::quiet_NaN()), 5, 2, "m"); },
-              ExitCode::kBadInput, {"non-finite transform"});
+  ExpectError(
+      [&] { DecodeMaterialTextures(with(row1 + 20, std::numeric_limits<float>::quiet_NaN()), 5, 2, "m"); },
+      ExitCode::kBadInput, {"non-finite transform"});
   ExpectError([&] { DecodeMaterialTextures(with(row1, 0u), 5, 2, "m"); }, ExitCode::kBadInput,
               {"material 0 has this slot twice"});
 }

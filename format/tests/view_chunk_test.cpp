@@ -291,8 +291,10 @@ TEST(ViewChunk, TextureColoursThatDoNotFitArePayloadErrors) {
   ViewChunk v = MakeView(64, true);
   v.texture_color.assign(64, 0x12345678u);
   const auto bytes = EncodeViewChunk(v);
-  for (std::size_t n = 0; n < bytes.size(); ++n) EXPECT_THROW(DecodeViewChunk(std::span(bytes.data(), n), "v"), Error) << n;
-  ExpectBadInput(std::span(bytes.data(), bytes.size() - 4), "their texture colours of 4 B at payload byte offset");
+  for (std::size_t n = 0; n < bytes.size(); ++n)
+    EXPECT_THROW(DecodeViewChunk(std::span(bytes.data(), n), "v"), Error) << n;
+  ExpectBadInput(std::span(bytes.data(), bytes.size() - 4),
+                 "their texture colours of 4 B at payload byte offset");
   // The bit cleared: the array becomes trailing bytes.
   std::vector<std::byte> b = bytes;
   StoreAt<std::uint32_t>(b, 44, 0);

@@ -17,6 +17,7 @@
 #include "ooc/format/archive.h"
 #include "ooc/format/error.h"
 #include "ooc/format/rgb9e5.h"
+#include "ooc/prep/build/build.h"
 #include "ooc/prep/import/scene.h"
 #include "ooc/prep/import/texture_store.h"
 #include "ooc/prep/lights/vpl_generation.h"
@@ -53,7 +54,8 @@ void ExpectError(const std::function<void()>& f, ExitCode code, const std::vecto
   } catch (const Error& e) {
     EXPECT_EQ(int(e.code()), int(code)) << e.what();
     for (const std::string& n : needles)
-      EXPECT_NE(std::string(e.what()).find(n), std::string::npos) << "message: " << e.what() << "\n missing: " << n;
+      EXPECT_NE(std::string(e.what()).find(n), std::string::npos)
+          << "message: " << e.what() << "\n missing: " << n;
   }
 }
 
@@ -65,7 +67,8 @@ TextureImage IndexImage(std::uint32_t w, std::uint32_t h) {
   image.height = h;
   image.encoding = TextureEncoding::kLinear;
   for (std::uint32_t y = 0; y < h; ++y)
-    for (std::uint32_t x = 0; x < w; ++x) image.texels.insert(image.texels.end(), {std::uint8_t(x + 1), std::uint8_t(y + 1), 0});
+    for (std::uint32_t x = 0; x < w; ++x)
+      image.texels.insert(image.texels.end(), {std::uint8_t(x + 1), std::uint8_t(y + 1), 0});
   return image;
 }
 
@@ -146,7 +149,11 @@ TEST(TextureSampling, StoreAppliesTheBindingTransformAndTheFactor) {
   TextureStore store;
   const std::uint32_t id = store.AddImage(IndexImage(4, 2));
   // u' = 2 u + 0.5, v' = 1 - v (an OBJ map with -s 2 and -o 0.5).
-  store.Bind({3, TextureSlot::kBaseColor, id, {TextureWrap::kRepeat, TextureWrap::kRepeat, true}, {2, 0, 0.5f, 0, -1, 1}});
+  store.Bind({3,
+              TextureSlot::kBaseColor,
+              id,
+              {TextureWrap::kRepeat, TextureWrap::kRepeat, true},
+              {2, 0, 0.5f, 0, -1, 1}});
   EXPECT_TRUE(store.HasBaseColor(3));
   EXPECT_FALSE(store.HasBaseColor(0));
   EXPECT_FALSE(store.HasBaseColor(99));
@@ -177,14 +184,15 @@ TEST_F(TextureTest, PngAndJpegDecodeToRgb8) {
   const TextureImage rgba = DecodeTextureFile(kData / "tex_rgba_2x2.png", TextureEncoding::kSrgb);
   EXPECT_EQ(rgba.width, 2u);
   EXPECT_EQ(rgba.height, 2u);
-  EXPECT_EQ(rgba.texels, (std::vector<std::uint8_t>{255, 0, 0, 0, 255, 0, 0, 0, 255, 255, 255, 255}));  // alpha dropped
+  EXPECT_EQ(rgba.texels,
+            (std::vector<std::uint8_t>{255, 0, 0, 0, 255, 0, 0, 0, 255, 255, 255, 255}));  // alpha dropped
   EXPECT_NE(rgba.name.find("tex_rgba_2x2.png"), std::string::npos);
   const TextureImage grey = DecodeTextureFile(kData / "tex_grey16_2x1.png", TextureEncoding::kLinear);
   EXPECT_EQ(grey.texels, (std::vector<std::uint8_t>{0, 0, 0, 255, 255, 255}));  // 16 bits to 8, grey to RGB
   const TextureImage jpeg = DecodeTextureFile(kData / "tex_8x8.jpg", TextureEncoding::kSrgb);
   ASSERT_EQ(jpeg.width, 8u);
-  EXPECT_NEAR(jpeg.texels[0], 200, 8);                        // left half red
-  EXPECT_NEAR(jpeg.texels[3 * 7 + 2], 200, 8);                // right half blue
+  EXPECT_NEAR(jpeg.texels[0], 200, 8);          // left half red
+  EXPECT_NEAR(jpeg.texels[3 * 7 + 2], 200, 8);  // right half blue
   EXPECT_NEAR(jpeg.texels[3 * (8 * 5 + 6) + 0], 30, 8);
 }
 
@@ -193,7 +201,8 @@ TEST_F(TextureTest, UntrustedImagesFailNamingTheFile) {
               {"absent.png: cannot open"});
   // The header's size is refused before any texel is decoded.
   ExpectError([&] { DecodeTextureFile(kData / "tex_huge_header.png", TextureEncoding::kSrgb); },
-              ExitCode::kUnsupported, {"tex_huge_header.png: PNG image of 20000x20000 texels", "at most 16384"});
+              ExitCode::kUnsupported,
+              {"tex_huge_header.png: PNG image of 20000x20000 texels", "at most 16384"});
   // A PNG cut short and one with its image data corrupted: bad input, the decoder's reason.
   std::ifstream in(kData / "tex_rgba_2x2.png", std::ios::binary);
   const std::string png((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
@@ -203,8 +212,11 @@ TEST_F(TextureTest, UntrustedImagesFailNamingTheFile) {
   for (std::size_t i = 41; i < 60 && i < corrupt.size(); ++i) corrupt[i] = char(0x5A);
   ExpectError([&] { DecodeTextureFile(Write("corrupt.png", corrupt), TextureEncoding::kSrgb); },
               ExitCode::kBadInput, {"corrupt.png: cannot"});
-  ExpectError([&] { DecodeTextureFile(Write("cut.jpg", std::string("\xFF\xD8\xFF\xE0", 4)), TextureEncoding::kSrgb); },
-              ExitCode::kBadInput, {"cut.jpg: cannot", "JPEG"});
+  ExpectError(
+      [&] {
+        DecodeTextureFile(Write("cut.jpg", std::string("\xFF\xD8\xFF\xE0", 4)), TextureEncoding::kSrgb);
+      },
+      ExitCode::kBadInput, {"cut.jpg: cannot", "JPEG"});
   // Other formats (GIF, BMP, text) are refused by their signature.
   ExpectError([&] { DecodeTextureFile(Write("a.gif", "GIF89a\x01\x00\x01\x00"), TextureEncoding::kSrgb); },
               ExitCode::kUnsupported, {"a.gif: not a PNG or JPEG image"});
@@ -229,7 +241,8 @@ std::string Base64(const std::string& bytes) {
 
 // A unit quad in z = 0 with TEXCOORD_0 = its xy, one material whose baseColorTexture is
 // `texture_info` (JSON) over image `image_uri`, sampler `sampler` (JSON).
-std::string QuadGltf(const std::string& texture_info, const std::string& image_uri, const std::string& sampler) {
+std::string QuadGltf(const std::string& texture_info, const std::string& image_uri,
+                     const std::string& sampler) {
   std::string buf;
   auto put = [&](const void* p, std::size_t n) { buf.append(static_cast<const char*>(p), n); };
   const float pos[12] = {0, 0, 0, 1, 0, 0, 1, 1, 0, 0, 1, 0};
@@ -256,8 +269,9 @@ std::string QuadGltf(const std::string& texture_info, const std::string& image_u
 
 TEST_F(TextureTest, GltfBaseColorTextureWithItsSamplerAndCoordinates) {
   fs::copy_file(kData / "tex_rgba_2x2.png", dir_ / "t.png");
-  const Scene s = ImportScene(
-      Write("q.gltf", QuadGltf(R"({"index": 0})", "t.png", R"({"wrapS": 33071, "wrapT": 33648, "magFilter": 9728})")));
+  const Scene s =
+      ImportScene(Write("q.gltf", QuadGltf(R"({"index": 0})", "t.png",
+                                           R"({"wrapS": 33071, "wrapT": 33648, "magFilter": 9728})")));
   ASSERT_EQ(s.triangles.size(), 2u);
   const std::uint32_t m = s.triangles[0].material;
   ASSERT_TRUE(s.textures.HasBaseColor(m));
@@ -278,7 +292,8 @@ TEST_F(TextureTest, GltfBaseColorTextureWithItsSamplerAndCoordinates) {
   // The same scene with the image embedded as a data URI reads the same texels.
   std::ifstream in(kData / "tex_rgba_2x2.png", std::ios::binary);
   const std::string png((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-  const Scene e = ImportScene(Write("e.gltf", QuadGltf(R"({"index": 0})", "data:image/png;base64," + Base64(png), "{}")));
+  const Scene e =
+      ImportScene(Write("e.gltf", QuadGltf(R"({"index": 0})", "data:image/png;base64," + Base64(png), "{}")));
   ASSERT_EQ(e.textures.image_count(), 1u);
   EXPECT_EQ(e.textures.image(0).texels, s.textures.image(0).texels);
 }
@@ -289,53 +304,61 @@ TEST_F(TextureTest, GltfBaseColorTextureWithItsSamplerAndCoordinates) {
 // outside the image.
 TEST_F(TextureTest, GltfTextureTransformMatchesTheExtensionsExample) {
   fs::copy_file(kData / "tex_rgba_2x2.png", dir_ / "t.png");
-  const Scene s = ImportScene(Write(
-      "q.gltf", QuadGltf(R"({"index": 0, "extensions": {"KHR_texture_transform": {"offset": [0, 1],
+  const Scene s = ImportScene(
+      Write("q.gltf", QuadGltf(R"({"index": 0, "extensions": {"KHR_texture_transform": {"offset": [0, 1],
                           "rotation": 1.57079632679, "scale": [0.5, 0.5]}}})",
-                         "t.png", R"({"wrapS": 33071, "wrapT": 33071, "magFilter": 9728})")));
+                               "t.png", R"({"wrapS": 33071, "wrapT": 33071, "magFilter": 9728})")));
   const std::uint32_t m = s.triangles[0].material;
   const auto& t = s.textures.bindings()[0].transform;
-  const glm::vec2 corners[4][2] = {{{0, 0}, {0, 1}}, {{1, 0}, {0, 0.5f}}, {{0, 1}, {0.5f, 1}}, {{1, 1}, {0.5f, 0.5f}}};
+  const glm::vec2 corners[4][2] = {
+      {{0, 0}, {0, 1}}, {{1, 0}, {0, 0.5f}}, {{0, 1}, {0.5f, 1}}, {{1, 1}, {0.5f, 0.5f}}};
   for (const auto& [in, out] : corners) {
     const glm::vec2 got = TransformUv(t, in);
     EXPECT_NEAR(got.x, out.x, 1e-6) << in.x << "," << in.y;
     EXPECT_NEAR(got.y, out.y, 1e-6) << in.x << "," << in.y;
   }
   for (float u : {0.05f, 0.5f, 0.95f})
-    for (float v : {0.05f, 0.5f, 0.95f}) EXPECT_EQ(s.textures.BaseColorAt(m, {u, v}), glm::vec3(0, 0, 1)) << u << "," << v;
+    for (float v : {0.05f, 0.5f, 0.95f})
+      EXPECT_EQ(s.textures.BaseColorAt(m, {u, v}), glm::vec3(0, 0, 1)) << u << "," << v;
   // texCoord in the extension overrides the textureInfo's set: TEXCOORD_1 does not exist, so the
   // primitive has no coordinates for it (a warning) and reads (0, 0).
   ::testing::internal::CaptureStderr();
   const Scene o = ImportScene(Write(
-      "o.gltf", QuadGltf(R"({"index": 0, "extensions": {"KHR_texture_transform": {"texCoord": 1}}})", "t.png", "{}")));
+      "o.gltf",
+      QuadGltf(R"({"index": 0, "extensions": {"KHR_texture_transform": {"texCoord": 1}}})", "t.png", "{}")));
   const std::string warnings = ::testing::internal::GetCapturedStderr();
   EXPECT_NE(warnings.find("have no TEXCOORD for it"), std::string::npos) << warnings;
   EXPECT_EQ(o.triangles[0].uv[1], glm::vec2(0, 0));
 }
 
 TEST_F(TextureTest, GltfImageThatIsMissingOrBrokenFailsNamingIt) {
-  ExpectError([&] { ImportScene(Write("m.gltf", QuadGltf(R"({"index": 0})", "gone.png", "{}"))); }, ExitCode::kBadInput,
-              {"m.gltf: image 0: ", "gone.png: cannot open"});
+  ExpectError([&] { ImportScene(Write("m.gltf", QuadGltf(R"({"index": 0})", "gone.png", "{}"))); },
+              ExitCode::kBadInput, {"m.gltf: image 0: ", "gone.png: cannot open"});
   Write("bad.png", "\x89PNG\r\n\x1a\n garbage");
-  ExpectError([&] { ImportScene(Write("b.gltf", QuadGltf(R"({"index": 0})", "bad.png", "{}"))); }, ExitCode::kBadInput,
-              {"bad.png (", "b.gltf: image 0)", "cannot read the PNG header"});
-  ExpectError([&] { ImportScene(Write("d.gltf", QuadGltf(R"({"index": 0})", "data:image/png;base64,AAAA", "{}"))); },
-              ExitCode::kUnsupported, {"d.gltf: image 0 (embedded): not a PNG or JPEG"});
-  ExpectError([&] { ImportScene(Write("s.gltf", QuadGltf(R"({"index": 0})", "gone.png", R"({"wrapS": 7})"))); },
-              ExitCode::kBadInput, {"sampler 0: wrapS 7 is not a wrap mode"});
+  ExpectError([&] { ImportScene(Write("b.gltf", QuadGltf(R"({"index": 0})", "bad.png", "{}"))); },
+              ExitCode::kBadInput, {"bad.png (", "b.gltf: image 0)", "cannot read the PNG header"});
+  ExpectError(
+      [&] { ImportScene(Write("d.gltf", QuadGltf(R"({"index": 0})", "data:image/png;base64,AAAA", "{}"))); },
+      ExitCode::kUnsupported, {"d.gltf: image 0 (embedded): not a PNG or JPEG"});
+  ExpectError(
+      [&] { ImportScene(Write("s.gltf", QuadGltf(R"({"index": 0})", "gone.png", R"({"wrapS": 7})"))); },
+      ExitCode::kBadInput, {"sampler 0: wrapS 7 is not a wrap mode"});
 }
 
 TEST_F(TextureTest, ObjMapKdWithOffsetAndScale) {
   fs::copy_file(kData / "tex_rgba_2x2.png", dir_ / "t.png");
-  Write("m.mtl", "newmtl tex\nKd 0.5 0.5 0.5\nmap_Kd -blendu on -o 0.5 0 -s 0.5 0.5 1 -clamp off t.png\nnewmtl plain\nKd 1 1 1\n");
-  const Scene s = ImportScene(Write("q.obj", "mtllib m.mtl\nv 0 0 0\nv 1 0 0\nv 1 1 0\nvt 0 0\nvt 1 0\nvt 1 1\n"
-                                             "usemtl tex\nf 1/1 2/2 3/3\nusemtl plain\nf 1/1 2/2 3/3\n"));
+  Write("m.mtl",
+        "newmtl tex\nKd 0.5 0.5 0.5\nmap_Kd -blendu on -o 0.5 0 -s 0.5 0.5 1 -clamp off t.png\nnewmtl "
+        "plain\nKd 1 1 1\n");
+  const Scene s = ImportScene(Write("q.obj",
+                                    "mtllib m.mtl\nv 0 0 0\nv 1 0 0\nv 1 1 0\nvt 0 0\nvt 1 0\nvt 1 1\n"
+                                    "usemtl tex\nf 1/1 2/2 3/3\nusemtl plain\nf 1/1 2/2 3/3\n"));
   ASSERT_EQ(s.triangles.size(), 2u);
   const std::uint32_t m = s.triangles[0].material;
   ASSERT_TRUE(s.textures.HasBaseColor(m));
   EXPECT_FALSE(s.textures.HasBaseColor(s.triangles[1].material));
   EXPECT_EQ(s.triangles[0].uv[2], glm::vec2(1, 1));
-  EXPECT_EQ(s.triangles[1].uv[2], glm::vec2(0, 0));  // untextured material: no coordinates kept
+  EXPECT_EQ(s.triangles[1].uv[2], glm::vec2(0, 0));                // untextured material: no coordinates kept
   const std::array<float, 6> want = {0.5f, 0, 0.5f, 0, -0.5f, 1};  // u' = 0.5u + 0.5, v' = 1 - 0.5v
   EXPECT_EQ(s.textures.bindings()[0].transform, want);
   // vt (0.5, 0.5) -> image (0.75, 0.75), the centre of texel (1, 1): white. vt (-0.5, 1.5) ->
@@ -346,14 +369,35 @@ TEST_F(TextureTest, ObjMapKdWithOffsetAndScale) {
 
 TEST_F(TextureTest, ObjMapKdThatIsMissingFailsNamingTheMtlLine) {
   Write("m.mtl", "newmtl tex\n\nmap_Kd nothere.png\n");
-  ExpectError([&] { ImportScene(Write("q.obj", "mtllib m.mtl\nv 0 0 0\nv 1 0 0\nv 1 1 0\nusemtl tex\nf 1 2 3\n")); },
-              ExitCode::kBadInput, {"m.mtl:3: map_Kd: ", "nothere.png: cannot open"});
+  ExpectError(
+      [&] { ImportScene(Write("q.obj", "mtllib m.mtl\nv 0 0 0\nv 1 0 0\nv 1 1 0\nusemtl tex\nf 1 2 3\n")); },
+      ExitCode::kBadInput, {"m.mtl:3: map_Kd: ", "nothere.png: cannot open"});
   Write("n.mtl", "newmtl tex\nmap_Kd -o\n");
-  ExpectError([&] { ImportScene(Write("n.obj", "mtllib n.mtl\nv 0 0 0\nusemtl tex\n")); }, ExitCode::kBadInput,
-              {"n.mtl:2: map_Kd -o needs 1 to 3 numbers"});
+  ExpectError([&] { ImportScene(Write("n.obj", "mtllib n.mtl\nv 0 0 0\nusemtl tex\n")); },
+              ExitCode::kBadInput, {"n.mtl:2: map_Kd -o needs 1 to 3 numbers"});
   // A texture no face uses is never decoded.
   Write("u.mtl", "newmtl tex\nmap_Kd nothere.png\n");
   EXPECT_NO_THROW(ImportScene(Write("u.obj", "mtllib u.mtl\nv 0 0 0\nv 1 0 0\nv 1 1 0\nf 1 2 3\n")));
+}
+
+// PLY meshes carry their texture coordinates (u, v or s, t) on every triangle, for a texture a
+// scene description binds to them (a Mitsuba bitmap).
+TEST_F(TextureTest, PlyTextureCoordinatesAreKept) {
+  const std::string head =
+      "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
+      "property float z\nproperty float ";
+  const std::string body =
+      "element face 1\nproperty list uchar int vertex_indices\nend_header\n"
+      "0 0 0 0.25 0.5\n1 0 0 1 0.5\n0 1 0 0.25 1\n3 0 1 2\n";
+  for (const char* names :
+       {"u\nproperty float v\n", "s\nproperty float t\n", "texture_u\nproperty float texture_v\n"}) {
+    const Scene s = ImportScene(Write("m.ply", head + names + body));
+    ASSERT_EQ(s.triangles.size(), 1u) << names;
+    EXPECT_EQ(s.triangles[0].uv[0], glm::vec2(0.25f, 0.5f)) << names;
+    EXPECT_EQ(s.triangles[0].uv[2], glm::vec2(0.25f, 1.0f)) << names;
+  }
+  const Scene n = ImportScene(Write("n.ply", head + "q\nproperty float r\n" + body));
+  EXPECT_EQ(n.triangles[0].uv[1], glm::vec2(0, 0));
 }
 
 TEST_F(TextureTest, TextureChunksReadBackIntoTheSameLookups) {
@@ -388,6 +432,43 @@ TEST_F(TextureTest, TextureChunksReadBackIntoTheSameLookups) {
     w.Finish();
   }
   EXPECT_TRUE(ReadTextureStore(ArchiveReader::Open(dir_ / "b.ooc"), 3).empty());
+}
+
+// The decoded textures stay in memory for the whole build, so the sorts and caches get what
+// they leave of --host-budget, and textures beyond 3/4 of it are said to overrun it.
+TEST_F(TextureTest, DecodedTexturesCountAgainstTheHostBudget) {
+  fs::copy_file(kData / "tex_1024_grey.png", dir_ / "t.png");  // 3 MiB decoded
+  Write("m.mtl", "newmtl t\nmap_Kd t.png\nnewmtl lamp\nKe 5 5 5\n");
+  const fs::path obj =
+      Write("s.obj",
+            "mtllib m.mtl\nv -1 0 -1\nv 1 0 -1\nv 1 0 1\nv -1 0 1\nvt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\n"
+            "v -0.2 1 -0.2\nv 0.2 1 -0.2\nv 0.2 1 0.2\nusemtl t\nf 1/1 4/4 3/3 2/2\nusemtl lamp\nf 5 6 7\n");
+  BuildOptions o;
+  o.input = obj;
+  o.camera.eye = glm::vec3(0, 2, 3);
+  o.camera.target = glm::vec3(0, 0, 0);
+  o.camera.up = glm::vec3(0, 1, 0);
+  o.width = o.height = 8;
+  o.vpls = 200;
+  for (const std::uint64_t budget : {std::uint64_t(64) << 20, std::uint64_t(2) << 20}) {
+    o.host_budget = budget;
+    o.output = dir_ / ("b" + std::to_string(budget) + ".ooc");
+    ::testing::internal::CaptureStderr();
+    const nlohmann::json summary = Build(o);
+    const std::string log = ::testing::internal::GetCapturedStderr();
+    EXPECT_EQ(summary["textures"]["decoded_bytes"], 3u << 20);
+    EXPECT_EQ(summary["textures"]["images"], 1);
+    if (budget == (std::uint64_t(64) << 20)) {
+      EXPECT_EQ(summary["textures"]["sort_budget_bytes"], budget - (3u << 20));
+      EXPECT_EQ(log.find("raise --host-budget"), std::string::npos) << log;
+    } else {
+      // 3 MiB of texels in a 2 MiB budget: the sorts keep a quarter, and the log says by how much
+      // the build exceeds the budget.
+      EXPECT_EQ(summary["textures"]["sort_budget_bytes"], budget / 4);
+      EXPECT_NE(log.find("decode to 3.00 MiB"), std::string::npos) << log;
+      EXPECT_NE(log.find("needs about 3.50 MiB; raise --host-budget"), std::string::npos) << log;
+    }
+  }
 }
 
 TEST(SampleTreeCompanion, TextureColoursFollowTheirSamples) {
@@ -429,7 +510,8 @@ TEST(TexturedVpls, BouncesTakeTheTextureAtTheHit) {
   light.flags = layout::kMaterialEmissive;
   scene.materials = {floor, light};
   scene.material_names = {"floor", "light"};
-  auto add = [&](glm::vec3 a, glm::vec3 b, glm::vec3 c, std::uint32_t m, glm::vec2 ua, glm::vec2 ub, glm::vec2 uc) {
+  auto add = [&](glm::vec3 a, glm::vec3 b, glm::vec3 c, std::uint32_t m, glm::vec2 ua, glm::vec2 ub,
+                 glm::vec2 uc) {
     SceneTriangle t;
     t.p[0] = a, t.p[1] = b, t.p[2] = c;
     t.uv[0] = ua, t.uv[1] = ub, t.uv[2] = uc;
@@ -456,8 +538,11 @@ TEST(TexturedVpls, BouncesTakeTheTextureAtTheHit) {
   half.height = 1;
   half.encoding = TextureEncoding::kSrgb;
   half.texels = {0, 0, 0, 255, 255, 255};
-  scene.textures.Bind({0, TextureSlot::kBaseColor, scene.textures.AddImage(half),
-                       {TextureWrap::kClampToEdge, TextureWrap::kClampToEdge, true}, kIdentityUvTransform});
+  scene.textures.Bind({0,
+                       TextureSlot::kBaseColor,
+                       scene.textures.AddImage(half),
+                       {TextureWrap::kClampToEdge, TextureWrap::kClampToEdge, true},
+                       kIdentityUvTransform});
   std::uint64_t left = 0, right = 0;
   const VplStats textured = run(&left, &right);
   EXPECT_GT(plain_left, 500u);
@@ -466,7 +551,8 @@ TEST(TexturedVpls, BouncesTakeTheTextureAtTheHit) {
   // The right half is white: half the untextured floor's bounce power (the scene is symmetric).
   const double ratio = textured.power_per_bounce[1][0] / plain.power_per_bounce[1][0];
   EXPECT_NEAR(ratio, 0.5, 0.05);
-  EXPECT_NEAR(textured.power_per_bounce[0][0], plain.power_per_bounce[0][0], 1e-3 * plain.power_per_bounce[0][0]);
+  EXPECT_NEAR(textured.power_per_bounce[0][0], plain.power_per_bounce[0][0],
+              1e-3 * plain.power_per_bounce[0][0]);
 }
 
 }  // namespace

@@ -111,8 +111,9 @@ BuildOptions BudgetAfterTextures(const BuildOptions& o, const TextureStore& text
                            FormatBytes(bytes) + " (" + std::to_string(bytes) + " B)";
   if (bytes > o.host_budget - floor)
     LogWarn(what + ", more than 3/4 of --host-budget " + FormatBytes(o.host_budget) +
-            ": they stay in memory beside the sorts' " + FormatBytes(out.host_budget) + ", so the build needs about " +
-            FormatBytes(bytes + out.host_budget) + "; raise --host-budget or use smaller textures");
+            ": they stay in memory beside the sorts' " + FormatBytes(out.host_budget) +
+            ", so the build needs about " + FormatBytes(bytes + out.host_budget) +
+            "; raise --host-budget or use smaller textures");
   else
     LogInfo(what + "; the sorts and caches work in the remaining " + FormatBytes(out.host_budget) +
             " of --host-budget");

@@ -129,8 +129,8 @@ ViewStageResult ViewStage(const BuildOptions& o, const ImportStageResult& input,
   // material); it follows its sample into sample-tree order.
   view.samples = primary_visibility.Samples(input.scene, &out.primary, &view.texture_color);
   timer.Step("cluster_samples");
-  const SampleTree sample_tree = ClusterSurfaceSamples(view.samples, kDefaultMaxLeafSamples,
-                                                       view.texture_color.empty() ? nullptr : &view.texture_color);
+  const SampleTree sample_tree = ClusterSurfaceSamples(
+      view.samples, kDefaultMaxLeafSamples, view.texture_color.empty() ? nullptr : &view.texture_color);
 
   timer.Step("partition");
   out.partition = Partition(o, sample_tree, top_level, light_chunks, geometry.built);

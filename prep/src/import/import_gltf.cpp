@@ -505,8 +505,8 @@ class GltfImporter {
         if (mirrored) std::swap(b, c);
         const std::int64_t tri[3] = {a, b, c};
         builder_.CountFaces(1);
-        builder_.AddPolygon(tri, normals.empty() ? none : std::span<const std::int64_t>(tri), positions, normals,
-                            material, uvs.empty() ? none : std::span<const std::int64_t>(tri), uvs);
+        builder_.AddPolygon(tri, normals.empty() ? none : std::span<const std::int64_t>(tri), positions,
+                            normals, material, uvs.empty() ? none : std::span<const std::int64_t>(tri), uvs);
       };
       const std::size_t n = indices.size();
       if (mode == TINYGLTF_MODE_TRIANGLES) {
@@ -612,7 +612,9 @@ class GltfImporter {
   // materials use it), the sampler's wrap modes and magFilter, KHR_texture_transform, and the
   // TEXCOORD set the material's primitives must provide.
   void BindBaseColor(const tinygltf::TextureInfo& info, int material, std::uint32_t scene_material) {
-    const auto fail = [&](const std::string& what) { Bad("material", material, "baseColorTexture: " + what); };
+    const auto fail = [&](const std::string& what) {
+      Bad("material", material, "baseColorTexture: " + what);
+    };
     if (std::size_t(info.index) >= model_.textures.size())
       fail("texture " + std::to_string(info.index) + " does not exist");
     const tinygltf::Texture& tex = model_.textures[std::size_t(info.index)];
@@ -651,7 +653,7 @@ class GltfImporter {
       // T · R · S of the extension, with R rotating in glTF's uv space (v down): the matrix the
       // extension's own example (the lower-left quadrant, rotated) needs (KhronosGroup/glTF#1563).
       const double c = std::cos(rotation), s = std::sin(rotation);
-      b.transform = {ToFloat(c * scale[0]), ToFloat(s * scale[1]),  ToFloat(offset[0]),
+      b.transform = {ToFloat(c * scale[0]),  ToFloat(s * scale[1]), ToFloat(offset[0]),
                      ToFloat(-s * scale[0]), ToFloat(c * scale[1]), ToFloat(offset[1])};
       for (float v : b.transform)
         if (!std::isfinite(v)) fail("KHR_texture_transform values overflow a float");
@@ -695,8 +697,9 @@ class GltfImporter {
     const std::string where = file_ + ": image " + std::to_string(index);
     const bool external = image.bufferView < 0 && !image.uri.empty();
     const fs::path path = external ? base_dir_ / PercentDecode(image.uri) : fs::path();
-    const std::string name = external ? path.string() + " (" + where + ")"
-                                      : where + (image.name.empty() ? "" : " " + Quote(image.name)) + " (embedded)";
+    const std::string name =
+        external ? path.string() + " (" + where + ")"
+                 : where + (image.name.empty() ? "" : " " + Quote(image.name)) + " (embedded)";
     std::vector<unsigned char> read;
     std::span<const unsigned char> bytes;
     if (image.bufferView >= 0) {
@@ -709,8 +712,8 @@ class GltfImporter {
       if (bv.byteOffset > data.size() || bv.byteLength > data.size() - bv.byteOffset)
         Bad("bufferView", image.bufferView,
             "bytes " + std::to_string(bv.byteOffset) + " + " + std::to_string(bv.byteLength) +
-                " run past the end of buffer " + std::to_string(bv.buffer) + " (" + std::to_string(data.size()) +
-                " bytes)");
+                " run past the end of buffer " + std::to_string(bv.buffer) + " (" +
+                std::to_string(data.size()) + " bytes)");
       bytes = std::span<const unsigned char>(data.data() + bv.byteOffset, bv.byteLength);
     } else if (std::size_t(index) < captured_.present.size() && captured_.present[std::size_t(index)]) {
       bytes = captured_.bytes[std::size_t(index)];
@@ -726,7 +729,8 @@ class GltfImporter {
     }
     id = builder_.scene().textures.AddImage(DecodeTextureBytes(bytes, name, TextureEncoding::kSrgb));
     // The encoded bytes are not needed again.
-    if (std::size_t(index) < captured_.bytes.size()) std::vector<unsigned char>().swap(captured_.bytes[std::size_t(index)]);
+    if (std::size_t(index) < captured_.bytes.size())
+      std::vector<unsigned char>().swap(captured_.bytes[std::size_t(index)]);
     return id;
   }
 
@@ -798,8 +802,8 @@ class GltfImporter {
   const std::string file_;
   CapturedImages& captured_;
   const fs::path base_dir_;
-  std::vector<std::uint32_t> materials_;  // glTF material → scene material, kNone until used
-  std::vector<std::uint32_t> image_ids_;  // glTF image → texture store image, kNone until decoded
+  std::vector<std::uint32_t> materials_;      // glTF material → scene material, kNone until used
+  std::vector<std::uint32_t> image_ids_;      // glTF image → texture store image, kNone until decoded
   std::map<std::uint32_t, int> texcoord_of_;  // scene material with a base colour texture → its TEXCOORD set
   std::uint32_t default_material_ = kNone;
   std::vector<char> visited_;

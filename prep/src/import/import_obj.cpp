@@ -6,10 +6,10 @@
 // specular (kMaterialGlossy when > 0), Ns → roughness, map_Kd → the base colour texture
 // (texture_store.h; PNG or JPEG, sRGB, relative to the MTL file, multiplied by Kd as the MTL
 // spec says), with its -o / -s options: the texture coordinates are vt × s + o, and OBJ's v
-// points up, so image space is (u', 1 - v'). Other map_Kd options are skipped with their values. Ns is a Phong exponent; the Beckmann
-// width with the same highlight is alpha = sqrt(2 / (Ns + 2)) (Walter et al. 2007, eq. 33), and
-// Scene stores the perceptual roughness of glTF (alpha = roughness²), so
-// roughness = (2 / (Ns + 2))^(1/4): Ns 0 → 1, Ns 10 → 0.64, Ns 100 → 0.375, Ns 1000 → 0.211.
+// points up, so image space is (u', 1 - v'). Other map_Kd options are skipped with their values. Ns is a
+// Phong exponent; the Beckmann width with the same highlight is alpha = sqrt(2 / (Ns + 2)) (Walter et al.
+// 2007, eq. 33), and Scene stores the perceptual roughness of glTF (alpha = roughness²), so roughness = (2 /
+// (Ns + 2))^(1/4): Ns 0 → 1, Ns 10 → 0.64, Ns 100 → 0.375, Ns 1000 → 0.211.
 #include <algorithm>
 #include <array>
 #include <cmath>
@@ -98,7 +98,8 @@ struct MtlEntry {
 // Values each option of a texture map statement takes (MTL spec; -o, -s and -t take 1 to 3).
 int MapOptionValues(std::string_view option) {
   if (option == "-blendu" || option == "-blendv" || option == "-boost" || option == "-cc" ||
-      option == "-clamp" || option == "-imfchan" || option == "-texres" || option == "-bm" || option == "-type")
+      option == "-clamp" || option == "-imfchan" || option == "-texres" || option == "-bm" ||
+      option == "-type")
     return 1;
   if (option == "-mm") return 2;
   return -1;  // -o, -s, -t: 1 to 3 numbers; others: unknown
@@ -270,7 +271,8 @@ struct MaterialSlot {
 // and sets *has_uvs to whether any names texture coordinates.
 bool ParseFace(Tokenizer& tok, const BufferedFile& file, std::uint64_t position_count,
                std::uint64_t normal_count, std::uint64_t uv_count, std::vector<std::int64_t>* corner_position,
-               std::vector<std::int64_t>* corner_normal, std::vector<std::int64_t>* corner_uv, bool* has_uvs) {
+               std::vector<std::int64_t>* corner_normal, std::vector<std::int64_t>* corner_uv,
+               bool* has_uvs) {
   corner_position->clear();
   corner_normal->clear();
   corner_uv->clear();
@@ -309,10 +311,10 @@ bool ParseFace(Tokenizer& tok, const BufferedFile& file, std::uint64_t position_
 }
 
 bool IsSkippedStatement(std::string_view key) {
-  return key == "o" || key == "g" || key == "s" || key == "l" || key == "p" || key == "vp" ||
-         key == "mg" || key == "usemap" || key == "maplib" || key == "lod" || key == "shadow_obj" ||
-         key == "trace_obj" || key == "bevel" || key == "c_interp" || key == "d_interp" || key == "cstype" ||
-         key == "deg" || key == "bmat" || key == "step" || key == "curv" || key == "curv2" || key == "surf" ||
+  return key == "o" || key == "g" || key == "s" || key == "l" || key == "p" || key == "vp" || key == "mg" ||
+         key == "usemap" || key == "maplib" || key == "lod" || key == "shadow_obj" || key == "trace_obj" ||
+         key == "bevel" || key == "c_interp" || key == "d_interp" || key == "cstype" || key == "deg" ||
+         key == "bmat" || key == "step" || key == "curv" || key == "curv2" || key == "surf" ||
          key == "parm" || key == "trim" || key == "hole" || key == "scrv" || key == "sp" || key == "end" ||
          key == "con" || key == "ctech" || key == "stech";
 }
@@ -460,8 +462,9 @@ Scene ImportObj(const fs::path& path, std::shared_ptr<SceneTriangleFile> triangl
           corner_position,
           has_normals ? std::span<const std::int64_t>(corner_normal) : std::span<const std::int64_t>(),
           positions, normals, material,
-          has_uvs && builder.scene().textures.HasBaseColor(material) ? std::span<const std::int64_t>(corner_uv)
-                                                                       : std::span<const std::int64_t>(),
+          has_uvs && builder.scene().textures.HasBaseColor(material)
+              ? std::span<const std::int64_t>(corner_uv)
+              : std::span<const std::int64_t>(),
           uvs);
     }
   }

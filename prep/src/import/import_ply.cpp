@@ -1,5 +1,7 @@
 // Stanford PLY import: ascii, binary_little_endian and binary_big_endian. The `vertex` element
-// gives x, y, z (any scalar type, any order) and optionally nx, ny, nz; the `face` element's
+// gives x, y, z (any scalar type, any order) and optionally nx, ny, nz and texture coordinates
+// (u, v; s, t; texture_u, texture_v or texture_s, texture_t: kept on every triangle, for a
+// texture a scene description binds to the mesh later, e.g. a Mitsuba bitmap); the `face` element's
 // list `vertex_indices` (or `vertex_index`) gives polygons, fan-triangulated. Every other
 // property and element is read past by its declared type. Header errors name the header line;
 // body errors name the element and its index (and the line, in ascii files). Each element's
@@ -7,6 +9,7 @@
 #include <algorithm>
 #include <bit>
 #include <cstring>
+#include <glm/vec2.hpp>
 #include <glm/vec3.hpp>
 #include <limits>
 #include <string>
@@ -333,7 +336,8 @@ Scene ImportPly(const std::filesystem::path& path, std::shared_ptr<SceneTriangle
   if (binary) CheckBinarySizeBefore(header, file);
 
   std::vector<glm::vec3> positions, normals;
-  bool have_vertices = false, have_normals = false;
+  std::vector<glm::vec2> uvs;
+  bool have_vertices = false, have_normals = false, have_uvs = false;
   // Faces that come before the vertex element wait here until the vertices are known.
   std::vector<std::int64_t> deferred_index;
   std::vector<std::uint64_t> deferred_start;
@@ -351,8 +355,18 @@ Scene ImportPly(const std::filesystem::path& path, std::shared_ptr<SceneTriangle
       const int nx = FindScalar(e, "nx", file), ny = FindScalar(e, "ny", file),
                 nz = FindScalar(e, "nz", file);
       have_normals = nx >= 0 && ny >= 0 && nz >= 0;
+      int tu = -1, tv = -1;
+      for (const auto& [a, b] : {std::pair{"u", "v"}, std::pair{"s", "t"},
+                                 std::pair{"texture_u", "texture_v"}, std::pair{"texture_s", "texture_t"}}) {
+        if (tu >= 0) break;
+        tu = FindScalar(e, a, file);
+        tv = FindScalar(e, b, file);
+        if (tu < 0 || tv < 0) tu = tv = -1;
+      }
+      have_uvs = tu >= 0;
       positions.reserve(e.count);
       if (have_normals) normals.reserve(e.count);
+      if (have_uvs) uvs.reserve(e.count);
       for (std::uint64_t i = 0; i < e.count; ++i) {
         body.Begin(e.name, i);
         for (std::size_t k = 0; k < e.properties.size(); ++k) {
@@ -366,6 +380,7 @@ Scene ImportPly(const std::filesystem::path& path, std::shared_ptr<SceneTriangle
         }
         positions.emplace_back(ToFloat(values[x]), ToFloat(values[y]), ToFloat(values[z]));
         if (have_normals) normals.emplace_back(ToFloat(values[nx]), ToFloat(values[ny]), ToFloat(values[nz]));
+        if (have_uvs) uvs.emplace_back(ToFloat(values[tu]), ToFloat(values[tv]));
       }
       have_vertices = true;
     } else if (e.name == "face") {
@@ -400,7 +415,8 @@ Scene ImportPly(const std::filesystem::path& path, std::shared_ptr<SceneTriangle
           builder.AddPolygon(
               polygon,
               have_normals ? std::span<const std::int64_t>(polygon) : std::span<const std::int64_t>(),
-              positions, normals, material);
+              positions, normals, material,
+              have_uvs ? std::span<const std::int64_t>(polygon) : std::span<const std::int64_t>(), uvs);
         } else {
           deferred_start.push_back(deferred_index.size());
           deferred_index.insert(deferred_index.end(), polygon.begin(), polygon.end());
@@ -422,7 +438,7 @@ Scene ImportPly(const std::filesystem::path& path, std::shared_ptr<SceneTriangle
     const std::span<const std::int64_t> poly(deferred_index.data() + deferred_start[f],
                                              deferred_start[f + 1] - deferred_start[f]);
     builder.AddPolygon(poly, have_normals ? poly : std::span<const std::int64_t>(), positions, normals,
-                       material);
+                       material, have_uvs ? poly : std::span<const std::int64_t>(), uvs);
   }
   return builder.Finish();
 }

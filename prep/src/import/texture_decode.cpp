@@ -19,7 +19,9 @@ bool IsPng(std::span<const unsigned char> b) {
   static const unsigned char kSignature[8] = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1A, '\n'};
   return b.size() >= 8 && std::memcmp(b.data(), kSignature, 8) == 0;
 }
-bool IsJpeg(std::span<const unsigned char> b) { return b.size() >= 3 && b[0] == 0xFF && b[1] == 0xD8 && b[2] == 0xFF; }
+bool IsJpeg(std::span<const unsigned char> b) {
+  return b.size() >= 3 && b[0] == 0xFF && b[1] == 0xD8 && b[2] == 0xFF;
+}
 
 struct StbFree {
   void operator()(unsigned char* p) const { stbi_image_free(p); }
@@ -41,8 +43,8 @@ TextureImage DecodeTextureBytes(std::span<const unsigned char> bytes, const std:
   // type" that would not say what is wrong.
   if (png && bytes.size() >= 24 && std::memcmp(bytes.data() + 12, "IHDR", 4) == 0) {
     auto be32 = [&](std::size_t at) {
-      return std::uint32_t(bytes[at]) << 24 | std::uint32_t(bytes[at + 1]) << 16 | std::uint32_t(bytes[at + 2]) << 8 |
-             std::uint32_t(bytes[at + 3]);
+      return std::uint32_t(bytes[at]) << 24 | std::uint32_t(bytes[at + 1]) << 16 |
+             std::uint32_t(bytes[at + 2]) << 8 | std::uint32_t(bytes[at + 3]);
     };
     const std::uint32_t pw = be32(16), ph = be32(20);
     if (pw > kMaxTextureSide || ph > kMaxTextureSide)
@@ -59,11 +61,13 @@ TextureImage DecodeTextureBytes(std::span<const unsigned char> bytes, const std:
     ThrowUnsupported(name + ": " + format + " image of " + std::to_string(w) + "x" + std::to_string(h) +
                      " texels; textures may be at most " + std::to_string(kMaxTextureSide) + " on a side");
   int dw = 0, dh = 0, dc = 0;
-  std::unique_ptr<unsigned char, StbFree> texels(stbi_load_from_memory(bytes.data(), int(bytes.size()), &dw, &dh, &dc, 3));
+  std::unique_ptr<unsigned char, StbFree> texels(
+      stbi_load_from_memory(bytes.data(), int(bytes.size()), &dw, &dh, &dc, 3));
   if (!texels) ThrowBadInput(name + ": cannot decode the " + format + " image: " + stbi_failure_reason());
   if (dw != w || dh != h)
-    ThrowBadInput(name + ": the " + format + " image decoded to " + std::to_string(dw) + "x" + std::to_string(dh) +
-                  " texels, its header says " + std::to_string(w) + "x" + std::to_string(h));
+    ThrowBadInput(name + ": the " + format + " image decoded to " + std::to_string(dw) + "x" +
+                  std::to_string(dh) + " texels, its header says " + std::to_string(w) + "x" +
+                  std::to_string(h));
   TextureImage image;
   image.width = std::uint32_t(w);
   image.height = std::uint32_t(h);

@@ -124,7 +124,8 @@ void TextureStore::BindBaseColorFile(std::uint32_t material, const std::filesyst
                                      TextureEncoding encoding) {
   const auto key = std::make_pair(path.lexically_normal().string(), encoding);
   auto it = file_images_.find(key);
-  if (it == file_images_.end()) it = file_images_.emplace(key, AddImage(DecodeTextureFile(path, encoding))).first;
+  if (it == file_images_.end())
+    it = file_images_.emplace(key, AddImage(DecodeTextureFile(path, encoding))).first;
   TextureBinding b;
   b.material = material;
   b.slot = TextureSlot::kBaseColor;
@@ -162,7 +163,8 @@ void WriteTextureChunks(const TextureStore& textures, ArchiveWriter& writer) {
   if (textures.empty()) return;
   for (std::uint32_t i = 0; i < textures.image_count(); ++i) {
     const TextureImage& image = textures.image(i);
-    writer.AddChunk(ChunkKind::kTexture, i, EncodeTextureImage(image), std::uint64_t(image.width) * image.height);
+    writer.AddChunk(ChunkKind::kTexture, i, EncodeTextureImage(image),
+                    std::uint64_t(image.width) * image.height);
   }
   writer.AddChunk(ChunkKind::kMaterialTextures, 0, EncodeMaterialTextures(textures.bindings()),
                   textures.bindings().size());
@@ -174,8 +176,8 @@ TextureStore ReadTextureStore(const ArchiveReader& archive, std::uint64_t materi
   for (std::size_t k = 0; k < images.size(); ++k) {
     const auto e = archive.Find(ChunkKind::kTexture, k);
     if (!e)
-      ThrowBadInput(archive.name() + ": " + std::to_string(images.size()) + " texture chunks, but none has id " +
-                    std::to_string(k) + " (ids must be 0..n-1)");
+      ThrowBadInput(archive.name() + ": " + std::to_string(images.size()) +
+                    " texture chunks, but none has id " + std::to_string(k) + " (ids must be 0..n-1)");
     store.AddImage(DecodeTextureImage(archive.ReadChunk(*e), archive.Where(*e)));
   }
   const auto table = archive.Find(ChunkKind::kMaterialTextures, 0);
@@ -184,8 +186,8 @@ TextureStore ReadTextureStore(const ArchiveReader& archive, std::uint64_t materi
       ThrowBadInput(archive.name() + ": texture chunks without the material_textures chunk that binds them");
     return store;
   }
-  for (const TextureBinding& b :
-       DecodeMaterialTextures(archive.ReadChunk(*table), material_count, images.size(), archive.Where(*table)))
+  for (const TextureBinding& b : DecodeMaterialTextures(archive.ReadChunk(*table), material_count,
+                                                        images.size(), archive.Where(*table)))
     store.Bind(b);
   return store;
 }

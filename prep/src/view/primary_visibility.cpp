@@ -105,8 +105,8 @@ bool PrimaryVisibility::PixelIsUniform(const Scene& scene, std::size_t first, st
   return true;
 }
 
-std::vector<layout::SurfaceSample> PrimaryVisibility::Samples(const Scene& scene, PrimaryStats* stats,
-                                                             std::vector<std::uint32_t>* texture_color) const {
+std::vector<layout::SurfaceSample> PrimaryVisibility::Samples(
+    const Scene& scene, PrimaryStats* stats, std::vector<std::uint32_t>* texture_color) const {
   std::vector<layout::SurfaceSample> samples;
   const bool textures = texture_color && !scene.textures.empty();
   if (texture_color) texture_color->clear();

@@ -55,8 +55,8 @@ SampleTree Cluster(std::vector<T>& samples, std::uint32_t max_leaf_samples, cons
   for (std::size_t i = 0; i < samples.size(); ++i) {
     const float* p = get(samples[i]).position;
     if (!std::isfinite(p[0]) || !std::isfinite(p[1]) || !std::isfinite(p[2]))
-      ThrowBadInput("surface sample " + std::to_string(i) + " (pixel " + std::to_string(get(samples[i]).pixel) +
-                    ") has a non-finite position");
+      ThrowBadInput("surface sample " + std::to_string(i) + " (pixel " +
+                    std::to_string(get(samples[i]).pixel) + ") has a non-finite position");
   }
 
   const std::uint32_t n = std::uint32_t(samples.size());
@@ -110,7 +110,9 @@ SampleTree ClusterSurfaceSamples(std::vector<layout::SurfaceSample>& samples, st
                                  std::vector<std::uint32_t>* companion) {
   OOC_CHECK(max_leaf_samples >= 1);
   OOC_CHECK(samples.size() < 0xFFFFFFFFull);
-  if (!companion) return Cluster(samples, max_leaf_samples, [](const layout::SurfaceSample& s) -> const auto& { return s; });
+  if (!companion)
+    return Cluster(
+        samples, max_leaf_samples, [](const layout::SurfaceSample& s) -> const auto& { return s; });
   OOC_CHECK(companion->size() == samples.size());
   struct Paired {
     layout::SurfaceSample sample;
@@ -118,7 +120,8 @@ SampleTree ClusterSurfaceSamples(std::vector<layout::SurfaceSample>& samples, st
   };
   std::vector<Paired> paired(samples.size());
   for (std::size_t i = 0; i < samples.size(); ++i) paired[i] = {samples[i], (*companion)[i]};
-  SampleTree tree = Cluster(paired, max_leaf_samples, [](const Paired& p) -> const auto& { return p.sample; });
+  SampleTree tree = Cluster(
+      paired, max_leaf_samples, [](const Paired& p) -> const auto& { return p.sample; });
   for (std::size_t i = 0; i < samples.size(); ++i) {
     samples[i] = paired[i].sample;
     (*companion)[i] = paired[i].value;

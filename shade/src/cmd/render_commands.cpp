@@ -92,7 +92,8 @@ Subcommand AddRenderCommand(CLI::App& app) {
   cmd->add_option("--png", o.png, "Also write a tonemapped sRGB PNG preview");
   cmd->add_option("--effects", o.effects,
                   "Force effects on or off for experiments: glossy=on|off, occlusion=on|off, "
-                  "visible_emitters=on|off (comma-separated; default: what prep's scene analysis decided)");
+                  "visible_emitters=on|off, textures=on|off (comma-separated; default: what prep's scene "
+                  "analysis decided)");
   return {cmd, [s] {
             RenderOptions& options = s->flags.Resolve();
             options.strategy_params.local_cost = ParseLocalCost(s->local_cost);

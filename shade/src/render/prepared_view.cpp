@@ -130,8 +130,8 @@ PreparedView::PreparedView(const RenderOptions& o)
   const nlohmann::json& manifest = opened.manifest;
   effects = ResolveEffects(manifest.contains("effects") ? manifest["effects"] : nlohmann::json(),
                            opened.materials, o.effects, !view.texture_color.empty());
-  resident = UploadResidentBuffers(context, budget, view, opened.materials, recompute, passes.cut_scratch_bytes,
-                                   effects.textures);
+  resident = UploadResidentBuffers(context, budget, view, opened.materials, recompute,
+                                   passes.cut_scratch_bytes, effects.textures);
   // + the backend's two small buffers (the unbound binding, the work counters)
   reserve_bytes = budget.current_bytes() + 2 * 4096;
   travel = BuildTravelGraph(opened, passes, effects, block_bytes);

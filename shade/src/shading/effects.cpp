@@ -54,8 +54,9 @@ Effects ResolveEffects(const nlohmann::json& manifest_effects, std::span<const l
                    : name == "textures"         ? &e.textures
                                                 : nullptr;
     if (name == "textures" && on && !view_has_texture_colors)
-      ThrowBadArguments("--effects textures=on: the view stores no texture colours (no sample sees a "
-                        "textured material, or the archive predates textures); re-run ooc-prep");
+      ThrowBadArguments(
+          "--effects textures=on: the view stores no texture colours (no sample sees a "
+          "textured material, or the archive predates textures); re-run ooc-prep");
     if (!target) {
       if (name == "direct" || name == "indirect")
         ThrowBadArguments("--effects: " + name +

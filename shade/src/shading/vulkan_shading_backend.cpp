@@ -176,7 +176,8 @@ VulkanShadingBackend::VulkanShadingBackend(ShadingSetup setup)
       uploader_(*setup_.context, *setup_.budget),
       visibility_per_sample_(setup_.visibility_per_sample.value_or(setup_.context->properties().deviceType ==
                                                                    VK_PHYSICAL_DEVICE_TYPE_CPU)),
-      lightcuts_(*setup_.context, LightcutsDesc(setup_.glossy, setup_.texture_color != nullptr, setup_.passes)),
+      lightcuts_(*setup_.context,
+                 LightcutsDesc(setup_.glossy, setup_.texture_color != nullptr, setup_.passes)),
       visibility_(*setup_.context,
                   VisibilityDesc(setup_.glossy, setup_.texture_color != nullptr, visibility_per_sample_)),
       integrate_(*setup_.context,
@@ -386,17 +387,11 @@ void VulkanShadingBackend::Visit(std::uint32_t vertex, bool first, bool last) {
   // Stored cuts: the state at binding 3. Recomputed: the scratch at 3, the state's bits at 9.
   const bool recompute = setup_.cut_scratch != nullptr;
   BufferBinding bindings[kShadingBindings] = {
-      BufferBinding(*setup_.samples, samples_view_),
-      BufferBinding(*setup_.materials, materials_view_),
+      BufferBinding(*setup_.samples, samples_view_), BufferBinding(*setup_.materials, materials_view_),
       BufferBinding(light.words, light.words_view),
       recompute ? BufferBinding(*setup_.cut_scratch) : BufferBinding(state.cuts),
-      BufferBinding(*setup_.accum),
-      unbound,
-      unbound,
-      unbound,
-      unbound,
-      recompute ? BufferBinding(state.cuts) : unbound,
-      BufferBinding(work_),
+      BufferBinding(*setup_.accum), unbound, unbound, unbound, unbound,
+      recompute ? BufferBinding(state.cuts) : unbound, BufferBinding(work_),
       // Without textures the kernels never read it; the dummy keeps the descriptor valid.
       BufferBinding(setup_.texture_color ? *setup_.texture_color : dummy_, texture_color_view_)};
   const VulkanContext& ctx = *setup_.context;

@@ -29,8 +29,8 @@ enum class TextureEncoding : std::uint32_t { kLinear = 0, kSrgb = 1 };
 struct TextureImage {
   std::uint32_t width = 0, height = 0;
   TextureEncoding encoding = TextureEncoding::kSrgb;
-  std::string name;                   // the source file or glTF image, for messages
-  std::vector<std::uint8_t> texels;   // 3 × width × height
+  std::string name;                  // the source file or glTF image, for messages
+  std::vector<std::uint8_t> texels;  // 3 × width × height
   std::uint64_t bytes() const { return texels.size(); }
 };
 // Precondition (OOC_CHECK): 1 <= width, height <= kMaxTextureSide, texels.size() == 3 w h, name

@@ -17,7 +17,7 @@ struct AnalysisInputs {
   std::uint64_t emitter_samples = 0;  // surface samples on the front of an emitter
   std::uint64_t submatrices = 0;
   std::uint64_t submatrices_with_occluders = 0;  // a shaft meets at least one mesh chunk
-  std::uint64_t textured_samples = 0;  // surface samples on a material with a base colour texture
+  std::uint64_t textured_samples = 0;            // surface samples on a material with a base colour texture
 };
 
 // Materials that triangles use and that have a base colour texture (TextureStore): their

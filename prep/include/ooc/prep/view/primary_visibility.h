@@ -19,9 +19,9 @@ namespace ooc::prep {
 struct PrimaryStats {
   std::uint64_t rays = 0;
   std::uint64_t hits = 0;
-  std::uint64_t emitter_hits = 0;    // samples on the front of an emitter (visible emitters)
-  std::uint64_t chunks_traced = 0;   // chunks whose box some ray entered
-  std::uint64_t refined_pixels = 0;  // adaptive: pixels that kept all their jittered samples
+  std::uint64_t emitter_hits = 0;      // samples on the front of an emitter (visible emitters)
+  std::uint64_t chunks_traced = 0;     // chunks whose box some ray entered
+  std::uint64_t refined_pixels = 0;    // adaptive: pixels that kept all their jittered samples
   std::uint64_t textured_samples = 0;  // samples on a material with a base colour texture
 };
 
