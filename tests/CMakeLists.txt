@@ -37,7 +37,8 @@ set_tests_properties(example.pipeline PROPERTIES ENVIRONMENT "XDG_RUNTIME_DIR=/t
 # Each entry fails on any error the layer prints ("vulkan validation error: ..." from
 # VulkanContext's messenger, teardown messages included), and the render tests also assert the
 # stats' validation_errors is 0 and validation_enabled is true. The reference-image renders
-# (256x256) are left out for time: they run the same kernels as the 32x32 / 64x64 renders.
+# (256x256) are left out for time: they run the same kernels as the 32x32 / 64x64 renders; the
+# textured render (64x64) is in, for the kernels' textured variant and its extra binding.
 # VulkanContextTest.ValidationLayerCountsErrors provokes errors on purpose and is left out.
 find_file(OOC_VALIDATION_LAYER_JSON VkLayer_khronos_validation.json
   PATHS /usr/share/vulkan/explicit_layer.d /usr/local/share/vulkan/explicit_layer.d /etc/vulkan/explicit_layer.d
@@ -45,7 +46,7 @@ find_file(OOC_VALIDATION_LAYER_JSON VkLayer_khronos_validation.json
 if(OOC_VALIDATION_LAYER_JSON)
   if(TARGET ooc_e2e_tests)
     add_test(NAME validation.e2e_render COMMAND ooc_e2e_tests
-      "--gtest_filter=RenderTest.OutOfCore*:RenderTest.Budget*:RenderTest.Lightcuts*")
+      "--gtest_filter=RenderTest.OutOfCore*:RenderTest.Budget*:RenderTest.Lightcuts*:TexturesTest.TexturedGltf*")
     set_tests_properties(validation.e2e_render PROPERTIES
       ENVIRONMENT "OOC_VALIDATION=1;XDG_RUNTIME_DIR=/tmp" FAIL_REGULAR_EXPRESSION "vulkan validation error" TIMEOUT 300)
   endif()

@@ -134,7 +134,9 @@ nlohmann::json* CornellArchive::summary_ = nullptr;
 
 TEST_F(CornellArchive, InspectShowsSeveralChunksOfEachKindAndSeveralSubmatrices) {
   const nlohmann::json info = InspectArchive(*archive_);
-  EXPECT_EQ(info["format_version"], "1.2");  // a view without wo needs format 1.1; 1.2 adds leaf_bounce
+  // A view without wo needs format 1.1; 1.2 adds leaf_bounce, 1.3 the texture chunks.
+  EXPECT_EQ(info["format_version"], "1." + std::to_string(kArchiveVersionMinor));
+  EXPECT_EQ(info["textures"]["images"], 0);  // an untextured scene writes none
   EXPECT_EQ(info["geometry"]["triangles"].get<std::uint64_t>(), 36u);
   EXPECT_EQ(info["geometry"]["chunks"].get<std::uint64_t>(), 9u);  // ceil(36 / 4)
   EXPECT_GT(info["lights"]["chunks"].get<std::uint64_t>(), 1u);
