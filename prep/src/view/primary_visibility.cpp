@@ -72,6 +72,20 @@ void PrimaryVisibility::TraceChunk(const GeometryChunk& chunk) {
   if (TraceChunkClosestHits(chunk, eye, dirs_, hits_)) ++chunks_traced_;
 }
 
+bool PrimaryVisibility::TextureVaries(const Scene& scene, std::size_t first, std::size_t count) const {
+  glm::vec3 lo(1e30f), hi(-1e30f);
+  for (std::size_t r = first; r < first + count; ++r) {
+    const SceneTriangle tri = scene.triangle(hits_[r].prim);
+    if (!scene.textures.HasBaseColor(tri.material)) continue;
+    const glm::vec3 c =
+        scene.textures.BaseColorAt(tri.material, InterpolateUv(tri.uv, hits_[r].u, hits_[r].v));
+    lo = glm::min(lo, c);
+    hi = glm::max(hi, c);
+  }
+  return hi.x - lo.x > kTextureTolerance || hi.y - lo.y > kTextureTolerance ||
+         hi.z - lo.z > kTextureTolerance;
+}
+
 bool PrimaryVisibility::PixelIsUniform(const Scene& scene, std::size_t first, std::size_t count) const {
   const ClosestHit& h0 = hits_[first];
   bool same_prim = true;
@@ -79,7 +93,10 @@ bool PrimaryVisibility::PixelIsUniform(const Scene& scene, std::size_t first, st
     if (hits_[r].hit() != h0.hit()) return false;
     same_prim = same_prim && hits_[r].prim == h0.prim;
   }
-  if (!h0.hit() || same_prim) return true;  // all miss, or one triangle (the eye sees one side)
+  if (!h0.hit()) return true;  // all miss
+  // A texture edge inside the pixel (only on textured materials: other scenes decide as before).
+  if (!scene.textures.empty() && TextureVaries(scene, first, count)) return false;
+  if (same_prim) return true;  // one triangle (the eye sees one side)
   // Different triangles: compare what they are (a streamed scene reads each from its file).
   auto frame = [&](std::size_t r, glm::vec3& p, glm::vec3& ng, std::uint32_t& material) {
     const SceneTriangle tri = scene.triangle(hits_[r].prim);

@@ -29,7 +29,8 @@ struct PrimaryStats {
 struct PixelSampling {
   std::uint32_t spp = 1;  // samples per pixel; with `adaptive`, the most a pixel keeps
   // Trace a centre ray and spp jittered ones per pixel; a pixel whose rays all see the same
-  // surface (PixelIsUniform) keeps only the centre sample, the others keep the spp jittered ones.
+  // surface (PixelIsUniform: also the same texture colour) keeps only the centre sample, the
+  // others keep the spp jittered ones.
   bool adaptive = false;
   std::uint64_t seed = 1;
 };
@@ -65,8 +66,14 @@ class PrimaryVisibility {
  private:
   // Whether the rays [first, first + count) all see one surface: all miss, or all hit the same
   // material on the same side with geometric normals within ~18° and every hit point near the
-  // plane of the first (within 1 % of its distance): no emitter edge, silhouette or crease.
+  // plane of the first (within 1 % of its distance): no emitter edge, silhouette or crease;
+  // and, on textured materials, base colours within kTextureTolerance of each other (no
+  // texture edge).
   bool PixelIsUniform(const Scene& scene, std::size_t first, std::size_t count) const;
+  // Whether the base colour textures the rays [first, first + count) hit differ by more than
+  // kTextureTolerance in some linear channel. Precondition: every ray hit.
+  bool TextureVaries(const Scene& scene, std::size_t first, std::size_t count) const;
+  static constexpr float kTextureTolerance = 0.02f;
 
   glm::vec3 eye_;
   std::uint32_t rays_per_pixel_;
