@@ -335,6 +335,55 @@ TEST_F(TextureTest, GltfTextureTransformMatchesTheExtensionsExample) {
   EXPECT_EQ(o.triangles[0].uv[1], glm::vec2(0, 0));
 }
 
+// A GLB's images live in its BIN chunk, named by a bufferView (read bounds-checked, not trusted
+// to tinygltf's unchecked pointer).
+TEST_F(TextureTest, GlbImageInABufferView) {
+  std::ifstream in(kData / "tex_rgba_2x2.png", std::ios::binary);
+  const std::string png((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  std::string bin;
+  auto put = [&](const void* p, std::size_t n) { bin.append(static_cast<const char*>(p), n); };
+  const float pos[9] = {0, 0, 0, 1, 0, 0, 0, 1, 0};
+  const float uv[6] = {0.25f, 0.75f, 0.25f, 0.75f, 0.25f, 0.75f};
+  put(pos, sizeof pos);
+  put(uv, sizeof uv);
+  bin += png;
+  while (bin.size() % 4) bin += '\0';
+  auto glb = [&](std::size_t image_length) {
+    std::string json = R"({"asset": {"version": "2.0"}, "scenes": [{"nodes": [0]}], "nodes": [{"mesh": 0}],
+      "meshes": [{"primitives": [{"attributes": {"POSITION": 0, "TEXCOORD_0": 1}, "material": 0}]}],
+      "materials": [{"pbrMetallicRoughness": {"metallicFactor": 0, "baseColorTexture": {"index": 0}}}],
+      "textures": [{"source": 0}], "images": [{"bufferView": 2, "mimeType": "image/png"}],
+      "buffers": [{"byteLength": )" +
+                       std::to_string(bin.size()) + R"(}],
+      "bufferViews": [{"buffer": 0, "byteOffset": 0, "byteLength": 36}, {"buffer": 0, "byteOffset": 36, "byteLength": 24},
+                      {"buffer": 0, "byteOffset": 60, "byteLength": )" +
+                       std::to_string(image_length) + R"(}],
+      "accessors": [{"bufferView": 0, "componentType": 5126, "count": 3, "type": "VEC3", "min": [0, 0, 0], "max": [1, 1, 0]},
+                    {"bufferView": 1, "componentType": 5126, "count": 3, "type": "VEC2"}]})";
+    while (json.size() % 4) json += ' ';
+    std::string out = "glTF";
+    auto u32 = [&](std::uint32_t v) { out.append(reinterpret_cast<const char*>(&v), 4); };
+    u32(2);
+    u32(std::uint32_t(12 + 8 + json.size() + 8 + bin.size()));
+    u32(std::uint32_t(json.size()));
+    out += "JSON" + json;
+    u32(std::uint32_t(bin.size()));
+    out += std::string("BIN\0", 4) + bin;
+    return out;
+  };
+  const Scene s = ImportScene(Write("t.glb", glb(png.size())));
+  ASSERT_EQ(s.textures.image_count(), 1u);
+  EXPECT_EQ(s.textures.BaseColorAt(s.triangles[0].material, {0.25f, 0.75f}), glm::vec3(0, 0, 1));
+  try {
+    ImportScene(Write("u.glb", glb(bin.size())));  // the image's view runs past the buffer
+    ADD_FAILURE() << "an image view past its buffer was accepted";
+  } catch (const Error& e) {
+    EXPECT_EQ(e.code(), ExitCode::kBadInput) << e.what();
+    EXPECT_NE(std::string(e.what()).find("u.glb: bufferView 2: bytes 60 + "), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("run past the end of buffer 0"), std::string::npos) << e.what();
+  }
+}
+
 TEST_F(TextureTest, GltfImageThatIsMissingOrBrokenFailsNamingIt) {
   ExpectError([&] { ImportScene(Write("m.gltf", QuadGltf(R"({"index": 0})", "gone.png", "{}"))); },
               ExitCode::kBadInput, {"m.gltf: image 0: ", "gone.png: cannot open"});
