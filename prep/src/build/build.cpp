@@ -229,7 +229,9 @@ nlohmann::json Build(const BuildOptions& options) {
   // The scene, then the archive, which starts with the materials.
   timer.Step("import");
   const ImportStageResult input = ImportStage(options, temp.path());
-  const BuildOptions o = BudgetAfterTextures(options, input.scene.textures);
+  // From here on with the scene file's film size and integrator depth where no flag set them, and
+  // the sorts' share of --host-budget what the decoded textures leave of it.
+  const BuildOptions o = BudgetAfterTextures(WithSceneSettings(options, input.scene), input.scene.textures);
   CheckDiskSpace(o, input.scene.triangle_count());
   ArchiveWriter writer = ArchiveWriter::Create(o.output);
   const std::vector<layout::Material>& materials = input.scene.materials;
