@@ -67,7 +67,9 @@ class TexturesTest : public ::testing::Test {
     EXPECT_EQ(stats.value("validation_errors", ~std::uint64_t{0}), 0u)
         << name << ": Vulkan validation errors";
     const char* v = std::getenv("OOC_VALIDATION");
-    if (v && std::string(v) == "1") EXPECT_TRUE(stats.value("validation_enabled", false)) << name;
+    if (v && std::string(v) == "1") {
+      EXPECT_TRUE(stats.value("validation_enabled", false)) << name;
+    }
     return stats;
   }
   std::vector<float> Image(const std::string& name) const {
