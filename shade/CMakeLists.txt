@@ -125,10 +125,10 @@ endif()
 
 # A libFuzzer target for job bodies (clang only, like format's and prep's): the job reading
 # sources (schema validation, ReadJobFields) are compiled into it instrumented, over format's
-# instrumented copy; the eviction names come from the uninstrumented core library.
+# instrumented copy, with the eviction names and the shard parser they call.
 if(OOC_BUILD_FUZZERS AND CMAKE_CXX_COMPILER_ID STREQUAL "Clang" AND TARGET ooc_format_fuzz)
   ooc_add_fuzzer(job_fuzzer fuzz/job_fuzzer.cpp src/service/job_options.cpp src/service/json_schema.cpp
-    "${CMAKE_CURRENT_BINARY_DIR}/embedded_schemas.cpp" src/core/eviction.cpp)
+    "${CMAKE_CURRENT_BINARY_DIR}/embedded_schemas.cpp" src/core/eviction.cpp src/render/shard.cpp)
   target_include_directories(job_fuzzer PRIVATE "${CMAKE_CURRENT_SOURCE_DIR}/include")
   target_link_libraries(job_fuzzer PRIVATE ooc_format_fuzz ooc::warnings)
 endif()

@@ -123,6 +123,7 @@ TEST(OptionTables, JobJsonWritesEverySchemaFieldAndReadsBack) {
   o.error = 0.05f;
   o.exact = true;
   o.aovs = true;
+  o.shard = ShardSpec{2, 3};
   const json job = JobJson(o, [](std::string_view) { return true; });
   // Every property of schemas/job.json, and nothing else.
   std::set<std::string> keys, properties;
@@ -142,6 +143,8 @@ TEST(OptionTables, JobJsonWritesEverySchemaFieldAndReadsBack) {
   EXPECT_EQ(back.error, o.error);
   EXPECT_EQ(back.exact, o.exact);
   EXPECT_EQ(back.aovs, o.aovs);
+  EXPECT_EQ(back.shard, o.shard);
+  EXPECT_EQ(job["shard"], "2/3");
   EXPECT_TRUE(back.archive.empty()) << "the caller resolves the archive";
 }
 
@@ -189,6 +192,23 @@ TEST(OptionTables, JobDeviceBudgetBeyondTwoToTheSixtyFourIsRefused) {
   EXPECT_FALSE(ReadJobFields(
       nlohmann::json::parse(R"({"archive": "a.ooc", "device_budget": 18446744073709551615})"), o));
   EXPECT_EQ(o.device_budget, 18446744073709551615ull);
+}
+
+// The schema's pattern takes any I/N of digits; the shard must also have I <= N <= kMaxShards.
+TEST(OptionTables, JobShardBeyondItsCountIsRefused) {
+  for (const char* shard : {"3/2", "1/1025", "1234567890/12345"}) {
+    const json body = {{"archive", "a.ooc"}, {"shard", shard}};
+    EXPECT_FALSE(JsonSchema::Builtin("job").Validate(body)) << shard;
+    RenderOptions o;
+    const auto wrong = ReadJobFields(body, o);
+    ASSERT_TRUE(wrong) << shard;
+    EXPECT_EQ(wrong->pointer, "/shard") << shard;
+  }
+  for (const char* shard : {"0/2", "1/0", "1/", "a/b", "1/2/3"})
+    EXPECT_TRUE(JsonSchema::Builtin("job").Validate({{"archive", "a.ooc"}, {"shard", shard}})) << shard;
+  RenderOptions o;
+  EXPECT_FALSE(ReadJobFields({{"archive", "a.ooc"}, {"shard", "2/2"}}, o));
+  EXPECT_EQ(o.shard, (ShardSpec{2, 2}));
 }
 
 }  // namespace

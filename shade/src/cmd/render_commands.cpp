@@ -1,4 +1,4 @@
-// The ooc-shade subcommands that work on files of this host: render, plan and compare.
+// The ooc-shade subcommands that work on files of this host: render, plan, merge and compare.
 #include <cstdio>
 #include <iostream>
 #include <memory>
@@ -8,6 +8,7 @@
 #include "ooc/format/units.h"
 #include "ooc/shade/output/image_metrics.h"
 #include "ooc/shade/output/image_output.h"
+#include "ooc/shade/render/merge.h"
 #include "ooc/shade/render/render.h"
 #include "ooc/shade/strategies/plan.h"
 #include "render_flags.h"
@@ -53,7 +54,34 @@ void PrintPlan(const nlohmann::json& r) {
     }
     std::cout << "\n";
   }
+  if (r.contains("shards")) {
+    std::printf("%-7s %12s %9s %9s %14s %14s\n", "shards", "predicted s", "speed-up", "balance", "read (all)",
+                "read (most)");
+    for (const auto& c : r["shards"]["counts"])
+      std::printf("%-7u %12.3f %8.2fx %9.3f %14s %14s\n", c["count"].get<unsigned>(), c["predicted_s"].get<double>(),
+                  c["speedup"].get<double>(), c["balance"].get<double>(), bytes(c["read_bytes"]).c_str(),
+                  bytes(c["max_node_read_bytes"]).c_str());
+  }
   std::fflush(stdout);
+}
+
+// --shards: a comma-separated list of shard counts, each 1..kMaxShards.
+std::vector<std::uint32_t> ParseShardCounts(const std::string& list) {
+  std::vector<std::uint32_t> counts;
+  if (list.empty()) return counts;
+  std::size_t at = 0;
+  while (at <= list.size()) {
+    const std::size_t comma = std::min(list.find(',', at), list.size());
+    const std::string item = list.substr(at, comma - at);
+    std::uint32_t n = 0;
+    const bool digits = !item.empty() && item.size() <= 9 && item.find_first_not_of("0123456789") == std::string::npos;
+    if (digits) n = std::uint32_t(std::stoul(item));
+    if (!digits || n < 1 || n > kMaxShards)
+      ThrowBadArguments("--shards: '" + item + "' is not a shard count (1 to " + std::to_string(kMaxShards) + ")");
+    counts.push_back(n);
+    at = comma + 1;
+  }
+  return counts;
 }
 
 }  // namespace
@@ -105,6 +133,7 @@ Subcommand AddPlanCommand(CLI::App& app) {
   struct State {
     RenderFlags flags;
     std::string strategies = "naive1,local,sweep,ant,auto";
+    std::string shards;
     bool json = false;
   };
   auto s = std::make_shared<State>();
@@ -113,14 +142,40 @@ Subcommand AddPlanCommand(CLI::App& app) {
   AddRenderFlags(*cmd, RenderCommand::kPlan, s->flags);
   cmd->add_option("--strategies", s->strategies,
                   "Comma-separated strategies to predict, or all (default naive1,local,sweep,ant,auto)");
+  cmd->add_option("--shards", s->shards,
+                  "Comma-separated shard counts (e.g. 1,2,4,8): how `render --shard` would cut the frame, each "
+                  "shard's predicted time and reads, and the predicted speed-up (docs/cluster.md)");
   cmd->add_flag("--json", s->json, "Print the plan record as JSON on stdout");
   return {cmd, [s] {
             const RenderOptions& options = s->flags.Resolve();
-            const nlohmann::json r = Plan(options, ParseStrategyList(s->strategies));
+            const nlohmann::json r =
+                Plan(options, ParseStrategyList(s->strategies), ParseShardCounts(s->shards));
             if (s->json)
               std::cout << r.dump(2) << "\n";
             else
               PrintPlan(r);
+            return 0;
+          }};
+}
+
+Subcommand AddMergeCommand(CLI::App& app) {
+  struct State {
+    std::vector<std::string> parts;
+    MergeOptions options;
+    bool json = false;
+  };
+  auto s = std::make_shared<State>();
+  CLI::App* cmd = app.add_subcommand(
+      "merge", "Sum the partial images of `render --shard I/N` into the frame one render gives (docs/cluster.md)");
+  cmd->add_option("PARTS", s->parts, "The N shards' EXRs, in any order")->required();
+  cmd->add_option("-o,--output", s->options.output, "OpenEXR image to write")->required();
+  cmd->add_option("--stats", s->options.stats, "Write the merged stats record (JSON) here");
+  cmd->add_option("--png", s->options.png, "Also write a tonemapped sRGB PNG preview");
+  cmd->add_flag("--json", s->json, "Print the merged stats record as JSON on stdout");
+  return {cmd, [s] {
+            s->options.parts.assign(s->parts.begin(), s->parts.end());
+            const nlohmann::json merged = MergeShards(s->options);
+            if (s->json) std::cout << merged.dump(2) << "\n";
             return 0;
           }};
 }

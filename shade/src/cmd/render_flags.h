@@ -44,9 +44,11 @@ struct RenderFlags {
   RenderOptions options;
   std::string device_budget;        // as written: render and plan parse it, submit sends it so
   std::string eviction, cut_state;  // names from kEvictionChoices, kCutStateChoices
+  std::string shard;                // --shard I/N as written
 
-  // Moves the text flags into options: the eviction and cut-state names, and for render and
-  // plan the device budget. Throws ooc::Error kBadArguments for a budget that is no size.
+  // Moves the text flags into options: the eviction and cut-state names, the shard, and for
+  // render and plan the device budget. Throws ooc::Error kBadArguments for a budget that is no
+  // size or a shard that is not I/N.
   RenderOptions& Resolve();
 };
 

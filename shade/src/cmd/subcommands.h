@@ -17,6 +17,7 @@ struct Subcommand {
 // render_commands.cpp: work on an archive on this host.
 Subcommand AddRenderCommand(CLI::App& app);
 Subcommand AddPlanCommand(CLI::App& app);
+Subcommand AddMergeCommand(CLI::App& app);
 Subcommand AddCompareCommand(CLI::App& app);
 // service_commands.cpp: the daemon and its shell client (docs/serve.md).
 Subcommand AddServeCommand(CLI::App& app);

@@ -7,6 +7,7 @@
 #include <OpenEXR/ImfHeader.h>
 #include <OpenEXR/ImfInputFile.h>
 #include <OpenEXR/ImfOutputFile.h>
+#include <OpenEXR/ImfStringAttribute.h>
 #include <png.h>
 #include <unistd.h>
 
@@ -44,11 +45,14 @@ void RemoveQuietly(const std::string& temp) {
 // Images bigger than this many pixels are refused when reading (a hostile header must not make
 // us allocate gigabytes).
 constexpr std::int64_t kMaxReadPixels = std::int64_t{1} << 28;
+// ReadExrChannels reads every channel: more than ooc writes (R, G, B and 11 AOV channels) by far.
+constexpr std::size_t kMaxReadChannels = 64;
 
 }  // namespace
 
 void WriteExr(const std::string& path, int width, int height, std::span<const float> rgb,
-              std::span<const ExrChannel> extra, ExrPixelType rgb_type) {
+              std::span<const ExrChannel> extra, ExrPixelType rgb_type,
+              std::span<const ExrAttribute> attributes) {
   OOC_CHECK(width > 0 && height > 0);
   const std::size_t pixels = std::size_t(width) * std::size_t(height);
   OOC_CHECK(rgb.size() == 3 * pixels);
@@ -65,6 +69,7 @@ void WriteExr(const std::string& path, int width, int height, std::span<const fl
     const Imf::PixelType rgb_pixel = rgb_type == ExrPixelType::kHalf ? Imf::HALF : Imf::FLOAT;
     for (const char* c : {"R", "G", "B"}) header.channels().insert(c, Imf::Channel(rgb_pixel));
     for (const auto& c : extra) header.channels().insert(c.name, Imf::Channel(Imf::FLOAT));
+    for (const auto& a : attributes) header.insert(a.name, Imf::StringAttribute(a.value));
 
     Imf::FrameBuffer frame;
     std::vector<half> halves;
@@ -153,6 +158,33 @@ std::vector<float> ReadExrChannel(const std::string& path, const std::string& na
     ThrowBadInput("cannot read EXR '" + path + "': " + e.what());
   }
   return values;
+}
+
+ExrChannels ReadExrChannels(const std::string& path) {
+  ExrChannels out;
+  try {
+    OpenedExr exr(path);
+    out.width = exr.width;
+    out.height = exr.height;
+    const Imf::Header& header = exr.file.header();
+    for (auto it = header.begin(); it != header.end(); ++it)
+      if (const auto* a = dynamic_cast<const Imf::StringAttribute*>(&it.attribute()))
+        out.attributes.push_back({it.name(), a->value()});
+    const std::size_t pixels = std::size_t(exr.width) * std::size_t(exr.height);
+    for (auto it = header.channels().begin(); it != header.channels().end(); ++it) out.names.push_back(it.name());
+    if (out.names.size() > kMaxReadChannels)
+      throw std::runtime_error(std::to_string(out.names.size()) + " channels, more than the " +
+                               std::to_string(kMaxReadChannels) + " read");
+    out.planes.assign(out.names.size(), std::vector<float>(pixels, 0.0f));
+    Imf::FrameBuffer frame;
+    for (std::size_t c = 0; c < out.names.size(); ++c)
+      frame.insert(out.names[c], Imf::Slice::Make(Imf::FLOAT, out.planes[c].data(), exr.window, sizeof(float)));
+    exr.file.setFrameBuffer(frame);
+    exr.file.readPixels(exr.window.min.y, exr.window.max.y);
+  } catch (const std::exception& e) {
+    ThrowBadInput("cannot read EXR '" + path + "': " + e.what());
+  }
+  return out;
 }
 
 unsigned char EncodeSrgb8(float linear) {

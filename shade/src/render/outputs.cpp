@@ -6,8 +6,10 @@
 #include <string>
 #include <vector>
 
+#include "ooc/format/archive.h"
 #include "ooc/format/log.h"
 #include "ooc/shade/output/image_output.h"
+#include "shard_image.h"
 
 namespace ooc::shade::detail {
 namespace {
@@ -23,7 +25,7 @@ std::vector<float> LightingLayers(const PreparedView& p, std::span<const layout:
     const layout::SurfaceSample& smp = view.samples[s];
     const layout::Material& m = p.opened.materials[smp.material & layout::kSampleMaterialMask];
     const bool front = (smp.material & layout::kSampleBackFace) == 0;
-    const bool emits = p.effects.visible_emitters && (m.flags & layout::kMaterialEmissive) &&
+    const bool emits = p.adds_visible_emitters && (m.flags & layout::kMaterialEmissive) &&
                        (front || (m.flags & layout::kMaterialDoubleSided));
     for (int c = 0; c < 3; ++c) {
       layers[(0 + c) * pixels + smp.pixel] += smp.weight * acc[s].direct[c];
@@ -43,9 +45,27 @@ std::vector<float> SampleLayer(const ViewChunk& view, std::span<const layout::Sa
   return layer;
 }
 
+// The record with each channel's checksum, and the record's own, as the EXR's attributes.
+std::vector<ExrAttribute> ShardAttributes(nlohmann::json record, std::span<const float> rgb,
+                                          std::span<const ExrChannel> extra) {
+  const std::size_t pixels = rgb.size() / 3;
+  nlohmann::json channels = nlohmann::json::object();
+  std::vector<float> plane(pixels);
+  for (int c = 0; c < 3; ++c) {
+    for (std::size_t i = 0; i < pixels; ++i) plane[i] = rgb[3 * i + c];
+    channels[std::string(1, "RGB"[c])] = ChannelChecksum(plane);
+  }
+  for (const ExrChannel& e : extra) channels[e.name] = ChannelChecksum(e.values);
+  record["channels"] = std::move(channels);
+  std::string text = record.dump();
+  const std::string checksum = Hex64(Checksum64(std::as_bytes(std::span<const char>(text))));
+  return {{kShardAttribute, std::move(text)}, {kShardChecksumAttribute, checksum}};
+}
+
 }  // namespace
 
-void WriteImages(const RenderOptions& o, const PreparedView& p, const ResolvedView& resolved) {
+void WriteImages(const RenderOptions& o, const PreparedView& p, const ResolvedView& resolved,
+                 nlohmann::json shard_record) {
   const ViewChunk& view = p.opened.view;
   const std::uint64_t pixels = std::uint64_t(view.width) * view.height;
   const std::vector<layout::SampleAccum>& acc = resolved.accum;
@@ -74,7 +94,10 @@ void WriteImages(const RenderOptions& o, const PreparedView& p, const ResolvedVi
     bound_aov = SampleLayer(view, acc, &layout::SampleAccum::error_bound);
     extra.push_back({"error_bound", bound_aov});
   }
-  WriteExr(o.output.string(), int(view.width), int(view.height), resolved.rgb, extra);
+  std::vector<ExrAttribute> attributes;
+  if (!shard_record.is_null()) attributes = ShardAttributes(std::move(shard_record), resolved.rgb, extra);
+  WriteExr(o.output.string(), int(view.width), int(view.height), resolved.rgb, extra, ExrPixelType::kFloat,
+           attributes);
   if (!o.png.empty()) WritePng(o.png.string(), int(view.width), int(view.height), resolved.rgb);
 }
 

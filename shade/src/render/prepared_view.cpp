@@ -90,6 +90,51 @@ ShadingPasses MakePasses(const RenderOptions& o, const OpenedView& v, std::uint3
   return r;
 }
 
+// What each view submatrix costs, counted as PlannedKernels (render.cpp) counts the whole view:
+// SAMPLELIGHTCUTS and INTEGRATE once per pass (SAMPLELIGHTCUTS at every vertex with recomputed
+// cuts), VISIBILITYTEST at every vertex with a mesh block, one (sample, cut entry) each.
+std::vector<SubmatrixWork> SubmatrixWorkOf(const OpenedView& v, const ShadingPasses& passes, const Effects& effects,
+                                           bool recompute) {
+  const std::optional<std::uint32_t> empty_block = v.entry.empty_mesh_block;
+  std::vector<SubmatrixWork> work(v.view.submatrices.size());
+  for (std::uint32_t i = 0; i < work.size(); ++i) {
+    SubmatrixWork& w = work[i];
+    w.light_block = v.view.submatrices[i].light_block;
+    std::uint64_t vertices = 1, shadowed = 0;
+    if (effects.occlusion) {
+      vertices = v.graph.SubmatrixVertices(i).size();
+      for (std::uint32_t id : v.graph.SubmatrixVertices(i)) {
+        const std::uint32_t j = NodeIdMeshBlock(id);
+        if (j == empty_block) continue;
+        w.mesh_blocks.push_back(j);
+        shadowed += !v.mesh_block_entries[j].empty();
+      }
+    }
+    const std::uint64_t samples = v.view.submatrices[i].sample_count;
+    for (std::uint32_t p : passes.passes_of[i]) {
+      w.lightcuts += samples * (recompute ? vertices : 1);
+      w.integrate += samples;
+      w.visibility += samples * passes.list[p].cut_capacity * shadowed;
+    }
+  }
+  return work;
+}
+
+// The passes of the submatrices `keep` holds (ascending view submatrix ids), renumbered.
+ShadingPasses KeepPasses(const ShadingPasses& all, std::span<const std::uint32_t> keep) {
+  ShadingPasses r;
+  r.passes_of.resize(all.passes_of.size());
+  for (std::uint32_t i : keep)
+    for (std::uint32_t p : all.passes_of[i]) {
+      r.passes_of[i].push_back(std::uint32_t(r.list.size()));
+      r.list.push_back(all.list[p]);
+      r.light_block.push_back(all.light_block[p]);
+      r.state_bytes.push_back(all.state_bytes[p]);
+    }
+  r.cut_scratch_bytes = all.cut_scratch_bytes;  // the largest of all: an upper bound of the kept
+  return r;
+}
+
 // BUILDGRAPH over the passes: the view graph's vertices (submatrix, mesh block) become one per
 // pass of the submatrix. Without shadow rays a pass needs its light block only, so each pass is
 // one vertex without a mesh block; the empty mesh block is never loaded either.
@@ -125,15 +170,26 @@ PreparedView::PreparedView(const RenderOptions& o)
   const ViewChunk& view = opened.view;
   max_cut = std::min<std::uint32_t>(view.max_cut_size ? view.max_cut_size : kDefaultMaxCutSize,
                                     layout::kMaxCutCapacity);
+  const nlohmann::json& manifest = opened.manifest;
+  effects = ResolveEffects(manifest.contains("effects") ? manifest["effects"] : nlohmann::json(),
+                           opened.materials, o.effects);
   passes = MakePasses(o, opened, max_cut, slack);
   const bool recompute = o.cut_state == CutState::kRecomputed;
+  work = SubmatrixWorkOf(opened, passes, effects, recompute);
+  const BlockBytes payload = DeviceBlockBytes(opened, 0);
+  light_read_bytes = payload.light;
+  mesh_read_bytes = payload.mesh;
+  if (o.shard) {
+    ShardSelection s{*o.shard, {}, {}};
+    s.load = std::move(PartitionShards(work, light_read_bytes, mesh_read_bytes, s.spec.count, s.model)[s.spec.index - 1]);
+    passes = KeepPasses(passes, s.load.submatrices);
+    shard = std::move(s);
+  }
+  adds_visible_emitters = effects.visible_emitters && (!shard || shard->spec.index == 1);
   resident =
       UploadResidentBuffers(context, budget, view, opened.materials, recompute, passes.cut_scratch_bytes);
   // + the backend's two small buffers (the unbound binding, the work counters)
   reserve_bytes = budget.current_bytes() + 2 * 4096;
-  const nlohmann::json& manifest = opened.manifest;
-  effects = ResolveEffects(manifest.contains("effects") ? manifest["effects"] : nlohmann::json(),
-                           opened.materials, o.effects);
   travel = BuildTravelGraph(opened, passes, effects, block_bytes);
   strategy_params = o.strategy_params;
   strategy_params.buffer = {budget.budget_bytes(), reserve_bytes, kMaxPrefetchVertices, o.eviction};

@@ -2,9 +2,11 @@
 #pragma once
 
 #include <cstdint>
+#include <optional>
 #include <vector>
 
 #include "ooc/shade/core/travel_graph.h"
+#include "ooc/shade/render/shard.h"
 #include "ooc/shade/render/render_options.h"
 #include "ooc/shade/shading/effects.h"
 #include "ooc/shade/shading/vulkan_shading_backend.h"
@@ -27,9 +29,17 @@ struct ShadingPasses {
   std::uint64_t cut_scratch_bytes = 0;
 };
 
+// The shard a render shades (--shard): its place in the partition and what the model predicts.
+struct ShardSelection {
+  ShardSpec spec;
+  ShardLoad load;
+  ShardCostModel model;
+};
+
 // The stages up to SEARCHTRAVELPATH, run by the constructor in this order: open the view, open
-// the device, check the budget against the largest block, size the passes and their states,
-// upload the resident buffers (which fixes the reserve), resolve the effects and BUILDGRAPH.
+// the device, check the budget against the largest block, resolve the effects, size the passes
+// and their states, keep a shard's (--shard), upload the resident buffers (which fixes the
+// reserve) and BUILDGRAPH.
 // Render and Plan both start here, so a plan sees the very graph, budget and reserve a render
 // would. Built in place and never moved: the buffers point at the context and the budget.
 struct PreparedView {
@@ -41,11 +51,19 @@ struct PreparedView {
   VulkanContext context;
   DeviceBudget budget;        // --device-budget, or the device's own memory
   std::uint32_t max_cut = 0;  // the cut size the view's states were budgeted for, capped
+  // Every view submatrix's work and the device-independent block bytes (payloads, no slack):
+  // what the shards are cut by, the same on every node.
+  std::vector<SubmatrixWork> work;
+  std::vector<std::uint64_t> light_read_bytes, mesh_read_bytes;
+  std::optional<ShardSelection> shard;  // set with --shard: then passes hold its submatrices only
   ShadingPasses passes;
   ResidentBuffers resident;
   // What the scheduler holds back from the budget: all allocated so far, and the backend's own.
   std::uint64_t reserve_bytes = 0;
   Effects effects;
+  // RESOLVE adds the emitters the camera sees: where that effect is on, in a whole frame or in
+  // shard 1 only, so that the merged frame counts them once.
+  bool adds_visible_emitters = true;
   TravelGraph travel;
   // The strategy flags with the device the buffer simulator emulates: the same budget, reserve
   // and prefetch depth as the scheduler, so the search judges paths by what the render will do.

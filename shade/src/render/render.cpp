@@ -20,6 +20,7 @@
 #include "outputs.h"
 #include "prepared_view.h"
 #include "resolve.h"
+#include "shard_image.h"
 #include "stats.h"
 
 namespace ooc::shade {
@@ -60,6 +61,11 @@ struct SearchedPath {
 SearchedPath SearchPath(const PreparedView& p, const RenderOptions& o) {
   const auto t = Clock::now();
   SearchedPath r;
+  if (p.travel.vertex_count() == 0) {  // a shard with no submatrix (more shards than submatrices)
+    r.strategy = ParseStrategy(o.strategy) == Strategy::kAuto ? Strategy::kNaive1 : ParseStrategy(o.strategy);
+    r.predicted = PredictPathByEviction(p.travel, r.path, p.strategy_params.buffer);
+    return r;
+  }
   r.path = SearchTravelPath(p.travel, ParseStrategy(o.strategy), p.strategy_params, &r.strategy);
   r.search_s = Since(t);
   r.predicted = PredictPathByEviction(p.travel, r.path, p.strategy_params.buffer);
@@ -224,6 +230,14 @@ nlohmann::json PlannedKernels(const PreparedView& p, const RenderOptions& o) {
           {"INTEGRATE", kernel(integrate)}};
 }
 
+// The stats' "shard": which one, its submatrices, and what the model predicted for it.
+nlohmann::json ShardStatsJson(const detail::ShardSelection& s) {
+  return {{"index", s.spec.index},
+          {"count", s.spec.count},
+          {"submatrices", s.load.submatrices.size()},
+          {"predicted", ToJson(s.load, s.model)}};
+}
+
 }  // namespace
 
 nlohmann::json Render(const RenderOptions& options) {
@@ -237,10 +251,11 @@ nlohmann::json Render(const RenderOptions& options) {
   SearchedPath searched = SearchPath(p, options);
   const Shaded shaded = Shade(p, options, std::move(searched.path));
   const detail::ResolvedView resolved = detail::Resolve(p);
-  detail::WriteImages(options, p, resolved);
   const detail::SampleTotals totals = detail::SumSamples(p.opened.view, resolved.accum);
-  const nlohmann::json stats =
-      detail::StatsJson(CollectStats(options, p, searched, shaded, resolved, totals, Since(t0)));
+  // The stats before the image, which a shard's carries: the total leaves out the EXR's writing.
+  nlohmann::json stats = detail::StatsJson(CollectStats(options, p, searched, shaded, resolved, totals, Since(t0)));
+  if (p.shard) stats["shard"] = ShardStatsJson(*p.shard);
+  detail::WriteImages(options, p, resolved, p.shard ? detail::ShardRecord(options, p, stats) : nullptr);
   if (!options.stats.empty()) detail::WriteStatsFile(options.stats, stats);
   const ResidencyStats& residency = shaded.scheduler.residency;
   LogInfo("rendered " + options.output.string() + " in " + std::to_string(Since(t0)) +
@@ -249,7 +264,8 @@ nlohmann::json Render(const RenderOptions& options) {
   return stats;
 }
 
-nlohmann::json Plan(const RenderOptions& options, std::span<const Strategy> strategies) {
+nlohmann::json Plan(const RenderOptions& options, std::span<const Strategy> strategies,
+                    std::span<const std::uint32_t> shard_counts) {
   const PreparedView p(options);
   nlohmann::json record = PlanRecord(p.travel, p.strategy_params, strategies);
   record["device_name"] = p.context.device_info().name;
@@ -257,6 +273,8 @@ nlohmann::json Plan(const RenderOptions& options, std::span<const Strategy> stra
   record["exact"] = options.exact;
   record["cut_state"] = CutStateName(options.cut_state);
   record["kernels"] = PlannedKernels(p, options);
+  if (!shard_counts.empty())
+    record["shards"] = ShardPlanJson(p.work, p.light_read_bytes, p.mesh_read_bytes, shard_counts, ShardCostModel{});
   return record;
 }
 

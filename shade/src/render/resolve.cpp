@@ -26,7 +26,7 @@ ResolvedView Resolve(PreparedView& p) {
     batch.SetTimer(&timer);
     const WorkgroupGrid g = MakeWorkgroupGrid(p.context, pixels, layout::kShadingLocalSize);
     layout::ResolveParams rp{view.width, view.height, g.group_count, g.multiplier,
-                             p.effects.visible_emitters ? layout::kResolveVisibleEmitters : 0u};
+                             p.adds_visible_emitters ? layout::kResolveVisibleEmitters : 0u};
     const BufferBinding b[6] = {BufferBinding(r.samples),       BufferBinding(r.materials),
                                 BufferBinding(r.accum),         BufferBinding(r.pixel_offsets),
                                 BufferBinding(r.pixel_samples), BufferBinding(r.framebuffer)};

@@ -83,6 +83,7 @@ nlohmann::json StatsJson(const RenderStats& s) {
       {"max_cut_size", lc.max_cut_size},
       {"mean_cut_size", lc.mean_cut_size},
       {"capped_cuts", lc.capped_cuts},
+      {"cuts", lc.cuts},
       {"capped_fraction", lc.cuts ? double(lc.capped_cuts) / double(lc.cuts) : 0.0},
       {"max_capped_bound", lc.capped_cuts ? nlohmann::json(lc.max_capped_bound) : nlohmann::json()},
       {"error_bound_fraction",

@@ -89,6 +89,19 @@ constexpr JobField kJobFields[] = {
        return nullptr;
      },
      [](const RenderOptions& o, Budget) { return json(o.aovs); }},
+    // The schema's pattern lets through I > N and counts beyond kMaxShards.
+    {"shard",
+     [](const json& v, RenderOptions& o) -> const char* {
+       try {
+         o.shard = ParseShard(v.get<std::string>(), "shard");
+       } catch (const std::exception&) {
+         return "is not a shard I/N with 1 <= I <= N <= 1024";
+       }
+       return nullptr;
+     },
+     [](const RenderOptions& o, Budget) {
+       return o.shard ? json(std::to_string(o.shard->index) + "/" + std::to_string(o.shard->count)) : json("");
+     }},
 };
 
 }  // namespace

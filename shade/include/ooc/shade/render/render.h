@@ -2,6 +2,7 @@
 #pragma once
 
 #include <nlohmann/json.hpp>
+#include <cstdint>
 #include <span>
 
 #include "ooc/shade/render/render_options.h"
@@ -9,7 +10,8 @@
 namespace ooc::shade {
 
 // Renders options.view of options.archive through the out-of-core scheduler and writes the
-// EXR (and PNG/stats when asked). Returns the stats record (schemas/stats.json). Throws
+// EXR (and PNG/stats when asked); with options.shard only that shard's submatrices, into a
+// partial EXR that `merge` (merge.h) sums with the others. Returns the stats record (schemas/stats.json). Throws
 // ooc::Error: kBadInput for a bad archive or graph, kResourceLimit when the budget cannot hold
 // the largest block, kUnsupported when no usable Vulkan device exists, kWriteFailure for outputs.
 nlohmann::json Render(const RenderOptions& options);
@@ -17,7 +19,10 @@ nlohmann::json Render(const RenderOptions& options);
 // `ooc-shade plan`: Render's steps up to SEARCHTRAVELPATH (the same archive checks, device
 // sizes, reserve and BUILDGRAPH; options.output unused), then each of `strategies` searched and
 // predicted under both evictions, nothing shaded. Returns PlanRecord's record (plan.h) with the
-// device name, view, exact flag and cut state added. Throws as Render does.
-nlohmann::json Plan(const RenderOptions& options, std::span<const Strategy> strategies);
+// device name, view, exact flag and cut state added, and with `shard_counts` the partition into
+// each count of shards with its predicted speed-up ("shards": ShardPlanJson, shard.h). Throws as
+// Render does.
+nlohmann::json Plan(const RenderOptions& options, std::span<const Strategy> strategies,
+                    std::span<const std::uint32_t> shard_counts = {});
 
 }  // namespace ooc::shade

@@ -11,6 +11,7 @@
 
 #include "ooc/format/open_beneath.h"
 #include "ooc/shade/core/cut_state.h"
+#include "ooc/shade/render/shard.h"
 #include "ooc/shade/strategies/strategy.h"
 
 namespace ooc::shade {
@@ -53,6 +54,9 @@ struct RenderOptions {
   // vertex to its last) or recomputed (the state keeps only occlusion bits and SAMPLELIGHTCUTS
   // runs again at every vertex; shading_layout.glsl).
   CutState cut_state = CutState::kStored;
+  // --shard I/N: shade only shard I's submatrices (shard.h) into a partial image that
+  // `ooc-shade merge` sums with the others; unset: the whole frame.
+  std::optional<ShardSpec> shard;
   // Hooks for `serve` (shade/src/service/job_queue.cpp); unset for `render`. Both are called on the
   // rendering thread after every scheduled vertex, and cancelled also between the slices a
   // vertex's VISIBILITYTEST then runs in (about 0.1 s each). progress gets the fraction of

@@ -2,7 +2,7 @@
 //
 // `serve` reads a POSTed job with ReadJobFields and `ooc-shade submit` writes one with JobJson, so
 // a field means at the daemon what the flag of the same name means to `render`: view, strategy,
-// eviction, device_budget (--device-budget), error, exact, aovs.
+// eviction, device_budget (--device-budget), error, exact, aovs, shard.
 #pragma once
 
 #include <functional>
