@@ -22,7 +22,9 @@
 #include <vector>
 
 #include "ooc/format/error.h"
+#include "ooc/shade/output/image_metrics.h"
 #include "ooc/shade/output/image_output.h"
+#include "ooc/shade/render/merge.h"
 #include "ooc/shade/render/render.h"
 #include "ooc/shade/service/json_schema.h"
 
@@ -247,6 +249,35 @@ TEST(Serve, HappyPathMatchesTheOneShotRender) {
   EXPECT_EQ(del->status, 204);
   ExpectError(c.Get("/v1/jobs/" + id), 404, "not_found");
   ExpectHealthy(c);
+}
+
+// Two jobs with "shard": their images are partial ones that merge into the one-shot image.
+TEST(Serve, ShardJobsMergeIntoTheOneShotImage) {
+  const ExrImage& ref = S().Reference();
+  Server server(Options());
+  server.Start();
+  auto c = Client(server);
+  MergeOptions merge;
+  for (const char* shard : {"1/2", "2/2"}) {
+    const std::string id = Submit(c, {{"archive", "cb.ooc"}, {"shard", shard}});
+    const json status = WaitFinished(c, id);
+    ASSERT_EQ(status["state"], "done") << status.dump();
+    const json stats = Body(c.Get("/v1/jobs/" + id + "/stats"));
+    EXPECT_EQ(stats["shard"]["index"], shard[0] - '0');
+    const auto image = c.Get("/v1/jobs/" + id + "/image");
+    ASSERT_TRUE(image);
+    ASSERT_EQ(image->status, 200);
+    merge.parts.push_back(S().dir / (std::string("shard-") + shard[0] + ".exr"));
+    const ExrImage part = ReadBodyAsExr(image->body, merge.parts.back());
+    EXPECT_NE(part.rgb, ref.rgb) << "shard " << shard << " is the whole frame";
+  }
+  merge.output = S().dir / "merged.exr";
+  MergeShards(merge);
+  const ExrImage merged = ReadExr(merge.output.string());
+  ASSERT_EQ(merged.rgb.size(), ref.rgb.size());
+  EXPECT_LE(CompareImages(merged.rgb, ref.rgb).relmse, 1e-6);
+  ExpectError(c.Post("/v1/jobs", json({{"archive", "cb.ooc"}, {"shard", "3/2"}}).dump(), "application/json"),
+              400, "invalid_job");
 }
 
 TEST(Serve, TwentyConcurrentClientsAllGetTheOneShotImage) {

@@ -1,14 +1,13 @@
 // The shard partition (shard.h) on hand-made submatrices: every submatrix in one shard, the
 // predicted times balanced, blocks kept together where that costs no balance, the same answer
 // every time, and the I/N and run forms.
-#include "ooc/shade/render/shard.h"
-
 #include <gtest/gtest.h>
 
 #include <algorithm>
 #include <numeric>
 
 #include "ooc/format/error.h"
+#include "ooc/shade/render/shard.h"
 
 namespace ooc::shade {
 namespace {

@@ -18,7 +18,7 @@ int main(int argc, char** argv) {
   app.set_version_flag("--version", std::string("ooc-shade ") + OOC_VERSION_STRING);
   app.require_subcommand(1);
   const std::vector<Subcommand> subcommands = {
-      AddRenderCommand(app), AddPlanCommand(app),   AddMergeCommand(app), AddCompareCommand(app),
+      AddRenderCommand(app), AddPlanCommand(app),   AddMergeCommand(app),  AddCompareCommand(app),
       AddServeCommand(app),  AddSubmitCommand(app), AddStatusCommand(app), AddFetchCommand(app)};
   try {
     app.parse(argc, argv);

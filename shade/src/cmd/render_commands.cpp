@@ -58,9 +58,9 @@ void PrintPlan(const nlohmann::json& r) {
     std::printf("%-7s %12s %9s %9s %14s %14s\n", "shards", "predicted s", "speed-up", "balance", "read (all)",
                 "read (most)");
     for (const auto& c : r["shards"]["counts"])
-      std::printf("%-7u %12.3f %8.2fx %9.3f %14s %14s\n", c["count"].get<unsigned>(), c["predicted_s"].get<double>(),
-                  c["speedup"].get<double>(), c["balance"].get<double>(), bytes(c["read_bytes"]).c_str(),
-                  bytes(c["max_node_read_bytes"]).c_str());
+      std::printf("%-7u %12.3f %8.2fx %9.3f %14s %14s\n", c["count"].get<unsigned>(),
+                  c["predicted_s"].get<double>(), c["speedup"].get<double>(), c["balance"].get<double>(),
+                  bytes(c["read_bytes"]).c_str(), bytes(c["max_node_read_bytes"]).c_str());
   }
   std::fflush(stdout);
 }
@@ -74,10 +74,12 @@ std::vector<std::uint32_t> ParseShardCounts(const std::string& list) {
     const std::size_t comma = std::min(list.find(',', at), list.size());
     const std::string item = list.substr(at, comma - at);
     std::uint32_t n = 0;
-    const bool digits = !item.empty() && item.size() <= 9 && item.find_first_not_of("0123456789") == std::string::npos;
+    const bool digits =
+        !item.empty() && item.size() <= 9 && item.find_first_not_of("0123456789") == std::string::npos;
     if (digits) n = std::uint32_t(std::stoul(item));
     if (!digits || n < 1 || n > kMaxShards)
-      ThrowBadArguments("--shards: '" + item + "' is not a shard count (1 to " + std::to_string(kMaxShards) + ")");
+      ThrowBadArguments("--shards: '" + item + "' is not a shard count (1 to " + std::to_string(kMaxShards) +
+                        ")");
     counts.push_back(n);
     at = comma + 1;
   }
@@ -142,9 +144,10 @@ Subcommand AddPlanCommand(CLI::App& app) {
   AddRenderFlags(*cmd, RenderCommand::kPlan, s->flags);
   cmd->add_option("--strategies", s->strategies,
                   "Comma-separated strategies to predict, or all (default naive1,local,sweep,ant,auto)");
-  cmd->add_option("--shards", s->shards,
-                  "Comma-separated shard counts (e.g. 1,2,4,8): how `render --shard` would cut the frame, each "
-                  "shard's predicted time and reads, and the predicted speed-up (docs/cluster.md)");
+  cmd->add_option(
+      "--shards", s->shards,
+      "Comma-separated shard counts (e.g. 1,2,4,8): how `render --shard` would cut the frame, each "
+      "shard's predicted time and reads, and the predicted speed-up (docs/cluster.md)");
   cmd->add_flag("--json", s->json, "Print the plan record as JSON on stdout");
   return {cmd, [s] {
             const RenderOptions& options = s->flags.Resolve();
@@ -166,7 +169,8 @@ Subcommand AddMergeCommand(CLI::App& app) {
   };
   auto s = std::make_shared<State>();
   CLI::App* cmd = app.add_subcommand(
-      "merge", "Sum the partial images of `render --shard I/N` into the frame one render gives (docs/cluster.md)");
+      "merge",
+      "Sum the partial images of `render --shard I/N` into the frame one render gives (docs/cluster.md)");
   cmd->add_option("PARTS", s->parts, "The N shards' EXRs, in any order")->required();
   cmd->add_option("-o,--output", s->options.output, "OpenEXR image to write")->required();
   cmd->add_option("--stats", s->options.stats, "Write the merged stats record (JSON) here");

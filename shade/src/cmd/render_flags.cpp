@@ -47,9 +47,10 @@ void AddRenderFlags(CLI::App& cmd, RenderCommand command, RenderFlags& f) {
     cmd.add_flag("--aovs", o.aovs,
                  "Add the direct, indirect, emission and cut_size layers to the EXR (README: AOV layers)");
   if (image)
-    cmd.add_option("--shard", f.shard,
-                   "Shade shard I of N (e.g. 2/3): a partial image of the submatrices that shard's share of the "
-                   "predicted cost holds, for `ooc-shade merge` to sum with the others (docs/cluster.md)");
+    cmd.add_option(
+        "--shard", f.shard,
+        "Shade shard I of N (e.g. 2/3): a partial image of the submatrices that shard's share of the "
+        "predicted cost holds, for `ooc-shade merge` to sum with the others (docs/cluster.md)");
   if (here)
     cmd.add_option("--device", o.device, "Vulkan device index or name substring (default: prefer discrete)");
 }

@@ -171,14 +171,16 @@ ExrChannels ReadExrChannels(const std::string& path) {
       if (const auto* a = dynamic_cast<const Imf::StringAttribute*>(&it.attribute()))
         out.attributes.push_back({it.name(), a->value()});
     const std::size_t pixels = std::size_t(exr.width) * std::size_t(exr.height);
-    for (auto it = header.channels().begin(); it != header.channels().end(); ++it) out.names.push_back(it.name());
+    for (auto it = header.channels().begin(); it != header.channels().end(); ++it)
+      out.names.push_back(it.name());
     if (out.names.size() > kMaxReadChannels)
       throw std::runtime_error(std::to_string(out.names.size()) + " channels, more than the " +
                                std::to_string(kMaxReadChannels) + " read");
     out.planes.assign(out.names.size(), std::vector<float>(pixels, 0.0f));
     Imf::FrameBuffer frame;
     for (std::size_t c = 0; c < out.names.size(); ++c)
-      frame.insert(out.names[c], Imf::Slice::Make(Imf::FLOAT, out.planes[c].data(), exr.window, sizeof(float)));
+      frame.insert(out.names[c],
+                   Imf::Slice::Make(Imf::FLOAT, out.planes[c].data(), exr.window, sizeof(float)));
     exr.file.setFrameBuffer(frame);
     exr.file.readPixels(exr.window.min.y, exr.window.max.y);
   } catch (const std::exception& e) {

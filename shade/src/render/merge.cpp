@@ -36,7 +36,8 @@ struct Part {
 
 const json& Field(const json& record, const char* pointer, const std::string& path) {
   const json::json_pointer p(pointer);
-  if (!record.contains(p)) ThrowBadInput(path + ": its ooc.shard record has no " + pointer + " (the file is corrupt)");
+  if (!record.contains(p))
+    ThrowBadInput(path + ": its ooc.shard record has no " + pointer + " (the file is corrupt)");
   return record[p];
 }
 
@@ -46,7 +47,8 @@ T FieldAs(const json& record, const char* pointer, const std::string& path) {
   try {
     return v.get<T>();
   } catch (const json::exception&) {
-    ThrowBadInput(path + ": its ooc.shard record's " + pointer + " is " + v.dump() + " (the file is corrupt)");
+    ThrowBadInput(path + ": its ooc.shard record's " + pointer + " is " + v.dump() +
+                  " (the file is corrupt)");
   }
 }
 
@@ -63,7 +65,8 @@ Part ReadPart(const fs::path& file) {
   const std::string& path = part.path;
   const std::string* text = Attribute(part.exr, detail::kShardAttribute);
   if (!text)
-    ThrowBadInput(path + ": no ooc.shard record in its EXR header: not a partial image of `ooc-shade render --shard`");
+    ThrowBadInput(
+        path + ": no ooc.shard record in its EXR header: not a partial image of `ooc-shade render --shard`");
   const std::string* checksum = Attribute(part.exr, detail::kShardChecksumAttribute);
   if (!checksum || *checksum != detail::Hex64(Checksum64(std::as_bytes(std::span<const char>(*text)))))
     ThrowBadInput(path + ": its ooc.shard record does not match its checksum (the file is corrupt)");
@@ -77,10 +80,11 @@ Part ReadPart(const fs::path& file) {
   part.spec.index = FieldAs<std::uint32_t>(part.record, "/shard/index", path);
   part.spec.count = FieldAs<std::uint32_t>(part.record, "/shard/count", path);
   if (part.spec.index < 1 || part.spec.index > part.spec.count || part.spec.count > kMaxShards)
-    ThrowBadInput(path + ": shard " + std::to_string(part.spec.index) + "/" + std::to_string(part.spec.count) +
-                  " is no shard (the file is corrupt)");
+    ThrowBadInput(path + ": shard " + std::to_string(part.spec.index) + "/" +
+                  std::to_string(part.spec.count) + " is no shard (the file is corrupt)");
   const std::uint32_t submatrix_count = FieldAs<std::uint32_t>(part.record, "/submatrix_count", path);
-  part.submatrices = FromRuns(Field(part.record, "/submatrices", path), submatrix_count, path + ": /submatrices");
+  part.submatrices =
+      FromRuns(Field(part.record, "/submatrices", path), submatrix_count, path + ": /submatrices");
   const json& channels = Field(part.record, "/channels", path);
   if (!channels.is_object() || channels.size() != part.exr.names.size())
     ThrowBadInput(path + ": its channels are not the ones its ooc.shard record lists (the file is corrupt)");
@@ -122,12 +126,14 @@ void CheckSameFrame(const Part& first, const Part& part) {
   const std::string& path = part.path;
   if (r["archive"]["index_checksum"] != f["archive"]["index_checksum"] ||
       r["archive"]["file_bytes"] != f["archive"]["file_bytes"])
-    ThrowBadInput(path + ": a shard of archive " + ArchiveName(r) + ", but " + first.path + " is of " + ArchiveName(f));
+    ThrowBadInput(path + ": a shard of archive " + ArchiveName(r) + ", but " + first.path + " is of " +
+                  ArchiveName(f));
   if (r["view"] != f["view"])
     ThrowBadInput(path + ": a shard of view " + r["view"].dump() + ", but " + first.path + " is of view " +
                   f["view"].dump());
   if (r["graph_checksum"] != f["graph_checksum"])
-    ThrowBadInput(path + ": a shard of another graph file of view " + r["view"].dump() + " than " + first.path);
+    ThrowBadInput(path + ": a shard of another graph file of view " + r["view"].dump() + " than " +
+                  first.path);
   if (part.spec.count != first.spec.count)
     ThrowBadInput(path + ": shard " + ShardName(part.spec) + ", but " + first.path + " is shard " +
                   ShardName(first.spec));
@@ -181,7 +187,8 @@ void Max(json& out, const std::vector<json>& stats, const char* pointer) {
 
 // The mean of a per-shard mean weighted by `weight_pointer` (a summed count): null where any
 // shard has null.
-void WeightedMean(json& out, const std::vector<json>& stats, const char* pointer, const char* weight_pointer) {
+void WeightedMean(json& out, const std::vector<json>& stats, const char* pointer,
+                  const char* weight_pointer) {
   const json::json_pointer p(pointer), w(weight_pointer);
   if (!At(stats[0], p)) return;
   double sum = 0, weights = 0;
@@ -209,34 +216,64 @@ json MergeShardStats(const std::vector<json>& stats, json shard_rows) {
   OOC_CHECK(!stats.empty());
   json out = stats[0];
   out.erase("shard");
-  for (const char* p : {"/time_s/total", "/time_s/io_wait", "/time_s/compute", "/time_s/search", "/time_s/io_busy",
-                        "/time_s/kernels/SAMPLELIGHTCUTS", "/time_s/kernels/VISIBILITYTEST",
-                        "/time_s/kernels/INTEGRATE", "/time_s/kernels/RESOLVE", "/io/bytes_read",
-                        "/io/bytes_uploaded", "/io/block_loads", "/io/evictions", "/io/prefetched_vertices",
-                        "/io/synchronous_vertices", "/io/predicted_bytes", "/io/scheduled_bytes",
-                        "/io/predicted_bytes_by_eviction/min", "/io/predicted_bytes_by_eviction/lru",
-                        "/io/unique_bytes", "/validation_errors", "/graph/scheduled_vertices", "/graph/state_bytes",
-                        "/lightcuts/capped_cuts", "/lightcuts/cuts", "/rays/shadow", "/work/cut_refinements",
-                        "/work/visibility_tests", "/work/chunk_traversals", "/work/bvh_nodes_visited",
-                        "/work/triangles_tested", "/clamping/removed_luminance", "/clamping/kept_luminance",
-                        "/kernels/dispatches/SAMPLELIGHTCUTS", "/kernels/dispatches/VISIBILITYTEST",
-                        "/kernels/dispatches/INTEGRATE", "/kernels/dispatches/RESOLVE", "/kernels/batches"})
+  for (const char* p : {"/time_s/total",
+                        "/time_s/io_wait",
+                        "/time_s/compute",
+                        "/time_s/search",
+                        "/time_s/io_busy",
+                        "/time_s/kernels/SAMPLELIGHTCUTS",
+                        "/time_s/kernels/VISIBILITYTEST",
+                        "/time_s/kernels/INTEGRATE",
+                        "/time_s/kernels/RESOLVE",
+                        "/io/bytes_read",
+                        "/io/bytes_uploaded",
+                        "/io/block_loads",
+                        "/io/evictions",
+                        "/io/prefetched_vertices",
+                        "/io/synchronous_vertices",
+                        "/io/predicted_bytes",
+                        "/io/scheduled_bytes",
+                        "/io/predicted_bytes_by_eviction/min",
+                        "/io/predicted_bytes_by_eviction/lru",
+                        "/io/unique_bytes",
+                        "/validation_errors",
+                        "/graph/scheduled_vertices",
+                        "/graph/state_bytes",
+                        "/lightcuts/capped_cuts",
+                        "/lightcuts/cuts",
+                        "/rays/shadow",
+                        "/work/cut_refinements",
+                        "/work/visibility_tests",
+                        "/work/chunk_traversals",
+                        "/work/bvh_nodes_visited",
+                        "/work/triangles_tested",
+                        "/clamping/removed_luminance",
+                        "/clamping/kept_luminance",
+                        "/kernels/dispatches/SAMPLELIGHTCUTS",
+                        "/kernels/dispatches/VISIBILITYTEST",
+                        "/kernels/dispatches/INTEGRATE",
+                        "/kernels/dispatches/RESOLVE",
+                        "/kernels/batches"})
     Sum(out, stats, p);
-  if (stats[0].contains("time_s") && stats[0]["time_s"].contains("kernels") && stats[0]["time_s"]["kernels"].is_null())
+  if (stats[0].contains("time_s") && stats[0]["time_s"].contains("kernels") &&
+      stats[0]["time_s"]["kernels"].is_null())
     out["time_s"]["kernels"] = nullptr;
   for (const char* p : {"/device/budget_bytes", "/device/peak_bytes", "/device/reserve_bytes",
                         "/device/min_budget_bytes", "/lightcuts/max_capped_bound"})
     Max(out, stats, p);
   WeightedMean(out, stats, "/time_s/io_hidden_fraction", "/time_s/io_busy");
-  for (const char* p : {"/time_s/host_per_vertex/record", "/time_s/host_per_vertex/submit",
-                        "/time_s/host_per_vertex/wait"})
+  for (const char* p :
+       {"/time_s/host_per_vertex/record", "/time_s/host_per_vertex/submit", "/time_s/host_per_vertex/wait"})
     WeightedMean(out, stats, p, "/graph/scheduled_vertices");
   WeightedMean(out, stats, "/lightcuts/mean_cut_size", "/lightcuts/cuts");
   WeightedMean(out, stats, "/lightcuts/error_bound_fraction", "/clamping/kept_luminance");
   const double cuts = Number(out, "/lightcuts/cuts");
-  if (out.contains("lightcuts")) out["lightcuts"]["capped_fraction"] = cuts > 0 ? Number(out, "/lightcuts/capped_cuts") / cuts : 0.0;
-  const double removed = Number(out, "/clamping/removed_luminance"), kept = Number(out, "/clamping/kept_luminance");
-  if (out.contains("clamping")) out["clamping"]["removed_fraction"] = removed + kept > 0 ? removed / (removed + kept) : 0.0;
+  if (out.contains("lightcuts"))
+    out["lightcuts"]["capped_fraction"] = cuts > 0 ? Number(out, "/lightcuts/capped_cuts") / cuts : 0.0;
+  const double removed = Number(out, "/clamping/removed_luminance"),
+               kept = Number(out, "/clamping/kept_luminance");
+  if (out.contains("clamping"))
+    out["clamping"]["removed_fraction"] = removed + kept > 0 ? removed / (removed + kept) : 0.0;
   bool validation = true;
   double slowest = 0;
   for (const json& s : stats) {
@@ -274,9 +311,9 @@ json MergeShards(const MergeOptions& o) {
   for (std::uint32_t i = 1; i <= count; ++i)
     if (!by_index[i]) missing += (missing.empty() ? "" : ", ") + ShardName({i, count});
   if (!missing.empty())
-    ThrowBadInput("shard " + missing + " of view " + first.record["view"].dump() + " of " + ArchiveName(first.record) +
-                  (missing.find(',') == std::string::npos ? " is" : " are") + " missing: merge needs all " +
-                  std::to_string(count));
+    ThrowBadInput("shard " + missing + " of view " + first.record["view"].dump() + " of " +
+                  ArchiveName(first.record) + (missing.find(',') == std::string::npos ? " is" : " are") +
+                  " missing: merge needs all " + std::to_string(count));
   // Every submatrix in exactly one shard: shards cut by another partition (another model or
   // settings, another build) are refused, not summed into a wrong frame.
   const std::uint32_t submatrix_count = first.record["submatrix_count"].get<std::uint32_t>();
@@ -290,7 +327,8 @@ json MergeShards(const MergeOptions& o) {
     }
   const auto uncovered = std::find(owner.begin(), owner.end(), nullptr);
   if (uncovered != owner.end())
-    ThrowBadInput("submatrix " + std::to_string(uncovered - owner.begin()) + " of " + std::to_string(submatrix_count) +
+    ThrowBadInput("submatrix " + std::to_string(uncovered - owner.begin()) + " of " +
+                  std::to_string(submatrix_count) +
                   " is in no shard: the shards were cut by different partitions");
   const bool emitters = first.record["settings"]["effects"]["visible_emitters"].get<bool>();
   for (std::uint32_t i = 1; i <= count; ++i)

@@ -91,10 +91,10 @@ ShadingPasses MakePasses(const RenderOptions& o, const OpenedView& v, std::uint3
 }
 
 // What each view submatrix costs, counted as PlannedKernels (render.cpp) counts the whole view:
-// SAMPLELIGHTCUTS and INTEGRATE once per pass (SAMPLELIGHTCUTS at every vertex with recomputed
-// cuts), VISIBILITYTEST at every vertex with a mesh block, one (sample, cut entry) each.
-std::vector<SubmatrixWork> SubmatrixWorkOf(const OpenedView& v, const ShadingPasses& passes, const Effects& effects,
-                                           bool recompute) {
+// SAMPLELIGHTCUTS and INTEGRATE once per pass (SAMPLELIGHTCUTS at every vertex with `recompute`),
+// VISIBILITYTEST at every vertex with a mesh block, one (sample, cut entry) each.
+std::vector<SubmatrixWork> SubmatrixWorkOf(const OpenedView& v, const ShadingPasses& passes,
+                                           const Effects& effects, bool recompute) {
   const std::optional<std::uint32_t> empty_block = v.entry.empty_mesh_block;
   std::vector<SubmatrixWork> work(v.view.submatrices.size());
   for (std::uint32_t i = 0; i < work.size(); ++i) {
@@ -175,13 +175,16 @@ PreparedView::PreparedView(const RenderOptions& o)
                            opened.materials, o.effects);
   passes = MakePasses(o, opened, max_cut, slack);
   const bool recompute = o.cut_state == CutState::kRecomputed;
-  work = SubmatrixWorkOf(opened, passes, effects, recompute);
+  // Counted as for stored cuts whatever --cut-state: the partition must not depend on what a
+  // node chooses for its memory, so that shards of one frame may differ in it.
+  work = SubmatrixWorkOf(opened, passes, effects, false);
   const BlockBytes payload = DeviceBlockBytes(opened, 0);
   light_read_bytes = payload.light;
   mesh_read_bytes = payload.mesh;
   if (o.shard) {
     ShardSelection s{*o.shard, {}, {}};
-    s.load = std::move(PartitionShards(work, light_read_bytes, mesh_read_bytes, s.spec.count, s.model)[s.spec.index - 1]);
+    s.load = std::move(
+        PartitionShards(work, light_read_bytes, mesh_read_bytes, s.spec.count, s.model)[s.spec.index - 1]);
     passes = KeepPasses(passes, s.load.submatrices);
     shard = std::move(s);
   }

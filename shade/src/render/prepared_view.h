@@ -6,8 +6,8 @@
 #include <vector>
 
 #include "ooc/shade/core/travel_graph.h"
-#include "ooc/shade/render/shard.h"
 #include "ooc/shade/render/render_options.h"
+#include "ooc/shade/render/shard.h"
 #include "ooc/shade/shading/effects.h"
 #include "ooc/shade/shading/vulkan_shading_backend.h"
 #include "ooc/shade/strategies/strategy.h"

@@ -253,7 +253,8 @@ nlohmann::json Render(const RenderOptions& options) {
   const detail::ResolvedView resolved = detail::Resolve(p);
   const detail::SampleTotals totals = detail::SumSamples(p.opened.view, resolved.accum);
   // The stats before the image, which a shard's carries: the total leaves out the EXR's writing.
-  nlohmann::json stats = detail::StatsJson(CollectStats(options, p, searched, shaded, resolved, totals, Since(t0)));
+  nlohmann::json stats =
+      detail::StatsJson(CollectStats(options, p, searched, shaded, resolved, totals, Since(t0)));
   if (p.shard) stats["shard"] = ShardStatsJson(*p.shard);
   detail::WriteImages(options, p, resolved, p.shard ? detail::ShardRecord(options, p, stats) : nullptr);
   if (!options.stats.empty()) detail::WriteStatsFile(options.stats, stats);
@@ -274,7 +275,8 @@ nlohmann::json Plan(const RenderOptions& options, std::span<const Strategy> stra
   record["cut_state"] = CutStateName(options.cut_state);
   record["kernels"] = PlannedKernels(p, options);
   if (!shard_counts.empty())
-    record["shards"] = ShardPlanJson(p.work, p.light_read_bytes, p.mesh_read_bytes, shard_counts, ShardCostModel{});
+    record["shards"] =
+        ShardPlanJson(p.work, p.light_read_bytes, p.mesh_read_bytes, shard_counts, ShardCostModel{});
   return record;
 }
 

@@ -30,15 +30,18 @@ struct IntegerModel {
 };
 
 std::uint64_t Add(std::uint64_t a, std::uint64_t b) {
-  return a > std::numeric_limits<std::uint64_t>::max() - b ? std::numeric_limits<std::uint64_t>::max() : a + b;
+  return a > std::numeric_limits<std::uint64_t>::max() - b ? std::numeric_limits<std::uint64_t>::max()
+                                                           : a + b;
 }
 std::uint64_t Mul(std::uint64_t a, std::uint64_t b) {
-  return b != 0 && a > std::numeric_limits<std::uint64_t>::max() / b ? std::numeric_limits<std::uint64_t>::max()
-                                                                      : a * b;
+  return b != 0 && a > std::numeric_limits<std::uint64_t>::max() / b
+             ? std::numeric_limits<std::uint64_t>::max()
+             : a * b;
 }
 
 std::uint64_t KernelPs(const SubmatrixWork& w, const IntegerModel& m) {
-  return Add(Add(Mul(w.lightcuts, m.lightcuts), Mul(w.visibility, m.visibility)), Mul(w.integrate, m.integrate));
+  return Add(Add(Mul(w.lightcuts, m.lightcuts), Mul(w.visibility, m.visibility)),
+             Mul(w.integrate, m.integrate));
 }
 
 double Seconds(std::uint64_t ps) { return double(ps) * 1e-12; }
@@ -47,17 +50,19 @@ double Seconds(std::uint64_t ps) { return double(ps) * 1e-12; }
 
 ShardSpec ParseShard(std::string_view text, std::string_view what) {
   auto fail = [&]() -> ShardSpec {
-    ThrowBadArguments(std::string(what) + ": '" + std::string(text) + "' is not I/N with 1 <= I <= N <= " +
-                      std::to_string(kMaxShards));
+    ThrowBadArguments(std::string(what) + ": '" + std::string(text) +
+                      "' is not I/N with 1 <= I <= N <= " + std::to_string(kMaxShards));
   };
   const std::size_t slash = text.find('/');
   if (slash == std::string_view::npos) return fail();
   auto number = [&](std::string_view s, std::uint32_t& out) {
-    if (s.empty() || s.size() > 9 || s.find_first_not_of("0123456789") != std::string_view::npos) return false;
+    if (s.empty() || s.size() > 9 || s.find_first_not_of("0123456789") != std::string_view::npos)
+      return false;
     return std::from_chars(s.data(), s.data() + s.size(), out).ec == std::errc();
   };
   ShardSpec spec;
-  if (!number(text.substr(0, slash), spec.index) || !number(text.substr(slash + 1), spec.count)) return fail();
+  if (!number(text.substr(0, slash), spec.index) || !number(text.substr(slash + 1), spec.count))
+    return fail();
   if (spec.index < 1 || spec.index > spec.count || spec.count > kMaxShards) return fail();
   return spec;
 }
@@ -73,7 +78,9 @@ nlohmann::json ToJson(const ShardCostModel& m) {
 nlohmann::json ToJson(const ShardLoad& load, const ShardCostModel& model) {
   return {{"submatrices", load.submatrices.size()},
           {"invocations",
-           {{"SAMPLELIGHTCUTS", load.lightcuts}, {"VISIBILITYTEST", load.visibility}, {"INTEGRATE", load.integrate}}},
+           {{"SAMPLELIGHTCUTS", load.lightcuts},
+            {"VISIBILITYTEST", load.visibility},
+            {"INTEGRATE", load.integrate}}},
           {"read_bytes", load.read_bytes},
           {"kernel_s", load.kernel_s},
           {"read_s", load.read_s},
@@ -112,8 +119,9 @@ std::vector<ShardLoad> PartitionShards(std::span<const SubmatrixWork> work,
   // The submatrices of one light block next to each other, in view order inside it.
   std::vector<std::uint32_t> order(n);
   std::iota(order.begin(), order.end(), 0u);
-  std::stable_sort(order.begin(), order.end(),
-                   [&](std::uint32_t a, std::uint32_t b) { return work[a].light_block < work[b].light_block; });
+  std::stable_sort(order.begin(), order.end(), [&](std::uint32_t a, std::uint32_t b) {
+    return work[a].light_block < work[b].light_block;
+  });
 
   // Cuts `order` into consecutive runs of at most `bound` each (a run's cost: its kernels and
   // each block it reads once); with `exact`, also early enough that every shard gets a
@@ -176,7 +184,8 @@ std::vector<ShardLoad> PartitionShards(std::span<const SubmatrixWork> work,
       if (stamp[b.first] == k) continue;
       stamp[b.first] = k;
       read_ps[k] = Add(read_ps[k], b.second);
-      s.read_bytes += b.first < light_count ? light_block_bytes[b.first] : mesh_block_bytes[b.first - light_count];
+      s.read_bytes +=
+          b.first < light_count ? light_block_bytes[b.first] : mesh_block_bytes[b.first - light_count];
     }
   }
   for (std::uint32_t k = 0; k < count; ++k) {
@@ -187,14 +196,16 @@ std::vector<ShardLoad> PartitionShards(std::span<const SubmatrixWork> work,
   return shards;
 }
 
-nlohmann::json ShardPlanJson(std::span<const SubmatrixWork> work, std::span<const std::uint64_t> light_block_bytes,
+nlohmann::json ShardPlanJson(std::span<const SubmatrixWork> work,
+                             std::span<const std::uint64_t> light_block_bytes,
                              std::span<const std::uint64_t> mesh_block_bytes,
                              std::span<const std::uint32_t> counts, const ShardCostModel& model) {
   const std::vector<ShardLoad> one = PartitionShards(work, light_block_bytes, mesh_block_bytes, 1, model);
   const double one_s = one[0].predicted_s(model);
   nlohmann::json rows = nlohmann::json::array();
   for (std::uint32_t n : counts) {
-    const std::vector<ShardLoad> shards = PartitionShards(work, light_block_bytes, mesh_block_bytes, n, model);
+    const std::vector<ShardLoad> shards =
+        PartitionShards(work, light_block_bytes, mesh_block_bytes, n, model);
     double slowest = 0, busy = 0;
     std::uint64_t bytes = 0, most_bytes = 0;
     nlohmann::json list = nlohmann::json::array();
@@ -206,17 +217,20 @@ nlohmann::json ShardPlanJson(std::span<const SubmatrixWork> work, std::span<cons
       list.push_back(ToJson(s, model));
     }
     const double variable_slowest = slowest - model.fixed_s;
-    rows.push_back({{"count", n},
-                    {"predicted_s", slowest},
-                    {"speedup", slowest > 0 ? one_s / slowest : 1.0},
-                    // mean over max of the shards' variable time: 1 when they balance exactly
-                    {"balance", variable_slowest > 0 ? busy / n / variable_slowest : 1.0},
-                    {"read_bytes", bytes},
-                    {"max_node_read_bytes", most_bytes},
-                    {"read_amplification", one[0].read_bytes ? double(bytes) / double(one[0].read_bytes) : 1.0},
-                    {"shards", list}});
+    rows.push_back(
+        {{"count", n},
+         {"predicted_s", slowest},
+         {"speedup", slowest > 0 ? one_s / slowest : 1.0},
+         // mean over max of the shards' variable time: 1 when they balance exactly
+         {"balance", variable_slowest > 0 ? busy / n / variable_slowest : 1.0},
+         {"read_bytes", bytes},
+         {"max_node_read_bytes", most_bytes},
+         {"read_amplification", one[0].read_bytes ? double(bytes) / double(one[0].read_bytes) : 1.0},
+         {"shards", list}});
   }
-  return {{"model", ToJson(model)}, {"one_node_s", one_s}, {"one_node_read_bytes", one[0].read_bytes},
+  return {{"model", ToJson(model)},
+          {"one_node_s", one_s},
+          {"one_node_read_bytes", one[0].read_bytes},
           {"counts", rows}};
 }
 
@@ -231,7 +245,8 @@ nlohmann::json ToRuns(std::span<const std::uint32_t> ascending) {
   return runs;
 }
 
-std::vector<std::uint32_t> FromRuns(const nlohmann::json& runs, std::uint32_t limit, const std::string& where) {
+std::vector<std::uint32_t> FromRuns(const nlohmann::json& runs, std::uint32_t limit,
+                                    const std::string& where) {
   std::vector<std::uint32_t> out;
   if (!runs.is_array()) ThrowBadInput(where + ": not an array of [first, last] runs");
   std::int64_t next = 0;
@@ -241,8 +256,8 @@ std::vector<std::uint32_t> FromRuns(const nlohmann::json& runs, std::uint32_t li
       ThrowBadInput(where + "/" + std::to_string(k) + ": not a [first, last] pair of submatrix ids");
     const std::uint64_t first = r[0].get<std::uint64_t>(), last = r[1].get<std::uint64_t>();
     if (std::int64_t(first) < next || last < first || last >= limit)
-      ThrowBadInput(where + "/" + std::to_string(k) + ": [" + std::to_string(first) + ", " + std::to_string(last) +
-                    "] is not an ascending run below " + std::to_string(limit));
+      ThrowBadInput(where + "/" + std::to_string(k) + ": [" + std::to_string(first) + ", " +
+                    std::to_string(last) + "] is not an ascending run below " + std::to_string(limit));
     for (std::uint64_t i = first; i <= last; ++i) out.push_back(std::uint32_t(i));
     next = std::int64_t(last) + 1;
   }

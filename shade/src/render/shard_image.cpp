@@ -30,7 +30,9 @@ double ShortestDecimal(float x) {
 
 }  // namespace
 
-std::string ChannelChecksum(std::span<const float> values) { return Hex64(Checksum64(std::as_bytes(values))); }
+std::string ChannelChecksum(std::span<const float> values) {
+  return Hex64(Checksum64(std::as_bytes(values)));
+}
 
 nlohmann::json ShardRecord(const RenderOptions& o, const PreparedView& p, const nlohmann::json& stats) {
   const ShardSelection& s = *p.shard;
@@ -38,18 +40,16 @@ nlohmann::json ShardRecord(const RenderOptions& o, const PreparedView& p, const 
   const std::span<const std::uint32_t> graph_nodes(p.opened.graph.submatrix_data);
   char host[256] = {};
   if (::gethostname(host, sizeof host - 1) != 0) host[0] = '\0';
-  const nlohmann::json settings = {
-      {"width", p.opened.view.width},
-      {"height", p.opened.view.height},
-      {"error", o.exact ? 0.0 : ShortestDecimal(o.error)},
-      {"exact", o.exact},
-      {"aovs", o.aovs},
-      {"cut_state", CutStateName(o.cut_state)},
-      {"effects",
-       {{"glossy", p.effects.glossy},
-        {"occlusion", p.effects.occlusion},
-        {"visible_emitters", p.effects.visible_emitters}}},
-      {"model", ToJson(s.model)}};
+  const nlohmann::json settings = {{"width", p.opened.view.width},
+                                   {"height", p.opened.view.height},
+                                   {"error", o.exact ? 0.0 : ShortestDecimal(o.error)},
+                                   {"exact", o.exact},
+                                   {"aovs", o.aovs},
+                                   {"effects",
+                                    {{"glossy", p.effects.glossy},
+                                     {"occlusion", p.effects.occlusion},
+                                     {"visible_emitters", p.effects.visible_emitters}}},
+                                   {"model", ToJson(s.model)}};
   return {{"version", kShardRecordVersion},
           {"archive",
            {{"name", std::filesystem::path(o.archive).filename().string()},

@@ -23,7 +23,8 @@ inline constexpr int kShardRecordVersion = 1;
 //   index checksum covers every chunk's), "graph_checksum" (the view's graph file), "view",
 //   "shard": {"index", "count"}, "submatrix_count", "submatrices" (ascending [first, last] runs),
 //   "adds_visible_emitters", "settings" (what every shard must share: size, error, exact, aovs,
-//   cut state, effects, the cost model), "host", "predicted" (the model's figures for the shard)
+//   effects, the cost model; not the strategy, budget, eviction or cut state, which change how
+//   a shard is shaded, not what), "host", "predicted" (the model's figures for the shard)
 //   and "stats" (its stats record). WriteImages adds "channels": the XXH3-64 of each channel.
 nlohmann::json ShardRecord(const RenderOptions& options, const PreparedView& p, const nlohmann::json& stats);
 

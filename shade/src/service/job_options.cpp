@@ -100,7 +100,8 @@ constexpr JobField kJobFields[] = {
        return nullptr;
      },
      [](const RenderOptions& o, Budget) {
-       return o.shard ? json(std::to_string(o.shard->index) + "/" + std::to_string(o.shard->count)) : json("");
+       return o.shard ? json(std::to_string(o.shard->index) + "/" + std::to_string(o.shard->count))
+                      : json("");
      }},
 };
 

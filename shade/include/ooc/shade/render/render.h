@@ -1,8 +1,8 @@
 // `ooc-shade render` and `ooc-shade plan`: the paper's Algorithm 3 (OUTOFCORESHADING) for one view.
 #pragma once
 
-#include <nlohmann/json.hpp>
 #include <cstdint>
+#include <nlohmann/json.hpp>
 #include <span>
 
 #include "ooc/shade/render/render_options.h"
@@ -11,9 +11,9 @@ namespace ooc::shade {
 
 // Renders options.view of options.archive through the out-of-core scheduler and writes the
 // EXR (and PNG/stats when asked); with options.shard only that shard's submatrices, into a
-// partial EXR that `merge` (merge.h) sums with the others. Returns the stats record (schemas/stats.json). Throws
-// ooc::Error: kBadInput for a bad archive or graph, kResourceLimit when the budget cannot hold
-// the largest block, kUnsupported when no usable Vulkan device exists, kWriteFailure for outputs.
+// partial EXR that `merge` (merge.h) sums with the others. Returns the stats record (schemas/stats.json).
+// Throws ooc::Error: kBadInput for a bad archive or graph, kResourceLimit when the budget cannot hold the
+// largest block, kUnsupported when no usable Vulkan device exists, kWriteFailure for outputs.
 nlohmann::json Render(const RenderOptions& options);
 
 // `ooc-shade plan`: Render's steps up to SEARCHTRAVELPATH (the same archive checks, device

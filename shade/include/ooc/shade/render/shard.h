@@ -34,9 +34,9 @@ ShardSpec ParseShard(std::string_view text, std::string_view what);
 // fixed cost of a render that shades nothing (device, pipelines, resident buffers, RESOLVE,
 // EXR). Only their ratios move the partition.
 struct ShardCostModel {
-  double lightcuts_s = 89e-6;   // SAMPLELIGHTCUTS: per sample of a pass (per vertex when recomputed)
-  double visibility_s = 2.7e-6;  // VISIBILITYTEST: per sample x cut entry, per vertex with a mesh block
-  double integrate_s = 6.4e-6;   // INTEGRATE: per sample of a pass
+  double lightcuts_s = 89e-6;     // SAMPLELIGHTCUTS: per sample of a pass (per vertex when recomputed)
+  double visibility_s = 2.7e-6;   // VISIBILITYTEST: per sample x cut entry, per vertex with a mesh block
+  double integrate_s = 6.4e-6;    // INTEGRATE: per sample of a pass
   double read_bytes_per_s = 1e9;  // a node reading blocks from the shared file system
   double fixed_s = 0.9;           // per render, whatever it shades
 };
@@ -78,7 +78,8 @@ std::vector<ShardLoad> PartitionShards(std::span<const SubmatrixWork> work,
 // `plan --shards`: for each count, the partition's shards and the predicted speed-up of the frame
 // over one node (the one-node time over the slowest shard's), with the bytes all nodes read
 // together over the bytes one node reads.
-nlohmann::json ShardPlanJson(std::span<const SubmatrixWork> work, std::span<const std::uint64_t> light_block_bytes,
+nlohmann::json ShardPlanJson(std::span<const SubmatrixWork> work,
+                             std::span<const std::uint64_t> light_block_bytes,
                              std::span<const std::uint64_t> mesh_block_bytes,
                              std::span<const std::uint32_t> counts, const ShardCostModel& model);
 
@@ -86,6 +87,7 @@ nlohmann::json ShardPlanJson(std::span<const SubmatrixWork> work, std::span<cons
 // and back. FromRuns throws kBadInput naming `where` for runs that are not ascending, disjoint
 // pairs below `limit`.
 nlohmann::json ToRuns(std::span<const std::uint32_t> ascending);
-std::vector<std::uint32_t> FromRuns(const nlohmann::json& runs, std::uint32_t limit, const std::string& where);
+std::vector<std::uint32_t> FromRuns(const nlohmann::json& runs, std::uint32_t limit,
+                                    const std::string& where);
 
 }  // namespace ooc::shade
