@@ -57,3 +57,18 @@ if(OOC_VALIDATION_LAYER_JSON)
 else()
   message(STATUS "VK_LAYER_KHRONOS_validation not found: the validation.* tests are not added (apt-get install vulkan-validationlayers)")
 endif()
+
+# The cluster drivers (cluster/): the Slurm job-array script against a stand-in sbatch, and the
+# Ray driver on a local Ray cluster, skipped (exit 77) where Python has no `ray` module (Ray is
+# optional: pip install ray). The Ray test starts Ray once for all its cases and keeps 2 workers
+# busy, so CTest counts 2 processors for it.
+add_test(NAME cluster.slurm_script COMMAND "${PROJECT_SOURCE_DIR}/cluster/tests/slurm_script_test.sh"
+  $<TARGET_FILE:ooc-prep> $<TARGET_FILE:ooc-shade> "${PROJECT_SOURCE_DIR}")
+set_tests_properties(cluster.slurm_script PROPERTIES ENVIRONMENT "XDG_RUNTIME_DIR=/tmp" TIMEOUT 120)
+find_program(OOC_PYTHON3 NAMES python3)
+if(OOC_PYTHON3)
+  add_test(NAME cluster.ray_driver COMMAND "${OOC_PYTHON3}" "${PROJECT_SOURCE_DIR}/cluster/tests/ray_driver_test.py"
+    --ooc-shade $<TARGET_FILE:ooc-shade> --ooc-prep $<TARGET_FILE:ooc-prep> --source "${PROJECT_SOURCE_DIR}")
+  set_tests_properties(cluster.ray_driver PROPERTIES SKIP_RETURN_CODE 77 ENVIRONMENT "XDG_RUNTIME_DIR=/tmp"
+    TIMEOUT 300 PROCESSORS 2)
+endif()
