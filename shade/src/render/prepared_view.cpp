@@ -115,6 +115,7 @@ std::vector<SubmatrixWork> SubmatrixWorkOf(const OpenedView& v, const ShadingPas
       w.lightcuts += samples * (recompute ? vertices : 1);
       w.integrate += samples;
       w.visibility += samples * passes.list[p].cut_capacity * shadowed;
+      w.vertices += vertices;
     }
   }
   return work;

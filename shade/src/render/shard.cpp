@@ -17,11 +17,12 @@ namespace {
 // round differently where a compiler contracts them (FMA), and every node must find the same
 // partition. 2^64 ps is 213 days of one node's time, far beyond a frame; sums saturate there.
 struct IntegerModel {
-  std::uint64_t lightcuts = 0, visibility = 0, integrate = 0, per_byte = 0;
+  std::uint64_t lightcuts = 0, visibility = 0, integrate = 0, vertex = 0, per_byte = 0;
   explicit IntegerModel(const ShardCostModel& m)
       : lightcuts(Ps(m.lightcuts_s)),
         visibility(Ps(m.visibility_s)),
         integrate(Ps(m.integrate_s)),
+        vertex(Ps(m.vertex_s)),
         per_byte(m.read_bytes_per_s > 0 ? Ps(1.0 / m.read_bytes_per_s) : 0) {}
   static std::uint64_t Ps(double seconds) {
     const double ps = std::round(seconds * 1e12);
@@ -40,8 +41,9 @@ std::uint64_t Mul(std::uint64_t a, std::uint64_t b) {
 }
 
 std::uint64_t KernelPs(const SubmatrixWork& w, const IntegerModel& m) {
-  return Add(Add(Mul(w.lightcuts, m.lightcuts), Mul(w.visibility, m.visibility)),
-             Mul(w.integrate, m.integrate));
+  return Add(
+      Add(Add(Mul(w.lightcuts, m.lightcuts), Mul(w.visibility, m.visibility)), Mul(w.integrate, m.integrate)),
+      Mul(w.vertices, m.vertex));
 }
 
 double Seconds(std::uint64_t ps) { return double(ps) * 1e-12; }
@@ -68,11 +70,9 @@ ShardSpec ParseShard(std::string_view text, std::string_view what) {
 }
 
 nlohmann::json ToJson(const ShardCostModel& m) {
-  return {{"lightcuts_s", m.lightcuts_s},
-          {"visibility_s", m.visibility_s},
-          {"integrate_s", m.integrate_s},
-          {"read_bytes_per_s", m.read_bytes_per_s},
-          {"fixed_s", m.fixed_s}};
+  return {{"lightcuts_s", m.lightcuts_s},           {"visibility_s", m.visibility_s},
+          {"integrate_s", m.integrate_s},           {"vertex_s", m.vertex_s},
+          {"read_bytes_per_s", m.read_bytes_per_s}, {"fixed_s", m.fixed_s}};
 }
 
 nlohmann::json ToJson(const ShardLoad& load, const ShardCostModel& model) {
@@ -81,6 +81,7 @@ nlohmann::json ToJson(const ShardLoad& load, const ShardCostModel& model) {
            {{"SAMPLELIGHTCUTS", load.lightcuts},
             {"VISIBILITYTEST", load.visibility},
             {"INTEGRATE", load.integrate}}},
+          {"vertices", load.vertices},
           {"read_bytes", load.read_bytes},
           {"kernel_s", load.kernel_s},
           {"read_s", load.read_s},
@@ -179,6 +180,7 @@ std::vector<ShardLoad> PartitionShards(std::span<const SubmatrixWork> work,
     s.lightcuts += work[i].lightcuts;
     s.visibility += work[i].visibility;
     s.integrate += work[i].integrate;
+    s.vertices += work[i].vertices;
     kernel_ps[k] = Add(kernel_ps[k], kernel[i]);
     for (const auto& b : blocks[i]) {
       if (stamp[b.first] == k) continue;

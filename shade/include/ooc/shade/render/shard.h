@@ -28,24 +28,28 @@ struct ShardSpec {
 inline constexpr std::uint32_t kMaxShards = 1024;
 ShardSpec ParseShard(std::string_view text, std::string_view what);
 
-// Seconds per kernel invocation and per byte read, by which the shards are balanced and their
-// speed-up predicted. The defaults are measured with lavapipe on the 2-core development machine
-// (docs/cluster.md): the kernels' device time over their invocations (`plan`'s counts), and the
-// fixed cost of a render that shades nothing (device, pipelines, resident buffers, RESOLVE,
-// EXR). Only their ratios move the partition.
+// Seconds per kernel invocation, per scheduled vertex and per byte read, by which the shards are
+// balanced and their speed-up predicted. The defaults are measured with lavapipe on the 2-core
+// development machine (docs/cluster.md): each kernel's device time over its invocations
+// (`plan`'s counts) on the Cornell box and the bunny box, the host's time per vertex beyond the
+// kernels (recording, submitting, waiting), and what a render costs that shades nothing (the
+// device, the pipelines, the resident buffers, RESOLVE). Only their ratios move the partition;
+// `bench/cluster_bench.py` fits them to a machine.
 struct ShardCostModel {
-  double lightcuts_s = 89e-6;     // SAMPLELIGHTCUTS: per sample of a pass (per vertex when recomputed)
-  double visibility_s = 2.7e-6;   // VISIBILITYTEST: per sample x cut entry, per vertex with a mesh block
-  double integrate_s = 6.4e-6;    // INTEGRATE: per sample of a pass
+  double lightcuts_s = 25e-6;     // SAMPLELIGHTCUTS: per sample of a pass
+  double visibility_s = 0.7e-6;   // VISIBILITYTEST: per sample x cut entry, per vertex with a mesh block
+  double integrate_s = 10e-6;     // INTEGRATE: per sample of a pass
+  double vertex_s = 0.3e-3;       // per scheduled vertex
   double read_bytes_per_s = 1e9;  // a node reading blocks from the shared file system
-  double fixed_s = 0.9;           // per render, whatever it shades
+  double fixed_s = 0.5;           // per render, whatever it shades
 };
 nlohmann::json ToJson(const ShardCostModel& model);
 
-// What one view submatrix costs: the kernels' invocations its passes launch (as `plan` counts
-// them) and the blocks its vertices load.
+// What one view submatrix costs: the kernels' invocations and the vertices its passes launch (as
+// `plan` counts them) and the blocks its vertices load.
 struct SubmatrixWork {
   std::uint64_t lightcuts = 0, visibility = 0, integrate = 0;  // invocations
+  std::uint64_t vertices = 0;                                  // scheduled vertices of its passes
   std::uint32_t light_block = 0;
   std::vector<std::uint32_t> mesh_blocks;  // the ones that load (not the empty block)
 };
@@ -54,13 +58,14 @@ struct SubmatrixWork {
 struct ShardLoad {
   std::vector<std::uint32_t> submatrices;
   std::uint64_t lightcuts = 0, visibility = 0, integrate = 0;  // invocations
+  std::uint64_t vertices = 0;
   std::uint64_t read_bytes = 0;  // every block its submatrices need, once (the compulsory I/O)
   double kernel_s = 0, read_s = 0;
   double predicted_s(const ShardCostModel& m) const { return m.fixed_s + kernel_s + read_s; }
 };
 nlohmann::json ToJson(const ShardLoad& load, const ShardCostModel& model);
 
-// The kernel seconds of one submatrix under `model`.
+// The kernel and per-vertex seconds of one submatrix under `model`.
 double KernelSeconds(const SubmatrixWork& w, const ShardCostModel& model);
 
 // Cuts `work` (per view submatrix) into `count` shards (count >= 1): the submatrices ordered by
