@@ -45,8 +45,8 @@ void RemoveQuietly(const std::string& temp) {
 // Images bigger than this many pixels are refused when reading (a hostile header must not make
 // us allocate gigabytes).
 constexpr std::int64_t kMaxReadPixels = std::int64_t{1} << 28;
-// ReadExrChannels reads every channel: more than ooc writes (R, G, B and 11 AOV channels) by far.
-constexpr std::size_t kMaxReadChannels = 64;
+// ReadExrChannels reads every channel: a few more than ooc writes (R, G, B and 11 AOV channels).
+constexpr std::size_t kMaxReadChannels = 16;
 
 }  // namespace
 

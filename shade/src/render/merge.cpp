@@ -10,6 +10,7 @@
 #include "ooc/format/error.h"
 #include "ooc/format/log.h"
 #include "ooc/format/open_beneath.h"
+#include "ooc/shade/core/travel_graph.h"
 #include "ooc/shade/output/image_output.h"
 #include "ooc/shade/render/shard.h"
 #include "shard_image.h"
@@ -83,6 +84,9 @@ Part ReadPart(const fs::path& file) {
     ThrowBadInput(path + ": shard " + std::to_string(part.spec.index) + "/" +
                   std::to_string(part.spec.count) + " is no shard (the file is corrupt)");
   const std::uint32_t submatrix_count = FieldAs<std::uint32_t>(part.record, "/submatrix_count", path);
+  if (submatrix_count > kMaxNodeSubmatrices)
+    ThrowBadInput(path + ": " + std::to_string(submatrix_count) +
+                  " submatrices, more than a graph holds (the file is corrupt)");
   part.submatrices =
       FromRuns(Field(part.record, "/submatrices", path), submatrix_count, path + ": /submatrices");
   const json& channels = Field(part.record, "/channels", path);
@@ -134,6 +138,9 @@ void CheckSameFrame(const Part& first, const Part& part) {
   if (r["graph_checksum"] != f["graph_checksum"])
     ThrowBadInput(path + ": a shard of another graph file of view " + r["view"].dump() + " than " +
                   first.path);
+  if (r["submatrix_count"] != f["submatrix_count"])
+    ThrowBadInput(path + ": a shard of a view of " + r["submatrix_count"].dump() + " submatrices, but " +
+                  first.path + " is of one of " + f["submatrix_count"].dump());
   if (part.spec.count != first.spec.count)
     ThrowBadInput(path + ": shard " + ShardName(part.spec) + ", but " + first.path + " is shard " +
                   ShardName(first.spec));
