@@ -17,8 +17,9 @@ both over the very partition `render --shard` uses.
 Measured (coarse scene, every render with LP_NUM_THREADS=1 so that a worker is one core): a
 single `ooc-shade render`, then on one local Ray cluster of 2 CPUs, alternately, the frame as 1
 shard on 1 worker (the task takes both CPUs, so one runs at a time) and as 2 shards on 2 workers,
-each --repeat times after a warm-up run, the best wall time of each (submit to merged EXR, as
-the driver reports it) and the merged image's relMSE against the single render. The machine is
+each --repeat times after a warm-up run: every run's wall time (submit to merged EXR, as the
+driver reports it), the best one's details, and the merged image's relMSE against the single
+render. The machine is
 shared and has 2 cores: the measured times carry that noise, the predictions do not.
 
   bench/cluster_bench.py --build BUILD [--work /tmp/ooc-cluster-bench] [--repeat 2]
@@ -128,6 +129,7 @@ def measure(build, archive, repeat, single_exr):
     cases = {1: driver.Options(shards=1, ooc_shade=shade, cpus_per_task=2),
              2: driver.Options(shards=2, ooc_shade=shade, cpus_per_task=1)}
     best = {w: None for w in cases}
+    runs = {w: [] for w in cases}
     try:
         for attempt in range(repeat + 1):  # the first is the warm-up
             for workers, options in cases.items():
@@ -145,10 +147,13 @@ def measure(build, archive, repeat, single_exr):
                        "bytes_read": frame["bytes_read"], "relmse": rel,
                        "shard_times": [s["time_s"] for s in frame["shards"]],
                        "shard_predicted": [s["predicted_s"] for s in frame["shards"]]}
+                runs[workers].append(row["wall_s"])
                 if best[workers] is None or row["wall_s"] < best[workers]["wall_s"]:
                     best[workers] = row
     finally:
         ray.shutdown()
+    for w in cases:
+        best[w]["runs_wall_s"] = runs[w]
     return best
 
 
@@ -174,14 +179,15 @@ def markdown(result):
     if result.get("measured"):
         single = result["single_s"]
         out.append(f"Measured, coarse scene (single `ooc-shade render`: {single:.2f} s):\n")
-        out.append("| Ray workers | shards | frame wall s | slowest shard s | node-seconds | bytes read | "
-                   "speed-up over 1 worker | predicted (fitted) | relMSE vs single |")
-        out.append("|---|---|---|---|---|---|---|---|---|")
+        out.append("| Ray workers | shards | frame wall s (best) | every run's wall s, in order | slowest shard s | "
+                   "node-seconds | bytes read | speed-up over 1 worker (best) | predicted (fitted) | relMSE vs single |")
+        out.append("|---|---|---|---|---|---|---|---|---|---|")
         one = result["measured"]["1"]["wall_s"]
         fitted = {r["count"]: r["fitted_speedup"] for r in result["scenes"]["coarse"]["rows"]}
         for w in ("1", "2"):
             r = result["measured"][w]
-            out.append(f"| {w} | {r['shards']} | {r['wall_s']:.2f} | {r['slowest_shard_s']:.2f} | "
+            every = ", ".join(f"{x:.2f}" for x in r["runs_wall_s"])
+            out.append(f"| {w} | {r['shards']} | {r['wall_s']:.2f} | {every} | {r['slowest_shard_s']:.2f} | "
                        f"{r['node_seconds']:.2f} | {r['bytes_read']} | {one / r['wall_s']:.2f}x | "
                        f"{(fitted.get(int(w)) or 0):.2f}x | {r['relmse']:.1e} |")
     return "\n".join(out) + "\n"
