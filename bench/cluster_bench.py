@@ -15,7 +15,8 @@ with the built-in model and with a model fitted to a single render of the scene 
 both over the very partition `render --shard` uses.
 
 Measured (coarse scene, every render with LP_NUM_THREADS=1 so that a worker is one core): a
-single `ooc-shade render`, then on one local Ray cluster of 2 CPUs, alternately, the frame as 1
+single `ooc-shade render`; the whole frame and its 2 shards each rendered alone, alternately
+(what each of 2 dedicated nodes would do); then on one local Ray cluster of 2 CPUs, alternately, the frame as 1
 shard on 1 worker (the task takes both CPUs, so one runs at a time) and as 2 shards on 2 workers,
 each --repeat times after a warm-up run: every run's wall time (submit to merged EXR, as the
 driver reports it), the best one's details, and the merged image's relMSE against the single
@@ -113,6 +114,28 @@ def predictions(build, archive, fitted):
     return plan, rows, largest
 
 
+def shards_alone(build, archive, repeat):
+    """The whole frame and each of its 2 shards rendered alone, one after the other, alternately:
+    what each of 2 dedicated nodes would do, free of the 2 local workers' contention for the
+    machine's cores. Best total of each over `repeat` rounds."""
+    shade = os.path.join(build, "ooc-shade")
+    stats = os.path.join(os.path.dirname(archive), "alone.json")
+    best = {}
+    for _ in range(repeat):
+        for shard in (None, "1/2", "2/2"):
+            cmd = [shade, "render", archive, "-o", os.path.join(os.path.dirname(archive), "alone.exr"),
+                   "--stats", stats] + (["--shard", shard] if shard else [])
+            run(cmd)
+            with open(stats) as f:
+                s = json.load(f)
+            key = shard or "whole"
+            row = {"total_s": s["time_s"]["total"], "vertices": s["graph"]["scheduled_vertices"],
+                   "predicted_s": s.get("shard", {}).get("predicted", {}).get("predicted_s")}
+            if key not in best or row["total_s"] < best[key]["total_s"]:
+                best[key] = row
+    return best
+
+
 def measure(build, archive, repeat, single_exr):
     try:
         import ray
@@ -176,6 +199,18 @@ def markdown(result):
         m = result["fitted_model"]
         out.append("Model fitted to the single render of the coarse scene: "
                    + ", ".join(f"{k} {v:.3g}" for k, v in m.items()) + ".\n")
+    if result.get("alone"):
+        a = result["alone"]
+        slowest = max(a["1/2"]["total_s"], a["2/2"]["total_s"])
+        out.append("Measured, coarse scene, each render alone (`ooc-shade render`, best of the rounds):\n")
+        out.append("| render | total s | scheduled vertices | predicted s (built-in model) |")
+        out.append("|---|---|---|---|")
+        for k in ("whole", "1/2", "2/2"):
+            pred = f"{a[k]['predicted_s']:.2f}" if a[k]["predicted_s"] else "-"
+            out.append(f"| {'whole frame' if k == 'whole' else 'shard ' + k} | {a[k]['total_s']:.2f} | "
+                       f"{a[k]['vertices']} | {pred} |")
+        out.append(f"\nTwo dedicated nodes: the frame in {slowest:.2f} s (the slower shard), "
+                   f"{a['whole']['total_s'] / slowest:.2f}x the whole frame's {a['whole']['total_s']:.2f} s.\n")
     if result.get("measured"):
         single = result["single_s"]
         out.append(f"Measured, coarse scene (single `ooc-shade render`: {single:.2f} s):\n")
@@ -224,6 +259,7 @@ def main():
                                   "light_blocks": g["light_blocks"], "rows": rows, "largest_shard_s": largest,
                                   "model": plan["shards"]["model"]}
         print(f"{name}: predicted {rows[-1]['speedup']:.2f}x on 64 nodes", file=sys.stderr)
+    result["alone"] = shards_alone(args.build, coarse, args.repeat)
     measured = measure(args.build, coarse, args.repeat, single_exr)
     if measured:
         result["measured"] = {str(k): v for k, v in measured.items()}
