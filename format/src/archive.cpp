@@ -61,6 +61,10 @@ std::string ChunkKindName(ChunkKind kind) {
       return "mesh_block";
     case ChunkKind::kLightBlock:
       return "light_block";
+    case ChunkKind::kTexture:
+      return "texture";
+    case ChunkKind::kMaterialTextures:
+      return "material_textures";
     case ChunkKind::kShading:
       return "shading";
   }
@@ -69,7 +73,7 @@ std::string ChunkKindName(ChunkKind kind) {
 
 bool IsKnownChunkKind(ChunkKind kind) {
   const auto v = static_cast<std::uint32_t>(kind);
-  return v >= 1 && v <= 10;
+  return v >= 1 && v <= 12;
 }
 
 namespace {

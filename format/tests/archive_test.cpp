@@ -217,21 +217,22 @@ TEST_F(ArchiveTest, NewerMinorVersionIsAccepted) {
 }
 
 TEST_F(ArchiveTest, UnknownRequiredFlagIsUnsupported) {
-  // Bit 0 is format 1.1's kFeatureViewOmittedFields: known, so accepted.
-  {
+  // Bit 0 is format 1.1's kFeatureViewOmittedFields, bit 1 format 1.3's kFeatureViewTextureColor:
+  // known, so accepted.
+  for (std::uint64_t known : {kFeatureViewOmittedFields, kFeatureViewTextureColor}) {
     std::vector<std::byte> b = bytes_;
-    StoreAt<std::uint64_t>(b, 16, kFeatureViewOmittedFields);
+    StoreAt<std::uint64_t>(b, 16, known);
     Reseal(b);
-    EXPECT_EQ(ArchiveReader::FromMemory(b).header().required_features, kFeatureViewOmittedFields);
+    EXPECT_EQ(ArchiveReader::FromMemory(b).header().required_features, known);
   }
-  // Bit 1 is format 1.3's kFeatureViewBlockFirst.
+  // Bit 2 is format 1.4's kFeatureViewBlockFirst.
   {
     std::vector<std::byte> b = bytes_;
     StoreAt<std::uint64_t>(b, 16, kFeatureViewBlockFirst);
     Reseal(b);
     EXPECT_EQ(ArchiveReader::FromMemory(b).header().required_features, kFeatureViewBlockFirst);
   }
-  for (int bit : {2, 5, 63}) {
+  for (int bit : {3, 5, 63}) {
     std::vector<std::byte> b = bytes_;
     StoreAt<std::uint64_t>(b, 16, std::uint64_t{1} << bit);
     Reseal(b);
@@ -262,9 +263,9 @@ TEST_F(ArchiveTest, HeaderAndIndexChecksums) {
   ExpectError([&] { ArchiveReader::FromMemory(b); }, ExitCode::kBadInput, {"bad magic"});
 }
 
-// Before format 1.3 a longer file is corrupt; from 1.3 on the bytes after file_bytes are an
+// Before format 1.4 a longer file is corrupt; from 1.4 on the bytes after file_bytes are an
 // append that has not committed, which the reader ignores.
-TEST_F(ArchiveTest, TrailingBytesRejectedBeforeOnePointThreeIgnoredFrom) {
+TEST_F(ArchiveTest, TrailingBytesRejectedBeforeOnePointFourIgnoredFrom) {
   std::vector<std::byte> b = bytes_;
   b.insert(b.end(), 5000, std::byte{0x5a});
   const ArchiveReader r = ArchiveReader::FromMemory(b);
@@ -272,7 +273,7 @@ TEST_F(ArchiveTest, TrailingBytesRejectedBeforeOnePointThreeIgnoredFrom) {
   EXPECT_EQ(r.chunk_count(), 5u);
   for (std::size_t i = 0; i < r.chunk_count(); ++i) EXPECT_NO_THROW(r.ReadChunk(i));
   std::vector<std::byte> old = bytes_;
-  StoreAt<std::uint16_t>(old, 10, 2);  // version 1.2
+  StoreAt<std::uint16_t>(old, 10, 3);  // version 1.3
   Reseal(old);
   EXPECT_NO_THROW(ArchiveReader::FromMemory(old));
   old.insert(old.end(), 5000, std::byte{0x5a});
@@ -456,10 +457,14 @@ TEST(ChunkKind, Names) {
   EXPECT_EQ(ChunkKindName(ChunkKind::kTopLevelLightTree), "top_level_light_tree");
   EXPECT_EQ(ChunkKindName(ChunkKind::kLightBlock), "light_block");
   EXPECT_EQ(ChunkKindName(ChunkKind(0)), "kind_0");
+  EXPECT_EQ(ChunkKindName(ChunkKind::kTexture), "texture");
+  EXPECT_EQ(ChunkKindName(ChunkKind::kMaterialTextures), "material_textures");
+  EXPECT_EQ(ChunkKindName(ChunkKind(13)), "kind_13");
   EXPECT_TRUE(IsKnownChunkKind(ChunkKind::kMeshBlock));
+  EXPECT_TRUE(IsKnownChunkKind(ChunkKind::kMaterialTextures));
   EXPECT_EQ(ChunkKindName(ChunkKind::kShading), "shading");
   EXPECT_TRUE(IsKnownChunkKind(ChunkKind::kShading));
-  EXPECT_FALSE(IsKnownChunkKind(ChunkKind(11)));
+  EXPECT_FALSE(IsKnownChunkKind(ChunkKind(13)));
 }
 
 }  // namespace

@@ -87,6 +87,30 @@ void CheckDiskSpace(const BuildOptions& o, std::uint64_t triangles) {
                        " has " + FormatBytes(space.available) + " free");
 }
 
+// The options the stages after the import run under: the decoded textures stay in memory for the
+// whole build (the view's samples and the light paths' bounces read them), so the sorts, the
+// light chunk cache and the path wavefront share what they leave of --host-budget, down to a
+// quarter of it. Textures larger than the rest are held all the same, and a warning says that
+// the build's memory then exceeds the budget, and by how much.
+BuildOptions BudgetAfterTextures(const BuildOptions& o, const TextureStore& textures) {
+  BuildOptions out = o;
+  const std::uint64_t bytes = textures.bytes();
+  if (bytes == 0) return out;
+  const std::uint64_t floor = o.host_budget / 4;
+  out.host_budget = o.host_budget - std::min(bytes, o.host_budget - floor);
+  const std::string what = std::to_string(textures.image_count()) + " texture image(s) decode to " +
+                           FormatBytes(bytes) + " (" + std::to_string(bytes) + " B)";
+  if (bytes > o.host_budget - floor)
+    LogWarn(what + ", more than 3/4 of --host-budget " + FormatBytes(o.host_budget) +
+            ": they stay in memory beside the sorts' " + FormatBytes(out.host_budget) +
+            ", so the build needs about " + FormatBytes(bytes + out.host_budget) +
+            "; raise --host-budget or use smaller textures");
+  else
+    LogInfo(what + "; the sorts and caches work in the remaining " + FormatBytes(out.host_budget) +
+            " of --host-budget");
+  return out;
+}
+
 // Which effects the scene calls for (the manifest's "effects"); shade picks its kernels from it.
 nlohmann::json AnalyzeEffects(const BuildOptions& o, const Scene& scene, const VplStats& vpls,
                               const ViewStageResult& view) {
@@ -140,6 +164,12 @@ void AddSummary(const BuildOptions& o, const ImportStageResult& input, const Geo
   summary["lights"]["cache"] = ViewCacheJson(view);
   summary["effects"] = effects;
   AddViewSummary(o.adaptive_spp, view, summary);
+  const TextureStore& textures = input.scene.textures;
+  summary["textures"] = {{"images", textures.image_count()},
+                         {"bindings", textures.bindings().size()},
+                         {"decoded_bytes", textures.bytes()},
+                         {"textured_samples", view.primary.textured_samples},
+                         {"sort_budget_bytes", o.host_budget}};
 }
 
 }  // namespace
@@ -163,12 +193,15 @@ nlohmann::json Build(const BuildOptions& options) {
   // The scene, then the archive, which starts with the materials.
   timer.Step("import");
   const ImportStageResult input = ImportStage(options, temp.path());
-  // From here on with the scene file's film size and integrator depth where no flag set them.
-  const BuildOptions o = WithSceneSettings(options, input.scene);
+  // From here on with the scene file's film size and integrator depth where no flag set them, and
+  // the sorts' share of --host-budget what the decoded textures leave of it.
+  const BuildOptions o = BudgetAfterTextures(WithSceneSettings(options, input.scene), input.scene.textures);
   CheckDiskSpace(o, input.scene.triangle_count());
   ArchiveWriter writer = ArchiveWriter::Create(o.output);
   const std::vector<layout::Material>& materials = input.scene.materials;
   writer.AddChunk(ChunkKind::kMaterials, 0, EncodeMaterials(materials), materials.size());
+  // The textures beside the materials: the archive alone gives the albedo of a new view's samples.
+  WriteTextureChunks(input.scene.textures, writer);
 
   timer.Step("geometry");
   GeometryArchiveResult geometry = GeometryStage(o, input.scene, temp.path(), writer);

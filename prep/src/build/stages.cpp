@@ -203,6 +203,11 @@ ArchiveScene ReadArchiveScene(std::span<const ChunkEntry> entries, const Written
     if (!top) ThrowBadInput(name + ": the archive has light chunks but no top-level light tree");
     s.top_level_lights = DecodeLightTree(chunks.Read(*top), chunks.Where(*top));
   }
+  // The textures give the albedo at the new samples (their texture colours), as the imported
+  // scene's did in the build.
+  s.textures = ReadTextureStore(
+      entries, [&](const ChunkEntry& e) { return chunks.Read(e); },
+      [&](const ChunkEntry& e) { return chunks.Where(e); }, name, s.materials.size());
   return s;
 }
 

@@ -20,6 +20,7 @@
 #include "ooc/prep/import/camera.h"
 #include "ooc/prep/import/scene.h"
 #include "ooc/prep/import/scene_analysis.h"
+#include "ooc/prep/import/texture_store.h"
 #include "ooc/prep/lights/light_chunks.h"
 #include "ooc/prep/view/light_chunk_cache.h"
 #include "ooc/prep/view/partition.h"
@@ -70,6 +71,7 @@ struct ArchiveScene {
   std::vector<std::uint32_t> light_roots;  // each light chunk tree's root
   std::vector<std::uint64_t> light_vpls;   // each light chunk's VPLs
   LightTree top_level_lights;              // over the light chunks
+  TextureStore textures;                   // the texture chunks (empty without them)
 };
 
 // Reads the scene half of the archive whose index entries are `entries` through `chunks`.

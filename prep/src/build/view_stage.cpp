@@ -226,9 +226,12 @@ ViewStageResult ViewStage(const ViewParams& p, const ArchiveScene& scene, const 
   view.height = p.height;
   view.spp = p.spp;
   view.max_cut_size = p.max_cut_size;
-  view.samples = primary.Samples(scene.materials, &out.primary);
+  // With textures, each sample's texture colour too (empty when no sample is on a textured
+  // material); it follows its sample into sample-tree order.
+  view.samples = primary.Samples(scene.materials, scene.textures, &out.primary, &view.texture_color);
   timer.Step("cluster_samples");
-  const SampleTree sample_tree = ClusterSurfaceSamples(view.samples);
+  const SampleTree sample_tree = ClusterSurfaceSamples(
+      view.samples, kDefaultMaxLeafSamples, view.texture_color.empty() ? nullptr : &view.texture_color);
 
   timer.Step("partition");
   // PARTITIONMATRIX and the light blocks read the chunk trees back from the archive.
@@ -254,6 +257,7 @@ ViewStageResult ViewStage(const ViewParams& p, const ArchiveScene& scene, const 
     view.eye = {camera.eye.x, camera.eye.y, camera.eye.z};
     writer.RequireFeatures(kFeatureViewOmittedFields);
   }
+  if (!view.texture_color.empty()) writer.RequireFeatures(kFeatureViewTextureColor);
   if (ids.light_block_first || ids.mesh_block_first) writer.RequireFeatures(kFeatureViewBlockFirst);
   writer.AddChunk(ChunkKind::kView, ids.view_chunk, EncodeViewChunk(view), view.samples.size());
   out.graph_path = graph_path;
@@ -282,6 +286,9 @@ ViewStageResult ViewStage(const ViewParams& p, const ArchiveScene& scene, const 
   entry.prep = ViewPrepOf(p);
 
   out.analysis.emitter_samples = out.primary.emitter_hits;
+  out.analysis.textured_samples = out.primary.textured_samples;
+  for (std::uint32_t m = 0; m < scene.materials.size(); ++m)
+    if (scene.textures.HasBaseColor(m)) ++out.analysis.textured_materials;
   out.analysis.submatrices = out.partition.submatrices.size();
   for (const Submatrix& m : out.partition.submatrices)
     for (std::uint64_t w : m.potential_mesh_chunks)

@@ -252,9 +252,10 @@ bool SceneBuilder::EndNormalPass() {
   return !saw_file_normals_;
 }
 
-void SceneBuilder::AddTriangle(const glm::vec3 (&p)[3], const glm::vec3* n, std::uint32_t material) {
+void SceneBuilder::AddTriangle(const glm::vec3 (&p)[3], const glm::vec3* n, std::uint32_t material,
+                               const glm::vec2* uv) {
   if (!placement_) {
-    AddWorldTriangle(p, n, material);
+    AddWorldTriangle(p, n, material, uv);
     return;
   }
   const MeshPlacement& pl = *placement_;
@@ -265,15 +266,19 @@ void SceneBuilder::AddTriangle(const glm::vec3 (&p)[3], const glm::vec3* n, std:
     if (n) wn[k] = glm::vec3(normal_matrix_ * glm::dvec3(n[k]));
   }
   const bool normals = n && !pl.face_normals;
+  glm::vec2 wuv[3];
+  if (uv) wuv[0] = uv[0], wuv[1] = uv[1], wuv[2] = uv[2];
   if (pl.flip_normals) {
     std::swap(wp[1], wp[2]);
     std::swap(wn[1], wn[2]);
+    std::swap(wuv[1], wuv[2]);
     for (glm::vec3& v : wn) v = -v;
   }
-  AddWorldTriangle(wp, normals ? wn : nullptr, pl.material);
+  AddWorldTriangle(wp, normals ? wn : nullptr, pl.material, uv ? wuv : nullptr);
 }
 
-void SceneBuilder::AddWorldTriangle(const glm::vec3 (&p)[3], const glm::vec3* n, std::uint32_t material) {
+void SceneBuilder::AddWorldTriangle(const glm::vec3 (&p)[3], const glm::vec3* n, std::uint32_t material,
+                                    const glm::vec2* uv) {
   for (const glm::vec3& v : p) {
     if (!(std::isfinite(v.x) && std::isfinite(v.y) && std::isfinite(v.z))) {
       ++scene_.stats.dropped_nonfinite;
@@ -303,6 +308,11 @@ void SceneBuilder::AddWorldTriangle(const glm::vec3 (&p)[3], const glm::vec3* n,
     }
     if (!usable) t.n[0] = t.n[1] = t.n[2] = glm::vec3(0);
   }
+  if (uv) {
+    bool usable = true;
+    for (int k = 0; k < 3; ++k) usable = usable && std::isfinite(uv[k].x) && std::isfinite(uv[k].y);
+    if (usable) t.uv[0] = uv[0], t.uv[1] = uv[1], t.uv[2] = uv[2];
+  }
   if (file_) {
     OOC_CHECK(material < scene_.materials.size());
     file_->Append(t, (scene_.materials[material].flags & layout::kMaterialEmissive) != 0);
@@ -314,14 +324,16 @@ void SceneBuilder::AddWorldTriangle(const glm::vec3 (&p)[3], const glm::vec3* n,
 void SceneBuilder::AddPolygon(std::span<const std::int64_t> position_index,
                               std::span<const std::int64_t> normal_index,
                               std::span<const glm::vec3> positions, std::span<const glm::vec3> normals,
-                              std::uint32_t material) {
+                              std::uint32_t material, std::span<const std::int64_t> uv_index,
+                              std::span<const glm::vec2> uvs) {
   const std::size_t corners = position_index.size();
   if (corners < 3) {
     DropDegenerate();
     return;
   }
-  const bool has_normals = !normal_index.empty();
+  const bool has_normals = !normal_index.empty(), has_uvs = !uv_index.empty();
   OOC_CHECK(!has_normals || normal_index.size() == corners);
+  OOC_CHECK(!has_uvs || uv_index.size() == corners);
   if (mode_ == NormalMode::kAccumulate) {
     if (has_normals) {
       saw_file_normals_ = true;
@@ -335,6 +347,7 @@ void SceneBuilder::AddPolygon(std::span<const std::int64_t> position_index,
   for (std::size_t i = 1; i + 1 < corners; ++i) {
     const std::size_t corner[3] = {0, i, i + 1};
     glm::vec3 p[3], n[3];
+    glm::vec2 uv[3];
     bool ok = true;
     for (int k = 0; k < 3 && ok; ++k) {
       const std::int64_t pi = position_index[corner[k]];
@@ -349,21 +362,30 @@ void SceneBuilder::AddPolygon(std::span<const std::int64_t> position_index,
           if (ok) n[k] = normals[std::size_t(ni)];
         }
       }
+      uv[k] = glm::vec2(0);
+      if (has_uvs && ok) {
+        const std::int64_t ti = uv_index[corner[k]];
+        if (ti >= 0) {
+          ok = in_range(ti, uvs.size());
+          if (ok) uv[k] = uvs[std::size_t(ti)];
+        }
+      }
     }
     if (!ok) {
       DropOutOfRange();
       continue;
     }
     if (smooth) {
-      AddSmoothTriangle(position_index, corner, p);
+      AddSmoothTriangle(position_index, corner, p, has_uvs ? uv : nullptr);
       continue;
     }
-    AddTriangle(p, has_normals ? n : nullptr, material);
+    AddTriangle(p, has_normals ? n : nullptr, material, has_uvs ? uv : nullptr);
   }
 }
 
 void SceneBuilder::AddSmoothTriangle(std::span<const std::int64_t> position_index,
-                                     const std::size_t (&corner)[3], const glm::vec3 (&p)[3]) {
+                                     const std::size_t (&corner)[3], const glm::vec3 (&p)[3],
+                                     const glm::vec2* uv) {
   const MeshPlacement& pl = *placement_;
   glm::vec3 wp[3], wn[3]{};
   for (int k = 0; k < 3; ++k) {
@@ -372,12 +394,15 @@ void SceneBuilder::AddSmoothTriangle(std::span<const std::int64_t> position_inde
     const std::size_t i = std::size_t(position_index[corner[k]]);
     wn[k] = i < vertex_normals_.size() ? vertex_normals_[i] : glm::vec3(0);
   }
+  glm::vec2 wuv[3];
+  if (uv) wuv[0] = uv[0], wuv[1] = uv[1], wuv[2] = uv[2];
   if (pl.flip_normals) {
     std::swap(wp[1], wp[2]);
     std::swap(wn[1], wn[2]);
+    std::swap(wuv[1], wuv[2]);
     for (glm::vec3& v : wn) v = -v;
   }
-  AddWorldTriangle(wp, wn, pl.material);
+  AddWorldTriangle(wp, wn, pl.material, uv ? wuv : nullptr);
 }
 
 // Mitsuba's Mesh::recompute_vertex_normals: each triangle adds its unit normal times its angle at

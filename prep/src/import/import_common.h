@@ -10,6 +10,7 @@
 #include <filesystem>
 #include <glm/mat3x3.hpp>
 #include <glm/mat4x4.hpp>
+#include <glm/vec2.hpp>
 #include <glm/vec3.hpp>
 #include <memory>
 #include <optional>
@@ -171,16 +172,21 @@ class SceneBuilder {
 
   // Appends one triangle (mapped by the placement, when one is set) after the finiteness and area
   // checks. `n` is null or three corner normals (any length; normalised here, all three zeroed
-  // when one is zero or not finite).
-  void AddTriangle(const glm::vec3 (&p)[3], const glm::vec3* n, std::uint32_t material);
+  // when one is zero or not finite). `uv` is null or three corner texture coordinates (all three
+  // zeroed when one is not finite).
+  void AddTriangle(const glm::vec3 (&p)[3], const glm::vec3* n, std::uint32_t material,
+                   const glm::vec2* uv = nullptr);
 
   // Fan-triangulates one polygon (v0, vi, vi+1) over indexed arrays. Indices are absolute;
   // negative or >= size means out of range (that triangle is dropped and counted). An empty
-  // normal_index means no normals; an entry < 0 there means that corner has none. Polygons of
-  // fewer than 3 corners count as one degenerate drop. Does not count the face (CountFaces).
+  // normal_index means no normals; an entry < 0 there means that corner has none. Texture
+  // coordinates likewise through uv_index (empty: none; an entry < 0: that corner has none, read
+  // as (0, 0)). Polygons of fewer than 3 corners count as one degenerate drop. Does not count
+  // the face (CountFaces).
   void AddPolygon(std::span<const std::int64_t> position_index, std::span<const std::int64_t> normal_index,
                   std::span<const glm::vec3> positions, std::span<const glm::vec3> normals,
-                  std::uint32_t material);
+                  std::uint32_t material, std::span<const std::int64_t> uv_index = {},
+                  std::span<const glm::vec2> uvs = {});
 
   // Triangles kept so far.
   std::uint64_t triangle_count() const { return file_ ? file_->size() : scene_.triangles.size(); }
@@ -196,9 +202,10 @@ class SceneBuilder {
  private:
   enum class NormalMode { kFile, kAccumulate, kSmooth };
   // The cleaning and the append, for corners already in world space.
-  void AddWorldTriangle(const glm::vec3 (&p)[3], const glm::vec3* n, std::uint32_t material);
+  void AddWorldTriangle(const glm::vec3 (&p)[3], const glm::vec3* n, std::uint32_t material,
+                        const glm::vec2* uv);
   void AddSmoothTriangle(std::span<const std::int64_t> position_index, const std::size_t (&corner)[3],
-                         const glm::vec3 (&p)[3]);
+                         const glm::vec3 (&p)[3], const glm::vec2* uv);
   void AccumulateNormals(std::span<const std::int64_t> position_index, std::span<const glm::vec3> positions);
 
   std::string file_name_;

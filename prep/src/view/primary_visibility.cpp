@@ -93,6 +93,7 @@ SurfaceHit SurfaceSampleFromHit(const SceneTriangle& tri, const ClosestHit& h, c
   }
   out.sample.material = material;
   out.geometric_normal = ng;
+  for (int c = 0; c < 3; ++c) out.uv[c] = tri.uv[c];
   return out;
 }
 
@@ -124,14 +125,30 @@ bool PrimaryVisibility::AnyRayEnters(const Bounds3& box) const {
   return AnyRayEntersBox(box, eye, dirs_, hits_);
 }
 
-bool PrimaryVisibility::PixelIsUniform(std::size_t first, std::size_t count) const {
+bool PrimaryVisibility::TextureVaries(const TextureStore& textures, std::size_t first, std::size_t count) const {
+  glm::vec3 lo(1e30f), hi(-1e30f);
+  for (std::size_t r = first; r < first + count; ++r) {
+    const std::uint32_t material = surfaces_[r].sample.material & layout::kSampleMaterialMask;
+    if (!textures.HasBaseColor(material)) continue;
+    const glm::vec3 c = textures.BaseColorAt(material, InterpolateUv(surfaces_[r].uv, hits_[r].u, hits_[r].v));
+    lo = glm::min(lo, c);
+    hi = glm::max(hi, c);
+  }
+  return hi.x - lo.x > kTextureTolerance || hi.y - lo.y > kTextureTolerance ||
+         hi.z - lo.z > kTextureTolerance;
+}
+
+bool PrimaryVisibility::PixelIsUniform(const TextureStore& textures, std::size_t first, std::size_t count) const {
   const ClosestHit& h0 = hits_[first];
   bool same_prim = true;
   for (std::size_t r = first + 1; r < first + count; ++r) {
     if (hits_[r].hit() != h0.hit()) return false;
     same_prim = same_prim && hits_[r].prim == h0.prim;
   }
-  if (!h0.hit() || same_prim) return true;  // all miss, or one triangle (the eye sees one side)
+  if (!h0.hit()) return true;  // all miss
+  // A texture edge inside the pixel (only on textured materials: other scenes decide as before).
+  if (!textures.empty() && TextureVaries(textures, first, count)) return false;
+  if (same_prim) return true;  // one triangle (the eye sees one side)
   // Different triangles: compare what they are, as the rays' surfaces recorded them.
   auto frame = [&](std::size_t r, glm::vec3& p, glm::vec3& ng, std::uint32_t& material) {
     ng = surfaces_[r].geometric_normal;
@@ -153,8 +170,11 @@ bool PrimaryVisibility::PixelIsUniform(std::size_t first, std::size_t count) con
 }
 
 std::vector<layout::SurfaceSample> PrimaryVisibility::Samples(std::span<const layout::Material> materials,
-                                                              PrimaryStats* stats) const {
+                                                              const TextureStore& textures, PrimaryStats* stats,
+                                                              std::vector<std::uint32_t>* texture_color) const {
   std::vector<layout::SurfaceSample> samples;
+  const bool with_textures = texture_color && !textures.empty();
+  if (texture_color) texture_color->clear();
   PrimaryStats st;
   st.rays = dirs_.size();
   st.chunks_traced = chunks_traced_;
@@ -164,8 +184,12 @@ std::vector<layout::SurfaceSample> PrimaryVisibility::Samples(std::span<const la
     smp.pixel = pixels_[r];
     smp.weight = weight;
     samples.push_back(smp);
-    ++st.hits;
     const std::uint32_t material = smp.material & layout::kSampleMaterialMask;
+    if (with_textures) {
+      texture_color->push_back(SampleTextureColor(textures, material, surfaces_[r].uv, hits_[r].u, hits_[r].v));
+      if (textures.HasBaseColor(material)) ++st.textured_samples;
+    }
+    ++st.hits;
     OOC_CHECK(material < materials.size());
     const auto& m = materials[material];
     if ((m.flags & layout::kMaterialEmissive) &&
@@ -175,7 +199,7 @@ std::vector<layout::SurfaceSample> PrimaryVisibility::Samples(std::span<const la
   for (std::size_t first = 0; first < dirs_.size(); first += rays_per_pixel_) {
     if (!adaptive_) {
       for (std::size_t r = first; r < first + rays_per_pixel_; ++r) add(r, 1.0f / float(rays_per_pixel_));
-    } else if (PixelIsUniform(first, rays_per_pixel_)) {
+    } else if (PixelIsUniform(textures, first, rays_per_pixel_)) {
       add(first, 1.0f);  // the centre ray
     } else {
       ++st.refined_pixels;
@@ -183,6 +207,7 @@ std::vector<layout::SurfaceSample> PrimaryVisibility::Samples(std::span<const la
       for (std::size_t r = first + 1; r < first + rays_per_pixel_; ++r) add(r, 1.0f / float(spp));
     }
   }
+  if (texture_color && st.textured_samples == 0) texture_color->clear();
   if (stats) *stats = st;
   return samples;
 }

@@ -14,8 +14,11 @@ ShadingChunk MakeShadingChunk(std::size_t triangle_count) {
 
 void AppendTriangleShading(const SceneTriangle& t, ShadingChunk& out) {
   OOC_CHECK(out.fields == kTriangleShadingFields);
+  // In bit order: corner normals, then texture coordinates.
   for (const glm::vec3& n : t.n)
     for (int k = 0; k < 3; ++k) out.values.push_back(n[k]);
+  for (const glm::vec2& uv : t.uv)
+    for (int k = 0; k < 2; ++k) out.values.push_back(uv[k]);
   ++out.triangle_count;
 }
 
@@ -34,6 +37,11 @@ SceneTriangle ChunkSceneTriangle(const layout::Triangle& tri, const ShadingChunk
     const std::uint32_t at = ShadingFieldOffset(shading.fields, kShadingCornerNormals);
     for (int c = 0; c < 3; ++c)
       for (int k = 0; k < 3; ++k) t.n[c][k] = r[at + 3 * c + k];
+  }
+  if (shading.fields & kShadingUv) {
+    const std::uint32_t at = ShadingFieldOffset(shading.fields, kShadingUv);
+    for (int c = 0; c < 3; ++c)
+      for (int k = 0; k < 2; ++k) t.uv[c][k] = r[at + 2 * c + k];
   }
   return t;
 }

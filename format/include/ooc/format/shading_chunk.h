@@ -1,4 +1,4 @@
-// The shading chunk payload (ChunkKind::kShading, format 1.3): the per-triangle shading
+// The shading chunk payload (ChunkKind::kShading, format 1.4): the per-triangle shading
 // attributes of one geometry chunk (same id), in that chunk's triangle order. The geometry
 // chunk holds what the shading kernels read (positions, material, flags); a view's surface
 // samples also read these attributes, and `ooc-prep view` makes samples from the archive alone,
@@ -22,7 +22,11 @@ namespace ooc {
 // (kUnsupported: a newer writer's field it cannot skip without knowing its size).
 //   kShadingCornerNormals: f32[9], the shading normal at v0, v1, v2 (xyz each); all zero when the
 //   input had none (the geometric normal shades).
+//   kShadingUv: f32[6], the texture coordinates at v0, v1, v2 (uv each; SceneTriangle::uv), all
+//   zero when the input had none: a view added to a textured archive gets its samples' texture
+//   colours from them.
 inline constexpr std::uint32_t kShadingCornerNormals = 1u << 0;
+inline constexpr std::uint32_t kShadingUv = 1u << 1;
 
 struct ShadingFieldInfo {
   std::uint32_t bit;
@@ -31,8 +35,9 @@ struct ShadingFieldInfo {
 };
 inline constexpr ShadingFieldInfo kShadingFields[] = {
     {kShadingCornerNormals, 9, "corner_normals"},
+    {kShadingUv, 6, "uv"},
 };
-inline constexpr std::uint32_t kKnownShadingFields = kShadingCornerNormals;
+inline constexpr std::uint32_t kKnownShadingFields = kShadingCornerNormals | kShadingUv;
 inline constexpr std::size_t kShadingHeaderBytes = 16;
 
 // Floats per record for `fields` (only known bits; OOC_CHECK).

@@ -17,7 +17,14 @@ struct AnalysisInputs {
   std::uint64_t emitter_samples = 0;  // surface samples on the front of an emitter
   std::uint64_t submatrices = 0;
   std::uint64_t submatrices_with_occluders = 0;  // a shaft meets at least one mesh chunk
+  std::uint64_t textured_samples = 0;            // surface samples on a material with a base colour texture
+  // Materials with a base colour texture (AnalyzeScene counts those triangles use itself).
+  std::uint64_t textured_materials = 0;
 };
+
+// Materials that triangles use and that have a base colour texture (TextureStore): their
+// albedo varies over the surface, at the view's samples and at the light paths' bounces.
+std::uint64_t TexturedMaterialCount(const Scene& scene);
 
 // Materials that triangles use and that have a glossy lobe (kMaterialGlossy and a non-black
 // specular colour): the "glossy" effect is simulated iff this is non-zero. The view chunk
@@ -28,9 +35,10 @@ std::uint64_t GlossyMaterialCount(const Scene& scene);
 // indirect, glossy, visible_emitters, textures, occlusion (the keys of the stats and the manifest).
 nlohmann::json AnalyzeScene(const Scene& scene, const AnalysisInputs& in);
 
-// The two of them that depend on the view, visible_emitters and occlusion (from emitter_samples,
-// submatrices and submatrices_with_occluders), as AnalyzeScene has them: what `ooc-prep view`
-// recomputes for a view it adds to an archive.
+// The ones that depend on the view, visible_emitters, textures and occlusion (from
+// emitter_samples, textured_samples with textured_materials, submatrices and
+// submatrices_with_occluders), as AnalyzeScene has them: what `ooc-prep view` recomputes for a
+// view it adds to an archive.
 nlohmann::json AnalyzeViewEffects(const AnalysisInputs& in);
 
 }  // namespace ooc::prep

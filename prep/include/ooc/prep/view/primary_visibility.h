@@ -15,22 +15,25 @@
 #include "ooc/prep/geometry/chunk_tracer.h"
 #include "ooc/prep/import/camera.h"
 #include "ooc/prep/import/scene.h"
+#include "ooc/prep/import/texture_store.h"
 
 namespace ooc::prep {
 
 struct PrimaryStats {
   std::uint64_t rays = 0;
   std::uint64_t hits = 0;
-  std::uint64_t emitter_hits = 0;    // samples on the front of an emitter (visible emitters)
-  std::uint64_t chunks_traced = 0;   // chunks whose box some ray entered
-  std::uint64_t refined_pixels = 0;  // adaptive: pixels that kept all their jittered samples
+  std::uint64_t emitter_hits = 0;      // samples on the front of an emitter (visible emitters)
+  std::uint64_t chunks_traced = 0;     // chunks whose box some ray entered
+  std::uint64_t refined_pixels = 0;    // adaptive: pixels that kept all their jittered samples
+  std::uint64_t textured_samples = 0;  // samples on a material with a base colour texture
 };
 
 // How a view's pixels are sampled (--spp, --adaptive-spp).
 struct PixelSampling {
   std::uint32_t spp = 1;  // samples per pixel; with `adaptive`, the most a pixel keeps
   // Trace a centre ray and spp jittered ones per pixel; a pixel whose rays all see the same
-  // surface (PixelIsUniform) keeps only the centre sample, the others keep the spp jittered ones.
+  // surface (PixelIsUniform: also the same texture colour) keeps only the centre sample, the
+  // others keep the spp jittered ones.
   bool adaptive = false;
   std::uint64_t seed = 1;
 };
@@ -40,12 +43,14 @@ struct PixelSampling {
 glm::vec3 CameraRayDirection(const Camera& camera, std::uint32_t width, std::uint32_t height, float x,
                              float y);
 
-// The surface a camera ray sees: its sample (pixel and weight are left for the caller) and the
+// The surface a camera ray sees: its sample (pixel and weight are left for the caller), the
 // triangle's geometric normal turned toward the ray's origin, which the adaptive sampling's
-// uniformity test compares.
+// uniformity test compares, and the triangle's corner texture coordinates (SceneTriangle::uv),
+// which give the sample's texture colour at the hit's barycentrics.
 struct SurfaceHit {
   layout::SurfaceSample sample{};
   glm::vec3 geometric_normal{0};
+  glm::vec2 uv[3]{};
 };
 
 // The one computation of a surface sample from a camera ray's hit, for every view prep makes:
@@ -74,17 +79,26 @@ class PrimaryVisibility {
 
   // The SurfaceSamples of the rays a pixel keeps that hit, in pixel order, each weighted by
   // 1 / (the rays its pixel keeps), so the resolve's weighted sum is the box filter.
-  // `materials` (the archive's) count the samples that see an emitter's front.
+  // `materials` (the archive's) count the samples that see an emitter's front. `texture_color`,
+  // when given, gets each sample's texture colour (SampleTextureColor of `textures` at the
+  // sample's texture coordinates, in sample order), or is left empty when `textures` is.
   std::vector<layout::SurfaceSample> Samples(std::span<const layout::Material> materials,
-                                             PrimaryStats* stats) const;
+                                             const TextureStore& textures, PrimaryStats* stats,
+                                             std::vector<std::uint32_t>* texture_color = nullptr) const;
 
   std::size_t ray_count() const { return dirs_.size(); }
 
  private:
   // Whether the rays [first, first + count) all see one surface: all miss, or all hit the same
   // material on the same side with geometric normals within ~18° and every hit point near the
-  // plane of the first (within 1 % of its distance): no emitter edge, silhouette or crease.
-  bool PixelIsUniform(std::size_t first, std::size_t count) const;
+  // plane of the first (within 1 % of its distance): no emitter edge, silhouette or crease;
+  // and, on textured materials of `textures`, base colours within kTextureTolerance of each
+  // other (no texture edge).
+  bool PixelIsUniform(const TextureStore& textures, std::size_t first, std::size_t count) const;
+  // Whether the base colour textures the rays [first, first + count) hit differ by more than
+  // kTextureTolerance in some linear channel. Precondition: every ray hit.
+  bool TextureVaries(const TextureStore& textures, std::size_t first, std::size_t count) const;
+  static constexpr float kTextureTolerance = 0.02f;
 
   glm::vec3 eye_;
   std::uint32_t rays_per_pixel_;

@@ -15,8 +15,9 @@
 
 namespace ooc::prep {
 
-// The fields this build writes for every triangle: SceneTriangle::n (corner normals).
-inline constexpr std::uint32_t kTriangleShadingFields = kShadingCornerNormals;
+// The fields this build writes for every triangle: SceneTriangle::n (corner normals) and
+// SceneTriangle::uv (texture coordinates).
+inline constexpr std::uint32_t kTriangleShadingFields = kShadingCornerNormals | kShadingUv;
 
 // An empty record list for `triangle_count` triangles with kTriangleShadingFields.
 ShadingChunk MakeShadingChunk(std::size_t triangle_count);
@@ -25,7 +26,7 @@ void AppendTriangleShading(const SceneTriangle& t, ShadingChunk& out);
 
 // The scene triangle of chunk triangle `tri` whose record is `record` of `shading`: positions
 // and material from the chunk, the shading fields from the record (a field the record lacks
-// stays as SceneTriangle's default: zero normals, so the geometric normal shades).
+// stays as SceneTriangle's default: zero normals, so the geometric normal shades; zero uv).
 // Precondition: record < shading.triangle_count, or shading.fields == 0 (no record at all).
 SceneTriangle ChunkSceneTriangle(const layout::Triangle& tri, const ShadingChunk& shading,
                                  std::size_t record);
