@@ -181,6 +181,55 @@ TEST_F(AddViewTest, RendersTheImageOfAFullPrepWithThatCamera) {
   EXPECT_EQ(va.effects, vb.effects);  // this view's analysis, not the first view's
 }
 
+// The same on a textured archive: the added view's samples get their texture coordinates from the
+// shading chunks and their texture colours from the archive's texture chunks, so the image is
+// the full prep's with that camera, byte for byte.
+TEST_F(AddViewTest, ATexturedArchiveGetsTheTextureColoursOfAFullPrep) {
+  const fs::path scene = fs::path(OOC_SOURCE_DIR) / "tests/data/textured-scene/scene.gltf";
+  auto textured = [&](const std::string& name, const prep::CameraOverride* camera, const std::string& view) {
+    prep::BuildOptions o;
+    o.input = scene;
+    o.output = dir_ / (name + ".ooc");
+    o.width = o.height = 32;
+    o.spp = 1;
+    o.vpls = 2000;
+    o.bounces = 1;
+    o.seed = 1;
+    o.view = view;
+    if (camera) o.camera = *camera;
+    return o;
+  };
+  prep::CameraOverride side;
+  side.eye = glm::vec3(0.6f, 1.2f, 2.7f);
+  side.target = glm::vec3(0.0f, 0.3f, 0.0f);
+  side.up = glm::vec3(0, 1, 0);
+  side.fov_deg = 42.0f;
+  side.fov_axis = prep::FovAxis::kSmaller;
+  const prep::BuildOptions a = textured("a", nullptr, "main");
+  prep::Build(a);
+  prep::ViewOptions v;
+  v.archive = a.output;
+  v.view = "side";
+  v.camera = side;
+  prep::AddViews(v);
+  const prep::BuildOptions b = textured("b", &side, "side");
+  prep::Build(b);
+
+  const ArchiveReader ra = ArchiveReader::Open(a.output), rb = ArchiveReader::Open(b.output);
+  // The full prep's view carries texture colours, and so does the added one: the same chunk.
+  ASSERT_NE(rb.header().required_features & kFeatureViewTextureColor, 0u);
+  EXPECT_NE(ra.header().required_features & kFeatureViewTextureColor, 0u);
+  EXPECT_EQ(ra.ReadChunk(ChunkKind::kView, 1), rb.ReadChunk(ChunkKind::kView, 0));
+  const ManifestView va = *FindManifestView(ReadManifest(ra), "side");
+  const ManifestView vb = *FindManifestView(ReadManifest(rb), "side");
+  EXPECT_EQ(va.effects, vb.effects);
+  EXPECT_EQ(va.effects["textures"]["simulated"], true);
+  const std::string added = Bytes(Render(a.output, "side", "a_side"));
+  EXPECT_EQ(added, Bytes(Render(b.output, "side", "b_side")))
+      << "the added textured view's EXR differs from the full prep's";
+  EXPECT_NE(added, Bytes(Render(a.output, "main", "a_main")));
+}
+
 // The same with corner normals: the samples' shading normals come from the archive's shading
 // chunks, and the glTF's second camera (--gltf-cameras, the glTF found through the path the
 // archive recorded) gives the image of a build with that camera.

@@ -38,6 +38,10 @@ TEST(ShadingChunk, RoundTripAndLayout) {
   EXPECT_EQ(d.Record(1)[0], c.values[9]);
   EXPECT_EQ(ShadingFieldOffset(kShadingCornerNormals, kShadingCornerNormals), 0u);
   EXPECT_EQ(ShadingRecordFloats(0), 0u);
+  // Texture coordinates (bit 1) follow the corner normals: 9 + 6 floats.
+  EXPECT_EQ(ShadingRecordFloats(kShadingCornerNormals | kShadingUv), 15u);
+  EXPECT_EQ(ShadingFieldOffset(kShadingCornerNormals | kShadingUv, kShadingUv), 9u);
+  EXPECT_EQ(ShadingRecordFloats(kShadingUv), 6u);
 }
 
 TEST(ShadingChunk, DecoderRefusesWhatDoesNotAddUp) {
@@ -53,8 +57,8 @@ TEST(ShadingChunk, DecoderRefusesWhatDoesNotAddUp) {
   b[0] = std::byte{'X'};
   ExpectError([&] { DecodeShadingChunk(b, "c"); }, ExitCode::kBadInput, {"bad magic"});
   b = good;
-  b[8] = std::byte{3};  // fields: normals + an unknown bit 1
-  ExpectError([&] { DecodeShadingChunk(b, "c"); }, ExitCode::kUnsupported, {"field bit 1"});
+  b[8] = std::byte{5};  // fields: normals + an unknown bit 2
+  ExpectError([&] { DecodeShadingChunk(b, "c"); }, ExitCode::kUnsupported, {"field bit 2"});
   b = good;
   b[12] = std::byte{8};  // record_floats
   ExpectError([&] { DecodeShadingChunk(b, "c"); }, ExitCode::kBadInput, {"record_floats 8"});
