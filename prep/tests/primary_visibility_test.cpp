@@ -47,7 +47,7 @@ TEST(PrimaryVisibility, ChunkedSbvhTraceMatchesBruteForce) {
     chunked.TraceChunk(ConstructSbvh(device.get(), tris), ShadingChunk{});
   }
   PrimaryStats st;
-  const auto samples = chunked.Samples(scene.materials, &st);
+  const auto samples = chunked.Samples(scene.materials, TextureStore{}, &st);
   EXPECT_EQ(st.rays, 40u * 30u);
   EXPECT_EQ(st.chunks_traced, 3u);
   ASSERT_GT(samples.size(), 200u);
@@ -129,7 +129,7 @@ TEST_P(AdaptiveSpp, RefinesExactlyThePixelsTheOutlineCrosses) {
   auto coverage = [&](const PixelSampling& sampling, PrimaryStats& st, std::vector<int>& per_pixel) {
     PrimaryVisibility pv(cam, kRes, kRes, sampling);
     pv.TraceChunk(chunk, ShadingChunk{});
-    const auto samples = pv.Samples(scene.materials, &st);
+    const auto samples = pv.Samples(scene.materials, TextureStore{}, &st);
     std::vector<double> weight(kRes * kRes, 0.0);
     per_pixel.assign(kRes * kRes, 0);
     double area = 0;

@@ -26,6 +26,7 @@
 #include "ooc/prep/lights/vpl_generation.h"
 #include "ooc/prep/view/primary_visibility.h"
 #include "ooc/prep/view/sample_tree.h"
+#include "ooc/prep/view/triangle_shading.h"
 
 namespace ooc::prep {
 namespace {
@@ -552,8 +553,12 @@ TEST(TexturedSamples, AdaptiveSamplingRefinesTextureEdges) {
     PrimaryVisibility pv(cam, 32, 32, {4, true, 1});
     EmbreeDevice device;
     std::vector<layout::Triangle> tris = {MakeSortRecord(scene, 0), MakeSortRecord(scene, 1)};
-    pv.TraceChunk(ConstructSbvh(device.get(), tris));
-    return pv.Samples(scene, st, colours);
+    const GeometryChunk chunk = ConstructSbvh(device.get(), tris);
+    // The texture coordinates reach the samples through the chunk's shading records.
+    ShadingChunk shading = MakeShadingChunk(chunk.triangles.size());
+    for (const layout::Triangle& t : chunk.triangles) AppendTriangleShading(scene.triangles[t.prim_id], shading);
+    pv.TraceChunk(chunk, shading);
+    return pv.Samples(scene.materials, scene.textures, st, colours);
   };
   PrimaryStats plain;
   std::vector<std::uint32_t> none;

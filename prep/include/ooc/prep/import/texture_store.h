@@ -28,6 +28,7 @@
 #include "ooc/format/texture_chunk.h"
 
 namespace ooc {
+struct ChunkEntry;
 class ArchiveReader;
 class ArchiveWriter;
 }  // namespace ooc
