@@ -270,7 +270,7 @@ TEST_F(AddViewTest, ShadingNormalsAndGltfCamerasComeFromTheArchive) {
   const ShadingChunk shading = DecodeShadingChunk(r.ReadChunk(ChunkKind::kShading, 0), "shading");
   const GeometryChunk geometry = DecodeGeometryChunk(r.ReadChunk(ChunkKind::kGeometry, 0), "geometry");
   ASSERT_EQ(shading.triangle_count, geometry.triangles.size());
-  ASSERT_EQ(shading.fields, kShadingCornerNormals);
+  ASSERT_EQ(shading.fields, kShadingCornerNormals | kShadingUv);  // prep writes both
   for (std::size_t i = 0; i < geometry.triangles.size(); ++i) {
     const prep::SceneTriangle& t = scene.triangles[geometry.triangles[i].prim_id];
     for (int c = 0; c < 3; ++c)

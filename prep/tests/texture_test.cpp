@@ -556,7 +556,8 @@ TEST(TexturedSamples, AdaptiveSamplingRefinesTextureEdges) {
     const GeometryChunk chunk = ConstructSbvh(device.get(), tris);
     // The texture coordinates reach the samples through the chunk's shading records.
     ShadingChunk shading = MakeShadingChunk(chunk.triangles.size());
-    for (const layout::Triangle& t : chunk.triangles) AppendTriangleShading(scene.triangles[t.prim_id], shading);
+    for (const layout::Triangle& t : chunk.triangles)
+      AppendTriangleShading(scene.triangles[t.prim_id], shading);
     pv.TraceChunk(chunk, shading);
     return pv.Samples(scene.materials, scene.textures, st, colours);
   };

@@ -181,7 +181,8 @@ TextureStore ReadTextureStore(std::span<const ChunkEntry> entries,
     if (e.kind == ChunkKind::kTexture) images.push_back(&e);
     if (e.kind == ChunkKind::kMaterialTextures && e.id == 0) table = &e;
   }
-  std::sort(images.begin(), images.end(), [](const ChunkEntry* a, const ChunkEntry* b) { return a->id < b->id; });
+  std::sort(images.begin(), images.end(),
+            [](const ChunkEntry* a, const ChunkEntry* b) { return a->id < b->id; });
   for (std::size_t k = 0; k < images.size(); ++k) {
     if (images[k]->id != k)
       ThrowBadInput(name + ": " + std::to_string(images.size()) + " texture chunks, but none has id " +

@@ -125,12 +125,14 @@ bool PrimaryVisibility::AnyRayEnters(const Bounds3& box) const {
   return AnyRayEntersBox(box, eye, dirs_, hits_);
 }
 
-bool PrimaryVisibility::TextureVaries(const TextureStore& textures, std::size_t first, std::size_t count) const {
+bool PrimaryVisibility::TextureVaries(const TextureStore& textures, std::size_t first,
+                                      std::size_t count) const {
   glm::vec3 lo(1e30f), hi(-1e30f);
   for (std::size_t r = first; r < first + count; ++r) {
     const std::uint32_t material = surfaces_[r].sample.material & layout::kSampleMaterialMask;
     if (!textures.HasBaseColor(material)) continue;
-    const glm::vec3 c = textures.BaseColorAt(material, InterpolateUv(surfaces_[r].uv, hits_[r].u, hits_[r].v));
+    const glm::vec3 c =
+        textures.BaseColorAt(material, InterpolateUv(surfaces_[r].uv, hits_[r].u, hits_[r].v));
     lo = glm::min(lo, c);
     hi = glm::max(hi, c);
   }
@@ -138,7 +140,8 @@ bool PrimaryVisibility::TextureVaries(const TextureStore& textures, std::size_t 
          hi.z - lo.z > kTextureTolerance;
 }
 
-bool PrimaryVisibility::PixelIsUniform(const TextureStore& textures, std::size_t first, std::size_t count) const {
+bool PrimaryVisibility::PixelIsUniform(const TextureStore& textures, std::size_t first,
+                                       std::size_t count) const {
   const ClosestHit& h0 = hits_[first];
   bool same_prim = true;
   for (std::size_t r = first + 1; r < first + count; ++r) {
@@ -169,9 +172,9 @@ bool PrimaryVisibility::PixelIsUniform(const TextureStore& textures, std::size_t
   return true;
 }
 
-std::vector<layout::SurfaceSample> PrimaryVisibility::Samples(std::span<const layout::Material> materials,
-                                                              const TextureStore& textures, PrimaryStats* stats,
-                                                              std::vector<std::uint32_t>* texture_color) const {
+std::vector<layout::SurfaceSample> PrimaryVisibility::Samples(
+    std::span<const layout::Material> materials, const TextureStore& textures, PrimaryStats* stats,
+    std::vector<std::uint32_t>* texture_color) const {
   std::vector<layout::SurfaceSample> samples;
   const bool with_textures = texture_color && !textures.empty();
   if (texture_color) texture_color->clear();
@@ -186,7 +189,8 @@ std::vector<layout::SurfaceSample> PrimaryVisibility::Samples(std::span<const la
     samples.push_back(smp);
     const std::uint32_t material = smp.material & layout::kSampleMaterialMask;
     if (with_textures) {
-      texture_color->push_back(SampleTextureColor(textures, material, surfaces_[r].uv, hits_[r].u, hits_[r].v));
+      texture_color->push_back(
+          SampleTextureColor(textures, material, surfaces_[r].uv, hits_[r].u, hits_[r].v));
       if (textures.HasBaseColor(material)) ++st.textured_samples;
     }
     ++st.hits;
