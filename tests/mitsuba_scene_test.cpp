@@ -135,8 +135,9 @@ TEST_F(MitsubaSceneTest, PrepExitCodesNameTheFileLineAndElement) {
       write("bitmap.xml", R"(<scene version="3.0.0"><shape type="cube"><bsdf type="diffuse">
   <texture type="bitmap" name="reflectance"><string name="filename" value="t.png"/></texture></bsdf></shape></scene>)");
   EXPECT_EQ(Prep(bitmap + out), 3);
-  EXPECT_NE(PrepErrors().find("bitmap.xml:2: <texture type='bitmap'>"), std::string::npos) << PrepErrors();
-  EXPECT_NE(PrepErrors().find("bitmap textures: not supported yet"), std::string::npos) << PrepErrors();
+  EXPECT_NE(PrepErrors().find("bitmap.xml:1: <shape type='cube'> with a bitmap texture: not supported"),
+            std::string::npos)
+      << PrepErrors();
   // Malformed XML and a bad number: 2.
   const std::string broken =
       write("broken.xml", "<scene version=\"3.0.0\">\n<shape type=\"cube\">\n</scene>\n");

@@ -129,6 +129,75 @@ TEST_F(TexturesTest, TexturedGltfMatchesMitsubaReference) {
   EXPECT_GT(moff.relmse, 10 * kRelMseThreshold);
 }
 
+// The same scene as Mitsuba 3 XML: scene.xml is the file the reference was rendered from
+// (bitmap reflectances on PLY meshes, their wrap modes, filters and to_uv matrices). It imports
+// to the glTF's triangles, materials, bindings and lights in the same order, so the same VPLs
+// and the same image: measured identical (relMSE 0). The bound 1e-6 is far below what any
+// difference in a texture binding gives (a wrong wrap mode or transform: 1e-2, above).
+TEST_F(TexturesTest, MitsubaXmlBitmapsRenderTheGltfImage) {
+  prep::BuildOptions g = SceneOptions(kScene / "scene.gltf");
+  prep::Build(g);
+  Render(g.output, "gltf");
+  prep::BuildOptions x = SceneOptions(kScene / "scene.xml");
+  x.output = dir_ / "x.ooc";
+  const nlohmann::json summary = prep::Build(x);
+  EXPECT_EQ(summary["textures"]["images"], 2);  // checker.png twice (repeat, clamp), stripes.jpg
+  EXPECT_EQ(summary["textures"]["bindings"], 3);
+  const nlohmann::json stats = Render(x.output, "xml");
+  EXPECT_TRUE(stats["effects"]["textures"]["simulated"].get<bool>()) << stats["effects"]["textures"];
+  const shade::ImageMetrics m = shade::CompareImages(Image("xml"), Image("gltf"));
+  EXPECT_EQ(m.nonfinite, 0u);
+  EXPECT_LT(m.relmse, 1e-6);
+}
+
+// Bitmaps ooc cannot map are refused by name (exit 3): on a built-in shape (no texture
+// coordinates), in a glossy BSDF (textures modulate the diffuse colour only), with a wrap mode
+// Mitsuba has that ooc does not; a missing bitmap file is exit 2 naming the XML line and file.
+TEST_F(TexturesTest, MitsubaBitmapsOocCannotMapAreRefused) {
+  fs::copy_file(kScene / "checker.png", dir_ / "checker.png");
+  fs::copy_file(kScene / "floor.ply", dir_ / "floor.ply");
+  const auto run = [&](const std::string& shape) {
+    std::ofstream(dir_ / "s.xml", std::ios::trunc)
+        << "<scene version=\"3.0.0\">\n"
+        << "  <emitter type=\"point\"><point name=\"position\" x=\"0\" y=\"2\" z=\"0\"/></emitter>\n"
+        << shape << "\n</scene>\n";
+    return RunCommand(std::string(OOC_PREP_EXE) + " build " + (dir_ / "s.xml").string() + " -o " +
+                      (dir_ / "x.ooc").string() + " --resolution 8x8 --vpls 10 2> " +
+                      (dir_ / "err").string());
+  };
+  const std::string bitmap =
+      "<texture type=\"bitmap\" name=\"reflectance\"><string name=\"filename\" "
+      "value=\"checker.png\"/></texture>";
+  EXPECT_EQ(run("<shape type=\"rectangle\"><bsdf type=\"diffuse\">" + bitmap + "</bsdf></shape>"), 3);
+  std::string err = ReadFile(dir_ / "err");
+  EXPECT_NE(err.find("s.xml:3: <shape type='rectangle'> with a bitmap texture: not supported"),
+            std::string::npos)
+      << err;
+  std::string glossy = bitmap;
+  glossy.replace(glossy.find("reflectance"), 11, "diffuse_reflectance");
+  EXPECT_EQ(run("<shape type=\"ply\"><string name=\"filename\" value=\"floor.ply\"/><bsdf type=\"plastic\">" +
+                glossy + "</bsdf></shape>"),
+            3);
+  err = ReadFile(dir_ / "err");
+  EXPECT_NE(err.find("bitmap textures are diffuse reflectances only"), std::string::npos) << err;
+  std::string wrap = bitmap;
+  wrap.insert(wrap.find("</texture>"), "<string name=\"wrap_mode\" value=\"zero\"/>");
+  EXPECT_EQ(run("<shape type=\"ply\"><string name=\"filename\" value=\"floor.ply\"/><bsdf type=\"diffuse\">" +
+                wrap + "</bsdf></shape>"),
+            3);
+  err = ReadFile(dir_ / "err");
+  EXPECT_NE(err.find("wrap_mode 'zero': not supported"), std::string::npos) << err;
+  fs::remove(dir_ / "checker.png");
+  EXPECT_EQ(run("<shape type=\"ply\"><string name=\"filename\" value=\"floor.ply\"/><bsdf type=\"diffuse\">" +
+                bitmap + "</bsdf></shape>"),
+            2);
+  err = ReadFile(dir_ / "err");
+  EXPECT_NE(err.find("s.xml:3: <texture type='bitmap'>: " + (dir_ / "checker.png").string()),
+            std::string::npos)
+      << err;
+  EXPECT_FALSE(fs::exists(dir_ / "x.ooc"));
+}
+
 // An untextured scene's view has no texture colours, the effect is off with its reason, and
 // forcing it on is refused.
 TEST_F(TexturesTest, UntexturedSceneLeavesTheEffectOff) {

@@ -402,7 +402,7 @@ TEST_F(MitsubaImportTest, EmittersBecomeEmissiveMaterialsAndPunctualLights) {
               {"scene.xml:2:", "inside the <shape>"});
   ExpectError(
       [&] { Import("<emitter type=\"point\">\n<texture type=\"bitmap\" name=\"intensity\"/></emitter>"); },
-      ExitCode::kUnsupported, {"scene.xml:3:", "bitmap textures: not supported yet"});
+      ExitCode::kUnsupported, {"scene.xml:3:", "bitmap textures are diffuse reflectances only"});
 }
 
 TEST_F(MitsubaImportTest, DiffuseReflectanceFromRgbFloatAndSpectra) {
@@ -492,7 +492,9 @@ TEST_F(MitsubaImportTest, GlossyBsdfsMapToTheGlossyModelWithAWarning) {
       ExitCode::kBadInput, {"phong"});
 }
 
-TEST_F(MitsubaImportTest, BitmapTexturesAreRefusedInOnePlace) {
+// A bitmap reflectance maps to a texture binding (tests/textures_test.cpp renders one); on a
+// built-in shape, which has no texture coordinates, it is refused before its file is read.
+TEST_F(MitsubaImportTest, BitmapTexturesOnBuiltInShapesAreRefused) {
   ExpectError(
       [&] {
         Import(R"(<shape type="rectangle"><bsdf type="diffuse">
@@ -500,7 +502,7 @@ TEST_F(MitsubaImportTest, BitmapTexturesAreRefusedInOnePlace) {
 </bsdf></shape>)");
       },
       ExitCode::kUnsupported,
-      {"scene.xml:3:", "<texture type='bitmap'>", "reflectance", "bitmap textures: not supported yet"});
+      {"scene.xml:2:", "<shape type='rectangle'> with a bitmap texture: not supported"});
   ExpectError(
       [&] {
         Import(R"(<shape type="rectangle"><bsdf type="diffuse">

@@ -24,6 +24,7 @@
 #include "mitsuba_xml.h"
 #include "ooc/format/error.h"
 #include "ooc/format/log.h"
+#include "ooc/format/texture_chunk.h"
 
 namespace ooc::prep::detail {
 namespace mitsuba {
@@ -119,11 +120,11 @@ std::string Fixed(double v, int digits = 4) {
   return buf;
 }
 
-// Bitmap textures: the one place a <texture type="bitmap"> meets ooc's scene. Textures are not
-// in the Scene yet; when they are, map the bitmap (its filename, wrap modes, to_uv) here.
+// A bitmap anywhere but a diffuse reflectance (MapBitmap reads that one): ooc's textures
+// modulate the diffuse colour only.
 [[noreturn]] void BitmapTexture(const Property& p, const Object& texture) {
   ThrowUnsupported(texture.where.str() + ": " + texture.Describe() + " as '" + p.name +
-                   "': bitmap textures: not supported yet");
+                   "': not supported (ooc's bitmap textures are diffuse reflectances only)");
 }
 
 // Any texture where a constant is expected (a reflectance, an alpha): refused, bitmaps by the hook.
@@ -364,6 +365,10 @@ class MitsubaImporter {
     const Object* bsdf = p.Child("bsdf");
     MeshPlacement placement;
     placement.to_world = to_world;
+    if (!mesh_file && bsdf && MapBsdf(*bsdf, 0).bitmap)
+      ThrowUnsupported(s.where.str() + ": " + s.Describe() +
+                       " with a bitmap texture: not supported (ooc's built-in shapes have no texture "
+                       "coordinates; use an obj or ply mesh)");
     placement.material = MaterialFor(bsdf, emission);
     placement.flip_normals = p.Boolean("flip_normals", false);
     if (mesh_file) placement.face_normals = p.Boolean("face_normals", false);
@@ -374,7 +379,13 @@ class MitsubaImporter {
       if (f->kind != PropertyKind::kString)
         ThrowBadInput(f->where.str() + ": " + s.Describe() + " 'filename' must be a <string>");
       filename = f->text;
-      p.Ignore({"flip_tex_coords"});  // texture coordinates are not imported
+      // Mitsuba flips an OBJ's v by default (OBJ puts (0, 0) at the image's bottom-left), as ooc's
+      // OBJ reader does; a PLY's are taken as they are, by both.
+      if (s.type == "obj" && !p.Boolean("flip_tex_coords", true) &&
+          builder_.scene().textures.HasBaseColor(placement.material))
+        ThrowUnsupported(s.where.str() + ": " + s.Describe() +
+                         " flip_tex_coords false with a bitmap texture: not supported");
+      if (s.type != "obj") p.Ignore({"flip_tex_coords"});
     }
     p.CheckUsed();
 
@@ -415,11 +426,56 @@ class MitsubaImporter {
   // ------------------------------------------------------------------------------------------
   // Materials
 
+  // A <texture type="bitmap"> as a diffuse reflectance, bound to the material by MaterialFor.
+  struct Bitmap {
+    fs::path path;
+    TextureSampler sampler;
+    std::array<float, 6> to_uv = kIdentityUvTransform;  // u' = [0] u + [1] v + [2], v' = [3] u + [4] v + [5]
+    TextureEncoding encoding = TextureEncoding::kSrgb;
+    std::string where;  // file:line of the <texture>, for messages
+  };
+
   struct Bsdf {
     layout::Material material{};
     bool twosided = false;
     std::string name;
+    std::optional<Bitmap> bitmap;  // the diffuse reflectance's texture (material.diffuse = 1)
   };
+
+  // Mitsuba 3's bitmap: filename, wrap_mode (repeat, mirror, clamp), filter_type (bilinear,
+  // nearest), raw (linear texels instead of sRGB) and to_uv, which Mitsuba applies to the point
+  // (u, v, 0, 1); its texture coordinates, like glTF's, put (0, 0) at the image's top-left.
+  Bitmap MapBitmap(const Object& t) const {
+    const Props q(t);
+    Bitmap b;
+    b.where = t.where.str();
+    const std::string file = q.String("filename", "");
+    if (file.empty())
+      ThrowBadInput(t.where.str() + ": " + t.Describe() + " needs <string name=\"filename\">");
+    b.path = ResolvePath(doc_, fs::path(t.where.file).parent_path(), file);
+    const std::string wrap = q.String("wrap_mode", "repeat");
+    if (wrap == "repeat")
+      b.sampler.wrap_s = TextureWrap::kRepeat;
+    else if (wrap == "mirror")
+      b.sampler.wrap_s = TextureWrap::kMirroredRepeat;
+    else if (wrap == "clamp")
+      b.sampler.wrap_s = TextureWrap::kClampToEdge;
+    else
+      ThrowUnsupported(t.where.str() + ": " + t.Describe() + " wrap_mode " + Quote(wrap) +
+                       ": not supported (repeat, mirror or clamp)");
+    b.sampler.wrap_t = b.sampler.wrap_s;
+    const std::string filter = q.String("filter_type", "bilinear");
+    if (filter != "bilinear" && filter != "nearest")
+      ThrowUnsupported(t.where.str() + ": " + t.Describe() + " filter_type " + Quote(filter) +
+                       ": not supported (bilinear or nearest)");
+    b.sampler.nearest = filter == "nearest";
+    if (q.Boolean("raw", false)) b.encoding = TextureEncoding::kLinear;
+    const glm::dmat4 m = q.Transform("to_uv");  // column-major: m[column][row]
+    b.to_uv = {float(m[0][0]), float(m[1][0]), float(m[3][0]),
+               float(m[0][1]), float(m[1][1]), float(m[3][1])};
+    q.CheckUsed();
+    return b;
+  }
 
   // The scene material of a shape: its BSDF's (Mitsuba's default, diffuse 0.5, without one) with
   // the area emitter's radiance; one material per distinct pair.
@@ -437,6 +493,14 @@ class MitsubaImporter {
       name += "+area(" + Fixed(emission.x) + "," + Fixed(emission.y) + "," + Fixed(emission.z) + ")";
     }
     const std::uint32_t index = builder_.AddMaterial(name, m);
+    if (bsdf.bitmap) {
+      try {
+        builder_.scene().textures.BindBaseColorFile(index, bsdf.bitmap->path, bsdf.bitmap->sampler,
+                                                    bsdf.bitmap->to_uv, bsdf.bitmap->encoding);
+      } catch (const Error& e) {
+        throw Error(e.code(), bsdf.bitmap->where + ": <texture type='bitmap'>: " + e.what());
+      }
+    }
     materials_.emplace(key, index);
     return index;
   }
@@ -470,8 +534,15 @@ class MitsubaImporter {
       m = in.material;
       b.name = o.id.empty() ? in.name : o.id;
       b.twosided = true;
+      b.bitmap = in.bitmap;
     } else if (o.type == "diffuse") {
-      SetDiffuse(m, p.Color("reflectance", glm::dvec3(0.5)));
+      const Property* r = p.Get("reflectance");
+      if (r && IsTexture(*r) && r->object->type == "bitmap") {
+        b.bitmap = MapBitmap(*r->object);
+        SetDiffuse(m, glm::dvec3(1.0));  // the texture is the reflectance
+      } else {
+        SetDiffuse(m, p.Color("reflectance", glm::dvec3(0.5)));
+      }
     } else if (o.type == "plastic" || o.type == "roughplastic") {
       Plastic(o, p, m);
     } else if (o.type == "conductor" || o.type == "roughconductor") {
