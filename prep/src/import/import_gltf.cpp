@@ -27,6 +27,7 @@
 #include <glm/mat4x4.hpp>
 #include <limits>
 #include <map>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -245,6 +246,21 @@ class GltfImporter {
  private:
   static constexpr std::uint32_t kNone = std::numeric_limits<std::uint32_t>::max();
 
+  // The bytes of bufferView `index` (an existing one), checked to lie inside its buffer: tinygltf
+  // passes views on unchecked. Accessors and images both read through this.
+  std::span<const unsigned char> ViewBytes(int index) const {
+    const tinygltf::BufferView& bv = model_.bufferViews[std::size_t(index)];
+    if (bv.buffer < 0 || std::size_t(bv.buffer) >= model_.buffers.size())
+      Bad("bufferView", index, "buffer " + std::to_string(bv.buffer) + " does not exist");
+    const std::vector<unsigned char>& data = model_.buffers[std::size_t(bv.buffer)].data;
+    if (bv.byteOffset > data.size() || bv.byteLength > data.size() - bv.byteOffset)
+      Bad("bufferView", index,
+          "bytes " + std::to_string(bv.byteOffset) + " + " + std::to_string(bv.byteLength) +
+              " run past the end of buffer " + std::to_string(bv.buffer) + " (" +
+              std::to_string(data.size()) + " bytes)");
+    return {data.data() + bv.byteOffset, bv.byteLength};
+  }
+
   [[noreturn]] void Bad(const char* element, std::int64_t index, const std::string& what) const {
     ThrowBadInput(file_ + ": " + element + " " + std::to_string(index) + ": " + what);
   }
@@ -351,14 +367,7 @@ class GltfImporter {
     if (std::size_t(a.bufferView) >= model_.bufferViews.size())
       fail("bufferView " + std::to_string(a.bufferView) + " does not exist");
     const tinygltf::BufferView& bv = model_.bufferViews[std::size_t(a.bufferView)];
-    if (bv.buffer < 0 || std::size_t(bv.buffer) >= model_.buffers.size())
-      Bad("bufferView", a.bufferView, "buffer " + std::to_string(bv.buffer) + " does not exist");
-    const std::vector<unsigned char>& data = model_.buffers[std::size_t(bv.buffer)].data;
-    if (bv.byteOffset > data.size() || bv.byteLength > data.size() - bv.byteOffset)
-      Bad("bufferView", a.bufferView,
-          "bytes " + std::to_string(bv.byteOffset) + " + " + std::to_string(bv.byteLength) +
-              " run past the end of buffer " + std::to_string(bv.buffer) + " (" +
-              std::to_string(data.size()) + " bytes)");
+    const std::span<const unsigned char> view = ViewBytes(a.bufferView);
     if (bv.byteStride != 0) {
       if (bv.byteStride < element) Bad("bufferView", a.bufferView, "byteStride is smaller than one element");
       v.stride = bv.byteStride;
@@ -369,7 +378,7 @@ class GltfImporter {
         (a.count - 1) > (length - a.byteOffset - element) / v.stride)
       fail(std::to_string(a.count) + " elements run past the end of bufferView " +
            std::to_string(a.bufferView));
-    v.data = data.data() + bv.byteOffset + a.byteOffset;
+    v.data = view.data() + a.byteOffset;
     return v;
   }
 
@@ -706,16 +715,7 @@ class GltfImporter {
     if (image.bufferView >= 0) {
       if (std::size_t(image.bufferView) >= model_.bufferViews.size())
         ThrowBadInput(where + ": bufferView " + std::to_string(image.bufferView) + " does not exist");
-      const tinygltf::BufferView& bv = model_.bufferViews[std::size_t(image.bufferView)];
-      if (bv.buffer < 0 || std::size_t(bv.buffer) >= model_.buffers.size())
-        Bad("bufferView", image.bufferView, "buffer " + std::to_string(bv.buffer) + " does not exist");
-      const std::vector<unsigned char>& data = model_.buffers[std::size_t(bv.buffer)].data;
-      if (bv.byteOffset > data.size() || bv.byteLength > data.size() - bv.byteOffset)
-        Bad("bufferView", image.bufferView,
-            "bytes " + std::to_string(bv.byteOffset) + " + " + std::to_string(bv.byteLength) +
-                " run past the end of buffer " + std::to_string(bv.buffer) + " (" +
-                std::to_string(data.size()) + " bytes)");
-      bytes = std::span<const unsigned char>(data.data() + bv.byteOffset, bv.byteLength);
+      bytes = ViewBytes(image.bufferView);
     } else if (std::size_t(index) < captured_.present.size() && captured_.present[std::size_t(index)]) {
       bytes = captured_.bytes[std::size_t(index)];
     } else if (external) {
