@@ -86,13 +86,7 @@ class RenderTest : public ::testing::Test {
     o.device_budget = budget;
     o.exact = exact;
     nlohmann::json stats = shade::Render(o);
-    EXPECT_EQ(stats.value("validation_errors", ~std::uint64_t{0}), 0u)
-        << name << ": Vulkan validation errors";
-    // Under the validation CTest entries the layer must really be on.
-    const char* v = std::getenv("OOC_VALIDATION");
-    if (v && std::string(v) == "1") {
-      EXPECT_TRUE(stats.value("validation_enabled", false)) << name;
-    }
+    ooc::testing::ExpectNoValidationErrors(stats, name);
     return stats;
   }
   std::vector<float> Image(const std::string& name) const {

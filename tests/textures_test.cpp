@@ -64,12 +64,7 @@ class TexturesTest : public ::testing::Test {
     o.effects = effects;
     nlohmann::json stats = shade::Render(o);
     // The validation CTest entry runs the textured render with the layer on (tests/CMakeLists.txt).
-    EXPECT_EQ(stats.value("validation_errors", ~std::uint64_t{0}), 0u)
-        << name << ": Vulkan validation errors";
-    const char* v = std::getenv("OOC_VALIDATION");
-    if (v && std::string(v) == "1") {
-      EXPECT_TRUE(stats.value("validation_enabled", false)) << name;
-    }
+    ooc::testing::ExpectNoValidationErrors(stats, name);
     return stats;
   }
   std::vector<float> Image(const std::string& name) const {
