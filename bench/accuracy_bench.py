@@ -232,7 +232,7 @@ def main():
     os.makedirs(a.out, exist_ok=True)
     build = os.path.abspath(a.build)
     scenes = scene_table(work, a.res)
-    vpl_counts = [int(x) for x in a.vpls.split(",")]
+    vpl_counts = [int(x) for x in a.vpls.split(",") if x]
     errors = [float(x) for x in a.errors.split(",")]
     rows = []
     t_start = time.perf_counter()
