@@ -228,6 +228,7 @@ json MergeShardStats(const std::vector<json>& stats, json shard_rows) {
                         "/time_s/compute",
                         "/time_s/search",
                         "/time_s/io_busy",
+                        "/time_s/setup",
                         "/time_s/kernels/SAMPLELIGHTCUTS",
                         "/time_s/kernels/VISIBILITYTEST",
                         "/time_s/kernels/INTEGRATE",

@@ -82,6 +82,7 @@ struct Shaded {
   const char* variant = "";  // the kernels that ran
   const char* visibility_invocations = "";
   float min_distance = 0;  // the geometry-term bound
+  double setup_s = 0;      // creating the backend: the kernels' pipelines (the driver's compile), buffers
 };
 
 // OUTOFCORESHADING: the scheduler walks `path` over the Vulkan backend, which loads each
@@ -114,7 +115,9 @@ Shaded Shade(PreparedView& p, const RenderOptions& o, std::vector<std::uint32_t>
       if (o.cancelled()) throw RenderCancelled();
     };
   setup.visibility_per_sample = o.visibility_per_sample;
+  const auto setup_start = Clock::now();
   VulkanShadingBackend backend(setup);
+  r.setup_s = Since(setup_start);
   backend.SetGraph(&p.travel);
   SchedulerOptions sopt;
   sopt.budget_bytes = p.budget.budget_bytes();
@@ -156,7 +159,8 @@ detail::RenderStats CollectStats(const RenderOptions& o, const PreparedView& p, 
   s.strategy = searched.strategy;
   s.eviction = o.eviction;
   s.device_name = p.context.device_info().name;
-  s.time_s = {total_s, ss.io_wait_s, ss.compute_s, searched.search_s, ss.io_busy_s, ss.io_hidden_fraction};
+  s.time_s = {total_s,      ss.io_wait_s,          ss.compute_s,  searched.search_s,
+              ss.io_busy_s, ss.io_hidden_fraction, shaded.setup_s};
   s.io.bytes_read = shaded.bytes_read;
   s.io.bytes_uploaded = shaded.bytes_uploaded;
   s.io.block_loads = ss.residency.loads;

@@ -45,7 +45,8 @@ nlohmann::json StatsJson(const RenderStats& s) {
   j["device_name"] = s.device_name;
   j["time_s"] = {{"total", s.time_s.total},     {"io_wait", s.time_s.io_wait},
                  {"compute", s.time_s.compute}, {"search", s.time_s.search},
-                 {"io_busy", s.time_s.io_busy}, {"io_hidden_fraction", s.time_s.io_hidden_fraction}};
+                 {"io_busy", s.time_s.io_busy}, {"io_hidden_fraction", s.time_s.io_hidden_fraction},
+                 {"setup", s.time_s.setup}};
   j["time_s"]["kernels"] = KernelTimesJson(s);
   // What the host spends per vertex around the kernels: recording, vkQueueSubmit, and waiting
   // for the batch (the wait includes the kernels' own time).

@@ -25,6 +25,9 @@ struct RenderStats {
   std::string device_name;
   struct {
     double total = 0, io_wait = 0, compute = 0, search = 0, io_busy = 0, io_hidden_fraction = 0;
+    // Creating the shading backend: on lavapipe nearly all of it is the three kernels' pipelines
+    // (the driver's SPIR-V compile), about 0.25 s of every render.
+    double setup = 0;
   } time_s;
   // Device time by kernel (timestamp queries; empty where the queue has none), keyed by the
   // pipeline names "lightcuts", "cut_visibility", "integrate", "resolve".
