@@ -305,6 +305,15 @@ void ValidateLightTree(const LightTree& t, const std::string& where) {
   }
 }
 
+std::uint64_t LightTreePayloadBytes(std::uint64_t n, std::uint64_t m, bool bounce) {
+  const std::uint64_t sizes[10] = {12 * n, 12 * n, 12 * n, 12 * m,      16 * m,
+                                   24 * m, 8 * m,  4 * m,  8 * (n + m), 4 * n};
+  // LayOut's arithmetic without its 32-bit checks: a bound may exceed what one chunk can hold.
+  std::uint64_t end = 64;
+  for (int k = 0; k < (bounce ? 10 : 9); ++k) end = AlignUp(end, kArrayAlignment) + sizes[k];
+  return end;
+}
+
 std::vector<std::byte> EncodeLightTree(const LightTree& tree) {
   CheckPrecondition([&] { ValidateLightTree(tree, "EncodeLightTree"); });
   layout::LightTreeHeader h{};

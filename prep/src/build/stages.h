@@ -117,6 +117,9 @@ struct ViewStageResult {
   AnalysisInputs analysis;  // the view's part: emitter samples, submatrices with occluders
   std::uint64_t light_block_bytes = 0;
   std::uint64_t mesh_block_bytes = 0;
+  // The device budget ooc-shade needs for this view at the least (footprint.h:
+  // PromisedBudgetBytes of its largest vertex), at most --device-budget.
+  std::uint64_t promised_budget_bytes = 0;
   LightChunkCacheStats light_cache;
   std::uint64_t light_cache_budget = 0;
   double trace_s = 0;  // of the primary rays

@@ -1,6 +1,7 @@
 // The view stage (stages.h), shared by `ooc-prep build` and `ooc-prep view`: surface samples,
 // CLUSTERSURFACESSAMPLES, PARTITIONMATRIX, PACKCHUNKINTOBLOCK with its blocks, the view chunk and
 // the graph file, all made from the archive's scene half (ArchiveScene) read back chunk by chunk.
+#include <algorithm>
 #include <chrono>
 #include <optional>
 #include <utility>
@@ -81,7 +82,8 @@ void AddViewSummary(bool adaptive_spp, const ViewStageResult& view, nlohmann::js
   summary["partition"] = {{"pairs_processed", partition.pairs_processed},
                           {"batches", partition.batches},
                           {"budget_splits", partition.budget_splits},
-                          {"max_footprint_bytes", partition.max_footprint_bytes}};
+                          {"max_footprint_bytes", partition.max_footprint_bytes},
+                          {"promised_device_bytes", view.promised_budget_bytes}};
   summary["blocks"] = {{"light_block_bytes", view.light_block_bytes},
                        {"mesh_block_bytes", view.mesh_block_bytes}};
   summary["time_s"]["primary_rays"] = view.trace_s;
@@ -126,24 +128,53 @@ double TracePrimaryRays(PrimaryVisibility& primary, const ArchiveScene& scene,
 }
 
 // PARTITIONMATRIX of the view's sample tree against the two-level light hierarchy.
+// `partition_budget`: what each submatrix may take of --device-budget; `held_back`: the rest
+// (the smallest sample window), added to the least budget a failure names.
 PartitionResult Partition(const ViewParams& p, const SampleTree& sample_tree, const ArchiveScene& scene,
-                          const LightChunkCache& light_chunks) {
+                          const LightChunkCache& light_chunks, std::uint64_t partition_budget,
+                          std::uint64_t held_back) {
   if (sample_tree.empty() || light_chunks.chunk_count() == 0) return {};
   // A budget below one sample against one VPL can never be met; PartitionMatrix would only
   // find that out after splitting the whole matrix down to its leaves (seconds on a tiny view,
   // hours on a large one), so say it now.
   const std::uint64_t smallest = SubmatrixFootprintBytes(1, 1, 0);
-  if (p.device_budget < smallest)
+  if (partition_budget < smallest)
     ThrowResourceLimit("--device-budget " + std::to_string(p.device_budget) +
-                       " bytes cannot hold one sample and one VPL (" + std::to_string(smallest) +
-                       " bytes): raise --device-budget to at least " + std::to_string(smallest));
+                       " bytes cannot hold one sample and one VPL beside the smallest sample window (" +
+                       std::to_string(smallest + held_back) + " bytes): raise --device-budget to at least " +
+                       std::to_string(smallest + held_back));
   StreamedLightHierarchy hierarchy(scene.top_level_lights, light_chunks);
   PartitionOptions popt;
-  popt.device_budget = p.device_budget;
+  popt.device_budget = partition_budget;
+  popt.held_back_bytes = held_back;
   popt.min_split_samples = p.min_split_samples;
   popt.max_cut_size = p.max_cut_size;
   popt.min_split_vpls = p.min_split_vpls;
   return PartitionMatrix(sample_tree, hierarchy, scene.chunk_bounds, scene.top_level, popt);
+}
+
+// The largest vertex (light block + pass state + mesh block) as ooc-shade will allocate it
+// (footprint.h's formulas at kPromisedBufferSlack): the light block's payload with the bounce
+// array, the state at the widest cut entries and the view's cut size, the mesh block's chunks.
+std::uint64_t LargestVertexBytes(const PartitionResult& partition, const PackResult& pack,
+                                 std::uint32_t max_cut_size) {
+  const std::uint64_t slack = kPromisedBufferSlack;
+  const std::uint64_t max_cut =
+      std::min<std::uint64_t>(max_cut_size ? max_cut_size : kDefaultMaxCutSize, kMaxCutSizeLimit);
+  std::uint64_t largest = 0;
+  for (const GraphVertex& v : pack.vertices) {
+    const std::uint64_t leaves = pack.light_blocks[pack.submatrix_light_block[v.submatrix]].leaf_count;
+    std::uint64_t bytes =
+        LightBlockBytesOnDevice(LightTreePayloadBytes(leaves, leaves ? leaves - 1 : 0, true), slack);
+    bytes += CutStateBytesOnDevice(partition.submatrices[v.submatrix].sample_count, std::min(leaves, max_cut),
+                                   kPromisedCutEntryBytes, slack);
+    if (v.mesh_block != kNoMeshBlock) {
+      const MeshBlock& m = pack.mesh_blocks[v.mesh_block];
+      bytes += MeshBlockBytesOnDevice(m.bytes, m.chunks.size(), slack);
+    }
+    largest = std::max(largest, bytes);
+  }
+  return largest;
 }
 
 // One light block per packed light subtree, ids `first` + pack order; returns their payload bytes.
@@ -239,10 +270,35 @@ ViewStageResult ViewStage(const ViewParams& p, const ArchiveScene& scene, const 
       scene.light_roots, scene.light_vpls, p.light_cache_bytes, [&](std::uint32_t c) {
         return DecodeLightTree(chunks.Read(scene.lights[c]), chunks.Where(scene.lights[c]));
       });
-  out.partition = Partition(p, sample_tree, scene, light_chunks);
-
-  timer.Step("pack");
-  const PackResult pack = PackChunkIntoBlock(out.partition.submatrices, scene.chunk_bytes, p.block_bytes);
+  // Prep promises what shade keeps (footprint.h): every vertex as shade allocates it beside the
+  // smallest sample window fits --device-budget. The partition gets the budget less that window;
+  // where a packed vertex (its light block's payload, its mesh block) still needs more, the
+  // partition is run again with that much less, a few times, before prep gives up with exit 5.
+  const bool textures = !view.texture_color.empty();
+  const std::uint64_t held_back =
+      PromisedBudgetBytes(0, view.samples.size(), scene.materials.size(), textures);
+  std::uint64_t partition_budget = p.device_budget > held_back ? p.device_budget - held_back : 0;
+  PackResult pack;
+  for (int attempt = 0;; ++attempt) {
+    out.partition = Partition(p, sample_tree, scene, light_chunks, partition_budget, held_back);
+    if (attempt == 0) timer.Step("pack");
+    pack = PackChunkIntoBlock(out.partition.submatrices, scene.chunk_bytes, p.block_bytes);
+    const std::uint64_t need = PromisedBudgetBytes(LargestVertexBytes(out.partition, pack, p.max_cut_size),
+                                                   view.samples.size(), scene.materials.size(), textures);
+    out.promised_budget_bytes = need;
+    if (need <= p.device_budget || out.partition.submatrices.empty()) break;
+    const std::uint64_t over = need - p.device_budget;
+    constexpr int kMaxAttempts = 6;
+    if (attempt + 1 == kMaxAttempts || partition_budget <= over + SubmatrixFootprintBytes(1, 1, 0))
+      ThrowResourceLimit(
+          "--device-budget " + std::to_string(p.device_budget) +
+          " bytes: the largest vertex ooc-shade would load (light block, state and mesh "
+          "block) needs " +
+          std::to_string(need) +
+          " bytes with the smallest sample window beside it: raise --device-budget to at least " +
+          std::to_string(need) + " (or lower --block-bytes)");
+    partition_budget -= over;
+  }
   out.light_block_bytes =
       WriteLightBlocks(pack, scene.top_level_lights, light_chunks, p.seed, ids.light_block_first, writer);
   view.submatrices = ViewSubmatrices(out.partition, pack);

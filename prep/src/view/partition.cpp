@@ -300,10 +300,11 @@ class Traversal {
                                   : Decision::kSplitLights;
     if (decision == Decision::kOutput && footprint > options_.device_budget) {
       if (!samples_splittable && !lights_splittable)
-        ThrowResourceLimit(
-            "a submatrix of " + std::to_string(p.count) + " samples x " + std::to_string(l.leaf_count) +
-            " VPLs cannot be split further and needs " + std::to_string(footprint) +
-            " bytes of device memory: raise --device-budget to at least " + std::to_string(footprint));
+        ThrowResourceLimit("a submatrix of " + std::to_string(p.count) + " samples x " +
+                           std::to_string(l.leaf_count) + " VPLs cannot be split further and needs " +
+                           std::to_string(footprint) +
+                           " bytes of device memory: raise --device-budget to at least " +
+                           std::to_string(footprint + options_.held_back_bytes));
       // Split the side that shrinks the footprint more (compare the larger child of each split).
       constexpr std::uint64_t kNone = std::numeric_limits<std::uint64_t>::max();
       if (lights_splittable && !can_split_lights) {

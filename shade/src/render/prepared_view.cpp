@@ -8,6 +8,7 @@
 #include "ooc/format/error.h"
 #include "ooc/format/footprint.h"
 #include "ooc/format/units.h"
+#include "ooc/shade/core/block_residency.h"
 #include "shading_layout.glsl"
 
 namespace ooc::shade::detail {
@@ -76,6 +77,8 @@ ShadingPasses MakePasses(const RenderOptions& o, const OpenedView& v, std::uint3
     for (std::uint32_t k = 0; k < count; ++k) {
       r.passes_of[i].push_back(std::uint32_t(r.list.size()));
       ShadingPass p{i, k * max_cut, o.exact ? std::min(max_cut, leaves - k * max_cut) : 0};
+      p.sample_first = m.sample_first;
+      p.sample_count = m.sample_count;
       p.cut_entry_bytes = o.wide_cut_entries ? 4 : CutEntryBytes(leaves);
       p.cut_capacity = PassCutCapacity(o.exact, p.exact_count, leaves, max_cut, p.cut_entry_bytes);
       r.list.push_back(p);
@@ -159,6 +162,68 @@ TravelGraph BuildTravelGraph(const OpenedView& v, const ShadingPasses& passes, c
   return BuildGraph(vertices, passes.light_block, bytes.light, passes.state_bytes, std::move(mesh_bytes));
 }
 
+// The passes of `all` clipped to the samples [first, first + count), with their samples from
+// `first` and their states for the clipped counts; `keep[p]` is the window's id of pass p, or ~0
+// where the pass has no sample in the window.
+ShadingPasses ClipPasses(const ShadingPasses& all, std::uint32_t first, std::uint32_t count, bool recompute,
+                         std::uint64_t slack, std::vector<std::uint32_t>& keep) {
+  ShadingPasses r;
+  r.passes_of.resize(all.passes_of.size());
+  keep.assign(all.list.size(), ~0u);
+  const std::uint64_t end = std::uint64_t(first) + count;
+  for (std::uint32_t i = 0; i < all.passes_of.size(); ++i)
+    for (std::uint32_t p : all.passes_of[i]) {
+      ShadingPass c = all.list[p];
+      const std::uint64_t lo = std::max<std::uint64_t>(c.sample_first, first);
+      const std::uint64_t hi = std::min<std::uint64_t>(std::uint64_t(c.sample_first) + c.sample_count, end);
+      if (lo >= hi) continue;
+      c.sample_first = std::uint32_t(lo - first);
+      c.sample_count = std::uint32_t(hi - lo);
+      keep[p] = std::uint32_t(r.list.size());
+      r.passes_of[i].push_back(keep[p]);
+      r.list.push_back(c);
+      r.light_block.push_back(all.light_block[p]);
+      r.state_bytes.push_back(recompute
+                                  ? CutBitsStateBytes(c.sample_count, c.cut_capacity, slack)
+                                  : PassStateBytes(c.sample_count, c.cut_capacity, c.cut_entry_bytes, slack));
+      r.cut_scratch_bytes =
+          std::max(r.cut_scratch_bytes, PassStateBytes(c.sample_count, c.cut_capacity, c.cut_entry_bytes, 0));
+    }
+  return r;
+}
+
+// The window's travel graph: the view graph's vertices of the passes it keeps, renumbered.
+TravelGraph ClipTravelGraph(const TravelGraph& all, const ShadingPasses& passes,
+                            std::span<const std::uint32_t> keep) {
+  std::vector<TravelVertex> vertices;
+  for (const TravelVertex& v : all.vertices)
+    if (keep[v.submatrix] != ~0u) vertices.push_back({keep[v.submatrix], v.mesh_block});
+  return BuildGraph(vertices, passes.light_block, all.light_block_bytes, passes.state_bytes,
+                    all.mesh_block_bytes);
+}
+
+// The windows of `capacity` samples each (the last one the rest), in sample order.
+std::vector<SampleWindow> MakeWindows(const ViewChunk& view, const ShadingPasses& passes,
+                                      const TravelGraph& travel, std::uint64_t capacity, bool recompute,
+                                      std::uint64_t slack) {
+  std::vector<SampleWindow> out;
+  const std::uint64_t n = view.samples.size();
+  for (std::uint64_t first = 0; first < n; first += capacity) {
+    SampleWindow w;
+    w.sample_first = std::uint32_t(first);
+    w.sample_count = std::uint32_t(std::min<std::uint64_t>(capacity, n - first));
+    for (std::uint32_t s = w.sample_first; s < w.sample_first + w.sample_count; ++s)
+      w.pixels.push_back(view.samples[s].pixel);
+    std::sort(w.pixels.begin(), w.pixels.end());
+    w.pixels.erase(std::unique(w.pixels.begin(), w.pixels.end()), w.pixels.end());
+    std::vector<std::uint32_t> keep;
+    w.passes = ClipPasses(passes, w.sample_first, w.sample_count, recompute, slack, keep);
+    w.travel = ClipTravelGraph(travel, w.passes, keep);
+    out.push_back(std::move(w));
+  }
+  return out;
+}
+
 }  // namespace
 
 PreparedView::PreparedView(const RenderOptions& o)
@@ -191,11 +256,51 @@ PreparedView::PreparedView(const RenderOptions& o)
     shard = std::move(s);
   }
   adds_visible_emitters = effects.visible_emitters && (!shard || shard->spec.index == 1);
-  resident = UploadResidentBuffers(context, budget, view, opened.materials, recompute,
-                                   passes.cut_scratch_bytes, effects.textures);
-  // + the backend's two small buffers (the unbound binding, the work counters)
-  reserve_bytes = budget.current_bytes() + 2 * 4096;
   travel = BuildTravelGraph(opened, passes, effects, block_bytes);
+  // The sample windows: the whole view where the budget holds it next to the largest vertex,
+  // else as many samples per window as fit beside that vertex (footprint.h: WindowReserveBytes).
+  const std::uint64_t samples = view.samples.size(), pixels = std::uint64_t(view.width) * view.height;
+  const std::uint64_t materials = opened.materials.size();
+  const std::uint64_t largest = BlockResidency::LargestVertexNeed(travel, 0);
+  std::uint32_t widest = 1, widest_entry = 4;  // the largest cut capacity and its entry bytes
+  for (const ShadingPass& s : passes.list)
+    if (std::uint64_t(s.cut_capacity) * s.cut_entry_bytes > std::uint64_t(widest) * widest_entry)
+      widest = s.cut_capacity, widest_entry = s.cut_entry_bytes;
+  auto reserve_of = [&](std::uint64_t n, std::uint64_t p, std::uint64_t scratch) {
+    return WindowReserveBytes(
+        {n, p, materials, effects.textures, recompute ? std::max<std::uint64_t>(scratch, 4) : 0}, slack);
+  };
+  const std::uint64_t whole = reserve_of(samples, pixels, passes.cut_scratch_bytes);
+  if (budget.budget_bytes() >= largest + whole || samples == 0) {
+    window_capacity = samples;
+    windows.push_back({0, std::uint32_t(samples), {}, passes, travel});
+    resident = AllocateResidentBuffers(context, budget, samples, pixels, opened.materials, recompute,
+                                       passes.cut_scratch_bytes, effects.textures);
+  } else {
+    const std::uint64_t per_sample =
+        WindowBytesPerSample(effects.textures, recompute ? std::uint64_t(widest) * widest_entry : 0);
+    const std::uint64_t fixed = reserve_of(0, 0, 0);
+    const std::uint64_t least = std::min(samples, kMinWindowSamples);
+    window_capacity =
+        budget.budget_bytes() > largest + fixed ? (budget.budget_bytes() - largest - fixed) / per_sample : 0;
+    if (window_capacity < least) {
+      const std::uint64_t need = largest + fixed + least * per_sample;
+      ThrowResourceLimit("device budget " + FormatBytes(budget.budget_bytes()) + " (" +
+                         std::to_string(budget.budget_bytes()) + " B) holds the largest vertex (" +
+                         FormatBytes(largest) + ") but not a window of " + std::to_string(least) +
+                         " samples beside it: raise --device-budget to at least " + std::to_string(need));
+    }
+    windows = MakeWindows(view, passes, travel, window_capacity, recompute, slack);
+    std::uint64_t most_pixels = 0, scratch = 0;
+    for (const SampleWindow& w : windows) {
+      most_pixels = std::max<std::uint64_t>(most_pixels, w.pixels.size());
+      scratch = std::max(scratch, w.passes.cut_scratch_bytes);
+    }
+    resident = AllocateResidentBuffers(context, budget, window_capacity, most_pixels, opened.materials,
+                                       recompute, scratch, effects.textures);
+  }
+  // + the backend's two small buffers (the unbound binding, the work counters)
+  reserve_bytes = budget.current_bytes() + kShadeFixedDeviceBytes;
   strategy_params = o.strategy_params;
   strategy_params.buffer = {budget.budget_bytes(), reserve_bytes, kMaxPrefetchVertices, o.eviction};
   ValidateStrategyParams(strategy_params);

@@ -29,6 +29,20 @@ struct ShadingPasses {
   std::uint64_t cut_scratch_bytes = 0;
 };
 
+// A sample window: a contiguous range of the view's samples (sample-tree order) whose samples,
+// accumulators, pixel index and framebuffer part are resident while its passes run. Each pass
+// is clipped to the window (a submatrix's samples are shaded independently of each other), so a
+// window has its own passes, states and travel graph. A view the budget holds whole is one
+// window, today's render exactly: its passes and graph are the view's.
+struct SampleWindow {
+  std::uint32_t sample_first = 0, sample_count = 0;
+  // Several windows: the distinct pixels of the window's samples, ascending (RESOLVE's grid).
+  // Empty for a single window: every pixel of the view.
+  std::vector<std::uint32_t> pixels;
+  ShadingPasses passes;
+  TravelGraph travel;
+};
+
 // The shard a render shades (--shard): its place in the partition and what the model predicts.
 struct ShardSelection {
   ShardSpec spec;
@@ -57,9 +71,15 @@ struct PreparedView {
   std::vector<std::uint64_t> light_read_bytes, mesh_read_bytes;
   std::optional<ShardSelection> shard;  // set with --shard: then passes hold its submatrices only
   ShadingPasses passes;
+  // The sample windows, in sample order (one when the budget holds the whole view); the
+  // resident buffers are sized for the largest and hold one window at a time.
+  std::vector<SampleWindow> windows;
+  std::uint64_t window_capacity = 0;  // samples per window at most
   ResidentBuffers resident;
   // What the scheduler holds back from the budget: all allocated so far, and the backend's own.
   std::uint64_t reserve_bytes = 0;
+  // The view's travel graph (all passes, whole submatrices): what plan's kernels and the shards
+  // count. The scheduler walks each window's own (windows[w].travel).
   Effects effects;
   // RESOLVE adds the emitters the camera sees: where that effect is on, in a whole frame or in
   // shard 1 only, so that the merged frame counts them once.

@@ -57,19 +57,65 @@ struct SearchedPath {
   PredictionByEviction predicted;
 };
 
-// SEARCHTRAVELPATH with --strategy, judged by the simulator at the render's budget and reserve.
-SearchedPath SearchPath(const PreparedView& p, const RenderOptions& o) {
+// SEARCHTRAVELPATH with --strategy over one window's travel graph, judged by the simulator at
+// the render's budget and reserve.
+SearchedPath SearchPath(const PreparedView& p, const TravelGraph& travel, const RenderOptions& o) {
   const auto t = Clock::now();
   SearchedPath r;
-  if (p.travel.vertex_count() == 0) {  // a shard with no submatrix (more shards than submatrices)
+  if (travel.vertex_count() == 0) {  // a shard with no submatrix (more shards than submatrices)
     r.strategy = ParseStrategy(o.strategy) == Strategy::kAuto ? Strategy::kNaive1 : ParseStrategy(o.strategy);
-    r.predicted = PredictPathByEviction(p.travel, r.path, p.strategy_params.buffer);
+    r.predicted = PredictPathByEviction(travel, r.path, p.strategy_params.buffer);
     return r;
   }
-  r.path = SearchTravelPath(p.travel, ParseStrategy(o.strategy), p.strategy_params, &r.strategy);
+  r.path = SearchTravelPath(travel, ParseStrategy(o.strategy), p.strategy_params, &r.strategy);
   r.search_s = Since(t);
-  r.predicted = PredictPathByEviction(p.travel, r.path, p.strategy_params.buffer);
+  r.predicted = PredictPathByEviction(travel, r.path, p.strategy_params.buffer);
   return r;
+}
+
+// The windows' predictions summed: loads, evictions and bytes add up, the peak is the largest;
+// rejected (nullopt) where any window's path is.
+std::optional<SimulationStats> AddPrediction(const std::optional<SimulationStats>& a,
+                                             const std::optional<SimulationStats>& b) {
+  if (!a || !b) return std::nullopt;
+  SimulationStats s;
+  s.loads = a->loads + b->loads;
+  s.evictions = a->evictions + b->evictions;
+  s.bytes_loaded = a->bytes_loaded + b->bytes_loaded;
+  s.peak_bytes = std::max(a->peak_bytes, b->peak_bytes);
+  return s;
+}
+
+void AddSearched(SearchedPath& into, const SearchedPath& w, bool first) {
+  into.strategy = w.strategy;
+  into.search_s += w.search_s;
+  if (first) {
+    into.predicted = w.predicted;
+  } else {
+    into.predicted.min = AddPrediction(into.predicted.min, w.predicted.min);
+    into.predicted.lru = AddPrediction(into.predicted.lru, w.predicted.lru);
+  }
+}
+
+void AddSchedulerStats(SchedulerStats& into, const SchedulerStats& w) {
+  ResidencyStats& r = into.residency;
+  r.loads += w.residency.loads;
+  r.evictions += w.residency.evictions;
+  r.bytes_loaded += w.residency.bytes_loaded;
+  r.current_bytes = w.residency.current_bytes;
+  r.peak_bytes = std::max(r.peak_bytes, w.residency.peak_bytes);
+  r.state_allocations += w.residency.state_allocations;
+  r.live_states = w.residency.live_states;
+  r.peak_live_states = std::max(r.peak_live_states, w.residency.peak_live_states);
+  into.vertices_visited += w.vertices_visited;
+  into.synchronous_vertices += w.synchronous_vertices;
+  into.prefetched_vertices += w.prefetched_vertices;
+  into.total_s += w.total_s;
+  into.io_wait_s += w.io_wait_s;
+  into.compute_s += w.compute_s;
+  into.io_busy_s = w.io_busy_s;  // the backend's I/O thread counts across windows
+  into.io_hidden_fraction =
+      into.io_busy_s > 0 ? std::clamp(1.0 - into.io_wait_s / into.io_busy_s, 0.0, 1.0) : 0.0;
 }
 
 struct Shaded {
@@ -84,9 +130,12 @@ struct Shaded {
   float min_distance = 0;  // the geometry-term bound
 };
 
-// OUTOFCORESHADING: the scheduler walks `path` over the Vulkan backend, which loads each
-// vertex's blocks and runs SAMPLELIGHTCUTS, VISIBILITYTEST and INTEGRATE into the accumulators.
-Shaded Shade(PreparedView& p, const RenderOptions& o, std::vector<std::uint32_t> path) {
+// OUTOFCORESHADING window by window: each window's samples are loaded into the resident
+// buffers, its travel path searched, the scheduler walks it over the Vulkan backend (which loads
+// each vertex's blocks and runs SAMPLELIGHTCUTS, VISIBILITYTEST and INTEGRATE into the
+// accumulators), and RESOLVE adds the window's part of the frame to `resolved`.
+Shaded Shade(PreparedView& p, const RenderOptions& o, SearchedPath& searched,
+             detail::ResolvedView& resolved) {
   Shaded r;
   r.min_distance = kMinDistanceFraction * SampleExtent(p.opened.view);
   ShadingSetup setup;
@@ -94,7 +143,7 @@ Shaded Shade(PreparedView& p, const RenderOptions& o, std::vector<std::uint32_t>
   setup.budget = &p.budget;
   setup.archive = &p.opened.archive;
   setup.view = &p.opened.view;
-  setup.passes = p.passes.list;
+  setup.passes = p.passes.list;  // the pipelines are sized for every pass; SetWindow follows
   setup.light_block_entry = p.opened.light_block_entry;
   setup.mesh_block_entries = p.opened.mesh_block_entries;
   setup.samples = &p.resident.samples;
@@ -115,20 +164,36 @@ Shaded Shade(PreparedView& p, const RenderOptions& o, std::vector<std::uint32_t>
     };
   setup.visibility_per_sample = o.visibility_per_sample;
   VulkanShadingBackend backend(setup);
-  backend.SetGraph(&p.travel);
-  SchedulerOptions sopt;
-  sopt.budget_bytes = p.budget.budget_bytes();
-  sopt.reserve_bytes = p.reserve_bytes;
-  sopt.max_prefetch_vertices = p.strategy_params.buffer.max_prefetch_vertices;  // as the simulator
-  sopt.eviction = o.eviction;
-  Progress bar("shading", p.travel.vertex_count());
-  sopt.progress = [&](std::uint32_t done, std::uint32_t total) {
-    bar.Set(done);
-    // serve's hooks (render_options.h): progress for GET /v1/jobs/{id}, and the cancel check.
-    if (o.progress) o.progress(total ? double(done) / total : 1.0);
-    if (o.cancelled && o.cancelled()) throw RenderCancelled();
-  };
-  r.scheduler = OutOfCoreShading(p.travel, std::move(path), backend, sopt);
+  std::uint32_t total = 0, before = 0;
+  for (const detail::SampleWindow& w : p.windows) total += w.travel.vertex_count();
+  Progress bar("shading", total);
+  const ViewChunk& view = p.opened.view;
+  resolved.rgb.assign(std::size_t(view.width) * view.height * 3, 0.0f);
+  resolved.accum.resize(view.samples.size());
+  for (std::size_t k = 0; k < p.windows.size(); ++k) {
+    const detail::SampleWindow& w = p.windows[k];
+    if (p.windows.size() > 1)
+      LoadWindow(p.context, p.resident, view, w.sample_first, w.sample_count, w.pixels);
+    else
+      LoadWindow(p.context, p.resident, view, 0, w.sample_count, {});
+    SearchedPath found = SearchPath(p, w.travel, o);
+    AddSearched(searched, found, k == 0);
+    backend.SetWindow(w.passes.list, &w.travel);
+    SchedulerOptions sopt;
+    sopt.budget_bytes = p.budget.budget_bytes();
+    sopt.reserve_bytes = p.reserve_bytes;
+    sopt.max_prefetch_vertices = p.strategy_params.buffer.max_prefetch_vertices;  // as the simulator
+    sopt.eviction = o.eviction;
+    sopt.progress = [&](std::uint32_t done, std::uint32_t) {
+      bar.Set(before + done);
+      // serve's hooks (render_options.h): progress for GET /v1/jobs/{id}, and the cancel check.
+      if (o.progress) o.progress(total ? double(before + done) / total : 1.0);
+      if (o.cancelled && o.cancelled()) throw RenderCancelled();
+    };
+    AddSchedulerStats(r.scheduler, OutOfCoreShading(w.travel, std::move(found.path), backend, sopt));
+    before += w.travel.vertex_count();
+    AddWindow(resolved, detail::Resolve(p, w), w);
+  }
   bar.Finish();
   r.work = backend.ReadWorkCounts();
   r.kernel_times = backend.timer().totals();
@@ -165,9 +230,15 @@ detail::RenderStats CollectStats(const RenderOptions& o, const PreparedView& p, 
   s.io.synchronous_vertices = ss.synchronous_vertices;
   s.io.predicted = searched.predicted;
   s.io.scheduled_bytes = ss.residency.bytes_loaded;
-  s.io.unique_bytes = p.travel.TotalBlockBytes();
-  s.device = {p.budget.budget_bytes(), p.budget.peak_bytes(), p.reserve_bytes,
-              BlockResidency::LargestVertexNeed(p.travel, p.reserve_bytes)};
+  // The windows' compulsory I/O and the least budget any of them needs (one window: the view's).
+  s.io.unique_bytes = 0;
+  std::uint64_t min_budget = 0;
+  for (const detail::SampleWindow& w : p.windows) {
+    s.io.unique_bytes += w.travel.TotalBlockBytes();
+    min_budget = std::max(min_budget, BlockResidency::LargestVertexNeed(w.travel, p.reserve_bytes));
+  }
+  s.device = {p.budget.budget_bytes(), p.budget.peak_bytes(), p.reserve_bytes, min_budget,
+              p.windows.size(),        p.window_capacity};
   s.validation_enabled = p.context.validation_enabled();
   s.validation_errors = p.context.validation_error_count();
   const std::vector<std::uint64_t>& states = p.passes.state_bytes;
@@ -249,9 +320,9 @@ nlohmann::json Render(const RenderOptions& options) {
   if (!options.png.empty()) CheckRegularOutput(options.png, "PNG preview");
   if (!options.stats.empty()) CheckRegularOutput(options.stats, "stats file");
   PreparedView p(options);
-  SearchedPath searched = SearchPath(p, options);
-  const Shaded shaded = Shade(p, options, std::move(searched.path));
-  const detail::ResolvedView resolved = detail::Resolve(p);
+  SearchedPath searched;
+  detail::ResolvedView resolved;
+  const Shaded shaded = Shade(p, options, searched, resolved);
   const detail::SampleTotals totals = detail::SumSamples(p.opened.view, resolved.accum);
   // The stats before the image, which a shard's carries: the total leaves out the EXR's writing.
   nlohmann::json stats =
@@ -269,7 +340,35 @@ nlohmann::json Render(const RenderOptions& options) {
 nlohmann::json Plan(const RenderOptions& options, std::span<const Strategy> strategies,
                     std::span<const std::uint32_t> shard_counts) {
   const PreparedView p(options);
-  nlohmann::json record = PlanRecord(p.travel, p.strategy_params, strategies);
+  nlohmann::json record = PlanRecord(p.windows[0].travel, p.strategy_params, strategies);
+  // Several windows: what the render's stats sum (render.cpp: AddSearched), the same way.
+  for (std::size_t k = 1; k < p.windows.size(); ++k) {
+    const nlohmann::json w = PlanRecord(p.windows[k].travel, p.strategy_params, strategies);
+    record["unique_bytes"] =
+        record["unique_bytes"].get<std::uint64_t>() + w["unique_bytes"].get<std::uint64_t>();
+    record["min_budget_bytes"] =
+        std::max(record["min_budget_bytes"].get<std::uint64_t>(), w["min_budget_bytes"].get<std::uint64_t>());
+    for (std::size_t i = 0; i < record["strategies"].size(); ++i) {
+      nlohmann::json& row = record["strategies"][i];
+      row["search_s"] = row["search_s"].get<double>() + w["strategies"][i]["search_s"].get<double>();
+      for (const char* e : {"min", "lru"}) {
+        nlohmann::json& b = row["predicted_bytes"][e];
+        const nlohmann::json& add = w["strategies"][i]["predicted_bytes"][e];
+        b = b.is_null() || add.is_null() ? nlohmann::json()
+                                         : nlohmann::json(b.get<std::uint64_t>() + add.get<std::uint64_t>());
+      }
+    }
+  }
+  if (p.windows.size() > 1) {
+    const double unique = double(std::max<std::uint64_t>(1, record["unique_bytes"].get<std::uint64_t>()));
+    for (nlohmann::json& row : record["strategies"])
+      for (const char* e : {"min", "lru"}) {
+        const nlohmann::json& b = row["predicted_bytes"][e];
+        row["amplification"][e] =
+            b.is_null() ? nlohmann::json() : nlohmann::json(double(b.get<std::uint64_t>()) / unique);
+      }
+  }
+  record["windows"] = {{"count", p.windows.size()}, {"window_samples", p.window_capacity}};
   record["device_name"] = p.context.device_info().name;
   record["view"] = options.view;
   record["exact"] = options.exact;

@@ -25,12 +25,20 @@ struct ResidentBuffers {
   Buffer texture_color;                 // the samples' texture colours; empty unless `textures`
 };
 
-// Allocates the buffers against `budget` (each Buffer throws kResourceLimit naming itself when
-// it does not fit), uploads the samples, materials and pixel index, and clears the accumulators.
-// `cut_scratch_bytes`: the largest pass's cut entries (used only with `recompute`). `textures`:
-// also upload the view's texture colours (precondition: the view has them).
-ResidentBuffers UploadResidentBuffers(const VulkanContext& context, DeviceBudget& budget,
-                                      const ViewChunk& view, std::span<const layout::Material> materials,
-                                      bool recompute, std::uint64_t cut_scratch_bytes, bool textures);
+// Allocates the buffers against `budget` for windows of at most `sample_capacity` samples over
+// at most `pixel_capacity` pixels (each Buffer throws kResourceLimit naming itself when it does
+// not fit) and uploads the materials. `cut_scratch_bytes`: the largest pass's cut entries (used
+// only with `recompute`). `textures`: a texture colour buffer too (the view must have them).
+ResidentBuffers AllocateResidentBuffers(const VulkanContext& context, DeviceBudget& budget,
+                                        std::uint64_t sample_capacity, std::uint64_t pixel_capacity,
+                                        std::span<const layout::Material> materials, bool recompute,
+                                        std::uint64_t cut_scratch_bytes, bool textures);
+
+// Uploads the window of `count` samples from `first` (their texture colours where the buffers
+// have them) and its pixel index, and clears the accumulators. `pixels`: the window's distinct
+// pixels ascending, RESOLVE's pixel k being pixels[k]; empty: every pixel of the view (then the
+// window must be the whole view).
+void LoadWindow(const VulkanContext& context, ResidentBuffers& r, const ViewChunk& view, std::uint32_t first,
+                std::uint32_t count, std::span<const std::uint32_t> pixels);
 
 }  // namespace ooc::shade::detail

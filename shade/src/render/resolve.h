@@ -16,10 +16,15 @@ struct ResolvedView {
   KernelTime kernel;                       // the resolve kernel's device time (timestamps)
 };
 
-// Runs the resolve kernel (each pixel's samples weighted, plus the emitters the camera sees
-// where that effect is on) and reads the framebuffer and the accumulators back. Call after
-// the scheduler has shaded every vertex.
-ResolvedView Resolve(PreparedView& p);
+// Runs the resolve kernel over the window's pixels (each pixel's samples weighted, plus the
+// emitters the camera sees where that effect is on) and reads its framebuffer part and its
+// accumulators back: rgb per pixel of window.pixels (every pixel of the view for a single
+// window), accum per sample of the window. Call after the scheduler has shaded the window.
+ResolvedView Resolve(PreparedView& p, const SampleWindow& window);
+
+// Adds a window's ResolvedView into the frame's `into` (sized for the whole view): its pixels'
+// colours to theirs, its accumulators in place, its kernel time to the total.
+void AddWindow(ResolvedView& into, const ResolvedView& part, const SampleWindow& window);
 
 // The view's samples' accumulators summed, for the stats; luminances weighted by the samples'
 // pixel weights.

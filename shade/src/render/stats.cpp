@@ -66,7 +66,9 @@ nlohmann::json StatsJson(const RenderStats& s) {
   j["device"] = {{"budget_bytes", s.device.budget_bytes},
                  {"peak_bytes", s.device.peak_bytes},
                  {"reserve_bytes", s.device.reserve_bytes},
-                 {"min_budget_bytes", s.device.min_budget_bytes}};
+                 {"min_budget_bytes", s.device.min_budget_bytes},
+                 {"windows", s.device.windows},
+                 {"window_samples", s.device.window_samples}};
   j["validation_enabled"] = s.validation_enabled;
   j["validation_errors"] = s.validation_errors;
   j["graph"] = {{"vertices", s.graph.vertices},

@@ -46,6 +46,9 @@ struct RenderStats {
   } io;
   struct {
     std::uint64_t budget_bytes = 0, peak_bytes = 0, reserve_bytes = 0, min_budget_bytes = 0;
+    // The sample windows (prepared_view.h): how many, the samples each holds at most, and the
+    // reserve's bytes, which are those windows' resident buffers.
+    std::uint64_t windows = 1, window_samples = 0;
   } device;
   // Errors the validation layer reported so far (OOC_VALIDATION=1; 0 without it). Messages at
   // teardown come later: they go to stderr, which the validation CTest entries also scan.

@@ -136,17 +136,19 @@ struct VulkanShadingBackend::State {
   Buffer cuts;
 };
 
+static_assert(kFootprintMeshChunkRecordBytes == sizeof(layout::MeshChunkRecord));
+
 std::uint64_t LightBlockDeviceBytes(const ArchiveReader& archive, std::size_t entry, std::uint64_t slack) {
-  return archive.PayloadBytes(entry) + slack;
+  return LightBlockBytesOnDevice(archive.PayloadBytes(entry), slack);
 }
 
 std::uint64_t MeshBlockDeviceBytes(const ArchiveReader& archive,
                                    std::span<const std::size_t> geometry_entries, std::uint64_t slack) {
   // The block's node, ref and triangle arrays together are smaller than the chunks' payloads
   // (which hold them plus a header and padding); one record of 48 B per chunk; four buffers.
-  std::uint64_t bytes = 4 * slack;
-  for (std::size_t e : geometry_entries) bytes += archive.PayloadBytes(e) + sizeof(layout::MeshChunkRecord);
-  return bytes;
+  std::uint64_t payloads = 0;
+  for (std::size_t e : geometry_entries) payloads += archive.PayloadBytes(e);
+  return MeshBlockBytesOnDevice(payloads, geometry_entries.size(), slack);
 }
 
 std::uint32_t CutEntryBytes(std::uint32_t light_block_leaves) {
@@ -155,7 +157,7 @@ std::uint32_t CutEntryBytes(std::uint32_t light_block_leaves) {
 
 std::uint64_t PassStateBytes(std::uint32_t sample_count, std::uint32_t cut_capacity,
                              std::uint32_t entry_bytes, std::uint64_t slack) {
-  return std::uint64_t(sample_count) * cut_capacity * entry_bytes + slack;
+  return CutStateBytesOnDevice(sample_count, cut_capacity, entry_bytes, slack);
 }
 
 std::uint64_t CutBitsStateBytes(std::uint32_t sample_count, std::uint32_t cut_capacity, std::uint64_t slack) {
@@ -346,9 +348,17 @@ void VulkanShadingBackend::WaitLoaded(BlockId b) {
 
 void VulkanShadingBackend::Free(BlockId b) { blocks_.erase(graph_->BlockKey(b)); }
 
+void VulkanShadingBackend::SetWindow(std::vector<ShadingPass> passes, const TravelGraph* graph) {
+  io_.Drain();
+  blocks_.clear();
+  states_.clear();
+  setup_.passes = std::move(passes);
+  graph_ = graph;
+}
+
 void VulkanShadingBackend::AllocateState(std::uint32_t pass, std::uint64_t /*bytes*/) {
-  const auto& sub = setup_.view->submatrices[setup_.passes[pass].submatrix];
   const ShadingPass& p = setup_.passes[pass];
+  const ShadingPass& sub = p;  // the pass's own samples
   const VkDeviceSize entries = VkDeviceSize(sub.sample_count) * p.cut_capacity;
   auto s = std::make_unique<State>();
   const VkDeviceSize bytes = setup_.cut_scratch ? CutBitsStateBytes(sub.sample_count, p.cut_capacity, 0)
@@ -363,7 +373,8 @@ void VulkanShadingBackend::FreeState(std::uint32_t pass) { states_.erase(pass); 
 void VulkanShadingBackend::Visit(std::uint32_t vertex, bool first, bool last) {
   const TravelVertex& v = graph_->vertices[vertex];
   const ShadingPass& pass = setup_.passes[v.submatrix];
-  const auto& sub = setup_.view->submatrices[pass.submatrix];
+  const auto& rec = setup_.view->submatrices[pass.submatrix];
+  const ShadingPass& sub = pass;  // the pass's own samples
   if (sub.sample_count == 0) return;
   Resident& light = Block(LightBlockId(graph_->submatrix_light_block[v.submatrix]));
   State& state = *states_.at(v.submatrix);
@@ -373,7 +384,7 @@ void VulkanShadingBackend::Visit(std::uint32_t vertex, bool first, bool last) {
   p.sample_first = sub.sample_first;
   p.sample_count = sub.sample_count;
   p.max_cut = pass.cut_capacity;
-  p.root = sub.light_root;
+  p.root = rec.light_root;
   p.exact_first = pass.exact_first;
   p.exact_count = pass.exact_count;
   p.flags = (setup_.exact ? layout::kShadingExact : 0u) |

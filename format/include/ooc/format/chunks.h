@@ -103,6 +103,9 @@ struct LightTree {
 };
 // Lays out the payload. Precondition: `tree` satisfies the invariants above (OOC_CHECK).
 std::vector<std::byte> EncodeLightTree(const LightTree& tree);
+// The bytes EncodeLightTree writes for a tree of `leaves` leaves and `internals` internal nodes,
+// with or without the leaves' bounce array (the same layout, so the two cannot differ).
+std::uint64_t LightTreePayloadBytes(std::uint64_t leaves, std::uint64_t internals, bool bounce);
 // Throws Error(kBadInput) naming `where`. Safe on untrusted input.
 LightTree DecodeLightTree(std::span<const std::byte> payload, const std::string& where);
 // Reads and validates the payload's layout::LightTreeHeader only (counts, aligned offsets,

@@ -77,6 +77,9 @@ class InMemoryLightHierarchy final : public LightHierarchy {
 struct PartitionOptions {
   // --device-budget: every submatrix's SubmatrixFootprintBytes must fit it.
   std::uint64_t device_budget = 512ull << 20;
+  // Added to the least budget a failure reports: what the caller held back from --device-budget
+  // (the smallest sample window shade keeps beside a vertex; view_stage.cpp).
+  std::uint64_t held_back_bytes = 0;
   std::uint32_t max_cut_size = kDefaultMaxCutSize;
   // n_max of Algorithm 2: pairs taken from the active list per batch.
   std::uint32_t n_max = 256;

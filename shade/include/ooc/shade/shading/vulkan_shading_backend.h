@@ -35,6 +35,10 @@ struct ShadingPass {
   // (CutEntryBytes: 2 for narrow entries, shading_layout.glsl).
   std::uint32_t cut_capacity = 1;
   std::uint32_t cut_entry_bytes = 4;
+  // The samples the pass shades, indexed in the resident sample buffers: the submatrix's own
+  // range in a render of one window, its part of the window (from the window's first sample)
+  // in a render of several (sample windows, prepared_view.h).
+  std::uint32_t sample_first = 0, sample_count = 0;
 };
 
 struct ShadingSetup {
@@ -127,6 +131,10 @@ class VulkanShadingBackend final : public ShadingBackend {
   const BatchHostTimes& host_times() const { return batch_.host_times(); }
 
   void SetGraph(const TravelGraph* graph) { graph_ = graph; }
+  // The next sample window: its passes and travel graph, after the scheduler finished the last
+  // (no load in flight). Drops the blocks and states still resident; the counters, timers and
+  // pipelines (built for the first window's passes; a window's capacities are no larger) stay.
+  void SetWindow(std::vector<ShadingPass> passes, const TravelGraph* graph);
   std::uint64_t bytes_read() const { return bytes_read_; }
   std::uint64_t bytes_uploaded() const { return uploader_.bytes_uploaded(); }
   std::uint64_t traversal_failures() const { return traversal_failures_; }
