@@ -9,7 +9,7 @@ set_target_properties(embree_commit_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY "$
 if(TARGET ooc_shade_test_kernels)
   add_executable(shadow_ray_bench shadow_ray_bench.cpp)
   target_include_directories(shadow_ray_bench PRIVATE "${PROJECT_SOURCE_DIR}/shade/shaders/common")
-  target_link_libraries(shadow_ray_bench PRIVATE ooc_shade_vulkan ooc_shade_test_kernels embree
+  target_link_libraries(shadow_ray_bench PRIVATE ooc_shade_shading ooc_shade_test_kernels embree
                         nlohmann_json::nlohmann_json Threads::Threads ooc::warnings)
   set_target_properties(shadow_ray_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY "${PROJECT_BINARY_DIR}")
 endif()

@@ -5,10 +5,13 @@
 // the kernels trace them). Then traces them
 //   - with the product's VISIBILITYTEST traversal (bvh_traverse.glsl with the chunk arrays as
 //     texel buffers, as the shading kernel binds them) over the archive's geometry chunks,
-//     timed by timestamp queries, one dispatch per chunk;
+//     timed by timestamp queries, one dispatch per chunk, in three variants taking turns in
+//     each repeat: the binary BVH as the archive has it (OccludedInChunk), its 4-wide collapse
+//     (CollapseToBvh4, OccludedInChunk4) in slot order, and that nearest child first;
 //   - with Embree 3 (rtcOccluded1M over the same triangles, RTC_BUILD_QUALITY_HIGH, one
 //     block of rays per thread on --threads threads),
-// and prints one JSON object: M rays/s of each, their ratio, and how many answers differ.
+// and prints one JSON object: M rays/s of each, their ratio, and how many answers differ
+// (kernel_* is the variant the shading kernels use, kBvhWidth).
 // Segment ends are offset off their surfaces on the host (as the kernel's OffsetSegmentEnd
 // does) and given to both tracers as plain segments, so both trace exactly the same rays.
 //
@@ -21,6 +24,7 @@
 #include <cstdio>
 #include <cstring>
 #include <iostream>
+#include <memory>
 #include <nlohmann/json.hpp>
 #include <string>
 #include <thread>
@@ -31,6 +35,7 @@
 #include "ooc/format/error.h"
 #include "ooc/format/layout.h"
 #include "ooc/format/view_chunk.h"
+#include "ooc/shade/shading/bvh4.h"
 #include "ooc/shade/vulkan/compute_pipeline.h"
 #include "ooc/shade/vulkan/device_memory.h"
 #include "ooc/shade/vulkan/kernel_timer.h"
@@ -39,7 +44,9 @@
 
 namespace ooc::shaders {
 extern const std::span<const std::uint32_t> visibility_texel_spirv;
-}
+extern const std::span<const std::uint32_t> visibility_bvh4_spirv;
+extern const std::span<const std::uint32_t> visibility_bvh4_near_spirv;
+}  // namespace ooc::shaders
 
 namespace {
 
@@ -129,71 +136,102 @@ struct Traced {
   double wall_seconds = 0;  // GPU: submit to readback
 };
 
-Traced TraceKernel(const Scene& s, const std::vector<layout::ShadowSegment>& segs, int repeat,
-                   std::string& device) {
+// The kernel variants, in the order they take turns.
+struct Variant {
+  const char* name;
+  std::span<const std::uint32_t> spirv;
+  bool wide;
+};
+const Variant kVariants[] = {{"bvh2", shaders::visibility_texel_spirv, false},
+                             {"bvh4", shaders::visibility_bvh4_spirv, true},
+                             {"bvh4_near", shaders::visibility_bvh4_near_spirv, true}};
+constexpr int kVariantCount = 3;
+
+std::vector<Traced> TraceKernel(const Scene& s, const std::vector<layout::ShadowSegment>& segs, int repeat,
+                                std::string& device, std::uint64_t nodes[2]) {
   const VulkanContext ctx{VulkanContextOptions{}};
   device = ctx.device_info().name;
   DeviceBudget budget(ctx.device_info().device_local_bytes);
-  ComputePipelineDesc desc;
-  desc.name = "visibility";
-  desc.spirv = shaders::visibility_texel_spirv;
-  desc.storage_buffer_count = 5;
-  desc.push_constant_bytes = sizeof(layout::VisibilityParams);
-  desc.texel_buffer_mask = 0b111u;
-  const ComputePipeline pipeline(ctx, desc);
+  std::vector<std::unique_ptr<ComputePipeline>> pipelines;
+  for (const Variant& v : kVariants) {
+    ComputePipelineDesc desc;
+    desc.name = v.name;
+    desc.spirv = v.spirv;
+    desc.storage_buffer_count = 5;
+    desc.push_constant_bytes = sizeof(layout::VisibilityParams);
+    desc.texel_buffer_mask = 0b111u;
+    pipelines.push_back(std::make_unique<ComputePipeline>(ctx, desc));
+  }
   struct Chunk {
-    Buffer nodes, refs, triangles;
-    BufferView nv, rv, tv;
-    std::uint32_t node_count;
+    Buffer nodes[2], refs, triangles;  // nodes: binary, 4-wide
+    BufferView nv[2], rv, tv;
+    std::uint32_t node_count[2];
   };
   std::vector<Chunk> chunks;
   Uploader up(ctx, budget);
   std::vector<SemaphoreWait> waits;
+  nodes[0] = nodes[1] = 0;
   for (const GeometryChunk& c : s.chunks) {
     Chunk d;
-    d.nodes = Buffer(ctx, budget, c.nodes.size() * sizeof(layout::BvhNode), BufferKind::kStorage, "nodes");
+    const std::vector<layout::Bvh4Node> wide = CollapseToBvh4(c.nodes, "chunk");
+    d.nodes[0] = Buffer(ctx, budget, c.nodes.size() * sizeof(layout::BvhNode), BufferKind::kStorage, "nodes");
+    d.nodes[1] = Buffer(ctx, budget, wide.size() * sizeof(layout::Bvh4Node), BufferKind::kStorage, "nodes4");
     d.refs = Buffer(ctx, budget, c.refs.size() * 4, BufferKind::kStorage, "refs");
     d.triangles =
         Buffer(ctx, budget, c.triangles.size() * sizeof(layout::Triangle), BufferKind::kStorage, "triangles");
-    waits.push_back(up.WaitFor(up.Upload(d.nodes, 0, std::span<const layout::BvhNode>(c.nodes))));
+    waits.push_back(up.WaitFor(up.Upload(d.nodes[0], 0, std::span<const layout::BvhNode>(c.nodes))));
+    waits.push_back(up.WaitFor(up.Upload(d.nodes[1], 0, std::span<const layout::Bvh4Node>(wide))));
     waits.push_back(up.WaitFor(up.Upload(d.refs, 0, std::span<const std::uint32_t>(c.refs))));
     waits.push_back(up.WaitFor(up.Upload(d.triangles, 0, std::span<const layout::Triangle>(c.triangles))));
-    d.nv = BufferView(ctx, d.nodes, VK_FORMAT_R32G32B32A32_UINT, 16);
+    for (int w = 0; w < 2; ++w) d.nv[w] = BufferView(ctx, d.nodes[w], VK_FORMAT_R32G32B32A32_UINT, 16);
     d.rv = BufferView(ctx, d.refs, VK_FORMAT_R32_UINT, 4);
     d.tv = BufferView(ctx, d.triangles, VK_FORMAT_R32G32B32A32_SFLOAT, 16);
-    d.node_count = std::uint32_t(c.nodes.size());
+    d.node_count[0] = std::uint32_t(c.nodes.size());
+    d.node_count[1] = std::uint32_t(wide.size());
+    nodes[0] += c.nodes.size();
+    nodes[1] += wide.size();
     chunks.push_back(std::move(d));
   }
   Buffer seg_buf(ctx, budget, segs.size() * sizeof(layout::ShadowSegment), BufferKind::kStorage, "segments");
   Buffer flags(ctx, budget, segs.size() * 4, BufferKind::kStorage, "occlusion");
   waits.push_back(up.WaitFor(up.Upload(seg_buf, 0, std::span<const layout::ShadowSegment>(segs))));
-  Traced t;
-  t.seconds = t.wall_seconds = 1e30;
-  for (int r = 0; r < repeat; ++r) {
-    KernelTimer timer(ctx, std::uint32_t(chunks.size()) + 1);
-    ComputeBatch batch(ctx);
-    batch.SetTimer(&timer);
-    batch.Fill(flags, 0u);
-    const WorkgroupGrid grid = MakeWorkgroupGrid(ctx, segs.size(), layout::kVisibilityLocalSize);
-    for (const Chunk& d : chunks) {
-      layout::VisibilityParams p{
-          std::uint32_t(segs.size()), d.node_count, 0, 0, 0, grid.group_count, grid.multiplier,
-          layout::kShadowEndEpsilon};
-      const BufferBinding b[] = {BufferBinding(d.nodes, d.nv), BufferBinding(d.refs, d.rv),
-                                 BufferBinding(d.triangles, d.tv), seg_buf, flags};
-      batch.Dispatch(pipeline, b, p, grid);
-      batch.ComputeBarrier();
-    }
-    const auto start = Clock::now();
-    batch.SubmitAndWait(r == 0 ? std::span<const SemaphoreWait>(waits) : std::span<const SemaphoreWait>());
-    t.wall_seconds = std::min(t.wall_seconds, std::chrono::duration<double>(Clock::now() - start).count());
-    double device = 0;
-    for (const auto& [name, k] : timer.totals()) device += k.seconds;
-    t.seconds = std::min(t.seconds, device);
+  {
+    ComputeBatch sync(ctx);
+    sync.SubmitAndWait(waits);
   }
-  t.occluded.resize(segs.size());
-  ReadBuffer(ctx, budget, flags, 0, std::span<std::uint32_t>(t.occluded));
-  return t;
+  std::vector<Traced> out(kVariantCount);
+  for (Traced& t : out) t.seconds = t.wall_seconds = 1e30;
+  for (int r = 0; r < repeat; ++r) {
+    for (int v = 0; v < kVariantCount; ++v) {
+      Traced& t = out[v];
+      const int w = kVariants[v].wide ? 1 : 0;
+      KernelTimer timer(ctx, std::uint32_t(chunks.size()) + 1);
+      ComputeBatch batch(ctx);
+      batch.SetTimer(&timer);
+      batch.Fill(flags, 0u);
+      const WorkgroupGrid grid = MakeWorkgroupGrid(ctx, segs.size(), layout::kVisibilityLocalSize);
+      for (const Chunk& d : chunks) {
+        layout::VisibilityParams p{
+            std::uint32_t(segs.size()), d.node_count[w], 0, 0, 0, grid.group_count, grid.multiplier,
+            layout::kShadowEndEpsilon};
+        const BufferBinding b[] = {BufferBinding(d.nodes[w], d.nv[w]), BufferBinding(d.refs, d.rv),
+                                   BufferBinding(d.triangles, d.tv), seg_buf, flags};
+        batch.Dispatch(*pipelines[v], b, p, grid);
+        batch.ComputeBarrier();
+      }
+      const auto start = Clock::now();
+      batch.SubmitAndWait();
+      t.wall_seconds = std::min(t.wall_seconds, std::chrono::duration<double>(Clock::now() - start).count());
+      double device_s = 0;
+      for (const auto& [name, k] : timer.totals()) device_s += k.seconds;
+      t.seconds = std::min(t.seconds, device_s);
+      if (r == repeat - 1) {
+        t.occluded.resize(segs.size());
+        ReadBuffer(ctx, budget, flags, 0, std::span<std::uint32_t>(t.occluded));
+      }
+    }
+  }
+  return out;
 }
 
 Traced TraceEmbree(const Scene& s, const std::vector<layout::ShadowSegment>& segs, int threads, int repeat) {
@@ -271,7 +309,8 @@ int main(int argc, char** argv) {
       std::cout
           << "shadow_ray_bench ARCHIVE [--rays N] [--threads T] [--repeat R]\n"
              "Traces the shadow segments of ARCHIVE's exact render with the product's visibility kernel\n"
-             "and with Embree; prints M rays/s of each as JSON.\n";
+             "(over the binary BVH, its 4-wide collapse, and that nearest child first) and with\n"
+             "Embree; prints M rays/s of each as JSON.\n";
       return 0;
     }
     if ((a == "--rays" || a == "--threads" || a == "--repeat") && i + 1 < argc) {
@@ -299,11 +338,13 @@ int main(int argc, char** argv) {
     const std::vector<layout::ShadowSegment> segs = Segments(scene, rays);
     if (segs.empty()) ThrowBadInput(archive + ": no sample receives light from a VPL");
     std::string device;
-    const Traced gpu = TraceKernel(scene, segs, repeat, device);
+    std::uint64_t nodes[2];
+    const std::vector<Traced> kernels = TraceKernel(scene, segs, repeat, device, nodes);
+    const Traced& gpu = kernels[layout::kBvhWidth == 4 ? 1 : 0];
     const Traced cpu = TraceEmbree(scene, segs, threads, repeat);
     std::uint64_t differ = 0, occluded = 0;
     for (std::size_t i = 0; i < segs.size(); ++i) {
-      differ += (gpu.occluded[i] != 0) != (cpu.occluded[i] != 0);
+      for (const Traced& k : kernels) differ += (k.occluded[i] != 0) != (cpu.occluded[i] != 0);
       occluded += cpu.occluded[i] != 0;
     }
     std::size_t triangles = 0;
@@ -315,12 +356,17 @@ int main(int argc, char** argv) {
                         {"chunks", scene.chunks.size()},
                         {"rays", segs.size()},
                         {"occluded_fraction", occluded / n},
+                        {"kernel_bvh_width", layout::kBvhWidth},
+                        {"bvh2_nodes", nodes[0]},
+                        {"bvh4_nodes", nodes[1]},
                         {"kernel_mrays_per_s", n / gpu.seconds * 1e-6},
                         {"kernel_wall_mrays_per_s", n / gpu.wall_seconds * 1e-6},
                         {"embree_mrays_per_s", n / cpu.seconds * 1e-6},
                         {"embree_threads", threads},
                         {"ratio", (n / gpu.seconds) / (n / cpu.seconds)},
                         {"answers_differ", differ}};
+    for (int v = 0; v < kVariantCount; ++v)
+      j[std::string(kVariants[v].name) + "_mrays_per_s"] = n / kernels[v].seconds * 1e-6;
     std::cout << j.dump() << "\n";
     return 0;
   } catch (const Error& e) {

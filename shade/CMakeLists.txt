@@ -40,7 +40,8 @@ target_link_libraries(ooc_shade_vulkan PUBLIC ooc::format Vulkan::Vulkan)
 file(GLOB OOC_SHADER_INCLUDES CONFIGURE_DEPENDS "${OOC_SHADER_COMMON}/*.glsl" "${CMAKE_CURRENT_SOURCE_DIR}/shaders/kernels/*.glsl")
 file(GLOB OOC_KERNELS CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/shaders/kernels/*.comp")
 ooc_shade_library(ooc_shade_shading shading)
-target_include_directories(ooc_shade_shading PRIVATE "${OOC_SHADER_COMMON}")  # shading_layout.glsl
+# shading_layout.glsl, and visibility_layout.glsl for the public bvh4.h
+target_include_directories(ooc_shade_shading PUBLIC "${OOC_SHADER_COMMON}")
 target_link_libraries(ooc_shade_shading PUBLIC ooc_shade_core ooc_shade_vulkan PRIVATE glm::glm Threads::Threads)
 ooc_add_shaders(TARGET ooc_shade_shading NAMESPACE shaders SOURCES ${OOC_KERNELS}
   INCLUDE_DIRS "${PROJECT_SOURCE_DIR}/format/include" "${OOC_SHADER_COMMON}"

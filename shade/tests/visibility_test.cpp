@@ -1,6 +1,7 @@
 // VISIBILITYTEST on lavapipe against a brute-force double-precision CPU segment test: random
 // triangles under two BVH shapes, watertightness on a closed cube, self-intersection-safe
-// offsets, OR-accumulation across chunks, and a run under the validation layer.
+// offsets, OR-accumulation across chunks, and a run under the validation layer; each over the
+// binary BVH and over its 4-wide collapse (CollapseToBvh4), which must answer the same.
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -14,6 +15,7 @@
 
 #include "ooc/format/chunks.h"
 #include "ooc/format/layout.h"
+#include "ooc/shade/shading/bvh4.h"
 #include "ooc/shade/vulkan/compute_pipeline.h"
 #include "ooc/shade/vulkan/device_memory.h"
 #include "ooc/shade/vulkan/vulkan_context.h"
@@ -23,6 +25,8 @@ namespace ooc::shaders {
 extern const std::span<const std::uint32_t> visibility_spirv;
 extern const std::span<const std::uint32_t> visibility_f64_spirv;
 extern const std::span<const std::uint32_t> visibility_texel_spirv;
+extern const std::span<const std::uint32_t> visibility_bvh4_spirv;
+extern const std::span<const std::uint32_t> visibility_bvh4_near_spirv;
 }  // namespace ooc::shaders
 
 namespace ooc::shade {
@@ -226,16 +230,23 @@ struct DeviceChunk {
   std::uint32_t node_count = 0;
 };
 
+// `wide`: the chunk's nodes collapsed into Bvh4Nodes, as the shading kernels get them.
 DeviceChunk UploadChunk(const VulkanContext& ctx, DeviceBudget& budget, Uploader& up, const GeometryChunk& c,
-                        std::vector<SemaphoreWait>& waits) {
+                        std::vector<SemaphoreWait>& waits, bool wide = false) {
   DeviceChunk d;
-  d.nodes = Buffer(ctx, budget, c.nodes.size() * sizeof(BvhNode), BufferKind::kStorage, "nodes");
+  if (wide) {
+    const std::vector<layout::Bvh4Node> nodes4 = CollapseToBvh4(c.nodes, "test chunk");
+    d.nodes = Buffer(ctx, budget, nodes4.size() * sizeof(layout::Bvh4Node), BufferKind::kStorage, "nodes");
+    waits.push_back(up.WaitFor(up.Upload(d.nodes, 0, std::span<const layout::Bvh4Node>(nodes4))));
+  } else {
+    d.nodes = Buffer(ctx, budget, c.nodes.size() * sizeof(BvhNode), BufferKind::kStorage, "nodes");
+    waits.push_back(up.WaitFor(up.Upload(d.nodes, 0, std::span<const BvhNode>(c.nodes))));
+  }
   d.refs = Buffer(ctx, budget, c.refs.size() * 4, BufferKind::kStorage, "refs");
   d.triangles = Buffer(ctx, budget, c.triangles.size() * sizeof(Triangle), BufferKind::kStorage, "triangles");
-  waits.push_back(up.WaitFor(up.Upload(d.nodes, 0, std::span<const BvhNode>(c.nodes))));
   waits.push_back(up.WaitFor(up.Upload(d.refs, 0, std::span<const std::uint32_t>(c.refs))));
   waits.push_back(up.WaitFor(up.Upload(d.triangles, 0, std::span<const Triangle>(c.triangles))));
-  d.node_count = std::uint32_t(c.nodes.size());
+  d.node_count = std::uint32_t(d.nodes.size() / (wide ? sizeof(layout::Bvh4Node) : sizeof(BvhNode)));
   d.node_view = BufferView(ctx, d.nodes, VK_FORMAT_R32G32B32A32_UINT, 16);
   d.ref_view = BufferView(ctx, d.refs, VK_FORMAT_R32_UINT, 4);
   d.triangle_view = BufferView(ctx, d.triangles, VK_FORMAT_R32G32B32A32_SFLOAT, 16);
@@ -243,8 +254,28 @@ DeviceChunk UploadChunk(const VulkanContext& ctx, DeviceBudget& budget, Uploader
 }
 
 // The kernel variants under test: the float watertight test, its double-precision fallback,
-// and the float test with the chunk's arrays as texel buffers (what the shading kernels bind).
-enum class Kernel { kFloat, kFloat64, kTexel };
+// the float test with the chunk's arrays as texel buffers, and that over the chunk's 4-wide BVH
+// (what the shading kernels bind, kBvhWidth), in slot order and nearest child first.
+enum class Kernel { kFloat, kFloat64, kTexel, kBvh4, kBvh4Near };
+
+bool TexelKernel(Kernel k) { return k == Kernel::kTexel || k == Kernel::kBvh4 || k == Kernel::kBvh4Near; }
+bool WideKernel(Kernel k) { return k == Kernel::kBvh4 || k == Kernel::kBvh4Near; }
+
+std::span<const std::uint32_t> KernelSpirv(Kernel k) {
+  switch (k) {
+    case Kernel::kFloat64:
+      return shaders::visibility_f64_spirv;
+    case Kernel::kTexel:
+      return shaders::visibility_texel_spirv;
+    case Kernel::kBvh4:
+      return shaders::visibility_bvh4_spirv;
+    case Kernel::kBvh4Near:
+      return shaders::visibility_bvh4_near_spirv;
+    case Kernel::kFloat:
+      break;
+  }
+  return shaders::visibility_spirv;
+}
 
 class VisibilityTest : public ::testing::TestWithParam<Kernel> {
  protected:
@@ -253,10 +284,8 @@ class VisibilityTest : public ::testing::TestWithParam<Kernel> {
       GTEST_SKIP() << "device lacks shaderFloat64";
     ComputePipelineDesc desc;
     desc.name = GetParam() == Kernel::kFloat64 ? "visibility_f64" : "visibility";
-    desc.spirv = GetParam() == Kernel::kFloat64 ? shaders::visibility_f64_spirv
-                 : GetParam() == Kernel::kTexel ? shaders::visibility_texel_spirv
-                                                : shaders::visibility_spirv;
-    desc.texel_buffer_mask = GetParam() == Kernel::kTexel ? 0b111u : 0u;
+    desc.spirv = KernelSpirv(GetParam());
+    desc.texel_buffer_mask = TexelKernel(GetParam()) ? 0b111u : 0u;
     desc.storage_buffer_count = 5;
     desc.push_constant_bytes = sizeof(VisibilityParams);
     pipeline_ = std::make_unique<ComputePipeline>(ctx_, desc);
@@ -272,7 +301,8 @@ class VisibilityTest : public ::testing::TestWithParam<Kernel> {
     Uploader up(ctx_, budget_);
     std::vector<SemaphoreWait> waits;
     std::vector<DeviceChunk> device;
-    for (const GeometryChunk* c : chunks) device.push_back(UploadChunk(ctx_, budget_, up, *c, waits));
+    for (const GeometryChunk* c : chunks)
+      device.push_back(UploadChunk(ctx_, budget_, up, *c, waits, WideKernel(GetParam())));
     Buffer segs(ctx_, budget_, segments.size_bytes(), BufferKind::kStorage, "segments");
     Buffer flags(ctx_, budget_, segments.size() * 4, BufferKind::kStorage, "occlusion");
     waits.push_back(up.WaitFor(up.Upload(segs, 0, segments)));
@@ -287,7 +317,7 @@ class VisibilityTest : public ::testing::TestWithParam<Kernel> {
       params.group_count = grid.group_count;
       params.group_multiplier = grid.multiplier;
       params.end_epsilon = end_epsilon;
-      const bool texel = GetParam() == Kernel::kTexel;
+      const bool texel = TexelKernel(GetParam());
       const BufferBinding bindings[] = {
           texel ? BufferBinding(d.nodes, d.node_view) : BufferBinding(d.nodes),
           texel ? BufferBinding(d.refs, d.ref_view) : BufferBinding(d.refs),
@@ -543,11 +573,22 @@ TEST_P(VisibilityTest, OcclusionAccumulatesOverChunksAsAndOfVisibility) {
 }
 
 INSTANTIATE_TEST_SUITE_P(Precision, VisibilityTest,
-                         ::testing::Values(Kernel::kFloat, Kernel::kFloat64, Kernel::kTexel),
+                         ::testing::Values(Kernel::kFloat, Kernel::kFloat64, Kernel::kTexel, Kernel::kBvh4,
+                                           Kernel::kBvh4Near),
                          [](const auto& param_info) {
-                           return param_info.param == Kernel::kFloat64 ? "Float64Fallback"
-                                  : param_info.param == Kernel::kTexel ? "TexelBuffers"
-                                                                       : "Float";
+                           switch (param_info.param) {
+                             case Kernel::kFloat64:
+                               return "Float64Fallback";
+                             case Kernel::kTexel:
+                               return "TexelBuffers";
+                             case Kernel::kBvh4:
+                               return "Bvh4";
+                             case Kernel::kBvh4Near:
+                               return "Bvh4NearestFirst";
+                             case Kernel::kFloat:
+                               break;
+                           }
+                           return "Float";
                          });
 
 // The whole path — staged uploads on the transfer queue ordered by a timeline semaphore,
@@ -675,6 +716,92 @@ TEST(VisibilityBlockTest, BasesSelectChunksInsideOneBlock) {
   int failed = 0;
   for (std::uint32_t f : out) failed += (f & layout::kOcclusionTraversalFailed) != 0;
   EXPECT_GT(failed, 0);
+  EXPECT_EQ(ctx.validation_error_count(), 0u);
+}
+
+// The 4-wide BVH answers exactly as the binary one it was collapsed from, ray for ray (also at
+// grazing segments: both reach every leaf whose box the segment crosses and run the same
+// triangle test), in either child order; a corrupt 4-wide node is reported, not followed.
+TEST(VisibilityBvh4Test, AnswersAsTheBinaryBvhOnRandomSegments) {
+  VulkanContext ctx;
+  DeviceBudget budget;
+  std::mt19937 rng(4004);
+  auto pipeline = [&](Kernel k) {
+    ComputePipelineDesc desc{"visibility", KernelSpirv(k), 5, sizeof(VisibilityParams), {}};
+    desc.texel_buffer_mask = 0b111u;
+    return std::make_unique<ComputePipeline>(ctx, desc);
+  };
+  const auto binary = pipeline(Kernel::kTexel), wide = pipeline(Kernel::kBvh4),
+             near = pipeline(Kernel::kBvh4Near);
+  // Segments among the triangles, many grazing them: short ones and long ones.
+  auto run = [&](const ComputePipeline& p, const DeviceChunk& d, const Buffer& segs, std::size_t n) {
+    Buffer flags(ctx, budget, n * 4, BufferKind::kStorage, "occlusion");
+    ComputeBatch batch(ctx);
+    batch.Fill(flags, 0u);
+    const WorkgroupGrid grid = MakeWorkgroupGrid(ctx, n, layout::kVisibilityLocalSize);
+    VisibilityParams params{
+        std::uint32_t(n),         d.node_count, 0, 0, 0, grid.group_count, grid.multiplier,
+        layout::kShadowEndEpsilon};
+    const BufferBinding bindings[] = {BufferBinding(d.nodes, d.node_view), BufferBinding(d.refs, d.ref_view),
+                                      BufferBinding(d.triangles, d.triangle_view), segs, flags};
+    batch.Dispatch(p, bindings, params, grid);
+    batch.SubmitAndWait();
+    std::vector<std::uint32_t> out(n);
+    ReadBuffer(ctx, budget, flags, 0, std::span<std::uint32_t>(out));
+    return out;
+  };
+  int occluded = 0, failed = 0, differ = 0, total = 0;
+  for (std::uint32_t leaf_size : {1u, 2u, 3u, 4u}) {
+    const auto triangles = RandomTriangles(rng, 200 + 50 * int(leaf_size));
+    const GeometryChunk chunk = MedianSplitBuilder::Build(triangles, leaf_size);
+    const auto segments = RandomSegments(rng, 3000);
+    Uploader up(ctx, budget);
+    std::vector<SemaphoreWait> waits;
+    const DeviceChunk d2 = UploadChunk(ctx, budget, up, chunk, waits, false);
+    const DeviceChunk d4 = UploadChunk(ctx, budget, up, chunk, waits, true);
+    EXPECT_LE(d4.node_count, (d2.node_count + 1) / 2);
+    Buffer segs(ctx, budget, segments.size() * sizeof(ShadowSegment), BufferKind::kStorage, "segments");
+    waits.push_back(up.WaitFor(up.Upload(segs, 0, std::span<const ShadowSegment>(segments))));
+    ComputeBatch sync(ctx);
+    sync.SubmitAndWait(waits);
+    const auto a = run(*binary, d2, segs, segments.size());
+    const auto b = run(*wide, d4, segs, segments.size());
+    const auto c = run(*near, d4, segs, segments.size());
+    for (std::size_t i = 0; i < segments.size(); ++i) {
+      differ += (a[i] != b[i]) + (a[i] != c[i]);
+      occluded += a[i] == layout::kOccluded;
+      failed += (a[i] | b[i] | c[i]) & layout::kOcclusionTraversalFailed ? 1 : 0;
+    }
+    total += int(segments.size());
+  }
+  EXPECT_EQ(differ, 0);
+  EXPECT_EQ(failed, 0);
+  EXPECT_GT(occluded, total / 5) << "both outcomes must be common";
+  EXPECT_LT(occluded, total * 4 / 5);
+
+  // A child index past the chunk in the 4-wide root: reported as a failed traversal.
+  const auto triangles = RandomTriangles(rng, 120);
+  const GeometryChunk chunk = MedianSplitBuilder::Build(triangles, 4);
+  std::vector<layout::Bvh4Node> broken = CollapseToBvh4(chunk.nodes, "test chunk");
+  for (int k = 0; k < 4; ++k)
+    if (broken[0].count[k] == 0 && broken[0].child[k] != layout::kInvalidIndex) broken[0].child[k] = 100000;
+  Uploader up(ctx, budget);
+  std::vector<SemaphoreWait> waits;
+  DeviceChunk d = UploadChunk(ctx, budget, up, chunk, waits, false);
+  d.node_view = BufferView();  // before its buffer goes
+  d.nodes = Buffer(ctx, budget, broken.size() * sizeof(layout::Bvh4Node), BufferKind::kStorage, "broken");
+  waits.push_back(up.WaitFor(up.Upload(d.nodes, 0, std::span<const layout::Bvh4Node>(broken))));
+  d.node_view = BufferView(ctx, d.nodes, VK_FORMAT_R32G32B32A32_UINT, 16);
+  d.node_count = std::uint32_t(broken.size());
+  const auto segments = RandomSegments(rng, 1000);
+  Buffer segs(ctx, budget, segments.size() * sizeof(ShadowSegment), BufferKind::kStorage, "segments");
+  waits.push_back(up.WaitFor(up.Upload(segs, 0, std::span<const ShadowSegment>(segments))));
+  ComputeBatch sync(ctx);
+  sync.SubmitAndWait(waits);
+  int reported = 0;
+  for (std::uint32_t f : run(*wide, d, segs, segments.size()))
+    reported += (f & layout::kOcclusionTraversalFailed) != 0;
+  EXPECT_GT(reported, 100);
   EXPECT_EQ(ctx.validation_error_count(), 0u);
 }
 

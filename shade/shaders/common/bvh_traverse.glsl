@@ -301,4 +301,115 @@ uint OccludedInChunk(vec3 org, vec3 dir, float tmin, float tmax, uint node_count
   return kFailed;
 }
 
+#ifdef OOC_BVH_TEXEL_BUFFERS
+// The order OccludedInChunk4 takes a node's hit internal children in: 0 = slot order (the
+// binary BVH's left-to-right order), 1 = the nearest box entry first, the rest in slot order.
+// An occlusion query may stop at any hit, so no order is needed for the answer.
+#ifndef OOC_BVH4_ORDER
+#define OOC_BVH4_ORDER 0
+#endif
+
+// OccludedInChunk over the chunk's 4-wide BVH (Bvh4Node, 8 RGBA32UI texels each, in the node
+// texel buffer in place of the BvhNodes): node_count and node_base count Bvh4Nodes. The four
+// boxes of a node are tested together, one vec4 operation per slab, with IntersectBox's
+// arithmetic per box (the same widened slabs, so the same boxes pass); the leaves among the hit
+// slots are tested right away, as in OccludedInChunk. Same answers and the same failure
+// contract, with a stack of kBvh4StackSize.
+uint OccludedInChunk4(vec3 org, vec3 dir, float tmin, float tmax, uint node_count, uint node_base, uint ref_base,
+                      uint triangle_base) {
+  if (node_count == 0u) return 0u;
+  const uint kFailed = kOccluded | kOcclusionTraversalFailed;
+  const uint nodes_bound = uint(textureSize(bvh_node_texels)) / 8u;
+  const uint refs_bound = BvhRefCount();
+  const uint triangles_bound = BvhTriangleCount();
+  if (node_base >= nodes_bound || node_count > nodes_bound - node_base || ref_base > refs_bound ||
+      triangle_base > triangles_bound)
+    return kFailed;
+  WatertightRay wr = MakeWatertightRay(org, dir, tmin, tmax);
+  vec3 inv_dir = SafeReciprocal(dir);
+  // IntersectBox's 2 * gamma(7).
+  const float kSlack = 2.0 * (7.0 * 5.9604645e-8) / (1.0 - 7.0 * 5.9604645e-8);
+  uint stack[kBvh4StackSize];
+  uint sp = 0u;
+  uint node = 0u;
+  for (uint visits = 0u; visits < node_count; ++visits) {
+    if (node >= node_count) return kFailed;
+    int b = int(8u * (node_base + node));
+    ++bvh_nodes_visited;
+    vec4 t0 = (uintBitsToFloat(texelFetch(bvh_node_texels, b)) - org.x) * inv_dir.x;
+    vec4 t1 = (uintBitsToFloat(texelFetch(bvh_node_texels, b + 1)) - org.x) * inv_dir.x;
+    vec4 tn = min(t0, t1), tf = max(t0, t1);
+    vec4 tnear = max(tn - abs(tn) * kSlack, vec4(tmin));
+    vec4 tfar = min(tf + abs(tf) * kSlack, vec4(tmax));
+    t0 = (uintBitsToFloat(texelFetch(bvh_node_texels, b + 2)) - org.y) * inv_dir.y;
+    t1 = (uintBitsToFloat(texelFetch(bvh_node_texels, b + 3)) - org.y) * inv_dir.y;
+    tn = min(t0, t1);
+    tf = max(t0, t1);
+    tnear = max(tnear, tn - abs(tn) * kSlack);
+    tfar = min(tfar, tf + abs(tf) * kSlack);
+    t0 = (uintBitsToFloat(texelFetch(bvh_node_texels, b + 4)) - org.z) * inv_dir.z;
+    t1 = (uintBitsToFloat(texelFetch(bvh_node_texels, b + 5)) - org.z) * inv_dir.z;
+    tn = min(t0, t1);
+    tf = max(t0, t1);
+    tnear = max(tnear, tn - abs(tn) * kSlack);
+    tfar = min(tfar, tf + abs(tf) * kSlack);
+    uvec4 child = texelFetch(bvh_node_texels, b + 6);
+    uvec4 count = texelFetch(bvh_node_texels, b + 7);
+    bvec4 hit = bvec4(uvec4(lessThanEqual(tnear, tfar)) & uvec4(notEqual(child, uvec4(kInvalidIndex))));
+    // Leaves sit in the parent's child slots: test their triangles right here.
+    for (int k = 0; k < 4; ++k) {
+      if (!hit[k] || count[k] == 0u) continue;
+      uint first = child[k];
+      uint n = count[k];
+      if (first >= refs_bound - ref_base || n > refs_bound - ref_base - first) return kFailed;
+      bvh_triangles_tested += n;
+      for (uint i = 0u; i < n; ++i) {
+        uint tri = BvhRefAt(ref_base + first + i);
+        if (tri >= triangles_bound - triangle_base) return kFailed;
+        vec3 v0, v1, v2;
+        BvhTriangleAt(triangle_base + tri, v0, v1, v2);
+        if (IntersectTriangleWatertight(wr, v0, v1, v2)) return kOccluded;
+      }
+      hit[k] = false;
+    }
+    // The hit internal children: one next, the others onto the stack.
+    uint next = kInvalidIndex;
+#if OOC_BVH4_ORDER == 1
+    float best = 0.0;
+    for (int k = 0; k < 4; ++k) {
+      if (!hit[k]) continue;
+      if (next == kInvalidIndex || tnear[k] < best) {
+        if (next != kInvalidIndex) {
+          if (sp == kBvh4StackSize) return kFailed;
+          stack[sp++] = next;
+        }
+        next = child[k];
+        best = tnear[k];
+      } else {
+        if (sp == kBvh4StackSize) return kFailed;
+        stack[sp++] = child[k];
+      }
+    }
+#else
+    for (int k = 0; k < 4; ++k) {
+      if (!hit[k]) continue;
+      if (next == kInvalidIndex) {
+        next = child[k];
+      } else {
+        if (sp == kBvh4StackSize) return kFailed;
+        stack[sp++] = child[k];
+      }
+    }
+#endif
+    if (next != kInvalidIndex) {
+      node = next;
+    } else {
+      if (sp == 0u) return 0u;
+      node = stack[--sp];
+    }
+  }
+  return kFailed;
+}
+#endif  // OOC_BVH_TEXEL_BUFFERS
+
 #endif  // OOC_SHADE_BVH_TRAVERSE_GLSL

@@ -55,7 +55,9 @@ void TestEntry(Receiver r, uint slot, uint ref) {
     if (!IntersectBox(org, inv_dir, 0.0, tmax, lo, hi, tnear)) continue;
     ++traversals;
     uvec4 ch = texelFetch(chunk_texels, int(3u * c));  // node_count, node_base, ref_base, triangle_base
-    uint o = OccludedInChunk(org, dir, 0.0, tmax, ch.x, ch.y, ch.z, ch.w);
+    // The chunk's BVH as the host prepared it (kBvhWidth, visibility_layout.glsl).
+    uint o = kBvhWidth == 4u ? OccludedInChunk4(org, dir, 0.0, tmax, ch.x, ch.y, ch.z, ch.w)
+                             : OccludedInChunk(org, dir, 0.0, tmax, ch.x, ch.y, ch.z, ch.w);
     if (o != 0u) {
       MarkCutOccluded(slot, ref);
       return;

@@ -5,7 +5,9 @@
 //
 // Bindings (set 0): 0 nodes, 1 refs, 2 triangles (bvh_traverse.glsl), 3 segments, 4 occlusion.
 // Push constants: VisibilityParams. Included by visibility.comp and visibility_f64.comp, which
-// differ only in OOC_WATERTIGHT_FLOAT64.
+// differ only in OOC_WATERTIGHT_FLOAT64, by visibility_texel.comp (texel buffers) and by
+// visibility_bvh4*.comp (texel buffers holding the chunk's 4-wide BVH, OOC_VISIBILITY_BVH4;
+// node_count counts Bvh4Nodes).
 #extension GL_GOOGLE_include_directive : require
 
 #include "ooc/format/layout.h"
@@ -37,7 +39,12 @@ void main() {
   vec3 nq = vec3(s.end_normal[0], s.end_normal[1], s.end_normal[2]);
   vec3 org = OffsetSegmentEnd(p, np, q);
   vec3 end = OffsetSegmentEnd(q, nq, p);
+#ifdef OOC_VISIBILITY_BVH4
+  uint r = OccludedInChunk4(org, end - org, 0.0, 1.0 - params.end_epsilon, params.node_count, params.node_base,
+                            params.ref_base, params.triangle_base);
+#else
   uint r = OccludedInChunk(org, end - org, 0.0, 1.0 - params.end_epsilon, params.node_count, params.node_base,
                            params.ref_base, params.triangle_base);
+#endif
   if (r != 0u) occlusion[i] = r;
 }

@@ -11,7 +11,9 @@
 #include "ooc/format/error.h"
 #include "ooc/format/footprint.h"
 #include "ooc/format/layout.h"
+#include "ooc/shade/shading/bvh4.h"
 #include "shading_layout.glsl"
+#include "visibility_layout.glsl"
 
 namespace ooc::shaders {
 extern const std::span<const std::uint32_t> lightcuts_spirv;
@@ -115,7 +117,8 @@ struct VulkanShadingBackend::Resident {
   std::vector<std::vector<std::byte>> host;  // one payload per entry, as read
   // Filled on the I/O thread once every read is in (PrepareBlock): verified, decoded and, for a
   // mesh block, repacked into the four arrays the kernels bind.
-  std::vector<layout::BvhNode> nodes;
+  std::vector<layout::BvhNode> nodes;    // kBvhWidth 2: the chunks' nodes as the archive has them
+  std::vector<layout::Bvh4Node> nodes4;  // kBvhWidth 4: collapsed (CollapseToBvh4)
   std::vector<std::uint32_t> refs;
   std::vector<layout::Triangle> triangles;
   std::vector<layout::MeshChunkRecord> records;
@@ -143,7 +146,9 @@ std::uint64_t LightBlockDeviceBytes(const ArchiveReader& archive, std::size_t en
 std::uint64_t MeshBlockDeviceBytes(const ArchiveReader& archive,
                                    std::span<const std::size_t> geometry_entries, std::uint64_t slack) {
   // The block's node, ref and triangle arrays together are smaller than the chunks' payloads
-  // (which hold them plus a header and padding); one record of 48 B per chunk; four buffers.
+  // (which hold them plus a header and padding; with kBvhWidth 4, the collapsed nodes take at
+  // most 64 B more than the binary ones, within the header's padding: CollapseToBvh4, checked in
+  // PrepareBlock); one record of 48 B per chunk; four buffers.
   std::uint64_t bytes = 4 * slack;
   for (std::size_t e : geometry_entries) bytes += archive.PayloadBytes(e) + sizeof(layout::MeshChunkRecord);
   return bytes;
@@ -238,10 +243,19 @@ void VulkanShadingBackend::PrepareBlock(Resident& r) const {
     return;
   }
   for (std::size_t k = 0; k < r.entries.size(); ++k) {
-    const GeometryChunk c = DecodeGeometryChunk(r.host[k], setup_.archive->Where(r.entries[k]));
+    const std::string where = setup_.archive->Where(r.entries[k]);
+    const GeometryChunk c = DecodeGeometryChunk(r.host[k], where);
     layout::MeshChunkRecord rec{};
-    rec.node_count = std::uint32_t(c.nodes.size());
-    rec.node_base = std::uint32_t(r.nodes.size());
+    if (layout::kBvhWidth == 4) {
+      const std::vector<layout::Bvh4Node> wide = CollapseToBvh4(c.nodes, where);
+      rec.node_count = std::uint32_t(wide.size());
+      rec.node_base = std::uint32_t(r.nodes4.size());
+      r.nodes4.insert(r.nodes4.end(), wide.begin(), wide.end());
+    } else {
+      rec.node_count = std::uint32_t(c.nodes.size());
+      rec.node_base = std::uint32_t(r.nodes.size());
+      r.nodes.insert(r.nodes.end(), c.nodes.begin(), c.nodes.end());
+    }
     rec.ref_base = std::uint32_t(r.refs.size());
     rec.triangle_base = std::uint32_t(r.triangles.size());
     for (int a = 0; a < 3; ++a) {
@@ -249,10 +263,16 @@ void VulkanShadingBackend::PrepareBlock(Resident& r) const {
       rec.hi[a] = c.bounds.hi[a];
     }
     r.records.push_back(rec);
-    r.nodes.insert(r.nodes.end(), c.nodes.begin(), c.nodes.end());
     r.refs.insert(r.refs.end(), c.refs.begin(), c.refs.end());
     r.triangles.insert(r.triangles.end(), c.triangles.begin(), c.triangles.end());
   }
+  // What the travel graph accounted for the block (MeshBlockDeviceBytes without its slack)
+  // holds what the buffers below take.
+  const std::uint64_t device = r.nodes.size() * sizeof(layout::BvhNode) +
+                               r.nodes4.size() * sizeof(layout::Bvh4Node) + r.refs.size() * 4 +
+                               r.triangles.size() * sizeof(layout::Triangle) +
+                               r.records.size() * sizeof(layout::MeshChunkRecord);
+  OOC_CHECK(device <= MeshBlockDeviceBytes(*setup_.archive, r.entries, 0));
   r.host.clear();
   r.host.shrink_to_fit();
 }
@@ -319,15 +339,18 @@ void VulkanShadingBackend::WaitLoaded(BlockId b) {
     r.host.shrink_to_fit();
   } else {
     r.chunk_count = std::uint32_t(r.records.size());
-    r.nodes_buf = Buffer(ctx, budget, r.nodes.size() * sizeof(layout::BvhNode), BufferKind::kStorage,
-                         "mesh block nodes");
+    const std::size_t node_bytes =
+        r.nodes.size() * sizeof(layout::BvhNode) + r.nodes4.size() * sizeof(layout::Bvh4Node);
+    r.nodes_buf = Buffer(ctx, budget, node_bytes, BufferKind::kStorage, "mesh block nodes");
     r.refs_buf = Buffer(ctx, budget, r.refs.size() * 4, BufferKind::kStorage, "mesh block refs");
     r.triangles_buf = Buffer(ctx, budget, r.triangles.size() * sizeof(layout::Triangle), BufferKind::kStorage,
                              "mesh block triangles");
     r.chunks_buf = Buffer(ctx, budget, r.records.size() * sizeof(layout::MeshChunkRecord),
                           BufferKind::kStorage, "mesh block chunks");
     std::uint64_t v = 0;
-    v = std::max(v, uploader_.Upload(r.nodes_buf, 0, std::span<const layout::BvhNode>(r.nodes)));
+    v = std::max(v, r.nodes4.empty()
+                        ? uploader_.Upload(r.nodes_buf, 0, std::span<const layout::BvhNode>(r.nodes))
+                        : uploader_.Upload(r.nodes_buf, 0, std::span<const layout::Bvh4Node>(r.nodes4)));
     v = std::max(v, uploader_.Upload(r.refs_buf, 0, std::span<const std::uint32_t>(r.refs)));
     v = std::max(v, uploader_.Upload(r.triangles_buf, 0, std::span<const layout::Triangle>(r.triangles)));
     v = std::max(v, uploader_.Upload(r.chunks_buf, 0, std::span<const layout::MeshChunkRecord>(r.records)));
@@ -337,6 +360,7 @@ void VulkanShadingBackend::WaitLoaded(BlockId b) {
     r.triangles_view = BufferView(ctx, r.triangles_buf, VK_FORMAT_R32G32B32A32_SFLOAT, 16);
     r.chunks_view = BufferView(ctx, r.chunks_buf, VK_FORMAT_R32G32B32A32_UINT, 16);
     r.nodes = {};
+    r.nodes4 = {};
     r.refs = {};
     r.triangles = {};
     r.records = {};
