@@ -81,10 +81,12 @@ def main():
                        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         best = {"old": None, "new": None}
         stats = {}
+        runs = {"old": [], "new": []}  # every run's (wall s, VISIBILITYTEST s), in turn
         for _ in range(a.repeat):
             for which, binary in (("old", a.old), ("new", shade)):
                 wall, s = render(binary, archive, os.path.join(a.work, f"{name}.{which}.exr"),
                                  os.path.join(a.work, f"{name}.{which}.json"))
+                runs[which].append((wall, (s["time_s"].get("kernels") or {}).get("VISIBILITYTEST")))
                 if best[which] is None or wall < best[which]:
                     best[which], stats[which] = wall, s
         cmp = subprocess.run([shade, "compare", os.path.join(a.work, f"{name}.new.exr"),
@@ -104,7 +106,7 @@ def main():
                "work": s["work"], "shadow_rays": s["rays"]["shadow"],
                "render_mrays_per_s": s["work"]["visibility_tests"] / k["VISIBILITYTEST"] * 1e-6
                if k.get("VISIBILITYTEST") else None,
-               "ray_bench": ray}
+               "runs": runs, "ray_bench": ray}
         rows.append(row)
         print(json.dumps(row), flush=True)
     lines = ["| scene | old s | new s | speed-up | SAMPLELIGHTCUTS s | VISIBILITYTEST s | INTEGRATE s | RESOLVE s "
@@ -116,6 +118,17 @@ def main():
                      + " | ".join(f"{k[n]:.2f}" if k[n] is not None else "-" for n in KERNELS)
                      + f" | {b['kernel_mrays_per_s']:.2f} | {b['embree_mrays_per_s']:.2f} | {b['ratio']:.3f} | "
                      f"{r['relmse_new_vs_old']:.2e} |")
+    # Each run of both binaries, and the ray benchmark's kernel variants (binary BVH, 4-wide).
+    lines += ["", "| scene | old wall s (runs) | new wall s (runs) | old VISIBILITYTEST s | new VISIBILITYTEST s "
+              "| bench BVH2 Mrays/s | bench BVH4 Mrays/s | bench BVH4 nearest-first Mrays/s |",
+              "|---|---|---|---|---|---|---|---|"]
+    fmt = lambda xs: ", ".join("-" if x is None else f"{x:.2f}" for x in xs)
+    for r in rows:
+        b = r["ray_bench"]
+        lines.append(f"| {r['scene']} | {fmt(w for w, _ in r['runs']['old'])} | {fmt(w for w, _ in r['runs']['new'])} | "
+                     f"{fmt(v for _, v in r['runs']['old'])} | {fmt(v for _, v in r['runs']['new'])} | "
+                     + " | ".join(f"{b[k]:.2f}" if k in b else "-"
+                                  for k in ("bvh2_mrays_per_s", "bvh4_mrays_per_s", "bvh4_near_mrays_per_s")) + " |")
     table = "\n".join(lines)
     print(table)
     if a.markdown:
