@@ -166,37 +166,45 @@ std::vector<Leaf> WideLeaves(const std::vector<Bvh4Node>& nodes) {
 
 TEST(Bvh4Collapse, SameLeavesAndBoxesWithinTheNodeAndStackBounds) {
   std::mt19937 rng(16);
-  int shapes = 0, full = 0, wide_nodes = 0;
+  int shapes = 0, full = 0, wide_nodes = 0, bottom_up_nodes = 0;
   for (int trial = 0; trial < 300; ++trial) {
     const bool chain = trial % 5 == 4;
     const auto leaves = std::uint32_t(std::uniform_int_distribution<int>(1, chain ? 60 : 400)(rng));
     const RandomBvh bvh(rng, leaves, chain);
-    const std::vector<Bvh4Node> wide = CollapseToBvh4(bvh.nodes, "test");
-    ASSERT_FALSE(wide.empty());
-    // Every leaf (so every ref, each leaf holding its own refs) reached exactly once, with its box.
-    const std::vector<Leaf> a = BinaryLeaves(bvh.nodes), b = WideLeaves(wide);
-    EXPECT_EQ(a, b);
-    std::uint32_t refs = 0;
-    for (const Leaf& l : b) refs += std::get<1>(l);
-    EXPECT_EQ(refs, leaves);
-    // At most ceil(N / 2) nodes: 128 B each, within the binary nodes' 64 B each plus 64.
-    EXPECT_LE(wide.size(), (bvh.nodes.size() + 1) / 2) << "trial " << trial;
-    EXPECT_LE(wide.size() * sizeof(Bvh4Node), bvh.nodes.size() * sizeof(BvhNode) + 64);
-    // At most two pending entries per binary level.
-    const std::uint32_t depth = Depth(bvh.nodes);
-    EXPECT_LE(Bvh4StackNeed(wide), 2 * depth);
-    if (depth <= layout::kBvhStackSize) {
-      EXPECT_LE(Bvh4StackNeed(wide), layout::kBvh4StackSize);
+    for (const Bvh4Grouping grouping : {Bvh4Grouping::kSah, Bvh4Grouping::kBottomUp}) {
+      const std::vector<Bvh4Node> wide = CollapseToBvh4(bvh.nodes, "test", grouping);
+      ASSERT_FALSE(wide.empty());
+      // Every leaf (so every ref, each leaf holding its own refs) reached exactly once, with its box.
+      const std::vector<Leaf> a = BinaryLeaves(bvh.nodes), b = WideLeaves(wide);
+      EXPECT_EQ(a, b);
+      std::uint32_t refs = 0;
+      for (const Leaf& l : b) refs += std::get<1>(l);
+      EXPECT_EQ(refs, leaves);
+      // At most ceil(N / 2) nodes: 128 B each, within the binary nodes' 64 B each plus 64.
+      EXPECT_LE(wide.size(), (bvh.nodes.size() + 1) / 2) << "trial " << trial;
+      EXPECT_LE(wide.size() * sizeof(Bvh4Node), bvh.nodes.size() * sizeof(BvhNode) + 64);
+      // At most two pending entries per binary level.
+      const std::uint32_t depth = Depth(bvh.nodes);
+      EXPECT_LE(Bvh4StackNeed(wide), 2 * depth);
+      if (depth <= layout::kBvhStackSize) {
+        EXPECT_LE(Bvh4StackNeed(wide), layout::kBvh4StackSize);
+      }
+      for (const Bvh4Node& n : wide) {
+        int used = 0;
+        for (int k = 0; k < 4; ++k) used += n.count[k] > 0 || n.child[k] != kInvalidIndex;
+        full += grouping == Bvh4Grouping::kSah && used == 4;
+      }
+      if (grouping == Bvh4Grouping::kSah) {
+        wide_nodes += int(wide.size());
+        ++shapes;
+      } else {
+        bottom_up_nodes += int(wide.size());
+      }
     }
-    for (const Bvh4Node& n : wide) {
-      int used = 0;
-      for (int k = 0; k < 4; ++k) used += n.count[k] > 0 || n.child[k] != kInvalidIndex;
-      full += used == 4;
-    }
-    wide_nodes += int(wide.size());
-    ++shapes;
   }
   EXPECT_EQ(shapes, 300);
+  // The SAH grouping packs nodes at least as tightly as the bottom-up one, overall.
+  EXPECT_LE(wide_nodes, bottom_up_nodes);
   EXPECT_GT(full, wide_nodes / 3) << "most nodes should be 4 wide";
 }
 

@@ -195,7 +195,8 @@ std::vector<Bvh4Node> Emit(std::span<const BvhNode> nodes, const std::vector<boo
 
 }  // namespace
 
-std::vector<Bvh4Node> CollapseToBvh4(std::span<const BvhNode> nodes, const std::string& where) {
+std::vector<Bvh4Node> CollapseToBvh4(std::span<const BvhNode> nodes, const std::string& where,
+                                     Bvh4Grouping grouping) {
   if (nodes.empty()) return {};
   const auto n = std::uint32_t(nodes.size());
   // Parents and depths in one forward pass: children come after their parents.
@@ -216,6 +217,7 @@ std::vector<Bvh4Node> CollapseToBvh4(std::span<const BvhNode> nodes, const std::
       max_depth = std::max(max_depth, depth[c] + 1);
     }
   }
+  if (grouping == Bvh4Grouping::kBottomUp) return Emit(nodes, BottomUpGroups(nodes, reached, parent, depth));
   std::vector<Bvh4Node> out = Emit(nodes, SahGroups(nodes, reached));
   // The bounds the renderer relies on (bvh4.h): the cheapest grouping nearly always keeps them,
   // the bottom-up one always does.

@@ -35,8 +35,11 @@ namespace ooc::shade {
 //
 // Throws Error(kBadInput) with `where` when a binary node is the child of two slots (a valid
 // SBVH is a tree). Binary nodes that no slot reaches are left out.
-std::vector<layout::Bvh4Node> CollapseToBvh4(std::span<const layout::BvhNode> nodes,
-                                             const std::string& where);
+// How the binary nodes are grouped: kSah as above (falling back to kBottomUp where it would break
+// a bound), or kBottomUp only (for the tests of that path).
+enum class Bvh4Grouping { kSah, kBottomUp };
+std::vector<layout::Bvh4Node> CollapseToBvh4(std::span<const layout::BvhNode> nodes, const std::string& where,
+                                             Bvh4Grouping grouping = Bvh4Grouping::kSah);
 
 // The deepest stack a traversal of `nodes` can need: the most entries pending along any path
 // from the root (a node with c internal children pushes c - 1 of them).
