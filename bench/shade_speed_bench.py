@@ -8,8 +8,11 @@ In one invocation, for each scene:
      ratio, the new binary's per-kernel device times (time_s.kernels), host time per vertex and
      work counts, and the relative MSE between the two images (`ooc-shade compare`);
   3. traces the shadow segments of the scene's exact render with the product's visibility
-     kernel and with Embree on the same triangles (BUILD_DIR/shadow_ray_bench) and reports
+     kernel (over the binary BVH, its 4-wide collapse, and that nearest child first, taking
+     turns) and with Embree on the same triangles (BUILD_DIR/shadow_ray_bench) and reports
      M rays/s of each and the ratio.
+A second table lists every alternating run's wall and VISIBILITYTEST time of both binaries (the
+machine is noisy: compare pairs) and the ray benchmark's kernel variants.
 
 Scenes (--scenes, comma-separated):
   quickstart   the README's quick start: examples/cornell-box, 256x256, 20,000 VPLs

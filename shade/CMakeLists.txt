@@ -104,7 +104,8 @@ target_link_libraries(ooc-shade PRIVATE ooc::shade CLI11::CLI11 ooc::warnings)
 set_target_properties(ooc-shade PROPERTIES RUNTIME_OUTPUT_DIRECTORY "${PROJECT_BINARY_DIR}")
 
 if(OOC_BUILD_TESTS)
-  # Kernels only the tests run (the plain visibility kernel, in f32 and f64).
+  # Kernels only the tests and bench/shadow_ray_bench run (the plain visibility kernel, in f32 and
+  # f64, from texel buffers, and over the 4-wide BVH).
   file(GLOB OOC_TEST_KERNELS CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/shaders/test/*.comp")
   file(GLOB OOC_TEST_KERNEL_INCLUDES CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/shaders/test/*.glsl")
   add_library(ooc_shade_test_kernels STATIC)

@@ -1,5 +1,5 @@
-// Shadow-ray traversal of one geometry chunk's BVH2 (VISIBILITYTEST, Algorithm 3 line 12 of the
-// paper), watertight and self-intersection-safe.
+// Shadow-ray traversal of one geometry chunk's BVH2 or BVH4 (VISIBILITYTEST, Algorithm 3 line 12
+// of the paper), watertight and self-intersection-safe.
 //
 // Include after "ooc/format/layout.h" and "visibility_layout.glsl". This file declares the
 // chunk's three storage buffers itself; define OOC_BVH_SET / OOC_BVH_NODES_BINDING /
@@ -22,6 +22,9 @@
 //    reciprocal is allowed 2.5 ulp in Vulkan, so 7 roundings instead of Ize's 3).
 //  - OccludedInChunk: stack-based traversal, both child boxes in the parent, nearer child
 //    first, a local array stack (measured faster on lavapipe than a shared-memory stack).
+//  - OccludedInChunk4 (texel buffers only): the same over the chunk's 4-wide BVH (Bvh4Node,
+//    collapsed on the host), the four child boxes tested as vec4 slabs; what the shading
+//    kernels run with kBvhWidth 4 (docs/bench-shade.md has the measurements).
 #ifndef OOC_SHADE_BVH_TRAVERSE_GLSL
 #define OOC_SHADE_BVH_TRAVERSE_GLSL
 
