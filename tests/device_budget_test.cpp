@@ -104,7 +104,8 @@ TEST_F(DeviceBudgetTest, PromisedBudgetRendersInWindowsAsOneWindow) {
   EXPECT_LE(ref > 0 ? err / ref : 0.0, 1e-10);
 
   // plan at the same budget: the same windows, the render's prediction.
-  ASSERT_EQ(Shade("plan", "plan", "--device-budget " + std::to_string(kBudget) + " --strategies auto --json"), 0)
+  ASSERT_EQ(Shade("plan", "plan", "--device-budget " + std::to_string(kBudget) + " --strategies auto --json"),
+            0)
       << ReadFile(dir_ / "plan.err");
   const nlohmann::json plan = Json("plan");
   EXPECT_EQ(plan["windows"]["count"], small["device"]["windows"]);
