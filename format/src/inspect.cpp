@@ -4,6 +4,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <map>
 #include <optional>
@@ -106,12 +107,15 @@ nlohmann::json InspectArchive(const std::filesystem::path& path) {
                              {"vertices", v.vertices},
                              {"view_chunk", v.view_chunk}};
       if (!v.graph_file.empty()) view["graph_file"] = v.graph_file;
-      if (const auto& c = v.camera)
+      if (const auto& c = v.camera) {
         view["camera"] = {{"eye", c->eye},
                           {"target", c->target},
                           {"up", c->up},
                           {"fov_deg", c->fov_deg},
                           {"fov_axis", c->fov_axis}};
+        if (c->near_clip) view["camera"]["near_clip"] = *c->near_clip;
+        if (c->far_clip) view["camera"]["far_clip"] = *c->far_clip;
+      }
       AddSampleFields(archive, v, view);
       info["views"].push_back(view);
     }
@@ -165,6 +169,11 @@ void PrintInspect(const nlohmann::json& info, std::ostream& out) {
                     c["target"][0].get<double>(), c["target"][1].get<double>(), c["target"][2].get<double>(),
                     c["fov_deg"].get<double>(), c["fov_axis"].get<std::string>().c_str());
       out << buf;
+      if (c.contains("near_clip") || c.contains("far_clip")) {
+        std::snprintf(buf, sizeof buf, "    clipped to %g .. %g along the view\n", c.value("near_clip", 0.0),
+                      c.value("far_clip", HUGE_VAL));
+        out << buf;
+      }
     }
     if (v.contains("sample_fields") && v["sample_fields"].is_array()) {
       std::string fields;

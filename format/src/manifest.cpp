@@ -52,6 +52,17 @@ ManifestCamera ValidateCamera(const JsonReader& c) {
   camera.fov_axis = axis.String();
   if (camera.fov_axis != "x" && camera.fov_axis != "y" && camera.fov_axis != "smaller")
     axis.Fail("must be \"x\", \"y\" or \"smaller\"");
+  if (const auto near = c.Find("near_clip")) {
+    const double d = near->Number();
+    if (!(d >= 0) || !std::isfinite(float(d))) near->Fail("must be a finite number >= 0");
+    camera.near_clip = float(d);
+  }
+  if (const auto far = c.Find("far_clip")) {
+    const double d = far->Number();
+    if (!(d > camera.near_clip.value_or(0.0f)) || !std::isfinite(float(d)))
+      far->Fail("must be a finite number beyond near_clip (or 0)");
+    camera.far_clip = float(d);
+  }
   return camera;
 }
 
@@ -130,12 +141,15 @@ nlohmann::json ManifestViewJson(const ManifestView& view) {
   if (view.empty_mesh_block) v["empty_mesh_block"] = *view.empty_mesh_block;
   if (view.light_block_first) v["light_block_first"] = view.light_block_first;
   if (view.mesh_block_first) v["mesh_block_first"] = view.mesh_block_first;
-  if (const auto& c = view.camera)
+  if (const auto& c = view.camera) {
     v["camera"] = {{"eye", c->eye},
                    {"target", c->target},
                    {"up", c->up},
                    {"fov_deg", c->fov_deg},
                    {"fov_axis", c->fov_axis}};
+    if (c->near_clip) v["camera"]["near_clip"] = *c->near_clip;
+    if (c->far_clip) v["camera"]["far_clip"] = *c->far_clip;
+  }
   if (!view.effects.is_null()) v["effects"] = view.effects;
   if (const auto& p = view.prep)
     v["prep"] = {{"adaptive_spp", p->adaptive_spp},           {"max_cut", p->max_cut},

@@ -789,6 +789,37 @@ TEST_F(ImportTest, GltfOtherTexturesWarnOnce) {
   EXPECT_TRUE(s.textures.empty());  // the normal map's image is never decoded
 }
 
+// An emissive texture is not simulated: a warning of its own names the material and says it
+// emits its factor uniformly (never a silent change of what the lights emit).
+TEST_F(ImportTest, EmissiveTexturesWarnByMaterial) {
+  std::string g = QuadGltf(DataUriBuffer());
+  const std::string factor = R"("emissiveFactor": [1, 0.5, 0.25],)";
+  const std::size_t at = g.find(factor);
+  ASSERT_NE(at, std::string::npos);
+  g.insert(at + factor.size(), R"( "emissiveTexture": {"index": 0},)");
+  g.insert(g.rfind('}'),
+           R"(, "textures": [{"source": 0}], "images": [{"uri": "data:image/png;base64,AAAA"}])");
+  Scene s;
+  const std::string warnings = CaptureWarnings([&] { s = ImportScene(Write("glow.gltf", g)); });
+  EXPECT_NE(warnings.find("emissiveTexture is not supported: material 'glow' emits the emissiveFactor "
+                          "uniformly"),
+            std::string::npos)
+      << warnings;
+  EXPECT_EQ(warnings.find("only base colour textures"), std::string::npos) << warnings;
+  EXPECT_FLOAT_EQ(s.materials.at(s.triangles[0].material).emission[0], 4.0f);  // the factor, uniform
+  EXPECT_TRUE(s.textures.empty());
+
+  Write("lamp.mtl", "newmtl lamp\nKe 5 5 5\nmap_Ke glow.png\n");
+  const std::string obj_warnings = CaptureWarnings([&] {
+    s = ImportScene(Write("lamp.obj", "mtllib lamp.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nusemtl lamp\nf 1 2 3\n"));
+  });
+  EXPECT_NE(obj_warnings.find("lamp.mtl:3: map_Ke (an emissive texture) is not supported: material 'lamp' "
+                              "emits its Ke uniformly"),
+            std::string::npos)
+      << obj_warnings;
+  EXPECT_FLOAT_EQ(s.materials.at(s.triangles[0].material).emission[0], 5.0f);
+}
+
 // ---------------------------------------------------------------------------------------------
 // Streamed import: ImportSceneStreamed writes the triangles to a file and must give
 // exactly ImportScene's scene, bit for bit, through the accessors downstream code uses.

@@ -330,12 +330,29 @@ TEST_F(MitsubaImportTest, SensorFrameFilmAndClips) {
       ExitCode::kUnsupported, {"scene.xml:2:", "crop window"});
   ExpectError([&] { Import("<sensor type=\"thinlens\"/>"); }, ExitCode::kUnsupported,
               {"scene.xml:2:", "<sensor type='thinlens'>", "not supported"});
+  ooc::prep::Scene clipped;
   const std::string warnings = CaptureStderr([&] {
-    Import(
+    clipped = Import(
         R"(<sensor type="perspective"><float name="near_clip" value="0.5"/><film type="hdrfilm"><rfilter type="gaussian"/></film></sensor>)");
   });
-  EXPECT_NE(warnings.find("near_clip 0.5"), std::string::npos) << warnings;
+  // The clip planes the sensor sets are the camera's (no warning); Mitsuba's default far_clip is
+  // not applied.
+  ASSERT_TRUE(clipped.camera);
+  EXPECT_EQ(clipped.camera->near_clip, 0.5f);
+  EXPECT_TRUE(std::isinf(clipped.camera->far_clip));
+  EXPECT_EQ(warnings.find("near_clip"), std::string::npos) << warnings;
   EXPECT_NE(warnings.find("box filter"), std::string::npos) << warnings;
+  const ooc::prep::Scene far =
+      Import(R"(<sensor type="perspective"><float name="far_clip" value="20"/></sensor>)");
+  ASSERT_TRUE(far.camera);
+  EXPECT_EQ(far.camera->near_clip, 0.0f);
+  EXPECT_EQ(far.camera->far_clip, 20.0f);
+  // No clip planes in the scene: none in the camera (Mitsuba's defaults 0.01 and 10^4 are not
+  // applied, so such a scene renders as its OBJ or glTF twin).
+  const ooc::prep::Scene plain = Import(R"(<sensor type="perspective"/>)");
+  ASSERT_TRUE(plain.camera);
+  EXPECT_EQ(plain.camera->near_clip, 0.0f);
+  EXPECT_TRUE(std::isinf(plain.camera->far_clip));
   ExpectError(
       [&] { Import("<sensor type=\"perspective\"><float name=\"near_clip\" value=\"0\"/></sensor>"); },
       ExitCode::kBadInput, {"near_clip"});

@@ -4,8 +4,10 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <glm/geometric.hpp>
+#include <limits>
 #include <random>
 
 #include "ooc/prep/geometry/embree_device.h"
@@ -158,6 +160,77 @@ TEST_P(AdaptiveSpp, RefinesExactlyThePixelsTheOutlineCrosses) {
 }
 
 INSTANTIATE_TEST_SUITE_P(ByMaterialOrDepth, AdaptiveSpp, testing::Values(1u, 0u));
+
+// The clip planes are planes, distances along the viewing direction: a wall perpendicular to it
+// at distance 2 (z = 2, the eye at z = 4, a 60° view whose corner rays are 39° off axis) is
+// seen whole with a near plane 1 % short of it and not at all 1 % beyond it, which a clip
+// sphere of radius near (a t_min along each unit ray) would miss in the corners, where the wall
+// is 2.57 away. Behind it, the backdrop at z = -1 is then seen exactly where the scene without
+// the wall sees it; a far plane short of the backdrop leaves nothing.
+TEST(PrimaryVisibility, NearAndFarClipPlanesCutAlongTheViewingDirection) {
+  constexpr std::uint32_t kRes = 24;
+  Scene scene;
+  scene.materials.push_back(layout::Material{{0.5f, 0.5f, 0.5f}, 1.0f, {0, 0, 0}, 0, {0, 0, 0}, 0});
+  scene.materials.push_back(layout::Material{{0.9f, 0.1f, 0.1f}, 1.0f, {0, 0, 0}, 0, {0, 0, 0}, 0});
+  auto quad = [](float z, float half, std::uint32_t material, std::uint32_t first_prim) {
+    const glm::vec3 c[4] = {{-half, -half, z}, {half, -half, z}, {half, half, z}, {-half, half, z}};
+    std::vector<layout::Triangle> tris;
+    for (int k = 0; k < 2; ++k) {
+      const glm::vec3 p[3] = {c[0], c[1 + k], c[2 + k]};
+      layout::Triangle t{};
+      for (int i = 0; i < 3; ++i) {
+        t.v0[i] = p[0][i];
+        t.v1[i] = p[1][i];
+        t.v2[i] = p[2][i];
+      }
+      t.prim_id = first_prim + std::uint32_t(k);
+      t.material = material;
+      tris.push_back(t);
+    }
+    return tris;
+  };
+  EmbreeDevice device;
+  const GeometryChunk backdrop = ConstructSbvh(device.get(), quad(-1.0f, 10.0f, 0, 0));
+  const GeometryChunk wall = ConstructSbvh(device.get(), quad(2.0f, 5.0f, 1, 2));
+  Camera cam;
+  cam.eye = {0, 0, 4};
+  cam.target = {0, 0, 0};
+  cam.fov_deg = 60;
+  auto trace = [&](float near, float far, bool with_wall) {
+    Camera c = cam;
+    c.near_clip = near;
+    c.far_clip = far;
+    PrimaryVisibility v(c, kRes, kRes, {});
+    v.TraceChunk(backdrop, ShadingChunk{});
+    if (with_wall) v.TraceChunk(wall, ShadingChunk{});
+    return v.Samples(scene.materials, TextureStore{}, nullptr);
+  };
+  auto count_material = [](const std::vector<layout::SurfaceSample>& samples, std::uint32_t m) {
+    return std::count_if(samples.begin(), samples.end(), [&](const layout::SurfaceSample& s) {
+      return (s.material & layout::kSampleMaterialMask) == m;
+    });
+  };
+  const float inf = std::numeric_limits<float>::infinity();
+  const auto reference = trace(0, inf, false);  // the backdrop alone, from the eye
+  ASSERT_EQ(reference.size(), kRes * kRes);
+  EXPECT_EQ(count_material(trace(0, inf, true), 1), kRes * kRes);      // unclipped: the wall
+  EXPECT_EQ(count_material(trace(1.98f, inf, true), 1), kRes * kRes);  // 1 % short of it
+  const auto clipped = trace(2.02f, inf, true);                        // 1 % beyond it
+  ASSERT_EQ(clipped.size(), kRes * kRes);
+  EXPECT_EQ(count_material(clipped, 1), 0);
+  for (std::size_t i = 0; i < clipped.size(); ++i) {
+    EXPECT_EQ(clipped[i].pixel, reference[i].pixel);
+    for (int k = 0; k < 3; ++k) {
+      EXPECT_NEAR(clipped[i].position[k], reference[i].position[k], 1e-5f) << i;
+      EXPECT_EQ(clipped[i].normal[k], reference[i].normal[k]) << i;
+      EXPECT_NEAR(clipped[i].wo[k], reference[i].wo[k], 1e-6f) << i;
+    }
+  }
+  // Far planes: 1 % short of the backdrop (distance 5) nothing, 1 % beyond it all of it.
+  EXPECT_TRUE(trace(2.02f, 4.95f, true).empty());
+  EXPECT_EQ(count_material(trace(2.02f, 5.05f, true), 0), kRes * kRes);
+  EXPECT_EQ(count_material(trace(0, 4.95f, true), 1), kRes * kRes);  // the wall is nearer
+}
 
 }  // namespace
 }  // namespace ooc::prep

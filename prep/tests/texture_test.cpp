@@ -17,6 +17,7 @@
 #include "ooc/format/archive.h"
 #include "ooc/format/error.h"
 #include "ooc/format/rgb9e5.h"
+#include "ooc/prep/build/add_view.h"
 #include "ooc/prep/build/build.h"
 #include "ooc/prep/geometry/embree_device.h"
 #include "ooc/prep/geometry/geometry_chunks.h"
@@ -511,6 +512,9 @@ TEST_F(TextureTest, DecodedTexturesCountAgainstTheHostBudget) {
     const nlohmann::json summary = Build(o);
     const std::string log = ::testing::internal::GetCapturedStderr();
     EXPECT_EQ(summary["textures"]["decoded_bytes"], 3u << 20);
+    // Held once: the view stage shares the imported images instead of decoding the archive's
+    // texture chunks into a second copy (which would hold 6 MiB).
+    EXPECT_EQ(summary["textures"]["held_bytes"], 3u << 20);
     EXPECT_EQ(summary["textures"]["images"], 1);
     if (budget == (std::uint64_t(64) << 20)) {
       EXPECT_EQ(summary["textures"]["sort_budget_bytes"], budget - (3u << 20));
@@ -522,6 +526,22 @@ TEST_F(TextureTest, DecodedTexturesCountAgainstTheHostBudget) {
       EXPECT_NE(log.find("decode to 3.00 MiB"), std::string::npos) << log;
       EXPECT_NE(log.find("needs about 3.50 MiB; raise --host-budget"), std::string::npos) << log;
     }
+    // `ooc-prep view` holds the archive's textures for all its frames: its light chunk cache gets
+    // a quarter of what they leave of --host-budget, as the build's does.
+    ViewOptions v;
+    v.archive = o.output;
+    v.view = "side";
+    v.camera.eye = glm::vec3(1, 2, 3);
+    v.host_budget = budget;
+    ::testing::internal::CaptureStderr();
+    const nlohmann::json added = AddViews(v);
+    const std::string view_log = ::testing::internal::GetCapturedStderr();
+    EXPECT_EQ(added["textures"]["decoded_bytes"], 3u << 20);
+    const std::uint64_t left = budget == (std::uint64_t(64) << 20) ? budget - (3u << 20) : budget / 4;
+    EXPECT_EQ(added["textures"]["light_cache_budget_bytes"], left / 4);
+    EXPECT_EQ(added["views"][0]["lights"]["cache"]["budget_bytes"], left / 4);
+    EXPECT_EQ(view_log.find("raise --host-budget") != std::string::npos, budget == (std::uint64_t(2) << 20))
+        << view_log;
   }
 }
 

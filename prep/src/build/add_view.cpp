@@ -128,6 +128,8 @@ Camera FromManifest(const ManifestCamera& c) {
   camera.up = {c.up[0], c.up[1], c.up[2]};
   camera.fov_deg = c.fov_deg;
   camera.fov_axis = ParseFovAxis(c.fov_axis);
+  if (c.near_clip) camera.near_clip = *c.near_clip;
+  if (c.far_clip) camera.far_clip = *c.far_clip;
   return camera;
 }
 
@@ -256,6 +258,14 @@ nlohmann::json AddViews(const ViewOptions& o) {
   const auto t_read = std::chrono::steady_clock::now();
   const WrittenChunkReader chunks(o.archive);
   const ArchiveScene scene = ReadArchiveScene(archive.entries(), chunks, o.archive.string());
+  // The archive's textures stay in memory for every frame: the light chunk cache gets its share
+  // of what they leave of --host-budget, as in a build.
+  const std::uint64_t host_left =
+      HostBudgetAfterTextures(o.host_budget, scene.textures, "the light chunk cache");
+  const std::uint64_t light_cache_bytes = std::uint64_t(double(host_left) * kLightCacheBudgetFraction);
+  summary["textures"] = {{"images", scene.textures.image_count()},
+                         {"decoded_bytes", scene.textures.bytes()},
+                         {"light_cache_budget_bytes", light_cache_bytes}};
   summary["time_s"]["read_archive"] =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - t_read).count();
   const nlohmann::json archive_effects =
@@ -277,6 +287,7 @@ nlohmann::json AddViews(const ViewOptions& o) {
     nlohmann::json frame_summary;
     StepTimer timer(frame_summary["time_s"]);
     ViewParams p = base;
+    p.light_cache_bytes = light_cache_bytes;
     p.name = f.name;
     p.camera = f.resolved;
     // Past every id the new index holds (a reader of the old header reads the old index, so an

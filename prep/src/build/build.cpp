@@ -87,27 +87,12 @@ void CheckDiskSpace(const BuildOptions& o, std::uint64_t triangles) {
                        " has " + FormatBytes(space.available) + " free");
 }
 
-// The options the stages after the import run under: the decoded textures stay in memory for the
-// whole build (the view's samples and the light paths' bounces read them), so the sorts, the
-// light chunk cache and the path wavefront share what they leave of --host-budget, down to a
-// quarter of it. Textures larger than the rest are held all the same, and a warning says that
-// the build's memory then exceeds the budget, and by how much.
+// The options the stages after the import run under: the sorts, the light chunk cache and the
+// path wavefront share what the decoded textures leave of --host-budget (HostBudgetAfterTextures).
+// The build holds the textures once: the view stage shares the imported images.
 BuildOptions BudgetAfterTextures(const BuildOptions& o, const TextureStore& textures) {
   BuildOptions out = o;
-  const std::uint64_t bytes = textures.bytes();
-  if (bytes == 0) return out;
-  const std::uint64_t floor = o.host_budget / 4;
-  out.host_budget = o.host_budget - std::min(bytes, o.host_budget - floor);
-  const std::string what = std::to_string(textures.image_count()) + " texture image(s) decode to " +
-                           FormatBytes(bytes) + " (" + std::to_string(bytes) + " B)";
-  if (bytes > o.host_budget - floor)
-    LogWarn(what + ", more than 3/4 of --host-budget " + FormatBytes(o.host_budget) +
-            ": they stay in memory beside the sorts' " + FormatBytes(out.host_budget) +
-            ", so the build needs about " + FormatBytes(bytes + out.host_budget) +
-            "; raise --host-budget or use smaller textures");
-  else
-    LogInfo(what + "; the sorts and caches work in the remaining " + FormatBytes(out.host_budget) +
-            " of --host-budget");
+  out.host_budget = HostBudgetAfterTextures(o.host_budget, textures, "the sorts and caches");
   return out;
 }
 
@@ -145,7 +130,7 @@ Manifest MakeManifest(const BuildOptions& o, const Scene& scene, const VplStats&
 // The --json summary beside the step times already in it: counts, bytes and cache statistics.
 void AddSummary(const BuildOptions& o, const ImportStageResult& input, const GeometryArchiveResult& geometry,
                 const LightArchiveResult& lights, const ViewStageResult& view, const nlohmann::json& effects,
-                nlohmann::json& summary) {
+                std::uint64_t texture_held_bytes, nlohmann::json& summary) {
   summary["archive"] = o.output.string();
   summary["graph"] = view.graph_path.string();
   summary["archive_bytes"] = fs::file_size(o.output);
@@ -168,6 +153,7 @@ void AddSummary(const BuildOptions& o, const ImportStageResult& input, const Geo
   summary["textures"] = {{"images", textures.image_count()},
                          {"bindings", textures.bindings().size()},
                          {"decoded_bytes", textures.bytes()},
+                         {"held_bytes", texture_held_bytes},
                          {"textured_samples", view.primary.textured_samples},
                          {"sort_budget_bytes", o.host_budget}};
 }
@@ -212,7 +198,11 @@ nlohmann::json Build(const BuildOptions& options) {
                                                geometry.built.scene_bounds, temp.path(), writer);
 
   // The view from what the archive holds, exactly as `ooc-prep view` makes one (add_view.cpp).
-  const ArchiveScene archive_scene = ReadArchiveScene(writer.entries(), readback, o.output.string());
+  // (With the imported textures, whose chunks the archive now holds: one copy of the texels.)
+  const ArchiveScene archive_scene =
+      ReadArchiveScene(writer.entries(), readback, o.output.string(), &input.scene.textures);
+  const std::uint64_t texture_held_bytes =
+      DistinctTextureBytes({&input.scene.textures, &archive_scene.textures});
   const ViewParams params = BuildViewParams(o, input.camera, GlossyMaterialCount(input.scene) > 0);
   ViewStageResult view =
       ViewStage(params, archive_scene, readback, ViewIds{}, GraphPathFor(o.output, o.view), timer, writer);
@@ -225,7 +215,7 @@ nlohmann::json Build(const BuildOptions& options) {
   writer.Finish();
   timer.Stop();
 
-  AddSummary(o, input, geometry, lights, view, effects, summary);
+  AddSummary(o, input, geometry, lights, view, effects, texture_held_bytes, summary);
   summary["time_s"]["total"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   LogInfo("wrote " + o.output.string() + " (" + FormatBytes(summary["archive_bytes"]) + ") and " +
           view.graph_path.string() + ": " + std::to_string(view.manifest.submatrices) + " submatrices, " +

@@ -11,6 +11,7 @@
 #include "ooc/format/error.h"
 #include "ooc/format/log.h"
 #include "ooc/format/shading_chunk.h"
+#include "ooc/format/units.h"
 #include "ooc/prep/view/triangle_shading.h"
 
 namespace ooc::prep {
@@ -153,7 +154,7 @@ const ChunkEntry* FindEntry(std::span<const ChunkEntry> entries, ChunkKind kind,
 }  // namespace
 
 ArchiveScene ReadArchiveScene(std::span<const ChunkEntry> entries, const WrittenChunkReader& chunks,
-                              const std::string& name) {
+                              const std::string& name, const TextureStore* written) {
   ArchiveScene s;
   const ChunkEntry* materials = FindEntry(entries, ChunkKind::kMaterials, 0);
   if (!materials) ThrowBadInput(name + ": the archive has no materials chunk");
@@ -204,11 +205,33 @@ ArchiveScene ReadArchiveScene(std::span<const ChunkEntry> entries, const Written
     s.top_level_lights = DecodeLightTree(chunks.Read(*top), chunks.Where(*top));
   }
   // The textures give the albedo at the new samples (their texture colours), as the imported
-  // scene's did in the build.
+  // scene's did in the build (which passes that store: its chunks encode it texel for texel).
+  if (written) {
+    s.textures = *written;  // shares the images
+    return s;
+  }
   s.textures = ReadTextureStore(
       entries, [&](const ChunkEntry& e) { return chunks.Read(e); },
       [&](const ChunkEntry& e) { return chunks.Where(e); }, name, s.materials.size());
   return s;
+}
+
+std::uint64_t HostBudgetAfterTextures(std::uint64_t host_budget, const TextureStore& textures,
+                                      const std::string& rest) {
+  const std::uint64_t bytes = textures.bytes();
+  if (bytes == 0) return host_budget;
+  const std::uint64_t floor = host_budget / 4;
+  const std::uint64_t left = host_budget - std::min(bytes, host_budget - floor);
+  const std::string what = std::to_string(textures.image_count()) + " texture image(s) decode to " +
+                           FormatBytes(bytes) + " (" + std::to_string(bytes) + " B)";
+  if (bytes > host_budget - floor)
+    LogWarn(what + ", more than 3/4 of --host-budget " + FormatBytes(host_budget) +
+            ": they stay in memory beside the " + FormatBytes(left) + " left to " + rest +
+            ", so the command needs about " + FormatBytes(bytes + left) +
+            "; raise --host-budget or use smaller textures");
+  else
+    LogInfo(what + "; " + FormatBytes(left) + " of --host-budget remain for " + rest);
+  return left;
 }
 
 }  // namespace ooc::prep

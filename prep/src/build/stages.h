@@ -78,8 +78,20 @@ struct ArchiveScene {
 // Throws Error(kUnsupported) naming the archive when a geometry chunk has no shading chunk (an
 // archive written before format 1.3 cannot get new views: run ooc-prep build again), and
 // kBadInput for chunks that are missing, do not decode or disagree with each other.
+// `written`, where given, is the store the archive's texture chunks were written from (`ooc-prep
+// build` holds it already): the scene shares its decoded images instead of decoding the chunks
+// into a second copy of every texel.
 ArchiveScene ReadArchiveScene(std::span<const ChunkEntry> entries, const WrittenChunkReader& chunks,
-                              const std::string& archive_name);
+                              const std::string& archive_name, const TextureStore* written = nullptr);
+
+// What --host-budget leaves the stages after the decoded textures, which stay in memory for the
+// whole command (the view's samples and the light paths' bounces read them): the budget less
+// their bytes, down to a quarter of it. Textures larger than the rest are held all the same,
+// and a warning says that the command's memory then exceeds the budget, and by how much;
+// `rest` names what works in the remainder ("the sorts and caches"). 0 bytes of textures: the
+// whole budget, nothing logged.
+std::uint64_t HostBudgetAfterTextures(std::uint64_t host_budget, const TextureStore& textures,
+                                      const std::string& rest);
 
 // The options that make one view, from `ooc-prep build` and `ooc-prep view` alike.
 struct ViewParams {

@@ -2,6 +2,7 @@
 // CLUSTERSURFACESSAMPLES, PARTITIONMATRIX, PACKCHUNKINTOBLOCK with its blocks, the view chunk and
 // the graph file, all made from the archive's scene half (ArchiveScene) read back chunk by chunk.
 #include <chrono>
+#include <cmath>
 #include <optional>
 #include <utility>
 
@@ -283,6 +284,8 @@ ViewStageResult ViewStage(const ViewParams& p, const ArchiveScene& scene, const 
                                 {camera.up.x, camera.up.y, camera.up.z},
                                 camera.fov_deg,
                                 FovAxisName(camera.fov_axis)};
+  if (camera.near_clip > 0) entry.camera->near_clip = camera.near_clip;
+  if (std::isfinite(camera.far_clip)) entry.camera->far_clip = camera.far_clip;
   entry.prep = ViewPrepOf(p);
 
   out.analysis.emitter_samples = out.primary.emitter_hits;

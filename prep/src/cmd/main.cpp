@@ -52,7 +52,8 @@ void RemoveTemporariesOnSignal(std::vector<std::filesystem::path> temporaries) {
 
 // The flags `build` and `view` share, as text until parsed (so both parse them one way).
 struct ViewFlags {
-  std::string eye, target, up, fov_axis, resolution, block_bytes, device_budget, host_budget;
+  std::string eye, target, up, fov_axis, near_clip, far_clip, resolution, block_bytes, device_budget,
+      host_budget;
   float fov = 0;
   CLI::Option* fov_opt = nullptr;
   CLI::Option* resolution_opt = nullptr;
@@ -64,6 +65,12 @@ void AddCameraFlags(CLI::App* cmd, ViewFlags& f) {
   cmd->add_option("--up", f.up, "Camera up X,Y,Z");
   f.fov_opt = cmd->add_option("--fov", f.fov, "Full field of view in degrees along --fov-axis");
   cmd->add_option("--fov-axis", f.fov_axis, "x | y | smaller (default smaller)");
+  cmd->add_option("--near-clip", f.near_clip,
+                  "Primary rays start this far along the viewing direction: nearer geometry is not seen "
+                  "(default 0: from the eye, or a Mitsuba sensor's near_clip)");
+  cmd->add_option("--far-clip", f.far_clip,
+                  "Primary rays end this far along the viewing direction; inf: unclipped (default inf, "
+                  "or a Mitsuba sensor's far_clip)");
   f.resolution_opt = cmd->add_option("--resolution", f.resolution, "Image size WxH");
 }
 
@@ -74,6 +81,8 @@ ooc::prep::CameraOverride ParseCamera(const ViewFlags& f) {
   if (!f.up.empty()) c.up = ooc::prep::ParseVec3(f.up, "--up");
   if (f.fov_opt->count() > 0) c.fov_deg = f.fov;
   if (!f.fov_axis.empty()) c.fov_axis = ooc::prep::ParseFovAxis(f.fov_axis);
+  if (!f.near_clip.empty()) c.near_clip = ooc::prep::ParseClipDistance(f.near_clip, "--near-clip");
+  if (!f.far_clip.empty()) c.far_clip = ooc::prep::ParseClipDistance(f.far_clip, "--far-clip", true);
   return c;
 }
 
@@ -136,7 +145,8 @@ int main(int argc, char** argv) {
   build->add_option("--block-bytes", bf.block_bytes, "Largest mesh block (default 16MiB)");
   build->add_option("--device-budget", bf.device_budget,
                     "Device memory a submatrix must fit (default 512MiB)");
-  build->add_option("--host-budget", bf.host_budget, "Host memory for in-core sorting (default 1GiB)");
+  build->add_option("--host-budget", bf.host_budget,
+                    "Host memory for in-core sorting and caches, less the decoded textures (default 1GiB)");
   build
       ->add_option(
           "--min-split-samples", o.min_split_samples,
@@ -179,7 +189,8 @@ int main(int argc, char** argv) {
   view->add_option("--block-bytes", vf.block_bytes, "Largest mesh block");
   view->add_option("--device-budget", vf.device_budget, "Device memory a submatrix must fit");
   view->add_option("--host-budget", vf.host_budget,
-                   "Host memory; the light chunk cache gets a quarter (default 1GiB)");
+                   "Host memory; the light chunk cache gets a quarter of what the archive's decoded "
+                   "textures leave (default 1GiB)");
   view->add_option("--min-split-samples", view_min_split_samples, "As for build")->check(CLI::PositiveNumber);
   view->add_option("--min-split-vpls", view_min_split_vpls, "As for build")->check(CLI::PositiveNumber);
   view->add_flag("--json", view_json, "Print a JSON summary on stdout");

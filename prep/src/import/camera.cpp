@@ -16,6 +16,8 @@ Camera ResolveCamera(const std::optional<Camera>& scene_camera, const CameraOver
   if (flags.up) c.up = *flags.up;
   if (flags.fov_deg) c.fov_deg = *flags.fov_deg;
   if (flags.fov_axis) c.fov_axis = *flags.fov_axis;
+  if (flags.near_clip) c.near_clip = *flags.near_clip;
+  if (flags.far_clip) c.far_clip = *flags.far_clip;
   const glm::vec3 f = c.target - c.eye;
   if (!(std::isfinite(f.x) && std::isfinite(f.y) && std::isfinite(f.z)) || (f.x == 0 && f.y == 0 && f.z == 0))
     ThrowBadArguments("camera: --eye and --target must be distinct finite points");
@@ -24,6 +26,11 @@ Camera ResolveCamera(const std::optional<Camera>& scene_camera, const CameraOver
   if (side.x == 0 && side.y == 0 && side.z == 0)
     ThrowBadArguments("camera: --up must not be parallel to the viewing direction");
   if (!(c.fov_deg > 0 && c.fov_deg < 180)) ThrowBadArguments("camera: --fov must be in (0, 180) degrees");
+  if (!(c.near_clip >= 0 && std::isfinite(c.near_clip)))
+    ThrowBadArguments("camera: --near-clip must be a finite distance >= 0");
+  if (!(c.far_clip > c.near_clip))
+    ThrowBadArguments("camera: --far-clip (" + std::to_string(c.far_clip) + ") must be beyond --near-clip (" +
+                      std::to_string(c.near_clip) + ")");
   return c;
 }
 
@@ -49,6 +56,17 @@ FovAxis ParseFovAxis(std::string_view text) {
   if (text == "y") return FovAxis::kY;
   if (text == "smaller") return FovAxis::kSmaller;
   ThrowBadArguments("--fov-axis: '" + std::string(text) + "' is not x, y or smaller");
+}
+
+float ParseClipDistance(std::string_view text, std::string_view flag, bool allow_infinity) {
+  const std::string s(text);
+  if (allow_infinity && s == "inf") return std::numeric_limits<float>::infinity();
+  char* stop = nullptr;
+  const float x = std::strtof(s.c_str(), &stop);
+  if (s.empty() || stop != s.c_str() + s.size() || !std::isfinite(x) || x < 0)
+    ThrowBadArguments(std::string(flag) + ": '" + s + "' is not a finite distance >= 0" +
+                      (allow_infinity ? " (or inf)" : ""));
+  return x;
 }
 
 const char* FovAxisName(FovAxis axis) {

@@ -226,8 +226,15 @@ class GltfImporter {
       LogWarn(file_ + ": skipped " + std::to_string(skipped_no_position_) + " primitive(s) without POSITION");
     if (textured_materials_ > 0)
       LogWarn(file_ + ": only base colour textures are supported; " + std::to_string(textured_materials_) +
-              " material(s) reference other textures (metallic-roughness, normal, occlusion, emissive or "
+              " material(s) reference other textures (metallic-roughness, normal, occlusion or "
               "specular), their factors are used");
+    if (!emissive_textured_.empty())
+      LogWarn(file_ + ": emissiveTexture is not supported: material " + first_emissive_textured_ +
+              (emissive_textured_.size() > 1
+                   ? " and " + std::to_string(emissive_textured_.size() - 1) + " more emit"
+                   : " emits") +
+              " the emissiveFactor uniformly, without the texture's pattern (the lights' VPLs and the "
+              "emitters the camera sees alike)");
     if (sourceless_textures_ > 0)
       LogWarn(file_ + ": " + std::to_string(sourceless_textures_) +
               " base colour texture(s) have no PNG or JPEG source (an extension's image format?); their "
@@ -570,7 +577,14 @@ class GltfImporter {
     glm::dvec3 specular_color(1.0);
     double specular_weight = 1.0, strength = 1.0;
     bool textured = pbr.metallicRoughnessTexture.index >= 0 || gm.normalTexture.index >= 0 ||
-                    gm.occlusionTexture.index >= 0 || gm.emissiveTexture.index >= 0;
+                    gm.occlusionTexture.index >= 0;
+    // An emissive texture changes what the scene's lights emit: said apart (below), by name.
+    if (gm.emissiveTexture.index >= 0) {
+      if (emissive_textured_.empty())
+        first_emissive_textured_ =
+            gm.name.empty() ? "material " + std::to_string(index) : "'" + gm.name + "'";
+      emissive_textured_.push_back(index);
+    }
     if (const auto it = gm.extensions.find("KHR_materials_emissive_strength"); it != gm.extensions.end())
       strength = Number(it->second, "emissiveStrength", 1.0);
     if (const auto it = gm.extensions.find("KHR_materials_ior"); it != gm.extensions.end()) {
@@ -809,6 +823,8 @@ class GltfImporter {
   std::uint32_t default_material_ = kNone;
   std::vector<char> visited_;
   std::uint64_t skipped_modes_ = 0, skipped_no_position_ = 0, textured_materials_ = 0, skinned_ = 0;
+  std::vector<int> emissive_textured_;  // glTF material indices with an emissiveTexture
+  std::string first_emissive_textured_;
   std::uint64_t sourceless_textures_ = 0, primitives_without_uv_ = 0;
   bool saw_orthographic_ = false;
 };

@@ -807,9 +807,11 @@ class MitsubaImporter {
     const double near_clip = p.Float("near_clip", 1e-2), far_clip = p.Float("far_clip", 1e4);
     if (!(near_clip > 0 && near_clip < far_clip))
       ThrowBadInput(s.where.str() + ": " + s.Describe() + " needs 0 < near_clip < far_clip");
-    if (p.Has("near_clip") || p.Has("far_clip"))
-      LogWarn(s.where.str() + ": " + s.Describe() + " near_clip " + Fixed(near_clip) + " / far_clip " +
-              Fixed(far_clip) + ": ooc's primary rays start at the eye and are not clipped");
+    // The clip planes a scene sets are the view's (primary rays start and end on them, as
+    // Mitsuba's do); Mitsuba's defaults (0.01, 10^4) are left out, so a scene that sets neither
+    // renders from the eye, unclipped, as the same scene from OBJ or glTF does.
+    if (p.Has("near_clip")) camera.near_clip = float(near_clip);
+    if (p.Has("far_clip")) camera.far_clip = float(far_clip);
     for (const char* offset : {"principal_point_offset_x", "principal_point_offset_y"})
       if (p.Float(offset, 0.0) != 0.0)
         ThrowUnsupported(s.where.str() + ": " + s.Describe() + " " + offset +

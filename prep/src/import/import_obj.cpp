@@ -188,7 +188,8 @@ void LoadMtl(const fs::path& path, const std::string& obj_where,
   BufferedFile& file = *opened;
   std::string line, scratch;
   MtlEntry* current = nullptr;
-  bool warned_texture = false, warned_spectral = false;
+  bool warned_texture = false, warned_spectral = false, warned_emissive = false;
+  std::string current_name;
   while (NextStatement(file, &line, &scratch)) {
     Tokenizer tok(StripComment(line));
     std::string_view key;
@@ -198,6 +199,7 @@ void LoadMtl(const fs::path& path, const std::string& obj_where,
       if (name.empty()) ThrowBadInput(At(file) + "newmtl needs a name");
       current = &(*library)[name];
       *current = MtlEntry{};
+      current_name = name;
       continue;
     }
     const bool color = key == "Kd" || key == "Ke" || key == "Ks";
@@ -222,6 +224,15 @@ void LoadMtl(const fs::path& path, const std::string& obj_where,
     if (key == "map_Kd") {
       if (!current) ThrowBadInput(At(file) + "map_Kd before any newmtl");
       current->map_kd = ParseMapKd(tok, file, path.parent_path());
+      continue;
+    }
+    if (key == "map_Ke" && !warned_emissive) {
+      // Emissive textures are not simulated (docs: README "Textures"): said apart from the other
+      // maps, since it changes what the scene's lights emit.
+      warned_emissive = true;
+      LogWarn(At(file) + "map_Ke (an emissive texture) is not supported: " +
+              (current ? "material '" + current_name + "'" : std::string("the material")) +
+              " emits its Ke uniformly, without the texture's pattern");
       continue;
     }
     const bool texture = key.substr(0, 4) == "map_" || key == "bump" || key == "disp" || key == "decal" ||

@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <set>
 #include <string>
 
 #include "ooc/format/archive.h"
@@ -95,6 +96,15 @@ glm::vec3 SampleTexture(const TextureImage& image, const TextureSampler& sampler
   const glm::vec3 top = Texel(image, decode, xa, ya) * (1.0f - fx) + Texel(image, decode, xb, ya) * fx;
   const glm::vec3 bottom = Texel(image, decode, xa, yb) * (1.0f - fx) + Texel(image, decode, xb, yb) * fx;
   return top * (1.0f - fy) + bottom * fy;
+}
+
+std::uint64_t DistinctTextureBytes(std::initializer_list<const TextureStore*> stores) {
+  std::set<const TextureImage*> seen;
+  std::uint64_t bytes = 0;
+  for (const TextureStore* store : stores)
+    for (std::uint32_t i = 0; i < store->image_count(); ++i)
+      if (seen.insert(&store->image(i)).second) bytes += store->image(i).bytes();
+  return bytes;
 }
 
 std::uint32_t TextureStore::AddImage(TextureImage image) {

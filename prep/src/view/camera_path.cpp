@@ -48,8 +48,12 @@ CameraOverride ReadCamera(const JsonReader& c) {
       const std::string& axis = m.String();
       if (axis != "x" && axis != "y" && axis != "smaller") m.Fail("must be \"x\", \"y\" or \"smaller\"");
       o.fov_axis = ParseFovAxis(axis);
+    } else if (key == "near_clip" || key == "far_clip") {
+      const double d = m.Number();
+      if (!(d >= 0) || !std::isfinite(float(d))) m.Fail("must be a finite distance >= 0");
+      (key == "near_clip" ? o.near_clip : o.far_clip) = float(d);
     } else {
-      m.Fail("is not a camera member (eye, target, up, fov, fov_axis)");
+      m.Fail("is not a camera member (eye, target, up, fov, fov_axis, near_clip, far_clip)");
     }
   }
   return o;
@@ -125,6 +129,8 @@ CameraOverride OverlayCamera(const CameraOverride& base, const CameraOverride& o
   if (over.up) o.up = over.up;
   if (over.fov_deg) o.fov_deg = over.fov_deg;
   if (over.fov_axis) o.fov_axis = over.fov_axis;
+  if (over.near_clip) o.near_clip = over.near_clip;
+  if (over.far_clip) o.far_clip = over.far_clip;
   return o;
 }
 

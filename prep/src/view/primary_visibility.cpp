@@ -67,6 +67,20 @@ PrimaryVisibility::PrimaryVisibility(const Camera& camera, std::uint32_t width, 
     }
   hits_.resize(n);
   surfaces_.resize(n);
+  // The clip planes: ray r starts at near / cos θ (its origin moves there, so the tracer's t
+  // counts from the plane) and ends at far / cos θ, θ its angle to the viewing direction.
+  // Without clipping every ray keeps the eye as its origin and an unbounded t, as before.
+  const bool near = camera.near_clip > 0, far = std::isfinite(camera.far_clip);
+  if (near || far) {
+    const glm::vec3 forward = glm::normalize(camera.target - camera.eye);
+    if (near) origins_.resize(n);
+    for (std::size_t r = 0; r < n; ++r) {
+      const float cos_theta = glm::dot(dirs_[r], forward);
+      const float t_near = near ? camera.near_clip / cos_theta : 0.0f;
+      if (near) origins_[r] = eye_ + t_near * dirs_[r];
+      if (far) hits_[r].t = std::max(0.0f, camera.far_clip / cos_theta - t_near);
+    }
+  }
 }
 
 SurfaceHit SurfaceSampleFromHit(const SceneTriangle& tri, const ClosestHit& h, const glm::vec3& dir) {
@@ -100,8 +114,9 @@ SurfaceHit SurfaceSampleFromHit(const SceneTriangle& tri, const ClosestHit& h, c
 void PrimaryVisibility::TraceChunk(const GeometryChunk& chunk, const ShadingChunk& shading) {
   OOC_CHECK(shading.fields == 0 || shading.triangle_count == chunk.triangles.size());
   const glm::vec3 eye[1] = {eye_};
+  const std::span<const glm::vec3> origins = origins_.empty() ? std::span<const glm::vec3>(eye) : origins_;
   const std::vector<ClosestHit> before = hits_;
-  if (!TraceChunkClosestHits(chunk, eye, dirs_, hits_)) return;
+  if (!TraceChunkClosestHits(chunk, origins, dirs_, hits_)) return;
   ++chunks_traced_;
   // The rays this chunk took: their surfaces come from its triangles (scene prim id → the
   // chunk's triangle index, whose shading record has the same index).
@@ -122,7 +137,7 @@ void PrimaryVisibility::TraceChunk(const GeometryChunk& chunk, const ShadingChun
 
 bool PrimaryVisibility::AnyRayEnters(const Bounds3& box) const {
   const glm::vec3 eye[1] = {eye_};
-  return AnyRayEntersBox(box, eye, dirs_, hits_);
+  return AnyRayEntersBox(box, origins_.empty() ? std::span<const glm::vec3>(eye) : origins_, dirs_, hits_);
 }
 
 bool PrimaryVisibility::TextureVaries(const TextureStore& textures, std::size_t first,
@@ -155,13 +170,13 @@ bool PrimaryVisibility::PixelIsUniform(const TextureStore& textures, std::size_t
   // Different triangles: compare what they are, as the rays' surfaces recorded them.
   auto frame = [&](std::size_t r, glm::vec3& p, glm::vec3& ng, std::uint32_t& material) {
     ng = surfaces_[r].geometric_normal;
-    p = eye_ + hits_[r].t * dirs_[r];
+    p = Origin(r) + hits_[r].t * dirs_[r];
     material = surfaces_[r].sample.material;
   };
   glm::vec3 p0, n0;
   std::uint32_t m0;
   frame(first, p0, n0, m0);
-  const float tolerance = 0.01f * h0.t;
+  const float tolerance = 0.01f * (origins_.empty() ? h0.t : glm::length(p0 - eye_));
   for (std::size_t r = first + 1; r < first + count; ++r) {
     if (hits_[r].prim == h0.prim) continue;
     glm::vec3 p, n;

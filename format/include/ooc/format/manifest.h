@@ -40,6 +40,10 @@ struct ManifestCamera {
   std::array<float, 3> eye{}, target{}, up{};
   float fov_deg = 0;     // full opening angle along fov_axis
   std::string fov_axis;  // "x", "y" or "smaller"
+  // Clip distances along the viewing direction (1.4, optional): written only when set, so a view
+  // without clipping has the manifest bytes it had before.
+  std::optional<float> near_clip;  // >= 0, finite
+  std::optional<float> far_clip;   // > near_clip, finite
 };
 
 // The per-view options prep made a view with (the view's "prep" object, format 1.3), which
@@ -101,7 +105,8 @@ struct Manifest {
 // non-negative integer, "graph_file" a non-empty string and "empty_mesh_block" null or a mesh
 // block id below "mesh_blocks"; "light_block_first" and "mesh_block_first" non-negative
 // integers; "camera" an object of "eye", "target", "up" (3 numbers each), "fov_deg" (a number in
-// (0, 180)) and "fov_axis" ("x", "y" or "smaller"); "effects" as the manifest's; "prep" an object
+// (0, 180)), "fov_axis" ("x", "y" or "smaller") and, where present, "near_clip" (finite, >= 0)
+// and "far_clip" (finite, beyond near_clip); "effects" as the manifest's; "prep" an object
 // of "adaptive_spp" (bool) and positive integers "max_cut", "device_budget", "block_bytes",
 // "min_split_samples", "min_split_vpls". Throws Error(kBadInput) naming `where` and the value's
 // JSON pointer (JsonReader), never a nlohmann exception.

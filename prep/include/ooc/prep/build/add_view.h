@@ -38,7 +38,8 @@ struct ViewOptions {
   std::optional<std::uint64_t> device_budget;  // --device-budget
   std::optional<std::uint64_t> block_bytes;    // --block-bytes
   std::optional<std::uint32_t> min_split_samples, min_split_vpls;
-  std::uint64_t host_budget = 1ull << 30;  // --host-budget: the light chunk cache gets a quarter
+  std::uint64_t host_budget = 1ull << 30;  // --host-budget: the light chunk cache gets a quarter of what
+                                           // the archive's decoded textures leave of it
 
   // Called after the new chunks and the new index are written and fsynced, before the header
   // that commits them: tests stop the process there, as a crash would. Not a CLI flag.

@@ -18,6 +18,7 @@
 #include <functional>
 #include <glm/vec2.hpp>
 #include <glm/vec3.hpp>
+#include <initializer_list>
 #include <map>
 #include <memory>
 #include <span>
@@ -79,6 +80,10 @@ class TextureStore {
   std::map<std::pair<std::string, TextureEncoding>, std::uint32_t> file_images_;
   std::uint64_t bytes_ = 0;
 };
+
+// The decoded texels the stores hold between them, each image counted once however many stores
+// share it (copies of a store share their images).
+std::uint64_t DistinctTextureBytes(std::initializer_list<const TextureStore*> stores);
 
 // `t` applied to `uv`: (t[0] u + t[1] v + t[2], t[3] u + t[4] v + t[5]).
 glm::vec2 TransformUv(const std::array<float, 6>& t, glm::vec2 uv);

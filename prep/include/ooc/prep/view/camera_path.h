@@ -3,7 +3,7 @@
 //
 //   {"format": "ooc-camera-path", "version": 1,
 //    "cameras": [{"eye": [x, y, z], "target": [x, y, z], "up": [x, y, z], "fov": 45,
-//                 "fov_axis": "x" | "y" | "smaller"}, ...]}
+//                 "fov_axis": "x" | "y" | "smaller", "near_clip": 0.5, "far_clip": 100}, ...]}
 //
 // Every member of a camera is optional: one left out is taken from the camera flags, or else
 // from the archive's first view (so a path of eyes alone keeps the first view's target, up

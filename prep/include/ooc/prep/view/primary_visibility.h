@@ -63,7 +63,9 @@ SurfaceHit SurfaceSampleFromHit(const SceneTriangle& tri, const ClosestHit& hit,
 class PrimaryVisibility {
  public:
   // spp rays per pixel: one through the centre when spp == 1, else stratified jitter from
-  // `seed` (a box pixel filter), plus the centre ray when adaptive. Deterministic.
+  // `seed` (a box pixel filter), plus the centre ray when adaptive. Deterministic. Each ray
+  // starts at the camera's near clip plane and ends at its far one (Camera::near_clip,
+  // far_clip): geometry nearer or farther along the viewing direction is not seen.
   PrimaryVisibility(const Camera& camera, std::uint32_t width, std::uint32_t height,
                     const PixelSampling& sampling);
 
@@ -100,7 +102,10 @@ class PrimaryVisibility {
   bool TextureVaries(const TextureStore& textures, std::size_t first, std::size_t count) const;
   static constexpr float kTextureTolerance = 0.02f;
 
+  const glm::vec3& Origin(std::size_t r) const { return origins_.empty() ? eye_ : origins_[r]; }
+
   glm::vec3 eye_;
+  std::vector<glm::vec3> origins_;  // per ray, on the near clip plane; empty without one (the eye)
   std::uint32_t rays_per_pixel_;
   bool adaptive_;
   std::vector<glm::vec3> dirs_;        // unit directions
