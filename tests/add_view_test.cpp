@@ -318,7 +318,7 @@ TEST_F(AddViewTest, ACameraPathOfTwoFramesAddsTwoViews) {
   const fs::path path = dir_ / "path.json";
   std::ofstream(path) << R"({"format": "ooc-camera-path", "version": 1, "cameras": [
     {"eye": [0.45, 0.3, 3.6], "target": [-0.1, -0.05, 0]},
-    {"eye": [-0.4, 0.2, 3.5], "fov": 45}]})";
+    {"eye": [-0.4, 0.2, 3.5], "fov": 45, "near_clip": 0.5}]})";
   std::string err;
   ASSERT_EQ(
       RunPrep("view " + a.output.string() + " --view orbit --camera-path " + path.string() + " --fov 30",
@@ -335,6 +335,8 @@ TEST_F(AddViewTest, ACameraPathOfTwoFramesAddsTwoViews) {
   EXPECT_EQ(views[1].camera->fov_deg, 30.0f);                   // the flag
   EXPECT_EQ(views[2].camera->fov_deg, 45.0f);                   // the frame over the flag
   EXPECT_EQ(views[2].camera->target, views[0].camera->target);  // the first view's
+  EXPECT_FALSE(views[1].camera->near_clip);                     // unclipped, as the first view
+  EXPECT_EQ(views[2].camera->near_clip, 0.5f);                  // the frame's clip plane
   for (const ManifestView& view : views) {
     EXPECT_TRUE(fs::exists(dir_ / view.graph_file)) << view.graph_file;
     EXPECT_EQ(view.width, 32u);  // the first view's resolution
@@ -381,6 +383,8 @@ TEST_F(AddViewTest, RefusalsHaveTheirExitCodesAndSayWhere) {
       {R"({"cameras": [{"fov": 180}]})", 2, "/cameras/0/fov must be a number of degrees in (0, 180)"},
       {R"({"cameras": [{"fov_axis": "z"}]})", 2, "/cameras/0/fov_axis must be"},
       {R"({"cameras": [{"zoom": 2}]})", 2, "/cameras/0/zoom is not a camera member"},
+      {R"({"cameras": [{"near_clip": -1}]})", 2, "/cameras/0/near_clip must be a finite distance >= 0"},
+      {R"({"cameras": [{"near_clip": 2, "far_clip": 1}]})", 2, "/cameras/0: camera: --far-clip"},
       {R"({"cameras": []})", 2, "/cameras must be an array of 1 to 10000 cameras"},
       {R"({"frames": []})", 2, "/frames is not a camera path member"},
       {R"({"format": "other", "cameras": [{}]})", 2, "/format must be \"ooc-camera-path\""},
@@ -400,12 +404,13 @@ TEST_F(AddViewTest, RefusalsHaveTheirExitCodesAndSayWhere) {
     // schemas/camera_path.json refuses the same documents (those it can judge: not the
     // distinct-points rule, nor text that is not JSON).
     const nlohmann::json doc = nlohmann::json::parse(c.text, nullptr, false);
-    if (!doc.is_discarded() && std::string(c.what).find("--eye") == std::string::npos) {
+    if (!doc.is_discarded() && std::string(c.what).find("camera: --") == std::string::npos) {
       EXPECT_TRUE(schema.Validate(doc)) << "the schema accepts " << c.text;
     }
   }
   EXPECT_FALSE(schema.Validate(nlohmann::json::parse(R"({"format": "ooc-camera-path", "version": 1,
-      "cameras": [{"eye": [1, 2, 3], "target": [0, 0, 0], "up": [0, 1, 0], "fov": 40, "fov_axis": "y"}, {}]})")));
+      "cameras": [{"eye": [1, 2, 3], "target": [0, 0, 0], "up": [0, 1, 0], "fov": 40, "fov_axis": "y",
+                   "near_clip": 0.5, "far_clip": 100}, {}]})")));
   views = ManifestViews(ReadManifest(ArchiveReader::Open(a.output)));
   EXPECT_EQ(views.size(), 1u);  // none of the refusals added a view
 

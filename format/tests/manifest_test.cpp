@@ -140,6 +140,47 @@ TEST(Manifest, OptionalViewKeysReadWithTheirDefaults) {
   EXPECT_FALSE(FindManifestView(m, "other"));
 }
 
+// The camera's clip planes (1.4): optional, read back as written, and checked.
+TEST(Manifest, CameraClipPlanesAreOptionalAndChecked) {
+  nlohmann::json m = test::MakeManifest();
+  const nlohmann::json camera = {
+      {"eye", {0, 0, 1}}, {"target", {0, 0, 0}}, {"up", {0, 1, 0}}, {"fov_deg", 40}, {"fov_axis", "x"}};
+  m["views"][0]["camera"] = camera;
+  ManifestView v = ManifestViews(ParseManifest(EncodeManifest(m), "m"))[0];
+  ASSERT_TRUE(v.camera);
+  EXPECT_FALSE(v.camera->near_clip);
+  EXPECT_FALSE(v.camera->far_clip);
+  // The typed writer leaves them out when unset: a view without clipping has the bytes it had.
+  EXPECT_FALSE(ManifestViewJson(v)["camera"].contains("near_clip"));
+  EXPECT_FALSE(ManifestViewJson(v)["camera"].contains("far_clip"));
+  m["views"][0]["camera"]["near_clip"] = 0.5;
+  m["views"][0]["camera"]["far_clip"] = 20;
+  v = ManifestViews(ParseManifest(EncodeManifest(m), "m"))[0];
+  EXPECT_EQ(v.camera->near_clip, 0.5f);
+  EXPECT_EQ(v.camera->far_clip, 20.0f);
+  EXPECT_EQ(ManifestViewJson(v)["camera"]["near_clip"], 0.5);
+  EXPECT_EQ(ManifestViewJson(v)["camera"]["far_clip"], 20.0);
+  const struct {
+    const char* key;
+    nlohmann::json near, far;
+    const char* what;
+  } bad[] = {
+      {"near_clip", -1, nullptr, "/views/0/camera/near_clip must be a finite number >= 0"},
+      {"near_clip", "1", nullptr, "/views/0/camera/near_clip"},
+      {"far_clip", 2, 1, "/views/0/camera/far_clip must be a finite number beyond near_clip"},
+      {"far_clip", nullptr, 0, "/views/0/camera/far_clip must be a finite number beyond near_clip"},
+      {"far_clip", nullptr, 1e39, "/views/0/camera/far_clip"},
+  };
+  for (const auto& b : bad) {
+    nlohmann::json e = test::MakeManifest();
+    e["views"][0]["camera"] = camera;
+    if (!b.near.is_null()) e["views"][0]["camera"]["near_clip"] = b.near;
+    if (!b.far.is_null()) e["views"][0]["camera"]["far_clip"] = b.far;
+    ExpectError([&] { ParseManifest(Bytes(e.dump()), "chunk 0 (manifest)"); }, ExitCode::kBadInput,
+                {"chunk 0 (manifest)", b.what});
+  }
+}
+
 // The typed writer: prep's key set, sorted keys, and what the reader gives back.
 TEST(Manifest, TypedWriterRoundTrips) {
   Manifest m;
