@@ -3,6 +3,7 @@
 // the graph file, all made from the archive's scene half (ArchiveScene) read back chunk by chunk.
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <optional>
 #include <utility>
 
@@ -339,6 +340,8 @@ ViewStageResult ViewStage(const ViewParams& p, const ArchiveScene& scene, const 
                                 {camera.up.x, camera.up.y, camera.up.z},
                                 camera.fov_deg,
                                 FovAxisName(camera.fov_axis)};
+  if (camera.near_clip > 0) entry.camera->near_clip = camera.near_clip;
+  if (std::isfinite(camera.far_clip)) entry.camera->far_clip = camera.far_clip;
   entry.prep = ViewPrepOf(p);
 
   out.analysis.emitter_samples = out.primary.emitter_hits;
