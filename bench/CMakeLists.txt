@@ -3,6 +3,10 @@ add_executable(embree_commit_bench embree_commit_bench.cpp)
 target_link_libraries(embree_commit_bench PRIVATE ooc::prep embree nlohmann_json::nlohmann_json ooc::warnings)
 # Beside the programs at the top of the build tree, where prep_bench.py looks for it.
 set_target_properties(embree_commit_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY "${PROJECT_BINARY_DIR}")
+# CONSTRUCTSBVH alone on a scene's chunks (time, references, SAH cost): for profiling the build.
+add_executable(sbvh_chunk_bench sbvh_chunk_bench.cpp)
+target_link_libraries(sbvh_chunk_bench PRIVATE ooc::prep embree nlohmann_json::nlohmann_json ooc::warnings)
+set_target_properties(sbvh_chunk_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY "${PROJECT_BINARY_DIR}")
 
 # The shadow-ray benchmark of bench/shade_speed_bench.py: the product's visibility kernel (the
 # texel-buffer test kernel, built with the tests) against Embree on the same segments.

@@ -437,6 +437,65 @@ TEST_F(Sbvh, CrossingDiagonalSliversGetSpatialSplits) {
   CheckRays(c, tris, 2000, 12);
 }
 
+// A chunk's build anchored to a larger scene box (split_reference): the same triangles, a
+// valid tree that traces like brute force, for a reference far larger than the chunk (the
+// anchor alone in a child of the root) and one a few times larger (where it may land deeper:
+// it is then left out of its leaf and the boxes refitted, which CheckSbvh's containment checks
+// see). Spatial splits are still found where the overlap is large against the scene.
+TEST_F(Sbvh, SplitReferenceKeepsTheTreeValid) {
+  // Plus a small cluster beyond the soup's far corner, near where the anchor goes: grouping it
+  // with the anchor costs less than a root box spanning both, so the anchor lands below the
+  // root for the smaller references.
+  std::vector<Triangle> soup = RandomSoup(3000, 5, 0.04);
+  for (Triangle t : RandomSoup(40, 6, 0.01)) {
+    for (float* v : {t.v0, t.v1, t.v2})
+      for (int k = 0; k < 3; ++k) v[k] = 1.4f + 0.05f * v[k];
+    t.prim_id = std::uint32_t(soup.size());
+    soup.push_back(t);
+  }
+  for (const double scale : {2.0, 3.0, 8.0, 1000.0}) {
+    Bounds3 reference;
+    const float lo[3] = {0, 0, 0}, hi[3] = {float(scale), float(scale), float(scale)};
+    reference.Extend(lo);
+    reference.Extend(hi);
+    const GeometryChunk c = ConstructSbvh(device_, soup, reference);
+    SCOPED_TRACE("reference scale " + std::to_string(scale));
+    CheckSbvh(c, soup);
+    CheckRays(c, soup, 1000, 14);
+    EXPECT_TRUE(std::all_of(c.refs.begin(), c.refs.end(), [&](std::uint32_t r) { return r < soup.size(); }));
+  }
+  const std::vector<Triangle> slivers = DiagonalSlivers(400, 2);
+  Bounds3 scene;
+  const float lo[3] = {0, 0, 0}, hi[3] = {4, 4, 4};
+  scene.Extend(lo);
+  scene.Extend(hi);
+  const GeometryChunk c = ConstructSbvh(device_, slivers, scene);
+  CheckSbvh(c, slivers, 10);
+  CheckRays(c, slivers, 1000, 15);
+  EXPECT_GT(c.refs.size(), slivers.size()) << "spatial splits expected";
+  EXPECT_LE(c.refs.size(), slivers.size() * kSbvhSplitFactor);
+}
+
+// The reference decides where Embree searches spatial splits, at a cost: on the bunny, 1,000x
+// the chunk's area leaves far fewer references than the chunk's own box (which searches at
+// every level) and barely changes the SAH cost (traversal 1, intersection 1).
+double SahCost(const GeometryChunk& c) {
+  auto area = [](const Box& b) {
+    const double dx = b.hi[0] - b.lo[0], dy = b.hi[1] - b.lo[1], dz = b.hi[2] - b.lo[2];
+    return dx < 0 || dy < 0 || dz < 0 ? 0.0 : dx * dy + dy * dz + dz * dx;
+  };
+  Box root = SlotBox(c.nodes[0], 0);
+  const Box b1 = SlotBox(c.nodes[0], 1);
+  for (int k = 0; k < 3; ++k)
+    root.lo[k] = std::min(root.lo[k], b1.lo[k]), root.hi[k] = std::max(root.hi[k], b1.hi[k]);
+  double cost = 1.0;
+  for (const BvhNode& n : c.nodes)
+    for (int s = 0; s < 2; ++s)
+      if (n.count[s] > 0 || n.child[s] != kInvalidIndex)
+        cost += area(SlotBox(n, s)) / area(root) * (n.count[s] > 0 ? n.count[s] : 1.0);
+  return cost;
+}
+
 TEST_F(Sbvh, FlatAndDuplicateGeometry) {
   // All triangles in the plane z = 0.5 (zero-extent boxes on one axis) ...
   std::vector<Triangle> flat = RandomSoup(500, 3, 0.05);
@@ -531,6 +590,18 @@ TEST_F(Sbvh, BunnyBuildTime) {
   const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
   std::printf("[ sbvh ] bunny: %zu triangles, %zu refs, %zu nodes, build %.1f ms\n", tris.size(),
               c.refs.size(), c.nodes.size(), ms);
+  // The same chunk anchored to a box of 1,000x its area (about a 300-chunk scene's).
+  Bounds3 reference = c.bounds;
+  for (int k = 0; k < 3; ++k) reference.hi[k] = reference.lo[k] + 31.6f * (c.bounds.hi[k] - c.bounds.lo[k]);
+  const auto t1 = std::chrono::steady_clock::now();
+  const GeometryChunk a = ConstructSbvh(device_, tris, reference);
+  const double ms_anchored =
+      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t1).count();
+  std::printf("[ sbvh ] bunny anchored: %zu refs, %zu nodes, build %.1f ms; SAH %.4f (chunk box %.4f)\n",
+              a.refs.size(), a.nodes.size(), ms_anchored, SahCost(a), SahCost(c));
+  CheckSbvh(a, tris, 3);
+  EXPECT_LT(a.refs.size(), c.refs.size());
+  EXPECT_LT(SahCost(a), SahCost(c) * 1.001);
   EXPECT_GE(c.refs.size(), tris.size());
   CheckSbvh(c, tris, 3);
   // Rays through the bunny's bounds (it is not in the unit cube: map the ray box onto it).

@@ -147,7 +147,8 @@ GeometryStageResult BuildGeometryChunks(
   sorter.Finish([&](std::uint64_t, const layout::Triangle& triangle) {
     if (!reader.ReadChunk(triangle)) return;  // READCHUNK: the chunk is not complete yet
     const auto b0 = Clock::now();
-    GeometryChunk chunk = ConstructSbvh(device, reader.chunk());
+    // The scene's box is the spatial-split reference, as in Embree's build of the whole scene.
+    GeometryChunk chunk = ConstructSbvh(device, reader.chunk(), result.scene_bounds);
     sbvh_seconds += std::chrono::duration<double>(Clock::now() - b0).count();
     CreateAndStreamOutChunk(reader.chunk_index(), chunk, stream_out, result);
     progress.Advance();

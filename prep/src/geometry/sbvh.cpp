@@ -4,6 +4,20 @@
 // Embree's rtcBuildBVH does the SAH search with spatial splits; this file supplies the
 // callbacks: build nodes in Embree's thread-local allocator, an exact triangle splitter, and
 // a final pass that flattens the build tree into layout::BvhNode (node 0 = root).
+//
+// The spatial-split threshold. Embree, as Stich et al., looks for a spatial split only where
+// the two children of the best object split overlap by at least 5e-6 of the ROOT's surface
+// area (SPATIAL_ASPLIT_AREA_THRESHOLD, and by 0.1 of the node's own). Embree's build of a whole
+// scene takes the scene as that root; a chunk's build would take the chunk, 1/N of the scene,
+// and then searches spatial splits at every level down to leaves of two triangles: ~90 calls
+// of the splitter per triangle, 95 % of the build, for 0.1 % more references and an SAH cost
+// within 0.01 % (bunny chunks, docs/bench-prep.md). ConstructSbvh's `split_reference` is the
+// scene's box: one extra primitive, a point far outside the chunk (the "anchor"), makes the
+// root's box as large as that reference, so each chunk gets the spatial splits Embree's own
+// build of the whole scene would try there. The anchor is, as a rule, alone in one child of
+// the root (it is far from every triangle), and that child is dropped: the chunk's tree is the
+// other child. Where the SAH grouped a few triangles with it (a reference only a few times the
+// chunk's), CreateLeaf leaves it out and the boxes of its ancestors are refitted.
 #include "ooc/prep/geometry/sbvh.h"
 
 #include <algorithm>
@@ -42,6 +56,7 @@ struct BuildLeaf {
 
 struct BuildContext {
   const Triangle* triangles;
+  std::uint32_t count;  // primIDs >= count are the anchor (not a triangle)
 };
 
 // ---- exact clipping ------------------------------------------------------------------------
@@ -111,7 +126,15 @@ void SplitPrimitiveCallback(const RTCBuildPrimitive* prim, unsigned int dim, flo
   Bounds3 box, left, right;
   box.lo[0] = prim->lower_x, box.lo[1] = prim->lower_y, box.lo[2] = prim->lower_z;
   box.hi[0] = prim->upper_x, box.hi[1] = prim->upper_y, box.hi[2] = prim->upper_z;
-  SplitTriangleBox(ctx->triangles[prim->primID], box, int(dim), pos, left, right);
+  if (prim->primID >= ctx->count) {  // the anchor: split its box (a point: one side is empty)
+    left = right = box;
+    left.hi[dim] = std::min(left.hi[dim], pos);
+    right.lo[dim] = std::max(right.lo[dim], pos);
+    if (left.empty()) SetEmpty(left);
+    if (right.empty()) SetEmpty(right);
+  } else {
+    SplitTriangleBox(ctx->triangles[prim->primID], box, int(dim), pos, left, right);
+  }
   *left_o = RTCBounds{left.lo[0], left.lo[1], left.lo[2], 0.0f, left.hi[0], left.hi[1], left.hi[2], 0.0f};
   *right_o =
       RTCBounds{right.lo[0], right.lo[1], right.lo[2], 0.0f, right.hi[0], right.hi[1], right.hi[2], 0.0f};
@@ -149,23 +172,26 @@ void SetNodeBoundsCallback(void* node_ptr, const RTCBounds** bounds, unsigned in
 }
 
 void* CreateLeafCallback(RTCThreadLocalAllocator alloc, const RTCBuildPrimitive* prims, std::size_t count,
-                         void*) {
+                         void* user) {
+  const std::uint32_t anchor = static_cast<const BuildContext*>(user)->count;
   const std::size_t bytes = sizeof(BuildLeaf) + (count > 0 ? count - 1 : 0) * sizeof(std::uint32_t);
   auto* leaf = static_cast<BuildLeaf*>(Allocate(alloc, bytes));
   leaf->base.leaf = true;
   leaf->count = std::uint32_t(count);
   for (int k = 0; k < 3; ++k)
     leaf->lo[k] = +std::numeric_limits<float>::max(), leaf->hi[k] = -std::numeric_limits<float>::max();
+  std::size_t kept = 0;
   for (std::size_t i = 0; i < count; ++i) {
-    leaf->prims[i] = prims[i].primID;
+    if (prims[i].primID >= anchor) continue;  // the anchor is no triangle: left out
+    leaf->prims[kept++] = prims[i].primID;
     const float lo[3] = {prims[i].lower_x, prims[i].lower_y, prims[i].lower_z};
     const float hi[3] = {prims[i].upper_x, prims[i].upper_y, prims[i].upper_z};
     for (int k = 0; k < 3; ++k)
       leaf->lo[k] = std::min(leaf->lo[k], lo[k]), leaf->hi[k] = std::max(leaf->hi[k], hi[k]);
   }
   // Two fragments of one split triangle can end in the same leaf: one reference suffices.
-  std::sort(leaf->prims, leaf->prims + count);
-  leaf->count = std::uint32_t(std::unique(leaf->prims, leaf->prims + count) - leaf->prims);
+  std::sort(leaf->prims, leaf->prims + kept);
+  leaf->count = std::uint32_t(std::unique(leaf->prims, leaf->prims + kept) - leaf->prims);
   return leaf;
 }
 
@@ -184,8 +210,28 @@ void SetSlotBox(BvhNode& node, int slot, const float lo[3], const float hi[3]) {
   std::copy(hi, hi + 3, slot == 0 ? node.hi0 : node.hi1);
 }
 
+bool IsEmptyLeaf(const BuildNode* n) { return n->leaf && reinterpret_cast<const BuildLeaf*>(n)->count == 0; }
+
+// A node one of whose children is a leaf left empty (it held only the anchor) is replaced by
+// its other child.
+const BuildNode* SkipEmpty(const BuildNode* n) {
+  while (!n->leaf) {
+    const auto* inner = reinterpret_cast<const BuildInner*>(n);
+    if (IsEmptyLeaf(inner->child[0]))
+      n = inner->child[1];
+    else if (IsEmptyLeaf(inner->child[1]))
+      n = inner->child[0];
+    else
+      break;
+  }
+  return n;
+}
+
 // Flattens the build tree depth-first (left child first, so a node's left subtree follows it).
-void Flatten(const BuildNode* root, GeometryChunk& chunk) {
+// With `refit` (a build whose anchor ended below the root), the boxes Embree gave the anchor's
+// ancestors include it: slot boxes are then recomputed from the leaves up.
+void Flatten(const BuildNode* root, GeometryChunk& chunk, bool refit) {
+  root = SkipEmpty(root);
   struct Item {
     const BuildNode* node;
     std::uint32_t parent;
@@ -217,13 +263,34 @@ void Flatten(const BuildNode* root, GeometryChunk& chunk) {
       chunk.nodes[item.parent].child[item.slot] = index;
       chunk.nodes[item.parent].count[item.slot] = 0;
     }
-    for (int s = 0; s < 2; ++s) SetSlotBox(chunk.nodes[index], s, inner->lo[s], inner->hi[s]);
+    const BuildNode* child[2] = {SkipEmpty(inner->child[0]), SkipEmpty(inner->child[1])};
+    for (int s = 0; s < 2; ++s) {
+      const auto* leaf = reinterpret_cast<const BuildLeaf*>(child[s]);
+      if (refit && child[s]->leaf)
+        SetSlotBox(chunk.nodes[index], s, leaf->lo, leaf->hi);
+      else
+        SetSlotBox(chunk.nodes[index], s, inner->lo[s], inner->hi[s]);
+    }
     // Leaves are emitted now; inner children are pushed right first so left pops first.
     for (int s = 0; s < 2; ++s)
-      if (inner->child[s]->leaf)
-        emit_leaf(reinterpret_cast<const BuildLeaf*>(inner->child[s]), chunk.nodes[index], s);
+      if (child[s]->leaf) emit_leaf(reinterpret_cast<const BuildLeaf*>(child[s]), chunk.nodes[index], s);
     for (int s = 1; s >= 0; --s)
-      if (!inner->child[s]->leaf) stack.push_back({inner->child[s], index, s});
+      if (!child[s]->leaf) stack.push_back({child[s], index, s});
+  }
+  if (!refit) return;
+  // Children follow their parents: one backward pass refits every inner slot.
+  for (std::size_t i = chunk.nodes.size(); i-- > 0;) {
+    BvhNode& node = chunk.nodes[i];
+    for (int s = 0; s < 2; ++s) {
+      if (node.count[s] > 0 || node.child[s] == kInvalidIndex) continue;
+      const BvhNode& c = chunk.nodes[node.child[s]];
+      float lo[3], hi[3];
+      for (int k = 0; k < 3; ++k) {
+        lo[k] = std::min(c.lo0[k], c.lo1[k]);  // an empty slot's box is inverted: min/max skip it
+        hi[k] = std::max(c.hi0[k], c.hi1[k]);
+      }
+      SetSlotBox(node, s, lo, hi);
+    }
   }
 }
 
@@ -263,6 +330,54 @@ class BvhHandle {
                            " triangles (error code " + std::to_string(int(code)) + ")";
   if (code == RTC_ERROR_OUT_OF_MEMORY) ThrowResourceLimit(text + ": out of memory (lower --chunk-triangles)");
   ThrowBadInput(text);
+}
+
+double HalfArea(const Bounds3& b) {
+  if (b.empty()) return 0.0;
+  const double dx = double(b.hi[0]) - b.lo[0], dy = double(b.hi[1]) - b.lo[1], dz = double(b.hi[2]) - b.lo[2];
+  return dx * dy + dy * dz + dz * dx;
+}
+
+// One rtcBuildBVH over prims[0, n) (n = the triangles, plus the anchor at prims[n] when
+// `anchored`); the rest of `prims` is the room for spatial-split references.
+const BuildNode* Build(RTCDevice device, RTCBVH bvh, std::span<const Triangle> triangles,
+                       std::vector<RTCBuildPrimitive>& prims, bool anchored) {
+  BuildContext ctx{triangles.data(), std::uint32_t(triangles.size())};
+  RTCBuildArguments args = rtcDefaultBuildArguments();
+  args.byteSize = sizeof(args);
+  args.buildQuality = RTC_BUILD_QUALITY_HIGH;
+  args.buildFlags = RTC_BUILD_FLAG_NONE;
+  args.maxBranchingFactor = 2;                         // the format's BvhNode is binary
+  args.maxDepth = kSbvhMaxDepth + (anchored ? 1 : 0);  // the anchor's root level is dropped
+  args.sahBlockSize = 1;
+  args.minLeafSize = 1;
+  args.maxLeafSize = kSbvhMaxLeafSize;
+  args.traversalCost = 1.0f;
+  args.intersectionCost = 1.0f;
+  args.bvh = bvh;
+  args.primitives = prims.data();
+  args.primitiveCount = triangles.size() + (anchored ? 1 : 0);
+  args.primitiveArrayCapacity = prims.size();
+  args.createNode = CreateNodeCallback;
+  args.setNodeChildren = SetNodeChildrenCallback;
+  args.setNodeBounds = SetNodeBoundsCallback;
+  args.createLeaf = CreateLeafCallback;
+  args.splitPrimitive = SplitPrimitiveCallback;
+  args.buildProgress = nullptr;
+  args.userPtr = &ctx;
+  const auto* root = static_cast<const BuildNode*>(rtcBuildBVH(&args));
+  if (!root) ThrowBuildFailure(device, triangles.size());
+  return root;
+}
+
+// The chunk's tree of an anchored build: the root's child that is not the anchor's leaf, or
+// null where the anchor is not alone in a child of the root.
+const BuildNode* DropAnchor(const BuildNode* root) {
+  if (root->leaf) return nullptr;
+  const auto* inner = reinterpret_cast<const BuildInner*>(root);
+  for (int s = 0; s < 2; ++s)
+    if (IsEmptyLeaf(inner->child[s])) return inner->child[1 - s];  // CreateLeaf left the anchor out
+  return nullptr;
 }
 
 }  // namespace
@@ -354,7 +469,8 @@ void SplitTriangleBox(const Triangle& triangle, const Bounds3& box, int axis, fl
     SetEmpty(right);
 }
 
-GeometryChunk ConstructSbvh(RTCDevice device, std::span<const Triangle> triangles) {
+GeometryChunk ConstructSbvh(RTCDevice device, std::span<const Triangle> triangles,
+                            const Bounds3& split_reference) {
   GeometryChunk chunk;
   if (triangles.size() > (std::size_t(1) << 31))
     ThrowResourceLimit("CONSTRUCTSBVH: a chunk of " + std::to_string(triangles.size()) +
@@ -366,7 +482,7 @@ GeometryChunk ConstructSbvh(RTCDevice device, std::span<const Triangle> triangle
     return chunk;
   }
 
-  std::vector<RTCBuildPrimitive> prims(triangles.size() * kSbvhSplitFactor);
+  std::vector<RTCBuildPrimitive> prims(triangles.size() * kSbvhSplitFactor + 1);  // + the anchor
   for (std::size_t i = 0; i < triangles.size(); ++i) {
     const Triangle& t = triangles[i];
     Bounds3 b;
@@ -383,36 +499,34 @@ GeometryChunk ConstructSbvh(RTCDevice device, std::span<const Triangle> triangle
     prim.primID = std::uint32_t(i);
   }
 
+  // The anchor (see the top of this file): a point at chunk.lo + L on every axis, with L such
+  // that the root box [chunk.lo, chunk.lo + L] has at least the reference's surface area.
+  // Only where the reference is clearly larger than the chunk and the chunk cannot be one leaf.
+  const std::uint32_t n = std::uint32_t(triangles.size());
+  const double chunk_area = HalfArea(chunk.bounds);
+  const double reference_area = split_reference.empty() ? 0.0 : HalfArea(split_reference);
+  const bool anchored = n > kSbvhMaxLeafSize && reference_area > kSbvhAnchorMinAreaRatio * chunk_area;
+  if (anchored) {
+    float extent = 0.0f;
+    for (int k = 0; k < 3; ++k) extent = std::max(extent, chunk.bounds.hi[k] - chunk.bounds.lo[k]);
+    const float side = std::max(float(std::sqrt(reference_area / 3.0)), 2.0f * extent);
+    RTCBuildPrimitive& anchor = prims[n];
+    anchor.lower_x = anchor.upper_x = chunk.bounds.lo[0] + side;
+    anchor.lower_y = anchor.upper_y = chunk.bounds.lo[1] + side;
+    anchor.lower_z = anchor.upper_z = chunk.bounds.lo[2] + side;
+    anchor.geomID = 0;
+    anchor.primID = n;
+  }
+
   BvhHandle bvh(device);
   if (!bvh.get()) ThrowBuildFailure(device, triangles.size());
-  BuildContext ctx{triangles.data()};
-  RTCBuildArguments args = rtcDefaultBuildArguments();
-  args.byteSize = sizeof(args);
-  args.buildQuality = RTC_BUILD_QUALITY_HIGH;
-  args.buildFlags = RTC_BUILD_FLAG_NONE;
-  args.maxBranchingFactor = 2;  // the format's BvhNode is binary
-  args.maxDepth = kSbvhMaxDepth;
-  args.sahBlockSize = 1;
-  args.minLeafSize = 1;
-  args.maxLeafSize = kSbvhMaxLeafSize;
-  args.traversalCost = 1.0f;
-  args.intersectionCost = 1.0f;
-  args.bvh = bvh.get();
-  args.primitives = prims.data();
-  args.primitiveCount = triangles.size();
-  args.primitiveArrayCapacity = prims.size();
-  args.createNode = CreateNodeCallback;
-  args.setNodeChildren = SetNodeChildrenCallback;
-  args.setNodeBounds = SetNodeBoundsCallback;
-  args.createLeaf = CreateLeafCallback;
-  args.splitPrimitive = SplitPrimitiveCallback;
-  args.buildProgress = nullptr;
-  args.userPtr = &ctx;
-  const auto* root = static_cast<const BuildNode*>(rtcBuildBVH(&args));
-  if (!root) ThrowBuildFailure(device, triangles.size());
+  const BuildNode* root = Build(device, bvh.get(), triangles, prims, anchored);
   std::vector<RTCBuildPrimitive>().swap(prims);
-
-  Flatten(root, chunk);
+  // The anchor alone in a child of the root (as far as seen, unless the reference is less than
+  // ~10x the chunk): the tree is the other child. Else it is left out of its leaf and the boxes
+  // are refitted.
+  const BuildNode* tree = anchored ? DropAnchor(root) : root;
+  Flatten(tree ? tree : root, chunk, tree == nullptr);
   ReorderTriangles(triangles, chunk);
   return chunk;  // the build tree goes with `bvh`
 }

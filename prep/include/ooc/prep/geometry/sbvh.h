@@ -22,6 +22,10 @@ inline constexpr std::uint32_t kSbvhMaxDepth = 48;
 // primitiveArrayCapacity is kSbvhSplitFactor × the triangle count).
 inline constexpr std::uint32_t kSbvhSplitFactor = 2;
 
+// ConstructSbvh anchors a chunk's build to `split_reference` (sbvh.cpp) only where the
+// reference's surface area exceeds the chunk's by this factor.
+inline constexpr double kSbvhAnchorMinAreaRatio = 2.0;
+
 // Builds the SBVH of one geometry chunk. The result:
 //  - triangles: the input triangles, reordered so that they appear in the order leaves
 //    first reference them (depth-first, left to right): leaves read nearby memory;
@@ -32,10 +36,15 @@ inline constexpr std::uint32_t kSbvhSplitFactor = 2;
 //    outward to float). A chunk whose root is one leaf has one node with slot 1 empty.
 //    Empty slots have child = kInvalidIndex, count = 0 and an inverted box (lo > hi);
 //  - bounds: the bounds of all triangle vertices.
+// `split_reference` (the scene's box; empty: the chunk's own) is the box whose surface area
+// Embree's spatial-split threshold is relative to, as in Embree's own build of the whole
+// scene: spatial splits are tried where the child boxes of the best object split overlap by
+// at least 5e-6 of its area. It changes which splits are tried, not the result's validity.
 // An empty span gives one node with two empty slots. Preconditions: every vertex finite
 // (else Error kBadInput naming the triangle's prim_id), at most 2^31 triangles. Embree
 // failures become ooc::Error (out of memory → kResourceLimit).
-GeometryChunk ConstructSbvh(RTCDevice device, std::span<const layout::Triangle> triangles);
+GeometryChunk ConstructSbvh(RTCDevice device, std::span<const layout::Triangle> triangles,
+                            const Bounds3& split_reference = Bounds3{});
 
 // The exact split of the part of `triangle` inside `box` by the plane x[axis] = position:
 // left/right receive the (outward-rounded float) bounds of the polygon pieces on either side,
