@@ -17,6 +17,7 @@ ooc-prep's import streams: the triangles never sit in memory; glTF is loaded who
 
   bench/prep_bench.py --build /work/build [--sizes 1,4,16] [--work /tmp/ooc-prep-bench]
                       [--format glb|obj] [--skip-embree] [--markdown docs/bench-prep.md-table.md]
+                      [--prep NEW/ooc-prep] [--baseline OLD/ooc-prep]
 
 The table goes to stdout (and, with --markdown, into that file). This is a benchmark, not a test.
 """
@@ -318,12 +319,14 @@ def main():
                     help="scene file format: glb (instanced, loaded whole) or obj (flattened, streamed)")
     ap.add_argument("--skip-embree", action="store_true", help="do not run embree_commit_bench")
     ap.add_argument("--prep", help="the ooc-prep executable (default <build>/ooc-prep), e.g. an older build")
+    ap.add_argument("--baseline", help="another ooc-prep (e.g. a build of main) run on each scene before --prep, "
+                                       "in the same invocation: rows labelled (baseline)")
     ap.add_argument("--markdown", help="also write the table to this file")
     args = ap.parse_args()
 
     prep = args.prep or os.path.join(args.build, "ooc-prep")
     commit = os.path.join(args.build, "embree_commit_bench")
-    for exe in (prep,) if args.skip_embree else (prep, commit):
+    for exe in ((prep,) if args.skip_embree else (prep, commit)) + ((args.baseline,) if args.baseline else ()):
         if not os.access(exe, os.X_OK):
             sys.exit(f"{exe}: not built (ninja -C {args.build} ooc-prep embree_commit_bench)")
     os.makedirs(args.work, exist_ok=True)
@@ -352,41 +355,48 @@ def main():
             camera = json.load(f)["camera"]
         budget = args.host_budget if args.host_budget != "auto" else ("1GiB" if grid_n == 1 else "256MiB")
         out = os.path.join(args.work, f"bunny-x{grid_n}.ooc")
-        cmd = [prep, "build", scene, "-o", out, "--json", "--host-budget", budget,
-               "--resolution", args.resolution, "--vpls", args.vpls] + camera + args.prep_args.split()
-        print("running: " + " ".join(cmd), file=sys.stderr)
-        rc, stdout, stderr, wall, cpu, peak, samples = run_measured(cmd, args.timeout)
-        row = {"instances": grid_n, "scene": scene, "host_budget": budget, "prep_args": args.prep_args,
-               "rc": rc, "wall_s": wall,
-               "cpu_s": cpu, "peak_rss": peak, "log": stderr[-4000:]}
-        m = re.search(r"\(SBVH ([0-9.]+) s\)", stderr)
-        row["sbvh_s"] = float(m.group(1)) if m else None
-        if rc != 0:
-            print(f"ooc-prep failed (rc {rc}) after {wall:.0f} s:\n{stderr[-2000:]}", file=sys.stderr)
-            results.append(row)
-            continue
-        summary = json.loads(stdout)
-        row["summary"] = summary
-        row["triangles"] = summary["geometry"]["triangles"]
-        row["step_peak_rss"] = step_peaks(samples, summary["time_s"], wall)
-        print(f"  ooc-prep: {wall:.1f} s wall, {cpu:.1f} s CPU, peak RSS {mib(peak)} MiB", file=sys.stderr)
+        # The baseline (--baseline, an older build) first, then this build's ooc-prep, then Embree:
+        # back to back under the same load.
+        rows = []
+        for label, exe in ([("baseline", args.baseline)] if args.baseline else []) + [("", prep)]:
+            cmd = [exe, "build", scene, "-o", out, "--json", "--host-budget", budget,
+                   "--resolution", args.resolution, "--vpls", args.vpls] + camera + args.prep_args.split()
+            print("running: " + " ".join(cmd), file=sys.stderr)
+            rc, stdout, stderr, wall, cpu, peak, samples = run_measured(cmd, args.timeout)
+            row = {"instances": grid_n, "label": label, "prep": exe, "scene": scene, "host_budget": budget,
+                   "prep_args": args.prep_args, "rc": rc, "wall_s": wall,
+                   "cpu_s": cpu, "peak_rss": peak, "log": stderr[-4000:]}
+            m = re.search(r"\(SBVH ([0-9.]+) s\)", stderr)
+            row["sbvh_s"] = float(m.group(1)) if m else None
+            rows.append(row)
+            if not args.keep:
+                for p in (out, out + ".main.oocg"):
+                    if os.path.exists(p):
+                        os.remove(p)
+            if rc != 0:
+                print(f"ooc-prep failed (rc {rc}) after {wall:.0f} s:\n{stderr[-2000:]}", file=sys.stderr)
+                continue
+            summary = json.loads(stdout)
+            row["summary"] = summary
+            row["triangles"] = summary["geometry"]["triangles"]
+            row["step_peak_rss"] = step_peaks(samples, summary["time_s"], wall)
+            print(f"  ooc-prep{' (' + label + ')' if label else ''}: {wall:.1f} s wall, {cpu:.1f} s CPU, "
+                  f"peak RSS {mib(peak)} MiB", file=sys.stderr)
         rc2, stdout2, stderr2, wall2, _, peak2, _ = (1, "", "skipped", 0, 0, 0, []) if args.skip_embree \
             else run_measured([commit, scene], args.timeout)
         if args.skip_embree:
             pass
         elif rc2 == 0:
-            row["embree"] = json.loads(stdout2)
-            row["embree_peak_rss"] = peak2
-            print(f"  embree HIGH commit: {row['embree']['commit_s']:.1f} s wall, "
-                  f"{row['embree']['commit_cpu_s']:.1f} s CPU, peak RSS {mib(peak2)} MiB",
+            embree = json.loads(stdout2)
+            for row in rows:
+                row["embree"] = embree
+                row["embree_peak_rss"] = peak2
+            print(f"  embree HIGH commit: {embree['commit_s']:.1f} s wall, "
+                  f"{embree['commit_cpu_s']:.1f} s CPU, peak RSS {mib(peak2)} MiB",
                   file=sys.stderr)
         else:
             print(f"embree_commit_bench failed (rc {rc2}):\n{stderr2[-2000:]}", file=sys.stderr)
-        if not args.keep:
-            for p in (out, out + ".main.oocg"):
-                if os.path.exists(p):
-                    os.remove(p)
-        results.append(row)
+        results.extend(rows)
 
     with open(os.path.join(args.work, f"results-{args.format}-{args.sizes.replace(',', '-')}.json"), "w") as f:
         json.dump(results, f, indent=2)
@@ -395,6 +405,10 @@ def main():
     if args.markdown:
         with open(args.markdown, "w") as f:
             f.write(table + "\n")
+
+
+def name(r):
+    return f"bunny x{r['instances']}" + (f" ({r['label']})" if r.get("label") else "")
 
 
 def format_table(results):
@@ -406,7 +420,7 @@ def format_table(results):
     lines.append("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
     for r in results:
         if r["rc"] != 0:
-            lines.append(f"| bunny x{r['instances']} | - | {r['host_budget']} | - | failed (rc {r['rc']}) after "
+            lines.append(f"| {name(r)} | - | {r['host_budget']} | - | failed (rc {r['rc']}) after "
                          f"{r['wall_s']:.0f} s | {r['cpu_s']:.0f} | - | {mib(r['peak_rss'])} | - | - | - | - | - | - |")
             continue
         s = r["summary"]
@@ -418,7 +432,7 @@ def format_table(results):
             cells = [f"{e['commit_s']:.2f}", f"{e['commit_cpu_s']:.2f}", mib(r.get("embree_peak_rss")),
                      f"{total / e['commit_s']:.1f}x", f"{r['cpu_s'] / e['commit_cpu_s']:.1f}x",
                      f"{r['sbvh_s'] / e['commit_s']:.1f}x" if r.get("sbvh_s") else "-"]
-        lines.append(f"| bunny x{r['instances']} | {n:,} | {r['host_budget']} | "
+        lines.append(f"| {name(r)} | {n:,} | {r['host_budget']} | "
                      f"{s['geometry']['sort_runs']} / {s['lights']['sort_runs']} | {total:.1f} | {r['cpu_s']:.1f} | "
                      f"{n / total / 1e6:.3f} | {mib(r['peak_rss'])} | " + " | ".join(cells) + " |")
     lines.append("")
@@ -436,7 +450,7 @@ def format_table(results):
             d = s["time_s"].get(step, 0.0)
             rate = f"{n / d / 1e6:.2f}" if d > 0 else "-"
             cells.append(f"{d:.2f} s ({rate}) {mib(r['step_peak_rss'].get(step))}")
-        lines.append(f"| bunny x{r['instances']} | " + " | ".join(cells) + f" | {inner} |")
+        lines.append(f"| {name(r)} | " + " | ".join(cells) + f" | {inner} |")
     lines.append("")
     lines.append("| scene | geometry chunks | SBVH refs / tri | VPLs | light chunks | samples | submatrices "
                  "| mesh blocks | light blocks | archive MiB |")
@@ -444,7 +458,7 @@ def format_table(results):
     for r in ok:
         s, n = r["summary"], r["triangles"]
         v = s["view"]
-        lines.append(f"| bunny x{r['instances']} | {s['geometry']['chunks']} | "
+        lines.append(f"| {name(r)} | {s['geometry']['chunks']} | "
                      f"{s['geometry']['references'] / n:.3f} | {s['lights']['vpls']:,} | {s['lights']['chunks']} | "
                      f"{v['samples']:,} | {v['submatrices']:,} | {v['mesh_blocks']} | {v['light_blocks']} | "
                      f"{mib(s['archive_bytes'])} |")
