@@ -371,6 +371,78 @@ TEST(SbvhSplit, ClipsTheTrianglePolygonNotJustTheBox) {
   EXPECT_FLOAT_EQ(left.hi[0], 1.0f);
 }
 
+// The splitter against an independent clipping of the triangle by the box and the half-space,
+// on random triangles, boxes (the triangle's bounds, shrunk on random axes: the fast path for
+// one axis, the polygon clipping for several) and planes: each side's box contains the exact
+// piece (conservative) and lies within a few float steps of it (tight).
+TEST(SbvhSplit, MatchesExactClippingOnRandomBoxes) {
+  std::mt19937 rng(31);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  auto clip = [](std::vector<V3> poly, int k, double value, bool keep_above) {
+    std::vector<V3> out;
+    for (std::size_t i = 0; i < poly.size(); ++i) {
+      const V3 p = poly[i], q = poly[(i + 1) % poly.size()];
+      const bool ip = keep_above ? Get(p, k) >= value : Get(p, k) <= value;
+      const bool iq = keep_above ? Get(q, k) >= value : Get(q, k) <= value;
+      if (ip) out.push_back(p);
+      if (ip != iq) {
+        const double t = (value - Get(p, k)) / (Get(q, k) - Get(p, k));
+        out.push_back({p.x + t * (q.x - p.x), p.y + t * (q.y - p.y), p.z + t * (q.z - p.z)});
+      }
+    }
+    return out;
+  };
+  int checked = 0, multi_axis = 0;
+  for (int iter = 0; iter < 4000; ++iter) {
+    const Triangle t =
+        MakeTriangle({u(rng), u(rng), u(rng)}, {u(rng), u(rng), u(rng)}, {u(rng), u(rng), u(rng)}, 0);
+    Bounds3 box;
+    for (const float* p : {t.v0, t.v1, t.v2}) box.Extend(p);
+    const int axis = int(rng() % 3);
+    int shrunk_other = 0;
+    for (int k = 0; k < 3; ++k) {
+      if (k != axis && rng() % 3 != 0) continue;  // the split axis often, the others sometimes
+      const float e = box.hi[k] - box.lo[k];
+      box.lo[k] += float(0.3 * u(rng)) * e;
+      box.hi[k] -= float(0.3 * u(rng)) * e;
+      shrunk_other += k != axis;
+    }
+    const float pos = box.lo[axis] + float(u(rng)) * (box.hi[axis] - box.lo[axis]);
+    Bounds3 left, right;
+    SplitTriangleBox(t, box, axis, pos, left, right);
+    std::vector<V3> piece = {Vertex(t, 0), Vertex(t, 1), Vertex(t, 2)};
+    for (int k = 0; k < 3; ++k) {
+      piece = clip(piece, k, box.lo[k], true);
+      piece = clip(piece, k, box.hi[k], false);
+    }
+    if (piece.empty()) continue;
+    for (int side = 0; side < 2; ++side) {
+      const std::vector<V3> part = clip(piece, axis, pos, side == 1);
+      const Bounds3& got = side == 0 ? left : right;
+      if (part.empty()) continue;
+      Box exact{{1e300, 1e300, 1e300}, {-1e300, -1e300, -1e300}};
+      for (const V3& p : part)
+        for (int k = 0; k < 3; ++k)
+          exact.lo[k] = std::min(exact.lo[k], Get(p, k)), exact.hi[k] = std::max(exact.hi[k], Get(p, k));
+      for (int k = 0; k < 3; ++k) {
+        const double slack = 1e-6;  // a few float steps at these magnitudes (~1)
+        ASSERT_LE(got.lo[k], exact.lo[k] + 1e-12)
+            << "iteration " << iter << " side " << side << " axis " << k;
+        ASSERT_GE(got.hi[k], exact.hi[k] - 1e-12)
+            << "iteration " << iter << " side " << side << " axis " << k;
+        ASSERT_GE(got.lo[k], exact.lo[k] - slack)
+            << "iteration " << iter << " side " << side << " axis " << k;
+        ASSERT_LE(got.hi[k], exact.hi[k] + slack)
+            << "iteration " << iter << " side " << side << " axis " << k;
+      }
+      ++checked;
+      multi_axis += shrunk_other > 0;
+    }
+  }
+  EXPECT_GT(checked, 4000);
+  EXPECT_GT(multi_axis, 1000);
+}
+
 TEST(SbvhSplit, BoxesAreRoundedOutward) {
   // A plane at an odd float position through an oblique triangle: the piece's bounds in
   // double must lie inside the float boxes.

@@ -380,10 +380,79 @@ const BuildNode* DropAnchor(const BuildNode* root) {
   return nullptr;
 }
 
+// The split of the triangle p[0..2] between the planes x[axis] = lo and = hi by the plane
+// x[axis] = pos (lo <= pos <= hi), in one pass over its vertices and edges: the bounds of the
+// left piece (lo..pos) and the right one (pos..hi), from the vertices in each slab and the
+// edges' crossings of the three planes. A side's flag is false where its piece is empty.
+void SplitSlab(const Point (&p)[3], int axis, double lo, double pos, double hi, bool& l, double llo[3],
+               double lhi[3], bool& r, double rlo[3], double rhi[3]) {
+  constexpr double kInf = std::numeric_limits<double>::infinity();
+  for (int k = 0; k < 3; ++k) llo[k] = rlo[k] = kInf, lhi[k] = rhi[k] = -kInf;
+  auto extend = [](double* blo, double* bhi, const double* q) {
+    for (int k = 0; k < 3; ++k) blo[k] = std::min(blo[k], q[k]), bhi[k] = std::max(bhi[k], q[k]);
+  };
+  l = r = false;
+  const double planes[3] = {lo, pos, hi};
+  for (int i = 0; i < 3; ++i) {
+    const Point& a = p[i];
+    const Point& b = p[i == 2 ? 0 : i + 1];
+    const double ad = a.x[axis], bd = b.x[axis];
+    if (lo <= ad && ad <= pos) extend(llo, lhi, a.x), l = true;
+    if (pos <= ad && ad <= hi) extend(rlo, rhi, a.x), r = true;
+    const double emin = std::min(ad, bd), emax = std::max(ad, bd);
+    for (int j = 0; j < 3; ++j) {
+      const double value = planes[j];
+      if (!(emin < value && value < emax)) continue;
+      const double t = (value - ad) / (bd - ad);
+      Point c;
+      for (int k = 0; k < 3; ++k) c.x[k] = a.x[k] + t * (b.x[k] - a.x[k]);
+      c.x[axis] = value;
+      if (j <= 1) extend(llo, lhi, c.x), l = true;  // the lo plane and the split plane
+      if (j >= 1) extend(rlo, rhi, c.x), r = true;  // the split plane and the hi plane
+    }
+  }
+}
+
 }  // namespace
 
 void SplitTriangleBox(const Triangle& triangle, const Bounds3& box, int axis, float position, Bounds3& left,
                       Bounds3& right) {
+  {
+    // The common case: the box cuts the triangle along `axis` only (a reference's box is its
+    // triangle's bounds, or a piece of it split along this axis before). The pieces are then
+    // the triangle between box.lo[axis] and `position`, and between `position` and
+    // box.hi[axis]: bounded from the three vertices and edges, no polygon clipping. Where a
+    // piece reaches outside the box on another axis, the box does cut there: the general
+    // clipping below.
+    Point p[3];
+    const float* v[3] = {triangle.v0, triangle.v1, triangle.v2};
+    for (int i = 0; i < 3; ++i)
+      for (int k = 0; k < 3; ++k) p[i].x[k] = v[i][k];
+    double llo[3], lhi[3], rlo[3], rhi[3];
+    bool l = false, r = false;
+    const bool within = box.lo[axis] <= position && position <= box.hi[axis];
+    if (within) SplitSlab(p, axis, box.lo[axis], position, box.hi[axis], l, llo, lhi, r, rlo, rhi);
+    bool inside = l || r;
+    for (int k = 0; k < 3 && inside; ++k) {
+      if (k == axis) continue;
+      if (l) inside = inside && llo[k] >= box.lo[k] && lhi[k] <= box.hi[k];
+      if (r) inside = inside && rlo[k] >= box.lo[k] && rhi[k] <= box.hi[k];
+    }
+    if (inside) {
+      Bounds3 left_box = box, right_box = box;
+      left_box.hi[axis] = std::min(box.hi[axis], position);
+      right_box.lo[axis] = std::max(box.lo[axis], position);
+      if (l)
+        StoreBounds(llo, lhi, left_box, left);
+      else
+        SetEmpty(left);
+      if (r)
+        StoreBounds(rlo, rhi, right_box, right);
+      else
+        SetEmpty(right);
+      return;
+    }
+  }
   Polygon a, b;
   a.n = 3;
   const float* v[3] = {triangle.v0, triangle.v1, triangle.v2};
