@@ -347,8 +347,8 @@ const BuildNode* Build(RTCDevice device, RTCBVH bvh, std::span<const Triangle> t
   args.byteSize = sizeof(args);
   args.buildQuality = RTC_BUILD_QUALITY_HIGH;
   args.buildFlags = RTC_BUILD_FLAG_NONE;
-  args.maxBranchingFactor = 2;                         // the format's BvhNode is binary
-  args.maxDepth = kSbvhMaxDepth + (anchored ? 1 : 0);  // the anchor's root level is dropped
+  args.maxBranchingFactor = 2;    // the format's BvhNode is binary
+  args.maxDepth = kSbvhMaxDepth;  // also with the anchor: its level is not always the one dropped
   args.sahBlockSize = 1;
   args.minLeafSize = 1;
   args.maxLeafSize = kSbvhMaxLeafSize;
