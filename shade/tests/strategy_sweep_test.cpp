@@ -2,7 +2,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
-#include <chrono>
+#include <ctime>
 #include <set>
 #include <vector>
 
@@ -119,9 +119,11 @@ TEST(StrategySweep, MeshBlockBatchesLetTheLightBlocksStreamPast) {
 TEST(StrategySweep, DeterministicAndFastOnAHundredThousandVertices) {
   const TravelGraph g = testing::HundredThousandVertexGraph();
   const StrategyParams p = At(BlockResidency::LargestVertexNeed(g, 0) + g.TotalBlockBytes() / 64);
-  const auto t0 = std::chrono::steady_clock::now();
+  // The search's own CPU time (it is single-threaded), not wall time: on a shared machine the wall
+  // time of a 5 s search reached 12-19 s under other sessions' builds.
+  const std::clock_t c0 = std::clock();
   const auto a = SearchTravelPath(g, Strategy::kSweep, p);
-  const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  const double s = double(std::clock() - c0) / CLOCKS_PER_SEC;
   EXPECT_TRUE(IsPermutation(g, a));
   EXPECT_EQ(a, SearchTravelPath(g, Strategy::kSweep, p));
   EXPECT_LT(s, 10.0) << "10^5 vertices must not take O(V^2)";
