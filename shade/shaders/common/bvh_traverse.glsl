@@ -235,6 +235,25 @@ bool IntersectBox(vec3 org, vec3 inv_dir, float tmin, float tmax, vec3 lo, vec3 
   return tnear <= tfar;
 }
 
+// A leaf's `count` triangles from ref `first` of the chunk (refs from ref_base, triangles from
+// triangle_base; the bounds are the bound arrays' sizes): 0 when none is hit, kOccluded at the
+// first hit, kOccluded | kOcclusionTraversalFailed where a ref or triangle index lies outside
+// the arrays. Both traversals test their leaf slots with it.
+uint OccludedInLeaf(WatertightRay wr, uint first, uint count, uint ref_base, uint refs_bound, uint triangle_base,
+                    uint triangles_bound) {
+  const uint kFailed = kOccluded | kOcclusionTraversalFailed;
+  if (first >= refs_bound - ref_base || count > refs_bound - ref_base - first) return kFailed;
+  bvh_triangles_tested += count;
+  for (uint i = 0u; i < count; ++i) {
+    uint tri = BvhRefAt(ref_base + first + i);
+    if (tri >= triangles_bound - triangle_base) return kFailed;
+    vec3 v0, v1, v2;
+    BvhTriangleAt(triangle_base + tri, v0, v1, v2);
+    if (IntersectTriangleWatertight(wr, v0, v1, v2)) return kOccluded;
+  }
+  return 0u;
+}
+
 // Traverses the chunk whose node 0 is bvh_nodes[node_base] (its child indices relative to
 // node_base, its leaves' ref ranges relative to ref_base, its refs relative to triangle_base)
 // for any triangle hit by org + t * dir, tmin < t < tmax. Returns 0 (visible), kOccluded, or
@@ -271,17 +290,8 @@ uint OccludedInChunk(vec3 org, vec3 dir, float tmin, float tmax, uint node_count
     for (int k = 0; k < 2; ++k) {
       bool hit = k == 0 ? hit0 : hit1;
       if (!hit || n.count[k] == 0u) continue;
-      uint first = n.child[k];
-      uint count = n.count[k];
-      if (first >= refs_bound - ref_base || count > refs_bound - ref_base - first) return kFailed;
-      bvh_triangles_tested += count;
-      for (uint i = 0u; i < count; ++i) {
-        uint tri = BvhRefAt(ref_base + first + i);
-        if (tri >= triangles_bound - triangle_base) return kFailed;
-        vec3 v0, v1, v2;
-        BvhTriangleAt(triangle_base + tri, v0, v1, v2);
-        if (IntersectTriangleWatertight(wr, v0, v1, v2)) return kOccluded;
-      }
+      uint leaf = OccludedInLeaf(wr, n.child[k], n.count[k], ref_base, refs_bound, triangle_base, triangles_bound);
+      if (leaf != 0u) return leaf;
       if (k == 0)
         hit0 = false;
       else
@@ -362,17 +372,8 @@ uint OccludedInChunk4(vec3 org, vec3 dir, float tmin, float tmax, uint node_coun
     // Leaves sit in the parent's child slots: test their triangles right here.
     for (int k = 0; k < 4; ++k) {
       if (!hit[k] || count[k] == 0u) continue;
-      uint first = child[k];
-      uint n = count[k];
-      if (first >= refs_bound - ref_base || n > refs_bound - ref_base - first) return kFailed;
-      bvh_triangles_tested += n;
-      for (uint i = 0u; i < n; ++i) {
-        uint tri = BvhRefAt(ref_base + first + i);
-        if (tri >= triangles_bound - triangle_base) return kFailed;
-        vec3 v0, v1, v2;
-        BvhTriangleAt(triangle_base + tri, v0, v1, v2);
-        if (IntersectTriangleWatertight(wr, v0, v1, v2)) return kOccluded;
-      }
+      uint leaf = OccludedInLeaf(wr, child[k], count[k], ref_base, refs_bound, triangle_base, triangles_bound);
+      if (leaf != 0u) return leaf;
       hit[k] = false;
     }
     // The hit internal children: one next, the others onto the stack.
