@@ -31,6 +31,8 @@ import numpy as np
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 SOURCE = os.path.dirname(HERE)
+sys.path.insert(0, HERE)
+from accuracy_bench import write_ply  # noqa: E402  (binary little-endian, float x y z, int triangles)
 
 ROOM = 10.0         # room width and depth
 HEIGHT = 4.0        # room height
@@ -117,18 +119,6 @@ def deform(V, rng):
     x = x + bend * y[:, 0] ** 2
     bulge = 1.0 + rng.uniform(-0.15, 0.25) * np.sin(np.pi * np.clip(y[:, 0], 0, 1))
     return np.stack([x * bulge, y[:, 0], z * bulge], 1).astype(np.float32)
-
-
-def write_ply(path, V, F):
-    with open(path, "wb") as f:
-        f.write((f"ply\nformat binary_little_endian 1.0\nelement vertex {len(V)}\nproperty float x\n"
-                 f"property float y\nproperty float z\nelement face {len(F)}\n"
-                 f"property list uchar int vertex_indices\nend_header\n").encode())
-        f.write(np.ascontiguousarray(V, dtype="<f4").tobytes())
-        rec = np.zeros(len(F), dtype=[("n", "u1"), ("i", "<i4", 3)])
-        rec["n"] = 3
-        rec["i"] = F
-        f.write(rec.tobytes())
 
 
 def base_meshes(bunny_path, dragon_dir):
