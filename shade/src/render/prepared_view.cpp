@@ -62,6 +62,20 @@ void CheckLargestBlockFits(std::uint64_t budget_bytes, const BlockBytes& bytes,
                        std::to_string(largest) + " B on the device); raise --device-budget");
 }
 
+// Appends pass `p` of submatrix p.submatrix, its light block and its state for p.sample_count
+// samples (MakePasses says what a state holds), and grows the cut scratch to it.
+void AddPass(ShadingPasses& r, const ShadingPass& p, std::uint32_t light_block, bool recompute,
+             std::uint64_t slack) {
+  r.passes_of[p.submatrix].push_back(std::uint32_t(r.list.size()));
+  r.list.push_back(p);
+  r.light_block.push_back(light_block);
+  r.state_bytes.push_back(recompute
+                              ? CutBitsStateBytes(p.sample_count, p.cut_capacity, slack)
+                              : PassStateBytes(p.sample_count, p.cut_capacity, p.cut_entry_bytes, slack));
+  r.cut_scratch_bytes =
+      std::max(r.cut_scratch_bytes, PassStateBytes(p.sample_count, p.cut_capacity, p.cut_entry_bytes, 0));
+}
+
 // The passes of every submatrix and their states. With recomputed cuts a state is the occlusion
 // bits only and one scratch, as large as the largest pass's cut entries, holds the cut in use.
 ShadingPasses MakePasses(const RenderOptions& o, const OpenedView& v, std::uint32_t max_cut,
@@ -75,19 +89,12 @@ ShadingPasses MakePasses(const RenderOptions& o, const OpenedView& v, std::uint3
         std::uint32_t(v.archive.entry(v.light_block_entry[m.light_block]).item_count);
     const std::uint32_t count = o.exact ? std::max<std::uint32_t>(1, (leaves + max_cut - 1) / max_cut) : 1;
     for (std::uint32_t k = 0; k < count; ++k) {
-      r.passes_of[i].push_back(std::uint32_t(r.list.size()));
       ShadingPass p{i, k * max_cut, o.exact ? std::min(max_cut, leaves - k * max_cut) : 0};
       p.sample_first = m.sample_first;
       p.sample_count = m.sample_count;
       p.cut_entry_bytes = o.wide_cut_entries ? 4 : CutEntryBytes(leaves);
       p.cut_capacity = PassCutCapacity(o.exact, p.exact_count, leaves, max_cut, p.cut_entry_bytes);
-      r.list.push_back(p);
-      r.light_block.push_back(m.light_block);  // shared by its passes and by other submatrices
-      r.state_bytes.push_back(recompute
-                                  ? CutBitsStateBytes(m.sample_count, p.cut_capacity, slack)
-                                  : PassStateBytes(m.sample_count, p.cut_capacity, p.cut_entry_bytes, slack));
-      r.cut_scratch_bytes =
-          std::max(r.cut_scratch_bytes, PassStateBytes(m.sample_count, p.cut_capacity, p.cut_entry_bytes, 0));
+      AddPass(r, p, m.light_block, recompute, slack);  // a light block is shared by its passes and others
     }
   }
   return r;
@@ -180,14 +187,7 @@ ShadingPasses ClipPasses(const ShadingPasses& all, std::uint32_t first, std::uin
       c.sample_first = std::uint32_t(lo - first);
       c.sample_count = std::uint32_t(hi - lo);
       keep[p] = std::uint32_t(r.list.size());
-      r.passes_of[i].push_back(keep[p]);
-      r.list.push_back(c);
-      r.light_block.push_back(all.light_block[p]);
-      r.state_bytes.push_back(recompute
-                                  ? CutBitsStateBytes(c.sample_count, c.cut_capacity, slack)
-                                  : PassStateBytes(c.sample_count, c.cut_capacity, c.cut_entry_bytes, slack));
-      r.cut_scratch_bytes =
-          std::max(r.cut_scratch_bytes, PassStateBytes(c.sample_count, c.cut_capacity, c.cut_entry_bytes, 0));
+      AddPass(r, c, all.light_block[p], recompute, slack);
     }
   return r;
 }
