@@ -80,6 +80,81 @@ TEST_F(PlanTest, CommandPrintsATableAndJson) {
   EXPECT_EQ(WEXITSTATUS(rc), int(ExitCode::kBadArguments));
 }
 
+// --gpu-profile: the timeline loads what the simulator predicts for the same path and budget,
+// its kernel time follows the speed-up and the calibration, and a slow bus makes it transfer-bound.
+TEST_F(PlanTest, PredictsTheRenderOnAGpuProfile) {
+  shade::RenderOptions o;
+  o.archive = Archive();
+  o.output = Dir() / "gpu-in-core.exr";
+  o.stats = Dir() / "gpu-in-core.json";
+  const nlohmann::json in_core = shade::Render(o);
+  const std::uint64_t reserve = in_core["device"]["reserve_bytes"], unique = in_core["io"]["unique_bytes"];
+  const std::uint64_t least = in_core["device"]["min_budget_bytes"];
+  const std::uint64_t budget = std::max(reserve + unique / 8, least + least / 4);
+  o.device_budget = budget;
+  o.strategy = "naive1";
+  const shade::Strategy naive1[] = {shade::Strategy::kNaive1};
+
+  shade::GpuProfile g =
+      shade::ParseGpuProfile("memory=" + std::to_string(budget) + ",pcie=1,speedup=2", "test");
+  EXPECT_EQ(g.device_bytes, budget);
+  const nlohmann::json plan = shade::Plan(o, naive1, {}, &g);
+  const nlohmann::json& p = plan["gpu_profile"];
+  EXPECT_EQ(p["uploaded_bytes"], plan["strategies"][0]["predicted_bytes"]["min"]) << p.dump(1);
+  EXPECT_GT(p["uploaded_bytes"].get<std::uint64_t>(), unique) << "the budget forces reloads";
+  EXPECT_NEAR(p["upload_s"].get<double>(), p["uploaded_bytes"].get<double>() / 1e9, 1e-12);
+  const double kernels = p["kernel_s"].get<double>() - g.vertex_s * p["vertices"].get<double>();
+  EXPECT_GT(kernels, 0.0);
+  EXPECT_GE(p["predicted_s"].get<double>(), g.fixed_s + p["kernel_s"].get<double>());
+
+  // Twice the speed-up halves the kernels' share; a render's stats replace the default costs.
+  shade::GpuProfile fast = g;
+  fast.kernel_speedup = 4;
+  const nlohmann::json q = shade::Plan(o, naive1, {}, &fast)["gpu_profile"];
+  EXPECT_NEAR(q["kernel_s"].get<double>() - fast.vertex_s * q["vertices"].get<double>(), kernels / 2,
+              1e-9 * kernels);
+  shade::GpuProfile calibrated = g;
+  calibrated.kernel_stats = o.stats.string();
+  const nlohmann::json c = shade::Plan(o, naive1, {}, &calibrated)["gpu_profile"];
+  EXPECT_EQ(c["profile"]["here_s_per_invocation"]["from"], o.stats.string());
+  const double measured = in_core["time_s"]["kernels"]["SAMPLELIGHTCUTS"].get<double>() +
+                          in_core["time_s"]["kernels"]["VISIBILITYTEST"].get<double>() +
+                          in_core["time_s"]["kernels"]["INTEGRATE"].get<double>();
+  EXPECT_NEAR(c["kernel_s"].get<double>() - g.vertex_s * c["vertices"].get<double>(), measured / 2,
+              1e-6 * measured)
+      << "calibrated on this view, the kernels take the measured time over the speed-up";
+
+  // A bus a million times slower: the uploads dominate.
+  shade::GpuProfile slow = g;
+  slow.upload_bytes_per_s = 1e3;
+  const nlohmann::json t = shade::Plan(o, naive1, {}, &slow)["gpu_profile"];
+  EXPECT_EQ(t["bound"], "transfers");
+  EXPECT_GE(t["predicted_s"].get<double>(), t["upload_s"].get<double>());
+}
+
+TEST(PlanGpuProfile, ParsesPresetsAndKeys) {
+  const shade::GpuProfile g =
+      shade::ParseGpuProfile("gtx680,speedup=30,pcie=6,vertex_us=10", "--gpu-profile");
+  EXPECT_EQ(g.name, "gtx680");
+  EXPECT_EQ(g.device_bytes, 2ull << 30);
+  EXPECT_EQ(g.kernel_speedup, 30.0);
+  EXPECT_EQ(g.upload_bytes_per_s, 6e9);
+  EXPECT_DOUBLE_EQ(g.vertex_s, 10e-6);
+  EXPECT_EQ(shade::ParseGpuProfile("h100", "x").device_bytes, 80ull << 30);
+  EXPECT_EQ(shade::ParseGpuProfile("speedup=2", "x").device_bytes, 0u)
+      << "the budget then comes from --device-budget";
+  for (const char* bad :
+       {"", "tpu", "gtx680,speedup=0", "gtx680,speedup=fast", "gtx680,colour=red", "memory=1GiB,h100"}) {
+    try {
+      shade::ParseGpuProfile(bad, "--gpu-profile");
+      ADD_FAILURE() << "'" << bad << "' was accepted";
+    } catch (const Error& e) {
+      EXPECT_EQ(e.code(), ExitCode::kBadArguments) << bad;
+      EXPECT_NE(std::string(e.what()).find("--gpu-profile"), std::string::npos) << e.what();
+    }
+  }
+}
+
 TEST(PlanStrategyList, ParsesNamesAndAll) {
   EXPECT_EQ(shade::ParseStrategyList("naive1,auto"),
             (std::vector<shade::Strategy>{shade::Strategy::kNaive1, shade::Strategy::kAuto}));

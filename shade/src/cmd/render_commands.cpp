@@ -2,6 +2,7 @@
 #include <cstdio>
 #include <iostream>
 #include <memory>
+#include <optional>
 #include <string>
 
 #include "ooc/format/error.h"
@@ -53,6 +54,17 @@ void PrintPlan(const nlohmann::json& r) {
       sep = ", ";
     }
     std::cout << "\n";
+  }
+  if (r.contains("gpu_profile")) {
+    const nlohmann::json& gpu = r["gpu_profile"];
+    std::printf(
+        "on %s (%s, %.3g GB/s, kernels %.3gx this machine): %.3f s predicted (kernels %.3f s, "
+        "uploads %.3f s of %s, reads %.3f s, waiting %.3f s), bound by %s\n",
+        gpu["profile"]["name"].get<std::string>().c_str(), bytes(gpu["profile"]["device_bytes"]).c_str(),
+        gpu["profile"]["upload_bytes_per_s"].get<double>() / 1e9,
+        gpu["profile"]["kernel_speedup"].get<double>(), gpu["predicted_s"].get<double>(),
+        gpu["kernel_s"].get<double>(), gpu["upload_s"].get<double>(), bytes(gpu["uploaded_bytes"]).c_str(),
+        gpu["read_s"].get<double>(), gpu["stall_s"].get<double>(), gpu["bound"].get<std::string>().c_str());
   }
   if (r.contains("shards")) {
     std::printf("%-7s %12s %9s %9s %14s %14s\n", "shards", "predicted s", "speed-up", "balance", "read (all)",
@@ -137,6 +149,7 @@ Subcommand AddPlanCommand(CLI::App& app) {
     RenderFlags flags;
     std::string strategies = "naive1,local,sweep,ant,auto";
     std::string shards;
+    std::string gpu_profile, kernel_stats;
     bool json = false;
   };
   auto s = std::make_shared<State>();
@@ -149,17 +162,39 @@ Subcommand AddPlanCommand(CLI::App& app) {
       "--shards", s->shards,
       "Comma-separated shard counts (e.g. 1,2,4,8): how `render --shard` would cut the frame, each "
       "shard's predicted time and reads, and the predicted speed-up (docs/cluster.md)");
+  cmd->add_option("--gpu-profile", s->gpu_profile,
+                  "Predict the render's time on another device: a preset (gtx680, h100) and/or "
+                  "key=value items (memory=SIZE, pcie=GB/s, disk=GB/s, speedup=X over this machine's "
+                  "kernels, vertex_us, fixed_s, lightcuts_us, visibility_us, integrate_us), e.g. "
+                  "gtx680,speedup=30. Simulates the profile's memory unless --device-budget is given "
+                  "(docs/bench-render.md)");
+  cmd->add_option("--kernel-stats", s->kernel_stats,
+                  "With --gpu-profile: a render's --stats file of this view on this machine, whose "
+                  "kernel times per planned invocation replace the profile's per-invocation costs");
   cmd->add_flag("--json", s->json, "Print the plan record as JSON on stdout");
-  return {cmd, [s] {
-            const RenderOptions& options = s->flags.Resolve();
-            const nlohmann::json r =
-                Plan(options, ParseStrategyList(s->strategies), ParseShardCounts(s->shards));
-            if (s->json)
-              std::cout << r.dump(2) << "\n";
-            else
-              PrintPlan(r);
-            return 0;
-          }};
+  return {
+      cmd, [s] {
+        RenderOptions options = s->flags.Resolve();
+        std::optional<GpuProfile> gpu;
+        if (!s->gpu_profile.empty()) {
+          gpu = ParseGpuProfile(s->gpu_profile, "--gpu-profile");
+          if (options.device_budget == 0) options.device_budget = gpu->device_bytes;
+          if (options.device_budget == 0)
+            ThrowBadArguments(
+                "--gpu-profile: the device's memory is needed (a preset, memory=SIZE or --device-budget)");
+          gpu->device_bytes = options.device_budget;
+          gpu->kernel_stats = s->kernel_stats;
+        } else if (!s->kernel_stats.empty()) {
+          ThrowBadArguments("--kernel-stats needs --gpu-profile");
+        }
+        const nlohmann::json r = Plan(options, ParseStrategyList(s->strategies), ParseShardCounts(s->shards),
+                                      gpu ? &*gpu : nullptr);
+        if (s->json)
+          std::cout << r.dump(2) << "\n";
+        else
+          PrintPlan(r);
+        return 0;
+      }};
 }
 
 Subcommand AddMergeCommand(CLI::App& app) {

@@ -342,7 +342,7 @@ nlohmann::json Render(const RenderOptions& options) {
 }
 
 nlohmann::json Plan(const RenderOptions& options, std::span<const Strategy> strategies,
-                    std::span<const std::uint32_t> shard_counts) {
+                    std::span<const std::uint32_t> shard_counts, const GpuProfile* gpu) {
   const PreparedView p(options);
   nlohmann::json record = PlanRecord(p.windows[0].travel, p.strategy_params, strategies);
   // Several windows: what the render's stats sum (render.cpp: AddSearched), the same way.
@@ -381,6 +381,12 @@ nlohmann::json Plan(const RenderOptions& options, std::span<const Strategy> stra
   if (!shard_counts.empty())
     record["shards"] =
         ShardPlanJson(p.work, p.light_read_bytes, p.mesh_read_bytes, shard_counts, ShardCostModel{});
+  if (gpu) {
+    GpuProfile g = *gpu;
+    if (!g.kernel_stats.empty())
+      CalibrateFromStats(g, ReadKernelStats(g.kernel_stats), record["kernels"], g.kernel_stats);
+    record["gpu_profile"] = PredictOnGpuProfile(p, options, g);
+  }
   return record;
 }
 

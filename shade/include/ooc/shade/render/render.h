@@ -5,6 +5,7 @@
 #include <nlohmann/json.hpp>
 #include <span>
 
+#include "ooc/shade/render/gpu_profile.h"
 #include "ooc/shade/render/render_options.h"
 
 namespace ooc::shade {
@@ -21,8 +22,9 @@ nlohmann::json Render(const RenderOptions& options);
 // predicted under both evictions, nothing shaded. Returns PlanRecord's record (plan.h) with the
 // device name, view, exact flag and cut state added, and with `shard_counts` the partition into
 // each count of shards with its predicted speed-up ("shards": ShardPlanJson, shard.h). Throws as
-// Render does.
+// Render does. With `gpu`, also the render's predicted time on that device ("gpu_profile":
+// PredictOnGpuProfile, gpu_profile.h); options.device_budget should then be its memory.
 nlohmann::json Plan(const RenderOptions& options, std::span<const Strategy> strategies,
-                    std::span<const std::uint32_t> shard_counts = {});
+                    std::span<const std::uint32_t> shard_counts = {}, const GpuProfile* gpu = nullptr);
 
 }  // namespace ooc::shade
