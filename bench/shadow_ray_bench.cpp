@@ -5,9 +5,13 @@
 // the kernels trace them). Then traces them
 //   - with the product's VISIBILITYTEST traversal (bvh_traverse.glsl with the chunk arrays as
 //     texel buffers, as the shading kernel binds them) over the archive's geometry chunks,
-//     timed by timestamp queries, one dispatch per chunk, in three variants taking turns in
+//     timed by timestamp queries, one dispatch per chunk, in five variants taking turns in
 //     each repeat: the binary BVH as the archive has it (OccludedInChunk), its 4-wide collapse
-//     (CollapseToBvh4, OccludedInChunk4) in slot order, and that nearest child first;
+//     (CollapseToBvh4, OccludedInChunk4) in slot order, that nearest child first, and the 4-wide
+//     BVH traversed by the whole subgroup one ray at a time and two at a time
+//     (OccludedInChunk4Subgroup; only on devices with 8-lane subgroups);
+//   - untimed, the per-lane and the cooperative BVH4 traversal with SIMD utilization counters
+//     (the share of the subgroup's lanes active in each turn of the node and leaf loops);
 //   - with Embree 3 (rtcOccluded1M over the same triangles, RTC_BUILD_QUALITY_HIGH, one
 //     block of rays per thread on --threads threads),
 // and prints one JSON object: M rays/s of each, their ratio, and how many answers differ
@@ -46,6 +50,10 @@ namespace ooc::shaders {
 extern const std::span<const std::uint32_t> visibility_texel_spirv;
 extern const std::span<const std::uint32_t> visibility_bvh4_spirv;
 extern const std::span<const std::uint32_t> visibility_bvh4_near_spirv;
+extern const std::span<const std::uint32_t> visibility_bvh4_subgroup_spirv;
+extern const std::span<const std::uint32_t> visibility_bvh4_subgroup2_spirv;
+extern const std::span<const std::uint32_t> visibility_bvh4_counters_spirv;
+extern const std::span<const std::uint32_t> visibility_bvh4_subgroup_counters_spirv;
 }  // namespace ooc::shaders
 
 namespace {
@@ -144,24 +152,58 @@ struct Variant {
 };
 const Variant kVariants[] = {{"bvh2", shaders::visibility_texel_spirv, false},
                              {"bvh4", shaders::visibility_bvh4_spirv, true},
-                             {"bvh4_near", shaders::visibility_bvh4_near_spirv, true}};
-constexpr int kVariantCount = 3;
+                             {"bvh4_near", shaders::visibility_bvh4_near_spirv, true},
+                             {"bvh4_subgroup", shaders::visibility_bvh4_subgroup_spirv, true},
+                             {"bvh4_subgroup2", shaders::visibility_bvh4_subgroup2_spirv, true}};
+constexpr int kVariantCount = 5;
+// The subgroup-cooperative variants need 8-lane subgroups (lavapipe on AVX2); elsewhere skipped.
+bool SubgroupVariant(int v) { return v >= 3; }
+
+// The SIMD utilization runs (untimed, after the timed ones): the per-lane BVH4 traversal and the
+// cooperative one with OOC_BVH_SIMD_COUNTERS, their counters summed over the dispatches.
+const Variant kCounterVariants[] = {
+    {"bvh4", shaders::visibility_bvh4_counters_spirv, true},
+    {"bvh4_subgroup", shaders::visibility_bvh4_subgroup_counters_spirv, true}};
+struct SimdCounts {
+  std::uint64_t subgroups = 0, lanes_with_segment = 0, node_turns = 0, node_lanes = 0, leaf_turns = 0,
+                leaf_lanes = 0, nodes = 0, triangles = 0;
+};
+
+// The compute subgroup size when compute shaders have ballot and shuffle operations, else 0.
+std::uint32_t SubgroupSize(VkPhysicalDevice device) {
+  VkPhysicalDeviceSubgroupProperties sub{VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_SUBGROUP_PROPERTIES};
+  VkPhysicalDeviceProperties2 p2{VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_PROPERTIES_2};
+  p2.pNext = &sub;
+  vkGetPhysicalDeviceProperties2(device, &p2);
+  const VkSubgroupFeatureFlags need =
+      VK_SUBGROUP_FEATURE_BASIC_BIT | VK_SUBGROUP_FEATURE_BALLOT_BIT | VK_SUBGROUP_FEATURE_SHUFFLE_BIT;
+  if ((sub.supportedStages & VK_SHADER_STAGE_COMPUTE_BIT) == 0 || (sub.supportedOperations & need) != need)
+    return 0;
+  return sub.subgroupSize;
+}
 
 std::vector<Traced> TraceKernel(const Scene& s, const std::vector<layout::ShadowSegment>& segs, int repeat,
-                                std::string& device, std::uint64_t nodes[2]) {
+                                std::string& device, std::uint64_t nodes[2], std::vector<SimdCounts>& simd,
+                                std::uint32_t& subgroup_size) {
   const VulkanContext ctx{VulkanContextOptions{}};
   device = ctx.device_info().name;
+  subgroup_size = SubgroupSize(ctx.physical_device());
+  const bool subgroups = subgroup_size == 8;
   DeviceBudget budget(ctx.device_info().device_local_bytes);
-  std::vector<std::unique_ptr<ComputePipeline>> pipelines;
-  for (const Variant& v : kVariants) {
+  const auto make_pipeline = [&](const Variant& v, std::uint32_t bindings) {
     ComputePipelineDesc desc;
     desc.name = v.name;
     desc.spirv = v.spirv;
-    desc.storage_buffer_count = 5;
+    desc.storage_buffer_count = bindings;
     desc.push_constant_bytes = sizeof(layout::VisibilityParams);
     desc.texel_buffer_mask = 0b111u;
-    pipelines.push_back(std::make_unique<ComputePipeline>(ctx, desc));
-  }
+    return std::make_unique<ComputePipeline>(ctx, desc);
+  };
+  std::vector<std::unique_ptr<ComputePipeline>> pipelines, counter_pipelines;
+  for (int v = 0; v < kVariantCount; ++v)
+    pipelines.push_back(!SubgroupVariant(v) || subgroups ? make_pipeline(kVariants[v], 5) : nullptr);
+  for (const Variant& v : kCounterVariants)
+    counter_pipelines.push_back(subgroups ? make_pipeline(v, 6) : nullptr);
   struct Chunk {
     Buffer nodes[2], refs, triangles;  // nodes: binary, 4-wide
     BufferView nv[2], rv, tv;
@@ -199,26 +241,36 @@ std::vector<Traced> TraceKernel(const Scene& s, const std::vector<layout::Shadow
     ComputeBatch sync(ctx);
     sync.SubmitAndWait(waits);
   }
+  Buffer counters(ctx, budget, 8 * 4, BufferKind::kStorage, "simd counters");
+  // Traces every segment with `pipeline` over every chunk (the flags cleared first), under `timer`.
+  const auto record = [&](ComputeBatch& batch, const ComputePipeline& pipeline, int w, bool with_counters) {
+    batch.Fill(flags, 0u);
+    if (with_counters) batch.Fill(counters, 0u);
+    const WorkgroupGrid grid = MakeWorkgroupGrid(ctx, segs.size(), layout::kVisibilityLocalSize);
+    for (const Chunk& d : chunks) {
+      layout::VisibilityParams p{
+          std::uint32_t(segs.size()), d.node_count[w], 0, 0, 0, grid.group_count, grid.multiplier,
+          layout::kShadowEndEpsilon};
+      const BufferBinding b[] = {BufferBinding(d.nodes[w], d.nv[w]),
+                                 BufferBinding(d.refs, d.rv),
+                                 BufferBinding(d.triangles, d.tv),
+                                 seg_buf,
+                                 flags,
+                                 counters};
+      batch.Dispatch(pipeline, std::span<const BufferBinding>(b, with_counters ? 6 : 5), p, grid);
+      batch.ComputeBarrier();
+    }
+  };
   std::vector<Traced> out(kVariantCount);
   for (Traced& t : out) t.seconds = t.wall_seconds = 1e30;
   for (int r = 0; r < repeat; ++r) {
     for (int v = 0; v < kVariantCount; ++v) {
+      if (!pipelines[v]) continue;
       Traced& t = out[v];
-      const int w = kVariants[v].wide ? 1 : 0;
       KernelTimer timer(ctx, std::uint32_t(chunks.size()) + 1);
       ComputeBatch batch(ctx);
       batch.SetTimer(&timer);
-      batch.Fill(flags, 0u);
-      const WorkgroupGrid grid = MakeWorkgroupGrid(ctx, segs.size(), layout::kVisibilityLocalSize);
-      for (const Chunk& d : chunks) {
-        layout::VisibilityParams p{
-            std::uint32_t(segs.size()), d.node_count[w], 0, 0, 0, grid.group_count, grid.multiplier,
-            layout::kShadowEndEpsilon};
-        const BufferBinding b[] = {BufferBinding(d.nodes[w], d.nv[w]), BufferBinding(d.refs, d.rv),
-                                   BufferBinding(d.triangles, d.tv), seg_buf, flags};
-        batch.Dispatch(*pipelines[v], b, p, grid);
-        batch.ComputeBarrier();
-      }
+      record(batch, *pipelines[v], kVariants[v].wide ? 1 : 0, false);
       const auto start = Clock::now();
       batch.SubmitAndWait();
       t.wall_seconds = std::min(t.wall_seconds, std::chrono::duration<double>(Clock::now() - start).count());
@@ -230,6 +282,16 @@ std::vector<Traced> TraceKernel(const Scene& s, const std::vector<layout::Shadow
         ReadBuffer(ctx, budget, flags, 0, std::span<std::uint32_t>(t.occluded));
       }
     }
+  }
+  simd.assign(std::size(kCounterVariants), SimdCounts{});
+  for (std::size_t v = 0; v < std::size(kCounterVariants); ++v) {
+    if (!counter_pipelines[v]) continue;
+    ComputeBatch batch(ctx);
+    record(batch, *counter_pipelines[v], 1, true);
+    batch.SubmitAndWait();
+    std::uint32_t c[8];
+    ReadBuffer(ctx, budget, counters, 0, std::span<std::uint32_t>(c));
+    simd[v] = {c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7]};
   }
   return out;
 }
@@ -309,8 +371,10 @@ int main(int argc, char** argv) {
       std::cout
           << "shadow_ray_bench ARCHIVE [--rays N] [--threads T] [--repeat R]\n"
              "Traces the shadow segments of ARCHIVE's exact render with the product's visibility kernel\n"
-             "(over the binary BVH, its 4-wide collapse, and that nearest child first) and with\n"
-             "Embree; prints M rays/s of each as JSON.\n";
+             "(over the binary BVH, its 4-wide collapse, that nearest child first, and the 4-wide BVH\n"
+             "traversed cooperatively by each 8-lane subgroup, one ray and two rays at a time) and with\n"
+             "Embree; prints M rays/s of each and the per-lane and cooperative traversals' SIMD\n"
+             "utilization as JSON.\n";
       return 0;
     }
     if ((a == "--rays" || a == "--threads" || a == "--repeat") && i + 1 < argc) {
@@ -339,12 +403,15 @@ int main(int argc, char** argv) {
     if (segs.empty()) ThrowBadInput(archive + ": no sample receives light from a VPL");
     std::string device;
     std::uint64_t nodes[2];
-    const std::vector<Traced> kernels = TraceKernel(scene, segs, repeat, device, nodes);
+    std::vector<SimdCounts> simd;
+    std::uint32_t subgroup_size = 0;
+    const std::vector<Traced> kernels = TraceKernel(scene, segs, repeat, device, nodes, simd, subgroup_size);
     const Traced& gpu = kernels[layout::kBvhWidth == 4 ? 1 : 0];
     const Traced cpu = TraceEmbree(scene, segs, threads, repeat);
     std::uint64_t differ = 0, occluded = 0;
     for (std::size_t i = 0; i < segs.size(); ++i) {
-      for (const Traced& k : kernels) differ += (k.occluded[i] != 0) != (cpu.occluded[i] != 0);
+      for (const Traced& k : kernels)
+        if (!k.occluded.empty()) differ += (k.occluded[i] != 0) != (cpu.occluded[i] != 0);
       occluded += cpu.occluded[i] != 0;
     }
     std::size_t triangles = 0;
@@ -365,8 +432,25 @@ int main(int argc, char** argv) {
                         {"embree_threads", threads},
                         {"ratio", (n / gpu.seconds) / (n / cpu.seconds)},
                         {"answers_differ", differ}};
+    j["subgroup_size"] = subgroup_size;
     for (int v = 0; v < kVariantCount; ++v)
-      j[std::string(kVariants[v].name) + "_mrays_per_s"] = n / kernels[v].seconds * 1e-6;
+      if (!kernels[v].occluded.empty())
+        j[std::string(kVariants[v].name) + "_mrays_per_s"] = n / kernels[v].seconds * 1e-6;
+    // SIMD utilization: the share of the subgroup's lanes that have a segment, that are active in
+    // a turn of the node loop, and in a turn of a leaf's triangle loop.
+    for (std::size_t v = 0; v < simd.size(); ++v) {
+      const SimdCounts& c = simd[v];
+      if (c.subgroups == 0) continue;
+      const double lanes = subgroup_size;
+      j[std::string("simd_") + kCounterVariants[v].name] = {
+          {"lanes_with_segment", c.lanes_with_segment / (lanes * c.subgroups)},
+          {"node_loop_turns_per_subgroup", double(c.node_turns) / c.subgroups},
+          {"node_loop_utilization", c.node_lanes / (lanes * std::max<std::uint64_t>(c.node_turns, 1))},
+          {"leaf_loop_turns_per_subgroup", double(c.leaf_turns) / c.subgroups},
+          {"leaf_loop_utilization", c.leaf_lanes / (lanes * std::max<std::uint64_t>(c.leaf_turns, 1))},
+          {"nodes_per_ray", c.nodes / n},
+          {"triangles_per_ray", c.triangles / n}};
+    }
     std::cout << j.dump() << "\n";
     return 0;
   } catch (const Error& e) {

@@ -27,6 +27,8 @@ extern const std::span<const std::uint32_t> visibility_f64_spirv;
 extern const std::span<const std::uint32_t> visibility_texel_spirv;
 extern const std::span<const std::uint32_t> visibility_bvh4_spirv;
 extern const std::span<const std::uint32_t> visibility_bvh4_near_spirv;
+extern const std::span<const std::uint32_t> visibility_bvh4_subgroup_spirv;
+extern const std::span<const std::uint32_t> visibility_bvh4_subgroup2_spirv;
 }  // namespace ooc::shaders
 
 namespace ooc::shade {
@@ -255,11 +257,26 @@ DeviceChunk UploadChunk(const VulkanContext& ctx, DeviceBudget& budget, Uploader
 
 // The kernel variants under test: the float watertight test, its double-precision fallback,
 // the float test with the chunk's arrays as texel buffers, and that over the chunk's 4-wide BVH
-// (what the shading kernels bind, kBvhWidth), in slot order and nearest child first.
-enum class Kernel { kFloat, kFloat64, kTexel, kBvh4, kBvh4Near };
+// (what the shading kernels bind, kBvhWidth), in slot order and nearest child first, and
+// traversed by the whole subgroup one ray (or two) at a time (OccludedInChunk4Subgroup).
+enum class Kernel { kFloat, kFloat64, kTexel, kBvh4, kBvh4Near, kBvh4Subgroup, kBvh4Subgroup2 };
 
-bool TexelKernel(Kernel k) { return k == Kernel::kTexel || k == Kernel::kBvh4 || k == Kernel::kBvh4Near; }
-bool WideKernel(Kernel k) { return k == Kernel::kBvh4 || k == Kernel::kBvh4Near; }
+bool SubgroupKernel(Kernel k) { return k == Kernel::kBvh4Subgroup || k == Kernel::kBvh4Subgroup2; }
+bool TexelKernel(Kernel k) { return k != Kernel::kFloat && k != Kernel::kFloat64; }
+bool WideKernel(Kernel k) { return k == Kernel::kBvh4 || k == Kernel::kBvh4Near || SubgroupKernel(k); }
+
+// The cooperative kernels need 8-lane compute subgroups with ballot and shuffle (lavapipe on
+// AVX2 hosts; the host picks them only then).
+bool HasEightLaneSubgroups(const VulkanContext& ctx) {
+  VkPhysicalDeviceSubgroupProperties sub{VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_SUBGROUP_PROPERTIES};
+  VkPhysicalDeviceProperties2 p2{VK_STRUCTURE_TYPE_PHYSICAL_DEVICE_PROPERTIES_2};
+  p2.pNext = &sub;
+  vkGetPhysicalDeviceProperties2(ctx.physical_device(), &p2);
+  const VkSubgroupFeatureFlags need =
+      VK_SUBGROUP_FEATURE_BASIC_BIT | VK_SUBGROUP_FEATURE_BALLOT_BIT | VK_SUBGROUP_FEATURE_SHUFFLE_BIT;
+  return sub.subgroupSize == 8 && (sub.supportedStages & VK_SHADER_STAGE_COMPUTE_BIT) != 0 &&
+         (sub.supportedOperations & need) == need;
+}
 
 std::span<const std::uint32_t> KernelSpirv(Kernel k) {
   switch (k) {
@@ -271,6 +288,10 @@ std::span<const std::uint32_t> KernelSpirv(Kernel k) {
       return shaders::visibility_bvh4_spirv;
     case Kernel::kBvh4Near:
       return shaders::visibility_bvh4_near_spirv;
+    case Kernel::kBvh4Subgroup:
+      return shaders::visibility_bvh4_subgroup_spirv;
+    case Kernel::kBvh4Subgroup2:
+      return shaders::visibility_bvh4_subgroup2_spirv;
     case Kernel::kFloat:
       break;
   }
@@ -282,6 +303,8 @@ class VisibilityTest : public ::testing::TestWithParam<Kernel> {
   void SetUp() override {
     if (GetParam() == Kernel::kFloat64 && !ctx_.shader_float64())
       GTEST_SKIP() << "device lacks shaderFloat64";
+    if (SubgroupKernel(GetParam()) && !HasEightLaneSubgroups(ctx_))
+      GTEST_SKIP() << "device lacks 8-lane subgroups with ballot and shuffle";
     ComputePipelineDesc desc;
     desc.name = GetParam() == Kernel::kFloat64 ? "visibility_f64" : "visibility";
     desc.spirv = KernelSpirv(GetParam());
@@ -574,7 +597,7 @@ TEST_P(VisibilityTest, OcclusionAccumulatesOverChunksAsAndOfVisibility) {
 
 INSTANTIATE_TEST_SUITE_P(Precision, VisibilityTest,
                          ::testing::Values(Kernel::kFloat, Kernel::kFloat64, Kernel::kTexel, Kernel::kBvh4,
-                                           Kernel::kBvh4Near),
+                                           Kernel::kBvh4Near, Kernel::kBvh4Subgroup, Kernel::kBvh4Subgroup2),
                          [](const auto& param_info) {
                            switch (param_info.param) {
                              case Kernel::kFloat64:
@@ -585,6 +608,10 @@ INSTANTIATE_TEST_SUITE_P(Precision, VisibilityTest,
                                return "Bvh4";
                              case Kernel::kBvh4Near:
                                return "Bvh4NearestFirst";
+                             case Kernel::kBvh4Subgroup:
+                               return "Bvh4Subgroup";
+                             case Kernel::kBvh4Subgroup2:
+                               return "Bvh4SubgroupTwoRays";
                              case Kernel::kFloat:
                                break;
                            }
@@ -802,6 +829,101 @@ TEST(VisibilityBvh4Test, AnswersAsTheBinaryBvhOnRandomSegments) {
   for (std::uint32_t f : run(*wide, d, segs, segments.size()))
     reported += (f & layout::kOcclusionTraversalFailed) != 0;
   EXPECT_GT(reported, 100);
+  EXPECT_EQ(ctx.validation_error_count(), 0u);
+}
+
+// The subgroup-cooperative traversal (one ray, or two, at a time across the subgroup's lanes)
+// answers exactly as the per-lane 4-wide one, flag for flag, with lanes that have no segment
+// (already occluded, past the end) anywhere in a subgroup and leaves of up to 8 triangles split
+// over the lanes; a corrupt node is reported, not followed.
+TEST(VisibilitySubgroupTest, AnswersAsThePerLaneTraversal) {
+  VulkanContext ctx;
+  if (!HasEightLaneSubgroups(ctx)) GTEST_SKIP() << "device lacks 8-lane subgroups with ballot and shuffle";
+  DeviceBudget budget;
+  std::mt19937 rng(1608);
+  auto pipeline = [&](Kernel k) {
+    ComputePipelineDesc desc{"visibility", KernelSpirv(k), 5, sizeof(VisibilityParams), {}};
+    desc.texel_buffer_mask = 0b111u;
+    return std::make_unique<ComputePipeline>(ctx, desc);
+  };
+  const auto lane = pipeline(Kernel::kBvh4), one = pipeline(Kernel::kBvh4Subgroup),
+             two = pipeline(Kernel::kBvh4Subgroup2);
+  auto run = [&](const ComputePipeline& p, const DeviceChunk& d, const Buffer& segs,
+                 const std::vector<std::uint32_t>& initial) {
+    const std::size_t n = initial.size();
+    Uploader up(ctx, budget);
+    Buffer flags(ctx, budget, n * 4, BufferKind::kStorage, "occlusion");
+    const SemaphoreWait w = up.WaitFor(up.Upload(flags, 0, std::span<const std::uint32_t>(initial)));
+    ComputeBatch batch(ctx);
+    const WorkgroupGrid grid = MakeWorkgroupGrid(ctx, n, layout::kVisibilityLocalSize);
+    VisibilityParams params{
+        std::uint32_t(n),         d.node_count, 0, 0, 0, grid.group_count, grid.multiplier,
+        layout::kShadowEndEpsilon};
+    const BufferBinding bindings[] = {BufferBinding(d.nodes, d.node_view), BufferBinding(d.refs, d.ref_view),
+                                      BufferBinding(d.triangles, d.triangle_view), segs, flags};
+    batch.Dispatch(p, bindings, params, grid);
+    batch.SubmitAndWait({&w, 1});
+    std::vector<std::uint32_t> out(n);
+    ReadBuffer(ctx, budget, flags, 0, std::span<std::uint32_t>(out));
+    return out;
+  };
+  int occluded = 0, differ = 0, failed = 0, total = 0, skipped_lanes = 0;
+  for (std::uint32_t leaf_size : {1u, 3u, 5u, 8u}) {
+    const auto triangles = RandomTriangles(rng, 150 + 60 * int(leaf_size));
+    const GeometryChunk chunk = MedianSplitBuilder::Build(triangles, leaf_size);
+    const auto segments = RandomSegments(rng, 2999);  // a partial subgroup at the end
+    // Some lanes start occluded (an earlier chunk): they trace nothing and keep their flag.
+    std::vector<std::uint32_t> initial(segments.size(), 0u);
+    for (std::size_t i = 0; i < initial.size(); ++i)
+      if (rng() % 5 == 0) initial[i] = layout::kOccluded, ++skipped_lanes;
+    Uploader up(ctx, budget);
+    std::vector<SemaphoreWait> waits;
+    const DeviceChunk d4 = UploadChunk(ctx, budget, up, chunk, waits, true);
+    Buffer segs(ctx, budget, segments.size() * sizeof(ShadowSegment), BufferKind::kStorage, "segments");
+    waits.push_back(up.WaitFor(up.Upload(segs, 0, std::span<const ShadowSegment>(segments))));
+    ComputeBatch sync(ctx);
+    sync.SubmitAndWait(waits);
+    const auto a = run(*lane, d4, segs, initial);
+    const auto b = run(*one, d4, segs, initial);
+    const auto c = run(*two, d4, segs, initial);
+    for (std::size_t i = 0; i < segments.size(); ++i) {
+      differ += (a[i] != b[i]) + (a[i] != c[i]);
+      occluded += initial[i] == 0 && a[i] == layout::kOccluded;
+      failed += (a[i] | b[i] | c[i]) & layout::kOcclusionTraversalFailed ? 1 : 0;
+    }
+    total += int(segments.size());
+  }
+  EXPECT_EQ(differ, 0);
+  EXPECT_EQ(failed, 0);
+  EXPECT_GT(skipped_lanes, total / 8);
+  EXPECT_GT(occluded, total / 5) << "both outcomes must be common";
+  EXPECT_LT(occluded, total * 3 / 5);
+
+  // A child index past the chunk in the 4-wide root: reported as a failed traversal.
+  const auto triangles = RandomTriangles(rng, 120);
+  const GeometryChunk chunk = MedianSplitBuilder::Build(triangles, 4);
+  std::vector<layout::Bvh4Node> broken = CollapseToBvh4(chunk.nodes, "test chunk");
+  for (int k = 0; k < 4; ++k)
+    if (broken[0].count[k] == 0 && broken[0].child[k] != layout::kInvalidIndex) broken[0].child[k] = 100000;
+  Uploader up(ctx, budget);
+  std::vector<SemaphoreWait> waits;
+  DeviceChunk d = UploadChunk(ctx, budget, up, chunk, waits, false);
+  d.node_view = BufferView();  // before its buffer goes
+  d.nodes = Buffer(ctx, budget, broken.size() * sizeof(layout::Bvh4Node), BufferKind::kStorage, "broken");
+  waits.push_back(up.WaitFor(up.Upload(d.nodes, 0, std::span<const layout::Bvh4Node>(broken))));
+  d.node_view = BufferView(ctx, d.nodes, VK_FORMAT_R32G32B32A32_UINT, 16);
+  d.node_count = std::uint32_t(broken.size());
+  const auto segments = RandomSegments(rng, 1000);
+  Buffer segs(ctx, budget, segments.size() * sizeof(ShadowSegment), BufferKind::kStorage, "segments");
+  waits.push_back(up.WaitFor(up.Upload(segs, 0, std::span<const ShadowSegment>(segments))));
+  ComputeBatch sync(ctx);
+  sync.SubmitAndWait(waits);
+  for (const ComputePipeline* p : {one.get(), two.get()}) {
+    int reported = 0;
+    for (std::uint32_t f : run(*p, d, segs, std::vector<std::uint32_t>(segments.size(), 0u)))
+      reported += (f & layout::kOcclusionTraversalFailed) != 0;
+    EXPECT_GT(reported, 100);
+  }
   EXPECT_EQ(ctx.validation_error_count(), 0u);
 }
 

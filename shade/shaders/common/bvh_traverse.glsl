@@ -102,6 +102,25 @@ void BvhTriangleAt(uint i, out vec3 v0, out vec3 v1, out vec3 v2) {
 uint bvh_nodes_visited = 0u;
 uint bvh_triangles_tested = 0u;
 
+// SIMD utilization counters (define OOC_BVH_SIMD_COUNTERS, with GL_KHR_shader_subgroup_basic and
+// _ballot enabled): at every turn of OccludedInChunk4's node loop and of the leaves' triangle
+// loop, the subgroup's lowest active lane adds one turn and the number of lanes active in it,
+// so lanes / (turns * subgroup size) is the share of the SIMD lanes doing work there
+// (bench/shadow_ray_bench's bvh4_counters run).
+#ifdef OOC_BVH_SIMD_COUNTERS
+uint simd_node_turns = 0u, simd_node_lanes = 0u, simd_leaf_turns = 0u, simd_leaf_lanes = 0u;
+#define OOC_BVH_COUNT_TURN(turns, lanes)                              \
+  {                                                                   \
+    uint active_lanes_ = subgroupBallotBitCount(subgroupBallot(true)); \
+    if (subgroupElect()) {                                            \
+      ++turns;                                                        \
+      lanes += active_lanes_;                                         \
+    }                                                                 \
+  }
+#else
+#define OOC_BVH_COUNT_TURN(turns, lanes)
+#endif
+
 // Moves p off its surface along n (pointing to the side the ray leaves toward): by a few
 // float ulps (integer steps of the bit pattern, which scale with |p|), or by a fixed small
 // distance near the origin where ulps are tiny. Needs no scene-dependent epsilon.
@@ -245,6 +264,7 @@ uint OccludedInLeaf(WatertightRay wr, uint first, uint count, uint ref_base, uin
   if (first >= refs_bound - ref_base || count > refs_bound - ref_base - first) return kFailed;
   bvh_triangles_tested += count;
   for (uint i = 0u; i < count; ++i) {
+    OOC_BVH_COUNT_TURN(simd_leaf_turns, simd_leaf_lanes)
     uint tri = BvhRefAt(ref_base + first + i);
     if (tri >= triangles_bound - triangle_base) return kFailed;
     vec3 v0, v1, v2;
@@ -349,6 +369,7 @@ uint OccludedInChunk4(vec3 org, vec3 dir, float tmin, float tmax, uint node_coun
     if (node >= node_count) return kFailed;
     int b = int(8u * (node_base + node));
     ++bvh_nodes_visited;
+    OOC_BVH_COUNT_TURN(simd_node_turns, simd_node_lanes)
     vec4 t0 = (uintBitsToFloat(texelFetch(bvh_node_texels, b)) - org.x) * inv_dir.x;
     vec4 t1 = (uintBitsToFloat(texelFetch(bvh_node_texels, b + 1)) - org.x) * inv_dir.x;
     vec4 tn = min(t0, t1), tf = max(t0, t1);
@@ -414,6 +435,175 @@ uint OccludedInChunk4(vec3 org, vec3 dir, float tmin, float tmax, uint node_coun
   }
   return kFailed;
 }
+
+#ifdef OOC_BVH_SUBGROUP
+// --- Subgroup-cooperative traversal (define OOC_BVH_SUBGROUP; needs GL_KHR_shader_subgroup_basic,
+// _ballot and _shuffle enabled by the including .comp, and a subgroup of 8 lanes, which the host
+// checks before it picks these kernels) ------------------------------------------------------
+//
+// On a CPU device each invocation is one lane of an 8-wide SIMD vector, and a lane traversing
+// its own ray keeps the whole vector in the loop until the group's longest traversal ends.
+// OccludedInChunk4Subgroup instead has the subgroup traverse one ray at a time (or two, one per
+// half, OOC_BVH_SUBGROUP_RAYS 2), the lanes on that ray's node slots: lane k & 3 tests slot k's
+// box, and a hit leaf's triangles are split over the lanes on its slot. Control flow is uniform
+// across the lanes on one ray; the stack, node index and answer are the same in each of them.
+// The boxes use OccludedInChunk4's arithmetic per slot (the same widened slabs, so the same
+// boxes pass), so the same leaves are reached and tested with the same triangle test: the same
+// answers (a leaf's triangles are all tested before the ray stops, so a corrupt ref is reported
+// where OccludedInChunk4 might have stopped at an earlier hit; both answers are occluded).
+#ifndef OOC_BVH_SUBGROUP_RAYS
+#define OOC_BVH_SUBGROUP_RAYS 1
+#endif
+
+// Triangles first + start, first + start + step, ... of the leaf [first, first + count): one
+// lane's share of a leaf; OccludedInLeaf's checks and answers.
+uint OccludedInLeafShare(WatertightRay wr, uint first, uint count, uint start, uint step, uint ref_base,
+                         uint refs_bound, uint triangle_base, uint triangles_bound) {
+  const uint kFailed = kOccluded | kOcclusionTraversalFailed;
+  if (first >= refs_bound - ref_base || count > refs_bound - ref_base - first) return kFailed;
+  for (uint i = start; i < count; i += step) {
+    OOC_BVH_COUNT_TURN(simd_leaf_turns, simd_leaf_lanes)
+    ++bvh_triangles_tested;
+    uint tri = BvhRefAt(ref_base + first + i);
+    if (tri >= triangles_bound - triangle_base) return kFailed;
+    vec3 v0, v1, v2;
+    BvhTriangleAt(triangle_base + tri, v0, v1, v2);
+    if (IntersectTriangleWatertight(wr, v0, v1, v2)) return kOccluded;
+  }
+  return 0u;
+}
+
+// The four slot bits of this lane's ray in a ballot over the subgroup: lanes 4h..4h+3 with two
+// rays a pass, lanes k and k + 4 (the same slot) ORed with one.
+uint SubgroupSlotBits(uvec4 ballot, uint shift) {
+#if OOC_BVH_SUBGROUP_RAYS == 2
+  return (ballot.x >> shift) & 0xFu;
+#else
+  return (ballot.x | (ballot.x >> 4u)) & 0xFu;
+#endif
+}
+
+// OccludedInChunk4's answer for this lane's ray (org + t * dir, when `traced`; 0 when not),
+// traversed by the whole subgroup in turn with every other tracing lane's ray. Every lane of the
+// subgroup must call it (uniform control flow) with the same chunk arguments.
+uint OccludedInChunk4Subgroup(bool traced, vec3 org, vec3 dir, float tmin, float tmax, uint node_count,
+                              uint node_base, uint ref_base, uint triangle_base) {
+  if (node_count == 0u) return 0u;
+  const uint kFailed = kOccluded | kOcclusionTraversalFailed;
+  const uint nodes_bound = uint(textureSize(bvh_node_texels)) / 8u;
+  const uint refs_bound = BvhRefCount();
+  const uint triangles_bound = BvhTriangleCount();
+  if (node_base >= nodes_bound || node_count > nodes_bound - node_base || ref_base > refs_bound ||
+      triangle_base > triangles_bound)
+    return traced ? kFailed : 0u;
+  const float kSlack = 2.0 * (7.0 * 5.9604645e-8) / (1.0 - 7.0 * 5.9604645e-8);
+  const uint lane = gl_SubgroupInvocationID;
+  const uint k = lane & 3u;  // the node slot this lane tests
+#if OOC_BVH_SUBGROUP_RAYS == 2
+  const uint half_index = lane >> 2u;  // which of the pass's two rays
+  const uint shift = 4u * half_index;  // its lanes' bits in a ballot
+  const uint share = 0u, share_step = 1u;
+#else
+  const uint shift = 0u;
+  const uint share = lane >> 2u, share_step = 2u;  // lanes k and k + 4 split slot k's leaf
+#endif
+  uint stack[kBvh4StackSize];
+  uint result = 0u;
+  uint pending = subgroupBallot(traced).x;
+  while (pending != 0u) {
+    // This pass's ray(s): the lowest pending lanes.
+    const uint j0 = findLSB(pending);
+    pending &= pending - 1u;
+    uint j = j0;
+    bool done = false;
+#if OOC_BVH_SUBGROUP_RAYS == 2
+    const bool second = pending != 0u;
+    const uint j1 = second ? findLSB(pending) : j0;
+    pending &= pending - 1u;
+    if (half_index == 1u) {
+      done = !second;
+      j = j1;
+    }
+#endif
+    vec3 o = subgroupShuffle(org, j);
+    vec3 d = subgroupShuffle(dir, j);
+    WatertightRay wr = MakeWatertightRay(o, d, tmin, tmax);
+    vec3 inv_dir = SafeReciprocal(d);
+    uint answer = 0u;
+    uint sp = 0u;
+    uint node = 0u;
+    uint visits = 0u;
+    while (!done) {
+      if (visits == node_count || node >= node_count) {
+        answer = kFailed;
+        break;
+      }
+      ++visits;
+      int b = int(8u * (node_base + node));
+      if (lane == shift) ++bvh_nodes_visited;
+      OOC_BVH_COUNT_TURN(simd_node_turns, simd_node_lanes)
+      float t0 = (uintBitsToFloat(texelFetch(bvh_node_texels, b)[k]) - o.x) * inv_dir.x;
+      float t1 = (uintBitsToFloat(texelFetch(bvh_node_texels, b + 1)[k]) - o.x) * inv_dir.x;
+      float tn = min(t0, t1), tf = max(t0, t1);
+      float tnear = max(tn - abs(tn) * kSlack, tmin);
+      float tfar = min(tf + abs(tf) * kSlack, tmax);
+      t0 = (uintBitsToFloat(texelFetch(bvh_node_texels, b + 2)[k]) - o.y) * inv_dir.y;
+      t1 = (uintBitsToFloat(texelFetch(bvh_node_texels, b + 3)[k]) - o.y) * inv_dir.y;
+      tn = min(t0, t1);
+      tf = max(t0, t1);
+      tnear = max(tnear, tn - abs(tn) * kSlack);
+      tfar = min(tfar, tf + abs(tf) * kSlack);
+      t0 = (uintBitsToFloat(texelFetch(bvh_node_texels, b + 4)[k]) - o.z) * inv_dir.z;
+      t1 = (uintBitsToFloat(texelFetch(bvh_node_texels, b + 5)[k]) - o.z) * inv_dir.z;
+      tn = min(t0, t1);
+      tf = max(t0, t1);
+      tnear = max(tnear, tn - abs(tn) * kSlack);
+      tfar = min(tfar, tf + abs(tf) * kSlack);
+      uvec4 child = texelFetch(bvh_node_texels, b + 6);
+      uint count = texelFetch(bvh_node_texels, b + 7)[k];
+      bool hit = tnear <= tfar && child[k] != kInvalidIndex;
+      // Leaves: each lane its share of its slot's triangles.
+      uint leaf = 0u;
+      if (hit && count != 0u)
+        leaf = OccludedInLeafShare(wr, child[k], count, share, share_step, ref_base, refs_bound, triangle_base,
+                                   triangles_bound);
+      if (SubgroupSlotBits(subgroupBallot(leaf != 0u), shift) != 0u) {
+        answer = SubgroupSlotBits(subgroupBallot((leaf & kOcclusionTraversalFailed) != 0u), shift) != 0u
+                     ? kFailed
+                     : kOccluded;
+        break;
+      }
+      // The hit internal slots in slot order: the first next, the others onto the stack.
+      uint inner = SubgroupSlotBits(subgroupBallot(hit && count == 0u), shift);
+      if (inner != 0u) {
+        node = child[findLSB(inner)];
+        inner &= inner - 1u;
+        while (inner != 0u) {
+          if (sp == kBvh4StackSize) {
+            answer = kFailed;
+            done = true;
+            break;
+          }
+          stack[sp++] = child[findLSB(inner)];
+          inner &= inner - 1u;
+        }
+      } else if (sp == 0u) {
+        done = true;
+      } else {
+        node = stack[--sp];
+      }
+    }
+#if OOC_BVH_SUBGROUP_RAYS == 2
+    const uint a0 = subgroupShuffle(answer, 0u), a1 = subgroupShuffle(answer, 4u);
+    if (lane == j0) result = a0;
+    if (second && lane == j1) result = a1;
+#else
+    if (lane == j0) result = answer;
+#endif
+  }
+  return result;
+}
+#endif  // OOC_BVH_SUBGROUP
 #endif  // OOC_BVH_TEXEL_BUFFERS
 
 #endif  // OOC_SHADE_BVH_TRAVERSE_GLSL
