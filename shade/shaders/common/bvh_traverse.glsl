@@ -341,6 +341,11 @@ uint OccludedInChunk(vec3 org, vec3 dir, float tmin, float tmax, uint node_count
 #ifndef OOC_BVH4_ORDER
 #define OOC_BVH4_ORDER 0
 #endif
+// How OccludedInChunk4 tests a node's hit leaf slots: 0 = one slot after the other (each its
+// own triangle loop), 1 = all their triangles in one loop (bench/shadow_ray_bench's bvh4_flat).
+#ifndef OOC_BVH4_LEAVES
+#define OOC_BVH4_LEAVES 0
+#endif
 
 // OccludedInChunk over the chunk's 4-wide BVH (Bvh4Node, 8 RGBA32UI texels each, in the node
 // texel buffer in place of the BvhNodes): node_count and node_base count Bvh4Nodes. The four
@@ -391,12 +396,40 @@ uint OccludedInChunk4(vec3 org, vec3 dir, float tmin, float tmax, uint node_coun
     uvec4 count = texelFetch(bvh_node_texels, b + 7);
     bvec4 hit = bvec4(uvec4(lessThanEqual(tnear, tfar)) & uvec4(notEqual(child, uvec4(kInvalidIndex))));
     // Leaves sit in the parent's child slots: test their triangles right here.
+#if OOC_BVH4_LEAVES == 1
+    // All hit leaf slots' triangles in one loop over (slot, triangle) pairs, so the SIMD group
+    // runs as many turns as its lane with the most leaf triangles in this node needs, not the
+    // sum over the slots of each slot's longest leaf. The ranges are checked first.
+    uvec4 leaf_count = uvec4(0u);
+    for (int k = 0; k < 4; ++k) {
+      if (!hit[k] || count[k] == 0u) continue;
+      if (child[k] >= refs_bound - ref_base || count[k] > refs_bound - ref_base - child[k]) return kFailed;
+      leaf_count[k] = count[k];
+      hit[k] = false;
+    }
+    uint p1 = leaf_count.x, p2 = p1 + leaf_count.y, p3 = p2 + leaf_count.z, total = p3 + leaf_count.w;
+    for (uint t = 0u; t < total; ++t) {
+      OOC_BVH_COUNT_TURN(simd_leaf_turns, simd_leaf_lanes)
+      uint first = t < p1 ? child.x : (t < p2 ? child.y - p1 : (t < p3 ? child.z - p2 : child.w - p3));
+      uint tri = BvhRefAt(ref_base + first + t);
+      if (tri >= triangles_bound - triangle_base) return kFailed;
+      vec3 v0, v1, v2;
+      BvhTriangleAt(triangle_base + tri, v0, v1, v2);
+      if (IntersectTriangleWatertight(wr, v0, v1, v2)) {
+        // The work counter as the slot-by-slot loop counts: whole leaves, up to the hit one.
+        bvh_triangles_tested += t < p1 ? p1 : (t < p2 ? p2 : (t < p3 ? p3 : total));
+        return kOccluded;
+      }
+    }
+    bvh_triangles_tested += total;
+#else
     for (int k = 0; k < 4; ++k) {
       if (!hit[k] || count[k] == 0u) continue;
       uint leaf = OccludedInLeaf(wr, child[k], count[k], ref_base, refs_bound, triangle_base, triangles_bound);
       if (leaf != 0u) return leaf;
       hit[k] = false;
     }
+#endif
     // The hit internal children: one next, the others onto the stack.
     uint next = kInvalidIndex;
 #if OOC_BVH4_ORDER == 1
