@@ -7,11 +7,11 @@
 //     texel buffers, as the shading kernel binds them) over the archive's geometry chunks,
 //     timed by timestamp queries, one dispatch per chunk, in six variants taking turns in
 //     each repeat: the binary BVH as the archive has it (OccludedInChunk), its 4-wide collapse
-//     (CollapseToBvh4, OccludedInChunk4) in slot order, that nearest child first, that with a
-//     node's leaf slots tested in one triangle loop (OOC_BVH4_LEAVES 1), and the 4-wide
+//     (CollapseToBvh4, OccludedInChunk4) with a node's leaf slots each in its own triangle loop
+//     (OOC_BVH4_LEAVES 0, as before) and in one (the default), that nearest child first, and the 4-wide
 //     BVH traversed by the whole subgroup one ray at a time and two at a time
 //     (OccludedInChunk4Subgroup; only on devices with 8-lane subgroups);
-//   - untimed, the per-lane (both leaf loops) and the cooperative BVH4 traversal with SIMD
+//   - untimed, the per-lane (both leaf loops) and the cooperative BVH4 traversals with SIMD
 //     utilization counters
 //     (the share of the subgroup's lanes active in each turn of the node and leaf loops);
 //   - with Embree 3 (rtcOccluded1M over the same triangles, RTC_BUILD_QUALITY_HIGH, one
@@ -52,8 +52,8 @@ namespace ooc::shaders {
 extern const std::span<const std::uint32_t> visibility_texel_spirv;
 extern const std::span<const std::uint32_t> visibility_bvh4_spirv;
 extern const std::span<const std::uint32_t> visibility_bvh4_near_spirv;
-extern const std::span<const std::uint32_t> visibility_bvh4_flat_spirv;
-extern const std::span<const std::uint32_t> visibility_bvh4_flat_counters_spirv;
+extern const std::span<const std::uint32_t> visibility_bvh4_slots_spirv;
+extern const std::span<const std::uint32_t> visibility_bvh4_slots_counters_spirv;
 extern const std::span<const std::uint32_t> visibility_bvh4_subgroup_spirv;
 extern const std::span<const std::uint32_t> visibility_bvh4_subgroup2_spirv;
 extern const std::span<const std::uint32_t> visibility_bvh4_counters_spirv;
@@ -157,7 +157,7 @@ struct Variant {
 const Variant kVariants[] = {{"bvh2", shaders::visibility_texel_spirv, false},
                              {"bvh4", shaders::visibility_bvh4_spirv, true},
                              {"bvh4_near", shaders::visibility_bvh4_near_spirv, true},
-                             {"bvh4_flat", shaders::visibility_bvh4_flat_spirv, true},
+                             {"bvh4_slots", shaders::visibility_bvh4_slots_spirv, true},
                              {"bvh4_subgroup", shaders::visibility_bvh4_subgroup_spirv, true},
                              {"bvh4_subgroup2", shaders::visibility_bvh4_subgroup2_spirv, true}};
 constexpr int kVariantCount = 6;
@@ -168,7 +168,7 @@ bool SubgroupVariant(int v) { return v >= 4; }
 // cooperative one with OOC_BVH_SIMD_COUNTERS, their counters summed over the dispatches.
 const Variant kCounterVariants[] = {
     {"bvh4", shaders::visibility_bvh4_counters_spirv, true},
-    {"bvh4_flat", shaders::visibility_bvh4_flat_counters_spirv, true},
+    {"bvh4_slots", shaders::visibility_bvh4_slots_counters_spirv, true},
     {"bvh4_subgroup", shaders::visibility_bvh4_subgroup_counters_spirv, true}};
 struct SimdCounts {
   std::uint64_t subgroups = 0, lanes_with_segment = 0, node_turns = 0, node_lanes = 0, leaf_turns = 0,
@@ -377,8 +377,8 @@ int main(int argc, char** argv) {
       std::cout
           << "shadow_ray_bench ARCHIVE [--rays N] [--threads T] [--repeat R]\n"
              "Traces the shadow segments of ARCHIVE's exact render with the product's visibility kernel\n"
-             "(over the binary BVH, its 4-wide collapse, that nearest child first, that with one leaf\n"
-             "loop per node, and the 4-wide BVH\n"
+             "(over the binary BVH, its 4-wide collapse with a triangle loop per leaf slot and with one\n"
+             "per node, that nearest child first, and the 4-wide BVH\n"
              "traversed cooperatively by each 8-lane subgroup, one ray and two rays at a time) and with\n"
              "Embree; prints M rays/s of each and the per-lane and cooperative traversals' SIMD\n"
              "utilization as JSON.\n";

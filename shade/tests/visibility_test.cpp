@@ -27,7 +27,7 @@ extern const std::span<const std::uint32_t> visibility_f64_spirv;
 extern const std::span<const std::uint32_t> visibility_texel_spirv;
 extern const std::span<const std::uint32_t> visibility_bvh4_spirv;
 extern const std::span<const std::uint32_t> visibility_bvh4_near_spirv;
-extern const std::span<const std::uint32_t> visibility_bvh4_flat_spirv;
+extern const std::span<const std::uint32_t> visibility_bvh4_slots_spirv;
 extern const std::span<const std::uint32_t> visibility_bvh4_subgroup_spirv;
 extern const std::span<const std::uint32_t> visibility_bvh4_subgroup2_spirv;
 }  // namespace ooc::shaders
@@ -261,12 +261,12 @@ DeviceChunk UploadChunk(const VulkanContext& ctx, DeviceBudget& budget, Uploader
 // (what the shading kernels bind, kBvhWidth), in slot order, nearest child first and with one
 // triangle loop over a node's leaf slots, and
 // traversed by the whole subgroup one ray (or two) at a time (OccludedInChunk4Subgroup).
-enum class Kernel { kFloat, kFloat64, kTexel, kBvh4, kBvh4Near, kBvh4Flat, kBvh4Subgroup, kBvh4Subgroup2 };
+enum class Kernel { kFloat, kFloat64, kTexel, kBvh4, kBvh4Near, kBvh4Slots, kBvh4Subgroup, kBvh4Subgroup2 };
 
 bool SubgroupKernel(Kernel k) { return k == Kernel::kBvh4Subgroup || k == Kernel::kBvh4Subgroup2; }
 bool TexelKernel(Kernel k) { return k != Kernel::kFloat && k != Kernel::kFloat64; }
 bool WideKernel(Kernel k) {
-  return k == Kernel::kBvh4 || k == Kernel::kBvh4Near || k == Kernel::kBvh4Flat || SubgroupKernel(k);
+  return k == Kernel::kBvh4 || k == Kernel::kBvh4Near || k == Kernel::kBvh4Slots || SubgroupKernel(k);
 }
 
 // The cooperative kernels need 8-lane compute subgroups with ballot and shuffle (lavapipe on
@@ -292,8 +292,8 @@ std::span<const std::uint32_t> KernelSpirv(Kernel k) {
       return shaders::visibility_bvh4_spirv;
     case Kernel::kBvh4Near:
       return shaders::visibility_bvh4_near_spirv;
-    case Kernel::kBvh4Flat:
-      return shaders::visibility_bvh4_flat_spirv;
+    case Kernel::kBvh4Slots:
+      return shaders::visibility_bvh4_slots_spirv;
     case Kernel::kBvh4Subgroup:
       return shaders::visibility_bvh4_subgroup_spirv;
     case Kernel::kBvh4Subgroup2:
@@ -603,7 +603,7 @@ TEST_P(VisibilityTest, OcclusionAccumulatesOverChunksAsAndOfVisibility) {
 
 INSTANTIATE_TEST_SUITE_P(Precision, VisibilityTest,
                          ::testing::Values(Kernel::kFloat, Kernel::kFloat64, Kernel::kTexel, Kernel::kBvh4,
-                                           Kernel::kBvh4Near, Kernel::kBvh4Flat, Kernel::kBvh4Subgroup,
+                                           Kernel::kBvh4Near, Kernel::kBvh4Slots, Kernel::kBvh4Subgroup,
                                            Kernel::kBvh4Subgroup2),
                          [](const auto& param_info) {
                            switch (param_info.param) {
@@ -615,8 +615,8 @@ INSTANTIATE_TEST_SUITE_P(Precision, VisibilityTest,
                                return "Bvh4";
                              case Kernel::kBvh4Near:
                                return "Bvh4NearestFirst";
-                             case Kernel::kBvh4Flat:
-                               return "Bvh4OneLeafLoop";
+                             case Kernel::kBvh4Slots:
+                               return "Bvh4LeafLoopPerSlot";
                              case Kernel::kBvh4Subgroup:
                                return "Bvh4Subgroup";
                              case Kernel::kBvh4Subgroup2:
@@ -856,7 +856,7 @@ TEST(VisibilitySubgroupTest, AnswersAsThePerLaneTraversal) {
     return std::make_unique<ComputePipeline>(ctx, desc);
   };
   const auto lane = pipeline(Kernel::kBvh4), one = pipeline(Kernel::kBvh4Subgroup),
-             two = pipeline(Kernel::kBvh4Subgroup2), flat = pipeline(Kernel::kBvh4Flat);
+             two = pipeline(Kernel::kBvh4Subgroup2), slots = pipeline(Kernel::kBvh4Slots);
   auto run = [&](const ComputePipeline& p, const DeviceChunk& d, const Buffer& segs,
                  const std::vector<std::uint32_t>& initial) {
     const std::size_t n = initial.size();
@@ -895,7 +895,7 @@ TEST(VisibilitySubgroupTest, AnswersAsThePerLaneTraversal) {
     const auto a = run(*lane, d4, segs, initial);
     const auto b = run(*one, d4, segs, initial);
     const auto c = run(*two, d4, segs, initial);
-    const auto f = run(*flat, d4, segs, initial);
+    const auto f = run(*slots, d4, segs, initial);
     for (std::size_t i = 0; i < segments.size(); ++i) {
       differ += (a[i] != b[i]) + (a[i] != c[i]) + (a[i] != f[i]);
       occluded += initial[i] == 0 && a[i] == layout::kOccluded;
@@ -928,7 +928,7 @@ TEST(VisibilitySubgroupTest, AnswersAsThePerLaneTraversal) {
   waits.push_back(up.WaitFor(up.Upload(segs, 0, std::span<const ShadowSegment>(segments))));
   ComputeBatch sync(ctx);
   sync.SubmitAndWait(waits);
-  for (const ComputePipeline* p : {one.get(), two.get(), flat.get()}) {
+  for (const ComputePipeline* p : {one.get(), two.get(), slots.get()}) {
     int reported = 0;
     for (std::uint32_t f : run(*p, d, segs, std::vector<std::uint32_t>(segments.size(), 0u)))
       reported += (f & layout::kOcclusionTraversalFailed) != 0;

@@ -341,10 +341,13 @@ uint OccludedInChunk(vec3 org, vec3 dir, float tmin, float tmax, uint node_count
 #ifndef OOC_BVH4_ORDER
 #define OOC_BVH4_ORDER 0
 #endif
-// How OccludedInChunk4 tests a node's hit leaf slots: 0 = one slot after the other (each its
-// own triangle loop), 1 = all their triangles in one loop (bench/shadow_ray_bench's bvh4_flat).
+// How OccludedInChunk4 tests a node's hit leaf slots: 0 = one slot after the other, each in its
+// own triangle loop (bench/shadow_ray_bench's bvh4_slots), 1 = all their triangles in one loop.
+// 1 is the default: on lavapipe a loop costs its body's code once even when no lane of the SIMD
+// group enters it, so four per node cost more than one; 1.3-1.6x on VISIBILITYTEST there
+// (docs/bench-shade.md), and on a GPU it is the same instructions in fewer branches.
 #ifndef OOC_BVH4_LEAVES
-#define OOC_BVH4_LEAVES 0
+#define OOC_BVH4_LEAVES 1
 #endif
 
 // OccludedInChunk over the chunk's 4-wide BVH (Bvh4Node, 8 RGBA32UI texels each, in the node

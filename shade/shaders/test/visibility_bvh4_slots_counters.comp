@@ -1,4 +1,4 @@
-// visibility_bvh4_flat.comp with the SIMD utilization counters (OOC_BVH_SIMD_COUNTERS) in
+// visibility_bvh4_slots.comp with the SIMD utilization counters (OOC_BVH_SIMD_COUNTERS) in
 // binding 5, for bench/shadow_ray_bench. See visibility_kernel.glsl.
 #version 460
 #extension GL_GOOGLE_include_directive : require
@@ -8,6 +8,6 @@
 #define OOC_BVH_TEXEL_BUFFERS 1
 #define OOC_BVH_SUBGROUP 1
 #define OOC_VISIBILITY_BVH4 1
-#define OOC_BVH4_LEAVES 1
+#define OOC_BVH4_LEAVES 0
 #define OOC_BVH_SIMD_COUNTERS 1
 #include "visibility_kernel.glsl"
