@@ -5,15 +5,16 @@
 // the kernels trace them). Then traces them
 //   - with the product's VISIBILITYTEST traversal (bvh_traverse.glsl with the chunk arrays as
 //     texel buffers, as the shading kernel binds them) over the archive's geometry chunks,
-//     timed by timestamp queries, one dispatch per chunk, in six variants taking turns in
-//     each repeat: the binary BVH as the archive has it (OccludedInChunk), its 4-wide collapse
-//     (CollapseToBvh4, OccludedInChunk4) with a node's leaf slots each in its own triangle loop
-//     (OOC_BVH4_LEAVES 0, as before) and in one (the default), that nearest child first, and the 4-wide
-//     BVH traversed by the whole subgroup one ray at a time and two at a time
+//     timed by timestamp queries, one dispatch per chunk, in seven variants taking turns in
+//     each repeat: the binary BVH as the archive has it (OccludedInChunk); its 4-wide collapse
+//     (CollapseToBvh4, OccludedInChunk4) as the shading kernels run it, that nearest child
+//     first, that with a triangle loop per leaf slot (OOC_BVH4_LEAVES 0, as before), that
+//     pushing children without a branch per slot (OOC_BVH4_ORDER 2); and the 4-wide BVH
+//     traversed by the whole subgroup one ray at a time and two at a time
 //     (OccludedInChunk4Subgroup; only on devices with 8-lane subgroups);
 //   - untimed, the per-lane (both leaf loops) and the cooperative BVH4 traversals with SIMD
-//     utilization counters
-//     (the share of the subgroup's lanes active in each turn of the node and leaf loops);
+//     utilization counters (the share of the subgroup's lanes active in each turn of the node
+//     and leaf loops);
 //   - with Embree 3 (rtcOccluded1M over the same triangles, RTC_BUILD_QUALITY_HIGH, one
 //     block of rays per thread on --threads threads),
 // and prints one JSON object: M rays/s of each, their ratio, and how many answers differ
@@ -54,6 +55,7 @@ extern const std::span<const std::uint32_t> visibility_bvh4_spirv;
 extern const std::span<const std::uint32_t> visibility_bvh4_near_spirv;
 extern const std::span<const std::uint32_t> visibility_bvh4_slots_spirv;
 extern const std::span<const std::uint32_t> visibility_bvh4_slots_counters_spirv;
+extern const std::span<const std::uint32_t> visibility_bvh4_push_spirv;
 extern const std::span<const std::uint32_t> visibility_bvh4_subgroup_spirv;
 extern const std::span<const std::uint32_t> visibility_bvh4_subgroup2_spirv;
 extern const std::span<const std::uint32_t> visibility_bvh4_counters_spirv;
@@ -158,11 +160,12 @@ const Variant kVariants[] = {{"bvh2", shaders::visibility_texel_spirv, false},
                              {"bvh4", shaders::visibility_bvh4_spirv, true},
                              {"bvh4_near", shaders::visibility_bvh4_near_spirv, true},
                              {"bvh4_slots", shaders::visibility_bvh4_slots_spirv, true},
+                             {"bvh4_push", shaders::visibility_bvh4_push_spirv, true},
                              {"bvh4_subgroup", shaders::visibility_bvh4_subgroup_spirv, true},
                              {"bvh4_subgroup2", shaders::visibility_bvh4_subgroup2_spirv, true}};
-constexpr int kVariantCount = 6;
+constexpr int kVariantCount = 7;
 // The subgroup-cooperative variants need 8-lane subgroups (lavapipe on AVX2); elsewhere skipped.
-bool SubgroupVariant(int v) { return v >= 4; }
+bool SubgroupVariant(int v) { return v >= 5; }
 
 // The SIMD utilization runs (untimed, after the timed ones): the per-lane BVH4 traversal and the
 // cooperative one with OOC_BVH_SIMD_COUNTERS, their counters summed over the dispatches.
@@ -377,11 +380,10 @@ int main(int argc, char** argv) {
       std::cout
           << "shadow_ray_bench ARCHIVE [--rays N] [--threads T] [--repeat R]\n"
              "Traces the shadow segments of ARCHIVE's exact render with the product's visibility kernel\n"
-             "(over the binary BVH, its 4-wide collapse with a triangle loop per leaf slot and with one\n"
-             "per node, that nearest child first, and the 4-wide BVH\n"
-             "traversed cooperatively by each 8-lane subgroup, one ray and two rays at a time) and with\n"
-             "Embree; prints M rays/s of each and the per-lane and cooperative traversals' SIMD\n"
-             "utilization as JSON.\n";
+             "(over the binary BVH; its 4-wide collapse, that nearest child first, with a triangle loop\n"
+             "per leaf slot, and pushing without a branch per slot; and the 4-wide BVH traversed by each\n"
+             "8-lane subgroup, one ray and two rays at a time) and with Embree; prints M rays/s of each\n"
+             "and the per-lane and cooperative traversals' SIMD utilization as JSON.\n";
       return 0;
     }
     if ((a == "--rays" || a == "--threads" || a == "--repeat") && i + 1 < argc) {

@@ -28,6 +28,7 @@ extern const std::span<const std::uint32_t> visibility_texel_spirv;
 extern const std::span<const std::uint32_t> visibility_bvh4_spirv;
 extern const std::span<const std::uint32_t> visibility_bvh4_near_spirv;
 extern const std::span<const std::uint32_t> visibility_bvh4_slots_spirv;
+extern const std::span<const std::uint32_t> visibility_bvh4_push_spirv;
 extern const std::span<const std::uint32_t> visibility_bvh4_subgroup_spirv;
 extern const std::span<const std::uint32_t> visibility_bvh4_subgroup2_spirv;
 }  // namespace ooc::shaders
@@ -258,15 +259,26 @@ DeviceChunk UploadChunk(const VulkanContext& ctx, DeviceBudget& budget, Uploader
 
 // The kernel variants under test: the float watertight test, its double-precision fallback,
 // the float test with the chunk's arrays as texel buffers, and that over the chunk's 4-wide BVH
-// (what the shading kernels bind, kBvhWidth), in slot order, nearest child first and with one
-// triangle loop over a node's leaf slots, and
+// (what the shading kernels bind, kBvhWidth), in slot order, nearest child first, with a
+// triangle loop per leaf slot (OOC_BVH4_LEAVES 0) and pushing without a branch per slot, and
 // traversed by the whole subgroup one ray (or two) at a time (OccludedInChunk4Subgroup).
-enum class Kernel { kFloat, kFloat64, kTexel, kBvh4, kBvh4Near, kBvh4Slots, kBvh4Subgroup, kBvh4Subgroup2 };
+enum class Kernel {
+  kFloat,
+  kFloat64,
+  kTexel,
+  kBvh4,
+  kBvh4Near,
+  kBvh4Slots,
+  kBvh4Push,
+  kBvh4Subgroup,
+  kBvh4Subgroup2
+};
 
 bool SubgroupKernel(Kernel k) { return k == Kernel::kBvh4Subgroup || k == Kernel::kBvh4Subgroup2; }
 bool TexelKernel(Kernel k) { return k != Kernel::kFloat && k != Kernel::kFloat64; }
 bool WideKernel(Kernel k) {
-  return k == Kernel::kBvh4 || k == Kernel::kBvh4Near || k == Kernel::kBvh4Slots || SubgroupKernel(k);
+  return k == Kernel::kBvh4 || k == Kernel::kBvh4Near || k == Kernel::kBvh4Slots || k == Kernel::kBvh4Push ||
+         SubgroupKernel(k);
 }
 
 // The cooperative kernels need 8-lane compute subgroups with ballot and shuffle (lavapipe on
@@ -294,6 +306,8 @@ std::span<const std::uint32_t> KernelSpirv(Kernel k) {
       return shaders::visibility_bvh4_near_spirv;
     case Kernel::kBvh4Slots:
       return shaders::visibility_bvh4_slots_spirv;
+    case Kernel::kBvh4Push:
+      return shaders::visibility_bvh4_push_spirv;
     case Kernel::kBvh4Subgroup:
       return shaders::visibility_bvh4_subgroup_spirv;
     case Kernel::kBvh4Subgroup2:
@@ -603,8 +617,8 @@ TEST_P(VisibilityTest, OcclusionAccumulatesOverChunksAsAndOfVisibility) {
 
 INSTANTIATE_TEST_SUITE_P(Precision, VisibilityTest,
                          ::testing::Values(Kernel::kFloat, Kernel::kFloat64, Kernel::kTexel, Kernel::kBvh4,
-                                           Kernel::kBvh4Near, Kernel::kBvh4Slots, Kernel::kBvh4Subgroup,
-                                           Kernel::kBvh4Subgroup2),
+                                           Kernel::kBvh4Near, Kernel::kBvh4Slots, Kernel::kBvh4Push,
+                                           Kernel::kBvh4Subgroup, Kernel::kBvh4Subgroup2),
                          [](const auto& param_info) {
                            switch (param_info.param) {
                              case Kernel::kFloat64:
@@ -617,6 +631,8 @@ INSTANTIATE_TEST_SUITE_P(Precision, VisibilityTest,
                                return "Bvh4NearestFirst";
                              case Kernel::kBvh4Slots:
                                return "Bvh4LeafLoopPerSlot";
+                             case Kernel::kBvh4Push:
+                               return "Bvh4BranchFreePush";
                              case Kernel::kBvh4Subgroup:
                                return "Bvh4Subgroup";
                              case Kernel::kBvh4Subgroup2:
@@ -768,7 +784,7 @@ TEST(VisibilityBvh4Test, AnswersAsTheBinaryBvhOnRandomSegments) {
     return std::make_unique<ComputePipeline>(ctx, desc);
   };
   const auto binary = pipeline(Kernel::kTexel), wide = pipeline(Kernel::kBvh4),
-             near = pipeline(Kernel::kBvh4Near);
+             near = pipeline(Kernel::kBvh4Near), push = pipeline(Kernel::kBvh4Push);
   // Segments among the triangles, many grazing them: short ones and long ones.
   auto run = [&](const ComputePipeline& p, const DeviceChunk& d, const Buffer& segs, std::size_t n) {
     Buffer flags(ctx, budget, n * 4, BufferKind::kStorage, "occlusion");
@@ -803,10 +819,11 @@ TEST(VisibilityBvh4Test, AnswersAsTheBinaryBvhOnRandomSegments) {
     const auto a = run(*binary, d2, segs, segments.size());
     const auto b = run(*wide, d4, segs, segments.size());
     const auto c = run(*near, d4, segs, segments.size());
+    const auto e = run(*push, d4, segs, segments.size());
     for (std::size_t i = 0; i < segments.size(); ++i) {
-      differ += (a[i] != b[i]) + (a[i] != c[i]);
+      differ += (a[i] != b[i]) + (a[i] != c[i]) + (a[i] != e[i]);
       occluded += a[i] == layout::kOccluded;
-      failed += (a[i] | b[i] | c[i]) & layout::kOcclusionTraversalFailed ? 1 : 0;
+      failed += (a[i] | b[i] | c[i] | e[i]) & layout::kOcclusionTraversalFailed ? 1 : 0;
     }
     total += int(segments.size());
   }

@@ -336,7 +336,8 @@ uint OccludedInChunk(vec3 org, vec3 dir, float tmin, float tmax, uint node_count
 
 #ifdef OOC_BVH_TEXEL_BUFFERS
 // The order OccludedInChunk4 takes a node's hit internal children in: 0 = slot order (the
-// binary BVH's left-to-right order), 1 = the nearest box entry first, the rest in slot order.
+// binary BVH's left-to-right order), 1 = the nearest box entry first, the rest in slot order,
+// 2 = slot order pushed without a branch per slot (bench/shadow_ray_bench's bvh4_push).
 // An occlusion query may stop at any hit, so no order is needed for the answer.
 #ifndef OOC_BVH4_ORDER
 #define OOC_BVH4_ORDER 0
@@ -370,7 +371,11 @@ uint OccludedInChunk4(vec3 org, vec3 dir, float tmin, float tmax, uint node_coun
   vec3 inv_dir = SafeReciprocal(dir);
   // IntersectBox's 2 * gamma(7).
   const float kSlack = 2.0 * (7.0 * 5.9604645e-8) / (1.0 - 7.0 * 5.9604645e-8);
+#if OOC_BVH4_ORDER == 2
+  uint stack[kBvh4StackSize + 3u];
+#else
   uint stack[kBvh4StackSize];
+#endif
   uint sp = 0u;
   uint node = 0u;
   for (uint visits = 0u; visits < node_count; ++visits) {
@@ -451,6 +456,20 @@ uint OccludedInChunk4(vec3 org, vec3 dir, float tmin, float tmax, uint node_coun
         stack[sp++] = child[k];
       }
     }
+#elif OOC_BVH4_ORDER == 2
+    // Slot order as with 0, without a branch per slot: the hit children compacted with selects
+    // (slot k is the r-th hit when it is hit and r slots before it are), the first next, the
+    // others written above the top unconditionally (the stack has room for three beyond its
+    // size) and the top moved past those that count. Fails exactly where 0 does.
+    uvec4 h = uvec4(hit);
+    uint n = h.x + h.y + h.z + h.w;
+    uint r1 = h.x, r2 = r1 + h.y;
+    next = hit.x ? child.x : (hit.y ? child.y : (hit.z ? child.z : (hit.w ? child.w : kInvalidIndex)));
+    if (sp + n > kBvh4StackSize + 1u) return kFailed;
+    stack[sp] = (hit.y && r1 == 1u) ? child.y : ((hit.z && r2 == 1u) ? child.z : child.w);
+    stack[sp + 1u] = (hit.z && r2 == 2u) ? child.z : child.w;
+    stack[sp + 2u] = child.w;
+    sp += max(n, 1u) - 1u;
 #else
     for (int k = 0; k < 4; ++k) {
       if (!hit[k]) continue;
