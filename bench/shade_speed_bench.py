@@ -9,7 +9,8 @@ In one invocation, for each scene:
      work counts, and the relative MSE between the two images (`ooc-shade compare`);
   3. traces the shadow segments of the scene's exact render with the product's visibility
      kernel (over the binary BVH, its 4-wide collapse, that nearest child first, that with a
-     triangle loop per leaf slot, and that traversed by the subgroup one and two rays at a time,
+     triangle loop per leaf slot, that pushing without a branch per slot, and that traversed by
+     the subgroup one and two rays at a time,
      taking turns) and with Embree on the same triangles (BUILD_DIR/shadow_ray_bench) and reports
      M rays/s of each, the ratio, and the per-lane traversal's SIMD utilization.
 A second table lists every alternating run's wall and VISIBILITYTEST time of both binaries (the
@@ -125,9 +126,9 @@ def main():
     # Each run of both binaries, and the ray benchmark's kernel variants (binary BVH, 4-wide).
     lines += ["", "| scene | old wall s (runs) | new wall s (runs) | old VISIBILITYTEST s | new VISIBILITYTEST s "
               "| bench BVH2 Mrays/s | bench BVH4 Mrays/s | bench BVH4 nearest-first Mrays/s "
-              "| bench BVH4 loop per leaf slot Mrays/s | bench subgroup 1 ray Mrays/s | bench subgroup 2 rays Mrays/s "
-              "| node / leaf loop SIMD utilization |",
-              "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+              "| bench BVH4 loop per leaf slot Mrays/s | bench BVH4 branch-free push Mrays/s "
+              "| bench subgroup 1 ray Mrays/s | bench subgroup 2 rays Mrays/s | node / leaf loop SIMD utilization |",
+              "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     fmt = lambda xs: ", ".join("-" if x is None else f"{x:.2f}" for x in xs)
     for r in rows:
         b = r["ray_bench"]
@@ -135,7 +136,8 @@ def main():
                      f"{fmt(v for _, v in r['runs']['old'])} | {fmt(v for _, v in r['runs']['new'])} | "
                      + " | ".join(f"{b[k]:.2f}" if k in b else "-"
                                   for k in ("bvh2_mrays_per_s", "bvh4_mrays_per_s", "bvh4_near_mrays_per_s",
-                                            "bvh4_slots_mrays_per_s", "bvh4_subgroup_mrays_per_s",
+                                            "bvh4_slots_mrays_per_s", "bvh4_push_mrays_per_s",
+                                            "bvh4_subgroup_mrays_per_s",
                                             "bvh4_subgroup2_mrays_per_s"))
                      + (" | {:.2f} / {:.2f} |".format(b["simd_bvh4"]["node_loop_utilization"],
                                                      b["simd_bvh4"]["leaf_loop_utilization"])
