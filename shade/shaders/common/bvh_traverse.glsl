@@ -25,6 +25,9 @@
 //  - OccludedInChunk4 (texel buffers only): the same over the chunk's 4-wide BVH (Bvh4Node,
 //    collapsed on the host), the four child boxes tested as vec4 slabs; what the shading
 //    kernels run with kBvhWidth 4 (docs/bench-shade.md has the measurements).
+//  - OccludedInChunk4Subgroup (OOC_BVH_SUBGROUP): the same traversal by a whole 8-lane
+//    subgroup, one ray (or two) at a time with the lanes on the node's slots; same answers,
+//    measured slower on lavapipe (0.35-0.88x), so only bench/shadow_ray_bench and the tests run it.
 #ifndef OOC_SHADE_BVH_TRAVERSE_GLSL
 #define OOC_SHADE_BVH_TRAVERSE_GLSL
 
@@ -344,9 +347,9 @@ uint OccludedInChunk(vec3 org, vec3 dir, float tmin, float tmax, uint node_count
 #endif
 // How OccludedInChunk4 tests a node's hit leaf slots: 0 = one slot after the other, each in its
 // own triangle loop (bench/shadow_ray_bench's bvh4_slots), 1 = all their triangles in one loop.
-// 1 is the default: on lavapipe a loop costs its body's code once even when no lane of the SIMD
-// group enters it, so four per node cost more than one; 1.3-1.6x on VISIBILITYTEST there
-// (docs/bench-shade.md), and on a GPU it is the same instructions in fewer branches.
+// 1 is the default: VISIBILITYTEST 1.4x on lavapipe (median of the pairs in docs/bench-shade.md;
+// the four slot loops cost a triangle test's code per node even where few lanes enter them),
+// and on a GPU it is the same instructions in fewer branches.
 #ifndef OOC_BVH4_LEAVES
 #define OOC_BVH4_LEAVES 1
 #endif
