@@ -109,7 +109,7 @@ uint bvh_triangles_tested = 0u;
 // _ballot enabled): at every turn of OccludedInChunk4's node loop and of the leaves' triangle
 // loop, the subgroup's lowest active lane adds one turn and the number of lanes active in it,
 // so lanes / (turns * subgroup size) is the share of the SIMD lanes doing work there
-// (bench/shadow_ray_bench's bvh4_counters run).
+// (bench/shadow_ray_bench's simd_* figures).
 #ifdef OOC_BVH_SIMD_COUNTERS
 uint simd_node_turns = 0u, simd_node_lanes = 0u, simd_leaf_turns = 0u, simd_leaf_lanes = 0u;
 #define OOC_BVH_COUNT_TURN(turns, lanes)                              \
