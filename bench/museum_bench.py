@@ -8,8 +8,12 @@ bench/prep_bench.py does), the archive's size and block bytes, and for the rende
 and uploaded against the compulsory bytes (every block once: the stats' `io.unique_bytes`) and
 the per-kernel device times.
 
-    python3 bench/museum_bench.py --build build [--triangles 2e6] [--vpls 1e6] [--res 512]
-        [--host-budget 4GiB] [--budget-fraction 64] [--dragon DIR] [--work DIR] [--markdown FILE]
+    python3 bench/museum_bench.py --build build [--base-build /work/base-bin] [--triangles 2e6]
+        [--vpls 1e6] [--res 512] [--host-budget 4GiB] [--budget-fraction 64] [--dragon DIR]
+        [--work DIR] [--plan-only] [--markdown FILE]
+
+With --base-build, the same scene is prepped, planned and rendered at the same budget with those
+binaries too, before this build's, in the same invocation (the table's "before" and "after" rows).
 
 The default size is a quick run (2 M triangles, 1 M VPLs, 512x512). The full size of the paper's
 museum is `--triangles 1e8 --vpls 3e7` (about 2.5 GB of PLY files and tens of GB of archive in
@@ -35,10 +39,10 @@ def parse_size(s):
     return int(float(t))
 
 
-def render(shade, archive, a, budget, blocks):
+def render(shade, archive, a, budget, blocks, tag):
     """The render's row of the table."""
-    out_exr = os.path.join(a.work, "museum.exr")
-    stats = os.path.join(a.work, "museum.stats.json")
+    out_exr = os.path.join(a.work, f"museum-{tag.replace(' ', '-')}.exr")
+    stats = os.path.join(a.work, f"museum-{tag.replace(' ', '-')}.stats.json")
     cmd = [shade, "render", archive, "-o", out_exr, "--png", out_exr[:-4] + ".png", "--stats", stats,
            "--device-budget", str(budget)]
     rc, out, err, wall, cpu, peak, _ = run_measured(cmd, a.timeout)
@@ -47,18 +51,73 @@ def render(shade, archive, a, budget, blocks):
     s = json.load(open(stats))
     io = s["io"]
     k = s["time_s"].get("kernels") or {}
+    windows_unique = io.get("windows_unique_bytes")
     return ("ooc-shade render", wall, cpu, peak,
             f"device budget {mib(budget)} MiB (blocks / {blocks / budget:.0f}), peak "
-            f"{mib(s['device']['peak_bytes'])} MiB, {s['device']['windows']} windows; read "
+            f"{mib(s['device']['peak_bytes'])} MiB, {s['device']['windows']} windows"
+            + (f" ({s['device']['split_submatrices']} submatrices split)" if "split_submatrices" in s["device"] else "")
+            + f", {s['strategy']} searched {s['time_s']['search']:.1f} s; read "
             f"{mib(io['bytes_read'])} MiB, uploaded {mib(io['bytes_uploaded'])} MiB, compulsory "
-            f"{mib(io['unique_bytes'])} MiB ({io['bytes_read'] / max(1, io['unique_bytes']):.2f}x), "
-            f"{io['block_loads']} loads, {io['evictions']} evictions; kernels " +
+            f"{mib(io['unique_bytes'])} MiB ({io['bytes_read'] / max(1, io['unique_bytes']):.2f}x)"
+            + (f", windows' own compulsory summed {mib(windows_unique)} MiB" if windows_unique is not None else "")
+            + f", {io['block_loads']} loads, {io['evictions']} evictions; kernels " +
             ", ".join(f"{n} {v:.1f} s" for n, v in k.items()) + f"; {s['rays']['shadow']:,} shadow rays")
+
+
+def side(label, build, a, xml, budget, chunk_triangles):
+    """Prep, plan and (unless --plan-only) render with the binaries of `build`: the table's rows."""
+    prep, shade = os.path.join(build, "ooc-prep"), os.path.join(build, "ooc-shade")
+    rows = []
+    archive = os.path.join(a.work, f"museum-{int(a.triangles)}-s{a.seed}-{label.replace(' ', '-')}.ooc")
+    cmd = [prep, "build", xml, "-o", archive, "--vpls", str(int(a.vpls)), "--resolution", f"{a.res}x{a.res}",
+           "--spp", str(a.spp), "--host-budget", a.host_budget, "--device-budget", str(budget),
+           "--block-bytes", str(budget // 4), "--chunk-triangles", str(chunk_triangles), "--json"]
+    rc, out, err, wall, cpu, peak, _ = run_measured(cmd, a.timeout)
+    if rc != 0:
+        sys.exit(f"ooc-prep ({label}) failed ({rc}):\n{err[-3000:]}")
+    p = json.loads(out)
+    blocks = p["blocks"]["light_block_bytes"] + p["blocks"]["mesh_block_bytes"]
+    rows.append((f"{label}: ooc-prep build", wall, cpu, peak,
+                 f"{p['geometry']['triangles']:,} triangles in {p['geometry']['chunks']} chunks of "
+                 f"{chunk_triangles}, {p['lights']['vpls']:,} VPLs, archive {mib(p['archive_bytes'])} MiB, "
+                 f"blocks {mib(blocks)} MiB, host budget {a.host_budget}"))
+
+    # What the render will do at that budget: `ooc-shade plan` (windows, vertices, predicted I/O).
+    cmd = [shade, "plan", archive, "--device-budget", str(budget), "--strategies", "auto", "--json"]
+    rc, out, err, wall, cpu, peak, _ = run_measured(cmd, a.timeout)
+    if rc != 0:
+        rows.append((f"{label}: ooc-shade plan", wall, cpu, peak,
+                     f"FAILED (exit {rc}): {err.strip().splitlines()[-1]}"))
+    else:
+        pl = json.loads(out)
+        row = pl["strategies"][0]
+        w = pl["windows"]
+        rule = row.get("auto")
+        rows.append((f"{label}: ooc-shade plan", wall, cpu, peak,
+                     f"{w['count']} sample windows of {w['window_samples']:,} samples"
+                     + (f" ({w['split_submatrices']} submatrices split)" if "split_submatrices" in w else "")
+                     + f", {pl['graph']['vertices']:,} vertices, {pl['kernels']['VISIBILITYTEST']['dispatches']:,} "
+                     f"VISIBILITYTEST dispatches; {row['chosen']} (searched {row['search_s']:.1f} s"
+                     + (f"; rule: {rule['rule']}, ant steps {rule['ant_steps']:,} of {rule['ant_step_limit']:,}"
+                        if rule else "")
+                     + f") predicts {mib(row['predicted_bytes']['min'])} MiB read "
+                     f"({row['amplification']['min']:.2f}x the compulsory {mib(pl['unique_bytes'])} MiB"
+                     + (f"; windows' own compulsory summed {mib(pl['windows_unique_bytes'])} MiB"
+                        if "windows_unique_bytes" in pl else "") + ")"))
+    if a.plan_only:
+        rows.append((f"{label}: ooc-shade render", 0.0, 0.0, None, "not run (--plan-only)"))
+    else:
+        name, wall, cpu, peak, what = render(shade, archive, a, budget, blocks, label)
+        rows.append((f"{label}: {name}", wall, cpu, peak, what))
+    return rows
 
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--build", required=True, help="build directory with ooc-prep and ooc-shade")
+    ap.add_argument("--base-build", default=None,
+                    help="also run these binaries (e.g. main's, /work/base-bin) first, same scene and budget, "
+                         "as the table's 'before' rows")
     ap.add_argument("--work", default="/tmp/ooc-museum-bench")
     ap.add_argument("--triangles", type=float, default=2e6)
     ap.add_argument("--vpls", type=float, default=1e6)
@@ -76,7 +135,6 @@ def main():
     ap.add_argument("--markdown", default=None, help="also write the table to this file")
     a = ap.parse_args()
     build = os.path.abspath(a.build)
-    prep, shade = os.path.join(build, "ooc-prep"), os.path.join(build, "ooc-shade")
     os.makedirs(a.work, exist_ok=True)
     scene_dir = os.path.join(a.work, f"museum-{int(a.triangles)}-s{a.seed}")
     rows = []
@@ -94,47 +152,18 @@ def main():
     print(f"scene: {summary['exhibits']} exhibits, {summary['exhibit_triangles']:,} exhibit triangles, "
           f"{summary['rooms']} rooms, {summary['emitters']} emitters", file=sys.stderr)
 
-    # 2. Prep. The device budget is chosen before prep, from the archive's block bytes estimated
-    # at ~110 B per triangle and ~40 B per VPL (measured on these scenes), so that prep can
-    # partition and pack for it: mesh blocks of at most a quarter of it and geometry chunks small
-    # enough to fit one (a chunk is the smallest mesh block).
+    # 2. The device budget is chosen before prep, from the archive's block bytes estimated at
+    # ~110 B per triangle and ~40 B per VPL (measured on these scenes), so that prep can partition
+    # and pack for it: mesh blocks of at most a quarter of it and geometry chunks small enough to
+    # fit one (a chunk is the smallest mesh block).
     triangles = summary["exhibit_triangles"]
     estimate = int(triangles * 110 + a.vpls * 40)
     budget = parse_size(a.device_budget) if a.device_budget else int(estimate / a.budget_fraction)
     chunk_triangles = max(1024, min(65536, budget // (8 * 110)))
-    archive = os.path.join(a.work, f"museum-{int(a.triangles)}-s{a.seed}.ooc")
-    cmd = [prep, "build", xml, "-o", archive, "--vpls", str(int(a.vpls)), "--resolution", f"{a.res}x{a.res}",
-           "--spp", str(a.spp), "--host-budget", a.host_budget, "--device-budget", str(budget),
-           "--block-bytes", str(budget // 4), "--chunk-triangles", str(chunk_triangles), "--json"]
-    rc, out, err, wall, cpu, peak, _ = run_measured(cmd, a.timeout)
-    if rc != 0:
-        sys.exit(f"ooc-prep failed ({rc}):\n{err[-3000:]}")
-    p = json.loads(out)
-    blocks = p["blocks"]["light_block_bytes"] + p["blocks"]["mesh_block_bytes"]
-    rows.append(("ooc-prep build", wall, cpu, peak,
-                 f"{p['geometry']['triangles']:,} triangles in {p['geometry']['chunks']} chunks of "
-                 f"{chunk_triangles}, {p['lights']['vpls']:,} VPLs, archive {mib(p['archive_bytes'])} MiB, "
-                 f"blocks {mib(blocks)} MiB, host budget {a.host_budget}"))
-
-    # 3. What the render will do at that budget: `ooc-shade plan` (windows, vertices, predicted I/O).
-    cmd = [shade, "plan", archive, "--device-budget", str(budget), "--strategies", "auto", "--json"]
-    rc, out, err, wall, cpu, peak, _ = run_measured(cmd, a.timeout)
-    if rc != 0:
-        rows.append(("ooc-shade plan", wall, cpu, peak, f"FAILED (exit {rc}): {err.strip().splitlines()[-1]}"))
-    else:
-        pl = json.loads(out)
-        row = pl["strategies"][0]
-        rows.append(("ooc-shade plan", wall, cpu, peak,
-                     f"{pl['windows']['count']} sample windows of {pl['windows']['window_samples']:,} samples, "
-                     f"{pl['graph']['vertices']:,} vertices, {pl['kernels']['VISIBILITYTEST']['dispatches']:,} "
-                     f"VISIBILITYTEST dispatches; {row['chosen']} predicts {mib(row['predicted_bytes']['min'])} MiB "
-                     f"read ({row['amplification']['min']:.2f}x the windows' compulsory "
-                     f"{mib(pl['unique_bytes'])} MiB)"))
-    # 4. Render at the device budget.
-    if a.plan_only:
-        rows.append(("ooc-shade render", 0.0, 0.0, None, "not run (--plan-only)"))
-    else:
-        rows.append(render(shade, archive, a, budget, blocks))
+    # 3. Prep, plan and render: the baseline's binaries first where given, then these.
+    if a.base_build:
+        rows += side("before", os.path.abspath(a.base_build), a, xml, budget, chunk_triangles)
+    rows += side("after" if a.base_build else "this build", build, a, xml, budget, chunk_triangles)
 
     lines = ["| step | wall s | CPU s | peak RSS MiB | what |", "|---|---:|---:|---:|---|"]
     for name, wall, cpu, peak, what in rows:

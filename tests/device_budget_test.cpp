@@ -6,7 +6,10 @@
 //    max |a - b| <= 1e-6 + 1e-5 |b| per value, and relMSE <= 1e-10: the windows shade the same
 //    samples with the same kernels, only RESOLVE's sums of a pixel split between windows differ
 //    in order);
-//  - `plan` at B predicts the bytes the render's stats predict (the windows summed alike);
+//  - `plan` at B predicts the bytes the render's stats predict (the windows chained and summed
+//    alike);
+//  - the windows hand their resident blocks on: the render loads less than the same paths would
+//    with every window starting from an empty device (plan's predicted_bytes_from_empty);
 //  - a budget prep cannot meet fails up front with exit 5 and names the least budget.
 #include <gtest/gtest.h>
 #include <unistd.h>
@@ -72,7 +75,7 @@ class DeviceBudgetTest : public ::testing::Test {
 };
 
 TEST_F(DeviceBudgetTest, PromisedBudgetRendersInWindowsAsOneWindow) {
-  constexpr std::uint64_t kBudget = 600 * 1024;
+  constexpr std::uint64_t kBudget = 480 * 1024;
   ASSERT_EQ(Prep(kBudget, "prep.err"), 0) << ReadFile(dir_ / "prep.err");
   ASSERT_EQ(Shade("render", "small", "--device-budget " + std::to_string(kBudget)), 0)
       << ReadFile(dir_ / "small.err");
@@ -112,6 +115,16 @@ TEST_F(DeviceBudgetTest, PromisedBudgetRendersInWindowsAsOneWindow) {
   EXPECT_EQ(plan["reserve_bytes"], small["device"]["reserve_bytes"]);
   EXPECT_EQ(plan["unique_bytes"], small["io"]["unique_bytes"]);
   EXPECT_EQ(plan["strategies"][0]["predicted_bytes"], small["io"]["predicted_bytes_by_eviction"]);
+  EXPECT_EQ(plan["windows"]["split_submatrices"], small["device"]["split_submatrices"]);
+  EXPECT_EQ(plan["windows_unique_bytes"], small["io"]["windows_unique_bytes"]);
+
+  // The windows hand their blocks on (render.cpp): the render loads what the chained prediction
+  // says, less than the same paths would with every window starting from an empty device.
+  const std::string eviction = small["eviction"];
+  EXPECT_EQ(small["io"]["scheduled_bytes"], plan["strategies"][0]["predicted_bytes"][eviction]);
+  EXPECT_LT(small["io"]["scheduled_bytes"].get<std::uint64_t>(),
+            plan["strategies"][0]["predicted_bytes_from_empty"][eviction].get<std::uint64_t>());
+  EXPECT_EQ(small["io"]["unique_bytes"], whole["io"]["unique_bytes"]) << "every block of the view once";
 }
 
 TEST_F(DeviceBudgetTest, BudgetPrepCannotMeetFailsWithTheLeast) {

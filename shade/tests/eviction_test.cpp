@@ -5,12 +5,14 @@
 
 #include <gtest/gtest.h>
 
+#include <string>
 #include <vector>
 
 #include "ooc/format/error.h"
 #include "ooc/shade/core/block_residency.h"
 #include "ooc/shade/core/buffer_simulator.h"
 #include "ooc/shade/core/scheduler.h"
+#include "ooc/shade/strategies/strategy.h"
 #include "strategy_test_graphs.h"
 
 namespace ooc::shade {
@@ -133,6 +135,54 @@ TEST(Eviction, MinLoadsFarLessThanLruOnACyclicPath) {
   }
   EXPECT_EQ(mesh_loads[0], kSubmatrices * kMeshes) << "LRU misses every mesh block";
   EXPECT_LT(mesh_loads[1], kSubmatrices * kMeshes / 2);
+}
+
+// Sample windows hand their blocks on (render.cpp): a second run over the same graph that
+// starts from what the first left resident (SchedulerOptions::resident) loads less than the
+// first, nothing at a budget that holds every block, and exactly what the simulator predicts from
+// the same carried keys (BufferSimulator::Adopt), which also ends with the same resident blocks.
+TEST(Eviction, CarriedBlocksAreNotLoadedAgainAndTheSimulatorAgrees) {
+  const TravelGraph g = testing::CoherentGraph(60, 20, 3, 11, 50, 3);
+  const std::vector<std::uint32_t> path = SearchTravelPath(g, Strategy::kNaive1, {});
+  std::uint64_t states = 0;
+  for (std::uint64_t b : g.state_bytes) states += b;
+  const std::uint64_t reserve = 300;
+  for (Eviction e : {Eviction::kLru, Eviction::kMin}) {
+    for (std::uint64_t budget : {reserve + g.TotalBlockBytes() + states, reserve + g.TotalBlockBytes() / 3}) {
+      SCOPED_TRACE(std::string(EvictionName(e)) + " budget " + std::to_string(budget));
+      ASSERT_GE(budget, BlockResidency::LargestVertexNeed(g, reserve) + 2 * 2100);
+      testing::NullBackend backend;
+      SchedulerOptions options{budget, reserve, nullptr, 8, e};
+      Scheduler first(g, path, backend, options);
+      const SchedulerStats one = first.Run();
+      const std::vector<CarriedBlock> carried = first.residency().ResidentBlocks();
+      ASSERT_FALSE(carried.empty());
+      options.resident = carried;
+      Scheduler second(g, path, backend, options);
+      const SchedulerStats two = second.Run();
+      EXPECT_LT(two.residency.bytes_loaded, one.residency.bytes_loaded);
+      EXPECT_LE(two.residency.peak_bytes, budget);
+      if (budget > reserve + g.TotalBlockBytes()) {
+        EXPECT_EQ(two.residency.loads, 0u) << "every block stayed";
+      }
+
+      std::vector<std::uint32_t> keys, after;
+      for (const CarriedBlock& c : carried) keys.push_back(g.BlockKey(c.block));
+      const BufferSimulatorOptions sim{budget, reserve, 8, e};
+      const auto predicted = PredictPath(g, path, sim, keys, &after);
+      ASSERT_TRUE(predicted.has_value());
+      EXPECT_EQ(predicted->bytes_loaded, two.residency.bytes_loaded);
+      EXPECT_EQ(predicted->evictions, two.residency.evictions);
+      EXPECT_EQ(predicted->peak_bytes, two.residency.peak_bytes);
+      std::vector<std::uint32_t> left;
+      for (const CarriedBlock& c : second.residency().ResidentBlocks()) left.push_back(g.BlockKey(c.block));
+      EXPECT_EQ(after, left) << "the simulator ends with the scheduler's resident blocks, in its order";
+      // And from an empty device the simulator's end state is the first run's.
+      std::vector<std::uint32_t> first_after;
+      ASSERT_TRUE(PredictPath(g, path, sim, {}, &first_after).has_value());
+      EXPECT_EQ(first_after, keys);
+    }
+  }
 }
 
 // The locked-next-use multiset behind min's prefetch rule.

@@ -355,5 +355,32 @@ TEST(StrategyAuto, NeverLoadsMoreThanNaive1LocalOrSweep) {
   }
 }
 
+// auto's ant rule (strategy.cpp: AutoChoice): ant only where the deterministic path loads above
+// 1.5x the compulsory and its predicted search steps (vertices x ants x iterations x
+// min(subgraph_size, vertices)) are within the limit; above it auto keeps the deterministic path,
+// and says which rule decided.
+TEST(StrategyAuto, AntOnlyWhereItsSearchIsShort) {
+  // Small: 80 submatrices at the least budget, where the deterministic paths reload blocks.
+  const TravelGraph small = CoherentGraph(80, 16, 4, 51, 50, 1);
+  StrategyParams p = Params(1, BlockResidency::LargestVertexNeed(small, 0), 0, 8);
+  AutoDecision d;
+  Strategy chosen = Strategy::kAuto;
+  SearchTravelPath(small, Strategy::kAuto, p, &chosen, &d);
+  ASSERT_GT(d.amplification, 1.5) << "the test needs a path above 1.5x the compulsory";
+  EXPECT_EQ(d.ant_steps, std::uint64_t(small.vertex_count()) * 8 * 4 * std::min(128u, small.vertex_count()));
+  EXPECT_LE(d.ant_steps, d.ant_step_limit);
+  EXPECT_EQ(chosen, Strategy::kAnt);
+  EXPECT_EQ(d.pick, Strategy::kAnt);
+  EXPECT_NE(std::string(d.rule).find("within the limit"), std::string::npos) << d.rule;
+  // Enough iterations to put ant's steps over the limit: the deterministic path is kept.
+  p.ant_iterations = 40 * std::uint32_t(d.ant_step_limit / d.ant_steps + 1);
+  SearchTravelPath(small, Strategy::kAuto, p, &chosen, &d);
+  EXPECT_GT(d.ant_steps, d.ant_step_limit);
+  EXPECT_EQ(chosen, d.deterministic);
+  EXPECT_NE(chosen, Strategy::kAnt);
+  EXPECT_NE(std::string(d.rule).find("above the limit"), std::string::npos) << d.rule;
+  EXPECT_EQ(ResolveStrategy(Strategy::kAuto, small, p), d.deterministic);
+}
+
 }  // namespace
 }  // namespace ooc::shade

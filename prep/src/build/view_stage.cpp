@@ -272,25 +272,51 @@ ViewStageResult ViewStage(const ViewParams& p, const ArchiveScene& scene, const 
         return DecodeLightTree(chunks.Read(scene.lights[c]), chunks.Where(scene.lights[c]));
       });
   // Prep promises what shade keeps (footprint.h): every vertex as shade allocates it beside the
-  // smallest sample window fits --device-budget. The partition gets the budget less that window;
-  // where a packed vertex (its light block's payload, its mesh block) still needs more, the
-  // partition is run again with that much less, a few times, before prep gives up with exit 5.
+  // smallest sample window fits --device-budget. Beyond that promise, prep aims every vertex at
+  // kVertexBudgetFraction of the budget, so that the sample windows beside the largest vertex
+  // hold many samples (a vertex at nearly the whole budget left 1,694-sample windows on the
+  // museum, docs/bench-render.md). The partition starts at the smaller of the two; where a
+  // packed vertex (its light block's payload, its mesh block) is still above the aim, the
+  // partition is run again with that much less, a few times. Missing the aim is no failure
+  // (a mesh block may be larger than it): prep gives up with exit 5 only where the promise
+  // itself cannot be met, and keeps the last partition that met it.
   const bool textures = !view.texture_color.empty();
   const std::uint64_t held_back =
       PromisedBudgetBytes(0, view.samples.size(), scene.materials.size(), textures);
+  const std::uint64_t aim = VertexBudgetAim(p.device_budget);
   std::uint64_t partition_budget = p.device_budget > held_back ? p.device_budget - held_back : 0;
+  partition_budget = std::min(partition_budget, std::max(aim, SubmatrixFootprintBytes(1, 1, 0)));
   PackResult pack;
+  std::optional<std::pair<PartitionResult, PackResult>> kept;  // the last that met the promise
+  std::uint64_t kept_need = 0;
   for (int attempt = 0;; ++attempt) {
     out.partition = Partition(p, sample_tree, scene, light_chunks, partition_budget, held_back);
     if (attempt == 0) timer.Step("pack");
     pack = PackChunkIntoBlock(out.partition.submatrices, scene.chunk_bytes, p.block_bytes);
-    const std::uint64_t need = PromisedBudgetBytes(LargestVertexBytes(out.partition, pack, p.max_cut_size),
-                                                   view.samples.size(), scene.materials.size(), textures);
+    const std::uint64_t largest = LargestVertexBytes(out.partition, pack, p.max_cut_size);
+    const std::uint64_t need =
+        PromisedBudgetBytes(largest, view.samples.size(), scene.materials.size(), textures);
     out.promised_budget_bytes = need;
-    if (need <= p.device_budget || out.partition.submatrices.empty()) break;
-    const std::uint64_t over = need - p.device_budget;
+    if (out.partition.submatrices.empty()) break;
     constexpr int kMaxAttempts = 6;
-    if (attempt + 1 == kMaxAttempts || partition_budget <= over + SubmatrixFootprintBytes(1, 1, 0))
+    const std::uint64_t smallest = SubmatrixFootprintBytes(1, 1, 0);
+    if (need <= p.device_budget) {
+      // The promise holds; go on towards the aim while the partition can still shrink.
+      const std::uint64_t over_aim = largest > aim ? largest - aim : 0;
+      if (over_aim == 0 || attempt + 1 == kMaxAttempts || partition_budget <= over_aim + smallest) break;
+      kept.emplace(std::move(out.partition), std::move(pack));
+      kept_need = need;
+      partition_budget -= over_aim;
+      continue;
+    }
+    if (kept) {  // shrinking towards the aim broke the promise: the last partition that kept it
+      out.partition = std::move(kept->first);
+      pack = std::move(kept->second);
+      out.promised_budget_bytes = kept_need;
+      break;
+    }
+    const std::uint64_t over = need - p.device_budget;
+    if (attempt + 1 == kMaxAttempts || partition_budget <= over + smallest)
       ThrowResourceLimit(
           "--device-budget " + std::to_string(p.device_budget) +
           " bytes: the largest vertex ooc-shade would load (light block, state and mesh "

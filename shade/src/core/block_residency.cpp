@@ -204,4 +204,31 @@ void BlockResidency::SetGpuWriteLock(BlockId b, bool locked) {
   d.set_gpu_write_locked(locked);
 }
 
+void BlockResidency::Adopt(BlockId b, std::uint64_t address, std::uint32_t next_use) {
+  const std::uint32_t key = graph_.BlockKey(b);
+  Descriptor& d = descriptors_[key];
+  OOC_CHECK(!d.resident() && !d.io_locked() && address <= Descriptor::kMaxAddress);
+  Hold(graph_.BlockBytes(b));
+  d.set_address(address);
+  d.set_resident(true);
+  next_use_[key] = next_use;
+  BecomeEvictable(key);
+}
+
+std::vector<CarriedBlock> BlockResidency::ResidentBlocks() const {
+  std::vector<CarriedBlock> out;
+  auto add = [&](std::uint32_t key) {
+    const Descriptor& d = descriptors_[key];
+    OOC_CHECK(d.resident() && !d.io_locked() && locks_[key] == 0);
+    out.push_back({graph_.BlockOfKey(key), d.address()});
+  };
+  if (eviction_ == Eviction::kLru) {
+    for (std::uint32_t key : lru_.Order()) add(key);
+  } else {
+    for (std::uint32_t key = 0; key < descriptors_.size(); ++key)
+      if (descriptors_[key].resident()) add(key);
+  }
+  return out;
+}
+
 }  // namespace ooc::shade

@@ -399,14 +399,66 @@ void BufferSimulator::EndCheckpoint() {
   undo_.clear();
 }
 
+void BufferSimulator::Adopt(std::span<const std::uint32_t> keys) {
+  OOC_CHECK(path_.empty() && !logging_);
+  std::vector<std::uint32_t> first_use;
+  if (options_.eviction == Eviction::kMin) {  // as Scheduler::AdoptCarried
+    first_use.assign(graph_.block_count(), kNeverUsed);
+    for (std::uint32_t p = std::uint32_t(planned_.size()); p-- > 0;) {
+      first_use[LightKey(planned_[p])] = p;
+      if (MeshKey(planned_[p]) != kNone) first_use[MeshKey(planned_[p])] = p;
+    }
+  }
+  for (std::uint32_t key : keys) {
+    OOC_CHECK(key < graph_.block_count() && !block_resident_[key]);
+    Hold(KeyBytes(key));
+    block_resident_[key] = 1;
+    if (options_.eviction == Eviction::kMin) {
+      block_next_use_[key] = first_use[key];
+      farthest_.Insert(key, first_use[key]);
+    } else {
+      Touch(key);
+    }
+    evictable_bytes_ += KeyBytes(key);
+  }
+}
+
+void BufferSimulator::Finish() {
+  OOC_CHECK(path_.size() == graph_.vertex_count());
+  while (visit_pos_ < path_.size()) {
+    Set(visiting_, std::uint8_t{1});  // CHECKBLOCK of a scheduled vertex
+    FinishVisit();
+  }
+}
+
+std::vector<std::uint32_t> BufferSimulator::ResidentKeys() const {
+  std::vector<std::uint32_t> out;
+  if (options_.eviction == Eviction::kMin) {
+    for (std::uint32_t key = 0; key < graph_.block_count(); ++key)
+      if (block_resident_[key]) out.push_back(key);
+    return out;
+  }
+  // The live LRU entries in time order; a locked resident block (none after Finish) has none.
+  for (std::size_t i = lru_head_; i < lru_.size(); ++i)
+    if (LruValid(std::uint32_t(i))) out.push_back(lru_[i].key);
+  return out;
+}
+
 std::optional<SimulationStats> PredictPath(const TravelGraph& graph, std::span<const std::uint32_t> path,
-                                           const BufferSimulatorOptions& options) {
+                                           const BufferSimulatorOptions& options,
+                                           std::span<const std::uint32_t> carried,
+                                           std::vector<std::uint32_t>* resident_after) {
   OOC_CHECK(path.size() == graph.vertex_count());
   BufferSimulator sim(graph, options, path);
+  sim.Adopt(carried);
   for (std::uint32_t v : path) {
     OOC_CHECK(v < graph.vertex_count() && !sim.swapped(v));
     if (!sim.FitsNow(v)) return std::nullopt;
     sim.SwapIn(v);
+  }
+  if (resident_after) {
+    sim.Finish();
+    *resident_after = sim.ResidentKeys();
   }
   return sim.stats();
 }

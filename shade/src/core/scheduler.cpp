@@ -41,6 +41,24 @@ Scheduler::Scheduler(const TravelGraph& graph, std::vector<std::uint32_t> path, 
   }
   CheckPathFitsBudget();
   if (options_.eviction == Eviction::kMin) next_uses_ = NextUses(graph, path_);
+  AdoptCarried();
+}
+
+void Scheduler::AdoptCarried() {
+  if (options_.resident.empty()) return;
+  // Under kMin a carried block waits for its first use on this path (kNeverUsed: none).
+  std::vector<std::uint32_t> first_use;
+  if (options_.eviction == Eviction::kMin) {
+    first_use.assign(graph_.block_count(), kNeverUsed);
+    for (std::uint32_t p = path_.size(); p-- > 0;) {
+      BlockId blocks[2];
+      const int count = graph_.BlocksOf(path_[p], blocks);
+      for (int k = 0; k < count; ++k) first_use[graph_.BlockKey(blocks[k])] = p;
+    }
+  }
+  for (const CarriedBlock& c : options_.resident)
+    residency_.Adopt(c.block, c.address,
+                     first_use.empty() ? kNeverUsed : first_use[graph_.BlockKey(c.block)]);
 }
 
 void Scheduler::CheckPathFitsBudget() {

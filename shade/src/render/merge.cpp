@@ -244,6 +244,7 @@ json MergeShardStats(const std::vector<json>& stats, json shard_rows) {
                         "/io/predicted_bytes_by_eviction/min",
                         "/io/predicted_bytes_by_eviction/lru",
                         "/io/unique_bytes",
+                        "/io/windows_unique_bytes",
                         "/validation_errors",
                         "/graph/scheduled_vertices",
                         "/graph/state_bytes",

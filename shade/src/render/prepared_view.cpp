@@ -9,6 +9,7 @@
 #include "ooc/format/footprint.h"
 #include "ooc/format/units.h"
 #include "ooc/shade/core/block_residency.h"
+#include "ooc/shade/core/sample_windows.h"
 #include "shading_layout.glsl"
 
 namespace ooc::shade::detail {
@@ -202,16 +203,29 @@ TravelGraph ClipTravelGraph(const TravelGraph& all, const ShadingPasses& passes,
                     all.mesh_block_bytes);
 }
 
-// The windows of `capacity` samples each (the last one the rest), in sample order.
+// The sample ranges of the submatrices the passes shade (one per submatrix).
+std::vector<SampleRange> SubmatrixRanges(const ShadingPasses& passes) {
+  std::vector<SampleRange> out;
+  for (const std::vector<std::uint32_t>& of : passes.passes_of)
+    if (!of.empty()) out.push_back({passes.list[of[0]].sample_first, passes.list[of[0]].sample_count});
+  return out;
+}
+
+// The windows of at most `capacity` samples each, in sample order, cut where they split no
+// submatrix where the capacity allows (sample_windows.h: WindowEnds).
 std::vector<SampleWindow> MakeWindows(const ViewChunk& view, const ShadingPasses& passes,
                                       const TravelGraph& travel, std::uint64_t capacity, bool recompute,
-                                      std::uint64_t slack) {
+                                      std::uint64_t slack, std::uint64_t& split_submatrices) {
   std::vector<SampleWindow> out;
-  const std::uint64_t n = view.samples.size();
-  for (std::uint64_t first = 0; first < n; first += capacity) {
+  const std::vector<SampleRange> ranges = SubmatrixRanges(passes);
+  const std::vector<std::uint32_t> ends = WindowEnds(ranges, std::uint32_t(view.samples.size()), capacity);
+  split_submatrices = SplitRanges(ranges, ends);
+  std::uint32_t first = 0;
+  for (std::uint32_t end : ends) {
     SampleWindow w;
-    w.sample_first = std::uint32_t(first);
-    w.sample_count = std::uint32_t(std::min<std::uint64_t>(capacity, n - first));
+    w.sample_first = first;
+    w.sample_count = end - first;
+    first = end;
     for (std::uint32_t s = w.sample_first; s < w.sample_first + w.sample_count; ++s)
       w.pixels.push_back(view.samples[s].pixel);
     std::sort(w.pixels.begin(), w.pixels.end());
@@ -290,7 +304,7 @@ PreparedView::PreparedView(const RenderOptions& o)
                          FormatBytes(largest) + ") but not a window of " + std::to_string(least) +
                          " samples beside it: raise --device-budget to at least " + std::to_string(need));
     }
-    windows = MakeWindows(view, passes, travel, window_capacity, recompute, slack);
+    windows = MakeWindows(view, passes, travel, window_capacity, recompute, slack, split_submatrices);
     std::uint64_t most_pixels = 0, scratch = 0;
     for (const SampleWindow& w : windows) {
       most_pixels = std::max<std::uint64_t>(most_pixels, w.pixels.size());

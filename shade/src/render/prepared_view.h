@@ -74,7 +74,8 @@ struct PreparedView {
   // The sample windows, in sample order (one when the budget holds the whole view); the
   // resident buffers are sized for the largest and hold one window at a time.
   std::vector<SampleWindow> windows;
-  std::uint64_t window_capacity = 0;  // samples per window at most
+  std::uint64_t window_capacity = 0;    // samples per window at most
+  std::uint64_t split_submatrices = 0;  // submatrices whose samples lie in more than one window
   ResidentBuffers resident;
   // What the scheduler holds back from the budget: all allocated so far, and the backend's own.
   std::uint64_t reserve_bytes = 0;

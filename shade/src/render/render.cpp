@@ -58,18 +58,19 @@ struct SearchedPath {
 };
 
 // SEARCHTRAVELPATH with --strategy over one window's travel graph, judged by the simulator at
-// the render's budget and reserve.
-SearchedPath SearchPath(const PreparedView& p, const TravelGraph& travel, const RenderOptions& o) {
+// the render's budget and reserve, from the blocks the previous window left (`carried`).
+SearchedPath SearchPath(const PreparedView& p, const TravelGraph& travel, const RenderOptions& o,
+                        CarriedByEviction& carried) {
   const auto t = Clock::now();
   SearchedPath r;
   if (travel.vertex_count() == 0) {  // a shard with no submatrix (more shards than submatrices)
     r.strategy = ParseStrategy(o.strategy) == Strategy::kAuto ? Strategy::kNaive1 : ParseStrategy(o.strategy);
-    r.predicted = PredictPathByEviction(travel, r.path, p.strategy_params.buffer);
+    r.predicted = PredictPathByEviction(travel, r.path, p.strategy_params.buffer, &carried);
     return r;
   }
   r.path = SearchTravelPath(travel, ParseStrategy(o.strategy), p.strategy_params, &r.strategy);
   r.search_s = Since(t);
-  r.predicted = PredictPathByEviction(travel, r.path, p.strategy_params.buffer);
+  r.predicted = PredictPathByEviction(travel, r.path, p.strategy_params.buffer, &carried);
   return r;
 }
 
@@ -173,13 +174,17 @@ Shaded Shade(PreparedView& p, const RenderOptions& o, SearchedPath& searched,
   const ViewChunk& view = p.opened.view;
   resolved.rgb.assign(std::size_t(view.width) * view.height * 3, 0.0f);
   resolved.accum.resize(view.samples.size());
+  // The blocks a window ends with stay on the device for the next (the windows share the view's
+  // block ids and sizes): its scheduler starts from them, and so does the simulator's prediction.
+  std::vector<CarriedBlock> carried;
+  CarriedByEviction carried_predicted;
   for (std::size_t k = 0; k < p.windows.size(); ++k) {
     const detail::SampleWindow& w = p.windows[k];
     if (p.windows.size() > 1)
       LoadWindow(p.context, p.resident, view, w.sample_first, w.sample_count, w.pixels);
     else
       LoadWindow(p.context, p.resident, view, 0, w.sample_count, {});
-    SearchedPath found = SearchPath(p, w.travel, o);
+    SearchedPath found = SearchPath(p, w.travel, o, carried_predicted);
     AddSearched(searched, found, k == 0);
     backend.SetWindow(w.passes.list, &w.travel);
     SchedulerOptions sopt;
@@ -193,7 +198,10 @@ Shaded Shade(PreparedView& p, const RenderOptions& o, SearchedPath& searched,
       if (o.progress) o.progress(total ? double(before + done) / total : 1.0);
       if (o.cancelled && o.cancelled()) throw RenderCancelled();
     };
-    AddSchedulerStats(r.scheduler, OutOfCoreShading(w.travel, std::move(found.path), backend, sopt));
+    sopt.resident = std::move(carried);
+    Scheduler scheduler(w.travel, std::move(found.path), backend, std::move(sopt));
+    AddSchedulerStats(r.scheduler, scheduler.Run());
+    carried = scheduler.residency().ResidentBlocks();
     before += w.travel.vertex_count();
     AddWindow(resolved, detail::Resolve(p, w), w);
   }
@@ -234,15 +242,18 @@ detail::RenderStats CollectStats(const RenderOptions& o, const PreparedView& p, 
   s.io.synchronous_vertices = ss.synchronous_vertices;
   s.io.predicted = searched.predicted;
   s.io.scheduled_bytes = ss.residency.bytes_loaded;
-  // The windows' compulsory I/O and the least budget any of them needs (one window: the view's).
-  s.io.unique_bytes = 0;
+  // The compulsory I/O: every block once, as the windows hand their blocks on (the view's
+  // graph); the windows' own summed (what windows starting empty would read at the least); and
+  // the least budget any of them needs (one window: the view's).
+  s.io.unique_bytes = p.travel.TotalBlockBytes();
+  s.io.windows_unique_bytes = 0;
   std::uint64_t min_budget = 0;
   for (const detail::SampleWindow& w : p.windows) {
-    s.io.unique_bytes += w.travel.TotalBlockBytes();
+    s.io.windows_unique_bytes += w.travel.TotalBlockBytes();
     min_budget = std::max(min_budget, BlockResidency::LargestVertexNeed(w.travel, p.reserve_bytes));
   }
-  s.device = {p.budget.budget_bytes(), p.budget.peak_bytes(), p.reserve_bytes, min_budget,
-              p.windows.size(),        p.window_capacity};
+  s.device = {p.budget.budget_bytes(), p.budget.peak_bytes(), p.reserve_bytes,    min_budget,
+              p.windows.size(),        p.window_capacity,     p.split_submatrices};
   s.validation_enabled = p.context.validation_enabled();
   s.validation_errors = p.context.validation_error_count();
   const std::vector<std::uint64_t>& states = p.passes.state_bytes;
@@ -344,26 +355,33 @@ nlohmann::json Render(const RenderOptions& options) {
 nlohmann::json Plan(const RenderOptions& options, std::span<const Strategy> strategies,
                     std::span<const std::uint32_t> shard_counts) {
   const PreparedView p(options);
-  nlohmann::json record = PlanRecord(p.windows[0].travel, p.strategy_params, strategies);
-  // Several windows: what the render's stats sum (render.cpp: AddSearched), the same way.
+  // Several windows: each strategy's predictions chain from window to window with the blocks
+  // left resident, as the render's scheduler runs (Shade above), and add up as its stats do.
+  std::vector<CarriedByEviction> carried;
+  nlohmann::json record = PlanRecord(p.windows[0].travel, p.strategy_params, strategies, &carried);
+  record["windows_unique_bytes"] = record["unique_bytes"];
   for (std::size_t k = 1; k < p.windows.size(); ++k) {
-    const nlohmann::json w = PlanRecord(p.windows[k].travel, p.strategy_params, strategies);
-    record["unique_bytes"] =
-        record["unique_bytes"].get<std::uint64_t>() + w["unique_bytes"].get<std::uint64_t>();
+    const nlohmann::json w = PlanRecord(p.windows[k].travel, p.strategy_params, strategies, &carried);
+    record["windows_unique_bytes"] =
+        record["windows_unique_bytes"].get<std::uint64_t>() + w["unique_bytes"].get<std::uint64_t>();
     record["min_budget_bytes"] =
         std::max(record["min_budget_bytes"].get<std::uint64_t>(), w["min_budget_bytes"].get<std::uint64_t>());
     for (std::size_t i = 0; i < record["strategies"].size(); ++i) {
       nlohmann::json& row = record["strategies"][i];
       row["search_s"] = row["search_s"].get<double>() + w["strategies"][i]["search_s"].get<double>();
-      for (const char* e : {"min", "lru"}) {
-        nlohmann::json& b = row["predicted_bytes"][e];
-        const nlohmann::json& add = w["strategies"][i]["predicted_bytes"][e];
-        b = b.is_null() || add.is_null() ? nlohmann::json()
-                                         : nlohmann::json(b.get<std::uint64_t>() + add.get<std::uint64_t>());
-      }
+      for (const char* field : {"predicted_bytes", "predicted_bytes_from_empty"})
+        for (const char* e : {"min", "lru"}) {
+          nlohmann::json& b = row[field][e];
+          const nlohmann::json& add = w["strategies"][i][field][e];
+          b = b.is_null() || add.is_null()
+                  ? nlohmann::json()
+                  : nlohmann::json(b.get<std::uint64_t>() + add.get<std::uint64_t>());
+        }
     }
   }
   if (p.windows.size() > 1) {
+    // The compulsory I/O of the render: every block once (the view's graph), as in its stats.
+    record["unique_bytes"] = p.travel.TotalBlockBytes();
     const double unique = double(std::max<std::uint64_t>(1, record["unique_bytes"].get<std::uint64_t>()));
     for (nlohmann::json& row : record["strategies"])
       for (const char* e : {"min", "lru"}) {
@@ -372,7 +390,9 @@ nlohmann::json Plan(const RenderOptions& options, std::span<const Strategy> stra
             b.is_null() ? nlohmann::json() : nlohmann::json(double(b.get<std::uint64_t>()) / unique);
       }
   }
-  record["windows"] = {{"count", p.windows.size()}, {"window_samples", p.window_capacity}};
+  record["windows"] = {{"count", p.windows.size()},
+                       {"window_samples", p.window_capacity},
+                       {"split_submatrices", p.split_submatrices}};
   record["device_name"] = p.context.device_info().name;
   record["view"] = options.view;
   record["exact"] = options.exact;

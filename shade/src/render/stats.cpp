@@ -63,13 +63,15 @@ nlohmann::json StatsJson(const RenderStats& s) {
              {"predicted_bytes", predicted ? nlohmann::json(predicted->bytes_loaded) : nlohmann::json()},
              {"scheduled_bytes", s.io.scheduled_bytes},
              {"predicted_bytes_by_eviction", PredictedBytesJson(s.io.predicted)},
-             {"unique_bytes", s.io.unique_bytes}};
+             {"unique_bytes", s.io.unique_bytes},
+             {"windows_unique_bytes", s.io.windows_unique_bytes}};
   j["device"] = {{"budget_bytes", s.device.budget_bytes},
                  {"peak_bytes", s.device.peak_bytes},
                  {"reserve_bytes", s.device.reserve_bytes},
                  {"min_budget_bytes", s.device.min_budget_bytes},
                  {"windows", s.device.windows},
-                 {"window_samples", s.device.window_samples}};
+                 {"window_samples", s.device.window_samples},
+                 {"split_submatrices", s.device.split_submatrices}};
   j["validation_enabled"] = s.validation_enabled;
   j["validation_errors"] = s.validation_errors;
   j["graph"] = {{"vertices", s.graph.vertices},

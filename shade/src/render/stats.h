@@ -46,12 +46,16 @@ struct RenderStats {
     PredictionByEviction predicted;
     std::uint64_t scheduled_bytes = 0;  // what the scheduler loaded, in predicted_bytes' units
     std::uint64_t unique_bytes = 0;     // every block once: the compulsory I/O
+    // The sample windows' compulsory I/O summed (each window's blocks once): what windows that
+    // each started from an empty device would read at the least. unique_bytes for one window.
+    std::uint64_t windows_unique_bytes = 0;
   } io;
   struct {
     std::uint64_t budget_bytes = 0, peak_bytes = 0, reserve_bytes = 0, min_budget_bytes = 0;
     // The sample windows (prepared_view.h): how many, the samples each holds at most, and the
     // reserve's bytes, which are those windows' resident buffers.
     std::uint64_t windows = 1, window_samples = 0;
+    std::uint64_t split_submatrices = 0;  // submatrices whose samples lie in more than one window
   } device;
   // Errors the validation layer reported so far (OOC_VALIDATION=1; 0 without it). Messages at
   // teardown come later: they go to stderr, which the validation CTest entries also scan.

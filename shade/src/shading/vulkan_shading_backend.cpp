@@ -373,8 +373,9 @@ void VulkanShadingBackend::WaitLoaded(BlockId b) {
 void VulkanShadingBackend::Free(BlockId b) { blocks_.erase(graph_->BlockKey(b)); }
 
 void VulkanShadingBackend::SetWindow(std::vector<ShadingPass> passes, const TravelGraph* graph) {
+  // The blocks stay: the next window's scheduler adopts them (SchedulerOptions::resident), and
+  // block ids and sizes are the view's in every window. The states ended with their passes.
   io_.Drain();
-  blocks_.clear();
   states_.clear();
   setup_.passes = std::move(passes);
   graph_ = graph;

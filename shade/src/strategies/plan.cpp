@@ -45,11 +45,17 @@ nlohmann::json OrNull(const std::optional<SimulationStats>& s) {
 }  // namespace
 
 PredictionByEviction PredictPathByEviction(const TravelGraph& graph, std::span<const std::uint32_t> path,
-                                           const BufferSimulatorOptions& options) {
+                                           const BufferSimulatorOptions& options,
+                                           CarriedByEviction* carried) {
   BufferSimulatorOptions min = options, lru = options;
   min.eviction = Eviction::kMin;
   lru.eviction = Eviction::kLru;
-  return {PredictPath(graph, path, min), PredictPath(graph, path, lru)};
+  if (!carried) return {PredictPath(graph, path, min), PredictPath(graph, path, lru)};
+  CarriedByEviction after;
+  PredictionByEviction r{PredictPath(graph, path, min, carried->min, &after.min),
+                         PredictPath(graph, path, lru, carried->lru, &after.lru)};
+  *carried = std::move(after);
+  return r;
 }
 
 nlohmann::json PredictedBytesJson(const PredictionByEviction& p) {
@@ -57,16 +63,21 @@ nlohmann::json PredictedBytesJson(const PredictionByEviction& p) {
 }
 
 nlohmann::json PlanRecord(const TravelGraph& graph, const StrategyParams& params,
-                          std::span<const Strategy> strategies) {
+                          std::span<const Strategy> strategies, std::vector<CarriedByEviction>* carried) {
+  if (carried) carried->resize(strategies.size());
   const BufferSimulatorOptions judged = detail::SimulatorOptions(params);
   const std::uint64_t unique = std::max<std::uint64_t>(1, graph.TotalBlockBytes());
   nlohmann::json rows = nlohmann::json::array();
-  for (Strategy s : strategies) {
+  for (std::size_t k = 0; k < strategies.size(); ++k) {
+    const Strategy s = strategies[k];
     const auto start = std::chrono::steady_clock::now();
     Strategy chosen = s;
-    const std::vector<std::uint32_t> path = SearchTravelPath(graph, s, params, &chosen);
+    AutoDecision decision;
+    decision.pick = s;
+    const std::vector<std::uint32_t> path = SearchTravelPath(graph, s, params, &chosen, &decision);
     const double search_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-    const PredictionByEviction predicted = PredictPathByEviction(graph, path, judged);
+    const PredictionByEviction predicted =
+        PredictPathByEviction(graph, path, judged, carried ? &(*carried)[k] : nullptr);
     auto ratio = [&](const std::optional<SimulationStats>& p) {
       return p ? nlohmann::json(double(p->bytes_loaded) / double(unique)) : nlohmann::json();
     };
@@ -75,6 +86,17 @@ nlohmann::json PlanRecord(const TravelGraph& graph, const StrategyParams& params
                     {"search_s", search_s},
                     {"predicted_bytes", PredictedBytesJson(predicted)},
                     {"amplification", {{"min", ratio(predicted.min)}, {"lru", ratio(predicted.lru)}}}});
+    // With windows: the same path from an empty device, what the window would load had the
+    // previous one not handed its blocks on.
+    if (carried)
+      rows.back()["predicted_bytes_from_empty"] =
+          PredictedBytesJson(PredictPathByEviction(graph, path, judged));
+    if (s == Strategy::kAuto && graph.vertex_count() > 0)
+      rows.back()["auto"] = {{"rule", decision.rule},
+                             {"deterministic", StrategyName(decision.deterministic)},
+                             {"deterministic_amplification", decision.amplification},
+                             {"ant_steps", decision.ant_steps},
+                             {"ant_step_limit", decision.ant_step_limit}};
   }
   return {{"budget_bytes", params.buffer.budget_bytes},
           {"reserve_bytes", params.buffer.reserve_bytes},

@@ -73,19 +73,38 @@ const char* LocalCostName(LocalCost cost) {
 // to load less is taken — local on most budgets, naive1 where the budget holds little more than
 // one vertex (a submatrix at a time is then the best order), sweep where submatrices touch more
 // mesh blocks than the budget holds; where that still loads well above the compulsory, ant may
-// cut the I/O further at a search cost of about 100 µs per vertex, worth trying up to
-// kAutoAntMaxVertices vertices.
+// cut the I/O further, when its search is short enough: its predicted steps (ANTCOLONY draws
+// from up to subgraph_size candidates per step, one step per vertex, per ant and iteration:
+// vertices x ants x iterations x min(subgraph_size, vertices)) are at most kAutoAntMaxSteps.
+// At about 250 ns a step on this 2-core VM (docs/bench-render.md: the museum's 108,234 vertices
+// took 111 s of search), that caps ant's search near 5 s; the museum's graphs fall to the
+// deterministic paths.
 constexpr double kAutoAntAboveAmplification = 1.5;
-constexpr std::uint32_t kAutoAntMaxVertices = 200000;
+constexpr std::uint64_t kAutoAntMaxSteps = 20'000'000;
 
 namespace {
 
 // The auto rule on BestDeterministicPath's result.
-Strategy AutoChoice(const TravelGraph& graph, const detail::PredictedPath& best) {
+AutoDecision AutoChoice(const TravelGraph& graph, const StrategyParams& params,
+                        const detail::PredictedPath& best) {
   const double unique = double(std::max<std::uint64_t>(1, graph.TotalBlockBytes()));
-  if (graph.vertex_count() <= kAutoAntMaxVertices && double(best.bytes) > kAutoAntAboveAmplification * unique)
-    return Strategy::kAnt;
-  return best.strategy;
+  AutoDecision d;
+  d.deterministic = best.strategy;
+  d.amplification = double(best.bytes) / unique;
+  const std::uint64_t v = graph.vertex_count();
+  d.ant_steps = v * params.ants * params.ant_iterations * std::min<std::uint64_t>(params.subgraph_size, v);
+  d.ant_step_limit = kAutoAntMaxSteps;
+  if (d.amplification <= kAutoAntAboveAmplification) {
+    d.pick = best.strategy;
+    d.rule = "deterministic path within 1.5x of the compulsory I/O";
+  } else if (d.ant_steps > kAutoAntMaxSteps) {
+    d.pick = best.strategy;
+    d.rule = "above 1.5x, but ant's search steps are above the limit";
+  } else {
+    d.pick = Strategy::kAnt;
+    d.rule = "above 1.5x and ant's search steps within the limit";
+  }
+  return d;
 }
 
 }  // namespace
@@ -93,7 +112,7 @@ Strategy AutoChoice(const TravelGraph& graph, const detail::PredictedPath& best)
 Strategy ResolveStrategy(Strategy strategy, const TravelGraph& graph, const StrategyParams& params) {
   if (strategy != Strategy::kAuto) return strategy;
   if (graph.vertex_count() == 0) return Strategy::kLocal;
-  return AutoChoice(graph, detail::BestDeterministicPath(graph, params));
+  return AutoChoice(graph, params, detail::BestDeterministicPath(graph, params)).pick;
 }
 
 void ValidateStrategyParams(const StrategyParams& p) {
@@ -115,11 +134,14 @@ void ValidateStrategyParams(const StrategyParams& p) {
 }
 
 std::vector<std::uint32_t> SearchTravelPath(const TravelGraph& graph, Strategy strategy,
-                                            const StrategyParams& params, Strategy* chosen) {
+                                            const StrategyParams& params, Strategy* chosen,
+                                            AutoDecision* decision) {
   if (strategy == Strategy::kAuto && graph.vertex_count() > 0) {
     detail::PredictedPath best = detail::BestDeterministicPath(graph, params);
-    const Strategy pick = AutoChoice(graph, best);
+    const AutoDecision d = AutoChoice(graph, params, best);
+    const Strategy pick = d.pick;
     if (chosen) *chosen = pick;
+    if (decision) *decision = d;
     return pick == Strategy::kAnt ? detail::AntColonyFrom(graph, params, std::move(best.path))
                                   : std::move(best.path);
   }

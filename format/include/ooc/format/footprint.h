@@ -99,6 +99,16 @@ std::uint64_t WindowReserveBytes(const WindowShape& window, std::uint64_t slack)
 // with `scratch_per_sample` recomputed-cut scratch bytes.
 std::uint64_t WindowBytesPerSample(bool textures, std::uint64_t scratch_per_sample);
 
+// What prep aims each vertex at (light block + state + mesh block, as PromisedBudgetBytes counts
+// it): this fraction of the device budget, so that the sample windows beside the largest vertex
+// keep about the other half (docs/bench-render.md measured 1/2 against the old aim of the whole
+// budget less the smallest window). An aim, not a promise: a mesh block of --block-bytes may be
+// larger, and prep then keeps the partition that fits the budget.
+inline constexpr std::uint64_t kVertexBudgetDivisor = 2;
+inline constexpr std::uint64_t VertexBudgetAim(std::uint64_t device_budget) {
+  return device_budget / kVertexBudgetDivisor;
+}
+
 // What prep promises shade: the device budget a vertex of `vertex_bytes` (light block + state +
 // mesh block, at kPromisedBufferSlack) needs with the smallest window of a view of
 // `view_samples` samples and `materials` materials.

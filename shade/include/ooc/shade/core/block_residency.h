@@ -40,6 +40,13 @@ struct ResidencyStats {
   std::uint32_t live_states = 0, peak_live_states = 0;
 };
 
+// A block resident when one scheduler run ends, handed to the next (the next sample window's,
+// render.cpp): which block, and the address its descriptor held.
+struct CarriedBlock {
+  BlockId block;
+  std::uint64_t address = 0;
+};
+
 class BlockResidency {
  public:
   // The bookkeeping for `graph`'s blocks under `budget_bytes`, of which `reserve_bytes` are
@@ -108,6 +115,16 @@ class BlockResidency {
   void FreeState(std::uint32_t submatrix);
   // Sets or clears the GPU write lock of b. Precondition: b is resident.
   void SetGpuWriteLock(BlockId b, bool locked);
+
+  // A block another run left resident (the previous sample window's): held, resident at
+  // `address`, unlocked and evictable, as if its load had completed before anything else of this
+  // run; under kMin with `next_use`, its first position on this run's path (kNeverUsed if none).
+  // Not counted as a load. Preconditions: b not in core, its bytes free (OOC_CHECK).
+  void Adopt(BlockId b, std::uint64_t address, std::uint32_t next_use = kNeverUsed);
+  // The resident blocks, for the next run to Adopt in this order: least recently used first
+  // under kLru, by block key under kMin (where the next run orders them by its own path).
+  // Precondition: no block is locked or loading (the run ended).
+  std::vector<CarriedBlock> ResidentBlocks() const;
 
  private:
   void Hold(std::uint64_t bytes);

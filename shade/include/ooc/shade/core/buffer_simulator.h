@@ -70,6 +70,17 @@ class BufferSimulator {
   BufferSimulator(const TravelGraph& graph, BufferSimulatorOptions options,
                   std::span<const std::uint32_t> planned = {});
 
+  // Blocks another run left on the device (the previous sample window's, as keys in
+  // BlockResidency::ResidentBlocks order): held and evictable before the first SwapIn, as the
+  // scheduler's SchedulerOptions::resident. Precondition: nothing swapped in, none in core.
+  void Adopt(std::span<const std::uint32_t> keys);
+  // The end of the replayed run: every vertex swapped in is visited and unlocked. Then
+  // ResidentKeys is what the scheduler hands the next window. Precondition: every vertex of the
+  // graph swapped in.
+  void Finish();
+  // The resident blocks' keys, least recently used first (kLru) or ascending (kMin).
+  std::vector<std::uint32_t> ResidentKeys() const;
+
   // SWAPIN: appends v to the simulated path and replays the scheduler until v is scheduled.
   // Returns the bytes loaded for v. Preconditions (OOC_CHECK): v < vertex_count, not swapped in,
   // and FitsNow(v) (the scheduler's up-front path check would pass at this position).
@@ -228,7 +239,11 @@ class BufferSimulator {
 // up-front budget check (the scheduler then throws its kResourceLimit message). Throws
 // kResourceLimit when the budget cannot hold the largest vertex. Precondition: `path` is a
 // permutation (OOC_CHECK).
+// With `carried`, the run starts with those blocks resident (Adopt); with `resident_after`, it
+// receives the blocks resident at the end (ResidentKeys), for the next window's prediction.
 std::optional<SimulationStats> PredictPath(const TravelGraph& graph, std::span<const std::uint32_t> path,
-                                           const BufferSimulatorOptions& options);
+                                           const BufferSimulatorOptions& options,
+                                           std::span<const std::uint32_t> carried = {},
+                                           std::vector<std::uint32_t>* resident_after = nullptr);
 
 }  // namespace ooc::shade

@@ -52,6 +52,11 @@ struct SchedulerOptions {
   // Which evictable block a load that needs room gives up (eviction.h): the paper's LRU, or MIN
   // (farthest next use on `path`, which the scheduler knows whole).
   Eviction eviction = Eviction::kLru;
+  // Blocks already on the device when the run starts (the previous sample window's, which the
+  // backend kept: BlockResidency::ResidentBlocks of that run), adopted in this order before the
+  // first vertex: evictable, and not loaded again where the path uses them. The graph's block
+  // ids and sizes must be those of the run that left them.
+  std::vector<CarriedBlock> resident;
 };
 
 struct SchedulerStats {
@@ -98,6 +103,7 @@ class Scheduler {
   void SynchronouslyLoadBlock(std::uint32_t position);
   void CheckBlock(std::uint32_t position);
   void CheckPathFitsBudget();
+  void AdoptCarried();
 
   const TravelGraph& graph_;
   std::vector<std::uint32_t> path_;

@@ -132,8 +132,10 @@ class VulkanShadingBackend final : public ShadingBackend {
 
   void SetGraph(const TravelGraph* graph) { graph_ = graph; }
   // The next sample window: its passes and travel graph, after the scheduler finished the last
-  // (no load in flight). Drops the blocks and states still resident; the counters, timers and
-  // pipelines (built for the first window's passes; a window's capacities are no larger) stay.
+  // (no load in flight). Keeps the resident blocks, which the next window's scheduler adopts
+  // (BlockResidency::ResidentBlocks, SchedulerOptions::resident), and drops any state; the
+  // counters, timers and pipelines (built for the first window's passes; a window's capacities
+  // are no larger) stay.
   void SetWindow(std::vector<ShadingPass> passes, const TravelGraph* graph);
   std::uint64_t bytes_read() const { return bytes_read_; }
   std::uint64_t bytes_uploaded() const { return uploader_.bytes_uploaded(); }

@@ -126,11 +126,22 @@ const char* StrategyName(Strategy strategy);
 LocalCost ParseLocalCost(std::string_view name);
 // The cost's name in kLocalCostChoices.
 const char* LocalCostName(LocalCost cost);
+// What kAuto decided, and why (plan's "auto" field): the best deterministic path's strategy and
+// its predicted I/O over the compulsory, ant's predicted search steps (vertices x ants x
+// iterations x min(subgraph_size, vertices)) against the limit, the pick and the rule that made it.
+struct AutoDecision {
+  Strategy pick = Strategy::kLocal, deterministic = Strategy::kLocal;
+  double amplification = 0;
+  std::uint64_t ant_steps = 0, ant_step_limit = 0;
+  const char* rule = "";
+};
+
 // kAuto -> the strategy the measured rule of docs/strategies.md picks for this graph and
 // params.buffer: of naive1, local and sweep the one whose predicted I/O is lower (the simulator
 // is exact), or ant (which starts from that path and never loads more) when that prediction is
-// above 1.5x the compulsory and the graph has at most 200,000 vertices; any other strategy is
-// returned unchanged. Costs a naive1, a local and a sweep search and three simulations for kAuto.
+// above 1.5x the compulsory and ant's predicted search steps are at most 2*10^7 (about 5 s on
+// the 2-core VM; AutoDecision); any other strategy is returned unchanged. Costs a naive1, a local and a sweep
+// search and three simulations for kAuto.
 Strategy ResolveStrategy(Strategy strategy, const TravelGraph& graph, const StrategyParams& params);
 // Checks the parameters: ants, ant_iterations >= 1, subgraph_size in [2, 4096], alpha, beta >= 0,
 // theta, gamma >= 0 and finite, evaporation in [0, 1]. Throws kBadArguments naming the flag.
@@ -142,8 +153,10 @@ void ValidateStrategyParams(const StrategyParams& params);
 // searches naive1's and local's paths once and reuses the one it keeps, or hands it to ant).
 // Preconditions: `graph` came from BuildGraph; params valid (ValidateStrategyParams). local,
 // ant, random and auto throw kResourceLimit when params.buffer cannot hold the largest vertex.
+// With kAuto and `decision`, it receives what the rule decided and why.
 std::vector<std::uint32_t> SearchTravelPath(const TravelGraph& graph, Strategy strategy,
-                                            const StrategyParams& params, Strategy* chosen = nullptr);
+                                            const StrategyParams& params, Strategy* chosen = nullptr,
+                                            AutoDecision* decision = nullptr);
 
 // The strategies themselves (SearchTravelPath dispatches to them). Algorithm 4's NAIVEONE,
 // NAIVETWO and MST; Algorithm 5's LOCALSEARCH; Algorithm 6's ANTCOLONY; the random baseline.
