@@ -47,7 +47,7 @@ def render(shade, archive, a, budget, blocks, tag):
            "--device-budget", str(budget)]
     rc, out, err, wall, cpu, peak, _ = run_measured(cmd, a.timeout)
     if rc != 0:
-        return ("ooc-shade render", wall, cpu, peak, f"FAILED (exit {rc}): {err.strip().splitlines()[-1]}")
+        return ("ooc-shade render", wall, cpu, peak, f"FAILED (exit {rc}): {(err.strip().splitlines() or ['killed'])[-1]}")
     s = json.load(open(stats))
     io = s["io"]
     k = s["time_s"].get("kernels") or {}
@@ -87,7 +87,7 @@ def side(label, build, a, xml, budget, chunk_triangles):
     rc, out, err, wall, cpu, peak, _ = run_measured(cmd, a.timeout)
     if rc != 0:
         rows.append((f"{label}: ooc-shade plan", wall, cpu, peak,
-                     f"FAILED (exit {rc}): {err.strip().splitlines()[-1]}"))
+                     f"FAILED (exit {rc}): {(err.strip().splitlines() or ['killed'])[-1]}"))
     else:
         pl = json.loads(out)
         row = pl["strategies"][0]
