@@ -48,6 +48,7 @@ def main():
     ap.add_argument("--build", required=True)
     ap.add_argument("--archive", required=True)
     ap.add_argument("--fractions", default="4,16", help="device budgets of the check: block bytes / F")
+    ap.add_argument("--budgets", default="", help="device budgets of the check in bytes (instead of --fractions)")
     ap.add_argument("--profiles", default="gtx680,h100")
     ap.add_argument("--plan-archive", help="a larger archive to predict with this archive's calibration")
     ap.add_argument("--upload-gbps", type=float, default=5.0,
@@ -79,14 +80,16 @@ def main():
     here = f"speedup=1,pcie={a.upload_gbps},vertex_us={host_vertex_us:.1f},fixed_s={fixed_s:.3f}"
     print("\n| device budget | measured s | predicted s | ratio | loaded MiB (render's scheduled / model) | windows |")
     print("|---|---:|---:|---:|---|---:|")
-    for f in [float(x) for x in a.fractions.split(",") if x]:
-        budget = max(int(reserve + blocks / f), int(least * 1.05))
-        stats = os.path.join(work, f"b{f:g}.stats.json")
-        _, t = run([shade, "render", a.archive, "-o", os.path.join(work, f"b{f:g}.exr"), "--stats", stats,
+    checks = ([(int(b), "given") for b in a.budgets.split(",") if b] or
+              [(max(int(reserve + blocks / f), int(least * 1.05)), f"blocks / {f:g}")
+               for f in [float(x) for x in a.fractions.split(",") if x]])
+    for budget, why in checks:
+        stats = os.path.join(work, f"b{budget}.stats.json")
+        _, t = run([shade, "render", a.archive, "-o", os.path.join(work, f"b{budget}.exr"), "--stats", stats,
                     "--device-budget", str(budget), *extra])
         r = json.load(open(stats))
         p = plan(shade, a.archive, here, ["--kernel-stats", cal], budget)["gpu_profile"]
-        print(f"| {budget / 2**20:.1f} MiB (blocks / {f:g}) | {t:.2f} | {p['predicted_s']:.2f} | "
+        print(f"| {budget / 2**20:.1f} MiB ({why}) | {t:.2f} | {p['predicted_s']:.2f} | "
               f"{p['predicted_s'] / t:.2f} | {r['io']['scheduled_bytes'] / 2**20:.1f} / "
               f"{p['uploaded_bytes'] / 2**20:.1f} | {r['device']['windows']} |")
 
