@@ -147,11 +147,13 @@ nlohmann::json PredictOnGpuProfile(const detail::PreparedView& p, const RenderOp
   double kernel_s = 0, upload_s = 0, read_s = 0, stall_s = 0;
   std::uint64_t uploaded = 0, read = 0, vertices = 0;
   std::vector<bool> read_once(p.travel.block_count(), false);  // the host holds a block once read
+  std::vector<std::uint32_t> carried;  // the blocks a window leaves on the device for the next
   for (const detail::SampleWindow& w : p.windows) {
     const TravelGraph& graph = w.travel;
     if (graph.vertex_count() == 0) continue;
     const std::vector<std::uint32_t> path = SearchTravelPath(graph, strategy, p.strategy_params);
     BufferSimulator sim(graph, p.strategy_params.buffer, path);
+    sim.Adopt(carried);
     std::vector<double> kernel_end(path.size(), 0);
     std::vector<bool> started(graph.submatrix_count(), false);
     double copy_free = now_kernels;  // the copy engine, from the window's start
@@ -204,6 +206,8 @@ nlohmann::json PredictOnGpuProfile(const detail::PreparedView& p, const RenderOp
       read += from_disk;
       ++vertices;
     }
+    sim.Finish();
+    carried = sim.ResidentKeys();
   }
   const double total = g.fixed_s + now_kernels;
   return {{"profile", ToJson(g)},

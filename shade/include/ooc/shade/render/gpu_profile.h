@@ -2,8 +2,9 @@
 // the buffer simulator's per-vertex loads at that device's memory and the kernels' measured cost
 // on this machine scaled by the device's speed-up over it.
 //
-// The model, per sample window in order, per vertex v_k of the window's travel path (the one the
-// render's --strategy searches at the profile's memory):
+// The model, per sample window in order (each starting from the blocks the last one left, as the
+// render's scheduler does), per vertex v_k of the window's travel path (the one the render's
+// --strategy searches at the profile's memory):
 //   upload_k  = bytes the simulator loads for v_k / upload bandwidth
 //               (+ the same bytes / disk bandwidth the first time a block is read from disk),
 //   kernel_k  = v_k's kernel invocations (as `plan` counts them) x this machine's seconds per
