@@ -120,6 +120,7 @@ TEST(OptionTables, JobJsonWritesEverySchemaFieldAndReadsBack) {
   o.strategy = "sweep";
   o.eviction = Eviction::kLru;
   o.device_budget = 1 << 20;
+  o.host_budget = std::uint64_t{3} << 30;
   o.error = 0.05f;
   o.exact = true;
   o.aovs = true;
@@ -140,6 +141,7 @@ TEST(OptionTables, JobJsonWritesEverySchemaFieldAndReadsBack) {
   EXPECT_EQ(back.strategy, o.strategy);
   EXPECT_EQ(back.eviction, o.eviction);
   EXPECT_EQ(back.device_budget, o.device_budget);
+  EXPECT_EQ(back.host_budget, o.host_budget);
   EXPECT_EQ(back.error, o.error);
   EXPECT_EQ(back.exact, o.exact);
   EXPECT_EQ(back.aovs, o.aovs);

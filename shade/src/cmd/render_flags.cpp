@@ -22,6 +22,11 @@ void AddRenderFlags(CLI::App& cmd, RenderCommand command, RenderFlags& f) {
   cmd.add_option("--view", o.view, "View name (default main)");
   cmd.add_option("--device-budget", f.device_budget,
                  "Peak device memory, e.g. 256MiB (default: the device's)");
+  cmd.add_option("--host-budget", f.host_budget,
+                 "Host memory for the render, e.g. 4GiB: what shade holds for the whole render (the view's "
+                 "samples, graphs, framebuffer, outputs) plus a cache of prepared blocks between the disk "
+                 "and the device in the rest, evicted as --eviction says (default: no cache, each block "
+                 "read from disk at every load); below the least it needs: exit 5 naming that size");
   if (image)
     cmd.add_option("--strategy", o.strategy,
                    ChoiceHelp("Graph traversal", kStrategyChoices, ParseStrategy(o.strategy)))
@@ -64,6 +69,7 @@ RenderOptions& RenderFlags::Resolve() {
     ThrowBadArguments("--effects: '" + options.effects + "' names no effect (NAME=on|off,...)");
   if (command != RenderCommand::kSubmit && !device_budget.empty())
     options.device_budget = ParseSize(device_budget, "--device-budget");
+  if (!host_budget.empty()) options.host_budget = ParseSize(host_budget, "--host-budget");
   if (!shard.empty()) options.shard = ParseShard(shard, "--shard");
   options.eviction = ParseEviction(eviction);
   options.cut_state = ParseCutState(cut_state);

@@ -43,6 +43,7 @@ struct RenderFlags {
   RenderCommand command = RenderCommand::kRender;
   RenderOptions options;
   std::string device_budget;        // as written: render and plan parse it, submit sends it so
+  std::string host_budget;          // as written; parsed by Resolve for every command
   std::string eviction, cut_state;  // names from kEvictionChoices, kCutStateChoices
   std::string shard;                // --shard I/N as written
 

@@ -15,8 +15,10 @@
 #include "ooc/format/open_beneath.h"
 #include "ooc/format/units.h"
 #include "ooc/shade/core/block_residency.h"
+#include "ooc/shade/core/host_block_cache.h"
 #include "ooc/shade/core/scheduler.h"
 #include "ooc/shade/strategies/plan.h"
+#include "host_budget.h"
 #include "outputs.h"
 #include "prepared_view.h"
 #include "resolve.h"
@@ -129,6 +131,8 @@ struct Shaded {
   const char* visibility_invocations = "";
   float min_distance = 0;  // the geometry-term bound
   double setup_s = 0;      // creating the backend: the kernels' pipelines (the driver's compile), buffers
+  detail::HostFootprint host_memory;
+  HostCacheStats host_cache;
 };
 
 // OUTOFCORESHADING window by window: each window's samples are loaded into the resident
@@ -138,6 +142,7 @@ struct Shaded {
 Shaded Shade(PreparedView& p, const RenderOptions& o, SearchedPath& searched,
              detail::ResolvedView& resolved) {
   Shaded r;
+  r.host_memory = detail::CountHostFootprint(p, o);  // --host-budget: fails here, before any block loads
   r.min_distance = kMinDistanceFraction * SampleExtent(p.opened.view);
   ShadingSetup setup;
   setup.context = &p.context;
@@ -164,6 +169,8 @@ Shaded Shade(PreparedView& p, const RenderOptions& o, SearchedPath& searched,
       if (o.cancelled()) throw RenderCancelled();
     };
   setup.visibility_per_sample = o.visibility_per_sample;
+  setup.host_cache_bytes = r.host_memory.cache_bytes;
+  setup.host_eviction = o.eviction;
   const auto setup_start = Clock::now();
   VulkanShadingBackend backend(setup);
   r.setup_s = Since(setup_start);
@@ -181,7 +188,6 @@ Shaded Shade(PreparedView& p, const RenderOptions& o, SearchedPath& searched,
       LoadWindow(p.context, p.resident, view, 0, w.sample_count, {});
     SearchedPath found = SearchPath(p, w.travel, o);
     AddSearched(searched, found, k == 0);
-    backend.SetWindow(w.passes.list, &w.travel);
     SchedulerOptions sopt;
     sopt.budget_bytes = p.budget.budget_bytes();
     sopt.reserve_bytes = p.reserve_bytes;
@@ -193,6 +199,9 @@ Shaded Shade(PreparedView& p, const RenderOptions& o, SearchedPath& searched,
       if (o.progress) o.progress(total ? double(before + done) / total : 1.0);
       if (o.cancelled && o.cancelled()) throw RenderCancelled();
     };
+    // The host cache evicts by the window's loads, which the scheduler fixes (a dry run).
+    backend.SetWindow(w.passes.list, &w.travel,
+                      r.host_memory.cache_bytes ? ScheduledLoads(w.travel, found.path, sopt) : std::vector<BlockId>{});
     AddSchedulerStats(r.scheduler, OutOfCoreShading(w.travel, std::move(found.path), backend, sopt));
     before += w.travel.vertex_count();
     AddWindow(resolved, detail::Resolve(p, w), w);
@@ -206,6 +215,7 @@ Shaded Shade(PreparedView& p, const RenderOptions& o, SearchedPath& searched,
   r.bytes_uploaded = backend.bytes_uploaded();
   r.variant = backend.variant();
   r.visibility_invocations = backend.visibility_per_sample() ? "sample" : "entry";
+  r.host_cache = backend.host_cache_stats();
   return r;
 }
 
@@ -268,6 +278,9 @@ detail::RenderStats CollectStats(const RenderOptions& o, const PreparedView& p, 
   s.effects = p.effects.report;
   s.kernel_variant = shaded.variant;
   s.visibility_invocations = shaded.visibility_invocations;
+  s.io.host_cache = shaded.host_cache;
+  s.host_memory = detail::HostFootprintJson(shaded.host_memory);
+  s.host_memory["peak_rss_bytes"] = detail::PeakRssBytes();
   return s;
 }
 
@@ -312,6 +325,28 @@ nlohmann::json ShardStatsJson(const detail::ShardSelection& s) {
           {"count", s.spec.count},
           {"submatrices", s.load.submatrices.size()},
           {"predicted", ToJson(s.load, s.model)}};
+}
+
+// The host cache of a render at options.host_budget, without rendering: the path the render
+// would search in each window, replayed over the scheduler and the cache (ReplayHostCache).
+nlohmann::json PredictHostCache(const PreparedView& p, const RenderOptions& o, const detail::HostFootprint& host) {
+  const detail::OpenedView& v = p.opened;
+  HostBlockCache cache(HostBlockCosts(v.archive, v.light_block_entry, v.mesh_block_entries), host.cache_bytes,
+                       o.eviction);
+  Strategy chosen = Strategy::kAuto;
+  for (const detail::SampleWindow& w : p.windows) {
+    if (w.travel.vertex_count() == 0) continue;  // a shard with no submatrix
+    SchedulerOptions sopt;
+    sopt.budget_bytes = p.budget.budget_bytes();
+    sopt.reserve_bytes = p.reserve_bytes;
+    sopt.max_prefetch_vertices = p.strategy_params.buffer.max_prefetch_vertices;
+    sopt.eviction = o.eviction;
+    std::vector<std::uint32_t> path = SearchTravelPath(w.travel, ParseStrategy(o.strategy), p.strategy_params, &chosen);
+    ReplayHostCache(w.travel, std::move(path), sopt, cache, std::uint32_t(v.light_block_entry.size()));
+  }
+  nlohmann::json j = detail::HostCacheStatsJson(cache.stats());
+  j["strategy"] = StrategyName(chosen);
+  return j;
 }
 
 }  // namespace
@@ -378,6 +413,9 @@ nlohmann::json Plan(const RenderOptions& options, std::span<const Strategy> stra
   record["exact"] = options.exact;
   record["cut_state"] = CutStateName(options.cut_state);
   record["kernels"] = PlannedKernels(p, options);
+  const detail::HostFootprint host = detail::CountHostFootprint(p, options);  // exit 5 below the least
+  record["host"] = detail::HostFootprintJson(host);
+  if (host.cache_bytes) record["host_cache"] = PredictHostCache(p, options, host);
   if (!shard_counts.empty())
     record["shards"] =
         ShardPlanJson(p.work, p.light_read_bytes, p.mesh_read_bytes, shard_counts, ShardCostModel{});

@@ -1,6 +1,8 @@
 // The stats record of one render: RenderStats to JSON (schemas/stats.json) and the stats file.
 #include "stats.h"
 
+#include "host_budget.h"
+
 #include <fstream>
 
 #include "ooc/format/error.h"
@@ -63,7 +65,9 @@ nlohmann::json StatsJson(const RenderStats& s) {
              {"predicted_bytes", predicted ? nlohmann::json(predicted->bytes_loaded) : nlohmann::json()},
              {"scheduled_bytes", s.io.scheduled_bytes},
              {"predicted_bytes_by_eviction", PredictedBytesJson(s.io.predicted)},
-             {"unique_bytes", s.io.unique_bytes}};
+             {"unique_bytes", s.io.unique_bytes},
+             {"host_cache", HostCacheStatsJson(s.io.host_cache)}};
+  j["host"] = s.host_memory;
   j["device"] = {{"budget_bytes", s.device.budget_bytes},
                  {"peak_bytes", s.device.peak_bytes},
                  {"reserve_bytes", s.device.reserve_bytes},

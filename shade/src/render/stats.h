@@ -46,7 +46,9 @@ struct RenderStats {
     PredictionByEviction predicted;
     std::uint64_t scheduled_bytes = 0;  // what the scheduler loaded, in predicted_bytes' units
     std::uint64_t unique_bytes = 0;     // every block once: the compulsory I/O
+    HostCacheStats host_cache;          // the host level (--host-budget)
   } io;
+  nlohmann::json host_memory;  // "host": HostFootprintJson and peak_rss_bytes
   struct {
     std::uint64_t budget_bytes = 0, peak_bytes = 0, reserve_bytes = 0, min_budget_bytes = 0;
     // The sample windows (prepared_view.h): how many, the samples each holds at most, and the

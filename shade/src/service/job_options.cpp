@@ -71,6 +71,19 @@ constexpr JobField kJobFields[] = {
      [](const RenderOptions& o, Budget text) {
        return text ? json(std::string(*text)) : json(o.device_budget);
      }},
+    {"host_budget",
+     [](const json& v, RenderOptions& o) -> const char* {
+       if (!v.is_string() && !v.is_number_unsigned() &&
+           !(v.is_number_integer() && v.get<std::int64_t>() >= 0))
+         return "is not a size (at most 2^64 - 1 bytes)";
+       try {
+         o.host_budget = v.is_string() ? ParseSize(v.get<std::string>(), "host_budget") : v.get<std::uint64_t>();
+       } catch (const std::exception&) {
+         return "is not a size";
+       }
+       return nullptr;
+     },
+     [](const RenderOptions& o, Budget) { return o.host_budget ? json(o.host_budget) : json(""); }},
     {"error",
      [](const json& v, RenderOptions& o) -> const char* {
        o.error = v.get<float>();

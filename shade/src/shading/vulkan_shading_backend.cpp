@@ -110,22 +110,32 @@ void DispatchInSlices(const VulkanContext& context, ComputeBatch& batch, const C
 
 }  // namespace
 
-// A block in core: the host copy being read and prepared, then its device buffers.
-struct VulkanShadingBackend::Resident {
-  BlockId id;
-  std::vector<std::size_t> entries;  // archive chunks: one light block, or a mesh block's geometry chunks
-  std::vector<std::vector<std::byte>> host;  // one payload per entry, as read
-  // Filled on the I/O thread once every read is in (PrepareBlock): verified, decoded and, for a
-  // mesh block, repacked into the four arrays the kernels bind.
+// A block as prepared for upload (PrepareBlock): what the host block cache keeps.
+struct PreparedBlock {
+  std::vector<std::byte> words;  // light block: its payload, verified (the words the kernels read)
+  // Mesh block: verified, decoded and repacked into the four arrays the kernels bind.
   std::vector<layout::BvhNode> nodes;    // kBvhWidth 2: the chunks' nodes as the archive has them
   std::vector<layout::Bvh4Node> nodes4;  // kBvhWidth 4: collapsed (CollapseToBvh4)
   std::vector<std::uint32_t> refs;
   std::vector<layout::Triangle> triangles;
   std::vector<layout::MeshChunkRecord> records;
+};
+
+// A block in core: its load (a read from disk, or the host cache's prepared copy), then its
+// device buffers.
+struct VulkanShadingBackend::Resident {
+  BlockId id;
+  std::uint32_t host_key = 0;        // HostBlockKey
+  std::vector<std::size_t> entries;  // archive chunks: one light block, or a mesh block's geometry chunks
+  std::vector<std::vector<std::byte>> host;  // one payload per entry, as read
+  // Built on the I/O thread once every read is in (PrepareBlock); or the cache's, on a hit.
+  std::shared_ptr<PreparedBlock> built;
+  std::shared_ptr<const PreparedBlock> prepared;
+  bool deferred = false;  // the host cache had no room yet: the read starts at a later upload
   std::uint64_t bytes_read = 0;
   std::size_t pending = 0;  // reads not completed; touched only by the (one) I/O thread after BeginLoad
   std::exception_ptr error;
-  std::promise<void> prepared;
+  std::promise<void> ready_promise;
   std::future<void> ready;
   bool uploaded = false;
   std::uint64_t upload_value = 0;
@@ -134,6 +144,17 @@ struct VulkanShadingBackend::Resident {
   BufferView words_view, nodes_view, refs_view, triangles_view, chunks_view;  // before the buffers
   std::uint32_t chunk_count = 0;
 };
+
+namespace {
+
+// The bytes of a prepared block's arrays.
+std::uint64_t PreparedBytes(const PreparedBlock& b) {
+  return b.words.size() + b.nodes.size() * sizeof(layout::BvhNode) + b.nodes4.size() * sizeof(layout::Bvh4Node) +
+         b.refs.size() * 4 + b.triangles.size() * sizeof(layout::Triangle) +
+         b.records.size() * sizeof(layout::MeshChunkRecord);
+}
+
+}  // namespace
 
 struct VulkanShadingBackend::State {
   Buffer cuts;
@@ -154,6 +175,26 @@ std::uint64_t MeshBlockDeviceBytes(const ArchiveReader& archive,
   std::uint64_t payloads = 0;
   for (std::size_t e : geometry_entries) payloads += archive.PayloadBytes(e);
   return MeshBlockBytesOnDevice(payloads, geometry_entries.size(), slack);
+}
+
+std::vector<HostBlockCost> HostBlockCosts(const ArchiveReader& archive, std::span<const std::size_t> light_block_entry,
+                                          std::span<const std::vector<std::size_t>> mesh_block_entries) {
+  std::vector<HostBlockCost> costs;
+  costs.reserve(light_block_entry.size() + mesh_block_entries.size());
+  for (std::size_t e : light_block_entry) {
+    // The verified payload is the prepared block (PreparedBlock::words): no second copy.
+    const std::uint64_t read = archive.PayloadBytes(e);
+    costs.push_back({read, read, read});
+  }
+  for (const std::vector<std::size_t>& entries : mesh_block_entries) {
+    std::uint64_t read = 0;
+    for (std::size_t e : entries) read += archive.PayloadBytes(e);
+    // The arrays are built while the payloads are still in memory (each payload is let go once
+    // its chunk is repacked, so this bounds the peak).
+    const std::uint64_t kept = MeshBlockDeviceBytes(archive, entries, 0);
+    costs.push_back({read, kept, read + kept});
+  }
+  return costs;
 }
 
 std::uint32_t CutEntryBytes(std::uint32_t light_block_leaves) {
@@ -181,6 +222,9 @@ std::uint32_t PassCutCapacity(bool exact, std::uint32_t exact_count, std::uint32
 VulkanShadingBackend::VulkanShadingBackend(ShadingSetup setup)
     : setup_(std::move(setup)),
       uploader_(*setup_.context, *setup_.budget),
+      host_cache_(HostBlockCosts(*setup_.archive, setup_.light_block_entry, setup_.mesh_block_entries),
+                  setup_.host_cache_bytes, setup_.host_eviction),
+      light_blocks_(std::uint32_t(setup_.light_block_entry.size())),
       visibility_per_sample_(setup_.visibility_per_sample.value_or(setup_.context->properties().deviceType ==
                                                                    VK_PHYSICAL_DEVICE_TYPE_CPU)),
       lightcuts_(*setup_.context,
@@ -224,6 +268,7 @@ void VulkanShadingBackend::PrepareBlock(Resident& r) const {
     setup_.archive->VerifyPayload(r.entries[k], r.host[k]);
     r.bytes_read += r.host[k].size();
   }
+  auto out = std::make_shared<PreparedBlock>();
   if (r.id.kind == BlockKind::kLight) {
     // The decoder validates every offset and child reference, so the kernels can trust it.
     const std::string where = setup_.archive->Where(r.entries[0]);
@@ -242,8 +287,12 @@ void VulkanShadingBackend::PrepareBlock(Resident& r) const {
     if (t.leaf_count() <= layout::kNarrowCutMaxLeaves && t.internal_count() > layout::kNarrowCutMaxLeaves)
       ThrowBadInput(where + ": the light tree has " + std::to_string(t.internal_count()) +
                     " internal nodes for " + std::to_string(t.leaf_count()) + " leaves");
+    out->words = std::move(r.host[0]);
+    r.host.clear();
+    r.built = std::move(out);
     return;
   }
+  PreparedBlock& b = *out;
   for (std::size_t k = 0; k < r.entries.size(); ++k) {
     const std::string where = setup_.archive->Where(r.entries[k]);
     const GeometryChunk c = DecodeGeometryChunk(r.host[k], where);
@@ -251,47 +300,40 @@ void VulkanShadingBackend::PrepareBlock(Resident& r) const {
     if (layout::kBvhWidth == 4) {
       const std::vector<layout::Bvh4Node> wide = CollapseToBvh4(c.nodes, where);
       rec.node_count = std::uint32_t(wide.size());
-      rec.node_base = std::uint32_t(r.nodes4.size());
-      r.nodes4.insert(r.nodes4.end(), wide.begin(), wide.end());
+      rec.node_base = std::uint32_t(b.nodes4.size());
+      b.nodes4.insert(b.nodes4.end(), wide.begin(), wide.end());
     } else {
       rec.node_count = std::uint32_t(c.nodes.size());
-      rec.node_base = std::uint32_t(r.nodes.size());
-      r.nodes.insert(r.nodes.end(), c.nodes.begin(), c.nodes.end());
+      rec.node_base = std::uint32_t(b.nodes.size());
+      b.nodes.insert(b.nodes.end(), c.nodes.begin(), c.nodes.end());
     }
-    rec.ref_base = std::uint32_t(r.refs.size());
-    rec.triangle_base = std::uint32_t(r.triangles.size());
+    rec.ref_base = std::uint32_t(b.refs.size());
+    rec.triangle_base = std::uint32_t(b.triangles.size());
     for (int a = 0; a < 3; ++a) {
       rec.lo[a] = c.bounds.lo[a];
       rec.hi[a] = c.bounds.hi[a];
     }
-    r.records.push_back(rec);
-    r.refs.insert(r.refs.end(), c.refs.begin(), c.refs.end());
-    r.triangles.insert(r.triangles.end(), c.triangles.begin(), c.triangles.end());
+    b.records.push_back(rec);
+    b.refs.insert(b.refs.end(), c.refs.begin(), c.refs.end());
+    b.triangles.insert(b.triangles.end(), c.triangles.begin(), c.triangles.end());
+    // The payload is done with: what the chunk held now lives in the arrays.
+    r.host[k] = {};
   }
   // What the travel graph accounted for the block (MeshBlockDeviceBytes without its slack)
-  // holds what the buffers below take.
-  const std::uint64_t device = r.nodes.size() * sizeof(layout::BvhNode) +
-                               r.nodes4.size() * sizeof(layout::Bvh4Node) + r.refs.size() * 4 +
-                               r.triangles.size() * sizeof(layout::Triangle) +
-                               r.records.size() * sizeof(layout::MeshChunkRecord);
-  OOC_CHECK(device <= MeshBlockDeviceBytes(*setup_.archive, r.entries, 0));
+  // holds what the buffers below take, and so does the host cache's kept_bytes.
+  OOC_CHECK(PreparedBytes(b) <= MeshBlockDeviceBytes(*setup_.archive, r.entries, 0));
+  // No growth slack kept where the cache holds the arrays for long.
+  b.nodes.shrink_to_fit();
+  b.nodes4.shrink_to_fit();
+  b.refs.shrink_to_fit();
+  b.triangles.shrink_to_fit();
+  b.records.shrink_to_fit();
   r.host.clear();
   r.host.shrink_to_fit();
+  r.built = std::move(out);
 }
 
-std::uint64_t VulkanShadingBackend::BeginLoad(BlockId b, std::uint64_t /*bytes*/) {
-  OOC_CHECK(graph_ != nullptr);
-  auto owned = std::make_unique<Resident>();
-  Resident& r = *owned;
-  r.id = b;
-  if (b.kind == BlockKind::kLight) {
-    r.entries = {setup_.light_block_entry[b.index]};
-  } else {
-    r.entries = setup_.mesh_block_entries[b.index];
-  }
-  r.ready = r.prepared.get_future();
-  const std::uint32_t key = graph_->BlockKey(b);
-  blocks_[key] = std::move(owned);
+void VulkanShadingBackend::StartRead(Resident& r) {
   // ASYNCHRONOUSLYLOADBLOCK: the I/O thread reads the payloads while kernels run; the last
   // read's callback prepares the block there too. Callbacks run one at a time on that thread.
   r.host.resize(r.entries.size());
@@ -305,14 +347,14 @@ std::uint64_t VulkanShadingBackend::BeginLoad(BlockId b, std::uint64_t /*bytes*/
       }
     }
     if (r.error) {
-      r.prepared.set_exception(r.error);
+      r.ready_promise.set_exception(r.error);
     } else {
-      r.prepared.set_value();
+      r.ready_promise.set_value();
     }
   };
   if (r.entries.empty()) {
     finish();
-    return key;
+    return;
   }
   for (std::size_t k = 0; k < r.entries.size(); ++k) {
     const std::size_t e = r.entries[k];
@@ -323,61 +365,115 @@ std::uint64_t VulkanShadingBackend::BeginLoad(BlockId b, std::uint64_t /*bytes*/
                    if (--r.pending == 0) finish();
                  });
   }
+}
+
+void VulkanShadingBackend::StartFromCache(Resident& r) {
+  r.prepared = std::static_pointer_cast<const PreparedBlock>(host_cache_.Data(r.host_key));
+  OOC_CHECK(r.prepared != nullptr);
+  r.ready_promise.set_value();
+}
+
+std::uint64_t VulkanShadingBackend::BeginLoad(BlockId b, std::uint64_t /*bytes*/) {
+  OOC_CHECK(graph_ != nullptr);
+  auto owned = std::make_unique<Resident>();
+  Resident& r = *owned;
+  r.id = b;
+  r.host_key = HostBlockKey(b, light_blocks_);
+  if (b.kind == BlockKind::kLight) {
+    r.entries = {setup_.light_block_entry[b.index]};
+  } else {
+    r.entries = setup_.mesh_block_entries[b.index];
+  }
+  r.ready = r.ready_promise.get_future();
+  const std::uint32_t key = graph_->BlockKey(b);
+  blocks_[key] = std::move(owned);
+  // The host level first: a block it keeps is neither read nor prepared again.
+  switch (host_cache_.Request(r.host_key)) {
+    case HostBlockCache::Outcome::kHit:
+      StartFromCache(r);
+      break;
+    case HostBlockCache::Outcome::kRead:
+      StartRead(r);
+      break;
+    case HostBlockCache::Outcome::kDeferred:
+      r.deferred = true;  // started by the upload that makes room (WaitLoaded)
+      break;
+  }
   return key;
 }
 
 void VulkanShadingBackend::WaitLoaded(BlockId b) {
   Resident& r = Block(b);
   if (r.uploaded) return;
+  // The loads begun before this one have been uploaded (the scheduler waits in path order), so
+  // the host cache started it when they completed.
+  OOC_CHECK(!r.deferred);
   r.ready.get();  // rethrows the read's or the decoder's ooc::Error
   bytes_read_ += r.bytes_read;
+  if (r.built) r.prepared = std::move(r.built);
+  const PreparedBlock& pb = *r.prepared;
   const VulkanContext& ctx = *setup_.context;
   DeviceBudget& budget = *setup_.budget;
   if (b.kind == BlockKind::kLight) {
-    r.words = Buffer(ctx, budget, r.host[0].size(), BufferKind::kStorage, "light block");
-    r.upload_value = uploader_.Upload(r.words, 0, std::span<const std::byte>(r.host[0]));
+    r.words = Buffer(ctx, budget, pb.words.size(), BufferKind::kStorage, "light block");
+    r.upload_value = uploader_.Upload(r.words, 0, std::span<const std::byte>(pb.words));
     r.words_view = BufferView(ctx, r.words, VK_FORMAT_R32_UINT, 4);
-    r.host.clear();
-    r.host.shrink_to_fit();
   } else {
-    r.chunk_count = std::uint32_t(r.records.size());
+    r.chunk_count = std::uint32_t(pb.records.size());
     const std::size_t node_bytes =
-        r.nodes.size() * sizeof(layout::BvhNode) + r.nodes4.size() * sizeof(layout::Bvh4Node);
+        pb.nodes.size() * sizeof(layout::BvhNode) + pb.nodes4.size() * sizeof(layout::Bvh4Node);
     r.nodes_buf = Buffer(ctx, budget, node_bytes, BufferKind::kStorage, "mesh block nodes");
-    r.refs_buf = Buffer(ctx, budget, r.refs.size() * 4, BufferKind::kStorage, "mesh block refs");
-    r.triangles_buf = Buffer(ctx, budget, r.triangles.size() * sizeof(layout::Triangle), BufferKind::kStorage,
+    r.refs_buf = Buffer(ctx, budget, pb.refs.size() * 4, BufferKind::kStorage, "mesh block refs");
+    r.triangles_buf = Buffer(ctx, budget, pb.triangles.size() * sizeof(layout::Triangle), BufferKind::kStorage,
                              "mesh block triangles");
-    r.chunks_buf = Buffer(ctx, budget, r.records.size() * sizeof(layout::MeshChunkRecord),
+    r.chunks_buf = Buffer(ctx, budget, pb.records.size() * sizeof(layout::MeshChunkRecord),
                           BufferKind::kStorage, "mesh block chunks");
     std::uint64_t v = 0;
-    v = std::max(v, r.nodes4.empty()
-                        ? uploader_.Upload(r.nodes_buf, 0, std::span<const layout::BvhNode>(r.nodes))
-                        : uploader_.Upload(r.nodes_buf, 0, std::span<const layout::Bvh4Node>(r.nodes4)));
-    v = std::max(v, uploader_.Upload(r.refs_buf, 0, std::span<const std::uint32_t>(r.refs)));
-    v = std::max(v, uploader_.Upload(r.triangles_buf, 0, std::span<const layout::Triangle>(r.triangles)));
-    v = std::max(v, uploader_.Upload(r.chunks_buf, 0, std::span<const layout::MeshChunkRecord>(r.records)));
+    v = std::max(v, pb.nodes4.empty()
+                        ? uploader_.Upload(r.nodes_buf, 0, std::span<const layout::BvhNode>(pb.nodes))
+                        : uploader_.Upload(r.nodes_buf, 0, std::span<const layout::Bvh4Node>(pb.nodes4)));
+    v = std::max(v, uploader_.Upload(r.refs_buf, 0, std::span<const std::uint32_t>(pb.refs)));
+    v = std::max(v, uploader_.Upload(r.triangles_buf, 0, std::span<const layout::Triangle>(pb.triangles)));
+    v = std::max(v, uploader_.Upload(r.chunks_buf, 0, std::span<const layout::MeshChunkRecord>(pb.records)));
     r.upload_value = v;
     r.nodes_view = BufferView(ctx, r.nodes_buf, VK_FORMAT_R32G32B32A32_UINT, 16);
     r.refs_view = BufferView(ctx, r.refs_buf, VK_FORMAT_R32_UINT, 4);
     r.triangles_view = BufferView(ctx, r.triangles_buf, VK_FORMAT_R32G32B32A32_SFLOAT, 16);
     r.chunks_view = BufferView(ctx, r.chunks_buf, VK_FORMAT_R32G32B32A32_UINT, 16);
-    r.nodes = {};
-    r.nodes4 = {};
-    r.refs = {};
-    r.triangles = {};
-    r.records = {};
   }
   r.uploaded = true;
+  // The upload copied the data (into the buffer or the staging memory): the host level keeps
+  // it or lets it go, and the loads that waited for room start.
+  const std::vector<HostBlockCache::Started> started = host_cache_.Complete(r.host_key, std::move(r.prepared));
+  r.prepared.reset();
+  for (const HostBlockCache::Started& s : started) {
+    Resident& d = Block(HostBlockOfKey(s.key));
+    OOC_CHECK(d.deferred);
+    d.deferred = false;
+    if (s.hit)
+      StartFromCache(d);
+    else
+      StartRead(d);
+  }
 }
 
 void VulkanShadingBackend::Free(BlockId b) { blocks_.erase(graph_->BlockKey(b)); }
 
-void VulkanShadingBackend::SetWindow(std::vector<ShadingPass> passes, const TravelGraph* graph) {
+void VulkanShadingBackend::SetWindow(std::vector<ShadingPass> passes, const TravelGraph* graph,
+                                     std::span<const BlockId> loads) {
   io_.Drain();
   blocks_.clear();
   states_.clear();
   setup_.passes = std::move(passes);
   graph_ = graph;
+  std::vector<std::uint32_t> keys;
+  keys.reserve(loads.size());
+  for (const BlockId& b : loads) keys.push_back(HostBlockKey(b, light_blocks_));
+  host_cache_.SetFuture(std::move(keys));
+}
+
+BlockId VulkanShadingBackend::HostBlockOfKey(std::uint32_t key) const {
+  return key < light_blocks_ ? LightBlockId(key) : MeshBlockId(key - light_blocks_);
 }
 
 void VulkanShadingBackend::AllocateState(std::uint32_t pass, std::uint64_t /*bytes*/) {

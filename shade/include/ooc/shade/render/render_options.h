@@ -32,6 +32,9 @@ struct RenderOptions {
   std::filesystem::path output;     // -o OUT.exr
   std::string view = "main";        // --view
   std::uint64_t device_budget = 0;  // --device-budget; 0 = the device's own limit
+  // --host-budget: shade's host memory (host_budget.h), the rest of it a cache of prepared
+  // blocks between the disk and the device (host_block_cache.h); 0 = no cache, as before.
+  std::uint64_t host_budget = 0;
   std::string strategy = "auto";    // --strategy (auto: the measured rule, docs/strategies.md)
   // --strategy-seed, --ants, --ant-iterations, --subgraph-size, --alpha, --beta, --theta,
   // --gamma, --evaporation, --ant-threads, --local-cost. Render fills in .buffer.

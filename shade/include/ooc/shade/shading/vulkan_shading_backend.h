@@ -9,11 +9,14 @@
 #include <map>
 #include <memory>
 #include <optional>
+#include <span>
 #include <vector>
 
 #include "ooc/format/archive.h"
 #include "ooc/format/view_chunk.h"
 #include "ooc/shade/core/cut_state.h"
+#include "ooc/shade/core/eviction.h"
+#include "ooc/shade/core/host_block_cache.h"
 #include "ooc/shade/core/io_thread.h"
 #include "ooc/shade/core/scheduler.h"
 #include "ooc/shade/core/travel_graph.h"
@@ -72,6 +75,11 @@ struct ShadingSetup {
   // VISIBILITYTEST with one invocation per sample looping over its entries (true) or one per
   // (sample, entry) (false); nullopt: the loop on CPU devices (lavapipe), entries elsewhere.
   std::optional<bool> visibility_per_sample;
+  // The host block cache's pool (--host-budget less what shade holds besides blocks): blocks in
+  // flight and blocks kept as prepared, host_block_cache.h. 0: no cache, every load read from
+  // disk and prepared (shade without --host-budget).
+  std::uint64_t host_cache_bytes = 0;
+  Eviction host_eviction = Eviction::kMin;
 };
 
 // Upper bounds of the device bytes a light block, a mesh block and a pass's state allocate (the
@@ -80,6 +88,11 @@ struct ShadingSetup {
 std::uint64_t LightBlockDeviceBytes(const ArchiveReader& archive, std::size_t entry, std::uint64_t slack);
 std::uint64_t MeshBlockDeviceBytes(const ArchiveReader& archive,
                                    std::span<const std::size_t> geometry_entries, std::uint64_t slack);
+// What each block costs on the host (HostBlockCost), indexed by HostBlockKey with the archive's
+// light-block count: light blocks by their payload, mesh blocks by their payloads and prepared
+// arrays (MeshBlockDeviceBytes without slack bounds those).
+std::vector<HostBlockCost> HostBlockCosts(const ArchiveReader& archive, std::span<const std::size_t> light_block_entry,
+                                          std::span<const std::vector<std::size_t>> mesh_block_entries);
 // The bytes of one cut entry of a pass over a light block of `light_block_leaves` leaves: 2
 // (narrow entries: index, leaf and occluded bits) when the block has at most
 // kNarrowCutMaxLeaves leaves, so every index fits 14 bits; else 4 (the reference, with
@@ -134,7 +147,10 @@ class VulkanShadingBackend final : public ShadingBackend {
   // The next sample window: its passes and travel graph, after the scheduler finished the last
   // (no load in flight). Drops the blocks and states still resident; the counters, timers and
   // pipelines (built for the first window's passes; a window's capacities are no larger) stay.
-  void SetWindow(std::vector<ShadingPass> passes, const TravelGraph* graph);
+  // `loads`: the block loads the scheduler will begin in the window (ScheduledLoads), the
+  // future the host cache evicts by; empty: least recently used.
+  void SetWindow(std::vector<ShadingPass> passes, const TravelGraph* graph, std::span<const BlockId> loads = {});
+  const HostCacheStats& host_cache_stats() const { return host_cache_.stats(); }
   std::uint64_t bytes_read() const { return bytes_read_; }
   std::uint64_t bytes_uploaded() const { return uploader_.bytes_uploaded(); }
   std::uint64_t traversal_failures() const { return traversal_failures_; }
@@ -147,12 +163,18 @@ class VulkanShadingBackend final : public ShadingBackend {
   Resident& Block(BlockId b);
   // Verifies, decodes and repacks a block whose reads completed (on the I/O thread).
   void PrepareBlock(Resident& r) const;
+  // A load's start: its reads (on the I/O thread, which then prepares it), or the cache's copy.
+  void StartRead(Resident& r);
+  void StartFromCache(Resident& r);
+  BlockId HostBlockOfKey(std::uint32_t key) const;
 
   ShadingSetup setup_;
   const TravelGraph* graph_ = nullptr;
   IoThread io_;
   std::uint32_t file_ = 0;
   Uploader uploader_;
+  HostBlockCache host_cache_;
+  std::uint32_t light_blocks_ = 0;  // the archive's: HostBlockKey
   bool visibility_per_sample_ = false;  // resolved from ShadingSetup before the pipelines
   ComputePipeline lightcuts_, visibility_, integrate_;
   ComputeBatch batch_;
