@@ -36,7 +36,8 @@ class HostBudgetTest : public ::testing::Test {
     dir_ = new fs::path(fs::temp_directory_path() / ("ooc_host_budget_test_" + std::to_string(::getpid())));
     fs::remove_all(*dir_);
     fs::create_directories(*dir_);
-    prep::BuildOptions o = ooc::testing::CornellOptions(ooc::testing::CornellBoxScene(), *dir_ / "cb.ooc", 64, 6000, 1);
+    prep::BuildOptions o =
+        ooc::testing::CornellOptions(ooc::testing::CornellBoxScene(), *dir_ / "cb.ooc", 64, 6000, 1);
     o.chunk_triangles = 4;
     o.block_bytes = 4096;
     o.device_budget = kDeviceBudget;
@@ -47,13 +48,14 @@ class HostBudgetTest : public ::testing::Test {
     fs::remove_all(*dir_, ec);
     delete dir_;
   }
-  static int Shade(const std::string& what, const std::string& name, const std::string& flags) {
-    return RunCommand(std::string("XDG_RUNTIME_DIR=${XDG_RUNTIME_DIR:-/tmp} '") + OOC_SHADE_EXE + "' " + what +
-                      " '" + (*dir_ / "cb.ooc").string() + "' " +
+  static int Shade(const std::string& what, const std::string& name, const std::string& flags,
+                   const std::string& device = "--device-budget " + std::to_string(kDeviceBudget)) {
+    return RunCommand(std::string("XDG_RUNTIME_DIR=${XDG_RUNTIME_DIR:-/tmp} '") + OOC_SHADE_EXE + "' " +
+                      what + " '" + (*dir_ / "cb.ooc").string() + "' " +
                       (what == "render" ? "-o '" + (*dir_ / (name + ".exr")).string() + "' --stats '" +
                                               (*dir_ / (name + ".json")).string() + "' "
                                         : std::string()) +
-                      "--device-budget " + std::to_string(kDeviceBudget) + " " + flags +
+                      device + " " + flags +
                       (what == "plan" ? " > '" + (*dir_ / (name + ".json")).string() + "'" : "") + " 2> '" +
                       (*dir_ / (name + ".err")).string() + "'");
   }
@@ -119,8 +121,8 @@ TEST_F(HostBudgetTest, SameImageFewerReadsWithACache) {
   EXPECT_LE(MaxDiff(Image("small"), a), 1e-6);
 
   // plan at the small budget: the render's host cache, exactly.
-  ASSERT_EQ(Shade("plan", "plan", "--host-budget " + std::to_string(small_budget) + " --strategies auto --json"),
-            0)
+  ASSERT_EQ(
+      Shade("plan", "plan", "--host-budget " + std::to_string(small_budget) + " --strategies auto --json"), 0)
       << Err("plan");
   const nlohmann::json plan = Json("plan");
   for (const char* k : {"hits", "misses", "bytes_from_disk", "evictions", "peak_bytes"})
@@ -143,9 +145,25 @@ TEST_F(HostBudgetTest, BelowTheLeastFailsNamingIt) {
             Json("least")["host"]["cache_bytes"].get<std::uint64_t>());
 }
 
+// At the device's own memory the scheduler prefetches far ahead; at the least host budget the
+// loads wait for room (deferred), and the image is the one without a host budget, bitwise.
+TEST_F(HostBudgetTest, LoadsWaitForRoomSameImage) {
+  ASSERT_EQ(Shade("render", "wide-none", "--strategy naive2 --eviction lru", ""), 0) << Err("wide-none");
+  const std::uint64_t least = Json("wide-none")["host"]["min_budget_bytes"].get<std::uint64_t>();
+  ASSERT_EQ(Shade("render", "wide-least",
+                  "--strategy naive2 --eviction lru --host-budget " + std::to_string(least), ""),
+            0)
+      << Err("wide-least");
+  const nlohmann::json s = Json("wide-least");
+  EXPECT_GT(s["io"]["host_cache"]["deferred"].get<std::uint64_t>(), 0u) << s["io"].dump();
+  EXPECT_LE(s["io"]["host_cache"]["peak_bytes"].get<std::uint64_t>(),
+            s["host"]["cache_bytes"].get<std::uint64_t>());
+  EXPECT_EQ(MaxDiff(Image("wide-least"), Image("wide-none")), 0.0);
+}
+
 TEST_F(HostBudgetTest, FlagInHelp) {
-  ASSERT_EQ(RunCommand(std::string("'") + OOC_SHADE_EXE + "' render --help > '" + (*dir_ / "help.txt").string() +
-                       "' 2>&1"),
+  ASSERT_EQ(RunCommand(std::string("'") + OOC_SHADE_EXE + "' render --help > '" +
+                       (*dir_ / "help.txt").string() + "' 2>&1"),
             0);
   EXPECT_NE(ReadFile(*dir_ / "help.txt").find("--host-budget"), std::string::npos);
 }

@@ -7,7 +7,8 @@
 
 namespace ooc::shade {
 
-HostBlockCache::HostBlockCache(std::vector<HostBlockCost> costs, std::uint64_t budget_bytes, Eviction eviction)
+HostBlockCache::HostBlockCache(std::vector<HostBlockCost> costs, std::uint64_t budget_bytes,
+                               Eviction eviction)
     : costs_(std::move(costs)), budget_(budget_bytes), eviction_(eviction), entries_(costs_.size()) {
   stats_.budget_bytes = budget_bytes;
   if (budget_ > 0)
@@ -243,8 +244,8 @@ std::vector<BlockId> ScheduledLoads(const TravelGraph& graph, std::vector<std::u
   return std::move(backend.loads);
 }
 
-void ReplayHostCache(const TravelGraph& graph, std::vector<std::uint32_t> path, const SchedulerOptions& options,
-                     HostBlockCache& cache, std::uint32_t light_blocks) {
+void ReplayHostCache(const TravelGraph& graph, std::vector<std::uint32_t> path,
+                     const SchedulerOptions& options, HostBlockCache& cache, std::uint32_t light_blocks) {
   std::vector<std::uint32_t> keys;
   for (const BlockId& b : ScheduledLoads(graph, path, options)) keys.push_back(HostBlockKey(b, light_blocks));
   cache.SetFuture(std::move(keys));

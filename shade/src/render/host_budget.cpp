@@ -19,10 +19,10 @@ std::uint64_t Bytes(const std::vector<T>& v) {
 }
 
 std::uint64_t GraphBytes(const TravelGraph& g) {
-  return Bytes(g.vertices) + Bytes(g.submatrix_offsets) + Bytes(g.submatrix_vertices) + Bytes(g.mesh_offsets) +
-         Bytes(g.mesh_vertices) + Bytes(g.light_offsets) + Bytes(g.light_submatrices) +
-         Bytes(g.submatrix_light_block) + Bytes(g.light_block_bytes) + Bytes(g.state_bytes) +
-         Bytes(g.mesh_block_bytes);
+  return Bytes(g.vertices) + Bytes(g.submatrix_offsets) + Bytes(g.submatrix_vertices) +
+         Bytes(g.mesh_offsets) + Bytes(g.mesh_vertices) + Bytes(g.light_offsets) +
+         Bytes(g.light_submatrices) + Bytes(g.submatrix_light_block) + Bytes(g.light_block_bytes) +
+         Bytes(g.state_bytes) + Bytes(g.mesh_block_bytes);
 }
 
 std::string Size(std::uint64_t b) { return FormatBytes(b) + " (" + std::to_string(b) + " B)"; }
@@ -67,13 +67,15 @@ HostFootprint CountHostFootprint(const PreparedView& p, const RenderOptions& o) 
   add("upload_staging", p.resident.samples.host_visible() ? 0 : 2 * (std::uint64_t{16} << 20));
   // The I/O thread prepares one chunk at a time: its decoded copy and its collapsed nodes.
   std::uint64_t largest_payload = 0;
-  for (std::size_t e : v.light_block_entry) largest_payload = std::max(largest_payload, v.archive.PayloadBytes(e));
+  for (std::size_t e : v.light_block_entry)
+    largest_payload = std::max(largest_payload, v.archive.PayloadBytes(e));
   for (const auto& m : v.mesh_block_entries)
     for (std::size_t e : m) largest_payload = std::max(largest_payload, v.archive.PayloadBytes(e));
   add("prepare_scratch", 2 * largest_payload);
   for (const auto& item : f.fixed) f.fixed_bytes += item.second;
 
-  const std::vector<HostBlockCost> costs = HostBlockCosts(v.archive, v.light_block_entry, v.mesh_block_entries);
+  const std::vector<HostBlockCost> costs =
+      HostBlockCosts(v.archive, v.light_block_entry, v.mesh_block_entries);
   const std::uint32_t light_blocks = std::uint32_t(v.light_block_entry.size());
   for (const SampleWindow& w : p.windows)
     for (std::uint32_t k = 0; k < w.travel.vertex_count(); ++k) {
@@ -89,11 +91,12 @@ HostFootprint CountHostFootprint(const PreparedView& p, const RenderOptions& o) 
     std::string items;
     for (const auto& item : f.fixed)
       if (item.second > 0) items += (items.empty() ? "" : ", ") + item.first + " " + FormatBytes(item.second);
-    ThrowResourceLimit("host budget " + Size(f.budget_bytes) + " is below the " + Size(f.min_budget_bytes) +
-                       " this render needs: " + Size(f.fixed_bytes) + " held throughout (" + items + ") and " +
-                       Size(f.largest_vertex_bytes) +
-                       " for the largest vertex's blocks in flight (read and prepared); raise --host-budget to " +
-                       "at least " + Size(f.min_budget_bytes));
+    ThrowResourceLimit(
+        "host budget " + Size(f.budget_bytes) + " is below the " + Size(f.min_budget_bytes) +
+        " this render needs: " + Size(f.fixed_bytes) + " held throughout (" + items + ") and " +
+        Size(f.largest_vertex_bytes) +
+        " for the largest vertex's blocks in flight (read and prepared); raise --host-budget to " +
+        "at least " + Size(f.min_budget_bytes));
   }
   f.cache_bytes = f.budget_bytes - f.fixed_bytes;
   return f;
@@ -111,9 +114,12 @@ nlohmann::json HostFootprintJson(const HostFootprint& f) {
 }
 
 nlohmann::json HostCacheStatsJson(const HostCacheStats& s) {
-  return {{"budget_bytes", s.budget_bytes}, {"hits", s.hits},
-          {"misses", s.misses},             {"bytes_from_disk", s.bytes_from_disk},
-          {"evictions", s.evictions},       {"deferred", s.deferred},
+  return {{"budget_bytes", s.budget_bytes},
+          {"hits", s.hits},
+          {"misses", s.misses},
+          {"bytes_from_disk", s.bytes_from_disk},
+          {"evictions", s.evictions},
+          {"deferred", s.deferred},
           {"peak_bytes", s.peak_bytes}};
 }
 

@@ -26,7 +26,7 @@
 namespace ooc::shade::detail {
 
 struct HostFootprint {
-  std::uint64_t budget_bytes = 0;                              // --host-budget; 0 = none
+  std::uint64_t budget_bytes = 0;                            // --host-budget; 0 = none
   std::vector<std::pair<std::string, std::uint64_t>> fixed;  // named, in the order above
   std::uint64_t fixed_bytes = 0;
   // The most a vertex's blocks hold in flight at once (HostBlockCost::in_flight_bytes, its light

@@ -10,6 +10,7 @@
 #include <cmath>
 #include <numeric>
 
+#include "host_budget.h"
 #include "ooc/format/error.h"
 #include "ooc/format/log.h"
 #include "ooc/format/open_beneath.h"
@@ -18,7 +19,6 @@
 #include "ooc/shade/core/host_block_cache.h"
 #include "ooc/shade/core/scheduler.h"
 #include "ooc/shade/strategies/plan.h"
-#include "host_budget.h"
 #include "outputs.h"
 #include "prepared_view.h"
 #include "resolve.h"
@@ -200,8 +200,9 @@ Shaded Shade(PreparedView& p, const RenderOptions& o, SearchedPath& searched,
       if (o.cancelled && o.cancelled()) throw RenderCancelled();
     };
     // The host cache evicts by the window's loads, which the scheduler fixes (a dry run).
-    backend.SetWindow(w.passes.list, &w.travel,
-                      r.host_memory.cache_bytes ? ScheduledLoads(w.travel, found.path, sopt) : std::vector<BlockId>{});
+    backend.SetWindow(
+        w.passes.list, &w.travel,
+        r.host_memory.cache_bytes ? ScheduledLoads(w.travel, found.path, sopt) : std::vector<BlockId>{});
     AddSchedulerStats(r.scheduler, OutOfCoreShading(w.travel, std::move(found.path), backend, sopt));
     before += w.travel.vertex_count();
     AddWindow(resolved, detail::Resolve(p, w), w);
@@ -329,7 +330,8 @@ nlohmann::json ShardStatsJson(const detail::ShardSelection& s) {
 
 // The host cache of a render at options.host_budget, without rendering: the path the render
 // would search in each window, replayed over the scheduler and the cache (ReplayHostCache).
-nlohmann::json PredictHostCache(const PreparedView& p, const RenderOptions& o, const detail::HostFootprint& host) {
+nlohmann::json PredictHostCache(const PreparedView& p, const RenderOptions& o,
+                                const detail::HostFootprint& host) {
   const detail::OpenedView& v = p.opened;
   HostBlockCache cache(HostBlockCosts(v.archive, v.light_block_entry, v.mesh_block_entries), host.cache_bytes,
                        o.eviction);
@@ -341,7 +343,8 @@ nlohmann::json PredictHostCache(const PreparedView& p, const RenderOptions& o, c
     sopt.reserve_bytes = p.reserve_bytes;
     sopt.max_prefetch_vertices = p.strategy_params.buffer.max_prefetch_vertices;
     sopt.eviction = o.eviction;
-    std::vector<std::uint32_t> path = SearchTravelPath(w.travel, ParseStrategy(o.strategy), p.strategy_params, &chosen);
+    std::vector<std::uint32_t> path =
+        SearchTravelPath(w.travel, ParseStrategy(o.strategy), p.strategy_params, &chosen);
     ReplayHostCache(w.travel, std::move(path), sopt, cache, std::uint32_t(v.light_block_entry.size()));
   }
   nlohmann::json j = detail::HostCacheStatsJson(cache.stats());

@@ -1,10 +1,9 @@
 // The stats record of one render: RenderStats to JSON (schemas/stats.json) and the stats file.
 #include "stats.h"
 
-#include "host_budget.h"
-
 #include <fstream>
 
+#include "host_budget.h"
 #include "ooc/format/error.h"
 #include "ooc/format/open_beneath.h"
 

@@ -77,7 +77,8 @@ constexpr JobField kJobFields[] = {
            !(v.is_number_integer() && v.get<std::int64_t>() >= 0))
          return "is not a size (at most 2^64 - 1 bytes)";
        try {
-         o.host_budget = v.is_string() ? ParseSize(v.get<std::string>(), "host_budget") : v.get<std::uint64_t>();
+         o.host_budget =
+             v.is_string() ? ParseSize(v.get<std::string>(), "host_budget") : v.get<std::uint64_t>();
        } catch (const std::exception&) {
          return "is not a size";
        }

@@ -149,9 +149,9 @@ namespace {
 
 // The bytes of a prepared block's arrays.
 std::uint64_t PreparedBytes(const PreparedBlock& b) {
-  return b.words.size() + b.nodes.size() * sizeof(layout::BvhNode) + b.nodes4.size() * sizeof(layout::Bvh4Node) +
-         b.refs.size() * 4 + b.triangles.size() * sizeof(layout::Triangle) +
-         b.records.size() * sizeof(layout::MeshChunkRecord);
+  return b.words.size() + b.nodes.size() * sizeof(layout::BvhNode) +
+         b.nodes4.size() * sizeof(layout::Bvh4Node) + b.refs.size() * 4 +
+         b.triangles.size() * sizeof(layout::Triangle) + b.records.size() * sizeof(layout::MeshChunkRecord);
 }
 
 }  // namespace
@@ -177,7 +177,8 @@ std::uint64_t MeshBlockDeviceBytes(const ArchiveReader& archive,
   return MeshBlockBytesOnDevice(payloads, geometry_entries.size(), slack);
 }
 
-std::vector<HostBlockCost> HostBlockCosts(const ArchiveReader& archive, std::span<const std::size_t> light_block_entry,
+std::vector<HostBlockCost> HostBlockCosts(const ArchiveReader& archive,
+                                          std::span<const std::size_t> light_block_entry,
                                           std::span<const std::vector<std::size_t>> mesh_block_entries) {
   std::vector<HostBlockCost> costs;
   costs.reserve(light_block_entry.size() + mesh_block_entries.size());
@@ -424,8 +425,8 @@ void VulkanShadingBackend::WaitLoaded(BlockId b) {
         pb.nodes.size() * sizeof(layout::BvhNode) + pb.nodes4.size() * sizeof(layout::Bvh4Node);
     r.nodes_buf = Buffer(ctx, budget, node_bytes, BufferKind::kStorage, "mesh block nodes");
     r.refs_buf = Buffer(ctx, budget, pb.refs.size() * 4, BufferKind::kStorage, "mesh block refs");
-    r.triangles_buf = Buffer(ctx, budget, pb.triangles.size() * sizeof(layout::Triangle), BufferKind::kStorage,
-                             "mesh block triangles");
+    r.triangles_buf = Buffer(ctx, budget, pb.triangles.size() * sizeof(layout::Triangle),
+                             BufferKind::kStorage, "mesh block triangles");
     r.chunks_buf = Buffer(ctx, budget, pb.records.size() * sizeof(layout::MeshChunkRecord),
                           BufferKind::kStorage, "mesh block chunks");
     std::uint64_t v = 0;
@@ -444,7 +445,8 @@ void VulkanShadingBackend::WaitLoaded(BlockId b) {
   r.uploaded = true;
   // The upload copied the data (into the buffer or the staging memory): the host level keeps
   // it or lets it go, and the loads that waited for room start.
-  const std::vector<HostBlockCache::Started> started = host_cache_.Complete(r.host_key, std::move(r.prepared));
+  const std::vector<HostBlockCache::Started> started =
+      host_cache_.Complete(r.host_key, std::move(r.prepared));
   r.prepared.reset();
   for (const HostBlockCache::Started& s : started) {
     Resident& d = Block(HostBlockOfKey(s.key));

@@ -145,7 +145,7 @@ inline std::uint32_t HostBlockKey(BlockId b, std::uint32_t light_blocks) {
 // Replays a render's window on `cache` without shading: SetFuture(ScheduledLoads), then the
 // scheduler over a backend that calls Request and Complete as VulkanShadingBackend does. The
 // stats it leaves are the render's (plan's prediction of the host level).
-void ReplayHostCache(const TravelGraph& graph, std::vector<std::uint32_t> path, const SchedulerOptions& options,
-                     HostBlockCache& cache, std::uint32_t light_blocks);
+void ReplayHostCache(const TravelGraph& graph, std::vector<std::uint32_t> path,
+                     const SchedulerOptions& options, HostBlockCache& cache, std::uint32_t light_blocks);
 
 }  // namespace ooc::shade

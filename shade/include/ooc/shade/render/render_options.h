@@ -35,7 +35,7 @@ struct RenderOptions {
   // --host-budget: shade's host memory (host_budget.h), the rest of it a cache of prepared
   // blocks between the disk and the device (host_block_cache.h); 0 = no cache, as before.
   std::uint64_t host_budget = 0;
-  std::string strategy = "auto";    // --strategy (auto: the measured rule, docs/strategies.md)
+  std::string strategy = "auto";  // --strategy (auto: the measured rule, docs/strategies.md)
   // --strategy-seed, --ants, --ant-iterations, --subgraph-size, --alpha, --beta, --theta,
   // --gamma, --evaporation, --ant-threads, --local-cost. Render fills in .buffer.
   StrategyParams strategy_params;

@@ -91,7 +91,8 @@ std::uint64_t MeshBlockDeviceBytes(const ArchiveReader& archive,
 // What each block costs on the host (HostBlockCost), indexed by HostBlockKey with the archive's
 // light-block count: light blocks by their payload, mesh blocks by their payloads and prepared
 // arrays (MeshBlockDeviceBytes without slack bounds those).
-std::vector<HostBlockCost> HostBlockCosts(const ArchiveReader& archive, std::span<const std::size_t> light_block_entry,
+std::vector<HostBlockCost> HostBlockCosts(const ArchiveReader& archive,
+                                          std::span<const std::size_t> light_block_entry,
                                           std::span<const std::vector<std::size_t>> mesh_block_entries);
 // The bytes of one cut entry of a pass over a light block of `light_block_leaves` leaves: 2
 // (narrow entries: index, leaf and occluded bits) when the block has at most
@@ -149,7 +150,8 @@ class VulkanShadingBackend final : public ShadingBackend {
   // pipelines (built for the first window's passes; a window's capacities are no larger) stay.
   // `loads`: the block loads the scheduler will begin in the window (ScheduledLoads), the
   // future the host cache evicts by; empty: least recently used.
-  void SetWindow(std::vector<ShadingPass> passes, const TravelGraph* graph, std::span<const BlockId> loads = {});
+  void SetWindow(std::vector<ShadingPass> passes, const TravelGraph* graph,
+                 std::span<const BlockId> loads = {});
   const HostCacheStats& host_cache_stats() const { return host_cache_.stats(); }
   std::uint64_t bytes_read() const { return bytes_read_; }
   std::uint64_t bytes_uploaded() const { return uploader_.bytes_uploaded(); }
@@ -174,7 +176,7 @@ class VulkanShadingBackend final : public ShadingBackend {
   std::uint32_t file_ = 0;
   Uploader uploader_;
   HostBlockCache host_cache_;
-  std::uint32_t light_blocks_ = 0;  // the archive's: HostBlockKey
+  std::uint32_t light_blocks_ = 0;      // the archive's: HostBlockKey
   bool visibility_per_sample_ = false;  // resolved from ShadingSetup before the pipelines
   ComputePipeline lightcuts_, visibility_, integrate_;
   ComputeBatch batch_;
