@@ -28,6 +28,7 @@ import json
 import os
 import platform
 import re
+import resource
 import subprocess
 import sys
 import time
@@ -44,6 +45,11 @@ def run(cmd, **kw):
     t = time.monotonic()
     p = subprocess.run(cmd, capture_output=True, text=True, **kw)
     return p, time.monotonic() - t
+
+
+def cpu_children():
+    u = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return u.ru_utime + u.ru_stime
 
 
 def main():
@@ -108,8 +114,9 @@ def main():
           f"{mib(device)}; least host budget {mib(least)}", flush=True)
 
     runs = [("none", None), ("least", least)]
-    runs += [(f"least + 1/{f:g}", least + int(block_bytes / float(f))) for f in a.fractions.split(",")]
+    runs += [(f"least + 1/{f}", least + int(block_bytes / float(f))) for f in a.fractions.split(",")]
     runs += [("all blocks", least + int(a.all_factor * block_bytes))]
+    runs += [("none (again)", None)]  # brackets the machine's drift over the runs
     results = []
     for name, budget in runs:
         out = os.path.join(a.work, f"run_{len(results)}.exr")
@@ -122,30 +129,33 @@ def main():
                 predicted = json.loads(pp.stdout).get("host_cache")
         cmd = [shade, "render", archive, "-o", out, "--stats", stats_path, *common, *extra, "--strategy", a.strategy]
         print(f"render {name} ({'-' if budget is None else mib(budget)}) ...", end=" ", flush=True)
+        cpu0 = cpu_children()
         p, wall = run(cmd, env=env)
+        cpu = cpu_children() - cpu0
         if p.returncode:
             sys.exit(f"exit {p.returncode}: {p.stderr}")
         with open(stats_path) as f:
             stats = json.load(f)
-        results.append({"name": name, "budget": budget, "wall_s": wall, "stats": stats, "image": out,
+        results.append({"name": name, "budget": budget, "wall_s": wall, "cpu_s": cpu, "stats": stats, "image": out,
                         "predicted": predicted})
         print(f"{wall:.1f} s", flush=True)
 
     base = results[0]
-    compulsory = results[-1]["stats"]["io"]["host_cache"]["bytes_from_disk"]
+    compulsory = results[-2]["stats"]["io"]["host_cache"]["bytes_from_disk"]
     for r in results[1:]:
         p, _ = run([shade, "compare", r["image"], base["image"], "--json"], env=env)
         r["compare"] = json.loads(p.stdout) if p.returncode == 0 else None
-    head = ("| host budget | wall (s) | time / none | peak RSS | read from disk | / compulsory | plan predicted "
-            "| hits | misses | evictions | cache peak | max abs diff |")
-    rows = [head, "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    head = ("| host budget | wall (s) | CPU (s) | CPU / none | read s | prepare s | peak RSS | read from disk "
+            "| / compulsory | plan predicted | hits | misses | evictions | cache peak | max abs diff |")
+    rows = [head, "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
     for r in results:
         s = r["stats"]
         h = s["io"]["host_cache"]
         pred = mib(r["predicted"]["bytes_from_disk"]) if r["predicted"] else "—"
         diff = "—" if r is base else (f"{r['compare']['max_abs']:.3g}" if r.get("compare") else "?")
         label = r["name"] if r["budget"] is None else f"{r['name']} = {mib(r['budget'])}"
-        rows.append(f"| {label} | {r['wall_s']:.1f} | {r['wall_s'] / base['wall_s']:.3f} | "
+        rows.append(f"| {label} | {r['wall_s']:.1f} | {r['cpu_s']:.1f} | {r['cpu_s'] / base['cpu_s']:.3f} | "
+                    f"{s['time_s'].get('io_busy', 0):.2f} | {h.get('prepare_s', 0):.2f} | "
                     f"{mib(s['host']['peak_rss_bytes'])} | {mib(h['bytes_from_disk'])} | "
                     f"{h['bytes_from_disk'] / max(1, compulsory):.2f} | {pred} | {h['hits']} | {h['misses']} | "
                     f"{h['evictions']} | {mib(h['peak_bytes'])} | {diff} |")
@@ -156,7 +166,8 @@ def main():
              f"{mib(info['archive_bytes'])}, block bytes {mib(block_bytes)}; device budget {mib(device)} (1/"
              f"{a.device_fraction:g}), {base['stats']['device']['windows']} sample window(s); strategy {a.strategy}, "
              f"eviction {a.eviction}; shade's fixed host bytes {mib(fixed['fixed_bytes'])}, largest vertex in flight "
-             f"{mib(fixed['largest_vertex_bytes'])}; device {base['stats'].get('device_name', '?')}; host "
+             f"{mib(fixed['largest_vertex_bytes'])}; device peak {mib(base['stats']['device']['peak_bytes'])} (on lavapipe "
+             f"device memory is host memory: in the RSS); device {base['stats'].get('device_name', '?')}; host "
              f"{platform.node()} ({os.cpu_count()} CPUs)")
     print()
     print(setup)

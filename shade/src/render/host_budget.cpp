@@ -65,17 +65,21 @@ HostFootprint CountHostFootprint(const PreparedView& p, const RenderOptions& o) 
   // Two uploaders (the resident buffers', the backend's), 16 MiB of staging each, allocated on
   // the first upload to memory the host cannot map.
   add("upload_staging", p.resident.samples.host_visible() ? 0 : 2 * (std::uint64_t{16} << 20));
-  // The I/O thread prepares one chunk at a time: its decoded copy and its collapsed nodes.
-  std::uint64_t largest_payload = 0;
+  // The I/O thread prepares one block at a time, one chunk after the other: the chunk's decoded
+  // copy and its collapsed nodes, and the block's arrays growing (up to twice their size before
+  // PrepareBlock trims them).
+  const std::vector<HostBlockCost> costs =
+      HostBlockCosts(v.archive, v.light_block_entry, v.mesh_block_entries);
+  std::uint64_t largest_payload = 0, largest_kept = 0;
   for (std::size_t e : v.light_block_entry)
     largest_payload = std::max(largest_payload, v.archive.PayloadBytes(e));
   for (const auto& m : v.mesh_block_entries)
     for (std::size_t e : m) largest_payload = std::max(largest_payload, v.archive.PayloadBytes(e));
-  add("prepare_scratch", 2 * largest_payload);
+  for (std::size_t k = v.light_block_entry.size(); k < costs.size(); ++k)
+    largest_kept = std::max(largest_kept, costs[k].kept_bytes);
+  add("prepare_scratch", 2 * largest_payload + largest_kept);
   for (const auto& item : f.fixed) f.fixed_bytes += item.second;
 
-  const std::vector<HostBlockCost> costs =
-      HostBlockCosts(v.archive, v.light_block_entry, v.mesh_block_entries);
   const std::uint32_t light_blocks = std::uint32_t(v.light_block_entry.size());
   for (const SampleWindow& w : p.windows)
     for (std::uint32_t k = 0; k < w.travel.vertex_count(); ++k) {

@@ -133,6 +133,7 @@ struct Shaded {
   double setup_s = 0;      // creating the backend: the kernels' pipelines (the driver's compile), buffers
   detail::HostFootprint host_memory;
   HostCacheStats host_cache;
+  double prepare_s = 0;  // the I/O thread preparing blocks read from disk
 };
 
 // OUTOFCORESHADING window by window: each window's samples are loaded into the resident
@@ -217,6 +218,7 @@ Shaded Shade(PreparedView& p, const RenderOptions& o, SearchedPath& searched,
   r.variant = backend.variant();
   r.visibility_invocations = backend.visibility_per_sample() ? "sample" : "entry";
   r.host_cache = backend.host_cache_stats();
+  r.prepare_s = backend.prepare_seconds();
   return r;
 }
 
@@ -280,6 +282,7 @@ detail::RenderStats CollectStats(const RenderOptions& o, const PreparedView& p, 
   s.kernel_variant = shaded.variant;
   s.visibility_invocations = shaded.visibility_invocations;
   s.io.host_cache = shaded.host_cache;
+  s.io.prepare_s = shaded.prepare_s;
   s.host_memory = detail::HostFootprintJson(shaded.host_memory);
   s.host_memory["peak_rss_bytes"] = detail::PeakRssBytes();
   return s;

@@ -66,6 +66,7 @@ nlohmann::json StatsJson(const RenderStats& s) {
              {"predicted_bytes_by_eviction", PredictedBytesJson(s.io.predicted)},
              {"unique_bytes", s.io.unique_bytes},
              {"host_cache", HostCacheStatsJson(s.io.host_cache)}};
+  j["io"]["host_cache"]["prepare_s"] = s.io.prepare_s;
   j["host"] = s.host_memory;
   j["device"] = {{"budget_bytes", s.device.budget_bytes},
                  {"peak_bytes", s.device.peak_bytes},

@@ -47,6 +47,7 @@ struct RenderStats {
     std::uint64_t scheduled_bytes = 0;  // what the scheduler loaded, in predicted_bytes' units
     std::uint64_t unique_bytes = 0;     // every block once: the compulsory I/O
     HostCacheStats host_cache;          // the host level (--host-budget)
+    double prepare_s = 0;               // the I/O thread preparing the blocks it read
   } io;
   nlohmann::json host_memory;  // "host": HostFootprintJson and peak_rss_bytes
   struct {

@@ -265,6 +265,12 @@ VulkanShadingBackend::Resident& VulkanShadingBackend::Block(BlockId b) {
 void VulkanShadingBackend::PrepareBlock(Resident& r) const {
   // Runs on the I/O thread, so checksumming, decoding and repacking a block overlap the kernels
   // of the vertex being visited instead of delaying the scheduler thread.
+  const auto start = std::chrono::steady_clock::now();
+  struct Timed {
+    std::chrono::steady_clock::time_point start;
+    double& total;
+    ~Timed() { total += std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(); }
+  } timed{start, prepare_s_};
   for (std::size_t k = 0; k < r.entries.size(); ++k) {
     setup_.archive->VerifyPayload(r.entries[k], r.host[k]);
     r.bytes_read += r.host[k].size();

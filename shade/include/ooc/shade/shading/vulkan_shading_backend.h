@@ -153,6 +153,9 @@ class VulkanShadingBackend final : public ShadingBackend {
   void SetWindow(std::vector<ShadingPass> passes, const TravelGraph* graph,
                  std::span<const BlockId> loads = {});
   const HostCacheStats& host_cache_stats() const { return host_cache_.stats(); }
+  // Seconds the I/O thread spent preparing blocks read from disk (verifying, decoding,
+  // collapsing the BVHs): what a host-cache hit saves besides the read. Read after the loads.
+  double prepare_seconds() const { return prepare_s_; }
   std::uint64_t bytes_read() const { return bytes_read_; }
   std::uint64_t bytes_uploaded() const { return uploader_.bytes_uploaded(); }
   std::uint64_t traversal_failures() const { return traversal_failures_; }
@@ -188,6 +191,7 @@ class VulkanShadingBackend final : public ShadingBackend {
   std::map<std::uint32_t, std::unique_ptr<Resident>> blocks_;  // by TravelGraph::BlockKey
   std::map<std::uint32_t, std::unique_ptr<State>> states_;     // by pass
   std::uint64_t bytes_read_ = 0, traversal_failures_ = 0;
+  mutable double prepare_s_ = 0;  // written on the I/O thread only (PrepareBlock)
 };
 
 }  // namespace ooc::shade
