@@ -331,10 +331,11 @@ nlohmann::json ShardStatsJson(const detail::ShardSelection& s) {
           {"predicted", ToJson(s.load, s.model)}};
 }
 
-// The host cache of a render at options.host_budget, without rendering: the path the render
-// would search in each window, replayed over the scheduler and the cache (ReplayHostCache).
+// The host cache of a render at options.host_budget with `strategy`, without rendering: the path
+// the render would search in each window (searched again), replayed over the scheduler and the
+// cache (ReplayHostCache).
 nlohmann::json PredictHostCache(const PreparedView& p, const RenderOptions& o,
-                                const detail::HostFootprint& host) {
+                                const detail::HostFootprint& host, Strategy strategy) {
   const detail::OpenedView& v = p.opened;
   HostBlockCache cache(HostBlockCosts(v.archive, v.light_block_entry, v.mesh_block_entries), host.cache_bytes,
                        o.eviction);
@@ -346,8 +347,7 @@ nlohmann::json PredictHostCache(const PreparedView& p, const RenderOptions& o,
     sopt.reserve_bytes = p.reserve_bytes;
     sopt.max_prefetch_vertices = p.strategy_params.buffer.max_prefetch_vertices;
     sopt.eviction = o.eviction;
-    std::vector<std::uint32_t> path =
-        SearchTravelPath(w.travel, ParseStrategy(o.strategy), p.strategy_params, &chosen);
+    std::vector<std::uint32_t> path = SearchTravelPath(w.travel, strategy, p.strategy_params, &chosen);
     ReplayHostCache(w.travel, std::move(path), sopt, cache, std::uint32_t(v.light_block_entry.size()));
   }
   nlohmann::json j = detail::HostCacheStatsJson(cache.stats());
@@ -421,7 +421,12 @@ nlohmann::json Plan(const RenderOptions& options, std::span<const Strategy> stra
   record["kernels"] = PlannedKernels(p, options);
   const detail::HostFootprint host = detail::CountHostFootprint(p, options);  // exit 5 below the least
   record["host"] = detail::HostFootprintJson(host);
-  if (host.cache_bytes) record["host_cache"] = PredictHostCache(p, options, host);
+  // Per strategy row, and the first row's as the record's own.
+  if (host.cache_bytes) {
+    for (std::size_t i = 0; i < strategies.size(); ++i)
+      record["strategies"][i]["host_cache"] = PredictHostCache(p, options, host, strategies[i]);
+    if (!strategies.empty()) record["host_cache"] = record["strategies"][0]["host_cache"];
+  }
   if (!shard_counts.empty())
     record["shards"] =
         ShardPlanJson(p.work, p.light_read_bytes, p.mesh_read_bytes, shard_counts, ShardCostModel{});
