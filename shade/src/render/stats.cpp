@@ -3,6 +3,7 @@
 
 #include <fstream>
 
+#include "host_budget.h"
 #include "ooc/format/error.h"
 #include "ooc/format/open_beneath.h"
 
@@ -64,7 +65,11 @@ nlohmann::json StatsJson(const RenderStats& s) {
              {"scheduled_bytes", s.io.scheduled_bytes},
              {"predicted_bytes_by_eviction", PredictedBytesJson(s.io.predicted)},
              {"unique_bytes", s.io.unique_bytes},
-             {"windows_unique_bytes", s.io.windows_unique_bytes}};
+             {"windows_unique_bytes", s.io.windows_unique_bytes},
+             {"host_cache", HostCacheStatsJson(s.io.host_cache)}};
+
+  j["io"]["host_cache"]["prepare_s"] = s.io.prepare_s;
+  j["host"] = s.host_memory;
   j["device"] = {{"budget_bytes", s.device.budget_bytes},
                  {"peak_bytes", s.device.peak_bytes},
                  {"reserve_bytes", s.device.reserve_bytes},

@@ -49,7 +49,10 @@ struct RenderStats {
     // The sample windows' compulsory I/O summed (each window's blocks once): what windows that
     // each started from an empty device would read at the least. unique_bytes for one window.
     std::uint64_t windows_unique_bytes = 0;
+    HostCacheStats host_cache;          // the host level (--host-budget)
+    double prepare_s = 0;               // the I/O thread preparing the blocks it read
   } io;
+  nlohmann::json host_memory;  // "host": HostFootprintJson and peak_rss_bytes
   struct {
     std::uint64_t budget_bytes = 0, peak_bytes = 0, reserve_bytes = 0, min_budget_bytes = 0;
     // The sample windows (prepared_view.h): how many, the samples each holds at most, and the
