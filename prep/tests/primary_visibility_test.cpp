@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <glm/geometric.hpp>
 #include <limits>
 #include <random>
@@ -160,6 +161,104 @@ TEST_P(AdaptiveSpp, RefinesExactlyThePixelsTheOutlineCrosses) {
 }
 
 INSTANTIATE_TEST_SUITE_P(ByMaterialOrDepth, AdaptiveSpp, testing::Values(1u, 0u));
+
+// An emitting square in front of a backdrop, its edges 0.06 pixel into their pixels: a sliver
+// that the 16 stratified samples of --spp 16 get all or nothing of (each of the 4 strata along
+// the edge sees it with probability 0.24). With the coverage rays of AddEmitterCoverageRays,
+// every pixel's emitter weight (what the shade multiplies the emitted radiance by) is the
+// square's exact coverage of the pixel to 1/32 (measured: at most 0.009), and the weights of
+// every pixel still sum to 1; without them the sliver pixels are off by up to 0.128 and the
+// errors' sum over the outline is 1.86 pixels (0.10 with them). Adaptive and not.
+class EmitterCoverage : public testing::TestWithParam<bool> {};
+
+TEST_P(EmitterCoverage, WeightsTheEmitterEdgesByTheirCoverage) {
+  const bool adaptive = GetParam();
+  constexpr std::uint32_t kRes = 24;
+  constexpr float kHalfWidthPixels = 5.06f, kDepth = 3.5f;
+  Camera cam;
+  cam.eye = {0, 0, 4};
+  cam.target = {0, 0, 0};
+  cam.fov_deg = 40;
+  const float t = std::tan(0.5f * 40.0f * 3.14159265f / 180.0f);
+  const float s = kHalfWidthPixels / (0.5f * kRes) * kDepth * t;  // world half-size at z = 0.5
+  Scene scene;
+  scene.materials.push_back(layout::Material{{0.5f, 0.5f, 0.5f}, 1.0f, {0, 0, 0}, 0, {0, 0, 0}, 0});
+  scene.materials.push_back(
+      layout::Material{{0.5f, 0.5f, 0.5f}, 1.0f, {0, 0, 0}, layout::kMaterialEmissive, {10, 10, 10}, 0});
+  auto quad = [&](float h, float z, std::uint32_t material) {
+    const glm::vec3 a(-h, -h, z), b(h, -h, z), c(h, h, z), d(-h, h, z);
+    scene.triangles.push_back({{a, b, c}, material, {}});  // facing the eye (+z)
+    scene.triangles.push_back({{a, c, d}, material, {}});
+  };
+  quad(10.0f, 0.0f, 0);
+  quad(s, 0.5f, 1);
+  std::vector<layout::Triangle> tris;
+  for (std::uint32_t i = 0; i < scene.triangles.size(); ++i) {
+    layout::Triangle tri{};
+    for (int k = 0; k < 3; ++k) {
+      tri.v0[k] = scene.triangles[i].p[0][k];
+      tri.v1[k] = scene.triangles[i].p[1][k];
+      tri.v2[k] = scene.triangles[i].p[2][k];
+    }
+    tri.prim_id = i;
+    tri.material = scene.triangles[i].material;
+    tris.push_back(tri);
+  }
+  EmbreeDevice device;
+  const GeometryChunk chunk = ConstructSbvh(device.get(), tris);
+  // The square's exact coverage of pixel (x, y): it spans [12 - 5.06, 12 + 5.06]² in pixels.
+  auto exact = [&](std::uint32_t x, std::uint32_t y) {
+    auto overlap = [&](float lo) {
+      return std::max(0.0f,
+                      std::min(lo + 1.0f, 12.0f + kHalfWidthPixels) - std::max(lo, 12.0f - kHalfWidthPixels));
+    };
+    return double(overlap(float(x))) * double(overlap(float(y)));
+  };
+  auto worst = [&](bool coverage, PrimaryStats& st, double& outline_error) {
+    PrimaryVisibility pv(cam, kRes, kRes, {16, adaptive, 3});
+    pv.TraceChunk(chunk, ShadingChunk{});
+    if (coverage) {
+      EXPECT_GT(pv.AddEmitterCoverageRays(scene.materials), 0u);
+      pv.TraceChunk(chunk, ShadingChunk{});
+    }
+    const auto samples = pv.Samples(scene.materials, TextureStore{}, &st);
+    std::vector<double> weight(kRes * kRes, 0.0), emitter(kRes * kRes, 0.0);
+    for (const auto& smp : samples) {
+      weight[smp.pixel] += smp.weight;
+      if ((smp.material & layout::kSampleMaterialMask) == 1) emitter[smp.pixel] += smp.weight;
+    }
+    double max_error = 0;
+    outline_error = 0;
+    for (std::uint32_t y = 0; y < kRes; ++y)
+      for (std::uint32_t x = 0; x < kRes; ++x) {
+        EXPECT_NEAR(weight[y * kRes + x], 1.0, 1e-6) << x << "," << y;
+        const double e = std::abs(emitter[y * kRes + x] - exact(x, y));
+        max_error = std::max(max_error, e);
+        outline_error += e;
+      }
+    return max_error;
+  };
+  PrimaryStats plain_stats, coverage_stats;
+  double plain_outline = 0, coverage_outline = 0;
+  const double plain = worst(false, plain_stats, plain_outline);
+  const double with_coverage = worst(true, coverage_stats, coverage_outline);
+  std::printf(
+      "emitter weight error: max %.3f -> %.3f, over the outline %.2f -> %.2f pixels; %llu coverage "
+      "pixels, %llu samples added\n",
+      plain, with_coverage, plain_outline, coverage_outline,
+      static_cast<unsigned long long>(coverage_stats.coverage_pixels),
+      static_cast<unsigned long long>(coverage_stats.coverage_samples));
+  EXPECT_GT(plain, 0.1);
+  EXPECT_GT(plain_outline, 1.0);
+  EXPECT_LT(with_coverage, 1.0 / 32);
+  EXPECT_LT(coverage_outline, 0.2 * plain_outline);
+  // The outline's ring of pixels and the ones either side of it (3 x 3 neighbourhoods).
+  EXPECT_GE(coverage_stats.coverage_pixels, 4u * 11);
+  EXPECT_LE(coverage_stats.coverage_pixels, 4u * 3 * 13);
+  EXPECT_EQ(plain_stats.coverage_pixels, 0u);
+}
+
+INSTANTIATE_TEST_SUITE_P(AdaptiveOrNot, EmitterCoverage, testing::Bool());
 
 // The clip planes are planes, distances along the viewing direction: a wall perpendicular to it
 // at distance 2 (z = 2, the eye at z = 4, a 60° view whose corner rays are 39° off axis) is

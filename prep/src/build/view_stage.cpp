@@ -79,6 +79,10 @@ void AddViewSummary(bool adaptive_spp, const ViewStageResult& view, nlohmann::js
   summary["view"]["emitter_hits"] = view.primary.emitter_hits;
   summary["view"]["chunks_traced"] = view.primary.chunks_traced;
   if (adaptive_spp) summary["view"]["refined_pixels"] = view.primary.refined_pixels;
+  if (view.primary.coverage_pixels > 0) {
+    summary["view"]["emitter_coverage_pixels"] = view.primary.coverage_pixels;
+    summary["view"]["emitter_coverage_samples"] = view.primary.coverage_samples;
+  }
   const PartitionStats& partition = view.partition.stats;
   summary["partition"] = {{"pairs_processed", partition.pairs_processed},
                           {"batches", partition.batches},
@@ -253,6 +257,9 @@ ViewStageResult ViewStage(const ViewParams& p, const ArchiveScene& scene, const 
   timer.Step("samples");
   PrimaryVisibility primary(p.camera, p.width, p.height, {p.spp, p.adaptive_spp, p.seed});
   out.trace_s = TracePrimaryRays(primary, scene, chunks);
+  // A second pass for the emitter coverage rays (--spp > 1): they weight the emitter edges.
+  if (primary.AddEmitterCoverageRays(scene.materials) > 0)
+    out.trace_s += TracePrimaryRays(primary, scene, chunks);
   ViewChunk view;
   view.width = p.width;
   view.height = p.height;

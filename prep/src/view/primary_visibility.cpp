@@ -65,22 +65,79 @@ PrimaryVisibility::PrimaryVisibility(const Camera& camera, std::uint32_t width, 
         add((float(s % grid) + Hash01(sampling.seed, pixel, 2 * s)) / float(grid),
             (float(s / grid % grid) + Hash01(sampling.seed, pixel, 2 * s + 1)) / float(grid));
     }
+  camera_ = camera;
+  width_ = width;
+  height_ = height;
+  seed_ = sampling.seed;
+  primary_rays_ = n;
+  InitRays(0);
+}
+
+void PrimaryVisibility::InitRays(std::size_t first) {
+  const std::size_t n = dirs_.size();
   hits_.resize(n);
   surfaces_.resize(n);
+  trace_first_ = first;
   // The clip planes: ray r starts at near / cos θ (its origin moves there, so the tracer's t
   // counts from the plane) and ends at far / cos θ, θ its angle to the viewing direction.
   // Without clipping every ray keeps the eye as its origin and an unbounded t, as before.
-  const bool near = camera.near_clip > 0, far = std::isfinite(camera.far_clip);
+  const bool near = camera_.near_clip > 0, far = std::isfinite(camera_.far_clip);
   if (near || far) {
-    const glm::vec3 forward = glm::normalize(camera.target - camera.eye);
+    const glm::vec3 forward = glm::normalize(camera_.target - camera_.eye);
     if (near) origins_.resize(n);
-    for (std::size_t r = 0; r < n; ++r) {
+    for (std::size_t r = first; r < n; ++r) {
       const float cos_theta = glm::dot(dirs_[r], forward);
-      const float t_near = near ? camera.near_clip / cos_theta : 0.0f;
+      const float t_near = near ? camera_.near_clip / cos_theta : 0.0f;
       if (near) origins_[r] = eye_ + t_near * dirs_[r];
-      if (far) hits_[r].t = std::max(0.0f, camera.far_clip / cos_theta - t_near);
+      if (far) hits_[r].t = std::max(0.0f, camera_.far_clip / cos_theta - t_near);
     }
   }
+}
+
+int PrimaryVisibility::EmitterClass(std::span<const layout::Material> materials, std::size_t r) const {
+  if (!hits_[r].hit()) return -1;
+  const std::uint32_t sample_material = surfaces_[r].sample.material;
+  const std::uint32_t material = sample_material & layout::kSampleMaterialMask;
+  if (material >= materials.size()) return -1;
+  const auto& m = materials[material];
+  const bool visible =
+      (m.flags & layout::kMaterialEmissive) &&
+      (!(sample_material & layout::kSampleBackFace) || (m.flags & layout::kMaterialDoubleSided));
+  return visible ? int(material) : -1;
+}
+
+std::size_t PrimaryVisibility::AddEmitterCoverageRays(std::span<const layout::Material> materials) {
+  if (rays_per_pixel_ < 2 || primary_rays_ != dirs_.size()) return 0;
+  // Which pixels' rays see an emitter's front, and which see something else (or nothing).
+  const std::size_t pixels = std::size_t(width_) * height_;
+  std::vector<std::uint8_t> seen(pixels, 0);  // bit 0: an emitter, bit 1: anything else
+  for (std::size_t r = 0; r < primary_rays_; ++r) seen[pixels_[r]] |= EmitterClass(materials, r) >= 0 ? 1 : 2;
+  coverage_first_.assign(pixels, kNoCoverage);
+  const std::uint32_t g = kCoverageGrid;
+  for (std::uint32_t py = 0; py < height_; ++py)
+    for (std::uint32_t px = 0; px < width_; ++px) {
+      std::uint8_t around = 0;          // the 3 x 3 neighbourhood: an emitter's edge may lie in a
+      for (int dy = -1; dy <= 1; ++dy)  // pixel none of whose own rays saw it
+        for (int dx = -1; dx <= 1; ++dx) {
+          const int x = int(px) + dx, y = int(py) + dy;
+          if (x >= 0 && y >= 0 && x < int(width_) && y < int(height_))
+            around |= seen[std::size_t(y) * width_ + x];
+        }
+      if (around != 3) continue;
+      const std::uint32_t pixel = py * width_ + px;
+      coverage_first_[pixel] = dirs_.size();
+      for (std::uint32_t s = 0; s < g * g; ++s) {
+        const float u = (float(s % g) + Hash01(seed_ ^ 0xC0FFEE5EEDull, pixel, 2 * s)) / float(g);
+        const float v = (float(s / g) + Hash01(seed_ ^ 0xC0FFEE5EEDull, pixel, 2 * s + 1)) / float(g);
+        dirs_.push_back(
+            glm::normalize(CameraRayDirection(camera_, width_, height_, float(px) + u, float(py) + v)));
+        pixels_.push_back(pixel);
+      }
+      ++coverage_pixels_;
+    }
+  const std::size_t added = dirs_.size() - primary_rays_;
+  InitRays(primary_rays_);
+  return added;
 }
 
 SurfaceHit SurfaceSampleFromHit(const SceneTriangle& tri, const ClosestHit& h, const glm::vec3& dir) {
@@ -113,10 +170,16 @@ SurfaceHit SurfaceSampleFromHit(const SceneTriangle& tri, const ClosestHit& h, c
 
 void PrimaryVisibility::TraceChunk(const GeometryChunk& chunk, const ShadingChunk& shading) {
   OOC_CHECK(shading.fields == 0 || shading.triangle_count == chunk.triangles.size());
+  // Only the rays not traced yet: all of them, then the emitter coverage rays.
+  const std::size_t first = trace_first_, n = dirs_.size() - first;
   const glm::vec3 eye[1] = {eye_};
-  const std::span<const glm::vec3> origins = origins_.empty() ? std::span<const glm::vec3>(eye) : origins_;
-  const std::vector<ClosestHit> before = hits_;
-  if (!TraceChunkClosestHits(chunk, origins, dirs_, hits_)) return;
+  const std::span<const glm::vec3> origins = origins_.empty()
+                                                 ? std::span<const glm::vec3>(eye)
+                                                 : std::span<const glm::vec3>(origins_).subspan(first, n);
+  const std::vector<ClosestHit> before(hits_.begin() + std::ptrdiff_t(first), hits_.end());
+  if (!TraceChunkClosestHits(chunk, origins, std::span<const glm::vec3>(dirs_).subspan(first, n),
+                             std::span<ClosestHit>(hits_).subspan(first, n)))
+    return;
   ++chunks_traced_;
   // The rays this chunk took: their surfaces come from its triangles (scene prim id → the
   // chunk's triangle index, whose shading record has the same index).
@@ -124,9 +187,9 @@ void PrimaryVisibility::TraceChunk(const GeometryChunk& chunk, const ShadingChun
   for (std::size_t i = 0; i < chunk.triangles.size(); ++i)
     by_prim[i] = {chunk.triangles[i].prim_id, std::uint32_t(i)};
   std::sort(by_prim.begin(), by_prim.end());
-  for (std::size_t r = 0; r < hits_.size(); ++r) {
+  for (std::size_t r = first; r < hits_.size(); ++r) {
     const ClosestHit& h = hits_[r];
-    const ClosestHit& b = before[r];
+    const ClosestHit& b = before[r - first];
     if (h.prim == b.prim && h.t == b.t && h.u == b.u && h.v == b.v) continue;
     const auto it = std::lower_bound(by_prim.begin(), by_prim.end(), std::make_pair(h.prim, 0u));
     OOC_CHECK(it != by_prim.end() && it->first == h.prim);
@@ -136,8 +199,13 @@ void PrimaryVisibility::TraceChunk(const GeometryChunk& chunk, const ShadingChun
 }
 
 bool PrimaryVisibility::AnyRayEnters(const Bounds3& box) const {
+  const std::size_t first = trace_first_, n = dirs_.size() - first;
   const glm::vec3 eye[1] = {eye_};
-  return AnyRayEntersBox(box, origins_.empty() ? std::span<const glm::vec3>(eye) : origins_, dirs_, hits_);
+  return AnyRayEntersBox(box,
+                         origins_.empty() ? std::span<const glm::vec3>(eye)
+                                          : std::span<const glm::vec3>(origins_).subspan(first, n),
+                         std::span<const glm::vec3>(dirs_).subspan(first, n),
+                         std::span<const ClosestHit>(hits_).subspan(first, n));
 }
 
 bool PrimaryVisibility::TextureVaries(const TextureStore& textures, std::size_t first,
@@ -215,16 +283,64 @@ std::vector<layout::SurfaceSample> PrimaryVisibility::Samples(
         (!(smp.material & layout::kSampleBackFace) || (m.flags & layout::kMaterialDoubleSided)))
       ++st.emitter_hits;
   };
-  for (std::size_t first = 0; first < dirs_.size(); first += rays_per_pixel_) {
+  std::vector<std::size_t> kept;
+  std::vector<float> weights;
+  std::vector<std::pair<int, std::uint32_t>> classes;  // (emitter class, coverage rays)
+  for (std::size_t first = 0; first < primary_rays_; first += rays_per_pixel_) {
+    kept.clear();
     if (!adaptive_) {
-      for (std::size_t r = first; r < first + rays_per_pixel_; ++r) add(r, 1.0f / float(rays_per_pixel_));
+      for (std::size_t r = first; r < first + rays_per_pixel_; ++r) kept.push_back(r);
     } else if (PixelIsUniform(textures, first, rays_per_pixel_)) {
-      add(first, 1.0f);  // the centre ray
+      kept.push_back(first);  // the centre ray
     } else {
       ++st.refined_pixels;
-      const std::uint32_t spp = rays_per_pixel_ - 1;
-      for (std::size_t r = first + 1; r < first + rays_per_pixel_; ++r) add(r, 1.0f / float(spp));
+      for (std::size_t r = first + 1; r < first + rays_per_pixel_; ++r) kept.push_back(r);
     }
+    weights.assign(kept.size(), 1.0f / float(kept.size()));
+    const std::size_t cov = coverage_first_.empty() ? kNoCoverage : coverage_first_[pixels_[first]];
+    if (cov != kNoCoverage) {
+      // Stratified by what the coverage rays see: each emitter (its material, front side) and
+      // the rest get the fraction of the pixel the kCoverageGrid² rays give them, shared by the
+      // kept rays of that class; a class no kept ray saw gets its first coverage ray as a sample.
+      // The emitted radiance is one value per emitter, so the pixel's emission is then its
+      // coverage to 1 / kCoverageGrid², however few of the kept rays saw it.
+      constexpr std::uint32_t n = kCoverageGrid * kCoverageGrid;
+      classes.clear();
+      for (std::size_t r = cov; r < cov + n; ++r) {
+        const int c = EmitterClass(materials, r);
+        auto it = std::find_if(classes.begin(), classes.end(), [c](const auto& e) { return e.first == c; });
+        if (it == classes.end())
+          classes.push_back({c, 1});
+        else
+          ++it->second;
+      }
+      const std::size_t kept_before = kept.size();
+      for (const auto& [c, count] : classes) {
+        std::uint32_t in_class = 0;
+        for (std::size_t i = 0; i < kept_before; ++i) in_class += EmitterClass(materials, kept[i]) == c;
+        const float w = float(count) / float(n);
+        if (in_class > 0) {
+          for (std::size_t i = 0; i < kept_before; ++i)
+            if (EmitterClass(materials, kept[i]) == c) weights[i] = w / float(in_class);
+          continue;
+        }
+        for (std::size_t r = cov; r < cov + n; ++r)
+          if (EmitterClass(materials, r) == c && hits_[r].hit()) {
+            kept.push_back(r);
+            weights.push_back(w);
+            ++st.coverage_samples;
+            break;
+          }
+      }
+      for (std::size_t i = 0; i < kept_before; ++i) {  // a class the coverage rays did not see
+        const int c = EmitterClass(materials, kept[i]);
+        if (std::none_of(classes.begin(), classes.end(), [c](const auto& e) { return e.first == c; }))
+          weights[i] = 0.0f;
+      }
+      ++st.coverage_pixels;
+    }
+    for (std::size_t i = 0; i < kept.size(); ++i)
+      if (weights[i] > 0.0f) add(kept[i], weights[i]);
   }
   if (texture_color && st.textured_samples == 0) texture_color->clear();
   if (stats) *stats = st;

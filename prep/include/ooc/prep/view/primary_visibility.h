@@ -26,6 +26,8 @@ struct PrimaryStats {
   std::uint64_t chunks_traced = 0;     // chunks whose box some ray entered
   std::uint64_t refined_pixels = 0;    // adaptive: pixels that kept all their jittered samples
   std::uint64_t textured_samples = 0;  // samples on a material with a base colour texture
+  std::uint64_t coverage_pixels = 0;   // pixels weighted by their emitter coverage rays
+  std::uint64_t coverage_samples = 0;  // samples those added (a class no kept ray saw)
 };
 
 // How a view's pixels are sampled (--spp, --adaptive-spp).
@@ -74,13 +76,27 @@ class PrimaryVisibility {
   // hit is now in this chunk gets its SurfaceHit from the chunk triangle and its record in
   // `shading` (the chunk's shading chunk: one record per triangle, in triangle order; or no
   // fields at all, for geometric normals). Call once per chunk, in any order.
+  // After the first pass over the chunks, the rays traced since the last call to
+  // AddEmitterCoverageRays.
   void TraceChunk(const GeometryChunk& chunk, const ShadingChunk& shading);
+  // With more than one ray per pixel (--spp > 1, adaptive or not), after every chunk was traced
+  // once: adds kCoverageGrid² stratified jittered rays to each pixel whose 3 × 3 neighbourhood
+  // has rays on an emitter's visible side and rays elsewhere, and returns how many (0: nothing
+  // to trace). The caller then traces every chunk again (TraceChunk, AnyRayEnters), and Samples
+  // weights such a pixel's samples by what its coverage rays see: a visible emitter's edge is
+  // a fraction of the pixel that a few samples get all or nothing of (its thin edge, seen
+  // obliquely, is a sliver that 16 samples mostly miss), which the coverage rays measure to
+  // 1 / kCoverageGrid². Only prep's primary rays pay for them; the samples stay as many.
+  std::size_t AddEmitterCoverageRays(std::span<const layout::Material> materials);
+  static constexpr std::uint32_t kCoverageGrid = 16;
   // Whether some ray could still hit something inside `box` (a chunk no ray enters need not be
   // read).
   bool AnyRayEnters(const Bounds3& box) const;
 
   // The SurfaceSamples of the rays a pixel keeps that hit, in pixel order, each weighted by
-  // 1 / (the rays its pixel keeps), so the resolve's weighted sum is the box filter.
+  // 1 / (the rays its pixel keeps), so the resolve's weighted sum is the box filter; in the
+  // pixels of AddEmitterCoverageRays, each emitter and the rest weighted by their coverage
+  // (stratification by what the pixel sees; the weights still sum to 1).
   // `materials` (the archive's) count the samples that see an emitter's front. `texture_color`,
   // when given, gets each sample's texture colour (SampleTextureColor of `textures` at the
   // sample's texture coordinates, in sample order), or is left empty when `textures` is.
@@ -103,6 +119,19 @@ class PrimaryVisibility {
   static constexpr float kTextureTolerance = 0.02f;
 
   const glm::vec3& Origin(std::size_t r) const { return origins_.empty() ? eye_ : origins_[r]; }
+  // Sizes hits_ and surfaces_ to the rays and sets up rays [first, end): clip planes, and the
+  // rays TraceChunk traces next.
+  void InitRays(std::size_t first);
+  // The material of the emitter whose visible side ray r sees, or -1 (no emitter, or a miss).
+  int EmitterClass(std::span<const layout::Material> materials, std::size_t r) const;
+  static constexpr std::size_t kNoCoverage = ~std::size_t(0);
+  Camera camera_;
+  std::uint32_t width_ = 0, height_ = 0;
+  std::uint64_t seed_ = 1;
+  std::size_t primary_rays_ = 0;             // rays_per_pixel_ per pixel; the coverage rays follow
+  std::size_t trace_first_ = 0;              // the first ray TraceChunk traces
+  std::vector<std::size_t> coverage_first_;  // per pixel: its first coverage ray, or kNoCoverage
+  std::uint64_t coverage_pixels_ = 0;
 
   glm::vec3 eye_;
   std::vector<glm::vec3> origins_;  // per ray, on the near clip plane; empty without one (the eye)
