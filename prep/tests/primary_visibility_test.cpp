@@ -223,7 +223,9 @@ TEST_P(EmitterCoverage, WeightsTheEmitterEdgesByTheirCoverage) {
     }
     const auto samples = pv.Samples(scene.materials, TextureStore{}, &st);
     std::vector<double> weight(kRes * kRes, 0.0), emitter(kRes * kRes, 0.0);
+    std::vector<std::uint32_t> count(kRes * kRes, 0);
     for (const auto& smp : samples) {
+      EXPECT_LE(++count[smp.pixel], 16u) << "pixel " << smp.pixel;  // at most spp samples
       weight[smp.pixel] += smp.weight;
       if ((smp.material & layout::kSampleMaterialMask) == 1) emitter[smp.pixel] += smp.weight;
     }

@@ -81,6 +81,7 @@ void AddViewSummary(bool adaptive_spp, const ViewStageResult& view, nlohmann::js
   if (adaptive_spp) summary["view"]["refined_pixels"] = view.primary.refined_pixels;
   if (view.primary.coverage_pixels > 0) {
     summary["view"]["emitter_coverage_pixels"] = view.primary.coverage_pixels;
+    summary["view"]["emitter_coverage_rays"] = view.primary.coverage_rays;
     summary["view"]["emitter_coverage_samples"] = view.primary.coverage_samples;
   }
   const PartitionStats& partition = view.partition.stats;

@@ -262,7 +262,8 @@ std::vector<layout::SurfaceSample> PrimaryVisibility::Samples(
   const bool with_textures = texture_color && !textures.empty();
   if (texture_color) texture_color->clear();
   PrimaryStats st;
-  st.rays = dirs_.size();
+  st.rays = primary_rays_;
+  st.coverage_rays = dirs_.size() - primary_rays_;
   st.chunks_traced = chunks_traced_;
   auto add = [&](std::size_t r, float weight) {
     if (!hits_[r].hit()) return;
@@ -315,28 +316,48 @@ std::vector<layout::SurfaceSample> PrimaryVisibility::Samples(
           ++it->second;
       }
       const std::size_t kept_before = kept.size();
+      std::vector<int> kept_class(kept_before);
+      for (std::size_t i = 0; i < kept_before; ++i) kept_class[i] = EmitterClass(materials, kept[i]);
       for (const auto& [c, count] : classes) {
-        std::uint32_t in_class = 0;
-        for (std::size_t i = 0; i < kept_before; ++i) in_class += EmitterClass(materials, kept[i]) == c;
-        const float w = float(count) / float(n);
-        if (in_class > 0) {
-          for (std::size_t i = 0; i < kept_before; ++i)
-            if (EmitterClass(materials, kept[i]) == c) weights[i] = w / float(in_class);
+        if (std::find(kept_class.begin(), kept_class.end(), c) != kept_class.end()) continue;
+        // No kept ray saw class c: its first coverage ray that hit becomes a sample, in place of
+        // a ray of the class with the most kept rays when the pixel has spp already (a pixel
+        // keeps at most spp samples).
+        std::size_t r = cov;
+        while (r < cov + n && !(EmitterClass(materials, r) == c && hits_[r].hit())) ++r;
+        if (r == cov + n) continue;  // the rest of the pixel is a miss: nothing to shade
+        if (kept.size() < rays_per_pixel_ - (adaptive_ ? 1 : 0)) {
+          kept.push_back(r);
+          kept_class.push_back(c);
+          weights.push_back(0.0f);
+          ++st.coverage_samples;
           continue;
         }
-        for (std::size_t r = cov; r < cov + n; ++r)
-          if (EmitterClass(materials, r) == c && hits_[r].hit()) {
-            kept.push_back(r);
-            weights.push_back(w);
-            ++st.coverage_samples;
-            break;
-          }
+        std::size_t most = kept.size();
+        std::uint32_t most_count = 1;
+        for (std::size_t i = 0; i < kept.size(); ++i) {
+          const auto k = std::uint32_t(std::count(kept_class.begin(), kept_class.end(), kept_class[i]));
+          if (k > most_count) most = i, most_count = k;
+        }
+        if (most == kept.size()) continue;  // every kept ray is the only one of its class
+        kept[most] = r;
+        kept_class[most] = c;
+        ++st.coverage_samples;
       }
-      for (std::size_t i = 0; i < kept_before; ++i) {  // a class the coverage rays did not see
-        const int c = EmitterClass(materials, kept[i]);
-        if (std::none_of(classes.begin(), classes.end(), [c](const auto& e) { return e.first == c; }))
-          weights[i] = 0.0f;
+      double total = 0;
+      for (std::size_t i = 0; i < kept.size(); ++i) {
+        const int c = kept_class[i];
+        const auto it =
+            std::find_if(classes.begin(), classes.end(), [c](const auto& e) { return e.first == c; });
+        // A class the coverage rays did not see gets nothing; the others share their coverage.
+        weights[i] = it == classes.end() ? 0.0f
+                                         : float(it->second) / float(n) /
+                                               float(std::count(kept_class.begin(), kept_class.end(), c));
+        total += weights[i];
       }
+      // The weights sum to 1 unless a class could not be given a sample (see above).
+      if (total > 0)
+        for (float& w : weights) w = float(double(w) / total);
       ++st.coverage_pixels;
     }
     for (std::size_t i = 0; i < kept.size(); ++i)

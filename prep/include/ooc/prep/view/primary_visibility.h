@@ -20,14 +20,15 @@
 namespace ooc::prep {
 
 struct PrimaryStats {
-  std::uint64_t rays = 0;
+  std::uint64_t rays = 0;  // N (+ 1, adaptive) per pixel; the coverage rays are counted apart
   std::uint64_t hits = 0;
   std::uint64_t emitter_hits = 0;      // samples on the front of an emitter (visible emitters)
   std::uint64_t chunks_traced = 0;     // chunks whose box some ray entered
   std::uint64_t refined_pixels = 0;    // adaptive: pixels that kept all their jittered samples
   std::uint64_t textured_samples = 0;  // samples on a material with a base colour texture
+  std::uint64_t coverage_rays = 0;     // AddEmitterCoverageRays' rays
   std::uint64_t coverage_pixels = 0;   // pixels weighted by their emitter coverage rays
-  std::uint64_t coverage_samples = 0;  // samples those added (a class no kept ray saw)
+  std::uint64_t coverage_samples = 0;  // samples those took from coverage rays (a part no kept ray saw)
 };
 
 // How a view's pixels are sampled (--spp, --adaptive-spp).
@@ -83,7 +84,8 @@ class PrimaryVisibility {
   // once: adds kCoverageGrid² stratified jittered rays to each pixel whose 3 × 3 neighbourhood
   // has rays on an emitter's visible side and rays elsewhere, and returns how many (0: nothing
   // to trace). The caller then traces every chunk again (TraceChunk, AnyRayEnters), and Samples
-  // weights such a pixel's samples by what its coverage rays see: a visible emitter's edge is
+  // weights such a pixel's samples by what its coverage rays see (a pixel still keeps at most
+  // spp samples): a visible emitter's edge is
   // a fraction of the pixel that a few samples get all or nothing of (its thin edge, seen
   // obliquely, is a sliver that 16 samples mostly miss), which the coverage rays measure to
   // 1 / kCoverageGrid². Only prep's primary rays pay for them; the samples stay as many.
