@@ -9,9 +9,13 @@ For bunny-box (or another scene of accuracy_bench.py) at RES x RES:
     optionally with several prep seeds: relMSE between two seeds is twice the VPL noise, and the
     error of the seeds' mean against the reference shows what does not average out (bias);
   - region masks from Mitsuba rays (SUB x SUB sub-samples per pixel): emitter pixels (all
-    sub-samples on the emitter), emitter edges (some), silhouettes and creases (sub-samples on
-    different shapes or normals), contact (a wall or bunny pixel whose centre point is within
-    --contact of another surface, where the geometry term's bound d_min acts), bunny, walls;
+    sub-samples on the emitter), emitter edges (some), the bunny's silhouette (sub-samples on
+    the bunny and on another shape), creases (one shape, normals differ: the box's corners),
+    contact (the pixel centre's point within --contact, or 0.3 of it, of another surface, by 16
+    rays over its hemisphere: where the geometry term's bound d_min acts), bunny, bunny contact,
+    walls;
+  - with --aovs' emission layer: the same image with each pixel's emission replaced by Ke x its
+    exact coverage (32 x 32 Mitsuba rays), i.e. what the emitter edges cost;
   - per region: pixels, its share of the image's relMSE sum, its own relMSE and mean bias, the
     largest |d| and where it is.
 Prints a table per render and writes WORK/floor.json and error maps (WORK/errmap_*.exr: the
@@ -121,10 +125,37 @@ def region_masks(mi, sc, res, sub, contact):
     return label
 
 
-def stats(test, ref, label, regions):
+def emitter_coverage(mi, sc, res, label, sub=32):
+    """Per pixel: the fraction of 32 x 32 rays that see an emitter's front, over the rows within
+    3 pixels of an emitter pixel of `label`; and the emitters' radiance Ke (one emitter assumed)."""
+    import numpy as np
+    rows = np.where(np.isin(label, ["emitter", "emitter edge"]).any(axis=1))[0]
+    cov = np.zeros((res, res))
+    if len(rows) == 0:
+        return cov, np.zeros(3)
+    y0, y1 = max(0, rows.min() - 3), min(res, rows.max() + 4)
+    scene = mi.load_dict(ab.mitsuba_dict(mi, sc["obj"], sc["cam"], res, 3, WORK))
+    sensor = scene.sensors()[0]
+    ys, xs, sy, sx = np.meshgrid(np.arange(y0, y1), np.arange(res), np.arange(sub), np.arange(sub), indexing="ij")
+    u = ((xs + (sx + 0.5) / sub) / res).ravel().astype(np.float32)
+    v = ((ys + (sy + 0.5) / sub) / res).ravel().astype(np.float32)
+    ray, _ = sensor.sample_ray(0.0, 0.5, mi.Point2f(mi.Float(u), mi.Float(v)), mi.Point2f(0.5, 0.5))
+    si = scene.ray_intersect(ray)
+    front = np.sum(np.array(si.n).T * np.array(ray.d).T, axis=1) < 0
+    em = np.array(si.shape.is_emitter()) & np.array(si.is_valid()) & front
+    cov[y0:y1] = em.reshape(y1 - y0, res, sub * sub).mean(axis=2)
+    _, _, mats = ab.load_obj(sc["obj"])
+    ke = next((np.array(m["Ke"]) for m in mats.values() if max(m["Ke"]) > 0), np.zeros(3))
+    return cov, ke
+
+
+def stats(test, ref, label, regions, norm=None):
+    """relMSE and bias of test against ref, per region; norm: the image whose square (+ EPS)
+    divides d^2 (default ref; the reference when two renders are compared with each other)."""
     import numpy as np
     d = test - ref
-    rel = (d * d / (ref * ref + EPS)).mean(axis=2)
+    norm = ref if norm is None else norm
+    rel = (d * d / (norm * norm + EPS)).mean(axis=2)
     total = rel.sum()
     out = {"relmse": float(rel.mean()), "mean_rel_bias": float((test.mean() - ref.mean()) / ref.mean()),
            "max_abs": float(np.abs(d).max())}
@@ -198,7 +229,7 @@ def main():
         refs[tag] = load_rgb(path)
     ref = refs["A"]
     ref_ab = 0.5 * (refs["A"] + refs["B"])
-    mask_path = os.path.join(WORK, f"{a.scene}_{a.res}_regions.npy")
+    mask_path = os.path.join(WORK, f"{a.scene}_{a.res}_{a.sub}_{a.contact:g}_regions_v2.npy")
     if os.path.exists(mask_path):
         label = np.load(mask_path, allow_pickle=True)
     else:
@@ -239,12 +270,16 @@ def main():
             mi.Bitmap(rel.astype(np.float32)).write(os.path.join(WORK, f"errmap_{tag}.exr"))
             emis = load_layer(out, "emission")
             if emis is not None:
-                em_px = emis.max(axis=2) > 0
-                print(f"  ooc emission layer: {int(em_px.sum())} pixels > 0; mask emitter+edge "
-                      f"{int(np.isin(label, ['emitter', 'emitter edge']).sum())}")
+                # The same image with each pixel's emission replaced by Ke x its exact coverage
+                # (32 x 32 Mitsuba rays): what the image's emitter edges cost.
+                cov, ke = emitter_coverage(mi, sc, a.res, label)
+                fixed = img - emis + cov[..., None] * ke
+                s3, _ = stats(fixed, ref_ab, label, regions)
+                print(f"  with the exact emitter coverage: relMSE {s3['relmse']:.3e}, max_abs {s3['max_abs']:.3g}")
+                report[f"{tag}_{a.mode}_exact_coverage"] = s3
         if len(imgs) > 1:
-            s, _ = stats(imgs[1], imgs[0], label, regions)
-            print_stats(f"{n} VPLs: seed 2 vs seed 1 (twice the VPL noise)", s)
+            s, _ = stats(imgs[1], imgs[0], label, regions, norm=ref_ab)
+            print_stats(f"{n} VPLs: seed 2 vs seed 1 (twice the VPL and jitter noise)", s)
             report[f"{n}_seeds"] = s
             mean = sum(imgs) / len(imgs)
             s, _ = stats(mean, ref_ab, label, regions)
