@@ -24,6 +24,7 @@ RES x RES (default 128); the shipped 256x256 references are reduced by 2x2 box a
 for a box pixel filter).
 
 Usage: accuracy_bench.py --build BUILD_DIR [--out docs] [--res 128] [--scenes a,b,c] [--quick]
+       [--baseline OLD_BUILD_DIR --repeat K]   (the older build's rule beside this one's, interleaved)
 Needs: pip install mitsuba matplotlib numpy; for llvm_ad_rgb (default; --variant scalar_rgb
 otherwise) LLVM >= 16: apt-get install libllvm19, DRJIT_LIBLLVM_PATH is set below if unset.
 """
@@ -217,6 +218,9 @@ def main():
     ap.add_argument("--rule-vpls", default="1000,3000,10000,30000,100000", help="the rule's VPL counts")
     ap.add_argument("--rule-spp", type=int, default=16, help="the rule's --spp (with --adaptive-spp)")
     ap.add_argument("--rule-scale", type=float, default=1000, help="the rule's --error is min(1, this / --vpls)")
+    ap.add_argument("--baseline", default=None,
+                    help="an older build directory (ooc-prep, ooc-shade) whose rule runs beside this one's")
+    ap.add_argument("--repeat", type=int, default=1, help="runs of each rule point (the least time is kept)")
     ap.add_argument("--variant", default="llvm_ad_rgb")
     ap.add_argument("--quick", action="store_true", help="a smoke run: few settings")
     a = ap.parse_args()
@@ -231,6 +235,7 @@ def main():
     os.makedirs(work, exist_ok=True)
     os.makedirs(a.out, exist_ok=True)
     build = os.path.abspath(a.build)
+    baseline = os.path.abspath(a.baseline) if a.baseline else None
     scenes = scene_table(work, a.res)
     vpl_counts = [int(x) for x in a.vpls.split(",") if x]
     errors = [float(x) for x in a.errors.split(",")]
@@ -265,11 +270,11 @@ def main():
         d = mitsuba_dict(mi, sc["obj"], cam, a.res, max_depth, work)
         for spp in [int(x) for x in a.spp.split(",")]:
             out = os.path.join(work, f"{name}_mi_{spp}.exr")
-            secs = mitsuba_render(mi, d, spp, 1, out)
+            secs = min(mitsuba_render(mi, d, spp, 1, out) for _ in range(a.repeat))
             add(name, "mitsuba", f"{spp}spp", 0, "", 0.0, secs, None, compare(build, out, ref))
-        def prep(arch, n, extra=()):
+        def prep(arch, n, extra=(), b=build):
             o, c = cam["origin"], cam["target"]
-            _, secs = run([os.path.join(build, "ooc-prep"), "build", sc["obj"], "-o", arch,
+            _, secs = run([os.path.join(b, "ooc-prep"), "build", sc["obj"], "-o", arch,
                            "--eye", ",".join(map(str, o)), "--target", ",".join(map(str, c)),
                            "--up", ",".join(map(str, cam["up"])), "--fov", str(cam["fov"]),
                            "--fov-axis", cam["axis"], "--resolution", f"{a.res}x{a.res}",
@@ -277,13 +282,24 @@ def main():
             return secs
 
         # The rule: antialiased adaptive samples, a coarse lightcut threshold, more VPLs for less error.
+        # With --baseline, the older build's rule runs beside this one's, point by point, each
+        # prep and render --repeat times in turn (the least time of each kept), so both see the
+        # same machine.
+        builds = [("rule", build)] + ([("baseline", baseline)] if baseline else [])
         for n in [int(x) for x in a.rule_vpls.split(",") if x]:
-            arch = os.path.join(work, f"{name}_rule_{n}.ooc")
-            prep_s = prep(arch, n, ("--spp", str(a.rule_spp), "--adaptive-spp"))
-            out = os.path.join(work, f"{name}_rule_{n}.exr")
             error = min(1.0, a.rule_scale / n)
-            _, shade_s = run([os.path.join(build, "ooc-shade"), "render", arch, "-o", out, "--error", f"{error:.4g}"])
-            add(name, "rule", f"{n}", n, round(error, 4), prep_s, shade_s, None, compare(build, out, ref))
+            best = {}
+            for k in range(a.repeat):
+                for knob, b in builds:
+                    arch = os.path.join(work, f"{name}_{knob}_{n}.ooc")
+                    prep_s = prep(arch, n, ("--spp", str(a.rule_spp), "--adaptive-spp"), b)
+                    out = os.path.join(work, f"{name}_{knob}_{n}.exr")
+                    _, shade_s = run([os.path.join(b, "ooc-shade"), "render", arch, "-o", out, "--error", f"{error:.4g}"])
+                    p0, s0 = best.get(knob, (1e30, 1e30))
+                    best[knob] = (min(p0, prep_s), min(s0, shade_s))
+            for knob, b in builds:
+                out = os.path.join(work, f"{name}_{knob}_{n}.exr")
+                add(name, knob, f"{n}", n, round(error, 4), *best[knob], None, compare(build, out, ref))
         # ooc at one sample per pixel centre: prep per VPL count, then --exact (up to --exact-max)
         # and the --error values.
         for n in vpl_counts:
@@ -319,8 +335,10 @@ def equal_error_table(rows, a):
     print("| scene | Mitsuba | its relMSE | its s | rule setting | relMSE | bias | prep + shade s | shade s | "
           "ratio (prep + shade) | ratio (shade) |")
     print("|---|---|---:|---:|---|---:|---:|---:|---:|---:|---:|")
-    for name in dict.fromkeys(r["scene"] for r in rows):
-        rule = [r for r in rows if r["scene"] == name and r["knob"] == "rule"]
+    for name, knob in ((n, k) for n in dict.fromkeys(r["scene"] for r in rows) for k in ("rule", "baseline")):
+        rule = [r for r in rows if r["scene"] == name and r["knob"] == knob]
+        if not rule:
+            continue
         for spp in (16, 64, 256):
             mi_row = next((r for r in rows if r["scene"] == name and r["knob"] == "mitsuba"
                            and r["setting"] == f"{spp}spp"), None)
@@ -330,13 +348,13 @@ def equal_error_table(rows, a):
             ok = sorted((r for r in rule if r["ref_relmse"] <= target), key=lambda r: r["time_s"])
             if ok:
                 r = ok[0]
-                print(f"| {name} | {spp} spp | {target:.2g} | {mi_row['time_s']:.2f} | --vpls {r['vpls']} --error {r['error']:g} | "
+                print(f"| {name}{' (baseline)' if knob == 'baseline' else ''} | {spp} spp | {target:.2g} | {mi_row['time_s']:.2f} | --vpls {r['vpls']} --error {r['error']:g} | "
                       f"{r['ref_relmse']:.2g} | {100 * r['ref_mean_rel_bias']:+.2f}% | {r['time_s']:.2f} | "
                       f"{r['shade_s']:.2f} | {r['time_s'] / mi_row['time_s']:.2f} | "
                       f"{r['shade_s'] / mi_row['time_s']:.2f} |")
             else:
                 best = min(rule, key=lambda r: r["ref_relmse"]) if rule else None
-                print(f"| {name} | {spp} spp | {target:.2g} | {mi_row['time_s']:.2f} | not reached"
+                print(f"| {name}{' (baseline)' if knob == 'baseline' else ''} | {spp} spp | {target:.2g} | {mi_row['time_s']:.2f} | not reached"
                       + (f" (best: --vpls {best['vpls']}, {best['ref_relmse']:.2g})" if best else "")
                       + " | | | | | | |")
 
@@ -349,6 +367,7 @@ def plot(rows, path, a):
     fig, axes = plt.subplots(1, len(names), figsize=(5.2 * len(names), 4.4), squeeze=False)
     style = {"mitsuba": ("k", "s", "Mitsuba 3 path tracer (spp)"),
              "rule": ("C3", "v", f"rule: --spp {a.rule_spp} --adaptive-spp, --vpls N, --error {a.rule_scale:g}/N"),
+             "baseline": ("C7", "v", "the rule, --baseline build"),
              "vpls": ("C0", "o", "--vpls (--error 0.01, --spp 1)"),
              "error": ("C1", "^", f"--error (--vpls {a.sweep_vpls})"), "exact": ("C2", "D", "--exact (--vpls)")}
     for ax, name in zip(axes[0], names):
