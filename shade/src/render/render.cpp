@@ -362,7 +362,8 @@ nlohmann::json PredictHostCache(const PreparedView& p, const RenderOptions& o,
     sopt.eviction = o.eviction;
     sopt.resident = std::move(carried);
     std::vector<std::uint32_t> path = SearchTravelPath(w.travel, strategy, p.strategy_params, &chosen);
-    carried = ReplayHostCache(w.travel, std::move(path), sopt, cache, std::uint32_t(v.light_block_entry.size()));
+    carried =
+        ReplayHostCache(w.travel, std::move(path), sopt, cache, std::uint32_t(v.light_block_entry.size()));
   }
   nlohmann::json j = detail::HostCacheStatsJson(cache.stats());
   j["strategy"] = StrategyName(chosen);

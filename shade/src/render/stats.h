@@ -49,8 +49,8 @@ struct RenderStats {
     // The sample windows' compulsory I/O summed (each window's blocks once): what windows that
     // each started from an empty device would read at the least. unique_bytes for one window.
     std::uint64_t windows_unique_bytes = 0;
-    HostCacheStats host_cache;          // the host level (--host-budget)
-    double prepare_s = 0;               // the I/O thread preparing the blocks it read
+    HostCacheStats host_cache;  // the host level (--host-budget)
+    double prepare_s = 0;       // the I/O thread preparing the blocks it read
   } io;
   nlohmann::json host_memory;  // "host": HostFootprintJson and peak_rss_bytes
   struct {
