@@ -59,6 +59,7 @@ def main():
     a = ap.parse_args()
     shade = os.path.join(a.build, "ooc-shade")
     work = a.work or tempfile.mkdtemp(prefix="ooc_gpu_profile_")
+    os.makedirs(work, exist_ok=True)
     extra = a.render_args.split()
 
     # 1. The calibration.
