@@ -22,9 +22,12 @@
 // Sweep) and keeps whichever path the simulator predicts to load least.
 //
 // Cost: a lazy min-heap of submatrices by added bytes, decreased through the mesh blocks'
-// vertex lists whenever a block joins the union; O(V log V) per batch in the worst case,
-// O(log S) per addition in practice. A batch stops after kMaxMisfits consecutive candidates
-// that do not fit (the room is nearly full), so a step never scans every submatrix. Sweep builds
+// vertex lists whenever a block joins the union (one entry per submatrix whose bytes fell in a
+// step; a rise is requeued only when its stale entry reaches the top); O(V log V) per batch in
+// the worst case, O(log S) per addition in practice. A batch stops after kMaxMisfits consecutive
+// distinct candidates that do not fit (the room is nearly full), so a step never scans every
+// submatrix. (Pushing every change, and counting a candidate once per entry, took 232 s for the
+// museum's 146,526 vertices at 3 MiB where this takes 7 s: docs/strategies.md.) Sweep builds
 // 17 such paths (its batch models) and simulates each: about 1.4 s for 10^5 vertices.
 //
 // Sweep also tries the transposed batches (MeshBatchSweep): a batch of mesh blocks held in core
@@ -100,6 +103,12 @@ std::vector<std::uint32_t> SweepWithRoom(const TravelGraph& graph, std::uint64_t
     heap.push({added[i], std::uint32_t(graph.VerticesOfSubmatrix(i).size()), i});
   };
   // Mesh block j joins (or leaves) what the batch has in core: its submatrices' added bytes change.
+  // A fall is pushed (the submatrix may now come first), once per submatrix after all the blocks
+  // of a step changed (flush_falls); a rise is not pushed: the submatrix's older, smaller entry is
+  // requeued at its current value when it reaches the top (below). Both pick what pushing every
+  // change would, without the heap growing by every covered block's vertices at every step.
+  std::vector<std::uint8_t> fell(S, 0);
+  std::vector<std::uint32_t> falls;
   auto set_covered = [&](std::uint32_t j, bool on) {
     if (covered[j] == on) return;
     covered[j] = on;
@@ -108,14 +117,25 @@ std::vector<std::uint32_t> SweepWithRoom(const TravelGraph& graph, std::uint64_t
       const std::uint32_t i = graph.vertices[v].submatrix;
       if (done[i]) continue;
       added[i] = on ? added[i] - bytes : added[i] + bytes;
-      push(i);
+      if (on && !fell[i]) {
+        fell[i] = 1;
+        falls.push_back(i);
+      }
     }
+  };
+  auto flush_falls = [&] {
+    for (std::uint32_t i : falls) {
+      fell[i] = 0;
+      if (!done[i]) push(i);
+    }
+    falls.clear();
   };
   for (std::uint32_t i = 0; i < S; ++i) push(i);
 
   std::uint32_t left = S;
   std::vector<std::uint32_t> batch, lights, misfits, order, fresh;
-  std::vector<std::uint32_t> kept_list;  // the mesh blocks `resident` marks
+  std::vector<std::uint8_t> misfit(S, 0);  // in `misfits`: tried once this batch, not again
+  std::vector<std::uint32_t> kept_list;    // the mesh blocks `resident` marks
   while (left > 0) {
     // Grow the batch.
     batch.clear();
@@ -127,12 +147,18 @@ std::vector<std::uint32_t> SweepWithRoom(const TravelGraph& graph, std::uint64_t
       const Candidate c = heap.top();
       heap.pop();
       const std::uint32_t i = c.submatrix;
-      if (done[i] || c.added != added[i]) continue;  // stale entry
+      if (done[i] || c.added > added[i]) continue;  // stale: a smaller entry was pushed since
+      if (c.added < added[i]) {                     // its bytes rose since: requeue it as it is now
+        push(i);
+        continue;
+      }
+      if (misfit[i]) continue;  // another entry of a candidate that did not fit: counted once
       const std::uint32_t l = graph.submatrix_light_block[i];
       const std::uint64_t need =
           graph.state_bytes[i] +
           (light_in[l] ? 0 : std::uint64_t(light_weight * double(graph.light_block_bytes[l])));
       if (!batch.empty() && used + need > room) {
+        misfit[i] = 1;
         misfits.push_back(i);
         ++misfit_run;
         continue;
@@ -153,9 +179,13 @@ std::vector<std::uint32_t> SweepWithRoom(const TravelGraph& graph, std::uint64_t
         --demand[j];
         set_covered(j, true);
       }
+      flush_falls();
     }
     OOC_CHECK(!batch.empty());
-    for (std::uint32_t i : misfits) push(i);
+    for (std::uint32_t i : misfits) {
+      misfit[i] = 0;
+      push(i);
+    }
     for (std::uint32_t l : lights) light_in[l] = 0;
 
     // The batch's mesh blocks: those left in core first, then by the demand of later batches.
@@ -198,6 +228,7 @@ std::vector<std::uint32_t> SweepWithRoom(const TravelGraph& graph, std::uint64_t
         if (covered[j] == 2) covered[j] = 1;
         set_covered(j, resident[j] != 0);
       }
+    flush_falls();
   }
   OOC_CHECK(path.size() == graph.vertex_count());
   return path;
