@@ -29,22 +29,11 @@ import os
 import platform
 import re
 import resource
-import subprocess
 import sys
-import time
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-CAMERA = ["--eye", "0,0,3.9", "--target", "0,0,2.9", "--up", "0,1,0", "--fov", "39.3077", "--fov-axis", "smaller"]
-
-
-def mib(b):
-    return f"{b / 2**20:.1f} MiB"
-
-
-def run(cmd, **kw):
-    t = time.monotonic()
-    p = subprocess.run(cmd, capture_output=True, text=True, **kw)
-    return p, time.monotonic() - t
+sys.path.insert(0, HERE)
+from render_budget_bench import CAMERA, mib, run  # noqa: E402  (the same scene camera and helpers)
 
 
 def cpu_children():
