@@ -176,15 +176,14 @@ nlohmann::json PredictOnGpuProfile(const detail::PreparedView& p, const RenderOp
       }
       const double up = double(bytes) / g.upload_bytes_per_s;
       const double disk = g.read_bytes_per_s > 0 ? double(from_disk) / g.read_bytes_per_s : 0.0;
-      // The kernels of v: its pass's samples, as `plan` counts invocations.
+      // The kernels of v: its pass's samples in this window, as `plan` counts invocations.
       const ShadingPass& pass = w.passes.list[tv.submatrix];
-      const double samples = double(pass.sample_count);
-      double here = 0;
-      if (!started[tv.submatrix] || recompute) here += samples * g.here.lightcuts_s;
-      if (!started[tv.submatrix]) here += samples * g.here.integrate_s;
+      const detail::VertexInvocations calls =
+          detail::InvocationsAt(p, tv, pass, pass.sample_count, !started[tv.submatrix], recompute);
       started[tv.submatrix] = true;
-      if (tv.mesh_block != kNoMeshBlock && !p.opened.mesh_block_entries[tv.mesh_block].empty())
-        here += samples * double(pass.cut_capacity) * g.here.visibility_s;
+      const double here = double(calls.lightcuts) * g.here.lightcuts_s +
+                          double(calls.visibility) * g.here.visibility_s +
+                          double(calls.integrate) * g.here.integrate_s;
       const double kernels = here / g.kernel_speedup + g.vertex_s;
       // The timeline (gpu_profile.h): the upload waits for the copy engine and for the room that
       // vertex k - P - 1 frees; the kernels for the upload and the previous kernels.

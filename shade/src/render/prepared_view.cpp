@@ -320,4 +320,14 @@ PreparedView::PreparedView(const RenderOptions& o)
   ValidateStrategyParams(strategy_params);
 }
 
+VertexInvocations InvocationsAt(const PreparedView& p, const TravelVertex& v, const ShadingPass& pass,
+                                std::uint64_t samples, bool first, bool recompute) {
+  VertexInvocations n;
+  if (first || recompute) n.lightcuts = samples;
+  if (first) n.integrate = samples;
+  if (v.mesh_block != kNoMeshBlock && !p.opened.mesh_block_entries[v.mesh_block].empty())
+    n.visibility = samples * pass.cut_capacity;
+  return n;
+}
+
 }  // namespace ooc::shade::detail

@@ -91,4 +91,15 @@ struct PreparedView {
   StrategyParams strategy_params;
 };
 
+// The kernel invocations a render launches at vertex v (of a graph whose passes `pass` belongs
+// to, `samples` of them shaded there): SAMPLELIGHTCUTS at the pass's first vertex (at every vertex
+// with recomputed cuts) and INTEGRATE at its first, one sample per invocation; VISIBILITYTEST at
+// a vertex with a non-empty mesh block, one (sample, cut entry) per invocation. What `plan`
+// counts and `plan --gpu-profile` charges; 0 for a kernel that does not run there.
+struct VertexInvocations {
+  std::uint64_t lightcuts = 0, visibility = 0, integrate = 0;
+};
+VertexInvocations InvocationsAt(const PreparedView& p, const TravelVertex& v, const ShadingPass& pass,
+                                std::uint64_t samples, bool first, bool recompute);
+
 }  // namespace ooc::shade::detail

@@ -312,20 +312,15 @@ nlohmann::json PlannedKernels(const PreparedView& p, const RenderOptions& o) {
     const ShadingPass& pass = p.passes.list[v.submatrix];
     const std::uint64_t samples = p.opened.view.submatrices[pass.submatrix].sample_count;
     if (samples == 0) continue;
-    const bool first = !seen[v.submatrix];
+    const detail::VertexInvocations n =
+        detail::InvocationsAt(p, v, pass, samples, !seen[v.submatrix], recompute);
     seen[v.submatrix] = true;
-    if (first || recompute) {
-      ++lightcuts[0];
-      lightcuts[1] += samples;
-    }
-    if (first) {
-      ++integrate[0];
-      integrate[1] += samples;
-    }
-    if (v.mesh_block != kNoMeshBlock && !p.opened.mesh_block_entries[v.mesh_block].empty()) {
-      ++visibility[0];
-      visibility[1] += samples * pass.cut_capacity;
-    }
+    for (auto [count, add] : {std::pair{lightcuts, n.lightcuts}, std::pair{visibility, n.visibility},
+                              std::pair{integrate, n.integrate}})
+      if (add > 0) {
+        ++count[0];
+        count[1] += add;
+      }
   }
   auto kernel = [](const std::uint64_t(&k)[2]) {
     return nlohmann::json{{"dispatches", k[0]}, {"invocations", k[1]}};
