@@ -14,10 +14,23 @@ const float kConeRefineBelow = -2.5;  // cos < this: a spot/directional VPL belo
 
 uint LbWord(uint i) { return texelFetch(light_texels, int(i)).x; }
 float LbFloat(uint i) { return uintBitsToFloat(LbWord(i)); }
-uint LbLeafCount() { return LbWord(0u); }
-uint LbInternalCount() { return LbWord(1u); }
+#ifdef OOC_LB_CACHED_HEADER
+// A kernel that defines OOC_LB_CACHED_HEADER reads the header's first 14 words once
+// (LbCacheHeader, at its start) instead of at every access: SAMPLELIGHTCUTS, whose accessors
+// otherwise fetched a header word for every array they read (a fifth of its fetches).
+uint lb_header[14];
+void LbCacheHeader() {
+  for (uint f = 0u; f < 14u; ++f) lb_header[f] = LbWord(f);
+}
+uint LbHeaderWord(uint i) { return lb_header[i]; }
+#else
+void LbCacheHeader() {}
+uint LbHeaderWord(uint i) { return LbWord(i); }
+#endif
+uint LbLeafCount() { return LbHeaderWord(0u); }
+uint LbInternalCount() { return LbHeaderWord(1u); }
 // Word offsets of the arrays (the header stores byte offsets).
-uint LbArray(uint field) { return LbWord(field) >> 2; }
+uint LbArray(uint field) { return LbHeaderWord(field) >> 2; }
 vec3 LbVec3(uint field, uint index) {
   uint o = LbArray(field) + 3u * index;
   return vec3(LbFloat(o), LbFloat(o + 1u), LbFloat(o + 2u));
@@ -47,7 +60,7 @@ uint RepresentativeLeaf(uint ref) { return (ref & kLightLeafBit) != 0u ? (ref & 
 vec3 RefEnergy(uint ref) { return (ref & kLightLeafBit) != 0u ? LeafEnergy(ref & ~kLightLeafBit) : NodeEnergy(ref); }
 // Format 1.2's optional leaf_bounce array (header word 13 = its byte offset, flag in word 3):
 // whether the block has it, and a leaf's light-path bounce (0 = direct light).
-bool LbHasLeafBounce() { return (LbWord(3u) & kLightTreeLeafBounce) != 0u; }
+bool LbHasLeafBounce() { return (LbHeaderWord(3u) & kLightTreeLeafBounce) != 0u; }
 uint LeafBounce(uint i) { return LbWord(LbArray(13u) + i); }
 
 float Luminance(vec3 c) { return 0.2126 * c.x + 0.7152 * c.y + 0.0722 * c.z; }

@@ -9,6 +9,7 @@
 // that is below the view's max cut size, since a cut never holds more nodes than its tree has
 // leaves. With kShadingCutBits it runs at every vertex of the submatrix, into the shared scratch,
 // and clears the flags at the first.
+#define OOC_LB_CACHED_HEADER
 #include "shading_common.glsl"
 
 layout(local_size_x = kShadingLocalSize) in;
@@ -25,6 +26,7 @@ void main() {
   if ((params.flags & kShadingExact) != 0u) {
     for (; n < params.exact_count; ++n) StoreCutEntry(base + n, kLightLeafBit | (params.exact_first + n));
   } else {
+    LbCacheHeader();
     Receiver r = MakeReceiver(params.sample_first + i);
     uint refs[kCutArraySize];
     float bound[kCutArraySize];
@@ -55,7 +57,17 @@ void main() {
       }
       ++n;
     }
-    for (uint k = 0u; k < n; ++k) StoreCutEntry(base + k, refs[k]);
+    // The sample's entries, then kNoLight to the capacity; narrow entries two to a word, each
+    // word written once (the capacity is even, so the sample's words are its own).
+    if (NarrowCut()) {
+      for (uint k = 0u; k < params.max_cut; k += 2u) {
+        uint lo = k < n ? NarrowEntry(refs[k]) : kNarrowNone;
+        uint hi = k + 1u < n ? NarrowEntry(refs[k + 1u]) : kNarrowNone;
+        cut_refs[(base + k) >> 1] = lo | (hi << 16);
+      }
+    } else {
+      for (uint k = 0u; k < params.max_cut; ++k) cut_refs[base + k] = k < n ? refs[k] : kNoLight;
+    }
     CountWork(kWorkCutRefinements, n - 1u);
     // A cut that reached the capacity with a node still above the criterion: the cap, not
     // --error, ended it; its error bound is that node's relative to the cut's estimate.
@@ -68,6 +80,7 @@ void main() {
         atomicMax(work_counters[2u * kWorkMaxCappedBound], floatBitsToUint(relative));
       }
     }
+    return;
   }
   for (uint k = n; k < params.max_cut; ++k) StoreCutEntry(base + k, kNoLight);
 }
