@@ -128,26 +128,31 @@ vec3 BrdfUpperBound(Receiver r) {
 // bounded: d² is clamped from below to min_distance2 (which bounds G by 1 / min_distance2).
 // Also returns the segment end for the shadow ray (the VPL's position, or the point on a
 // directional light's disc) and, through `unclamped`, the same without the bound.
-vec3 LeafUnitContribution(Receiver r, uint leaf, float min_distance2, out vec3 light_point, out float unclamped_scale) {
+// LeafUnitScale is its scalar factor and the light's direction wi: the contribution is
+// EvalBrdf(r, wi) * scale (0 where the scale is), so at a diffuse receiver, whose BRDF is the
+// same in every direction, two evaluations of one leaf differ only in the scale.
+float LeafUnitScale(Receiver r, uint leaf, float min_distance2, out vec3 light_point, out float unclamped_scale, out vec3 wi) {
   vec3 y = LeafPosition(leaf);
   vec3 ny = LeafNormal(leaf);
   light_point = y;
   unclamped_scale = 1.0;
+  wi = vec3(0.0);
   if (ny.x <= -2.0) {  // directional: normal = {-3, dir code, disc area}
     vec3 dir = UnpackUnitVector(ny.y);
     float cos_x = dot(r.n, -dir);
-    if (cos_x <= 0.0) return vec3(0.0);
+    if (cos_x <= 0.0) return 0.0;
     float t = dot(y - r.p, -dir);
-    if (t <= 0.0) return vec3(0.0);
+    if (t <= 0.0) return 0.0;
     light_point = r.p - dir * t;
-    return EvalBrdf(r, -dir) * (cos_x / max(ny.z, 1e-30));
+    wi = -dir;
+    return cos_x / max(ny.z, 1e-30);
   }
   vec3 d = y - r.p;
   float d2 = dot(d, d);
-  if (!(d2 > 0.0)) return vec3(0.0);
-  vec3 wi = d * inversesqrt(d2);
+  if (!(d2 > 0.0)) return 0.0;
+  wi = d * inversesqrt(d2);
   float cos_x = dot(r.n, wi);
-  if (cos_x <= 0.0) return vec3(0.0);
+  if (cos_x <= 0.0) return 0.0;
   float emit;  // the emitter's angular factor per unit energy
   if (ny.x >= 2.0) {  // spot: normal = {3 + cos_outer, cos_inner, axis code}
     float cos_outer = ny.x - 3.0;
@@ -158,10 +163,15 @@ vec3 LeafUnitContribution(Receiver r, uint leaf, float min_distance2, out vec3 l
   } else {  // cosine emitter (area-light and bounce VPLs)
     emit = max(0.0, dot(ny, -wi)) / kPi;
   }
-  if (emit <= 0.0) return vec3(0.0);
+  if (emit <= 0.0) return 0.0;
   float dc2 = max(d2, min_distance2);
   unclamped_scale = dc2 / d2;
-  return EvalBrdf(r, wi) * (emit * cos_x / dc2);
+  return emit * cos_x / dc2;
+}
+vec3 LeafUnitContribution(Receiver r, uint leaf, float min_distance2, out vec3 light_point, out float unclamped_scale) {
+  vec3 wi;
+  float scale = LeafUnitScale(r, leaf, min_distance2, light_point, unclamped_scale, wi);
+  return scale == 0.0 ? vec3(0.0) : EvalBrdf(r, wi) * scale;
 }
 
 // Walter's upper bound of a cluster's contribution per unit energy, with visibility bounded by

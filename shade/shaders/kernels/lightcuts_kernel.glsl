@@ -28,15 +28,25 @@ void main() {
   } else {
     LbCacheHeader();
     Receiver r = MakeReceiver(params.sample_first + i);
+    // At a diffuse receiver the BRDF is one constant, so a node's estimate is
+    // Luminance(brdf * scale * energy) with its representative's scale (LeafUnitScale), and the
+    // first child, whose representative is its parent's (prep orders the children so), reuses
+    // the parent's scale instead of evaluating it again: the same floats, half the evaluations.
+    bool diffuse = r.exponent == 0.0;
+    vec3 brdf = BrdfUpperBound(r);  // == EvalBrdf(r, any wi) when diffuse
     uint refs[kCutArraySize];
     float bound[kCutArraySize];
     float estimate[kCutArraySize];
+    float scale[kCutArraySize];
+    uint rep[kCutArraySize];
     refs[0] = params.root;
     n = 1u;
-    vec3 lp;
+    vec3 lp, wi;
     float unclamped;
     vec3 e0 = RefEnergy(params.root);
-    estimate[0] = Luminance(LeafUnitContribution(r, RepresentativeLeaf(params.root), params.min_distance2, lp, unclamped) * e0);
+    rep[0] = RepresentativeLeaf(params.root);
+    scale[0] = LeafUnitScale(r, rep[0], params.min_distance2, lp, unclamped, wi);
+    estimate[0] = scale[0] == 0.0 ? 0.0 : Luminance((diffuse ? brdf : EvalBrdf(r, wi)) * scale[0] * e0);
     bound[0] = (params.root & kLightLeafBit) != 0u ? 0.0 : Luminance(ClusterUnitBound(r, params.root, params.min_distance2) * e0);
     float total = estimate[0];
     while (n < params.max_cut) {
@@ -46,12 +56,19 @@ void main() {
       if (bound[worst] <= params.error * total) break;
       uint node = refs[worst];  // bound > 0: an internal node
       total -= estimate[worst];
+      uint parent_rep = rep[worst];
+      float parent_scale = scale[worst];
       for (uint c = 0u; c < 2u; ++c) {
         uint child = NodeChild(node, c);
         uint slot = c == 0u ? worst : n;
         vec3 e = RefEnergy(child);
+        uint leaf = RepresentativeLeaf(child);
+        float sc = parent_scale;
+        if (!diffuse || leaf != parent_rep) sc = LeafUnitScale(r, leaf, params.min_distance2, lp, unclamped, wi);
         refs[slot] = child;
-        estimate[slot] = Luminance(LeafUnitContribution(r, RepresentativeLeaf(child), params.min_distance2, lp, unclamped) * e);
+        rep[slot] = leaf;
+        scale[slot] = sc;
+        estimate[slot] = sc == 0.0 ? 0.0 : Luminance((diffuse ? brdf : EvalBrdf(r, wi)) * sc * e);
         bound[slot] = (child & kLightLeafBit) != 0u ? 0.0 : Luminance(ClusterUnitBound(r, child, params.min_distance2) * e);
         total += estimate[slot];
       }
