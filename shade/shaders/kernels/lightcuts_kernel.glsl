@@ -50,10 +50,18 @@ void main() {
     bound[0] = (params.root & kLightLeafBit) != 0u ? 0.0 : Luminance(ClusterUnitBound(r, params.root, params.min_distance2) * e0);
     float total = estimate[0];
     while (n < params.max_cut) {
+      // The largest bound (the first of equal ones), kept in a register while scanning: no
+      // load at the lanes' diverging index per step.
       uint worst = 0u;
-      for (uint k = 1u; k < n; ++k)
-        if (bound[k] > bound[worst]) worst = k;
-      if (bound[worst] <= params.error * total) break;
+      float worst_bound = bound[0];
+      for (uint k = 1u; k < n; ++k) {
+        float b = bound[k];
+        if (b > worst_bound) {
+          worst = k;
+          worst_bound = b;
+        }
+      }
+      if (worst_bound <= params.error * total) break;
       uint node = refs[worst];  // bound > 0: an internal node
       total -= estimate[worst];
       uint parent_rep = rep[worst];
