@@ -38,14 +38,12 @@ void main() {
     float bound[kCutArraySize];
     float estimate[kCutArraySize];
     float scale[kCutArraySize];
-    uint rep[kCutArraySize];
     refs[0] = params.root;
     n = 1u;
     vec3 lp, wi;
     float unclamped;
     vec3 e0 = RefEnergy(params.root);
-    rep[0] = RepresentativeLeaf(params.root);
-    scale[0] = LeafUnitScale(r, rep[0], params.min_distance2, lp, unclamped, wi);
+    scale[0] = LeafUnitScale(r, RepresentativeLeaf(params.root), params.min_distance2, lp, unclamped, wi);
     estimate[0] = scale[0] == 0.0 ? 0.0 : Luminance((diffuse ? brdf : EvalBrdf(r, wi)) * scale[0] * e0);
     bound[0] = (params.root & kLightLeafBit) != 0u ? 0.0 : Luminance(ClusterUnitBound(r, params.root, params.min_distance2) * e0);
     float total = estimate[0];
@@ -64,7 +62,7 @@ void main() {
       if (worst_bound <= params.error * total) break;
       uint node = refs[worst];  // bound > 0: an internal node
       total -= estimate[worst];
-      uint parent_rep = rep[worst];
+      uint parent_rep = NodeRepresentative(node);
       float parent_scale = scale[worst];
       for (uint c = 0u; c < 2u; ++c) {
         uint child = NodeChild(node, c);
@@ -74,7 +72,6 @@ void main() {
         float sc = parent_scale;
         if (!diffuse || leaf != parent_rep) sc = LeafUnitScale(r, leaf, params.min_distance2, lp, unclamped, wi);
         refs[slot] = child;
-        rep[slot] = leaf;
         scale[slot] = sc;
         estimate[slot] = sc == 0.0 ? 0.0 : Luminance((diffuse ? brdf : EvalBrdf(r, wi)) * sc * e);
         bound[slot] = (child & kLightLeafBit) != 0u ? 0.0 : Luminance(ClusterUnitBound(r, child, params.min_distance2) * e);
