@@ -14,10 +14,23 @@ const float kConeRefineBelow = -2.5;  // cos < this: a spot/directional VPL belo
 
 uint LbWord(uint i) { return texelFetch(light_texels, int(i)).x; }
 float LbFloat(uint i) { return uintBitsToFloat(LbWord(i)); }
-uint LbLeafCount() { return LbWord(0u); }
-uint LbInternalCount() { return LbWord(1u); }
+#ifdef OOC_LB_CACHED_HEADER
+// A kernel that defines OOC_LB_CACHED_HEADER reads the header's first 14 words once
+// (LbCacheHeader, at its start) instead of at every access: SAMPLELIGHTCUTS, whose accessors
+// otherwise fetched a header word for every array they read (a fifth of its fetches).
+uint lb_header[14];
+void LbCacheHeader() {
+  for (uint f = 0u; f < 14u; ++f) lb_header[f] = LbWord(f);
+}
+uint LbHeaderWord(uint i) { return lb_header[i]; }
+#else
+void LbCacheHeader() {}
+uint LbHeaderWord(uint i) { return LbWord(i); }
+#endif
+uint LbLeafCount() { return LbHeaderWord(0u); }
+uint LbInternalCount() { return LbHeaderWord(1u); }
 // Word offsets of the arrays (the header stores byte offsets).
-uint LbArray(uint field) { return LbWord(field) >> 2; }
+uint LbArray(uint field) { return LbHeaderWord(field) >> 2; }
 vec3 LbVec3(uint field, uint index) {
   uint o = LbArray(field) + 3u * index;
   return vec3(LbFloat(o), LbFloat(o + 1u), LbFloat(o + 2u));
@@ -47,7 +60,7 @@ uint RepresentativeLeaf(uint ref) { return (ref & kLightLeafBit) != 0u ? (ref & 
 vec3 RefEnergy(uint ref) { return (ref & kLightLeafBit) != 0u ? LeafEnergy(ref & ~kLightLeafBit) : NodeEnergy(ref); }
 // Format 1.2's optional leaf_bounce array (header word 13 = its byte offset, flag in word 3):
 // whether the block has it, and a leaf's light-path bounce (0 = direct light).
-bool LbHasLeafBounce() { return (LbWord(3u) & kLightTreeLeafBounce) != 0u; }
+bool LbHasLeafBounce() { return (LbHeaderWord(3u) & kLightTreeLeafBounce) != 0u; }
 uint LeafBounce(uint i) { return LbWord(LbArray(13u) + i); }
 
 float Luminance(vec3 c) { return 0.2126 * c.x + 0.7152 * c.y + 0.0722 * c.z; }
@@ -115,26 +128,31 @@ vec3 BrdfUpperBound(Receiver r) {
 // bounded: d² is clamped from below to min_distance2 (which bounds G by 1 / min_distance2).
 // Also returns the segment end for the shadow ray (the VPL's position, or the point on a
 // directional light's disc) and, through `unclamped`, the same without the bound.
-vec3 LeafUnitContribution(Receiver r, uint leaf, float min_distance2, out vec3 light_point, out float unclamped_scale) {
+// LeafUnitScale is its scalar factor and the light's direction wi: the contribution is
+// EvalBrdf(r, wi) * scale (0 where the scale is), so at a diffuse receiver, whose BRDF is the
+// same in every direction, two evaluations of one leaf differ only in the scale.
+float LeafUnitScale(Receiver r, uint leaf, float min_distance2, out vec3 light_point, out float unclamped_scale, out vec3 wi) {
   vec3 y = LeafPosition(leaf);
   vec3 ny = LeafNormal(leaf);
   light_point = y;
   unclamped_scale = 1.0;
+  wi = vec3(0.0);
   if (ny.x <= -2.0) {  // directional: normal = {-3, dir code, disc area}
     vec3 dir = UnpackUnitVector(ny.y);
     float cos_x = dot(r.n, -dir);
-    if (cos_x <= 0.0) return vec3(0.0);
+    if (cos_x <= 0.0) return 0.0;
     float t = dot(y - r.p, -dir);
-    if (t <= 0.0) return vec3(0.0);
+    if (t <= 0.0) return 0.0;
     light_point = r.p - dir * t;
-    return EvalBrdf(r, -dir) * (cos_x / max(ny.z, 1e-30));
+    wi = -dir;
+    return cos_x / max(ny.z, 1e-30);
   }
   vec3 d = y - r.p;
   float d2 = dot(d, d);
-  if (!(d2 > 0.0)) return vec3(0.0);
-  vec3 wi = d * inversesqrt(d2);
+  if (!(d2 > 0.0)) return 0.0;
+  wi = d * inversesqrt(d2);
   float cos_x = dot(r.n, wi);
-  if (cos_x <= 0.0) return vec3(0.0);
+  if (cos_x <= 0.0) return 0.0;
   float emit;  // the emitter's angular factor per unit energy
   if (ny.x >= 2.0) {  // spot: normal = {3 + cos_outer, cos_inner, axis code}
     float cos_outer = ny.x - 3.0;
@@ -145,10 +163,15 @@ vec3 LeafUnitContribution(Receiver r, uint leaf, float min_distance2, out vec3 l
   } else {  // cosine emitter (area-light and bounce VPLs)
     emit = max(0.0, dot(ny, -wi)) / kPi;
   }
-  if (emit <= 0.0) return vec3(0.0);
+  if (emit <= 0.0) return 0.0;
   float dc2 = max(d2, min_distance2);
   unclamped_scale = dc2 / d2;
-  return EvalBrdf(r, wi) * (emit * cos_x / dc2);
+  return emit * cos_x / dc2;
+}
+vec3 LeafUnitContribution(Receiver r, uint leaf, float min_distance2, out vec3 light_point, out float unclamped_scale) {
+  vec3 wi;
+  float scale = LeafUnitScale(r, leaf, min_distance2, light_point, unclamped_scale, wi);
+  return scale == 0.0 ? vec3(0.0) : EvalBrdf(r, wi) * scale;
 }
 
 // Walter's upper bound of a cluster's contribution per unit energy, with visibility bounded by

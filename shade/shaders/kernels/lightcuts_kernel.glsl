@@ -9,6 +9,7 @@
 // that is below the view's max cut size, since a cut never holds more nodes than its tree has
 // leaves. With kShadingCutBits it runs at every vertex of the submatrix, into the shared scratch,
 // and clears the flags at the first.
+#define OOC_LB_CACHED_HEADER
 #include "shading_common.glsl"
 
 layout(local_size_x = kShadingLocalSize) in;
@@ -25,37 +26,70 @@ void main() {
   if ((params.flags & kShadingExact) != 0u) {
     for (; n < params.exact_count; ++n) StoreCutEntry(base + n, kLightLeafBit | (params.exact_first + n));
   } else {
+    LbCacheHeader();
     Receiver r = MakeReceiver(params.sample_first + i);
+    // At a diffuse receiver the BRDF is one constant, so a node's estimate is
+    // Luminance(brdf * scale * energy) with its representative's scale (LeafUnitScale), and the
+    // first child, whose representative is its parent's (prep orders the children so), reuses
+    // the parent's scale instead of evaluating it again: the same floats, half the evaluations.
+    bool diffuse = r.exponent == 0.0;
+    vec3 brdf = BrdfUpperBound(r);  // == EvalBrdf(r, any wi) when diffuse
     uint refs[kCutArraySize];
     float bound[kCutArraySize];
     float estimate[kCutArraySize];
+    float scale[kCutArraySize];
     refs[0] = params.root;
     n = 1u;
-    vec3 lp;
+    vec3 lp, wi;
     float unclamped;
     vec3 e0 = RefEnergy(params.root);
-    estimate[0] = Luminance(LeafUnitContribution(r, RepresentativeLeaf(params.root), params.min_distance2, lp, unclamped) * e0);
+    scale[0] = LeafUnitScale(r, RepresentativeLeaf(params.root), params.min_distance2, lp, unclamped, wi);
+    estimate[0] = scale[0] == 0.0 ? 0.0 : Luminance((diffuse ? brdf : EvalBrdf(r, wi)) * scale[0] * e0);
     bound[0] = (params.root & kLightLeafBit) != 0u ? 0.0 : Luminance(ClusterUnitBound(r, params.root, params.min_distance2) * e0);
     float total = estimate[0];
     while (n < params.max_cut) {
+      // The largest bound (the first of equal ones), kept in a register while scanning: no
+      // load at the lanes' diverging index per step.
       uint worst = 0u;
-      for (uint k = 1u; k < n; ++k)
-        if (bound[k] > bound[worst]) worst = k;
-      if (bound[worst] <= params.error * total) break;
+      float worst_bound = bound[0];
+      for (uint k = 1u; k < n; ++k) {
+        float b = bound[k];
+        if (b > worst_bound) {
+          worst = k;
+          worst_bound = b;
+        }
+      }
+      if (worst_bound <= params.error * total) break;
       uint node = refs[worst];  // bound > 0: an internal node
       total -= estimate[worst];
+      uint parent_rep = NodeRepresentative(node);
+      float parent_scale = scale[worst];
       for (uint c = 0u; c < 2u; ++c) {
         uint child = NodeChild(node, c);
         uint slot = c == 0u ? worst : n;
         vec3 e = RefEnergy(child);
+        uint leaf = RepresentativeLeaf(child);
+        float sc = parent_scale;
+        if (!diffuse || leaf != parent_rep) sc = LeafUnitScale(r, leaf, params.min_distance2, lp, unclamped, wi);
         refs[slot] = child;
-        estimate[slot] = Luminance(LeafUnitContribution(r, RepresentativeLeaf(child), params.min_distance2, lp, unclamped) * e);
+        scale[slot] = sc;
+        estimate[slot] = sc == 0.0 ? 0.0 : Luminance((diffuse ? brdf : EvalBrdf(r, wi)) * sc * e);
         bound[slot] = (child & kLightLeafBit) != 0u ? 0.0 : Luminance(ClusterUnitBound(r, child, params.min_distance2) * e);
         total += estimate[slot];
       }
       ++n;
     }
-    for (uint k = 0u; k < n; ++k) StoreCutEntry(base + k, refs[k]);
+    // The sample's entries, then kNoLight to the capacity; narrow entries two to a word, each
+    // word written once (the capacity is even, so the sample's words are its own).
+    if (NarrowCut()) {
+      for (uint k = 0u; k < params.max_cut; k += 2u) {
+        uint lo = k < n ? NarrowEntry(refs[k]) : kNarrowNone;
+        uint hi = k + 1u < n ? NarrowEntry(refs[k + 1u]) : kNarrowNone;
+        cut_refs[(base + k) >> 1] = lo | (hi << 16);
+      }
+    } else {
+      for (uint k = 0u; k < params.max_cut; ++k) cut_refs[base + k] = k < n ? refs[k] : kNoLight;
+    }
     CountWork(kWorkCutRefinements, n - 1u);
     // A cut that reached the capacity with a node still above the criterion: the cap, not
     // --error, ended it; its error bound is that node's relative to the cut's estimate.
@@ -68,6 +102,7 @@ void main() {
         atomicMax(work_counters[2u * kWorkMaxCappedBound], floatBitsToUint(relative));
       }
     }
+    return;
   }
   for (uint k = n; k < params.max_cut; ++k) StoreCutEntry(base + k, kNoLight);
 }
