@@ -22,11 +22,15 @@ Scenes (--scenes, comma-separated):
   bunny512     the same at 512x512
   bunny30-128  30 bunnies (2.08 M triangles), 128x128, 1 M VPLs      (slow: minutes)
   bunny30-512  the same at 512x512                                   (slow: tens of minutes)
+  target       the product's target case (bench/accuracy_bench.py's rule at 1k VPLs): the bunny
+               box at 256x256, --spp 9 --adaptive-spp --vpls 1000 --bounces 1, rendered with
+               --error 1
 Default: quickstart,bunny128,bunny512.
 
 Usage:
   bench/shade_speed_bench.py BUILD_DIR --old OLD_OOC_SHADE [--scenes LIST] [--repeat N]
-                             [--work DIR] [--rays N] [--markdown FILE]
+                             [--work DIR] [--rays N] [--no-ray-bench] [--markdown FILE]
+--no-ray-bench skips step 3 (the kernel and Embree on the same rays).
 Needs Python 3 and the built programs (ooc-prep, ooc-shade, shadow_ray_bench).
 """
 import argparse
@@ -43,21 +47,26 @@ KERNELS = ["SAMPLELIGHTCUTS", "VISIBILITYTEST", "INTEGRATE", "RESOLVE"]
 
 
 def scene_spec(name, work):
+    """The scene's OBJ, its prep flags and its render flags."""
     cornell = os.path.join(ROOT, "examples", "cornell-box", "scene.obj")
     if name == "quickstart":
-        return cornell, ["--resolution", "256x256", "--vpls", "20000"]
+        return cornell, ["--resolution", "256x256", "--vpls", "20000"], []
+    if name == "target":
+        scene, _, _ = scene_spec("bunny128", work)
+        return scene, ["--resolution", "256x256", "--spp", "9", "--adaptive-spp", "--vpls", "1000",
+                       "--bounces", "1"], ["--error", "1"]
     copies, res, vpls = {"bunny128": (1, 128, 100000), "bunny512": (1, 512, 100000),
                          "bunny30-128": (30, 128, 1000000), "bunny30-512": (30, 512, 1000000)}[name]
     out = os.path.join(work, f"bunny{copies}")
     if not os.path.exists(os.path.join(out, "scene.obj")):
         subprocess.run([sys.executable, os.path.join(HERE, "make_bunny_box.py"), out, "--copies", str(copies)],
                        check=True, stdout=subprocess.DEVNULL)
-    return os.path.join(out, "scene.obj"), ["--resolution", f"{res}x{res}", "--vpls", str(vpls)]
+    return os.path.join(out, "scene.obj"), ["--resolution", f"{res}x{res}", "--vpls", str(vpls)], []
 
 
-def render(binary, archive, out, stats):
+def render(binary, archive, out, stats, flags):
     t = time.monotonic()
-    subprocess.run([binary, "render", archive, "-o", out, "--stats", stats], check=True,
+    subprocess.run([binary, "render", archive, "-o", out, "--stats", stats] + flags, check=True,
                    stderr=subprocess.DEVNULL)
     wall = time.monotonic() - t
     with open(stats) as f:
@@ -72,6 +81,7 @@ def main():
     ap.add_argument("--repeat", type=int, default=1)
     ap.add_argument("--rays", type=int, default=2000000, help="segments for the Embree comparison")
     ap.add_argument("--work", default="bench-work/shade-speed")
+    ap.add_argument("--no-ray-bench", action="store_true", help="skip the kernel / Embree ray comparison")
     ap.add_argument("--markdown", help="also write the table as Markdown here")
     a = ap.parse_args()
     os.makedirs(a.work, exist_ok=True)
@@ -80,26 +90,27 @@ def main():
     rays_bench = os.path.join(a.build, "shadow_ray_bench")
     rows = []
     for name in a.scenes.split(","):
-        scene, flags = scene_spec(name, a.work)
+        scene, flags, render_flags = scene_spec(name, a.work)
         archive = os.path.join(a.work, name + ".ooc")
         subprocess.run([prep, "build", scene, "-o", archive] + CAMERA + flags, check=True,
                        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         best = {"old": None, "new": None}
         stats = {}
-        runs = {"old": [], "new": []}  # every run's (wall s, VISIBILITYTEST s), in turn
+        runs = {"old": [], "new": []}  # every run's wall s and kernel s, in turn
         for _ in range(a.repeat):
             for which, binary in (("old", a.old), ("new", shade)):
                 wall, s = render(binary, archive, os.path.join(a.work, f"{name}.{which}.exr"),
-                                 os.path.join(a.work, f"{name}.{which}.json"))
-                runs[which].append((wall, (s["time_s"].get("kernels") or {}).get("VISIBILITYTEST")))
+                                 os.path.join(a.work, f"{name}.{which}.json"), render_flags)
+                runs[which].append(dict(s["time_s"].get("kernels") or {}, wall=wall))
                 if best[which] is None or wall < best[which]:
                     best[which], stats[which] = wall, s
         cmp = subprocess.run([shade, "compare", os.path.join(a.work, f"{name}.new.exr"),
                               os.path.join(a.work, f"{name}.old.exr"), "--json"],
                              check=True, capture_output=True, text=True)
         relmse = json.loads(cmp.stdout).get("relmse")
-        ray = json.loads(subprocess.run([rays_bench, archive, "--rays", str(a.rays)], check=True,
-                                        capture_output=True, text=True).stdout)
+        ray = {} if a.no_ray_bench else json.loads(
+            subprocess.run([rays_bench, archive, "--rays", str(a.rays)], check=True, capture_output=True,
+                           text=True).stdout)
         s = stats["new"]
         k = s["time_s"].get("kernels") or {}
         ko = stats["old"]["time_s"].get("kernels") or {}  # an old binary may predate the timestamps
@@ -114,6 +125,7 @@ def main():
                "runs": runs, "ray_bench": ray}
         rows.append(row)
         print(json.dumps(row), flush=True)
+    fmt = lambda xs: ", ".join("-" if x is None else f"{x:.2f}" for x in xs)
     lines = ["| scene | old s | new s | speed-up | SAMPLELIGHTCUTS s | VISIBILITYTEST s | INTEGRATE s | RESOLVE s "
              "| kernel Mrays/s (bench) | Embree Mrays/s | ratio | relMSE new/old |",
              "|---|---|---|---|---|---|---|---|---|---|---|---|"]
@@ -121,19 +133,30 @@ def main():
         k, b = r["kernels_s"], r["ray_bench"]
         lines.append(f"| {r['scene']} | {r['old_s']:.2f} | {r['new_s']:.2f} | {r['speedup']:.2f}x | "
                      + " | ".join(f"{k[n]:.2f}" if k[n] is not None else "-" for n in KERNELS)
-                     + f" | {b['kernel_mrays_per_s']:.2f} | {b['embree_mrays_per_s']:.2f} | {b['ratio']:.3f} | "
-                     f"{r['relmse_new_vs_old']:.2e} |")
+                     + " | " + " | ".join(f"{b[n]:.3f}" if n in b else "-"
+                                          for n in ("kernel_mrays_per_s", "embree_mrays_per_s", "ratio"))
+                     + f" | {r['relmse_new_vs_old']:.2e} |")
+    # Per kernel, each run of both binaries in turn (device seconds, time_s.kernels).
+    lines += ["", "| scene | kernel | old s (runs) | new s (runs) | best old / best new |", "|---|---|---|---|---|"]
+    for r in rows:
+        for n in KERNELS + ["wall"]:
+            old = [x.get(n) for x in r["runs"]["old"]]
+            new = [x.get(n) for x in r["runs"]["new"]]
+            ratio = (f"{min(old) / min(new):.2f}x" if all(x is not None for x in old + new) and min(new) > 0
+                     else "-")
+            lines.append(f"| {r['scene']} | {n} | {fmt(old)} | {fmt(new)} | {ratio} |")
     # Each run of both binaries, and the ray benchmark's kernel variants (binary BVH, 4-wide).
     lines += ["", "| scene | old wall s (runs) | new wall s (runs) | old VISIBILITYTEST s | new VISIBILITYTEST s "
               "| bench BVH2 Mrays/s | bench BVH4 Mrays/s | bench BVH4 nearest-first Mrays/s "
               "| bench BVH4 loop per leaf slot Mrays/s | bench BVH4 branch-free push Mrays/s "
               "| bench subgroup 1 ray Mrays/s | bench subgroup 2 rays Mrays/s | node / leaf loop SIMD utilization |",
               "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
-    fmt = lambda xs: ", ".join("-" if x is None else f"{x:.2f}" for x in xs)
     for r in rows:
         b = r["ray_bench"]
-        lines.append(f"| {r['scene']} | {fmt(w for w, _ in r['runs']['old'])} | {fmt(w for w, _ in r['runs']['new'])} | "
-                     f"{fmt(v for _, v in r['runs']['old'])} | {fmt(v for _, v in r['runs']['new'])} | "
+        lines.append(f"| {r['scene']} | {fmt(x['wall'] for x in r['runs']['old'])} | "
+                     f"{fmt(x['wall'] for x in r['runs']['new'])} | "
+                     f"{fmt(x.get('VISIBILITYTEST') for x in r['runs']['old'])} | "
+                     f"{fmt(x.get('VISIBILITYTEST') for x in r['runs']['new'])} | "
                      + " | ".join(f"{b[k]:.2f}" if k in b else "-"
                                   for k in ("bvh2_mrays_per_s", "bvh4_mrays_per_s", "bvh4_near_mrays_per_s",
                                             "bvh4_slots_mrays_per_s", "bvh4_push_mrays_per_s",
