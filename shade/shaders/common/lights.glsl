@@ -50,6 +50,36 @@ vec3 RefEnergy(uint ref) { return (ref & kLightLeafBit) != 0u ? LeafEnergy(ref &
 bool LbHasLeafBounce() { return (LbWord(3u) & kLightTreeLeafBounce) != 0u; }
 uint LeafBounce(uint i) { return LbWord(LbArray(13u) + i); }
 
+// The same reads with the header's array offsets taken once (LbArrays) instead of at every
+// access: a kernel that reads many leaves saves the header fetches (on lavapipe each texelFetch
+// is a call and a gather).
+struct LightBlockArrays {
+  uint leaf_count;
+  uint leaf_energy, leaf_position, leaf_normal, node_energy, node_index, leaf_bounce;
+};
+LightBlockArrays LbArrays() {
+  LightBlockArrays a;
+  a.leaf_count = LbLeafCount();
+  a.leaf_energy = LbArray(4u);
+  a.leaf_position = LbArray(5u);
+  a.leaf_normal = LbArray(6u);
+  a.node_energy = LbArray(7u);
+  a.node_index = LbArray(12u);
+  a.leaf_bounce = LbArray(13u);
+  return a;
+}
+vec3 LbVec3At(uint o) { return vec3(LbFloat(o), LbFloat(o + 1u), LbFloat(o + 2u)); }
+vec3 LeafPositionIn(LightBlockArrays a, uint i) { return LbVec3At(a.leaf_position + 3u * i); }
+vec3 LeafNormalIn(LightBlockArrays a, uint i) { return LbVec3At(a.leaf_normal + 3u * i); }
+uint RepresentativeLeafIn(LightBlockArrays a, uint ref) {
+  return (ref & kLightLeafBit) != 0u ? (ref & ~kLightLeafBit) : LbWord(a.node_index + 2u * (a.leaf_count + ref) + 1u);
+}
+vec3 RefEnergyIn(LightBlockArrays a, uint ref) {
+  return (ref & kLightLeafBit) != 0u ? LbVec3At(a.leaf_energy + 3u * (ref & ~kLightLeafBit))
+                                     : LbVec3At(a.node_energy + 3u * ref);
+}
+uint LeafBounceIn(LightBlockArrays a, uint i) { return LbWord(a.leaf_bounce + i); }
+
 float Luminance(vec3 c) { return 0.2126 * c.x + 0.7152 * c.y + 0.0722 * c.z; }
 
 // vpl.h's octahedral code → unit vector.
@@ -115,9 +145,10 @@ vec3 BrdfUpperBound(Receiver r) {
 // bounded: d² is clamped from below to min_distance2 (which bounds G by 1 / min_distance2).
 // Also returns the segment end for the shadow ray (the VPL's position, or the point on a
 // directional light's disc) and, through `unclamped`, the same without the bound.
-vec3 LeafUnitContribution(Receiver r, uint leaf, float min_distance2, out vec3 light_point, out float unclamped_scale) {
-  vec3 y = LeafPosition(leaf);
-  vec3 ny = LeafNormal(leaf);
+// VplUnitContribution takes the leaf's position y and normal code ny as already read (a kernel
+// that needs them again, or reads them its own way, fetches them once).
+vec3 VplUnitContribution(Receiver r, vec3 y, vec3 ny, float min_distance2, out vec3 light_point,
+                         out float unclamped_scale) {
   light_point = y;
   unclamped_scale = 1.0;
   if (ny.x <= -2.0) {  // directional: normal = {-3, dir code, disc area}
@@ -149,6 +180,9 @@ vec3 LeafUnitContribution(Receiver r, uint leaf, float min_distance2, out vec3 l
   float dc2 = max(d2, min_distance2);
   unclamped_scale = dc2 / d2;
   return EvalBrdf(r, wi) * (emit * cos_x / dc2);
+}
+vec3 LeafUnitContribution(Receiver r, uint leaf, float min_distance2, out vec3 light_point, out float unclamped_scale) {
+  return VplUnitContribution(r, LeafPosition(leaf), LeafNormal(leaf), min_distance2, light_point, unclamped_scale);
 }
 
 // Walter's upper bound of a cluster's contribution per unit energy, with visibility bounded by

@@ -32,14 +32,34 @@ layout(constant_id = 0) const bool kSampleLoop = false;
 // What the invocation did, for the work counters (added once at its end).
 uint tests = 0u, traversals = 0u;
 
+// The entry's word. In the per-sample loop the invocation owns its sample's entries, their
+// words (narrow entries pair within a sample: the capacity is even) and their occlusion bits,
+// so plain reads and writes suffice; lavapipe turns each atomic into a loop over the SIMD lanes
+// with a fence per lane. One invocation per entry shares words with its neighbours: atomics.
+uint EntryWordForTest(uint slot) { return kSampleLoop ? CutWord(slot) : CutWordAtomic(slot); }
+
+void MarkEntryOccluded(uint slot, uint word) {
+  if (!kSampleLoop) {
+    MarkCutOccluded(slot, word);
+  } else if (RecomputedCut()) {
+    cut_bits[CutBitWord(slot)] |= CutBitMask(slot);
+  } else if (!NarrowCut()) {
+    cut_refs[slot] = word | kCutOccludedBit;
+  } else {
+    cut_refs[slot >> 1] |= kNarrowOccluded << ((slot & 1u) * 16u);
+  }
+}
+
 // VISIBILITYTEST of cut entry `slot`, holding `ref` (not occluded yet), against the mesh block.
-void TestEntry(Receiver r, uint slot, uint ref) {
-  uint leaf = RepresentativeLeaf(ref);
+// The light block's header offsets `lb` are read once per invocation (LbArrays), and the
+// representative's position and normal once per entry.
+void TestEntry(Receiver r, LightBlockArrays lb, uint slot, uint ref) {
+  uint leaf = RepresentativeLeafIn(lb, ref);
+  vec3 ny = LeafNormalIn(lb, leaf);
   vec3 y;
   float unclamped;
-  vec3 f = LeafUnitContribution(r, leaf, params.min_distance2, y, unclamped);
+  vec3 f = VplUnitContribution(r, LeafPositionIn(lb, leaf), ny, params.min_distance2, y, unclamped);
   if (f == vec3(0.0)) return;  // contributes nothing: no ray needed
-  vec3 ny = LeafNormal(leaf);
   // Only cosine emitters sit on a surface; point, spot and directional ends get no offset.
   vec3 end_normal = (ny.x >= 2.0 || ny.x <= -2.0 || dot(ny, ny) < 0.25) ? vec3(0.0) : ny;
   vec3 org = OffsetSegmentEnd(r.p, r.n, y);
@@ -59,22 +79,23 @@ void TestEntry(Receiver r, uint slot, uint ref) {
     uint o = kBvhWidth == 4u ? OccludedInChunk4(org, dir, 0.0, tmax, ch.x, ch.y, ch.z, ch.w)
                              : OccludedInChunk(org, dir, 0.0, tmax, ch.x, ch.y, ch.z, ch.w);
     if (o != 0u) {
-      MarkCutOccluded(slot, ref);
+      MarkEntryOccluded(slot, ref);
       return;
     }
   }
 }
 
 void main() {
+  LightBlockArrays lb = LbArrays();
   if (kSampleLoop) {
     uint i = LocalIndex();
     if (i >= params.sample_count) return;
     Receiver r = MakeReceiver(params.sample_first + i);
     for (uint e = 0u; e < params.max_cut; ++e) {
       uint slot = i * params.max_cut + e;
-      uint ref = CutWordAtomic(slot);
+      uint ref = EntryWordForTest(slot);
       if (ref == kNoLight) break;  // a cut's entries come first, then only kNoLight
-      if ((ref & kCutOccludedBit) == 0u) TestEntry(r, slot, ref);
+      if ((ref & kCutOccludedBit) == 0u) TestEntry(r, lb, slot, ref);
     }
   } else {
     // Invocation t -> (sample i, cut entry e) in runs of kCoherentSamples samples per entry
@@ -86,9 +107,9 @@ void main() {
     uint i = run * kCoherentSamples + (within - e * kCoherentSamples);
     if (i >= params.sample_count) return;
     uint slot = i * params.max_cut + e;
-    uint ref = CutWordAtomic(slot);
+    uint ref = EntryWordForTest(slot);
     if (ref == kNoLight || (ref & kCutOccludedBit) != 0u) return;
-    TestEntry(MakeReceiver(params.sample_first + i), slot, ref);
+    TestEntry(MakeReceiver(params.sample_first + i), lb, slot, ref);
   }
   CountWork(kWorkVisibilityTests, tests);
   CountWork(kWorkChunkTraversals, traversals);

@@ -19,6 +19,7 @@ void main() {
   if (i >= params.sample_count) return;
   uint s = params.sample_first + i;
   Receiver r = MakeReceiver(s);
+  LightBlockArrays lb = LbArrays();  // the header's offsets once, not at every entry's reads
   uint base = i * params.max_cut;
   vec3 sum = vec3(0.0), direct = vec3(0.0);
   bool split = LbHasLeafBounce();
@@ -32,11 +33,12 @@ void main() {
     ++size;
     vec3 y;
     float unclamped;
-    uint leaf = RepresentativeLeaf(ref);
-    vec3 f = LeafUnitContribution(r, leaf, params.min_distance2, y, unclamped);
+    uint leaf = RepresentativeLeafIn(lb, ref);
+    vec3 f = VplUnitContribution(r, LeafPositionIn(lb, leaf), LeafNormalIn(lb, leaf), params.min_distance2, y,
+                                 unclamped);
     bool occluded = (word & kCutOccludedBit) != 0u;
     if (want_bound && (ref & kLightLeafBit) == 0u) {
-      vec3 e = RefEnergy(ref);
+      vec3 e = RefEnergyIn(lb, ref);
       float b = Luminance(ClusterUnitBound(r, ref, params.min_distance2) * e);
       float c = f != vec3(0.0) && !occluded ? Luminance(f * e) : 0.0;
       bound += max(c, b - c);
@@ -44,9 +46,9 @@ void main() {
     if (f == vec3(0.0)) continue;
     ++rays;
     if (occluded) continue;
-    vec3 c = f * RefEnergy(ref);
+    vec3 c = f * RefEnergyIn(lb, ref);
     sum += c;
-    if (split && LeafBounce(leaf) == 0u) direct += c;
+    if (split && LeafBounceIn(lb, leaf) == 0u) direct += c;
     removed += Luminance(c) * (unclamped - 1.0);
   }
   SampleAccum a = accum[s];

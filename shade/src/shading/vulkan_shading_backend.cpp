@@ -494,6 +494,16 @@ void VulkanShadingBackend::AllocateState(std::uint32_t pass, std::uint64_t /*byt
                                                 : entries * p.cut_entry_bytes;
   s->cuts = Buffer(*setup_.context, *setup_.budget, std::max<VkDeviceSize>(bytes, 4), BufferKind::kStorage,
                    setup_.cut_scratch ? "occlusion bits" : "lightcuts");
+  // On a CPU device the state is fresh host memory that SAMPLELIGHTCUTS reads before it writes
+  // (narrow entries: two to a word; the bits: word by word), so each page took a fault mapping
+  // the zero page, then a copy-on-write fault with a TLB flush of the other kernel threads (the
+  // target case: 6,550 pages of each, under KVM). Written here first, on the scheduler's thread
+  // while the previous vertex's kernels run, each page takes one fault. The kernels write every
+  // entry before reading it, so the contents do not matter.
+  if (s->cuts.host_visible() && setup_.context->properties().deviceType == VK_PHYSICAL_DEVICE_TYPE_CPU) {
+    std::memset(s->cuts.mapped(), 0, s->cuts.size());
+    s->cuts.FlushHostWrites(0, s->cuts.size());
+  }
   states_[pass] = std::move(s);
 }
 
