@@ -65,7 +65,12 @@ uint WordOfNarrow(uint e) {
          ((e & kNarrowOccluded) != 0u ? kCutOccludedBit : 0u);
 }
 
-bool RecomputedCut() { return (params.flags & kShadingCutBits) != 0u; }
+// Whether the render keeps recomputed cuts at all (the host sets it per render, for every
+// kernel): off, the occlusion-bit paths are compiled out. lavapipe runs both sides of every
+// branch with a lane mask, so code behind a runtime flag costs its instructions even when no
+// lane takes it.
+layout(constant_id = 3) const bool kCutBitsState = true;
+bool RecomputedCut() { return kCutBitsState && (params.flags & kShadingCutBits) != 0u; }
 
 // The occlusion bit of `slot` under kShadingCutBits: its word in cut_bits and its mask.
 uint CutBitWordCount() { return (params.max_cut + kCutBitsPerWord - 1u) / kCutBitsPerWord; }

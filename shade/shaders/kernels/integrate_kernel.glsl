@@ -13,6 +13,10 @@
 #include "shading_common.glsl"
 
 layout(local_size_x = kShadingLocalSize) in;
+// Whether the render bounds the error (kShadingErrorBound): a specialization the host sets, so
+// the bound's code (ClusterUnitBound: acos, asin, the box and cone reads) is compiled out when
+// off; lavapipe would otherwise run it masked at every entry (shading_common.glsl).
+layout(constant_id = 4) const bool kErrorBoundKernel = true;
 
 void main() {
   uint i = LocalIndex();
@@ -24,7 +28,7 @@ void main() {
   vec3 sum = vec3(0.0), direct = vec3(0.0);
   bool split = LbHasLeafBounce();
   float removed = 0.0, bound = 0.0;
-  bool want_bound = (params.flags & kShadingErrorBound) != 0u;
+  bool want_bound = kErrorBoundKernel && (params.flags & kShadingErrorBound) != 0u;
   uint size = 0u, rays = 0u;
   for (uint k = 0u; k < params.max_cut; ++k) {
     uint word = CutWord(base + k);

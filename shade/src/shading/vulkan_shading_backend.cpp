@@ -34,11 +34,14 @@ constexpr std::uint32_t kShadingBindings = 12;
 // refs and triangles (bindings 5-7, bvh_traverse.glsl's OOC_BVH_TEXEL_BUFFERS) and chunk records
 // (8), which the other kernels leave unbound.
 constexpr std::uint32_t kLightTexelBindings = (1u << 0) | (1u << 1) | (1u << 2) | (1u << 11);
-// shading_common.glsl's kTextures specialization constant.
+// shading_common.glsl's kTextures and kCutBitsState, integrate_kernel.glsl's kErrorBoundKernel
+// specialization constants.
 constexpr std::uint32_t kTexturesConstant = 2;
+constexpr std::uint32_t kCutBitsConstant = 3;
+constexpr std::uint32_t kErrorBoundConstant = 4;
 constexpr std::uint32_t kMeshTexelBindings = (1u << 5) | (1u << 6) | (1u << 7) | (1u << 8);
 
-ComputePipelineDesc Desc(const char* name, std::span<const std::uint32_t> spirv, bool textures,
+ComputePipelineDesc Desc(const char* name, std::span<const std::uint32_t> spirv, bool textures, bool cut_bits,
                          std::uint32_t texel_mask = kLightTexelBindings) {
   ComputePipelineDesc d;
   d.name = name;
@@ -49,15 +52,17 @@ ComputePipelineDesc Desc(const char* name, std::span<const std::uint32_t> spirv,
   // Only set for a textured view, so an untextured scene's pipelines are specialized exactly as
   // before textures existed.
   if (textures) d.specialization[kTexturesConstant] = 1u;
+  // Without recomputed cuts the kernels' occlusion-bit paths are compiled out.
+  d.specialization[kCutBitsConstant] = cut_bits ? 1u : 0u;
   return d;
 }
 
 static_assert(layout::kMaxCutCapacity == kMaxCutSizeLimit, "prep's --max-cut limit is the kernels' capacity");
 
 // SAMPLELIGHTCUTS with its working arrays sized for the largest cut a pass keeps.
-ComputePipelineDesc LightcutsDesc(bool glossy, bool textures, std::span<const ShadingPass> passes) {
+ComputePipelineDesc LightcutsDesc(bool glossy, bool textures, bool cut_bits, std::span<const ShadingPass> passes) {
   ComputePipelineDesc d =
-      Desc("lightcuts", glossy ? shaders::lightcuts_glossy_spirv : shaders::lightcuts_spirv, textures);
+      Desc("lightcuts", glossy ? shaders::lightcuts_glossy_spirv : shaders::lightcuts_spirv, textures, cut_bits);
   std::uint32_t size = 1;
   for (const ShadingPass& pass : passes) size = std::max(size, pass.cut_capacity);
   if (size > layout::kMaxCutCapacity)
@@ -67,11 +72,18 @@ ComputePipelineDesc LightcutsDesc(bool glossy, bool textures, std::span<const Sh
   return d;
 }
 
-ComputePipelineDesc VisibilityDesc(bool glossy, bool textures, bool per_sample) {
+ComputePipelineDesc VisibilityDesc(bool glossy, bool textures, bool cut_bits, bool per_sample) {
   ComputePipelineDesc d =
       Desc("cut_visibility", glossy ? shaders::cut_visibility_glossy_spirv : shaders::cut_visibility_spirv,
-           textures, kLightTexelBindings | kMeshTexelBindings);
+           textures, cut_bits, kLightTexelBindings | kMeshTexelBindings);
   d.specialization[0] = per_sample ? 1u : 0u;  // kSampleLoop
+  return d;
+}
+
+ComputePipelineDesc IntegrateDesc(bool glossy, bool textures, bool cut_bits, bool error_bound) {
+  ComputePipelineDesc d =
+      Desc("integrate", glossy ? shaders::integrate_glossy_spirv : shaders::integrate_spirv, textures, cut_bits);
+  d.specialization[kErrorBoundConstant] = error_bound ? 1u : 0u;
   return d;
 }
 
@@ -228,13 +240,12 @@ VulkanShadingBackend::VulkanShadingBackend(ShadingSetup setup)
       light_blocks_(std::uint32_t(setup_.light_block_entry.size())),
       visibility_per_sample_(setup_.visibility_per_sample.value_or(setup_.context->properties().deviceType ==
                                                                    VK_PHYSICAL_DEVICE_TYPE_CPU)),
-      lightcuts_(*setup_.context,
-                 LightcutsDesc(setup_.glossy, setup_.texture_color != nullptr, setup_.passes)),
-      visibility_(*setup_.context,
-                  VisibilityDesc(setup_.glossy, setup_.texture_color != nullptr, visibility_per_sample_)),
-      integrate_(*setup_.context,
-                 Desc("integrate", setup_.glossy ? shaders::integrate_glossy_spirv : shaders::integrate_spirv,
-                      setup_.texture_color != nullptr)),
+      lightcuts_(*setup_.context, LightcutsDesc(setup_.glossy, setup_.texture_color != nullptr,
+                                                setup_.cut_scratch != nullptr, setup_.passes)),
+      visibility_(*setup_.context, VisibilityDesc(setup_.glossy, setup_.texture_color != nullptr,
+                                                  setup_.cut_scratch != nullptr, visibility_per_sample_)),
+      integrate_(*setup_.context, IntegrateDesc(setup_.glossy, setup_.texture_color != nullptr,
+                                                setup_.cut_scratch != nullptr, setup_.error_bound)),
       batch_(*setup_.context),
       timer_(*setup_.context),
       dummy_(*setup_.context, *setup_.budget, 256, BufferKind::kStorage, "unbound binding"),
