@@ -28,6 +28,9 @@ layout(local_size_x = kShadingLocalSize) in;
 // lanes are neighbouring samples at the same entry, as in the runs below; a GPU wants the many
 // short invocations.
 layout(constant_id = 0) const bool kSampleLoop = false;
+// The per-sample loop's list of the entries it traces, sized for the largest cut a pass keeps
+// (the host sets it as for SAMPLELIGHTCUTS' arrays).
+layout(constant_id = 1) const uint kCutArraySize = 64u;
 
 // What the invocation did, for the work counters (added once at its end).
 uint tests = 0u, traversals = 0u;
@@ -91,11 +94,27 @@ void main() {
     uint i = LocalIndex();
     if (i >= params.sample_count) return;
     Receiver r = MakeReceiver(params.sample_first + i);
+    // First the entries that need a ray (not occluded yet, contributing), listed; then the
+    // segments of the listed ones. lavapipe runs a loop body's every branch masked at every
+    // turn, so testing in the first loop ran the segment and traversal code at every entry of
+    // the longest cut of the SIMD group, about half of which need no ray; the list makes that
+    // code run as many turns as the group's largest count of rays.
+    uint todo[kCutArraySize];
+    uint n = 0u;
     for (uint e = 0u; e < params.max_cut; ++e) {
-      uint slot = i * params.max_cut + e;
-      uint ref = EntryWordForTest(slot);
+      uint ref = EntryWordForTest(i * params.max_cut + e);
       if (ref == kNoLight) break;  // a cut's entries come first, then only kNoLight
-      if ((ref & kCutOccludedBit) == 0u) TestEntry(r, lb, slot, ref);
+      if ((ref & kCutOccludedBit) != 0u) continue;
+      uint leaf = RepresentativeLeafIn(lb, ref);
+      vec3 y;
+      float unclamped;
+      vec3 f = VplUnitContribution(r, LeafPositionIn(lb, leaf), LeafNormalIn(lb, leaf), params.min_distance2, y,
+                                   unclamped);
+      if (f != vec3(0.0)) todo[n++] = e;
+    }
+    for (uint k = 0u; k < n; ++k) {
+      uint slot = i * params.max_cut + todo[k];
+      TestEntry(r, lb, slot, EntryWordForTest(slot));
     }
   } else {
     // Invocation t -> (sample i, cut entry e) in runs of kCoherentSamples samples per entry

@@ -59,30 +59,38 @@ ComputePipelineDesc Desc(const char* name, std::span<const std::uint32_t> spirv,
 
 static_assert(layout::kMaxCutCapacity == kMaxCutSizeLimit, "prep's --max-cut limit is the kernels' capacity");
 
-// SAMPLELIGHTCUTS with its working arrays sized for the largest cut a pass keeps.
-ComputePipelineDesc LightcutsDesc(bool glossy, bool textures, bool cut_bits, std::span<const ShadingPass> passes) {
-  ComputePipelineDesc d =
-      Desc("lightcuts", glossy ? shaders::lightcuts_glossy_spirv : shaders::lightcuts_spirv, textures, cut_bits);
+// The largest cut capacity of the passes: the kernels' cut arrays (kCutArraySize).
+std::uint32_t CutArraySize(std::span<const ShadingPass> passes) {
   std::uint32_t size = 1;
   for (const ShadingPass& pass : passes) size = std::max(size, pass.cut_capacity);
   if (size > layout::kMaxCutCapacity)
     ThrowResourceLimit("a cut capacity of " + std::to_string(size) + " entries exceeds the kernels' " +
                        std::to_string(layout::kMaxCutCapacity));
-  d.specialization[1] = size;  // kCutArraySize
+  return size;
+}
+
+// SAMPLELIGHTCUTS with its working arrays sized for the largest cut a pass keeps.
+ComputePipelineDesc LightcutsDesc(bool glossy, bool textures, bool cut_bits,
+                                  std::span<const ShadingPass> passes) {
+  ComputePipelineDesc d = Desc(
+      "lightcuts", glossy ? shaders::lightcuts_glossy_spirv : shaders::lightcuts_spirv, textures, cut_bits);
+  d.specialization[1] = CutArraySize(passes);  // kCutArraySize
   return d;
 }
 
-ComputePipelineDesc VisibilityDesc(bool glossy, bool textures, bool cut_bits, bool per_sample) {
+ComputePipelineDesc VisibilityDesc(bool glossy, bool textures, bool cut_bits, bool per_sample,
+                                   std::span<const ShadingPass> passes) {
   ComputePipelineDesc d =
       Desc("cut_visibility", glossy ? shaders::cut_visibility_glossy_spirv : shaders::cut_visibility_spirv,
            textures, cut_bits, kLightTexelBindings | kMeshTexelBindings);
-  d.specialization[0] = per_sample ? 1u : 0u;  // kSampleLoop
+  d.specialization[0] = per_sample ? 1u : 0u;                  // kSampleLoop
+  if (per_sample) d.specialization[1] = CutArraySize(passes);  // kCutArraySize, the loop's entry list
   return d;
 }
 
 ComputePipelineDesc IntegrateDesc(bool glossy, bool textures, bool cut_bits, bool error_bound) {
-  ComputePipelineDesc d =
-      Desc("integrate", glossy ? shaders::integrate_glossy_spirv : shaders::integrate_spirv, textures, cut_bits);
+  ComputePipelineDesc d = Desc(
+      "integrate", glossy ? shaders::integrate_glossy_spirv : shaders::integrate_spirv, textures, cut_bits);
   d.specialization[kErrorBoundConstant] = error_bound ? 1u : 0u;
   return d;
 }
@@ -242,8 +250,9 @@ VulkanShadingBackend::VulkanShadingBackend(ShadingSetup setup)
                                                                    VK_PHYSICAL_DEVICE_TYPE_CPU)),
       lightcuts_(*setup_.context, LightcutsDesc(setup_.glossy, setup_.texture_color != nullptr,
                                                 setup_.cut_scratch != nullptr, setup_.passes)),
-      visibility_(*setup_.context, VisibilityDesc(setup_.glossy, setup_.texture_color != nullptr,
-                                                  setup_.cut_scratch != nullptr, visibility_per_sample_)),
+      visibility_(*setup_.context,
+                  VisibilityDesc(setup_.glossy, setup_.texture_color != nullptr,
+                                 setup_.cut_scratch != nullptr, visibility_per_sample_, setup_.passes)),
       integrate_(*setup_.context, IntegrateDesc(setup_.glossy, setup_.texture_color != nullptr,
                                                 setup_.cut_scratch != nullptr, setup_.error_bound)),
       batch_(*setup_.context),
