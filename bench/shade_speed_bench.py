@@ -13,8 +13,9 @@ In one invocation, for each scene:
      the subgroup one and two rays at a time,
      taking turns) and with Embree on the same triangles (BUILD_DIR/shadow_ray_bench) and reports
      M rays/s of each, the ratio, and the per-lane traversal's SIMD utilization.
-A second table lists every alternating run's wall and VISIBILITYTEST time of both binaries (the
-machine is noisy: compare pairs) and the ray benchmark's kernel variants.
+A second table lists every alternating run's per-kernel device times, wall time and CPU time
+(user + system of all the render's threads) of both binaries (the machine is noisy: compare
+pairs), a third the ray benchmark's kernel variants.
 
 Scenes (--scenes, comma-separated):
   quickstart   the README's quick start: examples/cornell-box, 256x256, 20,000 VPLs
@@ -36,6 +37,7 @@ Needs Python 3 and the built programs (ooc-prep, ooc-shade, shadow_ray_bench).
 import argparse
 import json
 import os
+import resource
 import subprocess
 import sys
 import time
@@ -65,12 +67,17 @@ def scene_spec(name, work):
 
 
 def render(binary, archive, out, stats, flags):
+    """Wall seconds, CPU seconds (user + system, all threads: less sensitive than the wall time
+    to the steal time of a shared VM) and the stats record of one render."""
     t = time.monotonic()
+    r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     subprocess.run([binary, "render", archive, "-o", out, "--stats", stats] + flags, check=True,
                    stderr=subprocess.DEVNULL)
     wall = time.monotonic() - t
+    r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = r1.ru_utime + r1.ru_stime - r0.ru_utime - r0.ru_stime
     with open(stats) as f:
-        return wall, json.load(f)
+        return wall, cpu, json.load(f)
 
 
 def main():
@@ -99,9 +106,9 @@ def main():
         runs = {"old": [], "new": []}  # every run's wall s and kernel s, in turn
         for _ in range(a.repeat):
             for which, binary in (("old", a.old), ("new", shade)):
-                wall, s = render(binary, archive, os.path.join(a.work, f"{name}.{which}.exr"),
+                wall, cpu, s = render(binary, archive, os.path.join(a.work, f"{name}.{which}.exr"),
                                  os.path.join(a.work, f"{name}.{which}.json"), render_flags)
-                runs[which].append(dict(s["time_s"].get("kernels") or {}, wall=wall))
+                runs[which].append(dict(s["time_s"].get("kernels") or {}, wall=wall, cpu=cpu))
                 if best[which] is None or wall < best[which]:
                     best[which], stats[which] = wall, s
         cmp = subprocess.run([shade, "compare", os.path.join(a.work, f"{name}.new.exr"),
@@ -139,7 +146,7 @@ def main():
     # Per kernel, each run of both binaries in turn (device seconds, time_s.kernels).
     lines += ["", "| scene | kernel | old s (runs) | new s (runs) | best old / best new |", "|---|---|---|---|---|"]
     for r in rows:
-        for n in KERNELS + ["wall"]:
+        for n in KERNELS + ["wall", "cpu"]:
             old = [x.get(n) for x in r["runs"]["old"]]
             new = [x.get(n) for x in r["runs"]["new"]]
             ratio = (f"{min(old) / min(new):.2f}x" if all(x is not None for x in old + new) and min(new) > 0

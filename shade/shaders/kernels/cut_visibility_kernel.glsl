@@ -4,8 +4,9 @@
 // every geometry chunk of the block (a box test, then the chunk's SBVH). An occluded entry gets
 // kCutOccludedBit in its cut word and is skipped from then on, so visiting every vertex
 // (submatrix, mesh block) of a submatrix in turn leaves the AND of visibility over all its mesh
-// blocks. Each entry belongs to one invocation; only narrow entries, two to a word,
-// need an atomic mark.
+// blocks. Each entry belongs to one invocation; with one invocation per entry only narrow
+// entries, two to a word, need an atomic mark; the per-sample loop (kSampleLoop) owns all of
+// its sample's words and needs none.
 #include "shading_common.glsl"
 
 #define OOC_BVH_NODES_BINDING 5
