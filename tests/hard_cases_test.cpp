@@ -68,7 +68,10 @@ struct GltfMaterial {
 
 struct PointLight {
   vec3 position{0.0f};
-  float intensity = 1;  // W/sr, white
+  float intensity = 1;  // W/sr, white (a directional light: lux)
+  // glTF's light type: "point", or "spot" / "directional" shining straight down (-y).
+  std::string type = "point";
+  float inner_cone = 0.2f, outer_cone = 0.5f;  // spot: radians
 };
 
 // A quad p0 p1 p2 p3 (counter-clockwise seen from the front) as two triangles.
@@ -174,9 +177,15 @@ void WriteGltf(const fs::path& path, const std::vector<Mesh>& meshes,
   }
   nlohmann::json gl = nlohmann::json::array();
   for (const PointLight& l : lights) {
-    gl.push_back({{"type", "point"}, {"color", {1, 1, 1}}, {"intensity", l.intensity}});
-    nodes.push_back({{"translation", {l.position.x, l.position.y, l.position.z}},
-                     {"extensions", {{"KHR_lights_punctual", {{"light", gl.size() - 1}}}}}});
+    nlohmann::json light = {{"type", l.type}, {"color", {1, 1, 1}}, {"intensity", l.intensity}};
+    if (l.type == "spot")
+      light["spot"] = {{"innerConeAngle", l.inner_cone}, {"outerConeAngle", l.outer_cone}};
+    gl.push_back(light);
+    nlohmann::json node = {{"translation", {l.position.x, l.position.y, l.position.z}},
+                           {"extensions", {{"KHR_lights_punctual", {{"light", gl.size() - 1}}}}}};
+    // glTF lights shine along the node's -z: -90 degrees about x turns it to -y.
+    if (l.type != "point") node["rotation"] = {-std::sqrt(0.5), 0, 0, std::sqrt(0.5)};
+    nodes.push_back(node);
     roots.push_back(nodes.size() - 1);
   }
   nlohmann::json mats = nlohmann::json::array();
@@ -266,10 +275,10 @@ ArchiveContent ReadBack(const fs::path& archive_path, bool vpls) {
   return c;
 }
 
-// What `vpls` add to each pixel with visibility 1, in double: vpl.h's formulas (cosine and
-// isotropic kinds) for a Lambertian receiver, d² clamped from below to min_d² as the renderer
-// does. Channel 0 only (the test scenes are grey). `removed` gets the luminance the clamp took
-// away (the renderer's stats "clamping"."removed_luminance").
+// What `vpls` add to each pixel with visibility 1, in double: vpl.h's formulas (all four
+// kinds; the spot's falloff and solid angle in vpl.h's float helpers) for a Lambertian receiver, d² clamped
+// from below to min_d² as the renderer does. Channel 0 only (the test scenes are grey). `removed` gets the
+// luminance the clamp took away (the renderer's stats "clamping"."removed_luminance").
 std::vector<double> ReferencePixels(const ArchiveContent& c, const std::vector<prep::Vpl>& vpls, double min_d,
                                     double* removed = nullptr) {
   std::vector<double> px(std::size_t(c.width) * c.height, 0.0);
@@ -280,14 +289,29 @@ std::vector<double> ReferencePixels(const ArchiveContent& c, const std::vector<p
     double sum = 0;
     for (const auto& v : vpls) {
       const dvec3 y(v.position[0], v.position[1], v.position[2]), ny(v.normal[0], v.normal[1], v.normal[2]);
+      if (ny.x <= -2) {  // directional: normal = {-3, dir code, disc area}; no 1/d², no clamp
+        float dir[3];
+        prep::UnpackUnitVector(v.normal[1], dir);
+        const dvec3 to(-dir[0], -dir[1], -dir[2]);
+        const double cos_x = glm::dot(n, to);
+        if (cos_x > 0 && glm::dot(y - p, to) > 0) sum += kd / kPiD * v.energy[0] / ny.z * cos_x;
+        continue;
+      }
       const dvec3 d = y - p;
       const double d2 = glm::dot(d, d);
       if (!(d2 > 0)) continue;
       const dvec3 wi = d / std::sqrt(d2);
       const double cos_x = glm::dot(n, wi);
       if (cos_x <= 0) continue;
-      const double emit =
-          glm::dot(ny, ny) < 0.25 ? 1.0 / (4 * kPiD) : std::max(0.0, -glm::dot(ny, wi)) / kPiD;
+      double emit = glm::dot(ny, ny) < 0.25 ? 1.0 / (4 * kPiD) : std::max(0.0, -glm::dot(ny, wi)) / kPiD;
+      if (ny.x >= 2) {  // spot: normal = {3 + cos_outer, cos_inner, axis code}
+        float axis[3];
+        prep::UnpackUnitVector(v.normal[2], axis);
+        const float cos_outer = v.normal[0] - 3.0f;
+        emit = prep::SpotFalloff(float(-glm::dot(dvec3(axis[0], axis[1], axis[2]), wi)), cos_outer,
+                                 v.normal[1]) /
+               prep::SpotSolidAngle(cos_outer, v.normal[1]);
+      }
       const double base = kd / kPiD * v.energy[0] * emit * cos_x;
       sum += base / std::max(d2, min_d * min_d);
       if (d2 < min_d * min_d) rem += base * (1 / d2 - 1 / (min_d * min_d)) * s.weight;
@@ -633,6 +657,38 @@ TEST_F(HardCasesTest, PointLightInsideAClosedMeshLightsNothingOutside) {
     EXPECT_NEAR(r.rgb[3 * s.pixel], ref[s.pixel], 1e-4 * ref[s.pixel]) << "pixel " << s.pixel;
   }
   EXPECT_GT(checked, 50u);
+}
+
+// Spot and directional lights through shading (--exact, a floor alone): each pixel matches the
+// double computation of vpl.h's formulas. The kernels are compiled without those emitters' code
+// for light blocks that hold none (lights.glsl's kOrientedEmitters), so this checks the host
+// picks the full kernels where a block has them; the point light beside them lands in the same
+// blocks, and the cut render (the lightcuts over the same VPLs) stays close to the exact one.
+TEST_F(HardCasesTest, SpotAndDirectionalLightsShadeLikeDouble) {
+  const std::vector<GltfMaterial> mats = {{vec3(0.5f), vec3(0)}};
+  PointLight spot{vec3(-1, 3, 0), 20.0f, "spot"}, sun{vec3(0, 4, 0), 0.5f, "directional"};
+  WriteGltf(dir_ / "oriented.gltf", {Floor(0, 5, true, 0)}, mats, {spot, sun, {vec3(2, 1, 1), 1.0f}});
+  const fs::path archive = Prep(FloorCamera(32), dir_ / "oriented.gltf", "oriented");
+  const ArchiveContent c = ReadBack(archive, true);
+  std::size_t spots = 0, directionals = 0;
+  for (const prep::Vpl& v : c.vpls) {
+    spots += prep::VplKindOf(v.normal) == prep::VplKind::kSpot;
+    directionals += prep::VplKindOf(v.normal) == prep::VplKind::kDirectional;
+  }
+  ASSERT_GE(spots, 1u);
+  ASSERT_GE(directionals, 1u);
+  const Rendered exact = Render(archive, "oriented_x", true);
+  const std::vector<double> ref =
+      ReferencePixels(c, c.vpls, exact.stats["clamping"]["min_distance"].get<double>());
+  double lit = 0;
+  for (std::size_t p = 0; p < ref.size(); ++p) {
+    EXPECT_NEAR(exact.rgb[3 * p], ref[p], 1e-3 * ref[p] + 1e-7) << "pixel " << p;
+    lit += ref[p];
+  }
+  EXPECT_GT(lit, 0.0);
+  const Rendered cut = Render(archive, "oriented", false);
+  const auto m = shade::CompareImages(cut.rgb, exact.rgb);
+  EXPECT_LE(m.lum_mape, 0.02) << "mean relative luminance error of the lightcuts";
 }
 
 // Energies from 1e-8 to 1e8 in one scene, through shading (--exact, no occluders): each pixel

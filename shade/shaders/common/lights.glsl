@@ -9,6 +9,10 @@
 #define OOC_SHADE_LIGHTS_GLSL
 
 const float kPi = 3.14159265358979;
+// Whether the light block may hold spot or directional VPLs: the host compiles the kernels
+// without their code for blocks that have none (lavapipe runs every branch masked, so that
+// code cost SAMPLELIGHTCUTS about a third of its time on a scene of cosine emitters).
+layout(constant_id = 5) const bool kOrientedEmitters = true;
 // Cone codes of prep/include/ooc/prep/lights/light_tree.h.
 const float kConeRefineBelow = -2.5;  // cos < this: a spot/directional VPL below, no bound
 
@@ -151,7 +155,7 @@ vec3 VplUnitContribution(Receiver r, vec3 y, vec3 ny, float min_distance2, out v
                          out float unclamped_scale) {
   light_point = y;
   unclamped_scale = 1.0;
-  if (ny.x <= -2.0) {  // directional: normal = {-3, dir code, disc area}
+  if (kOrientedEmitters && ny.x <= -2.0) {  // directional: normal = {-3, dir code, disc area}
     vec3 dir = UnpackUnitVector(ny.y);
     float cos_x = dot(r.n, -dir);
     if (cos_x <= 0.0) return vec3(0.0);
@@ -167,7 +171,7 @@ vec3 VplUnitContribution(Receiver r, vec3 y, vec3 ny, float min_distance2, out v
   float cos_x = dot(r.n, wi);
   if (cos_x <= 0.0) return vec3(0.0);
   float emit;  // the emitter's angular factor per unit energy
-  if (ny.x >= 2.0) {  // spot: normal = {3 + cos_outer, cos_inner, axis code}
+  if (kOrientedEmitters && ny.x >= 2.0) {  // spot: normal = {3 + cos_outer, cos_inner, axis code}
     float cos_outer = ny.x - 3.0;
     vec3 axis = UnpackUnitVector(ny.z);
     emit = SpotFalloff(dot(axis, -wi), cos_outer, ny.y) / SpotSolidAngle(cos_outer, ny.y);

@@ -35,14 +35,15 @@ constexpr std::uint32_t kShadingBindings = 12;
 // (8), which the other kernels leave unbound.
 constexpr std::uint32_t kLightTexelBindings = (1u << 0) | (1u << 1) | (1u << 2) | (1u << 11);
 // shading_common.glsl's kTextures and kCutBitsState, integrate_kernel.glsl's kErrorBoundKernel
-// specialization constants.
+// and lights.glsl's kOrientedEmitters specialization constants.
 constexpr std::uint32_t kTexturesConstant = 2;
 constexpr std::uint32_t kCutBitsConstant = 3;
 constexpr std::uint32_t kErrorBoundConstant = 4;
+constexpr std::uint32_t kOrientedEmittersConstant = 5;
 constexpr std::uint32_t kMeshTexelBindings = (1u << 5) | (1u << 6) | (1u << 7) | (1u << 8);
 
 ComputePipelineDesc Desc(const char* name, std::span<const std::uint32_t> spirv, bool textures, bool cut_bits,
-                         std::uint32_t texel_mask = kLightTexelBindings) {
+                         bool oriented, std::uint32_t texel_mask = kLightTexelBindings) {
   ComputePipelineDesc d;
   d.name = name;
   d.spirv = spirv;
@@ -54,6 +55,8 @@ ComputePipelineDesc Desc(const char* name, std::span<const std::uint32_t> spirv,
   if (textures) d.specialization[kTexturesConstant] = 1u;
   // Without recomputed cuts the kernels' occlusion-bit paths are compiled out.
   d.specialization[kCutBitsConstant] = cut_bits ? 1u : 0u;
+  // Without spot and directional VPLs in the light block, their code is compiled out.
+  d.specialization[kOrientedEmittersConstant] = oriented ? 1u : 0u;
   return d;
 }
 
@@ -70,27 +73,30 @@ std::uint32_t CutArraySize(std::span<const ShadingPass> passes) {
 }
 
 // SAMPLELIGHTCUTS with its working arrays sized for the largest cut a pass keeps.
-ComputePipelineDesc LightcutsDesc(bool glossy, bool textures, bool cut_bits,
+ComputePipelineDesc LightcutsDesc(bool glossy, bool textures, bool cut_bits, bool oriented,
                                   std::span<const ShadingPass> passes) {
-  ComputePipelineDesc d = Desc(
-      "lightcuts", glossy ? shaders::lightcuts_glossy_spirv : shaders::lightcuts_spirv, textures, cut_bits);
+  ComputePipelineDesc d =
+      Desc("lightcuts", glossy ? shaders::lightcuts_glossy_spirv : shaders::lightcuts_spirv, textures,
+           cut_bits, oriented);
   d.specialization[1] = CutArraySize(passes);  // kCutArraySize
   return d;
 }
 
-ComputePipelineDesc VisibilityDesc(bool glossy, bool textures, bool cut_bits, bool per_sample,
+ComputePipelineDesc VisibilityDesc(bool glossy, bool textures, bool cut_bits, bool oriented, bool per_sample,
                                    std::span<const ShadingPass> passes) {
   ComputePipelineDesc d =
       Desc("cut_visibility", glossy ? shaders::cut_visibility_glossy_spirv : shaders::cut_visibility_spirv,
-           textures, cut_bits, kLightTexelBindings | kMeshTexelBindings);
+           textures, cut_bits, oriented, kLightTexelBindings | kMeshTexelBindings);
   d.specialization[0] = per_sample ? 1u : 0u;                  // kSampleLoop
   if (per_sample) d.specialization[1] = CutArraySize(passes);  // kCutArraySize, the loop's entry list
   return d;
 }
 
-ComputePipelineDesc IntegrateDesc(bool glossy, bool textures, bool cut_bits, bool error_bound) {
-  ComputePipelineDesc d = Desc(
-      "integrate", glossy ? shaders::integrate_glossy_spirv : shaders::integrate_spirv, textures, cut_bits);
+ComputePipelineDesc IntegrateDesc(bool glossy, bool textures, bool cut_bits, bool oriented,
+                                  bool error_bound) {
+  ComputePipelineDesc d =
+      Desc("integrate", glossy ? shaders::integrate_glossy_spirv : shaders::integrate_spirv, textures,
+           cut_bits, oriented);
   d.specialization[kErrorBoundConstant] = error_bound ? 1u : 0u;
   return d;
 }
@@ -139,6 +145,7 @@ struct PreparedBlock {
   std::vector<std::uint32_t> refs;
   std::vector<layout::Triangle> triangles;
   std::vector<layout::MeshChunkRecord> records;
+  bool oriented_emitters = false;  // light block: it has spot or directional VPLs (lights.glsl)
 };
 
 // A block in core: its load (a read from disk, or the host cache's prepared copy), then its
@@ -163,7 +170,26 @@ struct VulkanShadingBackend::Resident {
   Buffer words, nodes_buf, refs_buf, triangles_buf, chunks_buf;
   BufferView words_view, nodes_view, refs_view, triangles_view, chunks_view;  // before the buffers
   std::uint32_t chunk_count = 0;
+  bool oriented_emitters = false;  // light block: PreparedBlock::oriented_emitters
 };
+
+// SAMPLELIGHTCUTS, VISIBILITYTEST and INTEGRATE as one render specializes them.
+struct VulkanShadingBackend::Kernels {
+  Kernels(const ShadingSetup& s, bool per_sample, bool oriented)
+      : lightcuts(*s.context, LightcutsDesc(s.glossy, s.texture_color != nullptr, s.cut_scratch != nullptr,
+                                            oriented, s.passes)),
+        visibility(*s.context, VisibilityDesc(s.glossy, s.texture_color != nullptr, s.cut_scratch != nullptr,
+                                              oriented, per_sample, s.passes)),
+        integrate(*s.context, IntegrateDesc(s.glossy, s.texture_color != nullptr, s.cut_scratch != nullptr,
+                                            oriented, s.error_bound)) {}
+  ComputePipeline lightcuts, visibility, integrate;
+};
+
+const VulkanShadingBackend::Kernels& VulkanShadingBackend::KernelsFor(bool oriented_emitters) {
+  if (!oriented_emitters) return *kernels_;
+  if (!oriented_kernels_) oriented_kernels_ = std::make_unique<Kernels>(setup_, visibility_per_sample_, true);
+  return *oriented_kernels_;
+}
 
 namespace {
 
@@ -248,13 +274,7 @@ VulkanShadingBackend::VulkanShadingBackend(ShadingSetup setup)
       light_blocks_(std::uint32_t(setup_.light_block_entry.size())),
       visibility_per_sample_(setup_.visibility_per_sample.value_or(setup_.context->properties().deviceType ==
                                                                    VK_PHYSICAL_DEVICE_TYPE_CPU)),
-      lightcuts_(*setup_.context, LightcutsDesc(setup_.glossy, setup_.texture_color != nullptr,
-                                                setup_.cut_scratch != nullptr, setup_.passes)),
-      visibility_(*setup_.context,
-                  VisibilityDesc(setup_.glossy, setup_.texture_color != nullptr,
-                                 setup_.cut_scratch != nullptr, visibility_per_sample_, setup_.passes)),
-      integrate_(*setup_.context, IntegrateDesc(setup_.glossy, setup_.texture_color != nullptr,
-                                                setup_.cut_scratch != nullptr, setup_.error_bound)),
+      kernels_(std::make_unique<Kernels>(setup_, visibility_per_sample_, false)),
       batch_(*setup_.context),
       timer_(*setup_.context),
       dummy_(*setup_.context, *setup_.budget, 256, BufferKind::kStorage, "unbound binding"),
@@ -314,6 +334,10 @@ void VulkanShadingBackend::PrepareBlock(Resident& r) const {
     if (t.leaf_count() <= layout::kNarrowCutMaxLeaves && t.internal_count() > layout::kNarrowCutMaxLeaves)
       ThrowBadInput(where + ": the light tree has " + std::to_string(t.internal_count()) +
                     " internal nodes for " + std::to_string(t.leaf_count()) + " leaves");
+    // Spot (normal code x >= 2) and directional (x <= -2) VPLs need the kernels' full
+    // contribution code; a block without them gets the kernels compiled without it.
+    for (std::size_t i = 0; i < t.leaf_normal.size(); i += 3)
+      if (t.leaf_normal[i] >= 2.0f || t.leaf_normal[i] <= -2.0f) out->oriented_emitters = true;
     out->words = std::move(r.host[0]);
     r.host.clear();
     r.built = std::move(out);
@@ -445,6 +469,7 @@ void VulkanShadingBackend::WaitLoaded(BlockId b) {
     r.words = Buffer(ctx, budget, pb.words.size(), BufferKind::kStorage, "light block");
     r.upload_value = uploader_.Upload(r.words, 0, std::span<const std::byte>(pb.words));
     r.words_view = BufferView(ctx, r.words, VK_FORMAT_R32_UINT, 4);
+    r.oriented_emitters = pb.oriented_emitters;
   } else {
     r.chunk_count = std::uint32_t(pb.records.size());
     const std::size_t node_bytes =
@@ -582,7 +607,8 @@ void VulkanShadingBackend::Visit(std::uint32_t vertex, bool first, bool last) {
       batch_.ComputeBarrier();
     }
   };
-  if (cuts) run(lightcuts_, sub.sample_count, !visibility && !last);
+  const Kernels& k = KernelsFor(light.oriented_emitters);
+  if (cuts) run(k.lightcuts, sub.sample_count, !visibility && !last);
   if (visibility) {
     bindings[5] = BufferBinding(mesh->nodes_buf, mesh->nodes_view);
     bindings[6] = BufferBinding(mesh->refs_buf, mesh->refs_view);
@@ -595,10 +621,10 @@ void VulkanShadingBackend::Visit(std::uint32_t vertex, bool first, bool last) {
     const std::uint64_t threads = visibility_per_sample_
                                       ? std::uint64_t(sub.sample_count)
                                       : runs * layout::kCoherentSamples * pass.cut_capacity;
-    run(visibility_, threads, !last);
+    run(k.visibility, threads, !last);
     for (int k = 5; k < 9; ++k) bindings[k] = unbound;
   }
-  if (last) run(integrate_, sub.sample_count, true);
+  if (last) run(k.integrate, sub.sample_count, true);
   // The scheduler prefetches the next blocks while the kernels run (FinishVisit waits).
   batch_.Submit(waits);
 }

@@ -182,7 +182,12 @@ class VulkanShadingBackend final : public ShadingBackend {
   HostBlockCache host_cache_;
   std::uint32_t light_blocks_ = 0;      // the archive's: HostBlockKey
   bool visibility_per_sample_ = false;  // resolved from ShadingSetup before the pipelines
-  ComputePipeline lightcuts_, visibility_, integrate_;
+  // The three kernels compiled without the spot and directional emitters' code (lights.glsl's
+  // kOrientedEmitters off), for the light blocks that have none of those VPLs; and with it,
+  // built when the first light block that has some is visited.
+  struct Kernels;
+  const Kernels& KernelsFor(bool oriented_emitters);
+  std::unique_ptr<Kernels> kernels_, oriented_kernels_;
   ComputeBatch batch_;
   KernelTimer timer_;
   Buffer dummy_;
