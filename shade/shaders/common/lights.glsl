@@ -9,6 +9,10 @@
 #define OOC_SHADE_LIGHTS_GLSL
 
 const float kPi = 3.14159265358979;
+// Whether the light block may hold spot or directional VPLs: the host compiles the kernels
+// without their code for blocks that have none (lavapipe runs every branch masked, so that
+// code cost SAMPLELIGHTCUTS about a third of its time on a scene of cosine emitters).
+layout(constant_id = 5) const bool kOrientedEmitters = true;
 // Cone codes of prep/include/ooc/prep/lights/light_tree.h.
 const float kConeRefineBelow = -2.5;  // cos < this: a spot/directional VPL below, no bound
 
@@ -62,6 +66,36 @@ vec3 RefEnergy(uint ref) { return (ref & kLightLeafBit) != 0u ? LeafEnergy(ref &
 // whether the block has it, and a leaf's light-path bounce (0 = direct light).
 bool LbHasLeafBounce() { return (LbHeaderWord(3u) & kLightTreeLeafBounce) != 0u; }
 uint LeafBounce(uint i) { return LbWord(LbArray(13u) + i); }
+
+// The same reads with the header's array offsets taken once (LbArrays) instead of at every
+// access: a kernel that reads many leaves saves the header fetches (on lavapipe each texelFetch
+// is a call and a gather).
+struct LightBlockArrays {
+  uint leaf_count;
+  uint leaf_energy, leaf_position, leaf_normal, node_energy, node_index, leaf_bounce;
+};
+LightBlockArrays LbArrays() {
+  LightBlockArrays a;
+  a.leaf_count = LbLeafCount();
+  a.leaf_energy = LbArray(4u);
+  a.leaf_position = LbArray(5u);
+  a.leaf_normal = LbArray(6u);
+  a.node_energy = LbArray(7u);
+  a.node_index = LbArray(12u);
+  a.leaf_bounce = LbArray(13u);
+  return a;
+}
+vec3 LbVec3At(uint o) { return vec3(LbFloat(o), LbFloat(o + 1u), LbFloat(o + 2u)); }
+vec3 LeafPositionIn(LightBlockArrays a, uint i) { return LbVec3At(a.leaf_position + 3u * i); }
+vec3 LeafNormalIn(LightBlockArrays a, uint i) { return LbVec3At(a.leaf_normal + 3u * i); }
+uint RepresentativeLeafIn(LightBlockArrays a, uint ref) {
+  return (ref & kLightLeafBit) != 0u ? (ref & ~kLightLeafBit) : LbWord(a.node_index + 2u * (a.leaf_count + ref) + 1u);
+}
+vec3 RefEnergyIn(LightBlockArrays a, uint ref) {
+  return (ref & kLightLeafBit) != 0u ? LbVec3At(a.leaf_energy + 3u * (ref & ~kLightLeafBit))
+                                     : LbVec3At(a.node_energy + 3u * ref);
+}
+uint LeafBounceIn(LightBlockArrays a, uint i) { return LbWord(a.leaf_bounce + i); }
 
 float Luminance(vec3 c) { return 0.2126 * c.x + 0.7152 * c.y + 0.0722 * c.z; }
 
@@ -128,16 +162,17 @@ vec3 BrdfUpperBound(Receiver r) {
 // bounded: d² is clamped from below to min_distance2 (which bounds G by 1 / min_distance2).
 // Also returns the segment end for the shadow ray (the VPL's position, or the point on a
 // directional light's disc) and, through `unclamped`, the same without the bound.
-// LeafUnitScale is its scalar factor and the light's direction wi: the contribution is
-// EvalBrdf(r, wi) * scale (0 where the scale is), so at a diffuse receiver, whose BRDF is the
-// same in every direction, two evaluations of one leaf differ only in the scale.
-float LeafUnitScale(Receiver r, uint leaf, float min_distance2, out vec3 light_point, out float unclamped_scale, out vec3 wi) {
-  vec3 y = LeafPosition(leaf);
-  vec3 ny = LeafNormal(leaf);
+// VplUnitScale is its scalar factor and the light's direction wi, from the leaf's position y and
+// normal code ny as already read (a kernel that needs them again, or reads them its own way,
+// fetches them once): the contribution is EvalBrdf(r, wi) * scale (0 where the scale is), so at
+// a diffuse receiver, whose BRDF is the same in every direction, two evaluations of one leaf
+// differ only in the scale.
+float VplUnitScale(Receiver r, vec3 y, vec3 ny, float min_distance2, out vec3 light_point, out float unclamped_scale,
+                   out vec3 wi) {
   light_point = y;
   unclamped_scale = 1.0;
   wi = vec3(0.0);
-  if (ny.x <= -2.0) {  // directional: normal = {-3, dir code, disc area}
+  if (kOrientedEmitters && ny.x <= -2.0) {  // directional: normal = {-3, dir code, disc area}
     vec3 dir = UnpackUnitVector(ny.y);
     float cos_x = dot(r.n, -dir);
     if (cos_x <= 0.0) return 0.0;
@@ -154,7 +189,7 @@ float LeafUnitScale(Receiver r, uint leaf, float min_distance2, out vec3 light_p
   float cos_x = dot(r.n, wi);
   if (cos_x <= 0.0) return 0.0;
   float emit;  // the emitter's angular factor per unit energy
-  if (ny.x >= 2.0) {  // spot: normal = {3 + cos_outer, cos_inner, axis code}
+  if (kOrientedEmitters && ny.x >= 2.0) {  // spot: normal = {3 + cos_outer, cos_inner, axis code}
     float cos_outer = ny.x - 3.0;
     vec3 axis = UnpackUnitVector(ny.z);
     emit = SpotFalloff(dot(axis, -wi), cos_outer, ny.y) / SpotSolidAngle(cos_outer, ny.y);
@@ -168,10 +203,17 @@ float LeafUnitScale(Receiver r, uint leaf, float min_distance2, out vec3 light_p
   unclamped_scale = dc2 / d2;
   return emit * cos_x / dc2;
 }
-vec3 LeafUnitContribution(Receiver r, uint leaf, float min_distance2, out vec3 light_point, out float unclamped_scale) {
+float LeafUnitScale(Receiver r, uint leaf, float min_distance2, out vec3 light_point, out float unclamped_scale, out vec3 wi) {
+  return VplUnitScale(r, LeafPosition(leaf), LeafNormal(leaf), min_distance2, light_point, unclamped_scale, wi);
+}
+vec3 VplUnitContribution(Receiver r, vec3 y, vec3 ny, float min_distance2, out vec3 light_point,
+                         out float unclamped_scale) {
   vec3 wi;
-  float scale = LeafUnitScale(r, leaf, min_distance2, light_point, unclamped_scale, wi);
+  float scale = VplUnitScale(r, y, ny, min_distance2, light_point, unclamped_scale, wi);
   return scale == 0.0 ? vec3(0.0) : EvalBrdf(r, wi) * scale;
+}
+vec3 LeafUnitContribution(Receiver r, uint leaf, float min_distance2, out vec3 light_point, out float unclamped_scale) {
+  return VplUnitContribution(r, LeafPosition(leaf), LeafNormal(leaf), min_distance2, light_point, unclamped_scale);
 }
 
 // Walter's upper bound of a cluster's contribution per unit energy, with visibility bounded by

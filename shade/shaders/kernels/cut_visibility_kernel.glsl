@@ -4,8 +4,9 @@
 // every geometry chunk of the block (a box test, then the chunk's SBVH). An occluded entry gets
 // kCutOccludedBit in its cut word and is skipped from then on, so visiting every vertex
 // (submatrix, mesh block) of a submatrix in turn leaves the AND of visibility over all its mesh
-// blocks. Each entry belongs to one invocation; only narrow entries, two to a word,
-// need an atomic mark.
+// blocks. Each entry belongs to one invocation; with one invocation per entry only narrow
+// entries, two to a word, need an atomic mark; the per-sample loop (kSampleLoop) owns all of
+// its sample's words and needs none.
 #include "shading_common.glsl"
 
 #define OOC_BVH_NODES_BINDING 5
@@ -28,18 +29,41 @@ layout(local_size_x = kShadingLocalSize) in;
 // lanes are neighbouring samples at the same entry, as in the runs below; a GPU wants the many
 // short invocations.
 layout(constant_id = 0) const bool kSampleLoop = false;
+// The per-sample loop's list of the entries it traces, sized for the largest cut a pass keeps
+// (the host sets it as for SAMPLELIGHTCUTS' arrays).
+layout(constant_id = 1) const uint kCutArraySize = 64u;
 
 // What the invocation did, for the work counters (added once at its end).
 uint tests = 0u, traversals = 0u;
 
+// The entry's word. In the per-sample loop the invocation owns its sample's entries, their
+// words (narrow entries pair within a sample: the capacity is even) and their occlusion bits,
+// so plain reads and writes suffice; lavapipe turns each atomic into a loop over the SIMD lanes
+// with a fence per lane. One invocation per entry shares words with its neighbours: atomics.
+uint EntryWordForTest(uint slot) { return kSampleLoop ? CutWord(slot) : CutWordAtomic(slot); }
+
+void MarkEntryOccluded(uint slot, uint word) {
+  if (!kSampleLoop) {
+    MarkCutOccluded(slot, word);
+  } else if (RecomputedCut()) {
+    cut_bits[CutBitWord(slot)] |= CutBitMask(slot);
+  } else if (!NarrowCut()) {
+    cut_refs[slot] = word | kCutOccludedBit;
+  } else {
+    cut_refs[slot >> 1] |= kNarrowOccluded << ((slot & 1u) * 16u);
+  }
+}
+
 // VISIBILITYTEST of cut entry `slot`, holding `ref` (not occluded yet), against the mesh block.
-void TestEntry(Receiver r, uint slot, uint ref) {
-  uint leaf = RepresentativeLeaf(ref);
+// The light block's header offsets `lb` are read once per invocation (LbArrays), and the
+// representative's position and normal once per entry.
+void TestEntry(Receiver r, LightBlockArrays lb, uint slot, uint ref) {
+  uint leaf = RepresentativeLeafIn(lb, ref);
+  vec3 ny = LeafNormalIn(lb, leaf);
   vec3 y;
   float unclamped;
-  vec3 f = LeafUnitContribution(r, leaf, params.min_distance2, y, unclamped);
+  vec3 f = VplUnitContribution(r, LeafPositionIn(lb, leaf), ny, params.min_distance2, y, unclamped);
   if (f == vec3(0.0)) return;  // contributes nothing: no ray needed
-  vec3 ny = LeafNormal(leaf);
   // Only cosine emitters sit on a surface; point, spot and directional ends get no offset.
   vec3 end_normal = (ny.x >= 2.0 || ny.x <= -2.0 || dot(ny, ny) < 0.25) ? vec3(0.0) : ny;
   vec3 org = OffsetSegmentEnd(r.p, r.n, y);
@@ -59,22 +83,39 @@ void TestEntry(Receiver r, uint slot, uint ref) {
     uint o = kBvhWidth == 4u ? OccludedInChunk4(org, dir, 0.0, tmax, ch.x, ch.y, ch.z, ch.w)
                              : OccludedInChunk(org, dir, 0.0, tmax, ch.x, ch.y, ch.z, ch.w);
     if (o != 0u) {
-      MarkCutOccluded(slot, ref);
+      MarkEntryOccluded(slot, ref);
       return;
     }
   }
 }
 
 void main() {
+  LightBlockArrays lb = LbArrays();
   if (kSampleLoop) {
     uint i = LocalIndex();
     if (i >= params.sample_count) return;
     Receiver r = MakeReceiver(params.sample_first + i);
+    // First the entries that need a ray (not occluded yet, contributing), listed; then the
+    // segments of the listed ones. lavapipe runs a loop body's every branch masked at every
+    // turn, so testing in the first loop ran the segment and traversal code at every entry of
+    // the longest cut of the SIMD group, about half of which need no ray; the list makes that
+    // code run as many turns as the group's largest count of rays.
+    uint todo[kCutArraySize];
+    uint n = 0u;
     for (uint e = 0u; e < params.max_cut; ++e) {
-      uint slot = i * params.max_cut + e;
-      uint ref = CutWordAtomic(slot);
+      uint ref = EntryWordForTest(i * params.max_cut + e);
       if (ref == kNoLight) break;  // a cut's entries come first, then only kNoLight
-      if ((ref & kCutOccludedBit) == 0u) TestEntry(r, slot, ref);
+      if ((ref & kCutOccludedBit) != 0u) continue;
+      uint leaf = RepresentativeLeafIn(lb, ref);
+      vec3 y;
+      float unclamped;
+      vec3 f = VplUnitContribution(r, LeafPositionIn(lb, leaf), LeafNormalIn(lb, leaf), params.min_distance2, y,
+                                   unclamped);
+      if (f != vec3(0.0)) todo[n++] = e;
+    }
+    for (uint k = 0u; k < n; ++k) {
+      uint slot = i * params.max_cut + todo[k];
+      TestEntry(r, lb, slot, EntryWordForTest(slot));
     }
   } else {
     // Invocation t -> (sample i, cut entry e) in runs of kCoherentSamples samples per entry
@@ -86,9 +127,9 @@ void main() {
     uint i = run * kCoherentSamples + (within - e * kCoherentSamples);
     if (i >= params.sample_count) return;
     uint slot = i * params.max_cut + e;
-    uint ref = CutWordAtomic(slot);
+    uint ref = EntryWordForTest(slot);
     if (ref == kNoLight || (ref & kCutOccludedBit) != 0u) return;
-    TestEntry(MakeReceiver(params.sample_first + i), slot, ref);
+    TestEntry(MakeReceiver(params.sample_first + i), lb, slot, ref);
   }
   CountWork(kWorkVisibilityTests, tests);
   CountWork(kWorkChunkTraversals, traversals);

@@ -13,17 +13,22 @@
 #include "shading_common.glsl"
 
 layout(local_size_x = kShadingLocalSize) in;
+// Whether the render bounds the error (kShadingErrorBound): a specialization the host sets, so
+// the bound's code (ClusterUnitBound: acos, asin, the box and cone reads) is compiled out when
+// off; lavapipe would otherwise run it masked at every entry (shading_common.glsl).
+layout(constant_id = 4) const bool kErrorBoundKernel = true;
 
 void main() {
   uint i = LocalIndex();
   if (i >= params.sample_count) return;
   uint s = params.sample_first + i;
   Receiver r = MakeReceiver(s);
+  LightBlockArrays lb = LbArrays();  // the header's offsets once, not at every entry's reads
   uint base = i * params.max_cut;
   vec3 sum = vec3(0.0), direct = vec3(0.0);
   bool split = LbHasLeafBounce();
   float removed = 0.0, bound = 0.0;
-  bool want_bound = (params.flags & kShadingErrorBound) != 0u;
+  bool want_bound = kErrorBoundKernel && (params.flags & kShadingErrorBound) != 0u;
   uint size = 0u, rays = 0u;
   for (uint k = 0u; k < params.max_cut; ++k) {
     uint word = CutWord(base + k);
@@ -32,11 +37,12 @@ void main() {
     ++size;
     vec3 y;
     float unclamped;
-    uint leaf = RepresentativeLeaf(ref);
-    vec3 f = LeafUnitContribution(r, leaf, params.min_distance2, y, unclamped);
+    uint leaf = RepresentativeLeafIn(lb, ref);
+    vec3 f = VplUnitContribution(r, LeafPositionIn(lb, leaf), LeafNormalIn(lb, leaf), params.min_distance2, y,
+                                 unclamped);
     bool occluded = (word & kCutOccludedBit) != 0u;
     if (want_bound && (ref & kLightLeafBit) == 0u) {
-      vec3 e = RefEnergy(ref);
+      vec3 e = RefEnergyIn(lb, ref);
       float b = Luminance(ClusterUnitBound(r, ref, params.min_distance2) * e);
       float c = f != vec3(0.0) && !occluded ? Luminance(f * e) : 0.0;
       bound += max(c, b - c);
@@ -44,9 +50,9 @@ void main() {
     if (f == vec3(0.0)) continue;
     ++rays;
     if (occluded) continue;
-    vec3 c = f * RefEnergy(ref);
+    vec3 c = f * RefEnergyIn(lb, ref);
     sum += c;
-    if (split && LeafBounce(leaf) == 0u) direct += c;
+    if (split && LeafBounceIn(lb, leaf) == 0u) direct += c;
     removed += Luminance(c) * (unclamped - 1.0);
   }
   SampleAccum a = accum[s];

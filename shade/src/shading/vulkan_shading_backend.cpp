@@ -34,12 +34,16 @@ constexpr std::uint32_t kShadingBindings = 12;
 // refs and triangles (bindings 5-7, bvh_traverse.glsl's OOC_BVH_TEXEL_BUFFERS) and chunk records
 // (8), which the other kernels leave unbound.
 constexpr std::uint32_t kLightTexelBindings = (1u << 0) | (1u << 1) | (1u << 2) | (1u << 11);
-// shading_common.glsl's kTextures specialization constant.
+// shading_common.glsl's kTextures and kCutBitsState, integrate_kernel.glsl's kErrorBoundKernel
+// and lights.glsl's kOrientedEmitters specialization constants.
 constexpr std::uint32_t kTexturesConstant = 2;
+constexpr std::uint32_t kCutBitsConstant = 3;
+constexpr std::uint32_t kErrorBoundConstant = 4;
+constexpr std::uint32_t kOrientedEmittersConstant = 5;
 constexpr std::uint32_t kMeshTexelBindings = (1u << 5) | (1u << 6) | (1u << 7) | (1u << 8);
 
-ComputePipelineDesc Desc(const char* name, std::span<const std::uint32_t> spirv, bool textures,
-                         std::uint32_t texel_mask = kLightTexelBindings) {
+ComputePipelineDesc Desc(const char* name, std::span<const std::uint32_t> spirv, bool textures, bool cut_bits,
+                         bool oriented, std::uint32_t texel_mask = kLightTexelBindings) {
   ComputePipelineDesc d;
   d.name = name;
   d.spirv = spirv;
@@ -49,29 +53,51 @@ ComputePipelineDesc Desc(const char* name, std::span<const std::uint32_t> spirv,
   // Only set for a textured view, so an untextured scene's pipelines are specialized exactly as
   // before textures existed.
   if (textures) d.specialization[kTexturesConstant] = 1u;
+  // Without recomputed cuts the kernels' occlusion-bit paths are compiled out.
+  d.specialization[kCutBitsConstant] = cut_bits ? 1u : 0u;
+  // Without spot and directional VPLs in the light block, their code is compiled out.
+  d.specialization[kOrientedEmittersConstant] = oriented ? 1u : 0u;
   return d;
 }
 
 static_assert(layout::kMaxCutCapacity == kMaxCutSizeLimit, "prep's --max-cut limit is the kernels' capacity");
 
-// SAMPLELIGHTCUTS with its working arrays sized for the largest cut a pass keeps.
-ComputePipelineDesc LightcutsDesc(bool glossy, bool textures, std::span<const ShadingPass> passes) {
-  ComputePipelineDesc d =
-      Desc("lightcuts", glossy ? shaders::lightcuts_glossy_spirv : shaders::lightcuts_spirv, textures);
+// The largest cut capacity of the passes: the kernels' cut arrays (kCutArraySize).
+std::uint32_t CutArraySize(std::span<const ShadingPass> passes) {
   std::uint32_t size = 1;
   for (const ShadingPass& pass : passes) size = std::max(size, pass.cut_capacity);
   if (size > layout::kMaxCutCapacity)
     ThrowResourceLimit("a cut capacity of " + std::to_string(size) + " entries exceeds the kernels' " +
                        std::to_string(layout::kMaxCutCapacity));
-  d.specialization[1] = size;  // kCutArraySize
+  return size;
+}
+
+// SAMPLELIGHTCUTS with its working arrays sized for the largest cut a pass keeps.
+ComputePipelineDesc LightcutsDesc(bool glossy, bool textures, bool cut_bits, bool oriented,
+                                  std::span<const ShadingPass> passes) {
+  ComputePipelineDesc d =
+      Desc("lightcuts", glossy ? shaders::lightcuts_glossy_spirv : shaders::lightcuts_spirv, textures,
+           cut_bits, oriented);
+  d.specialization[1] = CutArraySize(passes);  // kCutArraySize
   return d;
 }
 
-ComputePipelineDesc VisibilityDesc(bool glossy, bool textures, bool per_sample) {
+ComputePipelineDesc VisibilityDesc(bool glossy, bool textures, bool cut_bits, bool oriented, bool per_sample,
+                                   std::span<const ShadingPass> passes) {
   ComputePipelineDesc d =
       Desc("cut_visibility", glossy ? shaders::cut_visibility_glossy_spirv : shaders::cut_visibility_spirv,
-           textures, kLightTexelBindings | kMeshTexelBindings);
-  d.specialization[0] = per_sample ? 1u : 0u;  // kSampleLoop
+           textures, cut_bits, oriented, kLightTexelBindings | kMeshTexelBindings);
+  d.specialization[0] = per_sample ? 1u : 0u;                  // kSampleLoop
+  if (per_sample) d.specialization[1] = CutArraySize(passes);  // kCutArraySize, the loop's entry list
+  return d;
+}
+
+ComputePipelineDesc IntegrateDesc(bool glossy, bool textures, bool cut_bits, bool oriented,
+                                  bool error_bound) {
+  ComputePipelineDesc d =
+      Desc("integrate", glossy ? shaders::integrate_glossy_spirv : shaders::integrate_spirv, textures,
+           cut_bits, oriented);
+  d.specialization[kErrorBoundConstant] = error_bound ? 1u : 0u;
   return d;
 }
 
@@ -119,6 +145,7 @@ struct PreparedBlock {
   std::vector<std::uint32_t> refs;
   std::vector<layout::Triangle> triangles;
   std::vector<layout::MeshChunkRecord> records;
+  bool oriented_emitters = false;  // light block: it has spot or directional VPLs (lights.glsl)
 };
 
 // A block in core: its load (a read from disk, or the host cache's prepared copy), then its
@@ -143,7 +170,26 @@ struct VulkanShadingBackend::Resident {
   Buffer words, nodes_buf, refs_buf, triangles_buf, chunks_buf;
   BufferView words_view, nodes_view, refs_view, triangles_view, chunks_view;  // before the buffers
   std::uint32_t chunk_count = 0;
+  bool oriented_emitters = false;  // light block: PreparedBlock::oriented_emitters
 };
+
+// SAMPLELIGHTCUTS, VISIBILITYTEST and INTEGRATE as one render specializes them.
+struct VulkanShadingBackend::Kernels {
+  Kernels(const ShadingSetup& s, bool per_sample, bool oriented)
+      : lightcuts(*s.context, LightcutsDesc(s.glossy, s.texture_color != nullptr, s.cut_scratch != nullptr,
+                                            oriented, s.passes)),
+        visibility(*s.context, VisibilityDesc(s.glossy, s.texture_color != nullptr, s.cut_scratch != nullptr,
+                                              oriented, per_sample, s.passes)),
+        integrate(*s.context, IntegrateDesc(s.glossy, s.texture_color != nullptr, s.cut_scratch != nullptr,
+                                            oriented, s.error_bound)) {}
+  ComputePipeline lightcuts, visibility, integrate;
+};
+
+const VulkanShadingBackend::Kernels& VulkanShadingBackend::KernelsFor(bool oriented_emitters) {
+  if (!oriented_emitters) return *kernels_;
+  if (!oriented_kernels_) oriented_kernels_ = std::make_unique<Kernels>(setup_, visibility_per_sample_, true);
+  return *oriented_kernels_;
+}
 
 namespace {
 
@@ -228,13 +274,7 @@ VulkanShadingBackend::VulkanShadingBackend(ShadingSetup setup)
       light_blocks_(std::uint32_t(setup_.light_block_entry.size())),
       visibility_per_sample_(setup_.visibility_per_sample.value_or(setup_.context->properties().deviceType ==
                                                                    VK_PHYSICAL_DEVICE_TYPE_CPU)),
-      lightcuts_(*setup_.context,
-                 LightcutsDesc(setup_.glossy, setup_.texture_color != nullptr, setup_.passes)),
-      visibility_(*setup_.context,
-                  VisibilityDesc(setup_.glossy, setup_.texture_color != nullptr, visibility_per_sample_)),
-      integrate_(*setup_.context,
-                 Desc("integrate", setup_.glossy ? shaders::integrate_glossy_spirv : shaders::integrate_spirv,
-                      setup_.texture_color != nullptr)),
+      kernels_(std::make_unique<Kernels>(setup_, visibility_per_sample_, false)),
       batch_(*setup_.context),
       timer_(*setup_.context),
       dummy_(*setup_.context, *setup_.budget, 256, BufferKind::kStorage, "unbound binding"),
@@ -294,6 +334,10 @@ void VulkanShadingBackend::PrepareBlock(Resident& r) const {
     if (t.leaf_count() <= layout::kNarrowCutMaxLeaves && t.internal_count() > layout::kNarrowCutMaxLeaves)
       ThrowBadInput(where + ": the light tree has " + std::to_string(t.internal_count()) +
                     " internal nodes for " + std::to_string(t.leaf_count()) + " leaves");
+    // Spot (normal code x >= 2) and directional (x <= -2) VPLs need the kernels' full
+    // contribution code; a block without them gets the kernels compiled without it.
+    for (std::size_t i = 0; i < t.leaf_normal.size(); i += 3)
+      if (t.leaf_normal[i] >= 2.0f || t.leaf_normal[i] <= -2.0f) out->oriented_emitters = true;
     out->words = std::move(r.host[0]);
     r.host.clear();
     r.built = std::move(out);
@@ -425,6 +469,7 @@ void VulkanShadingBackend::WaitLoaded(BlockId b) {
     r.words = Buffer(ctx, budget, pb.words.size(), BufferKind::kStorage, "light block");
     r.upload_value = uploader_.Upload(r.words, 0, std::span<const std::byte>(pb.words));
     r.words_view = BufferView(ctx, r.words, VK_FORMAT_R32_UINT, 4);
+    r.oriented_emitters = pb.oriented_emitters;
   } else {
     r.chunk_count = std::uint32_t(pb.records.size());
     const std::size_t node_bytes =
@@ -494,6 +539,16 @@ void VulkanShadingBackend::AllocateState(std::uint32_t pass, std::uint64_t /*byt
                                                 : entries * p.cut_entry_bytes;
   s->cuts = Buffer(*setup_.context, *setup_.budget, std::max<VkDeviceSize>(bytes, 4), BufferKind::kStorage,
                    setup_.cut_scratch ? "occlusion bits" : "lightcuts");
+  // On a CPU device the state is fresh host memory that SAMPLELIGHTCUTS reads before it writes
+  // (narrow entries: two to a word; the bits: word by word), so each page took a fault mapping
+  // the zero page, then a copy-on-write fault with a TLB flush of the other kernel threads (the
+  // target case: 6,550 pages of each, under KVM). Written here first, on the scheduler's thread
+  // while the previous vertex's kernels run, each page takes one fault. The kernels write every
+  // entry before reading it, so the contents do not matter.
+  if (s->cuts.host_visible() && setup_.context->properties().deviceType == VK_PHYSICAL_DEVICE_TYPE_CPU) {
+    std::memset(s->cuts.mapped(), 0, s->cuts.size());
+    s->cuts.FlushHostWrites(0, s->cuts.size());
+  }
   states_[pass] = std::move(s);
 }
 
@@ -552,7 +607,8 @@ void VulkanShadingBackend::Visit(std::uint32_t vertex, bool first, bool last) {
       batch_.ComputeBarrier();
     }
   };
-  if (cuts) run(lightcuts_, sub.sample_count, !visibility && !last);
+  const Kernels& k = KernelsFor(light.oriented_emitters);
+  if (cuts) run(k.lightcuts, sub.sample_count, !visibility && !last);
   if (visibility) {
     bindings[5] = BufferBinding(mesh->nodes_buf, mesh->nodes_view);
     bindings[6] = BufferBinding(mesh->refs_buf, mesh->refs_view);
@@ -565,10 +621,10 @@ void VulkanShadingBackend::Visit(std::uint32_t vertex, bool first, bool last) {
     const std::uint64_t threads = visibility_per_sample_
                                       ? std::uint64_t(sub.sample_count)
                                       : runs * layout::kCoherentSamples * pass.cut_capacity;
-    run(visibility_, threads, !last);
+    run(k.visibility, threads, !last);
     for (int k = 5; k < 9; ++k) bindings[k] = unbound;
   }
-  if (last) run(integrate_, sub.sample_count, true);
+  if (last) run(k.integrate, sub.sample_count, true);
   // The scheduler prefetches the next blocks while the kernels run (FinishVisit waits).
   batch_.Submit(waits);
 }
