@@ -548,6 +548,29 @@ TEST_F(Sbvh, SplitReferenceKeepsTheTreeValid) {
   EXPECT_LE(c.refs.size(), slivers.size() * kSbvhSplitFactor);
 }
 
+// A chunk of at least kSbvhSmallInputMinTriangles triangles gets a reference large enough that
+// nodes of fewer than kSbvhSpatialSplitMinNodeTriangles triangles' area are not searched
+// (sbvh.h): with its own box and with a scene box hardly larger, the tree stays valid, traces
+// like brute force and still finds spatial splits where slivers cross.
+TEST_F(Sbvh, SmallInputRuleKeepsTheTreeValid) {
+  std::vector<Triangle> tris = RandomSoup(kSbvhSmallInputMinTriangles + 1000, 7, 0.03);
+  for (Triangle t : DiagonalSlivers(300, 8)) {
+    t.prim_id = std::uint32_t(tris.size());
+    tris.push_back(t);
+  }
+  Bounds3 scene;
+  const float lo[3] = {-0.1f, -0.1f, -0.1f}, hi[3] = {1.2f, 1.2f, 1.2f};
+  scene.Extend(lo);
+  scene.Extend(hi);
+  for (const Bounds3& reference : {Bounds3{}, scene}) {
+    const GeometryChunk c = ConstructSbvh(device_, tris, reference);
+    CheckSbvh(c, tris, 3);
+    CheckRays(c, tris, 1000, 16);
+    EXPECT_GT(c.refs.size(), tris.size()) << "spatial splits expected";
+    EXPECT_LE(c.refs.size(), tris.size() * kSbvhSplitFactor);
+  }
+}
+
 // The reference decides where Embree searches spatial splits, at a cost: on the bunny, 1,000x
 // the chunk's area leaves far fewer references than the chunk's own box (which searches at
 // every level) and barely changes the SAH cost (traversal 1, intersection 1).

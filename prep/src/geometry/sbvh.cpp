@@ -93,16 +93,23 @@ void ClipPolygon(const Polygon& in, int axis, double value, bool keep_above, Pol
   }
 }
 
-// The next float towards -inf / +inf (finite inputs; no libm call on the hot path).
-float NextDown(float f) {
-  if (f == 0.0f) return -std::numeric_limits<float>::denorm_min();
-  std::uint32_t u;
-  std::memcpy(&u, &f, 4);
-  u = f > 0.0f ? u - 1 : u + 1;
-  std::memcpy(&f, &u, 4);
+// The next float towards -inf / +inf (finite inputs; no libm call and no branch on the hot
+// path): the float's bits mapped to integers in the order of the floats (+0 and -0 both to 0),
+// stepped by one and mapped back. NextDown(±0) = -denorm_min, NextUp(±0) = +denorm_min.
+std::int32_t OrderedBits(float f) {
+  std::int32_t i;
+  std::memcpy(&i, &f, 4);
+  return i >= 0 ? i : std::int32_t(std::numeric_limits<std::int32_t>::min() - std::int64_t(i));
+}
+float FromOrderedBits(std::int32_t o) {
+  const std::int32_t i =
+      o >= 0 ? o : std::int32_t(std::numeric_limits<std::int32_t>::min() - std::int64_t(o));
+  float f;
+  std::memcpy(&f, &i, 4);
   return f;
 }
-float NextUp(float f) { return -NextDown(-f); }
+float NextDown(float f) { return FromOrderedBits(OrderedBits(f) - 1); }
+float NextUp(float f) { return FromOrderedBits(OrderedBits(f) + 1); }
 // Outward rounding by one float step after rounding to nearest: conservative, at most 2 ulp
 // loose, and free of the unpredictable branch an exact directed rounding needs.
 float RoundDown(double d) { return NextDown(static_cast<float>(d)); }
@@ -380,36 +387,52 @@ const BuildNode* DropAnchor(const BuildNode* root) {
   return nullptr;
 }
 
-// The split of the triangle p[0..2] between the planes x[axis] = lo and = hi by the plane
-// x[axis] = pos (lo <= pos <= hi), in one pass over its vertices and edges: the bounds of the
-// left piece (lo..pos) and the right one (pos..hi), from the vertices in each slab and the
-// edges' crossings of the three planes. A side's flag is false where its piece is empty.
-void SplitSlab(const Point (&p)[3], int axis, double lo, double pos, double hi, bool& l, double llo[3],
+// The split of the triangle `v` between the planes x[A] = lo and = hi by the plane x[A] = pos
+// (lo <= pos <= hi), in one pass over its vertices and edges: the bounds of the left piece
+// (lo..pos) and the right one (pos..hi), from the vertices in each slab and the edges'
+// crossings of the three planes. A side's flag is false where its piece is empty. The axis is
+// a template argument so that the other two coordinates are straight-line code (the splitter
+// runs ~80 times per triangle in a build: docs/bench-prep.md).
+template <int A>
+void SplitSlab(const float* const (&v)[3], double lo, double pos, double hi, bool& l, double llo[3],
                double lhi[3], bool& r, double rlo[3], double rhi[3]) {
+  constexpr int B = (A + 1) % 3, C = (A + 2) % 3;
   constexpr double kInf = std::numeric_limits<double>::infinity();
   for (int k = 0; k < 3; ++k) llo[k] = rlo[k] = kInf, lhi[k] = rhi[k] = -kInf;
-  auto extend = [](double* blo, double* bhi, const double* q) {
-    for (int k = 0; k < 3; ++k) blo[k] = std::min(blo[k], q[k]), bhi[k] = std::max(bhi[k], q[k]);
-  };
   l = r = false;
-  const double planes[3] = {lo, pos, hi};
+  auto extend = [](double* blo, double* bhi, double x, double y, double z) {
+    blo[A] = std::min(blo[A], x), bhi[A] = std::max(bhi[A], x);
+    blo[B] = std::min(blo[B], y), bhi[B] = std::max(bhi[B], y);
+    blo[C] = std::min(blo[C], z), bhi[C] = std::max(bhi[C], z);
+  };
+  const double d[3] = {v[0][A], v[1][A], v[2][A]};
   for (int i = 0; i < 3; ++i) {
-    const Point& a = p[i];
-    const Point& b = p[i == 2 ? 0 : i + 1];
-    const double ad = a.x[axis], bd = b.x[axis];
-    if (lo <= ad && ad <= pos) extend(llo, lhi, a.x), l = true;
-    if (pos <= ad && ad <= hi) extend(rlo, rhi, a.x), r = true;
+    const double ad = d[i];
+    if (lo <= ad && ad <= pos) extend(llo, lhi, ad, v[i][B], v[i][C]), l = true;
+    if (pos <= ad && ad <= hi) extend(rlo, rhi, ad, v[i][B], v[i][C]), r = true;
+  }
+  // A plane crosses an edge only strictly inside the edge's extent on A: the lo and hi planes
+  // only where the box cuts the triangle there (not on a reference's first split).
+  const double tmin = std::min({d[0], d[1], d[2]}), tmax = std::max({d[0], d[1], d[2]});
+  const bool cut_lo = tmin < lo, cut_hi = hi < tmax;
+  for (int i = 0; i < 3; ++i) {
+    const int j = i == 2 ? 0 : i + 1;
+    const double ad = d[i], bd = d[j];
     const double emin = std::min(ad, bd), emax = std::max(ad, bd);
-    for (int j = 0; j < 3; ++j) {
-      const double value = planes[j];
-      if (!(emin < value && value < emax)) continue;
+    const double ay = v[i][B], az = v[i][C], by = v[j][B], bz = v[j][C];
+    auto crossing = [&](double value, double& y, double& z) {
       const double t = (value - ad) / (bd - ad);
-      Point c;
-      for (int k = 0; k < 3; ++k) c.x[k] = a.x[k] + t * (b.x[k] - a.x[k]);
-      c.x[axis] = value;
-      if (j <= 1) extend(llo, lhi, c.x), l = true;  // the lo plane and the split plane
-      if (j >= 1) extend(rlo, rhi, c.x), r = true;  // the split plane and the hi plane
+      y = ay + t * (by - ay);
+      z = az + t * (bz - az);
+    };
+    double y, z;
+    if (cut_lo && emin < lo && lo < emax) crossing(lo, y, z), extend(llo, lhi, lo, y, z), l = true;
+    if (emin < pos && pos < emax) {
+      crossing(pos, y, z);
+      extend(llo, lhi, pos, y, z), l = true;
+      extend(rlo, rhi, pos, y, z), r = true;
     }
+    if (cut_hi && emin < hi && hi < emax) crossing(hi, y, z), extend(rlo, rhi, hi, y, z), r = true;
   }
 }
 
@@ -424,14 +447,19 @@ void SplitTriangleBox(const Triangle& triangle, const Bounds3& box, int axis, fl
     // box.hi[axis]: bounded from the three vertices and edges, no polygon clipping. Where a
     // piece reaches outside the box on another axis, the box does cut there: the general
     // clipping below.
-    Point p[3];
-    const float* v[3] = {triangle.v0, triangle.v1, triangle.v2};
-    for (int i = 0; i < 3; ++i)
-      for (int k = 0; k < 3; ++k) p[i].x[k] = v[i][k];
+    const float* const v[3] = {triangle.v0, triangle.v1, triangle.v2};
     double llo[3], lhi[3], rlo[3], rhi[3];
     bool l = false, r = false;
     const bool within = box.lo[axis] <= position && position <= box.hi[axis];
-    if (within) SplitSlab(p, axis, box.lo[axis], position, box.hi[axis], l, llo, lhi, r, rlo, rhi);
+    if (within) {
+      const double lo = box.lo[axis], pos = position, hi = box.hi[axis];
+      if (axis == 0)
+        SplitSlab<0>(v, lo, pos, hi, l, llo, lhi, r, rlo, rhi);
+      else if (axis == 1)
+        SplitSlab<1>(v, lo, pos, hi, l, llo, lhi, r, rlo, rhi);
+      else
+        SplitSlab<2>(v, lo, pos, hi, l, llo, lhi, r, rlo, rhi);
+    }
     bool inside = l || r;
     for (int k = 0; k < 3 && inside; ++k) {
       if (k == axis) continue;
@@ -573,7 +601,12 @@ GeometryChunk ConstructSbvh(RTCDevice device, std::span<const Triangle> triangle
   // Only where the reference is clearly larger than the chunk and the chunk cannot be one leaf.
   const std::uint32_t n = std::uint32_t(triangles.size());
   const double chunk_area = HalfArea(chunk.bounds);
-  const double reference_area = split_reference.empty() ? 0.0 : HalfArea(split_reference);
+  double reference_area = split_reference.empty() ? 0.0 : HalfArea(split_reference);
+  // Small inputs (sbvh.h): no spatial-split search in nodes of fewer than
+  // kSbvhSpatialSplitMinNodeTriangles triangles' share of the chunk's area.
+  if (n >= kSbvhSmallInputMinTriangles)
+    reference_area = std::max(reference_area, chunk_area * kSbvhSpatialSplitMinNodeTriangles /
+                                                  (kEmbreeSpatialSplitAreaThreshold * double(n)));
   const bool anchored = n > kSbvhMaxLeafSize && reference_area > kSbvhAnchorMinAreaRatio * chunk_area;
   if (anchored) {
     float extent = 0.0f;

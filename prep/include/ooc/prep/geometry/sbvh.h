@@ -26,6 +26,20 @@ inline constexpr std::uint32_t kSbvhSplitFactor = 2;
 // reference's surface area exceeds the chunk's by this factor.
 inline constexpr double kSbvhAnchorMinAreaRatio = 2.0;
 
+// Embree's spatial-split threshold (SPATIAL_ASPLIT_AREA_THRESHOLD of Embree 3): a node's
+// spatial splits are searched only where its object split's children overlap by at least this
+// fraction of the root's surface area.
+inline constexpr double kEmbreeSpatialSplitAreaThreshold = 5e-6;
+// Small inputs: with the scene's box as the root, a scene of n triangles has spatial splits
+// searched in nodes down to about 5e-6 · n triangles' share of its area (5 triangles for
+// Embree's build of a 1 M-triangle scene, a third of one for a 69 k-triangle one: every node
+// down to the leaves, ~80 splitter calls per triangle, 80 % of the build). ConstructSbvh
+// enlarges the reference of a chunk of at least kSbvhSmallInputMinTriangles triangles to
+// (chunk area) · kSbvhSpatialSplitMinNodeTriangles / (5e-6 · triangles), so that nodes of
+// fewer triangles' worth of area are not searched (docs/bench-prep.md).
+inline constexpr double kSbvhSpatialSplitMinNodeTriangles = 4.0;
+inline constexpr std::uint32_t kSbvhSmallInputMinTriangles = 4096;
+
 // Builds the SBVH of one geometry chunk. The result:
 //  - triangles: the input triangles, reordered so that they appear in the order leaves
 //    first reference them (depth-first, left to right): leaves read nearby memory;
@@ -39,7 +53,9 @@ inline constexpr double kSbvhAnchorMinAreaRatio = 2.0;
 // `split_reference` (the scene's box; empty: the chunk's own) is the box whose surface area
 // Embree's spatial-split threshold is relative to, as in Embree's own build of the whole
 // scene: spatial splits are tried where the child boxes of the best object split overlap by
-// at least 5e-6 of its area. It changes which splits are tried, not the result's validity.
+// at least 5e-6 of its area; a chunk of many small triangles gets a larger reference
+// (kSbvhSpatialSplitMinNodeTriangles). It changes which splits are tried, not the result's
+// validity.
 // An empty span gives one node with two empty slots. Preconditions: every vertex finite
 // (else Error kBadInput naming the triangle's prim_id), at most 2^31 triangles. Embree
 // failures become ooc::Error (out of memory → kResourceLimit).
