@@ -322,7 +322,14 @@ def main():
     ap.add_argument("--baseline", help="another ooc-prep (e.g. a build of main) run on each scene before --prep, "
                                        "in the same invocation: rows labelled (baseline)")
     ap.add_argument("--markdown", help="also write the table to this file")
+    ap.add_argument("--small", action="store_true",
+                    help="instead of --sizes: the small-scene case of issue 17 (bunny-box, 69,487 triangles, "
+                         "256x256 at --spp 9 --adaptive-spp, 1,000 VPLs, 1 bounce: accuracy_bench's rule), "
+                         "--repeat times, alternating with --baseline")
+    ap.add_argument("--repeat", type=int, default=5, help="runs of each binary with --small (the least time is kept)")
     args = ap.parse_args()
+    if args.small:
+        return small_scene(args)
 
     prep = args.prep or os.path.join(args.build, "ooc-prep")
     commit = os.path.join(args.build, "embree_commit_bench")
@@ -401,6 +408,61 @@ def main():
     with open(os.path.join(args.work, f"results-{args.format}-{args.sizes.replace(',', '-')}.json"), "w") as f:
         json.dump(results, f, indent=2)
     table = format_table(results)
+    print(table)
+    if args.markdown:
+        with open(args.markdown, "w") as f:
+            f.write(table + "\n")
+
+
+# The target case of issue 17: bench/accuracy_bench.py --res 256 --scenes bunny-box, its rule at 1 k VPLs.
+SMALL_CAMERA = ["--eye", "0,0,3.9", "--target", "0,0,2.9", "--up", "0,1,0", "--fov", "39.3077",
+                "--fov-axis", "smaller"]
+SMALL_FLAGS = ["--resolution", "256x256", "--spp", "9", "--adaptive-spp", "--vpls", "1000", "--bounces", "1"]
+SMALL_STEPS = STEPS[:4] + ["primary_rays"] + STEPS[4:]
+
+
+def small_scene(args):
+    """Preps the bunny-box --repeat times with each binary (baseline and this build alternating, so
+    both see the same load) and prints, per binary, the least wall and CPU time and each step's
+    least time (the --json summary's time_s), and the ratios."""
+    scene_dir = os.path.join(args.work, "bunny-box")
+    scene = os.path.join(scene_dir, "scene.obj")
+    if not os.path.exists(scene):
+        subprocess.run([sys.executable, os.path.join(HERE, "make_bunny_box.py"), scene_dir, "--copies", "1",
+                        "--bunny", BUNNY], check=True, stdout=subprocess.DEVNULL)
+    prep = args.prep or os.path.join(args.build, "ooc-prep")
+    binaries = ([("baseline", args.baseline)] if args.baseline else []) + [("this build", prep)]
+    best = {label: {} for label, _ in binaries}
+    runs = {label: [] for label, _ in binaries}
+    for k in range(args.repeat):
+        for label, exe in binaries:
+            out = os.path.join(args.work, "bunny-box.ooc")
+            cmd = [exe, "build", scene, "-o", out, "--json"] + SMALL_CAMERA + SMALL_FLAGS + args.prep_args.split()
+            rc, stdout, stderr, wall, cpu, peak, _ = run_measured(cmd, args.timeout)
+            if rc != 0:
+                sys.exit(f"{exe} failed (rc {rc}):\n{stderr[-2000:]}")
+            t = json.loads(stdout)["time_s"]
+            runs[label].append({"wall_s": wall, "cpu_s": cpu, "time_s": t})
+            b = best[label]
+            for key, v in [("wall_s", wall), ("cpu_s", cpu), ("peak", peak)] + list(t.items()):
+                b[key] = min(b.get(key, v), v) if key != "peak" else max(b.get(key, 0), v)
+            print(f"  run {k + 1} {label}: prep {t['total']:.3f} s (process {wall:.3f} s wall, {cpu:.3f} s CPU)",
+                  file=sys.stderr)
+    with open(os.path.join(args.work, "results-small.json"), "w") as f:
+        json.dump(runs, f, indent=2)
+    cols = ["total", "wall_s", "cpu_s"] + SMALL_STEPS
+    lines = ["| bunny-box 256², 9 spp adaptive, 1 k VPLs | " + " | ".join(
+                 {"total": "prep (time_s.total)", "wall_s": "process wall", "cpu_s": "process CPU"}.get(c, c)
+                 for c in cols) + " | peak RSS MiB |",
+             "|---|" + "---:|" * (len(cols) + 1)]
+    for label, _ in binaries:
+        b = best[label]
+        lines.append(f"| {label} | " + " | ".join(f"{b.get(c, 0):.3f}" for c in cols) + f" | {mib(b['peak'])} |")
+    if args.baseline:
+        o, n = best["baseline"], best["this build"]
+        lines.append("| baseline / this build | " + " | ".join(
+            f"{o.get(c, 0) / n[c]:.2f}x" if n.get(c) else "-" for c in cols) + " | |")
+    table = "\n".join(lines)
     print(table)
     if args.markdown:
         with open(args.markdown, "w") as f:

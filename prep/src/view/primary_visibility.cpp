@@ -176,9 +176,9 @@ void PrimaryVisibility::TraceChunk(const GeometryChunk& chunk, const ShadingChun
   const std::span<const glm::vec3> origins = origins_.empty()
                                                  ? std::span<const glm::vec3>(eye)
                                                  : std::span<const glm::vec3>(origins_).subspan(first, n);
-  const std::vector<ClosestHit> before(hits_.begin() + std::ptrdiff_t(first), hits_.end());
+  std::vector<std::uint8_t> updated(n, 0);
   if (!TraceChunkClosestHits(chunk, origins, std::span<const glm::vec3>(dirs_).subspan(first, n),
-                             std::span<ClosestHit>(hits_).subspan(first, n)))
+                             std::span<ClosestHit>(hits_).subspan(first, n), 0, updated))
     return;
   ++chunks_traced_;
   // The rays this chunk took: their surfaces come from its triangles (scene prim id → the
@@ -188,9 +188,8 @@ void PrimaryVisibility::TraceChunk(const GeometryChunk& chunk, const ShadingChun
     by_prim[i] = {chunk.triangles[i].prim_id, std::uint32_t(i)};
   std::sort(by_prim.begin(), by_prim.end());
   for (std::size_t r = first; r < hits_.size(); ++r) {
+    if (!updated[r - first]) continue;
     const ClosestHit& h = hits_[r];
-    const ClosestHit& b = before[r - first];
-    if (h.prim == b.prim && h.t == b.t && h.u == b.u && h.v == b.v) continue;
     const auto it = std::lower_bound(by_prim.begin(), by_prim.end(), std::make_pair(h.prim, 0u));
     OOC_CHECK(it != by_prim.end() && it->first == h.prim);
     surfaces_[r] = SurfaceSampleFromHit(ChunkSceneTriangle(chunk.triangles[it->second], shading, it->second),

@@ -33,9 +33,12 @@ struct ClosestHit {
 // independent of the order chunks are traced in and of `threads`. Rays whose box test against
 // the chunk's bounds fails are skipped. Returns true when some ray entered the chunk's box.
 // Preconditions: hits.size() == dirs.size(); the chunk passed DecodeGeometryChunk's checks (or
-// came from ConstructSbvh). threads 0 = hardware concurrency (at most 8).
+// came from ConstructSbvh). threads 0 = hardware concurrency (at most 8). `updated`, where not
+// empty (one entry per ray), gets 1 for each ray whose hit this chunk changed (others are left
+// as they are).
 bool TraceChunkClosestHits(const GeometryChunk& chunk, std::span<const glm::vec3> origins,
-                           std::span<const glm::vec3> dirs, std::span<ClosestHit> hits, unsigned threads = 0);
+                           std::span<const glm::vec3> dirs, std::span<ClosestHit> hits, unsigned threads = 0,
+                           std::span<std::uint8_t> updated = {});
 
 // True when some ray of the batch (as above) would enter a box before its current closest hit:
 // lets a pass skip reading a chunk that no ray reaches.
