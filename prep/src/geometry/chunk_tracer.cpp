@@ -85,17 +85,11 @@ bool TraceChunkClosestHits(const GeometryChunk& chunk, std::span<const glm::vec3
   const bool shared_origin = origins.size() == 1;
   std::atomic<bool> entered{false};
   // The top level: a ray enters the chunk's SBVH only if it hits the chunk's box nearer than
-  // its closest hit so far. Below it, front to back: of a node's two slots the nearer is
-  // visited first (a leaf at once, a subtree pushed last), and a subtree whose entry lies
-  // beyond the closest hit found since it was pushed is skipped. The order changes which
-  // boxes are visited, not the hit: the closest one wins, equal distances the lower prim id.
+  // its closest hit so far. (A front-to-back order, nearer slot first and subtrees beyond the
+  // closest hit skipped, was slower on the bunny-box's primary rays: 0.52 against 0.35 s.)
   auto work = [&](unsigned part) {
     const std::size_t r0 = dirs.size() * part / threads, r1 = dirs.size() * (part + 1) / threads;
-    struct Entry {
-      std::uint32_t node;
-      float tnear;
-    };
-    Entry stack[128];
+    std::uint32_t stack[128];
     for (std::size_t r = r0; r < r1; ++r) {
       const glm::vec3& o = shared_origin ? origins[0] : origins[r];
       const glm::vec3& d = dirs[r];
@@ -105,42 +99,35 @@ bool TraceChunkClosestHits(const GeometryChunk& chunk, std::span<const glm::vec3
       if (!HitBox(o, inv, chunk.bounds.lo, chunk.bounds.hi, h.t, &tn)) continue;
       entered.store(true, std::memory_order_relaxed);
       bool closer = false;
-      auto leaf = [&](std::uint32_t first, std::uint32_t count) {
-        for (std::uint32_t i = 0; i < count; ++i) {
-          const layout::Triangle& tri = chunk.triangles[chunk.refs[first + i]];
-          float t, u, v;
-          if (HitTriangle(o, d, tri, h.t, &t, &u, &v) &&
-              (t < h.t || (t == h.t && h.hit() && tri.prim_id < h.prim))) {
-            h.t = t;
-            h.prim = tri.prim_id;
-            h.u = u;
-            h.v = v;
-            closer = true;
+      std::uint32_t sp = 0;
+      stack[sp++] = 0;
+      while (sp > 0) {
+        const layout::BvhNode& node = chunk.nodes[stack[--sp]];
+        const float* lo[2] = {node.lo0, node.lo1};
+        const float* hi[2] = {node.hi0, node.hi1};
+        for (int k = 0; k < 2; ++k) {
+          if (node.child[k] == layout::kInvalidIndex && node.count[k] == 0) continue;
+          if (!HitBox(o, inv, lo[k], hi[k], h.t, &tn)) continue;
+          if (node.count[k] == 0) {
+            OOC_CHECK(sp < 128);  // SBVH depth is capped at 48 (sbvh.cpp)
+            stack[sp++] = node.child[k];
+            continue;
+          }
+          for (std::uint32_t i = 0; i < node.count[k]; ++i) {
+            const layout::Triangle& tri = chunk.triangles[chunk.refs[node.child[k] + i]];
+            float t, u, v;
+            // Equal distances go to the lower prim id (HitTriangle accepts t == h.t), so the
+            // hit does not depend on the order of the triangles, leaves or chunks.
+            if (HitTriangle(o, d, tri, h.t, &t, &u, &v) &&
+                (t < h.t || (t == h.t && h.hit() && tri.prim_id < h.prim))) {
+              h.t = t;
+              h.prim = tri.prim_id;
+              h.u = u;
+              h.v = v;
+              closer = true;
+            }
           }
         }
-      };
-      std::uint32_t sp = 0;
-      stack[sp++] = {0, tn};
-      while (sp > 0) {
-        const Entry e = stack[--sp];
-        if (e.tnear > h.t) continue;
-        const layout::BvhNode& node = chunk.nodes[e.node];
-        float t0 = 0.0f, t1 = 0.0f;
-        const bool in0 = (node.child[0] != layout::kInvalidIndex || node.count[0] != 0) &&
-                         HitBox(o, inv, node.lo0, node.hi0, h.t, &t0);
-        const bool in1 = (node.child[1] != layout::kInvalidIndex || node.count[1] != 0) &&
-                         HitBox(o, inv, node.lo1, node.hi1, h.t, &t1);
-        const int near = in0 && in1 ? (t1 < t0 ? 1 : 0) : (in1 ? 1 : 0);
-        const bool in[2] = {in0, in1};
-        const float tnear[2] = {t0, t1};
-        // Leaves now, nearer first; subtrees pushed farther first, so the nearer pops next.
-        for (const int k : {near, 1 - near})
-          if (in[k] && node.count[k] > 0 && tnear[k] <= h.t) leaf(node.child[k], node.count[k]);
-        for (const int k : {1 - near, near})
-          if (in[k] && node.count[k] == 0) {
-            OOC_CHECK(sp < 128);  // SBVH depth is capped at 48 (sbvh.cpp)
-            stack[sp++] = {node.child[k], tnear[k]};
-          }
       }
       if (closer && !updated.empty()) updated[r] = 1;
     }

@@ -26,18 +26,47 @@ float Hash01(std::uint64_t seed, std::uint64_t a, std::uint64_t b) {
 
 }  // namespace
 
+namespace {
+
+// The camera's frame, computed once per view rather than once per ray (CameraRayDirection's
+// arithmetic, unchanged: the same directions bit for bit).
+struct CameraFrame {
+  CameraFrame(const Camera& c, std::uint32_t width, std::uint32_t height)
+      : w(float(width)), h(float(height)) {
+    forward = glm::normalize(c.target - c.eye);
+    right = glm::normalize(glm::cross(forward, c.up));
+    up = glm::cross(right, forward);
+    const float t = std::tan(0.5f * c.fov_deg * 3.14159265358979f / 180.0f);
+    const float aspect = float(width) / float(height);
+    const bool along_x = c.fov_axis == FovAxis::kX || (c.fov_axis == FovAxis::kSmaller && width <= height);
+    half_w = along_x ? t : t * aspect;
+    half_h = along_x ? t / aspect : t;
+  }
+  glm::vec3 Direction(float x, float y) const {
+    const float sx = (2.0f * x / w - 1.0f) * half_w;
+    const float sy = (1.0f - 2.0f * y / h) * half_h;
+    return forward + sx * right + sy * up;
+  }
+  glm::vec3 forward, right, up;
+  float w, h, half_w, half_h;
+};
+
+// Runs body(first, last) over [0, n) in up to two parts on their own threads (the ray setup of a
+// view: 256² pixels at 9 spp are 655 k rays).
+template <class Body>
+void ParallelRanges(std::size_t n, const Body& body) {
+  const unsigned threads = n < 4096 ? 1u : std::max(1u, std::min(std::thread::hardware_concurrency(), 8u));
+  std::vector<std::thread> pool;
+  for (unsigned t = 1; t < threads; ++t)
+    pool.emplace_back([&, t] { body(n * t / threads, n * (t + 1) / threads); });
+  body(0, n / threads);
+  for (auto& th : pool) th.join();
+}
+
+}  // namespace
+
 glm::vec3 CameraRayDirection(const Camera& c, std::uint32_t width, std::uint32_t height, float x, float y) {
-  const glm::vec3 forward = glm::normalize(c.target - c.eye);
-  const glm::vec3 right = glm::normalize(glm::cross(forward, c.up));
-  const glm::vec3 up = glm::cross(right, forward);
-  const float t = std::tan(0.5f * c.fov_deg * 3.14159265358979f / 180.0f);
-  const float aspect = float(width) / float(height);
-  const bool along_x = c.fov_axis == FovAxis::kX || (c.fov_axis == FovAxis::kSmaller && width <= height);
-  const float half_w = along_x ? t : t * aspect;
-  const float half_h = along_x ? t / aspect : t;
-  const float sx = (2.0f * x / float(width) - 1.0f) * half_w;
-  const float sy = (1.0f - 2.0f * y / float(height)) * half_h;
-  return forward + sx * right + sy * up;
+  return CameraFrame(c, width, height).Direction(x, y);
 }
 
 PrimaryVisibility::PrimaryVisibility(const Camera& camera, std::uint32_t width, std::uint32_t height,
@@ -49,22 +78,25 @@ PrimaryVisibility::PrimaryVisibility(const Camera& camera, std::uint32_t width, 
   const std::uint32_t grid = std::uint32_t(std::ceil(std::sqrt(double(spp))));
   rays_per_pixel_ = spp + (adaptive_ ? 1 : 0);
   const std::size_t n = std::size_t(width) * height * rays_per_pixel_;
-  dirs_.reserve(n);
-  pixels_.reserve(n);
-  for (std::uint32_t py = 0; py < height; ++py)
-    for (std::uint32_t px = 0; px < width; ++px) {
-      const std::uint32_t pixel = py * width + px;
-      auto add = [&](float u, float v) {
-        dirs_.push_back(
-            glm::normalize(CameraRayDirection(camera, width, height, float(px) + u, float(py) + v)));
-        pixels_.push_back(pixel);
-      };
-      if (spp == 1 || adaptive_) add(0.5f, 0.5f);
-      if (spp == 1) continue;
-      for (std::uint32_t s = 0; s < spp; ++s)
-        add((float(s % grid) + Hash01(sampling.seed, pixel, 2 * s)) / float(grid),
-            (float(s / grid % grid) + Hash01(sampling.seed, pixel, 2 * s + 1)) / float(grid));
-    }
+  dirs_.resize(n);
+  pixels_.resize(n);
+  const CameraFrame frame(camera, width, height);
+  ParallelRanges(height, [&](std::size_t y0, std::size_t y1) {
+    for (std::uint32_t py = std::uint32_t(y0); py < y1; ++py)
+      for (std::uint32_t px = 0; px < width; ++px) {
+        const std::uint32_t pixel = py * width + px;
+        std::size_t r = std::size_t(pixel) * rays_per_pixel_;
+        auto add = [&](float u, float v) {
+          dirs_[r] = glm::normalize(frame.Direction(float(px) + u, float(py) + v));
+          pixels_[r++] = pixel;
+        };
+        if (spp == 1 || adaptive_) add(0.5f, 0.5f);
+        if (spp == 1) continue;
+        for (std::uint32_t s = 0; s < spp; ++s)
+          add((float(s % grid) + Hash01(sampling.seed, pixel, 2 * s)) / float(grid),
+              (float(s / grid % grid) + Hash01(sampling.seed, pixel, 2 * s + 1)) / float(grid));
+      }
+  });
   camera_ = camera;
   width_ = width;
   height_ = height;
@@ -114,6 +146,7 @@ std::size_t PrimaryVisibility::AddEmitterCoverageRays(std::span<const layout::Ma
   for (std::size_t r = 0; r < primary_rays_; ++r) seen[pixels_[r]] |= EmitterClass(materials, r) >= 0 ? 1 : 2;
   coverage_first_.assign(pixels, kNoCoverage);
   const std::uint32_t g = kCoverageGrid;
+  const CameraFrame frame(camera_, width_, height_);
   for (std::uint32_t py = 0; py < height_; ++py)
     for (std::uint32_t px = 0; px < width_; ++px) {
       std::uint8_t around = 0;          // the 3 x 3 neighbourhood: an emitter's edge may lie in a
@@ -129,8 +162,7 @@ std::size_t PrimaryVisibility::AddEmitterCoverageRays(std::span<const layout::Ma
       for (std::uint32_t s = 0; s < g * g; ++s) {
         const float u = (float(s % g) + Hash01(seed_ ^ 0xC0FFEE5EEDull, pixel, 2 * s)) / float(g);
         const float v = (float(s / g) + Hash01(seed_ ^ 0xC0FFEE5EEDull, pixel, 2 * s + 1)) / float(g);
-        dirs_.push_back(
-            glm::normalize(CameraRayDirection(camera_, width_, height_, float(px) + u, float(py) + v)));
+        dirs_.push_back(glm::normalize(frame.Direction(float(px) + u, float(py) + v)));
         pixels_.push_back(pixel);
       }
       ++coverage_pixels_;
