@@ -256,7 +256,9 @@ ViewStageResult ViewStage(const ViewParams& p, const ArchiveScene& scene, const 
   CheckViewParams(p);
   ViewStageResult out;
   timer.Step("samples");
-  PrimaryVisibility primary(p.camera, p.width, p.height, {p.spp, p.adaptive_spp, p.seed});
+  // Without textures the rays' texture coordinates are never read: not kept (24 B per ray).
+  PrimaryVisibility primary(p.camera, p.width, p.height,
+                            {p.spp, p.adaptive_spp, p.seed, !scene.textures.empty()});
   out.trace_s = TracePrimaryRays(primary, scene, chunks);
   // A second pass for the emitter coverage rays (--spp > 1): they weight the emitter edges.
   if (primary.AddEmitterCoverageRays(scene.materials) > 0)

@@ -71,7 +71,7 @@ glm::vec3 CameraRayDirection(const Camera& c, std::uint32_t width, std::uint32_t
 
 PrimaryVisibility::PrimaryVisibility(const Camera& camera, std::uint32_t width, std::uint32_t height,
                                      const PixelSampling& sampling)
-    : eye_(camera.eye), adaptive_(sampling.adaptive && sampling.spp > 1) {
+    : keep_uv_(sampling.texture_uv), eye_(camera.eye), adaptive_(sampling.adaptive && sampling.spp > 1) {
   const std::uint32_t spp = sampling.spp;
   // Stratify spp over a g × g grid (g = ceil(sqrt(spp))), one jittered sample per stratum; the
   // adaptive mode's centre ray comes first.
@@ -109,6 +109,7 @@ void PrimaryVisibility::InitRays(std::size_t first) {
   const std::size_t n = dirs_.size();
   hits_.resize(n);
   surfaces_.resize(n);
+  if (keep_uv_) uvs_.resize(n);
   trace_first_ = first;
   // The clip planes: ray r starts at near / cos θ (its origin moves there, so the tracer's t
   // counts from the plane) and ends at far / cos θ, θ its angle to the viewing direction.
@@ -128,7 +129,7 @@ void PrimaryVisibility::InitRays(std::size_t first) {
 
 int PrimaryVisibility::EmitterClass(std::span<const layout::Material> materials, std::size_t r) const {
   if (!hits_[r].hit()) return -1;
-  const std::uint32_t sample_material = surfaces_[r].sample.material;
+  const std::uint32_t sample_material = surfaces_[r].material;
   const std::uint32_t material = sample_material & layout::kSampleMaterialMask;
   if (material >= materials.size()) return -1;
   const auto& m = materials[material];
@@ -224,8 +225,14 @@ void PrimaryVisibility::TraceChunk(const GeometryChunk& chunk, const ShadingChun
     const ClosestHit& h = hits_[r];
     const auto it = std::lower_bound(by_prim.begin(), by_prim.end(), std::make_pair(h.prim, 0u));
     OOC_CHECK(it != by_prim.end() && it->first == h.prim);
-    surfaces_[r] = SurfaceSampleFromHit(ChunkSceneTriangle(chunk.triangles[it->second], shading, it->second),
-                                        h, dirs_[r]);
+    const SurfaceHit hit = SurfaceSampleFromHit(
+        ChunkSceneTriangle(chunk.triangles[it->second], shading, it->second), h, dirs_[r]);
+    RaySurface& out = surfaces_[r];
+    std::copy(hit.sample.position, hit.sample.position + 3, out.position);
+    out.material = hit.sample.material;
+    std::copy(hit.sample.normal, hit.sample.normal + 3, out.normal);
+    out.geometric_normal = hit.geometric_normal;
+    if (keep_uv_) std::copy(hit.uv, hit.uv + 3, uvs_[r].uv);
   }
 }
 
@@ -243,10 +250,10 @@ bool PrimaryVisibility::TextureVaries(const TextureStore& textures, std::size_t 
                                       std::size_t count) const {
   glm::vec3 lo(1e30f), hi(-1e30f);
   for (std::size_t r = first; r < first + count; ++r) {
-    const std::uint32_t material = surfaces_[r].sample.material & layout::kSampleMaterialMask;
+    const std::uint32_t material = surfaces_[r].material & layout::kSampleMaterialMask;
     if (!textures.HasBaseColor(material)) continue;
-    const glm::vec3 c =
-        textures.BaseColorAt(material, InterpolateUv(surfaces_[r].uv, hits_[r].u, hits_[r].v));
+    OOC_CHECK(keep_uv_);  // a view with textures keeps the rays' texture coordinates
+    const glm::vec3 c = textures.BaseColorAt(material, InterpolateUv(uvs_[r].uv, hits_[r].u, hits_[r].v));
     lo = glm::min(lo, c);
     hi = glm::max(hi, c);
   }
@@ -270,7 +277,7 @@ bool PrimaryVisibility::PixelIsUniform(const TextureStore& textures, std::size_t
   auto frame = [&](std::size_t r, glm::vec3& p, glm::vec3& ng, std::uint32_t& material) {
     ng = surfaces_[r].geometric_normal;
     p = Origin(r) + hits_[r].t * dirs_[r];
-    material = surfaces_[r].sample.material;
+    material = surfaces_[r].material;
   };
   glm::vec3 p0, n0;
   std::uint32_t m0;
@@ -291,6 +298,7 @@ std::vector<layout::SurfaceSample> PrimaryVisibility::Samples(
     std::vector<std::uint32_t>* texture_color) const {
   std::vector<layout::SurfaceSample> samples;
   const bool with_textures = texture_color && !textures.empty();
+  OOC_CHECK(!with_textures || keep_uv_);
   if (texture_color) texture_color->clear();
   PrimaryStats st;
   st.rays = primary_rays_;
@@ -298,14 +306,18 @@ std::vector<layout::SurfaceSample> PrimaryVisibility::Samples(
   st.chunks_traced = chunks_traced_;
   auto add = [&](std::size_t r, float weight) {
     if (!hits_[r].hit()) return;
-    layout::SurfaceSample smp = surfaces_[r].sample;
+    const RaySurface& surface = surfaces_[r];
+    layout::SurfaceSample smp{};
+    std::copy(surface.position, surface.position + 3, smp.position);
+    smp.material = surface.material;
+    std::copy(surface.normal, surface.normal + 3, smp.normal);
+    for (int k = 0; k < 3; ++k) smp.wo[k] = -dirs_[r][k];  // as SurfaceSampleFromHit sets it
     smp.pixel = pixels_[r];
     smp.weight = weight;
     samples.push_back(smp);
     const std::uint32_t material = smp.material & layout::kSampleMaterialMask;
     if (with_textures) {
-      texture_color->push_back(
-          SampleTextureColor(textures, material, surfaces_[r].uv, hits_[r].u, hits_[r].v));
+      texture_color->push_back(SampleTextureColor(textures, material, uvs_[r].uv, hits_[r].u, hits_[r].v));
       if (textures.HasBaseColor(material)) ++st.textured_samples;
     }
     ++st.hits;

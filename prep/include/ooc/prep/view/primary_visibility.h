@@ -39,6 +39,9 @@ struct PixelSampling {
   // others keep the spp jittered ones.
   bool adaptive = false;
   std::uint64_t seed = 1;
+  // Keep each ray's corner texture coordinates (24 B per ray), which Samples and the adaptive
+  // test read only with a non-empty TextureStore: a view of a scene without textures sets false.
+  bool texture_uv = true;
 };
 
 // The direction of the camera ray through image point (x, y), in pixels from the top-left
@@ -142,7 +145,22 @@ class PrimaryVisibility {
   std::vector<glm::vec3> dirs_;        // unit directions
   std::vector<std::uint32_t> pixels_;  // per ray
   std::vector<ClosestHit> hits_;
-  std::vector<SurfaceHit> surfaces_;  // per ray: what its closest hit so far sees
+  // Per ray, what its closest hit so far sees: SurfaceSampleFromHit's result less what Samples
+  // sets or recomputes (wo = -dir, pixel, weight), and the texture coordinates apart (only with
+  // PixelSampling::texture_uv): 40 B per ray instead of 84, which a 256² view at 9 spp + 1
+  // allocates (and first touches) 655 k times.
+  struct RaySurface {
+    float position[3];
+    std::uint32_t material;
+    float normal[3];
+    glm::vec3 geometric_normal;
+  };
+  bool keep_uv_ = true;
+  std::vector<RaySurface> surfaces_;
+  struct RayUv {
+    glm::vec2 uv[3];
+  };
+  std::vector<RayUv> uvs_;  // per ray, with keep_uv_
   std::uint64_t chunks_traced_ = 0;
 };
 
