@@ -107,9 +107,9 @@ PrimaryVisibility::PrimaryVisibility(const Camera& camera, std::uint32_t width, 
 
 void PrimaryVisibility::InitRays(std::size_t first) {
   const std::size_t n = dirs_.size();
-  hits_.resize(n);
-  surfaces_.resize(n);
-  if (keep_uv_) uvs_.resize(n);
+  hits_.Resize(first, n);
+  surfaces_.Resize(first, n);
+  if (keep_uv_) uvs_.Resize(first, n);
   trace_first_ = first;
   // The clip planes: ray r starts at near / cos θ (its origin moves there, so the tracer's t
   // counts from the plane) and ends at far / cos θ, θ its angle to the viewing direction.
@@ -211,7 +211,7 @@ void PrimaryVisibility::TraceChunk(const GeometryChunk& chunk, const ShadingChun
                                                  : std::span<const glm::vec3>(origins_).subspan(first, n);
   std::vector<std::uint8_t> updated(n, 0);
   if (!TraceChunkClosestHits(chunk, origins, std::span<const glm::vec3>(dirs_).subspan(first, n),
-                             std::span<ClosestHit>(hits_).subspan(first, n), 0, updated))
+                             hits_.Tail(first), 0, updated))
     return;
   ++chunks_traced_;
   // The rays this chunk took: their surfaces come from its triangles (scene prim id → the
@@ -242,8 +242,7 @@ bool PrimaryVisibility::AnyRayEnters(const Bounds3& box) const {
   return AnyRayEntersBox(box,
                          origins_.empty() ? std::span<const glm::vec3>(eye)
                                           : std::span<const glm::vec3>(origins_).subspan(first, n),
-                         std::span<const glm::vec3>(dirs_).subspan(first, n),
-                         std::span<const ClosestHit>(hits_).subspan(first, n));
+                         std::span<const glm::vec3>(dirs_).subspan(first, n), hits_.Tail(first));
 }
 
 bool PrimaryVisibility::TextureVaries(const TextureStore& textures, std::size_t first,

@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "ooc/format/chunks.h"
+#include "ooc/format/error.h"
 #include "ooc/format/layout.h"
 #include "ooc/format/shading_chunk.h"
 #include "ooc/prep/geometry/chunk_tracer.h"
@@ -112,6 +113,38 @@ class PrimaryVisibility {
   std::size_t ray_count() const { return dirs_.size(); }
 
  private:
+  // A per-ray array in two parts, the primary rays' and the coverage rays' (InitRays sizes the
+  // part of the rays it sets up), so that adding the coverage rays does not reallocate and copy
+  // the primary rays' entries (tens of MB at 256² and 9 spp).
+  template <class T>
+  class PassArray {
+   public:
+    void Resize(std::size_t first, std::size_t n) {
+      if (first == 0) {
+        primary_.resize(n);
+        split_ = n;
+      } else {
+        OOC_CHECK(first == split_);
+        rest_.resize(n - split_);
+      }
+    }
+    T& operator[](std::size_t r) { return r < split_ ? primary_[r] : rest_[r - split_]; }
+    const T& operator[](std::size_t r) const { return r < split_ ? primary_[r] : rest_[r - split_]; }
+    // The entries [first, size()); first is 0 (then there are no coverage rays yet) or the split.
+    std::span<T> Tail(std::size_t first) {
+      OOC_CHECK(first == 0 ? rest_.empty() : first == split_);
+      return first == 0 ? std::span<T>(primary_) : std::span<T>(rest_);
+    }
+    std::span<const T> Tail(std::size_t first) const {
+      OOC_CHECK(first == 0 ? rest_.empty() : first == split_);
+      return first == 0 ? std::span<const T>(primary_) : std::span<const T>(rest_);
+    }
+    std::size_t size() const { return split_ + rest_.size(); }
+
+   private:
+    std::vector<T> primary_, rest_;
+    std::size_t split_ = 0;
+  };
   // Whether the rays [first, first + count) all see one surface: all miss, or all hit the same
   // material on the same side with geometric normals within ~18° and every hit point near the
   // plane of the first (within 1 % of its distance): no emitter edge, silhouette or crease;
@@ -144,7 +177,7 @@ class PrimaryVisibility {
   bool adaptive_;
   std::vector<glm::vec3> dirs_;        // unit directions
   std::vector<std::uint32_t> pixels_;  // per ray
-  std::vector<ClosestHit> hits_;
+  PassArray<ClosestHit> hits_;
   // Per ray, what its closest hit so far sees: SurfaceSampleFromHit's result less what Samples
   // sets or recomputes (wo = -dir, pixel, weight), and the texture coordinates apart (only with
   // PixelSampling::texture_uv): 40 B per ray instead of 84, which a 256² view at 9 spp + 1
@@ -156,11 +189,11 @@ class PrimaryVisibility {
     glm::vec3 geometric_normal;
   };
   bool keep_uv_ = true;
-  std::vector<RaySurface> surfaces_;
+  PassArray<RaySurface> surfaces_;
   struct RayUv {
     glm::vec2 uv[3];
   };
-  std::vector<RayUv> uvs_;  // per ray, with keep_uv_
+  PassArray<RayUv> uvs_;  // per ray, with keep_uv_
   std::uint64_t chunks_traced_ = 0;
 };
 
