@@ -51,7 +51,7 @@ bool HitTriangle(const glm::vec3& o, const glm::vec3& d, const layout::Triangle&
   const double v = glm::dot(dd, qv) * inv;
   if (v < 0.0 || u + v > 1.0) return false;
   const double t = glm::dot(e2, qv) * inv;
-  if (!(t > 0.0) || !(t < tmax)) return false;
+  if (!(t > 0.0) || !(t <= tmax)) return false;  // t == tmax: the caller's tie rule decides
   *t_out = float(t);
   *u_out = float(u);
   *v_out = float(v);
@@ -75,15 +75,18 @@ bool AnyRayEntersBox(const Bounds3& box, std::span<const glm::vec3> origins, std
 }
 
 bool TraceChunkClosestHits(const GeometryChunk& chunk, std::span<const glm::vec3> origins,
-                           std::span<const glm::vec3> dirs, std::span<ClosestHit> hits, unsigned threads) {
+                           std::span<const glm::vec3> dirs, std::span<ClosestHit> hits, unsigned threads,
+                           std::span<std::uint8_t> updated) {
   OOC_CHECK(hits.size() == dirs.size() && (origins.size() == 1 || origins.size() == dirs.size()));
+  OOC_CHECK(updated.empty() || updated.size() == dirs.size());
   if (chunk.nodes.empty() || dirs.empty()) return false;
   if (threads == 0) threads = std::max(1u, std::min(std::thread::hardware_concurrency(), 8u));
   threads = unsigned(std::min<std::size_t>(threads, std::max<std::size_t>(1, dirs.size() / 256)));
   const bool shared_origin = origins.size() == 1;
   std::atomic<bool> entered{false};
   // The top level: a ray enters the chunk's SBVH only if it hits the chunk's box nearer than
-  // its closest hit so far.
+  // its closest hit so far. (A front-to-back order, nearer slot first and subtrees beyond the
+  // closest hit skipped, was slower on the bunny-box's primary rays: 0.52 against 0.35 s.)
   auto work = [&](unsigned part) {
     const std::size_t r0 = dirs.size() * part / threads, r1 = dirs.size() * (part + 1) / threads;
     std::uint32_t stack[128];
@@ -95,6 +98,7 @@ bool TraceChunkClosestHits(const GeometryChunk& chunk, std::span<const glm::vec3
       float tn;
       if (!HitBox(o, inv, chunk.bounds.lo, chunk.bounds.hi, h.t, &tn)) continue;
       entered.store(true, std::memory_order_relaxed);
+      bool closer = false;
       std::uint32_t sp = 0;
       stack[sp++] = 0;
       while (sp > 0) {
@@ -112,15 +116,20 @@ bool TraceChunkClosestHits(const GeometryChunk& chunk, std::span<const glm::vec3
           for (std::uint32_t i = 0; i < node.count[k]; ++i) {
             const layout::Triangle& tri = chunk.triangles[chunk.refs[node.child[k] + i]];
             float t, u, v;
-            if (HitTriangle(o, d, tri, h.t, &t, &u, &v) && (t < h.t || (t == h.t && tri.prim_id < h.prim))) {
+            // Equal distances go to the lower prim id (HitTriangle accepts t == h.t), so the
+            // hit does not depend on the order of the triangles, leaves or chunks.
+            if (HitTriangle(o, d, tri, h.t, &t, &u, &v) &&
+                (t < h.t || (t == h.t && h.hit() && tri.prim_id < h.prim))) {
               h.t = t;
               h.prim = tri.prim_id;
               h.u = u;
               h.v = v;
+              closer = true;
             }
           }
         }
       }
+      if (closer && !updated.empty()) updated[r] = 1;
     }
   };
   std::vector<std::thread> pool;

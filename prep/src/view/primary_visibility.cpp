@@ -26,45 +26,77 @@ float Hash01(std::uint64_t seed, std::uint64_t a, std::uint64_t b) {
 
 }  // namespace
 
+namespace {
+
+// The camera's frame, computed once per view rather than once per ray (CameraRayDirection's
+// arithmetic, unchanged: the same directions bit for bit).
+struct CameraFrame {
+  CameraFrame(const Camera& c, std::uint32_t width, std::uint32_t height)
+      : w(float(width)), h(float(height)) {
+    forward = glm::normalize(c.target - c.eye);
+    right = glm::normalize(glm::cross(forward, c.up));
+    up = glm::cross(right, forward);
+    const float t = std::tan(0.5f * c.fov_deg * 3.14159265358979f / 180.0f);
+    const float aspect = float(width) / float(height);
+    const bool along_x = c.fov_axis == FovAxis::kX || (c.fov_axis == FovAxis::kSmaller && width <= height);
+    half_w = along_x ? t : t * aspect;
+    half_h = along_x ? t / aspect : t;
+  }
+  glm::vec3 Direction(float x, float y) const {
+    const float sx = (2.0f * x / w - 1.0f) * half_w;
+    const float sy = (1.0f - 2.0f * y / h) * half_h;
+    return forward + sx * right + sy * up;
+  }
+  glm::vec3 forward, right, up;
+  float w, h, half_w, half_h;
+};
+
+// Runs body(first, last) over [0, n) in up to two parts on their own threads (the ray setup of a
+// view: 256² pixels at 9 spp are 655 k rays).
+template <class Body>
+void ParallelRanges(std::size_t n, const Body& body) {
+  const unsigned threads = n < 4096 ? 1u : std::max(1u, std::min(std::thread::hardware_concurrency(), 8u));
+  std::vector<std::thread> pool;
+  for (unsigned t = 1; t < threads; ++t)
+    pool.emplace_back([&, t] { body(n * t / threads, n * (t + 1) / threads); });
+  body(0, n / threads);
+  for (auto& th : pool) th.join();
+}
+
+}  // namespace
+
 glm::vec3 CameraRayDirection(const Camera& c, std::uint32_t width, std::uint32_t height, float x, float y) {
-  const glm::vec3 forward = glm::normalize(c.target - c.eye);
-  const glm::vec3 right = glm::normalize(glm::cross(forward, c.up));
-  const glm::vec3 up = glm::cross(right, forward);
-  const float t = std::tan(0.5f * c.fov_deg * 3.14159265358979f / 180.0f);
-  const float aspect = float(width) / float(height);
-  const bool along_x = c.fov_axis == FovAxis::kX || (c.fov_axis == FovAxis::kSmaller && width <= height);
-  const float half_w = along_x ? t : t * aspect;
-  const float half_h = along_x ? t / aspect : t;
-  const float sx = (2.0f * x / float(width) - 1.0f) * half_w;
-  const float sy = (1.0f - 2.0f * y / float(height)) * half_h;
-  return forward + sx * right + sy * up;
+  return CameraFrame(c, width, height).Direction(x, y);
 }
 
 PrimaryVisibility::PrimaryVisibility(const Camera& camera, std::uint32_t width, std::uint32_t height,
                                      const PixelSampling& sampling)
-    : eye_(camera.eye), adaptive_(sampling.adaptive && sampling.spp > 1) {
+    : keep_uv_(sampling.texture_uv), eye_(camera.eye), adaptive_(sampling.adaptive && sampling.spp > 1) {
   const std::uint32_t spp = sampling.spp;
   // Stratify spp over a g × g grid (g = ceil(sqrt(spp))), one jittered sample per stratum; the
   // adaptive mode's centre ray comes first.
   const std::uint32_t grid = std::uint32_t(std::ceil(std::sqrt(double(spp))));
   rays_per_pixel_ = spp + (adaptive_ ? 1 : 0);
   const std::size_t n = std::size_t(width) * height * rays_per_pixel_;
-  dirs_.reserve(n);
-  pixels_.reserve(n);
-  for (std::uint32_t py = 0; py < height; ++py)
-    for (std::uint32_t px = 0; px < width; ++px) {
-      const std::uint32_t pixel = py * width + px;
-      auto add = [&](float u, float v) {
-        dirs_.push_back(
-            glm::normalize(CameraRayDirection(camera, width, height, float(px) + u, float(py) + v)));
-        pixels_.push_back(pixel);
-      };
-      if (spp == 1 || adaptive_) add(0.5f, 0.5f);
-      if (spp == 1) continue;
-      for (std::uint32_t s = 0; s < spp; ++s)
-        add((float(s % grid) + Hash01(sampling.seed, pixel, 2 * s)) / float(grid),
-            (float(s / grid % grid) + Hash01(sampling.seed, pixel, 2 * s + 1)) / float(grid));
-    }
+  dirs_.resize(n);
+  pixels_.resize(n);
+  const CameraFrame frame(camera, width, height);
+  ParallelRanges(height, [&](std::size_t y0, std::size_t y1) {
+    for (std::uint32_t py = std::uint32_t(y0); py < y1; ++py)
+      for (std::uint32_t px = 0; px < width; ++px) {
+        const std::uint32_t pixel = py * width + px;
+        std::size_t r = std::size_t(pixel) * rays_per_pixel_;
+        auto add = [&](float u, float v) {
+          dirs_[r] = glm::normalize(frame.Direction(float(px) + u, float(py) + v));
+          pixels_[r++] = pixel;
+        };
+        if (spp == 1 || adaptive_) add(0.5f, 0.5f);
+        if (spp == 1) continue;
+        for (std::uint32_t s = 0; s < spp; ++s)
+          add((float(s % grid) + Hash01(sampling.seed, pixel, 2 * s)) / float(grid),
+              (float(s / grid % grid) + Hash01(sampling.seed, pixel, 2 * s + 1)) / float(grid));
+      }
+  });
   camera_ = camera;
   width_ = width;
   height_ = height;
@@ -75,8 +107,9 @@ PrimaryVisibility::PrimaryVisibility(const Camera& camera, std::uint32_t width, 
 
 void PrimaryVisibility::InitRays(std::size_t first) {
   const std::size_t n = dirs_.size();
-  hits_.resize(n);
-  surfaces_.resize(n);
+  hits_.Resize(first, n);
+  surfaces_.Resize(first, n);
+  if (keep_uv_) uvs_.Resize(first, n);
   trace_first_ = first;
   // The clip planes: ray r starts at near / cos θ (its origin moves there, so the tracer's t
   // counts from the plane) and ends at far / cos θ, θ its angle to the viewing direction.
@@ -96,7 +129,7 @@ void PrimaryVisibility::InitRays(std::size_t first) {
 
 int PrimaryVisibility::EmitterClass(std::span<const layout::Material> materials, std::size_t r) const {
   if (!hits_[r].hit()) return -1;
-  const std::uint32_t sample_material = surfaces_[r].sample.material;
+  const std::uint32_t sample_material = surfaces_[r].material;
   const std::uint32_t material = sample_material & layout::kSampleMaterialMask;
   if (material >= materials.size()) return -1;
   const auto& m = materials[material];
@@ -114,6 +147,7 @@ std::size_t PrimaryVisibility::AddEmitterCoverageRays(std::span<const layout::Ma
   for (std::size_t r = 0; r < primary_rays_; ++r) seen[pixels_[r]] |= EmitterClass(materials, r) >= 0 ? 1 : 2;
   coverage_first_.assign(pixels, kNoCoverage);
   const std::uint32_t g = kCoverageGrid;
+  const CameraFrame frame(camera_, width_, height_);
   for (std::uint32_t py = 0; py < height_; ++py)
     for (std::uint32_t px = 0; px < width_; ++px) {
       std::uint8_t around = 0;          // the 3 x 3 neighbourhood: an emitter's edge may lie in a
@@ -129,8 +163,7 @@ std::size_t PrimaryVisibility::AddEmitterCoverageRays(std::span<const layout::Ma
       for (std::uint32_t s = 0; s < g * g; ++s) {
         const float u = (float(s % g) + Hash01(seed_ ^ 0xC0FFEE5EEDull, pixel, 2 * s)) / float(g);
         const float v = (float(s / g) + Hash01(seed_ ^ 0xC0FFEE5EEDull, pixel, 2 * s + 1)) / float(g);
-        dirs_.push_back(
-            glm::normalize(CameraRayDirection(camera_, width_, height_, float(px) + u, float(py) + v)));
+        dirs_.push_back(glm::normalize(frame.Direction(float(px) + u, float(py) + v)));
         pixels_.push_back(pixel);
       }
       ++coverage_pixels_;
@@ -176,9 +209,9 @@ void PrimaryVisibility::TraceChunk(const GeometryChunk& chunk, const ShadingChun
   const std::span<const glm::vec3> origins = origins_.empty()
                                                  ? std::span<const glm::vec3>(eye)
                                                  : std::span<const glm::vec3>(origins_).subspan(first, n);
-  const std::vector<ClosestHit> before(hits_.begin() + std::ptrdiff_t(first), hits_.end());
+  std::vector<std::uint8_t> updated(n, 0);
   if (!TraceChunkClosestHits(chunk, origins, std::span<const glm::vec3>(dirs_).subspan(first, n),
-                             std::span<ClosestHit>(hits_).subspan(first, n)))
+                             hits_.Tail(first), 0, updated))
     return;
   ++chunks_traced_;
   // The rays this chunk took: their surfaces come from its triangles (scene prim id → the
@@ -188,13 +221,18 @@ void PrimaryVisibility::TraceChunk(const GeometryChunk& chunk, const ShadingChun
     by_prim[i] = {chunk.triangles[i].prim_id, std::uint32_t(i)};
   std::sort(by_prim.begin(), by_prim.end());
   for (std::size_t r = first; r < hits_.size(); ++r) {
+    if (!updated[r - first]) continue;
     const ClosestHit& h = hits_[r];
-    const ClosestHit& b = before[r - first];
-    if (h.prim == b.prim && h.t == b.t && h.u == b.u && h.v == b.v) continue;
     const auto it = std::lower_bound(by_prim.begin(), by_prim.end(), std::make_pair(h.prim, 0u));
     OOC_CHECK(it != by_prim.end() && it->first == h.prim);
-    surfaces_[r] = SurfaceSampleFromHit(ChunkSceneTriangle(chunk.triangles[it->second], shading, it->second),
-                                        h, dirs_[r]);
+    const SurfaceHit hit = SurfaceSampleFromHit(
+        ChunkSceneTriangle(chunk.triangles[it->second], shading, it->second), h, dirs_[r]);
+    RaySurface& out = surfaces_[r];
+    std::copy(hit.sample.position, hit.sample.position + 3, out.position);
+    out.material = hit.sample.material;
+    std::copy(hit.sample.normal, hit.sample.normal + 3, out.normal);
+    out.geometric_normal = hit.geometric_normal;
+    if (keep_uv_) std::copy(hit.uv, hit.uv + 3, uvs_[r].uv);
   }
 }
 
@@ -204,18 +242,17 @@ bool PrimaryVisibility::AnyRayEnters(const Bounds3& box) const {
   return AnyRayEntersBox(box,
                          origins_.empty() ? std::span<const glm::vec3>(eye)
                                           : std::span<const glm::vec3>(origins_).subspan(first, n),
-                         std::span<const glm::vec3>(dirs_).subspan(first, n),
-                         std::span<const ClosestHit>(hits_).subspan(first, n));
+                         std::span<const glm::vec3>(dirs_).subspan(first, n), hits_.Tail(first));
 }
 
 bool PrimaryVisibility::TextureVaries(const TextureStore& textures, std::size_t first,
                                       std::size_t count) const {
   glm::vec3 lo(1e30f), hi(-1e30f);
   for (std::size_t r = first; r < first + count; ++r) {
-    const std::uint32_t material = surfaces_[r].sample.material & layout::kSampleMaterialMask;
+    const std::uint32_t material = surfaces_[r].material & layout::kSampleMaterialMask;
     if (!textures.HasBaseColor(material)) continue;
-    const glm::vec3 c =
-        textures.BaseColorAt(material, InterpolateUv(surfaces_[r].uv, hits_[r].u, hits_[r].v));
+    OOC_CHECK(keep_uv_);  // a view with textures keeps the rays' texture coordinates
+    const glm::vec3 c = textures.BaseColorAt(material, InterpolateUv(uvs_[r].uv, hits_[r].u, hits_[r].v));
     lo = glm::min(lo, c);
     hi = glm::max(hi, c);
   }
@@ -239,7 +276,7 @@ bool PrimaryVisibility::PixelIsUniform(const TextureStore& textures, std::size_t
   auto frame = [&](std::size_t r, glm::vec3& p, glm::vec3& ng, std::uint32_t& material) {
     ng = surfaces_[r].geometric_normal;
     p = Origin(r) + hits_[r].t * dirs_[r];
-    material = surfaces_[r].sample.material;
+    material = surfaces_[r].material;
   };
   glm::vec3 p0, n0;
   std::uint32_t m0;
@@ -260,6 +297,7 @@ std::vector<layout::SurfaceSample> PrimaryVisibility::Samples(
     std::vector<std::uint32_t>* texture_color) const {
   std::vector<layout::SurfaceSample> samples;
   const bool with_textures = texture_color && !textures.empty();
+  OOC_CHECK(!with_textures || keep_uv_);
   if (texture_color) texture_color->clear();
   PrimaryStats st;
   st.rays = primary_rays_;
@@ -267,14 +305,18 @@ std::vector<layout::SurfaceSample> PrimaryVisibility::Samples(
   st.chunks_traced = chunks_traced_;
   auto add = [&](std::size_t r, float weight) {
     if (!hits_[r].hit()) return;
-    layout::SurfaceSample smp = surfaces_[r].sample;
+    const RaySurface& surface = surfaces_[r];
+    layout::SurfaceSample smp{};
+    std::copy(surface.position, surface.position + 3, smp.position);
+    smp.material = surface.material;
+    std::copy(surface.normal, surface.normal + 3, smp.normal);
+    for (int k = 0; k < 3; ++k) smp.wo[k] = -dirs_[r][k];  // as SurfaceSampleFromHit sets it
     smp.pixel = pixels_[r];
     smp.weight = weight;
     samples.push_back(smp);
     const std::uint32_t material = smp.material & layout::kSampleMaterialMask;
     if (with_textures) {
-      texture_color->push_back(
-          SampleTextureColor(textures, material, surfaces_[r].uv, hits_[r].u, hits_[r].v));
+      texture_color->push_back(SampleTextureColor(textures, material, uvs_[r].uv, hits_[r].u, hits_[r].v));
       if (textures.HasBaseColor(material)) ++st.textured_samples;
     }
     ++st.hits;
