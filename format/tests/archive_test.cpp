@@ -225,14 +225,14 @@ TEST_F(ArchiveTest, UnknownRequiredFlagIsUnsupported) {
     Reseal(b);
     EXPECT_EQ(ArchiveReader::FromMemory(b).header().required_features, known);
   }
-  // Bit 2 is format 1.4's kFeatureViewBlockFirst.
-  {
+  // Bit 2 is format 1.4's kFeatureViewBlockFirst, bit 3 format 1.5's kFeatureCompactLightBlocks.
+  for (std::uint64_t known : {kFeatureViewBlockFirst, kFeatureCompactLightBlocks}) {
     std::vector<std::byte> b = bytes_;
-    StoreAt<std::uint64_t>(b, 16, kFeatureViewBlockFirst);
+    StoreAt<std::uint64_t>(b, 16, known);
     Reseal(b);
-    EXPECT_EQ(ArchiveReader::FromMemory(b).header().required_features, kFeatureViewBlockFirst);
+    EXPECT_EQ(ArchiveReader::FromMemory(b).header().required_features, known);
   }
-  for (int bit : {3, 5, 63}) {
+  for (int bit : {4, 5, 63}) {
     std::vector<std::byte> b = bytes_;
     StoreAt<std::uint64_t>(b, 16, std::uint64_t{1} << bit);
     Reseal(b);

@@ -31,6 +31,8 @@ const std::filesystem::path kGoldenArchive11 = kDataDir / "golden-1.1.ooc";
 const std::filesystem::path kGoldenArchive12 = kDataDir / "golden-1.2.ooc";
 // ... and as 1.3 wrote it (kept when 1.4 added shading chunks and appended views).
 const std::filesystem::path kGoldenArchive13 = kDataDir / "golden-1.3.ooc";
+// ... and as 1.4 wrote it (kept when 1.5 added the compact light blocks).
+const std::filesystem::path kGoldenArchive14 = kDataDir / "golden-1.4.ooc";
 
 TEST(Golden, DISABLED_Regenerate) {
   std::filesystem::create_directories(kDataDir);
@@ -43,7 +45,7 @@ TEST(Golden, ArchiveHeaderBytes) {
   ASSERT_TRUE(std::filesystem::exists(kGoldenArchive)) << kGoldenArchive;
   const std::vector<std::byte> b = test::ReadBytes(kGoldenArchive);
   ASSERT_EQ(b.size(), 24936u);  // 5 chunks: index at 24576, 5 x 72 bytes
-  EXPECT_EQ(std::memcmp(b.data(), "OOCARCH\0\x01\x00\x04\x00\x05\x00\x00\x00", 16), 0);  // version 1.4
+  EXPECT_EQ(std::memcmp(b.data(), "OOCARCH\0\x01\x00\x05\x00\x05\x00\x00\x00", 16), 0);  // version 1.5
   // Offsets 32 and 40: file size 24936 = 0x6168, index offset 24576 = 0x6000.
   EXPECT_EQ(
       std::memcmp(b.data() + 32, "\x68\x61\x00\x00\x00\x00\x00\x00\x00\x60\x00\x00\x00\x00\x00\x00", 16), 0);
@@ -123,7 +125,7 @@ void ExpectGoldenContents(const std::filesystem::path& path, std::uint16_t minor
   EXPECT_FALSE(views[0].camera);
 }
 
-TEST(Golden, ArchiveReadsWithExpectedContents) { ExpectGoldenContents(kGoldenArchive, 4); }
+TEST(Golden, ArchiveReadsWithExpectedContents) { ExpectGoldenContents(kGoldenArchive, 5); }
 
 // An older file differs from the current one only in the version and the header checksum.
 void ExpectOnlyVersionDiffers(const std::filesystem::path& older) {
@@ -153,6 +155,11 @@ TEST(Golden, FormatOnePointTwoArchiveStillReads) {
 TEST(Golden, FormatOnePointThreeArchiveStillReads) {
   ExpectGoldenContents(kGoldenArchive13, 3);
   ExpectOnlyVersionDiffers(kGoldenArchive13);
+}
+
+TEST(Golden, FormatOnePointFourArchiveStillReads) {
+  ExpectGoldenContents(kGoldenArchive14, 4);
+  ExpectOnlyVersionDiffers(kGoldenArchive14);
 }
 
 TEST(Golden, WriterStillProducesTheSameBytes) {
@@ -186,7 +193,7 @@ TEST(Golden, EveryTruncatedPrefixOfTheGoldenFilesIsRejected) {
 TEST(Inspect, GoldenArchive) {
   const nlohmann::json info = InspectArchive(kGoldenArchive);
   EXPECT_EQ(info["archive_bytes"], 24936);
-  EXPECT_EQ(info["format_version"], "1.4");
+  EXPECT_EQ(info["format_version"], "1.5");
   EXPECT_EQ(info["chunks"], 5);
   EXPECT_EQ(info["geometry"]["triangles"], 2);
   EXPECT_EQ(info["geometry"]["chunks"], 1);
@@ -215,7 +222,7 @@ TEST(Inspect, GoldenArchive) {
   PrintInspect(info, text);
   const std::string s = text.str();
   for (const char* part :
-       {"2 triangles in 1 chunk", "3 VPLs in 1 chunk", "main: 4x4, 16 samples, 2 submatrices", "format 1.4",
+       {"2 triangles in 1 chunk", "3 VPLs in 1 chunk", "main: 4x4, 16 samples, 2 submatrices", "format 1.5",
         "geometry", "manifest", "sample fields unknown"})
     EXPECT_NE(s.find(part), std::string::npos) << part << "\n" << s;
 }

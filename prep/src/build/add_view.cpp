@@ -218,7 +218,11 @@ nlohmann::json AddViews(const ViewOptions& o) {
   nlohmann::json manifest = ReadManifest(archive);
   const std::vector<ManifestView> views = ManifestViews(manifest);
   ScratchDir scratch(o.archive);
-  const ViewParams base = BaseParams(o, manifest, views);
+  ViewParams base = BaseParams(o, manifest, views);
+  // One light block layout per archive, which the kernels are specialized for: compact where the
+  // archive's blocks are (format 1.5's required bit) or it has none yet, else the full layout.
+  base.compact_light_blocks = (archive.header().required_features & kFeatureCompactLightBlocks) != 0 ||
+                              archive.FindAll(ChunkKind::kLightBlock).empty();
   {
     ViewParams check = base;
     check.name = o.view;

@@ -104,6 +104,7 @@ struct ViewParams {
   std::uint64_t device_budget = 0, block_bytes = 0;
   std::uint32_t min_split_samples = 1024, min_split_vpls = 1024;
   std::uint64_t light_cache_bytes = 0;  // the light chunk cache's budget
+  bool compact_light_blocks = true;     // EncodeCompactLightBlock (else EncodeLightTree)
   // Whether some material has a glossy lobe, so the samples keep their wo (the scene analysis'
   // effects.glossy).
   bool glossy = true;

@@ -41,6 +41,7 @@ ViewParams BuildViewParams(const BuildOptions& o, const Camera& camera, bool glo
   p.block_bytes = o.block_bytes;
   p.min_split_samples = o.min_split_samples;
   p.min_split_vpls = o.min_split_vpls;
+  p.compact_light_blocks = !o.full_light_blocks;
   p.light_cache_bytes = o.light_cache_bytes
                             ? o.light_cache_bytes
                             : std::uint64_t(double(o.host_budget) * kLightCacheBudgetFraction);
@@ -163,15 +164,19 @@ PartitionResult Partition(const ViewParams& p, const SampleTree& sample_tree, co
 // (footprint.h's formulas at kPromisedBufferSlack): the light block's payload with the bounce
 // array, the state at the widest cut entries and the view's cut size, the mesh block's chunks.
 std::uint64_t LargestVertexBytes(const PartitionResult& partition, const PackResult& pack,
-                                 std::uint32_t max_cut_size) {
+                                 std::uint32_t max_cut_size, bool compact) {
   const std::uint64_t slack = kPromisedBufferSlack;
   const std::uint64_t max_cut =
       std::min<std::uint64_t>(max_cut_size ? max_cut_size : kDefaultMaxCutSize, kMaxCutSizeLimit);
   std::uint64_t largest = 0;
   for (const GraphVertex& v : pack.vertices) {
     const std::uint64_t leaves = pack.light_blocks[pack.submatrix_light_block[v.submatrix]].leaf_count;
+    const std::uint64_t internals = leaves ? leaves - 1 : 0;
+    // A compact block at its largest: with float normals (a spot or directional VPL in it).
     std::uint64_t bytes =
-        LightBlockBytesOnDevice(LightTreePayloadBytes(leaves, leaves ? leaves - 1 : 0, true), slack);
+        LightBlockBytesOnDevice(compact ? CompactLightBlockPayloadBytes(leaves, internals, true, true)
+                                        : LightTreePayloadBytes(leaves, internals, true),
+                                slack);
     bytes += CutStateBytesOnDevice(partition.submatrices[v.submatrix].sample_count, std::min(leaves, max_cut),
                                    kPromisedCutEntryBytes, slack);
     if (v.mesh_block != kNoMeshBlock) {
@@ -186,11 +191,12 @@ std::uint64_t LargestVertexBytes(const PartitionResult& partition, const PackRes
 // One light block per packed light subtree, ids `first` + pack order; returns their payload bytes.
 std::uint64_t WriteLightBlocks(const PackResult& pack, const LightTree& top_level,
                                const LightChunkCache& light_chunks, std::uint64_t seed, std::uint64_t first,
-                               ArchiveWriter& writer) {
+                               bool compact, ArchiveWriter& writer) {
+  if (compact && !pack.light_blocks.empty()) writer.RequireFeatures(kFeatureCompactLightBlocks);
   std::uint64_t bytes = 0;
   for (std::size_t b = 0; b < pack.light_blocks.size(); ++b) {
     const LightTree block = ExtractLightBlock(top_level, light_chunks, pack.light_blocks[b].node, seed + b);
-    const auto payload = EncodeLightTree(block);
+    const auto payload = compact ? EncodeCompactLightBlock(block) : EncodeLightTree(block);
     bytes += payload.size();
     writer.AddChunk(ChunkKind::kLightBlock, first + b, payload, block.leaf_count());
   }
@@ -301,7 +307,8 @@ ViewStageResult ViewStage(const ViewParams& p, const ArchiveScene& scene, const 
     out.partition = Partition(p, sample_tree, scene, light_chunks, partition_budget, held_back);
     if (attempt == 0) timer.Step("pack");
     pack = PackChunkIntoBlock(out.partition.submatrices, scene.chunk_bytes, p.block_bytes);
-    const std::uint64_t largest = LargestVertexBytes(out.partition, pack, p.max_cut_size);
+    const std::uint64_t largest =
+        LargestVertexBytes(out.partition, pack, p.max_cut_size, p.compact_light_blocks);
     const std::uint64_t need =
         PromisedBudgetBytes(largest, view.samples.size(), scene.materials.size(), textures);
     out.promised_budget_bytes = need;
@@ -334,8 +341,8 @@ ViewStageResult ViewStage(const ViewParams& p, const ArchiveScene& scene, const 
           std::to_string(need) + " (or lower --block-bytes)");
     partition_budget -= over;
   }
-  out.light_block_bytes =
-      WriteLightBlocks(pack, scene.top_level_lights, light_chunks, p.seed, ids.light_block_first, writer);
+  out.light_block_bytes = WriteLightBlocks(pack, scene.top_level_lights, light_chunks, p.seed,
+                                           ids.light_block_first, p.compact_light_blocks, writer);
   view.submatrices = ViewSubmatrices(out.partition, pack);
   const MeshBlocks mesh = WriteMeshBlocks(pack, ids.mesh_block_first, writer);
   out.mesh_block_bytes = mesh.bytes;

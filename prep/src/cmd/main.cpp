@@ -158,6 +158,9 @@ int main(int argc, char** argv) {
                    "... and light nodes only while they hold this many VPLs "
                    "(default 1024; 1 = the paper's rule)")
       ->check(CLI::PositiveNumber);
+  build->add_flag("--full-light-blocks", o.full_light_blocks,
+                  "Write light blocks in the full layout of format 1.4 (floats, 121 B per leaf) instead of "
+                  "the compact one (about 60 B per leaf): the unquantized render, for comparison");
   build->add_option("--view", o.view, "View name (default main)");
   build->add_flag("--json", o.json, "Print a JSON summary on stdout");
 

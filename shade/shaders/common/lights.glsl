@@ -22,33 +22,97 @@ vec3 LbVec3(uint field, uint index) {
   uint o = LbArray(field) + 3u * index;
   return vec3(LbFloat(o), LbFloat(o + 1u), LbFloat(o + 2u));
 }
-vec3 LeafEnergy(uint i) { return LbVec3(4u, i); }
+// Format 1.5's compact light blocks (layout::kLightTreeCompact, docs/format.md §1.9.1) keep the
+// full layout's array slots with other contents; each accessor reads either layout.
+// The renderer specializes the kernels for the archive's layout (required feature bit 3: every
+// light block of the archive is compact), so the other layout's code is compiled out.
+layout(constant_id = 3) const bool kCompactLights = false;
+bool LbCompact() { return kCompactLights; }
+// The compact block's constants (slot 11): box origin xyz, box step xyz, energy scale.
+uint LbConstants() { return LbArray(11u); }
+// An octahedral code of `levels` steps per axis → unit vector (the encoder's OctDecode).
+vec3 CompactUnitVector(uint qu, uint qv, float levels) {
+  float u = float(qu) / levels * 2.0 - 1.0;
+  float v = float(qv) / levels * 2.0 - 1.0;
+  float z = 1.0 - abs(u) - abs(v);
+  if (z < 0.0) {
+    float pu = (1.0 - abs(v)) * (u >= 0.0 ? 1.0 : -1.0);
+    float pv = (1.0 - abs(u)) * (v >= 0.0 ? 1.0 : -1.0);
+    u = pu;
+    v = pv;
+  }
+  return normalize(vec3(u, v, z));
+}
+// Bound coordinates k0..k0+2 of node j (k0 = 0: lo, 3: hi): 16-bit steps from the box origin.
+vec3 CompactBound(uint j, uint k0) {
+  uint o = LbArray(9u) + 3u * j, c = LbConstants();
+  uvec3 q;
+  for (uint k = 0u; k < 3u; ++k) q[k] = (LbWord(o + (k0 + k) / 2u) >> (16u * ((k0 + k) & 1u))) & 0xFFFFu;
+  return vec3(LbFloat(c), LbFloat(c + 1u), LbFloat(c + 2u)) + vec3(q) * vec3(LbFloat(c + 3u), LbFloat(c + 4u), LbFloat(c + 5u));
+}
+vec3 LeafEnergy(uint i) {
+  if (!LbCompact()) return LbVec3(4u, i);
+  uint w = LbWord(LbArray(4u) + i);  // RGB9E5 times the block's energy scale
+  float p = uintBitsToFloat(((w >> 27) + 103u) << 23);  // 2^(exponent - 24), exactly
+  return vec3(float(w & 511u), float((w >> 9) & 511u), float((w >> 18) & 511u)) * p * LbFloat(LbConstants() + 6u);
+}
 vec3 LeafPosition(uint i) { return LbVec3(5u, i); }
-vec3 LeafNormal(uint i) { return LbVec3(6u, i); }
+vec3 LeafNormal(uint i) {
+  if (!LbCompact() || (LbWord(3u) & kLightTreeRawNormals) != 0u) return LbVec3(6u, i);
+  uint w = LbWord(LbArray(6u) + i);
+  if ((w & kCompactNormalZero) != 0u) return vec3(0.0);
+  return CompactUnitVector(w & 0x7FFFu, (w >> 15) & 0x7FFFu, 32767.0);
+}
 vec3 NodeEnergy(uint j) { return LbVec3(7u, j); }
 vec4 NodeCone(uint j) {
+  if (LbCompact()) {
+    uint c = LbArray(8u) + 2u * j, axis = LbWord(c);
+    return vec4(CompactUnitVector(axis & 0xFFFFu, axis >> 16, 65535.0), LbFloat(c + 1u));
+  }
   uint o = LbArray(8u) + 4u * j;
   return vec4(LbFloat(o), LbFloat(o + 1u), LbFloat(o + 2u), LbFloat(o + 3u));
 }
 vec3 NodeLo(uint j) {
+  if (LbCompact()) return CompactBound(j, 0u);
   uint o = LbArray(9u) + 6u * j;
   return vec3(LbFloat(o), LbFloat(o + 1u), LbFloat(o + 2u));
 }
 vec3 NodeHi(uint j) {
+  if (LbCompact()) return CompactBound(j, 3u);
   uint o = LbArray(9u) + 6u * j;
   return vec3(LbFloat(o + 3u), LbFloat(o + 4u), LbFloat(o + 5u));
 }
-uint NodeChild(uint j, uint k) { return LbWord(LbArray(10u) + 2u * j + k); }
-uint NodeLeafCount(uint j) { return LbWord(LbArray(11u) + j); }
+// Compact links of node j: word 0 child 1, word 1 the first leaf (| kCompactFirstChildLeaf when
+// it is child 0; otherwise child 0 is node j + 1, the pre-order successor).
+uint NodeChild(uint j, uint k) {
+  if (!LbCompact()) return LbWord(LbArray(10u) + 2u * j + k);
+  uint o = LbArray(10u) + 2u * j;
+  if (k == 1u) return LbWord(o);
+  uint w = LbWord(o + 1u);
+  return (w & kCompactFirstChildLeaf) != 0u ? (kLightLeafBit | (w & ~kCompactFirstChildLeaf)) : j + 1u;
+}
 // The representative leaf of an internal node (its first leaf).
-uint NodeRepresentative(uint j) { return LbWord(LbArray(12u) + 2u * (LbLeafCount() + j) + 1u); }
+uint NodeRepresentative(uint j) {
+  if (LbCompact()) return LbWord(LbArray(10u) + 2u * j + 1u) & ~kCompactFirstChildLeaf;
+  return LbWord(LbArray(12u) + 2u * (LbLeafCount() + j) + 1u);
+}
+uint NodeLeafCount(uint j) {
+  if (!LbCompact()) return LbWord(LbArray(11u) + j);
+  uint r = j;  // the last leaf: follow child 1 down
+  while ((r & kLightLeafBit) == 0u) r = LbWord(LbArray(10u) + 2u * r);
+  return (r & ~kLightLeafBit) - NodeRepresentative(j) + 1u;
+}
 // The representative leaf of any child reference.
 uint RepresentativeLeaf(uint ref) { return (ref & kLightLeafBit) != 0u ? (ref & ~kLightLeafBit) : NodeRepresentative(ref); }
 vec3 RefEnergy(uint ref) { return (ref & kLightLeafBit) != 0u ? LeafEnergy(ref & ~kLightLeafBit) : NodeEnergy(ref); }
 // Format 1.2's optional leaf_bounce array (header word 13 = its byte offset, flag in word 3):
-// whether the block has it, and a leaf's light-path bounce (0 = direct light).
+// whether the block has it, and a leaf's light-path bounce (0 = direct light). A compact block
+// keeps one bit per leaf: 1 for any bounce.
 bool LbHasLeafBounce() { return (LbWord(3u) & kLightTreeLeafBounce) != 0u; }
-uint LeafBounce(uint i) { return LbWord(LbArray(13u) + i); }
+uint LeafBounce(uint i) {
+  if (LbCompact()) return (LbWord(LbArray(13u) + (i >> 5)) >> (i & 31u)) & 1u;
+  return LbWord(LbArray(13u) + i);
+}
 
 float Luminance(vec3 c) { return 0.2126 * c.x + 0.7152 * c.y + 0.0722 * c.z; }
 

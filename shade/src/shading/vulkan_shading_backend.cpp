@@ -34,11 +34,12 @@ constexpr std::uint32_t kShadingBindings = 12;
 // refs and triangles (bindings 5-7, bvh_traverse.glsl's OOC_BVH_TEXEL_BUFFERS) and chunk records
 // (8), which the other kernels leave unbound.
 constexpr std::uint32_t kLightTexelBindings = (1u << 0) | (1u << 1) | (1u << 2) | (1u << 11);
-// shading_common.glsl's kTextures specialization constant.
+// shading_common.glsl's kTextures and lights.glsl's kCompactLights specialization constants.
 constexpr std::uint32_t kTexturesConstant = 2;
+constexpr std::uint32_t kCompactLightsConstant = 3;
 constexpr std::uint32_t kMeshTexelBindings = (1u << 5) | (1u << 6) | (1u << 7) | (1u << 8);
 
-ComputePipelineDesc Desc(const char* name, std::span<const std::uint32_t> spirv, bool textures,
+ComputePipelineDesc Desc(const char* name, std::span<const std::uint32_t> spirv, bool textures, bool compact,
                          std::uint32_t texel_mask = kLightTexelBindings) {
   ComputePipelineDesc d;
   d.name = name;
@@ -49,15 +50,17 @@ ComputePipelineDesc Desc(const char* name, std::span<const std::uint32_t> spirv,
   // Only set for a textured view, so an untextured scene's pipelines are specialized exactly as
   // before textures existed.
   if (textures) d.specialization[kTexturesConstant] = 1u;
+  if (compact) d.specialization[kCompactLightsConstant] = 1u;  // format 1.5's light blocks
   return d;
 }
 
 static_assert(layout::kMaxCutCapacity == kMaxCutSizeLimit, "prep's --max-cut limit is the kernels' capacity");
 
 // SAMPLELIGHTCUTS with its working arrays sized for the largest cut a pass keeps.
-ComputePipelineDesc LightcutsDesc(bool glossy, bool textures, std::span<const ShadingPass> passes) {
-  ComputePipelineDesc d =
-      Desc("lightcuts", glossy ? shaders::lightcuts_glossy_spirv : shaders::lightcuts_spirv, textures);
+ComputePipelineDesc LightcutsDesc(bool glossy, bool textures, bool compact,
+                                  std::span<const ShadingPass> passes) {
+  ComputePipelineDesc d = Desc(
+      "lightcuts", glossy ? shaders::lightcuts_glossy_spirv : shaders::lightcuts_spirv, textures, compact);
   std::uint32_t size = 1;
   for (const ShadingPass& pass : passes) size = std::max(size, pass.cut_capacity);
   if (size > layout::kMaxCutCapacity)
@@ -67,10 +70,10 @@ ComputePipelineDesc LightcutsDesc(bool glossy, bool textures, std::span<const Sh
   return d;
 }
 
-ComputePipelineDesc VisibilityDesc(bool glossy, bool textures, bool per_sample) {
+ComputePipelineDesc VisibilityDesc(bool glossy, bool textures, bool compact, bool per_sample) {
   ComputePipelineDesc d =
       Desc("cut_visibility", glossy ? shaders::cut_visibility_glossy_spirv : shaders::cut_visibility_spirv,
-           textures, kLightTexelBindings | kMeshTexelBindings);
+           textures, compact, kLightTexelBindings | kMeshTexelBindings);
   d.specialization[0] = per_sample ? 1u : 0u;  // kSampleLoop
   return d;
 }
@@ -228,13 +231,14 @@ VulkanShadingBackend::VulkanShadingBackend(ShadingSetup setup)
       light_blocks_(std::uint32_t(setup_.light_block_entry.size())),
       visibility_per_sample_(setup_.visibility_per_sample.value_or(setup_.context->properties().deviceType ==
                                                                    VK_PHYSICAL_DEVICE_TYPE_CPU)),
-      lightcuts_(*setup_.context,
-                 LightcutsDesc(setup_.glossy, setup_.texture_color != nullptr, setup_.passes)),
-      visibility_(*setup_.context,
-                  VisibilityDesc(setup_.glossy, setup_.texture_color != nullptr, visibility_per_sample_)),
+      compact_lights_((setup_.archive->header().required_features & kFeatureCompactLightBlocks) != 0),
+      lightcuts_(*setup_.context, LightcutsDesc(setup_.glossy, setup_.texture_color != nullptr,
+                                                compact_lights_, setup_.passes)),
+      visibility_(*setup_.context, VisibilityDesc(setup_.glossy, setup_.texture_color != nullptr,
+                                                  compact_lights_, visibility_per_sample_)),
       integrate_(*setup_.context,
                  Desc("integrate", setup_.glossy ? shaders::integrate_glossy_spirv : shaders::integrate_spirv,
-                      setup_.texture_color != nullptr)),
+                      setup_.texture_color != nullptr, compact_lights_)),
       batch_(*setup_.context),
       timer_(*setup_.context),
       dummy_(*setup_.context, *setup_.budget, 256, BufferKind::kStorage, "unbound binding"),
@@ -280,6 +284,13 @@ void VulkanShadingBackend::PrepareBlock(Resident& r) const {
     // The decoder validates every offset and child reference, so the kernels can trust it.
     const std::string where = setup_.archive->Where(r.entries[0]);
     const LightTree t = DecodeLightTree(r.host[0], where);
+    // The kernels are specialized for one layout: the archive's (required feature bit 3).
+    const bool compact = (DecodeLightTreeHeader(r.host[0], where).flags & layout::kLightTreeCompact) != 0;
+    if (compact != compact_lights_)
+      ThrowBadInput(where + ": a " + (compact ? "compact" : "full") +
+                    " light block in an archive whose light blocks are " +
+                    (compact_lights_ ? "compact (required feature bit 3)"
+                                     : "in the full layout (no required feature bit 3)"));
     // The passes were sized from the archive index's leaf count (exact passes' leaf ranges,
     // cut capacities): a tree that disagrees would make the kernels read past its arrays.
     const std::uint64_t indexed = setup_.archive->entry(r.entries[0]).item_count;

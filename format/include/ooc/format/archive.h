@@ -64,7 +64,8 @@ inline constexpr std::uint16_t kArchiveVersionMajor = 1;
 // view chunk's per-sample texture colours (required feature bit 1). 1.4 adds the shading chunks
 // (kShading), views appended to a finished archive (ArchiveWriter::OpenForAppend; bytes after the
 // header's file_bytes are an append in progress, which 1.4 readers ignore) and required bit 2.
-inline constexpr std::uint16_t kArchiveVersionMinor = 4;
+// 1.5 adds the compact light blocks (layout::kLightTreeCompact) and required bit 3.
+inline constexpr std::uint16_t kArchiveVersionMinor = 5;
 // The first minor version whose readers ignore bytes after file_bytes (an append in progress or
 // an interrupted one); a header of an older minor version with trailing bytes is rejected.
 inline constexpr std::uint16_t kArchiveAppendMinor = 4;
@@ -81,11 +82,15 @@ inline constexpr std::uint16_t kArchiveAppendMinor = 4;
 //   "light_block_first" / "mesh_block_first" ids instead of 0 (a view added to a finished
 //   archive), so an older reader, which would render that view from another view's blocks,
 //   refuses the file instead.
+// 1.5 defines:
+//   bit 3 kFeatureCompactLightBlocks: light blocks in the compact layout (docs/format.md
+//   §1.9.1), whose arrays an older reader would misread.
 inline constexpr std::uint64_t kFeatureViewOmittedFields = std::uint64_t{1} << 0;
 inline constexpr std::uint64_t kFeatureViewTextureColor = std::uint64_t{1} << 1;
 inline constexpr std::uint64_t kFeatureViewBlockFirst = std::uint64_t{1} << 2;
-inline constexpr std::uint64_t kKnownRequiredFeatures =
-    kFeatureViewOmittedFields | kFeatureViewTextureColor | kFeatureViewBlockFirst;
+inline constexpr std::uint64_t kFeatureCompactLightBlocks = std::uint64_t{1} << 3;
+inline constexpr std::uint64_t kKnownRequiredFeatures = kFeatureViewOmittedFields | kFeatureViewTextureColor |
+                                                        kFeatureViewBlockFirst | kFeatureCompactLightBlocks;
 inline constexpr std::uint64_t kKnownOptionalFeatures = 0;
 
 inline constexpr std::size_t kArchiveHeaderBytes = 64;

@@ -106,7 +106,23 @@ std::vector<std::byte> EncodeLightTree(const LightTree& tree);
 // The bytes EncodeLightTree writes for a tree of `leaves` leaves and `internals` internal nodes,
 // with or without the leaves' bounce array (the same layout, so the two cannot differ).
 std::uint64_t LightTreePayloadBytes(std::uint64_t leaves, std::uint64_t internals, bool bounce);
-// Throws Error(kBadInput) naming `where`. Safe on untrusted input.
+// Format 1.5's compact light block (docs/format.md §1.9.1, flag layout::kLightTreeCompact), what
+// prep writes for ChunkKind::kLightBlock: about half the bytes of EncodeLightTree's layout.
+// Leaf energies become RGB9E5 words times a block scale (each channel within 2^-9 of the leaf's
+// largest), leaf normals octahedral 15 + 15 bits (spot or directional VPLs in the block: the
+// floats as they are), node bounds 16-bit offsets in the block's box rounded outward, cone axes
+// octahedral 16 + 16 bits with the cone widened by the axis's and the leaf normals' rounding,
+// node energies the sums of the leaves' decoded energies rounded up; positions stay floats. So
+// every node's bound still bounds its leaves as the kernels decode them. leaf_bounce keeps only
+// whether a bounce is 0. Precondition (OOC_CHECK): `tree` is valid and laid out as
+// ExtractLightBlock lays it out: internal nodes in pre-order, child 0 first (so an internal child
+// 0 of node j is node j + 1 and a leaf child 0 is j's first leaf).
+std::vector<std::byte> EncodeCompactLightBlock(const LightTree& tree);
+// Its payload bytes for `leaves` leaves and `internals` internal nodes.
+std::uint64_t CompactLightBlockPayloadBytes(std::uint64_t leaves, std::uint64_t internals, bool bounce,
+                                            bool raw_normals);
+// Throws Error(kBadInput) naming `where`. Safe on untrusted input. Reads both layouts; a compact
+// block decodes to the values the kernels read (leaf_bounce 0 or 1).
 LightTree DecodeLightTree(std::span<const std::byte> payload, const std::string& where);
 // Reads and validates the payload's layout::LightTreeHeader only (counts, aligned offsets,
 // arrays within the payload and not overlapping). Safe on untrusted input.

@@ -102,6 +102,14 @@ struct LightTreeHeader {
 // LightTreeHeader::flags bit defined by the format (the other bits are the builder's): the
 // payload carries the leaf_bounce array.
 OOC_CONST(uint, kLightTreeLeafBounce, 2u)
+// Format 1.5: a compact light block (kind light_block only; docs/format.md §1.9.1): the same
+// header, other arrays (RGB9E5 leaf energies, octahedral normals and cone axes, 16-bit node
+// bounds in the block's box, two link words per node, no node index, one indirect bit per leaf).
+// With kLightTreeRawNormals the leaf normals stay three floats (a spot or directional VPL).
+OOC_CONST(uint, kLightTreeCompact, 4u)
+OOC_CONST(uint, kLightTreeRawNormals, 8u)
+OOC_CONST(uint, kCompactNormalZero, 0x80000000u)      // a compact leaf normal: the zero normal
+OOC_CONST(uint, kCompactFirstChildLeaf, 0x80000000u)  // a link word: child 0 is the first leaf
 OOC_CONST(uint, kLightTreeLeafBytes, 36u)
 OOC_CONST(uint, kLightTreeInternalBytes, 64u)
 OOC_CONST(uint, kLightTreeIndexBytes, 8u)

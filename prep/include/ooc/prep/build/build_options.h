@@ -49,8 +49,11 @@ struct BuildOptions {
   bool stream_import = true;
   std::uint32_t min_split_samples = 1024;  // --min-split-samples (PartitionOptions)
   std::uint32_t min_split_vpls = 1024;     // --min-split-vpls (PartitionOptions)
-  std::string view = "main";               // --view
-  bool json = false;                       // --json summary on stdout
+  // --full-light-blocks: light blocks in the full layout (EncodeLightTree, as format 1.4 wrote
+  // them) instead of the compact one (EncodeCompactLightBlock): the unquantized render, to compare.
+  bool full_light_blocks = false;
+  std::string view = "main";  // --view
+  bool json = false;          // --json summary on stdout
 };
 
 }  // namespace ooc::prep

@@ -182,6 +182,7 @@ class VulkanShadingBackend final : public ShadingBackend {
   HostBlockCache host_cache_;
   std::uint32_t light_blocks_ = 0;      // the archive's: HostBlockKey
   bool visibility_per_sample_ = false;  // resolved from ShadingSetup before the pipelines
+  bool compact_lights_ = false;         // the archive's light blocks are compact (format 1.5)
   ComputePipeline lightcuts_, visibility_, integrate_;
   ComputeBatch batch_;
   KernelTimer timer_;
