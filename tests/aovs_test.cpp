@@ -8,6 +8,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <string>
@@ -300,8 +301,17 @@ TEST_F(AovTest, ArchiveWithoutBouncesRendersTheSameImageWithoutSplitLayers) {
       if (e.kind == ChunkKind::kLightBlock || e.kind == ChunkKind::kLights) {
         LightTree t = DecodeLightTree(payload, r.Where(i));
         ASSERT_TRUE(t.has_leaf_bounce());
-        t.leaf_bounce.clear();
-        payload = EncodeLightTree(t);
+        layout::LightTreeHeader h = DecodeLightTreeHeader(payload, r.Where(i));
+        if (h.flags & layout::kLightTreeCompact) {
+          // A compact block (format 1.5) without its indirect bits: the flag and offset cleared,
+          // every other byte as it was (a re-encoding would round the decoded values again).
+          h.flags &= ~layout::kLightTreeLeafBounce;
+          h.leaf_bounce_offset = 0;
+          std::memcpy(payload.data(), &h, sizeof h);
+        } else {
+          t.leaf_bounce.clear();
+          payload = EncodeLightTree(t);
+        }
         ++stripped;
       }
       w.AddChunk(e.kind, e.id, payload, e.item_count, e.bounds);

@@ -74,6 +74,8 @@ class SampleFieldsTest : public ::testing::Test {
       w.AddChunk(e.kind, e.id, payload, e.item_count, e.bounds);
     }
     if (omitted_fields) w.RequireFeatures(kFeatureViewOmittedFields);
+    // The light blocks are copied as they are: their layout's bit goes with them.
+    w.RequireFeatures(r.header().required_features & kFeatureCompactLightBlocks);
     w.Finish();
     const std::string graph = ReadManifest(r)["views"][0]["graph_file"].get<std::string>();
     fs::copy_file(src.parent_path() / graph, dst.parent_path() / graph);
@@ -90,7 +92,7 @@ TEST_F(SampleFieldsTest, DiffuseSceneStoresNoWoAndRendersTheSameImage) {
   const fs::path archive = Prep(fs::path(OOC_SOURCE_DIR) / "examples/cornell-box/scene.obj", "diffuse");
   const ArchiveReader r = ArchiveReader::Open(archive);
   EXPECT_EQ(r.header().version_minor, kArchiveVersionMinor);  // 1.1 or later
-  EXPECT_EQ(r.header().required_features, kFeatureViewOmittedFields);
+  EXPECT_EQ(r.header().required_features, kFeatureViewOmittedFields | kFeatureCompactLightBlocks);
   const std::size_t vi = *r.Find(ChunkKind::kView, 0);
   const ViewChunk view = DecodeViewChunk(r.ReadChunk(vi), r.Where(vi));
   EXPECT_EQ(view.omitted_fields, kViewOmitsWo);
@@ -118,7 +120,7 @@ TEST_F(SampleFieldsTest, DiffuseSceneStoresNoWoAndRendersTheSameImage) {
   const std::uint64_t full_bytes = ViewPayloadBytes(full);
   EXPECT_EQ(full_bytes, (256 + 48 * n + 255) / 256 * 256 + 16 * m);
   EXPECT_GE(full_bytes - r.entry(vi).payload_bytes + 256, 12 * n);
-  EXPECT_EQ(ArchiveReader::Open(full).header().required_features, 0u);
+  EXPECT_EQ(ArchiveReader::Open(full).header().required_features, kFeatureCompactLightBlocks);
   const std::vector<float> compact_image = Render(archive, "compact");
   const std::vector<float> full_image = Render(full, "full");
   const shade::ImageMetrics same = shade::CompareImages(compact_image, full_image);
@@ -131,7 +133,7 @@ TEST_F(SampleFieldsTest, DiffuseSceneStoresNoWoAndRendersTheSameImage) {
 TEST_F(SampleFieldsTest, GlossySceneStoresWoAndTheRebuiltWoRendersTheSameImage) {
   const fs::path archive = Prep(GlossyScene(), "glossy");
   const ArchiveReader r = ArchiveReader::Open(archive);
-  EXPECT_EQ(r.header().required_features, 0u);
+  EXPECT_EQ(r.header().required_features, kFeatureCompactLightBlocks);
   const std::size_t vi = *r.Find(ChunkKind::kView, 0);
   const ViewChunk view = DecodeViewChunk(r.ReadChunk(vi), r.Where(vi));
   EXPECT_EQ(view.omitted_fields, 0u);

@@ -201,11 +201,12 @@ TEST_F(ShardTest, EachShardWalksASmallerGraphAndOnlyTheFirstCarriesTheEmitters) 
 }
 
 // Shards are independent renders: each may take its own strategy, budget, eviction and cut
-// state (out of core here: 300 KiB holds one light block at a time), and they still merge.
+// state (out of core here: 220 KiB holds about one compact light block at a time; 300 KiB did
+// for the full layout of format 1.4), and they still merge.
 TEST_F(ShardTest, ShardsOfOtherStrategiesBudgetsAndCutStatesMerge) {
   Render("plain", "");
-  Render("o1", "--shard 1/3 --strategy sweep --device-budget 300KiB --eviction lru");
-  Render("o2", "--shard 2/3 --strategy ant --cut-state recomputed --device-budget 300KiB");
+  Render("o1", "--shard 1/3 --strategy sweep --device-budget 220KiB --eviction lru");
+  Render("o2", "--shard 2/3 --strategy ant --cut-state recomputed --device-budget 220KiB");
   Render("o3", "--shard 3/3 --strategy naive2");
   std::uint64_t evictions = 0;
   for (const char* s : {"o1.json", "o2.json"})

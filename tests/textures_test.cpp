@@ -261,6 +261,7 @@ TEST_F(TexturesTest, UntexturedSceneRendersByteForByteAsBefore) {
   o.width = o.height = 32;
   o.vpls = 2000;
   o.bounces = 1;
+  o.full_light_blocks = true;  // the light blocks as that build wrote them (format 1.5 rounds them)
   prep::Build(o);
   const nlohmann::json stats = Render(o.output, "cb");
   const std::string device = stats["device_name"].get<std::string>();
@@ -274,6 +275,15 @@ TEST_F(TexturesTest, UntexturedSceneRendersByteForByteAsBefore) {
   for (std::size_t i = 0; i < image.size(); ++i) differ += std::memcmp(&image[i], &golden.rgb[i], 4) != 0;
   EXPECT_EQ(differ, 0u) << "of " << image.size() << " values; max_abs "
                         << shade::CompareImages(image, golden.rgb).max_abs;
+  // The compact light blocks (the default) move the pixels by their rounding only: relMSE below
+  // 1e-5 (measured 1e-7 to 4e-6 on the bunny scenes, docs/bench-render.md).
+  o.full_light_blocks = false;
+  o.output = dir_ / "compact.ooc";
+  prep::Build(o);
+  Render(o.output, "compact");
+  const shade::ImageMetrics m = shade::CompareImages(Image("compact"), golden.rgb);
+  EXPECT_LT(m.relmse, 1e-5) << shade::ToJson(m).dump();
+  EXPECT_EQ(m.nonfinite, 0u);
 }
 
 }  // namespace

@@ -10,6 +10,7 @@
 
 #include <algorithm>
 #include <array>
+#include <cmath>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
@@ -94,14 +95,12 @@ std::vector<char> ReadBytes(const fs::path& path) {
 }
 
 // A VPL's identity: its position, normal and energy, bit for bit (light blocks copy them).
-using VplKey = std::array<float, 9>;
+// A VPL by its position: the one field a compact light block (format 1.5) stores exactly, its
+// energy and normal rounded (docs/format.md §1.9.1).
+using VplKey = std::array<float, 3>;
 VplKey Vpl(const LightTree& t, std::uint32_t leaf) {
   VplKey k;
-  for (int i = 0; i < 3; ++i) {
-    k[i] = t.leaf_position[3 * leaf + i];
-    k[3 + i] = t.leaf_normal[3 * leaf + i];
-    k[6 + i] = t.leaf_energy[3 * leaf + i];
-  }
+  for (int i = 0; i < 3; ++i) k[i] = t.leaf_position[3 * leaf + i];
   return k;
 }
 
@@ -349,6 +348,7 @@ TEST_F(CornellArchive, LightChunksAndBlocksCarryEachVplsBounce) {
   const ArchiveReader archive = ArchiveReader::Open(*archive_);
   EXPECT_EQ(archive.header().version_minor, kArchiveVersionMinor);
   std::map<VplKey, std::uint32_t> bounce_of;
+  std::map<VplKey, std::array<float, 3>> energy_of;
   std::vector<std::uint64_t> per_bounce(2, 0);
   for (std::size_t i : archive.FindAll(ChunkKind::kLights)) {
     const LightTree t = DecodeLightTree(archive.ReadChunk(i), archive.Where(i));
@@ -357,6 +357,7 @@ TEST_F(CornellArchive, LightChunksAndBlocksCarryEachVplsBounce) {
       ASSERT_LE(t.leaf_bounce[l], 1u);  // --bounces 1
       ++per_bounce[t.leaf_bounce[l]];
       bounce_of[Vpl(t, l)] = t.leaf_bounce[l];
+      for (int k = 0; k < 3; ++k) energy_of[Vpl(t, l)][k] = t.leaf_energy[3 * l + k];
     }
   }
   EXPECT_EQ(nlohmann::json(per_bounce), (*summary_)["lights"]["vpls_per_bounce"]);
@@ -372,7 +373,12 @@ TEST_F(CornellArchive, LightChunksAndBlocksCarryEachVplsBounce) {
     for (std::uint32_t l = 0; l < t.leaf_count(); ++l) {
       const auto it = bounce_of.find(Vpl(t, l));
       ASSERT_NE(it, bounce_of.end());
-      EXPECT_EQ(t.leaf_bounce[l], it->second) << archive.Where(i) << " leaf " << l;
+      EXPECT_EQ(t.leaf_bounce[l], it->second) << archive.Where(i) << " leaf " << l;  // 0 or 1: --bounces 1
+      // The compact block's energy: each channel within 2^-9 of the VPL's largest.
+      const float* e = &energy_of[Vpl(t, l)][0];
+      const float largest = std::max({e[0], e[1], e[2]});
+      for (int k = 0; k < 3; ++k)
+        EXPECT_LE(std::fabs(t.leaf_energy[3 * l + k] - e[k]), largest / 512.0f * 1.001f) << " leaf " << l;
     }
     ++blocks;
   }
