@@ -35,15 +35,16 @@ constexpr std::uint32_t kShadingBindings = 12;
 // (8), which the other kernels leave unbound.
 constexpr std::uint32_t kLightTexelBindings = (1u << 0) | (1u << 1) | (1u << 2) | (1u << 11);
 // shading_common.glsl's kTextures and kCutBitsState, integrate_kernel.glsl's kErrorBoundKernel
-// and lights.glsl's kOrientedEmitters specialization constants.
+// and lights.glsl's kOrientedEmitters and kCompactLights specialization constants.
 constexpr std::uint32_t kTexturesConstant = 2;
 constexpr std::uint32_t kCutBitsConstant = 3;
 constexpr std::uint32_t kErrorBoundConstant = 4;
 constexpr std::uint32_t kOrientedEmittersConstant = 5;
+constexpr std::uint32_t kCompactLightsConstant = 6;
 constexpr std::uint32_t kMeshTexelBindings = (1u << 5) | (1u << 6) | (1u << 7) | (1u << 8);
 
 ComputePipelineDesc Desc(const char* name, std::span<const std::uint32_t> spirv, bool textures, bool cut_bits,
-                         bool oriented, std::uint32_t texel_mask = kLightTexelBindings) {
+                         bool oriented, bool compact, std::uint32_t texel_mask = kLightTexelBindings) {
   ComputePipelineDesc d;
   d.name = name;
   d.spirv = spirv;
@@ -57,6 +58,7 @@ ComputePipelineDesc Desc(const char* name, std::span<const std::uint32_t> spirv,
   d.specialization[kCutBitsConstant] = cut_bits ? 1u : 0u;
   // Without spot and directional VPLs in the light block, their code is compiled out.
   d.specialization[kOrientedEmittersConstant] = oriented ? 1u : 0u;
+  if (compact) d.specialization[kCompactLightsConstant] = 1u;  // format 1.5's light blocks
   return d;
 }
 
@@ -73,30 +75,30 @@ std::uint32_t CutArraySize(std::span<const ShadingPass> passes) {
 }
 
 // SAMPLELIGHTCUTS with its working arrays sized for the largest cut a pass keeps.
-ComputePipelineDesc LightcutsDesc(bool glossy, bool textures, bool cut_bits, bool oriented,
+ComputePipelineDesc LightcutsDesc(bool glossy, bool textures, bool cut_bits, bool oriented, bool compact,
                                   std::span<const ShadingPass> passes) {
   ComputePipelineDesc d =
       Desc("lightcuts", glossy ? shaders::lightcuts_glossy_spirv : shaders::lightcuts_spirv, textures,
-           cut_bits, oriented);
+           cut_bits, oriented, compact);
   d.specialization[1] = CutArraySize(passes);  // kCutArraySize
   return d;
 }
 
-ComputePipelineDesc VisibilityDesc(bool glossy, bool textures, bool cut_bits, bool oriented, bool per_sample,
-                                   std::span<const ShadingPass> passes) {
+ComputePipelineDesc VisibilityDesc(bool glossy, bool textures, bool cut_bits, bool oriented, bool compact,
+                                   bool per_sample, std::span<const ShadingPass> passes) {
   ComputePipelineDesc d =
       Desc("cut_visibility", glossy ? shaders::cut_visibility_glossy_spirv : shaders::cut_visibility_spirv,
-           textures, cut_bits, oriented, kLightTexelBindings | kMeshTexelBindings);
+           textures, cut_bits, oriented, compact, kLightTexelBindings | kMeshTexelBindings);
   d.specialization[0] = per_sample ? 1u : 0u;                  // kSampleLoop
   if (per_sample) d.specialization[1] = CutArraySize(passes);  // kCutArraySize, the loop's entry list
   return d;
 }
 
-ComputePipelineDesc IntegrateDesc(bool glossy, bool textures, bool cut_bits, bool oriented,
+ComputePipelineDesc IntegrateDesc(bool glossy, bool textures, bool cut_bits, bool oriented, bool compact,
                                   bool error_bound) {
   ComputePipelineDesc d =
       Desc("integrate", glossy ? shaders::integrate_glossy_spirv : shaders::integrate_spirv, textures,
-           cut_bits, oriented);
+           cut_bits, oriented, compact);
   d.specialization[kErrorBoundConstant] = error_bound ? 1u : 0u;
   return d;
 }
@@ -175,19 +177,19 @@ struct VulkanShadingBackend::Resident {
 
 // SAMPLELIGHTCUTS, VISIBILITYTEST and INTEGRATE as one render specializes them.
 struct VulkanShadingBackend::Kernels {
-  Kernels(const ShadingSetup& s, bool per_sample, bool oriented)
+  Kernels(const ShadingSetup& s, bool per_sample, bool oriented, bool compact)
       : lightcuts(*s.context, LightcutsDesc(s.glossy, s.texture_color != nullptr, s.cut_scratch != nullptr,
-                                            oriented, s.passes)),
+                                            oriented, compact, s.passes)),
         visibility(*s.context, VisibilityDesc(s.glossy, s.texture_color != nullptr, s.cut_scratch != nullptr,
-                                              oriented, per_sample, s.passes)),
+                                              oriented, compact, per_sample, s.passes)),
         integrate(*s.context, IntegrateDesc(s.glossy, s.texture_color != nullptr, s.cut_scratch != nullptr,
-                                            oriented, s.error_bound)) {}
+                                            oriented, compact, s.error_bound)) {}
   ComputePipeline lightcuts, visibility, integrate;
 };
 
 const VulkanShadingBackend::Kernels& VulkanShadingBackend::KernelsFor(bool oriented_emitters) {
   if (!oriented_emitters) return *kernels_;
-  if (!oriented_kernels_) oriented_kernels_ = std::make_unique<Kernels>(setup_, visibility_per_sample_, true);
+  if (!oriented_kernels_) oriented_kernels_ = std::make_unique<Kernels>(setup_, visibility_per_sample_, true, compact_lights_);
   return *oriented_kernels_;
 }
 
@@ -274,7 +276,8 @@ VulkanShadingBackend::VulkanShadingBackend(ShadingSetup setup)
       light_blocks_(std::uint32_t(setup_.light_block_entry.size())),
       visibility_per_sample_(setup_.visibility_per_sample.value_or(setup_.context->properties().deviceType ==
                                                                    VK_PHYSICAL_DEVICE_TYPE_CPU)),
-      kernels_(std::make_unique<Kernels>(setup_, visibility_per_sample_, false)),
+      compact_lights_((setup_.archive->header().required_features & kFeatureCompactLightBlocks) != 0),
+      kernels_(std::make_unique<Kernels>(setup_, visibility_per_sample_, false, compact_lights_)),
       batch_(*setup_.context),
       timer_(*setup_.context),
       dummy_(*setup_.context, *setup_.budget, 256, BufferKind::kStorage, "unbound binding"),
@@ -320,6 +323,13 @@ void VulkanShadingBackend::PrepareBlock(Resident& r) const {
     // The decoder validates every offset and child reference, so the kernels can trust it.
     const std::string where = setup_.archive->Where(r.entries[0]);
     const LightTree t = DecodeLightTree(r.host[0], where);
+    // The kernels are specialized for one layout: the archive's (required feature bit 3).
+    const bool compact = (DecodeLightTreeHeader(r.host[0], where).flags & layout::kLightTreeCompact) != 0;
+    if (compact != compact_lights_)
+      ThrowBadInput(where + ": a " + (compact ? "compact" : "full") +
+                    " light block in an archive whose light blocks are " +
+                    (compact_lights_ ? "compact (required feature bit 3)"
+                                     : "in the full layout (no required feature bit 3)"));
     // The passes were sized from the archive index's leaf count (exact passes' leaf ranges,
     // cut capacities): a tree that disagrees would make the kernels read past its arrays.
     const std::uint64_t indexed = setup_.archive->entry(r.entries[0]).item_count;
