@@ -132,6 +132,7 @@ TEST_P(AdaptiveSpp, RefinesExactlyThePixelsTheOutlineCrosses) {
   auto coverage = [&](const PixelSampling& sampling, PrimaryStats& st, std::vector<int>& per_pixel) {
     PrimaryVisibility pv(cam, kRes, kRes, sampling);
     pv.TraceChunk(chunk, ShadingChunk{});
+    if (pv.AddRefinementRays(TextureStore{}) > 0) pv.TraceChunk(chunk, ShadingChunk{});
     const auto samples = pv.Samples(scene.materials, TextureStore{}, &st);
     std::vector<double> weight(kRes * kRes, 0.0);
     per_pixel.assign(kRes * kRes, 0);
@@ -148,7 +149,9 @@ TEST_P(AdaptiveSpp, RefinesExactlyThePixelsTheOutlineCrosses) {
   std::vector<int> centre_count, adaptive_count;
   const double exact = 4.0 * kHalfWidthPixels * kHalfWidthPixels;  // 213.16 pixels
   const double centre = coverage({1, false, 1}, centre_stats, centre_count);
-  const double adaptive = coverage({16, true, 1}, adaptive_stats, adaptive_count);
+  PixelSampling one_pass{16, true, 1};
+  one_pass.refine_from_centres = false;
+  const double adaptive = coverage(one_pass, adaptive_stats, adaptive_count);
   EXPECT_EQ(centre, 196.0);  // the 14 × 14 pixel centres inside
   EXPECT_NEAR(adaptive, exact, 1.5);
   EXPECT_EQ(adaptive_stats.rays, 17u * kRes * kRes);
@@ -157,6 +160,20 @@ TEST_P(AdaptiveSpp, RefinesExactlyThePixelsTheOutlineCrosses) {
     for (std::uint32_t x = 0; x < kRes; ++x) {
       const bool ring = x >= 8 && x <= 23 && y >= 8 && y <= 23 && (x == 8 || x == 23 || y == 8 || y == 23);
       EXPECT_EQ(adaptive_count[y * kRes + x], ring ? 16 : 1) << x << "," << y;
+    }
+  // Two passes (the default): the centre hits decide, and the outline lies between the centres of
+  // the ring and those of the ring inside it (0.3 pixel in: 8.5 | 8.7 | 9.5), so both rings refine,
+  // 16² - 12² = 112 pixels, and only their jittered rays are traced after the centres.
+  PrimaryStats two_stats;
+  std::vector<int> two_count;
+  EXPECT_NEAR(coverage({16, true, 1}, two_stats, two_count), exact, 1.5);
+  EXPECT_EQ(two_stats.refined_pixels, 112u);
+  EXPECT_EQ(two_stats.rays, kRes * kRes + 16u * 112);
+  for (std::uint32_t y = 0; y < kRes; ++y)
+    for (std::uint32_t x = 0; x < kRes; ++x) {
+      const bool inside = x >= 8 && x <= 23 && y >= 8 && y <= 23;
+      const bool core = x >= 10 && x <= 21 && y >= 10 && y <= 21;
+      EXPECT_EQ(two_count[y * kRes + x], inside && !core ? 16 : 1) << x << "," << y;
     }
 }
 
@@ -217,6 +234,8 @@ TEST_P(EmitterCoverage, WeightsTheEmitterEdgesByTheirCoverage) {
   auto worst = [&](bool coverage, PrimaryStats& st, double& outline_error) {
     PrimaryVisibility pv(cam, kRes, kRes, {16, adaptive, 3});
     pv.TraceChunk(chunk, ShadingChunk{});
+    EXPECT_EQ(pv.AddRefinementRays(TextureStore{}) > 0, adaptive);
+    if (adaptive) pv.TraceChunk(chunk, ShadingChunk{});
     if (coverage) {
       EXPECT_GT(pv.AddEmitterCoverageRays(scene.materials), 0u);
       pv.TraceChunk(chunk, ShadingChunk{});

@@ -547,80 +547,96 @@ TEST_F(TextureTest, DecodedTexturesCountAgainstTheHostBudget) {
 
 // --adaptive-spp refines the pixels a texture edge crosses: a quad filling the view, with a 4 x 4
 // checker on it, refines no pixel untextured (one plane, one material) and the pixels on the
-// checker's edges textured; each sample carries the colour of its own point.
+// checker's edges textured; each sample carries the colour of its own point. In one pass (every
+// pixel's rays decide), only the pixels a line crosses; in two (the centre hits decide), those and
+// the neighbours across the line.
 TEST(TexturedSamples, AdaptiveSamplingRefinesTextureEdges) {
-  Scene scene;
-  layout::Material m{};
-  m.diffuse[0] = m.diffuse[1] = m.diffuse[2] = 1;
-  scene.materials = {m};
-  scene.material_names = {"quad"};
-  for (const auto& [a, b, c] :
-       {std::array<glm::vec2, 3>{glm::vec2(0, 0), glm::vec2(1, 0), glm::vec2(1, 1)},
-        std::array<glm::vec2, 3>{glm::vec2(0, 0), glm::vec2(1, 1), glm::vec2(0, 1)}}) {
-    SceneTriangle t;
-    const glm::vec2 uv[3] = {a, b, c};
-    for (int k = 0; k < 3; ++k) {
-      t.p[k] = glm::vec3(4 * uv[k].x - 2, 2 - 4 * uv[k].y, 0);  // image v down, world y up
-      t.uv[k] = uv[k];
+  for (const bool two_pass : {false, true}) {
+    SCOPED_TRACE(two_pass ? "two passes" : "one pass");
+    Scene scene;
+    layout::Material m{};
+    m.diffuse[0] = m.diffuse[1] = m.diffuse[2] = 1;
+    scene.materials = {m};
+    scene.material_names = {"quad"};
+    for (const auto& [a, b, c] :
+         {std::array<glm::vec2, 3>{glm::vec2(0, 0), glm::vec2(1, 0), glm::vec2(1, 1)},
+          std::array<glm::vec2, 3>{glm::vec2(0, 0), glm::vec2(1, 1), glm::vec2(0, 1)}}) {
+      SceneTriangle t;
+      const glm::vec2 uv[3] = {a, b, c};
+      for (int k = 0; k < 3; ++k) {
+        t.p[k] = glm::vec3(4 * uv[k].x - 2, 2 - 4 * uv[k].y, 0);  // image v down, world y up
+        t.uv[k] = uv[k];
+      }
+      scene.triangles.push_back(t);
     }
-    scene.triangles.push_back(t);
-  }
-  Camera cam;
-  cam.eye = {0, 0, 2};
-  cam.target = {0, 0, 0};
-  cam.fov_deg = 60;  // sees [-1.15, 1.15]²: inside the quad
-  auto trace = [&](PrimaryStats* st, std::vector<std::uint32_t>* colours) {
-    PrimaryVisibility pv(cam, 32, 32, {4, true, 1});
-    EmbreeDevice device;
-    std::vector<layout::Triangle> tris = {MakeSortRecord(scene, 0), MakeSortRecord(scene, 1)};
-    const GeometryChunk chunk = ConstructSbvh(device.get(), tris);
-    // The texture coordinates reach the samples through the chunk's shading records.
-    ShadingChunk shading = MakeShadingChunk(chunk.triangles.size());
-    for (const layout::Triangle& t : chunk.triangles)
-      AppendTriangleShading(scene.triangles[t.prim_id], shading);
-    pv.TraceChunk(chunk, shading);
-    return pv.Samples(scene.materials, scene.textures, st, colours);
-  };
-  PrimaryStats plain;
-  std::vector<std::uint32_t> none;
-  trace(&plain, &none);
-  EXPECT_EQ(plain.refined_pixels, 0u);
-  EXPECT_TRUE(none.empty());  // no textured sample: no array
-  TextureImage checker;
-  checker.width = checker.height = 4;
-  checker.encoding = TextureEncoding::kSrgb;
-  for (int y = 0; y < 4; ++y)
-    for (int x = 0; x < 4; ++x)
-      for (int k = 0; k < 3; ++k) checker.texels.push_back((x + y) % 2 ? 255 : 0);
-  scene.textures.Bind({0,
-                       TextureSlot::kBaseColor,
-                       scene.textures.AddImage(checker),
-                       {TextureWrap::kRepeat, TextureWrap::kRepeat, true},
-                       kIdentityUvTransform});
-  PrimaryStats st;
-  std::vector<std::uint32_t> colours;
-  const std::vector<layout::SurfaceSample> samples = trace(&st, &colours);
-  // The view spans uv [0.21, 0.79]: the checker lines at u, v = 0.25 and 0.75 cross pixel
-  // columns and rows 2 and 29, 0.16 of a pixel in, where the centre ray and a jittered one fall
-  // on both sides of the line about half of the time (u, v = 0.5 lies on a pixel border): about
-  // 4 × 32 × 0.54 = 69 pixels refine, and only pixels a line crosses.
-  EXPECT_GE(st.refined_pixels, 40u);
-  EXPECT_LE(st.refined_pixels, 4u * 32);
-  EXPECT_EQ(samples.size(), 32u * 32 + 3 * st.refined_pixels);
-  for (const layout::SurfaceSample& smp : samples) {
-    if (smp.weight == 1.0f) continue;  // a uniform pixel's centre sample
-    const int px = int(smp.pixel % 32), py = int(smp.pixel / 32);
-    EXPECT_TRUE(px == 2 || px == 29 || py == 2 || py == 29 || px == 15 || px == 16 || py == 15 || py == 16)
-        << px << "," << py;
-  }
-  ASSERT_EQ(colours.size(), samples.size());
-  EXPECT_EQ(st.textured_samples, samples.size());
-  for (std::size_t i = 0; i < samples.size(); ++i) {
-    const glm::vec2 uv((samples[i].position[0] + 2) / 4, (2 - samples[i].position[1]) / 4);
-    const glm::vec3 want = scene.textures.BaseColorAt(0, uv);
-    float got[3];
-    DecodeRgb9e5(colours[i], got);
-    ASSERT_EQ(got[0], want.x) << i;  // black or white: exact in RGB9E5
+    Camera cam;
+    cam.eye = {0, 0, 2};
+    cam.target = {0, 0, 0};
+    cam.fov_deg = 60;  // sees [-1.15, 1.15]²: inside the quad
+    auto trace = [&](PrimaryStats* st, std::vector<std::uint32_t>* colours) {
+      PixelSampling sampling{4, true, 1};
+      sampling.refine_from_centres = two_pass;
+      PrimaryVisibility pv(cam, 32, 32, sampling);
+      EmbreeDevice device;
+      std::vector<layout::Triangle> tris = {MakeSortRecord(scene, 0), MakeSortRecord(scene, 1)};
+      const GeometryChunk chunk = ConstructSbvh(device.get(), tris);
+      // The texture coordinates reach the samples through the chunk's shading records.
+      ShadingChunk shading = MakeShadingChunk(chunk.triangles.size());
+      for (const layout::Triangle& t : chunk.triangles)
+        AppendTriangleShading(scene.triangles[t.prim_id], shading);
+      pv.TraceChunk(chunk, shading);
+      if (pv.AddRefinementRays(scene.textures) > 0) pv.TraceChunk(chunk, shading);
+      return pv.Samples(scene.materials, scene.textures, st, colours);
+    };
+    PrimaryStats plain;
+    std::vector<std::uint32_t> none;
+    trace(&plain, &none);
+    EXPECT_EQ(plain.refined_pixels, 0u);
+    EXPECT_TRUE(none.empty());  // no textured sample: no array
+    TextureImage checker;
+    checker.width = checker.height = 4;
+    checker.encoding = TextureEncoding::kSrgb;
+    for (int y = 0; y < 4; ++y)
+      for (int x = 0; x < 4; ++x)
+        for (int k = 0; k < 3; ++k) checker.texels.push_back((x + y) % 2 ? 255 : 0);
+    scene.textures.Bind({0,
+                         TextureSlot::kBaseColor,
+                         scene.textures.AddImage(checker),
+                         {TextureWrap::kRepeat, TextureWrap::kRepeat, true},
+                         kIdentityUvTransform});
+    PrimaryStats st;
+    std::vector<std::uint32_t> colours;
+    const std::vector<layout::SurfaceSample> samples = trace(&st, &colours);
+    // The view spans uv [0.21, 0.79]: the checker lines at u, v = 0.25 and 0.75 cross pixel
+    // columns and rows 2 and 29, 0.16 of a pixel in, where the centre ray and a jittered one fall
+    // on both sides of the line about half of the time (u, v = 0.5 lies on a pixel border): about
+    // 4 × 32 × 0.54 = 69 pixels refine, and only pixels a line crosses. In two passes the centres
+    // of columns (rows) 1 and 2, 15 and 16, 29 and 30 lie on either side of a line: those
+    // 6 × 32 × 2 - 36 = 348 pixels refine, and no other.
+    if (!two_pass) {
+      EXPECT_GE(st.refined_pixels, 40u);
+      EXPECT_LE(st.refined_pixels, 4u * 32);
+    } else {
+      EXPECT_EQ(st.refined_pixels, 348u);
+    }
+    EXPECT_EQ(samples.size(), 32u * 32 + 3 * st.refined_pixels);
+    for (const layout::SurfaceSample& smp : samples) {
+      if (smp.weight == 1.0f) continue;  // a uniform pixel's centre sample
+      const int px = int(smp.pixel % 32), py = int(smp.pixel / 32);
+      auto on_line = [&](int c) {
+        return c == 2 || c == 29 || c == 15 || c == 16 || (two_pass && (c == 1 || c == 30));
+      };
+      EXPECT_TRUE(on_line(px) || on_line(py)) << px << "," << py;
+    }
+    ASSERT_EQ(colours.size(), samples.size());
+    EXPECT_EQ(st.textured_samples, samples.size());
+    for (std::size_t i = 0; i < samples.size(); ++i) {
+      const glm::vec2 uv((samples[i].position[0] + 2) / 4, (2 - samples[i].position[1]) / 4);
+      const glm::vec3 want = scene.textures.BaseColorAt(0, uv);
+      float got[3];
+      DecodeRgb9e5(colours[i], got);
+      ASSERT_EQ(got[0], want.x) << i;  // black or white: exact in RGB9E5
+    }
   }
 }
 

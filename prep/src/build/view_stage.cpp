@@ -260,6 +260,8 @@ ViewStageResult ViewStage(const ViewParams& p, const ArchiveScene& scene, const 
   PrimaryVisibility primary(p.camera, p.width, p.height,
                             {p.spp, p.adaptive_spp, p.seed, !scene.textures.empty()});
   out.trace_s = TracePrimaryRays(primary, scene, chunks);
+  // --adaptive-spp: the jittered rays of the pixels whose centre hits differ from a neighbour's.
+  if (primary.AddRefinementRays(scene.textures) > 0) out.trace_s += TracePrimaryRays(primary, scene, chunks);
   // A second pass for the emitter coverage rays (--spp > 1): they weight the emitter edges.
   if (primary.AddEmitterCoverageRays(scene.materials) > 0)
     out.trace_s += TracePrimaryRays(primary, scene, chunks);

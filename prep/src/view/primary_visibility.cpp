@@ -24,6 +24,14 @@ float Hash01(std::uint64_t seed, std::uint64_t a, std::uint64_t b) {
   return float(x >> 40) * (1.0f / 16777216.0f);
 }
 
+// The stratified jittered offset of sample s of a pixel within its g × g grid.
+float JitterU(std::uint64_t seed, std::uint32_t pixel, std::uint32_t s, std::uint32_t grid) {
+  return (float(s % grid) + Hash01(seed, pixel, 2 * s)) / float(grid);
+}
+float JitterV(std::uint64_t seed, std::uint32_t pixel, std::uint32_t s, std::uint32_t grid) {
+  return (float(s / grid % grid) + Hash01(seed, pixel, 2 * s + 1)) / float(grid);
+}
+
 }  // namespace
 
 namespace {
@@ -73,10 +81,13 @@ PrimaryVisibility::PrimaryVisibility(const Camera& camera, std::uint32_t width, 
                                      const PixelSampling& sampling)
     : keep_uv_(sampling.texture_uv), eye_(camera.eye), adaptive_(sampling.adaptive && sampling.spp > 1) {
   const std::uint32_t spp = sampling.spp;
+  spp_ = spp;
+  two_pass_ = adaptive_ && sampling.refine_from_centres;
   // Stratify spp over a g × g grid (g = ceil(sqrt(spp))), one jittered sample per stratum; the
-  // adaptive mode's centre ray comes first.
+  // adaptive mode's centre ray comes first; in two passes, the centre rays alone, the jittered
+  // ones after them (AddRefinementRays).
   const std::uint32_t grid = std::uint32_t(std::ceil(std::sqrt(double(spp))));
-  rays_per_pixel_ = spp + (adaptive_ ? 1 : 0);
+  rays_per_pixel_ = two_pass_ ? 1 : spp + (adaptive_ ? 1 : 0);
   const std::size_t n = std::size_t(width) * height * rays_per_pixel_;
   dirs_.resize(n);
   pixels_.resize(n);
@@ -91,10 +102,9 @@ PrimaryVisibility::PrimaryVisibility(const Camera& camera, std::uint32_t width, 
           pixels_[r++] = pixel;
         };
         if (spp == 1 || adaptive_) add(0.5f, 0.5f);
-        if (spp == 1) continue;
+        if (spp == 1 || two_pass_) continue;
         for (std::uint32_t s = 0; s < spp; ++s)
-          add((float(s % grid) + Hash01(sampling.seed, pixel, 2 * s)) / float(grid),
-              (float(s / grid % grid) + Hash01(sampling.seed, pixel, 2 * s + 1)) / float(grid));
+          add(JitterU(sampling.seed, pixel, s, grid), JitterV(sampling.seed, pixel, s, grid));
       }
   });
   camera_ = camera;
@@ -105,11 +115,17 @@ PrimaryVisibility::PrimaryVisibility(const Camera& camera, std::uint32_t width, 
   InitRays(0);
 }
 
-void PrimaryVisibility::InitRays(std::size_t first) {
+void PrimaryVisibility::InitRays(std::size_t first, bool grow_primary) {
   const std::size_t n = dirs_.size();
-  hits_.Resize(first, n);
-  surfaces_.Resize(first, n);
-  if (keep_uv_) uvs_.Resize(first, n);
+  if (grow_primary) {
+    hits_.Grow(n - first);
+    surfaces_.Grow(n - first);
+    if (keep_uv_) uvs_.Grow(n - first);
+  } else {
+    hits_.Resize(first, n);
+    surfaces_.Resize(first, n);
+    if (keep_uv_) uvs_.Resize(first, n);
+  }
   trace_first_ = first;
   // The clip planes: ray r starts at near / cos θ (its origin moves there, so the tracer's t
   // counts from the plane) and ends at far / cos θ, θ its angle to the viewing direction.
@@ -140,7 +156,8 @@ int PrimaryVisibility::EmitterClass(std::span<const layout::Material> materials,
 }
 
 std::size_t PrimaryVisibility::AddEmitterCoverageRays(std::span<const layout::Material> materials) {
-  if (rays_per_pixel_ < 2 || primary_rays_ != dirs_.size()) return 0;
+  if (spp_ < 2 || primary_rays_ != dirs_.size()) return 0;
+  OOC_CHECK(!two_pass_ || refined_);  // the jittered rays first: the coverage test reads them
   // Which pixels' rays see an emitter's front, and which see something else (or nothing).
   const std::size_t pixels = std::size_t(width_) * height_;
   std::vector<std::uint8_t> seen(pixels, 0);  // bit 0: an emitter, bit 1: anything else
@@ -171,6 +188,78 @@ std::size_t PrimaryVisibility::AddEmitterCoverageRays(std::span<const layout::Ma
   const std::size_t added = dirs_.size() - primary_rays_;
   InitRays(primary_rays_);
   return added;
+}
+
+bool PrimaryVisibility::CentresDiffer(const std::vector<glm::vec3>& colour, std::size_t a,
+                                      std::size_t b) const {
+  const ClosestHit &ha = hits_[a], &hb = hits_[b];
+  if (ha.hit() != hb.hit()) return true;
+  if (!ha.hit()) return false;  // both miss
+  if (!colour.empty()) {
+    const glm::vec3 &ca = colour[a], &cb = colour[b];
+    if (ca.x >= 0.0f && cb.x >= 0.0f) {
+      const glm::vec3 d = glm::abs(ca - cb);
+      if (d.x > kTextureTolerance || d.y > kTextureTolerance || d.z > kTextureTolerance) return true;
+    }
+  }
+  if (ha.prim == hb.prim) return false;
+  const RaySurface &sa = surfaces_[a], &sb = surfaces_[b];
+  if (sa.material != sb.material) return true;  // also an emitter's edge, or the other side
+  const glm::vec3 &na = sa.geometric_normal, &nb = sb.geometric_normal;
+  if (glm::dot(na, nb) < 0.95f) return true;
+  const glm::vec3 pa = Origin(a) + ha.t * dirs_[a], pb = Origin(b) + hb.t * dirs_[b];
+  const float ta = 0.01f * (origins_.empty() ? ha.t : glm::length(pa - eye_));
+  const float tb = 0.01f * (origins_.empty() ? hb.t : glm::length(pb - eye_));
+  return std::abs(glm::dot(pb - pa, na)) > ta || std::abs(glm::dot(pa - pb, nb)) > tb;
+}
+
+std::size_t PrimaryVisibility::AddRefinementRays(const TextureStore& textures) {
+  if (!two_pass_ || refined_) return 0;
+  OOC_CHECK(primary_rays_ == dirs_.size() && trace_first_ == 0);
+  refined_ = true;
+  const std::size_t pixels = std::size_t(width_) * height_;
+  // The centre hits' base colours, where they are on a textured material (-1 elsewhere).
+  std::vector<glm::vec3> colour;
+  if (!textures.empty()) {
+    OOC_CHECK(keep_uv_);
+    colour.assign(pixels, glm::vec3(-1.0f));
+    for (std::size_t r = 0; r < pixels; ++r) {
+      const std::uint32_t material = surfaces_[r].material & layout::kSampleMaterialMask;
+      if (hits_[r].hit() && textures.HasBaseColor(material))
+        colour[r] = textures.BaseColorAt(material, InterpolateUv(uvs_[r].uv, hits_[r].u, hits_[r].v));
+    }
+  }
+  // Each pair of 8-neighbours once (right, and the three below): both are refined where they differ.
+  std::vector<std::uint8_t> refine(pixels, 0);
+  for (std::uint32_t py = 0; py < height_; ++py)
+    for (std::uint32_t px = 0; px < width_; ++px) {
+      const std::size_t a = std::size_t(py) * width_ + px;
+      const int offsets[4][2] = {{1, 0}, {-1, 1}, {0, 1}, {1, 1}};
+      for (const auto& o : offsets) {
+        const int x = int(px) + o[0], y = int(py) + o[1];
+        if (x < 0 || x >= int(width_) || y >= int(height_)) continue;
+        const std::size_t b = std::size_t(y) * width_ + std::size_t(x);
+        if ((refine[a] && refine[b]) || !CentresDiffer(colour, a, b)) continue;
+        refine[a] = refine[b] = 1;
+      }
+    }
+  refine_first_.assign(pixels, kNoCoverage);
+  const std::size_t first = dirs_.size();
+  const std::uint32_t grid = std::uint32_t(std::ceil(std::sqrt(double(spp_))));
+  const CameraFrame frame(camera_, width_, height_);
+  for (std::uint32_t pixel = 0; pixel < pixels; ++pixel) {
+    if (!refine[pixel]) continue;
+    refine_first_[pixel] = dirs_.size();
+    const float px = float(pixel % width_), py = float(pixel / width_);
+    for (std::uint32_t s = 0; s < spp_; ++s) {
+      dirs_.push_back(glm::normalize(
+          frame.Direction(px + JitterU(seed_, pixel, s, grid), py + JitterV(seed_, pixel, s, grid))));
+      pixels_.push_back(pixel);
+    }
+  }
+  primary_rays_ = dirs_.size();
+  InitRays(first, true);
+  return dirs_.size() - first;
 }
 
 SurfaceHit SurfaceSampleFromHit(const SceneTriangle& tri, const ClosestHit& h, const glm::vec3& dir) {
@@ -329,9 +418,19 @@ std::vector<layout::SurfaceSample> PrimaryVisibility::Samples(
   std::vector<std::size_t> kept;
   std::vector<float> weights;
   std::vector<std::pair<int, std::uint32_t>> classes;  // (emitter class, coverage rays)
-  for (std::size_t first = 0; first < primary_rays_; first += rays_per_pixel_) {
+  const std::size_t pixel_count = std::size_t(width_) * height_;
+  for (std::uint32_t pixel = 0; pixel < pixel_count; ++pixel) {
     kept.clear();
-    if (!adaptive_) {
+    const std::size_t first = std::size_t(pixel) * rays_per_pixel_;
+    if (two_pass_) {
+      const std::size_t rf = refine_first_.empty() ? kNoCoverage : refine_first_[pixel];
+      if (rf == kNoCoverage) {
+        kept.push_back(pixel);  // the centre ray
+      } else {
+        ++st.refined_pixels;
+        for (std::size_t r = rf; r < rf + spp_; ++r) kept.push_back(r);
+      }
+    } else if (!adaptive_) {
       for (std::size_t r = first; r < first + rays_per_pixel_; ++r) kept.push_back(r);
     } else if (PixelIsUniform(textures, first, rays_per_pixel_)) {
       kept.push_back(first);  // the centre ray
@@ -340,7 +439,7 @@ std::vector<layout::SurfaceSample> PrimaryVisibility::Samples(
       for (std::size_t r = first + 1; r < first + rays_per_pixel_; ++r) kept.push_back(r);
     }
     weights.assign(kept.size(), 1.0f / float(kept.size()));
-    const std::size_t cov = coverage_first_.empty() ? kNoCoverage : coverage_first_[pixels_[first]];
+    const std::size_t cov = coverage_first_.empty() ? kNoCoverage : coverage_first_[pixel];
     if (cov != kNoCoverage) {
       // Stratified by what the coverage rays see: each emitter (its material, front side) and
       // the rest get the fraction of the pixel the kCoverageGrid² rays give them, shared by the
@@ -368,7 +467,7 @@ std::vector<layout::SurfaceSample> PrimaryVisibility::Samples(
         std::size_t r = cov;
         while (r < cov + n && !(EmitterClass(materials, r) == c && hits_[r].hit())) ++r;
         if (r == cov + n) continue;  // the rest of the pixel is a miss: nothing to shade
-        if (kept.size() < rays_per_pixel_ - (adaptive_ ? 1 : 0)) {
+        if (kept.size() < spp_) {
           kept.push_back(r);
           kept_class.push_back(c);
           weights.push_back(0.0f);

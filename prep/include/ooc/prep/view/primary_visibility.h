@@ -43,6 +43,10 @@ struct PixelSampling {
   // Keep each ray's corner texture coordinates (24 B per ray), which Samples and the adaptive
   // test read only with a non-empty TextureStore: a view of a scene without textures sets false.
   bool texture_uv = true;
+  // Adaptive only: trace in two passes (AddRefinementRays) — one centre ray per pixel first,
+  // then the spp jittered rays only in the pixels whose centre hit differs from one of its 8
+  // neighbours' (both sides of an edge). false: every pixel's centre and spp rays, as before.
+  bool refine_from_centres = true;
 };
 
 // The direction of the camera ray through image point (x, y), in pixels from the top-left
@@ -94,6 +98,13 @@ class PrimaryVisibility {
   // obliquely, is a sliver that 16 samples mostly miss), which the coverage rays measure to
   // 1 / kCoverageGrid². Only prep's primary rays pay for them; the samples stay as many.
   std::size_t AddEmitterCoverageRays(std::span<const layout::Material> materials);
+  // Adaptive with refine_from_centres, after every chunk was traced once (the centre rays):
+  // adds the spp jittered rays (the directions the single pass traces) to each pixel whose
+  // centre hit differs from one of its 8 neighbours' centre hits (CentresDiffer), and returns
+  // how many (0: nothing to trace, or not that mode). The caller then traces every chunk again
+  // before AddEmitterCoverageRays. A straight edge that crosses a pixel separates its centre
+  // from some neighbour's, so that pixel and the neighbour are refined.
+  std::size_t AddRefinementRays(const TextureStore& textures);
   static constexpr std::uint32_t kCoverageGrid = 16;
   // Whether some ray could still hit something inside `box` (a chunk no ray enters need not be
   // read).
@@ -132,14 +143,20 @@ class PrimaryVisibility {
     const T& operator[](std::size_t r) const { return r < split_ ? primary_[r] : rest_[r - split_]; }
     // The entries [first, size()); first is 0 (then there are no coverage rays yet) or the split.
     std::span<T> Tail(std::size_t first) {
-      OOC_CHECK(first == 0 ? rest_.empty() : first == split_);
-      return first == 0 ? std::span<T>(primary_) : std::span<T>(rest_);
+      OOC_CHECK(rest_.empty() ? first <= split_ : first == split_);
+      return rest_.empty() ? std::span<T>(primary_).subspan(first) : std::span<T>(rest_);
     }
     std::span<const T> Tail(std::size_t first) const {
-      OOC_CHECK(first == 0 ? rest_.empty() : first == split_);
-      return first == 0 ? std::span<const T>(primary_) : std::span<const T>(rest_);
+      OOC_CHECK(rest_.empty() ? first <= split_ : first == split_);
+      return rest_.empty() ? std::span<const T>(primary_).subspan(first) : std::span<const T>(rest_);
     }
     std::size_t size() const { return split_ + rest_.size(); }
+    // Appends n entries to the primary part (before any coverage rays).
+    void Grow(std::size_t n) {
+      OOC_CHECK(rest_.empty());
+      primary_.resize(primary_.size() + n);
+      split_ = primary_.size();
+    }
 
    private:
     std::vector<T> primary_, rest_;
@@ -151,6 +168,13 @@ class PrimaryVisibility {
   // and, on textured materials of `textures`, base colours within kTextureTolerance of each
   // other (no texture edge).
   bool PixelIsUniform(const TextureStore& textures, std::size_t first, std::size_t count) const;
+  // Whether the centre hits of rays a and b see different surfaces: one hits and the other
+  // misses; or both hit and differ in base colour (textured materials, kTextureTolerance), or
+  // are on different triangles with another material or side, geometric normals more than ~18°
+  // apart, or either point off the other's plane by more than 1 % of its distance: the tests of
+  // PixelIsUniform, made symmetric, across one pixel instead of within one.
+  // `colour`: each centre hit's base colour, -1 where it is on no textured material (or empty).
+  bool CentresDiffer(const std::vector<glm::vec3>& colour, std::size_t a, std::size_t b) const;
   // Whether the base colour textures the rays [first, first + count) hit differ by more than
   // kTextureTolerance in some linear channel. Precondition: every ray hit.
   bool TextureVaries(const TextureStore& textures, std::size_t first, std::size_t count) const;
@@ -159,7 +183,8 @@ class PrimaryVisibility {
   const glm::vec3& Origin(std::size_t r) const { return origins_.empty() ? eye_ : origins_[r]; }
   // Sizes hits_ and surfaces_ to the rays and sets up rays [first, end): clip planes, and the
   // rays TraceChunk traces next.
-  void InitRays(std::size_t first);
+  // grow_primary: the rays [first, end) are AddRefinementRays', part of the primary rays.
+  void InitRays(std::size_t first, bool grow_primary = false);
   // The material of the emitter whose visible side ray r sees, or -1 (no emitter, or a miss).
   int EmitterClass(std::span<const layout::Material> materials, std::size_t r) const;
   static constexpr std::size_t kNoCoverage = ~std::size_t(0);
@@ -173,8 +198,14 @@ class PrimaryVisibility {
 
   glm::vec3 eye_;
   std::vector<glm::vec3> origins_;  // per ray, on the near clip plane; empty without one (the eye)
-  std::uint32_t rays_per_pixel_;
+  std::uint32_t rays_per_pixel_;    // in the single-pass layout; 1 (the centres) with two_pass_
   bool adaptive_;
+  bool two_pass_ = false;  // adaptive with refine_from_centres
+  std::uint32_t spp_ = 1;
+  // two_pass_: per pixel, its first of spp refinement rays (after the width × height centre
+  // rays), or kNoCoverage when the pixel keeps its centre.
+  std::vector<std::size_t> refine_first_;
+  bool refined_ = false;               // AddRefinementRays was called
   std::vector<glm::vec3> dirs_;        // unit directions
   std::vector<std::uint32_t> pixels_;  // per ray
   PassArray<ClosestHit> hits_;
