@@ -161,20 +161,17 @@ TEST_P(AdaptiveSpp, RefinesExactlyThePixelsTheOutlineCrosses) {
       const bool ring = x >= 8 && x <= 23 && y >= 8 && y <= 23 && (x == 8 || x == 23 || y == 8 || y == 23);
       EXPECT_EQ(adaptive_count[y * kRes + x], ring ? 16 : 1) << x << "," << y;
     }
-  // Two passes (the default): the centre hits decide, and the outline lies between the centres of
-  // the ring and those of the ring inside it (0.3 pixel in: 8.5 | 8.7 | 9.5), so both rings refine,
-  // 16² - 12² = 112 pixels, and only their jittered rays are traced after the centres.
+  // Two passes (the default): the centre hits pick the candidates, and the outline lies between
+  // the centres of the ring and those of the ring inside it (0.3 pixel in: 8.5 | 8.7 | 9.5), so
+  // both rings' jittered rays are traced after the centres, 16² - 12² = 112 pixels; their own
+  // rays then refine the same 60 pixels as one pass, with the same samples.
   PrimaryStats two_stats;
   std::vector<int> two_count;
-  EXPECT_NEAR(coverage({16, true, 1}, two_stats, two_count), exact, 1.5);
-  EXPECT_EQ(two_stats.refined_pixels, 112u);
+  EXPECT_EQ(coverage({16, true, 1}, two_stats, two_count), adaptive);
+  EXPECT_EQ(two_stats.refine_candidates, 112u);
+  EXPECT_EQ(two_stats.refined_pixels, 60u);
   EXPECT_EQ(two_stats.rays, kRes * kRes + 16u * 112);
-  for (std::uint32_t y = 0; y < kRes; ++y)
-    for (std::uint32_t x = 0; x < kRes; ++x) {
-      const bool inside = x >= 8 && x <= 23 && y >= 8 && y <= 23;
-      const bool core = x >= 10 && x <= 21 && y >= 10 && y <= 21;
-      EXPECT_EQ(two_count[y * kRes + x], inside && !core ? 16 : 1) << x << "," << y;
-    }
+  EXPECT_EQ(two_count, adaptive_count);
 }
 
 INSTANTIATE_TEST_SUITE_P(ByMaterialOrDepth, AdaptiveSpp, testing::Values(1u, 0u));

@@ -551,6 +551,7 @@ TEST_F(TextureTest, DecodedTexturesCountAgainstTheHostBudget) {
 // pixel's rays decide), only the pixels a line crosses; in two (the centre hits decide), those and
 // the neighbours across the line.
 TEST(TexturedSamples, AdaptiveSamplingRefinesTextureEdges) {
+  std::vector<std::array<float, 4>> one_pass_kept;
   for (const bool two_pass : {false, true}) {
     SCOPED_TRACE(two_pass ? "two passes" : "one pass");
     Scene scene;
@@ -612,20 +613,23 @@ TEST(TexturedSamples, AdaptiveSamplingRefinesTextureEdges) {
     // on both sides of the line about half of the time (u, v = 0.5 lies on a pixel border): about
     // 4 × 32 × 0.54 = 69 pixels refine, and only pixels a line crosses. In two passes the centres
     // of columns (rows) 1 and 2, 15 and 16, 29 and 30 lie on either side of a line: those
-    // 6 × 32 × 2 - 36 = 348 pixels refine, and no other.
-    if (!two_pass) {
-      EXPECT_GE(st.refined_pixels, 40u);
-      EXPECT_LE(st.refined_pixels, 4u * 32);
-    } else {
-      EXPECT_EQ(st.refined_pixels, 348u);
-    }
+    // 6 × 32 × 2 - 36 = 348 pixels are candidates, and their own rays refine the same pixels as
+    // one pass, with the same samples.
+    EXPECT_GE(st.refined_pixels, 40u);
+    EXPECT_LE(st.refined_pixels, 4u * 32);
+    EXPECT_EQ(st.refine_candidates, two_pass ? 348u : 0u);
+    std::vector<std::array<float, 4>> kept;  // each sample's pixel, weight and position
+    for (const auto& smp : samples)
+      kept.push_back({float(smp.pixel), smp.weight, smp.position[0], smp.position[1]});
+    if (two_pass)
+      EXPECT_EQ(kept, one_pass_kept);
+    else
+      one_pass_kept = kept;
     EXPECT_EQ(samples.size(), 32u * 32 + 3 * st.refined_pixels);
     for (const layout::SurfaceSample& smp : samples) {
       if (smp.weight == 1.0f) continue;  // a uniform pixel's centre sample
       const int px = int(smp.pixel % 32), py = int(smp.pixel / 32);
-      auto on_line = [&](int c) {
-        return c == 2 || c == 29 || c == 15 || c == 16 || (two_pass && (c == 1 || c == 30));
-      };
+      auto on_line = [&](int c) { return c == 2 || c == 29 || c == 15 || c == 16; };
       EXPECT_TRUE(on_line(px) || on_line(py)) << px << "," << py;
     }
     ASSERT_EQ(colours.size(), samples.size());

@@ -79,6 +79,8 @@ void AddViewSummary(bool adaptive_spp, const ViewStageResult& view, nlohmann::js
   summary["view"]["emitter_hits"] = view.primary.emitter_hits;
   summary["view"]["chunks_traced"] = view.primary.chunks_traced;
   if (adaptive_spp) summary["view"]["refined_pixels"] = view.primary.refined_pixels;
+  if (view.primary.refine_candidates > 0)
+    summary["view"]["refine_candidates"] = view.primary.refine_candidates;
   if (view.primary.coverage_pixels > 0) {
     summary["view"]["emitter_coverage_pixels"] = view.primary.coverage_pixels;
     summary["view"]["emitter_coverage_rays"] = view.primary.coverage_rays;

@@ -334,10 +334,11 @@ bool PrimaryVisibility::AnyRayEnters(const Bounds3& box) const {
                          std::span<const glm::vec3>(dirs_).subspan(first, n), hits_.Tail(first));
 }
 
-bool PrimaryVisibility::TextureVaries(const TextureStore& textures, std::size_t first,
+bool PrimaryVisibility::TextureVaries(const TextureStore& textures, std::size_t centre, std::size_t first,
                                       std::size_t count) const {
   glm::vec3 lo(1e30f), hi(-1e30f);
-  for (std::size_t r = first; r < first + count; ++r) {
+  for (std::size_t i = 0; i <= count; ++i) {
+    const std::size_t r = i == 0 ? centre : first + i - 1;
     const std::uint32_t material = surfaces_[r].material & layout::kSampleMaterialMask;
     if (!textures.HasBaseColor(material)) continue;
     OOC_CHECK(keep_uv_);  // a view with textures keeps the rays' texture coordinates
@@ -349,17 +350,17 @@ bool PrimaryVisibility::TextureVaries(const TextureStore& textures, std::size_t 
          hi.z - lo.z > kTextureTolerance;
 }
 
-bool PrimaryVisibility::PixelIsUniform(const TextureStore& textures, std::size_t first,
+bool PrimaryVisibility::PixelIsUniform(const TextureStore& textures, std::size_t centre, std::size_t first,
                                        std::size_t count) const {
-  const ClosestHit& h0 = hits_[first];
+  const ClosestHit& h0 = hits_[centre];
   bool same_prim = true;
-  for (std::size_t r = first + 1; r < first + count; ++r) {
+  for (std::size_t r = first; r < first + count; ++r) {
     if (hits_[r].hit() != h0.hit()) return false;
     same_prim = same_prim && hits_[r].prim == h0.prim;
   }
   if (!h0.hit()) return true;  // all miss
   // A texture edge inside the pixel (only on textured materials: other scenes decide as before).
-  if (!textures.empty() && TextureVaries(textures, first, count)) return false;
+  if (!textures.empty() && TextureVaries(textures, centre, first, count)) return false;
   if (same_prim) return true;  // one triangle (the eye sees one side)
   // Different triangles: compare what they are, as the rays' surfaces recorded them.
   auto frame = [&](std::size_t r, glm::vec3& p, glm::vec3& ng, std::uint32_t& material) {
@@ -369,9 +370,9 @@ bool PrimaryVisibility::PixelIsUniform(const TextureStore& textures, std::size_t
   };
   glm::vec3 p0, n0;
   std::uint32_t m0;
-  frame(first, p0, n0, m0);
+  frame(centre, p0, n0, m0);
   const float tolerance = 0.01f * (origins_.empty() ? h0.t : glm::length(p0 - eye_));
-  for (std::size_t r = first + 1; r < first + count; ++r) {
+  for (std::size_t r = first; r < first + count; ++r) {
     if (hits_[r].prim == h0.prim) continue;
     glm::vec3 p, n;
     std::uint32_t m;
@@ -424,7 +425,9 @@ std::vector<layout::SurfaceSample> PrimaryVisibility::Samples(
     const std::size_t first = std::size_t(pixel) * rays_per_pixel_;
     if (two_pass_) {
       const std::size_t rf = refine_first_.empty() ? kNoCoverage : refine_first_[pixel];
-      if (rf == kNoCoverage) {
+      if (rf != kNoCoverage) ++st.refine_candidates;
+      // A candidate whose own rays agree keeps its centre, as in one pass (the same rays decide).
+      if (rf == kNoCoverage || PixelIsUniform(textures, pixel, rf, spp_)) {
         kept.push_back(pixel);  // the centre ray
       } else {
         ++st.refined_pixels;
@@ -432,7 +435,7 @@ std::vector<layout::SurfaceSample> PrimaryVisibility::Samples(
       }
     } else if (!adaptive_) {
       for (std::size_t r = first; r < first + rays_per_pixel_; ++r) kept.push_back(r);
-    } else if (PixelIsUniform(textures, first, rays_per_pixel_)) {
+    } else if (PixelIsUniform(textures, first, first + 1, rays_per_pixel_ - 1)) {
       kept.push_back(first);  // the centre ray
     } else {
       ++st.refined_pixels;

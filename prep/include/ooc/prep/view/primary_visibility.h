@@ -23,13 +23,14 @@ namespace ooc::prep {
 struct PrimaryStats {
   std::uint64_t rays = 0;  // N (+ 1, adaptive) per pixel; the coverage rays are counted apart
   std::uint64_t hits = 0;
-  std::uint64_t emitter_hits = 0;      // samples on the front of an emitter (visible emitters)
-  std::uint64_t chunks_traced = 0;     // chunks whose box some ray entered
-  std::uint64_t refined_pixels = 0;    // adaptive: pixels that kept all their jittered samples
-  std::uint64_t textured_samples = 0;  // samples on a material with a base colour texture
-  std::uint64_t coverage_rays = 0;     // AddEmitterCoverageRays' rays
-  std::uint64_t coverage_pixels = 0;   // pixels weighted by their emitter coverage rays
-  std::uint64_t coverage_samples = 0;  // samples those took from coverage rays (a part no kept ray saw)
+  std::uint64_t emitter_hits = 0;       // samples on the front of an emitter (visible emitters)
+  std::uint64_t chunks_traced = 0;      // chunks whose box some ray entered
+  std::uint64_t refined_pixels = 0;     // adaptive: pixels that kept all their jittered samples
+  std::uint64_t refine_candidates = 0;  // two passes: pixels whose jittered rays were traced
+  std::uint64_t textured_samples = 0;   // samples on a material with a base colour texture
+  std::uint64_t coverage_rays = 0;      // AddEmitterCoverageRays' rays
+  std::uint64_t coverage_pixels = 0;    // pixels weighted by their emitter coverage rays
+  std::uint64_t coverage_samples = 0;   // samples those took from coverage rays (a part no kept ray saw)
 };
 
 // How a view's pixels are sampled (--spp, --adaptive-spp).
@@ -44,8 +45,10 @@ struct PixelSampling {
   // test read only with a non-empty TextureStore: a view of a scene without textures sets false.
   bool texture_uv = true;
   // Adaptive only: trace in two passes (AddRefinementRays) — one centre ray per pixel first,
-  // then the spp jittered rays only in the pixels whose centre hit differs from one of its 8
-  // neighbours' (both sides of an edge). false: every pixel's centre and spp rays, as before.
+  // then the spp jittered rays only in the candidate pixels, whose centre hit differs from one
+  // of its 8 neighbours' (both sides of an edge); a candidate then keeps its jittered samples
+  // where PixelIsUniform says its own rays differ, as in one pass. false: one pass, every
+  // pixel's centre and spp rays.
   bool refine_from_centres = true;
 };
 
@@ -103,7 +106,10 @@ class PrimaryVisibility {
   // centre hit differs from one of its 8 neighbours' centre hits (CentresDiffer), and returns
   // how many (0: nothing to trace, or not that mode). The caller then traces every chunk again
   // before AddEmitterCoverageRays. A straight edge that crosses a pixel separates its centre
-  // from some neighbour's, so that pixel and the neighbour are refined.
+  // from some neighbour's, so that pixel and the neighbour are candidates; Samples refines a
+  // candidate as one pass would (PixelIsUniform of its centre and jittered rays), so the two
+  // passes keep the same samples as one except in a pixel a feature thinner than a pixel
+  // crosses between the centres (no centre sees it: it stays unrefined).
   std::size_t AddRefinementRays(const TextureStore& textures);
   static constexpr std::uint32_t kCoverageGrid = 16;
   // Whether some ray could still hit something inside `box` (a chunk no ray enters need not be
@@ -167,7 +173,9 @@ class PrimaryVisibility {
   // plane of the first (within 1 % of its distance): no emitter edge, silhouette or crease;
   // and, on textured materials of `textures`, base colours within kTextureTolerance of each
   // other (no texture edge).
-  bool PixelIsUniform(const TextureStore& textures, std::size_t first, std::size_t count) const;
+  // The rays are `centre` and [first, first + count).
+  bool PixelIsUniform(const TextureStore& textures, std::size_t centre, std::size_t first,
+                      std::size_t count) const;
   // Whether the centre hits of rays a and b see different surfaces: one hits and the other
   // misses; or both hit and differ in base colour (textured materials, kTextureTolerance), or
   // are on different triangles with another material or side, geometric normals more than ~18°
@@ -177,7 +185,8 @@ class PrimaryVisibility {
   bool CentresDiffer(const std::vector<glm::vec3>& colour, std::size_t a, std::size_t b) const;
   // Whether the base colour textures the rays [first, first + count) hit differ by more than
   // kTextureTolerance in some linear channel. Precondition: every ray hit.
-  bool TextureVaries(const TextureStore& textures, std::size_t first, std::size_t count) const;
+  bool TextureVaries(const TextureStore& textures, std::size_t centre, std::size_t first,
+                     std::size_t count) const;
   static constexpr float kTextureTolerance = 0.02f;
 
   const glm::vec3& Origin(std::size_t r) const { return origins_.empty() ? eye_ : origins_[r]; }
