@@ -123,7 +123,8 @@ int main(int argc, char** argv) {
       ->check(CLI::PositiveNumber);
   build->add_flag("--adaptive-spp", o.adaptive_spp,
                   "--spp samples only in pixels whose surface varies (edges, silhouettes, creases); "
-                  "one at the centre elsewhere");
+                  "one at the centre elsewhere. Traces one centre ray per pixel, then the --spp rays "
+                  "only where a pixel's centre hit differs from a neighbour's");
   build->add_option("--max-cut", o.max_cut_size,
                     "Most lightcut nodes a sample keeps per submatrix, 1-256; the per-sample state is "
                     "budgeted for it (default 64)");
