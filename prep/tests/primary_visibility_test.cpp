@@ -132,6 +132,7 @@ TEST_P(AdaptiveSpp, RefinesExactlyThePixelsTheOutlineCrosses) {
   auto coverage = [&](const PixelSampling& sampling, PrimaryStats& st, std::vector<int>& per_pixel) {
     PrimaryVisibility pv(cam, kRes, kRes, sampling);
     pv.TraceChunk(chunk, ShadingChunk{});
+    if (pv.AddRefinementRays(TextureStore{}) > 0) pv.TraceChunk(chunk, ShadingChunk{});
     const auto samples = pv.Samples(scene.materials, TextureStore{}, &st);
     std::vector<double> weight(kRes * kRes, 0.0);
     per_pixel.assign(kRes * kRes, 0);
@@ -148,7 +149,9 @@ TEST_P(AdaptiveSpp, RefinesExactlyThePixelsTheOutlineCrosses) {
   std::vector<int> centre_count, adaptive_count;
   const double exact = 4.0 * kHalfWidthPixels * kHalfWidthPixels;  // 213.16 pixels
   const double centre = coverage({1, false, 1}, centre_stats, centre_count);
-  const double adaptive = coverage({16, true, 1}, adaptive_stats, adaptive_count);
+  PixelSampling one_pass{16, true, 1};
+  one_pass.refine_from_centres = false;
+  const double adaptive = coverage(one_pass, adaptive_stats, adaptive_count);
   EXPECT_EQ(centre, 196.0);  // the 14 × 14 pixel centres inside
   EXPECT_NEAR(adaptive, exact, 1.5);
   EXPECT_EQ(adaptive_stats.rays, 17u * kRes * kRes);
@@ -158,6 +161,17 @@ TEST_P(AdaptiveSpp, RefinesExactlyThePixelsTheOutlineCrosses) {
       const bool ring = x >= 8 && x <= 23 && y >= 8 && y <= 23 && (x == 8 || x == 23 || y == 8 || y == 23);
       EXPECT_EQ(adaptive_count[y * kRes + x], ring ? 16 : 1) << x << "," << y;
     }
+  // Two passes (the default): the centre hits pick the candidates, and the outline lies between
+  // the centres of the ring and those of the ring inside it (0.3 pixel in: 8.5 | 8.7 | 9.5), so
+  // both rings' jittered rays are traced after the centres, 16² - 12² = 112 pixels; their own
+  // rays then refine the same 60 pixels as one pass, with the same samples.
+  PrimaryStats two_stats;
+  std::vector<int> two_count;
+  EXPECT_EQ(coverage({16, true, 1}, two_stats, two_count), adaptive);
+  EXPECT_EQ(two_stats.refine_candidates, 112u);
+  EXPECT_EQ(two_stats.refined_pixels, 60u);
+  EXPECT_EQ(two_stats.rays, kRes * kRes + 16u * 112);
+  EXPECT_EQ(two_count, adaptive_count);
 }
 
 INSTANTIATE_TEST_SUITE_P(ByMaterialOrDepth, AdaptiveSpp, testing::Values(1u, 0u));
@@ -217,6 +231,8 @@ TEST_P(EmitterCoverage, WeightsTheEmitterEdgesByTheirCoverage) {
   auto worst = [&](bool coverage, PrimaryStats& st, double& outline_error) {
     PrimaryVisibility pv(cam, kRes, kRes, {16, adaptive, 3});
     pv.TraceChunk(chunk, ShadingChunk{});
+    EXPECT_EQ(pv.AddRefinementRays(TextureStore{}) > 0, adaptive);
+    if (adaptive) pv.TraceChunk(chunk, ShadingChunk{});
     if (coverage) {
       EXPECT_GT(pv.AddEmitterCoverageRays(scene.materials), 0u);
       pv.TraceChunk(chunk, ShadingChunk{});

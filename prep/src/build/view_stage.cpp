@@ -80,6 +80,8 @@ void AddViewSummary(bool adaptive_spp, const ViewStageResult& view, nlohmann::js
   summary["view"]["emitter_hits"] = view.primary.emitter_hits;
   summary["view"]["chunks_traced"] = view.primary.chunks_traced;
   if (adaptive_spp) summary["view"]["refined_pixels"] = view.primary.refined_pixels;
+  if (view.primary.refine_candidates > 0)
+    summary["view"]["refine_candidates"] = view.primary.refine_candidates;
   if (view.primary.coverage_pixels > 0) {
     summary["view"]["emitter_coverage_pixels"] = view.primary.coverage_pixels;
     summary["view"]["emitter_coverage_rays"] = view.primary.coverage_rays;
@@ -266,6 +268,8 @@ ViewStageResult ViewStage(const ViewParams& p, const ArchiveScene& scene, const 
   PrimaryVisibility primary(p.camera, p.width, p.height,
                             {p.spp, p.adaptive_spp, p.seed, !scene.textures.empty()});
   out.trace_s = TracePrimaryRays(primary, scene, chunks);
+  // --adaptive-spp: the jittered rays of the pixels whose centre hits differ from a neighbour's.
+  if (primary.AddRefinementRays(scene.textures) > 0) out.trace_s += TracePrimaryRays(primary, scene, chunks);
   // A second pass for the emitter coverage rays (--spp > 1): they weight the emitter edges.
   if (primary.AddEmitterCoverageRays(scene.materials) > 0)
     out.trace_s += TracePrimaryRays(primary, scene, chunks);
