@@ -329,6 +329,23 @@ void ValidateLightTree(const LightTree& t, const std::string& where) {
   }
 }
 
+namespace {
+
+// The header's first eight array offsets, which both layouts keep in the same slots (the
+// compact layout gives some of them other contents, docs/format.md §1.9.1).
+void SetArrayOffsets(layout::LightTreeHeader& h, std::span<const std::uint32_t> off) {
+  h.leaf_energy_offset = off[0];
+  h.leaf_position_offset = off[1];
+  h.leaf_normal_offset = off[2];
+  h.node_energy_offset = off[3];
+  h.node_cone_offset = off[4];
+  h.node_bounds_offset = off[5];
+  h.node_children_offset = off[6];
+  h.node_leaf_count_offset = off[7];
+}
+
+}  // namespace
+
 std::uint64_t LightTreePayloadBytes(std::uint64_t n, std::uint64_t m, bool bounce) {
   const std::uint64_t sizes[10] = {12 * n, 12 * n, 12 * n, 12 * m,      16 * m,
                                    24 * m, 8 * m,  4 * m,  8 * (n + m), 4 * n};
@@ -352,14 +369,7 @@ std::vector<std::byte> EncodeLightTree(const LightTree& tree) {
   std::uint64_t total = 0;
   // Without bounces the payload is byte for byte what format 1.1 wrote.
   const std::vector<std::uint32_t> off = LayOut(std::span(sizes, bounce ? 10 : 9), &total);
-  h.leaf_energy_offset = off[0];
-  h.leaf_position_offset = off[1];
-  h.leaf_normal_offset = off[2];
-  h.node_energy_offset = off[3];
-  h.node_cone_offset = off[4];
-  h.node_bounds_offset = off[5];
-  h.node_children_offset = off[6];
-  h.node_leaf_count_offset = off[7];
+  SetArrayOffsets(h, off);
   h.node_index_offset = off[8];
   if (bounce) h.leaf_bounce_offset = off[9];
   std::vector<std::byte> out(static_cast<std::size_t>(total));
@@ -636,14 +646,7 @@ std::vector<std::byte> EncodeCompactLightBlock(const LightTree& tree) {
   const std::vector<std::uint64_t> sizes = CompactSizes(n, m, bounce, raw_normals);
   std::uint64_t total = 0;
   const std::vector<std::uint32_t> off = LayOut(sizes, &total);
-  h.leaf_energy_offset = off[0];
-  h.leaf_position_offset = off[1];
-  h.leaf_normal_offset = off[2];
-  h.node_energy_offset = off[3];
-  h.node_cone_offset = off[4];
-  h.node_bounds_offset = off[5];
-  h.node_children_offset = off[6];
-  h.node_leaf_count_offset = off[7];
+  SetArrayOffsets(h, off);
   h.node_index_offset = 0;
   if (bounce) h.leaf_bounce_offset = off[8];
   std::vector<std::byte> out(static_cast<std::size_t>(total));

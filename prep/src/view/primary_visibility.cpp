@@ -79,7 +79,7 @@ glm::vec3 CameraRayDirection(const Camera& c, std::uint32_t width, std::uint32_t
 
 PrimaryVisibility::PrimaryVisibility(const Camera& camera, std::uint32_t width, std::uint32_t height,
                                      const PixelSampling& sampling)
-    : keep_uv_(sampling.texture_uv), eye_(camera.eye), adaptive_(sampling.adaptive && sampling.spp > 1) {
+    : eye_(camera.eye), adaptive_(sampling.adaptive && sampling.spp > 1), keep_uv_(sampling.texture_uv) {
   const std::uint32_t spp = sampling.spp;
   spp_ = spp;
   two_pass_ = adaptive_ && sampling.refine_from_centres;

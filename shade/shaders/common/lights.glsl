@@ -185,16 +185,7 @@ float Luminance(vec3 c) { return 0.2126 * c.x + 0.7152 * c.y + 0.0722 * c.z; }
 // vpl.h's octahedral code → unit vector.
 vec3 UnpackUnitVector(float code) {
   uint c = uint(clamp(code, 0.0, 16777215.0));
-  float u = float(c >> 12) / 4095.0 * 2.0 - 1.0;
-  float v = float(c & 4095u) / 4095.0 * 2.0 - 1.0;
-  float z = 1.0 - abs(u) - abs(v);
-  if (z < 0.0) {
-    float pu = (1.0 - abs(v)) * (u >= 0.0 ? 1.0 : -1.0);
-    float pv = (1.0 - abs(u)) * (v >= 0.0 ? 1.0 : -1.0);
-    u = pu;
-    v = pv;
-  }
-  return normalize(vec3(u, v, z));
+  return CompactUnitVector(c >> 12, c & 4095u, 4095.0);
 }
 
 float SpotFalloff(float c, float cos_outer, float cos_inner) {

@@ -189,7 +189,8 @@ struct VulkanShadingBackend::Kernels {
 
 const VulkanShadingBackend::Kernels& VulkanShadingBackend::KernelsFor(bool oriented_emitters) {
   if (!oriented_emitters) return *kernels_;
-  if (!oriented_kernels_) oriented_kernels_ = std::make_unique<Kernels>(setup_, visibility_per_sample_, true, compact_lights_);
+  if (!oriented_kernels_)
+    oriented_kernels_ = std::make_unique<Kernels>(setup_, visibility_per_sample_, true, compact_lights_);
   return *oriented_kernels_;
 }
 
@@ -632,7 +633,7 @@ void VulkanShadingBackend::Visit(std::uint32_t vertex, bool first, bool last) {
                                       ? std::uint64_t(sub.sample_count)
                                       : runs * layout::kCoherentSamples * pass.cut_capacity;
     run(k.visibility, threads, !last);
-    for (int k = 5; k < 9; ++k) bindings[k] = unbound;
+    for (int b = 5; b < 9; ++b) bindings[b] = unbound;
   }
   if (last) run(k.integrate, sub.sample_count, true);
   // The scheduler prefetches the next blocks while the kernels run (FinishVisit waits).
