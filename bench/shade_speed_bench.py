@@ -2,7 +2,9 @@
 """Shading-throughput benchmark: where the shading time goes, and how it compares.
 
 In one invocation, for each scene:
-  1. preps it once with BUILD_DIR/ooc-prep (the archive format is the same for both binaries);
+  1. preps it once with BUILD_DIR/ooc-prep, and once more with --old-prep where given (an old
+     ooc-shade that cannot read the new prep's format — 1.5's compact light blocks — renders
+     the archive its own prep wrote; the relMSE then also holds the two preps' differences);
   2. renders it with the old ooc-shade (--old, a binary of an earlier commit) and the new one,
      alternating, --repeat times each, and reports the best end-to-end time of each and their
      ratio, the new binary's per-kernel device times (time_s.kernels), host time per vertex and
@@ -29,7 +31,7 @@ Scenes (--scenes, comma-separated):
 Default: quickstart,bunny128,bunny512.
 
 Usage:
-  bench/shade_speed_bench.py BUILD_DIR --old OLD_OOC_SHADE [--scenes LIST] [--repeat N]
+  bench/shade_speed_bench.py BUILD_DIR --old OLD_OOC_SHADE [--old-prep OLD_OOC_PREP] [--scenes LIST] [--repeat N]
                              [--work DIR] [--rays N] [--no-ray-bench] [--markdown FILE]
 --no-ray-bench skips step 3 (the kernel and Embree on the same rays).
 Needs Python 3 and the built programs (ooc-prep, ooc-shade, shadow_ray_bench).
@@ -84,6 +86,7 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("build")
     ap.add_argument("--old", required=True, help="ooc-shade of the commit to compare against")
+    ap.add_argument("--old-prep", help="ooc-prep of the same commit as --old: its archive is what --old renders")
     ap.add_argument("--scenes", default="quickstart,bunny128,bunny512")
     ap.add_argument("--repeat", type=int, default=1)
     ap.add_argument("--rays", type=int, default=2000000, help="segments for the Embree comparison")
@@ -101,12 +104,17 @@ def main():
         archive = os.path.join(a.work, name + ".ooc")
         subprocess.run([prep, "build", scene, "-o", archive] + CAMERA + flags, check=True,
                        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        archives = {"old": archive, "new": archive}
+        if a.old_prep:
+            archives["old"] = os.path.join(a.work, name + ".old.ooc")
+            subprocess.run([a.old_prep, "build", scene, "-o", archives["old"]] + CAMERA + flags, check=True,
+                           stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         best = {"old": None, "new": None}
         stats = {}
         runs = {"old": [], "new": []}  # every run's wall s and kernel s, in turn
         for _ in range(a.repeat):
             for which, binary in (("old", a.old), ("new", shade)):
-                wall, cpu, s = render(binary, archive, os.path.join(a.work, f"{name}.{which}.exr"),
+                wall, cpu, s = render(binary, archives[which], os.path.join(a.work, f"{name}.{which}.exr"),
                                  os.path.join(a.work, f"{name}.{which}.json"), render_flags)
                 runs[which].append(dict(s["time_s"].get("kernels") or {}, wall=wall, cpu=cpu))
                 if best[which] is None or wall < best[which]:
