@@ -14,6 +14,7 @@
 
 #include "bytes.h"
 #include "ooc/format/error.h"
+#include "ooc/format/octahedral.h"
 #include "ooc/format/rgb9e5.h"
 
 namespace ooc {
@@ -412,23 +413,6 @@ constexpr std::uint32_t kBoundLevels = 65535;
 // Angles the decoding may differ by on the device (normalize, float rounding), added to every
 // cone widening.
 constexpr double kAngleMargin = 1e-6;
-
-// The octahedral map's inverse in float, as lights.glsl decodes it (CompactUnitVector).
-void OctDecode(std::uint32_t qu, std::uint32_t qv, float levels, float out[3]) {
-  float u = float(qu) / levels * 2.0f - 1.0f;
-  float v = float(qv) / levels * 2.0f - 1.0f;
-  const float z = 1.0f - std::fabs(u) - std::fabs(v);
-  if (z < 0.0f) {
-    const float pu = (1.0f - std::fabs(v)) * (u >= 0.0f ? 1.0f : -1.0f);
-    const float pv = (1.0f - std::fabs(u)) * (v >= 0.0f ? 1.0f : -1.0f);
-    u = pu;
-    v = pv;
-  }
-  const float len = std::sqrt(u * u + v * v + z * z);
-  out[0] = u / len;
-  out[1] = v / len;
-  out[2] = z / len;
-}
 
 // The angle between a direction and a unit vector (atan2 keeps small angles exact).
 double AngleBetween(const double a[3], const float b[3]) {

@@ -47,7 +47,7 @@ layout(constant_id = 6) const bool kCompactLights = false;
 bool LbCompact() { return kCompactLights; }
 // The compact block's constants (slot 11): box origin xyz, box step xyz, energy scale.
 uint LbConstants() { return LbArray(11u); }
-// An octahedral code of `levels` steps per axis → unit vector (the encoder's OctDecode).
+// An octahedral code of `levels` steps per axis → unit vector (ooc/format/octahedral.h's OctDecode).
 vec3 CompactUnitVector(uint qu, uint qv, float levels) {
   float u = float(qu) / levels * 2.0 - 1.0;
   float v = float(qv) / levels * 2.0 - 1.0;

@@ -49,6 +49,8 @@
 #include <cmath>
 #include <cstdint>
 
+#include "ooc/format/octahedral.h"
+
 namespace ooc::prep {
 
 struct Vpl {
@@ -94,18 +96,7 @@ inline float PackUnitVector(const float d[3]) {
 // same arithmetic). Returns a unit vector.
 inline void UnpackUnitVector(float code, float d[3]) {
   const std::uint32_t c = code <= 0 ? 0u : code >= 16777215.0f ? 16777215u : std::uint32_t(code);
-  float u = float(c >> 12) / 4095.0f * 2.0f - 1.0f, v = float(c & 4095u) / 4095.0f * 2.0f - 1.0f;
-  const float z = 1.0f - std::fabs(u) - std::fabs(v);
-  if (z < 0) {
-    const float pu = (1.0f - std::fabs(v)) * (u >= 0 ? 1.0f : -1.0f);
-    const float pv = (1.0f - std::fabs(u)) * (v >= 0 ? 1.0f : -1.0f);
-    u = pu;
-    v = pv;
-  }
-  const float l = std::sqrt(u * u + v * v + z * z);
-  d[0] = u / l;
-  d[1] = v / l;
-  d[2] = z / l;
+  OctDecode(c >> 12, c & 4095u, 4095.0f, d);
 }
 
 // KHR_lights_punctual's recommended spot falloff: t = clamp((c - cos_outer) * s, 0, 1) with
