@@ -36,52 +36,30 @@ LightTree RandomTree(std::uint32_t n, std::uint32_t seed, bool with_spot = false
     t.leaf_normal.insert(t.leaf_normal.end(), nn, nn + 3);
     t.leaf_bounce.push_back(i % 4);
   }
-  const std::uint32_t m = n - 1;
-  t.node_energy.assign(3 * m, 0.0f);
-  t.node_cone.resize(4 * m);
-  t.node_bounds.resize(6 * m);
-  t.node_children.resize(2 * m);
-  t.node_leaf_count.resize(m);
-  t.node_index.resize(2 * (n + m));
-  std::uint32_t next = 0;
-  auto build = [&](auto&& self, std::uint32_t a, std::uint32_t b, std::uint32_t parent) -> std::uint32_t {
-    if (b - a == 1) {
-      t.node_index[2 * a] = parent;
-      t.node_index[2 * a + 1] = a;
-      return LightLeafRef(a);
-    }
-    const std::uint32_t j = next++;
-    const std::uint32_t mid = a + 1 + std::uint32_t(u(rng) * float(b - a - 1)) % (b - a - 1);
-    t.node_children[2 * j] = self(self, a, mid, j);
-    t.node_children[2 * j + 1] = self(self, mid, b, j);
-    t.node_leaf_count[j] = b - a;
-    t.node_index[2 * (n + j)] = parent;
-    t.node_index[2 * (n + j) + 1] = a;
-    Bounds3 bb;
-    double axis[3] = {0, 0, 0};
-    bool all = false;
-    for (std::uint32_t i = a; i < b; ++i) {
-      for (int k = 0; k < 3; ++k) t.node_energy[3 * j + k] += t.leaf_energy[3 * i + k];
-      bb.Extend(&t.leaf_position[3 * i]);
-      const float* nn = &t.leaf_normal[3 * i];
-      all |= nn[0] * nn[0] + nn[1] * nn[1] + nn[2] * nn[2] < 0.25f || nn[0] >= 2.0f;
-      for (int k = 0; k < 3; ++k) axis[k] += nn[k];
-    }
-    const double len = std::sqrt(axis[0] * axis[0] + axis[1] * axis[1] + axis[2] * axis[2]);
-    double cos_min = 1;
-    for (std::uint32_t i = a; i < b && len > 0; ++i) {
-      const float* nn = &t.leaf_normal[3 * i];
-      cos_min = std::min(cos_min, (axis[0] * nn[0] + axis[1] * nn[1] + axis[2] * nn[2]) / len);
-    }
-    const float cone[4] = {len > 0 ? float(axis[0] / len) : 0.0f, len > 0 ? float(axis[1] / len) : 0.0f,
-                           len > 0 ? float(axis[2] / len) : 1.0f,
-                           with_spot && all ? -3.0f : (all || len == 0 ? -2.0f : float(cos_min) - 1e-6f)};
-    std::memcpy(&t.node_cone[4 * j], cone, sizeof cone);
-    std::memcpy(&t.node_bounds[6 * j], bb.lo, 12);
-    std::memcpy(&t.node_bounds[6 * j + 3], bb.hi, 12);
-    return j;
-  };
-  t.root = build(build, 0, n, layout::kInvalidIndex);
+  test::BuildPreOrderLightTree(
+      t,
+      [&](std::uint32_t a, std::uint32_t b) {
+        return a + 1 + std::uint32_t(u(rng) * float(b - a - 1)) % (b - a - 1);
+      },
+      [&](std::uint32_t j, std::uint32_t a, std::uint32_t b) {
+        double axis[3] = {0, 0, 0};
+        bool all = false;
+        for (std::uint32_t i = a; i < b; ++i) {
+          const float* nn = &t.leaf_normal[3 * i];
+          all |= nn[0] * nn[0] + nn[1] * nn[1] + nn[2] * nn[2] < 0.25f || nn[0] >= 2.0f;
+          for (int k = 0; k < 3; ++k) axis[k] += nn[k];
+        }
+        const double len = std::sqrt(axis[0] * axis[0] + axis[1] * axis[1] + axis[2] * axis[2]);
+        double cos_min = 1;
+        for (std::uint32_t i = a; i < b && len > 0; ++i) {
+          const float* nn = &t.leaf_normal[3 * i];
+          cos_min = std::min(cos_min, (axis[0] * nn[0] + axis[1] * nn[1] + axis[2] * nn[2]) / len);
+        }
+        const float cone[4] = {len > 0 ? float(axis[0] / len) : 0.0f, len > 0 ? float(axis[1] / len) : 0.0f,
+                               len > 0 ? float(axis[2] / len) : 1.0f,
+                               with_spot && all ? -3.0f : (all || len == 0 ? -2.0f : float(cos_min) - 1e-6f)};
+        std::memcpy(&t.node_cone[4 * j], cone, sizeof cone);
+      });
   return t;
 }
 

@@ -86,20 +86,15 @@ inline GeometryChunk MakeGeometry(std::uint32_t n) {
   return c;
 }
 
-// A balanced light tree over `n` VPLs on a line; internal nodes numbered in pre-order.
-inline LightTree MakeLightTree(std::uint32_t n) {
-  LightTree t;
-  for (std::uint32_t i = 0; i < n; ++i) {
-    const float e[3] = {1.0f + float(i), 0.5f, 0.25f * float(i % 4)};
-    const float p[3] = {float(i), 2.0f, -1.0f};
-    const float nn[3] = {0.0f, -1.0f, 0.0f};
-    t.leaf_energy.insert(t.leaf_energy.end(), e, e + 3);
-    t.leaf_position.insert(t.leaf_position.end(), p, p + 3);
-    t.leaf_normal.insert(t.leaf_normal.end(), nn, nn + 3);
-  }
-  if (n == 0) return t;
+// The internal nodes of `t` over its leaves (already filled), as ExtractLightBlock lays them
+// out: pre-order, child 0 first; children, leaf counts, node_index, energies summed over the
+// leaves and their tight boxes. split(a, b) picks the first leaf of child 1 of the node over
+// leaves [a, b) (called before its children are built); cone(j, a, b) writes node j's cone.
+template <class Split, class Cone>
+void BuildPreOrderLightTree(LightTree& t, Split split, Cone cone) {
+  const std::uint32_t n = t.leaf_count();
   const std::uint32_t m = n - 1;
-  t.node_energy.resize(3 * m);
+  t.node_energy.assign(3 * m, 0.0f);
   t.node_cone.resize(4 * m);
   t.node_bounds.resize(6 * m);
   t.node_children.resize(2 * m);
@@ -113,7 +108,7 @@ inline LightTree MakeLightTree(std::uint32_t n) {
       return LightLeafRef(a);
     }
     const std::uint32_t j = next++;
-    const std::uint32_t mid = a + (b - a) / 2;
+    const std::uint32_t mid = split(a, b);
     t.node_children[2 * j] = self(self, a, mid, j);
     t.node_children[2 * j + 1] = self(self, mid, b, j);
     t.node_leaf_count[j] = b - a;
@@ -124,13 +119,32 @@ inline LightTree MakeLightTree(std::uint32_t n) {
       for (int k = 0; k < 3; ++k) t.node_energy[3 * j + k] += t.leaf_energy[3 * i + k];
       bb.Extend(&t.leaf_position[3 * i]);
     }
-    const float cone[4] = {0.0f, -1.0f, 0.0f, 1.0f};
-    std::memcpy(&t.node_cone[4 * j], cone, sizeof cone);
+    cone(j, a, b);
     std::memcpy(&t.node_bounds[6 * j], bb.lo, 12);
     std::memcpy(&t.node_bounds[6 * j + 3], bb.hi, 12);
     return j;
   };
   t.root = build(build, 0, n, layout::kInvalidIndex);
+}
+
+// A balanced light tree over `n` VPLs on a line; internal nodes numbered in pre-order.
+inline LightTree MakeLightTree(std::uint32_t n) {
+  LightTree t;
+  for (std::uint32_t i = 0; i < n; ++i) {
+    const float e[3] = {1.0f + float(i), 0.5f, 0.25f * float(i % 4)};
+    const float p[3] = {float(i), 2.0f, -1.0f};
+    const float nn[3] = {0.0f, -1.0f, 0.0f};
+    t.leaf_energy.insert(t.leaf_energy.end(), e, e + 3);
+    t.leaf_position.insert(t.leaf_position.end(), p, p + 3);
+    t.leaf_normal.insert(t.leaf_normal.end(), nn, nn + 3);
+  }
+  if (n == 0) return t;
+  BuildPreOrderLightTree(
+      t, [](std::uint32_t a, std::uint32_t b) { return a + (b - a) / 2; },
+      [&](std::uint32_t j, std::uint32_t, std::uint32_t) {
+        const float cone[4] = {0.0f, -1.0f, 0.0f, 1.0f};
+        std::memcpy(&t.node_cone[4 * j], cone, sizeof cone);
+      });
   return t;
 }
 
