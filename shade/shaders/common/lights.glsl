@@ -20,8 +20,10 @@ uint LbWord(uint i) { return texelFetch(light_texels, int(i)).x; }
 float LbFloat(uint i) { return uintBitsToFloat(LbWord(i)); }
 #ifdef OOC_LB_CACHED_HEADER
 // A kernel that defines OOC_LB_CACHED_HEADER reads the header's first 14 words once
-// (LbCacheHeader, at its start) instead of at every access: SAMPLELIGHTCUTS, whose accessors
-// otherwise fetched a header word for every array they read (a fifth of its fetches).
+// (LbCacheHeader, at its start, before any other accessor) instead of at every access: on
+// lavapipe each texelFetch is a call and a gather, and the accessors otherwise fetched a header
+// word for every array they read (a fifth of SAMPLELIGHTCUTS' fetches). The three shading
+// kernels do.
 uint lb_header[14];
 void LbCacheHeader() {
   for (uint f = 0u; f < 14u; ++f) lb_header[f] = LbWord(f);
@@ -134,50 +136,6 @@ bool LbHasLeafBounce() { return (LbHeaderWord(3u) & kLightTreeLeafBounce) != 0u;
 uint LeafBounce(uint i) {
   if (LbCompact()) return (LbWord(LbArray(13u) + (i >> 5)) >> (i & 31u)) & 1u;
   return LbWord(LbArray(13u) + i);
-}
-
-// The same reads with the header's array offsets taken once (LbArrays) instead of at every
-// access: a kernel that reads many leaves saves the header fetches (on lavapipe each texelFetch
-// is a call and a gather).
-struct LightBlockArrays {
-  uint leaf_count, flags;
-  uint leaf_energy, leaf_position, leaf_normal, node_energy, node_children, node_index, leaf_bounce;
-  float energy_scale;  // compact blocks: the leaves' energy scale
-};
-LightBlockArrays LbArrays() {
-  LightBlockArrays a;
-  a.leaf_count = LbLeafCount();
-  a.flags = LbHeaderWord(3u);
-  a.leaf_energy = LbArray(4u);
-  a.leaf_position = LbArray(5u);
-  a.leaf_normal = LbArray(6u);
-  a.node_energy = LbArray(7u);
-  a.node_children = LbArray(10u);
-  a.node_index = LbArray(12u);
-  a.leaf_bounce = LbArray(13u);
-  a.energy_scale = LbCompact() ? LbFloat(LbConstants() + 6u) : 1.0;
-  return a;
-}
-vec3 LbVec3At(uint o) { return vec3(LbFloat(o), LbFloat(o + 1u), LbFloat(o + 2u)); }
-vec3 LeafPositionIn(LightBlockArrays a, uint i) { return LbVec3At(a.leaf_position + 3u * i); }
-vec3 LeafNormalIn(LightBlockArrays a, uint i) {
-  if (!LbCompact() || (a.flags & kLightTreeRawNormals) != 0u) return LbVec3At(a.leaf_normal + 3u * i);
-  return CompactLeafNormal(LbWord(a.leaf_normal + i));
-}
-uint RepresentativeLeafIn(LightBlockArrays a, uint ref) {
-  if ((ref & kLightLeafBit) != 0u) return ref & ~kLightLeafBit;
-  if (LbCompact()) return LbWord(a.node_children + 2u * ref + 1u) & ~kCompactFirstChildLeaf;
-  return LbWord(a.node_index + 2u * (a.leaf_count + ref) + 1u);
-}
-vec3 RefEnergyIn(LightBlockArrays a, uint ref) {
-  if ((ref & kLightLeafBit) == 0u) return LbVec3At(a.node_energy + 3u * ref);
-  uint i = ref & ~kLightLeafBit;
-  if (LbCompact()) return CompactLeafEnergy(LbWord(a.leaf_energy + i), a.energy_scale);
-  return LbVec3At(a.leaf_energy + 3u * i);
-}
-uint LeafBounceIn(LightBlockArrays a, uint i) {
-  if (LbCompact()) return (LbWord(a.leaf_bounce + (i >> 5)) >> (i & 31u)) & 1u;
-  return LbWord(a.leaf_bounce + i);
 }
 
 float Luminance(vec3 c) { return 0.2126 * c.x + 0.7152 * c.y + 0.0722 * c.z; }

@@ -7,6 +7,7 @@
 // blocks. Each entry belongs to one invocation; with one invocation per entry only narrow
 // entries, two to a word, need an atomic mark; the per-sample loop (kSampleLoop) owns all of
 // its sample's words and needs none.
+#define OOC_LB_CACHED_HEADER
 #include "shading_common.glsl"
 
 #define OOC_BVH_NODES_BINDING 5
@@ -55,14 +56,13 @@ void MarkEntryOccluded(uint slot, uint word) {
 }
 
 // VISIBILITYTEST of cut entry `slot`, holding `ref` (not occluded yet), against the mesh block.
-// The light block's header offsets `lb` are read once per invocation (LbArrays), and the
-// representative's position and normal once per entry.
-void TestEntry(Receiver r, LightBlockArrays lb, uint slot, uint ref) {
-  uint leaf = RepresentativeLeafIn(lb, ref);
-  vec3 ny = LeafNormalIn(lb, leaf);
+// The representative's position and normal are read once per entry.
+void TestEntry(Receiver r, uint slot, uint ref) {
+  uint leaf = RepresentativeLeaf(ref);
+  vec3 ny = LeafNormal(leaf);
   vec3 y;
   float unclamped;
-  vec3 f = VplUnitContribution(r, LeafPositionIn(lb, leaf), ny, params.min_distance2, y, unclamped);
+  vec3 f = VplUnitContribution(r, LeafPosition(leaf), ny, params.min_distance2, y, unclamped);
   if (f == vec3(0.0)) return;  // contributes nothing: no ray needed
   // Only cosine emitters sit on a surface; point, spot and directional ends get no offset.
   vec3 end_normal = (ny.x >= 2.0 || ny.x <= -2.0 || dot(ny, ny) < 0.25) ? vec3(0.0) : ny;
@@ -90,7 +90,7 @@ void TestEntry(Receiver r, LightBlockArrays lb, uint slot, uint ref) {
 }
 
 void main() {
-  LightBlockArrays lb = LbArrays();
+  LbCacheHeader();  // the light block header's words once (lights.glsl)
   if (kSampleLoop) {
     uint i = LocalIndex();
     if (i >= params.sample_count) return;
@@ -106,16 +106,16 @@ void main() {
       uint ref = EntryWordForTest(i * params.max_cut + e);
       if (ref == kNoLight) break;  // a cut's entries come first, then only kNoLight
       if ((ref & kCutOccludedBit) != 0u) continue;
-      uint leaf = RepresentativeLeafIn(lb, ref);
+      uint leaf = RepresentativeLeaf(ref);
       vec3 y;
       float unclamped;
-      vec3 f = VplUnitContribution(r, LeafPositionIn(lb, leaf), LeafNormalIn(lb, leaf), params.min_distance2, y,
+      vec3 f = VplUnitContribution(r, LeafPosition(leaf), LeafNormal(leaf), params.min_distance2, y,
                                    unclamped);
       if (f != vec3(0.0)) todo[n++] = e;
     }
     for (uint k = 0u; k < n; ++k) {
       uint slot = i * params.max_cut + todo[k];
-      TestEntry(r, lb, slot, EntryWordForTest(slot));
+      TestEntry(r, slot, EntryWordForTest(slot));
     }
   } else {
     // Invocation t -> (sample i, cut entry e) in runs of kCoherentSamples samples per entry
@@ -129,7 +129,7 @@ void main() {
     uint slot = i * params.max_cut + e;
     uint ref = EntryWordForTest(slot);
     if (ref == kNoLight || (ref & kCutOccludedBit) != 0u) return;
-    TestEntry(MakeReceiver(params.sample_first + i), lb, slot, ref);
+    TestEntry(MakeReceiver(params.sample_first + i), slot, ref);
   }
   CountWork(kWorkVisibilityTests, tests);
   CountWork(kWorkChunkTraversals, traversals);

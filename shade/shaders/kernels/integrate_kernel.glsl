@@ -10,6 +10,7 @@
 // --exact gives with the same VPLs: a cluster's exact luminance lies in [0, B], B its upper bound
 // with visibility 1 (ClusterUnitBound · E, which bounds every VPL in it, the representative too),
 // so it differs from the estimate c (0 if occluded) by at most max(c, B - c); leaves add nothing.
+#define OOC_LB_CACHED_HEADER
 #include "shading_common.glsl"
 
 layout(local_size_x = kShadingLocalSize) in;
@@ -23,7 +24,7 @@ void main() {
   if (i >= params.sample_count) return;
   uint s = params.sample_first + i;
   Receiver r = MakeReceiver(s);
-  LightBlockArrays lb = LbArrays();  // the header's offsets once, not at every entry's reads
+  LbCacheHeader();  // the light block header's words once (lights.glsl)
   uint base = i * params.max_cut;
   vec3 sum = vec3(0.0), direct = vec3(0.0);
   bool split = LbHasLeafBounce();
@@ -37,12 +38,12 @@ void main() {
     ++size;
     vec3 y;
     float unclamped;
-    uint leaf = RepresentativeLeafIn(lb, ref);
-    vec3 f = VplUnitContribution(r, LeafPositionIn(lb, leaf), LeafNormalIn(lb, leaf), params.min_distance2, y,
+    uint leaf = RepresentativeLeaf(ref);
+    vec3 f = VplUnitContribution(r, LeafPosition(leaf), LeafNormal(leaf), params.min_distance2, y,
                                  unclamped);
     bool occluded = (word & kCutOccludedBit) != 0u;
     if (want_bound && (ref & kLightLeafBit) == 0u) {
-      vec3 e = RefEnergyIn(lb, ref);
+      vec3 e = RefEnergy(ref);
       float b = Luminance(ClusterUnitBound(r, ref, params.min_distance2) * e);
       float c = f != vec3(0.0) && !occluded ? Luminance(f * e) : 0.0;
       bound += max(c, b - c);
@@ -50,9 +51,9 @@ void main() {
     if (f == vec3(0.0)) continue;
     ++rays;
     if (occluded) continue;
-    vec3 c = f * RefEnergyIn(lb, ref);
+    vec3 c = f * RefEnergy(ref);
     sum += c;
-    if (split && LeafBounceIn(lb, leaf) == 0u) direct += c;
+    if (split && LeafBounce(leaf) == 0u) direct += c;
     removed += Luminance(c) * (unclamped - 1.0);
   }
   SampleAccum a = accum[s];
