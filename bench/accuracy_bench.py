@@ -25,6 +25,7 @@ for a box pixel filter).
 
 Usage: accuracy_bench.py --build BUILD_DIR [--out docs] [--res 128] [--scenes a,b,c] [--quick]
        [--baseline OLD_BUILD_DIR --repeat K]   (the older build's rule beside this one's, interleaved)
+       [--seeds K]   (each rule point over prep seeds 1..K: mean error, bias and time)
 Needs: pip install mitsuba matplotlib numpy; for llvm_ad_rgb (default; --variant scalar_rgb
 otherwise) LLVM >= 16: apt-get install libllvm19, DRJIT_LIBLLVM_PATH is set below if unset.
 """
@@ -221,6 +222,8 @@ def main():
     ap.add_argument("--baseline", default=None,
                     help="an older build directory (ooc-prep, ooc-shade) whose rule runs beside this one's")
     ap.add_argument("--repeat", type=int, default=1, help="runs of each rule point (the least time is kept)")
+    ap.add_argument("--seeds", type=int, default=1,
+                    help="prep seeds of each rule point (--seed 1..K); error, bias and times are their means")
     ap.add_argument("--variant", default="llvm_ad_rgb")
     ap.add_argument("--quick", action="store_true", help="a smoke run: few settings")
     a = ap.parse_args()
@@ -286,20 +289,33 @@ def main():
         # prep and render --repeat times in turn (the least time of each kept), so both see the
         # same machine.
         builds = [("rule", build)] + ([("baseline", baseline)] if baseline else [])
+        # With --seeds K, every rule point is prepped with --seed 1..K and its error and times
+        # are the means over the seeds: at a few thousand VPLs one seed's error varies by 2x
+        # and more (where its VPLs land), so a single seed says little about the rule.
         for n in [int(x) for x in a.rule_vpls.split(",") if x]:
             error = min(1.0, a.rule_scale / n)
-            best = {}
-            for k in range(a.repeat):
-                for knob, b in builds:
-                    arch = os.path.join(work, f"{name}_{knob}_{n}.ooc")
-                    prep_s = prep(arch, n, ("--spp", str(a.rule_spp), "--adaptive-spp"), b)
-                    out = os.path.join(work, f"{name}_{knob}_{n}.exr")
-                    _, shade_s = run([os.path.join(b, "ooc-shade"), "render", arch, "-o", out, "--error", f"{error:.4g}"])
-                    p0, s0 = best.get(knob, (1e30, 1e30))
-                    best[knob] = (min(p0, prep_s), min(s0, shade_s))
-            for knob, b in builds:
-                out = os.path.join(work, f"{name}_{knob}_{n}.exr")
-                add(name, knob, f"{n}", n, round(error, 4), *best[knob], None, compare(build, out, ref))
+            per_seed = {knob: [] for knob, _ in builds}
+            for seed in range(1, a.seeds + 1):
+                best = {}
+                for k in range(a.repeat):
+                    for knob, b in builds:
+                        arch = os.path.join(work, f"{name}_{knob}_{n}_s{seed}.ooc")
+                        prep_s = prep(arch, n, ("--spp", str(a.rule_spp), "--adaptive-spp", "--seed", str(seed)), b)
+                        out = os.path.join(work, f"{name}_{knob}_{n}_s{seed}.exr")
+                        _, shade_s = run([os.path.join(b, "ooc-shade"), "render", arch, "-o", out, "--error", f"{error:.4g}"])
+                        p0, s0 = best.get(knob, (1e30, 1e30))
+                        best[knob] = (min(p0, prep_s), min(s0, shade_s))
+                for knob, _ in builds:
+                    out = os.path.join(work, f"{name}_{knob}_{n}_s{seed}.exr")
+                    per_seed[knob].append((*best[knob], compare(build, out, ref)))
+            for knob, _ in builds:
+                runs = per_seed[knob]
+                mean = lambda v: sum(v) / len(v)
+                m_ref = {key: mean([r[2][key] for r in runs]) for key in ("relmse", "rmse", "mean_rel_bias")}
+                if a.seeds > 1:
+                    log(f"  {name} {knob} {n} VPLs: relMSE per seed " + ", ".join(f"{r[2]['relmse']:.3g}" for r in runs))
+                add(name, knob, f"{n}", n, round(error, 4), mean([r[0] for r in runs]), mean([r[1] for r in runs]),
+                    None, m_ref)
         # ooc at one sample per pixel centre: prep per VPL count, then --exact (up to --exact-max)
         # and the --error values.
         for n in vpl_counts:

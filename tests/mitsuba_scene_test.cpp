@@ -94,17 +94,14 @@ TEST_F(MitsubaSceneTest, XmlCornellBoxRendersTheObjCornellBoxImage) {
 }
 
 // The XML scene as it stands (max_depth 3 → one bounce) at 128x128 with --spp 16 --adaptive-spp and
-// 2,000 VPLs against Mitsuba's max_depth-3 reference reduced 2x2 (exact for its box filter).
-// Measured relMSE 9.8e-4, 1.25e-3, 7.9e-4 and mean bias -0.54 %, -0.26 %, -0.12 % over seeds 1-3
-// (the OBJ's 256x256 one-spp test in render_test.cpp sits at 2.6e-3 to 3.2e-3). Asserted: relMSE
-// below 1.6e-3 (28 % above the worst seed) and |bias| below 2 %.
+// 2,000 VPLs against Mitsuba's max_depth-3 reference reduced 2x2 (exact for its box filter), over
+// prep seeds 1-3. One seed's error is heavy-tailed (a VPL that lands near a contact lights a
+// blotch): over seeds 1-16 it ranged 0.68e-3 to 1.83e-3 (mean 1.12e-3; the random VPLs before
+// owen_sobol.h: 0.71e-3 to 1.55e-3, mean 1.15e-3), so one seed cannot hold a tight threshold.
+// Asserted: the mean relMSE of seeds 1-3 below 1.6e-3 (measured 1.15e-3; about 2.5 standard
+// deviations of a three-seed mean above the sixteen seeds' mean) and every seed's |bias| below 2 %.
 TEST_F(MitsubaSceneTest, XmlCornellBoxMatchesMitsubasReference) {
   if (!fs::exists(kSharedCornell / "ref_md3.exr")) GTEST_SKIP() << kSharedCornell << " is absent";
-  const fs::path archive = dir_ / "xml.ooc";
-  ASSERT_EQ(Prep(kCornellXml.string() + " -o " + archive.string() +
-                 " -D res=128 --vpls 2000 --spp 16 --adaptive-spp"),
-            0)
-      << PrepErrors();
   const shade::ExrImage full = shade::ReadExr((kSharedCornell / "ref_md3.exr").string());
   ASSERT_EQ(full.width, 256);
   std::vector<float> ref(128 * 128 * 3, 0.0f);
@@ -112,11 +109,21 @@ TEST_F(MitsubaSceneTest, XmlCornellBoxMatchesMitsubasReference) {
     for (int x = 0; x < 256; ++x)
       for (int c = 0; c < 3; ++c)
         ref[3 * ((y / 2) * 128 + x / 2) + c] += 0.25f * full.rgb[3 * (y * 256 + x) + c];
-  const shade::ImageMetrics m = shade::CompareImages(Render(archive, "xml"), ref);
-  std::printf("XML Cornell box vs ref_md3: relmse %.4g, mean_rel_bias %+.4f\n", m.relmse, m.mean_rel_bias);
-  EXPECT_EQ(m.nonfinite, 0u);
-  EXPECT_LT(m.relmse, 1.6e-3);
-  EXPECT_LT(std::abs(m.mean_rel_bias), 0.02);
+  double mean_relmse = 0;
+  for (int seed = 1; seed <= 3; ++seed) {
+    const fs::path archive = dir_ / ("xml" + std::to_string(seed) + ".ooc");
+    ASSERT_EQ(Prep(kCornellXml.string() + " -o " + archive.string() +
+                   " -D res=128 --vpls 2000 --spp 16 --adaptive-spp --seed " + std::to_string(seed)),
+              0)
+        << PrepErrors();
+    const shade::ImageMetrics m = shade::CompareImages(Render(archive, "xml" + std::to_string(seed)), ref);
+    std::printf("XML Cornell box, seed %d, vs ref_md3: relmse %.4g, mean_rel_bias %+.4f\n", seed, m.relmse,
+                m.mean_rel_bias);
+    EXPECT_EQ(m.nonfinite, 0u);
+    EXPECT_LT(std::abs(m.mean_rel_bias), 0.02);
+    mean_relmse += m.relmse / 3.0;
+  }
+  EXPECT_LT(mean_relmse, 1.6e-3);
 }
 
 TEST_F(MitsubaSceneTest, PrepExitCodesNameTheFileLineAndElement) {

@@ -3,12 +3,14 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <glm/geometric.hpp>
 #include <vector>
 
 #include "ooc/format/error.h"
+#include "ooc/prep/lights/owen_sobol.h"
 
 namespace ooc::prep {
 namespace {
@@ -248,6 +250,60 @@ TEST(VplGeneration, ZeroBouncesGiveOnlyDirectVplsOnEmitters) {
     const bool on_b = std::fabs(v.position[1] - 0.1f) < 1e-6f && std::fabs(v.normal[1] - 1.0f) < 1e-6f &&
                       v.position[0] >= 0.6f - 1e-6f && v.position[0] <= 0.8f + 1e-6f;
     ASSERT_TRUE(on_a || on_b) << v.position[0] << " " << v.position[1] << " " << v.position[2];
+  }
+}
+
+// The first 2^m points of an Owen-scrambled Sobol pair form a (0,m,2)-net: exactly one point in
+// every elementary interval of area 2^-m, for every shape of interval, whatever the seed.
+TEST(OwenSobol, PrefixesAreNets) {
+  for (std::uint32_t seed : {0u, 1u, 0x9e3779b9u, 0xdeadbeefu}) {
+    const int m = 10, n = 1 << m;
+    for (int a = 0; a <= m; ++a) {  // intervals of 2^-a by 2^-(m-a)
+      std::vector<int> count(n, 0);
+      for (int i = 0; i < n; ++i) {
+        const OwenSobolPoint p = OwenSobol2D(std::uint32_t(i), seed);
+        ASSERT_GE(p.u, 0.0);
+        ASSERT_LT(p.u, 1.0);
+        ASSERT_GE(p.v, 0.0);
+        ASSERT_LT(p.v, 1.0);
+        const int x = int(p.u * double(1 << a)), y = int(p.v * double(1 << (m - a)));
+        ++count[(x << (m - a)) | y];
+      }
+      for (int c : count) ASSERT_EQ(c, 1) << "seed " << seed << ", intervals 2^-" << a << " x 2^-" << (m - a);
+    }
+  }
+  // Different seeds scramble differently (pairs of one path are independent).
+  int same = 0;
+  for (std::uint32_t i = 0; i < 64; ++i) same += OwenSobol2D(i, 1).u == OwenSobol2D(i, 2).u;
+  EXPECT_LT(same, 4);
+}
+
+// The direct VPLs of N paths on one emitter are stratified over it: counted in an 8 x 8 grid
+// over a square emitter (two triangles), 1024 VPLs deviate from 16 per cell far less than
+// independent uniform points do (chi-square about 63, the cells' degrees of freedom; below 20 with
+// probability about 1e-7).
+TEST(VplGeneration, DirectVplsOnAnEmitterAreStratified) {
+  Scene s;
+  s.materials = {Diffuse(0.5f), Emissive({1.0f, 1.0f, 1.0f}, 0.5f)};
+  s.material_names = {"floor", "light"};
+  AddQuad(s, {0, 0, 0}, {0, 0, 1}, {1, 0, 1}, {1, 0, 0}, 0);  // floor, faces +y
+  AddQuad(s, {0, 1, 0}, {1, 1, 0}, {1, 1, 1}, {0, 1, 1}, 1);  // emitter, faces -y
+  for (std::uint64_t seed : {1u, 2u, 3u}) {
+    VplGenerationParams p;
+    p.vpl_count = 1024;
+    p.bounces = 0;
+    p.seed = seed;
+    const std::vector<Vpl> vpls = Collect(s, p);
+    ASSERT_EQ(vpls.size(), 1024u);
+    std::vector<int> count(64, 0);
+    for (const Vpl& v : vpls) {
+      ASSERT_NEAR(v.position[1], 1.0f, 1e-6f);
+      const int x = std::min(7, int(v.position[0] * 8.0f)), z = std::min(7, int(v.position[2] * 8.0f));
+      ++count[x * 8 + z];
+    }
+    double chi2 = 0;
+    for (int c : count) chi2 += (c - 16.0) * (c - 16.0) / 16.0;
+    EXPECT_LT(chi2, 20.0) << "seed " << seed;
   }
 }
 

@@ -21,6 +21,7 @@
 #include "ooc/prep/geometry/embree_device.h"
 #include "ooc/prep/geometry/geometry_chunks.h"
 #include "ooc/prep/geometry/sbvh.h"
+#include "ooc/prep/lights/owen_sobol.h"
 
 namespace ooc::prep {
 namespace {
@@ -36,31 +37,24 @@ std::uint64_t SplitMix64(std::uint64_t x) {
   return x ^ (x >> 31);
 }
 
-// PCG32 (O'Neill, XSH-RR); one stream per path index, so a path's random numbers depend only
-// on (seed, path index), never on which thread traced it.
-class Pcg32 {
+// The numbers of one light path: pair k is its k-th decision (the emitter and the point on it,
+// the direction leaving it, then one direction per bounce), an Owen-scrambled Sobol point
+// (owen_sobol.h) of the path's index with a seed per (stream, pair), so path i's numbers depend
+// only on (seed, i) and the N paths' decisions of each kind are stratified.
+class PathSampler {
  public:
-  Pcg32(std::uint64_t seed, std::uint64_t stream) : state_(0), inc_((stream << 1u) | 1u) {
-    Next();
-    state_ += SplitMix64(seed);
-    Next();
-  }
-  std::uint32_t Next() {
-    const std::uint64_t old = state_;
-    state_ = old * 6364136223846793005ull + inc_;
-    const auto xorshifted = std::uint32_t(((old >> 18u) ^ old) >> 27u);
-    const auto rot = std::uint32_t(old >> 59u);
-    return (xorshifted >> rot) | (xorshifted << ((32u - rot) & 31u));
-  }
-  float Uniform() { return std::min(float(Next()) * 0x1p-32f, 0x1.fffffep-1f); }
-  double UniformDouble() {
-    const std::uint64_t hi = Next() >> 5, lo = Next() >> 6;  // 27 + 26 = 53 bits
-    return double((hi << 26) | lo) * 0x1p-53;
-  }
+  PathSampler() = default;
+  PathSampler(std::uint64_t seed, std::uint64_t index)
+      : stream_(SplitMix64(seed ^ SplitMix64(index >> 32))), index_(std::uint32_t(index)) {}
+  OwenSobolPoint Next() { return OwenSobol2D(index_, std::uint32_t(SplitMix64(stream_ + pair_++))); }
 
  private:
-  std::uint64_t state_, inc_;
+  std::uint64_t stream_ = 0;  // paths past 2^32 get a fresh scramble per 2^32 of them
+  std::uint32_t index_ = 0, pair_ = 0;
 };
+
+// A coordinate as a float in [0, 1): rounding to float must not reach 1.
+float Unit(double x) { return std::min(float(x), 0x1.fffffep-1f); }
 
 // An orthonormal basis around unit n (Duff et al. 2017).
 void Basis(const glm::vec3& n, glm::vec3& t, glm::vec3& b) {
@@ -123,10 +117,10 @@ struct Emitter {
   glm::vec3 disc_t{0}, disc_b{0};
 };
 
-// One light path in flight between wavefront passes: its random stream and its flux. Its ray
+// One light path in flight between wavefront passes: its numbers and its flux. Its ray
 // (origin, direction) lives in the wave's arrays the chunk tracer reads.
 struct PathState {
-  Pcg32 rng{0, 0};
+  PathSampler sampler;
   glm::vec3 beta{0};
 };
 
@@ -160,11 +154,15 @@ struct Tracer {
   template <typename Deposit>
   bool StartPath(std::uint64_t seed, std::uint64_t index, double scale, PathState& path, glm::vec3& org,
                  glm::vec3& dir, const Deposit& deposit) const {
-    path.rng = Pcg32(seed, index);
-    Pcg32& rng = path.rng;
-    const double pick = rng.UniformDouble() * total_weight;
+    path.sampler = PathSampler(seed, index);
+    // Pair 0 picks the emitter with u and places the point with u rescaled within the emitter's
+    // share of the CDF, and v: the stratification of (u, v) carries over to every emitter.
+    const OwenSobolPoint start = path.sampler.Next();
+    const double pick = start.u * total_weight;
     std::size_t s = std::size_t(std::upper_bound(cdf.begin(), cdf.end(), pick) - cdf.begin());
     if (s >= cdf.size()) s = cdf.size() - 1;
+    const double cdf_lo = s == 0 ? 0.0 : cdf[s - 1];
+    double u = std::clamp((pick - cdf_lo) / (cdf[s] - cdf_lo), 0.0, 1.0);
     const Emitter& e = emitters[selectable[s]];
     // Flux carried by the path: power / (selection probability) / N_paths.
     const double inv_p = total_weight / e.weight;
@@ -174,33 +172,40 @@ struct Tracer {
     switch (e.type) {
       case EmitterType::kTriangle: {
         const SceneTriangle& tri = e.triangle;
-        const float su = std::sqrt(rng.Uniform()), u2 = rng.Uniform();
-        const float b1 = u2 * su, b2 = 1.0f - su;  // uniform barycentrics (Osada et al.)
-        const glm::vec3 p = PointOn(tri, 1.0f - b1 - b2, b1, b2);
         glm::vec3 n = glm::normalize(glm::cross(tri.p[1] - tri.p[0], tri.p[2] - tri.p[0]));
         const bool two_sided = (scene->materials[tri.material].flags & layout::kMaterialDoubleSided) != 0;
-        const float side = rng.Uniform();
-        if (two_sided && side < 0.5f) n = -n;
+        if (two_sided) {  // the side: the lower or upper half of u, rescaled
+          if (u < 0.5) n = -n;
+          u = u < 0.5 ? 2.0 * u : 2.0 * u - 1.0;
+        }
+        const float su = std::sqrt(Unit(u)), u2 = Unit(start.v);
+        const float b1 = u2 * su, b2 = 1.0f - su;  // uniform barycentrics (Osada et al.)
+        const glm::vec3 p = PointOn(tri, 1.0f - b1 - b2, b1, b2);
         deposit(MakeVpl(p, n, beta), 0u);
         if (bounces == 0) return false;
-        dir = SampleCosine(n, rng.Uniform(), rng.Uniform());
+        const OwenSobolPoint d = path.sampler.Next();
+        dir = SampleCosine(n, Unit(d.u), Unit(d.v));
         org = p + n * Epsilon(p);
         break;
       }
-      case EmitterType::kPoint:
+      case EmitterType::kPoint: {
         org = e.position;
-        dir = SampleCone(glm::vec3(0, 0, 1), -1.0f, rng.Uniform(), rng.Uniform());
+        const OwenSobolPoint d = path.sampler.Next();
+        dir = SampleCone(glm::vec3(0, 0, 1), -1.0f, Unit(d.u), Unit(d.v));
         break;
+      }
       case EmitterType::kSpot: {
         org = e.position;
-        dir = SampleCone(e.axis, e.cos_outer, rng.Uniform(), rng.Uniform());
+        const OwenSobolPoint d = path.sampler.Next();
+        dir = SampleCone(e.axis, e.cos_outer, Unit(d.u), Unit(d.v));
         const float falloff = SpotFalloff(glm::dot(dir, e.axis), e.cos_outer, e.cos_inner);
         // Flux = I · falloff / pdf, pdf = 1 / (2π (1 - cos_outer)); e.power = I · Ω_eff.
         beta = e.intensity * float(falloff * 2.0 * kPiD * (1.0 - double(e.cos_outer)) * inv_p * scale);
         break;
       }
       case EmitterType::kDirectional: {
-        const float r = e.disc.radius * std::sqrt(rng.Uniform()), phi = 2.0f * kPi * rng.Uniform();
+        const OwenSobolPoint d = path.sampler.Next();
+        const float r = e.disc.radius * std::sqrt(Unit(d.u)), phi = 2.0f * kPi * Unit(d.v);
         org = e.disc.centre + e.disc_t * (r * std::cos(phi)) + e.disc_b * (r * std::sin(phi));
         dir = e.axis;
         break;
@@ -238,7 +243,8 @@ struct Tracer {
     if (!(path.beta.x > 0 || path.beta.y > 0 || path.beta.z > 0)) return false;
     deposit(MakeVpl(p, ns, path.beta), b);
     if (b == bounces) return false;
-    dir = SampleCosine(ns, path.rng.Uniform(), path.rng.Uniform());
+    const OwenSobolPoint d = path.sampler.Next();
+    dir = SampleCosine(ns, Unit(d.u), Unit(d.v));
     if (glm::dot(dir, ng) <= 0) return false;  // below the geometric surface
     org = p + ng * Epsilon(p);
     return true;

@@ -1,8 +1,11 @@
 // SAMPLELIGHTCUTS (Algorithm 3 line 11 of the paper): a lightcut [Walter et al. 2005] per surface sample
 // over the submatrix's light subtree. The cut starts at the subtree's root and repeatedly
 // replaces the node with the largest error bound (its upper bound with visibility 1) by its two
-// children, until every node's bound is below params.error times the cut's estimate or the cut
-// holds params.max_cut nodes (a capped cut, counted with the bound it was left with). With
+// children, until every node's bound is below params.error times the estimate of the rest of the
+// cut, or the cut holds params.max_cut nodes (a capped cut, counted with the bound it was left
+// with). The rest, not the whole estimate: a node whose representative overestimates it (one
+// close to the receiver) would otherwise raise the total that ends its own refinement, and at a
+// coarse --error such nodes stayed in the cut as blocks of light too bright. With
 // kShadingExact the cut is a run of leaves instead (--exact, processed in passes of max_cut
 // leaves). Writes the cut's references, none occluded yet; visibility and integration follow in
 // the other kernels. params.max_cut is this pass's capacity: the light block's leaf count where
@@ -59,7 +62,7 @@ void main() {
           worst_bound = b;
         }
       }
-      if (worst_bound <= params.error * total) break;
+      if (worst_bound <= params.error * (total - estimate[worst])) break;
       uint node = refs[worst];  // bound > 0: an internal node
       total -= estimate[worst];
       uint parent_rep = NodeRepresentative(node);
@@ -94,9 +97,11 @@ void main() {
     // A cut that reached the capacity with a node still above the criterion: the cap, not
     // --error, ended it; its error bound is that node's relative to the cut's estimate.
     if (n == params.max_cut) {
-      float worst_bound = 0.0;
-      for (uint k = 0u; k < n; ++k) worst_bound = max(worst_bound, bound[k]);
-      if (worst_bound > params.error * total) {
+      uint worst = 0u;
+      for (uint k = 1u; k < n; ++k)
+        if (bound[k] > bound[worst]) worst = k;
+      float worst_bound = bound[worst];
+      if (worst_bound > params.error * (total - estimate[worst])) {
         CountWork(kWorkCappedCuts, 1u);
         float relative = total > 0.0 ? min(worst_bound / total, 3.0e38) : 3.0e38;
         atomicMax(work_counters[2u * kWorkMaxCappedBound], floatBitsToUint(relative));

@@ -31,7 +31,9 @@
 // chosen so that punctual VPLs + N_paths × (mean VPLs per path) ≈ vpl_count, where the mean
 // comes from a pilot run of 4096 paths (capped at N_paths <= 8 · vpl_count when most paths
 // escape). The result is deterministic for a seed and independent of the thread count: path i
-// draws from its own PCG32 stream (seed, i); the paths are cut into waves of
+// draws its decisions (emitter and point, leaving direction, one direction per bounce) as
+// Owen-scrambled Sobol pairs of index i (owen_sobol.h), so the N paths are stratified in each
+// decision, not independent; the paths are cut into waves of
 // VplGenerationParams::wave_bytes of path state, and the VPLs reach the sink wave by wave, in
 // each wave bounce by bounce, in each bounce in path order. The pilot is one more wave, so the
 // geometry is read (1 + waves) × K times in all.
