@@ -41,6 +41,7 @@
 #include "ooc/prep/lights/vpl.h"
 #include "ooc/shade/output/image_metrics.h"
 #include "ooc/shade/output/image_output.h"
+#include "ooc/shade/render/min_distance.h"
 #include "ooc/shade/render/render.h"
 
 namespace ooc {
@@ -375,13 +376,14 @@ class HardCasesTest : public ::testing::Test {
     int width = 0, height = 0;
   };
   Rendered Render(const fs::path& archive, const std::string& name, bool exact, float error = 0.01f,
-                  const std::string& effects = "") {
+                  const std::string& effects = "", float min_distance = 0) {
     shade::RenderOptions o;
     o.archive = archive;
     o.output = dir_ / (name + ".exr");
     o.exact = exact;
     o.error = error;
     o.effects = effects;
+    o.min_distance = min_distance;
     Rendered r;
     r.stats = shade::Render(o);
     auto img = shade::ReadExr(o.output.string());
@@ -400,7 +402,7 @@ prep::BuildOptions FloorCamera(std::uint32_t res) {
 }
 
 // ---------------------------------------------------------------------------------------------
-// 1/d² singularity: a point light 1e-4 above a sample of the floor (d_min is ~0.13 here), one
+// 1/d² singularity: a point light 1e-4 above a sample of the floor (d_min is ~0.5 here), one
 // at grazing incidence and one exactly in the floor plane.
 TEST_F(HardCasesTest, VplOnAReceiverAndAtGrazingAnglesStaysBounded) {
   const std::vector<GltfMaterial> mats = {{vec3(0.5f), vec3(0)}};
@@ -425,9 +427,13 @@ TEST_F(HardCasesTest, VplOnAReceiverAndAtGrazingAnglesStaysBounded) {
   const Rendered exact = Render(archive, "exact", true);
   const Rendered cut = Render(archive, "cut", false);
   const double min_d = exact.stats["clamping"]["min_distance"].get<double>();
-  // d_min = 0.01 × the diagonal of the samples' box (the visible part of the floor, ~9.2 wide).
-  ASSERT_GT(min_d, 0.1);
-  ASSERT_LT(min_d, 0.15);
+  // d_min = the fraction for 3 VPLs (min_distance.h: the cap, 0.04) × the diagonal of the
+  // samples' box (the visible part of the floor, ~9.2 wide).
+  const double fraction = shade::MinDistanceFraction(c.vpls.size());
+  EXPECT_FLOAT_EQ(fraction, 0.04f);
+  ASSERT_NEAR(exact.stats["clamping"]["min_distance_fraction"].get<double>(), fraction, 1e-7);
+  ASSERT_GT(min_d, 10 * fraction);
+  ASSERT_LT(min_d, 15 * fraction);
   double bound = 0;
   for (const auto& l : lights) bound += 0.5 / kPiD * l.intensity / (min_d * min_d);
   std::vector<prep::Vpl> vpls;
@@ -448,13 +454,31 @@ TEST_F(HardCasesTest, VplOnAReceiverAndAtGrazingAnglesStaysBounded) {
   EXPECT_GT(exact.rgb[3 * s0.pixel], 0.99 * one);
   EXPECT_LE(exact.rgb[3 * s0.pixel], 1.01 * one + bound - one);
   // The energy the clamp removed is reported, and agrees with the double computation (it is
-  // huge: 1/h² = 1e8 against 1/d_min² ≈ 60).
+  // huge: 1/h² = 1e8 against 1/d_min² ≈ 4).
   const double removed = exact.stats["clamping"]["removed_luminance"].get<double>();
   EXPECT_GT(removed, 0);
   EXPECT_NEAR(removed, removed_ref, 2e-2 * removed_ref);
   EXPECT_GT(exact.stats["clamping"]["removed_fraction"].get<double>(), 0.5);
   EXPECT_GT(cut.stats["clamping"]["removed_luminance"].get<double>(), 0);
   EXPECT_GT(max_px, 0);
+  // --min-distance sets the fraction instead (0.01: the fixed one of the renders before 2026-12-25),
+  // and the pixel under the light then reaches that bound.
+  const Rendered fixed = Render(archive, "fixed", true, 0.01f, "", 0.01f);
+  const double fixed_d = fixed.stats["clamping"]["min_distance"].get<double>();
+  EXPECT_NEAR(fixed.stats["clamping"]["min_distance_fraction"].get<double>(), 0.01, 1e-7);
+  EXPECT_NEAR(fixed_d, min_d * 0.01 / fraction, 1e-5 * min_d);
+  EXPECT_GT(fixed.rgb[3 * s0.pixel], 0.99 * 0.5 / kPiD / (fixed_d * fixed_d));
+}
+
+// The default bound's fraction: 0.01 at 30,000 VPLs, shrinking as N^(-1/4), at most 0.04.
+TEST(MinDistanceFraction, ShrinksAsTheFourthRootOfTheVplCount) {
+  EXPECT_FLOAT_EQ(shade::MinDistanceFraction(30000), 0.01f);
+  EXPECT_FLOAT_EQ(shade::MinDistanceFraction(480000), 0.005f);  // 16x the VPLs, half the bound
+  EXPECT_NEAR(shade::MinDistanceFraction(1000), 0.0234, 1e-4);
+  EXPECT_FLOAT_EQ(shade::MinDistanceFraction(1), 0.04f);  // the cap
+  EXPECT_FLOAT_EQ(shade::MinDistanceFraction(0), 0.01f);  // unknown count
+  for (std::uint64_t n = 1; n < 100000000; n *= 3)
+    EXPECT_GE(shade::MinDistanceFraction(n), shade::MinDistanceFraction(3 * n)) << n;
 }
 
 // Back-facing emitters and back-facing receivers contribute exactly zero, never less.

@@ -96,10 +96,12 @@ TEST_F(MitsubaSceneTest, XmlCornellBoxRendersTheObjCornellBoxImage) {
 // The XML scene as it stands (max_depth 3 → one bounce) at 128x128 with --spp 16 --adaptive-spp and
 // 2,000 VPLs against Mitsuba's max_depth-3 reference reduced 2x2 (exact for its box filter), over
 // prep seeds 1-3. One seed's error is heavy-tailed (a VPL that lands near a contact lights a
-// blotch): over seeds 1-16 it ranged 0.68e-3 to 1.83e-3 (mean 1.12e-3; the random VPLs before
-// owen_sobol.h: 0.71e-3 to 1.55e-3, mean 1.15e-3), so one seed cannot hold a tight threshold.
-// Asserted: the mean relMSE of seeds 1-3 below 1.6e-3 (measured 1.15e-3; about 2.5 standard
-// deviations of a three-seed mean above the sixteen seeds' mean) and every seed's |bias| below 2 %.
+// blotch), so one seed cannot hold a tight threshold: over seeds 1-16 it ranged 0.47e-3 to
+// 1.34e-3 (mean 0.78e-3, standard deviation 0.22e-3). Before 2026-12-25 (random VPLs, the whole
+// cut's estimate in the criterion, d_min 0.01 at every VPL count) it was 0.71e-3 to 1.55e-3,
+// mean 1.15e-3. Asserted: the mean relMSE of seeds 1-3 below 1.1e-3 (measured 0.64e-3; about 2.5
+// standard deviations of a three-seed mean above the sixteen seeds' mean) and every seed's
+// |bias| below 2 %.
 TEST_F(MitsubaSceneTest, XmlCornellBoxMatchesMitsubasReference) {
   if (!fs::exists(kSharedCornell / "ref_md3.exr")) GTEST_SKIP() << kSharedCornell << " is absent";
   const shade::ExrImage full = shade::ReadExr((kSharedCornell / "ref_md3.exr").string());
@@ -123,7 +125,7 @@ TEST_F(MitsubaSceneTest, XmlCornellBoxMatchesMitsubasReference) {
     EXPECT_LT(std::abs(m.mean_rel_bias), 0.02);
     mean_relmse += m.relmse / 3.0;
   }
-  EXPECT_LT(mean_relmse, 1.6e-3);
+  EXPECT_LT(mean_relmse, 1.1e-3);
 }
 
 TEST_F(MitsubaSceneTest, PrepExitCodesNameTheFileLineAndElement) {

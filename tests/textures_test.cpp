@@ -252,10 +252,11 @@ TEST_F(TexturesTest, MissingOrBrokenTextureFileIsExitTwoNamingIt) {
 // same pixels. tests/data/untextured-cornell-32x32.exr is examples/cornell-box prepped
 // (`--resolution 32x32 --vpls 2000 --bounces 1 --full-light-blocks`) and rendered (defaults) on
 // lavapipe, first by the build before textures (which the textured build matched byte for byte),
-// written again when the VPLs became quasi-Monte Carlo points (owen_sobol.h) and the cut
-// criterion compared a node's bound with the rest of the cut (2026-12-25): both change the
-// pixels by design. Kernels specialized the same way do the same float arithmetic, so any other
-// change is a real one. Another device (a GPU) rounds differently: the comparison is then skipped.
+// written again when the VPLs became quasi-Monte Carlo points (owen_sobol.h), the cut criterion
+// compared a node's bound with the rest of the cut and the geometry-term bound came to depend on
+// the VPL count (min_distance.h; all 2026-12-25): each changes the pixels by design. Kernels specialized the
+// same way do the same float arithmetic, so any other change is a real one. Another device (a GPU) rounds
+// differently: the comparison is then skipped.
 TEST_F(TexturesTest, UntexturedSceneRendersByteForByteAsBefore) {
   prep::BuildOptions o;
   o.input = fs::path(OOC_SOURCE_DIR) / "examples/cornell-box/scene.obj";

@@ -138,7 +138,8 @@ int main(int argc, char** argv) {
       ->add_option("-D,--define", defines,
                    "NAME=VALUE: set the Mitsuba XML scene parameter $NAME (over its <default>); repeatable")
       ->allow_extra_args(false);  // one value per -D, so `-D a=1 scene.xml` leaves the INPUT alone
-  build->add_option("--seed", o.seed, "Random seed (default 1)");
+  build->add_option("--seed", o.seed,
+                    "Seed of the VPL paths' scrambled Sobol points and the pixel jitter (default 1)");
   build->add_option("--chunk-triangles", o.chunk_triangles, "Triangles per geometry chunk (default 65536)")
       ->check(CLI::PositiveNumber);
   build->add_option("--chunk-vpls", o.chunk_vpls, "VPLs per light chunk (default 65536)")

@@ -45,6 +45,11 @@ void AddRenderFlags(CLI::App& cmd, RenderCommand command, RenderFlags& f) {
   if (image)
     cmd.add_option("--error", o.error, "Lightcut relative error threshold (default 0.01)")
         ->check(CLI::Range(0.0f, 1.0f));
+  if (image)
+    cmd.add_option("--min-distance", o.min_distance,
+                   "Geometry-term bound: 1/d^2 with d clamped to at least F x the scene's size (default: "
+                   "0.01 x (30000 / VPLs)^(1/4), at most 0.04)")
+        ->check(CLI::Range(0.0f, 1.0f));
   cmd.add_flag("--exact", o.exact,
                command == RenderCommand::kPlan ? "Plan the --exact passes (every VPL at every sample)"
                                                : "Sum every VPL at every sample (no lightcuts)");
@@ -64,6 +69,8 @@ RenderOptions& RenderFlags::Resolve() {
   // CLI::Range lets 0 and nan through (nan fails no comparison); schemas/job.json refuses 0.
   if (!(options.error > 0 && options.error <= 1))
     ThrowBadArguments("--error: " + std::to_string(options.error) + " is not in (0, 1]");
+  if (!(options.min_distance >= 0 && options.min_distance <= 1))
+    ThrowBadArguments("--min-distance: " + std::to_string(options.min_distance) + " is not in [0, 1]");
   // An --effects list of only commas names no effect: a typo, not a request for the defaults.
   if (!options.effects.empty() && options.effects.find_first_not_of(',') == std::string::npos)
     ThrowBadArguments("--effects: '" + options.effects + "' names no effect (NAME=on|off,...)");

@@ -18,6 +18,7 @@
 #include "ooc/shade/core/block_residency.h"
 #include "ooc/shade/core/host_block_cache.h"
 #include "ooc/shade/core/scheduler.h"
+#include "ooc/shade/render/min_distance.h"
 #include "ooc/shade/strategies/plan.h"
 #include "outputs.h"
 #include "prepared_view.h"
@@ -33,10 +34,6 @@ using detail::PreparedView;
 
 double Since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
 
-// The geometry term bound: d² is clamped from below to a fraction of the scene's size squared
-// (documented in the README). It removes the 1/d² spikes of VPLs next to a receiver.
-constexpr float kMinDistanceFraction = 0.01f;
-
 // The diagonal of the samples' bounding box: the scene's size as the camera sees it.
 float SampleExtent(const ViewChunk& view) {
   if (view.samples.empty()) return 0;
@@ -48,6 +45,14 @@ float SampleExtent(const ViewChunk& view) {
     }
   return std::sqrt((hi[0] - lo[0]) * (hi[0] - lo[0]) + (hi[1] - lo[1]) * (hi[1] - lo[1]) +
                    (hi[2] - lo[2]) * (hi[2] - lo[2]));
+}
+
+// The archive's VPL count (the manifest's scene.vpls; 0 where it has none).
+std::uint64_t ArchiveVplCount(const nlohmann::json& manifest) {
+  const auto scene = manifest.find("scene");
+  if (scene == manifest.end() || !scene->is_object()) return 0;
+  const auto vpls = scene->find("vpls");
+  return vpls != scene->end() && vpls->is_number_unsigned() ? vpls->get<std::uint64_t>() : 0;
 }
 
 struct SearchedPath {
@@ -130,8 +135,9 @@ struct Shaded {
   std::uint64_t bytes_read = 0, bytes_uploaded = 0;
   const char* variant = "";  // the kernels that ran
   const char* visibility_invocations = "";
-  float min_distance = 0;  // the geometry-term bound
-  double setup_s = 0;      // creating the backend: the kernels' pipelines (the driver's compile), buffers
+  float min_distance = 0;           // the geometry-term bound (min_distance.h)
+  float min_distance_fraction = 0;  // ... as a fraction of the samples' extent
+  double setup_s = 0;  // creating the backend: the kernels' pipelines (the driver's compile), buffers
   detail::HostFootprint host_memory;
   HostCacheStats host_cache;
   double prepare_s = 0;  // the I/O thread preparing blocks read from disk
@@ -145,7 +151,9 @@ Shaded Shade(PreparedView& p, const RenderOptions& o, SearchedPath& searched,
              detail::ResolvedView& resolved) {
   Shaded r;
   r.host_memory = detail::CountHostFootprint(p, o);  // --host-budget: fails here, before any block loads
-  r.min_distance = kMinDistanceFraction * SampleExtent(p.opened.view);
+  r.min_distance_fraction =
+      o.min_distance > 0 ? o.min_distance : MinDistanceFraction(ArchiveVplCount(p.opened.manifest));
+  r.min_distance = r.min_distance_fraction * SampleExtent(p.opened.view);
   ShadingSetup setup;
   setup.context = &p.context;
   setup.budget = &p.budget;
@@ -289,7 +297,8 @@ detail::RenderStats CollectStats(const RenderOptions& o, const PreparedView& p, 
   if (o.aovs && totals.luminance > 0)
     s.lightcuts.error_bound_fraction = totals.error_bound / totals.luminance;
   s.shadow_rays = std::uint64_t(totals.shadow_rays);
-  s.clamping = {shaded.min_distance, totals.clamped_luminance, totals.luminance};
+  s.clamping = {shaded.min_distance, shaded.min_distance_fraction, totals.clamped_luminance,
+                totals.luminance};
   s.effects = p.effects.report;
   s.kernel_variant = shaded.variant;
   s.visibility_invocations = shaded.visibility_invocations;

@@ -44,6 +44,7 @@ nlohmann::json ShardRecord(const RenderOptions& o, const PreparedView& p, const 
                                    {"height", p.opened.view.height},
                                    {"error", o.exact ? 0.0 : ShortestDecimal(o.error)},
                                    {"exact", o.exact},
+                                   {"min_distance", ShortestDecimal(o.min_distance)},
                                    {"aovs", o.aovs},
                                    {"effects",
                                     {{"glossy", p.effects.glossy},

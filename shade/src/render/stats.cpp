@@ -105,6 +105,7 @@ nlohmann::json StatsJson(const RenderStats& s) {
                {"bvh_nodes_visited", s.work.bvh_nodes_visited},
                {"triangles_tested", s.work.triangles_tested}};
   j["clamping"] = {{"min_distance", s.clamping.min_distance},
+                   {"min_distance_fraction", s.clamping.min_distance_fraction},
                    {"removed_luminance", clamped},
                    {"kept_luminance", kept},
                    {"removed_fraction", kept + clamped > 0 ? clamped / (kept + clamped) : 0.0}};

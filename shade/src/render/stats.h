@@ -91,6 +91,7 @@ struct RenderStats {
   // removed_fraction is derived from the two.
   struct {
     float min_distance = 0;
+    float min_distance_fraction = 0;  // min_distance over the samples' extent (min_distance.h)
     double removed_luminance = 0, kept_luminance = 0;
   } clamping;
   nlohmann::json effects;  // ResolveEffects' report

@@ -91,6 +91,12 @@ constexpr JobField kJobFields[] = {
        return nullptr;
      },
      [](const RenderOptions& o, Budget) { return json(ShortestDecimal(o.error)); }},
+    {"min_distance",
+     [](const json& v, RenderOptions& o) -> const char* {
+       o.min_distance = v.get<float>();
+       return nullptr;
+     },
+     [](const RenderOptions& o, Budget) { return json(ShortestDecimal(o.min_distance)); }},
     {"exact",
      [](const json& v, RenderOptions& o) -> const char* {
        o.exact = v.get<bool>();

@@ -42,7 +42,10 @@ struct RenderOptions {
   // --eviction: which block the in-core buffer gives up for a load (eviction.h). min, the
   // default, evicts by the known path's next uses; lru is the paper's.
   Eviction eviction = Eviction::kMin;
-  float error = 0.01f;          // --error: lightcut relative error threshold
+  float error = 0.01f;  // --error: lightcut relative error threshold
+  // --min-distance F: the geometry-term bound as a fraction of the scene's size; 0 = by the
+  // archive's VPL count (MinDistanceFraction, min_distance.h).
+  float min_distance = 0;
   bool exact = false;           // --exact: every VPL at every sample
   std::filesystem::path stats;  // --stats STATS.json (empty: none)
   std::filesystem::path png;    // --png PREVIEW.png (empty: none)
