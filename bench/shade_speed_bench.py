@@ -15,6 +15,10 @@ In one invocation, for each scene:
      the subgroup one and two rays at a time,
      taking turns) and with Embree on the same triangles (BUILD_DIR/shadow_ray_bench) and reports
      M rays/s of each, the ratio, and the per-lane traversal's SIMD utilization.
+With --old-prep and --new-on-old, the new ooc-shade also renders the old prep's archive in each
+turn (it still reads the older formats): the same input for both binaries, so that time ratio
+and relMSE hold the shading alone and not the two preps' differences. Each row records the load
+average (os.getloadavg) before and after the scene.
 A second table lists every alternating run's per-kernel device times, wall time and CPU time
 (user + system of all the render's threads) of both binaries (the machine is noisy: compare
 pairs), a third the ray benchmark's kernel variants.
@@ -32,7 +36,7 @@ Default: quickstart,bunny128,bunny512.
 
 Usage:
   bench/shade_speed_bench.py BUILD_DIR --old OLD_OOC_SHADE [--old-prep OLD_OOC_PREP] [--scenes LIST] [--repeat N]
-                             [--work DIR] [--rays N] [--no-ray-bench] [--markdown FILE]
+                             [--new-on-old] [--work DIR] [--rays N] [--no-ray-bench] [--markdown FILE]
 --no-ray-bench skips step 3 (the kernel and Embree on the same rays).
 Needs Python 3 and the built programs (ooc-prep, ooc-shade, shadow_ray_bench).
 """
@@ -87,6 +91,8 @@ def main():
     ap.add_argument("build")
     ap.add_argument("--old", required=True, help="ooc-shade of the commit to compare against")
     ap.add_argument("--old-prep", help="ooc-prep of the same commit as --old: its archive is what --old renders")
+    ap.add_argument("--new-on-old", action="store_true",
+                    help="with --old-prep: also render the old prep's archive with the new ooc-shade")
     ap.add_argument("--scenes", default="quickstart,bunny128,bunny512")
     ap.add_argument("--repeat", type=int, default=1)
     ap.add_argument("--rays", type=int, default=2000000, help="segments for the Embree comparison")
@@ -98,8 +104,11 @@ def main():
     os.environ.setdefault("XDG_RUNTIME_DIR", "/tmp")
     prep, shade = os.path.join(a.build, "ooc-prep"), os.path.join(a.build, "ooc-shade")
     rays_bench = os.path.join(a.build, "shadow_ray_bench")
+    if a.new_on_old and not a.old_prep:
+        ap.error("--new-on-old needs --old-prep")
     rows = []
     for name in a.scenes.split(","):
+        load_before = os.getloadavg()
         scene, flags, render_flags = scene_spec(name, a.work)
         archive = os.path.join(a.work, name + ".ooc")
         subprocess.run([prep, "build", scene, "-o", archive] + CAMERA + flags, check=True,
@@ -109,11 +118,15 @@ def main():
             archives["old"] = os.path.join(a.work, name + ".old.ooc")
             subprocess.run([a.old_prep, "build", scene, "-o", archives["old"]] + CAMERA + flags, check=True,
                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-        best = {"old": None, "new": None}
+        turns = [("old", a.old), ("new", shade)]
+        if a.new_on_old:
+            archives["newold"] = archives["old"]
+            turns.append(("newold", shade))
+        best = {which: None for which, _ in turns}
         stats = {}
-        runs = {"old": [], "new": []}  # every run's wall s and kernel s, in turn
+        runs = {which: [] for which, _ in turns}  # every run's wall s and kernel s, in turn
         for _ in range(a.repeat):
-            for which, binary in (("old", a.old), ("new", shade)):
+            for which, binary in turns:
                 wall, cpu, s = render(binary, archives[which], os.path.join(a.work, f"{name}.{which}.exr"),
                                  os.path.join(a.work, f"{name}.{which}.json"), render_flags)
                 runs[which].append(dict(s["time_s"].get("kernels") or {}, wall=wall, cpu=cpu))
@@ -123,6 +136,18 @@ def main():
                               os.path.join(a.work, f"{name}.old.exr"), "--json"],
                              check=True, capture_output=True, text=True)
         relmse = json.loads(cmp.stdout).get("relmse")
+        same_input = None
+        if a.new_on_old:  # the new binary against the old one on the same (old) archive
+            cmp2 = json.loads(subprocess.run([shade, "compare", os.path.join(a.work, f"{name}.newold.exr"),
+                                              os.path.join(a.work, f"{name}.old.exr"), "--json"],
+                                             check=True, capture_output=True, text=True).stdout)
+            cpu_of = lambda w: min(x["cpu"] for x in runs[w])
+            same_input = {"new_s": best["newold"], "speedup": best["old"] / best["newold"],
+                          "cpu_speedup": cpu_of("old") / cpu_of("newold"),
+                          "relmse_vs_old": cmp2.get("relmse"), "compare": cmp2,
+                          "kernels_s": {n: (stats["newold"]["time_s"].get("kernels") or {}).get(n)
+                                        for n in KERNELS},
+                          "work": stats["newold"].get("work")}
         ray = {} if a.no_ray_bench else json.loads(
             subprocess.run([rays_bench, archive, "--rays", str(a.rays)], check=True, capture_output=True,
                            text=True).stdout)
@@ -137,7 +162,8 @@ def main():
                "work": s["work"], "shadow_rays": s["rays"]["shadow"],
                "render_mrays_per_s": s["work"]["visibility_tests"] / k["VISIBILITYTEST"] * 1e-6
                if k.get("VISIBILITYTEST") else None,
-               "runs": runs, "ray_bench": ray}
+               "runs": runs, "ray_bench": ray, "same_input": same_input,
+               "load_avg_before": load_before, "load_avg_after": os.getloadavg()}
         rows.append(row)
         print(json.dumps(row), flush=True)
     fmt = lambda xs: ", ".join("-" if x is None else f"{x:.2f}" for x in xs)
@@ -154,12 +180,16 @@ def main():
     # Per kernel, each run of both binaries in turn (device seconds, time_s.kernels).
     lines += ["", "| scene | kernel | old s (runs) | new s (runs) | best old / best new |", "|---|---|---|---|---|"]
     for r in rows:
-        for n in KERNELS + ["wall", "cpu"]:
-            old = [x.get(n) for x in r["runs"]["old"]]
-            new = [x.get(n) for x in r["runs"]["new"]]
-            ratio = (f"{min(old) / min(new):.2f}x" if all(x is not None for x in old + new) and min(new) > 0
-                     else "-")
-            lines.append(f"| {r['scene']} | {n} | {fmt(old)} | {fmt(new)} | {ratio} |")
+        # "new" renders the new prep's archive; "newold" (--new-on-old) the old prep's, as "old" does.
+        for which, label in (("new", r["scene"]), ("newold", r["scene"] + " (new on the old archive)")):
+            if which not in r["runs"]:
+                continue
+            for n in KERNELS + ["wall", "cpu"]:
+                old = [x.get(n) for x in r["runs"]["old"]]
+                new = [x.get(n) for x in r["runs"][which]]
+                ratio = (f"{min(old) / min(new):.2f}x" if all(x is not None for x in old + new) and min(new) > 0
+                         else "-")
+                lines.append(f"| {label} | {n} | {fmt(old)} | {fmt(new)} | {ratio} |")
     # Each run of both binaries, and the ray benchmark's kernel variants (binary BVH, 4-wide).
     lines += ["", "| scene | old wall s (runs) | new wall s (runs) | old VISIBILITYTEST s | new VISIBILITYTEST s "
               "| bench BVH2 Mrays/s | bench BVH4 Mrays/s | bench BVH4 nearest-first Mrays/s "
@@ -180,6 +210,16 @@ def main():
                      + (" | {:.2f} / {:.2f} |".format(b["simd_bvh4"]["node_loop_utilization"],
                                                      b["simd_bvh4"]["leaf_loop_utilization"])
                         if "simd_bvh4" in b else " | - |"))
+    # The new binary on the old prep's archive (--new-on-old): the same input for both.
+    if any(r["same_input"] for r in rows):
+        lines += ["", "| scene | old wall s | new-on-old-archive wall s | speed-up wall | speed-up CPU "
+                  "| relMSE vs old (same archive) | load avg before / after |", "|---|---|---|---|---|---|---|"]
+        for r in rows:
+            si = r["same_input"]
+            if si:
+                lines.append(f"| {r['scene']} | {r['old_s']:.2f} | {si['new_s']:.2f} | {si['speedup']:.2f}x | "
+                             f"{si['cpu_speedup']:.2f}x | {si['relmse_vs_old']:.2e} | "
+                             f"{r['load_avg_before'][0]:.1f} / {r['load_avg_after'][0]:.1f} |")
     table = "\n".join(lines)
     print(table)
     if a.markdown:
