@@ -16,6 +16,13 @@ layout(constant_id = 5) const bool kOrientedEmitters = true;
 // Cone codes of prep/include/ooc/prep/lights/light_tree.h.
 const float kConeRefineBelow = -2.5;  // cos < this: a spot/directional VPL below, no bound
 
+// Format 1.5's compact light blocks (layout::kLightTreeCompact, docs/format.md §1.9.1) keep the
+// full layout's array slots with other contents; each accessor reads either layout.
+// The renderer specializes the kernels for the archive's layout (required feature bit 3: every
+// light block of the archive is compact), so the other layout's code is compiled out.
+layout(constant_id = 6) const bool kCompactLights = false;
+bool LbCompact() { return kCompactLights; }
+
 uint LbWord(uint i) { return texelFetch(light_texels, int(i)).x; }
 float LbFloat(uint i) { return uintBitsToFloat(LbWord(i)); }
 #ifdef OOC_LB_CACHED_HEADER
@@ -25,8 +32,11 @@ float LbFloat(uint i) { return uintBitsToFloat(LbWord(i)); }
 // word for every array they read (a fifth of SAMPLELIGHTCUTS' fetches). The three shading
 // kernels do.
 uint lb_header[14];
+float lb_constants[7];
 void LbCacheHeader() {
   for (uint f = 0u; f < 14u; ++f) lb_header[f] = LbWord(f);
+  if (kCompactLights)
+    for (uint k = 0u; k < 7u; ++k) lb_constants[k] = uintBitsToFloat(LbWord((lb_header[11] >> 2) + k));
 }
 uint LbHeaderWord(uint i) { return lb_header[i]; }
 #else
@@ -41,14 +51,13 @@ vec3 LbVec3(uint field, uint index) {
   uint o = LbArray(field) + 3u * index;
   return vec3(LbFloat(o), LbFloat(o + 1u), LbFloat(o + 2u));
 }
-// Format 1.5's compact light blocks (layout::kLightTreeCompact, docs/format.md §1.9.1) keep the
-// full layout's array slots with other contents; each accessor reads either layout.
-// The renderer specializes the kernels for the archive's layout (required feature bit 3: every
-// light block of the archive is compact), so the other layout's code is compiled out.
-layout(constant_id = 6) const bool kCompactLights = false;
-bool LbCompact() { return kCompactLights; }
-// The compact block's constants (slot 11): box origin xyz, box step xyz, energy scale.
-uint LbConstants() { return LbArray(11u); }
+// The compact block's constants (slot 11): box origin xyz, box step xyz, energy scale; with
+// OOC_LB_CACHED_HEADER read once with the header (every node box reads six of them).
+#ifdef OOC_LB_CACHED_HEADER
+float LbConstant(uint k) { return lb_constants[k]; }
+#else
+float LbConstant(uint k) { return LbFloat(LbArray(11u) + k); }
+#endif
 // An octahedral code of `levels` steps per axis → unit vector (ooc/format/octahedral.h's OctDecode).
 vec3 CompactUnitVector(uint qu, uint qv, float levels) {
   float u = float(qu) / levels * 2.0 - 1.0;
@@ -62,13 +71,6 @@ vec3 CompactUnitVector(uint qu, uint qv, float levels) {
   }
   return normalize(vec3(u, v, z));
 }
-// Bound coordinates k0..k0+2 of node j (k0 = 0: lo, 3: hi): 16-bit steps from the box origin.
-vec3 CompactBound(uint j, uint k0) {
-  uint o = LbArray(9u) + 3u * j, c = LbConstants();
-  uvec3 q;
-  for (uint k = 0u; k < 3u; ++k) q[k] = (LbWord(o + (k0 + k) / 2u) >> (16u * ((k0 + k) & 1u))) & 0xFFFFu;
-  return vec3(LbFloat(c), LbFloat(c + 1u), LbFloat(c + 2u)) + vec3(q) * vec3(LbFloat(c + 3u), LbFloat(c + 4u), LbFloat(c + 5u));
-}
 // A compact leaf's energy word (RGB9E5) times the block's energy scale, and its normal word.
 vec3 CompactLeafEnergy(uint w, float scale) {
   float p = uintBitsToFloat(((w >> 27) + 103u) << 23);  // 2^(exponent - 24), exactly
@@ -80,7 +82,7 @@ vec3 CompactLeafNormal(uint w) {
 }
 vec3 LeafEnergy(uint i) {
   if (!LbCompact()) return LbVec3(4u, i);
-  return CompactLeafEnergy(LbWord(LbArray(4u) + i), LbFloat(LbConstants() + 6u));
+  return CompactLeafEnergy(LbWord(LbArray(4u) + i), LbConstant(6u));
 }
 vec3 LeafPosition(uint i) { return LbVec3(5u, i); }
 vec3 LeafNormal(uint i) {
@@ -96,15 +98,21 @@ vec4 NodeCone(uint j) {
   uint o = LbArray(8u) + 4u * j;
   return vec4(LbFloat(o), LbFloat(o + 1u), LbFloat(o + 2u), LbFloat(o + 3u));
 }
-vec3 NodeLo(uint j) {
-  if (LbCompact()) return CompactBound(j, 0u);
+// Node j's box. Compact: six 16-bit steps from the block's box origin in three words (lo.x lo.y,
+// lo.z hi.x, hi.y hi.z, low half first), each word read once.
+void NodeBox(uint j, out vec3 lo, out vec3 hi) {
+  if (LbCompact()) {
+    uint o = LbArray(9u) + 3u * j;
+    uint w0 = LbWord(o), w1 = LbWord(o + 1u), w2 = LbWord(o + 2u);
+    vec3 origin = vec3(LbConstant(0u), LbConstant(1u), LbConstant(2u));
+    vec3 step = vec3(LbConstant(3u), LbConstant(4u), LbConstant(5u));
+    lo = origin + vec3(uvec3(w0 & 0xFFFFu, w0 >> 16, w1 & 0xFFFFu)) * step;
+    hi = origin + vec3(uvec3(w1 >> 16, w2 & 0xFFFFu, w2 >> 16)) * step;
+    return;
+  }
   uint o = LbArray(9u) + 6u * j;
-  return vec3(LbFloat(o), LbFloat(o + 1u), LbFloat(o + 2u));
-}
-vec3 NodeHi(uint j) {
-  if (LbCompact()) return CompactBound(j, 3u);
-  uint o = LbArray(9u) + 6u * j;
-  return vec3(LbFloat(o + 3u), LbFloat(o + 4u), LbFloat(o + 5u));
+  lo = vec3(LbFloat(o), LbFloat(o + 1u), LbFloat(o + 2u));
+  hi = vec3(LbFloat(o + 3u), LbFloat(o + 4u), LbFloat(o + 5u));
 }
 // Compact links of node j: word 0 child 1, word 1 the first leaf (| kCompactFirstChildLeaf when
 // it is child 0; otherwise child 0 is node j + 1, the pre-order successor).
@@ -255,7 +263,8 @@ vec3 LeafUnitContribution(Receiver r, uint leaf, float min_distance2, out vec3 l
 vec3 ClusterUnitBound(Receiver r, uint node, float min_distance2) {
   vec4 cone = NodeCone(node);
   if (cone.w < kConeRefineBelow) return vec3(3.0e38);
-  vec3 lo = NodeLo(node), hi = NodeHi(node);
+  vec3 lo, hi;
+  NodeBox(node, lo, hi);
   // cos at the receiver: 0 when the whole box is behind the tangent plane, else 1.
   vec3 far_corner = vec3(r.n.x > 0.0 ? hi.x : lo.x, r.n.y > 0.0 ? hi.y : lo.y, r.n.z > 0.0 ? hi.z : lo.z);
   if (dot(r.n, far_corner - r.p) <= 0.0) return vec3(0.0);
