@@ -216,7 +216,7 @@ def main():
     ap.add_argument("--exact-max", type=int, default=10000, help="largest VPL count rendered with --exact")
     ap.add_argument("--spp", default="1,4,16,64,256")
     ap.add_argument("--ref-spp", type=int, default=2048, help="Mitsuba reference spp for bunny-box")
-    ap.add_argument("--rule-vpls", default="1000,3000,5000,10000,30000,100000", help="the rule's VPL counts")
+    ap.add_argument("--rule-vpls", default="1000,1500,2000,3000,5000,10000,30000,100000", help="the rule's VPL counts")
     ap.add_argument("--rule-spp", type=int, default=9, help="the rule's --spp (with --adaptive-spp; 16 before 2026-12-24)")
     ap.add_argument("--rule-scale", type=float, default=1000, help="the rule's --error is min(1, this / --vpls)")
     ap.add_argument("--baseline", default=None,
