@@ -15,6 +15,9 @@ its predictions for other devices.
 
     python3 bench/gpu_profile_bench.py --build build --archive A.ooc [--fractions 4,16]
         [--profiles gtx680,h100] [--plan-archive BIG.ooc] [--render-args "--error 0.1"]
+        [--work DIR --reuse-calibration]
+
+`--fractions ""` skips the check (step 2).
 
 Prints a markdown table per step.
 """
@@ -56,6 +59,9 @@ def main():
     ap.add_argument("--render-args", default="", help="extra ooc-shade render flags, e.g. --error 0.1 (plan "
                     "counts invocations by the cut capacity; the calibration carries the rest)")
     ap.add_argument("--work")
+    ap.add_argument("--reuse-calibration", action="store_true",
+                    help="use the calibration render a run with the same --work made before (in_core.stats.json and "
+                         "its wall time, in_core.wall) instead of rendering again")
     a = ap.parse_args()
     shade = os.path.join(a.build, "ooc-shade")
     work = a.work or tempfile.mkdtemp(prefix="ooc_gpu_profile_")
@@ -64,7 +70,12 @@ def main():
 
     # 1. The calibration.
     cal = os.path.join(work, "in_core.stats.json")
-    _, wall = run([shade, "render", a.archive, "-o", os.path.join(work, "in_core.exr"), "--stats", cal, *extra])
+    if a.reuse_calibration and os.path.exists(cal) and os.path.exists(cal[:-len(".stats.json")] + ".wall"):
+        wall = float(open(cal[:-len(".stats.json")] + ".wall").read())
+    else:
+        _, wall = run([shade, "render", a.archive, "-o", os.path.join(work, "in_core.exr"), "--stats", cal, *extra])
+        with open(cal[:-len(".stats.json")] + ".wall", "w") as f:
+            f.write(f"{wall:.3f}\n")
     s = json.load(open(cal))
     vertices = max(1, s["graph"]["scheduled_vertices"])
     kernels = sum(s["time_s"]["kernels"].get(k, 0) for k in ("SAMPLELIGHTCUTS", "VISIBILITYTEST", "INTEGRATE"))
