@@ -142,7 +142,6 @@ GeometryStageResult BuildGeometryChunks(
 
   EmbreeDevice device;
   ChunkReader reader(total, chunk_triangles);
-  Progress progress("geometry chunks", reader.chunk_count());
   double sbvh_seconds = 0.0;
   sorter.Finish([&](std::uint64_t, const layout::Triangle& triangle) {
     if (!reader.ReadChunk(triangle)) return;  // READCHUNK: the chunk is not complete yet
@@ -151,10 +150,8 @@ GeometryStageResult BuildGeometryChunks(
     GeometryChunk chunk = ConstructSbvh(device, reader.chunk(), result.scene_bounds);
     sbvh_seconds += std::chrono::duration<double>(Clock::now() - b0).count();
     CreateAndStreamOutChunk(reader.chunk_index(), chunk, stream_out, result);
-    progress.Advance();
   });
   result.sort_runs = sorter.runs();
-  progress.Finish();
   OOC_CHECK(result.chunk_bounds.size() == reader.chunk_count());
 
   result.top_level = ConstructHighLevelHlbvh(result.chunk_bounds);
