@@ -441,9 +441,13 @@ PartitionResult PartitionMatrix(const SampleTree& samples, const LightHierarchy&
             std::max(result.stats.max_footprint_bytes, r.output.footprint_bytes);
         result.submatrices.push_back(std::move(r.output));
         if (result.submatrices.size() > kMaxSubmatrices)
-          ThrowResourceLimit("matrix partition produced more than " + std::to_string(kMaxSubmatrices) +
-                             " submatrices (the graph's 19-bit submatrix id): raise --device-budget "
-                             "or --chunk-triangles (fewer, larger mesh chunks)");
+          ThrowResourceLimit(
+              "matrix partition produced more than " + std::to_string(kMaxSubmatrices) +
+              " submatrices (the graph's 19-bit submatrix id): raise --min-split-samples (now " +
+              std::to_string(options.min_split_samples) + ") or --min-split-vpls (now " +
+              std::to_string(options.min_split_vpls) +
+              "), the floors below which visibility splits stop, or --device-budget or "
+              "--chunk-triangles (fewer, larger mesh chunks)");
       } else {
         active_list.push_back(r.children[0]);
         active_list.push_back(r.children[1]);
