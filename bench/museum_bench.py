@@ -11,6 +11,7 @@ the per-kernel device times.
     python3 bench/museum_bench.py --build build [--base-build /work/base-bin] [--triangles 2e6]
         [--vpls 1e6] [--res 512] [--host-budget 4GiB] [--budget-fraction 64] [--dragon DIR]
         [--work DIR] [--plan-only] [--markdown FILE] [--plan-timeout S] [--render-timeout S] [--reuse]
+        [--no-plan] [--render-strategy S]
 
 With --base-build, the same scene is prepped, planned and rendered at the same budget with those
 binaries too, before this build's, in the same invocation (the table's "before" and "after" rows).
@@ -108,14 +109,15 @@ def render(shade, archive, a, budget, blocks, tag):
     out_exr = os.path.join(a.work, f"museum-{tag.replace(' ', '-')}.exr")
     stats = os.path.join(a.work, f"museum-{tag.replace(' ', '-')}.stats.json")
     cmd = [shade, "render", archive, "-o", out_exr, "--png", out_exr[:-4] + ".png", "--stats", stats,
-           "--device-budget", str(budget)]
+           "--device-budget", str(budget)] + (["--strategy", a.render_strategy] if a.render_strategy else [])
     limit = a.render_timeout or a.timeout
     rc, err, wall, cpu, peak = run_on_tty(cmd, limit)
     with open(stats[:-len(".stats.json")] + ".stderr.txt", "w") as f:
         f.write(err)
     if rc != 0:
         why = f"STOPPED at the {limit:.0f} s limit" if rc == -9 and wall >= limit else f"FAILED (exit {rc})"
-        return ("ooc-shade render", wall, cpu, peak, f"{why}; last progress: {last_progress(err)}")
+        return ("ooc-shade render", wall, cpu, peak, f"{why} (strategy {a.render_strategy or 'auto'}, device budget "
+                f"{mib(budget)} MiB); last progress: {last_progress(err)}")
     s = json.load(open(stats))
     io = s["io"]
     k = s["time_s"].get("kernels") or {}
@@ -165,8 +167,13 @@ def side(label, build, a, xml, budget, chunk_triangles):
     # What the render will do at that budget: `ooc-shade plan` (windows, vertices, predicted I/O).
     cmd = [shade, "plan", archive, "--device-budget", str(budget), "--strategies", "auto", "--json"]
     limit = a.plan_timeout or a.timeout
-    rc, out, err, wall, cpu, peak, _ = run_measured(cmd, limit)
-    if rc != 0:
+    if a.no_plan:
+        rows.append((f"{label}: ooc-shade plan", 0.0, 0.0, None, "not run (--no-plan)"))
+        cmd = None
+    rc, out, err, wall, cpu, peak, _ = run_measured(cmd, limit) if cmd else (0, None, "", 0, 0, None, [])
+    if cmd is None:
+        pass
+    elif rc != 0:
         why = f"STOPPED at the {limit:.0f} s limit" if rc == -9 and wall >= limit else f"FAILED (exit {rc})"
         rows.append((f"{label}: ooc-shade plan", wall, cpu, peak,
                      f"{why}: {(err.strip().splitlines() or ['(nothing on stderr)'])[-1]}"))
@@ -223,6 +230,10 @@ def main():
     ap.add_argument("--reuse", action="store_true",
                     help="keep an archive this bench prepped before (and its measured prep row, ARCHIVE.prep.json)")
     ap.add_argument("--plan-only", action="store_true", help="prep and plan, do not render")
+    ap.add_argument("--no-plan", action="store_true", help="prep and render, without `ooc-shade plan`")
+    ap.add_argument("--render-strategy", default=None,
+                    help="the render's --strategy (default: its own, auto); at the full size auto's search takes "
+                         "longer than the plan step's limit, naive1 starts shading at once")
     ap.add_argument("--markdown", default=None, help="also write the table to this file")
     a = ap.parse_args()
     build = os.path.abspath(a.build)
