@@ -38,8 +38,10 @@ def run(cmd):
     return p.stdout, time.perf_counter() - t0
 
 
-def plan(shade, archive, profile, extra, budget=None):
-    cmd = [shade, "plan", archive, "--strategies", "auto", "--json", "--gpu-profile", profile, *extra]
+def plan(shade, archive, profile, extra, budget=None, strategy=None):
+    cmd = [shade, "plan", archive, "--strategies", strategy or "auto", "--json", "--gpu-profile", profile, *extra]
+    if strategy:
+        cmd += ["--strategy", strategy]  # the path the profile's timeline follows
     if budget:
         cmd += ["--device-budget", str(budget)]
     out, _ = run(cmd)
@@ -58,6 +60,9 @@ def main():
                     help="this machine's 'bus' for the check (lavapipe uploads are memcpy)")
     ap.add_argument("--render-args", default="", help="extra ooc-shade render flags, e.g. --error 0.1 (plan "
                     "counts invocations by the cut capacity; the calibration carries the rest)")
+    ap.add_argument("--plan-strategy", default=None,
+                    help="the travel path --plan-archive is predicted on (default auto; at the museum's full size "
+                         "auto's search takes longer than a quarter of an hour, naive1 does not search)")
     ap.add_argument("--work")
     ap.add_argument("--reuse-calibration", action="store_true",
                     help="use the calibration render a run with the same --work made before (in_core.stats.json and "
@@ -118,7 +123,7 @@ def main():
                 keys = (f",lightcuts_us={1e6 * per_inv['SAMPLELIGHTCUTS']:.6g}"
                         f",visibility_us={1e6 * per_inv['VISIBILITYTEST']:.6g}"
                         f",integrate_us={1e6 * per_inv['INTEGRATE']:.6g}")
-                r = plan(shade, archive, prof + keys, [])
+                r = plan(shade, archive, prof + keys, [], strategy=a.plan_strategy)
             p = r["gpu_profile"]
             print(f"| {os.path.basename(archive)} | {prof} | {p['predicted_s']:.2f} | {p['kernel_s']:.2f} | "
                   f"{p['upload_s']:.2f} | {p['stall_s']:.2f} | {p['uploaded_bytes'] / 2**30:.2f} GiB | {p['bound']} |")
