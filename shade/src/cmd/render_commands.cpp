@@ -168,6 +168,11 @@ Subcommand AddPlanCommand(CLI::App& app) {
                   "kernels, vertex_us, fixed_s, lightcuts_us, visibility_us, integrate_us), e.g. "
                   "gtx680,speedup=30. Simulates the profile's memory unless --device-budget is given "
                   "(docs/bench-render.md)");
+  cmd->add_option("--strategy", s->flags.options.strategy,
+                  "With --gpu-profile: the travel path its timeline follows, searched per window as the "
+                  "render would (default auto; naive1 searches nothing, for graphs too large for auto's "
+                  "search)")
+      ->check(CLI::IsMember(ChoiceNames(kStrategyChoices)));
   cmd->add_option("--kernel-stats", s->kernel_stats,
                   "With --gpu-profile: a render's --stats file of this view on this machine, whose "
                   "kernel times per planned invocation replace the profile's per-invocation costs");
