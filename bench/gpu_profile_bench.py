@@ -15,6 +15,9 @@ its predictions for other devices.
 
     python3 bench/gpu_profile_bench.py --build build --archive A.ooc [--fractions 4,16]
         [--profiles gtx680,h100] [--plan-archive BIG.ooc] [--render-args "--error 0.1"]
+        [--work DIR --reuse-calibration]
+
+`--fractions ""` skips the check (step 2).
 
 Prints a markdown table per step.
 """
@@ -35,8 +38,10 @@ def run(cmd):
     return p.stdout, time.perf_counter() - t0
 
 
-def plan(shade, archive, profile, extra, budget=None):
-    cmd = [shade, "plan", archive, "--strategies", "auto", "--json", "--gpu-profile", profile, *extra]
+def plan(shade, archive, profile, extra, budget=None, strategy=None):
+    cmd = [shade, "plan", archive, "--strategies", strategy or "auto", "--json", "--gpu-profile", profile, *extra]
+    if strategy:
+        cmd += ["--strategy", strategy]  # the path the profile's timeline follows
     if budget:
         cmd += ["--device-budget", str(budget)]
     out, _ = run(cmd)
@@ -55,7 +60,13 @@ def main():
                     help="this machine's 'bus' for the check (lavapipe uploads are memcpy)")
     ap.add_argument("--render-args", default="", help="extra ooc-shade render flags, e.g. --error 0.1 (plan "
                     "counts invocations by the cut capacity; the calibration carries the rest)")
+    ap.add_argument("--plan-strategy", default=None,
+                    help="the travel path --plan-archive is predicted on (default auto; at the museum's full size "
+                         "auto's search takes longer than a quarter of an hour, naive1 does not search)")
     ap.add_argument("--work")
+    ap.add_argument("--reuse-calibration", action="store_true",
+                    help="use the calibration render a run with the same --work made before (in_core.stats.json and "
+                         "its wall time, in_core.wall) instead of rendering again")
     a = ap.parse_args()
     shade = os.path.join(a.build, "ooc-shade")
     work = a.work or tempfile.mkdtemp(prefix="ooc_gpu_profile_")
@@ -64,7 +75,12 @@ def main():
 
     # 1. The calibration.
     cal = os.path.join(work, "in_core.stats.json")
-    _, wall = run([shade, "render", a.archive, "-o", os.path.join(work, "in_core.exr"), "--stats", cal, *extra])
+    if a.reuse_calibration and os.path.exists(cal) and os.path.exists(cal[:-len(".stats.json")] + ".wall"):
+        wall = float(open(cal[:-len(".stats.json")] + ".wall").read())
+    else:
+        _, wall = run([shade, "render", a.archive, "-o", os.path.join(work, "in_core.exr"), "--stats", cal, *extra])
+        with open(cal[:-len(".stats.json")] + ".wall", "w") as f:
+            f.write(f"{wall:.3f}\n")
     s = json.load(open(cal))
     vertices = max(1, s["graph"]["scheduled_vertices"])
     kernels = sum(s["time_s"]["kernels"].get(k, 0) for k in ("SAMPLELIGHTCUTS", "VISIBILITYTEST", "INTEGRATE"))
@@ -107,7 +123,7 @@ def main():
                 keys = (f",lightcuts_us={1e6 * per_inv['SAMPLELIGHTCUTS']:.6g}"
                         f",visibility_us={1e6 * per_inv['VISIBILITYTEST']:.6g}"
                         f",integrate_us={1e6 * per_inv['INTEGRATE']:.6g}")
-                r = plan(shade, archive, prof + keys, [])
+                r = plan(shade, archive, prof + keys, [], strategy=a.plan_strategy)
             p = r["gpu_profile"]
             print(f"| {os.path.basename(archive)} | {prof} | {p['predicted_s']:.2f} | {p['kernel_s']:.2f} | "
                   f"{p['upload_s']:.2f} | {p['stall_s']:.2f} | {p['uploaded_bytes'] / 2**30:.2f} GiB | {p['bound']} |")
