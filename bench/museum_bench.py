@@ -28,12 +28,8 @@ ARCHIVE.prep.json, which every prep of this bench writes), so the steps can run 
 import argparse
 import json
 import os
-import pty
 import re
-import subprocess
 import sys
-import threading
-import time
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
@@ -47,54 +43,6 @@ def parse_size(s):
         if t.endswith(u):
             return int(float(t[: -len(u)]) * f)
     return int(float(t))
-
-
-def run_on_tty(cmd, timeout):
-    """run_measured with stderr on a pseudo-terminal, so that the program's progress bars draw
-    (log.h: only on a TTY); the same wall, CPU and peak-RSS measurement (VmHWM of the process)."""
-    master, slave = pty.openpty()
-    t0 = time.monotonic()
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=slave)
-    os.close(slave)
-    chunks, hwm = [], [0]
-
-    def read():
-        while True:
-            try:
-                b = os.read(master, 65536)
-            except OSError:
-                break
-            if not b:
-                break
-            chunks.append(b)
-
-    reader = threading.Thread(target=read, daemon=True)
-    reader.start()
-    status, usage = None, None
-    while True:
-        pid, status, usage = os.wait4(proc.pid, os.WNOHANG)
-        if pid == proc.pid:
-            break
-        try:
-            with open(f"/proc/{proc.pid}/status") as f:
-                for line in f:
-                    if line.startswith("VmHWM:"):
-                        hwm[0] = max(hwm[0], int(line.split()[1]) * 1024)
-        except OSError:
-            pass
-        if time.monotonic() > t0 + timeout:
-            proc.kill()
-            pid, status, usage = os.wait4(proc.pid, 0)
-            status = None
-            break
-        time.sleep(0.2)
-    wall = time.monotonic() - t0
-    reader.join(2.0)
-    os.close(master)
-    proc.returncode = 0  # reaped by wait4
-    rc = -9 if status is None else os.waitstatus_to_exitcode(status)
-    err = b"".join(chunks).decode(errors="replace")
-    return rc, err, wall, usage.ru_utime + usage.ru_stime, hwm[0] or usage.ru_maxrss * 1024
 
 
 def last_progress(err):
@@ -111,7 +59,7 @@ def render(shade, archive, a, budget, blocks, tag):
     cmd = [shade, "render", archive, "-o", out_exr, "--png", out_exr[:-4] + ".png", "--stats", stats,
            "--device-budget", str(budget)] + (["--strategy", a.render_strategy] if a.render_strategy else [])
     limit = a.render_timeout or a.timeout
-    rc, err, wall, cpu, peak = run_on_tty(cmd, limit)
+    rc, _, err, wall, cpu, peak, _ = run_measured(cmd, limit, stderr_tty=True)
     with open(stats[:-len(".stats.json")] + ".stderr.txt", "w") as f:
         f.write(err)
     if rc != 0:

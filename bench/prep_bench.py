@@ -25,6 +25,7 @@ import argparse
 import json
 import math
 import os
+import pty
 import re
 import struct
 import subprocess
@@ -224,15 +225,22 @@ def write_obj(path, positions, faces, grid):
 
 # ---- measurement --------------------------------------------------------------------------------
 
-def run_measured(cmd, timeout):
+def run_measured(cmd, timeout, stderr_tty=False):
     """Runs cmd; returns (rc, stdout, stderr, wall_s, cpu_s, peak_rss_bytes, rss_samples[(t, bytes)]).
+    With stderr_tty, the program's stderr is a pseudo-terminal, so its progress bars draw (log.h:
+    only on a TTY) and come back in stderr.
 
     The peak is the program's own high-water mark (VmHWM of /proc/PID/status, which exec resets;
     read with the samples, so the last 50 ms may be missed), not wait4's ru_maxrss: that one also
     counts the forked copy of this Python process before the exec, which holds the subdivided
     mesh after a scene generation (about 190 MiB)."""
     t0 = time.monotonic()
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    if stderr_tty:
+        master, slave = pty.openpty()
+        proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=slave)
+        os.close(slave)
+    else:
+        proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     samples = []
     hwm = [0]
     done = threading.Event()
@@ -255,7 +263,19 @@ def run_measured(cmd, timeout):
     sampler = threading.Thread(target=sample, daemon=True)
     sampler.start()
     out_chunks, err_chunks = [], []
+
+    def read_tty():  # until EOF, or EIO once the program and its children have closed the terminal
+        while True:
+            try:
+                b = os.read(master, 65536)
+            except OSError:
+                break
+            if not b:
+                break
+            err_chunks.append(b)
+
     readers = [threading.Thread(target=lambda s, o: o.append(s.read()), args=(proc.stdout, out_chunks), daemon=True),
+               threading.Thread(target=read_tty, daemon=True) if stderr_tty else
                threading.Thread(target=lambda s, o: o.append(s.read()), args=(proc.stderr, err_chunks), daemon=True)]
     for r in readers:
         r.start()
@@ -274,7 +294,9 @@ def run_measured(cmd, timeout):
     wall = time.monotonic() - t0
     done.set()
     for r in readers:
-        r.join()
+        r.join(2.0 if stderr_tty else None)  # a grandchild may keep the terminal open
+    if stderr_tty:
+        os.close(master)
     proc.returncode = 0  # reaped by wait4: keep Popen from waiting again
     rc = -9 if status is None else os.waitstatus_to_exitcode(status)
     out = b"".join(out_chunks).decode(errors="replace")
