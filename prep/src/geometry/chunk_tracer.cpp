@@ -14,15 +14,18 @@ namespace ooc::prep {
 namespace {
 
 // Slab test of a ray against a box, returning the entry distance; the interval is widened by a
-// few ulps so a ray grazing a box face is never lost to rounding.
+// few ulps so a ray grazing a box face is never lost to rounding. A ray parallel to a slab
+// (inv = ±inf) outside it gets an infinite bound there, which the widening must keep (inf - inf
+// would be NaN, and a NaN bound culls nothing); one exactly on a face plane gives NaN (0 · inf)
+// and is kept, as a closed slab should.
 bool HitBox(const glm::vec3& o, const glm::vec3& inv, const float lo[3], const float hi[3], float tmax,
             float* tnear) {
   float t0 = 0.0f, t1 = tmax;
   for (int k = 0; k < 3; ++k) {
     float a = (lo[k] - o[k]) * inv[k], b = (hi[k] - o[k]) * inv[k];
     if (a > b) std::swap(a, b);
-    a -= std::abs(a) * 1e-6f;
-    b += std::abs(b) * 1e-6f;
+    if (!std::isinf(a)) a -= std::abs(a) * 1e-6f;
+    if (!std::isinf(b)) b += std::abs(b) * 1e-6f;
     t0 = std::max(t0, a);
     t1 = std::min(t1, b);
     if (!(t0 <= t1)) return false;  // also false for NaN from 0 * inf
@@ -76,21 +79,24 @@ bool AnyRayEntersBox(const Bounds3& box, std::span<const glm::vec3> origins, std
 
 bool TraceChunkClosestHits(const GeometryChunk& chunk, std::span<const glm::vec3> origins,
                            std::span<const glm::vec3> dirs, std::span<ClosestHit> hits, unsigned threads,
-                           std::span<std::uint8_t> updated) {
+                           std::span<std::uint8_t> updated, std::span<const std::uint32_t> subset) {
   OOC_CHECK(hits.size() == dirs.size() && (origins.size() == 1 || origins.size() == dirs.size()));
   OOC_CHECK(updated.empty() || updated.size() == dirs.size());
-  if (chunk.nodes.empty() || dirs.empty()) return false;
+  const std::size_t n = subset.empty() ? dirs.size() : subset.size();
+  if (chunk.nodes.empty() || n == 0) return false;
   if (threads == 0) threads = std::max(1u, std::min(std::thread::hardware_concurrency(), 8u));
-  threads = unsigned(std::min<std::size_t>(threads, std::max<std::size_t>(1, dirs.size() / 256)));
+  threads = unsigned(std::min<std::size_t>(threads, std::max<std::size_t>(1, n / 256)));
   const bool shared_origin = origins.size() == 1;
   std::atomic<bool> entered{false};
   // The top level: a ray enters the chunk's SBVH only if it hits the chunk's box nearer than
   // its closest hit so far. (A front-to-back order, nearer slot first and subtrees beyond the
   // closest hit skipped, was slower on the bunny-box's primary rays: 0.52 against 0.35 s.)
   auto work = [&](unsigned part) {
-    const std::size_t r0 = dirs.size() * part / threads, r1 = dirs.size() * (part + 1) / threads;
+    const std::size_t i0 = n * part / threads, i1 = n * (part + 1) / threads;
     std::uint32_t stack[128];
-    for (std::size_t r = r0; r < r1; ++r) {
+    for (std::size_t j = i0; j < i1; ++j) {
+      const std::size_t r = subset.empty() ? j : subset[j];
+      OOC_CHECK(r < dirs.size());
       const glm::vec3& o = shared_origin ? origins[0] : origins[r];
       const glm::vec3& d = dirs[r];
       const glm::vec3 inv = Inverse(d);
@@ -139,17 +145,175 @@ bool TraceChunkClosestHits(const GeometryChunk& chunk, std::span<const glm::vec3
   return entered;
 }
 
+namespace {
+
+// The top level of the two-level geometry for one pass: a binary tree over the chunks' boxes,
+// each node split at the median of its chunks' box centres along their longest axis. A node's
+// box is the exact union (float min and max) of its children's, and HitBox is monotone in the
+// box's faces and in tmax, so a ray that misses a node's box with its closest hit at some time
+// misses every box below it with any closer hit: the tree only removes rays that the chunk's
+// own box test would skip.
+struct ChunkTree {
+  struct Node {
+    Bounds3 box;
+    std::uint32_t child[2] = {layout::kInvalidIndex, layout::kInvalidIndex};
+    std::uint32_t chunk = layout::kInvalidIndex;  // a leaf's chunk
+  };
+  std::vector<Node> nodes;  // nodes[0] is the root
+
+  explicit ChunkTree(const GeometryChunkSource& geometry) {
+    std::vector<std::uint32_t> ids;
+    std::vector<Bounds3> boxes(geometry.chunk_count());
+    for (std::size_t c = 0; c < boxes.size(); ++c) {
+      boxes[c] = geometry.ChunkBounds(c);
+      if (!boxes[c].empty()) ids.push_back(std::uint32_t(c));  // no ray enters an empty box
+    }
+    if (!ids.empty()) Build(boxes, ids, 0, ids.size());
+  }
+
+  std::uint32_t Build(const std::vector<Bounds3>& boxes, std::vector<std::uint32_t>& ids, std::size_t begin,
+                      std::size_t end) {
+    const std::uint32_t at = std::uint32_t(nodes.size());
+    nodes.emplace_back();
+    if (end - begin == 1) {
+      nodes[at].chunk = ids[begin];
+      nodes[at].box = boxes[ids[begin]];
+      return at;
+    }
+    auto centre = [&](std::uint32_t c, int k) { return 0.5f * boxes[c].lo[k] + 0.5f * boxes[c].hi[k]; };
+    Bounds3 centres;
+    for (std::size_t i = begin; i < end; ++i) {
+      const float p[3] = {centre(ids[i], 0), centre(ids[i], 1), centre(ids[i], 2)};
+      centres.Extend(p);
+    }
+    int axis = 0;
+    for (int k = 1; k < 3; ++k)
+      if (centres.hi[k] - centres.lo[k] > centres.hi[axis] - centres.lo[axis]) axis = k;
+    const std::size_t mid = begin + (end - begin) / 2;
+    std::nth_element(ids.begin() + std::ptrdiff_t(begin), ids.begin() + std::ptrdiff_t(mid),
+                     ids.begin() + std::ptrdiff_t(end), [&](std::uint32_t a, std::uint32_t b) {
+                       const float ca = centre(a, axis), cb = centre(b, axis);
+                       return ca < cb || (ca == cb && a < b);
+                     });
+    const std::uint32_t left = Build(boxes, ids, begin, mid);
+    const std::uint32_t right = Build(boxes, ids, mid, end);
+    Bounds3 box = nodes[left].box;
+    box.Extend(nodes[right].box);
+    nodes[at].box = box;
+    nodes[at].child[0] = left;
+    nodes[at].child[1] = right;
+    return at;
+  }
+};
+
+// A ray as one pass of the tree reads it: copied next to its inverse direction and its closest
+// distance so far, so a node's rays lie together in memory and a box test reads one line.
+struct PassRay {
+  glm::vec3 origin;
+  float t;  // hits[r].t, refreshed after each chunk that traced the ray
+  glm::vec3 inv;
+  std::uint32_t r;  // the ray's index in the caller's arrays
+};
+static_assert(sizeof(PassRay) + sizeof(std::uint32_t) == kTraceBytesPerRay);
+
+// One pass: rays_[begin, end) of a node are the rays that entered its box. A child's rays are
+// partitioned to the front of its parent's range, the others kept behind them for the second
+// child (the child's visit reorders only its own front part), so no ray is copied twice.
+class ChunkTreePass {
+ public:
+  ChunkTreePass(const GeometryChunkSource& geometry, std::span<const glm::vec3> origins,
+                std::span<const glm::vec3> dirs, std::span<ClosestHit> hits, unsigned threads)
+      : geometry_(geometry),
+        tree_(geometry),
+        origins_(origins),
+        dirs_(dirs),
+        hits_(hits),
+        threads_(threads),
+        rays_(dirs.size()),
+        subset_(dirs.size()) {
+    const bool shared_origin = origins.size() == 1;
+    for (std::size_t r = 0; r < rays_.size(); ++r)
+      rays_[r] =
+          PassRay{shared_origin ? origins[0] : origins[r], hits[r].t, Inverse(dirs[r]), std::uint32_t(r)};
+  }
+
+  std::size_t Run() {
+    if (tree_.nodes.empty() || rays_.empty()) return 0;
+    const std::size_t entered = Partition(tree_.nodes[0].box, 0, rays_.size());
+    if (entered > 0) Visit(0, 0, entered);
+    return loaded_;
+  }
+
+ private:
+  void Visit(std::uint32_t n, std::size_t begin, std::size_t end) {
+    const ChunkTree::Node& node = tree_.nodes[n];
+    if (node.chunk != layout::kInvalidIndex) {
+      const GeometryChunk chunk = geometry_.Load(node.chunk);
+      const std::size_t count = end - begin;
+      for (std::size_t i = 0; i < count; ++i) subset_[i] = rays_[begin + i].r;
+      TraceChunkClosestHits(chunk, origins_, dirs_, hits_, threads_, {},
+                            std::span<const std::uint32_t>(subset_).first(count));
+      for (std::size_t i = begin; i < end; ++i) rays_[i].t = hits_[rays_[i].r].t;
+      ++loaded_;
+      return;
+    }
+    for (const std::uint32_t c : node.child) {
+      const std::size_t entered = Partition(tree_.nodes[c].box, begin, end);
+      if (entered > 0) Visit(c, begin, begin + entered);
+    }
+  }
+
+  // Moves the rays of rays_[begin, end) that enter `box` before their closest hit to the front
+  // and returns how many there are. Large ranges are split over the threads, each partitioning
+  // its part in place; the parts' entering runs are then rotated together.
+  std::size_t Partition(const Bounds3& box, std::size_t begin, std::size_t end) {
+    const std::size_t n = end - begin;
+    const unsigned parts = n >= kParallelRays ? std::max(1u, threads_) : 1u;
+    std::vector<std::size_t> entered(parts);
+    auto part = [&](unsigned p) {
+      const auto first = rays_.begin() + std::ptrdiff_t(begin + n * p / parts);
+      const auto last = rays_.begin() + std::ptrdiff_t(begin + n * (p + 1) / parts);
+      const auto mid = std::partition(first, last, [&](const PassRay& ray) {
+        float tn;
+        return HitBox(ray.origin, ray.inv, box.lo, box.hi, ray.t, &tn);
+      });
+      entered[p] = std::size_t(mid - first);
+    };
+    if (parts == 1) return part(0), entered[0];
+    std::vector<std::thread> pool;
+    for (unsigned p = 1; p < parts; ++p) pool.emplace_back(part, p);
+    part(0);
+    for (auto& th : pool) th.join();
+    std::size_t front = begin + entered[0];
+    for (unsigned p = 1; p < parts; ++p) {
+      const std::size_t b = begin + n * p / parts;
+      std::rotate(rays_.begin() + std::ptrdiff_t(front), rays_.begin() + std::ptrdiff_t(b),
+                  rays_.begin() + std::ptrdiff_t(b + entered[p]));
+      front += entered[p];
+    }
+    return front - begin;
+  }
+
+  static constexpr std::size_t kParallelRays = 1u << 16;
+
+  const GeometryChunkSource& geometry_;
+  const ChunkTree tree_;
+  std::span<const glm::vec3> origins_, dirs_;
+  std::span<ClosestHit> hits_;
+  unsigned threads_;
+  std::vector<PassRay> rays_;
+  std::vector<std::uint32_t> subset_;  // a leaf's ray indices, as TraceChunkClosestHits takes them
+  std::size_t loaded_ = 0;
+};
+
+}  // namespace
+
 std::size_t TraceClosestHits(const GeometryChunkSource& geometry, std::span<const glm::vec3> origins,
                              std::span<const glm::vec3> dirs, std::span<ClosestHit> hits, unsigned threads) {
+  OOC_CHECK(hits.size() == dirs.size() && (origins.size() == 1 || origins.size() == dirs.size()));
   std::fill(hits.begin(), hits.end(), ClosestHit{});
-  std::size_t loaded = 0;
-  for (std::size_t c = 0; c < geometry.chunk_count(); ++c) {
-    if (!AnyRayEntersBox(geometry.ChunkBounds(c), origins, dirs, hits)) continue;
-    const GeometryChunk chunk = geometry.Load(c);
-    TraceChunkClosestHits(chunk, origins, dirs, hits, threads);
-    ++loaded;
-  }
-  return loaded;
+  if (threads == 0) threads = std::max(1u, std::min(std::thread::hardware_concurrency(), 8u));
+  return ChunkTreePass(geometry, origins, dirs, hits, threads).Run();
 }
 
 }  // namespace ooc::prep

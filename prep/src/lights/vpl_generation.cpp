@@ -124,10 +124,10 @@ struct PathState {
   glm::vec3 beta{0};
 };
 
-// Host bytes a path in flight takes in a wave: PathState, origin, direction, closest hit, plus
-// slack for the compaction copies.
+// Host bytes a path in flight takes in a wave: PathState, origin, direction, closest hit, the
+// chunk tracer's ray lists, plus slack for the compaction copies.
 constexpr std::uint64_t kWaveBytesPerPath =
-    sizeof(PathState) + 2 * sizeof(glm::vec3) + sizeof(ClosestHit) + 16;
+    sizeof(PathState) + 2 * sizeof(glm::vec3) + sizeof(ClosestHit) + kTraceBytesPerRay + 16;
 
 // Everything a wave needs; read-only while paths are traced.
 struct Tracer {

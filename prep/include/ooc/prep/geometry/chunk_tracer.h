@@ -35,10 +35,11 @@ struct ClosestHit {
 // Preconditions: hits.size() == dirs.size(); the chunk passed DecodeGeometryChunk's checks (or
 // came from ConstructSbvh). threads 0 = hardware concurrency (at most 8). `updated`, where not
 // empty (one entry per ray), gets 1 for each ray whose hit this chunk changed (others are left
-// as they are).
+// as they are). `subset`, where not empty, lists the rays to trace (indices into dirs, each at
+// most once); the others are left as they are.
 bool TraceChunkClosestHits(const GeometryChunk& chunk, std::span<const glm::vec3> origins,
                            std::span<const glm::vec3> dirs, std::span<ClosestHit> hits, unsigned threads = 0,
-                           std::span<std::uint8_t> updated = {});
+                           std::span<std::uint8_t> updated = {}, std::span<const std::uint32_t> subset = {});
 
 // True when some ray of the batch (as above) would enter a box before its current closest hit:
 // lets a pass skip reading a chunk that no ray reaches.
@@ -70,9 +71,17 @@ class InMemoryGeometryChunks final : public GeometryChunkSource {
   std::vector<GeometryChunk> chunks_;
 };
 
+// Host bytes per ray that TraceClosestHits takes beside the caller's arrays (its copy of the
+// rays, in the order of the chunk tree's visits, and a chunk's ray list).
+constexpr std::size_t kTraceBytesPerRay = 36;
+
 // One pass of a wavefront: closest hits of every ray against every chunk of `geometry`, each
-// chunk loaded once (and skipped when no ray reaches its box). hits is reset first. Returns the
-// chunks loaded.
+// chunk loaded once (and skipped when no ray reaches its box). hits is reset first. The chunks
+// are visited through a binary tree over their boxes (the two-level geometry's top level), and
+// each gets only the rays that enter every box above it before their closest hit so far, so a
+// pass costs the rays times the boxes each crosses, not the rays times all chunks. The hits are
+// those of tracing every ray against every chunk (TraceChunkClosestHits does not depend on the
+// order). Returns the chunks loaded.
 std::size_t TraceClosestHits(const GeometryChunkSource& geometry, std::span<const glm::vec3> origins,
                              std::span<const glm::vec3> dirs, std::span<ClosestHit> hits,
                              unsigned threads = 0);
