@@ -10,7 +10,7 @@ the per-kernel device times.
 
     python3 bench/museum_bench.py --build build [--base-build /work/base-bin] [--triangles 2e6]
         [--vpls 1e6] [--res 512] [--host-budget 4GiB] [--budget-fraction 64] [--dragon DIR]
-        [--work DIR] [--plan-only] [--markdown FILE] [--plan-timeout S] [--render-timeout S] [--reuse]
+        [--work DIR] [--plan-only | --prep-only] [--markdown FILE] [--plan-timeout S] [--render-timeout S] [--reuse]
         [--no-plan] [--render-strategy S]
 
 With --base-build, the same scene is prepped, planned and rendered at the same budget with those
@@ -110,7 +110,10 @@ def side(label, build, a, xml, budget, chunk_triangles):
     rows.append((f"{label}: ooc-prep build", wall, cpu, peak,
                  f"{p['geometry']['triangles']:,} triangles in {p['geometry']['chunks']} chunks of "
                  f"{chunk_triangles}, {p['lights']['vpls']:,} VPLs, archive {mib(p['archive_bytes'])} MiB, "
-                 f"blocks {mib(blocks)} MiB, host budget {a.host_budget}"))
+                 f"blocks {mib(blocks)} MiB, host budget {a.host_budget}; steps (wall s) "
+                 + ", ".join(f"{k} {v:.1f}" for k, v in p["time_s"].items() if k != "total")))
+    if a.prep_only:
+        return rows
 
     # What the render will do at that budget: `ooc-shade plan` (windows, vertices, predicted I/O).
     cmd = [shade, "plan", archive, "--device-budget", str(budget), "--strategies", "auto", "--json"]
@@ -178,6 +181,7 @@ def main():
     ap.add_argument("--reuse", action="store_true",
                     help="keep an archive this bench prepped before (and its measured prep row, ARCHIVE.prep.json)")
     ap.add_argument("--plan-only", action="store_true", help="prep and plan, do not render")
+    ap.add_argument("--prep-only", action="store_true", help="prep only (no plan, no render)")
     ap.add_argument("--no-plan", action="store_true", help="prep and render, without `ooc-shade plan`")
     ap.add_argument("--render-strategy", default=None,
                     help="the render's --strategy (default: its own, auto); at the full size auto's search takes "
