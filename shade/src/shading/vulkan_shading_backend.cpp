@@ -5,6 +5,7 @@
 #include <chrono>
 #include <cstring>
 #include <functional>
+#include <future>
 #include <string>
 
 #include "ooc/format/chunks.h"
@@ -175,16 +176,30 @@ struct VulkanShadingBackend::Resident {
   bool oriented_emitters = false;  // light block: PreparedBlock::oriented_emitters
 };
 
-// SAMPLELIGHTCUTS, VISIBILITYTEST and INTEGRATE as one render specializes them.
+// SAMPLELIGHTCUTS, VISIBILITYTEST and INTEGRATE as one render specializes them. VISIBILITYTEST
+// (the largest) compiles on a second thread while this one compiles the other two: a driver
+// compiles a pipeline on the thread that creates it, and on lavapipe the three compiles were
+// most of a small render's setup (0.5, 0.7 and 0.08 s one after the other at load 11).
 struct VulkanShadingBackend::Kernels {
-  Kernels(const ShadingSetup& s, bool per_sample, bool oriented, bool compact)
-      : lightcuts(*s.context, LightcutsDesc(s.glossy, s.texture_color != nullptr, s.cut_scratch != nullptr,
-                                            oriented, compact, s.passes)),
-        visibility(*s.context, VisibilityDesc(s.glossy, s.texture_color != nullptr, s.cut_scratch != nullptr,
-                                              oriented, compact, per_sample, s.passes)),
-        integrate(*s.context, IntegrateDesc(s.glossy, s.texture_color != nullptr, s.cut_scratch != nullptr,
-                                            oriented, compact, s.error_bound)) {}
-  ComputePipeline lightcuts, visibility, integrate;
+  Kernels(const ShadingSetup& s, bool per_sample, bool oriented, bool compact) {
+    const bool textures = s.texture_color != nullptr, cut_bits = s.cut_scratch != nullptr;
+    // The future's destructor waits for the thread, also when a compile below throws.
+    std::future<std::unique_ptr<ComputePipeline>> visibility_job = std::async(std::launch::async, [&] {
+      return std::make_unique<ComputePipeline>(
+          *s.context, VisibilityDesc(s.glossy, textures, cut_bits, oriented, compact, per_sample, s.passes));
+    });
+    lightcuts_pipeline = std::make_unique<ComputePipeline>(
+        *s.context, LightcutsDesc(s.glossy, textures, cut_bits, oriented, compact, s.passes));
+    integrate_pipeline = std::make_unique<ComputePipeline>(
+        *s.context, IntegrateDesc(s.glossy, textures, cut_bits, oriented, compact, s.error_bound));
+    visibility_pipeline = visibility_job.get();
+  }
+  const ComputePipeline& lightcuts() const { return *lightcuts_pipeline; }
+  const ComputePipeline& visibility() const { return *visibility_pipeline; }
+  const ComputePipeline& integrate() const { return *integrate_pipeline; }
+
+ private:
+  std::unique_ptr<ComputePipeline> lightcuts_pipeline, visibility_pipeline, integrate_pipeline;
 };
 
 const VulkanShadingBackend::Kernels& VulkanShadingBackend::KernelsFor(bool oriented_emitters) {
@@ -619,7 +634,7 @@ void VulkanShadingBackend::Visit(std::uint32_t vertex, bool first, bool last) {
     }
   };
   const Kernels& k = KernelsFor(light.oriented_emitters);
-  if (cuts) run(k.lightcuts, sub.sample_count, !visibility && !last);
+  if (cuts) run(k.lightcuts(), sub.sample_count, !visibility && !last);
   if (visibility) {
     bindings[5] = BufferBinding(mesh->nodes_buf, mesh->nodes_view);
     bindings[6] = BufferBinding(mesh->refs_buf, mesh->refs_view);
@@ -632,10 +647,10 @@ void VulkanShadingBackend::Visit(std::uint32_t vertex, bool first, bool last) {
     const std::uint64_t threads = visibility_per_sample_
                                       ? std::uint64_t(sub.sample_count)
                                       : runs * layout::kCoherentSamples * pass.cut_capacity;
-    run(k.visibility, threads, !last);
+    run(k.visibility(), threads, !last);
     for (int b = 5; b < 9; ++b) bindings[b] = unbound;
   }
-  if (last) run(k.integrate, sub.sample_count, true);
+  if (last) run(k.integrate(), sub.sample_count, true);
   // The scheduler prefetches the next blocks while the kernels run (FinishVisit waits).
   batch_.Submit(waits);
 }
