@@ -422,7 +422,10 @@ double AngleBetween(const double a[3], const float b[3]) {
 }
 
 // The octahedral code (qu, qv on `levels` steps) of direction d (non-zero) whose decoding is
-// nearest to it, among the four around its exact coordinates; returns that angular error.
+// nearest to it, among the four around its exact coordinates; returns that angular error. The
+// nearest is the one of largest cosine (in double: the candidates are about 1e-4 rad apart, far
+// above its rounding), so only the chosen one's angle is computed (atan2 was 40 % of the
+// encoding, which runs for every VPL and light node of a prep).
 double OctEncode(const float d[3], float levels, std::uint32_t* qu, std::uint32_t* qv) {
   double n[3] = {d[0], d[1], d[2]};
   const double len = std::sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
@@ -435,17 +438,23 @@ double OctEncode(const float d[3], float levels, std::uint32_t* qu, std::uint32_
     v = pv;
   }
   const double fu = (u + 1) / 2 * levels, fv = (v + 1) / 2 * levels;
-  double best = 10;
+  double best_cos = -2;
+  float best[3] = {0, 0, 1};
   for (int a = 0; a < 2; ++a)
     for (int b = 0; b < 2; ++b) {
       const double cu = std::clamp(std::floor(fu) + a, 0.0, double(levels));
       const double cv = std::clamp(std::floor(fv) + b, 0.0, double(levels));
       float dec[3];
       OctDecode(std::uint32_t(cu), std::uint32_t(cv), levels, dec);
-      const double e = AngleBetween(n, dec);
-      if (e < best) best = e, *qu = std::uint32_t(cu), *qv = std::uint32_t(cv);
+      const double dd = double(dec[0]) * dec[0] + double(dec[1]) * dec[1] + double(dec[2]) * dec[2];
+      const double c = (n[0] * dec[0] + n[1] * dec[1] + n[2] * dec[2]) / std::sqrt(dd);
+      if (c > best_cos) {
+        best_cos = c;
+        std::copy(dec, dec + 3, best);
+        *qu = std::uint32_t(cu), *qv = std::uint32_t(cv);
+      }
     }
-  return best;
+  return AngleBetween(n, best);
 }
 
 // A 16-bit bound coordinate as the kernels decode it: origin + q * step, in either of the two
