@@ -382,5 +382,40 @@ TEST(StrategyAuto, AntOnlyWhereItsSearchIsShort) {
   EXPECT_EQ(ResolveStrategy(Strategy::kAuto, small, p), d.deterministic);
 }
 
+// auto's candidates by predicted work (strategy.cpp): local runs only where (block loads +
+// evictions of naive1's path) x the mean mesh block's vertices + the vertices is within
+// auto_local_work_limit; above it auto keeps the better of naive1 and sweep and says so.
+TEST(StrategyAuto, LocalOnlyWhereItsPredictedWorkIsWithinTheLimit) {
+  const TravelGraph g = CoherentGraph(200, 40, 6, 52, 50, 2);
+  StrategyParams p = Params(1, Budget(g, 0.125, 0), 0, 8);
+  const auto naive = PredictPath(g, NaiveOne(g, p), p.buffer);
+  ASSERT_TRUE(naive.has_value());
+  std::uint64_t listed = 0;
+  for (std::uint32_t j = 0; j < g.mesh_block_count(); ++j) listed += g.VerticesOfMeshBlock(j).size();
+  const std::uint64_t work =
+      (naive->loads + naive->evictions) * (listed / g.mesh_block_count()) + g.vertex_count();
+  AutoDecision d;
+  Strategy chosen = Strategy::kAuto;
+  SearchTravelPath(g, Strategy::kAuto, p, &chosen, &d);
+  EXPECT_EQ(d.local_work, work);
+  EXPECT_TRUE(d.local_ran);
+  EXPECT_NE(std::string(d.candidates_rule).find("within the limit"), std::string::npos) << d.candidates_rule;
+
+  p.auto_local_work_limit = work - 1;
+  const auto path = SearchTravelPath(g, Strategy::kAuto, p, &chosen, &d);
+  EXPECT_FALSE(d.local_ran);
+  EXPECT_EQ(d.local_work_limit, work - 1);
+  EXPECT_NE(std::string(d.candidates_rule).find("above the limit"), std::string::npos) << d.candidates_rule;
+  EXPECT_NE(d.deterministic, Strategy::kLocal);
+  // The better of naive1 and sweep (ant may start from it, and never loads more).
+  const auto swept = PredictPath(g, Sweep(g, p), p.buffer);
+  ASSERT_TRUE(swept.has_value());
+  const auto got = PredictPath(g, path, p.buffer);
+  ASSERT_TRUE(got.has_value());
+  EXPECT_LE(got->bytes_loaded, std::min(naive->bytes_loaded, swept->bytes_loaded));
+  EXPECT_DOUBLE_EQ(d.amplification,
+                   double(std::min(naive->bytes_loaded, swept->bytes_loaded)) / double(g.TotalBlockBytes()));
+}
+
 }  // namespace
 }  // namespace ooc::shade

@@ -3,9 +3,13 @@
 
 #include <algorithm>
 #include <ctime>
+#include <queue>
+#include <random>
 #include <set>
 #include <vector>
 
+#include "../../src/strategies/strategy_internal.h"
+#include "ooc/format/error.h"
 #include "ooc/shade/core/block_residency.h"
 #include "ooc/shade/core/buffer_simulator.h"
 #include "ooc/shade/strategies/strategy.h"
@@ -16,6 +20,174 @@ namespace {
 
 using testing::CoherentGraph;
 using testing::IsPermutation;
+
+constexpr std::uint32_t kRefMaxMisfits = 64;
+struct RefCandidate {
+  std::uint64_t added;  // mesh bytes the submatrix would add to the batch
+  std::uint32_t vertices;
+  std::uint32_t submatrix;
+  // std::priority_queue pops the largest: the largest is the fewest added bytes, then the most
+  // vertices, then the lowest index.
+  bool operator<(const RefCandidate& o) const {
+    if (added != o.added) return added > o.added;
+    if (vertices != o.vertices) return vertices < o.vertices;
+    return submatrix > o.submatrix;
+  }
+};
+
+// main@4635a9b's SweepWithRoom, verbatim but for the names: the paths the new one must give.
+// The sweep with batches of at most `room` bytes of states and light blocks, a light block
+// counted at `light_weight` of its bytes (a submatrix that alone needs more gets a batch of its
+// own).
+std::vector<std::uint32_t> ReferenceSweepWithRoom(const TravelGraph& graph, std::uint64_t free_bytes,
+                                                  std::uint64_t room, double light_weight) {
+  const std::uint32_t S = graph.submatrix_count(), M = graph.mesh_block_count(),
+                      L = graph.light_block_count();
+  std::vector<std::uint32_t> path;
+  path.reserve(graph.vertex_count());
+
+  std::vector<std::uint8_t> done(S, 0), in_batch(S, 0), covered(M, 0), resident(M, 0), light_in(L, 0);
+  std::vector<std::uint64_t> added(S, 0);
+  std::vector<std::uint32_t> demand(M, 0);  // vertices of submatrices not yet batched, per mesh block
+  for (std::uint32_t j = 0; j < M; ++j) demand[j] = std::uint32_t(graph.VerticesOfMeshBlock(j).size());
+  for (std::uint32_t i = 0; i < S; ++i)
+    for (std::uint32_t v : graph.VerticesOfSubmatrix(i))
+      added[i] += graph.MeshBytesOrZero(graph.vertices[v].mesh_block);
+  std::priority_queue<RefCandidate> heap;
+  auto push = [&](std::uint32_t i) {
+    heap.push({added[i], std::uint32_t(graph.VerticesOfSubmatrix(i).size()), i});
+  };
+  // Mesh block j joins (or leaves) what the batch has in core: its submatrices' added bytes change.
+  // A fall is pushed (the submatrix may now come first), once per submatrix after all the blocks
+  // of a step changed (flush_falls); a rise is not pushed: the submatrix's older, smaller entry is
+  // requeued at its current value when it reaches the top (below). Both pick what pushing every
+  // change would, without the heap growing by every covered block's vertices at every step.
+  std::vector<std::uint8_t> fell(S, 0);
+  std::vector<std::uint32_t> falls;
+  auto set_covered = [&](std::uint32_t j, bool on) {
+    if (covered[j] == on) return;
+    covered[j] = on;
+    const std::uint64_t bytes = graph.mesh_block_bytes[j];
+    for (std::uint32_t v : graph.VerticesOfMeshBlock(j)) {
+      const std::uint32_t i = graph.vertices[v].submatrix;
+      if (done[i]) continue;
+      added[i] = on ? added[i] - bytes : added[i] + bytes;
+      if (on && !fell[i]) {
+        fell[i] = 1;
+        falls.push_back(i);
+      }
+    }
+  };
+  auto flush_falls = [&] {
+    for (std::uint32_t i : falls) {
+      fell[i] = 0;
+      if (!done[i]) push(i);
+    }
+    falls.clear();
+  };
+  for (std::uint32_t i = 0; i < S; ++i) push(i);
+
+  std::uint32_t left = S;
+  std::vector<std::uint32_t> batch, lights, misfits, order, fresh;
+  std::vector<std::uint8_t> misfit(S, 0);  // in `misfits`: tried once this batch, not again
+  std::vector<std::uint32_t> kept_list;    // the mesh blocks `resident` marks
+  while (left > 0) {
+    // Grow the batch.
+    batch.clear();
+    lights.clear();
+    misfits.clear();
+    std::uint64_t used = 0;
+    std::uint32_t misfit_run = 0;
+    while (!heap.empty() && misfit_run < kRefMaxMisfits) {
+      const RefCandidate c = heap.top();
+      heap.pop();
+      const std::uint32_t i = c.submatrix;
+      if (done[i] || c.added > added[i]) continue;  // stale: a smaller entry was pushed since
+      if (c.added < added[i]) {                     // its bytes rose since: requeue it as it is now
+        push(i);
+        continue;
+      }
+      if (misfit[i]) continue;  // another entry of a candidate that did not fit: counted once
+      const std::uint32_t l = graph.submatrix_light_block[i];
+      const std::uint64_t need =
+          graph.state_bytes[i] +
+          (light_in[l] ? 0 : std::uint64_t(light_weight * double(graph.light_block_bytes[l])));
+      if (!batch.empty() && used + need > room) {
+        misfit[i] = 1;
+        misfits.push_back(i);
+        ++misfit_run;
+        continue;
+      }
+      misfit_run = 0;
+      used += need;
+      if (!light_in[l]) {
+        light_in[l] = 1;
+        lights.push_back(l);
+      }
+      done[i] = 1;
+      in_batch[i] = 1;
+      --left;
+      batch.push_back(i);
+      for (std::uint32_t v : graph.VerticesOfSubmatrix(i)) {
+        const std::uint32_t j = graph.vertices[v].mesh_block;
+        if (j == kNoMeshBlock) continue;
+        --demand[j];
+        set_covered(j, true);
+      }
+      flush_falls();
+    }
+    OOC_CHECK(!batch.empty());
+    for (std::uint32_t i : misfits) {
+      misfit[i] = 0;
+      push(i);
+    }
+    for (std::uint32_t l : lights) light_in[l] = 0;
+
+    // The batch's mesh blocks: those left in core first, then by the demand of later batches.
+    order.clear();
+    fresh.clear();
+    for (std::uint32_t i : batch)
+      for (std::uint32_t v : graph.VerticesOfSubmatrix(i)) {
+        const std::uint32_t j = graph.vertices[v].mesh_block;
+        if (j == kNoMeshBlock) {
+          path.push_back(v);  // needs only its light block
+        } else if (covered[j] != 2) {
+          (resident[j] ? order : fresh).push_back(j);
+          covered[j] = 2;  // listed (still covered)
+        }
+      }
+    std::sort(fresh.begin(), fresh.end(), [&](std::uint32_t a, std::uint32_t b) {
+      return demand[a] != demand[b] ? demand[a] < demand[b] : a < b;
+    });
+    order.insert(order.end(), fresh.begin(), fresh.end());
+    for (std::uint32_t j : order)
+      for (std::uint32_t v : graph.VerticesOfMeshBlock(j))
+        if (in_batch[graph.vertices[v].submatrix]) path.push_back(v);
+    for (std::uint32_t i : batch) in_batch[i] = 0;
+
+    // What stays in core for the next batch: the last blocks swept, as many as fit beside the
+    // next batch's states (estimated by this batch's). Everything else the batch covered (its
+    // union, and what the previous batch left) is uncovered again.
+    for (std::uint32_t j : kept_list) resident[j] = 0;
+    const std::vector<std::uint32_t> previous = std::move(kept_list);
+    kept_list.clear();
+    std::uint64_t kept = 0;
+    for (std::size_t k = order.size(); k-- > 0;) {
+      kept += graph.mesh_block_bytes[order[k]];
+      if (kept + used > free_bytes) break;
+      resident[order[k]] = 1;
+      kept_list.push_back(order[k]);
+    }
+    for (const std::vector<std::uint32_t>* list : {&std::as_const(order), &previous})
+      for (std::uint32_t j : *list) {
+        if (covered[j] == 2) covered[j] = 1;
+        set_covered(j, resident[j] != 0);
+      }
+    flush_falls();
+  }
+  OOC_CHECK(path.size() == graph.vertex_count());
+  return path;
+}
 
 StrategyParams At(std::uint64_t budget, std::uint64_t reserve = 0) {
   StrategyParams p;
@@ -114,6 +286,41 @@ TEST(StrategySweep, MeshBlockBatchesLetTheLightBlocksStreamPast) {
   for (std::size_t k = 0; k < path.size(); k += 4)
     for (std::size_t m = k; m < k + 4; ++m)
       EXPECT_EQ(g.vertices[path[m]].submatrix, g.vertices[path[k]].submatrix) << m;
+}
+
+// The batches' greedy now keeps one heap entry per submatrix and touches only the submatrices
+// not batched yet (strategy_sweep.cpp); it must build the paths the earlier version built, for
+// every batch model Sweep tries.
+TEST(StrategySweep, SamePathsAsTheEarlierGreedy) {
+  std::vector<TravelGraph> graphs;
+  for (std::uint32_t seed = 1; seed <= 4; ++seed) {
+    graphs.push_back(CoherentGraph(300, 80, 12, seed, 50, seed));
+    std::mt19937 rng(seed);
+    std::vector<TravelVertex> vertices = testing::RandomVertices(200, 40, 10, rng);
+    std::vector<std::uint64_t> sub(200), state(200), mesh(40);
+    for (auto& b : sub) b = 100 + rng() % 400;
+    for (auto& b : state) b = 20 + rng() % 200;
+    for (auto& b : mesh) b = 500 + rng() % 1500;
+    graphs.push_back(BuildGraph(vertices, sub, state, mesh));
+  }
+  graphs.push_back(EverySubmatrixTouchesEveryMeshBlock(8, 16));
+  std::size_t compared = 0;
+  for (const TravelGraph& g : graphs) {
+    std::uint64_t max_mesh = 0;
+    for (std::uint64_t b : g.mesh_block_bytes) max_mesh = std::max(max_mesh, b);
+    for (std::uint64_t free_bytes :
+         {g.TotalBlockBytes() / 32, g.TotalBlockBytes() / 8, g.TotalBlockBytes() / 2})
+      for (double weight : {1.0, 0.5, 0.25})
+        for (std::uint64_t room :
+             {free_bytes > 2 * max_mesh ? free_bytes - 2 * max_mesh : 0, free_bytes / 4, free_bytes}) {
+          const auto now = detail::SweepWithRoom(g, free_bytes, room, weight);
+          ASSERT_TRUE(IsPermutation(g, now));
+          ASSERT_EQ(now, ReferenceSweepWithRoom(g, free_bytes, room, weight))
+              << "free " << free_bytes << " room " << room << " weight " << weight;
+          ++compared;
+        }
+  }
+  EXPECT_EQ(compared, graphs.size() * 27);
 }
 
 TEST(StrategySweep, DeterministicAndFastOnAHundredThousandVertices) {

@@ -96,7 +96,11 @@ nlohmann::json PlanRecord(const TravelGraph& graph, const StrategyParams& params
                              {"deterministic", StrategyName(decision.deterministic)},
                              {"deterministic_amplification", decision.amplification},
                              {"ant_steps", decision.ant_steps},
-                             {"ant_step_limit", decision.ant_step_limit}};
+                             {"ant_step_limit", decision.ant_step_limit},
+                             {"candidates", decision.candidates_rule},
+                             {"local_ran", decision.local_ran},
+                             {"local_work", decision.local_work},
+                             {"local_work_limit", decision.local_work_limit}};
   }
   return {{"budget_bytes", params.buffer.budget_bytes},
           {"reserve_bytes", params.buffer.reserve_bytes},

@@ -11,21 +11,41 @@
 namespace ooc::shade {
 namespace detail {
 
+std::uint64_t LocalWork(const TravelGraph& graph, const SimulationStats& naive) {
+  const std::uint64_t listed = graph.mesh_vertices.size();
+  const std::uint64_t per_block = graph.mesh_block_count() == 0 ? 0 : listed / graph.mesh_block_count();
+  return (naive.loads + naive.evictions) * per_block + graph.vertex_count();
+}
+
 PredictedPath BestDeterministicPath(const TravelGraph& graph, const StrategyParams& params) {
   const BufferSimulatorOptions options = SimulatorOptions(params);
-  PredictedPath best{LocalSearch(graph, params), Strategy::kLocal, 0};
-  const std::optional<SimulationStats> local = PredictPath(graph, best.path, options);
-  OOC_CHECK(local.has_value());
-  best.bytes = local->bytes_loaded;
-  std::vector<std::uint32_t> naive = NaiveOne(graph, params);
-  const std::optional<SimulationStats> predicted = PredictPath(graph, naive, options);
-  OOC_CHECK(predicted.has_value());
-  if (predicted->bytes_loaded < best.bytes)
-    best = {std::move(naive), Strategy::kNaive1, predicted->bytes_loaded};
+  PredictedPath best;
+  best.path = NaiveOne(graph, params);
+  best.strategy = Strategy::kNaive1;
+  const std::optional<SimulationStats> naive = PredictPath(graph, best.path, options);
+  OOC_CHECK(naive.has_value());
+  best.bytes = naive->bytes_loaded;
+  best.local_work = LocalWork(graph, *naive);
+  best.local_ran = best.local_work <= params.auto_local_work_limit;
+  if (best.local_ran) {
+    // local wins a tie with naive1.
+    std::vector<std::uint32_t> local = LocalSearch(graph, params);
+    const std::optional<SimulationStats> predicted = PredictPath(graph, local, options);
+    OOC_CHECK(predicted.has_value());
+    if (predicted->bytes_loaded <= best.bytes) {
+      best.path = std::move(local);
+      best.strategy = Strategy::kLocal;
+      best.bytes = predicted->bytes_loaded;
+    }
+  }
   // Sweep keeps only a path the simulator accepted, and says what it predicted for it.
   std::uint64_t swept = 0;
   std::vector<std::uint32_t> sweep = Sweep(graph, params, &swept);
-  if (swept < best.bytes) best = {std::move(sweep), Strategy::kSweep, swept};
+  if (swept < best.bytes) {
+    best.path = std::move(sweep);
+    best.strategy = Strategy::kSweep;
+    best.bytes = swept;
+  }
   return best;
 }
 
@@ -94,6 +114,11 @@ AutoDecision AutoChoice(const TravelGraph& graph, const StrategyParams& params,
   const std::uint64_t v = graph.vertex_count();
   d.ant_steps = v * params.ants * params.ant_iterations * std::min<std::uint64_t>(params.subgraph_size, v);
   d.ant_step_limit = kAutoAntMaxSteps;
+  d.local_work = best.local_work;
+  d.local_work_limit = params.auto_local_work_limit;
+  d.local_ran = best.local_ran;
+  d.candidates_rule = best.local_ran ? "naive1, local and sweep: local's predicted work within the limit"
+                                     : "naive1 and sweep: local's predicted work above the limit";
   if (d.amplification <= kAutoAntAboveAmplification) {
     d.pick = best.strategy;
     d.rule = "deterministic path within 1.5x of the compulsory I/O";

@@ -27,15 +27,31 @@ BufferSimulatorOptions SearchSimulatorOptions(const StrategyParams& params);
 std::vector<std::uint32_t> VerticesByBytes(const TravelGraph& graph);
 // Of naive1's, local's and sweep's paths, the one the simulator predicts to load less (local,
 // then naive1, on a tie), with its prediction: the starting point of ant and of auto. All three
-// keep their paths within the budget check, so the prediction always exists.
+// keep their paths within the budget check, so the prediction always exists. naive1 is searched
+// and simulated first; its loads give local's predicted work (LocalWork), and where that is above
+// params.auto_local_work_limit local does not run (local_ran false).
+// local runs only where its predicted work (LocalWork, strategy.cpp) is within
+// params.auto_local_work_limit; naive1 and sweep always run.
 struct PredictedPath {
   std::vector<std::uint32_t> path;
   Strategy strategy = Strategy::kLocal;
   std::uint64_t bytes = 0;
+  std::uint64_t local_work = 0;  // LocalWork's prediction
+  bool local_ran = true;
 };
 PredictedPath BestDeterministicPath(const TravelGraph& graph, const StrategyParams& params);
+// LOCALSEARCH's predicted work (strategy_local.cpp's min-tree updates): every block load or
+// eviction updates the unstarted submatrices of the block's list, so (loads + evictions) of
+// naive1's path (`naive`, simulated: a proxy for local's own) x the mean mesh block's list
+// (vertices with a mesh block / mesh blocks) + the vertices once.
+std::uint64_t LocalWork(const TravelGraph& graph, const SimulationStats& naive);
 // ANTCOLONY with `order` (a permutation of the vertices honouring CanSwapIn, e.g.
 // BestDeterministicPath's) as the division order; AntColony passes BestDeterministicPath's.
+// SWEEP's submatrix batches (strategy_sweep.cpp) for one batch model: batches of at most `room`
+// bytes of states and light blocks (a light block counted at `light_weight` of its bytes), with
+// `free_bytes` the budget less the reserve. Exposed for its test against the earlier version.
+std::vector<std::uint32_t> SweepWithRoom(const TravelGraph& graph, std::uint64_t free_bytes,
+                                         std::uint64_t room, double light_weight);
 std::vector<std::uint32_t> AntColonyFrom(const TravelGraph& graph, const StrategyParams& params,
                                          std::vector<std::uint32_t> order);
 

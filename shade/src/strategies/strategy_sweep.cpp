@@ -46,6 +46,7 @@
 #include <algorithm>
 #include <cstdint>
 #include <functional>
+#include <numeric>
 #include <optional>
 #include <queue>
 #include <tuple>
@@ -68,98 +69,173 @@ constexpr double kLightWeights[] = {1.0, 0.5, 0.25};
 // light block (shares above 1 overcommit: MIN then evicts some of the batch's mesh blocks).
 constexpr double kMeshBatchShares[] = {0.9, 1.0, 1.1, 1.2, 1.3};
 
-struct Candidate {
-  std::uint64_t added;  // mesh bytes the submatrix would add to the batch
-  std::uint32_t vertices;
-  std::uint32_t submatrix;
-  // std::priority_queue pops the largest: the largest is the fewest added bytes, then the most
-  // vertices, then the lowest index.
-  bool operator<(const Candidate& o) const {
-    if (added != o.added) return added > o.added;
-    if (vertices != o.vertices) return vertices < o.vertices;
-    return submatrix > o.submatrix;
+// The not yet batched submatrices by the batch model's order: the fewest mesh bytes added to the
+// batch first, then the most vertices, then the lowest index (a total order, so the pick does
+// not depend on the order of the updates). A binary heap with each submatrix's position, so a
+// key changes in place: one entry per submatrix, never a copy (memory O(S)).
+class CandidateHeap {
+ public:
+  CandidateHeap(const std::vector<std::uint64_t>& added, const TravelGraph& graph)
+      : added_(added), graph_(graph), position_(graph.submatrix_count(), kOut) {}
+  bool empty() const { return heap_.empty(); }
+  bool contains(std::uint32_t i) const { return position_[i] != kOut; }
+  std::uint32_t top() const { return heap_.front(); }
+  // Rebuilds the heap over `members` (Floyd's heapify, O(n)).
+  void Assign(const std::vector<std::uint32_t>& members) {
+    for (std::uint32_t i : heap_) position_[i] = kOut;
+    heap_ = members;
+    for (std::uint32_t k = 0; k < heap_.size(); ++k) position_[heap_[k]] = k;
+    for (std::size_t k = heap_.size() / 2; k-- > 0;) Down(std::uint32_t(k));
   }
+  void Remove(std::uint32_t i) {
+    const std::uint32_t k = position_[i];
+    const std::uint32_t last = heap_.back();
+    heap_.pop_back();
+    position_[i] = kOut;
+    if (last == i) return;
+    heap_[k] = last;
+    position_[last] = k;
+    Up(k);
+    Down(position_[last]);
+  }
+  // added[i] fell: i may move towards the top.
+  void Decreased(std::uint32_t i) { Up(position_[i]); }
+
+ private:
+  static constexpr std::uint32_t kOut = 0xFFFFFFFFu;
+  bool Before(std::uint32_t a, std::uint32_t b) const {
+    if (added_[a] != added_[b]) return added_[a] < added_[b];
+    const std::size_t va = graph_.VerticesOfSubmatrix(a).size(), vb = graph_.VerticesOfSubmatrix(b).size();
+    if (va != vb) return va > vb;
+    return a < b;
+  }
+  void Place(std::uint32_t k, std::uint32_t i) {
+    heap_[k] = i;
+    position_[i] = k;
+  }
+  void Up(std::uint32_t k) {
+    const std::uint32_t i = heap_[k];
+    while (k > 0) {
+      const std::uint32_t parent = (k - 1) / 2;
+      if (!Before(i, heap_[parent])) break;
+      Place(k, heap_[parent]);
+      k = parent;
+    }
+    Place(k, i);
+  }
+  void Down(std::uint32_t k) {
+    const std::uint32_t i = heap_[k], n = std::uint32_t(heap_.size());
+    for (;;) {
+      std::uint32_t child = 2 * k + 1;
+      if (child >= n) break;
+      if (child + 1 < n && Before(heap_[child + 1], heap_[child])) ++child;
+      if (!Before(heap_[child], i)) break;
+      Place(k, heap_[child]);
+      k = child;
+    }
+    Place(k, i);
+  }
+  const std::vector<std::uint64_t>& added_;
+  const TravelGraph& graph_;
+  std::vector<std::uint32_t> heap_, position_;
 };
 
-// The sweep with batches of at most `room` bytes of states and light blocks, a light block
-// counted at `light_weight` of its bytes (a submatrix that alone needs more gets a batch of its
-// own).
+}  // namespace
+
+namespace detail {
+
 std::vector<std::uint32_t> SweepWithRoom(const TravelGraph& graph, std::uint64_t free_bytes,
                                          std::uint64_t room, double light_weight) {
   const std::uint32_t S = graph.submatrix_count(), M = graph.mesh_block_count(),
-                      L = graph.light_block_count();
+                      L = graph.light_block_count(), V = graph.vertex_count();
+  constexpr std::uint32_t kNone = 0xFFFFFFFFu;
   std::vector<std::uint32_t> path;
-  path.reserve(graph.vertex_count());
+  path.reserve(V);
 
-  std::vector<std::uint8_t> done(S, 0), in_batch(S, 0), covered(M, 0), resident(M, 0), light_in(L, 0);
-  std::vector<std::uint64_t> added(S, 0);
+  // Per mesh block, the submatrices not batched yet that read it (each once: a vertex is one
+  // (submatrix, mesh block) pair), in a segment of `live_sub` starting at mesh_offsets[j] whose
+  // first live_count[j] entries are live; live_at[v] is vertex v's entry (swap-removal keeps it).
+  // Covering a block then touches only the submatrices it can still change.
+  std::vector<std::uint32_t> live_sub(graph.mesh_vertices.size()), live_vertex(graph.mesh_vertices.size()),
+      live_at(V, kNone), live_count(M);
+  for (std::uint32_t j = 0; j < M; ++j) {
+    live_count[j] = graph.mesh_offsets[j + 1] - graph.mesh_offsets[j];
+    for (std::uint32_t e = graph.mesh_offsets[j]; e < graph.mesh_offsets[j + 1]; ++e) {
+      const std::uint32_t v = graph.mesh_vertices[e];
+      live_sub[e] = graph.vertices[v].submatrix;
+      live_vertex[e] = v;
+      live_at[v] = e;
+    }
+  }
+  auto unlist = [&](std::uint32_t v, std::uint32_t j) {  // v's submatrix is batched
+    const std::uint32_t e = live_at[v], last = graph.mesh_offsets[j] + --live_count[j];
+    live_sub[e] = live_sub[last];
+    live_vertex[e] = live_vertex[last];
+    live_at[live_vertex[e]] = e;
+    live_sub[last] = kNone;
+  };
+
+  std::vector<std::uint8_t> covered(M, 0), resident(M, 0), light_in(L, 0);
+  std::vector<std::uint64_t> total(S, 0), added(S, 0);
   std::vector<std::uint32_t> demand(M, 0);  // vertices of submatrices not yet batched, per mesh block
   for (std::uint32_t j = 0; j < M; ++j) demand[j] = std::uint32_t(graph.VerticesOfMeshBlock(j).size());
   for (std::uint32_t i = 0; i < S; ++i)
     for (std::uint32_t v : graph.VerticesOfSubmatrix(i))
-      added[i] += graph.MeshBytesOrZero(graph.vertices[v].mesh_block);
-  std::priority_queue<Candidate> heap;
-  auto push = [&](std::uint32_t i) {
-    heap.push({added[i], std::uint32_t(graph.VerticesOfSubmatrix(i).size()), i});
-  };
-  // Mesh block j joins (or leaves) what the batch has in core: its submatrices' added bytes change.
-  // A fall is pushed (the submatrix may now come first), once per submatrix after all the blocks
-  // of a step changed (flush_falls); a rise is not pushed: the submatrix's older, smaller entry is
-  // requeued at its current value when it reaches the top (below). Both pick what pushing every
-  // change would, without the heap growing by every covered block's vertices at every step.
-  std::vector<std::uint8_t> fell(S, 0);
-  std::vector<std::uint32_t> falls;
-  auto set_covered = [&](std::uint32_t j, bool on) {
-    if (covered[j] == on) return;
-    covered[j] = on;
-    const std::uint64_t bytes = graph.mesh_block_bytes[j];
-    for (std::uint32_t v : graph.VerticesOfMeshBlock(j)) {
-      const std::uint32_t i = graph.vertices[v].submatrix;
-      if (done[i]) continue;
-      added[i] = on ? added[i] - bytes : added[i] + bytes;
-      if (on && !fell[i]) {
-        fell[i] = 1;
-        falls.push_back(i);
-      }
-    }
-  };
-  auto flush_falls = [&] {
-    for (std::uint32_t i : falls) {
-      fell[i] = 0;
-      if (!done[i]) push(i);
-    }
-    falls.clear();
-  };
-  for (std::uint32_t i = 0; i < S; ++i) push(i);
+      total[i] += graph.MeshBytesOrZero(graph.vertices[v].mesh_block);
+  std::vector<std::uint32_t> rank(M, 0);        // a mesh block's place in the batch's sweep
+  std::vector<std::uint32_t> mesh_index(V, 0);  // v's place in its mesh block's list
+  for (std::uint32_t e = 0; e < graph.mesh_vertices.size(); ++e) mesh_index[graph.mesh_vertices[e]] = e;
 
+  CandidateHeap heap(added, graph);
+  // Mesh block j joins what the batch has in core: the live submatrices reading it add fewer bytes.
+  auto cover = [&](std::uint32_t j) {
+    if (covered[j]) return;
+    covered[j] = 1;
+    const std::uint64_t bytes = graph.mesh_block_bytes[j];
+    const std::uint32_t begin = graph.mesh_offsets[j];
+    for (std::uint32_t e = begin; e < begin + live_count[j]; ++e) {
+      const std::uint32_t i = live_sub[e];
+      added[i] -= bytes;
+      if (heap.contains(i)) heap.Decreased(i);
+    }
+  };
+
+  std::vector<std::uint32_t> live(S);  // the submatrices not batched yet, any order
+  std::iota(live.begin(), live.end(), 0u);
+  std::vector<std::uint8_t> done(S, 0);
+  std::vector<std::uint32_t> batch, lights, order, fresh, swept;
+  std::vector<std::uint32_t>
+      kept_list;  // the mesh blocks `resident` marks (and `covered` at a batch's start)
   std::uint32_t left = S;
-  std::vector<std::uint32_t> batch, lights, misfits, order, fresh;
-  std::vector<std::uint8_t> misfit(S, 0);  // in `misfits`: tried once this batch, not again
-  std::vector<std::uint32_t> kept_list;    // the mesh blocks `resident` marks
   while (left > 0) {
-    // Grow the batch.
+    // The batch starts with what the previous one left in core covered.
+    std::size_t w = 0;
+    for (std::uint32_t i : live)
+      if (!done[i]) live[w++] = i;
+    live.resize(w);
+    for (std::uint32_t i : live) added[i] = total[i];
+    for (std::uint32_t j : kept_list) {
+      covered[j] = 1;
+      const std::uint32_t begin = graph.mesh_offsets[j];
+      for (std::uint32_t e = begin; e < begin + live_count[j]; ++e)
+        added[live_sub[e]] -= graph.mesh_block_bytes[j];
+    }
+    heap.Assign(live);
+
+    // Grow the batch: the first submatrix in the heap's order, while it fits; one that does not
+    // fit leaves the heap for this batch; kMaxMisfits of them in a row end the batch.
     batch.clear();
     lights.clear();
-    misfits.clear();
     std::uint64_t used = 0;
     std::uint32_t misfit_run = 0;
     while (!heap.empty() && misfit_run < kMaxMisfits) {
-      const Candidate c = heap.top();
-      heap.pop();
-      const std::uint32_t i = c.submatrix;
-      if (done[i] || c.added > added[i]) continue;  // stale: a smaller entry was pushed since
-      if (c.added < added[i]) {                     // its bytes rose since: requeue it as it is now
-        push(i);
-        continue;
-      }
-      if (misfit[i]) continue;  // another entry of a candidate that did not fit: counted once
+      const std::uint32_t i = heap.top();
+      heap.Remove(i);
       const std::uint32_t l = graph.submatrix_light_block[i];
       const std::uint64_t need =
           graph.state_bytes[i] +
           (light_in[l] ? 0 : std::uint64_t(light_weight * double(graph.light_block_bytes[l])));
       if (!batch.empty() && used + need > room) {
-        misfit[i] = 1;
-        misfits.push_back(i);
         ++misfit_run;
         continue;
       }
@@ -170,51 +246,56 @@ std::vector<std::uint32_t> SweepWithRoom(const TravelGraph& graph, std::uint64_t
         lights.push_back(l);
       }
       done[i] = 1;
-      in_batch[i] = 1;
       --left;
       batch.push_back(i);
       for (std::uint32_t v : graph.VerticesOfSubmatrix(i)) {
         const std::uint32_t j = graph.vertices[v].mesh_block;
         if (j == kNoMeshBlock) continue;
         --demand[j];
-        set_covered(j, true);
+        unlist(v, j);
       }
-      flush_falls();
+      for (std::uint32_t v : graph.VerticesOfSubmatrix(i))
+        if (graph.vertices[v].mesh_block != kNoMeshBlock) cover(graph.vertices[v].mesh_block);
     }
     OOC_CHECK(!batch.empty());
-    for (std::uint32_t i : misfits) {
-      misfit[i] = 0;
-      push(i);
-    }
     for (std::uint32_t l : lights) light_in[l] = 0;
 
-    // The batch's mesh blocks: those left in core first, then by the demand of later batches.
+    // The batch's mesh blocks: those left in core first, then by the demand of later batches;
+    // each block's vertices in the order of its list.
     order.clear();
     fresh.clear();
+    swept.clear();
     for (std::uint32_t i : batch)
       for (std::uint32_t v : graph.VerticesOfSubmatrix(i)) {
         const std::uint32_t j = graph.vertices[v].mesh_block;
         if (j == kNoMeshBlock) {
           path.push_back(v);  // needs only its light block
-        } else if (covered[j] != 2) {
+          continue;
+        }
+        swept.push_back(v);
+        if (covered[j] != 2) {
           (resident[j] ? order : fresh).push_back(j);
-          covered[j] = 2;  // listed (still covered)
+          covered[j] = 2;  // listed
         }
       }
     std::sort(fresh.begin(), fresh.end(), [&](std::uint32_t a, std::uint32_t b) {
       return demand[a] != demand[b] ? demand[a] < demand[b] : a < b;
     });
     order.insert(order.end(), fresh.begin(), fresh.end());
-    for (std::uint32_t j : order)
-      for (std::uint32_t v : graph.VerticesOfMeshBlock(j))
-        if (in_batch[graph.vertices[v].submatrix]) path.push_back(v);
-    for (std::uint32_t i : batch) in_batch[i] = 0;
+    for (std::uint32_t k = 0; k < order.size(); ++k) rank[order[k]] = k;
+    std::sort(swept.begin(), swept.end(), [&](std::uint32_t a, std::uint32_t b) {
+      const std::uint32_t ra = rank[graph.vertices[a].mesh_block], rb = rank[graph.vertices[b].mesh_block];
+      return ra != rb ? ra < rb : mesh_index[a] < mesh_index[b];
+    });
+    path.insert(path.end(), swept.begin(), swept.end());
 
     // What stays in core for the next batch: the last blocks swept, as many as fit beside the
-    // next batch's states (estimated by this batch's). Everything else the batch covered (its
-    // union, and what the previous batch left) is uncovered again.
-    for (std::uint32_t j : kept_list) resident[j] = 0;
-    const std::vector<std::uint32_t> previous = std::move(kept_list);
+    // next batch's states (estimated by this batch's). Everything else is uncovered.
+    for (std::uint32_t j : kept_list) {
+      resident[j] = 0;
+      covered[j] = 0;
+    }
+    for (std::uint32_t j : order) covered[j] = 0;
     kept_list.clear();
     std::uint64_t kept = 0;
     for (std::size_t k = order.size(); k-- > 0;) {
@@ -223,16 +304,14 @@ std::vector<std::uint32_t> SweepWithRoom(const TravelGraph& graph, std::uint64_t
       resident[order[k]] = 1;
       kept_list.push_back(order[k]);
     }
-    for (const std::vector<std::uint32_t>* list : {&std::as_const(order), &previous})
-      for (std::uint32_t j : *list) {
-        if (covered[j] == 2) covered[j] = 1;
-        set_covered(j, resident[j] != 0);
-      }
-    flush_falls();
   }
-  OOC_CHECK(path.size() == graph.vertex_count());
+  OOC_CHECK(path.size() == V);
   return path;
 }
+
+}  // namespace detail
+
+namespace {
 
 // Which light blocks each mesh block's vertices read (distinct), and the transpose: what
 // MeshBatchSweep's greedy works on, the same for every room it is tried with.
@@ -366,7 +445,8 @@ std::vector<std::uint32_t> Sweep(const TravelGraph& graph, const StrategyParams&
   std::vector<std::uint32_t> best;
   std::uint64_t best_bytes = 0;
   for (std::size_t k = 0; k < knobs.size(); ++k) {
-    std::vector<std::uint32_t> path = SweepWithRoom(graph, free_bytes, knobs[k].room, knobs[k].light_weight);
+    std::vector<std::uint32_t> path =
+        detail::SweepWithRoom(graph, free_bytes, knobs[k].room, knobs[k].light_weight);
     const std::optional<SimulationStats> predicted = PredictPath(graph, path, options);
     // The first two fit by construction (file comment); the overcommitted ones may not.
     OOC_CHECK(k >= 2 || predicted.has_value());

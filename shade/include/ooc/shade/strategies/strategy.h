@@ -83,6 +83,10 @@ struct StrategyParams {
   double gamma = 0.0;                 // [--gamma] bytes added to a distance; 0 = theta / 64
   double evaporation = 0.5;           // [--evaporation] share of the pheromone lost per iteration
   std::uint32_t threads = 0;          // [--ant-threads] 0 = min(ants, hardware threads)
+  // auto (and ant's starting path) run local only where its predicted work, (block loads +
+  // evictions of naive1's path) x the mean mesh block's vertices + the vertices, is at most this
+  // (about 60 s on the 2-core VM: docs/strategies.md). No flag; the tests lower it.
+  std::uint64_t auto_local_work_limit = 4'000'000'000;
 };
 
 // The --strategy names, one row per Strategy, each with a line of help. ParseStrategy,
@@ -129,19 +133,26 @@ const char* LocalCostName(LocalCost cost);
 // What kAuto decided, and why (plan's "auto" field): the best deterministic path's strategy and
 // its predicted I/O over the compulsory, ant's predicted search steps (vertices x ants x
 // iterations x min(subgraph_size, vertices)) against the limit, the pick and the rule that made it.
+// Which deterministic candidates ran is decided by predicted work too: local only where
+// its predicted work (local_work: (loads + evictions of naive1's path) x the mean mesh block's
+// vertices + the vertices) is at most local_work_limit (StrategyParams::auto_local_work_limit);
+// candidates_rule says which way that went.
 struct AutoDecision {
   Strategy pick = Strategy::kLocal, deterministic = Strategy::kLocal;
   double amplification = 0;
   std::uint64_t ant_steps = 0, ant_step_limit = 0;
+  std::uint64_t local_work = 0, local_work_limit = 0;
+  bool local_ran = true;
   const char* rule = "";
+  const char* candidates_rule = "";
 };
 
 // kAuto -> the strategy the measured rule of docs/strategies.md picks for this graph and
-// params.buffer: of naive1, local and sweep the one whose predicted I/O is lower (the simulator
-// is exact), or ant (which starts from that path and never loads more) when that prediction is
-// above 1.5x the compulsory and ant's predicted search steps are at most 2*10^7 (about 5 s on
-// the 2-core VM; AutoDecision); any other strategy is returned unchanged. Costs a naive1, a local and a sweep
-// search and three simulations for kAuto.
+// params.buffer: of naive1, local (where its predicted work is within the limit, AutoDecision)
+// and sweep the one whose predicted I/O is lower (the simulator is exact), or ant (which starts from that
+// path and never loads more) when that prediction is above 1.5x the compulsory and ant's predicted search
+// steps are at most 2*10^7 (about 5 s on the 2-core VM; AutoDecision); any other strategy is returned
+// unchanged. Costs a naive1, a local and a sweep search and three simulations for kAuto.
 Strategy ResolveStrategy(Strategy strategy, const TravelGraph& graph, const StrategyParams& params);
 // Checks the parameters: ants, ant_iterations >= 1, subgraph_size in [2, 4096], alpha, beta >= 0,
 // theta, gamma >= 0 and finite, evaporation in [0, 1]. Throws kBadArguments naming the flag.
