@@ -143,5 +143,34 @@ TEST(StrategyAnt, OneSubgraphNeverLoadsMoreThanItsDivisionOrder) {
   }
 }
 
+// --ant-max-steps (strategy_ant.cpp): a cap on the ants' draws. No cap, or one above every
+// draw, gives the uncapped path; a cap below the first iteration keeps every subgraph's division
+// order (the best path so far), so the path is naive1's order itself (the order naive1 keeps
+// each submatrix consecutive in is cut into consecutive subgraphs); one in between stops part
+// way, and each of them fits the budget and never predicts more than the order.
+TEST(StrategyAnt, AStepCapKeepsTheBestPathSoFar) {
+  const TravelGraph g = CoherentGraph(120, 24, 6, 7, 50, 2);
+  StrategyParams p = Params(g, 3, 0.125);
+  const std::vector<std::uint32_t> order = NaiveOne(g, p);
+  const auto uncapped = detail::AntColonyFrom(g, p, order);
+  std::uint64_t all_steps = 0;
+  for (const auto& s : DivideIntoSubgraph(g, order, p.subgraph_size))
+    if (s.size() > 1) all_steps += std::uint64_t(p.ants) * p.ant_iterations * s.size() * s.size();
+  const auto ordered = PredictPath(g, order, p.buffer);
+  ASSERT_TRUE(ordered.has_value());
+  for (std::uint64_t cap : {std::uint64_t{1}, all_steps / 3, all_steps, 10 * all_steps}) {
+    p.ant_max_steps = cap;
+    const auto path = detail::AntColonyFrom(g, p, order);
+    ASSERT_TRUE(IsPermutation(g, path)) << cap;
+    const auto predicted = PredictPath(g, path, p.buffer);
+    ASSERT_TRUE(predicted.has_value()) << cap;
+    EXPECT_LE(predicted->bytes_loaded, ordered->bytes_loaded) << cap;
+    EXPECT_EQ(path, detail::AntColonyFrom(g, p, order)) << "deterministic, cap " << cap;
+    if (cap >= all_steps) EXPECT_EQ(path, uncapped) << cap;
+    if (cap == 1) EXPECT_EQ(path, order) << "no iteration ran: the division order everywhere";
+    if (cap == all_steps / 3) EXPECT_NE(path, order) << "a third of the draws found something";
+  }
+}
+
 }  // namespace
 }  // namespace ooc::shade

@@ -130,6 +130,9 @@ Subcommand AddRenderCommand(CLI::App& app) {
   cmd->add_option("--evaporation", sp.evaporation, "ant: pheromone share lost per iteration (default 0.5)")
       ->check(CLI::Range(0.0, 1.0));
   cmd->add_option("--ant-threads", sp.threads, "ant: threads (default 0 = min(ants, hardware threads))");
+  cmd->add_option("--ant-max-steps", sp.ant_max_steps,
+                  "ant: stop iterating once the ants' draws (ants x n x n per iteration of an n-vertex "
+                  "subgraph) would pass this, keeping the best path so far (default 0 = no cap)");
   cmd->add_option("--stats", o.stats, "Write the stats record (JSON) here");
   cmd->add_option("--png", o.png, "Also write a tonemapped sRGB PNG preview");
   cmd->add_option("--effects", o.effects,

@@ -346,6 +346,11 @@ std::vector<std::uint32_t> AntColonyFrom(const TravelGraph& graph, const Strateg
     intact_path.insert(intact_path.end(), path.begin(), path.end());
   };
 
+  // --ant-max-steps: the draws so far (an iteration of a subgraph of n vertices: ants x n draws
+  // over up to n candidates each). An iteration that would pass the cap does not run, and every
+  // subgraph from there keeps its best path so far: its division order (or, where that does not
+  // fit, one iteration's best ant, run whatever the cap).
+  std::uint64_t steps = 0;
   Subgraph sub;
   for (std::uint32_t g = 0; g < subgraphs.size(); ++g) {
     sub.vertices = subgraphs[g];
@@ -391,6 +396,10 @@ std::vector<std::uint32_t> AntColonyFrom(const TravelGraph& graph, const Strateg
 
     for (AntContext& c : contexts) c.sim.Checkpoint();
     for (std::uint32_t it = 0; it < params.ant_iterations; ++it) {
+      const std::uint64_t iteration_steps = std::uint64_t(params.ants) * n * n;
+      if (params.ant_max_steps != 0 && steps + iteration_steps > params.ant_max_steps && !path_min.empty())
+        break;
+      steps += iteration_steps;
       const std::function<void(unsigned, std::uint32_t)> job = [&](unsigned t, std::uint32_t k) {
         AntContext& ctx = contexts[t];
         RunAnt(ctx, graph, sub, Mix(Mix(Mix(params.seed, g), it), k), results[k]);

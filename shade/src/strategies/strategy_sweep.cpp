@@ -21,14 +21,20 @@
 // state) always holds. Sweep also tries batch models that overcommit the light blocks (in
 // Sweep) and keeps whichever path the simulator predicts to load least.
 //
-// Cost: a lazy min-heap of submatrices by added bytes, decreased through the mesh blocks'
-// vertex lists whenever a block joins the union (one entry per submatrix whose bytes fell in a
-// step; a rise is requeued only when its stale entry reaches the top); O(V log V) per batch in
-// the worst case, O(log S) per addition in practice. A batch stops after kMaxMisfits consecutive
-// distinct candidates that do not fit (the room is nearly full), so a step never scans every
-// submatrix. (Pushing every change, and counting a candidate once per entry, took 232 s for the
-// museum's 146,526 vertices at 3 MiB where this takes 7 s: docs/strategies.md.) Sweep builds
-// 17 such paths (its batch models) and simulates each: about 1.4 s for 10^5 vertices.
+// Cost: an indexed binary heap of the submatrices not batched yet (CandidateHeap: one entry per
+// submatrix, its key changed in place), and per mesh block the list of those submatrices (a
+// batched one leaves every list it is in: O(its vertices)). A block joining the batch's union
+// lowers the keys of the submatrices in its list, O(log S) each; at a batch's end nothing is
+// uncovered block by block: the keys are reset from each submatrix's total bytes less the blocks
+// kept in core, and the heap rebuilt, O(S + those blocks' lists). So a batch costs
+// O(S + its union's live lists x log S), and memory is O(V + S) words whatever the batch count:
+// the lists (4 words per vertex), the path, the heap (3 words per submatrix). A batch stops after
+// kMaxMisfits consecutive distinct candidates that do not fit (the room is nearly full).
+// The heap used to be a std::priority_queue with an entry per fall: on the full museum (9.8 M
+// vertices, 87,652 submatrices at 1/64 of the blocks) it passed 8.8 GiB and 478 s of CPU without
+// finishing one plan; now the plan takes 166 s of CPU at 1.05 GiB peak (docs/bench-render.md).
+// The paths are those of the earlier greedy (StrategySweep.SamePathsAsTheEarlierGreedy). Sweep
+// builds 17 such paths (its batch models) and simulates each.
 //
 // Sweep also tries the transposed batches (MeshBatchSweep): a batch of mesh blocks held in core
 // while the light blocks stream past them, for graphs whose light blocks are the larger part of

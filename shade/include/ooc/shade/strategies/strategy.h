@@ -83,10 +83,14 @@ struct StrategyParams {
   double gamma = 0.0;                 // [--gamma] bytes added to a distance; 0 = theta / 64
   double evaporation = 0.5;           // [--evaporation] share of the pheromone lost per iteration
   std::uint32_t threads = 0;          // [--ant-threads] 0 = min(ants, hardware threads)
+  // [--ant-max-steps] 0 = no cap; else ant stops iterating once its draws (ants x n x n per
+  // iteration of a subgraph of n vertices) would pass it, and keeps its best path so far: the
+  // subgraphs from there keep their division order. Deterministic (a count, not a clock).
+  std::uint64_t ant_max_steps = 0;
   // auto (and ant's starting path) run local only where its predicted work, (block loads +
   // evictions of naive1's path) x the mean mesh block's vertices + the vertices, is at most this
   // (about 60 s on the 2-core VM: docs/strategies.md). No flag; the tests lower it.
-  std::uint64_t auto_local_work_limit = 4'000'000'000;
+  std::uint64_t auto_local_work_limit = 1'500'000'000;
 };
 
 // The --strategy names, one row per Strategy, each with a line of help. ParseStrategy,
