@@ -31,8 +31,8 @@
 // the lists (4 words per vertex), the path, the heap (3 words per submatrix). A batch stops after
 // kMaxMisfits consecutive distinct candidates that do not fit (the room is nearly full).
 // The heap used to be a std::priority_queue with an entry per fall: on the full museum (9.8 M
-// vertices, 87,652 submatrices at 1/64 of the blocks) it passed 8.8 GiB and 478 s of CPU without
-// finishing one plan; now the plan takes 166 s of CPU at 1.05 GiB peak (docs/bench-render.md).
+// vertices, 87,652 submatrices at 1/64 of the blocks) it passed 8.8 GiB and 497 s of CPU without
+// finishing one plan; now the plan takes 177 s of CPU at 1.05 GiB peak (docs/bench-render.md).
 // The paths are those of the earlier greedy (StrategySweep.SamePathsAsTheEarlierGreedy). Sweep
 // builds 17 such paths (its batch models) and simulates each.
 //
