@@ -91,8 +91,7 @@ def main():
     ap.add_argument("--json")
     ap.add_argument("--markdown")
     args = ap.parse_args()
-    env_ok = os.environ.setdefault("XDG_RUNTIME_DIR", "/tmp")
-    del env_ok
+    os.environ.setdefault("XDG_RUNTIME_DIR", "/tmp")  # lavapipe's loader wants one
     results = []
     lines = ["| archive | budget | strategy | build | CPU s | wall s | peak RSS | chose | predicted (MIN) | / compulsory | rule |",
              "|---|---|---|---|---:|---:|---:|---|---:|---:|---|"]

@@ -156,7 +156,8 @@ struct AutoDecision {
 // and sweep the one whose predicted I/O is lower (the simulator is exact), or ant (which starts from that
 // path and never loads more) when that prediction is above 1.5x the compulsory and ant's predicted search
 // steps are at most 2*10^7 (about 5 s on the 2-core VM; AutoDecision); any other strategy is returned
-// unchanged. Costs a naive1, a local and a sweep search and three simulations for kAuto.
+// unchanged. Costs a naive1 and a sweep search, a local search where its predicted work is within
+// the limit, and up to three simulations for kAuto.
 Strategy ResolveStrategy(Strategy strategy, const TravelGraph& graph, const StrategyParams& params);
 // Checks the parameters: ants, ant_iterations >= 1, subgraph_size in [2, 4096], alpha, beta >= 0,
 // theta, gamma >= 0 and finite, evaporation in [0, 1]. Throws kBadArguments naming the flag.
