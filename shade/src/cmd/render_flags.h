@@ -42,10 +42,11 @@ enum class RenderCommand {
 struct RenderFlags {
   RenderCommand command = RenderCommand::kRender;
   RenderOptions options;
-  std::string device_budget;        // as written: render and plan parse it, submit sends it so
-  std::string host_budget;          // as written; parsed by Resolve for every command
-  std::string eviction, cut_state;  // names from kEvictionChoices, kCutStateChoices
-  std::string shard;                // --shard I/N as written
+  std::string device_budget;                // as written: render and plan parse it, submit sends it so
+  std::string host_budget;                  // as written; parsed by Resolve for every command
+  std::string eviction, cut_state;          // names from kEvictionChoices, kCutStateChoices
+  std::string shard;                        // --shard I/N as written
+  std::string clamp_compensation = "auto";  // --clamp-compensation auto|on|off (render only)
 
   // Moves the text flags into options: the eviction and cut-state names, the shard, and for
   // render and plan the device budget. Throws ooc::Error kBadArguments for a budget that is no

@@ -258,6 +258,7 @@ json MergeShardStats(const std::vector<json>& stats, json shard_rows) {
                         "/work/triangles_tested",
                         "/clamping/removed_luminance",
                         "/clamping/kept_luminance",
+                        "/clamping/compensated_luminance",
                         "/kernels/dispatches/SAMPLELIGHTCUTS",
                         "/kernels/dispatches/VISIBILITYTEST",
                         "/kernels/dispatches/INTEGRATE",
@@ -283,6 +284,9 @@ json MergeShardStats(const std::vector<json>& stats, json shard_rows) {
                kept = Number(out, "/clamping/kept_luminance");
   if (out.contains("clamping"))
     out["clamping"]["removed_fraction"] = removed + kept > 0 ? removed / (removed + kept) : 0.0;
+  if (out.contains("clamping") && out["clamping"].contains("compensated_luminance"))
+    out["clamping"]["compensated_fraction"] =
+        removed + kept > 0 ? Number(out, "/clamping/compensated_luminance") / (removed + kept) : 0.0;
   bool validation = true;
   double slowest = 0;
   for (const json& s : stats) {

@@ -17,7 +17,8 @@ namespace {
 // The --aovs layers as planes of `pixels` floats, plane (3 * layer + channel): direct (bounce-0
 // VPLs), indirect (bounce >= 1) and emission (the emitters the camera sees, which resolve adds),
 // so direct + indirect + emission = R, G, B.
-std::vector<float> LightingLayers(const PreparedView& p, std::span<const layout::SampleAccum> acc) {
+std::vector<float> LightingLayers(const PreparedView& p, std::span<const layout::SampleAccum> acc,
+                                  std::span<const float> compensation) {
   const ViewChunk& view = p.opened.view;
   const std::uint64_t pixels = std::uint64_t(view.width) * view.height;
   std::vector<float> layers(9 * pixels, 0.0f);
@@ -33,6 +34,11 @@ std::vector<float> LightingLayers(const PreparedView& p, std::span<const layout:
       if (emits) layers[(6 + c) * pixels + smp.pixel] += smp.weight * m.emission[c];
     }
   }
+  // The clamp compensation's light (clamp_compensation.h) counts as indirect: at the corners and
+  // contacts where the bound removes light, it is the bounce VPLs'.
+  if (!compensation.empty())
+    for (std::uint64_t q = 0; q < pixels; ++q)
+      for (int c = 0; c < 3; ++c) layers[(3 + c) * pixels + q] += compensation[3 * q + c];
   return layers;
 }
 
@@ -77,7 +83,7 @@ void WriteImages(const RenderOptions& o, const PreparedView& p, const ResolvedVi
     const bool split = std::all_of(acc.begin(), acc.end(),
                                    [](const layout::SampleAccum& a) { return a.split_cuts == a.cuts; });
     if (split) {
-      layers = LightingLayers(p, acc);
+      layers = LightingLayers(p, acc, resolved.compensation);
       const char* names[3] = {"direct", "indirect", "emission"};
       for (int l = 0; l < 3; ++l)
         for (int c = 0; c < 3; ++c)

@@ -10,6 +10,7 @@
 #include <cmath>
 #include <numeric>
 
+#include "clamp_compensation.h"
 #include "host_budget.h"
 #include "ooc/format/error.h"
 #include "ooc/format/log.h"
@@ -388,9 +389,22 @@ nlohmann::json Render(const RenderOptions& options) {
   detail::ResolvedView resolved;
   const Shaded shaded = Shade(p, options, searched, resolved);
   const detail::SampleTotals totals = detail::SumSamples(p.opened.view, resolved.accum);
+  // The energy the geometry-term bound removed, given back where it matters (clamp_compensation.h).
+  const double removed = totals.clamped_luminance, kept = totals.luminance;
+  detail::ClampCompensationResult compensation = detail::CompensateClamping(
+      p.opened.view, resolved.accum, options.clamp_compensation,
+      kept + removed > 0 ? removed / (kept + removed) : 0.0, shaded.min_distance, bool(p.shard));
+  if (compensation.applied) {
+    for (std::size_t i = 0; i < resolved.rgb.size(); ++i) resolved.rgb[i] += compensation.rgb[i];
+    resolved.compensation = std::move(compensation.rgb);
+  }
   // The stats before the image, which a shard's carries: the total leaves out the EXR's writing.
-  nlohmann::json stats =
-      detail::StatsJson(CollectStats(options, p, searched, shaded, resolved, totals, Since(t0)));
+  detail::RenderStats render_stats = CollectStats(options, p, searched, shaded, resolved, totals, Since(t0));
+  render_stats.clamping.compensation = detail::ClampCompensationName(options.clamp_compensation);
+  render_stats.clamping.compensated = compensation.applied;
+  render_stats.clamping.compensation_why = compensation.why;
+  render_stats.clamping.compensated_luminance = compensation.luminance;
+  nlohmann::json stats = detail::StatsJson(render_stats);
   if (p.shard) stats["shard"] = ShardStatsJson(*p.shard);
   detail::WriteImages(options, p, resolved, p.shard ? detail::ShardRecord(options, p, stats) : nullptr);
   if (!options.stats.empty()) detail::WriteStatsFile(options.stats, stats);

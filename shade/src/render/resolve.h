@@ -14,6 +14,9 @@ struct ResolvedView {
   std::vector<float> rgb;                  // width x height RGB, row-major, top row first
   std::vector<layout::SampleAccum> accum;  // per sample: what the shading kernels summed
   KernelTime kernel;                       // the resolve kernel's device time (timestamps)
+  // What the clamp compensation added to rgb (clamp_compensation.h), per pixel RGB; empty when
+  // it did not run. The --aovs indirect layer adds it too.
+  std::vector<float> compensation;
 };
 
 // Runs the resolve kernel over the window's pixels (each pixel's samples weighted, plus the

@@ -8,6 +8,7 @@
 #include <cstdlib>
 #include <filesystem>
 
+#include "clamp_compensation.h"
 #include "ooc/format/archive.h"
 
 namespace ooc::shade::detail {
@@ -45,6 +46,7 @@ nlohmann::json ShardRecord(const RenderOptions& o, const PreparedView& p, const 
                                    {"error", o.exact ? 0.0 : ShortestDecimal(o.error)},
                                    {"exact", o.exact},
                                    {"min_distance", ShortestDecimal(o.min_distance)},
+                                   {"clamp_compensation", ClampCompensationName(o.clamp_compensation)},
                                    {"aovs", o.aovs},
                                    {"effects",
                                     {{"glossy", p.effects.glossy},

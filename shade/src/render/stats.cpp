@@ -108,7 +108,13 @@ nlohmann::json StatsJson(const RenderStats& s) {
                    {"min_distance_fraction", s.clamping.min_distance_fraction},
                    {"removed_luminance", clamped},
                    {"kept_luminance", kept},
-                   {"removed_fraction", kept + clamped > 0 ? clamped / (kept + clamped) : 0.0}};
+                   {"removed_fraction", kept + clamped > 0 ? clamped / (kept + clamped) : 0.0},
+                   {"compensation", s.clamping.compensation},
+                   {"compensated", s.clamping.compensated},
+                   {"compensation_why", s.clamping.compensation_why},
+                   {"compensated_luminance", s.clamping.compensated_luminance},
+                   {"compensated_fraction",
+                    kept + clamped > 0 ? s.clamping.compensated_luminance / (kept + clamped) : 0.0}};
   j["effects"] = s.effects;
   j["kernels"] = {{"variant", s.kernel_variant},
                   {"visibility_invocations", s.visibility_invocations},

@@ -93,6 +93,12 @@ struct RenderStats {
     float min_distance = 0;
     float min_distance_fraction = 0;  // min_distance over the samples' extent (min_distance.h)
     double removed_luminance = 0, kept_luminance = 0;
+    // --clamp-compensation's mode, whether it ran and why, and the luminance it gave back
+    // (clamp_compensation.h); compensated_fraction is derived like removed_fraction.
+    std::string compensation = "auto";
+    bool compensated = false;
+    std::string compensation_why;
+    double compensated_luminance = 0;
   } clamping;
   nlohmann::json effects;  // ResolveEffects' report
   std::string kernel_variant;

@@ -27,6 +27,9 @@ struct OpenedFiles {
   std::optional<std::uint64_t> view_chunk;
 };
 
+// --clamp-compensation (clamp_compensation.h in shade/src/render).
+enum class ClampCompensation { kAuto, kOn, kOff };
+
 struct RenderOptions {
   std::filesystem::path archive;
   std::filesystem::path output;     // -o OUT.exr
@@ -46,6 +49,9 @@ struct RenderOptions {
   // --min-distance F: the geometry-term bound as a fraction of the scene's size; 0 = by the
   // archive's VPL count (MinDistanceFraction, min_distance.h).
   float min_distance = 0;
+  // --clamp-compensation: give back the energy that bound removes (clamp_compensation.h):
+  // auto (where it removed at least 0.25 % of the light), on, off.
+  ClampCompensation clamp_compensation = ClampCompensation::kAuto;
   bool exact = false;           // --exact: every VPL at every sample
   std::filesystem::path stats;  // --stats STATS.json (empty: none)
   std::filesystem::path png;    // --png PREVIEW.png (empty: none)

@@ -1,0 +1,59 @@
+// Compensation of the energy the geometry-term bound removes (issue 17, docs/accuracy.md "The
+// clamped energy given back").
+//
+// INTEGRATE clamps d² in 1/d² from below to d_min² and sums, per sample, the luminance that
+// bound removed from its unoccluded cut entries (E · f · (G - G_clamped) at each entry's
+// representative): an unbiased estimate of the light the bound takes from that sample, but a
+// spiky one (it is the spike the bound exists to remove). The compensation gives it back after
+// the render, on the host, without a pass of its own:
+//   1. each sample's removed luminance, at most kClampCompensationCap times the luminance it
+//      kept (the far tail of the spikes stays removed, and is reported), with the chromaticity of
+//      the sample's indirect radiance (of its whole radiance where the archive has no bounce
+//      numbers), is summed into its pixel;
+//   2. each pixel's sum is spread over the pixels within kClampCompensationRadius pixels whose
+//      first sample lies within kClampCompensationDistance × d_min of its own and faces within
+//      ~25° of its normal, in equal shares that sum to one (so no energy is created or lost:
+//      the image's total gains exactly the compensated luminance), and added to the image.
+// The removed light sits within d_min of a corner or contact, so the spread moves it a few
+// pixels along the same surface: a local blur of an unbiased estimate, which keeps the image's
+// mean while it takes the spikes down by the number of pixels that share them.
+//
+// By default (auto) it runs where the render removed at least kClampCompensationAuto of the
+// image's light (full global illumination in the shared boxes: 0.5 %; one bounce: at most 0.1 %,
+// so those images do not change); on and off force it. A shard cannot see the whole view's
+// fraction: auto is off there, on applies to each shard's part (the spread is linear, so the
+// merged shards equal the whole render's).
+#pragma once
+
+#include <span>
+#include <string>
+#include <vector>
+
+#include "ooc/format/view_chunk.h"
+#include "ooc/shade/render/render_options.h"
+#include "shading_layout.glsl"
+
+namespace ooc::shade::detail {
+
+inline constexpr double kClampCompensationAuto = 0.0025;   // removed fraction from which auto compensates
+inline constexpr double kClampCompensationCap = 4.0;       // removed ≤ this × kept, per sample
+inline constexpr int kClampCompensationRadius = 8;         // pixels
+inline constexpr double kClampCompensationDistance = 4.0;  // × d_min, world distance of the spread
+inline constexpr double kClampCompensationCos = 0.9;       // normals' cosine for the spread
+
+struct ClampCompensationResult {
+  bool applied = false;
+  std::string why;         // the decision, for the stats
+  double luminance = 0;    // luminance added to the image (sample weights included)
+  std::vector<float> rgb;  // width × height RGB added to the image; empty when not applied
+};
+
+// Decides (mode, removed_fraction, shard) and, when it applies, computes the RGB to add per
+// pixel from the samples' accumulators. `min_distance` is d_min in scene units.
+ClampCompensationResult CompensateClamping(const ViewChunk& view, std::span<const layout::SampleAccum> accum,
+                                           ClampCompensation mode, double removed_fraction,
+                                           float min_distance, bool shard);
+
+const char* ClampCompensationName(ClampCompensation mode);
+
+}  // namespace ooc::shade::detail
