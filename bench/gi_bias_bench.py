@@ -81,6 +81,8 @@ def main():
     ap.add_argument("--refs", default="/work/tmp/acc128", help="folder with SCENE_ref.exr at --res")
     ap.add_argument("--res", type=int, default=128)
     ap.add_argument("--spp", type=int, default=9)
+    ap.add_argument("--prep-extra", default="", help="more ooc-prep build args, ';' between them (e.g. --max-cut;256)")
+    ap.add_argument("--tag", default="", help="added to the archives' names (with --prep-extra)")
     ap.add_argument("--work", required=True)
     ap.add_argument("--out", required=True, help="JSON lines, one per render")
     a = ap.parse_args()
@@ -94,24 +96,25 @@ def main():
             ref = os.path.join(a.refs, f"{scene}_ref.exr")
             for n in [int(x) for x in a.vpls.split(",")]:
                 for seed in range(1, a.seeds + 1):
-                    arch = os.path.join(a.work, f"{scene}_{n}_s{seed}.ooc")
+                    arch = os.path.join(a.work, f"{scene}_{n}_s{seed}{a.tag}.ooc")
                     if not os.path.exists(arch):
                         run([os.path.join(builds[0][1], "ooc-prep"), "build", obj, "-o", arch, "--eye", cam["eye"],
                              "--target", cam["target"], "--up", cam["up"], "--fov", cam["fov"], "--fov-axis",
                              cam["axis"], "--resolution", f"{a.res}x{a.res}", "--vpls", str(n), "--bounces",
-                             str(bounces), "--spp", str(a.spp), "--adaptive-spp", "--seed", str(seed)])
+                             str(bounces), "--spp", str(a.spp), "--adaptive-spp", "--seed", str(seed),
+                             *[x for x in a.prep_extra.split(";") if x]])
                     for v in a.variants.split(","):
                         if v == "exact" and n > a.exact_max:
                             continue
                         for bname, bdir in builds:
-                            img = os.path.join(a.work, f"{scene}_{n}_s{seed}_{bname}_{v.replace('=', '')}.exr")
+                            img = os.path.join(a.work, f"{scene}_{n}_s{seed}{a.tag}_{bname}_{v.replace('=', '')}.exr")
                             stats = img[:-4] + ".json"
                             _, secs = run([os.path.join(bdir, "ooc-shade"), "render", arch, "-o", img, "--stats",
                                            stats, *variant_args(v, n)])
                             m = json.loads(run([os.path.join(bdir, "ooc-shade"), "compare", img, ref, "--json"])[0])
                             st = json.load(open(stats))
                             cl, lc = st.get("clamping", {}), st.get("lightcuts", {})
-                            row = dict(scene=scene, vpls=n, seed=seed, build=bname, variant=v, shade_s=secs,
+                            row = dict(scene=scene, vpls=n, seed=seed, build=bname + a.tag, variant=v, shade_s=secs,
                                        relmse=m["relmse"], bias=m["mean_rel_bias"],
                                        removed=cl.get("removed_fraction"),
                                        compensated=cl.get("compensated_fraction"),

@@ -33,8 +33,8 @@ const char* ClampCompensationName(ClampCompensation mode) {
 }
 
 ClampCompensationResult CompensateClamping(const ViewChunk& view, std::span<const layout::SampleAccum> accum,
-                                           ClampCompensation mode, double removed_fraction,
-                                           float min_distance, bool shard) {
+                                           ClampCompensation mode, std::uint32_t bounces,
+                                           double removed_fraction, float min_distance, bool shard) {
   ClampCompensationResult out;
   if (mode == ClampCompensation::kOff) {
     out.why = "--clamp-compensation off";
@@ -43,6 +43,11 @@ ClampCompensationResult CompensateClamping(const ViewChunk& view, std::span<cons
   if (mode == ClampCompensation::kAuto) {
     if (shard) {
       out.why = "a shard does not see the view's removed fraction (--clamp-compensation on forces it)";
+      return out;
+    }
+    if (bounces < kClampCompensationMinBounces) {
+      out.why = "the archive's VPLs have " + std::to_string(bounces) + " bounce(s), fewer than " +
+                std::to_string(kClampCompensationMinBounces);
       return out;
     }
     if (!(removed_fraction >= kClampCompensationAuto)) {
@@ -114,9 +119,10 @@ ClampCompensationResult CompensateClamping(const ViewChunk& view, std::span<cons
     }
   }
   out.applied = true;
-  out.why = mode == ClampCompensation::kOn ? "--clamp-compensation on"
-                                           : "the bound removed " + Percent(removed_fraction) +
-                                                 " of the light, at least " + Percent(kClampCompensationAuto);
+  out.why = mode == ClampCompensation::kOn
+                ? "--clamp-compensation on"
+                : std::to_string(bounces) + " bounces, and the bound removed " + Percent(removed_fraction) +
+                      " of the light, at least " + Percent(kClampCompensationAuto);
   return out;
 }
 

@@ -18,13 +18,16 @@
 // pixels along the same surface: a local blur of an unbiased estimate, which keeps the image's
 // mean while it takes the spikes down by the number of pixels that share them.
 //
-// By default (auto) it runs where the render removed at least kClampCompensationAuto of the
-// image's light (full global illumination in the shared boxes: 0.5 %; one bounce: at most 0.1 %,
-// so those images do not change); on and off force it. A shard cannot see the whole view's
-// fraction: auto is off there, on applies to each shard's part (the spread is linear, so the
-// merged shards equal the whole render's).
+// By default (auto) it runs where the archive's VPLs have two bounces or more and the render
+// removed at least kClampCompensationAuto of the image's light: with full global illumination
+// light gathers in the corners, and the shared boxes lost 0.23-1.1 % there (docs/accuracy.md);
+// at one bounce they lose at most 0.34 % (1k VPLs) and meet the bias goal without it, so
+// those images do not change. on and off force it. A shard cannot see the whole view's fraction:
+// auto is off there, on applies to each shard's part (the spread is linear, so the merged
+// shards equal the whole render's).
 #pragma once
 
+#include <cstdint>
 #include <span>
 #include <string>
 #include <vector>
@@ -35,11 +38,12 @@
 
 namespace ooc::shade::detail {
 
-inline constexpr double kClampCompensationAuto = 0.0025;   // removed fraction from which auto compensates
-inline constexpr double kClampCompensationCap = 4.0;       // removed ≤ this × kept, per sample
-inline constexpr int kClampCompensationRadius = 8;         // pixels
-inline constexpr double kClampCompensationDistance = 4.0;  // × d_min, world distance of the spread
-inline constexpr double kClampCompensationCos = 0.9;       // normals' cosine for the spread
+inline constexpr double kClampCompensationAuto = 0.001;  // removed fraction from which auto compensates
+inline constexpr std::uint32_t kClampCompensationMinBounces = 2;  // ... in an archive of this many bounces
+inline constexpr double kClampCompensationCap = 4.0;              // removed ≤ this × kept, per sample
+inline constexpr int kClampCompensationRadius = 8;                // pixels
+inline constexpr double kClampCompensationDistance = 4.0;         // × d_min, world distance of the spread
+inline constexpr double kClampCompensationCos = 0.9;              // normals' cosine for the spread
 
 struct ClampCompensationResult {
   bool applied = false;
@@ -48,11 +52,11 @@ struct ClampCompensationResult {
   std::vector<float> rgb;  // width × height RGB added to the image; empty when not applied
 };
 
-// Decides (mode, removed_fraction, shard) and, when it applies, computes the RGB to add per
-// pixel from the samples' accumulators. `min_distance` is d_min in scene units.
+// Decides (mode, the archive's bounces, removed_fraction, shard) and, when it applies, computes
+// the RGB to add per pixel from the samples' accumulators. `min_distance` is d_min in scene units.
 ClampCompensationResult CompensateClamping(const ViewChunk& view, std::span<const layout::SampleAccum> accum,
-                                           ClampCompensation mode, double removed_fraction,
-                                           float min_distance, bool shard);
+                                           ClampCompensation mode, std::uint32_t bounces,
+                                           double removed_fraction, float min_distance, bool shard);
 
 const char* ClampCompensationName(ClampCompensation mode);
 
