@@ -32,6 +32,18 @@ const char* ClampCompensationName(ClampCompensation mode) {
   return "auto";
 }
 
+std::uint32_t ArchiveBounceCount(const nlohmann::json& manifest) {
+  const auto scene = manifest.find("scene");
+  if (scene == manifest.end() || !scene->is_object()) return 0;
+  const auto bounces = scene->find("bounces");
+  return bounces != scene->end() && bounces->is_number_unsigned() ? bounces->get<std::uint32_t>() : 0;
+}
+
+bool ClampCompensationMayRun(ClampCompensation mode, std::uint32_t bounces, bool shard) {
+  if (mode == ClampCompensation::kOn) return true;
+  return mode == ClampCompensation::kAuto && !shard && bounces >= kClampCompensationMinBounces;
+}
+
 ClampCompensationResult CompensateClamping(const ViewChunk& view, std::span<const layout::SampleAccum> accum,
                                            ClampCompensation mode, std::uint32_t bounces,
                                            double removed_fraction, float min_distance, bool shard) {
@@ -59,7 +71,7 @@ ClampCompensationResult CompensateClamping(const ViewChunk& view, std::span<cons
   const std::uint32_t width = view.width, height = view.height;
   const std::uint64_t pixels = std::uint64_t(width) * height;
   // Per pixel: its removed RGB and its first sample (position and normal of the spread).
-  std::vector<double> removed(3 * pixels, 0.0);
+  std::vector<float> removed(3 * pixels, 0.0f);
   std::vector<std::uint32_t> first(pixels, std::numeric_limits<std::uint32_t>::max());
   const bool split = std::all_of(accum.begin(), accum.end(),
                                  [](const layout::SampleAccum& a) { return a.split_cuts == a.cuts; });
@@ -79,7 +91,7 @@ ClampCompensationResult CompensateClamping(const ViewChunk& view, std::span<cons
       cl = Luminance(c[0], c[1], c[2]);
     }
     if (!(cl > 0)) continue;
-    for (int k = 0; k < 3; ++k) removed[3 * std::size_t(smp.pixel) + k] += smp.weight * lum * c[k] / cl;
+    for (int k = 0; k < 3; ++k) removed[3 * std::size_t(smp.pixel) + k] += float(smp.weight * lum * c[k] / cl);
   }
   // The spread: each pixel's removed light in equal shares over its neighbours on the same surface.
   out.rgb.assign(3 * pixels, 0.0f);
@@ -90,7 +102,7 @@ ClampCompensationResult CompensateClamping(const ViewChunk& view, std::span<cons
   for (std::uint32_t y = 0; y < height; ++y) {
     for (std::uint32_t x = 0; x < width; ++x) {
       const std::uint64_t p = std::uint64_t(y) * width + x;
-      const double* r = &removed[3 * p];
+      const float* r = &removed[3 * p];
       if (!(r[0] > 0 || r[1] > 0 || r[2] > 0)) continue;
       const layout::SurfaceSample& sp = view.samples[first[p]];
       share.clear();

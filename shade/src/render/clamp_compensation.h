@@ -32,6 +32,8 @@
 #include <string>
 #include <vector>
 
+#include <nlohmann/json.hpp>
+
 #include "ooc/format/view_chunk.h"
 #include "ooc/shade/render/render_options.h"
 #include "shading_layout.glsl"
@@ -59,5 +61,14 @@ ClampCompensationResult CompensateClamping(const ViewChunk& view, std::span<cons
                                            double removed_fraction, float min_distance, bool shard);
 
 const char* ClampCompensationName(ClampCompensation mode);
+
+// The archive's bounce count (the manifest's scene.bounces; 0 where it has none).
+std::uint32_t ArchiveBounceCount(const nlohmann::json& manifest);
+
+// Whether CompensateClamping can run for this render (before the removed fraction is known):
+// what the host budget counts for it, kClampCompensationBytesPerPixel (the removed RGB, each
+// pixel's first sample and the RGB added, floats), where it can.
+bool ClampCompensationMayRun(ClampCompensation mode, std::uint32_t bounces, bool shard);
+inline constexpr std::uint64_t kClampCompensationBytesPerPixel = 28;
 
 }  // namespace ooc::shade::detail

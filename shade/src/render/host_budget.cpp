@@ -7,6 +7,7 @@
 
 #include "ooc/format/error.h"
 #include "ooc/format/units.h"
+#include "clamp_compensation.h"
 #include "ooc/shade/shading/vulkan_shading_backend.h"
 #include "shading_layout.glsl"
 
@@ -62,6 +63,9 @@ HostFootprint CountHostFootprint(const PreparedView& p, const RenderOptions& o) 
   // The EXR's RGB (floats at most), the AOV layers (9 lighting planes, cut size, error bound), the
   // PNG's bytes.
   add("outputs", pixels * (12 + (o.aovs ? 11 * 4 : 0) + (o.png.empty() ? 0 : 3)));
+  // The clamp compensation's per-pixel arrays, where it can run (clamp_compensation.h).
+  if (ClampCompensationMayRun(o.clamp_compensation, ArchiveBounceCount(v.manifest), bool(p.shard)))
+    add("clamp_compensation", pixels * kClampCompensationBytesPerPixel);
   // Two uploaders (the resident buffers', the backend's), 16 MiB of staging each, allocated on
   // the first upload to memory the host cannot map.
   add("upload_staging", p.resident.samples.host_visible() ? 0 : 2 * (std::uint64_t{16} << 20));

@@ -56,14 +56,6 @@ std::uint64_t ArchiveVplCount(const nlohmann::json& manifest) {
   return vpls != scene->end() && vpls->is_number_unsigned() ? vpls->get<std::uint64_t>() : 0;
 }
 
-// The archive's bounce count (the manifest's scene.bounces; 0 where it has none).
-std::uint32_t ArchiveBounceCount(const nlohmann::json& manifest) {
-  const auto scene = manifest.find("scene");
-  if (scene == manifest.end() || !scene->is_object()) return 0;
-  const auto bounces = scene->find("bounces");
-  return bounces != scene->end() && bounces->is_number_unsigned() ? bounces->get<std::uint32_t>() : 0;
-}
-
 struct SearchedPath {
   std::vector<std::uint32_t> path;
   Strategy strategy = Strategy::kAuto;  // the one that ran, auto resolved
@@ -400,7 +392,7 @@ nlohmann::json Render(const RenderOptions& options) {
   // The energy the geometry-term bound removed, given back where it matters (clamp_compensation.h).
   const double removed = totals.clamped_luminance, kept = totals.luminance;
   detail::ClampCompensationResult compensation = detail::CompensateClamping(
-      p.opened.view, resolved.accum, options.clamp_compensation, ArchiveBounceCount(p.opened.manifest),
+      p.opened.view, resolved.accum, options.clamp_compensation, detail::ArchiveBounceCount(p.opened.manifest),
       kept + removed > 0 ? removed / (kept + removed) : 0.0, shaded.min_distance, bool(p.shard));
   if (compensation.applied) {
     for (std::size_t i = 0; i < resolved.rgb.size(); ++i) resolved.rgb[i] += compensation.rgb[i];
