@@ -81,6 +81,9 @@ TEST_F(ClampCompensationTest, GivesBackWhatTheBoundRemovedAtFullGi) {
   EXPECT_LE(given, removed * (1 + 1e-6));
   // The per-sample cap (4x the sample's kept light) trims only the far tail of the spikes.
   EXPECT_GT(given, 0.5 * removed);
+  // The host budget counts its per-pixel arrays where it can run (28 B per pixel), not elsewhere.
+  EXPECT_EQ(on["host"]["fixed"]["clamp_compensation"].get<std::uint64_t>(), 28 * kPixels);
+  EXPECT_EQ(off["host"]["fixed"].count("clamp_compensation"), 0u);
   // The samples and their shading are the same: the images differ by the compensation alone.
   EXPECT_EQ(off["clamping"]["removed_luminance"].get<double>(), removed);
   const std::vector<float> a = Rgb("gi_off"), b = Rgb("gi_auto");
@@ -109,6 +112,7 @@ TEST_F(ClampCompensationTest, AutoLeavesOneBounceImagesUnchanged) {
   EXPECT_NE(autos["clamping"]["compensation_why"].get<std::string>().find("1 bounce"), std::string::npos)
       << autos["clamping"]["compensation_why"];
   EXPECT_EQ(Rgb("b1_off"), Rgb("b1_auto"));
+  EXPECT_EQ(autos["host"]["fixed"].count("clamp_compensation"), 0u);
   // on forces it at one bounce too: the image gains light, none lost.
   const nlohmann::json on = Render(archive, "b1_on", shade::ClampCompensation::kOn);
   ASSERT_TRUE(on["clamping"]["compensated"].get<bool>());

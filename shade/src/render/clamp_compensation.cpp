@@ -91,7 +91,8 @@ ClampCompensationResult CompensateClamping(const ViewChunk& view, std::span<cons
       cl = Luminance(c[0], c[1], c[2]);
     }
     if (!(cl > 0)) continue;
-    for (int k = 0; k < 3; ++k) removed[3 * std::size_t(smp.pixel) + k] += float(smp.weight * lum * c[k] / cl);
+    for (int k = 0; k < 3; ++k)
+      removed[3 * std::size_t(smp.pixel) + k] += float(smp.weight * lum * c[k] / cl);
   }
   // The spread: each pixel's removed light in equal shares over its neighbours on the same surface.
   out.rgb.assign(3 * pixels, 0.0f);

@@ -28,11 +28,10 @@
 #pragma once
 
 #include <cstdint>
+#include <nlohmann/json.hpp>
 #include <span>
 #include <string>
 #include <vector>
-
-#include <nlohmann/json.hpp>
 
 #include "ooc/format/view_chunk.h"
 #include "ooc/shade/render/render_options.h"

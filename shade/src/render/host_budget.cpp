@@ -5,9 +5,9 @@
 
 #include <algorithm>
 
+#include "clamp_compensation.h"
 #include "ooc/format/error.h"
 #include "ooc/format/units.h"
-#include "clamp_compensation.h"
 #include "ooc/shade/shading/vulkan_shading_backend.h"
 #include "shading_layout.glsl"
 

@@ -392,8 +392,9 @@ nlohmann::json Render(const RenderOptions& options) {
   // The energy the geometry-term bound removed, given back where it matters (clamp_compensation.h).
   const double removed = totals.clamped_luminance, kept = totals.luminance;
   detail::ClampCompensationResult compensation = detail::CompensateClamping(
-      p.opened.view, resolved.accum, options.clamp_compensation, detail::ArchiveBounceCount(p.opened.manifest),
-      kept + removed > 0 ? removed / (kept + removed) : 0.0, shaded.min_distance, bool(p.shard));
+      p.opened.view, resolved.accum, options.clamp_compensation,
+      detail::ArchiveBounceCount(p.opened.manifest), kept + removed > 0 ? removed / (kept + removed) : 0.0,
+      shaded.min_distance, bool(p.shard));
   if (compensation.applied) {
     for (std::size_t i = 0; i < resolved.rgb.size(); ++i) resolved.rgb[i] += compensation.rgb[i];
     resolved.compensation = std::move(compensation.rgb);
