@@ -51,10 +51,11 @@ void AddRenderFlags(CLI::App& cmd, RenderCommand command, RenderFlags& f) {
                    "0.01 x (30000 / VPLs)^(1/4), at most 0.04)")
         ->check(CLI::Range(0.0f, 1.0f));
   if (command == RenderCommand::kRender)
-    cmd.add_option("--clamp-compensation", f.clamp_compensation,
-                   "Give back the energy the geometry-term bound removes, spread over a few pixels of the "
-                   "same surface: auto (default: where the bound removed at least 0.25 % of the light), on, "
-                   "off; stats clamping.compensated_luminance (docs/accuracy.md)")
+    cmd.add_option(
+           "--clamp-compensation", f.clamp_compensation,
+           "Give back the energy the geometry-term bound removes, spread over a few pixels of the "
+           "same surface: auto (default: archives of 2+ bounces where the bound removed at least 0.1 % of "
+           "the light; off in a --shard), on, off; stats clamping.compensated_luminance (docs/accuracy.md)")
         ->check(CLI::IsMember({"auto", "on", "off"}));
   cmd.add_flag("--exact", o.exact,
                command == RenderCommand::kPlan ? "Plan the --exact passes (every VPL at every sample)"
