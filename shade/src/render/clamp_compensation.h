@@ -21,7 +21,7 @@
 // By default (auto) it runs where the archive's VPLs have two bounces or more and the render
 // removed at least kClampCompensationAuto of the image's light: with full global illumination
 // light gathers in the corners, and the shared boxes lost 0.23-1.1 % there (docs/accuracy.md);
-// at one bounce they lose at most 0.34 % (1k VPLs) and meet the bias goal without it, so
+// at one bounce they lose up to 0.48 % (1k VPLs, one seed) and meet the bias goal without it, so
 // those images do not change. on and off force it. A shard cannot see the whole view's fraction:
 // auto is off there, on applies to each shard's part (the spread is linear, so the merged
 // shards equal the whole render's).
