@@ -250,6 +250,24 @@ TEST(LightTree, AntiparallelAndSphereCoveringCones) {
   EXPECT_EQ(t.node_cone[3], kConeAllDirections);
 }
 
+// Unit normals exactly opposite in float but not along an axis: in double their dot product is
+// -1 + 3e-16, not -1, and the merge's slerp divided 0 by 0 (a NaN cone, which the encoder
+// rejects; found on the 30 M-VPL museum). The merged cone must be finite and hold both.
+TEST(LightTree, ExactlyOppositeNormalsOffTheAxes) {
+  const float normals[3][3] = {{0.94963413f, -0.26921463f, 0.16037016f},
+                               {-0.82079726f, -0.49846742f, -0.27896598f},
+                               {-0.06710013f, 0.13139957f, -0.989056f}};
+  for (const auto& n : normals) {
+    std::vector<Vpl> two(2, Vpl{{0, 0, 0}, {n[0], n[1], n[2]}, {1, 1, 1}});
+    for (int k = 0; k < 3; ++k) two[1].normal[k] = -n[k];
+    two[1].position[0] = 1;
+    const LightTree t = ConstructKdTree(two);
+    for (float c : t.node_cone) EXPECT_TRUE(std::isfinite(c));
+    CheckChunkTree(t, two);                                      // the cone holds both normals
+    EXPECT_NO_THROW(ValidateLightTree(t, "two opposite VPLs"));  // what the encoder checks
+  }
+}
+
 TEST(LightTree, CoincidentPositionsZeroEnergyAndSingleVpl) {
   std::vector<Vpl> same(1025, Vpl{{1, 2, 3}, {0, 1, 0}, {0.5f, 0.5f, 0.5f}});
   LightTree t = ConstructKdTree(same);

@@ -218,7 +218,8 @@ static_assert(sizeof(PassRay) + sizeof(std::uint32_t) == kTraceBytesPerRay);
 
 // One pass: rays_[begin, end) of a node are the rays that entered its box. A child's rays are
 // partitioned to the front of its parent's range, the others kept behind them for the second
-// child (the child's visit reorders only its own front part), so no ray is copied twice.
+// child (the child's visit reorders only its own front part), so the pass holds one copy of the
+// rays however deep the tree.
 class ChunkTreePass {
  public:
   ChunkTreePass(const GeometryChunkSource& geometry, std::span<const glm::vec3> origins,
@@ -279,7 +280,10 @@ class ChunkTreePass {
       });
       entered[p] = std::size_t(mid - first);
     };
-    if (parts == 1) return part(0), entered[0];
+    if (parts == 1) {
+      part(0);
+      return entered[0];
+    }
     std::vector<std::thread> pool;
     for (unsigned p = 1; p < parts; ++p) pool.emplace_back(part, p);
     part(0);

@@ -63,8 +63,13 @@ Cone MergeCones(const Cone& a, const Cone& b) {
   if (theta + kConePadding >= kPiD) return SpecialCone(kConeAllDirections);
   const double t = theta - ta;  // rotate a's axis toward b's by t
   Cone c;
+  // The slerp toward b divides by sin(delta), which near 0 or pi is rounding: two unit axes
+  // exactly opposite in float give a . b = -1 + 3e-16 (their norms round), so delta = pi - 2e-8,
+  // while a + b is exactly 0 and the slerp 0 / 0 (a museum of 30 M VPLs hit this). Below
+  // sin(delta) = 1e-6 the axes are parallel or opposite to within 1e-6 rad, and rotating a by t
+  // about any perpendicular stays inside the cone's padding (1e-5 rad).
   const double s = std::sin(delta);
-  if (s > 1e-9) {
+  if (s > 1e-6) {
     const double wa = std::sin(delta - t) / s, wb = std::sin(t) / s;
     for (int k = 0; k < 3; ++k) c.axis[k] = wa * a.axis[k] + wb * b.axis[k];
   } else {
@@ -83,6 +88,7 @@ Cone MergeCones(const Cone& a, const Cone& b) {
     for (int k = 0; k < 3; ++k) c.axis[k] = a.axis[k] * std::cos(t) + p[k] / pl * std::sin(t);
   }
   const double l = std::sqrt(c.axis[0] * c.axis[0] + c.axis[1] * c.axis[1] + c.axis[2] * c.axis[2]);
+  if (!(l > 0.5)) return SpecialCone(kConeAllDirections);  // a unit vector in exact arithmetic
   for (double& x : c.axis) x /= l;
   c.cos = std::cos(theta + kConePadding);
   return c;
