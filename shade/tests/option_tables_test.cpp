@@ -122,6 +122,7 @@ TEST(OptionTables, JobJsonWritesEverySchemaFieldAndReadsBack) {
   o.device_budget = 1 << 20;
   o.host_budget = std::uint64_t{3} << 30;
   o.error = 0.05f;
+  o.clamp_compensation = ClampCompensation::kOff;
   o.exact = true;
   o.aovs = true;
   o.shard = ShardSpec{2, 3};
@@ -143,6 +144,8 @@ TEST(OptionTables, JobJsonWritesEverySchemaFieldAndReadsBack) {
   EXPECT_EQ(back.device_budget, o.device_budget);
   EXPECT_EQ(back.host_budget, o.host_budget);
   EXPECT_EQ(back.error, o.error);
+  EXPECT_EQ(back.clamp_compensation, o.clamp_compensation);
+  EXPECT_EQ(job["clamp_compensation"], "off");
   EXPECT_EQ(back.exact, o.exact);
   EXPECT_EQ(back.aovs, o.aovs);
   EXPECT_EQ(back.shard, o.shard);

@@ -50,7 +50,7 @@ void AddRenderFlags(CLI::App& cmd, RenderCommand command, RenderFlags& f) {
                    "Geometry-term bound: 1/d^2 with d clamped to at least F x the scene's size (default: "
                    "0.01 x (30000 / VPLs)^(1/4), at most 0.04)")
         ->check(CLI::Range(0.0f, 1.0f));
-  if (command == RenderCommand::kRender)
+  if (command == RenderCommand::kRender || command == RenderCommand::kSubmit)
     cmd.add_option(
            "--clamp-compensation", f.clamp_compensation,
            "Give back the energy the geometry-term bound removes, spread over a few pixels of the "
@@ -86,9 +86,7 @@ RenderOptions& RenderFlags::Resolve() {
   if (!host_budget.empty()) options.host_budget = ParseSize(host_budget, "--host-budget");
   if (!shard.empty()) options.shard = ParseShard(shard, "--shard");
   options.eviction = ParseEviction(eviction);
-  options.clamp_compensation = clamp_compensation == "on"    ? ClampCompensation::kOn
-                               : clamp_compensation == "off" ? ClampCompensation::kOff
-                                                             : ClampCompensation::kAuto;
+  options.clamp_compensation = ParseClampCompensation(clamp_compensation);
   options.cut_state = ParseCutState(cut_state);
   return options;
 }

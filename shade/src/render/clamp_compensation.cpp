@@ -20,18 +20,6 @@ std::string Percent(double f) {
 
 }  // namespace
 
-const char* ClampCompensationName(ClampCompensation mode) {
-  switch (mode) {
-    case ClampCompensation::kAuto:
-      return "auto";
-    case ClampCompensation::kOn:
-      return "on";
-    case ClampCompensation::kOff:
-      return "off";
-  }
-  return "auto";
-}
-
 std::uint32_t ArchiveBounceCount(const nlohmann::json& manifest) {
   const auto scene = manifest.find("scene");
   if (scene == manifest.end() || !scene->is_object()) return 0;

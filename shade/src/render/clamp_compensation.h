@@ -59,8 +59,6 @@ ClampCompensationResult CompensateClamping(const ViewChunk& view, std::span<cons
                                            ClampCompensation mode, std::uint32_t bounces,
                                            double removed_fraction, float min_distance, bool shard);
 
-const char* ClampCompensationName(ClampCompensation mode);
-
 // The archive's bounce count (the manifest's scene.bounces; 0 where it has none).
 std::uint32_t ArchiveBounceCount(const nlohmann::json& manifest);
 

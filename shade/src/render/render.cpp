@@ -401,7 +401,7 @@ nlohmann::json Render(const RenderOptions& options) {
   }
   // The stats before the image, which a shard's carries: the total leaves out the EXR's writing.
   detail::RenderStats render_stats = CollectStats(options, p, searched, shaded, resolved, totals, Since(t0));
-  render_stats.clamping.compensation = detail::ClampCompensationName(options.clamp_compensation);
+  render_stats.clamping.compensation = ClampCompensationName(options.clamp_compensation);
   render_stats.clamping.compensated = compensation.applied;
   render_stats.clamping.compensation_why = compensation.why;
   render_stats.clamping.compensated_luminance = compensation.luminance;

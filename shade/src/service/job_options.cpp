@@ -97,6 +97,13 @@ constexpr JobField kJobFields[] = {
        return nullptr;
      },
      [](const RenderOptions& o, Budget) { return json(ShortestDecimal(o.min_distance)); }},
+    // The schema allows only auto, on and off.
+    {"clamp_compensation",
+     [](const json& v, RenderOptions& o) -> const char* {
+       o.clamp_compensation = ParseClampCompensation(v.get<std::string>());
+       return nullptr;
+     },
+     [](const RenderOptions& o, Budget) { return json(ClampCompensationName(o.clamp_compensation)); }},
     {"exact",
      [](const json& v, RenderOptions& o) -> const char* {
        o.exact = v.get<bool>();

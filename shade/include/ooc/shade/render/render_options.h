@@ -8,6 +8,7 @@
 #include <optional>
 #include <stdexcept>
 #include <string>
+#include <string_view>
 
 #include "ooc/format/open_beneath.h"
 #include "ooc/shade/core/cut_state.h"
@@ -27,8 +28,18 @@ struct OpenedFiles {
   std::optional<std::uint64_t> view_chunk;
 };
 
-// --clamp-compensation (clamp_compensation.h in shade/src/render).
+// --clamp-compensation and the job's clamp_compensation (clamp_compensation.h in
+// shade/src/render): auto, on, off.
 enum class ClampCompensation { kAuto, kOn, kOff };
+inline const char* ClampCompensationName(ClampCompensation mode) {
+  return mode == ClampCompensation::kOn ? "on" : mode == ClampCompensation::kOff ? "off" : "auto";
+}
+// "on" and "off"; anything else is auto (the flag and the job schema admit only the three names).
+inline ClampCompensation ParseClampCompensation(std::string_view name) {
+  return name == "on"    ? ClampCompensation::kOn
+         : name == "off" ? ClampCompensation::kOff
+                         : ClampCompensation::kAuto;
+}
 
 struct RenderOptions {
   std::filesystem::path archive;
@@ -50,7 +61,7 @@ struct RenderOptions {
   // archive's VPL count (MinDistanceFraction, min_distance.h).
   float min_distance = 0;
   // --clamp-compensation: give back the energy that bound removes (clamp_compensation.h):
-  // auto (where it removed at least 0.25 % of the light), on, off.
+  // auto (archives of 2+ bounces where it removed at least 0.1 % of the light), on, off.
   ClampCompensation clamp_compensation = ClampCompensation::kAuto;
   bool exact = false;           // --exact: every VPL at every sample
   std::filesystem::path stats;  // --stats STATS.json (empty: none)
