@@ -9,6 +9,7 @@
 #include <thread>
 
 #include "ooc/format/error.h"
+#include "ooc/prep/geometry/hlbvh.h"
 
 namespace ooc::prep {
 namespace {
@@ -147,65 +148,6 @@ bool TraceChunkClosestHits(const GeometryChunk& chunk, std::span<const glm::vec3
 
 namespace {
 
-// The top level of the two-level geometry for one pass: a binary tree over the chunks' boxes,
-// each node split at the median of its chunks' box centres along their longest axis. A node's
-// box is the exact union (float min and max) of its children's, and HitBox is monotone in the
-// box's faces and in tmax, so a ray that misses a node's box with its closest hit at some time
-// misses every box below it with any closer hit: the tree only removes rays that the chunk's
-// own box test would skip.
-struct ChunkTree {
-  struct Node {
-    Bounds3 box;
-    std::uint32_t child[2] = {layout::kInvalidIndex, layout::kInvalidIndex};
-    std::uint32_t chunk = layout::kInvalidIndex;  // a leaf's chunk
-  };
-  std::vector<Node> nodes;  // nodes[0] is the root
-
-  explicit ChunkTree(const GeometryChunkSource& geometry) {
-    std::vector<std::uint32_t> ids;
-    std::vector<Bounds3> boxes(geometry.chunk_count());
-    for (std::size_t c = 0; c < boxes.size(); ++c) {
-      boxes[c] = geometry.ChunkBounds(c);
-      if (!boxes[c].empty()) ids.push_back(std::uint32_t(c));  // no ray enters an empty box
-    }
-    if (!ids.empty()) Build(boxes, ids, 0, ids.size());
-  }
-
-  std::uint32_t Build(const std::vector<Bounds3>& boxes, std::vector<std::uint32_t>& ids, std::size_t begin,
-                      std::size_t end) {
-    const std::uint32_t at = std::uint32_t(nodes.size());
-    nodes.emplace_back();
-    if (end - begin == 1) {
-      nodes[at].chunk = ids[begin];
-      nodes[at].box = boxes[ids[begin]];
-      return at;
-    }
-    auto centre = [&](std::uint32_t c, int k) { return 0.5f * boxes[c].lo[k] + 0.5f * boxes[c].hi[k]; };
-    Bounds3 centres;
-    for (std::size_t i = begin; i < end; ++i) {
-      const float p[3] = {centre(ids[i], 0), centre(ids[i], 1), centre(ids[i], 2)};
-      centres.Extend(p);
-    }
-    int axis = 0;
-    for (int k = 1; k < 3; ++k)
-      if (centres.hi[k] - centres.lo[k] > centres.hi[axis] - centres.lo[axis]) axis = k;
-    const std::size_t mid = begin + (end - begin) / 2;
-    std::nth_element(ids.begin() + std::ptrdiff_t(begin), ids.begin() + std::ptrdiff_t(mid),
-                     ids.begin() + std::ptrdiff_t(end), [&](std::uint32_t a, std::uint32_t b) {
-                       const float ca = centre(a, axis), cb = centre(b, axis);
-                       return ca < cb || (ca == cb && a < b);
-                     });
-    const std::uint32_t left = Build(boxes, ids, begin, mid);
-    const std::uint32_t right = Build(boxes, ids, mid, end);
-    Bounds3 box = nodes[left].box;
-    box.Extend(nodes[right].box);
-    nodes[at].box = box;
-    nodes[at].child[0] = left;
-    nodes[at].child[1] = right;
-    return at;
-  }
-};
-
 // A ray as one pass of the tree reads it: copied next to its inverse direction and its closest
 // distance so far, so a node's rays lie together in memory and a box test reads one line.
 struct PassRay {
@@ -225,7 +167,6 @@ class ChunkTreePass {
   ChunkTreePass(const GeometryChunkSource& geometry, std::span<const glm::vec3> origins,
                 std::span<const glm::vec3> dirs, std::span<ClosestHit> hits, unsigned threads)
       : geometry_(geometry),
-        tree_(geometry),
         origins_(origins),
         dirs_(dirs),
         hits_(hits),
@@ -236,38 +177,57 @@ class ChunkTreePass {
     for (std::size_t r = 0; r < rays_.size(); ++r)
       rays_[r] =
           PassRay{shared_origin ? origins[0] : origins[r], hits[r].t, Inverse(dirs[r]), std::uint32_t(r)};
+    // The tree: the top-level HLBVH over the chunks' boxes (hlbvh.h), whose slot boxes are the
+    // exact unions (float min and max) of the boxes below them. HitBox is monotone in a box's
+    // faces and in tmax, so a ray that misses a slot's box with its closest hit at some time
+    // misses every box below it with any closer hit: the tree only removes rays that the
+    // chunk's own box test would skip. Empty boxes, which no ray enters, are left out.
+    std::vector<Bounds3> boxes;
+    for (std::size_t c = 0; c < geometry.chunk_count(); ++c) {
+      const Bounds3 box = geometry.ChunkBounds(c);
+      if (box.empty()) continue;
+      chunk_of_.push_back(std::uint32_t(c));
+      boxes.push_back(box);
+    }
+    if (!boxes.empty()) tree_ = ConstructHighLevelHlbvh(boxes);
   }
 
   std::size_t Run() {
-    if (tree_.nodes.empty() || rays_.empty()) return 0;
-    const std::size_t entered = Partition(tree_.nodes[0].box, 0, rays_.size());
-    if (entered > 0) Visit(0, 0, entered);
+    if (!tree_.empty() && !rays_.empty()) Visit(0, 0, rays_.size());
     return loaded_;
   }
 
  private:
+  // rays_[begin, end) entered node n's box (all rays at the root).
   void Visit(std::uint32_t n, std::size_t begin, std::size_t end) {
-    const ChunkTree::Node& node = tree_.nodes[n];
-    if (node.chunk != layout::kInvalidIndex) {
-      const GeometryChunk chunk = geometry_.Load(node.chunk);
-      const std::size_t count = end - begin;
-      for (std::size_t i = 0; i < count; ++i) subset_[i] = rays_[begin + i].r;
-      TraceChunkClosestHits(chunk, origins_, dirs_, hits_, threads_, {},
-                            std::span<const std::uint32_t>(subset_).first(count));
-      for (std::size_t i = begin; i < end; ++i) rays_[i].t = hits_[rays_[i].r].t;
-      ++loaded_;
-      return;
+    const layout::BvhNode& node = tree_[n];
+    const float* lo[2] = {node.lo0, node.lo1};
+    const float* hi[2] = {node.hi0, node.hi1};
+    for (int s = 0; s < 2; ++s) {
+      if (node.count[s] == 0 && node.child[s] == layout::kInvalidIndex) continue;  // an empty slot
+      const std::size_t entered = Partition(lo[s], hi[s], begin, end);
+      if (entered == 0) continue;
+      if (node.count[s] == 0)
+        Visit(node.child[s], begin, begin + entered);
+      else
+        TraceChunk(chunk_of_[node.child[s]], begin, begin + entered);
     }
-    for (const std::uint32_t c : node.child) {
-      const std::size_t entered = Partition(tree_.nodes[c].box, begin, end);
-      if (entered > 0) Visit(c, begin, begin + entered);
-    }
+  }
+
+  void TraceChunk(std::uint32_t c, std::size_t begin, std::size_t end) {
+    const GeometryChunk chunk = geometry_.Load(c);
+    const std::size_t count = end - begin;
+    for (std::size_t i = 0; i < count; ++i) subset_[i] = rays_[begin + i].r;
+    TraceChunkClosestHits(chunk, origins_, dirs_, hits_, threads_, {},
+                          std::span<const std::uint32_t>(subset_).first(count));
+    for (std::size_t i = begin; i < end; ++i) rays_[i].t = hits_[rays_[i].r].t;
+    ++loaded_;
   }
 
   // Moves the rays of rays_[begin, end) that enter `box` before their closest hit to the front
   // and returns how many there are. Large ranges are split over the threads, each partitioning
   // its part in place; the parts' entering runs are then rotated together.
-  std::size_t Partition(const Bounds3& box, std::size_t begin, std::size_t end) {
+  std::size_t Partition(const float lo[3], const float hi[3], std::size_t begin, std::size_t end) {
     const std::size_t n = end - begin;
     const unsigned parts = n >= kParallelRays ? std::max(1u, threads_) : 1u;
     std::vector<std::size_t> entered(parts);
@@ -276,7 +236,7 @@ class ChunkTreePass {
       const auto last = rays_.begin() + std::ptrdiff_t(begin + n * (p + 1) / parts);
       const auto mid = std::partition(first, last, [&](const PassRay& ray) {
         float tn;
-        return HitBox(ray.origin, ray.inv, box.lo, box.hi, ray.t, &tn);
+        return HitBox(ray.origin, ray.inv, lo, hi, ray.t, &tn);
       });
       entered[p] = std::size_t(mid - first);
     };
@@ -301,7 +261,8 @@ class ChunkTreePass {
   static constexpr std::size_t kParallelRays = 1u << 16;
 
   const GeometryChunkSource& geometry_;
-  const ChunkTree tree_;
+  std::vector<layout::BvhNode> tree_;    // node 0 is the root; a leaf slot names an index of chunk_of_
+  std::vector<std::uint32_t> chunk_of_;  // the source's chunk of each non-empty box
   std::span<const glm::vec3> origins_, dirs_;
   std::span<ClosestHit> hits_;
   unsigned threads_;
