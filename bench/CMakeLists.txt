@@ -27,3 +27,13 @@ if(MHD_FOUND)
                         Threads::Threads ooc::warnings)
   set_target_properties(http_server_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY "${PROJECT_BINARY_DIR}")
 endif()
+
+# The clamp compensation's spread, host loop against CLAMPCOMPENSATION, side by side on
+# synthetic frames (bench/clamp_compensation_bench.cpp; docs/accuracy.md section C).
+if(TARGET ooc_shade_tests)
+  add_executable(clamp_compensation_bench clamp_compensation_bench.cpp)
+  target_include_directories(clamp_compensation_bench PRIVATE "${PROJECT_SOURCE_DIR}/shade/shaders/common"
+                             "${PROJECT_SOURCE_DIR}/shade/src/render" "${PROJECT_SOURCE_DIR}/shade/tests")
+  target_link_libraries(clamp_compensation_bench PRIVATE ooc::shade ooc::warnings)
+  set_target_properties(clamp_compensation_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY "${PROJECT_BINARY_DIR}")
+endif()

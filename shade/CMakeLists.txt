@@ -115,7 +115,8 @@ if(OOC_BUILD_TESTS)
 
   file(GLOB OOC_SHADE_TESTS CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/tests/*_test.cpp")
   add_executable(ooc_shade_tests ${OOC_SHADE_TESTS})
-  target_include_directories(ooc_shade_tests PRIVATE "${OOC_SHADER_COMMON}")  # the kernels' layouts
+  target_include_directories(ooc_shade_tests PRIVATE "${OOC_SHADER_COMMON}"  # the kernels' layouts
+    "${CMAKE_CURRENT_SOURCE_DIR}/src/render")  # clamp_compensation_kernel_test: the render's internals
   target_link_libraries(ooc_shade_tests PRIVATE ooc::shade ooc_shade_test_kernels OpenEXR::OpenEXR PNG::PNG
     PkgConfig::HTTPLIB GTest::gtest_main ooc::warnings)
   target_compile_definitions(ooc_shade_tests PRIVATE

@@ -130,12 +130,45 @@ struct ResolveParams {
 };
 OOC_SH_CONST(uint, kResolveVisibleEmitters, 1u)  // add the radiance of emitters the camera sees
 
+// CLAMPCOMPENSATION (kernels/clamp_compensation_kernel.glsl, render/clamp_compensation.h):
+// per pixel of the frame, resident for the whole render where it may run, five arrays of vec4
+// (each within maxStorageBufferRange up to 8 M pixels on lavapipe): the first sample's position
+// (w: the share count) and normal (w: 1 once a window held a sample of the pixel), the removed
+// RGB twice, with the chromaticity of the samples' indirect radiance and of their whole
+// radiance (every sample of the view must have split cuts for the first, which the windows
+// only know together: the count leaves the one kCompensationUnsplit chooses in the first, w
+// = 1 / share count), and what the pixel receives (w: the luminance of its removed light, for
+// the stats); then a flag word for the view and one per 8 x 8 tile.
+OOC_SH_CONST(uint, kCompensationPixelBytes, 80u)
+OOC_SH_CONST(uint, kCompensationTile, 8u)
+// CLAMPCOMPENSATION push constants. kCompensationGather: width = the window's pixels (RESOLVE's
+// grid), height 1. kCompensationCount and kCompensationSpread: the view's width and height.
+struct CompensationParams {
+  uint width;
+  uint height;
+  uint group_count;
+  uint group_multiplier;
+  uint pass;      // kCompensation*
+  uint radius;    // kClampCompensationRadius
+  float cap;      // kClampCompensationCap
+  float cos_f32;  // kClampCompensationCos, the f32 variant's share test
+  float distance2_f32;   // (kClampCompensationDistance x d_min)^2, the f32 variant's
+  uint distance2_bits[2];  // ... as the host's double (low word first), the f64 variant's
+  uint cos_bits[2];
+  uint frame_width;  // the view's width (kCompensationGather's tile flags)
+};
+OOC_SH_CONST(uint, kCompensationGather, 0u)  // per window pixel: its samples' removed RGB, first sample
+OOC_SH_CONST(uint, kCompensationCount, 1u)   // per pixel: its share count
+OOC_SH_CONST(uint, kCompensationSpread, 2u)  // per pixel: what it receives from its neighbours
+OOC_SH_CONST(uint, kCompensationUnsplit, 1u)  // flags[0]: some sample's cuts were not all split
+
 #undef OOC_SH_CONST
 #ifdef __cplusplus
 static_assert(sizeof(ShadingParams) == 64);
 static_assert(sizeof(MeshChunkRecord) == 48);
 static_assert(sizeof(SampleAccum) == 48 && offsetof(SampleAccum, direct) == 28 && offsetof(SampleAccum, split_cuts) == 40);
 static_assert(sizeof(ResolveParams) == 20);
+static_assert(sizeof(CompensationParams) == 56);
 }  // namespace ooc::layout
 #endif
 

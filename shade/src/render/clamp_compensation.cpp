@@ -5,10 +5,24 @@
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
+#include <cstring>
 #include <limits>
+
+#include "ooc/shade/vulkan/kernel_timer.h"
+
+namespace ooc::shaders {
+extern const std::span<const std::uint32_t> clamp_compensation_spirv;
+extern const std::span<const std::uint32_t> clamp_compensation_f64_spirv;
+}  // namespace ooc::shaders
 
 namespace ooc::shade::detail {
 namespace {
+
+// samples, accumulators, pixel offsets, pixel samples (the window's); positions, normals,
+// removed (split, whole), received, flags (the frame's); positions, normals, removed (split) as
+// uniform texel buffers
+constexpr std::uint32_t kBindings = 13;
+constexpr std::uint32_t kTexelBindings = (1u << 10) | (1u << 11) | (1u << 12);
 
 double Luminance(double r, double g, double b) { return 0.2126 * r + 0.7152 * g + 0.0722 * b; }
 
@@ -32,9 +46,8 @@ bool ClampCompensationMayRun(ClampCompensation mode, std::uint32_t bounces, bool
   return mode == ClampCompensation::kAuto && !shard && bounces >= kClampCompensationMinBounces;
 }
 
-ClampCompensationResult CompensateClamping(const ViewChunk& view, std::span<const layout::SampleAccum> accum,
-                                           ClampCompensation mode, std::uint32_t bounces,
-                                           double removed_fraction, float min_distance, bool shard) {
+ClampCompensationResult DecideClampCompensation(ClampCompensation mode, std::uint32_t bounces,
+                                                double removed_fraction, bool shard) {
   ClampCompensationResult out;
   if (mode == ClampCompensation::kOff) {
     out.why = "--clamp-compensation off";
@@ -56,6 +69,170 @@ ClampCompensationResult CompensateClamping(const ViewChunk& view, std::span<cons
       return out;
     }
   }
+  out.applied = true;
+  out.why = mode == ClampCompensation::kOn
+                ? "--clamp-compensation on"
+                : std::to_string(bounces) + " bounces, and the bound removed " + Percent(removed_fraction) +
+                      " of the light, at least " + Percent(kClampCompensationAuto);
+  return out;
+}
+
+namespace {
+
+static_assert(kClampCompensationRadius <= int(layout::kCompensationTile),
+              "the spread looks for removed light one tile around its own");
+static_assert(layout::kCompensationTile * layout::kCompensationTile == layout::kShadingLocalSize);
+
+std::uint64_t Tiles(std::uint64_t width, std::uint64_t height) {
+  const std::uint64_t t = layout::kCompensationTile;
+  return ((width + t - 1) / t) * ((height + t - 1) / t);
+}
+
+}  // namespace
+
+std::uint64_t ClampCompensationDeviceBytes(std::uint32_t width, std::uint32_t height, std::uint64_t slack) {
+  const std::uint64_t pixels = std::uint64_t(width) * height;
+  const std::uint64_t array = std::max<std::uint64_t>(16, pixels * (layout::kCompensationPixelBytes / 5));
+  return 5 * (array + slack) + std::max<std::uint64_t>(16, 4 * (1 + Tiles(width, height))) + slack;
+}
+
+namespace {
+
+std::uint32_t Low(double v) {
+  std::uint64_t bits;
+  std::memcpy(&bits, &v, 8);
+  return std::uint32_t(bits);
+}
+std::uint32_t High(double v) {
+  std::uint64_t bits;
+  std::memcpy(&bits, &v, 8);
+  return std::uint32_t(bits >> 32);
+}
+
+}  // namespace
+
+ClampCompensationKernel::ClampCompensationKernel(const VulkanContext& context, DeviceBudget& budget,
+                                                 std::uint32_t width, std::uint32_t height)
+    : context_(context), budget_(budget), width_(width), height_(height), float64_(context.shader_float64()) {
+  ComputePipelineDesc d;
+  d.name = "clamp_compensation";
+  d.spirv = float64_ ? shaders::clamp_compensation_f64_spirv : shaders::clamp_compensation_spirv;
+  d.storage_buffer_count = kBindings;
+  d.texel_buffer_mask = kTexelBindings;
+  d.push_constant_bytes = sizeof(layout::CompensationParams);
+  pipeline_ = std::make_unique<ComputePipeline>(context, d);
+  const VkDeviceSize bytes = std::uint64_t(width) * height * (layout::kCompensationPixelBytes / 5);
+  positions_ = Buffer(context, budget, bytes, BufferKind::kStorage, "clamp compensation positions");
+  normals_ = Buffer(context, budget, bytes, BufferKind::kStorage, "clamp compensation normals");
+  removed_split_ = Buffer(context, budget, bytes, BufferKind::kStorage, "clamp compensation removed");
+  removed_whole_ = Buffer(context, budget, bytes, BufferKind::kStorage, "clamp compensation removed (whole)");
+  received_ = Buffer(context, budget, bytes, BufferKind::kStorage, "clamp compensation received");
+  flags_ = Buffer(context, budget, 4 * (1 + Tiles(width, height)), BufferKind::kStorage,
+                  "clamp compensation flags");
+  position_texels_ = BufferView(context, positions_, VK_FORMAT_R32G32B32A32_SFLOAT, 16);
+  normal_texels_ = BufferView(context, normals_, VK_FORMAT_R32G32B32A32_SFLOAT, 16);
+  removed_texels_ = BufferView(context, removed_split_, VK_FORMAT_R32G32B32A32_SFLOAT, 16);
+  ComputeBatch clear(context);
+  for (const Buffer* b : {&positions_, &normals_, &removed_split_, &removed_whole_, &received_, &flags_})
+    clear.Fill(*b, 0);
+  clear.SubmitAndWait();
+}
+
+void ClampCompensationKernel::Run(ComputeBatch& batch, std::span<const BufferBinding> bindings,
+                                  layout::CompensationParams params, std::uint64_t threads) {
+  const WorkgroupGrid g = MakeWorkgroupGrid(context_, threads, layout::kShadingLocalSize);
+  params.group_count = g.group_count;
+  params.group_multiplier = g.multiplier;
+  params.radius = std::uint32_t(kClampCompensationRadius);
+  params.cap = float(kClampCompensationCap);
+  params.cos_f32 = float(kClampCompensationCos);
+  params.cos_bits[0] = Low(kClampCompensationCos);
+  params.cos_bits[1] = High(kClampCompensationCos);
+  params.frame_width = width_;
+  batch.Dispatch(*pipeline_, bindings, params, g);
+  batch.ComputeBarrier();
+}
+
+void ClampCompensationKernel::GatherWindow(const ResidentBuffers& r, std::uint64_t window_pixels) {
+  if (window_pixels == 0) return;
+  ComputeBatch batch(context_);
+  KernelTimer timer(context_, 1);
+  batch.SetTimer(&timer);
+  const BufferBinding b[kBindings] = {BufferBinding(r.samples),
+                                      BufferBinding(r.accum),
+                                      BufferBinding(r.pixel_offsets),
+                                      BufferBinding(r.pixel_samples),
+                                      BufferBinding(positions_),
+                                      BufferBinding(normals_),
+                                      BufferBinding(removed_split_),
+                                      BufferBinding(removed_whole_),
+                                      BufferBinding(received_),
+                                      BufferBinding(flags_),
+                                      BufferBinding(positions_, position_texels_),
+                                      BufferBinding(normals_, normal_texels_),
+                                      BufferBinding(removed_split_, removed_texels_)};
+  layout::CompensationParams p{};
+  p.width = std::uint32_t(window_pixels);
+  p.height = 1;
+  p.pass = layout::kCompensationGather;
+  Run(batch, b, p, window_pixels);
+  batch.SubmitAndWait();
+  for (const auto& [name, t] : timer.totals()) kernel_seconds_ += t.seconds;
+}
+
+ClampCompensationResult ClampCompensationKernel::Spread(float min_distance) {
+  const std::uint64_t pixels = std::uint64_t(width_) * height_;
+  ClampCompensationResult out;
+  out.applied = true;
+  if (pixels == 0) return out;
+  {
+    ComputeBatch batch(context_);
+    KernelTimer timer(context_, 2);
+    batch.SetTimer(&timer);
+    // Passes 1 and 2 read the window buffers nowhere; the per-pixel arrays stand in for them.
+    const BufferBinding b[kBindings] = {BufferBinding(positions_),
+                                        BufferBinding(positions_),
+                                        BufferBinding(flags_),
+                                        BufferBinding(flags_),
+                                        BufferBinding(positions_),
+                                        BufferBinding(normals_),
+                                        BufferBinding(removed_split_),
+                                        BufferBinding(removed_whole_),
+                                        BufferBinding(received_),
+                                        BufferBinding(flags_),
+                                        BufferBinding(positions_, position_texels_),
+                                        BufferBinding(normals_, normal_texels_),
+                                        BufferBinding(removed_split_, removed_texels_)};
+    const double d2 = std::pow(kClampCompensationDistance * double(min_distance), 2.0);
+    layout::CompensationParams p{};
+    p.width = width_;
+    p.height = height_;
+    p.distance2_f32 = float(d2);
+    p.distance2_bits[0] = Low(d2);
+    p.distance2_bits[1] = High(d2);
+    // A workgroup per tile (clamp_compensation_kernel.glsl).
+    const std::uint64_t tiles = Tiles(width_, height_);
+    p.pass = layout::kCompensationCount;
+    Run(batch, b, p, tiles * layout::kShadingLocalSize);
+    p.pass = layout::kCompensationSpread;
+    Run(batch, b, p, tiles * layout::kShadingLocalSize);
+    batch.SubmitAndWait();
+    for (const auto& [name, t] : timer.totals()) kernel_seconds_ += t.seconds;
+  }
+  std::vector<float> received(4 * pixels);
+  ReadBuffer(context_, budget_, received_, 0, std::span<float>(received));
+  out.rgb.resize(3 * pixels);
+  for (std::uint64_t q = 0; q < pixels; ++q) {
+    for (int k = 0; k < 3; ++k) out.rgb[3 * q + k] = received[4 * q + k];
+    out.luminance += received[4 * q + 3];
+  }
+  return out;
+}
+
+ClampCompensationResult CompensateClampingOnHost(const ViewChunk& view,
+                                                 std::span<const layout::SampleAccum> accum,
+                                                 float min_distance) {
+  ClampCompensationResult out;
   const std::uint32_t width = view.width, height = view.height;
   const std::uint64_t pixels = std::uint64_t(width) * height;
   // Per pixel: its removed RGB and its first sample (position and normal of the spread).
@@ -120,10 +297,6 @@ ClampCompensationResult CompensateClamping(const ViewChunk& view, std::span<cons
     }
   }
   out.applied = true;
-  out.why = mode == ClampCompensation::kOn
-                ? "--clamp-compensation on"
-                : std::to_string(bounces) + " bounces, and the bound removed " + Percent(removed_fraction) +
-                      " of the light, at least " + Percent(kClampCompensationAuto);
   return out;
 }
 

@@ -284,7 +284,12 @@ PreparedView::PreparedView(const RenderOptions& o)
     return WindowReserveBytes(
         {n, p, materials, effects.textures, recompute ? std::max<std::uint64_t>(scratch, 4) : 0}, slack);
   };
-  const std::uint64_t whole = reserve_of(samples, pixels, passes.cut_scratch_bytes);
+  // CLAMPCOMPENSATION's arrays span the frame whatever the windows (clamp_compensation.h).
+  const bool compensation_may_run =
+      ClampCompensationMayRun(o.clamp_compensation, ArchiveBounceCount(opened.manifest), bool(shard));
+  const std::uint64_t compensation_bytes =
+      compensation_may_run ? ClampCompensationDeviceBytes(view.width, view.height, slack) : 0;
+  const std::uint64_t whole = reserve_of(samples, pixels, passes.cut_scratch_bytes) + compensation_bytes;
   if (budget.budget_bytes() >= largest + whole || samples == 0) {
     window_capacity = samples;
     windows.push_back({0, std::uint32_t(samples), {}, passes, travel});
@@ -293,7 +298,7 @@ PreparedView::PreparedView(const RenderOptions& o)
   } else {
     const std::uint64_t per_sample =
         WindowBytesPerSample(effects.textures, recompute ? std::uint64_t(widest) * widest_entry : 0);
-    const std::uint64_t fixed = reserve_of(0, 0, 0);
+    const std::uint64_t fixed = reserve_of(0, 0, 0) + compensation_bytes;
     const std::uint64_t least = std::min(samples, kMinWindowSamples);
     window_capacity =
         budget.budget_bytes() > largest + fixed ? (budget.budget_bytes() - largest - fixed) / per_sample : 0;
@@ -313,6 +318,8 @@ PreparedView::PreparedView(const RenderOptions& o)
     resident = AllocateResidentBuffers(context, budget, window_capacity, most_pixels, opened.materials,
                                        recompute, scratch, effects.textures);
   }
+  if (compensation_may_run)
+    compensation = std::make_unique<ClampCompensationKernel>(context, budget, view.width, view.height);
   // + the backend's two small buffers (the unbound binding, the work counters)
   reserve_bytes = budget.current_bytes() + kShadeFixedDeviceBytes;
   strategy_params = o.strategy_params;

@@ -5,6 +5,7 @@
 #include <optional>
 #include <vector>
 
+#include "clamp_compensation.h"
 #include "ooc/shade/core/travel_graph.h"
 #include "ooc/shade/render/render_options.h"
 #include "ooc/shade/render/shard.h"
@@ -77,6 +78,9 @@ struct PreparedView {
   std::uint64_t window_capacity = 0;    // samples per window at most
   std::uint64_t split_submatrices = 0;  // submatrices whose samples lie in more than one window
   ResidentBuffers resident;
+  // CLAMPCOMPENSATION's per-pixel arrays, where it may run (ClampCompensationMayRun): part of
+  // the reserve, beside the windows' buffers.
+  std::unique_ptr<ClampCompensationKernel> compensation;
   // What the scheduler holds back from the budget: all allocated so far, and the backend's own.
   std::uint64_t reserve_bytes = 0;
   // The view's travel graph (all passes, whole submatrices): what plan's kernels and the shards

@@ -225,6 +225,11 @@ Shaded Shade(PreparedView& p, const RenderOptions& o, SearchedPath& searched,
     carried = scheduler.residency().ResidentBlocks();
     before += w.travel.vertex_count();
     AddWindow(resolved, detail::Resolve(p, w), w);
+    // Its samples' clamped light into their pixels while the accumulators are on the device.
+    if (p.compensation)
+      p.compensation->GatherWindow(p.resident, p.windows.size() > 1
+                                                   ? std::uint64_t(w.pixels.size())
+                                                   : std::uint64_t(view.width) * view.height);
   }
   bar.Finish();
   r.work = backend.ReadWorkCounts();
@@ -391,11 +396,14 @@ nlohmann::json Render(const RenderOptions& options) {
   const detail::SampleTotals totals = detail::SumSamples(p.opened.view, resolved.accum);
   // The energy the geometry-term bound removed, given back where it matters (clamp_compensation.h).
   const double removed = totals.clamped_luminance, kept = totals.luminance;
-  detail::ClampCompensationResult compensation = detail::CompensateClamping(
-      p.opened.view, resolved.accum, options.clamp_compensation,
-      detail::ArchiveBounceCount(p.opened.manifest), kept + removed > 0 ? removed / (kept + removed) : 0.0,
-      shaded.min_distance, bool(p.shard));
+  detail::ClampCompensationResult compensation = detail::DecideClampCompensation(
+      options.clamp_compensation, detail::ArchiveBounceCount(p.opened.manifest),
+      kept + removed > 0 ? removed / (kept + removed) : 0.0, bool(p.shard));
   if (compensation.applied) {
+    OOC_CHECK(p.compensation != nullptr);  // ClampCompensationMayRun holds wherever it applies
+    detail::ClampCompensationResult spread = p.compensation->Spread(shaded.min_distance);
+    compensation.luminance = spread.luminance;
+    compensation.rgb = std::move(spread.rgb);
     for (std::size_t i = 0; i < resolved.rgb.size(); ++i) resolved.rgb[i] += compensation.rgb[i];
     resolved.compensation = std::move(compensation.rgb);
   }
