@@ -31,7 +31,8 @@ layout(std430, set = 0, binding = 7) buffer RemovedWhole { vec4 removed_whole[];
 // Per pixel: the RGB it receives and the luminance of its removed light (the stats' sum).
 layout(std430, set = 0, binding = 8) writeonly buffer Received { vec4 received[]; };
 // [0]: kCompensationUnsplit; [1 + tile]: 1 where a pixel of that kTile x kTile tile (row-major
-// over the frame's tiles) has removed light.
+// over the frame's tiles) has removed light (either colour); then a bit per pixel, set by the
+// count where it has removed light (LitBitsBase).
 layout(std430, set = 0, binding = 9) coherent buffer Flags { uint flags[]; };
 // The count's and the spread's reads of the neighbours: the same arrays as uniform texel
 // buffers (RGBA32F, the bits as stored), which lavapipe serves several times faster than
@@ -144,6 +145,13 @@ Tile TileOf(uint group) {
   return t;
 }
 
+// The count's bits: pixel (x, y) has removed light (after the tile flags, a row of words per
+// image row).
+uint LitWordsPerRow() { return (params.width + 31u) / 32u; }
+uint LitBitsBase() {
+  return 1u + ((params.width + kTile - 1u) / kTile) * ((params.height + kTile - 1u) / kTile);
+}
+
 // Also leaves the chosen colour in removed_split with w = 1 / share count (0 without removed
 // light): the one array the spread reads per neighbour.
 void Count(Tile t, bool unsplit) {
@@ -164,6 +172,7 @@ void Count(Tile t, bool unsplit) {
       if (q == p || Shares(pp, np, texelFetch(position_texels, int(q)).xyz, nq.xyz)) ++n;
     }
   removed_split[p] = vec4(removed, 1.0 / float(n));
+  atomicOr(flags[LitBitsBase() + t.y * LitWordsPerRow() + t.x / 32u], 1u << (t.x % 32u));
 }
 
 // Whether a tile within one tile of `group`'s has removed light (Gather's flags).
@@ -185,15 +194,27 @@ void Spread(Tile t, uint group) {
   }
   const vec3 pq = positions[q].xyz, nq = normals[q].xyz;
   vec3 sum = vec3(0.0);
-  if (normals[q].w != 0.0)  // a pixel with samples
-  for (uint py = t.y0; py <= t.y1; ++py)
-    for (uint px = t.x0; px <= t.x1; ++px) {
-      const uint p = py * params.width + px;
-      const vec4 removed = texelFetch(removed_texels, int(p));  // w: 1 / share count
-      if (removed.w == 0.0) continue;
-      if (p == q || Shares(texelFetch(position_texels, int(p)).xyz, texelFetch(normal_texels, int(p)).xyz, pq, nq))
-        sum += removed.xyz * removed.w;
+  if (normals[q].w != 0.0) {  // a pixel with samples
+    // Row by row, only the window's pixels with removed light (the count's bits), left to
+    // right: a lane's loop ends with its neighbours, not after every one of the window's.
+    const uint words = LitWordsPerRow(), first = t.x0 / 32u, shift = t.x0 % 32u;
+    const uint span = t.x1 - t.x0 + 1u;  // at most 2 radius + 1 <= 17 bits: one or two words
+    for (uint py = t.y0; py <= t.y1; ++py) {
+      const uint base = LitBitsBase() + py * words;
+      uint bits = flags[base + first] >> shift;
+      if (shift + span > 32u) bits |= flags[base + first + 1u] << (32u - shift);
+      bits &= (1u << span) - 1u;
+      while (bits != 0u) {
+        const uint px = t.x0 + uint(findLSB(bits));
+        bits &= bits - 1u;
+        const uint p = py * params.width + px;
+        const vec4 removed = texelFetch(removed_texels, int(p));  // w: 1 / share count
+        if (p == q ||
+            Shares(texelFetch(position_texels, int(p)).xyz, texelFetch(normal_texels, int(p)).xyz, pq, nq))
+          sum += removed.xyz * removed.w;
+      }
     }
+  }
   const vec4 own = removed_split[q];
   received[q] = vec4(sum, own.w != 0.0 ? Luminance(own.xyz) : 0.0);
 }

@@ -88,12 +88,17 @@ std::uint64_t Tiles(std::uint64_t width, std::uint64_t height) {
   return ((width + t - 1) / t) * ((height + t - 1) / t);
 }
 
+// The flag words: the view's, one per tile, then a bit per pixel (rows of whole words).
+std::uint64_t FlagBytes(std::uint64_t width, std::uint64_t height) {
+  return 4 * (1 + Tiles(width, height) + height * ((width + 31) / 32));
+}
+
 }  // namespace
 
 std::uint64_t ClampCompensationDeviceBytes(std::uint32_t width, std::uint32_t height, std::uint64_t slack) {
   const std::uint64_t pixels = std::uint64_t(width) * height;
   const std::uint64_t array = std::max<std::uint64_t>(16, pixels * (layout::kCompensationPixelBytes / 5));
-  return 5 * (array + slack) + std::max<std::uint64_t>(16, 4 * (1 + Tiles(width, height))) + slack;
+  return 5 * (array + slack) + std::max<std::uint64_t>(16, FlagBytes(width, height)) + slack;
 }
 
 namespace {
@@ -127,8 +132,8 @@ ClampCompensationKernel::ClampCompensationKernel(const VulkanContext& context, D
   removed_split_ = Buffer(context, budget, bytes, BufferKind::kStorage, "clamp compensation removed");
   removed_whole_ = Buffer(context, budget, bytes, BufferKind::kStorage, "clamp compensation removed (whole)");
   received_ = Buffer(context, budget, bytes, BufferKind::kStorage, "clamp compensation received");
-  flags_ = Buffer(context, budget, 4 * (1 + Tiles(width, height)), BufferKind::kStorage,
-                  "clamp compensation flags");
+  flags_ =
+      Buffer(context, budget, FlagBytes(width, height), BufferKind::kStorage, "clamp compensation flags");
   position_texels_ = BufferView(context, positions_, VK_FORMAT_R32G32B32A32_SFLOAT, 16);
   normal_texels_ = BufferView(context, normals_, VK_FORMAT_R32G32B32A32_SFLOAT, 16);
   removed_texels_ = BufferView(context, removed_split_, VK_FORMAT_R32G32B32A32_SFLOAT, 16);

@@ -75,8 +75,8 @@ std::uint32_t ArchiveBounceCount(const nlohmann::json& manifest);
 bool ClampCompensationMayRun(ClampCompensation mode, std::uint32_t bounces, bool shard);
 inline constexpr std::uint64_t kClampCompensationBytesPerPixel = 28;
 // The device bytes of ClampCompensationKernel for a width × height frame: five arrays of
-// layout::kCompensationPixelBytes / 5 per pixel and the flags (a word, and one per 8 × 8 tile),
-// `slack` each.
+// layout::kCompensationPixelBytes / 5 per pixel and the flags (a word, one per 8 × 8 tile and a
+// bit per pixel), `slack` each.
 std::uint64_t ClampCompensationDeviceBytes(std::uint32_t width, std::uint32_t height, std::uint64_t slack);
 
 // CLAMPCOMPENSATION over a frame of width × height pixels: its arrays (allocated against the
