@@ -5,8 +5,9 @@
 // count, the spread and the read-back, as the render runs them after the frame's samples are
 // on the device (their upload is not timed; windows of at most 2 M samples, as the resident
 // buffers' 128 MiB binding limit on lavapipe allows). Prints per size the wall and CPU
-// (user + sys) seconds of each, their ratio, and the images' max abs difference and relMSE.
-//   build/clamp_compensation_bench --sizes 256,512,2048 [--near 0.25]
+// (user + sys) seconds of each (the least of --repeat runs), their ratio, and the images' max
+// abs difference and relMSE.
+//   build/clamp_compensation_bench --sizes 256,512,2048 [--near 0.25] [--repeat 3]
 #include <sys/resource.h>
 
 #include <chrono>
@@ -35,6 +36,7 @@ double WallSeconds() {
 int main(int argc, char** argv) {
   std::vector<std::uint32_t> sizes = {256, 512, 2048};
   double near = 0.25;
+  int repeat = 3;
   for (int i = 1; i + 1 < argc; i += 2) {
     const std::string a = argv[i];
     if (a == "--sizes") {
@@ -44,10 +46,12 @@ int main(int argc, char** argv) {
         sizes.push_back(std::uint32_t(std::strtoul(p, &end, 10)));
         p = *end ? end + 1 : end;
       }
+    } else if (a == "--repeat") {
+      repeat = std::max(1, std::atoi(argv[i + 1]));
     } else if (a == "--near") {
       near = std::atof(argv[i + 1]);
     } else {
-      std::fprintf(stderr, "usage: %s [--sizes 256,512,2048] [--near FRACTION]\n", argv[0]);
+      std::fprintf(stderr, "usage: %s [--sizes 256,512,2048] [--near FRACTION] [--repeat N]\n", argv[0]);
       return 1;
     }
   }
@@ -66,23 +70,30 @@ int main(int argc, char** argv) {
         if (f.accum[s].clamped_luminance > 0) has[f.view.samples[s].pixel] = true;
       for (bool b : has) lit += b;
     }
-    double c0 = CpuSeconds(), w0 = WallSeconds();
-    const ooc::shade::detail::ClampCompensationResult host =
-        ooc::shade::detail::CompensateClampingOnHost(f.view, f.accum, f.min_distance);
-    const double host_cpu = CpuSeconds() - c0, host_wall = WallSeconds() - w0;
+    // Each --repeat times, alternating; the least of each. The kernel's setup (in a render: while
+    // the view is prepared) is not in its time: reported beside it, from the first run.
+    double host_cpu = 1e30, host_wall = 1e30, kernel_cpu = 1e30, kernel_wall = 1e30, first_wall = 0;
+    double setup_wall = 0;  // the first ClampCompensationKernel: the pipeline's compile, the arrays' clear
+    double gather_wall = 0, gather_device = 0, spread_device = 0;
+    ooc::shade::detail::ClampCompensationResult host, device;
     const std::uint32_t windows = std::uint32_t((f.view.samples.size() + (2u << 20) - 1) / (2u << 20));
-    double kernel_cpu = 0, kernel_wall = 0;
-    ooc::shade::detail::ClampCompensationResult device;
-    {
+    for (int rep = 0; rep < repeat; ++rep) {
+      double c0 = CpuSeconds(), w0 = WallSeconds();
+      host = ooc::shade::detail::CompensateClampingOnHost(f.view, f.accum, f.min_distance);
+      host_cpu = std::min(host_cpu, CpuSeconds() - c0);
+      host_wall = std::min(host_wall, WallSeconds() - w0);
       // RunCompensationKernel with the uploads outside the timing: the same steps, timed around
       // the gathers and the spread only.
+      double cpu = 0, wall = 0;
       const ooc::ViewChunk& view = f.view;
       const std::uint64_t count_all = view.samples.size(), per = (count_all + windows - 1) / windows;
       const ooc::layout::Material material{};
       ooc::shade::detail::ResidentBuffers r = ooc::shade::detail::AllocateResidentBuffers(
           context, budget, per, std::uint64_t(n) * n, std::span<const ooc::layout::Material>(&material, 1),
           false, 0, false);
+      const double setup0 = WallSeconds();
       ooc::shade::detail::ClampCompensationKernel kernel(context, budget, n, n);
+      if (rep == 0) setup_wall = WallSeconds() - setup0;
       for (std::uint64_t first = 0; first < count_all; first += per) {
         const std::uint32_t count = std::uint32_t(std::min(per, count_all - first));
         std::vector<std::uint32_t> pixels;
@@ -98,19 +109,28 @@ int main(int argc, char** argv) {
         c0 = CpuSeconds();
         w0 = WallSeconds();
         kernel.GatherWindow(r, windows > 1 ? pixels.size() : std::uint64_t(n) * n);
-        kernel_cpu += CpuSeconds() - c0;
-        kernel_wall += WallSeconds() - w0;
+        cpu += CpuSeconds() - c0;
+        wall += WallSeconds() - w0;
       }
+      const double g_wall = wall, g_device = kernel.kernel_seconds();
       c0 = CpuSeconds();
       w0 = WallSeconds();
-      const double gather_device = kernel.kernel_seconds(), gather_wall = kernel_wall;
       device = kernel.Spread(f.min_distance);
-      kernel_cpu += CpuSeconds() - c0;
-      kernel_wall += WallSeconds() - w0;
-      std::printf(
-          "       kernel: gather %.3f s (device %.3f s), count + spread + read-back %.3f s (device %.3f s)\n",
-          gather_wall, gather_device, kernel_wall - gather_wall, kernel.kernel_seconds() - gather_device);
+      cpu += CpuSeconds() - c0;
+      wall += WallSeconds() - w0;
+      if (rep == 0) first_wall = wall;
+      if (wall < kernel_wall) {
+        gather_wall = g_wall;
+        gather_device = g_device;
+        spread_device = kernel.kernel_seconds() - g_device;
+      }
+      kernel_cpu = std::min(kernel_cpu, cpu);
+      kernel_wall = std::min(kernel_wall, wall);
     }
+    std::printf(
+        "       kernel: gather %.3f s (device %.3f s), count + spread + read-back %.3f s (device %.3f s); "
+        "first run %.3f s, its setup (compile, clear) %.3f s\n",
+        gather_wall, gather_device, kernel_wall - gather_wall, spread_device, first_wall, setup_wall);
     const ooc::testing::ImageDifference d = ooc::testing::CompareImages(device.rgb, host.rgb);
     std::printf("%6u %9zu %9zu %9.3f %9.3f %9.3f %9.3f %9.2f %9.2f %10.3g %10.3g\n", n, f.view.samples.size(),
                 lit, host_wall, host_cpu, kernel_wall, kernel_cpu, host_wall / kernel_wall,

@@ -20,10 +20,13 @@
 #include "shading_layout.glsl"
 #include "workgroup.glsl"
 
-layout(std430, set = 0, binding = 0) readonly buffer Samples { SurfaceSample samples[]; };
-layout(std430, set = 0, binding = 1) readonly buffer Accum { SampleAccum accum[]; };
-layout(std430, set = 0, binding = 2) readonly buffer PixelOffsets { uint pixel_offsets[]; };
-layout(std430, set = 0, binding = 3) readonly buffer PixelSamples { uint pixel_samples[]; };
+// The window's resident buffers as uniform texel buffers (lavapipe serves texelFetch several
+// times faster than storage-buffer loads, bvh_traverse.glsl): SurfaceSample and SampleAccum as
+// three RGBA32F texels each, the pixel index as R32_UINT.
+layout(set = 0, binding = 0) uniform samplerBuffer sample_texels;
+layout(set = 0, binding = 1) uniform samplerBuffer accum_texels;
+layout(set = 0, binding = 2) uniform usamplerBuffer pixel_offset_texels;
+layout(set = 0, binding = 3) uniform usamplerBuffer pixel_sample_texels;
 layout(std430, set = 0, binding = 4) buffer Positions { vec4 positions[]; };  // w: share count
 layout(std430, set = 0, binding = 5) buffer Normals { vec4 normals[]; };      // w: has a first sample
 layout(std430, set = 0, binding = 6) buffer RemovedSplit { vec4 removed_split[]; };
@@ -52,32 +55,36 @@ bool HasRemoved(vec3 r) { return r.x > 0.0 || r.y > 0.0 || r.z > 0.0; }
 const uint kTile = 8u;  // the count's and the spread's tiles (below); kTile * kTile == kShadingLocalSize
 
 void Gather(uint k) {
-  const uint begin = pixel_offsets[k], end = pixel_offsets[k + 1u];
+  const uint begin = texelFetch(pixel_offset_texels, int(k)).x, end = texelFetch(pixel_offset_texels, int(k + 1u)).x;
   if (begin == end) return;
-  const uint first = pixel_samples[begin];
-  const uint pixel = samples[first].pixel;
+  const int first = 3 * int(texelFetch(pixel_sample_texels, int(begin)).x);
+  const vec4 normal_pixel = texelFetch(sample_texels, first + 1);  // normal, pixel
+  const uint pixel = floatBitsToUint(normal_pixel.w);
   if (normals[pixel].w == 0.0) {
-    const SurfaceSample f = samples[first];
-    positions[pixel] = vec4(f.position[0], f.position[1], f.position[2], 0.0);
-    normals[pixel] = vec4(f.normal[0], f.normal[1], f.normal[2], 1.0);
+    positions[pixel] = vec4(texelFetch(sample_texels, first).xyz, 0.0);
+    normals[pixel] = vec4(normal_pixel.xyz, 1.0);
   }
   vec3 split = removed_split[pixel].xyz, whole = removed_whole[pixel].xyz;
   bool unsplit = false;
   for (uint i = begin; i < end; ++i) {
-    const uint s = pixel_samples[i];
-    const SampleAccum a = accum[s];
-    if (a.split_cuts != a.cuts) unsplit = true;
-    if (!(a.clamped_luminance > 0.0)) continue;
-    const vec3 radiance = vec3(a.radiance[0], a.radiance[1], a.radiance[2]);
+    const int s = 3 * int(texelFetch(pixel_sample_texels, int(i)).x);
+    // SampleAccum: radiance, clamped_luminance | cut_size_sum, cuts, shadow_rays, direct[0] |
+    // direct[1], direct[2], split_cuts, error_bound
+    const vec4 a0 = texelFetch(accum_texels, s), a1 = texelFetch(accum_texels, s + 1),
+               a2 = texelFetch(accum_texels, s + 2);
+    if (a2.z != a1.y) unsplit = true;  // split_cuts != cuts
+    const float clamped = a0.w;
+    if (!(clamped > 0.0)) continue;
+    const vec3 radiance = a0.xyz;
     const float kept = Luminance(radiance);
-    const float lum = min(a.clamped_luminance, params.cap * max(kept, 0.0));
+    const float lum = min(clamped, params.cap * max(kept, 0.0));
     if (!(lum > 0.0)) continue;
-    const float weight = samples[s].weight;
+    const float weight = texelFetch(sample_texels, s + 2).w;
     // Without split cuts the colour is the whole radiance's (negative parts dropped); with them
     // the indirect part's, or the whole's where that is not a colour.
     const vec3 w = max(radiance, vec3(0.0));
     const float wl = Luminance(w);
-    vec3 c = radiance - vec3(a.direct[0], a.direct[1], a.direct[2]);
+    vec3 c = radiance - vec3(a1.w, a2.x, a2.y);
     float cl = Luminance(c);
     if (!(cl > 0.0) || any(lessThan(c, vec3(0.0)))) {
       c = w;

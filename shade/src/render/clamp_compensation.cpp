@@ -18,11 +18,11 @@ extern const std::span<const std::uint32_t> clamp_compensation_f64_spirv;
 namespace ooc::shade::detail {
 namespace {
 
-// samples, accumulators, pixel offsets, pixel samples (the window's); positions, normals,
+// samples, accumulators, pixel offsets, pixel samples (the window's, as texel buffers); positions, normals,
 // removed (split, whole), received, flags (the frame's); positions, normals, removed (split) as
 // uniform texel buffers
 constexpr std::uint32_t kBindings = 13;
-constexpr std::uint32_t kTexelBindings = (1u << 10) | (1u << 11) | (1u << 12);
+constexpr std::uint32_t kTexelBindings = 0xFu | (1u << 10) | (1u << 11) | (1u << 12);
 
 double Luminance(double r, double g, double b) { return 0.2126 * r + 0.7152 * g + 0.0722 * b; }
 
@@ -137,6 +137,7 @@ ClampCompensationKernel::ClampCompensationKernel(const VulkanContext& context, D
   position_texels_ = BufferView(context, positions_, VK_FORMAT_R32G32B32A32_SFLOAT, 16);
   normal_texels_ = BufferView(context, normals_, VK_FORMAT_R32G32B32A32_SFLOAT, 16);
   removed_texels_ = BufferView(context, removed_split_, VK_FORMAT_R32G32B32A32_SFLOAT, 16);
+  flag_texels_ = BufferView(context, flags_, VK_FORMAT_R32_UINT, 4);  // the spread's stand-ins at 2, 3
   ComputeBatch clear(context);
   for (const Buffer* b : {&positions_, &normals_, &removed_split_, &removed_whole_, &received_, &flags_})
     clear.Fill(*b, 0);
@@ -163,10 +164,15 @@ void ClampCompensationKernel::GatherWindow(const ResidentBuffers& r, std::uint64
   ComputeBatch batch(context_);
   KernelTimer timer(context_, 1);
   batch.SetTimer(&timer);
-  const BufferBinding b[kBindings] = {BufferBinding(r.samples),
-                                      BufferBinding(r.accum),
-                                      BufferBinding(r.pixel_offsets),
-                                      BufferBinding(r.pixel_samples),
+  // The window's buffers as texel buffers (the backend keeps views of its own).
+  const BufferView samples(context_, r.samples, VK_FORMAT_R32G32B32A32_SFLOAT, 16),
+      accum(context_, r.accum, VK_FORMAT_R32G32B32A32_SFLOAT, 16),
+      offsets(context_, r.pixel_offsets, VK_FORMAT_R32_UINT, 4),
+      pixel_samples(context_, r.pixel_samples, VK_FORMAT_R32_UINT, 4);
+  const BufferBinding b[kBindings] = {BufferBinding(r.samples, samples),
+                                      BufferBinding(r.accum, accum),
+                                      BufferBinding(r.pixel_offsets, offsets),
+                                      BufferBinding(r.pixel_samples, pixel_samples),
                                       BufferBinding(positions_),
                                       BufferBinding(normals_),
                                       BufferBinding(removed_split_),
@@ -194,11 +200,11 @@ ClampCompensationResult ClampCompensationKernel::Spread(float min_distance) {
     ComputeBatch batch(context_);
     KernelTimer timer(context_, 2);
     batch.SetTimer(&timer);
-    // Passes 1 and 2 read the window buffers nowhere; the per-pixel arrays stand in for them.
-    const BufferBinding b[kBindings] = {BufferBinding(positions_),
-                                        BufferBinding(positions_),
-                                        BufferBinding(flags_),
-                                        BufferBinding(flags_),
+    // The count and the spread read the window's buffers nowhere: the frame's stand in for them.
+    const BufferBinding b[kBindings] = {BufferBinding(positions_, position_texels_),
+                                        BufferBinding(positions_, position_texels_),
+                                        BufferBinding(flags_, flag_texels_),
+                                        BufferBinding(flags_, flag_texels_),
                                         BufferBinding(positions_),
                                         BufferBinding(normals_),
                                         BufferBinding(removed_split_),

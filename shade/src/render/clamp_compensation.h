@@ -104,7 +104,7 @@ class ClampCompensationKernel {
   bool float64_;
   std::unique_ptr<ComputePipeline> pipeline_;
   Buffer positions_, normals_, removed_split_, removed_whole_, received_, flags_;
-  BufferView position_texels_, normal_texels_, removed_texels_;  // after the buffers they view
+  BufferView position_texels_, normal_texels_, removed_texels_, flag_texels_;  // after the buffers
   double kernel_seconds_ = 0;
 };
 
