@@ -48,7 +48,8 @@ TEST_F(ClampCompensationKernelTest, MatchesTheHostInOneWindow) {
 }
 
 TEST_F(ClampCompensationKernelTest, MatchesTheHostAcrossWindows) {
-  ExpectMatchesHost(testing::MakeCompensationFrame(64, 48, 2, /*split=*/true), 3);
+  // A size that is no multiple of the 8 x 8 tiles nor of the 32-pixel bit words.
+  ExpectMatchesHost(testing::MakeCompensationFrame(67, 45, 2, /*split=*/true), 3);
 }
 
 TEST_F(ClampCompensationKernelTest, MatchesTheHostWithoutSplitCuts) {
