@@ -133,14 +133,14 @@ OOC_SH_CONST(uint, kResolveVisibleEmitters, 1u)  // add the radiance of emitters
 // CLAMPCOMPENSATION (kernels/clamp_compensation_kernel.glsl, render/clamp_compensation.h):
 // per pixel of the frame, resident for the whole render where it may run, five arrays of vec4
 // (each within maxStorageBufferRange up to 8 M pixels on lavapipe): the first sample's position
-// (w: the share count) and normal (w: 1 once a window held a sample of the pixel), the removed
+// and normal (w: 1 once a window held a sample of the pixel), the removed
 // RGB twice, with the chromaticity of the samples' indirect radiance and of their whole
 // radiance (every sample of the view must have split cuts for the first, which the windows
 // only know together: the count leaves the one kCompensationUnsplit chooses in the first, w
 // = 1 / share count), and what the pixel receives (w: the luminance of its removed light, for
 // the stats); then a flag word for the view and one per 8 x 8 tile.
 OOC_SH_CONST(uint, kCompensationPixelBytes, 80u)
-OOC_SH_CONST(uint, kCompensationTile, 8u)
+OOC_SH_CONST(uint, kCompensationTile, 8u)  // the count's and the spread's workgroups: 8 x 8 pixels
 // CLAMPCOMPENSATION push constants. kCompensationGather: width = the window's pixels (RESOLVE's
 // grid), height 1. kCompensationCount and kCompensationSpread: the view's width and height.
 struct CompensationParams {

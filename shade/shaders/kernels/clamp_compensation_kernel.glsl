@@ -5,7 +5,7 @@
 //     of the pixel (RESOLVE's index, ascending) add their removed RGB, capped and coloured as the
 //     header says, and the first window that holds the pixel sets its first sample;
 //   kCompensationCount, per pixel with removed light: the pixels within `radius` whose first
-//     sample shares it (Shares), itself included (tiles: see kTile);
+//     sample shares it (Shares), itself included, kept as 1 / count beside the chosen colour;
 //   kCompensationSpread, per pixel q: the sum over the pixels p within `radius` that have removed
 //     light and share it with q of removed(p) / share_count(p), in the order the host's scatter
 //     added them (rows, then columns of p). A gather, not a scatter: no float atomics, and the
@@ -27,7 +27,7 @@ layout(set = 0, binding = 0) uniform samplerBuffer sample_texels;
 layout(set = 0, binding = 1) uniform samplerBuffer accum_texels;
 layout(set = 0, binding = 2) uniform usamplerBuffer pixel_offset_texels;
 layout(set = 0, binding = 3) uniform usamplerBuffer pixel_sample_texels;
-layout(std430, set = 0, binding = 4) buffer Positions { vec4 positions[]; };  // w: share count
+layout(std430, set = 0, binding = 4) buffer Positions { vec4 positions[]; };  // w unused
 layout(std430, set = 0, binding = 5) buffer Normals { vec4 normals[]; };      // w: has a first sample
 layout(std430, set = 0, binding = 6) buffer RemovedSplit { vec4 removed_split[]; };
 layout(std430, set = 0, binding = 7) buffer RemovedWhole { vec4 removed_whole[]; };
@@ -52,10 +52,11 @@ float Luminance(vec3 c) { return 0.2126 * c.r + 0.7152 * c.g + 0.0722 * c.b; }
 
 bool HasRemoved(vec3 r) { return r.x > 0.0 || r.y > 0.0 || r.z > 0.0; }
 
-const uint kTile = 8u;  // the count's and the spread's tiles (below); kTile * kTile == kShadingLocalSize
+const uint kTile = kCompensationTile;  // the count's and the spread's tiles (below)
 
 void Gather(uint k) {
-  const uint begin = texelFetch(pixel_offset_texels, int(k)).x, end = texelFetch(pixel_offset_texels, int(k + 1u)).x;
+  const uint begin = texelFetch(pixel_offset_texels, int(k)).x;
+  const uint end = texelFetch(pixel_offset_texels, int(k + 1u)).x;
   if (begin == end) return;
   const int first = 3 * int(texelFetch(pixel_sample_texels, int(begin)).x);
   const vec4 normal_pixel = texelFetch(sample_texels, first + 1);  // normal, pixel
@@ -99,7 +100,8 @@ void Gather(uint k) {
   // Its tile has removed light (in either colour): the spread skips tiles with none near.
   if (HasRemoved(split) || HasRemoved(whole)) {
     const uint tiles_x = (params.frame_width + kTile - 1u) / kTile;
-    atomicOr(flags[1u + (pixel / params.frame_width) / kTile * tiles_x + (pixel % params.frame_width) / kTile], 1u);
+    const uint x = pixel % params.frame_width, y = pixel / params.frame_width;
+    atomicOr(flags[1u + y / kTile * tiles_x + x / kTile], 1u);
   }
 }
 
