@@ -481,6 +481,59 @@ TEST(Partition, AWallBetweenTwoHalvesSplitsTheMatrix) {
   ExpectValidPartition(away, whole, options);
 }
 
+// Past max_submatrices the partition either fails (floors the user gave) or raises both split
+// floors until it fits, and the result is the partition at the floors it reports.
+TEST(Partition, RaisesTheSplitFloorsPastTheSubmatrixLimit) {
+  const float lo[3] = {-4, -4, -1}, hi[3] = {4, 4, 3};
+  std::mt19937 rng(5);
+  Scene scene = MakeScene(RandomSamples(rng, 300, lo, hi), RandomVpls(rng, 400, lo, hi), 16,
+                          RandomTriangles(rng, 240, lo, hi, 0.6f), 6);
+  const InMemoryLightHierarchy lights(scene.lights.top, scene.lights.chunks);
+  PartitionOptions options;
+  options.device_budget = 1ull << 30;  // no budget splits: only the visibility splits count
+  options.threads = 2;
+  const std::size_t free_count = RunPartition(scene, options).submatrices.size();
+  ASSERT_GT(free_count, 16u);
+  options.max_submatrices = std::uint32_t(free_count / 4);
+
+  EXPECT_THROW(PartitionMatrixRaisingFloors(scene.sample_tree, lights, scene.mesh.chunk_bounds,
+                                            scene.mesh.top_level, options, false),
+               PartitionOverflow);
+  try {
+    RunPartition(scene, options);
+    ADD_FAILURE() << "no overflow";
+  } catch (const Error& e) {
+    EXPECT_EQ(e.code(), ExitCode::kResourceLimit);
+  }
+
+  const FloorRaisedPartition raised = PartitionMatrixRaisingFloors(
+      scene.sample_tree, lights, scene.mesh.chunk_bounds, scene.mesh.top_level, options, true);
+  EXPECT_GE(raised.raises, 1u);
+  EXPECT_EQ(raised.min_split_samples, 1u << raised.raises);
+  EXPECT_EQ(raised.min_split_vpls, 1u << raised.raises);
+  EXPECT_LE(raised.partition.submatrices.size(), options.max_submatrices);
+  EXPECT_GT(raised.partition.submatrices.size(), 0u);
+  PartitionOptions at = options;
+  at.min_split_samples = raised.min_split_samples;
+  at.min_split_vpls = raised.min_split_vpls;
+  ExpectValidPartition(scene, raised.partition, at);
+  const PartitionResult direct = RunPartition(scene, at);
+  ASSERT_EQ(direct.submatrices.size(), raised.partition.submatrices.size());
+  for (std::size_t i = 0; i < direct.submatrices.size(); ++i) {
+    EXPECT_EQ(direct.submatrices[i].sample_node, raised.partition.submatrices[i].sample_node);
+    EXPECT_EQ(direct.submatrices[i].light_leaf_count, raised.partition.submatrices[i].light_leaf_count);
+  }
+  // One raise less would not have fitted.
+  at.min_split_samples = at.min_split_vpls = raised.min_split_samples / 2;
+  EXPECT_THROW(RunPartition(scene, at), PartitionOverflow);
+
+  // A limit no floor can meet ends in the overflow, after kMaxFloorRaises doublings.
+  options.max_submatrices = 0;
+  EXPECT_THROW(PartitionMatrixRaisingFloors(scene.sample_tree, lights, scene.mesh.chunk_bounds,
+                                            scene.mesh.top_level, options, true),
+               PartitionOverflow);
+}
+
 TEST(Partition, DeterministicAcrossThreadCountsAndBatchSizes) {
   std::mt19937 rng(11);
   const float lo[3] = {-2, -2, -2}, hi[3] = {2, 2, 2};

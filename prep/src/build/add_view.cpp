@@ -170,6 +170,7 @@ ViewParams BaseParams(const ViewOptions& o, const nlohmann::json& manifest,
   if (o.block_bytes) p.block_bytes = *o.block_bytes;
   if (o.min_split_samples) p.min_split_samples = *o.min_split_samples;
   if (o.min_split_vpls) p.min_split_vpls = *o.min_split_vpls;
+  p.raise_split_floors = !o.min_split_samples && !o.min_split_vpls;
   p.light_cache_bytes = std::uint64_t(double(o.host_budget) * kLightCacheBudgetFraction);
   // The archive's seed, as build used it: the same pixel jitter and light block representatives
   // as a build with this camera.

@@ -103,6 +103,10 @@ struct ViewParams {
   std::uint32_t max_cut_size = kDefaultMaxCutSize;
   std::uint64_t device_budget = 0, block_bytes = 0;
   std::uint32_t min_split_samples = 1024, min_split_vpls = 1024;
+  // The floors were not given: the partition may raise them where the matrix outgrows the
+  // graph's ids (PartitionMatrixRaisingFloors); split_floor_raises counts the doublings.
+  bool raise_split_floors = false;
+  std::uint32_t split_floor_raises = 0;
   std::uint64_t light_cache_bytes = 0;  // the light chunk cache's budget
   bool compact_light_blocks = true;     // EncodeCompactLightBlock (else EncodeLightTree)
   // Whether some material has a glossy lobe, so the samples keep their wo (the scene analysis'
@@ -133,6 +137,9 @@ struct ViewStageResult {
   // The device budget ooc-shade needs for this view at the least (footprint.h:
   // PromisedBudgetBytes of its largest vertex), at most --device-budget.
   std::uint64_t promised_budget_bytes = 0;
+  // The split floors the partition used (raised from the given ones where it had to), and how
+  // many doublings that took.
+  std::uint32_t min_split_samples = 0, min_split_vpls = 0, split_floor_raises = 0;
   LightChunkCacheStats light_cache;
   std::uint64_t light_cache_budget = 0;
   double trace_s = 0;  // of the primary rays

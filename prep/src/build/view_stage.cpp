@@ -41,6 +41,7 @@ ViewParams BuildViewParams(const BuildOptions& o, const Camera& camera, bool glo
   p.block_bytes = o.block_bytes;
   p.min_split_samples = o.min_split_samples;
   p.min_split_vpls = o.min_split_vpls;
+  p.raise_split_floors = !o.split_floors_given;
   p.compact_light_blocks = !o.full_light_blocks;
   p.light_cache_bytes = o.light_cache_bytes
                             ? o.light_cache_bytes
@@ -92,7 +93,10 @@ void AddViewSummary(bool adaptive_spp, const ViewStageResult& view, nlohmann::js
                           {"batches", partition.batches},
                           {"budget_splits", partition.budget_splits},
                           {"max_footprint_bytes", partition.max_footprint_bytes},
-                          {"promised_device_bytes", view.promised_budget_bytes}};
+                          {"promised_device_bytes", view.promised_budget_bytes},
+                          {"min_split_samples", view.min_split_samples},
+                          {"min_split_vpls", view.min_split_vpls},
+                          {"split_floor_raises", view.split_floor_raises}};
   summary["blocks"] = {{"light_block_bytes", view.light_block_bytes},
                        {"mesh_block_bytes", view.mesh_block_bytes}};
   summary["time_s"]["primary_rays"] = view.trace_s;
@@ -138,8 +142,11 @@ double TracePrimaryRays(PrimaryVisibility& primary, const ArchiveScene& scene,
 
 // PARTITIONMATRIX of the view's sample tree against the two-level light hierarchy.
 // `partition_budget`: what each submatrix may take of --device-budget; `held_back`: the rest
-// (the smallest sample window), added to the least budget a failure names.
-PartitionResult Partition(const ViewParams& p, const SampleTree& sample_tree, const ArchiveScene& scene,
+// (the smallest sample window), added to the least budget a failure names. Where the floors
+// were not chosen (p.raise_split_floors) and the matrix overflows the graph's ids, the floors
+// are raised (PartitionMatrixRaisingFloors) and `p` keeps the raised ones, for the manifest and
+// the partitions after this one.
+PartitionResult Partition(ViewParams& p, const SampleTree& sample_tree, const ArchiveScene& scene,
                           const LightChunkCache& light_chunks, std::uint64_t partition_budget,
                           std::uint64_t held_back) {
   if (sample_tree.empty() || light_chunks.chunk_count() == 0) return {};
@@ -159,7 +166,12 @@ PartitionResult Partition(const ViewParams& p, const SampleTree& sample_tree, co
   popt.min_split_samples = p.min_split_samples;
   popt.max_cut_size = p.max_cut_size;
   popt.min_split_vpls = p.min_split_vpls;
-  return PartitionMatrix(sample_tree, hierarchy, scene.chunk_bounds, scene.top_level, popt);
+  FloorRaisedPartition raised = PartitionMatrixRaisingFloors(sample_tree, hierarchy, scene.chunk_bounds,
+                                                             scene.top_level, popt, p.raise_split_floors);
+  p.min_split_samples = raised.min_split_samples;
+  p.min_split_vpls = raised.min_split_vpls;
+  p.split_floor_raises += raised.raises;
+  return std::move(raised.partition);
 }
 
 // The largest vertex (light block + pass state + mesh block) as ooc-shade will allocate it
@@ -258,10 +270,11 @@ Graph ViewGraph(const PackResult& pack, std::uint32_t submatrices, const MeshBlo
 
 }  // namespace
 
-ViewStageResult ViewStage(const ViewParams& p, const ArchiveScene& scene, const WrittenChunkReader& chunks,
-                          const ViewIds& ids, const fs::path& graph_path, StepTimer& timer,
-                          ArchiveWriter& writer) {
-  CheckViewParams(p);
+ViewStageResult ViewStage(const ViewParams& params, const ArchiveScene& scene,
+                          const WrittenChunkReader& chunks, const ViewIds& ids, const fs::path& graph_path,
+                          StepTimer& timer, ArchiveWriter& writer) {
+  CheckViewParams(params);
+  ViewParams p = params;  // the partition may raise its split floors
   ViewStageResult out;
   timer.Step("samples");
   // Without textures the rays' texture coordinates are never read: not kept (24 B per ray).
@@ -390,6 +403,9 @@ ViewStageResult ViewStage(const ViewParams& p, const ArchiveScene& scene, const 
   if (camera.near_clip > 0) entry.camera->near_clip = camera.near_clip;
   if (std::isfinite(camera.far_clip)) entry.camera->far_clip = camera.far_clip;
   entry.prep = ViewPrepOf(p);
+  out.min_split_samples = p.min_split_samples;
+  out.min_split_vpls = p.min_split_vpls;
+  out.split_floor_raises = p.split_floor_raises;
 
   out.analysis.emitter_samples = out.primary.emitter_hits;
   out.analysis.textured_samples = out.primary.textured_samples;

@@ -153,12 +153,13 @@ int main(int argc, char** argv) {
       ->add_option(
           "--min-split-samples", o.min_split_samples,
           "PARTITIONMATRIX splits sample nodes for visibility only while they hold this many samples "
-          "(default 1024; 1 = the paper's rule)")
+          "(default 1024, doubled with --min-split-vpls's while the partition passes the graph's 2^19 "
+          "submatrices; given, kept, and that is exit 5; 1 = the paper's rule)")
       ->check(CLI::PositiveNumber);
   build
       ->add_option("--min-split-vpls", o.min_split_vpls,
                    "... and light nodes only while they hold this many VPLs "
-                   "(default 1024; 1 = the paper's rule)")
+                   "(default 1024, raised as --min-split-samples's; 1 = the paper's rule)")
       ->check(CLI::PositiveNumber);
   build->add_flag("--full-light-blocks", o.full_light_blocks,
                   "Write light blocks in the full layout of format 1.4 (floats, 121 B per leaf) instead of "
@@ -219,6 +220,7 @@ int main(int argc, char** argv) {
       ParseResolution(bf.resolution, o.width, o.height);
       o.resolution_given = bf.resolution_opt->count() > 0;
       o.bounces_given = bounces_opt->count() > 0;
+      o.split_floors_given = build->count("--min-split-samples") + build->count("--min-split-vpls") > 0;
       for (const std::string& d : defines) {
         const std::size_t eq = d.find('=');
         const std::string name = d.substr(0, eq);

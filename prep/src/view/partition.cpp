@@ -440,9 +440,9 @@ PartitionResult PartitionMatrix(const SampleTree& samples, const LightHierarchy&
         result.stats.max_footprint_bytes =
             std::max(result.stats.max_footprint_bytes, r.output.footprint_bytes);
         result.submatrices.push_back(std::move(r.output));
-        if (result.submatrices.size() > kMaxSubmatrices)
-          ThrowResourceLimit(
-              "matrix partition produced more than " + std::to_string(kMaxSubmatrices) +
+        if (result.submatrices.size() > options.max_submatrices)
+          throw PartitionOverflow(
+              "matrix partition produced more than " + std::to_string(options.max_submatrices) +
               " submatrices (the graph's 19-bit submatrix id): raise --min-split-samples (now " +
               std::to_string(options.min_split_samples) + ") or --min-split-vpls (now " +
               std::to_string(options.min_split_vpls) +
@@ -465,6 +465,34 @@ PartitionResult PartitionMatrix(const SampleTree& samples, const LightHierarchy&
            std::to_string(result.stats.pairs_processed) + " pairs in " +
            std::to_string(result.stats.batches) + " batches");
   return result;
+}
+
+FloorRaisedPartition PartitionMatrixRaisingFloors(const SampleTree& samples, const LightHierarchy& lights,
+                                                  std::span<const Bounds3> chunk_bounds,
+                                                  std::span<const layout::BvhNode> top_level,
+                                                  PartitionOptions options, bool raise_floors) {
+  for (std::uint32_t raises = 0;; ++raises) {
+    try {
+      return {PartitionMatrix(samples, lights, chunk_bounds, top_level, options), options.min_split_samples,
+              options.min_split_vpls, raises};
+    } catch (const PartitionOverflow& e) {
+      if (!raise_floors) throw;
+      if (raises == kMaxFloorRaises)
+        throw PartitionOverflow(std::string(e.what()) + " (after raising the floors " +
+                                std::to_string(kMaxFloorRaises) + " times)");
+      const auto twice = [](std::uint32_t floor) {
+        return floor > (1u << 30) ? floor : std::max<std::uint32_t>(2 * floor, 2);
+      };
+      LogInfo("partition: more than " + std::to_string(options.max_submatrices) +
+              " submatrices at the split floors " + std::to_string(options.min_split_samples) + " samples, " +
+              std::to_string(options.min_split_vpls) + " VPLs; again at " +
+              std::to_string(twice(options.min_split_samples)) + " and " +
+              std::to_string(twice(options.min_split_vpls)) +
+              " (--min-split-samples / --min-split-vpls choose them)");
+      options.min_split_samples = twice(options.min_split_samples);
+      options.min_split_vpls = twice(options.min_split_vpls);
+    }
+  }
 }
 
 }  // namespace ooc::prep

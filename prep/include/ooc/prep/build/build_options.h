@@ -49,6 +49,9 @@ struct BuildOptions {
   bool stream_import = true;
   std::uint32_t min_split_samples = 1024;  // --min-split-samples (PartitionOptions)
   std::uint32_t min_split_vpls = 1024;     // --min-split-vpls (PartitionOptions)
+  // Set when either floor was given: then they are kept, and a partition past the graph's 2^19
+  // submatrices is exit 5; otherwise prep raises both until it fits (PartitionMatrixRaisingFloors).
+  bool split_floors_given = false;
   // --full-light-blocks: light blocks in the full layout (EncodeLightTree, as format 1.4 wrote
   // them) instead of the compact one (EncodeCompactLightBlock): the unquantized render, to compare.
   bool full_light_blocks = false;

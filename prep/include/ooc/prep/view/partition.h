@@ -6,9 +6,11 @@
 
 #include <cstdint>
 #include <span>
+#include <string>
 #include <vector>
 
 #include "ooc/format/chunks.h"
+#include "ooc/format/error.h"
 #include "ooc/format/footprint.h"
 #include "ooc/format/layout.h"
 #include "ooc/prep/view/sample_tree.h"
@@ -98,6 +100,15 @@ struct PartitionOptions {
   // 1 = the paper's rule exactly.
   std::uint32_t min_split_samples = 1;
   std::uint32_t min_split_vpls = 1;
+  // The most submatrices a partition may give (the graph's 19-bit id); tests lower it.
+  std::uint32_t max_submatrices = kMaxSubmatrices;
+};
+
+// What PartitionMatrix throws where the submatrices pass options.max_submatrices: a resource
+// limit (exit 5) that PartitionMatrixRaisingFloors answers by raising the split floors.
+class PartitionOverflow : public Error {
+ public:
+  explicit PartitionOverflow(const std::string& message) : Error(ExitCode::kResourceLimit, message) {}
 };
 
 // One submatrix: the samples [sample_first, sample_first + sample_count) of the sample tree's
@@ -156,10 +167,27 @@ void ValidateTopLevelBvh(std::span<const layout::BvhNode> top_level, std::size_t
 // so equal counts. The submatrices partition the matrix: every (sample, VPL) pair lies in
 // exactly one. Output order is deterministic (independent of the thread count).
 // Throws Error(kResourceLimit) when a pair of leaves does not fit the budget ("raise
-// --device-budget to at least N") or the submatrices exceed kMaxSubmatrices, and
-// Error(kBadInput) from ValidateTopLevelBvh.
+// --device-budget to at least N"), PartitionOverflow when the submatrices exceed
+// options.max_submatrices, and Error(kBadInput) from ValidateTopLevelBvh.
 PartitionResult PartitionMatrix(const SampleTree& samples, const LightHierarchy& lights,
                                 std::span<const Bounds3> chunk_bounds,
                                 std::span<const layout::BvhNode> top_level, const PartitionOptions& options);
+
+// PARTITIONMATRIX at split floors that grow with the matrix: where the submatrices pass
+// options.max_submatrices and `raise_floors` is set, it partitions again with both floors
+// doubled, up to kMaxFloorRaises times. The floors the user did not choose (1,024 each) split
+// a 512x512 view against 30 M VPLs into more than 2^19 submatrices, which used to end a
+// 28-minute prep with exit 5 (docs/bench-prep.md); each doubling roughly quarters the count.
+// Without `raise_floors` (floors the user gave) the overflow is thrown as PartitionMatrix does.
+inline constexpr std::uint32_t kMaxFloorRaises = 12;
+struct FloorRaisedPartition {
+  PartitionResult partition;
+  std::uint32_t min_split_samples = 0, min_split_vpls = 0;  // the floors of `partition`
+  std::uint32_t raises = 0;                                 // how many doublings it took
+};
+FloorRaisedPartition PartitionMatrixRaisingFloors(const SampleTree& samples, const LightHierarchy& lights,
+                                                  std::span<const Bounds3> chunk_bounds,
+                                                  std::span<const layout::BvhNode> top_level,
+                                                  PartitionOptions options, bool raise_floors);
 
 }  // namespace ooc::prep
