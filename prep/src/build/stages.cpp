@@ -86,14 +86,21 @@ GeometryArchiveResult GeometryStage(const BuildOptions& o, const Scene& scene, c
                                     ArchiveWriter& writer) {
   GeometryArchiveResult out;
   Progress bar("geometry chunks", (scene.triangle_count() + o.chunk_triangles - 1) / o.chunk_triangles);
-  auto stream_out = [&](std::uint32_t index, const GeometryChunk& chunk) {
-    out.entries.push_back(writer.AddChunk(ChunkKind::kGeometry, index, EncodeGeometryChunk(chunk),
-                                          chunk.triangles.size(), chunk.bounds));
-    writer.AddChunk(ChunkKind::kShading, index, EncodeShadingChunk(ChunkShading(scene, chunk)),
-                    chunk.triangles.size());
+  // The chunk's two payloads, on the builder's worker threads (ChunkShading reads the triangle
+  // file with pread, which is thread-safe once the import finished writing it).
+  auto encode = [&](std::uint32_t, const GeometryChunk& chunk) {
+    EncodedChunk payloads(2);
+    payloads[0] = EncodeGeometryChunk(chunk);
+    payloads[1] = EncodeShadingChunk(ChunkShading(scene, chunk));
+    return payloads;
+  };
+  auto stream_out = [&](std::uint32_t index, const GeometryChunk& chunk, EncodedChunk&& payloads) {
+    out.entries.push_back(
+        writer.AddChunk(ChunkKind::kGeometry, index, payloads[0], chunk.triangles.size(), chunk.bounds));
+    writer.AddChunk(ChunkKind::kShading, index, payloads[1], chunk.triangles.size());
     bar.Advance();
   };
-  out.built = BuildGeometryChunks(scene, o.chunk_triangles, o.host_budget, temp, stream_out);
+  out.built = BuildGeometryChunks(scene, o.chunk_triangles, o.host_budget, temp, encode, stream_out);
   bar.Finish();
   const std::vector<layout::BvhNode>& top_level = out.built.top_level;
   if (!top_level.empty()) {

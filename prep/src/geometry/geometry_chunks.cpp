@@ -11,7 +11,11 @@
 
 #include <chrono>
 #include <cmath>
+#include <deque>
+#include <future>
+#include <mutex>
 #include <string>
+#include <utility>
 
 #include "ooc/format/error.h"
 #include "ooc/format/log.h"
@@ -23,12 +27,13 @@
 namespace ooc::prep {
 namespace {
 
-// CREATEANDSTREAMOUTCHUNK: hands the chunk to the archive writer; only its bounds (the
-// "mesh_representive_list" entry of Algorithm 1 of the paper) and its size stay.
-void CreateAndStreamOutChunk(std::uint32_t chunk_index, const GeometryChunk& chunk,
-                             const std::function<void(std::uint32_t, const GeometryChunk&)>& stream_out,
-                             GeometryStageResult& result) {
-  if (stream_out) stream_out(chunk_index, chunk);
+// CREATEANDSTREAMOUTCHUNK: hands the chunk and its payloads to the archive writer; only its
+// bounds (the "mesh_representive_list" entry of Algorithm 1 of the paper) and its size stay.
+void CreateAndStreamOutChunk(
+    std::uint32_t chunk_index, const GeometryChunk& chunk, EncodedChunk&& encoded,
+    const std::function<void(std::uint32_t, const GeometryChunk&, EncodedChunk&&)>& stream_out,
+    GeometryStageResult& result) {
+  if (stream_out) stream_out(chunk_index, chunk, std::move(encoded));
   result.chunk_bounds.push_back(chunk.bounds);
   result.chunk_triangles.push_back(chunk.triangles.size());
   result.references += chunk.refs.size();
@@ -116,6 +121,17 @@ GeometryStageResult BuildGeometryChunks(
     const Scene& scene, std::uint64_t chunk_triangles, std::uint64_t host_budget,
     const std::filesystem::path& temp_dir,
     const std::function<void(std::uint32_t, const GeometryChunk&)>& stream_out) {
+  return BuildGeometryChunks(scene, chunk_triangles, host_budget, temp_dir, nullptr,
+                             [&](std::uint32_t index, const GeometryChunk& chunk, EncodedChunk&&) {
+                               if (stream_out) stream_out(index, chunk);
+                             });
+}
+
+GeometryStageResult BuildGeometryChunks(
+    const Scene& scene, std::uint64_t chunk_triangles, std::uint64_t host_budget,
+    const std::filesystem::path& temp_dir,
+    const std::function<EncodedChunk(std::uint32_t, const GeometryChunk&)>& encode,
+    const std::function<void(std::uint32_t, const GeometryChunk&, EncodedChunk&&)>& stream_out) {
   using Clock = std::chrono::steady_clock;
   if (chunk_triangles == 0) ThrowBadArguments("--chunk-triangles must be at least 1");
   const std::uint64_t total = scene.triangle_count();
@@ -130,27 +146,71 @@ GeometryStageResult BuildGeometryChunks(
                        std::to_string(chunk_triangles) + " triangles and the sort (needs at least " +
                        std::to_string(min_budget) +
                        " bytes; raise --host-budget or lower --chunk-triangles)");
+  // Chunks in flight beside the one the merge fills, as many as the budget spares for them
+  // (0: each chunk is built on this thread before the merge goes on).
+  std::uint64_t in_flight =
+      std::min<std::uint64_t>(kGeometryChunksInFlight, total / std::max<std::uint64_t>(1, chunk_triangles));
+  while (in_flight > 0 && host_budget < min_budget + in_flight * chunk_bytes) --in_flight;
 
   GeometryStageResult result;
   const auto t0 = Clock::now();
   result.scene_bounds = SceneBounds(scene);
 
   // OUTOFCORESORTTRIANGLES
-  ExternalSorter<layout::Triangle> sorter(host_budget - chunk_bytes, temp_dir);
+  ExternalSorter<layout::Triangle> sorter(host_budget - (in_flight + 1) * chunk_bytes, temp_dir);
   sorter.Reserve(total);
   OutOfCoreSortTriangles(scene, result.scene_bounds, sorter);
 
   EmbreeDevice device;
   ChunkReader reader(total, chunk_triangles);
   double sbvh_seconds = 0.0;
+  // CONSTRUCTSBVH and the payloads of one chunk: one SBVH build at a time on the device.
+  struct Built {
+    GeometryChunk chunk;
+    EncodedChunk encoded;
+    double sbvh_seconds = 0;
+  };
+  std::mutex sbvh_mutex;
+  auto build = [&](std::uint32_t index, std::vector<layout::Triangle> triangles) {
+    Built out;
+    {
+      const std::lock_guard<std::mutex> lock(sbvh_mutex);
+      const auto b0 = Clock::now();
+      // The scene's box is the spatial-split reference, as in Embree's build of the whole scene.
+      out.chunk = ConstructSbvh(device, triangles, result.scene_bounds);
+      out.sbvh_seconds = std::chrono::duration<double>(Clock::now() - b0).count();
+    }
+    std::vector<layout::Triangle>().swap(triangles);
+    if (encode) out.encoded = encode(index, out.chunk);
+    return out;
+  };
+  auto finish = [&](std::uint32_t index, Built&& built) {
+    sbvh_seconds += built.sbvh_seconds;
+    CreateAndStreamOutChunk(index, built.chunk, std::move(built.encoded), stream_out, result);
+  };
+  // Declared after everything the jobs use, so that on an exception its destructor waits for
+  // the jobs still running before their inputs go away.
+  std::deque<std::pair<std::uint32_t, std::future<Built>>> jobs;
   sorter.Finish([&](std::uint64_t, const layout::Triangle& triangle) {
     if (!reader.ReadChunk(triangle)) return;  // READCHUNK: the chunk is not complete yet
-    const auto b0 = Clock::now();
-    // The scene's box is the spatial-split reference, as in Embree's build of the whole scene.
-    GeometryChunk chunk = ConstructSbvh(device, reader.chunk(), result.scene_bounds);
-    sbvh_seconds += std::chrono::duration<double>(Clock::now() - b0).count();
-    CreateAndStreamOutChunk(reader.chunk_index(), chunk, stream_out, result);
+    const std::uint32_t index = reader.chunk_index();
+    if (in_flight == 0) {
+      finish(index, build(index, reader.TakeChunk()));
+      return;
+    }
+    jobs.emplace_back(index, std::async(std::launch::async, build, index, reader.TakeChunk()));
+    // CREATEANDSTREAMOUTCHUNK in chunk order: whatever is done at the front, and the oldest
+    // when too many are in flight.
+    while (!jobs.empty() && (jobs.size() > in_flight || jobs.front().second.wait_for(std::chrono::seconds(
+                                                            0)) == std::future_status::ready)) {
+      finish(jobs.front().first, jobs.front().second.get());
+      jobs.pop_front();
+    }
   });
+  while (!jobs.empty()) {
+    finish(jobs.front().first, jobs.front().second.get());
+    jobs.pop_front();
+  }
   result.sort_runs = sorter.runs();
   OOC_CHECK(result.chunk_bounds.size() == reader.chunk_count());
 

@@ -3,6 +3,7 @@
 // over the chunks' bounds. Only the bounds of a chunk stay in memory after it is streamed.
 #pragma once
 
+#include <cstddef>
 #include <cstdint>
 #include <filesystem>
 #include <functional>
@@ -42,6 +43,27 @@ GeometryStageResult BuildGeometryChunks(
     const std::filesystem::path& temp_dir,
     const std::function<void(std::uint32_t chunk_index, const GeometryChunk&)>& stream_out);
 
+// The payloads `encode` makes of a chunk (e.g. its geometry and shading chunks), for stream_out.
+using EncodedChunk = std::vector<std::vector<std::byte>>;
+
+// The same, with the work per chunk on worker threads: the merge of the sort runs goes on while
+// up to kGeometryChunksInFlight chunks get their SBVH (one build at a time: Embree's own
+// threads parallelise it) and `encode` (on any worker thread, several chunks at once, so it
+// must be thread-safe) makes their payloads; stream_out then gets the chunk and the payloads
+// in chunk index order on the calling thread. The chunks in flight take their
+// kChunkBytesPerTriangle from the sort's share of host_budget (fewer are in flight where it
+// cannot spare them), so peak memory stays as above. Errors as above; an exception of
+// `encode` propagates from here.
+GeometryStageResult BuildGeometryChunks(
+    const Scene& scene, std::uint64_t chunk_triangles, std::uint64_t host_budget,
+    const std::filesystem::path& temp_dir,
+    const std::function<EncodedChunk(std::uint32_t chunk_index, const GeometryChunk&)>& encode,
+    const std::function<void(std::uint32_t chunk_index, const GeometryChunk&, EncodedChunk&&)>& stream_out);
+
+// Most chunks BuildGeometryChunks keeps being built and encoded at once (besides the one the
+// merge fills).
+inline constexpr unsigned kGeometryChunksInFlight = 3;
+
 // ---- the steps, exposed for tests and for the VPL half of Algorithm 1 -----------------------
 
 // Bounds of all vertices; throws Error(kBadInput) naming the first triangle with a
@@ -71,6 +93,8 @@ class ChunkReader {
   ChunkReader(std::uint64_t total, std::uint64_t chunk);
   bool ReadChunk(const layout::Triangle& triangle);
   const std::vector<layout::Triangle>& chunk() const { return current_; }
+  // Moves the completed chunk out (chunk() is then empty).
+  std::vector<layout::Triangle> TakeChunk() { return std::move(current_); }
   std::uint32_t chunk_index() const { return std::uint32_t(next_ - 1); }
   std::size_t chunk_count() const { return sizes_.size(); }
 
