@@ -256,6 +256,15 @@ void ValidateLightTree(const LightTree& t, const std::string& where) {
     ThrowBadInput(where + ": light tree root reference " + detail::Hex64(t.root) + " is out of range");
 
   auto check_floats = [&](const std::vector<float>& v, const char* name, std::size_t per, bool non_negative) {
+    // A branch-free scan first (it vectorises): the element-wise search below runs only to name
+    // the first bad value. |x| <= FLT_MAX is false for NaN and ±Inf.
+    bool bad = false;
+    if (non_negative) {
+      for (const float x : v) bad |= !(x >= 0.0f && x <= std::numeric_limits<float>::max());
+    } else {
+      for (const float x : v) bad |= !(std::fabs(x) <= std::numeric_limits<float>::max());
+    }
+    if (!bad) return;
     for (std::size_t i = 0; i < v.size(); ++i)
       if (!std::isfinite(v[i]) || (non_negative && v[i] < 0.0f))
         ThrowBadInput(where + ": " + name + " of element " + std::to_string(i / per) + " is " +
@@ -664,7 +673,7 @@ namespace {
 
 // The compact block's arrays back to a LightTree (the values the kernels read), validated.
 LightTree DecodeCompactLightTree(std::span<const std::byte> payload, const layout::LightTreeHeader& h,
-                                 const std::string& where) {
+                                 const std::string& where, bool validate) {
   const std::uint64_t n = h.leaf_count, m = h.internal_count;
   if (h.node_index_offset != 0)
     ThrowBadInput(where + ": compact light block has a node_index offset (" +
@@ -752,15 +761,19 @@ LightTree DecodeCompactLightTree(std::span<const std::byte> payload, const layou
         t.node_leaf_count[*it] += IsLightLeafRef(child) ? 1 : t.node_leaf_count[child];
       }
   }
-  ValidateLightTree(t, where);
+  if (validate) ValidateLightTree(t, where);
   return t;
 }
 
 }  // namespace
 
 LightTree DecodeLightTree(std::span<const std::byte> payload, const std::string& where) {
+  return DecodeLightTree(payload, where, true);
+}
+
+LightTree DecodeLightTree(std::span<const std::byte> payload, const std::string& where, bool validate) {
   const layout::LightTreeHeader h = DecodeLightTreeHeader(payload, where);
-  if (h.flags & layout::kLightTreeCompact) return DecodeCompactLightTree(payload, h, where);
+  if (h.flags & layout::kLightTreeCompact) return DecodeCompactLightTree(payload, h, where, validate);
   const std::uint64_t n = h.leaf_count, m = h.internal_count;
   LightTree t;
   t.root = h.root;
@@ -776,7 +789,7 @@ LightTree DecodeLightTree(std::span<const std::byte> payload, const std::string&
   t.node_index = detail::LoadArray<std::uint32_t>(payload, h.node_index_offset, 2 * (n + m));
   if (h.flags & layout::kLightTreeLeafBounce)
     t.leaf_bounce = detail::LoadArray<std::uint32_t>(payload, h.leaf_bounce_offset, n);
-  ValidateLightTree(t, where);
+  if (validate) ValidateLightTree(t, where);
   return t;
 }
 

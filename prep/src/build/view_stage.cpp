@@ -2,9 +2,14 @@
 // CLUSTERSURFACESSAMPLES, PARTITIONMATRIX, PACKCHUNKINTOBLOCK with its blocks, the view chunk and
 // the graph file, all made from the archive's scene half (ArchiveScene) read back chunk by chunk.
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cmath>
+#include <deque>
+#include <future>
+#include <memory>
 #include <optional>
+#include <thread>
 #include <utility>
 
 #include "ooc/format/chunks.h"
@@ -195,13 +200,33 @@ std::uint64_t WriteLightBlocks(const PackResult& pack, const LightTree& top_leve
                                const LightChunkCache& light_chunks, std::uint64_t seed, std::uint64_t first,
                                bool compact, ArchiveWriter& writer) {
   if (compact && !pack.light_blocks.empty()) writer.RequireFeatures(kFeatureCompactLightBlocks);
-  std::uint64_t bytes = 0;
-  for (std::size_t b = 0; b < pack.light_blocks.size(); ++b) {
+  // Each block is extracted and encoded on a worker thread (the blocks are independent and the
+  // cache is thread-safe), a few at a time, and written in block order here.
+  struct Encoded {
+    std::vector<std::byte> payload;
+    std::uint64_t leaves = 0;
+  };
+  auto encode = [&](std::size_t b) {
     const LightTree block = ExtractLightBlock(top_level, light_chunks, pack.light_blocks[b].node, seed + b);
-    const auto payload = compact ? EncodeCompactLightBlock(block) : EncodeLightTree(block);
-    bytes += payload.size();
-    writer.AddChunk(ChunkKind::kLightBlock, first + b, payload, block.leaf_count());
+    return Encoded{compact ? EncodeCompactLightBlock(block) : EncodeLightTree(block), block.leaf_count()};
+  };
+  std::uint64_t bytes = 0;
+  auto write = [&](std::size_t b, Encoded&& e) {
+    bytes += e.payload.size();
+    writer.AddChunk(ChunkKind::kLightBlock, first + b, e.payload, e.leaves);
+  };
+  const std::size_t in_flight = std::max(1u, std::min(std::thread::hardware_concurrency(), 4u)) + 1;
+  std::deque<std::future<Encoded>> jobs;  // blocks next_write.. in order
+  std::size_t next_write = 0;
+  for (std::size_t b = 0; b < pack.light_blocks.size(); ++b) {
+    jobs.push_back(std::async(std::launch::async, encode, b));
+    while (!jobs.empty() && (jobs.size() >= in_flight ||
+                             jobs.front().wait_for(std::chrono::seconds(0)) == std::future_status::ready)) {
+      write(next_write++, jobs.front().get());
+      jobs.pop_front();
+    }
   }
+  for (; !jobs.empty(); jobs.pop_front()) write(next_write++, jobs.front().get());
   return bytes;
 }
 
@@ -287,9 +312,18 @@ ViewStageResult ViewStage(const ViewParams& p, const ArchiveScene& scene, const 
 
   timer.Step("partition");
   // PARTITIONMATRIX and the light blocks read the chunk trees back from the archive.
+  // A chunk the cache evicted and loads again is not validated again: its bytes are the ones
+  // validated at its first load (the read checks the chunk's checksum), and the walk over the
+  // whole tree was most of PARTITIONMATRIX's time (each light chunk of the 25 M-triangle museum
+  // was loaded about 55 times, docs/bench-prep.md).
+  const auto validated = std::make_unique<std::atomic<bool>[]>(scene.lights.size());
   const LightChunkCache light_chunks(
       scene.light_roots, scene.light_vpls, p.light_cache_bytes, [&](std::uint32_t c) {
-        return DecodeLightTree(chunks.Read(scene.lights[c]), chunks.Where(scene.lights[c]));
+        const bool validate = !validated[c].load(std::memory_order_acquire);
+        LightTree tree =
+            DecodeLightTree(chunks.Read(scene.lights[c]), chunks.Where(scene.lights[c]), validate);
+        if (validate) validated[c].store(true, std::memory_order_release);
+        return tree;
       });
   // Prep promises what shade keeps (footprint.h): every vertex as shade allocates it beside the
   // smallest sample window fits --device-budget. Beyond that promise, prep aims every vertex at

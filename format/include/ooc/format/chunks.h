@@ -124,6 +124,10 @@ std::uint64_t CompactLightBlockPayloadBytes(std::uint64_t leaves, std::uint64_t 
 // Throws Error(kBadInput) naming `where`. Safe on untrusted input. Reads both layouts; a compact
 // block decodes to the values the kernels read (leaf_bounce 0 or 1).
 LightTree DecodeLightTree(std::span<const std::byte> payload, const std::string& where);
+// The same with `validate` false: the header and the arrays' extents are checked, the tree is
+// not (ValidateLightTree). Only for a payload whose bytes were decoded with validation before and
+// are known to be unchanged (prep's reload of a chunk it wrote, whose checksum the read checked).
+LightTree DecodeLightTree(std::span<const std::byte> payload, const std::string& where, bool validate);
 // Reads and validates the payload's layout::LightTreeHeader only (counts, aligned offsets,
 // arrays within the payload and not overlapping). Safe on untrusted input.
 layout::LightTreeHeader DecodeLightTreeHeader(std::span<const std::byte> payload, const std::string& where);
