@@ -232,23 +232,27 @@ void SceneBuilder::Place(const MeshPlacement& placement) {
   normal_matrix_ = glm::transpose(glm::inverse(glm::dmat3(placement.to_world)));
   mode_ = NormalMode::kFile;
   vertex_normals_.clear();
+  world_.clear();
 }
 
 void SceneBuilder::Unplace() {
   placement_.reset();
   mode_ = NormalMode::kFile;
   std::vector<glm::vec3>().swap(vertex_normals_);
+  std::vector<glm::dvec3>().swap(world_);
 }
 
 void SceneBuilder::BeginNormalPass() {
   mode_ = NormalMode::kAccumulate;
   saw_file_normals_ = false;
   vertex_normals_.clear();
+  world_.clear();
 }
 
 bool SceneBuilder::EndNormalPass() {
   mode_ = saw_file_normals_ ? NormalMode::kFile : NormalMode::kSmooth;
   if (saw_file_normals_) std::vector<glm::vec3>().swap(vertex_normals_);
+  world_.clear();  // the second read has a new position array
   return !saw_file_normals_;
 }
 
@@ -376,7 +380,7 @@ void SceneBuilder::AddPolygon(std::span<const std::int64_t> position_index,
       continue;
     }
     if (smooth) {
-      AddSmoothTriangle(position_index, corner, p, has_uvs ? uv : nullptr);
+      AddSmoothTriangle(position_index, corner, positions, has_uvs ? uv : nullptr);
       continue;
     }
     AddTriangle(p, has_normals ? n : nullptr, material, has_uvs ? uv : nullptr);
@@ -384,14 +388,14 @@ void SceneBuilder::AddPolygon(std::span<const std::int64_t> position_index,
 }
 
 void SceneBuilder::AddSmoothTriangle(std::span<const std::int64_t> position_index,
-                                     const std::size_t (&corner)[3], const glm::vec3 (&p)[3],
+                                     const std::size_t (&corner)[3], std::span<const glm::vec3> positions,
                                      const glm::vec2* uv) {
   const MeshPlacement& pl = *placement_;
   glm::vec3 wp[3], wn[3]{};
   for (int k = 0; k < 3; ++k) {
-    const glm::dvec4 q = pl.to_world * glm::dvec4(glm::dvec3(p[k]), 1.0);
-    wp[k] = glm::vec3(ToFloat(q.x), ToFloat(q.y), ToFloat(q.z));
     const std::size_t i = std::size_t(position_index[corner[k]]);
+    const glm::dvec3& q = World(positions, i);  // = to_world · p[k]
+    wp[k] = glm::vec3(ToFloat(q.x), ToFloat(q.y), ToFloat(q.z));
     wn[k] = i < vertex_normals_.size() ? vertex_normals_[i] : glm::vec3(0);
   }
   glm::vec2 wuv[3];
@@ -405,14 +409,22 @@ void SceneBuilder::AddSmoothTriangle(std::span<const std::int64_t> position_inde
   AddWorldTriangle(wp, wn, pl.material, uv ? wuv : nullptr);
 }
 
+const glm::dvec3& SceneBuilder::World(std::span<const glm::vec3> positions, std::size_t i) {
+  if (world_.size() > positions.size()) world_.clear();  // not the array it was made from
+  if (world_.size() <= i) {
+    const glm::dmat4 to_world = placement_ ? placement_->to_world : glm::dmat4(1.0);
+    world_.reserve(positions.size());
+    for (std::size_t j = world_.size(); j < positions.size(); ++j)
+      world_.push_back(glm::dvec3(to_world * glm::dvec4(glm::dvec3(positions[j]), 1.0)));
+  }
+  return world_[i];
+}
+
 // Mitsuba's Mesh::recompute_vertex_normals: each triangle adds its unit normal times its angle at
 // the corner (Thuermer and Wuethrich 1998) to the corner's vertex, over the fan triangulation.
 void SceneBuilder::AccumulateNormals(std::span<const std::int64_t> position_index,
                                      std::span<const glm::vec3> positions) {
-  const glm::dmat4 to_world = placement_ ? placement_->to_world : glm::dmat4(1.0);
-  const auto world = [&](std::int64_t i) {
-    return glm::dvec3(to_world * glm::dvec4(glm::dvec3(positions[std::size_t(i)]), 1.0));
-  };
+  const auto world = [&](std::int64_t i) { return World(positions, std::size_t(i)); };
   for (std::size_t i = 1; i + 1 < position_index.size(); ++i) {
     const std::int64_t idx[3] = {position_index[0], position_index[i], position_index[i + 1]};
     bool ok = true;

@@ -205,7 +205,7 @@ class SceneBuilder {
   void AddWorldTriangle(const glm::vec3 (&p)[3], const glm::vec3* n, std::uint32_t material,
                         const glm::vec2* uv);
   void AddSmoothTriangle(std::span<const std::int64_t> position_index, const std::size_t (&corner)[3],
-                         const glm::vec3 (&p)[3], const glm::vec2* uv);
+                         std::span<const glm::vec3> positions, const glm::vec2* uv);
   void AccumulateNormals(std::span<const std::int64_t> position_index, std::span<const glm::vec3> positions);
 
   std::string file_name_;
@@ -216,6 +216,12 @@ class SceneBuilder {
   NormalMode mode_ = NormalMode::kFile;
   bool saw_file_normals_ = false;
   std::vector<glm::vec3> vertex_normals_;  // per position index, world space (kAccumulate/kSmooth)
+  // World(): the placement's map of positions[i], in double, per position index, computed once
+  // per vertex instead of once per corner (a vertex is a corner of about six triangles). Valid
+  // while the readers' position arrays only grow (a PLY's is complete before its faces, an OBJ's
+  // is appended to); cleared with the placement and at each pass.
+  const glm::dvec3& World(std::span<const glm::vec3> positions, std::size_t i);
+  std::vector<glm::dvec3> world_;
 };
 
 }  // namespace ooc::prep::detail
