@@ -22,6 +22,7 @@ ooc-prep's import streams: the triangles never sit in memory; glTF is loaded who
 The table goes to stdout (and, with --markdown, into that file). This is a benchmark, not a test.
 """
 import argparse
+import hashlib
 import json
 import math
 import os
@@ -349,9 +350,16 @@ def main():
                          "256x256 at --spp 9 --adaptive-spp, 1,000 VPLs, 1 bounce: accuracy_bench's rule), "
                          "--repeat times, alternating with --baseline")
     ap.add_argument("--repeat", type=int, default=5, help="runs of each binary with --small (the least time is kept)")
+    ap.add_argument("--scene", help="instead of --sizes: prep this scene file (e.g. make_museum.py's museum.xml) "
+                                    "with --prep-args, --repeat times, alternating with --baseline, every "
+                                    "archive to the same path (its name is in the manifest) and checked "
+                                    "byte for byte (sha256) against the first run's")
+    ap.add_argument("--nice", type=int, default=None, help="run ooc-prep under nice -n N")
     args = ap.parse_args()
     if args.small:
         return small_scene(args)
+    if args.scene:
+        return given_scene(args)
 
     prep = args.prep or os.path.join(args.build, "ooc-prep")
     commit = os.path.join(args.build, "embree_commit_bench")
@@ -484,6 +492,78 @@ def small_scene(args):
         o, n = best["baseline"], best["this build"]
         lines.append("| baseline / this build | " + " | ".join(
             f"{o.get(c, 0) / n[c]:.2f}x" if n.get(c) else "-" for c in cols) + " | |")
+    table = "\n".join(lines)
+    print(table)
+    if args.markdown:
+        with open(args.markdown, "w") as f:
+            f.write(table + "\n")
+
+
+def sha256_of(path):
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 24), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def given_scene(args):
+    """Preps --scene --repeat times with each binary (baseline and this build alternating, so both
+    see the same load), each archive and graph file written to the same path, hashed and removed.
+    Prints per run and per binary (mean of the runs) the process wall and CPU time, the peak RSS,
+    each step's time_s, the ratios baseline / this build, and whether every archive and graph file
+    was byte-identical to the first run's."""
+    prep = args.prep or os.path.join(args.build, "ooc-prep")
+    binaries = ([("baseline", args.baseline)] if args.baseline else []) + [("this build", prep)]
+    os.makedirs(args.work, exist_ok=True)
+    out = os.path.join(args.work, "scene.ooc")
+    runs = {label: [] for label, _ in binaries}
+    hashes = []
+    for k in range(args.repeat):
+        for label, exe in binaries:
+            cmd = ([] if args.nice is None else ["nice", "-n", str(args.nice)]) + \
+                  [exe, "build", args.scene, "-o", out, "--json"] + args.prep_args.split()
+            print("running: " + " ".join(cmd), file=sys.stderr)
+            rc, stdout, stderr, wall, cpu, peak, _ = run_measured(cmd, args.timeout)
+            if rc != 0:
+                sys.exit(f"{exe} failed (rc {rc}):\n{stderr[-2000:]}")
+            summary = json.loads(stdout)
+            digest = (sha256_of(out), sha256_of(out + ".main.oocg"))
+            hashes.append((label, k, digest))
+            for p in (out, out + ".main.oocg"):
+                os.remove(p)
+            m = re.search(r"\(SBVH ([0-9.]+) s", stderr)
+            runs[label].append({"wall_s": wall, "cpu_s": cpu, "peak_rss": peak, "time_s": summary["time_s"],
+                                "sbvh_s": float(m.group(1)) if m else None, "sha256": digest,
+                                "sort_runs": summary["geometry"]["sort_runs"],
+                                "chunks": summary["geometry"]["chunks"],
+                                "light_cache": summary["lights"]["cache"]})
+            print(f"  run {k + 1} {label}: {wall:.1f} s wall, {cpu:.1f} s CPU, peak RSS {mib(peak)} MiB, "
+                  f"steps " + ", ".join(f"{s} {summary['time_s'].get(s, 0):.1f}" for s in STEPS) +
+                  f"; archive sha256 {digest[0][:16]}", file=sys.stderr)
+    with open(os.path.join(args.work, "results-scene.json"), "w") as f:
+        json.dump({"scene": args.scene, "prep_args": args.prep_args, "runs": runs}, f, indent=2)
+    cols = ["wall_s", "cpu_s"] + STEPS + ["total"]
+    mean = {}
+    for label, _ in binaries:
+        rs = runs[label]
+        mean[label] = {c: sum((r[c] if c in ("wall_s", "cpu_s") else r["time_s"].get(c, 0.0)) for r in rs) / len(rs)
+                       for c in cols}
+        mean[label]["peak"] = max(r["peak_rss"] for r in rs)
+    lines = [f"| {os.path.basename(args.scene)}, mean of {args.repeat} | " + " | ".join(
+                 {"wall_s": "process wall s", "cpu_s": "process CPU s", "total": "time_s.total"}.get(c, c)
+                 for c in cols) + " | peak RSS MiB |",
+             "|---|" + "---:|" * (len(cols) + 1)]
+    for label, _ in binaries:
+        b = mean[label]
+        lines.append(f"| {label} | " + " | ".join(f"{b[c]:.1f}" for c in cols) + f" | {mib(b['peak'])} |")
+    if args.baseline:
+        o, n = mean["baseline"], mean["this build"]
+        lines.append("| baseline / this build | " + " | ".join(
+            f"{o[c] / n[c]:.2f}x" if n.get(c) else "-" for c in cols) + " | |")
+    same = all(h[2] == hashes[0][2] for h in hashes)
+    lines.append("")
+    lines.append(f"archives and graph files of all {len(hashes)} runs byte-identical: {'yes' if same else 'NO'}")
     table = "\n".join(lines)
     print(table)
     if args.markdown:

@@ -5,8 +5,10 @@
 //     CONSTRUCTSBVH(); CREATEANDSTREAMOUTCHUNK(); mesh_representive_list ← root
 //   CONSTRUCTHIGHLEVELHLBVH(mesh_representive_list)
 //
-// The sorter's merge pushes the sorted triangles into READCHUNK; each completed chunk is built
-// and streamed from inside that push, so at most one chunk exists at any time.
+// The sorter's merge pushes the sorted triangles into READCHUNK; each completed chunk goes to a
+// worker thread for its SBVH and payloads while the merge goes on, and is streamed out in chunk
+// order, so at most kGeometryChunksInFlight + 1 chunks exist at any time (their memory is taken
+// from the sort's share of the budget).
 #include "ooc/prep/geometry/geometry_chunks.h"
 
 #include <chrono>
