@@ -252,6 +252,56 @@ TEST(Hlbvh, GeometryChunksOfAScene) {
   EXPECT_TRUE(std::filesystem::is_empty(dir.path())) << "the sort's run files must be gone";
 }
 
+// The payloads made on the worker threads reach stream_out with their own chunk, in chunk order,
+// and are what the chunk encodes to; an exception of `encode` propagates and the sort's files
+// are removed.
+TEST(Hlbvh, GeometryChunksEncodeOnWorkersStreamInOrder) {
+  const Scene scene = MakeScene(3217, 9);
+  TempDir dir;
+  std::vector<std::uint32_t> order;
+  std::size_t mismatches = 0;
+  const auto encode = [](std::uint32_t index, const GeometryChunk& c) {
+    EncodedChunk out(2);
+    out[0] = EncodeGeometryChunk(c);
+    out[1].resize(4);
+    std::memcpy(out[1].data(), &index, 4);
+    return out;
+  };
+  const GeometryStageResult r =
+      BuildGeometryChunks(scene, 200, 64u << 20, dir.path(), encode,
+                          [&](std::uint32_t index, const GeometryChunk& c, EncodedChunk&& payloads) {
+                            order.push_back(index);
+                            std::uint32_t tag = ~0u;
+                            std::memcpy(&tag, payloads[1].data(), 4);
+                            if (tag != index || payloads[0] != EncodeGeometryChunk(c)) ++mismatches;
+                          });
+  ASSERT_EQ(r.chunk_bounds.size(), 17u);  // more chunks than are in flight at once
+  ASSERT_EQ(order.size(), 17u);
+  for (std::uint32_t i = 0; i < order.size(); ++i) EXPECT_EQ(order[i], i);
+  EXPECT_EQ(mismatches, 0u);
+
+  const std::uint64_t tight =
+      200 * kChunkBytesPerTriangle + ExternalSorter<layout::Triangle>::kMinBudgetBytes;
+  for (const std::uint64_t budget : {std::uint64_t(64u << 20), tight}) {
+    std::size_t streamed = 0;
+    try {
+      BuildGeometryChunks(
+          scene, 200, budget, dir.path(),
+          [&](std::uint32_t index, const GeometryChunk& c) {
+            if (index == 5) ThrowBadInput("chunk 5 does not encode");
+            return encode(index, c);
+          },
+          [&](std::uint32_t, const GeometryChunk&, EncodedChunk&&) { ++streamed; });
+      ADD_FAILURE() << "the encoder's error was lost (budget " << budget << ")";
+    } catch (const Error& e) {
+      EXPECT_EQ(int(e.code()), int(ExitCode::kBadInput));
+      EXPECT_NE(std::string(e.what()).find("chunk 5 does not encode"), std::string::npos);
+    }
+    EXPECT_EQ(streamed, 5u) << "the chunks before the failing one were streamed, none after";
+    EXPECT_TRUE(std::filesystem::is_empty(dir.path())) << "the sort's run files must be gone";
+  }
+}
+
 TEST(Hlbvh, GeometryChunksErrors) {
   TempDir dir;
   Scene scene = MakeScene(100, 3);
