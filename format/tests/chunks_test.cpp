@@ -156,6 +156,12 @@ TEST(GeometryChunk, EncoderRejectsInvalidInputAsABug) {
 
 // --- Light trees ----------------------------------------------------------------------------
 
+LightTree WithBouncesForDecode(std::uint32_t n) {
+  LightTree t = test::MakeLightTree(n);
+  for (std::uint32_t i = 0; i < n; ++i) t.leaf_bounce.push_back(i % 3);
+  return t;
+}
+
 TEST(LightTree, RoundTrip) {
   for (std::uint32_t n : {0u, 1u, 2u, 3u, 17u, 1000u}) {
     const LightTree t = test::MakeLightTree(n);
@@ -182,6 +188,25 @@ TEST(LightTree, RoundTrip) {
     EXPECT_EQ(EncodeLightTree(d), bytes);
   }
   EXPECT_EQ(test::MakeLightTree(1).root, LightLeafRef(0));
+}
+
+// DecodeLightTree(..., validate = false), for a payload validated before: the same tree, and a
+// bad value the tree check would name gets through (the header and extents are still checked).
+TEST(LightTree, DecodeWithoutValidationGivesTheSameTree) {
+  const LightTree t = WithBouncesForDecode(1000);
+  const std::vector<std::byte> bytes = EncodeLightTree(t);
+  const LightTree a = DecodeLightTree(bytes, "t"), b = DecodeLightTree(bytes, "t", false);
+  EXPECT_EQ(EncodeLightTree(b), EncodeLightTree(a));
+  EXPECT_EQ(b.leaf_bounce, a.leaf_bounce);
+  std::vector<std::byte> bad = bytes;
+  const layout::LightTreeHeader h = DecodeLightTreeHeader(bytes, "t");
+  const float nan = std::numeric_limits<float>::quiet_NaN();
+  std::memcpy(bad.data() + h.leaf_energy_offset + 4 * 7, &nan, 4);  // leaf 2's green energy
+  ExpectError([&] { DecodeLightTree(bad, "where"); }, ExitCode::kBadInput,
+              {"where: leaf_energy of element 2 is not finite"});
+  EXPECT_NO_THROW(DecodeLightTree(bad, "where", false));
+  ExpectError([&] { DecodeLightTree(std::span<const std::byte>(bytes).first(100), "short", false); },
+              ExitCode::kBadInput, {"short"});
 }
 
 // Format 1.2: the optional leaf_bounce array after node_index (flag kLightTreeLeafBounce,
