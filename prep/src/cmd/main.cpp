@@ -153,8 +153,8 @@ int main(int argc, char** argv) {
       ->add_option(
           "--min-split-samples", o.min_split_samples,
           "PARTITIONMATRIX splits sample nodes for visibility only while they hold this many samples "
-          "(default 1024, doubled with --min-split-vpls's while the partition passes the graph's 2^19 "
-          "submatrices; given, kept, and that is exit 5; 1 = the paper's rule)")
+          "(default 1024, doubled with --min-split-vpls's while the partition gives more than 2^17 "
+          "submatrices; given, kept, and past the graph's 2^19 that is exit 5; 1 = the paper's rule)")
       ->check(CLI::PositiveNumber);
   build
       ->add_option("--min-split-vpls", o.min_split_vpls,

@@ -471,7 +471,10 @@ FloorRaisedPartition PartitionMatrixRaisingFloors(const SampleTree& samples, con
                                                   std::span<const Bounds3> chunk_bounds,
                                                   std::span<const layout::BvhNode> top_level,
                                                   PartitionOptions options, bool raise_floors) {
+  const std::uint32_t limit = options.max_submatrices;
   for (std::uint32_t raises = 0;; ++raises) {
+    if (raise_floors)
+      options.max_submatrices = raises == kMaxFloorRaises ? limit : std::min(limit, kFloorRaiseTarget);
     try {
       return {PartitionMatrix(samples, lights, chunk_bounds, top_level, options), options.min_split_samples,
               options.min_split_vpls, raises};

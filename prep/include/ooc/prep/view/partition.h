@@ -173,13 +173,17 @@ PartitionResult PartitionMatrix(const SampleTree& samples, const LightHierarchy&
                                 std::span<const Bounds3> chunk_bounds,
                                 std::span<const layout::BvhNode> top_level, const PartitionOptions& options);
 
-// PARTITIONMATRIX at split floors that grow with the matrix: where the submatrices pass
-// options.max_submatrices and `raise_floors` is set, it partitions again with both floors
-// doubled, up to kMaxFloorRaises times. The floors the user did not choose (1,024 each) split
-// a 512x512 view against 30 M VPLs into more than 2^19 submatrices, which used to end a
-// 28-minute prep with exit 5 (docs/bench-prep.md); each doubling roughly quarters the count.
-// Without `raise_floors` (floors the user gave) the overflow is thrown as PartitionMatrix does.
+// PARTITIONMATRIX at split floors that grow with the matrix: with `raise_floors`, where the
+// submatrices pass kFloorRaiseTarget (or options.max_submatrices, if lower) it partitions again
+// with both floors doubled, up to kMaxFloorRaises times, the last time against
+// options.max_submatrices itself. The floors the user did not choose (1,024 each) split a
+// 512x512 view against 30 M VPLs into more than 2^19 submatrices, which used to end a 28-minute
+// prep with exit 5; at 4,096 each it fits the ids with 523,824 submatrices and 45 M graph
+// vertices, a graph that `plan` would need gigabytes for, hence the target a quarter of the ids
+// (docs/bench-prep.md). Without `raise_floors` (floors the user gave) the overflow is thrown as
+// PartitionMatrix does.
 inline constexpr std::uint32_t kMaxFloorRaises = 12;
+inline constexpr std::uint32_t kFloorRaiseTarget = kMaxSubmatrices / 4;
 struct FloorRaisedPartition {
   PartitionResult partition;
   std::uint32_t min_split_samples = 0, min_split_vpls = 0;  // the floors of `partition`
