@@ -10,6 +10,7 @@
 #include <memory>
 #include <optional>
 #include <thread>
+#include <tuple>
 #include <utility>
 
 #include "ooc/format/chunks.h"
@@ -356,6 +357,7 @@ ViewStageResult ViewStage(const ViewParams& params, const ArchiveScene& scene,
   PackResult pack;
   std::optional<std::pair<PartitionResult, PackResult>> kept;  // the last that met the promise
   std::uint64_t kept_need = 0;
+  std::pair<std::uint32_t, std::uint32_t> kept_floors;
   for (int attempt = 0;; ++attempt) {
     out.partition = Partition(p, sample_tree, scene, light_chunks, partition_budget, held_back);
     if (attempt == 0) timer.Step("pack");
@@ -374,6 +376,7 @@ ViewStageResult ViewStage(const ViewParams& params, const ArchiveScene& scene,
       if (over_aim == 0 || attempt + 1 == kMaxAttempts || partition_budget <= over_aim + smallest) break;
       kept.emplace(std::move(out.partition), std::move(pack));
       kept_need = need;
+      kept_floors = {p.min_split_samples, p.min_split_vpls};
       partition_budget -= over_aim;
       continue;
     }
@@ -381,6 +384,7 @@ ViewStageResult ViewStage(const ViewParams& params, const ArchiveScene& scene,
       out.partition = std::move(kept->first);
       pack = std::move(kept->second);
       out.promised_budget_bytes = kept_need;
+      std::tie(p.min_split_samples, p.min_split_vpls) = kept_floors;  // its floors, if raised since
       break;
     }
     const std::uint64_t over = need - p.device_budget;
