@@ -7,7 +7,9 @@
 #include <cstdio>
 #include <cstring>
 #include <limits>
+#include <vector>
 
+#include "ooc/format/error.h"
 #include "ooc/shade/vulkan/kernel_timer.h"
 
 namespace ooc::shaders {
@@ -159,6 +161,18 @@ void ClampCompensationKernel::Run(ComputeBatch& batch, std::span<const BufferBin
   batch.ComputeBarrier();
 }
 
+std::vector<BufferBinding> ClampCompensationKernel::Bindings(
+    std::initializer_list<BufferBinding> window) const {
+  OOC_CHECK(window.size() == 4);
+  std::vector<BufferBinding> b(window);
+  b.insert(b.end(), {BufferBinding(positions_), BufferBinding(normals_), BufferBinding(removed_split_),
+                     BufferBinding(removed_whole_), BufferBinding(received_), BufferBinding(flags_),
+                     BufferBinding(positions_, position_texels_), BufferBinding(normals_, normal_texels_),
+                     BufferBinding(removed_split_, removed_texels_)});
+  OOC_CHECK(b.size() == kBindings);
+  return b;
+}
+
 void ClampCompensationKernel::GatherWindow(const ResidentBuffers& r, std::uint64_t window_pixels) {
   if (window_pixels == 0) return;
   ComputeBatch batch(context_);
@@ -169,19 +183,9 @@ void ClampCompensationKernel::GatherWindow(const ResidentBuffers& r, std::uint64
       accum(context_, r.accum, VK_FORMAT_R32G32B32A32_SFLOAT, 16),
       offsets(context_, r.pixel_offsets, VK_FORMAT_R32_UINT, 4),
       pixel_samples(context_, r.pixel_samples, VK_FORMAT_R32_UINT, 4);
-  const BufferBinding b[kBindings] = {BufferBinding(r.samples, samples),
-                                      BufferBinding(r.accum, accum),
-                                      BufferBinding(r.pixel_offsets, offsets),
-                                      BufferBinding(r.pixel_samples, pixel_samples),
-                                      BufferBinding(positions_),
-                                      BufferBinding(normals_),
-                                      BufferBinding(removed_split_),
-                                      BufferBinding(removed_whole_),
-                                      BufferBinding(received_),
-                                      BufferBinding(flags_),
-                                      BufferBinding(positions_, position_texels_),
-                                      BufferBinding(normals_, normal_texels_),
-                                      BufferBinding(removed_split_, removed_texels_)};
+  const std::vector<BufferBinding> b =
+      Bindings({BufferBinding(r.samples, samples), BufferBinding(r.accum, accum),
+                BufferBinding(r.pixel_offsets, offsets), BufferBinding(r.pixel_samples, pixel_samples)});
   layout::CompensationParams p{};
   p.width = std::uint32_t(window_pixels);
   p.height = 1;
@@ -201,19 +205,9 @@ ClampCompensationResult ClampCompensationKernel::Spread(float min_distance) {
     KernelTimer timer(context_, 2);
     batch.SetTimer(&timer);
     // The count and the spread read the window's buffers nowhere: the frame's stand in for them.
-    const BufferBinding b[kBindings] = {BufferBinding(positions_, position_texels_),
-                                        BufferBinding(positions_, position_texels_),
-                                        BufferBinding(flags_, flag_texels_),
-                                        BufferBinding(flags_, flag_texels_),
-                                        BufferBinding(positions_),
-                                        BufferBinding(normals_),
-                                        BufferBinding(removed_split_),
-                                        BufferBinding(removed_whole_),
-                                        BufferBinding(received_),
-                                        BufferBinding(flags_),
-                                        BufferBinding(positions_, position_texels_),
-                                        BufferBinding(normals_, normal_texels_),
-                                        BufferBinding(removed_split_, removed_texels_)};
+    const std::vector<BufferBinding> b =
+        Bindings({BufferBinding(positions_, position_texels_), BufferBinding(positions_, position_texels_),
+                  BufferBinding(flags_, flag_texels_), BufferBinding(flags_, flag_texels_)});
     const double d2 = std::pow(kClampCompensationDistance * double(min_distance), 2.0);
     layout::CompensationParams p{};
     p.width = width_;

@@ -31,6 +31,7 @@
 #pragma once
 
 #include <cstdint>
+#include <initializer_list>
 #include <memory>
 #include <nlohmann/json.hpp>
 #include <span>
@@ -96,6 +97,9 @@ class ClampCompensationKernel {
   bool float64() const { return float64_; }
 
  private:
+  // A pass's bindings: the window's four (the sample window's buffers, or stand-ins for a pass
+  // that reads none), then the frame's arrays.
+  std::vector<BufferBinding> Bindings(std::initializer_list<BufferBinding> window) const;
   void Run(ComputeBatch& batch, std::span<const BufferBinding> bindings, layout::CompensationParams params,
            std::uint64_t threads);
   const VulkanContext& context_;
