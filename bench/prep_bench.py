@@ -451,6 +451,21 @@ SMALL_FLAGS = ["--resolution", "256x256", "--spp", "9", "--adaptive-spp", "--vpl
 SMALL_STEPS = STEPS[:4] + ["primary_rays"] + STEPS[4:]
 
 
+def ratio_table(title, cols, headings, labels, values, fmt):
+    """A markdown table of `values[label][col]` (and its 'peak' RSS) per label, with the row
+    baseline / this build where both labels are there."""
+    lines = [f"| {title} | " + " | ".join(headings.get(c, c) for c in cols) + " | peak RSS MiB |",
+             "|---|" + "---:|" * (len(cols) + 1)]
+    for label in labels:
+        b = values[label]
+        lines.append(f"| {label} | " + " | ".join(fmt.format(b.get(c, 0)) for c in cols) + f" | {mib(b['peak'])} |")
+    if "baseline" in values and "this build" in values:
+        o, n = values["baseline"], values["this build"]
+        lines.append("| baseline / this build | " + " | ".join(
+            f"{o.get(c, 0) / n[c]:.2f}x" if n.get(c) else "-" for c in cols) + " | |")
+    return lines
+
+
 def small_scene(args):
     """Preps the bunny-box --repeat times with each binary (baseline and this build alternating, so
     both see the same load) and prints, per binary, the least wall and CPU time and each step's
@@ -481,17 +496,9 @@ def small_scene(args):
     with open(os.path.join(args.work, "results-small.json"), "w") as f:
         json.dump(runs, f, indent=2)
     cols = ["total", "wall_s", "cpu_s"] + SMALL_STEPS
-    lines = ["| bunny-box 256², 9 spp adaptive, 1 k VPLs | " + " | ".join(
-                 {"total": "prep (time_s.total)", "wall_s": "process wall", "cpu_s": "process CPU"}.get(c, c)
-                 for c in cols) + " | peak RSS MiB |",
-             "|---|" + "---:|" * (len(cols) + 1)]
-    for label, _ in binaries:
-        b = best[label]
-        lines.append(f"| {label} | " + " | ".join(f"{b.get(c, 0):.3f}" for c in cols) + f" | {mib(b['peak'])} |")
-    if args.baseline:
-        o, n = best["baseline"], best["this build"]
-        lines.append("| baseline / this build | " + " | ".join(
-            f"{o.get(c, 0) / n[c]:.2f}x" if n.get(c) else "-" for c in cols) + " | |")
+    lines = ratio_table("bunny-box 256², 9 spp adaptive, 1 k VPLs", cols,
+                        {"total": "prep (time_s.total)", "wall_s": "process wall", "cpu_s": "process CPU"},
+                        [label for label, _ in binaries], best, "{:.3f}")
     table = "\n".join(lines)
     print(table)
     if args.markdown:
@@ -550,17 +557,9 @@ def given_scene(args):
         mean[label] = {c: sum((r[c] if c in ("wall_s", "cpu_s") else r["time_s"].get(c, 0.0)) for r in rs) / len(rs)
                        for c in cols}
         mean[label]["peak"] = max(r["peak_rss"] for r in rs)
-    lines = [f"| {os.path.basename(args.scene)}, mean of {args.repeat} | " + " | ".join(
-                 {"wall_s": "process wall s", "cpu_s": "process CPU s", "total": "time_s.total"}.get(c, c)
-                 for c in cols) + " | peak RSS MiB |",
-             "|---|" + "---:|" * (len(cols) + 1)]
-    for label, _ in binaries:
-        b = mean[label]
-        lines.append(f"| {label} | " + " | ".join(f"{b[c]:.1f}" for c in cols) + f" | {mib(b['peak'])} |")
-    if args.baseline:
-        o, n = mean["baseline"], mean["this build"]
-        lines.append("| baseline / this build | " + " | ".join(
-            f"{o[c] / n[c]:.2f}x" if n.get(c) else "-" for c in cols) + " | |")
+    lines = ratio_table(f"{os.path.basename(args.scene)}, mean of {args.repeat}", cols,
+                        {"wall_s": "process wall s", "cpu_s": "process CPU s", "total": "time_s.total"},
+                        [label for label, _ in binaries], mean, "{:.1f}")
     same = all(h[2] == hashes[0][2] for h in hashes)
     lines.append("")
     lines.append(f"archives and graph files of all {len(hashes)} runs byte-identical: {'yes' if same else 'NO'}")
