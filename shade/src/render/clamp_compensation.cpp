@@ -121,13 +121,6 @@ std::uint32_t High(double v) {
 ClampCompensationKernel::ClampCompensationKernel(const VulkanContext& context, DeviceBudget& budget,
                                                  std::uint32_t width, std::uint32_t height)
     : context_(context), budget_(budget), width_(width), height_(height), float64_(context.shader_float64()) {
-  ComputePipelineDesc d;
-  d.name = "clamp_compensation";
-  d.spirv = float64_ ? shaders::clamp_compensation_f64_spirv : shaders::clamp_compensation_spirv;
-  d.storage_buffer_count = kBindings;
-  d.texel_buffer_mask = kTexelBindings;
-  d.push_constant_bytes = sizeof(layout::CompensationParams);
-  pipeline_ = std::make_unique<ComputePipeline>(context, d);
   const VkDeviceSize bytes = std::uint64_t(width) * height * (layout::kCompensationPixelBytes / 5);
   positions_ = Buffer(context, budget, bytes, BufferKind::kStorage, "clamp compensation positions");
   normals_ = Buffer(context, budget, bytes, BufferKind::kStorage, "clamp compensation normals");
@@ -148,6 +141,17 @@ ClampCompensationKernel::ClampCompensationKernel(const VulkanContext& context, D
 
 void ClampCompensationKernel::Run(ComputeBatch& batch, std::span<const BufferBinding> bindings,
                                   layout::CompensationParams params, std::uint64_t threads) {
+  // Compiled at the first pass, not with the arrays: `plan` allocates the arrays (they are in
+  // the reserve its windows are planned with) but never runs a pass.
+  if (!pipeline_) {
+    ComputePipelineDesc d;
+    d.name = "clamp_compensation";
+    d.spirv = float64_ ? shaders::clamp_compensation_f64_spirv : shaders::clamp_compensation_spirv;
+    d.storage_buffer_count = kBindings;
+    d.texel_buffer_mask = kTexelBindings;
+    d.push_constant_bytes = sizeof(layout::CompensationParams);
+    pipeline_ = std::make_unique<ComputePipeline>(context_, d);
+  }
   const WorkgroupGrid g = MakeWorkgroupGrid(context_, threads, layout::kShadingLocalSize);
   params.group_count = g.group_count;
   params.group_multiplier = g.multiplier;
