@@ -534,6 +534,29 @@ TEST(Partition, RaisesTheSplitFloorsPastTheSubmatrixLimit) {
                PartitionOverflow);
 }
 
+// The overflow is decided from a lower bound of the final count (the output plus the pending
+// pairs), before the output reaches the limit: it must still fire exactly when the partition's
+// count exceeds the limit, never at a limit the partition meets.
+TEST(Partition, OverflowsExactlyWhereTheCountPassesTheLimit) {
+  const float lo[3] = {-4, -4, -1}, hi[3] = {4, 4, 3};
+  std::mt19937 rng(5);
+  Scene scene = MakeScene(RandomSamples(rng, 300, lo, hi), RandomVpls(rng, 400, lo, hi), 16,
+                          RandomTriangles(rng, 240, lo, hi, 0.6f), 6);
+  PartitionOptions options;
+  options.device_budget = 1ull << 30;
+  for (std::uint32_t n_max : {1u, 7u, 256u}) {
+    SCOPED_TRACE(n_max);
+    options.n_max = n_max;
+    options.max_submatrices = kMaxSubmatrices;
+    const std::size_t count = RunPartition(scene, options).submatrices.size();
+    ASSERT_GT(count, 16u);
+    options.max_submatrices = std::uint32_t(count);
+    EXPECT_EQ(RunPartition(scene, options).submatrices.size(), count);
+    options.max_submatrices = std::uint32_t(count - 1);
+    EXPECT_THROW(RunPartition(scene, options), PartitionOverflow);
+  }
+}
+
 TEST(Partition, DeterministicAcrossThreadCountsAndBatchSizes) {
   std::mt19937 rng(11);
   const float lo[3] = {-2, -2, -2}, hi[3] = {2, 2, 2};

@@ -440,20 +440,26 @@ PartitionResult PartitionMatrix(const SampleTree& samples, const LightHierarchy&
         result.stats.max_footprint_bytes =
             std::max(result.stats.max_footprint_bytes, r.output.footprint_bytes);
         result.submatrices.push_back(std::move(r.output));
-        if (result.submatrices.size() > options.max_submatrices)
-          throw PartitionOverflow(
-              "matrix partition produced more than " + std::to_string(options.max_submatrices) +
-              " submatrices (the graph's 19-bit submatrix id): raise --min-split-samples (now " +
-              std::to_string(options.min_split_samples) + ") or --min-split-vpls (now " +
-              std::to_string(options.min_split_vpls) +
-              "), the floors below which visibility splits stop, or --device-budget or "
-              "--chunk-triangles (fewer, larger mesh chunks)");
       } else {
         active_list.push_back(r.children[0]);
         active_list.push_back(r.children[1]);
       }
     }
     head += batch;
+    // Every pending pair ends in at least one submatrix (it is output or split in two), so the
+    // output plus the pending pairs is a lower bound of the final count: past the limit the
+    // partition is bound to overflow, and it stops now instead of when the output itself
+    // passes the limit. The answer is the same (PartitionMatrixRaisingFloors raises the floors
+    // exactly where it did); the failed attempts end sooner, since the breadth-first frontier
+    // reaches the limit long before the output does.
+    if (result.submatrices.size() + (active_list.size() - head) > options.max_submatrices)
+      throw PartitionOverflow(
+          "matrix partition needs more than " + std::to_string(options.max_submatrices) +
+          " submatrices (the graph's 19-bit submatrix id): raise --min-split-samples (now " +
+          std::to_string(options.min_split_samples) + ") or --min-split-vpls (now " +
+          std::to_string(options.min_split_vpls) +
+          "), the floors below which visibility splits stop, or --device-budget or "
+          "--chunk-triangles (fewer, larger mesh chunks)");
     result.stats.pairs_processed += batch;
     ++result.stats.batches;
     if (head > (1u << 16) && head * 2 > active_list.size()) {
