@@ -522,7 +522,18 @@ TEST(Partition, RaisesTheSplitFloorsPastTheSubmatrixLimit) {
   for (std::size_t i = 0; i < direct.submatrices.size(); ++i) {
     EXPECT_EQ(direct.submatrices[i].sample_node, raised.partition.submatrices[i].sample_node);
     EXPECT_EQ(direct.submatrices[i].light_leaf_count, raised.partition.submatrices[i].light_leaf_count);
+    // The raised attempts take SPLITNODES's results from the earlier ones where the floors
+    // decide alike (SplitMemo): the same submatrices, shafts and all.
+    EXPECT_EQ(direct.submatrices[i].light, raised.partition.submatrices[i].light);
+    EXPECT_EQ(direct.submatrices[i].potential_mesh_chunks,
+              raised.partition.submatrices[i].potential_mesh_chunks);
+    EXPECT_EQ(direct.submatrices[i].footprint_bytes, raised.partition.submatrices[i].footprint_bytes);
   }
+  EXPECT_EQ(direct.stats.pairs_processed, raised.partition.stats.pairs_processed);
+  EXPECT_EQ(direct.stats.shafts, raised.partition.stats.shafts);
+  EXPECT_EQ(direct.stats.reused_splits, 0u);
+  EXPECT_GT(raised.partition.stats.reused_splits, 0u) << "the raised attempt reused no split";
+  EXPECT_LT(raised.partition.stats.reused_splits, raised.partition.stats.pairs_processed);
   // One raise less would not have fitted.
   at.min_split_samples = at.min_split_vpls = raised.min_split_samples / 2;
   EXPECT_THROW(RunPartition(scene, at), PartitionOverflow);

@@ -96,6 +96,7 @@ void AddViewSummary(bool adaptive_spp, const ViewStageResult& view, nlohmann::js
   }
   const PartitionStats& partition = view.partition.stats;
   summary["partition"] = {{"pairs_processed", partition.pairs_processed},
+                          {"reused_splits", partition.reused_splits},
                           {"batches", partition.batches},
                           {"budget_splits", partition.budget_splits},
                           {"max_footprint_bytes", partition.max_footprint_bytes},

@@ -10,6 +10,7 @@
 #include <limits>
 #include <string>
 #include <thread>
+#include <unordered_map>
 
 #include "ooc/format/error.h"
 #include "ooc/format/log.h"
@@ -245,6 +246,52 @@ struct SplitResult {
   Submatrix output;
   bool leaf_output = false, budget_split = false;
   std::uint32_t shafts = 0;
+  // What the split floors decided: the result holds under any floors that allow the same
+  // splits of these two nodes (SplitMemo).
+  std::uint64_t sample_count = 0, light_leaf_count = 0;
+  bool samples_splittable = false, lights_splittable = false;
+  bool can_split_samples = false, can_split_lights = false;
+  bool reused = false;  // taken from the memo
+};
+
+// SPLITNODES's results kept from one partition attempt for the next, where the floor raise
+// (PartitionMatrixRaisingFloors) partitions again at doubled floors. A pair's result depends on
+// the floors only through whether each of its two nodes may be split, so a pair whose nodes are
+// splittable or not at the new floors as at the old gets the same result: the raised attempts
+// traverse the top of the matrix, where the nodes are far above the floors, from the memo, and
+// compute shafts only near the new floors. Kept only for pairs that the next floors leave alone,
+// and at most kMaxEntries of them (the memo's memory is not in the host budget; about 300 B an
+// entry with a mesh chunk bit array of 1,500 chunks).
+class SplitMemo {
+ public:
+  static constexpr std::size_t kMaxEntries = std::size_t(1) << 18;
+
+  const SplitResult* Find(const Pair& pair, const PartitionOptions& o) const {
+    const auto it = map_.find(Key(pair));
+    if (it == map_.end()) return nullptr;
+    const SplitResult& r = it->second;
+    const bool cs = r.samples_splittable && r.sample_count >= o.min_split_samples;
+    const bool cl = r.lights_splittable && r.light_leaf_count >= o.min_split_vpls;
+    return cs == r.can_split_samples && cl == r.can_split_lights ? &r : nullptr;
+  }
+  // Keeps `r` if the floors after `o`'s (both doubled) decide its nodes as `o`'s did.
+  void Keep(const Pair& pair, const SplitResult& r, const PartitionOptions& o) {
+    if (map_.size() >= kMaxEntries) return;
+    const bool cs = r.samples_splittable && r.sample_count >= 2ull * o.min_split_samples;
+    const bool cl = r.lights_splittable && r.light_leaf_count >= 2ull * o.min_split_vpls;
+    if (cs == r.can_split_samples && cl == r.can_split_lights) map_.emplace(Key(pair), r);
+  }
+
+ private:
+  struct KeyHash {
+    std::size_t operator()(const std::pair<std::uint64_t, std::uint32_t>& k) const {
+      return std::hash<std::uint64_t>()(k.first * 0x9E3779B97F4A7C15ull ^ k.second);
+    }
+  };
+  static std::pair<std::uint64_t, std::uint32_t> Key(const Pair& p) {
+    return {(std::uint64_t(p.light.chunk) << 32) | p.light.node, p.sample};
+  }
+  std::unordered_map<std::pair<std::uint64_t, std::uint32_t>, SplitResult, KeyHash> map_;
 };
 
 class Traversal {
@@ -280,6 +327,12 @@ class Traversal {
     const bool can_split_samples = samples_splittable && p.count >= options_.min_split_samples;
     const bool can_split_lights = lights_splittable && l.leaf_count >= options_.min_split_vpls;
     const std::uint64_t footprint = Footprint(p.count, l.leaf_count);
+    result.sample_count = p.count;
+    result.light_leaf_count = l.leaf_count;
+    result.samples_splittable = samples_splittable;
+    result.lights_splittable = lights_splittable;
+    result.can_split_samples = can_split_samples;
+    result.can_split_lights = can_split_lights;
     std::vector<std::uint64_t> bits0, bits1;
     std::uint64_t c0 = 0, c1 = 0;
     LightNodeInfo l0, l1;
@@ -390,9 +443,13 @@ class Traversal {
 
 }  // namespace
 
-PartitionResult PartitionMatrix(const SampleTree& samples, const LightHierarchy& lights,
-                                std::span<const Bounds3> chunk_bounds,
-                                std::span<const layout::BvhNode> top_level, const PartitionOptions& options) {
+namespace {
+
+// PARTITIONMATRIX, with SPLITNODES's results taken from and kept in `memo` where one is given.
+PartitionResult PartitionMatrixWithMemo(const SampleTree& samples, const LightHierarchy& lights,
+                                        std::span<const Bounds3> chunk_bounds,
+                                        std::span<const layout::BvhNode> top_level,
+                                        const PartitionOptions& options, SplitMemo* memo) {
   OOC_CHECK(options.n_max >= 1);
   ValidateTopLevelBvh(top_level, chunk_bounds.size());
   PartitionResult result;
@@ -416,7 +473,11 @@ PartitionResult PartitionMatrix(const SampleTree& samples, const LightHierarchy&
     auto worker = [&]() {
       try {
         for (std::size_t i; !failed.load(std::memory_order_relaxed) && (i = next.fetch_add(1)) < batch;)
-          batch_results[i] = traversal.SplitNodes(active_list[head + i]);
+          if (const SplitResult* kept = memo ? memo->Find(active_list[head + i], options) : nullptr) {
+            batch_results[i] = *kept;
+            batch_results[i].reused = true;
+          } else
+            batch_results[i] = traversal.SplitNodes(active_list[head + i]);
       } catch (...) {
         if (!failed.exchange(true)) failure = std::current_exception();
       }
@@ -433,6 +494,8 @@ PartitionResult PartitionMatrix(const SampleTree& samples, const LightHierarchy&
 
     for (std::size_t i = 0; i < batch; ++i) {
       SplitResult& r = batch_results[i];
+      if (memo && !r.reused) memo->Keep(active_list[head + i], r, options);
+      result.stats.reused_splits += r.reused;
       result.stats.shafts += r.shafts;
       result.stats.budget_splits += r.budget_split;
       if (r.decision == Decision::kOutput) {
@@ -473,17 +536,27 @@ PartitionResult PartitionMatrix(const SampleTree& samples, const LightHierarchy&
   return result;
 }
 
+}  // namespace
+
+PartitionResult PartitionMatrix(const SampleTree& samples, const LightHierarchy& lights,
+                                std::span<const Bounds3> chunk_bounds,
+                                std::span<const layout::BvhNode> top_level, const PartitionOptions& options) {
+  return PartitionMatrixWithMemo(samples, lights, chunk_bounds, top_level, options, nullptr);
+}
+
 FloorRaisedPartition PartitionMatrixRaisingFloors(const SampleTree& samples, const LightHierarchy& lights,
                                                   std::span<const Bounds3> chunk_bounds,
                                                   std::span<const layout::BvhNode> top_level,
                                                   PartitionOptions options, bool raise_floors) {
   const std::uint32_t limit = options.max_submatrices;
+  SplitMemo memo;
   for (std::uint32_t raises = 0;; ++raises) {
     if (raise_floors)
       options.max_submatrices = raises == kMaxFloorRaises ? limit : std::min(limit, kFloorRaiseTarget);
     try {
-      return {PartitionMatrix(samples, lights, chunk_bounds, top_level, options), options.min_split_samples,
-              options.min_split_vpls, raises};
+      return {PartitionMatrixWithMemo(samples, lights, chunk_bounds, top_level, options,
+                                      raise_floors ? &memo : nullptr),
+              options.min_split_samples, options.min_split_vpls, raises};
     } catch (const PartitionOverflow& e) {
       if (!raise_floors) throw;
       if (raises == kMaxFloorRaises)

@@ -127,6 +127,8 @@ struct Submatrix {
 
 struct PartitionStats {
   std::uint64_t pairs_processed = 0;  // SPLITNODES calls
+  // Of them, results a raised attempt took from the earlier attempts (PartitionMatrixRaisingFloors)
+  std::uint64_t reused_splits = 0;
   std::uint64_t batches = 0;
   std::uint64_t initial_pairs = 0;
   std::uint64_t budget_splits = 0;  // equal counts, but split to fit the budget
