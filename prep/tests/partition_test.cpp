@@ -522,7 +522,18 @@ TEST(Partition, RaisesTheSplitFloorsPastTheSubmatrixLimit) {
   for (std::size_t i = 0; i < direct.submatrices.size(); ++i) {
     EXPECT_EQ(direct.submatrices[i].sample_node, raised.partition.submatrices[i].sample_node);
     EXPECT_EQ(direct.submatrices[i].light_leaf_count, raised.partition.submatrices[i].light_leaf_count);
+    // The raised attempts take SPLITNODES's results from the earlier ones where the floors
+    // decide alike (SplitMemo): the same submatrices, shafts and all.
+    EXPECT_EQ(direct.submatrices[i].light, raised.partition.submatrices[i].light);
+    EXPECT_EQ(direct.submatrices[i].potential_mesh_chunks,
+              raised.partition.submatrices[i].potential_mesh_chunks);
+    EXPECT_EQ(direct.submatrices[i].footprint_bytes, raised.partition.submatrices[i].footprint_bytes);
   }
+  EXPECT_EQ(direct.stats.pairs_processed, raised.partition.stats.pairs_processed);
+  EXPECT_EQ(direct.stats.shafts, raised.partition.stats.shafts);
+  EXPECT_EQ(direct.stats.reused_splits, 0u);
+  EXPECT_GT(raised.partition.stats.reused_splits, 0u) << "the raised attempt reused no split";
+  EXPECT_LT(raised.partition.stats.reused_splits, raised.partition.stats.pairs_processed);
   // One raise less would not have fitted.
   at.min_split_samples = at.min_split_vpls = raised.min_split_samples / 2;
   EXPECT_THROW(RunPartition(scene, at), PartitionOverflow);
@@ -532,6 +543,29 @@ TEST(Partition, RaisesTheSplitFloorsPastTheSubmatrixLimit) {
   EXPECT_THROW(PartitionMatrixRaisingFloors(scene.sample_tree, lights, scene.mesh.chunk_bounds,
                                             scene.mesh.top_level, options, true),
                PartitionOverflow);
+}
+
+// The overflow is decided from a lower bound of the final count (the output plus the pending
+// pairs), before the output reaches the limit: it must still fire exactly when the partition's
+// count exceeds the limit, never at a limit the partition meets.
+TEST(Partition, OverflowsExactlyWhereTheCountPassesTheLimit) {
+  const float lo[3] = {-4, -4, -1}, hi[3] = {4, 4, 3};
+  std::mt19937 rng(5);
+  Scene scene = MakeScene(RandomSamples(rng, 300, lo, hi), RandomVpls(rng, 400, lo, hi), 16,
+                          RandomTriangles(rng, 240, lo, hi, 0.6f), 6);
+  PartitionOptions options;
+  options.device_budget = 1ull << 30;
+  for (std::uint32_t n_max : {1u, 7u, 256u}) {
+    SCOPED_TRACE(n_max);
+    options.n_max = n_max;
+    options.max_submatrices = kMaxSubmatrices;
+    const std::size_t count = RunPartition(scene, options).submatrices.size();
+    ASSERT_GT(count, 16u);
+    options.max_submatrices = std::uint32_t(count);
+    EXPECT_EQ(RunPartition(scene, options).submatrices.size(), count);
+    options.max_submatrices = std::uint32_t(count - 1);
+    EXPECT_THROW(RunPartition(scene, options), PartitionOverflow);
+  }
 }
 
 TEST(Partition, DeterministicAcrossThreadCountsAndBatchSizes) {
