@@ -89,9 +89,10 @@ LightStageResult BuildLightChunksFrom(
   result.morton_bounds = VplPositionBounds(scene);
   if (!scene_bounds.empty()) result.morton_bounds.Extend(scene_bounds);
 
-  // The budget is shared by the sort, the tracer's wave and the geometry chunk it traces.
-  generation.wave_bytes = std::uint64_t(double(host_budget) * kVplWaveBudgetFraction);
-  const std::uint64_t reserved = generation.wave_bytes + (geometry ? geometry->LoadBytes() : 0);
+  // The budget is shared by the sort, the tracer's wave and the geometry chunks it traces.
+  const std::uint64_t load_bytes = geometry ? geometry->LoadBytes() : 0;
+  generation.wave_bytes = VplWaveBytes(host_budget, generation.vpl_count, load_bytes);
+  const std::uint64_t reserved = generation.wave_bytes + load_bytes;
   const std::uint64_t sort_budget = std::max(ExternalSorter<SortedVpl>::kMinBudgetBytes,
                                              host_budget > reserved ? host_budget - reserved : 0);
   ExternalSorter<SortedVpl> sorter(
@@ -124,6 +125,17 @@ LightStageResult BuildLightChunksFrom(
 }
 
 }  // namespace
+
+std::uint64_t VplWaveBytes(std::uint64_t host_budget, std::uint64_t vpl_count, std::uint64_t load_bytes) {
+  const auto fraction = std::uint64_t(double(host_budget) * kVplWaveBudgetFraction);
+  // The sort's buffer holds every VPL when they fit: the VPLs the paths give (about vpl_count,
+  // the pilot's estimate being within a few per cent), with a margin for that estimate.
+  const double sort_bytes = double(vpl_count) * double(sizeof(ExternalSorter<SortedVpl>::Entry)) * 1.125 +
+                            double(ExternalSorter<SortedVpl>::kMinBudgetBytes);
+  const double left = double(host_budget) - sort_bytes - double(load_bytes);
+  if (!(left > double(fraction))) return fraction;
+  return std::uint64_t(std::min(left, double(host_budget) * kVplWaveBudgetMaxFraction));
+}
 
 LightStageResult BuildLightChunks(
     const Scene& scene, const VplGenerationParams& generation, const Bounds3& scene_bounds,

@@ -46,10 +46,19 @@ LightStageResult BuildLightChunks(
     std::uint64_t chunk_vpls, std::uint64_t host_budget, const std::filesystem::path& temp_dir,
     const std::function<void(std::uint32_t chunk_index, const LightTree&)>& stream_out);
 
-// The fraction of host_budget the VPL tracer's wave of paths in flight may take
-// (VplGenerationParams::wave_bytes); the VPL sort gets host_budget less the wave and
-// geometry.LoadBytes() (one geometry chunk being traced), but never less than its minimum.
+// The fraction of host_budget the VPL tracer's wave of paths in flight takes at the least
+// (VplGenerationParams::wave_bytes), and at the most: VplWaveBytes gives the wave what the VPL
+// sort will not need (every VPL in memory) and the geometry chunks being traced leave, within
+// these bounds. The VPL sort gets host_budget less the wave and geometry.LoadBytes() (the
+// geometry chunks being traced and loaded), but never less than its minimum. Each wave costs a
+// pass over the geometry chunks per bounce, so fewer, larger waves read the chunks fewer times;
+// the VPLs do not depend on the wave size (each path's numbers depend on its index only), and
+// their order in the sort does not either but for VPLs of different bounces with the same
+// Morton code (ties go by the order they came in: path order within a bounce, whatever the
+// waves, but a wave deposits all its paths' bounce b before their bounce b + 1).
 inline constexpr double kVplWaveBudgetFraction = 0.125;
+inline constexpr double kVplWaveBudgetMaxFraction = 0.5;
+std::uint64_t VplWaveBytes(std::uint64_t host_budget, std::uint64_t vpl_count, std::uint64_t load_bytes);
 
 // The same, with the light paths traced against `geometry` (the geometry chunks already
 // streamed out, read back one at a time: no scene-wide acceleration structure)
