@@ -151,6 +151,32 @@ TEST(ChunkTracer, ManyRaysOverTwoThreadsFindTheSameHits) {
   ExpectSameHits(hits, expected);
 }
 
+// From 2^18 rays a pass loads the next chunk of its visit order while it traces one
+// (chunk_tracer.cpp, kLoadAheadRays): the same hits, no chunk loaded twice, the count right, and
+// only the chunk no ray reaches may be loaded for nothing (the empty one has no box).
+TEST(ChunkTracer, LargePassLoadsAheadAndFindsTheSameHits) {
+  EmbreeDevice device{"threads=1"};
+  const Scene scene = MakeScene(device.get());
+  std::vector<glm::vec3> origins, dirs;
+  MakeRays(std::size_t(1) << 18, origins, dirs);
+  const std::vector<ClosestHit> expected = TraceEveryChunk(scene.chunks, origins, dirs);
+  CountingChunks source(scene.chunks);
+  std::vector<ClosestHit> hits(dirs.size());
+  const std::size_t loaded = TraceClosestHits(source, origins, dirs, hits, 2);
+  ExpectSameHits(hits, expected);
+  std::size_t loads = 0;
+  for (int l : source.loads()) {
+    EXPECT_LE(l, 1) << "a chunk loaded twice in one pass";
+    loads += std::size_t(l);
+  }
+  EXPECT_EQ(loaded, loads);
+  // Every chunk the rays reach, and at most the unreachable one besides (loaded ahead when it
+  // follows a reached one in the visit order).
+  EXPECT_GE(loads, scene.chunks.size() - 2);
+  EXPECT_LE(loads, scene.chunks.size() - 1);
+  EXPECT_EQ(source.loads().back(), 0) << "the empty chunk was loaded";
+}
+
 TEST(ChunkTracer, SharedOriginAndNoChunks) {
   EmbreeDevice device{"threads=1"};
   const Scene scene = MakeScene(device.get());

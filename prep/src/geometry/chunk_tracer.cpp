@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <atomic>
 #include <cmath>
+#include <future>
 #include <glm/geometric.hpp>
 #include <thread>
 
@@ -190,11 +191,19 @@ class ChunkTreePass {
       boxes.push_back(box);
     }
     if (!boxes.empty()) tree_ = ConstructHighLevelHlbvh(boxes);
+    // The leaves in the order a pass visits them, each with the one after it: the chunk
+    // loaded ahead while a chunk is traced.
+    next_leaf_.assign(chunk_of_.size(), kNoLeaf);
+    if (!tree_.empty()) {
+      std::uint32_t last = kNoLeaf;
+      LinkLeaves(0, last);
+    }
   }
 
   std::size_t Run() {
     if (!tree_.empty() && !rays_.empty()) Visit(0, 0, rays_.size());
-    return loaded_;
+    if (ahead_.valid()) ahead_.get(), ++loaded_ahead_for_nothing_;  // no ray of the pass reached it
+    return loaded_ + loaded_ahead_for_nothing_;
   }
 
  private:
@@ -210,12 +219,49 @@ class ChunkTreePass {
       if (node.count[s] == 0)
         Visit(node.child[s], begin, begin + entered);
       else
-        TraceChunk(chunk_of_[node.child[s]], begin, begin + entered);
+        TraceChunk(node.child[s], begin, begin + entered);
     }
   }
 
-  void TraceChunk(std::uint32_t c, std::size_t begin, std::size_t end) {
-    const GeometryChunk chunk = geometry_.Load(c);
+  void LinkLeaves(std::uint32_t n, std::uint32_t& last) {
+    const layout::BvhNode& node = tree_[n];
+    for (int s = 0; s < 2; ++s) {
+      if (node.count[s] == 0 && node.child[s] == layout::kInvalidIndex) continue;
+      if (node.count[s] == 0) {
+        LinkLeaves(node.child[s], last);
+        continue;
+      }
+      if (last != kNoLeaf) next_leaf_[last] = node.child[s];
+      last = node.child[s];
+    }
+  }
+
+  // Leaf l's chunk: the one loaded ahead when it is that one, else loaded now. In a pass of at
+  // least kLoadAheadRays rays the next leaf's chunk then starts loading on another thread while
+  // this one is traced (Load is called from one thread at a time: a load ahead is waited for
+  // before the next starts). Nearly every chunk is reached by some ray of so large a pass, so a
+  // load ahead is rarely for nothing; a smaller pass loads only the chunks its rays reach.
+  GeometryChunk LoadLeaf(std::uint32_t l) {
+    GeometryChunk chunk;
+    bool have = false;
+    if (ahead_.valid()) {
+      GeometryChunk loaded = ahead_.get();  // rethrows the load's error
+      if (ahead_leaf_ == l)
+        chunk = std::move(loaded), have = true;
+      else
+        ++loaded_ahead_for_nothing_;
+    }
+    if (!have) chunk = geometry_.Load(chunk_of_[l]);
+    const std::uint32_t next = next_leaf_[l];
+    if (next != kNoLeaf && rays_.size() >= kLoadAheadRays) {
+      ahead_leaf_ = next;
+      ahead_ = std::async(std::launch::async, [this, c = chunk_of_[next]] { return geometry_.Load(c); });
+    }
+    return chunk;
+  }
+
+  void TraceChunk(std::uint32_t l, std::size_t begin, std::size_t end) {
+    const GeometryChunk chunk = LoadLeaf(l);
     const std::size_t count = end - begin;
     for (std::size_t i = 0; i < count; ++i) subset_[i] = rays_[begin + i].r;
     TraceChunkClosestHits(chunk, origins_, dirs_, hits_, threads_, {},
@@ -259,6 +305,8 @@ class ChunkTreePass {
   }
 
   static constexpr std::size_t kParallelRays = 1u << 16;
+  static constexpr std::uint32_t kNoLeaf = 0xffffffffu;
+  static constexpr std::size_t kLoadAheadRays = std::size_t(1) << 18;
 
   const GeometryChunkSource& geometry_;
   std::vector<layout::BvhNode> tree_;    // node 0 is the root; a leaf slot names an index of chunk_of_
@@ -267,8 +315,12 @@ class ChunkTreePass {
   std::span<ClosestHit> hits_;
   unsigned threads_;
   std::vector<PassRay> rays_;
-  std::vector<std::uint32_t> subset_;  // a leaf's ray indices, as TraceChunkClosestHits takes them
-  std::size_t loaded_ = 0;
+  std::vector<std::uint32_t> subset_;     // a leaf's ray indices, as TraceChunkClosestHits takes them
+  std::vector<std::uint32_t> next_leaf_;  // per leaf, the leaf a pass visits after it
+  std::future<GeometryChunk> ahead_;      // the chunk of leaf ahead_leaf_, loading
+  std::uint32_t ahead_leaf_ = kNoLeaf;
+  std::size_t loaded_ = 0;                    // chunks traced
+  std::size_t loaded_ahead_for_nothing_ = 0;  // chunks loaded ahead that no ray reached
 };
 
 }  // namespace

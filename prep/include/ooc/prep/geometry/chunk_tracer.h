@@ -76,7 +76,10 @@ class InMemoryGeometryChunks final : public GeometryChunkSource {
 constexpr std::size_t kTraceBytesPerRay = 36;
 
 // One pass of a wavefront: closest hits of every ray against every chunk of `geometry`, each
-// chunk loaded once (and skipped when no ray reaches its box). hits is reset first. The chunks
+// chunk loaded once (and skipped when no ray reaches its box). A pass of at least 2^18 rays
+// loads the next chunk of its visit order on another thread while it traces one (so up to two
+// chunks are in memory, and Load runs beside the tracing, one load at a time); such a pass may
+// load a chunk that no ray reaches, which its count includes. hits is reset first. The chunks
 // are visited through a binary tree over their boxes (the two-level geometry's top level), and
 // each gets only the rays that enter every box above it before their closest hit so far, so a
 // pass costs the rays times the boxes each crosses, not the rays times all chunks. The hits are
