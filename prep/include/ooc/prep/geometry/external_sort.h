@@ -24,6 +24,7 @@
 #include <queue>
 #include <string>
 #include <system_error>
+#include <thread>
 #include <type_traits>
 #include <vector>
 
@@ -259,7 +260,26 @@ class ExternalSorter {
     }
   }
 
-  void SortBuffer() { std::sort(buffer_.begin(), buffer_.end(), Less); }
+  // Less is a total order (the key, then the insertion number), so any correct sort gives the
+  // same order: on the hardware threads, the range is cut at its median (nth_element) and each
+  // half sorted on its own thread, in place (no second buffer beside the budget's).
+  void SortBuffer() {
+    const unsigned threads = std::max(1u, std::min(std::thread::hardware_concurrency(), 8u));
+    ParallelSort(buffer_.begin(), buffer_.end(), threads);
+  }
+  using Iterator = typename std::vector<Entry>::iterator;
+  static void ParallelSort(Iterator first, Iterator last, unsigned threads) {
+    constexpr std::ptrdiff_t kMinParallel = 1 << 16;
+    if (threads < 2 || last - first < kMinParallel) {
+      std::sort(first, last, Less);
+      return;
+    }
+    const Iterator mid = first + (last - first) / 2;
+    std::nth_element(first, mid, last, Less);
+    std::thread left([=] { ParallelSort(first, mid, threads / 2); });
+    ParallelSort(mid, last, threads - threads / 2);
+    left.join();
+  }
 
   void SpillRun() {
     SortBuffer();
