@@ -4,7 +4,10 @@
 #include "ooc/prep/lights/light_chunks.h"
 
 #include <algorithm>
+#include <deque>
+#include <future>
 #include <string>
+#include <thread>
 
 #include "ooc/format/error.h"
 #include "ooc/format/log.h"
@@ -67,16 +70,60 @@ class ChunkReader {
   std::vector<std::uint32_t> bounces_;
 };
 
+// A chunk's CONSTRUCTKDTREE and the summary of its root, made on a worker thread.
+struct BuiltLightChunk {
+  LightTree tree;
+  LightChunkSummary root;
+};
+
 // CREATEANDSTREAMOUTCHUNK: hands the chunk's tree to the archive writer and keeps its root.
-void CreateAndStreamOutChunk(std::uint32_t chunk_index, const LightTree& tree,
+void CreateAndStreamOutChunk(std::uint32_t chunk_index, const BuiltLightChunk& chunk,
                              const std::function<void(std::uint32_t, const LightTree&)>& stream_out,
                              LightStageResult& result) {
-  stream_out(chunk_index, tree);
-  const LightChunkSummary root = SummarizeLightTree(tree);
-  result.chunk_summaries.push_back(root);  // VPL_chunk_list ← root
-  result.chunk_bounds.push_back(root.bounds);
-  result.chunk_vpls.push_back(root.vpls);
+  stream_out(chunk_index, chunk.tree);
+  result.chunk_summaries.push_back(chunk.root);  // VPL_chunk_list ← root
+  result.chunk_bounds.push_back(chunk.root.bounds);
+  result.chunk_vpls.push_back(chunk.root.vpls);
 }
+
+// The chunks' trees, built on worker threads while the sorted stream goes on, and streamed out
+// in chunk order: at most kInFlight chunks at a time (each its VPLs, bounces and tree, about
+// 160 B a VPL). Each tree depends only on its chunk's VPLs, so the archive is the same as with
+// one thread; a chunk's error is thrown at its turn.
+class LightChunkPipeline {
+ public:
+  LightChunkPipeline(const std::function<void(std::uint32_t, const LightTree&)>& stream_out,
+                     LightStageResult& result)
+      : stream_out_(stream_out), result_(result) {}
+  ~LightChunkPipeline() {
+    for (std::future<BuiltLightChunk>& f : pending_)
+      if (f.valid()) f.wait();
+  }
+  void Add(std::span<const Vpl> vpls, std::span<const std::uint32_t> bounces) {
+    while (pending_.size() >= kInFlight) StreamOutFront();
+    pending_.push_back(
+        std::async(std::launch::async, [v = std::vector<Vpl>(vpls.begin(), vpls.end()),
+                                        b = std::vector<std::uint32_t>(bounces.begin(), bounces.end())] {
+          BuiltLightChunk chunk{ConstructKdTree(v, b), {}};
+          chunk.root = SummarizeLightTree(chunk.tree);
+          return chunk;
+        }));
+  }
+  void Finish() {
+    while (!pending_.empty()) StreamOutFront();
+  }
+
+ private:
+  void StreamOutFront() {
+    const BuiltLightChunk chunk = pending_.front().get();
+    pending_.pop_front();
+    CreateAndStreamOutChunk(std::uint32_t(result_.chunk_summaries.size()), chunk, stream_out_, result_);
+  }
+  const std::size_t kInFlight = std::max(2u, std::thread::hardware_concurrency() + 1);
+  const std::function<void(std::uint32_t, const LightTree&)>& stream_out_;
+  LightStageResult& result_;
+  std::deque<std::future<BuiltLightChunk>> pending_;
+};
 
 LightStageResult BuildLightChunksFrom(
     const Scene& scene, const GeometryChunkSource* geometry, VplGenerationParams generation,
@@ -90,7 +137,8 @@ LightStageResult BuildLightChunksFrom(
   if (!scene_bounds.empty()) result.morton_bounds.Extend(scene_bounds);
 
   // The budget is shared by the sort, the tracer's wave and the geometry chunks it traces.
-  const std::uint64_t load_bytes = geometry ? geometry->LoadBytes() : 0;
+  // Two chunks: the one traced and the next one, loaded meanwhile (TraceClosestHits).
+  const std::uint64_t load_bytes = geometry ? 2 * geometry->LoadBytes() : 0;
   generation.wave_bytes = VplWaveBytes(host_budget, generation.vpl_count, load_bytes);
   const std::uint64_t reserved = generation.wave_bytes + load_bytes;
   const std::uint64_t sort_budget = std::max(ExternalSorter<SortedVpl>::kMinBudgetBytes,
@@ -100,11 +148,11 @@ LightStageResult BuildLightChunksFrom(
   result.stats = OutOfCoreSortVpl(scene, geometry, generation, result.morton_bounds, sorter);
   OOC_CHECK(sorter.size() == result.stats.vpls);
 
-  ChunkReader reader(
-      sorter.size(), chunk_vpls, [&](std::span<const Vpl> chunk, std::span<const std::uint32_t> bounces) {
-        const LightTree tree = ConstructKdTree(chunk, bounces);
-        CreateAndStreamOutChunk(std::uint32_t(result.chunk_summaries.size()), tree, stream_out, result);
-      });
+  LightChunkPipeline pipeline(stream_out, result);
+  ChunkReader reader(sorter.size(), chunk_vpls,
+                     [&](std::span<const Vpl> chunk, std::span<const std::uint32_t> bounces) {
+                       pipeline.Add(chunk, bounces);
+                     });
   if (reader.chunks() > 0x7FFFFFFFull)
     ThrowResourceLimit("light chunks: " + std::to_string(reader.chunks()) +
                        " VPL chunks exceed 2^31 - 1 (raise --chunk-vpls)");
@@ -113,6 +161,7 @@ LightStageResult BuildLightChunksFrom(
     reader.Push(v);
     progress.Set(reader.chunks_read());
   });
+  pipeline.Finish();
   progress.Finish();
   result.sort_runs = sorter.runs();
   OOC_CHECK(reader.chunks_read() == reader.chunks());
