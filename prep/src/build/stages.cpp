@@ -32,7 +32,7 @@ void StepTimer::Stop() {
 }
 
 ImportStageResult ImportStage(const BuildOptions& o, const fs::path& temp) {
-  const ImportOptions import{o.defines};
+  const ImportOptions import{o.defines, o.host_budget / 2};
   Scene scene = o.stream_import ? ImportSceneStreamed(o.input, temp / "triangles.bin", import)
                                 : ImportScene(o.input, import);
   const Camera camera = ResolveCamera(scene.camera, o.camera);

@@ -317,12 +317,25 @@ void SceneBuilder::AddWorldTriangle(const glm::vec3 (&p)[3], const glm::vec3* n,
     for (int k = 0; k < 3; ++k) usable = usable && std::isfinite(uv[k].x) && std::isfinite(uv[k].y);
     if (usable) t.uv[0] = uv[0], t.uv[1] = uv[1], t.uv[2] = uv[2];
   }
+  Keep(t);
+}
+
+void SceneBuilder::Keep(const SceneTriangle& t) {
   if (file_) {
-    OOC_CHECK(material < scene_.materials.size());
-    file_->Append(t, (scene_.materials[material].flags & layout::kMaterialEmissive) != 0);
+    OOC_CHECK(t.material < scene_.materials.size());
+    file_->Append(t, (scene_.materials[t.material].flags & layout::kMaterialEmissive) != 0);
   } else {
     scene_.triangles.push_back(t);
   }
+}
+
+void SceneBuilder::Append(const Scene& part) {
+  for (const SceneTriangle& t : part.triangles) Keep(t);
+  ImportStats& s = scene_.stats;
+  s.faces_read += part.stats.faces_read;
+  s.dropped_nonfinite += part.stats.dropped_nonfinite;
+  s.dropped_out_of_range += part.stats.dropped_out_of_range;
+  s.dropped_degenerate += part.stats.dropped_degenerate;
 }
 
 void SceneBuilder::AddPolygon(std::span<const std::int64_t> position_index,

@@ -188,6 +188,12 @@ class SceneBuilder {
                   std::uint32_t material, std::span<const std::int64_t> uv_index = {},
                   std::span<const glm::vec2> uvs = {});
 
+  // Appends the kept triangles of `part` (an in-memory builder's Finish()-less scene(), e.g. a
+  // mesh read on a worker thread with the same placement) as if they had been added here, in
+  // their order, and adds its face and drop counts. Its materials are not read: the triangles
+  // must name this builder's.
+  void Append(const Scene& part);
+
   // Triangles kept so far.
   std::uint64_t triangle_count() const { return file_ ? file_->size() : scene_.triangles.size(); }
   // In memory: reserves room for n triangles (a hint; nothing when streamed).
@@ -204,6 +210,7 @@ class SceneBuilder {
   // The cleaning and the append, for corners already in world space.
   void AddWorldTriangle(const glm::vec3 (&p)[3], const glm::vec3* n, std::uint32_t material,
                         const glm::vec2* uv);
+  void Keep(const SceneTriangle& t);  // the append of a triangle that passed the cleaning
   void AddSmoothTriangle(std::span<const std::int64_t> position_index, const std::size_t (&corner)[3],
                          std::span<const glm::vec3> positions, const glm::vec2* uv);
   void AccumulateNormals(std::span<const std::int64_t> position_index, std::span<const glm::vec3> positions);

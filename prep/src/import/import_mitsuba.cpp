@@ -9,6 +9,9 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <deque>
+#include <functional>
+#include <future>
 #include <glm/geometric.hpp>
 #include <glm/mat3x3.hpp>
 #include <glm/matrix.hpp>
@@ -17,6 +20,7 @@
 #include <optional>
 #include <set>
 #include <string>
+#include <thread>
 #include <tuple>
 #include <unordered_map>
 
@@ -33,6 +37,12 @@ namespace {
 namespace fs = std::filesystem;
 
 constexpr double kPi = 3.14159265358979323846;
+
+// Host bytes a PLY mesh holds, read ahead, per byte of its file (ImportOptions::parallel_bytes):
+// a binary PLY of a closed mesh stores about 19 B a triangle (half a 12-byte vertex, a 13-byte
+// face) and the builder holds 100 B a triangle, its positions and the normal pass's per-vertex
+// arrays (36 B a vertex) besides.
+constexpr std::uint64_t kHeldBytesPerFileByte = 8;
 
 // Mitsuba's max_depth -1 (unlimited, Russian roulette from rr_depth) as --bounces: each bounce is
 // one more pass of the light paths over the geometry chunks; 24 bounces leave 0.4 % of the
@@ -283,11 +293,66 @@ bool FiniteMatrix(const glm::dmat4& m) {
   return true;
 }
 
+// The shapes' triangles, made on worker threads and appended to the builder in the order the
+// shapes were added: at most kInFlight shapes at a time (each holds its triangles, 100 B each,
+// and its reader's arrays until it is appended), so the import reads and cleans a mesh file on
+// each core while the appends stay in file order. A shape's error is thrown when its turn to
+// be appended comes (the first in document order, as a serial import would throw it).
+class ShapeQueue {
+ public:
+  ShapeQueue(SceneBuilder& builder, std::uint64_t limit_bytes) : builder_(builder), limit_(limit_bytes) {}
+  ~ShapeQueue() {
+    for (Pending& p : pending_)
+      if (p.part.valid()) p.part.wait();
+  }
+  // Whether a shape that holds `bytes` until it is appended may be made ahead.
+  bool Fits(std::uint64_t bytes) const { return limit_ > 0 && bytes <= limit_; }
+  // Precondition: Fits(bytes).
+  void Add(std::uint64_t bytes, std::function<Scene()> make) {
+    while (!pending_.empty() && (pending_.size() >= kInFlight || held_ + bytes > limit_)) AppendFront();
+    pending_.push_back(Pending{std::async(std::launch::async, std::move(make)), bytes});
+    held_ += bytes;
+  }
+  void Finish() {
+    while (!pending_.empty()) AppendFront();
+  }
+
+ private:
+  struct Pending {
+    std::future<Scene> part;
+    std::uint64_t bytes;
+  };
+  void AppendFront() {
+    const Scene part = pending_.front().part.get();
+    held_ -= pending_.front().bytes;
+    pending_.pop_front();
+    builder_.Append(part);
+  }
+  const std::size_t kInFlight = std::max(2u, std::thread::hardware_concurrency() + 1);
+  SceneBuilder& builder_;
+  const std::uint64_t limit_;
+  std::uint64_t held_ = 0;
+  std::deque<Pending> pending_;
+};
+
 class MitsubaImporter {
  public:
-  MitsubaImporter(const Document& doc, SceneBuilder& builder) : doc_(doc), builder_(builder) {}
+  MitsubaImporter(const Document& doc, SceneBuilder& builder, std::uint64_t parallel_bytes)
+      : doc_(doc), builder_(builder), shapes_(builder, parallel_bytes) {}
 
   void Run() {
+    try {
+      RunObjects();
+    } catch (...) {
+      // A shape still in flight before the failing object failed first in document order:
+      // its error is the one a serial import would throw (Finish throws it).
+      shapes_.Finish();
+      throw;
+    }
+  }
+
+ private:
+  void RunObjects() {
     const Object& scene = *doc_.scene;
     const Props props(scene);
     bool have_integrator = false;
@@ -318,6 +383,7 @@ class MitsubaImporter {
         ThrowUnsupported(o.where.str() + ": " + o.Describe() + " at the top of the scene: not supported");
       }
     }
+    shapes_.Finish();
     props.CheckUsed();
     if (!have_integrator) {
       // Mitsuba renders a scene without an integrator with `path`, max_depth -1.
@@ -389,9 +455,51 @@ class MitsubaImporter {
     }
     p.CheckUsed();
 
+    const bool mirrored = det < 0;
+    fs::path path;
+    std::uint64_t bytes = 0;  // what the shape holds until it is appended (ShapeQueue)
+    if (mesh_file) {
+      path = ResolvePath(doc_, fs::path(s.where.file).parent_path(), filename);
+      std::error_code error;
+      const std::uintmax_t size = fs::file_size(path, error);
+      if (!error) bytes = std::uint64_t(size) * kHeldBytesPerFileByte;  // else the reader names the error
+    }
+    if (s.type != "obj" && shapes_.Fits(bytes)) {
+      // A PLY or a built-in shape: its triangles are made on a worker thread in a builder of its
+      // own with the same placement (the same arithmetic, so the same floats) and appended here
+      // in document order (Shapes). The PLY reader logs nothing, so its normal pass needs no
+      // quiet log level (which is the process's, not the thread's).
+      std::string where = s.where.str() + ": " + s.Describe() + ": ";
+      shapes_.Add(bytes, [name = builder_.file_name(), placement, type = s.type, where = std::move(where),
+                          path = std::move(path), mirrored] {
+        SceneBuilder part(name);
+        part.Place(placement);
+        if (type == "ply") {
+          try {
+            if (!placement.face_normals) {
+              part.BeginNormalPass();
+              ReadPly(path, part);
+              part.EndNormalPass();
+            }
+            ReadPly(path, part);
+          } catch (const Error& e) {
+            throw Error(e.code(), where + e.what());
+          }
+        }
+        if (type == "rectangle") AddRectangle(part, mirrored);
+        if (type == "cube") AddCube(part, mirrored);
+        if (type == "disk") AddDisk(part, mirrored);
+        if (type == "sphere") AddSphere(part, mirrored);
+        part.Unplace();
+        return std::move(part.scene());
+      });
+      return;
+    }
+    // An OBJ (its reader may log) or a mesh too large to hold: read here, streamed, after the
+    // shapes before it.
+    shapes_.Finish();
     builder_.Place(placement);
     if (mesh_file) {
-      const fs::path path = ResolvePath(doc_, fs::path(s.where.file).parent_path(), filename);
       const auto read = [&] { s.type == "obj" ? ReadObj(path, builder_) : ReadPly(path, builder_); };
       try {
         if (!placement.face_normals) {
@@ -413,12 +521,6 @@ class MitsubaImporter {
       } catch (const Error& e) {
         throw Error(e.code(), s.where.str() + ": " + s.Describe() + ": " + e.what());
       }
-    } else {
-      const bool mirrored = det < 0;
-      if (s.type == "rectangle") AddRectangle(builder_, mirrored);
-      if (s.type == "cube") AddCube(builder_, mirrored);
-      if (s.type == "disk") AddDisk(builder_, mirrored);
-      if (s.type == "sphere") AddSphere(builder_, mirrored);
     }
     builder_.Unplace();
   }
@@ -889,6 +991,7 @@ class MitsubaImporter {
 
   const Document& doc_;
   SceneBuilder& builder_;
+  ShapeQueue shapes_;
   std::unordered_map<const Object*, Bsdf> bsdfs_;
   std::map<std::tuple<const Object*, double, double, double>, std::uint32_t> materials_;
   std::uint64_t one_sided_shapes_ = 0;
@@ -901,7 +1004,7 @@ Scene ImportMitsuba(const std::filesystem::path& path, std::shared_ptr<SceneTria
                     const ImportOptions& options) {
   const mitsuba::Document doc = mitsuba::ParseScene(path, options.defines);
   SceneBuilder builder(path.string(), std::move(triangles));
-  mitsuba::MitsubaImporter(doc, builder).Run();
+  mitsuba::MitsubaImporter(doc, builder, options.parallel_bytes).Run();
   return builder.Finish();
 }
 

@@ -176,6 +176,11 @@ struct Scene {
 // <default> elements give otherwise): `ooc-prep build --define NAME=VALUE`.
 struct ImportOptions {
   std::vector<std::pair<std::string, std::string>> defines;
+  // Host bytes a Mitsuba scene's PLY meshes read ahead on worker threads may hold together (their
+  // cleaned triangles, until they are appended in document order; estimated as 8 bytes a byte of
+  // the file): a mesh that alone needs more is read on the calling thread, streamed, as are all
+  // with 0. `ooc-prep build` gives half of --host-budget.
+  std::uint64_t parallel_bytes = 256ull << 20;
 };
 
 // Imports an .obj (+ .mtl), .ply (ascii or binary), .gltf/.glb or Mitsuba 3 .xml (docs/mitsuba.md)
