@@ -396,6 +396,9 @@ void ReadPly(const std::filesystem::path& path, SceneBuilder& builder) {
       if (!IsIntegral(e.properties[list].type))
         ThrowBadInput(HeaderAt(file, e.properties[list].line) +
                       "vertex_indices must have an integer entry type");
+      // A triangle a face, in memory (a hint, nothing when streamed); the header's count is
+      // untrusted, so at most one a 4 bytes left in the file (the least a face takes).
+      builder.Reserve(builder.triangle_count() + std::min<std::uint64_t>(e.count, file.remaining() / 4));
       for (std::uint64_t i = 0; i < e.count; ++i) {
         body.Begin(e.name, i);
         for (std::size_t k = 0; k < e.properties.size(); ++k) {
