@@ -20,20 +20,23 @@ namespace {
 // (inv = ±inf) outside it gets an infinite bound there, which the widening must keep (inf - inf
 // would be NaN, and a NaN bound culls nothing); one exactly on a face plane gives NaN (0 · inf)
 // and is kept, as a closed slab should.
-bool HitBox(const glm::vec3& o, const glm::vec3& inv, const float lo[3], const float hi[3], float tmax,
-            float* tnear) {
+// The three slabs are computed without branches and tested once: std::max and std::min keep
+// their first argument against a NaN, so t0 only grows and t1 only shrinks from slab to slab,
+// and the one test at the end says what a test after each slab would (a ray outside one slab
+// stays outside); the same floats as testing slab by slab, in fewer instructions.
+inline bool HitBox(const glm::vec3& o, const glm::vec3& inv, const float lo[3], const float hi[3], float tmax,
+                   float* tnear) {
   float t0 = 0.0f, t1 = tmax;
   for (int k = 0; k < 3; ++k) {
-    float a = (lo[k] - o[k]) * inv[k], b = (hi[k] - o[k]) * inv[k];
-    if (a > b) std::swap(a, b);
-    if (!std::isinf(a)) a -= std::abs(a) * 1e-6f;
-    if (!std::isinf(b)) b += std::abs(b) * 1e-6f;
+    const float x = (lo[k] - o[k]) * inv[k], y = (hi[k] - o[k]) * inv[k];
+    float a = x > y ? y : x, b = x > y ? x : y;  // the swap when a > b (none for a NaN)
+    a = std::isinf(a) ? a : a - std::abs(a) * 1e-6f;
+    b = std::isinf(b) ? b : b + std::abs(b) * 1e-6f;
     t0 = std::max(t0, a);
     t1 = std::min(t1, b);
-    if (!(t0 <= t1)) return false;  // also false for NaN from 0 * inf
   }
   *tnear = t0;
-  return true;
+  return t0 <= t1;  // also false for NaN from 0 * inf
 }
 
 // Möller–Trumbore in double precision (both faces): t, and barycentrics of v1 and v2. The
