@@ -137,6 +137,23 @@ TEST(VplGeneration, DeterministicForASeedAndThreadCount) {
   EXPECT_FALSE(SameBytes(a, c)) << "a different seed gave the same VPLs";
 }
 
+// A wave of more than 2^15 paths a thread starts and scatters its paths on the threads in
+// blocks (vpl_generation.cpp, StepPaths): the VPLs, and the order they come in, must be the
+// serial loop's.
+TEST(VplGeneration, ManyPathsOnThreadsGiveTheSerialVplsInOrder) {
+  const Scene s = WhiteBox(0.6f);
+  VplGenerationParams p;
+  p.vpl_count = 300000;
+  p.bounces = 2;
+  p.seed = 5;
+  p.threads = 1;
+  const std::vector<Vpl> a = Collect(s, p);
+  p.threads = 3;
+  const std::vector<Vpl> b = Collect(s, p);
+  ASSERT_GT(a.size(), 250000u);
+  EXPECT_TRUE(SameBytes(a, b)) << "thread count changed the VPLs or their order";
+}
+
 // Closed box of albedo rho: every path hits a surface at every bounce, and a bounce-b VPL
 // carries exactly rho^b × the path's start flux X (everything has albedo rho). X is
 // Φ_i · W / (w_i · N) for the emitter i chosen with probability p_i = w_i / W, so the bounce-b

@@ -250,32 +250,86 @@ struct Tracer {
     return true;
   }
 
+  // step(i, paths[i], orgs[i], dirs[i], deposit) for i in [0, n), on the threads in blocks; the
+  // paths for which it returns true are moved to the front in index order (their count is
+  // returned), and the VPLs it deposits go to `deposit` in index order, so the result is that
+  // of the serial loop whatever the threads. A block's VPLs wait in per-thread lists (at most
+  // kBlockPaths paths a thread, a few VPLs each).
+  template <typename Step, typename Deposit>
+  std::size_t StepPaths(std::size_t n, std::vector<PathState>& paths, std::vector<glm::vec3>& orgs,
+                        std::vector<glm::vec3>& dirs, const Step& step, const Deposit& deposit) const {
+    constexpr std::size_t kBlockPaths = 1 << 15;
+    const unsigned parts = unsigned(std::clamp<std::size_t>(n / kBlockPaths, 1, std::max(1u, threads)));
+    struct Part {
+      std::vector<std::pair<Vpl, std::uint32_t>> vpls;
+      std::exception_ptr error;
+    };
+    std::vector<Part> part(parts);
+    std::vector<std::uint8_t> keep(std::min(n, parts * kBlockPaths));
+    std::size_t kept = 0;
+    for (std::size_t first = 0; first < n; first += parts * kBlockPaths) {
+      const std::size_t count = std::min(n - first, parts * kBlockPaths);
+      auto work = [&](unsigned t) {
+        Part& mine = part[t];
+        mine.vpls.clear();
+        auto local = [&](const Vpl& v, std::uint32_t bounce) { mine.vpls.emplace_back(v, bounce); };
+        try {
+          for (std::size_t k = count * t / parts; k < count * (t + 1) / parts; ++k) {
+            const std::size_t i = first + k;
+            keep[k] = step(i, paths[i], orgs[i], dirs[i], local) ? 1 : 0;
+          }
+        } catch (...) {
+          mine.error = std::current_exception();
+        }
+      };
+      std::vector<std::thread> pool;
+      for (unsigned t = 1; t < parts; ++t) pool.emplace_back(work, t);
+      work(0);
+      for (std::thread& th : pool) th.join();
+      for (Part& p : part) {
+        if (p.error) std::rethrow_exception(p.error);
+        for (const auto& [v, bounce] : p.vpls) deposit(v, bounce);
+      }
+      // kept <= first + k: the moves only overwrite paths already stepped.
+      for (std::size_t k = 0; k < count; ++k) {
+        if (!keep[k]) continue;
+        const std::size_t i = first + k;
+        if (kept != i) paths[kept] = paths[i], orgs[kept] = orgs[i], dirs[kept] = dirs[i];
+        ++kept;
+      }
+    }
+    return kept;
+  }
+
   // One wave: paths [begin, end) of stream `seed`, traced as wavefronts. All paths of bounce b
   // form one batch of rays, traced against the geometry chunk by chunk (one pass per bounce),
-  // then scattered in path order. VPLs go to deposit(vpl, bounce) bounce by bounce, each
-  // bounce in path order: deterministic for the seed and independent of the thread count.
+  // then scattered (on the threads, StepPaths). VPLs go to deposit(vpl, bounce) bounce by
+  // bounce, each bounce in path order: deterministic for the seed and independent of the
+  // thread count.
   template <typename Deposit>
   void TraceWave(std::uint64_t seed, std::uint64_t begin, std::uint64_t end, double scale,
                  const Deposit& deposit) {
     const std::size_t n = std::size_t(end - begin);
     std::vector<PathState> paths(n);
     std::vector<glm::vec3> orgs(n), dirs(n);
-    std::size_t live = 0;
-    for (std::uint64_t i = begin; i < end; ++i)
-      if (StartPath(seed, i, scale, paths[live], orgs[live], dirs[live], deposit)) ++live;
+    std::size_t live = StepPaths(
+        n, paths, orgs, dirs,
+        [&](std::size_t i, PathState& path, glm::vec3& org, glm::vec3& dir, const auto& out) {
+          return StartPath(seed, begin + i, scale, path, org, dir, out);
+        },
+        deposit);
     std::vector<ClosestHit> hits;
     for (std::uint32_t b = 1; b <= bounces && live > 0; ++b) {
       paths.resize(live), orgs.resize(live), dirs.resize(live);
       hits.resize(live);
       chunks_loaded += TraceClosestHits(*geometry, orgs, dirs, hits, threads);
       ++passes;
-      std::size_t kept = 0;
-      for (std::size_t r = 0; r < live; ++r) {
-        if (!Scatter(b, hits[r], paths[r], orgs[r], dirs[r], deposit)) continue;
-        if (kept != r) paths[kept] = paths[r], orgs[kept] = orgs[r], dirs[kept] = dirs[r];
-        ++kept;
-      }
-      live = kept;
+      live = StepPaths(
+          live, paths, orgs, dirs,
+          [&](std::size_t r, PathState& path, glm::vec3& org, glm::vec3& dir, const auto& out) {
+            return Scatter(b, hits[r], path, org, dir, out);
+          },
+          deposit);
     }
   }
 };
@@ -350,7 +404,8 @@ VplStats GenerateVpls(const Scene& scene, const GeometryChunkSource& geometry,
   Tracer tracer;
   tracer.scene = &scene;
   tracer.geometry = &geometry;
-  tracer.threads = params.threads;
+  tracer.threads =
+      params.threads ? params.threads : std::max(1u, std::min(std::thread::hardware_concurrency(), 8u));
   tracer.bounces = params.bounces;
   const Bounds3 bounds = SceneTriangleBounds(scene);
   if (!bounds.empty()) {
