@@ -226,7 +226,7 @@ def write_obj(path, positions, faces, grid):
 
 # ---- measurement --------------------------------------------------------------------------------
 
-def run_measured(cmd, timeout, stderr_tty=False):
+def run_measured(cmd, timeout, stderr_tty=False, cpu_samples=None):
     """Runs cmd; returns (rc, stdout, stderr, wall_s, cpu_s, peak_rss_bytes, rss_samples[(t, bytes)]).
     With stderr_tty, the program's stderr is a pseudo-terminal, so its progress bars draw (log.h:
     only on a TTY) and come back in stderr.
@@ -234,7 +234,10 @@ def run_measured(cmd, timeout, stderr_tty=False):
     The peak is the program's own high-water mark (VmHWM of /proc/PID/status, which exec resets;
     read with the samples, so the last 50 ms may be missed), not wait4's ru_maxrss: that one also
     counts the forked copy of this Python process before the exec, which holds the subdivided
-    mesh after a scene generation (about 190 MiB)."""
+    mesh after a scene generation (about 190 MiB).
+
+    cpu_samples, where given, gets (t, user + system seconds of the process so far) with each
+    RSS sample (/proc/PID/stat, which counts every thread, the ended ones too)."""
     t0 = time.monotonic()
     if stderr_tty:
         master, slave = pty.openpty()
@@ -248,8 +251,13 @@ def run_measured(cmd, timeout, stderr_tty=False):
 
     def sample():
         status = f"/proc/{proc.pid}/status"
+        tick = os.sysconf("SC_CLK_TCK")
         while not done.is_set():
             try:
+                if cpu_samples is not None:
+                    with open(f"/proc/{proc.pid}/stat") as f:
+                        fields = f.read().rsplit(")", 1)[1].split()
+                    cpu_samples.append((time.monotonic() - t0, (int(fields[11]) + int(fields[12])) / tick))
                 with open(status) as f:
                     for line in f:
                         if line.startswith("VmHWM:"):
@@ -322,6 +330,23 @@ def step_peaks(samples, time_s, wall):
     return peaks
 
 
+def step_cpu(cpu_samples, time_s, wall):
+    """CPU seconds (user + system, all threads) per step, from the samples at the steps' ends
+    (placed as in step_peaks; each sample is within 50 ms of its time)."""
+    start = max(0.0, wall - time_s.get("total", wall))
+
+    def at(t):
+        before = [c for (ts, c) in cpu_samples if ts <= t]
+        return before[-1] if before else 0.0
+
+    out, t = {}, start
+    for step in STEPS:
+        d = time_s.get(step, 0.0)
+        out[step] = at(t + d) - at(t)
+        t += d
+    return out
+
+
 def mib(b):
     return "-" if b is None else f"{b / 2**20:,.0f}"
 
@@ -353,7 +378,8 @@ def main():
     ap.add_argument("--scene", help="instead of --sizes: prep this scene file (e.g. make_museum.py's museum.xml) "
                                     "with --prep-args, --repeat times, alternating with --baseline, every "
                                     "archive to the same path (its name is in the manifest) and checked "
-                                    "byte for byte (sha256) against the first run's")
+                                    "byte for byte (sha256) against the first run's; a second table gives each step's CPU time "
+                                    "(user + system of all threads, sampled from /proc every 50 ms)")
     ap.add_argument("--nice", type=int, default=None, help="run ooc-prep under nice -n N")
     args = ap.parse_args()
     if args.small:
@@ -531,10 +557,12 @@ def given_scene(args):
             cmd = ([] if args.nice is None else ["nice", "-n", str(args.nice)]) + \
                   [exe, "build", args.scene, "-o", out, "--json"] + args.prep_args.split()
             print("running: " + " ".join(cmd), file=sys.stderr)
-            rc, stdout, stderr, wall, cpu, peak, _ = run_measured(cmd, args.timeout)
+            cpu_samples = []
+            rc, stdout, stderr, wall, cpu, peak, _ = run_measured(cmd, args.timeout, cpu_samples=cpu_samples)
             if rc != 0:
                 sys.exit(f"{exe} failed (rc {rc}):\n{stderr[-2000:]}")
             summary = json.loads(stdout)
+            cpu_steps = step_cpu(cpu_samples, summary["time_s"], wall)
             digest = (sha256_of(out), sha256_of(out + ".main.oocg"))
             hashes.append((label, k, digest))
             for p in (out, out + ".main.oocg"):
@@ -542,11 +570,13 @@ def given_scene(args):
             m = re.search(r"\(SBVH ([0-9.]+) s", stderr)
             runs[label].append({"wall_s": wall, "cpu_s": cpu, "peak_rss": peak, "time_s": summary["time_s"],
                                 "sbvh_s": float(m.group(1)) if m else None, "sha256": digest,
+                                "cpu_steps": cpu_steps,
                                 "sort_runs": summary["geometry"]["sort_runs"],
                                 "chunks": summary["geometry"]["chunks"],
                                 "light_cache": summary["lights"]["cache"]})
             print(f"  run {k + 1} {label}: {wall:.1f} s wall, {cpu:.1f} s CPU, peak RSS {mib(peak)} MiB, "
                   f"steps " + ", ".join(f"{s} {summary['time_s'].get(s, 0):.1f}" for s in STEPS) +
+                  f"; CPU " + ", ".join(f"{s} {cpu_steps[s]:.1f}" for s in STEPS) +
                   f"; archive sha256 {digest[0][:16]}", file=sys.stderr)
     with open(os.path.join(args.work, "results-scene.json"), "w") as f:
         json.dump({"scene": args.scene, "prep_args": args.prep_args, "runs": runs}, f, indent=2)
@@ -560,6 +590,13 @@ def given_scene(args):
     lines = ratio_table(f"{os.path.basename(args.scene)}, mean of {args.repeat}", cols,
                         {"wall_s": "process wall s", "cpu_s": "process CPU s", "total": "time_s.total"},
                         [label for label, _ in binaries], mean, "{:.1f}")
+    cpu_mean = {label: {c: sum(r["cpu_steps"][c] for r in runs[label]) / len(runs[label]) for c in STEPS}
+                for label, _ in binaries}
+    for label, _ in binaries:
+        cpu_mean[label]["peak"] = mean[label]["peak"]
+    lines.append("")
+    lines += ratio_table(f"CPU s per step (user + system, /proc sampled), mean of {args.repeat}", STEPS, {},
+                         [label for label, _ in binaries], cpu_mean, "{:.1f}")
     same = all(h[2] == hashes[0][2] for h in hashes)
     lines.append("")
     lines.append(f"archives and graph files of all {len(hashes)} runs byte-identical: {'yes' if same else 'NO'}")

@@ -99,6 +99,7 @@ bool TraceChunkClosestHits(const GeometryChunk& chunk, std::span<const glm::vec3
   auto work = [&](unsigned part) {
     const std::size_t i0 = n * part / threads, i1 = n * (part + 1) / threads;
     std::uint32_t stack[128];
+    float stack_t[128];  // the entry distance of each stacked node's box
     for (std::size_t j = i0; j < i1; ++j) {
       const std::size_t r = subset.empty() ? j : subset[j];
       OOC_CHECK(r < dirs.size());
@@ -110,34 +111,54 @@ bool TraceChunkClosestHits(const GeometryChunk& chunk, std::span<const glm::vec3
       if (!HitBox(o, inv, chunk.bounds.lo, chunk.bounds.hi, h.t, &tn)) continue;
       entered.store(true, std::memory_order_relaxed);
       bool closer = false;
+      auto intersect = [&](std::uint32_t first, std::uint32_t count) {
+        for (std::uint32_t i = 0; i < count; ++i) {
+          const layout::Triangle& tri = chunk.triangles[chunk.refs[first + i]];
+          float t, u, v;
+          // Equal distances go to the lower prim id (HitTriangle accepts t == h.t), so the
+          // hit does not depend on the order of the triangles, leaves or chunks.
+          if (HitTriangle(o, d, tri, h.t, &t, &u, &v) &&
+              (t < h.t || (t == h.t && h.hit() && tri.prim_id < h.prim))) {
+            h.t = t;
+            h.prim = tri.prim_id;
+            h.u = u;
+            h.v = v;
+            closer = true;
+          }
+        }
+      };
+      // Front to back: of a node's two slots the nearer entry first, leaves intersected at once
+      // and inner nodes stacked nearer on top, and a stacked node whose box is entered beyond
+      // the closest hit found since is skipped. The entry distance is at most the true one (the
+      // widened slabs), so no box holding a hit at or before the closest one is skipped, and the
+      // hit is the same as in any order.
       std::uint32_t sp = 0;
-      stack[sp++] = 0;
+      stack[sp] = 0, stack_t[sp] = tn, ++sp;
       while (sp > 0) {
-        const layout::BvhNode& node = chunk.nodes[stack[--sp]];
+        --sp;
+        if (stack_t[sp] > h.t) continue;
+        const layout::BvhNode& node = chunk.nodes[stack[sp]];
         const float* lo[2] = {node.lo0, node.lo1};
         const float* hi[2] = {node.hi0, node.hi1};
-        for (int k = 0; k < 2; ++k) {
-          if (node.child[k] == layout::kInvalidIndex && node.count[k] == 0) continue;
-          if (!HitBox(o, inv, lo[k], hi[k], h.t, &tn)) continue;
+        float t_slot[2];
+        bool in[2];
+        for (int k = 0; k < 2; ++k)
+          in[k] = !(node.child[k] == layout::kInvalidIndex && node.count[k] == 0) &&
+                  HitBox(o, inv, lo[k], hi[k], h.t, &t_slot[k]);
+        const int first = in[0] && in[1] && t_slot[1] < t_slot[0] ? 1 : 0;
+        int inner[2], inner_count = 0;
+        for (int q = 0; q < 2; ++q) {
+          const int k = q == 0 ? first : 1 - first;
+          if (!in[k]) continue;
           if (node.count[k] == 0) {
-            OOC_CHECK(sp < 128);  // SBVH depth is capped at 48 (sbvh.cpp)
-            stack[sp++] = node.child[k];
-            continue;
+            inner[inner_count++] = k;
+          } else if (t_slot[k] <= h.t) {
+            intersect(node.child[k], node.count[k]);
           }
-          for (std::uint32_t i = 0; i < node.count[k]; ++i) {
-            const layout::Triangle& tri = chunk.triangles[chunk.refs[node.child[k] + i]];
-            float t, u, v;
-            // Equal distances go to the lower prim id (HitTriangle accepts t == h.t), so the
-            // hit does not depend on the order of the triangles, leaves or chunks.
-            if (HitTriangle(o, d, tri, h.t, &t, &u, &v) &&
-                (t < h.t || (t == h.t && h.hit() && tri.prim_id < h.prim))) {
-              h.t = t;
-              h.prim = tri.prim_id;
-              h.u = u;
-              h.v = v;
-              closer = true;
-            }
-          }
+        }
+        for (int q = inner_count - 1; q >= 0; --q) {  // the farther first, so the nearer is popped first
+          OOC_CHECK(sp < 128);                        // SBVH depth is capped at 48 (sbvh.cpp)
+          stack[sp] = node.child[inner[q]], stack_t[sp] = t_slot[inner[q]], ++sp;
         }
       }
       if (closer && !updated.empty()) updated[r] = 1;
