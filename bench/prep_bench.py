@@ -558,11 +558,12 @@ def given_scene(args):
                   [exe, "build", args.scene, "-o", out, "--json"] + args.prep_args.split()
             print("running: " + " ".join(cmd), file=sys.stderr)
             cpu_samples = []
-            rc, stdout, stderr, wall, cpu, peak, _ = run_measured(cmd, args.timeout, cpu_samples=cpu_samples)
+            rc, stdout, stderr, wall, cpu, peak, rss = run_measured(cmd, args.timeout, cpu_samples=cpu_samples)
             if rc != 0:
                 sys.exit(f"{exe} failed (rc {rc}):\n{stderr[-2000:]}")
             summary = json.loads(stdout)
             cpu_steps = step_cpu(cpu_samples, summary["time_s"], wall)
+            peaks = step_peaks(rss, summary["time_s"], wall)
             digest = (sha256_of(out), sha256_of(out + ".main.oocg"))
             hashes.append((label, k, digest))
             for p in (out, out + ".main.oocg"):
@@ -570,13 +571,14 @@ def given_scene(args):
             m = re.search(r"\(SBVH ([0-9.]+) s", stderr)
             runs[label].append({"wall_s": wall, "cpu_s": cpu, "peak_rss": peak, "time_s": summary["time_s"],
                                 "sbvh_s": float(m.group(1)) if m else None, "sha256": digest,
-                                "cpu_steps": cpu_steps,
+                                "cpu_steps": cpu_steps, "step_peak_rss": peaks,
                                 "sort_runs": summary["geometry"]["sort_runs"],
                                 "chunks": summary["geometry"]["chunks"],
                                 "light_cache": summary["lights"]["cache"]})
             print(f"  run {k + 1} {label}: {wall:.1f} s wall, {cpu:.1f} s CPU, peak RSS {mib(peak)} MiB, "
                   f"steps " + ", ".join(f"{s} {summary['time_s'].get(s, 0):.1f}" for s in STEPS) +
                   f"; CPU " + ", ".join(f"{s} {cpu_steps[s]:.1f}" for s in STEPS) +
+                  f"; peak RSS MiB " + ", ".join(f"{s} {mib(peaks[s])}" for s in STEPS) +
                   f"; archive sha256 {digest[0][:16]}", file=sys.stderr)
     with open(os.path.join(args.work, "results-scene.json"), "w") as f:
         json.dump({"scene": args.scene, "prep_args": args.prep_args, "runs": runs}, f, indent=2)
