@@ -35,12 +35,14 @@ struct LightStageResult {
 // keeping only its root summary; finally CONSTRUCTHIGHLEVELKDTREE over the summaries. A scene without
 // emitters gives no chunk and an empty top-level tree.
 //
-// Memory: the sorter holds at most host_budget bytes; besides it one chunk (chunk_vpls × 40 B, VPLs and
-// bounces) and its tree (about 3× that) are in memory at a time, and the VPL generation's own chunks (built
-// in memory from the scene by this overload; see the next one for the out-of-core one). temp_dir must exist
-// (sort runs go there and are removed). Throws Error(kBadArguments) for chunk_vpls of 0 or above 2^31 - 1,
-// Error(kResourceLimit) for a host budget below the sorter's minimum, Error(kWriteFailure) for
-// temporary-file failures, and whatever GenerateVpls or stream_out throw.
+// Memory: the sorter holds at most host_budget bytes; besides it up to hardware threads + 1 chunks
+// (chunk_vpls × 40 B, VPLs and bounces, each with its tree, about 3× that: the trees are built on
+// worker threads and streamed out in chunk order) are in memory at a time, and the VPL generation's
+// own chunks (built in memory from the scene by this overload; see the next one for the out-of-core
+// one). temp_dir must exist (sort runs go there and are removed). Throws Error(kBadArguments) for
+// chunk_vpls of 0 or above 2^31 - 1, Error(kResourceLimit) for a host budget below the sorter's
+// minimum, Error(kWriteFailure) for temporary-file failures, and whatever GenerateVpls or
+// stream_out throw.
 LightStageResult BuildLightChunks(
     const Scene& scene, const VplGenerationParams& generation, const Bounds3& scene_bounds,
     std::uint64_t chunk_vpls, std::uint64_t host_budget, const std::filesystem::path& temp_dir,
