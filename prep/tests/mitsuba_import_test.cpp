@@ -564,6 +564,79 @@ TEST_F(MitsubaImportTest, ObjAndPlyShapesGoThroughTheirReadersPlacedAndOverridde
   ExpectError([&] { Import("<shape type=\"obj\"/>"); }, ExitCode::kBadInput, {"scene.xml:2:", "filename"});
 }
 
+// PLY meshes and built-in shapes are made on worker threads (import_mitsuba.cpp, ShapeQueue) and
+// appended in document order: the scene must be the serial import's, triangle for triangle,
+// with the same counts, whether every mesh is read ahead, none is (parallel_bytes 0) or only the
+// built-in shapes are (a limit below every mesh's estimate); and of two bad meshes the first in
+// the document names the error.
+TEST_F(MitsubaImportTest, ShapesReadOnWorkerThreadsGiveTheSerialScene) {
+  std::string body;
+  for (int m = 0; m < 6; ++m) {
+    // A bumpy grid without normals (Mitsuba's vertex normals: the normal pass), one degenerate
+    // face, and a face naming no vertex.
+    const int n = 12 + m;
+    std::string ply = "ply\nformat ascii 1.0\nelement vertex " + std::to_string(n * n) +
+                      "\nproperty float x\nproperty float y\nproperty float z\nelement face " +
+                      std::to_string(2 * (n - 1) * (n - 1) + 2) +
+                      "\nproperty list uchar int vertex_indices\nend_header\n";
+    for (int j = 0; j < n; ++j)
+      for (int i = 0; i < n; ++i)
+        ply += std::to_string(i) + " " + std::to_string(j) + " " + std::to_string(0.3 * std::sin(i + m * j)) +
+               "\n";
+    for (int j = 0; j + 1 < n; ++j)
+      for (int i = 0; i + 1 < n; ++i) {
+        const int v = j * n + i;
+        ply +=
+            "3 " + std::to_string(v) + " " + std::to_string(v + 1) + " " + std::to_string(v + n + 1) + "\n";
+        ply +=
+            "3 " + std::to_string(v) + " " + std::to_string(v + n + 1) + " " + std::to_string(v + n) + "\n";
+      }
+    ply += "3 0 0 1\n3 0 1 " + std::to_string(n * n + 5) + "\n";
+    Write("meshes/grid" + std::to_string(m) + ".ply", ply);
+    body += "<shape type=\"ply\"><string name=\"filename\" value=\"meshes/grid" + std::to_string(m) +
+            ".ply\"/><transform name=\"to_world\"><rotate y=\"1\" angle=\"" + std::to_string(17 * m) +
+            "\"/><translate x=\"" + std::to_string(3 * m) + "\"/></transform>" +
+            (m % 2 ? "<boolean name=\"flip_normals\" value=\"true\"/>" : "") + "</shape>\n";
+    body += "<shape type=\"cube\"><transform name=\"to_world\"><translate y=\"" + std::to_string(m) +
+            "\"/></transform></shape>\n";
+  }
+  body +=
+      R"(<shape type="rectangle"><emitter type="area"><rgb name="radiance" value="5"/></emitter></shape>)";
+  const ooc::prep::Scene ahead = Import(body);
+  const ooc::prep::Scene serial = Import(body, ImportOptions{{}, 0});
+  const ooc::prep::Scene shapes_only = Import(body, ImportOptions{{}, 1});
+  for (const ooc::prep::Scene* s : {&ahead, &shapes_only}) {
+    ASSERT_EQ(s->triangles.size(), serial.triangles.size());
+    EXPECT_EQ(std::memcmp(s->triangles.data(), serial.triangles.data(),
+                          serial.triangles.size() * sizeof(ooc::prep::SceneTriangle)),
+              0);
+    EXPECT_EQ(s->stats.faces_read, serial.stats.faces_read);
+    EXPECT_EQ(s->stats.dropped_degenerate, serial.stats.dropped_degenerate);
+    EXPECT_EQ(s->stats.dropped_out_of_range, serial.stats.dropped_out_of_range);
+    EXPECT_EQ(s->materials.size(), serial.materials.size());
+  }
+  EXPECT_GT(serial.triangles.size(), 6u * 2 * 11 * 11);
+  EXPECT_EQ(serial.stats.dropped_degenerate, 6u);
+  EXPECT_EQ(serial.stats.dropped_out_of_range, 6u);
+
+  Write("meshes/bad1.ply", "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nend_header\nq\n");
+  Write("meshes/bad2.ply", "not a ply\n");
+  ExpectError(
+      [&] {
+        Import(R"(<shape type="ply"><string name="filename" value="meshes/grid0.ply"/></shape>
+<shape type="ply"><string name="filename" value="meshes/bad1.ply"/></shape>
+<shape type="ply"><string name="filename" value="meshes/bad2.ply"/></shape>)");
+      },
+      ExitCode::kBadInput, {"scene.xml:3:", "bad1.ply"});
+  // A later object's error (found while the bad mesh is read) is not the one reported either.
+  ExpectError(
+      [&] {
+        Import(R"(<shape type="ply"><string name="filename" value="meshes/bad1.ply"/></shape>
+<shape type="teapot"/>)");
+      },
+      ExitCode::kBadInput, {"scene.xml:2:", "bad1.ply"});
+}
+
 TEST_F(MitsubaImportTest, MeshesWithoutNormalsShadeWithMitsubasVertexNormals) {
   // A square pyramid without normals: Mitsuba averages the faces' normals at each vertex,
   // weighted by the face's angle there; face_normals keeps the facets.

@@ -316,6 +316,9 @@ class ShapeQueue {
   void Finish() {
     while (!pending_.empty()) AppendFront();
   }
+  // Whether a shape's part failed (its error was thrown; the shapes after it are later in the
+  // document, so their errors are not the one to report).
+  bool failed() const { return failed_; }
 
  private:
   struct Pending {
@@ -323,15 +326,19 @@ class ShapeQueue {
     std::uint64_t bytes;
   };
   void AppendFront() {
-    const Scene part = pending_.front().part.get();
-    held_ -= pending_.front().bytes;
+    Pending front = std::move(pending_.front());
     pending_.pop_front();
+    held_ -= front.bytes;
+    failed_ = true;  // until its part is appended
+    const Scene part = front.part.get();
     builder_.Append(part);
+    failed_ = false;
   }
   const std::size_t kInFlight = std::max(2u, std::thread::hardware_concurrency() + 1);
   SceneBuilder& builder_;
   const std::uint64_t limit_;
   std::uint64_t held_ = 0;
+  bool failed_ = false;
   std::deque<Pending> pending_;
 };
 
@@ -344,9 +351,10 @@ class MitsubaImporter {
     try {
       RunObjects();
     } catch (...) {
-      // A shape still in flight before the failing object failed first in document order:
-      // its error is the one a serial import would throw (Finish throws it).
-      shapes_.Finish();
+      // An object of the document failed while shapes before it were in flight: the first of
+      // them to fail is the error a serial import would throw (Finish throws it); none, and it
+      // is this one. A shape that failed at its turn was the first to fail in document order.
+      if (!shapes_.failed()) shapes_.Finish();
       throw;
     }
   }
@@ -495,8 +503,8 @@ class MitsubaImporter {
       });
       return;
     }
-    // An OBJ (its reader may log) or a mesh too large to hold: read here, streamed, after the
-    // shapes before it.
+    // An OBJ (its reader may log), a mesh too large to hold, or any shape without a limit to
+    // read ahead in: made here, streamed, after the shapes before it.
     shapes_.Finish();
     builder_.Place(placement);
     if (mesh_file) {
@@ -521,6 +529,11 @@ class MitsubaImporter {
       } catch (const Error& e) {
         throw Error(e.code(), s.where.str() + ": " + s.Describe() + ": " + e.what());
       }
+    } else {
+      if (s.type == "rectangle") AddRectangle(builder_, mirrored);
+      if (s.type == "cube") AddCube(builder_, mirrored);
+      if (s.type == "disk") AddDisk(builder_, mirrored);
+      if (s.type == "sphere") AddSphere(builder_, mirrored);
     }
     builder_.Unplace();
   }
