@@ -334,7 +334,11 @@ class ShapeQueue {
     builder_.Append(part);
     failed_ = false;
   }
-  const std::size_t kInFlight = std::max(2u, std::thread::hardware_concurrency() + 1);
+  // Shapes in flight: several a thread, so that small shapes (a pedestal's cube, a low-resolution
+  // mesh) finishing behind a large one at the front leave the other cores work (with one more
+  // than the threads, a scene alternating cubes and meshes of mixed sizes read one mesh at a
+  // time); the bytes held bound the memory.
+  const std::size_t kInFlight = 4 * std::max(1u, std::thread::hardware_concurrency()) + 1;
   SceneBuilder& builder_;
   const std::uint64_t limit_;
   std::uint64_t held_ = 0;
