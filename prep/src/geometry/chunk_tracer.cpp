@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <atomic>
 #include <cmath>
+#include <future>
 #include <glm/geometric.hpp>
 #include <thread>
 
@@ -19,20 +20,23 @@ namespace {
 // (inv = ±inf) outside it gets an infinite bound there, which the widening must keep (inf - inf
 // would be NaN, and a NaN bound culls nothing); one exactly on a face plane gives NaN (0 · inf)
 // and is kept, as a closed slab should.
-bool HitBox(const glm::vec3& o, const glm::vec3& inv, const float lo[3], const float hi[3], float tmax,
-            float* tnear) {
+// The three slabs are computed without branches and tested once: std::max and std::min keep
+// their first argument against a NaN, so t0 only grows and t1 only shrinks from slab to slab,
+// and the one test at the end says what a test after each slab would (a ray outside one slab
+// stays outside); the same floats as testing slab by slab, in fewer instructions.
+inline bool HitBox(const glm::vec3& o, const glm::vec3& inv, const float lo[3], const float hi[3], float tmax,
+                   float* tnear) {
   float t0 = 0.0f, t1 = tmax;
   for (int k = 0; k < 3; ++k) {
-    float a = (lo[k] - o[k]) * inv[k], b = (hi[k] - o[k]) * inv[k];
-    if (a > b) std::swap(a, b);
-    if (!std::isinf(a)) a -= std::abs(a) * 1e-6f;
-    if (!std::isinf(b)) b += std::abs(b) * 1e-6f;
+    const float x = (lo[k] - o[k]) * inv[k], y = (hi[k] - o[k]) * inv[k];
+    float a = x > y ? y : x, b = x > y ? x : y;  // the swap when a > b (none for a NaN)
+    a = std::isinf(a) ? a : a - std::abs(a) * 1e-6f;
+    b = std::isinf(b) ? b : b + std::abs(b) * 1e-6f;
     t0 = std::max(t0, a);
     t1 = std::min(t1, b);
-    if (!(t0 <= t1)) return false;  // also false for NaN from 0 * inf
   }
   *tnear = t0;
-  return true;
+  return t0 <= t1;  // also false for NaN from 0 * inf
 }
 
 // Möller–Trumbore in double precision (both faces): t, and barycentrics of v1 and v2. The
@@ -95,6 +99,7 @@ bool TraceChunkClosestHits(const GeometryChunk& chunk, std::span<const glm::vec3
   auto work = [&](unsigned part) {
     const std::size_t i0 = n * part / threads, i1 = n * (part + 1) / threads;
     std::uint32_t stack[128];
+    float stack_t[128];  // the entry distance of each stacked node's box
     for (std::size_t j = i0; j < i1; ++j) {
       const std::size_t r = subset.empty() ? j : subset[j];
       OOC_CHECK(r < dirs.size());
@@ -106,34 +111,54 @@ bool TraceChunkClosestHits(const GeometryChunk& chunk, std::span<const glm::vec3
       if (!HitBox(o, inv, chunk.bounds.lo, chunk.bounds.hi, h.t, &tn)) continue;
       entered.store(true, std::memory_order_relaxed);
       bool closer = false;
+      auto intersect = [&](std::uint32_t first, std::uint32_t count) {
+        for (std::uint32_t i = 0; i < count; ++i) {
+          const layout::Triangle& tri = chunk.triangles[chunk.refs[first + i]];
+          float t, u, v;
+          // Equal distances go to the lower prim id (HitTriangle accepts t == h.t), so the
+          // hit does not depend on the order of the triangles, leaves or chunks.
+          if (HitTriangle(o, d, tri, h.t, &t, &u, &v) &&
+              (t < h.t || (t == h.t && h.hit() && tri.prim_id < h.prim))) {
+            h.t = t;
+            h.prim = tri.prim_id;
+            h.u = u;
+            h.v = v;
+            closer = true;
+          }
+        }
+      };
+      // Front to back: of a node's two slots the nearer entry first, leaves intersected at once
+      // and inner nodes stacked nearer on top, and a stacked node whose box is entered beyond
+      // the closest hit found since is skipped. The entry distance is at most the true one (the
+      // widened slabs), so no box holding a hit at or before the closest one is skipped, and the
+      // hit is the same as in any order.
       std::uint32_t sp = 0;
-      stack[sp++] = 0;
+      stack[sp] = 0, stack_t[sp] = tn, ++sp;
       while (sp > 0) {
-        const layout::BvhNode& node = chunk.nodes[stack[--sp]];
+        --sp;
+        if (stack_t[sp] > h.t) continue;
+        const layout::BvhNode& node = chunk.nodes[stack[sp]];
         const float* lo[2] = {node.lo0, node.lo1};
         const float* hi[2] = {node.hi0, node.hi1};
-        for (int k = 0; k < 2; ++k) {
-          if (node.child[k] == layout::kInvalidIndex && node.count[k] == 0) continue;
-          if (!HitBox(o, inv, lo[k], hi[k], h.t, &tn)) continue;
+        float t_slot[2];
+        bool in[2];
+        for (int k = 0; k < 2; ++k)
+          in[k] = !(node.child[k] == layout::kInvalidIndex && node.count[k] == 0) &&
+                  HitBox(o, inv, lo[k], hi[k], h.t, &t_slot[k]);
+        const int first = in[0] && in[1] && t_slot[1] < t_slot[0] ? 1 : 0;
+        int inner[2], inner_count = 0;
+        for (int q = 0; q < 2; ++q) {
+          const int k = q == 0 ? first : 1 - first;
+          if (!in[k]) continue;
           if (node.count[k] == 0) {
-            OOC_CHECK(sp < 128);  // SBVH depth is capped at 48 (sbvh.cpp)
-            stack[sp++] = node.child[k];
-            continue;
+            inner[inner_count++] = k;
+          } else if (t_slot[k] <= h.t) {
+            intersect(node.child[k], node.count[k]);
           }
-          for (std::uint32_t i = 0; i < node.count[k]; ++i) {
-            const layout::Triangle& tri = chunk.triangles[chunk.refs[node.child[k] + i]];
-            float t, u, v;
-            // Equal distances go to the lower prim id (HitTriangle accepts t == h.t), so the
-            // hit does not depend on the order of the triangles, leaves or chunks.
-            if (HitTriangle(o, d, tri, h.t, &t, &u, &v) &&
-                (t < h.t || (t == h.t && h.hit() && tri.prim_id < h.prim))) {
-              h.t = t;
-              h.prim = tri.prim_id;
-              h.u = u;
-              h.v = v;
-              closer = true;
-            }
-          }
+        }
+        for (int q = inner_count - 1; q >= 0; --q) {  // the farther first, so the nearer is popped first
+          OOC_CHECK(sp < 128);                        // SBVH depth is capped at 48 (sbvh.cpp)
+          stack[sp] = node.child[inner[q]], stack_t[sp] = t_slot[inner[q]], ++sp;
         }
       }
       if (closer && !updated.empty()) updated[r] = 1;
@@ -190,11 +215,19 @@ class ChunkTreePass {
       boxes.push_back(box);
     }
     if (!boxes.empty()) tree_ = ConstructHighLevelHlbvh(boxes);
+    // The leaves in the order a pass visits them, each with the one after it: the chunk
+    // loaded ahead while a chunk is traced.
+    next_leaf_.assign(chunk_of_.size(), kNoLeaf);
+    if (!tree_.empty()) {
+      std::uint32_t last = kNoLeaf;
+      LinkLeaves(0, last);
+    }
   }
 
   std::size_t Run() {
     if (!tree_.empty() && !rays_.empty()) Visit(0, 0, rays_.size());
-    return loaded_;
+    if (ahead_.valid()) ahead_.get(), ++loaded_ahead_for_nothing_;  // no ray of the pass reached it
+    return loaded_ + loaded_ahead_for_nothing_;
   }
 
  private:
@@ -210,12 +243,49 @@ class ChunkTreePass {
       if (node.count[s] == 0)
         Visit(node.child[s], begin, begin + entered);
       else
-        TraceChunk(chunk_of_[node.child[s]], begin, begin + entered);
+        TraceChunk(node.child[s], begin, begin + entered);
     }
   }
 
-  void TraceChunk(std::uint32_t c, std::size_t begin, std::size_t end) {
-    const GeometryChunk chunk = geometry_.Load(c);
+  void LinkLeaves(std::uint32_t n, std::uint32_t& last) {
+    const layout::BvhNode& node = tree_[n];
+    for (int s = 0; s < 2; ++s) {
+      if (node.count[s] == 0 && node.child[s] == layout::kInvalidIndex) continue;
+      if (node.count[s] == 0) {
+        LinkLeaves(node.child[s], last);
+        continue;
+      }
+      if (last != kNoLeaf) next_leaf_[last] = node.child[s];
+      last = node.child[s];
+    }
+  }
+
+  // Leaf l's chunk: the one loaded ahead when it is that one, else loaded now. In a pass of at
+  // least kLoadAheadRays rays the next leaf's chunk then starts loading on another thread while
+  // this one is traced (Load is called from one thread at a time: a load ahead is waited for
+  // before the next starts). Nearly every chunk is reached by some ray of so large a pass, so a
+  // load ahead is rarely for nothing; a smaller pass loads only the chunks its rays reach.
+  GeometryChunk LoadLeaf(std::uint32_t l) {
+    GeometryChunk chunk;
+    bool have = false;
+    if (ahead_.valid()) {
+      GeometryChunk loaded = ahead_.get();  // rethrows the load's error
+      if (ahead_leaf_ == l)
+        chunk = std::move(loaded), have = true;
+      else
+        ++loaded_ahead_for_nothing_;
+    }
+    if (!have) chunk = geometry_.Load(chunk_of_[l]);
+    const std::uint32_t next = next_leaf_[l];
+    if (next != kNoLeaf && rays_.size() >= kLoadAheadRays) {
+      ahead_leaf_ = next;
+      ahead_ = std::async(std::launch::async, [this, c = chunk_of_[next]] { return geometry_.Load(c); });
+    }
+    return chunk;
+  }
+
+  void TraceChunk(std::uint32_t l, std::size_t begin, std::size_t end) {
+    const GeometryChunk chunk = LoadLeaf(l);
     const std::size_t count = end - begin;
     for (std::size_t i = 0; i < count; ++i) subset_[i] = rays_[begin + i].r;
     TraceChunkClosestHits(chunk, origins_, dirs_, hits_, threads_, {},
@@ -259,6 +329,8 @@ class ChunkTreePass {
   }
 
   static constexpr std::size_t kParallelRays = 1u << 16;
+  static constexpr std::uint32_t kNoLeaf = 0xffffffffu;
+  static constexpr std::size_t kLoadAheadRays = std::size_t(1) << 18;
 
   const GeometryChunkSource& geometry_;
   std::vector<layout::BvhNode> tree_;    // node 0 is the root; a leaf slot names an index of chunk_of_
@@ -267,8 +339,12 @@ class ChunkTreePass {
   std::span<ClosestHit> hits_;
   unsigned threads_;
   std::vector<PassRay> rays_;
-  std::vector<std::uint32_t> subset_;  // a leaf's ray indices, as TraceChunkClosestHits takes them
-  std::size_t loaded_ = 0;
+  std::vector<std::uint32_t> subset_;     // a leaf's ray indices, as TraceChunkClosestHits takes them
+  std::vector<std::uint32_t> next_leaf_;  // per leaf, the leaf a pass visits after it
+  std::future<GeometryChunk> ahead_;      // the chunk of leaf ahead_leaf_, loading
+  std::uint32_t ahead_leaf_ = kNoLeaf;
+  std::size_t loaded_ = 0;                    // chunks traced
+  std::size_t loaded_ahead_for_nothing_ = 0;  // chunks loaded ahead that no ray reached
 };
 
 }  // namespace
