@@ -463,11 +463,7 @@ def main():
 
     with open(os.path.join(args.work, f"results-{args.format}-{args.sizes.replace(',', '-')}.json"), "w") as f:
         json.dump(results, f, indent=2)
-    table = format_table(results)
-    print(table)
-    if args.markdown:
-        with open(args.markdown, "w") as f:
-            f.write(table + "\n")
+    emit_table(format_table(results), args.markdown)
 
 
 # The target case of issue 17: bench/accuracy_bench.py --res 256 --scenes bunny-box, its rule at 1 k VPLs.
@@ -525,10 +521,14 @@ def small_scene(args):
     lines = ratio_table("bunny-box 256², 9 spp adaptive, 1 k VPLs", cols,
                         {"total": "prep (time_s.total)", "wall_s": "process wall", "cpu_s": "process CPU"},
                         [label for label, _ in binaries], best, "{:.3f}")
-    table = "\n".join(lines)
+    emit_table("\n".join(lines), args.markdown)
+
+
+def emit_table(table, markdown):
+    """Prints a mode's table, and writes it to --markdown where one is given."""
     print(table)
-    if args.markdown:
-        with open(args.markdown, "w") as f:
+    if markdown:
+        with open(markdown, "w") as f:
             f.write(table + "\n")
 
 
@@ -577,8 +577,8 @@ def given_scene(args):
                                 "light_cache": summary["lights"]["cache"]})
             print(f"  run {k + 1} {label}: {wall:.1f} s wall, {cpu:.1f} s CPU, peak RSS {mib(peak)} MiB, "
                   f"steps " + ", ".join(f"{s} {summary['time_s'].get(s, 0):.1f}" for s in STEPS) +
-                  f"; CPU " + ", ".join(f"{s} {cpu_steps[s]:.1f}" for s in STEPS) +
-                  f"; peak RSS MiB " + ", ".join(f"{s} {mib(peaks[s])}" for s in STEPS) +
+                  "; CPU " + ", ".join(f"{s} {cpu_steps[s]:.1f}" for s in STEPS) +
+                  "; peak RSS MiB " + ", ".join(f"{s} {mib(peaks[s])}" for s in STEPS) +
                   f"; archive sha256 {digest[0][:16]}", file=sys.stderr)
     with open(os.path.join(args.work, "results-scene.json"), "w") as f:
         json.dump({"scene": args.scene, "prep_args": args.prep_args, "runs": runs}, f, indent=2)
@@ -602,11 +602,7 @@ def given_scene(args):
     same = all(h[2] == hashes[0][2] for h in hashes)
     lines.append("")
     lines.append(f"archives and graph files of all {len(hashes)} runs byte-identical: {'yes' if same else 'NO'}")
-    table = "\n".join(lines)
-    print(table)
-    if args.markdown:
-        with open(args.markdown, "w") as f:
-            f.write(table + "\n")
+    emit_table("\n".join(lines), args.markdown)
 
 
 def name(r):
