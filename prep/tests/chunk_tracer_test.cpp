@@ -116,6 +116,17 @@ void ExpectSameHits(const std::vector<ClosestHit>& a, const std::vector<ClosestH
   EXPECT_LT(hit, a.size()) << "every ray hit: the misses are not tested";
 }
 
+// No chunk loaded twice in one pass, and the pass's count of loads is the source's; returns it.
+std::size_t ExpectEachLoadedOnce(const CountingChunks& source, std::size_t loaded) {
+  std::size_t loads = 0;
+  for (int l : source.loads()) {
+    EXPECT_LE(l, 1) << "a chunk loaded twice in one pass";
+    loads += std::size_t(l);
+  }
+  EXPECT_EQ(loaded, loads);
+  return loads;
+}
+
 TEST(ChunkTracer, TreePassFindsTheHitsOfEveryChunk) {
   EmbreeDevice device{"threads=1"};
   const Scene scene = MakeScene(device.get());
@@ -127,12 +138,7 @@ TEST(ChunkTracer, TreePassFindsTheHitsOfEveryChunk) {
     std::vector<ClosestHit> hits(dirs.size());
     const std::size_t loaded = TraceClosestHits(source, origins, dirs, hits, threads);
     ExpectSameHits(hits, expected);
-    std::size_t loads = 0;
-    for (int l : source.loads()) {
-      EXPECT_LE(l, 1) << "a chunk loaded twice in one pass";
-      loads += std::size_t(l);
-    }
-    EXPECT_EQ(loaded, loads);
+    ExpectEachLoadedOnce(source, loaded);
     EXPECT_EQ(source.loads()[scene.unreachable], 0) << "a chunk no ray reaches was loaded";
     EXPECT_EQ(source.loads().back(), 0) << "the empty chunk was loaded";
   }
@@ -164,12 +170,7 @@ TEST(ChunkTracer, LargePassLoadsAheadAndFindsTheSameHits) {
   std::vector<ClosestHit> hits(dirs.size());
   const std::size_t loaded = TraceClosestHits(source, origins, dirs, hits, 2);
   ExpectSameHits(hits, expected);
-  std::size_t loads = 0;
-  for (int l : source.loads()) {
-    EXPECT_LE(l, 1) << "a chunk loaded twice in one pass";
-    loads += std::size_t(l);
-  }
-  EXPECT_EQ(loaded, loads);
+  const std::size_t loads = ExpectEachLoadedOnce(source, loaded);
   // Every chunk the rays reach, and at most the unreachable one besides (loaded ahead when it
   // follows a reached one in the visit order).
   EXPECT_GE(loads, scene.chunks.size() - 2);
