@@ -8,8 +8,9 @@ ooc-prep (prep_s) and ooc-shade render (shade_s), and measures each image agains
 with the metrics of ../shared/scenes/README.md (`ooc-shade compare TEST REF --json`). Mitsuba
 3's path tracer renders the same scene on the same machine in the same run (an spp sweep) as
 the peer's curve. ooc's own curve ("rule") follows one rule a user can apply to any scene: prep
-with --spp RULE_SPP --adaptive-spp, raise --vpls N for a lower error, and render with
---error min(1, RULE_SCALE / N) (more VPLs, finer cuts). For each of Mitsuba's errors at 16, 64
+with --spp RULE_SPP --adaptive-spp --initial-light-depth RULE_LIGHT_DEPTH, raise --vpls N for a
+lower error, and render with --error min(RULE_MAX_ERROR, RULE_SCALE / N) (more VPLs, finer
+cuts; since 2026-12-25 depth 0, 0.3 and 500, before that depth 2, 1 and 1000). For each of Mitsuba's errors at 16, 64
 and 256 spp it prints the least time the rule needs to reach it (prep + shade, and shade alone)
 and the ratio to Mitsuba's time. Writes OUT/accuracy.csv and OUT/accuracy.png (error against
 time, log-log, one curve per knob and scene).
@@ -24,7 +25,8 @@ RES x RES (default 128); the shipped 256x256 references are reduced by 2x2 box a
 for a box pixel filter).
 
 Usage: accuracy_bench.py --build BUILD_DIR [--out docs] [--res 128] [--scenes a,b,c] [--quick]
-       [--baseline OLD_BUILD_DIR --repeat K]   (the older build's rule beside this one's, interleaved)
+       [--baseline OLD_BUILD_DIR --repeat K]   (the older build's rule beside this one's, interleaved;
+                                                its rule is --baseline-rule's, the old one by default)
        [--seeds K]   (each rule point over prep seeds 1..K: mean error, bias and time)
 Needs: pip install mitsuba matplotlib numpy; for llvm_ad_rgb (default; --variant scalar_rgb
 otherwise) LLVM >= 16: apt-get install libllvm19, DRJIT_LIBLLVM_PATH is set below if unset.
@@ -218,9 +220,16 @@ def main():
     ap.add_argument("--ref-spp", type=int, default=2048, help="Mitsuba reference spp for bunny-box")
     ap.add_argument("--rule-vpls", default="1000,1500,2000,3000,5000,10000,30000,100000", help="the rule's VPL counts")
     ap.add_argument("--rule-spp", type=int, default=9, help="the rule's --spp (with --adaptive-spp; 16 before 2026-12-24)")
-    ap.add_argument("--rule-scale", type=float, default=1000, help="the rule's --error is min(1, this / --vpls)")
+    ap.add_argument("--rule-scale", type=float, default=500,
+                    help="the rule's --error is min(--rule-max-error, this / --vpls) (1000 before 2026-12-25)")
+    ap.add_argument("--rule-max-error", type=float, default=0.3, help="(1 before 2026-12-25)")
+    ap.add_argument("--rule-light-depth", type=int, default=0,
+                    help="the rule's ooc-prep --initial-light-depth (2, the default, before 2026-12-25)")
     ap.add_argument("--baseline", default=None,
                     help="an older build directory (ooc-prep, ooc-shade) whose rule runs beside this one's")
+    ap.add_argument("--baseline-rule", default="1000,1,2",
+                    help="SCALE,MAX_ERROR,LIGHT_DEPTH of the baseline's rule (default the rule before "
+                    "2026-12-25; depth 2 is passed as no flag, which older builds do not know)")
     ap.add_argument("--repeat", type=int, default=1, help="runs of each rule point (the least time is kept)")
     ap.add_argument("--seeds", type=int, default=1,
                     help="prep seeds of each rule point (--seed 1..K); error, bias and times are their means")
@@ -289,20 +298,27 @@ def main():
         # prep and render --repeat times in turn (the least time of each kept), so both see the
         # same machine.
         builds = [("rule", build)] + ([("baseline", baseline)] if baseline else [])
+        bs = a.baseline_rule.split(",")
+        rules = {"rule": (a.rule_scale, a.rule_max_error, a.rule_light_depth),
+                 "baseline": (float(bs[0]), float(bs[1]), int(bs[2]))}
         # With --seeds K, every rule point is prepped with --seed 1..K and its error and times
         # are the means over the seeds: at a few thousand VPLs one seed's error varies by 2x
         # and more (where its VPLs land), so a single seed says little about the rule.
         for n in [int(x) for x in a.rule_vpls.split(",") if x]:
-            error = min(1.0, a.rule_scale / n)
+            errors_at = {knob: min(rules[knob][1], rules[knob][0] / n) for knob, _ in builds}
+            depth_args = {knob: () if rules[knob][2] == 2 else ("--initial-light-depth", str(rules[knob][2]))
+                          for knob, _ in builds}
             per_seed = {knob: [] for knob, _ in builds}
             for seed in range(1, a.seeds + 1):
                 best = {}
                 for k in range(a.repeat):
                     for knob, b in builds:
                         arch = os.path.join(work, f"{name}_{knob}_{n}_s{seed}.ooc")
-                        prep_s = prep(arch, n, ("--spp", str(a.rule_spp), "--adaptive-spp", "--seed", str(seed)), b)
+                        prep_s = prep(arch, n, ("--spp", str(a.rule_spp), "--adaptive-spp", "--seed", str(seed),
+                                                *depth_args[knob]), b)
                         out = os.path.join(work, f"{name}_{knob}_{n}_s{seed}.exr")
-                        _, shade_s = run([os.path.join(b, "ooc-shade"), "render", arch, "-o", out, "--error", f"{error:.4g}"])
+                        _, shade_s = run([os.path.join(b, "ooc-shade"), "render", arch, "-o", out,
+                                          "--error", f"{errors_at[knob]:.4g}"])
                         p0, s0 = best.get(knob, (1e30, 1e30))
                         best[knob] = (min(p0, prep_s), min(s0, shade_s))
                 for knob, _ in builds:
@@ -314,7 +330,7 @@ def main():
                 m_ref = {key: mean([r[2][key] for r in runs]) for key in ("relmse", "rmse", "mean_rel_bias")}
                 if a.seeds > 1:
                     log(f"  {name} {knob} {n} VPLs: relMSE per seed " + ", ".join(f"{r[2]['relmse']:.3g}" for r in runs))
-                add(name, knob, f"{n}", n, round(error, 4), mean([r[0] for r in runs]), mean([r[1] for r in runs]),
+                add(name, knob, f"{n}", n, round(errors_at[knob], 4), mean([r[0] for r in runs]), mean([r[1] for r in runs]),
                     None, m_ref)
         # ooc at one sample per pixel centre: prep per VPL count, then --exact (up to --exact-max)
         # and the --error values.
@@ -382,7 +398,8 @@ def plot(rows, path, a):
     names = list(dict.fromkeys(r["scene"] for r in rows))
     fig, axes = plt.subplots(1, len(names), figsize=(5.2 * len(names), 4.4), squeeze=False)
     style = {"mitsuba": ("k", "s", "Mitsuba 3 path tracer (spp)"),
-             "rule": ("C3", "v", f"rule: --spp {a.rule_spp} --adaptive-spp, --vpls N, --error {a.rule_scale:g}/N"),
+             "rule": ("C3", "v", f"rule: --spp {a.rule_spp} --adaptive-spp --initial-light-depth {a.rule_light_depth}, "
+                      f"--vpls N, --error min({a.rule_max_error:g}, {a.rule_scale:g}/N)"),
              "baseline": ("C7", "v", "the rule, --baseline build"),
              "vpls": ("C0", "o", "--vpls (--error 0.01, --spp 1)"),
              "error": ("C1", "^", f"--error (--vpls {a.sweep_vpls})"), "exact": ("C2", "D", "--exact (--vpls)")}

@@ -181,6 +181,40 @@ TEST_F(AddViewTest, RendersTheImageOfAFullPrepWithThatCamera) {
   EXPECT_EQ(va.effects, vb.effects);  // this view's analysis, not the first view's
 }
 
+// --initial-light-depth from the command line: build records it in the view's "prep" with the
+// cut size that depth defaults to; a view added without it inherits both, one given with it
+// gets that depth's default cut size. 1500 VPLs: below twice --min-split-vpls, so at depth 0
+// visibility cannot split the lights and there is one light block; at depth 2, four.
+TEST_F(AddViewTest, TheInitialLightDepthIsRecordedAndInherited) {
+  const fs::path archive = dir_ / "d0.ooc";
+  const std::string camera = " --eye 0,0,3.9 --target 0,0,2.9 --up 0,1,0 --fov 39.3077";
+  std::string err;
+  ASSERT_EQ(RunPrep("build " + ooc::testing::CornellBoxScene().string() + " -o " + archive.string() + camera +
+                        " --resolution 32x32 --vpls 1500 --initial-light-depth 0",
+                    &err),
+            0)
+      << err;
+  ASSERT_EQ(RunPrep("view " + archive.string() + " --view same --eye 0.2,0,3.9", &err), 0) << err;
+  ASSERT_EQ(
+      RunPrep("view " + archive.string() + " --view four --eye 0.2,0,3.9 --initial-light-depth 2", &err), 0)
+      << err;
+  const std::vector<ManifestView> views = ManifestViews(ReadManifest(ArchiveReader::Open(archive)));
+  ASSERT_EQ(views.size(), 3u);
+  for (const ManifestView& v : views) {
+    ASSERT_TRUE(v.prep) << v.name;
+    const bool four = v.name == "four";
+    EXPECT_EQ(v.prep->initial_light_depth, four ? 2u : 0u) << v.name;
+    EXPECT_EQ(v.prep->max_cut, four ? 64u : 256u) << v.name;
+    EXPECT_EQ(v.light_blocks, four ? 4u : 1u) << v.name;
+  }
+  EXPECT_EQ(RunPrep("build " + ooc::testing::CornellBoxScene().string() + " -o " +
+                        (dir_ / "bad.ooc").string() + camera + " --initial-light-depth 9",
+                    &err),
+            int(ExitCode::kBadArguments));
+  EXPECT_NE(err.find("--initial-light-depth"), std::string::npos) << err;
+  EXPECT_FALSE(fs::exists(dir_ / "bad.ooc"));
+}
+
 // The same on a textured archive: the added view's samples get their texture coordinates from the
 // shading chunks and their texture colours from the archive's texture chunks, so the image is
 // the full prep's with that camera, byte for byte.

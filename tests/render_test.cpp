@@ -19,6 +19,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <iostream>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -79,12 +80,13 @@ class RenderTest : public ::testing::Test {
 
   // Renders `archive` to dir_/name.exr; returns the stats, checked for validation errors.
   nlohmann::json Render(const fs::path& archive, const std::string& name, std::uint64_t budget,
-                        bool exact = false) {
+                        bool exact = false, float error = 0.01f) {
     shade::RenderOptions o;
     o.archive = archive;
     o.output = dir_ / (name + ".exr");
     o.device_budget = budget;
     o.exact = exact;
+    o.error = error;
     nlohmann::json stats = shade::Render(o);
     ooc::testing::ExpectNoValidationErrors(stats, name);
     return stats;
@@ -220,6 +222,40 @@ TEST_F(RenderTest, LightcutsWithinErrorOfExact) {
   EXPECT_EQ(m.nonfinite, 0u);
   EXPECT_LE(m.lum_mape, error) << "mean relative luminance error of the lightcuts";
   EXPECT_LE(std::abs(m.mean_rel_bias), error) << "lightcuts bias the image brightness";
+}
+
+// --initial-light-depth 0: Algorithm 2 starts at the light tree's root, so where visibility does
+// not split the lights (1000 VPLs, below --min-split-vpls) each sample's light is one part and
+// one cut, refined against the sample's whole light instead of four parts each against its own
+// (docs/accuracy.md). At the default --error, the metric and threshold of the test above against
+// --exact on the same archive: the one cut's 256 nodes hold what the four parts' 4 x 64 held.
+// And the reason for the option: at a coarse --error (0.3, where the default's parts are rarely
+// capped) the one cut needs fewer shadow rays than the four (measured 0.42x here).
+TEST_F(RenderTest, OneLightPartMeetsTheCriterionWithFewerShadowRays) {
+  prep::BuildOptions four = CornellOptions(kCornellBox, dir_ / "four.ooc", 64, 1000, 1);
+  prep::BuildOptions one = four;
+  one.output = dir_ / "one.ooc";
+  one.initial_light_depth = 0;
+  one.max_cut_size = DefaultMaxCutSize(0);
+  prep::Build(four);
+  prep::Build(one);
+  const nlohmann::json cut = Render(one.output, "one", 0);
+  const nlohmann::json exact = Render(one.output, "exact", 0, true);
+  EXPECT_EQ(cut["graph"]["light_blocks"].get<std::uint64_t>(), 1u);
+  EXPECT_EQ(cut["lightcuts"]["max_cut_size"].get<std::uint64_t>(), 256u);
+  const nlohmann::json coarse_four = Render(four.output, "coarse_four", 0, false, 0.3f);
+  const nlohmann::json coarse_one = Render(one.output, "coarse_one", 0, false, 0.3f);
+  EXPECT_EQ(coarse_four["graph"]["light_blocks"].get<std::uint64_t>(), 4u);
+  EXPECT_LT(coarse_one["rays"]["shadow"].get<double>(), 0.8 * coarse_four["rays"]["shadow"].get<double>());
+  std::cout << "shadow rays: " << cut["rays"]["shadow"] << " one part at 0.01, "
+            << coarse_one["rays"]["shadow"] << " one part / " << coarse_four["rays"]["shadow"]
+            << " four at 0.3\n";
+
+  const double error = cut["lightcuts"]["error"].get<double>();
+  const shade::ImageMetrics m = shade::CompareImages(Image("one"), Image("exact"));
+  EXPECT_EQ(m.nonfinite, 0u);
+  EXPECT_LE(m.lum_mape, error) << "mean relative luminance error of the one-part lightcuts";
+  EXPECT_LE(std::abs(m.mean_rel_bias), error);
 }
 
 // Where the time went: every kernel has its device time (lavapipe has timestamps) and its

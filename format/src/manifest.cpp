@@ -100,6 +100,9 @@ void ValidateView(const JsonReader& v, std::set<std::string>& names) {
                                 n.Unsigned() > std::numeric_limits<std::uint32_t>::max()))
         n.Fail("must be a positive integer");
     }
+    if (const auto depth = prep->Find("initial_light_depth");
+        depth && depth->Unsigned() > kMaxInitialLightDepth)
+      depth->Fail("must be an integer from 0 to " + std::to_string(kMaxInitialLightDepth));
   }
 }
 
@@ -155,6 +158,9 @@ nlohmann::json ManifestViewJson(const ManifestView& view) {
     v["prep"] = {{"adaptive_spp", p->adaptive_spp},           {"max_cut", p->max_cut},
                  {"device_budget", p->device_budget},         {"block_bytes", p->block_bytes},
                  {"min_split_samples", p->min_split_samples}, {"min_split_vpls", p->min_split_vpls}};
+  // Written only where it is not the default, so views made at the default keep the bytes of before.
+  if (const auto& p = view.prep; p && p->initial_light_depth != 2)
+    v["prep"]["initial_light_depth"] = p->initial_light_depth;
   return v;
 }
 
@@ -249,6 +255,8 @@ ManifestView ReadView(const JsonReader& v) {
     p.block_bytes = prep->Member("block_bytes").Unsigned();
     p.min_split_samples = std::uint32_t(prep->Member("min_split_samples").Unsigned());
     p.min_split_vpls = std::uint32_t(prep->Member("min_split_vpls").Unsigned());
+    if (const auto depth = prep->Find("initial_light_depth"))
+      p.initial_light_depth = std::uint32_t(depth->Unsigned());
     view.prep = p;
   }
   return view;

@@ -113,6 +113,12 @@ TEST(Manifest, ShapeErrorsNameTheKey) {
          m["views"][0]["prep"] = {{"adaptive_spp", false}};
        },
        ExitCode::kBadInput, "/views/0/prep is missing \"max_cut\""},
+      {[](nlohmann::json& m) {
+         m["views"][0]["prep"] = {{"adaptive_spp", false},   {"max_cut", 64},          {"device_budget", 1},
+                                  {"block_bytes", 1},        {"min_split_samples", 1}, {"min_split_vpls", 1},
+                                  {"initial_light_depth", 9}};
+       },
+       ExitCode::kBadInput, "/views/0/prep/initial_light_depth must be an integer from 0 to 8"},
   };
   for (const Case& c : cases) {
     nlohmann::json m = test::MakeManifest();
@@ -266,6 +272,16 @@ TEST(Manifest, AddedViewKeysRoundTrip) {
   EXPECT_EQ(r.prep->block_bytes, 4096u);
   EXPECT_EQ(r.prep->min_split_samples, 16u);
   EXPECT_EQ(r.prep->min_split_vpls, 256u);
+  // The initial light depth is written only where it is not the default 2, and read back.
+  EXPECT_FALSE(j["views"][0]["prep"].contains("initial_light_depth"));
+  EXPECT_EQ(r.prep->initial_light_depth, 2u);
+  ManifestView one_part = v;
+  one_part.prep->initial_light_depth = 0;
+  const nlohmann::json j0 = ManifestViewJson(one_part);
+  EXPECT_EQ(j0["prep"]["initial_light_depth"], 0);
+  Manifest m0 = m;
+  m0.views = {one_part};
+  EXPECT_EQ(ManifestViews(ParseManifest(EncodeManifest(m0), "m"))[0].prep->initial_light_depth, 0u);
   EXPECT_EQ(ViewEffects(j, r), v.effects);
   ManifestView plain = r;
   plain.effects = nullptr;

@@ -146,6 +146,7 @@ ViewParams BaseParams(const ViewOptions& o, const nlohmann::json& manifest,
   p.block_bytes = defaults.block_bytes;
   p.min_split_samples = defaults.min_split_samples;
   p.min_split_vpls = defaults.min_split_vpls;
+  p.initial_light_depth = defaults.initial_light_depth;
   if (!views.empty()) {
     const ManifestView& first = views.front();
     p.width = std::uint32_t(first.width);
@@ -159,6 +160,7 @@ ViewParams BaseParams(const ViewOptions& o, const nlohmann::json& manifest,
       p.block_bytes = prep->block_bytes;
       p.min_split_samples = prep->min_split_samples;
       p.min_split_vpls = prep->min_split_vpls;
+      p.initial_light_depth = prep->initial_light_depth;
     }
   }
   if (o.width) p.width = *o.width;
@@ -170,6 +172,7 @@ ViewParams BaseParams(const ViewOptions& o, const nlohmann::json& manifest,
   if (o.block_bytes) p.block_bytes = *o.block_bytes;
   if (o.min_split_samples) p.min_split_samples = *o.min_split_samples;
   if (o.min_split_vpls) p.min_split_vpls = *o.min_split_vpls;
+  if (o.initial_light_depth) p.initial_light_depth = *o.initial_light_depth;
   p.raise_split_floors = !o.min_split_samples && !o.min_split_vpls;
   p.light_cache_bytes = std::uint64_t(double(o.host_budget) * kLightCacheBudgetFraction);
   // The archive's seed, as build used it: the same pixel jitter and light block representatives

@@ -103,6 +103,7 @@ struct ViewParams {
   std::uint32_t max_cut_size = kDefaultMaxCutSize;
   std::uint64_t device_budget = 0, block_bytes = 0;
   std::uint32_t min_split_samples = 1024, min_split_vpls = 1024;
+  std::uint32_t initial_light_depth = 2;  // PartitionOptions::initial_light_depth
   // The floors were not given: the partition may raise them where the matrix outgrows the
   // graph's ids (PartitionMatrixRaisingFloors); split_floor_raises counts the doublings.
   bool raise_split_floors = false;

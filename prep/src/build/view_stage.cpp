@@ -47,6 +47,7 @@ ViewParams BuildViewParams(const BuildOptions& o, const Camera& camera, bool glo
   p.block_bytes = o.block_bytes;
   p.min_split_samples = o.min_split_samples;
   p.min_split_vpls = o.min_split_vpls;
+  p.initial_light_depth = o.initial_light_depth;
   p.raise_split_floors = !o.split_floors_given;
   p.compact_light_blocks = !o.full_light_blocks;
   p.light_cache_bytes = o.light_cache_bytes
@@ -68,6 +69,8 @@ void CheckViewParams(const ViewParams& p) {
   if (p.device_budget == 0) ThrowBadArguments("--device-budget must be positive");
   if (p.min_split_samples == 0 || p.min_split_vpls == 0)
     ThrowBadArguments("--min-split-samples and --min-split-vpls must be at least 1");
+  if (p.initial_light_depth > kMaxInitialLightDepth)
+    ThrowBadArguments("--initial-light-depth must be from 0 to " + std::to_string(kMaxInitialLightDepth));
 }
 
 ManifestViewPrep ViewPrepOf(const ViewParams& p) {
@@ -78,6 +81,7 @@ ManifestViewPrep ViewPrepOf(const ViewParams& p) {
   r.block_bytes = p.block_bytes;
   r.min_split_samples = p.min_split_samples;
   r.min_split_vpls = p.min_split_vpls;
+  r.initial_light_depth = p.initial_light_depth;
   return r;
 }
 
@@ -173,6 +177,7 @@ PartitionResult Partition(ViewParams& p, const SampleTree& sample_tree, const Ar
   popt.min_split_samples = p.min_split_samples;
   popt.max_cut_size = p.max_cut_size;
   popt.min_split_vpls = p.min_split_vpls;
+  popt.initial_light_depth = p.initial_light_depth;
   FloorRaisedPartition raised = PartitionMatrixRaisingFloors(sample_tree, hierarchy, scene.chunk_bounds,
                                                              scene.top_level, popt, p.raise_split_floors);
   p.min_split_samples = raised.min_split_samples;

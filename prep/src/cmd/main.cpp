@@ -17,6 +17,7 @@
 
 #include "ooc/format/error.h"
 #include "ooc/format/inspect.h"
+#include "ooc/format/manifest.h"
 #include "ooc/format/units.h"
 #include "ooc/format/version.h"
 #include "ooc/prep/build/add_view.h"
@@ -127,7 +128,7 @@ int main(int argc, char** argv) {
                   "only where a pixel's centre hit differs from a neighbour's");
   build->add_option("--max-cut", o.max_cut_size,
                     "Most lightcut nodes a sample keeps per submatrix, 1-256; the per-sample state is "
-                    "budgeted for it (default 64)");
+                    "budgeted for it (default 64; 128 and 256 at --initial-light-depth 1 and 0)");
   std::string vpls;  // parsed here: CLI11 lets counts beyond 2^64 through
   build->add_option("--vpls", vpls, "Number of VPLs in total (default 100000)");
   auto* bounces_opt = build->add_option(
@@ -161,6 +162,12 @@ int main(int argc, char** argv) {
                    "... and light nodes only while they hold this many VPLs "
                    "(default 1024, raised as --min-split-samples's; 1 = the paper's rule)")
       ->check(CLI::PositiveNumber);
+  build
+      ->add_option("--initial-light-depth", o.initial_light_depth,
+                   "Depth of the light tree where PARTITIONMATRIX starts (default 2: every sample's "
+                   "light in at least 4 parts, each cut on its own; 0: one part wherever visibility does "
+                   "not split the lights, the fewest shadow rays at a coarse --error, docs/accuracy.md)")
+      ->check(CLI::Range(0u, kMaxInitialLightDepth));
   build->add_flag("--full-light-blocks", o.full_light_blocks,
                   "Write light blocks in the full layout of format 1.4 (floats, 121 B per leaf) instead of "
                   "the compact one (about 60 B per leaf): the unquantized render, for comparison");
@@ -170,7 +177,8 @@ int main(int argc, char** argv) {
   prep::ViewOptions vo;
   ViewFlags vf;
   std::string camera_path;
-  std::uint32_t view_spp = 0, view_max_cut = 0, view_min_split_samples = 0, view_min_split_vpls = 0;
+  std::uint32_t view_spp = 0, view_max_cut = 0, view_min_split_samples = 0, view_min_split_vpls = 0,
+                view_initial_light_depth = 0;
   bool view_adaptive = false, view_no_adaptive = false, view_json = false;
   auto* view = app.add_subcommand(
       "view",
@@ -191,7 +199,9 @@ int main(int argc, char** argv) {
   view->add_option("--spp", view_spp, "Surface samples per pixel")->check(CLI::PositiveNumber);
   view->add_flag("--adaptive-spp", view_adaptive, "--spp samples only where a pixel's surface varies");
   view->add_flag("--no-adaptive-spp", view_no_adaptive, "--spp samples in every pixel");
-  view->add_option("--max-cut", view_max_cut, "Most lightcut nodes a sample keeps per submatrix, 1-256");
+  view->add_option("--max-cut", view_max_cut,
+                   "Most lightcut nodes a sample keeps per submatrix, 1-256 (with --initial-light-depth "
+                   "and without this, that depth's default, as for build)");
   view->add_option("--block-bytes", vf.block_bytes, "Largest mesh block");
   view->add_option("--device-budget", vf.device_budget, "Device memory a submatrix must fit");
   view->add_option("--host-budget", vf.host_budget,
@@ -199,6 +209,8 @@ int main(int argc, char** argv) {
                    "textures leave (default 1GiB)");
   view->add_option("--min-split-samples", view_min_split_samples, "As for build")->check(CLI::PositiveNumber);
   view->add_option("--min-split-vpls", view_min_split_vpls, "As for build")->check(CLI::PositiveNumber);
+  view->add_option("--initial-light-depth", view_initial_light_depth, "As for build")
+      ->check(CLI::Range(0u, kMaxInitialLightDepth));
   view->add_flag("--json", view_json, "Print a JSON summary on stdout");
 
   std::string archive;
@@ -221,6 +233,7 @@ int main(int argc, char** argv) {
       o.resolution_given = bf.resolution_opt->count() > 0;
       o.bounces_given = bounces_opt->count() > 0;
       o.split_floors_given = build->count("--min-split-samples") + build->count("--min-split-vpls") > 0;
+      if (!build->count("--max-cut")) o.max_cut_size = DefaultMaxCutSize(o.initial_light_depth);
       for (const std::string& d : defines) {
         const std::size_t eq = d.find('=');
         const std::string name = d.substr(0, eq);
@@ -250,6 +263,10 @@ int main(int argc, char** argv) {
       if (view->count("--max-cut")) vo.max_cut_size = view_max_cut;
       if (view_min_split_samples) vo.min_split_samples = view_min_split_samples;
       if (view_min_split_vpls) vo.min_split_vpls = view_min_split_vpls;
+      if (view->count("--initial-light-depth")) {
+        vo.initial_light_depth = view_initial_light_depth;
+        if (!view->count("--max-cut")) vo.max_cut_size = DefaultMaxCutSize(view_initial_light_depth);
+      }
       if (!vf.block_bytes.empty()) vo.block_bytes = ParseSize(vf.block_bytes, "--block-bytes");
       if (!vf.device_budget.empty()) vo.device_budget = ParseSize(vf.device_budget, "--device-budget");
       if (!vf.host_budget.empty()) vo.host_budget = ParseSize(vf.host_budget, "--host-budget");

@@ -27,6 +27,14 @@ namespace ooc {
 // (`ooc-prep build --max-cut`), and the largest the shading kernels take.
 inline constexpr std::uint32_t kDefaultMaxCutSize = 64;
 inline constexpr std::uint32_t kMaxCutSizeLimit = 256;
+// The default --max-cut for a partition whose light cut starts at `initial_light_depth`
+// (PartitionOptions): 64 nodes for each of the four parts the default depth 2 gives every
+// sample, and the same 256 nodes per sample where fewer parts start (128 at depth 1, 256 at 0),
+// so that starting with fewer parts does not shrink the cut a sample can have.
+constexpr std::uint32_t DefaultMaxCutSize(std::uint32_t initial_light_depth) {
+  return initial_light_depth >= 2 ? kDefaultMaxCutSize : kDefaultMaxCutSize << (2 - initial_light_depth);
+}
+static_assert(DefaultMaxCutSize(0) == kMaxCutSizeLimit);
 
 inline constexpr std::uint64_t kFootprintSampleBytes = 48;       // layout::SurfaceSample
 inline constexpr std::uint64_t kFootprintCutEntryBytes = 4 + 4;  // light ref + occlusion/flag

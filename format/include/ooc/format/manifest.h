@@ -53,7 +53,12 @@ struct ManifestViewPrep {
   std::uint32_t max_cut = 0;  // the view chunk's max_cut_size
   std::uint64_t device_budget = 0, block_bytes = 0;
   std::uint32_t min_split_samples = 0, min_split_vpls = 0;
+  // PARTITIONMATRIX's initial light cut depth ("initial_light_depth", format 1.4, optional:
+  // 2 where absent, the depth every view had before the field).
+  std::uint32_t initial_light_depth = 2;
 };
+// The deepest initial light cut a view may ask for (2^8 initial light nodes).
+inline constexpr std::uint32_t kMaxInitialLightDepth = 8;
 
 // One entry of the manifest's "views": written by ManifestViewJson, read by ManifestViews.
 struct ManifestView {
@@ -108,7 +113,8 @@ struct Manifest {
 // (0, 180)), "fov_axis" ("x", "y" or "smaller") and, where present, "near_clip" (finite, >= 0)
 // and "far_clip" (finite, beyond near_clip); "effects" as the manifest's; "prep" an object
 // of "adaptive_spp" (bool) and positive integers "max_cut", "device_budget", "block_bytes",
-// "min_split_samples", "min_split_vpls". Throws Error(kBadInput) naming `where` and the value's
+// "min_split_samples", "min_split_vpls", and where present "initial_light_depth" (an integer
+// from 0 to kMaxInitialLightDepth). Throws Error(kBadInput) naming `where` and the value's
 // JSON pointer (JsonReader), never a nlohmann exception.
 void ValidateManifest(const nlohmann::json& manifest, const std::string& where);
 

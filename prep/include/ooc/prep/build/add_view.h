@@ -38,6 +38,7 @@ struct ViewOptions {
   std::optional<std::uint64_t> device_budget;  // --device-budget
   std::optional<std::uint64_t> block_bytes;    // --block-bytes
   std::optional<std::uint32_t> min_split_samples, min_split_vpls;
+  std::optional<std::uint32_t> initial_light_depth;  // --initial-light-depth
   std::uint64_t host_budget = 1ull << 30;  // --host-budget: the light chunk cache gets a quarter of what
                                            // the archive's decoded textures leave of it
 

@@ -49,6 +49,7 @@ struct BuildOptions {
   bool stream_import = true;
   std::uint32_t min_split_samples = 1024;  // --min-split-samples (PartitionOptions)
   std::uint32_t min_split_vpls = 1024;     // --min-split-vpls (PartitionOptions)
+  std::uint32_t initial_light_depth = 2;   // --initial-light-depth (PartitionOptions)
   // Set when either floor was given: then they are kept, and a partition past the graph's 2^19
   // submatrices is exit 5; otherwise prep raises both until it fits (PartitionMatrixRaisingFloors).
   bool split_floors_given = false;
