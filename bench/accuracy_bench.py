@@ -400,7 +400,7 @@ def plot(rows, path, a):
     style = {"mitsuba": ("k", "s", "Mitsuba 3 path tracer (spp)"),
              "rule": ("C3", "v", f"rule: --spp {a.rule_spp} --adaptive-spp --initial-light-depth {a.rule_light_depth}, "
                       f"--vpls N, --error min({a.rule_max_error:g}, {a.rule_scale:g}/N)"),
-             "baseline": ("C7", "v", "the rule, --baseline build"),
+             "baseline": ("C7", "v", f"--baseline build, its rule (--baseline-rule {a.baseline_rule})"),
              "vpls": ("C0", "o", "--vpls (--error 0.01, --spp 1)"),
              "error": ("C1", "^", f"--error (--vpls {a.sweep_vpls})"), "exact": ("C2", "D", "--exact (--vpls)")}
     for ax, name in zip(axes[0], names):
