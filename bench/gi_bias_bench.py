@@ -10,7 +10,9 @@ stats' clamping.removed_fraction, clamping.compensated_fraction (where the build
 and lightcuts.capped_fraction. A JSON line per render goes to --out.
 
 Variants (--variants, comma-separated NAME or NAME=EXTRA_ARGS with ';' between args):
-  rule          --error min(1, 1000 / N), the rule of docs/accuracy.md
+  rule          --error min(RULE_MAX_ERROR, RULE_SCALE / N), the rule of docs/accuracy.md (0.3 and 500
+                since 2026-12-25, with prep --initial-light-depth 0: pass --prep-extra; 1 and
+                1000 before)
   exact         --exact (the same VPLs, no cut: separates the cut's error)
   md=F          the rule with --min-distance F (a number, or xK: K times the default fraction)
   any=ARGS      the rule plus ARGS ("--foo;1")
@@ -21,7 +23,6 @@ Variants (--variants, comma-separated NAME or NAME=EXTRA_ARGS with ';' between a
 """
 import argparse
 import json
-import math
 import os
 import subprocess
 import sys
@@ -56,9 +57,9 @@ def run(cmd):
     return p.stdout, dt
 
 
-def variant_args(v, n):
+def variant_args(v, n, a):
     name, _, extra = v.partition("=")
-    error = min(1.0, 1000.0 / n)
+    error = min(a.rule_max_error, a.rule_scale / n)
     if name == "exact":
         return ["--exact"]
     args = ["--error", f"{error:.4g}"]
@@ -77,6 +78,8 @@ def main():
     ap.add_argument("--vpls", default="3000,10000,30000")
     ap.add_argument("--seeds", type=int, default=3)
     ap.add_argument("--variants", default="rule,exact")
+    ap.add_argument("--rule-scale", type=float, default=500)
+    ap.add_argument("--rule-max-error", type=float, default=0.3)
     ap.add_argument("--exact-max", type=int, default=10000, help="skip exact above this VPL count")
     ap.add_argument("--refs", default="/work/tmp/acc128", help="folder with SCENE_ref.exr at --res")
     ap.add_argument("--res", type=int, default=128)
@@ -110,7 +113,7 @@ def main():
                             img = os.path.join(a.work, f"{scene}_{n}_s{seed}{a.tag}_{bname}_{v.replace('=', '')}.exr")
                             stats = img[:-4] + ".json"
                             _, secs = run([os.path.join(bdir, "ooc-shade"), "render", arch, "-o", img, "--stats",
-                                           stats, *variant_args(v, n)])
+                                           stats, *variant_args(v, n, a)])
                             m = json.loads(run([os.path.join(bdir, "ooc-shade"), "compare", img, ref, "--json"])[0])
                             st = json.load(open(stats))
                             cl, lc = st.get("clamping", {}), st.get("lightcuts", {})
