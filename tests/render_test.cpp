@@ -118,8 +118,16 @@ prep::BuildOptions OutOfCoreOptions(const fs::path& output) {
 // kernel that might one day reorder its float sums.
 constexpr double kEqualRel = 1e-5, kEqualAbs = 1e-6;
 
-TEST_F(RenderTest, OutOfCoreAtOneEighthEqualsInCore) {
-  const prep::BuildOptions po = OutOfCoreOptions(dir_ / "cb.ooc");
+// At the default initial light depth and at 0 (the accuracy rule's one part, whose 256-node cuts
+// make each vertex's state four times larger: the partition's budget splits must still give
+// vertices that fit 1/8).
+class OutOfCoreRenderTest : public RenderTest, public ::testing::WithParamInterface<std::uint32_t> {};
+INSTANTIATE_TEST_SUITE_P(InitialLightDepth, OutOfCoreRenderTest, ::testing::Values(2u, 0u));
+
+TEST_P(OutOfCoreRenderTest, OutOfCoreAtOneEighthEqualsInCore) {
+  prep::BuildOptions po = OutOfCoreOptions(dir_ / "cb.ooc");
+  po.initial_light_depth = GetParam();
+  po.max_cut_size = DefaultMaxCutSize(GetParam());
   prep::Build(po);
   const std::uint64_t block_bytes = ArchiveBlockBytes(po.output);
   ASSERT_GT(block_bytes, 0u);
