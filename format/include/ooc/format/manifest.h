@@ -53,8 +53,8 @@ struct ManifestViewPrep {
   std::uint32_t max_cut = 0;  // the view chunk's max_cut_size
   std::uint64_t device_budget = 0, block_bytes = 0;
   std::uint32_t min_split_samples = 0, min_split_vpls = 0;
-  // PARTITIONMATRIX's initial light cut depth ("initial_light_depth", format 1.4, optional:
-  // 2 where absent, the depth every view had before the field).
+  // PARTITIONMATRIX's initial light cut depth ("initial_light_depth", optional: 2 where absent,
+  // the depth of every view made before the key; written only where it is not 2).
   std::uint32_t initial_light_depth = 2;
 };
 // The deepest initial light cut a view may ask for (2^8 initial light nodes).
