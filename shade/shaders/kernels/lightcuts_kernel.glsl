@@ -1,11 +1,16 @@
 // SAMPLELIGHTCUTS (Algorithm 3 line 11 of the paper): a lightcut [Walter et al. 2005] per surface sample
 // over the submatrix's light subtree. The cut starts at the subtree's root and repeatedly
-// replaces the node with the largest error bound (its upper bound with visibility 1) by its two
-// children, until every node's bound is below params.error times the estimate of the rest of the
-// cut, or the cut holds params.max_cut nodes (a capped cut, counted with the bound it was left
-// with). The rest, not the whole estimate: a node whose representative overestimates it (one
-// close to the receiver) would otherwise raise the total that ends its own refinement, and at a
-// coarse --error such nodes stayed in the cut as blocks of light too bright. With
+// replaces a node by its two children until every node's error bound (its upper bound with
+// visibility 1) is below params.error times the estimate of the rest of the cut, or the cut holds
+// params.max_cut nodes (a capped cut, counted with the bound it was left with). The rest, not the
+// whole estimate: a node whose representative overestimates it (one close to the receiver)
+// would otherwise raise the total that ends its own refinement, and at a coarse --error such
+// nodes stayed in the cut as blocks of light too bright. The node refined next is the one that
+// misses that criterion by the most, the largest bound + error * estimate (bound > error * (total
+// - estimate) is bound + error * estimate > error * total), not the largest bound: the largest
+// bound alone could meet its criterion while a node with a smaller bound but a larger estimate
+// missed its own, and the cut ended with that node, and its overestimate, unrefined (measured:
+// 5-25 % less error against --exact for 2-4 % more shadow rays, docs/accuracy.md). With
 // kShadingExact the cut is a run of leaves instead (--exact, processed in passes of max_cut
 // leaves). Writes the cut's references, none occluded yet; visibility and integration follow in
 // the other kernels. params.max_cut is this pass's capacity: the light block's leaf count where
@@ -51,18 +56,18 @@ void main() {
     bound[0] = (params.root & kLightLeafBit) != 0u ? 0.0 : Luminance(ClusterUnitBound(r, params.root, params.min_distance2) * e0);
     float total = estimate[0];
     while (n < params.max_cut) {
-      // The largest bound (the first of equal ones), kept in a register while scanning: no
-      // load at the lanes' diverging index per step.
+      // The largest bound + error * estimate (the first of equal ones), kept in a register
+      // while scanning: no load at the lanes' diverging index per step.
       uint worst = 0u;
-      float worst_bound = bound[0];
+      float worst_key = bound[0] + params.error * estimate[0];
       for (uint k = 1u; k < n; ++k) {
-        float b = bound[k];
-        if (b > worst_bound) {
+        float key = bound[k] + params.error * estimate[k];
+        if (key > worst_key) {
           worst = k;
-          worst_bound = b;
+          worst_key = key;
         }
       }
-      if (worst_bound <= params.error * (total - estimate[worst])) break;
+      if (worst_key <= params.error * total) break;
       uint node = refs[worst];  // bound > 0: an internal node
       total -= estimate[worst];
       uint parent_rep = NodeRepresentative(node);
@@ -95,13 +100,17 @@ void main() {
     }
     CountWork(kWorkCutRefinements, n - 1u);
     // A cut that reached the capacity with a node still above the criterion: the cap, not
-    // --error, ended it; its error bound is that node's relative to the cut's estimate.
+    // --error, ended it; its error bound is the largest bound of such a node relative to the
+    // cut's estimate.
     if (n == params.max_cut) {
-      uint worst = 0u;
-      for (uint k = 1u; k < n; ++k)
-        if (bound[k] > bound[worst]) worst = k;
-      float worst_bound = bound[worst];
-      if (worst_bound > params.error * (total - estimate[worst])) {
+      bool capped = false;
+      float worst_bound = 0.0;
+      for (uint k = 0u; k < n; ++k)
+        if (bound[k] > params.error * (total - estimate[k])) {
+          capped = true;
+          worst_bound = max(worst_bound, bound[k]);
+        }
+      if (capped) {
         CountWork(kWorkCappedCuts, 1u);
         float relative = total > 0.0 ? min(worst_bound / total, 3.0e38) : 3.0e38;
         atomicMax(work_counters[2u * kWorkMaxCappedBound], floatBitsToUint(relative));
