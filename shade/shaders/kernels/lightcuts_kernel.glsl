@@ -43,7 +43,12 @@ void main() {
     bool diffuse = r.exponent == 0.0;
     vec3 brdf = BrdfUpperBound(r);  // == EvalBrdf(r, any wi) when diffuse
     uint refs[kCutArraySize];
-    float bound[kCutArraySize];
+    // key = bound + error * estimate: what the refinement order and the criterion compare, kept
+    // instead of the bound so that the scan reads one array. A leaf, whose bound is 0, meets its
+    // criterion by definition: its key is kLeafKey, so that no rounding of the running total
+    // can make it the node to refine.
+    float key[kCutArraySize];
+    const float kLeafKey = -3.0e38;
     float estimate[kCutArraySize];
     float scale[kCutArraySize];
     refs[0] = params.root;
@@ -53,22 +58,24 @@ void main() {
     vec3 e0 = RefEnergy(params.root);
     scale[0] = LeafUnitScale(r, RepresentativeLeaf(params.root), params.min_distance2, lp, unclamped, wi);
     estimate[0] = scale[0] == 0.0 ? 0.0 : Luminance((diffuse ? brdf : EvalBrdf(r, wi)) * scale[0] * e0);
-    bound[0] = (params.root & kLightLeafBit) != 0u ? 0.0 : Luminance(ClusterUnitBound(r, params.root, params.min_distance2) * e0);
+    key[0] = (params.root & kLightLeafBit) != 0u
+                 ? kLeafKey
+                 : Luminance(ClusterUnitBound(r, params.root, params.min_distance2) * e0) + params.error * estimate[0];
     float total = estimate[0];
     while (n < params.max_cut) {
       // The largest bound + error * estimate (the first of equal ones), kept in a register
       // while scanning: no load at the lanes' diverging index per step.
       uint worst = 0u;
-      float worst_key = bound[0] + params.error * estimate[0];
+      float worst_key = key[0];
       for (uint k = 1u; k < n; ++k) {
-        float key = bound[k] + params.error * estimate[k];
-        if (key > worst_key) {
+        float kk = key[k];
+        if (kk > worst_key) {
           worst = k;
-          worst_key = key;
+          worst_key = kk;
         }
       }
       if (worst_key <= params.error * total) break;
-      uint node = refs[worst];  // bound > 0: an internal node
+      uint node = refs[worst];  // key > kLeafKey: an internal node
       total -= estimate[worst];
       uint parent_rep = NodeRepresentative(node);
       float parent_scale = scale[worst];
@@ -81,9 +88,13 @@ void main() {
         if (!diffuse || leaf != parent_rep) sc = LeafUnitScale(r, leaf, params.min_distance2, lp, unclamped, wi);
         refs[slot] = child;
         scale[slot] = sc;
-        estimate[slot] = sc == 0.0 ? 0.0 : Luminance((diffuse ? brdf : EvalBrdf(r, wi)) * sc * e);
-        bound[slot] = (child & kLightLeafBit) != 0u ? 0.0 : Luminance(ClusterUnitBound(r, child, params.min_distance2) * e);
-        total += estimate[slot];
+        // The estimate from a register, not read back from the array at the lanes' own slots.
+        float est = sc == 0.0 ? 0.0 : Luminance((diffuse ? brdf : EvalBrdf(r, wi)) * sc * e);
+        estimate[slot] = est;
+        key[slot] = (child & kLightLeafBit) != 0u
+                        ? kLeafKey
+                        : Luminance(ClusterUnitBound(r, child, params.min_distance2) * e) + params.error * est;
+        total += est;
       }
       ++n;
     }
@@ -106,9 +117,9 @@ void main() {
       bool capped = false;
       float worst_bound = 0.0;
       for (uint k = 0u; k < n; ++k)
-        if (bound[k] > params.error * (total - estimate[k])) {
+        if (key[k] > params.error * total) {
           capped = true;
-          worst_bound = max(worst_bound, bound[k]);
+          worst_bound = max(worst_bound, key[k] - params.error * estimate[k]);
         }
       if (capped) {
         CountWork(kWorkCappedCuts, 1u);
