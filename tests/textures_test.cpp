@@ -254,9 +254,7 @@ TEST_F(TexturesTest, MissingOrBrokenTextureFileIsExitTwoNamingIt) {
 // lavapipe, first by the build before textures (which the textured build matched byte for byte),
 // written again when the VPLs became quasi-Monte Carlo points (owen_sobol.h), the cut criterion
 // compared a node's bound with the rest of the cut and the geometry-term bound came to depend on
-// the VPL count (min_distance.h; all 2026-12-25), and when the cut came to refine the node that
-// misses its criterion by the most (lightcuts_kernel.glsl, 2026-12-25; at this --error 0.01 the
-// image moved by a lum_mape of 1.2e-4): each changes the pixels by design. Kernels specialized the
+// the VPL count (min_distance.h; all 2026-12-25): each changes the pixels by design. Kernels specialized the
 // same way do the same float arithmetic, so any other change is a real one. Another device (a GPU) rounds
 // differently: the comparison is then skipped.
 TEST_F(TexturesTest, UntexturedSceneRendersByteForByteAsBefore) {
