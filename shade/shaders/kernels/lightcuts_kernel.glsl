@@ -19,6 +19,12 @@ layout(local_size_x = kShadingLocalSize) in;
 // The cut's working arrays hold the view's max cut size (<= kMaxCutCapacity): a specialization,
 // so the default 64 costs a GPU no more private memory than before.
 layout(constant_id = 1) const uint kCutArraySize = 64u;
+// Whether every reader of the cut stops at its first kNoLight (VISIBILITYTEST's per-sample loop
+// and INTEGRATE; the host sets it with kSampleLoop): then only the entries up to that terminator
+// are written, not kNoLight to the capacity. At a capacity of 256 and cuts of ~46 entries the
+// padding was 80 % of the cut state's writes (SAMPLELIGHTCUTS 15 % of its time on lavapipe). The
+// per-entry VISIBILITYTEST reads every slot, so it needs the padding.
+layout(constant_id = 0) const bool kTerminatedCuts = false;
 
 void main() {
   uint i = LocalIndex();
@@ -82,16 +88,18 @@ void main() {
       }
       ++n;
     }
-    // The sample's entries, then kNoLight to the capacity; narrow entries two to a word, each
-    // word written once (the capacity is even, so the sample's words are its own).
+    // The sample's entries, then kNoLight to the capacity (or only as the terminator, with
+    // kTerminatedCuts); narrow entries two to a word, each word written once (the capacity is
+    // even, so the sample's words are its own).
+    uint end = kTerminatedCuts ? min(n + 1u, params.max_cut) : params.max_cut;
     if (NarrowCut()) {
-      for (uint k = 0u; k < params.max_cut; k += 2u) {
+      for (uint k = 0u; k < end; k += 2u) {
         uint lo = k < n ? NarrowEntry(refs[k]) : kNarrowNone;
         uint hi = k + 1u < n ? NarrowEntry(refs[k + 1u]) : kNarrowNone;
         cut_refs[(base + k) >> 1] = lo | (hi << 16);
       }
     } else {
-      for (uint k = 0u; k < params.max_cut; ++k) cut_refs[base + k] = k < n ? refs[k] : kNoLight;
+      for (uint k = 0u; k < end; ++k) cut_refs[base + k] = k < n ? refs[k] : kNoLight;
     }
     CountWork(kWorkCutRefinements, n - 1u);
     // A cut that reached the capacity with a node still above the criterion: the cap, not
@@ -109,5 +117,6 @@ void main() {
     }
     return;
   }
-  for (uint k = n; k < params.max_cut; ++k) StoreCutEntry(base + k, kNoLight);
+  uint end = kTerminatedCuts ? min(n + 1u, params.max_cut) : params.max_cut;
+  for (uint k = n; k < end; ++k) StoreCutEntry(base + k, kNoLight);
 }

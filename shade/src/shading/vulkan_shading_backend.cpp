@@ -75,12 +75,15 @@ std::uint32_t CutArraySize(std::span<const ShadingPass> passes) {
   return size;
 }
 
-// SAMPLELIGHTCUTS with its working arrays sized for the largest cut a pass keeps.
+// SAMPLELIGHTCUTS with its working arrays sized for the largest cut a pass keeps; with the
+// per-sample VISIBILITYTEST, whose loop stops at a cut's first kNoLight as INTEGRATE's does, it
+// writes each cut only up to that terminator.
 ComputePipelineDesc LightcutsDesc(bool glossy, bool textures, bool cut_bits, bool oriented, bool compact,
-                                  std::span<const ShadingPass> passes) {
+                                  bool per_sample, std::span<const ShadingPass> passes) {
   ComputePipelineDesc d =
       Desc("lightcuts", glossy ? shaders::lightcuts_glossy_spirv : shaders::lightcuts_spirv, textures,
            cut_bits, oriented, compact);
+  d.specialization[0] = per_sample ? 1u : 0u;  // kTerminatedCuts
   d.specialization[1] = CutArraySize(passes);  // kCutArraySize
   return d;
 }
@@ -189,7 +192,7 @@ struct VulkanShadingBackend::Kernels {
           *s.context, VisibilityDesc(s.glossy, textures, cut_bits, oriented, compact, per_sample, s.passes));
     });
     lightcuts_pipeline = std::make_unique<ComputePipeline>(
-        *s.context, LightcutsDesc(s.glossy, textures, cut_bits, oriented, compact, s.passes));
+        *s.context, LightcutsDesc(s.glossy, textures, cut_bits, oriented, compact, per_sample, s.passes));
     integrate_pipeline = std::make_unique<ComputePipeline>(
         *s.context, IntegrateDesc(s.glossy, textures, cut_bits, oriented, compact, s.error_bound));
     visibility_pipeline = visibility_job.get();
