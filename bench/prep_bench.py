@@ -12,11 +12,12 @@ Scenes are generated (no numpy needed): the Stanford bunny (../shared/scenes/bun
 69,451 triangles) subdivided twice by midpoint subdivision (1,111,216 triangles), instanced
 1, 4 and 16 times on a grid through glTF nodes (1.1 M, 4.4 M, 17.8 M triangles; the importer
 flattens the instances), on a floor with a downward-facing emissive quad above, written as .glb,
-or with --format obj as the same triangles flattened into a Wavefront OBJ + MTL (the format
-ooc-prep's import streams: the triangles never sit in memory; glTF is loaded whole by tinygltf).
+or with --format obj as the same triangles flattened into a Wavefront OBJ + MTL, or with
+--format glb-flat as a .glb whose every instance is its own mesh (its vertices and indices in the
+BIN chunk, which the importer reads from the file primitive by primitive).
 
   bench/prep_bench.py --build /work/build [--sizes 1,4,16] [--work /tmp/ooc-prep-bench]
-                      [--format glb|obj] [--skip-embree] [--markdown docs/bench-prep.md-table.md]
+                      [--format glb|glb-flat|obj] [--skip-embree] [--markdown docs/bench-prep.md-table.md]
                       [--prep NEW/ooc-prep] [--baseline OLD/ooc-prep]
 
 The table goes to stdout (and, with --markdown, into that file). This is a benchmark, not a test.
@@ -103,8 +104,10 @@ def bounds(positions):
     return lo, hi
 
 
-def write_glb(path, positions, faces, grid):
+def write_glb(path, positions, faces, grid, flat=False):
     """The bunny mesh instanced on a grid x grid layout, a floor and an emitter, as .glb.
+    With `flat`, every instance is its own mesh with its own (translated) vertices and indices in
+    the buffer, as a scene of distinct objects is exported: the file holds every triangle.
     Returns (triangles, the ooc-prep camera flags that frame the grid)."""
     lo, hi = bounds(positions)
     extent = grid * SPACING
@@ -117,7 +120,22 @@ def write_glb(path, positions, faces, grid):
     s = 0.3 * extent
     light = array("f", [-s, top, -s, s, top, -s, s, top, s, -s, top, s])
     light_idx = array("I", [0, 1, 2, 0, 2, 3])  # facing -y
-    blobs = [positions, array("I", faces), floor, floor_idx, light, light_idx]
+    offsets = []
+    for gz in range(grid):
+        for gx in range(grid):
+            offsets.append((x0 + (gx + 0.5) * SPACING - 0.5 * (lo[0] + hi[0]),
+                            z0 + (gz + 0.5) * SPACING - 0.5 * (lo[2] + hi[2])))
+    if flat:
+        # Each instance's vertices moved by its translation in float, as the importer would.
+        bunnies = []
+        for dx, dz in offsets:
+            moved = array("f", positions)
+            moved[0::3] = array("f", [x + dx for x in positions[0::3]])
+            moved[2::3] = array("f", [z + dz for z in positions[2::3]])
+            bunnies += [moved, array("I", faces)]
+    else:
+        bunnies = [positions, array("I", faces)]
+    blobs = bunnies + [floor, floor_idx, light, light_idx]
     for b in blobs:
         if sys.byteorder != "little":
             b.byteswap()
@@ -137,22 +155,20 @@ def write_glb(path, positions, faces, grid):
                               "min": blo, "max": bhi})
         else:
             accessors.append({"bufferView": i, "componentType": 5125, "count": len(b), "type": "SCALAR"})
-    nodes = []
-    for gz in range(grid):
-        for gx in range(grid):
-            dx = x0 + (gx + 0.5) * SPACING - 0.5 * (lo[0] + hi[0])
-            dz = z0 + (gz + 0.5) * SPACING - 0.5 * (lo[2] + hi[2])
-            nodes.append({"mesh": 0, "translation": [dx, 0.0, dz]})
-    nodes += [{"mesh": 1}, {"mesh": 2}]
+    meshes = [{"primitives": [{"attributes": {"POSITION": 2 * m}, "indices": 2 * m + 1,
+                               "material": 1 if m == len(blobs) // 2 - 1 else 0}]}
+              for m in range(len(blobs) // 2)]
+    if flat:
+        nodes = [{"mesh": m} for m in range(len(meshes))]
+    else:
+        nodes = [{"mesh": 0, "translation": [dx, 0.0, dz]} for dx, dz in offsets] + [{"mesh": 1}, {"mesh": 2}]
     doc = {
         "asset": {"version": "2.0", "generator": "ooc bench/prep_bench.py"},
         "extensionsUsed": ["KHR_materials_emissive_strength"],
         "scene": 0,
         "scenes": [{"nodes": list(range(len(nodes)))}],
         "nodes": nodes,
-        "meshes": [{"primitives": [{"attributes": {"POSITION": 0}, "indices": 1, "material": 0}]},
-                   {"primitives": [{"attributes": {"POSITION": 2}, "indices": 3, "material": 0}]},
-                   {"primitives": [{"attributes": {"POSITION": 4}, "indices": 5, "material": 1}]}],
+        "meshes": meshes,
         "materials": [
             {"pbrMetallicRoughness": {"baseColorFactor": [0.8, 0.8, 0.8, 1], "metallicFactor": 0.0,
                                       "roughnessFactor": 1.0}},
@@ -191,7 +207,6 @@ def write_obj(path, positions, faces, grid):
     with open(mtl, "w") as f:
         f.write("newmtl white\nKd 0.8 0.8 0.8\nnewmtl light\nKd 0 0 0\nKe 20 20 20\n")
     nv = len(positions) // 3
-    face_lines = None
     with open(path + ".part", "w") as f:
         f.write(f"# ooc bench/prep_bench.py: bunny x{grid * grid}\nmtllib {os.path.basename(mtl)}\nusemtl white\n")
         base = 0
@@ -363,8 +378,9 @@ def main():
     ap.add_argument("--timeout", type=float, default=900, help="seconds per ooc-prep run before it is killed")
     ap.add_argument("--prep-args", default="", help="extra ooc-prep flags, e.g. '--chunk-triangles 262144'")
     ap.add_argument("--keep", action="store_true", help="keep the archives")
-    ap.add_argument("--format", choices=["glb", "obj"], default="glb",
-                    help="scene file format: glb (instanced, loaded whole) or obj (flattened, streamed)")
+    ap.add_argument("--format", choices=["glb", "glb-flat", "obj"], default="glb",
+                    help="scene file format: glb (instanced), glb-flat (every instance its own mesh, "
+                         "vertices and indices in the file) or obj (flattened)")
     ap.add_argument("--skip-embree", action="store_true", help="do not run embree_commit_bench")
     ap.add_argument("--prep", help="the ooc-prep executable (default <build>/ooc-prep), e.g. an older build")
     ap.add_argument("--baseline", help="another ooc-prep (e.g. a build of main) run on each scene before --prep, "
@@ -400,7 +416,8 @@ def main():
         grid = int(round(math.sqrt(grid_n)))
         if grid * grid != grid_n:
             sys.exit(f"--sizes: {grid_n} is not a square")
-        scene = os.path.join(args.work, f"bunny-x{grid_n}.{args.format}")
+        ext = {"glb": "glb", "glb-flat": "flat.glb", "obj": "obj"}[args.format]
+        scene = os.path.join(args.work, f"bunny-x{grid_n}.{ext}")
         sidecar = scene + ".json"  # the camera flags of a generated scene, for reruns
         if not (os.path.exists(scene) and os.path.exists(sidecar)):
             if mesh is None:
@@ -411,7 +428,10 @@ def main():
                 mesh = (positions, faces)
                 print(f"subdivided the bunny to {len(faces) // 3:,} triangles in {time.monotonic() - t:.1f} s",
                       file=sys.stderr)
-            _, camera = (write_obj if args.format == "obj" else write_glb)(scene, mesh[0], mesh[1], grid)
+            if args.format == "obj":
+                _, camera = write_obj(scene, mesh[0], mesh[1], grid)
+            else:
+                _, camera = write_glb(scene, mesh[0], mesh[1], grid, flat=args.format == "glb-flat")
             with open(sidecar, "w") as f:
                 json.dump({"camera": camera}, f)
         with open(sidecar) as f:

@@ -2,6 +2,8 @@
 // syntax the importers promise, cleaning counts, error classes and positions, and a glTF scene
 // (data-URI .gltf and .glb) whose transforms, camera, materials and lights are checked by value.
 #include <gtest/gtest.h>
+#include <sys/resource.h>
+#include <sys/wait.h>
 #include <unistd.h>
 
 #include <cmath>
@@ -717,6 +719,50 @@ TEST_F(ImportTest, GltfBinary) {
   lying[bin_header] = char(112);  // BIN chunk claims 112 bytes, 108 are there
   ExpectError([&] { ImportScene(Write("lying.glb", lying)); }, ExitCode::kBadInput, "lying.glb: GLB chunk 1");
   ExpectError([&] { ImportScene(Write("plain.glb", "{}")); }, ExitCode::kBadInput, "no 'glTF' magic");
+}
+
+// Peak RSS of importing `path` in a child process (from wait4) above what the child inherited;
+// fails the test unless the child imported `triangles` triangles.
+std::uint64_t ChildImportPeakAbove(const fs::path& path, std::size_t triangles) {
+  std::ifstream statm("/proc/self/statm");
+  std::uint64_t pages = 0, resident = 0;
+  EXPECT_TRUE(statm >> pages >> resident);
+  const std::uint64_t inherited = resident * std::uint64_t(sysconf(_SC_PAGESIZE));
+  const pid_t child = fork();
+  EXPECT_GE(child, 0);
+  if (child == 0) {
+    int code = 0;
+    try {
+      code = ImportScene(path).triangles.size() == triangles ? 0 : 2;
+    } catch (...) {
+      code = 3;
+    }
+    _exit(code);
+  }
+  int status = 0;
+  struct rusage usage {};
+  EXPECT_EQ(wait4(child, &status, 0, &usage), child);
+  EXPECT_TRUE(WIFEXITED(status));
+  EXPECT_EQ(WEXITSTATUS(status), 0) << path << ": 2: not " << triangles << " triangles, 3: the import threw";
+  const std::uint64_t peak = std::uint64_t(usage.ru_maxrss) * 1024;
+  return peak > inherited ? peak - inherited : 0;
+}
+
+// A GLB's BIN chunk and a .gltf's external buffer stay on disk: their accessors are read from the
+// file as the primitives are imported, so the import holds neither the file nor (tinygltf) a copy
+// of the buffer. The quad's buffer here is followed by 64 MiB that no accessor reads; the peak
+// RSS of a child that imports it must stay well under that (loading it whole took 130 MiB).
+TEST_F(ImportTest, GltfBuffersStayOnDisk) {
+  constexpr std::size_t kUnread = std::size_t(64) << 20;
+  std::string bin = QuadBuffer();
+  bin.append(kUnread, '\0');
+  const std::string length = std::to_string(bin.size());
+  const fs::path glb = Write("big.glb", Glb(QuadGltf(R"({"byteLength": )" + length + "}"), bin));
+  Write("big.bin", bin);
+  const fs::path gltf = Write("big.gltf", QuadGltf(R"({"byteLength": )" + length + R"(, "uri": "big.bin"})"));
+  bin = std::string();
+  EXPECT_LT(ChildImportPeakAbove(glb, 6), kUnread / 2);
+  EXPECT_LT(ChildImportPeakAbove(gltf, 6), kUnread / 2);
 }
 
 TEST_F(ImportTest, GltfUnsupportedRequiredExtension) {

@@ -3,6 +3,7 @@
 // buffered reading with positions for error messages, number parsing, and the cleaning of
 // triangles (NaN/Inf, out-of-range indices, zero area) with one summary warning per file.
 #include <sys/stat.h>
+#include <unistd.h>
 #ifdef __GLIBC__
 #include <malloc.h>
 #endif
@@ -139,6 +140,40 @@ std::vector<unsigned char> ReadWholeFile(const std::filesystem::path& path) {
   if (failed) ThrowBadInput(name + ": read error: " + std::strerror(e));
   bytes.resize(got);  // the file shrank while we read it: parse what is there
   return bytes;
+}
+
+RandomAccessFile::RandomAccessFile(const std::filesystem::path& path) : name_(path.string()) {
+  BeneathFile opened = OpenRegular(path);
+  if (!opened.fd) ThrowBadInput(name_ + ": cannot open: " + opened.detail);
+  struct stat st {};
+  if (fstat(opened.fd.get(), &st) != 0) ThrowBadInput(name_ + ": cannot open: " + std::strerror(errno));
+  size_ = std::uint64_t(st.st_size);
+  fd_ = opened.fd.release();
+}
+
+RandomAccessFile::~RandomAccessFile() {
+  if (fd_ >= 0) ::close(fd_);
+}
+
+void RandomAccessFile::Read(std::uint64_t offset, std::size_t n, std::vector<unsigned char>& out) const {
+  try {
+    out.resize(n);
+  } catch (const std::bad_alloc&) {
+    ThrowResourceLimit(name_ + ": " + std::to_string(n) + " bytes at byte " + std::to_string(offset) +
+                       " do not fit in memory");
+  }
+  std::size_t done = 0;
+  while (done < n) {
+    const ssize_t got = ::pread(fd_, out.data() + done, n - done, off_t(offset + done));
+    if (got < 0 && errno == EINTR) continue;
+    if (got < 0)
+      ThrowBadInput(name_ + ": read error at byte " + std::to_string(offset + done) + ": " +
+                    std::strerror(errno));
+    if (got == 0)
+      ThrowBadInput(name_ + ": " + std::to_string(n) + " bytes at byte " + std::to_string(offset) +
+                    " run past the end of the file (it shrank while it was read)");
+    done += std::size_t(got);
+  }
 }
 
 // ---------------------------------------------------------------------------------------------

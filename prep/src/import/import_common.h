@@ -82,8 +82,29 @@ class BufferedFile {
   bool eof_ = false;
 };
 
-// Reads a whole file into memory (glTF). Same errors as BufferedFile.
+// Reads a whole file into memory (.gltf and its external buffers). Same errors as BufferedFile.
 std::vector<unsigned char> ReadWholeFile(const std::filesystem::path& path);
+
+// A regular file read at given offsets (a GLB, whose BIN chunk stays on disk while it is
+// imported). Opened as BufferedFile opens; the same errors.
+class RandomAccessFile {
+ public:
+  explicit RandomAccessFile(const std::filesystem::path& path);
+  ~RandomAccessFile();
+  RandomAccessFile(const RandomAccessFile&) = delete;
+  RandomAccessFile& operator=(const RandomAccessFile&) = delete;
+
+  const std::string& name() const { return name_; }
+  std::uint64_t size() const { return size_; }
+  // The n bytes at `offset` into `out` (resized to n). Fewer there (the file shrank since it was
+  // opened) is kBadInput naming the offset; so is a read error.
+  void Read(std::uint64_t offset, std::size_t n, std::vector<unsigned char>& out) const;
+
+ private:
+  std::string name_;
+  int fd_ = -1;
+  std::uint64_t size_ = 0;
+};
 
 // Splits a line into tokens separated by spaces and tabs.
 class Tokenizer {

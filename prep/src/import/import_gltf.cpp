@@ -1,4 +1,6 @@
-// glTF 2.0 import (.gltf with external or data-URI buffers, .glb) through tinygltf. Debian's
+// glTF 2.0 import (.gltf with external or data-URI buffers, .glb) through tinygltf. A .glb's BIN
+// chunk and a .gltf's external buffer files are not loaded: tinygltf parses the JSON, and each
+// primitive's accessors are read from the files as it is imported (DiskBuffers, StubBuffers). Debian's
 // libtinygltf is a shared library that already holds the implementation (README.Debian), so
 // this file only includes the header. Images are decoded here, not by tinygltf, and only those
 // a material's baseColorTexture uses (texture_store.h: PNG and JPEG, sRGB).
@@ -27,6 +29,8 @@
 #include <glm/mat4x4.hpp>
 #include <limits>
 #include <map>
+#include <memory>
+#include <nlohmann/json.hpp>
 #include <span>
 #include <string>
 #include <vector>
@@ -116,30 +120,55 @@ std::uint32_t LoadU32(const unsigned char* p) {
          std::uint32_t(p[3]) << 24;
 }
 
-// Walks the GLB container before tinygltf sees it (tinygltf 2.7 trusts a BIN chunk header that
-// ends within 8 bytes of the end): 12-byte header, then chunks of (length, type, data) that must
-// each lie within the declared length, the first one JSON.
-void CheckGlbContainer(const std::vector<unsigned char>& b, const std::string& file) {
-  if (b.size() < 20)
-    ThrowBadInput(file + ": GLB header: " + std::to_string(b.size()) + " bytes is too short");
+constexpr std::uint32_t kGlbJson = 0x4E4F534Au, kGlbBin = 0x004E4942u;
+
+// Where a GLB's chunks lie in the file.
+struct GlbLayout {
+  std::uint32_t length = 0;  // declared length
+  std::uint64_t json_offset = 0, json_length = 0;
+  // The second chunk, where tinygltf looks for the BIN chunk.
+  bool has_second = false;
+  std::uint32_t second_type = 0;
+  std::uint64_t second_offset = 0, second_length = 0;  // its data
+};
+
+// Walks the GLB container's headers before tinygltf sees it (tinygltf 2.7 trusts a BIN chunk
+// header that ends within 8 bytes of the end): 12-byte header, then chunks of (length, type,
+// data) that must each lie within the declared length, the first one JSON. Reads 8 bytes a chunk.
+GlbLayout WalkGlbContainer(const RandomAccessFile& f, const std::string& file) {
+  if (f.size() < 20)
+    ThrowBadInput(file + ": GLB header: " + std::to_string(f.size()) + " bytes is too short");
+  std::vector<unsigned char> b;
+  f.Read(0, 12, b);
+  GlbLayout layout;
   const std::uint32_t version = LoadU32(&b[4]), length = LoadU32(&b[8]);
   if (version != 2)
     ThrowUnsupported(file + ": GLB header: container version " + std::to_string(version) + " (expected 2)");
-  if (length > b.size() || length < 20)
+  if (length > f.size() || length < 20)
     ThrowBadInput(file + ": GLB header: declared length " + std::to_string(length) + " but the file has " +
-                  std::to_string(b.size()) + " bytes");
+                  std::to_string(f.size()) + " bytes");
+  layout.length = length;
   std::uint64_t offset = 12;
   for (int chunk = 0; offset < length; ++chunk) {
     const std::string where =
         file + ": GLB chunk " + std::to_string(chunk) + " at byte " + std::to_string(offset) + ": ";
     if (length - offset < 8) ThrowBadInput(where + "truncated chunk header");
-    const std::uint32_t chunk_length = LoadU32(&b[offset]), type = LoadU32(&b[offset + 4]);
+    f.Read(offset, 8, b);
+    const std::uint32_t chunk_length = LoadU32(&b[0]), type = LoadU32(&b[4]);
     if (chunk_length > length - offset - 8)
       ThrowBadInput(where + "chunk of " + std::to_string(chunk_length) + " bytes runs past the end (" +
                     std::to_string(length) + " bytes)");
-    if (chunk == 0 && type != 0x4E4F534Au) ThrowBadInput(where + "the first chunk must be JSON");
+    if (chunk == 0 && type != kGlbJson) ThrowBadInput(where + "the first chunk must be JSON");
+    if (chunk == 0) layout.json_offset = offset + 8, layout.json_length = chunk_length;
+    if (chunk == 1) {
+      layout.has_second = true;
+      layout.second_type = type;
+      layout.second_offset = offset + 8;
+      layout.second_length = chunk_length;
+    }
     offset += 8 + std::uint64_t(chunk_length);
   }
+  return layout;
 }
 
 // tinygltf converts extras and extensions to tinygltf::Value recursively: refuse JSON nested so
@@ -172,18 +201,152 @@ void CheckJsonDepth(const unsigned char* p, std::size_t n, const std::string& fi
 
 bool Finite(double v) { return std::isfinite(v); }
 
-// One accessor, bounds-checked against its buffer view and buffer.
+// Buffers left on disk: a GLB's BIN chunk, and a .gltf's external buffer files. tinygltf is
+// given the JSON with each such buffer replaced by a stub of at most 4 bytes (StubBuffers), so it
+// does not load them (it would hold the whole file, and copy every buffer out of it: twice the
+// scene while it is imported); the importer reads what each accessor and image needs from the
+// file, one primitive at a time.
+struct DiskBuffers {
+  struct Buffer {
+    const RandomAccessFile* file = nullptr;  // null: the buffer is in the model
+    std::uint64_t offset = 0, length = 0;    // its bytes in the file
+  };
+  std::vector<Buffer> buffer;   // per buffer
+  std::vector<int> image_view;  // per image: its bufferView before StubBuffers moved it
+  std::size_t view_count = 0;   // bufferViews in the file (StubBuffers may append one)
+  std::vector<std::unique_ptr<RandomAccessFile>> external;  // the .bin files opened
+  bool any() const {
+    return std::any_of(buffer.begin(), buffer.end(), [](const Buffer& b) { return b.file != nullptr; });
+  }
+};
+
+// A data URI of n <= 4 zero bytes, for an external buffer's stub.
+std::string ZeroDataUri(std::int64_t n) {
+  static const char* const kBase64[5] = {"", "AA==", "AAA=", "AAAA", "AAAAAA=="};
+  return std::string("data:application/octet-stream;base64,") + kBase64[n];
+}
+
+// Where tinygltf would find an external buffer's uri (base_dir, then the working directory),
+// for the uris whose decoding and expansion change nothing (letters, digits, '.', '_', '-' and
+// '/' between names); empty for any other, which tinygltf then loads itself.
+fs::path ExternalBufferPath(const std::string& uri, const std::string& base_dir) {
+  if (uri.empty() || uri.front() == '/' || uri.find("..") != std::string::npos) return {};
+  for (const char c : uri)
+    if (!std::isalnum(static_cast<unsigned char>(c)) && c != '.' && c != '_' && c != '-' && c != '/')
+      return {};
+  struct stat st {};
+  const std::string joined =
+      base_dir.empty() ? uri : (base_dir.back() == '/' ? base_dir + uri : base_dir + "/" + uri);
+  if (::stat(joined.c_str(), &st) == 0) return joined;
+  if (::stat(("./" + uri).c_str(), &st) == 0) return "./" + uri;
+  return {};
+}
+
+// The JSON for tinygltf with the buffers it need not load stubbed out, recording them in `disk`:
+// a buffer without uri (the GLB's BIN chunk, `bin_length` bytes from `bin_offset` in `glb`; none
+// for a .gltf) gets a byteLength of at most 4, which StubGlb's 4-byte BIN chunk holds; an
+// external buffer, whose file is the size its byteLength says, gets a data URI of that many zero
+// bytes. Each image in a stubbed buffer is moved to an appended one-byte view of it (tinygltf
+// hands the image loader a pointer at the view's offset into the buffer it copied). Buffers
+// tinygltf would refuse (a byteLength of 0, or past the chunk; a file of another size) are left
+// to it, so its checks and messages stand. Returns an empty string when nothing is stubbed (or
+// the JSON does not parse): the caller then loads the file as it is.
+std::string StubBuffers(const std::vector<unsigned char>& json_bytes, const RandomAccessFile* glb,
+                        std::uint64_t bin_offset, std::uint64_t bin_length, const std::string& base_dir,
+                        DiskBuffers& disk) {
+  nlohmann::json j = nlohmann::json::parse(json_bytes.begin(), json_bytes.end(), nullptr, false);
+  if (j.is_discarded() || !j.is_object()) return {};
+  const auto buffers = j.find("buffers");
+  if (buffers == j.end() || !buffers->is_array()) return {};
+  disk.buffer.assign(buffers->size(), {});
+  int stub_buffer = -1;
+  for (std::size_t i = 0; i < buffers->size(); ++i) {
+    nlohmann::json& b = (*buffers)[i];
+    if (!b.is_object()) continue;
+    const auto length = b.find("byteLength");
+    if (length == b.end() || !length->is_number_integer()) continue;
+    const std::int64_t n = length->get<std::int64_t>();
+    if (n < 1) continue;
+    const auto uri = b.find("uri");
+    DiskBuffers::Buffer& d = disk.buffer[i];
+    if (uri == b.end()) {
+      if (!glb || std::uint64_t(n) > bin_length) continue;
+      d = {glb, bin_offset, std::uint64_t(n)};
+    } else {
+      if (!uri->is_string()) continue;
+      const std::string u = uri->get<std::string>();
+      if (u.rfind("data:", 0) == 0) continue;  // in the JSON already
+      const fs::path path = ExternalBufferPath(u, base_dir);
+      if (path.empty()) continue;
+      auto file = std::make_unique<RandomAccessFile>(path);
+      if (file->size() != std::uint64_t(n)) continue;
+      d = {file.get(), 0, std::uint64_t(n)};
+      disk.external.push_back(std::move(file));
+      *uri = ZeroDataUri(std::min<std::int64_t>(n, 4));
+    }
+    *length = std::min<std::int64_t>(n, 4);
+    if (stub_buffer < 0) stub_buffer = int(i);
+  }
+  if (stub_buffer < 0) return {};
+  const auto views = j.find("bufferViews");
+  disk.view_count = views != j.end() && views->is_array() ? views->size() : 0;
+  if (const auto images = j.find("images"); images != j.end() && images->is_array()) {
+    disk.image_view.assign(images->size(), -1);
+    for (std::size_t i = 0; i < images->size(); ++i) {
+      nlohmann::json& image = (*images)[i];
+      if (!image.is_object()) continue;
+      const auto view = image.find("bufferView");
+      if (view == image.end() || !view->is_number_integer()) continue;
+      const std::int64_t v = view->get<std::int64_t>();
+      if (v < 0 || std::uint64_t(v) >= disk.view_count || !(*views)[std::size_t(v)].is_object()) continue;
+      const auto buffer = (*views)[std::size_t(v)].find("buffer");
+      if (buffer == (*views)[std::size_t(v)].end() || !buffer->is_number_integer()) continue;
+      const std::int64_t b = buffer->get<std::int64_t>();
+      if (b < 0 || std::uint64_t(b) >= disk.buffer.size() || !disk.buffer[std::size_t(b)].file) continue;
+      disk.image_view[i] = int(v);
+      *view = disk.view_count;  // the stub view below
+    }
+    if (std::any_of(disk.image_view.begin(), disk.image_view.end(), [](int v) { return v >= 0; }))
+      (*views).push_back({{"buffer", stub_buffer}, {"byteOffset", 0}, {"byteLength", 1}});
+  }
+  return j.dump();
+}
+
+// A GLB of `json` and a BIN chunk of 4 zero bytes (what StubBuffers left of the buffers in it).
+std::vector<unsigned char> StubGlb(std::string json) {
+  while (json.size() % 4) json += ' ';
+  std::vector<unsigned char> out = {'g', 'l', 'T', 'F'};
+  const auto append = [&](std::uint32_t v) {
+    for (int k = 0; k < 4; ++k) out.push_back((unsigned char)((v >> (8 * k)) & 0xff));
+  };
+  append(2);
+  append(std::uint32_t(12 + 8 + json.size() + 8 + 4));
+  append(std::uint32_t(json.size()));
+  append(kGlbJson);
+  out.insert(out.end(), json.begin(), json.end());
+  append(4);
+  append(kGlbBin);
+  out.insert(out.end(), 4, 0);
+  return out;
+}
+
+// One accessor, bounds-checked against its buffer view and buffer. Its bytes lie in the model's
+// buffer, or (a GLB's BIN chunk) were read from the file into `owned`.
 struct AccessorView {
   const unsigned char* data = nullptr;  // null only when count is 0
   std::size_t count = 0;
   std::size_t stride = 0;
   int component_type = 0;
+  std::vector<unsigned char> owned;
 };
 
 class GltfImporter {
  public:
-  GltfImporter(const tinygltf::Model& model, SceneBuilder& builder, CapturedImages& images, fs::path base_dir)
+  GltfImporter(const tinygltf::Model& model, SceneBuilder& builder, CapturedImages& images, fs::path base_dir,
+               const DiskBuffers* disk)
       : model_(model),
+        disk_(disk),
+        view_count_(disk ? disk->view_count : model.bufferViews.size()),
         builder_(builder),
         file_(builder.file_name()),
         captured_(images),
@@ -253,19 +416,39 @@ class GltfImporter {
  private:
   static constexpr std::uint32_t kNone = std::numeric_limits<std::uint32_t>::max();
 
-  // The bytes of bufferView `index` (an existing one), checked to lie inside its buffer: tinygltf
-  // passes views on unchecked. Accessors and images both read through this.
-  std::span<const unsigned char> ViewBytes(int index) const {
+  // Buffer `buffer` (an existing one) when it stayed on disk, or null.
+  const DiskBuffers::Buffer* OnDisk(int buffer) const {
+    if (!disk_ || std::size_t(buffer) >= disk_->buffer.size()) return nullptr;
+    const DiskBuffers::Buffer& b = disk_->buffer[std::size_t(buffer)];
+    return b.file ? &b : nullptr;
+  }
+
+  // Checks that bufferView `index` (an existing one) lies inside its buffer: tinygltf passes
+  // views on unchecked.
+  void CheckView(int index) const {
     const tinygltf::BufferView& bv = model_.bufferViews[std::size_t(index)];
     if (bv.buffer < 0 || std::size_t(bv.buffer) >= model_.buffers.size())
       Bad("bufferView", index, "buffer " + std::to_string(bv.buffer) + " does not exist");
-    const std::vector<unsigned char>& data = model_.buffers[std::size_t(bv.buffer)].data;
-    if (bv.byteOffset > data.size() || bv.byteLength > data.size() - bv.byteOffset)
+    const DiskBuffers::Buffer* on_disk = OnDisk(bv.buffer);
+    const std::uint64_t size = on_disk ? on_disk->length : model_.buffers[std::size_t(bv.buffer)].data.size();
+    if (bv.byteOffset > size || bv.byteLength > size - bv.byteOffset)
       Bad("bufferView", index,
           "bytes " + std::to_string(bv.byteOffset) + " + " + std::to_string(bv.byteLength) +
-              " run past the end of buffer " + std::to_string(bv.buffer) + " (" +
-              std::to_string(data.size()) + " bytes)");
-    return {data.data() + bv.byteOffset, bv.byteLength};
+              " run past the end of buffer " + std::to_string(bv.buffer) + " (" + std::to_string(size) +
+              " bytes)");
+  }
+
+  // `length` bytes from `offset` into bufferView `index` (checked by CheckView; the range within
+  // the view by the caller): in the model's buffer, or read from its file into `storage`.
+  // Accessors and images both read through this.
+  std::span<const unsigned char> ViewRange(int index, std::size_t offset, std::size_t length,
+                                           std::vector<unsigned char>& storage) const {
+    const tinygltf::BufferView& bv = model_.bufferViews[std::size_t(index)];
+    if (const DiskBuffers::Buffer* on_disk = OnDisk(bv.buffer)) {
+      on_disk->file->Read(on_disk->offset + bv.byteOffset + offset, length, storage);
+      return storage;
+    }
+    return {model_.buffers[std::size_t(bv.buffer)].data.data() + bv.byteOffset + offset, length};
   }
 
   [[noreturn]] void Bad(const char* element, std::int64_t index, const std::string& what) const {
@@ -371,10 +554,10 @@ class GltfImporter {
     if (a.bufferView < 0)
       ThrowUnsupported(file_ + ": accessor " + std::to_string(index) +
                        ": no bufferView (only sparse accessors may omit it)");
-    if (std::size_t(a.bufferView) >= model_.bufferViews.size())
+    if (std::size_t(a.bufferView) >= view_count_)
       fail("bufferView " + std::to_string(a.bufferView) + " does not exist");
     const tinygltf::BufferView& bv = model_.bufferViews[std::size_t(a.bufferView)];
-    const std::span<const unsigned char> view = ViewBytes(a.bufferView);
+    CheckView(a.bufferView);
     if (bv.byteStride != 0) {
       if (bv.byteStride < element) Bad("bufferView", a.bufferView, "byteStride is smaller than one element");
       v.stride = bv.byteStride;
@@ -385,7 +568,7 @@ class GltfImporter {
         (a.count - 1) > (length - a.byteOffset - element) / v.stride)
       fail(std::to_string(a.count) + " elements run past the end of bufferView " +
            std::to_string(a.bufferView));
-    v.data = view.data() + a.byteOffset;
+    v.data = ViewRange(a.bufferView, a.byteOffset, (a.count - 1) * v.stride + element, v.owned).data();
     return v;
   }
 
@@ -719,17 +902,23 @@ class GltfImporter {
     if (id != kNone) return id;
     const tinygltf::Image& image = model_.images[std::size_t(index)];
     const std::string where = file_ + ": image " + std::to_string(index);
-    const bool external = image.bufferView < 0 && !image.uri.empty();
+    // StubBuffers moved the images of a buffer on disk to its stub view: their own view.
+    const int image_view =
+        disk_ && std::size_t(index) < disk_->image_view.size() && disk_->image_view[std::size_t(index)] >= 0
+            ? disk_->image_view[std::size_t(index)]
+            : image.bufferView;
+    const bool external = image_view < 0 && !image.uri.empty();
     const fs::path path = external ? base_dir_ / PercentDecode(image.uri) : fs::path();
     const std::string name =
         external ? path.string() + " (" + where + ")"
                  : where + (image.name.empty() ? "" : " " + Quote(image.name)) + " (embedded)";
     std::vector<unsigned char> read;
     std::span<const unsigned char> bytes;
-    if (image.bufferView >= 0) {
-      if (std::size_t(image.bufferView) >= model_.bufferViews.size())
-        ThrowBadInput(where + ": bufferView " + std::to_string(image.bufferView) + " does not exist");
-      bytes = ViewBytes(image.bufferView);
+    if (image_view >= 0) {
+      if (std::size_t(image_view) >= view_count_)
+        ThrowBadInput(where + ": bufferView " + std::to_string(image_view) + " does not exist");
+      CheckView(image_view);
+      bytes = ViewRange(image_view, 0, model_.bufferViews[std::size_t(image_view)].byteLength, read);
     } else if (std::size_t(index) < captured_.present.size() && captured_.present[std::size_t(index)]) {
       bytes = captured_.bytes[std::size_t(index)];
     } else if (external) {
@@ -813,6 +1002,8 @@ class GltfImporter {
   }
 
   const tinygltf::Model& model_;
+  const DiskBuffers* disk_;  // the buffers left on disk, or null
+  const std::size_t view_count_;
   SceneBuilder& builder_;
   const std::string file_;
   CapturedImages& captured_;
@@ -833,13 +1024,44 @@ class GltfImporter {
 
 Scene ImportGltf(const fs::path& path, std::shared_ptr<SceneTriangleFile> triangles) {
   const std::string file = path.string();
-  std::vector<unsigned char> bytes = ReadWholeFile(path);
-  if (bytes.size() >= std::numeric_limits<unsigned int>::max())
+  const RandomAccessFile input(path);
+  if (input.size() >= std::numeric_limits<unsigned int>::max())
     ThrowUnsupported(file + ": glTF files of 4 GiB or more are not supported");
+  std::vector<unsigned char> bytes;
+  input.Read(0, std::size_t(std::min<std::uint64_t>(4, input.size())), bytes);
   const bool binary = bytes.size() >= 4 && std::memcmp(bytes.data(), "glTF", 4) == 0;
   std::string ext = path.extension().string();
   std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return char(std::tolower(c)); });
   if (ext == ".glb" && !binary) ThrowBadInput(file + ": GLB header: not a GLB file (no 'glTF' magic)");
+  // The buffers stay on disk where they can (StubBuffers); tinygltf is given the rest.
+  const std::string base_dir = path.has_parent_path() ? path.parent_path().string() : std::string(".");
+  DiskBuffers disk;
+  if (binary) {
+    const GlbLayout layout = WalkGlbContainer(input, file);
+    input.Read(layout.json_offset, std::size_t(layout.json_length), bytes);
+    CheckJsonDepth(bytes.data(), bytes.size(), file);
+    // Only a BIN chunk tinygltf would take (the second chunk, 4-byte aligned, at least 4 bytes).
+    const bool bin = layout.has_second && layout.second_type == kGlbBin && layout.second_length >= 4 &&
+                     layout.second_length % 4 == 0;
+    std::string json =
+        bin ? StubBuffers(bytes, &input, layout.second_offset, layout.second_length, base_dir, disk)
+            : StubBuffers(bytes, nullptr, 0, 0, base_dir, disk);
+    if (!json.empty() && disk.any()) {
+      bytes = StubGlb(std::move(json));
+    } else {
+      disk = DiskBuffers{};
+      input.Read(0, std::size_t(input.size()), bytes);
+    }
+  } else {
+    input.Read(0, std::size_t(input.size()), bytes);
+    CheckJsonDepth(bytes.data(), bytes.size(), file);
+    std::string json = StubBuffers(bytes, nullptr, 0, 0, base_dir, disk);
+    if (!json.empty() && disk.any()) {
+      bytes.assign(json.begin(), json.end());
+    } else {
+      disk = DiskBuffers{};
+    }
+  }
 
   tinygltf::Model model;
   tinygltf::TinyGLTF loader;
@@ -848,15 +1070,11 @@ Scene ImportGltf(const fs::path& path, std::shared_ptr<SceneTriangleFile> triang
   loader.SetFsCallbacks(
       {&GltfFileExists, &tinygltf::ExpandFilePath, &GltfReadWholeFile, &tinygltf::WriteWholeFile, nullptr});
   std::string err, warn;
-  const std::string base_dir = path.has_parent_path() ? path.parent_path().string() : std::string(".");
   bool ok = false;
   try {
     if (binary) {
-      CheckGlbContainer(bytes, file);
-      CheckJsonDepth(bytes.data() + 20, LoadU32(&bytes[12]), file);
       ok = loader.LoadBinaryFromMemory(&model, &err, &warn, bytes.data(), unsigned(bytes.size()), base_dir);
     } else {
-      CheckJsonDepth(bytes.data(), bytes.size(), file);
       ok = loader.LoadASCIIFromString(&model, &err, &warn, reinterpret_cast<const char*>(bytes.data()),
                                       unsigned(bytes.size()), base_dir);
     }
@@ -876,7 +1094,7 @@ Scene ImportGltf(const fs::path& path, std::shared_ptr<SceneTriangleFile> triang
   }
 
   SceneBuilder builder(file, std::move(triangles));
-  GltfImporter(model, builder, images, base_dir).Run();
+  GltfImporter(model, builder, images, base_dir, disk.any() ? &disk : nullptr).Run();
   return builder.Finish();
 }
 
