@@ -227,7 +227,7 @@ std::string ZeroDataUri(std::int64_t n) {
 }
 
 // Where tinygltf would find an external buffer's uri (base_dir, then the working directory),
-// for the uris whose decoding and expansion change nothing (letters, digits, '.', '_', '-' and
+// for the uris its decoding ('%XX', '+') leaves as they are (letters, digits, '.', '_', '-' and
 // '/' between names); empty for any other, which tinygltf then loads itself.
 fs::path ExternalBufferPath(const std::string& uri, const std::string& base_dir) {
   if (uri.empty() || uri.front() == '/' || uri.find("..") != std::string::npos) return {};
