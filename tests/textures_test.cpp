@@ -253,8 +253,9 @@ TEST_F(TexturesTest, MissingOrBrokenTextureFileIsExitTwoNamingIt) {
 // (`--resolution 32x32 --vpls 2000 --bounces 1 --full-light-blocks`) and rendered (defaults) on
 // lavapipe, first by the build before textures (which the textured build matched byte for byte),
 // written again when the VPLs became quasi-Monte Carlo points (owen_sobol.h), the cut criterion
-// compared a node's bound with the rest of the cut and the geometry-term bound came to depend on
-// the VPL count (min_distance.h; all 2026-12-25): each changes the pixels by design. Kernels specialized the
+// compared a node's bound with the rest of the cut, the geometry-term bound came to depend on
+// the VPL count (min_distance.h) and INTEGRATE's cluster estimate became stratified over the
+// cluster's two children (all 2026-12-25): each changes the pixels by design. Kernels specialized the
 // same way do the same float arithmetic, so any other change is a real one. Another device (a GPU) rounds
 // differently: the comparison is then skipped.
 TEST_F(TexturesTest, UntexturedSceneRendersByteForByteAsBefore) {

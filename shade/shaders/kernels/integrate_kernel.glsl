@@ -10,6 +10,16 @@
 // --exact gives with the same VPLs: a cluster's exact luminance lies in [0, B], B its upper bound
 // with visibility 1 (ClusterUnitBound · E, which bounds every VPL in it, the representative too),
 // so it differs from the estimate c (0 if occluded) by at most max(c, B - c); leaves add nothing.
+//
+// A cluster's estimate is stratified over its two children (ClusterEstimate): the unoccluded
+// part is each child's energy at that child's representative, and the visibility is the one
+// VISIBILITYTEST found for the cluster's representative (the first child's), a ratio estimator
+// of the kind of [Heitz et al. 2018]: the shadow ray is the cost, the representatives' shading
+// is cheap. Where the second child's representative adds nothing (it faces away, or is behind
+// the receiver) the estimate is Walter's, E · f(representative): that keeps it unbiased over the
+// representatives' draw where a child is dark, and what is left is the ratio's own bias where
+// the children are lit and their visibility differs. Measured on the bunny box (docs/accuracy.md):
+// relMSE 20-33 % lower than Walter's at the same cut and the same rays.
 #define OOC_LB_CACHED_HEADER
 #include "shading_common.glsl"
 
@@ -18,6 +28,31 @@ layout(local_size_x = kShadingLocalSize) in;
 // the bound's code (ClusterUnitBound: acos, asin, the box and cone reads) is compiled out when
 // off; lavapipe would otherwise run it masked at every entry (shading_common.glsl).
 layout(constant_id = 4) const bool kErrorBoundKernel = true;
+
+// What cut entry `ref` adds at r, visible, whose representative `leaf` gives f (not 0; its
+// unclamped factor `unclamped`): Walter's E · f for a leaf, the two children's stratified sum
+// for a cluster (above). Also what the geometry term's bound removed from it (luminance), and
+// the part of it whose representatives are direct light (bounce 0; with `split`).
+vec3 ClusterEstimate(Receiver r, uint ref, uint leaf, vec3 f, float unclamped, bool split, out float removed,
+                     out vec3 direct) {
+  vec3 e = RefEnergy(ref);
+  vec3 c = f * e;
+  removed = Luminance(c) * (unclamped - 1.0);
+  direct = split && LeafBounce(leaf) == 0u ? c : vec3(0.0);
+  if ((ref & kLightLeafBit) != 0u) return c;
+  uint child = NodeChild(ref, 1u);
+  uint leaf1 = RepresentativeLeaf(child);
+  vec3 y1;
+  float unclamped1;
+  vec3 f1 = LeafUnitContribution(r, leaf1, params.min_distance2, y1, unclamped1);
+  if (f1 == vec3(0.0)) return c;
+  // The first child's energy as the node's less the second's (the node's is their sum).
+  vec3 e1 = min(RefEnergy(child), e);
+  vec3 c0 = f * (e - e1), c1 = f1 * e1;
+  removed = Luminance(c0) * (unclamped - 1.0) + Luminance(c1) * (unclamped1 - 1.0);
+  direct = split ? (LeafBounce(leaf) == 0u ? c0 : vec3(0.0)) + (LeafBounce(leaf1) == 0u ? c1 : vec3(0.0)) : vec3(0.0);
+  return c0 + c1;
+}
 
 void main() {
   uint i = LocalIndex();
@@ -42,19 +77,21 @@ void main() {
     vec3 f = VplUnitContribution(r, LeafPosition(leaf), LeafNormal(leaf), params.min_distance2, y,
                                  unclamped);
     bool occluded = (word & kCutOccludedBit) != 0u;
-    if (want_bound && (ref & kLightLeafBit) == 0u) {
-      vec3 e = RefEnergy(ref);
-      float b = Luminance(ClusterUnitBound(r, ref, params.min_distance2) * e);
-      float c = f != vec3(0.0) && !occluded ? Luminance(f * e) : 0.0;
-      bound += max(c, b - c);
+    vec3 c = vec3(0.0);
+    if (f != vec3(0.0) && !occluded) {
+      float cut_removed;
+      vec3 cut_direct;
+      c = ClusterEstimate(r, ref, leaf, f, unclamped, split, cut_removed, cut_direct);
+      sum += c;
+      direct += cut_direct;
+      removed += cut_removed;
     }
-    if (f == vec3(0.0)) continue;
-    ++rays;
-    if (occluded) continue;
-    vec3 c = f * RefEnergy(ref);
-    sum += c;
-    if (split && LeafBounce(leaf) == 0u) direct += c;
-    removed += Luminance(c) * (unclamped - 1.0);
+    if (want_bound && (ref & kLightLeafBit) == 0u) {
+      float b = Luminance(ClusterUnitBound(r, ref, params.min_distance2) * RefEnergy(ref));
+      float l = Luminance(c);
+      bound += max(l, b - l);
+    }
+    if (f != vec3(0.0)) ++rays;
   }
   SampleAccum a = accum[s];
   a.radiance[0] += sum.x;
