@@ -220,16 +220,18 @@ def main():
     ap.add_argument("--ref-spp", type=int, default=2048, help="Mitsuba reference spp for bunny-box")
     ap.add_argument("--rule-vpls", default="1000,1500,2000,3000,5000,10000,30000,100000", help="the rule's VPL counts")
     ap.add_argument("--rule-spp", type=int, default=9, help="the rule's --spp (with --adaptive-spp; 16 before 2026-12-24)")
-    ap.add_argument("--rule-scale", type=float, default=500,
-                    help="the rule's --error is min(--rule-max-error, this / --vpls) (1000 before 2026-12-25)")
-    ap.add_argument("--rule-max-error", type=float, default=0.3, help="(1 before 2026-12-25)")
+    ap.add_argument("--rule-scale", type=float, default=600,
+                    help="the rule's --error is min(--rule-max-error, this / --vpls) (1000 before 2026-12-25, "
+                    "then 500 until the stratified cluster estimate)")
+    ap.add_argument("--rule-max-error", type=float, default=0.5, help="(1 before 2026-12-25, then 0.3)")
     ap.add_argument("--rule-light-depth", type=int, default=0,
                     help="the rule's ooc-prep --initial-light-depth (2, the default, before 2026-12-25)")
     ap.add_argument("--baseline", default=None,
                     help="an older build directory (ooc-prep, ooc-shade) whose rule runs beside this one's")
-    ap.add_argument("--baseline-rule", default="1000,1,2",
-                    help="SCALE,MAX_ERROR,LIGHT_DEPTH of the baseline's rule (default the rule before "
-                    "2026-12-25; depth 2 is passed as no flag, which older builds do not know)")
+    ap.add_argument("--baseline-rule", default="500,0.3,0",
+                    help="SCALE,MAX_ERROR,LIGHT_DEPTH of the baseline's rule (default the rule before the "
+                    "stratified cluster estimate; 1000,1,2 before 2026-12-25, whose depth 2 is passed as no "
+                    "flag, which older builds do not know)")
     ap.add_argument("--repeat", type=int, default=1, help="runs of each rule point (the least time is kept)")
     ap.add_argument("--seeds", type=int, default=1,
                     help="prep seeds of each rule point (--seed 1..K); error, bias and times are their means")

@@ -10,9 +10,9 @@ stats' clamping.removed_fraction, clamping.compensated_fraction (where the build
 and lightcuts.capped_fraction. A JSON line per render goes to --out.
 
 Variants (--variants, comma-separated NAME or NAME=EXTRA_ARGS with ';' between args):
-  rule          --error min(RULE_MAX_ERROR, RULE_SCALE / N), the rule of docs/accuracy.md (0.3 and 500
-                since 2026-12-25, with prep --initial-light-depth 0: pass --prep-extra; 1 and
-                1000 before)
+  rule          --error min(RULE_MAX_ERROR, RULE_SCALE / N), the rule of docs/accuracy.md (0.5 and 600
+                since the stratified cluster estimate, 0.3 and 500 before it, with prep
+                --initial-light-depth 0: pass --prep-extra; 1 and 1000 before 2026-12-25)
   exact         --exact (the same VPLs, no cut: separates the cut's error)
   md=F          the rule with --min-distance F (a number, or xK: K times the default fraction)
   any=ARGS      the rule plus ARGS ("--foo;1")
@@ -78,8 +78,8 @@ def main():
     ap.add_argument("--vpls", default="3000,10000,30000")
     ap.add_argument("--seeds", type=int, default=3)
     ap.add_argument("--variants", default="rule,exact")
-    ap.add_argument("--rule-scale", type=float, default=500)
-    ap.add_argument("--rule-max-error", type=float, default=0.3)
+    ap.add_argument("--rule-scale", type=float, default=600)
+    ap.add_argument("--rule-max-error", type=float, default=0.5)
     ap.add_argument("--exact-max", type=int, default=10000, help="skip exact above this VPL count")
     ap.add_argument("--refs", default="/work/tmp/acc128", help="folder with SCENE_ref.exr at --res")
     ap.add_argument("--res", type=int, default=128)
