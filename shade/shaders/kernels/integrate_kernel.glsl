@@ -18,8 +18,8 @@
 // is cheap. Where the second child's representative adds nothing (it faces away, or is behind
 // the receiver) the estimate is Walter's, E · f(representative): that keeps it unbiased over the
 // representatives' draw where a child is dark, and what is left is the ratio's own bias where
-// the children are lit and their visibility differs. Measured on the bunny box (docs/accuracy.md):
-// relMSE 20-33 % lower than Walter's at the same cut and the same rays.
+// the children are lit and their visibility differs. Measured (docs/accuracy.md): relMSE 6-33 %
+// lower than Walter's at the same cut and the same rays, the most at coarse cuts and few VPLs.
 #define OOC_LB_CACHED_HEADER
 #include "shading_common.glsl"
 
