@@ -719,6 +719,14 @@ TEST_F(ImportTest, GltfBinary) {
   lying[bin_header] = char(112);  // BIN chunk claims 112 bytes, 108 are there
   ExpectError([&] { ImportScene(Write("lying.glb", lying)); }, ExitCode::kBadInput, "lying.glb: GLB chunk 1");
   ExpectError([&] { ImportScene(Write("plain.glb", "{}")); }, ExitCode::kBadInput, "no 'glTF' magic");
+  // A buffer longer than the BIN chunk is tinygltf's refusal, naming the chunk's real size (the
+  // buffers that stay on disk are stubbed only when every BIN-chunk buffer fits).
+  ExpectError(
+      [&] {
+        ImportScene(
+            Write("long.glb", Glb(QuadGltf(R"({"byteLength": 108}, {"byteLength": 112})"), QuadBuffer())));
+      },
+      ExitCode::kBadInput, "binary size = 108");
 }
 
 // Peak RSS of importing `path` in a child process (from wait4) above what the child inherited;

@@ -247,10 +247,11 @@ fs::path ExternalBufferPath(const std::string& uri, const std::string& base_dir)
 // for a .gltf) gets a byteLength of at most 4, which StubGlb's 4-byte BIN chunk holds; an
 // external buffer, whose file is the size its byteLength says, gets a data URI of that many zero
 // bytes. Each image in a stubbed buffer is moved to an appended one-byte view of it (tinygltf
-// hands the image loader a pointer at the view's offset into the buffer it copied). Buffers
-// tinygltf would refuse (a byteLength of 0, or past the chunk; a file of another size) are left
-// to it, so its checks and messages stand. Returns an empty string when nothing is stubbed (or
-// the JSON does not parse): the caller then loads the file as it is.
+// hands the image loader a pointer at the view's offset into the buffer it copied). What
+// tinygltf would refuse is left to it, so its checks and messages stand: an external file of
+// another size stays as it is, and a BIN-chunk buffer with a byteLength of 0 or past the chunk
+// stubs nothing (tinygltf then sees the real chunk). Returns an empty string when nothing is
+// stubbed (or the JSON does not parse): the caller then loads the file as it is.
 std::string StubBuffers(const std::vector<unsigned char>& json_bytes, const RandomAccessFile* glb,
                         std::uint64_t bin_offset, std::uint64_t bin_length, const std::string& base_dir,
                         DiskBuffers& disk) {
@@ -263,14 +264,17 @@ std::string StubBuffers(const std::vector<unsigned char>& json_bytes, const Rand
   for (std::size_t i = 0; i < buffers->size(); ++i) {
     nlohmann::json& b = (*buffers)[i];
     if (!b.is_object()) continue;
-    const auto length = b.find("byteLength");
-    if (length == b.end() || !length->is_number_integer()) continue;
-    const std::int64_t n = length->get<std::int64_t>();
-    if (n < 1) continue;
     const auto uri = b.find("uri");
+    const auto length = b.find("byteLength");
+    const bool sized = length != b.end() && length->is_number_integer() && length->get<std::int64_t>() >= 1;
+    // A BIN-chunk buffer tinygltf would refuse is refused against the real chunk: no stub at all.
+    if (glb && uri == b.end() && (!sized || std::uint64_t(length->get<std::int64_t>()) > bin_length))
+      return {};
+    if (!sized) continue;
+    const std::int64_t n = length->get<std::int64_t>();
     DiskBuffers::Buffer& d = disk.buffer[i];
     if (uri == b.end()) {
-      if (!glb || std::uint64_t(n) > bin_length) continue;
+      if (!glb) continue;
       d = {glb, bin_offset, std::uint64_t(n)};
     } else {
       if (!uri->is_string()) continue;
