@@ -727,6 +727,17 @@ TEST_F(ImportTest, GltfBinary) {
             Write("long.glb", Glb(QuadGltf(R"({"byteLength": 108}, {"byteLength": 112})"), QuadBuffer())));
       },
       ExitCode::kBadInput, "binary size = 108");
+  // No BIN chunk for a buffer without uri (an external buffer beside it changes nothing).
+  Write("quad.bin", QuadBuffer());
+  std::string json = QuadGltf(R"({"byteLength": 108}, {"byteLength": 108, "uri": "quad.bin"})");
+  while (json.size() % 4) json += ' ';
+  std::string no_bin = "glTF";
+  AppendU32(&no_bin, 2);
+  AppendU32(&no_bin, std::uint32_t(12 + 8 + json.size()));
+  AppendU32(&no_bin, std::uint32_t(json.size()));
+  AppendU32(&no_bin, 0x4E4F534Au);
+  no_bin += json;
+  ExpectError([&] { ImportScene(Write("nobin.glb", no_bin)); }, ExitCode::kBadInput, "empty BIN chunk");
 }
 
 // Peak RSS of importing `path` in a child process (from wait4) above what the child inherited;

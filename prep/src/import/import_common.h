@@ -85,8 +85,8 @@ class BufferedFile {
 // Reads a whole file into memory (.gltf and its external buffers). Same errors as BufferedFile.
 std::vector<unsigned char> ReadWholeFile(const std::filesystem::path& path);
 
-// A regular file read at given offsets (a GLB, whose BIN chunk stays on disk while it is
-// imported). Opened as BufferedFile opens; the same errors.
+// A regular file read at given offsets (a GLB's BIN chunk and a .gltf's external buffers, which
+// stay on disk while they are imported). Opened as BufferedFile opens; the same errors.
 class RandomAccessFile {
  public:
   explicit RandomAccessFile(const std::filesystem::path& path);

@@ -243,15 +243,14 @@ fs::path ExternalBufferPath(const std::string& uri, const std::string& base_dir)
 }
 
 // The JSON for tinygltf with the buffers it need not load stubbed out, recording them in `disk`:
-// a buffer without uri (the GLB's BIN chunk, `bin_length` bytes from `bin_offset` in `glb`; none
-// for a .gltf) gets a byteLength of at most 4, which StubGlb's 4-byte BIN chunk holds; an
-// external buffer, whose file is the size its byteLength says, gets a data URI of that many zero
-// bytes. Each image in a stubbed buffer is moved to an appended one-byte view of it (tinygltf
-// hands the image loader a pointer at the view's offset into the buffer it copied). What
-// tinygltf would refuse is left to it, so its checks and messages stand: an external file of
-// another size stays as it is, and a BIN-chunk buffer with a byteLength of 0 or past the chunk
-// stubs nothing (tinygltf then sees the real chunk). Returns an empty string when nothing is
-// stubbed (or the JSON does not parse): the caller then loads the file as it is.
+// a buffer without uri (the GLB's BIN chunk, `bin_length` bytes from `bin_offset` in `glb`; null
+// for a .gltf or a GLB without one) gets a byteLength of at most 4, which StubGlb's 4-byte BIN chunk holds;
+// an external buffer, whose file is the size its byteLength says, gets a data URI of that many zero bytes.
+// Each image in a stubbed buffer is moved to an appended one-byte view of it (tinygltf hands the image loader
+// a pointer at the view's offset into the buffer it copied). What tinygltf would refuse is left to it, so its
+// checks and messages stand: an external file of another size stays as it is, and a BIN-chunk buffer with a
+// byteLength of 0 or past the chunk stubs nothing (tinygltf then sees the real chunk). Returns an empty
+// string when nothing is stubbed (or the JSON does not parse): the caller then loads the file as it is.
 std::string StubBuffers(const std::vector<unsigned char>& json_bytes, const RandomAccessFile* glb,
                         std::uint64_t bin_offset, std::uint64_t bin_length, const std::string& base_dir,
                         DiskBuffers& disk) {
@@ -267,14 +266,14 @@ std::string StubBuffers(const std::vector<unsigned char>& json_bytes, const Rand
     const auto uri = b.find("uri");
     const auto length = b.find("byteLength");
     const bool sized = length != b.end() && length->is_number_integer() && length->get<std::int64_t>() >= 1;
-    // A BIN-chunk buffer tinygltf would refuse is refused against the real chunk: no stub at all.
-    if (glb && uri == b.end() && (!sized || std::uint64_t(length->get<std::int64_t>()) > bin_length))
+    // A BIN-chunk buffer tinygltf would refuse (or, without a chunk, any buffer without uri) is
+    // refused against the file as it is: no stub at all.
+    if (uri == b.end() && (!glb || !sized || std::uint64_t(length->get<std::int64_t>()) > bin_length))
       return {};
     if (!sized) continue;
     const std::int64_t n = length->get<std::int64_t>();
     DiskBuffers::Buffer& d = disk.buffer[i];
     if (uri == b.end()) {
-      if (!glb) continue;
       d = {glb, bin_offset, std::uint64_t(n)};
     } else {
       if (!uri->is_string()) continue;
@@ -313,29 +312,36 @@ std::string StubBuffers(const std::vector<unsigned char>& json_bytes, const Rand
     if (std::any_of(disk.image_view.begin(), disk.image_view.end(), [](int v) { return v >= 0; }))
       (*views).push_back({{"buffer", stub_buffer}, {"byteOffset", 0}, {"byteLength", 1}});
   }
-  return j.dump();
+  try {
+    return j.dump();
+  } catch (const nlohmann::json::exception&) {
+    return {};  // a string nlohmann will not write back: tinygltf gets the file as it is
+  }
 }
 
-// A GLB of `json` and a BIN chunk of 4 zero bytes (what StubBuffers left of the buffers in it).
-std::vector<unsigned char> StubGlb(std::string json) {
+// A GLB of `json` and, with `bin`, a BIN chunk of 4 zero bytes (what StubBuffers left of the
+// buffers in it).
+std::vector<unsigned char> StubGlb(std::string json, bool bin) {
   while (json.size() % 4) json += ' ';
   std::vector<unsigned char> out = {'g', 'l', 'T', 'F'};
   const auto append = [&](std::uint32_t v) {
     for (int k = 0; k < 4; ++k) out.push_back((unsigned char)((v >> (8 * k)) & 0xff));
   };
   append(2);
-  append(std::uint32_t(12 + 8 + json.size() + 8 + 4));
+  append(std::uint32_t(12 + 8 + json.size() + (bin ? 8 + 4 : 0)));
   append(std::uint32_t(json.size()));
   append(kGlbJson);
   out.insert(out.end(), json.begin(), json.end());
-  append(4);
-  append(kGlbBin);
-  out.insert(out.end(), 4, 0);
+  if (bin) {
+    append(4);
+    append(kGlbBin);
+    out.insert(out.end(), 4, 0);
+  }
   return out;
 }
 
 // One accessor, bounds-checked against its buffer view and buffer. Its bytes lie in the model's
-// buffer, or (a GLB's BIN chunk) were read from the file into `owned`.
+// buffer, or (a buffer left on disk) were read from its file into `owned`.
 struct AccessorView {
   const unsigned char* data = nullptr;  // null only when count is 0
   std::size_t count = 0;
@@ -1044,14 +1050,16 @@ Scene ImportGltf(const fs::path& path, std::shared_ptr<SceneTriangleFile> triang
     const GlbLayout layout = WalkGlbContainer(input, file);
     input.Read(layout.json_offset, std::size_t(layout.json_length), bytes);
     CheckJsonDepth(bytes.data(), bytes.size(), file);
-    // Only a BIN chunk tinygltf would take (the second chunk, 4-byte aligned, at least 4 bytes).
+    // A second chunk must be a BIN chunk tinygltf takes (4-byte aligned, at least 4 bytes);
+    // otherwise tinygltf gets the file as it is and says what is wrong with it.
     const bool bin = layout.has_second && layout.second_type == kGlbBin && layout.second_length >= 4 &&
                      layout.second_length % 4 == 0;
-    std::string json =
-        bin ? StubBuffers(bytes, &input, layout.second_offset, layout.second_length, base_dir, disk)
-            : StubBuffers(bytes, nullptr, 0, 0, base_dir, disk);
+    std::string json;
+    if (bin || !layout.has_second)
+      json = StubBuffers(bytes, bin ? &input : nullptr, layout.second_offset, layout.second_length, base_dir,
+                         disk);
     if (!json.empty() && disk.any()) {
-      bytes = StubGlb(std::move(json));
+      bytes = StubGlb(std::move(json), bin);
     } else {
       disk = DiskBuffers{};
       input.Read(0, std::size_t(input.size()), bytes);
