@@ -715,6 +715,27 @@ TEST_F(HardCasesTest, SpotAndDirectionalLightsShadeLikeDouble) {
   EXPECT_LE(m.lum_mape, 0.02) << "mean relative luminance error of the lightcuts";
 }
 
+// A cluster's estimate is its two children's, each shaded at its own representative
+// (integrate_kernel.glsl, ClusterEstimate): two pairs of point lights, each pair one above the
+// other, over a floor with nothing between, one light part (--initial-light-depth 0) and an
+// --error so coarse that every cut ends at the root's two children, the pairs. Each pair's
+// estimate is then its two lights' exact sum, so the image is --exact's on every pixel; Walter's
+// estimate (the pair's power at one of its lights) is off there by the two heights' difference.
+TEST_F(HardCasesTest, ClustersOfTwoLightsShadeAsTheirSum) {
+  const std::vector<GltfMaterial> mats = {{vec3(0.5f), vec3(0)}};
+  WriteGltf(dir_ / "pairs.gltf", {Floor(0, 5, true, 0)}, mats,
+            {{vec3(-3, 2, 0), 1.0f}, {vec3(-3, 4, 0), 1.0f}, {vec3(3, 2, 0), 1.0f}, {vec3(3, 4, 0), 1.0f}});
+  prep::BuildOptions o = FloorCamera(16);
+  o.initial_light_depth = 0;
+  const fs::path archive = Prep(o, dir_ / "pairs.gltf", "pairs");
+  const Rendered exact = Render(archive, "pairs_x", true);
+  const Rendered cut = Render(archive, "pairs", false, 1e6f);
+  EXPECT_DOUBLE_EQ(cut.stats["lightcuts"]["mean_cut_size"].get<double>(), 2.0) << "the cuts end at the pairs";
+  ASSERT_EQ(cut.rgb.size(), exact.rgb.size());
+  for (std::size_t i = 0; i < exact.rgb.size(); ++i)
+    EXPECT_NEAR(cut.rgb[i], exact.rgb[i], 1e-4 * exact.rgb[i] + 1e-9) << "value " << i;
+}
+
 // Energies from 1e-8 to 1e8 in one scene, through shading (--exact, no occluders): each pixel
 // matches the double-precision sum to 1e-4, and the lightcut image stays within its error.
 TEST_F(HardCasesTest, VplEnergiesSpanningSixteenDecadesSumLikeDouble) {
