@@ -384,6 +384,17 @@ TEST_F(TextureTest, GlbImageInABufferView) {
     EXPECT_NE(std::string(e.what()).find("u.glb: bufferView 2: bytes 60 + "), std::string::npos) << e.what();
     EXPECT_NE(std::string(e.what()).find("run past the end of buffer 0"), std::string::npos) << e.what();
   }
+  // The same buffer as a .gltf's external .bin (read from the file, like the GLB's chunk).
+  Write("t.bin", bin);
+  std::string gltf = glb(png.size());
+  gltf = gltf.substr(20, gltf.find("BIN") - 24);  // the JSON chunk
+  const std::string bare = R"("buffers": [{"byteLength": )" + std::to_string(bin.size()) + "}]";
+  ASSERT_NE(gltf.find(bare), std::string::npos);
+  gltf.replace(gltf.find(bare), bare.size(),
+               R"("buffers": [{"byteLength": )" + std::to_string(bin.size()) + R"(, "uri": "t.bin"}])");
+  const Scene g = ImportScene(Write("t.gltf", gltf));
+  ASSERT_EQ(g.textures.image_count(), 1u);
+  EXPECT_EQ(g.textures.BaseColorAt(g.triangles[0].material, {0.25f, 0.75f}), glm::vec3(0, 0, 1));
 }
 
 TEST_F(TextureTest, GltfImageThatIsMissingOrBrokenFailsNamingIt) {
