@@ -572,8 +572,9 @@ void VulkanShadingBackend::AllocateState(std::uint32_t pass, std::uint64_t /*byt
   // (narrow entries: two to a word; the bits: word by word), so each page took a fault mapping
   // the zero page, then a copy-on-write fault with a TLB flush of the other kernel threads (the
   // target case: 6,550 pages of each, under KVM). Written here first, on the scheduler's thread
-  // while the previous vertex's kernels run, each page takes one fault. The kernels write every
-  // entry before reading it, so the contents do not matter.
+  // while the previous vertex's kernels run, each page takes one fault. The kernels read no entry
+  // they have not written (with kTerminatedCuts none past a cut's terminator), so the contents
+  // do not matter.
   if (s->cuts.host_visible() && setup_.context->properties().deviceType == VK_PHYSICAL_DEVICE_TYPE_CPU) {
     std::memset(s->cuts.mapped(), 0, s->cuts.size());
     s->cuts.FlushHostWrites(0, s->cuts.size());
