@@ -143,16 +143,11 @@ std::vector<unsigned char> ReadWholeFile(const std::filesystem::path& path) {
 }
 
 RandomAccessFile::RandomAccessFile(const std::filesystem::path& path) : name_(path.string()) {
-  BeneathFile opened = OpenRegular(path);
-  if (!opened.fd) ThrowBadInput(name_ + ": cannot open: " + opened.detail);
-  struct stat st {};
-  if (fstat(opened.fd.get(), &st) != 0) ThrowBadInput(name_ + ": cannot open: " + std::strerror(errno));
-  size_ = std::uint64_t(st.st_size);
-  fd_ = opened.fd.release();
+  file_ = OpenRegularFile(path, name_, &size_);
 }
 
 RandomAccessFile::~RandomAccessFile() {
-  if (fd_ >= 0) ::close(fd_);
+  if (file_) std::fclose(file_);
 }
 
 void RandomAccessFile::Read(std::uint64_t offset, std::size_t n, std::vector<unsigned char>& out) const {
@@ -164,7 +159,7 @@ void RandomAccessFile::Read(std::uint64_t offset, std::size_t n, std::vector<uns
   }
   std::size_t done = 0;
   while (done < n) {
-    const ssize_t got = ::pread(fd_, out.data() + done, n - done, off_t(offset + done));
+    const ssize_t got = ::pread(fileno(file_), out.data() + done, n - done, off_t(offset + done));
     if (got < 0 && errno == EINTR) continue;
     if (got < 0)
       ThrowBadInput(name_ + ": read error at byte " + std::to_string(offset + done) + ": " +

@@ -102,7 +102,7 @@ class RandomAccessFile {
 
  private:
   std::string name_;
-  int fd_ = -1;
+  std::FILE* file_ = nullptr;  // read only with pread (no stream position is shared)
   std::uint64_t size_ = 0;
 };
 

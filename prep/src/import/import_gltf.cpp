@@ -124,7 +124,6 @@ constexpr std::uint32_t kGlbJson = 0x4E4F534Au, kGlbBin = 0x004E4942u;
 
 // Where a GLB's chunks lie in the file.
 struct GlbLayout {
-  std::uint32_t length = 0;  // declared length
   std::uint64_t json_offset = 0, json_length = 0;
   // The second chunk, where tinygltf looks for the BIN chunk.
   bool has_second = false;
@@ -147,7 +146,6 @@ GlbLayout WalkGlbContainer(const RandomAccessFile& f, const std::string& file) {
   if (length > f.size() || length < 20)
     ThrowBadInput(file + ": GLB header: declared length " + std::to_string(length) + " but the file has " +
                   std::to_string(f.size()) + " bytes");
-  layout.length = length;
   std::uint64_t offset = 12;
   for (int chunk = 0; offset < length; ++chunk) {
     const std::string where =
