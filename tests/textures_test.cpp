@@ -254,8 +254,9 @@ TEST_F(TexturesTest, MissingOrBrokenTextureFileIsExitTwoNamingIt) {
 // lavapipe, first by the build before textures (which the textured build matched byte for byte),
 // written again when the VPLs became quasi-Monte Carlo points (owen_sobol.h), the cut criterion
 // compared a node's bound with the rest of the cut, the geometry-term bound came to depend on
-// the VPL count (min_distance.h) and INTEGRATE's cluster estimate became stratified over the
-// cluster's two children (all 2026-12-25): each changes the pixels by design. Kernels specialized the
+// the VPL count (min_distance.h), INTEGRATE's cluster estimate became stratified over the
+// cluster's two children and the cluster bound came to bound the receiver's cosine (all
+// 2026-12-25): each changes the pixels by design. Kernels specialized the
 // same way do the same float arithmetic, so any other change is a real one. Another device (a GPU) rounds
 // differently: the comparison is then skipped.
 TEST_F(TexturesTest, UntexturedSceneRendersByteForByteAsBefore) {

@@ -260,35 +260,59 @@ vec3 LeafUnitContribution(Receiver r, uint leaf, float min_distance2, out vec3 l
 // 1: BRDF bound × bound of cos at the receiver over the box × bound of the emitters' angular
 // factor from the normal cone / the minimum squared distance to the box (clamped like the
 // estimate). Returns a huge value for nodes that must be refined (spot / directional below).
+//
+// Both angular bounds come from the box's bounding sphere as seen from the receiver: every
+// direction to a point of the box is within beta = asin(radius / dist) of the direction u to
+// the box's centre. So the receiver's cos is at most cos(max(0, phi - beta)), phi the angle
+// between the normal and u; and the emitters' factor at most cos(max(0, psi - theta - beta)),
+// psi the angle between the cone's axis and -u, theta the cone's half-angle. The cosines of
+// those differences are formed from the cosines and sines directly (no acos, asin or cos: on
+// lavapipe each is a long polynomial, at every bound of SAMPLELIGHTCUTS). A receiver cos bounded
+// only by the tangent plane (0 or 1, as before 2026-12-25) kept refining clusters that lie at
+// grazing angles to the receiver (the VPLs on the receiver's own wall), whose light is small.
 vec3 ClusterUnitBound(Receiver r, uint node, float min_distance2) {
   vec4 cone = NodeCone(node);
   if (cone.w < kConeRefineBelow) return vec3(3.0e38);
   vec3 lo, hi;
   NodeBox(node, lo, hi);
-  // cos at the receiver: 0 when the whole box is behind the tangent plane, else 1.
+  // cos at the receiver: 0 when the whole box is behind the tangent plane.
   vec3 far_corner = vec3(r.n.x > 0.0 ? hi.x : lo.x, r.n.y > 0.0 ? hi.y : lo.y, r.n.z > 0.0 ? hi.z : lo.z);
   if (dot(r.n, far_corner - r.p) <= 0.0) return vec3(0.0);
   vec3 nearest = clamp(r.p, lo, hi);
   vec3 to = nearest - r.p;
   float d2 = max(dot(to, to), min_distance2);
-  float emit = 1.0 / kPi;  // bounds both cosine (cos/π) and isotropic (1/4π) emitters
-  if (cone.w >= -1.0) {
-    // Angle between the cone axis and the direction from the box toward the receiver, less the
-    // cone's half-angle and the box's angular radius seen from the receiver.
-    vec3 c = 0.5 * (lo + hi);
-    vec3 v = r.p - c;
-    float dist = length(v);
-    float radius = 0.5 * length(hi - lo);
-    if (dist > radius && dist > 0.0) {
-      float psi = acos(clamp(dot(cone.xyz, v / dist), -1.0, 1.0));
-      float theta = acos(clamp(cone.w, -1.0, 1.0));
-      float beta = asin(clamp(radius / dist, 0.0, 1.0));
-      float gap = psi - theta - beta;
-      if (gap >= 0.5 * kPi) return vec3(0.0);
-      if (gap > 0.0) emit *= cos(gap);
+  float bound = 1.0 / kPi;  // bounds both cosine (cos/π) and isotropic (1/4π) emitters, times cos ≤ 1
+  vec3 v = 0.5 * (lo + hi) - r.p;
+  float dist2 = dot(v, v);
+  float radius2 = 0.25 * dot(hi - lo, hi - lo);
+  if (dist2 > radius2) {  // the receiver outside the sphere: the cone of directions to the box
+    float inv_dist = inversesqrt(dist2);
+    vec3 u = v * inv_dist;
+    float sin_b = min(sqrt(radius2) * inv_dist, 1.0);
+    float cos_b = sqrt(max(0.0, 1.0 - sin_b * sin_b));
+    // The receiver: cos(phi - beta) where phi > beta.
+    float cos_phi = clamp(dot(r.n, u), -1.0, 1.0);
+    if (cos_phi < cos_b) {
+      float c = cos_phi * cos_b + sqrt(max(0.0, 1.0 - cos_phi * cos_phi)) * sin_b;
+      if (c <= 0.0) return vec3(0.0);
+      bound *= c;
+    }
+    // The emitters: cos(psi - alpha), alpha = theta + beta, where psi > alpha (alpha < π, that
+    // is cos theta > -cos beta; otherwise every direction is inside the widened cone).
+    if (cone.w >= -1.0 && cone.w > -cos_b) {
+      float cos_t = min(cone.w, 1.0);
+      float sin_t = sqrt(max(0.0, 1.0 - cos_t * cos_t));
+      float cos_a = cos_t * cos_b - sin_t * sin_b;
+      float cos_psi = clamp(dot(cone.xyz, -u), -1.0, 1.0);
+      if (cos_psi < cos_a) {
+        float sin_a = max(0.0, sin_t * cos_b + cos_t * sin_b);
+        float c = cos_psi * cos_a + sqrt(max(0.0, 1.0 - cos_psi * cos_psi)) * sin_a;
+        if (c <= 0.0) return vec3(0.0);
+        bound *= c;
+      }
     }
   }
-  return BrdfUpperBound(r) * (emit / d2);
+  return BrdfUpperBound(r) * (bound / d2);
 }
 
 #endif  // OOC_SHADE_LIGHTS_GLSL
