@@ -397,6 +397,7 @@ def plot(rows, path, a):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    import matplotlib.ticker
     names = list(dict.fromkeys(r["scene"] for r in rows))
     fig, axes = plt.subplots(1, len(names), figsize=(5.2 * len(names), 4.4), squeeze=False)
     style = {"mitsuba": ("k", "s", "Mitsuba 3 path tracer (spp)"),
@@ -418,6 +419,8 @@ def plot(rows, path, a):
         ax.set_xlabel("time, s (ooc: prep + shade; Mitsuba: load + render)")
         ax.set_ylabel("relMSE vs path-traced reference")
         ax.grid(True, which="both", alpha=0.3)
+        # Log axes label their minor ticks too, which overprint each other across a decade or two.
+        ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
         ax.legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
