@@ -43,7 +43,11 @@ ooc_shade_library(ooc_shade_shading shading)
 # shading_layout.glsl, and visibility_layout.glsl for the public bvh4.h
 target_include_directories(ooc_shade_shading PUBLIC "${OOC_SHADER_COMMON}")
 target_link_libraries(ooc_shade_shading PUBLIC ooc_shade_core ooc_shade_vulkan PRIVATE glm::glm Threads::Threads)
-ooc_add_shaders(TARGET ooc_shade_shading NAMESPACE shaders SOURCES ${OOC_KERNELS}
+# VISIBILITYTEST's SPIR-V goes through glslang's optimizer: on lavapipe its pipeline is created
+# about 10-25 ms sooner (less for the driver to lower), it runs no slower, and its answers, so the
+# images, are the same bit for bit. Not the others: SAMPLELIGHTCUTS ran 30-50 % slower optimized
+# (its cut arrays), INTEGRATE no faster (docs/bench-shade.md, 2026-12-25 17:00).
+ooc_add_shaders(TARGET ooc_shade_shading NAMESPACE shaders SOURCES ${OOC_KERNELS} OPTIMIZE "^cut_visibility"
   INCLUDE_DIRS "${PROJECT_SOURCE_DIR}/format/include" "${OOC_SHADER_COMMON}"
   DEPENDS ${OOC_SHADER_INCLUDES} "${PROJECT_SOURCE_DIR}/format/include/ooc/format/layout.h")
 
@@ -109,7 +113,8 @@ if(OOC_BUILD_TESTS)
   file(GLOB OOC_TEST_KERNELS CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/shaders/test/*.comp")
   file(GLOB OOC_TEST_KERNEL_INCLUDES CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/shaders/test/*.glsl")
   add_library(ooc_shade_test_kernels STATIC)
-  ooc_add_shaders(TARGET ooc_shade_test_kernels NAMESPACE shaders SOURCES ${OOC_TEST_KERNELS}
+  # Compiled as VISIBILITYTEST is, so that shadow_ray_bench's rates are the shading kernel's.
+  ooc_add_shaders(TARGET ooc_shade_test_kernels NAMESPACE shaders SOURCES ${OOC_TEST_KERNELS} OPTIMIZE "^visibility"
     INCLUDE_DIRS "${PROJECT_SOURCE_DIR}/format/include" "${OOC_SHADER_COMMON}"
     DEPENDS ${OOC_SHADER_INCLUDES} ${OOC_TEST_KERNEL_INCLUDES} "${PROJECT_SOURCE_DIR}/format/include/ooc/format/layout.h")
 
