@@ -266,10 +266,11 @@ vec3 LeafUnitContribution(Receiver r, uint leaf, float min_distance2, out vec3 l
 // the box's centre. So the receiver's cos is at most cos(max(0, phi - beta)), phi the angle
 // between the normal and u; and the emitters' factor at most cos(max(0, psi - theta - beta)),
 // psi the angle between the cone's axis and -u, theta the cone's half-angle. The cosines of
-// those differences are formed from the cosines and sines directly (no acos, asin or cos: on
-// lavapipe each is a long polynomial, at every bound of SAMPLELIGHTCUTS). A receiver cos bounded
-// only by the tangent plane (0 or 1, as before 2026-12-25) kept refining clusters that lie at
-// grazing angles to the receiver (the VPLs on the receiver's own wall), whose light is small.
+// those differences are formed from the cosines and sines directly, no acos, asin or cos
+// (SAMPLELIGHTCUTS 0.108 against 0.154 s with them on lavapipe, the same cuts; docs/accuracy.md).
+// A receiver cos bounded only by the tangent plane (0 or 1, as before 2026-12-25) kept refining
+// clusters that lie at grazing angles to the receiver (the VPLs on the walls next to a wall
+// sample), whose light is small.
 vec3 ClusterUnitBound(Receiver r, uint node, float min_distance2) {
   vec4 cone = NodeCone(node);
   if (cone.w < kConeRefineBelow) return vec3(3.0e38);

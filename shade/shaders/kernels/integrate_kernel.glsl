@@ -25,7 +25,7 @@
 
 layout(local_size_x = kShadingLocalSize) in;
 // Whether the render bounds the error (kShadingErrorBound): a specialization the host sets, so
-// the bound's code (ClusterUnitBound: acos, asin, the box and cone reads) is compiled out when
+// the bound's code (ClusterUnitBound: the box and cone reads, square roots) is compiled out when
 // off; lavapipe would otherwise run it masked at every entry (shading_common.glsl).
 layout(constant_id = 4) const bool kErrorBoundKernel = true;
 
